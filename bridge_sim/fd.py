@@ -1,0 +1,443 @@
+"""Finite-difference model of Sec. 5 and its time integrator.
+
+Space: s in [0, 1], N intervals, Delta = 1/N, unknowns at the N-1 interior nodes;
+v_0 = v_N = 0 and v'' = 0 give the ghost nodes v_{-1} = -v_1, v_{N+1} = -v_{N-1}. The
+semi-discrete system (dimensionless) is
+
+    x'' + (Cs + (ce + b1 u) I) x' + K x + f(x') = 0,   f(w) = (b3/u) w^3 + (b5/u^3) w^5
+
+with K = rho2 D4 - D2 + Lambda2 Delta 1 1^T and Cs = rho2 eta_b D4 - eta_c D2 +
+eta_c Lambda2 Delta 1 1^T (the ce I term is kept apart with the aerodynamic b1 u I):
+symmetric pentadiagonal bands plus one rank-one (cable-integral) term.
+
+Time: the trapezoidal rule (Newmark average acceleration), A-stable and second order,
+with the node-wise aerodynamic force linearised about the current velocity (one
+Jacobian per step, so the stiff quintic damping at low wind stays implicit). Each step
+solves (P + sigma 1 1^T) delta = r, P pentadiagonal SPD (LDL^T, refactored per step in
+O(N) because the aerodynamic Jacobian is on its diagonal) and the rank one by
+Sherman-Morrison. For the undamped, unloaded system the scheme conserves the discrete
+energy exactly (to round-off).
+
+Two implementations of the same step: ``step_reference`` (numpy/scipy, readable) and a
+numba kernel that runs many steps without allocating; the tests cross-check them.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import solveh_banded
+
+from .errors import BridgeSimError
+from .modes import Mode
+from .params import BridgeParams
+
+try:  # numba is the fast path; the physics still works (slowly) without it
+    import numba
+
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover - exercised only where numba is absent
+    numba = None
+    HAVE_NUMBA = False
+
+# A state beyond this many spans of displacement is a runaway, never physics.
+RUNAWAY_LIMIT = 1.0
+
+OK, DIVERGED, RUNAWAY = 0, 1, 2
+
+
+class IntegrationError(BridgeSimError, RuntimeError):
+    """The integration produced a non-finite or runaway state; the state was restored."""
+
+
+@dataclass(frozen=True)
+class FDSystem:
+    """Bands of the FD operators on the n = N-1 interior nodes (dimensionless).
+
+    Each symmetric pentadiagonal matrix is stored as (main, first, second) diagonals of
+    lengths (n, n-1, n-2); ``k_rank1`` / ``c_rank1`` multiply 1 1^T.
+    """
+
+    n_intervals: int
+    K: tuple
+    Cs: tuple
+    k_rank1: float
+    c_rank1: float
+    ce: float
+    b1: float
+    b3: float
+    b5: float
+
+    @property
+    def n(self) -> int:
+        return self.n_intervals - 1
+
+    @property
+    def delta(self) -> float:
+        return 1.0 / self.n_intervals
+
+    @property
+    def s(self):
+        """Interior node coordinates in [0, 1], shape (N-1,)."""
+        return np.arange(1, self.n_intervals) * self.delta
+
+    def dense(self, which: str):
+        """Dense matrix 'K' or 'Cs' (tests and small-N analysis only)."""
+        band, r1 = (self.K, self.k_rank1) if which == 'K' else (self.Cs, self.c_rank1)
+        d, e, f = band
+        A = np.diag(d) + np.diag(e, 1) + np.diag(e, -1) + np.diag(f, 2) + np.diag(f, -2)
+        return A + r1 * np.ones((self.n, self.n))
+
+
+def fd_bands(n_intervals: int):
+    """Bands of D2 and D4 (simply supported ends) on the interior nodes."""
+    if n_intervals < 4:
+        raise ValueError(f'n_intervals (N) must be >= 4, got {n_intervals}')
+    n = n_intervals - 1
+    h = 1.0 / n_intervals
+    d2 = (np.full(n, -2.0) / h**2, np.full(n - 1, 1.0) / h**2, np.zeros(n - 2))
+    d4_main = np.full(n, 6.0)
+    d4_main[0] = d4_main[-1] = 5.0  # ghost node v_{-1} = -v_1
+    d4 = (d4_main / h**4, np.full(n - 1, -4.0) / h**4, np.full(n - 2, 1.0) / h**4)
+    return d2, d4
+
+
+def build_system(params: BridgeParams, n_intervals: int) -> FDSystem:
+    """Assemble K and Cs once for the bridge ``params`` and N = ``n_intervals``."""
+    n_intervals = int(n_intervals)
+    d2, d4 = fd_bands(n_intervals)
+    p = params
+    h = 1.0 / n_intervals
+    K = tuple(p.rho2 * a - b for a, b in zip(d4, d2))
+    Cs = tuple(p.rho2 * p.eta_b_nd * a - p.eta_c_nd * b for a, b in zip(d4, d2))
+    return FDSystem(
+        n_intervals=n_intervals,
+        K=K,
+        Cs=Cs,
+        k_rank1=p.Lambda2 * h,
+        c_rank1=p.eta_c_nd * p.Lambda2 * h,
+        ce=p.ce_nd,
+        b1=p.b1,
+        b3=p.b3,
+        b5=p.b5,
+    )
+
+
+def _band_matvec(band, x):
+    d, e, f = band
+    y = d * x
+    y[:-1] += e * x[1:]
+    y[1:] += e * x[:-1]
+    y[:-2] += f * x[2:]
+    y[2:] += f * x[:-2]
+    return y
+
+
+def aero_coefficients(sys: FDSystem, u: float):
+    """(linear damping ce + b1 u, cubic b3/u, quintic b5/u^3); no aerodynamics at u = 0."""
+    if u == 0.0:
+        return sys.ce, 0.0, 0.0
+    return sys.ce + sys.b1 * u, sys.b3 / u, sys.b5 / u**3
+
+
+def step_reference(sys: FDSystem, x, v, dt: float, u: float):
+    """One step of the scheme, plainly written with numpy/scipy. Returns new (x, v).
+
+    x, v : ndarray, shape (N-1,), dimensionless displacement and velocity.
+    """
+    c_lin, c3, c5 = aero_coefficients(sys, u)
+    f = c3 * v**3 + c5 * v**5
+    J = 3 * c3 * v**2 + 5 * c5 * v**4
+    y = x + 0.5 * dt * v
+    Kyr = _band_matvec(sys.K, y) + sys.k_rank1 * y.sum()
+    Cvr = _band_matvec(sys.Cs, v) + sys.c_rank1 * v.sum()
+    r = -dt * (Cvr + c_lin * v + f + Kyr)
+    # P = I + dt/2 (Cs_band + c_lin + J) + dt^2/4 K_band, in solveh_banded's upper form
+    d = 1.0 + 0.5 * dt * (sys.Cs[0] + c_lin + J) + 0.25 * dt * dt * sys.K[0]
+    e = 0.5 * dt * sys.Cs[1] + 0.25 * dt * dt * sys.K[1]
+    g = 0.5 * dt * sys.Cs[2] + 0.25 * dt * dt * sys.K[2]
+    ab = np.zeros((3, sys.n))
+    ab[0, 2:] = g
+    ab[1, 1:] = e
+    ab[2] = d
+    sigma = 0.5 * dt * sys.c_rank1 + 0.25 * dt * dt * sys.k_rank1
+    zw = solveh_banded(ab, np.column_stack([r, np.ones(sys.n)]))
+    z, w = zw[:, 0], zw[:, 1]
+    delta = z - w * (sigma * z.sum() / (1.0 + sigma * w.sum()))
+    return x + dt * v + 0.5 * dt * delta, v + delta
+
+
+def _advance_python(x, v, n_steps, dt, c_lin, c3, c5, kd, ke, kf, cd, cce, cf, k_r1,
+                    c_r1, work):
+    """The kernel's algorithm in plain Python loops (compiled by numba when present).
+
+    Advances x, v in place by ``n_steps``; returns (steps_done, status). ``work`` is a
+    (8, n) scratch array so that nothing is allocated per step.
+    """
+    n = x.shape[0]
+    y = work[0]
+    r = work[1]
+    dd = work[2]  # D of LDL^T
+    l1 = work[3]
+    l2 = work[4]
+    z = work[5]
+    w = work[6]
+    sigma = 0.5 * dt * c_r1 + 0.25 * dt * dt * k_r1
+    hd = 0.5 * dt
+    qd = 0.25 * dt * dt
+    for step in range(n_steps):
+        sy = 0.0
+        sv = 0.0
+        for i in range(n):
+            y[i] = x[i] + hd * v[i]
+            sy += y[i]
+            sv += v[i]
+        # r = -dt (Cs v + c_lin v + f(v) + K y) and the diagonal of P
+        for i in range(n):
+            vi = v[i]
+            v2 = vi * vi
+            ky = kd[i] * y[i]
+            cv = cd[i] * vi
+            if i >= 1:
+                ky += ke[i - 1] * y[i - 1]
+                cv += cce[i - 1] * v[i - 1]
+            if i + 1 < n:
+                ky += ke[i] * y[i + 1]
+                cv += cce[i] * v[i + 1]
+            if i >= 2:
+                ky += kf[i - 2] * y[i - 2]
+                cv += cf[i - 2] * v[i - 2]
+            if i + 2 < n:
+                ky += kf[i] * y[i + 2]
+                cv += cf[i] * v[i + 2]
+            fv = (c3 + c5 * v2) * v2 * vi
+            jv = (3.0 * c3 + 5.0 * c5 * v2) * v2
+            r[i] = -dt * (cv + c_r1 * sv + c_lin * vi + fv + ky + k_r1 * sy)
+            dd[i] = 1.0 + hd * (cd[i] + c_lin + jv) + qd * kd[i]
+        # LDL^T of P (pentadiagonal, symmetric positive definite), then forward solves
+        for i in range(n):
+            a2 = 0.0
+            a1 = 0.0
+            if i >= 2:
+                a2 = (hd * cf[i - 2] + qd * kf[i - 2]) / dd[i - 2]
+            if i >= 1:
+                off1 = hd * cce[i - 1] + qd * ke[i - 1]
+                if i >= 2:
+                    off1 -= a2 * dd[i - 2] * l1[i - 1]
+                a1 = off1 / dd[i - 1]
+            di = dd[i] - a1 * a1 * dd[i - 1] if i >= 1 else dd[i]
+            if i >= 2:
+                di -= a2 * a2 * dd[i - 2]
+            dd[i] = di
+            l1[i] = a1
+            l2[i] = a2
+            zi = r[i]
+            wi = 1.0
+            if i >= 1:
+                zi -= a1 * z[i - 1]
+                wi -= a1 * w[i - 1]
+            if i >= 2:
+                zi -= a2 * z[i - 2]
+                wi -= a2 * w[i - 2]
+            z[i] = zi
+            w[i] = wi
+        for i in range(n):
+            z[i] /= dd[i]
+            w[i] /= dd[i]
+        sz = 0.0
+        sw = 0.0
+        for i in range(n - 1, -1, -1):
+            zi = z[i]
+            wi = w[i]
+            if i + 1 < n:
+                zi -= l1[i + 1] * z[i + 1]
+                wi -= l1[i + 1] * w[i + 1]
+            if i + 2 < n:
+                zi -= l2[i + 2] * z[i + 2]
+                wi -= l2[i + 2] * w[i + 2]
+            z[i] = zi
+            w[i] = wi
+            sz += zi
+            sw += wi
+        coef = sigma * sz / (1.0 + sigma * sw)
+        if not math.isfinite(coef):
+            return step, 1
+        amax = 0.0
+        for i in range(n):
+            di = z[i] - coef * w[i]
+            x[i] += dt * v[i] + hd * di
+            v[i] += di
+            ax = abs(x[i])
+            if ax > amax:
+                amax = ax
+        if not (amax <= 1.0):  # RUNAWAY_LIMIT, and NaN fails this test too
+            return step + 1, 2
+    return n_steps, 0
+
+
+if HAVE_NUMBA:
+    _advance_fast = numba.njit(cache=True, nogil=True, fastmath=False)(_advance_python)
+else:  # pragma: no cover
+    _advance_fast = None
+
+
+class FDSimulation:
+    """Stateful wrapper: state (x, v), time t, wind u, counters and status.
+
+    Dimensionless throughout (time in 1/Omega, lengths in spans); the ``*_si`` helpers
+    convert. ``backend`` is 'numba' (default when available), 'python' (the kernel's
+    loops uncompiled: slow, for tests) or 'numpy' (``step_reference``).
+    """
+
+    def __init__(self, params: BridgeParams, n_intervals: int = 128, dt: float = 0.01,
+                 backend: str | None = None):
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+            raise ValueError(f'time step dt must be a positive finite number, got {dt!r}')
+        self.params = params
+        self.sys = build_system(params, n_intervals)
+        self.dt = float(dt)
+        if backend is None:
+            backend = 'numba' if HAVE_NUMBA else 'numpy'
+        if backend == 'numba' and not HAVE_NUMBA:
+            raise ValueError("backend 'numba' asked for but numba is not installed")
+        if backend not in ('numba', 'python', 'numpy'):
+            raise ValueError(f"backend must be 'numba', 'python' or 'numpy', got {backend!r}")
+        self.backend = backend
+        n = self.sys.n
+        self.x = np.zeros(n)
+        self.v = np.zeros(n)
+        self._x_save = np.zeros(n)
+        self._v_save = np.zeros(n)
+        self._work = np.zeros((8, n))
+        self.t = 0.0
+        self.u = 0.0
+        self.steps = 0
+        self.status = OK
+        self.message = ''
+
+    # --- state -----------------------------------------------------------------------------
+    @property
+    def n_intervals(self) -> int:
+        return self.sys.n_intervals
+
+    def set_state(self, x, v=None, t: float = 0.0):
+        """Arbitrary state: x, v of shape (N-1,) (interior) or (N+1,) (ends must be 0)."""
+        self.x[:] = self._interior(x, 'x')
+        self.v[:] = 0.0 if v is None else self._interior(v, 'v')
+        self.t = float(t)
+        self.status, self.message = OK, ''
+
+    def set_mode(self, mode: Mode, amplitude: float, t: float = 0.0):
+        """Start at rest in ``mode`` scaled to ``amplitude`` (span fraction)."""
+        if not math.isfinite(amplitude):
+            raise ValueError(f'initial amplitude must be finite, got {amplitude!r}')
+        self.set_state(amplitude * mode.on_grid(self.n_intervals), None, t)
+
+    def _interior(self, a, name):
+        a = np.asarray(a, dtype=float)
+        n = self.sys.n
+        if a.shape == (n + 2,):
+            if a[0] != 0 or a[-1] != 0:
+                raise ValueError(f'{name}: the end values (towers) must be 0')
+            a = a[1:-1]
+        if a.shape != (n,):
+            raise ValueError(f'{name} must have shape ({n},) or ({n + 2},), got {a.shape}')
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f'{name} contains non-finite values')
+        return a
+
+    def displacement(self, out=None):
+        """Deck displacement at the N+1 nodes (span fraction), ends 0; shape (N+1,)."""
+        if out is None:
+            out = np.zeros(self.sys.n + 2)
+        out[0] = out[-1] = 0.0
+        out[1:-1] = self.x
+        return out
+
+    def set_wind(self, u: float):
+        if not (math.isfinite(u) and u >= 0):
+            raise ValueError(f'dimensionless wind u must be finite and >= 0, got {u!r}')
+        self.u = float(u)
+
+    # --- time stepping ---------------------------------------------------------------------
+    def advance(self, n_steps: int) -> int:
+        """Advance ``n_steps`` fixed steps at the current wind.
+
+        Raises IntegrationError (and restores the state before the call) if the state
+        becomes non-finite or runs away; the simulation then refuses to advance until
+        ``set_state``/``set_mode`` is called.
+        """
+        if self.status != OK:
+            raise IntegrationError(f'integration stopped: {self.message}; reset the state')
+        n_steps = int(n_steps)
+        if n_steps <= 0:
+            return 0
+        self._x_save[:] = self.x
+        self._v_save[:] = self.v
+        c_lin, c3, c5 = aero_coefficients(self.sys, self.u)
+        if self.backend == 'numpy':
+            done, status = self._advance_numpy(n_steps)
+        else:
+            kern = _advance_fast if self.backend == 'numba' else _advance_python
+            K, C = self.sys.K, self.sys.Cs
+            done, status = kern(self.x, self.v, n_steps, self.dt, c_lin, c3, c5, K[0], K[1],
+                                K[2], C[0], C[1], C[2], self.sys.k_rank1, self.sys.c_rank1,
+                                self._work)
+        if status != OK:
+            t_fail = self.t + done * self.dt
+            self.x[:] = self._x_save
+            self.v[:] = self._v_save
+            self.status = status
+            what = 'non-finite state' if status == DIVERGED else (
+                f'runaway state (|v| > {RUNAWAY_LIMIT:g} span)')
+            self.message = (
+                f'{what} at t = {t_fail:.6g} (step {self.steps + done}, dt = {self.dt:g}, '
+                f'u = {self.u:g}); the time step is probably too large for this wind'
+            )
+            raise IntegrationError(self.message)
+        self.t += n_steps * self.dt
+        self.steps += n_steps
+        return n_steps
+
+    def _advance_numpy(self, n_steps):
+        x, v = self.x.copy(), self.v.copy()
+        for k in range(n_steps):
+            x, v = step_reference(self.sys, x, v, self.dt, self.u)
+            amax = np.max(np.abs(x))
+            if not np.isfinite(amax):
+                return k, DIVERGED
+            if amax > RUNAWAY_LIMIT:
+                return k + 1, RUNAWAY
+        self.x[:] = x
+        self.v[:] = v
+        return n_steps, OK
+
+    def advance_time(self, duration: float) -> int:
+        """Advance by ``duration`` (dimensionless), rounded to whole steps."""
+        return self.advance(int(round(duration / self.dt)))
+
+    # --- observables -----------------------------------------------------------------------
+    def energy(self) -> float:
+        """Discrete mechanical energy Delta (v.v + x.K x) / 2 (dimensionless)."""
+        s = self.sys
+        Kx = _band_matvec(s.K, self.x) + s.k_rank1 * self.x.sum()
+        return 0.5 * s.delta * (self.v @ self.v + self.x @ Kx)
+
+    def modal_amplitude(self, mode: Mode) -> float:
+        """Envelope sqrt(q^2 + (q'/omega)^2) of the projection on ``mode`` (span fraction)."""
+        return modal_amplitude(self.x, self.v, mode, self.n_intervals)
+
+
+def modal_amplitude(x, v, mode: Mode, n_intervals: int, phi=None) -> float:
+    """Envelope of the projection of an FD state (interior nodes) on ``mode``.
+
+    q = sum(x phi) / sum(phi^2) (trapezoid rule, ends are 0), likewise q' from v; the
+    envelope sqrt(q^2 + (q'/omega)^2) equals the MSM amplitude a for a state a phi cos.
+    """
+    if phi is None:
+        phi = mode.on_grid(n_intervals)[1:-1]
+    norm = phi @ phi
+    q = (x @ phi) / norm
+    qd = (v @ phi) / norm
+    return math.hypot(q, qd / mode.omega)

@@ -1,0 +1,247 @@
+"""Multiple-scale (MSM) bifurcation analysis of one mode (Di Nino & Luongo 2020, Sec. 4).
+
+For a mode (omega, phi) the amplitude a of v ~ a phi(s) cos(omega t + theta) obeys the
+real normal form of a Hopf bifurcation (eq. 27), in dimensionless time and span units:
+
+    da/dt = (d0 + u d1) a + d3/(4u) a^3 + d5/(16 u^3) a^5
+
+    d0 = -[ce I2 + rho2 eta_b I(phi phi'''') + Lambda2 eta_c I(phi)^2 - eta_c I(phi phi'')]
+         / (2 I2)
+    d1 = -b1/2,  d3 = -(3/2) b3 omega^2 I4/I2,  d5 = -5 b5 omega^4 I6/I2
+
+(I_k = int phi^k over (-1/2, 1/2)). d3 and d5 follow from averaging the cubic and
+quintic aerodynamic damping over one cycle: <sin^4> = 3/8 and <sin^6> = 5/16; the test
+suite checks the whole normal form against the finite-difference model.
+
+At u = 0 there is no wind and hence no aerodynamic force: the rate is d0 a.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .modes import Mode, natural_modes
+from .params import BridgeParams
+
+# Quasi-steady aerodynamics needs vortex shedding well above the structural frequency
+# (Sec. 6.1: "ns >> n0"); the paper's case has ns/n0 = 3.1 at Uc and calls it valid.
+QUASI_STEADY_MIN_RATIO = 3.0
+
+REGIMES = ('stable', 'bistable', 'galloping')
+
+
+@dataclass(frozen=True)
+class LimitCycle:
+    amplitude: float  # dimensionless (span fraction)
+    stable: bool
+
+
+class ModalMSM:
+    """Closed-form bifurcation analysis of ``mode`` for the bridge ``params``."""
+
+    def __init__(self, params: BridgeParams, mode: Mode):
+        self.params = params
+        self.mode = mode
+        p, I = params, mode.integrals
+        self.d0 = -(
+            p.ce_nd * I['phi2']
+            + p.rho2 * p.eta_b_nd * I['phi_d4']
+            + p.Lambda2 * p.eta_c_nd * I['phi'] ** 2
+            - p.eta_c_nd * I['phi_d2']
+        ) / (2.0 * I['phi2'])
+        self.d1 = -p.b1 / 2.0
+        self.d3 = -1.5 * p.b3 * mode.omega**2 * I['phi4'] / I['phi2']
+        self.d5 = -5.0 * p.b5 * mode.omega**4 * I['phi6'] / I['phi2']
+
+    # --- linear stability -----------------------------------------------------------------
+    @property
+    def omega(self) -> float:
+        return self.mode.omega
+
+    @property
+    def omega_dim(self) -> float:
+        """Circular frequency [rad/s]."""
+        return self.mode.omega * self.params.Omega
+
+    @property
+    def frequency_hz(self) -> float:
+        return self.omega_dim / (2.0 * math.pi)
+
+    @property
+    def damping_ratio(self) -> float:
+        """Structural modal damping ratio xi = -d0/omega (eq. 25)."""
+        return -self.d0 / self.mode.omega
+
+    @property
+    def uc(self) -> float:
+        """Critical (galloping) wind uc = -d0/d1; inf if the section cannot gallop."""
+        return -self.d0 / self.d1 if self.d1 > 0 else math.inf
+
+    @property
+    def Uc(self) -> float:
+        """Critical wind speed [m/s]."""
+        return self.params.U_from_u(self.uc)
+
+    @property
+    def subcritical(self) -> bool:
+        """Hard loss of stability (d3 > 0, d5 < 0): a turning point u* < uc exists."""
+        return self.d3 > 0 and self.d5 < 0 and math.isfinite(self.uc)
+
+    @property
+    def u_star(self) -> float:
+        """Turning point u* (Delta(u*) = 0) where the two cycles are born; uc if none."""
+        if not self.subcritical:
+            return self.uc
+        return 4 * self.d5 * self.d0 / (self.d3**2 - 4 * self.d5 * self.d1)
+
+    @property
+    def U_star(self) -> float:
+        return self.params.U_from_u(self.u_star)
+
+    # --- the amplitude equation -------------------------------------------------------------
+    def rate(self, a, u):
+        """da/dt at amplitude a and wind u (dimensionless; vectorised over a)."""
+        if u == 0:
+            return self.d0 * np.asarray(a)
+        return (self.d0 + u * self.d1) * a + self.d3 / (4 * u) * a**3 + self.d5 / (
+            16 * u**3
+        ) * a**5
+
+    def rate_slope(self, a, u):
+        """d(da/dt)/da: negative means a cycle of amplitude a is stable."""
+        if u == 0:
+            return self.d0 + 0.0 * np.asarray(a)
+        return (
+            self.d0 + u * self.d1 + 3 * self.d3 / (4 * u) * a**2 + 5 * self.d5 / (16 * u**3) * a**4
+        )
+
+    def cycles(self, u: float) -> list[LimitCycle]:
+        """The limit cycles (a > 0) at wind u, largest first, with their stability."""
+        if not u > 0:
+            return []
+        # (d5/(16u^3)) A^2 + (d3/(4u)) A + (d0 + d1 u) = 0, A = a^2
+        qa, qb, qc = self.d5 / (16 * u**3), self.d3 / (4 * u), self.d0 + self.d1 * u
+        roots = []
+        if qa == 0:
+            if qb != 0:
+                roots = [-qc / qb]
+        else:
+            disc = qb * qb - 4 * qa * qc
+            if disc >= 0:
+                sq = math.sqrt(disc)
+                # numerically stable pair of roots
+                q = -0.5 * (qb + math.copysign(sq, qb))
+                roots = [q / qa] + ([qc / q] if q != 0 else [])
+        out = []
+        for A in roots:
+            if A > 0:
+                a = math.sqrt(A)
+                out.append(LimitCycle(a, bool(self.rate_slope(a, u) < 0)))
+        return sorted(out, key=lambda c: -c.amplitude)
+
+    def branches(self, u):
+        """(a_plus, a_minus) at each u: the upper and lower cycle amplitudes, NaN if absent.
+
+        With d5 < 0, a_plus is the upper, stable cycle and a_minus the lower, unstable one.
+        """
+        u = np.atleast_1d(np.asarray(u, dtype=float))
+        ap = np.full(u.shape, np.nan)
+        am = np.full(u.shape, np.nan)
+        for i, ui in enumerate(u):
+            cyc = self.cycles(float(ui))
+            if len(cyc) >= 1:
+                ap[i] = cyc[0].amplitude
+            if len(cyc) >= 2:
+                am[i] = cyc[1].amplitude
+        return ap, am
+
+    def a_plus(self, u: float) -> float:
+        """Upper-branch amplitude at u (NaN if no cycle)."""
+        return float(self.branches(u)[0][0])
+
+    def steady_amplitude(self, u: float) -> float:
+        """Amplitude of the stable limit cycle at u, 0 where only rest is stable."""
+        for c in self.cycles(u):
+            if c.stable:
+                return c.amplitude
+        return 0.0
+
+    def regime(self, u: float) -> str:
+        """'stable' (only rest), 'bistable' (rest and a+ both stable) or 'galloping'."""
+        if u >= self.uc:
+            return 'galloping'
+        if any(c.stable for c in self.cycles(u)):
+            return 'bistable'
+        return 'stable'
+
+    # --- quasi-steady validity (Sec. 6.1) ---------------------------------------------------
+    def quasi_steady(self, U: float) -> dict:
+        """Vortex-shedding frequency St U / b against the structural frequency."""
+        n0 = self.frequency_hz
+        ns = self.params.strouhal * U / self.params.width
+        ratio = ns / n0
+        return {
+            'structural_frequency_hz': n0,
+            'shedding_frequency_hz': ns,
+            'ratio': ratio,
+            'valid': bool(ratio >= QUASI_STEADY_MIN_RATIO),
+        }
+
+
+class AmplitudeIntegrator:
+    """Integrates da/dt = f(a, u) under a piecewise-constant wind, alongside the FD model.
+
+    Explicit RK4 where the local slope allows it; where the quintic term makes the
+    equation stiff (small u), linearly implicit Euler sub-steps, which stay stable at any
+    step for the damping slope.
+    """
+
+    def __init__(self, msm: ModalMSM, a0: float, h_max: float = 0.05):
+        if not (math.isfinite(a0) and a0 >= 0):
+            raise ValueError(f'initial amplitude a0 must be finite and >= 0, got {a0!r}')
+        self.msm = msm
+        self.a = float(a0)
+        self.t = 0.0
+        self.h_max = h_max
+
+    def advance(self, u: float, duration: float) -> float:
+        """Advance by ``duration`` (dimensionless time) at wind u; returns the new a."""
+        f = self.msm.rate
+        remaining = float(duration)
+        a = self.a
+        while remaining > 1e-15:
+            slope = abs(float(self.msm.rate_slope(a, u)))
+            h = min(self.h_max, remaining)
+            if h * slope < 0.5:
+                k1 = f(a, u)
+                k2 = f(a + 0.5 * h * k1, u)
+                k3 = f(a + 0.5 * h * k2, u)
+                k4 = f(a + h * k3, u)
+                a = a + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+            else:
+                h = min(remaining, max(h, 0.5 / slope))
+                J = float(self.msm.rate_slope(a, u))
+                a = a + h * float(f(a, u)) / (1.0 - h * min(J, 0.0))
+            a = max(float(a), 0.0)
+            remaining -= h
+        self.a = a
+        self.t += duration
+        return a
+
+
+def analyse_modes(params: BridgeParams, count: int = 4) -> list[ModalMSM]:
+    """MSM analysis of the first ``count`` antisymmetric and symmetric modes."""
+    return [ModalMSM(params, m) for m in natural_modes(params.rho2, params.Lambda2, count)]
+
+
+def critical_mode(params: BridgeParams, count: int = 4) -> ModalMSM:
+    """The mode with the lowest critical wind speed (the one that gallops first)."""
+    return min(analyse_modes(params, count), key=lambda a: a.uc)
+
+
+def next_critical_speed(params: BridgeParams, count: int = 4) -> float:
+    """Uc of the second mode to gallop [m/s]: past it, one-mode theory stops applying."""
+    ucs = sorted(a.Uc for a in analyse_modes(params, count))
+    return ucs[1] if len(ucs) > 1 else math.inf

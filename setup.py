@@ -1,0 +1,31 @@
+"""ament_python / pip build script for bridge_sim."""
+from glob import glob
+
+from setuptools import setup
+
+package_name = 'bridge_sim'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=['bridge_sim', 'msgs_adapter'],
+    package_data={'bridge_sim': ['config/*.yaml']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('bridge_sim/config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='bridge_sim developers',
+    maintainer_email='bridge-sim@localhost',
+    description='Suspension-bridge galloping simulation streamed as a ROS 2 node.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'bridge-sim = bridge_sim.cli:main',
+            'bridge_node = bridge_sim.node:main',
+        ],
+    },
+)
