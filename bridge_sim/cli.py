@@ -16,6 +16,13 @@ from .errors import BridgeSimError
 COMMANDS = [
     ('analyze', 'bridge_sim.analysis_cli', 'modes, critical wind speeds and limit cycles'),
     ('validate', 'bridge_sim.validate_cli', 'FD model against the MSM prediction (Fig. 5)'),
+    ('run', 'bridge_sim.node', 'run the ROS 2 bridge node (real time or faster)'),
+    ('wind', 'bridge_sim.wind_cli', 'publish a wind-speed profile on the wind topic'),
+    ('record', 'bridge_sim.record_cli', 'record the bridge topics to a rosbag2 MCAP bag'),
+    ('info', 'bridge_sim.info_cli', 'summarise a recording, like ros2 bag info'),
+    ('replay', 'bridge_sim.replay_cli', 'republish a recording with its timing'),
+    ('view', 'bridge_sim.view_cli', 'turn a recording into the Rerun view (.rrd)'),
+    ('demo', 'bridge_sim.demo', 'the hysteresis demo: rising and falling wind, end to end'),
 ]
 
 EPILOG = """\
@@ -34,7 +41,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest='command', metavar='COMMAND')
     for name, module, helptext in COMMANDS:
-        mod = importlib.import_module(module)
+        try:
+            mod = importlib.import_module(module)
+        except ModuleNotFoundError as exc:
+            if exc.name != module:
+                raise
+            continue  # command not built yet in this checkout
         p = sub.add_parser(
             name,
             help=helptext,
