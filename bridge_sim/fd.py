@@ -390,7 +390,7 @@ class FDSimulation:
             self.v[:] = self._v_save
             self.status = status
             what = 'non-finite state' if status == DIVERGED else (
-                f'runaway state (|v| > {RUNAWAY_LIMIT:g} span)')
+                f'runaway state (|displacement| > {RUNAWAY_LIMIT:g} span)')
             self.message = (
                 f'{what} at t = {t_fail:.6g} (step {self.steps + done}, dt = {self.dt:g}, '
                 f'u = {self.u:g}); the time step is probably too large for this wind'

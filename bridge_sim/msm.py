@@ -193,10 +193,12 @@ class ModalMSM:
 class AmplitudeIntegrator:
     """Integrates da/dt = f(a, u) under a piecewise-constant wind, alongside the FD model.
 
-    Explicit RK4 where the local slope allows it; where the quintic term makes the
-    equation stiff (small u), linearly implicit Euler sub-steps, which stay stable at any
-    step for the damping slope.
+    RK4 with the step limited to 0.5/|slope| (accurate to ~1e-5 relative against a
+    tight solve_ivp run, see the tests); where the quintic term makes the equation
+    extremely stiff (wind near zero) linearly implicit Euler sub-steps, stable at any step.
     """
+
+    H_MIN = 2e-3  # below this RK4 step the implicit fallback takes over
 
     def __init__(self, msm: ModalMSM, a0: float, h_max: float = 0.05):
         if not (math.isfinite(a0) and a0 >= 0):
@@ -213,15 +215,18 @@ class AmplitudeIntegrator:
         a = self.a
         while remaining > 1e-15:
             slope = abs(float(self.msm.rate_slope(a, u)))
-            h = min(self.h_max, remaining)
-            if h * slope < 0.5:
+            h_rk4 = 0.5 / slope if slope > 0 else math.inf  # well inside RK4's region
+            if h_rk4 >= self.H_MIN:
+                h = min(self.h_max, remaining, h_rk4)
                 k1 = f(a, u)
                 k2 = f(a + 0.5 * h * k1, u)
                 k3 = f(a + 0.5 * h * k2, u)
                 k4 = f(a + h * k3, u)
                 a = a + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
             else:
-                h = min(remaining, max(h, 0.5 / slope))
+                # extremely stiff (wind near zero, strong quintic damping): linearly
+                # implicit Euler, stable at any step, until the slope is moderate again
+                h = min(self.h_max, remaining)
                 J = float(self.msm.rate_slope(a, u))
                 a = a + h * float(f(a, u)) / (1.0 - h * min(J, 0.0))
             a = max(float(a), 0.0)

@@ -1,0 +1,98 @@
+"""Parameter validation, YAML loading and the dimensionless groups (paper Sec. 2, 6)."""
+import math
+import subprocess
+import sys
+
+import pytest
+
+from bridge_sim.params import BridgeParams, ParameterError, load_params
+
+
+def test_case_study_yaml_equals_defaults():
+    assert BridgeParams.case_study() == BridgeParams()
+
+
+def test_dimensionless_groups_against_paper():
+    p = BridgeParams()
+    # The paper prints rho2 = 0.023997 and Lambda2 = 1161.79; its own dimensional inputs
+    # give 0.024095 and 1160.55 (0.4 % and 0.1 % away: the paper rounded something it
+    # does not state). We assert what the equations give, and that the paper's values
+    # are within 0.5 % of them.
+    assert p.rho2 == pytest.approx(2.4e9 / (p.T0 * 195.0**2), rel=1e-12)
+    assert p.rho2 == pytest.approx(0.023997, rel=5e-3)
+    assert p.Lambda2 == pytest.approx(1161.79, rel=5e-3)
+    # b_i: paper -0.386264, -54.5443, 4978.17; ours agree to 5.5e-4 relative (b1) and
+    # 1e-5 (b3, b5): the same unstated rounding as rho2. Tolerance 1e-3.
+    assert p.b1 == pytest.approx(-0.386264, rel=1e-3)
+    assert p.b3 == pytest.approx(-54.5443, rel=1e-3)
+    assert p.b5 == pytest.approx(4978.17, rel=1e-3)
+    # eta_b 0.0011, eta_c 0.000056 printed to 2 significant digits
+    assert round(p.eta_b_nd, 4) == 0.0011
+    assert round(p.eta_c_nd, 6) == pytest.approx(0.000055, abs=1.5e-6)
+    # ce: the dimensional inputs give 0.2263; the paper prints 0.223, the sum of its
+    # rounded Appendix A values 0.20 + 0.023. Documented inconsistency (1.5 %).
+    assert p.ce_nd == pytest.approx(0.2263, abs=1e-4)
+    assert p.ce_nd == pytest.approx(0.223, rel=0.02)
+
+
+def test_derived_dimensional_quantities():
+    p = BridgeParams()
+    m = 917.86 + 177.6
+    assert p.T0 == pytest.approx(m * 9.81 * 195.0**2 / (8 * 19.5), rel=1e-12)
+    assert p.k == pytest.approx(8 * 19.5 / 195.0**2, rel=1e-12)
+    assert p.Omega == pytest.approx(math.sqrt(p.T0 / m) / 195.0, rel=1e-12)
+    assert p.U_from_u(p.u_from_U(34.13)) == pytest.approx(34.13, rel=1e-14)
+
+
+@pytest.mark.parametrize(
+    'field, value, match',
+    [
+        ('EbIb', -1.0, r'EbIb \[N m\^2\]'),
+        ('EcAc', 0.0, r'EcAc \[N\]'),
+        ('span', 0.0, r'span \[m\]'),
+        ('mb', float('nan'), r'mb \[kg/m\] must be finite'),
+        ('sag', 40.0, "Irvine"),
+        ('air_density', 1250.0, r'air_density \[kg/m\^3\].*unit'),
+        ('eta_b', -0.1, r'eta_b \[s\]'),
+        ('g', 'x', r'g \[m/s\^2\] must be a number'),
+    ],
+)
+def test_bad_parameters_name_field_and_unit(field, value, match):
+    with pytest.raises(ParameterError, match=match):
+        BridgeParams(**{field: value})
+
+
+def test_yaml_unknown_key_and_units(tmp_path):
+    f = tmp_path / 'b.yaml'
+    f.write_text('bridge:\n  span: 195.0\n  spann: 3\n')
+    with pytest.raises(ParameterError, match='unknown parameter.*spann'):
+        load_params(f)
+    f.write_text('span: 195 m\n')
+    with pytest.raises(ParameterError, match=r'span \[m\] must be a plain number'):
+        load_params(f)
+    f.write_text('span: [1, 2\n')
+    with pytest.raises(ParameterError, match='not valid YAML'):
+        load_params(f)
+    with pytest.raises(ParameterError, match='cannot read bridge file'):
+        load_params(tmp_path / 'missing.yaml')
+    f.write_text('span: 200.0\nsag: 20.0\n')
+    p = load_params(f)
+    assert p.span == 200.0 and p.sag == 20.0 and p.mb == BridgeParams().mb
+
+
+def test_physics_imports_without_ros_mcap_rerun():
+    """The physics package must import and run with rclpy, mcap and rerun absent."""
+    code = (
+        'import sys\n'
+        "for m in ('rclpy', 'mcap', 'mcap_ros2', 'rerun', 'rosbags', 'std_msgs'):\n"
+        '    sys.modules[m] = None\n'
+        'from bridge_sim import params, modes, msm, fd, calibration, sinks, topics\n'
+        'from bridge_sim.params import BridgeParams\n'
+        'from bridge_sim.msm import critical_mode\n'
+        'p = BridgeParams.case_study(); c = critical_mode(p)\n'
+        's = fd.FDSimulation(p, 16, 0.01); s.set_mode(c.mode, 0.01); s.advance(10)\n'
+        "print('ok', round(c.Uc, 2))\n"
+    )
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.startswith('ok 34.19')
