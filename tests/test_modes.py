@@ -75,7 +75,7 @@ def test_sorted_modes_and_errors():
     assert [m.label for m in ms[:3]] == ['antisymmetric 1', 'symmetric 1', 'antisymmetric 2']
     assert all(a.omega < b.omega for a, b in zip(ms, ms[1:]))
     assert get_mode(P.rho2, P.Lambda2, 's', 2).n == 2
-    with pytest.raises(ModeError, match="kind must be"):
+    with pytest.raises(ModeError, match='kind must be'):
         get_mode(P.rho2, P.Lambda2, 'torsional')
     with pytest.raises(ModeError, match='>= 1'):
         antisymmetric_mode(P.rho2, 0)

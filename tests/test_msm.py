@@ -110,8 +110,9 @@ def test_amplitude_integrator_against_solve_ivp(modes):
     a_ours = []
     for k in range(120):
         a_ours.append(ai.advance(wind(k + 0.5), 1.0))
-    sol = solve_ivp(lambda t, a: m.rate(a, wind(t)), (0, 120), [0.002], rtol=1e-11,
-                    atol=1e-14, t_eval=np.arange(1, 121), max_step=0.25)
+    with np.errstate(over='ignore'):  # solve_ivp's first trial steps overshoot
+        sol = solve_ivp(lambda t, a: m.rate(a, wind(t)), (0, 120), [0.002], rtol=1e-11,
+                        atol=1e-14, t_eval=np.arange(1, 121), max_step=0.25)
     # RK4 at h = 0.05 on a rate with slope O(1): error ~ h^4 ~ 1e-5 relative at most
     np.testing.assert_allclose(a_ours, sol.y[0], rtol=2e-5, atol=1e-9)
     # Near zero wind the quintic term is stiff; the integrator stays finite and damps.

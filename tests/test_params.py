@@ -51,7 +51,7 @@ def test_derived_dimensional_quantities():
         ('EcAc', 0.0, r'EcAc \[N\]'),
         ('span', 0.0, r'span \[m\]'),
         ('mb', float('nan'), r'mb \[kg/m\] must be finite'),
-        ('sag', 40.0, "Irvine"),
+        ('sag', 40.0, 'Irvine'),
         ('air_density', 1250.0, r'air_density \[kg/m\^3\].*unit'),
         ('eta_b', -0.1, r'eta_b \[s\]'),
         ('g', 'x', r'g \[m/s\^2\] must be a number'),
