@@ -387,6 +387,11 @@ def run(argv_ros: list[str], rerun_args=None, exaggeration: float = 1.0) -> int:
             ex.spin()
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
+        except Exception:
+            # SIGTERM/SIGINT shut the context down while a callback was publishing:
+            # that is a clean stop, anything else is a real error
+            if rclpy.ok():
+                raise
     finally:
         if node is not None:
             node.close()

@@ -52,6 +52,12 @@ def parse_mode(params: BridgeParams, text: str, crit: ModalMSM):
     return get_mode(params.rho2, params.Lambda2, kind, int(num))
 
 
+def warm_up(params: BridgeParams, dt: float):
+    """Compile (or load from numba's cache) the FD kernel before real-time pacing starts,
+    so the first tick does not pay for it."""
+    FDSimulation(params, 8, dt).advance(1)
+
+
 class BridgeRuntime:
     """FD simulation and MSM prediction advancing together; see module docstring."""
 
@@ -62,6 +68,7 @@ class BridgeRuntime:
         self.next_uc = next_critical_speed(params)
         self.init_mode = parse_mode(params, config.initial_mode, self.msm)
         self.sim = FDSimulation(params, config.n_intervals, config.time_step * params.Omega)
+        warm_up(params, self.sim.dt)
         self._phi = self.msm.mode.on_grid(config.n_intervals)[1:-1]
         self.x_m = np.linspace(0.0, params.span, config.n_intervals + 1)
         self._z = np.zeros(config.n_intervals + 1)

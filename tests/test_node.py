@@ -1,0 +1,236 @@
+"""The bridge node with real rclpy and DDS: in-process nodes on a private context, and
+one cross-process test of the installed console scripts."""
+import math
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import spin_until
+
+pytestmark = pytest.mark.ros
+
+
+class Listener:
+    """A plain rclpy node recording what the bridge publishes."""
+
+    def __init__(self, ctx, ns='/'):
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.node import Node
+        from rosgraph_msgs.msg import Clock
+        from std_msgs.msg import Float64, Float64MultiArray
+
+        self.node = Node('listener', namespace=ns, context=ctx)
+        self.data = {k: [] for k in ('modal', 'msm', 'steady', 'disp', 'diag', 'clock')}
+        sub = self.node.create_subscription
+        sub(Float64, 'deck/modal_amplitude', lambda m: self.data['modal'].append(m.data), 50)
+        sub(Float64, 'msm/amplitude', lambda m: self.data['msm'].append(m.data), 50)
+        sub(Float64, 'msm/steady_amplitude', lambda m: self.data['steady'].append(m.data), 50)
+        sub(Float64MultiArray, 'deck/displacement', lambda m: self.data['disp'].append(m), 50)
+        sub(DiagnosticArray, '/diagnostics', lambda m: self.data['diag'].append(m), 50)
+        sub(Clock, '/clock', lambda m: self.data['clock'].append(m), 50)
+        self.wind = self.node.create_publisher(Float64, 'wind/speed', 10)
+
+    def send_wind(self, value):
+        from std_msgs.msg import Float64
+
+        self.wind.publish(Float64(data=float(value)))
+
+    def last_diag(self):
+        from msgs_adapter.ros_msgs import diagnostics_values
+
+        return next(iter(diagnostics_values(self.data['diag'][-1]).values()))
+
+
+def make(ctx, ns='/', **params):
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from bridge_sim.node import make_node
+
+    node = make_node(ctx, namespace=ns,
+                     parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+    lis = Listener(ctx, ns)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    ex.add_node(lis.node)
+    return node, lis, ex
+
+
+def test_gallops_to_a_plus_above_uc(ros_context):
+    # U = 39 m/s (u = 0.80, above Uc = 34.2): from 1.6 m the FD amplitude settles on a+
+    node, lis, ex = make(ros_context, real_time_factor=3000.0, initial_wind_speed=39.0,
+                         initial_amplitude=1.6)
+    assert spin_until(ex, lambda: node.rt.sim_time_s > 4000.0, timeout=30)
+    spin_until(ex, lambda: False, timeout=0.2)
+    steady = lis.data['steady'][-1]
+    assert steady == pytest.approx(node.rt.msm.a_plus(node.rt.sim.u) * 195.0, rel=1e-9)
+    # issue target: within 1 % of a+ (measured ~0.2 %, the FD-vs-MSM gap of Fig. 5d)
+    assert lis.data['modal'][-1] == pytest.approx(steady, rel=0.01)
+    assert lis.data['msm'][-1] == pytest.approx(steady, rel=0.01)
+    disp = lis.data['disp'][-1]
+    assert disp.layout.dim[0].size == 129 and disp.layout.dim[0].label
+    assert len(disp.data) == 129 and disp.data[0] == 0.0 and disp.data[-1] == 0.0
+    assert lis.last_diag()['regime'] == 'galloping'
+    node.close()
+
+
+def test_decays_below_u_star(ros_context):
+    node, lis, ex = make(ros_context, real_time_factor=3000.0, initial_wind_speed=20.0,
+                         initial_amplitude=1.5)
+    assert spin_until(ex, lambda: node.rt.sim_time_s > 3000.0, timeout=30)
+    spin_until(ex, lambda: False, timeout=0.2)
+    assert lis.data['modal'][-1] < 0.05 * 1.5
+    assert lis.data['steady'][-1] == 0.0
+    assert lis.last_diag()['regime'] == 'stable'
+    node.close()
+
+
+def test_bad_wind_rejected_node_keeps_publishing(ros_context):
+    node, lis, ex = make(ros_context, real_time_factor=10.0, initial_wind_speed=30.0)
+    assert spin_until(ex, lambda: lis.wind.get_subscription_count() > 0, timeout=5)
+    for bad in (float('nan'), float('inf'), -5.0, 1e6):
+        lis.send_wind(bad)
+    assert spin_until(ex, lambda: node.rt.rejected == 4, timeout=5)
+    assert node.rt.wind == 30.0  # the last valid wind is kept
+    n = len(lis.data['modal'])
+    spin_until(ex, lambda: len(lis.data['modal']) > n + 10, timeout=5)
+    assert len(lis.data['modal']) > n + 10
+    assert all(math.isfinite(v) for v in lis.data['modal'])
+    lis.send_wind(36.0)
+    assert spin_until(ex, lambda: node.rt.wind == 36.0, timeout=5)
+    assert spin_until(ex, lambda: lis.data['diag'] and
+                      lis.last_diag()['rejected_wind'] == '4', timeout=5)
+    node.close()
+
+
+def test_parameters_refused_with_reason(ros_context):
+    from rclpy.parameter import Parameter
+
+    node, lis, ex = make(ros_context)
+    res = node.set_parameters([Parameter('real_time_factor', value=-1.0)])
+    assert not res[0].successful and 'out of range' in res[0].reason.lower()
+    res = node.set_parameters([Parameter('n_intervals', value=64)])
+    assert not res[0].successful and 'read-only' in res[0].reason
+    res = node.set_parameters([Parameter('real_time_factor', value=50.0)])
+    assert res[0].successful and node.rtf == 50.0
+    n = len(lis.data['modal'])
+    assert spin_until(ex, lambda: len(lis.data['modal']) > n + 3, timeout=5)
+    node.close()
+
+
+def test_bad_config_file_is_a_clear_error(ros_context, tmp_path):
+    from rclpy.parameter import Parameter
+
+    from bridge_sim.errors import BridgeSimError
+    from bridge_sim.node import make_node
+
+    f = tmp_path / 'b.yaml'
+    f.write_text('EbIb: -2.4e9\n')
+    with pytest.raises(BridgeSimError, match=r'EbIb \[N m\^2\]'):
+        make_node(ros_context, parameter_overrides=[Parameter('config_file', value=str(f))])
+
+
+def _call(ex, client, req):
+    assert client.wait_for_service(timeout_sec=5)
+    fut = client.call_async(req)
+    assert spin_until(ex, fut.done, timeout=5)
+    return fut.result()
+
+
+def test_reset_pause_and_clock(ros_context):
+    from std_srvs.srv import SetBool, Trigger
+
+    node, lis, ex = make(ros_context, real_time_factor=500.0, initial_wind_speed=39.0,
+                         publish_clock=True, initial_amplitude=0.5)
+    assert spin_until(ex, lambda: node.rt.sim_time_s > 300, timeout=10)
+    pause = lis.node.create_client(SetBool, '/bridge_sim/pause')
+    reset = lis.node.create_client(Trigger, '/bridge_sim/reset')
+    assert _call(ex, pause, SetBool.Request(data=True)).success
+    t_paused = node.rt.sim_time_s
+    spin_until(ex, lambda: False, timeout=0.3)
+    assert node.rt.sim_time_s == t_paused
+    assert _call(ex, pause, SetBool.Request(data=False)).success
+    assert spin_until(ex, lambda: node.rt.sim_time_s > t_paused + 10, timeout=5)
+    assert _call(ex, reset, Trigger.Request()).success
+    assert node.rt.modal_amplitude() * 195.0 == pytest.approx(0.5, rel=1e-9)
+    # /clock: epoch-anchored (viewers need 1990-2100), never going back (held while
+    # paused, and a reset restarts the state, not the clock), advancing while running
+    stamps = [c.clock.sec + 1e-9 * c.clock.nanosec for c in lis.data['clock']]
+    assert len(stamps) > 10 and np.all(np.diff(stamps) >= 0)
+    assert stamps[-1] - stamps[0] > 300
+    assert 1.6e9 < stamps[0] < 4.1e9
+    node.close()
+
+
+def test_divergence_stops_and_waits_for_reset(ros_context):
+    from std_srvs.srv import Trigger
+
+    # a time step of 4 s (1.0 in the paper's units, 100x the default) at 45 m/s
+    node, lis, ex = make(ros_context, real_time_factor=50.0, initial_wind_speed=45.0,
+                         time_step=2.0, initial_amplitude=10.0)
+    assert spin_until(ex, lambda: node.rt.diverged, timeout=10)
+    assert spin_until(ex, lambda: lis.data['diag'] and
+                      lis.last_diag()['status'] == 'diverged', timeout=5)
+    assert 'time step' in lis.last_diag()['error']
+    n = len(lis.data['modal'])
+    spin_until(ex, lambda: False, timeout=0.5)
+    assert len(lis.data['modal']) == n  # no deck data while stopped, never NaN
+    assert all(math.isfinite(v) for v in lis.data['modal'])
+    reset = lis.node.create_client(Trigger, '/bridge_sim/reset')
+    assert _call(ex, reset, Trigger.Request()).success
+    assert not node.rt.diverged
+    node.close()
+
+
+def test_namespaced_nodes_do_not_interfere(ros_context):
+    a, la, ex = make(ros_context, ns='/b1', initial_wind_speed=20.0, real_time_factor=100.0)
+    b, lb, ex2 = make(ros_context, ns='/b2', initial_wind_speed=20.0, real_time_factor=100.0)
+    for n in (b, lb.node):
+        ex.add_node(n)
+    assert spin_until(ex, lambda: la.wind.get_subscription_count() == 1, timeout=5)
+    la.send_wind(39.0)
+    assert spin_until(ex, lambda: a.rt.wind == 39.0, timeout=5)
+    spin_until(ex, lambda: False, timeout=0.3)
+    assert b.rt.wind == 20.0
+    assert la.data['modal'] and lb.data['modal']
+    a.close()
+    b.close()
+
+
+def test_processes_run_wind_flood_and_sigterm(subprocess_env, ros_context):
+    """The installed `bridge-sim run` and `bridge-sim wind` as processes; 1 kHz wind."""
+    bindir = Path(sys.prefix) / 'bin'
+    node = subprocess.Popen(
+        [str(bindir / 'bridge-sim'), 'run', '--ros-args', '-p', 'real_time_factor:=20.0',
+         '-p', 'publish_rate:=50.0'], env=subprocess_env, stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT, text=True)
+    wind = subprocess.Popen(
+        [str(bindir / 'bridge-sim'), 'wind', 'constant', '37.5', '--rate', '1000',
+         '--quiet'], env=subprocess_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+        text=True)
+    try:
+        from rclpy.executors import SingleThreadedExecutor
+
+        lis = Listener(ros_context)
+        ex = SingleThreadedExecutor(context=ros_context)
+        ex.add_node(lis.node)
+        assert spin_until(ex, lambda: lis.data['diag'] and
+                          lis.last_diag()['wind_speed [m/s]'] == '37.5', timeout=30)
+        n0, t0 = len(lis.data['modal']), time.monotonic()
+        spin_until(ex, lambda: False, timeout=3.0)
+        rate = (len(lis.data['modal']) - n0) / (time.monotonic() - t0)
+        # a 1 kHz wind flood must not slow the 50 Hz publishing (loose bound: the test
+        # machine has 2 cores shared with the test runner)
+        assert rate > 40.0, rate
+    finally:
+        wind.send_signal(signal.SIGINT)
+        node.send_signal(signal.SIGTERM)
+        out_node, _ = node.communicate(timeout=20)
+        wind.communicate(timeout=20)
+    assert node.returncode == 0, out_node
+    assert 'Traceback' not in out_node
