@@ -9,7 +9,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import spin_until
 
 pytestmark = pytest.mark.ros
