@@ -800,6 +800,7 @@ class BagInfo:
     end_ns: int | None
     topics: tuple[TopicInfo, ...]
     profile: str = ''
+    scanned: bool = False  # every chunk was read and its CRC checked
 
     @property
     def duration_ns(self) -> int:
@@ -808,13 +809,24 @@ class BagInfo:
         return self.end_ns - self.start_ns
 
 
-def summarize(path: str | os.PathLike) -> BagInfo:
+def summarize(path: str | os.PathLike, *, scan: bool = False) -> BagInfo:
     """Topics, types, counts, rates, start/end, size and state of a recording.
 
-    Reads every chunk (so a killed or damaged recording is summarised as far as it goes,
-    and corrupt chunks are found). Raises McapFileError when nothing can be read.
+    A finalised file is summarised from its summary section and message indexes (fast, no
+    decompression) unless ``scan``; an unfinalised or damaged one, or any with ``scan=True``,
+    is read chunk by chunk (CRCs checked), as far as it goes. Raises McapFileError when
+    nothing can be read.
     """
     reader = MessageReader(path)
+    if reader.finalized and not scan:
+        try:
+            return _summarize_indexed(reader)
+        except Exception:  # noqa: BLE001 (a damaged summary: read the chunks instead)
+            reader = MessageReader(path)
+    return _summarize_scan(reader)
+
+
+def _summarize_scan(reader: MessageReader) -> BagInfo:
     per: dict[str, list] = {}  # topic -> [type, count, first, last]
     for m in reader:
         e = per.get(m.topic)
@@ -832,18 +844,73 @@ def summarize(path: str | os.PathLike) -> BagInfo:
             channels.setdefault(topic, meta)
     for topic, typ in channels.items():
         per.setdefault(topic, [typ[0], 0, None, None])
+    comp = set().union(*(s.compression for s in reader.states)) - {'none'}
+    return _bag_info(reader, per, channels, comp, sum(s.chunks for s in reader.states),
+                     reader.states[0].profile if reader.states else '', scanned=True)
+
+
+def _bag_info(reader, per, channels, comp, chunks, profile, scanned) -> BagInfo:
     topics = tuple(
         TopicInfo(t, e[0], e[1], e[2], e[3], channels.get(t, ('', ''))[1])
         for t, e in sorted(per.items()))
     firsts = [t.first_ns for t in topics if t.first_ns is not None]
     lasts = [t.last_ns for t in topics if t.last_ns is not None]
-    comp = set().union(*(s.compression for s in reader.states)) - {'none'}
     return BagInfo(
         path=reader.path, files=tuple(reader.files),
         size_bytes=sum(f.stat().st_size for f in reader.files),
         finalized=reader.finalized, problems=tuple(reader.problems),
-        compression=', '.join(sorted(comp)) or 'none',
-        chunk_count=sum(s.chunks for s in reader.states),
+        compression=', '.join(sorted(comp)) or 'none', chunk_count=chunks,
         message_count=sum(t.message_count for t in topics),
         start_ns=min(firsts) if firsts else None, end_ns=max(lasts) if lasts else None,
-        topics=topics, profile=reader.states[0].profile if reader.states else '')
+        topics=topics, profile=profile, scanned=scanned)
+
+
+def _summarize_indexed(reader: MessageReader) -> BagInfo:
+    """BagInfo from the summary sections; first/last times from the message indexes."""
+    from mcap.reader import make_reader
+    from mcap.records import MessageIndex
+
+    per: dict[str, list] = {}
+    channels: dict[str, tuple[str, str]] = {}
+    comp: set[str] = set()
+    chunks = 0
+    profile = ''
+    for path in reader.files:
+        with open(path, 'rb') as f:
+            mr = make_reader(f)
+            profile = profile or mr.get_header().profile
+            summary = mr.get_summary()
+            if summary is None or summary.statistics is None:
+                raise McapFileError(f'{path}: no summary statistics')
+            counts = summary.statistics.channel_message_counts
+            chunks += len(summary.chunk_indexes)
+            comp.update(ci.compression or 'none' for ci in summary.chunk_indexes)
+            order = sorted(summary.chunk_indexes, key=lambda ci: ci.message_start_time)
+            for cid, ch in summary.channels.items():
+                schema = summary.schemas.get(ch.schema_id)
+                type_name = schema.name if schema is not None else ''
+                channels.setdefault(
+                    ch.topic, (type_name, ch.metadata.get('offered_qos_profiles', '')))
+                n = counts.get(cid, 0)
+                with_ch = [ci for ci in order if cid in ci.message_index_offsets]
+                first = last = None
+                if n and with_ch:
+                    first = min(_index_times(f, with_ch[0].message_index_offsets[cid],
+                                             MessageIndex))
+                    last = max(_index_times(f, with_ch[-1].message_index_offsets[cid],
+                                            MessageIndex))
+                e = per.setdefault(ch.topic, [type_name, 0, first, last])
+                if e[1]:
+                    e[2] = min(x for x in (e[2], first) if x is not None)
+                    e[3] = max(x for x in (e[3], last) if x is not None)
+                e[1] += n
+    return _bag_info(reader, per, channels, comp - {'none'}, chunks, profile, scanned=False)
+
+
+def _index_times(f, offset: int, message_index_cls) -> list[int]:
+    f.seek(offset)
+    opcode, length = struct.unpack('<BQ', f.read(9))
+    if opcode != 0x07:
+        raise McapFileError(f'no message index at byte {offset}')
+    idx = message_index_cls.read(_stream(f.read(length)))
+    return [t for t, _ in idx.records]
