@@ -1,0 +1,514 @@
+"""Validate the finite-difference model against the MSM prediction (paper Sec. 6.3, Fig. 5).
+
+Two checks, both on the critical mode (antisymmetric 1 for the case study):
+
+1. Limit-cycle amplitudes (Fig. 5d). At winds across the paper's range u = 0.55 ... 0.90
+   (U = 26.9 ... 44.0 m/s; for another bridge the same span relative to u* and uc) the
+   FD model (N = 128 intervals by default, dt = 0.01) starts in the mode shape at rest,
+   once above the MSM upper branch a+(u) (at 1.2 a+) and once below it (0.8 a+, or
+   half-way between the unstable branch a- and a+ where that is higher), and runs until
+   settled. The settled FD amplitude is printed beside a+(u) with the relative difference.
+2. The three regimes (Fig. 5a-c): below u* a large start decays to rest; between u* and
+   uc (bistable) a start below a- decays and a start between a- and a+ grows to a+;
+   above uc a small start grows to a+. Each FD history is compared with the MSM
+   amplitude equation (eq. 27) integrated from the same start.
+
+Amplitude: the FD state is projected on the mode shape phi (q = x.phi / phi.phi, q' from
+v likewise); its envelope sqrt(q^2 + (q'/omega)^2) is a for a state a phi cos(omega t).
+Settled: the Hann-weighted mean of that envelope over a window of 10 periods changes by
+less than 1e-5 (relative) from one window to the next, twice in a row; decayed to rest:
+the window mean is below 1e-3 of the start. A run that does neither within 3000
+dimensionless time units (3.3 bridge hours) counts as unsettled (a failure).
+
+The exit code is 1 if any settled FD amplitude differs from the MSM a+ by more than
+0.5 %, if a run does not settle, or if a regime ends in the wrong state. With the
+default dt = 0.01 the FD amplitudes sit about 0.2 % above a+; that offset is the time
+step's (second order: 0.05 % at dt = 0.005), not the MSM's.
+
+With --out DIR it writes fd_vs_msm.csv (the amplitude table), regimes.csv (one row per
+regime run), regime_histories.csv (their time histories, SI) and two PNG plots:
+bifurcation.png (a+ and a- in metres vs U in m/s, stable solid, unstable dashed, with
+the FD points) and regimes.png (modal displacement in metres vs time in seconds).
+
+Examples:
+  bridge-sim validate                       full run, ~15 winds x 2 starts (< 1 minute)
+  bridge-sim validate --out results/        also write the CSV tables and plots
+  bridge-sim validate --quick               3 winds, one start each (a few seconds)
+  bridge-sim validate --n-intervals 256     a finer FD grid
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import BridgeSimError
+
+TOLERANCE = 0.005  # FD vs MSM amplitude, relative
+WINDOW_PERIODS = 10
+SAMPLES_PER_PERIOD = 16
+SETTLE_RTOL = 1e-5
+SETTLE_REPEATS = 2
+REST_FRACTION = 1e-3
+MAX_TIME = 3000.0  # dimensionless (1 bridge hour = 903)
+START_ABOVE = 1.2
+START_BELOW = 0.8
+
+# Fig. 5d spans u = 0.55 ... 0.90; relative to the case study's u* = 0.532 and
+# uc = 0.699 that is u* + 0.107 (uc - u*) ... uc + 1.2 (uc - u*).
+PAPER_WINDS = (0.55, 0.90)
+REL_WINDS = (0.107, 1.2)
+N_WINDS = 15
+QUICK_WINDS = 3
+
+
+class ValidationError(BridgeSimError, ValueError):
+    """The validation cannot be set up for this bridge or these options."""
+
+
+def _positive_int(text):
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected an integer, got {text!r}') from None
+    if not 4 <= n <= 4096:
+        raise argparse.ArgumentTypeError(f'--n-intervals must be in 4 ... 4096, got {n}')
+    return n
+
+
+def _time_step(text):
+    try:
+        dt = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected a number, got {text!r}') from None
+    if not (math.isfinite(dt) and 0 < dt <= 0.1):
+        raise argparse.ArgumentTypeError(f'--dt must be in (0, 0.1] (dimensionless), got {dt}')
+    return dt
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('--config', metavar='FILE', default=None,
+                        help="bridge YAML file (SI units); default: the paper's case study")
+    parser.add_argument('--out', metavar='DIR', default=None,
+                        help='write the CSV tables and PNG plots into DIR (created if needed)')
+    parser.add_argument('--n-intervals', metavar='N', type=_positive_int, default=128,
+                        help='FD subintervals along the span (default 128, as the paper)')
+    parser.add_argument('--dt', metavar='DT', type=_time_step, default=0.01,
+                        help='FD time step, dimensionless (1/Omega units; default 0.01)')
+    parser.add_argument('--quick', action='store_true',
+                        help=f'{QUICK_WINDS} winds, one start each (for tests)')
+
+
+# --- one FD run until settled --------------------------------------------------------------
+@dataclass
+class Run:
+    """One FD run from the mode shape at rest; amplitudes are span fractions."""
+
+    name: str
+    u: float
+    a0: float
+    outcome: str = ''  # 'cycle' | 'rest' | 'unsettled' | 'diverged'
+    amplitude: float = math.nan  # last window mean of the envelope
+    drift: float = math.nan  # relative change over the last window
+    t_end: float = 0.0  # dimensionless
+    wall: float = 0.0  # [s]
+    message: str = ''
+    t: np.ndarray = field(default=None, repr=False)  # sample times (recorded runs)
+    q: np.ndarray = field(default=None, repr=False)  # modal coordinate
+    env: np.ndarray = field(default=None, repr=False)  # its envelope
+    msm_a: np.ndarray = field(default=None, repr=False)  # MSM a(t) from the same start
+
+
+@dataclass
+class Point:
+    """One row of the amplitude table: an FD run at dt and, optionally, at dt/2."""
+
+    run: Run
+    a_plus: float  # MSM upper branch at run.u
+    half: Run | None = None  # same start at dt/2 (full run only)
+
+    @property
+    def rel(self) -> float:
+        return _rel(self.run.amplitude, self.a_plus)
+
+    @property
+    def ok(self) -> bool:
+        return self.run.outcome == 'cycle' and abs(self.rel) <= TOLERANCE
+
+    @property
+    def extrapolated(self) -> float:
+        """Richardson dt -> 0 from dt and dt/2 (second order); NaN without the dt/2 run."""
+        if self.half is None or self.half.outcome != 'cycle':
+            return math.nan
+        return self.half.amplitude + (self.half.amplitude - self.run.amplitude) / 3.0
+
+
+def settle(sim, crit, u: float, a0: float, name: str = '', record: bool = False) -> Run:
+    """Run ``sim`` from ``a0`` times the mode shape at wind u until settled (module doc)."""
+    from .fd import IntegrationError
+    from .msm import AmplitudeIntegrator
+
+    mode = crit.mode
+    run = Run(name, u, a0)
+    dt = sim.dt
+    period = 2 * math.pi / mode.omega
+    stride = max(1, round(period / (SAMPLES_PER_PERIOD * dt)))
+    n_win = max(8, round(WINDOW_PERIODS * period / (stride * dt)))
+    weights = np.hanning(n_win + 2)[1:-1]
+    weights /= weights.sum()
+    phi = mode.on_grid(sim.n_intervals)[1:-1]
+    norm = phi @ phi
+    omega = mode.omega
+    max_windows = math.ceil(MAX_TIME / (n_win * stride * dt))
+
+    sim.set_mode(mode, a0)
+    sim.set_wind(u)
+    amp = AmplitudeIntegrator(crit, a0) if record else None
+    ts, qs, envs, msm = [], [], [], []
+    if record:
+        ts, qs, envs, msm = [0.0], [a0], [a0], [a0]
+    env = np.empty(n_win)
+    means = []
+    calm = 0
+    start = time.perf_counter()
+    try:
+        for _ in range(max_windows):
+            for i in range(n_win):
+                sim.advance(stride)
+                q = (sim.x @ phi) / norm
+                env[i] = math.hypot(q, (sim.v @ phi) / (norm * omega))
+                if record:
+                    ts.append(sim.t)
+                    qs.append(q)
+                    envs.append(env[i])
+                    msm.append(amp.advance(u, stride * dt))
+            m = float(weights @ env)
+            if means:
+                run.drift = abs(m - means[-1]) / m if m > 0 else 0.0
+            means.append(m)
+            run.amplitude = m
+            if m < REST_FRACTION * a0:
+                run.outcome = 'rest'
+                break
+            calm = calm + 1 if run.drift < SETTLE_RTOL else 0
+            if calm >= SETTLE_REPEATS:
+                run.outcome = 'cycle'
+                break
+        else:
+            run.outcome = 'unsettled'
+            run.message = f'not settled after t = {sim.t:g} (drift {run.drift:.2g})'
+    except IntegrationError as exc:
+        run.outcome = 'diverged'
+        run.message = str(exc)
+    run.t_end = sim.t
+    run.wall = time.perf_counter() - start
+    if record:
+        run.t, run.q, run.env, run.msm_a = map(np.asarray, (ts, qs, envs, msm))
+    return run
+
+
+# --- the plan --------------------------------------------------------------------------------
+def sweep_winds(params, crit, quick: bool) -> np.ndarray:
+    """Winds of the amplitude table (dimensionless)."""
+    from .params import BridgeParams
+
+    if params == BridgeParams():
+        lo, hi = PAPER_WINDS
+    elif crit.subcritical:
+        span = crit.uc - crit.u_star
+        lo, hi = crit.u_star + REL_WINDS[0] * span, crit.uc + REL_WINDS[1] * span
+    else:
+        lo, hi = 1.05 * crit.uc, 1.3 * crit.uc
+    return np.linspace(lo, hi, QUICK_WINDS if quick else N_WINDS)
+
+
+def sweep_starts(crit, u: float, quick: bool) -> list[tuple[str, float]]:
+    ap, am = (float(b[0]) for b in crit.branches(u))
+    starts = [(f'{START_ABOVE:.2f} a+', START_ABOVE * ap)]
+    if not quick:
+        below = START_BELOW * ap
+        label = f'{START_BELOW:.2f} a+'
+        if math.isfinite(am) and below < am + 0.5 * (ap - am):
+            below = am + 0.5 * (ap - am)
+            label = f'{below / ap:.2f} a+'
+        starts.append((label, below))
+    return starts
+
+
+def regime_plan(crit) -> list[tuple[str, str, float, float, str]]:
+    """(key, description, u, a0, expected outcome) for Fig. 5a-c."""
+    uc, us = crit.uc, crit.u_star
+    span = uc - us
+    a_big = START_ABOVE * crit.a_plus(1.001 * uc)
+    plan = [('a', 'u < u*: large start', 0.85 * us if crit.subcritical else 0.85 * uc,
+             a_big, 'rest')]
+    if crit.subcritical:
+        ub = 0.5 * (us + uc)
+        ap, am = (float(b[0]) for b in crit.branches(ub))
+        plan.append(('b-small', 'u* < u < uc: start below a-', ub, 0.7 * am, 'rest'))
+        plan.append(('b-large', 'u* < u < uc: start between a- and a+', ub,
+                     am + 0.3 * (ap - am), 'cycle'))
+        uc_run = uc + 0.6 * span
+    else:
+        uc_run = 1.15 * uc
+    plan.append(('c', 'u > uc: small start', uc_run, 0.05 * crit.a_plus(uc_run), 'cycle'))
+    return plan
+
+
+# --- reporting ---------------------------------------------------------------------------------
+def _progress(text: str) -> None:
+    print(text, file=sys.stderr, flush=True)
+
+
+def _rel(fd, msm):
+    return (fd - msm) / msm
+
+
+def main(args) -> int:
+    from .fd import FDSimulation
+    from .msm import critical_mode
+    from .params import load_params
+
+    t_start = time.perf_counter()
+    params = load_params(args.config)
+    crit = critical_mode(params)
+    if not math.isfinite(crit.uc):
+        raise ValidationError(f'b1 = {params.b1:g} >= 0: no mode gallops, nothing to validate')
+    sim = FDSimulation(params, n_intervals=args.n_intervals, dt=args.dt)
+    # the full run repeats the first start of each wind at dt/2 to separate the time
+    # step's error from the MSM's (Richardson extrapolation to dt -> 0)
+    sim_half = None if args.quick else FDSimulation(params, n_intervals=args.n_intervals,
+                                                    dt=args.dt / 2)
+    l, Om = params.span, params.Omega
+    winds = sweep_winds(params, crit, args.quick)
+    plan = [(u, label, a0, i == 0 and sim_half is not None) for u in winds
+            for i, (label, a0) in enumerate(sweep_starts(crit, u, args.quick))]
+    regimes = regime_plan(crit)
+    total = len(plan) + len(regimes)
+
+    _progress(f'validate: {crit.mode.label} mode, u* = {crit.u_star:.4f} '
+              f'({crit.U_star:.2f} m/s), uc = {crit.uc:.4f} ({crit.Uc:.2f} m/s); FD N = '
+              f'{sim.n_intervals}, dt = {sim.dt:g}, backend {sim.backend}; {total} runs')
+    t0 = time.perf_counter()
+    sim.set_mode(crit.mode, 1e-3)
+    sim.advance(2)  # compile (or load) the numba kernel before timing anything
+    _progress(f'  kernel ready in {time.perf_counter() - t0:.1f} s')
+
+    rows, failures = [], []
+    for k, (u, label, a0, refine) in enumerate(plan, 1):
+        point = Point(settle(sim, crit, u, a0, name=label), crit.a_plus(u))
+        run = point.run
+        if refine:
+            point.half = settle(sim_half, crit, u, a0, name=label)
+        rows.append(point)
+        if not point.ok:
+            failures.append(f'u = {u:.4f} from {label}: {run.outcome}, a = '
+                            f'{run.amplitude:.6g} ({100 * point.rel:+.3f} % vs MSM) '
+                            f'{run.message}'.strip())
+        extra = ''
+        if point.half is not None:
+            extra = (f', dt/2: {100 * _rel(point.half.amplitude, point.a_plus):+.3f} %, '
+                     f'dt->0: {100 * _rel(point.extrapolated, point.a_plus):+.3f} %')
+        wall = run.wall + (point.half.wall if point.half is not None else 0.0)
+        _progress(f'[{k:2d}/{total}] u = {u:.4f} ({params.U_from_u(u):5.2f} m/s) from {label}: '
+                  f'{run.outcome} at t = {run.t_end / Om:4.0f} s, a = {run.amplitude:.6f} '
+                  f'({100 * point.rel:+.3f} % vs MSM{extra})  {wall:4.2f} s '
+                  f'(total {time.perf_counter() - t_start:4.1f} s)')
+
+    reg_runs = []
+    for k, (key, desc, u, a0, expected) in enumerate(regimes, len(plan) + 1):
+        run = settle(sim, crit, u, a0, name=key, record=True)
+        target = crit.steady_amplitude(u) if expected == 'cycle' else 0.0
+        ok = run.outcome == expected
+        if ok and expected == 'cycle':
+            ok = abs(_rel(run.amplitude, target)) <= TOLERANCE
+        reg_runs.append((key, desc, expected, target, run, ok))
+        if not ok:
+            failures.append(f'regime {key}: expected {expected}, got {run.outcome} '
+                            f'(a = {run.amplitude:.3g}) {run.message}'.strip())
+        _progress(f'[{k:2d}/{total}] regime {key} u = {u:.4f} ({params.U_from_u(u):5.2f} m/s) '
+                  f'from a0 = {a0 * l:.3f} m: {run.outcome} at t = {run.t_end / Om:6.0f} s '
+                  f'{run.wall:5.2f} s (total {time.perf_counter() - t_start:5.1f} s)')
+
+    print(format_sweep(params, crit, sim, rows))
+    print()
+    print(format_regimes(params, crit, reg_runs))
+    if args.out:
+        written = write_outputs(Path(args.out), params, crit, sim, rows, reg_runs)
+        print()
+        print('wrote ' + ', '.join(str(p) for p in written))
+    print()
+    if failures:
+        print(f'validate: FAIL ({len(failures)} of {total} runs):')
+        for f in failures:
+            print(f'  {f}')
+        return 1
+    worst = max(abs(r.rel) for r in rows)
+    print(f'validate: PASS: {len(rows)} FD amplitudes within {100 * worst:.3f} % of the MSM '
+          f'a+ (tolerance {100 * TOLERANCE:g} %), {len(reg_runs)} regime runs as predicted '
+          f'({time.perf_counter() - t_start:.1f} s)')
+    return 0
+
+
+def format_sweep(params, crit, sim, rows) -> str:
+    l, Om = params.span, params.Omega
+    out = [f'FD settled amplitude vs MSM a+ (Fig. 5d): {crit.mode.label} mode, FD N = '
+           f'{sim.n_intervals}, dt = {sim.dt:g}; tolerance {100 * TOLERANCE:g} %',
+           '      u  U [m/s]  start     MSM a+      FD a       diff  dt->0 diff  a+ [m]  '
+           'FD [m]  settled [s]   drift  ok']
+    for r in rows:
+        run = r.run
+        ex = r.extrapolated
+        ex_txt = f'{100 * _rel(ex, r.a_plus):+8.3f} %' if math.isfinite(ex) else f'{"":>10}'
+        out.append(f'  {run.u:.4f}  {params.U_from_u(run.u):6.2f}  {run.name:<8}'
+                   f'{r.a_plus:>9.6f}{run.amplitude:>10.6f}  {100 * r.rel:+7.3f} %  {ex_txt}'
+                   f'{r.a_plus * l:>8.4f}{run.amplitude * l:>8.4f}{run.t_end / Om:>12.0f}'
+                   f'{run.drift:>9.1e}  {"ok" if r.ok else "FAIL"}')
+    if any(math.isfinite(r.extrapolated) for r in rows):
+        out.append(f'  dt->0: Richardson extrapolation of the runs at dt = {sim.dt:g} and '
+                   f'{sim.dt / 2:g} (the scheme is second order in dt)')
+    return '\n'.join(out)
+
+
+def format_regimes(params, crit, reg_runs) -> str:
+    l, Om = params.span, params.Omega
+    out = ['Regimes (Fig. 5a-c): FD from the mode shape at rest vs the MSM prediction',
+           '  case     u       U [m/s]  regime      a0 [m]  expected  FD       '
+           'final a [m]  MSM [m]  t [s]  ok',
+           ]
+    for key, _, expected, target, run, ok in reg_runs:
+        out.append(f'  {key:<8}{run.u:.4f}  {params.U_from_u(run.u):6.2f}    '
+                   f'{crit.regime(run.u):<10}{run.a0 * l:>8.3f}  {expected:<9} '
+                   f'{run.outcome:<9}{run.amplitude * l:>10.5f}{target * l:>9.4f}'
+                   f'{run.t_end / Om:>7.0f}  {"ok" if ok else "FAIL"}')
+    out.append('  cases: ' + '; '.join(f'{k}: {d}' for k, d, *_ in reg_runs[:2]) + ';')
+    out.append('         ' + '; '.join(f'{k}: {d}' for k, d, *_ in reg_runs[2:]))
+    return '\n'.join(out)
+
+
+# --- files ------------------------------------------------------------------------------------
+def write_outputs(out: Path, params, crit, sim, rows, reg_runs) -> list[Path]:
+    """The CSV tables and the two PNG plots; returns the paths written."""
+    out.mkdir(parents=True, exist_ok=True)
+    l, Om = params.span, params.Omega
+    paths = []
+
+    p = out / 'fd_vs_msm.csv'
+    with p.open('w', newline='') as fh:
+        w = csv.writer(fh)
+        w.writerow(['u', 'U_m_per_s', 'start', 'a0', 'msm_a_plus', 'fd_a', 'rel_diff',
+                    'msm_a_plus_m', 'fd_a_m', 'outcome', 'settled_t_s', 'drift',
+                    'n_intervals', 'dt', 'fd_a_half_dt', 'fd_a_extrapolated',
+                    'rel_diff_extrapolated', 'ok'])
+        for r in rows:
+            run, ap = r.run, r.a_plus
+            half = r.half.amplitude if r.half is not None else math.nan
+            ex = r.extrapolated
+            w.writerow([f'{run.u:.6f}', f'{params.U_from_u(run.u):.4f}', run.name,
+                        f'{run.a0:.8e}', f'{ap:.8e}', f'{run.amplitude:.8e}', f'{r.rel:.6e}',
+                        f'{ap * l:.6f}', f'{run.amplitude * l:.6f}', run.outcome,
+                        f'{run.t_end / Om:.2f}', f'{run.drift:.3e}', sim.n_intervals,
+                        sim.dt, f'{half:.8e}', f'{ex:.8e}', f'{_rel(ex, ap):.6e}',
+                        int(r.ok)])
+    paths.append(p)
+
+    p = out / 'regimes.csv'
+    with p.open('w', newline='') as fh:
+        w = csv.writer(fh)
+        w.writerow(['case', 'description', 'u', 'U_m_per_s', 'msm_regime', 'a0_m',
+                    'expected', 'outcome', 'fd_final_a_m', 'msm_steady_a_m', 'end_t_s', 'ok'])
+        for key, desc, expected, target, run, ok in reg_runs:
+            w.writerow([key, desc, f'{run.u:.6f}', f'{params.U_from_u(run.u):.4f}',
+                        crit.regime(run.u), f'{run.a0 * l:.6f}', expected, run.outcome,
+                        f'{run.amplitude * l:.6f}', f'{target * l:.6f}',
+                        f'{run.t_end / Om:.2f}', int(ok)])
+    paths.append(p)
+
+    p = out / 'regime_histories.csv'
+    with p.open('w', newline='') as fh:
+        w = csv.writer(fh)
+        w.writerow(['case', 't_s', 'q_m', 'fd_envelope_m', 'msm_a_m'])
+        for key, _, _, _, run, _ in reg_runs:
+            for t, q, e, a in zip(run.t / Om, run.q * l, run.env * l, run.msm_a * l):
+                w.writerow([key, f'{t:.3f}', f'{q:.6e}', f'{e:.6e}', f'{a:.6e}'])
+    paths.append(p)
+
+    paths += _plots(out, params, crit, sim, rows, reg_runs)
+    return paths
+
+
+def _plots(out: Path, params, crit, sim, rows, reg_runs) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    l, Om = params.span, params.Omega
+    paths = []
+    u_hi = 1.1 * max(r.run.u for r in rows)
+    u = np.linspace(1e-3, u_hi, 1500)
+    ap, am = crit.branches(u)
+    ap_stable = np.array([crit.rate_slope(a, x) < 0 if np.isfinite(a) else False
+                          for a, x in zip(ap, u)])
+    U = params.U_from_u(u)
+    fig, ax = plt.subplots(figsize=(8, 5), constrained_layout=True)
+    ax.plot(U, np.where(ap_stable, ap * l, np.nan), 'k-', lw=1.6, label='MSM a+ (stable)')
+    ax.plot(U, am * l, 'k--', lw=1.2, label='MSM a- (unstable)')
+    ax.plot(U[u < crit.uc], 0 * U[u < crit.uc], 'k-', lw=1.6)
+    ax.plot(U[u >= crit.uc], 0 * U[u >= crit.uc], 'k--', lw=1.2)
+    above = [r.run for r in rows if r.run.a0 > r.a_plus]
+    below = [r.run for r in rows if r.run.a0 <= r.a_plus]
+    for sel, marker, label in ((above, 'o', 'FD, start above a+'),
+                               (below, 's', 'FD, start below a+')):
+        if sel:
+            ax.plot([params.U_from_u(r.u) for r in sel], [r.amplitude * l for r in sel],
+                    marker, color='tab:red', mfc='none' if marker == 's' else 'tab:red',
+                    ms=6, ls='none', label=label)
+    for x, name in ((crit.U_star, 'U*'), (crit.Uc, 'Uc')):
+        ax.axvline(x, color='0.6', ls=':', lw=1)
+        ax.text(x, ax.get_ylim()[1] * 0.97, f' {name} = {x:.1f} m/s', va='top', fontsize=8,
+                color='0.3')
+    ax.set_xlabel('wind speed U [m/s]')
+    ax.set_ylabel(f'limit-cycle amplitude a [m] ({crit.mode.label})')
+    ax.set_title(f'Bifurcation diagram: MSM vs FD (N = {sim.n_intervals}, dt = {sim.dt:g})')
+    sec = ax.secondary_xaxis('top', functions=(params.u_from_U, params.U_from_u))
+    sec.set_xlabel('dimensionless wind u')
+    ax.legend(loc='center right', fontsize=8)
+    ax.grid(alpha=0.3)
+    p = out / 'bifurcation.png'
+    fig.savefig(p, dpi=120)
+    plt.close(fig)
+    paths.append(p)
+
+    panels = {}
+    for item in reg_runs:
+        panels.setdefault(item[0][0], []).append(item)
+    fig, axes = plt.subplots(len(panels), 1, figsize=(9, 2.8 * len(panels)),
+                             constrained_layout=True, squeeze=False)
+    colours = ['tab:blue', 'tab:red']
+    for ax, (letter, items) in zip(axes[:, 0], sorted(panels.items())):
+        for i, (_, desc, _, _, run, _) in enumerate(items):
+            t = run.t / Om
+            ax.plot(t, run.q * l, color=colours[i % 2], lw=0.5, alpha=0.8,
+                    label=f'FD modal displacement ({desc})')
+            ax.plot(t, run.msm_a * l, 'k-', lw=1.0)
+            ax.plot(t, -run.msm_a * l, 'k-', lw=1.0,
+                    label='MSM amplitude equation (eq. 27)' if i == len(items) - 1 else None)
+        run = items[0][4]
+        ax.set_title(f'({letter}) u = {run.u:.3f} (U = {params.U_from_u(run.u):.1f} m/s): '
+                     f'{crit.regime(run.u)}', fontsize=10)
+        ax.set_ylabel('q [m]')
+        ax.grid(alpha=0.3)
+        ax.legend(loc='upper right', fontsize=7)
+    axes[-1, 0].set_xlabel('time [s]')
+    p = out / 'regimes.png'
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    paths.append(p)
+    return paths

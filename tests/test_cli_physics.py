@@ -1,0 +1,186 @@
+"""The physics commands as a user runs them: ``bridge-sim analyze`` and ``validate``.
+
+Cross-process: the console script installed in the venv, its stdout/stderr and exit
+code. The numbers are checked against the library (to round-off) and against the
+paper's printed values at stated tolerances; where the paper is not consistent with its
+own inputs the test says so and asserts our value.
+"""
+import csv
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from bridge_sim import msm
+from bridge_sim.params import BridgeParams
+
+EXE = Path(sys.prefix) / 'bin' / 'bridge-sim'
+P = BridgeParams()
+
+
+def _run(*args, timeout=120):
+    env = dict(os.environ, OPENBLAS_NUM_THREADS='1')
+    return subprocess.run([str(EXE), *args], capture_output=True, text=True, env=env,
+                          timeout=timeout)
+
+
+def _strict_json(text):
+    def no_constant(name):
+        raise ValueError(f'non-standard JSON constant {name}')
+
+    return json.loads(text, parse_constant=no_constant)
+
+
+@pytest.fixture(scope='module')
+def report():
+    res = _run('analyze', '--json')
+    assert res.returncode == 0, res.stderr
+    return _strict_json(res.stdout)
+
+
+def test_analyze_text_has_table1_and_the_critical_mode():
+    res = _run('analyze')
+    assert res.returncode == 0, res.stderr
+    out = res.stdout
+    for needle in ('Modes (Table 1)', 'antisymmetric 1', 'symmetric 1', 'Critical mode: '
+                   'antisymmetric 1', '34.19', '51.50', 'Quasi-steady check', 'paper',
+                   'Damping calibration'):
+        assert needle in out, needle
+    helptext = _run('analyze', '--help').stdout
+    assert 'Examples:' in helptext and 'critical.Uc_m_per_s' in helptext
+
+
+def test_analyze_json_matches_the_library(report):
+    assert report['schema'] == 'bridge-sim-analyze/1'
+    assert report['is_case_study'] is True
+    assert report['dimensionless'] == pytest.approx(P.dimensionless(), rel=1e-12)
+    crit = msm.critical_mode(P)
+    c = report['critical']
+    assert c['label'] == crit.mode.label == 'antisymmetric 1'
+    assert c['Uc_m_per_s'] == pytest.approx(crit.Uc, rel=1e-12)
+    assert c['U_star_m_per_s'] == pytest.approx(crit.U_star, rel=1e-12)
+    assert c['a_plus_past_uc'] == pytest.approx(crit.a_plus(1.001 * crit.uc), rel=1e-12)
+    assert c['a_plus_past_uc_m'] == pytest.approx(c['a_plus_past_uc'] * P.span, rel=1e-12)
+    lim = report['single_mode_limit']
+    assert lim['next_critical_speed_m_per_s'] == pytest.approx(msm.next_critical_speed(P),
+                                                              rel=1e-12)
+    assert lim['next_label'] == 'symmetric 1'
+    modes = {m['label']: m for m in report['modes']}
+    assert set(modes) == {'antisymmetric 1', 'symmetric 1', 'antisymmetric 2', 'symmetric 2'}
+    for a in msm.analyse_modes(P, 2):
+        m = modes[a.mode.label]
+        assert m['omega'] == pytest.approx(a.omega, rel=1e-12)
+        assert m['omega_rad_per_s'] == pytest.approx(a.omega * P.Omega, rel=1e-12)
+        assert m['uc'] == pytest.approx(a.uc, rel=1e-12)
+        assert m['damping_ratio'] == pytest.approx(a.damping_ratio, rel=1e-12)
+    q = report['quasi_steady']
+    assert q['valid'] == (q['ratio'] >= q['min_ratio'])
+    assert q['shedding_frequency_hz'] == pytest.approx(P.strouhal * crit.Uc / P.width)
+
+
+def test_analyze_json_against_the_paper(report):
+    modes = {m['label']: m for m in report['modes']}
+    a, s = modes['antisymmetric 1'], modes['symmetric 1']
+    # Table 1, printed to 2 decimals (uc) and 1 decimal (damping, %)
+    assert round(a['uc'], 2) == 0.70 and round(s['uc'], 2) == 1.05
+    assert round(100 * a['damping_ratio'], 1) == 1.5
+    assert round(100 * s['damping_ratio'], 1) == 1.3
+    assert a['omega'] == pytest.approx(8.77, rel=2e-3)
+    assert s['omega'] == pytest.approx(15.61, rel=2e-3)
+    # Uc: paper 34.13 / 51.3 m/s; its rounded rho2 and ce move ours by 0.2 % / 0.4 %
+    assert a['Uc_m_per_s'] == pytest.approx(34.13, rel=2.5e-3)
+    assert s['Uc_m_per_s'] == pytest.approx(51.3, rel=5e-3)
+    # omega [rad/s]: the paper's 2.12 is not 8.77 * Omega = 2.20 (its own inputs); we
+    # print omega * Omega and the 3.8 % difference, and trust that
+    assert a['omega_rad_per_s'] == pytest.approx(2.20, abs=0.005)
+    assert s['omega_rad_per_s'] == pytest.approx(3.91, abs=0.015)
+    g = report['dimensionless']
+    for key, paper, rel in (('rho2', 0.023997, 5e-3), ('Lambda2', 1161.79, 2e-3),
+                            ('b1', -0.386264, 1e-3), ('b3', -54.5443, 1e-4),
+                            ('b5', 4978.17, 1e-4), ('eta_b', 0.0011, 5e-3),
+                            # printed to 2 significant digits
+                            ('eta_c', 0.000056, 2e-2),
+                            # 0.223 is the sum of the rounded 0.20 + 0.023; inputs: 0.2263
+                            ('ce', 0.223, 2e-2)):
+        assert g[key] == pytest.approx(paper, rel=rel), key
+    # a+ just past uc: "about 1 % of the span (of the order of 2 m)"
+    assert report['critical']['a_plus_past_uc'] == pytest.approx(0.01, rel=0.02)
+    assert report['critical']['a_plus_past_uc_m'] == pytest.approx(1.95, rel=0.02)
+    # Sec. 6.1: ns = 1.02 Hz at Uc
+    assert report['quasi_steady']['shedding_frequency_hz'] == pytest.approx(1.02, abs=0.01)
+    # the side-by-side rows are what they claim to be
+    rows = {r['key']: r for r in report['paper']}
+    for key in ('rho2', 'Lambda2', 'b1', 'b3', 'b5', 'eta_b', 'eta_c', 'ce',
+                'antisymmetric_1.uc', 'antisymmetric_1.Uc_m_per_s', 'symmetric_1.omega',
+                'antisymmetric_1.omega_rad_per_s', 'quasi_steady.shedding_frequency_hz'):
+        r = rows[key]
+        assert r['rel_diff'] == pytest.approx((r['ours'] - r['paper']) / abs(r['paper']))
+    assert rows['antisymmetric_1.Uc_m_per_s']['paper'] == 34.13
+    assert rows['antisymmetric_1.omega_rad_per_s']['rel_diff'] == pytest.approx(0.038,
+                                                                                abs=0.002)
+    # Appendix A calibration (bridge_sim.calibration) reproduces the paper's coefficients
+    cal = report['calibration']
+    assert round(cal['eta_b'], 4) == 0.0011 and round(cal['ce_b'], 2) == 0.20
+    assert round(cal['eta_c'], 6) == 0.000056 and round(cal['ce_c'], 3) == 0.023
+
+
+@pytest.mark.parametrize('content, needle', [
+    (None, 'cannot read bridge file'),
+    ('bridge:\n  span: 195.0\n  spam: 3.0\n', 'spam'),
+    ('bridge:\n  EbIb: -2.4e9\n', 'EbIb'),
+])
+def test_analyze_bad_config_exits_2_naming_the_problem(tmp_path, content, needle):
+    path = tmp_path / 'bridge.yaml'
+    if content is not None:
+        path.write_text(content)
+    res = _run('analyze', '--config', str(path))
+    assert res.returncode == 2
+    assert needle in res.stderr
+    assert str(path) in res.stderr
+    assert 'Traceback' not in res.stderr
+    assert res.stdout == ''
+
+
+def test_validate_quick_writes_tables_and_plots_that_agree(tmp_path):
+    res = _run('validate', '--quick', '--out', str(tmp_path))
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert 'validate: PASS' in res.stdout
+    assert '[ 1/' in res.stderr  # one progress line per run
+    for name in ('fd_vs_msm.csv', 'regimes.csv', 'regime_histories.csv'):
+        assert (tmp_path / name).stat().st_size > 0
+    for name in ('bifurcation.png', 'regimes.png'):
+        data = (tmp_path / name).read_bytes()
+        assert data[:8] == b'\x89PNG\r\n\x1a\n' and len(data) > 10_000
+    crit = msm.critical_mode(P)
+    with (tmp_path / 'fd_vs_msm.csv').open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) >= 3
+    us = sorted(float(r['u']) for r in rows)
+    assert us[0] == pytest.approx(0.55) and us[-1] == pytest.approx(0.90)  # Fig. 5d range
+    for r in rows:
+        u = float(r['u'])
+        a_plus = crit.a_plus(u)
+        assert float(r['msm_a_plus']) == pytest.approx(a_plus, rel=1e-8)
+        assert float(r['fd_a']) == pytest.approx(a_plus, rel=5e-3)
+        assert float(r['fd_a_m']) == pytest.approx(float(r['fd_a']) * P.span, rel=1e-5)
+        assert r['outcome'] == 'cycle' and r['ok'] == '1'
+    with (tmp_path / 'regimes.csv').open() as fh:
+        regimes = {r['case']: r for r in csv.DictReader(fh)}
+    assert set(regimes) == {'a', 'b-small', 'b-large', 'c'}
+    assert [regimes[k]['msm_regime'] for k in ('a', 'b-small', 'c')] == [
+        'stable', 'bistable', 'galloping']
+    for r in regimes.values():
+        assert r['outcome'] == r['expected'], r
+        if r['expected'] == 'cycle':
+            assert float(r['fd_final_a_m']) == pytest.approx(float(r['msm_steady_a_m']),
+                                                             rel=5e-3)
+        else:
+            assert float(r['fd_final_a_m']) < 1e-2 * float(r['a0_m'])
+    with (tmp_path / 'regime_histories.csv').open() as fh:
+        hist = list(csv.DictReader(fh))
+    assert {h['case'] for h in hist} == set(regimes)
+    assert all(math.isfinite(float(h['q_m'])) for h in hist[:: max(1, len(hist) // 500)])
