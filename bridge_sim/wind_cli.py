@@ -119,84 +119,107 @@ def main(args) -> int:
     return publish(prof, length, args)
 
 
-def publish(prof, length: float, args, context=None) -> int:
+class WindPublisher:
+    """A node publishing ``prof`` on wind/speed at ``rate`` Hz (wall clock), in profile
+    time from the wall clock x ``time_scale`` or from /clock (``follow_clock``).
+    ``done`` turns true after ``length`` profile seconds unless ``loop``."""
+
+    def __init__(self, prof, length: float, *, context=None, namespace: str = '/',
+                 rate: float = 10.0, time_scale: float = 1.0, follow_clock: bool = False,
+                 loop: bool = False, quiet: bool = False):
+        from rclpy.clock import Clock, ClockType
+        from rclpy.node import Node
+        from rosgraph_msgs.msg import Clock as ClockMsg
+        from std_msgs.msg import Float64
+
+        from . import topics
+
+        self.prof, self.length, self.loop, self.quiet = prof, length, loop, quiet
+        self.time_scale, self.follow_clock = time_scale, follow_clock
+        self.node = Node('bridge_wind', namespace=namespace, context=context)
+        self.pub = self.node.create_publisher(Float64, topics.WIND, 10)
+        self._Float64 = Float64
+        self.t0 = self.clock0 = self.clock = None
+        self.done = False
+        self.sent = 0
+        self.last_t = 0.0
+        self._last_print = 0.0
+        if follow_clock:
+            self.node.create_subscription(ClockMsg, topics.CLOCK, self._on_clock, 10)
+        self.timer = self.node.create_timer(1.0 / rate, self._tick,
+                                            clock=Clock(clock_type=ClockType.STEADY_TIME),
+                                            autostart=False)
+
+    def start(self):
+        self.timer.reset()
+
+    def _on_clock(self, msg):
+        from msgs_adapter.ros_msgs import ns_from_time
+
+        ns = ns_from_time(msg.clock)
+        if self.clock0 is None:
+            self.clock0 = ns
+        self.clock = ns
+
+    def profile_time(self, now: float):
+        if self.follow_clock:
+            return None if self.clock is None else (self.clock - self.clock0) * 1e-9
+        if self.t0 is None:
+            self.t0 = now
+        return (now - self.t0) * self.time_scale
+
+    def _tick(self):
+        now = time.monotonic()
+        t = self.profile_time(now)
+        if t is None or self.done:
+            return
+        if math.isfinite(self.length) and t > self.length:
+            if self.loop:
+                t = math.fmod(t, self.length)
+            else:
+                t = self.length
+                self.done = True
+        U = self.prof(t)
+        self.pub.publish(self._Float64(data=float(U)))
+        self.sent += 1
+        self.last_t = t
+        if not self.quiet and (now - self._last_print >= 5.0 or self.done):
+            self._last_print = now
+            total = f'/{self.length:.0f}' if math.isfinite(self.length) else ''
+            print(f'[wind] t = {t:8.1f}{total} s  U = {U:6.2f} m/s  ({self.prof.name}, '
+                  f'{self.sent} msgs)', flush=True)
+
+
+def publish(prof, length: float, args) -> int:
     """Publish ``prof`` until ``length`` profile seconds (or forever), then exit."""
     import rclpy
-    from rclpy.clock import Clock, ClockType
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    from rclpy.node import Node
-    from rosgraph_msgs.msg import Clock as ClockMsg
-    from std_msgs.msg import Float64
-
-    from msgs_adapter.ros_msgs import ns_from_time
 
     from . import topics
 
-    own = context is None
-    if own:
-        rclpy.init(args=['bridge-sim-wind'] + list(getattr(args, 'ros_args', []) or []))
-    node = Node('bridge_wind', namespace=args.namespace, context=context)
-    pub = node.create_publisher(Float64, topics.WIND, 10)
-    state = {'t0': None, 'clock0': None, 'clock': None, 'done': False, 'sent': 0,
-             'last_print': 0.0}
-    if args.follow_clock:
-        def on_clock(msg):
-            ns = ns_from_time(msg.clock)
-            if state['clock0'] is None:
-                state['clock0'] = ns
-            state['clock'] = ns
-
-        node.create_subscription(ClockMsg, topics.CLOCK, on_clock, 10)
-
-    def profile_time(now):
-        if args.follow_clock:
-            if state['clock'] is None:
-                return None
-            return (state['clock'] - state['clock0']) * 1e-9
-        if state['t0'] is None:
-            state['t0'] = now
-        return (now - state['t0']) * args.time_scale
-
-    def tick():
-        now = time.monotonic()
-        t = profile_time(now)
-        if t is None:
-            return
-        if math.isfinite(length) and t > length:
-            if args.loop:
-                t = math.fmod(t, length)
-            else:
-                t = length
-                state['done'] = True
-        U = prof(t)
-        pub.publish(Float64(data=float(U)))
-        state['sent'] += 1
-        if not args.quiet and (now - state['last_print'] >= 5.0 or state['done']):
-            state['last_print'] = now
-            total = f'/{length:.0f}' if math.isfinite(length) else ''
-            print(f'[wind] t = {t:8.1f}{total} s  U = {U:6.2f} m/s  ({prof.name}, '
-                  f'{state["sent"]} msgs)', flush=True)
-
-    # wait (up to 5 s) for the bridge to subscribe so the first messages are not lost
-    ex = SingleThreadedExecutor(context=context)
-    ex.add_node(node)
-    deadline = time.monotonic() + 5.0
-    while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
-        ex.spin_once(timeout_sec=0.05)
-    if pub.get_subscription_count() == 0 and not args.quiet:
-        print(f'[wind] no subscriber on {node.resolve_topic_name(topics.WIND)} yet; '
-              'publishing anyway (is the bridge node running, same ROS_DOMAIN_ID?)',
-              flush=True)
-    node.create_timer(1.0 / args.rate, tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+    rclpy.init(args=['bridge-sim-wind'] + list(getattr(args, 'ros_args', []) or []))
+    wp = WindPublisher(prof, length, namespace=args.namespace, rate=args.rate,
+                       time_scale=args.time_scale, follow_clock=args.follow_clock,
+                       loop=args.loop, quiet=args.quiet)
+    ex = SingleThreadedExecutor()
+    ex.add_node(wp.node)
     try:
-        while not state['done']:
+        # wait (up to 5 s) for the bridge to subscribe so the first messages are not lost
+        deadline = time.monotonic() + 5.0
+        while wp.pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.05)
+        if wp.pub.get_subscription_count() == 0 and not args.quiet:
+            print(f'[wind] no subscriber on {wp.node.resolve_topic_name(topics.WIND)} yet; '
+                  'publishing anyway (is the bridge node running, same ROS_DOMAIN_ID?)',
+                  flush=True)
+        wp.start()
+        while not wp.done:
             ex.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        node.destroy_node()
-        if own:
-            rclpy.try_shutdown()
+        wp.node.destroy_node()
+        rclpy.try_shutdown()
     return 0
 
 
