@@ -15,6 +15,7 @@ examples:
 """
 from __future__ import annotations
 
+import itertools
 import threading
 import time
 from dataclasses import dataclass, field
@@ -224,14 +225,18 @@ class Replayer:
         from msgs_adapter.ros_msgs import clock_msg
 
         scale = 1e-9 / self.rate
-        wall0 = time.monotonic()
-        self._next_tick = wall0
         self._recorded_now_ns = self.t0_ns
         reader = read_messages(self.path, topics=list(self.publishers))
         try:
-            for m in reader:
-                if m.log_time_ns < self.t0_ns:
-                    continue
+            # the first message in hand (file opened, first chunk decompressed) before the
+            # clock starts, or the first message would be late by that
+            messages = (m for m in reader if m.log_time_ns >= self.t0_ns)
+            first = next(messages, None)
+            if first is None:
+                return
+            wall0 = time.monotonic()
+            self._next_tick = wall0
+            for m in itertools.chain([first], messages):
                 target = wall0 + (m.log_time_ns - self.t0_ns) * scale
                 # wait, publishing /clock ticks that fall due meanwhile
                 while True:
