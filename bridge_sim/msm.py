@@ -26,8 +26,11 @@ from .modes import Mode, natural_modes
 from .params import BridgeParams
 
 # Quasi-steady aerodynamics needs vortex shedding well above the structural frequency
-# (Sec. 6.1: "ns >> n0"); the paper's case has ns/n0 = 3.1 at Uc and calls it valid.
-QUASI_STEADY_MIN_RATIO = 3.0
+# (Sec. 6.1: "ns >> n0"). The paper calls its ns/n0 = 1.02/0.33 = 3.1 at Uc valid; with
+# n0 from omega~ Omega (0.350 Hz, not its 0.33) the same case gives 2.93. We flag ratios
+# below 2.5 as outside the theory's validity (equivalently a reduced velocity
+# U / (n0 b) below 2.5 / St = 42 for St = 0.06).
+QUASI_STEADY_MIN_RATIO = 2.5
 
 REGIMES = ('stable', 'bistable', 'galloping')
 
