@@ -233,3 +233,16 @@ def test_processes_run_wind_flood_and_sigterm(subprocess_env, ros_context):
         wind.communicate(timeout=20)
     assert node.returncode == 0, out_node
     assert 'Traceback' not in out_node
+
+
+def test_params_file_loads(ros_context, tmp_path):
+    from bridge_sim.node import make_node
+
+    f = tmp_path / 'p.yaml'
+    f.write_text((Path(__file__).parent.parent / 'bridge_sim' / 'config' / 'params.yaml')
+                 .read_text().replace('publish_rate: 50.0', 'publish_rate: 25.0')
+                 .replace('initial_wind_speed: 0.0', 'initial_wind_speed: 31.5'))
+    node = make_node(ros_context, cli_args=['--ros-args', '--params-file', str(f)])
+    assert node.rate == 25.0 and node.rt.wind == 31.5
+    assert node.rt.msm.regime(node.rt.sim.u) == 'bistable'
+    node.close()
