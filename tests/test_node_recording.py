@@ -1,0 +1,74 @@
+"""In-process recording by the node (parameter record_path): every published message
+is in the bag, equal, in order, with the right stamps, and readable by mcap's reader."""
+import numpy as np
+import pytest
+
+from conftest import spin_until
+
+pytestmark = pytest.mark.ros
+
+
+def test_node_records_what_it_publishes(ros_context, tmp_path):
+    from mcap.reader import make_reader
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import PointCloud2
+    from std_msgs.msg import Float64, Float64MultiArray
+
+    from bridge_sim.node import make_node
+    from msgs_adapter.mcap_io import read_messages
+    from msgs_adapter.ros_msgs import displacement_from_msg, ns_from_time
+
+    bag = tmp_path / 'run'
+    node = make_node(ros_context, parameter_overrides=[
+        Parameter('record_path', value=str(bag)),
+        Parameter('real_time_factor', value=200.0),
+        Parameter('initial_wind_speed', value=39.0),
+        Parameter('publish_clock', value=True)])
+    lis = Node('listener', context=ros_context)
+    got = {'disp': [], 'amp': [], 'pts': []}
+    lis.create_subscription(Float64MultiArray, 'deck/displacement',
+                            lambda m: got['disp'].append(displacement_from_msg(m).copy()), 50)
+    lis.create_subscription(Float64, 'deck/modal_amplitude',
+                            lambda m: got['amp'].append(m.data), 50)
+    lis.create_subscription(PointCloud2, 'deck/points',
+                            lambda m: got['pts'].append(ns_from_time(m.header.stamp)), 50)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(node)
+    ex.add_node(lis)
+    assert spin_until(ex, lambda: len(got['amp']) > 60, timeout=20)
+    node.timer.cancel()  # stop publishing, then let the last messages arrive
+    spin_until(ex, lambda: False, timeout=0.3)
+    start_ns = node.start_ns
+    node.close()
+    node.destroy_node()
+
+    rec = {}
+    for m in read_messages(bag):
+        rec.setdefault(m.topic, []).append(m)
+    amp = [m.decode().data for m in rec['/deck/modal_amplitude']]
+    disp = [displacement_from_msg(m.decode()) for m in rec['/deck/displacement']]
+    pts = [ns_from_time(m.decode().header.stamp) for m in rec['/deck/points']]
+    clock = [ns_from_time(m.decode().clock) for m in rec['/clock']]
+    # The listener may miss the first messages (before DDS matched it); what it got is
+    # a contiguous run of what was recorded, bit for bit, in the same order.
+    k = amp.index(got['amp'][0])
+    assert amp[k:k + len(got['amp'])] == got['amp']
+    for a, b in zip(disp[k:], got['disp']):
+        np.testing.assert_array_equal(a, b)
+    assert pts[k:k + len(got['pts'])] == got['pts']
+    # stamps: epoch-anchored simulation time, strictly increasing, equal to /clock
+    assert pts == clock
+    assert np.all(np.diff(pts) > 0)
+    assert pts[0] >= start_ns and 1.6e18 < pts[0] < 4.1e18
+    log_times = [m.log_time_ns for m in rec['/deck/points']]
+    assert np.all(np.diff(log_times) >= 0)
+    assert '/diagnostics' in rec and '/msm/amplitude' in rec and '/msm/steady_amplitude' in rec
+
+    # mcap's own reader agrees on the counts
+    with open(next(bag.glob('*.mcap')), 'rb') as f:
+        summary = make_reader(f).get_summary()
+    by_topic = {summary.channels[c].topic: n
+                for c, n in summary.statistics.channel_message_counts.items()}
+    assert by_topic['/deck/points'] == len(pts)
