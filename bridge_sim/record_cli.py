@@ -199,9 +199,9 @@ def main(args) -> int:
     writer = BagWriter(out, compression=args.compression)  # refuses to overwrite, before ROS
     print(f'recording to {out}', flush=True)
     t0 = time.monotonic()
-    rclpy.init(args=['bridge-sim-record', *getattr(args, 'ros_args', [])])
     node = recorder = None
     try:
+        rclpy.init(args=['bridge-sim-record', *getattr(args, 'ros_args', [])])
         node = rclpy.create_node('bridge_recorder')
         recorder = Recorder(
             node, writer, topics=args.topics, all_topics=args.all_topics,

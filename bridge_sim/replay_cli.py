@@ -294,9 +294,9 @@ def main(args) -> int:
 
     if not args.rate > 0:
         raise ReplayError(f'--rate must be > 0, got {args.rate}')
-    rclpy.init(args=['bridge-sim-replay', *getattr(args, 'ros_args', [])])
     node = replayer = None
     try:
+        rclpy.init(args=['bridge-sim-replay', *getattr(args, 'ros_args', [])])
         node = rclpy.create_node('bridge_replay')
 
         def progress(r: Replayer) -> None:
@@ -314,6 +314,8 @@ def main(args) -> int:
         print(f'replaying {args.file}: {replayer.span_s:.1f} s recorded at rate {args.rate:g}'
               f'{" (looping)" if args.loop else ""} on {names}'
               f'{" + /clock" if args.clock else ""}', flush=True)
+        for problem in replayer.info.problems:
+            print(f'  note: {problem}', flush=True)
         if replayer.skipped_clock:
             print('  the recorded /clock is not replayed: --clock publishes it', flush=True)
         if not replayer.wait_for_subscribers(args.wait):

@@ -1,0 +1,285 @@
+"""Recorder benchmark: messages sent vs recorded at 1 kHz, and bag size per hour.
+
+Part 1 (in process, no DDS): the bag size of one hour at the node's default rates
+(publish_rate 50 Hz: deck/displacement 129 doubles, deck/points 129 xyz float32, four
+Float64 topics, /clock at 50 Hz; /diagnostics at 1 Hz), extrapolated from 60 s of
+realistic (galloping-deck) messages written with BagWriter.
+
+Part 2 (three processes over DDS, loopback only): a publisher process sends
+deck/displacement (Float64MultiArray, 129 doubles) at --rate (1 kHz) and the four scalar
+topics at --scalar-rate (default: also 1 kHz), a real 'bridge-sim record' process records
+them; after --seconds the recorder is stopped with SIGINT and the bag is read back:
+sent vs recorded per topic (zero lost is the target), recorder CPU, bytes per hour.
+
+    ./run.sh python benchmarks/bench_recorder.py               # 60 s
+    ./run.sh python benchmarks/bench_recorder.py --seconds 10 --scalar-rate 50
+
+Runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and OPENBLAS_NUM_THREADS=1 (set here for
+every process), on a ROS domain of its own (ROS_DOMAIN_ID, default 150 + pid % 50).
+"""
+from __future__ import annotations
+
+import os
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ['OPENBLAS_NUM_THREADS'] = '1'
+os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import shutil  # noqa: E402
+import signal  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+import threading  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+SCALARS = ('wind/speed', 'deck/modal_amplitude', 'msm/amplitude', 'msm/steady_amplitude')
+N_NODES = 129
+HOUR = 3600.0
+
+
+def deck_shape(k: int, rate_hz: float, x: np.ndarray) -> np.ndarray:
+    """A galloping deck [m]: first two modes with slowly growing amplitude."""
+    t = k / rate_hz
+    span = x[-1]
+    a1 = 0.4 * (1 - np.exp(-t / 30.0))
+    return (a1 * np.sin(np.pi * x / span) * np.sin(2 * np.pi * 0.17 * t)
+            + 0.05 * a1 * np.sin(2 * np.pi * x / span) * np.sin(2 * np.pi * 0.31 * t))
+
+
+# --------------------------------------------------------------------------------------------
+# Part 1: bag size at the node's default rates
+# --------------------------------------------------------------------------------------------
+
+def size_at_default_rates(workdir: Path, seconds: float = 60.0) -> dict:
+    from rclpy.serialization import serialize_message
+
+    from bridge_sim import topics
+    from msgs_adapter import ros_msgs as rm
+    from msgs_adapter.mcap_io import BagWriter
+
+    rate = 50.0
+    x = np.linspace(0.0, 1000.0, N_NODES)
+    t0 = time.time_ns()
+    raw = 0
+    path = workdir / 'default_rates'
+    ticks = int(seconds * rate)
+    with BagWriter(path) as bag:
+        def put(topic, msg, t):
+            nonlocal raw
+            data = serialize_message(msg)
+            raw += len(data)
+            bag.write(topics.resolve(topic), topics.TYPES[topic], data, t)
+
+        for k in range(ticks):
+            t = t0 + int(k * 1e9 / rate)
+            z = deck_shape(k, rate, x)
+            put(topics.DISPLACEMENT, rm.displacement_msg(z), t)
+            put(topics.POINTS, rm.points_msg(x, z, t, 'deck'), t)
+            put(topics.MODAL_AMPLITUDE, rm.float64(float(np.abs(z).max())), t)
+            put(topics.MSM_AMPLITUDE, rm.float64(0.39 + 1e-4 * k), t)
+            put(topics.MSM_STEADY, rm.float64(0.4), t)
+            put(topics.WIND, rm.float64(36.0), t)
+            put(topics.CLOCK, rm.clock_msg(t), t)
+            if k % int(rate) == 0:
+                values = {'regime': 'galloping', 'wind_speed_m_s': 36.0,
+                          'amplitude_m': float(np.abs(z).max()), 'msm_amplitude_m': 0.39,
+                          'steady_amplitude_m': 0.4, 'real_time_factor': 1.0,
+                          'achieved_rtf': 0.998, 'sim_time_s': k / rate, 'steps': 40 * k,
+                          'overruns': 0, 'uc1_m_s': 23.1, 'uc2_m_s': 61.7}
+                put(topics.DIAGNOSTICS, rm.diagnostics_msg(
+                    t, 'bridge_sim: /bridge', '/bridge', 'ok', 'galloping at 36.00 m/s',
+                    values), t)
+    size = (path / f'{path.name}_0.mcap').stat().st_size
+    return {'seconds': seconds, 'file_bytes': size, 'cdr_bytes': raw,
+            'file_bytes_per_hour': size * HOUR / seconds,
+            'cdr_bytes_per_hour': raw * HOUR / seconds}
+
+
+# --------------------------------------------------------------------------------------------
+# Part 2: publisher process
+# --------------------------------------------------------------------------------------------
+
+def publisher_main(args) -> int:
+    """Publish until --seconds have passed after every topic has a subscriber."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import Float64, Float64MultiArray
+
+    from msgs_adapter import ros_msgs as rm
+
+    rclpy.init()
+    node = rclpy.create_node('bench_publisher')
+    disp = node.create_publisher(Float64MultiArray, 'deck/displacement', 10)
+    scal = {t: node.create_publisher(Float64, t, 10) for t in SCALARS}
+    pubs = [disp, *scal.values()]
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    deadline = time.monotonic() + 60
+    while not all(p.get_subscription_count() > 0 for p in pubs):
+        ex.spin_once(timeout_sec=0.05)
+        if time.monotonic() > deadline:
+            print(json.dumps({'error': 'no recorder subscribed within 60 s'}), flush=True)
+            return 1
+    x = np.linspace(0.0, 1000.0, N_NODES)
+    shapes = [deck_shape(k, 50.0, x) for k in range(500)]  # precomputed: cost is DDS only
+    every = max(1, int(round(args.rate / args.scalar_rate)))
+    sent = {'/deck/displacement': 0, **{'/' + t: 0 for t in SCALARS}}
+    state = {'k': 0, 'done': False}
+    t_start = time.monotonic()
+    next_progress = t_start + 5.0
+
+    def tick():
+        k = state['k']
+        disp.publish(rm.displacement_msg(shapes[k % len(shapes)]))
+        sent['/deck/displacement'] += 1
+        if k % every == 0:
+            for t, p in scal.items():
+                p.publish(Float64(data=float(k)))
+                sent['/' + t] += 1
+        state['k'] = k + 1
+
+    timer = node.create_timer(1.0 / args.rate, tick)
+    while True:
+        ex.spin_once(timeout_sec=0.01)
+        now = time.monotonic()
+        if now >= next_progress:
+            next_progress += 5.0
+            print(json.dumps({'progress_s': round(now - t_start, 1),
+                              'sent': sum(sent.values())}), flush=True)
+        if now - t_start >= args.seconds:
+            break
+    timer.cancel()
+    elapsed = time.monotonic() - t_start
+    # keep the publishers alive while the recorder drains (reliable QoS resends)
+    end = time.monotonic() + 1.0
+    while time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.05)
+    print(json.dumps({'sent': sent, 'elapsed_s': elapsed,
+                      'deck_rate_hz': sent['/deck/displacement'] / elapsed}), flush=True)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
+
+
+def cpu_seconds(pid: int) -> float:
+    """utime + stime of a live process [s] (Linux /proc)."""
+    try:
+        fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+    except (OSError, IndexError, ValueError):
+        return float('nan')
+
+
+def live_benchmark(args, workdir: Path) -> dict:
+    from msgs_adapter.mcap_io import read_messages, summarize
+
+    bag = workdir / 'live'
+    env = dict(os.environ)
+    rec = subprocess.Popen(['bridge-sim', 'record', '-o', str(bag), '--progress', '5'],
+                           env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                           text=True)
+    rec_lines: list[str] = []
+
+    def echo_recorder():
+        for line in rec.stdout:
+            rec_lines.append(line)
+            print(f'  [recorder] {line.rstrip()}', flush=True)
+
+    reader_thread = threading.Thread(target=echo_recorder, daemon=True)
+    reader_thread.start()
+    pub = subprocess.Popen(
+        [sys.executable, __file__, '--publisher', '--seconds', str(args.seconds),
+         '--rate', str(args.rate), '--scalar-rate', str(args.scalar_rate)],
+        env=env, stdout=subprocess.PIPE, text=True)
+    result = None
+    cpu0 = t0 = None  # from the first progress line: recorder started and subscribed
+    for line in pub.stdout:
+        msg = json.loads(line)
+        if 'progress_s' in msg:
+            if cpu0 is None:
+                cpu0, t0 = cpu_seconds(rec.pid), time.monotonic()
+            print(f'  [publisher] {msg["progress_s"]:5.1f} s: sent {msg["sent"]}', flush=True)
+        else:
+            result = msg
+            if cpu0 is not None:
+                rec_cpu, wall = cpu_seconds(rec.pid) - cpu0, time.monotonic() - t0
+    pub.wait()
+    if cpu0 is None:
+        rec_cpu, wall = float('nan'), 1.0
+    rec.send_signal(signal.SIGINT)
+    rec.wait(60)
+    reader_thread.join(5)
+    if not result or 'sent' not in result:
+        raise SystemExit(f'publisher failed: {result}')
+    got: dict[str, int] = {}
+    for m in read_messages(bag):
+        got[m.topic] = got.get(m.topic, 0) + 1
+    info = summarize(bag)
+    size = sum(f.stat().st_size for f in info.files)
+    return {'sent': result['sent'], 'recorded': got, 'elapsed_s': result['elapsed_s'],
+            'deck_rate_hz': result['deck_rate_hz'], 'file_bytes': size,
+            'file_bytes_per_hour': size * HOUR / result['elapsed_s'],
+            'recorder_cpu_s': rec_cpu, 'wall_s': wall, 'finalized': info.finalized}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--seconds', type=float, default=60.0, help='publishing time [s]')
+    parser.add_argument('--rate', type=float, default=1000.0,
+                        help='deck/displacement rate [Hz] (default 1000)')
+    parser.add_argument('--scalar-rate', type=float, default=1000.0,
+                        help='rate of the four Float64 topics [Hz] (default 1000)')
+    parser.add_argument('--keep', metavar='DIR', help='keep the bags in DIR')
+    parser.add_argument('--publisher', action='store_true', help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.publisher:
+        return publisher_main(args)
+
+    print(f'bench_recorder: OPENBLAS_NUM_THREADS={os.environ["OPENBLAS_NUM_THREADS"]}, '
+          f'ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"]}, '
+          f'ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}, {os.cpu_count()} CPUs', flush=True)
+    workdir = Path(tempfile.mkdtemp(prefix='bench_recorder_'))
+    try:
+        print('part 1: bag size at the node defaults (50 Hz deck topics, 1 Hz diagnostics)',
+              flush=True)
+        d = size_at_default_rates(workdir)
+        print(f'  {d["file_bytes"] / 1e6:.2f} MB for {d["seconds"]:.0f} s -> '
+              f'{d["file_bytes_per_hour"] / 1e6:.0f} MB per hour in the bag (zstd chunks); '
+              f'{d["cdr_bytes_per_hour"] / 1e6:.0f} MB per hour of raw CDR', flush=True)
+
+        print(f'part 2: publisher {args.rate:g} Hz deck/displacement + 4 x {args.scalar_rate:g}'
+              f' Hz Float64 for {args.seconds:g} s -> bridge-sim record', flush=True)
+        r = live_benchmark(args, workdir)
+        total_sent = sum(r['sent'].values())
+        total_got = sum(r['recorded'].get(t, 0) for t in r['sent'])
+        print(f'  {"topic":<24} {"sent":>8} {"recorded":>9} {"lost":>6}')
+        for t, n in r['sent'].items():
+            g = r['recorded'].get(t, 0)
+            print(f'  {t:<24} {n:>8} {g:>9} {n - g:>6}')
+        print(f'  {"total":<24} {total_sent:>8} {total_got:>9} {total_sent - total_got:>6}')
+        print(f'  publisher achieved {r["deck_rate_hz"]:.1f} Hz deck rate over '
+              f'{r["elapsed_s"]:.1f} s; recorder CPU {r["recorder_cpu_s"]:.1f} s in '
+              f'{r["wall_s"]:.1f} s wall ({100 * r["recorder_cpu_s"] / r["wall_s"]:.0f} % '
+              f'of a core); bag finalised: {r["finalized"]}')
+        print(f'  bag {r["file_bytes"] / 1e6:.1f} MB -> '
+              f'{r["file_bytes_per_hour"] / 1e9:.2f} GB per hour at these rates', flush=True)
+        if args.keep:
+            dst = Path(args.keep)
+            dst.mkdir(parents=True, exist_ok=True)
+            for p in workdir.iterdir():
+                shutil.move(str(p), dst / p.name)
+            print(f'  bags kept in {dst}')
+        return 0 if total_sent == total_got else 1
+    finally:
+        shutil.rmtree(workdir, ignore_errors=True)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
