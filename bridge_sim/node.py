@@ -246,9 +246,10 @@ def make_node(context=None, node_name: str = 'bridge_sim', namespace: str | None
                 (topics.DISPLACEMENT, rm.displacement_msg(frame.z_m)),
                 (topics.POINTS, rm.points_msg(frame.x_m, frame.z_m, stamp, self.frame_id)),
                 (topics.MODAL_AMPLITUDE, rm.float64(frame.modal_amplitude_m)),
-                (topics.MSM_AMPLITUDE, rm.float64(frame.msm_amplitude_m)),
-                (topics.MSM_STEADY, rm.float64(frame.steady_amplitude_m)),
             ]
+            if frame.regime != BEYOND:  # past the next mode's Uc the MSM does not apply
+                out += [(topics.MSM_AMPLITUDE, rm.float64(frame.msm_amplitude_m)),
+                        (topics.MSM_STEADY, rm.float64(frame.steady_amplitude_m))]
             if self.publish_clock:
                 out.append((topics.CLOCK, rm.clock_msg(stamp)))
             for topic, msg in out:
@@ -265,7 +266,8 @@ def make_node(context=None, node_name: str = 'bridge_sim', namespace: str | None
                     self.get_logger().warning(
                         f"wind {frame.wind_speed:.1f} m/s is past the next mode's critical "
                         f'speed {self.rt.next_uc:.1f} m/s: the single-mode MSM prediction '
-                        'no longer describes the FD model (several modes gallop)')
+                        'no longer describes the FD model (several modes gallop): msm/* '
+                        'topics pause until the wind drops below it')
                 self._last_regime = regime
                 self._publish_diagnostics(now)
             elif now - self._last_diag >= 1.0:

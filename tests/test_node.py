@@ -247,3 +247,17 @@ def test_params_file_loads(ros_context, tmp_path):
     assert node.rate == 25.0 and node.rt.wind == 31.5
     assert node.rt.msm.regime(node.rt.sim.u) == 'bistable'
     node.close()
+
+
+def test_beyond_single_mode_theory_stops_the_prediction(ros_context):
+    # 55 m/s is past the symmetric modes' Uc (51.5 and 54.2 m/s): the one-mode MSM no
+    # longer describes the FD model, so msm/* pause and the node says why
+    node, lis, ex = make(ros_context, real_time_factor=50.0, initial_wind_speed=55.0)
+    assert spin_until(ex, lambda: len(lis.data['modal']) > 10, timeout=10)
+    assert lis.data['msm'] == [] and lis.data['steady'] == []
+    assert spin_until(ex, lambda: lis.data['diag'], timeout=5)
+    d = lis.last_diag()
+    assert d['regime'] == 'beyond single-mode theory' and d['level'] == 1
+    lis.send_wind(39.0)
+    assert spin_until(ex, lambda: lis.data['msm'], timeout=5)
+    node.close()
