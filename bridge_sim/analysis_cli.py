@@ -28,8 +28,11 @@ Examples:
                   damping_ratio (fraction, 0.015 = 1.5 %), uc, Uc_m_per_s, u_star,
                   U_star_m_per_s, subcritical, d0, d1, d3, d5 (normal-form coefficients)
   critical        the first mode to gallop: label, kind, n, uc, Uc_m_per_s, u_star,
-                  U_star_m_per_s, u_past_uc (= 1.001 uc), a_plus_past_uc (span
-                  fraction), a_plus_past_uc_m [m]
+                  U_star_m_per_s, bifurcation ('subcritical': hard, with hysteresis
+                  between u* and uc, as the case study; 'supercritical': soft;
+                  'unbounded': no stable cycle past uc), u_past_uc (= 1.001 uc),
+                  a_plus_past_uc (stable cycle there, span fraction; null if none),
+                  a_plus_past_uc_m [m]
   single_mode_limit
                   next_label, next_critical_speed_m_per_s, next_uc: past this wind a
                   second mode gallops too and one-mode theory no longer applies
@@ -128,6 +131,15 @@ def _mode_record(a) -> dict:
     }
 
 
+def bifurcation_kind(a) -> str:
+    """'subcritical' (d3 > 0 > d5: turning point u* < uc, hysteresis), 'supercritical'
+    (d3 < 0: a small stable cycle grows from zero past uc) or 'unbounded' (d3, d5 >= 0:
+    the amplitude equation does not saturate)."""
+    if a.subcritical:
+        return 'subcritical'
+    return 'supercritical' if a.d3 < 0 else 'unbounded'
+
+
 def _calibration(params) -> dict:
     try:
         from . import calibration
@@ -173,7 +185,7 @@ def analyse(params, k: int = 2) -> dict:
     nxt = by_uc[1]
     next_U = next_critical_speed(params, count)
     u_past = PAST_UC * crit.uc
-    a_past = crit.a_plus(u_past)
+    a_past = crit.steady_amplitude(u_past) or math.nan
     qs = crit.quasi_steady(crit.Uc)
     from .msm import QUASI_STEADY_MIN_RATIO
 
@@ -195,6 +207,7 @@ def analyse(params, k: int = 2) -> dict:
             'Uc_m_per_s': crit.Uc,
             'u_star': crit.u_star,
             'U_star_m_per_s': crit.U_star,
+            'bifurcation': bifurcation_kind(crit),
             'u_past_uc': u_past,
             'a_plus_past_uc': a_past,
             'a_plus_past_uc_m': a_past * params.span,
@@ -310,17 +323,24 @@ def format_report(r: dict) -> str:
     c = r['critical']
     add(f'Critical mode: {c["label"]}, gallops at Uc = {c["Uc_m_per_s"]:.2f} m/s '
         f'(uc = {c["uc"]:.4f})')
-    if c['u_star'] < c['uc']:
+    if c['bifurcation'] == 'subcritical':
         add(f'  U < U* = {c["U_star_m_per_s"]:.2f} m/s (u* = {c["u_star"]:.4f}): rest is the '
             'only state')
         add('  U* < U < Uc: bistable, rest and the a+ limit cycle are both stable '
             '(hysteresis)')
+        add('  U > Uc: galloping (subcritical Hopf, hard loss of stability: a jump to the a+ '
+            'cycle)')
+    elif c['bifurcation'] == 'supercritical':
+        add('  U < Uc: rest; U > Uc: galloping (supercritical Hopf, soft: the cycle grows '
+            'from zero)')
     else:
-        add('  supercritical Hopf (no turning point): rest below Uc, a growing cycle above')
-    add('  U > Uc: galloping (hard loss of stability: a jump to the a+ cycle)')
-    add(f'  a+ just past uc (u = {c["u_past_uc"]:.4f}): {c["a_plus_past_uc"]:.5f} span '
-        f'= {c["a_plus_past_uc_m"]:.3f} m' + ('  (paper: about 1 % of the span, ~2 m)'
-                                             if paper else ''))
+        add('  U < Uc: rest; U > Uc: NO stable limit cycle (d3, d5 >= 0: the amplitude '
+            'equation does not')
+        add('  saturate, the motion grows without bound within this model)')
+    if math.isfinite(c['a_plus_past_uc']):
+        add(f'  a+ just past uc (u = {c["u_past_uc"]:.4f}): {c["a_plus_past_uc"]:.5f} span '
+            f'= {c["a_plus_past_uc_m"]:.3f} m' + ('  (paper: about 1 % of the span, ~2 m)'
+                                                 if paper else ''))
     s = r['single_mode_limit']
     add(f'  single-mode theory holds up to the next critical speed, '
         f'{s["next_critical_speed_m_per_s"]:.2f} m/s')

@@ -7,7 +7,9 @@ Two checks, both on the critical mode (antisymmetric 1 for the case study):
    FD model (N = 128 intervals by default, dt = 0.01) starts in the mode shape at rest,
    once above the MSM upper branch a+(u) (at 1.2 a+) and once below it (0.8 a+, or
    half-way between the unstable branch a- and a+ where that is higher), and runs until
-   settled. The settled FD amplitude is printed beside a+(u) with the relative difference.
+   settled. The settled FD amplitude is printed beside a+(u) with the relative difference;
+   the full run repeats the first start at dt/2 and prints the Richardson extrapolation
+   dt -> 0 too, which separates the time step's error from the MSM's.
 2. The three regimes (Fig. 5a-c): below u* a large start decays to rest; between u* and
    uc (bistable) a start below a- decays and a start between a- and a+ grows to a+;
    above uc a small start grows to a+. Each FD history is compared with the MSM
@@ -24,6 +26,7 @@ The exit code is 1 if any settled FD amplitude differs from the MSM a+ by more t
 0.5 %, if a run does not settle, or if a regime ends in the wrong state. With the
 default dt = 0.01 the FD amplitudes sit about 0.2 % above a+; that offset is the time
 step's (second order: 0.05 % at dt = 0.005), not the MSM's.
+Exit code 2: a bad option or bridge file (the message names it).
 
 With --out DIR it writes fd_vs_msm.csv (the amplitude table), regimes.csv (one row per
 regime run), regime_histories.csv (their time histories, SI) and two PNG plots:
@@ -31,9 +34,9 @@ bifurcation.png (a+ and a- in metres vs U in m/s, stable solid, unstable dashed,
 the FD points) and regimes.png (modal displacement in metres vs time in seconds).
 
 Examples:
-  bridge-sim validate                       full run, ~15 winds x 2 starts (< 1 minute)
+  bridge-sim validate                       full run: 15 winds x 2 starts (~5 s)
   bridge-sim validate --out results/        also write the CSV tables and plots
-  bridge-sim validate --quick               3 winds, one start each (a few seconds)
+  bridge-sim validate --quick               3 winds, one start each (~2 s)
   bridge-sim validate --n-intervals 256     a finer FD grid
 """
 from __future__ import annotations
@@ -245,9 +248,13 @@ def regime_plan(crit) -> list[tuple[str, str, float, float, str]]:
     """(key, description, u, a0, expected outcome) for Fig. 5a-c."""
     uc, us = crit.uc, crit.u_star
     span = uc - us
-    a_big = START_ABOVE * crit.a_plus(1.001 * uc)
-    plan = [('a', 'u < u*: large start', 0.85 * us if crit.subcritical else 0.85 * uc,
-             a_big, 'rest')]
+    # "large": above any cycle at that wind, the size of the jump at uc (or of the cycle
+    # at 1.3 uc when the bifurcation is soft)
+    a_big = START_ABOVE * crit.steady_amplitude((1.001 if crit.subcritical else 1.3) * uc)
+    if crit.subcritical:
+        plan = [('a', 'u < u*: large start', 0.85 * us, a_big, 'rest')]
+    else:
+        plan = [('a', 'u < uc: large start', 0.85 * uc, a_big, 'rest')]
     if crit.subcritical:
         ub = 0.5 * (us + uc)
         ap, am = (float(b[0]) for b in crit.branches(ub))
@@ -287,6 +294,13 @@ def main(args) -> int:
                                                     dt=args.dt / 2)
     l, Om = params.span, params.Omega
     winds = sweep_winds(params, crit, args.quick)
+    for u in winds:
+        if not crit.steady_amplitude(u) > 0:
+            raise ValidationError(
+                f'the MSM predicts no stable limit cycle of the {crit.mode.label} mode at '
+                f'u = {u:.4f} (d3 = {crit.d3:.4g}, d5 = {crit.d5:.4g}: the amplitude equation '
+                'does not saturate); there is no amplitude to validate'
+            )
     plan = [(u, label, a0, i == 0 and sim_half is not None) for u in winds
             for i, (label, a0) in enumerate(sweep_starts(crit, u, args.quick))]
     regimes = regime_plan(crit)
@@ -330,8 +344,14 @@ def main(args) -> int:
             ok = abs(_rel(run.amplitude, target)) <= TOLERANCE
         reg_runs.append((key, desc, expected, target, run, ok))
         if not ok:
-            failures.append(f'regime {key}: expected {expected}, got {run.outcome} '
-                            f'(a = {run.amplitude:.3g}) {run.message}'.strip())
+            if run.outcome == expected:  # the right state, the wrong amplitude
+                why = (f'cycle at a = {run.amplitude * l:.4f} m, '
+                       f'{100 * _rel(run.amplitude, target):+.3f} % vs MSM (tolerance '
+                       f'{100 * TOLERANCE:g} %)')
+            else:
+                why = (f'expected {expected}, got {run.outcome} (a = {run.amplitude * l:.4g} m) '
+                       f'{run.message}').strip()
+            failures.append(f'regime {key}: {why}')
         _progress(f'[{k:2d}/{total}] regime {key} u = {u:.4f} ({params.U_from_u(u):5.2f} m/s) '
                   f'from a0 = {a0 * l:.3f} m: {run.outcome} at t = {run.t_end / Om:6.0f} s '
                   f'{run.wall:5.2f} s (total {time.perf_counter() - t_start:5.1f} s)')
@@ -387,8 +407,9 @@ def format_regimes(params, crit, reg_runs) -> str:
                    f'{crit.regime(run.u):<10}{run.a0 * l:>8.3f}  {expected:<9} '
                    f'{run.outcome:<9}{run.amplitude * l:>10.5f}{target * l:>9.4f}'
                    f'{run.t_end / Om:>7.0f}  {"ok" if ok else "FAIL"}')
-    out.append('  cases: ' + '; '.join(f'{k}: {d}' for k, d, *_ in reg_runs[:2]) + ';')
-    out.append('         ' + '; '.join(f'{k}: {d}' for k, d, *_ in reg_runs[2:]))
+    for i in range(0, len(reg_runs), 2):
+        out.append(('  cases: ' if i == 0 else '         ')
+                   + '; '.join(f'{k}: {d}' for k, d, *_ in reg_runs[i:i + 2]))
     return '\n'.join(out)
 
 
@@ -464,12 +485,12 @@ def _plots(out: Path, params, crit, sim, rows, reg_runs) -> list[Path]:
     ax.plot(U[u >= crit.uc], 0 * U[u >= crit.uc], 'k--', lw=1.2)
     above = [r.run for r in rows if r.run.a0 > r.a_plus]
     below = [r.run for r in rows if r.run.a0 <= r.a_plus]
-    for sel, marker, label in ((above, 'o', 'FD, start above a+'),
-                               (below, 's', 'FD, start below a+')):
+    for sel, marker, size, label in ((below, 's', 10, 'FD, start below a+'),
+                                     (above, 'o', 5, 'FD, start above a+')):
         if sel:
             ax.plot([params.U_from_u(r.u) for r in sel], [r.amplitude * l for r in sel],
                     marker, color='tab:red', mfc='none' if marker == 's' else 'tab:red',
-                    ms=6, ls='none', label=label)
+                    ms=size, ls='none', label=label)
     for x, name in ((crit.U_star, 'U*'), (crit.Uc, 'Uc')):
         ax.axvline(x, color='0.6', ls=':', lw=1)
         ax.text(x, ax.get_ylim()[1] * 0.97, f' {name} = {x:.1f} m/s', va='top', fontsize=8,

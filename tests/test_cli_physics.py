@@ -184,3 +184,32 @@ def test_validate_quick_writes_tables_and_plots_that_agree(tmp_path):
         hist = list(csv.DictReader(fh))
     assert {h['case'] for h in hist} == set(regimes)
     assert all(math.isfinite(float(h['q_m'])) for h in hist[:: max(1, len(hist) // 500)])
+
+
+def test_analyze_another_bridge_has_no_paper_column(tmp_path):
+    path = tmp_path / 'longer.yaml'
+    path.write_text('bridge:\n  span: 300.0\n  sag: 30.0\n')
+    res = _run('analyze', '--json', '--config', str(path), '--modes', '1')
+    assert res.returncode == 0, res.stderr
+    r = _strict_json(res.stdout)
+    assert r['is_case_study'] is False and r['paper'] is None
+    assert r['critical']['bifurcation'] == 'subcritical'
+    assert [m['label'] for m in r['modes']] == ['antisymmetric 1', 'symmetric 1']
+    p = BridgeParams(span=300.0, sag=30.0)
+    assert r['critical']['Uc_m_per_s'] == pytest.approx(msm.critical_mode(p).Uc, rel=1e-12)
+
+
+def test_validate_fails_with_exit_1_when_fd_misses_msm():
+    # dt = 0.04: the trapezoidal rule's amplitude error is ~3 % (second order), far past
+    # the 0.5 % tolerance: the command must say FAIL and exit 1
+    res = _run('validate', '--quick', '--dt', '0.04')
+    assert res.returncode == 1, res.stdout + res.stderr
+    assert 'validate: FAIL' in res.stdout and 'FAIL' in res.stdout.split('Regimes')[0]
+
+
+def test_validate_refuses_a_bridge_without_a_stable_cycle(tmp_path):
+    path = tmp_path / 'explosive.yaml'
+    path.write_text('bridge:\n  A5: -44744.21\n')  # d5 > 0: the quintic term never saturates
+    res = _run('validate', '--quick', '--config', str(path))
+    assert res.returncode == 2
+    assert 'no stable limit cycle' in res.stderr and 'Traceback' not in res.stderr
