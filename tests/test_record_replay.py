@@ -6,6 +6,7 @@ rclpy subscriber callbacks, independent of the replayer's own bookkeeping.
 """
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import time
@@ -13,7 +14,6 @@ import time
 import numpy as np
 import pytest
 import rclpy
-from conftest import spin_until
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
@@ -21,10 +21,18 @@ from std_msgs.msg import Float64, Float64MultiArray
 
 from bridge_sim.record_cli import Recorder
 from bridge_sim.replay_cli import Replayer, ReplayError
+from conftest import spin_until
 from msgs_adapter import ros_msgs
 from msgs_adapter.mcap_io import BagWriter, read_messages, summarize
 
 pytestmark = pytest.mark.ros
+
+# Topic names of this test process only: conftest's domain ids come from 5 blocks of 40
+# chosen by pid, so a concurrent test run elsewhere on the machine can share a domain (seen:
+# a foreign 39.0 m/s on /wind/speed). A pid namespace keeps other runs' messages out.
+NS = f'/rr{os.getpid()}'
+WIND = f'{NS}/wind/speed'
+DISP = f'{NS}/deck/displacement'
 
 T0 = 1_750_000_000_000_000_000
 HZ = 50
@@ -32,13 +40,13 @@ N = 101  # 2 s at 50 Hz, first and last included
 
 
 def make_bag(path, with_clock=False):
-    """2 s at 50 Hz on /wind/speed (data = k) and /deck/displacement (129 doubles)."""
+    """2 s at 50 Hz on WIND (data = k) and DISP (129 doubles), optionally /clock."""
     with BagWriter(path) as bag:
         for k in range(N):
             t = T0 + k * 1_000_000_000 // HZ
-            bag.write('/wind/speed', 'std_msgs/msg/Float64',
+            bag.write(WIND, 'std_msgs/msg/Float64',
                       serialize_message(Float64(data=float(k))), t)
-            bag.write('/deck/displacement', 'std_msgs/msg/Float64MultiArray',
+            bag.write(DISP, 'std_msgs/msg/Float64MultiArray',
                       serialize_message(ros_msgs.displacement_msg(np.full(129, k * 1e-3))),
                       t + 1000)
             if with_clock:
@@ -71,27 +79,31 @@ def test_replay_timing_faithful(ros_context, tmp_path, rate):
     path = make_bag(tmp_path / 'bag')
     sub_node = rclpy.create_node('listener', context=ros_context)
     rep_node = rclpy.create_node('replay', context=ros_context)
-    lis = Listener(sub_node, {'/wind/speed': Float64, '/deck/displacement': Float64MultiArray})
+    lis = Listener(sub_node, {WIND: Float64, DISP: Float64MultiArray})
     ex = executor_with(ros_context, sub_node, rep_node)
     rep = Replayer(rep_node, path, rate=rate, executor=ex)
     assert rep.wait_for_subscribers(5.0)
     stats = rep.run()
-    spin_until(ex, lambda: len(lis.got['/wind/speed']) == N
-               and len(lis.got['/deck/displacement']) == N, timeout=2)
+    spin_until(ex, lambda: len(lis.got[WIND]) == N
+               and len(lis.got[DISP]) == N, timeout=2)
 
-    wind = lis.got['/wind/speed']
+    wind = lis.got[WIND]
     assert [m.data for _, m in wind] == [float(k) for k in range(N)]  # all, in order
-    assert len(lis.got['/deck/displacement']) == N
+    assert len(lis.got[DISP]) == N
     assert stats.message_count == 2 * N
     recv = np.array([t for t, _ in wind])
-    expected_span = (N - 1) / HZ / rate  # 2.0 s / rate
-    # The spec's 2 %: first-to-last receive span against the recorded span / rate. It holds
-    # only if pacing is absolute (no per-message drift); delivery latency in-process is
-    # about 0.1 ms, small against 2 % of 0.2 s (4 ms) at rate 10.
-    assert abs(recv[-1] - recv[0] - expected_span) < 0.02 * expected_span
-    # and no drift inside: the fitted slope of receive time vs recorded time is 1/rate
+    due = np.arange(N) / HZ / rate  # recorded spacing / rate [s] after the first message
+    span = due[-1]  # 2.0 s / rate
+    # The spec's 2 %, measured robustly against scheduler jitter: a single message can be
+    # delivered ~5 ms late when other processes load the 2-core machine, which alone is
+    # 2.5 % of the 0.2 s span at rate 10. So (1) the fitted slope of receive time against
+    # recorded time is 1/rate within 2 % (one 5 ms outlier moves it ~0.15 %), and (2) the
+    # drift from the first 10 to the last 10 messages (means) is under 2 % of the span,
+    # which fails if pacing accumulates per-message error instead of being absolute.
     slope = np.polyfit(np.arange(N) / HZ, recv - recv[0], 1)[0]
     assert slope == pytest.approx(1.0 / rate, rel=0.02)
+    dev = (recv - recv[0]) - due
+    assert abs(dev[-10:].mean() - dev[:10].mean()) < 0.02 * span
     # single messages: scheduler jitter on a shared 2-core machine, loosely bounded
     assert stats.lateness_max_s < 0.05
 
@@ -100,20 +112,21 @@ def test_replay_offset_topics_and_clock(ros_context, tmp_path):
     path = make_bag(tmp_path / 'bag', with_clock=True)
     sub_node = rclpy.create_node('listener', context=ros_context)
     rep_node = rclpy.create_node('replay', context=ros_context)
-    lis = Listener(sub_node, {'/wind/speed': Float64, '/clock': Clock,
-                              '/deck/displacement': Float64MultiArray})
+    lis = Listener(sub_node, {WIND: Float64, '/clock': Clock, DISP: Float64MultiArray})
     ex = executor_with(ros_context, sub_node, rep_node)
     rate = 4.0
-    rep = Replayer(rep_node, path, rate=rate, start_offset_s=1.0, topics=['wind/speed', '/clock'],
+    rep = Replayer(rep_node, path, rate=rate, start_offset_s=1.0, topics=[WIND[1:], '/clock'],
                    clock=True, clock_hz=50.0, executor=ex)
     assert rep.skipped_clock  # the recorded /clock gives way to the generated one
-    assert set(rep.publishers) == {'/wind/speed'}
+    assert set(rep.publishers) == {WIND}
     assert rep.wait_for_subscribers(5.0)
     rep.run()
-    spin_until(ex, lambda: len(lis.got['/wind/speed']) == 51, timeout=2)
-    assert [m.data for _, m in lis.got['/wind/speed']] == [float(k) for k in range(50, N)]
-    assert lis.got['/deck/displacement'] == []
-    clock = [ros_msgs.ns_from_time(m.clock) for _, m in lis.got['/clock']]
+    spin_until(ex, lambda: len(lis.got[WIND]) == 51, timeout=2)
+    assert [m.data for _, m in lis.got[WIND]] == [float(k) for k in range(50, N)]
+    assert lis.got[DISP] == []
+    # /clock is global: keep the stamps of this recording (2025), not another run's
+    clock = [c for c in (ros_msgs.ns_from_time(m.clock) for _, m in lis.got['/clock'])
+             if T0 <= c <= T0 + 3_000_000_000]
     assert clock == sorted(clock) and len(set(clock)) == len(clock)
     # 1 s of recording at rate 4 = 0.25 s of wall time at 50 Hz: about 12 ticks; generated
     # from recorded time, starting at the offset, never ahead of the last message + 1 tick
@@ -129,17 +142,17 @@ def test_replay_offset_topics_and_clock(ros_context, tmp_path):
 
 
 def test_recorder_in_process_discovers_late_topics(ros_context, tmp_path):
-    pub_node = rclpy.create_node('bridge', context=ros_context)
+    pub_node = rclpy.create_node('bridge', namespace=NS, context=ros_context)
     rec_node = rclpy.create_node('recorder', context=ros_context)
     ex = executor_with(ros_context, pub_node, rec_node)
     writer = BagWriter(tmp_path / 'bag')
     new = []
-    rec = Recorder(rec_node, writer, namespaces=['/', '/b1'], discovery_period_s=0.05,
+    rec = Recorder(rec_node, writer, namespaces=[NS, f'{NS}/b1'], discovery_period_s=0.05,
                    on_new_topic=lambda t, typ: new.append(t))
-    wind = pub_node.create_publisher(Float64, '/wind/speed', 10)
-    other = pub_node.create_publisher(Float64, '/not_a_bridge_topic', 10)
+    wind = pub_node.create_publisher(Float64, WIND, 10)
+    other = pub_node.create_publisher(Float64, f'{NS}/not_a_bridge_topic', 10)
     assert spin_until(ex, lambda: wind.get_subscription_count() > 0, timeout=5)
-    late = pub_node.create_publisher(Float64MultiArray, '/b1/deck/displacement', 10)
+    late = pub_node.create_publisher(Float64MultiArray, f'{NS}/b1/deck/displacement', 10)
     assert spin_until(ex, lambda: late.get_subscription_count() > 0, timeout=5)
     for k in range(20):
         wind.publish(Float64(data=float(k)))
@@ -149,11 +162,11 @@ def test_recorder_in_process_discovers_late_topics(ros_context, tmp_path):
     assert spin_until(ex, lambda: writer.message_count == 40, timeout=5)
     rec.destroy()
     writer.close()
-    assert new == ['/wind/speed', '/b1/deck/displacement']
+    assert new == [WIND, f'{NS}/b1/deck/displacement']
     msgs = list(read_messages(tmp_path / 'bag'))
-    assert [m.decode().data for m in msgs if m.topic == '/wind/speed'] == [
+    assert [m.decode().data for m in msgs if m.topic == WIND] == [
         float(k) for k in range(20)]
-    disp = [m.decode() for m in msgs if m.topic == '/b1/deck/displacement']
+    disp = [m.decode() for m in msgs if m.topic == f'{NS}/b1/deck/displacement']
     assert [d.data[0] for d in disp] == [float(k) for k in range(20)]
     for m in msgs:  # publish time = DDS source stamp, before the receive (log) time
         assert 0 <= m.log_time_ns - m.publish_time_ns < 1_000_000_000
@@ -181,12 +194,13 @@ def test_record_cli_records_publisher_and_finalises(ros_context, tmp_path, subpr
                                                     sig):
     from rosbags.highlevel import AnyReader
 
-    node = rclpy.create_node('bridge', context=ros_context)
+    node = rclpy.create_node('bridge', namespace=NS, context=ros_context)
     wind = node.create_publisher(Float64, 'wind/speed', 10)
     modal = node.create_publisher(Float64, 'deck/modal_amplitude', 10)
     ex = executor_with(ros_context, node)
     out = tmp_path / 'rec'
-    proc = subprocess.Popen(['bridge-sim', 'record', '-o', str(out), '--progress', '0.5'],
+    proc = subprocess.Popen(['bridge-sim', 'record', '-o', str(out), '--progress', '0.5',
+                             '--namespace', NS],
                             env=subprocess_env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     try:
@@ -199,11 +213,11 @@ def test_record_cli_records_publisher_and_finalises(ros_context, tmp_path, subpr
         stdout, stderr = proc.communicate(timeout=20)
     assert proc.returncode == 0, stderr
     assert f'wrote {out}' in stdout and 'Traceback' not in stderr
-    assert '/wind/speed' in stdout  # progress lines name the topics
+    assert WIND in stdout  # progress lines name the topics
     reader = read_messages(out)
     msgs = list(reader)
     assert reader.finalized
-    for topic in ('/wind/speed', '/deck/modal_amplitude'):
+    for topic in (WIND, f'{NS}/deck/modal_amplitude'):
         assert [m.decode().data for m in msgs if m.topic == topic] == [
             float(k) for k in range(sent)]
     with AnyReader([out]) as r:  # QoS copies agree, or rosbags would yield nothing
@@ -211,11 +225,12 @@ def test_record_cli_records_publisher_and_finalises(ros_context, tmp_path, subpr
 
 
 def test_record_cli_sigkill_leaves_readable_bag(ros_context, tmp_path, subprocess_env):
-    node = rclpy.create_node('bridge', context=ros_context)
+    node = rclpy.create_node('bridge', namespace=NS, context=ros_context)
     wind = node.create_publisher(Float64, 'wind/speed', 10)
     ex = executor_with(ros_context, node)
     out = tmp_path / 'rec'
-    proc = subprocess.Popen(['bridge-sim', 'record', '-o', str(out), '--progress', '0'],
+    proc = subprocess.Popen(['bridge-sim', 'record', '-o', str(out), '--progress', '0',
+                             '--namespace', NS],
                             env=subprocess_env, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
     try:
@@ -241,20 +256,20 @@ def test_record_cli_sigkill_leaves_readable_bag(ros_context, tmp_path, subproces
 def test_replay_cli_reaches_plain_subscriber(ros_context, tmp_path, subprocess_env):
     path = make_bag(tmp_path / 'bag')
     node = rclpy.create_node('listener', context=ros_context)
-    lis = Listener(node, {'/wind/speed': Float64, '/deck/displacement': Float64MultiArray})
+    lis = Listener(node, {WIND: Float64, DISP: Float64MultiArray})
     ex = executor_with(ros_context, node)
     proc = subprocess.Popen(
         ['bridge-sim', 'replay', str(path), '--rate', '4', '--wait', '10', '--progress', '0.2'],
         env=subprocess_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        assert spin_until(ex, lambda: len(lis.got['/wind/speed']) == N
-                          and len(lis.got['/deck/displacement']) == N, timeout=20)
+        assert spin_until(ex, lambda: len(lis.got[WIND]) == N
+                          and len(lis.got[DISP]) == N, timeout=20)
         stdout, stderr = proc.communicate(timeout=10)
     finally:
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 0, stderr
     assert 'published 202 messages' in stdout
-    assert [m.data for _, m in lis.got['/wind/speed']] == [float(k) for k in range(N)]
-    disp = [m for _, m in lis.got['/deck/displacement']]
+    assert [m.data for _, m in lis.got[WIND]] == [float(k) for k in range(N)]
+    disp = [m for _, m in lis.got[DISP]]
     np.testing.assert_array_equal(np.frombuffer(disp[7].data, np.float64), np.full(129, 7e-3))
