@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import itertools
 import os
+import random
 import sys
 import time
 from pathlib import Path
@@ -26,9 +27,9 @@ if (_share / 'std_msgs').is_dir() and str(sys.prefix) not in os.environ.get(
 
 REPO = Path(__file__).resolve().parent.parent
 
-# Domain ids 0-232 are valid. This run takes a block of 40 chosen by its pid, so two
-# runs on one machine are unlikely to share one; each test then takes the next id.
-_BASE = 20 + (os.getpid() % 5) * 40
+# Domain ids 0-232 are valid. This run takes a random block of 40 (seeded by pid and
+# time), so two runs on one machine are unlikely to overlap; each test takes the next id.
+_BASE = random.Random(os.getpid() ^ time.time_ns()).randrange(1, 232 - 40)
 _ids = itertools.count()
 
 
