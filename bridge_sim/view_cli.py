@@ -1,0 +1,198 @@
+"""Turn a recording of the bridge node into the Rerun view (the same one as a live run).
+
+FILE is a bag directory (from 'bridge-sim record', 'bridge-sim demo' or 'ros2 bag record
+-s mcap') or a bare .mcap file. The deck shape, amplitudes, wind, bifurcation diagram with
+the operating point's trail, and the node's events are rebuilt tick by tick on the
+'sim_time' timeline.
+
+Where the view goes (Rerun's usual script flags):
+  --save OUT.rrd      write a Rerun file (open it with: rerun OUT.rrd)
+  --connect [--url U] stream to a running viewer (default rerun+http://127.0.0.1:9876/proxy)
+  --serve             serve a web viewer on 127.0.0.1 (--bind ADDR to open it up)
+  --stdout            write the stream to standard output (pipe into: rerun -)
+  (none)              open a local viewer if there is a display, else save FILE.rrd next
+                      to the recording (--headless: always save)
+
+Pass the node's --config if it simulated another bridge than the paper's case study.
+
+examples:
+  bridge-sim view recordings/run1                       # viewer, or recordings/run1.rrd
+  bridge-sim view recordings/run1 --save run1.rrd --exaggeration 10
+  bridge-sim view run1/run1_0.mcap --serve --web-port 9090
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+
+from .errors import BridgeSimError
+
+
+class ViewInputError(BridgeSimError, ValueError):
+    """The recording or an option of 'bridge-sim view' is unusable."""
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument('file', metavar='FILE', help='bag directory or .mcap file')
+    parser.add_argument('--config', metavar='FILE', default=None,
+                        help='bridge parameters (YAML) the node ran with (default: case study)')
+    parser.add_argument('--exaggeration', type=float, default=1.0, metavar='X',
+                        help='scale the deck displacement in the 3D view by X (default 1: '
+                             'true scale)')
+    parser.add_argument('--trail', type=float, default=None, metavar='S',
+                        help='length of the operating point trail on the bifurcation '
+                             'diagram [s of simulated time] (default: the whole run)')
+    parser.add_argument('--namespace', default=None, metavar='NS',
+                        help="the node's namespace if the recording has several bridges")
+    parser.add_argument('--force', action='store_true',
+                        help='overwrite an existing output .rrd')
+    # the flags of rerun.script_add_args, spelled out: importing rerun here would slow
+    # down every bridge-sim command (the CLI builds all sub-parsers)
+    g = parser.add_argument_group('Rerun output (the flags of rerun.script_add_args)')
+    g.add_argument('--headless', action='store_true',
+                   help='no viewer: save the view next to FILE (or to --save)')
+    g.add_argument('--connect', action='store_true', help='stream to a running viewer')
+    g.add_argument('--serve', action='store_true',
+                   help='serve a web viewer (on --bind, default 127.0.0.1) and stream to it')
+    g.add_argument('--url', default=None, help='the viewer to --connect to (a rerun+http URL)')
+    g.add_argument('--save', default=None, metavar='OUT.rrd', help='write a Rerun .rrd file')
+    g.add_argument('--stdout', action='store_true',
+                   help='write the stream to standard output (pipe into: rerun -)')
+    g.add_argument('--bind', default='127.0.0.1', metavar='ADDR',
+                   help='address --serve listens on (default 127.0.0.1: this machine only)')
+    g.add_argument('--port', type=int, default=9876, help='gRPC port for --serve (9876)')
+    g.add_argument('--web-port', type=int, default=9090, help='web viewer port (9090)')
+
+
+def default_output(path: Path) -> Path:
+    """FILE.rrd next to the recording: run1/ -> run1.rrd, x/x_0.mcap -> x/x_0.rrd."""
+    path = Path(path)
+    if path.is_dir():
+        return path.with_name(path.name.rstrip('/') + '.rrd')
+    return path.with_suffix('.rrd')
+
+
+def _check_args(args) -> None:
+    for name in ('exaggeration', 'trail'):
+        v = getattr(args, name)
+        if v is not None and not (math.isfinite(v) and v > 0):
+            raise ViewInputError(f'--{name} must be a positive number, got {v:g}')
+    src = Path(args.file)
+    if not src.exists():
+        raise ViewInputError(f'{src}: no such file or directory')
+    if src.is_file() and src.suffix not in ('.mcap',):
+        hint = ' (that is already a Rerun file: open it with rerun)' if src.suffix == '.rrd' \
+            else ''
+        raise ViewInputError(f'{src}: expected a bag directory or a .mcap file{hint}')
+
+
+def _choose_output(args):
+    """(mode, target, note): where the view goes."""
+    from msgs_adapter.rerun_view import has_display
+
+    if args.stdout:
+        return 'stdout', None, None
+    if args.serve:
+        return 'serve', None, None
+    if args.connect or args.url:
+        return 'connect', args.url, None
+    if args.save:
+        return 'save', args.save, None
+    out = default_output(Path(args.file))
+    if args.headless:
+        return 'save', str(out), f'--headless: saving the view to {out}'
+    if not has_display():
+        return 'save', str(out), (f'no display here (DISPLAY is not set): saving the view to '
+                                  f'{out}; open it where there is one with: rerun {out} '
+                                  '(or pass --save OUT.rrd, --serve or --connect)')
+    return 'spawn', None, None
+
+
+class _Progress:
+    """One line on stderr: messages read (of the total if known), frames, events."""
+
+    def __init__(self, total: int | None, stream=None):
+        stream = sys.stderr if stream is None else stream
+        self.total, self.stream = total, stream
+        self.tty = hasattr(stream, 'isatty') and stream.isatty()
+        self.last = 0.0
+        self.t0 = time.monotonic()
+
+    def show(self, read: int, frames: int, events: int, final: bool = False) -> None:
+        now = time.monotonic()
+        if not final and now - self.last < (0.25 if self.tty else 5.0):
+            return
+        self.last = now
+        of = f'/{self.total}' if self.total else ''
+        pct = f' ({100 * read / self.total:.0f} %)' if self.total else ''
+        line = (f'view: {read}{of} messages{pct}, {frames} frames, {events} events, '
+                f'{now - self.t0:.1f} s')
+        if self.tty:
+            self.stream.write('\r' + line + ('\n' if final else ''))
+        else:
+            self.stream.write(line + '\n')
+        self.stream.flush()
+
+
+def main(args) -> int:
+    _check_args(args)
+    from msgs_adapter import mcap_io
+    from msgs_adapter.rerun_view import RerunSink, frames_from_messages, start_viewer
+
+    from .msm import critical_mode
+    from .params import load_params
+    from .sinks import Frame
+
+    params = load_params(args.config)
+    msm = critical_mode(params)
+    src = Path(args.file)
+    reader = mcap_io.read_messages(src)  # McapFileError (a BridgeSimError) if unreadable
+    try:
+        total = mcap_io.summarize(src).message_count or None
+    except Exception:  # noqa: BLE001 - the total is only for the progress line
+        total = None
+
+    mode, target, note = _choose_output(args)
+    if mode == 'save':
+        out = Path(target)
+        if out.exists() and not args.force:
+            raise ViewInputError(f'{out} already exists: pass --force to overwrite it, or '
+                                 '--save another path')
+    if note:
+        print(f'bridge-sim view: {note}', file=sys.stderr)
+    rec = start_viewer(mode, target, bind=args.bind, grpc_port=args.port,
+                       web_port=args.web_port)
+    sink = RerunSink(rec, params, msm, exaggeration=args.exaggeration, trail_s=args.trail)
+    progress = _Progress(total)
+    counter = {'n': 0}
+
+    def counted(messages):
+        for m in messages:
+            counter['n'] += 1
+            yield m
+
+    try:
+        for item in frames_from_messages(counted(reader), params, namespace=args.namespace,
+                                         msm=msm):
+            if isinstance(item, Frame):
+                sink.frame(item)
+            else:
+                sink.event(item)
+            progress.show(counter['n'], sink.frames, sink.events)
+    finally:
+        sink.close()
+    progress.show(counter['n'], sink.frames, sink.events, final=True)
+    for problem in reader.problems:
+        print(f'bridge-sim view: warning: {problem}', file=sys.stderr)
+    if sink.frames == 0:
+        if mode == 'save':
+            Path(target).unlink(missing_ok=True)
+        raise ViewInputError(
+            f'{src}: no bridge frames in this recording (no deck/points or deck/displacement '
+            'topic' + (f' in namespace {args.namespace}' if args.namespace else '') + ')')
+    if mode == 'save':
+        print(f'bridge-sim view: wrote {target} ({sink.frames} frames); open it with: '
+              f'rerun {target}', file=sys.stderr)
+    return 0

@@ -1,0 +1,128 @@
+"""Make docs/screenshot.png: a hysteresis run of the case-study bridge in the Rerun view.
+
+The wind rises from 30 m/s past Uc (34.2 m/s) to 44 m/s, holds, then falls to 22 m/s,
+below U* (26.0 m/s): the deck starts galloping past Uc, jumps to the a+ branch, follows it
+down below Uc (hysteresis) and only falls back towards rest below U*. The run ends while
+the motion decays, so the 3D view still shows the deck moving.
+The FD model (N = 128) and the MSM amplitude equation run side by side, frames go through
+the same RerunSink the node uses, into an .rrd file that the Rerun viewer then renders
+headless (Xvfb + Mesa's software Vulkan):
+
+    apt-get install -y xvfb xauth mesa-vulkan-drivers libgl1-mesa-dri xdotool
+    ./run.sh python docs/make_screenshot.py [--out docs/screenshot.png] [--rrd run.rrd]
+
+Not used by the tests.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+T0_NS = 1_767_225_600_000_000_000  # 2026-01-01T00:00:00Z: an epoch anchor like the node's
+
+# (time [s], wind [m/s]) corners of a piecewise-linear profile
+PROFILE = [(0, 30.0), (60, 30.0), (400, 44.0), (700, 44.0), (1200, 22.0), (1400, 22.0)]
+
+
+def wind_at(t: float) -> float:
+    ts, us = zip(*PROFILE)
+    return float(np.interp(t, ts, us))
+
+
+def simulate(rec, *, rate_hz: float, exaggeration: float, trail_s: float):
+    from bridge_sim.fd import FDSimulation
+    from bridge_sim.msm import AmplitudeIntegrator, critical_mode
+    from bridge_sim.params import BridgeParams
+    from bridge_sim.sinks import Event, Frame
+    from msgs_adapter.rerun_view import RerunSink
+
+    p = BridgeParams.case_study()
+    msm = critical_mode(p)
+    l = p.span
+    dt = 0.01
+    sim = FDSimulation(p, 128, dt=dt)
+    # start in the critical mode, as the paper does, at 0.2 m: below the unstable a- branch
+    # at 30 m/s (0.6 m), so the deck stays near rest until the wind passes Uc
+    a0 = 0.2 / l
+    sim.set_mode(msm.mode, a0)
+    amp = AmplitudeIntegrator(msm, a0)
+    sink = RerunSink(rec, p, msm, exaggeration=exaggeration, trail_s=trail_s)
+    x = np.linspace(0.0, l, sim.n_intervals + 1)
+    frame_s = 1.0 / rate_hz
+    steps = max(1, round(frame_s * p.Omega / dt))
+    frame_s = steps * dt / p.Omega
+    t_end = PROFILE[-1][0]
+    regime = None
+    t = 0.0
+    n = 0
+    cost = 0.0
+    sink.event(Event(T0_NS, 'info', f'case-study bridge, {msm.mode.label} mode: '
+                     f'Uc = {msm.Uc:.1f} m/s, U* = {msm.U_star:.1f} m/s'))
+    while t < t_end:
+        U = wind_at(t)
+        u = p.u_from_U(U)
+        sim.set_wind(u)
+        sim.advance(steps)
+        amp.advance(u, steps * dt)
+        t += frame_s
+        stamp = T0_NS + int(round(t * 1e9))
+        reg = msm.regime(u)
+        if reg != regime:
+            sink.event(Event(stamp, 'warn' if reg == 'galloping' else 'info',
+                             f'regime: {reg} (U = {U:.1f} m/s)'))
+            regime = reg
+        f = Frame(stamp_ns=stamp, sim_time_s=t, wind_speed=U, x_m=x, z_m=sim.displacement() * l,
+                  modal_amplitude_m=sim.modal_amplitude(msm.mode) * l,
+                  msm_amplitude_m=amp.a * l, steady_amplitude_m=msm.steady_amplitude(u) * l,
+                  regime=reg)
+        c0 = time.perf_counter()
+        sink.frame(f)
+        cost += time.perf_counter() - c0
+        n += 1
+    sink.close()
+    print(f'{n} frames, {1e6 * cost / n:.0f} us per frame in RerunSink.frame', file=sys.stderr)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--out', default=str(HERE / 'screenshot.png'))
+    ap.add_argument('--rrd', default=None, help='keep the .rrd here (default: a temp file)')
+    ap.add_argument('--rate', type=float, default=10.0, help='frames per simulated second')
+    ap.add_argument('--exaggeration', type=float, default=8.0)
+    ap.add_argument('--size', default='1280x800')
+    args = ap.parse_args(argv)
+
+    from msgs_adapter.rerun_view import start_viewer
+
+    tmp = tempfile.mkdtemp(prefix='bridge_shot_')
+    rrd = Path(args.rrd) if args.rrd else Path(tmp) / 'run.rrd'
+    rec = start_viewer('save', str(rrd))
+    simulate(rec, rate_hz=args.rate, exaggeration=args.exaggeration, trail_s=None)
+    rerun = Path(sys.executable).parent / 'rerun'
+    w, h = args.size.split('x')
+    # The pointer starts at the screen's centre, where it would hover over a view and
+    # draw a tooltip: park it on the empty part of the top bar first (xdotool). The
+    # viewer's warnings (Docker, software renderer) would show as toasts: RUST_LOG=error.
+    inner = (f'xdotool mousemove {int(w) * 4 // 5} 8 2>/dev/null; exec "$@"')
+    cmd = ['xvfb-run', '-a', '-s', f'-screen 0 {w}x{h}x24', 'sh', '-c', inner, 'sh',
+           str(rerun), str(rrd), '--screenshot-to', args.out, '--window-size', args.size]
+    env = dict(os.environ, RERUN_ANALYTICS='0', RUST_LOG='error')
+    print(' '.join(cmd), file=sys.stderr)
+    subprocess.run(cmd, check=True, env=env, timeout=300)
+    if not args.rrd:
+        shutil.rmtree(tmp, ignore_errors=True)
+    print(f'wrote {args.out}', file=sys.stderr)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
