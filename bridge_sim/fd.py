@@ -11,12 +11,15 @@ eta_c Lambda2 Delta 1 1^T (the ce I term is kept apart with the aerodynamic b1 u
 symmetric pentadiagonal bands plus one rank-one (cable-integral) term.
 
 Time: the trapezoidal rule (Newmark average acceleration), A-stable and second order,
-with the node-wise aerodynamic force linearised about the current velocity (one
-Jacobian per step, so the stiff quintic damping at low wind stays implicit). Each step
-solves (P + sigma 1 1^T) delta = r, P pentadiagonal SPD (LDL^T, refactored per step in
-O(N) because the aerodynamic Jacobian is on its diagonal) and the rank one by
-Sherman-Morrison. For the undamped, unloaded system the scheme conserves the discrete
-energy exactly (to round-off).
+with the node-wise aerodynamic force linearised about the current velocity. Each step
+solves (P + sigma 1 1^T) delta = r with P pentadiagonal SPD and the rank one by
+Sherman-Morrison. Where the aerodynamic Jacobian J is weak ((dt/2) max|J| <= 0.1, the
+galloping regime) its term (dt/2) J delta takes the previous step's delta (an O(dt^3)
+change per step), so P is the wind's constant matrix, LDL^T-factored once per call:
+a step is then two band mat-vecs and one banded solve, O(N), no allocation. Where J is
+strong (stiff quintic damping at low wind) P includes J and is refactored, in O(N), for
+that step. For the undamped, unloaded system the scheme conserves the discrete energy
+exactly (to round-off).
 
 Two implementations of the same step: ``step_reference`` (numpy/scipy, readable) and a
 numba kernel that runs many steps without allocating; the tests cross-check them.
@@ -141,11 +144,42 @@ def aero_coefficients(sys: FDSystem, u: float):
     return sys.ce + sys.b1 * u, sys.b3 / u, sys.b5 / u**3
 
 
-def step_reference(sys: FDSystem, x, v, dt: float, u: float):
-    """One step of the scheme, plainly written with numpy/scipy. Returns new (x, v).
+# Below this value of (dt/2) max|f'(v)| the aerodynamic Jacobian term (dt/2) J delta is
+# evaluated with the previous step's delta (error O(dt^3) per step: the scheme stays
+# second order) and the wind's constant matrix is used; above it (stiff quintic damping
+# at low wind) the matrix is refactored with J on its diagonal for that step.
+JACOBIAN_SPLIT = 0.1
+
+
+def _p_bands(sys: FDSystem, dt: float, c_lin: float, J=None):
+    """Bands of P = I + dt/2 (Cs_band + c_lin + diag J) + dt^2/4 K_band."""
+    d = 1.0 + 0.5 * dt * (sys.Cs[0] + c_lin) + 0.25 * dt * dt * sys.K[0]
+    if J is not None:
+        d = d + 0.5 * dt * J
+    e = 0.5 * dt * sys.Cs[1] + 0.25 * dt * dt * sys.K[1]
+    g = 0.5 * dt * sys.Cs[2] + 0.25 * dt * dt * sys.K[2]
+    ab = np.zeros((3, sys.n))
+    ab[0, 2:] = g
+    ab[1, 1:] = e
+    ab[2] = d
+    return ab
+
+
+def step_reference(sys: FDSystem, x, v, dt: float, u: float, delta_prev=None):
+    """One step of the scheme, plainly written with numpy/scipy.
 
     x, v : ndarray, shape (N-1,), dimensionless displacement and velocity.
+    delta_prev : the previous step's velocity increment (zeros at a start).
+    Returns (x_new, v_new, delta).
+
+    The trapezoidal rule with f linearised about v: solve
+    (P + sigma 1 1^T) delta = r, P = I + dt/2 (Cs + c_lin + J) + dt^2/4 K, J = diag f'(v);
+    v_new = v + delta, x_new = x + dt v + dt/2 delta. Where (dt/2) max|J| is small the
+    J delta term is moved to the right-hand side with the previous step's delta (an
+    O(dt^3) change per step), so P is the wind's constant matrix, factored once.
     """
+    if delta_prev is None:
+        delta_prev = np.zeros_like(v)
     c_lin, c3, c5 = aero_coefficients(sys, u)
     f = c3 * v**3 + c5 * v**5
     J = 3 * c3 * v**2 + 5 * c5 * v**4
@@ -153,133 +187,178 @@ def step_reference(sys: FDSystem, x, v, dt: float, u: float):
     Kyr = _band_matvec(sys.K, y) + sys.k_rank1 * y.sum()
     Cvr = _band_matvec(sys.Cs, v) + sys.c_rank1 * v.sum()
     r = -dt * (Cvr + c_lin * v + f + Kyr)
-    # P = I + dt/2 (Cs_band + c_lin + J) + dt^2/4 K_band, in solveh_banded's upper form
-    d = 1.0 + 0.5 * dt * (sys.Cs[0] + c_lin + J) + 0.25 * dt * dt * sys.K[0]
-    e = 0.5 * dt * sys.Cs[1] + 0.25 * dt * dt * sys.K[1]
-    g = 0.5 * dt * sys.Cs[2] + 0.25 * dt * dt * sys.K[2]
-    ab = np.zeros((3, sys.n))
-    ab[0, 2:] = g
-    ab[1, 1:] = e
-    ab[2] = d
     sigma = 0.5 * dt * sys.c_rank1 + 0.25 * dt * dt * sys.k_rank1
+    if 0.5 * dt * np.max(np.abs(J)) <= JACOBIAN_SPLIT:
+        ab = _p_bands(sys, dt, c_lin)
+        r = r - 0.5 * dt * J * delta_prev
+    else:
+        ab = _p_bands(sys, dt, c_lin, J)
     zw = solveh_banded(ab, np.column_stack([r, np.ones(sys.n)]))
     z, w = zw[:, 0], zw[:, 1]
     delta = z - w * (sigma * z.sum() / (1.0 + sigma * w.sum()))
-    return x + dt * v + 0.5 * dt * delta, v + delta
+    return x + dt * v + 0.5 * dt * delta, v + delta, delta
 
 
-def _advance_python(x, v, n_steps, dt, c_lin, c3, c5, kd, ke, kf, cd, cce, cf, k_r1,
+def _jit(fn):
+    if HAVE_NUMBA:
+        return numba.njit(cache=True, nogil=True)(fn)
+    return fn  # pragma: no cover
+
+
+@_jit
+def _ldl_factor(d, e, f, invd, l1, l2):
+    """LDL^T of the symmetric pentadiagonal (d, e, f): 1/D into invd, L into (l1, l2)."""
+    n = d.shape[0]
+    for i in range(n):
+        a2 = 0.0
+        a1 = 0.0
+        if i >= 2:
+            a2 = f[i - 2] * invd[i - 2]
+        if i >= 1:
+            off1 = e[i - 1]
+            if i >= 2:
+                off1 -= a2 * l1[i - 1] / invd[i - 2]
+            a1 = off1 * invd[i - 1]
+        di = d[i]
+        if i >= 1:
+            di -= a1 * a1 / invd[i - 1]
+        if i >= 2:
+            di -= a2 * a2 / invd[i - 2]
+        invd[i] = 1.0 / di
+        l1[i] = a1
+        l2[i] = a2
+
+
+@_jit
+def _ldl_solve(invd, l1, l2, b, out):
+    """out = (L D L^T)^-1 b (out may be b); returns sum(out)."""
+    n = b.shape[0]
+    for i in range(n):
+        zi = b[i]
+        if i >= 1:
+            zi -= l1[i] * out[i - 1]
+        if i >= 2:
+            zi -= l2[i] * out[i - 2]
+        out[i] = zi
+    s = 0.0
+    for i in range(n - 1, -1, -1):
+        zi = out[i] * invd[i]
+        if i + 1 < n:
+            zi -= l1[i + 1] * out[i + 1]
+        if i + 2 < n:
+            zi -= l2[i + 2] * out[i + 2]
+        out[i] = zi
+        s += zi
+    return s
+
+
+@_jit
+def _penta_at(i, n, d, e, f, y):
+    """(band y)_i with bounds checks, for the first and last two rows."""
+    acc = d[i] * y[i]
+    if i >= 1:
+        acc += e[i - 1] * y[i - 1]
+    if i + 1 < n:
+        acc += e[i] * y[i + 1]
+    if i >= 2:
+        acc += f[i - 2] * y[i - 2]
+    if i + 2 < n:
+        acc += f[i] * y[i + 2]
+    return acc
+
+
+@_jit
+def _advance_kernel(x, v, dprev, n_steps, dt, c_lin, c3, c5, kd, ke, kf, cd, cce, cf, k_r1,
                     c_r1, work):
-    """The kernel's algorithm in plain Python loops (compiled by numba when present).
+    """Advance x, v in place by ``n_steps`` of the scheme of ``step_reference``.
 
-    Advances x, v in place by ``n_steps``; returns (steps_done, status). ``work`` is a
-    (8, n) scratch array so that nothing is allocated per step.
+    dprev : the previous step's velocity increment, updated in place.
+    Returns (steps_done, status). ``work`` is a (16, n) scratch array: nothing is
+    allocated per step. The wind's constant matrix P0 is factored once per call.
     """
     n = x.shape[0]
     y = work[0]
     r = work[1]
-    dd = work[2]  # D of LDL^T
-    l1 = work[3]
-    l2 = work[4]
-    z = work[5]
-    w = work[6]
-    sigma = 0.5 * dt * c_r1 + 0.25 * dt * dt * k_r1
+    J = work[2]
+    z = work[3]
+    w0 = work[4]
+    pd = work[5]
+    pe = work[6][: n - 1]
+    pf = work[7][: n - 2]
+    inv0 = work[8]
+    l10 = work[9]
+    l20 = work[10]
+    inv = work[11]
+    l1 = work[12]
+    l2 = work[13]
+    w = work[14]
     hd = 0.5 * dt
     qd = 0.25 * dt * dt
+    sigma = hd * c_r1 + qd * k_r1
+    for i in range(n):
+        pd[i] = 1.0 + hd * (cd[i] + c_lin) + qd * kd[i]
+    for i in range(n - 1):
+        pe[i] = hd * cce[i] + qd * ke[i]
+    for i in range(n - 2):
+        pf[i] = hd * cf[i] + qd * kf[i]
+    _ldl_factor(pd, pe, pf, inv0, l10, l20)
+    for i in range(n):
+        w0[i] = 1.0
+    denom0 = 1.0 + sigma * _ldl_solve(inv0, l10, l20, w0, w0)
     for step in range(n_steps):
+        # y = x + dt/2 v; r = -dt (Cs v + c_lin v + f(v) + K y); J = f'(v)
         sy = 0.0
         sv = 0.0
         for i in range(n):
             y[i] = x[i] + hd * v[i]
             sy += y[i]
             sv += v[i]
-        # r = -dt (Cs v + c_lin v + f(v) + K y) and the diagonal of P
+        rank1 = c_r1 * sv + k_r1 * sy
+        jmax = 0.0
         for i in range(n):
+            if 2 <= i < n - 2:  # interior rows: no bounds checks
+                ky = (kd[i] * y[i] + ke[i - 1] * y[i - 1] + ke[i] * y[i + 1]
+                      + kf[i - 2] * y[i - 2] + kf[i] * y[i + 2])
+                cv = (cd[i] * v[i] + cce[i - 1] * v[i - 1] + cce[i] * v[i + 1]
+                      + cf[i - 2] * v[i - 2] + cf[i] * v[i + 2])
+            else:
+                ky = _penta_at(i, n, kd, ke, kf, y)
+                cv = _penta_at(i, n, cd, cce, cf, v)
             vi = v[i]
             v2 = vi * vi
-            ky = kd[i] * y[i]
-            cv = cd[i] * vi
-            if i >= 1:
-                ky += ke[i - 1] * y[i - 1]
-                cv += cce[i - 1] * v[i - 1]
-            if i + 1 < n:
-                ky += ke[i] * y[i + 1]
-                cv += cce[i] * v[i + 1]
-            if i >= 2:
-                ky += kf[i - 2] * y[i - 2]
-                cv += cf[i - 2] * v[i - 2]
-            if i + 2 < n:
-                ky += kf[i] * y[i + 2]
-                cv += cf[i] * v[i + 2]
-            fv = (c3 + c5 * v2) * v2 * vi
             jv = (3.0 * c3 + 5.0 * c5 * v2) * v2
-            r[i] = -dt * (cv + c_r1 * sv + c_lin * vi + fv + ky + k_r1 * sy)
-            dd[i] = 1.0 + hd * (cd[i] + c_lin + jv) + qd * kd[i]
-        # LDL^T of P (pentadiagonal, symmetric positive definite), then forward solves
-        for i in range(n):
-            a2 = 0.0
-            a1 = 0.0
-            if i >= 2:
-                a2 = (hd * cf[i - 2] + qd * kf[i - 2]) / dd[i - 2]
-            if i >= 1:
-                off1 = hd * cce[i - 1] + qd * ke[i - 1]
-                if i >= 2:
-                    off1 -= a2 * dd[i - 2] * l1[i - 1]
-                a1 = off1 / dd[i - 1]
-            di = dd[i] - a1 * a1 * dd[i - 1] if i >= 1 else dd[i]
-            if i >= 2:
-                di -= a2 * a2 * dd[i - 2]
-            dd[i] = di
-            l1[i] = a1
-            l2[i] = a2
-            zi = r[i]
-            wi = 1.0
-            if i >= 1:
-                zi -= a1 * z[i - 1]
-                wi -= a1 * w[i - 1]
-            if i >= 2:
-                zi -= a2 * z[i - 2]
-                wi -= a2 * w[i - 2]
-            z[i] = zi
-            w[i] = wi
-        for i in range(n):
-            z[i] /= dd[i]
-            w[i] /= dd[i]
-        sz = 0.0
-        sw = 0.0
-        for i in range(n - 1, -1, -1):
-            zi = z[i]
-            wi = w[i]
-            if i + 1 < n:
-                zi -= l1[i + 1] * z[i + 1]
-                wi -= l1[i + 1] * w[i + 1]
-            if i + 2 < n:
-                zi -= l2[i + 2] * z[i + 2]
-                wi -= l2[i + 2] * w[i + 2]
-            z[i] = zi
-            w[i] = wi
-            sz += zi
-            sw += wi
-        coef = sigma * sz / (1.0 + sigma * sw)
+            J[i] = jv
+            if abs(jv) > jmax:
+                jmax = abs(jv)
+            r[i] = -dt * (cv + c_lin * vi + (c3 + c5 * v2) * v2 * vi + ky + rank1)
+        if hd * jmax <= 0.1:  # JACOBIAN_SPLIT: constant matrix, J delta from last step
+            for i in range(n):
+                r[i] -= hd * J[i] * dprev[i]
+            coef = sigma * _ldl_solve(inv0, l10, l20, r, z) / denom0
+            wv = w0
+        else:  # stiff: J on the diagonal, refactor for this step
+            for i in range(n):
+                y[i] = pd[i] + hd * J[i]
+            _ldl_factor(y, pe, pf, inv, l1, l2)
+            for i in range(n):
+                w[i] = 1.0
+            sw = _ldl_solve(inv, l1, l2, w, w)
+            coef = sigma * _ldl_solve(inv, l1, l2, r, z) / (1.0 + sigma * sw)
+            wv = w
         if not math.isfinite(coef):
             return step, 1
         amax = 0.0
         for i in range(n):
-            di = z[i] - coef * w[i]
+            di = z[i] - coef * wv[i]
+            dprev[i] = di
             x[i] += dt * v[i] + hd * di
             v[i] += di
             ax = abs(x[i])
             if ax > amax:
                 amax = ax
-        if not (amax <= 1.0):  # RUNAWAY_LIMIT, and NaN fails this test too
+        if not (amax <= 1.0):  # RUNAWAY_LIMIT; NaN fails this test too
             return step + 1, 2
     return n_steps, 0
-
-
-if HAVE_NUMBA:
-    _advance_fast = numba.njit(cache=True, nogil=True, fastmath=False)(_advance_python)
-else:  # pragma: no cover
-    _advance_fast = None
 
 
 class FDSimulation:
@@ -307,9 +386,11 @@ class FDSimulation:
         n = self.sys.n
         self.x = np.zeros(n)
         self.v = np.zeros(n)
+        self._dprev = np.zeros(n)  # last step's velocity increment (see step_reference)
         self._x_save = np.zeros(n)
         self._v_save = np.zeros(n)
-        self._work = np.zeros((8, n))
+        self._d_save = np.zeros(n)
+        self._work = np.zeros((16, n))
         self.t = 0.0
         self.u = 0.0
         self.steps = 0
@@ -325,6 +406,7 @@ class FDSimulation:
         """Arbitrary state: x, v of shape (N-1,) (interior) or (N+1,) (ends must be 0)."""
         self.x[:] = self._interior(x, 'x')
         self.v[:] = 0.0 if v is None else self._interior(v, 'v')
+        self._dprev[:] = 0.0
         self.t = float(t)
         self.status, self.message = OK, ''
 
@@ -375,19 +457,22 @@ class FDSimulation:
             return 0
         self._x_save[:] = self.x
         self._v_save[:] = self.v
+        self._d_save[:] = self._dprev
         c_lin, c3, c5 = aero_coefficients(self.sys, self.u)
         if self.backend == 'numpy':
             done, status = self._advance_numpy(n_steps)
         else:
-            kern = _advance_fast if self.backend == 'numba' else _advance_python
+            kern = _advance_kernel if self.backend == 'numba' else getattr(
+                _advance_kernel, 'py_func', _advance_kernel)
             K, C = self.sys.K, self.sys.Cs
-            done, status = kern(self.x, self.v, n_steps, self.dt, c_lin, c3, c5, K[0], K[1],
-                                K[2], C[0], C[1], C[2], self.sys.k_rank1, self.sys.c_rank1,
-                                self._work)
+            done, status = kern(self.x, self.v, self._dprev, n_steps, self.dt, c_lin, c3, c5,
+                                K[0], K[1], K[2], C[0], C[1], C[2], self.sys.k_rank1,
+                                self.sys.c_rank1, self._work)
         if status != OK:
             t_fail = self.t + done * self.dt
             self.x[:] = self._x_save
             self.v[:] = self._v_save
+            self._dprev[:] = self._d_save
             self.status = status
             what = 'non-finite state' if status == DIVERGED else (
                 f'runaway state (|displacement| > {RUNAWAY_LIMIT:g} span)')
@@ -401,9 +486,9 @@ class FDSimulation:
         return n_steps
 
     def _advance_numpy(self, n_steps):
-        x, v = self.x.copy(), self.v.copy()
+        x, v, d = self.x.copy(), self.v.copy(), self._dprev.copy()
         for k in range(n_steps):
-            x, v = step_reference(self.sys, x, v, self.dt, self.u)
+            x, v, d = step_reference(self.sys, x, v, self.dt, self.u, d)
             amax = np.max(np.abs(x))
             if not np.isfinite(amax):
                 return k, DIVERGED
@@ -411,6 +496,7 @@ class FDSimulation:
                 return k + 1, RUNAWAY
         self.x[:] = x
         self.v[:] = v
+        self._dprev[:] = d
         return n_steps, OK
 
     def advance_time(self, duration: float) -> int:

@@ -83,7 +83,7 @@ def test_time_integration_second_order_against_solve_ivp():
 @pytest.mark.skipif(not HAVE_NUMBA, reason='numba not installed')
 def test_fast_kernel_matches_reference():
     sims = {}
-    for backend in ('numpy', 'python', 'numba'):
+    for backend in ('numpy', 'python', 'numba'):  # python: the kernel uncompiled
         s = FDSimulation(P, 32, 0.01, backend=backend)
         s.set_mode(MODE, 0.012)
         s.set_wind(0.8)
