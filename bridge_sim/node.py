@@ -154,6 +154,7 @@ def make_node(context=None, node_name: str = 'bridge_sim', namespace: str | None
 
         # --- callbacks --------------------------------------------------------------------
         def _on_wind(self, msg):
+            self._record(topics.WIND, msg)  # the input history, rejected values included
             try:
                 U = self.rt.set_wind(msg.data)
             except WindRejected as exc:

@@ -775,6 +775,8 @@ class _Converter:
 
     # --- wind ---------------------------------------------------------------------------
     def _wind_msg(self, value) -> list:
+        if not (math.isfinite(value) and value >= 0):
+            return []  # the node rejected it (counted in /diagnostics); keep the last wind
         self.wind = value
         out = []
         if not self.wind_topic:

@@ -45,6 +45,7 @@ def test_demo_quick_hysteresis_loop(tmp_path, subprocess_env):
     assert counts['/deck/displacement'] == r['frames']
     assert counts['/deck/modal_amplitude'] == r['frames']
     assert counts['/clock'] == r['frames'] and counts['/diagnostics'] >= 3
+    assert counts['/wind/speed'] > 10  # the wind input is part of the recording
     # ... and the .rrd with rerun's own verifier
     rrd = Path(r['rrd'])
     v = subprocess.run([str(Path(sys.prefix) / 'bin' / 'rerun'), 'rrd', 'verify', str(rrd)],
