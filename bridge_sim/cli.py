@@ -41,12 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest='command', metavar='COMMAND')
     for name, module, helptext in COMMANDS:
-        try:
-            mod = importlib.import_module(module)
-        except ModuleNotFoundError as exc:
-            if exc.name != module:
-                raise
-            continue  # command not built yet in this checkout
+        mod = importlib.import_module(module)
         p = sub.add_parser(
             name,
             help=helptext,
