@@ -91,6 +91,10 @@ def find_jumps(t, wind, amp, t_peak: float, threshold: float):
     return (None if up is None else up[1]), (None if down is None else down[1])
 
 
+def _amp(a: float) -> str:
+    return f'{a:8.3f}' if a >= 0.01 else f'{a:8.1e}'
+
+
 def _interp(w, i, a0, a1, th):
     s = (th - a0) / (a1 - a0) if a1 != a0 else 1.0
     return w[i - 1] + s * (w[i] - w[i - 1])
@@ -172,8 +176,8 @@ def run_demo(args) -> dict:
             if now - last_print >= 5.0 and collector.t:
                 last_print = now
                 print(f'  t = {rt.sim_time_s:7.0f}/{prof.duration:.0f} s  wind '
-                      f'{rt.wind:5.1f} m/s  deck {collector.fd[-1]:6.3f} m  MSM '
-                      f'{collector.msm[-1]:6.3f} m  {rt.regime()}', flush=True)
+                      f'{rt.wind:5.1f} m/s  deck {_amp(collector.fd[-1])} m  MSM '
+                      f'{_amp(collector.msm[-1])} m  {rt.regime()}', flush=True)
         rtf_achieved = rt.sim_time_s / (time.monotonic() - t_wall)
     finally:
         if node is not None:

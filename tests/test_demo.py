@@ -51,3 +51,21 @@ def test_demo_quick_hysteresis_loop(tmp_path, subprocess_env):
     v = subprocess.run([str(Path(sys.prefix) / 'bin' / 'rerun'), 'rrd', 'verify', str(rrd)],
                        capture_output=True, text=True, timeout=120)
     assert v.returncode == 0, v.stdout + v.stderr
+
+
+def test_curated_sample_recording_opens():
+    """recordings/samples/demo-hysteresis: the demo's run, kept in git for users."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    from msgs_adapter.mcap_io import summarize
+
+    bag = Path(__file__).resolve().parent.parent / 'recordings' / 'samples' / 'demo-hysteresis'
+    info = summarize(bag)
+    assert info.finalized and info.message_count > 10000
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        amps = [reader.deserialize(raw, c.msgtype).data
+                for c, _, raw in reader.messages()
+                if c.topic == '/deck/modal_amplitude']
+    # it shows the loop: from rest-ish to galloping (~3 m) and back
+    assert max(amps) > 2.5 and amps[-1] < 0.5 and min(amps) < 1e-3
