@@ -169,17 +169,22 @@ def step_reference(sys: FDSystem, x, v, dt: float, u: float, delta_prev=None):
     """One step of the scheme, plainly written with numpy/scipy.
 
     x, v : ndarray, shape (N-1,), dimensionless displacement and velocity.
-    delta_prev : the previous step's velocity increment (zeros at a start).
-    Returns (x_new, v_new, delta).
+    delta_prev : (previous, one before) velocity increments (zeros at a start).
+    Returns (x_new, v_new, (delta, previous)).
 
-    The trapezoidal rule with f linearised about v: solve
-    (P + sigma 1 1^T) delta = r, P = I + dt/2 (Cs + c_lin + J) + dt^2/4 K, J = diag f'(v);
-    v_new = v + delta, x_new = x + dt v + dt/2 delta. Where (dt/2) max|J| is small the
-    J delta term is moved to the right-hand side with the previous step's delta (an
-    O(dt^3) change per step), so P is the wind's constant matrix, factored once.
+    The trapezoidal rule, with the aerodynamic force averaged over the step's ends,
+    (f(v) + f(v + delta))/2 = f + J delta/2 + f'' delta^2/4 + O(delta^3): solve
+    (P + sigma 1 1^T) delta = r, P = I + dt/2 (Cs + c_lin) + dt^2/4 K; v_new = v + delta,
+    x_new = x + dt v + dt/2 delta. Where (dt/2) max|J| is small (galloping) the J and f''
+    terms use the increment extrapolated from the last two steps (an O(dt^3) change per
+    step), so P is the wind's constant matrix, factored once; elsewhere (stiff quintic
+    damping at low wind) J delta/2 stays implicit, with J on P's diagonal. Averaging
+    the force at the ends, like the linear damping, leaves the limit-cycle amplitude
+    free of the O(dt^2) error a midpoint evaluation would give.
     """
     if delta_prev is None:
-        delta_prev = np.zeros_like(v)
+        delta_prev = (np.zeros_like(v), np.zeros_like(v))
+    d1, d2 = delta_prev
     c_lin, c3, c5 = aero_coefficients(sys, u)
     f = c3 * v**3 + c5 * v**5
     J = 3 * c3 * v**2 + 5 * c5 * v**4
@@ -190,13 +195,15 @@ def step_reference(sys: FDSystem, x, v, dt: float, u: float, delta_prev=None):
     sigma = 0.5 * dt * sys.c_rank1 + 0.25 * dt * dt * sys.k_rank1
     if 0.5 * dt * np.max(np.abs(J)) <= JACOBIAN_SPLIT:
         ab = _p_bands(sys, dt, c_lin)
-        r = r - 0.5 * dt * J * delta_prev
+        dp = 2.0 * d1 - d2  # this step's increment, extrapolated (error O(dt^3))
+        f2 = 6 * c3 * v + 20 * c5 * v**3
+        r = r - dt * (0.5 * J * dp + 0.25 * f2 * dp * dp)
     else:
         ab = _p_bands(sys, dt, c_lin, J)
     zw = solveh_banded(ab, np.column_stack([r, np.ones(sys.n)]))
     z, w = zw[:, 0], zw[:, 1]
     delta = z - w * (sigma * z.sum() / (1.0 + sigma * w.sum()))
-    return x + dt * v + 0.5 * dt * delta, v + delta, delta
+    return x + dt * v + 0.5 * dt * delta, v + delta, (delta, d1)
 
 
 def _jit(fn):
@@ -268,11 +275,11 @@ def _penta_at(i, n, d, e, f, y):
 
 
 @_jit
-def _advance_kernel(x, v, dprev, n_steps, dt, c_lin, c3, c5, kd, ke, kf, cd, cce, cf, k_r1,
-                    c_r1, work):
+def _advance_kernel(x, v, dprev, dprev2, n_steps, dt, c_lin, c3, c5, kd, ke, kf, cd, cce, cf,
+                    k_r1, c_r1, work):
     """Advance x, v in place by ``n_steps`` of the scheme of ``step_reference``.
 
-    dprev : the previous step's velocity increment, updated in place.
+    dprev, dprev2 : the last two steps' velocity increments, updated in place.
     Returns (steps_done, status). ``work`` is a (16, n) scratch array: nothing is
     allocated per step. The wind's constant matrix P0 is factored once per call.
     """
@@ -331,9 +338,12 @@ def _advance_kernel(x, v, dprev, n_steps, dt, c_lin, c3, c5, kd, ke, kf, cd, cce
             if abs(jv) > jmax:
                 jmax = abs(jv)
             r[i] = -dt * (cv + c_lin * vi + (c3 + c5 * v2) * v2 * vi + ky + rank1)
-        if hd * jmax <= 0.1:  # JACOBIAN_SPLIT: constant matrix, J delta from last step
+        if hd * jmax <= 0.1:  # JACOBIAN_SPLIT: constant matrix, force averaged explicitly
             for i in range(n):
-                r[i] -= hd * J[i] * dprev[i]
+                dp = 2.0 * dprev[i] - dprev2[i]
+                vi = v[i]
+                f2 = (6.0 * c3 + 20.0 * c5 * vi * vi) * vi
+                r[i] -= dt * dp * (0.5 * J[i] + 0.25 * f2 * dp)
             coef = sigma * _ldl_solve(inv0, l10, l20, r, z) / denom0
             wv = w0
         else:  # stiff: J on the diagonal, refactor for this step
@@ -350,6 +360,7 @@ def _advance_kernel(x, v, dprev, n_steps, dt, c_lin, c3, c5, kd, ke, kf, cd, cce
         amax = 0.0
         for i in range(n):
             di = z[i] - coef * wv[i]
+            dprev2[i] = dprev[i]
             dprev[i] = di
             x[i] += dt * v[i] + hd * di
             v[i] += di
@@ -386,10 +397,12 @@ class FDSimulation:
         n = self.sys.n
         self.x = np.zeros(n)
         self.v = np.zeros(n)
-        self._dprev = np.zeros(n)  # last step's velocity increment (see step_reference)
+        self._dprev = np.zeros(n)  # last two steps' velocity increments (step_reference)
+        self._dprev2 = np.zeros(n)
         self._x_save = np.zeros(n)
         self._v_save = np.zeros(n)
         self._d_save = np.zeros(n)
+        self._d2_save = np.zeros(n)
         self._work = np.zeros((16, n))
         self.t = 0.0
         self.u = 0.0
@@ -407,6 +420,7 @@ class FDSimulation:
         self.x[:] = self._interior(x, 'x')
         self.v[:] = 0.0 if v is None else self._interior(v, 'v')
         self._dprev[:] = 0.0
+        self._dprev2[:] = 0.0
         self.t = float(t)
         self.status, self.message = OK, ''
 
@@ -458,6 +472,7 @@ class FDSimulation:
         self._x_save[:] = self.x
         self._v_save[:] = self.v
         self._d_save[:] = self._dprev
+        self._d2_save[:] = self._dprev2
         c_lin, c3, c5 = aero_coefficients(self.sys, self.u)
         if self.backend == 'numpy':
             done, status = self._advance_numpy(n_steps)
@@ -465,7 +480,8 @@ class FDSimulation:
             kern = _advance_kernel if self.backend == 'numba' else getattr(
                 _advance_kernel, 'py_func', _advance_kernel)
             K, C = self.sys.K, self.sys.Cs
-            done, status = kern(self.x, self.v, self._dprev, n_steps, self.dt, c_lin, c3, c5,
+            done, status = kern(self.x, self.v, self._dprev, self._dprev2, n_steps, self.dt,
+                                c_lin, c3, c5,
                                 K[0], K[1], K[2], C[0], C[1], C[2], self.sys.k_rank1,
                                 self.sys.c_rank1, self._work)
         if status != OK:
@@ -473,6 +489,7 @@ class FDSimulation:
             self.x[:] = self._x_save
             self.v[:] = self._v_save
             self._dprev[:] = self._d_save
+            self._dprev2[:] = self._d2_save
             self.status = status
             what = 'non-finite state' if status == DIVERGED else (
                 f'runaway state (|displacement| > {RUNAWAY_LIMIT:g} span)')
@@ -486,7 +503,8 @@ class FDSimulation:
         return n_steps
 
     def _advance_numpy(self, n_steps):
-        x, v, d = self.x.copy(), self.v.copy(), self._dprev.copy()
+        x, v = self.x.copy(), self.v.copy()
+        d = (self._dprev.copy(), self._dprev2.copy())
         for k in range(n_steps):
             x, v, d = step_reference(self.sys, x, v, self.dt, self.u, d)
             amax = np.max(np.abs(x))
@@ -496,7 +514,7 @@ class FDSimulation:
                 return k + 1, RUNAWAY
         self.x[:] = x
         self.v[:] = v
-        self._dprev[:] = d
+        self._dprev[:], self._dprev2[:] = d
         return n_steps, OK
 
     def advance_time(self, duration: float) -> int:
