@@ -18,7 +18,7 @@ mode 1):
    integrated with scipy.integrate.solve_ivp (BDF and Radau, analytic dense Jacobian
    built from fd.FDSystem.dense('K'/'Cs') and fd.aero_coefficients) over 200 bridge
    seconds from 1.2 a+, at the loosest tolerance whose settled amplitude is within 0.1 %
-   of the reference (the numba run Richardson-extrapolated from dt = 0.0025 and 0.00125,
+   of the reference (the numba run at dt = 0.00125, converged to ~1e-7,
    cross-checked against a tight Radau run), with the ratio of wall times for equal spans;
 4. a summary against the targets: real-time factor >= 10000 at N = 128 (floor 2000),
    linear cost in N, >= 250x faster than solve_ivp at matched accuracy (floor 50x).
@@ -284,8 +284,15 @@ def section_dt(case: Case, quick: bool):
         res[dt] = (amp, freq)
         progress(f'dt = {dt:<6g}: amplitude {amp:.8f}, frequency {freq:.6f}')
     ref_a, ref_f = res[0.0025]
-    ex_a = ref_a + (ref_a - res[0.005][0]) / 3  # Richardson, second order
-    ex_f = ref_f + (ref_f - res[0.005][1]) / 3
+    # Richardson extrapolation with the observed order of each quantity (the frequency
+    # converges at second order; the settled amplitude faster, the force being averaged
+    # over the step's ends)
+    def extrapolate(k):
+        a, b, c = res[0.01][k], res[0.005][k], res[0.0025][k]
+        p = math.log2(abs((a - b) / (b - c))) if b != c else 8.0
+        return c + (c - b) / (2 ** p - 1)
+
+    ex_a, ex_f = extrapolate(0), extrapolate(1)
     say(f'  run to t = {t_end:g} ({t_end / case.params.Omega:.0f} s), measured over the last 20 '
         'periods; reference dt = 0.0025')
     say('      dt    amplitude   err vs 0.0025   err vs dt->0   frequency   err vs 0.0025'
@@ -312,6 +319,9 @@ def section_dt(case: Case, quick: bool):
     return res, ex_a
 
 
+NUMBA_DTS = (0.04, 0.02, 0.01, 0.005)
+
+
 def section_scipy(case: Case, quick: bool, rtf):
     say('')
     span = 60.0 if quick else SCIPY_SPAN
@@ -326,16 +336,15 @@ def section_scipy(case: Case, quick: bool, rtf):
     # reference: numba at small dt, Richardson-extrapolated, and a tight Radau run
     _, a_h, _ = case.numba_run(128, 0.0025, t_end, a0)
     _, a_h2, _ = case.numba_run(128, 0.00125, t_end, a0)
-    ref = a_h2 + (a_h2 - a_h) / 3
-    progress(f'reference: numba dt = 0.0025 {a_h:.8f}, dt = 0.00125 {a_h2:.8f}, '
-             f'Richardson dt->0 {ref:.8f}')
+    ref = a_h2  # converged: it differs from dt = 0.0025 by ~1e-7 relative
+    progress(f'reference: numba dt = 0.0025 {a_h:.8f}, dt = 0.00125 {a_h2:.8f} (used)')
     tight = 1e-7 if not quick else 1e-6
     w_t, a_t, _, sol = scipy_run(case, 'Radau', tight, t_end, a0)
     progress(f'cross-check: Radau rtol = {tight:g}: {a_t:.8f} ({100 * (a_t / ref - 1):+.4f} % '
              f'vs reference), {w_t:.1f} s, nfev {sol.nfev}')
     # numba over the same span: default dt and the largest dt that also meets 0.1 %
     numba = {}
-    for dt in (0.01, 0.007, 0.005):
+    for dt in NUMBA_DTS:
         wall = case.numba_wall(128, dt, t_end, a0, repeats=5)
         _, amp, _ = case.numba_run(128, dt, t_end, a0)
         numba[dt] = (wall, amp, amp / ref - 1)
@@ -377,7 +386,10 @@ def section_scipy(case: Case, quick: bool, rtf):
     say('    tighter tolerance is within 0.1 % too, so that a lucky pass does not count; it is '
         'then repeated')
     say('    with a sparse Jacobian and the faster of the two is used below)')
-    numba_match = next((dt for dt in (0.01, 0.007, 0.005) if abs(numba[dt][2]) <= MATCH), 0.005)
+    # the largest dt within 0.1 % whose next smaller dt is within 0.1 % too
+    numba_match = next((a for a, b in zip(NUMBA_DTS, NUMBA_DTS[1:])
+                        if abs(numba[a][2]) <= MATCH and abs(numba[b][2]) <= MATCH),
+                       NUMBA_DTS[-1])
     say('')
     say(f'   wall times for the same {span:g} s span (x {HOUR / span:g} for one bridge hour):')
     for dt, (wall, _, err) in numba.items():
@@ -426,8 +438,8 @@ def section_summary(rtf, ratios, numba_match, numba, dt_res, ex_a):
             f'{100 * numba[0.01][2]:+.3f} %): {r_default:.0f}x: {verdict(r_default, "speedup")}')
     else:
         say('  speed-up over solve_ivp: no solve_ivp tolerance reached 0.1 %')
-    say(f'  default dt = 0.01: settled amplitude {100 * (dt_res[0.01][0] / ex_a - 1):+.2f} % '
-        'against dt -> 0, second order; the validation tolerance against the MSM is 0.5 %')
+    say(f'  default dt = 0.01: settled amplitude {100 * (dt_res[0.01][0] / ex_a - 1):+.4f} % '
+        'against dt -> 0; the validation tolerance against the MSM is 0.5 %')
     say(f'  total benchmark time {time.perf_counter() - T_START:.1f} s')
 
 

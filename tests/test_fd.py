@@ -144,7 +144,7 @@ def _settled_amplitude(u, a0, N=128, t_end=1500.0):
 def test_fd_settles_on_msm_branch(u):
     a_plus = CRIT.a_plus(u)
     a_fd, sim = _settled_amplitude(u, 1.1 * a_plus)
-    # Fig. 5d: FD (N = 128) on the MSM upper branch; target 0.5 %, measured < 0.2 %
+    # Fig. 5d: FD (N = 128) on the MSM upper branch; issue target 0.5 %, measured +0.02 %
     assert a_fd == pytest.approx(a_plus, rel=5e-3), (u, a_fd, a_plus)
 
 
