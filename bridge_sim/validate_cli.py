@@ -24,8 +24,10 @@ dimensionless time units (3.3 bridge hours) counts as unsettled (a failure).
 
 The exit code is 1 if any settled FD amplitude differs from the MSM a+ by more than
 0.5 %, if a run does not settle, or if a regime ends in the wrong state. With the
-default dt = 0.01 the FD amplitudes sit about 0.2 % above a+; that offset is the time
-step's (second order: 0.05 % at dt = 0.005), not the MSM's.
+default dt = 0.01 the FD amplitudes sit 0.01-0.02 % above a+ (the time step's share of
+that is about 0.004 %: the amplitude converges at about fourth order in dt, since the
+aerodynamic force is averaged over each step's ends; what remains is the FD grid's and
+the first-order MSM's).
 Exit code 2: a bad option or bridge file (the message names it).
 
 With --out DIR it writes fd_vs_msm.csv (the amplitude table), regimes.csv (one row per
@@ -146,10 +148,11 @@ class Point:
 
     @property
     def extrapolated(self) -> float:
-        """Richardson dt -> 0 from dt and dt/2 (second order); NaN without the dt/2 run."""
+        """Richardson dt -> 0 from dt and dt/2 (fourth order: the settled amplitude's
+        observed order, see benchmarks/bench_integrator.py); NaN without the dt/2 run."""
         if self.half is None or self.half.outcome != 'cycle':
             return math.nan
-        return self.half.amplitude + (self.half.amplitude - self.run.amplitude) / 3.0
+        return self.half.amplitude + (self.half.amplitude - self.run.amplitude) / 15.0
 
 
 def settle(sim, crit, u: float, a0: float, name: str = '', record: bool = False) -> Run:
@@ -392,7 +395,7 @@ def format_sweep(params, crit, sim, rows) -> str:
                    f'{run.drift:>9.1e}  {"ok" if r.ok else "FAIL"}')
     if any(math.isfinite(r.extrapolated) for r in rows):
         out.append(f'  dt->0: Richardson extrapolation of the runs at dt = {sim.dt:g} and '
-                   f'{sim.dt / 2:g} (the scheme is second order in dt)')
+                   f'{sim.dt / 2:g} (the settled amplitude converges at about 4th order)')
     return '\n'.join(out)
 
 
