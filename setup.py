@@ -16,12 +16,12 @@ setup(
         ('share/' + package_name + '/config', glob('bridge_sim/config/*.yaml')),
     ],
     install_requires=['setuptools'],
+    extras_require={'test': ['pytest']},
     zip_safe=True,
     maintainer='bridge_sim developers',
     maintainer_email='bridge-sim@localhost',
     description='Suspension-bridge galloping simulation streamed as a ROS 2 node.',
     license='Apache-2.0',
-    tests_require=['pytest'],
     entry_points={
         'console_scripts': [
             'bridge-sim = bridge_sim.cli:main',
