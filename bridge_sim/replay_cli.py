@@ -191,8 +191,11 @@ class Replayer:
     def _ok(self) -> bool:
         return not self._stop.is_set() and self.node.context.ok()
 
-    def wait_for_subscribers(self, timeout_s: float = 2.0, settle_s: float = 0.3) -> bool:
-        """Wait until some publisher has a subscriber, then ``settle_s`` for the others."""
+    def wait_for_subscribers(self, timeout_s: float = 2.0, settle_s: float = 1.0,
+                             grace_s: float = 0.25) -> bool:
+        """Wait until some publisher has a subscriber, then up to ``settle_s`` for the
+        others, then ``grace_s`` more: a publisher sees a subscriber before that
+        subscriber has matched the publisher, and samples sent in between are lost."""
         pubs = list(self.publishers.values()) + [p for p in (self._clock_pub,) if p]
         deadline = time.monotonic() + timeout_s
         while self._ok() and time.monotonic() < deadline:
@@ -201,6 +204,9 @@ class Replayer:
                 while self._ok() and time.monotonic() < settle:
                     if all(p.get_subscription_count() > 0 for p in pubs):
                         break
+                    self._sleep(0.01)
+                grace = time.monotonic() + grace_s
+                while self._ok() and time.monotonic() < grace:
                     self._sleep(0.01)
                 return True
             self._sleep(0.01)
@@ -279,7 +285,16 @@ class Replayer:
         else:
             time.sleep(dt)
 
-    def destroy(self) -> None:
+    def destroy(self, ack_timeout_s: float = 2.0) -> None:
+        """Destroy the publishers, after (up to ``ack_timeout_s``) every reliable sample
+        was acknowledged: a writer destroyed right after its last publish drops it."""
+        from rclpy.duration import Duration
+
+        deadline = time.monotonic() + ack_timeout_s
+        for p in list(self.publishers.values()) + [self._clock_pub]:
+            if p is not None:
+                left = max(0.0, deadline - time.monotonic())
+                p.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
         for p in self.publishers.values():
             self.node.destroy_publisher(p)
         if self._clock_pub is not None:

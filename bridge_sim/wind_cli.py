@@ -218,6 +218,10 @@ def publish(prof, length: float, args) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        if rclpy.ok():  # let the last profile value reach the bridge before leaving
+            from rclpy.duration import Duration
+
+            wp.pub.wait_for_all_acked(Duration(seconds=1))
         wp.node.destroy_node()
         rclpy.try_shutdown()
     return 0

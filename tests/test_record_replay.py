@@ -262,8 +262,15 @@ def test_replay_cli_reaches_plain_subscriber(ros_context, tmp_path, subprocess_e
         ['bridge-sim', 'replay', str(path), '--rate', '4', '--wait', '10', '--progress', '0.2'],
         env=subprocess_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        assert spin_until(ex, lambda: len(lis.got[WIND]) == N
-                          and len(lis.got[DISP]) == N, timeout=20)
+        ok = spin_until(ex, lambda: len(lis.got[WIND]) == N
+                        and len(lis.got[DISP]) == N, timeout=20)
+        if not ok:
+            proc.kill()
+            out, err = proc.communicate(timeout=10)
+            first = {t: (v[0][1].data if t == WIND else None) for t, v in lis.got.items()
+                     if v}
+            raise AssertionError(f'got {[len(v) for v in lis.got.values()]} of {N}; first '
+                                 f'{first}; replay said: {out[-800:]} {err[-800:]}')
         stdout, stderr = proc.communicate(timeout=10)
     finally:
         if proc.poll() is None:
