@@ -76,18 +76,15 @@ def subscription_qos(publisher_profiles, depth: int = 1000):
     transient local only if all publishers are. The depth is large so that a busy
     single-threaded executor does not drop samples at 1 kHz.
     """
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+
+    from msgs_adapter.mcap_io import keep_last_qos
 
     profiles = list(publisher_profiles)
     best_effort = any(p.reliability == ReliabilityPolicy.BEST_EFFORT for p in profiles)
     transient = bool(profiles) and all(
         p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in profiles)
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=depth,
-        reliability=ReliabilityPolicy.BEST_EFFORT if best_effort
-        else ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient
-        else DurabilityPolicy.VOLATILE)
+    return keep_last_qos(depth, best_effort=best_effort, transient_local=transient)
 
 
 class Recorder:

@@ -52,7 +52,8 @@ def add_arguments(parser) -> None:
 def publisher_qos(qos_yaml_text: str, depth: int = 100):
     """Publisher QoS from the recorded offered profiles (reliable, volatile by default)."""
     import yaml
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    from msgs_adapter.mcap_io import keep_last_qos
 
     try:
         profiles = yaml.safe_load(qos_yaml_text) if qos_yaml_text else []
@@ -64,12 +65,7 @@ def publisher_qos(qos_yaml_text: str, depth: int = 100):
     dur = [str(p.get('durability', '')).lower() for p in profiles if isinstance(p, dict)]
     best_effort = bool(rel) and all(r == 'best_effort' for r in rel)
     transient = bool(dur) and all(d == 'transient_local' for d in dur)
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=depth,
-        reliability=ReliabilityPolicy.BEST_EFFORT if best_effort
-        else ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient
-        else DurabilityPolicy.VOLATILE)
+    return keep_last_qos(depth, best_effort=best_effort, transient_local=transient)
 
 
 @dataclass

@@ -219,6 +219,18 @@ def qos_yaml(profiles: Iterable | None = None) -> str:
     return yaml.safe_dump(dcts, sort_keys=False, default_flow_style=False).strip()
 
 
+def keep_last_qos(depth: int, *, best_effort: bool, transient_local: bool):
+    """rclpy QoSProfile, keep-last ``depth``: reliable/best effort, volatile/transient."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        reliability=ReliabilityPolicy.BEST_EFFORT if best_effort
+        else ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient_local
+        else DurabilityPolicy.VOLATILE)
+
+
 def _parse_qos_yaml(text: str) -> list:
     import yaml
 
