@@ -198,11 +198,11 @@ def make_node(context=None, node_name: str = 'bridge_sim', namespace: str | None
             self._last = now
             if not self.paused and not self.rt.diverged:
                 period = 1.0 / self.rate
-                wanted = int((wall_dt * self.rtf + self.rt._carry_s) / self.rt.time_step)
                 budget = max(1, int(0.8 * period / self.step_cost))
                 t0 = time.perf_counter()
                 try:
-                    if wanted > budget:
+                    n, wanted = self.rt.advance(wall_dt * self.rtf, max_steps=budget)
+                    if wanted > n:
                         self.overruns += 1
                         self.get_logger().warning(
                             f'cannot keep up with real_time_factor {self.rtf:g}: '
@@ -210,10 +210,6 @@ def make_node(context=None, node_name: str = 'bridge_sim', namespace: str | None
                             f'{budget} fit (achieved factor {self.achieved_rtf:.0f}); '
                             'the physics is unchanged, simulated time lags',
                             throttle_duration_sec=5.0)
-                        self.rt._carry_s = 0.0
-                        n = self.rt.advance_steps(budget)
-                    else:
-                        n = self.rt.advance(wall_dt * self.rtf)
                 except IntegrationError as exc:
                     n = 0
                     self.get_logger().error(

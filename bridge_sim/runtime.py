@@ -7,6 +7,7 @@ units. Wall-clock pacing lives in the node; this class never reads a clock.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -127,22 +128,27 @@ class BridgeRuntime:
         return U
 
     def set_max_wind_speed(self, value: float):
-        self.config = RuntimeConfig(**{**self.config.__dict__, 'max_wind_speed': float(value)})
+        self.config = dataclasses.replace(self.config, max_wind_speed=float(value))
 
     # --- time -----------------------------------------------------------------------------
     @property
     def time_step(self) -> float:
         return self.config.time_step
 
-    def advance(self, seconds: float) -> int:
+    def advance(self, seconds: float, max_steps: int | None = None) -> tuple[int, int]:
         """Advance by ``seconds`` of bridge time in whole integrator steps (the remainder
-        carries over). Returns the steps taken. Raises IntegrationError on divergence."""
+        carries over), at most ``max_steps`` of them: past that the rest is dropped and
+        simulated time lags (the physics, its time step included, never changes).
+        Returns (steps taken, steps wanted). Raises IntegrationError on divergence."""
         total = self._carry_s + seconds
-        n = int(total / self.config.time_step)
-        self._carry_s = total - n * self.config.time_step
-        if n <= 0:
-            return 0
-        return self.advance_steps(n)
+        wanted = int(total / self.config.time_step)
+        self._carry_s = total - wanted * self.config.time_step
+        n = wanted
+        if max_steps is not None and wanted > max_steps:
+            n, self._carry_s = max_steps, 0.0
+        if n > 0:
+            self.advance_steps(n)
+        return max(n, 0), wanted
 
     def advance_steps(self, n: int) -> int:
         try:
