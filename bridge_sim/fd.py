@@ -44,7 +44,8 @@ except ImportError:  # pragma: no cover - exercised only where numba is absent
     numba = None
     HAVE_NUMBA = False
 
-# A state beyond this many spans of displacement is a runaway, never physics.
+# A state beyond this many spans of displacement is a runaway, never physics (a
+# compile-time constant of the numba kernel, like JACOBIAN_SPLIT).
 RUNAWAY_LIMIT = 1.0
 
 OK, DIVERGED, RUNAWAY = 0, 1, 2
@@ -338,7 +339,7 @@ def _advance_kernel(x, v, dprev, dprev2, n_steps, dt, c_lin, c3, c5, kd, ke, kf,
             if abs(jv) > jmax:
                 jmax = abs(jv)
             r[i] = -dt * (cv + c_lin * vi + (c3 + c5 * v2) * v2 * vi + ky + rank1)
-        if hd * jmax <= 0.1:  # JACOBIAN_SPLIT: constant matrix, force averaged explicitly
+        if hd * jmax <= JACOBIAN_SPLIT:  # constant matrix, force averaged explicitly
             for i in range(n):
                 dp = 2.0 * dprev[i] - dprev2[i]
                 vi = v[i]
@@ -367,7 +368,7 @@ def _advance_kernel(x, v, dprev, dprev2, n_steps, dt, c_lin, c3, c5, kd, ke, kf,
             ax = abs(x[i])
             if ax > amax:
                 amax = ax
-        if not (amax <= 1.0):  # RUNAWAY_LIMIT; NaN fails this test too
+        if not (amax <= RUNAWAY_LIMIT):  # NaN fails this test too
             return step + 1, 2
     return n_steps, 0
 
