@@ -39,51 +39,37 @@ def wind_at(t: float) -> float:
 
 
 def simulate(rec, *, rate_hz: float, exaggeration: float, trail_s: float):
-    from bridge_sim.fd import FDSimulation
-    from bridge_sim.msm import AmplitudeIntegrator, critical_mode
+    from bridge_sim.msm import critical_mode
     from bridge_sim.params import BridgeParams
-    from bridge_sim.sinks import Event, Frame
+    from bridge_sim.runtime import BridgeRuntime, RuntimeConfig
+    from bridge_sim.sinks import Event
     from msgs_adapter.rerun_view import RerunSink
 
     p = BridgeParams.case_study()
     msm = critical_mode(p)
-    l = p.span
     dt = 0.01
-    sim = FDSimulation(p, 128, dt=dt)
     # start in the critical mode, as the paper does, at 0.2 m: below the unstable a- branch
     # at 30 m/s (0.6 m), so the deck stays near rest until the wind passes Uc
-    a0 = 0.2 / l
-    sim.set_mode(msm.mode, a0)
-    amp = AmplitudeIntegrator(msm, a0)
+    rt = BridgeRuntime(p, RuntimeConfig(n_intervals=128, time_step=dt / p.Omega,
+                                        initial_amplitude=0.2,
+                                        initial_wind_speed=wind_at(0.0)))
     sink = RerunSink(rec, p, msm, exaggeration=exaggeration, trail_s=trail_s)
-    x = np.linspace(0.0, l, sim.n_intervals + 1)
-    frame_s = 1.0 / rate_hz
-    steps = max(1, round(frame_s * p.Omega / dt))
-    frame_s = steps * dt / p.Omega
+    steps = max(1, round(p.Omega / (rate_hz * dt)))
     t_end = PROFILE[-1][0]
     regime = None
-    t = 0.0
     n = 0
     cost = 0.0
     sink.event(Event(T0_NS, 'info', f'case-study bridge, {msm.mode.label} mode: '
                      f'Uc = {msm.Uc:.1f} m/s, U* = {msm.U_star:.1f} m/s'))
-    while t < t_end:
-        U = wind_at(t)
-        u = p.u_from_U(U)
-        sim.set_wind(u)
-        sim.advance(steps)
-        amp.advance(u, steps * dt)
-        t += frame_s
-        stamp = T0_NS + int(round(t * 1e9))
-        reg = msm.regime(u)
-        if reg != regime:
-            sink.event(Event(stamp, 'warn' if reg == 'galloping' else 'info',
-                             f'regime: {reg} (U = {U:.1f} m/s)'))
-            regime = reg
-        f = Frame(stamp_ns=stamp, sim_time_s=t, wind_speed=U, x_m=x, z_m=sim.displacement() * l,
-                  modal_amplitude_m=sim.modal_amplitude(msm.mode) * l,
-                  msm_amplitude_m=amp.a * l, steady_amplitude_m=msm.steady_amplitude(u) * l,
-                  regime=reg)
+    while rt.sim_time_s < t_end:
+        U = wind_at(rt.sim_time_s)
+        rt.set_wind(U)
+        rt.advance_steps(steps)
+        f = rt.frame(T0_NS + int(round(rt.sim_time_s * 1e9)))
+        if f.regime != regime:
+            sink.event(Event(f.stamp_ns, 'warn' if f.regime == 'galloping' else 'info',
+                             f'regime: {f.regime} (U = {U:.1f} m/s)'))
+            regime = f.regime
         c0 = time.perf_counter()
         sink.frame(f)
         cost += time.perf_counter() - c0

@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 
 from bridge_sim import cli
-from bridge_sim.fd import FDSimulation
-from bridge_sim.msm import AmplitudeIntegrator, critical_mode
+from bridge_sim.msm import critical_mode
 from bridge_sim.params import BridgeParams
+from bridge_sim.runtime import BridgeRuntime, RuntimeConfig
 from bridge_sim.sinks import Event, Frame
 
 rr = pytest.importorskip('rerun')
@@ -58,31 +58,20 @@ def simulate(params, msm, n_frames: int, *, steps_per_frame: int = 2, U0=33.0, U
     there is a regime change); the FD model (N = 128, dt = 0.01) and the MSM amplitude
     equation advance side by side from a0_m on the critical mode.
     """
-    l = params.span
-    sim = FDSimulation(params, 128, dt=0.01)
-    sim.set_mode(msm.mode, a0_m / l)
-    amp = AmplitudeIntegrator(msm, a0_m / l)
-    x = np.linspace(0.0, l, sim.n_intervals + 1)
-    frame_s = steps_per_frame * sim.dt / params.Omega
+    rt = BridgeRuntime(params, RuntimeConfig(n_intervals=128, time_step=0.01 / params.Omega,
+                                             initial_amplitude=a0_m, initial_wind_speed=U0))
+    assert rt.msm.mode.label == msm.mode.label
     items, regime = [], None
     for k in range(n_frames):
-        t = (k + 1) * frame_s
         U = U0 + (U1 - U0) * k / max(n_frames - 1, 1)
-        u = params.u_from_U(U)
-        sim.set_wind(u)
-        sim.advance(steps_per_frame)
-        amp.advance(u, steps_per_frame * sim.dt)
-        stamp = T0 + int(round(t * 1e9))
-        reg = msm.regime(u)
-        if reg != regime:
-            items.append(Event(stamp, 'warn' if reg == 'galloping' else 'info',
-                               f'regime {regime} -> {reg} at wind {U:.2f} m/s'))
-            regime = reg
-        items.append(Frame(stamp_ns=stamp, sim_time_s=t, wind_speed=U, x_m=x,
-                           z_m=sim.displacement() * l,
-                           modal_amplitude_m=sim.modal_amplitude(msm.mode) * l,
-                           msm_amplitude_m=amp.a * l,
-                           steady_amplitude_m=msm.steady_amplitude(u) * l, regime=reg))
+        rt.set_wind(U)
+        rt.advance_steps(steps_per_frame)
+        f = rt.frame(T0 + int(round(rt.sim_time_s * 1e9)))
+        if f.regime != regime:
+            items.append(Event(f.stamp_ns, 'warn' if f.regime == 'galloping' else 'info',
+                               f'regime {regime} -> {f.regime} at wind {U:.2f} m/s'))
+            regime = f.regime
+        items.append(f)
     return items
 
 
