@@ -1,14 +1,14 @@
 """ament_python / pip build script for bridge_sim."""
 from glob import glob
 
-from setuptools import setup
+from setuptools import find_packages, setup
 
 package_name = 'bridge_sim'
 
 setup(
     name=package_name,
     version='0.1.0',
-    packages=['bridge_sim', 'msgs_adapter'],
+    packages=find_packages(include=['bridge_sim*', 'msgs_adapter*']),
     package_data={'bridge_sim': ['config/*.yaml']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
@@ -24,8 +24,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'bridge-sim = bridge_sim.cli:main',
-            'bridge_node = bridge_sim.node:main',
+            'bridge-sim = bridge_sim.cli.main:main',
+            'bridge_node = bridge_sim.ros.node:main',
         ],
     },
 )

@@ -47,8 +47,8 @@ import scipy  # noqa: E402
 from scipy.integrate import BDF, Radau, solve_ivp  # noqa: E402
 from scipy.sparse import csc_matrix  # noqa: E402
 
-from bridge_sim import fd, msm  # noqa: E402
-from bridge_sim.params import BridgeParams  # noqa: E402
+from bridge_sim.physics import fd, msm  # noqa: E402
+from bridge_sim.physics.params import BridgeParams  # noqa: E402
 
 U_BENCH = 39.0  # [m/s]
 HOUR = 3600.0  # [s]

@@ -59,9 +59,9 @@ def deck_shape(k: int, rate_hz: float, x: np.ndarray) -> np.ndarray:
 def size_at_default_rates(workdir: Path, seconds: float = 60.0) -> dict:
     from rclpy.serialization import serialize_message
 
-    from bridge_sim import topics
+    from bridge_sim.sim import topics
     from msgs_adapter import ros_msgs as rm
-    from msgs_adapter.mcap_io import BagWriter
+    from msgs_adapter.mcap.io import BagWriter
 
     rate = 50.0
     x = np.linspace(0.0, 1000.0, N_NODES)
@@ -177,7 +177,7 @@ def cpu_seconds(pid: int) -> float:
 
 
 def live_benchmark(args, workdir: Path) -> dict:
-    from msgs_adapter.mcap_io import read_messages, summarize
+    from msgs_adapter.mcap.io import read_messages, summarize
 
     bag = workdir / 'live'
     env = dict(os.environ)

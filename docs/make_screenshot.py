@@ -39,11 +39,11 @@ def wind_at(t: float) -> float:
 
 
 def simulate(rec, *, rate_hz: float, exaggeration: float, trail_s: float):
-    from bridge_sim.msm import critical_mode
-    from bridge_sim.params import BridgeParams
-    from bridge_sim.runtime import BridgeRuntime, RuntimeConfig
-    from bridge_sim.sinks import Event
-    from msgs_adapter.rerun_view import RerunSink
+    from bridge_sim.physics.msm import critical_mode
+    from bridge_sim.physics.params import BridgeParams
+    from bridge_sim.sim.frame import Event
+    from bridge_sim.sim.runtime import BridgeRuntime, RuntimeConfig
+    from msgs_adapter.rerun.view import RerunSink
 
     p = BridgeParams.case_study()
     msm = critical_mode(p)
@@ -87,7 +87,7 @@ def main(argv=None) -> int:
     ap.add_argument('--size', default='1280x800')
     args = ap.parse_args(argv)
 
-    from msgs_adapter.rerun_view import start_viewer
+    from msgs_adapter.rerun.view import start_viewer
 
     tmp = tempfile.mkdtemp(prefix='bridge_shot_')
     rrd = Path(args.rrd) if args.rrd else Path(tmp) / 'run.rrd'

@@ -1,8 +1,8 @@
 """Appendix A: damping coefficients from beam and cable modal damping ratios."""
 import pytest
 
-from bridge_sim.calibration import CalibrationError, calibrate_damping
-from bridge_sim.params import BridgeParams
+from bridge_sim.physics.calibration import CalibrationError, calibrate_damping
+from bridge_sim.physics.params import BridgeParams
 
 
 def test_appendix_a_coefficients():

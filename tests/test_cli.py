@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from bridge_sim.cli import COMMANDS
+from bridge_sim.cli.main import COMMANDS
 
 EXE = str(Path(sys.prefix) / 'bin' / 'bridge-sim')
 
@@ -17,15 +17,18 @@ def run(*args, env=None):
 def test_top_level_help_lists_every_command():
     out = run('--help')
     assert out.returncode == 0
-    for name, _, helptext in COMMANDS:
+    for name, (_, helptext) in COMMANDS.items():
         assert name in out.stdout and helptext in out.stdout
 
 
-@pytest.mark.parametrize('name', [c[0] for c in COMMANDS])
+@pytest.mark.parametrize('name', list(COMMANDS))
 def test_each_command_has_help_with_an_example(name):
     out = run(name, '--help')
     assert out.returncode == 0, out.stderr
-    assert f'bridge-sim {name}' in out.stdout  # usage and an example line
+    # an indented example line, not argparse's own 'usage: bridge-sim NAME' line
+    examples = [ln for ln in out.stdout.splitlines()
+                if ln.startswith((' ', '\t')) and ln.strip().startswith(f'bridge-sim {name} ')]
+    assert examples, f'no example line in bridge-sim {name} --help:\n{out.stdout}'
 
 
 def test_no_command_prints_help_and_fails():

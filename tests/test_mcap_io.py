@@ -20,9 +20,10 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64
 
-from bridge_sim import cli
-from msgs_adapter import mcap_io, ros_msgs
-from msgs_adapter.mcap_io import (
+from bridge_sim.cli import main as cli
+from msgs_adapter import ros_msgs
+from msgs_adapter.mcap import io as mcap_io
+from msgs_adapter.mcap.io import (
     BagExistsError,
     BagWriteError,
     BagWriter,
@@ -378,7 +379,7 @@ KILLED_WRITER = """
 import sys, time
 from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64
-from msgs_adapter.mcap_io import BagWriter
+from msgs_adapter.mcap.io import BagWriter
 bag = BagWriter(sys.argv[1])
 k = 0
 while True:

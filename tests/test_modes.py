@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from bridge_sim.modes import (
+from bridge_sim.physics.modes import (
     ModeError,
     antisymmetric_mode,
     characteristic,
@@ -14,7 +14,7 @@ from bridge_sim.modes import (
     natural_modes,
     symmetric_modes,
 )
-from bridge_sim.params import BridgeParams
+from bridge_sim.physics.params import BridgeParams
 
 P = BridgeParams()
 

@@ -50,7 +50,7 @@ def make(ctx, ns='/', **params):
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
-    from bridge_sim.node import make_node
+    from bridge_sim.ros.node import make_node
 
     node = make_node(ctx, namespace=ns,
                      parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
@@ -127,7 +127,7 @@ def test_bad_config_file_is_a_clear_error(ros_context, tmp_path):
     from rclpy.parameter import Parameter
 
     from bridge_sim.errors import BridgeSimError
-    from bridge_sim.node import make_node
+    from bridge_sim.ros.node import make_node
 
     f = tmp_path / 'b.yaml'
     f.write_text('EbIb: -2.4e9\n')
@@ -237,7 +237,7 @@ def test_processes_run_wind_flood_and_sigterm(subprocess_env, ros_context):
 
 
 def test_params_file_loads(ros_context, tmp_path):
-    from bridge_sim.node import make_node
+    from bridge_sim.ros.node import make_node
 
     f = tmp_path / 'p.yaml'
     f.write_text((Path(__file__).parent.parent / 'bridge_sim' / 'config' / 'params.yaml')

@@ -5,7 +5,7 @@ import sys
 
 import pytest
 
-from bridge_sim.params import BridgeParams, ParameterError, load_params
+from bridge_sim.physics.params import BridgeParams, ParameterError, load_params
 
 
 def test_case_study_yaml_equals_defaults():
@@ -81,15 +81,23 @@ def test_yaml_unknown_key_and_units(tmp_path):
 
 
 def test_physics_imports_without_ros_mcap_rerun():
-    """The physics package must import and run with rclpy, mcap and rerun absent."""
+    """Every module of the physics and sim layers imports and runs with rclpy, mcap and
+    rerun absent."""
     code = (
         'import sys\n'
         "for m in ('rclpy', 'mcap', 'mcap_ros2', 'rerun', 'rosbags', 'std_msgs'):\n"
         '    sys.modules[m] = None\n'
-        'from bridge_sim import params, modes, msm, fd, calibration, sinks, topics\n'
-        'from bridge_sim.params import BridgeParams\n'
-        'from bridge_sim.msm import critical_mode\n'
+        'import importlib, pkgutil\n'
+        'import bridge_sim.physics as ph, bridge_sim.sim as sm\n'
+        'for pkg in (ph, sm):\n'
+        '    for info in pkgutil.iter_modules(pkg.__path__, pkg.__name__ + "."):\n'
+        '        importlib.import_module(info.name)\n'
+        'from bridge_sim.physics import fd\n'
+        'from bridge_sim.physics.params import BridgeParams\n'
+        'from bridge_sim.physics.msm import critical_mode\n'
+        'from bridge_sim.sim.runtime import BridgeRuntime\n'
         'p = BridgeParams.case_study(); c = critical_mode(p)\n'
+        'BridgeRuntime(p)\n'
         's = fd.FDSimulation(p, 16, 0.01); s.set_mode(c.mode, 0.01); s.advance(10)\n'
         "print('ok', round(c.Uc, 2))\n"
     )

@@ -19,11 +19,11 @@ from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, Float64MultiArray
 
-from bridge_sim.record_cli import Recorder
-from bridge_sim.replay_cli import Replayer, ReplayError
+from bridge_sim.cli.record import Recorder
+from bridge_sim.cli.replay import Replayer, ReplayError
 from conftest import spin_until
 from msgs_adapter import ros_msgs
-from msgs_adapter.mcap_io import BagWriter, read_messages, summarize
+from msgs_adapter.mcap.io import BagWriter, read_messages, summarize
 
 pytestmark = pytest.mark.ros
 

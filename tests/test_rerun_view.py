@@ -17,17 +17,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bridge_sim import cli
-from bridge_sim.msm import critical_mode
-from bridge_sim.params import BridgeParams
-from bridge_sim.runtime import BridgeRuntime, RuntimeConfig
-from bridge_sim.sinks import Event, Frame
+from bridge_sim.cli import main as cli
+from bridge_sim.physics.msm import critical_mode
+from bridge_sim.physics.params import BridgeParams
+from bridge_sim.sim.frame import Event, Frame
+from bridge_sim.sim.runtime import BridgeRuntime, RuntimeConfig
 
 rr = pytest.importorskip('rerun')
 from rerun.chunk import RrdReader  # noqa: E402
 
-from msgs_adapter import rerun_view as rv  # noqa: E402
-from msgs_adapter.rerun_view import (  # noqa: E402
+from msgs_adapter.rerun import view as rv  # noqa: E402
+from msgs_adapter.rerun.view import (  # noqa: E402
     RerunSink,
     ViewerError,
     frames_from_messages,
@@ -343,9 +343,9 @@ def node_messages(items, *, ns='/', order='node', wind_topic=False, diag_every=1
     """
     from rclpy.serialization import serialize_message
 
-    from bridge_sim import topics
+    from bridge_sim.sim import topics
     from msgs_adapter import ros_msgs as rm
-    from msgs_adapter.mcap_io import RecordedMessage
+    from msgs_adapter.mcap.io import RecordedMessage
 
     def rec(topic, msg, t):
         name = topics.resolve(topic, ns)
@@ -450,7 +450,7 @@ def test_frames_from_messages_flags_another_bridge(bridge):
 
 
 def write_bag(path: Path, msgs) -> Path:
-    from msgs_adapter.mcap_io import BagWriter
+    from msgs_adapter.mcap.io import BagWriter
 
     with BagWriter(path) as bag:
         for m in msgs:
@@ -512,7 +512,7 @@ def test_view_cli_recording_without_bridge_topics(tmp_path, capsys):
     from rclpy.serialization import serialize_message
     from std_msgs.msg import Float64
 
-    from msgs_adapter.mcap_io import RecordedMessage
+    from msgs_adapter.mcap.io import RecordedMessage
 
     msgs = [RecordedMessage('/other', 'std_msgs/msg/Float64', T0 + k, T0 + k,
                             serialize_message(Float64(data=1.0))) for k in range(3)]
@@ -537,9 +537,9 @@ def test_live_node_run_to_rrd(tmp_path, ros_context):
     from rclpy.parameter import Parameter
     from sensor_msgs.msg import PointCloud2
 
-    from bridge_sim.node import make_node
+    from bridge_sim.ros.node import make_node
     from conftest import spin_until
-    from msgs_adapter.rerun_view import RerunSink, start_viewer
+    from msgs_adapter.rerun.view import RerunSink, start_viewer
     from msgs_adapter.ros_msgs import ns_from_time
 
     node = make_node(ros_context, parameter_overrides=[

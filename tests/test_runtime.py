@@ -5,8 +5,8 @@ import math
 import pytest
 
 from bridge_sim.errors import BridgeSimError
-from bridge_sim.params import BridgeParams
-from bridge_sim.runtime import BEYOND, BridgeRuntime, RuntimeConfig, WindRejected
+from bridge_sim.physics.params import BridgeParams
+from bridge_sim.sim.runtime import BEYOND, BridgeRuntime, RuntimeConfig, WindRejected
 
 P = BridgeParams()
 

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from bridge_sim import wind as W
+from bridge_sim.physics import wind as W
 
 
 def test_shapes():

@@ -18,36 +18,13 @@ import os
 import sys
 import time
 
-from . import topics
-from .errors import BridgeSimError
-from .fd import IntegrationError
-from .params import load_params
-from .runtime import BEYOND, BridgeRuntime, RuntimeConfig, WindRejected
-from .sinks import Event
-
-# name: (default, description, range or None, read_only)
-PARAMETERS = {
-    'config_file': ('', "bridge YAML file; empty = the paper's case study", None, True),
-    'n_intervals': (128, 'FD intervals N along the span (N+1 published nodes)', (8, 8192),
-                    True),
-    'time_step': (0.04, "integrator time step [s] (0.04 s = 0.01 in the paper's units)",
-                  (0.0005, 2.0), True),
-    'publish_rate': (50.0, 'publish rate of the deck topics [Hz]', (0.1, 1000.0), True),
-    'real_time_factor': (1.0, 'simulated seconds per wall second (changeable live)',
-                         (0.001, 100000.0), False),
-    'initial_mode': ('critical', "'critical', 'antisymmetric N' or 'symmetric N'", None,
-                     True),
-    'initial_amplitude': (0.2, 'initial amplitude of initial_mode [m]', (0.0, 20.0), True),
-    'initial_wind_speed': (0.0, 'wind speed until a wind/speed message arrives [m/s]',
-                           (0.0, 200.0), True),
-    'max_wind_speed': (80.0, 'wind speeds above this are rejected [m/s]', (1.0, 200.0),
-                       False),
-    'frame_id': ('bridge', 'frame_id of deck/points (x along the span, z up)', None, True),
-    'publish_clock': (False, 'publish /clock with the simulation time at every tick', None,
-                      True),
-    'record_path': ('', 'record every published message in-process to this new bag '
-                    'directory (empty = off)', None, True),
-}
+from bridge_sim.errors import BridgeSimError
+from bridge_sim.physics.fd import IntegrationError
+from bridge_sim.physics.params import load_params
+from bridge_sim.sim import topics
+from bridge_sim.sim.config import PARAMETERS, RuntimeConfig
+from bridge_sim.sim.frame import Event
+from bridge_sim.sim.runtime import BEYOND, BridgeRuntime, WindRejected
 
 
 def _declare(node):
@@ -108,7 +85,7 @@ def make_node(context=None, node_name: str = 'bridge_sim', namespace: str | None
             self.sinks = list(sinks)
             self.recorder = None
             if g('record_path').value:
-                from msgs_adapter.mcap_io import BagWriter
+                from msgs_adapter.mcap.io import BagWriter
 
                 self.recorder = BagWriter(g('record_path').value)
             qos = QoSProfile(depth=10)
@@ -345,20 +322,6 @@ def make_node(context=None, node_name: str = 'bridge_sim', namespace: str | None
     return BridgeNode()
 
 
-# --- command line -----------------------------------------------------------------------------
-def add_arguments(parser):
-    parser.add_argument(
-        '--rerun', nargs='+', metavar=('MODE', 'ARG'),
-        help="also log to Rerun: 'spawn' (a local viewer), 'serve' (web viewer on "
-        "127.0.0.1), 'save PATH.rrd', or 'connect URL'")
-    parser.add_argument('--exaggeration', type=float, default=1.0,
-                        help='vertical exaggeration of the deck in the Rerun view (default 1)')
-    parser.epilog = 'Parameters (set with --ros-args -p NAME:=VALUE):\n' + '\n'.join(
-        f'  {n} (default {d!r}{"" if r is None else f", range {r[0]}..{r[1]}"})'
-        f'{" [read-only]" if ro else ""}: {desc}'
-        for n, (d, desc, r, ro) in PARAMETERS.items())
-
-
 def run(argv_ros: list[str], rerun_args=None, exaggeration: float = 1.0) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -374,7 +337,7 @@ def run(argv_ros: list[str], rerun_args=None, exaggeration: float = 1.0) -> int:
             print(f'bridge-sim run: error: {exc}', file=sys.stderr)
             return 2
         if rerun_args:
-            from msgs_adapter.rerun_view import RerunSink, start_viewer
+            from msgs_adapter.rerun.view import RerunSink, start_viewer
 
             rec = start_viewer(rerun_args[0], *rerun_args[1:])
             sinks.append(RerunSink(rec, node.rt.params, node.rt.msm,
@@ -399,17 +362,12 @@ def run(argv_ros: list[str], rerun_args=None, exaggeration: float = 1.0) -> int:
     return 0
 
 
-def main(args=None) -> int:
-    """``bridge-sim run`` (args from argparse) or the ``bridge_node`` console script."""
-    if args is None:  # ros2 run bridge_sim bridge_node [--ros-args ...]
-        argv = sys.argv[1:]
-        if argv and argv[0] != '--ros-args':
-            argv = ['--ros-args'] + argv if any(a.startswith('-p') for a in argv) else argv
-        return run(argv)
-    if args.rerun and args.rerun[0] not in ('spawn', 'serve', 'save', 'connect'):
-        raise BridgeSimError(f'--rerun mode must be spawn, serve, save PATH or connect URL, '
-                             f'got {args.rerun[0]!r}')
-    return run(args.ros_args, args.rerun, args.exaggeration)
+def main(argv=None) -> int:
+    """The ``bridge_node`` console script: ``ros2 run bridge_sim bridge_node [--ros-args ...]``."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] != '--ros-args':
+        argv = ['--ros-args'] + argv if any(a.startswith('-p') for a in argv) else argv
+    return run(argv)
 
 
 if __name__ == '__main__':

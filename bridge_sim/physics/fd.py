@@ -32,9 +32,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import solveh_banded
 
-from .errors import BridgeSimError
-from .modes import Mode
-from .params import BridgeParams
+from bridge_sim.errors import BridgeSimError
+from bridge_sim.physics.modes import Mode
+from bridge_sim.physics.params import BridgeParams
 
 try:  # numba is the fast path; the physics still works (slowly) without it
     import numba

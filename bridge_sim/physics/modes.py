@@ -17,7 +17,7 @@ from functools import cached_property
 import numpy as np
 from scipy.optimize import brentq
 
-from .errors import BridgeSimError
+from bridge_sim.errors import BridgeSimError
 
 # Gauss-Legendre rule on (-1/2, 1/2) for the modal integrals; the integrands are smooth
 # (cos, cosh, polynomials of them), so 200 nodes are exact to round-off for the first

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import BridgeSimError
+from bridge_sim.errors import BridgeSimError
 
 
 class WindProfileError(BridgeSimError, ValueError):

@@ -20,7 +20,7 @@ import math
 import sys
 import time
 
-from . import wind as W
+from bridge_sim.physics import wind as W
 
 
 def add_arguments(parser):
@@ -132,7 +132,7 @@ class WindPublisher:
         from rosgraph_msgs.msg import Clock as ClockMsg
         from std_msgs.msg import Float64
 
-        from . import topics
+        from bridge_sim.sim import topics
 
         self.prof, self.length, self.loop, self.quiet = prof, length, loop, quiet
         self.time_scale, self.follow_clock = time_scale, follow_clock
@@ -195,7 +195,7 @@ def publish(prof, length: float, args) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-    from . import topics
+    from bridge_sim.sim import topics
 
     rclpy.init(args=['bridge-sim-wind'] + list(getattr(args, 'ros_args', []) or []))
     wp = WindPublisher(prof, length, namespace=args.namespace, rate=args.rate,
@@ -228,6 +228,6 @@ def publish(prof, length: float, args) -> int:
 
 
 if __name__ == '__main__':  # pragma: no cover
-    from .cli import main as cli_main
+    from bridge_sim.cli.main import main as cli_main
 
     sys.exit(cli_main(['wind'] + sys.argv[1:]))

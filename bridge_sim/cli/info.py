@@ -77,7 +77,7 @@ def format_info(info) -> str:
 
 
 def main(args) -> int:
-    from msgs_adapter.mcap_io import summarize
+    from msgs_adapter.mcap.io import summarize
 
     info = summarize(args.file, scan=args.check)
     print(format_info(info))

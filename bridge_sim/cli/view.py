@@ -27,7 +27,7 @@ import sys
 import time
 from pathlib import Path
 
-from .errors import BridgeSimError
+from bridge_sim.errors import BridgeSimError
 
 
 class ViewInputError(BridgeSimError, ValueError):
@@ -90,7 +90,7 @@ def _check_args(args) -> None:
 
 def _choose_output(args):
     """(mode, target, note): where the view goes."""
-    from msgs_adapter.rerun_view import has_display
+    from msgs_adapter.rerun.view import has_display
 
     if args.stdout:
         return 'stdout', None, None
@@ -138,12 +138,11 @@ class _Progress:
 
 def main(args) -> int:
     _check_args(args)
-    from msgs_adapter import mcap_io
-    from msgs_adapter.rerun_view import RerunSink, frames_from_messages, start_viewer
-
-    from .msm import critical_mode
-    from .params import load_params
-    from .sinks import Frame
+    from bridge_sim.physics.msm import critical_mode
+    from bridge_sim.physics.params import load_params
+    from bridge_sim.sim.frame import Frame
+    from msgs_adapter.mcap import io as mcap_io
+    from msgs_adapter.rerun.view import RerunSink, frames_from_messages, start_viewer
 
     params = load_params(args.config)
     msm = critical_mode(params)

@@ -47,9 +47,9 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from bridge_sim import topics
 from bridge_sim.errors import BridgeSimError
-from bridge_sim.sinks import Event, Frame
+from bridge_sim.sim import topics
+from bridge_sim.sim.frame import Event, Frame
 
 TIMELINE = 'sim_time'
 
@@ -647,7 +647,7 @@ class _Converter:
 
     def msm(self):
         if self._msm is None:
-            from bridge_sim.msm import critical_mode
+            from bridge_sim.physics.msm import critical_mode
             self._msm = critical_mode(self.params)
         return self._msm
 

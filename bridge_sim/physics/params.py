@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-from .errors import BridgeSimError
+from bridge_sim.errors import BridgeSimError
 
 
 class ParameterError(BridgeSimError, ValueError):

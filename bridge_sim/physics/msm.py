@@ -22,8 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .modes import Mode, natural_modes
-from .params import BridgeParams
+from bridge_sim.physics.modes import Mode, natural_modes
+from bridge_sim.physics.params import BridgeParams
 
 # Quasi-steady aerodynamics needs vortex shedding well above the structural frequency
 # (Sec. 6.1: "ns >> n0"). The paper calls its ns/n0 = 1.02/0.33 = 3.1 at Uc valid; with

@@ -30,7 +30,7 @@ import time
 from datetime import datetime
 from pathlib import Path
 
-from .errors import BridgeSimError
+from bridge_sim.errors import BridgeSimError
 
 
 def add_arguments(parser):
@@ -106,9 +106,9 @@ def run_demo(args) -> dict:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
-    from .node import make_node
-    from .wind import triangle
-    from .wind_cli import WindPublisher
+    from bridge_sim.cli.wind import WindPublisher
+    from bridge_sim.physics.wind import triangle
+    from bridge_sim.ros.node import make_node
 
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
@@ -143,7 +143,7 @@ def run_demo(args) -> dict:
         rt = node.rt
         msm, l = rt.msm, rt.params.span
         if rrd is not None:
-            from msgs_adapter.rerun_view import RerunSink, start_viewer
+            from msgs_adapter.rerun.view import RerunSink, start_viewer
 
             rec = start_viewer('save', str(rrd))
             node.sinks.append(RerunSink(rec, rt.params, msm))

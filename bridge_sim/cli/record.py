@@ -24,7 +24,7 @@ import sys
 import time
 from pathlib import Path
 
-from . import topics as bridge_topics
+from bridge_sim.sim import topics as bridge_topics
 
 DEFAULT_DIR = Path('recordings')
 
@@ -78,7 +78,7 @@ def subscription_qos(publisher_profiles, depth: int = 1000):
     """
     from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 
-    from msgs_adapter.mcap_io import keep_last_qos
+    from msgs_adapter.mcap.io import keep_last_qos
 
     profiles = list(publisher_profiles)
     best_effort = any(p.reliability == ReliabilityPolicy.BEST_EFFORT for p in profiles)
@@ -118,7 +118,7 @@ class Recorder:
 
     def discover(self) -> None:
         """Subscribe to every wanted topic that now has a publisher."""
-        from msgs_adapter.mcap_io import message_class, qos_yaml
+        from msgs_adapter.mcap.io import message_class, qos_yaml
 
         for name, types in self.node.get_topic_names_and_types():
             if name in self.subscriptions or not types:
@@ -186,11 +186,11 @@ def main(args) -> int:
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.task import Future
 
-    from msgs_adapter.mcap_io import BagWriter
+    from msgs_adapter.mcap.io import BagWriter
 
     out = Path(args.output) if args.output else default_output()
     if args.duration is not None and not args.duration > 0:
-        from .errors import BridgeSimError
+        from bridge_sim.errors import BridgeSimError
 
         raise BridgeSimError(f'--duration must be > 0 s, got {args.duration}')
     writer = BagWriter(out, compression=args.compression)  # refuses to overwrite, before ROS

@@ -52,7 +52,7 @@ import math
 import os
 import sys
 
-from .errors import BridgeSimError
+from bridge_sim.errors import BridgeSimError
 
 SCHEMA = 'bridge-sim-analyze/1'
 
@@ -142,7 +142,7 @@ def bifurcation_kind(a) -> str:
 
 def _calibration(params) -> dict:
     try:
-        from . import calibration
+        from bridge_sim.physics import calibration
     except ModuleNotFoundError as exc:  # not in every checkout
         if exc.name != 'bridge_sim.calibration':
             raise
@@ -169,8 +169,8 @@ def _calibration(params) -> dict:
 
 def analyse(params, k: int = 2) -> dict:
     """Everything ``analyze`` reports, as plain Python numbers (see the module doc)."""
-    from .msm import analyse_modes, next_critical_speed
-    from .params import BridgeParams
+    from bridge_sim.physics.msm import analyse_modes, next_critical_speed
+    from bridge_sim.physics.params import BridgeParams
 
     count = max(k, 4)  # enough modes to find the first two to gallop
     everything = analyse_modes(params, count)
@@ -187,7 +187,7 @@ def analyse(params, k: int = 2) -> dict:
     u_past = PAST_UC * crit.uc
     a_past = crit.steady_amplitude(u_past) or math.nan
     qs = crit.quasi_steady(crit.Uc)
-    from .msm import QUASI_STEADY_MIN_RATIO
+    from bridge_sim.physics.msm import QUASI_STEADY_MIN_RATIO
 
     is_case = params == BridgeParams()
     cal = _calibration(params)
@@ -381,7 +381,7 @@ def format_report(r: dict) -> str:
 
 
 def main(args) -> int:
-    from .params import load_params
+    from bridge_sim.physics.params import load_params
 
     params = load_params(args.config)
     report = analyse(params, args.modes)

@@ -21,8 +21,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import BridgeSimError
-from .topics import CLOCK
+from bridge_sim.errors import BridgeSimError
+from bridge_sim.sim.topics import CLOCK
 
 
 class ReplayError(BridgeSimError):
@@ -53,7 +53,7 @@ def publisher_qos(qos_yaml_text: str, depth: int = 100):
     """Publisher QoS from the recorded offered profiles (reliable, volatile by default)."""
     import yaml
 
-    from msgs_adapter.mcap_io import keep_last_qos
+    from msgs_adapter.mcap.io import keep_last_qos
 
     try:
         profiles = yaml.safe_load(qos_yaml_text) if qos_yaml_text else []
@@ -117,7 +117,7 @@ class Replayer:
                  start_offset_s: float = 0.0, topics=None, clock: bool = False,
                  clock_hz: float = 50.0, executor=None, on_progress=None,
                  progress_s: float = 5.0) -> None:
-        from msgs_adapter.mcap_io import message_class, summarize
+        from msgs_adapter.mcap.io import message_class, summarize
 
         if not rate > 0:
             raise ReplayError(f'rate must be > 0, got {rate}')
@@ -223,7 +223,7 @@ class Replayer:
         return self.stats
 
     def _play_once(self) -> None:
-        from msgs_adapter.mcap_io import read_messages
+        from msgs_adapter.mcap.io import read_messages
         from msgs_adapter.ros_msgs import clock_msg
 
         scale = 1e-9 / self.rate

@@ -53,7 +53,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import BridgeSimError
+from bridge_sim.errors import BridgeSimError
 
 TOLERANCE = 0.005  # FD vs MSM amplitude, relative
 WINDOW_PERIODS = 10
@@ -157,8 +157,8 @@ class Point:
 
 def settle(sim, crit, u: float, a0: float, name: str = '', record: bool = False) -> Run:
     """Run ``sim`` from ``a0`` times the mode shape at wind u until settled (module doc)."""
-    from .fd import IntegrationError
-    from .msm import AmplitudeIntegrator
+    from bridge_sim.physics.fd import IntegrationError
+    from bridge_sim.physics.msm import AmplitudeIntegrator
 
     mode = crit.mode
     run = Run(name, u, a0)
@@ -222,7 +222,7 @@ def settle(sim, crit, u: float, a0: float, name: str = '', record: bool = False)
 # --- the plan --------------------------------------------------------------------------------
 def sweep_winds(params, crit, quick: bool) -> np.ndarray:
     """Winds of the amplitude table (dimensionless)."""
-    from .params import BridgeParams
+    from bridge_sim.physics.params import BridgeParams
 
     if params == BridgeParams():
         lo, hi = PAPER_WINDS
@@ -281,9 +281,9 @@ def _rel(fd, msm):
 
 
 def main(args) -> int:
-    from .fd import FDSimulation
-    from .msm import critical_mode
-    from .params import load_params
+    from bridge_sim.physics.fd import FDSimulation
+    from bridge_sim.physics.msm import critical_mode
+    from bridge_sim.physics.params import load_params
 
     t_start = time.perf_counter()
     params = load_params(args.config)

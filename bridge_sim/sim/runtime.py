@@ -9,32 +9,27 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import BridgeSimError
-from .fd import FDSimulation, IntegrationError
-from .modes import get_mode
-from .msm import AmplitudeIntegrator, ModalMSM, critical_mode, next_critical_speed
-from .params import BridgeParams
-from .sinks import Frame
+from bridge_sim.errors import BridgeSimError
+from bridge_sim.physics.fd import FDSimulation, IntegrationError
+from bridge_sim.physics.modes import get_mode
+from bridge_sim.physics.msm import (
+    AmplitudeIntegrator,
+    ModalMSM,
+    critical_mode,
+    next_critical_speed,
+)
+from bridge_sim.physics.params import BridgeParams
+from bridge_sim.sim.config import RuntimeConfig
+from bridge_sim.sim.frame import Frame
 
 BEYOND = 'beyond single-mode theory'
 
 
 class WindRejected(BridgeSimError, ValueError):
     """A wind speed that is NaN, infinite, negative or above the maximum."""
-
-
-@dataclass(frozen=True)
-class RuntimeConfig:
-    n_intervals: int = 128
-    time_step: float = 0.04  # integrator step [s] (0.01 in the paper's time units)
-    initial_mode: str = 'critical'  # 'critical' | 'antisymmetric N' | 'symmetric N'
-    initial_amplitude: float = 0.2  # [m]
-    initial_wind_speed: float = 0.0  # [m/s]
-    max_wind_speed: float = 80.0  # [m/s]
 
 
 def parse_mode(params: BridgeParams, text: str, crit: ModalMSM):
@@ -62,7 +57,8 @@ def warm_up(params: BridgeParams, dt: float):
 class BridgeRuntime:
     """FD simulation and MSM prediction advancing together; see module docstring."""
 
-    def __init__(self, params: BridgeParams, config: RuntimeConfig = RuntimeConfig()):
+    def __init__(self, params: BridgeParams, config: RuntimeConfig | None = None):
+        config = RuntimeConfig() if config is None else config
         self.params = params
         self.config = config
         self.msm = critical_mode(params)

@@ -18,10 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import BridgeSimError
-from .modes import antisymmetric_mode, symmetric_modes
-from .msm import ModalMSM
-from .params import BridgeParams
+from bridge_sim.errors import BridgeSimError
+from bridge_sim.physics.modes import antisymmetric_mode, symmetric_modes
+from bridge_sim.physics.msm import ModalMSM
+from bridge_sim.physics.params import BridgeParams
 
 
 class CalibrationError(BridgeSimError, ValueError):

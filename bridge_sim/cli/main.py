@@ -1,0 +1,89 @@
+"""The ``bridge-sim`` command line: one module per command, imported only when it runs.
+
+Each command module ``bridge_sim.cli.<module>`` defines ``add_arguments(parser)`` and
+``main(args) -> int``. ``bridge-sim --help`` imports none of them; ``bridge-sim CMD ...``
+imports only CMD's module, so ``bridge-sim info --help`` does not pay for scipy or numba.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from bridge_sim.errors import BridgeSimError
+
+# name -> (module under bridge_sim.cli, one-line help)
+COMMANDS = {
+    'analyze': ('analyze', 'modes, critical wind speeds and limit cycles'),
+    'validate': ('validate', 'FD model against the MSM prediction (Fig. 5)'),
+    'run': ('run', 'run the ROS 2 bridge node (real time or faster)'),
+    'wind': ('wind', 'publish a wind-speed profile on the wind topic'),
+    'record': ('record', 'record the bridge topics to a rosbag2 MCAP bag'),
+    'info': ('info', 'summarise a recording, like ros2 bag info'),
+    'replay': ('replay', 'republish a recording with its timing'),
+    'view': ('view', 'turn a recording into the Rerun view (.rrd)'),
+    'demo': ('demo', 'the hysteresis demo: rising and falling wind, end to end'),
+}
+
+EPILOG = """\
+Units: SI on every interface (m, s, m/s, Hz). The default bridge is the case study of
+Di Nino & Luongo, Appl. Sci. 2020, 10, 1689; pass --config FILE for another one.
+Run 'bridge-sim COMMAND --help' for the options of each command."""
+
+
+def command_module(name: str):
+    """The module implementing command ``name`` (imported now)."""
+    return importlib.import_module(f'bridge_sim.cli.{COMMANDS[name][0]}')
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser; only ``command``'s module is imported and gets its real arguments."""
+    parser = argparse.ArgumentParser(
+        prog='bridge-sim',
+        description='Galloping of a suspension bridge in a steady crosswind: physics, '
+        'ROS 2 node, recording, replay and Rerun view.',
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sub = parser.add_subparsers(dest='command', metavar='COMMAND')
+    for name, (_, helptext) in COMMANDS.items():
+        if name != command:
+            sub.add_parser(name, help=helptext, add_help=False)
+            continue
+        mod = command_module(name)
+        p = sub.add_parser(
+            name,
+            help=helptext,
+            description=(mod.__doc__ or helptext).strip(),
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
+        mod.add_arguments(p)
+        p.set_defaults(_module=mod)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    # ROS arguments (--ros-args ...) belong to rclpy, not to argparse.
+    ros_args: list[str] = []
+    if '--ros-args' in argv:
+        i = argv.index('--ros-args')
+        argv, ros_args = argv[:i], argv[i:]
+    command = next((a for a in argv if not a.startswith('-')), None)
+    parser = build_parser(command if command in COMMANDS else None)
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    args.ros_args = ros_args
+    try:
+        return int(args._module.main(args) or 0)
+    except BridgeSimError as exc:
+        print(f'bridge-sim {args.command}: error: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())

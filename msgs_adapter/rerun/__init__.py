@@ -1,0 +1,2 @@
+"""The Rerun view of the bridge: sink, bifurcation diagram, blueprint, recording -> frames,
+viewer launch."""
