@@ -44,9 +44,9 @@ from pathlib import Path
 from urllib.parse import quote
 
 import numpy as np
-import rerun as rr
 import rerun.blueprint as rrb
 
+import rerun as rr
 from bridge_sim.errors import BridgeSimError
 from bridge_sim.sim import topics
 from bridge_sim.sim.frame import Event, Frame
