@@ -1,9 +1,10 @@
 """The one small interface between the simulation loop and its outputs.
 
-The node builds a ``Frame`` per publish tick and hands it to every attached sink (ROS
-publishers, the in-process MCAP recorder, the Rerun view); it never knows which ones are
-attached. Replay builds the same frames from a recording, so a recording and a live run
-draw the same view.
+The node builds a ``Frame`` per new simulation state and hands it to every attached sink
+(ROS publishers, the in-process MCAP recorder, the Rerun view); it never knows which ones
+are attached. Replay builds the same frames from a recording, so a recording and a live
+run draw the same view. ``Diag`` names the /diagnostics keys once, for the writer (the
+node) and the readers (the view, tests, benchmarks).
 """
 from __future__ import annotations
 
@@ -12,25 +13,30 @@ from typing import Protocol
 
 import numpy as np
 
+from bridge_sim.physics.regime import Regime
+
+__all__ = ['Diag', 'Event', 'Frame', 'Regime', 'Sink']
+
 
 @dataclass
 class Frame:
-    """The bridge's state at one publish tick, in SI units.
+    """The bridge's state at one simulation instant, in SI units.
 
     stamp_ns : epoch-anchored simulation time (start wall time + simulated seconds) [ns]
     x_m, z_m : ndarray, shape (N+1,): node positions along the span from tower to tower
-               and vertical deck displacement (up positive) [m]
+               and vertical deck displacement (up positive) [m]. ``x_m`` is shared by
+               every frame of a run (read-only); ``z_m`` is a fresh array per frame.
     """
 
     stamp_ns: int
-    sim_time_s: float  # simulated seconds since the start (or last reset) [s]
+    sim_time_s: float  # simulated seconds since the start (not reset by ~/reset) [s]
     wind_speed: float  # [m/s]
     x_m: np.ndarray
     z_m: np.ndarray
     modal_amplitude_m: float  # FD state's envelope on the critical mode [m]
     msm_amplitude_m: float  # MSM amplitude equation under the same wind history [m]
     steady_amplitude_m: float  # stable a+ at the current wind, 0 where only rest [m]
-    regime: str  # 'stable' | 'bistable' | 'galloping' | 'beyond single-mode theory'
+    regime: Regime
     extra: dict = field(default_factory=dict)
 
 
@@ -49,3 +55,32 @@ class Sink(Protocol):
     def event(self, event: Event) -> None: ...
 
     def close(self) -> None: ...
+
+
+class Diag:
+    """Keys of the node's /diagnostics values (DiagnosticStatus.values), written by the
+    node and read back by the view. Numbers are written with ``repr`` (17 significant
+    digits), so they round-trip exactly."""
+
+    REGIME = 'regime'
+    STATUS = 'status'
+    WIND = 'wind_speed [m/s]'
+    UC = 'Uc [m/s]'
+    U_STAR = 'U* [m/s]'
+    NEXT_UC = 'next mode Uc [m/s]'
+    CRITICAL_MODE = 'critical_mode'
+    MODAL_AMPLITUDE = 'modal_amplitude [m]'
+    MSM_AMPLITUDE = 'msm_amplitude [m]'
+    STEADY_AMPLITUDE = 'steady_amplitude [m]'
+    SIM_TIME = 'sim_time [s]'
+    RTF_REQUESTED = 'real_time_factor requested'
+    RTF_ACHIEVED = 'real_time_factor achieved'
+    STEP_TIME = 'step_time [us]'
+    TICK_TIME = 'tick_time [ms]'
+    OVERRUNS = 'overruns'
+    REJECTED_WIND = 'rejected_wind'
+    QS_RATIO = 'quasi_steady_ratio'
+    QS_VALID = 'quasi_steady_valid'
+    N_INTERVALS = 'n_intervals'
+    TIME_STEP = 'time_step [s]'
+    ERROR = 'error'

@@ -23,9 +23,9 @@ from bridge_sim.physics.msm import (
 )
 from bridge_sim.physics.params import BridgeParams
 from bridge_sim.sim.config import RuntimeConfig
-from bridge_sim.sim.frame import Frame
+from bridge_sim.sim.frame import Frame, Regime
 
-BEYOND = 'beyond single-mode theory'
+BEYOND = Regime.BEYOND  # kept for callers of the old name
 
 
 class WindRejected(BridgeSimError, ValueError):
@@ -165,10 +165,10 @@ class BridgeRuntime:
         qd = (self.sim.v @ self._phi) / norm
         return math.hypot(q, qd / self.msm.omega)
 
-    def regime(self) -> str:
+    def regime(self) -> Regime:
         if self.wind > self.next_uc:
             return BEYOND
-        return self.msm.regime(self.sim.u)
+        return Regime(self.msm.regime(self.sim.u))
 
     def steady_amplitude_m(self) -> float:
         return self.msm.steady_amplitude(self.sim.u) * self.params.span

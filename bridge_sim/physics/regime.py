@@ -1,0 +1,33 @@
+"""The dynamic regime of the bridge at a wind speed: one name for it everywhere.
+
+``Regime`` is a ``str`` enum, so its members compare equal to (and serialise as) the
+plain strings that /diagnostics, recordings and the Rerun view have always carried.
+"""
+from __future__ import annotations
+
+from enum import Enum
+
+
+class Regime(str, Enum):
+    STABLE = 'stable'  # only rest is stable
+    BISTABLE = 'bistable'  # rest and the large cycle a+ are both stable (hysteresis)
+    GALLOPING = 'galloping'  # rest is unstable: the deck gallops
+    BEYOND = 'beyond single-mode theory'  # several modes can gallop: MSM does not apply
+
+    def __str__(self) -> str:
+        return self.value
+
+    @property
+    def level(self) -> str:
+        """Monitoring level of this regime: 'ok' at (possible) rest, 'warn' galloping.
+        (A diverged integration is 'error'; that is a status, not a regime.)"""
+        return 'warn' if self in (Regime.GALLOPING, Regime.BEYOND) else 'ok'
+
+    @classmethod
+    def parse(cls, text: str) -> Regime:
+        """The member named by ``text`` (its value), or ValueError naming the choices."""
+        try:
+            return cls(str(text).strip())
+        except ValueError:
+            choices = ', '.join(repr(m.value) for m in cls)
+            raise ValueError(f'unknown regime {text!r}; expected one of {choices}') from None

@@ -1,0 +1,80 @@
+"""The one rclpy lifecycle every bridge_sim ROS process shares.
+
+    with RosSession(ros_args) as ros:
+        node = ros.add(MyNode(context=ros.context))
+        reason = ros.spin(until=lambda: done, timeout_s=None)
+
+``RosSession`` initialises rclpy on a private Context (SIGINT and SIGTERM handlers
+installed, so either stops ``spin`` cleanly), spins a SingleThreadedExecutor, and on
+exit destroys its nodes and shuts the context down, whatever happened. ``spin`` returns
+why it stopped: 'done' (the predicate), 'timeout', or 'signal' (SIGINT/SIGTERM/Ctrl-C).
+"""
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+
+class RosSession:
+    def __init__(self, ros_args: Sequence[str] | None = None, *, domain_id: int | None = None,
+                 prog: str = 'bridge-sim'):
+        self.context = Context()
+        self._args = [prog, *(ros_args or [])]
+        self._domain_id = domain_id
+        self.executor: SingleThreadedExecutor | None = None
+        self.nodes: list = []
+        self.interrupted = False
+
+    def __enter__(self) -> RosSession:
+        kw = {} if self._domain_id is None else {'domain_id': self._domain_id}
+        rclpy.init(args=self._args, context=self.context, **kw)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        return self
+
+    def add(self, node):
+        """Attach ``node`` to the executor; it is destroyed when the session ends."""
+        self.nodes.append(node)
+        self.executor.add_node(node)
+        return node
+
+    def ok(self) -> bool:
+        return self.context.ok() and not self.interrupted
+
+    def spin(self, until: Callable[[], bool] | None = None, timeout_s: float | None = None,
+             step_s: float = 0.05) -> str:
+        """Spin until ``until()`` is true ('done'), ``timeout_s`` passes ('timeout') or a
+        signal stops the process ('signal')."""
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        try:
+            while self.context.ok():
+                if until is not None and until():
+                    return 'done'
+                if deadline is not None and time.monotonic() >= deadline:
+                    return 'timeout'
+                self.executor.spin_once(timeout_sec=step_s)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        except Exception:
+            # a signal shut the context down while a callback was running: that is a
+            # clean stop; anything else is a real error
+            if self.context.ok():
+                raise
+        self.interrupted = True
+        return 'signal'
+
+    def __exit__(self, exc_type, exc, tb) -> bool:
+        for node in reversed(self.nodes):
+            try:
+                if self.executor is not None:
+                    self.executor.remove_node(node)
+                node.destroy_node()
+            except Exception:  # noqa: BLE001 - best effort during shutdown
+                pass
+        if self.executor is not None:
+            self.executor.shutdown(timeout_sec=0.5)
+        rclpy.try_shutdown(context=self.context)
+        return exc_type is KeyboardInterrupt  # Ctrl-C during set-up is a clean stop too
