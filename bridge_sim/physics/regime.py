@@ -1,14 +1,14 @@
 """The dynamic regime of the bridge at a wind speed: one name for it everywhere.
 
-``Regime`` is a ``str`` enum, so its members compare equal to (and serialise as) the
+``Regime`` is a ``StrEnum``, so its members compare equal to (and serialise as) the
 plain strings that /diagnostics, recordings and the Rerun view have always carried.
 """
 from __future__ import annotations
 
-from enum import Enum
+from enum import StrEnum
 
 
-class Regime(str, Enum):
+class Regime(StrEnum):
     STABLE = 'stable'  # only rest is stable
     BISTABLE = 'bistable'  # rest and the large cycle a+ are both stable (hysteresis)
     GALLOPING = 'galloping'  # rest is unstable: the deck gallops
