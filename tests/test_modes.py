@@ -79,3 +79,35 @@ def test_sorted_modes_and_errors():
         get_mode(P.rho2, P.Lambda2, 'torsional')
     with pytest.raises(ModeError, match='>= 1'):
         antisymmetric_mode(P.rho2, 0)
+
+
+@pytest.mark.parametrize('rho2', [1e-4, 1e-5, 1e-6, 1e-7, np.float64(1e-7)])
+@pytest.mark.parametrize('Lambda2', [10.0, 1161.79])
+def test_cable_dominated_spans_against_galerkin(rho2, Lambda2):
+    # Issue 13.1: for rho2 below ~1e-4, r = sqrt(1 + 4 rho2 omega^2) rounded to 1 at the
+    # scan start and that artificial zero was taken as a root (ZeroDivisionError, or with
+    # numpy inputs a NaN shape and every symmetric index shifted by one). With rho2 this
+    # small the sine series converges fast (the string limit): 1500 terms give ~1e-9, so
+    # rel=1e-7 leaves a margin of 100.
+    om_a, om_s = galerkin_frequencies(rho2, Lambda2, n_terms=1500)
+    sym = symmetric_modes(rho2, Lambda2, 4)
+    assert [m.n for m in sym] == [1, 2, 3, 4]
+    for m, w in zip(sym, om_s[:4]):
+        assert m.omega == pytest.approx(w, rel=1e-7)
+        assert all(math.isfinite(c) for c in m.coef)
+        s = np.linspace(-0.5, 0.5, 101)
+        assert np.all(np.isfinite(m.shape(s))) and m.shape(0.0) == pytest.approx(1.0, abs=1e-12)
+        assert abs(m.shape(0.5)) < 1e-9
+        assert m.integrals['phi2'] > 0
+    # and the mode order, by the same independent solve
+    ms = natural_modes(rho2, Lambda2, 4)
+    both = np.sort(np.concatenate([om_a[:4], om_s[:4]]))
+    assert [m.omega for m in ms] == pytest.approx(both, rel=1e-7)
+
+
+def test_characteristic_keeps_precision_near_zero():
+    # r - 1 = 4 rho2 omega^2 / (1 + r): beta1 -> omega (string limit) instead of 0
+    from bridge_sim.physics.modes import _betas
+
+    b1, _ = _betas(1e-9, 1e-6)
+    assert b1 == pytest.approx(1e-6, rel=1e-9)

@@ -36,8 +36,11 @@ class Mode:
     """One natural mode: kind, index n (1-based within its kind), omega and its shape.
 
     ``coef`` holds the shape's coefficients: for antisymmetric modes (n,), for symmetric
-    modes (B1, B2, B0, BN, beta1, beta2). The shape is normalised as in the paper:
-    max |phi| = 1 for antisymmetric modes, phi(0) = 1 (midspan) for symmetric ones.
+    modes (B1, B2, B0, BN, beta1, beta2), all divided by cosh(beta2/2) so that they stay
+    finite for cable-dominated spans (beta2 ~ 1/rho up to ~3000): the shape is
+    (B1 cos beta1 s + B2 ch(s) + B0) / BN with ch(s) = cosh(beta2 s) / cosh(beta2/2),
+    evaluated without overflow. The shape is normalised as in the paper: max |phi| = 1
+    for antisymmetric modes, phi(0) = 1 (midspan) for symmetric ones.
     """
 
     kind: str  # 'antisymmetric' | 'symmetric'
@@ -57,7 +60,7 @@ class Mode:
             return (-(kk**2)) ** (deriv // 2) * np.sin(kk * s)
         B1, B2, B0, BN, b1, b2 = self.coef
         c = np.cos(b1 * s)
-        ch = np.cosh(b2 * s)
+        ch = _cosh_ratio(b2, s)
         if deriv == 0:
             return (B1 * c + B2 * ch + B0) / BN
         if deriv == 2:
@@ -90,6 +93,12 @@ class Mode:
         }
 
 
+def _cosh_ratio(b2: float, s):
+    """cosh(b2 s) / cosh(b2 / 2) for |s| <= 1/2, without overflow for large b2."""
+    a = np.abs(s)
+    return (np.exp(b2 * (a - 0.5)) + np.exp(-b2 * (a + 0.5))) / (1.0 + math.exp(-b2))
+
+
 def antisymmetric_mode(rho2: float, n: int) -> Mode:
     """phi_n = sin(2 n pi s), omega_n = 2 n pi sqrt(1 + 4 n^2 pi^2 rho2)."""
     if n < 1:
@@ -99,8 +108,17 @@ def antisymmetric_mode(rho2: float, n: int) -> Mode:
 
 
 def _betas(rho2: float, omega: float):
-    r = math.sqrt(1.0 + 4.0 * rho2 * omega**2)
-    return math.sqrt((r - 1.0) / (2.0 * rho2)), math.sqrt((r + 1.0) / (2.0 * rho2))
+    """(beta1, beta2) of a symmetric mode at omega.
+
+    r - 1 is computed as 4 rho2 omega^2 / (1 + r): for cable-dominated spans (rho2 below
+    about 1e-4) 1 + 4 rho2 omega^2 rounds to 1 near the scan start and r - 1 would be 0
+    (beta1 = 0, a spurious root of the characteristic function); this form keeps full
+    relative precision, beta1 -> omega as rho2 -> 0 (the taut-string limit).
+    """
+    omega = float(omega)
+    q = 4.0 * rho2 * omega * omega
+    r = math.sqrt(1.0 + q)
+    return math.sqrt(q / (1.0 + r) / (2.0 * rho2)), math.sqrt((r + 1.0) / (2.0 * rho2))
 
 
 def characteristic(rho2: float, Lambda2: float, omega: float) -> float:
@@ -120,40 +138,63 @@ def characteristic(rho2: float, Lambda2: float, omega: float) -> float:
 
 
 def symmetric_modes(rho2: float, Lambda2: float, count: int) -> list[Mode]:
-    """The first ``count`` symmetric modes, by root bracketing of the characteristic."""
+    """The first ``count`` symmetric modes, by root bracketing of the characteristic.
+
+    The scan starts just above omega = 0, where the characteristic function vanishes
+    identically (beta1 = 0): that start is never a root. Roots are accepted only from a
+    sign change strictly inside a scan interval (or an exact zero at an interval's right
+    end, which then starts the next interval).
+    """
+    count = int(count)
     if count < 1:
         raise ModeError(f'count must be >= 1, got {count}')
+    rho2, Lambda2 = float(rho2), float(Lambda2)
+    if not (math.isfinite(rho2) and rho2 > 0 and math.isfinite(Lambda2) and Lambda2 > 0):
+        raise ModeError(f'rho2 and Lambda2 must be finite and > 0, got {rho2!r}, {Lambda2!r}')
     # Symmetric omegas interlace the antisymmetric ones roughly as (2n-1) pi sqrt(1+...);
     # scan with a step well below the smallest root spacing, extending until enough roots.
+    # The spacing of consecutive roots is at least about pi (string limit), and the
+    # cable term moves the first root by at most that much.
     modes: list[Mode] = []
-    lo = 1e-6
+
+    def f(w):
+        return characteristic(rho2, Lambda2, w)
+
     step = 0.05
-    f_lo = characteristic(rho2, Lambda2, lo)
-    omega = lo
+    omega = 1e-3  # f(0) = 0 is the artificial start, not a mode
+    f_lo = f(omega)
     limit = 10.0 * (2 * count + 2) * math.pi * math.sqrt(1 + (2 * count + 2) ** 2 * 10 * rho2)
     while len(modes) < count:
         hi = omega + step
         if hi > limit:
             raise ModeError(f'found only {len(modes)} symmetric modes below omega = {limit:g}')
-        f_hi = characteristic(rho2, Lambda2, hi)
-        if f_lo == 0.0 or f_lo * f_hi < 0.0:
-            root = lo if f_lo == 0.0 else brentq(
-                lambda w: characteristic(rho2, Lambda2, w), omega, hi, xtol=1e-14, rtol=1e-15
-            )
-            modes.append(_symmetric_mode(rho2, Lambda2, root, len(modes) + 1))
+        f_hi = f(hi)
+        if f_hi == 0.0:
+            root = hi
+        elif f_lo != 0.0 and f_lo * f_hi < 0.0:
+            root = brentq(f, omega, hi, xtol=1e-14, rtol=1e-15)
+        else:
+            root = None
+        if root is not None:
+            mode = _symmetric_mode(rho2, Lambda2, root, len(modes) + 1)
+            if not all(math.isfinite(c) for c in mode.coef):
+                raise ModeError(f'symmetric mode {len(modes) + 1} at omega = {root:g} has a '
+                                f'non-finite shape (rho2 = {rho2:g}, Lambda2 = {Lambda2:g})')
+            modes.append(mode)
         omega, f_lo = hi, f_hi
     return modes
 
 
 def _symmetric_mode(rho2: float, Lambda2: float, omega: float, n: int) -> Mode:
     b1, b2 = _betas(rho2, omega)
-    B1 = b2**2 * math.cosh(0.5 * b2)
+    # the paper's B1 = b2^2 cosh(b2/2), B2 = b1^2 cos(b1/2), B0, all over cosh(b2/2)
+    B1 = b2**2
     B2 = b1**2 * math.cos(0.5 * b1)
     B0 = (
-        -2.0 * Lambda2 * (b2 * B1 * math.sin(0.5 * b1) + b1 * B2 * math.sinh(0.5 * b2))
+        -2.0 * Lambda2 * (b2 * B1 * math.sin(0.5 * b1) + b1 * B2 * math.tanh(0.5 * b2))
         / (b1 * b2 * (Lambda2 - omega**2))
     )
-    BN = B0 + B1 + B2
+    BN = B0 + B1 + B2 * float(_cosh_ratio(b2, 0.0))  # phi(0) = 1
     return Mode('symmetric', n, omega, (B1, B2, B0, BN, b1, b2))
 
 
