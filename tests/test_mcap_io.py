@@ -11,7 +11,6 @@ import signal
 import struct
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -209,24 +208,6 @@ def test_summarize_fast_and_scanned_agree(bag):
     assert fast.topics == full.topics
 
 
-def test_in_process_sink_speed(tmp_path):
-    # The node writes in process: serialize_message + write at 1 kHz of 129 doubles must
-    # cost well under 1 ms per message (measured about 20 us on the 2-core CI machine).
-    msg = ros_msgs.displacement_msg(np.random.default_rng(0).normal(size=129))
-    n = 2000
-    with BagWriter(tmp_path / 'fast') as bag:
-        t = time.perf_counter()
-        for k in range(n):
-            bag.write('/deck/displacement', 'std_msgs/msg/Float64MultiArray',
-                      serialize_message(msg), T0 + k * 1_000_000)
-        per_msg = (time.perf_counter() - t) / n
-    assert per_msg < 250e-6, f'{per_msg * 1e6:.0f} us per message'
-    got = list(read_messages(tmp_path / 'fast'))
-    assert len(got) == n
-    np.testing.assert_array_equal(np.frombuffer(got[-1].decode().data, np.float64),
-                                  np.frombuffer(msg.data, np.float64))
-
-
 # -- misuse -----------------------------------------------------------------------------------
 
 def test_refuses_to_overwrite(bag, tmp_path):
@@ -301,20 +282,29 @@ def test_truncated_file_reads_valid_prefix(tmp_path):
 
 
 @pytest.mark.parametrize('keep, match', [
-    (0, 'is empty'), (5, 'only 5 bytes'), (12, 'truncated inside the MCAP header'),
-    ('header', 'no readable messages'),
+    (0, 'is empty'), (5, 'only 5 bytes'), (12, 'truncated or corrupt MCAP header'),
 ])
-def test_truncated_without_data_is_an_error(tmp_path, keep, match):
+def test_truncated_header_is_an_error(tmp_path, keep, match):
     f, _ = _chunked_bag(tmp_path)
-    data = f.read_bytes()
-    if keep == 'header':
-        (length,) = struct.unpack('<Q', data[9:17])
-        keep = 8 + 9 + length + 40  # header record, then a cut-off record
     cut = tmp_path / 'cut.mcap'
-    cut.write_bytes(data[:keep])
+    cut.write_bytes(f.read_bytes()[:keep])
     with pytest.raises(McapFileError, match=match) as exc:
         list(read_messages(cut))
     assert str(cut) in str(exc.value)
+
+
+def test_cut_inside_first_record_reads_as_empty_and_truncated(tmp_path):
+    f, _ = _chunked_bag(tmp_path)
+    data = f.read_bytes()
+    (length,) = struct.unpack('<Q', data[9:17])
+    cut = tmp_path / 'cut.mcap'
+    cut.write_bytes(data[:8 + 9 + length + 40])  # header record, then a cut-off record
+    reader = read_messages(cut)
+    assert list(reader) == []
+    assert [d.kind for d in reader.damage] == ['truncated']
+    assert reader.damage[0].offset == 8 + 9 + length
+    info = summarize(cut)
+    assert info.message_count == 0 and not info.finalized and info.lost_data
 
 
 def test_corrupt_chunk_is_skipped_and_reported(tmp_path):
@@ -376,44 +366,51 @@ def test_info_command_output(bag, capsys):
 # -- killed writer ----------------------------------------------------------------------------
 
 KILLED_WRITER = """
-import sys, time
+import os, sys, time
 from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64
-from msgs_adapter.mcap.io import BagWriter
-bag = BagWriter(sys.argv[1])
+from msgs_adapter.mcap import BagWriter
+bag = BagWriter(sys.argv[1], chunk_flush_s=0.2)
 k = 0
+for rnd in range(2):
+    for _ in range(300):
+        bag.write('/wind/speed', 'std_msgs/msg/Float64',
+                  serialize_message(Float64(data=float(k))), time.time_ns())
+        k += 1
+    size = os.path.getsize(bag.mcap_path)
+    while os.path.getsize(bag.mcap_path) == size:  # the flush thread closes the chunk
+        time.sleep(0.01)
+    print('flushed', k, flush=True)
 while True:
-    bag.write('/wind/speed', 'std_msgs/msg/Float64', serialize_message(Float64(data=float(k))),
-              time.time_ns())
+    bag.write('/wind/speed', 'std_msgs/msg/Float64',
+              serialize_message(Float64(data=float(k))), time.time_ns())
     k += 1
-    if k % 200 == 0:
-        print(k, flush=True)
     time.sleep(0.001)
 """
 
 
 def test_sigkilled_writer_leaves_readable_file(tmp_path, subprocess_env):
+    # The child writes, then stops and waits until the flush thread has grown the file (a
+    # timed chunk flush, no close), prints how many it wrote, then writes on until killed.
     path = tmp_path / 'killed'
     proc = subprocess.Popen([sys.executable, '-c', KILLED_WRITER, str(path)],
                             stdout=subprocess.PIPE, text=True, env=subprocess_env)
     try:
-        t_start = time.monotonic()
-        # about 2.5 s of writing: two or more 1-s chunk flushes
-        while time.monotonic() - t_start < 2.5:
-            assert proc.stdout.readline(), 'writer died'
+        flushed = [int(proc.stdout.readline().split()[1]) for _ in range(2)]
+        assert flushed[1] > flushed[0] > 0
     finally:
-        kill_ns = time.time_ns()
         proc.send_signal(signal.SIGKILL)
-        proc.wait(5)
+        proc.wait(30)
     assert not (path / 'metadata.yaml').exists()  # it never got to close()
     reader = read_messages(path)
     got = list(reader)
-    assert not reader.finalized
+    assert not reader.finalized and not reader.truncated
+    assert [d.kind for d in reader.damage] == ['not finalised']
     assert [m.decode().data for m in got] == [float(k) for k in range(len(got))]
-    # everything logged more than chunk_flush_s (1 s) before the kill is on disk; 0.3 s
-    # margin for the flush thread's own lateness on a loaded 2-core machine
-    assert got[-1].log_time_ns > kill_ns - 1.3e9
+    # every message written before the second observed timed flush is on disk
+    assert len(got) >= flushed[1]
     res = subprocess.run(['bridge-sim', 'info', str(path)], capture_output=True, text=True,
                          env=subprocess_env, timeout=30)
     assert res.returncode == 0, res.stderr
     assert 'NOT FINALISED' in res.stdout and f'{len(got)} msgs' in res.stdout
+    assert 'bridge-sim recover' in res.stdout

@@ -3,7 +3,8 @@
 FILE is a bag directory (as written by 'bridge-sim record' or 'ros2 bag record -s mcap') or
 a bare .mcap file. A recording whose recorder was killed has no summary or footer: it is
 read chunk by chunk and reported as NOT FINALISED, with what is readable. A file that is not
-MCAP, or is cut off before any complete chunk, is an error (exit code 2).
+MCAP (or not a regular file) is an error (exit code 2). A killed bag can be finalised into a
+copy that every tool opens with 'bridge-sim recover'. rosbag2 sqlite3 bags are read too.
 
 examples:
   bridge-sim info recordings/run1
@@ -21,9 +22,11 @@ def add_arguments(parser) -> None:
                         help='read every chunk and check its CRC, even in a finalised file')
 
 
-def _when(ns: int | None) -> str:
+def _when(ns: int | None, log_time: str | None = None) -> str:
     if ns is None:
         return '-'
+    if log_time == 'sim':
+        return f'{ns / 1e9:.9f} s sim time'
     t = _dt.datetime.fromtimestamp(ns / 1e9).astimezone()
     return (f'{t:%b %d %Y %H:%M:%S}.{(ns // 1000) % 1_000_000:06d} {t:%Z} '
             f'({ns // 1_000_000_000}.{ns % 1_000_000_000:09d})')
@@ -44,15 +47,22 @@ def format_info(info) -> str:
     state = 'finalised' if info.finalized else (
         'NOT FINALISED (no summary or footer: the recorder was killed or is still running; '
         'shown is what could be read)')
+    if info.lost_data:
+        n = info.skipped_messages
+        state += f'; DAMAGED ({n} messages known lost)' if n else '; DAMAGED'
+    log_time = {'sim': 'sim time (/clock)', 'wall': 'wall clock (receive time)'}.get(
+        info.log_time, 'not stated (wall clock assumed)')
     rows = [
         ('Files', files),
         ('Bag size', _size(info.size_bytes)),
-        ('Storage id', 'mcap' + (f' (profile {info.profile})' if info.profile else '')),
+        ('Storage id', info.storage + (f' (profile {info.profile})'
+                                       if info.profile and info.storage == 'mcap' else '')),
         ('State', state),
         ('Compression', f'{info.compression} (per MCAP chunk, {info.chunk_count} chunks)'),
         ('Duration', f'{info.duration_ns / 1e9:.3f} s'),
-        ('Start', _when(info.start_ns)),
-        ('End', _when(info.end_ns)),
+        ('Log time', log_time),
+        ('Start', _when(info.start_ns, info.log_time)),
+        ('End', _when(info.end_ns, info.log_time)),
         ('Messages', str(info.message_count)),
     ]
     w = max(len(k) for k, _ in rows) + 1
@@ -69,15 +79,15 @@ def format_info(info) -> str:
     if info.problems:
         lines.append('Problems:')
         lines += [f'  {p}' for p in info.problems]
-    if not info.finalized:
+    if not info.finalized or info.lost_data:
         lines.append('Note: the messages above are readable (bridge-sim replay/view read them); '
-                     'tools that need the MCAP summary (rosbags, ros2 bag) do not open this '
-                     'file.')
+                     'for tools that need the MCAP summary (rosbags, ros2 bag), write a '
+                     f'finalised copy with: bridge-sim recover {info.path}')
     return '\n'.join(lines)
 
 
 def main(args) -> int:
-    from msgs_adapter.mcap.io import summarize
+    from msgs_adapter.mcap import summarize
 
     info = summarize(args.file, scan=args.check)
     print(format_info(info))

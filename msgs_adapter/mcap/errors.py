@@ -1,0 +1,25 @@
+"""The recording errors: each names the bag or file and says what to do."""
+from __future__ import annotations
+
+from bridge_sim.errors import BridgeSimError
+
+
+class McapFileError(BridgeSimError):
+    """A recording cannot be read: names the file and says what is wrong with it."""
+
+
+class BagExistsError(BridgeSimError):
+    """A recording would overwrite an existing file or directory."""
+
+
+class BagWriteError(BridgeSimError):
+    """A write that cannot be done: closed writer, type clash, bad argument, or an OSError
+    (disk full, file too large) that stopped the bag; what was written stays readable."""
+
+
+class SchemaNotFoundError(BridgeSimError):
+    """No installed .msg file for a message type."""
+
+
+class UnsafeTypeError(McapFileError):
+    """A message type in a file that is not an installed ROS interface: never imported."""

@@ -1,0 +1,452 @@
+"""Read a recording's messages: finalised, killed or damaged MCAP files, and sqlite3 bags.
+
+MCAP files are read with the ``mcap`` library's StreamReader (records in file order, no
+summary needed), chunk by chunk; a chunk that fails to decompress or its CRC is skipped and
+reported in ``reader.damage`` with its offset, time range and (from the message indexes that
+follow it) how many messages it held. A file cut off mid-record (a killed recorder) is read
+up to its last complete record. rosbag2 sqlite3 bags are read through rosbags' reader.
+"""
+from __future__ import annotations
+
+import os
+import stat
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from . import metadata as md
+from .errors import McapFileError
+from .schemas import message_class
+
+MAGIC = b'\x89MCAP0\r\n'
+
+
+@dataclass(frozen=True, slots=True)
+class RecordedMessage:
+    """One recorded message: CDR ``data`` plus its topic, type and times [ns]."""
+
+    topic: str
+    type_name: str
+    log_time_ns: int
+    publish_time_ns: int
+    data: bytes
+
+    def decode(self):
+        """The rclpy message (``rclpy.serialization.deserialize_message``); the type must be
+        an installed interface (UnsafeTypeError otherwise: nothing is imported)."""
+        from rclpy.serialization import deserialize_message
+
+        return deserialize_message(self.data, message_class(self.type_name))
+
+
+@dataclass
+class Damage:
+    """A part of a file that could not be read.
+
+    ``kind``: 'corrupt chunk', 'corrupt record', 'truncated' (cut off mid-record) or
+    'not finalised' (no summary/footer; nothing lost that was written). ``offset``: byte
+    offset in ``file``; ``start_ns``/``end_ns``: the log-time range of a skipped chunk;
+    ``messages``: how many messages were lost there, when the file says (None: unknown).
+    """
+
+    file: Path
+    kind: str
+    offset: int
+    detail: str = ''
+    start_ns: int | None = None
+    end_ns: int | None = None
+    messages: int | None = None
+
+    @property
+    def lost_data(self) -> bool:
+        return self.kind != 'not finalised'
+
+    def __str__(self) -> str:
+        where = f'{self.file.name}: {self.kind} at byte {self.offset}'
+        if self.start_ns is not None and self.end_ns is not None:
+            where += f', log time {self.start_ns / 1e9:.3f}-{self.end_ns / 1e9:.3f} s'
+        if self.messages is not None:
+            where += f', {self.messages} messages skipped'
+        return where + (f': {self.detail}' if self.detail else '')
+
+
+@dataclass
+class FileState:
+    """What one pass over a file found."""
+
+    path: Path
+    size: int
+    storage: str = 'mcap'
+    profile: str = ''
+    finalized: bool = False
+    compression: set[str] = field(default_factory=set)
+    chunks: int = 0
+    messages: int = 0
+    valid_end: int = 0  # byte offset after the last record that could be read
+    channel_meta: dict[str, tuple[str, str]] = field(default_factory=dict)  # topic: type, QoS
+    schemas: dict[str, tuple[str, bytes]] = field(default_factory=dict)  # type: encoding, data
+    custom: dict[str, str] = field(default_factory=dict)  # the bridge_sim metadata record
+    damage: list[Damage] = field(default_factory=list)
+
+
+def _regular(p: Path) -> None:
+    try:
+        mode = p.stat().st_mode
+    except OSError as exc:
+        raise McapFileError(f'{p}: cannot read: {exc.strerror or exc}') from None
+    if not stat.S_ISREG(mode):
+        raise McapFileError(f'{p}: not a regular file (a FIFO, device or socket?): give a '
+                            'bag directory or an .mcap file')
+
+
+def bag_storage(path: str | os.PathLike) -> str:
+    """'mcap' or 'sqlite3': the storage of a bag directory or file."""
+    p = Path(path)
+    if p.is_dir():
+        info = md.read_metadata_file(p)
+        if info is not None and info.get('storage_identifier') == 'sqlite3':
+            return 'sqlite3'
+        if not any(p.glob('*.mcap')) and any(p.glob('*.db3')):
+            return 'sqlite3'
+    elif p.suffix == '.db3':
+        return 'sqlite3'
+    return 'mcap'
+
+
+def bag_files(path: str | os.PathLike) -> list[Path]:
+    """The storage files of a recording: a bare .mcap file, or those of a bag directory.
+
+    Raises McapFileError for a missing path, an empty directory or a non-regular file
+    (a FIFO would block a reader forever).
+    """
+    p = Path(path)
+    if p.is_dir():
+        ext = '.db3' if bag_storage(p) == 'sqlite3' else '.mcap'
+        files: list[Path] = []
+        info = md.read_metadata_file(p)
+        if info is not None:
+            try:
+                files = [p / Path(r).name for r in info['relative_file_paths']]
+                files = [f for f in files if f.exists()]
+            except (KeyError, TypeError):
+                files = []
+        if not files:
+            files = sorted(p.glob('*' + ext))
+        if not files:
+            raise McapFileError(f'{p}: no .mcap file in this directory: not an MCAP bag')
+        for f in files:
+            _regular(f)
+        return files
+    if not p.exists() and not p.is_symlink():
+        raise McapFileError(f'{p}: no such file or directory')
+    _regular(p)
+    return [p]
+
+
+def check_start(path: Path) -> int:
+    """Size of ``path`` after checking its magic and header; McapFileError if unreadable."""
+    _regular(path)
+    try:
+        size = path.stat().st_size
+        with open(path, 'rb') as f:
+            head = f.read(8 + 9)
+    except OSError as exc:
+        raise McapFileError(f'{path}: cannot read: {exc.strerror or exc}') from None
+    if len(head) < 8:
+        what = 'is empty' if not head else f'has only {len(head)} bytes'
+        raise McapFileError(f'{path}: {what}: not an MCAP file (truncated?)')
+    if head[:8] != MAGIC:
+        raise McapFileError(f'{path}: not an MCAP file (bad magic bytes at the start)')
+    if len(head) < 17 or head[8] != 0x01 or 17 + int.from_bytes(head[9:17], 'little') > size:
+        raise McapFileError(f'{path}: truncated or corrupt MCAP header ({size} bytes)')
+    return size
+
+
+def has_footer(path: Path, size: int) -> bool:
+    """True if the file ends in a footer record and the closing magic."""
+    if size < 8 + 29 + 8:
+        return False
+    with open(path, 'rb') as f:
+        f.seek(size - 37)
+        tail = f.read(37)
+    return tail[-8:] == MAGIC and tail[0] == 0x02 and tail[1:9] == (20).to_bytes(8, 'little')
+
+
+def _records(f, start: int, size: int):
+    """StreamReader records from byte ``start`` on (chunks not broken up), each with its
+    start offset; ends (or raises) as the library does on a short or corrupt record."""
+    from mcap.stream_reader import StreamReader
+
+    f.seek(start)
+    reader = StreamReader(f, skip_magic=True, emit_chunks=True,
+                          record_size_limit=max(0, size - start))
+    pos = start
+    for rec in reader.records:
+        yield pos, rec
+        pos = f.tell()
+
+
+def _header_length(f, pos: int) -> tuple[int, int] | None:
+    f.seek(pos)
+    head = f.read(9)
+    if len(head) < 9:
+        return None
+    return head[0], int.from_bytes(head[1:9], 'little')
+
+
+def scan_mcap(state: FileState, want: set[str] | None) -> Iterator[RecordedMessage]:
+    """Read ``state.path`` record by record; yield its messages; note damage in ``state``."""
+    from mcap.exceptions import EndOfFile
+    from mcap.records import (
+        Channel,
+        Chunk,
+        DataEnd,
+        Footer,
+        Header,
+        Message,
+        MessageIndex,
+        Metadata,
+        Schema,
+    )
+    from mcap.stream_reader import breakup_chunk
+
+    schemas: dict[int, str] = {}
+    channels: dict[int, tuple[str, str]] = {}  # id -> (topic, type)
+    path, size = state.path, state.size
+
+    def take(records) -> list[RecordedMessage]:
+        out = []
+        for r in records:
+            if isinstance(r, Schema):
+                schemas[r.id] = r.name
+                state.schemas.setdefault(r.name, (r.encoding, bytes(r.data)))
+            elif isinstance(r, Channel):
+                channels[r.id] = (r.topic, schemas.get(r.schema_id, ''))
+                state.channel_meta.setdefault(
+                    r.topic, (channels[r.id][1], r.metadata.get('offered_qos_profiles', '')))
+            elif isinstance(r, Message):
+                ch = channels.get(r.channel_id)
+                if ch is None:
+                    state.damage.append(Damage(path, 'corrupt record', -1,
+                                               f'message on unknown channel {r.channel_id}',
+                                               messages=1))
+                    continue
+                state.messages += 1
+                if want is None or ch[0] in want:
+                    out.append(RecordedMessage(ch[0], ch[1], r.log_time, r.publish_time,
+                                               bytes(r.data)))
+        return out
+
+    with open(path, 'rb') as f:
+        pos = 8
+        in_summary = False
+        lost: Damage | None = None  # the last skipped chunk, counted by its message indexes
+        while pos < size:
+            records = _records(f, pos, size)
+            try:
+                for start, rec in records:
+                    pos = f.tell()
+                    state.valid_end = pos
+                    if isinstance(rec, MessageIndex):
+                        if lost is not None:
+                            lost.messages = (lost.messages or 0) + len(rec.records)
+                        continue
+                    lost = None
+                    if isinstance(rec, Footer):
+                        f.seek(pos)
+                        state.finalized = f.read(8) == MAGIC and pos + 8 == size
+                        if not state.finalized:
+                            state.damage.append(Damage(path, 'corrupt record', start,
+                                                       'no closing magic after the footer'))
+                        state.valid_end = size
+                        pos = size
+                        break
+                    if in_summary:
+                        continue  # the summary repeats schemas/channels and indexes
+                    if isinstance(rec, Header):
+                        state.profile = rec.profile
+                    elif isinstance(rec, Metadata):
+                        if rec.name == md.BRIDGE_RECORD:
+                            state.custom.update(rec.metadata)
+                    elif isinstance(rec, DataEnd):
+                        in_summary = True
+                    elif isinstance(rec, Chunk):
+                        state.compression.add(rec.compression or 'none')
+                        try:
+                            msgs = take(breakup_chunk(rec, validate_crc=True))
+                        except Exception as exc:  # noqa: BLE001 (bad data: a corrupt chunk)
+                            lost = Damage(path, 'corrupt chunk', start,
+                                          str(exc) or type(exc).__name__,
+                                          rec.message_start_time, rec.message_end_time)
+                            state.damage.append(lost)
+                            continue
+                        state.chunks += 1
+                        # one writer: in time order already; a stable sort costs little
+                        msgs.sort(key=lambda m: m.log_time_ns)
+                        f_pos = f.tell()
+                        yield from msgs
+                        f.seek(f_pos)
+                    else:
+                        msgs = take([rec])
+                        f_pos = f.tell()
+                        yield from msgs
+                        f.seek(f_pos)
+                break  # the footer, or the library's reader ended
+            except GeneratorExit:
+                raise
+            except EndOfFile:
+                if pos >= size:
+                    break  # ended cleanly between two records (no footer)
+                hl = _header_length(f, pos)
+                what = (f'a record (opcode 0x{hl[0]:02x}) claims {hl[1]} bytes, only '
+                        f'{size - pos - 9} remain' if hl else
+                        f'{size - pos} stray bytes (a partial record header)')
+                state.damage.append(Damage(path, 'truncated', pos, what))
+                break
+            except Exception as exc:  # noqa: BLE001 (a record that does not parse)
+                hl = _header_length(f, pos)
+                reason = str(exc) or type(exc).__name__
+                if hl is None or pos + 9 + hl[1] > size:
+                    state.damage.append(Damage(path, 'truncated', pos, reason))
+                    break
+                state.damage.append(Damage(path, 'corrupt record', pos,
+                                           f'opcode 0x{hl[0]:02x}: {reason}'))
+                pos += 9 + hl[1]  # skip it and go on with the next record
+                lost = None
+    if not state.finalized and not any(d.kind == 'truncated' for d in state.damage):
+        empty = ', empty: killed before any message' if state.messages == 0 else ''
+        state.damage.append(Damage(
+            path, 'not finalised', state.valid_end,
+            f'no summary or footer (the recorder was killed or is still running{empty})'))
+
+
+def scan_sqlite(state: FileState, bag_dir: Path, want: set[str] | None
+                ) -> Iterator[RecordedMessage]:
+    """Messages of a rosbag2 sqlite3 bag, through rosbags' reader (log time = timestamp)."""
+    from rosbags.rosbag2 import Reader
+
+    try:
+        reader = Reader(bag_dir)
+        reader.open()
+    except Exception as exc:  # noqa: BLE001 (rosbags' own errors: an unreadable bag)
+        raise McapFileError(f'{bag_dir}: cannot read the sqlite3 bag: {exc}') from None
+    try:
+        state.finalized = True
+        state.profile = 'rosbag2 sqlite3'
+        for c in reader.connections:
+            qos = getattr(c.ext, 'offered_qos_profiles', '')
+            if not isinstance(qos, str):
+                qos = md.dump_yaml(qos).strip() if qos else ''
+            state.channel_meta.setdefault(c.topic, (c.msgtype, qos))
+        conns = [c for c in reader.connections if want is None or c.topic in want]
+        if want is not None and not conns:
+            return
+        for c, t, raw in reader.messages(connections=conns):
+            state.messages += 1
+            yield RecordedMessage(c.topic, c.msgtype, t, t, bytes(raw))
+    finally:
+        reader.close()
+
+
+class MessageReader:
+    """Iterator over a recording's messages, in file (log-time) order; see read_messages.
+
+    Attributes, complete once iteration has finished:
+    ``finalized`` (known at once): every file has its footer (the writer was closed);
+    ``damage``: list of Damage (skipped chunks, cut-off ends), structured;
+    ``problems``: the same as text; ``truncated``: True if any data was lost;
+    ``skipped_messages``: messages known to be lost in skipped chunks;
+    ``log_time``: 'sim', 'wall' or None (the bag does not say).
+    """
+
+    def __init__(self, path: str | os.PathLike, topics: Iterable[str] | None = None) -> None:
+        self.path = Path(path)
+        self.storage = bag_storage(self.path)
+        if self.storage == 'sqlite3' and not self.path.is_dir():
+            raise McapFileError(f'{self.path}: a sqlite3 bag is read as a directory with its '
+                                'metadata.yaml: give the bag directory')
+        self.files = bag_files(self.path)
+        self.topics = None if topics is None else {_qualify(t) for t in topics}
+        if self.storage == 'sqlite3':
+            for f in self.files:
+                with open(f, 'rb') as fh:
+                    if fh.read(16) != b'SQLite format 3\x00':
+                        raise McapFileError(f'{f}: not a sqlite3 file')
+            self._sizes = [f.stat().st_size for f in self.files]
+            self.finalized = True
+        else:
+            self._sizes = [check_start(f) for f in self.files]
+            self.finalized = all(has_footer(f, s) for f, s in zip(self.files, self._sizes))
+        self.states: list[FileState] = []
+        self.damage: list[Damage] = []
+        meta = md.read_metadata_file(self.path) if self.path.is_dir() else None
+        self.custom_data = dict((meta or {}).get('custom_data') or {})
+        self._it = self._generate()
+
+    @property
+    def problems(self) -> list[str]:
+        return [str(d) for d in self.damage]
+
+    @property
+    def truncated(self) -> bool:
+        return any(d.lost_data for d in self.damage)
+
+    @property
+    def skipped_messages(self) -> int:
+        return sum(d.messages or 0 for d in self.damage if d.lost_data)
+
+    @property
+    def log_time(self) -> str | None:
+        custom = dict(self.custom_data)
+        for s in self.states:
+            for k, v in s.custom.items():
+                custom.setdefault(k, v)
+        return md.log_time_kind(custom)
+
+    def __iter__(self) -> MessageReader:
+        return self
+
+    def __next__(self) -> RecordedMessage:
+        return next(self._it)
+
+    def close(self) -> None:
+        self._it.close()
+
+    def _generate(self) -> Iterator[RecordedMessage]:
+        if self.storage == 'sqlite3':
+            state = FileState(self.path, sum(self._sizes), storage='sqlite3')
+            self.states.append(state)
+            yield from scan_sqlite(state, self.path, self.topics)
+            return
+        for f, size in zip(self.files, self._sizes):
+            state = FileState(f, size)
+            self.states.append(state)
+            yield from scan_mcap(state, self.topics)
+            self.damage.extend(state.damage)
+        self.finalized = all(s.finalized for s in self.states)
+
+    def read_all(self) -> int:
+        """Read to the end (discarding messages): fills damage and states. Returns count."""
+        return sum(1 for _ in self)
+
+
+def _qualify(topic: str) -> str:
+    return topic if topic.startswith('/') else '/' + topic
+
+
+def read_messages(path: str | os.PathLike,
+                  topics: Iterable[str] | None = None) -> MessageReader:
+    """Iterate over the messages of a bag directory (MCAP or sqlite3) or a bare .mcap file.
+
+    Parameters
+    ----------
+    path : bag directory (rosbag2 layout, mcap or sqlite3 storage) or .mcap file
+    topics : topic names to keep (a missing leading '/' is added); None keeps all.
+
+    Yields ``RecordedMessage(topic, type_name, log_time_ns, publish_time_ns, data)``, in the
+    file's order (log-time order for bags written by BagWriter). Unfinalised files (a killed
+    recorder) are read up to their last complete record, damaged chunks are skipped: the
+    reader's ``damage`` lists both. Raises McapFileError, naming the file and the fault,
+    when the file cannot be read at all (missing, not a regular file, not MCAP, bad header).
+    """
+    return MessageReader(path, topics)

@@ -1,0 +1,114 @@
+"""Finalise a copy of a killed or damaged recording (``bridge-sim recover``).
+
+The copy holds every message the source still holds, with the source's schemas, QoS and
+times, in a normal finalised bag (summary, statistics, message indexes, metadata.yaml), so
+rosbags and ``ros2 bag`` open it. The source is only read, never modified.
+"""
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from . import metadata as md
+from .errors import BagExistsError, McapFileError
+from .reader import Damage, MessageReader
+from .writer import BagWriter
+
+
+@dataclass
+class RecoverReport:
+    source: Path
+    output: Path
+    counts: dict[str, int] = field(default_factory=dict)
+    start_ns: int | None = None
+    end_ns: int | None = None
+    damage: list[Damage] = field(default_factory=list)
+    was_finalized: bool = False
+    source_bytes: int = 0
+    readable_bytes: int = 0  # source bytes up to the end of the last readable record
+
+    @property
+    def message_count(self) -> int:
+        return sum(self.counts.values())
+
+    @property
+    def lost_bytes(self) -> int:
+        return max(0, self.source_bytes - self.readable_bytes)
+
+
+def default_output(source: Path) -> Path:
+    """``<bag>-recovered`` next to the source bag (``_2``, ``_3``, ... if taken)."""
+    base = source.parent / f'{source.stem if source.is_file() else source.name}-recovered'
+    p, k = base, 2
+    while p.exists():
+        p = base.with_name(f'{base.name}_{k}')
+        k += 1
+    return p
+
+
+def recover(source: str | os.PathLike, output: str | os.PathLike | None = None, *,
+            compression: str = 'zstd',
+            on_progress: Callable[[int], None] | None = None) -> RecoverReport:
+    """Copy every readable message of ``source`` into a new finalised bag ``output``.
+
+    Raises McapFileError if ``source`` cannot be read at all, BagExistsError if ``output``
+    exists (nothing is overwritten) or is inside the source.
+    """
+    src = Path(source)
+    reader = MessageReader(src)  # validates the source before anything is created
+    if reader.storage != 'mcap':
+        raise McapFileError(f'{src}: a {reader.storage} bag is not an MCAP recording to '
+                            'recover (rosbags reads it as it is)')
+    out = Path(output) if output is not None else default_output(src)
+    src_dir = src if src.is_dir() else src.parent
+    if out.resolve() == src.resolve() or (src.is_dir() and src_dir.resolve()
+                                          in out.resolve().parents):
+        raise BagExistsError(f'{out}: the output must not be the source or inside it')
+    if out.exists():
+        raise BagExistsError(f'{out} already exists: refusing to overwrite; choose another '
+                             'output with -o')
+    report = RecoverReport(src, out, source_bytes=sum(f.stat().st_size for f in reader.files))
+    writer: BagWriter | None = None
+    n = 0
+    try:
+        for m in reader:
+            if writer is None:
+                st = reader.states[-1]
+                custom = {k: v for k, v in st.custom.items() if k != md.LOG_TIME_KEY}
+                custom['bridge_sim.recovered_from'] = str(src)
+                writer = BagWriter(out, compression=compression, chunk_flush_s=3600.0,
+                                   log_time=reader.log_time or 'wall', custom_data=custom)
+            if m.topic not in report.counts:
+                st = reader.states[-1]
+                typ, qos = st.channel_meta.get(m.topic, (m.type_name, ''))
+                schema = st.schemas.get(m.type_name)
+                writer.add_topic(m.topic, m.type_name, qos or None,
+                                 schema=schema[1] if schema else None)
+                report.counts[m.topic] = 0
+            writer.write(m.topic, m.type_name, m.data, m.log_time_ns, m.publish_time_ns)
+            report.counts[m.topic] += 1
+            if report.start_ns is None or m.log_time_ns < report.start_ns:
+                report.start_ns = m.log_time_ns
+            if report.end_ns is None or m.log_time_ns > report.end_ns:
+                report.end_ns = m.log_time_ns
+            n += 1
+            if on_progress is not None and n % 10000 == 0:
+                on_progress(n)
+        if writer is None:  # no message at all: still a valid, empty, finalised bag
+            writer = BagWriter(out, compression=compression, log_time=reader.log_time or 'wall',
+                               custom_data={'bridge_sim.recovered_from': str(src)})
+            for st in reader.states:
+                for topic, (typ, qos) in st.channel_meta.items():
+                    schema = st.schemas.get(typ)
+                    writer.add_topic(topic, typ, qos or None,
+                                     schema=schema[1] if schema else None)
+    finally:
+        reader.close()
+        if writer is not None:
+            writer.close()
+    report.damage = list(reader.damage)
+    report.was_finalized = reader.finalized
+    report.readable_bytes = sum(s.valid_end for s in reader.states)
+    return report
