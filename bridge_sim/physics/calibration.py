@@ -34,7 +34,7 @@ class DampingFit:
     ce_b: float
     eta_c: float
     ce_c: float
-    params: BridgeParams  # the bridge with the fitted SI coefficients
+    params: BridgeParams  # the bridge with the fitted coefficients (SI for BridgeParams)
     bridge_ratios: tuple  # assembled-bridge modal damping ratios of the two modes
 
 
@@ -67,10 +67,6 @@ def calibrate_damping(params: BridgeParams, xi_beam=(0.02, 0.015),
                 f'the targets give a negative {name} ({val:.3g}); mode 2 cannot be less '
                 'damped than this relative to mode 1: choose other ratios'
             )
-    Om, l, T0 = params.Omega, params.span, params.T0
-    fitted = params.replace(
-        eta_b=float(eta_b / Om), ce_b=float(ce_b * T0 / (Om * l**2)),
-        eta_c=float(eta_c / Om), ce_c=float(ce_c * T0 / (Om * l**2)),
-    )
+    fitted = params.with_damping_nd(eta_b, ce_b, eta_c, ce_c)
     ratios = tuple(ModalMSM(fitted, m).damping_ratio for m in modes)
     return DampingFit(float(eta_b), float(ce_b), float(eta_c), float(ce_c), fitted, ratios)

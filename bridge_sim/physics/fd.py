@@ -34,7 +34,7 @@ from scipy.linalg import solveh_banded
 
 from bridge_sim.errors import BridgeSimError
 from bridge_sim.physics.modes import Mode
-from bridge_sim.physics.params import BridgeParams
+from bridge_sim.physics.params import BridgeParams, aerodynamic_wind
 
 try:  # numba is the fast path; the physics still works (slowly) without it
     import numba
@@ -139,7 +139,12 @@ def _band_matvec(band, x):
 
 
 def aero_coefficients(sys: FDSystem, u: float):
-    """(linear damping ce + b1 u, cubic b3/u, quintic b5/u^3); no aerodynamics at u = 0."""
+    """(linear damping ce + b1 u, cubic b3/u, quintic b5/u^3).
+
+    No aerodynamics below the calm floor ``params.CALM_WIND`` (see there): at u = 0, -0.0,
+    subnormal or tiny winds the terms are zero, never inf or NaN.
+    """
+    u = aerodynamic_wind(u)
     if u == 0.0:
         return sys.ce, 0.0, 0.0
     return sys.ce + sys.b1 * u, sys.b3 / u, sys.b5 / u**3
@@ -453,9 +458,12 @@ class FDSimulation:
         return out
 
     def set_wind(self, u: float):
+        """Dimensionless wind u >= 0 (finite); below ``params.CALM_WIND`` it is calm (the
+        aerodynamic terms vanish) but ``self.u`` keeps the value given (-0.0 becomes 0.0)."""
+        u = float(u)
         if not (math.isfinite(u) and u >= 0):
             raise ValueError(f'dimensionless wind u must be finite and >= 0, got {u!r}')
-        self.u = float(u)
+        self.u = u + 0.0
 
     # --- time stepping ---------------------------------------------------------------------
     def advance(self, n_steps: int) -> int:

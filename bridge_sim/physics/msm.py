@@ -13,7 +13,33 @@ real normal form of a Hopf bifurcation (eq. 27), in dimensionless time and span 
 quintic aerodynamic damping over one cycle: <sin^4> = 3/8 and <sin^6> = 5/16; the test
 suite checks the whole normal form against the finite-difference model.
 
-At u = 0 there is no wind and hence no aerodynamic force: the rate is d0 a.
+At u = 0 there is no wind and hence no aerodynamic force: the rate is d0 a. The same holds
+below the calm floor ``params.CALM_WIND`` (see there why): every float wind is handled.
+
+Kinds of bifurcation at uc (``ModalMSM.kind``), from the signs of d3 and d5 (A = a^2
+solves (d5/(16u^3)) A^2 + (d3/(4u)) A + (d0 + d1 u) = 0; a cycle is stable where that
+quadratic decreases through its root):
+
+- 'subcritical' (d3 > 0 > d5, the 2:1 rectangle of the case study): hard loss of
+  stability at uc, a turning point u* < uc, hysteresis between u* and uc;
+- 'supercritical' (d3 < 0, d5 <= 0; or d3 = 0 > d5): soft, the cycle grows from zero
+  past uc; no u*;
+- 'supercritical with fold' (d3 < 0 < d5): soft onset, but an unstable outer cycle
+  bounds every basin (rest below uc, the cycle above it) and meets the stable cycle at a
+  fold u_fold > uc (when d3^2 < 4 d5 d1): past it no cycle is left and the motion grows
+  without bound within this model;
+- 'unbounded' (d3 >= 0 and d5 >= 0): no stable cycle past uc ('unbounded growth');
+  below uc rest is stable only inside the unstable cycle (``basin``).
+
+Single-mode validity (issue 13.7). ``next_critical_speed`` (the second-lowest Uc) is a
+heuristic for where one-mode theory stops: past it a second mode's rest state is
+unstable too. Its known error: the FD model shows the symmetric-1 cycle of the case
+study already two-mode (S1 + S2) at u = 1.08, below uc(S2) = 1.109, because a large S1
+cycle changes the effective damping of S2 before S2's own rest state loses stability;
+the antisymmetric-1 cycle still matches the MSM at u = 1.2, above uc(S1) = 1.05. The
+right criterion is the stability (Floquet multipliers) of the cycle itself, computed by
+the shooting/continuation code; until that is wired in, treat the heuristic as accurate
+to a few percent in u either way.
 """
 from __future__ import annotations
 
@@ -23,7 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bridge_sim.physics.modes import Mode, natural_modes
-from bridge_sim.physics.params import BridgeParams
+from bridge_sim.physics.params import BridgeParams, aerodynamic_wind
 
 # Quasi-steady aerodynamics needs vortex shedding well above the structural frequency
 # (Sec. 6.1: "ns >> n0"). The paper calls its ns/n0 = 1.02/0.33 = 3.1 at Uc valid; with
@@ -32,7 +58,9 @@ from bridge_sim.physics.params import BridgeParams
 # U / (n0 b) below 2.5 / St = 42 for St = 0.06).
 QUASI_STEADY_MIN_RATIO = 2.5
 
-REGIMES = ('stable', 'bistable', 'galloping')
+REGIMES = ('stable', 'bistable', 'galloping', 'unbounded growth')
+
+KINDS = ('subcritical', 'supercritical', 'supercritical with fold', 'unbounded')
 
 
 @dataclass(frozen=True)
@@ -93,19 +121,65 @@ class ModalMSM:
         return self.d3 > 0 and self.d5 < 0 and math.isfinite(self.uc)
 
     @property
+    def kind(self) -> str:
+        """One of KINDS (module docstring): how the cycle is born at uc and whether it
+        saturates (a mode that cannot gallop, uc = inf, still has a kind: check uc first)."""
+        if self.d3 > 0 and self.d5 < 0:
+            return 'subcritical'
+        if (self.d3 < 0 and self.d5 <= 0) or (self.d3 == 0 and self.d5 < 0):
+            return 'supercritical'
+        if self.d3 < 0 < self.d5:
+            return 'supercritical with fold'
+        return 'unbounded'
+
+    def _fold(self) -> float:
+        """Root of Delta(u) = 0: u (d3^2 - 4 d5 d1) = 4 d5 d0 (NaN if none > 0)."""
+        den = self.d3**2 - 4 * self.d5 * self.d1
+        if den == 0:
+            return math.nan
+        u = 4 * self.d5 * self.d0 / den
+        return u if u > 0 else math.nan
+
+    @property
     def u_star(self) -> float:
-        """Turning point u* (Delta(u*) = 0) where the two cycles are born; uc if none."""
+        """Turning point u* < uc (Delta(u*) = 0) where the two cycles are born, for a
+        subcritical bifurcation; NaN when there is none (every other kind)."""
         if not self.subcritical:
-            return self.uc
-        return 4 * self.d5 * self.d0 / (self.d3**2 - 4 * self.d5 * self.d1)
+            return math.nan
+        return self._fold()
 
     @property
     def U_star(self) -> float:
+        """u* in m/s (NaN when there is no turning point)."""
         return self.params.U_from_u(self.u_star)
+
+    @property
+    def fold_u(self) -> float:
+        """Fold u_fold > uc where the stable cycle meets the unstable outer one and ends
+        ('supercritical with fold', d3 < 0 < d5 and d3^2 < 4 d5 d1); NaN otherwise."""
+        if self.kind != 'supercritical with fold' or not math.isfinite(self.uc):
+            return math.nan
+        u = self._fold()
+        return u if u > self.uc else math.nan
+
+    @property
+    def fold_U(self) -> float:
+        return self.params.U_from_u(self.fold_u)
+
+    def basin(self, u: float) -> float:
+        """Amplitude of the unstable cycle bounding the basin of the stable state at u
+        (rest, or the stable cycle): a start above it runs away (d5 > 0) or, for a
+        subcritical bridge in the bistable range, goes to a+ instead of rest. inf when
+        every start reaches the stable state."""
+        unstable = [c.amplitude for c in self.cycles(u) if not c.stable]
+        if self.d5 > 0 or (self.d5 == 0 and self.d3 > 0):
+            return max(unstable) if unstable else (math.inf if u < self.uc else 0.0)
+        return min(unstable) if unstable else math.inf
 
     # --- the amplitude equation -------------------------------------------------------------
     def rate(self, a, u):
         """da/dt at amplitude a and wind u (dimensionless; vectorised over a)."""
+        u = aerodynamic_wind(u)
         if u == 0:
             return self.d0 * np.asarray(a)
         return (self.d0 + u * self.d1) * a + self.d3 / (4 * u) * a**3 + self.d5 / (
@@ -114,6 +188,7 @@ class ModalMSM:
 
     def rate_slope(self, a, u):
         """d(da/dt)/da: negative means a cycle of amplitude a is stable."""
+        u = aerodynamic_wind(u)
         if u == 0:
             return self.d0 + 0.0 * np.asarray(a)
         return (
@@ -122,6 +197,7 @@ class ModalMSM:
 
     def cycles(self, u: float) -> list[LimitCycle]:
         """The limit cycles (a > 0) at wind u, largest first, with their stability."""
+        u = aerodynamic_wind(u) if u == u else 0.0
         if not u > 0:
             return []
         # (d5/(16u^3)) A^2 + (d3/(4u)) A + (d0 + d1 u) = 0, A = a^2
@@ -172,9 +248,14 @@ class ModalMSM:
         return 0.0
 
     def regime(self, u: float) -> str:
-        """'stable' (only rest), 'bistable' (rest and a+ both stable) or 'galloping'."""
+        """'stable' (rest is stable; for d5 > 0 only inside ``basin(u)``), 'bistable'
+        (rest and a+ both stable), 'galloping' (rest unstable, a stable cycle) or
+        'unbounded growth' (rest unstable and no stable cycle: past the fold, or d3, d5 >=
+        0; the model's motion grows until the FD runaway limit)."""
         if u >= self.uc:
-            return 'galloping'
+            if any(c.stable for c in self.cycles(u)):
+                return 'galloping'
+            return 'unbounded growth'
         if any(c.stable for c in self.cycles(u)):
             return 'bistable'
         return 'stable'

@@ -45,6 +45,122 @@ _FIELDS = {
 # Irvine's theory of the shallow parabolic cable holds for sag/span up to about 1/8.
 SAG_RATIO_MAX = 1.0 / 8.0
 
+# Ranges of the dimensionless groups the mode solver and the FD model are tested on
+# (tests/test_modes.py goes down to rho2 = 1e-7; real bridges: rho2 ~ 1e-6 ... 1,
+# Lambda2 ~ 1 ... 5000).
+RHO2_RANGE = (1e-8, 1e3)
+LAMBDA2_RANGE = (1e-6, 1e6)
+OMEGA_RANGE = (1e-4, 1e3)  # time scale Omega [rad/s]
+
+# Calm: below this dimensionless wind u = U / (Omega l) the aerodynamic force is taken as
+# zero, exactly as at u = 0 (for the case study U < 0.049 m/s; 0.13 m/s for a 1400 m
+# span). Why a floor and why zero: the quasi-steady force -(1/2) rho_a D U^2 sum A_i
+# (v_t/U)^i is a wind-tunnel fit valid for small angles of attack |v_t|/U; at fixed deck
+# velocity its cubic and quintic terms (b3/u) v_t^3 + (b5/u^3) v_t^5 diverge as u -> 0
+# (b5/u^3 overflows to inf for u below ~1e-100 and raises ZeroDivisionError when u^3
+# underflows to 0), whereas the real force tends to the bounded still-air drag
+# -(1/2) rho_a D C_D |v_t| v_t, which this model neglects at u = 0 too. So there is no
+# physical limit to continue the polynomial into: below the floor the wind is calm and
+# the deck is damped by its structure alone. The floor is 1e-3 because every FD and MSM
+# operation is finite and tested there and above (tests/test_physics_wind_floor.py), and
+# far below any wind at which the model is used (uc ~ 0.7). Every float is accepted:
+# -0.0, subnormals and 1e-300 are calm.
+CALM_WIND = 1e-3
+
+
+def aerodynamic_wind(u: float) -> float:
+    """The wind the aerodynamic terms see: u, or 0.0 below CALM_WIND (calm)."""
+    u = float(u)
+    return u if u >= CALM_WIND else 0.0
+
+
+# A bridge file is a few hundred bytes; refuse anything much larger before parsing it.
+MAX_FILE_BYTES = 64 * 1024
+ECHO_CHARS = 60  # an error message echoes at most this much of a user's value
+
+
+def echo(value, limit: int = ECHO_CHARS) -> str:
+    """repr(value), cut to ``limit`` characters: error messages never amplify input."""
+    if isinstance(value, (dict, list, tuple, set)) and len(value) > 20:
+        return f'<{type(value).__name__} of {len(value)} items>'
+    text = repr(value) if not isinstance(value, str) else repr(value[: limit + 1])
+    return text if len(text) <= limit else text[: limit - 3] + '...'
+
+
+def _check_field(name: str, value, source: str = '') -> None:
+    unit, lo, hi, lo_incl = _FIELDS[name]
+    where = f'{source}: ' if source else ''
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(
+            f'{where}{name} [{unit}] must be a number, got {echo(value)} '
+            f'({type(value).__name__})'
+        )
+    if not math.isfinite(value):
+        raise ParameterError(f'{where}{name} [{unit}] must be finite, got {value!r}')
+    below = value < lo if lo_incl else value <= lo
+    if below or value > hi:
+        bound = '>=' if lo_incl else '>'
+        raise ParameterError(
+            f'{where}{name} [{unit}] = {value!r} is outside its range ({bound} {lo:g} and '
+            f'<= {hi:g} {unit}); check the value and its unit'
+        )
+
+
+def check_group_ranges(rho2: float, Lambda2: float, Omega: float) -> None:
+    """ParameterError unless rho2, Lambda2 and Omega are inside their tested ranges."""
+    for key, value, (lo, hi) in (('rho2', rho2, RHO2_RANGE),
+                                 ('Lambda2', Lambda2, LAMBDA2_RANGE),
+                                 ('Omega [rad/s]', Omega, OMEGA_RANGE)):
+        if not (lo <= value <= hi):
+            raise ParameterError(
+                f'the inputs give {key} = {value:.3g}, outside the range this model is '
+                f'tested on ({lo:g} ... {hi:g}); check span, masses, sag and stiffnesses '
+                'and their units'
+            )
+
+
+def read_bridge_yaml(path: str | Path):
+    """Parse a bridge file safely: bounded size, UTF-8, plain YAML without aliases.
+
+    Aliases (``*name``) are refused: a few hundred bytes of nested aliases expand to
+    gigabytes, and a bridge file never needs them. Every failure is a one-line
+    ParameterError naming the file.
+    """
+    import yaml
+
+    path = Path(path)
+    if path.exists() and not path.is_file():  # a FIFO or device would block or stream
+        raise ParameterError(f'{path}: not a regular file; give a YAML bridge file')
+    try:
+        with path.open('rb') as fh:
+            raw = fh.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise ParameterError(f'cannot read bridge file {path}: {exc.strerror or exc}') from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise ParameterError(f'{path}: larger than {MAX_FILE_BYTES // 1024} KiB; a bridge '
+                             'file is a short YAML mapping of numbers')
+    if b'\0' in raw:
+        raise ParameterError(f'{path}: a binary file, not a YAML bridge file')
+    try:
+        text = raw.decode('utf-8')
+    except UnicodeDecodeError as exc:
+        raise ParameterError(f'{path}: not UTF-8 text (byte {exc.start}); a bridge file is '
+                             'a YAML text file') from None
+    try:
+        for event in yaml.parse(text, Loader=yaml.SafeLoader):
+            if isinstance(event, yaml.AliasEvent):
+                raise ParameterError(f'{path}: YAML aliases (*name) are not allowed in a '
+                                     'bridge file; write the numbers out')
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, 'problem_mark', None)
+        where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
+        problem = getattr(exc, 'problem', None) or type(exc).__name__
+        raise ParameterError(f'{path}: not valid YAML{where} ({echo(str(problem), 80)})'
+                             ) from None
+    except RecursionError:
+        raise ParameterError(f'{path}: YAML nested too deeply') from None
+
 
 @dataclass(frozen=True)
 class BridgeParams:
@@ -75,21 +191,9 @@ class BridgeParams:
     source: str = field(default='case study (Di Nino & Luongo 2020)', compare=False)
 
     def __post_init__(self):
-        for name, (unit, lo, hi, lo_incl) in _FIELDS.items():
+        for name in _FIELDS:
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ParameterError(
-                    f'{name} [{unit}] must be a number, got {value!r} ({type(value).__name__})'
-                )
-            if not math.isfinite(value):
-                raise ParameterError(f'{name} [{unit}] must be finite, got {value!r}')
-            below = value < lo if lo_incl else value <= lo
-            if below or value > hi:
-                bound = '>=' if lo_incl else '>'
-                raise ParameterError(
-                    f'{name} [{unit}] = {value!r} is outside its range ({bound} {lo:g} and '
-                    f'<= {hi:g} {unit}); check the value and its unit'
-                )
+            _check_field(name, value)
             object.__setattr__(self, name, float(value))
         ratio = self.sag / self.span
         if ratio > SAG_RATIO_MAX:
@@ -97,6 +201,22 @@ class BridgeParams:
                 f'sag [m] = {self.sag:g} gives sag/span = {ratio:.3f}, beyond the range of '
                 f"Irvine's shallow-cable theory (sag/span <= 1/8)"
             )
+        self._check_groups()
+
+    def _check_groups(self):
+        """The derived groups must be finite and inside the range the mode solver and the
+        FD model are tested on (tiny spans or masses otherwise underflow or overflow)."""
+        try:
+            groups = {'Omega [rad/s]': self.Omega, **self.dimensionless()}
+        except (ArithmeticError, ValueError):
+            groups = {'Omega [rad/s]': math.nan}
+        for key, value in groups.items():
+            if not math.isfinite(value):
+                raise ParameterError(
+                    f'the inputs give a non-finite {key} ({value!r}): check span, masses '
+                    'and stiffnesses and their units'
+                )
+        check_group_ranges(self.rho2, self.Lambda2, self.Omega)
 
     # --- dimensional derived quantities -------------------------------------------------
     @property
@@ -216,17 +336,36 @@ class BridgeParams:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
 
+    is_dimensionless = False  # class attribute: see physics.dimensionless
+
+    def inputs(self) -> dict:
+        """The dimensional inputs, keyed as in the YAML file [SI]."""
+        return {name: getattr(self, name) for name in _FIELDS}
+
+    def with_damping_nd(self, eta_b: float, ce_b: float, eta_c: float,
+                        ce_c: float) -> BridgeParams:
+        """A copy with these dimensionless damping coefficients, converted to SI."""
+        Om, l, T0 = self.Omega, self.span, self.T0
+        return self.replace(eta_b=float(eta_b / Om), ce_b=float(ce_b * T0 / (Om * l**2)),
+                            eta_c=float(eta_c / Om), ce_c=float(ce_c * T0 / (Om * l**2)))
+
     # --- files --------------------------------------------------------------------------
     @classmethod
     def from_mapping(cls, data: dict, source: str = '<mapping>') -> BridgeParams:
-        """Build from a mapping of field names to numbers; unknown keys are errors."""
+        """Build from a mapping of every field name to a number; unknown keys are errors.
+
+        All fields are required (a file with only ``span`` used to take the other 17 from
+        the case study silently): the message lists the missing ones. Values given are
+        checked first, so a wrong value is named even when fields are missing too.
+        """
         if not isinstance(data, dict):
-            raise ParameterError(f'{source}: expected a mapping of parameters, got {data!r}')
+            raise ParameterError(f'{source}: expected a mapping of parameters, got '
+                                 f'{echo(data)} ({type(data).__name__})')
         known = set(_FIELDS)
-        unknown = sorted(set(data) - known)
+        unknown = sorted(map(str, set(data) - known))
         if unknown:
             raise ParameterError(
-                f'{source}: unknown parameter(s) {", ".join(map(str, unknown))}; '
+                f'{source}: unknown parameter(s) {echo(", ".join(unknown), 200)}; '
                 f'known: {", ".join(sorted(known))}'
             )
         values = {}
@@ -238,9 +377,16 @@ class BridgeParams:
                 except ValueError:
                     raise ParameterError(
                         f'{source}: {key} [{unit}] must be a plain number in {unit} '
-                        f'(no unit suffix), got {value!r}'
+                        f'(no unit suffix), got {echo(value)}'
                     ) from None
+            _check_field(key, value, source)
             values[key] = value
+        missing = [name for name in _FIELDS if name not in values]
+        if missing:
+            raise ParameterError(
+                f'{source}: missing parameter(s) {", ".join(missing)}; a bridge file must '
+                'give every field (copy bridge_sim/config/case_study.yaml and edit it)'
+            )
         try:
             return cls(**values, source=source)
         except ParameterError as exc:
@@ -248,18 +394,9 @@ class BridgeParams:
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> BridgeParams:
-        """Load a bridge file: a YAML mapping, optionally under a top-level 'bridge' key."""
-        import yaml
-
-        path = Path(path)
-        try:
-            text = path.read_text()
-        except OSError as exc:
-            raise ParameterError(f'cannot read bridge file {path}: {exc.strerror}') from None
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            raise ParameterError(f'{path}: not valid YAML ({exc})') from None
+        """Load a dimensional bridge file (a mapping under a top-level 'bridge' key, or a
+        bare mapping). Use ``load_params`` to accept dimensionless files too."""
+        data = read_bridge_yaml(path)
         if isinstance(data, dict) and set(data) == {'bridge'}:
             data = data['bridge']
         return cls.from_mapping(data, source=str(path))
@@ -276,6 +413,20 @@ class BridgeParams:
         return {name: spec[0] for name, spec in _FIELDS.items()}
 
 
-def load_params(path: str | Path | None = None) -> BridgeParams:
-    """The bridge in ``path``, or the paper's case study when ``path`` is None/empty."""
-    return BridgeParams.case_study() if not path else BridgeParams.from_yaml(path)
+def load_params(path: str | Path | None = None):
+    """The bridge in ``path``, or the paper's case study when ``path`` is None/empty.
+
+    A file with a top-level ``dimensionless`` key gives a
+    ``bridge_sim.physics.dimensionless.DimensionlessParams`` (the paper's printed groups,
+    e.g. ``bridge_sim/config/paper_dimensionless.yaml``); any other file a BridgeParams.
+    """
+    if not path:
+        return BridgeParams.case_study()
+    data = read_bridge_yaml(path)
+    if isinstance(data, dict) and 'dimensionless' in data:
+        from bridge_sim.physics.dimensionless import DimensionlessParams
+
+        return DimensionlessParams.from_document(data, source=str(path))
+    if isinstance(data, dict) and set(data) == {'bridge'}:
+        data = data['bridge']
+    return BridgeParams.from_mapping(data, source=str(path))

@@ -13,6 +13,9 @@ class Regime(StrEnum):
     BISTABLE = 'bistable'  # rest and the large cycle a+ are both stable (hysteresis)
     GALLOPING = 'galloping'  # rest is unstable: the deck gallops
     BEYOND = 'beyond single-mode theory'  # several modes can gallop: MSM does not apply
+    # rest is unstable and no stable cycle exists (d3, d5 >= 0, or past the fold of a
+    # d3 < 0 < d5 section): the model's motion grows until the FD runaway limit
+    UNBOUNDED = 'unbounded growth'
 
     def __str__(self) -> str:
         return self.value
@@ -21,7 +24,7 @@ class Regime(StrEnum):
     def level(self) -> str:
         """Monitoring level of this regime: 'ok' at (possible) rest, 'warn' galloping.
         (A diverged integration is 'error'; that is a status, not a regime.)"""
-        return 'warn' if self in (Regime.GALLOPING, Regime.BEYOND) else 'ok'
+        return 'warn' if self in (Regime.GALLOPING, Regime.BEYOND, Regime.UNBOUNDED) else 'ok'
 
     @classmethod
     def parse(cls, text: str) -> Regime:
