@@ -1,0 +1,183 @@
+"""A branch of periodic orbits as data: points, special points, JSON/CSV files.
+
+JSON shape (other tools read it; SI beside dimensionless):
+
+    {"hopf": {"u": ..., "U_m_per_s": ..., ...},
+     "fold": {"u": ..., "U_m_per_s": ..., "amplitude": ..., "amplitude_m": ...} | null,
+     "bifurcations": [{"kind": ..., "u": ..., "U_m_per_s": ..., ...}, ...],
+     "branch": [{"u": ..., "U_m_per_s": ..., "amplitude": ..., "amplitude_m": ...,
+                 "period_s": ..., "stable": true, "floquet": [[re, im], ...], ...}, ...],
+     "meta": {...}}
+
+``floquet`` lists the leading multipliers (largest modulus first, the trivial one
+included) as [re, im] pairs; ``trivial_multiplier_error`` is |mu_trivial - 1|.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from bridge_sim.errors import BridgeSimError
+
+FLOQUET_KEPT = 8  # leading multipliers written per point
+
+
+class BranchFileError(BridgeSimError, ValueError):
+    """A branch file is missing or not in the expected shape."""
+
+
+@dataclass
+class OrbitPoint:
+    """One periodic orbit of the FD map (dimensionless unless named otherwise)."""
+
+    u: float
+    dt: float
+    steps: int
+    amplitude: float  # node's definition: period mean of sqrt(q^2 + (q'/omega)^2)
+    amplitude_h1: float  # first-harmonic amplitude of q over one exact period
+    q0: float  # q at the phase section q' = 0 (the continuation's amplitude coordinate)
+    multipliers: np.ndarray = field(repr=False)  # all Floquet multipliers, complex
+    trivial_index: int = 0
+    newton_iterations: int = 0
+    X: np.ndarray = field(default=None, repr=False)  # (z, dt, u)
+    tangent: np.ndarray = field(default=None, repr=False)
+
+    @property
+    def period(self) -> float:
+        return self.dt * self.steps
+
+    @property
+    def trivial_error(self) -> float:
+        return float(abs(self.multipliers[self.trivial_index] - 1.0))
+
+    @property
+    def nontrivial(self) -> np.ndarray:
+        return np.delete(self.multipliers, self.trivial_index)
+
+    @property
+    def n_unstable(self) -> int:
+        return int(np.sum(np.abs(self.nontrivial) > 1.0))
+
+    @property
+    def stable(self) -> bool:
+        return self.n_unstable == 0
+
+    @property
+    def max_multiplier(self) -> complex:
+        nt = self.nontrivial
+        return complex(nt[np.argmax(np.abs(nt))])
+
+
+@dataclass
+class SpecialPoint:
+    kind: str  # 'hopf' | 'fold' | 'period-doubling' | 'neimark-sacker' | 'branch-point'
+    u: float
+    amplitude: float = math.nan
+    multiplier: complex = complex('nan')
+    period: float = math.nan
+    note: str = ''
+
+
+@dataclass
+class Branch:
+    points: list = field(default_factory=list)
+    special: list = field(default_factory=list)
+    hopf: dict = field(default_factory=dict)
+    meta: dict = field(default_factory=dict)
+    status: str = 'running'  # 'complete' | 'partial'
+    message: str = ''
+
+    @property
+    def fold(self):
+        return next((s for s in self.special if s.kind == 'fold'), None)
+
+
+def _num(x):
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def branch_to_dict(branch: Branch, params) -> dict:
+    """The JSON document (module doc); params converts to SI (span, Omega)."""
+    span, Om = params.span, params.Omega
+
+    def U(u):
+        return _num(params.U_from_u(u))
+
+    pts = []
+    for p in branch.points:
+        order = np.argsort(-np.abs(p.multipliers))[:FLOQUET_KEPT]
+        pts.append({
+            'u': _num(p.u), 'U_m_per_s': U(p.u),
+            'amplitude': _num(p.amplitude), 'amplitude_m': _num(p.amplitude * span),
+            'amplitude_h1': _num(p.amplitude_h1), 'amplitude_h1_m': _num(p.amplitude_h1 * span),
+            'period': _num(p.period), 'period_s': _num(p.period / Om),
+            'dt': _num(p.dt), 'steps_per_period': p.steps,
+            'stable': bool(p.stable), 'unstable_multipliers': p.n_unstable,
+            'floquet': [[_num(m.real), _num(m.imag)] for m in p.multipliers[order]],
+            'trivial_multiplier_error': _num(p.trivial_error),
+            'newton_iterations': p.newton_iterations,
+        })
+    bifs = []
+    for s in branch.special:
+        if s.kind == 'hopf':
+            continue
+        bifs.append({
+            'kind': s.kind, 'u': _num(s.u), 'U_m_per_s': U(s.u),
+            'amplitude': _num(s.amplitude), 'amplitude_m': _num(s.amplitude * span),
+            'period_s': _num(s.period / Om),
+            'multiplier': [_num(s.multiplier.real), _num(s.multiplier.imag)],
+            'note': s.note,
+        })
+    fold = branch.fold
+    return {
+        'hopf': branch.hopf,
+        'fold': None if fold is None else {
+            'u': _num(fold.u), 'U_m_per_s': U(fold.u), 'amplitude': _num(fold.amplitude),
+            'amplitude_m': _num(fold.amplitude * span), 'period_s': _num(fold.period / Om)},
+        'bifurcations': bifs,
+        'branch': pts,
+        'meta': dict(branch.meta, status=branch.status, message=branch.message),
+    }
+
+
+def write_json(branch: Branch, params, path) -> None:
+    Path(path).write_text(json.dumps(branch_to_dict(branch, params), indent=1) + '\n')
+
+
+CSV_FIELDS = ('u', 'U_m_per_s', 'amplitude', 'amplitude_m', 'amplitude_h1', 'period_s',
+              'dt', 'steps_per_period', 'stable', 'unstable_multipliers',
+              'max_multiplier_abs', 'trivial_multiplier_error', 'newton_iterations')
+
+
+def write_csv(branch: Branch, params, path) -> None:
+    doc = branch_to_dict(branch, params)
+    with open(path, 'w', newline='') as fh:
+        w = csv.writer(fh)
+        w.writerow(CSV_FIELDS)
+        for p, row in zip(branch.points, doc['branch']):
+            row = dict(row, max_multiplier_abs=abs(p.max_multiplier))
+            w.writerow([row[k] for k in CSV_FIELDS])
+
+
+def load_branch(json_path):
+    """(U [m/s], amplitude [m], stable [bool]) arrays of a ``continue --json`` file."""
+    path = Path(json_path)
+    try:
+        doc = json.loads(path.read_text())
+        pts = doc['branch']
+        U = np.array([p['U_m_per_s'] for p in pts], dtype=float)
+        a = np.array([p['amplitude_m'] for p in pts], dtype=float)
+        st = np.array([bool(p['stable']) for p in pts], dtype=bool)
+    except FileNotFoundError:
+        raise BranchFileError(f'branch file {path} does not exist') from None
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise BranchFileError(
+            f'{path} is not a branch file of bridge-sim continue --json '
+            f'({type(exc).__name__}: {str(exc)[:80]})') from None
+    return U, a, st

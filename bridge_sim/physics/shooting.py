@@ -1,0 +1,350 @@
+"""Periodic orbits of the FD time-stepping map by single shooting, with its exact tangent.
+
+The map actually iterated by ``FDSimulation`` (physics/fd.py, galloping branch
+(dt/2) max|f'(v)| <= JACOBIAN_SPLIT) is, per step, with state z = (x, v, d1, d2)
+(displacement, velocity, the last two velocity increments; 4 (N-1) numbers):
+
+    y = x + dt/2 v,  dp = 2 d1 - d2  (this step's increment, extrapolated)
+    r = -dt (K y + Cs v + c_lin v + f(v)) - dt (J(v) dp / 2 + f''(v) dp^2 / 4)
+    delta = (P + sigma 1 1^T)^-1 r    (P pentadiagonal, LDL^T once; Sherman-Morrison)
+    x' = x + dt v + dt/2 delta,  v' = v + delta,  d1' = delta,  d2' = d1
+
+The step depends on the previous two increments, so they are part of the state and the
+monodromy matrix is that of the 4 (N-1)-dimensional map (the one FDSimulation iterates),
+not of the ODE. Its linearisation is exact and cheap: delta depends on (x, v, d1, d2)
+through r only, and r is linear in x and d-independent except through the node-wise
+terms, so
+
+    d r = -dt (K (dx + dt/2 dv) + Cs dv + c_lin dv + g . dv + h . (2 dd1 - dd2))
+    g = J + f'' dp / 2 + f''' dp^2 / 4,   h = J / 2 + f'' dp / 2
+
+and d delta = (P + sigma 1 1^T)^-1 d r with the same factorisation. ``orbit_kernel``
+propagates all 4 (N-1) tangent columns alongside the state (O(N^2) per step, no
+allocation), giving the dense monodromy exactly (to round-off) of the map iterated.
+
+Period: a period is never an integer number of a given dt, so the number of steps per
+period M is fixed per branch and dt = T/M is an unknown: the periodic orbit is a fixed
+point of the M-step map F_dt^M. For M chosen from a target dt (``steps_for``) dt stays
+within 1/(2M) (0.7 % at M = 70) of the target along the branch; the amplitude error of
+the scheme is fourth order in dt (0.004 % at dt = 0.01), so this changes amplitudes by
+~1e-6 relative, and the benchmark also compares with validate's runs at the orbit's
+own dt (``same N and dt`` exactly).
+
+Derivatives in the two parameters (dt, u) are central finite differences of the M-step
+map (4 extra plain integrations); the state block is the exact tangent.
+
+Amplitudes of an orbit (span fraction), from the modal coordinate q = x.phi/phi.phi
+sampled at the M steps of one period (exact periodic samples):
+
+- ``envelope``: the period mean of sqrt(q^2 + (q'/omega)^2), the node's and validate's
+  definition (validate settles the Hann-weighted mean of the same envelope over 10
+  periods; over an exact period the rectangle rule is spectrally accurate);
+- ``first_harmonic``: (2/M) |sum_k q_k exp(-2 pi i k / M)|, the first-harmonic
+  amplitude over one exact period (the steadier estimator). For q = A cos(w t) with the
+  orbit frequency w, the envelope oscillates between A and A w/omega and its mean is
+  A (1 + (w/omega)^2 ... ) / 2 to first order, so the two differ by half the relative
+  frequency shift plus the harmonics' share (both printed by the benchmark).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from bridge_sim.errors import BridgeSimError
+from bridge_sim.physics.fd import (
+    JACOBIAN_SPLIT,
+    _jit,
+    _ldl_factor,
+    _ldl_solve,
+    _penta_at,
+    aero_coefficients,
+    build_system,
+)
+
+OK, DIVERGED, STIFF = 0, 1, 3
+
+
+class ShootingError(BridgeSimError, RuntimeError):
+    """The shooting map could not be evaluated (non-finite state or stiff step)."""
+
+
+@_jit
+def _factor(n, dt, c_lin, kd, ke, kf, cd, cce, cf, k_r1, c_r1, work):
+    """LDL^T of P into work[8:11], w0 = P^-1 1 into work[4]; returns (sigma, denom0)."""
+    hd = 0.5 * dt
+    qd = 0.25 * dt * dt
+    pd = work[5]
+    pe = work[6][: n - 1]
+    pf = work[7][: n - 2]
+    for i in range(n):
+        pd[i] = 1.0 + hd * (cd[i] + c_lin) + qd * kd[i]
+    for i in range(n - 1):
+        pe[i] = hd * cce[i] + qd * ke[i]
+    for i in range(n - 2):
+        pf[i] = hd * cf[i] + qd * kf[i]
+    _ldl_factor(pd, pe, pf, work[8], work[9], work[10])
+    w0 = work[4]
+    for i in range(n):
+        w0[i] = 1.0
+    sigma = hd * c_r1 + qd * k_r1
+    denom0 = 1.0 + sigma * _ldl_solve(work[8], work[9], work[10], w0, w0)
+    return sigma, denom0
+
+
+@_jit
+def orbit_kernel(z, n_steps, dt, c_lin, c3, c5, kd, ke, kf, cd, cce, cf, k_r1, c_r1, phi,
+                 q, qd, tangent, work):
+    """Advance z = (x, v, d1, d2) in place by ``n_steps`` steps of the galloping branch.
+
+    z : (4n,) state, updated in place. phi : (n,) mode shape; q, qd : (n_steps,) filled
+    with the modal coordinate and its rate at the start of each step. tangent : (m, 4n)
+    rows = tangent vectors propagated in place (m = 0 for none). work : (16, n) scratch.
+    Returns (steps_done, status): OK, DIVERGED (non-finite) or STIFF (a step left the
+    galloping branch (dt/2) max|J| <= JACOBIAN_SPLIT, where the scheme differs).
+    """
+    n = phi.shape[0]
+    x = z[0:n]
+    v = z[n:2 * n]
+    d1 = z[2 * n:3 * n]
+    d2 = z[3 * n:4 * n]
+    y = work[0]
+    r = work[1]
+    J = work[2]
+    zz = work[3]
+    g = work[11]
+    h = work[12]
+    dr = work[13]
+    hd = 0.5 * dt
+    sigma, denom0 = _factor(n, dt, c_lin, kd, ke, kf, cd, cce, cf, k_r1, c_r1, work)
+    inv0 = work[8]
+    l10 = work[9]
+    l20 = work[10]
+    w0 = work[4]
+    pn = 0.0
+    for i in range(n):
+        pn += phi[i] * phi[i]
+    m = tangent.shape[0]
+    for step in range(n_steps):
+        sq = 0.0
+        sqd = 0.0
+        for i in range(n):
+            sq += x[i] * phi[i]
+            sqd += v[i] * phi[i]
+        q[step] = sq / pn
+        qd[step] = sqd / pn
+        sy = 0.0
+        sv = 0.0
+        for i in range(n):
+            y[i] = x[i] + hd * v[i]
+            sy += y[i]
+            sv += v[i]
+        rank1 = c_r1 * sv + k_r1 * sy
+        jmax = 0.0
+        for i in range(n):
+            if 2 <= i < n - 2:
+                ky = (kd[i] * y[i] + ke[i - 1] * y[i - 1] + ke[i] * y[i + 1]
+                      + kf[i - 2] * y[i - 2] + kf[i] * y[i + 2])
+                cv = (cd[i] * v[i] + cce[i - 1] * v[i - 1] + cce[i] * v[i + 1]
+                      + cf[i - 2] * v[i - 2] + cf[i] * v[i + 2])
+            else:
+                ky = _penta_at(i, n, kd, ke, kf, y)
+                cv = _penta_at(i, n, cd, cce, cf, v)
+            vi = v[i]
+            v2 = vi * vi
+            jv = (3.0 * c3 + 5.0 * c5 * v2) * v2
+            J[i] = jv
+            if abs(jv) > jmax:
+                jmax = abs(jv)
+            r[i] = -dt * (cv + c_lin * vi + (c3 + c5 * v2) * v2 * vi + ky + rank1)
+        if not (hd * jmax <= JACOBIAN_SPLIT):
+            return step, 3
+        for i in range(n):
+            dp = 2.0 * d1[i] - d2[i]
+            vi = v[i]
+            f2 = (6.0 * c3 + 20.0 * c5 * vi * vi) * vi
+            f3 = 6.0 * c3 + 60.0 * c5 * vi * vi
+            r[i] -= dt * dp * (0.5 * J[i] + 0.25 * f2 * dp)
+            g[i] = J[i] + 0.5 * f2 * dp + 0.25 * f3 * dp * dp
+            h[i] = 0.5 * J[i] + 0.5 * f2 * dp
+        coef = sigma * _ldl_solve(inv0, l10, l20, r, zz) / denom0
+        if not math.isfinite(coef):
+            return step, 1
+        # tangent columns, before the state moves (g, h are at the step's start)
+        for j in range(m):
+            t = tangent[j]
+            tx = t[0:n]
+            tv = t[n:2 * n]
+            t1 = t[2 * n:3 * n]
+            t2 = t[3 * n:4 * n]
+            sy = 0.0
+            sv = 0.0
+            for i in range(n):
+                y[i] = tx[i] + hd * tv[i]
+                sy += y[i]
+                sv += tv[i]
+            rank1 = c_r1 * sv + k_r1 * sy
+            for i in range(n):
+                if 2 <= i < n - 2:
+                    ky = (kd[i] * y[i] + ke[i - 1] * y[i - 1] + ke[i] * y[i + 1]
+                          + kf[i - 2] * y[i - 2] + kf[i] * y[i + 2])
+                    cv = (cd[i] * tv[i] + cce[i - 1] * tv[i - 1] + cce[i] * tv[i + 1]
+                          + cf[i - 2] * tv[i - 2] + cf[i] * tv[i + 2])
+                else:
+                    ky = _penta_at(i, n, kd, ke, kf, y)
+                    cv = _penta_at(i, n, cd, cce, cf, tv)
+                dr[i] = -dt * (cv + (c_lin + g[i]) * tv[i] + ky + rank1
+                               + h[i] * (2.0 * t1[i] - t2[i]))
+            tc = sigma * _ldl_solve(inv0, l10, l20, dr, dr) / denom0
+            for i in range(n):
+                di = dr[i] - tc * w0[i]
+                t2[i] = t1[i]
+                t1[i] = di
+                tx[i] += dt * tv[i] + hd * di
+                tv[i] += di
+        for i in range(n):
+            di = zz[i] - coef * w0[i]
+            d2[i] = d1[i]
+            d1[i] = di
+            x[i] += dt * v[i] + hd * di
+            v[i] += di
+            if not math.isfinite(x[i]):
+                return step + 1, 1
+    return n_steps, 0
+
+
+def step_tangent_reference(sys, z, dt: float, u: float):
+    """One step of the galloping branch and its exact Jacobian, plainly in numpy.
+
+    z : (4n,) state (x, v, d1, d2). Returns (z_new (4n,), A (4n, 4n)) with
+    A = d z_new / d z. Dense: for tests at small N.
+    """
+    n = sys.n
+    x, v, d1, d2 = (z[k * n:(k + 1) * n] for k in range(4))
+    K, C = sys.dense('K'), sys.dense('Cs')
+    c_lin, c3, c5 = aero_coefficients(sys, u)
+    J = 3 * c3 * v**2 + 5 * c5 * v**4
+    f2 = 6 * c3 * v + 20 * c5 * v**3
+    f3 = 6 * c3 + 60 * c5 * v**2
+    dp = 2 * d1 - d2
+    if 0.5 * dt * np.max(np.abs(J)) > JACOBIAN_SPLIT:
+        raise ShootingError('the step is on the stiff branch of the scheme')
+    S = np.eye(n) + 0.5 * dt * (C + c_lin * np.eye(n)) + 0.25 * dt * dt * K
+    r = -dt * (K @ (x + 0.5 * dt * v) + C @ v + c_lin * v + c3 * v**3 + c5 * v**5)
+    r = r - dt * (0.5 * J * dp + 0.25 * f2 * dp * dp)
+    delta = np.linalg.solve(S, r)
+    g = J + 0.5 * f2 * dp + 0.25 * f3 * dp * dp
+    h = 0.5 * J + 0.5 * f2 * dp
+    dr = np.zeros((n, 4 * n))
+    dr[:, :n] = -dt * K
+    dr[:, n:2 * n] = -dt * (0.5 * dt * K + C + np.diag(c_lin + g))
+    dr[:, 2 * n:3 * n] = -dt * np.diag(2 * h)
+    dr[:, 3 * n:] = dt * np.diag(h)
+    dd = np.linalg.solve(S, dr)
+    A = np.zeros((4 * n, 4 * n))
+    eye = np.eye(n)
+    A[:n] = 0.5 * dt * dd
+    A[:n, :n] += eye
+    A[:n, n:2 * n] += dt * eye
+    A[n:2 * n] = dd
+    A[n:2 * n, n:2 * n] += eye
+    A[2 * n:3 * n] = dd
+    A[3 * n:, 2 * n:3 * n] = eye
+    z_new = np.concatenate([x + dt * v + 0.5 * dt * delta, v + delta, delta, d1])
+    return z_new, A
+
+
+class ShootingMap:
+    """The M-step map of the FD scheme at wind u and step dt, for one mode's amplitude.
+
+    params : BridgeParams; n_intervals : N; mode : Mode (amplitudes and phase condition
+    are taken on its projection); steps : M, steps per period.
+    """
+
+    def __init__(self, params, n_intervals: int, mode, steps: int):
+        if steps < 8:
+            raise ValueError(f'steps per period must be >= 8, got {steps}')
+        self.params = params
+        self.sys = build_system(params, n_intervals)
+        self.mode = mode
+        self.steps = int(steps)
+        self.n = self.sys.n
+        self.dim = 4 * self.n
+        self.phi = np.ascontiguousarray(mode.on_grid(n_intervals)[1:-1])
+        self.phi_norm = float(self.phi @ self.phi)
+        self._work = np.zeros((16, self.n))
+        self.q = np.zeros(self.steps)
+        self.qd = np.zeros(self.steps)
+        self.evaluations = 0  # M-step integrations (plain)
+        self.tangent_evaluations = 0  # M-step integrations with the full tangent
+
+    def _run(self, z, dt, u, tangent, steps=None):
+        steps = self.steps if steps is None else steps
+        c_lin, c3, c5 = aero_coefficients(self.sys, u)
+        K, C = self.sys.K, self.sys.Cs
+        out = np.array(z, dtype=float, copy=True)
+        done, status = orbit_kernel(out, steps, dt, c_lin, c3, c5, K[0], K[1], K[2],
+                                    C[0], C[1], C[2], self.sys.k_rank1, self.sys.c_rank1,
+                                    self.phi, self.q, self.qd, tangent, self._work)
+        if status != OK:
+            what = 'non-finite state' if status == DIVERGED else (
+                'a step on the stiff branch of the scheme ((dt/2) max|J| > '
+                f'{JACOBIAN_SPLIT:g}: the orbit reaches low-wind, strongly damped states)')
+            raise ShootingError(f'{what} at step {done} of {self.steps} '
+                                f'(u = {u:.6g}, dt = {dt:.6g})')
+        return out
+
+    def advance(self, z, dt: float, u: float):
+        """F^M(z): the state after M steps (a copy). Also fills ``self.q``, ``self.qd``."""
+        self.evaluations += 1
+        return self._run(z, dt, u, np.zeros((0, self.dim)))
+
+    def advance_steps(self, z, dt: float, u: float, steps: int):
+        """The state after ``steps`` <= M steps (a copy)."""
+        return self._run(z, dt, u, np.zeros((0, self.dim)), min(int(steps), self.steps))
+
+    def advance_tangent(self, z, dt: float, u: float):
+        """(F^M(z), monodromy dF^M/dz (4n, 4n)), the exact tangent of the map iterated."""
+        self.tangent_evaluations += 1
+        tan = np.eye(self.dim)  # row j: the image of e_j (the transposed monodromy)
+        out = self._run(z, dt, u, tan)
+        return out, tan.T
+
+    def modal(self, z):
+        """(q, q') of a state on the mode (span fraction, its rate)."""
+        n = self.n
+        return (float(z[:n] @ self.phi) / self.phi_norm,
+                float(z[n:2 * n] @ self.phi) / self.phi_norm)
+
+    def amplitudes(self):
+        """(envelope mean, first harmonic) of the last advance's q samples (module doc)."""
+        q, qd = self.q, self.qd
+        env = np.sqrt(q * q + (qd / self.mode.omega) ** 2)
+        k = np.arange(self.steps)
+        h1 = 2.0 / self.steps * abs(np.sum(q * np.exp(-2j * np.pi * k / self.steps)))
+        return float(env.mean()), float(h1)
+
+
+def steps_for(period: float, dt_target: float) -> int:
+    """Steps per period M for a target step: round(T / dt_target), at least 8."""
+    return max(8, int(round(period / dt_target)))
+
+
+def harmonic_start(sm: ShootingMap, shape, omega: float, amplitude: float, dt: float):
+    """A state on q = amplitude cos(omega t) at t = 0 in ``shape`` (complex, (n,)).
+
+    The increments d1, d2 are those of the harmonic motion over the two previous steps,
+    so that the start is already close to the map's own periodic state.
+    """
+    shape = np.asarray(shape, dtype=complex)
+    q0 = (shape.real @ sm.phi) / sm.phi_norm
+    shape = shape * (amplitude / q0) if q0 != 0 else shape
+
+    def vel(t):
+        return (1j * omega * shape * np.exp(1j * omega * t)).real
+
+    x = shape.real
+    v = vel(0.0)
+    d1 = v - vel(-dt)
+    d2 = vel(-dt) - vel(-2 * dt)
+    return np.concatenate([x, v, d1, d2])
