@@ -25,7 +25,7 @@ setup(
     entry_points={
         'console_scripts': [
             'bridge-sim = bridge_sim.cli.main:main',
-            'bridge_node = bridge_sim.ros.node:main',
+            'bridge_node = bridge_sim.cli.main:node_main',
         ],
     },
 )

@@ -10,7 +10,9 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import PointCloud2, PointField
-from std_msgs.msg import Float64, Float64MultiArray, Header, MultiArrayDimension
+from geometry_msgs.msg import Point
+from std_msgs.msg import ColorRGBA, Float64, Float64MultiArray, Header, MultiArrayDimension
+from visualization_msgs.msg import Marker, MarkerArray
 
 LEVELS = {'ok': DiagnosticStatus.OK, 'warn': DiagnosticStatus.WARN,
           'error': DiagnosticStatus.ERROR, 'stale': DiagnosticStatus.STALE}
@@ -43,6 +45,24 @@ def displacement_msg(z_m: np.ndarray, label: str = 'node') -> Float64MultiArray:
     m.layout.data_offset = 0
     m.data.frombytes(z.view(np.uint8))
     return m
+
+
+def labelled_array_msg(values, labels) -> Float64MultiArray:
+    """A short array with one label per element: ``layout.dim[0].label`` holds the labels
+    comma-separated (``'A1,S1,A2,S2'``), so plots can name each series."""
+    v = np.ascontiguousarray(values, dtype=np.float64)
+    if len(labels) != v.size:
+        raise ValueError(f'{v.size} values but {len(labels)} labels')
+    m = Float64MultiArray()
+    m.layout.dim = [MultiArrayDimension(label=','.join(labels), size=v.size, stride=v.size)]
+    m.data.frombytes(v.view(np.uint8))
+    return m
+
+
+def labelled_array_from_msg(msg: Float64MultiArray) -> dict:
+    """{label: value} of a message written by ``labelled_array_msg``."""
+    labels = msg.layout.dim[0].label.split(',') if msg.layout.dim else []
+    return dict(zip(labels, displacement_from_msg(msg).tolist()))
 
 
 def displacement_from_msg(msg: Float64MultiArray) -> np.ndarray:
@@ -82,6 +102,47 @@ def points_from_msg(msg: PointCloud2):
     return pts[:, 0].astype(np.float64), pts[:, 2].astype(np.float64)
 
 
+_DECK_COLOR = ColorRGBA(r=0.95, g=0.55, b=0.1, a=1.0)
+_CABLE_COLOR = ColorRGBA(r=0.3, g=0.6, b=0.95, a=1.0)
+
+
+def _points(x, z) -> list:
+    return [Point(x=float(a), y=0.0, z=float(b)) for a, b in zip(x, z)]
+
+
+def markers_msg(x_m, z_m, cable_rest_z, hangers, stamp_ns: int, frame_id: str,
+                exaggeration: float = 1.0) -> MarkerArray:
+    """Deck, cable and hangers for RViz / Foxglove: two LINE_STRIPs and a LINE_LIST.
+
+    x_m, z_m, cable_rest_z : shape (N+1,) [m]; hangers : deck node indices.
+    The displacement is multiplied by ``exaggeration`` (the deck marker's ``text`` and
+    the namespace say so); the cable moves with the deck (inextensible hangers).
+    """
+    x = np.asarray(x_m, dtype=float)
+    z = np.asarray(z_m, dtype=float) * float(exaggeration)
+    zc = z + np.asarray(cable_rest_z, dtype=float)
+    header = Header(stamp=time_from_ns(stamp_ns), frame_id=frame_id)
+    label = 'deck' if exaggeration == 1.0 else f'deck (displacement x{exaggeration:g})'
+
+    def marker(mid, kind, width, color, pts, text=''):
+        m = Marker(header=header, ns='bridge', id=mid, type=kind, action=Marker.ADD,
+                   color=color, points=pts, text=text, frame_locked=False)
+        m.pose.orientation.w = 1.0
+        m.scale.x = width
+        return m
+
+    span = float(x[-1] - x[0]) if x.size > 1 else 1.0
+    hang = []
+    for i in hangers:
+        hang += [Point(x=float(x[i]), y=0.0, z=float(z[i])),
+                 Point(x=float(x[i]), y=0.0, z=float(zc[i]))]
+    return MarkerArray(markers=[
+        marker(0, Marker.LINE_STRIP, 0.006 * span, _DECK_COLOR, _points(x, z), label),
+        marker(1, Marker.LINE_STRIP, 0.003 * span, _CABLE_COLOR, _points(x, zc), 'cable'),
+        marker(2, Marker.LINE_LIST, 0.0015 * span, _CABLE_COLOR, hang, 'hangers'),
+    ])
+
+
 def clock_msg(stamp_ns: int) -> Clock:
     return Clock(clock=time_from_ns(stamp_ns))
 
@@ -109,6 +170,7 @@ def diagnostics_values(msg: DiagnosticArray) -> dict:
 
 
 def _fmt(v) -> str:
+    """Floats with repr (shortest round-trip form), so readers get them back exactly."""
     if isinstance(v, float):
-        return f'{v:.6g}'
+        return repr(v)
     return str(v)

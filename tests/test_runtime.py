@@ -6,7 +6,8 @@ import pytest
 
 from bridge_sim.errors import BridgeSimError
 from bridge_sim.physics.params import BridgeParams
-from bridge_sim.sim.runtime import BEYOND, BridgeRuntime, RuntimeConfig, WindRejected
+from bridge_sim.sim.config import RuntimeConfig
+from bridge_sim.sim.runtime import BEYOND, CALM_WIND_M_PER_S, BridgeRuntime, WindRejected
 
 P = BridgeParams()
 
@@ -56,11 +57,62 @@ def test_regime_beyond_the_next_critical_speed():
                                          ('symmetric 1', 'symmetric 1'),
                                          ('a2', 'antisymmetric 2')])
 def test_initial_modes(mode, label):
-    rt = BridgeRuntime(P, RuntimeConfig(initial_mode=mode, n_intervals=64))
-    assert rt.init_mode.label == label
-    if label != 'antisymmetric 1':  # orthogonal to the critical mode: no MSM amplitude
-        assert rt.amp.a < 1e-12
-    assert math.isfinite(rt.modal_amplitude())
+    """The amplitude equation follows the excited mode: its start is the FD projection on
+    that mode, equal to the requested amplitude to the grid's sampling of the shape (the
+    mode is set on the grid exactly, so 1e-9 relative is round-off), and the projections
+    on the other reported modes vanish (orthogonality on the grid, to 1e-3 of a0: the
+    discrete modes are not exactly orthogonal)."""
+    a0 = 0.2
+    rt = BridgeRuntime(P, RuntimeConfig(initial_mode=mode, n_intervals=64,
+                                        initial_amplitude=a0))
+    assert rt.init_mode.label == label and rt.tracked.mode.label == label
+    assert rt.amp.a * P.span == pytest.approx(a0, rel=1e-9)
+    assert rt.modal_amplitude() * P.span == pytest.approx(a0, rel=1e-9)
+    amps = dict(zip(rt.mode_labels, rt.mode_amplitudes_m()))
+    short = label[0].upper() + label.split()[-1]
+    assert amps[short] == pytest.approx(a0, rel=1e-9)
+    assert all(abs(v) < 1e-3 * a0 for k, v in amps.items() if k != short), amps
+    assert rt.dominant_mode() == short
+
+
+def test_symmetric_start_above_its_uc_is_seen():
+    """Issue 13.3: start in symmetric 1 above its Uc (51.5 m/s; max wind raised): the
+    mode-amplitude topic sees S1 move while A1 stays at rest, and the MSM follows S1."""
+    rt = BridgeRuntime(P, RuntimeConfig(initial_mode='symmetric 1', n_intervals=64,
+                                        initial_wind_speed=53.0, initial_amplitude=0.5,
+                                        max_wind_speed=100.0))
+    rt.advance(200.0)
+    amps = dict(zip(rt.mode_labels, rt.mode_amplitudes_m()))
+    assert amps['S1'] > 0.5 and amps['A1'] < 1e-3 * amps['S1']
+    assert rt.amp.a * P.span > 0.5  # the S1 amplitude equation grows too
+
+
+@pytest.mark.parametrize('wind', [0.0, -0.0, 5e-324, 2.2e-308, 1e-300, 1e-100, 1e-10, 0.49,
+                                  0.5, 1.0, 30.0, 80.0])
+def test_every_small_or_valid_wind_runs(wind):
+    """Issue 12.1: subnormal, tiny, -0.0 and ordinary winds never crash or diverge; below
+    CALM_WIND_M_PER_S the wind is exactly calm."""
+    rt = BridgeRuntime(P, RuntimeConfig(n_intervals=32, initial_amplitude=2.0))
+    U = rt.set_wind(wind)
+    assert U == (0.0 if wind < CALM_WIND_M_PER_S else wind)
+    assert math.copysign(1.0, U) == 1.0  # never -0.0
+    rt.advance(20.0)
+    assert not rt.diverged and math.isfinite(rt.modal_amplitude())
+
+
+@pytest.mark.parametrize('wind', [float('nan'), float('inf'), -float('inf'), -1e-300, -1.0,
+                                  80.000001, 1e308, 'x', None, 10**400])
+def test_bad_winds_are_rejected_and_counted(wind):
+    rt = BridgeRuntime(P, RuntimeConfig(n_intervals=16, initial_wind_speed=30.0))
+    with pytest.raises(WindRejected):
+        rt.set_wind(wind)
+    assert rt.rejected == 1 and rt.wind == 30.0
+
+
+def test_mode_index_is_bounded():
+    """initial_mode 's100000' used to scan for 100000 symmetric modes (a hang)."""
+    with pytest.raises(BridgeSimError, match='mode index must be 1..'):
+        BridgeRuntime(P, RuntimeConfig(initial_mode='s100000', n_intervals=64))
 
 
 def test_bad_initial_mode():

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from bridge_sim.errors import BridgeSimError
@@ -21,6 +22,7 @@ COMMANDS = {
     'record': ('record', 'record the bridge topics to a rosbag2 MCAP bag'),
     'info': ('info', 'summarise a recording, like ros2 bag info'),
     'replay': ('replay', 'republish a recording with its timing'),
+    'recover': ('recover', 'write a finalised copy of a killed or damaged recording'),
     'view': ('view', 'turn a recording into the Rerun view (.rrd)'),
     'demo': ('demo', 'the hysteresis demo: rising and falling wind, end to end'),
 }
@@ -62,7 +64,23 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+def _process_defaults() -> None:
+    """Environment that must be set before numpy loads (it reads it once, at import):
+    one BLAS thread, because the integrator's small solves lose badly to spinning BLAS
+    threads on a shared machine."""
+    os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+
+
+def node_main() -> int:
+    """The ``bridge_node`` console script (``ros2 run bridge_sim bridge_node``)."""
+    _process_defaults()
+    from bridge_sim.ros.node import main as node
+
+    return node()
+
+
 def main(argv: list[str] | None = None) -> int:
+    _process_defaults()
     argv = sys.argv[1:] if argv is None else list(argv)
     # ROS arguments (--ros-args ...) belong to rclpy, not to argparse.
     ros_args: list[str] = []

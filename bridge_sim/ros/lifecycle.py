@@ -17,21 +17,27 @@ from collections.abc import Callable, Sequence
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 
 
 class RosSession:
     def __init__(self, ros_args: Sequence[str] | None = None, *, domain_id: int | None = None,
-                 prog: str = 'bridge-sim'):
+                 prog: str = 'bridge-sim', signals: bool = True):
         self.context = Context()
         self._args = [prog, *(ros_args or [])]
         self._domain_id = domain_id
+        self._signals = signals
         self.executor: SingleThreadedExecutor | None = None
         self.nodes: list = []
         self.interrupted = False
 
     def __enter__(self) -> RosSession:
         kw = {} if self._domain_id is None else {'domain_id': self._domain_id}
-        rclpy.init(args=self._args, context=self.context, **kw)
+        # rclpy installs its SIGINT/SIGTERM handlers only for the default context unless
+        # asked: a process-level app wants them (they shut every context down cleanly)
+        rclpy.init(args=self._args, context=self.context,
+                   signal_handler_options=SignalHandlerOptions.ALL if self._signals
+                   else SignalHandlerOptions.NO, **kw)
         self.executor = SingleThreadedExecutor(context=self.context)
         return self
 

@@ -1,373 +1,421 @@
-"""Run the bridge node: the galloping simulation in real time (or faster), on ROS 2.
+"""The bridge node: the galloping simulation in real time (or faster), on ROS 2.
 
-    bridge-sim run                                  # real time, case-study bridge
-    bridge-sim run --ros-args -p real_time_factor:=100.0 -p initial_wind_speed:=38.0
-    bridge-sim run --rerun save out.rrd             # also log to Rerun
-    bridge-sim run --ros-args --params-file config/params.yaml -r __ns:=/bridge1
+``BridgeNode`` only wires: it declares the parameters (ranges from ``sim.config``),
+builds a ``BridgeRuntime`` (the physics), a ``RealTimePacer`` (wall time), and a
+``PublisherSink`` (messages, serialised once, published and recorded as the same bytes),
+and on each timer tick advances the runtime and hands every new state, as one ``Frame``,
+to every sink (publishers, the Rerun view, ...). A tick with no new integrator step
+publishes no deck message, so no two deck messages carry the same stamp.
 
-Subscribes wind/speed (std_msgs/Float64, m/s). Publishes deck/displacement,
-deck/points, deck/modal_amplitude, msm/amplitude, msm/steady_amplitude (SI units),
-/diagnostics (1 Hz and on every regime change) and /clock (publish_clock:=true).
-Services ~/reset (std_srvs/Trigger) and ~/pause (std_srvs/SetBool). With colcon the
-same node is `ros2 run bridge_sim bridge_node`. DDS stays on this machine when
-ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (run.sh sets it).
+Subscribes wind/speed (std_msgs/Float64, m/s; best effort, so both reliable and
+sensor-data publishers are heard). Services ~/reset (std_srvs/Trigger), ~/pause
+(std_srvs/SetBool). With colcon the node is `ros2 run bridge_sim bridge_node`.
 """
 from __future__ import annotations
 
-import os
+import difflib
 import sys
 import time
+
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from bridge_sim.errors import BridgeSimError
 from bridge_sim.physics.fd import IntegrationError
 from bridge_sim.physics.params import load_params
-from bridge_sim.sim import topics
+from bridge_sim.ros.sinks import PublisherSink, RecorderSink, decode_wind
+from bridge_sim.sim import topics as T
 from bridge_sim.sim.config import PARAMETERS, RuntimeConfig
-from bridge_sim.sim.frame import Event
-from bridge_sim.sim.runtime import BEYOND, BridgeRuntime, WindRejected
+from bridge_sim.sim.frame import Diag, Event, Regime
+from bridge_sim.sim.pacer import RealTimePacer, Throttle
+from bridge_sim.sim.runtime import BridgeRuntime, WindRejected
+from msgs_adapter import ros_msgs as rm
+
+#: /diagnostics period, besides every regime change [s]
+DIAGNOSTICS_PERIOD_S = 1.0
+#: how long a throttled warning stays quiet [s]
+WARN_THROTTLE_S = 5.0
+#: parameters rclpy itself declares on every node
+_ROS_PARAMETERS = ('use_sim_time', 'start_type_description_service')
 
 
-def _declare(node):
+def _descriptor(name, default, desc, rng, read_only):
     from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 
-    for name, (default, desc, rng, ro) in PARAMETERS.items():
-        d = ParameterDescriptor(description=desc, read_only=ro)
-        if rng is not None and isinstance(default, float):
-            d.floating_point_range = [FloatingPointRange(from_value=float(rng[0]),
-                                                         to_value=float(rng[1]), step=0.0)]
-        elif rng is not None:
-            d.integer_range = [IntegerRange(from_value=rng[0], to_value=rng[1], step=1)]
-        node.declare_parameter(name, default, d)
+    d = ParameterDescriptor(description=desc, read_only=read_only)
+    if rng is not None and isinstance(default, float):
+        d.floating_point_range = [FloatingPointRange(from_value=float(rng[0]),
+                                                     to_value=float(rng[1]), step=0.0)]
+    elif rng is not None:
+        d.integer_range = [IntegerRange(from_value=rng[0], to_value=rng[1], step=1)]
+    return d
+
+
+def _range_text(rng) -> str:
+    return '' if rng is None else f' (range {rng[0]:g}..{rng[1]:g})'
+
+
+class BridgeNode(Node):
+    """The bridge simulation node; see the module docstring."""
+
+    def __init__(self, *, context=None, node_name: str = 'bridge_sim',
+                 namespace: str | None = None, parameter_overrides=None, sinks=(),
+                 cli_args=None):
+        kw = {'context': context, 'parameter_overrides': list(parameter_overrides or []),
+              'cli_args': cli_args}
+        if namespace is not None:
+            kw['namespace'] = namespace
+        super().__init__(node_name, **kw)
+        self.sinks = list(sinks)
+        self._declare_parameters()
+        try:
+            self._build()
+        except Exception:
+            self._close_outputs()
+            raise
+
+    # --- set-up ---------------------------------------------------------------------------
+    def _declare_parameters(self):
+        """Declare every parameter; an integer given for a float parameter is taken as that
+        float (what `ros2 param set` users type); a value out of range or of the wrong type
+        is a BridgeSimError naming it; unknown names given at start are warned about."""
+        from rclpy.exceptions import (
+            InvalidParameterTypeException,
+            InvalidParameterValueException,
+        )
+
+        given = dict(self._parameter_overrides)
+        for name, (default, desc, rng, ro) in PARAMETERS.items():
+            p = given.get(name)
+            if p is not None and isinstance(default, float) and p.type_ == Parameter.Type.INTEGER:
+                self._parameter_overrides[name] = Parameter(name, value=float(p.value))
+            try:
+                self.declare_parameter(name, default, _descriptor(name, default, desc, rng, ro))
+            except (InvalidParameterTypeException, InvalidParameterValueException,
+                    TypeError, ValueError) as exc:
+                value = given[name].value if name in given else default
+                kind = type(default).__name__
+                raise BridgeSimError(
+                    f'parameter {name} := {str(value)[:60]!r} is invalid: expected a {kind}'
+                    f'{_range_text(rng)}; {desc}') from exc
+        for name in given:
+            if name not in PARAMETERS and name not in _ROS_PARAMETERS:
+                close = difflib.get_close_matches(name, list(PARAMETERS), n=1)
+                hint = f" (did you mean '{close[0]}'?)" if close else ''
+                self.get_logger().warning(
+                    f'ignoring unknown parameter {name!r}{hint}; `bridge-sim run --help` '
+                    'lists the parameters')
+
+    def _build(self):
+        from std_msgs.msg import Float64
+        from std_srvs.srv import SetBool, Trigger
+
+        g = lambda name: self.get_parameter(name).value  # noqa: E731
+        params = load_params(g('config_file') or None)
+        cfg = RuntimeConfig(
+            n_intervals=g('n_intervals'),
+            time_step=g('time_step'),
+            initial_mode=g('initial_mode'),
+            initial_amplitude=g('initial_amplitude'),
+            initial_wind_speed=g('initial_wind_speed'),
+            max_wind_speed=g('max_wind_speed'),
+        )
+        self.rt = BridgeRuntime(params, cfg)
+        self.rate = g('publish_rate')
+        self.frame_id = g('frame_id')
+        self.publish_clock = g('publish_clock')
+        self.pacer = RealTimePacer(self.rate, g('real_time_factor'))
+        self._diag_due = Throttle(DIAGNOSTICS_PERIOD_S)
+        self.recorder = RecorderSink(g('record_path')) if g('record_path') else None
+        self.out = PublisherSink(self, frame_id=self.frame_id, publish_clock=self.publish_clock,
+                                 params=params, recorder=self.recorder)
+        self.out.marker_exaggeration = g('marker_exaggeration')
+        self.out.on_recording_error = self._on_recording_error
+        self.recording_error: str | None = None
+        # best effort hears reliable and best-effort (sensor-data) publishers alike
+        wind_qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
+        self.create_subscription(Float64, T.WIND, self._on_wind, wind_qos, raw=True)
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self.create_service(SetBool, '~/pause', self._on_pause)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.paused = False
+        self.clock_publishers = 1
+        self.start_ns = time.time_ns()  # stamps = this epoch + simulated time
+        self._last_regime = self.rt.regime()
+        self._last_stamp = None
+        self.timer = self.create_timer(1.0 / self.rate, self._tick, clock=self._steady_clock())
+        s = self.rt.summary()
+        new_rate = min(self.rate, self.pacer.real_time_factor / cfg.time_step)
+        self.get_logger().info(
+            f"bridge ready: {s['critical_mode']} mode critical, Uc = {s['Uc [m/s]']:.2f} m/s, "
+            f"U* = {s['U* [m/s]']:.2f} m/s; N = {cfg.n_intervals}, dt = {cfg.time_step:g} s, "
+            f'real_time_factor = {self.pacer.real_time_factor:g}, ticking at {self.rate:g} Hz; '
+            f'deck topics carry each new state once (about {new_rate:g} Hz at this factor)')
+        self._publish_diagnostics()
+
+    @staticmethod
+    def _steady_clock():
+        from rclpy.clock import Clock, ClockType
+
+        return Clock(clock_type=ClockType.STEADY_TIME)
+
+    # legacy read access used by tools and tests
+    @property
+    def rtf(self) -> float:
+        return self.pacer.real_time_factor
+
+    # --- callbacks ------------------------------------------------------------------------
+    def _on_wind(self, cdr: bytes):
+        self.out.record(T.WIND, cdr, self.stamp_ns())  # the input, rejected values included
+        try:
+            self.rt.set_wind(decode_wind(cdr))
+        except WindRejected as exc:
+            self.get_logger().warning(
+                f'rejected wind message ({self.rt.rejected} so far): {exc}; keeping '
+                f'{self.rt.wind:g} m/s', throttle_duration_sec=1.0)
+            self._event('warn', f'rejected wind: {exc}')
+
+    def _on_reset(self, request, response):
+        self.rt.reset()
+        self._event('info', 'reset to the initial condition')
+        response.success = True
+        response.message = 'state reset to the initial condition'
+        return response
+
+    def _on_pause(self, request, response):
+        self.paused = bool(request.data)
+        self.pacer.resume()
+        response.success = True
+        response.message = 'paused' if self.paused else 'running'
+        self._event('info', response.message)
+        return response
+
+    def _on_set_parameters(self, plist):
+        from rcl_interfaces.msg import SetParametersResult
+
+        for p in plist:
+            if p.name == 'real_time_factor':
+                self.pacer.real_time_factor = float(p.value)
+                self._event('info', f'real_time_factor set to {p.value:g}')
+            elif p.name == 'max_wind_speed':
+                self.rt.set_max_wind_speed(p.value)
+            elif p.name == 'marker_exaggeration':
+                self.out.marker_exaggeration = float(p.value)
+        return SetParametersResult(successful=True)
+
+    def _on_recording_error(self, text: str):
+        self.recording_error = text
+        self.get_logger().error(f'{text}; the simulation goes on without recording')
+        self._event('error', text)
+        self._publish_diagnostics()
+
+    # --- the tick -------------------------------------------------------------------------
+    def _tick(self):
+        seconds, budget = self.pacer.plan()
+        n = 0
+        if not self.paused and not self.rt.diverged:
+            t0 = self.pacer.perf()
+            try:
+                n, wanted = self.rt.advance(seconds, max_steps=budget)
+            except IntegrationError as exc:
+                n, wanted = 0, 0
+                self.get_logger().error(
+                    f'integration stopped: {exc}. Call ~/reset (std_srvs/Trigger) to restart '
+                    'from the initial condition.')
+                self._event('error', f'integration diverged: {exc}')
+                self._publish_diagnostics()
+            if self.pacer.done(n, wanted, self.pacer.perf() - t0, self.rt.sim_time_s):
+                self.get_logger().warning(
+                    f'cannot keep up with real_time_factor {self.rtf:g}: {wanted} steps '
+                    f'wanted in a {self.pacer.period_s * 1e3:.0f} ms tick, {budget} fit '
+                    f'(achieved factor {self.pacer.achieved_rtf:.0f}); the physics is '
+                    'unchanged, simulated time lags', throttle_duration_sec=WARN_THROTTLE_S)
+        if n > 0 and not self.rt.diverged:
+            self._publish_frame()
+        elif self._diag_due.due():
+            self._publish_diagnostics()
+
+    def stamp_ns(self) -> int:
+        return self.start_ns + int(round(self.rt.sim_time_s * 1e9))
+
+    def _publish_frame(self):
+        stamp = self.stamp_ns()
+        if stamp == self._last_stamp:  # sub-nanosecond step: nothing new to stamp
+            return
+        self._last_stamp = stamp
+        frame = self.rt.frame(stamp)
+        self.out.frame(frame)
+        for sink in self.sinks:
+            sink.frame(frame)
+        regime = frame.regime
+        if regime != self._last_regime:
+            level = 'warn' if regime.level == 'warn' else 'info'
+            self._event(level, f'regime {self._last_regime} -> {regime} at wind '
+                               f'{frame.wind_speed:.2f} m/s')
+            if regime == Regime.BEYOND:
+                self.get_logger().warning(
+                    f"wind {frame.wind_speed:.1f} m/s is past the next mode's critical speed "
+                    f'{self.rt.next_uc:.1f} m/s: the single-mode MSM prediction no longer '
+                    'describes the FD model (several modes gallop): msm/* topics pause until '
+                    'the wind drops below it')
+            self._last_regime = regime
+            self._publish_diagnostics()
+        elif self._diag_due.due():
+            self._publish_diagnostics()
+
+    def _event(self, level, text):
+        ev = Event(self.stamp_ns(), level, text)
+        for sink in self.sinks:
+            sink.event(ev)
+
+    # --- diagnostics ----------------------------------------------------------------------
+    def _check_clock_publishers(self):
+        if not self.publish_clock:
+            return
+        n = self.count_publishers(T.CLOCK)
+        if n > 1 and n != self.clock_publishers:
+            self.get_logger().warning(
+                f'{n} publishers on /clock: another node publishes a clock on this graph, so '
+                'use_sim_time nodes see time jump back and forth. Keep one clock per ROS '
+                'graph: publish_clock:=true on one bridge only, or give each bridge its own '
+                'ROS_DOMAIN_ID')
+            self._event('warn', f'{n} publishers on /clock (one clock per graph)')
+        self.clock_publishers = n
+
+    def diagnostics_values(self) -> dict:
+        rt, pacer = self.rt, self.pacer
+        qs = rt.msm.quasi_steady(rt.wind)
+        status = 'diverged' if rt.diverged else ('paused' if self.paused else 'running')
+        vals = {
+            Diag.REGIME: str(rt.regime()),
+            Diag.STATUS: status,
+            Diag.WIND: rt.wind,
+            Diag.UC: rt.msm.Uc,
+            Diag.U_STAR: rt.msm.U_star,
+            Diag.NEXT_UC: rt.next_uc,
+            Diag.CRITICAL_MODE: rt.msm.mode.label,
+            'tracked_mode': rt.tracked.mode.label,
+            'dominant_mode': rt.dominant_mode(),
+            Diag.MODAL_AMPLITUDE: rt.modal_amplitude() * rt.params.span,
+            Diag.MSM_AMPLITUDE: rt.amp.a * rt.params.span,
+            Diag.STEADY_AMPLITUDE: rt.steady_amplitude_m(),
+            Diag.SIM_TIME: rt.sim_time_s,
+            Diag.RTF_REQUESTED: pacer.real_time_factor,
+            Diag.RTF_ACHIEVED: pacer.achieved_rtf,
+            Diag.STEP_TIME: pacer.step_cost_s * 1e6,
+            Diag.TICK_TIME: pacer.last_tick_s * 1e3,
+            Diag.OVERRUNS: pacer.overruns,
+            Diag.REJECTED_WIND: rt.rejected,
+            Diag.QS_RATIO: qs['ratio'],
+            Diag.QS_VALID: qs['valid'],
+            Diag.N_INTERVALS: rt.config.n_intervals,
+            Diag.TIME_STEP: rt.config.time_step,
+            'recording': ('off' if self.recorder is None else
+                          'stopped' if self.recording_error else 'on'),
+        }
+        if self.publish_clock:
+            vals['clock_publishers'] = self.clock_publishers
+        if rt.diverged:
+            vals[Diag.ERROR] = rt.error
+        elif self.recording_error:
+            vals[Diag.ERROR] = self.recording_error
+        return vals
+
+    def diagnostics_level(self, vals: dict) -> tuple[str, str]:
+        """(level, message): ERROR for a divergence or a failed recording, WARN while the
+        deck gallops (or the MSM no longer applies, or the node falls behind), else OK.
+        The same levels as the Rerun event log."""
+        regime = Regime.parse(vals[Diag.REGIME])
+        if self.rt.diverged:
+            return 'error', f'integration stopped: {self.rt.error}; call ~/reset'
+        if self.recording_error:
+            return 'error', self.recording_error
+        if regime == Regime.BEYOND:
+            return 'warn', "past the next mode's Uc: MSM prediction invalid"
+        if regime.level == 'warn':
+            return 'warn', (f'galloping at {self.rt.wind:.2f} m/s: amplitude '
+                            f'{vals[Diag.MODAL_AMPLITUDE]:.2f} m')
+        if self.pacer.behind:
+            return 'warn', (f'behind real time: factor {self.pacer.achieved_rtf:.0f} of '
+                            f'{self.rtf:g} requested')
+        if self.publish_clock and self.clock_publishers > 1:
+            return 'warn', f'{self.clock_publishers} publishers on /clock'
+        return 'ok', f'{regime} at {self.rt.wind:.2f} m/s'
+
+    def _publish_diagnostics(self):
+        self._diag_due.mark()
+        self._check_clock_publishers()
+        vals = self.diagnostics_values()
+        level, message = self.diagnostics_level(vals)
+        fqn = self.get_fully_qualified_name()
+        stamp = self.stamp_ns()
+        msg = rm.diagnostics_msg(stamp, f'bridge_sim: {fqn}', fqn, level, message, vals)
+        self.out.send(T.DIAGNOSTICS, msg, stamp)
+
+    # --- shutdown -------------------------------------------------------------------------
+    def _close_outputs(self):
+        for sink in self.sinks:
+            sink.close()
+        self.sinks = []
+        out = getattr(self, 'out', None)
+        if out is not None:
+            out.close()
+        elif getattr(self, 'recorder', None) is not None:
+            self.recorder.close()
+
+    def close(self):
+        """Close every sink and finalise an in-process recording (idempotent)."""
+        self._close_outputs()
 
 
 def make_node(context=None, node_name: str = 'bridge_sim', namespace: str | None = None,
-              parameter_overrides=None, sinks=(), cli_args=None):
-    """Create the bridge node (rclpy must be initialised on ``context``)."""
-    from rclpy.node import Node
-
-    class BridgeNode(Node):
-        """Wires the runtime to ROS: parameters, subscriptions, timer, publishers."""
-
-        def __init__(self):
-            kw = {'context': context, 'parameter_overrides': parameter_overrides or [],
-                  'cli_args': cli_args}
-            if namespace is not None:
-                kw['namespace'] = namespace
-            super().__init__(node_name, **kw)
-            _declare(self)
-            self._build()
-
-        # --- set-up -----------------------------------------------------------------------
-        def _build(self):
-            from diagnostic_msgs.msg import DiagnosticArray
-            from rclpy.clock import Clock, ClockType
-            from rclpy.qos import QoSProfile
-            from rosgraph_msgs.msg import Clock as ClockMsg
-            from sensor_msgs.msg import PointCloud2
-            from std_msgs.msg import Float64, Float64MultiArray
-            from std_srvs.srv import SetBool, Trigger
-
-            g = self.get_parameter
-            params = load_params(g('config_file').value or None)
-            cfg = RuntimeConfig(
-                n_intervals=g('n_intervals').value,
-                time_step=g('time_step').value,
-                initial_mode=g('initial_mode').value,
-                initial_amplitude=g('initial_amplitude').value,
-                initial_wind_speed=g('initial_wind_speed').value,
-                max_wind_speed=g('max_wind_speed').value,
-            )
-            self.rt = BridgeRuntime(params, cfg)
-            self.rtf = g('real_time_factor').value
-            self.rate = g('publish_rate').value
-            self.frame_id = g('frame_id').value
-            self.publish_clock = g('publish_clock').value
-            self.sinks = list(sinks)
-            self.recorder = None
-            if g('record_path').value:
-                from msgs_adapter.mcap.io import BagWriter
-
-                self.recorder = BagWriter(g('record_path').value)
-            qos = QoSProfile(depth=10)
-            self.pub = {
-                topics.DISPLACEMENT: self.create_publisher(Float64MultiArray,
-                                                           topics.DISPLACEMENT, qos),
-                topics.POINTS: self.create_publisher(PointCloud2, topics.POINTS, qos),
-                topics.MODAL_AMPLITUDE: self.create_publisher(Float64,
-                                                              topics.MODAL_AMPLITUDE, qos),
-                topics.MSM_AMPLITUDE: self.create_publisher(Float64, topics.MSM_AMPLITUDE,
-                                                            qos),
-                topics.MSM_STEADY: self.create_publisher(Float64, topics.MSM_STEADY, qos),
-                topics.DIAGNOSTICS: self.create_publisher(DiagnosticArray,
-                                                          topics.DIAGNOSTICS, qos),
-            }
-            if self.publish_clock:
-                self.pub[topics.CLOCK] = self.create_publisher(ClockMsg, topics.CLOCK, qos)
-            self.create_subscription(Float64, topics.WIND, self._on_wind, QoSProfile(depth=50))
-            self.create_service(Trigger, '~/reset', self._on_reset)
-            self.create_service(SetBool, '~/pause', self._on_pause)
-            self.add_on_set_parameters_callback(self._on_set_parameters)
-            self.paused = False
-            self.overruns = 0
-            self.step_cost = 5e-6  # s per integrator step, measured as we go
-            self.last_tick_cost = 0.0
-            self.start_ns = time.time_ns()  # stamps = this epoch + simulated time
-            self._window = [time.monotonic(), self.rt.sim_time_s]
-            self.achieved_rtf = 0.0
-            self._last_diag = 0.0
-            self._last_regime = self.rt.regime()
-            self._pending_wind = None
-            self._last = None  # set by the first tick: start-up time is not simulated
-            self.timer = self.create_timer(1.0 / self.rate, self._tick,
-                                           clock=Clock(clock_type=ClockType.STEADY_TIME))
-            s = self.rt.summary()
-            self.get_logger().info(
-                f"bridge ready: {s['critical_mode']} mode critical, Uc = "
-                f"{s['Uc [m/s]']:.2f} m/s, U* = {s['U* [m/s]']:.2f} m/s; N = "
-                f'{cfg.n_intervals}, dt = {cfg.time_step:g} s, real_time_factor = '
-                f'{self.rtf:g}, publishing at {self.rate:g} Hz'
-            )
-            self._publish_diagnostics(time.monotonic())
-
-        # --- callbacks --------------------------------------------------------------------
-        def _on_wind(self, msg):
-            self._record(topics.WIND, msg)  # the input history, rejected values included
-            try:
-                U = self.rt.set_wind(msg.data)
-            except WindRejected as exc:
-                self.get_logger().warning(
-                    f'rejected wind message ({self.rt.rejected} so far): {exc}; keeping '
-                    f'{self.rt.wind:g} m/s', throttle_duration_sec=1.0)
-                self._event('warn', f'rejected wind: {exc}')
-                return
-            del U
-
-        def _on_reset(self, request, response):
-            self.rt.reset()
-            self._event('info', 'reset to the initial condition')
-            response.success = True
-            response.message = 'state reset to the initial condition'
-            return response
-
-        def _on_pause(self, request, response):
-            self.paused = bool(request.data)
-            self._last = time.monotonic()
-            response.success = True
-            response.message = 'paused' if self.paused else 'running'
-            self._event('info', response.message)
-            return response
-
-        def _on_set_parameters(self, plist):
-            from rcl_interfaces.msg import SetParametersResult
-
-            for p in plist:
-                if p.name == 'real_time_factor':
-                    self.rtf = float(p.value)
-                    self._event('info', f'real_time_factor set to {self.rtf:g}')
-                elif p.name == 'max_wind_speed':
-                    self.rt.set_max_wind_speed(p.value)
-            return SetParametersResult(successful=True)
-
-        # --- the tick ---------------------------------------------------------------------
-        def _tick(self):
-            now = time.monotonic()
-            wall_dt = 1.0 / self.rate if self._last is None else now - self._last
-            self._last = now
-            if not self.paused and not self.rt.diverged:
-                period = 1.0 / self.rate
-                budget = max(1, int(0.8 * period / self.step_cost))
-                t0 = time.perf_counter()
-                try:
-                    n, wanted = self.rt.advance(wall_dt * self.rtf, max_steps=budget)
-                    if wanted > n:
-                        self.overruns += 1
-                        self.get_logger().warning(
-                            f'cannot keep up with real_time_factor {self.rtf:g}: '
-                            f'{wanted} steps wanted in a {period * 1e3:.0f} ms tick, '
-                            f'{budget} fit (achieved factor {self.achieved_rtf:.0f}); '
-                            'the physics is unchanged, simulated time lags',
-                            throttle_duration_sec=5.0)
-                except IntegrationError as exc:
-                    n = 0
-                    self.get_logger().error(
-                        f'integration stopped: {exc}. Call ~/reset (std_srvs/Trigger) '
-                        'to restart from the initial condition.')
-                    self._event('error', f'integration diverged: {exc}')
-                    self._publish_diagnostics(now)
-                if n:
-                    cost = (time.perf_counter() - t0) / n
-                    self.step_cost = 0.9 * self.step_cost + 0.1 * cost
-                self.last_tick_cost = time.perf_counter() - t0
-            if now - self._window[0] >= 1.0:
-                self.achieved_rtf = (self.rt.sim_time_s - self._window[1]) / (
-                    now - self._window[0])
-                self._window = [now, self.rt.sim_time_s]
-            if self.rt.diverged:
-                if now - self._last_diag >= 1.0:
-                    self._publish_diagnostics(now)
-                return
-            self._publish_frame(now)
-
-        def stamp_ns(self) -> int:
-            return self.start_ns + int(round(self.rt.sim_time_s * 1e9))
-
-        def _publish_frame(self, now):
-            from msgs_adapter import ros_msgs as rm
-
-            stamp = self.stamp_ns()
-            frame = self.rt.frame(stamp)
-            out = [
-                (topics.DISPLACEMENT, rm.displacement_msg(frame.z_m)),
-                (topics.POINTS, rm.points_msg(frame.x_m, frame.z_m, stamp, self.frame_id)),
-                (topics.MODAL_AMPLITUDE, rm.float64(frame.modal_amplitude_m)),
-            ]
-            if frame.regime != BEYOND:  # past the next mode's Uc the MSM does not apply
-                out += [(topics.MSM_AMPLITUDE, rm.float64(frame.msm_amplitude_m)),
-                        (topics.MSM_STEADY, rm.float64(frame.steady_amplitude_m))]
-            if self.publish_clock:
-                out.append((topics.CLOCK, rm.clock_msg(stamp)))
-            for topic, msg in out:
-                self.pub[topic].publish(msg)
-                self._record(topic, msg)
-            for sink in self.sinks:
-                sink.frame(frame)
-            regime = frame.regime
-            if regime != self._last_regime:
-                level = 'warn' if regime in ('galloping', BEYOND) else 'info'
-                self._event(level, f'regime {self._last_regime} -> {regime} at wind '
-                                   f'{frame.wind_speed:.2f} m/s')
-                if regime == BEYOND:
-                    self.get_logger().warning(
-                        f"wind {frame.wind_speed:.1f} m/s is past the next mode's critical "
-                        f'speed {self.rt.next_uc:.1f} m/s: the single-mode MSM prediction '
-                        'no longer describes the FD model (several modes gallop): msm/* '
-                        'topics pause until the wind drops below it')
-                self._last_regime = regime
-                self._publish_diagnostics(now)
-            elif now - self._last_diag >= 1.0:
-                self._publish_diagnostics(now)
-
-        def _record(self, topic, msg):
-            if self.recorder is None:
-                return
-            from rclpy.serialization import serialize_message
-
-            name = topics.resolve(topic, self.get_namespace())
-            t = time.time_ns()
-            self.recorder.write(name, topics.TYPES[topic], serialize_message(msg), t, t)
-
-        def _event(self, level, text):
-            ev = Event(self.stamp_ns(), level, text)
-            for sink in self.sinks:
-                sink.event(ev)
-
-        def diagnostics_values(self) -> dict:
-            rt = self.rt
-            qs = rt.msm.quasi_steady(rt.wind)
-            vals = {
-                'regime': rt.regime(),
-                'status': 'diverged' if rt.diverged else ('paused' if self.paused
-                                                          else 'running'),
-                'wind_speed [m/s]': rt.wind,
-                'Uc [m/s]': rt.msm.Uc,
-                'U* [m/s]': rt.msm.U_star,
-                'next mode Uc [m/s]': rt.next_uc,
-                'critical_mode': rt.msm.mode.label,
-                'modal_amplitude [m]': rt.modal_amplitude() * rt.params.span,
-                'msm_amplitude [m]': rt.amp.a * rt.params.span,
-                'steady_amplitude [m]': rt.steady_amplitude_m(),
-                'sim_time [s]': rt.sim_time_s,
-                'real_time_factor requested': self.rtf,
-                'real_time_factor achieved': self.achieved_rtf,
-                'step_time [us]': self.step_cost * 1e6,
-                'tick_time [ms]': self.last_tick_cost * 1e3,
-                'overruns': self.overruns,
-                'rejected_wind': rt.rejected,
-                'quasi_steady_ratio': qs['ratio'],
-                'quasi_steady_valid': qs['valid'],
-                'n_intervals': rt.config.n_intervals,
-                'time_step [s]': rt.config.time_step,
-            }
-            if rt.diverged:
-                vals['error'] = rt.error
-            return vals
-
-        def _publish_diagnostics(self, now):
-            from msgs_adapter import ros_msgs as rm
-
-            self._last_diag = now
-            vals = self.diagnostics_values()
-            if self.rt.diverged:
-                level, message = 'error', f'integration stopped: {self.rt.error}; call ~/reset'
-            elif vals['regime'] == BEYOND:
-                level, message = 'warn', "past the next mode's Uc: MSM prediction invalid"
-            elif self.overruns and self.achieved_rtf < 0.9 * self.rtf:
-                level, message = 'warn', (f'behind real time: factor {self.achieved_rtf:.0f} '
-                                          f'of {self.rtf:g} requested')
-            else:
-                level, message = 'ok', f"{vals['regime']} at {self.rt.wind:.2f} m/s"
-            fqn = self.get_fully_qualified_name()
-            msg = rm.diagnostics_msg(self.stamp_ns(), f'bridge_sim: {fqn}', fqn, level,
-                                     message, vals)
-            self.pub[topics.DIAGNOSTICS].publish(msg)
-            self._record(topics.DIAGNOSTICS, msg)
-
-        def close(self):
-            for sink in self.sinks:
-                sink.close()
-            if self.recorder is not None:
-                self.recorder.close()
-                self.recorder = None
-
-    return BridgeNode()
+              parameter_overrides=None, sinks=(), cli_args=None) -> BridgeNode:
+    """A BridgeNode (rclpy must be initialised on ``context``)."""
+    return BridgeNode(context=context, node_name=node_name, namespace=namespace,
+                      parameter_overrides=parameter_overrides, sinks=sinks, cli_args=cli_args)
 
 
 def run(argv_ros: list[str], rerun_args=None, exaggeration: float = 1.0) -> int:
-    import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    """Run the node until SIGINT/SIGTERM; start-up errors are one line and exit 2."""
+    from rclpy._rclpy_pybind11 import RCLError
 
-    os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
-    rclpy.init(args=['bridge-sim'] + list(argv_ros))
+    from bridge_sim.ros.lifecycle import RosSession
+
+    try:
+        session = RosSession(argv_ros).__enter__()
+    except (RCLError, RuntimeError, ValueError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise BridgeSimError(f'malformed --ros-args: {first[:200]}; see '
+                             '`bridge-sim run --help` for the syntax') from None
     node = None
     try:
-        sinks = []
-        try:
-            node = make_node()
-        except BridgeSimError as exc:
-            print(f'bridge-sim run: error: {exc}', file=sys.stderr)
-            return 2
+        node = BridgeNode(context=session.context)
+        session.add(node)
         if rerun_args:
             from msgs_adapter.rerun.view import RerunSink, start_viewer
 
             rec = start_viewer(rerun_args[0], *rerun_args[1:])
-            sinks.append(RerunSink(rec, node.rt.params, node.rt.msm,
-                                   exaggeration=exaggeration))
-            node.sinks.extend(sinks)
-        ex = SingleThreadedExecutor()
-        ex.add_node(node)
-        try:
-            ex.spin()
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
-        except Exception:
-            # SIGTERM/SIGINT shut the context down while a callback was publishing:
-            # that is a clean stop, anything else is a real error
-            if rclpy.ok():
-                raise
+            node.sinks.append(RerunSink(rec, node.rt.params, node.rt.msm,
+                                        exaggeration=exaggeration))
+        session.spin()
     finally:
         if node is not None:
             node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
+        session.__exit__(None, None, None)
     return 0
 
 
 def main(argv=None) -> int:
-    """The ``bridge_node`` console script: ``ros2 run bridge_sim bridge_node [--ros-args ...]``."""
+    """`ros2 run bridge_sim bridge_node [--ros-args ...]` (through cli.main.node_main)."""
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv and argv[0] != '--ros-args':
         argv = ['--ros-args'] + argv if any(a.startswith('-p') for a in argv) else argv
-    return run(argv)
+    try:
+        return run(argv)
+    except BridgeSimError as exc:
+        print(f'bridge_node: error: {exc}', file=sys.stderr)
+        return 2
 
 
 if __name__ == '__main__':

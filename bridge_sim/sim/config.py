@@ -25,9 +25,13 @@ PARAMETERS = {
     'publish_clock': (False, 'publish /clock with the simulation time at every tick', None,
                       True),
     'record_path': ('', 'record every published message in-process to this new bag '
-                    'directory (empty = off)', None, True),
+                    'directory (empty = off); log times are simulation time', None, True),
+    'marker_exaggeration': (1.0, 'vertical exaggeration of the deck in deck/markers '
+                            '(RViz/Foxglove; changeable live)', (0.0, 10000.0), False),
 }
 
+#: parameters whose value may change while the node runs
+LIVE_PARAMETERS = tuple(n for n, (_, _, _, ro) in PARAMETERS.items() if not ro)
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,7 @@
 ``BridgeRuntime`` owns the finite-difference simulation and the multiple-scale amplitude
 equation integrated alongside it under the same wind history, validates wind input,
 advances by simulated seconds in fixed integrator steps, and builds ``Frame``s in SI
-units. Wall-clock pacing lives in the node; this class never reads a clock.
+units. Wall-clock pacing lives in ``sim.pacer``; this class never reads a clock.
 """
 from __future__ import annotations
 
@@ -27,23 +27,42 @@ from bridge_sim.sim.frame import Frame, Regime
 
 BEYOND = Regime.BEYOND  # kept for callers of the old name
 
+#: Winds below this are calm [m/s]: the aerodynamic force is switched off. Below a cup
+#: anemometer's starting threshold (about 0.5 m/s) no real wind is measured, and the
+#: quasi-steady force's (b3/U) v^3 and (b5/U^3) v^5 terms blow up as U -> 0 (the theory
+#: needs |v_t| << U), so every tiny, subnormal or -0.0 wind maps to exactly 0.
+CALM_WIND_M_PER_S = 0.5
+
+#: the modes whose amplitudes the runtime reports (deck/mode_amplitudes), in order
+REPORTED_MODES = (('antisymmetric', 1), ('symmetric', 1), ('antisymmetric', 2),
+                  ('symmetric', 2))
+#: highest mode index accepted for initial_mode (and never above N/4: resolvable)
+MAX_MODE_INDEX = 20
+
 
 class WindRejected(BridgeSimError, ValueError):
     """A wind speed that is NaN, infinite, negative or above the maximum."""
 
 
-def parse_mode(params: BridgeParams, text: str, crit: ModalMSM):
+def parse_mode(params: BridgeParams, text: str, crit: ModalMSM, n_intervals: int = 128):
     """'critical', 'antisymmetric 2', 'symmetric 1', 'a1', 's2' -> Mode."""
-    t = text.strip().lower()
+    t = str(text).strip().lower()
     if t in ('critical', ''):
         return crit.mode
     kind, _, num = t.replace('_', ' ').partition(' ')
     if not num and len(t) >= 2 and t[0] in 'as' and t[1:].isdigit():
         kind, num = t[0], t[1:]
-    if not num.strip().isdigit():
+    num = num.strip()
+    if not num.isdigit() or kind not in ('a', 'anti', 'antisymmetric', 's', 'sym', 'symmetric'):
         raise BridgeSimError(
             f"initial_mode {text!r}: expected 'critical', 'antisymmetric N' or "
             "'symmetric N' (N = 1, 2, ...)"
+        )
+    top = max(1, min(MAX_MODE_INDEX, n_intervals // 4))
+    if not 1 <= len(num) <= 3 or not 1 <= int(num) <= top:
+        raise BridgeSimError(
+            f'initial_mode {text!r}: the mode index must be 1..{top} (at most N/4 = '
+            f'{n_intervals // 4} for N = {n_intervals} intervals, and at most {MAX_MODE_INDEX})'
         )
     return get_mode(params.rho2, params.Lambda2, kind, int(num))
 
@@ -55,7 +74,12 @@ def warm_up(params: BridgeParams, dt: float):
 
 
 class BridgeRuntime:
-    """FD simulation and MSM prediction advancing together; see module docstring."""
+    """FD simulation and MSM prediction advancing together; see module docstring.
+
+    ``msm`` is the critical mode's analysis (Uc, U*, the regime); ``tracked`` is the
+    analysis of the mode the amplitude equation follows: the initial mode when one is
+    given explicitly, else the critical one.
+    """
 
     def __init__(self, params: BridgeParams, config: RuntimeConfig | None = None):
         config = RuntimeConfig() if config is None else config
@@ -63,12 +87,21 @@ class BridgeRuntime:
         self.config = config
         self.msm = critical_mode(params)
         self.next_uc = next_critical_speed(params)
-        self.init_mode = parse_mode(params, config.initial_mode, self.msm)
-        self.sim = FDSimulation(params, config.n_intervals, config.time_step * params.Omega)
+        n = config.n_intervals
+        self.init_mode = parse_mode(params, config.initial_mode, self.msm, n)
+        same = self.init_mode.label == self.msm.mode.label
+        self.tracked = self.msm if same else ModalMSM(params, self.init_mode)
+        self.sim = FDSimulation(params, n, config.time_step * params.Omega)
         warm_up(params, self.sim.dt)
-        self._phi = self.msm.mode.on_grid(config.n_intervals)[1:-1]
-        self.x_m = np.linspace(0.0, params.span, config.n_intervals + 1)
-        self._z = np.zeros(config.n_intervals + 1)
+        # modal projection: rows are mode shapes on the interior nodes
+        self.modes = [get_mode(params.rho2, params.Lambda2, k, i) for k, i in REPORTED_MODES]
+        self.mode_labels = tuple(f'{k[0].upper()}{i}' for k, i in REPORTED_MODES)
+        shapes = [self.tracked.mode] + self.modes
+        self._phi = np.array([m.on_grid(n)[1:-1] for m in shapes])
+        self._phi_norm = np.einsum('ij,ij->i', self._phi, self._phi)
+        self._omega = np.array([m.omega for m in shapes])
+        self.x_m = np.linspace(0.0, params.span, n + 1)
+        self.x_m.flags.writeable = False  # shared by every frame
         self.sim_time_s = 0.0  # monotonic across resets: stamps never go back
         self._carry_s = 0.0
         self.wind = 0.0
@@ -78,10 +111,11 @@ class BridgeRuntime:
 
     # --- control --------------------------------------------------------------------------
     def reset(self):
-        """Back to the initial condition (mode shape at rest, MSM at the same amplitude)."""
+        """Back to the initial condition (mode shape at rest, MSM at the same amplitude).
+        Simulated time (and so the stamps) keeps running."""
         a0 = self.config.initial_amplitude / self.params.span
         self.sim.set_mode(self.init_mode, a0, t=self.sim.t)
-        self.amp = AmplitudeIntegrator(self.msm, self.modal_amplitude())
+        self.amp = AmplitudeIntegrator(self.tracked, self.modal_amplitude())
         self._carry_s = 0.0
 
     @property
@@ -93,11 +127,11 @@ class BridgeRuntime:
         return self.sim.message
 
     def check_wind(self, U) -> float:
-        """The wind speed U [m/s] if valid, else WindRejected saying why."""
+        """The wind speed U [m/s] if valid (calm winds as exactly 0), else WindRejected."""
         try:
             U = float(U)
-        except (TypeError, ValueError):
-            raise WindRejected(f'wind speed {U!r} is not a number') from None
+        except (TypeError, ValueError, OverflowError):
+            raise WindRejected(f'wind speed {str(U)[:40]!r} is not a number') from None
         if not math.isfinite(U):
             raise WindRejected(f'wind speed {U} m/s is not finite')
         if U < 0:
@@ -110,7 +144,7 @@ class BridgeRuntime:
                 f'wind speed {U:g} m/s exceeds max_wind_speed = '
                 f'{self.config.max_wind_speed:g} m/s'
             )
-        return U
+        return 0.0 if U < CALM_WIND_M_PER_S else U
 
     def set_wind(self, U) -> float:
         """Validate and apply a wind speed [m/s]; the last valid wind is kept on error."""
@@ -158,41 +192,60 @@ class BridgeRuntime:
         return n
 
     # --- observables (SI) -----------------------------------------------------------------
+    def _envelopes(self) -> np.ndarray:
+        """sqrt(q^2 + (q'/omega)^2) per projected mode (span fractions): the tracked mode
+        first, then REPORTED_MODES."""
+        q = (self._phi @ self.sim.x) / self._phi_norm
+        qd = (self._phi @ self.sim.v) / self._phi_norm
+        return np.hypot(q, qd / self._omega)
+
     def modal_amplitude(self) -> float:
-        """FD envelope on the critical mode (span fraction)."""
-        norm = self._phi @ self._phi
-        q = (self.sim.x @ self._phi) / norm
-        qd = (self.sim.v @ self._phi) / norm
-        return math.hypot(q, qd / self.msm.omega)
+        """FD envelope on the tracked mode (span fraction)."""
+        return float(self._envelopes()[0])
+
+    def mode_amplitudes_m(self) -> np.ndarray:
+        """Envelopes of A1, S1, A2, S2 [m], shape (4,)."""
+        return self._envelopes()[1:] * self.params.span
+
+    def dominant_mode(self) -> str:
+        """Label of the reported mode with the largest modal energy (or 'none' at rest)."""
+        env = self._envelopes()[1:]
+        energy = (env * self._omega[1:]) ** 2 * self._phi_norm[1:]
+        if not np.any(energy > 0):
+            return 'none'
+        return self.mode_labels[int(np.argmax(energy))]
 
     def regime(self) -> Regime:
         if self.wind > self.next_uc:
-            return BEYOND
+            return Regime.BEYOND
         return Regime(self.msm.regime(self.sim.u))
 
     def steady_amplitude_m(self) -> float:
-        return self.msm.steady_amplitude(self.sim.u) * self.params.span
+        return self.tracked.steady_amplitude(self.sim.u) * self.params.span
 
     def frame(self, stamp_ns: int) -> Frame:
-        """The current state as a Frame (arrays are fresh copies, safe to keep)."""
+        """The current state as a Frame: ``z_m`` is a fresh array, ``x_m`` the run's
+        shared read-only grid."""
         l = self.params.span
-        z = self.sim.displacement() * l
+        env = self._envelopes()
         return Frame(
             stamp_ns=int(stamp_ns),
             sim_time_s=self.sim_time_s,
             wind_speed=self.wind,
             x_m=self.x_m,
-            z_m=z,
-            modal_amplitude_m=self.modal_amplitude() * l,
+            z_m=self.sim.displacement() * l,
+            modal_amplitude_m=float(env[0]) * l,
             msm_amplitude_m=self.amp.a * l,
             steady_amplitude_m=self.steady_amplitude_m(),
             regime=self.regime(),
+            extra={'mode_amplitudes_m': env[1:] * l},
         )
 
     def summary(self) -> dict:
-        """Static facts for diagnostics: Uc, U*, the critical mode."""
+        """Static facts for diagnostics: Uc, U*, the critical and tracked modes."""
         return {
             'critical_mode': self.msm.mode.label,
+            'tracked_mode': self.tracked.mode.label,
             'Uc [m/s]': self.msm.Uc,
             'U* [m/s]': self.msm.U_star,
             'next mode Uc [m/s]': self.next_uc,

@@ -9,6 +9,8 @@ WIND = 'wind/speed'
 DISPLACEMENT = 'deck/displacement'
 POINTS = 'deck/points'
 MODAL_AMPLITUDE = 'deck/modal_amplitude'
+MODE_AMPLITUDES = 'deck/mode_amplitudes'
+MARKERS = 'deck/markers'
 MSM_AMPLITUDE = 'msm/amplitude'
 MSM_STEADY = 'msm/steady_amplitude'
 DIAGNOSTICS = '/diagnostics'
@@ -20,6 +22,8 @@ TYPES = {
     DISPLACEMENT: 'std_msgs/msg/Float64MultiArray',
     POINTS: 'sensor_msgs/msg/PointCloud2',
     MODAL_AMPLITUDE: 'std_msgs/msg/Float64',
+    MODE_AMPLITUDES: 'std_msgs/msg/Float64MultiArray',
+    MARKERS: 'visualization_msgs/msg/MarkerArray',
     MSM_AMPLITUDE: 'std_msgs/msg/Float64',
     MSM_STEADY: 'std_msgs/msg/Float64',
     DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
@@ -28,7 +32,9 @@ TYPES = {
 
 
 def resolve(topic: str, namespace: str = '/') -> str:
-    """Fully qualified name of ``topic`` in ``namespace`` ('/b1' + 'deck/points')."""
+    """Fully qualified name of ``topic`` in ``namespace`` ('/b1' + 'deck/points').
+
+    The one implementation of topic-name qualification (node, recorder, replay, view)."""
     if topic.startswith('/'):
         return topic
     ns = '/' + namespace.strip('/') if namespace.strip('/') else ''

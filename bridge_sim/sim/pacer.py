@@ -1,0 +1,103 @@
+"""Real-time pacing: how much bridge time each tick asks for, and how many steps fit.
+
+The pacer is the only place that reads a clock (injected: ``clock`` for wall time,
+``perf`` for measuring work), so pacing and its overrun accounting are testable without
+DDS or sleeping. The node calls, per timer tick::
+
+    seconds, max_steps = pacer.plan()
+    t0 = pacer.perf()
+    steps, wanted = runtime.advance(seconds, max_steps)
+    pacer.done(steps, wanted, pacer.perf() - t0, runtime.sim_time_s)
+"""
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+#: at most this fraction of a tick integrates; the rest publishes and serves DDS
+BUDGET_FRACTION = 0.8
+#: weight of each tick's measured cost per step in its running estimate
+COST_SMOOTHING = 0.1
+#: cost per step assumed before the first measurement [s] (N = 128 costs about 2 us)
+INITIAL_STEP_COST_S = 5e-6
+#: the achieved real-time factor is measured over windows of this length [s]
+RTF_WINDOW_S = 1.0
+#: "behind real time" once the achieved factor falls below this fraction of the request
+BEHIND_FRACTION = 0.9
+
+
+class RealTimePacer:
+    """Advance bridge time at ``real_time_factor`` x wall time, within a step budget.
+
+    rate_hz : tick rate [Hz]; real_time_factor : bridge seconds per wall second.
+    """
+
+    def __init__(self, rate_hz: float, real_time_factor: float, *,
+                 clock: Callable[[], float] = time.monotonic,
+                 perf: Callable[[], float] = time.perf_counter):
+        self.period_s = 1.0 / float(rate_hz)
+        self.real_time_factor = float(real_time_factor)
+        self.clock = clock
+        self.perf = perf
+        self.step_cost_s = INITIAL_STEP_COST_S
+        self.last_tick_s = 0.0
+        self.overruns = 0
+        self.achieved_rtf = 0.0
+        self._last: float | None = None  # the first tick simulates one period
+        self._window: tuple[float, float] | None = None
+
+    def resume(self) -> None:
+        """Forget the wall time that passed (after a pause): it is not simulated."""
+        self._last = self.clock()
+
+    @property
+    def max_steps(self) -> int:
+        return max(1, int(BUDGET_FRACTION * self.period_s / self.step_cost_s))
+
+    def plan(self) -> tuple[float, int]:
+        """(bridge seconds wanted by this tick, steps that fit in its budget)."""
+        now = self.clock()
+        wall = self.period_s if self._last is None else now - self._last
+        self._last = now
+        return wall * self.real_time_factor, self.max_steps
+
+    def done(self, steps: int, wanted: int, elapsed_s: float, sim_time_s: float) -> bool:
+        """Account a tick's work; True if it overran (wanted more steps than fit)."""
+        if steps > 0:
+            cost = elapsed_s / steps
+            self.step_cost_s += COST_SMOOTHING * (cost - self.step_cost_s)
+        self.last_tick_s = elapsed_s
+        now = self.clock()
+        if self._window is None:
+            self._window = (now, sim_time_s)
+        elif now - self._window[0] >= RTF_WINDOW_S:
+            self.achieved_rtf = (sim_time_s - self._window[1]) / (now - self._window[0])
+            self._window = (now, sim_time_s)
+        overran = wanted > steps
+        self.overruns += overran
+        return overran
+
+    @property
+    def behind(self) -> bool:
+        """Overruns happened and the achieved factor is well below the request."""
+        return bool(self.overruns) and self.achieved_rtf < BEHIND_FRACTION * self.real_time_factor
+
+
+class Throttle:
+    """True at most once per ``period_s`` of ``clock`` time (diagnostics, warnings)."""
+
+    def __init__(self, period_s: float, clock: Callable[[], float] = time.monotonic):
+        self.period_s = float(period_s)
+        self.clock = clock
+        self._last = -float('inf')
+
+    def due(self) -> bool:
+        now = self.clock()
+        if now - self._last >= self.period_s:
+            self._last = now
+            return True
+        return False
+
+    def mark(self) -> None:
+        """Count now as a firing (something was published out of turn)."""
+        self._last = self.clock()
