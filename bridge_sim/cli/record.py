@@ -3,12 +3,16 @@
 By default every bridge topic (deck/displacement, deck/points, wind/speed, ..., /diagnostics,
 /clock) that appears on the ROS graph in the namespaces asked for is recorded, also topics
 that appear after the start; --all records every topic on the graph. Messages are stored as
-received (CDR bytes, never decoded), stamped with their receive time.
+received (CDR bytes, never decoded), stamped with their receive time (wall clock), or with
+--use-sim-time with the time of /clock (as 'ros2 bag record --use-sim-time'); the bag says
+which in metadata.yaml (custom_data bridge_sim.log_time: wall|sim).
 
 The bag is a directory, <output>/<name>_0.mcap plus metadata.yaml, and is never
 overwritten. Stop with Ctrl-C or SIGTERM: the bag is closed cleanly. A recorder that is
 killed (SIGKILL) still leaves a readable file up to its last chunk (written every second);
-'bridge-sim info' then says it was not finalised.
+'bridge-sim info' then says it was not finalised, and 'bridge-sim recover' writes a
+finalised copy. If the disk fills up, recording stops with a one-line error (exit 1) and
+the bag stays readable up to its last chunk.
 
 examples:
   bridge-sim record                              # -> recordings/<date>_<time>/
@@ -16,15 +20,17 @@ examples:
   bridge-sim record --namespace /b1 /b2          # two bridges side by side
   bridge-sim record --topics deck/displacement /clock
   bridge-sim record --all
+  bridge-sim record --use-sim-time               # log times from /clock (fast runs)
   bridge-sim info recordings/run1                # then: bridge-sim replay recordings/run1
 """
 from __future__ import annotations
 
+import math
 import sys
 import time
 from pathlib import Path
 
-from bridge_sim.sim import topics as bridge_topics
+from bridge_sim.errors import BridgeSimError
 
 DEFAULT_DIR = Path('recordings')
 
@@ -42,7 +48,9 @@ def add_arguments(parser) -> None:
     parser.add_argument('--namespace', nargs='+', default=['/'], metavar='NS',
                         help="namespaces of the bridge nodes to record (default: '/')")
     parser.add_argument('--duration', type=float, metavar='S',
-                        help='stop after S seconds [s] (default: until Ctrl-C)')
+                        help='stop after S seconds [s] of wall time (default: until Ctrl-C)')
+    parser.add_argument('--use-sim-time', action='store_true',
+                        help='log times from /clock instead of the receive time')
     parser.add_argument('--compression', choices=['zstd', 'lz4', 'none'], default='zstd',
                         help='MCAP chunk compression (default: zstd)')
     parser.add_argument('--progress', type=float, default=5.0, metavar='S',
@@ -60,119 +68,79 @@ def default_output(now: float | None = None, base: Path = DEFAULT_DIR) -> Path:
     return p
 
 
-def wanted_topics(namespaces, topics=None) -> dict[str, str | None]:
-    """Fully qualified topic -> expected type (None: whatever the graph says)."""
-    namespaces = list(namespaces) or ['/']
-    if topics:
-        return {bridge_topics.resolve(t, ns): None for t in topics for ns in namespaces}
-    return {bridge_topics.resolve(t, ns): typ
-            for t, typ in bridge_topics.TYPES.items() for ns in namespaces}
+def validate(args) -> None:
+    """Check the arguments before anything is created; BridgeSimError names the fault."""
+    from rclpy.exceptions import InvalidNamespaceException, InvalidTopicNameException
+    from rclpy.validate_full_topic_name import validate_full_topic_name
+    from rclpy.validate_namespace import validate_namespace
+    from rclpy.validate_topic_name import validate_topic_name
+
+    from bridge_sim.sim import topics as bridge_topics
+
+    if args.output is not None and not args.output.strip():
+        raise BridgeSimError('-o/--output is empty: give a bag directory, e.g. '
+                             '-o recordings/run1')
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        raise BridgeSimError(f'--duration must be a finite number of seconds > 0, got '
+                             f'{args.duration:g}')
+    if not (math.isfinite(args.progress) and args.progress >= 0):
+        raise BridgeSimError(f'--progress must be a finite number of seconds >= 0 '
+                             f'(0: never), got {args.progress:g}')
+    for ns in args.namespace:
+        try:
+            validate_namespace(ns if ns.startswith('/') else '/' + ns)
+        except InvalidNamespaceException as exc:
+            raise BridgeSimError(f'--namespace {ns!r} is not a valid ROS namespace: '
+                                 f'{_why(exc)}') from None
+    for t in args.topics or ():
+        try:
+            validate_topic_name(t)
+            for ns in args.namespace:
+                validate_full_topic_name(bridge_topics.resolve(t, ns))
+        except (InvalidTopicNameException, ValueError) as exc:
+            raise BridgeSimError(f'--topics {t!r} is not a valid ROS topic name: '
+                                 f'{_why(exc)}') from None
 
 
-def subscription_qos(publisher_profiles, depth: int = 1000):
-    """A QoS that matches every offered profile (as rosbag2 adapts its subscriptions).
+def _why(exc) -> str:
+    text = str(exc).splitlines()
+    return text[0].rstrip(':') if text else type(exc).__name__
 
-    Best effort if any publisher is best effort (a reliable reader would not match it);
-    transient local only if all publishers are. The depth is large so that a busy
-    single-threaded executor does not drop samples at 1 kHz.
+
+class StopSignals:
+    """SIGINT and SIGTERM both set ``stopped`` (and call ``on_stop``) instead of raising:
+    the spin loop sees it and the command finalises, the same way for either signal.
+
+    (rclpy installs no handlers for a private Context, and a KeyboardInterrupt raised
+    inside a write could leave the bag half-updated.) The previous handlers come back on
+    exit.
     """
-    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 
-    from msgs_adapter.mcap.io import keep_last_qos
+    SIGNALS = ('SIGINT', 'SIGTERM')
 
-    profiles = list(publisher_profiles)
-    best_effort = any(p.reliability == ReliabilityPolicy.BEST_EFFORT for p in profiles)
-    transient = bool(profiles) and all(
-        p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in profiles)
-    return keep_last_qos(depth, best_effort=best_effort, transient_local=transient)
+    def __init__(self, on_stop=None) -> None:
+        self.stopped = False
+        self.on_stop = on_stop
+        self._old: dict = {}
 
+    def _handle(self, signum, frame) -> None:
+        self.stopped = True
+        if self.on_stop is not None:
+            self.on_stop()
 
-class Recorder:
-    """Raw (CDR) subscriptions to the topics to record, created as they appear on the graph.
+    def __enter__(self) -> StopSignals:
+        import signal
 
-    Parameters
-    ----------
-    node : rclpy.node.Node
-        The node to subscribe with (its context and executor are the caller's).
-    writer : msgs_adapter.mcap_io.BagWriter
-    topics : explicit topic names, or None for the bridge topics (bridge_sim.topics.TYPES)
-    all_topics : record every topic that has a publisher
-    namespaces : namespaces in which relative names are resolved
-    discovery_period_s : how often the graph is polled for new topics [s]
-    on_new_topic : called with (topic, type_name) when a subscription is made
-    """
+        for name in self.SIGNALS:
+            sig = getattr(signal, name)
+            self._old[sig] = signal.signal(sig, self._handle)
+        return self
 
-    def __init__(self, node, writer, *, topics=None, all_topics: bool = False,
-                 namespaces=('/',), discovery_period_s: float = 0.2, depth: int = 1000,
-                 on_new_topic=None) -> None:
-        self.node = node
-        self.writer = writer
-        self.all_topics = bool(all_topics)
-        self.wanted = {} if all_topics else wanted_topics(namespaces, topics)
-        self.depth = int(depth)
-        self.on_new_topic = on_new_topic
-        self.subscriptions: dict[str, object] = {}
-        self._warned: set[str] = set()
-        self.discover()
-        self._timer = node.create_timer(discovery_period_s, self.discover)
+    def __exit__(self, *exc) -> None:
+        import signal
 
-    def discover(self) -> None:
-        """Subscribe to every wanted topic that now has a publisher."""
-        from msgs_adapter.mcap.io import message_class, qos_yaml
-
-        for name, types in self.node.get_topic_names_and_types():
-            if name in self.subscriptions or not types:
-                continue
-            if not self.all_topics and name not in self.wanted:
-                continue
-            type_name = types[0]
-            expected = self.wanted.get(name)
-            if expected is not None and expected not in types:
-                self._warn(name, f'{name} has type {", ".join(types)}, not {expected}: '
-                           'not recorded')
-                continue
-            type_name = expected or type_name
-            if len(types) > 1:
-                self._warn(name, f'{name} has several types ({", ".join(types)}); '
-                           f'recording {type_name}')
-            pubs = [p for p in self.node.get_publishers_info_by_topic(name)
-                    if p.topic_type == type_name]
-            if not pubs:
-                continue  # only subscribers so far: nothing to record yet
-            try:
-                cls = message_class(type_name)
-            except Exception as exc:  # noqa: BLE001 (an uninstalled type: skip that topic)
-                self._warn(name, f'{name}: {exc}')
-                continue
-            profiles = [p.qos_profile for p in pubs]
-            self.writer.add_topic(name, type_name, qos_yaml(profiles))
-            self.subscriptions[name] = self.node.create_subscription(
-                cls, name, self._callback(name, type_name),
-                subscription_qos(profiles, self.depth), raw=True)
-            if self.on_new_topic is not None:
-                self.on_new_topic(name, type_name)
-
-    def _callback(self, topic: str, type_name: str):
-        write = self.writer.write
-
-        def on_message(data: bytes, info: dict) -> None:
-            # log time = receive time (DDS's own stamp, same clock as time.time_ns())
-            received = info.get('received_timestamp') or time.time_ns()
-            write(topic, type_name, data, received, info.get('source_timestamp') or None)
-
-        return on_message
-
-    def _warn(self, key: str, text: str) -> None:
-        if key not in self._warned:
-            self._warned.add(key)
-            print(f'bridge-sim record: warning: {text}', file=sys.stderr, flush=True)
-
-    def destroy(self) -> None:
-        self._timer.cancel()
-        self.node.destroy_timer(self._timer)
-        for sub in self.subscriptions.values():
-            self.node.destroy_subscription(sub)
-        self.subscriptions.clear()
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
 
 
 def format_counts(counts: dict[str, int]) -> str:
@@ -182,50 +150,51 @@ def format_counts(counts: dict[str, int]) -> str:
 
 
 def main(args) -> int:
-    import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    from rclpy.task import Future
+    validate(args)
+    from rclpy.parameter import Parameter
 
-    from msgs_adapter.mcap.io import BagWriter
+    from bridge_sim.ros.lifecycle import RosSession
+    from bridge_sim.ros.recorder import Recorder
+    from msgs_adapter.mcap import BagWriter
 
     out = Path(args.output) if args.output else default_output()
-    if args.duration is not None and not args.duration > 0:
-        from bridge_sim.errors import BridgeSimError
-
-        raise BridgeSimError(f'--duration must be > 0 s, got {args.duration}')
-    writer = BagWriter(out, compression=args.compression)  # refuses to overwrite, before ROS
-    print(f'recording to {out}', flush=True)
+    # refuses to overwrite, before ROS starts
+    writer = BagWriter(out, compression=args.compression,
+                       log_time='sim' if args.use_sim_time else 'wall')
+    print(f'recording to {out}' + (' (log time from /clock)' if args.use_sim_time else ''),
+          flush=True)
     t0 = time.monotonic()
-    node = recorder = None
+    recorder = None
     try:
-        rclpy.init(args=['bridge-sim-record', *getattr(args, 'ros_args', [])])
-        node = rclpy.create_node('bridge_recorder')
-        recorder = Recorder(
-            node, writer, topics=args.topics, all_topics=args.all_topics,
-            namespaces=args.namespace,
-            on_new_topic=lambda t, typ: print(f'  + {t} [{typ}]', flush=True))
-        if args.progress and args.progress > 0:
-            node.create_timer(args.progress, lambda: print(
-                f'  {time.monotonic() - t0:7.1f} s: {format_counts(writer.counts())}',
-                flush=True))
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        if args.duration:
-            done = Future()
-            node.create_timer(args.duration, lambda: done.set_result(True))
-            executor.spin_until_future_complete(done)
-        else:
-            executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if recorder is not None:
+        with StopSignals() as stop, \
+                RosSession(getattr(args, 'ros_args', []), prog='bridge-sim-record') as ros:
+            import rclpy
+
+            overrides = [Parameter('use_sim_time', value=True)] if args.use_sim_time else []
+            node = ros.add(rclpy.create_node('bridge_recorder', context=ros.context,
+                                             parameter_overrides=overrides))
+            recorder = Recorder(
+                node, writer, topics=args.topics, all_topics=args.all_topics,
+                namespaces=args.namespace, use_sim_time=args.use_sim_time,
+                on_new_topic=lambda t, typ: print(f'  + {t} [{typ}]', flush=True))
+            if args.progress > 0:
+                node.create_timer(args.progress, lambda: print(
+                    f'  {time.monotonic() - t0:7.1f} s: {format_counts(writer.counts())}',
+                    flush=True))
+            ros.spin(until=lambda: stop.stopped or recorder.error is not None,
+                     timeout_s=args.duration)
             recorder.destroy()
+    finally:
         writer.close()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    if recorder is not None and recorder.error is not None:
+        print(f'bridge-sim record: error: {recorder.error}', file=sys.stderr, flush=True)
+        return 1
+    if recorder is not None and (recorder._pending or recorder.pre_clock_dropped):
+        n = len(recorder._pending) + recorder.pre_clock_dropped
+        print(f'bridge-sim record: warning: {n} messages arrived before any /clock and were '
+              'not recorded (--use-sim-time needs a /clock publisher)', file=sys.stderr)
     size = writer.mcap_path.stat().st_size
     print(f'wrote {out}: {format_counts(writer.counts())}, {size / 1e6:.2f} MB, '
           f'{time.monotonic() - t0:.1f} s', flush=True)
     return 0
+

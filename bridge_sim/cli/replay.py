@@ -5,7 +5,10 @@ scaled by --rate and paced against a monotonic clock (no drift builds up over lo
 replays). Before the first message the replay waits briefly for subscribers to match.
 With --clock, /clock (rosgraph_msgs/Clock) is published from the recorded time (a recorded
 /clock topic is then not replayed), so nodes with use_sim_time follow the replay.
-Stop with Ctrl-C.
+Bags with wall-clock log times and bags recorded with --use-sim-time (log time = /clock)
+both replay with their recorded spacing. Skipped (corrupt) chunks are reported as they are
+met and at the end, with how many messages were lost and where. Stop with Ctrl-C or
+SIGTERM (both end the replay cleanly, exit 0).
 
 examples:
   bridge-sim replay recordings/run1
@@ -15,24 +18,18 @@ examples:
 """
 from __future__ import annotations
 
-import itertools
-import threading
-import time
-from dataclasses import dataclass, field
-from pathlib import Path
+import sys
 
-from bridge_sim.errors import BridgeSimError
-from bridge_sim.sim.topics import CLOCK
+from bridge_sim.ros.replayer import MAX_RATE, MIN_RATE, ReplayError, check_rates
 
-
-class ReplayError(BridgeSimError):
-    """A replay that cannot start (bad rate, offset past the end, no topics left)."""
+__all__ = ['ReplayError', 'add_arguments', 'main']
 
 
 def add_arguments(parser) -> None:
     parser.add_argument('file', metavar='FILE', help='bag directory or .mcap file')
     parser.add_argument('--rate', type=float, default=1.0, metavar='R',
-                        help='speed factor: 2 plays twice as fast (default: 1)')
+                        help=f'speed factor: 2 plays twice as fast, {MIN_RATE:g} to {MAX_RATE:g} '
+                        '(default: 1)')
     parser.add_argument('--loop', action='store_true', help='start again at the end')
     parser.add_argument('--start-offset', type=float, default=0.0, metavar='S',
                         help='skip the first S seconds of the recording [s]')
@@ -49,302 +46,83 @@ def add_arguments(parser) -> None:
                         help='print progress every S seconds; 0: never (default: 5)')
 
 
-def publisher_qos(qos_yaml_text: str, depth: int = 100):
-    """Publisher QoS from the recorded offered profiles (reliable, volatile by default)."""
-    import yaml
+def _validate(args) -> None:
+    import math
 
-    from msgs_adapter.mcap.io import keep_last_qos
-
-    try:
-        profiles = yaml.safe_load(qos_yaml_text) if qos_yaml_text else []
-    except yaml.YAMLError:
-        profiles = []
-    if not isinstance(profiles, list):
-        profiles = []
-    rel = [str(p.get('reliability', '')).lower() for p in profiles if isinstance(p, dict)]
-    dur = [str(p.get('durability', '')).lower() for p in profiles if isinstance(p, dict)]
-    best_effort = bool(rel) and all(r == 'best_effort' for r in rel)
-    transient = bool(dur) and all(d == 'transient_local' for d in dur)
-    return keep_last_qos(depth, best_effort=best_effort, transient_local=transient)
+    check_rates(args.rate, args.start_offset, args.clock_rate if args.clock else None,
+                cli=True)
+    for name in ('wait', 'progress'):
+        v = getattr(args, name)
+        if not (math.isfinite(v) and v >= 0):
+            raise ReplayError(f'--{name} must be a finite number of seconds >= 0, got {v:g}')
 
 
-@dataclass
-class ReplayStats:
-    """What a replay did. Lateness: publish time minus its scheduled time [s]."""
-
-    published: dict[str, int] = field(default_factory=dict)
-    clock_messages: int = 0
-    loops: int = 0
-    wall_s: float = 0.0
-    lateness_max_s: float = 0.0
-    lateness_sum_s: float = 0.0
-
-    @property
-    def message_count(self) -> int:
-        return sum(self.published.values())
-
-    @property
-    def lateness_mean_s(self) -> float:
-        return self.lateness_sum_s / self.message_count if self.message_count else 0.0
+def _progress(r) -> None:
+    span = r.span_s
+    pct = 100 * r.position_s / span if span > 0 else 100.0
+    print(f'  pass {r.stats.loops + 1}: {r.position_s:8.1f} / {span:.1f} s recorded '
+          f'({pct:3.0f} %), {r.stats.message_count} messages published', flush=True)
 
 
-class Replayer:
-    """Replays a recording through ``node``'s publishers; usable in-process.
-
-    Parameters
-    ----------
-    node : rclpy.node.Node
-    path : bag directory or .mcap file
-    rate : float
-        Speed factor (> 0): recorded spacing dt is replayed as dt / rate.
-    loop : bool
-        Start again after the last message (until ``stop()``).
-    start_offset_s : float [s]
-        Skip messages logged less than this after the recording's first message.
-    topics : names to replay (None: all; a missing leading '/' is added)
-    clock : bool
-        Publish /clock from the recorded time at ``clock_hz`` [Hz] of wall time.
-    executor : rclpy executor or None
-        If given, it is spun while waiting (so in-process subscribers run on the same
-        thread); otherwise the replay sleeps.
-    on_progress : callable(Replayer) called about every ``progress_s`` [s] of wall time.
-
-    Pacing: message k is published at wall0 + (t_k - t_0) / rate on ``time.monotonic()``,
-    with wall0 the start of the pass, so a late message does not delay later ones.
-    """
-
-    def __init__(self, node, path, *, rate: float = 1.0, loop: bool = False,
-                 start_offset_s: float = 0.0, topics=None, clock: bool = False,
-                 clock_hz: float = 50.0, executor=None, on_progress=None,
-                 progress_s: float = 5.0) -> None:
-        from msgs_adapter.mcap.io import message_class, summarize
-
-        if not rate > 0:
-            raise ReplayError(f'rate must be > 0, got {rate}')
-        if not start_offset_s >= 0:
-            raise ReplayError(f'start offset must be >= 0 s, got {start_offset_s}')
-        if clock and not clock_hz > 0:
-            raise ReplayError(f'clock rate must be > 0 Hz, got {clock_hz}')
-        self.node = node
-        self.path = Path(path)
-        self.rate = float(rate)
-        self.loop = bool(loop)
-        self.clock = bool(clock)
-        self.clock_period_s = 1.0 / float(clock_hz)
-        self.executor = executor
-        self.on_progress = on_progress
-        self.progress_s = float(progress_s)
-        self.info = summarize(self.path)
-        if self.info.start_ns is None:
-            raise ReplayError(f'{self.path}: the recording has no messages')
-        self.t0_ns = self.info.start_ns + int(round(start_offset_s * 1e9))
-        if self.t0_ns > self.info.end_ns:
-            raise ReplayError(
-                f'start offset {start_offset_s} s is past the end of the recording '
-                f'({self.info.duration_ns / 1e9:.3f} s)')
-        chosen = {t.topic: t for t in self.info.topics if t.message_count}
-        if topics:
-            want = {t if t.startswith('/') else '/' + t for t in topics}
-            unknown = sorted(want - set(chosen))
-            if unknown:
-                raise ReplayError(
-                    f'{self.path}: no such topic(s) in the recording: {", ".join(unknown)} '
-                    f'(it has {", ".join(sorted(chosen)) or "none"})')
-            chosen = {k: v for k, v in chosen.items() if k in want}
-        self.skipped_clock = self.clock and CLOCK in chosen
-        if self.clock:
-            chosen.pop(CLOCK, None)
-        if not chosen:
-            raise ReplayError(f'{self.path}: no topics left to replay')
-        self.topics = chosen
-        self.publishers = {
-            name: node.create_publisher(message_class(t.type_name), name,
-                                        publisher_qos(t.qos_yaml))
-            for name, t in chosen.items()}
-        self._clock_pub = None
-        if self.clock:
-            from rosgraph_msgs.msg import Clock
-
-            self._clock_pub = node.create_publisher(Clock, CLOCK, 10)
-        self.stats = ReplayStats(published={name: 0 for name in chosen})
-        self._stop = threading.Event()
-        self._recorded_now_ns = self.t0_ns
-
-    @property
-    def span_s(self) -> float:
-        """Recorded time replayed per pass [s] (from the start offset to the end)."""
-        return (self.info.end_ns - self.t0_ns) / 1e9
-
-    @property
-    def position_s(self) -> float:
-        """Recorded time reached in the current pass, from the start offset [s]."""
-        return (self._recorded_now_ns - self.t0_ns) / 1e9
-
-    def stop(self) -> None:
-        """Ask a running replay to return (thread-safe)."""
-        self._stop.set()
-
-    def _ok(self) -> bool:
-        return not self._stop.is_set() and self.node.context.ok()
-
-    def wait_for_subscribers(self, timeout_s: float = 2.0, settle_s: float = 1.0,
-                             grace_s: float = 0.25) -> bool:
-        """Wait until some publisher has a subscriber, then up to ``settle_s`` for the
-        others, then ``grace_s`` more: a publisher sees a subscriber before that
-        subscriber has matched the publisher, and samples sent in between are lost."""
-        pubs = list(self.publishers.values()) + [p for p in (self._clock_pub,) if p]
-        deadline = time.monotonic() + timeout_s
-        while self._ok() and time.monotonic() < deadline:
-            if any(p.get_subscription_count() > 0 for p in pubs):
-                settle = min(deadline, time.monotonic() + settle_s)
-                while self._ok() and time.monotonic() < settle:
-                    if all(p.get_subscription_count() > 0 for p in pubs):
-                        break
-                    self._sleep(0.01)
-                grace = time.monotonic() + grace_s
-                while self._ok() and time.monotonic() < grace:
-                    self._sleep(0.01)
-                return True
-            self._sleep(0.01)
-        return False
-
-    def run(self) -> ReplayStats:
-        """Replay (every pass if looping) until the end, ``stop()`` or context shutdown."""
-        start = time.monotonic()
-        self._next_progress = start + self.progress_s
-        try:
-            while self._ok():
-                self._play_once()
-                self.stats.loops += 1
-                if not self.loop:
-                    break
-        finally:
-            self.stats.wall_s = time.monotonic() - start
-        return self.stats
-
-    def _play_once(self) -> None:
-        from msgs_adapter.mcap.io import read_messages
-        from msgs_adapter.ros_msgs import clock_msg
-
-        scale = 1e-9 / self.rate
-        self._recorded_now_ns = self.t0_ns
-        reader = read_messages(self.path, topics=list(self.publishers))
-        try:
-            # the first message in hand (file opened, first chunk decompressed) before the
-            # clock starts, or the first message would be late by that
-            messages = (m for m in reader if m.log_time_ns >= self.t0_ns)
-            first = next(messages, None)
-            if first is None:
-                return
-            wall0 = time.monotonic()
-            self._next_tick = wall0
-            for m in itertools.chain([first], messages):
-                target = wall0 + (m.log_time_ns - self.t0_ns) * scale
-                # wait, publishing /clock ticks that fall due meanwhile
-                while True:
-                    if not self._ok():
-                        return
-                    now = time.monotonic()
-                    if self._clock_pub is not None and self._next_tick <= now:
-                        rec = self.t0_ns + int((self._next_tick - wall0) * self.rate * 1e9)
-                        self._clock_pub.publish(clock_msg(rec))
-                        self.stats.clock_messages += 1
-                        self._next_tick += self.clock_period_s
-                        if self._next_tick < now:  # fell behind: no burst of stale ticks
-                            self._next_tick = now + self.clock_period_s
-                        continue
-                    if now >= target:
-                        break
-                    wake = target
-                    if self._clock_pub is not None:
-                        wake = min(wake, self._next_tick)
-                    self._sleep(min(wake - now, 0.05))
-                self.publishers[m.topic].publish(m.data)
-                late = time.monotonic() - target
-                st = self.stats
-                st.published[m.topic] += 1
-                st.lateness_sum_s += late
-                if late > st.lateness_max_s:
-                    st.lateness_max_s = late
-                self._recorded_now_ns = m.log_time_ns
-                if self.on_progress is not None and now >= self._next_progress:
-                    self._next_progress = now + self.progress_s
-                    self.on_progress(self)
-        finally:
-            reader.close()
-
-    def _sleep(self, dt: float) -> None:
-        if dt <= 0:
-            return
-        if self.executor is not None:
-            self.executor.spin_once(timeout_sec=dt)
-        else:
-            time.sleep(dt)
-
-    def destroy(self, ack_timeout_s: float = 2.0) -> None:
-        """Destroy the publishers, after (up to ``ack_timeout_s``) every reliable sample
-        was acknowledged: a writer destroyed right after its last publish drops it."""
-        from rclpy.duration import Duration
-
-        deadline = time.monotonic() + ack_timeout_s
-        for p in list(self.publishers.values()) + [self._clock_pub]:
-            if p is not None:
-                left = max(0.0, deadline - time.monotonic())
-                p.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
-        for p in self.publishers.values():
-            self.node.destroy_publisher(p)
-        if self._clock_pub is not None:
-            self.node.destroy_publisher(self._clock_pub)
-        self.publishers = {}
-        self._clock_pub = None
+def _warn(text: str) -> None:
+    print(f'bridge-sim replay: warning: {text}', file=sys.stderr, flush=True)
 
 
 def main(args) -> int:
+    _validate(args)
+    from msgs_adapter.mcap import read_messages
+
+    read_messages(args.file)  # a missing, non-regular or non-MCAP file fails before ROS
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    if not args.rate > 0:
-        raise ReplayError(f'--rate must be > 0, got {args.rate}')
-    node = replayer = None
-    try:
-        rclpy.init(args=['bridge-sim-replay', *getattr(args, 'ros_args', [])])
-        node = rclpy.create_node('bridge_replay')
+    from bridge_sim.cli.record import StopSignals
+    from bridge_sim.ros.lifecycle import RosSession
+    from bridge_sim.ros.replayer import Replayer
 
-        def progress(r: Replayer) -> None:
-            span = r.span_s
-            pct = 100 * r.position_s / span if span > 0 else 100.0
-            print(f'  pass {r.stats.loops + 1}: {r.position_s:8.1f} / {span:.1f} s recorded '
-                  f'({pct:3.0f} %), {r.stats.message_count} messages published', flush=True)
-
+    replayer = None
+    with StopSignals(lambda: replayer and replayer.stop()) as stop, \
+            RosSession(getattr(args, 'ros_args', []), prog='bridge-sim-replay') as ros:
+        node = ros.add(rclpy.create_node('bridge_replay', context=ros.context))
         replayer = Replayer(
             node, args.file, rate=args.rate, loop=args.loop,
             start_offset_s=args.start_offset, topics=args.topics, clock=args.clock,
-            clock_hz=args.clock_rate, on_progress=progress if args.progress > 0 else None,
-            progress_s=args.progress if args.progress > 0 else 5.0)
+            clock_hz=args.clock_rate, executor=ros.executor,
+            on_progress=_progress if args.progress > 0 else None,
+            progress_s=args.progress if args.progress > 0 else 5.0,
+            on_damage=lambda d: _warn(f'skipped {d}'))
         names = ', '.join(sorted(replayer.publishers))
-        print(f'replaying {args.file}: {replayer.span_s:.1f} s recorded at rate {args.rate:g}'
-              f'{" (looping)" if args.loop else ""} on {names}'
+        kind = 'sim time' if replayer.log_time == 'sim' else 'wall clock'
+        print(f'replaying {args.file}: {replayer.span_s:.1f} s recorded ({kind} log times) at '
+              f'rate {args.rate:g}{" (looping)" if args.loop else ""} on {names}'
               f'{" + /clock" if args.clock else ""}', flush=True)
-        for problem in replayer.info.problems:
-            print(f'  note: {problem}', flush=True)
+        for d in replayer.info.damage:
+            if d.lost_data:
+                _warn(f'damaged recording: {d}')
+            else:
+                print(f'  note: {d}', flush=True)
         if replayer.skipped_clock:
             print('  the recorded /clock is not replayed: --clock publishes it', flush=True)
-        if not replayer.wait_for_subscribers(args.wait):
-            print(f'  no subscriber after {args.wait:g} s: replaying anyway', flush=True)
-        replayer.run()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if replayer is not None:
+        if stop.stopped:
+            replayer.stop()
+        try:
+            if not replayer.wait_for_subscribers(args.wait):
+                print(f'  no subscriber after {args.wait:g} s: replaying anyway', flush=True)
+            replayer.run()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        finally:
             replayer.destroy()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    if replayer is not None:
-        st = replayer.stats
-        print(f'published {st.message_count} messages'
-              f'{f" and {st.clock_messages} clock messages" if st.clock_messages else ""} '
-              f'in {st.wall_s:.1f} s ({st.loops} pass{"es" if st.loops != 1 else ""}); '
-              f'lateness mean {st.lateness_mean_s * 1e3:.2f} ms, '
-              f'max {st.lateness_max_s * 1e3:.2f} ms', flush=True)
+    if replayer is None:  # stopped by a signal while setting up
+        return 0
+    st = replayer.stats
+    print(f'published {st.message_count} messages'
+          f'{f" and {st.clock_messages} clock messages" if st.clock_messages else ""} '
+          f'in {st.wall_s:.1f} s ({st.loops} pass{"es" if st.loops != 1 else ""}); '
+          f'lateness mean {st.lateness_mean_s * 1e3:.2f} ms, '
+          f'max {st.lateness_max_s * 1e3:.2f} ms', flush=True)
+    if replayer.damage:
+        where = '; '.join(str(d) for d in replayer.damage)
+        _warn(f'{replayer.skipped_messages} messages were skipped in '
+              f'{len(replayer.damage)} damaged part(s) of the recording: {where}')
     return 0

@@ -132,6 +132,9 @@ def bag_files(path: str | os.PathLike) -> list[Path]:
                 files = []
         if not files:
             files = sorted(p.glob('*' + ext))
+        if not files and any(p.glob('.*.mcap.part')):
+            raise McapFileError(f'{p}: empty bag: the recorder was killed before it wrote '
+                                'anything; there is nothing to read')
         if not files:
             raise McapFileError(f'{p}: no .mcap file in this directory: not an MCAP bag')
         for f in files:

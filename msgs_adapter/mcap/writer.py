@@ -110,12 +110,19 @@ class BagWriter:
         self._closed = False
         self.error: BagWriteError | None = None
         self._sync_fd = -1
+        # The .mcap name appears only once it holds the header and the bridge_sim record
+        # (written under a temporary name, then linked): a recorder killed at once leaves
+        # either no .mcap or a readable, empty one, never a zero-length file.
+        part = self.path / f'.{self.mcap_path.name}.part'
         try:
-            self._file = open(self.mcap_path, 'xb')  # noqa: SIM115 (closed in close())
+            self._file = open(part, 'xb')  # noqa: SIM115 (closed in close())
             self._writer = Writer(self._file, chunk_size=int(chunk_size), compression=ctype)
             self._writer.start(profile=PROFILE, library=LIBRARY)
             self._writer.add_metadata(md.BRIDGE_RECORD, dict(self.custom_data))
             self._file.flush()
+            os.fsync(self._file.fileno())
+            os.link(part, self.mcap_path)
+            os.unlink(part)
             # fsync through a second descriptor, outside the lock: callbacks never wait on it
             self._sync_fd = os.open(self.mcap_path, os.O_RDONLY)
         except OSError as exc:

@@ -1,0 +1,56 @@
+"""Write a finalised copy of a killed or damaged recording, which every tool opens.
+
+A recorder killed by SIGKILL (or a power cut, or a full disk) leaves a bag with no
+metadata.yaml and an .mcap with no summary: bridge-sim reads it, but rosbags and 'ros2 bag'
+refuse it. 'recover' copies every message the file still holds (topics, types, schemas,
+QoS and times unchanged) into a new bag with summary, statistics, message indexes and
+metadata.yaml. The original is only read, never modified. It reports what was recovered
+and what was lost (a cut-off last chunk, skipped corrupt chunks).
+
+examples:
+  bridge-sim recover recordings/run1                # -> recordings/run1-recovered/
+  bridge-sim recover recordings/run1 -o recordings/run1-fixed
+  bridge-sim recover recordings/run1/run1_0.mcap    # a bare .mcap file works too
+"""
+from __future__ import annotations
+
+import sys
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument('bag', metavar='BAG', help='bag directory or .mcap file to recover')
+    parser.add_argument('-o', '--output', metavar='OUT',
+                        help='bag directory to create (default: BAG-recovered next to BAG); '
+                        'never overwritten')
+    parser.add_argument('--compression', choices=['zstd', 'lz4', 'none'], default='zstd',
+                        help='MCAP chunk compression of the copy (default: zstd)')
+
+
+def main(args) -> int:
+    from bridge_sim.errors import BridgeSimError
+    from msgs_adapter.mcap import recover
+
+    if args.output is not None and not args.output.strip():
+        raise BridgeSimError('-o/--output is empty: give a bag directory for the copy')
+    report = recover(args.bag, args.output, compression=args.compression,
+                     on_progress=lambda n: print(f'  {n} messages copied', flush=True))
+    state = 'was finalised' if report.was_finalized else 'was not finalised'
+    print(f'recovered {report.message_count} messages from {report.source} ({state}) '
+          f'into {report.output}', flush=True)
+    for topic, n in sorted(report.counts.items()):
+        print(f'  {topic}: {n}', flush=True)
+    if report.start_ns is not None:
+        print(f'  log time {report.start_ns / 1e9:.3f} to {report.end_ns / 1e9:.3f} s '
+              f'({(report.end_ns - report.start_ns) / 1e9:.3f} s)', flush=True)
+    lost = [d for d in report.damage if d.lost_data]
+    if not lost:
+        print('lost: nothing readable was lost' + (
+            '' if report.was_finalized else
+            " (messages still in the recorder's memory when it died, at most its last "
+            'chunk_flush_s of about 1 s, never reached the file)'), flush=True)
+    for d in lost:
+        print(f'lost: {d}', file=sys.stderr, flush=True)
+    if report.lost_bytes:
+        print(f'lost: {report.lost_bytes} bytes after byte {report.readable_bytes} could '
+              'not be read (a cut-off record)', file=sys.stderr, flush=True)
+    return 0

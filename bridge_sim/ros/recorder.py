@@ -1,0 +1,165 @@
+"""Recorder: raw (CDR) subscriptions that write the bridge topics to a BagWriter.
+
+Used by ``bridge-sim record`` and in-process by tests. Log times are the DDS receive times
+(wall clock), or with ``use_sim_time`` the node's ROS time from /clock, as
+``ros2 bag record --use-sim-time`` does; the bag says which (``bridge_sim.log_time``).
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+from bridge_sim.sim import topics as bridge_topics
+from msgs_adapter.mcap import BagWriteError, keep_last_qos, message_class, qos_yaml
+
+#: messages received before the first /clock, kept to be stamped with its time
+PRE_CLOCK_LIMIT = 10_000
+
+
+def wanted_topics(namespaces, topics=None) -> dict[str, str | None]:
+    """Fully qualified topic -> expected type (None: whatever the graph says)."""
+    namespaces = list(namespaces) or ['/']
+    if topics:
+        return {bridge_topics.resolve(t, ns): None for t in topics for ns in namespaces}
+    return {bridge_topics.resolve(t, ns): typ
+            for t, typ in bridge_topics.TYPES.items() for ns in namespaces}
+
+
+def subscription_qos(publisher_profiles, depth: int = 1000):
+    """A QoS that matches every offered profile (as rosbag2 adapts its subscriptions).
+
+    Best effort if any publisher is best effort (a reliable reader would not match it);
+    transient local only if all publishers are. The depth is large so that a busy
+    single-threaded executor does not drop samples at 1 kHz.
+    """
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+
+    profiles = list(publisher_profiles)
+    best_effort = any(p.reliability == ReliabilityPolicy.BEST_EFFORT for p in profiles)
+    transient = bool(profiles) and all(
+        p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in profiles)
+    return keep_last_qos(depth, best_effort=best_effort, transient_local=transient)
+
+
+class Recorder:
+    """Raw (CDR) subscriptions to the topics to record, created as they appear on the graph.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The node to subscribe with (its context and executor are the caller's). With
+        ``use_sim_time`` it must have the ``use_sim_time`` parameter set (its clock follows
+        /clock).
+    writer : msgs_adapter.mcap.BagWriter
+    topics : explicit topic names, or None for the bridge topics (bridge_sim.sim.topics.TYPES)
+    all_topics : record every topic that has a publisher
+    namespaces : namespaces in which relative names are resolved
+    discovery_period_s : how often the graph is polled for new topics [s]
+    use_sim_time : log time = the node's ROS time (from /clock) at receipt; messages that
+        arrive before the first /clock are stamped with the first /clock time
+    on_new_topic : called with (topic, type_name) when a subscription is made
+
+    A write that fails (disk full) sets ``error`` (a BagWriteError) and stops recording;
+    the caller checks ``error`` and stops.
+    """
+
+    def __init__(self, node, writer, *, topics=None, all_topics: bool = False,
+                 namespaces=('/',), discovery_period_s: float = 0.2, depth: int = 1000,
+                 use_sim_time: bool = False, on_new_topic=None) -> None:
+        self.node = node
+        self.writer = writer
+        self.all_topics = bool(all_topics)
+        self.wanted = {} if all_topics else wanted_topics(namespaces, topics)
+        self.depth = int(depth)
+        self.use_sim_time = bool(use_sim_time)
+        self.on_new_topic = on_new_topic
+        self.subscriptions: dict[str, object] = {}
+        self.error: BagWriteError | None = None
+        self.pre_clock_dropped = 0
+        self._pending: list[tuple] = []
+        self._warned: set[str] = set()
+        self._clock = node.get_clock()
+        self.discover()
+        self._timer = node.create_timer(discovery_period_s, self.discover)
+
+    def discover(self) -> None:
+        """Subscribe to every wanted topic that now has a publisher."""
+        for name, types in self.node.get_topic_names_and_types():
+            if name in self.subscriptions or not types:
+                continue
+            if not self.all_topics and name not in self.wanted:
+                continue
+            type_name = types[0]
+            expected = self.wanted.get(name)
+            if expected is not None and expected not in types:
+                self._warn(name, f'{name} has type {", ".join(types)}, not {expected}: '
+                           'not recorded')
+                continue
+            type_name = expected or type_name
+            if len(types) > 1:
+                self._warn(name, f'{name} has several types ({", ".join(types)}); '
+                           f'recording {type_name}')
+            pubs = [p for p in self.node.get_publishers_info_by_topic(name)
+                    if p.topic_type == type_name]
+            if not pubs:
+                continue  # only subscribers so far: nothing to record yet
+            try:
+                cls = message_class(type_name)
+            except Exception as exc:  # noqa: BLE001 (an uninstalled type: skip that topic)
+                self._warn(name, f'{name}: {exc}')
+                continue
+            profiles = [p.qos_profile for p in pubs]
+            try:
+                self.writer.add_topic(name, type_name, qos_yaml(profiles))
+            except BagWriteError as exc:
+                self.error = self.error or exc
+                return
+            self.subscriptions[name] = self.node.create_subscription(
+                cls, name, self._callback(name, type_name),
+                subscription_qos(profiles, self.depth), raw=True)
+            if self.on_new_topic is not None:
+                self.on_new_topic(name, type_name)
+
+    def _callback(self, topic: str, type_name: str):
+        write = self._write
+
+        def on_message(data: bytes, info: dict) -> None:
+            if self.use_sim_time:
+                log = self._clock.now().nanoseconds
+                if log == 0:  # no /clock yet
+                    if len(self._pending) < PRE_CLOCK_LIMIT:
+                        self._pending.append((topic, type_name, data,
+                                              info.get('source_timestamp') or None))
+                    else:
+                        self.pre_clock_dropped += 1
+                    return
+                if self._pending:
+                    pending, self._pending = self._pending, []
+                    for t, typ, d, pub in pending:
+                        write(t, typ, d, log, pub)
+            else:
+                # log time = receive time (DDS's own stamp, same clock as time.time_ns())
+                log = info.get('received_timestamp') or time.time_ns()
+            write(topic, type_name, data, log, info.get('source_timestamp') or None)
+
+        return on_message
+
+    def _write(self, topic, type_name, data, log_ns, pub_ns) -> None:
+        if self.error is not None:
+            return
+        try:
+            self.writer.write(topic, type_name, data, log_ns, pub_ns)
+        except BagWriteError as exc:
+            self.error = exc
+
+    def _warn(self, key: str, text: str) -> None:
+        if key not in self._warned:
+            self._warned.add(key)
+            print(f'bridge-sim record: warning: {text}', file=sys.stderr, flush=True)
+
+    def destroy(self) -> None:
+        self._timer.cancel()
+        self.node.destroy_timer(self._timer)
+        for sub in self.subscriptions.values():
+            self.node.destroy_subscription(sub)
+        self.subscriptions.clear()
