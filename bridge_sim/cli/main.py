@@ -25,6 +25,7 @@ COMMANDS = {
     'recover': ('recover', 'write a finalised copy of a killed or damaged recording'),
     'view': ('view', 'turn a recording into the Rerun view (.rrd)'),
     'demo': ('demo', 'the hysteresis demo: rising and falling wind, end to end'),
+    'continue': ('continuation', 'limit cycles of the FD model by continuation (Hopf, fold)'),
 }
 
 EPILOG = """\

@@ -1,0 +1,299 @@
+"""Continue the FD model's limit cycles in the wind: the whole bifurcation diagram.
+
+Starts at the FD model's own Hopf point (the eigenvalue crossing of its linearisation
+about rest), follows the unstable cycle a- down to the fold of cycles (the FD u*),
+passes the fold and follows the stable cycle a+ up to the next mode's critical wind
+(or --u-max). Each orbit is a fixed point of M steps of the FD scheme, exactly as
+FDSimulation iterates it (dt = period / M, M from --dt), found by Newton on the exact
+monodromy with a phase condition; its Floquet multipliers give the stability and the
+bifurcations (fold, period doubling, Neimark-Sacker, branch points).
+
+Amplitude: the node's definition, the period mean of sqrt(q^2 + (q'/omega)^2) of the
+projection q on the mode (span fraction; metres in the SI columns); the first-harmonic
+amplitude over the exact period is written too (amplitude_h1).
+
+Exit code 0: the branch reached the end of the wind range; 1: it stopped early (no
+convergence: the partial branch is still written, the message says where and why);
+2: bad option or bridge file.
+
+Examples:
+  bridge-sim continue                              case study, N = 128 (~30 s)
+  bridge-sim continue --json b.json --csv b.csv --png b.png
+  bridge-sim continue --n-intervals 64 --u-max 0.9
+  bridge-sim continue --mode S1                    from the first symmetric mode's Hopf
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import re
+import sys
+import time
+from pathlib import Path
+
+from bridge_sim.errors import BridgeSimError
+
+MAX_N = 1024  # the dense monodromy is (4N)^2: 4096^2 doubles = 134 MB at N = 1024
+
+
+class ContinueError(BridgeSimError, ValueError):
+    """Bad options for the continuation."""
+
+
+def _int_in(lo, hi, name):
+    def conv(text):
+        try:
+            n = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f'expected an integer, got {text!r}') from None
+        if not lo <= n <= hi:
+            raise argparse.ArgumentTypeError(f'{name} must be in {lo} ... {hi}, got {n}')
+        return n
+    return conv
+
+
+def _float_in(lo, hi, name, open_lo=True):
+    def conv(text):
+        try:
+            x = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f'expected a number, got {text!r}') from None
+        ok = math.isfinite(x) and (x > lo if open_lo else x >= lo) and x <= hi
+        if not ok:
+            raise argparse.ArgumentTypeError(f'{name} must be in {"(" if open_lo else "["}'
+                                             f'{lo:g}, {hi:g}], got {text}')
+        return x
+    return conv
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('--config', metavar='FILE', default=None,
+                        help="bridge YAML file (SI units); default: the paper's case study")
+    parser.add_argument('--n-intervals', metavar='N', type=_int_in(8, MAX_N, '--n-intervals'),
+                        default=128, help='FD subintervals along the span (default 128)')
+    parser.add_argument('--dt', metavar='DT', type=_float_in(0, 0.1, '--dt'), default=0.01,
+                        help='target FD time step, dimensionless (default 0.01, as validate); '
+                        'steps per period M = round(T / DT), the orbit has dt = T / M')
+    parser.add_argument('--mode', metavar='MODE', default=None,
+                        help="start from this mode's Hopf point: A1, S1, A2, ... or "
+                        "'antisymmetric 1' (default: the critical mode)")
+    parser.add_argument('--u-min', metavar='U', type=_float_in(0, 100, '--u-min', False),
+                        default=0.0, help='stop below this dimensionless wind (default 0)')
+    parser.add_argument('--u-max', metavar='U', type=_float_in(0, 100, '--u-max'),
+                        default=None, help="stop above this dimensionless wind (default: 1 %% "
+                        "past the next mode's critical wind)")
+    parser.add_argument('--ds', metavar='DS', type=_float_in(0, 1, '--ds'), default=0.05,
+                        help='initial arclength step in the scaled (u/u_H, q/a_ref) plane')
+    parser.add_argument('--ds-min', metavar='DS', type=_float_in(0, 1, '--ds-min'),
+                        default=1e-4, help='smallest step before giving up (default 1e-4)')
+    parser.add_argument('--ds-max', metavar='DS', type=_float_in(0, 1, '--ds-max'),
+                        default=0.2, help='largest step (default 0.2)')
+    parser.add_argument('--max-points', metavar='K', type=_int_in(2, 100000, '--max-points'),
+                        default=400, help='stop after K points (default 400)')
+    parser.add_argument('--json', metavar='PATH', default=None, help='write the branch (JSON)')
+    parser.add_argument('--csv', metavar='PATH', default=None, help='write the points (CSV)')
+    parser.add_argument('--png', metavar='PATH', default=None,
+                        help='plot the FD branches over the MSM curves (PNG)')
+
+
+def parse_mode(params, text):
+    """Mode from 'A1', 'S2', 'antisymmetric 1', 'symmetric-2' (case-insensitive)."""
+    from bridge_sim.physics.modes import get_mode
+
+    m = re.fullmatch(r'\s*(a|s|antisymmetric|symmetric)[\s_-]*([1-9][0-9]?)\s*', text.lower())
+    if not m:
+        raise ContinueError(f"--mode {text!r}: expected A1, S1, A2, ... or 'symmetric 1'")
+    kind = 'antisymmetric' if m.group(1).startswith('a') else 'symmetric'
+    return get_mode(params.rho2, params.Lambda2, kind, int(m.group(2)))
+
+
+def _plan(args):
+    """Everything validated before work starts: (params, msm, u_min, u_max, next_uc)."""
+    from bridge_sim.physics.msm import ModalMSM, analyse_modes, critical_mode
+    from bridge_sim.physics.params import load_params
+
+    params = load_params(args.config)
+    msm = critical_mode(params) if args.mode is None else ModalMSM(
+        params, parse_mode(params, args.mode))
+    if not math.isfinite(msm.uc):
+        raise ContinueError(f'the {msm.mode.label} mode cannot gallop (b1 = {params.b1:g}, '
+                            f'd0 = {msm.d0:.4g}): there is no Hopf point to start from')
+    ucs = sorted(a.uc for a in analyse_modes(params, 4) if a.uc > msm.uc * (1 + 1e-9))
+    next_uc = ucs[0] if ucs else math.inf
+    u_max = args.u_max if args.u_max is not None else (
+        1.01 * next_uc if math.isfinite(next_uc) else 2.0 * msm.uc)
+    u_min = args.u_min
+    if not u_min < u_max:
+        raise ContinueError(f'--u-min {u_min:g} must be below --u-max {u_max:g}')
+    lo = msm.u_star if msm.subcritical else msm.uc
+    if u_max < 0.98 * lo:
+        raise ContinueError(
+            f'no limit cycle of the {msm.mode.label} mode in u = [{u_min:g}, {u_max:g}]: '
+            f'cycles exist only above u = {lo:.4f} ({params.U_from_u(lo):.2f} m/s, MSM '
+            f'{"u*" if msm.subcritical else "uc"}); raise --u-max')
+    if not args.ds_min <= args.ds <= args.ds_max:
+        raise ContinueError(f'need --ds-min <= --ds <= --ds-max, got {args.ds_min:g}, '
+                            f'{args.ds:g}, {args.ds_max:g}')
+    for name in ('json', 'csv', 'png'):
+        path = getattr(args, name)
+        if path is not None and not Path(path).resolve().parent.is_dir():
+            raise ContinueError(f'--{name} {path}: directory {Path(path).parent} does not exist')
+    return params, msm, u_min, u_max, next_uc
+
+
+class Progress:
+    """A progress bar on stderr: the a- share up to the fold, then a+ up to u_max."""
+
+    WIDTH = 30
+
+    def __init__(self, oc, u_max, stream=sys.stderr):
+        self.u_h, self.u_star, self.u_max = oc.hopf.u, oc.msm.u_star, u_max
+        self.stream = stream
+        self.tty = stream.isatty()
+        self.t0 = time.perf_counter()
+
+    def fraction(self, br, p):
+        span_m = max(self.u_h - self.u_star, 1e-9)
+        if br.fold is None:
+            return 0.3 * min(1.0, max(0.0, (self.u_h - p.u) / span_m))
+        span_p = max(self.u_max - self.u_star, 1e-9)
+        return 0.3 + 0.7 * min(1.0, max(0.0, (p.u - self.u_star) / span_p))
+
+    def __call__(self, br, p):
+        f = self.fraction(br, p)
+        n = int(round(f * self.WIDTH))
+        bar = '#' * n + '.' * (self.WIDTH - n)
+        text = (f'[{bar}] {100 * f:3.0f} %  point {len(br.points):3d}  u = {p.u:.4f}  '
+                f'a = {p.amplitude:.5f}  {"stable  " if p.stable else "unstable"}  '
+                f'{time.perf_counter() - self.t0:5.1f} s')
+        print(('\r' + text) if self.tty else text, end='' if self.tty else '\n',
+              file=self.stream, flush=True)
+
+    def done(self):
+        if self.tty:
+            print(file=self.stream)
+
+
+def _table(br, params, msm, next_uc):
+    l = params.span
+    U = params.U_from_u
+    lines = [f'{"u":>8} {"U [m/s]":>8} {"a (env)":>10} {"a [m]":>8} {"a_h1":>10} '
+             f'{"T [s]":>7} {"stable":>6} {"|mu|max":>8} {"|mu1-1|":>8} {"a+ MSM":>9} '
+             f'{"a- MSM":>9}']
+    for p in br.points:
+        ap, am = (float(b[0]) for b in msm.branches(p.u))
+        lines.append(f'{p.u:8.5f} {U(p.u):8.3f} {p.amplitude:10.7f} {p.amplitude * l:8.4f} '
+                     f'{p.amplitude_h1:10.7f} {p.period / params.Omega:7.4f} '
+                     f'{"yes" if p.stable else "no":>6} {abs(p.max_multiplier):8.5f} '
+                     f'{p.trivial_error:8.1e} {ap:9.6f} {am:9.6f}')
+    h = br.hopf
+    lines.append('')
+    lines.append(f'Hopf (FD)  u = {h["u"]:.6f}  U = {h["U_m_per_s"]:.3f} m/s   MSM uc = '
+                 f'{msm.uc:.6f} ({100 * (h["u"] / msm.uc - 1):+.4f} %)')
+    f = br.fold
+    if f is not None:
+        lines.append(f'fold (FD)  u = {f.u:.6f}  U = {U(f.u):.3f} m/s  a = {f.amplitude:.6f} '
+                     f'({f.amplitude * l:.3f} m)   MSM u* = {msm.u_star:.6f} '
+                     f'({100 * (f.u / msm.u_star - 1):+.4f} %)')
+    for s in br.special:
+        if s.kind not in ('hopf', 'fold'):
+            lines.append(f'{s.kind:<15} u = {s.u:.6f}  U = {U(s.u):.3f} m/s  a = '
+                         f'{s.amplitude:.6f}  mu = {s.multiplier:.5f}')
+    if math.isfinite(next_uc):
+        lines.append(f'next mode to gallop: uc = {next_uc:.5f} ({U(next_uc):.2f} m/s)')
+    if br.points:
+        worst = max(p.trivial_error for p in br.points)
+        lines.append(f'trivial multiplier: max |mu - 1| = {worst:.2e} over '
+                     f'{len(br.points)} orbits')
+    m = br.meta
+    lines.append(f'N = {m["n_intervals"]}, {m["steps_per_period"]} steps per period, '
+                 f'{m["newton_iterations"]} Newton iterations for {m["orbits_corrected"]} '
+                 f'orbits, {m["time_s"]:.1f} s')
+    lines.append(f'status: {br.status}: {br.message}')
+    return '\n'.join(lines)
+
+
+def plot(br, params, msm, path, next_uc=math.inf):
+    """FD branches (points; stable filled) over the MSM a+ (solid) and a- (dashed)."""
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    l = params.span
+    us = [p.u for p in br.points]
+    hi = max(us + [msm.uc * 1.05])
+    lo = min(us + [msm.u_star])
+    grid = np.linspace(0.98 * lo, 1.02 * hi, 600)
+    ap, am = msm.branches(grid)
+    fig, ax = plt.subplots(figsize=(7.5, 4.6), dpi=120)
+    Ug = params.U_from_u(grid)
+    ax.plot(Ug, ap * l, 'k-', lw=1, label='MSM a+ (stable)')
+    ax.plot(Ug, am * l, 'k--', lw=1, label='MSM a- (unstable)')
+    st = np.array([p.stable for p in br.points])
+    U = params.U_from_u(np.array(us))
+    a = np.array([p.amplitude for p in br.points]) * l
+    ax.plot(U[st], a[st], 'o', color='tab:blue', ms=4, label='FD stable cycle')
+    ax.plot(U[~st], a[~st], 'o', mfc='none', color='tab:red', ms=4, label='FD unstable cycle')
+    ax.plot([br.hopf['U_m_per_s']], [0], 'v', color='tab:green', ms=8, label='FD Hopf')
+    for s in br.special:
+        if s.kind == 'fold':
+            ax.plot([params.U_from_u(s.u)], [s.amplitude * l], 's', color='tab:orange',
+                    ms=8, label='FD fold of cycles')
+        elif s.kind != 'hopf':
+            ax.plot([params.U_from_u(s.u)], [s.amplitude * l], 'D', ms=7, label=s.kind)
+    if math.isfinite(next_uc) and next_uc <= 1.02 * hi:
+        ax.axvline(params.U_from_u(next_uc), color='grey', lw=0.8, ls=':',
+                   label='next mode Uc (MSM)')
+    ax.set_xlabel('wind speed U [m/s]')
+    ax.set_ylabel(f'amplitude [m] ({msm.mode.label})')
+    ax.set_title(f'Limit cycles of the FD model (N = {br.meta["n_intervals"]}) and the MSM')
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc='upper left')
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def main(args) -> int:
+    from bridge_sim.physics.branch import write_csv, write_json
+    from bridge_sim.physics.continuation import OrbitContinuation, continue_orbits
+    from bridge_sim.physics.fd_linear import HopfError
+
+    params, msm, u_min, u_max, next_uc = _plan(args)
+    print(f'continue: {msm.mode.label} mode, MSM uc = {msm.uc:.5f} ({msm.Uc:.2f} m/s), '
+          f'u* = {msm.u_star:.5f}; N = {args.n_intervals}; u in [{u_min:g}, {u_max:.4g}]',
+          file=sys.stderr, flush=True)
+    try:
+        oc = OrbitContinuation(params, args.n_intervals, msm.mode, msm, dt_target=args.dt)
+    except HopfError as exc:
+        raise ContinueError(str(exc)) from None
+    h = oc.hopf
+    if not u_min <= h.u <= u_max:
+        raise ContinueError(f'the FD Hopf point u = {h.u:.5f} ({params.U_from_u(h.u):.2f} m/s) '
+                            f'is outside [--u-min, --u-max] = [{u_min:g}, {u_max:g}]: the '
+                            'branch starts there; widen the range')
+    if not msm.subcritical:
+        print(f'note: the Hopf point at u = {h.u:.5f} is supercritical (MSM d3 = '
+              f'{msm.d3:.4g}, d5 = {msm.d5:.4g}): the cycle is born stable, there is no '
+              'unstable cycle a- and no fold of cycles; following the stable branch',
+              file=sys.stderr)
+    bar = Progress(oc, u_max)
+    br = continue_orbits(oc, u_min, u_max, ds=args.ds, ds_min=args.ds_min, ds_max=args.ds_max,
+                         max_points=args.max_points, progress=bar)
+    bar.done()
+    br.meta.update({'dt_target': args.dt, 'msm_u_star': msm.u_star, 'msm_uc': msm.uc,
+                    'next_mode_uc': next_uc if math.isfinite(next_uc) else None,
+                    'bridge': args.config or 'case study'})
+    if args.json:
+        write_json(br, params, args.json)
+    if args.csv:
+        write_csv(br, params, args.csv)
+    if args.png and br.points:
+        plot(br, params, msm, args.png, next_uc)
+    print(_table(br, params, msm, next_uc))
+    if br.status != 'complete':
+        print(f'bridge-sim continue: {br.message}', file=sys.stderr)
+        return 1
+    return 0
