@@ -154,7 +154,7 @@ def main(args) -> int:
     from rclpy.parameter import Parameter
 
     from bridge_sim.ros.lifecycle import RosSession
-    from bridge_sim.ros.recorder import Recorder
+    from bridge_sim.ros.recorder import Recorder, steady_clock
     from msgs_adapter.mcap import BagWriter
 
     out = Path(args.output) if args.output else default_output()
@@ -180,7 +180,7 @@ def main(args) -> int:
             if args.progress > 0:
                 node.create_timer(args.progress, lambda: print(
                     f'  {time.monotonic() - t0:7.1f} s: {format_counts(writer.counts())}',
-                    flush=True))
+                    flush=True), clock=steady_clock())
             ros.spin(until=lambda: stop.stopped or recorder.error is not None,
                      timeout_s=args.duration)
             recorder.destroy()

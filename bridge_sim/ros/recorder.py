@@ -16,6 +16,13 @@ from msgs_adapter.mcap import BagWriteError, keep_last_qos, message_class, qos_y
 PRE_CLOCK_LIMIT = 10_000
 
 
+def steady_clock():
+    """An rclpy steady clock, for timers that must run whatever the node's time source."""
+    from rclpy.clock import Clock, ClockType
+
+    return Clock(clock_type=ClockType.STEADY_TIME)
+
+
 def wanted_topics(namespaces, topics=None) -> dict[str, str | None]:
     """Fully qualified topic -> expected type (None: whatever the graph says)."""
     namespaces = list(namespaces) or ['/']
@@ -80,7 +87,9 @@ class Recorder:
         self._warned: set[str] = set()
         self._clock = node.get_clock()
         self.discover()
-        self._timer = node.create_timer(discovery_period_s, self.discover)
+        # a steady-time timer: with use_sim_time the node's own clock waits for /clock
+        self._timer = node.create_timer(discovery_period_s, self.discover,
+                                        clock=steady_clock())
 
     def discover(self) -> None:
         """Subscribe to every wanted topic that now has a publisher."""

@@ -323,6 +323,22 @@ def scan_mcap(state: FileState, want: set[str] | None) -> Iterator[RecordedMessa
             f'no summary or footer (the recorder was killed or is still running{empty})'))
 
 
+def _rosbags_qos(q) -> dict:
+    """rosbags' Qos (enums, QosTime) -> rosbag2's QoS mapping."""
+    def val(v):
+        if hasattr(v, 'sec') and hasattr(v, 'nsec'):
+            return {'sec': int(v.sec), 'nsec': int(v.nsec)}
+        if hasattr(v, 'name'):
+            return str(v.name).lower()
+        return v
+
+    if isinstance(q, dict):
+        return q
+    return {k: val(getattr(q, k)) for k in (
+        'history', 'depth', 'reliability', 'durability', 'deadline', 'lifespan', 'liveliness',
+        'liveliness_lease_duration', 'avoid_ros_namespace_conventions') if hasattr(q, k)}
+
+
 def scan_sqlite(state: FileState, bag_dir: Path, want: set[str] | None
                 ) -> Iterator[RecordedMessage]:
     """Messages of a rosbag2 sqlite3 bag, through rosbags' reader (log time = timestamp)."""
@@ -339,7 +355,7 @@ def scan_sqlite(state: FileState, bag_dir: Path, want: set[str] | None
         for c in reader.connections:
             qos = getattr(c.ext, 'offered_qos_profiles', '')
             if not isinstance(qos, str):
-                qos = md.dump_yaml(qos).strip() if qos else ''
+                qos = md.dump_yaml([_rosbags_qos(q) for q in qos]).strip() if qos else ''
             state.channel_meta.setdefault(c.topic, (c.msgtype, qos))
         conns = [c for c in reader.connections if want is None or c.topic in want]
         if want is not None and not conns:
