@@ -38,12 +38,12 @@ def wind_at(t: float) -> float:
     return float(np.interp(t, ts, us))
 
 
-def simulate(rec, *, rate_hz: float, exaggeration: float, trail_s: float):
+def simulate(viewer, *, rate_hz: float, exaggeration: float, trail_s: float):
     from bridge_sim.physics.msm import critical_mode
     from bridge_sim.physics.params import BridgeParams
     from bridge_sim.sim.frame import Event
     from bridge_sim.sim.runtime import BridgeRuntime, RuntimeConfig
-    from msgs_adapter.rerun.view import RerunSink
+    from msgs_adapter.rerun import RerunSink
 
     p = BridgeParams.case_study()
     msm = critical_mode(p)
@@ -53,7 +53,7 @@ def simulate(rec, *, rate_hz: float, exaggeration: float, trail_s: float):
     rt = BridgeRuntime(p, RuntimeConfig(n_intervals=128, time_step=dt / p.Omega,
                                         initial_amplitude=0.2,
                                         initial_wind_speed=wind_at(0.0)))
-    sink = RerunSink(rec, p, msm, exaggeration=exaggeration, trail_s=trail_s)
+    sink = RerunSink(viewer, p, msm, exaggeration=exaggeration, trail_s=trail_s)
     steps = max(1, round(p.Omega / (rate_hz * dt)))
     t_end = PROFILE[-1][0]
     regime = None
@@ -87,13 +87,13 @@ def main(argv=None) -> int:
     ap.add_argument('--size', default='1280x800')
     args = ap.parse_args(argv)
 
-    from msgs_adapter.rerun.view import start_viewer
+    from msgs_adapter.rerun import rerun_executable, start_viewer
 
     tmp = tempfile.mkdtemp(prefix='bridge_shot_')
     rrd = Path(args.rrd) if args.rrd else Path(tmp) / 'run.rrd'
-    rec = start_viewer('save', str(rrd))
-    simulate(rec, rate_hz=args.rate, exaggeration=args.exaggeration, trail_s=None)
-    rerun = Path(sys.executable).parent / 'rerun'
+    viewer = start_viewer('save', str(rrd))
+    simulate(viewer, rate_hz=args.rate, exaggeration=args.exaggeration, trail_s=None)
+    rerun = rerun_executable()
     w, h = args.size.split('x')
     # The pointer starts at the screen's centre, where it would hover over a view and
     # draw a tooltip: park it on the empty part of the top bar first (xdotool). The

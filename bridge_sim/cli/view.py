@@ -14,6 +14,8 @@ Where the view goes (Rerun's usual script flags):
                       to the recording (--headless: always save)
 
 Pass the node's --config if it simulated another bridge than the paper's case study.
+--branch JSON adds the FD model's limit cycles (bridge-sim continue --json) to the
+bifurcation diagram.
 
 examples:
   bridge-sim view recordings/run1                       # viewer, or recordings/run1.rrd
@@ -22,8 +24,12 @@ examples:
 """
 from __future__ import annotations
 
+import contextlib
 import math
+import signal
+import stat
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -46,10 +52,14 @@ def add_arguments(parser) -> None:
                              'diagram [s of simulated time] (default: the whole run)')
     parser.add_argument('--namespace', default=None, metavar='NS',
                         help="the node's namespace if the recording has several bridges")
+    parser.add_argument('--branch', default=None, metavar='JSON',
+                        help='FD limit-cycle branch (the JSON of bridge-sim continue --json) '
+                             'drawn over the MSM curves of the bifurcation diagram')
     parser.add_argument('--force', action='store_true',
                         help='overwrite an existing output .rrd')
-    # the flags of rerun.script_add_args, spelled out: importing rerun here would slow
-    # down every bridge-sim command (the CLI builds all sub-parsers)
+    # The flags of rerun.script_add_args, spelled out: rr.script_add_args would import
+    # rerun for --help, and rr.script_setup logs to the global recording and serves on
+    # 0.0.0.0; --bind/--port/--web-port keep the server on this machine.
     g = parser.add_argument_group('Rerun output (the flags of rerun.script_add_args)')
     g.add_argument('--headless', action='store_true',
                    help='no viewer: save the view next to FILE (or to --save)')
@@ -80,9 +90,16 @@ def _check_args(args) -> None:
         if v is not None and not (math.isfinite(v) and v > 0):
             raise ViewInputError(f'--{name} must be a positive number, got {v:g}')
     src = Path(args.file)
-    if not src.exists():
-        raise ViewInputError(f'{src}: no such file or directory')
-    if src.is_file() and src.suffix not in ('.mcap',):
+    try:
+        mode = src.stat().st_mode
+    except FileNotFoundError:
+        raise ViewInputError(f'{src}: no such file or directory') from None
+    except OSError as exc:
+        raise ViewInputError(f'{src}: cannot be read ({exc.strerror})') from None
+    if not (stat.S_ISDIR(mode) or stat.S_ISREG(mode)):
+        raise ViewInputError(f'{src}: not a regular file or directory (a FIFO, device or '
+                             'socket?): give a bag directory or a .mcap file')
+    if stat.S_ISREG(mode) and src.suffix not in ('.mcap',):
         hint = ' (that is already a Rerun file: open it with rerun)' if src.suffix == '.rrd' \
             else ''
         raise ViewInputError(f'{src}: expected a bag directory or a .mcap file{hint}')
@@ -90,7 +107,7 @@ def _check_args(args) -> None:
 
 def _choose_output(args):
     """(mode, target, note): where the view goes."""
-    from msgs_adapter.rerun.view import has_display
+    from msgs_adapter.rerun import has_display
 
     if args.stdout:
         return 'stdout', None, None
@@ -108,6 +125,19 @@ def _choose_output(args):
                                   f'{out}; open it where there is one with: rerun {out} '
                                   '(or pass --save OUT.rrd, --serve or --connect)')
     return 'spawn', None, None
+
+
+def _check_output(args, target: str) -> None:
+    out, src = Path(target), Path(args.file)
+    if out.is_symlink():
+        raise ViewInputError(f'{out} is a symbolic link: refusing to write through it '
+                             '(give the real path, or remove the link)')
+    if out.exists() and not args.force:
+        raise ViewInputError(f'{out} already exists: pass --force to overwrite it, or '
+                             '--save another path')
+    with contextlib.suppress(OSError):
+        if out.exists() and out.resolve() == src.resolve():
+            raise ViewInputError(f'{out} is the recording itself: --save another path')
 
 
 class _Progress:
@@ -136,61 +166,117 @@ class _Progress:
         self.stream.flush()
 
 
-def main(args) -> int:
-    _check_args(args)
+class _StopRequest:
+    """SIGINT/SIGTERM set a flag the conversion loop checks (no exception is raised inside
+    Rerun or the reader, so the stream and the files are closed cleanly); a second signal
+    raises KeyboardInterrupt at once."""
+
+    def __init__(self):
+        self.signum: int | None = None
+        self._old: dict = {}
+
+    def __bool__(self) -> bool:
+        return self.signum is not None
+
+    def _handle(self, signum, frame):
+        if self.signum is not None:
+            raise KeyboardInterrupt
+        self.signum = signum
+
+    def __enter__(self) -> _StopRequest:
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._old[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+
+def _load(args):
+    """Everything that can fail on bad input, before any work: (params, msm, branch)."""
     from bridge_sim.physics.msm import critical_mode
     from bridge_sim.physics.params import load_params
-    from bridge_sim.sim.frame import Frame
-    from msgs_adapter.mcap import io as mcap_io
-    from msgs_adapter.rerun.view import RerunSink, frames_from_messages, start_viewer
+    from msgs_adapter.rerun import load_fd_branch
 
+    branch = None if args.branch is None else load_fd_branch(args.branch)
     params = load_params(args.config)
-    msm = critical_mode(params)
-    src = Path(args.file)
-    reader = mcap_io.read_messages(src)  # McapFileError (a BridgeSimError) if unreadable
-    try:
-        total = mcap_io.summarize(src).message_count or None
-    except Exception:  # noqa: BLE001 - the total is only for the progress line
-        total = None
+    return params, critical_mode(params), branch
 
+
+def main(args) -> int:
+    _check_args(args)
+    params, msm, branch = _load(args)
+    from bridge_sim.sim.frame import Frame
+    from msgs_adapter.mcap import read_messages, summarize
+    from msgs_adapter.rerun import RerunSink, frames_from_messages, start_viewer
+
+    src = Path(args.file)
     mode, target, note = _choose_output(args)
     if mode == 'save':
-        out = Path(target)
-        if out.exists() and not args.force:
-            raise ViewInputError(f'{out} already exists: pass --force to overwrite it, or '
-                                 '--save another path')
+        _check_output(args, target)
+    reader = read_messages(src)  # McapFileError (a BridgeSimError) if unreadable
+    try:
+        total = summarize(src).message_count or None
+    except Exception:  # noqa: BLE001 - the total is only for the progress line
+        total = None
     if note:
         print(f'bridge-sim view: {note}', file=sys.stderr)
-    rec = start_viewer(mode, target, bind=args.bind, grpc_port=args.port,
-                       web_port=args.web_port)
-    sink = RerunSink(rec, params, msm, exaggeration=args.exaggeration, trail_s=args.trail)
-    progress = _Progress(total)
-    counter = {'n': 0}
 
-    def counted(messages):
-        for m in messages:
-            counter['n'] += 1
-            yield m
+    with _StopRequest() as stop:
+        # save: to a temporary file beside the target, renamed over it only on success
+        viewer = start_viewer(mode, target, bind=args.bind, grpc_port=args.port,
+                              web_port=args.web_port, atomic=True)
+        count = [0]
 
-    try:
-        for item in frames_from_messages(counted(reader), params, namespace=args.namespace,
-                                         msm=msm):
-            if isinstance(item, Frame):
-                sink.frame(item)
-            else:
-                sink.event(item)
-            progress.show(counter['n'], sink.frames, sink.events)
-    finally:
+        def until_stopped(messages):
+            for m in messages:
+                if stop:
+                    return
+                count[0] += 1
+                yield m
+
+        ok = False
+        try:
+            sink = RerunSink(viewer, params, msm, exaggeration=args.exaggeration,
+                             trail_s=args.trail, fd_branch=branch)
+            progress = _Progress(total)
+            for item in frames_from_messages(until_stopped(reader), params,
+                                             namespace=args.namespace, msm=msm):
+                if isinstance(item, Frame):
+                    sink.frame(item)
+                else:
+                    sink.event(item)
+                progress.show(count[0], sink.frames, sink.events)
+            ok = not stop and sink.frames > 0
+            if ok:
+                viewer.flush()
+        finally:
+            reader.close()
+            if not ok:
+                viewer.abort()
+        if stop:
+            what = 'SIGINT' if stop.signum == signal.SIGINT else 'SIGTERM'
+            kept = '' if mode != 'save' else f'; {target} was not written'
+            print(f'\nbridge-sim view: stopped by {what} after {count[0]} messages{kept}',
+                  file=sys.stderr)
+            return 130
+        progress.show(count[0], sink.frames, sink.events, final=True)
+        for problem in reader.problems:
+            print(f'bridge-sim view: warning: {problem}', file=sys.stderr)
+        if sink.frames == 0:
+            raise ViewInputError(
+                f'{src}: no bridge frames in this recording (no deck/points or '
+                'deck/displacement topic'
+                + (f' in namespace {args.namespace}' if args.namespace else '') + ')')
+        if mode == 'serve':
+            print(f'bridge-sim view: {sink.frames} frames served at {viewer.web_url} ; '
+                  'Ctrl-C to stop the server', file=sys.stderr, flush=True)
+            viewer.serve_until_stopped(lambda: bool(stop))
+            if not stop:
+                print('bridge-sim view: the rerun server exited on its own', file=sys.stderr)
         sink.close()
-    progress.show(counter['n'], sink.frames, sink.events, final=True)
-    for problem in reader.problems:
-        print(f'bridge-sim view: warning: {problem}', file=sys.stderr)
-    if sink.frames == 0:
-        if mode == 'save':
-            Path(target).unlink(missing_ok=True)
-        raise ViewInputError(
-            f'{src}: no bridge frames in this recording (no deck/points or deck/displacement '
-            'topic' + (f' in namespace {args.namespace}' if args.namespace else '') + ')')
     if mode == 'save':
         print(f'bridge-sim view: wrote {target} ({sink.frames} frames); open it with: '
               f'rerun {target}', file=sys.stderr)
