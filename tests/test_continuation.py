@@ -1,0 +1,259 @@
+"""Continuation of the FD model's limit cycles: shooting map, Floquet multipliers, branch.
+
+Small grids (N = 16 or 32) keep this file fast; every reference is independent of the
+code under test: FDSimulation's own kernel for the map, a dense numpy step for its
+tangent, central differences for the monodromy, scipy's root for the orbit, plain FD
+runs bisected for the separatrix a-, and a dense eigen-solve for the Hopf point.
+"""
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.optimize import root
+
+from bridge_sim.physics.branch import load_branch
+from bridge_sim.physics.continuation import OrbitContinuation, continue_orbits
+from bridge_sim.physics.fd import FDSimulation
+from bridge_sim.physics.fd_linear import fd_hopf, rest_eigenvalues
+from bridge_sim.physics.msm import critical_mode
+from bridge_sim.physics.params import BridgeParams
+from bridge_sim.physics.shooting import ShootingMap, harmonic_start, step_tangent_reference
+
+P = BridgeParams()
+CRIT = critical_mode(P)
+N = 32
+EXE = Path(sys.prefix) / 'bin' / 'bridge-sim'
+
+
+@pytest.fixture(scope='module')
+def oc():
+    return OrbitContinuation(P, N, CRIT.mode, CRIT)
+
+
+def _orbit_at(oc, u, a_guess):
+    """The orbit at fixed wind u (Newton bordered by u = const) from a harmonic guess."""
+    h = oc.hopf
+    dt = 2 * math.pi / h.omega / oc.sm.steps
+    z = harmonic_start(oc.sm, h.shape, h.omega, a_guess, dt)
+    X = np.concatenate([z, [dt, u]])
+    row = np.zeros(X.size)
+    row[-1] = 1.0
+    X, A, Phi, it = oc.correct(X, row, u)
+    return oc.make_point(X, A, Phi, it, oc._q_row)
+
+
+def _state(sm, amplitude=0.006, dt=0.01):
+    return harmonic_start(sm, CRIT.mode.on_grid(sm.sys.n_intervals)[1:-1], CRIT.mode.omega,
+                          amplitude, dt)
+
+
+def test_map_is_fdsimulation_step():
+    # the orbit kernel must iterate exactly FDSimulation's scheme: same arithmetic, so
+    # the tolerance is round-off of the state (1e-15 of its size)
+    sm = ShootingMap(P, N, CRIT.mode, 72)
+    n = sm.n
+    z = _state(sm)
+    sim = FDSimulation(P, N, 0.01)
+    sim.set_wind(0.6)
+    sim.x[:], sim.v[:] = z[:n], z[n:2 * n]
+    sim._dprev[:], sim._dprev2[:] = z[2 * n:3 * n], z[3 * n:]
+    sim.advance(72)
+    out = sm.advance(z, 0.01, 0.6)
+    scale = np.max(np.abs(z))
+    assert np.max(np.abs(out[:n] - sim.x)) <= 1e-15 * scale
+    assert np.max(np.abs(out[n:2 * n] - sim.v)) <= 1e-15 * scale
+    assert np.max(np.abs(out[2 * n:3 * n] - sim._dprev)) <= 1e-15 * scale
+
+
+def test_tangent_is_exact_linearisation():
+    # the numba tangent against the product of dense numpy step Jacobians: round-off of
+    # 72 products of matrices with entries O(1), 1e-10 of the largest entry
+    sm = ShootingMap(P, 16, CRIT.mode, 72)
+    z = _state(sm)
+    zr, A = z.copy(), np.eye(sm.dim)
+    for _ in range(72):
+        zr, Ak = step_tangent_reference(sm.sys, zr, 0.01, 0.6)
+        A = Ak @ A
+    z2, Phi = sm.advance_tangent(z, 0.01, 0.6)
+    assert np.max(np.abs(z2 - zr)) <= 1e-12 * np.max(np.abs(z))
+    assert np.max(np.abs(Phi - A)) <= 1e-10 * np.max(np.abs(A))
+
+
+def test_floquet_against_dense_finite_difference_monodromy(oc):
+    # exact monodromy vs central differences of the M-step map (eps = 1e-6 of the state:
+    # truncation ~ eps^2 and round-off ~ 1e-16/eps both below 1e-7; the leading
+    # multipliers are well separated, so they agree to 1e-6)
+    p = _orbit_at(oc, 0.6, CRIT.branches(0.6)[1][0])
+    m = 4 * oc.n
+    z, dt, u = p.X[:m], p.X[m], p.X[m + 1]
+    eps = 1e-6 * np.max(np.abs(z))
+    D = np.empty((m, m))
+    for j in range(m):
+        e = np.zeros(m)
+        e[j] = eps
+        D[:, j] = (oc.sm.advance(z + e, dt, u) - oc.sm.advance(z - e, dt, u)) / (2 * eps)
+    mu_fd = np.linalg.eigvals(D)
+    lead = p.multipliers[np.argsort(-np.abs(p.multipliers))[:6]]
+    for mu in lead:
+        assert np.min(np.abs(mu_fd - mu)) <= 1e-6
+    # on a-: one multiplier outside the unit circle, the trivial one at 1 (issue: 1e-6)
+    assert p.n_unstable == 1 and not p.stable
+    assert p.trivial_error <= 1e-6
+
+
+def test_orbit_against_scipy_root(oc):
+    # the same orbit found by scipy's root (MINPACK hybrd, its own finite-difference
+    # Jacobian) on the shooting function F^M(z) - z, q'(0) = 0 at fixed u; hybrd stops at
+    # a relative step of 1e-11, Newton at 1e-10 (scaled), so they agree to 1e-9
+    u = 0.6
+    mine = _orbit_at(oc, u, CRIT.branches(u)[1][0])
+    m = 4 * oc.n
+    sm = oc.sm
+    h = oc.hopf
+    dt0 = 2 * math.pi / h.omega / sm.steps
+    z0 = harmonic_start(sm, CRIT.mode.on_grid(N)[1:-1].astype(complex), h.omega,
+                        CRIT.branches(u)[1][0], dt0)
+    scale = np.max(np.abs(z0))
+
+    def fun(y):
+        z, dt = y[:m] * scale, y[m] * dt0
+        res = (sm.advance(z, dt, u) - z) / scale
+        return np.concatenate([res, [sm.modal(z)[1] / (scale * h.omega)]])
+
+    sol = root(fun, np.concatenate([z0 / scale, [1.0]]), method='hybr',
+               options={'xtol': 1e-11})
+    assert sol.success, sol.message
+    z_ref, dt_ref = sol.x[:m] * scale, sol.x[m] * dt0
+    assert abs(dt_ref - mine.dt) <= 1e-9 * dt_ref
+    assert np.max(np.abs(z_ref - mine.X[:m])) <= 1e-9 * np.max(np.abs(z_ref))
+
+
+def _grows(u, a0, a_lo, a_hi):
+    """Plain FD run from a0 times the mode shape at rest: True if it reaches a_hi."""
+    sim = FDSimulation(P, N, 0.01)
+    sim.set_wind(u)
+    sim.set_mode(CRIT.mode, a0)
+    for _ in range(4000):
+        sim.advance(72)
+        a = sim.modal_amplitude(CRIT.mode)
+        if a > a_hi:
+            return True
+        if a < a_lo:
+            return False
+    raise AssertionError(f'undecided after t = {sim.t} at a0 = {a0}')
+
+
+@pytest.mark.parametrize('u', [0.56, 0.62])
+def test_unstable_cycle_is_the_separatrix(oc, u):
+    # issue 14: a- within 1 % of the separatrix found by bisection of plain FD runs
+    # started at rest in the mode shape (at dt = 0.01, the orbit's dt within 0.7 %)
+    ap, am = (float(b[0]) for b in CRIT.branches(u))
+    p = _orbit_at(oc, u, am)
+    lo, hi = 0.7 * am, 1.3 * am
+    assert not _grows(u, lo, 0.5 * lo, 0.5 * (am + ap))
+    assert _grows(u, hi, 0.5 * lo, 0.5 * (am + ap))
+    while hi - lo > 1e-4 * am:
+        mid = 0.5 * (lo + hi)
+        if _grows(u, mid, 0.5 * lo, 0.5 * (am + ap)):
+            hi = mid
+        else:
+            lo = mid
+    sep = 0.5 * (lo + hi)
+    assert abs(p.q0 / sep - 1) <= 0.01
+    assert abs(p.amplitude / sep - 1) <= 0.01
+
+
+def test_hopf_is_the_eigenvalue_crossing():
+    # dense eigenvalues of the linearised FD ODE: at u_H a pair sits on the imaginary
+    # axis (|Re| at round-off of |lambda| ~ 1e3, so 1e-9) at the Hopf frequency; just
+    # above u_H it has moved to Re > 0 (transversal crossing)
+    h = fd_hopf(P, N, CRIT.mode, CRIT.uc)
+    ev = rest_eigenvalues(P, N, h.u)
+    i = np.argmin(np.abs(ev - 1j * h.omega))
+    assert abs(ev[i].real) <= 1e-9 and abs(ev[i].imag - h.omega) <= 1e-9 * h.omega
+    assert np.max(ev.real) <= 1e-9  # the critical mode is the first to cross
+    ev2 = rest_eigenvalues(P, N, h.u * 1.001)
+    j = np.argmin(np.abs(ev2 - 1j * h.omega))
+    assert ev2[j].real > 0
+    assert math.isclose(h.crossing_speed, (ev2[j].real - ev[i].real) / (h.u * 0.001),
+                        rel_tol=1e-3)
+
+
+def test_branch_hopf_fold_and_stability(oc):
+    # the whole diagram on a coarse grid: starts unstable, one fold, then stable; the
+    # fold and Hopf sit near the MSM (0.3 %: the issue's figure; at N = 32 the FD grid's
+    # own share is 0.1 %), trivial multiplier at 1 within 1e-6 everywhere
+    br = continue_orbits(oc, 0.0, 0.8)
+    assert br.status == 'complete', br.message
+    st = [p.stable for p in br.points]
+    k = st.index(True)
+    assert not any(st[:k]) and all(st[k:])
+    assert br.fold is not None and [s.kind for s in br.special] == ['hopf', 'fold']
+    assert abs(br.fold.u / CRIT.u_star - 1) <= 3e-3
+    assert abs(oc.hopf.u / CRIT.uc - 1) <= 3e-3
+    assert max(p.trivial_error for p in br.points) <= 1e-6
+    assert min(p.u for p in br.points) >= br.fold.u - 1e-9
+
+
+def _cli(*args):
+    env = dict(os.environ, OPENBLAS_NUM_THREADS='1')
+    return subprocess.run([str(EXE), 'continue', *args], capture_output=True, text=True,
+                          env=env, timeout=300)
+
+
+def test_cli_outputs(tmp_path):
+    j, c, g = tmp_path / 'b.json', tmp_path / 'b.csv', tmp_path / 'b.png'
+    res = _cli('--n-intervals', '16', '--u-max', '0.75', '--json', str(j), '--csv', str(c),
+               '--png', str(g))
+    assert res.returncode == 0, res.stderr
+    doc = json.loads(j.read_text())
+    assert set(doc) >= {'hopf', 'fold', 'bifurcations', 'branch'}
+    assert doc['fold']['u'] < doc['hopf']['u']
+    pt = doc['branch'][0]
+    assert {'u', 'U_m_per_s', 'amplitude', 'amplitude_m', 'period_s', 'stable',
+            'floquet'} <= set(pt)
+    U, a, stable = load_branch(j)
+    assert len(U) == len(doc['branch']) == len(c.read_text().splitlines()) - 1
+    assert math.isclose(a[-1], doc['branch'][-1]['amplitude'] * P.span, rel_tol=1e-12)
+    assert not stable[0] and stable[-1]
+    assert g.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    assert 'fold (FD)' in res.stdout and 'Hopf (FD)' in res.stdout
+
+
+def test_cli_partial_branch_is_written(tmp_path):
+    j = tmp_path / 'p.json'
+    res = _cli('--n-intervals', '16', '--max-points', '4', '--json', str(j))
+    assert res.returncode == 1
+    assert 'stopped after 4 points' in res.stderr
+    doc = json.loads(j.read_text())
+    assert len(doc['branch']) == 4 and doc['meta']['status'] == 'partial'
+
+
+@pytest.mark.parametrize('args, words', [
+    (['--u-max', '0.3'], 'no limit cycle'),
+    (['--mode', 'X9'], '--mode'),
+    (['--u-min', '0.8', '--u-max', '0.9'], 'outside'),
+    (['--json', '/nonexistent/dir/b.json'], 'does not exist'),
+    (['--n-intervals', '3'], '--n-intervals'),
+])
+def test_cli_bad_input(args, words):
+    res = _cli('--n-intervals', '16', *args) if args[0] != '--n-intervals' else _cli(*args)
+    assert res.returncode == 2
+    last = res.stderr.strip().splitlines()[-1]  # argparse prints its usage above
+    assert words in last and last.startswith('bridge-sim continue: error:')
+    assert 'Traceback' not in res.stderr
+
+
+def test_load_branch_errors(tmp_path):
+    from bridge_sim.physics.branch import BranchFileError
+
+    with pytest.raises(BranchFileError, match='does not exist'):
+        load_branch(tmp_path / 'none.json')
+    (tmp_path / 'bad.json').write_text('{"branch": 3}')
+    with pytest.raises(BranchFileError, match='not a branch file'):
+        load_branch(tmp_path / 'bad.json')
