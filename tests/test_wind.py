@@ -1,5 +1,7 @@
-"""Wind profiles (pure functions)."""
+"""Wind profiles (pure functions): shapes, gust statistics, streaming, hostile values."""
 import math
+import sys
+import tracemalloc
 
 import numpy as np
 import pytest
@@ -32,13 +34,131 @@ def test_gusty_statistics_follow_the_von_karman_spectrum():
     assert W.gusty(36.0, 0.1, 600.0, seed=8)(100.0) != W.gusty(36.0, 0.1, 600.0, seed=7)(100.0)
 
 
+def test_gust_blocks_equal_the_sum_of_cosines_in_any_order():
+    """Issue 12.7: the block synthesis is the plain formula U + sum a_j cos(w_j t + phi_j),
+    whichever order the samples are read in (so a seed gives one profile)."""
+    g = W.gusty(36.0, 0.15, 100000.0, seed=3)
+    rng = np.random.default_rng(0)
+    k = np.concatenate([np.arange(3000), rng.integers(0, g.n_samples, 1500),
+                        [g.n_samples - 1]])
+    direct = g.samples(k)
+    order = rng.permutation(k.size)
+    streamed = np.empty_like(direct)
+    for j in order:  # random access: most reads load another block
+        streamed[j] = g(k[j] * g.dt)
+    # tolerance: the block form rounds w (t0 + tau) differently from w t; the phase error
+    # is ~ eps * w_max * t_max = 2.2e-16 * 12.6 rad/s * 1e5 s = 2.8e-10 rad per term, times
+    # sum(a_j) < 10 m/s: 3e-9 m/s; 1e-8 bounds it with room
+    assert np.max(np.abs(streamed - direct)) < 1e-8
+    direct = g.samples(np.arange(30000))
+    # between samples the profile is the linear interpolation of its neighbours
+    t = 1234.567
+    i = int(t / g.dt)
+    frac = t / g.dt - i
+    assert g(t) == pytest.approx(direct[i] + frac * (direct[i + 1] - direct[i]), abs=1e-9)
+    # held at the ends, like the tabulated profiles
+    assert g(-5.0) == g(0.0) and g(1e9) == g(g.duration)
+
+
+def test_gust_memory_is_bounded_whatever_the_duration():
+    """Issue 12.7: 100000 s of gusts used to need a 6 GiB array; now the work arrays are
+    one block (block x n_freq doubles) and do not grow with the duration."""
+    short = W.gusty(36.0, 0.1, 600.0, seed=1)
+    long = W.gusty(36.0, 0.1, 100000.0, seed=1)
+    assert long.work_bytes == short.work_bytes
+    assert long.work_bytes < 8 * 2**20  # two 1025 x 400 tables + a buffer: 6.6 MB
+    # and reading the whole profile allocates no more than that: traced peak (numpy
+    # reports its buffers to tracemalloc) under 2 x the work arrays, the margin being
+    # the one temporary of a block's mat-vec product
+    tracemalloc.start()
+    try:
+        tracemalloc.reset_peak()
+        g = W.gusty(36.0, 0.1, 100000.0, seed=1)
+        for x in np.linspace(0.0, 100000.0, 2000):
+            g(x)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 2 * g.work_bytes
+
+
 @pytest.mark.parametrize('make, match', [
     (lambda: W.constant(-1), 'speed must be >= 0'),
-    (lambda: W.ramp(10, 20, 0), 'duration must be > 0'),
+    (lambda: W.constant(1e308), 'speed must be <= 200'),
+    (lambda: W.constant(float('inf')), 'speed must be a finite number'),
+    (lambda: W.constant('30'), 'speed must be a number'),
+    (lambda: W.ramp(10, 20, 0), 'duration must be >= 0.001'),
+    (lambda: W.ramp(10, 20, 5e-324), 'duration must be >= 0.001'),
+    (lambda: W.ramp(10, 20, 1e308), 'duration must be <= 1e\\+09'),
     (lambda: W.triangle(20, float('nan'), 10), 'high must be a finite number'),
     (lambda: W.steps([], 10), 'at least one speed'),
+    (lambda: W.steps([1.0] * 10, 1e9), 'last longer than'),
+    (lambda: W.sine(30, 4, 1e-300), 'period must be >= 0.001'),
+    (lambda: W.sine(150, 100, 10), 'mean \\+ amplitude must be <= 200'),
     (lambda: W.gusty(30, 0.9, 100), 'absurd'),
+    (lambda: W.gusty(30, 0.1, 100, seed=-1), 'seed must be an integer'),
+    (lambda: W.gusty(30, 0.1, 100, seed=2**64), 'seed must be an integer'),
+    (lambda: W.gusty(30, 0.1, 100, seed=1.5), 'seed must be an integer'),
+    (lambda: W.gusty(30, 0.1, 0.5), 'duration must be >= 1'),
+    (lambda: W.gusty(0.0, 0.1, 100), 'mean must be > 0'),
+    (lambda: W.gusty(30, 0.1, 100, length_scale=1e308), 'length_scale must be <= 10000'),
 ])
 def test_bad_profiles(make, match):
     with pytest.raises(W.WindProfileError, match=match):
         make()
+
+
+@pytest.mark.parametrize('value', [0.0, -0.0, 5e-324, 2.2250738585072014e-308, 1e-300,
+                                   W.MAX_SPEED, np.float32(30.0), np.int64(30)])
+def test_edge_speeds_make_finite_non_negative_profiles(value):
+    p = W.constant(value)
+    assert p(0.0) >= 0 and math.isfinite(p(0.0)) and math.copysign(1, p(0.0)) == 1
+    tri = W.triangle(value, W.MAX_SPEED, W.MIN_TIME)
+    assert all(math.isfinite(tri(t)) and tri(t) >= 0 for t in (0, 5e-4, 1e-3, 2e-3))
+
+
+def test_sine_over_its_whole_time_range_is_finite():
+    s = W.sine(30.0, 4.0, W.MIN_TIME)
+    for t in (0.0, 1.0, W.MAX_TIME, sys.float_info.max):
+        v = s(t)
+        assert math.isfinite(v) and 26.0 - 1e-9 <= v <= 34.0 + 1e-9
+
+
+# --- CSV files ------------------------------------------------------------------------------
+@pytest.mark.parametrize('text, match', [
+    ('0,10,5\n1,20,5\n', ':1: expected 2 columns "time, speed", got 3'),
+    ('t,u\n0,10\n1,20,\n', ':3: expected 2 columns'),
+    ('0,10\n1e308,20\n', ':2: time must be finite and within'),
+    ('0,10\nnan,20\n', ':2: time must be finite'),
+    ('0,10\n1,-0.5\n', ':2: speed must be in'),
+    ('0,10\n1,1e400\n', ':2: speed must be in'),
+    ('0,10\n0,20\n', ':2: times must increase'),
+    ('time,speed\n', 'no \\(time, speed\\) rows'),
+    ('0,10\n5,x\n', ':2: not numbers'),
+    ('-9e8,10\n9e8,20\n', 'more than 1e\\+09 s'),
+])
+def test_bad_csv_names_the_line(tmp_path, text, match):
+    f = tmp_path / 'w.csv'
+    f.write_text(text)
+    with pytest.raises(W.WindProfileError, match=match):
+        W.from_csv(f)
+
+
+def test_csv_accepts_header_comments_blank_lines_and_a_bom(tmp_path):
+    f = tmp_path / 'w.csv'
+    f.write_text('\ufefftime,speed\n# measured\n\n10,20\n 20 , 30 \n')
+    p = W.from_csv(f)
+    assert p.duration == 10 and p(5) == 25
+
+
+def test_csv_refuses_binary_non_utf8_fifo_and_directory(tmp_path):
+    import os
+
+    (tmp_path / 'bin.csv').write_bytes(bytes(range(256)))
+    (tmp_path / 'latin1.csv').write_bytes('0,10\n# caf\xe9\n1,20\n'.encode('latin-1'))
+    os.mkfifo(tmp_path / 'fifo.csv')
+    cases = {'bin.csv': 'binary file', 'latin1.csv': 'latin1.csv:2: not UTF-8',
+             'fifo.csv': 'not a regular file', '.': 'is a directory'}
+    for name, match in cases.items():
+        with pytest.raises(W.WindProfileError, match=match):
+            W.from_csv(tmp_path / name)  # a FIFO is refused without opening it: no hang

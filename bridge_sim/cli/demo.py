@@ -18,43 +18,89 @@ files written. DDS stays on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOS
 A jump is counted when the modal amplitude crosses a*, the amplitude of the stable
 branch at its fold U* (the smallest limit cycle the bridge can sustain): above it the
 deck is on the galloping branch, below it it is falling back to rest.
+
+Every option is checked before anything starts (exit 2, one line): --low < --high within
+[0, 80] m/s (the node rejects faster wind unless its max_wind_speed is raised), the
+node's ranges for --real-time-factor, --n-intervals and --initial-amplitude, an --out
+that is (or can be made) a directory, a --report whose directory exists and which is not
+overwritten unless --force. SIGINT (Ctrl-C) and SIGTERM stop the run alike: the bag and
+the .rrd are finalised, the files are named, and the exit status is 130.
 """
 from __future__ import annotations
 
 import json
-import math
 import os
 import random
+import signal
 import sys
 import time
 from datetime import datetime
 from pathlib import Path
 
+from bridge_sim.cli import common as C
 from bridge_sim.errors import BridgeSimError
+from bridge_sim.sim.config import PARAMETERS
+
+NODE_MAX_WIND = PARAMETERS['max_wind_speed'][0]  # [m/s]: the node rejects faster wind
+
+
+def _node_range(name: str):
+    return PARAMETERS[name][2]
 
 
 def add_arguments(parser):
+    rtf_lo, rtf_hi = _node_range('real_time_factor')
+    n_lo, n_hi = _node_range('n_intervals')
+    a_lo, a_hi = _node_range('initial_amplitude')
+    speed = C.real(0.0, NODE_MAX_WIND, unit='m/s',
+                   hint="the demo's node rejects faster wind: its max_wind_speed")
+    seconds = C.real(1.0, 1e7, unit='s')
     g = parser.add_argument_group('wind profile (triangle, bridge seconds)')
-    g.add_argument('--low', type=float, default=24.0, help='start and end wind [m/s]')
-    g.add_argument('--high', type=float, default=48.0, help='peak wind [m/s]')
-    g.add_argument('--rise', type=float, default=3600.0, help='seconds from low to high')
-    g.add_argument('--fall', type=float, default=7200.0,
+    g.add_argument('--low', type=speed, default=24.0, help='start and end wind [m/s]')
+    g.add_argument('--high', type=speed, default=48.0,
+                   help=f'peak wind [m/s], at most {NODE_MAX_WIND:g}')
+    g.add_argument('--rise', type=seconds, default=3600.0, help='seconds from low to high')
+    g.add_argument('--fall', type=seconds, default=7200.0,
                    help='seconds from high back to low (slow: the jump down is a '
                    'saddle-node passage, delayed in proportion to rate^(2/3))')
     g = parser.add_argument_group('run')
-    g.add_argument('--real-time-factor', type=float, default=200.0,
-                   help='bridge seconds per wall second (default 200: ~55 s)')
+    g.add_argument('--real-time-factor', type=C.real(rtf_lo, rtf_hi), default=200.0,
+                   help=f'bridge seconds per wall second, {rtf_lo:g}-{rtf_hi:g} '
+                   '(default 200: ~55 s)')
     g.add_argument('--quick', action='store_true',
                    help='real-time factor 2000 (about 6 s); frames every 40 bridge seconds')
-    g.add_argument('--initial-amplitude', type=float, default=0.2,
-                   help='initial amplitude on the critical mode [m]')
-    g.add_argument('--n-intervals', type=int, default=128, help='FD intervals N')
+    g.add_argument('--initial-amplitude', type=C.real(a_lo, a_hi, unit='m'), default=0.2,
+                   help=f'initial amplitude on the critical mode [m], {a_lo:g}-{a_hi:g}')
+    g.add_argument('--n-intervals', type=C.integer(n_lo, n_hi), default=128,
+                   help=f'FD intervals N, {n_lo}-{n_hi}')
     g.add_argument('--out', default='recordings',
-                   help='directory for the bag and the .rrd (default ./recordings)')
+                   help='directory for the bag and the .rrd (default ./recordings; created '
+                   'if needed)')
     g.add_argument('--view', action='store_true',
                    help='open a Rerun viewer on the .rrd at the end (needs a display)')
     g.add_argument('--no-rerun', action='store_true', help='do not write the .rrd')
-    g.add_argument('--report', metavar='FILE.json', help='also write the report as JSON')
+    g.add_argument('--report', metavar='FILE.json',
+                   help='also write the report as JSON (its directory must exist)')
+    g.add_argument('--force', action='store_true',
+                   help='let --report replace an existing file')
+
+
+def check_args(args) -> tuple[float, Path, Path | None]:
+    """Everything checked before any work: (real-time factor, --out, --report)."""
+    if getattr(args, 'ros_args', None):
+        raise BridgeSimError('demo takes no --ros-args: its node is set up by the options '
+                             '(see bridge-sim demo --help), or use bridge-sim run')
+    if not args.low < args.high:
+        raise BridgeSimError(f'--low ({args.low:g} m/s) must be below --high '
+                             f'({args.high:g} m/s): the wind rises from low to high')
+    rtf = 2000.0 if args.quick else args.real_time_factor
+    report = None
+    if args.report is not None:
+        report = C.check_output_file(args.report, '--report', force=args.force)
+    out = C.check_output_dir(args.out, '--out', create=False)
+    if report is not None and report.resolve() in (out.resolve(),):
+        raise BridgeSimError('--report must be a file, not the --out directory')
+    return rtf, out, report
 
 
 class Collector:
@@ -100,24 +146,18 @@ def _interp(w, i, a0, a1, th):
     return w[i - 1] + s * (w[i] - w[i - 1])
 
 
-def run_demo(args) -> dict:
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
+def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
     from rclpy.parameter import Parameter
 
-    from bridge_sim.cli.wind import WindPublisher
     from bridge_sim.physics.wind import triangle
+    from bridge_sim.ros.lifecycle import RosSession
     from bridge_sim.ros.node import make_node
+    from bridge_sim.ros.wind_publisher import WindPublisher
 
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
-    rtf = 2000.0 if args.quick else args.real_time_factor
-    if not (math.isfinite(rtf) and rtf > 0):
-        raise BridgeSimError(f'--real-time-factor must be > 0, got {rtf:g}')
     prof = triangle(args.low, args.high, args.rise, args.fall)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    C.check_output_dir(out, '--out', create=True)
     stamp = datetime.now().strftime('%Y%m%d-%H%M%S')
     bag = out / f'demo-{stamp}'
     k = 1
@@ -127,67 +167,71 @@ def run_demo(args) -> dict:
     rrd = None if args.no_rerun else bag.with_name(bag.name + '.rrd')
     domain = int(os.environ.get('ROS_DOMAIN_ID') or random.randrange(100, 200))
 
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=domain)
     collector = Collector()
-    node = wind = None
-    try:
-        node = make_node(ctx, parameter_overrides=[
-            Parameter('real_time_factor', value=float(rtf)),
-            Parameter('publish_clock', value=True),
-            Parameter('initial_wind_speed', value=float(args.low)),
-            Parameter('initial_amplitude', value=float(args.initial_amplitude)),
-            Parameter('n_intervals', value=int(args.n_intervals)),
-            Parameter('record_path', value=str(bag)),
-        ], sinks=[collector])
-        rt = node.rt
-        msm, l = rt.msm, rt.params.span
-        if rrd is not None:
-            from msgs_adapter.rerun.view import RerunSink, start_viewer
+    progress = C.Progress(5.0)
+    node = None
+    with RosSession(domain_id=domain, prog='bridge-sim-demo') as ros:
+        try:
+            node = make_node(ros.context, parameter_overrides=[
+                Parameter('real_time_factor', value=float(rtf)),
+                Parameter('publish_clock', value=True),
+                Parameter('initial_wind_speed', value=float(args.low)),
+                Parameter('initial_amplitude', value=float(args.initial_amplitude)),
+                Parameter('n_intervals', value=int(args.n_intervals)),
+                Parameter('record_path', value=str(bag)),
+            ], sinks=[collector])
+            ros.add(node)
+            rt = node.rt
+            msm, l = rt.msm, rt.params.span
+            if rrd is not None:
+                from msgs_adapter.rerun.view import RerunSink, start_viewer
 
-            rec = start_viewer('save', str(rrd))
-            node.sinks.append(RerunSink(rec, rt.params, msm))
-        a_star = msm.a_plus(msm.u_star * (1 + 1e-9)) * l
-        print(f'bridge_sim demo: {rt.params.source}; critical mode {msm.mode.label}, '
-              f'Uc = {msm.Uc:.2f} m/s, U* = {msm.U_star:.2f} m/s, fold amplitude a* = '
-              f'{a_star:.2f} m')
-        print(f'wind: {prof.name} over {args.rise:g} + {args.fall:g} bridge seconds at '
-              f'{rtf:g}x real time (~{prof.duration / rtf:.0f} s); ROS_DOMAIN_ID={domain}, '
-              'DDS on localhost', flush=True)
-        wind = WindPublisher(prof, prof.duration, context=ctx, rate=20.0, follow_clock=True,
-                             quiet=True)
-        ex = SingleThreadedExecutor(context=ctx)
-        ex.add_node(node)
-        ex.add_node(wind.node)
-        t_wall = time.monotonic()
-        deadline = t_wall + 30 + 3 * prof.duration / rtf
-        while wind.pub.get_subscription_count() == 0 and time.monotonic() < t_wall + 10:
-            ex.spin_once(timeout_sec=0.05)
-        wind.start()
-        last_print = 0.0
-        while not (wind.done and rt.sim_time_s >= prof.duration):
-            ex.spin_once(timeout_sec=0.05)
-            now = time.monotonic()
-            if rt.diverged:
-                raise BridgeSimError(f'the integration diverged: {rt.error}')
-            if now > deadline:
-                raise BridgeSimError('the demo did not finish in time: the machine may be '
-                                     'overloaded (try a lower --real-time-factor)')
-            if now - last_print >= 5.0 and collector.t:
-                last_print = now
-                print(f'  t = {rt.sim_time_s:7.0f}/{prof.duration:.0f} s  wind '
-                      f'{rt.wind:5.1f} m/s  deck {_amp(collector.fd[-1])} m  MSM '
-                      f'{_amp(collector.msm[-1])} m  {rt.regime()}', flush=True)
-        rtf_achieved = rt.sim_time_s / (time.monotonic() - t_wall)
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        if wind is not None:
-            wind.node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
+                rec = start_viewer('save', str(rrd))
+                node.sinks.append(RerunSink(rec, rt.params, msm))
+            a_star = msm.a_plus(msm.u_star * (1 + 1e-9)) * l
+            print(f'bridge_sim demo: {rt.params.source}; critical mode {msm.mode.label}, '
+                  f'Uc = {msm.Uc:.2f} m/s, U* = {msm.U_star:.2f} m/s, fold amplitude a* = '
+                  f'{a_star:.2f} m')
+            print(f'wind: {prof.name} over {args.rise:g} + {args.fall:g} bridge seconds at '
+                  f'{rtf:g}x real time (~{prof.duration / rtf:.0f} s); ROS_DOMAIN_ID={domain}'
+                  ', DDS on localhost', flush=True)
+            wind = WindPublisher(prof, prof.duration, context=ros.context, rate=20.0,
+                                 follow_clock=True, quiet=True)
+            ros.add(wind.node)
+            t_wall = time.monotonic()
+            ros.spin(until=lambda: stop.stopped or wind.pub.get_subscription_count() > 0,
+                     timeout_s=10.0)
+            wind.start()
+
+            def finished() -> bool:
+                if stop.stopped:
+                    return True
+                if rt.diverged:
+                    raise BridgeSimError(f'the integration diverged: {rt.error}')
+                if time.monotonic() > t_wall + 30 + 3 * prof.duration / rtf:
+                    raise BridgeSimError('the demo did not finish in time: the machine may '
+                                         'be overloaded (try a lower --real-time-factor)')
+                if collector.t:
+                    progress.maybe(lambda: f'  t = {rt.sim_time_s:7.0f}/{prof.duration:.0f} '
+                                   f's  wind {rt.wind:5.1f} m/s  deck '
+                                   f'{_amp(collector.fd[-1])} m  MSM '
+                                   f'{_amp(collector.msm[-1])} m  {rt.regime()}')
+                return wind.done and rt.sim_time_s >= prof.duration
+
+            if ros.spin(until=finished) == 'signal' and not stop.stopped:
+                stop.signum = signal.SIGINT  # rclpy saw the signal first
+            rtf_achieved = rt.sim_time_s / max(time.monotonic() - t_wall, 1e-9)
+        finally:
+            if node is not None:
+                node.close()  # finalises the bag and the .rrd, whatever happened
 
     c = collector
+    if stop.stopped:
+        return {'stopped_by': stop.name, 'sim_time_s': rt.sim_time_s,
+                'duration_s': prof.duration, 'frames': len(c.t), 'bag': str(bag),
+                'rrd': None if rrd is None else str(rrd)}
+    if not c.t:
+        raise BridgeSimError(f'the node published no frame: nothing to report (bag: {bag})')
     up, down = find_jumps(c.t, c.wind, c.fd, args.rise, a_star)
     mup, mdown = find_jumps(c.t, c.wind, c.msm, args.rise, a_star)
     i_peak = max(range(len(c.fd)), key=lambda i: c.fd[i])
@@ -236,10 +280,20 @@ def print_report(r: dict):
 
 
 def main(args) -> int:
-    rep = run_demo(args)
+    rtf, out, report = check_args(args)
+    with C.StopSignals() as stop:
+        rep = run_demo(args, rtf, out, stop)
+    if 'stopped_by' in rep:
+        files = rep['bag'] + (f' and {rep["rrd"]}' if rep['rrd'] else '')
+        print(f'bridge-sim demo: stopped by {rep["stopped_by"]} at t = {rep["sim_time_s"]:.0f}'
+              f' of {rep["duration_s"]:.0f} bridge seconds ({rep["frames"]} frames); '
+              f'finalised: {files}', file=sys.stderr, flush=True)
+        return C.SIGNAL_EXIT
     print_report(rep)
-    if args.report:
-        Path(args.report).write_text(json.dumps(rep, indent=2))
+    if report is not None:
+        C.write_file_atomic(report, json.dumps(rep, indent=2) + '\n', force=args.force,
+                            flag='--report')
+        print(f'  report (JSON):      {report}')
     if args.view and rep['rrd']:
         if not os.environ.get('DISPLAY') and not os.environ.get('WAYLAND_DISPLAY'):
             print('no display here: open the .rrd on a machine with one (rerun FILE.rrd)',
@@ -247,7 +301,8 @@ def main(args) -> int:
         else:
             import subprocess
 
-            subprocess.Popen([str(Path(sys.prefix) / 'bin' / 'rerun'), rep['rrd']])
+            subprocess.Popen([str(Path(sys.prefix) / 'bin' / 'rerun'), rep['rrd']],
+                             start_new_session=True)
     ok = rep['fd_jump_up_m_per_s'] is not None and rep['fd_jump_down_m_per_s'] is not None
     if not ok:
         print('the deck did not complete the hysteresis loop with these settings: raise '

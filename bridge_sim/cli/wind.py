@@ -12,29 +12,40 @@
 Profile times are bridge seconds. With a node running faster than real time, either
 pass --time-scale equal to its real_time_factor, or --follow-clock (the node must run
 with publish_clock:=true) so that the profile follows the simulation's own clock.
+
+Every argument is checked before anything is published (exit 2 with one line saying
+which and why): speeds in [0, 200] m/s, times in [0.001, 1e9] s, --rate in [0.01, 10000]
+Hz, --time-scale in [0.001, 100000], --seed in [0, 2**64 - 1], a valid ROS --namespace, a
+CSV of exactly two columns. Gusts are synthesised in blocks of about 51 s, so memory stays
+at a few MB for any --duration. SIGINT and SIGTERM stop it alike (exit 130).
 """
 from __future__ import annotations
 
 import argparse
 import math
 import sys
-import time
 
+from bridge_sim.cli.common import SIGNAL_EXIT, StopSignals, integer, namespace, real
 from bridge_sim.physics import wind as W
+
+MAX_DRY_RUN_ROWS = 10_000_000  # --dry-run lines at most (~200 MB of text)
+SPEED = real(0.0, W.MAX_SPEED, unit='m/s')
+TIME = real(W.MIN_TIME, W.MAX_TIME, unit='s')
+NODE_MAX_WIND = 80.0  # the node's default max_wind_speed (bridge_sim.sim.config)
 
 
 def add_arguments(parser):
     common = argparse.ArgumentParser(add_help=False)
     g = common.add_argument_group('publishing')
-    g.add_argument('--rate', type=float, default=10.0,
-                   help='messages per wall second (default 10)')
-    g.add_argument('--duration', type=float,
+    g.add_argument('--rate', type=real(0.01, 10000.0, unit='Hz'), default=10.0,
+                   help='messages per wall second, 0.01-10000 (default 10)')
+    g.add_argument('--duration', type=TIME,
                    help='stop after this many profile seconds (default: the profile length; '
                    'endless profiles run until Ctrl-C)')
     g.add_argument('--loop', action='store_true', help='start the profile again at its end')
-    g.add_argument('--namespace', default='/',
+    g.add_argument('--namespace', type=namespace, default='/',
                    help="namespace of the target bridge node (default '/')")
-    g.add_argument('--time-scale', type=float, default=1.0,
+    g.add_argument('--time-scale', type=real(0.001, 100000.0), default=1.0,
                    help="profile seconds per wall second (match the node's real_time_factor)")
     g.add_argument('--follow-clock', action='store_true',
                    help='take profile time from /clock (node with publish_clock:=true)')
@@ -44,32 +55,36 @@ def add_arguments(parser):
     sub = parser.add_subparsers(dest='profile', metavar='PROFILE', required=True)
     fmt = argparse.ArgumentDefaultsHelpFormatter
     p = sub.add_parser('constant', parents=[common], help='one speed', formatter_class=fmt)
-    p.add_argument('speed', type=float, help='[m/s]')
+    p.add_argument('speed', type=SPEED, help='[m/s]')
     p = sub.add_parser('ramp', parents=[common], help='linear from -> to', formatter_class=fmt)
-    p.add_argument('start', metavar='from', type=float, help='[m/s]')
-    p.add_argument('end', metavar='to', type=float, help='[m/s]')
-    p.add_argument('ramp_duration', metavar='duration', type=float, help='[s]')
+    p.add_argument('start', metavar='from', type=SPEED, help='[m/s]')
+    p.add_argument('end', metavar='to', type=SPEED, help='[m/s]')
+    p.add_argument('ramp_duration', metavar='duration', type=TIME, help='[s]')
     p = sub.add_parser('steps', parents=[common], help='a sequence of held speeds',
                        formatter_class=fmt)
-    p.add_argument('speeds', type=float, nargs='+', help='[m/s]')
-    p.add_argument('--hold', type=float, required=True, help='seconds at each speed')
+    p.add_argument('speeds', type=SPEED, nargs='+', help='[m/s]')
+    p.add_argument('--hold', type=TIME, required=True, help='seconds at each speed')
     p = sub.add_parser('triangle', parents=[common], help='up then down (hysteresis loop)',
                        formatter_class=fmt)
-    p.add_argument('low', type=float, help='[m/s]')
-    p.add_argument('high', type=float, help='[m/s]')
-    p.add_argument('rise', type=float, help='seconds from low to high')
-    p.add_argument('fall', type=float, nargs='?', help='seconds back down (default: rise)')
+    p.add_argument('low', type=SPEED, help='[m/s]')
+    p.add_argument('high', type=SPEED, help='[m/s]')
+    p.add_argument('rise', type=TIME, help='seconds from low to high')
+    p.add_argument('fall', type=TIME, nargs='?', help='seconds back down (default: rise)')
     p = sub.add_parser('sine', parents=[common], help='mean + amplitude sin(2 pi t / period)',
                        formatter_class=fmt)
-    p.add_argument('mean', type=float, help='[m/s]')
-    p.add_argument('amplitude', type=float, help='[m/s]')
-    p.add_argument('period', type=float, help='[s]')
+    p.add_argument('mean', type=SPEED, help='[m/s]')
+    p.add_argument('amplitude', type=SPEED, help='[m/s]')
+    p.add_argument('period', type=TIME, help='[s]')
     p = sub.add_parser('gusty', parents=[common],
                        help='mean + von Karman turbulence', formatter_class=fmt)
-    p.add_argument('mean', type=float, help='[m/s]')
-    p.add_argument('--intensity', type=float, default=0.1, help='turbulence intensity')
-    p.add_argument('--seed', type=int, default=0, help='random seed (reproducible)')
-    p.add_argument('--length-scale', type=float, default=150.0, help='integral scale [m]')
+    p.add_argument('mean', type=real(0.0, W.MAX_SPEED, lo_open=True, unit='m/s'),
+                   help='[m/s]')
+    p.add_argument('--intensity', type=real(0.0, 0.5), default=0.1,
+                   help='turbulence intensity, 0-0.5')
+    p.add_argument('--seed', type=integer(0, W.MAX_SEED), default=0,
+                   help='random seed, 0 to 2**64 - 1 (reproducible)')
+    p.add_argument('--length-scale', type=real(1.0, 1e4, unit='m'), default=150.0,
+                   help='integral scale [m], 1-10000')
     p = sub.add_parser('csv', parents=[common], help='from a file of time, speed rows',
                        formatter_class=fmt)
     p.add_argument('file', help='CSV: time [s], speed [m/s]; optional header')
@@ -88,143 +103,69 @@ def build_profile(args):
     if pr == 'sine':
         return W.sine(args.mean, args.amplitude, args.period)
     if pr == 'gusty':
-        return W.gusty(args.mean, args.intensity, args.duration or 600.0, seed=args.seed,
-                       length_scale=args.length_scale)
+        return W.gusty(args.mean, args.intensity, max(args.duration or 600.0, 1.0),
+                       seed=args.seed, length_scale=args.length_scale)
     return W.from_csv(args.file)
 
 
-def _check_args(args):
-    if not (math.isfinite(args.rate) and 0 < args.rate <= 10000):
-        raise W.WindProfileError(f'--rate must be in (0, 10000] Hz, got {args.rate:g}')
-    if not (math.isfinite(args.time_scale) and args.time_scale > 0):
-        raise W.WindProfileError(f'--time-scale must be > 0, got {args.time_scale:g}')
-    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
-        raise W.WindProfileError(f'--duration must be > 0 seconds, got {args.duration:g}')
-
-
-def main(args) -> int:
-    _check_args(args)
+def check(args):
+    """Everything about the arguments that argparse cannot see alone, and the profile;
+    raises WindProfileError (exit 2) before anything is published."""
     prof = build_profile(args)
     length = args.duration if args.duration is not None else prof.duration
+    if args.loop and not math.isfinite(length):
+        raise W.WindProfileError('--loop needs a profile with an end: this one is endless; '
+                                 'give --duration')
     if args.dry_run:
         if not math.isfinite(length):
             raise W.WindProfileError('an endless profile needs --duration for --dry-run')
-        step = args.time_scale / args.rate
-        print('time_s,speed_m_per_s')
-        n = int(math.floor(length / step + 1e-9))
-        for k in range(n + 1):
-            t = k * step
-            print(f'{t:.6g},{prof(t):.6g}')
-        return 0
-    return publish(prof, length, args)
+        rows = length * args.rate / args.time_scale
+        if rows > MAX_DRY_RUN_ROWS:
+            raise W.WindProfileError(
+                f'--dry-run would print {rows:.3g} rows (more than {MAX_DRY_RUN_ROWS:,}): '
+                'lower --duration or --rate')
+    return prof, length
 
 
-class WindPublisher:
-    """A node publishing ``prof`` on wind/speed at ``rate`` Hz (wall clock), in profile
-    time from the wall clock x ``time_scale`` or from /clock (``follow_clock``).
-    ``done`` turns true after ``length`` profile seconds unless ``loop``."""
-
-    def __init__(self, prof, length: float, *, context=None, namespace: str = '/',
-                 rate: float = 10.0, time_scale: float = 1.0, follow_clock: bool = False,
-                 loop: bool = False, quiet: bool = False):
-        from rclpy.clock import Clock, ClockType
-        from rclpy.node import Node
-        from rosgraph_msgs.msg import Clock as ClockMsg
-        from std_msgs.msg import Float64
-
-        from bridge_sim.sim import topics
-
-        self.prof, self.length, self.loop, self.quiet = prof, length, loop, quiet
-        self.time_scale, self.follow_clock = time_scale, follow_clock
-        self.node = Node('bridge_wind', namespace=namespace, context=context)
-        self.pub = self.node.create_publisher(Float64, topics.WIND, 10)
-        self._Float64 = Float64
-        self.t0 = self.clock0 = self.clock = None
-        self.done = False
-        self.sent = 0
-        self.last_t = 0.0
-        self._last_print = 0.0
-        if follow_clock:
-            self.node.create_subscription(ClockMsg, topics.CLOCK, self._on_clock, 10)
-        self.timer = self.node.create_timer(1.0 / rate, self._tick,
-                                            clock=Clock(clock_type=ClockType.STEADY_TIME),
-                                            autostart=False)
-
-    def start(self):
-        self.timer.reset()
-
-    def _on_clock(self, msg):
-        from msgs_adapter.ros_msgs import ns_from_time
-
-        ns = ns_from_time(msg.clock)
-        if self.clock0 is None:
-            self.clock0 = ns
-        self.clock = ns
-
-    def profile_time(self, now: float):
-        if self.follow_clock:
-            return None if self.clock is None else (self.clock - self.clock0) * 1e-9
-        if self.t0 is None:
-            self.t0 = now
-        return (now - self.t0) * self.time_scale
-
-    def _tick(self):
-        now = time.monotonic()
-        t = self.profile_time(now)
-        if t is None or self.done:
-            return
-        if math.isfinite(self.length) and t > self.length:
-            if self.loop:
-                t = math.fmod(t, self.length)
-            else:
-                t = self.length
-                self.done = True
-        U = self.prof(t)
-        self.pub.publish(self._Float64(data=float(U)))
-        self.sent += 1
-        self.last_t = t
-        if not self.quiet and (now - self._last_print >= 5.0 or self.done):
-            self._last_print = now
-            total = f'/{self.length:.0f}' if math.isfinite(self.length) else ''
-            print(f'[wind] t = {t:8.1f}{total} s  U = {U:6.2f} m/s  ({self.prof.name}, '
-                  f'{self.sent} msgs)', flush=True)
+def _warn_fast(prof, length):
+    """The node rejects winds above its max_wind_speed (80 m/s unless raised): say so."""
+    top = getattr(prof, 'speeds', None)
+    top = float(top.max()) if top is not None else None
+    if top is None and hasattr(prof, 'mean'):
+        top = prof.mean + getattr(prof, 'amplitude', 4 * prof.mean * getattr(prof, 'intensity',
+                                                                            0.0))
+    if top is not None and top > NODE_MAX_WIND:
+        print(f'bridge-sim wind: warning: the profile reaches {top:.1f} m/s; a node with the '
+              f'default max_wind_speed ({NODE_MAX_WIND:g} m/s) rejects those messages and '
+              'keeps its last wind: start it with -p max_wind_speed:=<higher>',
+              file=sys.stderr, flush=True)
 
 
-def publish(prof, length: float, args) -> int:
-    """Publish ``prof`` until ``length`` profile seconds (or forever), then exit."""
-    import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-
-    from bridge_sim.sim import topics
-
-    rclpy.init(args=['bridge-sim-wind'] + list(getattr(args, 'ros_args', []) or []))
-    wp = WindPublisher(prof, length, namespace=args.namespace, rate=args.rate,
-                       time_scale=args.time_scale, follow_clock=args.follow_clock,
-                       loop=args.loop, quiet=args.quiet)
-    ex = SingleThreadedExecutor()
-    ex.add_node(wp.node)
-    try:
-        # wait (up to 5 s) for the bridge to subscribe so the first messages are not lost
-        deadline = time.monotonic() + 5.0
-        while wp.pub.get_subscription_count() == 0 and time.monotonic() < deadline:
-            ex.spin_once(timeout_sec=0.05)
-        if wp.pub.get_subscription_count() == 0 and not args.quiet:
-            print(f'[wind] no subscriber on {wp.node.resolve_topic_name(topics.WIND)} yet; '
-                  'publishing anyway (is the bridge node running, same ROS_DOMAIN_ID?)',
-                  flush=True)
-        wp.start()
-        while not wp.done:
-            ex.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if rclpy.ok():  # let the last profile value reach the bridge before leaving
-            from rclpy.duration import Duration
-
-            wp.pub.wait_for_all_acked(Duration(seconds=1))
-        wp.node.destroy_node()
-        rclpy.try_shutdown()
+def dry_run(prof, length, args) -> int:
+    step = args.time_scale / args.rate
+    n = int(math.floor(length / step + 1e-9))
+    out = sys.stdout
+    out.write('time_s,speed_m_per_s\n')
+    for k in range(n + 1):
+        t = k * step
+        out.write(f'{t:.6g},{prof(t):.6g}\n')
+    out.flush()
     return 0
+
+
+def main(args) -> int:
+    prof, length = check(args)
+    if args.dry_run:
+        return dry_run(prof, length, args)
+    _warn_fast(prof, length)
+    from bridge_sim.ros.wind_publisher import publish
+
+    with StopSignals() as stop:
+        why = publish(prof, length, ros_args=list(getattr(args, 'ros_args', []) or []),
+                      namespace=args.namespace, rate=args.rate, time_scale=args.time_scale,
+                      follow_clock=args.follow_clock, loop=args.loop, quiet=args.quiet,
+                      stop=lambda: stop.stopped)
+    return 0 if why == 'done' else SIGNAL_EXIT
 
 
 if __name__ == '__main__':  # pragma: no cover

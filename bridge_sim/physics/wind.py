@@ -1,12 +1,16 @@
 """Wind-speed profiles U(t) [m/s] for driving the node (pure functions, no ROS).
 
 Each profile is a callable ``U(t)`` for t in [0, duration] seconds, with a ``duration``
-attribute (math.inf for endless ones). Speeds are never negative.
+attribute (math.inf for endless ones) and a ``name``. Speeds are never negative and never
+above ``MAX_SPEED``; times and durations lie in [``MIN_TIME``, ``MAX_TIME``]. Every argument
+is checked here, with a message naming it, so no profile can produce NaN or inf.
 """
 from __future__ import annotations
 
 import csv
 import math
+import os
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -14,19 +18,52 @@ import numpy as np
 
 from bridge_sim.errors import BridgeSimError
 
+# The top of the node's max_wind_speed range (bridge_sim.sim.config): no node accepts more.
+MAX_SPEED = 200.0  # [m/s]
+# Durations, holds and periods: above MIN_TIME (a finer profile is aliased by any publish
+# rate) and below MAX_TIME (31 years: float seconds still resolve microseconds there).
+MIN_TIME = 1e-3  # [s]
+MAX_TIME = 1e9  # [s]
+# A wind CSV larger than this is refused before it is read (a million rows take ~20 MB).
+MAX_CSV_BYTES = 256 * 1024 * 1024
+MAX_SEED = 2**64 - 1
+
 
 class WindProfileError(BridgeSimError, ValueError):
     """A wind profile argument is invalid; the message says which and why."""
 
 
-def _check(name, value, *, positive=False, nonneg=False):
-    if not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise WindProfileError(f'{name} must be a finite number, got {value!r}')
-    if positive and value <= 0:
-        raise WindProfileError(f'{name} must be > 0, got {value:g}')
-    if nonneg and value < 0:
-        raise WindProfileError(f'{name} must be >= 0, got {value:g}')
-    return float(value)
+def _shown(value, limit: int = 40) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + '...'
+
+
+def _check(name, value, *, lo=None, hi=None, lo_open=False, unit=''):
+    """``value`` as a float if finite and within [lo, hi] (lo excluded if ``lo_open``)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise WindProfileError(f'{name} must be a number, got {_shown(value)}')
+    try:
+        v = float(value)
+    except OverflowError:
+        v = math.inf
+    if not math.isfinite(v):
+        raise WindProfileError(f'{name} must be a finite number, got {_shown(value)}')
+    v += 0.0  # -0.0 -> 0.0
+    u = f' {unit}' if unit else ''
+    if lo is not None and (v <= lo if lo_open else v < lo):
+        raise WindProfileError(f'{name} must be {">" if lo_open else ">="} {lo:g}{u}, '
+                               f'got {v:g}{u}')
+    if hi is not None and v > hi:
+        raise WindProfileError(f'{name} must be <= {hi:g}{u}, got {v:g}{u}')
+    return v
+
+
+def _speed(name, value):
+    return _check(name, value, lo=0.0, hi=MAX_SPEED, unit='m/s')
+
+
+def _time(name, value):
+    return _check(name, value, lo=MIN_TIME, hi=MAX_TIME, unit='s')
 
 
 @dataclass(frozen=True)
@@ -43,24 +80,24 @@ class Profile:
 
 
 def constant(speed: float, duration: float = math.inf) -> Profile:
-    s = _check('speed', speed, nonneg=True)
+    s = _speed('speed', speed)
     return Profile(np.array([0.0]), np.array([s]), duration, f'constant {s:g} m/s')
 
 
 def ramp(start: float, end: float, duration: float) -> Profile:
-    a = _check('from', start, nonneg=True)
-    b = _check('to', end, nonneg=True)
-    d = _check('duration', duration, positive=True)
+    a = _speed('from', start)
+    b = _speed('to', end)
+    d = _time('duration', duration)
     return Profile(np.array([0.0, d]), np.array([a, b]), d, f'ramp {a:g} -> {b:g} m/s')
 
 
 def triangle(low: float, high: float, rise: float, fall: float | None = None) -> Profile:
     """Up from ``low`` to ``high`` over ``rise`` s, then back down over ``fall`` s: the
     hysteresis loop of the subcritical Hopf bifurcation."""
-    lo = _check('low', low, nonneg=True)
-    hi = _check('high', high, nonneg=True)
-    r = _check('rise', rise, positive=True)
-    f = r if fall is None else _check('fall', fall, positive=True)
+    lo = _speed('low', low)
+    hi = _speed('high', high)
+    r = _time('rise', rise)
+    f = r if fall is None else _time('fall', fall)
     return Profile(np.array([0.0, r, r + f]), np.array([lo, hi, lo]), r + f,
                    f'triangle {lo:g} -> {hi:g} -> {lo:g} m/s')
 
@@ -69,89 +106,202 @@ def steps(speeds: list[float], hold: float) -> Profile:
     """Hold each speed for ``hold`` seconds in turn (sharp steps)."""
     if not speeds:
         raise WindProfileError('steps needs at least one speed')
-    sp = [_check(f'speed #{i + 1}', s, nonneg=True) for i, s in enumerate(speeds)]
-    h = _check('hold', hold, positive=True)
+    sp = [_speed(f'speed #{i + 1}', s) for i, s in enumerate(speeds)]
+    h = _time('hold', hold)
+    if len(sp) * h > MAX_TIME:
+        raise WindProfileError(f'{len(sp)} steps of {h:g} s last longer than {MAX_TIME:g} s')
     t, u = [], []
     eps = 1e-9 * h
     for i, s in enumerate(sp):
         t += [i * h + (eps if i else 0.0), (i + 1) * h]
         u += [s, s]
-    return Profile(np.array(t), np.array(u), len(sp) * h,
-                   'steps ' + ', '.join(f'{s:g}' for s in sp) + ' m/s')
+    shown = ', '.join(f'{s:g}' for s in sp[:8]) + (', ...' if len(sp) > 8 else '')
+    return Profile(np.array(t), np.array(u), len(sp) * h, f'steps {shown} m/s')
 
 
-def sine(mean: float, amplitude: float, period: float, duration: float = math.inf):
-    m = _check('mean', mean, nonneg=True)
-    a = _check('amplitude', amplitude, nonneg=True)
-    p = _check('period', period, positive=True)
-    if a > m:
-        raise WindProfileError(f'amplitude {a:g} > mean {m:g} would give negative speeds')
+class Sine:
+    """mean + amplitude sin(2 pi t / period) [m/s]."""
 
-    class _Sine:
-        name = f'sine {m:g} +- {a:g} m/s, period {p:g} s'
+    def __init__(self, mean: float, amplitude: float, period: float,
+                 duration: float = math.inf):
+        self.mean = _speed('mean', mean)
+        self.amplitude = _speed('amplitude', amplitude)
+        self.period = _time('period', period)
+        if self.amplitude > self.mean:
+            raise WindProfileError(f'amplitude {self.amplitude:g} > mean {self.mean:g} would '
+                                   'give negative speeds')
+        if self.mean + self.amplitude > MAX_SPEED:
+            raise WindProfileError(f'mean + amplitude must be <= {MAX_SPEED:g} m/s')
+        self.duration = duration
+        self.name = f'sine {self.mean:g} +- {self.amplitude:g} m/s, period {self.period:g} s'
 
-        def __init__(self):
-            self.duration = duration
+    def __call__(self, t: float) -> float:
+        # reduced modulo the period first: finite for every finite t (sin(2 pi t / p)
+        # overflows to sin(inf) = NaN for t near the float maximum)
+        phase = math.fmod(float(t), self.period) / self.period
+        return self.mean + self.amplitude * math.sin(2 * math.pi * phase)
 
-        def __call__(self, t):
-            return m + a * math.sin(2 * math.pi * t / p)
 
-    return _Sine()
+def sine(mean: float, amplitude: float, period: float, duration: float = math.inf) -> Sine:
+    return Sine(mean, amplitude, period, duration)
+
+
+class Gusts:
+    """Mean speed plus along-wind turbulence with the von Karman spectrum, streamed.
+
+    S(n) = 4 sigma^2 (L/U) / (1 + 70.8 (n L / U)^2)^(5/6), sigma = intensity * mean,
+    synthesised as a sum of ``n_freq`` cosines with random phases (reproducible with
+    ``seed``) on frequencies from 1/duration to f_max Hz, sampled at 10 f_max and linearly
+    interpolated between samples, clipped at 0 m/s.
+
+    The samples are computed ``block`` at a time, on demand, and only the current block is
+    kept: memory is ``block x n_freq`` doubles whatever the duration (``work_bytes``), and a
+    sample's value depends only on its index, not on the block it was computed in, so a
+    profile is the same whichever order it is read in.
+    """
+
+    def __init__(self, mean: float, intensity: float, duration: float, *, seed: int = 0,
+                 length_scale: float = 150.0, f_max: float = 2.0, n_freq: int = 400,
+                 block: int = 1024):
+        U = _check('mean', mean, lo=0.0, hi=MAX_SPEED, lo_open=True, unit='m/s')
+        Iu = _check('intensity', intensity, lo=0.0)
+        if Iu > 0.5:
+            raise WindProfileError(f'turbulence intensity {Iu:g} is absurd (> 0.5); typical '
+                                   'values are 0.05-0.2')
+        d = _check('duration', duration, lo=1.0, hi=MAX_TIME, unit='s')
+        L = _check('length_scale', length_scale, lo=1.0, hi=1e4, unit='m')
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not (
+                0 <= seed <= MAX_SEED):
+            raise WindProfileError(f'seed must be an integer in [0, 2**64 - 1], got '
+                                   f'{_shown(seed)}')
+        self.mean, self.intensity, self.duration, self.seed = U, Iu, d, int(seed)
+        self.name = f'gusty {U:g} m/s, intensity {Iu:g}, seed {seed}'
+        sigma = Iu * U
+        n = np.linspace(1.0 / d, f_max, n_freq)
+        dn = n[1] - n[0]
+        S = 4 * sigma**2 * (L / U) / (1 + 70.8 * (n * L / U) ** 2) ** (5 / 6)
+        self.amp = np.sqrt(2 * S * dn)
+        self.omega = 2 * np.pi * n
+        self.phase = np.random.default_rng(self.seed).uniform(0, 2 * np.pi, n_freq)
+        self.dt = 1.0 / (10 * f_max)
+        self.n_samples = int(math.floor(d / self.dt + 1e-9)) + 1
+        self.block = int(block)
+        # cos(w (t0 + tau) + phi) = cos(w tau) cos(w t0 + phi) - sin(w tau) sin(w t0 + phi):
+        # one block's (tau, w) tables, built once, turn each block into two mat-vec products
+        tau = np.arange(self.block + 1) * self.dt
+        wt = np.multiply.outer(tau, self.omega)
+        self._cos, self._sin = np.cos(wt), np.sin(wt)
+        self._index = -1
+        # samples block*b .. block*(b+1) inclusive: interpolation never leaves a block
+        self._buf = np.empty(self.block + 1)
+
+    @property
+    def work_bytes(self) -> int:
+        """Bytes of the synthesis arrays (two block tables and the block buffer): fixed by
+        ``block`` and ``n_freq``, independent of the duration."""
+        return self._cos.nbytes + self._sin.nbytes + self._buf.nbytes
+
+    def samples(self, k) -> np.ndarray:
+        """Speeds at sample indices ``k``, straight from the sum of cosines (the readable
+        formula the blocks are checked against)."""
+        t = np.asarray(k, dtype=float) * self.dt
+        u = self.mean + np.cos(np.multiply.outer(t, self.omega) + self.phase) @ self.amp
+        return np.maximum(u, 0.0)
+
+    def _load(self, b: int) -> np.ndarray:
+        if b != self._index:
+            arg = self.omega * (b * self.block * self.dt) + self.phase
+            u = self.mean + self._cos @ (self.amp * np.cos(arg)) \
+                - self._sin @ (self.amp * np.sin(arg))
+            np.maximum(u, 0.0, out=self._buf)
+            self._index = b
+        return self._buf
+
+    def __call__(self, t: float) -> float:
+        x = min(max(float(t), 0.0), self.duration) / self.dt
+        k = min(int(x), self.n_samples - 1)
+        frac = 0.0 if k == self.n_samples - 1 else x - k
+        b, i = divmod(k, self.block)
+        buf = self._load(b)
+        return float(buf[i] + frac * (buf[i + 1] - buf[i]))
 
 
 def gusty(mean: float, intensity: float, duration: float, *, seed: int = 0,
-          length_scale: float = 150.0, f_max: float = 2.0, n_freq: int = 400) -> Profile:
-    """Mean speed plus along-wind turbulence with the von Karman spectrum.
+          length_scale: float = 150.0, f_max: float = 2.0, n_freq: int = 400) -> Gusts:
+    """Mean speed plus von Karman turbulence; see ``Gusts``."""
+    return Gusts(mean, intensity, duration, seed=seed, length_scale=length_scale,
+                 f_max=f_max, n_freq=n_freq)
 
-    S(n) = 4 sigma^2 (L/U) / (1 + 70.8 (n L / U)^2)^(5/6), sigma = intensity * mean,
-    synthesised as a sum of cosines with random phases (reproducible with ``seed``) on
-    frequencies from 1/duration to f_max Hz, sampled at 10 f_max.
-    """
-    U = _check('mean', mean, positive=True)
-    Iu = _check('intensity', intensity, nonneg=True)
-    d = _check('duration', duration, positive=True)
-    if Iu > 0.5:
-        raise WindProfileError(f'turbulence intensity {Iu:g} is absurd (> 0.5); typical '
-                               'values are 0.05-0.2')
-    L = _check('length_scale', length_scale, positive=True)
-    sigma = Iu * U
-    n = np.linspace(1.0 / d, f_max, n_freq)
-    dn = n[1] - n[0]
-    S = 4 * sigma**2 * (L / U) / (1 + 70.8 * (n * L / U) ** 2) ** (5 / 6)
-    amp = np.sqrt(2 * S * dn)
-    phase = np.random.default_rng(seed).uniform(0, 2 * np.pi, n_freq)
-    t = np.arange(0.0, d + 1e-12, 1.0 / (10 * f_max))
-    u = U + (amp[None, :] * np.cos(2 * np.pi * n[None, :] * t[:, None] + phase)).sum(axis=1)
-    return Profile(t, np.maximum(u, 0.0), d,
-                   f'gusty {U:g} m/s, intensity {Iu:g}, seed {seed}')
+
+def _read_text(path: Path) -> str:
+    """The file's text; refuses what is not a regular UTF-8 file before blocking on it."""
+    try:
+        st = os.stat(path)
+    except OSError as exc:
+        raise WindProfileError(f'cannot read wind file {path}: {exc.strerror}') from None
+    if stat.S_ISDIR(st.st_mode):
+        raise WindProfileError(f'{path} is a directory: give a CSV file of time, speed rows')
+    if not stat.S_ISREG(st.st_mode):
+        raise WindProfileError(f'{path} is not a regular file (a FIFO, socket or device): '
+                               'give a CSV file of time, speed rows')
+    if st.st_size > MAX_CSV_BYTES:
+        raise WindProfileError(f'{path} is {st.st_size / 2**20:.0f} MiB: a wind CSV must be '
+                               f'under {MAX_CSV_BYTES // 2**20} MiB')
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise WindProfileError(f'cannot read wind file {path}: {exc.strerror}') from None
+    if b'\0' in data:
+        raise WindProfileError(f'{path} is a binary file (it holds NUL bytes): give a CSV '
+                               'file of time, speed rows')
+    try:
+        return data.decode('utf-8-sig')
+    except UnicodeDecodeError as exc:
+        line = data[: exc.start].count(b'\n') + 1
+        raise WindProfileError(f'{path}:{line}: not UTF-8 text (byte 0x{data[exc.start]:02x}):'
+                               ' give a CSV file of time, speed rows') from None
 
 
 def from_csv(path: str | Path) -> Profile:
-    """Two columns, time [s] and speed [m/s]; an optional header line; times increasing."""
+    """Two columns, time [s] and speed [m/s]; an optional header line; '#' comments; times
+    increasing, within +-MAX_TIME s; speeds in [0, MAX_SPEED] m/s."""
     path = Path(path)
-    try:
-        rows = list(csv.reader(path.read_text().splitlines()))
-    except OSError as exc:
-        raise WindProfileError(f'cannot read wind file {path}: {exc.strerror}') from None
+    if not str(path) or str(path) == '.':
+        raise WindProfileError('no wind file given: pass a CSV file of time, speed rows')
+    text = _read_text(path)
     t, u = [], []
-    for i, row in enumerate(rows, 1):
-        if not row or row[0].strip().startswith('#'):
+    try:
+        rows = list(enumerate(csv.reader(text.splitlines()), 1))
+    except csv.Error as exc:
+        raise WindProfileError(f'{path}: not a CSV file ({exc})') from None
+    header_allowed = True
+    for i, row in rows:
+        if not row or not ''.join(row).strip() or row[0].strip().startswith('#'):
             continue
-        if len(row) < 2:
-            raise WindProfileError(f'{path}:{i}: expected "time, speed", got {",".join(row)!r}')
+        first, header_allowed = header_allowed, False
+        if len(row) != 2:
+            raise WindProfileError(f'{path}:{i}: expected 2 columns "time, speed", got '
+                                   f'{len(row)}: {_shown(",".join(row))}')
         try:
             ti, ui = float(row[0]), float(row[1])
         except ValueError:
-            if i == 1:
+            if first:
                 continue  # header
-            raise WindProfileError(f'{path}:{i}: not numbers: {",".join(row)!r}') from None
-        if not (math.isfinite(ti) and math.isfinite(ui)) or ui < 0:
-            raise WindProfileError(f'{path}:{i}: time and speed must be finite, speed >= 0')
+            raise WindProfileError(f'{path}:{i}: not numbers: {_shown(",".join(row))}') from None
+        if not (math.isfinite(ti) and abs(ti) <= MAX_TIME):
+            raise WindProfileError(f'{path}:{i}: time must be finite and within '
+                                   f'+-{MAX_TIME:g} s, got {_shown(row[0].strip())}')
+        if not (math.isfinite(ui) and 0 <= ui <= MAX_SPEED):
+            raise WindProfileError(f'{path}:{i}: speed must be in [0, {MAX_SPEED:g}] m/s, got '
+                                   f'{_shown(row[1].strip())}')
         if t and ti <= t[-1]:
             raise WindProfileError(f'{path}:{i}: times must increase ({ti:g} after {t[-1]:g})')
         t.append(ti)
-        u.append(ui)
+        u.append(ui + 0.0)
     if not t:
         raise WindProfileError(f'{path}: no (time, speed) rows')
     t0 = t[0]
+    if t[-1] - t0 > MAX_TIME:
+        raise WindProfileError(f'{path}: the profile lasts {t[-1] - t0:g} s, more than '
+                               f'{MAX_TIME:g} s')
     return Profile(np.array(t) - t0, np.array(u), t[-1] - t0, f'csv {path.name}')
