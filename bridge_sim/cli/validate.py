@@ -3,8 +3,10 @@
 Two checks, both on the critical mode (antisymmetric 1 for the case study):
 
 1. Limit-cycle amplitudes (Fig. 5d). At winds across the paper's range u = 0.55 ... 0.90
-   (U = 26.9 ... 44.0 m/s; for another bridge the same span relative to u* and uc) the
-   FD model (N = 128 intervals by default, dt = 0.01) starts in the mode shape at rest,
+   (U = 26.9 ... 44.0 m/s; for another bridge the same span relative to u* and uc, kept
+   below the next mode's uc where single-mode theory stops, and below the fold of a
+   d3 < 0 < d5 section) the FD model (N = 128 intervals by default, dt following the
+   bridge: omega dt = 0.088, 0.01 for the case study) starts in the mode shape at rest,
    once above the MSM upper branch a+(u) (at 1.2 a+) and once below it (0.8 a+, or
    half-way between the unstable branch a- and a+ where that is higher), and runs until
    settled. The settled FD amplitude is printed beside a+(u) with the relative difference;
@@ -15,20 +17,24 @@ Two checks, both on the critical mode (antisymmetric 1 for the case study):
    above uc a small start grows to a+. Each FD history is compared with the MSM
    amplitude equation (eq. 27) integrated from the same start.
 
-Amplitude: the FD state is projected on the mode shape phi (q = x.phi / phi.phi, q' from
-v likewise); its envelope sqrt(q^2 + (q'/omega)^2) is a for a state a phi cos(omega t).
-Settled: the Hann-weighted mean of that envelope over a window of 10 periods changes by
+Amplitude: the FD state is projected on the mode shape phi (q = x.phi / phi.phi); the
+amplitude is the first-harmonic amplitude of q over the last period (the lock-in
+estimate of ``bridge_sim.physics.envelope``, the one definition used everywhere), which
+is the MSM's a and, unlike sqrt(q^2 + (q'/omega)^2), does not ripple with the cycle's
+third harmonic. Settled: the Hann-weighted mean of that amplitude over 10 periods changes by
 less than 1e-5 (relative) from one window to the next, twice in a row; decayed to rest:
 the window mean is below 1e-3 of the start. A run that does neither within 3000
 dimensionless time units (3.3 bridge hours) counts as unsettled (a failure).
 
 The exit code is 1 if any settled FD amplitude differs from the MSM a+ by more than
 0.5 %, if a run does not settle, or if a regime ends in the wrong state. With the
-default dt = 0.01 the FD amplitudes sit 0.01-0.02 % above a+ (the time step's share of
-that is about 0.004 %: the amplitude converges at about fourth order in dt, since the
-aerodynamic force is averaged over each step's ends; what remains is the FD grid's and
-the first-order MSM's).
-Exit code 2: a bad option or bridge file (the message names it).
+default dt the FD amplitudes sit 0.01-0.07 % above a+ (the time step's share of that is
+at most (omega dt)^4 = 6e-5: the amplitude converges at about fourth order in dt, since
+the aerodynamic force is averaged over each step's ends; what remains is the FD grid's
+and the first-order MSM's). A --dt whose expected error (omega dt)^4 exceeds 0.1 % is
+warned about; past omega dt = 0.5 it is refused (``bridge_sim.physics.accuracy``).
+Exit code 2: a bad option or bridge file (the message names it), or a bridge whose
+critical mode has no stable cycle to validate.
 
 With --out DIR it writes fd_vs_msm.csv (the amplitude table), regimes.csv (one row per
 regime run), regime_histories.csv (their time histories, SI) and two PNG plots:
@@ -40,12 +46,14 @@ Examples:
   bridge-sim validate --out results/        also write the CSV tables and plots
   bridge-sim validate --quick               3 winds, one start each (~2 s)
   bridge-sim validate --n-intervals 256     a finer FD grid
+  bridge-sim validate --quick --config bridge_sim/config/stiff_deck.yaml
 """
 from __future__ import annotations
 
 import argparse
 import csv
 import math
+import os
 import sys
 import time
 from dataclasses import dataclass, field
@@ -104,8 +112,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='write the CSV tables and PNG plots into DIR (created if needed)')
     parser.add_argument('--n-intervals', metavar='N', type=_positive_int, default=128,
                         help='FD subintervals along the span (default 128, as the paper)')
-    parser.add_argument('--dt', metavar='DT', type=_time_step, default=0.01,
-                        help='FD time step, dimensionless (1/Omega units; default 0.01)')
+    parser.add_argument('--dt', metavar='DT', type=_time_step, default=None,
+                        help='FD time step, dimensionless (1/Omega units); default: '
+                        'omega dt = 0.088 for the critical mode (0.01 for the case study)')
     parser.add_argument('--quick', action='store_true',
                         help=f'{QUICK_WINDS} winds, one start each (for tests)')
 
@@ -157,6 +166,7 @@ class Point:
 
 def settle(sim, crit, u: float, a0: float, name: str = '', record: bool = False) -> Run:
     """Run ``sim`` from ``a0`` times the mode shape at wind u until settled (module doc)."""
+    from bridge_sim.physics.envelope import LockInEnvelope
     from bridge_sim.physics.fd import IntegrationError
     from bridge_sim.physics.msm import AmplitudeIntegrator
 
@@ -171,6 +181,7 @@ def settle(sim, crit, u: float, a0: float, name: str = '', record: bool = False)
     phi = mode.on_grid(sim.n_intervals)[1:-1]
     norm = phi @ phi
     omega = mode.omega
+    lock = LockInEnvelope(omega, stride * dt)
     max_windows = math.ceil(MAX_TIME / (n_win * stride * dt))
 
     sim.set_mode(mode, a0)
@@ -188,7 +199,7 @@ def settle(sim, crit, u: float, a0: float, name: str = '', record: bool = False)
             for i in range(n_win):
                 sim.advance(stride)
                 q = (sim.x @ phi) / norm
-                env[i] = math.hypot(q, (sim.v @ phi) / (norm * omega))
+                env[i] = lock.update(q, (sim.v @ phi) / norm)
                 if record:
                     ts.append(sim.t)
                     qs.append(q)
@@ -220,17 +231,46 @@ def settle(sim, crit, u: float, a0: float, name: str = '', record: bool = False)
 
 
 # --- the plan --------------------------------------------------------------------------------
-def sweep_winds(params, crit, quick: bool) -> np.ndarray:
-    """Winds of the amplitude table (dimensionless)."""
-    from bridge_sim.physics.params import BridgeParams
+def wind_range(params, crit) -> tuple[float, float]:
+    """(lo, hi) of the amplitude table's winds (dimensionless); ValidationError if the
+    critical mode has no stable cycle anywhere."""
+    from bridge_sim.physics.msm import analyse_modes
 
-    if params == BridgeParams():
-        lo, hi = PAPER_WINDS
-    elif crit.subcritical:
+    if getattr(params, 'is_dimensionless', False) is False and params == _case_study():
+        return PAPER_WINDS
+    others = sorted(a.uc for a in analyse_modes(params, 4) if a is not crit)
+    next_uc = next((u for u in others if u > crit.uc), math.inf)
+    kind = crit.kind
+    if kind == 'unbounded':
+        raise ValidationError(
+            f'the MSM predicts no stable limit cycle of the {crit.mode.label} mode '
+            f'(d3 = {crit.d3:.4g}, d5 = {crit.d5:.4g} >= 0: the amplitude equation does not '
+            'saturate); there is no amplitude to validate'
+        )
+    if kind == 'subcritical':
         span = crit.uc - crit.u_star
         lo, hi = crit.u_star + REL_WINDS[0] * span, crit.uc + REL_WINDS[1] * span
     else:
         lo, hi = 1.05 * crit.uc, 1.3 * crit.uc
+    # single-mode theory: stay below half-way to the next mode's uc
+    hi = min(hi, crit.uc + 0.5 * (next_uc - crit.uc))
+    fold = crit.fold_u
+    if math.isfinite(fold):  # d3 < 0 < d5: the stable cycle ends at the fold
+        hi = min(hi, crit.uc + 0.8 * (fold - crit.uc))
+    if kind != 'subcritical':
+        lo = min(lo, crit.uc + 0.25 * (hi - crit.uc))
+    return lo, hi
+
+
+def _case_study():
+    from bridge_sim.physics.params import BridgeParams
+
+    return BridgeParams()
+
+
+def sweep_winds(params, crit, quick: bool) -> np.ndarray:
+    """Winds of the amplitude table (dimensionless)."""
+    lo, hi = wind_range(params, crit)
     return np.linspace(lo, hi, QUICK_WINDS if quick else N_WINDS)
 
 
@@ -247,13 +287,16 @@ def sweep_starts(crit, u: float, quick: bool) -> list[tuple[str, float]]:
     return starts
 
 
-def regime_plan(crit) -> list[tuple[str, str, float, float, str]]:
-    """(key, description, u, a0, expected outcome) for Fig. 5a-c."""
+def regime_plan(crit, winds=None) -> list[tuple[str, str, float, float, str]]:
+    """(key, description, u, a0, expected outcome) for Fig. 5a-c; ``winds``: the
+    amplitude table's winds (the soft case's galloping run uses their middle one)."""
     uc, us = crit.uc, crit.u_star
     span = uc - us
+    u_soft = float(np.median(winds)) if winds is not None else 1.15 * uc
     # "large": above any cycle at that wind, the size of the jump at uc (or of the cycle
-    # at 1.3 uc when the bifurcation is soft)
-    a_big = START_ABOVE * crit.steady_amplitude((1.001 if crit.subcritical else 1.3) * uc)
+    # in the middle of the table when the bifurcation is soft), inside the basin
+    a_big = START_ABOVE * crit.steady_amplitude(1.001 * uc if crit.subcritical else u_soft)
+    a_big = min(a_big, 0.8 * crit.basin((0.85 * us) if crit.subcritical else 0.85 * uc))
     if crit.subcritical:
         plan = [('a', 'u < u*: large start', 0.85 * us, a_big, 'rest')]
     else:
@@ -265,10 +308,30 @@ def regime_plan(crit) -> list[tuple[str, str, float, float, str]]:
         plan.append(('b-large', 'u* < u < uc: start between a- and a+', ub,
                      am + 0.3 * (ap - am), 'cycle'))
         uc_run = uc + 0.6 * span
+        if winds is not None:
+            uc_run = min(uc_run, float(np.max(winds)))
     else:
-        uc_run = 1.15 * uc
+        uc_run = u_soft
     plan.append(('c', 'u > uc: small start', uc_run, 0.05 * crit.a_plus(uc_run), 'cycle'))
     return plan
+
+
+def _check_out_dir(out) -> Path | None:
+    """--out DIR, checked before any work: a directory, or creatable as one."""
+    if not out:
+        return None
+    path = Path(out)
+    if path.exists() and not path.is_dir():
+        raise ValidationError(f'--out {out}: exists and is not a directory; give a directory '
+                              '(created if needed)')
+    if not path.exists():
+        parent = next((p for p in path.parents if p.exists()), Path('.'))
+        if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+            raise ValidationError(f'--out {out}: cannot create it ({parent} is not a writable '
+                                  'directory)')
+    elif not os.access(path, os.W_OK | os.X_OK):
+        raise ValidationError(f'--out {out}: the directory is not writable')
+    return path
 
 
 # --- reporting ---------------------------------------------------------------------------------
@@ -281,21 +344,17 @@ def _rel(fd, msm):
 
 
 def main(args) -> int:
+    from bridge_sim.physics import accuracy
     from bridge_sim.physics.fd import FDSimulation
     from bridge_sim.physics.msm import critical_mode
     from bridge_sim.physics.params import load_params
 
     t_start = time.perf_counter()
+    out_dir = _check_out_dir(args.out)
     params = load_params(args.config)
     crit = critical_mode(params)
     if not math.isfinite(crit.uc):
         raise ValidationError(f'b1 = {params.b1:g} >= 0: no mode gallops, nothing to validate')
-    sim = FDSimulation(params, n_intervals=args.n_intervals, dt=args.dt)
-    # the full run repeats the first start of each wind at dt/2 to separate the time
-    # step's error from the MSM's (Richardson extrapolation to dt -> 0)
-    sim_half = None if args.quick else FDSimulation(params, n_intervals=args.n_intervals,
-                                                    dt=args.dt / 2)
-    l, Om = params.span, params.Omega
     winds = sweep_winds(params, crit, args.quick)
     for u in winds:
         if not crit.steady_amplitude(u) > 0:
@@ -304,14 +363,34 @@ def main(args) -> int:
                 f'u = {u:.4f} (d3 = {crit.d3:.4g}, d5 = {crit.d5:.4g}: the amplitude equation '
                 'does not saturate); there is no amplitude to validate'
             )
+    if args.dt is None:
+        dt = accuracy.recommended_time_step(params)
+    else:
+        dt = args.dt
+        try:
+            warning = accuracy.check_time_step(params, dt)
+        except ValueError as exc:
+            raise ValidationError(f'--dt: {exc}') from None
+        if warning:
+            _progress(f'validate: warning: --dt: {warning}')
+    sim = FDSimulation(params, n_intervals=args.n_intervals, dt=dt)
+    # the full run repeats the first start of each wind at dt/2 to separate the time
+    # step's error from the MSM's (Richardson extrapolation to dt -> 0)
+    sim_half = None if args.quick else FDSimulation(params, n_intervals=args.n_intervals,
+                                                    dt=dt / 2)
+    l, Om = params.span, params.Omega
     plan = [(u, label, a0, i == 0 and sim_half is not None) for u in winds
             for i, (label, a0) in enumerate(sweep_starts(crit, u, args.quick))]
-    regimes = regime_plan(crit)
+    regimes = regime_plan(crit, winds)
     total = len(plan) + len(regimes)
 
-    _progress(f'validate: {crit.mode.label} mode, u* = {crit.u_star:.4f} '
-              f'({crit.U_star:.2f} m/s), uc = {crit.uc:.4f} ({crit.Uc:.2f} m/s); FD N = '
-              f'{sim.n_intervals}, dt = {sim.dt:g}, backend {sim.backend}; {total} runs')
+    star = (f'u* = {crit.u_star:.4f} ({crit.U_star:.2f} m/s)' if crit.subcritical
+            else f'{crit.kind}, no u*')
+    _progress(f'validate: {crit.mode.label} mode, {star}, uc = {crit.uc:.4f} '
+              f'({crit.Uc:.2f} m/s); FD N = {sim.n_intervals}, dt = {sim.dt:g} '
+              f'(omega dt = {crit.omega * sim.dt:.3f}, expected error <= '
+              f'{100 * accuracy.step_accuracy(params, sim.dt):.2g} %), backend '
+              f'{sim.backend}; {total} runs')
     t0 = time.perf_counter()
     sim.set_mode(crit.mode, 1e-3)
     sim.advance(2)  # compile (or load) the numba kernel before timing anything
@@ -362,8 +441,8 @@ def main(args) -> int:
     print(format_sweep(params, crit, sim, rows))
     print()
     print(format_regimes(params, crit, reg_runs))
-    if args.out:
-        written = write_outputs(Path(args.out), params, crit, sim, rows, reg_runs)
+    if out_dir is not None:
+        written = write_outputs(out_dir, params, crit, sim, rows, reg_runs)
         print()
         print('wrote ' + ', '.join(str(p) for p in written))
     print()

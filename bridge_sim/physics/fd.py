@@ -33,6 +33,7 @@ import numpy as np
 from scipy.linalg import solveh_banded
 
 from bridge_sim.errors import BridgeSimError
+from bridge_sim.physics.envelope import modal_amplitudes
 from bridge_sim.physics.modes import Mode
 from bridge_sim.physics.params import BridgeParams, aerodynamic_wind
 
@@ -542,15 +543,7 @@ class FDSimulation:
         return modal_amplitude(self.x, self.v, mode, self.n_intervals)
 
 
-def modal_amplitude(x, v, mode: Mode, n_intervals: int, phi=None) -> float:
-    """Envelope of the projection of an FD state (interior nodes) on ``mode``.
-
-    q = sum(x phi) / sum(phi^2) (trapezoid rule, ends are 0), likewise q' from v; the
-    envelope sqrt(q^2 + (q'/omega)^2) equals the MSM amplitude a for a state a phi cos.
-    """
-    if phi is None:
-        phi = mode.on_grid(n_intervals)[1:-1]
-    norm = phi @ phi
-    q = (x @ phi) / norm
-    qd = (v @ phi) / norm
-    return math.hypot(q, qd / mode.omega)
+def modal_amplitude(x, v, mode: Mode, n_intervals: int) -> float:
+    """Instantaneous envelope sqrt(q^2 + (q'/omega)^2) of an FD state on ``mode`` [span];
+    one mode of ``envelope.modal_amplitudes`` (the one implementation of the projection)."""
+    return float(modal_amplitudes(x, v, [mode], n_intervals)[0])
