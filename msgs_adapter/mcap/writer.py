@@ -109,6 +109,7 @@ class BagWriter:
         self._dirty = False
         self._closed = False
         self.error: BagWriteError | None = None
+        self._raised = False
         self._sync_fd = -1
         # The .mcap name appears only once it holds the header and the bridge_sim record
         # (written under a temporary name, then linked): a recorder killed at once leaves
@@ -169,6 +170,8 @@ class BagWriter:
             self._check_open()
             if self.error is None:
                 self._guard(self._add_topic_locked, topic, type_name, qos_yaml, schema)
+            else:
+                self._raise_once()
 
     def _add_topic_locked(self, topic: str, type_name: str, qos_text: str | None,
                           schema: bytes | None = None) -> _Topic:
@@ -214,6 +217,7 @@ class BagWriter:
         with self._lock:
             self._check_open()
             if self.error is not None:
+                self._raise_once()
                 return
             t = self._topics.get(topic)
             if t is None or t.type_name != type_name:
@@ -234,6 +238,12 @@ class BagWriter:
             return fn(*args, **kw)
         except OSError as exc:
             self._fail(exc)
+            self._raise_once()
+
+    def _raise_once(self) -> None:
+        """Raise ``error`` to the first caller after the failure; later calls return."""
+        if not self._raised:
+            self._raised = True
             raise self.error from None
 
     def _fail(self, exc: OSError) -> None:
