@@ -11,6 +11,7 @@ import os
 import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -187,3 +188,22 @@ def write_bag(path: Path, msgs) -> Path:
         for m in msgs:
             bag.write(m.topic, m.type_name, m.data, m.log_time_ns, m.publish_time_ns)
     return path
+
+
+def gone(pid: int) -> bool:
+    """True if ``pid`` no longer runs (absent, or a zombie waiting for its reaper)."""
+    try:
+        state = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0]
+    except (FileNotFoundError, ProcessLookupError):
+        return True
+    return state in ('Z', 'X')
+
+
+def wait_until(pred, timeout: float) -> bool:
+    """Poll ``pred`` until true or ``timeout`` s pass (a deadline, not a measurement)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if pred():
+            return True
+        time.sleep(0.05)
+    return bool(pred())
