@@ -14,6 +14,8 @@ Examples:
   bridge-sim analyze                      the case study of Di Nino & Luongo (2020)
   bridge-sim analyze --config my.yaml     another bridge (YAML, SI units, see
                                           bridge_sim/config/case_study.yaml)
+  bridge-sim analyze --config bridge_sim/config/paper_dimensionless.yaml
+                                          the paper's printed dimensionless groups
   bridge-sim analyze --json | jq .critical.Uc_m_per_s
 
 --json prints one JSON object instead of the tables. Its keys are stable:
@@ -28,20 +30,30 @@ Examples:
                   damping_ratio (fraction, 0.015 = 1.5 %), uc, Uc_m_per_s, u_star,
                   U_star_m_per_s, subcritical, d0, d1, d3, d5 (normal-form coefficients)
   critical        the first mode to gallop: label, kind, n, uc, Uc_m_per_s, u_star,
-                  U_star_m_per_s, bifurcation ('subcritical': hard, with hysteresis
-                  between u* and uc, as the case study; 'supercritical': soft;
-                  'unbounded': no stable cycle past uc), u_past_uc (= 1.001 uc),
-                  a_plus_past_uc (stable cycle there, span fraction; null if none),
-                  a_plus_past_uc_m [m]
+                  U_star_m_per_s (null unless subcritical), bifurcation ('subcritical':
+                  hard, with hysteresis between u* and uc, as the case study;
+                  'supercritical': soft, no u*; 'supercritical with fold': soft, the
+                  cycle ends at fold_u > uc and every basin is bounded by an unstable
+                  cycle; 'unbounded': no stable cycle past uc), fold_u, fold_U_m_per_s
+                  (null if none), u_past_uc (= 1.001 uc), a_plus_past_uc (stable cycle
+                  there, span fraction; null if none), a_plus_past_uc_m [m],
+                  internal_resonance (list of {label, ratio}: modes of the same symmetry
+                  within 5 % of 3 omega_c, which the cubic force of the cycle drives)
   single_mode_limit
                   next_label, next_critical_speed_m_per_s, next_uc: past this wind a
-                  second mode gallops too and one-mode theory no longer applies
+                  second mode gallops too and one-mode theory no longer applies (a
+                  heuristic with a known error of a few percent, see msm's docstring)
+  time_step       recommended (dimensionless and s, omega dt = 0.088), max (omega dt =
+                  0.5), omega_ref, expected_error_at_recommended (bridge_sim.physics.accuracy)
   quasi_steady    U_m_per_s (= Uc), structural_frequency_hz, shedding_frequency_hz,
                   ratio, min_ratio, valid
   calibration     Appendix A fit (targets xi_beam, xi_cable; eta_b, ce_b, eta_c, ce_c
                   dimensionless and *_si in SI; bridge_ratios), or {"error": message}
-  paper           case study only, else null: list of {key, quantity, ours, paper,
-                  rel_diff} with rel_diff = (ours - paper) / |paper|
+  paper           case study (or the paper's printed groups,
+                  config/paper_dimensionless.yaml), else null: list of {key, quantity,
+                  ours, paper, rel_diff} with rel_diff = (ours - paper) / |paper|
+  ce_variants     paper's groups only: Table 1's uc / Uc with the printed ce = 0.223 and
+                  with the ce = 0.2263 implied by the paper's dimensional inputs
 Non-finite numbers (e.g. uc of a mode that cannot gallop) are written as null.
 """
 from __future__ import annotations
@@ -132,12 +144,35 @@ def _mode_record(a) -> dict:
 
 
 def bifurcation_kind(a) -> str:
-    """'subcritical' (d3 > 0 > d5: turning point u* < uc, hysteresis), 'supercritical'
-    (d3 < 0: a small stable cycle grows from zero past uc) or 'unbounded' (d3, d5 >= 0:
-    the amplitude equation does not saturate)."""
-    if a.subcritical:
-        return 'subcritical'
-    return 'supercritical' if a.d3 < 0 else 'unbounded'
+    """``ModalMSM.kind``: 'subcritical', 'supercritical', 'supercritical with fold' or
+    'unbounded' (see bridge_sim.physics.msm)."""
+    return a.kind
+
+
+# the paper's printed ce and the one its dimensional inputs give (Sec. 6, Appendix A)
+PAPER_CE_PRINTED = 0.223
+PAPER_CE_FROM_INPUTS = 0.2263
+RESONANCE_BAND = 0.05
+
+
+def internal_resonances(params, crit, everything) -> list[dict]:
+    """Modes of the critical mode's symmetry with omega within 5 % of 3 omega_c: the
+    cubic aerodynamic force of the cycle (phi^3, third harmonic) drives them near
+    resonance and the single-mode MSM misses it (on string-like spans A3 = 3 A1)."""
+    import numpy as np
+
+    from bridge_sim.physics.modes import _GL_W, _GL_X
+
+    out = []
+    pc3 = crit.mode.shape(_GL_X) ** 3
+    for a in everything:
+        if a.mode.kind != crit.mode.kind or a is crit:
+            continue
+        ratio = a.omega / (3 * crit.omega)
+        if abs(ratio - 1) < RESONANCE_BAND and abs(float(np.dot(_GL_W, pc3 * a.mode.shape(
+                _GL_X)))) > 1e-3:
+            out.append({'label': a.mode.label, 'ratio': ratio})
+    return out
 
 
 def _calibration(params) -> dict:
@@ -152,6 +187,7 @@ def _calibration(params) -> dict:
     except BridgeSimError as exc:
         return {'error': str(exc)}
     p = fit.params
+    si = not getattr(p, 'is_dimensionless', False)
     return {
         'xi_beam': list(CALIBRATION_TARGETS['xi_beam']),
         'xi_cable': list(CALIBRATION_TARGETS['xi_cable']),
@@ -159,20 +195,59 @@ def _calibration(params) -> dict:
         'ce_b': fit.ce_b,
         'eta_c': fit.eta_c,
         'ce_c': fit.ce_c,
-        'eta_b_si': p.eta_b,
-        'ce_b_si': p.ce_b,
-        'eta_c_si': p.eta_c,
-        'ce_c_si': p.ce_c,
+        'eta_b_si': p.eta_b if si else math.nan,
+        'ce_b_si': p.ce_b if si else math.nan,
+        'eta_c_si': p.eta_c if si else math.nan,
+        'ce_c_si': p.ce_c if si else math.nan,
         'bridge_ratios': list(fit.bridge_ratios),
     }
 
 
 def analyse(params, k: int = 2) -> dict:
     """Everything ``analyze`` reports, as plain Python numbers (see the module doc)."""
+
+    count = max(k, 4)  # enough modes to find the first two to gallop
+    try:
+        return _analyse(params, k, count)
+    except (ArithmeticError, ValueError) as exc:
+        if isinstance(exc, BridgeSimError):
+            raise
+        raise AnalyzeError(f'{params.source}: the analysis failed numerically for this bridge '
+                           f'({type(exc).__name__}: {str(exc)[:120]}); check its inputs'
+                           ) from None
+
+
+def _is_paper_groups(params) -> bool:
+    if not getattr(params, 'is_dimensionless', False):
+        return False
+    g = params.dimensionless()
+    return all(math.isclose(g[key], value, rel_tol=1e-9) for key, _, value in PAPER_GROUPS
+               if key != 'ce') and (math.isclose(g['ce'], PAPER_CE_PRINTED, rel_tol=1e-9)
+                                    or math.isclose(g['ce'], PAPER_CE_FROM_INPUTS,
+                                                    rel_tol=1e-9))
+
+
+def _ce_variants(params) -> list[dict]:
+    from bridge_sim.physics.msm import analyse_modes
+
+    rows = []
+    for ce, why in ((PAPER_CE_PRINTED, 'printed in the paper'),
+                    (PAPER_CE_FROM_INPUTS, "from the paper's dimensional inputs")):
+        p = params.replace(ce_nd=ce)
+        recs = {a.mode.label: a for a in analyse_modes(p, 1)}
+        rows.append({'ce': ce, 'why': why, **{
+            f'{lab.replace(" ", "_")}.{key}': getattr(recs[lab], attr)
+            for lab in ('antisymmetric 1', 'symmetric 1')
+            for key, attr in (('uc', 'uc'), ('Uc_m_per_s', 'Uc'),
+                              ('damping_ratio', 'damping_ratio'))}})
+    return rows
+
+
+def _analyse(params, k: int, count: int) -> dict:
+    from bridge_sim.physics import accuracy
     from bridge_sim.physics.msm import analyse_modes, next_critical_speed
     from bridge_sim.physics.params import BridgeParams
 
-    count = max(k, 4)  # enough modes to find the first two to gallop
     everything = analyse_modes(params, count)
     shown = [a for a in everything if a.mode.n <= k]
     by_uc = sorted(everything, key=lambda a: a.uc)
@@ -189,13 +264,16 @@ def analyse(params, k: int = 2) -> dict:
     qs = crit.quasi_steady(crit.Uc)
     from bridge_sim.physics.msm import QUASI_STEADY_MIN_RATIO
 
-    is_case = params == BridgeParams()
+    is_paper_groups = _is_paper_groups(params)
+    is_case = (not params.is_dimensionless and params == BridgeParams()) or is_paper_groups
     cal = _calibration(params)
+    dt_rec = accuracy.recommended_time_step(params)
     out = {
         'schema': SCHEMA,
         'source': params.source,
         'is_case_study': is_case,
-        'inputs': {name: getattr(params, name) for name in BridgeParams.field_units()},
+        'is_dimensionless': bool(params.is_dimensionless),
+        'inputs': params.inputs(),
         'derived': params.derived(),
         'dimensionless': params.dimensionless(),
         'modes': [_mode_record(a) for a in shown],
@@ -208,6 +286,9 @@ def analyse(params, k: int = 2) -> dict:
             'u_star': crit.u_star,
             'U_star_m_per_s': crit.U_star,
             'bifurcation': bifurcation_kind(crit),
+            'fold_u': crit.fold_u,
+            'fold_U_m_per_s': crit.fold_U,
+            'internal_resonance': internal_resonances(params, crit, everything),
             'u_past_uc': u_past,
             'a_plus_past_uc': a_past,
             'a_plus_past_uc_m': a_past * params.span,
@@ -218,8 +299,17 @@ def analyse(params, k: int = 2) -> dict:
             'next_critical_speed_m_per_s': next_U,
         },
         'quasi_steady': {'U_m_per_s': crit.Uc, **qs, 'min_ratio': QUASI_STEADY_MIN_RATIO},
+        'time_step': {
+            'omega_ref': accuracy.reference_omega(params),
+            'recommended': dt_rec,
+            'recommended_s': dt_rec / params.Omega,
+            'expected_error_at_recommended': accuracy.step_accuracy(params, dt_rec),
+            'max': accuracy.max_time_step(params),
+            'max_s': accuracy.max_time_step(params) / params.Omega,
+        },
         'calibration': cal,
         'paper': _paper_rows(params, shown, a_past, qs, cal) if is_case else None,
+        'ce_variants': _ce_variants(params) if is_paper_groups else None,
     }
     return out
 
@@ -279,9 +369,14 @@ def format_report(r: dict) -> str:
     paper = {row['key']: row['paper'] for row in (r['paper'] or [])}
     d = r['derived']
     add(f'Bridge: {r["source"]}')
-    add(f'  span {r["inputs"]["span"]:g} m, T0 = {d["T0_N"]:.6g} N, '
-        f'Omega = sqrt(T0/m)/l = {d["Omega_rad_per_s"]:.6f} rad/s, '
-        f'velocity scale Omega l = {d["velocity_scale_m_per_s"]:.4f} m/s')
+    if r['is_dimensionless']:
+        add(f'  given by its dimensionless groups; span {r["inputs"]["span"]:g} m, Omega = '
+            f'{d["Omega_rad_per_s"]:.6f} rad/s (given), velocity scale Omega l = '
+            f'{d["velocity_scale_m_per_s"]:.4f} m/s')
+    else:
+        add(f'  span {r["inputs"]["span"]:g} m, T0 = {d["T0_N"]:.6g} N, '
+            f'Omega = sqrt(T0/m)/l = {d["Omega_rad_per_s"]:.6f} rad/s, '
+            f'velocity scale Omega l = {d["velocity_scale_m_per_s"]:.4f} m/s')
     add('')
     add('Dimensionless groups (eqs. 6-8)' + ('          ours         paper     diff'
                                               if paper else ''))
@@ -319,6 +414,15 @@ def format_report(r: dict) -> str:
             '(8.77 * 0.2508 = 2.20);')
         add('        its ce = 0.223 is the sum of rounded Appendix values (inputs give '
             '0.226), which moves uc.')
+    if r.get('ce_variants'):
+        add('')
+        add("  The paper's printed ce against the one its inputs give (Table 1: A1 uc 0.70, "
+            'Uc 34.13 m/s; S1 uc 1.05, Uc 51.3 m/s):')
+        for v in r['ce_variants']:
+            add(f'    ce = {v["ce"]:<7g}({v["why"]}): A1 uc {v["antisymmetric_1.uc"]:.4f}, Uc '
+                f'{v["antisymmetric_1.Uc_m_per_s"]:.2f} m/s; S1 uc {v["symmetric_1.uc"]:.4f}, '
+                f'Uc {v["symmetric_1.Uc_m_per_s"]:.2f} m/s')
+        add('    Table 1 follows from ce = 0.2263: the printed 0.223 is the inconsistency.')
     add('')
     c = r['critical']
     add(f'Critical mode: {c["label"]}, gallops at Uc = {c["Uc_m_per_s"]:.2f} m/s '
@@ -331,12 +435,25 @@ def format_report(r: dict) -> str:
         add('  U > Uc: galloping (subcritical Hopf, hard loss of stability: a jump to the a+ '
             'cycle)')
     elif c['bifurcation'] == 'supercritical':
-        add('  U < Uc: rest; U > Uc: galloping (supercritical Hopf, soft: the cycle grows '
-            'from zero)')
+        add('  supercritical Hopf (d3 < 0): no turning point u*; U < Uc: rest; U > Uc: '
+            'galloping, soft:')
+        add('  the cycle grows from zero')
+    elif c['bifurcation'] == 'supercritical with fold':
+        add('  supercritical Hopf with a fold (d3 < 0 < d5): no turning point u*; U < Uc: '
+            'rest, stable only')
+        add('  inside an unstable cycle (a larger start runs away); U > Uc: a small stable '
+            'cycle, also')
+        if math.isfinite(c['fold_u']):
+            add(f'  bounded by an unstable one; they meet at the fold U = '
+                f'{c["fold_U_m_per_s"]:.2f} m/s (u = {c["fold_u"]:.4f}), past')
+            add('  which no cycle is left: unbounded growth within this model')
+        else:
+            add('  bounded by an unstable one (no fold: d3^2 > 4 d5 d1)')
     else:
-        add('  U < Uc: rest; U > Uc: NO stable limit cycle (d3, d5 >= 0: the amplitude '
-            'equation does not')
-        add('  saturate, the motion grows without bound within this model)')
+        add('  U < Uc: rest (stable only inside an unstable cycle); U > Uc: NO stable limit '
+            'cycle (d3, d5 >= 0:')
+        add('  the amplitude equation does not saturate, the motion grows without bound '
+            'within this model)')
     if math.isfinite(c['a_plus_past_uc']):
         add(f'  a+ just past uc (u = {c["u_past_uc"]:.4f}): {c["a_plus_past_uc"]:.5f} span '
             f'= {c["a_plus_past_uc_m"]:.3f} m' + ('  (paper: about 1 % of the span, ~2 m)'
@@ -345,6 +462,20 @@ def format_report(r: dict) -> str:
     add(f'  single-mode theory holds up to the next critical speed, '
         f'{s["next_critical_speed_m_per_s"]:.2f} m/s')
     add(f'  ({s["next_label"]}, u = {s["next_uc"]:.4f}): past it a second mode gallops too')
+    add('  (a heuristic: on the case study the S1 cycle is already two-mode at u = 1.08 < '
+        'uc(S2) = 1.109,')
+    add("  the A1 cycle still single-mode at u = 1.2 > uc(S1); the cycle's own Floquet "
+        'stability decides)')
+    for res in c['internal_resonance']:
+        add(f'  WARNING: 3:1 internal resonance: {res["label"]} has omega = '
+            f'{res["ratio"]:.4f} x 3 omega_c; the cubic force')
+        add('  of the cycle drives it and the single-mode amplitude is off by percent '
+            '(string-like spans: A3 = 3 A1)')
+    t = r['time_step']
+    add(f'  FD time step: recommended {t["recommended"]:g} ({t["recommended_s"]:.4g} s, '
+        f'omega dt = 0.088 on omega {t["omega_ref"]:.3f}: amplitude error <= '
+        f'{100 * t["expected_error_at_recommended"]:.1g} %), at most {t["max"]:.3g} '
+        f'({t["max_s"]:.3g} s)')
     add('')
     q = r['quasi_steady']
     verdict = 'satisfied' if q['valid'] else 'NOT satisfied'
@@ -365,8 +496,12 @@ def format_report(r: dict) -> str:
         add('  dimensionless = SI:')
         units = {'eta_b': 's', 'ce_b': 'N s/m^2', 'eta_c': 's', 'ce_c': 'N s/m^2'}
         for key, unit in units.items():
-            line = (f'  {key:<6}{cal[key]:>11.5g} = {cal[key + "_si"]:.5g} {unit} '
-                    f'(input {r["inputs"][key]:g})')
+            given = r['inputs'].get(key)
+            line = f'  {key:<6}{cal[key]:>11.5g}'
+            if math.isfinite(cal[key + '_si']):
+                line += f' = {cal[key + "_si"]:.5g} {unit}'
+            if given is not None:
+                line += f' (input {given:g})'
             if key in PAPER_CALIBRATION and paper:
                 ref = PAPER_CALIBRATION[key]
                 line += f'  paper {ref:g} ({_pct(cal[key], ref)})'
@@ -383,7 +518,10 @@ def format_report(r: dict) -> str:
 def main(args) -> int:
     from bridge_sim.physics.params import load_params
 
-    params = load_params(args.config)
+    try:
+        params = load_params(args.config)
+    except RecursionError:
+        raise AnalyzeError(f'{args.config}: nested too deeply to be a bridge file') from None
     report = analyse(params, args.modes)
     if args.json:
         text = json.dumps(_finite_or_none(report), indent=2, allow_nan=False)

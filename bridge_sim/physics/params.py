@@ -198,7 +198,7 @@ class BridgeParams:
         ratio = self.sag / self.span
         if ratio > SAG_RATIO_MAX:
             raise ParameterError(
-                f'sag [m] = {self.sag:g} gives sag/span = {ratio:.3f}, beyond the range of '
+                f'sag [m] = {self.sag:g} gives sag/span = {ratio:.3g}, beyond the range of '
                 f"Irvine's shallow-cable theory (sag/span <= 1/8)"
             )
         self._check_groups()
