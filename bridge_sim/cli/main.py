@@ -26,6 +26,7 @@ COMMANDS = {
     'view': ('view', 'turn a recording into the Rerun view (.rrd)'),
     'demo': ('demo', 'the hysteresis demo: rising and falling wind, end to end'),
     'continue': ('continuation', 'limit cycles of the FD model by continuation (Hopf, fold)'),
+    'spectrum': ('spectrum', 'modal peaks and damping of a recorded accelerometer'),
 }
 
 EPILOG = """\
