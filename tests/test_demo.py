@@ -1,5 +1,6 @@
 """The main job: `bridge-sim demo` in its short form, as a user runs it."""
 import json
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -12,10 +13,12 @@ pytestmark = pytest.mark.ros
 def test_demo_quick_hysteresis_loop(tmp_path, subprocess_env):
     exe = Path(sys.prefix) / 'bin' / 'bridge-sim'
     report = tmp_path / 'report.json'
+    report.write_text('an older report')  # replaced only because of --force (issue 12.9)
     out = subprocess.run([str(exe), 'demo', '--quick', '--out', str(tmp_path / 'rec'),
-                          '--report', str(report)], env=subprocess_env, capture_output=True,
-                         text=True, timeout=240)
+                          '--report', str(report), '--force'], env=subprocess_env,
+                         capture_output=True, text=True, timeout=240)
     assert out.returncode == 0, out.stdout + out.stderr
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith('.')] == []  # no temp
     assert 'jump up' in out.stdout and 'jump down' in out.stdout
     r = json.loads(report.read_text())
     up, mup = r['fd_jump_up_m_per_s'], r['msm_jump_up_m_per_s']
@@ -69,3 +72,89 @@ def test_curated_sample_recording_opens():
                 if c.topic == '/deck/modal_amplitude']
     # it shows the loop: from rest-ish to galloping (~3 m) and back
     assert max(amps) > 2.5 and amps[-1] < 0.5 and min(amps) < 1e-3
+
+
+EXE = str(Path(sys.prefix) / 'bin' / 'bridge-sim')
+
+
+def _bag_is_finalised(bag: Path) -> int:
+    """Messages in ``bag``, read by two independent readers; fails if not finalised."""
+    from mcap.reader import make_reader
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    (mcap_file,) = bag.glob('*.mcap')
+    with open(mcap_file, 'rb') as f:
+        summary = make_reader(f).get_summary()  # None when there is no summary/footer
+    assert summary is not None and summary.statistics is not None, f'{bag} NOT FINALISED'
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        n = sum(1 for _ in reader.messages())
+    assert n == summary.statistics.message_count
+    return n
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_demo_stops_alike_on_sigint_and_sigterm(sig, tmp_path, subprocess_env):
+    """Issue 12.8: SIGTERM left the bag NOT FINALISED, SIGINT finalised it. Now both
+    finalise the bag and the .rrd, exit 130 and leave no process behind."""
+    import psutil
+
+    rec = tmp_path / 'rec'
+    p = subprocess.Popen([EXE, 'demo', '--real-time-factor', '300', '--out', str(rec)],
+                         env=subprocess_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         text=True)
+    try:
+        for line in p.stdout:  # the first progress line: the node is simulating
+            if line.startswith('  t = '):
+                break
+        children = psutil.Process(p.pid).children(recursive=True)
+        p.send_signal(sig)
+        out, err = p.communicate(timeout=60)
+    finally:
+        p.kill()
+    assert p.returncode == 130, out + err
+    assert f'stopped by {sig.name}' in err and 'Traceback' not in err, err
+    gone, alive = psutil.wait_procs(children, timeout=5)
+    assert not alive, f'left behind: {alive}'
+    (bag,) = [d for d in rec.iterdir() if d.is_dir()]
+    assert str(bag) in err  # the message names the files
+    assert _bag_is_finalised(bag) > 0  # signalled at the first frame: a few messages
+    (rrd,) = rec.glob('*.rrd')
+    v = subprocess.run([str(Path(sys.prefix) / 'bin' / 'rerun'), 'rrd', 'verify', str(rrd)],
+                       capture_output=True, text=True, timeout=120)
+    assert v.returncode == 0, v.stdout + v.stderr
+
+
+def test_demo_checks_everything_before_any_work(tmp_path, capsys):
+    """Issue 12.5/12.6/12.9: each bad option fails at once with exit 2 and one line, and
+    nothing is created: no --out directory, no bag, and an existing report kept."""
+    from bridge_sim.cli.main import main
+
+    report = tmp_path / 'report.json'
+    report.write_text('keep me')
+    out = tmp_path / 'rec'
+    cases = {
+        ('--real-time-factor', '1e9'): 'argument --real-time-factor: must be in',
+        ('--n-intervals', '3'): 'argument --n-intervals: must be an integer in [8, 8192]',
+        ('--initial-amplitude', '50'): 'argument --initial-amplitude: must be in [0, 20] m',
+        ('--high', '100'): "argument --high: must be in [0, 80] m/s, got '100' (the demo's",
+        ('--low', '40', '--high', '30'): 'must be below --high',
+        ('--report', str(report)): 'already exists: refusing to overwrite it; pass --force',
+        ('--report', str(tmp_path / 'missing' / 'r.json')): 'does not exist: create it first',
+        ('--rise', 'nan'): 'argument --rise: must be in',
+    }
+    for extra, match in cases.items():
+        try:
+            rc = main(['demo', '--out', str(out), *extra])
+        except SystemExit as e:
+            rc = e.code
+        err = capsys.readouterr().err
+        assert rc == 2 and match in err and 'Traceback' not in err, (extra, err)
+        assert len([ln for ln in err.splitlines() if 'error:' in ln]) == 1
+        assert not out.exists()
+    try:
+        rc = main(['demo', '--out', '/dev/null'])
+    except SystemExit as e:
+        rc = e.code
+    assert rc == 2 and '--out /dev/null is not a directory' in capsys.readouterr().err
+    assert report.read_text() == 'keep me'
