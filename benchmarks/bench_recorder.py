@@ -1,4 +1,10 @@
-"""Recorder benchmark: messages sent vs recorded at 1 kHz, and bag size per hour.
+"""Recorder benchmark: write/read cost, bag size per hour, sent vs recorded at 1 kHz, and
+replay pacing.
+
+Part 0 (in process): BagWriter.write per message (129 doubles, CDR) against the bare mcap
+library Writer.add_message as the baseline, and read_messages against the mcap library's
+seeking reader, both measured in this run; the ratios are the cost of what we add (topic
+bookkeeping, lock, timed flushes; damage tracking and per-chunk CRC checks).
 
 Part 1 (in process, no DDS): the bag size of one hour at the node's default rates
 (publish_rate 50 Hz: deck/displacement 129 doubles, deck/points 129 xyz float32, four
@@ -13,6 +19,13 @@ sent vs recorded per topic (zero lost is the target), recorder CPU, bytes per ho
 
     ./run.sh python benchmarks/bench_recorder.py               # 60 s
     ./run.sh python benchmarks/bench_recorder.py --seconds 10 --scalar-rate 50
+
+Part 3 (in process, one private rclpy context): replay of a 2 s, 50 Hz bag at rate 1 and
+10 to a plain subscriber; the fitted slope of receive time against recorded time (target:
+1/rate within 2 %), the drift between the first and last 10 messages (target: < 2 % of the
+span) and the worst single lateness. (These were wall-clock assertions in the tests.)
+
+    ./run.sh python benchmarks/bench_recorder.py --seconds 10 --skip-live   # parts 0, 1, 3
 
 Runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and OPENBLAS_NUM_THREADS=1 (set here for
 every process), on a ROS domain of its own (ROS_DOMAIN_ID, default 150 + pid % 50).
@@ -53,6 +66,103 @@ def deck_shape(k: int, rate_hz: float, x: np.ndarray) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------------------------
+# Part 0: write and read cost against the bare mcap library
+# --------------------------------------------------------------------------------------------
+
+def write_read_cost(workdir: Path, n: int = 20000) -> dict:
+    from mcap.reader import make_reader
+    from mcap.writer import CompressionType, Writer
+    from rclpy.serialization import serialize_message
+
+    from msgs_adapter import ros_msgs as rm
+    from msgs_adapter.mcap import BagWriter, read_messages, schema_text
+
+    typ = 'std_msgs/msg/Float64MultiArray'
+    data = serialize_message(rm.displacement_msg(np.random.default_rng(0).normal(size=129)))
+    t0 = 1_750_000_000_000_000_000
+    base_file = workdir / 'bare.mcap'
+    with open(base_file, 'wb') as f:
+        w = Writer(f, chunk_size=1024 * 1024, compression=CompressionType.ZSTD)
+        w.start(profile='ros2', library='bench')
+        sid = w.register_schema(name=typ, encoding='ros2msg',
+                                data=schema_text(typ).encode())
+        cid = w.register_channel(topic='/deck/displacement', message_encoding='cdr',
+                                 schema_id=sid, metadata={'offered_qos_profiles': ''})
+        t = time.perf_counter()
+        for k in range(n):
+            w.add_message(cid, t0 + k * 1_000_000, data, t0 + k * 1_000_000, sequence=k)
+        w.finish()
+        bare_write = (time.perf_counter() - t) / n
+    bag = workdir / 'ours'
+    with BagWriter(bag) as b:
+        t = time.perf_counter()
+        for k in range(n):
+            b.write('/deck/displacement', typ, data, t0 + k * 1_000_000)
+        ours_write = (time.perf_counter() - t) / n
+    t = time.perf_counter()
+    with open(base_file, 'rb') as f:
+        count_bare = sum(1 for _ in make_reader(f).iter_messages())
+    bare_read = (time.perf_counter() - t) / count_bare
+    t = time.perf_counter()
+    count_ours = sum(1 for _ in read_messages(bag))
+    ours_read = (time.perf_counter() - t) / count_ours
+    assert count_bare == count_ours == n
+    return {'n': n, 'bare_write_s': bare_write, 'ours_write_s': ours_write,
+            'bare_read_s': bare_read, 'ours_read_s': ours_read}
+
+
+# --------------------------------------------------------------------------------------------
+# Part 3: replay pacing
+# --------------------------------------------------------------------------------------------
+
+def replay_pacing(workdir: Path, rate: float) -> dict:
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64
+
+    from bridge_sim.ros.replayer import Replayer
+    from msgs_adapter.mcap import BagWriter
+
+    hz, n, t0 = 50, 101, 1_750_000_000_000_000_000
+    topic = f'/bench{os.getpid()}/wind/speed'
+    bag = workdir / f'pacing_{rate:g}'
+    with BagWriter(bag) as b:
+        for k in range(n):
+            b.write(topic, 'std_msgs/msg/Float64', serialize_message(Float64(data=float(k))),
+                    t0 + k * 1_000_000_000 // hz)
+    ctx = Context()
+    rclpy.init(context=ctx)
+    try:
+        sub = rclpy.create_node('bench_listener', context=ctx)
+        rep_node = rclpy.create_node('bench_replay', context=ctx)
+        got: list[float] = []
+        sub.create_subscription(Float64, topic, lambda m: got.append(time.monotonic()), 100)
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(sub)
+        ex.add_node(rep_node)
+        rep = Replayer(rep_node, bag, rate=rate, executor=ex)
+        rep.wait_for_subscribers(5.0)
+        stats = rep.run()
+        end = time.monotonic() + 2.0
+        while len(got) < n and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.01)
+        rep.destroy()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+    recv = np.array(got)
+    rec_t = np.arange(len(recv)) / hz
+    slope = np.polyfit(rec_t, recv - recv[0], 1)[0] if len(recv) > 2 else float('nan')
+    span = (n - 1) / hz / rate
+    dev = (recv - recv[0]) - rec_t / rate
+    drift = abs(dev[-10:].mean() - dev[:10].mean()) if len(recv) >= 20 else float('nan')
+    return {'rate': rate, 'received': len(recv), 'n': n,
+            'slope_error': slope * rate - 1.0, 'drift_frac': drift / span,
+            'lateness_max_s': stats.lateness_max_s, 'lateness_mean_s': stats.lateness_mean_s}
+
+
+# --------------------------------------------------------------------------------------------
 # Part 1: bag size at the node's default rates
 # --------------------------------------------------------------------------------------------
 
@@ -61,7 +171,7 @@ def size_at_default_rates(workdir: Path, seconds: float = 60.0) -> dict:
 
     from bridge_sim.sim import topics
     from msgs_adapter import ros_msgs as rm
-    from msgs_adapter.mcap.io import BagWriter
+    from msgs_adapter.mcap import BagWriter
 
     rate = 50.0
     x = np.linspace(0.0, 1000.0, N_NODES)
@@ -177,7 +287,7 @@ def cpu_seconds(pid: int) -> float:
 
 
 def live_benchmark(args, workdir: Path) -> dict:
-    from msgs_adapter.mcap.io import read_messages, summarize
+    from msgs_adapter.mcap import read_messages, summarize
 
     bag = workdir / 'live'
     env = dict(os.environ)
@@ -237,6 +347,8 @@ def main() -> int:
     parser.add_argument('--scalar-rate', type=float, default=1000.0,
                         help='rate of the four Float64 topics [Hz] (default 1000)')
     parser.add_argument('--keep', metavar='DIR', help='keep the bags in DIR')
+    parser.add_argument('--skip-live', action='store_true',
+                        help='skip part 2 (the DDS recorder run)')
     parser.add_argument('--publisher', action='store_true', help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.publisher:
@@ -247,6 +359,15 @@ def main() -> int:
           f'ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}, {os.cpu_count()} CPUs', flush=True)
     workdir = Path(tempfile.mkdtemp(prefix='bench_recorder_'))
     try:
+        print('part 0: cost per message, 129 doubles (baseline: the bare mcap library)',
+              flush=True)
+        c = write_read_cost(workdir)
+        wr, rr = c['ours_write_s'] / c['bare_write_s'], c['ours_read_s'] / c['bare_read_s']
+        print(f'  write: BagWriter {c["ours_write_s"] * 1e6:.1f} us, mcap Writer '
+              f'{c["bare_write_s"] * 1e6:.1f} us (ratio {wr:.2f}); '
+              f'{1 / c["ours_write_s"]:.0f} msg/s', flush=True)
+        print(f'  read:  read_messages {c["ours_read_s"] * 1e6:.1f} us, mcap seeking reader '
+              f'{c["bare_read_s"] * 1e6:.1f} us (ratio {rr:.2f})', flush=True)
         print('part 1: bag size at the node defaults (50 Hz deck topics, 1 Hz diagnostics)',
               flush=True)
         d = size_at_default_rates(workdir)
@@ -254,29 +375,41 @@ def main() -> int:
               f'{d["file_bytes_per_hour"] / 1e6:.0f} MB per hour in the bag (zstd chunks); '
               f'{d["cdr_bytes_per_hour"] / 1e6:.0f} MB per hour of raw CDR', flush=True)
 
-        print(f'part 2: publisher {args.rate:g} Hz deck/displacement + 4 x {args.scalar_rate:g}'
-              f' Hz Float64 for {args.seconds:g} s -> bridge-sim record', flush=True)
-        r = live_benchmark(args, workdir)
-        total_sent = sum(r['sent'].values())
-        total_got = sum(r['recorded'].get(t, 0) for t in r['sent'])
-        print(f'  {"topic":<24} {"sent":>8} {"recorded":>9} {"lost":>6}')
-        for t, n in r['sent'].items():
-            g = r['recorded'].get(t, 0)
-            print(f'  {t:<24} {n:>8} {g:>9} {n - g:>6}')
-        print(f'  {"total":<24} {total_sent:>8} {total_got:>9} {total_sent - total_got:>6}')
-        print(f'  publisher achieved {r["deck_rate_hz"]:.1f} Hz deck rate over '
-              f'{r["elapsed_s"]:.1f} s; recorder CPU {r["recorder_cpu_s"]:.1f} s in '
-              f'{r["wall_s"]:.1f} s wall ({100 * r["recorder_cpu_s"] / r["wall_s"]:.0f} % '
-              f'of a core); bag finalised: {r["finalized"]}')
-        print(f'  bag {r["file_bytes"] / 1e6:.1f} MB -> '
-              f'{r["file_bytes_per_hour"] / 1e9:.2f} GB per hour at these rates', flush=True)
+        ok = True
+        if not args.skip_live:
+            print(f'part 2: publisher {args.rate:g} Hz deck/displacement + 4 x '
+                  f'{args.scalar_rate:g} Hz Float64 for {args.seconds:g} s -> bridge-sim record',
+                  flush=True)
+            r = live_benchmark(args, workdir)
+            total_sent = sum(r['sent'].values())
+            total_got = sum(r['recorded'].get(t, 0) for t in r['sent'])
+            print(f'  {"topic":<24} {"sent":>8} {"recorded":>9} {"lost":>6}')
+            for t, n in r['sent'].items():
+                g = r['recorded'].get(t, 0)
+                print(f'  {t:<24} {n:>8} {g:>9} {n - g:>6}')
+            print(f'  {"total":<24} {total_sent:>8} {total_got:>9} {total_sent - total_got:>6}')
+            print(f'  publisher achieved {r["deck_rate_hz"]:.1f} Hz deck rate over '
+                  f'{r["elapsed_s"]:.1f} s; recorder CPU {r["recorder_cpu_s"]:.1f} s in '
+                  f'{r["wall_s"]:.1f} s wall ({100 * r["recorder_cpu_s"] / r["wall_s"]:.0f} % '
+                  f'of a core); bag finalised: {r["finalized"]}')
+            print(f'  bag {r["file_bytes"] / 1e6:.1f} MB -> '
+                  f'{r["file_bytes_per_hour"] / 1e9:.2f} GB per hour at these rates', flush=True)
+            ok = total_sent == total_got
+        print('part 3: replay pacing, 2 s at 50 Hz (targets: slope and drift within 2 %)',
+              flush=True)
+        for rate in (1.0, 10.0):
+            p = replay_pacing(workdir, rate)
+            print(f'  rate {rate:4g}: {p["received"]}/{p["n"]} received, slope error '
+                  f'{100 * p["slope_error"]:+.2f} %, drift {100 * p["drift_frac"]:.2f} % of '
+                  f'the span, lateness mean {p["lateness_mean_s"] * 1e3:.2f} ms, max '
+                  f'{p["lateness_max_s"] * 1e3:.2f} ms', flush=True)
         if args.keep:
             dst = Path(args.keep)
             dst.mkdir(parents=True, exist_ok=True)
             for p in workdir.iterdir():
                 shutil.move(str(p), dst / p.name)
             print(f'  bags kept in {dst}')
-        return 0 if total_sent == total_got else 1
+        return 0 if ok else 1
     finally:
         shutil.rmtree(workdir, ignore_errors=True)
 
