@@ -8,23 +8,39 @@
     (Di Nino and Luongo, Appl. Sci. 2020, 10, 1689): finite-difference model,
     multiple-scale bifurcation analysis, ROS 2 node, MCAP recording and Rerun view.
   </description>
-  <maintainer email="bridge-sim@localhost">bridge_sim developers</maintainer>
+  <!-- example.org is reserved for documentation (RFC 2606): a valid address that
+       reaches nobody; the format-3 schema requires a dotted domain -->
+  <maintainer email="bridge-sim@example.org">bridge_sim developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- ROS interfaces the node and the tools use -->
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>std_srvs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+
+  <!-- Python libraries (rosdep keys; the -pip ones are installed by pip) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
+  <exec_depend>python3-mcap-pip</exec_depend>
+  <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
+  <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>python3-rerun-sdk-pip</exec_depend>
+  <exec_depend>python3-distributed-pip</exec_depend>
 
-  <test_depend>ament_flake8</test_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-catkin-pkg</test_depend>
+  <test_depend>python3-lxml</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -51,8 +51,13 @@ export VIRTUAL_ENV="$venv"
 export PATH="$venv/bin:$PATH"
 # The pip wheels make the venv a ROS prefix but do not set AMENT_PREFIX_PATH.
 export AMENT_PREFIX_PATH="$venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
-# DDS discovery stays on loopback unless the caller asks otherwise.
+# DDS discovery stays on loopback unless the caller asks otherwise, and Fast DDS's
+# receiving sockets are bound to 127.0.0.1 (the profile's UDPv4 transport allow-list);
+# FASTRTPS_ is the name Fast DDS 2.x reads, FASTDDS_ the name of 3.x.
 export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
+dds_profile="$here/bridge_sim/config/fastdds_localhost.xml"
+export FASTRTPS_DEFAULT_PROFILES_FILE=${FASTRTPS_DEFAULT_PROFILES_FILE:-$dds_profile}
+export FASTDDS_DEFAULT_PROFILES_FILE=${FASTDDS_DEFAULT_PROFILES_FILE:-$dds_profile}
 # One BLAS thread: the integrator's small solves lose badly to spinning BLAS threads.
 export OPENBLAS_NUM_THREADS=${OPENBLAS_NUM_THREADS:-1}
 export RERUN_ANALYTICS=${RERUN_ANALYTICS:-0}

@@ -15,6 +15,11 @@ from pathlib import Path
 import pytest
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+REPO = Path(__file__).resolve().parent.parent
+DDS_PROFILE = REPO / 'bridge_sim' / 'config' / 'fastdds_localhost.xml'
+# Fast DDS's receiving sockets on 127.0.0.1 (the profile run.sh also sets)
+for _var in ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE'):
+    os.environ.setdefault(_var, str(DDS_PROFILE))
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 os.environ.setdefault('RERUN_ANALYTICS', '0')
 _share = Path(sys.prefix) / 'share'
@@ -24,8 +29,6 @@ if (_share / 'std_msgs').is_dir() and str(sys.prefix) not in os.environ.get(
     os.environ['AMENT_PREFIX_PATH'] = ':'.join(
         p for p in (sys.prefix, os.environ.get('AMENT_PREFIX_PATH', '')) if p
     )
-
-REPO = Path(__file__).resolve().parent.parent
 
 # Domain ids 0-232 are valid. This run takes a random block of 40 (seeded by pid and
 # time), so two runs on one machine are unlikely to overlap; each test takes the next id.

@@ -1,7 +1,12 @@
 # Example ROS 2 parameters file for the bridge node:
 #   bridge-sim run --ros-args --params-file bridge_sim/config/params.yaml
 # (installed with colcon as share/bridge_sim/config/params.yaml)
-bridge_sim:
+#
+# The key '/**' matches the node under any name and namespace, so the file also applies
+# to `-r __ns:=/b1` (a key 'bridge_sim:' would silently match only the un-namespaced
+# node). To give two bridges different values in one file, key each by its fully
+# qualified name instead, e.g. '/b1/bridge_sim:' and '/b2/bridge_sim:'.
+/**:
   ros__parameters:
     config_file: ''            # bridge YAML; empty = the paper's case study
     n_intervals: 128           # FD intervals N (N+1 published nodes)
@@ -15,3 +20,4 @@ bridge_sim:
     frame_id: bridge
     publish_clock: false
     record_path: ''            # in-process recording to this new bag directory
+    marker_exaggeration: 1.0   # deck/markers vertical exaggeration (changeable live)

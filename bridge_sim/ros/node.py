@@ -92,13 +92,19 @@ class BridgeNode(Node):
                 self._parameter_overrides[name] = Parameter(name, value=float(p.value))
             try:
                 self.declare_parameter(name, default, _descriptor(name, default, desc, rng, ro))
-            except (InvalidParameterTypeException, InvalidParameterValueException,
-                    TypeError, ValueError) as exc:
+            except InvalidParameterValueException as exc:
                 value = given[name].value if name in given else default
-                kind = type(default).__name__
                 raise BridgeSimError(
-                    f'parameter {name} := {str(value)[:60]!r} is invalid: expected a {kind}'
-                    f'{_range_text(rng)}; {desc}') from exc
+                    f'parameter {name} := {str(value)[:60]} is out of range {rng[0]:g}..'
+                    f'{rng[1]:g} ({desc})' if rng is not None else
+                    f'parameter {name} := {str(value)[:60]!r} is invalid ({desc})') from exc
+            except (InvalidParameterTypeException, TypeError, ValueError) as exc:
+                value = given[name].value if name in given else default
+                kind = {'float': 'float', 'int': 'integer', 'str': 'string',
+                        'bool': 'boolean'}[type(default).__name__]
+                raise BridgeSimError(
+                    f'parameter {name} := {str(value)[:60]!r} is not a {kind}'
+                    f'{_range_text(rng)} ({desc})') from exc
         for name in given:
             if name not in PARAMETERS and name not in _ROS_PARAMETERS:
                 close = difflib.get_close_matches(name, list(PARAMETERS), n=1)

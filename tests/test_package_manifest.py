@@ -1,0 +1,136 @@
+"""What a ROS user's own tooling sees of the package: the manifest validates against the
+format-3 schema and parses with catkin_pkg, its dependencies are the ones the code uses,
+and colcon builds and installs it with an ament index entry."""
+from __future__ import annotations
+
+import ast
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+MANIFEST = REPO / 'package.xml'
+SCHEMA = Path(__file__).parent / 'data' / 'package_format3.xsd'
+
+# Python import name -> manifest key (ROS packages are their own keys)
+PY_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
+           'matplotlib': 'python3-matplotlib', 'numba': 'python3-numba',
+           'mcap': 'python3-mcap-pip', 'mcap_ros2': 'python3-mcap-ros2-support-pip',
+           'rerun_cli': 'python3-rerun-sdk-pip',
+           'rosbags': 'python3-rosbags-pip', 'rerun': 'python3-rerun-sdk-pip',
+           'distributed': 'python3-distributed-pip', 'dask': 'python3-distributed-pip'}
+STDLIB = set(sys.stdlib_module_names)
+FIRST_PARTY = {'bridge_sim', 'msgs_adapter'}
+
+
+def _schema():
+    from lxml import etree
+
+    return etree.XMLSchema(etree.parse(str(SCHEMA)))
+
+
+def test_manifest_validates_against_the_format3_schema():
+    from lxml import etree
+
+    schema = _schema()
+    assert schema.validate(etree.parse(str(MANIFEST))), schema.error_log
+
+
+def test_schema_rejects_the_old_localhost_email():
+    """The schema is not vacuous: the email that broke catkin_pkg and colcon fails it."""
+    from lxml import etree
+
+    bad = MANIFEST.read_bytes().replace(b'bridge-sim@example.org', b'bridge-sim@localhost')
+    assert not _schema().validate(etree.ElementTree(etree.fromstring(bad)))
+
+
+def test_catkin_pkg_parses_and_validates():
+    from catkin_pkg.package import parse_package
+
+    pkg = parse_package(str(MANIFEST))
+    pkg.validate()
+    assert pkg.name == 'bridge_sim' and pkg.package_format == 3
+    assert pkg.get_build_type() == 'ament_python'
+
+
+def _imports_of_package_code() -> set[str]:
+    names = set()
+    for root in ('bridge_sim', 'msgs_adapter'):
+        for f in (REPO / root).rglob('*.py'):
+            for node in ast.walk(ast.parse(f.read_text(), str(f))):
+                if isinstance(node, ast.Import):
+                    names |= {a.name.split('.')[0] for a in node.names}
+                elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                    names.add(node.module.split('.')[0])
+    return names - STDLIB - FIRST_PARTY
+
+
+def test_declared_dependencies_are_the_used_ones():
+    from catkin_pkg.package import parse_package
+
+    pkg = parse_package(str(MANIFEST))
+    declared = {d.name for d in pkg.exec_depends}
+    used = set()
+    for name in _imports_of_package_code():
+        if name in PY_KEYS:
+            used.add(PY_KEYS[name])
+        elif name in ('rclpy',) or name.endswith(('_msgs', '_srvs', '_interfaces')) \
+                or name == 'ament_index_python':
+            used.add(name)
+        else:
+            pytest.fail(f'package code imports {name!r}, which has no manifest key here')
+    assert used - declared == set(), f'used but not declared: {sorted(used - declared)}'
+    assert declared - used == set(), f'declared but unused: {sorted(declared - used)}'
+
+
+def _copy_source(dst: Path) -> None:
+    dst.mkdir(parents=True)
+    for name in ('package.xml', 'setup.py', 'setup.cfg', 'pyproject.toml'):
+        shutil.copy2(REPO / name, dst / name)
+    ignore = shutil.ignore_patterns('__pycache__', '*.pyc')
+    for name in ('bridge_sim', 'msgs_adapter', 'resource'):
+        shutil.copytree(REPO / name, dst / name, ignore=ignore)
+
+
+@pytest.mark.slow
+def test_colcon_builds_installs_and_the_ament_index_finds_it(tmp_path, subprocess_env):
+    """`colcon build` in a scratch workspace, then what `ros2 run bridge_sim bridge_node`
+    does: find the package through ament_index_python and run its executable."""
+    colcon = Path(sys.prefix) / 'bin' / 'colcon'
+    if not colcon.exists():
+        pytest.skip('colcon is not installed in this environment')
+    ws = tmp_path / 'ws'
+    _copy_source(ws / 'src' / 'bridge_sim')
+    env = dict(subprocess_env)
+    env['COLCON_HOME'] = str(tmp_path / 'colcon_home')
+    out = subprocess.run([str(colcon), 'build', '--base-paths', 'src'], cwd=ws, env=env,
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
+    assert 'ament_python' in out.stdout + out.stderr or (ws / 'install' / 'bridge_sim').is_dir()
+    prefix = ws / 'install' / 'bridge_sim'
+    marker = prefix / 'share' / 'ament_index' / 'resource_index' / 'packages' / 'bridge_sim'
+    assert marker.is_file(), 'no ament index entry: ros2 run would not find the package'
+    assert (prefix / 'share' / 'bridge_sim' / 'config' / 'params.yaml').is_file()
+    assert (prefix / 'share' / 'bridge_sim' / 'config' / 'fastdds_localhost.xml').is_file()
+    env['AMENT_PREFIX_PATH'] = f"{prefix}:{env.get('AMENT_PREFIX_PATH', '')}"
+    code = ('from ament_index_python.packages import get_package_prefix, '
+            'get_package_share_directory as share\n'
+            "import os\nprint(get_package_prefix('bridge_sim'))\n"
+            "print(os.path.join(share('bridge_sim'), 'config', 'params.yaml'))\n")
+    found = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True,
+                           text=True, timeout=60)
+    assert found.returncode == 0, found.stderr
+    assert found.stdout.split()[0] == str(prefix)
+    exe = prefix / 'lib' / 'bridge_sim' / 'bridge_node'
+    assert exe.is_file() and os.access(exe, os.X_OK)
+    # the installed node runs from the install space and refuses a bad parameter cleanly
+    site = next((prefix / 'lib').glob('python3*/site-packages'))
+    env['PYTHONPATH'] = f"{site}:{env.get('PYTHONPATH', '')}"
+    run = subprocess.run([str(exe), '--ros-args', '-p', 'n_intervals:=3'], env=env,
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 2, run.stdout + run.stderr
+    assert 'n_intervals' in run.stderr and 'Traceback' not in run.stderr
