@@ -131,10 +131,9 @@ def test_markers_and_labelled_mode_amplitudes(ros_context):
     """Issue 11.11 / 13.3: deck/markers draws deck, cable and hangers in frame 'bridge' (the
     exaggeration changes live); deck/mode_amplitudes carries A1, S1, A2, S2 in metres."""
     from rclpy.parameter import Parameter
+    from sensor_msgs.msg import PointCloud2
     from std_msgs.msg import Float64MultiArray
     from visualization_msgs.msg import Marker, MarkerArray
-
-    from sensor_msgs.msg import PointCloud2
 
     from msgs_adapter.ros_msgs import labelled_array_from_msg, ns_from_time, points_from_msg
 
