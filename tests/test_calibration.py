@@ -24,11 +24,54 @@ def test_appendix_a_coefficients():
     assert round(100 * fit.bridge_ratios[1], 1) == 1.3
 
 
-def test_round_trip_recovers_targets():
+def _fd_ratio(params, mode, part, n_intervals=256):
+    """Modal damping ratio of beam or cable alone in ``mode``, from the FD matrices (an
+    independent discretisation of the operators the calibration integrates in closed
+    form): xi = phi.C phi / (2 omega phi.phi), omega^2 = phi.K phi / phi.phi."""
+    import numpy as np
+
+    from bridge_sim.physics.fd import fd_bands
+
+    d2, d4 = fd_bands(n_intervals)
+    h = 1.0 / n_intervals
+    phi = mode.on_grid(n_intervals)[1:-1]
+
+    def band(b, x):
+        y = b[0] * x
+        y[:-1] += b[1] * x[1:]
+        y[1:] += b[1] * x[:-1]
+        y[:-2] += b[2] * x[2:]
+        y[2:] += b[2] * x[:-2]
+        return y
+
+    pp = phi @ phi
+    if part == 'beam':
+        k = params.rho2 * (phi @ band(d4, phi))
+        c = params.eta_b_nd * k + params.ce_b_nd * pp
+    else:
+        k = -(phi @ band(d2, phi)) + params.Lambda2 * h * phi.sum() ** 2
+        c = params.eta_c_nd * k + params.ce_c_nd * pp
+    return c / (2 * pp * np.sqrt(k / pp))
+
+
+@pytest.mark.parametrize('targets', [((0.03, 0.02), (0.001, 0.001)),
+                                     ((0.02, 0.015), (0.002, 0.0015))])
+def test_fitted_coefficients_give_the_target_ratios(targets):
+    # The fit is checked against what it was asked for, with its coefficients put into
+    # the bridge and the ratios recomputed from the FD operators at N = 256 (O(h^2)
+    # discretisation error ~1e-4 relative on these smooth modes: tolerance 2e-3).
+    from bridge_sim.physics.modes import antisymmetric_mode, symmetric_modes
+
     base = BridgeParams()
-    fit = calibrate_damping(base, (0.03, 0.02), (0.001, 0.001))
-    fit2 = calibrate_damping(fit.params, (0.03, 0.02), (0.001, 0.001))
-    assert fit2.params.eta_b == pytest.approx(fit.params.eta_b, rel=1e-12)
+    fit = calibrate_damping(base, *targets)
+    p = fit.params
+    modes = [antisymmetric_mode(p.rho2, 1), symmetric_modes(p.rho2, p.Lambda2, 1)[0]]
+    for j, mode in enumerate(modes):
+        assert _fd_ratio(p, mode, 'beam') == pytest.approx(targets[0][j], rel=2e-3)
+        assert _fd_ratio(p, mode, 'cable') == pytest.approx(targets[1][j], rel=2e-3)
+    # and the fit moved the damping: the case study's own coefficients miss these targets
+    if targets[0] != (0.02, 0.015):
+        assert _fd_ratio(base, modes[0], 'beam') != pytest.approx(targets[0][0], rel=0.05)
 
 
 def test_unphysical_targets():

@@ -2,6 +2,7 @@
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -75,9 +76,73 @@ def test_yaml_unknown_key_and_units(tmp_path):
         load_params(f)
     with pytest.raises(ParameterError, match='cannot read bridge file'):
         load_params(tmp_path / 'missing.yaml')
+    # issue 12.6: a file with only some fields is refused, naming every missing one
     f.write_text('span: 200.0\nsag: 20.0\n')
+    with pytest.raises(ParameterError, match='missing parameter.*EbIb.*g;') as exc:
+        load_params(f)
+    missing = str(exc.value).split('missing parameter(s) ')[1].split(';')[0].split(', ')
+    assert set(missing) == set(BridgeParams.field_units()) - {'span', 'sag'}
+    full = '\n'.join(f'{k}: {v!r}' for k, v in BridgeParams().inputs().items())
+    f.write_text(full.replace('span: 195.0', 'span: 200.0').replace('sag: 19.5', 'sag: 20.0'))
     p = load_params(f)
     assert p.span == 200.0 and p.sag == 20.0 and p.mb == BridgeParams().mb
+
+
+def _alias_bomb(levels=9, width=9):
+    lines = ['a0: &a0 [' + ', '.join(['"xxxxxxxx"'] * width) + ']']
+    for i in range(1, levels + 1):
+        lines.append(f'a{i}: &a{i} [' + ', '.join([f'*a{i - 1}'] * width) + ']')
+    return '\n'.join(lines) + '\n'
+
+
+@pytest.mark.parametrize('content, match', [
+    (_alias_bomb().encode(), 'aliases'),  # issue 12.7: 9^9 strings if expanded
+    (bytes(range(256)) * 2, 'binary'),
+    ('span: 195\nname: caf\xe9\n'.encode('latin-1'), 'not UTF-8'),
+    (b'span: [' * 5000, 'not valid YAML|nested'),
+    (b'# pad\n' * 20000, 'larger than'),
+    (('span: ' + 'x' * 100000 + '\n').encode(), 'larger than'),
+    (('spann' * 190 + ': 1\n').encode(), 'unknown parameter'),
+    (b'[1, 2, 3]', 'expected a mapping'),
+])
+def test_hostile_bridge_files_give_short_errors(tmp_path, content, match):
+    f = tmp_path / 'h.yaml'
+    f.write_bytes(content)
+    with pytest.raises(ParameterError, match=match) as exc:
+        load_params(f)
+    # bounded echo: a one-line message, never the file's content (12.7's 322 MB)
+    assert len(str(exc.value)) < 600 and '\n' not in str(exc.value)
+
+
+@pytest.mark.parametrize('changes', [
+    {'span': 1e-300, 'sag': 1e-301}, {'mb': 1e-300, 'mc': 1e-300}, {'span': 1e-3, 'sag': 1e-4},
+    {'EbIb': 1e-300}, {'EcAc': 1e-300}, {'mb': 1e-200, 'mc': 1e-200, 'EbIb': 1e16},
+])
+def test_tiny_span_or_mass_is_a_parameter_error(changes):
+    # issue 12.5: these used to reach the mode solver (ZeroDivisionError, overflow)
+    with pytest.raises(ParameterError, match='outside the range|non-finite'):
+        BridgeParams().replace(**changes)
+
+
+def test_dimensionless_file_and_its_errors(tmp_path):
+    from bridge_sim.physics.dimensionless import DimensionlessParams, paper_groups
+
+    p = paper_groups()
+    assert isinstance(p, DimensionlessParams) and p.is_dimensionless
+    assert (p.rho2, p.Lambda2, p.ce_nd, p.b5) == (0.023997, 1161.79, 0.223, 4978.17)
+    assert p.U_from_u(p.u_from_U(34.13)) == pytest.approx(34.13, rel=1e-14)
+    text = (Path(__file__).parent.parent / 'bridge_sim' / 'config'
+            / 'paper_dimensionless.yaml').read_text()
+    f = tmp_path / 'd.yaml'
+    f.write_text(text.replace('  b5: 4978.17', ''))
+    with pytest.raises(ParameterError, match='dimensionless is missing b5'):
+        load_params(f)
+    f.write_text(text.replace('rho2: 0.023997', 'rho2: -1'))
+    with pytest.raises(ParameterError, match=r'dimensionless.rho2'):
+        load_params(f)
+    f.write_text(text + 'extra: 1\n')
+    with pytest.raises(ParameterError, match='unknown top-level'):
+        load_params(f)
 
 
 def test_physics_imports_without_ros_mcap_rerun():
