@@ -1,0 +1,179 @@
+"""The sweep's plan: winds x initial amplitudes x bridge variants, validated up front.
+
+Ranges are written ``START:STOP:COUNT`` (COUNT evenly spaced values, both ends included;
+``VALUE`` alone is one value). Every check happens here, before any member runs: an
+empty or inverted range, a parameter name that does not exist, a value outside its
+range (through ``BridgeParams``' own validation, which names the field and its unit).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from bridge_sim.errors import BridgeSimError
+from bridge_sim.physics.params import BridgeParams, ParameterError
+
+MAX_WIND = 200.0  # [m/s], as the node's max_wind_speed range
+MAX_COUNT = 10000  # values in one range
+MAX_MEMBERS = 2_000_000
+
+
+class SweepError(BridgeSimError, ValueError):
+    """A sweep option is malformed or out of range (the message names it)."""
+
+
+def parse_range(text: str, name: str, lo: float, hi: float, unit: str) -> np.ndarray:
+    """``START:STOP:COUNT`` or ``VALUE`` -> values, each in (lo, hi] [unit]."""
+    parts = str(text).strip().split(':')
+    what = f'{name} {text!r}'
+    try:
+        if len(parts) == 1:
+            values = np.array([float(parts[0])])
+        elif len(parts) == 3:
+            start, stop = float(parts[0]), float(parts[1])
+            count = int(parts[2])
+            if count < 2:
+                raise SweepError(f'{what}: COUNT must be >= 2 (or give one VALUE)')
+            if count > MAX_COUNT:
+                raise SweepError(f'{what}: COUNT must be <= {MAX_COUNT}')
+            if not stop > start:
+                raise SweepError(f'{what}: empty or inverted range (STOP must be > START); '
+                                 f'write START:STOP:COUNT with START < STOP')
+            values = np.linspace(start, stop, count)
+        else:
+            raise ValueError
+    except ValueError:
+        raise SweepError(f'{what}: expected START:STOP:COUNT (e.g. 25:45:41) or one '
+                         f'VALUE, in {unit}') from None
+    if not np.all(np.isfinite(values)):
+        raise SweepError(f'{what}: values must be finite')
+    bad = values[(values <= lo) | (values > hi)]
+    if bad.size:
+        raise SweepError(f'{what}: {bad[0]:g} {unit} is out of range; every value must be '
+                         f'> {lo:g} and <= {hi:g} {unit}')
+    return values
+
+
+def parse_vary(text: str) -> tuple[str, np.ndarray]:
+    """``NAME=START:STOP:COUNT`` with NAME a bridge parameter -> (name, values)."""
+    name, sep, rng = str(text).partition('=')
+    name = name.strip()
+    units = BridgeParams.field_units()
+    if not sep or not name:
+        raise SweepError(f'--vary {text!r}: expected NAME=START:STOP:COUNT, e.g. ce_b=40:70:7')
+    if name not in units:
+        raise SweepError(f'--vary {text!r}: unknown bridge parameter {name!r}; known: '
+                         f'{", ".join(sorted(units))}')
+    values = parse_range(rng, f'--vary {name}', -math.inf, math.inf, units[name])
+    return name, values
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One bridge of the sweep: its parameters and how it differs from the base."""
+
+    index: int
+    params: dict  # BridgeParams fields (SI)
+    label: str
+    changes: dict = field(default_factory=dict)  # varied name -> value
+
+    def bridge(self) -> BridgeParams:
+        return BridgeParams(**self.params, source=self.label)
+
+
+def _fields(p: BridgeParams) -> dict:
+    d = asdict(p)
+    d.pop('source', None)
+    return d
+
+
+def variants_from_vary(base: BridgeParams, varies: list[tuple[str, np.ndarray]]):
+    """Cartesian product of the --vary ranges over ``base``; each bridge validated now."""
+    combos = [{}]
+    for name, values in varies:
+        if any(name in c for c in combos):
+            raise SweepError(f'--vary {name} given twice')
+        combos = [dict(c, **{name: float(v)}) for c in combos for v in values]
+    out = []
+    for k, ch in enumerate(combos):
+        try:
+            p = base.replace(**ch)
+        except ParameterError as exc:
+            raise SweepError(f'--vary: {exc}') from None
+        label = ', '.join(f'{n}={v:g}' for n, v in ch.items()) or base.source
+        out.append(Variant(k, _fields(p), label, ch))
+    return out
+
+
+def variants_from_list(path: str) -> list[Variant]:
+    """A YAML list of bridge files (paths relative to the list's folder)."""
+    import yaml
+
+    p = Path(path)
+    try:
+        doc = yaml.safe_load(p.read_text())
+    except OSError as exc:
+        raise SweepError(f'--bridges {path}: cannot read it ({exc.strerror})') from None
+    except yaml.YAMLError as exc:
+        raise SweepError(f'--bridges {path}: not valid YAML ({exc})') from None
+    if isinstance(doc, dict) and set(doc) == {'bridges'}:
+        doc = doc['bridges']
+    if not isinstance(doc, list) or not doc or not all(isinstance(s, str) for s in doc):
+        raise SweepError(f'--bridges {path}: expected a non-empty YAML list of bridge files')
+    out = []
+    for k, rel in enumerate(doc):
+        f = Path(rel) if Path(rel).is_absolute() else p.parent / rel
+        try:
+            b = BridgeParams.from_yaml(f)
+        except ParameterError as exc:
+            raise SweepError(f'--bridges {path}: {exc}') from None
+        out.append(Variant(k, _fields(b), str(rel), {'bridge_file': str(rel)}))
+    return out
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Everything that determines the members' results (and so the cache's identity)."""
+
+    winds: tuple  # [m/s]
+    amplitudes: tuple  # initial amplitudes [m], in ``mode``
+    variants: tuple  # of Variant
+    mode: str = 'critical'
+    n_intervals: int = 128
+    dt: float = 0.01  # dimensionless
+    max_time: float = 3000.0  # dimensionless time limit of a member
+    seed: int = 0  # base of the members' seeds (turbulence, later)
+
+    @property
+    def size(self) -> int:
+        return len(self.winds) * len(self.amplitudes) * len(self.variants)
+
+    def members(self):
+        """(variant, wind [m/s], amplitude [m]) index arrays, variant-major, then wind."""
+        nv, nw, na = len(self.variants), len(self.winds), len(self.amplitudes)
+        iv, iw, ia = np.meshgrid(np.arange(nv), np.arange(nw), np.arange(na), indexing='ij')
+        return iv.ravel(), iw.ravel(), ia.ravel()
+
+    def to_json(self) -> dict:
+        d = asdict(self)
+        d['variants'] = [asdict(v) for v in self.variants]
+        d['winds'] = list(self.winds)
+        d['amplitudes'] = list(self.amplitudes)
+        return d
+
+    def digest(self, chunk_size: int) -> str:
+        """Identity of the results (the chunking too: it names the cached files)."""
+        doc = dict(self.to_json(), chunk_size=chunk_size, format=1)
+        return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def member_seeds(seed: int, index) -> np.ndarray:
+    """A deterministic 63-bit seed per member index (not per chunk: the same whatever the
+    chunking), from numpy's SeedSequence with the index as spawn key."""
+    return np.array([int(np.random.SeedSequence(seed, spawn_key=(int(i),)).generate_state(
+        1, np.uint64)[0] >> np.uint64(1)) for i in np.atleast_1d(index)], dtype=np.int64)
