@@ -318,9 +318,12 @@ def damaged_bag(tmp_path: Path) -> tuple[Path, int, int]:
     return path, victim.chunk_start_offset, 300 - readable
 
 
-def test_replay_warns_about_skipped_chunks(tmp_path, subprocess_env):
+def test_replay_warns_about_skipped_chunks(tmp_path, subprocess_env, capsys):
     path, offset, lost = damaged_bag(tmp_path)
     assert lost > 0
+    assert cli.main(['info', '--check', str(path)]) == 0  # info --check sees it too
+    out = capsys.readouterr().out
+    assert f'DAMAGED ({lost} messages known lost)' in out and f'recover {path}' in out
     res = subprocess.run(['bridge-sim', 'replay', str(path), '--rate', '1000', '--wait', '0',
                           '--progress', '0'], capture_output=True, text=True,
                          env=subprocess_env, timeout=60)

@@ -58,7 +58,8 @@ def format_info(info) -> str:
         ('Storage id', info.storage + (f' (profile {info.profile})'
                                        if info.profile and info.storage == 'mcap' else '')),
         ('State', state),
-        ('Compression', f'{info.compression} (per MCAP chunk, {info.chunk_count} chunks)'),
+        ('Compression', f'{info.compression} (per MCAP chunk, {info.chunk_count} chunks)'
+         if info.storage == 'mcap' else 'none (sqlite3 storage, read through rosbags)'),
         ('Duration', f'{info.duration_ns / 1e9:.3f} s'),
         ('Log time', log_time),
         ('Start', _when(info.start_ns, info.log_time)),
