@@ -279,6 +279,8 @@ def test_writer_snapshot_before_any_message_is_readable(tmp_path, capsys):
     (tmp_path / 'partial' / '.partial_0.mcap.part').write_bytes(b'')
     with pytest.raises(McapFileError, match='killed before it wrote anything'):
         read_messages(tmp_path / 'partial')
+    assert cli.main(['info', str(tmp_path / 'partial')]) == 0  # empty, said so, no error
+    assert 'EMPTY' in capsys.readouterr().out
 
 
 def test_record_killed_right_after_start(tmp_path, subprocess_env):

@@ -88,8 +88,12 @@ def format_info(info) -> str:
 
 
 def main(args) -> int:
-    from msgs_adapter.mcap import summarize
+    from msgs_adapter.mcap import EmptyBagError, summarize
 
-    info = summarize(args.file, scan=args.check)
+    try:
+        info = summarize(args.file, scan=args.check)
+    except EmptyBagError as exc:  # not an error: a bag that holds nothing, and says why
+        print(f'State:       EMPTY ({exc})')
+        return 0
     print(format_info(info))
     return 0

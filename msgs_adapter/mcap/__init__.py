@@ -16,6 +16,7 @@ Pure library: no printing, no rclpy at import time.
 from .errors import (
                      BagExistsError,
                      BagWriteError,
+    EmptyBagError,
                      McapFileError,
                      SchemaNotFoundError,
                      UnsafeTypeError,
@@ -29,7 +30,7 @@ from .summary import BagInfo, TopicInfo, summarize
 from .writer import COMPRESSIONS, MESSAGE_ENCODING, PROFILE, SCHEMA_ENCODING, BagWriter
 
 __all__ = [
-    'BagExistsError', 'BagWriteError', 'McapFileError', 'SchemaNotFoundError',
+    'BagExistsError', 'BagWriteError', 'EmptyBagError', 'McapFileError', 'SchemaNotFoundError',
     'UnsafeTypeError', 'LOG_TIME_KEY', 'METADATA_VERSION', 'log_time_kind', 'DEFAULT_QOS',
     'keep_last_qos', 'qos_yaml', 'Damage', 'MessageReader', 'RecordedMessage', 'bag_files',
     'bag_storage', 'read_messages', 'RecoverReport', 'recover', 'is_installed',

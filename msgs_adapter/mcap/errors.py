@@ -23,3 +23,7 @@ class SchemaNotFoundError(BridgeSimError):
 
 class UnsafeTypeError(McapFileError):
     """A message type in a file that is not an installed ROS interface: never imported."""
+
+
+class EmptyBagError(McapFileError):
+    """A bag directory whose recorder was killed before it wrote its first bytes."""

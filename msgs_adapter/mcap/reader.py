@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import metadata as md
-from .errors import McapFileError
+from .errors import EmptyBagError, McapFileError
 from .schemas import message_class
 
 MAGIC = b'\x89MCAP0\r\n'
@@ -133,7 +133,7 @@ def bag_files(path: str | os.PathLike) -> list[Path]:
         if not files:
             files = sorted(p.glob('*' + ext))
         if not files and any(p.glob('.*.mcap.part')):
-            raise McapFileError(f'{p}: empty bag: the recorder was killed before it wrote '
+            raise EmptyBagError(f'{p}: empty bag: the recorder was killed before it wrote '
                                 'anything; there is nothing to read')
         if not files:
             raise McapFileError(f'{p}: no .mcap file in this directory: not an MCAP bag')
