@@ -20,9 +20,9 @@ from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64
 
 from bridge_sim.cli import main as cli
+from msgs_adapter import mcap as mcap_io
 from msgs_adapter import ros_msgs
-from msgs_adapter.mcap import io as mcap_io
-from msgs_adapter.mcap.io import (
+from msgs_adapter.mcap import (
     BagExistsError,
     BagWriteError,
     BagWriter,
@@ -414,3 +414,11 @@ def test_sigkilled_writer_leaves_readable_file(tmp_path, subprocess_env):
     assert res.returncode == 0, res.stderr
     assert 'NOT FINALISED' in res.stdout and f'{len(got)} msgs' in res.stdout
     assert 'bridge-sim recover' in res.stdout
+
+
+def test_old_module_path_still_imports():
+    # msgs_adapter.mcap.io is kept as a thin re-export until every user has moved
+    from msgs_adapter.mcap import io as old
+
+    assert old.BagWriter is BagWriter and old.read_messages is read_messages
+    assert old.summarize is summarize and old.McapFileError is McapFileError
