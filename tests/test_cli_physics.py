@@ -28,6 +28,12 @@ def _run(*args, timeout=120):
                           timeout=timeout)
 
 
+def _bridge_file(**changes) -> str:
+    """A complete bridge file: the case study with ``changes``."""
+    values = {**P.inputs(), **changes}
+    return 'bridge:\n' + ''.join(f'  {k}: {v!r}\n' for k, v in values.items())
+
+
 def _strict_json(text):
     def no_constant(name):
         raise ValueError(f'non-standard JSON constant {name}')
@@ -188,7 +194,7 @@ def test_validate_quick_writes_tables_and_plots_that_agree(tmp_path):
 
 def test_analyze_another_bridge_has_no_paper_column(tmp_path):
     path = tmp_path / 'longer.yaml'
-    path.write_text('bridge:\n  span: 300.0\n  sag: 30.0\n')
+    path.write_text(_bridge_file(span=300.0, sag=30.0))
     res = _run('analyze', '--json', '--config', str(path), '--modes', '1')
     assert res.returncode == 0, res.stderr
     r = _strict_json(res.stdout)
@@ -200,16 +206,90 @@ def test_analyze_another_bridge_has_no_paper_column(tmp_path):
 
 
 def test_validate_fails_with_exit_1_when_fd_misses_msm():
-    # dt = 0.04: the trapezoidal rule's amplitude error is ~3 % (second order), far past
-    # the 0.5 % tolerance: the command must say FAIL and exit 1
+    # dt = 0.04: omega dt = 0.35, the amplitude error is about -1.1 % (bound (omega dt)^4
+    # = 1.5 %), past the 0.5 % tolerance: a warning first, then FAIL and exit 1
     res = _run('validate', '--quick', '--dt', '0.04')
     assert res.returncode == 1, res.stdout + res.stderr
     assert 'validate: FAIL' in res.stdout and 'FAIL' in res.stdout.split('Regimes')[0]
+    assert 'coarse for this bridge' in res.stderr
+
+
+def test_validate_refuses_a_step_past_the_cliff():
+    # issue 13.2: at dt = 0.1 validate used to accept a -17 % error
+    res = _run('validate', '--quick', '--dt', '0.1')
+    assert res.returncode == 2 and 'too large for this bridge' in res.stderr
+    assert 'Traceback' not in res.stderr
+
+
+@pytest.mark.parametrize('name', ['long_span', 'stiff_deck', 'symmetric_critical',
+                                  'supercritical'])
+def test_validate_quick_passes_on_the_test_bridges(name):
+    # issue 13 "done when": with its defaults (dt following the bridge) on each bridge
+    cfg = Path(__file__).parent.parent / 'bridge_sim' / 'config' / f'{name}.yaml'
+    res = _run('validate', '--quick', '--config', str(cfg), timeout=300)
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    assert 'validate: PASS' in res.stdout
+
+
+def test_analyze_reports_every_kind_without_traceback(tmp_path):
+    cases = {'supercritical': dict(A3=200.0, A5=2e4),
+             'supercritical with fold': dict(A3=200.0, A5=-2e4),
+             'unbounded': dict(A5=-44744.21), 'subcritical': {}}
+    for kind, changes in cases.items():
+        path = tmp_path / 'k.yaml'
+        path.write_text(_bridge_file(**changes))
+        res = _run('analyze', '--json', '--config', str(path))
+        assert res.returncode == 0, res.stderr
+        c = _strict_json(res.stdout)['critical']
+        assert c['bifurcation'] == kind
+        assert (c['u_star'] is None) == (kind != 'subcritical')
+        assert (c['fold_u'] is not None) == (kind == 'supercritical with fold')
+        text = _run('analyze', '--config', str(path)).stdout
+        assert ('no turning point' in text) == kind.startswith('supercritical'), kind
+
+
+def test_analyze_paper_dimensionless_file():
+    cfg = Path(__file__).parent.parent / 'bridge_sim' / 'config' / 'paper_dimensionless.yaml'
+    res = _run('analyze', '--json', '--config', str(cfg))
+    assert res.returncode == 0, res.stderr
+    r = _strict_json(res.stdout)
+    assert r['is_dimensionless'] is True and r['paper'] is not None
+    rows = {row['key']: row for row in r['paper']}
+    # the groups are the paper's (exactly) and so are omega~ 8.77 / 15.61 (2 decimals)
+    assert rows['rho2']['rel_diff'] == 0.0 and rows['b5']['rel_diff'] == 0.0
+    assert round(rows['antisymmetric_1.omega']['ours'], 2) == 8.77
+    assert round(rows['symmetric_1.omega']['ours'], 2) == 15.61
+    ce = {v['ce']: v for v in r['ce_variants']}
+    assert round(ce[0.2263]['antisymmetric_1.uc'], 2) == 0.70
+    assert ce[0.2263]['antisymmetric_1.Uc_m_per_s'] == pytest.approx(34.13, abs=0.01)
+    assert round(ce[0.223]['antisymmetric_1.uc'], 2) == 0.69
+    text = _run('analyze', '--config', str(cfg)).stdout
+    assert 'ce = 0.223' in text and 'ce = 0.2263' in text
+
+
+@pytest.mark.parametrize('content', [
+    b'bridge:\n  span: 300\n',  # issue 12.6: 17 fields were taken from the case study
+    b'a: &a ["x","x","x"]\nb: &b [*a,*a,*a]\nc: [*b,*b,*b]\n',  # alias bomb, 12.7
+    b'\x00\x01\x02binary', 'span: caf\xe9'.encode('latin-1'), b'[' * 3000,
+])
+def test_hostile_bridge_files_exit_2_in_one_line(tmp_path, content):
+    path = tmp_path / 'h.yaml'
+    path.write_bytes(content)
+    for cmd in ('analyze', 'validate'):
+        res = _run(cmd, '--config', str(path))
+        assert res.returncode == 2, (cmd, res.stderr)
+        assert 'Traceback' not in res.stderr and len(res.stderr.strip().splitlines()) == 1
+
+
+def test_validate_out_must_be_a_directory():
+    res = _run('validate', '--quick', '--out', '/dev/null')
+    assert res.returncode == 2 and 'not a directory' in res.stderr
+    assert 'Traceback' not in res.stderr
 
 
 def test_validate_refuses_a_bridge_without_a_stable_cycle(tmp_path):
     path = tmp_path / 'explosive.yaml'
-    path.write_text('bridge:\n  A5: -44744.21\n')  # d5 > 0: the quintic term never saturates
+    path.write_text(_bridge_file(A5=-44744.21))  # d5 > 0: the quintic term never saturates
     res = _run('validate', '--quick', '--config', str(path))
     assert res.returncode == 2
     assert 'no stable limit cycle' in res.stderr and 'Traceback' not in res.stderr
