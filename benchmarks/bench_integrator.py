@@ -443,16 +443,75 @@ def section_summary(rtf, ratios, numba_match, numba, dt_res, ex_a):
     say(f'  total benchmark time {time.perf_counter() - T_START:.1f} s')
 
 
+BRIDGES = ('case_study', 'long_span', 'stiff_deck', 'symmetric_critical', 'supercritical')
+OMEGA_DTS = (0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.7)
+
+
+def _bridge_settled(p, crit, u, dt, n_intervals=128):
+    """Settled lock-in amplitude (envelope.LockInEnvelope, the one definition) at dt."""
+    from bridge_sim.physics.envelope import LockInEnvelope
+
+    sim = fd.FDSimulation(p, n_intervals, dt)
+    ap = crit.steady_amplitude(u)
+    sim.set_mode(crit.mode, ap)
+    sim.set_wind(u)
+    sim.advance_time(15.0 / abs(float(crit.rate_slope(ap, u))))
+    phi = crit.mode.on_grid(n_intervals)[1:-1]
+    li = LockInEnvelope(crit.omega, dt)
+    vals = []
+    for _ in range(6 * li.window):
+        sim.advance(1)
+        vals.append(li.update(sim.x @ phi / (phi @ phi)))
+    return float(np.mean(vals[li.window:]))
+
+
+def section_bridges() -> None:
+    """Accuracy against omega dt on the five bridges of bridge_sim/config (issue 13.2):
+    the settled amplitude at omega dt against omega dt = 0.02, with the ratio to the
+    bound (omega dt)^4 that bridge_sim.physics.accuracy states."""
+    from pathlib import Path
+
+    from bridge_sim.physics import accuracy
+    from bridge_sim.physics.params import load_params
+
+    cfg = Path(__file__).resolve().parent.parent / 'bridge_sim' / 'config'
+    say('Accuracy against omega dt on each bridge (error of the settled amplitude; '
+        'ratio to (omega dt)^4)')
+    say('  bridge              mode            omega  dt_rec  ' + ''.join(
+        f'{x:>17.2f}' for x in OMEGA_DTS))
+    for name in BRIDGES:
+        p = load_params(cfg / f'{name}.yaml')
+        crit = msm.critical_mode(p)
+        u = (crit.uc + 0.3 * (crit.uc - crit.u_star)) if crit.subcritical else 1.15 * crit.uc
+        ref = _bridge_settled(p, crit, u, 0.02 / crit.omega)
+        cells = []
+        for x in OMEGA_DTS:
+            try:
+                e = _bridge_settled(p, crit, u, x / crit.omega) / ref - 1
+                cells.append(f'{e:+10.2e} ({e / x**4:+.2f})')
+            except fd.IntegrationError:
+                cells.append(f'{"diverged":>17}')
+        say(f'  {name:<20}{crit.mode.label:<16}{crit.omega:6.2f}  '
+            f'{accuracy.recommended_time_step(p):<6g}  ' + ''.join(f'{c:>17}' for c in cells))
+    say()
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--quick', action='store_true', help='short spans (smoke test only)')
+    ap.add_argument('--bridges', action='store_true',
+                    help='only the accuracy-against-omega-dt table on the five bridges')
     args = ap.parse_args(argv)
+    if args.bridges:
+        section_bridges()
+        return 0
     case = Case()
     section_setup(case)
     rtf = section_rtf(case, args.quick)
     dt_res, ex_a = section_dt(case, args.quick)
     ratios, numba_match, numba = section_scipy(case, args.quick, rtf)
     section_summary(rtf, ratios, numba_match, numba, dt_res, ex_a)
+    section_bridges()
     return 0
 
 
