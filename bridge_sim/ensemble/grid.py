@@ -92,6 +92,12 @@ def _fields(p: BridgeParams) -> dict:
     return d
 
 
+def _name(p: BridgeParams) -> str:
+    if p == BridgeParams():
+        return 'case study (Di Nino & Luongo 2020)'
+    return Path(p.source).name if p.source else 'bridge'
+
+
 def variants_from_vary(base: BridgeParams, varies: list[tuple[str, np.ndarray]]):
     """Cartesian product of the --vary ranges over ``base``; each bridge validated now."""
     combos = [{}]
@@ -105,7 +111,7 @@ def variants_from_vary(base: BridgeParams, varies: list[tuple[str, np.ndarray]])
             p = base.replace(**ch)
         except ParameterError as exc:
             raise SweepError(f'--vary: {exc}') from None
-        label = ', '.join(f'{n}={v:g}' for n, v in ch.items()) or base.source
+        label = ', '.join(f'{n}={v:g}' for n, v in ch.items()) or _name(base)
         out.append(Variant(k, _fields(p), label, ch))
     return out
 

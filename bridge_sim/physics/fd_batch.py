@@ -291,7 +291,7 @@ def _advance_block(x, v, dprev, dprev2, y, n_steps, stride, dt, c_lin, c3, c5,
         den0[m] = 1.0 + sigma * _solve_column(m, inv0, l10, l20, w0)
         sy[m] = 0.0
         sv[m] = 0.0
-    for i in range(n):
+    for i in range(n - 1, -1, -1):  # the order of _backward's sums: calls split anywhere
         for m in range(M):
             yi = x[i, m] + hd * v[i, m]
             y[i, m] = yi

@@ -1,0 +1,202 @@
+"""Ensembles of FD runs over a grid: basin of attraction, separatrix, parameter studies.
+
+Every member starts at rest in --mode, scaled to its initial amplitude (metres; for an
+antisymmetric mode its largest displacement, for a symmetric one the midspan value),
+at its wind, and runs until it settles (bridge_sim.ensemble.members states the
+criterion; default time limit 3000 dimensionless time units, 3.3 h of the case study).
+Its outcome is rest, cycle, two-mode, diverged or unsettled; its amplitude is the
+first-harmonic amplitude of the critical mode's coordinate over the last period.
+Members run in chunks on the batched FD kernel; chunks run on every core (threads), on
+a Dask LocalCluster (--scheduler local:N, on 127.0.0.1) or on an existing Dask scheduler
+(--scheduler tcp://HOST:PORT). Results are identical, bit for bit, whatever the engine
+and the chunk size.
+
+Outputs in --out DIR:
+  members.parquet   one row per member: member, variant, wind_m_per_s,
+                    initial_amplitude_m, mode, outcome, amplitude_m, settle_time_s,
+                    other_modes_fraction, steps, chunk, seed (+ one column per --vary)
+  separatrix.csv    per variant and wind: a- bracketed by the grid (a_minus_lo_m,
+                    a_minus_hi_m, a_minus_m), a_plus_m from the settled cycles, and
+                    the MSM's msm_a_minus_m / msm_a_plus_m
+  basin_map.png     initial amplitude vs wind coloured by outcome, with the MSM a+ and
+                    a- and (--branch) the FD branch of bridge-sim continue
+  sweep.json        the plan, its digest and a summary; chunks/ the cached chunks
+A rerun with the same options does only the chunks that are missing. Members of chunks
+that failed (after retries) are 'missing' in the table, and the exit code is 1.
+
+Examples:
+  bridge-sim sweep --out basin/                       the case study's basin map
+                                                      (41 winds x 32 amplitudes)
+  bridge-sim sweep --wind 30:40:11 --amplitude 0.1:3:30 --vary ce_b=40:70:7 --out study/
+  bridge-sim sweep --bridges bridges.yaml --out cmp/  a YAML list of bridge files
+  bridge-sim sweep --scheduler local:2 --out basin/   on a Dask LocalCluster
+  bridge-sim sweep --scheduler tcp://10.0.0.5:8786 --out basin/   on a cluster
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+from bridge_sim.errors import BridgeSimError
+
+DEFAULT_WIND = '25:45:41'
+DEFAULT_AMPLITUDE = '0.05:3:32'
+
+
+def _int_in(lo, hi, name):
+    def parse(text):
+        try:
+            n = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f'{name}: expected an integer, got {text!r}') \
+                from None
+        if not lo <= n <= hi:
+            raise argparse.ArgumentTypeError(f'{name} must be in {lo} ... {hi}, got {n}')
+        return n
+    return parse
+
+
+def _float_in(lo, hi, name):
+    def parse(text):
+        try:
+            x = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f'{name}: expected a number, got {text!r}') \
+                from None
+        if not lo < x <= hi:
+            raise argparse.ArgumentTypeError(f'{name} must be in ({lo:g}, {hi:g}], got {x:g}')
+        return x
+    return parse
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('--out', metavar='DIR', required=True,
+                        help='output and cache directory (created if needed)')
+    parser.add_argument('--config', metavar='FILE', default=None,
+                        help="bridge YAML file (SI units); default: the paper's case study")
+    parser.add_argument('--wind', metavar='START:STOP:COUNT', default=DEFAULT_WIND,
+                        help=f'wind speeds [m/s] (default {DEFAULT_WIND})')
+    parser.add_argument('--amplitude', metavar='START:STOP:COUNT', default=DEFAULT_AMPLITUDE,
+                        help=f'initial amplitudes [m] in --mode (default {DEFAULT_AMPLITUDE})')
+    parser.add_argument('--mode', default='critical',
+                        help="starting mode: 'critical' (default), 'antisymmetric N', "
+                        "'symmetric N' (or A1, S2, ...)")
+    parser.add_argument('--vary', metavar='NAME=START:STOP:COUNT', action='append',
+                        default=[], help='vary a bridge parameter (SI, as in the bridge '
+                        'file); repeat for a product grid')
+    parser.add_argument('--bridges', metavar='LIST.yaml', default=None,
+                        help='a YAML list of bridge files, one variant each (instead of '
+                        '--vary/--config)')
+    parser.add_argument('--n-intervals', metavar='N', type=_int_in(8, 4096, '--n-intervals'),
+                        default=128, help='FD subintervals along the span (default 128)')
+    parser.add_argument('--dt', metavar='DT', type=_float_in(0, 0.1, '--dt'), default=0.01,
+                        help='FD time step, dimensionless (default 0.01)')
+    parser.add_argument('--max-time', metavar='T', type=_float_in(0, 1e6, '--max-time'),
+                        default=3000.0, help='time limit of a member, dimensionless '
+                        '(default 3000)')
+    parser.add_argument('--chunk-size', metavar='M', type=_int_in(1, 4096, '--chunk-size'),
+                        default=64, help='members per chunk (default 64)')
+    parser.add_argument('--jobs', metavar='J', type=_int_in(1, 1024, '--jobs'), default=None,
+                        help='local threads (default: every core)')
+    parser.add_argument('--scheduler', metavar='ADDR', default=None,
+                        help="'local:N' (a Dask LocalCluster of N processes on 127.0.0.1) "
+                        "or 'tcp://HOST:PORT' (an existing Dask scheduler)")
+    parser.add_argument('--branch', metavar='JSON', default=None,
+                        help='FD branch of bridge-sim continue --json to draw on the map')
+    parser.add_argument('--overwrite', action='store_true',
+                        help='discard a different sweep cached in --out')
+    parser.add_argument('--no-progress', action='store_true', help='no progress bar')
+
+
+def build_plan(args):
+    """The validated plan (every input check happens here, before any work)."""
+    from bridge_sim.ensemble.grid import (
+        MAX_MEMBERS,
+        MAX_WIND,
+        Plan,
+        SweepError,
+        parse_range,
+        parse_vary,
+        variants_from_list,
+        variants_from_vary,
+    )
+    from bridge_sim.ensemble.members import resolve_mode
+    from bridge_sim.physics.msm import critical_mode
+    from bridge_sim.physics.params import load_params
+
+    winds = parse_range(args.wind, '--wind', 0.0, MAX_WIND, 'm/s')
+    if args.bridges and (args.vary or args.config):
+        raise SweepError('--bridges replaces --config and --vary: give one or the other')
+    if args.bridges:
+        variants = variants_from_list(args.bridges)
+    else:
+        base = load_params(args.config)
+        variants = variants_from_vary(base, [parse_vary(t) for t in args.vary])
+    spans = [v.params['span'] for v in variants]
+    amps = parse_range(args.amplitude, '--amplitude', 0.0, 0.5 * min(spans), 'm')
+    plan = Plan(tuple(float(w) for w in winds), tuple(float(a) for a in amps),
+                tuple(variants), args.mode, args.n_intervals, args.dt, args.max_time)
+    if plan.size > MAX_MEMBERS:
+        raise SweepError(f'{plan.size} members is more than {MAX_MEMBERS}; use coarser ranges')
+    for v in variants:
+        p = v.bridge()
+        try:
+            resolve_mode(p, args.mode, critical_mode(p), args.n_intervals)
+        except BridgeSimError as exc:
+            raise SweepError(f'--mode: {exc}') from None
+    return plan
+
+
+def main(args) -> int:
+    from bridge_sim.ensemble import execute, outputs
+
+    plan = build_plan(args)
+    kind = execute.check_scheduler(args.scheduler)
+    branch = None
+    if args.branch:
+        from bridge_sim.physics.branch import load_branch
+
+        branch = load_branch(args.branch)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise BridgeSimError(f'--out {out}: exists and is not a directory')
+    client, cluster = execute.connect(kind)  # an unreachable scheduler fails here
+    t0 = time.monotonic()
+    try:
+        cache = execute.Cache(out, plan, args.chunk_size, overwrite=args.overwrite)
+        engine = args.scheduler or f'local threads ({args.jobs or os.cpu_count()})'
+        print(f'sweep: {plan.size} members ({len(plan.winds)} winds x '
+              f'{len(plan.amplitudes)} amplitudes x {len(plan.variants)} bridges), '
+              f'N = {plan.n_intervals}, dt = {plan.dt:g}, chunks of {args.chunk_size}, '
+              f'on {engine}')
+        results, failed = execute.run_plan(plan, args.chunk_size, cache, kind, client,
+                                           args.jobs, progress=not args.no_progress)
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    wall = time.monotonic() - t0
+    cols = execute.assemble(plan, args.chunk_size, results)
+    table = outputs.member_columns(plan, cols)
+    path = outputs.write_members(out, table)
+    rows = outputs.separatrix(plan, cols)
+    outputs.write_separatrix(out, rows)
+    outputs.basin_map(out, plan, cols, branch)
+    counts = {name: table['outcome'].count(name) for name in sorted(set(table['outcome']))}
+    summary = {'members': plan.size, 'outcomes': counts, 'failed_chunks': failed,
+               'wall_s': wall, 'engine': args.scheduler or 'local'}
+    doc = json.loads((out / 'sweep.json').read_text())
+    doc['summary'] = summary
+    (out / 'sweep.json').write_text(json.dumps(doc, indent=1) + '\n')
+    print(f'sweep: {", ".join(f"{k} {v}" for k, v in counts.items())} in {wall:.1f} s; '
+          f'wrote {path.name}, separatrix.csv, basin_map.png in {out}')
+    if failed:
+        print(f'sweep: {len(failed)} chunk(s) failed after retries; their '
+              f"{counts.get('missing', 0)} members are 'missing' (rerun to retry them): "
+              + '; '.join(f'chunk {c}: {m}' for c, m in sorted(failed.items())[:3]))
+        return 1
+    return 0

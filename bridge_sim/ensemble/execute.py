@@ -1,0 +1,282 @@
+"""Run a plan's chunks locally or on Dask, with a per-chunk cache and a progress bar.
+
+Chunks: consecutive members of one bridge variant (variant-major, then wind, then
+amplitude), ``chunk_size`` at most. Each chunk's result is saved, as soon as it arrives,
+to ``DIR/chunks/NNNNN.npz`` (written to a temporary name, then renamed), next to
+``DIR/sweep.json`` (the plan and its digest). A rerun with the same plan loads the
+chunks already there and runs only the missing ones; a different plan in the same
+directory is refused (use another --out or --overwrite).
+
+Engines:
+- ``local`` (default): a thread pool on every core; the batched kernel releases the GIL;
+- ``local:N``: a ``distributed.LocalCluster`` of N single-threaded worker processes on
+  127.0.0.1 (no dashboard, nothing on other interfaces);
+- ``tcp://HOST:PORT``: an existing Dask scheduler (workers need only this package).
+
+Retries: a chunk whose worker dies is rescheduled by Dask, and a chunk that raises is
+retried ``RETRIES`` times; a chunk that still fails is reported, its members marked
+``missing`` in the table, and the other chunks go on.
+"""
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from pathlib import Path
+
+import numpy as np
+
+from bridge_sim.ensemble.grid import Plan, SweepError
+from bridge_sim.ensemble.members import MISSING, run_chunk
+
+RETRIES = 2
+CONNECT_TIMEOUT = 5.0  # [s] to reach a scheduler
+FORMAT = 1
+
+
+def chunk_specs(plan: Plan, chunk_size: int) -> list[dict]:
+    """The plan's chunks, in order; member i of the plan keeps index i whatever the size."""
+    iv, iw, ia = plan.members()
+    specs = []
+    index = np.arange(plan.size)
+    for v in range(len(plan.variants)):
+        sel = index[iv == v]
+        for lo in range(0, sel.size, chunk_size):
+            ids = sel[lo:lo + chunk_size]
+            specs.append({
+                'chunk': len(specs),
+                'variant': plan.variants[v].params,
+                'mode': plan.mode,
+                'n_intervals': plan.n_intervals,
+                'dt': plan.dt,
+                'max_time': plan.max_time,
+                'seed': plan.seed,
+                'index': ids,
+                'wind_m_per_s': np.asarray(plan.winds)[iw[ids]],
+                'initial_amplitude_m': np.asarray(plan.amplitudes)[ia[ids]],
+            })
+    return specs
+
+
+class Cache:
+    """DIR/sweep.json + DIR/chunks/NNNNN.npz (module docstring)."""
+
+    def __init__(self, out: Path, plan: Plan, chunk_size: int, overwrite: bool = False):
+        self.out = Path(out)
+        self.dir = self.out / 'chunks'
+        self.digest = plan.digest(chunk_size)
+        manifest = self.out / 'sweep.json'
+        if self.out.exists() and not self.out.is_dir():
+            raise SweepError(f'--out {out}: exists and is not a directory')
+        if manifest.exists():
+            try:
+                old = json.loads(manifest.read_text()).get('digest')
+            except (OSError, ValueError):
+                old = None
+            if old != self.digest:
+                if not overwrite:
+                    raise SweepError(
+                        f'--out {out} holds a different sweep (other grid, bridge, N, dt, '
+                        'mode, time limit or chunk size); choose another --out, or pass '
+                        '--overwrite to discard it')
+                for f in self.dir.glob('*.npz'):
+                    f.unlink()
+        self.dir.mkdir(parents=True, exist_ok=True)
+        doc = {'format': FORMAT, 'digest': self.digest, 'chunk_size': chunk_size,
+               'plan': plan.to_json()}
+        tmp = manifest.with_suffix('.json.tmp')
+        tmp.write_text(json.dumps(doc, indent=1) + '\n')
+        os.replace(tmp, manifest)
+
+    def path(self, chunk: int) -> Path:
+        return self.dir / f'{chunk:05d}.npz'
+
+    def load(self, chunk: int):
+        p = self.path(chunk)
+        if not p.exists():
+            return None
+        try:
+            with np.load(p) as z:
+                if str(z['digest']) != self.digest:
+                    return None
+                return {k: z[k] for k in z.files if k != 'digest'}
+        except (OSError, ValueError, KeyError):
+            return None  # a damaged file is redone
+
+    def save(self, chunk: int, result: dict):
+        p = self.path(chunk)
+        tmp = p.with_name(p.stem + '.tmp.npz')
+        np.savez(tmp, digest=np.array(self.digest), **result)
+        os.replace(tmp, p)
+
+
+class Progress:
+    """A one-line progress bar on stderr (a line per 10 % when stderr is not a TTY)."""
+
+    def __init__(self, total: int, done: int = 0, stream=None, width: int = 30):
+        self.total = max(total, 1)
+        self.done = done
+        self.stream = stream or sys.stderr
+        self.width = width
+        self.start = time.monotonic()
+        self.tty = getattr(self.stream, 'isatty', lambda: False)()
+        self._last_decile = -1
+        self.show()
+
+    def advance(self, n: int):
+        self.done += n
+        self.show()
+
+    def show(self):
+        frac = self.done / self.total
+        el = time.monotonic() - self.start
+        bar = '#' * int(frac * self.width)
+        line = (f'sweep [{bar:<{self.width}}] {self.done}/{self.total} members '
+                f'{100 * frac:5.1f} % {el:7.1f} s')
+        if self.tty:
+            self.stream.write('\r' + line)
+            if self.done >= self.total:
+                self.stream.write('\n')
+        elif int(frac * 10) != self._last_decile:
+            self._last_decile = int(frac * 10)
+            self.stream.write(line + '\n')
+        self.stream.flush()
+
+
+def check_scheduler(text: str | None):
+    """Validate --scheduler before any work: None, 'local:N' or 'tcp://HOST:PORT'."""
+    if text is None or text == 'local':
+        return None
+    if text.startswith('local:'):
+        try:
+            n = int(text.split(':', 1)[1])
+        except ValueError:
+            n = 0
+        if not 1 <= n <= 256:
+            raise SweepError(f'--scheduler {text!r}: expected local:N with N = 1 ... 256 '
+                             'worker processes')
+        return ('local', n)
+    if text.startswith('tcp://'):
+        host, _, port = text[len('tcp://'):].rpartition(':')
+        if not host or not port.isdigit() or not 0 < int(port) < 65536:
+            raise SweepError(f'--scheduler {text!r}: expected tcp://HOST:PORT')
+        return ('tcp', text)
+    raise SweepError(f"--scheduler {text!r}: expected 'local:N' or 'tcp://HOST:PORT'")
+
+
+def _dask_client(kind):
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise SweepError('--scheduler needs the Dask distributed package: '
+                         'pip install distributed') from None
+    if kind[0] == 'local':
+        cluster = LocalCluster(n_workers=kind[1], threads_per_worker=1, processes=True,
+                               host='127.0.0.1', dashboard_address=None)
+        return Client(cluster), cluster
+    try:
+        client = Client(kind[1], timeout=CONNECT_TIMEOUT)
+    except (OSError, TimeoutError) as exc:
+        raise SweepError(f'cannot reach the Dask scheduler at {kind[1]} within '
+                         f'{CONNECT_TIMEOUT:g} s ({type(exc).__name__}); start one with '
+                         "'dask scheduler' or use --scheduler local:N") from None
+    return client, None
+
+
+def connect(kind):
+    """(client, cluster) for a checked scheduler, or (None, None) for the thread pool."""
+    if kind is None:
+        return None, None
+    return _dask_client(kind)
+
+
+def run_plan(plan: Plan, chunk_size: int, cache: Cache, kind=None, client=None,
+             jobs: int | None = None, progress: bool = True, on_chunk=None):
+    """Run every chunk not in ``cache``; returns (results by chunk, failed chunk ids).
+
+    ``client``: a connected Dask client (from ``connect``); else the thread pool of
+    ``jobs`` threads (default: every core). ``on_chunk(chunk_id)`` is called as each
+    chunk's result is saved (tests use it).
+    """
+    specs = chunk_specs(plan, chunk_size)
+    results, todo = {}, []
+    for s in specs:
+        r = cache.load(s['chunk'])
+        if r is None:
+            todo.append(s)
+        else:
+            results[s['chunk']] = r
+    bar = Progress(plan.size, sum(len(r['index']) for r in results.values())) if progress \
+        else None
+    failed = {}
+
+    def finish(spec, result):
+        cache.save(spec['chunk'], result)
+        results[spec['chunk']] = result
+        if bar:
+            bar.advance(len(spec['index']))
+        if on_chunk:
+            on_chunk(spec['chunk'])
+
+    if not todo:
+        return results, failed
+    if client is None:
+        jobs = jobs or os.cpu_count() or 1
+        with ThreadPoolExecutor(max_workers=min(jobs, len(todo))) as pool:
+            futs = {pool.submit(_with_retries, s): s for s in todo}
+            for f in as_completed(futs):
+                spec = futs[f]
+                try:
+                    finish(spec, f.result())
+                except Exception as exc:  # noqa: BLE001 - reported, the others go on
+                    failed[spec['chunk']] = f'{type(exc).__name__}: {exc}'
+    else:
+        from distributed import as_completed as dask_completed
+
+        futs = {}
+        for s in todo:
+            f = client.submit(run_chunk, s, key=f'bridge-sweep-{cache.digest}-{s["chunk"]}',
+                              retries=RETRIES, pure=False)
+            futs[f.key] = (f, s)
+        for f in dask_completed([f for f, _ in futs.values()]):
+            spec = futs[f.key][1]
+            try:
+                finish(spec, f.result())
+            except Exception as exc:  # noqa: BLE001 - includes KilledWorker
+                failed[spec['chunk']] = f'{type(exc).__name__}: {exc}'
+            f.release()
+    return results, failed
+
+
+def _with_retries(spec):
+    for attempt in range(RETRIES + 1):
+        try:
+            return run_chunk(spec)
+        except Exception:
+            if attempt == RETRIES:
+                raise
+    raise AssertionError('unreachable')
+
+
+def assemble(plan: Plan, chunk_size: int, results: dict) -> dict:
+    """Per-member columns of the whole plan; members of missing chunks are 'missing'."""
+    n = plan.size
+    cols = {
+        'outcome': np.full(n, MISSING, dtype=np.int8),
+        'amplitude_m': np.full(n, np.nan),
+        'settle_time_s': np.full(n, np.nan),
+        'other_modes_fraction': np.full(n, np.nan),
+        'steps': np.zeros(n, dtype=np.int64),
+        'seed': np.zeros(n, dtype=np.int64),
+        'chunk': np.full(n, -1, dtype=np.int64),
+    }
+    for s in chunk_specs(plan, chunk_size):
+        cols['chunk'][s['index']] = s['chunk']
+    for r in results.values():
+        idx = r['index']
+        for k in ('outcome', 'amplitude_m', 'settle_time_s', 'other_modes_fraction', 'steps',
+                  'seed'):
+            cols[k][idx] = r[k]
+    return cols

@@ -1,0 +1,139 @@
+"""The batched FD kernel against the single-run kernel, and its members' independence.
+
+Tolerance of the cross-check: the batched kernel performs the single-run kernel's scheme
+with two sums taken differently (the Sherman-Morrison numerator as w.r instead of
+sum(P^-1 r), which is the same number for the symmetric P, and the sum of y in the
+opposite order), so the states differ by round-off only: ~1e-16 relative per step,
+accumulated over the steps of the test (<= 3000) and amplified by at most the decaying
+or slowly growing dynamics: 1e-9 of the state's size is a bound with a wide margin
+(observed: ~1e-11). Independence is exact: a member's arithmetic never involves another
+member, so its results are compared bit for bit.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bridge_sim.physics import fd
+from bridge_sim.physics.fd_batch import FDBatch
+from bridge_sim.physics.msm import critical_mode
+from bridge_sim.physics.params import BridgeParams
+
+RTOL = 1e-9
+
+P = BridgeParams()
+CRIT = critical_mode(P)
+
+
+def _single(u, x0, v0, steps, n_int, dt=0.01):
+    s = fd.FDSimulation(P, n_int, dt)
+    s.set_state(x0, v0)
+    s.set_wind(u)
+    s.advance(steps)
+    return s.x.copy(), s.v.copy()
+
+
+def _starts(n_int, amps, vel_amps):
+    phi = CRIT.mode.on_grid(n_int)[1:-1]
+    x0 = phi[:, None] * np.asarray(amps)[None, :]
+    v0 = phi[:, None] * (CRIT.omega * np.asarray(vel_amps))[None, :]
+    return x0, v0
+
+
+def test_batch_matches_single_run_kernel_including_stiff_steps():
+    n_int, steps, dt = 64, 1500, 0.01
+    winds = np.array([0.3, 0.55, 0.7, 0.85, 0.6])
+    amps = np.array([0.0, 0.012, 0.004, 0.01, 0.016])
+    vels = np.array([0.02, 0.0, 0.0, 0.003, 0.0])
+    x0, v0 = _starts(n_int, amps, vels)
+    # member 0 starts stiff: (dt/2) max|f'(v)| well above the split, so the batch takes
+    # the refactoring path for it while the other members take the constant-matrix one
+    _, c3, c5 = fd.aero_coefficients(fd.build_system(P, n_int), winds[0])
+    vmax = np.max(np.abs(v0[:, 0]))
+    assert 0.5 * dt * (3 * c3 * vmax**2 + 5 * c5 * vmax**4) > 10 * fd.JACOBIAN_SPLIT
+    b = FDBatch(P, winds, n_int, dt)
+    b.set_state(x0, v0)
+    b.advance(steps)
+    for m in range(winds.size):
+        xs, vs = _single(winds[m], x0[:, m], v0[:, m], steps, n_int, dt)
+        scale = max(np.max(np.abs(xs)), 1e-300)
+        assert np.max(np.abs(b.x[:, m] - xs)) <= RTOL * scale, m
+        assert np.max(np.abs(b.v[:, m] - vs)) <= RTOL * max(np.max(np.abs(vs)), 1e-300), m
+    assert np.all(b.status == fd.OK)
+
+
+def test_members_are_independent_of_batch_size_block_and_neighbours():
+    n_int, steps = 32, 800
+    rng = np.random.default_rng(1)
+    winds = rng.uniform(0.4, 0.9, 11)
+    amps = rng.uniform(0.001, 0.015, 11)
+    x0, v0 = _starts(n_int, amps, np.zeros(11))
+    ref = FDBatch(P, winds, n_int, block=16)
+    ref.set_state(x0, v0)
+    ref.advance(steps)
+    for block, pick in ((4, [3, 7]), (1, [5]), (8, list(range(11))[::-1])):
+        b = FDBatch(P, winds[pick], n_int, block=block)
+        b.set_state(x0[:, pick], v0[:, pick])
+        b.advance(steps // 2)
+        b.advance(steps - steps // 2)
+        assert np.array_equal(b.x, ref.x[:, pick])
+        assert np.array_equal(b.v, ref.v[:, pick])
+
+
+def test_keep_drops_members_without_changing_the_others():
+    n_int = 32
+    winds = np.array([0.5, 0.7, 0.9, 0.6])
+    x0, v0 = _starts(n_int, [0.01, 0.002, 0.005, 0.012], np.zeros(4))
+    a = FDBatch(P, winds, n_int, block=2)
+    a.set_state(x0, v0)
+    a.advance(300)
+    a.keep(np.array([True, False, True, True]))
+    a.advance(300)
+    b = FDBatch(P, winds[[0, 2, 3]], n_int)
+    b.set_state(x0[:, [0, 2, 3]], v0[:, [0, 2, 3]])
+    b.advance(600)
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.v, b.v)
+
+
+def test_a_failing_member_stops_alone():
+    n_int = 32
+    winds = np.array([0.8, 0.8])
+    # member 1 starts beyond the runaway limit (1 span), member 0 at a sane amplitude
+    x0, v0 = _starts(n_int, [0.01, 1.5], np.zeros(2))
+    b = FDBatch(P, winds, n_int)
+    b.set_state(x0, v0)
+    _, fail = b.advance(200)
+    assert list(b.status) == [fd.OK, fd.RUNAWAY]
+    assert fail[1] == 1 and fail[0] == 0
+    assert np.all(b.x[:, 1] == 0.0)
+    xs, _ = _single(0.8, x0[:, 0], v0[:, 0], 200, n_int)
+    assert np.max(np.abs(b.x[:, 0] - xs)) <= RTOL * np.max(np.abs(xs))
+
+
+def test_samples_are_the_modal_projections_of_the_state():
+    n_int = 32
+    phi = CRIT.mode.on_grid(n_int)[1:-1]
+    b = FDBatch(P, [0.8, 0.6], n_int)
+    b.set_mode(CRIT.mode.on_grid(n_int), [0.01, 0.005])
+    samples, _ = b.advance(40, 8, phi)
+    assert samples.shape == (4, 5, 2)
+    x, v = b.x, b.v
+    # the last sample is after the last step: the same sums as numpy's, to round-off
+    # (1e-13 relative: sums of 31 terms of one sign pattern, different order)
+    np.testing.assert_allclose(samples[:, -1, :], [x.T @ phi, v.T @ phi,
+                                                   (x * x).sum(0), (v * v).sum(0)],
+                               rtol=1e-13, atol=1e-300)
+
+
+@pytest.mark.slow
+def test_python_backend_runs_the_same_kernel():
+    n_int = 12
+    x0, v0 = _starts(n_int, [0.01, 0.004], [0.0, 0.01])
+    out = []
+    for backend in ('numba', 'python'):
+        b = FDBatch(P, [0.7, 0.3], n_int, backend=backend)
+        b.set_state(x0, v0)
+        b.advance(30)
+        out.append(b.x)
+    # the same IEEE operations compiled or interpreted: identical
+    assert np.array_equal(out[0], out[1])
