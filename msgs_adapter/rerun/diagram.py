@@ -238,7 +238,8 @@ class BifurcationDiagram:
             [ring + p for p in un], colors=[C_FD_UNSTABLE], radii=[ui(1.0)],
             draw_order=15.0), static=True)
         rec.log('bifurcation/fd_branch/legend', rr.Points2D(
-            [[0.62 * PLOT_W, -PLOT_H - 3.0], [0.62 * PLOT_W, -PLOT_H + 0.5]],
+            # the top left of the canvas: below U* and above rest, nothing else is drawn
+            [[0.05 * PLOT_W, -0.95 * PLOT_H], [0.05 * PLOT_W, -0.87 * PLOT_H]],
             colors=[C_FD_STABLE, C_FD_UNSTABLE], radii=[ui(3.5), ui(2.0)],
             labels=['FD limit cycle, stable', 'FD limit cycle, unstable'], show_labels=True,
             draw_order=[15.0]), static=True)

@@ -130,12 +130,14 @@ class MonitoringView:
         modes = self._modes() if callable(self._modes) else (self._modes or {})
         self._modes = modes
         marks, labels, guides = [], [], []
-        for label, fn in sorted(modes.items(), key=lambda kv: kv[1]):
-            if 0 < fn <= fmax:
-                X = fn * sx
-                marks.append([X, -PSD_H - 2.0])
-                labels.append(f'{_short_label(label)} {fn:.3g} Hz')
-                guides += dashes(np.array([[X, 0.0], [X, -PSD_H]]), dash=1.0, gap=1.0)
+        inside = [(label, fn) for label, fn in sorted(modes.items(), key=lambda kv: kv[1])
+                  if 0 < fn <= fmax]
+        for i, (label, fn) in enumerate(inside):
+            X = fn * sx
+            # labels at three heights in turn: neighbouring modes do not overlap
+            marks.append([X, -PSD_H * (0.88 - 0.08 * (i % 3))])
+            labels.append(f'{_short_label(label)} {fn:.3g} Hz')
+            guides += dashes(np.array([[X, 0.0], [X, -PSD_H]]), dash=1.0, gap=1.0)
         # static: the marks stay put while the line updates (a resized canvas re-logs them)
         rec.log(f'{PSD}/modes', rr.Points2D(np.array(marks).reshape(-1, 2), colors=[C_MARK],
                                             radii=[ui(3.0)], labels=labels, show_labels=True),

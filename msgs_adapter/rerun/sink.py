@@ -139,7 +139,8 @@ class RerunSink:
     def blueprint(self):
         """The layout for this sink (with the monitoring row once sensor data came)."""
         return default_blueprint(exaggeration=self.exaggeration, span=self._span,
-                                 monitoring=self.monitoring.active)
+                                 monitoring=self.monitoring.active,
+                                 fd_branch=bool(self.diagram.fd_branch))
 
     def _modes_hz(self) -> dict:
         from bridge_sim.physics.msm import analyse_modes
