@@ -9,7 +9,9 @@ the same RerunSink the node uses, into an .rrd file that the Rerun viewer then r
 headless (Xvfb + Mesa's software Vulkan):
 
     apt-get install -y xvfb xauth mesa-vulkan-drivers libgl1-mesa-dri xdotool
+    ./run.sh bridge-sim continue --json branch.json     # the FD limit cycles (optional)
     ./run.sh python docs/make_screenshot.py [--out docs/screenshot.png] [--rrd run.rrd]
+                                            [--branch branch.json]
 
 Not used by the tests.
 """
@@ -38,7 +40,8 @@ def wind_at(t: float) -> float:
     return float(np.interp(t, ts, us))
 
 
-def simulate(viewer, *, rate_hz: float, exaggeration: float, trail_s: float):
+def simulate(viewer, *, rate_hz: float, exaggeration: float, trail_s: float,
+             branch=None):
     from bridge_sim.physics.msm import critical_mode
     from bridge_sim.physics.params import BridgeParams
     from bridge_sim.sim.frame import Event
@@ -53,7 +56,8 @@ def simulate(viewer, *, rate_hz: float, exaggeration: float, trail_s: float):
     rt = BridgeRuntime(p, RuntimeConfig(n_intervals=128, time_step=dt / p.Omega,
                                         initial_amplitude=0.2,
                                         initial_wind_speed=wind_at(0.0)))
-    sink = RerunSink(viewer, p, msm, exaggeration=exaggeration, trail_s=trail_s)
+    sink = RerunSink(viewer, p, msm, exaggeration=exaggeration, trail_s=trail_s,
+                     fd_branch=branch)
     steps = max(1, round(p.Omega / (rate_hz * dt)))
     t_end = PROFILE[-1][0]
     regime = None
@@ -85,14 +89,19 @@ def main(argv=None) -> int:
     ap.add_argument('--rate', type=float, default=10.0, help='frames per simulated second')
     ap.add_argument('--exaggeration', type=float, default=8.0)
     ap.add_argument('--size', default='1280x800')
+    ap.add_argument('--branch', default=None, metavar='JSON',
+                    help='FD limit cycles to draw on the diagram (bridge-sim continue --json)')
     args = ap.parse_args(argv)
 
-    from msgs_adapter.rerun import rerun_executable, start_viewer
+    from msgs_adapter.rerun import load_fd_branch, rerun_executable, start_viewer
+
+    branch = None if args.branch is None else load_fd_branch(args.branch)
 
     tmp = tempfile.mkdtemp(prefix='bridge_shot_')
     rrd = Path(args.rrd) if args.rrd else Path(tmp) / 'run.rrd'
     viewer = start_viewer('save', str(rrd))
-    simulate(viewer, rate_hz=args.rate, exaggeration=args.exaggeration, trail_s=None)
+    simulate(viewer, rate_hz=args.rate, exaggeration=args.exaggeration, trail_s=None,
+             branch=branch)
     rerun = rerun_executable()
     w, h = args.size.split('x')
     # The pointer starts at the screen's centre, where it would hover over a view and

@@ -296,3 +296,18 @@ def test_monitoring_row_only_once_sensor_data_came(tmp_path, bridge):  # noqa: F
     feed(sink, frames[2:])
     sink.close()
     assert ACCEL in origins(sink.blueprint().root_container)
+
+
+def test_a_malformed_psd_is_skipped_and_said_once(tmp_path, bridge):  # noqa: F811
+    """A sink must not stop the node: bad sensor data is not drawn, one warning says so."""
+    frames = frames_of(simulate(*bridge, 3))
+    for f in frames:
+        f.extra['psd'] = {'f_hz': np.arange(5.0), 'psd': np.ones(4)}
+    path = tmp_path / 'bad.rrd'
+    sink = RerunSink(start_viewer('save', str(path), announce=quiet), *bridge)
+    feed(sink, frames)
+    sink.close()
+    data = read_rrd(path)
+    assert '/spectrum/line' not in data and sink.frames == 3
+    assert data['/log/events']['rows'] == 1
+    assert 'shapes (5,) and (4,): not drawn' in data['/log/events']['cols']['TextLog:text'][0][0]

@@ -19,7 +19,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from .common import C_AXES, C_ERROR, C_FD, C_MARK, C_OK, C_WARN, ViewerError, ui
+from .common import C_AXES, C_ERROR, C_FD, C_MARK, C_OK, C_WARN, ui
 from .diagram import dashes, log_axes, nice_step
 
 ACCEL = 'sensors/acceleration'
@@ -53,6 +53,7 @@ class MonitoringView:
         self._alarm = None
         self._psd_key = None
         self._canvas = None  # (f_max, log10 top, decades)
+        self.psd_problem = None
 
     def frame(self, rec: rr.RecordingStream, extra: dict) -> bool:
         """Log what ``extra`` has; True the first time it had anything (send a layout)."""
@@ -86,15 +87,16 @@ class MonitoringView:
 
     # --- spectrum -----------------------------------------------------------------------
     def _log_psd(self, rec, psd):
+        # a sink must not stop the node: a malformed PSD is skipped, said once in the log
         try:
             f = np.asarray(psd['f_hz'], dtype=float)
             p = np.asarray(psd['psd'], dtype=float)
         except (KeyError, TypeError, ValueError):
-            raise ViewerError("Frame.extra['psd'] must be {'f_hz': array, 'psd': array}, "
-                              f'got {type(psd).__name__}') from None
+            return self._bad_psd(rec, "must be {'f_hz': array, 'psd': array}, got "
+                                 f'{type(psd).__name__}')
         if f.shape != p.shape or f.ndim != 1:
-            raise ViewerError(f"Frame.extra['psd']: f_hz and psd must be 1-D arrays of one "
-                              f'length, got shapes {f.shape} and {p.shape}')
+            return self._bad_psd(rec, 'f_hz and psd must be 1-D arrays of one length, got '
+                                 f'shapes {f.shape} and {p.shape}')
         ok = np.isfinite(f) & np.isfinite(p) & (f > 0) & (p > 0)
         f, p = f[ok], p[ok]
         if f.size < 2:
@@ -116,6 +118,11 @@ class MonitoringView:
         xy = np.column_stack([f * PSD_W / fmax, -np.clip(y - (top - dec), 0.0, dec) * sy])
         rec.log(f'{PSD}/line', rr.LineStrips2D(xy[None].astype(np.float32), colors=[C_FD],
                                                radii=[ui(1.5)], draw_order=20.0))
+
+    def _bad_psd(self, rec, what: str) -> None:
+        if not self.psd_problem:
+            self.psd_problem = f"Frame.extra['psd'] {what}: not drawn"
+            rec.log('log/events', rr.TextLog(self.psd_problem, level=rr.TextLogLevel.WARN))
 
     def _log_canvas(self, rec):
         fmax, top, dec = self._canvas
