@@ -193,7 +193,8 @@ def connect(kind):
 
 
 def run_plan(plan: Plan, chunk_size: int, cache: Cache, kind=None, client=None,
-             jobs: int | None = None, progress: bool = True, on_chunk=None):
+             jobs: int | None = None, progress: bool = True, on_chunk=None,
+             retries: int = RETRIES):
     """Run every chunk not in ``cache``; returns (results by chunk, failed chunk ids).
 
     ``client``: a connected Dask client (from ``connect``); else the thread pool of
@@ -225,7 +226,7 @@ def run_plan(plan: Plan, chunk_size: int, cache: Cache, kind=None, client=None,
     if client is None:
         jobs = jobs or os.cpu_count() or 1
         with ThreadPoolExecutor(max_workers=min(jobs, len(todo))) as pool:
-            futs = {pool.submit(_with_retries, s): s for s in todo}
+            futs = {pool.submit(_with_retries, s, retries): s for s in todo}
             for f in as_completed(futs):
                 spec = futs[f]
                 try:
@@ -238,7 +239,7 @@ def run_plan(plan: Plan, chunk_size: int, cache: Cache, kind=None, client=None,
         futs = {}
         for s in todo:
             f = client.submit(run_chunk, s, key=f'bridge-sweep-{cache.digest}-{s["chunk"]}',
-                              retries=RETRIES, pure=False)
+                              retries=retries, pure=False)
             futs[f.key] = (f, s)
         for f in dask_completed([f for f, _ in futs.values()]):
             spec = futs[f.key][1]
@@ -250,12 +251,12 @@ def run_plan(plan: Plan, chunk_size: int, cache: Cache, kind=None, client=None,
     return results, failed
 
 
-def _with_retries(spec):
-    for attempt in range(RETRIES + 1):
+def _with_retries(spec, retries):
+    for attempt in range(retries + 1):
         try:
             return run_chunk(spec)
         except Exception:
-            if attempt == RETRIES:
+            if attempt == retries:
                 raise
     raise AssertionError('unreachable')
 

@@ -32,24 +32,26 @@ def parse_range(text: str, name: str, lo: float, hi: float, unit: str) -> np.nda
     parts = str(text).strip().split(':')
     what = f'{name} {text!r}'
     try:
-        if len(parts) == 1:
-            values = np.array([float(parts[0])])
-        elif len(parts) == 3:
-            start, stop = float(parts[0]), float(parts[1])
-            count = int(parts[2])
-            if count < 2:
-                raise SweepError(f'{what}: COUNT must be >= 2 (or give one VALUE)')
-            if count > MAX_COUNT:
-                raise SweepError(f'{what}: COUNT must be <= {MAX_COUNT}')
-            if not stop > start:
-                raise SweepError(f'{what}: empty or inverted range (STOP must be > START); '
-                                 f'write START:STOP:COUNT with START < STOP')
-            values = np.linspace(start, stop, count)
-        else:
-            raise ValueError
+        nums = [float(parts[0])] if len(parts) == 1 else None
+        if len(parts) == 3:
+            nums = [float(parts[0]), float(parts[1]), int(parts[2])]
     except ValueError:
+        nums = None
+    if nums is None:
         raise SweepError(f'{what}: expected START:STOP:COUNT (e.g. 25:45:41) or one '
-                         f'VALUE, in {unit}') from None
+                         f'VALUE, in {unit}')
+    if len(nums) == 1:
+        values = np.array(nums)
+    else:
+        start, stop, count = nums
+        if count < 2:
+            raise SweepError(f'{what}: COUNT must be >= 2 (or give one VALUE)')
+        if count > MAX_COUNT:
+            raise SweepError(f'{what}: COUNT must be <= {MAX_COUNT}')
+        if not stop > start:
+            raise SweepError(f'{what}: empty or inverted range (STOP must be > START); '
+                             'write START:STOP:COUNT with START < STOP')
+        values = np.linspace(start, stop, count)
     if not np.all(np.isfinite(values)):
         raise SweepError(f'{what}: values must be finite')
     bad = values[(values <= lo) | (values > hi)]
