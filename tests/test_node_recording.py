@@ -39,7 +39,11 @@ def test_node_records_what_it_publishes(ros_context, tmp_path):
     ex.add_node(lis)
     assert spin_until(ex, lambda: len(got['amp']) > 60, timeout=20)
     node.timer.cancel()  # stop publishing, then let the last messages arrive
-    spin_until(ex, lambda: False, timeout=0.3)
+    from rclpy.serialization import deserialize_message
+
+    last = deserialize_message(node.out.last['deck/modal_amplitude'], Float64).data
+    assert spin_until(ex, lambda: got['amp'][-1] == last and len(got['pts']) == len(got['amp']),
+                      timeout=5)
     start_ns = node.start_ns
     node.close()
     node.destroy_node()

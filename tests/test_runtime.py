@@ -2,6 +2,7 @@
 reset, and the regime beyond single-mode theory."""
 import math
 
+import numpy as np
 import pytest
 
 from bridge_sim.errors import BridgeSimError
@@ -44,7 +45,8 @@ def test_reset_and_frames_in_si_units():
     rt.reset()
     assert rt.modal_amplitude() * 195.0 == pytest.approx(0.5, rel=1e-12)
     assert rt.amp.a * 195.0 == pytest.approx(0.5, rel=1e-12)
-    assert rt.sim_time_s == pytest.approx(200.0)  # the clock never goes back
+    # the clock never goes back: still the 200 s advanced (in whole steps: within one)
+    assert abs(rt.sim_time_s - 200.0) < rt.time_step
 
 
 def test_regime_beyond_the_next_critical_speed():
@@ -118,3 +120,32 @@ def test_mode_index_is_bounded():
 def test_bad_initial_mode():
     with pytest.raises(BridgeSimError, match="expected 'critical'"):
         BridgeRuntime(P, RuntimeConfig(initial_mode='torsional'))
+
+
+def test_published_amplitude_is_steady_on_a_limit_cycle():
+    """Issue 13.4: the instantaneous envelope sqrt(q^2 + (q'/omega)^2) ripples by 0.3-1 %
+    peak to peak on the settled cycle (its third harmonic); the lock-in amplitude the
+    runtime publishes does not. Bound 2e-5 peak to peak: 1/100 of the smallest ripple the
+    issue measured for the instantaneous envelope (the lock-in's own residual is a
+    second-order frequency-mismatch term, about 1e-6 here)."""
+    a_plus = P.span * critical_mode_plus(39.0)
+    rt = BridgeRuntime(P, RuntimeConfig(initial_wind_speed=39.0, initial_amplitude=a_plus))
+    rt.advance(1500.0)  # settled: the transient from the MSM's a+ decays in a few 100 s
+    lock, inst = [], []
+    for _ in range(3 * 71):  # three periods at one sample per step (71 steps a period)
+        rt.advance_steps(1)
+        lock.append(rt.modal_amplitude() * P.span)
+        inst.append(P.span * float(rt.projector.amplitudes(rt.sim.x, rt.sim.v)[rt._tracked_index]))
+    lock, inst = np.array(lock), np.array(inst)
+    ripple_inst = np.ptp(inst) / inst.mean()
+    ripple_lock = np.ptp(lock) / lock.mean()
+    assert ripple_inst > 2e-3, ripple_inst  # the defect exists at this wind
+    assert ripple_lock < 2e-5, ripple_lock
+    assert lock.mean() == pytest.approx(a_plus, rel=5e-3)  # FD vs MSM a+ (Fig. 5d: 2e-4)
+
+
+def critical_mode_plus(U: float) -> float:
+    from bridge_sim.physics.msm import critical_mode
+
+    c = critical_mode(P)
+    return c.a_plus(P.u_from_U(U))

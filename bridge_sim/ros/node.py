@@ -126,8 +126,14 @@ class BridgeNode(Node):
             initial_amplitude=g('initial_amplitude'),
             initial_wind_speed=g('initial_wind_speed'),
             max_wind_speed=g('max_wind_speed'),
+            allow_coarse_time_step=g('allow_coarse_time_step'),
         )
         self.rt = BridgeRuntime(params, cfg)
+        cfg = self.rt.config  # with the time step actually used
+        if self.rt.time_step_note:
+            coarse = 'coarse' in self.rt.time_step_note or 'too large' in self.rt.time_step_note
+            (self.get_logger().warning if coarse else self.get_logger().info)(
+                self.rt.time_step_note)
         self.rate = g('publish_rate')
         self.frame_id = g('frame_id')
         self.publish_clock = g('publish_clock')
@@ -146,6 +152,7 @@ class BridgeNode(Node):
         self.create_service(SetBool, '~/pause', self._on_pause)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.paused = False
+        self.ticks = 0  # timer ticks so far (tests wait on it instead of sleeping)
         self.clock_publishers = 1
         self.start_ns = time.time_ns()  # stamps = this epoch + simulated time
         self._last_regime = self.rt.regime()
@@ -218,6 +225,7 @@ class BridgeNode(Node):
 
     # --- the tick -------------------------------------------------------------------------
     def _tick(self):
+        self.ticks += 1
         seconds, budget = self.pacer.plan()
         n = 0
         if not self.paused and not self.rt.diverged:

@@ -86,6 +86,7 @@ class PublisherSink:
         self.marker_exaggeration = 1.0
         self._params = params
         self._cable = None
+        self.last: dict[str, bytes] = {}  # topic -> the last bytes published
         types = {T.DISPLACEMENT: Float64MultiArray, T.POINTS: PointCloud2,
                  T.MARKERS: MarkerArray, T.MODAL_AMPLITUDE: Float64,
                  T.MODE_AMPLITUDES: Float64MultiArray, T.MSM_AMPLITUDE: Float64,
@@ -132,6 +133,7 @@ class PublisherSink:
         """Serialise ``msg`` once; publish and record the same bytes."""
         cdr = serialize_message(msg)
         self.pub[topic].publish(cdr)
+        self.last[topic] = cdr
         self.record(topic, cdr, stamp_ns)
 
     def record(self, topic: str, cdr: bytes, stamp_ns: int) -> None:

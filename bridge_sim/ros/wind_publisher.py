@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import re
 import time
 from collections.abc import Callable
 
@@ -92,6 +93,18 @@ class WindPublisher:
             self.pub.wait_for_all_acked(Duration(seconds=timeout_s))
 
 
+def _ros_args_error(ros_args, exc) -> str:
+    """One line for rclpy's refusal of ``ros_args``."""
+    if type(exc).__name__ == 'UnknownROSArgsError':
+        unknown = str(exc.args[0]) if exc.args else ''
+        return (f'unknown ROS arguments {unknown[:80]}: bridge-sim options go before '
+                '--ros-args, ROS arguments after it (see --ros-args --help)')
+    why = re.sub(r',? at /\S+.*$', '', str(exc).splitlines()[0] if str(exc) else repr(exc))
+    why = why.replace('failed to initialize rcl: ', '')
+    return (f'--ros-args rejected by rclpy: {why[:160]} (got {" ".join(ros_args)[:80]!r}; '
+            'example: --ros-args -r __ns:=/bridge1)')
+
+
 def publish(prof, length: float, *, ros_args=(), namespace: str = '/', rate: float = 10.0,
             time_scale: float = 1.0, follow_clock: bool = False, loop: bool = False,
             quiet: bool = False, stop: Callable[[], bool] = lambda: False) -> str:
@@ -103,10 +116,8 @@ def publish(prof, length: float, *, ros_args=(), namespace: str = '/', rate: flo
     session = RosSession(ros_args, prog='bridge-sim-wind')
     try:
         session.__enter__()
-    except Exception as exc:  # rclpy's RCLError: malformed --ros-args
-        raise BridgeSimError(f'--ros-args {" ".join(ros_args)[:80]!r} rejected by rclpy '
-                             f'({str(exc).splitlines()[0][:120]}): see --ros-args '
-                             '--help') from None
+    except Exception as exc:  # rclpy's RCLError / UnknownROSArgsError: bad --ros-args
+        raise BridgeSimError(_ros_args_error(ros_args, exc)) from None
     try:
         wp = WindPublisher(prof, length, context=session.context, namespace=namespace,
                            rate=rate, time_scale=time_scale, follow_clock=follow_clock,

@@ -13,6 +13,8 @@ import math
 import numpy as np
 
 from bridge_sim.errors import BridgeSimError
+from bridge_sim.physics.accuracy import check_time_step, recommended_time_step_s
+from bridge_sim.physics.envelope import LockInEnvelope, ModalProjector
 from bridge_sim.physics.fd import FDSimulation, IntegrationError
 from bridge_sim.physics.modes import get_mode
 from bridge_sim.physics.msm import (
@@ -36,8 +38,14 @@ CALM_WIND_M_PER_S = 0.5
 #: the modes whose amplitudes the runtime reports (deck/mode_amplitudes), in order
 REPORTED_MODES = (('antisymmetric', 1), ('symmetric', 1), ('antisymmetric', 2),
                   ('symmetric', 2))
+#: smallest time step accepted [s] (below it no machine keeps up with real time)
+MIN_TIME_STEP_S = 1e-4
+
 #: highest mode index accepted for initial_mode (and never above N/4: resolvable)
 MAX_MODE_INDEX = 20
+#: the modal coordinates are sampled at least this often per period of the fastest
+#: reported mode, for the lock-in amplitude estimate (physics.envelope.LockInEnvelope)
+SAMPLES_PER_PERIOD = 64
 
 
 class WindRejected(BridgeSimError, ValueError):
@@ -83,6 +91,7 @@ class BridgeRuntime:
 
     def __init__(self, params: BridgeParams, config: RuntimeConfig | None = None):
         config = RuntimeConfig() if config is None else config
+        self.time_step_note: str | None = None
         self.params = params
         self.config = config
         self.msm = critical_mode(params)
@@ -91,15 +100,36 @@ class BridgeRuntime:
         self.init_mode = parse_mode(params, config.initial_mode, self.msm, n)
         same = self.init_mode.label == self.msm.mode.label
         self.tracked = self.msm if same else ModalMSM(params, self.init_mode)
+        config = self._resolve_time_step(params, config, same)
+        self.config = config
         self.sim = FDSimulation(params, n, config.time_step * params.Omega)
         warm_up(params, self.sim.dt)
-        # modal projection: rows are mode shapes on the interior nodes
+        # modal coordinates of the reported modes (and the tracked one, if another)
         self.modes = [get_mode(params.rho2, params.Lambda2, k, i) for k, i in REPORTED_MODES]
         self.mode_labels = tuple(f'{k[0].upper()}{i}' for k, i in REPORTED_MODES)
-        shapes = [self.tracked.mode] + self.modes
-        self._phi = np.array([m.on_grid(n)[1:-1] for m in shapes])
-        self._phi_norm = np.einsum('ij,ij->i', self._phi, self._phi)
-        self._omega = np.array([m.omega for m in shapes])
+        labels = [m.label for m in self.modes]
+        shapes = list(self.modes)
+        if self.tracked.mode.label not in labels:
+            shapes.append(self.tracked.mode)
+            labels.append(self.tracked.mode.label)
+        self._tracked_index = labels.index(self.tracked.mode.label)
+        self.projector = ModalProjector(shapes, n)
+        # one definition of amplitude: the sliding one-period first-harmonic (lock-in)
+        # amplitude of each modal coordinate, sampled every `sample_stride` steps (64 a
+        # period of the tracked mode); a mode too fast for that sampling keeps the
+        # instantaneous envelope
+        per_period = 2 * math.pi / (self.tracked.mode.omega * self.sim.dt)
+        self.sample_stride = max(1, int(per_period // SAMPLES_PER_PERIOD))
+        self._lockins = []
+        for w in self.projector.omega:
+            try:
+                self._lockins.append(LockInEnvelope(w, self.sample_stride * self.sim.dt))
+            except ValueError:
+                self._lockins.append(None)
+        windows = [lk.window for lk in self._lockins if lk is not None] or [1]
+        self._keep = max(windows)
+        self._samples = np.zeros((len(self._lockins), 2 * self._keep))
+        self._n_samples = 0
         self.x_m = np.linspace(0.0, params.span, n + 1)
         self.x_m.flags.writeable = False  # shared by every frame
         self.sim_time_s = 0.0  # monotonic across resets: stamps never go back
@@ -109,12 +139,45 @@ class BridgeRuntime:
         self.set_wind(config.initial_wind_speed)
         self.reset()
 
+    def _resolve_time_step(self, params, config, same: bool) -> RuntimeConfig:
+        """The step to integrate with [s]: chosen from the bridge when 0, else checked.
+
+        The accuracy follows omega dt of the galloping mode (physics.accuracy): the
+        critical mode's, or the tracked one's when the run starts in another mode.
+        ``time_step_note`` says what was chosen or what a coarse step costs."""
+        U_ref = None if same else params.U_from_u(max(self.msm.uc, self.tracked.uc))
+        if U_ref is not None and not math.isfinite(U_ref):
+            U_ref = None  # the tracked mode never gallops: the critical mode sets dt
+        dt = float(config.time_step)
+        if dt == 0.0:
+            dt = recommended_time_step_s(params, U_ref)
+            self.time_step_note = (f'time step {dt:.4g} s chosen from the bridge '
+                                   '(expected settled-amplitude error < 0.01 %)')
+            return dataclasses.replace(config, time_step=dt)
+        if not (math.isfinite(dt) and dt >= MIN_TIME_STEP_S):
+            raise BridgeSimError(f'time_step {dt:g} s must be 0 (chosen from the bridge) or '
+                                 f'at least {MIN_TIME_STEP_S:g} s')
+        u_ref = None if U_ref is None else params.u_from_U(U_ref)
+        try:
+            self.time_step_note = check_time_step(params, dt, u_ref, unit=' s')
+        except ValueError as exc:
+            if not config.allow_coarse_time_step:
+                raise BridgeSimError(f'{exc} (or set allow_coarse_time_step)') from None
+            self.time_step_note = f'{exc}; accepted because allow_coarse_time_step is set'
+        return config
+
     # --- control --------------------------------------------------------------------------
     def reset(self):
         """Back to the initial condition (mode shape at rest, MSM at the same amplitude).
         Simulated time (and so the stamps) keeps running."""
         a0 = self.config.initial_amplitude / self.params.span
         self.sim.set_mode(self.init_mode, a0, t=self.sim.t)
+        for lock in self._lockins:
+            if lock is not None:
+                lock.reset()
+        self._n_samples = 0
+        self._to_sample = 0
+        self._sample()
         self.amp = AmplitudeIntegrator(self.tracked, self.modal_amplitude())
         self._carry_s = 0.0
 
@@ -181,8 +244,29 @@ class BridgeRuntime:
         return max(n, 0), wanted
 
     def advance_steps(self, n: int) -> int:
+        """Advance n integrator steps. The modal coordinates are sampled every
+        ``sample_stride`` steps over the last lock-in window only: a longer advance runs
+        its first part in one kernel call (so sampling costs at most one window of short
+        calls per advance, whatever the real-time factor)."""
+        left = n
+        tail = (self._keep + 1) * self.sample_stride
         try:
-            self.sim.advance(n)
+            if left > 2 * tail:
+                bulk = left - tail
+                self.sim.advance(bulk)
+                left -= bulk
+                for lock in self._lockins:
+                    if lock is not None:
+                        lock.reset()
+                self._n_samples = 0
+                self._to_sample = 0
+            while left > 0:
+                k = min(left, self._to_sample or self.sample_stride)
+                self.sim.advance(k)
+                left -= k
+                self._to_sample = (self._to_sample or self.sample_stride) - k
+                if self._to_sample == 0:
+                    self._sample()
         except IntegrationError:
             self._carry_s = 0.0
             raise
@@ -192,25 +276,43 @@ class BridgeRuntime:
         return n
 
     # --- observables (SI) -----------------------------------------------------------------
+    def _sample(self):
+        """Store the modal coordinates now (cheap); the lock-ins read them on demand."""
+        if self._n_samples == self._samples.shape[1]:  # keep only what a window needs
+            self._samples[:, :self._keep] = self._samples[:, -self._keep:]
+            self._n_samples = self._keep
+        q, _ = self.projector.coordinates(self.sim.x)
+        self._samples[:, self._n_samples] = q
+        self._n_samples += 1
+
     def _envelopes(self) -> np.ndarray:
-        """sqrt(q^2 + (q'/omega)^2) per projected mode (span fractions): the tracked mode
-        first, then REPORTED_MODES."""
-        q = (self._phi @ self.sim.x) / self._phi_norm
-        qd = (self._phi @ self.sim.v) / self._phi_norm
-        return np.hypot(q, qd / self._omega)
+        """Amplitude of every projected mode (span fractions): the lock-in estimate over
+        the last period once one period has been sampled, before that (and right after a
+        reset, or for a mode too fast for the sampling) the instantaneous envelope
+        sqrt(q^2 + (q'/omega)^2)."""
+        if self._n_samples:
+            block = self._samples[:, :self._n_samples]
+            for k, lock in enumerate(self._lockins):
+                if lock is not None:
+                    lock.update(block[k])
+            self._n_samples = 0
+        inst = self.projector.amplitudes(self.sim.x, self.sim.v)
+        return np.array([a if lk is None or not lk.ready else lk.value
+                         for lk, a in zip(self._lockins, inst)])
 
     def modal_amplitude(self) -> float:
-        """FD envelope on the tracked mode (span fraction)."""
-        return float(self._envelopes()[0])
+        """FD amplitude of the tracked mode (span fraction)."""
+        return float(self._envelopes()[self._tracked_index])
 
     def mode_amplitudes_m(self) -> np.ndarray:
-        """Envelopes of A1, S1, A2, S2 [m], shape (4,)."""
-        return self._envelopes()[1:] * self.params.span
+        """Amplitudes of A1, S1, A2, S2 [m], shape (4,)."""
+        return self._envelopes()[:len(self.modes)] * self.params.span
 
     def dominant_mode(self) -> str:
         """Label of the reported mode with the largest modal energy (or 'none' at rest)."""
-        env = self._envelopes()[1:]
-        energy = (env * self._omega[1:]) ** 2 * self._phi_norm[1:]
+        env = self._envelopes()[:len(self.modes)]
+        energy = self.projector.energies(np.append(env, [0.0] * (len(self._lockins)
+                                                                - len(env))))[:len(env)]
         if not np.any(energy > 0):
             return 'none'
         return self.mode_labels[int(np.argmax(energy))]
@@ -228,17 +330,18 @@ class BridgeRuntime:
         shared read-only grid."""
         l = self.params.span
         env = self._envelopes()
+        k = len(self.modes)
         return Frame(
             stamp_ns=int(stamp_ns),
             sim_time_s=self.sim_time_s,
             wind_speed=self.wind,
             x_m=self.x_m,
             z_m=self.sim.displacement() * l,
-            modal_amplitude_m=float(env[0]) * l,
+            modal_amplitude_m=float(env[self._tracked_index]) * l,
             msm_amplitude_m=self.amp.a * l,
             steady_amplitude_m=self.steady_amplitude_m(),
             regime=self.regime(),
-            extra={'mode_amplitudes_m': env[1:] * l},
+            extra={'mode_amplitudes_m': env[:k] * l},
         )
 
     def summary(self) -> dict:
