@@ -65,3 +65,24 @@ def test_non_finite_and_negative_winds_are_refused():
     for u in (math.nan, math.inf, -math.inf, -1e-300, -1.0):
         with pytest.raises(ValueError, match='finite and >= 0'):
             sim.set_wind(u)
+
+
+@pytest.mark.parametrize('u', [1e3, 1e100, 1e308, sys.float_info.max])
+def test_absurdly_large_winds_raise_nothing_but_integration_errors(u):
+    # the runtime refuses winds above max_wind_speed; the physics itself must still not
+    # raise OverflowError (Python's float ** does): the MSM gives finite or inf numbers,
+    # the FD model either runs or reports divergence as IntegrationError
+    from bridge_sim.physics.fd import IntegrationError
+
+    assert not math.isnan(float(CRIT.rate(0.01, u)))
+    CRIT.cycles(u)
+    CRIT.regime(u)
+    AmplitudeIntegrator(CRIT, 0.01).advance(u, 0.01)
+    sim = FDSimulation(P, 16, 0.01)
+    sim.set_mode(CRIT.mode, 0.01)
+    sim.set_wind(u)
+    try:
+        sim.advance(10)
+    except IntegrationError:
+        pass
+    assert np.all(np.isfinite(sim.x))

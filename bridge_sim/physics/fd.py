@@ -148,7 +148,7 @@ def aero_coefficients(sys: FDSystem, u: float):
     u = aerodynamic_wind(u)
     if u == 0.0:
         return sys.ce, 0.0, 0.0
-    return sys.ce + sys.b1 * u, sys.b3 / u, sys.b5 / u**3
+    return sys.ce + sys.b1 * u, sys.b3 / u, sys.b5 / (u * u * u)  # u*u*u: inf, never OverflowError
 
 
 # Below this value of (dt/2) max|f'(v)| the aerodynamic Jacobian term (dt/2) J delta is

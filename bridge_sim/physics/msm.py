@@ -178,22 +178,25 @@ class ModalMSM:
 
     # --- the amplitude equation -------------------------------------------------------------
     def rate(self, a, u):
-        """da/dt at amplitude a and wind u (dimensionless; vectorised over a)."""
+        """da/dt at amplitude a and wind u (dimensionless; vectorised over a). numpy
+        arithmetic: an absurd a or u gives inf, never OverflowError."""
         u = aerodynamic_wind(u)
+        a = np.asarray(a, dtype=float)
         if u == 0:
-            return self.d0 * np.asarray(a)
-        return (self.d0 + u * self.d1) * a + self.d3 / (4 * u) * a**3 + self.d5 / (
-            16 * u**3
-        ) * a**5
+            return self.d0 * a
+        with np.errstate(over='ignore', invalid='ignore'):
+            return (self.d0 + u * self.d1) * a + self.d3 / (4 * u) * a**3 + self.d5 / (
+                16 * u * u * u) * a**5
 
     def rate_slope(self, a, u):
         """d(da/dt)/da: negative means a cycle of amplitude a is stable."""
         u = aerodynamic_wind(u)
+        a = np.asarray(a, dtype=float)
         if u == 0:
-            return self.d0 + 0.0 * np.asarray(a)
-        return (
-            self.d0 + u * self.d1 + 3 * self.d3 / (4 * u) * a**2 + 5 * self.d5 / (16 * u**3) * a**4
-        )
+            return self.d0 + 0.0 * a
+        with np.errstate(over='ignore', invalid='ignore'):
+            return (self.d0 + u * self.d1 + 3 * self.d3 / (4 * u) * a**2
+                    + 5 * self.d5 / (16 * u * u * u) * a**4)
 
     def cycles(self, u: float) -> list[LimitCycle]:
         """The limit cycles (a > 0) at wind u, largest first, with their stability."""
@@ -201,7 +204,7 @@ class ModalMSM:
         if not u > 0:
             return []
         # (d5/(16u^3)) A^2 + (d3/(4u)) A + (d0 + d1 u) = 0, A = a^2
-        qa, qb, qc = self.d5 / (16 * u**3), self.d3 / (4 * u), self.d0 + self.d1 * u
+        qa, qb, qc = self.d5 / (16 * u * u * u), self.d3 / (4 * u), self.d0 + self.d1 * u
         roots = []
         if qa == 0:
             if qb != 0:
@@ -215,7 +218,7 @@ class ModalMSM:
                 roots = [q / qa] + ([qc / q] if q != 0 else [])
         out = []
         for A in roots:
-            if A > 0:
+            if A > 0 and math.isfinite(A):
                 a = math.sqrt(A)
                 out.append(LimitCycle(a, bool(self.rate_slope(a, u) < 0)))
         return sorted(out, key=lambda c: -c.amplitude)
