@@ -104,6 +104,12 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:  # `bridge-sim info BAG | head`: the reader left, not an error
+        try:
+            sys.stdout = open(os.devnull, 'w')  # noqa: SIM115 - silence the exit flush
+        except OSError:
+            pass
+        return 0
 
 
 if __name__ == '__main__':

@@ -32,10 +32,10 @@ class RecorderSink:
     """
 
     def __init__(self, path: str):
-        from msgs_adapter.mcap.io import BagWriter
+        from msgs_adapter.mcap import BagWriter
 
         self.path = path
-        self.writer = BagWriter(path)
+        self.writer = BagWriter(path, log_time='sim')
         self.error: str | None = None
         self.messages = 0
 
