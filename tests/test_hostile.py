@@ -1,0 +1,375 @@
+"""The hostile tier (issue 12): a seeded fuzz loop over every command and the bag reader.
+
+Each case is a generated hostile input (tests/hostile: wrong types, NaN/inf/1e308/-0.0/
+subnormals, empty strings, huge integers, bad ROS names, missing/binary/non-UTF-8/FIFO/
+directory/symlink/device files, MCAP bags written by BagWriter and then truncated, flipped,
+zeroed or garbled, damaged metadata). Every case must end in one of two ways:
+
+- success (exit 0), with sane output where there is output to check (a wind dry run
+  prints only finite speeds in [0, 200] m/s);
+- refusal: exit 2, exactly one ``bridge-sim CMD: error: ...`` line (argparse's usage
+  lines may precede it), at most 600 characters, and no traceback.
+
+Anything else fails: a traceback, another exit code, or a hang (an in-process case gets
+10 s, a subprocess 30 s). Argument cases run in process through
+``bridge_sim.cli.main.main(argv)`` (stdout/stderr captured, SystemExit caught) where no
+ROS node can start; the commands that start one (record, replay, run, wind without
+--dry-run) run as a handful of subprocesses. A case that fails because of another
+owner's module is marked ``xfail(strict=True)`` naming the owner and the defect.
+"""
+from __future__ import annotations
+
+import contextlib
+import io
+import math
+import os
+import random
+import re
+import signal
+import subprocess
+import sys
+import traceback
+from pathlib import Path
+
+import pytest
+
+from tests.hostile import (
+    BAD_FILES,
+    INVALID_NUMBERS,
+    NAMES,
+    NUMBERS,
+    SEED,
+    damaged_bag_names,
+    make_damaged_bags,
+    make_files,
+)
+
+EXE = str(Path(sys.prefix) / 'bin' / 'bridge-sim')
+N_BAGS = 24
+INPROC_TIMEOUT_S = 10
+SUBPROC_TIMEOUT_S = 30
+MAX_ERROR_LINE = 600
+
+# case id -> reason: cases that fail because of a module this tier's owner does not own
+_C_OUT = ('owner: engineer C (cli/validate.py): --out that is a dangling symlink or a symlink '
+          'loop is not checked before the run; mkdir raises FileExistsError after the whole '
+          'validation (traceback, exit 1)')
+XFAIL: dict[str, str] = {
+    'validate-out-dangling': _C_OUT,
+    'validate-out-loop': _C_OUT,
+    'analyze-modes-11': ('owner: engineer C (cli/analyze.py): --modes with a 5000-digit value '
+                         'echoes all of it (a 5079-character error line): bound the echo'),
+    'view-trail-0': ('owner: engineer B (cli/view.py, msgs_adapter/rerun/sink.py): --trail 1e308 '
+                     'is accepted and RerunSink raises OverflowError (int(inf)): traceback; '
+                     'bound --trail (finite, > 0, at most the recording) before work'),
+}
+
+
+# --- the cases ------------------------------------------------------------------------------
+WIND = {  # profile -> (positional values, profile options)
+    'constant': (['30'], []),
+    'ramp': (['20', '40', '2'], []),
+    'steps': (['30', '36'], ['--hold', '1']),
+    'triangle': (['20', '40', '1', '1'], []),
+    'sine': (['30', '4', '1'], []),
+    'gusty': (['36'], ['--intensity', '0.1', '--seed', '7', '--length-scale', '150']),
+    'csv': (['{csv_good}'], []),
+}
+WIND_COMMON = ['--rate', '10', '--duration', '2', '--time-scale', '1', '--namespace', '/']
+DEMO_NUMERIC = ['--low', '--high', '--rise', '--fall', '--real-time-factor',
+                '--initial-amplitude', '--n-intervals']
+
+
+def _value_slots(tokens: list[str]) -> list[int]:
+    """Indices of the values in ``tokens`` (positionals and each option's value)."""
+    return [i for i, t in enumerate(tokens) if not t.startswith('--')]
+
+
+def wind_cases(rng: random.Random, n: int):
+    for k in range(n):
+        profile = rng.choice(sorted(WIND))
+        pos, opts = WIND[profile]
+        tokens = pos + opts + WIND_COMMON
+        for _ in range(rng.choice([1, 1, 2])):  # one or two hostile values
+            i = rng.choice(_value_slots(tokens))
+            before = tokens[i - 1] if i else ''
+            if before == '--namespace':
+                tokens[i] = rng.choice(NAMES)
+            elif profile == 'csv' and i == 0:
+                tokens[i] = '{' + rng.choice(BAD_FILES) + '}'
+            else:
+                tokens[i] = rng.choice(NUMBERS)
+        yield f'wind-{k:03d}-{profile}', ['wind', profile, *tokens, '--dry-run'], 'any'
+    for f in BAD_FILES:  # a valid CSV under a non-UTF-8 name must simply work
+        yield f'wind-csv-{f}', ['wind', 'csv', '{' + f + '}', '--dry-run'], \
+            'any' if f == 'nonutf8_name' else 'refuse'
+
+
+def demo_cases(rng: random.Random, n: int):
+    for k in range(n):
+        if k % 3 == 2:
+            flag = rng.choice(['--out', '--report'])
+            bad = {'--out': ['devnull', 'devzero', 'binary', 'dangling', 'loop', 'fifo',
+                             'empty'],
+                   '--report': ['dir', 'fifo', 'devnull', 'dangling', 'loop', 'binary',
+                                'missing_parent']}[flag]
+            argv = ['demo', flag, '{' + rng.choice(bad) + '}']
+        else:
+            argv = ['demo', rng.choice(DEMO_NUMERIC), rng.choice(INVALID_NUMBERS)]
+        yield f'demo-{k:03d}', argv, 'refuse'
+
+
+def analyze_validate_cases(rng: random.Random):
+    for k, v in enumerate(rng.sample(NUMBERS, 12)):
+        yield f'analyze-modes-{k:02d}', ['analyze', '--modes', v], 'any'
+    for f in BAD_FILES:
+        yield f'analyze-config-{f}', ['analyze', '--config', '{' + f + '}'], 'refuse'
+        yield f'validate-config-{f}', ['validate', '--quick', '--config', '{' + f + '}'], \
+            'refuse'
+    for flag in ('--n-intervals', '--dt'):
+        for k, v in enumerate(rng.sample(INVALID_NUMBERS, 6)):
+            yield f'validate{flag[1:]}-{k:02d}', ['validate', '--quick', flag, v], 'refuse'
+    for f in ('devnull', 'binary', 'fifo', 'dangling', 'loop'):
+        yield f'validate-out-{f}', ['validate', '--quick', '--out', '{' + f + '}'], 'refuse'
+
+
+def file_command_cases(rng: random.Random):
+    for f in BAD_FILES:
+        yield f'info-{f}', ['info', '{' + f + '}'], 'refuse'
+        yield f'info-check-{f}', ['info', '--check', '{' + f + '}'], 'refuse'
+        yield f'view-{f}', ['view', '{' + f + '}', '--save', '{out}/v.rrd', '--force'], 'refuse'
+    for k, v in enumerate(rng.sample(NUMBERS, 3)):
+        yield f'view-exaggeration-{k}', ['view', '{good_zstd}', '--exaggeration', v, '--save',
+                                         f'{{out}}/x{k}.rrd'], 'any'
+    for k, v in enumerate(rng.sample(NUMBERS, 2)):
+        yield f'view-trail-{k}', ['view', '{good_zstd}', '--trail', v, '--save',
+                                  f'{{out}}/t{k}.rrd'], 'any'
+    for name, kind in damaged_bag_names(N_BAGS):
+        ph = '{' + name + '}'
+        yield f'{name}-{kind}-info', ['info', ph], 'any'
+        yield f'{name}-{kind}-check', ['info', '--check', ph], 'any'
+        yield f'{name}-{kind}-reader', ['@reader', ph], 'any'
+        if int(name[3:]) < 6:
+            yield f'{name}-{kind}-view', ['view', ph, '--save', f'{{out}}/{name}.rrd'], 'any'
+
+
+SUBPROCESS_CASES = [
+    ('sub-record-duration-inf', ['record', '--duration', 'inf'], 'refuse'),
+    ('sub-record-bad-ns', ['record', '--namespace', 'bad ns', '--duration', '1'], 'refuse'),
+    ('sub-record-bad-topic', ['record', '--topics', 'bad topic', '--duration', '1'], 'refuse'),
+    ('sub-record-empty-out', ['record', '-o', '', '--duration', '1'], 'refuse'),
+    ('sub-replay-rate-tiny', ['replay', '--rate', '1e-300', '{good_zstd}'], 'refuse'),
+    ('sub-replay-fifo', ['replay', '{fifo}'], 'refuse'),
+    ('sub-replay-damaged', ['replay', '{bag00}', '--rate', '100', '--wait', '0'], 'any'),
+    ('sub-run-n-intervals', ['run', '--ros-args', '-p', 'n_intervals:=3'], 'refuse'),
+    ('sub-run-initial-mode', ['run', '--ros-args', '-p', 'initial_mode:=s100000'], 'refuse'),
+    ('sub-run-malformed-ros-args', ['run', '--ros-args', '-p'], 'refuse'),
+    ('sub-wind-bad-ns', ['wind', 'constant', '30', '--namespace', 'bad ns'], 'refuse'),
+    ('sub-wind-malformed-ros-args', ['wind', 'constant', '30', '--ros-args', '-p'], 'refuse'),
+    ('sub-wind-options-after-ros-args', ['wind', 'constant', '30', '--ros-args', '--quiet'],
+     'refuse'),
+]
+
+
+def all_cases():
+    rng = random.Random(SEED)
+    cases = [(i, a, e, 'inproc') for i, a, e in wind_cases(rng, 100)]
+    cases += [(i, a, e, 'inproc') for i, a, e in demo_cases(rng, 30)]
+    cases += [(i, a, e, 'inproc') for i, a, e in analyze_validate_cases(rng)]
+    cases += [(i, a, e, 'inproc') for i, a, e in file_command_cases(rng)]
+    cases += [(i, a, e, 'subproc') for i, a, e in SUBPROCESS_CASES]
+    return cases
+
+
+CASES = all_cases()
+
+
+def _param(case):
+    cid, argv, expect, mode = case
+    marks = [pytest.mark.ros] if mode == 'subproc' else []
+    if cid in XFAIL:
+        marks.append(pytest.mark.xfail(strict=True, reason=XFAIL[cid]))
+    return pytest.param(argv, expect, mode, id=cid, marks=marks)
+
+
+# --- the harness ----------------------------------------------------------------------------
+@pytest.fixture(scope='module')
+def files(tmp_path_factory):
+    d = tmp_path_factory.mktemp('hostile')
+    f = make_files(d / 'files')
+    f['missing_parent'] = str(d / 'no-such-dir' / 'r.json')
+    f.update(make_damaged_bags(d / 'bags', N_BAGS))
+    (d / 'out').mkdir()
+    f['out'] = str(d / 'out')
+    return f
+
+
+def _fill(argv, files):
+    """Replace the ``{placeholder}``s that name generated files (other braces stay)."""
+    return [re.sub(r'\{(\w+)\}', lambda m: files.get(m.group(1), m.group(0)), a)
+            for a in argv]
+
+
+class Hang(BaseException):
+    """Raised by SIGALRM in an in-process case that ran too long (BaseException: no
+    command's `except Exception` swallows it)."""
+
+
+def _on_alarm(signum, frame):
+    raise Hang
+
+
+def run_in_process(argv: list[str]):
+    """(exit code or 'hang'/'traceback', stdout, stderr) of main(argv) in this process."""
+    from bridge_sim.cli.main import main
+
+    out, err = io.StringIO(), io.StringIO()
+    old = signal.signal(signal.SIGALRM, _on_alarm)
+    signal.setitimer(signal.ITIMER_REAL, INPROC_TIMEOUT_S)
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                rc = main(argv)
+            except SystemExit as e:
+                rc = e.code if isinstance(e.code, int) else 1
+            except Hang:
+                rc = 'hang'
+            except BaseException:  # noqa: BLE001 - the point: anything escaping main
+                rc = 'traceback'
+                traceback.print_exc(file=err)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+    return rc, out.getvalue(), err.getvalue()
+
+
+def run_reader(path: str):
+    """The bag reader API on ``path``: read (and decode) every message, then summarise."""
+    from bridge_sim.errors import BridgeSimError
+    from msgs_adapter.mcap import read_messages, summarize
+
+    err = io.StringIO()
+    old = signal.signal(signal.SIGALRM, _on_alarm)
+    signal.setitimer(signal.ITIMER_REAL, INPROC_TIMEOUT_S)
+    try:
+        for m in read_messages(path):
+            m.decode()  # a corrupt value is data; a crash is not
+        summarize(path, scan=True)
+        rc = 0
+    except BridgeSimError as exc:
+        rc = 2
+        err.write(f'bridge-sim reader: error: {exc}\n')
+    except Hang:
+        rc = 'hang'
+    except BaseException:  # noqa: BLE001
+        rc = 'traceback'
+        traceback.print_exc(file=err)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+    return rc, '', err.getvalue()
+
+
+def _is_refusal(err: str, *, ros_logs: bool) -> str | None:
+    """None if ``err`` is a clean one-line refusal, else what is wrong with it."""
+    if 'Traceback' in err:
+        return 'a traceback'
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    errors = [ln for ln in lines if ': error: ' in ln]
+    if len(errors) != 1:
+        return f'{len(errors)} error lines'
+    if not errors[0].startswith('bridge-sim'):
+        return 'the error line does not start with bridge-sim'
+    if len(errors[0]) > MAX_ERROR_LINE:
+        return f'an error line of {len(errors[0])} characters'
+    for ln in lines:
+        if ln in errors or ln.startswith(('usage:', ' ')):
+            continue
+        if ros_logs and ln.startswith('['):
+            continue
+        return f'an extra line: {ln[:100]!r}'
+    return None
+
+
+def check_outcome(argv, expect, rc, out, err, *, ros_logs=False):
+    shown = ' '.join(a if len(a) <= 60 else f'{a[:20]}...{a[-30:]}' for a in argv)[:400]
+    if rc == 0 and expect == 'any':
+        assert 'Traceback' not in err, f'{shown}: exit 0 with a traceback\n{err[-2000:]}'
+        if argv[0] == 'wind':
+            rows = out.split()[1:]
+            speeds = [float(r.split(',')[1]) for r in rows]
+            assert rows and all(math.isfinite(u) and 0.0 <= u <= 200.0 for u in speeds), \
+                f'{shown}: the dry run printed a bad speed'
+        return
+    assert rc == 2, f'{shown}: ended with {rc!r} (expected {"0 or " if expect == "any" else ""}' \
+                    f'2)\n{err[-3000:]}'
+    problem = _is_refusal(err, ros_logs=ros_logs)
+    assert problem is None, f'{shown}: refusal with {problem}\n{err[-3000:]}'
+
+
+def _demo_precheck(argv):
+    """A demo case must be refused by check_args, before anything starts: if the options
+    pass, fail here rather than start a demo inside the test process."""
+    from bridge_sim.cli import demo
+    from bridge_sim.cli.main import build_parser
+    from bridge_sim.errors import BridgeSimError
+
+    with contextlib.redirect_stderr(io.StringIO()):
+        try:
+            args = build_parser('demo').parse_args(argv)
+        except SystemExit:
+            return
+    try:
+        demo.check_args(args)
+    except BridgeSimError:
+        return
+    pytest.fail(f'demo accepted {argv}: it would start a whole demo')
+
+
+def _wind_precheck(argv):
+    from bridge_sim.cli.main import build_parser
+
+    with contextlib.redirect_stderr(io.StringIO()):
+        try:
+            args = build_parser('wind').parse_args(argv)
+        except SystemExit:
+            return
+    assert args.dry_run, f'unsafe generated case (would publish): {argv}'
+
+
+@pytest.mark.parametrize('argv, expect, mode', [_param(c) for c in CASES])
+def test_hostile(argv, expect, mode, files, subprocess_env):
+    argv = _fill(argv, files)
+    if mode == 'subproc':
+        try:
+            p = subprocess.run([EXE, *argv], env=subprocess_env, capture_output=True,
+                               text=True, errors='backslashreplace',
+                               timeout=SUBPROC_TIMEOUT_S)
+            rc, out, err = p.returncode, p.stdout, p.stderr
+        except subprocess.TimeoutExpired as exc:
+            rc, out, err = 'hang', '', str(exc.stderr or '')
+        check_outcome(argv, expect, rc, out, err, ros_logs=True)
+        return
+    if argv[0] == '@reader':
+        rc, out, err = run_reader(argv[1])
+    else:
+        if argv[0] == 'demo':
+            _demo_precheck(argv)
+        elif argv[0] == 'wind':
+            _wind_precheck(argv)
+        rc, out, err = run_in_process(argv)
+    check_outcome(argv, expect, rc, out, err)
+
+
+def test_the_tier_is_big_enough_and_covers_every_command():
+    from bridge_sim.cli.main import COMMANDS
+
+    assert len(CASES) >= 200
+    covered = {a[0] for _, a, _, _ in CASES}
+    # every command that reads user input (help-only differences aside)
+    for name in ('wind', 'demo', 'analyze', 'validate', 'info', 'view', 'record', 'replay',
+                 'run'):
+        assert name in COMMANDS and name in covered, name
+    assert '@reader' in covered
+    assert len({c[0] for c in CASES}) == len(CASES)  # unique ids
+    assert os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') == 'LOCALHOST'
