@@ -1,5 +1,7 @@
 """In-process recording by the node (parameter record_path): every published message
 is in the bag, equal, in order, with the right stamps, and readable by mcap's reader."""
+import subprocess
+
 import numpy as np
 import pytest
 
@@ -76,3 +78,57 @@ def test_node_records_what_it_publishes(ros_context, tmp_path):
     by_topic = {summary.channels[c].topic: n
                 for c, n in summary.statistics.channel_message_counts.items()}
     assert by_topic['/deck/points'] == len(pts)
+
+
+@pytest.fixture
+def full_disk(tmp_path):
+    """A 512 KiB tmpfs (a real full disk); skipped where mounting is not permitted."""
+    d = tmp_path / 'disk'
+    d.mkdir()
+    res = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=512k', 'tmpfs', str(d)],
+                         capture_output=True, text=True)
+    if res.returncode != 0:
+        pytest.skip(f'cannot mount a tmpfs here: {res.stderr.strip()}')
+    try:
+        yield d
+    finally:
+        subprocess.run(['umount', '-l', str(d)], capture_output=True)
+
+
+def test_full_disk_stops_recording_not_the_simulation(ros_context, full_disk):
+    """Issue 12.2: the node keeps simulating and publishing, /diagnostics says ERROR and
+    names the recording, and the bag stays readable up to its last chunk."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import Float64
+
+    from bridge_sim.ros.node import make_node
+    from msgs_adapter.mcap import read_messages
+    from msgs_adapter.ros_msgs import diagnostics_values
+
+    bag = full_disk / 'run'
+    node = make_node(ros_context, parameter_overrides=[
+        Parameter('record_path', value=str(bag)), Parameter('real_time_factor', value=200.0),
+        Parameter('initial_wind_speed', value=39.0)])
+    lis = Node('listener', context=ros_context)
+    amp, diag = [], []
+    lis.create_subscription(Float64, 'deck/modal_amplitude', lambda m: amp.append(m.data), 50)
+    lis.create_subscription(DiagnosticArray, '/diagnostics', diag.append, 50)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(node)
+    ex.add_node(lis)
+    # the deck topics at 50 Hz (about 0.3 MB/s compressed) fill 512 KiB within seconds
+    assert spin_until(ex, lambda: node.recording_error is not None, timeout=60)
+    n = len(amp)
+    assert spin_until(ex, lambda: len(amp) > n + 20, timeout=10)  # still publishing
+    assert spin_until(ex, lambda: diag and next(iter(
+        diagnostics_values(diag[-1]).values()))['level'] == 2, timeout=10)
+    d = next(iter(diagnostics_values(diag[-1]).values()))
+    assert d['recording'] == 'stopped' and str(bag) in d['message']
+    assert not node.rt.diverged
+    node.close()  # must not raise after the failure
+    node.destroy_node()
+    got = list(read_messages(bag))
+    assert len(got) > 10 and all(m.topic.startswith('/') for m in got)
