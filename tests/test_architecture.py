@@ -1,0 +1,70 @@
+"""The shape of the code base (issue 10), checked rather than promised: layers, module
+size, no classes hidden in functions, a CLI that imports only the command it runs."""
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+PACKAGES = ('bridge_sim', 'msgs_adapter')
+MAX_LINES = 600
+
+
+def _modules():
+    for pkg in PACKAGES:
+        yield from sorted((REPO / pkg).rglob('*.py'))
+
+
+@pytest.mark.parametrize('path', list(_modules()), ids=lambda p: str(p.relative_to(REPO)))
+def test_no_module_over_600_lines(path):
+    n = len(path.read_text().splitlines())
+    assert n <= MAX_LINES, f'{path.relative_to(REPO)} has {n} lines (limit {MAX_LINES})'
+
+
+@pytest.mark.parametrize('path', list(_modules()), ids=lambda p: str(p.relative_to(REPO)))
+def test_no_class_defined_inside_a_function(path):
+    tree = ast.parse(path.read_text(), str(path))
+    for fn in ast.walk(tree):
+        if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            inner = [n.name for n in ast.walk(fn) if isinstance(n, ast.ClassDef)]
+            assert not inner, f'{path.name}: class {inner} defined inside {fn.name}()'
+
+
+HEAVY = ('scipy', 'numba', 'rclpy', 'rerun', 'mcap', 'matplotlib', 'distributed')
+
+
+@pytest.mark.parametrize('command', ['info', 'record', 'replay', 'view', 'recover'])
+def test_help_of_a_command_imports_no_heavy_library(command):
+    """`bridge-sim CMD --help` builds only CMD's parser: none of the libraries that made
+    `info --help` take 1.2-1.9 s is imported (the time itself: benchmarks/bench_cli.py)."""
+    code = ('import sys\nfrom bridge_sim.cli.main import main\n'
+            'try:\n    main([sys.argv[1], "--help"])\nexcept SystemExit:\n    pass\n'
+            f'print("LOADED:" + ",".join(m for m in {HEAVY!r} if m in sys.modules))\n')
+    out = subprocess.run([sys.executable, '-c', code, command], capture_output=True,
+                         text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    loaded = out.stdout.rsplit('LOADED:', 1)[1].strip()
+    assert loaded == '', f'bridge-sim {command} --help imported {loaded}'
+
+
+def test_physics_and_sim_never_import_the_upper_layers():
+    """The import rule ruff enforces (banned-api in bridge_sim/{physics,sim}/ruff.toml),
+    checked here on the source too, so removing the lint config cannot hide a breach."""
+    banned = ('rclpy', 'mcap', 'mcap_ros2', 'rosbags', 'rerun', 'msgs_adapter',
+              'bridge_sim.ros', 'bridge_sim.cli', 'std_msgs', 'sensor_msgs')
+    for layer in ('physics', 'sim'):
+        below = banned + (('bridge_sim.sim',) if layer == 'physics' else ())
+        for f in (REPO / 'bridge_sim' / layer).rglob('*.py'):
+            for node in ast.walk(ast.parse(f.read_text(), str(f))):
+                names = []
+                if isinstance(node, ast.Import):
+                    names = [a.name for a in node.names]
+                elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                    names = [node.module]
+                for name in names:
+                    hit = [b for b in below if name == b or name.startswith(b + '.')]
+                    assert not hit, f'{f.relative_to(REPO)} imports {name}'
