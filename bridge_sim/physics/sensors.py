@@ -120,23 +120,27 @@ class StationAccelerometer:
                 self._P[i, col[int(j)]] += 1.0 - w
             if int(j) + 1 in col:
                 self._P[i, col[int(j) + 1]] += w
-        self._RK = _band_rows(sys.K, self._rows, n)
-        self._RC = _band_rows(sys.Cs, self._rows, n)
+        # station rows of K and Cs with their rank-one (cable) terms folded in, so a
+        # sample costs two (k x n) mat-vecs plus node-wise terms on a few rows
+        ones = self._P.sum(axis=1)[:, None]
+        self._WK = self._P @ _band_rows(sys.K, self._rows, n) + sys.k_rank1 * ones
+        self._WC = self._P @ _band_rows(sys.Cs, self._rows, n) + sys.c_rank1 * ones
         self.sys = sys
         self.scale = span * omega**2  # dimensionless acceleration -> m/s^2
 
     def accel(self, sim: FDSimulation, load=None, damp=None):
-        s = self.sys
-        x, v = sim.x, sim.v
-        c_lin, c3, c5 = aero_coefficients(s, sim.u)
-        vr = v[self._rows]
-        a = -(self._RK @ x + s.k_rank1 * x.sum() + self._RC @ v + s.c_rank1 * v.sum()
-              + (c_lin + (c3 + c5 * vr * vr) * vr * vr) * vr)
+        c_lin, c3, c5 = aero_coefficients(self.sys, sim.u)
+        vr = sim.v[self._rows]
+        v2 = vr * vr
+        node = (c_lin + (c3 + c5 * v2) * v2) * vr  # node-wise damping and aerodynamics
         if load is not None:
-            a += load[self._rows]
+            node -= load[self._rows]
         if damp is not None:
-            a -= damp[self._rows] * vr
-        return (self._P @ a) * self.scale
+            node += damp[self._rows] * vr
+        a = self._WK @ sim.x
+        a += self._WC @ sim.v
+        a += self._P @ node
+        return a * -self.scale
 
 
 class SensorNoise:

@@ -184,7 +184,7 @@ class TurbulenceStream:
         self.blocks_generated = 0
 
     def _block(self, k: int) -> np.ndarray:
-        """Independent SRM sample number k, shape (M, N+1), unit variance per node."""
+        """Independent SRM sample number k, shape (N+1, M), unit variance per node."""
         blk = self._cache.get(k)
         if blk is not None:
             return blk
@@ -202,7 +202,7 @@ class TurbulenceStream:
         # irfft: x_i = (1/M) (2 Re sum_m c_m e^{2 pi i m i / M}) for interior m, so
         # c_m = (M/2) sqrt(2 S dkappa) Z_m gives sum_m sqrt(2 S dkappa) Re(Z e^{..}),
         # whose variance is sum_m S dkappa
-        blk = np.fft.irfft(Z * self._amp, n=M, axis=1).T.copy()
+        blk = np.fft.irfft(Z * self._amp, n=M, axis=1)  # (N+1, M): rows are nodes
         for old in [key for key in self._cache if key < k - 1]:
             del self._cache[old]
         self._cache[k] = blk
@@ -222,11 +222,11 @@ class TurbulenceStream:
                 j = min(i1, i + O - o)
                 a, b = self._block(k - 1), self._block(k)
                 sl = slice(o, o + j - i)
-                out[i - i0:j - i0] = (self._fade_out[sl] * a[H + o:H + o + j - i]
-                                      + self._fade_in[sl] * b[sl])
+                out[i - i0:j - i0] = (self._fade_out[sl] * a[:, H + o:H + o + j - i].T
+                                      + self._fade_in[sl] * b[:, sl].T)
             else:
                 j = min(i1, (k + 1) * H)
-                out[i - i0:j - i0] = self._block(k)[o:o + j - i]
+                out[i - i0:j - i0] = self._block(k)[:, o:o + j - i].T
             i = j
         return out
 

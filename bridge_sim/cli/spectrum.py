@@ -1,0 +1,211 @@
+"""Identify the bridge's modes from a recorded accelerometer: peaks and damping.
+
+Reads the sensor_msgs/Imu topics (sensors/<name>/imu, linear_acceleration.z) of FILE (a
+bag directory or .mcap file), computes the Welch PSD of each sensor (Hann window, 50 %
+overlap, segments of --segment seconds), identifies the most prominent peaks in
+[--fmin, --fmax] Hz, estimates their damping by the half-power bandwidth, and prints them
+against the model's natural frequencies and damping ratios (as 'bridge-sim analyze'):
+the structural damping, and the total with the aerodynamic part at the recording's mean
+wind (wind/speed) when the recording has it.
+
+The frequency resolution is 1/segment: a damping ratio is only meaningful when the
+half-power band (2 zeta f) spans several bins; such estimates are marked '(unresolved)'.
+
+examples:
+  bridge-sim spectrum recordings/monitoring1
+  bridge-sim spectrum recordings/monitoring1 --sensor mid --segment 300
+"""
+from __future__ import annotations
+
+import math
+import struct
+import sys
+
+import numpy as np
+
+from bridge_sim.errors import BridgeSimError
+
+IMU_TYPE = 'sensor_msgs/msg/Imu'
+MODEL_MODES = 2  # first K antisymmetric and K symmetric modes
+_HEAD = struct.Struct('<iII')
+_DOUBLE = struct.Struct('<d')
+
+
+def _positive(text):
+    import argparse
+
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f'{text!r} must be a number > 0')
+    return v
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument('file', metavar='FILE', help='bag directory or .mcap file')
+    parser.add_argument('--sensor', metavar='NAME', action='append', default=None,
+                        help='sensor name (repeatable); default: every recorded sensor')
+    parser.add_argument('--segment', metavar='S', type=_positive, default=None,
+                        help='Welch segment length [s] (default: min(600, duration/4))')
+    parser.add_argument('--fmin', metavar='HZ', type=_positive, default=0.1,
+                        help='lowest frequency searched [Hz] (default 0.1)')
+    parser.add_argument('--fmax', metavar='HZ', type=_positive, default=2.0,
+                        help='highest frequency searched [Hz] (default 2)')
+    parser.add_argument('--peaks', metavar='K', type=int, default=4,
+                        help='peaks reported per sensor (default 4)')
+    parser.add_argument('--config', metavar='FILE', default=None,
+                        help='bridge YAML file of the recorded bridge; default: the case study')
+
+
+def imu_stamp_z(cdr: bytes):
+    """(stamp [s], linear_acceleration.z) straight from an Imu message's CDR bytes, or None
+    if it is not little-endian plain CDR (then decode it with rclpy). Offsets: after the
+    4-byte encapsulation, header stamp (int32, uint32), frame_id (uint32 length incl. NUL,
+    bytes), then 8-aligned doubles: orientation 4, covariance 9, angular velocity 3,
+    covariance 9, linear_acceleration x y z (z at +216). Decoding 1e6 messages with
+    rclpy takes minutes; this takes about a second."""
+    if len(cdr) < 16 or cdr[0] != 0 or cdr[1] != 1:
+        return None
+    sec, nsec, n = _HEAD.unpack_from(cdr, 4)
+    pos = (12 + n + 7) & ~7
+    if 4 + pos + 224 > len(cdr):
+        return None
+    return sec + nsec * 1e-9, _DOUBLE.unpack_from(cdr, 4 + pos + 216)[0]
+
+
+def read_sensors(path, names=None, progress=None):
+    """{name: (stamps_s (m,), accel (m,))} of the Imu topics of a recording, sorted by
+    stamp, and the mean of wind/speed (nan if absent)."""
+    from msgs_adapter.mcap import read_messages
+
+    data: dict[str, list] = {}
+    wind = []
+    count = 0
+    for m in read_messages(path):
+        if m.type_name == IMU_TYPE and m.topic.endswith('/imu'):
+            name = m.topic.rstrip('/').split('/')[-2]
+            if names and name not in names:
+                continue
+            row = imu_stamp_z(m.data)
+            if row is None:
+                msg = m.decode()
+                st = msg.header.stamp
+                row = (st.sec + st.nanosec * 1e-9, msg.linear_acceleration.z)
+            data.setdefault(name, []).append(row)
+            count += 1
+            if progress and count % 100_000 == 0:
+                progress(count)
+        elif m.topic.endswith('wind/speed') and m.type_name == 'std_msgs/msg/Float64':
+            wind.append(m.decode().data)
+    out = {}
+    for name, rows in data.items():
+        a = np.array(rows)
+        a = a[np.argsort(a[:, 0], kind='stable')]
+        out[name] = (a[:, 0], a[:, 1])
+    return out, (float(np.mean(wind)) if wind else math.nan)
+
+
+def _rate(stamps, name):
+    if len(stamps) < 64:
+        raise BridgeSimError(f'sensor {name}: {len(stamps)} samples; a spectrum needs at '
+                             'least 64 (record longer)')
+    dt = np.diff(stamps)
+    step = float(np.median(dt))
+    if not step > 0 or np.max(np.abs(dt - step)) > 0.01 * step:
+        raise BridgeSimError(f'sensor {name}: samples are not evenly spaced (median '
+                             f'{step:g} s, worst {np.max(dt):g} s): a gap in the recording? '
+                             'messages were lost')
+    return 1.0 / step
+
+
+def model_modes(params, mean_wind: float):
+    """[(label, frequency Hz, structural zeta, total zeta at mean_wind)]."""
+    from bridge_sim.physics.msm import analyse_modes
+
+    rows = []
+    for a in analyse_modes(params, MODEL_MODES):
+        short = ('A' if a.mode.kind == 'antisymmetric' else 'S') + str(a.mode.n)
+        total = math.nan
+        if math.isfinite(mean_wind):
+            u = params.u_from_U(mean_wind)
+            total = -(a.d0 + a.d1 * u) / a.omega
+        rows.append((short, a.frequency_hz, a.damping_ratio, total))
+    return rows
+
+
+def analyse_sensor(stamps, accel, name, segment=None, fmin=0.1, fmax=2.0, count=4):
+    """(fs, segment_s, peaks) of one sensor."""
+    from bridge_sim.physics.spectra import identify_peaks, welch_psd
+
+    fs = _rate(stamps, name)
+    duration = len(stamps) / fs
+    seg = min(600.0, duration / 4) if segment is None else segment
+    if seg > duration:
+        raise BridgeSimError(f'--segment {seg:g} s is longer than the record of sensor {name} '
+                             f'({duration:.4g} s)')
+    if fmax >= fs / 2:
+        raise BridgeSimError(f'--fmax {fmax:g} Hz is not below the Nyquist frequency '
+                             f'{fs / 2:g} Hz of sensor {name}')
+    f, S = welch_psd(accel, fs, seg)
+    return fs, seg, identify_peaks(f, S, fmin, fmax, count)
+
+
+MATCH = 0.03  # a peak within 3 % of a model frequency is that mode's
+
+
+def format_table(name, fs, seg, duration, peaks, model) -> str:
+    lines = [f'sensor {name}: {duration:.0f} s at {fs:g} Hz, Welch segments {seg:g} s '
+             f'(resolution {1 / seg:.4f} Hz)',
+             f'  {"mode":<5} {"model f [Hz]":>12} {"peak f [Hz]":>12} {"diff":>7} '
+             f'{"model zeta":>10} {"at wind":>8}  peak zeta']
+    used = set()
+    for label, fm, zs, zt in model:
+        best = min(peaks, key=lambda p: abs(p.frequency - fm), default=None)
+        zt_s = f'{100 * zt:.2f}%' if math.isfinite(zt) else '-'
+        if best is None or abs(best.frequency - fm) > MATCH * fm:
+            lines.append(f'  {label:<5} {fm:>12.4f} {"-":>12} {"":>7} {100 * zs:>9.2f}% '
+                         f'{zt_s:>8}  not seen')
+            continue
+        used.add(id(best))
+        zp = f'{100 * best.damping:.2f}%' if math.isfinite(best.damping) else '-'
+        if not best.resolved and math.isfinite(best.damping):
+            zp += ' (unresolved: band < 4 bins)'
+        lines.append(f'  {label:<5} {fm:>12.4f} {best.frequency:>12.4f} '
+                     f'{100 * (best.frequency / fm - 1):>+6.2f}% {100 * zs:>9.2f}% '
+                     f'{zt_s:>8}  {zp}')
+    for p in peaks:
+        if id(p) not in used:
+            lines.append(f'  {"?":<5} {"":>12} {p.frequency:>12.4f}')
+    return '\n'.join(lines)
+
+
+def main(args) -> int:
+    from bridge_sim.physics.params import load_params
+
+    params = load_params(args.config)
+    if not args.fmin < args.fmax:
+        raise BridgeSimError(f'--fmin {args.fmin:g} Hz must be below --fmax {args.fmax:g} Hz')
+    if args.peaks < 1:
+        raise BridgeSimError(f'--peaks {args.peaks}: must be >= 1')
+
+    def progress(n):
+        print(f'  read {n} sensor messages', file=sys.stderr, flush=True)
+
+    sensors, mean_wind = read_sensors(args.file, args.sensor, progress)
+    if not sensors:
+        which = f' named {", ".join(args.sensor)}' if args.sensor else ''
+        raise BridgeSimError(
+            f'{args.file}: no {IMU_TYPE} sensor topics{which} (sensors/<name>/imu); the '
+            'node publishes them when its sensors are on')
+    model = model_modes(params, mean_wind)
+    if math.isfinite(mean_wind):
+        print(f'mean wind {mean_wind:.2f} m/s (wind/speed); "at wind" = structural + '
+              'aerodynamic damping')
+    for name in sorted(sensors):
+        stamps, accel = sensors[name]
+        fs, seg, peaks = analyse_sensor(stamps, accel, name, args.segment, args.fmin,
+                                        args.fmax, args.peaks)
+        print(format_table(name, fs, seg, len(stamps) / fs, peaks, model))
+    return 0
