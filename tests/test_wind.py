@@ -162,3 +162,22 @@ def test_csv_refuses_binary_non_utf8_fifo_and_directory(tmp_path):
     for name, match in cases.items():
         with pytest.raises(W.WindProfileError, match=match):
             W.from_csv(tmp_path / name)  # a FIFO is refused without opening it: no hang
+
+
+def test_vectorised_values_equal_the_scalar_profile():
+    """The dry run evaluates 4096 times at once; each profile kind gives the same numbers
+    as one call per time (to 1e-12 m/s: numpy's and math's sin may differ by an ulp)."""
+    profiles = [W.constant(30), W.ramp(20, 40, 10), W.steps([30, 36, 24], 3),
+                W.triangle(20, 40, 5, 7), W.sine(30, 4, 3.3), W.gusty(36, 0.1, 200.0, seed=5)]
+    t = np.concatenate([np.linspace(-1.0, 250.0, 5000), [0.0, 1e9]])
+    for p in profiles:
+        scalar = np.array([p(x) for x in t])
+        assert np.max(np.abs(p.values(t) - scalar)) <= 1e-12, p.name
+
+
+def test_csv_over_the_size_limit_is_refused_unread(tmp_path):
+    f = tmp_path / 'huge.csv'
+    with open(f, 'wb') as fh:  # sparse: no disk used, nothing to read
+        fh.truncate(W.MAX_CSV_BYTES + 1)
+    with pytest.raises(W.WindProfileError, match='a wind CSV must be under 256 MiB'):
+        W.from_csv(f)

@@ -142,13 +142,17 @@ def _warn_fast(prof, length):
 
 
 def dry_run(prof, length, args) -> int:
+    """Print "time, speed" every time_scale / rate profile seconds, 4096 rows at a time."""
+    import numpy as np
+
     step = args.time_scale / args.rate
-    n = int(math.floor(length / step + 1e-9))
+    n = int(math.floor(length / step + 1e-9)) + 1
     out = sys.stdout
     out.write('time_s,speed_m_per_s\n')
-    for k in range(n + 1):
-        t = k * step
-        out.write(f'{t:.6g},{prof(t):.6g}\n')
+    for k0 in range(0, n, 4096):
+        ts = np.arange(k0, min(n, k0 + 4096)) * step
+        us = prof.values(ts)
+        out.write(''.join(f'{t:.6g},{u:.6g}\n' for t, u in zip(ts.tolist(), us.tolist())))
     out.flush()
     return 0
 

@@ -78,6 +78,10 @@ class Profile:
     def __call__(self, t: float) -> float:
         return float(np.interp(t, self.times, self.speeds))
 
+    def values(self, t: np.ndarray) -> np.ndarray:
+        """U at each of the times ``t`` (shape (n,) [s]) -> shape (n,) [m/s]."""
+        return np.interp(np.asarray(t, dtype=float), self.times, self.speeds)
+
 
 def constant(speed: float, duration: float = math.inf) -> Profile:
     s = _speed('speed', speed)
@@ -140,6 +144,11 @@ class Sine:
         # overflows to sin(inf) = NaN for t near the float maximum)
         phase = math.fmod(float(t), self.period) / self.period
         return self.mean + self.amplitude * math.sin(2 * math.pi * phase)
+
+    def values(self, t: np.ndarray) -> np.ndarray:
+        """U at each of the times ``t`` (shape (n,) [s]) -> shape (n,) [m/s]."""
+        phase = np.fmod(np.asarray(t, dtype=float), self.period) / self.period
+        return self.mean + self.amplitude * np.sin(2 * np.pi * phase)
 
 
 def sine(mean: float, amplitude: float, period: float, duration: float = math.inf) -> Sine:
@@ -224,6 +233,21 @@ class Gusts:
         b, i = divmod(k, self.block)
         buf = self._load(b)
         return float(buf[i] + frac * (buf[i + 1] - buf[i]))
+
+    def values(self, t: np.ndarray) -> np.ndarray:
+        """U at each of the times ``t`` (shape (n,) [s]) -> shape (n,) [m/s]; the same
+        numbers as calling the profile at each time, one block in memory at a time."""
+        x = np.clip(np.asarray(t, dtype=float), 0.0, self.duration) / self.dt
+        k = np.minimum(x.astype(np.int64), self.n_samples - 1)
+        frac = np.where(k == self.n_samples - 1, 0.0, x - k)
+        b, i = np.divmod(k, self.block)
+        out = np.empty(x.shape)
+        for blk in np.unique(b):
+            sel = b == blk
+            buf = self._load(int(blk))
+            ii = i[sel]
+            out[sel] = buf[ii] + frac[sel] * (buf[ii + 1] - buf[ii])
+        return out
 
 
 def gusty(mean: float, intensity: float, duration: float, *, seed: int = 0,
