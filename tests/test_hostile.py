@@ -373,3 +373,44 @@ def test_the_tier_is_big_enough_and_covers_every_command():
     assert '@reader' in covered
     assert len({c[0] for c in CASES}) == len(CASES)  # unique ids
     assert os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') == 'LOCALHOST'
+
+
+def test_the_checker_itself_rejects_what_it_must():
+    """The tier's verdicts can fail: tracebacks, several or long error lines, stray output,
+    other exit codes and hangs are all rejected."""
+    usage = 'usage: bridge-sim wind [-h]\n'
+    good = usage + 'bridge-sim wind: error: argument --rate: must be in [0.01, 10000] Hz\n'
+    assert _is_refusal(good, ros_logs=False) is None
+    bad = {
+        'Traceback (most recent call last):\n  File "x"\nValueError: x\n': 'a traceback',
+        usage: '0 error lines',
+        good + 'bridge-sim wind: error: again\n': '2 error lines',
+        'wind: error: x\n': 'does not start with bridge-sim',
+        'bridge-sim wind: error: ' + 'x' * MAX_ERROR_LINE + '\n': 'an error line of',
+        good + 'some chatter\n': 'an extra line',
+        '[ERROR] [rcl]: x\n' + good: 'an extra line',
+    }
+    for err, why in bad.items():
+        assert why in (_is_refusal(err, ros_logs=False) or ''), err
+    assert _is_refusal('[ERROR] [rcl]: x\n' + good, ros_logs=True) is None
+    for rc in (1, 130, 'hang', 'traceback', None):
+        with pytest.raises(AssertionError):
+            check_outcome(['info', 'x'], 'any', rc, '', good)
+    with pytest.raises(AssertionError):  # a refusal where only a refusal is right: fine;
+        check_outcome(['info', 'x'], 'refuse', 0, '', '')  # success there is not
+    with pytest.raises(AssertionError, match='bad speed'):
+        check_outcome(['wind', 'constant'], 'any', 0, 'time_s,speed_m_per_s\n0,nan\n', '')
+    # the hang guard interrupts a blocking call (here: opening a FIFO nobody writes)
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        fifo = Path(d) / 'f'
+        os.mkfifo(fifo)
+        old = signal.signal(signal.SIGALRM, _on_alarm)
+        signal.setitimer(signal.ITIMER_REAL, 0.2)
+        try:
+            with pytest.raises(Hang):
+                open(fifo).close()
+        finally:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, old)
