@@ -142,6 +142,7 @@ def test_demo_checks_everything_before_any_work(tmp_path, capsys):
         ('--report', str(report)): 'already exists: refusing to overwrite it; pass --force',
         ('--report', str(tmp_path / 'missing' / 'r.json')): 'does not exist: create it first',
         ('--rise', 'nan'): 'argument --rise: must be in',
+        ('--ros-args', '-p', 'n_intervals:=3'): 'demo takes no --ros-args',
     }
     for extra, match in cases.items():
         try:
