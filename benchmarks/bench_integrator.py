@@ -73,14 +73,19 @@ def progress(text: str) -> None:
 
 # --- measurements ----------------------------------------------------------------------------
 def envelope_stats(ts, qs, qds, omega):
-    """Hann-weighted mean envelope sqrt(q^2 + (q'/omega)^2) and the frequency of q.
+    """Mean lock-in amplitude of q (envelope.LockInEnvelope: the first harmonic over the
+    last period, the one definition of amplitude shared with validate and the node) and
+    the frequency of q.
 
-    ts, qs, qds : ndarray, shape (n,), samples over a whole number of periods.
+    ts, qs, qds : ndarray, shape (n,), uniformly spaced samples over several periods
+    (qds is kept for the callers; the lock-in estimate needs q only).
     Returns (amplitude [span], circular frequency [dimensionless]).
     """
-    env = np.hypot(qs, qds / omega)
-    w = np.hanning(env.size + 2)[1:-1]
-    amp = float(w @ env / w.sum())
+    from bridge_sim.physics.envelope import LockInEnvelope
+
+    lock = LockInEnvelope(omega, float(ts[1] - ts[0]))
+    vals = [lock.update(q) for q in qs]
+    amp = float(np.mean(vals[lock.window:]))
     up = np.nonzero((qs[:-1] < 0) & (qs[1:] >= 0))[0]
     # linear interpolation of the crossing: q'' = -omega^2 q vanishes there, so the
     # interpolation error is third order in the sample spacing
@@ -330,8 +335,8 @@ def section_scipy(case: Case, quick: bool, rtf):
         f'{span:g} bridge seconds from 1.2 a+')
     say("   analytic dense Jacobian [[0, I], [-K, -(Cs + c I + diag f'(v))]] (the cable "
         'integral makes K and Cs dense: rank-one 1 1^T);')
-    say(f'   atol = {ATOL_PER_RTOL:g} rtol; settled amplitude = Hann-weighted envelope mean over '
-        'the last 10 periods')
+    say(f'   atol = {ATOL_PER_RTOL:g} rtol; settled amplitude = mean lock-in (first-harmonic) '
+        'amplitude over the last 10 periods')
     a0 = 1.2 * case.a_plus
     # reference: numba at small dt, Richardson-extrapolated, and a tight Radau run
     _, a_h, _ = case.numba_run(128, 0.0025, t_end, a0)

@@ -91,3 +91,32 @@ def test_lock_in_ripple_on_the_fd_limit_cycle():
 def test_lock_in_refuses_coarse_sampling():
     with pytest.raises(ValueError, match='too coarse'):
         LockInEnvelope(8.77, 0.3)
+
+
+def test_modal_envelopes_follow_a_symmetric_1_cycle():
+    # issue 13.3: started in S1 above its uc, the labelled amplitudes see S1 (and not
+    # A1), S1 dominates, and its lock-in amplitude settles to the MSM's S1 cycle within
+    # 0.5 % (the validate tolerance). N = 128: at N = 64 the S1-S2 coupling is stronger
+    # (S2 at 2-3 % of S1, the S1 amplitude -0.3 ... -1.8 % off; measured)
+    from bridge_sim.physics.envelope import ModalEnvelopes, labelled_modes
+    from bridge_sim.physics.msm import ModalMSM
+
+    modes = labelled_modes(P, 2)
+    assert [m.label for m in modes] == ['antisymmetric 1', 'symmetric 1',
+                                        'antisymmetric 2', 'symmetric 2']
+    s1 = ModalMSM(P, modes[1])
+    u = 1.055
+    dt, stride = 0.005, 4
+    sim = FDSimulation(P, 128, dt)
+    sim.set_mode(s1.mode, s1.a_plus(u))
+    sim.set_wind(u)
+    sim.advance(40000)
+    env = ModalEnvelopes(modes, 128, stride * dt)
+    assert env.labels == ['A1', 'S1', 'A2', 'S2']
+    for _ in range(200):
+        sim.advance(stride)
+        amps = env.update(sim.x, sim.v)
+    # A1 is not excited by the symmetric start except through round-off, but its rest
+    # state is unstable at this wind (uc(A1) = 0.70): it grows from ~1e-16 (5 % here)
+    assert env.dominant == 1 and amps[0] < 0.2 * amps[1]
+    assert amps[1] == pytest.approx(s1.a_plus(u), rel=5e-3)

@@ -167,3 +167,55 @@ class LockInEnvelope:
             qd = float(np.atleast_1d(qdot)[-1])
             self.value = math.hypot(float(q[-1]), qd / self.omega)
         return self.value
+
+
+def labelled_modes(params, count: int = 2) -> list:
+    """[A1, S1, A2, S2, ...] (``count`` of each kind, in that fixed label order, not
+    sorted by omega) for publishing labelled amplitudes."""
+    from bridge_sim.physics.modes import antisymmetric_mode, symmetric_modes
+
+    sym = symmetric_modes(params.rho2, params.Lambda2, count)
+    out = []
+    for n in range(1, count + 1):
+        out += [antisymmetric_mode(params.rho2, n), sym[n - 1]]
+    return out
+
+
+def short_label(mode) -> str:
+    """'A1', 'S2', ... for a Mode."""
+    return f'{mode.kind[0].upper()}{mode.n}'
+
+
+class ModalEnvelopes:
+    """Steady amplitudes of several modes of an FD state, for the node.
+
+    ``update(x, v)`` with a state sampled every ``sample_dt`` (dimensionless: a multiple
+    of the integrator step) projects it on ``modes`` and feeds one LockInEnvelope per
+    mode; returns the amplitudes (span fractions, shape (K,)): lock-in values once a
+    period of that mode has been seen, the instantaneous envelope before. ``dominant``
+    is the index of the largest modal energy. Sample at least ~8 times per period of the
+    highest mode (sample_dt <= 0.8 / max omega); coarser sampling drops the 3rd and 5th
+    harmonics from the fit (see LockInEnvelope).
+    """
+
+    def __init__(self, modes, n_intervals: int, sample_dt: float):
+        self.projector = ModalProjector(modes, n_intervals)
+        self.modes = self.projector.modes
+        self.labels = [short_label(m) for m in self.modes]
+        self.locks = [LockInEnvelope(m.omega, sample_dt) for m in self.modes]
+        self.values = np.full(len(self.modes), np.nan)
+
+    def reset(self):
+        for lock in self.locks:
+            lock.reset()
+        self.values[:] = np.nan
+
+    def update(self, x, v) -> np.ndarray:
+        q, qd = self.projector.coordinates(x, v)
+        for k, lock in enumerate(self.locks):
+            self.values[k] = lock.update(q[k], qd[k])
+        return self.values
+
+    @property
+    def dominant(self) -> int:
+        return dominant_mode(np.nan_to_num(self.values), self.modes)
