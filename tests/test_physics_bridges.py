@@ -117,3 +117,17 @@ def test_paper_groups_reproduce_table1():
     assert a1.uc == pytest.approx(0.70, abs=0.005) and s1.uc == pytest.approx(1.05, abs=0.005)
     assert a1.Uc == pytest.approx(34.13, abs=0.01) and s1.Uc == pytest.approx(51.3, abs=0.05)
     assert round(critical_mode(p).uc, 2) == 0.69
+
+
+def test_summary_for_diagnostics():
+    base = BridgeParams()
+    case = critical_mode(base)
+    s = case.summary(0.6)  # bistable
+    assert s['kind'] == 'subcritical' and s['regime'] == 'bistable'
+    assert s['U_star [m/s]'] == pytest.approx(case.U_star) and math.isnan(s['U_fold [m/s]'])
+    # in the bistable range rest's basin ends at the unstable cycle a-
+    assert s['basin_m'] == pytest.approx(case.branches(0.6)[1][0] * base.span, rel=1e-12)
+    fold = critical_mode(base.replace(A3=200.0, A5=-2e4))
+    s = fold.summary(0.9 * fold.uc)
+    assert s['regime'] == 'stable' and math.isfinite(s['basin_m']) and s['basin_m'] > 0
+    assert math.isnan(s['U_star [m/s]']) and s['U_fold [m/s]'] > s['Uc [m/s]']

@@ -263,6 +263,25 @@ class ModalMSM:
             return 'bistable'
         return 'stable'
 
+    def summary(self, u: float) -> dict:
+        """What /diagnostics and the bifurcation diagram need at wind u, SI where it has
+        a unit (NaN when a quantity does not exist for this kind):
+
+        kind, regime, Uc [m/s], U_star [m/s] (turning point, subcritical only), U_fold
+        [m/s] (d3 < 0 < d5), stable_amplitude_m (the stable cycle at u, 0 at rest),
+        basin_m (the unstable cycle bounding the stable state's basin; inf if none).
+        """
+        l = self.params.span
+        return {
+            'kind': self.kind,
+            'regime': self.regime(u),
+            'Uc [m/s]': self.Uc,
+            'U_star [m/s]': self.U_star,
+            'U_fold [m/s]': self.fold_U,
+            'stable_amplitude_m': self.steady_amplitude(u) * l,
+            'basin_m': self.basin(u) * l,
+        }
+
     # --- quasi-steady validity (Sec. 6.1) ---------------------------------------------------
     def quasi_steady(self, U: float) -> dict:
         """Vortex-shedding frequency St U / b against the structural frequency."""
