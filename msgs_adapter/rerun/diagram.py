@@ -237,12 +237,15 @@ class BifurcationDiagram:
         rec.log('bifurcation/fd_branch/unstable', rr.LineStrips2D(
             [ring + p for p in un], colors=[C_FD_UNSTABLE], radii=[ui(1.0)],
             draw_order=15.0), static=True)
+        # the top left of the canvas: below U* and above rest, nothing else is drawn
+        legend = np.array([[0.2 * PLOT_W, -0.92 * PLOT_H], [0.2 * PLOT_W, -0.72 * PLOT_H]])
         rec.log('bifurcation/fd_branch/legend', rr.Points2D(
-            # the top left of the canvas: below U* and above rest, nothing else is drawn
-            [[0.05 * PLOT_W, -0.95 * PLOT_H], [0.05 * PLOT_W, -0.87 * PLOT_H]],
-            colors=[C_FD_STABLE, C_FD_UNSTABLE], radii=[ui(3.5), ui(2.0)],
+            legend, colors=[C_FD_STABLE, C_FD_UNSTABLE], radii=[ui(3.5), ui(0.1)],
             labels=['FD limit cycle, stable', 'FD limit cycle, unstable'], show_labels=True,
             draw_order=[15.0]), static=True)
+        rec.log('bifurcation/fd_branch/legend/ring', rr.LineStrips2D(
+            [ring + legend[1]], colors=[C_FD_UNSTABLE], radii=[ui(1.0)], draw_order=15.0),
+            static=True)
 
     def a_plus_at(self, U):
         """MSM stable amplitude a+ [m] at wind U [m/s] (nan where there is none)."""
