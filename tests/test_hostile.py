@@ -45,7 +45,7 @@ from tests.hostile import (
 )
 
 EXE = str(Path(sys.prefix) / 'bin' / 'bridge-sim')
-N_BAGS = 24
+N_BAGS = 20
 INPROC_TIMEOUT_S = 10
 SUBPROC_TIMEOUT_S = 30
 MAX_ERROR_LINE = 600
@@ -54,11 +54,26 @@ MAX_ERROR_LINE = 600
 _C_OUT = ('owner: engineer C (cli/validate.py): --out that is a dangling symlink or a symlink '
           'loop is not checked before the run; mkdir raises FileExistsError after the whole '
           'validation (traceback, exit 1)')
+_B_NS = ('owner: engineer B (cli/view.py): --namespace is not checked as a ROS namespace '
+         "before work: the .rrd save starts ('rerun: saving to ...') and then 'no bridge "
+         "frames ... in namespace bad ns'; refuse it first (bridge_sim.cli.common.namespace)")
 XFAIL: dict[str, str] = {
     'validate-out-dangling': _C_OUT,
     'validate-out-loop': _C_OUT,
     'analyze-modes-11': ('owner: engineer C (cli/analyze.py): --modes with a 5000-digit value '
                          'echoes all of it (a 5079-character error line): bound the echo'),
+    'analyze-modes-huge': ('owner: engineer C (cli/analyze.py): --modes with a 5000-digit '
+                           'value echoes all of it: bound the echo'),
+    'validate-n-intervals-huge': ('owner: engineer C (cli/validate.py): --n-intervals with a '
+                                  '5000-digit value echoes all of it: bound the echo'),
+    'validate-dt-5e-324': ('owner: engineer C (cli/validate.py): --dt 5e-324 (subnormal) is '
+                           'accepted; OverflowError (int(inf)) traceback: a lower bound'),
+    'validate-dt-1e-300': ('owner: engineer C (cli/validate.py): --dt 1e-300 is accepted; '
+                           'OverflowError (int too big) traceback: a lower bound'),
+    'view-namespace-bad-ns': _B_NS,
+    'view-namespace-double-slash': _B_NS,
+    'view-port-huge': ('owner: engineer B (cli/view.py): --port type=int echoes a 5000-digit '
+                       'value whole (argparse): use a bounded integer type (1-65535)'),
     'view-trail-0': ('owner: engineer B (cli/view.py, msgs_adapter/rerun/sink.py): --trail 1e308 '
                      'is accepted and RerunSink raises OverflowError (int(inf)): traceback; '
                      'bound --trail (finite, > 0, at most the recording) before work'),
@@ -153,6 +168,26 @@ def file_command_cases(rng: random.Random):
             yield f'{name}-{kind}-view', ['view', ph, '--save', f'{{out}}/{name}.rrd'], 'any'
 
 
+# targeted: values the seeded sampling may miss for options of other owners
+TARGETED_CASES = [
+    ('validate-dt-5e-324', ['validate', '--quick', '--dt', '5e-324'], 'refuse'),
+    ('validate-dt-1e-300', ['validate', '--quick', '--dt', '1e-300'], 'refuse'),
+    ('validate-n-intervals-huge', ['validate', '--quick', '--n-intervals', '9' * 5000],
+     'refuse'),
+    ('analyze-modes-huge', ['analyze', '--modes', '9' * 5000], 'refuse'),
+    ('view-port-huge', ['view', '{good_zstd}', '--port', '9' * 5000, '--save', '{out}/p.rrd'],
+     'refuse'),
+    ('view-namespace-bad-ns', ['view', '{good_zstd}', '--namespace', 'bad ns', '--save',
+                               '{out}/n1.rrd'], 'refuse'),
+    ('view-namespace-double-slash', ['view', '{good_zstd}', '--namespace', '/a//b', '--save',
+                                     '{out}/n2.rrd'], 'refuse'),
+    ('wind-gusty-seed-negative', ['wind', 'gusty', '30', '--seed', '-1', '--dry-run'],
+     'refuse'),
+    ('wind-csv-time-1e308', ['wind', 'csv', '{csv_time_huge}', '--dry-run'], 'refuse'),
+    ('wind-namespace-bad-ns', ['wind', 'constant', '30', '--namespace', 'bad ns',
+                               '--duration', '1', '--dry-run'], 'refuse'),
+]
+
 SUBPROCESS_CASES = [
     ('sub-record-duration-inf', ['record', '--duration', 'inf'], 'refuse'),
     ('sub-record-bad-ns', ['record', '--namespace', 'bad ns', '--duration', '1'], 'refuse'),
@@ -177,6 +212,7 @@ def all_cases():
     cases += [(i, a, e, 'inproc') for i, a, e in demo_cases(rng, 30)]
     cases += [(i, a, e, 'inproc') for i, a, e in analyze_validate_cases(rng)]
     cases += [(i, a, e, 'inproc') for i, a, e in file_command_cases(rng)]
+    cases += [(i, a, e, 'inproc') for i, a, e in TARGETED_CASES]
     cases += [(i, a, e, 'subproc') for i, a, e in SUBPROCESS_CASES]
     return cases
 

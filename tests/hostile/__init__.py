@@ -73,6 +73,7 @@ def make_files(d: Path) -> dict[str, str]:
     put('alias_bomb', ('\n'.join(lines) + '\nspan: *a9\n').encode())
     put('text', b'hello\nworld\n')
     put('csv_good', b'time,speed\n0,20\n1,30\n2,25\n')
+    put('csv_time_huge', b'time,speed\n0,20\n1e308,30\n')
     return f
 
 
