@@ -9,12 +9,23 @@ fixed along the branch; equations
     c . (X - X_pred) = 0                    (pseudo-arclength in the (u, q) plane)
 
 Newton on the dense monodromy built from the step's exact linearisation, not
-Newton-Krylov: at N = 128 the whole monodromy (508 x 508) costs one pass of 70 steps
-with 508 tangent columns (0.12 s), about what 500 Jacobian-vector products cost, and
-it is needed anyway for the Floquet multipliers (all of them, from one dense eigvals,
-0.05 s) and for bifurcation detection; a dense solve of 510 unknowns is 10 ms. Newton
-converges quadratically (2-4 iterations per point). Newton-Krylov would win only at
-N >~ 1000, where the O(N^2) tangent pass and the O(N^3) eigenvalues dominate.
+Newton-Krylov, because:
+
+- the monodromy is needed anyway, whole: for the Floquet multipliers (one dense
+  eigvals) and the bifurcation tests; at N = 128 the full tangent pass (508 columns
+  through 71 steps, blocked so the inner loops vectorise) costs 0.06 s of CPU, a dense
+  eigvals 0.05 s, a solve of 510 unknowns 0.01 s;
+- Krylov would not converge in few iterations: the trapezoidal rule is not L-stable, so
+  the stiff, overdamped high-wavenumber modes of the grid keep multipliers close to the
+  unit circle (64 of 508 above 0.5 in modulus at N = 128, hundreds at N = 512, piled up
+  near 0.98-0.999); GMRES on Phi - I would need about as many vectors as the dense
+  monodromy has columns.
+
+The exact Jacobian is evaluated once per continuation point: the corrector starts with
+chord iterations on the previous point's Jacobian (each one plain M-step integration and
+a back-substitution), then builds the exact monodromy at the converged orbit (needed
+there for the multipliers and the next tangent) and takes one exact Newton step. Where
+the chord stalls (near the Hopf point, at the fold), plain Newton takes over.
 
 Continuation: the branch starts at the FD Hopf point (physics/fd_linear.py) with a
 small orbit (amplitude ``a_start``; wind from the normal form), is continued with the
@@ -44,6 +55,7 @@ import math
 import time
 
 import numpy as np
+from scipy.linalg import lu_factor, lu_solve
 
 from bridge_sim.errors import BridgeSimError
 from bridge_sim.physics.branch import Branch, OrbitPoint, SpecialPoint
@@ -51,7 +63,10 @@ from bridge_sim.physics.fd_linear import fd_hopf
 from bridge_sim.physics.shooting import ShootingError, ShootingMap, harmonic_start, steps_for
 
 NEWTON_TOL = 1e-10  # scaled Newton update at convergence
+FLOOR_TOL = 1e-7  # accepted when the update stops shrinking below this (round-off floor)
+CHORD_TOL = 1e-9  # chord iterations stop here; one exact Newton step follows
 MAX_NEWTON = 8
+MAX_CHORD = 20
 FD_REL = 1e-6  # relative step of the central differences in dt and u
 MIN_COS = 0.8  # smallest accepted cosine between successive tangents
 TRIVIAL_NEAR = 1e-3
@@ -84,8 +99,11 @@ class OrbitContinuation:
         self.u_ref = self.hopf.u
         a = msm.a_plus(msm.uc * 1.0001) if msm.subcritical else msm.a_plus(1.2 * msm.uc)
         self.a_ref = a if math.isfinite(a) and a > 0 else 0.01
-        self.newton_iterations = 0
+        self.newton_iterations = 0  # exact Jacobian evaluations (one tangent pass each)
+        self.chord_iterations = 0  # plain M-step integrations with a reused Jacobian
         self.corrections = 0
+        self._last = (None, None)  # (point, its Jacobian) for the next chord start
+        self.last_chord = None  # chord iterations of the last correction (None: Newton)
         self._phase_row = np.zeros(4 * self.n + 2)
         self._phase_row[self.n:2 * self.n] = self.sm.phi / self.sm.phi_norm
         self._q_row = np.zeros(4 * self.n + 2)
@@ -124,12 +142,67 @@ class OrbitContinuation:
         s[m], s[m + 1] = X[m], X[m + 1]
         return s
 
-    def correct(self, X, c_row, c_rhs):
-        """Newton on the shooting system bordered by c_row . X = c_rhs.
+    def _residual(self, X):
+        m = 4 * self.n
+        z, dt, u = X[:m], X[m], X[m + 1]
+        if not (dt > 0 and u > 0):
+            raise NewtonFailure(f'dt = {dt:.3g}, u = {u:.3g} left the physical range')
+        try:
+            zM = self.sm.advance(z, dt, u)
+        except ShootingError as exc:
+            raise NewtonFailure(str(exc)) from None
+        return np.concatenate([zM - z, [self._phase_row @ X]])
 
-        Returns (X, A, Phi, iterations) with A, Phi at the last iterate.
+    def _update(self, X, dX):
+        if not np.all(np.isfinite(dX)):
+            raise NewtonFailure('non-finite Newton update')
+        X = X + dX
+        return X, float(np.max(np.abs(dX) / self._scale(X)))
+
+    def correct(self, X, c_row, c_rhs, A0=None):
+        """Solve the shooting system bordered by c_row . X = c_rhs, from X.
+
+        With A0 (the previous point's Jacobian) chord iterations come first: each costs
+        one plain M-step integration and a solve with one LU of [A0; c_row]; the exact
+        Jacobian is then built once at the converged orbit (it is needed there anyway
+        for the multipliers and the tangent) and one exact Newton step finishes. Without
+        A0, or if the chord stalls, plain Newton on the exact Jacobian. Returns
+        (X, A, Phi, exact Jacobian evaluations) with A, Phi at (or 1e-10 from) X.
         """
-        X = np.array(X, dtype=float)
+        X0 = np.array(X, dtype=float)
+        self.last_chord = None
+        if A0 is not None:
+            try:
+                return self._chord(X0, c_row, c_rhs, A0)
+            except NewtonFailure:
+                pass
+        return self._newton(X0, c_row, c_rhs)
+
+    def _chord(self, X, c_row, c_rhs, A0):
+        lu = lu_factor(np.vstack([A0, c_row]))
+        prev = math.inf
+        for it in range(1, MAX_CHORD + 1):
+            res = self._residual(X)
+            X, err = self._update(X, lu_solve(lu, -np.concatenate([res, [c_row @ X - c_rhs]])))
+            self.chord_iterations += 1
+            if err <= CHORD_TOL:
+                break
+            if it > 2 and err > 0.7 * prev:
+                raise NewtonFailure(f'chord iterations stalled (scaled update {err:.2g})')
+            prev = err
+        else:
+            raise NewtonFailure('chord iterations did not converge')
+        res, A, Phi = self._system(X)
+        full = np.vstack([A, c_row])
+        X, err = self._update(X, np.linalg.solve(full, -np.concatenate(
+            [res, [c_row @ X - c_rhs]])))
+        self.newton_iterations += 1
+        self.corrections += 1
+        self.last_chord = it
+        return X, A, Phi, 1
+
+    def _newton(self, X, c_row, c_rhs):
+        prev = math.inf
         for it in range(1, MAX_NEWTON + 1):
             res, A, Phi = self._system(X)
             full = np.vstack([A, c_row])
@@ -138,16 +211,15 @@ class OrbitContinuation:
                 dX = np.linalg.solve(full, rhs)
             except np.linalg.LinAlgError:
                 raise NewtonFailure('singular Newton system') from None
-            if not np.all(np.isfinite(dX)):
-                raise NewtonFailure('non-finite Newton update')
-            X = X + dX
+            X, err = self._update(X, dX)
             self.newton_iterations += 1
-            err = float(np.max(np.abs(dX) / self._scale(X)))
-            if err <= NEWTON_TOL:
+            # converged, or at the round-off floor (the update stopped shrinking)
+            if err <= NEWTON_TOL or (err <= FLOOR_TOL and err > 0.3 * prev):
                 self.corrections += 1
-                return X, full[:-1], Phi, it
+                return X, A, Phi, it
             if err > 0.5 and it > 2:
                 raise NewtonFailure(f'Newton diverging (scaled update {err:.2g})')
+            prev = err
         raise NewtonFailure(f'no convergence in {MAX_NEWTON} Newton iterations '
                             f'(scaled update {err:.2g})')
 
@@ -193,9 +265,11 @@ class OrbitContinuation:
         mults = np.linalg.eigvals(Phi)
         ti, mults = self._trivial(Phi, mults, X)
         tau = self.tangent(A, c_prev)
-        return OrbitPoint(u=u, dt=dt, steps=self.sm.steps, amplitude=env, amplitude_h1=h1,
+        pt = OrbitPoint(u=u, dt=dt, steps=self.sm.steps, amplitude=env, amplitude_h1=h1,
                           q0=float(self._q_row @ X), multipliers=mults, trivial_index=ti,
                           newton_iterations=iterations, X=X, tangent=tau)
+        self._last = (pt, A)
+        return pt
 
     def first_point(self, a_start: float):
         """The small orbit of amplitude ``a_start`` (q at the section) near the Hopf point."""
@@ -213,7 +287,8 @@ class OrbitContinuation:
         """Predict along P's tangent by ds and correct; returns the new point."""
         c = self.arclength_row(P.tangent)
         Xp = P.X + ds * P.tangent
-        X, A, Phi, it = self.correct(Xp, c, c @ Xp)
+        A0 = self._last[1] if self._last[0] is P else None
+        X, A, Phi, it = self.correct(Xp, c, c @ Xp, A0)
         return self.make_point(X, A, Phi, it, c)
 
 
@@ -307,6 +382,7 @@ def continue_orbits(oc: OrbitContinuation, u_min: float, u_max: float, ds: float
             break
         try:
             q = oc.step(p, ds)
+            chord = oc.last_chord
             cos = _tangent_cos(oc, p, q)
             if cos < MIN_COS:
                 raise NewtonFailure(f'tangent turned too fast (cos {cos:.2f})')
@@ -324,9 +400,13 @@ def continue_orbits(oc: OrbitContinuation, u_min: float, u_max: float, ds: float
         if progress is not None:
             progress(br, q)
         p = q
-        if q.newton_iterations <= 2:
+        # step control on the work of the correction: chord iterations (each one plain
+        # integration), or exact Newton iterations where the chord was not used
+        easy = q.newton_iterations <= 2 if chord is None else chord <= 5
+        hard = q.newton_iterations >= 5 if chord is None else chord >= 10
+        if easy:
             ds = min(ds * 1.4, ds_max)
-        elif q.newton_iterations >= 5:
+        elif hard:
             ds = max(ds * 0.7, ds_min)
     return _finish(br, oc, t0)
 
@@ -354,6 +434,7 @@ def _detect(oc, br: Branch, p: OrbitPoint, q: OrbitPoint, ds: float):
 
 def _finish(br: Branch, oc, t0):
     br.meta.update({'newton_iterations': oc.newton_iterations,
+                    'chord_iterations': oc.chord_iterations,
                     'orbits_corrected': oc.corrections,
                     'tangent_integrations': oc.sm.tangent_evaluations,
                     'time_s': time.perf_counter() - t0})

@@ -24,11 +24,18 @@ allocation), giving the dense monodromy exactly (to round-off) of the map iterat
 
 Period: a period is never an integer number of a given dt, so the number of steps per
 period M is fixed per branch and dt = T/M is an unknown: the periodic orbit is a fixed
-point of the M-step map F_dt^M. For M chosen from a target dt (``steps_for``) dt stays
-within 1/(2M) (0.7 % at M = 70) of the target along the branch; the amplitude error of
-the scheme is fourth order in dt (0.004 % at dt = 0.01), so this changes amplitudes by
-~1e-6 relative, and the benchmark also compares with validate's runs at the orbit's
-own dt (``same N and dt`` exactly).
+point of the M-step map F_dt^M. M is the odd integer nearest to T / dt_target
+(``steps_for``), so dt stays within 1/M (1.4 % at M = 71) of the target along the
+branch; the amplitude error of the scheme is fourth order in dt (0.004 % at
+dt = 0.01), so this changes amplitudes by ~1e-6 relative, and the benchmark also
+compares with validate's runs at the orbit's own dt (``same N and dt`` exactly).
+
+Why odd: the trapezoidal rule is A-stable but not L-stable, and maps the stiff,
+overdamped high-wavenumber modes of the FD grid (lambda -> -infinity) to one-step
+multipliers just inside -1 (Cayley transform). Over an even M their multipliers pile up
+just below +1 (27 of them within 1e-3 of 1 at N = 512, M = 72), next to the trivial
+multiplier; over an odd M they sit near -1, inside the circle, and the trivial
+multiplier stays isolated.
 
 Derivatives in the two parameters (dt, u) are central finite differences of the M-step
 map (4 extra plain integrations); the state block is the exact tangent.
@@ -92,14 +99,110 @@ def _factor(n, dt, c_lin, kd, ke, kf, cd, cce, cf, k_r1, c_r1, work):
     return sigma, denom0
 
 
+TANGENT_BLOCK = 32  # tangent columns advanced together (inner loops run over them)
+
+
+@_jit
+def _tangent_step(tan, n, dt, c_lin, g, h, kd, ke, kf, cd, cce, cf, k_r1, c_r1, inv0, l10,
+                  l20, w0, sigma, denom0, scratch):
+    """One step of the tangent map on all columns of tan (4n, m), in blocks of columns.
+
+    Row blocks of tan: dx, dv, dd1, dd2. Row-major, so a block's columns are contiguous
+    and the inner loops (over the block's columns) vectorise.
+    """
+    m = tan.shape[1]
+    hd = 0.5 * dt
+    Y = scratch[0]
+    DR = scratch[1]
+    sy = scratch[2][0]
+    sv = scratch[2][1]
+    tc = scratch[2][2]
+    for j0 in range(0, m, TANGENT_BLOCK):
+        nb = min(TANGENT_BLOCK, m - j0)
+        for b in range(nb):
+            sy[b] = 0.0
+            sv[b] = 0.0
+        for i in range(n):
+            for b in range(nb):
+                yv = tan[i, j0 + b] + hd * tan[n + i, j0 + b]
+                Y[i, b] = yv
+                sy[b] += yv
+                sv[b] += tan[n + i, j0 + b]
+        for i in range(n):
+            gi = c_lin + g[i]
+            hi = h[i]
+            if 2 <= i < n - 2:  # interior rows: no bounds checks, the inner loop vectorises
+                for b in range(nb):
+                    j = j0 + b
+                    ky = (kd[i] * Y[i, b] + ke[i - 1] * Y[i - 1, b] + ke[i] * Y[i + 1, b]
+                          + kf[i - 2] * Y[i - 2, b] + kf[i] * Y[i + 2, b])
+                    cv = (cd[i] * tan[n + i, j] + cce[i - 1] * tan[n + i - 1, j]
+                          + cce[i] * tan[n + i + 1, j] + cf[i - 2] * tan[n + i - 2, j]
+                          + cf[i] * tan[n + i + 2, j])
+                    DR[i, b] = -dt * (cv + gi * tan[n + i, j] + ky + c_r1 * sv[b]
+                                      + k_r1 * sy[b] + hi * (2.0 * tan[2 * n + i, j]
+                                                             - tan[3 * n + i, j]))
+                continue
+            for b in range(nb):
+                j = j0 + b
+                tv = tan[n + i, j]
+                ky = kd[i] * Y[i, b]
+                cv = cd[i] * tv
+                if i >= 1:
+                    ky += ke[i - 1] * Y[i - 1, b]
+                    cv += cce[i - 1] * tan[n + i - 1, j]
+                if i + 1 < n:
+                    ky += ke[i] * Y[i + 1, b]
+                    cv += cce[i] * tan[n + i + 1, j]
+                if i >= 2:
+                    ky += kf[i - 2] * Y[i - 2, b]
+                    cv += cf[i - 2] * tan[n + i - 2, j]
+                if i + 2 < n:
+                    ky += kf[i] * Y[i + 2, b]
+                    cv += cf[i] * tan[n + i + 2, j]
+                DR[i, b] = -dt * (cv + gi * tv + ky + c_r1 * sv[b] + k_r1 * sy[b]
+                                  + hi * (2.0 * tan[2 * n + i, j] - tan[3 * n + i, j]))
+        # (L D L^T)^-1 in place, as _ldl_solve, column by column of the block
+        for b in range(nb):
+            DR[1, b] -= l10[1] * DR[0, b]
+        for i in range(2, n):
+            a1 = l10[i]
+            a2 = l20[i]
+            for b in range(nb):
+                DR[i, b] -= a1 * DR[i - 1, b] + a2 * DR[i - 2, b]
+        for b in range(nb):
+            DR[n - 1, b] *= inv0[n - 1]
+            DR[n - 2, b] = DR[n - 2, b] * inv0[n - 2] - l10[n - 1] * DR[n - 1, b]
+            tc[b] = DR[n - 1, b] + DR[n - 2, b]
+        for i in range(n - 3, -1, -1):
+            di = inv0[i]
+            a1 = l10[i + 1]
+            a2 = l20[i + 2]
+            for b in range(nb):
+                zi = DR[i, b] * di - a1 * DR[i + 1, b] - a2 * DR[i + 2, b]
+                DR[i, b] = zi
+                tc[b] += zi
+        for b in range(nb):
+            tc[b] = sigma * tc[b] / denom0
+        for i in range(n):
+            for b in range(nb):
+                di = DR[i, b] - tc[b] * w0[i]
+                j = j0 + b
+                tan[3 * n + i, j] = tan[2 * n + i, j]
+                tan[2 * n + i, j] = di
+                tan[i, j] += dt * tan[n + i, j] + hd * di
+                tan[n + i, j] += di
+
+
 @_jit
 def orbit_kernel(z, n_steps, dt, c_lin, c3, c5, kd, ke, kf, cd, cce, cf, k_r1, c_r1, phi,
-                 q, qd, tangent, work):
+                 q, qd, tangent, work, scratch):
     """Advance z = (x, v, d1, d2) in place by ``n_steps`` steps of the galloping branch.
 
     z : (4n,) state, updated in place. phi : (n,) mode shape; q, qd : (n_steps,) filled
-    with the modal coordinate and its rate at the start of each step. tangent : (m, 4n)
-    rows = tangent vectors propagated in place (m = 0 for none). work : (16, n) scratch.
+    with the modal coordinate and its rate at the start of each step. tangent : (4n, m)
+    columns = tangent vectors propagated in place (m = 0 for none). work : (16, n) and
+    scratch : (3, n, TANGENT_BLOCK) scratch arrays.
     Returns (steps_done, status): OK, DIVERGED (non-finite) or STIFF (a step left the
     galloping branch (dt/2) max|J| <= JACOBIAN_SPLIT, where the scheme differs).
     """
@@ -114,7 +217,6 @@ def orbit_kernel(z, n_steps, dt, c_lin, c3, c5, kd, ke, kf, cd, cce, cf, k_r1, c
     zz = work[3]
     g = work[11]
     h = work[12]
-    dr = work[13]
     hd = 0.5 * dt
     sigma, denom0 = _factor(n, dt, c_lin, kd, ke, kf, cd, cce, cf, k_r1, c_r1, work)
     inv0 = work[8]
@@ -124,7 +226,7 @@ def orbit_kernel(z, n_steps, dt, c_lin, c3, c5, kd, ke, kf, cd, cce, cf, k_r1, c
     pn = 0.0
     for i in range(n):
         pn += phi[i] * phi[i]
-    m = tangent.shape[0]
+    m = tangent.shape[1]
     for step in range(n_steps):
         sq = 0.0
         sqd = 0.0
@@ -171,37 +273,9 @@ def orbit_kernel(z, n_steps, dt, c_lin, c3, c5, kd, ke, kf, cd, cce, cf, k_r1, c
         if not math.isfinite(coef):
             return step, 1
         # tangent columns, before the state moves (g, h are at the step's start)
-        for j in range(m):
-            t = tangent[j]
-            tx = t[0:n]
-            tv = t[n:2 * n]
-            t1 = t[2 * n:3 * n]
-            t2 = t[3 * n:4 * n]
-            sy = 0.0
-            sv = 0.0
-            for i in range(n):
-                y[i] = tx[i] + hd * tv[i]
-                sy += y[i]
-                sv += tv[i]
-            rank1 = c_r1 * sv + k_r1 * sy
-            for i in range(n):
-                if 2 <= i < n - 2:
-                    ky = (kd[i] * y[i] + ke[i - 1] * y[i - 1] + ke[i] * y[i + 1]
-                          + kf[i - 2] * y[i - 2] + kf[i] * y[i + 2])
-                    cv = (cd[i] * tv[i] + cce[i - 1] * tv[i - 1] + cce[i] * tv[i + 1]
-                          + cf[i - 2] * tv[i - 2] + cf[i] * tv[i + 2])
-                else:
-                    ky = _penta_at(i, n, kd, ke, kf, y)
-                    cv = _penta_at(i, n, cd, cce, cf, tv)
-                dr[i] = -dt * (cv + (c_lin + g[i]) * tv[i] + ky + rank1
-                               + h[i] * (2.0 * t1[i] - t2[i]))
-            tc = sigma * _ldl_solve(inv0, l10, l20, dr, dr) / denom0
-            for i in range(n):
-                di = dr[i] - tc * w0[i]
-                t2[i] = t1[i]
-                t1[i] = di
-                tx[i] += dt * tv[i] + hd * di
-                tv[i] += di
+        if m > 0:
+            _tangent_step(tangent, n, dt, c_lin, g, h, kd, ke, kf, cd, cce, cf, k_r1, c_r1,
+                          inv0, l10, l20, w0, sigma, denom0, scratch)
         for i in range(n):
             di = zz[i] - coef * w0[i]
             d2[i] = d1[i]
@@ -273,6 +347,7 @@ class ShootingMap:
         self.phi = np.ascontiguousarray(mode.on_grid(n_intervals)[1:-1])
         self.phi_norm = float(self.phi @ self.phi)
         self._work = np.zeros((16, self.n))
+        self._scratch = np.zeros((3, max(self.n, 3), TANGENT_BLOCK))
         self.q = np.zeros(self.steps)
         self.qd = np.zeros(self.steps)
         self.evaluations = 0  # M-step integrations (plain)
@@ -285,7 +360,8 @@ class ShootingMap:
         out = np.array(z, dtype=float, copy=True)
         done, status = orbit_kernel(out, steps, dt, c_lin, c3, c5, K[0], K[1], K[2],
                                     C[0], C[1], C[2], self.sys.k_rank1, self.sys.c_rank1,
-                                    self.phi, self.q, self.qd, tangent, self._work)
+                                    self.phi, self.q, self.qd, tangent, self._work,
+                                    self._scratch)
         if status != OK:
             what = 'non-finite state' if status == DIVERGED else (
                 'a step on the stiff branch of the scheme ((dt/2) max|J| > '
@@ -297,18 +373,18 @@ class ShootingMap:
     def advance(self, z, dt: float, u: float):
         """F^M(z): the state after M steps (a copy). Also fills ``self.q``, ``self.qd``."""
         self.evaluations += 1
-        return self._run(z, dt, u, np.zeros((0, self.dim)))
+        return self._run(z, dt, u, np.zeros((self.dim, 0)))
 
     def advance_steps(self, z, dt: float, u: float, steps: int):
         """The state after ``steps`` <= M steps (a copy)."""
-        return self._run(z, dt, u, np.zeros((0, self.dim)), min(int(steps), self.steps))
+        return self._run(z, dt, u, np.zeros((self.dim, 0)), min(int(steps), self.steps))
 
     def advance_tangent(self, z, dt: float, u: float):
         """(F^M(z), monodromy dF^M/dz (4n, 4n)), the exact tangent of the map iterated."""
         self.tangent_evaluations += 1
-        tan = np.eye(self.dim)  # row j: the image of e_j (the transposed monodromy)
+        tan = np.eye(self.dim)  # column j: the image of e_j
         out = self._run(z, dt, u, tan)
-        return out, tan.T
+        return out, tan
 
     def modal(self, z):
         """(q, q') of a state on the mode (span fraction, its rate)."""
@@ -326,8 +402,8 @@ class ShootingMap:
 
 
 def steps_for(period: float, dt_target: float) -> int:
-    """Steps per period M for a target step: round(T / dt_target), at least 8."""
-    return max(8, int(round(period / dt_target)))
+    """Steps per period M for a target step: the odd integer nearest T / dt_target (>= 9)."""
+    return max(9, 2 * int(math.floor(period / dt_target / 2.0)) + 1)
 
 
 def harmonic_start(sm: ShootingMap, shape, omega: float, amplitude: float, dt: float):
