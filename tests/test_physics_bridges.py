@@ -131,3 +131,15 @@ def test_summary_for_diagnostics():
     s = fold.summary(0.9 * fold.uc)
     assert s['regime'] == 'stable' and math.isfinite(s['basin_m']) and s['basin_m'] > 0
     assert math.isnan(s['U_star [m/s]']) and s['U_fold [m/s]'] > s['Uc [m/s]']
+
+
+def test_initial_mode_enters_the_step_limit():
+    # a 3 m start in S2 diverged at dt = 0.15 s at every wind (omega_S2 dt = 1.2): with
+    # the initial mode passed, 0.15 s is refused and the limit is below 0.1 s, which ran
+    from bridge_sim.physics.modes import symmetric_modes
+
+    p = BridgeParams()
+    s2 = symmetric_modes(p.rho2, p.Lambda2, 2)[1]
+    assert accuracy.max_time_step_s(p, modes=(s2,)) < 0.1 < accuracy.max_time_step_s(p)
+    with pytest.raises(ValueError, match='too large'):
+        accuracy.check_time_step(p, 0.15, unit=' s', modes=(s2,))

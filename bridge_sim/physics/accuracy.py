@@ -19,7 +19,13 @@ omega dt = 0.5 (a 5 % amplitude error, margin 1.7 to the first divergence seen).
 Which omega: the highest frequency among the modes that gallop at winds up to ``u_max``
 (their uc <= u_max), and at least the critical mode's; with u_max None only the critical
 mode counts (what ``validate`` integrates). For the node give u_max = max wind: a user
-may start any mode, and past each uc that mode's cycle is what is integrated.
+may start any mode, and past each uc that mode's cycle is what is integrated; pass the
+initial mode in ``modes`` too: a large start in a high mode is integrated at that mode's
+frequency whatever the wind (measured on the case study over one bridge hour from 0.2 m
+and 3 m starts in A1, S1 and S2 at 20-78 m/s: every run finite at dt <= 0.1 s; at
+0.15 s a 3 m S2 start diverges at every wind, omega_S2 dt = 1.2; at 0.227 s, the
+critical-mode limit, S2 starts diverge from 20 m/s on). For the node: u_max = the
+maximum wind and modes = (initial mode,) give 0.062 s for the case study.
 
 All time steps here are dimensionless (1/Omega units) unless the name ends in ``_s``
 (seconds: dt_s = dt / Omega).
@@ -38,14 +44,17 @@ OMEGA_DT_MAX = 0.5  # refuse past this: 5 % error, and divergence seen from 0.85
 MODE_COUNT = 4  # antisymmetric and symmetric modes considered for the highest galloping
 
 
-def reference_omega(params, u_max: float | None = None, count: int = MODE_COUNT) -> float:
+def reference_omega(params, u_max: float | None = None, count: int = MODE_COUNT,
+                    modes=()) -> float:
     """Highest dimensionless omega among the modes galloping at winds <= u_max (module
-    doc); the critical mode's omega when u_max is None or below every uc."""
-    modes = analyse_modes(params, count)
-    crit = min(modes, key=lambda a: a.uc)
-    omegas = [crit.omega]
+    doc), and ``modes`` (e.g. the node's initial mode: a large start in a high mode is
+    integrated at its own frequency even where it does not gallop); the critical mode's
+    omega when u_max is None or below every uc."""
+    analysed = analyse_modes(params, count)
+    crit = min(analysed, key=lambda a: a.uc)
+    omegas = [crit.omega] + [m.omega for m in modes]
     if u_max is not None:
-        omegas += [a.omega for a in modes if a.uc <= u_max]
+        omegas += [a.omega for a in analysed if a.uc <= u_max]
     return max(omegas)
 
 
@@ -55,31 +64,31 @@ def _nice_floor(x: float) -> float:
     return float(f'{math.floor(x / 10.0**e + 1e-9)}e{e}')
 
 
-def recommended_time_step(params, u_max: float | None = None) -> float:
+def recommended_time_step(params, u_max: float | None = None, modes=()) -> float:
     """Dimensionless dt with omega dt <= 0.088 (expected amplitude error <= 6e-5; the case
     study's 0.01), rounded down to two significant digits."""
-    return _nice_floor(OMEGA_DT_RECOMMENDED / reference_omega(params, u_max))
+    return _nice_floor(OMEGA_DT_RECOMMENDED / reference_omega(params, u_max, modes=modes))
 
 
-def step_accuracy(params, dt: float, u_max: float | None = None) -> float:
+def step_accuracy(params, dt: float, u_max: float | None = None, modes=()) -> float:
     """Bound on the relative settled-amplitude error at dimensionless step dt: (omega dt)^4
     (the FD amplitude is too small by at most this; module doc)."""
-    return (reference_omega(params, u_max) * float(dt)) ** 4
+    return (reference_omega(params, u_max, modes=modes) * float(dt)) ** 4
 
 
-def max_time_step(params, u_max: float | None = None) -> float:
+def max_time_step(params, u_max: float | None = None, modes=()) -> float:
     """Largest dimensionless dt accepted: omega dt = 0.5 (module doc)."""
-    return OMEGA_DT_MAX / reference_omega(params, u_max)
+    return OMEGA_DT_MAX / reference_omega(params, u_max, modes=modes)
 
 
-def max_stable_time_step(params, u_max: float | None = None) -> float:
+def max_stable_time_step(params, u_max: float | None = None, modes=()) -> float:
     """Alias of ``max_time_step``: the refusal limit, which also keeps a margin of 1.7 to
     the smallest omega dt at which the integration was seen to diverge (0.85)."""
-    return max_time_step(params, u_max)
+    return max_time_step(params, u_max, modes)
 
 
 def check_time_step(params, dt: float, u_max: float | None = None,
-                    unit: str = '') -> str | None:
+                    unit: str = '', modes=()) -> str | None:
     """None if dt is fine; a warning if its expected error exceeds 0.1 %; ValueError
     (one line, with the limit and the recommended step) past ``max_time_step``.
 
@@ -90,7 +99,7 @@ def check_time_step(params, dt: float, u_max: float | None = None,
     d = float(dt) * scale
     if not (math.isfinite(d) and d > 0):
         raise ValueError(f'time step must be a positive finite number, got {dt!r}')
-    om = reference_omega(params, u_max)
+    om = reference_omega(params, u_max, modes=modes)
     rec = _nice_floor(OMEGA_DT_RECOMMENDED / om) / scale
     limit = OMEGA_DT_MAX / om / scale
     err = (om * d) ** 4
@@ -107,13 +116,13 @@ def check_time_step(params, dt: float, u_max: float | None = None,
     return None
 
 
-def recommended_time_step_s(params, u_max_m_per_s: float | None = None) -> float:
+def recommended_time_step_s(params, u_max_m_per_s: float | None = None, modes=()) -> float:
     """``recommended_time_step`` in seconds, u_max given in m/s."""
     u = None if u_max_m_per_s is None else params.u_from_U(u_max_m_per_s)
-    return recommended_time_step(params, u) / params.Omega
+    return recommended_time_step(params, u, modes) / params.Omega
 
 
-def max_time_step_s(params, u_max_m_per_s: float | None = None) -> float:
+def max_time_step_s(params, u_max_m_per_s: float | None = None, modes=()) -> float:
     """``max_time_step`` in seconds, u_max given in m/s."""
     u = None if u_max_m_per_s is None else params.u_from_U(u_max_m_per_s)
-    return max_time_step(params, u) / params.Omega
+    return max_time_step(params, u, modes) / params.Omega
