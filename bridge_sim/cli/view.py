@@ -249,9 +249,9 @@ def main(args) -> int:
                 else:
                     sink.event(item)
                 progress.show(count[0], sink.frames, sink.events)
-            ok = not stop and sink.frames > 0
-            if ok:
-                viewer.flush()
+            if not stop and sink.frames > 0:
+                viewer.flush()  # a viewer that does not take the data: ViewerError
+                ok = True
         finally:
             reader.close()
             if not ok:
