@@ -171,7 +171,7 @@ def format_table(name, fs, seg, duration, peaks, model) -> str:
         used.add(id(best))
         zp = f'{100 * best.damping:.2f}%' if math.isfinite(best.damping) else '-'
         if not best.resolved and math.isfinite(best.damping):
-            zp += ' (unresolved: band < 4 bins)'
+            zp += ' (unresolved: band < 4 bins, an upper bound)'
         lines.append(f'  {label:<5} {fm:>12.4f} {best.frequency:>12.4f} '
                      f'{100 * (best.frequency / fm - 1):>+6.2f}% {100 * zs:>9.2f}% '
                      f'{zt_s:>8}  {zp}')

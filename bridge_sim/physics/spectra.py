@@ -12,7 +12,7 @@ around it, and estimates the damping ratio by the half-power bandwidth
 zeta = (f2 - f1) / (2 f0), with f1, f2 interpolated where S falls to S(f0)/2 (Clough &
 Penzien, Dynamics of Structures, Sec. 3-6; valid for light damping and well separated
 modes). The Hann window widens a peak by about 1.5 bins: the damping reported is flagged
-unresolved when the half-power band spans fewer than 4 bins.
+unresolved when the measured half-power band is narrower than 4 bins.
 """
 from __future__ import annotations
 
@@ -23,6 +23,10 @@ import numpy as np
 from scipy.signal import find_peaks, welch
 
 from bridge_sim.errors import BridgeSimError
+
+#: a half-power band narrower than this many frequency bins is window-limited (the Hann
+#: window alone gives 1.44 bins): its damping estimate is flagged as unresolved
+RESOLVED_BINS = 4
 
 
 class SpectrumError(BridgeSimError, ValueError):
@@ -64,10 +68,10 @@ def _half_power(f, S, i):
     while hi < len(S) - 1 and S[hi] > half:
         hi += 1
     if S[lo] > half or S[hi] > half:
-        return math.nan, 0
+        return math.nan
     f1 = f[lo] + (half - S[lo]) * (f[lo + 1] - f[lo]) / (S[lo + 1] - S[lo])
     f2 = f[hi - 1] + (half - S[hi - 1]) * (f[hi] - f[hi - 1]) / (S[hi] - S[hi - 1])
-    return f2 - f1, hi - lo
+    return f2 - f1
 
 
 def identify_peaks(f, S, fmin: float = 0.0, fmax: float = math.inf, count: int = 4,
@@ -95,9 +99,9 @@ def identify_peaks(f, S, fmin: float = 0.0, fmax: float = math.inf, count: int =
             den = a - 2 * b + c
             if den < 0:
                 f0 = f[i] + 0.5 * df * (a - c) / den
-        bw, nbins = _half_power(f, S, i)
+        bw = _half_power(f, S, i)
         peaks.append(Peak(float(f0), float(bw / (2 * f0)) if f0 > 0 else math.nan,
-                          float(S[i]), nbins >= 4))
+                          float(S[i]), bool(bw >= RESOLVED_BINS * df)))
     return peaks
 
 
