@@ -78,6 +78,7 @@ def test_recording_converted_by_the_cli(tmp_path, bag, capsys):
         assert data[ent]['sim_time'] == stamps, ent
     assert data['/log/events']['rows'] == 2
     deck = np.array(data['/bridge/deck']['cols']['LineStrips3D:strips'][-1][0])
+    # Rerun stores 3D points as float32 (2^-24 relative, ~1e-6 m absolute at 5 m)
     np.testing.assert_allclose(deck[:, 2], 5.0 * frames[-1].z_m, rtol=1e-6, atol=1e-5)
     amp = np.array(data['/series/amplitude']['cols']['Scalars:scalars'])
     np.testing.assert_array_equal(amp[:, 0], [f.modal_amplitude_m for f in frames])

@@ -107,6 +107,7 @@ def test_exaggeration_scales_the_3d_view_only(tmp_path, bridge):  # noqa: F811
     assert data['/bridge/deck']['cols']['static:LineStrips3D:labels'] == [
         ['deck (displacement x10)']]
     pts = np.array(data['/bridge/deck']['cols']['LineStrips3D:strips'][-1][0])
+    # float32 points: 2^-24 relative, ~1e-6 m absolute at 10 x a few metres
     np.testing.assert_allclose(pts[:, 2], 10.0 * frames[-1].z_m, rtol=1e-6, atol=1e-5)
     # the series stay in true metres (float64: 1e-12 is rounding)
     disp = np.array(data['/series/displacement']['cols']['Scalars:scalars'])
