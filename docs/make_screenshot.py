@@ -71,7 +71,7 @@ def simulate(viewer, *, rate_hz: float, exaggeration: float, trail_s: float,
         rt.advance_steps(steps)
         f = rt.frame(T0_NS + int(round(rt.sim_time_s * 1e9)))
         if f.regime != regime:
-            sink.event(Event(f.stamp_ns, 'warn' if f.regime == 'galloping' else 'info',
+            sink.event(Event(f.stamp_ns, f.regime.level if f.regime.level == 'warn' else 'info',
                              f'regime: {f.regime} (U = {U:.1f} m/s)'))
             regime = f.regime
         c0 = time.perf_counter()

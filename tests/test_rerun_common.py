@@ -55,7 +55,7 @@ def simulate(params, msm, n_frames: int, *, steps_per_frame: int = 2, U0=33.0, U
         rt.advance_steps(steps_per_frame)
         f = rt.frame(T0 + int(round(rt.sim_time_s * 1e9)))
         if f.regime != regime:
-            items.append(Event(f.stamp_ns, 'warn' if f.regime == 'galloping' else 'info',
+            items.append(Event(f.stamp_ns, f.regime.level if f.regime.level == 'warn' else 'info',
                                f'regime {regime} -> {f.regime} at wind {U:.2f} m/s'))
             regime = f.regime
         items.append(f)
