@@ -198,6 +198,7 @@ def _run(args, env, timeout=60):
     (['-p', 'n_intervals:=3'], r'n_intervals := 3 is out of range 8\.\.8192'),
     (['-p', 'real_time_factor:=fast'], r'real_time_factor := .fast. is not a float'),
     (['-p', 'time_step:=-1.0'], r'time_step'),
+    (['-p', 'time_step:=0.5'], r'time step 0.5 s is too large for this bridge'),
     (['-p', 'initial_mode:=s100000'], r'mode index must be'),
     (['-p'], r'malformed --ros-args'),
     (['-r', 'bad remap'], r'malformed --ros-args'),
@@ -265,3 +266,13 @@ def shutil_which(name):
     import shutil
 
     return shutil.which(name)
+
+
+def test_supercritical_bridge_diagnostics_say_none_for_u_star(ros_context):
+    """Issue 13.5: a supercritical Hopf has no turning point; /diagnostics says so."""
+    cfg = REPO / 'bridge_sim' / 'config' / 'supercritical.yaml'
+    node, ex = _node(ros_context, config_file=str(cfg), initial_wind_speed=20.0)
+    vals = node.diagnostics_values()
+    assert vals['U* [m/s]'] == 'none' and vals['bifurcation'] == 'supercritical'
+    assert node.diagnostics_level(vals)[0] == 'ok'
+    node.close()

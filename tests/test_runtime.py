@@ -149,3 +149,28 @@ def critical_mode_plus(U: float) -> float:
 
     c = critical_mode(P)
     return c.a_plus(P.u_from_U(U))
+
+
+def test_time_step_follows_the_bridge():
+    """Issue 13.2/12.10: 0 picks omega dt = 0.088 on the critical mode (the case study's
+    0.01, i.e. 0.0399 s); a coarse step is accepted with a note stating its expected
+    error; one past the stability limit is refused unless allow_coarse_time_step."""
+    rt = BridgeRuntime(P, RuntimeConfig(n_intervals=32))
+    assert rt.time_step == pytest.approx(0.01 / P.Omega, rel=1e-12)
+    assert 'chosen from the bridge' in rt.time_step_note
+    rt = BridgeRuntime(P, RuntimeConfig(n_intervals=32, time_step=0.04))
+    assert rt.time_step == 0.04 and rt.time_step_note is None
+    # below 51.5 m/s only A1 gallops, so its stability limit (0.227 s) applies: 0.09 s is
+    # accepted but coarse (omega dt = 0.2, error bound 0.16 %); up to 80 m/s it is refused
+    rt = BridgeRuntime(P, RuntimeConfig(n_intervals=32, time_step=0.09, max_wind_speed=40.0))
+    assert 'coarse' in rt.time_step_note and '%' in rt.time_step_note
+    with pytest.raises(BridgeSimError, match='too large for this bridge'):
+        BridgeRuntime(P, RuntimeConfig(n_intervals=32, time_step=0.09))
+    with pytest.raises(BridgeSimError, match='too large for this bridge'):
+        BridgeRuntime(P, RuntimeConfig(n_intervals=32, time_step=0.5))
+    rt = BridgeRuntime(P, RuntimeConfig(n_intervals=32, time_step=0.5,
+                                        allow_coarse_time_step=True))
+    assert 'allow_coarse_time_step' in rt.time_step_note
+    # a start in symmetric 2 (omega 4x the critical one) gets a finer automatic step
+    rt = BridgeRuntime(P, RuntimeConfig(n_intervals=32, initial_mode='symmetric 2'))
+    assert rt.time_step < 0.5 * 0.01 / P.Omega

@@ -14,6 +14,7 @@ sensor-data publishers are heard). Services ~/reset (std_srvs/Trigger), ~/pause
 from __future__ import annotations
 
 import difflib
+import math
 import sys
 import time
 
@@ -50,6 +51,12 @@ def _descriptor(name, default, desc, rng, read_only):
     elif rng is not None:
         d.integer_range = [IntegerRange(from_value=rng[0], to_value=rng[1], step=1)]
     return d
+
+
+def _or_none(x: float):
+    """A finite number, or 'none' where the quantity does not exist (U* of a
+    supercritical Hopf, the basin of an unbounded section)."""
+    return x if math.isfinite(x) else 'none'
 
 
 def _range_text(rng) -> str:
@@ -159,10 +166,13 @@ class BridgeNode(Node):
         self._last_stamp = None
         self.timer = self.create_timer(1.0 / self.rate, self._tick, clock=self._steady_clock())
         s = self.rt.summary()
+        u_star = s['U* [m/s]']
+        u_star_text = (f'{u_star:.2f} m/s' if math.isfinite(u_star)
+                       else f'none ({self.rt.msm.kind})')
         new_rate = min(self.rate, self.pacer.real_time_factor / cfg.time_step)
         self.get_logger().info(
             f"bridge ready: {s['critical_mode']} mode critical, Uc = {s['Uc [m/s]']:.2f} m/s, "
-            f"U* = {s['U* [m/s]']:.2f} m/s; N = {cfg.n_intervals}, dt = {cfg.time_step:g} s, "
+            f'U* = {u_star_text}; N = {cfg.n_intervals}, dt = {cfg.time_step:.4g} s, '
             f'real_time_factor = {self.pacer.real_time_factor:g}, ticking at {self.rate:g} Hz; '
             f'deck topics carry each new state once (about {new_rate:g} Hz at this factor)')
         self._publish_diagnostics()
@@ -300,13 +310,17 @@ class BridgeNode(Node):
     def diagnostics_values(self) -> dict:
         rt, pacer = self.rt, self.pacer
         qs = rt.msm.quasi_steady(rt.wind)
+        summ = rt.msm.summary(rt.sim.u)
         status = 'diverged' if rt.diverged else ('paused' if self.paused else 'running')
         vals = {
             Diag.REGIME: str(rt.regime()),
             Diag.STATUS: status,
             Diag.WIND: rt.wind,
             Diag.UC: rt.msm.Uc,
-            Diag.U_STAR: rt.msm.U_star,
+            Diag.U_STAR: _or_none(rt.msm.U_star),
+            'bifurcation': summ['kind'],
+            'U_fold [m/s]': _or_none(summ['U_fold [m/s]']),
+            'basin [m]': _or_none(summ['basin_m']),
             Diag.NEXT_UC: rt.next_uc,
             Diag.CRITICAL_MODE: rt.msm.mode.label,
             'tracked_mode': rt.tracked.mode.label,
@@ -347,6 +361,10 @@ class BridgeNode(Node):
             return 'error', self.recording_error
         if regime == Regime.BEYOND:
             return 'warn', "past the next mode's Uc: MSM prediction invalid"
+        if regime == Regime.UNBOUNDED:
+            return 'warn', (f'unbounded growth at {self.rt.wind:.2f} m/s: no stable cycle '
+                            f'({vals["bifurcation"]} Hopf); amplitude '
+                            f'{vals[Diag.MODAL_AMPLITUDE]:.2f} m')
         if regime.level == 'warn':
             return 'warn', (f'galloping at {self.rt.wind:.2f} m/s: amplitude '
                             f'{vals[Diag.MODAL_AMPLITUDE]:.2f} m')

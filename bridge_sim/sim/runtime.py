@@ -142,24 +142,25 @@ class BridgeRuntime:
     def _resolve_time_step(self, params, config, same: bool) -> RuntimeConfig:
         """The step to integrate with [s]: chosen from the bridge when 0, else checked.
 
-        The accuracy follows omega dt of the galloping mode (physics.accuracy): the
-        critical mode's, or the tracked one's when the run starts in another mode.
+        The accuracy follows omega dt of the galloping mode (physics.accuracy). Chosen
+        and warned about: for the critical mode and the initial one (what the run
+        integrates). Refused: past the stability limit of every mode that can gallop up
+        to max_wind_speed and of the initial mode, so no accepted step diverges.
         ``time_step_note`` says what was chosen or what a coarse step costs."""
-        U_ref = None if same else params.U_from_u(max(self.msm.uc, self.tracked.uc))
-        if U_ref is not None and not math.isfinite(U_ref):
-            U_ref = None  # the tracked mode never gallops: the critical mode sets dt
+        start = () if same else (self.init_mode,)
         dt = float(config.time_step)
         if dt == 0.0:
-            dt = recommended_time_step_s(params, U_ref)
+            dt = recommended_time_step_s(params, None, modes=start)
             self.time_step_note = (f'time step {dt:.4g} s chosen from the bridge '
                                    '(expected settled-amplitude error < 0.01 %)')
             return dataclasses.replace(config, time_step=dt)
         if not (math.isfinite(dt) and dt >= MIN_TIME_STEP_S):
             raise BridgeSimError(f'time_step {dt:g} s must be 0 (chosen from the bridge) or '
                                  f'at least {MIN_TIME_STEP_S:g} s')
-        u_ref = None if U_ref is None else params.u_from_U(U_ref)
+        u_max = params.u_from_U(config.max_wind_speed)
         try:
-            self.time_step_note = check_time_step(params, dt, u_ref, unit=' s')
+            check_time_step(params, dt, u_max, unit=' s', modes=(self.init_mode,))
+            self.time_step_note = check_time_step(params, dt, None, unit=' s', modes=start)
         except ValueError as exc:
             if not config.allow_coarse_time_step:
                 raise BridgeSimError(f'{exc} (or set allow_coarse_time_step)') from None
