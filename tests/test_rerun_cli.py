@@ -168,14 +168,35 @@ def test_view_cli_refuses_fifos(tmp_path, make, match):
 
 
 @pytest.mark.parametrize('args, match', [
-    (['--exaggeration', '0'], '--exaggeration must be a positive number'),
-    (['--trail', 'nan'], '--trail must be a positive number'),
+    (['--exaggeration', '0'], 'argument --exaggeration: must be'),
+    (['--exaggeration', '1e308'], 'argument --exaggeration: must be'),
+    (['--trail', 'nan'], 'argument --trail: must be'),
+    (['--trail', '1e308'], 'omit it for the whole run'),
+    (['--port', '9' * 5000], 'argument --port: expected an integer in [1, 65535]'),
+    (['--web-port', '0'], 'argument --web-port: must be an integer in [1, 65535]'),
+    (['--namespace', 'bad ns'], 'is not a valid ROS namespace'),
+    (['--namespace', '/a//b'], "holds '//'"),
+])
+def test_view_cli_rejects_bad_options_before_work(tmp_path, bag, capsys, args, match):
+    """Refused while parsing (argparse, exit 2): nothing started, nothing written, and
+    the error echoes a bounded part of the value."""
+    with pytest.raises(SystemExit) as exc:
+        cli.main(['view', str(bag[0]), '--save', str(tmp_path / 'o.rrd'), *args])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert match in err and 'rerun: saving' not in err and len(err) < 1000, err
+    assert not (tmp_path / 'o.rrd').exists()
+
+
+@pytest.mark.parametrize('args, match', [
     (['--branch', 'missing.json'], '--branch missing.json: no such file'),
     (['--connect', '--url', 'http://x'], 'rerun+http://HOST:PORT/proxy'),
+    (['--connect', '--url', 'http://' + 'x' * 5000], 'rerun+http://HOST:PORT/proxy'),
 ])
 def test_view_cli_rejects_bad_options(tmp_path, bag, capsys, args, match):
     assert cli.main(['view', str(bag[0]), '--save', str(tmp_path / 'o.rrd'), *args]) == 2
-    assert match in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert match in err and len(err.strip().splitlines()) == 1 and len(err) < 400, err
     assert not (tmp_path / 'o.rrd').exists()
 
 

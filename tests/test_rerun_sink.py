@@ -145,6 +145,8 @@ def test_diagram_branches_and_markers(bridge):  # noqa: F811
     ({'exaggeration': 0.0}, 'exaggeration'),
     ({'exaggeration': float('nan')}, 'exaggeration'),
     ({'trail_s': -1.0}, 'trail_s'),
+    ({'trail_s': 1e308}, 'trail_s must be a positive number up to 1e\\+09'),
+    ({'exaggeration': 1e308}, 'exaggeration must be a positive number up to 1e\\+06'),
     ({'fd_branch': [(30.0, 1.0)]}, 'FD branch point 0'),
     ({'fd_branch': [(30.0, float('inf'), True)]}, 'finite'),
     ({'fd_branch': [(30.0, 1.0, 'yes')]}, 'stable must be true or false'),

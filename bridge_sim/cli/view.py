@@ -25,7 +25,6 @@ examples:
 from __future__ import annotations
 
 import contextlib
-import math
 import signal
 import stat
 import sys
@@ -33,7 +32,12 @@ import threading
 import time
 from pathlib import Path
 
+from bridge_sim.cli.common import integer, namespace, real
 from bridge_sim.errors import BridgeSimError
+
+# the same bounds as RerunSink's (msgs_adapter.rerun.sink), without importing rerun here
+MAX_EXAGGERATION = 1e6
+MAX_TRAIL_S = 1e9
 
 
 class ViewInputError(BridgeSimError, ValueError):
@@ -44,13 +48,16 @@ def add_arguments(parser) -> None:
     parser.add_argument('file', metavar='FILE', help='bag directory or .mcap file')
     parser.add_argument('--config', metavar='FILE', default=None,
                         help='bridge parameters (YAML) the node ran with (default: case study)')
-    parser.add_argument('--exaggeration', type=float, default=1.0, metavar='X',
+    parser.add_argument('--exaggeration', type=real(0.0, MAX_EXAGGERATION, lo_open=True),
+                        default=1.0, metavar='X',
                         help='scale the deck displacement in the 3D view by X (default 1: '
                              'true scale)')
-    parser.add_argument('--trail', type=float, default=None, metavar='S',
+    parser.add_argument('--trail', type=real(0.0, MAX_TRAIL_S, lo_open=True, unit='s',
+                                             hint='omit it for the whole run'),
+                        default=None, metavar='S',
                         help='length of the operating point trail on the bifurcation '
                              'diagram [s of simulated time] (default: the whole run)')
-    parser.add_argument('--namespace', default=None, metavar='NS',
+    parser.add_argument('--namespace', type=namespace, default=None, metavar='NS',
                         help="the node's namespace if the recording has several bridges")
     parser.add_argument('--branch', default=None, metavar='JSON',
                         help='FD limit-cycle branch (the JSON of bridge-sim continue --json) '
@@ -72,8 +79,10 @@ def add_arguments(parser) -> None:
                    help='write the stream to standard output (pipe into: rerun -)')
     g.add_argument('--bind', default='127.0.0.1', metavar='ADDR',
                    help='address --serve listens on (default 127.0.0.1: this machine only)')
-    g.add_argument('--port', type=int, default=9876, help='gRPC port for --serve (9876)')
-    g.add_argument('--web-port', type=int, default=9090, help='web viewer port (9090)')
+    g.add_argument('--port', type=integer(1, 65535), default=9876, metavar='PORT',
+                   help='gRPC port for --serve (9876)')
+    g.add_argument('--web-port', type=integer(1, 65535), default=9090, metavar='WEB_PORT',
+                   help='web viewer port (9090)')
 
 
 def default_output(path: Path) -> Path:
@@ -85,10 +94,6 @@ def default_output(path: Path) -> Path:
 
 
 def _check_args(args) -> None:
-    for name in ('exaggeration', 'trail'):
-        v = getattr(args, name)
-        if v is not None and not (math.isfinite(v) and v > 0):
-            raise ViewInputError(f'--{name} must be a positive number, got {v:g}')
     src = Path(args.file)
     try:
         mode = src.stat().st_mode

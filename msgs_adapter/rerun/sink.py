@@ -62,6 +62,8 @@ from .viewer import Viewer
 TRAIL_STEP = 0.6
 TRAIL_MAX = 2000
 N_HANGERS = 24
+MAX_EXAGGERATION = 1e6  # past this a float32 deck is noise
+MAX_TRAIL_S = 1e9  # s (32 years): any longer trail is the whole run; None says so
 
 # entity, series names, colours, widths; the order is the order of values in frame()
 SERIES = (
@@ -88,10 +90,11 @@ class RerunSink:
         MSM analysis of the critical mode: its branches are the bifurcation diagram.
     exaggeration : float
         Factor applied to the deck (and cable) displacement in the 3D view only; 1 is true
-        scale. Shown in the deck's label and the 3D view's name. Time series stay in m.
+        scale (up to MAX_EXAGGERATION). Shown in the deck's label and the 3D view's name.
+        Time series stay in m.
     trail_s : float or None
         Length of the operating point's trail on the bifurcation diagram [s of simulated
-        time]; None (default) keeps the whole run.
+        time], up to MAX_TRAIL_S; None (default) keeps the whole run.
     send_blueprint : bool
         Send ``default_blueprint(...)`` to the stream on construction (and again with the
         monitoring row when the first frame with sensor data arrives).
@@ -110,12 +113,13 @@ class RerunSink:
         if not isinstance(rec, rr.RecordingStream):
             raise ViewerError('rec must be a Viewer (from start_viewer) or a '
                               f'rerun.RecordingStream, got {type(rec).__name__}')
-        checks = [('exaggeration', exaggeration)] + ([] if trail_s is None else [
-            ('trail_s', trail_s)])
-        for name, value in checks:
+        checks = [('exaggeration', exaggeration, MAX_EXAGGERATION)] + (
+            [] if trail_s is None else [('trail_s', trail_s, MAX_TRAIL_S)])
+        for name, value, top in checks:
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
-                    math.isfinite(value) and value > 0):
-                raise ViewerError(f'{name} must be a positive finite number, got {value!r}')
+                    math.isfinite(value) and 0 < value <= top):
+                raise ViewerError(f'{name} must be a positive number up to {top:g}, got '
+                                  f'{str(value)[:40]}')
         self.rec = rec
         self.params = params
         self.msm = msm

@@ -81,17 +81,24 @@ def _url_host(host: str) -> str:
     return f'[{host}]' if ':' in host else host
 
 
+def _shown(value, limit: int = 80) -> str:
+    """``repr(value)``, cut to ``limit`` characters (an error never echoes a flood)."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + '...'
+
+
 def _grpc_address(url: str) -> tuple[str, int]:
     """(host, port) of a rerun+http(s):// or rerun:// URL; ViewerError if it is not one."""
     if not url.startswith(('rerun://', 'rerun+http://', 'rerun+https://')):
-        raise ViewerError(f'a Rerun URL looks like rerun+http://HOST:PORT/proxy, got {url!r}')
+        raise ViewerError(f'a Rerun URL looks like rerun+http://HOST:PORT/proxy, got '
+                          f'{_shown(url)}')
     try:
         parts = urlsplit(url.split('+', 1)[-1] if url.startswith('rerun+') else url)
         host, port = parts.hostname, parts.port
     except ValueError as exc:
-        raise ViewerError(f'bad Rerun URL {url!r}: {exc}') from None
+        raise ViewerError(f'bad Rerun URL {_shown(url)}: {exc}') from None
     if not host:
-        raise ViewerError(f'bad Rerun URL {url!r}: no host')
+        raise ViewerError(f'bad Rerun URL {_shown(url)}: no host')
     if port is None:
         port = 443 if url.startswith('rerun+https://') else DEFAULT_GRPC_PORT
     return host, port
@@ -337,10 +344,10 @@ def start_viewer(mode: str, target: str | None = None, *, application_id: str = 
     """
     say = announce or (lambda text: print(text, file=sys.stderr, flush=True))
     if mode not in MODES:
-        raise ViewerError(f'viewer mode must be one of {", ".join(MODES)}, got {mode!r}')
+        raise ViewerError(f'viewer mode must be one of {", ".join(MODES)}, got {_shown(mode)}')
     for name, port in (('grpc_port', grpc_port), ('web_port', web_port)):
         if isinstance(port, bool) or not isinstance(port, int) or not 0 < port < 65536:
-            raise ViewerError(f'{name} must be a TCP port number 1-65535, got {port!r}')
+            raise ViewerError(f'{name} must be a TCP port number 1-65535, got {_shown(port)}')
     # checks that need no stream first
     if mode == 'save':
         path, part = _save_path(target, atomic)
