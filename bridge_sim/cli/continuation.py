@@ -8,9 +8,10 @@ FDSimulation iterates it (dt = period / M, M from --dt), found by Newton on the 
 monodromy with a phase condition; its Floquet multipliers give the stability and the
 bifurcations (fold, period doubling, Neimark-Sacker, branch points).
 
-Amplitude: the node's definition, the period mean of sqrt(q^2 + (q'/omega)^2) of the
-projection q on the mode (span fraction; metres in the SI columns); the first-harmonic
-amplitude over the exact period is written too (amplitude_h1).
+Amplitude: the node's definition, the first-harmonic amplitude of the projection q on
+the mode (span fraction; metres in the SI columns), here over one exact period of the
+orbit; the period mean of the instantaneous envelope sqrt(q^2 + (q'/omega)^2) is
+written too (amplitude_envelope).
 
 Exit code 0: the branch reached the end of the wind range; 1: it stopped early (no
 convergence: the partial branch is still written, the message says where and why);
@@ -71,9 +72,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="bridge YAML file (SI units); default: the paper's case study")
     parser.add_argument('--n-intervals', metavar='N', type=_int_in(8, MAX_N, '--n-intervals'),
                         default=128, help='FD subintervals along the span (default 128)')
-    parser.add_argument('--dt', metavar='DT', type=_float_in(0, 0.1, '--dt'), default=0.01,
-                        help='target FD time step, dimensionless (default 0.01, as validate); '
-                        'steps per period M = round(T / DT), the orbit has dt = T / M')
+    parser.add_argument('--dt', metavar='DT', type=_float_in(0, 0.1, '--dt'), default=None,
+                        help="target FD time step, dimensionless (default: validate's, "
+                        'omega dt = 0.088; 0.01 for the case study); steps per period M = '
+                        'the odd integer nearest T / DT, the orbit has dt = T / M')
     parser.add_argument('--mode', metavar='MODE', default=None,
                         help="start from this mode's Hopf point: A1, S1, A2, ... or "
                         "'antisymmetric 1' (default: the critical mode)")
@@ -177,13 +179,13 @@ class Progress:
 def _table(br, params, msm, next_uc):
     l = params.span
     U = params.U_from_u
-    lines = [f'{"u":>8} {"U [m/s]":>8} {"a (env)":>10} {"a [m]":>8} {"a_h1":>10} '
+    lines = [f'{"u":>8} {"U [m/s]":>8} {"a (h1)":>10} {"a [m]":>8} {"a (env)":>10} '
              f'{"T [s]":>7} {"stable":>6} {"|mu|max":>8} {"|mu1-1|":>8} {"a+ MSM":>9} '
              f'{"a- MSM":>9}']
     for p in br.points:
         ap, am = (float(b[0]) for b in msm.branches(p.u))
         lines.append(f'{p.u:8.5f} {U(p.u):8.3f} {p.amplitude:10.7f} {p.amplitude * l:8.4f} '
-                     f'{p.amplitude_h1:10.7f} {p.period / params.Omega:7.4f} '
+                     f'{p.amplitude_envelope:10.7f} {p.period / params.Omega:7.4f} '
                      f'{"yes" if p.stable else "no":>6} {abs(p.max_multiplier):8.5f} '
                      f'{p.trivial_error:8.1e} {ap:9.6f} {am:9.6f}')
     h = br.hopf
@@ -257,16 +259,18 @@ def plot(br, params, msm, path, next_uc=math.inf):
 
 
 def main(args) -> int:
+    from bridge_sim.physics.accuracy import recommended_time_step
     from bridge_sim.physics.branch import write_csv, write_json
     from bridge_sim.physics.continuation import OrbitContinuation, continue_orbits
     from bridge_sim.physics.fd_linear import HopfError
 
     params, msm, u_min, u_max, next_uc = _plan(args)
+    dt_target = recommended_time_step(params) if args.dt is None else args.dt
     print(f'continue: {msm.mode.label} mode, MSM uc = {msm.uc:.5f} ({msm.Uc:.2f} m/s), '
           f'u* = {msm.u_star:.5f}; N = {args.n_intervals}; u in [{u_min:g}, {u_max:.4g}]',
           file=sys.stderr, flush=True)
     try:
-        oc = OrbitContinuation(params, args.n_intervals, msm.mode, msm, dt_target=args.dt)
+        oc = OrbitContinuation(params, args.n_intervals, msm.mode, msm, dt_target=dt_target)
     except HopfError as exc:
         raise ContinueError(str(exc)) from None
     h = oc.hopf
@@ -283,7 +287,7 @@ def main(args) -> int:
     br = continue_orbits(oc, u_min, u_max, ds=args.ds, ds_min=args.ds_min, ds_max=args.ds_max,
                          max_points=args.max_points, progress=bar)
     bar.done()
-    br.meta.update({'dt_target': args.dt, 'msm_u_star': msm.u_star, 'msm_uc': msm.uc,
+    br.meta.update({'dt_target': dt_target, 'msm_u_star': msm.u_star, 'msm_uc': msm.uc,
                     'next_mode_uc': next_uc if math.isfinite(next_uc) else None,
                     'bridge': args.config or 'case study'})
     if args.json:

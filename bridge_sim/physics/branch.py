@@ -11,6 +11,8 @@ JSON shape (other tools read it; SI beside dimensionless):
 
 ``floquet`` lists the leading multipliers (largest modulus first, the trivial one
 included) as [re, im] pairs; ``trivial_multiplier_error`` is |mu_trivial - 1|.
+``amplitude`` is the node's definition (the first harmonic of the modal coordinate, here
+over one exact period), ``amplitude_envelope`` the period mean of sqrt(q^2 + (q'/w)^2).
 """
 from __future__ import annotations
 
@@ -38,8 +40,8 @@ class OrbitPoint:
     u: float
     dt: float
     steps: int
-    amplitude: float  # node's definition: period mean of sqrt(q^2 + (q'/omega)^2)
-    amplitude_h1: float  # first-harmonic amplitude of q over one exact period
+    amplitude: float  # node's definition: first harmonic of q over one exact period
+    amplitude_envelope: float  # period mean of sqrt(q^2 + (q'/omega)^2)
     q0: float  # q at the phase section q' = 0 (the continuation's amplitude coordinate)
     multipliers: np.ndarray = field(repr=False)  # all Floquet multipliers, complex
     trivial_index: int = 0
@@ -115,7 +117,8 @@ def branch_to_dict(branch: Branch, params) -> dict:
         pts.append({
             'u': _num(p.u), 'U_m_per_s': U(p.u),
             'amplitude': _num(p.amplitude), 'amplitude_m': _num(p.amplitude * span),
-            'amplitude_h1': _num(p.amplitude_h1), 'amplitude_h1_m': _num(p.amplitude_h1 * span),
+            'amplitude_envelope': _num(p.amplitude_envelope),
+            'amplitude_envelope_m': _num(p.amplitude_envelope * span),
             'period': _num(p.period), 'period_s': _num(p.period / Om),
             'dt': _num(p.dt), 'steps_per_period': p.steps,
             'stable': bool(p.stable), 'unstable_multipliers': p.n_unstable,
@@ -150,7 +153,7 @@ def write_json(branch: Branch, params, path) -> None:
     Path(path).write_text(json.dumps(branch_to_dict(branch, params), indent=1) + '\n')
 
 
-CSV_FIELDS = ('u', 'U_m_per_s', 'amplitude', 'amplitude_m', 'amplitude_h1', 'period_s',
+CSV_FIELDS = ('u', 'U_m_per_s', 'amplitude', 'amplitude_m', 'amplitude_envelope', 'period_s',
               'dt', 'steps_per_period', 'stable', 'unstable_multipliers',
               'max_multiplier_abs', 'trivial_multiplier_error', 'newton_iterations')
 

@@ -261,11 +261,11 @@ class OrbitContinuation:
         m = 4 * self.n
         z, dt, u = X[:m], float(X[m]), float(X[m + 1])
         self.sm.advance(z, dt, u)  # fills q samples at the converged orbit
-        env, h1 = self.sm.amplitudes()
+        h1, env = self.sm.amplitudes()
         mults = np.linalg.eigvals(Phi)
         ti, mults = self._trivial(Phi, mults, X)
         tau = self.tangent(A, c_prev)
-        pt = OrbitPoint(u=u, dt=dt, steps=self.sm.steps, amplitude=env, amplitude_h1=h1,
+        pt = OrbitPoint(u=u, dt=dt, steps=self.sm.steps, amplitude=h1, amplitude_envelope=env,
                           q0=float(self._q_row @ X), multipliers=mults, trivial_index=ti,
                           newton_iterations=iterations, X=X, tangent=tau)
         self._last = (pt, A)
@@ -282,6 +282,15 @@ class OrbitContinuation:
         X = np.concatenate([z, [dt, u]])
         X, A, Phi, it = self.correct(X, self._q_row, a_start)
         return self.make_point(X, A, Phi, it, self._q_row)
+
+    def orbit_at(self, u: float, start: OrbitPoint) -> OrbitPoint:
+        """The orbit at the fixed wind u, by Newton from the branch point ``start``."""
+        X = np.array(start.X, dtype=float)
+        X[-1] = u
+        row = np.zeros(X.size)
+        row[-1] = 1.0
+        X, A, Phi, it = self.correct(X, row, u)
+        return self.make_point(X, A, Phi, it, row)
 
     def step(self, P: OrbitPoint, ds: float):
         """Predict along P's tangent by ds and correct; returns the new point."""

@@ -43,14 +43,18 @@ map (4 extra plain integrations); the state block is the exact tangent.
 Amplitudes of an orbit (span fraction), from the modal coordinate q = x.phi/phi.phi
 sampled at the M steps of one period (exact periodic samples):
 
-- ``envelope``: the period mean of sqrt(q^2 + (q'/omega)^2), the node's and validate's
-  definition (validate settles the Hann-weighted mean of the same envelope over 10
-  periods; over an exact period the rectangle rule is spectrally accurate);
-- ``first_harmonic``: (2/M) |sum_k q_k exp(-2 pi i k / M)|, the first-harmonic
-  amplitude over one exact period (the steadier estimator). For q = A cos(w t) with the
-  orbit frequency w, the envelope oscillates between A and A w/omega and its mean is
-  A (1 + (w/omega)^2 ... ) / 2 to first order, so the two differ by half the relative
-  frequency shift plus the harmonics' share (both printed by the benchmark).
+- ``first_harmonic`` (the branch's ``amplitude``): (2/M) |sum_k q_k exp(-2 pi i k / M)|,
+  the first-harmonic amplitude of q over one exact period. This is the quantity the
+  node publishes and validate settles (physics/envelope.LockInEnvelope: a least-squares
+  fit of harmonics 1, 3, 5 over a sliding window of 2 pi / omega, omega the mode's
+  linear frequency, with linear-in-time terms absorbing the small mismatch between
+  omega and the cycle's frequency); on an exact period the DFT gives it without any
+  window or mismatch, and the lock-in estimate agrees with it to second order in the
+  mismatch (measured by the benchmark: ~1e-6 relative);
+- ``envelope``: the period mean of sqrt(q^2 + (q'/omega)^2), the older instantaneous
+  envelope: for q = A cos(w t) + third harmonic it ripples and differs from A by the
+  frequency mismatch (w/omega)^2 - 1 over 4 and by the harmonics' share (-1e-4 on the
+  case study's a+).
 """
 from __future__ import annotations
 
@@ -393,12 +397,12 @@ class ShootingMap:
                 float(z[n:2 * n] @ self.phi) / self.phi_norm)
 
     def amplitudes(self):
-        """(envelope mean, first harmonic) of the last advance's q samples (module doc)."""
+        """(first harmonic, envelope mean) of the last advance's q samples (module doc)."""
         q, qd = self.q, self.qd
         env = np.sqrt(q * q + (qd / self.mode.omega) ** 2)
         k = np.arange(self.steps)
         h1 = 2.0 / self.steps * abs(np.sum(q * np.exp(-2j * np.pi * k / self.steps)))
-        return float(env.mean()), float(h1)
+        return float(h1), float(env.mean())
 
 
 def steps_for(period: float, dt_target: float) -> int:

@@ -1,0 +1,205 @@
+"""Benchmark of ``bridge-sim continue`` (physics/continuation.py), single-threaded.
+
+    ./run.sh python benchmarks/bench_continuation.py           full run (several minutes)
+    ./run.sh python benchmarks/bench_continuation.py --quick   no N = 512, fewer winds
+
+Prints, for the paper's case study (antisymmetric mode 1):
+
+1. the whole diagram at N = 128 (Hopf -> a- -> fold -> a+ up to the next mode's uc):
+   wall and CPU time (target <= 60 s on one core), orbits, exact Jacobians (tangent
+   passes), chord iterations, steps per period, the worst trivial-multiplier error
+   (target 1e-6); the baseline measured in the same run is one settled FD run of
+   validate (``settle`` from 1.2 a+ at u = 0.8, same N and dt): the ratio says how many
+   such runs the whole diagram costs;
+2. the FD Hopf point and fold of cycles against the MSM uc and u* (target 0.3 %);
+3. a+ at several winds against validate's settled FD runs at the same N and the
+   orbit's own dt (target 0.05 %), and at validate's default dt (0.01); a- against the
+   MSM and against the separatrix from bisection of plain FD runs; the two amplitude
+   definitions (node's envelope mean and first harmonic) side by side;
+4. scaling: the whole diagram at N = 64, 128, 256, 512 (CPU and wall time, per orbit).
+
+One process, one thread (OPENBLAS_NUM_THREADS=1 before numpy). The machine may be
+shared: CPU time (time.process_time) is printed beside wall time, with the load
+average. Exit code 0 even when a target is missed (the verdicts are in the output).
+"""
+from __future__ import annotations
+
+import os
+
+for _var in ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS',
+             'NUMBA_NUM_THREADS'):
+    os.environ[_var] = '1'  # before numpy/scipy/numba are imported
+
+import argparse  # noqa: E402
+import math  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from bridge_sim.cli.validate import settle  # noqa: E402
+from bridge_sim.physics.accuracy import recommended_time_step  # noqa: E402
+from bridge_sim.physics.continuation import OrbitContinuation, continue_orbits  # noqa: E402
+from bridge_sim.physics.envelope import LockInEnvelope  # noqa: E402
+from bridge_sim.physics.fd import FDSimulation  # noqa: E402
+from bridge_sim.physics.msm import critical_mode, next_critical_speed  # noqa: E402
+from bridge_sim.physics.params import BridgeParams  # noqa: E402
+
+P = BridgeParams()
+CRIT = critical_mode(P)
+DT = recommended_time_step(P)  # validate's default step (0.01 for the case study)
+TARGET_TIME = 60.0
+TARGET_MSM = 3e-3
+TARGET_VALIDATE = 5e-4
+TARGET_TRIVIAL = 1e-6
+TARGET_SEPARATRIX = 1e-2
+
+
+def _verdict(ok):
+    return 'OK' if ok else 'MISSED'
+
+
+def diagram(n_intervals):
+    """(branch, continuation, wall s, cpu s) of the whole diagram at N."""
+    u_max = 1.01 * P.u_from_U(next_critical_speed(P))
+    w0, c0 = time.perf_counter(), time.process_time()
+    oc = OrbitContinuation(P, n_intervals, CRIT.mode, CRIT, dt_target=DT)
+    br = continue_orbits(oc, 0.0, u_max)
+    return br, oc, time.perf_counter() - w0, time.process_time() - c0
+
+
+def nearest(br, u, stable):
+    pts = [p for p in br.points if p.stable == stable]
+    return min(pts, key=lambda p: abs(p.u - u))
+
+
+def grows(n_intervals, u, a0, a_lo, a_hi, steps):
+    sim = FDSimulation(P, n_intervals, DT)
+    sim.set_wind(u)
+    sim.set_mode(CRIT.mode, a0)
+    for _ in range(20000):
+        sim.advance(steps)
+        a = sim.modal_amplitude(CRIT.mode)
+        if a > a_hi:
+            return True
+        if a < a_lo:
+            return False
+    return None
+
+
+def separatrix(n_intervals, u, am, ap, steps, rtol=2e-4):
+    lo, hi = 0.8 * am, 1.2 * am
+    lo_a, hi_a = 0.4 * am, 0.5 * (am + ap)
+    while hi - lo > rtol * am:
+        mid = 0.5 * (lo + hi)
+        g = grows(n_intervals, u, mid, lo_a, hi_a, steps)
+        if g is None:
+            return math.nan
+        lo, hi = (lo, mid) if g else (mid, hi)
+    return 0.5 * (lo + hi)
+
+
+def lockin_on_orbit(oc, p):
+    """The node's lock-in estimate run on the periodic orbit's samples (3 periods),
+    averaged over the last one: the published value for this exact cycle."""
+    m = 4 * oc.n
+    oc.sm.advance(p.X[:m], p.dt, p.u)
+    q = np.tile(oc.sm.q, 3)
+    lock = LockInEnvelope(CRIT.mode.omega, p.dt)
+    vals = [lock.update(v) for v in q]
+    return float(np.mean(vals[-p.steps:]))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--quick', action='store_true', help='no N = 512, fewer winds')
+    args = ap.parse_args()
+    print(f'load average {os.getloadavg()[0]:.2f} (2 cores shared); one thread')
+    OrbitContinuation(P, 16, CRIT.mode, CRIT)  # compile / load the numba kernels
+
+    # --- 1. the whole diagram at N = 128 -------------------------------------------------
+    N = 128
+    br, oc, wall, cpu = diagram(N)
+    sim = FDSimulation(P, N, DT)
+    sim.set_mode(CRIT.mode, 1e-3)
+    sim.advance(2)
+    w0, c0 = time.perf_counter(), time.process_time()
+    base = settle(sim, CRIT, 0.8, 1.2 * CRIT.a_plus(0.8))
+    base_wall, base_cpu = time.perf_counter() - w0, time.process_time() - c0
+    m = br.meta
+    worst = max(p.trivial_error for p in br.points)
+    print('\n1. Whole diagram, case study, N = 128 (Hopf -> a- -> fold -> a+ to next uc)')
+    print(f'   time {wall:.1f} s wall, {cpu:.1f} s CPU (target <= {TARGET_TIME:g} s): '
+          f'{_verdict(cpu <= TARGET_TIME)}')
+    print(f'   {len(br.points)} orbits, {m["newton_iterations"]} exact Jacobians (tangent '
+          f'passes), {m["chord_iterations"]} chord iterations, {m["steps_per_period"]} '
+          f'steps per period; status {br.status} ({br.message})')
+    print(f'   trivial multiplier: worst |mu - 1| = {worst:.1e} (target {TARGET_TRIVIAL:g}): '
+          f'{_verdict(worst <= TARGET_TRIVIAL)}')
+    print(f'   baseline: one settled validate run (u = 0.8, from 1.2 a+, t = '
+          f'{base.t_end:.0f}) {base_wall:.2f} s wall, {base_cpu:.2f} s CPU; the diagram '
+          f'costs {cpu / base_cpu:.1f} of them (CPU)')
+
+    # --- 2. Hopf and fold against the MSM ----------------------------------------------
+    print('\n2. FD against the MSM (N = 128)')
+    rh = oc.hopf.u / CRIT.uc - 1
+    print(f'   Hopf: FD u = {oc.hopf.u:.6f} ({P.U_from_u(oc.hopf.u):.3f} m/s), MSM uc = '
+          f'{CRIT.uc:.6f}: {100 * rh:+.4f} % {_verdict(abs(rh) <= TARGET_MSM)}')
+    f = br.fold
+    if f is None:
+        print('   fold: NOT FOUND')
+    else:
+        rf = f.u / CRIT.u_star - 1
+        print(f'   fold: FD u = {f.u:.6f} ({P.U_from_u(f.u):.3f} m/s, a = {f.amplitude:.6f}'
+              f' = {f.amplitude * P.span:.3f} m), MSM u* = {CRIT.u_star:.6f}: '
+              f'{100 * rf:+.4f} % {_verdict(abs(rf) <= TARGET_MSM)}')
+
+    # --- 3. a+ against validate, a- against the separatrix -------------------------------
+    winds_p = (0.6, 0.8) if args.quick else (0.55, 0.6, 0.7, 0.8, 0.9, 1.0)
+    print("\n3. a+ against validate's settled FD runs (N = 128, from 1.2 a+; amplitude = first "
+          "harmonic, the node's)")
+    print(f'   {"u":>5} {"a+ orbit":>10} {"dt orbit":>10} {"settled@dt":>11} {"rel":>9} '
+          f'{"settled@" + format(DT, "g"):>12} {"rel":>9} {"lock-in":>10} {"rel":>9} '
+          f'{"env mean":>10} {"rel":>9} {"a+ MSM":>9}')
+    worst_v = 0.0
+    for u in winds_p:
+        p = oc.orbit_at(u, nearest(br, u, True))
+        s1 = settle(FDSimulation(P, N, p.dt), CRIT, u, 1.2 * p.amplitude)
+        s2 = settle(FDSimulation(P, N, DT), CRIT, u, 1.2 * p.amplitude)
+        r1, r2 = s1.amplitude / p.amplitude - 1, s2.amplitude / p.amplitude - 1
+        li = lockin_on_orbit(oc, p)
+        worst_v = max(worst_v, abs(r1))
+        print(f'   {u:5.2f} {p.amplitude:10.7f} {p.dt:10.7f} {s1.amplitude:11.7f} '
+              f'{100 * r1:+8.4f}% {s2.amplitude:12.7f} {100 * r2:+8.4f}% {li:10.7f} '
+              f'{100 * (li / p.amplitude - 1):+8.5f}% {p.amplitude_envelope:10.7f} '
+              f'{100 * (p.amplitude_envelope / p.amplitude - 1):+8.4f}% {CRIT.a_plus(u):9.6f}')
+    print(f'   worst |a+ - settled| at the same N and dt: {100 * worst_v:.4f} % (target '
+          f'{100 * TARGET_VALIDATE:g} %): {_verdict(worst_v <= TARGET_VALIDATE)}')
+    winds_m = (0.6,) if args.quick else (0.56, 0.6, 0.65)
+    print('   a- against the MSM and the separatrix (bisection of plain FD runs started at '
+          f'rest in the mode shape, dt = {DT:g})')
+    print(f'   {"u":>5} {"a- orbit":>10} {"q at dq=0":>10} {"separatrix":>10} {"rel":>9} '
+          f'{"a- MSM":>9} {"rel":>9} {"mu unstable":>11}')
+    for u in winds_m:
+        p = oc.orbit_at(u, nearest(br, u, False))
+        apl, aml = (float(b[0]) for b in CRIT.branches(u))
+        sep = separatrix(N, u, aml, apl, oc.sm.steps)
+        r = p.q0 / sep - 1
+        print(f'   {u:5.2f} {p.amplitude:10.7f} {p.q0:10.7f} {sep:10.7f} {100 * r:+8.4f}% '
+              f'{aml:9.6f} {100 * (p.amplitude / aml - 1):+8.4f}% '
+              f'{abs(p.max_multiplier):11.6f} {_verdict(abs(r) <= TARGET_SEPARATRIX)}')
+
+    # --- 4. scaling ---------------------------------------------------------------------
+    print('\n4. Scaling of the whole diagram')
+    print(f'   {"N":>5} {"states":>7} {"orbits":>6} {"Jacobians":>9} {"wall s":>8} '
+          f'{"CPU s":>8} {"CPU/orbit":>9} {"fold u":>10} {"Hopf u":>10}')
+    rows = {128: (br, oc, wall, cpu)}
+    for n_int in (64, 128, 256) if args.quick else (64, 128, 256, 512):
+        b, o, w, c = rows[n_int] if n_int in rows else diagram(n_int)
+        fu = b.fold.u if b.fold else math.nan
+        print(f'   {n_int:5d} {4 * (n_int - 1):7d} {len(b.points):6d} '
+              f'{b.meta["newton_iterations"]:9d} {w:8.1f} {c:8.1f} '
+              f'{c / len(b.points):9.3f} {fu:10.6f} {o.hopf.u:10.6f}', flush=True)
+
+
+if __name__ == '__main__':
+    main()
