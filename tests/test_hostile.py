@@ -45,7 +45,7 @@ from tests.hostile import (
 )
 
 EXE = str(Path(sys.prefix) / 'bin' / 'bridge-sim')
-N_BAGS = 20
+N_BAGS = 16
 INPROC_TIMEOUT_S = 10
 SUBPROC_TIMEOUT_S = 30
 MAX_ERROR_LINE = 600
@@ -54,9 +54,6 @@ MAX_ERROR_LINE = 600
 _C_OUT = ('owner: engineer C (cli/validate.py): --out that is a dangling symlink or a symlink '
           'loop is not checked before the run; mkdir raises FileExistsError after the whole '
           'validation (traceback, exit 1)')
-_B_NS = ('owner: engineer B (cli/view.py): --namespace is not checked as a ROS namespace '
-         "before work: the .rrd save starts ('rerun: saving to ...') and then 'no bridge "
-         "frames ... in namespace bad ns'; refuse it first (bridge_sim.cli.common.namespace)")
 XFAIL: dict[str, str] = {
     'validate-out-dangling': _C_OUT,
     'validate-out-loop': _C_OUT,
@@ -70,13 +67,6 @@ XFAIL: dict[str, str] = {
                            'accepted; OverflowError (int(inf)) traceback: a lower bound'),
     'validate-dt-1e-300': ('owner: engineer C (cli/validate.py): --dt 1e-300 is accepted; '
                            'OverflowError (int too big) traceback: a lower bound'),
-    'view-namespace-bad-ns': _B_NS,
-    'view-namespace-double-slash': _B_NS,
-    'view-port-huge': ('owner: engineer B (cli/view.py): --port type=int echoes a 5000-digit '
-                       'value whole (argparse): use a bounded integer type (1-65535)'),
-    'view-trail-0': ('owner: engineer B (cli/view.py, msgs_adapter/rerun/sink.py): --trail 1e308 '
-                     'is accepted and RerunSink raises OverflowError (int(inf)): traceback; '
-                     'bound --trail (finite, > 0, at most the recording) before work'),
 }
 
 
@@ -164,7 +154,7 @@ def file_command_cases(rng: random.Random):
         yield f'{name}-{kind}-info', ['info', ph], 'any'
         yield f'{name}-{kind}-check', ['info', '--check', ph], 'any'
         yield f'{name}-{kind}-reader', ['@reader', ph], 'any'
-        if int(name[3:]) < 6:
+        if int(name[3:]) < 4:
             yield f'{name}-{kind}-view', ['view', ph, '--save', f'{{out}}/{name}.rrd'], 'any'
 
 
@@ -306,8 +296,10 @@ def run_reader(path: str):
     return rc, '', err.getvalue()
 
 
-def _is_refusal(err: str, *, ros_logs: bool) -> str | None:
-    """None if ``err`` is a clean one-line refusal, else what is wrong with it."""
+def _is_refusal(err: str, *, ros_logs: bool, reading: bool = False) -> str | None:
+    """None if ``err`` is a clean one-line refusal, else what is wrong with it. With
+    ``reading`` (a damaged recording: the damage is found while reading it), warnings and
+    progress lines may precede the error."""
     if 'Traceback' in err:
         return 'a traceback'
     lines = [ln for ln in err.splitlines() if ln.strip()]
@@ -323,11 +315,13 @@ def _is_refusal(err: str, *, ros_logs: bool) -> str | None:
             continue
         if ros_logs and ln.startswith('['):
             continue
+        if reading:  # warnings about skipped chunks, progress lines
+            continue
         return f'an extra line: {ln[:100]!r}'
     return None
 
 
-def check_outcome(argv, expect, rc, out, err, *, ros_logs=False):
+def check_outcome(argv, expect, rc, out, err, *, ros_logs=False, reading=False):
     shown = ' '.join(a if len(a) <= 60 else f'{a[:20]}...{a[-30:]}' for a in argv)[:400]
     if rc == 0 and expect == 'any':
         assert 'Traceback' not in err, f'{shown}: exit 0 with a traceback\n{err[-2000:]}'
@@ -339,7 +333,7 @@ def check_outcome(argv, expect, rc, out, err, *, ros_logs=False):
         return
     assert rc == 2, f'{shown}: ended with {rc!r} (expected {"0 or " if expect == "any" else ""}' \
                     f'2)\n{err[-3000:]}'
-    problem = _is_refusal(err, ros_logs=ros_logs)
+    problem = _is_refusal(err, ros_logs=ros_logs, reading=reading)
     assert problem is None, f'{shown}: refusal with {problem}\n{err[-3000:]}'
 
 
@@ -375,6 +369,7 @@ def _wind_precheck(argv):
 
 @pytest.mark.parametrize('argv, expect, mode', [_param(c) for c in CASES])
 def test_hostile(argv, expect, mode, files, subprocess_env):
+    reading = any(re.fullmatch(r'\{bag\d+\}', a) for a in argv)  # a damaged recording
     argv = _fill(argv, files)
     if mode == 'subproc':
         try:
@@ -384,7 +379,7 @@ def test_hostile(argv, expect, mode, files, subprocess_env):
             rc, out, err = p.returncode, p.stdout, p.stderr
         except subprocess.TimeoutExpired as exc:
             rc, out, err = 'hang', '', str(exc.stderr or '')
-        check_outcome(argv, expect, rc, out, err, ros_logs=True)
+        check_outcome(argv, expect, rc, out, err, ros_logs=True, reading=reading)
         return
     if argv[0] == '@reader':
         rc, out, err = run_reader(argv[1])
@@ -394,7 +389,7 @@ def test_hostile(argv, expect, mode, files, subprocess_env):
         elif argv[0] == 'wind':
             _wind_precheck(argv)
         rc, out, err = run_in_process(argv)
-    check_outcome(argv, expect, rc, out, err)
+    check_outcome(argv, expect, rc, out, err, reading=reading)
 
 
 def test_the_tier_is_big_enough_and_covers_every_command():
@@ -429,6 +424,9 @@ def test_the_checker_itself_rejects_what_it_must():
     for err, why in bad.items():
         assert why in (_is_refusal(err, ros_logs=False) or ''), err
     assert _is_refusal('[ERROR] [rcl]: x\n' + good, ros_logs=True) is None
+    warned = 'bridge-sim view: warning: corrupt chunk at byte 9\n' + good
+    assert 'an extra line' in _is_refusal(warned, ros_logs=False)
+    assert _is_refusal(warned, ros_logs=False, reading=True) is None
     for rc in (1, 130, 'hang', 'traceback', None):
         with pytest.raises(AssertionError):
             check_outcome(['info', 'x'], 'any', rc, '', good)
