@@ -81,7 +81,7 @@ class WindPublisher:
         self.last_t = t
         if not self.quiet and (now - self._last_print >= 5.0 or self.done):
             self._last_print = now
-            total = f'/{self.length:.0f}' if math.isfinite(self.length) else ''
+            total = f'/{self.length:g}' if math.isfinite(self.length) else ''
             print(f'[wind] t = {t:8.1f}{total} s  U = {U:6.2f} m/s  ({self.prof.name}, '
                   f'{self.sent} msgs)', flush=True)
 
