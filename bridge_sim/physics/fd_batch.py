@@ -404,9 +404,9 @@ def _advance_blocks(x, v, dprev, dprev2, y, n_steps, stride, dt, c_lin, c3, c5,
                        fail_step[b], samples[b], work, mwork)
 
 
-# Members per block: B (n, B) arrays of a block, about 18 of them, stay in a core's L2
-# cache at N = 128 for B = 16 (measured by benchmarks/bench_sweep.py).
-BLOCK = 16
+# Members per block (fewer when the batch has fewer members): B = 64 was the fastest of
+# 8, 16, 32, 64 at N = 128 on the development machine (benchmarks/bench_sweep.py).
+BLOCK = 64
 
 
 class FDBatch:
@@ -455,7 +455,7 @@ class FDBatch:
         self.steps = 0
 
     def _alloc(self, M):
-        B = self.block
+        B = min(self.block, M)  # no padding lanes for a small (or shrinking) batch
         nb = -(-M // B)
         n = self.sys.n
         self._M = M

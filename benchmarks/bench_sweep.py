@@ -1,0 +1,195 @@
+"""Benchmark of the batched FD kernel and of bridge-sim sweep (issue 15).
+
+    ./run.sh python benchmarks/bench_sweep.py            full run (a few minutes)
+    ./run.sh python benchmarks/bench_sweep.py --quick    smaller grid and spans
+
+Prints, for the paper's case study (every ratio from timings taken in this one run):
+
+1. kernel, one thread: ns per node per step of the single-run kernel (fd._advance_kernel
+   through FDSimulation.advance) and ns per node per step per member of the batched
+   kernel (fd_batch) at M = 1, 8, 32, 64, 256 members, for N = 128, 512, 2048, with the
+   speed-up in member-steps per second; target at N = 128, M = 64: >= 5x (aim 10x);
+2. the case study's basin map, 41 winds (25 ... 45 m/s) x 32 initial amplitudes
+   (0.05 ... 3 m) at N = 128, dt = 0.01: wall time on the local thread pool (2 threads)
+   and on a distributed.LocalCluster of 2 worker processes on 127.0.0.1, the Dask
+   overhead (difference, and per chunk); target <= 30 s on this machine's 2 cores;
+   both engines' tables compared bit for bit;
+3. the separatrix from the grid against the MSM a-: at each wind where a- lies inside
+   the grid, whether the grid's bracket holds it, and the largest distance in grid
+   steps (target: within the grid's resolution, i.e. inside the bracket).
+
+Kernel timings are the best of several repeats (the machine is shared; the load average
+is printed). Exit code 0 even when a target is missed (the verdicts are printed).
+"""
+from __future__ import annotations
+
+import os
+
+for _var in ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS',
+             'NUMBA_NUM_THREADS'):
+    os.environ[_var] = '1'  # before numpy/numba are imported
+
+import argparse  # noqa: E402
+import math  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from bridge_sim.ensemble import execute, outputs  # noqa: E402
+from bridge_sim.ensemble.grid import Plan, variants_from_vary  # noqa: E402
+from bridge_sim.physics import fd  # noqa: E402
+from bridge_sim.physics.fd_batch import FDBatch  # noqa: E402
+from bridge_sim.physics.msm import critical_mode  # noqa: E402
+from bridge_sim.physics.params import BridgeParams  # noqa: E402
+
+U_BENCH = 39.0  # [m/s], galloping
+TARGET, AIM = 5.0, 10.0
+MAP_TARGET_S = 30.0
+
+
+def load():
+    try:
+        return ' / '.join(f'{x:.1f}' for x in os.getloadavg())
+    except OSError:
+        return 'n/a'
+
+
+def best_of(fn, repeats):
+    best = math.inf
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def kernel_table(ns, ms, member_steps, repeats):
+    p = BridgeParams()
+    crit = critical_mode(p)
+    u = p.u_from_U(U_BENCH)
+    print('\n1. kernel, one thread: ns per node per step (per member for the batch)')
+    print(f'   {"N":>5} {"single":>8} ' + ' '.join(f'{"M=" + str(m):>8}' for m in ms)
+          + '   speed-up (member-steps/s) at each M')
+    ratios = {}
+    for n_int in ns:
+        n = n_int - 1
+        steps1 = max(50, member_steps // n_int)
+        sim = fd.FDSimulation(p, n_int, 0.01)
+        sim.set_mode(crit.mode, 0.01)
+        sim.set_wind(u)
+        sim.advance(5)
+        t1 = best_of(lambda: sim.advance(steps1), repeats) / (steps1 * n) * 1e9  # noqa: B023
+        row, rat = [], []
+        for m in ms:
+            b = FDBatch(p, np.full(m, u), n_int, 0.01)
+            b.set_mode(crit.mode.on_grid(n_int), np.linspace(0.008, 0.012, m))
+            b.advance(5)
+            steps = max(20, member_steps // (n_int * m))
+            tb = best_of(lambda: b.advance(steps), repeats) / (steps * n * m) * 1e9  # noqa: B023
+            row.append(tb)
+            rat.append(t1 / tb)
+            ratios[(n_int, m)] = t1 / tb
+        print(f'   {n_int:>5} {t1:8.2f} ' + ' '.join(f'{x:8.2f}' for x in row) + '   '
+              + ' '.join(f'{r:5.1f}x' for r in rat))
+    return ratios
+
+
+def basin(plan, chunk, client=None, jobs=2):
+    with tempfile.TemporaryDirectory() as tmp:
+        cache = execute.Cache(Path(tmp), plan, chunk)
+        t = time.perf_counter()
+        res, failed = execute.run_plan(plan, chunk, cache, client=client, jobs=jobs,
+                                       progress=False)
+        wall = time.perf_counter() - t
+    return execute.assemble(plan, chunk, res), failed, wall
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--quick', action='store_true', help='smaller grid and spans')
+    ap.add_argument('--skip-dask', action='store_true', help='no LocalCluster run')
+    args = ap.parse_args()
+    print(f'bench_sweep: python {sys.version.split()[0]}, {os.cpu_count()} cores, '
+          f'load average {load()}')
+    ns = (128, 512) if args.quick else (128, 512, 2048)
+    ms = (1, 8, 32, 64, 256)
+    ratios = kernel_table(ns, ms, 2_000_000 if args.quick else 12_000_000,
+                          3 if args.quick else 5)
+    r = ratios[(128, 64)]
+    verdict = 'aim met' if r >= AIM else ('target met' if r >= TARGET else 'MISSED')
+    print(f'   N = 128, M = 64: {r:.1f}x the single-run member-steps/s (target >= '
+          f'{TARGET:g}x, aim {AIM:g}x): {verdict}')
+
+    p = BridgeParams()
+    winds = np.linspace(25, 45, 11 if args.quick else 41)
+    amps = np.linspace(0.05, 3.0, 8 if args.quick else 32)
+    plan = Plan(tuple(winds), tuple(amps), tuple(variants_from_vary(p, [])), 'critical',
+                128, 0.01, 3000.0)
+    chunk = 64
+    print(f'\n2. basin map: {len(winds)} winds x {len(amps)} amplitudes = {plan.size} '
+          f'members, N = 128, dt = 0.01, chunks of {chunk}; load average {load()}')
+    basin(Plan(tuple(winds[:1]), tuple(amps[:2]), plan.variants, 'critical', 128, 0.01,
+               10.0), chunk)  # compile / load the kernels first
+    local, failed, t_local = basin(plan, chunk)
+    steps = int(local['steps'].sum())
+    print(f'   local threads (2): {t_local:6.1f} s, {steps / 1e6:.1f} M member-steps, '
+          f'{t_local * 2 / (steps * 127) * 1e9:.2f} ns per node-step per core'
+          f' {"(failed chunks!)" if failed else ""}')
+    if not args.skip_dask:
+        import distributed
+
+        t0 = time.perf_counter()
+        with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                      host='127.0.0.1', dashboard_address=None) as cluster, \
+                distributed.Client(cluster) as client:
+            t_start = time.perf_counter() - t0
+            client.run(lambda: __import__('bridge_sim.ensemble.members'))
+            basin(Plan(tuple(winds[:1]), tuple(amps[:2]), plan.variants, 'critical', 128,
+                       0.01, 10.0), chunk, client)  # warm the workers' kernels
+            dask_cols, failed_d, t_dask = basin(plan, chunk, client)
+        n_chunks = len(execute.chunk_specs(plan, chunk))
+        ident = all(np.array_equal(local[k], dask_cols[k], equal_nan=local[k].dtype.kind == 'f')
+                    for k in ('outcome', 'amplitude_m', 'settle_time_s', 'steps'))
+        print(f'   LocalCluster(2 workers): {t_dask:6.1f} s (+ {t_start:.1f} s to start '
+              f'the cluster); Dask overhead {t_dask - t_local:+.1f} s '
+              f'({(t_dask - t_local) / n_chunks * 1e3:+.0f} ms per chunk of {n_chunks}); '
+              f'tables bit-identical: {ident}')
+    verdict = 'met' if t_local <= MAP_TARGET_S else 'MISSED'
+    if not args.quick:
+        print(f'   target <= {MAP_TARGET_S:g} s on 2 cores: {verdict} ({t_local:.1f} s)')
+    counts = {o: int(np.sum(local['outcome'] == k)) for k, o in
+              enumerate(('rest', 'cycle', 'two-mode', 'diverged', 'unsettled'))}
+    print(f'   outcomes: {counts}')
+
+    print('\n3. separatrix from the grid vs the MSM a-')
+    rows = outputs.separatrix(plan, local)
+    da = amps[1] - amps[0]
+    inside = checked = 0
+    worst = 0.0
+    for row in rows:
+        am = row['msm_a_minus_m']
+        if not (math.isfinite(am) and amps[0] < am < amps[-1]):
+            continue
+        checked += 1
+        lo, hi = row['a_minus_lo_m'], row['a_minus_hi_m']
+        if math.isfinite(lo) and lo <= am <= hi:
+            inside += 1
+        elif math.isfinite(lo):
+            worst = max(worst, min(abs(am - lo), abs(am - hi)) / da)
+        else:
+            worst = math.inf
+    print(f'   {inside} of {checked} winds with a- inside the grid: the grid bracket holds '
+          f'the MSM a-; outside the bracket by at most {worst:.2f} grid steps '
+          f'({da:.3f} m)')
+    for row in rows[:: max(1, len(rows) // 8)]:
+        print(f'   U = {row["wind_m_per_s"]:5.1f} m/s: grid a- in [{row["a_minus_lo_m"]:.3f},'
+              f' {row["a_minus_hi_m"]:.3f}] m, MSM a- = {row["msm_a_minus_m"]:.3f} m; '
+              f'grid a+ = {row["a_plus_m"]:.4f} m, MSM a+ = {row["msm_a_plus_m"]:.4f} m')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
