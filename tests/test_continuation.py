@@ -184,11 +184,16 @@ def test_hopf_is_the_eigenvalue_crossing():
                         rel_tol=1e-3)
 
 
-def test_branch_hopf_fold_and_stability(oc):
+@pytest.fixture(scope='module')
+def branch(oc):
+    return continue_orbits(oc, 0.0, 0.8)
+
+
+def test_branch_hopf_fold_and_stability(oc, branch):
     # the whole diagram on a coarse grid: starts unstable, one fold, then stable; the
     # fold and Hopf sit near the MSM (0.3 %: the figure; at N = 32 the FD grid's
     # own share is 0.1 %), trivial multiplier at 1 within 1e-6 everywhere
-    br = continue_orbits(oc, 0.0, 0.8)
+    br = branch
     assert br.status == 'complete', br.message
     st = [p.stable for p in br.points]
     k = st.index(True)
@@ -257,3 +262,40 @@ def test_load_branch_errors(tmp_path):
     (tmp_path / 'bad.json').write_text('{"branch": 3}')
     with pytest.raises(BranchFileError, match='not a branch file'):
         load_branch(tmp_path / 'bad.json')
+
+
+def test_bautin_fold_curve_meets_the_hopf_line():
+    # two-parameter continuation in (u, A3) on the test grid (N = 32):
+    # - the Hopf curve does not depend on A3 (the linearisation has no A3): round-off;
+    # - each fold agrees with the MSM u* to 0.3 % (the figure for the fold; the
+    #   N = 32 grid's own share is 0.1 %);
+    # - u_H - u_fold follows c A3^2 near A3 = 0: the MSM's exact gap is
+    #   uc d3^2 / (d3^2 + 4 |d5| d1), whose departure from the d3^2 law is 0.3 % at
+    #   A3 = 0.1 A3_case (the largest in the fit), so 1 %;
+    # - the fitted meeting point is at A3 = 0 within 1e-3 of the case study's |A3|
+    #   (the cubic normal-form coefficient is proportional to A3 in the FD map too).
+    from bridge_sim.physics.bautin import bautin_fit, fold_curve
+
+    A3s = [P.A3 * f for f in (1.0, 0.1, 0.05, 0.025, 0.0125)]
+    pts, msg = fold_curve(P, N, CRIT.mode, A3s)
+    assert msg == '' and len(pts) == len(A3s)
+    uh = [f.u_hopf for f in pts]
+    assert max(uh) - min(uh) <= 1e-10 * uh[0]
+    for f in pts:
+        assert abs(f.u_fold / f.msm_u_star - 1) <= 3e-3
+        assert f.u_fold < f.u_hopf
+    fit = bautin_fit(pts)
+    assert fit['rel_residual_u'] <= 0.01
+    assert abs(fit['A3_bautin']) <= 1e-3 * abs(P.A3)
+
+
+def test_fold_solver_agrees_with_the_branch(branch):
+    # the fold solved directly (secant on du/dq = 0) and the fold located on the
+    # pseudo-arclength branch (secant on the tangent's u-component): two routes to the
+    # same point, both converged to ~1e-9, so 1e-7 relative
+    from bridge_sim.physics.bautin import fold_curve
+
+    br = branch
+    pts, _ = fold_curve(P, N, CRIT.mode, [P.A3])
+    assert abs(pts[0].u_fold / br.fold.u - 1) <= 1e-7
+    assert abs(pts[0].amplitude / br.fold.amplitude - 1) <= 1e-4

@@ -17,8 +17,14 @@ Exit code 0: the branch reached the end of the wind range; 1: it stopped early (
 convergence: the partial branch is still written, the message says where and why);
 2: bad option or bridge file.
 
+With --bautin: the two-parameter continuation in (u, A3) instead (physics/bautin.py):
+the Hopf and fold-of-cycles curves as A3 rises from the bridge's value towards 0, and
+the Bautin point where they meet (the Hopf bifurcation turns supercritical); --json and
+--png then hold those curves.
+
 Examples:
   bridge-sim continue                              case study, N = 128 (~30 s)
+  bridge-sim continue --bautin --n-intervals 64 --png bautin.png
   bridge-sim continue --json b.json --csv b.csv --png b.png
   bridge-sim continue --n-intervals 64 --u-max 0.9
   bridge-sim continue --mode S1                    from the first symmetric mode's Hopf
@@ -92,6 +98,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         default=0.2, help='largest step (default 0.2)')
     parser.add_argument('--max-points', metavar='K', type=_int_in(2, 100000, '--max-points'),
                         default=400, help='stop after K points (default 400)')
+    parser.add_argument('--bautin', action='store_true',
+                        help='two-parameter continuation in (u, A3): Hopf and fold curves '
+                        'and their meeting point (Bautin)')
     parser.add_argument('--json', metavar='PATH', default=None, help='write the branch (JSON)')
     parser.add_argument('--csv', metavar='PATH', default=None, help='write the points (CSV)')
     parser.add_argument('--png', metavar='PATH', default=None,
@@ -266,6 +275,8 @@ def main(args) -> int:
 
     params, msm, u_min, u_max, next_uc = _plan(args)
     dt_target = recommended_time_step(params) if args.dt is None else args.dt
+    if args.bautin:
+        return bautin_main(args, params, msm, dt_target)
     print(f'continue: {msm.mode.label} mode, MSM uc = {msm.uc:.5f} ({msm.Uc:.2f} m/s), '
           f'u* = {msm.u_star:.5f}; N = {args.n_intervals}; u in [{u_min:g}, {u_max:.4g}]',
           file=sys.stderr, flush=True)
@@ -301,3 +312,84 @@ def main(args) -> int:
         print(f'bridge-sim continue: {br.message}', file=sys.stderr)
         return 1
     return 0
+
+
+BAUTIN_FACTORS = (1.0, 0.7, 0.5, 0.35, 0.25, 0.15, 0.1, 0.06, 0.03, 0.015)
+
+
+def bautin_main(args, params, msm, dt_target) -> int:
+    """``--bautin``: the fold curve in (u, A3) up to the Bautin point (physics/bautin)."""
+    import json
+
+    from bridge_sim.physics.bautin import BautinError, bautin_fit, fold_curve
+
+    if not msm.subcritical:
+        raise ContinueError(f'the {msm.mode.label} Hopf point is already supercritical (MSM '
+                            f'd3 = {msm.d3:.4g}): no fold of cycles to follow towards a '
+                            'Bautin point')
+    A3s = [params.A3 * f for f in BAUTIN_FACTORS]
+    U = params.U_from_u
+    print(f'{"A3":>9} {"U_fold":>8} {"u_fold FD":>10} {"u* MSM":>10} {"rel":>9} '
+          f'{"a_fold [m]":>10} {"a MSM [m]":>10} {"u_H FD":>10} {"uc MSM":>10}')
+
+    def row(f):
+        print(f'{f.A3:9.3f} {U(f.u_fold):8.3f} {f.u_fold:10.6f} {f.msm_u_star:10.6f} '
+              f'{100 * (f.u_fold / f.msm_u_star - 1):+8.4f}% {f.amplitude * params.span:10.4f} '
+              f'{f.msm_a_fold * params.span:10.4f} {f.u_hopf:10.6f} {f.msm_uc:10.6f}',
+              flush=True)
+
+    pts, message = fold_curve(params, args.n_intervals, msm.mode, A3s, dt_target, row)
+    try:
+        fit = bautin_fit(pts)
+    except BautinError as exc:
+        fit = None
+        message = message or str(exc)
+    if fit is not None:
+        print(f'Bautin point (FD): A3 = {fit["A3_bautin"]:.3g} (MSM: 0), u = '
+              f'{fit["u_bautin"]:.6f} ({U(fit["u_bautin"]):.3f} m/s); u_H - u_fold = '
+              f'{fit["c_u"]:.3g} A3^2 (worst residual {100 * fit["rel_residual_u"]:.2f} %)')
+    if args.json:
+        doc = {'bautin': fit, 'message': message,
+               'hopf_curve': [{'A3': f.A3, 'u': f.u_hopf, 'U_m_per_s': U(f.u_hopf)}
+                              for f in pts],
+               'fold_curve': [{'A3': f.A3, 'u': f.u_fold, 'U_m_per_s': U(f.u_fold),
+                               'amplitude': f.amplitude,
+                               'amplitude_m': f.amplitude * params.span,
+                               'msm_u': f.msm_u_star, 'msm_amplitude': f.msm_a_fold}
+                              for f in pts]}
+        with open(args.json, 'w') as fh:
+            json.dump(doc, fh, indent=1)
+    if args.png and pts:
+        plot_bautin(pts, fit, params, args.png)
+    if message or fit is None:
+        print(f'bridge-sim continue: {message}', file=sys.stderr)
+        return 1
+    return 0
+
+
+def plot_bautin(pts, fit, params, path):
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    U = params.U_from_u
+    A3 = np.array([f.A3 for f in pts])
+    fig, ax = plt.subplots(figsize=(7, 4.2), dpi=120)
+    ax.plot(U(np.array([f.u_hopf for f in pts])), A3, 'g-', label='FD Hopf curve')
+    ax.plot(U(np.array([f.msm_uc for f in pts])), A3, 'k:', lw=1, label='MSM uc')
+    ax.plot(U(np.array([f.u_fold for f in pts])), A3, 'o-', color='tab:orange', ms=4,
+            label='FD fold of cycles')
+    ax.plot(U(np.array([f.msm_u_star for f in pts])), A3, 'k--', lw=1, label='MSM u*')
+    if fit is not None:
+        ax.plot([U(fit['u_bautin'])], [fit['A3_bautin']], '*', color='tab:red', ms=12,
+                label='Bautin point (FD)')
+    ax.set_xlabel('wind speed U [m/s]')
+    ax.set_ylabel('aerodynamic coefficient A3')
+    ax.set_title('Hopf and fold-of-cycles curves meeting at the Bautin point')
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
