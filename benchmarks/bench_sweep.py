@@ -16,7 +16,9 @@ Prints, for the paper's case study (every ratio from timings taken in this one r
    both engines' tables compared bit for bit;
 3. the separatrix from the grid against the MSM a-: at each wind where a- lies inside
    the grid, whether the grid's bracket holds it, and the largest distance in grid
-   steps (target: within the grid's resolution, i.e. inside the bracket).
+   steps (target: within the grid's resolution, i.e. inside the bracket); with
+   --branch JSON (bridge-sim continue --json) the same for the FD branch's a-, and the
+   grid's a+ against the branch's.
 
 Kernel timings are the best of several repeats (the machine is shared; the load average
 is printed). Exit code 0 even when a target is missed (the verdicts are printed).
@@ -111,6 +113,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--quick', action='store_true', help='smaller grid and spans')
     ap.add_argument('--skip-dask', action='store_true', help='no LocalCluster run')
+    ap.add_argument('--branch', metavar='JSON', default=None,
+                    help='bridge-sim continue --json output: compare its a- with the grid')
     args = ap.parse_args()
     print(f'bench_sweep: python {sys.version.split()[0]}, {os.cpu_count()} cores, '
           f'load average {load()}')
@@ -165,7 +169,12 @@ def main() -> int:
     print(f'   outcomes: {counts}')
 
     print('\n3. separatrix from the grid vs the MSM a-')
-    rows = outputs.separatrix(plan, local)
+    branch = None
+    if args.branch:
+        from bridge_sim.physics.branch import load_branch
+
+        branch = load_branch(args.branch)
+    rows = outputs.separatrix(plan, local, branch)
     da = amps[1] - amps[0]
     inside = checked = 0
     worst = 0.0
@@ -184,6 +193,15 @@ def main() -> int:
     print(f'   {inside} of {checked} winds with a- inside the grid: the grid bracket holds '
           f'the MSM a-; outside the bracket by at most {worst:.2f} grid steps '
           f'({da:.3f} m)')
+    if branch is not None:
+        hold = [r for r in rows if math.isfinite(r['continue_a_minus_m'])
+                and math.isfinite(r['a_minus_lo_m'])]
+        ok = sum(r['a_minus_lo_m'] <= r['continue_a_minus_m'] <= r['a_minus_hi_m'] for r in hold)
+        dev = max((abs(r['a_plus_m'] / r['continue_a_plus_m'] - 1) for r in rows
+                   if math.isfinite(r['a_plus_m']) and math.isfinite(r['continue_a_plus_m'])),
+                  default=math.nan)
+        print(f'   bridge-sim continue: its a- inside the grid bracket at {ok} of {len(hold)} '
+              f'winds; grid a+ vs its a+: at most {100 * dev:.3f} % apart')
     for row in rows[:: max(1, len(rows) // 8)]:
         print(f'   U = {row["wind_m_per_s"]:5.1f} m/s: grid a- in [{row["a_minus_lo_m"]:.3f},'
               f' {row["a_minus_hi_m"]:.3f}] m, MSM a- = {row["msm_a_minus_m"]:.3f} m; '

@@ -17,7 +17,8 @@ Outputs in --out DIR:
                     other_modes_fraction, steps, chunk, seed (+ one column per --vary)
   separatrix.csv    per variant and wind: a- bracketed by the grid (a_minus_lo_m,
                     a_minus_hi_m, a_minus_m), a_plus_m from the settled cycles, and
-                    the MSM's msm_a_minus_m / msm_a_plus_m
+                    the MSM's msm_a_minus_m / msm_a_plus_m (and with --branch the FD
+                    branch's continue_a_minus_m / continue_a_plus_m)
   basin_map.png     initial amplitude vs wind coloured by outcome, with the MSM a+ and
                     a- and (--branch) the FD branch of bridge-sim continue
   sweep.json        the plan, its digest and a summary; chunks/ the cached chunks
@@ -183,7 +184,7 @@ def main(args) -> int:
     cols = execute.assemble(plan, args.chunk_size, results)
     table = outputs.member_columns(plan, cols)
     path = outputs.write_members(out, table)
-    rows = outputs.separatrix(plan, cols)
+    rows = outputs.separatrix(plan, cols, branch)
     outputs.write_separatrix(out, rows)
     outputs.basin_map(out, plan, cols, branch)
     counts = {name: table['outcome'].count(name) for name in sorted(set(table['outcome']))}

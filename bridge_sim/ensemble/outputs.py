@@ -83,8 +83,25 @@ def read_members(path) -> dict:
     return {k: [r[k] for r in rows] for k in rows[0]} if rows else {}
 
 
-def separatrix(plan: Plan, cols: dict) -> list[dict]:
-    """One row per (variant, wind): a-'s bracket and midpoint, a+, and the MSM's."""
+def _branch_at(branch, stable: bool, U: float) -> float:
+    """The FD branch's amplitude [m] at U on its stable or unstable part (NaN outside)."""
+    if branch is None:
+        return math.nan
+    bu, ba, bs = (np.asarray(a) for a in branch)
+    sel = bs if stable else ~bs
+    if sel.sum() < 2:
+        return math.nan
+    u, a = bu[sel], ba[sel]
+    order = np.argsort(u)
+    u, a = u[order], a[order]
+    if not u[0] <= U <= u[-1]:
+        return math.nan
+    return float(np.interp(U, u, a))
+
+
+def separatrix(plan: Plan, cols: dict, branch=None) -> list[dict]:
+    """One row per (variant, wind): a-'s bracket and midpoint, a+, the MSM's and (first
+    variant, with ``branch`` from ``bridge-sim continue``) the FD branch's."""
     from bridge_sim.physics.msm import critical_mode
 
     nv, nw, na = len(plan.variants), len(plan.winds), len(plan.amplitudes)
@@ -119,6 +136,8 @@ def separatrix(plan: Plan, cols: dict) -> list[dict]:
                 'n_other': int(np.sum((oc != REST) & (oc != CYCLE))),
                 'msm_a_minus_m': am_msm,
                 'msm_a_plus_m': ap_msm,
+                'continue_a_minus_m': _branch_at(branch if v == 0 else None, False, U),
+                'continue_a_plus_m': _branch_at(branch if v == 0 else None, True, U),
             })
     return rows
 
