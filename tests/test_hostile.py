@@ -65,6 +65,13 @@ XFAIL: dict[str, str] = {
                                   '5000-digit value echoes all of it: bound the echo'),
     'validate-dt-5e-324': ('owner: engineer C (cli/validate.py): --dt 5e-324 (subnormal) is '
                            'accepted; OverflowError (int(inf)) traceback: a lower bound'),
+    'reader-garbage-cdr': ('owner: engineer A (msgs_adapter/mcap/reader.py): '
+                           'RecordedMessage.decode() on a message whose CDR does not decode '
+                           "raises rclpy's RMWError, not McapFileError naming topic and time"),
+    'sub-replay-garbage-cdr': ('owner: engineer A (cli/replay.py): a recorded message with '
+                               'CDR that cannot be published (empty/short payload) ends replay '
+                               'with RCLError "Failed to publish" (traceback, exit 1); skip '
+                               'and count it like a corrupt chunk'),
     'validate-dt-1e-300': ('owner: engineer C (cli/validate.py): --dt 1e-300 is accepted; '
                            'OverflowError (int too big) traceback: a lower bound'),
 }
@@ -171,6 +178,9 @@ TARGETED_CASES = [
                                '{out}/n1.rrd'], 'refuse'),
     ('view-namespace-double-slash', ['view', '{good_zstd}', '--namespace', '/a//b', '--save',
                                      '{out}/n2.rrd'], 'refuse'),
+    ('reader-garbage-cdr', ['@reader', '{garbage_cdr}'], 'any'),
+    ('info-check-garbage-cdr', ['info', '--check', '{garbage_cdr}'], 'any'),
+    ('view-garbage-cdr', ['view', '{garbage_cdr}', '--save', '{out}/g.rrd'], 'any'),
     ('wind-gusty-seed-negative', ['wind', 'gusty', '30', '--seed', '-1', '--dry-run'],
      'refuse'),
     ('wind-csv-time-1e308', ['wind', 'csv', '{csv_time_huge}', '--dry-run'], 'refuse'),
@@ -186,6 +196,8 @@ SUBPROCESS_CASES = [
     ('sub-replay-rate-tiny', ['replay', '--rate', '1e-300', '{good_zstd}'], 'refuse'),
     ('sub-replay-fifo', ['replay', '{fifo}'], 'refuse'),
     ('sub-replay-damaged', ['replay', '{bag00}', '--rate', '100', '--wait', '0'], 'any'),
+    ('sub-replay-garbage-cdr', ['replay', '{garbage_cdr}', '--rate', '100', '--wait', '0'],
+     'any'),
     ('sub-run-n-intervals', ['run', '--ros-args', '-p', 'n_intervals:=3'], 'refuse'),
     ('sub-run-initial-mode', ['run', '--ros-args', '-p', 'initial_mode:=s100000'], 'refuse'),
     ('sub-run-malformed-ros-args', ['run', '--ros-args', '-p'], 'refuse'),

@@ -108,6 +108,37 @@ def write_good_bag(path: Path, n: int = 120, compression: str = 'zstd') -> Path:
     return path
 
 
+def write_garbage_cdr_bag(path: Path) -> Path:
+    """A finalised bag whose messages on every topic include CDR that does not decode
+    (short, empty and random payloads between good ones): the container is sound, the
+    contents are not."""
+    from rclpy.serialization import serialize_message
+
+    from msgs_adapter import ros_msgs as rm
+    from msgs_adapter.mcap import BagWriter
+
+    rng = random.Random(SEED)
+    t0 = 1_700_000_000_000_000_000
+    types = {'/deck/displacement': 'std_msgs/msg/Float64MultiArray',
+             '/deck/modal_amplitude': 'std_msgs/msg/Float64', '/clock': 'rosgraph_msgs/msg/Clock',
+             '/wind/speed': 'std_msgs/msg/Float64'}
+    with BagWriter(path, compression='none') as bag:
+        for k in range(40):
+            t = t0 + k * 20_000_000
+            for topic, type_name in types.items():
+                if k % 4 == 1:
+                    data = [b'', b'\x00\x01', bytes(rng.randrange(256) for _ in range(9)),
+                            b'\x00\x01\x00\x00' + b'\xff' * 12][k // 4 % 4]
+                elif type_name.endswith('MultiArray'):
+                    data = serialize_message(rm.displacement_msg(__import__('numpy').zeros(129)))
+                elif type_name.endswith('Clock'):
+                    data = serialize_message(rm.clock_msg(t - t0))
+                else:
+                    data = serialize_message(rm.float64(30.0))
+                bag.write(topic, type_name, data, log_time_ns=t)
+    return path
+
+
 def _damage(bag: Path, kind: str, rng: random.Random) -> Path:
     """Damage the bag directory ``bag`` in place; returns the path to give a command."""
     mcap = next(bag.glob('*.mcap'))
@@ -166,6 +197,7 @@ def make_damaged_bags(d: Path, count: int) -> dict[str, str]:
         copy = d / f'bag{i:02d}_{kind}_{comp}'
         shutil.copytree(good[comp], copy)  # metadata.yaml names good_<comp>_0.mcap
         out[f'bag{i:02d}'] = str(_damage(copy, kind, rng))
+    out['garbage_cdr'] = str(write_garbage_cdr_bag(d / 'garbage_cdr'))
     out['good_zstd'] = str(good['zstd'])
     out['good_none'] = str(good['none'])
     return out
