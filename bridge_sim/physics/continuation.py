@@ -359,7 +359,7 @@ def continue_orbits(oc: OrbitContinuation, u_min: float, u_max: float, ds: float
                     a_start: float | None = None, progress=None) -> Branch:
     """Hopf -> a- -> fold -> a+ up to u_max (or down to u_min). Never raises on a
     numerical failure after the start: the branch is returned 'partial' with a message."""
-    t0 = time.perf_counter()
+    t0 = (time.perf_counter(), time.process_time())
     h = oc.hopf
     br = Branch()
     br.hopf = {'u': h.u, 'U_m_per_s': oc.params.U_from_u(h.u), 'omega': h.omega,
@@ -435,10 +435,12 @@ def _detect(oc, br: Branch, p: OrbitPoint, q: OrbitPoint, ds: float):
             return  # the fold's own multiplier
         kind = 'branch-point'
     f = locate(oc, p, q, ds, kind, mu)
+    nt = f.nontrivial
+    mu = complex(nt[int(np.argmin(np.abs(nt - mu)))])  # the crossing multiplier there
     note = {'neimark-sacker': 'a complex pair leaves the unit circle: torus, two-mode motion',
             'period-doubling': 'a multiplier leaves the unit circle at -1',
             'branch-point': 'a real multiplier crosses +1 without a fold'}[kind]
-    br.special.append(SpecialPoint(kind, f.u, f.amplitude, f.max_multiplier, f.period, note))
+    br.special.append(SpecialPoint(kind, f.u, f.amplitude, mu, f.period, note))
 
 
 def _finish(br: Branch, oc, t0):
@@ -446,5 +448,6 @@ def _finish(br: Branch, oc, t0):
                     'chord_iterations': oc.chord_iterations,
                     'orbits_corrected': oc.corrections,
                     'tangent_integrations': oc.sm.tangent_evaluations,
-                    'time_s': time.perf_counter() - t0})
+                    'time_s': time.perf_counter() - t0[0],
+                    'cpu_s': time.process_time() - t0[1]})
     return br

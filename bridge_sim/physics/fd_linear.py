@@ -10,7 +10,8 @@ is therefore the solution (phi, omega, u) of
     Q(i omega, u) phi = (-omega^2 I + i omega (Cs + c(u) I) + K) phi = 0,  e^H phi = 1
 
 (phi complex (N-1,), omega and u real), solved by Newton from the MSM's (mode shape,
-omega, uc): a dense (2n+2) real system per iteration, O(n^3), 3-5 iterations. The
+omega, uc): a dense (2n+2) real system per iteration, O(n^3), 3-5 iterations to the
+round-off floor (1e-12 at N = 128, larger at finer grids: K grows like N^4). The
 crossing speed d Re(lambda)/du = -Re(phi^T (lambda b1) phi / phi^T (2 lambda + Cs + c I)
 phi) (Q is complex symmetric, so phi^T is the left eigenvector) is returned too: the
 eigenvalue crosses transversally when it is nonzero.
@@ -24,6 +25,8 @@ import numpy as np
 
 from bridge_sim.errors import BridgeSimError
 from bridge_sim.physics.fd import build_system
+
+FLOOR = 1e-8  # accepted update once it stops shrinking (round-off floor)
 
 
 class HopfError(BridgeSimError, RuntimeError):
@@ -54,6 +57,7 @@ def fd_hopf(params, n_intervals: int, mode, u_guess: float, tol: float = 1e-10,
     b1, ce = sys.b1, sys.ce
     if not (math.isfinite(u) and u > 0):
         raise HopfError(f'the {mode.label} mode cannot gallop (b1 = {b1:g}): no Hopf point')
+    prev = math.inf
     for it in range(1, max_iter + 1):
         c = ce + b1 * u
         Q = -om * om * eye + 1j * om * (C + c * eye) + K
@@ -81,7 +85,9 @@ def fd_hopf(params, n_intervals: int, mode, u_guess: float, tol: float = 1e-10,
         u += step[2 * n + 1]
         if not (math.isfinite(u) and math.isfinite(om)):
             break
-        if abs(step[2 * n + 1]) <= tol * max(1.0, abs(u)) and abs(step[2 * n]) <= tol * om:
+        err = max(abs(step[2 * n + 1]) / max(1.0, abs(u)), abs(step[2 * n]) / om)
+        # converged, or at the round-off floor (K ~ N^4: the update stops shrinking)
+        if err <= tol or (err <= FLOOR and err > 0.3 * prev):
             lam = 1j * om
             c = ce + b1 * u
             num = phi @ (lam * b1 * phi)
@@ -90,6 +96,7 @@ def fd_hopf(params, n_intervals: int, mode, u_guess: float, tol: float = 1e-10,
             if not (u > 0):
                 break
             return FDHopf(u=u, omega=om, shape=phi, crossing_speed=speed, iterations=it)
+        prev = err
     raise HopfError(
         f'no Hopf point of the FD model near the {mode.label} mode (started from the MSM '
         f'uc = {u_guess:.6g}, omega = {mode.omega:.6g}); Newton did not converge')
