@@ -19,6 +19,7 @@ import pytest
 from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64
 
+import conftest
 from bridge_sim.cli import main as cli
 from msgs_adapter.mcap import (
     BagWriter,
@@ -35,16 +36,8 @@ T0 = 1_750_000_000_000_000_000
 def small_disk(tmp_path):
     """(directory, how): a 256 KiB tmpfs ('tmpfs'), or a plain directory ('rlimit')."""
     d = tmp_path / 'disk'
-    d.mkdir()
-    res = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=256k', 'tmpfs', str(d)],
-                         capture_output=True, text=True)
-    if res.returncode != 0:
-        yield d, 'rlimit'
-        return
-    try:
-        yield d, 'tmpfs'
-    finally:
-        subprocess.run(['umount', '-l', str(d)], capture_output=True)
+    with conftest.small_disk(d, '256k') as how:
+        yield d, 'rlimit' if how == 'none' else how
 
 
 FULL_DISK_WRITER = """

@@ -1,11 +1,9 @@
 """In-process recording by the node (parameter record_path): every published message
 is in the bag, equal, in order, with the right stamps, and readable by mcap's reader."""
-import subprocess
-
 import numpy as np
 import pytest
 
-from conftest import spin_until
+from conftest import small_disk, spin_until
 
 pytestmark = pytest.mark.ros
 
@@ -84,15 +82,10 @@ def test_node_records_what_it_publishes(ros_context, tmp_path):
 def full_disk(tmp_path):
     """A 512 KiB tmpfs (a real full disk); skipped where mounting is not permitted."""
     d = tmp_path / 'disk'
-    d.mkdir()
-    res = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=512k', 'tmpfs', str(d)],
-                         capture_output=True, text=True)
-    if res.returncode != 0:
-        pytest.skip(f'cannot mount a tmpfs here: {res.stderr.strip()}')
-    try:
+    with small_disk(d, '512k') as how:
+        if how == 'none':
+            pytest.skip('cannot mount a tmpfs here (needs root)')
         yield d
-    finally:
-        subprocess.run(['umount', '-l', str(d)], capture_output=True)
 
 
 def test_full_disk_stops_recording_not_the_simulation(ros_context, full_disk):

@@ -411,6 +411,7 @@ def make_node(context=None, node_name: str = 'bridge_sim', namespace: str | None
 def run(argv_ros: list[str], rerun_args=None, exaggeration: float = 1.0) -> int:
     """Run the node until SIGINT/SIGTERM; start-up errors are one line and exit 2."""
     from rclpy._rclpy_pybind11 import RCLError
+    from rclpy.executors import ExternalShutdownException
 
     from bridge_sim.ros.lifecycle import RosSession
 
@@ -422,10 +423,15 @@ def run(argv_ros: list[str], rerun_args=None, exaggeration: float = 1.0) -> int:
                              '`bridge-sim run --help` for the syntax') from None
     node = None
     try:
-        node = BridgeNode(context=session.context)
+        try:
+            node = BridgeNode(context=session.context)
+        except (RCLError, KeyboardInterrupt, ExternalShutdownException):
+            if session.context.ok():
+                raise
+            return 0  # SIGINT/SIGTERM while the node was being built: a clean stop
         session.add(node)
         if rerun_args:
-            from msgs_adapter.rerun.view import RerunSink, start_viewer
+            from msgs_adapter.rerun import RerunSink, start_viewer
 
             rec = start_viewer(rerun_args[0], *rerun_args[1:])
             node.sinks.append(RerunSink(rec, node.rt.params, node.rt.msm,
