@@ -299,3 +299,19 @@ def test_fold_solver_agrees_with_the_branch(branch):
     pts, _ = fold_curve(P, N, CRIT.mode, [P.A3])
     assert abs(pts[0].u_fold / br.fold.u - 1) <= 1e-7
     assert abs(pts[0].amplitude / br.fold.amplitude - 1) <= 1e-4
+
+
+def test_cli_supercritical_bridge(tmp_path):
+    # a bridge whose Hopf point is supercritical (d3 < 0): said on stderr, the branch is
+    # born stable and has no fold
+    from bridge_sim.physics.branch import load_branch as load
+
+    cfg = Path(__file__).resolve().parent.parent / 'bridge_sim' / 'config' / 'supercritical.yaml'
+    j = tmp_path / 's.json'
+    res = _cli('--config', str(cfg), '--n-intervals', '16', '--u-max', '0.8', '--json', str(j))
+    assert res.returncode == 0, res.stderr
+    assert 'supercritical' in res.stderr
+    doc = json.loads(j.read_text())
+    assert doc['fold'] is None
+    _, _, stable = load(j)
+    assert stable.all()
