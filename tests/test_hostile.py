@@ -72,6 +72,12 @@ XFAIL: dict[str, str] = {
                                'CDR that cannot be published (empty/short payload) ends replay '
                                'with RCLError "Failed to publish" (traceback, exit 1); skip '
                                'and count it like a corrupt chunk'),
+    'sub-record-progress-huge': ('owner: engineer A (cli/record.py): --progress 1e308 is '
+                                 'accepted, then OverflowError (int(inf)) traceback, exit 1'),
+    'sub-record-topic-non-utf8': ('owner: engineer A (cli/record.py): a --topics name that is '
+                                  'not UTF-8 reaches rclpy: TypeError traceback, exit 1'),
+    'sub-replay-start-offset-huge': ('owner: engineer A (cli/replay.py): --start-offset 1e308 '
+                                     'is accepted, then OverflowError traceback, exit 1'),
     'validate-dt-1e-300': ('owner: engineer C (cli/validate.py): --dt 1e-300 is accepted; '
                            'OverflowError (int too big) traceback: a lower bound'),
 }
@@ -193,6 +199,12 @@ SUBPROCESS_CASES = [
     ('sub-record-bad-ns', ['record', '--namespace', 'bad ns', '--duration', '1'], 'refuse'),
     ('sub-record-bad-topic', ['record', '--topics', 'bad topic', '--duration', '1'], 'refuse'),
     ('sub-record-empty-out', ['record', '-o', '', '--duration', '1'], 'refuse'),
+    ('sub-record-progress-huge', ['record', '--progress', '1e308', '--duration', '0.5'],
+     'any'),
+    ('sub-record-topic-non-utf8', ['record', '--topics', '\udcff', '--duration', '0.5'],
+     'refuse'),
+    ('sub-replay-start-offset-huge', ['replay', '{good_zstd}', '--rate', '100',
+                                      '--start-offset', '1e308', '--wait', '0'], 'any'),
     ('sub-replay-rate-tiny', ['replay', '--rate', '1e-300', '{good_zstd}'], 'refuse'),
     ('sub-replay-fifo', ['replay', '{fifo}'], 'refuse'),
     ('sub-replay-damaged', ['replay', '{bag00}', '--rate', '100', '--wait', '0'], 'any'),
