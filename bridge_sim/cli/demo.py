@@ -169,7 +169,7 @@ def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
 
     collector = Collector()
     progress = C.Progress(5.0)
-    node = None
+    node = rt = None
     with RosSession(domain_id=domain, prog='bridge-sim-demo') as ros:
         try:
             node = make_node(ros.context, parameter_overrides=[
@@ -227,7 +227,7 @@ def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
 
     c = collector
     if stop.stopped:
-        return {'stopped_by': stop.name, 'sim_time_s': rt.sim_time_s,
+        return {'stopped_by': stop.name, 'sim_time_s': 0.0 if rt is None else rt.sim_time_s,
                 'duration_s': prof.duration, 'frames': len(c.t), 'bag': str(bag),
                 'rrd': None if rrd is None else str(rrd)}
     if not c.t:
