@@ -424,7 +424,9 @@ def _detect(oc, br: Branch, p: OrbitPoint, q: OrbitPoint, ds: float):
     fold = p.tangent[-1] * q.tangent[-1] < 0
     if fold:
         f = locate(oc, p, q, ds, 'fold')
-        br.special.append(SpecialPoint('fold', f.u, f.amplitude, f.max_multiplier, f.period,
+        nt = f.nontrivial
+        mu = complex(nt[int(np.argmin(np.abs(nt - 1.0)))])  # the fold's own, at +1
+        br.special.append(SpecialPoint('fold', f.u, f.amplitude, mu, f.period,
                                        'fold of cycles (the FD u*)'))
     cr = _crossing(p, q)
     if cr is None:
