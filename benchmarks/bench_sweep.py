@@ -99,6 +99,13 @@ def kernel_table(ns, ms, member_steps, repeats):
     return ratios
 
 
+def warm_up():
+    """Compile (or load from numba's cache) the batched kernel in this process."""
+    b = FDBatch(BridgeParams(), [0.8, 0.7], 16)
+    b.set_mode(np.ones(15), [0.001, 0.001])
+    b.advance(4, 2, np.ones(15))
+
+
 def basin(plan, chunk, client=None, jobs=2):
     with tempfile.TemporaryDirectory() as tmp:
         cache = execute.Cache(Path(tmp), plan, chunk)
@@ -135,8 +142,7 @@ def main() -> int:
     chunk = 64
     print(f'\n2. basin map: {len(winds)} winds x {len(amps)} amplitudes = {plan.size} '
           f'members, N = 128, dt = 0.01, chunks of {chunk}; load average {load()}')
-    basin(Plan(tuple(winds[:1]), tuple(amps[:2]), plan.variants, 'critical', 128, 0.01,
-               10.0), chunk)  # compile / load the kernels first
+    warm_up()
     local, failed, t_local = basin(plan, chunk)
     steps = int(local['steps'].sum())
     print(f'   local threads (2): {t_local:6.1f} s, {steps / 1e6:.1f} M member-steps, '
@@ -150,9 +156,7 @@ def main() -> int:
                                       host='127.0.0.1', dashboard_address=None) as cluster, \
                 distributed.Client(cluster) as client:
             t_start = time.perf_counter() - t0
-            client.run(lambda: __import__('bridge_sim.ensemble.members'))
-            basin(Plan(tuple(winds[:1]), tuple(amps[:2]), plan.variants, 'critical', 128,
-                       0.01, 10.0), chunk, client)  # warm the workers' kernels
+            client.run(warm_up)  # every worker compiles or loads the kernels first
             dask_cols, failed_d, t_dask = basin(plan, chunk, client)
         n_chunks = len(execute.chunk_specs(plan, chunk))
         ident = all(np.array_equal(local[k], dask_cols[k], equal_nan=local[k].dtype.kind == 'f')
@@ -176,7 +180,7 @@ def main() -> int:
         branch = load_branch(args.branch)
     rows = outputs.separatrix(plan, local, branch)
     da = amps[1] - amps[0]
-    inside = checked = 0
+    inside = checked = open_ = 0
     worst = 0.0
     for row in rows:
         am = row['msm_a_minus_m']
@@ -184,15 +188,15 @@ def main() -> int:
             continue
         checked += 1
         lo, hi = row['a_minus_lo_m'], row['a_minus_hi_m']
-        if math.isfinite(lo) and lo <= am <= hi:
+        if not math.isfinite(lo):
+            open_ += 1  # no rest/cycle pair along the column (e.g. unsettled members)
+        elif lo <= am <= hi:
             inside += 1
-        elif math.isfinite(lo):
-            worst = max(worst, min(abs(am - lo), abs(am - hi)) / da)
         else:
-            worst = math.inf
+            worst = max(worst, min(abs(am - lo), abs(am - hi)) / da)
     print(f'   {inside} of {checked} winds with a- inside the grid: the grid bracket holds '
-          f'the MSM a-; outside the bracket by at most {worst:.2f} grid steps '
-          f'({da:.3f} m)')
+          f'the MSM a-; {checked - inside - open_} outside it (by at most {worst:.2f} grid '
+          f'steps of {da:.3f} m); {open_} without a bracket (unsettled members there)')
     if branch is not None:
         hold = [r for r in rows if math.isfinite(r['continue_a_minus_m'])
                 and math.isfinite(r['a_minus_lo_m'])]

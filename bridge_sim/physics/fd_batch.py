@@ -1,25 +1,30 @@
 """Batched FD integrator: M members of one FD system advanced together.
 
-The scheme is exactly the one of ``fd._advance_kernel`` (trapezoidal rule, pentadiagonal
-LDL^T plus Sherman-Morrison for the cable's rank-one term, aerodynamic force averaged
-over the step's ends with the explicit correction, refactoring with J on the diagonal
-where the quintic damping is stiff). What differs is the layout: every per-node array is
-stored as shape (n, M), members interleaved (structure of arrays), so that the inner
-loop runs over members and fills the SIMD lanes. The substitution recurrences of one
-system wait on each other; M independent systems side by side do not.
+The scheme is the one of ``fd._advance_kernel`` (trapezoidal rule, pentadiagonal LDL^T
+plus Sherman-Morrison for the cable's rank-one term, aerodynamic force averaged over the
+step's ends with the explicit correction, refactoring with J on the diagonal where the
+quintic damping is stiff). What differs is the layout and the order of work: every
+per-node array is stored as shape (n, B) for a block of B members, interleaved
+(structure of arrays), so the inner loops run over members (SIMD lanes), and each block
+runs all its steps before the next (its working set stays in cache). A step is two
+passes over the nodes: forward (right-hand side, explicit correction, forward
+substitution, and the Sherman-Morrison numerator sum(P^-1 r) = w.r with w = P^-1 1,
+which holds for the symmetric P) and backward (back substitution, update, the next
+step's y = x + dt/2 v and its sums).
 
 Members share the FD system (N, the K and Cs bands, dt): the structural parameters.
 Each member has its own wind (c_lin, c3, c5 of ``fd.aero_coefficients``, so also its
 own external damping ce), state, increments and factorisation of P.
 
-Every member's arithmetic is the same sequence of IEEE operations as the single-run
-kernel's (no fast-math, no reduction across members), so a member's result does not
-depend on which other members share its batch, nor on M; the tests check it against
-``fd._advance_kernel`` (to round-off; in practice bit for bit).
+The single-run kernel and this one differ by round-off (w.r instead of sum(P^-1 r), sums
+in another order); the tests bound it. No operation couples two members and nothing is
+compiled with fast-math (no reassociation, no FMA contraction), so a member's result is
+bit for bit the same whatever the batch size, block size or neighbours, and on any
+machine whose float arithmetic is IEEE 754.
 
-Stiff steps: when any member's (dt/2) max|J| exceeds ``fd.JACOBIAN_SPLIT`` the step
-refactors P for every member, adding J only to the stiff members' diagonals; the
-others get the same factors as P0, bit for bit, so their results are unchanged.
+Stiff steps: when any member's (dt/2) max|J| exceeds ``fd.JACOBIAN_SPLIT`` the step is
+redone with P refactored for the stiff members (J on their diagonals); the others keep
+P0's factors and the explicit correction, so their results do not change.
 
 A member whose state becomes non-finite or runs away is stopped: its status is set
 (``fd.DIVERGED`` / ``fd.RUNAWAY``), its state zeroed (it then stays zero), and the
