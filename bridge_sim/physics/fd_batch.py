@@ -125,10 +125,11 @@ def _penta_col(i, n, d, e, f, y, m):
 
 @_bjit
 def _forward(lo, hi, edge, y, v, dprev, dprev2, kd, ke, kf, cd, cce, cf, c_lin, c3, c5,
-             rank1, dt, l1, l2, w, stiff, z, dot, jmax):
+             rank1, dt, l1, l2, w, stiff, z, dot, jmax, jrow):
     """Rows lo..hi-1 of: the right-hand side r (fd._advance_kernel's, with the explicit
     correction where stiff[m] == 0), the forward substitution z = L^-1 r, dot += w.r and
-    jmax = max |f'(v)|. ``edge``: rows near the ends (bounds-checked stencils)."""
+    jmax = max |f'(v)| (edge rows; interior rows store f'(v) in ``jrow`` for _jmax).
+    ``edge``: rows near the ends (bounds-checked stencils)."""
     n, M = y.shape
     for i in range(lo, hi):
         if edge:
@@ -172,8 +173,7 @@ def _forward(lo, hi, edge, y, v, dprev, dprev2, kd, ke, kf, cd, cce, cf, c_lin, 
                 vi = v[i, m]
                 v2 = vi * vi
                 jv = (3.0 * c3[m] + 5.0 * c5[m] * v2) * v2
-                a = abs(jv)
-                jmax[m] = a if a > jmax[m] else jmax[m]
+                jrow[i, m] = jv  # max |J| taken by _jmax in one tight pass
                 ri = -dt * (cvi + c_lin[m] * vi + (c3[m] + c5[m] * v2) * v2 * vi + kyi
                             + rank1[m])
                 dp = 2.0 * dprev[i, m] - dprev2[i, m]
@@ -185,10 +185,31 @@ def _forward(lo, hi, edge, y, v, dprev, dprev2, kd, ke, kf, cd, cce, cf, c_lin, 
 
 
 @_bjit
+def _jmax(lo, hi, jrow, jmax):
+    """jmax[m] = max(jmax[m], max |jrow[lo:hi, m]|)."""
+    M = jrow.shape[1]
+    for i in range(lo, hi):
+        for m in range(M):
+            a = abs(jrow[i, m])
+            jmax[m] = a if a > jmax[m] else jmax[m]
+
+
+@_bjit
+def _amax(lo, hi, x, amax):
+    """amax[m] = max(amax[m], max |x[lo:hi, m]|), NaN if any of them is NaN."""
+    M = x.shape[1]
+    for i in range(lo, hi):
+        for m in range(M):
+            a = abs(x[i, m])
+            amax[m] = a if (a > amax[m] or a != a) else amax[m]
+
+
+@_bjit
 def _backward(lo, hi, edge, x, v, y, dprev, dprev2, invd, l1, l2, w, z, coef, dt, sy, sv,
               amax):
     """Rows hi-1 down to lo: the back substitution, delta = z - coef w, the update of
-    x, v and the increments, amax = max |x|, y = x + dt/2 v and the sums of y and v."""
+    x, v and the increments, y = x + dt/2 v and the sums of y and v; amax = max |x| (NaN
+    if any is) on the edge rows (_amax does the interior ones)."""
     n, M = x.shape
     hd = 0.5 * dt
     for i in range(hi - 1, lo - 1, -1):
@@ -226,8 +247,6 @@ def _backward(lo, hi, edge, x, v, y, dprev, dprev2, invd, l1, l2, w, z, coef, dt
                 vi = v[i, m] + di
                 x[i, m] = xi
                 v[i, m] = vi
-                a = abs(xi)
-                amax[m] = a if (a > amax[m] or a != a) else amax[m]
                 yi = xi + hd * vi
                 y[i, m] = yi
                 sy[m] += yi
@@ -235,7 +254,7 @@ def _backward(lo, hi, edge, x, v, y, dprev, dprev2, invd, l1, l2, w, z, coef, dt
 
 
 # rows of the (12, n, M) work array and of the (12, M) per-member one
-_Z, _W0, _PD, _INV0, _L10, _L20, _INV, _L1, _L2, _W, _DS = range(11)
+_Z, _W0, _PD, _INV0, _L10, _L20, _INV, _L1, _L2, _W, _DS, _JR = range(12)
 _SY, _SV, _RANK1, _JMAX, _COEF, _DEN0, _DEN, _AMAX, _DOT, _STIFF, _C3, _C5 = range(12)
 SAMPLE_ROWS = 4  # q, q', sum x^2, sum v^2 at each sample
 
@@ -254,7 +273,7 @@ def _advance_block(x, v, dprev, dprev2, y, n_steps, stride, dt, c_lin, c3, c5,
         the (1-based, in this call) step it failed at, and its state is zeroed.
     samples : ndarray, shape (4, n_steps // stride, B): after every ``stride`` steps,
         sum(x phi), sum(v phi), sum(x^2), sum(v^2).
-    work : (11, n, B), mwork : (12, B) scratch; nothing is allocated per step.
+    work : (12, n, B), mwork : (12, B) scratch; nothing is allocated per step.
     """
     n, M = x.shape
     z = work[_Z]
@@ -268,6 +287,7 @@ def _advance_block(x, v, dprev, dprev2, y, n_steps, stride, dt, c_lin, c3, c5,
     l2 = work[_L2]
     w = work[_W]
     ds = work[_DS]
+    jrow = work[_JR]
     sy = mwork[_SY]
     sv = mwork[_SV]
     rank1 = mwork[_RANK1]
@@ -312,9 +332,10 @@ def _advance_block(x, v, dprev, dprev2, y, n_steps, stride, dt, c_lin, c3, c5,
             jmax[m] = 0.0
             dot[m] = 0.0
         args = (y, v, dprev, dprev2, kd, ke, kf, cd, cce, cf, c_lin, c3, c5, rank1, dt)
-        _forward(0, e_lo, True, *args, l10, l20, w0, stiff, z, dot, jmax)
-        _forward(e_lo, e_hi, False, *args, l10, l20, w0, stiff, z, dot, jmax)
-        _forward(e_hi, n, True, *args, l10, l20, w0, stiff, z, dot, jmax)
+        _forward(0, e_lo, True, *args, l10, l20, w0, stiff, z, dot, jmax, jrow)
+        _forward(e_lo, e_hi, False, *args, l10, l20, w0, stiff, z, dot, jmax, jrow)
+        _forward(e_hi, n, True, *args, l10, l20, w0, stiff, z, dot, jmax, jrow)
+        _jmax(e_lo, e_hi, jrow, jmax)
         any_stiff = False
         for m in range(M):
             if not (hd * jmax[m] <= JACOBIAN_SPLIT):
@@ -341,9 +362,9 @@ def _advance_block(x, v, dprev, dprev2, y, n_steps, stride, dt, c_lin, c3, c5,
             for m in range(M):
                 jmax[m] = 0.0
                 dot[m] = 0.0
-            _forward(0, e_lo, True, *args, l1, l2, w, stiff, z, dot, jmax)
-            _forward(e_lo, e_hi, False, *args, l1, l2, w, stiff, z, dot, jmax)
-            _forward(e_hi, n, True, *args, l1, l2, w, stiff, z, dot, jmax)
+            _forward(0, e_lo, True, *args, l1, l2, w, stiff, z, dot, jmax, jrow)
+            _forward(e_lo, e_hi, False, *args, l1, l2, w, stiff, z, dot, jmax, jrow)
+            _forward(e_hi, n, True, *args, l1, l2, w, stiff, z, dot, jmax, jrow)
             cinv, cl1, cl2, cw, cden = inv, l1, l2, w, den
         else:
             cinv, cl1, cl2, cw, cden = inv0, l10, l20, w0, den0
@@ -362,6 +383,7 @@ def _advance_block(x, v, dprev, dprev2, y, n_steps, stride, dt, c_lin, c3, c5,
         _backward(e_hi, n, True, *bargs)
         _backward(e_lo, e_hi, False, *bargs)
         _backward(0, e_lo, True, *bargs)
+        _amax(e_lo, e_hi, x, amax)
         for m in range(M):
             if status[m] == OK and not (amax[m] <= RUNAWAY_LIMIT):  # NaN fails this too
                 status[m] = RUNAWAY
@@ -470,7 +492,7 @@ class FDBatch:
         self._c[:, :M] = self._coefs
         self._c = self._c.reshape(3, nb, B).copy()
         self._status = np.zeros((nb, B), dtype=np.int64)
-        self._work = np.zeros((11, n, B))
+        self._work = np.zeros((12, n, B))
         self._mwork = np.zeros((12, B))
 
     def _flat(self, a):
@@ -583,7 +605,7 @@ class FDBatch:
 def _py_blocks(*args):
     """The kernel's loops uncompiled (tests of the numba-free path)."""
     names = ('_advance_block', '_forward', '_backward', '_factor_column', '_solve_column',
-             '_penta_col')
+             '_penta_col', '_jmax', '_amax')
     g = globals()
     saved = {k: g[k] for k in names}
     try:
