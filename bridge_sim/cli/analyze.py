@@ -62,8 +62,10 @@ import argparse
 import json
 import math
 import os
+import re
 import sys
 
+from bridge_sim.cli.common import shown
 from bridge_sim.errors import BridgeSimError
 
 SCHEMA = 'bridge-sim-analyze/1'
@@ -101,12 +103,13 @@ class AnalyzeError(BridgeSimError, ValueError):
 
 
 def _mode_count(text: str) -> int:
-    try:
-        k = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'--modes must be an integer, got {text!r}') from None
+    t = text.strip()
+    if not re.fullmatch(r'[+-]?[0-9]{1,40}', t):  # no int() of a 5000-digit string
+        raise argparse.ArgumentTypeError(f'--modes must be an integer from 1 to {MAX_MODES}, got {shown(text)}')
+    k = int(t)
     if not 1 <= k <= MAX_MODES:
-        raise argparse.ArgumentTypeError(f'--modes must be between 1 and {MAX_MODES}, got {k}')
+        raise argparse.ArgumentTypeError(f'--modes must be between 1 and {MAX_MODES}, got '
+                                         f'{shown(t)}')
     return k
 
 

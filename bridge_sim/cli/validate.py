@@ -54,6 +54,7 @@ import argparse
 import csv
 import math
 import os
+import re
 import sys
 import time
 from dataclasses import dataclass, field
@@ -61,6 +62,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bridge_sim.cli.common import shown
 from bridge_sim.errors import BridgeSimError
 
 TOLERANCE = 0.005  # FD vs MSM amplitude, relative
@@ -85,13 +87,16 @@ class ValidationError(BridgeSimError, ValueError):
     """The validation cannot be set up for this bridge or these options."""
 
 
+MIN_DT = 1e-5  # 1000 times finer than the case study's 0.01: the runs would take ~1000x
+
+
 def _positive_int(text):
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected an integer, got {text!r}') from None
+    t = text.strip()
+    if not re.fullmatch(r'[+-]?[0-9]{1,40}', t):  # no int() of a 5000-digit string
+        raise argparse.ArgumentTypeError(f'expected an integer in 4 ... 4096, got {shown(text)}')
+    n = int(t)
     if not 4 <= n <= 4096:
-        raise argparse.ArgumentTypeError(f'--n-intervals must be in 4 ... 4096, got {n}')
+        raise argparse.ArgumentTypeError(f'--n-intervals must be in 4 ... 4096, got {shown(t)}')
     return n
 
 
@@ -99,9 +104,11 @@ def _time_step(text):
     try:
         dt = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f'expected a number, got {text!r}') from None
-    if not (math.isfinite(dt) and 0 < dt <= 0.1):
-        raise argparse.ArgumentTypeError(f'--dt must be in (0, 0.1] (dimensionless), got {dt}')
+        raise argparse.ArgumentTypeError(f'expected a number, got {shown(text)}') from None
+    if not (math.isfinite(dt) and MIN_DT <= dt <= 0.1):
+        raise argparse.ArgumentTypeError(
+            f'--dt must be in [{MIN_DT:g}, 0.1] (dimensionless), got {shown(text)}'
+            f'{" (a smaller step needs too many steps to run)" if 0 < dt < MIN_DT else ""}')
     return dt
 
 
@@ -321,6 +328,9 @@ def _check_out_dir(out) -> Path | None:
     if not out:
         return None
     path = Path(out)
+    if os.path.lexists(path) and not path.exists():
+        raise ValidationError(f'--out {out}: a symbolic link that leads nowhere (dangling, or '
+                              'a loop); give a real directory (created if needed)')
     if path.exists() and not path.is_dir():
         raise ValidationError(f'--out {out}: exists and is not a directory; give a directory '
                               '(created if needed)')

@@ -14,12 +14,13 @@ A bag is a directory ``<dir>/<dir-name>_0.mcap`` plus ``metadata.yaml``, as ``ro
 Pure library: no printing, no rclpy at import time.
 """
 from .errors import (
-                     BagExistsError,
-                     BagWriteError,
+    BagExistsError,
+    BagWriteError,
     EmptyBagError,
-                     McapFileError,
-                     SchemaNotFoundError,
-                     UnsafeTypeError,
+    McapFileError,
+    SchemaNotFoundError,
+    UndecodableMessageError,
+    UnsafeTypeError,
 )
 from .metadata import LOG_TIME_KEY, METADATA_VERSION, log_time_kind
 from .qos import DEFAULT_QOS, keep_last_qos, qos_yaml
@@ -31,7 +32,8 @@ from .writer import COMPRESSIONS, MESSAGE_ENCODING, PROFILE, SCHEMA_ENCODING, Ba
 
 __all__ = [
     'BagExistsError', 'BagWriteError', 'EmptyBagError', 'McapFileError', 'SchemaNotFoundError',
-    'UnsafeTypeError', 'LOG_TIME_KEY', 'METADATA_VERSION', 'log_time_kind', 'DEFAULT_QOS',
+    'UndecodableMessageError', 'UnsafeTypeError', 'LOG_TIME_KEY', 'METADATA_VERSION',
+    'log_time_kind', 'DEFAULT_QOS',
     'keep_last_qos', 'qos_yaml', 'Damage', 'MessageReader', 'RecordedMessage', 'bag_files',
     'bag_storage', 'read_messages', 'RecoverReport', 'recover', 'is_installed',
     'message_class', 'schema_text', 'type_hash', 'BagInfo', 'TopicInfo', 'summarize',

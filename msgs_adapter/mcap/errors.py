@@ -27,3 +27,8 @@ class UnsafeTypeError(McapFileError):
 
 class EmptyBagError(McapFileError):
     """A bag directory whose recorder was killed before it wrote its first bytes."""
+
+
+class UndecodableMessageError(McapFileError):
+    """A recorded message whose CDR does not decode as its type (names topic and log time);
+    the file itself is sound, so a reader can skip the message and count it."""

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import metadata as md
-from .errors import EmptyBagError, McapFileError
+from .errors import EmptyBagError, McapFileError, UndecodableMessageError
 from .schemas import message_class
 
 MAGIC = b'\x89MCAP0\r\n'
@@ -33,10 +33,26 @@ class RecordedMessage:
 
     def decode(self):
         """The rclpy message (``rclpy.serialization.deserialize_message``); the type must be
-        an installed interface (UnsafeTypeError otherwise: nothing is imported)."""
+        an installed interface (UnsafeTypeError otherwise: nothing is imported). CDR that
+        does not decode as that type (empty, short or garbled bytes) raises McapFileError
+        naming the topic and log time: a reader that iterates can skip and count it."""
         from rclpy.serialization import deserialize_message
 
-        return deserialize_message(self.data, message_class(self.type_name))
+        cls = message_class(self.type_name)
+        try:
+            return deserialize_message(self.data, cls)
+        except Exception as exc:  # noqa: BLE001 - rclpy raises RMWError, or others for odd CDR
+            raise UndecodableMessageError(
+                f'{self.topic} at log time {self.log_time_ns / 1e9:.9f} s: {len(self.data)} '
+                f'bytes of CDR do not decode as {self.type_name} '
+                f'({type(exc).__name__}: {_first_line(exc)}); the recorded message is '
+                'corrupt: skip it') from None
+
+
+def _first_line(exc: BaseException, limit: int = 120) -> str:
+    lines = str(exc).strip().splitlines()
+    text = lines[0] if lines else ''
+    return text if len(text) <= limit else text[: limit - 3] + '...'
 
 
 @dataclass
