@@ -105,7 +105,8 @@ class AnalyzeError(BridgeSimError, ValueError):
 def _mode_count(text: str) -> int:
     t = text.strip()
     if not re.fullmatch(r'[+-]?[0-9]{1,40}', t):  # no int() of a 5000-digit string
-        raise argparse.ArgumentTypeError(f'--modes must be an integer from 1 to {MAX_MODES}, got {shown(text)}')
+        raise argparse.ArgumentTypeError(f'--modes must be an integer from 1 to {MAX_MODES}, '
+                                         f'got {shown(text)}')
     k = int(t)
     if not 1 <= k <= MAX_MODES:
         raise argparse.ArgumentTypeError(f'--modes must be between 1 and {MAX_MODES}, got '
