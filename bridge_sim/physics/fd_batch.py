@@ -1,39 +1,31 @@
 """Batched FD integrator: M members of one FD system advanced together.
 
-The scheme is the one of ``fd._advance_kernel`` (trapezoidal rule, pentadiagonal LDL^T
-plus Sherman-Morrison for the cable's rank-one term, aerodynamic force averaged over the
-step's ends with the explicit correction, refactoring with J on the diagonal where the
-quintic damping is stiff). What differs is the layout and the order of work: every
-per-node array is stored as shape (n, B) for a block of B members, interleaved
-(structure of arrays), so the inner loops run over members (SIMD lanes), and each block
+The scheme of ``fd._advance_kernel`` (trapezoidal rule, pentadiagonal LDL^T plus
+Sherman-Morrison for the cable's rank-one term, aerodynamic force averaged over the
+step's ends with the explicit correction, J on P's diagonal where the quintic damping
+is stiff), laid out for SIMD: per-node arrays have shape (n, B) for a block of B
+members (interleaved, structure of arrays), inner loops run over members, and a block
 runs all its steps before the next (its working set stays in cache). A step is two
-passes over the nodes: forward (right-hand side, explicit correction, forward
-substitution, and the Sherman-Morrison numerator sum(P^-1 r) = w.r with w = P^-1 1,
-which holds for the symmetric P) and backward (back substitution, update, the next
-step's y = x + dt/2 v and its sums).
+passes: forward (right-hand side, correction, forward substitution, and the
+Sherman-Morrison numerator sum(P^-1 r) = w.r with w = P^-1 1, P being symmetric) and
+backward (back substitution, update, the next y = x + dt/2 v and its sums).
 
-Members share the FD system (N, the K and Cs bands, dt): the structural parameters.
-Each member has its own wind (c_lin, c3, c5 of ``fd.aero_coefficients``, so also its
-own external damping ce), state, increments and factorisation of P.
-
-The single-run kernel and this one differ by round-off (w.r instead of sum(P^-1 r), sums
-in another order); the tests bound it. No operation couples two members and nothing is
-compiled with fast-math (no reassociation, no FMA contraction), so a member's result is
-bit for bit the same whatever the batch size, block size or neighbours, and on any
-machine whose float arithmetic is IEEE 754.
+Members share the FD system (N, K and Cs bands, dt); each has its own wind (c_lin, c3,
+c5 of ``fd.aero_coefficients``), state, increments and factors of P.
+This kernel and the single-run one differ by round-off (w.r, sums in another order).
+No operation couples two members and nothing uses fast-math (no reassociation, no FMA
+contraction), so a member's result is bit for bit the same whatever the batch size,
+block size or neighbours, on any IEEE 754 machine.
 
 Stiff steps: when any member's (dt/2) max|J| exceeds ``fd.JACOBIAN_SPLIT`` the step is
-redone with P refactored for the stiff members (J on their diagonals); the others keep
-P0's factors and the explicit correction, so their results do not change.
-
-A member whose state becomes non-finite or runs away is stopped: its status is set
-(``fd.DIVERGED`` / ``fd.RUNAWAY``), its state zeroed (it then stays zero), and the
-step it failed at recorded; the others go on.
+redone with P refactored for the stiff members; the others keep P0's factors and the
+explicit correction, so their results do not change. A member that becomes non-finite
+or runs away is stopped (status ``fd.DIVERGED`` / ``fd.RUNAWAY``, state zeroed, step
+recorded); the others go on.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 
@@ -439,15 +431,13 @@ BLOCK = 64
 class FDBatch:
     """M members of one FD system, dimensionless; ``x``/``v`` are shape (n, M), n = N-1.
 
-    ``winds`` (shape (M,), dimensionless u) and optionally ``ce`` (shape (M,), each
-    member's dimensionless external damping, default the system's) set each member's
-    aerodynamic coefficients. Members are stored in blocks of ``block`` (padded with
-    zero-wind members at rest, which stay at rest). ``backend`` is 'numba' or 'python'
-    (the same kernel uncompiled: slow, for tests).
+    ``winds``: shape (M,), each member's dimensionless wind u. Members are stored in
+    blocks of ``block`` (the last padded with zero-wind members at rest, which stay at
+    rest). ``backend``: 'numba' or 'python' (the kernel uncompiled: slow, for tests).
     """
 
     def __init__(self, params_or_system, winds, n_intervals: int = 128, dt: float = 0.01,
-                 ce=None, backend: str = 'numba', block: int = BLOCK):
+                 backend: str = 'numba', block: int = BLOCK):
         if isinstance(params_or_system, BridgeParams):
             self.sys = build_system(params_or_system, n_intervals)
         elif isinstance(params_or_system, FDSystem):
@@ -456,10 +446,9 @@ class FDBatch:
             raise TypeError('expected BridgeParams or FDSystem')
         if not (math.isfinite(dt) and dt > 0):
             raise ValueError(f'time step dt must be a positive finite number, got {dt!r}')
-        if backend not in ('numba', 'python'):
-            raise ValueError(f"backend must be 'numba' or 'python', got {backend!r}")
-        if not (isinstance(block, int) and block >= 1):
-            raise ValueError(f'block must be a positive integer, got {block!r}')
+        if backend not in ('numba', 'python') or not (isinstance(block, int) and block >= 1):
+            raise ValueError(f"backend must be 'numba' or 'python' and block an int >= 1, got "
+                             f'{backend!r}, {block!r}')
         self.dt = float(dt)
         self.backend = backend
         self.block = block
@@ -469,15 +458,8 @@ class FDBatch:
             raise ValueError('a batch needs at least one member')
         if not np.all(np.isfinite(winds) & (winds >= 0)):
             raise ValueError('every dimensionless wind must be finite and >= 0')
-        ce = np.full(M, self.sys.ce) if ce is None else np.asarray(ce, dtype=float)
-        if ce.shape != (M,):
-            raise ValueError(f'ce must have shape ({M},), got {ce.shape}')
-        coefs = np.empty((3, M))
-        for m in range(M):
-            s = self.sys if ce[m] == self.sys.ce else replace(self.sys, ce=float(ce[m]))
-            coefs[:, m] = aero_coefficients(s, float(winds[m]))
         self.winds = winds
-        self._coefs = coefs
+        self._coefs = np.array([aero_coefficients(self.sys, float(u)) for u in winds]).T
         self._alloc(M)
         self.steps = 0
 
