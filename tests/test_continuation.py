@@ -315,3 +315,22 @@ def test_cli_supercritical_bridge(tmp_path):
     assert doc['fold'] is None
     _, _, stable = load(j)
     assert stable.all()
+
+
+def test_json_is_strict_for_a_supercritical_bridge(tmp_path):
+    # u* is NaN for a supercritical bridge: the file must still be standard JSON
+    from bridge_sim.physics.branch import write_json
+
+    pa = P.replace(A3=-P.A3)
+    msm = critical_mode(pa)
+    oc16 = OrbitContinuation(pa, 16, msm.mode, msm)
+    br = continue_orbits(oc16, 0.0, 0.75)
+    br.meta['msm_u_star'] = msm.u_star
+    j = tmp_path / 'b.json'
+    write_json(br, pa, j)
+
+    def no_constant(name):
+        raise ValueError(f'non-standard JSON constant {name}')
+
+    doc = json.loads(j.read_text(), parse_constant=no_constant)
+    assert doc['meta']['msm_u_star'] is None and doc['fold'] is None

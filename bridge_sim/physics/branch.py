@@ -139,14 +139,19 @@ def branch_to_dict(branch: Branch, params) -> dict:
         })
     fold = branch.fold
     return {
-        'hopf': branch.hopf,
+        'hopf': _clean(branch.hopf),
         'fold': None if fold is None else {
             'u': _num(fold.u), 'U_m_per_s': U(fold.u), 'amplitude': _num(fold.amplitude),
             'amplitude_m': _num(fold.amplitude * span), 'period_s': _num(fold.period / Om)},
         'bifurcations': bifs,
         'branch': pts,
-        'meta': dict(branch.meta, status=branch.status, message=branch.message),
+        'meta': _clean(dict(branch.meta, status=branch.status, message=branch.message)),
     }
+
+
+def _clean(d: dict) -> dict:
+    """Floats made plain and JSON-safe (non-finite -> null)."""
+    return {k: _num(v) if isinstance(v, float) else v for k, v in d.items()}
 
 
 def write_json(branch: Branch, params, path) -> None:
