@@ -23,7 +23,7 @@ the Bautin point where they meet (the Hopf bifurcation turns supercritical); --j
 --png then hold those curves.
 
 Examples:
-  bridge-sim continue                              case study, N = 128 (~30 s)
+  bridge-sim continue                              case study, N = 128 (~12 s CPU)
   bridge-sim continue --bautin --n-intervals 64 --png bautin.png
   bridge-sim continue --json b.json --csv b.csv --png b.png
   bridge-sim continue --n-intervals 64 --u-max 0.9
