@@ -33,6 +33,7 @@ from pathlib import Path
 from bridge_sim.errors import BridgeSimError
 
 DEFAULT_DIR = Path('recordings')
+MAX_PROGRESS_S = 86400.0  # a progress line at least once a day; more is a typo
 
 
 def add_arguments(parser) -> None:
@@ -83,9 +84,13 @@ def validate(args) -> None:
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
         raise BridgeSimError(f'--duration must be a finite number of seconds > 0, got '
                              f'{args.duration:g}')
-    if not (math.isfinite(args.progress) and args.progress >= 0):
-        raise BridgeSimError(f'--progress must be a finite number of seconds >= 0 '
-                             f'(0: never), got {args.progress:g}')
+    if not (math.isfinite(args.progress) and 0 <= args.progress <= MAX_PROGRESS_S):
+        raise BridgeSimError(f'--progress must be in [0, {MAX_PROGRESS_S:g}] s (0: never), '
+                             f'got {args.progress:g}')
+    for ns in args.namespace:
+        _utf8('--namespace', ns, 'namespace', '/bridge1')
+    for t in args.topics or ():
+        _utf8('--topics', t, 'topic name', '/deck/displacement')
     for ns in args.namespace:
         try:
             validate_namespace(ns if ns.startswith('/') else '/' + ns)
@@ -100,6 +105,19 @@ def validate(args) -> None:
         except (InvalidTopicNameException, ValueError) as exc:
             raise BridgeSimError(f'--topics {t!r} is not a valid ROS topic name: '
                                  f'{_why(exc)}') from None
+
+
+def _utf8(flag: str, text: str, what: str, example: str) -> None:
+    """ROS names are ASCII letters, digits, _ and /: a name that is not even UTF-8 (a
+    surrogate-escaped byte from the command line) is refused before rclpy sees it."""
+    try:
+        text.encode('utf-8')
+    except UnicodeEncodeError:
+        from bridge_sim.cli.common import shown
+
+        raise BridgeSimError(f'{flag} {shown(text)} is not a valid ROS {what}: it is not '
+                             'UTF-8 text; use letters, digits and _ in parts separated by / '
+                             f'(example: {example})') from None
 
 
 def _why(exc) -> str:

@@ -7,7 +7,9 @@ With --clock, /clock (rosgraph_msgs/Clock) is published from the recorded time (
 /clock topic is then not replayed), so nodes with use_sim_time follow the replay.
 Bags with wall-clock log times and bags recorded with --use-sim-time (log time = /clock)
 both replay with their recorded spacing. Skipped (corrupt) chunks are reported as they are
-met and at the end, with how many messages were lost and where. Stop with Ctrl-C or
+met and at the end, with how many messages were lost and where; so are recorded messages
+whose CDR cannot be published (an empty or short payload): skipped, counted per topic and
+reported at the end. Stop with Ctrl-C or
 SIGTERM (both end the replay cleanly, exit 0).
 
 examples:
@@ -73,6 +75,14 @@ def main(args) -> int:
     from msgs_adapter.mcap import read_messages
 
     read_messages(args.file)  # a missing, non-regular or non-MCAP file fails before ROS
+    if args.start_offset > 0:  # an offset past the end fails before ROS too
+        from msgs_adapter.mcap import summarize
+
+        info = summarize(args.file)
+        if info.start_ns is not None and \
+                args.start_offset * 1e9 > info.end_ns - info.start_ns:
+            raise ReplayError(f'--start-offset {args.start_offset:g} s is past the end of the '
+                              f'recording ({info.duration_ns / 1e9:.3f} s): give at most that')
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
@@ -125,4 +135,7 @@ def main(args) -> int:
         where = '; '.join(str(d) for d in replayer.damage)
         _warn(f'{replayer.skipped_messages} messages were skipped in '
               f'{len(replayer.damage)} damaged part(s) of the recording: {where}')
+    if replayer.unpublishable:
+        _warn(f'{replayer.unpublishable_count} recorded messages were skipped: their CDR '
+              f'could not be published (corrupt payloads): {replayer.unpublishable_text()}')
     return 0

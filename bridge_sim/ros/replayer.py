@@ -3,7 +3,8 @@
 Used by ``bridge-sim replay`` and by tests. Works on bags with wall-clock log times and on
 bags with sim-time log times (``--use-sim-time`` recordings): pacing uses only differences
 of log times. Skipped (corrupt) chunks are collected in ``damage`` and reported through
-``on_damage`` as soon as the reader meets them.
+``on_damage`` as soon as the reader meets them. A recorded message whose CDR the middleware
+refuses to publish (an empty or short payload) is skipped and counted in ``unpublishable``.
 """
 from __future__ import annotations
 
@@ -121,10 +122,17 @@ class Replayer:
         self.progress_s = float(progress_s)
         self.on_damage = on_damage
         self.damage: list = []  # Damage met while replaying (first pass), in file order
+        # topic -> [count, first log time ns]: messages the middleware refused (first pass)
+        self.unpublishable: dict[str, list[int]] = {}
         self.info = summarize(self.path)
         self.log_time = self.info.log_time or 'wall'
         if self.info.start_ns is None:
             raise ReplayError(f'{self.path}: the recording has no messages')
+        # compared as floats first: 1e308 s would overflow int(); past the end is refused
+        if start_offset_s * 1e9 > self.info.end_ns - self.info.start_ns:
+            raise ReplayError(
+                f'start offset {start_offset_s:g} s is past the end of the recording '
+                f'({self.info.duration_ns / 1e9:.3f} s): give at most that')
         self.t0_ns = self.info.start_ns + int(round(start_offset_s * 1e9))
         if self.t0_ns > self.info.end_ns:
             raise ReplayError(
@@ -211,9 +219,12 @@ class Replayer:
         return self.stats
 
     def _play_once(self) -> None:
+        from rclpy.impl.implementation_singleton import rclpy_implementation
+
         from msgs_adapter.mcap import read_messages
         from msgs_adapter.ros_msgs import clock_msg
 
+        rcl_error = rclpy_implementation.RCLError
         scale = 1e-9 / self.rate
         self._recorded_now_ns = self.t0_ns
         reader = read_messages(self.path, topics=list(self.publishers))
@@ -250,7 +261,11 @@ class Replayer:
                     if self._clock_pub is not None:
                         wake = min(wake, self._next_tick)
                     self._sleep(min(wake - now, 0.05))
-                self.publishers[m.topic].publish(m.data)
+                try:
+                    self.publishers[m.topic].publish(m.data)
+                except rcl_error:  # CDR the middleware cannot publish: skip and count it
+                    self._note_unpublishable(m)
+                    continue
                 late = time.monotonic() - target
                 st = self.stats
                 st.published[m.topic] += 1
@@ -280,6 +295,21 @@ class Replayer:
                 for d in new:
                     self.on_damage(d)
         return len(reader.damage)
+
+    def _note_unpublishable(self, m) -> None:
+        if self.stats.loops == 0:
+            entry = self.unpublishable.setdefault(m.topic, [0, m.log_time_ns])
+            entry[0] += 1
+
+    @property
+    def unpublishable_count(self) -> int:
+        """Recorded messages skipped because their CDR could not be published (first pass)."""
+        return sum(n for n, _ in self.unpublishable.values())
+
+    def unpublishable_text(self) -> str:
+        """'/topic: N (first at log time T s)', per topic, for a warning."""
+        return '; '.join(f'{t}: {n} (first at log time {t0 / 1e9:.3f} s)'
+                         for t, (n, t0) in sorted(self.unpublishable.items()))
 
     @property
     def skipped_messages(self) -> int:
