@@ -51,8 +51,10 @@ def _level(msg) -> int:
 
 
 def test_no_two_deck_messages_share_a_stamp_at_the_defaults(ros_context):
-    """Issue 11.2: at 50 Hz ticks, dt 0.04 s and factor 1 every other tick has no new step;
-    such a tick publishes nothing, so stamps are unique and advance by whole steps."""
+    """Issue 11.2: at the defaults (50 Hz, factor 1) the automatic step divides the tick
+    (0.02 s: one step a tick), so deck messages carry a new state every tick; a tick with
+    no new step (a user step coarser than the tick) publishes nothing: stamps are unique
+    and advance by whole steps."""
     from sensor_msgs.msg import PointCloud2
     from std_msgs.msg import Float64MultiArray
 
@@ -72,6 +74,28 @@ def test_no_two_deck_messages_share_a_stamp_at_the_defaults(ros_context):
     steps = np.diff(stamps) / (node.rt.time_step * 1e9)
     # each message is at least one new integrator step later (round-off: 1e-6 of a step)
     assert np.all(steps > 1 - 1e-6) and np.allclose(steps, np.round(steps), atol=1e-6)
+    assert node.rt.time_step == pytest.approx(0.02, rel=1e-12)  # 1 / 50 Hz of bridge time
+    # nearly every tick brings one new state (ticks late on this loaded machine may
+    # bring two: 90 % of the gaps are single steps)
+    assert np.mean(np.round(steps) == 1) > 0.9, np.round(steps)
+    node.close()
+
+
+def test_a_user_step_coarser_than_the_tick_publishes_each_state_once(ros_context):
+    from sensor_msgs.msg import PointCloud2
+
+    from msgs_adapter.ros_msgs import ns_from_time
+
+    node, ex = _node(ros_context, initial_wind_speed=30.0, time_step=0.04)
+    lis = _listener(ros_context, ex)
+    stamps = []
+    lis.create_subscription(PointCloud2, 'deck/points',
+                            lambda m: stamps.append(ns_from_time(m.header.stamp)), 100)
+    ticks = node.ticks
+    assert spin_until(ex, lambda: len(stamps) >= 20, timeout=20)
+    assert len(set(stamps)) == len(stamps)
+    # 0.04 s steps at 0.02 s ticks: about one message every other tick
+    assert len(stamps) < 0.75 * (node.ticks - ticks)
     node.close()
 
 
@@ -249,8 +273,10 @@ def test_unknown_parameter_warned_and_rtps_sockets_on_loopback(subprocess_env):
         out = _wait_for(proc, 'bridge ready', timeout=60)
         assert "unknown parameter 'real_time_facter'" in out and 'real_time_factor' in out
         domain = int(env['ROS_DOMAIN_ID'])
-        base = 7400 + 250 * domain  # RTPS: PB + DG * domain; + d0..d3 offsets 0, 1, 10, 11
-        rtps = set(range(base, base + 250))
+        # RTPS well-known ports (spec 9.6.1.1): PB + DG d + (d0 | d2) multicast, and
+        # PB + DG d + (d1 | d3) + PG p unicast, PB 7400, DG 250, PG 2, d0..d3 0, 1, 10, 11
+        base = 7400 + 250 * domain
+        rtps = {base, base + 1} | {base + off + 2 * p for off in (10, 11) for p in range(120)}
         socks = _udp_sockets(proc.pid)
         ports = {s: int(s.rsplit(':', 1)[1]) for s in socks}
         listening = [s for s, p in ports.items() if p in rtps]

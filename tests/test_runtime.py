@@ -26,13 +26,34 @@ def test_wind_validation_keeps_the_last_valid_wind():
 
 
 def test_advance_in_whole_steps_with_carry_and_a_step_budget():
-    rt = BridgeRuntime(P, RuntimeConfig(time_step=0.04, initial_wind_speed=39.0))
-    assert rt.advance(0.1) == (2, 2)  # 0.02 s carried over
-    assert rt.advance(0.02) == (1, 1)
-    assert rt.sim_time_s == pytest.approx(0.12)
+    """Whole steps only; the remainder carries over, so simulated time stays within half
+    a step of the time asked for (steps are counted from half a step), whatever the
+    sequence of requests; past the budget the rest is dropped and time lags."""
+    dt = 0.04
+    rt = BridgeRuntime(P, RuntimeConfig(time_step=dt, initial_wind_speed=39.0))
+    rng = np.random.default_rng(3)
+    asked = 0.0
+    for seconds in rng.uniform(0.0, 0.13, 200):
+        n, wanted = rt.advance(seconds)
+        asked += seconds
+        assert n == wanted and abs(rt.sim_time_s - asked) <= 0.5 * dt + 1e-9
+    t0 = rt.sim_time_s
     n, wanted = rt.advance(4.0, max_steps=10)  # cannot keep up: simulated time lags
-    assert (n, wanted) == (10, 100) and rt.sim_time_s == pytest.approx(0.52)
-    assert rt.sim.dt == pytest.approx(0.04 * P.Omega)  # the physics is unchanged
+    assert n == 10 and wanted in (99, 100, 101)
+    assert rt.sim_time_s == pytest.approx(t0 + 10 * dt)
+    assert rt.sim.dt == pytest.approx(dt * P.Omega)  # the physics is unchanged
+
+
+def test_jittery_ticks_of_exactly_one_step_give_one_step_each():
+    """Ticks one step apart whose times jitter by up to 0.2 step each way (the wall clock
+    of a timer: a late tick is followed by a short one; two ticks then differ by less
+    than half a step) get one step each."""
+    dt = 0.02
+    rt = BridgeRuntime(P, RuntimeConfig(time_step=dt, initial_wind_speed=30.0, n_intervals=32))
+    rng = np.random.default_rng(4)
+    times = dt * (np.arange(301) + rng.uniform(-0.2, 0.2, 301))
+    steps = [rt.advance(b - a)[0] for a, b in zip(times[:-1], times[1:])]
+    assert set(steps) == {1}
 
 
 def test_reset_and_frames_in_si_units():

@@ -134,6 +134,7 @@ class BridgeNode(Node):
             initial_wind_speed=g('initial_wind_speed'),
             max_wind_speed=g('max_wind_speed'),
             allow_coarse_time_step=g('allow_coarse_time_step'),
+            tick_s=g('real_time_factor') / g('publish_rate'),
         )
         self.rt = BridgeRuntime(params, cfg)
         cfg = self.rt.config  # with the time step actually used

@@ -43,6 +43,8 @@ class RuntimeConfig:
     n_intervals: int = 128
     time_step: float = 0.0  # integrator step [s]; 0 = chosen from the bridge
     allow_coarse_time_step: bool = False  # accept a step past the stability limit
+    tick_s: float = 0.0  # bridge seconds per publish tick (the node's); an automatic step
+    #                      then divides it, so every tick brings the same number of steps
     initial_mode: str = 'critical'  # 'critical' | 'antisymmetric N' | 'symmetric N'
     initial_amplitude: float = 0.2  # [m]
     initial_wind_speed: float = 0.0  # [m/s]

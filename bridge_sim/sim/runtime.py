@@ -151,7 +151,13 @@ class BridgeRuntime:
         dt = float(config.time_step)
         if dt == 0.0:
             dt = recommended_time_step_s(params, None, modes=start)
-            self.time_step_note = (f'time step {dt:.4g} s chosen from the bridge '
+            tick = float(config.tick_s)
+            how = ''
+            if math.isfinite(tick) and tick > 0:
+                per_tick = math.ceil(tick / dt - 1e-9)
+                dt = tick / per_tick  # divides the tick: a new state every tick
+                how = f', {per_tick} per publish tick'
+            self.time_step_note = (f'time step {dt:.4g} s chosen from the bridge{how} '
                                    '(expected settled-amplitude error < 0.01 %)')
             return dataclasses.replace(config, time_step=dt)
         if not (math.isfinite(dt) and dt >= MIN_TIME_STEP_S):
@@ -173,6 +179,9 @@ class BridgeRuntime:
         Simulated time (and so the stamps) keeps running."""
         a0 = self.config.initial_amplitude / self.params.span
         self.sim.set_mode(self.init_mode, a0, t=self.sim.t)
+        # whole steps are counted from half a step, so a tick of exactly k steps gives k
+        # steps even when the wall clock jitters by less than half a step
+        self._carry_s = 0.5 * self.config.time_step
         for lock in self._lockins:
             if lock is not None:
                 lock.reset()
@@ -180,7 +189,6 @@ class BridgeRuntime:
         self._to_sample = 0
         self._sample()
         self.amp = AmplitudeIntegrator(self.tracked, self.modal_amplitude())
-        self._carry_s = 0.0
 
     @property
     def diverged(self) -> bool:
