@@ -216,6 +216,10 @@ def test_fifo_library_calls(tmp_path):
     (['--duration', 'nan'], '--duration'),
     (['--duration', '0'], '--duration'),
     (['--progress', 'nan'], '--progress'),
+    (['--progress', '1e308'], '--progress'),  # was an OverflowError in the timer
+    (['--progress', '86401'], '--progress'),  # just past the bound (one day)
+    (['--topics', '\udcff'], '--topics'),  # a non-UTF-8 byte from the command line
+    (['--namespace', '/a\udcff'], '--namespace'),
 ])
 def test_record_bad_arguments(tmp_path, capsys, extra, option):
     out = tmp_path / 'rec'
@@ -246,6 +250,8 @@ def small_bag(tmp_path) -> Path:
     (['--rate', 'nan'], '--rate'), (['--rate', '0'], '--rate'), (['--rate', '1e9'], '--rate'),
     (['--start-offset', 'nan'], '--start-offset'), (['--start-offset', '-1'], '--start-offset'),
     (['--clock', '--clock-rate', '0'], '--clock-rate'), (['--wait', 'inf'], '--wait'),
+    # past the end of the 0.4 s recording: 1e308 s overflowed int() in the replayer
+    (['--start-offset', '1e308'], '--start-offset'), (['--start-offset', '0.5'], '--start-offset'),
 ])
 def test_replay_bad_arguments(small_bag, capsys, extra, option):
     assert cli.main(['replay', str(small_bag), *extra]) == 2
@@ -343,3 +349,56 @@ def test_replay_signal_stops_cleanly(small_bag, subprocess_env, sig):
     assert proc.returncode == 0, stderr
     assert 'Traceback' not in stderr and 'RCLError' not in stderr, stderr
     assert 'published' in stdout
+
+
+# -- recorded messages whose CDR is corrupt (the container is sound) --------------------------
+
+# 16 bytes: longer than a Float64's 12-byte CDR, which the middleware refuses to publish
+# ('Failed to publish: cannot publish data'); b'' and 2 bytes do not deserialize
+UNPUBLISHABLE = b'\x00\x01\x00\x00' + b'\xff' * 12
+UNDECODABLE = (b'', b'\x00\x01')
+
+
+def corrupt_payload_bag(tmp_path: Path, bad: dict[int, bytes], n: int = 20) -> Path:
+    """n Float64 messages 10 ms apart on one topic; message k carries ``bad[k]`` if given."""
+    path = tmp_path / 'cdr'
+    with BagWriter(path) as bag:
+        for k in range(n):
+            data = bad.get(k, serialize_message(Float64(data=float(k))))
+            bag.write(f'/cdr{os.getpid()}/x', 'std_msgs/msg/Float64', data, T0 + k * 10**7)
+    return path
+
+
+def test_undecodable_cdr_raises_mcap_file_error_naming_topic_and_time(tmp_path):
+    from msgs_adapter.mcap import UndecodableMessageError
+
+    bad = {3: UNDECODABLE[0], 11: UNDECODABLE[1]}
+    path = corrupt_payload_bag(tmp_path, bad)
+    good, skipped = [], []
+    for m in read_messages(path):  # a reader that iterates skips and counts them
+        try:
+            good.append(m.decode().data)
+        except McapFileError as exc:
+            assert isinstance(exc, UndecodableMessageError)
+            skipped.append((m.log_time_ns, str(exc)))
+    assert good == [float(k) for k in range(20) if k not in bad]  # exact: CDR round trip
+    assert [t for t, _ in skipped] == [T0 + k * 10**7 for k in sorted(bad)]
+    for t, text in skipped:
+        assert f'/cdr{os.getpid()}/x' in text and f'{t / 1e9:.9f} s' in text
+        assert 'std_msgs/msg/Float64' in text and '\n' not in text
+
+
+def test_replay_skips_and_counts_unpublishable_messages(tmp_path, subprocess_env):
+    bad = {2: UNPUBLISHABLE, 9: UNPUBLISHABLE, 15: UNPUBLISHABLE}
+    path = corrupt_payload_bag(tmp_path, bad)
+    res = subprocess.run(['bridge-sim', 'replay', str(path), '--rate', '100', '--wait', '0',
+                          '--progress', '0'], capture_output=True, text=True,
+                         env=subprocess_env, timeout=60)
+    assert res.returncode == 0, res.stderr
+    assert 'Traceback' not in res.stderr and 'RCLError' not in res.stderr, res.stderr
+    assert f'published {20 - len(bad)} messages' in res.stdout
+    warning = [ln for ln in res.stderr.splitlines() if 'could not be published' in ln]
+    assert len(warning) == 1 and warning[0].startswith('bridge-sim replay: warning: ')
+    assert f'{len(bad)} recorded messages were skipped' in warning[0]
+    assert f'/cdr{os.getpid()}/x: {len(bad)} (first at log time {(T0 + 2 * 10**7) / 1e9:.3f}' \
+        in warning[0]

@@ -293,3 +293,37 @@ def test_validate_refuses_a_bridge_without_a_stable_cycle(tmp_path):
     res = _run('validate', '--quick', '--config', str(path))
     assert res.returncode == 2
     assert 'no stable limit cycle' in res.stderr and 'Traceback' not in res.stderr
+
+
+HUGE = '9' * 5000  # int() of it works, but an error echoing it is a 5000-character line
+
+
+@pytest.mark.parametrize('argv, option', [
+    (['analyze', '--modes', HUGE], '--modes'),
+    (['analyze', '--modes', '3.0'], '--modes'),
+    (['validate', '--quick', '--n-intervals', HUGE], '--n-intervals'),
+    (['validate', '--quick', '--dt', '5e-324'], '--dt'),  # subnormal: int(inf) steps
+    (['validate', '--quick', '--dt', '1e-300'], '--dt'),  # int of 1e300 steps
+    (['validate', '--quick', '--dt', '9e-6'], '--dt'),  # just under the 1e-5 bound
+])
+def test_hostile_numbers_are_refused_in_one_short_line(argv, option):
+    res = _run(*argv)
+    assert res.returncode == 2 and 'Traceback' not in res.stderr, res.stderr[-2000:]
+    errors = [ln for ln in res.stderr.splitlines() if ': error: ' in ln]
+    assert len(errors) == 1 and option in errors[0]
+    assert len(errors[0]) <= 200, len(errors[0])  # the value's echo is cut (ECHO_LIMIT 60)
+    assert res.stdout == ''
+
+
+@pytest.mark.parametrize('kind', ['dangling', 'loop'])
+def test_validate_out_symlink_to_nowhere_is_refused_first(tmp_path, kind):
+    link = tmp_path / 'out'
+    if kind == 'dangling':
+        link.symlink_to(tmp_path / 'missing')
+    else:
+        link.symlink_to(link)  # a loop: out -> out
+    res = _run('validate', '--quick', '--out', str(link))
+    assert res.returncode == 2 and 'Traceback' not in res.stderr, res.stderr[-2000:]
+    assert len(res.stderr.strip().splitlines()) == 1 and 'symbolic link' in res.stderr
+    assert res.stdout == ''  # refused before the run (it prints the sweep table)
+    assert not (tmp_path / 'missing').exists()
