@@ -50,37 +50,12 @@ INPROC_TIMEOUT_S = 10
 SUBPROC_TIMEOUT_S = 30
 MAX_ERROR_LINE = 600
 
-# case id -> reason: cases that fail because of a module this tier's owner does not own
-_C_OUT = ('owner: engineer C (cli/validate.py): --out that is a dangling symlink or a symlink '
-          'loop is not checked before the run; mkdir raises FileExistsError after the whole '
-          'validation (traceback, exit 1)')
-XFAIL: dict[str, str] = {
-    'validate-out-dangling': _C_OUT,
-    'validate-out-loop': _C_OUT,
-    'analyze-modes-11': ('owner: engineer C (cli/analyze.py): --modes with a 5000-digit value '
-                         'echoes all of it (a 5079-character error line): bound the echo'),
-    'analyze-modes-huge': ('owner: engineer C (cli/analyze.py): --modes with a 5000-digit '
-                           'value echoes all of it: bound the echo'),
-    'validate-n-intervals-huge': ('owner: engineer C (cli/validate.py): --n-intervals with a '
-                                  '5000-digit value echoes all of it: bound the echo'),
-    'validate-dt-5e-324': ('owner: engineer C (cli/validate.py): --dt 5e-324 (subnormal) is '
-                           'accepted; OverflowError (int(inf)) traceback: a lower bound'),
-    'reader-garbage-cdr': ('owner: engineer A (msgs_adapter/mcap/reader.py): '
-                           'RecordedMessage.decode() on a message whose CDR does not decode '
-                           "raises rclpy's RMWError, not McapFileError naming topic and time"),
-    'sub-replay-garbage-cdr': ('owner: engineer A (cli/replay.py): a recorded message with '
-                               'CDR that cannot be published (empty/short payload) ends replay '
-                               'with RCLError "Failed to publish" (traceback, exit 1); skip '
-                               'and count it like a corrupt chunk'),
-    'sub-record-progress-huge': ('owner: engineer A (cli/record.py): --progress 1e308 is '
-                                 'accepted, then OverflowError (int(inf)) traceback, exit 1'),
-    'sub-record-topic-non-utf8': ('owner: engineer A (cli/record.py): a --topics name that is '
-                                  'not UTF-8 reaches rclpy: TypeError traceback, exit 1'),
-    'sub-replay-start-offset-huge': ('owner: engineer A (cli/replay.py): --start-offset 1e308 '
-                                     'is accepted, then OverflowError traceback, exit 1'),
-    'validate-dt-1e-300': ('owner: engineer C (cli/validate.py): --dt 1e-300 is accepted; '
-                           'OverflowError (int too big) traceback: a lower bound'),
-}
+# case id -> reason: cases that fail because of a module this tier's owner does not own.
+# Empty: the twelve found so far (validate --out symlinks and --dt 1e-300/5e-324, unbounded
+# echoes in analyze/validate/view, view --trail 1e308 / --namespace, decode of bad CDR,
+# replay of unpublishable CDR, record --progress 1e308 / non-UTF-8 --topics, replay
+# --start-offset 1e308) were fixed by their owners (f01adde, 3464828, 2d8a09e).
+XFAIL: dict[str, str] = {}
 
 
 # --- the cases ------------------------------------------------------------------------------
