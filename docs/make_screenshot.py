@@ -45,7 +45,7 @@ def simulate(viewer, *, rate_hz: float, exaggeration: float, trail_s: float,
     from bridge_sim.physics.msm import critical_mode
     from bridge_sim.physics.params import BridgeParams
     from bridge_sim.sim.frame import Event
-    from bridge_sim.sim.runtime import BridgeRuntime, RuntimeConfig
+    from bridge_sim.sim.runtime import BridgeRuntime, RuntimeConfig, run_profile
     from msgs_adapter.rerun import RerunSink
 
     p = BridgeParams.case_study()
@@ -60,22 +60,17 @@ def simulate(viewer, *, rate_hz: float, exaggeration: float, trail_s: float,
                      fd_branch=branch)
     steps = max(1, round(p.Omega / (rate_hz * dt)))
     t_end = PROFILE[-1][0]
-    regime = None
     n = 0
     cost = 0.0
     sink.event(Event(T0_NS, 'info', f'case-study bridge, {msm.mode.label} mode: '
                      f'Uc = {msm.Uc:.1f} m/s, U* = {msm.U_star:.1f} m/s'))
-    while rt.sim_time_s < t_end:
-        U = wind_at(rt.sim_time_s)
-        rt.set_wind(U)
-        rt.advance_steps(steps)
-        f = rt.frame(T0_NS + int(round(rt.sim_time_s * 1e9)))
-        if f.regime != regime:
-            sink.event(Event(f.stamp_ns, f.regime.level if f.regime.level == 'warn' else 'info',
-                             f'regime: {f.regime} (U = {U:.1f} m/s)'))
-            regime = f.regime
+    for item in run_profile(rt, wind_at, steps_per_frame=steps, epoch_ns=T0_NS,
+                            until_s=t_end):
+        if isinstance(item, Event):
+            sink.event(item)
+            continue
         c0 = time.perf_counter()
-        sink.frame(f)
+        sink.frame(item)
         cost += time.perf_counter() - c0
         n += 1
     sink.close()

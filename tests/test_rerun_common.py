@@ -20,7 +20,7 @@ import pytest
 from bridge_sim.physics.msm import critical_mode
 from bridge_sim.physics.params import BridgeParams
 from bridge_sim.sim.frame import Diag, Event, Frame
-from bridge_sim.sim.runtime import BridgeRuntime, RuntimeConfig
+from bridge_sim.sim.runtime import BridgeRuntime, RuntimeConfig, run_profile
 
 RERUN = Path(sys.prefix) / 'bin' / 'rerun'
 T0 = 1_767_225_600_000_000_000  # 2026-01-01T00:00:00Z, an epoch anchor like the node's
@@ -48,18 +48,13 @@ def simulate(params, msm, n_frames: int, *, steps_per_frame: int = 2, U0=33.0, U
     rt = BridgeRuntime(params, RuntimeConfig(n_intervals=128, time_step=0.01 / params.Omega,
                                              initial_amplitude=a0_m, initial_wind_speed=U0))
     assert rt.msm.mode.label == msm.mode.label
-    items, regime = [], None
-    for k in range(n_frames):
-        U = U0 + (U1 - U0) * k / max(n_frames - 1, 1)
-        rt.set_wind(U)
-        rt.advance_steps(steps_per_frame)
-        f = rt.frame(T0 + int(round(rt.sim_time_s * 1e9)))
-        if f.regime != regime:
-            items.append(Event(f.stamp_ns, f.regime.level if f.regime.level == 'warn' else 'info',
-                               f'regime {regime} -> {f.regime} at wind {U:.2f} m/s'))
-            regime = f.regime
-        items.append(f)
-    return items
+    span_s = n_frames * steps_per_frame * rt.time_step
+
+    def wind(t):
+        return U0 + (U1 - U0) * min(1.0, t / span_s)
+
+    return list(run_profile(rt, wind, steps_per_frame=steps_per_frame, epoch_ns=T0,
+                            frames=n_frames))
 
 
 def frames_of(items):

@@ -25,7 +25,7 @@ from bridge_sim.physics.msm import (
 )
 from bridge_sim.physics.params import BridgeParams
 from bridge_sim.sim.config import RuntimeConfig
-from bridge_sim.sim.frame import Frame, Regime
+from bridge_sim.sim.frame import Event, Frame, Regime
 
 BEYOND = Regime.BEYOND  # kept for callers of the old name
 
@@ -364,3 +364,27 @@ class BridgeRuntime:
             'n_intervals': self.config.n_intervals,
             'time_step [s]': self.config.time_step,
         }
+
+
+def run_profile(rt: BridgeRuntime, wind, *, steps_per_frame: int, epoch_ns: int,
+                until_s: float | None = None, frames: int | None = None):
+    """Frames and regime-change Events as the node builds them, without ROS or a clock.
+
+    wind : callable, bridge time [s] since the start -> wind speed [m/s], applied before
+    each frame's steps; one Frame per ``steps_per_frame`` steps, stamped ``epoch_ns`` +
+    simulated time, until ``until_s`` of bridge time or ``frames`` frames. An Event
+    precedes the first frame of each new regime (level 'warn' where the regime's is).
+    For tests, documentation and offline views that want the node's output shape.
+    """
+    regime = None
+    k = 0
+    while (frames is None or k < frames) and (until_s is None or rt.sim_time_s < until_s):
+        U = rt.set_wind(wind(rt.sim_time_s))
+        rt.advance_steps(steps_per_frame)
+        f = rt.frame(epoch_ns + int(round(rt.sim_time_s * 1e9)))
+        if f.regime != regime:
+            level = 'warn' if f.regime.level == 'warn' else 'info'
+            yield Event(f.stamp_ns, level, f'regime {regime} -> {f.regime} at wind {U:.2f} m/s')
+            regime = f.regime
+        yield f
+        k += 1
