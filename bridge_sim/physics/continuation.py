@@ -188,6 +188,8 @@ class OrbitContinuation:
             if err <= CHORD_TOL:
                 break
             if it > 2 and err > 0.7 * prev:
+                if err <= FLOOR_TOL:
+                    break  # the round-off floor (fine grids): the exact step polishes it
                 raise NewtonFailure(f'chord iterations stalled (scaled update {err:.2g})')
             prev = err
         else:
@@ -337,8 +339,8 @@ def locate(oc, a: OrbitPoint, b: OrbitPoint, ds: float, kind: str, mu_ref=0j, it
     for _ in range(iters):
         s = s1 - f1 * (s1 - s0) / (f1 - f0)
         Xp = a.X + s * a.tangent
-        try:
-            X, A, Phi, it = oc.correct(Xp, c, c @ Xp)
+        try:  # chord from the last Jacobian built (a neighbour's), then one exact step
+            X, A, Phi, it = oc.correct(Xp, c, c @ Xp, oc._last[1])
         except NewtonFailure:
             return best
         p = oc.make_point(X, A, Phi, it, c)
