@@ -245,6 +245,8 @@ def test_cli_partial_branch_is_written(tmp_path):
     (['--u-min', '0.8', '--u-max', '0.9'], 'outside'),
     (['--json', '/nonexistent/dir/b.json'], 'does not exist'),
     (['--n-intervals', '3'], '--n-intervals'),
+    (['--json', '/tmp'], 'is a directory'),
+    (['--mode', 'x' * 5000], "'xxxxxxxxxx"),
 ])
 def test_cli_bad_input(args, words):
     res = _cli('--n-intervals', '16', *args) if args[0] != '--n-intervals' else _cli(*args)
@@ -252,6 +254,7 @@ def test_cli_bad_input(args, words):
     last = res.stderr.strip().splitlines()[-1]  # argparse prints its usage above
     assert words in last and last.startswith('bridge-sim continue: error:')
     assert 'Traceback' not in res.stderr
+    assert len(res.stderr) < 2000  # bad input is echoed bounded
 
 
 def test_load_branch_errors(tmp_path):

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import re
 import sys
 import time
@@ -47,12 +48,18 @@ class ContinueError(BridgeSimError, ValueError):
     """Bad options for the continuation."""
 
 
+def _echo(text, limit=40):
+    """A user's text for an error message, bounded (hostile input must not flood)."""
+    text = str(text)
+    return repr(text if len(text) <= limit else text[:limit] + '...')
+
+
 def _int_in(lo, hi, name):
     def conv(text):
         try:
             n = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f'expected an integer, got {text!r}') from None
+            raise argparse.ArgumentTypeError(f'expected an integer, got {_echo(text)}') from None
         if not lo <= n <= hi:
             raise argparse.ArgumentTypeError(f'{name} must be in {lo} ... {hi}, got {n}')
         return n
@@ -64,11 +71,11 @@ def _float_in(lo, hi, name, open_lo=True):
         try:
             x = float(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f'expected a number, got {text!r}') from None
+            raise argparse.ArgumentTypeError(f'expected a number, got {_echo(text)}') from None
         ok = math.isfinite(x) and (x > lo if open_lo else x >= lo) and x <= hi
         if not ok:
             raise argparse.ArgumentTypeError(f'{name} must be in {"(" if open_lo else "["}'
-                                             f'{lo:g}, {hi:g}], got {text}')
+                                             f'{lo:g}, {hi:g}], got {_echo(text)}')
         return x
     return conv
 
@@ -113,7 +120,7 @@ def parse_mode(params, text):
 
     m = re.fullmatch(r'\s*(a|s|antisymmetric|symmetric)[\s_-]*([1-9][0-9]?)\s*', text.lower())
     if not m:
-        raise ContinueError(f"--mode {text!r}: expected A1, S1, A2, ... or 'symmetric 1'")
+        raise ContinueError(f"--mode {_echo(text)}: expected A1, S1, A2, ... or 'symmetric 1'")
     kind = 'antisymmetric' if m.group(1).startswith('a') else 'symmetric'
     return get_mode(params.rho2, params.Lambda2, kind, int(m.group(2)))
 
@@ -147,8 +154,16 @@ def _plan(args):
                             f'{args.ds:g}, {args.ds_max:g}')
     for name in ('json', 'csv', 'png'):
         path = getattr(args, name)
-        if path is not None and not Path(path).resolve().parent.is_dir():
-            raise ContinueError(f'--{name} {path}: directory {Path(path).parent} does not exist')
+        if path is None:
+            continue
+        target = Path(path)
+        if not target.resolve().parent.is_dir():
+            raise ContinueError(f'--{name} {_echo(path, 200)}: directory '
+                                f'{_echo(target.parent, 200)} does not exist')
+        if target.is_dir():
+            raise ContinueError(f'--{name} {_echo(path, 200)} is a directory; give a file name')
+        if not os.access(target.resolve().parent, os.W_OK):
+            raise ContinueError(f'--{name} {_echo(path, 200)}: directory is not writable')
     return params, msm, u_min, u_max, next_uc
 
 
@@ -302,12 +317,16 @@ def main(args) -> int:
     br.meta.update({'dt_target': dt_target, 'msm_u_star': msm.u_star, 'msm_uc': msm.uc,
                     'next_mode_uc': next_uc if math.isfinite(next_uc) else None,
                     'bridge': args.config or 'case study'})
-    if args.json:
-        write_json(br, params, args.json)
-    if args.csv:
-        write_csv(br, params, args.csv)
-    if args.png and br.points:
-        plot(br, params, msm, args.png, next_uc)
+    try:
+        if args.json:
+            write_json(br, params, args.json)
+        if args.csv:
+            write_csv(br, params, args.csv)
+        if args.png and br.points:
+            plot(br, params, msm, args.png, next_uc)
+    except OSError as exc:
+        raise ContinueError(f'could not write an output file: {exc.strerror or exc} '
+                            f'({_echo(exc.filename, 200)})') from None
     print(_table(br, params, msm, next_uc))
     if br.status != 'complete':
         print(f'bridge-sim continue: {br.message}', file=sys.stderr)
