@@ -337,3 +337,22 @@ def test_json_is_strict_for_a_supercritical_bridge(tmp_path):
 
     doc = json.loads(j.read_text(), parse_constant=no_constant)
     assert doc['meta']['msm_u_star'] is None and doc['fold'] is None
+
+
+def test_neimark_sacker_on_the_symmetric_branch():
+    # the first symmetric mode's cycles (N = 32): a saddle throughout (the A1 pair is
+    # outside the unit circle), and on the upper branch the second symmetric mode's
+    # complex pair leaves the circle: a Neimark-Sacker point, located where |mu| = 1
+    # (secant to 1e-9 on |mu| - 1, so within 1e-6 of the circle)
+    from bridge_sim.physics.modes import get_mode
+    from bridge_sim.physics.msm import ModalMSM
+
+    mode = get_mode(P.rho2, P.Lambda2, 'symmetric', 1)
+    msm = ModalMSM(P, mode)
+    br = continue_orbits(OrbitContinuation(P, N, mode, msm), 0.0, 1.1)
+    assert all(not p.stable for p in br.points)
+    kinds = [s.kind for s in br.special]
+    assert kinds[:2] == ['hopf', 'fold'] and 'neimark-sacker' in kinds
+    ns = next(s for s in br.special if s.kind == 'neimark-sacker')
+    assert abs(abs(ns.multiplier) - 1) <= 1e-6 and abs(ns.multiplier.imag) > 0.1
+    assert br.fold.u < ns.u < msm.uc
