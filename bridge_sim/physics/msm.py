@@ -316,26 +316,46 @@ class AmplitudeIntegrator:
 
     def advance(self, u: float, duration: float) -> float:
         """Advance by ``duration`` (dimensionless time) at wind u; returns the new a."""
-        f = self.msm.rate
+        # the wind is constant over the call: the polynomial's coefficients once (numpy, so
+        # an absurd u gives inf, never OverflowError), then plain float arithmetic, which
+        # runs ~20x faster than numpy scalars and overflows to inf the same way
+        m = self.msm
+        u = aerodynamic_wind(u)
+        if u == 0:
+            c1, c3, c5 = m.d0, 0.0, 0.0
+        else:
+            with np.errstate(over='ignore', invalid='ignore', divide='ignore'):
+                c1 = float(np.float64(m.d0) + np.float64(u) * m.d1)
+                c3 = float(np.float64(m.d3) / (4 * np.float64(u)))
+                c5 = float(np.float64(m.d5) / (16 * np.float64(u) ** 3))
+
+        def f(a):
+            a2 = a * a
+            return a * (c1 + a2 * (c3 + a2 * c5))
+
+        def slope_of(a):
+            a2 = a * a
+            return c1 + a2 * (3 * c3 + a2 * 5 * c5)
+
         remaining = float(duration)
         a = self.a
         while remaining > 1e-15:
-            slope = abs(float(self.msm.rate_slope(a, u)))
+            slope = abs(slope_of(a))
             h_rk4 = 0.5 / slope if slope > 0 else math.inf  # well inside RK4's region
             if h_rk4 >= self.H_MIN:
                 h = min(self.h_max, remaining, h_rk4)
-                k1 = f(a, u)
-                k2 = f(a + 0.5 * h * k1, u)
-                k3 = f(a + 0.5 * h * k2, u)
-                k4 = f(a + h * k3, u)
+                k1 = f(a)
+                k2 = f(a + 0.5 * h * k1)
+                k3 = f(a + 0.5 * h * k2)
+                k4 = f(a + h * k3)
                 a = a + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
             else:
                 # extremely stiff (wind near zero, strong quintic damping): linearly
                 # implicit Euler, stable at any step, until the slope is moderate again
                 h = min(self.h_max, remaining)
-                J = float(self.msm.rate_slope(a, u))
-                a = a + h * float(f(a, u)) / (1.0 - h * min(J, 0.0))
-            a = max(float(a), 0.0)
+                J = slope_of(a)
+                a = a + h * f(a) / (1.0 - h * min(J, 0.0))
+            a = max(a, 0.0) if a == a else math.inf  # NaN (inf - inf) -> runaway
             remaining -= h
         self.a = a
         self.t += duration

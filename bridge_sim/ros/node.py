@@ -149,7 +149,8 @@ class BridgeNode(Node):
         self._diag_due = Throttle(DIAGNOSTICS_PERIOD_S)
         self.recorder = RecorderSink(g('record_path')) if g('record_path') else None
         self.out = PublisherSink(self, frame_id=self.frame_id, publish_clock=self.publish_clock,
-                                 params=params, recorder=self.recorder)
+                                 params=params, recorder=self.recorder,
+                                 frame_rate_hz=self.rate)
         self.out.marker_exaggeration = g('marker_exaggeration')
         self.out.on_recording_error = self._on_recording_error
         self.recording_error: str | None = None

@@ -8,6 +8,7 @@ every topic, the stampless Float64 ones included, on the simulation timeline.
 """
 from __future__ import annotations
 
+import numpy as np
 from rclpy.serialization import deserialize_message, serialize_message
 
 from bridge_sim.errors import BridgeSimError
@@ -18,6 +19,11 @@ from msgs_adapter import ros_msgs as rm
 
 #: labels of deck/mode_amplitudes, in order
 MODE_LABELS = ('A1', 'S1', 'A2', 'S2')
+#: deck/markers is for the eye: at most this many points per line strip (every k-th node,
+#: the towers included) and at most MARKER_RATE_HZ messages a second (every k-th frame);
+#: building rclpy Point objects costs about 1 us each, the real data is on deck/points
+MARKER_POINTS = 129
+MARKER_RATE_HZ = 10.0
 
 
 class RecordingStopped(BridgeSimError):
@@ -72,7 +78,8 @@ class PublisherSink:
     """Publishes frames on the node's topics (Sink protocol) and feeds the recorder."""
 
     def __init__(self, node, *, frame_id: str, publish_clock: bool, params,
-                 recorder: RecorderSink | None = None, qos_depth: int = 10):
+                 recorder: RecorderSink | None = None, qos_depth: int = 10,
+                 frame_rate_hz: float = 50.0):
         from diagnostic_msgs.msg import DiagnosticArray
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import PointCloud2
@@ -86,6 +93,8 @@ class PublisherSink:
         self.marker_exaggeration = 1.0
         self._params = params
         self._cable = None
+        self._marker_every = max(1, round(frame_rate_hz / MARKER_RATE_HZ))
+        self._frames = 0
         self.last: dict[str, bytes] = {}  # topic -> the last bytes published
         types = {T.DISPLACEMENT: Float64MultiArray, T.POINTS: PointCloud2,
                  T.MARKERS: MarkerArray, T.MODAL_AMPLITUDE: Float64,
@@ -102,7 +111,9 @@ class PublisherSink:
         stamp = f.stamp_ns
         self.send(T.DISPLACEMENT, rm.displacement_msg(f.z_m), stamp)
         self.send(T.POINTS, rm.points_msg(f.x_m, f.z_m, stamp, self.frame_id), stamp)
-        self.send(T.MARKERS, self._markers(f), stamp)
+        if self._frames % self._marker_every == 0:
+            self.send(T.MARKERS, self._markers(f), stamp)
+        self._frames += 1
         self.send(T.MODAL_AMPLITUDE, rm.float64(f.modal_amplitude_m), stamp)
         modes = f.extra.get('mode_amplitudes_m')
         if modes is not None:
@@ -122,11 +133,17 @@ class PublisherSink:
 
     # --- messages -----------------------------------------------------------------------
     def _markers(self, f: Frame):
-        if self._cable is None or len(self._cable) != len(f.x_m):
+        n = len(f.x_m)
+        if self._cable is None or self._n_nodes != n:
+            self._n_nodes = n
+            self._pick = np.unique(np.linspace(0, n - 1, min(n, MARKER_POINTS)).round()
+                                   .astype(int))
+            x = f.x_m[self._pick]
             span, sag = float(self._params.span), float(self._params.sag)
-            self._cable = geometry.cable_rest_z(f.x_m, span, sag)
-            self._hangers = geometry.hanger_nodes(len(f.x_m))
-        return rm.markers_msg(f.x_m, f.z_m, self._cable, self._hangers, f.stamp_ns,
+            self._cable = geometry.cable_rest_z(x, span, sag)
+            self._hangers = geometry.hanger_nodes(len(x))
+        k = self._pick
+        return rm.markers_msg(f.x_m[k], f.z_m[k], self._cable, self._hangers, f.stamp_ns,
                               self.frame_id, self.marker_exaggeration)
 
     def send(self, topic: str, msg, stamp_ns: int) -> None:
