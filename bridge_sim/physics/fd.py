@@ -172,11 +172,16 @@ def _p_bands(sys: FDSystem, dt: float, c_lin: float, J=None):
     return ab
 
 
-def step_reference(sys: FDSystem, x, v, dt: float, u: float, delta_prev=None):
+def step_reference(sys: FDSystem, x, v, dt: float, u: float, delta_prev=None, load=None,
+                   damp=None):
     """One step of the scheme, plainly written with numpy/scipy.
 
     x, v : ndarray, shape (N-1,), dimensionless displacement and velocity.
     delta_prev : (previous, one before) velocity increments (zeros at a start).
+    load, damp : optional external input at the step's two ends, each (start, end) of
+    shape (N-1,): a load q on the right-hand side and an extra node-wise damping
+    coefficient c (the term c v on the left), both averaged over the ends like the rest
+    of the trapezoidal rule, c v with the extrapolated end velocity (turbulence).
     Returns (x_new, v_new, (delta, previous)).
 
     The trapezoidal rule, with the aerodynamic force averaged over the step's ends,
@@ -207,6 +212,9 @@ def step_reference(sys: FDSystem, x, v, dt: float, u: float, delta_prev=None):
         r = r - dt * (0.5 * J * dp + 0.25 * f2 * dp * dp)
     else:
         ab = _p_bands(sys, dt, c_lin, J)
+    if load is not None:
+        dp = 2.0 * d1 - d2
+        r = r + 0.5 * dt * (load[0] + load[1] - (damp[0] + damp[1]) * (v + 0.5 * dp))
     zw = solveh_banded(ab, np.column_stack([r, np.ones(sys.n)]))
     z, w = zw[:, 0], zw[:, 1]
     delta = z - w * (sigma * z.sum() / (1.0 + sigma * w.sum()))
@@ -283,10 +291,12 @@ def _penta_at(i, n, d, e, f, y):
 
 @_jit
 def _advance_kernel(x, v, dprev, dprev2, n_steps, dt, c_lin, c3, c5, kd, ke, kf, cd, cce, cf,
-                    k_r1, c_r1, work):
+                    k_r1, c_r1, work, load, damp):
     """Advance x, v in place by ``n_steps`` of the scheme of ``step_reference``.
 
     dprev, dprev2 : the last two steps' velocity increments, updated in place.
+    load, damp : shape (n_steps + 1, n), the external input at the step ends (see
+    ``step_reference``), or shape (0, n) for none (then nothing is added).
     Returns (steps_done, status). ``work`` is a (16, n) scratch array: nothing is
     allocated per step. The wind's constant matrix P0 is factored once per call.
     """
@@ -345,6 +355,11 @@ def _advance_kernel(x, v, dprev, dprev2, n_steps, dt, c_lin, c3, c5, kd, ke, kf,
             if abs(jv) > jmax:
                 jmax = abs(jv)
             r[i] = -dt * (cv + c_lin * vi + (c3 + c5 * v2) * v2 * vi + ky + rank1)
+        if load.shape[0] > 0:
+            for i in range(n):
+                dp = 2.0 * dprev[i] - dprev2[i]
+                r[i] += hd * (load[step, i] + load[step + 1, i]
+                              - (damp[step, i] + damp[step + 1, i]) * (v[i] + 0.5 * dp))
         if hd * jmax <= JACOBIAN_SPLIT:  # constant matrix, force averaged explicitly
             for i in range(n):
                 dp = 2.0 * dprev[i] - dprev2[i]
@@ -411,6 +426,7 @@ class FDSimulation:
         self._d_save = np.zeros(n)
         self._d2_save = np.zeros(n)
         self._work = np.zeros((16, n))
+        self._no_load = np.zeros((0, n))
         self.t = 0.0
         self.u = 0.0
         self.steps = 0
@@ -467,8 +483,11 @@ class FDSimulation:
         self.u = u + 0.0
 
     # --- time stepping ---------------------------------------------------------------------
-    def advance(self, n_steps: int) -> int:
+    def advance(self, n_steps: int, load=None, damp=None) -> int:
         """Advance ``n_steps`` fixed steps at the current wind.
+
+        load, damp : optional external input (turbulence), each shape (n_steps + 1, N-1):
+        the load and extra damping coefficient at the step ends (see ``step_reference``).
 
         Raises IntegrationError (and restores the state before the call) if the state
         becomes non-finite or runs away; the simulation then refuses to advance until
@@ -479,13 +498,15 @@ class FDSimulation:
         n_steps = int(n_steps)
         if n_steps <= 0:
             return 0
+        if load is not None:
+            load, damp = self._check_input(load, damp, n_steps)
         self._x_save[:] = self.x
         self._v_save[:] = self.v
         self._d_save[:] = self._dprev
         self._d2_save[:] = self._dprev2
         c_lin, c3, c5 = aero_coefficients(self.sys, self.u)
         if self.backend == 'numpy':
-            done, status = self._advance_numpy(n_steps)
+            done, status = self._advance_numpy(n_steps, load, damp)
         else:
             kern = _advance_kernel if self.backend == 'numba' else getattr(
                 _advance_kernel, 'py_func', _advance_kernel)
@@ -493,7 +514,9 @@ class FDSimulation:
             done, status = kern(self.x, self.v, self._dprev, self._dprev2, n_steps, self.dt,
                                 c_lin, c3, c5,
                                 K[0], K[1], K[2], C[0], C[1], C[2], self.sys.k_rank1,
-                                self.sys.c_rank1, self._work)
+                                self.sys.c_rank1, self._work,
+                                self._no_load if load is None else load,
+                                self._no_load if load is None else damp)
         if status != OK:
             t_fail = self.t + done * self.dt
             self.x[:] = self._x_save
@@ -512,11 +535,23 @@ class FDSimulation:
         self.steps += n_steps
         return n_steps
 
-    def _advance_numpy(self, n_steps):
+    def _check_input(self, load, damp, n_steps):
+        # (non-finite input is caught like any non-finite state: status DIVERGED)
+        shape = (n_steps + 1, self.sys.n)
+        load = np.ascontiguousarray(load, dtype=float)
+        damp = np.zeros(shape) if damp is None else np.ascontiguousarray(damp, dtype=float)
+        for name, a in (('load', load), ('damp', damp)):
+            if a.shape != shape:
+                raise ValueError(f'{name} must have shape {shape} (step ends x interior '
+                                 f'nodes), got {a.shape}')
+        return load, damp
+
+    def _advance_numpy(self, n_steps, load=None, damp=None):
         x, v = self.x.copy(), self.v.copy()
         d = (self._dprev.copy(), self._dprev2.copy())
         for k in range(n_steps):
-            x, v, d = step_reference(self.sys, x, v, self.dt, self.u, d)
+            ext = {} if load is None else {'load': load[k:k + 2], 'damp': damp[k:k + 2]}
+            x, v, d = step_reference(self.sys, x, v, self.dt, self.u, d, **ext)
             amax = np.max(np.abs(x))
             if not np.isfinite(amax):
                 return k, DIVERGED
