@@ -1,0 +1,150 @@
+"""Modal identification: Welch peaks and half-power damping on a known oscillator, on the
+buffeted FD model's sensors, and 'bridge-sim spectrum' on a real MCAP recording."""
+import math
+
+import numpy as np
+import pytest
+from scipy.signal import lfilter
+
+from bridge_sim.cli.main import main as cli_main
+from bridge_sim.physics.fd import FDSimulation
+from bridge_sim.physics.modes import get_mode
+from bridge_sim.physics.msm import ModalMSM
+from bridge_sim.physics.params import BridgeParams
+from bridge_sim.physics.spectra import SpectrumError, identify_peaks, welch_psd
+from bridge_sim.sim.monitoring import Monitor, MonitoringConfig
+
+P = BridgeParams.case_study()
+F_A1 = ModalMSM(P, get_mode(P.rho2, P.Lambda2, 'antisymmetric', 1)).frequency_hz
+F_S1 = ModalMSM(P, get_mode(P.rho2, P.Lambda2, 'symmetric', 1)).frequency_hz
+
+
+def _sdof(f0, zeta, fs, T, seed=0):
+    """White noise through an exact (impulse-invariant) discretisation of an SDOF."""
+    w0 = 2 * np.pi * f0
+    wd = w0 * math.sqrt(1 - zeta**2)
+    r = math.exp(-zeta * w0 / fs)
+    a = [1.0, -2 * r * math.cos(wd / fs), r * r]
+    x = np.random.default_rng(seed).standard_normal(int(T * fs))
+    return lfilter([0.0, r * math.sin(wd / fs)], a, x)
+
+
+def test_half_power_on_a_known_oscillator():
+    """f0 = 0.35 Hz, zeta = 2 %, 4 h at 10 Hz, segments 400 s (half-power band 0.014 Hz
+    = 5.6 bins): frequency within 1 % (1.4 bins of 0.0025 Hz: the noisy flat top of the
+    averaged PSD moves the parabola's vertex by up to about a bin), damping within 15 %
+    (the Hann window widens the peak by ~1.5 bins of 5.6, and 71 averaged segments leave
+    ~5 % scatter)."""
+    x = _sdof(0.35, 0.02, 10.0, 4 * 3600)
+    f, S = welch_psd(x, 10.0, 400.0)
+    (pk,) = identify_peaks(f, S, 0.1, 2.0, count=1)
+    assert pk.frequency == pytest.approx(0.35, rel=1e-2)
+    assert pk.damping == pytest.approx(0.02, rel=0.15)
+    assert pk.resolved
+
+
+def test_fast_imu_decoding_matches_rclpy():
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import Imu
+
+    from bridge_sim.cli.spectrum import imu_stamp_z
+    from bridge_sim.ros.sensors import imu_msg
+
+    for frame in ('', 'a', 'sensor_mid', 'sensor_three_quarter', 'x' * 13):
+        msg = imu_msg(1_700_000_000_123_456_789, frame, -0.123456789, 1e-6)
+        cdr = serialize_message(msg)
+        back = deserialize_message(cdr, Imu)
+        t, z = imu_stamp_z(cdr)
+        assert z == back.linear_acceleration.z == -0.123456789
+        assert t == back.header.stamp.sec + back.header.stamp.nanosec * 1e-9
+    assert imu_stamp_z(b'\x00\x00\x00\x00' + bytes(300)) is None  # big-endian: not ours
+
+
+def test_spectrum_errors_are_clear():
+    with pytest.raises(SpectrumError, match='at least 16'):
+        welch_psd(np.zeros(5), 10.0)
+    with pytest.raises(SpectrumError, match='longer than the record'):
+        welch_psd(np.zeros(100), 10.0, segment_s=20.0)
+
+
+def _buffeted_run(T=1500.0, U=20.0, N=32, dt_s=0.04, rate=25.0, seed=1, stations=()):
+    s = FDSimulation(P, N, dt_s * P.Omega)
+    s.set_wind(P.u_from_U(U))
+    m = Monitor(P, N, dt_s, MonitoringConfig(turbulence_intensity=0.1, sensor_rate=rate,
+                                             turbulence_seed=seed, psd_window=T,
+                                             sensor_stations=stations,
+                                             sensor_names=('quarter', 'mid')[:len(stations)]))
+    m.advance(s, int(200 / dt_s))  # spin-up (several decay times of A1)
+    out = m.advance(s, int(T / dt_s))
+    return m, out.samples
+
+
+def test_sensor_peaks_sit_on_the_model_frequencies():
+    """Buffeting at U = 20 m/s (I_u = 0.1, N = 32, 25 Hz sensors, 1500 s after 200 s of
+    spin-up, Welch segments 250 s): the quarter-span sensor's A1 peak and the mid-span
+    sensor's S1 peak within 2 % of the model's frequencies (the issue's figure; the FD
+    grid's own error at N = 32 is 0.24 % and 0.5 %)."""
+    m, batch = _buffeted_run()
+    names = list(batch.names)
+    for name, f_model in (('quarter', F_A1), ('mid', F_S1)):
+        f, S = welch_psd(batch.accel[:, names.index(name)], 25.0, 250.0)
+        peaks = identify_peaks(f, S, 0.2, 1.0, count=3)
+        best = min(peaks, key=lambda p: abs(p.frequency - f_model))
+        assert best.frequency == pytest.approx(f_model, rel=0.02), (name, peaks)
+    # the mid-span sensor sits on A1's node: its A1 peak is far below the quarter's
+    f, S = m.psd('mid', 250.0)
+    _, Sq = m.psd('quarter', 250.0)
+    i = np.argmin(np.abs(f - F_A1))
+    assert S[i] < 0.05 * Sq[i]
+
+
+def _write_bag(path, batch, wind):
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64
+
+    from bridge_sim.ros.sensors import IMU_TYPE, imu_msg, imu_topic
+    from msgs_adapter.mcap import BagWriter
+
+    with BagWriter(path, log_time='sim') as bag:
+        for i, t in enumerate(batch.times_s):
+            ns = int(round(t * 1e9))
+            if i % 25 == 0:
+                bag.write('/wind/speed', 'std_msgs/msg/Float64',
+                          serialize_message(Float64(data=wind)), ns, ns)
+            for k, name in enumerate(batch.names):
+                msg = imu_msg(ns, f'sensor_{name}', batch.accel[i, k], batch.variance)
+                bag.write('/' + imu_topic(name), IMU_TYPE, serialize_message(msg), ns, ns)
+
+
+def test_spectrum_command_on_a_recording(tmp_path, capsys):
+    """A real MCAP bag of the sensors (written by BagWriter, read back by the mcap
+    reader) through 'bridge-sim spectrum': A1 and S1 rows with their identified peaks
+    within 2 % of the model; a file without sensors and a bad option exit 2."""
+    _, batch = _buffeted_run(T=1200.0, seed=2, rate=12.5, stations=(195 / 4, 195 / 2))
+    bag = tmp_path / 'mon'
+    _write_bag(bag, batch, 20.0)
+    assert cli_main(['spectrum', str(bag), '--segment', '200']) == 0
+    out = capsys.readouterr().out
+    assert 'mean wind 20.00 m/s' in out
+    for name in ('quarter', 'mid'):
+        assert f'sensor {name}: 1200 s at 12.5 Hz' in out
+    rows = {}
+    for line in out.splitlines():
+        parts = line.split()
+        if parts and parts[0] in ('A1', 'S1') and len(parts) > 2 and parts[2] != '-':
+            rows.setdefault(parts[0], []).append((float(parts[1]), float(parts[2])))
+    a1 = rows['A1'][-1]  # quarter-span sensor (printed in name order: mid, quarter)
+    s1 = rows['S1'][0]  # mid-span
+    assert a1[1] == pytest.approx(a1[0], rel=0.02) and a1[0] == pytest.approx(F_A1, rel=1e-3)
+    assert s1[1] == pytest.approx(s1[0], rel=0.02) and s1[0] == pytest.approx(F_S1, rel=1e-3)
+
+    empty = tmp_path / 'nosensors'
+    from msgs_adapter.mcap import BagWriter
+
+    with BagWriter(empty):
+        pass
+    assert cli_main(['spectrum', str(empty)]) == 2
+    assert 'no sensor_msgs/msg/Imu sensor topics' in capsys.readouterr().err
+    assert cli_main(['spectrum', str(bag), '--segment', '5000']) == 2
+    assert 'longer than the record' in capsys.readouterr().err
+    assert cli_main(['spectrum', str(tmp_path / 'missing')]) == 2
