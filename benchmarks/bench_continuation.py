@@ -1,6 +1,6 @@
 """Benchmark of ``bridge-sim continue`` (physics/continuation.py), single-threaded.
 
-    ./run.sh python benchmarks/bench_continuation.py           full run (several minutes)
+    ./run.sh python benchmarks/bench_continuation.py           full run (~12 min; N = 512: 8)
     ./run.sh python benchmarks/bench_continuation.py --quick   no N = 512, fewer winds
 
 Prints, for the paper's case study (antisymmetric mode 1):
