@@ -13,6 +13,7 @@ sensor-data publishers are heard). Services ~/reset (std_srvs/Trigger), ~/pause
 """
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import math
 import sys
@@ -25,7 +26,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from bridge_sim.errors import BridgeSimError
 from bridge_sim.physics.fd import IntegrationError
 from bridge_sim.physics.params import load_params
-from bridge_sim.ros.sinks import PublisherSink, RecorderSink, decode_wind
+from bridge_sim.ros.sinks import GuardedRecorder, PublisherSink, RecorderSink, decode_wind
 from bridge_sim.sim import topics as T
 from bridge_sim.sim.config import PARAMETERS, RuntimeConfig
 from bridge_sim.sim.frame import Diag, Event, Regime
@@ -37,6 +38,11 @@ from msgs_adapter import ros_msgs as rm
 DIAGNOSTICS_PERIOD_S = 1.0
 #: how long a throttled warning stays quiet [s]
 WARN_THROTTLE_S = 5.0
+#: parameters of the turbulence, the virtual sensors and the alarms (changeable live)
+MONITORING_PARAMETERS = ('turbulence_intensity', 'turbulence_length_scale', 'turbulence_seed',
+                         'turbulence_spectrum', 'sensors', 'sensor_stations', 'sensor_rate',
+                         'sensor_noise_density', 'sensor_bias', 'sensor_seed',
+                         'alarm_accel_warn', 'alarm_accel_error')
 #: parameters rclpy itself declares on every node
 _ROS_PARAMETERS = ('use_sim_time', 'start_type_description_service')
 
@@ -51,6 +57,12 @@ def _descriptor(name, default, desc, rng, read_only):
     elif rng is not None:
         d.integer_range = [IntegerRange(from_value=rng[0], to_value=rng[1], step=1)]
     return d
+
+
+def _station_name(fraction: float) -> str:
+    """Sensor name (and topic segment) of a station at ``fraction`` of the span."""
+    named = {0.25: 'quarter', 0.5: 'mid', 0.75: 'three_quarter'}
+    return named.get(round(fraction, 6), f'at_{fraction * 100:.4g}_pct'.replace('.', '_'))
 
 
 def _or_none(x: float):
@@ -136,7 +148,9 @@ class BridgeNode(Node):
             allow_coarse_time_step=g('allow_coarse_time_step'),
             tick_s=g('real_time_factor') / g('publish_rate'),
         )
-        self.rt = BridgeRuntime(params, cfg)
+        sensors = g('sensors')
+        cfg = dataclasses.replace(cfg, sample_s=1.0 / g('sensor_rate') if sensors else 0.0)
+        self.rt = BridgeRuntime(params, cfg, monitoring=self._monitoring_config(params))
         cfg = self.rt.config  # with the time step actually used
         if self.rt.time_step_note:
             coarse = 'coarse' in self.rt.time_step_note or 'too large' in self.rt.time_step_note
@@ -154,6 +168,8 @@ class BridgeNode(Node):
         self.out.marker_exaggeration = g('marker_exaggeration')
         self.out.on_recording_error = self._on_recording_error
         self.recording_error: str | None = None
+        self.imu = None
+        self._make_imu_sink()
         # best effort hears reliable and best-effort (sensor-data) publishers alike
         wind_qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.create_subscription(Float64, T.WIND, self._on_wind, wind_qos, raw=True)
@@ -178,6 +194,57 @@ class BridgeNode(Node):
             f'real_time_factor = {self.pacer.real_time_factor:g}, ticking at {self.rate:g} Hz; '
             f'deck topics carry each new state once (about {new_rate:g} Hz at this factor)')
         self._publish_diagnostics()
+
+    def _monitoring_config(self, params, changes: dict | None = None):
+        """MonitoringConfig from the parameters (with ``changes`` applied), or None when
+        there is neither turbulence nor sensors; a bad value is a BridgeSimError."""
+        from bridge_sim.sim.alarms import AlarmParams
+        from bridge_sim.sim.monitoring import MonitoringConfig
+
+        v = {n: self.get_parameter(n).value for n in (
+            'turbulence_intensity', 'turbulence_length_scale', 'turbulence_seed',
+            'turbulence_spectrum', 'sensors', 'sensor_stations', 'sensor_rate',
+            'sensor_noise_density', 'sensor_bias', 'sensor_seed', 'alarm_accel_warn',
+            'alarm_accel_error')}
+        v.update(changes or {})
+        if v['turbulence_intensity'] == 0 and not v['sensors']:
+            return None
+        stations = [float(f) for f in v['sensor_stations']]
+        bad = [f for f in stations if not 0.0 < f < 1.0]
+        if bad or not stations:
+            raise BridgeSimError(
+                f'sensor_stations {stations[:8]} must be fractions of the span strictly '
+                'between 0 and 1 (0.5 = mid-span), at least one')
+        if v['turbulence_spectrum'] not in ('kaimal', 'von_karman'):
+            raise BridgeSimError(f"turbulence_spectrum {str(v['turbulence_spectrum'])[:40]!r} "
+                                 "must be 'kaimal' or 'von_karman'")
+        try:
+            return MonitoringConfig(
+                turbulence_intensity=float(v['turbulence_intensity']),
+                turbulence_length_scale=float(v['turbulence_length_scale']),
+                turbulence_seed=int(v['turbulence_seed']),
+                turbulence_spectrum=v['turbulence_spectrum'],
+                sensor_stations=tuple(f * params.span for f in stations),
+                sensor_names=tuple(_station_name(f) for f in stations),
+                sensor_rate=float(v['sensor_rate']) if v['sensors'] else 0.0,
+                sensor_noise_density=float(v['sensor_noise_density']),
+                sensor_bias=float(v['sensor_bias']), sensor_seed=int(v['sensor_seed']),
+                alarm=AlarmParams(accel_warn=float(v['alarm_accel_warn']),
+                                  accel_error=float(v['alarm_accel_error'])))
+        except ValueError as exc:  # the monitoring modules' errors are ValueErrors
+            raise BridgeSimError(str(exc)) from None
+
+    def _make_imu_sink(self):
+        from bridge_sim.ros.sensors import ImuSink
+
+        mon = self.rt.monitor
+        if self.imu is not None:
+            self.imu.destroy(self)
+            self.imu = None
+        if mon is not None and mon.names:
+            per_tick = mon.rate * self.pacer.real_time_factor / self.rate
+            self.imu = ImuSink(self, mon.names, qos_depth=max(10, int(2 * per_tick) + 10),
+                               recorder=GuardedRecorder(self.recorder, self._on_recording_error))
 
     @staticmethod
     def _steady_clock():
@@ -219,6 +286,15 @@ class BridgeNode(Node):
     def _on_set_parameters(self, plist):
         from rcl_interfaces.msg import SetParametersResult
 
+        mon_changes = {p.name: p.value for p in plist if p.name in MONITORING_PARAMETERS}
+        if mon_changes:
+            try:
+                config = self._monitoring_config(self.rt.params, mon_changes)
+                self.rt.set_monitoring(config)
+            except (BridgeSimError, ValueError) as exc:
+                return SetParametersResult(successful=False, reason=str(exc)[:300])
+            self._make_imu_sink()
+            self._event('info', f'monitoring set: {sorted(mon_changes)}')
         for p in plist:
             if p.name == 'real_time_factor':
                 self.pacer.real_time_factor = float(p.value)
@@ -257,9 +333,25 @@ class BridgeNode(Node):
                     f'wanted in a {self.pacer.period_s * 1e3:.0f} ms tick, {budget} fit '
                     f'(achieved factor {self.pacer.achieved_rtf:.0f}); the physics is '
                     'unchanged, simulated time lags', throttle_duration_sec=WARN_THROTTLE_S)
+        self._publish_sensors()
         if n > 0 and not self.rt.diverged:
             self._publish_frame()
         elif self._diag_due.due():
+            self._publish_diagnostics()
+
+    def _publish_sensors(self):
+        rt = self.rt
+        if self.imu is not None:
+            for batch in rt.sensor_batches:
+                self.imu.publish(batch, epoch_ns=self.start_ns)
+        rt.sensor_batches.clear()
+        for ch in rt.alarm_changes:
+            level = {'ok': 'info'}.get(ch.new.name.lower(), ch.new.name.lower())
+            text = f'alarm {ch.old.name} -> {ch.new.name}: {ch.reason}'
+            (self.get_logger().warning if level != 'info' else self.get_logger().info)(text)
+            self._event(level, text)
+        if rt.alarm_changes:
+            rt.alarm_changes.clear()
             self._publish_diagnostics()
 
     def stamp_ns(self) -> int:
@@ -346,6 +438,13 @@ class BridgeNode(Node):
         }
         if self.publish_clock:
             vals['clock_publishers'] = self.clock_publishers
+        mon = rt.monitor
+        if mon is not None:
+            vals['turbulence_intensity'] = mon.config.turbulence_intensity
+            if mon.names:
+                vals['alarm_level'] = mon.level.name.lower()
+                vals['sensors'] = ','.join(mon.names)
+                vals['sensor_rate [Hz]'] = mon.rate
         if rt.diverged:
             vals[Diag.ERROR] = rt.error
         elif self.recording_error:
@@ -353,6 +452,17 @@ class BridgeNode(Node):
         return vals
 
     def diagnostics_level(self, vals: dict) -> tuple[str, str]:
+        """(level, message): the worse of the simulation's level and the sensor alarm's."""
+        level, message = self._simulation_level(vals)
+        mon = self.rt.monitor
+        if mon is not None and mon.names:
+            alarm = mon.level.name.lower()
+            rank = {'ok': 0, 'warn': 1, 'error': 2}
+            if rank[alarm] > rank[level]:
+                return alarm, f'acceleration alarm: {mon.alarm.reason}'
+        return level, message
+
+    def _simulation_level(self, vals: dict) -> tuple[str, str]:
         """(level, message): ERROR for a divergence or a failed recording, WARN while the
         deck gallops (or the MSM no longer applies, or the node falls behind), else OK.
         The same levels as the Rerun event log."""

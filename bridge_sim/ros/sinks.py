@@ -74,6 +74,23 @@ class RecorderSink:
             w.close()
 
 
+class GuardedRecorder:
+    """A RecorderSink (or None) whose failure is reported to ``on_error(text)`` instead of
+    raised: for sinks that write the recorder's bytes from inside a publishing loop."""
+
+    def __init__(self, recorder: RecorderSink | None, on_error):
+        self.recorder = recorder
+        self.on_error = on_error
+
+    def write(self, topic: str, type_name: str, cdr: bytes, log_time_ns: int) -> None:
+        if self.recorder is None or not self.recorder.active:
+            return
+        try:
+            self.recorder.write(topic, type_name, cdr, log_time_ns)
+        except RecordingStopped as exc:
+            self.on_error(str(exc))
+
+
 class PublisherSink:
     """Publishes frames on the node's topics (Sink protocol) and feeds the recorder."""
 

@@ -30,6 +30,28 @@ PARAMETERS = {
                     'directory (empty = off); log times are simulation time', None, True),
     'allow_coarse_time_step': (False, 'accept a time_step past the stability limit (it '
                                'will diverge; for studying the integrator)', None, True),
+    'turbulence_intensity': (0.0, 'longitudinal turbulence intensity sigma_u / U (0 = '
+                             'steady wind, as in the paper; 0.1 is typical)', (0.0, 0.5),
+                             False),
+    'turbulence_length_scale': (150.0, "integral length scale of u' [m] (EN 1991-1-4)",
+                                (1.0, 10000.0), False),
+    'turbulence_seed': (0, 'seed of the turbulent field', (0, 2**31 - 1), False),
+    'turbulence_spectrum': ('kaimal', "'kaimal' or 'von_karman'", None, False),
+    'sensors': (False, 'virtual accelerometers on sensors/<name>/imu and alarms', None,
+                False),
+    'sensor_stations': ([0.25, 0.5, 0.75], 'accelerometer positions as fractions of the '
+                        'span (0..1, exclusive)', None, False),
+    'sensor_rate': (100.0, 'accelerometer sampling rate in bridge time [Hz]; must divide '
+                    'the step rate', (0.1, 10000.0), False),
+    'sensor_noise_density': (2.5e-4, 'accelerometer noise density [m/s^2/sqrt(Hz)] '
+                             '(25 ug/sqrt(Hz), an ADXL355)', (0.0, 1.0), False),
+    'sensor_bias': (0.0, "standard deviation of each accelerometer's constant bias "
+                    '[m/s^2]', (0.0, 10.0), False),
+    'sensor_seed': (0, 'seed of the sensor noise and bias', (0, 2**31 - 1), False),
+    'alarm_accel_warn': (0.7, 'WARN above this peak vertical acceleration [m/s^2] '
+                         '(EN 1990 A2.4.3.2 comfort limit)', (0.01, 100.0), False),
+    'alarm_accel_error': (2.5, 'ERROR above this peak vertical acceleration [m/s^2] '
+                          '(Setra 2006, class CL3 upper limit)', (0.01, 100.0), False),
     'marker_exaggeration': (1.0, 'vertical exaggeration of the deck in deck/markers '
                             '(RViz/Foxglove; changeable live)', (0.0, 10000.0), False),
 }
@@ -45,6 +67,8 @@ class RuntimeConfig:
     allow_coarse_time_step: bool = False  # accept a step past the stability limit
     tick_s: float = 0.0  # bridge seconds per publish tick (the node's); an automatic step
     #                      then divides it, so every tick brings the same number of steps
+    sample_s: float = 0.0  # sensor sampling period in bridge seconds (0 = no sensors): an
+    #                        automatic step then divides it (the sensors need that)
     initial_mode: str = 'critical'  # 'critical' | 'antisymmetric N' | 'symmetric N'
     initial_amplitude: float = 0.2  # [m]
     initial_wind_speed: float = 0.0  # [m/s]

@@ -89,7 +89,8 @@ class BridgeRuntime:
     given explicitly, else the critical one.
     """
 
-    def __init__(self, params: BridgeParams, config: RuntimeConfig | None = None):
+    def __init__(self, params: BridgeParams, config: RuntimeConfig | None = None,
+                 monitoring=None):
         config = RuntimeConfig() if config is None else config
         self.time_step_note: str | None = None
         self.params = params
@@ -104,6 +105,12 @@ class BridgeRuntime:
         self.config = config
         self.sim = FDSimulation(params, n, config.time_step * params.Omega)
         warm_up(params, self.sim.dt)
+        self.monitor = None
+        self._frames = 0
+        self._galloping, self._amp_m = False, 0.0
+        self.sensor_batches: list = []  # SensorBatch per advance, taken by the node
+        self.alarm_changes: list = []
+        self.set_monitoring(monitoring)
         # modal coordinates of the reported modes (and the tracked one, if another)
         self.modes = [get_mode(params.rho2, params.Lambda2, k, i) for k, i in REPORTED_MODES]
         self.mode_labels = tuple(f'{k[0].upper()}{i}' for k, i in REPORTED_MODES)
@@ -152,8 +159,13 @@ class BridgeRuntime:
         if dt == 0.0:
             dt = recommended_time_step_s(params, None, modes=start)
             tick = float(config.tick_s)
+            sample = float(config.sample_s)
             how = ''
-            if math.isfinite(tick) and tick > 0:
+            if math.isfinite(sample) and sample > 0:
+                per = math.ceil(sample / dt - 1e-9)
+                dt = sample / per  # divides the sensors' sampling period
+                how = f', {per} per sensor sample'
+            elif math.isfinite(tick) and tick > 0:
                 per_tick = math.ceil(tick / dt - 1e-9)
                 dt = tick / per_tick  # divides the tick: a new state every tick
                 how = f', {per_tick} per publish tick'
@@ -172,6 +184,28 @@ class BridgeRuntime:
                 raise BridgeSimError(f'{exc} (or set allow_coarse_time_step)') from None
             self.time_step_note = f'{exc}; accepted because allow_coarse_time_step is set'
         return config
+
+    def set_monitoring(self, monitoring) -> None:
+        """Turbulence, virtual sensors and alarms (``sim.monitoring.MonitoringConfig``),
+        or None for the paper's steady wind and no sensors. A bad config raises
+        MonitoringError and leaves the current one in place."""
+        from bridge_sim.sim.monitoring import Monitor
+
+        if monitoring is None:
+            self.monitor = None
+            return
+        self.monitor = Monitor(self.params, self.config.n_intervals, self.config.time_step,
+                               monitoring)
+
+    def _advance_fd(self, k: int) -> None:
+        if self.monitor is None:
+            self.sim.advance(k)
+            return
+        out = self.monitor.advance(self.sim, k, galloping=self._galloping,
+                                   amplitude_m=self._amp_m)
+        if len(out.samples):
+            self.sensor_batches.append(out.samples)
+        self.alarm_changes.extend(out.alarms)
 
     # --- control --------------------------------------------------------------------------
     def reset(self):
@@ -259,10 +293,13 @@ class BridgeRuntime:
         calls per advance, whatever the real-time factor)."""
         left = n
         tail = (self._keep + 1) * self.sample_stride
+        if self.monitor is not None:  # the alarm's view of the state, once per advance
+            self._galloping = self.regime() == Regime.GALLOPING
+            self._amp_m = self.modal_amplitude() * self.params.span
         try:
             if left > 2 * tail:
                 bulk = left - tail
-                self.sim.advance(bulk)
+                self._advance_fd(bulk)
                 left -= bulk
                 for lock in self._lockins:
                     if lock is not None:
@@ -271,7 +308,7 @@ class BridgeRuntime:
                 self._to_sample = 0
             while left > 0:
                 k = min(left, self._to_sample or self.sample_stride)
-                self.sim.advance(k)
+                self._advance_fd(k)
                 left -= k
                 self._to_sample = (self._to_sample or self.sample_stride) - k
                 if self._to_sample == 0:
@@ -340,7 +377,7 @@ class BridgeRuntime:
         l = self.params.span
         env = self._envelopes()
         k = len(self.modes)
-        return Frame(
+        frame = Frame(
             stamp_ns=int(stamp_ns),
             sim_time_s=self.sim_time_s,
             wind_speed=self.wind,
@@ -352,6 +389,10 @@ class BridgeRuntime:
             regime=self.regime(),
             extra={'mode_amplitudes_m': env[:k] * l},
         )
+        if self.monitor is not None:
+            self._frames += 1
+            frame.extra.update(self.monitor.frame_extra(with_psd=self._frames % 50 == 1))
+        return frame
 
     def summary(self) -> dict:
         """Static facts for diagnostics: Uc, U*, the critical and tracked modes."""

@@ -1,0 +1,98 @@
+"""The node's monitoring (issue 16) on real DDS: virtual accelerometers as sensor_msgs/Imu,
+alarms on /diagnostics, turbulence that buffets a deck at rest, and bad monitoring
+parameters refused with a reason while the node keeps its old values."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import spin_until
+
+pytestmark = pytest.mark.ros
+
+
+def _node(ctx, **params):
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from bridge_sim.ros.node import BridgeNode
+
+    node = BridgeNode(context=ctx,
+                      parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    return node, ex
+
+
+def test_accelerometers_publish_imu_at_their_rate(ros_context):
+    from rclpy.node import Node
+    from sensor_msgs.msg import Imu
+
+    from msgs_adapter.ros_msgs import ns_from_time
+
+    node, ex = _node(ros_context, sensors=True, initial_wind_speed=30.0,
+                     initial_amplitude=0.5, real_time_factor=5.0)
+    assert node.rt.time_step == pytest.approx(0.01)  # divides the 100 Hz sampling
+    lis = Node('imu_listener', context=ros_context)
+    ex.add_node(lis)
+    got = {n: [] for n in ('quarter', 'mid', 'three_quarter')}
+    for name, box in got.items():
+        lis.create_subscription(Imu, f'sensors/{name}/imu', box.append, 1000)
+    assert spin_until(ex, lambda: all(len(b) > 200 for b in got.values()), timeout=20)
+    m = got['mid'][-1]
+    assert m.header.frame_id == 'sensor_mid'
+    assert m.orientation_covariance[0] == -1.0 and m.angular_velocity_covariance[0] == -1.0
+    # honest covariance: white noise of density D sampled at f_s has variance
+    # D^2 f_s / 2 (the Nyquist bandwidth); the bias is 0 here
+    assert m.linear_acceleration_covariance[8] == pytest.approx((2.5e-4) ** 2 * 100.0 / 2,
+                                                                rel=1e-9)
+    stamps = np.array([ns_from_time(x.header.stamp) for x in got['mid']])
+    gaps = np.diff(stamps) / 1e9
+    # 100 Hz of bridge time, stamps exact to the nanosecond rounding
+    assert np.all(np.abs(gaps - 0.01) < 2e-9), gaps[:10]
+    # A1 at 0.35 Hz from a 0.5 m start: |a| ~ omega^2 a = 2.4 m/s^2 near mid-span of A1's
+    # quarter points; mid-span is A1's node, so the quarter sensors see far more
+    q = np.abs([x.linear_acceleration.z for x in got['quarter'][-100:]]).max()
+    mid = np.abs([x.linear_acceleration.z for x in got['mid'][-100:]]).max()
+    assert q > 1.0 and mid < 0.1 * q
+    node.close()
+
+
+def test_alarm_reaches_diagnostics_and_bad_parameters_are_refused(ros_context):
+    from rclpy.parameter import Parameter
+
+    node, ex = _node(ros_context, sensors=True, initial_wind_speed=30.0,
+                     initial_amplitude=0.5, real_time_factor=5.0)
+    assert spin_until(ex, lambda: node.rt.monitor.level.name == 'WARN', timeout=20)
+    vals = node.diagnostics_values()
+    assert vals['alarm_level'] == 'warn'
+    level, message = node.diagnostics_level(vals)
+    assert level == 'warn' and 'acceleration' in message
+    before = node.rt.monitor
+    for name, value, match in [
+            ('sensor_stations', [0.5, 1.5], 'strictly between 0 and 1'),
+            ('turbulence_intensity', -0.1, 'out of range'),
+            ('sensor_rate', 1000.0, 'above the integrator step rate'),
+            ('alarm_accel_error', 0.1, 'must be above'),
+            ('turbulence_spectrum', 'gaussian', "'kaimal' or 'von_karman'")]:
+        res = node.set_parameters([Parameter(name, value=value)])[0]
+        assert not res.successful and match in res.reason, (name, res.reason)
+        assert node.rt.monitor is before  # still running on the old values
+    ticks = node.ticks
+    assert spin_until(ex, lambda: node.ticks > ticks + 5, timeout=5)
+    node.close()
+
+
+def test_turbulence_buffets_a_deck_at_rest(ros_context):
+    """Steady wind leaves a deck at rest at rest; turbulence (I = 0.1) moves it."""
+    node, ex = _node(ros_context, initial_wind_speed=25.0, initial_amplitude=0.0,
+                     real_time_factor=200.0, turbulence_intensity=0.1)
+    assert spin_until(ex, lambda: node.rt.sim_time_s > 300.0, timeout=30)
+    assert node.rt.modal_amplitude() * node.rt.params.span > 1e-3  # metres: buffeted
+    assert node.diagnostics_values()['turbulence_intensity'] == 0.1
+    node.close()
+    still, ex2 = _node(ros_context, initial_wind_speed=25.0, initial_amplitude=0.0,
+                       real_time_factor=200.0)
+    assert spin_until(ex2, lambda: still.rt.sim_time_s > 300.0, timeout=30)
+    assert still.rt.modal_amplitude() == 0.0
+    still.close()
