@@ -79,6 +79,16 @@ def add_arguments(parser):
     g.add_argument('--view', action='store_true',
                    help='open a Rerun viewer on the .rrd at the end (needs a display)')
     g.add_argument('--no-rerun', action='store_true', help='do not write the .rrd')
+    g = parser.add_argument_group('monitoring (turbulence and virtual sensors)')
+    t_lo, t_hi = _node_range('turbulence_intensity')
+    g.add_argument('--turbulence', type=C.real(t_lo, t_hi), default=0.0, metavar='I',
+                   help='turbulence intensity sigma_u/U of a Kaimal field with Davenport '
+                   "coherence (0 = the paper's steady wind; 0.1 is typical): the deck is "
+                   'buffeted, and the jump up comes close to Uc; also turns on three '
+                   'accelerometers (5 Hz of bridge time) for the alarm and the PSD')
+    g.add_argument('--turbulence-seed', type=C.integer(0, 2**31 - 1), default=0,
+                   help='seed of the turbulent field (default 0)')
+    g = parser.add_argument_group('output')
     g.add_argument('--report', metavar='FILE.json',
                    help='also write the report as JSON (its directory must exist)')
     g.add_argument('--force', action='store_true',
@@ -146,6 +156,22 @@ def _interp(w, i, a0, a1, th):
     return w[i - 1] + s * (w[i] - w[i - 1])
 
 
+#: accelerometer rate of the turbulent demo [Hz of bridge time]: 5 Hz resolves A1 and S1
+#: (0.35, 0.62 Hz) and, at 200x, is 1000 Imu messages a second per sensor
+DEMO_SENSOR_RATE = 5.0
+
+
+def _monitoring_parameters(args) -> list:
+    from rclpy.parameter import Parameter
+
+    if not args.turbulence:
+        return []
+    return [Parameter('turbulence_intensity', value=float(args.turbulence)),
+            Parameter('turbulence_seed', value=int(args.turbulence_seed)),
+            Parameter('sensors', value=True),
+            Parameter('sensor_rate', value=DEMO_SENSOR_RATE)]
+
+
 def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
     from rclpy.parameter import Parameter
 
@@ -155,7 +181,6 @@ def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
     from bridge_sim.ros.wind_publisher import WindPublisher
 
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
     prof = triangle(args.low, args.high, args.rise, args.fall)
     C.check_output_dir(out, '--out', create=True)
     stamp = datetime.now().strftime('%Y%m%d-%H%M%S')
@@ -179,15 +204,19 @@ def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
                 Parameter('initial_amplitude', value=float(args.initial_amplitude)),
                 Parameter('n_intervals', value=int(args.n_intervals)),
                 Parameter('record_path', value=str(bag)),
+                *_monitoring_parameters(args),
             ], sinks=[collector])
             ros.add(node)
             rt = node.rt
             msm, l = rt.msm, rt.params.span
             if rrd is not None:
-                from msgs_adapter.rerun.view import RerunSink, start_viewer
+                from msgs_adapter.rerun import RerunSink, start_viewer
 
                 rec = start_viewer('save', str(rrd))
                 node.sinks.append(RerunSink(rec, rt.params, msm))
+            if not msm.u_star == msm.u_star:  # NaN: no turning point (not subcritical)
+                raise BridgeSimError(f'the demo needs a subcritical bridge (a hysteresis '
+                                     f'loop); this one is {msm.kind}')
             a_star = msm.a_plus(msm.u_star * (1 + 1e-9)) * l
             print(f'bridge_sim demo: {rt.params.source}; critical mode {msm.mode.label}, '
                   f'Uc = {msm.Uc:.2f} m/s, U* = {msm.U_star:.2f} m/s, fold amplitude a* = '
@@ -242,6 +271,7 @@ def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
         'peak_amplitude_m': c.fd[i_peak], 'a_plus_at_peak_m': c.steady[i_peak],
         'wind_at_peak_amplitude_m_per_s': c.wind[i_peak],
         'min_amplitude_m': min(c.fd[: max(1, i_peak)]),
+        'turbulence_intensity': args.turbulence, 'turbulence_seed': args.turbulence_seed,
         'frames': len(c.t), 'real_time_factor': rtf, 'real_time_factor_achieved': rtf_achieved,
         'bag': str(bag), 'rrd': None if rrd is None else str(rrd),
     }
@@ -268,10 +298,19 @@ def print_report(r: dict):
           f'{r["wind_at_peak_amplitude_m_per_s"]:.1f} m/s, a+ there {r["a_plus_at_peak_m"]:.2f} m '
           f'{rel(r["peak_amplitude_m"], r["a_plus_at_peak_m"])}; lowest amplitude before '
           f'the jump {r["min_amplitude_m"]:.1e} m')
-    print('  The jump up comes well after Uc: below Uc the deck decayed to the amplitude '
-          'above, and a slow\n  passage through a Hopf point keeps that memory; the '
-          'amplitude equation run under the same wind\n  predicts the same delay. The '
-          'jump down is close to U*, delayed slightly by the passage through the fold.')
+    if r.get('turbulence_intensity'):
+        print(f'  With turbulence (I = {r["turbulence_intensity"]:g}) the deck is buffeted '
+              'below Uc instead of decaying to rest, so it\n  jumps up close to Uc; the MSM '
+              'amplitude equation, which sees the steady mean wind only, keeps the\n  '
+              'delayed jump of a slow passage through the Hopf point: the difference is '
+              'the effect of\n  turbulence. Falling, the deck leaves the galloping branch '
+              'near U* either way.')
+    else:
+        print('  The jump up comes well after Uc: below Uc the deck decayed to the amplitude '
+              'above, and a slow\n  passage through a Hopf point keeps that memory; the '
+              'amplitude equation run under the same wind\n  predicts the same delay. The '
+              'jump down is close to U*, delayed slightly by the passage through the fold. '
+              'With\n  --turbulence 0.1 the buffeted deck jumps up close to Uc.')
     print(f'\nFiles\n  bag (rosbag2 MCAP): {r["bag"]}')
     if r['rrd']:
         print(f'  Rerun recording:    {r["rrd"]}   (open with: rerun {r["rrd"]})')
@@ -295,14 +334,15 @@ def main(args) -> int:
                             flag='--report')
         print(f'  report (JSON):      {report}')
     if args.view and rep['rrd']:
-        if not os.environ.get('DISPLAY') and not os.environ.get('WAYLAND_DISPLAY'):
+        from msgs_adapter.rerun import has_display, rerun_executable
+
+        if not has_display():
             print('no display here: open the .rrd on a machine with one (rerun FILE.rrd)',
                   file=sys.stderr)
         else:
             import subprocess
 
-            subprocess.Popen([str(Path(sys.prefix) / 'bin' / 'rerun'), rep['rrd']],
-                             start_new_session=True)
+            subprocess.Popen([rerun_executable(), rep['rrd']], start_new_session=True)
     ok = rep['fd_jump_up_m_per_s'] is not None and rep['fd_jump_down_m_per_s'] is not None
     if not ok:
         print('the deck did not complete the hysteresis loop with these settings: raise '

@@ -152,10 +152,11 @@ class BridgeNode(Node):
         cfg = dataclasses.replace(cfg, sample_s=1.0 / g('sensor_rate') if sensors else 0.0)
         self.rt = BridgeRuntime(params, cfg, monitoring=self._monitoring_config(params))
         cfg = self.rt.config  # with the time step actually used
-        if self.rt.time_step_note:
-            coarse = 'coarse' in self.rt.time_step_note or 'too large' in self.rt.time_step_note
-            (self.get_logger().warning if coarse else self.get_logger().info)(
-                self.rt.time_step_note)
+        note = self.rt.time_step_note
+        if note and ('coarse' in note or 'too large' in note):
+            self.get_logger().warning(note)
+        elif note:
+            self.get_logger().info(note)
         self.rate = g('publish_rate')
         self.frame_id = g('frame_id')
         self.publish_clock = g('publish_clock')
@@ -348,7 +349,10 @@ class BridgeNode(Node):
         for ch in rt.alarm_changes:
             level = {'ok': 'info'}.get(ch.new.name.lower(), ch.new.name.lower())
             text = f'alarm {ch.old.name} -> {ch.new.name}: {ch.reason}'
-            (self.get_logger().warning if level != 'info' else self.get_logger().info)(text)
+            if level == 'info':  # rclpy fixes one severity per call site
+                self.get_logger().info(text)
+            else:
+                self.get_logger().warning(text)
             self._event(level, text)
         if rt.alarm_changes:
             rt.alarm_changes.clear()
