@@ -302,3 +302,30 @@ def test_supercritical_bridge_diagnostics_say_none_for_u_star(ros_context):
     assert vals['U* [m/s]'] == 'none' and vals['bifurcation'] == 'supercritical'
     assert node.diagnostics_level(vals)[0] == 'ok'
     node.close()
+
+
+def test_branch_file_sets_the_single_mode_limit_from_floquet_stability(ros_context, tmp_path):
+    """Issue 13.7 with issue 14: given the FD limit cycles of `bridge-sim continue`, the
+    node stops trusting the one-mode prediction where the cycle itself loses stability,
+    not at the next mode's Uc. On the case study the antisymmetric-1 cycle stays stable
+    well past the symmetric modes' Uc (51.5 m/s), so 55 m/s is no longer 'beyond'."""
+    branch = tmp_path / 'branch.json'
+    out = subprocess.run([str(BIN / 'bridge-sim'), 'continue', '--n-intervals', '32',
+                          '--u-max', '1.3', '--json', str(branch)],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
+    node, ex = _node(ros_context, branch_file=str(branch), initial_wind_speed=55.0,
+                     n_intervals=32)
+    rt = node.rt
+    assert rt.single_mode_source.startswith('Floquet')
+    assert rt.single_mode_limit > 55.0 > rt.next_uc
+    assert rt.regime() != 'beyond single-mode theory'
+    vals = node.diagnostics_values()
+    assert vals['single_mode_limit [m/s]'] == rt.single_mode_limit
+    node.close()
+    # a branch of another bridge is refused in one line
+    other = REPO / 'bridge_sim' / 'config' / 'stiff_deck.yaml'
+    from bridge_sim.errors import BridgeSimError
+
+    with pytest.raises(BridgeSimError, match='another bridge or mode'):
+        _node(ros_context, branch_file=str(branch), config_file=str(other))

@@ -152,6 +152,13 @@ class BridgeNode(Node):
         cfg = dataclasses.replace(cfg, sample_s=1.0 / g('sensor_rate') if sensors else 0.0)
         self.rt = BridgeRuntime(params, cfg, monitoring=self._monitoring_config(params))
         cfg = self.rt.config  # with the time step actually used
+        self.fd_branch = None
+        if g('branch_file'):
+            from bridge_sim.physics.branch import load_branch
+
+            self.fd_branch = load_branch(g('branch_file'))
+            self.get_logger().info(f"branch file {g('branch_file')}: "
+                                   f'{self.rt.use_branch(*self.fd_branch)}')
         note = self.rt.time_step_note
         if note and ('coarse' in note or 'too large' in note):
             self.get_logger().warning(note)
@@ -377,10 +384,10 @@ class BridgeNode(Node):
                                f'{frame.wind_speed:.2f} m/s')
             if regime == Regime.BEYOND:
                 self.get_logger().warning(
-                    f"wind {frame.wind_speed:.1f} m/s is past the next mode's critical speed "
-                    f'{self.rt.next_uc:.1f} m/s: the single-mode MSM prediction no longer '
-                    'describes the FD model (several modes gallop): msm/* topics pause until '
-                    'the wind drops below it')
+                    f'wind {frame.wind_speed:.1f} m/s is past the single-mode limit '
+                    f'{self.rt.single_mode_limit:.1f} m/s ({self.rt.single_mode_source}): '
+                    'the one-mode MSM prediction no longer describes the FD model: msm/* '
+                    'topics pause until the wind drops below it')
             self._last_regime = regime
             self._publish_diagnostics()
         elif self._diag_due.due():
@@ -420,6 +427,8 @@ class BridgeNode(Node):
             'U_fold [m/s]': _or_none(summ['U_fold [m/s]']),
             'basin [m]': _or_none(summ['basin_m']),
             Diag.NEXT_UC: rt.next_uc,
+            'single_mode_limit [m/s]': rt.single_mode_limit,
+            'single_mode_limit_source': rt.single_mode_source,
             Diag.CRITICAL_MODE: rt.msm.mode.label,
             'tracked_mode': rt.tracked.mode.label,
             'dominant_mode': rt.dominant_mode(),
@@ -476,7 +485,8 @@ class BridgeNode(Node):
         if self.recording_error:
             return 'error', self.recording_error
         if regime == Regime.BEYOND:
-            return 'warn', "past the next mode's Uc: MSM prediction invalid"
+            return 'warn', (f'past the single-mode limit {self.rt.single_mode_limit:.1f} m/s '
+                            f'({self.rt.single_mode_source}): MSM prediction invalid')
         if regime == Regime.UNBOUNDED:
             return 'warn', (f'unbounded growth at {self.rt.wind:.2f} m/s: no stable cycle '
                             f'({vals["bifurcation"]} Hopf); amplitude '
@@ -551,7 +561,9 @@ def run(argv_ros: list[str], rerun_args=None, exaggeration: float = 1.0) -> int:
 
             rec = start_viewer(rerun_args[0], *rerun_args[1:])
             node.sinks.append(RerunSink(rec, node.rt.params, node.rt.msm,
-                                        exaggeration=exaggeration))
+                                        exaggeration=exaggeration,
+                                        fd_branch=None if node.fd_branch is None
+                                        else list(zip(*node.fd_branch))))
         session.spin()
     finally:
         if node is not None:

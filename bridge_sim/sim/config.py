@@ -52,6 +52,10 @@ PARAMETERS = {
                          '(EN 1990 A2.4.3.2 comfort limit)', (0.01, 100.0), False),
     'alarm_accel_error': (2.5, 'ERROR above this peak vertical acceleration [m/s^2] '
                           '(Setra 2006, class CL3 upper limit)', (0.01, 100.0), False),
+    'branch_file': ('', 'JSON of `bridge-sim continue` for this bridge: the FD limit cycles '
+                    'are drawn in the Rerun diagram and their Floquet stability sets where '
+                    "the single-mode prediction stops (instead of the next mode's Uc)",
+                    None, True),
     'marker_exaggeration': (1.0, 'vertical exaggeration of the deck in deck/markers '
                             '(RViz/Foxglove; changeable live)', (0.0, 10000.0), False),
 }

@@ -97,6 +97,11 @@ class BridgeRuntime:
         self.config = config
         self.msm = critical_mode(params)
         self.next_uc = next_critical_speed(params)
+        # past this wind [m/s] the one-mode prediction is not trusted (regime BEYOND): by
+        # default the next mode's Uc, a heuristic; use_branch() puts the FD cycle's own
+        # Floquet stability in its place
+        self.single_mode_limit = self.next_uc
+        self.single_mode_source = "next mode's Uc (heuristic)"
         n = config.n_intervals
         self.init_mode = parse_mode(params, config.initial_mode, self.msm, n)
         same = self.init_mode.label == self.msm.mode.label
@@ -363,8 +368,44 @@ class BridgeRuntime:
             return 'none'
         return self.mode_labels[int(np.argmax(energy))]
 
+    def use_branch(self, U, amplitude_m, stable) -> str:
+        """Base the single-mode limit on the FD limit cycles of ``bridge-sim continue``
+        (arrays in branch order, from the Hopf point): the wind where the stable cycle
+        of the tracked mode first loses stability (a Floquet multiplier leaves the unit
+        circle: torus or period doubling, i.e. two-mode motion), or the branch's end if
+        it never does. Returns a sentence saying what was found. BridgeSimError if the
+        branch is not of this bridge's tracked mode (its Hopf point is not its Uc)."""
+        U = np.asarray(U, dtype=float)
+        stable = np.asarray(stable, dtype=bool)
+        if U.size < 2 or not np.all(np.isfinite(U)):
+            raise BridgeSimError('the branch file holds no usable branch (fewer than two '
+                                 'points or non-finite winds)')
+        uc = self.tracked.Uc
+        if not abs(U[0] - uc) <= 0.02 * uc:
+            raise BridgeSimError(
+                f"the branch starts at {U[0]:.2f} m/s, not at this bridge's Uc {uc:.2f} m/s "
+                f'({self.tracked.mode.label}): it was computed for another bridge or mode '
+                '(run bridge-sim continue with the same --config and --mode)')
+        on = np.flatnonzero(stable)
+        if on.size == 0:
+            raise BridgeSimError('the branch file has no stable cycle: nothing to follow')
+        first = on[0]
+        off = np.flatnonzero(~stable[first:])
+        if off.size:
+            k = first + off[0]
+            limit = 0.5 * (U[k - 1] + U[k])
+            how = (f'the FD cycle loses stability at {limit:.2f} m/s (a Floquet multiplier '
+                   'leaves the unit circle)')
+        else:
+            limit = float(np.max(U[first:]))
+            how = (f'the FD cycle stays stable up to the end of the branch, {limit:.2f} m/s '
+                   '(no multiplier leaves the unit circle)')
+        self.single_mode_limit = float(limit)
+        self.single_mode_source = 'Floquet stability of the FD cycle (branch file)'
+        return how
+
     def regime(self) -> Regime:
-        if self.wind > self.next_uc:
+        if self.wind > self.single_mode_limit:
             return Regime.BEYOND
         return Regime(self.msm.regime(self.sim.u))
 
