@@ -290,6 +290,39 @@ def _penta_at(i, n, d, e, f, y):
 
 
 @_jit
+def _stage_residual(x, v, y, r, J, n, hd, dt, c_lin, c3, c5, kd, ke, kf, cd, cce, cf,
+                    c_r1, k_r1):
+    """The step's explicit part, shared by the time-stepping and the shooting kernels:
+    y = x + dt/2 v; r = -dt (Cs v + c_lin v + f(v) + K y + rank one); J = f'(v).
+    Returns max |J|."""
+    sy = 0.0
+    sv = 0.0
+    for i in range(n):
+        y[i] = x[i] + hd * v[i]
+        sy += y[i]
+        sv += v[i]
+    rank1 = c_r1 * sv + k_r1 * sy
+    jmax = 0.0
+    for i in range(n):
+        if 2 <= i < n - 2:  # interior rows: no bounds checks
+            ky = (kd[i] * y[i] + ke[i - 1] * y[i - 1] + ke[i] * y[i + 1]
+                  + kf[i - 2] * y[i - 2] + kf[i] * y[i + 2])
+            cv = (cd[i] * v[i] + cce[i - 1] * v[i - 1] + cce[i] * v[i + 1]
+                  + cf[i - 2] * v[i - 2] + cf[i] * v[i + 2])
+        else:
+            ky = _penta_at(i, n, kd, ke, kf, y)
+            cv = _penta_at(i, n, cd, cce, cf, v)
+        vi = v[i]
+        v2 = vi * vi
+        jv = (3.0 * c3 + 5.0 * c5 * v2) * v2
+        J[i] = jv
+        if abs(jv) > jmax:
+            jmax = abs(jv)
+        r[i] = -dt * (cv + c_lin * vi + (c3 + c5 * v2) * v2 * vi + ky + rank1)
+    return jmax
+
+
+@_jit
 def _advance_kernel(x, v, dprev, dprev2, n_steps, dt, c_lin, c3, c5, kd, ke, kf, cd, cce, cf,
                     k_r1, c_r1, work, load, damp):
     """Advance x, v in place by ``n_steps`` of the scheme of ``step_reference``.
@@ -331,30 +364,8 @@ def _advance_kernel(x, v, dprev, dprev2, n_steps, dt, c_lin, c3, c5, kd, ke, kf,
     denom0 = 1.0 + sigma * _ldl_solve(inv0, l10, l20, w0, w0)
     for step in range(n_steps):
         # y = x + dt/2 v; r = -dt (Cs v + c_lin v + f(v) + K y); J = f'(v)
-        sy = 0.0
-        sv = 0.0
-        for i in range(n):
-            y[i] = x[i] + hd * v[i]
-            sy += y[i]
-            sv += v[i]
-        rank1 = c_r1 * sv + k_r1 * sy
-        jmax = 0.0
-        for i in range(n):
-            if 2 <= i < n - 2:  # interior rows: no bounds checks
-                ky = (kd[i] * y[i] + ke[i - 1] * y[i - 1] + ke[i] * y[i + 1]
-                      + kf[i - 2] * y[i - 2] + kf[i] * y[i + 2])
-                cv = (cd[i] * v[i] + cce[i - 1] * v[i - 1] + cce[i] * v[i + 1]
-                      + cf[i - 2] * v[i - 2] + cf[i] * v[i + 2])
-            else:
-                ky = _penta_at(i, n, kd, ke, kf, y)
-                cv = _penta_at(i, n, cd, cce, cf, v)
-            vi = v[i]
-            v2 = vi * vi
-            jv = (3.0 * c3 + 5.0 * c5 * v2) * v2
-            J[i] = jv
-            if abs(jv) > jmax:
-                jmax = abs(jv)
-            r[i] = -dt * (cv + c_lin * vi + (c3 + c5 * v2) * v2 * vi + ky + rank1)
+        jmax = _stage_residual(x, v, y, r, J, n, hd, dt, c_lin, c3, c5, kd, ke, kf, cd, cce,
+                               cf, c_r1, k_r1)
         if load.shape[0] > 0:
             for i in range(n):
                 dp = 2.0 * dprev[i] - dprev2[i]

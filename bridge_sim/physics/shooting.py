@@ -68,7 +68,7 @@ from bridge_sim.physics.fd import (
     _jit,
     _ldl_factor,
     _ldl_solve,
-    _penta_at,
+    _stage_residual,
     aero_coefficients,
     build_system,
 )
@@ -239,30 +239,8 @@ def orbit_kernel(z, n_steps, dt, c_lin, c3, c5, kd, ke, kf, cd, cce, cf, k_r1, c
             sqd += v[i] * phi[i]
         q[step] = sq / pn
         qd[step] = sqd / pn
-        sy = 0.0
-        sv = 0.0
-        for i in range(n):
-            y[i] = x[i] + hd * v[i]
-            sy += y[i]
-            sv += v[i]
-        rank1 = c_r1 * sv + k_r1 * sy
-        jmax = 0.0
-        for i in range(n):
-            if 2 <= i < n - 2:
-                ky = (kd[i] * y[i] + ke[i - 1] * y[i - 1] + ke[i] * y[i + 1]
-                      + kf[i - 2] * y[i - 2] + kf[i] * y[i + 2])
-                cv = (cd[i] * v[i] + cce[i - 1] * v[i - 1] + cce[i] * v[i + 1]
-                      + cf[i - 2] * v[i - 2] + cf[i] * v[i + 2])
-            else:
-                ky = _penta_at(i, n, kd, ke, kf, y)
-                cv = _penta_at(i, n, cd, cce, cf, v)
-            vi = v[i]
-            v2 = vi * vi
-            jv = (3.0 * c3 + 5.0 * c5 * v2) * v2
-            J[i] = jv
-            if abs(jv) > jmax:
-                jmax = abs(jv)
-            r[i] = -dt * (cv + c_lin * vi + (c3 + c5 * v2) * v2 * vi + ky + rank1)
+        jmax = _stage_residual(x, v, y, r, J, n, hd, dt, c_lin, c3, c5, kd, ke, kf, cd, cce,
+                               cf, c_r1, k_r1)
         if not (hd * jmax <= JACOBIAN_SPLIT):
             return step, 3
         for i in range(n):
