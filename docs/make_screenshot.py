@@ -11,7 +11,7 @@ headless (Xvfb + Mesa's software Vulkan):
     apt-get install -y xvfb xauth mesa-vulkan-drivers libgl1-mesa-dri xdotool
     ./run.sh bridge-sim continue --json branch.json     # the FD limit cycles (optional)
     ./run.sh python docs/make_screenshot.py [--out docs/screenshot.png] [--rrd run.rrd]
-                                            [--branch branch.json]
+                                            [--branch branch.json] [--turbulence 0.1]
 
 Not used by the tests.
 """
@@ -41,7 +41,7 @@ def wind_at(t: float) -> float:
 
 
 def simulate(viewer, *, rate_hz: float, exaggeration: float, trail_s: float,
-             branch=None):
+             branch=None, turbulence: float = 0.0):
     from bridge_sim.physics.msm import critical_mode
     from bridge_sim.physics.params import BridgeParams
     from bridge_sim.sim.frame import Event
@@ -53,9 +53,18 @@ def simulate(viewer, *, rate_hz: float, exaggeration: float, trail_s: float,
     dt = 0.01
     # start in the critical mode, as the paper does, at 0.2 m: below the unstable a- branch
     # at 30 m/s (0.6 m), so the deck stays near rest until the wind passes Uc
-    rt = BridgeRuntime(p, RuntimeConfig(n_intervals=128, time_step=dt / p.Omega,
+    monitoring = None
+    if turbulence:  # buffeting, three accelerometers (25 Hz) and the alarms
+        from bridge_sim.sim.monitoring import MonitoringConfig
+
+        monitoring = MonitoringConfig(turbulence_intensity=turbulence, sensor_rate=25.0)
+    rt = BridgeRuntime(p, RuntimeConfig(n_intervals=128,
+                                        time_step=0.0 if turbulence else dt / p.Omega,
+                                        sample_s=1 / 25.0 if turbulence else 0.0,
                                         initial_amplitude=0.2,
-                                        initial_wind_speed=wind_at(0.0)))
+                                        initial_wind_speed=wind_at(0.0)),
+                       monitoring=monitoring)
+    dt = rt.sim.dt
     sink = RerunSink(viewer, p, msm, exaggeration=exaggeration, trail_s=trail_s,
                      fd_branch=branch)
     steps = max(1, round(p.Omega / (rate_hz * dt)))
@@ -84,6 +93,9 @@ def main(argv=None) -> int:
     ap.add_argument('--rate', type=float, default=10.0, help='frames per simulated second')
     ap.add_argument('--exaggeration', type=float, default=8.0)
     ap.add_argument('--size', default='1280x800')
+    ap.add_argument('--turbulence', type=float, default=0.0, metavar='I',
+                    help='buffet the deck (intensity I) and show the monitoring row: '
+                    'accelerometers with alarm bands, the alarm timeline and the PSD')
     ap.add_argument('--branch', default=None, metavar='JSON',
                     help='FD limit cycles to draw on the diagram (bridge-sim continue --json)')
     args = ap.parse_args(argv)
@@ -96,7 +108,7 @@ def main(argv=None) -> int:
     rrd = Path(args.rrd) if args.rrd else Path(tmp) / 'run.rrd'
     viewer = start_viewer('save', str(rrd))
     simulate(viewer, rate_hz=args.rate, exaggeration=args.exaggeration, trail_s=None,
-             branch=branch)
+             branch=branch, turbulence=args.turbulence)
     rerun = rerun_executable()
     w, h = args.size.split('x')
     # The pointer starts at the screen's centre, where it would hover over a view and
