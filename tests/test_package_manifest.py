@@ -20,7 +20,7 @@ SCHEMA = Path(__file__).parent / 'data' / 'package_format3.xsd'
 PY_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
            'matplotlib': 'python3-matplotlib', 'numba': 'python3-numba',
            'mcap': 'python3-mcap-pip', 'mcap_ros2': 'python3-mcap-ros2-support-pip',
-           'rerun_cli': 'python3-rerun-sdk-pip',
+           'rerun_cli': 'python3-rerun-sdk-pip', 'pyarrow': 'python3-pyarrow',
            'rosbags': 'python3-rosbags-pip', 'rerun': 'python3-rerun-sdk-pip',
            'distributed': 'python3-distributed-pip', 'dask': 'python3-distributed-pip'}
 STDLIB = set(sys.stdlib_module_names)

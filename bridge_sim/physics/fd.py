@@ -290,6 +290,32 @@ def _penta_at(i, n, d, e, f, y):
 
 
 @_jit
+def _factor(n, dt, c_lin, kd, ke, kf, cd, cce, cf, k_r1, c_r1, work):
+    """The wind's constant step matrix P = I + dt/2 (Cs + c_lin) + dt^2/4 K: its LDL^T
+    into work[8:11] (band rows in work[5:8]), w0 = P^-1 1 into work[4]; returns
+    (sigma, denom0) of the Sherman-Morrison rank-one update. Shared by the time-stepping
+    and the shooting kernels."""
+    hd = 0.5 * dt
+    qd = 0.25 * dt * dt
+    pd = work[5]
+    pe = work[6][: n - 1]
+    pf = work[7][: n - 2]
+    for i in range(n):
+        pd[i] = 1.0 + hd * (cd[i] + c_lin) + qd * kd[i]
+    for i in range(n - 1):
+        pe[i] = hd * cce[i] + qd * ke[i]
+    for i in range(n - 2):
+        pf[i] = hd * cf[i] + qd * kf[i]
+    _ldl_factor(pd, pe, pf, work[8], work[9], work[10])
+    w0 = work[4]
+    for i in range(n):
+        w0[i] = 1.0
+    sigma = hd * c_r1 + qd * k_r1
+    denom0 = 1.0 + sigma * _ldl_solve(work[8], work[9], work[10], w0, w0)
+    return sigma, denom0
+
+
+@_jit
 def _stage_residual(x, v, y, r, J, n, hd, dt, c_lin, c3, c5, kd, ke, kf, cd, cce, cf,
                     c_r1, k_r1):
     """The step's explicit part, shared by the time-stepping and the shooting kernels:
@@ -350,18 +376,7 @@ def _advance_kernel(x, v, dprev, dprev2, n_steps, dt, c_lin, c3, c5, kd, ke, kf,
     l2 = work[13]
     w = work[14]
     hd = 0.5 * dt
-    qd = 0.25 * dt * dt
-    sigma = hd * c_r1 + qd * k_r1
-    for i in range(n):
-        pd[i] = 1.0 + hd * (cd[i] + c_lin) + qd * kd[i]
-    for i in range(n - 1):
-        pe[i] = hd * cce[i] + qd * ke[i]
-    for i in range(n - 2):
-        pf[i] = hd * cf[i] + qd * kf[i]
-    _ldl_factor(pd, pe, pf, inv0, l10, l20)
-    for i in range(n):
-        w0[i] = 1.0
-    denom0 = 1.0 + sigma * _ldl_solve(inv0, l10, l20, w0, w0)
+    sigma, denom0 = _factor(n, dt, c_lin, kd, ke, kf, cd, cce, cf, k_r1, c_r1, work)
     for step in range(n_steps):
         # y = x + dt/2 v; r = -dt (Cs v + c_lin v + f(v) + K y); J = f'(v)
         jmax = _stage_residual(x, v, y, r, J, n, hd, dt, c_lin, c3, c5, kd, ke, kf, cd, cce,

@@ -65,8 +65,8 @@ import numpy as np
 from bridge_sim.errors import BridgeSimError
 from bridge_sim.physics.fd import (
     JACOBIAN_SPLIT,
+    _factor,
     _jit,
-    _ldl_factor,
     _ldl_solve,
     _stage_residual,
     aero_coefficients,
@@ -78,29 +78,6 @@ OK, DIVERGED, STIFF = 0, 1, 3
 
 class ShootingError(BridgeSimError, RuntimeError):
     """The shooting map could not be evaluated (non-finite state or stiff step)."""
-
-
-@_jit
-def _factor(n, dt, c_lin, kd, ke, kf, cd, cce, cf, k_r1, c_r1, work):
-    """LDL^T of P into work[8:11], w0 = P^-1 1 into work[4]; returns (sigma, denom0)."""
-    hd = 0.5 * dt
-    qd = 0.25 * dt * dt
-    pd = work[5]
-    pe = work[6][: n - 1]
-    pf = work[7][: n - 2]
-    for i in range(n):
-        pd[i] = 1.0 + hd * (cd[i] + c_lin) + qd * kd[i]
-    for i in range(n - 1):
-        pe[i] = hd * cce[i] + qd * ke[i]
-    for i in range(n - 2):
-        pf[i] = hd * cf[i] + qd * kf[i]
-    _ldl_factor(pd, pe, pf, work[8], work[9], work[10])
-    w0 = work[4]
-    for i in range(n):
-        w0[i] = 1.0
-    sigma = hd * c_r1 + qd * k_r1
-    denom0 = 1.0 + sigma * _ldl_solve(work[8], work[9], work[10], w0, w0)
-    return sigma, denom0
 
 
 TANGENT_BLOCK = 32  # tangent columns advanced together (inner loops run over them)
