@@ -34,7 +34,7 @@ from test_rerun_common import (  # noqa: E402
 )
 
 REPO = Path(__file__).resolve().parent.parent
-SAMPLE = REPO / 'recordings' / 'samples' / 'demo-hysteresis'  # 17361 messages, in git
+SAMPLE = REPO / 'recordings' / 'samples' / 'demo-hysteresis'  # 20599 messages, in git
 HANG = 120  # s: a hang detector for subprocesses, far above any normal run
 
 
