@@ -327,3 +327,22 @@ def test_validate_out_symlink_to_nowhere_is_refused_first(tmp_path, kind):
     assert len(res.stderr.strip().splitlines()) == 1 and 'symbolic link' in res.stderr
     assert res.stdout == ''  # refused before the run (it prints the sweep table)
     assert not (tmp_path / 'missing').exists()
+
+
+def test_validate_out_never_overwrites_an_earlier_run_without_force(tmp_path):
+    """Issue 12.9: `validate --out` used to overwrite the files of an earlier run."""
+    out = tmp_path / 'out'
+    out.mkdir()
+    old = out / 'fd_vs_msm.csv'
+    old.write_text('an earlier run\n')
+    res = _run('validate', '--quick', '--out', str(out))
+    assert res.returncode == 2 and 'Traceback' not in res.stderr, res.stderr[-2000:]
+    assert 'fd_vs_msm.csv' in res.stderr and '--force' in res.stderr
+    assert res.stdout == '' and old.read_text() == 'an earlier run\n'  # refused first
+    (out / 'regimes.png').symlink_to(tmp_path / 'elsewhere.png')
+    res = _run('validate', '--quick', '--out', str(out), '--force')
+    assert res.returncode == 2 and 'symbolic link' in res.stderr
+    (out / 'regimes.png').unlink()
+    res = _run('validate', '--quick', '--out', str(out), '--force')
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert old.read_text().startswith('u,U_m_per_s')  # replaced with --force

@@ -117,6 +117,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="bridge YAML file (SI units); default: the paper's case study")
     parser.add_argument('--out', metavar='DIR', default=None,
                         help='write the CSV tables and PNG plots into DIR (created if needed)')
+    parser.add_argument('--force', action='store_true',
+                        help='replace the files of an earlier run in --out DIR')
     parser.add_argument('--n-intervals', metavar='N', type=_positive_int, default=128,
                         help='FD subintervals along the span (default 128, as the paper)')
     parser.add_argument('--dt', metavar='DT', type=_time_step, default=None,
@@ -323,11 +325,25 @@ def regime_plan(crit, winds=None) -> list[tuple[str, str, float, float, str]]:
     return plan
 
 
-def _check_out_dir(out) -> Path | None:
-    """--out DIR, checked before any work: a directory, or creatable as one."""
+#: the files --out DIR receives (issue 12.9: never overwritten without --force)
+OUTPUT_FILES = ('fd_vs_msm.csv', 'regimes.csv', 'regime_histories.csv', 'bifurcation.png',
+                'regimes.png')
+
+
+def _check_out_dir(out, force: bool = False) -> Path | None:
+    """--out DIR, checked before any work: a directory, or creatable as one, whose output
+    files do not exist yet (unless ``force``) and are not symbolic links."""
     if not out:
         return None
     path = Path(out)
+    links = [f for f in OUTPUT_FILES if (path / f).is_symlink()]
+    if links:
+        raise ValidationError(f'--out {out}: {links[0]} is a symbolic link: refusing to write '
+                              'through it')
+    present = [f for f in OUTPUT_FILES if (path / f).exists()]
+    if present and not force:
+        raise ValidationError(f'--out {out} already holds {", ".join(present)}: refusing to '
+                              'overwrite; pass --force or choose another directory')
     if os.path.lexists(path) and not path.exists():
         raise ValidationError(f'--out {out}: a symbolic link that leads nowhere (dangling, or '
                               'a loop); give a real directory (created if needed)')
@@ -360,7 +376,7 @@ def main(args) -> int:
     from bridge_sim.physics.params import load_params
 
     t_start = time.perf_counter()
-    out_dir = _check_out_dir(args.out)
+    out_dir = _check_out_dir(args.out, args.force)
     params = load_params(args.config)
     crit = critical_mode(params)
     if not math.isfinite(crit.uc):
