@@ -293,15 +293,17 @@ SIGNAL_EXIT = 130  # exit status after a clean stop on SIGINT or SIGTERM
 class StopSignals:
     """SIGINT and SIGTERM handled the same way: the first one only sets ``signum`` (the
     command's loop sees ``stopped``, finalises its files and returns ``SIGNAL_EXIT``), so no
-    exception lands in the middle of a file write; a third one stops the process at once.
+    exception lands in the middle of a file write; the ``force_after``-th one (default the
+    third) stops the process at once.
 
         with StopSignals() as stop:
             while not stop.stopped and not done():
                 work()
     """
 
-    def __init__(self):
+    def __init__(self, force_after: int = 3):
         self.signum: int | None = None
+        self.force_after = int(force_after)
         self._count = 0
         self._old: dict[int, object] = {}
 
@@ -317,7 +319,7 @@ class StopSignals:
         self._count += 1
         if self.signum is None:
             self.signum = signum
-        if self._count >= 3:  # the user insists: do not wait for the clean-up
+        if self._count >= self.force_after:  # the user insists: skip the clean-up
             raise KeyboardInterrupt
 
     def __enter__(self) -> StopSignals:

@@ -41,6 +41,7 @@ import os
 import time
 from pathlib import Path
 
+from bridge_sim.cli import common as C
 from bridge_sim.errors import BridgeSimError
 
 DEFAULT_WIND = '25:45:41'
@@ -57,19 +58,6 @@ def _int_in(lo, hi, name):
         if not lo <= n <= hi:
             raise argparse.ArgumentTypeError(f'{name} must be in {lo} ... {hi}, got {n}')
         return n
-    return parse
-
-
-def _float_in(lo, hi, name):
-    def parse(text):
-        try:
-            x = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f'{name}: expected a number, got {text!r}') \
-                from None
-        if not lo < x <= hi:
-            raise argparse.ArgumentTypeError(f'{name} must be in ({lo:g}, {hi:g}], got {x:g}')
-        return x
     return parse
 
 
@@ -93,9 +81,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         '--vary/--config)')
     parser.add_argument('--n-intervals', metavar='N', type=_int_in(8, 4096, '--n-intervals'),
                         default=128, help='FD subintervals along the span (default 128)')
-    parser.add_argument('--dt', metavar='DT', type=_float_in(0, 0.1, '--dt'), default=0.01,
+    parser.add_argument('--dt', metavar='DT', type=C.real(0, 0.1, lo_open=True), default=0.01,
                         help='FD time step, dimensionless (default 0.01)')
-    parser.add_argument('--max-time', metavar='T', type=_float_in(0, 1e6, '--max-time'),
+    parser.add_argument('--max-time', metavar='T', type=C.real(0, 1e6, lo_open=True),
                         default=3000.0, help='time limit of a member, dimensionless '
                         '(default 3000)')
     parser.add_argument('--chunk-size', metavar='M', type=_int_in(1, 4096, '--chunk-size'),

@@ -25,14 +25,12 @@ examples:
 from __future__ import annotations
 
 import contextlib
-import signal
 import stat
 import sys
-import threading
 import time
 from pathlib import Path
 
-from bridge_sim.cli.common import integer, namespace, real
+from bridge_sim.cli.common import StopSignals, integer, namespace, real
 from bridge_sim.errors import BridgeSimError
 
 # the same bounds as RerunSink's (msgs_adapter.rerun.sink), without importing rerun here
@@ -171,34 +169,6 @@ class _Progress:
         self.stream.flush()
 
 
-class _StopRequest:
-    """SIGINT/SIGTERM set a flag the conversion loop checks (no exception is raised inside
-    Rerun or the reader, so the stream and the files are closed cleanly); a second signal
-    raises KeyboardInterrupt at once."""
-
-    def __init__(self):
-        self.signum: int | None = None
-        self._old: dict = {}
-
-    def __bool__(self) -> bool:
-        return self.signum is not None
-
-    def _handle(self, signum, frame):
-        if self.signum is not None:
-            raise KeyboardInterrupt
-        self.signum = signum
-
-    def __enter__(self) -> _StopRequest:
-        if threading.current_thread() is threading.main_thread():
-            for sig in (signal.SIGINT, signal.SIGTERM):
-                self._old[sig] = signal.signal(sig, self._handle)
-        return self
-
-    def __exit__(self, *exc) -> None:
-        for sig, old in self._old.items():
-            signal.signal(sig, old)
-
-
 def _load(args):
     """Everything that can fail on bad input, before any work: (params, msm, branch)."""
     from bridge_sim.physics.msm import critical_mode
@@ -229,7 +199,7 @@ def main(args) -> int:
     if note:
         print(f'bridge-sim view: {note}', file=sys.stderr)
 
-    with _StopRequest() as stop:
+    with StopSignals(force_after=2) as stop:  # a second signal: at once
         # save: to a temporary file beside the target, renamed over it only on success
         viewer = start_viewer(mode, target, bind=args.bind, grpc_port=args.port,
                               web_port=args.web_port, atomic=True)
@@ -237,7 +207,7 @@ def main(args) -> int:
 
         def until_stopped(messages):
             for m in messages:
-                if stop:
+                if stop.stopped:
                     return
                 count[0] += 1
                 yield m
@@ -254,15 +224,15 @@ def main(args) -> int:
                 else:
                     sink.event(item)
                 progress.show(count[0], sink.frames, sink.events)
-            if not stop and sink.frames > 0:
+            if not stop.stopped and sink.frames > 0:
                 viewer.flush()  # a viewer that does not take the data: ViewerError
                 ok = True
         finally:
             reader.close()
             if not ok:
                 viewer.abort()
-        if stop:
-            what = 'SIGINT' if stop.signum == signal.SIGINT else 'SIGTERM'
+        if stop.stopped:
+            what = stop.name
             kept = '' if mode != 'save' else f'; {target} was not written'
             print(f'\nbridge-sim view: stopped by {what} after {count[0]} messages{kept}',
                   file=sys.stderr)
@@ -278,8 +248,8 @@ def main(args) -> int:
         if mode == 'serve':
             print(f'bridge-sim view: {sink.frames} frames served at {viewer.web_url} ; '
                   'Ctrl-C to stop the server', file=sys.stderr, flush=True)
-            viewer.serve_until_stopped(lambda: bool(stop))
-            if not stop:
+            viewer.serve_until_stopped(lambda: stop.stopped)
+            if not stop.stopped:
                 print('bridge-sim view: the rerun server exited on its own', file=sys.stderr)
         sink.close()
     if mode == 'save':
