@@ -62,10 +62,9 @@ import argparse
 import json
 import math
 import os
-import re
 import sys
 
-from bridge_sim.cli.common import shown
+from bridge_sim.cli import common as C
 from bridge_sim.errors import BridgeSimError
 
 SCHEMA = 'bridge-sim-analyze/1'
@@ -102,24 +101,12 @@ class AnalyzeError(BridgeSimError, ValueError):
     """The analysis cannot be carried out for this bridge."""
 
 
-def _mode_count(text: str) -> int:
-    t = text.strip()
-    if not re.fullmatch(r'[+-]?[0-9]{1,40}', t):  # no int() of a 5000-digit string
-        raise argparse.ArgumentTypeError(f'--modes must be an integer from 1 to {MAX_MODES}, '
-                                         f'got {shown(text)}')
-    k = int(t)
-    if not 1 <= k <= MAX_MODES:
-        raise argparse.ArgumentTypeError(f'--modes must be between 1 and {MAX_MODES}, got '
-                                         f'{shown(t)}')
-    return k
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--config', metavar='FILE', default=None,
                         help="bridge YAML file (SI units); default: the paper's case study")
     parser.add_argument('--json', action='store_true',
                         help='print one JSON object (keys listed above) instead of tables')
-    parser.add_argument('--modes', metavar='K', type=_mode_count, default=2,
+    parser.add_argument('--modes', metavar='K', type=C.integer(1, MAX_MODES), default=2,
                         help='analyse the first K antisymmetric and K symmetric modes '
                         '(default 2; Table 1 is K = 1)')
 

@@ -54,7 +54,6 @@ import argparse
 import csv
 import math
 import os
-import re
 import sys
 import time
 from dataclasses import dataclass, field
@@ -62,7 +61,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bridge_sim.cli.common import shown
+from bridge_sim.cli import common as C
 from bridge_sim.errors import BridgeSimError
 
 TOLERANCE = 0.005  # FD vs MSM amplitude, relative
@@ -90,28 +89,6 @@ class ValidationError(BridgeSimError, ValueError):
 MIN_DT = 1e-5  # 1000 times finer than the case study's 0.01: the runs would take ~1000x
 
 
-def _positive_int(text):
-    t = text.strip()
-    if not re.fullmatch(r'[+-]?[0-9]{1,40}', t):  # no int() of a 5000-digit string
-        raise argparse.ArgumentTypeError(f'expected an integer in 4 ... 4096, got {shown(text)}')
-    n = int(t)
-    if not 4 <= n <= 4096:
-        raise argparse.ArgumentTypeError(f'--n-intervals must be in 4 ... 4096, got {shown(t)}')
-    return n
-
-
-def _time_step(text):
-    try:
-        dt = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected a number, got {shown(text)}') from None
-    if not (math.isfinite(dt) and MIN_DT <= dt <= 0.1):
-        raise argparse.ArgumentTypeError(
-            f'--dt must be in [{MIN_DT:g}, 0.1] (dimensionless), got {shown(text)}'
-            f'{" (a smaller step needs too many steps to run)" if 0 < dt < MIN_DT else ""}')
-    return dt
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--config', metavar='FILE', default=None,
                         help="bridge YAML file (SI units); default: the paper's case study")
@@ -119,9 +96,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='write the CSV tables and PNG plots into DIR (created if needed)')
     parser.add_argument('--force', action='store_true',
                         help='replace the files of an earlier run in --out DIR')
-    parser.add_argument('--n-intervals', metavar='N', type=_positive_int, default=128,
+    parser.add_argument('--n-intervals', metavar='N', type=C.integer(4, 4096), default=128,
                         help='FD subintervals along the span (default 128, as the paper)')
-    parser.add_argument('--dt', metavar='DT', type=_time_step, default=None,
+    dt_type = C.real(MIN_DT, 0.1, hint='dimensionless; a smaller step needs too many steps '
+                     'to run')
+    parser.add_argument('--dt', metavar='DT', type=dt_type, default=None,
                         help='FD time step, dimensionless (1/Omega units); default: '
                         'omega dt = 0.088 for the critical mode (0.01 for the case study)')
     parser.add_argument('--quick', action='store_true',
