@@ -165,7 +165,9 @@ def test_reset_pause_and_clock(ros_context):
     # paused, and a reset restarts the state, not the clock), advancing while running
     stamps = [c.clock.sec + 1e-9 * c.clock.nanosec for c in lis.data['clock']]
     assert len(stamps) > 10 and np.all(np.diff(stamps) >= 0)
-    assert stamps[-1] - stamps[0] > 300
+    # the node ran past 310 s; the listener hears /clock only once DDS has matched it
+    # (up to ~0.2 s of wall time, 100 bridge seconds at this factor), so > 200 s
+    assert stamps[-1] - stamps[0] > 200
     assert 1.6e9 < stamps[0] < 4.1e9
     node.close()
 
