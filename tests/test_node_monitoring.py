@@ -96,3 +96,32 @@ def test_turbulence_buffets_a_deck_at_rest(ros_context):
     assert spin_until(ex2, lambda: still.rt.sim_time_s > 300.0, timeout=30)
     assert still.rt.modal_amplitude() == 0.0
     still.close()
+
+
+def test_record_takes_the_sensor_topics_by_default(ros_context, tmp_path):
+    """`bridge-sim record` without --topics records the sensors' sensors/<name>/imu, whose
+    names depend on the node's configuration (and not a look-alike of another depth)."""
+    from rclpy.node import Node
+    from sensor_msgs.msg import Imu
+
+    from bridge_sim.ros.recorder import Recorder
+    from msgs_adapter.mcap import BagWriter, read_messages
+
+    node, ex = _node(ros_context, sensors=True, sensor_rate=25.0, initial_wind_speed=30.0,
+                     real_time_factor=5.0)
+    rec_node = Node('recorder', context=ros_context)
+    other = rec_node.create_publisher(Imu, 'sensors/a/b/imu', 10)  # not a sensor topic
+    ex.add_node(rec_node)
+    writer = BagWriter(tmp_path / 'bag')
+    seen = []
+    rec = Recorder(rec_node, writer, discovery_period_s=0.05,
+                   on_new_topic=lambda t, typ: seen.append((t, typ)))
+    assert spin_until(ex, lambda: len(seen) >= 3 and writer.message_count > 300, timeout=20)
+    other.publish(Imu())
+    rec.destroy()
+    writer.close()
+    node.close()
+    topics = {m.topic for m in read_messages(tmp_path / 'bag')}
+    assert {'/sensors/quarter/imu', '/sensors/mid/imu', '/sensors/three_quarter/imu'} <= topics
+    assert '/sensors/a/b/imu' not in topics
+    assert ('/sensors/mid/imu', 'sensor_msgs/msg/Imu') in seen

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import sys
 import time
+from fnmatch import fnmatchcase
 
 from bridge_sim.sim import topics as bridge_topics
 from msgs_adapter.mcap import BagWriteError, keep_last_qos, message_class, qos_yaml
@@ -30,6 +31,15 @@ def wanted_topics(namespaces, topics=None) -> dict[str, str | None]:
         return {bridge_topics.resolve(t, ns): None for t in topics for ns in namespaces}
     return {bridge_topics.resolve(t, ns): typ
             for t, typ in bridge_topics.TYPES.items() for ns in namespaces}
+
+
+def wanted_patterns(namespaces, topics=None) -> dict[str, str]:
+    """Fully qualified glob -> type of the bridge topics whose names depend on the node's
+    configuration (the sensors' sensors/<name>/imu); none when topics are explicit."""
+    if topics:
+        return {}
+    return {bridge_topics.resolve(p, ns): typ for p, typ in bridge_topics.PATTERNS.items()
+            for ns in (list(namespaces) or ['/'])}
 
 
 def subscription_qos(publisher_profiles, depth: int = 1000):
@@ -58,7 +68,8 @@ class Recorder:
         ``use_sim_time`` it must have the ``use_sim_time`` parameter set (its clock follows
         /clock).
     writer : msgs_adapter.mcap.BagWriter
-    topics : explicit topic names, or None for the bridge topics (bridge_sim.sim.topics.TYPES)
+    topics : explicit topic names, or None for the bridge topics (bridge_sim.sim.topics.TYPES
+        and the sensors' topics of bridge_sim.sim.topics.PATTERNS)
     all_topics : record every topic that has a publisher
     namespaces : namespaces in which relative names are resolved
     discovery_period_s : how often the graph is polled for new topics [s]
@@ -77,6 +88,7 @@ class Recorder:
         self.writer = writer
         self.all_topics = bool(all_topics)
         self.wanted = {} if all_topics else wanted_topics(namespaces, topics)
+        self.patterns = {} if all_topics else wanted_patterns(namespaces, topics)
         self.depth = int(depth)
         self.use_sim_time = bool(use_sim_time)
         self.on_new_topic = on_new_topic
@@ -96,10 +108,14 @@ class Recorder:
         for name, types in self.node.get_topic_names_and_types():
             if name in self.subscriptions or not types:
                 continue
-            if not self.all_topics and name not in self.wanted:
+            expected = self.wanted.get(name)
+            if expected is None:
+                expected = next((typ for pat, typ in self.patterns.items()
+                                 if fnmatchcase(name, pat) and name.count('/') ==
+                                 pat.count('/')), None)
+            if not self.all_topics and name not in self.wanted and expected is None:
                 continue
             type_name = types[0]
-            expected = self.wanted.get(name)
             if expected is not None and expected not in types:
                 self._warn(name, f'{name} has type {", ".join(types)}, not {expected}: '
                            'not recorded')

@@ -31,6 +31,10 @@ TYPES = {
 }
 
 
+#: the virtual accelerometers' topics (one per sensor name): pattern -> type
+PATTERNS = {'sensors/*/imu': 'sensor_msgs/msg/Imu'}
+
+
 def resolve(topic: str, namespace: str = '/') -> str:
     """Fully qualified name of ``topic`` in ``namespace`` ('/b1' + 'deck/points').
 
