@@ -85,7 +85,8 @@ def add_arguments(parser):
                    help='turbulence intensity sigma_u/U of a Kaimal field with Davenport '
                    "coherence (0 = the paper's steady wind; 0.1 is typical): the deck is "
                    'buffeted, and the jump up comes close to Uc; also turns on three '
-                   'accelerometers (5 Hz of bridge time) for the alarm and the PSD')
+                   'accelerometers (5 Hz of bridge time, less in faster runs) for the alarm '
+                   'and the PSD')
     g.add_argument('--turbulence-seed', type=C.integer(0, 2**31 - 1), default=0,
                    help='seed of the turbulent field (default 0)')
     g = parser.add_argument_group('output')
@@ -157,11 +158,13 @@ def _interp(w, i, a0, a1, th):
 
 
 #: accelerometer rate of the turbulent demo [Hz of bridge time]: 5 Hz resolves A1 and S1
-#: (0.35, 0.62 Hz) and, at 200x, is 1000 Imu messages a second per sensor
+#: (0.35, 0.62 Hz); faster runs sample less often, so that no sensor publishes more than
+#: MAX_IMU_PER_S messages a wall second (at 200x: 5 Hz; --quick's 2000x: 0.5 Hz)
 DEMO_SENSOR_RATE = 5.0
+MAX_IMU_PER_S = 1000.0
 
 
-def _monitoring_parameters(args) -> list:
+def _monitoring_parameters(args, rtf: float) -> list:
     from rclpy.parameter import Parameter
 
     if not args.turbulence:
@@ -169,7 +172,7 @@ def _monitoring_parameters(args) -> list:
     return [Parameter('turbulence_intensity', value=float(args.turbulence)),
             Parameter('turbulence_seed', value=int(args.turbulence_seed)),
             Parameter('sensors', value=True),
-            Parameter('sensor_rate', value=DEMO_SENSOR_RATE)]
+            Parameter('sensor_rate', value=min(DEMO_SENSOR_RATE, MAX_IMU_PER_S / rtf))]
 
 
 def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
@@ -204,7 +207,7 @@ def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
                 Parameter('initial_amplitude', value=float(args.initial_amplitude)),
                 Parameter('n_intervals', value=int(args.n_intervals)),
                 Parameter('record_path', value=str(bag)),
-                *_monitoring_parameters(args),
+                *_monitoring_parameters(args, rtf),
             ], sinks=[collector])
             ros.add(node)
             rt = node.rt
