@@ -276,7 +276,9 @@ def test_unknown_parameter_warned_and_rtps_sockets_on_loopback(subprocess_env):
         # RTPS well-known ports (spec 9.6.1.1): PB + DG d + (d0 | d2) multicast, and
         # PB + DG d + (d1 | d3) + PG p unicast, PB 7400, DG 250, PG 2, d0..d3 0, 1, 10, 11
         base = 7400 + 250 * domain
-        rtps = {base, base + 1} | {base + off + 2 * p for off in (10, 11) for p in range(120)}
+        # participant ids p of one process on a test machine are small (0, 1, ...); a wide
+        # range would catch the RMW's ephemeral send sockets by chance (seen: p = 109)
+        rtps = {base, base + 1} | {base + off + 2 * p for off in (10, 11) for p in range(8)}
         socks = _udp_sockets(proc.pid)
         ports = {s: int(s.rsplit(':', 1)[1]) for s in socks}
         listening = [s for s, p in ports.items() if p in rtps]
