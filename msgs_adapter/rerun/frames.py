@@ -1,7 +1,8 @@
 """Recording -> frames: rebuild the node's ``Frame``s and ``Event``s from recorded topics.
 
 The view of a recording goes through the same ``RerunSink`` as a live run, so it needs
-the same frames. Messages are decoded only as the bridge topics' own types
+the same frames (with the monitoring keys rebuilt from the recorded sensors by
+``monitoring_replay``). Messages are decoded only as the bridge topics' own types
 (``bridge_sim.sim.topics.TYPES``), never as whatever type a file names. /diagnostics
 values are read by their ``Diag`` keys; numbers are parsed at the precision they were
 written with (17 digits since the writer uses ``repr``, 6 in older recordings), and
@@ -124,11 +125,18 @@ def frames_from_messages(messages: Iterable, params, *, namespace: str | None = 
     (``extra['wind'] == 'interpolated'``), so a fast run does not draw a staircase.
     Missing steady amplitude and regime are filled in from the MSM of ``params`` (regime
     None where there is no wind yet to judge by).
+
+    The virtual accelerometers' sensors/<name>/imu topics, where recorded, give the frames
+    the monitoring keys of a live run (acceleration, thresholds, alarm level, PSD; see
+    ``monitoring_replay``); without them the frames carry none.
     """
+    from .monitoring_replay import SensorReplay
+
     conv = _Converter(params, namespace, msm)
+    sensors = SensorReplay(conv)
     for m in messages:
-        yield from conv.feed(m)
-    yield from conv.finish()
+        yield from sensors.items(sensors.feed(m) if sensors.wants(m) else conv.feed(m))
+    yield from sensors.finish(conv.finish())
 
 
 class _Converter:
@@ -158,6 +166,7 @@ class _Converter:
         self.tick = None
         self.bad_topics: set[str] = set()
         self.skipped = 0
+        self.on_status = None  # called with (stamp_ns, values) of this bridge's statuses
 
     def msm(self):
         if self._msm is None:
@@ -375,6 +384,8 @@ class _Converter:
             # another node's status (a namespaced bridge names itself in it)
             if ns not in (None, '/') and ns.rstrip('/') + '/' not in name + '/':
                 continue
+            if self.on_status is not None:
+                out += self.on_status(stamp, d)
             sim_t = _number(d, Diag.SIM_TIME)
             # stamp = start + sim time: one anchor for the run, the most precise sample
             # (a 6-digit value is most precise near the start; a repr'd one always is)

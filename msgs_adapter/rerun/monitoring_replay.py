@@ -1,0 +1,374 @@
+"""Recorded accelerometers -> the monitoring keys of ``Frame.extra`` (issue 16).
+
+A live run draws its monitoring row from ``Monitor.frame_extra`` (``bridge_sim.sim.
+monitoring``); the view of a recording rebuilds the same keys from the recorded
+``sensors/<name>/imu`` topics (sensor_msgs/Imu, ``linear_acceleration.z`` [m/s²], header
+stamps = the node's epoch + bridge time, the same clock as deck/points), so the same
+``MonitoringView`` draws them:
+
+- ``accel_mid_mps2``: the latest reading (stamp <= the frame's) of the sensor nearest
+  mid-span, the one the live run draws. Its position comes from its name as the node
+  names stations (mid 0.5, quarter 0.25, three_quarter 0.75, at_<percent>_pct, or
+  s<metres> from ``make_stations``); with no known position, the first sensor recorded;
+- ``alarm_level``: ``sim.alarms.AlarmMonitor`` fed, per sample time, the peak |a| over
+  every sensor, the galloping flag of the frame before (as the runtime feeds it), so the
+  hysteresis is the live one. Thresholds: ``alarm_accel_warn`` / ``alarm_accel_error``
+  from the recording's /diagnostics where the node wrote them (a change restarts the
+  monitor, as the node does), else the node's defaults (``sim.config.PARAMETERS``);
+- ``psd``: ``physics.spectra.welch_psd`` of the mid sensor's last ``psd_window`` seconds
+  (``MonitoringConfig``), on every ``PSD_EVERY``-th frame, as ``BridgeRuntime.frame``.
+
+Equal to the live keys up to one sample at the edges of the alarm's window and hold (the
+live sample times are floats; recorded stamps are rounded to the nanosecond). Where the
+recording has the node's own alarm_level, the rebuilt timeline is checked against it and
+a disagreement is reported once (the node may have run thresholds it did not record).
+
+Frames wait (in order, with the events) until every sensor has a sample at or after their
+stamp, at most ``MAX_HELD`` frames. Bad sensor messages (another type, undecodable CDR, a
+non-finite reading, a stamp that does not increase, a topic that is not
+``sensors/<name>/imu``) are counted and skipped, with a warning event once per topic and
+kind, and a summary at the end. A recording without sensors passes through unchanged.
+"""
+from __future__ import annotations
+
+import collections
+import math
+import re
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bridge_sim.physics.regime import Regime
+from bridge_sim.sim import topics
+from bridge_sim.sim.alarms import AlarmError, AlarmMonitor, AlarmParams
+from bridge_sim.sim.config import PARAMETERS
+from bridge_sim.sim.frame import Event, Frame
+from bridge_sim.sim.monitoring import MonitoringConfig
+
+IMU_TYPE = topics.PATTERNS['sensors/*/imu']
+#: a frame's samples: stamp <= the frame's + this (the node's frame and sample stamps are
+#: rounded from two float sums of the same steps, so may differ by a few ns; 1 us is far
+#: below the shortest sample period, the integrator's minimum step of 100 us)
+SLACK_NS = 1000
+PSD_EVERY = 50  # a PSD on frames 1, 51, 101, ... as BridgeRuntime.frame
+PSD_MIN_SAMPLES = 64  # as Monitor.frame_extra
+MAX_HELD = 1000  # frames held waiting for a late sensor, at most
+MAX_STATUSES = 100_000  # recorded alarm levels kept for the consistency check
+#: /diagnostics keys of the alarm thresholds [m/s^2] (the parameter names, with or
+#: without the unit)
+WARN_KEYS = ('alarm_accel_warn [m/s^2]', 'alarm_accel_warn')
+ERROR_KEYS = ('alarm_accel_error [m/s^2]', 'alarm_accel_error')
+LEVEL_KEY = 'alarm_level'
+
+_TOPIC = re.compile(r'^(/(?:[^/]+/)*)?sensors/([A-Za-z0-9_]+)/imu$')
+_NAMED = {'mid': 0.5, 'quarter': 0.25, 'three_quarter': 0.75}
+
+
+def station_fraction(name: str, span: float) -> float | None:
+    """Position of sensor ``name`` as a fraction of the span, from the node's naming
+    ('mid' 0.5, 'at_33_33_pct' 0.3333, 's300' 300 m), or None if the name does not say."""
+    if name in _NAMED:
+        return _NAMED[name]
+    m = re.fullmatch(r'at_([0-9e_-]+)_pct', name)
+    text, scale = (m.group(1), 0.01) if m else (name[1:], 1.0 / span) \
+        if re.fullmatch(r's[0-9][0-9_]*', name) else (None, 0.0)
+    if text is None:
+        return None
+    try:
+        x = float(text.replace('_', '.')) * scale
+    except ValueError:
+        return None
+    return x if 0.0 < x < 1.0 else None
+
+
+def default_alarm() -> AlarmParams:
+    """The node's default thresholds (its parameters' defaults)."""
+    return AlarmParams(accel_warn=PARAMETERS['alarm_accel_warn'][0],
+                       accel_error=PARAMETERS['alarm_accel_error'][0])
+
+
+@dataclass
+class _Sensor:
+    prefix: str  # namespace prefix of the topic ('/' or '/b1/')
+    name: str
+    fraction: float | None
+    pending: collections.deque = field(default_factory=collections.deque)  # (ns, a)
+    last_ns: int | None = None
+
+
+class SensorReplay:
+    """Wraps ``frames._Converter``: takes the sensor messages (``wants``/``feed``) and
+    the converter's output (``items``), yields the same items with the monitoring keys
+    added to the frames (see the module docstring)."""
+
+    def __init__(self, conv, psd_window: float | None = None):
+        self.conv = conv
+        conv.on_status = self._status
+        self.span = float(conv.params.span)
+        self.psd_window = MonitoringConfig().psd_window if psd_window is None \
+            else float(psd_window)
+        self.sensors: dict[str, _Sensor] = {}
+        self.queue: collections.deque = collections.deque()
+        self.held = 0
+        self.done_ns = None  # samples up to here are processed
+        self.t0_ns = None
+        self.alarm = AlarmMonitor(default_alarm())
+        self.thresholds = collections.deque()  # (stamp_ns, AlarmParams) from /diagnostics
+        self.mid_latest = None
+        self.hist: collections.deque = collections.deque()  # mid sensor: (ns, a)
+        self.frames = 0
+        self.galloping, self.amp_m = False, 0.0
+        self.changes: list[tuple[int, str]] = []  # rebuilt levels: (stamp_ns, level)
+        self.recorded: list[tuple[int, str]] = []  # the node's: (stamp_ns, level)
+        self.skipped = collections.Counter()
+        self._mid_key = None
+        self._mid_sensor = None
+
+    # --- input ------------------------------------------------------------------------
+    @staticmethod
+    def wants(m) -> bool:
+        """True for a message this replay reads (or refuses): an Imu type or an */imu
+        topic."""
+        return m.type_name == IMU_TYPE or m.topic.endswith('/imu')
+
+    def _skip(self, m, kind: str, what: str, out: list) -> None:
+        self.skipped[kind] += 1
+        self.conv.skipped += 1
+        key = (m.topic, 'sensor ' + kind)
+        if key not in self.conv.bad_topics:
+            self.conv.bad_topics.add(key)
+            out.append(Event(stamp_ns=int(m.log_time_ns), level='warn',
+                             text=f'topic {m.topic} {what}: skipped'))
+
+    def feed(self, m) -> list:
+        """Read one sensor message; returns warning events."""
+        out: list = []
+        match = _TOPIC.match(m.topic)
+        if match is None:
+            self._skip(m, 'topic', 'is not a sensors/<name>/imu topic (name: letters, '
+                       'digits, _)', out)
+            return out
+        if m.type_name != IMU_TYPE:
+            self._skip(m, 'type', f'has type {m.type_name}, not {IMU_TYPE}', out)
+            return out
+        from rclpy.serialization import deserialize_message
+        from sensor_msgs.msg import Imu
+
+        from msgs_adapter.ros_msgs import ns_from_time
+        try:
+            msg = deserialize_message(m.data, Imu)
+            stamp = ns_from_time(msg.header.stamp)
+            a = float(msg.linear_acceleration.z)
+        except Exception as exc:  # noqa: BLE001 - damaged CDR: skip it, say so
+            self._skip(m, 'decode', f'has a message that does not decode as {IMU_TYPE} '
+                       f'({exc})', out)
+            return out
+        if not math.isfinite(a):
+            self._skip(m, 'nan', f'has a non-finite acceleration ({a})', out)
+            return out
+        s = self.sensors.get(m.topic)
+        if s is None:
+            name = match.group(2)
+            s = self.sensors[m.topic] = _Sensor(match.group(1) or '/', name,
+                                                station_fraction(name, self.span))
+        if s.last_ns is not None and stamp <= s.last_ns:
+            self._skip(m, 'order', f'has a stamp that does not increase ({stamp} ns after '
+                       f'{s.last_ns} ns)', out)
+            return out
+        if self.done_ns is not None and stamp <= self.done_ns:
+            self._skip(m, 'late', 'has a sample older than frames already drawn '
+                       f'({stamp} ns <= {self.done_ns} ns)', out)
+            return out
+        s.pending.append((stamp, a))
+        s.last_ns = stamp
+        return out
+
+    def _status(self, stamp: int, d: dict) -> list:
+        """One /diagnostics status of the bridge: thresholds, the node's alarm level."""
+        out = []
+        level = d.get(LEVEL_KEY)
+        if level in ('ok', 'warn', 'error') and len(self.recorded) < MAX_STATUSES:
+            self.recorded.append((int(stamp), level))
+        warn = next((d[k] for k in WARN_KEYS if k in d), None)
+        err = next((d[k] for k in ERROR_KEYS if k in d), None)
+        if warn is None and err is None:
+            return out
+        last = self.thresholds[-1][1] if self.thresholds else self.alarm.p
+        try:
+            p = AlarmParams(accel_warn=float(last.accel_warn if warn is None else warn),
+                            accel_error=float(last.accel_error if err is None else err))
+        except (AlarmError, ValueError) as exc:
+            if ('alarm', 'thresholds') not in self.conv.bad_topics:
+                self.conv.bad_topics.add(('alarm', 'thresholds'))
+                out.append(Event(stamp_ns=int(stamp), level='warn',
+                                 text=f'/diagnostics: {exc}; the alarm keeps '
+                                      f'{last.accel_warn:g} / {last.accel_error:g} m/s^2'))
+            return out
+        if (p.accel_warn, p.accel_error) != (last.accel_warn, last.accel_error):
+            self.thresholds.append((int(stamp), p))
+        return out
+
+    # --- output -----------------------------------------------------------------------
+    def _ours(self) -> list:
+        ns = self.conv.ns
+        return [s for s in self.sensors.values() if ns is None or s.prefix == ns]
+
+    def items(self, outs):
+        """The converter's items, frames held until their sensor samples are read."""
+        for it in outs:
+            if isinstance(it, Frame) and (self.queue or any(
+                    s.last_ns is not None for s in self._ours())):
+                self.queue.append(it)
+                self.held += 1
+            elif self.queue:
+                self.queue.append(it)
+            else:
+                yield it
+        yield from self._drain()
+
+    def finish(self, outs):
+        """The converter's last items, every held frame, then a summary of what was
+        skipped and of the check against the node's recorded alarm level."""
+        yield from self.items(outs)
+        yield from self._drain(force=True)
+        yield from self._summary()
+
+    def _drain(self, force: bool = False):
+        while self.queue:
+            it = self.queue[0]
+            if isinstance(it, Frame):
+                cut = int(it.stamp_ns) + SLACK_NS
+                ours = self._ours()
+                if not (force or self.held > MAX_HELD
+                        or all(s.last_ns is not None and s.last_ns >= cut for s in ours)):
+                    return
+                self._process(cut, ours)
+                self._extras(it)
+                self.held -= 1
+            self.queue.popleft()
+            yield it
+
+    def _mid(self, ours):
+        key = tuple(s.name for s in ours)
+        if key != self._mid_key:
+            self._mid_key = key
+            known = [s for s in ours if s.fraction is not None]
+            self._mid_sensor = min(known, key=lambda s: abs(s.fraction - 0.5)) if known \
+                else (ours[0] if ours else None)
+        return self._mid_sensor
+
+    def _process(self, cut: int, ours) -> None:
+        """Feed the alarm every sample time up to ``cut``; keep the mid sensor's."""
+        ns = self.conv.ns
+        for s in self.sensors.values():
+            if ns is not None and s.prefix != ns:
+                s.pending.clear()  # another bridge's sensor
+        mid = self._mid(ours)
+        rows: dict[int, list] = {}
+        for s in ours:
+            while s.pending and s.pending[0][0] <= cut:
+                stamp, a = s.pending.popleft()
+                rows.setdefault(stamp, []).append(a)
+                if s is mid:
+                    self._keep_mid(stamp, a)
+        for stamp in sorted(rows):
+            self._sample(stamp, rows[stamp])
+        self.done_ns = cut if self.done_ns is None else max(self.done_ns, cut)
+
+    def _keep_mid(self, stamp, a):
+        self.mid_latest = a
+        h = self.hist
+        h.append((stamp, a))
+        if h.maxlen is None and len(h) >= 16:
+            # as Monitor: room for psd_window seconds at the sensor rate
+            fs = 1e9 / float(np.median(np.diff([t for t, _ in h])))
+            self.hist = collections.deque(h, maxlen=max(16, int(self.psd_window * fs + 1e-6)))
+
+    def _sample(self, stamp: int, values: list) -> None:
+        if self.t0_ns is None:
+            self.t0_ns = stamp
+        while self.thresholds and self.thresholds[0][0] <= stamp:
+            # new thresholds: the node builds a new monitor (level OK, history empty)
+            self.alarm = AlarmMonitor(self.thresholds.popleft()[1])
+            self.hist = collections.deque()
+            if self.changes and self.changes[-1][1] != 'ok':
+                self.changes.append((stamp, 'ok'))
+        t = (stamp - self.t0_ns) * 1e-9
+        ch = self.alarm.update(t, max(abs(a) for a in values), self.galloping, self.amp_m)
+        if ch is not None or not self.changes:
+            self.changes.append((stamp, self.alarm.level.name.lower()))
+
+    def _extras(self, f: Frame) -> None:
+        if self.t0_ns is None:
+            return  # no sample yet
+        p = self.alarm.p
+        f.extra.update(accel_warn_mps2=p.accel_warn, accel_error_mps2=p.accel_error,
+                       alarm_level=self.alarm.level.name.lower())
+        if self.mid_latest is not None:
+            f.extra['accel_mid_mps2'] = self.mid_latest
+        self.frames += 1
+        if self.frames % PSD_EVERY == 1 and len(self.hist) >= PSD_MIN_SAMPLES:
+            psd = self._psd()
+            if psd is not None:
+                f.extra['psd'] = psd
+        # the runtime gives the alarm the state before each advance: this frame's
+        self.galloping = f.regime == Regime.GALLOPING
+        amp = float(f.modal_amplitude_m)
+        self.amp_m = amp if math.isfinite(amp) else 0.0
+
+    def _psd(self):
+        from bridge_sim.physics.spectra import SpectrumError, welch_psd
+
+        t = np.fromiter((s for s, _ in self.hist), dtype=np.int64, count=len(self.hist))
+        x = np.fromiter((a for _, a in self.hist), dtype=float, count=len(self.hist))
+        fs = 1e9 / float(np.median(np.diff(t)))
+        try:
+            f, S = welch_psd(x, fs)
+        except SpectrumError:
+            return None
+        return {'f_hz': f, 'psd': S}
+
+    # --- the end ------------------------------------------------------------------------
+    def level_at(self, stamp: int) -> str | None:
+        """The rebuilt alarm level at ``stamp`` (None before the first sample)."""
+        import bisect
+
+        i = bisect.bisect_right(self.changes, (int(stamp), '~')) - 1
+        return self.changes[i][1] if i >= 0 else None
+
+    def _summary(self):
+        stamp = self.done_ns or 0
+        if self.skipped:
+            what = ', '.join(f'{n} {k}' for k, n in sorted(self.skipped.items()))
+            yield Event(stamp_ns=stamp, level='warn',
+                        text=f'sensors: {sum(self.skipped.values())} messages skipped '
+                             f'({what})')
+        if not self.changes or not self.recorded:
+            return
+        # a recorded status next to a rebuilt change may see the other side of it (the
+        # one-sample edge effect of the module docstring)
+        tol = 2 * self._sample_period_ns()
+        times = [ct for ct, _ in self.changes]
+        bad = [(t, lv) for t, lv in self.recorded if t >= times[0]
+               and self.level_at(t) != lv and not self._near(times, t, tol)]
+        if bad:
+            t, lv = bad[0]
+            p = self.alarm.p
+            yield Event(stamp_ns=int(t), level='warn', text=(
+                f'the alarm rebuilt here (thresholds {p.accel_warn:g} / {p.accel_error:g} '
+                f'm/s^2) differs from the recorded alarm_level at {len(bad)} of '
+                f'{len(self.recorded)} statuses (first: {lv}, rebuilt '
+                f'{self.level_at(t)}): the node may have run thresholds this recording '
+                'does not carry'))
+
+    @staticmethod
+    def _near(times, t, tol) -> bool:
+        import bisect
+
+        i = bisect.bisect_left(times, t - tol)
+        return i < len(times) and times[i] <= t + tol
+
+    def _sample_period_ns(self) -> int:
+        if len(self.hist) >= 2:
+            return int(np.median(np.diff([t for t, _ in self.hist])))
+        return SLACK_NS

@@ -1,0 +1,268 @@
+"""`bridge-sim view` of a recording with sensors rebuilds the live monitoring row (issue 16):
+mid-span acceleration with its alarm bands, the alarm timeline (sim.alarms, the live
+hysteresis) and the Welch PSD, from the recorded sensors/<name>/imu topics.
+
+No mocks: the recording is made by a real BridgeNode (rclpy, its own in-process recorder)
+with its virtual accelerometers on; the view is written by the CLI, checked by
+`rerun rrd verify` and read back with Rerun's reader; the expected values come from the
+MCAP read independently (the mcap package's reader, rclpy's deserializer) and from
+sim.alarms / physics.spectra run over those samples here.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bridge_sim.cli import main as cli
+
+pytest.importorskip('rerun')
+from test_rerun_common import (  # noqa: E402
+    bridge,  # noqa: F401 - fixture
+    frames_of,
+    node_messages,
+    read_rrd,
+    simulate,
+    verify,
+    write_bag,
+)
+
+SLACK_NS = 1000  # a frame's samples: stamp <= frame stamp + 1 us (monitoring_replay)
+SIM_S = 200.0  # bridge seconds recorded: S1 from 0.2 m decays ERROR -> WARN -> OK in it
+MONITORING = ('/sensors/acceleration', '/sensors/alarm', '/spectrum/line')
+
+
+@pytest.fixture(scope='module')
+def recording(tmp_path_factory):
+    """A real node run with sensors (25 Hz; quarter, mid, three-quarter span), recorded by
+    the node's own recorder: S1 started at 0.2 m in still air (mid-span sees S1 at
+    omega^2 a = 3 m/s^2, above the ERROR limit, and it decays through WARN to OK)."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from bridge_sim.ros.node import BridgeNode
+    from conftest import next_domain_id, spin_until
+
+    path = tmp_path_factory.mktemp('rec') / 'mon'
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=next_domain_id())
+    try:
+        params = dict(sensors=True, sensor_rate=25.0, initial_mode='symmetric 1',
+                      initial_amplitude=0.2, real_time_factor=100.0, record_path=str(path))
+        node = BridgeNode(context=ctx, parameter_overrides=[
+            Parameter(k, value=v) for k, v in params.items()])
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        assert spin_until(ex, lambda: node.rt.sim_time_s > SIM_S, timeout=60)
+        node.close()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+    return path
+
+
+def read_independently(path: Path):
+    """({topic: (stamps ns, a)}, [(stamp ns, regime, alarm_level)]) with the mcap package's
+    reader and rclpy's deserializer (not msgs_adapter's reader or the view's decoding)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from mcap.reader import make_reader
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import Imu
+
+    imu: dict = {}
+    status = []
+    (mcap_file,) = path.glob('*.mcap')
+    with open(mcap_file, 'rb') as fh:
+        for _, channel, message in make_reader(fh).iter_messages():
+            if channel.topic.endswith('/imu'):
+                m = deserialize_message(message.data, Imu)
+                st = m.header.stamp
+                imu.setdefault(channel.topic, []).append(
+                    (st.sec * 1_000_000_000 + st.nanosec, m.linear_acceleration.z))
+            elif channel.topic == '/diagnostics':
+                m = deserialize_message(message.data, DiagnosticArray)
+                st = m.header.stamp
+                for s in m.status:
+                    v = {kv.key: kv.value for kv in s.values}
+                    status.append((st.sec * 1_000_000_000 + st.nanosec, v.get('regime'),
+                                   v.get('alarm_level')))
+    out = {}
+    for topic, rows in imu.items():
+        a = np.array(sorted(rows), dtype=object)
+        out[topic] = (np.array(a[:, 0], dtype=np.int64), np.array(a[:, 1], dtype=float))
+    return out, status
+
+
+def expected_alarm(imu: dict, frame_stamps):
+    """The alarm level at each frame from sim.alarms over the recorded samples: per sample
+    time the peak |a| over every sensor (as the node's Monitor feeds it), the node's
+    default thresholds, no galloping (the caller checks the regime)."""
+    from bridge_sim.sim.alarms import AlarmMonitor, AlarmParams
+    from bridge_sim.sim.config import PARAMETERS
+
+    peak: dict = {}
+    for stamps, a in imu.values():
+        for s, v in zip(stamps.tolist(), np.abs(a).tolist()):
+            peak[s] = max(peak.get(s, 0.0), v)
+    mon = AlarmMonitor(AlarmParams(accel_warn=PARAMETERS['alarm_accel_warn'][0],
+                                   accel_error=PARAMETERS['alarm_accel_error'][0]))
+    times = sorted(peak)
+    levels, i = [], 0
+    for f in frame_stamps:
+        while i < len(times) and times[i] <= f + SLACK_NS:
+            mon.update((times[i] - times[0]) * 1e-9, peak[times[i]])
+            i += 1
+        levels.append(mon.level.name.lower())
+    return levels
+
+
+def test_view_rebuilds_the_monitoring_row_of_a_recording(recording, tmp_path):
+    from bridge_sim.cli.spectrum import model_modes
+    from bridge_sim.physics.params import BridgeParams
+    from bridge_sim.physics.spectra import welch_psd
+    from bridge_sim.sim.config import PARAMETERS
+    from msgs_adapter.rerun.monitoring import PSD_H, PSD_W
+
+    out = tmp_path / 'mon.rrd'
+    assert cli.main(['view', str(recording), '--save', str(out)]) == 0
+    verify(out)
+    data = read_rrd(out)
+    imu, status = read_independently(recording)
+    assert set(imu) == {'/sensors/quarter/imu', '/sensors/mid/imu',
+                        '/sensors/three_quarter/imu'}
+    # --- acceleration: at every frame the mid sensor's latest reading, exactly (float64)
+    acc = data['/sensors/acceleration']
+    frames = data['/bridge/deck']['sim_time']
+    assert acc['rows'] >= len(frames) - 1 >= 60  # the first frame may precede the samples
+    stamps, a_mid = imu['/sensors/mid/imu']
+    idx = np.searchsorted(stamps, np.array(acc['sim_time']) + SLACK_NS, side='right') - 1
+    vals = np.array(acc['cols']['Scalars:scalars'])
+    np.testing.assert_array_equal(vals[:, 0], a_mid[idx])
+    warn, err = PARAMETERS['alarm_accel_warn'][0], PARAMETERS['alarm_accel_error'][0]
+    np.testing.assert_array_equal(vals[:, 1:], np.tile([warn, -warn, err, -err],
+                                                       (len(vals), 1)))
+    # --- the alarm timeline: sim.alarms over the same samples, one state per change
+    assert status and not [r for _, r, _ in status if r == 'galloping']  # still air
+    levels = expected_alarm(imu, acc['sim_time'])
+    changes = [(t, lv) for k, (t, lv) in enumerate(zip(acc['sim_time'], levels))
+               if k == 0 or levels[k - 1] != lv]
+    alarm = data['/sensors/alarm']
+    got = list(zip(alarm['sim_time'], [s[0] for s in alarm['cols']['StateChange:state']]))
+    assert got == changes
+    assert [lv for _, lv in got] == ['error', 'warn', 'ok']  # S1's decay crosses both
+    # ... and the node's own (live) alarm went through the same levels
+    live = [lv for _, _, lv in status if lv is not None]
+    assert [lv for k, lv in enumerate(live) if k == 0 or live[k - 1] != lv][-3:] == \
+        ['error', 'warn', 'ok']
+    texts = [t[0] for t in data['/log/events']['cols']['TextLog:text']]
+    assert not [t for t in texts if 'differs from the recorded alarm_level' in t]
+    # --- the PSD: welch_psd of the mid sensor's samples up to the frame that drew it
+    line = data['/spectrum/line']
+    assert line['rows'] == 1  # frame 51 (frame 1 had fewer than 64 samples)
+    S_ns = line['sim_time'][-1]
+    keep = stamps <= S_ns + SLACK_NS
+    fs = 1e9 / float(np.median(np.diff(stamps)))
+    f, P = welch_psd(a_mid[keep][-int(600 * fs):], fs)
+    ok = (f > 0) & (P > 0)
+    f, P = f[ok], P[ok]
+    xy = np.array(line['cols']['LineStrips2D:strips'][-1][0], dtype=float)
+    assert len(xy) == len(f)
+    # x = f scaled to the canvas, whose width is the first PSD's top frequency (this one's);
+    # Rerun stores 2D points as float32: 2^-24 relative of 100 units, about 1e-5
+    np.testing.assert_allclose(xy[:, 0], f * PSD_W / f[-1], atol=1e-4)
+    # y = -(log10 P - bottom) * scale where not clipped: affine in log10 P (float32 again)
+    inside = (xy[:, 1] < -1e-3) & (xy[:, 1] > -PSD_H + 1e-3)
+    assert inside.sum() > 10
+    A = np.column_stack([np.log10(P[inside]), np.ones(inside.sum())])
+    coef, *_ = np.linalg.lstsq(A, xy[inside, 1], rcond=None)
+    np.testing.assert_allclose(A @ coef, xy[inside, 1], atol=1e-4)
+    assert coef[0] < 0
+    # the peak sits on S1 (within a Welch bin), marked among the natural frequencies
+    s1 = {label: fm for label, fm, _, _ in model_modes(BridgeParams.case_study(), math.nan)}
+    i_peak = int(np.argmin(xy[:, 1]))
+    assert abs(f[i_peak] - s1['S1']) <= f[1] - f[0]
+    labels = data['/spectrum/modes']['cols']['static:Points2D:labels'][0]
+    assert any(lab.startswith('S1 ') for lab in labels)
+
+
+def test_a_recording_without_sensors_has_no_monitoring_row(tmp_path, bridge):  # noqa: F811
+    from msgs_adapter.mcap import read_messages
+    from msgs_adapter.rerun import frames_from_messages
+
+    params, msm = bridge
+    path = write_bag(tmp_path / 'plain', node_messages(frames_of(simulate(params, msm, 40))))
+    got = list(frames_from_messages(read_messages(path), params, msm=msm))
+    keys = {'accel_mid_mps2', 'accel_warn_mps2', 'accel_error_mps2', 'alarm_level', 'psd'}
+    assert not [f for f in frames_of(got) if keys & f.extra.keys()]
+    out = tmp_path / 'plain.rrd'
+    assert cli.main(['view', str(path), '--save', str(out)]) == 0
+    verify(out)
+    data = read_rrd(out)
+    assert data['/bridge/deck']['rows'] == 40
+    assert not [e for e in data if e.startswith(('/sensors', '/spectrum'))]
+
+
+def _imu(topic, stamp_ns, a, log_ns):
+    from rclpy.serialization import serialize_message
+
+    from bridge_sim.ros.sensors import IMU_TYPE, imu_msg
+    from msgs_adapter.mcap import RecordedMessage
+
+    return RecordedMessage(topic, IMU_TYPE, log_ns, log_ns,
+                           serialize_message(imu_msg(stamp_ns, 'sensor_x', a, 1e-6)))
+
+
+def test_hostile_sensor_messages_are_counted_and_skipped(tmp_path, bridge):  # noqa: F811
+    """A truncated Imu, a NaN reading, a stamp that goes back, another type on a sensor
+    topic, an Imu topic that is not sensors/<name>/imu: each skipped with one warning,
+    counted in a summary; the good samples are drawn; another namespace is ignored."""
+    from rclpy.serialization import serialize_message
+
+    from msgs_adapter import ros_msgs as rm
+    from msgs_adapter.mcap import RecordedMessage, read_messages
+    from msgs_adapter.rerun import frames_from_messages
+
+    params, msm = bridge
+    frames = frames_of(simulate(params, msm, 40))
+    msgs = node_messages(frames)
+    deck_log = [m.log_time_ns for m in msgs if m.topic == '/deck/points']
+    good = {}
+    for k, f in enumerate(frames):
+        log = deck_log[k] - 10  # the samples of a tick come before its deck message
+        for name, a in (('mid', 0.01 * k), ('quarter', -0.02 * k)):
+            msgs.append(_imu(f'/sensors/{name}/imu', f.stamp_ns, a, log))
+        good[f.stamp_ns] = 0.01 * k
+    log = deck_log[20] - 5
+    t20 = frames[20].stamp_ns
+    bad = [_imu('/sensors/mid/imu', t20 + 1, math.nan, log),  # NaN
+           _imu('/sensors/mid/imu', t20 - 1, 9.0, log + 1),  # goes back
+           _imu('/sensors/a/b/imu', t20, 9.0, log + 2),  # not sensors/<name>/imu
+           _imu('/other/sensors/mid/imu', t20, 9.0, log + 2),  # another bridge: ignored
+           RecordedMessage('/sensors/gauge/imu', 'std_msgs/msg/Float64', log + 3,
+                           log + 3, serialize_message(rm.float64(9.0))),
+           RecordedMessage('/sensors/mid/imu', 'sensor_msgs/msg/Imu', log + 4, log + 4,
+                           _imu('x', t20 + 2, 9.0, 0).data[:40])]  # truncated CDR
+    msgs = sorted(msgs + bad, key=lambda m: m.log_time_ns)
+    path = write_bag(tmp_path / 'hostile', msgs)
+    got = list(frames_from_messages(read_messages(path), params, msm=msm))
+    texts = [e.text for e in got if not hasattr(e, 'z_m')]
+    for topic, what in [('/sensors/mid/imu', 'non-finite acceleration'),
+                        ('/sensors/mid/imu', 'stamp that does not increase'),
+                        ('/sensors/a/b/imu', 'is not a sensors/<name>/imu topic'),
+                        ('/sensors/gauge/imu', 'has type std_msgs/msg/Float64'),
+                        ('/sensors/mid/imu', 'does not decode as sensor_msgs/msg/Imu')]:
+        assert sum(f'topic {topic} ' in t and what in t for t in texts) == 1, (what, texts)
+    assert not [t for t in texts if '/other/' in t]
+    summary = [t for t in texts if t.startswith('sensors: ')]
+    assert summary == ['sensors: 5 messages skipped (1 decode, 1 nan, 1 order, 1 topic, '
+                       '1 type)']
+    drawn = frames_of(got)
+    assert len(drawn) == 40
+    for f in drawn:
+        assert f.extra['accel_mid_mps2'] == good[f.stamp_ns]  # the good samples, exactly
+    out = tmp_path / 'hostile.rrd'
+    assert cli.main(['view', str(path), '--save', str(out)]) == 0
+    verify(out)
