@@ -266,3 +266,31 @@ def test_hostile_sensor_messages_are_counted_and_skipped(tmp_path, bridge):  # n
     out = tmp_path / 'hostile.rrd'
     assert cli.main(['view', str(path), '--save', str(out)]) == 0
     verify(out)
+
+
+def test_fast_imu_decoding_matches_rclpy_on_the_recording(recording):
+    """The view reads Imu stamps and readings from the CDR bytes directly (50x faster):
+    on every recorded sensor message they equal rclpy's, exactly; bytes of another
+    encapsulation are left to rclpy."""
+    from mcap.reader import make_reader
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import Imu
+
+    from msgs_adapter.rerun.monitoring_replay import imu_stamp_ns_z
+
+    (mcap_file,) = recording.glob('*.mcap')
+    n = 0
+    with open(mcap_file, 'rb') as fh:
+        for _, channel, message in make_reader(fh).iter_messages():
+            if not channel.topic.endswith('/imu'):
+                continue
+            m = deserialize_message(message.data, Imu)
+            want = (m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec,
+                    m.linear_acceleration.z)
+            assert imu_stamp_ns_z(message.data) == want
+            n += 1
+    assert n > 1000
+    data = bytearray(message.data)
+    data[1] = 0  # big-endian CDR: not the layout read directly
+    assert imu_stamp_ns_z(bytes(data)) is None
+    assert imu_stamp_ns_z(message.data[:100]) is None
