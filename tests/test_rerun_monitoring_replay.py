@@ -294,3 +294,75 @@ def test_fast_imu_decoding_matches_rclpy_on_the_recording(recording):
     data[1] = 0  # big-endian CDR: not the layout read directly
     assert imu_stamp_ns_z(bytes(data)) is None
     assert imu_stamp_ns_z(message.data[:100]) is None
+
+
+def _diag(stamp_ns, log_ns, vals):
+    from rclpy.serialization import serialize_message
+
+    from bridge_sim.sim import topics
+    from msgs_adapter import ros_msgs as rm
+    from msgs_adapter.mcap import RecordedMessage
+
+    msg = rm.diagnostics_msg(stamp_ns, 'bridge_sim: /bridge_sim', '/bridge_sim', 'ok', '',
+                             vals)
+    return RecordedMessage(topics.DIAGNOSTICS, topics.TYPES[topics.DIAGNOSTICS], log_ns,
+                           log_ns, serialize_message(msg))
+
+
+def test_thresholds_recorded_in_diagnostics_drive_the_alarm(tmp_path, bridge):  # noqa: F811
+    """Thresholds the node wrote to /diagnostics (alarm_accel_warn/error [m/s^2]) are the
+    bands and the alarm's; an invalid pair is refused once (the last valid pair stays);
+    a recorded alarm_level that the rebuilt timeline contradicts is reported."""
+    from bridge_sim.sim.alarms import AlarmMonitor, AlarmParams
+    from msgs_adapter.mcap import read_messages
+    from msgs_adapter.rerun import frames_from_messages
+
+    params, msm = bridge
+    frames = frames_of(simulate(params, msm, 40))
+    msgs = node_messages(frames)
+    deck_log = [m.log_time_ns for m in msgs if m.topic == '/deck/points']
+    warn, err = 0.05, 0.3  # crossed by the samples below (peak |a| = 0.02 k)
+    msgs.append(_diag(frames[0].stamp_ns, deck_log[0] - 20, {
+        'alarm_accel_warn [m/s^2]': warn, 'alarm_accel_error [m/s^2]': err,
+        'alarm_level': 'ok'}))
+    for k, f in enumerate(frames):
+        for name, a in (('mid', 0.01 * k), ('quarter', -0.02 * k)):
+            msgs.append(_imu(f'/sensors/{name}/imu', f.stamp_ns, a, deck_log[k] - 10))
+    for k in (10, 20, 30, 39):  # the node said OK all along: contradicted from k = 3 on
+        msgs.append(_diag(frames[k].stamp_ns, deck_log[k] + 50, {
+            'alarm_accel_warn [m/s^2]': warn, 'alarm_accel_error [m/s^2]':
+            0.01 if k == 30 else err, 'alarm_level': 'ok'}))
+    msgs.sort(key=lambda m: m.log_time_ns)
+    got = list(frames_from_messages(read_messages(write_bag(tmp_path / 'thr', msgs)), params,
+                                    msm=msm))
+    mon = AlarmMonitor(AlarmParams(accel_warn=warn, accel_error=err))
+    for k, f in enumerate(frames_of(got)):
+        mon.update((f.stamp_ns - frames[0].stamp_ns) * 1e-9, 0.02 * k)
+        assert (f.extra['accel_warn_mps2'], f.extra['accel_error_mps2']) == (warn, err)
+        assert f.extra['alarm_level'] == mon.level.name.lower(), k
+    assert mon.level.name == 'ERROR'
+    texts = [e.text for e in got if not hasattr(e, 'z_m')]
+    refused = [t for t in texts if 'must be above' in t]
+    assert len(refused) == 1 and f'keeps {warn:g} / {err:g} m/s^2' in refused[0]
+    differs = [t for t in texts if 'differs from the recorded alarm_level' in t]
+    assert len(differs) == 1 and 'at 4 of 5 statuses' in differs[0]
+
+
+def test_sensors_of_the_viewed_namespace_only(tmp_path, bridge):  # noqa: F811
+    """Two bridges' sensors in one recording: the frames of /b1 get /b1's readings."""
+    from msgs_adapter.mcap import read_messages
+    from msgs_adapter.rerun import frames_from_messages
+
+    params, msm = bridge
+    frames = frames_of(simulate(params, msm, 20))
+    msgs = node_messages(frames, ns='/b1')
+    deck_log = [m.log_time_ns for m in msgs if m.topic == '/b1/deck/points']
+    for k, f in enumerate(frames):
+        msgs.append(_imu('/b2/sensors/mid/imu', f.stamp_ns, 5.0, deck_log[k] - 11))
+        msgs.append(_imu('/b1/sensors/mid/imu', f.stamp_ns, 0.01 * k, deck_log[k] - 10))
+    msgs.sort(key=lambda m: m.log_time_ns)
+    got = frames_of(frames_from_messages(read_messages(write_bag(tmp_path / 'ns', msgs)),
+                                         params, namespace='/b1', msm=msm))
+    assert [f.extra['accel_mid_mps2'] for f in got] == [0.01 * k for k in range(20)]
+    # b2's 5 m/s^2 would be an ERROR (the ramp's galloping may give a WARN)
+    assert 'error' not in {f.extra['alarm_level'] for f in got}
