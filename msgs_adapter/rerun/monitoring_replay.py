@@ -45,7 +45,6 @@ from bridge_sim.sim import topics
 from bridge_sim.sim.alarms import AlarmError, AlarmMonitor, AlarmParams
 from bridge_sim.sim.config import PARAMETERS
 from bridge_sim.sim.frame import Event, Frame
-from bridge_sim.sim.monitoring import MonitoringConfig
 
 IMU_TYPE = topics.PATTERNS['sensors/*/imu']
 #: a frame's samples: stamp <= the frame's + this (the node's frame and sample stamps are
@@ -138,8 +137,7 @@ class SensorReplay:
         self.conv = conv
         conv.on_status = self._status
         self.span = float(conv.params.span)
-        self.psd_window = MonitoringConfig().psd_window if psd_window is None \
-            else float(psd_window)
+        self.psd_window = psd_window  # [s]; None: MonitoringConfig's, looked up when needed
         self.sensors: dict[str, _Sensor] = {}
         self.queue: collections.deque = collections.deque()
         self.held = 0
@@ -312,6 +310,9 @@ class SensorReplay:
         if h.maxlen is None and len(h) >= 16:
             # as Monitor: room for psd_window seconds at the sensor rate
             fs = 1e9 / float(np.median(np.diff([t for t, _ in h])))
+            if self.psd_window is None:  # imported here: a view without sensors skips it
+                from bridge_sim.sim.monitoring import MonitoringConfig
+                self.psd_window = MonitoringConfig().psd_window
             self.hist = collections.deque(h, maxlen=max(16, int(self.psd_window * fs + 1e-6)))
 
     def _sample(self, stamp: int, values: list) -> None:
