@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from bridge_sim.physics import fd
-from bridge_sim.physics.fd_batch import FDBatch
+from bridge_sim.physics.fd_batch import LANES, FDBatch
 from bridge_sim.physics.msm import critical_mode
 from bridge_sim.physics.params import BridgeParams
 
@@ -62,29 +62,38 @@ def test_batch_matches_single_run_kernel_including_stiff_steps():
     assert np.all(b.status == fd.OK)
 
 
-def test_members_are_independent_of_batch_size_block_and_neighbours():
+def test_members_are_independent_of_batch_size_lane_and_neighbours():
     n_int, steps = 32, 800
     rng = np.random.default_rng(1)
     winds = rng.uniform(0.4, 0.9, 11)
     amps = rng.uniform(0.001, 0.015, 11)
     x0, v0 = _starts(n_int, amps, np.zeros(11))
-    ref = FDBatch(P, winds, n_int, block=16)
+    ref = FDBatch(P, winds, n_int)
     ref.set_state(x0, v0)
     ref.advance(steps)
-    for block, pick in ((4, [3, 7]), (1, [5]), (8, list(range(11))[::-1])):
-        b = FDBatch(P, winds[pick], n_int, block=block)
-        b.set_state(x0[:, pick], v0[:, pick])
+    # other batch sizes, lanes and groups: alone, two of them, all reversed, and behind
+    # LANES + 3 other members (so in the second group, at another lane)
+    others = rng.uniform(0.2, 1.0, LANES + 3)
+    xo, vo = _starts(n_int, rng.uniform(0.0, 0.02, LANES + 3), rng.uniform(0, 0.01, LANES + 3))
+    for pick, pad in (([3, 7], 0), ([5], 0), (list(range(11))[::-1], 0), ([2, 9, 4], 1)):
+        w, x, v = winds[pick], x0[:, pick], v0[:, pick]
+        if pad:
+            w = np.concatenate([others, w])
+            x, v = np.hstack([xo, x]), np.hstack([vo, v])
+        b = FDBatch(P, w, n_int)
+        b.set_state(x, v)
         b.advance(steps // 2)
         b.advance(steps - steps // 2)
-        assert np.array_equal(b.x, ref.x[:, pick])
-        assert np.array_equal(b.v, ref.v[:, pick])
+        k = len(pick)
+        assert np.array_equal(b.x[:, -k:], ref.x[:, pick])
+        assert np.array_equal(b.v[:, -k:], ref.v[:, pick])
 
 
 def test_keep_drops_members_without_changing_the_others():
     n_int = 32
     winds = np.array([0.5, 0.7, 0.9, 0.6])
     x0, v0 = _starts(n_int, [0.01, 0.002, 0.005, 0.012], np.zeros(4))
-    a = FDBatch(P, winds, n_int, block=2)
+    a = FDBatch(P, winds, n_int)
     a.set_state(x0, v0)
     a.advance(300)
     a.keep(np.array([True, False, True, True]))

@@ -3,23 +3,29 @@
 The scheme of ``fd._advance_kernel`` (trapezoidal rule, pentadiagonal LDL^T plus
 Sherman-Morrison for the cable's rank-one term, aerodynamic force averaged over the
 step's ends with the explicit correction, J on P's diagonal where the quintic damping
-is stiff), laid out for SIMD: per-node arrays have shape (n, B) for a block of B
-members (interleaved, structure of arrays), inner loops run over members, and a block
-runs all its steps before the next (its working set stays in cache). A step is two
-passes: forward (right-hand side, correction, forward substitution, and the
-Sherman-Morrison numerator sum(P^-1 r) = w.r with w = P^-1 1, P being symmetric) and
-backward (back substitution, update, the next y = x + dt/2 v and its sums).
+is stiff), laid out for SIMD. Members go in groups of ``LANES`` (8), interleaved: a
+group is one flat float64 row of node records, each record holding every field of one
+node for the 8 lanes (x, v, increments, y, z and the factors: 8 doubles, one cache line,
+per field), two ghost records of zeros at each end (the stencils need no bounds checks
+and no edge code: adding the ghosts' zeros changes no bit), then the lanes' scalars.
+Every inner loop runs over the 8 lanes at offsets that are compile-time constants from
+the record, so the compiler vectorises it without runtime alias checks. A group runs all
+its steps before the next (its ~100 kB stay in L2). A step is two passes: forward
+(right-hand side, correction, forward substitution, and the Sherman-Morrison numerator
+sum(P^-1 r) = w.r with w = P^-1 1, P being symmetric) and backward (back substitution,
+update, the next y = x + dt/2 v and its sums).
 
 Members share the FD system (N, K and Cs bands, dt); each has its own wind (c_lin, c3,
 c5 of ``fd.aero_coefficients``), state, increments and factors of P.
 This kernel and the single-run one differ by round-off (w.r, sums in another order).
-No operation couples two members and nothing uses fast-math (no reassociation, no FMA
+No operation couples two lanes and nothing uses fast-math (no reassociation, no FMA
 contraction), so a member's result is bit for bit the same whatever the batch size,
-block size or neighbours, on any IEEE 754 machine.
+its lane or its neighbours, on any IEEE 754 machine.
 
 Stiff steps: when any member's (dt/2) max|J| exceeds ``fd.JACOBIAN_SPLIT`` the step is
-redone with P refactored for the stiff members; the others keep P0's factors and the
-explicit correction, so their results do not change. A member that becomes non-finite
+redone with P refactored in every lane of the group, J on the diagonal of the stiff
+ones only: the others get P0's factors again, bit for bit, and keep the explicit
+correction, so their results do not change. A member that becomes non-finite
 or runs away is stopped (status ``fd.DIVERGED`` / ``fd.RUNAWAY``, state zeroed, step
 recorded); the others go on.
 """
@@ -53,358 +59,310 @@ _bjit = (lambda fn: numba.njit(cache=True, nogil=True, error_model='numpy')(fn))
     else (lambda fn: fn)
 
 
-@_bjit
-def _factor_column(m, d, e, f, invd, l1, l2):
-    """LDL^T of member m's pentadiagonal (d[:, m], shared e, f), as fd._ldl_factor."""
-    n = d.shape[0]
-    for i in range(n):
-        a2 = 0.0
-        a1 = 0.0
-        if i >= 2:
-            a2 = f[i - 2] * invd[i - 2, m]
-        if i >= 1:
-            off1 = e[i - 1]
-            if i >= 2:
-                off1 -= a2 * l1[i - 1, m] / invd[i - 2, m]
-            a1 = off1 * invd[i - 1, m]
-        di = d[i, m]
-        if i >= 1:
-            di -= a1 * a1 / invd[i - 1, m]
-        if i >= 2:
-            di -= a2 * a2 / invd[i - 2, m]
-        invd[i, m] = 1.0 / di
-        l1[i, m] = a1
-        l2[i, m] = a2
-
-
-@_bjit
-def _solve_column(m, invd, l1, l2, out):
-    """out[:, m] = (L D L^T)^-1 out[:, m], in place; returns its sum (fd._ldl_solve)."""
-    n = out.shape[0]
-    for i in range(n):
-        zi = out[i, m]
-        if i >= 1:
-            zi -= l1[i, m] * out[i - 1, m]
-        if i >= 2:
-            zi -= l2[i, m] * out[i - 2, m]
-        out[i, m] = zi
-    s = 0.0
-    for i in range(n - 1, -1, -1):
-        zi = out[i, m] * invd[i, m]
-        if i + 1 < n:
-            zi -= l1[i + 1, m] * out[i + 1, m]
-        if i + 2 < n:
-            zi -= l2[i + 2, m] * out[i + 2, m]
-        out[i, m] = zi
-        s += zi
-    return s
-
-
-@_bjit
-def _penta_col(i, n, d, e, f, y, m):
-    """(band y)_i of member m with bounds checks (fd._penta_at's order of operations)."""
-    acc = d[i] * y[i, m]
-    if i >= 1:
-        acc += e[i - 1] * y[i - 1, m]
-    if i + 1 < n:
-        acc += e[i] * y[i + 1, m]
-    if i >= 2:
-        acc += f[i - 2] * y[i - 2, m]
-    if i + 2 < n:
-        acc += f[i] * y[i + 2, m]
-    return acc
-
-
-@_bjit
-def _forward(lo, hi, edge, y, v, dprev, dprev2, kd, ke, kf, cd, cce, cf, c_lin, c3, c5,
-             rank1, dt, l1, l2, w, stiff, z, dot, jmax, jrow):
-    """Rows lo..hi-1 of: the right-hand side r (fd._advance_kernel's, with the explicit
-    correction where stiff[m] == 0), the forward substitution z = L^-1 r, dot += w.r and
-    jmax = max |f'(v)| (edge rows; interior rows store f'(v) in ``jrow`` for _jmax).
-    ``edge``: rows near the ends (bounds-checked stencils)."""
-    n, M = y.shape
-    for i in range(lo, hi):
-        if edge:
-            for m in range(M):
-                kyi = _penta_col(i, n, kd, ke, kf, y, m)
-                cvi = _penta_col(i, n, cd, cce, cf, v, m)
-                vi = v[i, m]
-                v2 = vi * vi
-                jv = (3.0 * c3[m] + 5.0 * c5[m] * v2) * v2
-                a = abs(jv)
-                if a > jmax[m]:
-                    jmax[m] = a
-                ri = -dt * (cvi + c_lin[m] * vi + (c3[m] + c5[m] * v2) * v2 * vi + kyi
-                            + rank1[m])
-                if stiff[m] == 0.0:
-                    dp = 2.0 * dprev[i, m] - dprev2[i, m]
-                    f2 = (6.0 * c3[m] + 20.0 * c5[m] * vi * vi) * vi
-                    ri -= dt * dp * (0.5 * jv + 0.25 * f2 * dp)
-                dot[m] += w[i, m] * ri
-                if i >= 1:
-                    ri -= l1[i, m] * z[i - 1, m]
-                if i >= 2:
-                    ri -= l2[i, m] * z[i - 2, m]
-                z[i, m] = ri
-        else:
-            a0 = kd[i]
-            a1 = ke[i - 1]
-            a2 = ke[i]
-            a3 = kf[i - 2]
-            a4 = kf[i]
-            b0 = cd[i]
-            b1 = cce[i - 1]
-            b2 = cce[i]
-            b3 = cf[i - 2]
-            b4 = cf[i]
-            for m in range(M):
-                kyi = (a0 * y[i, m] + a1 * y[i - 1, m] + a2 * y[i + 1, m]
-                       + a3 * y[i - 2, m] + a4 * y[i + 2, m])
-                cvi = (b0 * v[i, m] + b1 * v[i - 1, m] + b2 * v[i + 1, m]
-                       + b3 * v[i - 2, m] + b4 * v[i + 2, m])
-                vi = v[i, m]
-                v2 = vi * vi
-                jv = (3.0 * c3[m] + 5.0 * c5[m] * v2) * v2
-                jrow[i, m] = jv  # max |J| taken by _jmax in one tight pass
-                ri = -dt * (cvi + c_lin[m] * vi + (c3[m] + c5[m] * v2) * v2 * vi + kyi
-                            + rank1[m])
-                dp = 2.0 * dprev[i, m] - dprev2[i, m]
-                f2 = (6.0 * c3[m] + 20.0 * c5[m] * vi * vi) * vi
-                rc = ri - dt * dp * (0.5 * jv + 0.25 * f2 * dp)
-                ri = rc if stiff[m] == 0.0 else ri
-                dot[m] += w[i, m] * ri
-                z[i, m] = ri - l1[i, m] * z[i - 1, m] - l2[i, m] * z[i - 2, m]
-
-
-@_bjit
-def _jmax(lo, hi, jrow, jmax):
-    """jmax[m] = max(jmax[m], max |jrow[lo:hi, m]|)."""
-    M = jrow.shape[1]
-    for i in range(lo, hi):
-        for m in range(M):
-            a = abs(jrow[i, m])
-            jmax[m] = a if a > jmax[m] else jmax[m]
-
-
-@_bjit
-def _amax(lo, hi, x, amax):
-    """amax[m] = max(amax[m], max |x[lo:hi, m]|), NaN if any of them is NaN."""
-    M = x.shape[1]
-    for i in range(lo, hi):
-        for m in range(M):
-            a = abs(x[i, m])
-            amax[m] = a if (a > amax[m] or a != a) else amax[m]
-
-
-@_bjit
-def _backward(lo, hi, edge, x, v, y, dprev, dprev2, invd, l1, l2, w, z, coef, dt, sy, sv,
-              amax):
-    """Rows hi-1 down to lo: the back substitution, delta = z - coef w, the update of
-    x, v and the increments, y = x + dt/2 v and the sums of y and v; amax = max |x| (NaN
-    if any is) on the edge rows (_amax does the interior ones)."""
-    n, M = x.shape
-    hd = 0.5 * dt
-    for i in range(hi - 1, lo - 1, -1):
-        if edge:
-            for m in range(M):
-                zi = z[i, m] * invd[i, m]
-                if i + 1 < n:
-                    zi -= l1[i + 1, m] * z[i + 1, m]
-                if i + 2 < n:
-                    zi -= l2[i + 2, m] * z[i + 2, m]
-                z[i, m] = zi
-                di = zi - coef[m] * w[i, m]
-                dprev2[i, m] = dprev[i, m]
-                dprev[i, m] = di
-                xi = x[i, m] + (dt * v[i, m] + hd * di)
-                vi = v[i, m] + di
-                x[i, m] = xi
-                v[i, m] = vi
-                a = abs(xi)
-                if a > amax[m] or a != a:
-                    amax[m] = a
-                yi = xi + hd * vi
-                y[i, m] = yi
-                sy[m] += yi
-                sv[m] += vi
-        else:
-            for m in range(M):
-                zi = z[i, m] * invd[i, m] - l1[i + 1, m] * z[i + 1, m] - l2[i + 2, m] * z[
-                    i + 2, m]
-                z[i, m] = zi
-                di = zi - coef[m] * w[i, m]
-                dprev2[i, m] = dprev[i, m]
-                dprev[i, m] = di
-                xi = x[i, m] + (dt * v[i, m] + hd * di)
-                vi = v[i, m] + di
-                x[i, m] = xi
-                v[i, m] = vi
-                yi = xi + hd * vi
-                y[i, m] = yi
-                sy[m] += yi
-                sv[m] += vi
-
-
-# rows of the (12, n, M) work array and of the (12, M) per-member one
-_Z, _W0, _PD, _INV0, _L10, _L20, _INV, _L1, _L2, _W, _DS, _JR = range(12)
-_SY, _SV, _RANK1, _JMAX, _COEF, _DEN0, _DEN, _AMAX, _DOT, _STIFF, _C3, _C5 = range(12)
+# The kernel. Members go in groups of LANES, a compile-time constant: every lane loop has
+# a known trip count and every access is a constant distance from its node record.
+LANES = 16
+# Fields of a node record. The passes read and write nothing but records, at constant
+# distances from the current one: any other array would need a runtime alias check, and
+# the vectoriser declines those for loops this short. So the record holds, after the
+# state and the factors, the running sums and maxima of the passes (each record has the
+# value up to its node), the lanes' aerodynamic coefficients (written once per call) and
+# the per-step lane constants, which each pass carries from record to record (rank-one
+# term and stiff flag forward from the ghost before node 0, the Sherman-Morrison
+# coefficient backward from the ghost after node n-1); P0's factors last (cold).
+(_X, _V, _DP, _DP2, _Y, _Z, _INV, _L1, _L2, _W, _DOTR, _JMR, _SYR, _SVR, _AMR, _CLINR, _C3R,
+ _C5R, _RANK1R, _STIFFR, _COEFR, _INV0, _L10, _L20, _W0) = range(25)
+FIELDS = 25
+# per-lane scalars outside the passes
+_CLIN, _C3, _C5, _DEN0, _DEN = range(5)
+SCALARS = 5
+GHOSTS = 2  # zero records before and after the n nodes: no bounds checks, no edge code
 SAMPLE_ROWS = 4  # q, q', sum x^2, sum v^2 at each sample
+REC = FIELDS * LANES  # one node record
+# Offsets are unsigned: numba then emits no negative-index wraparound, the addresses stay
+# affine and the lane loops vectorise. Field f of a record is at O<f>, scalar k at O<k>.
+(OX, OV, ODP, ODP2, OY, OZ, OINV, OL1, OL2, OW, ODOTR, OJMR, OSYR, OSVR, OAMR, OCLINR, OC3R,
+ OC5R, ORANK1R, OSTIFFR, OCOEFR, OINV0, OL10, OL20, OW0) = (np.uint64(f * LANES)
+                                                             for f in range(25))
+OCLIN, OC3, OC5, ODEN0, ODEN = (np.uint64(k * LANES) for k in range(SCALARS))
+UL = np.uint64(LANES)
+UREC = np.uint64(REC)
+U2REC = np.uint64(2 * REC)
+
+
+def records_size(n: int) -> int:
+    """Length of one group's row of node records for n interior nodes."""
+    return (n + 2 * GHOSTS) * REC
 
 
 @_bjit
-def _advance_block(x, v, dprev, dprev2, y, n_steps, stride, dt, c_lin, c3, c5,
-                   kd, ke, kf, cd, cce, cf, k_r1, c_r1, phi, status, fail_step,
-                   samples, work, mwork):
-    """Advance one block of B members by ``n_steps`` steps, in place (module docstring).
+def _rec(i):
+    """Offset of interior node i's record."""
+    return np.uint64(i + GHOSTS) * UREC
 
-    x, v, dprev, dprev2, y : ndarray, shape (n, B): state, the last two velocity
-        increments and scratch for y = x + dt/2 v.
-    c_lin, c3, c5 : ndarray, shape (B,), each member's aerodynamic coefficients.
-    phi : ndarray, shape (n,), the mode projected on at the samples.
-    status, fail_step : int64 arrays, shape (B,): a member that fails gets its status and
-        the (1-based, in this call) step it failed at, and its state is zeroed.
-    samples : ndarray, shape (4, n_steps // stride, B): after every ``stride`` steps,
-        sum(x phi), sum(v phi), sum(x^2), sum(v^2).
-    work : (12, n, B), mwork : (12, B) scratch; nothing is allocated per step.
-    """
-    n, M = x.shape
-    z = work[_Z]
-    w0 = work[_W0]
-    pd = work[_PD]
-    inv0 = work[_INV0]
-    l10 = work[_L10]
-    l20 = work[_L20]
-    inv = work[_INV]
-    l1 = work[_L1]
-    l2 = work[_L2]
-    w = work[_W]
-    ds = work[_DS]
-    jrow = work[_JR]
-    sy = mwork[_SY]
-    sv = mwork[_SV]
-    rank1 = mwork[_RANK1]
-    jmax = mwork[_JMAX]
-    coef = mwork[_COEF]
-    den0 = mwork[_DEN0]
-    den = mwork[_DEN]
-    amax = mwork[_AMAX]
-    dot = mwork[_DOT]
-    stiff = mwork[_STIFF]
+
+@_bjit
+def _factor_lanes(S, G, n, kd, cd, pe, pf, dt, stiff_only):
+    """LDL^T of every lane's P (diagonal 1 + dt/2 (cd + c_lin) + dt^2/4 kd, plus (dt/2)
+    f'(v) in the lanes whose _STIFFR is set when ``stiff_only``; the flag is carried from
+    the ghost before node 0) into _INV, _L1, _L2, then w = P^-1 1 into _W and
+    1 + sigma sum(w)'s sum(w) into _DEN: fd's _ldl_factor and _ldl_solve, operation for
+    operation, in every lane. pe[i], pf[i]: P's e[i - 1], f[i - 2] (0 outside). A lane
+    that is not stiff gets P0's factors again, bit for bit. The running sum goes through
+    _SYR, free between a step's forward and backward passes."""
+    hd = 0.5 * dt
+    qd = 0.25 * dt * dt
+    for i in range(n):
+        o = _rec(i)
+        o1 = o - UREC
+        o2 = o - U2REC
+        f2 = pf[i]
+        e1 = pe[i]
+        kdi = kd[i + GHOSTS]
+        cdi = cd[i + GHOSTS]
+        for m in range(UL):
+            a2 = f2 * S[o2 + OINV + m]
+            off1 = e1 - a2 * S[o1 + OL1 + m] / S[o2 + OINV + m]
+            a1 = off1 * S[o1 + OINV + m]
+            di = 1.0 + hd * (cdi + S[o + OCLINR + m]) + qd * kdi
+            if stiff_only:
+                vi = S[o + OV + m]
+                v2 = vi * vi
+                jv = (3.0 * S[o + OC3R + m] + 5.0 * S[o + OC5R + m] * v2) * v2
+                stiff = S[o1 + OSTIFFR + m]
+                S[o + OSTIFFR + m] = stiff
+                di = di + (hd * jv if stiff != 0.0 else 0.0)
+            di = di - a1 * a1 / S[o1 + OINV + m] - a2 * a2 / S[o2 + OINV + m]
+            S[o + OINV + m] = 1.0 / di
+            S[o + OL1 + m] = a1
+            S[o + OL2 + m] = a2
+    for i in range(n):  # forward substitution of 1
+        o = _rec(i)
+        o1 = o - UREC
+        o2 = o - U2REC
+        for m in range(UL):
+            S[o + OW + m] = (1.0 - S[o + OL1 + m] * S[o1 + OW + m]
+                             - S[o + OL2 + m] * S[o2 + OW + m])
+    for i in range(n - 1, -1, -1):  # back substitution, summed as fd._ldl_solve does
+        o = _rec(i)
+        p1 = o + UREC
+        p2 = o + U2REC
+        for m in range(UL):
+            zi = (S[o + OW + m] * S[o + OINV + m] - S[p1 + OL1 + m] * S[p1 + OW + m]
+                  - S[p2 + OL2 + m] * S[p2 + OW + m])
+            S[o + OW + m] = zi
+            S[o + OSYR + m] = S[p1 + OSYR + m] + zi
+    o = _rec(0)
+    for m in range(UL):
+        G[ODEN + m] = S[o + OSYR + m]
+
+
+@_bjit
+def _forward(S, n, kd, ke, kf, cd, cce, cf, dt):
+    """Every row's right-hand side r (fd._advance_kernel's, with the explicit correction
+    in lanes not _STIFF), the forward substitution z = L^-1 r with the current factors,
+    the running w.r (_DOTR) and max |f'(v)| (_JMR). Bands padded: band[i] at i + GHOSTS."""
+    for i in range(n):
+        r = i + GHOSTS
+        o = _rec(i)
+        om1 = o - UREC
+        om2 = o - U2REC
+        op1 = o + UREC
+        op2 = o + U2REC
+        a0 = kd[r]
+        a1 = ke[r - 1]
+        a2 = ke[r]
+        a3 = kf[r - 2]
+        a4 = kf[r]
+        b0 = cd[r]
+        b1 = cce[r - 1]
+        b2 = cce[r]
+        b3 = cf[r - 2]
+        b4 = cf[r]
+        for m in range(UL):
+            kyi = (a0 * S[o + OY + m] + a1 * S[om1 + OY + m] + a2 * S[op1 + OY + m]
+                   + a3 * S[om2 + OY + m] + a4 * S[op2 + OY + m])
+            vi = S[o + OV + m]
+            cvi = (b0 * vi + b1 * S[om1 + OV + m] + b2 * S[op1 + OV + m]
+                   + b3 * S[om2 + OV + m] + b4 * S[op2 + OV + m])
+            c3 = S[o + OC3R + m]
+            c5 = S[o + OC5R + m]
+            rank1 = S[om1 + ORANK1R + m]  # the lane constants, carried along the records
+            S[o + ORANK1R + m] = rank1
+            stiff = S[om1 + OSTIFFR + m]
+            S[o + OSTIFFR + m] = stiff
+            v2 = vi * vi
+            jv = (3.0 * c3 + 5.0 * c5 * v2) * v2
+            a = abs(jv)
+            jm = S[om1 + OJMR + m]
+            S[o + OJMR + m] = a if a > jm else jm
+            ri = -dt * (cvi + S[o + OCLINR + m] * vi + (c3 + c5 * v2) * v2 * vi + kyi
+                        + rank1)
+            dp = 2.0 * S[o + ODP + m] - S[o + ODP2 + m]
+            f2 = (6.0 * c3 + 20.0 * c5 * vi * vi) * vi
+            rc = ri - dt * dp * (0.5 * jv + 0.25 * f2 * dp)
+            ri = rc if stiff == 0.0 else ri
+            S[o + ODOTR + m] = S[om1 + ODOTR + m] + S[o + OW + m] * ri
+            S[o + OZ + m] = (ri - S[o + OL1 + m] * S[om1 + OZ + m]
+                             - S[o + OL2 + m] * S[om2 + OZ + m])
+
+
+@_bjit
+def _backward(S, n, dt):
+    """Rows n-1 down to 0: the back substitution, delta = z - coef w, the update of x, v
+    and the increments, y = x + dt/2 v, and the running sums of y and v (_SYR, _SVR, in
+    this order) and max |x| (_AMR; a NaN x shows as a NaN sum of y)."""
+    hd = 0.5 * dt
+    for i in range(n - 1, -1, -1):
+        o = _rec(i)
+        op1 = o + UREC
+        op2 = o + U2REC
+        for m in range(UL):
+            zi = (S[o + OZ + m] * S[o + OINV + m] - S[op1 + OL1 + m] * S[op1 + OZ + m]
+                  - S[op2 + OL2 + m] * S[op2 + OZ + m])
+            S[o + OZ + m] = zi
+            coef = S[op1 + OCOEFR + m]  # carried down from the ghost after node n-1
+            S[o + OCOEFR + m] = coef
+            di = zi - coef * S[o + OW + m]
+            S[o + ODP2 + m] = S[o + ODP + m]
+            S[o + ODP + m] = di
+            xo = S[o + OX + m]
+            vo = S[o + OV + m]
+            xi = xo + (dt * vo + hd * di)
+            vi = vo + di
+            S[o + OX + m] = xi
+            S[o + OV + m] = vi
+            a = abs(xi)
+            am = S[op1 + OAMR + m]
+            S[o + OAMR + m] = a if a > am else am  # NaN x: seen in _SYR (y is NaN too)
+            yi = xi + hd * vi
+            S[o + OY + m] = yi
+            S[o + OSYR + m] = S[op1 + OSYR + m] + yi
+            S[o + OSVR + m] = S[op1 + OSVR + m] + vi
+
+
+@_bjit
+def _copy_fields(S, n, src, dst, count):
+    """Fields src..src+count-1 of every node record (ghosts too) into dst..dst+count-1."""
+    so = np.uint64(src * LANES)
+    do = np.uint64(dst * LANES)
+    for i in range(n + 2 * GHOSTS):
+        o = np.uint64(i) * UREC
+        for k in range(np.uint64(count * LANES)):
+            S[o + do + k] = S[o + so + k]
+
+
+@_bjit
+def _start_group(S, G, n, dt, kd, ke, kf, cd, cce, cf, k_r1, c_r1):
+    """The lanes' coefficients into every record; P0 = I + dt/2 (Cs + c_lin) + dt^2/4 K
+    of every lane factored in the primary fields, with their copy (_INV0 ...) and _DEN0;
+    y = x + dt/2 v with its sums. Returns P's bands as _factor_lanes wants them."""
     hd = 0.5 * dt
     qd = 0.25 * dt * dt
     sigma = hd * c_r1 + qd * k_r1
-    pe = np.empty(max(n - 1, 0))
-    pf = np.empty(max(n - 2, 0))
-    for i in range(n - 1):
-        pe[i] = hd * cce[i] + qd * ke[i]
-    for i in range(n - 2):
-        pf[i] = hd * cf[i] + qd * kf[i]
-    for i in range(n):
-        for m in range(M):
-            pd[i, m] = 1.0 + hd * (cd[i] + c_lin[m]) + qd * kd[i]
-            w0[i, m] = 1.0
-    for m in range(M):
-        _factor_column(m, pd, pe, pf, inv0, l10, l20)
-        den0[m] = 1.0 + sigma * _solve_column(m, inv0, l10, l20, w0)
-        sy[m] = 0.0
-        sv[m] = 0.0
+    pe = np.zeros(n)
+    pf = np.zeros(n)
+    for i in range(n):  # row i: P's e[i - 1] and f[i - 2] (ghost bands are 0)
+        r = i + GHOSTS
+        pe[i] = hd * cce[r - 1] + qd * ke[r - 1]
+        pf[i] = hd * cf[r - 2] + qd * kf[r - 2]
+    for r in range(n + 2 * GHOSTS):
+        o = np.uint64(r) * UREC
+        for m in range(UL):
+            S[o + OCLINR + m] = G[OCLIN + m]
+            S[o + OC3R + m] = G[OC3 + m]
+            S[o + OC5R + m] = G[OC5 + m]
+            S[o + OSTIFFR + m] = 0.0
+            S[o + OINV + m] = 1.0  # ghosts: a unit pivot (never 0/0)
+            S[o + OL1 + m] = 0.0
+            S[o + OL2 + m] = 0.0
+            S[o + OW + m] = 0.0
+    _factor_lanes(S, G, n, kd, cd, pe, pf, dt, False)
+    for m in range(UL):
+        G[ODEN0 + m] = 1.0 + sigma * G[ODEN + m]
+    _copy_fields(S, n, _INV, _INV0, 4)
     for i in range(n - 1, -1, -1):  # the order of _backward's sums: calls split anywhere
-        for m in range(M):
-            yi = x[i, m] + hd * v[i, m]
-            y[i, m] = yi
-            sy[m] += yi
-            sv[m] += v[i, m]
+        o = _rec(i)
+        p1 = o + UREC
+        for m in range(UL):
+            yi = S[o + OX + m] + hd * S[o + OV + m]
+            S[o + OY + m] = yi
+            S[o + OSYR + m] = S[p1 + OSYR + m] + yi
+            S[o + OSVR + m] = S[p1 + OSVR + m] + S[o + OV + m]
+    return pe, pf
+
+
+@_bjit
+def _advance_group(S, G, n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, k_r1, c_r1, phi,
+                   status, fail_step, samples):
+    """Advance one group of LANES members by ``n_steps`` steps, in place (module
+    docstring). S: the group's node records (``records_size``); G: its lane scalars; the
+    bands kd ... cf padded by GHOSTS zeros at both ends; status, fail_step: int64, shape
+    (LANES,); samples: shape (4, n_steps // stride, LANES)."""
+    hd = 0.5 * dt
+    qd = 0.25 * dt * dt
+    sigma = hd * c_r1 + qd * k_r1
+    pe, pf = _start_group(S, G, n, dt, kd, ke, kf, cd, cce, cf, k_r1, c_r1)
+    first = _rec(0)
+    last = _rec(n - 1)
+    head = first - UREC  # the ghost before node 0: the forward passes' lane constants
+    tail = last + UREC  # the ghost after node n-1: the backward pass's
     n_samples = samples.shape[1]
-    e_lo = min(2, n)
-    e_hi = max(n - 2, e_lo)
     for step in range(n_steps):
-        for m in range(M):
-            rank1[m] = c_r1 * sv[m] + k_r1 * sy[m]
-            stiff[m] = 0.0
-            jmax[m] = 0.0
-            dot[m] = 0.0
-        args = (y, v, dprev, dprev2, kd, ke, kf, cd, cce, cf, c_lin, c3, c5, rank1, dt)
-        _forward(0, e_lo, True, *args, l10, l20, w0, stiff, z, dot, jmax, jrow)
-        _forward(e_lo, e_hi, False, *args, l10, l20, w0, stiff, z, dot, jmax, jrow)
-        _forward(e_hi, n, True, *args, l10, l20, w0, stiff, z, dot, jmax, jrow)
-        _jmax(e_lo, e_hi, jrow, jmax)
+        for m in range(UL):
+            S[head + ORANK1R + m] = (c_r1 * S[first + OSVR + m]
+                                     + k_r1 * S[first + OSYR + m])
+            S[head + OSTIFFR + m] = 0.0
+        _forward(S, n, kd, ke, kf, cd, cce, cf, dt)
         any_stiff = False
-        for m in range(M):
-            if not (hd * jmax[m] <= JACOBIAN_SPLIT):
+        for m in range(UL):
+            if not (hd * S[last + OJMR + m] <= JACOBIAN_SPLIT):
                 any_stiff = True
-        if any_stiff:  # J on the stiff members' diagonals; P0's factors for the others
-            for i in range(n):
-                for m in range(M):
-                    inv[i, m] = inv0[i, m]
-                    l1[i, m] = l10[i, m]
-                    l2[i, m] = l20[i, m]
-                    w[i, m] = w0[i, m]
-            for m in range(M):
-                den[m] = den0[m]
-                if hd * jmax[m] <= JACOBIAN_SPLIT:
-                    continue
-                stiff[m] = 1.0
-                for i in range(n):
-                    vi = v[i, m]
-                    v2 = vi * vi
-                    ds[i, m] = pd[i, m] + hd * ((3.0 * c3[m] + 5.0 * c5[m] * v2) * v2)
-                    w[i, m] = 1.0
-                _factor_column(m, ds, pe, pf, inv, l1, l2)
-                den[m] = 1.0 + sigma * _solve_column(m, inv, l1, l2, w)
-            for m in range(M):
-                jmax[m] = 0.0
-                dot[m] = 0.0
-            _forward(0, e_lo, True, *args, l1, l2, w, stiff, z, dot, jmax, jrow)
-            _forward(e_lo, e_hi, False, *args, l1, l2, w, stiff, z, dot, jmax, jrow)
-            _forward(e_hi, n, True, *args, l1, l2, w, stiff, z, dot, jmax, jrow)
-            cinv, cl1, cl2, cw, cden = inv, l1, l2, w, den
-        else:
-            cinv, cl1, cl2, cw, cden = inv0, l10, l20, w0, den0
+                S[head + OSTIFFR + m] = 1.0
+        den = ODEN0
+        if any_stiff:  # J on the stiff lanes' diagonals (the others get P0's factors again)
+            _factor_lanes(S, G, n, kd, cd, pe, pf, dt, True)
+            for m in range(UL):
+                G[ODEN + m] = 1.0 + sigma * G[ODEN + m]
+            _forward(S, n, kd, ke, kf, cd, cce, cf, dt)
+            den = ODEN
         failed = False
-        for m in range(M):
+        for m in range(UL):
             # Sherman-Morrison: sum(P^-1 r) = w . r (P symmetric), known before the solve
-            coef[m] = sigma * dot[m] / cden[m]
-            if status[m] == OK and not math.isfinite(coef[m]):
+            coef = sigma * S[last + ODOTR + m] / G[den + m]
+            S[tail + OCOEFR + m] = coef
+            if status[m] == OK and not math.isfinite(coef):
                 status[m] = DIVERGED
                 fail_step[m] = step
                 failed = True
-            sy[m] = 0.0
-            sv[m] = 0.0
-            amax[m] = 0.0
-        bargs = (x, v, y, dprev, dprev2, cinv, cl1, cl2, cw, z, coef, dt, sy, sv, amax)
-        _backward(e_hi, n, True, *bargs)
-        _backward(e_lo, e_hi, False, *bargs)
-        _backward(0, e_lo, True, *bargs)
-        _amax(e_lo, e_hi, x, amax)
-        for m in range(M):
-            if status[m] == OK and not (amax[m] <= RUNAWAY_LIMIT):  # NaN fails this too
-                status[m] = RUNAWAY
+        _backward(S, n, dt)
+        if any_stiff:  # P0's factors back in the primary fields
+            _copy_fields(S, n, _INV0, _INV, 4)
+        for m in range(UL):
+            sy = S[first + OSYR + m]
+            if status[m] == OK and not (S[first + OAMR + m] <= RUNAWAY_LIMIT and sy == sy):
+                status[m] = RUNAWAY  # a NaN x makes its y and the sum of y NaN
                 fail_step[m] = step + 1
                 failed = True
         if failed:
-            for m in range(M):
+            for m in range(UL):
                 if status[m] != OK:
-                    sy[m] = 0.0
-                    sv[m] = 0.0
-                    for i in range(n):
-                        x[i, m] = 0.0
-                        v[i, m] = 0.0
-                        y[i, m] = 0.0
-                        dprev[i, m] = 0.0
-                        dprev2[i, m] = 0.0
+                    for r in range(n + 2 * GHOSTS):
+                        o = np.uint64(r) * UREC
+                        for f in (OX, OV, OY, ODP, ODP2, OSYR, OSVR, OAMR, ODOTR, OJMR):
+                            S[o + f + m] = 0.0
         if (step + 1) % stride == 0:
             k = (step + 1) // stride - 1
             if k < n_samples:
-                for m in range(M):
-                    samples[0, k, m] = 0.0
-                    samples[1, k, m] = 0.0
-                    samples[2, k, m] = 0.0
-                    samples[3, k, m] = 0.0
+                for m in range(UL):
+                    for j in range(SAMPLE_ROWS):
+                        samples[j, k, m] = 0.0
                 for i in range(n):
                     p = phi[i]
-                    for m in range(M):
-                        xi = x[i, m]
-                        vi = v[i, m]
+                    o = _rec(i)
+                    for m in range(UL):
+                        xi = S[o + OX + m]
+                        vi = S[o + OV + m]
                         samples[0, k, m] += xi * p
                         samples[1, k, m] += vi * p
                         samples[2, k, m] += xi * xi
@@ -412,32 +370,25 @@ def _advance_block(x, v, dprev, dprev2, y, n_steps, stride, dt, c_lin, c3, c5,
 
 
 @_bjit
-def _advance_blocks(x, v, dprev, dprev2, y, n_steps, stride, dt, c_lin, c3, c5,
-                    kd, ke, kf, cd, cce, cf, k_r1, c_r1, phi, status, fail_step,
-                    samples, work, mwork):
-    """``_advance_block`` on every block in turn: arrays of shape (n_blocks, ...) (one
-    block's working set stays in cache for all its steps)."""
-    for b in range(x.shape[0]):
-        _advance_block(x[b], v[b], dprev[b], dprev2[b], y[b], n_steps, stride, dt, c_lin[b],
-                       c3[b], c5[b], kd, ke, kf, cd, cce, cf, k_r1, c_r1, phi, status[b],
-                       fail_step[b], samples[b], work, mwork)
-
-
-# Members per block (fewer when the batch has fewer members): B = 64 was the fastest of
-# 8, 16, 32, 64 at N = 128 on the development machine (benchmarks/bench_sweep.py).
-BLOCK = 64
+def _advance_groups(S, G, n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, k_r1, c_r1, phi,
+                    status, fail_step, samples):
+    """``_advance_group`` on every group in turn (rows of S, G, status, fail_step,
+    samples): one group's working set stays in cache for all its steps."""
+    for g in range(S.shape[0]):
+        _advance_group(S[g], G[g], n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, k_r1,
+                       c_r1, phi, status[g], fail_step[g], samples[g])
 
 
 class FDBatch:
     """M members of one FD system, dimensionless; ``x``/``v`` are shape (n, M), n = N-1.
 
     ``winds``: shape (M,), each member's dimensionless wind u. Members are stored in
-    blocks of ``block`` (the last padded with zero-wind members at rest, which stay at
+    groups of ``LANES`` (the last padded with zero-wind members at rest, which stay at
     rest). ``backend``: 'numba' or 'python' (the kernel uncompiled: slow, for tests).
     """
 
     def __init__(self, params_or_system, winds, n_intervals: int = 128, dt: float = 0.01,
-                 backend: str = 'numba', block: int = BLOCK):
+                 backend: str = 'numba'):
         if isinstance(params_or_system, BridgeParams):
             self.sys = build_system(params_or_system, n_intervals)
         elif isinstance(params_or_system, FDSystem):
@@ -446,12 +397,10 @@ class FDBatch:
             raise TypeError('expected BridgeParams or FDSystem')
         if not (math.isfinite(dt) and dt > 0):
             raise ValueError(f'time step dt must be a positive finite number, got {dt!r}')
-        if backend not in ('numba', 'python') or not (isinstance(block, int) and block >= 1):
-            raise ValueError(f"backend must be 'numba' or 'python' and block an int >= 1, got "
-                             f'{backend!r}, {block!r}')
+        if backend not in ('numba', 'python'):
+            raise ValueError(f"backend must be 'numba' or 'python', got {backend!r}")
         self.dt = float(dt)
         self.backend = backend
-        self.block = block
         winds = np.asarray(winds, dtype=float).reshape(-1)
         M = winds.shape[0]
         if M < 1:
@@ -460,34 +409,46 @@ class FDBatch:
             raise ValueError('every dimensionless wind must be finite and >= 0')
         self.winds = winds
         self._coefs = np.array([aero_coefficients(self.sys, float(u)) for u in winds]).T
+        n = self.sys.n
+        pad = np.zeros((6, n + 2 * GHOSTS))  # K's and Cs's bands, band[i] at i + GHOSTS
+        for j, band in enumerate((*self.sys.K, *self.sys.Cs)):
+            pad[j, GHOSTS:GHOSTS + band.shape[0]] = band
+        self._bands = pad
         self._alloc(M)
         self.steps = 0
 
     def _alloc(self, M):
-        B = min(self.block, M)  # no padding lanes for a small (or shrinking) batch
-        nb = -(-M // B)
         n = self.sys.n
+        ng = -(-M // LANES)
         self._M = M
-        self._state = np.zeros((5, nb, n, B))  # x, v, dprev, dprev2, y
-        self._c = np.zeros((3, nb * B))
-        self._c[0] = self.sys.ce  # padding: zero wind, at rest for ever
-        self._c[:, :M] = self._coefs
-        self._c = self._c.reshape(3, nb, B).copy()
-        self._status = np.zeros((nb, B), dtype=np.int64)
-        self._work = np.zeros((12, n, B))
-        self._mwork = np.zeros((12, B))
+        self._S = np.zeros((ng, records_size(n)))
+        self._G = np.zeros((ng, SCALARS * LANES))
+        c = np.zeros((3, ng * LANES))
+        c[0] = self.sys.ce  # padding lanes: zero wind, at rest for ever
+        c[:, :M] = self._coefs
+        lanes = self._G.reshape(ng, SCALARS, LANES)
+        lanes[:, _CLIN] = c[0].reshape(ng, LANES)
+        lanes[:, _C3] = c[1].reshape(ng, LANES)
+        lanes[:, _C5] = c[2].reshape(ng, LANES)
+        self._status = np.zeros((ng, LANES), dtype=np.int64)
 
-    def _flat(self, a):
-        """(nb, n, B) -> (n, M)."""
-        nb, n, B = a.shape
-        return a.transpose(1, 0, 2).reshape(n, nb * B)[:, : self._M]
+    def _field(self, f):
+        """A writable view of field f: shape (groups, n, LANES)."""
+        n = self.sys.n
+        recs = self._S.reshape(-1, n + 2 * GHOSTS, FIELDS, LANES)
+        return recs[:, GHOSTS:GHOSTS + n, f, :]
 
-    def _blocked(self, a):
-        """(n, M) -> (nb, n, B) with zero padding."""
-        nb, n, B = self._state.shape[1:]
-        out = np.zeros((n, nb * B))
-        out[:, : self._M] = a
-        return np.ascontiguousarray(out.reshape(n, nb, B).transpose(1, 0, 2))
+    def _get(self, f):
+        """Field f of every member, shape (n, M) (a copy)."""
+        a = self._field(f)
+        return a.transpose(1, 0, 2).reshape(a.shape[1], -1)[:, : self._M].copy()
+
+    def _put(self, f, values):
+        a = self._field(f)
+        ng, n = a.shape[:2]
+        full = np.zeros((n, ng * LANES))
+        full[:, : self._M] = values
+        a[:] = full.reshape(n, ng, LANES).transpose(1, 0, 2)
 
     @property
     def size(self) -> int:
@@ -500,11 +461,11 @@ class FDBatch:
     @property
     def x(self):
         """Displacements of the interior nodes, shape (n, M) (a copy)."""
-        return self._flat(self._state[0])
+        return self._get(_X)
 
     @property
     def v(self):
-        return self._flat(self._state[1])
+        return self._get(_V)
 
     @property
     def status(self):
@@ -518,9 +479,10 @@ class FDBatch:
         v = np.zeros_like(x) if v is None else np.asarray(v, dtype=float)
         if x.shape != (n, M) or v.shape != (n, M):
             raise ValueError(f'x and v must have shape ({n}, {M})')
-        self._state[:] = 0.0
-        self._state[0] = self._blocked(x)
-        self._state[1] = self._blocked(v)
+        for f in (_DP, _DP2):
+            self._field(f)[:] = 0.0
+        self._put(_X, x)
+        self._put(_V, v)
         self._status[:] = OK
         self.steps = 0
 
@@ -542,57 +504,53 @@ class FDBatch:
             this call, 0 where none did.
         """
         n_steps = int(n_steps)
-        nb, B = self._status.shape
+        ng = self._status.shape[0]
         if stride > 0:
             k = n_steps // stride
             phi = np.ascontiguousarray(phi, dtype=float)
         else:
             stride, k = max(n_steps, 1), 0
             phi = np.zeros(self.sys.n)
-        samples = np.zeros((nb, SAMPLE_ROWS, k, B))
-        fail = np.zeros((nb, B), dtype=np.int64)
+        samples = np.zeros((ng, SAMPLE_ROWS, k, LANES))
+        fail = np.zeros((ng, LANES), dtype=np.int64)
         before = self._status.copy()
-        kern = _advance_blocks
-        if self.backend == 'python':
-            kern = _py_blocks
-        K, C = self.sys.K, self.sys.Cs
-        st = self._state
-        kern(st[0], st[1], st[2], st[3], st[4], n_steps, int(stride), self.dt, self._c[0],
-             self._c[1], self._c[2], K[0], K[1], K[2], C[0], C[1], C[2], self.sys.k_rank1,
-             self.sys.c_rank1, phi, self._status, fail, samples, self._work, self._mwork)
+        kern = _py_groups if self.backend == 'python' else _advance_groups
+        bd = self._bands
+        kern(self._S, self._G, self.sys.n, n_steps, int(stride), self.dt, *bd,
+             self.sys.k_rank1, self.sys.c_rank1, phi, self._status, fail, samples)
         new = (before == OK) & (self._status != OK)
         fail = np.where(new, self.steps + fail, 0).reshape(-1)[: self._M]
         self.steps += n_steps
-        samples = samples.transpose(1, 2, 0, 3).reshape(SAMPLE_ROWS, k, nb * B)[..., : self._M]
-        return np.ascontiguousarray(samples), fail
+        samples = samples.transpose(1, 2, 0, 3).reshape(SAMPLE_ROWS, k, ng * LANES)
+        return np.ascontiguousarray(samples[..., : self._M]), fail
 
     def keep(self, mask):
         """Keep only the members where ``mask`` is True (drop finished ones); the others'
-        results are unchanged (no arithmetic couples members)."""
+        results are unchanged (no arithmetic couples lanes)."""
         mask = np.asarray(mask, dtype=bool)
         if mask.shape != (self._M,):
             raise ValueError(f'mask must have shape ({self._M},)')
-        flat = [self._flat(self._state[j])[:, mask] for j in range(5)]
+        kept = {f: self._get(f)[:, mask] for f in (_X, _V, _DP, _DP2)}
         status = self.status[mask]
         self.winds = self.winds[mask]
         self._coefs = self._coefs[:, mask]
         self._alloc(int(mask.sum()))
-        for j in range(5):
-            self._state[j] = self._blocked(flat[j])
+        for f, values in kept.items():
+            self._put(f, values)
         st = np.zeros(self._status.size, dtype=np.int64)
         st[: self._M] = status
         self._status[:] = st.reshape(self._status.shape)
 
 
-def _py_blocks(*args):
+def _py_groups(*args):
     """The kernel's loops uncompiled (tests of the numba-free path)."""
-    names = ('_advance_block', '_forward', '_backward', '_factor_column', '_solve_column',
-             '_penta_col', '_jmax', '_amax')
+    names = ('_advance_group', '_start_group', '_forward', '_backward', '_factor_lanes',
+             '_copy_fields', '_rec')
     g = globals()
     saved = {k: g[k] for k in names}
     try:
         for k in names:
             g[k] = getattr(saved[k], 'py_func', saved[k])
-        getattr(_advance_blocks, 'py_func', _advance_blocks)(*args)
+        getattr(_advance_groups, 'py_func', _advance_groups)(*args)
     finally:
         g.update(saved)
