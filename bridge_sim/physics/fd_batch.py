@@ -83,7 +83,7 @@ REC = FIELDS * LANES  # one node record
 # affine and the lane loops vectorise. Field f of a record is at O<f>, scalar k at O<k>.
 (OX, OV, ODP, ODP2, OY, OZ, OINV, OL1, OL2, OW, ODOTR, OJMR, OSYR, OSVR, OAMR, OCLINR, OC3R,
  OC5R, ORANK1R, OSTIFFR, OCOEFR, OINV0, OL10, OL20, OW0) = (np.uint64(f * LANES)
-                                                             for f in range(25))
+                                                             for f in range(FIELDS))
 OCLIN, OC3, OC5, ODEN0, ODEN = (np.uint64(k * LANES) for k in range(SCALARS))
 UL = np.uint64(LANES)
 UREC = np.uint64(REC)
