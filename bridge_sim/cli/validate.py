@@ -387,7 +387,8 @@ def main(args) -> int:
     plan = [(u, label, a0, i == 0 and sim_half is not None) for u in winds
             for i, (label, a0) in enumerate(sweep_starts(crit, u, args.quick))]
     regimes = regime_plan(crit, winds)
-    total = len(plan) + len(regimes)
+    refined = [i for i, (*_, refine) in enumerate(plan) if refine]
+    total = len(plan) + len(refined) + len(regimes)
 
     star = (f'u* = {crit.u_star:.4f} ({crit.U_star:.2f} m/s)' if crit.subcritical
             else f'{crit.kind}, no u*')
@@ -401,29 +402,40 @@ def main(args) -> int:
     sim.advance(2)  # compile (or load) the numba kernel before timing anything
     _progress(f'  kernel ready in {time.perf_counter() - t0:.1f} s')
 
+    from bridge_sim.cli.validate_batch import settle_all
+
+    starts = [(u, a0, label) for u, label, a0, _ in plan]
+    finished = [0]
+
+    def report(step):
+        def on_done(k, run):
+            finished[0] += 1
+            u = run.u
+            _progress(f'[{finished[0]:2d}/{total}] u = {u:.4f} ({params.U_from_u(u):5.2f} m/s)'
+                      f' from {run.name}{step}: {run.outcome} at t = {run.t_end / Om:4.0f} s, '
+                      f'a = {run.amplitude:.6f} ({100 * _rel(run.amplitude, crit.a_plus(u)):+.3f}'
+                      f' % vs MSM)  (total {time.perf_counter() - t_start:4.1f} s)')
+        return on_done
+
+    _progress(f'  amplitude sweep: {len(plan)} runs together on the batched kernel'
+              + (f', then {len(refined)} at dt/2' if refined else ''))
+    runs = settle_all(params, crit, sim.n_intervals, sim.dt, starts, report(''))
+    halves = {}
+    if refined:
+        done_half = settle_all(params, crit, sim_half.n_intervals, sim_half.dt,
+                               [starts[i] for i in refined], report(' at dt/2'))
+        halves = dict(zip(refined, done_half))
     rows, failures = [], []
-    for k, (u, label, a0, refine) in enumerate(plan, 1):
-        point = Point(settle(sim, crit, u, a0, name=label), crit.a_plus(u))
-        run = point.run
-        if refine:
-            point.half = settle(sim_half, crit, u, a0, name=label)
+    for i, ((u, label, _, _), run) in enumerate(zip(plan, runs)):
+        point = Point(run, crit.a_plus(u), halves.get(i))
         rows.append(point)
         if not point.ok:
             failures.append(f'u = {u:.4f} from {label}: {run.outcome}, a = '
                             f'{run.amplitude:.6g} ({100 * point.rel:+.3f} % vs MSM) '
                             f'{run.message}'.strip())
-        extra = ''
-        if point.half is not None:
-            extra = (f', dt/2: {100 * _rel(point.half.amplitude, point.a_plus):+.3f} %, '
-                     f'dt->0: {100 * _rel(point.extrapolated, point.a_plus):+.3f} %')
-        wall = run.wall + (point.half.wall if point.half is not None else 0.0)
-        _progress(f'[{k:2d}/{total}] u = {u:.4f} ({params.U_from_u(u):5.2f} m/s) from {label}: '
-                  f'{run.outcome} at t = {run.t_end / Om:4.0f} s, a = {run.amplitude:.6f} '
-                  f'({100 * point.rel:+.3f} % vs MSM{extra})  {wall:4.2f} s '
-                  f'(total {time.perf_counter() - t_start:4.1f} s)')
 
     reg_runs = []
-    for k, (key, desc, u, a0, expected) in enumerate(regimes, len(plan) + 1):
+    for k, (key, desc, u, a0, expected) in enumerate(regimes, finished[0] + 1):
         run = settle(sim, crit, u, a0, name=key, record=True)
         target = crit.steady_amplitude(u) if expected == 'cycle' else 0.0
         ok = run.outcome == expected

@@ -5,12 +5,15 @@ Sherman-Morrison for the cable's rank-one term, aerodynamic force averaged over 
 step's ends with the explicit correction, J on P's diagonal where the quintic damping
 is stiff), laid out for SIMD. Members go in groups of ``LANES`` (8), interleaved: a
 group is one flat float64 row of node records, each record holding every field of one
-node for the 8 lanes (x, v, increments, y, z and the factors: 8 doubles, one cache line,
-per field), two ghost records of zeros at each end (the stencils need no bounds checks
-and no edge code: adding the ghosts' zeros changes no bit), then the lanes' scalars.
-Every inner loop runs over the 8 lanes at offsets that are compile-time constants from
-the record, so the compiler vectorises it without runtime alias checks. A group runs all
-its steps before the next (its ~100 kB stay in L2). A step is two passes: forward
+node for the 8 lanes (x, v, increments, y, z, the factors, running sums and lane
+constants: 8 doubles, one cache line, per field), with two ghost records of zeros at
+each end (the stencils need no bounds checks and no edge code: adding the ghosts' zeros
+changes no bit). Every inner loop runs over the 8 lanes at unsigned offsets that are
+compile-time constants from the record, so LLVM vectorises it (AVX2: two 4-wide
+vectors) without runtime alias checks. A group runs all its steps before the next (its
+~210 kB at N = 128 stay in L2). 8 lanes were as fast per member as 16 or 32 and waste
+less on a chunk's last unsettled members (benchmarks/bench_sweep.py). A step is two
+passes: forward
 (right-hand side, correction, forward substitution, and the Sherman-Morrison numerator
 sum(P^-1 r) = w.r with w = P^-1 1, P being symmetric) and backward (back substitution,
 update, the next y = x + dt/2 v and its sums).
@@ -61,7 +64,7 @@ _bjit = (lambda fn: numba.njit(cache=True, nogil=True, error_model='numpy')(fn))
 
 # The kernel. Members go in groups of LANES, a compile-time constant: every lane loop has
 # a known trip count and every access is a constant distance from its node record.
-LANES = 16
+LANES = 8
 # Fields of a node record. The passes read and write nothing but records, at constant
 # distances from the current one: any other array would need a runtime alias check, and
 # the vectoriser declines those for loops this short. So the record holds, after the
