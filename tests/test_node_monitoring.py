@@ -61,6 +61,9 @@ def test_accelerometers_publish_imu_at_their_rate(ros_context):
 def test_alarm_reaches_diagnostics_and_bad_parameters_are_refused(ros_context):
     from rclpy.parameter import Parameter
 
+    from bridge_sim.sim.config import PARAMETERS
+    from bridge_sim.sim.frame import Diag
+
     node, ex = _node(ros_context, sensors=True, initial_wind_speed=30.0,
                      initial_amplitude=0.5, real_time_factor=5.0)
     assert spin_until(ex, lambda: node.rt.monitor.level.name == 'WARN', timeout=20)
@@ -78,6 +81,10 @@ def test_alarm_reaches_diagnostics_and_bad_parameters_are_refused(ros_context):
         res = node.set_parameters([Parameter(name, value=value)])[0]
         assert not res.successful and match in res.reason, (name, res.reason)
         assert node.rt.monitor is before  # still running on the old values
+    # ... and /diagnostics still says so: the thresholds the alarm runs (the defaults)
+    vals = node.diagnostics_values()
+    assert (vals[Diag.ALARM_WARN], vals[Diag.ALARM_ERROR]) == (
+        PARAMETERS['alarm_accel_warn'][0], PARAMETERS['alarm_accel_error'][0])
     ticks = node.ticks
     assert spin_until(ex, lambda: node.ticks > ticks + 5, timeout=5)
     node.close()

@@ -34,11 +34,11 @@ SIM_S = 200.0  # bridge seconds recorded: S1 from 0.2 m decays ERROR -> WARN -> 
 MONITORING = ('/sensors/acceleration', '/sensors/alarm', '/spectrum/line')
 
 
-@pytest.fixture(scope='module')
-def recording(tmp_path_factory):
-    """A real node run with sensors (25 Hz; quarter, mid, three-quarter span), recorded by
-    the node's own recorder: S1 started at 0.2 m in still air (mid-span sees S1 at
-    omega^2 a = 3 m/s^2, above the ERROR limit, and it decays through WARN to OK)."""
+def _record(path: Path, params: dict, until_s: float, change=None):
+    """Run a real BridgeNode (its own recorder on ``path``) for ``until_s`` bridge seconds;
+    ``change`` = (at_s, {parameter: value}): set atomically on the first tick past at_s,
+    as `ros2 param set` would. Returns (the recording's path, the bridge time [s] of the
+    change or None)."""
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
@@ -47,26 +47,42 @@ def recording(tmp_path_factory):
     from bridge_sim.ros.node import BridgeNode
     from conftest import next_domain_id, spin_until
 
-    path = tmp_path_factory.mktemp('rec') / 'mon'
     ctx = Context()
     rclpy.init(context=ctx, domain_id=next_domain_id())
+    changed_s = None
     try:
-        params = dict(sensors=True, sensor_rate=25.0, initial_mode='symmetric 1',
-                      initial_amplitude=0.2, real_time_factor=100.0, record_path=str(path))
         node = BridgeNode(context=ctx, parameter_overrides=[
-            Parameter(k, value=v) for k, v in params.items()])
+            Parameter(k, value=v) for k, v in dict(params, record_path=str(path)).items()])
         ex = SingleThreadedExecutor(context=ctx)
         ex.add_node(node)
-        assert spin_until(ex, lambda: node.rt.sim_time_s > SIM_S, timeout=60)
+        if change is not None:
+            at_s, values = change
+            assert spin_until(ex, lambda: node.rt.sim_time_s > at_s, timeout=60)
+            res = node.set_parameters_atomically(
+                [Parameter(k, value=v) for k, v in values.items()])
+            assert res.successful, res.reason
+            changed_s = node.rt.sim_time_s
+        assert spin_until(ex, lambda: node.rt.sim_time_s > until_s, timeout=60)
         node.close()
     finally:
         rclpy.try_shutdown(context=ctx)
-    return path
+    return path, changed_s
+
+
+@pytest.fixture(scope='module')
+def recording(tmp_path_factory):
+    """A real node run with sensors (25 Hz; quarter, mid, three-quarter span), recorded by
+    the node's own recorder: S1 started at 0.2 m in still air (mid-span sees S1 at
+    omega^2 a = 3 m/s^2, above the ERROR limit, and it decays through WARN to OK)."""
+    params = dict(sensors=True, sensor_rate=25.0, initial_mode='symmetric 1',
+                  initial_amplitude=0.2, real_time_factor=100.0)
+    return _record(tmp_path_factory.mktemp('rec') / 'mon', params, SIM_S)[0]
 
 
 def read_independently(path: Path):
-    """({topic: (stamps ns, a)}, [(stamp ns, regime, alarm_level)]) with the mcap package's
-    reader and rclpy's deserializer (not msgs_adapter's reader or the view's decoding)."""
+    """({topic: (stamps ns, a)}, [(stamp ns, regime, alarm_level, {key: value})]) with the
+    mcap package's reader and rclpy's deserializer (not msgs_adapter's reader or the view's
+    decoding)."""
     from diagnostic_msgs.msg import DiagnosticArray
     from mcap.reader import make_reader
     from rclpy.serialization import deserialize_message
@@ -88,7 +104,7 @@ def read_independently(path: Path):
                 for s in m.status:
                     v = {kv.key: kv.value for kv in s.values}
                     status.append((st.sec * 1_000_000_000 + st.nanosec, v.get('regime'),
-                                   v.get('alarm_level')))
+                                   v.get('alarm_level'), v))
     out = {}
     for topic, rows in imu.items():
         a = np.array(sorted(rows), dtype=object)
@@ -96,10 +112,12 @@ def read_independently(path: Path):
     return out, status
 
 
-def expected_alarm(imu: dict, frame_stamps):
+def expected_alarm(imu: dict, frame_stamps, schedule=None):
     """The alarm level at each frame from sim.alarms over the recorded samples: per sample
-    time the peak |a| over every sensor (as the node's Monitor feeds it), the node's
-    default thresholds, no galloping (the caller checks the regime)."""
+    time the peak |a| over every sensor (as the node's Monitor feeds it), no galloping (the
+    caller checks the regime). Thresholds: the node's defaults, or ``schedule`` [(stamp ns,
+    warn, error)]: from the first sample after each stamp on, a new monitor (as the node
+    builds one when the thresholds change)."""
     from bridge_sim.sim.alarms import AlarmMonitor, AlarmParams
     from bridge_sim.sim.config import PARAMETERS
 
@@ -107,15 +125,19 @@ def expected_alarm(imu: dict, frame_stamps):
     for stamps, a in imu.values():
         for s, v in zip(stamps.tolist(), np.abs(a).tolist()):
             peak[s] = max(peak.get(s, 0.0), v)
-    mon = AlarmMonitor(AlarmParams(accel_warn=PARAMETERS['alarm_accel_warn'][0],
-                                   accel_error=PARAMETERS['alarm_accel_error'][0]))
+    todo = list(schedule or [(0, PARAMETERS['alarm_accel_warn'][0],
+                              PARAMETERS['alarm_accel_error'][0])])
+    mon = None
     times = sorted(peak)
     levels, i = [], 0
     for f in frame_stamps:
         while i < len(times) and times[i] <= f + SLACK_NS:
+            while todo and (mon is None or todo[0][0] + SLACK_NS < times[i]):
+                _, warn, err = todo.pop(0)
+                mon = AlarmMonitor(AlarmParams(accel_warn=warn, accel_error=err))
             mon.update((times[i] - times[0]) * 1e-9, peak[times[i]])
             i += 1
-        levels.append(mon.level.name.lower())
+        levels.append('ok' if mon is None else mon.level.name.lower())
     return levels
 
 
@@ -145,7 +167,7 @@ def test_view_rebuilds_the_monitoring_row_of_a_recording(recording, tmp_path):
     np.testing.assert_array_equal(vals[:, 1:], np.tile([warn, -warn, err, -err],
                                                        (len(vals), 1)))
     # --- the alarm timeline: sim.alarms over the same samples, one state per change
-    assert status and not [r for _, r, _ in status if r == 'galloping']  # still air
+    assert status and not [r for _, r, _, _ in status if r == 'galloping']  # still air
     levels = expected_alarm(imu, acc['sim_time'])
     changes = [(t, lv) for k, (t, lv) in enumerate(zip(acc['sim_time'], levels))
                if k == 0 or levels[k - 1] != lv]
@@ -154,7 +176,7 @@ def test_view_rebuilds_the_monitoring_row_of_a_recording(recording, tmp_path):
     assert got == changes
     assert [lv for _, lv in got] == ['error', 'warn', 'ok']  # S1's decay crosses both
     # ... and the node's own (live) alarm went through the same levels
-    live = [lv for _, _, lv in status if lv is not None]
+    live = [lv for _, _, lv, _ in status if lv is not None]
     assert [lv for k, lv in enumerate(live) if k == 0 or live[k - 1] != lv][-3:] == \
         ['error', 'warn', 'ok']
     texts = [t[0] for t in data['/log/events']['cols']['TextLog:text']]
@@ -186,6 +208,72 @@ def test_view_rebuilds_the_monitoring_row_of_a_recording(recording, tmp_path):
     assert abs(f[i_peak] - s1['S1']) <= f[1] - f[0]
     labels = data['/spectrum/modes']['cols']['static:Points2D:labels'][0]
     assert any(lab.startswith('S1 ') for lab in labels)
+
+
+#: thresholds of the run below [m/s^2]: S1's 3 m/s^2 is a WARN under the first pair (an
+#: ERROR under the defaults 0.7 / 2.5), OK from about 32 s (below 0.8 x 2 for the 10 s
+#: hold); the second pair, set at 40-42 s (the first 2 s tick past 40 s at factor 100)
+#: where the peak is 0.4-0.65, makes it an ERROR, then WARN, then OK again by 120 s
+THRESHOLDS = ((2.0, 4.0), (0.1, 0.3))
+CHANGE_S = 40.0
+
+
+@pytest.fixture(scope='module')
+def recording_thresholds(tmp_path_factory):
+    """A real node run like ``recording`` with non-default alarm thresholds, changed once
+    while it runs (ros2 param set); 120 bridge seconds."""
+    (w0, e0), (w1, e1) = THRESHOLDS
+    params = dict(sensors=True, sensor_rate=25.0, initial_mode='symmetric 1',
+                  initial_amplitude=0.2, real_time_factor=100.0, alarm_accel_warn=w0,
+                  alarm_accel_error=e0)
+    return _record(tmp_path_factory.mktemp('thr') / 'thr', params, 120.0,
+                   change=(CHANGE_S, {'alarm_accel_warn': w1, 'alarm_accel_error': e1}))
+
+
+def test_a_run_with_other_thresholds_is_viewed_with_them(recording_thresholds, tmp_path):
+    """The node writes its thresholds to /diagnostics (Diag.ALARM_WARN / ALARM_ERROR), at
+    the start and when they change: the view draws the run's bands, not the defaults, and
+    its rebuilt alarm agrees with the node's recorded alarm_level (no disagreement
+    warning); the timeline is sim.alarms over the samples with the recorded thresholds."""
+    from bridge_sim.sim.frame import Diag
+
+    recording, changed_s = recording_thresholds
+    out = tmp_path / 'thr.rrd'
+    assert cli.main(['view', str(recording), '--save', str(out)]) == 0
+    verify(out)
+    data = read_rrd(out)
+    imu, status = read_independently(recording)
+    # the recorded thresholds: the start's pair, then the new pair once, at the change
+    pairs = [(t, float(v[Diag.ALARM_WARN]), float(v[Diag.ALARM_ERROR]))
+             for t, _, _, v in status]
+    schedule = [row for k, row in enumerate(pairs) if k == 0 or row[1:] != pairs[k - 1][1:]]
+    assert [row[1:] for row in schedule] == list(THRESHOLDS)
+    t0 = min(int(s[0]) for s, _ in imu.values())  # the first sample
+    t_change = schedule[1][0]
+    # published at the change (the node's stamp: the start's + the bridge time, to the ns)
+    assert t_change == status[0][0] + round(changed_s * 1e9)
+    # --- the bands: the first pair before the change, the second from one sample after it
+    acc = data['/sensors/acceleration']
+    vals = np.array(acc['cols']['Scalars:scalars'])
+    period = int(np.median(np.diff(imu['/sensors/mid/imu'][0])))
+    for t, row in zip(acc['sim_time'], vals[:, 1:]):
+        if t <= t_change:
+            (w, e) = THRESHOLDS[0]
+        elif t > t_change + period + SLACK_NS:
+            (w, e) = THRESHOLDS[1]
+        else:
+            continue
+        np.testing.assert_array_equal(row, [w, -w, e, -e])
+    # --- the alarm: as sim.alarms says, as the node said (every change it published)
+    levels = expected_alarm(imu, acc['sim_time'], schedule)
+    want = [lv for k, lv in enumerate(levels) if k == 0 or levels[k - 1] != lv]
+    alarm = data['/sensors/alarm']
+    got = [s[0] for s in alarm['cols']['StateChange:state']]
+    assert got == want == ['warn', 'ok', 'error', 'warn', 'ok']
+    live = [lv for t, _, lv, _ in status if lv is not None and t >= t0]
+    assert [lv for k, lv in enumerate(live) if k == 0 or live[k - 1] != lv] == got
+    texts = [t[0] for t in data['/log/events']['cols']['TextLog:text']]
+    assert not [t for t in texts if 'differs from the recorded alarm_level' in t]
 
 
 def test_a_recording_without_sensors_has_no_monitoring_row(tmp_path, bridge):  # noqa: F811

@@ -303,6 +303,8 @@ class BridgeNode(Node):
                 return SetParametersResult(successful=False, reason=str(exc)[:300])
             self._make_imu_sink()
             self._event('info', f'monitoring set: {sorted(mon_changes)}')
+            # now, so a recording has the new thresholds at the bridge time they start
+            self._publish_diagnostics()
         for p in plist:
             if p.name == 'real_time_factor':
                 self.pacer.real_time_factor = float(p.value)
@@ -455,7 +457,9 @@ class BridgeNode(Node):
         if mon is not None:
             vals['turbulence_intensity'] = mon.config.turbulence_intensity
             if mon.names:
-                vals['alarm_level'] = mon.level.name.lower()
+                vals[Diag.ALARM_LEVEL] = mon.level.name.lower()
+                vals[Diag.ALARM_WARN] = mon.alarm.p.accel_warn
+                vals[Diag.ALARM_ERROR] = mon.alarm.p.accel_error
                 vals['sensors'] = ','.join(mon.names)
                 vals['sensor_rate [Hz]'] = mon.rate
         if rt.diverged:

@@ -84,3 +84,8 @@ class Diag:
     N_INTERVALS = 'n_intervals'
     TIME_STEP = 'time_step [s]'
     ERROR = 'error'
+    # the sensor alarm (with sensors on): its level and thresholds, so a recording
+    # rebuilds the alarm the node ran (msgs_adapter.rerun.monitoring_replay)
+    ALARM_LEVEL = 'alarm_level'
+    ALARM_WARN = 'alarm_accel_warn [m/s^2]'
+    ALARM_ERROR = 'alarm_accel_error [m/s^2]'

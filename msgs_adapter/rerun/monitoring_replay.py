@@ -12,9 +12,10 @@ stamps = the node's epoch + bridge time, the same clock as deck/points), so the 
   s<metres> from ``make_stations``); with no known position, the first sensor recorded;
 - ``alarm_level``: ``sim.alarms.AlarmMonitor`` fed, per sample time, the peak |a| over
   every sensor, the galloping flag of the frame before (as the runtime feeds it), so the
-  hysteresis is the live one. Thresholds: ``alarm_accel_warn`` / ``alarm_accel_error``
-  from the recording's /diagnostics where the node wrote them (a change restarts the
-  monitor, as the node does), else the node's defaults (``sim.config.PARAMETERS``);
+  hysteresis is the live one. Thresholds: ``Diag.ALARM_WARN`` / ``ALARM_ERROR`` from
+  the recording's /diagnostics (the node writes them at the start and at each change);
+  a change restarts the monitor from the first sample after its stamp, as the node
+  does; without them, the node's defaults (``sim.config.PARAMETERS``);
 - ``psd``: ``physics.spectra.welch_psd`` of the mid sensor's last ``psd_window`` seconds
   (``MonitoringConfig``), on every ``PSD_EVERY``-th frame, as ``BridgeRuntime.frame``.
 
@@ -44,7 +45,7 @@ from bridge_sim.physics.regime import Regime
 from bridge_sim.sim import topics
 from bridge_sim.sim.alarms import AlarmError, AlarmMonitor, AlarmParams
 from bridge_sim.sim.config import PARAMETERS
-from bridge_sim.sim.frame import Event, Frame
+from bridge_sim.sim.frame import Diag, Event, Frame
 
 IMU_TYPE = topics.PATTERNS['sensors/*/imu']
 #: a frame's samples: stamp <= the frame's + this (the node's frame and sample stamps are
@@ -55,11 +56,9 @@ PSD_EVERY = 50  # a PSD on frames 1, 51, 101, ... as BridgeRuntime.frame
 PSD_MIN_SAMPLES = 64  # as Monitor.frame_extra
 MAX_HELD = 1000  # frames held waiting for a late sensor, at most
 MAX_STATUSES = 100_000  # recorded alarm levels kept for the consistency check
-#: /diagnostics keys of the alarm thresholds [m/s^2] (the parameter names, with or
-#: without the unit)
-WARN_KEYS = ('alarm_accel_warn [m/s^2]', 'alarm_accel_warn')
-ERROR_KEYS = ('alarm_accel_error [m/s^2]', 'alarm_accel_error')
-LEVEL_KEY = 'alarm_level'
+#: /diagnostics keys of the node's alarm thresholds [m/s^2] and level (written by
+#: BridgeNode.diagnostics_values)
+WARN_KEY, ERROR_KEY, LEVEL_KEY = Diag.ALARM_WARN, Diag.ALARM_ERROR, Diag.ALARM_LEVEL
 
 _HEAD = struct.Struct('<iII')
 _DOUBLE = struct.Struct('<d')
@@ -217,8 +216,7 @@ class SensorReplay:
         level = d.get(LEVEL_KEY)
         if level in ('ok', 'warn', 'error') and len(self.recorded) < MAX_STATUSES:
             self.recorded.append((int(stamp), level))
-        warn = next((d[k] for k in WARN_KEYS if k in d), None)
-        err = next((d[k] for k in ERROR_KEYS if k in d), None)
+        warn, err = d.get(WARN_KEY), d.get(ERROR_KEY)
         if warn is None and err is None:
             return out
         last = self.thresholds[-1][1] if self.thresholds else self.alarm.p
@@ -316,9 +314,14 @@ class SensorReplay:
             self.hist = collections.deque(h, maxlen=max(16, int(self.psd_window * fs + 1e-6)))
 
     def _sample(self, stamp: int, values: list) -> None:
-        if self.t0_ns is None:
+        first = self.t0_ns is None
+        if first:
             self.t0_ns = stamp
-        while self.thresholds and self.thresholds[0][0] <= stamp:
+        # the node publishes new thresholds at the bridge time it takes them, after the
+        # samples up to that time: a sample at the status's stamp is the old monitor's
+        # (up to the ns rounding); the thresholds of the start apply from the first sample
+        limit = stamp + SLACK_NS if first else stamp - SLACK_NS - 1
+        while self.thresholds and self.thresholds[0][0] <= limit:
             # new thresholds: the node builds a new monitor (level OK, history empty)
             self.alarm = AlarmMonitor(self.thresholds.popleft()[1])
             self.hist = collections.deque()
