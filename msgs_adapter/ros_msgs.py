@@ -5,6 +5,8 @@ about 2 us per 4097-double message instead of 100-200 us.
 """
 from __future__ import annotations
 
+import struct
+
 import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -16,6 +18,9 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 LEVELS = {'ok': DiagnosticStatus.OK, 'warn': DiagnosticStatus.WARN,
           'error': DiagnosticStatus.ERROR, 'stale': DiagnosticStatus.STALE}
+
+_IMU_HEAD = struct.Struct('<iII')  # stamp sec, nanosec; frame_id length
+_DOUBLE = struct.Struct('<d')
 
 _POINT_FIELDS = [
     PointField(name='x', offset=0, datatype=PointField.FLOAT32, count=1),
@@ -174,3 +179,22 @@ def _fmt(v) -> str:
     if isinstance(v, float):
         return repr(v)
     return str(v)
+
+
+def imu_stamp_ns_z(cdr: bytes) -> tuple[int, float] | None:
+    """(header stamp [ns], linear_acceleration.z) read straight from a sensor_msgs/Imu's
+    CDR bytes, or None if they are not little-endian plain CDR of that layout (then decode
+    them with rclpy). After the 4-byte encapsulation: stamp (int32 sec, uint32 nanosec),
+    frame_id (uint32 length with the NUL, bytes), then 8-aligned doubles: orientation 4,
+    covariance 9, angular velocity 3, covariance 9, linear_acceleration x y z (z at +216).
+
+    About 1 us a message against rclpy's 55 us (measured here): the difference between
+    seconds and a minute for the view of an hour of three 100 Hz sensors. The stamp stays
+    an integer: float seconds since the epoch would round it to about 0.2 us."""
+    if len(cdr) < 16 or cdr[0] != 0 or cdr[1] != 1:
+        return None
+    sec, nsec, n = _IMU_HEAD.unpack_from(cdr, 4)
+    pos = (12 + n + 7) & ~7
+    if n < 1 or nsec >= 1_000_000_000 or 4 + pos + 224 > len(cdr) or cdr[15 + n] != 0:
+        return None
+    return sec * 1_000_000_000 + nsec, _DOUBLE.unpack_from(cdr, 4 + pos + 216)[0]

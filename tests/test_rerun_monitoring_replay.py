@@ -364,7 +364,7 @@ def test_fast_imu_decoding_matches_rclpy_on_the_recording(recording):
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import Imu
 
-    from msgs_adapter.rerun.monitoring_replay import imu_stamp_ns_z
+    from msgs_adapter.ros_msgs import imu_stamp_ns_z
 
     (mcap_file,) = recording.glob('*.mcap')
     n = 0

@@ -47,17 +47,17 @@ def test_fast_imu_decoding_matches_rclpy():
     from rclpy.serialization import deserialize_message, serialize_message
     from sensor_msgs.msg import Imu
 
-    from bridge_sim.cli.spectrum import imu_stamp_z
     from bridge_sim.ros.sensors import imu_msg
+    from msgs_adapter.ros_msgs import imu_stamp_ns_z, ns_from_time
 
     for frame in ('', 'a', 'sensor_mid', 'sensor_three_quarter', 'x' * 13):
         msg = imu_msg(1_700_000_000_123_456_789, frame, -0.123456789, 1e-6)
         cdr = serialize_message(msg)
         back = deserialize_message(cdr, Imu)
-        t, z = imu_stamp_z(cdr)
+        t, z = imu_stamp_ns_z(cdr)
         assert z == back.linear_acceleration.z == -0.123456789
-        assert t == back.header.stamp.sec + back.header.stamp.nanosec * 1e-9
-    assert imu_stamp_z(b'\x00\x00\x00\x00' + bytes(300)) is None  # big-endian: not ours
+        assert t == ns_from_time(back.header.stamp) == 1_700_000_000_123_456_789  # exact
+    assert imu_stamp_ns_z(b'\x00\x00\x00\x00' + bytes(300)) is None  # big-endian: not ours
 
 
 def test_spectrum_errors_are_clear():

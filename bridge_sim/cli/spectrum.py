@@ -18,7 +18,6 @@ examples:
 from __future__ import annotations
 
 import math
-import struct
 import sys
 
 import numpy as np
@@ -27,8 +26,6 @@ from bridge_sim.errors import BridgeSimError
 
 IMU_TYPE = 'sensor_msgs/msg/Imu'
 MODEL_MODES = 2  # first K antisymmetric and K symmetric modes
-_HEAD = struct.Struct('<iII')
-_DOUBLE = struct.Struct('<d')
 
 
 def _positive(text):
@@ -59,26 +56,13 @@ def add_arguments(parser) -> None:
                         help='bridge YAML file of the recorded bridge; default: the case study')
 
 
-def imu_stamp_z(cdr: bytes):
-    """(stamp [s], linear_acceleration.z) straight from an Imu message's CDR bytes, or None
-    if it is not little-endian plain CDR (then decode it with rclpy). Offsets: after the
-    4-byte encapsulation, header stamp (int32, uint32), frame_id (uint32 length incl. NUL,
-    bytes), then 8-aligned doubles: orientation 4, covariance 9, angular velocity 3,
-    covariance 9, linear_acceleration x y z (z at +216). Decoding 1e6 messages with
-    rclpy takes minutes; this takes about a second."""
-    if len(cdr) < 16 or cdr[0] != 0 or cdr[1] != 1:
-        return None
-    sec, nsec, n = _HEAD.unpack_from(cdr, 4)
-    pos = (12 + n + 7) & ~7
-    if 4 + pos + 224 > len(cdr):
-        return None
-    return sec + nsec * 1e-9, _DOUBLE.unpack_from(cdr, 4 + pos + 216)[0]
-
-
 def read_sensors(path, names=None, progress=None):
     """{name: (stamps_s (m,), accel (m,))} of the Imu topics of a recording, sorted by
-    stamp, and the mean of wind/speed (nan if absent)."""
+    stamp, and the mean of wind/speed (nan if absent). Stamps and readings are read from
+    the CDR bytes (``ros_msgs.imu_stamp_ns_z``, 50x faster than rclpy, which decodes any
+    other encoding)."""
     from msgs_adapter.mcap import read_messages
+    from msgs_adapter.ros_msgs import imu_stamp_ns_z, ns_from_time
 
     data: dict[str, list] = {}
     wind = []
@@ -88,12 +72,11 @@ def read_sensors(path, names=None, progress=None):
             name = m.topic.rstrip('/').split('/')[-2]
             if names and name not in names:
                 continue
-            row = imu_stamp_z(m.data)
+            row = imu_stamp_ns_z(m.data)
             if row is None:
                 msg = m.decode()
-                st = msg.header.stamp
-                row = (st.sec + st.nanosec * 1e-9, msg.linear_acceleration.z)
-            data.setdefault(name, []).append(row)
+                row = (ns_from_time(msg.header.stamp), msg.linear_acceleration.z)
+            data.setdefault(name, []).append((row[0] * 1e-9, row[1]))
             count += 1
             if progress and count % 100_000 == 0:
                 progress(count)

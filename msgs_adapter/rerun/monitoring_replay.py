@@ -36,7 +36,6 @@ import bisect
 import collections
 import math
 import re
-import struct
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -46,6 +45,7 @@ from bridge_sim.sim import topics
 from bridge_sim.sim.alarms import AlarmError, AlarmMonitor, AlarmParams
 from bridge_sim.sim.config import PARAMETERS
 from bridge_sim.sim.frame import Diag, Event, Frame
+from msgs_adapter.ros_msgs import imu_stamp_ns_z
 
 IMU_TYPE = topics.PATTERNS['sensors/*/imu']
 #: a frame's samples: stamp <= the frame's + this (the node's frame and sample stamps are
@@ -60,8 +60,6 @@ MAX_STATUSES = 100_000  # recorded alarm levels kept for the consistency check
 #: BridgeNode.diagnostics_values)
 WARN_KEY, ERROR_KEY, LEVEL_KEY = Diag.ALARM_WARN, Diag.ALARM_ERROR, Diag.ALARM_LEVEL
 
-_HEAD = struct.Struct('<iII')
-_DOUBLE = struct.Struct('<d')
 _TOPIC = re.compile(r'^(/(?:[^/]+/)*)?sensors/([A-Za-z0-9_]+)/imu$')
 _NAMED = {'mid': 0.5, 'quarter': 0.25, 'three_quarter': 0.75}
 
@@ -81,25 +79,6 @@ def station_fraction(name: str, span: float) -> float | None:
     except ValueError:
         return None
     return x if 0.0 < x < 1.0 else None
-
-
-def imu_stamp_ns_z(cdr: bytes) -> tuple[int, float] | None:
-    """(header stamp [ns], linear_acceleration.z) read straight from a sensor_msgs/Imu's
-    CDR bytes, or None if they are not little-endian plain CDR of that layout (then decode
-    them with rclpy). After the 4-byte encapsulation: stamp (int32 sec, uint32 nanosec),
-    frame_id (uint32 length with the NUL, bytes), then 8-aligned doubles: orientation 4,
-    covariance 9, angular velocity 3, covariance 9, linear_acceleration x y z (z at +216).
-
-    About 1 us a message against rclpy's 55 us (measured here): the difference between
-    seconds and a minute for the view of an hour of three 100 Hz sensors. The stamp stays
-    an integer: float seconds since the epoch would round it to about 0.2 us."""
-    if len(cdr) < 16 or cdr[0] != 0 or cdr[1] != 1:
-        return None
-    sec, nsec, n = _HEAD.unpack_from(cdr, 4)
-    pos = (12 + n + 7) & ~7
-    if n < 1 or nsec >= 1_000_000_000 or 4 + pos + 224 > len(cdr) or cdr[15 + n] != 0:
-        return None
-    return sec * 1_000_000_000 + nsec, _DOUBLE.unpack_from(cdr, 4 + pos + 216)[0]
 
 
 def _rclpy_stamp_ns_z(cdr: bytes) -> tuple[int, float]:
