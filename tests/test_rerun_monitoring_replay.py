@@ -20,6 +20,7 @@ from bridge_sim.cli import main as cli
 
 pytest.importorskip('rerun')
 from test_rerun_common import (  # noqa: E402
+    T0,
     bridge,  # noqa: F401 - fixture
     frames_of,
     node_messages,
@@ -454,3 +455,81 @@ def test_sensors_of_the_viewed_namespace_only(tmp_path, bridge):  # noqa: F811
     assert [f.extra['accel_mid_mps2'] for f in got] == [0.01 * k for k in range(20)]
     # b2's 5 m/s^2 would be an ERROR (the ramp's galloping may give a WARN)
     assert 'error' not in {f.extra['alarm_level'] for f in got}
+
+
+def test_station_names_read_back_as_their_places():
+    """The view places a sensor by its name with the inverse of the node's naming (both in
+    sim.monitoring): every name the node gives is a valid topic segment and reads back as
+    its fraction of the span, to the 4 significant digits it keeps (relative 5e-4: half a
+    unit in the 4th digit); make_stations' default 's<metres>' (6 digits: 5e-6) too; a
+    name that says no place, or one outside the span, gives None."""
+    import re
+
+    from bridge_sim.physics.sensors import make_stations
+    from bridge_sim.sim.monitoring import NAMED_STATIONS, station_fraction, station_name
+
+    span = 195.0
+    for f in (*NAMED_STATIONS, 1 / 3, 0.1, 0.123456, 0.05, 0.999, 0.00123):
+        name = station_name(f)
+        assert re.fullmatch(r'[A-Za-z0-9_]+', name), name
+        assert station_fraction(name, span) == pytest.approx(f, rel=5e-4), name
+    for f, name in NAMED_STATIONS.items():
+        assert station_fraction(name, span) == f  # exactly
+    for s in (0.5, 48.75, 97.5, 100.0, 194.123456):
+        (st,) = make_stations(span, [s])
+        assert station_fraction(st.name, span) == pytest.approx(s / span, rel=5e-6), st.name
+    for name in ('sensor_x', 'at_150_pct', 'at_0_pct', 's300', 's', 'at__pct', 'mid2'):
+        assert station_fraction(name, span) is None, name
+
+
+def test_the_view_draws_what_the_live_run_drew(tmp_path, bridge):  # noqa: F811
+    """The live run's monitoring keys (BridgeRuntime.frame: Monitor.frame_extra) and the
+    view's, rebuilt from the same run's samples recorded as Imu messages, agree frame by
+    frame, exactly (the same float64 samples through the same code): the mid sensor
+    found from the names alone (stations at 30, 45, 80 % named by sim.monitoring's
+    station_name: 45 % is the one nearest mid-span), its reading, the alarm level, and the
+    PSD on the same frames (sim.monitoring.PSD_EVERY) with the same values."""
+    from bridge_sim.physics.regime import Regime
+    from bridge_sim.sim.config import RuntimeConfig
+    from bridge_sim.sim.monitoring import PSD_EVERY, MonitoringConfig, station_name
+    from bridge_sim.sim.runtime import BridgeRuntime
+    from msgs_adapter.mcap import read_messages
+    from msgs_adapter.rerun import frames_from_messages
+
+    params, msm = bridge
+    fractions = (0.3, 0.45, 0.8)
+    mon = MonitoringConfig(sensor_rate=25.0,
+                           sensor_stations=tuple(f * params.span for f in fractions),
+                           sensor_names=tuple(station_name(f) for f in fractions))
+    rt = BridgeRuntime(params, RuntimeConfig(n_intervals=64, time_step=0.04,
+                                             initial_mode='symmetric 1',
+                                             initial_amplitude=0.2), mon)
+    live, samples = [], []
+    for _ in range(2 * PSD_EVERY + 10):  # PSDs on frames 1 (too few samples), 51, 101
+        rt.advance(1.0)
+        for b in rt.sensor_batches:
+            for i, t in enumerate(b.times_s):
+                stamp = T0 + int(round(float(t) * 1e9))
+                samples += [(len(live), stamp, name, b.accel[i, k])
+                            for k, name in enumerate(b.names)]
+        rt.sensor_batches.clear()
+        live.append(rt.frame(T0 + int(round(rt.sim_time_s * 1e9))))
+    assert not [f for f in live if f.regime == Regime.GALLOPING]  # still air
+    msgs = node_messages(live)
+    deck_log = [m.log_time_ns for m in msgs if m.topic == '/deck/points']
+    msgs += [_imu(f'/sensors/{name}/imu', stamp, a, deck_log[k] - 10)
+             for k, stamp, name, a in samples]
+    msgs.sort(key=lambda m: m.log_time_ns)
+    got = frames_of(frames_from_messages(read_messages(write_bag(tmp_path / 'live', msgs)),
+                                         params, msm=msm))
+    assert len(got) == len(live)
+    assert {lv.extra['alarm_level'] for lv in live} == {'error', 'warn', 'ok'}
+    with_psd = [k for k, f in enumerate(live) if 'psd' in f.extra]
+    assert with_psd == [PSD_EVERY, 2 * PSD_EVERY]  # frames 51 and 101 (counted from 1)
+    for k, (lv, g) in enumerate(zip(live, got)):
+        for key in ('accel_mid_mps2', 'accel_warn_mps2', 'accel_error_mps2', 'alarm_level'):
+            assert g.extra[key] == lv.extra[key], (k, key)
+        assert ('psd' in g.extra) == ('psd' in lv.extra), k
+        if 'psd' in lv.extra:
+            np.testing.assert_array_equal(g.extra['psd']['f_hz'], lv.extra['psd']['f_hz'])
+            np.testing.assert_array_equal(g.extra['psd']['psd'], lv.extra['psd']['psd'])

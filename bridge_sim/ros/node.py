@@ -59,12 +59,6 @@ def _descriptor(name, default, desc, rng, read_only):
     return d
 
 
-def _station_name(fraction: float) -> str:
-    """Sensor name (and topic segment) of a station at ``fraction`` of the span."""
-    named = {0.25: 'quarter', 0.5: 'mid', 0.75: 'three_quarter'}
-    return named.get(round(fraction, 6), f'at_{fraction * 100:.4g}_pct'.replace('.', '_'))
-
-
 def _or_none(x: float):
     """A finite number, or 'none' where the quantity does not exist (U* of a
     supercritical Hopf, the basin of an unbounded section)."""
@@ -207,7 +201,7 @@ class BridgeNode(Node):
         """MonitoringConfig from the parameters (with ``changes`` applied), or None when
         there is neither turbulence nor sensors; a bad value is a BridgeSimError."""
         from bridge_sim.sim.alarms import AlarmParams
-        from bridge_sim.sim.monitoring import MonitoringConfig
+        from bridge_sim.sim.monitoring import MonitoringConfig, station_name
 
         v = {n: self.get_parameter(n).value for n in (
             'turbulence_intensity', 'turbulence_length_scale', 'turbulence_seed',
@@ -233,7 +227,7 @@ class BridgeNode(Node):
                 turbulence_seed=int(v['turbulence_seed']),
                 turbulence_spectrum=v['turbulence_spectrum'],
                 sensor_stations=tuple(f * params.span for f in stations),
-                sensor_names=tuple(_station_name(f) for f in stations),
+                sensor_names=tuple(station_name(f) for f in stations),
                 sensor_rate=float(v['sensor_rate']) if v['sensors'] else 0.0,
                 sensor_noise_density=float(v['sensor_noise_density']),
                 sensor_bias=float(v['sensor_bias']), sensor_seed=int(v['sensor_seed']),

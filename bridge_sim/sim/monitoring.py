@@ -22,6 +22,7 @@ so the scheme stays implicit, second order, and bit-identical without turbulence
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -42,10 +43,44 @@ from bridge_sim.sim.alarms import AlarmChange, AlarmMonitor, AlarmParams
 
 #: steps of turbulent load computed at once (and reused while the wind stays the same)
 LOAD_AHEAD = 512
+#: frames with monitoring carry the Welch PSD on frames 1, 1 + PSD_EVERY, ... (the live
+#: run, ``BridgeRuntime.frame``, and the view of a recording, ``monitoring_replay``)
+PSD_EVERY = 50
+#: sensor names of the stations the node names by word, by fraction of the span
+NAMED_STATIONS = {0.25: 'quarter', 0.5: 'mid', 0.75: 'three_quarter'}
 
 
 class MonitoringError(BridgeSimError, ValueError):
     """Monitoring parameters that do not fit the runtime."""
+
+
+def station_name(fraction: float) -> str:
+    """Sensor name (and topic segment) of a station at ``fraction`` of the span, as the
+    node names them: 'quarter', 'mid', 'three_quarter', else 'at_<percent>_pct' to 4
+    significant digits with '_' for the point (1/3 -> 'at_33_33_pct')."""
+    return NAMED_STATIONS.get(round(fraction, 6),
+                              f'at_{fraction * 100:.4g}_pct'.replace('.', '_'))
+
+
+def station_fraction(name: str, span: float) -> float | None:
+    """The inverse of ``station_name`` (to its 4 digits), and of ``make_stations``'
+    default 's<metres>' (span [m]): the station's fraction of the span, or None where the
+    name does not say or says a place outside the span."""
+    named = {v: k for k, v in NAMED_STATIONS.items()}
+    if name in named:
+        return named[name]
+    m = re.fullmatch(r'at_([0-9e_-]+)_pct', name)
+    if m:
+        text, scale = m.group(1), 0.01
+    elif re.fullmatch(r's[0-9][0-9_]*', name):
+        text, scale = name[1:], 1.0 / span
+    else:
+        return None
+    try:
+        x = float(text.replace('_', '.')) * scale
+    except ValueError:
+        return None
+    return x if 0.0 < x < 1.0 else None
 
 
 @dataclass(frozen=True)
@@ -269,4 +304,5 @@ class Monitor:
         return out
 
 
-__all__ = ['AlarmChange', 'Monitor', 'MonitorOutput', 'MonitoringConfig', 'SensorBatch']
+__all__ = ['PSD_EVERY', 'AlarmChange', 'Monitor', 'MonitorOutput', 'MonitoringConfig',
+           'SensorBatch', 'station_fraction', 'station_name']

@@ -432,7 +432,8 @@ class BridgeRuntime:
         )
         if self.monitor is not None:
             self._frames += 1
-            frame.extra.update(self.monitor.frame_extra(with_psd=self._frames % 50 == 1))
+            from bridge_sim.sim.monitoring import PSD_EVERY  # loaded with the monitor
+            frame.extra.update(self.monitor.frame_extra(with_psd=self._frames % PSD_EVERY == 1))
         return frame
 
     def summary(self) -> dict:

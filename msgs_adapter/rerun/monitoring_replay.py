@@ -8,7 +8,8 @@ stamps = the node's epoch + bridge time, the same clock as deck/points), so the 
 
 - ``accel_mid_mps2``: the latest reading (stamp <= the frame's) of the sensor nearest
   mid-span, the one the live run draws. Its position comes from its name as the node
-  names stations (mid 0.5, quarter 0.25, three_quarter 0.75, at_<percent>_pct, or
+  names stations (``sim.monitoring.station_fraction``, the inverse of the node's
+  ``station_name``: mid 0.5, quarter 0.25, three_quarter 0.75, at_<percent>_pct, or
   s<metres> from ``make_stations``); with no known position, the first sensor recorded;
 - ``alarm_level``: ``sim.alarms.AlarmMonitor`` fed, per sample time, the peak |a| over
   every sensor, the galloping flag of the frame before (as the runtime feeds it), so the
@@ -17,7 +18,8 @@ stamps = the node's epoch + bridge time, the same clock as deck/points), so the 
   a change restarts the monitor from the first sample after its stamp, as the node
   does; without them, the node's defaults (``sim.config.PARAMETERS``);
 - ``psd``: ``physics.spectra.welch_psd`` of the mid sensor's last ``psd_window`` seconds
-  (``MonitoringConfig``), on every ``PSD_EVERY``-th frame, as ``BridgeRuntime.frame``.
+  (``MonitoringConfig``), on every ``sim.monitoring.PSD_EVERY``-th frame, as
+  ``BridgeRuntime.frame``.
 
 Equal to the live keys up to one sample at the edges of the alarm's window and hold (the
 live sample times are floats; recorded stamps are rounded to the nanosecond). Where the
@@ -52,7 +54,6 @@ IMU_TYPE = topics.PATTERNS['sensors/*/imu']
 #: rounded from two float sums of the same steps, so may differ by a few ns; 1 us is far
 #: below the shortest sample period, the integrator's minimum step of 100 us)
 SLACK_NS = 1000
-PSD_EVERY = 50  # a PSD on frames 1, 51, 101, ... as BridgeRuntime.frame
 PSD_MIN_SAMPLES = 64  # as Monitor.frame_extra
 MAX_HELD = 1000  # frames held waiting for a late sensor, at most
 MAX_STATUSES = 100_000  # recorded alarm levels kept for the consistency check
@@ -61,24 +62,6 @@ MAX_STATUSES = 100_000  # recorded alarm levels kept for the consistency check
 WARN_KEY, ERROR_KEY, LEVEL_KEY = Diag.ALARM_WARN, Diag.ALARM_ERROR, Diag.ALARM_LEVEL
 
 _TOPIC = re.compile(r'^(/(?:[^/]+/)*)?sensors/([A-Za-z0-9_]+)/imu$')
-_NAMED = {'mid': 0.5, 'quarter': 0.25, 'three_quarter': 0.75}
-
-
-def station_fraction(name: str, span: float) -> float | None:
-    """Position of sensor ``name`` as a fraction of the span, from the node's naming
-    ('mid' 0.5, 'at_33_33_pct' 0.3333, 's300' 300 m), or None if the name does not say."""
-    if name in _NAMED:
-        return _NAMED[name]
-    m = re.fullmatch(r'at_([0-9e_-]+)_pct', name)
-    text, scale = (m.group(1), 0.01) if m else (name[1:], 1.0 / span) \
-        if re.fullmatch(r's[0-9][0-9_]*', name) else (None, 0.0)
-    if text is None:
-        return None
-    try:
-        x = float(text.replace('_', '.')) * scale
-    except ValueError:
-        return None
-    return x if 0.0 < x < 1.0 else None
 
 
 def _rclpy_stamp_ns_z(cdr: bytes) -> tuple[int, float]:
@@ -174,6 +157,8 @@ class SensorReplay:
             return out
         s = self.sensors.get(m.topic)
         if s is None:
+            from bridge_sim.sim.monitoring import station_fraction  # the node's naming
+
             name = match.group(2)
             s = self.sensors[m.topic] = _Sensor(match.group(1) or '/', name,
                                                 station_fraction(name, self.span))
@@ -314,6 +299,8 @@ class SensorReplay:
     def _extras(self, f: Frame) -> None:
         if self.t0_ns is None:
             return  # no sample yet
+        from bridge_sim.sim.monitoring import PSD_EVERY  # as the live run (with sensors)
+
         p = self.alarm.p
         f.extra.update(accel_warn_mps2=p.accel_warn, accel_error_mps2=p.accel_error,
                        alarm_level=self.alarm.level.name.lower())
