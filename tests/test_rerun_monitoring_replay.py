@@ -257,6 +257,9 @@ def test_a_run_with_other_thresholds_is_viewed_with_them(recording_thresholds, t
     acc = data['/sensors/acceleration']
     vals = np.array(acc['cols']['Scalars:scalars'])
     period = int(np.median(np.diff(imu['/sensors/mid/imu'][0])))
+    # one sample grid across the change (the new Monitor keeps the run's phase; stamps
+    # are rounded to the ns from float bridge times, so gaps may differ by 1-2 ns)
+    assert np.abs(np.diff(imu['/sensors/mid/imu'][0]) - period).max() <= 2
     for t, row in zip(acc['sim_time'], vals[:, 1:]):
         if t <= t_change:
             (w, e) = THRESHOLDS[0]

@@ -116,6 +116,37 @@ def _write_bag(path, batch, wind):
                 bag.write('/' + imu_topic(name), IMU_TYPE, serialize_message(msg), ns, ns)
 
 
+def test_a_monitoring_change_mid_run_keeps_the_sample_grid(tmp_path, capsys):
+    """New monitoring parameters mid-run (the runtime builds a new Monitor, as the node does
+    on `ros2 param set alarm_accel_warn`) after an odd number of steps at 2 steps per
+    sample: the samples stay on the run's grid, every 0.08 s from t = 0 (to 1e-9 s: the
+    stamps are float sums of 5000 steps, ~1e-10 s off), so 'bridge-sim spectrum' reads
+    the record (it refuses one whose spacing is off by more than 1 %)."""
+    import dataclasses
+
+    from bridge_sim.sim.alarms import AlarmParams
+    from bridge_sim.sim.config import RuntimeConfig
+    from bridge_sim.sim.monitoring import SensorBatch
+    from bridge_sim.sim.runtime import BridgeRuntime
+
+    cfg = MonitoringConfig(sensor_rate=12.5, sensor_stations=(195 / 2,), sensor_names=('mid',))
+    rt = BridgeRuntime(P, RuntimeConfig(n_intervals=32, time_step=0.04, initial_mode='S1',
+                                        initial_amplitude=0.2), cfg)
+    assert rt.monitor.decimation == 2
+    rt.advance_steps(101)  # odd: the change falls between two samples
+    rt.set_monitoring(dataclasses.replace(cfg, alarm=AlarmParams(accel_warn=0.5)))
+    rt.advance_steps(4899)
+    b = rt.sensor_batches
+    times = np.concatenate([x.times_s for x in b])
+    np.testing.assert_allclose(times, 0.08 * np.arange(1, len(times) + 1), rtol=0, atol=1e-9)
+    assert len(times) == 2500
+    bag = tmp_path / 'changed'
+    _write_bag(bag, SensorBatch(times, np.concatenate([x.accel for x in b]), b[0].names,
+                                b[0].variance), 0.0)
+    assert cli_main(['spectrum', str(bag)]) == 0, capsys.readouterr().err
+    assert 'sensor mid: 200 s at 12.5 Hz' in capsys.readouterr().out
+
+
 def test_spectrum_command_on_a_recording(tmp_path, capsys):
     """A real MCAP bag of the sensors (written by BagWriter, read back by the mcap
     reader) through 'bridge-sim spectrum': A1 and S1 rows with their identified peaks

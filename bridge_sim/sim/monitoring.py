@@ -214,6 +214,9 @@ class Monitor:
         if self.stations and self._acc is None:
             self._acc = StationAccelerometer(sim, self.stations, self.params.span,
                                              self.params.Omega)
+            # samples on the run's grid (every decimation-th step from t = 0), also for a
+            # monitor built mid-run (new parameters): no gap or doubled sample at the change
+            self._phase = int(round(t0_s / self.time_step)) % self.decimation
         load, damp = self._loads(sim, max(n, 0))
         times, rows, changes = [], [], []
         done = 0
