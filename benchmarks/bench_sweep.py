@@ -99,6 +99,86 @@ def kernel_table(ns, ms, member_steps, repeats):
     return ratios
 
 
+def cpu_line() -> str:
+    """The CPU model and its widest SIMD extension (Linux /proc/cpuinfo; else unknown)."""
+    try:
+        info = Path('/proc/cpuinfo').read_text()
+    except OSError:
+        return 'CPU unknown'
+    model = next((ln.split(':', 1)[1].strip() for ln in info.splitlines()
+                  if ln.startswith('model name')), 'unknown')
+    flags = next((ln.split(':', 1)[1].split() for ln in info.splitlines()
+                  if ln.startswith('flags')), [])
+    simd = next((f for f in ('avx512f', 'avx2', 'avx', 'sse4_2') if f in flags), 'none')
+    return f'CPU {model}, widest SIMD: {simd}'
+
+
+def _solve_kernels():
+    """Numba loops of repeated pre-factored solves: one system (fd's _ldl_solve) and one
+    group of the batched layout (fd_batch's fields _Z, _INV, _L1, _L2)."""
+    import numba
+
+    from bridge_sim.physics import fd_batch as fb
+    from bridge_sim.physics.banded import _ldl_solve
+
+    @numba.njit
+    def single(inv, l1, l2, z, reps):
+        for _ in range(reps):
+            _ldl_solve(inv, l1, l2, z, z)
+
+    rec, rec2, oz, oinv, ol1, ol2 = fb.UREC, fb.U2REC, fb.OZ, fb.OINV, fb.OL1, fb.OL2
+
+    @numba.njit
+    def group(S, n, reps):
+        for _ in range(reps):
+            for i in range(n):
+                o = fb._rec(i)
+                for m in range(fb.UL):
+                    S[o + oz + m] = (S[o + oz + m] - S[o + ol1 + m] * S[o - rec + oz + m]
+                                     - S[o + ol2 + m] * S[o - rec2 + oz + m])
+            for i in range(n - 1, -1, -1):
+                o = fb._rec(i)
+                for m in range(fb.UL):
+                    S[o + oz + m] = (S[o + oz + m] * S[o + oinv + m]
+                                     - S[o + rec + ol1 + m] * S[o + rec + oz + m]
+                                     - S[o + rec2 + ol2 + m] * S[o + rec2 + oz + m])
+
+    return single, group
+
+
+def solve_table(repeats):
+    """The yardstick the issue quotes: a pre-factored pentadiagonal LDL^T solve alone
+    (forward and back substitution), per unknown and member, for one system and for the
+    batched layout's groups (real factors of P at the benchmark's wind)."""
+    from bridge_sim.physics import fd_batch as fb
+
+    single, group = _solve_kernels()
+    p = BridgeParams()
+    n_int = 128
+    n = n_int - 1
+    out = []
+    for m in (1, 8, 64):
+        b = FDBatch(p, np.full(m, p.u_from_U(U_BENCH)), n_int, 0.01)
+        b.set_mode(np.ones(n), np.full(m, 0.01))
+        b.advance(1)  # real factors of P in every group
+        S = b._S
+        reps = max(50, 4_000_000 // (n * m))
+        if m == 1:
+            inv, l1, l2 = (np.ascontiguousarray(b._field(k)[0, :, 0])
+                           for k in (fb._INV, fb._L1, fb._L2))
+            z = np.ones(n)
+            single(inv, l1, l2, z, 1)
+            t = best_of(lambda: single(inv, l1, l2, z, reps), repeats)  # noqa: B023
+        else:
+            group(S[0], n, 1)
+            t = best_of(lambda: [group(S[g], n, reps) for g in range(S.shape[0])],  # noqa: B023
+                        repeats)
+        out.append(t / (reps * n * m) * 1e9)
+    print(f'   pre-factored pentadiagonal solve alone, N = 128: {out[0]:.2f} ns per unknown '
+          f'(one system), {out[1]:.2f} / {out[2]:.2f} ns per unknown per member at M = 8 / 64'
+          ' (the issue quotes 4.4 / 1.1 / 0.44 ns, a C loop on an AVX-512 machine)')
+
+
 def warm_up():
     """Compile (or load from numba's cache) the batched kernel in this process."""
     b = FDBatch(BridgeParams(), [0.8, 0.7], 16)
@@ -129,6 +209,8 @@ def main() -> int:
     ms = (1, 8, 32, 64, 256)
     ratios = kernel_table(ns, ms, 2_000_000 if args.quick else 12_000_000,
                           3 if args.quick else 5)
+    print(f'   {cpu_line()}')
+    solve_table(3 if args.quick else 5)
     r = ratios[(128, 64)]
     verdict = 'aim met' if r >= AIM else ('target met' if r >= TARGET else 'MISSED')
     print(f'   N = 128, M = 64: {r:.1f}x the single-run member-steps/s (target >= '
