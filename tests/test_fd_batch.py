@@ -146,3 +146,26 @@ def test_python_backend_runs_the_same_kernel():
         out.append(b.x)
     # the same IEEE operations compiled or interpreted: identical
     assert np.array_equal(out[0], out[1])
+
+
+def test_a_bridge_given_by_its_groups_runs_batched_as_single():
+    from pathlib import Path
+
+    from bridge_sim.physics.params import load_params
+
+    dimless = load_params(Path(__file__).resolve().parents[1]
+                          / 'bridge_sim/config/paper_dimensionless.yaml')
+    n_int, steps = 32, 400
+    crit = critical_mode(dimless)
+    phi = crit.mode.on_grid(n_int)[1:-1]
+    winds = np.array([0.6, 0.9])
+    x0 = phi[:, None] * np.array([0.01, 0.004])[None, :]
+    b = FDBatch(dimless, winds, n_int)
+    b.set_state(x0, np.zeros_like(x0))
+    b.advance(steps)
+    for m in range(2):
+        s = fd.FDSimulation(dimless, n_int, 0.01)
+        s.set_state(x0[:, m], np.zeros(n_int - 1))
+        s.set_wind(winds[m])
+        s.advance(steps)
+        assert np.max(np.abs(b.x[:, m] - s.x)) <= RTOL * np.max(np.abs(s.x)), m

@@ -9,6 +9,7 @@ import signal
 import socket
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -211,3 +212,39 @@ def test_killed_worker_loses_only_its_chunk(tmp_path, allowed_failures, expect_m
     assert not failed
     same(ref, again)
 
+
+
+# --- a bridge given by its dimensionless groups ---------------------------------------------
+DIMLESS = Path(__file__).resolve().parents[1] / 'bridge_sim/config/paper_dimensionless.yaml'
+
+
+def test_a_bridge_given_by_its_groups_sweeps_and_varies_them(tmp_path, capsys):
+    from bridge_sim.physics.params import load_params
+
+    base = load_params(DIMLESS)
+    crit = critical_mode(base)
+    out = tmp_path / 'o'
+    argv = ['sweep', '--config', str(DIMLESS), '--out', str(out), '--wind', '30:40:2',
+            '--amplitude', '0.2:2.5:2', '--n-intervals', str(N_SMALL), '--dt',
+            str(DT_SMALL), '--max-time', '1500', '--vary', f'b1={base.b1}:{0.9 * base.b1}:2',
+            '--no-progress']
+    assert cli_main(argv) == 0
+    table = outputs.read_members(out / 'members.parquet')
+    assert sorted(set(table['b1'])) == sorted([base.b1, 0.9 * base.b1])
+    # the same outcome rule as the case study: past the groups' own Uc every start gallops
+    # and settles on a+ (the MSM's, to the N = 16 grid's 3 %, see above)
+    checked = 0
+    for U, a0, b1, oc, amp in zip(table['wind_m_per_s'], table['initial_amplitude_m'],
+                                  table['b1'], table['outcome'], table['amplitude_m']):
+        p = base.replace(b1=float(b1))
+        c = critical_mode(p)
+        if U > 1.05 * c.Uc:
+            ap = float(c.branches(p.u_from_U(U))[0][0]) * p.span
+            assert oc == 'cycle' and abs(amp - ap) <= 0.03 * ap, (U, a0, b1, oc, amp, ap)
+            checked += 1
+    assert crit.Uc < 40.0 and checked >= 2  # both starts at 40 m/s of the base bridge
+    # a parameter the groups do not have is refused, naming the groups
+    assert cli_main(['sweep', '--config', str(DIMLESS), '--out', str(tmp_path / 'x'),
+                     '--vary', 'ce_b=40:70:2']) == 2
+    err = capsys.readouterr().err
+    assert "unknown bridge parameter 'ce_b'" in err and 'Lambda2' in err

@@ -123,7 +123,7 @@ def build_plan(args):
         variants = variants_from_list(args.bridges)
     else:
         base = load_params(args.config)
-        variants = variants_from_vary(base, [parse_vary(t) for t in args.vary])
+        variants = variants_from_vary(base, [parse_vary(t, base) for t in args.vary])
     spans = [v.params['span'] for v in variants]
     amps = parse_range(args.amplitude, '--amplitude', 0.0, 0.5 * min(spans), 'm')
     plan = Plan(tuple(float(w) for w in winds), tuple(float(a) for a in amps),

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from bridge_sim.errors import BridgeSimError
-from bridge_sim.physics.params import BridgeParams, ParameterError
+from bridge_sim.physics.params import BridgeParams, ParameterError, load_params
 
 MAX_WIND = 200.0  # [m/s], as the node's max_wind_speed range
 MAX_COUNT = 10000  # values in one range
@@ -61,11 +61,32 @@ def parse_range(text: str, name: str, lo: float, hi: float, unit: str) -> np.nda
     return values
 
 
-def parse_vary(text: str) -> tuple[str, np.ndarray]:
-    """``NAME=START:STOP:COUNT`` with NAME a bridge parameter -> (name, values)."""
+def _units(base) -> dict:
+    """The parameters --vary may name for ``base``: BridgeParams' SI fields with their
+    units, or a DimensionlessParams' groups and scales."""
+    if base is None or not getattr(base, 'is_dimensionless', False):
+        return BridgeParams.field_units()
+    from dataclasses import fields
+
+    return {f.name: '(dimensionless)' for f in fields(base) if f.name != 'source'}
+
+
+def bridge_from_fields(values: dict, label: str = ''):
+    """A Variant's parameters back as a bridge: DimensionlessParams when they are the
+    groups (a ``Lambda2`` field), else BridgeParams."""
+    if 'Lambda2' in values:
+        from bridge_sim.physics.dimensionless import DimensionlessParams
+
+        return DimensionlessParams(**values, source=label or '<dimensionless>')
+    return BridgeParams(**values, source=label)
+
+
+def parse_vary(text: str, base=None) -> tuple[str, np.ndarray]:
+    """``NAME=START:STOP:COUNT`` with NAME a parameter of ``base`` (default: BridgeParams'
+    SI fields) -> (name, values)."""
     name, sep, rng = str(text).partition('=')
     name = name.strip()
-    units = BridgeParams.field_units()
+    units = _units(base)
     if not sep or not name:
         raise SweepError(f'--vary {text!r}: expected NAME=START:STOP:COUNT, e.g. ce_b=40:70:7')
     if name not in units:
@@ -80,15 +101,15 @@ class Variant:
     """One bridge of the sweep: its parameters and how it differs from the base."""
 
     index: int
-    params: dict  # BridgeParams fields (SI)
+    params: dict  # BridgeParams fields (SI), or DimensionlessParams' (groups and scales)
     label: str
     changes: dict = field(default_factory=dict)  # varied name -> value
 
-    def bridge(self) -> BridgeParams:
-        return BridgeParams(**self.params, source=self.label)
+    def bridge(self):
+        return bridge_from_fields(self.params, self.label)
 
 
-def _fields(p: BridgeParams) -> dict:
+def _fields(p) -> dict:
     d = asdict(p)
     d.pop('source', None)
     return d
@@ -137,7 +158,7 @@ def variants_from_list(path: str) -> list[Variant]:
     for k, rel in enumerate(doc):
         f = Path(rel) if Path(rel).is_absolute() else p.parent / rel
         try:
-            b = BridgeParams.from_yaml(f)
+            b = load_params(f)
         except ParameterError as exc:
             raise SweepError(f'--bridges {path}: {exc}') from None
         out.append(Variant(k, _fields(b), str(rel), {'bridge_file': str(rel)}))

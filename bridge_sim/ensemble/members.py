@@ -35,7 +35,7 @@ import math
 
 import numpy as np
 
-from bridge_sim.ensemble.grid import member_seeds
+from bridge_sim.ensemble.grid import bridge_from_fields, member_seeds
 from bridge_sim.physics.envelope import LockInEnvelope
 from bridge_sim.physics.fd import OK
 from bridge_sim.physics.fd_batch import FDBatch
@@ -78,7 +78,7 @@ def run_chunk(spec: dict) -> dict:
     Returns a dict of arrays, one entry per member: index, seed, outcome (codes into
     OUTCOMES), amplitude_m, settle_time_s, other_modes_fraction, steps.
     """
-    params = BridgeParams(**spec['variant'])
+    params = bridge_from_fields(spec['variant'])
     n_int = int(spec['n_intervals'])
     dt = float(spec['dt'])
     max_time = float(spec.get('max_time', MAX_TIME))

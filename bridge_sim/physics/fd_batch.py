@@ -48,7 +48,6 @@ from bridge_sim.physics.fd import (
     aero_coefficients,
     build_system,
 )
-from bridge_sim.physics.params import BridgeParams
 
 try:
     import numba
@@ -392,12 +391,13 @@ class FDBatch:
 
     def __init__(self, params_or_system, winds, n_intervals: int = 128, dt: float = 0.01,
                  backend: str = 'numba'):
-        if isinstance(params_or_system, BridgeParams):
-            self.sys = build_system(params_or_system, n_intervals)
-        elif isinstance(params_or_system, FDSystem):
+        if isinstance(params_or_system, FDSystem):
             self.sys = params_or_system
+        elif hasattr(params_or_system, 'is_dimensionless'):  # BridgeParams or the groups
+            self.sys = build_system(params_or_system, n_intervals)
         else:
-            raise TypeError('expected BridgeParams or FDSystem')
+            raise TypeError('expected BridgeParams, DimensionlessParams or FDSystem, got '
+                            f'{type(params_or_system).__name__}')
         if not (math.isfinite(dt) and dt > 0):
             raise ValueError(f'time step dt must be a positive finite number, got {dt!r}')
         if backend not in ('numba', 'python'):
