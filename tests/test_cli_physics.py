@@ -222,7 +222,7 @@ def test_validate_refuses_a_step_past_the_cliff():
 
 
 @pytest.mark.parametrize('name', ['long_span', 'stiff_deck', 'symmetric_critical',
-                                  'supercritical'])
+                                  'supercritical', 'paper_dimensionless'])
 def test_validate_quick_passes_on_the_test_bridges(name):
     # issue 13 "done when": with its defaults (dt following the bridge) on each bridge
     cfg = Path(__file__).parent.parent / 'bridge_sim' / 'config' / f'{name}.yaml'
