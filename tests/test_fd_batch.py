@@ -1,13 +1,15 @@
 """The batched FD kernel against the single-run kernel, and its members' independence.
 
 Tolerance of the cross-check: the batched kernel performs the single-run kernel's scheme
-with two sums taken differently (the Sherman-Morrison numerator as w.r instead of
-sum(P^-1 r), which is the same number for the symmetric P, and the sum of y in the
-opposite order), so the states differ by round-off only: ~1e-16 relative per step,
-accumulated over the steps of the test (<= 3000) and amplified by at most the decaying
-or slowly growing dynamics: 1e-9 of the state's size is a bound with a wide margin
-(observed: ~1e-11). Independence is exact: a member's arithmetic never involves another
-member, so its results are compared bit for bit.
+with its arithmetic regrouped (constants folded, the rank-one term added by linearity,
+the Sherman-Morrison numerator as w.r, sums in another order: fd_batch's docstring), so
+the states differ by round-off only: ~1e-16 of the largest state per step, accumulated
+over the steps of the test (<= 3000); against the final state's size that grows as a
+member decays. 1e-9 of the final state bounds it: observed 6e-11 for the growing and
+slowly decaying members and 3e-10 for the stiff one, which decays to ~1e-3 of its start
+(a stiffness decision taken differently would show as O(dt^3) = 1e-6). Independence is
+exact: a member's arithmetic never involves another member, so its results are compared
+bit for bit.
 """
 from __future__ import annotations
 

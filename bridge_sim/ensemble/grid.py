@@ -197,7 +197,8 @@ class Plan:
 
     def digest(self, chunk_size: int) -> str:
         """Identity of the results (the chunking too: it names the cached files)."""
-        doc = dict(self.to_json(), chunk_size=chunk_size, format=1)
+        # format 2: the batched kernel's arithmetic regrouped (round-off differs from 1)
+        doc = dict(self.to_json(), chunk_size=chunk_size, format=2)
         return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
 
 

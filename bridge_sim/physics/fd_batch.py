@@ -20,7 +20,13 @@ update, the next y = x + dt/2 v and its sums).
 
 Members share the FD system (N, K and Cs bands, dt); each has its own wind (c_lin, c3,
 c5 of ``fd.aero_coefficients``), state, increments and factors of P.
-This kernel and the single-run one differ by round-off (w.r, sums in another order).
+This kernel performs the single-run kernel's scheme with its arithmetic regrouped, so the
+two differ by round-off: -dt and the scheme's factors are folded into the bands and the
+lanes' coefficients (the force, its Jacobian and the correction share their terms); the
+cable's rank-one term is added by linearity (r = r' - dt rank1 1, so w.r = w.r' - dt
+rank1 sum(w) and P^-1 r - coef w = P^-1 r' - (coef + dt rank1) w) instead of in every
+row; the extrapolated increment 2 delta_{n-1} - delta_{n-2} is formed once by the
+backward pass; the stiffness test compares (dt/2)|f'(v)| formed that way.
 No operation couples two lanes and nothing uses fast-math (no reassociation, no FMA
 contraction), so a member's result is bit for bit the same whatever the batch size,
 its lane or its neighbours, on any IEEE 754 machine.
@@ -72,21 +78,22 @@ LANES = 8
 # the per-step lane constants, which each pass carries from record to record (rank-one
 # term and stiff flag forward from the ghost before node 0, the Sherman-Morrison
 # coefficient backward from the ghost after node n-1); P0's factors last (cold).
-(_X, _V, _DP, _DP2, _Y, _Z, _INV, _L1, _L2, _W, _DOTR, _JMR, _SYR, _SVR, _AMR, _CLINR, _C3R,
- _C5R, _RANK1R, _STIFFR, _COEFR, _INV0, _L10, _L20, _W0) = range(25)
-FIELDS = 25
+(_X, _V, _DP, _EXT, _Y, _Z, _INV, _L1, _L2, _W, _DOTR, _JMR, _SYR, _SVR, _AMR, _GLR, _AR, _BR,
+ _H3R, _H5R, _K5R, _STIFFR, _COEFR, _CLINR, _INV0, _L10, _L20, _W0) = range(28)
+FIELDS = 28
 # per-lane scalars outside the passes
-_CLIN, _C3, _C5, _DEN0, _DEN = range(5)
-SCALARS = 5
+_CLIN, _C3, _C5, _DEN0, _DEN, _SUMW0, _SUMW, _RANK1 = range(8)
+SCALARS = 8
 GHOSTS = 2  # zero records before and after the n nodes: no bounds checks, no edge code
 SAMPLE_ROWS = 4  # q, q', sum x^2, sum v^2 at each sample
 REC = FIELDS * LANES  # one node record
 # Offsets are unsigned: numba then emits no negative-index wraparound, the addresses stay
 # affine and the lane loops vectorise. Field f of a record is at O<f>, scalar k at O<k>.
-(OX, OV, ODP, ODP2, OY, OZ, OINV, OL1, OL2, OW, ODOTR, OJMR, OSYR, OSVR, OAMR, OCLINR, OC3R,
- OC5R, ORANK1R, OSTIFFR, OCOEFR, OINV0, OL10, OL20, OW0) = (np.uint64(f * LANES)
-                                                             for f in range(FIELDS))
-OCLIN, OC3, OC5, ODEN0, ODEN = (np.uint64(k * LANES) for k in range(SCALARS))
+(OX, OV, ODP, OEXT, OY, OZ, OINV, OL1, OL2, OW, ODOTR, OJMR, OSYR, OSVR, OAMR, OGLR, OAR, OBR,
+ OH3R, OH5R, OK5R, OSTIFFR, OCOEFR, OCLINR, OINV0, OL10, OL20, OW0) = (
+    np.uint64(f * LANES) for f in range(FIELDS))
+OCLIN, OC3, OC5, ODEN0, ODEN, OSUMW0, OSUMW, ORANK1 = (np.uint64(k * LANES)
+                                                       for k in range(SCALARS))
 UL = np.uint64(LANES)
 UREC = np.uint64(REC)
 U2REC = np.uint64(2 * REC)
@@ -129,11 +136,11 @@ def _factor_lanes(S, G, n, kd, cd, pe, pf, dt, stiff_only):
             di = 1.0 + hd * (cdi + S[o + OCLINR + m]) + qd * kdi
             if stiff_only:
                 vi = S[o + OV + m]
-                v2 = vi * vi
-                jv = (3.0 * S[o + OC3R + m] + 5.0 * S[o + OC5R + m] * v2) * v2
+                s2 = vi * vi
+                jj = (S[o + OH3R + m] + S[o + OH5R + m] * s2) * s2  # -(dt/2) f'(v)
                 stiff = S[o1 + OSTIFFR + m]
                 S[o + OSTIFFR + m] = stiff
-                di = di + (hd * jv if stiff != 0.0 else 0.0)
+                di = di - (jj if stiff != 0.0 else 0.0)
             di = di - a1 * a1 / S[o1 + OINV + m] - a2 * a2 / S[o2 + OINV + m]
             S[o + OINV + m] = 1.0 / di
             S[o + OL1 + m] = a1
@@ -160,10 +167,14 @@ def _factor_lanes(S, G, n, kd, cd, pe, pf, dt, stiff_only):
 
 
 @_bjit
-def _forward(S, n, kd, ke, kf, cd, cce, cf, dt):
-    """Every row's right-hand side r (fd._advance_kernel's, with the explicit correction
-    in lanes not _STIFF), the forward substitution z = L^-1 r with the current factors,
-    the running w.r (_DOTR) and max |f'(v)| (_JMR). Bands padded: band[i] at i + GHOSTS."""
+def _forward(S, n, kd, ke, kf, cd, cce, cf, masked):
+    """Every row's right-hand side r (fd._advance_kernel's, the rank-one term left out:
+    the caller adds it by linearity), with the explicit correction in every lane or, when
+    ``masked``, in the lanes whose _STIFFR is 0 (carried from the ghost before node 0);
+    the forward substitution z = L^-1 r with the current factors, the running w.r (_DOTR)
+    and max (dt/2)|f'(v)| (_JMR). Bands scaled by -dt and padded: band[i] at i + GHOSTS.
+    The lane constants (_GLR ... _K5R) fold -dt and the scheme's factors into c_lin, c3
+    and c5, so the force, its Jacobian and the correction share their terms."""
     for i in range(n):
         r = i + GHOSTS
         o = _rec(i)
@@ -182,30 +193,28 @@ def _forward(S, n, kd, ke, kf, cd, cce, cf, dt):
         b3 = cf[r - 2]
         b4 = cf[r]
         for m in range(UL):
-            kyi = (a0 * S[o + OY + m] + a1 * S[om1 + OY + m] + a2 * S[op1 + OY + m]
-                   + a3 * S[om2 + OY + m] + a4 * S[op2 + OY + m])
             vi = S[o + OV + m]
-            cvi = (b0 * vi + b1 * S[om1 + OV + m] + b2 * S[op1 + OV + m]
-                   + b3 * S[om2 + OV + m] + b4 * S[op2 + OV + m])
-            c3 = S[o + OC3R + m]
-            c5 = S[o + OC5R + m]
-            rank1 = S[om1 + ORANK1R + m]  # the lane constants, carried along the records
-            S[o + ORANK1R + m] = rank1
-            stiff = S[om1 + OSTIFFR + m]
-            S[o + OSTIFFR + m] = stiff
-            v2 = vi * vi
-            jv = (3.0 * c3 + 5.0 * c5 * v2) * v2
-            a = abs(jv)
+            ky = (a0 * S[o + OY + m] + a1 * S[om1 + OY + m]) + (
+                a2 * S[op1 + OY + m] + (a3 * S[om2 + OY + m] + a4 * S[op2 + OY + m]))
+            cv = (b0 * vi + b1 * S[om1 + OV + m]) + (
+                b2 * S[op1 + OV + m] + (b3 * S[om2 + OV + m] + b4 * S[op2 + OV + m]))
+            s2 = vi * vi
+            h3 = S[o + OH3R + m]
+            jj = (h3 + S[o + OH5R + m] * s2) * s2  # -(dt/2) f'(v)
+            a = abs(jj)
             jm = S[om1 + OJMR + m]
             S[o + OJMR + m] = a if a > jm else jm
-            ri = -dt * (cvi + S[o + OCLINR + m] * vi + (c3 + c5 * v2) * v2 * vi + kyi
-                        + rank1)
-            dp = 2.0 * S[o + ODP + m] - S[o + ODP2 + m]
-            f2 = (6.0 * c3 + 20.0 * c5 * vi * vi) * vi
-            rc = ri - dt * dp * (0.5 * jv + 0.25 * f2 * dp)
-            ri = rc if stiff == 0.0 else ri
-            S[o + ODOTR + m] = S[om1 + ODOTR + m] + S[o + OW + m] * ri
-            S[o + OZ + m] = (ri - S[o + OL1 + m] * S[om1 + OZ + m]
+            # -dt (c_lin v + f(v)), f(v) = (c3 + c5 v^2) v^3
+            ri = (ky + cv) + (S[o + OGLR + m] + (S[o + OAR + m] + S[o + OBR + m] * s2) * s2) * vi
+            dp = S[o + OEXT + m]  # 2 delta_{n-1} - delta_{n-2}, formed by _backward
+            # -dt dp (f'(v)/2 + f''(v) dp/4), f''(v) = (6 c3 + 20 c5 v^2) v
+            rc = ri + dp * (jj + (h3 + S[o + OK5R + m] * s2) * vi * dp)
+            if masked:
+                stiff = S[om1 + OSTIFFR + m]
+                S[o + OSTIFFR + m] = stiff
+                rc = rc if stiff == 0.0 else ri
+            S[o + ODOTR + m] = S[om1 + ODOTR + m] + S[o + OW + m] * rc
+            S[o + OZ + m] = (rc - S[o + OL1 + m] * S[om1 + OZ + m]
                              - S[o + OL2 + m] * S[om2 + OZ + m])
 
 
@@ -226,7 +235,7 @@ def _backward(S, n, dt):
             coef = S[op1 + OCOEFR + m]  # carried down from the ghost after node n-1
             S[o + OCOEFR + m] = coef
             di = zi - coef * S[o + OW + m]
-            S[o + ODP2 + m] = S[o + ODP + m]
+            S[o + OEXT + m] = 2.0 * di - S[o + ODP + m]
             S[o + ODP + m] = di
             xo = S[o + OX + m]
             vo = S[o + OV + m]
@@ -257,7 +266,8 @@ def _copy_fields(S, n, src, dst, count):
 @_bjit
 def _start_group(S, G, n, dt, kd, ke, kf, cd, cce, cf, k_r1, c_r1):
     """The lanes' coefficients into every record; P0 = I + dt/2 (Cs + c_lin) + dt^2/4 K
-    of every lane factored in the primary fields, with their copy (_INV0 ...) and _DEN0;
+    of every lane factored in the primary fields, with their copy (_INV0 ...), _DEN0 and
+    sum(w) (_SUMW0);
     y = x + dt/2 v with its sums. Returns P's bands as _factor_lanes wants them."""
     hd = 0.5 * dt
     qd = 0.25 * dt * dt
@@ -271,9 +281,15 @@ def _start_group(S, G, n, dt, kd, ke, kf, cd, cce, cf, k_r1, c_r1):
     for r in range(n + 2 * GHOSTS):
         o = np.uint64(r) * UREC
         for m in range(UL):
+            c3 = G[OC3 + m]
+            c5 = G[OC5 + m]
             S[o + OCLINR + m] = G[OCLIN + m]
-            S[o + OC3R + m] = G[OC3 + m]
-            S[o + OC5R + m] = G[OC5 + m]
+            S[o + OGLR + m] = -dt * G[OCLIN + m]
+            S[o + OAR + m] = -dt * c3
+            S[o + OBR + m] = -dt * c5
+            S[o + OH3R + m] = (-1.5 * dt) * c3
+            S[o + OH5R + m] = (-2.5 * dt) * c5
+            S[o + OK5R + m] = (-5.0 * dt) * c5
             S[o + OSTIFFR + m] = 0.0
             S[o + OINV + m] = 1.0  # ghosts: a unit pivot (never 0/0)
             S[o + OL1 + m] = 0.0
@@ -281,6 +297,7 @@ def _start_group(S, G, n, dt, kd, ke, kf, cd, cce, cf, k_r1, c_r1):
             S[o + OW + m] = 0.0
     _factor_lanes(S, G, n, kd, cd, pe, pf, dt, False)
     for m in range(UL):
+        G[OSUMW0 + m] = G[ODEN + m]
         G[ODEN0 + m] = 1.0 + sigma * G[ODEN + m]
     _copy_fields(S, n, _INV, _INV0, 4)
     for i in range(n - 1, -1, -1):  # the order of _backward's sums: calls split anywhere
@@ -295,44 +312,49 @@ def _start_group(S, G, n, dt, kd, ke, kf, cd, cce, cf, k_r1, c_r1):
 
 
 @_bjit
-def _advance_group(S, G, n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, k_r1, c_r1, phi,
-                   status, fail_step, samples):
+def _advance_group(S, G, n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, nk, k_r1, c_r1,
+                   phi, status, fail_step, samples):
     """Advance one group of LANES members by ``n_steps`` steps, in place (module
     docstring). S: the group's node records (``records_size``); G: its lane scalars; the
-    bands kd ... cf padded by GHOSTS zeros at both ends; status, fail_step: int64, shape
-    (LANES,); samples: shape (4, n_steps // stride, LANES)."""
+    bands kd ... cf padded by GHOSTS zeros at both ends, and nk: the six of them times
+    -dt, shape (6, n + 2 GHOSTS); status, fail_step: int64, shape (LANES,); samples:
+    shape (4, n_steps // stride, LANES)."""
     hd = 0.5 * dt
     qd = 0.25 * dt * dt
     sigma = hd * c_r1 + qd * k_r1
     pe, pf = _start_group(S, G, n, dt, kd, ke, kf, cd, cce, cf, k_r1, c_r1)
     first = _rec(0)
     last = _rec(n - 1)
-    head = first - UREC  # the ghost before node 0: the forward passes' lane constants
-    tail = last + UREC  # the ghost after node n-1: the backward pass's
+    head = first - UREC  # the ghost before node 0: the masked forward pass's stiff flags
+    tail = last + UREC  # the ghost after node n-1: the backward pass's coefficient
     n_samples = samples.shape[1]
     for step in range(n_steps):
         for m in range(UL):
-            S[head + ORANK1R + m] = (c_r1 * S[first + OSVR + m]
-                                     + k_r1 * S[first + OSYR + m])
-            S[head + OSTIFFR + m] = 0.0
-        _forward(S, n, kd, ke, kf, cd, cce, cf, dt)
+            G[ORANK1 + m] = c_r1 * S[first + OSVR + m] + k_r1 * S[first + OSYR + m]
+        _forward(S, n, nk[0], nk[1], nk[2], nk[3], nk[4], nk[5], False)
         any_stiff = False
         for m in range(UL):
-            if not (hd * S[last + OJMR + m] <= JACOBIAN_SPLIT):
-                any_stiff = True
-                S[head + OSTIFFR + m] = 1.0
+            stiff = not (S[last + OJMR + m] <= JACOBIAN_SPLIT)
+            any_stiff = any_stiff or stiff
+            S[head + OSTIFFR + m] = 1.0 if stiff else 0.0
         den = ODEN0
+        sumw = OSUMW0
         if any_stiff:  # J on the stiff lanes' diagonals (the others get P0's factors again)
             _factor_lanes(S, G, n, kd, cd, pe, pf, dt, True)
             for m in range(UL):
+                G[OSUMW + m] = G[ODEN + m]
                 G[ODEN + m] = 1.0 + sigma * G[ODEN + m]
-            _forward(S, n, kd, ke, kf, cd, cce, cf, dt)
+            _forward(S, n, nk[0], nk[1], nk[2], nk[3], nk[4], nk[5], True)
             den = ODEN
+            sumw = OSUMW
         failed = False
         for m in range(UL):
+            # r = r' - dt rank1 1 (r': the passes' right-hand side): w.r = w.r' - dt rank1
+            # sum(w), and P^-1 r - coef w = P^-1 r' - (coef + dt rank1) w.
             # Sherman-Morrison: sum(P^-1 r) = w . r (P symmetric), known before the solve
-            coef = sigma * S[last + ODOTR + m] / G[den + m]
-            S[tail + OCOEFR + m] = coef
+            rk = dt * G[ORANK1 + m]
+            coef = sigma * (S[last + ODOTR + m] - rk * G[sumw + m]) / G[den + m]
+            S[tail + OCOEFR + m] = coef + rk
             if status[m] == OK and not math.isfinite(coef):
                 status[m] = DIVERGED
                 fail_step[m] = step
@@ -351,7 +373,7 @@ def _advance_group(S, G, n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, k_r1, 
                 if status[m] != OK:
                     for r in range(n + 2 * GHOSTS):
                         o = np.uint64(r) * UREC
-                        for f in (OX, OV, OY, ODP, ODP2, OSYR, OSVR, OAMR, ODOTR, OJMR):
+                        for f in (OX, OV, OY, ODP, OEXT, OSYR, OSVR, OAMR, ODOTR, OJMR):
                             S[o + f + m] = 0.0
         if (step + 1) % stride == 0:
             k = (step + 1) // stride - 1
@@ -372,12 +394,12 @@ def _advance_group(S, G, n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, k_r1, 
 
 
 @_bjit
-def _advance_groups(S, G, n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, k_r1, c_r1, phi,
-                    status, fail_step, samples):
+def _advance_groups(S, G, n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, nk, k_r1, c_r1,
+                    phi, status, fail_step, samples):
     """``_advance_group`` on every group in turn (rows of S, G, status, fail_step,
     samples): one group's working set stays in cache for all its steps."""
     for g in range(S.shape[0]):
-        _advance_group(S[g], G[g], n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, k_r1,
+        _advance_group(S[g], G[g], n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, nk, k_r1,
                        c_r1, phi, status[g], fail_step[g], samples[g])
 
 
@@ -417,6 +439,7 @@ class FDBatch:
         for j, band in enumerate((*self.sys.K, *self.sys.Cs)):
             pad[j, GHOSTS:GHOSTS + band.shape[0]] = band
         self._bands = pad
+        self._nk = -self.dt * pad  # the forward pass's bands, scaled by -dt
         self._alloc(M)
         self.steps = 0
 
@@ -482,7 +505,7 @@ class FDBatch:
         v = np.zeros_like(x) if v is None else np.asarray(v, dtype=float)
         if x.shape != (n, M) or v.shape != (n, M):
             raise ValueError(f'x and v must have shape ({n}, {M})')
-        for f in (_DP, _DP2):
+        for f in (_DP, _EXT):
             self._field(f)[:] = 0.0
         self._put(_X, x)
         self._put(_V, v)
@@ -519,7 +542,7 @@ class FDBatch:
         before = self._status.copy()
         kern = _py_groups if self.backend == 'python' else _advance_groups
         bd = self._bands
-        kern(self._S, self._G, self.sys.n, n_steps, int(stride), self.dt, *bd,
+        kern(self._S, self._G, self.sys.n, n_steps, int(stride), self.dt, *bd, self._nk,
              self.sys.k_rank1, self.sys.c_rank1, phi, self._status, fail, samples)
         new = (before == OK) & (self._status != OK)
         fail = np.where(new, self.steps + fail, 0).reshape(-1)[: self._M]
@@ -533,7 +556,7 @@ class FDBatch:
         mask = np.asarray(mask, dtype=bool)
         if mask.shape != (self._M,):
             raise ValueError(f'mask must have shape ({self._M},)')
-        kept = {f: self._get(f)[:, mask] for f in (_X, _V, _DP, _DP2)}
+        kept = {f: self._get(f)[:, mask] for f in (_X, _V, _DP, _EXT)}
         status = self.status[mask]
         self.winds = self.winds[mask]
         self._coefs = self._coefs[:, mask]
