@@ -75,12 +75,13 @@ LANES = 8
 # the vectoriser declines those for loops this short. So the record holds, after the
 # state and the factors, the running sums and maxima of the passes (each record has the
 # value up to its node), the lanes' aerodynamic coefficients (written once per call) and
-# the per-step lane constants, which each pass carries from record to record (rank-one
-# term and stiff flag forward from the ghost before node 0, the Sherman-Morrison
-# coefficient backward from the ghost after node n-1); P0's factors last (cold).
-(_X, _V, _DP, _EXT, _Y, _Z, _INV, _L1, _L2, _W, _DOTR, _JMR, _SYR, _SVR, _AMR, _GLR, _AR, _BR,
- _H3R, _H5R, _K5R, _STIFFR, _COEFR, _CLINR, _INV0, _L10, _L20, _W0) = range(28)
-FIELDS = 28
+# the per-step lane constants, which a pass carries from record to record (the stiff
+# flag forward from the ghost before node 0 in the masked redo, the Sherman-Morrison
+# coefficient backward from the ghost after node n-1); P0's factors last (cold). The
+# state is y = x + dt/2 v and v (x = y - dt/2 v where it is wanted).
+(_Y, _V, _DP, _EXT, _S1R, _Z, _INV, _L1, _L2, _W, _DOTR, _JMR, _AMR, _GLR, _AR, _BR,
+ _H3R, _H5R, _K5R, _STIFFR, _COEFR, _CLINR, _INV0, _L10, _L20, _W0) = range(26)
+FIELDS = 26
 # per-lane scalars outside the passes
 _CLIN, _C3, _C5, _DEN0, _DEN, _SUMW0, _SUMW, _RANK1 = range(8)
 SCALARS = 8
@@ -89,7 +90,7 @@ SAMPLE_ROWS = 4  # q, q', sum x^2, sum v^2 at each sample
 REC = FIELDS * LANES  # one node record
 # Offsets are unsigned: numba then emits no negative-index wraparound, the addresses stay
 # affine and the lane loops vectorise. Field f of a record is at O<f>, scalar k at O<k>.
-(OX, OV, ODP, OEXT, OY, OZ, OINV, OL1, OL2, OW, ODOTR, OJMR, OSYR, OSVR, OAMR, OGLR, OAR, OBR,
+(OY, OV, ODP, OEXT, OS1R, OZ, OINV, OL1, OL2, OW, ODOTR, OJMR, OAMR, OGLR, OAR, OBR,
  OH3R, OH5R, OK5R, OSTIFFR, OCOEFR, OCLINR, OINV0, OL10, OL20, OW0) = (
     np.uint64(f * LANES) for f in range(FIELDS))
 OCLIN, OC3, OC5, ODEN0, ODEN, OSUMW0, OSUMW, ORANK1 = (np.uint64(k * LANES)
@@ -118,7 +119,7 @@ def _factor_lanes(S, G, n, kd, cd, pe, pf, dt, stiff_only):
     1 + sigma sum(w)'s sum(w) into _DEN: fd's _ldl_factor and _ldl_solve, operation for
     operation, in every lane. pe[i], pf[i]: P's e[i - 1], f[i - 2] (0 outside). A lane
     that is not stiff gets P0's factors again, bit for bit. The running sum goes through
-    _SYR, free between a step's forward and backward passes."""
+    _S1R, free between a step's forward and backward passes."""
     hd = 0.5 * dt
     qd = 0.25 * dt * dt
     for i in range(n):
@@ -160,10 +161,10 @@ def _factor_lanes(S, G, n, kd, cd, pe, pf, dt, stiff_only):
             zi = (S[o + OW + m] * S[o + OINV + m] - S[p1 + OL1 + m] * S[p1 + OW + m]
                   - S[p2 + OL2 + m] * S[p2 + OW + m])
             S[o + OW + m] = zi
-            S[o + OSYR + m] = S[p1 + OSYR + m] + zi
+            S[o + OS1R + m] = S[p1 + OS1R + m] + zi
     o = _rec(0)
     for m in range(UL):
-        G[ODEN + m] = S[o + OSYR + m]
+        G[ODEN + m] = S[o + OS1R + m]
 
 
 @_bjit
@@ -219,10 +220,12 @@ def _forward(S, n, kd, ke, kf, cd, cce, cf, masked):
 
 
 @_bjit
-def _backward(S, n, dt):
-    """Rows n-1 down to 0: the back substitution, delta = z - coef w, the update of x, v
-    and the increments, y = x + dt/2 v, and the running sums of y and v (_SYR, _SVR, in
-    this order) and max |x| (_AMR; a NaN x shows as a NaN sum of y)."""
+def _backward(S, n, dt, c_r1, k_r1):
+    """Rows n-1 down to 0: the back substitution, delta = z - coef w, the update of the
+    state (y = x + dt/2 v and v: then v' = v + delta, y' = y + dt v', the trapezoidal
+    x' = x + dt v + dt/2 delta rewritten) and of the increments, the running sum of the
+    rank-one term c_r1 v + k_r1 y (_S1R, this order) and max |x| (_AMR; a NaN shows as a
+    NaN sum)."""
     hd = 0.5 * dt
     for i in range(n - 1, -1, -1):
         o = _rec(i)
@@ -237,19 +240,14 @@ def _backward(S, n, dt):
             di = zi - coef * S[o + OW + m]
             S[o + OEXT + m] = 2.0 * di - S[o + ODP + m]
             S[o + ODP + m] = di
-            xo = S[o + OX + m]
-            vo = S[o + OV + m]
-            xi = xo + (dt * vo + hd * di)
-            vi = vo + di
-            S[o + OX + m] = xi
+            vi = S[o + OV + m] + di
+            yi = S[o + OY + m] + dt * vi
             S[o + OV + m] = vi
-            a = abs(xi)
-            am = S[op1 + OAMR + m]
-            S[o + OAMR + m] = a if a > am else am  # NaN x: seen in _SYR (y is NaN too)
-            yi = xi + hd * vi
             S[o + OY + m] = yi
-            S[o + OSYR + m] = S[op1 + OSYR + m] + yi
-            S[o + OSVR + m] = S[op1 + OSVR + m] + vi
+            a = abs(yi - hd * vi)
+            am = S[op1 + OAMR + m]
+            S[o + OAMR + m] = a if a > am else am
+            S[o + OS1R + m] = S[op1 + OS1R + m] + (c_r1 * vi + k_r1 * yi)
 
 
 @_bjit
@@ -300,14 +298,11 @@ def _start_group(S, G, n, dt, kd, ke, kf, cd, cce, cf, k_r1, c_r1):
         G[OSUMW0 + m] = G[ODEN + m]
         G[ODEN0 + m] = 1.0 + sigma * G[ODEN + m]
     _copy_fields(S, n, _INV, _INV0, 4)
-    for i in range(n - 1, -1, -1):  # the order of _backward's sums: calls split anywhere
+    for i in range(n - 1, -1, -1):  # the order of _backward's sum: calls split anywhere
         o = _rec(i)
         p1 = o + UREC
         for m in range(UL):
-            yi = S[o + OX + m] + hd * S[o + OV + m]
-            S[o + OY + m] = yi
-            S[o + OSYR + m] = S[p1 + OSYR + m] + yi
-            S[o + OSVR + m] = S[p1 + OSVR + m] + S[o + OV + m]
+            S[o + OS1R + m] = S[p1 + OS1R + m] + (c_r1 * S[o + OV + m] + k_r1 * S[o + OY + m])
     return pe, pf
 
 
@@ -330,7 +325,7 @@ def _advance_group(S, G, n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, nk, k_
     n_samples = samples.shape[1]
     for step in range(n_steps):
         for m in range(UL):
-            G[ORANK1 + m] = c_r1 * S[first + OSVR + m] + k_r1 * S[first + OSYR + m]
+            G[ORANK1 + m] = S[first + OS1R + m]
         _forward(S, n, nk[0], nk[1], nk[2], nk[3], nk[4], nk[5], False)
         any_stiff = False
         for m in range(UL):
@@ -359,12 +354,12 @@ def _advance_group(S, G, n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, nk, k_
                 status[m] = DIVERGED
                 fail_step[m] = step
                 failed = True
-        _backward(S, n, dt)
+        _backward(S, n, dt, c_r1, k_r1)
         if any_stiff:  # P0's factors back in the primary fields
             _copy_fields(S, n, _INV0, _INV, 4)
         for m in range(UL):
-            sy = S[first + OSYR + m]
-            if status[m] == OK and not (S[first + OAMR + m] <= RUNAWAY_LIMIT and sy == sy):
+            s1 = S[first + OS1R + m]
+            if status[m] == OK and not (S[first + OAMR + m] <= RUNAWAY_LIMIT and s1 == s1):
                 status[m] = RUNAWAY  # a NaN x makes its y and the sum of y NaN
                 fail_step[m] = step + 1
                 failed = True
@@ -373,7 +368,7 @@ def _advance_group(S, G, n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, nk, k_
                 if status[m] != OK:
                     for r in range(n + 2 * GHOSTS):
                         o = np.uint64(r) * UREC
-                        for f in (OX, OV, OY, ODP, OEXT, OSYR, OSVR, OAMR, ODOTR, OJMR):
+                        for f in (OY, OV, ODP, OEXT, OS1R, OAMR, ODOTR, OJMR):
                             S[o + f + m] = 0.0
         if (step + 1) % stride == 0:
             k = (step + 1) // stride - 1
@@ -385,8 +380,8 @@ def _advance_group(S, G, n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, nk, k_
                     p = phi[i]
                     o = _rec(i)
                     for m in range(UL):
-                        xi = S[o + OX + m]
                         vi = S[o + OV + m]
+                        xi = S[o + OY + m] - hd * vi
                         samples[0, k, m] += xi * p
                         samples[1, k, m] += vi * p
                         samples[2, k, m] += xi * xi
@@ -486,8 +481,9 @@ class FDBatch:
 
     @property
     def x(self):
-        """Displacements of the interior nodes, shape (n, M) (a copy)."""
-        return self._get(_X)
+        """Displacements of the interior nodes, shape (n, M) (a copy; the kernel keeps
+        y = x + dt/2 v)."""
+        return self._get(_Y) - (0.5 * self.dt) * self._get(_V)
 
     @property
     def v(self):
@@ -507,7 +503,7 @@ class FDBatch:
             raise ValueError(f'x and v must have shape ({n}, {M})')
         for f in (_DP, _EXT):
             self._field(f)[:] = 0.0
-        self._put(_X, x)
+        self._put(_Y, x + (0.5 * self.dt) * v)
         self._put(_V, v)
         self._status[:] = OK
         self.steps = 0
@@ -556,7 +552,7 @@ class FDBatch:
         mask = np.asarray(mask, dtype=bool)
         if mask.shape != (self._M,):
             raise ValueError(f'mask must have shape ({self._M},)')
-        kept = {f: self._get(f)[:, mask] for f in (_X, _V, _DP, _EXT)}
+        kept = {f: self._get(f)[:, mask] for f in (_Y, _V, _DP, _EXT)}
         status = self.status[mask]
         self.winds = self.winds[mask]
         self._coefs = self._coefs[:, mask]
