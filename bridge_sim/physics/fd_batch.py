@@ -65,6 +65,8 @@ except ImportError:  # pragma: no cover
 
 _bjit = (lambda fn: numba.njit(cache=True, nogil=True, error_model='numpy')(fn)) if HAVE_NUMBA \
     else (lambda fn: fn)
+_bjit_inline = (lambda fn: numba.njit(cache=True, nogil=True, error_model='numpy',
+                                      inline='always')(fn)) if HAVE_NUMBA else (lambda fn: fn)
 
 
 # The kernel. Members go in groups of LANES, a compile-time constant: every lane loop has
@@ -167,15 +169,41 @@ def _factor_lanes(S, G, n, kd, cd, pe, pf, dt, stiff_only):
         G[ODEN + m] = S[o + OS1R + m]
 
 
+@_bjit_inline
+def _rhs_tail(S, o, om1, om2, m, st, masked):
+    """One lane of one row of _forward, from the stencils' st = -dt (K y + Cs v) on."""
+    vi = S[o + OV + m]
+    s2 = vi * vi
+    h3 = S[o + OH3R + m]
+    jj = (h3 + S[o + OH5R + m] * s2) * s2  # -(dt/2) f'(v)
+    a = abs(jj)
+    jm = S[om1 + OJMR + m]
+    S[o + OJMR + m] = a if a > jm else jm
+    # -dt (c_lin v + f(v)), f(v) = (c3 + c5 v^2) v^3
+    ri = st + (S[o + OGLR + m] + (S[o + OAR + m] + S[o + OBR + m] * s2) * s2) * vi
+    dp = S[o + OEXT + m]  # 2 delta_{n-1} - delta_{n-2}, formed by _backward
+    # -dt dp (f'(v)/2 + f''(v) dp/4), f''(v) = (6 c3 + 20 c5 v^2) v
+    rc = ri + dp * (jj + (h3 + S[o + OK5R + m] * s2) * vi * dp)
+    if masked:
+        stiff = S[om1 + OSTIFFR + m]
+        S[o + OSTIFFR + m] = stiff
+        rc = rc if stiff == 0.0 else ri
+    S[o + ODOTR + m] = S[om1 + ODOTR + m] + S[o + OW + m] * rc
+    S[o + OZ + m] = (rc - S[o + OL1 + m] * S[om1 + OZ + m]
+                     - S[o + OL2 + m] * S[om2 + OZ + m])
+
+
 @_bjit
-def _forward(S, n, kd, ke, kf, cd, cce, cf, masked):
+def _forward(S, n, kd, ke, kf, cd, cce, cf, masked, sym_lo, sym_hi):
     """Every row's right-hand side r (fd._advance_kernel's, the rank-one term left out:
     the caller adds it by linearity), with the explicit correction in every lane or, when
     ``masked``, in the lanes whose _STIFFR is 0 (carried from the ghost before node 0);
     the forward substitution z = L^-1 r with the current factors, the running w.r (_DOTR)
     and max (dt/2)|f'(v)| (_JMR). Bands scaled by -dt and padded: band[i] at i + GHOSTS.
     The lane constants (_GLR ... _K5R) fold -dt and the scheme's factors into c_lin, c3
-    and c5, so the force, its Jacobian and the correction share their terms."""
+    and c5, so the force, its Jacobian and the correction share their terms. Rows
+    sym_lo .. sym_hi-1 have symmetric stencils (the uniform grid's interior): there
+    a1 (y[i-1] + y[i+1]) + a3 (y[i-2] + y[i+2]) takes half the products."""
     for i in range(n):
         r = i + GHOSTS
         o = _rec(i)
@@ -193,30 +221,20 @@ def _forward(S, n, kd, ke, kf, cd, cce, cf, masked):
         b2 = cce[r]
         b3 = cf[r - 2]
         b4 = cf[r]
-        for m in range(UL):
-            vi = S[o + OV + m]
-            ky = (a0 * S[o + OY + m] + a1 * S[om1 + OY + m]) + (
-                a2 * S[op1 + OY + m] + (a3 * S[om2 + OY + m] + a4 * S[op2 + OY + m]))
-            cv = (b0 * vi + b1 * S[om1 + OV + m]) + (
-                b2 * S[op1 + OV + m] + (b3 * S[om2 + OV + m] + b4 * S[op2 + OV + m]))
-            s2 = vi * vi
-            h3 = S[o + OH3R + m]
-            jj = (h3 + S[o + OH5R + m] * s2) * s2  # -(dt/2) f'(v)
-            a = abs(jj)
-            jm = S[om1 + OJMR + m]
-            S[o + OJMR + m] = a if a > jm else jm
-            # -dt (c_lin v + f(v)), f(v) = (c3 + c5 v^2) v^3
-            ri = (ky + cv) + (S[o + OGLR + m] + (S[o + OAR + m] + S[o + OBR + m] * s2) * s2) * vi
-            dp = S[o + OEXT + m]  # 2 delta_{n-1} - delta_{n-2}, formed by _backward
-            # -dt dp (f'(v)/2 + f''(v) dp/4), f''(v) = (6 c3 + 20 c5 v^2) v
-            rc = ri + dp * (jj + (h3 + S[o + OK5R + m] * s2) * vi * dp)
-            if masked:
-                stiff = S[om1 + OSTIFFR + m]
-                S[o + OSTIFFR + m] = stiff
-                rc = rc if stiff == 0.0 else ri
-            S[o + ODOTR + m] = S[om1 + ODOTR + m] + S[o + OW + m] * rc
-            S[o + OZ + m] = (rc - S[o + OL1 + m] * S[om1 + OZ + m]
-                             - S[o + OL2 + m] * S[om2 + OZ + m])
+        if sym_lo <= i < sym_hi:
+            for m in range(UL):
+                st = (a0 * S[o + OY + m] + (a1 * (S[om1 + OY + m] + S[op1 + OY + m])
+                                            + a3 * (S[om2 + OY + m] + S[op2 + OY + m]))) + (
+                    b0 * S[o + OV + m] + (b1 * (S[om1 + OV + m] + S[op1 + OV + m])
+                                          + b3 * (S[om2 + OV + m] + S[op2 + OV + m])))
+                _rhs_tail(S, o, om1, om2, m, st, masked)
+        else:
+            for m in range(UL):
+                st = ((a0 * S[o + OY + m] + a1 * S[om1 + OY + m]) + (
+                    a2 * S[op1 + OY + m] + (a3 * S[om2 + OY + m] + a4 * S[op2 + OY + m]))) + (
+                    (b0 * S[o + OV + m] + b1 * S[om1 + OV + m]) + (
+                        b2 * S[op1 + OV + m] + (b3 * S[om2 + OV + m] + b4 * S[op2 + OV + m])))
+                _rhs_tail(S, o, om1, om2, m, st, masked)
 
 
 @_bjit
@@ -307,12 +325,13 @@ def _start_group(S, G, n, dt, kd, ke, kf, cd, cce, cf, k_r1, c_r1):
 
 
 @_bjit
-def _advance_group(S, G, n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, nk, k_r1, c_r1,
-                   phi, status, fail_step, samples):
+def _advance_group(S, G, n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, nk, sym, k_r1,
+                   c_r1, phi, status, fail_step, samples):
     """Advance one group of LANES members by ``n_steps`` steps, in place (module
     docstring). S: the group's node records (``records_size``); G: its lane scalars; the
     bands kd ... cf padded by GHOSTS zeros at both ends, and nk: the six of them times
-    -dt, shape (6, n + 2 GHOSTS); status, fail_step: int64, shape (LANES,); samples:
+    -dt, shape (6, n + 2 GHOSTS); sym: the first and past-the-last row whose stencils are
+    symmetric; status, fail_step: int64, shape (LANES,); samples:
     shape (4, n_steps // stride, LANES)."""
     hd = 0.5 * dt
     qd = 0.25 * dt * dt
@@ -326,7 +345,7 @@ def _advance_group(S, G, n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, nk, k_
     for step in range(n_steps):
         for m in range(UL):
             G[ORANK1 + m] = S[first + OS1R + m]
-        _forward(S, n, nk[0], nk[1], nk[2], nk[3], nk[4], nk[5], False)
+        _forward(S, n, nk[0], nk[1], nk[2], nk[3], nk[4], nk[5], False, sym[0], sym[1])
         any_stiff = False
         for m in range(UL):
             stiff = not (S[last + OJMR + m] <= JACOBIAN_SPLIT)
@@ -339,7 +358,7 @@ def _advance_group(S, G, n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, nk, k_
             for m in range(UL):
                 G[OSUMW + m] = G[ODEN + m]
                 G[ODEN + m] = 1.0 + sigma * G[ODEN + m]
-            _forward(S, n, nk[0], nk[1], nk[2], nk[3], nk[4], nk[5], True)
+            _forward(S, n, nk[0], nk[1], nk[2], nk[3], nk[4], nk[5], True, sym[0], sym[1])
             den = ODEN
             sumw = OSUMW
         failed = False
@@ -389,13 +408,35 @@ def _advance_group(S, G, n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, nk, k_
 
 
 @_bjit
-def _advance_groups(S, G, n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, nk, k_r1, c_r1,
-                    phi, status, fail_step, samples):
+def _advance_groups(S, G, n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, nk, sym, k_r1,
+                    c_r1, phi, status, fail_step, samples):
     """``_advance_group`` on every group in turn (rows of S, G, status, fail_step,
     samples): one group's working set stays in cache for all its steps."""
     for g in range(S.shape[0]):
-        _advance_group(S[g], G[g], n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, nk, k_r1,
-                       c_r1, phi, status[g], fail_step[g], samples[g])
+        _advance_group(S[g], G[g], n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, nk, sym,
+                       k_r1, c_r1, phi, status[g], fail_step[g], samples[g])
+
+
+def _symmetric_rows(bands, n: int) -> np.ndarray:
+    """[lo, hi): the widest run of rows whose stencils are symmetric in every band
+    (e[i-1] == e[i] and f[i-2] == f[i] of K and Cs), int64; [0, 0) if none."""
+    r = np.arange(n) + GHOSTS
+    ok = np.ones(n, dtype=bool)
+    for e, f in ((bands[1], bands[2]), (bands[4], bands[5])):
+        ok &= (e[r - 1] == e[r]) & (f[r - 2] == f[r])
+    best = (0, 0)
+    i = 0
+    while i < n:
+        if ok[i]:
+            j = i
+            while j < n and ok[j]:
+                j += 1
+            if j - i > best[1] - best[0]:
+                best = (i, j)
+            i = j
+        else:
+            i += 1
+    return np.array(best, dtype=np.int64)
 
 
 class FDBatch:
@@ -435,6 +476,7 @@ class FDBatch:
             pad[j, GHOSTS:GHOSTS + band.shape[0]] = band
         self._bands = pad
         self._nk = -self.dt * pad  # the forward pass's bands, scaled by -dt
+        self._sym = _symmetric_rows(self._nk, n)
         self._alloc(M)
         self.steps = 0
 
@@ -539,7 +581,7 @@ class FDBatch:
         kern = _py_groups if self.backend == 'python' else _advance_groups
         bd = self._bands
         kern(self._S, self._G, self.sys.n, n_steps, int(stride), self.dt, *bd, self._nk,
-             self.sys.k_rank1, self.sys.c_rank1, phi, self._status, fail, samples)
+             self._sym, self.sys.k_rank1, self.sys.c_rank1, phi, self._status, fail, samples)
         new = (before == OK) & (self._status != OK)
         fail = np.where(new, self.steps + fail, 0).reshape(-1)[: self._M]
         self.steps += n_steps
@@ -567,7 +609,7 @@ class FDBatch:
 def _py_groups(*args):
     """The kernel's loops uncompiled (tests of the numba-free path)."""
     names = ('_advance_group', '_start_group', '_forward', '_backward', '_factor_lanes',
-             '_copy_fields', '_rec')
+             '_copy_fields', '_rec', '_rhs_tail')
     g = globals()
     saved = {k: g[k] for k in names}
     try:
