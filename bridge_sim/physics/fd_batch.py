@@ -5,18 +5,17 @@ Sherman-Morrison for the cable's rank-one term, aerodynamic force averaged over 
 step's ends with the explicit correction, J on P's diagonal where the quintic damping
 is stiff), laid out for SIMD. Members go in groups of ``LANES`` (8), interleaved: a
 group is one flat float64 row of node records, each record holding every field of one
-node for the 8 lanes (x, v, increments, y, z, the factors, running sums and lane
-constants: 8 doubles, one cache line, per field), with two ghost records of zeros at
-each end (the stencils need no bounds checks and no edge code: adding the ghosts' zeros
-changes no bit). Every inner loop runs over the 8 lanes at unsigned offsets that are
-compile-time constants from the record, so LLVM vectorises it (AVX2: two 4-wide
-vectors) without runtime alias checks. A group runs all its steps before the next (its
-~210 kB at N = 128 stay in L2). 8 lanes were as fast per member as 16 or 32 and waste
-less on a chunk's last unsettled members (benchmarks/bench_sweep.py). A step is two
-passes: forward
+node for the 8 lanes (the state y = x + dt/2 v and v, the increments, z, the factors,
+running sums and lane constants: 8 doubles, one cache line, per field), with two ghost
+records of zeros at each end (the stencils need no bounds checks and no edge code).
+Every inner loop runs over the 8 lanes at unsigned offsets that are compile-time
+constants from the record, so LLVM vectorises it (AVX2: two 4-wide vectors) without
+runtime alias checks. A group runs all its steps before the next (its ~220 kB at
+N = 128 stay in L2). 8 lanes were as fast per member as 16 and waste less on a chunk's
+last unsettled members (benchmarks/bench_sweep.py). A step is two passes: forward
 (right-hand side, correction, forward substitution, and the Sherman-Morrison numerator
-sum(P^-1 r) = w.r with w = P^-1 1, P being symmetric) and backward (back substitution,
-update, the next y = x + dt/2 v and its sums).
+w.r with w = P^-1 1, P being symmetric) and backward (back substitution, update of the
+state and the increments, the rank-one term's sum for the next step).
 
 Members share the FD system (N, K and Cs bands, dt); each has its own wind (c_lin, c3,
 c5 of ``fd.aero_coefficients``), state, increments and factors of P.
@@ -25,8 +24,10 @@ two differ by round-off: -dt and the scheme's factors are folded into the bands 
 lanes' coefficients (the force, its Jacobian and the correction share their terms); the
 cable's rank-one term is added by linearity (r = r' - dt rank1 1, so w.r = w.r' - dt
 rank1 sum(w) and P^-1 r - coef w = P^-1 r' - (coef + dt rank1) w) instead of in every
-row; the extrapolated increment 2 delta_{n-1} - delta_{n-2} is formed once by the
-backward pass; the stiffness test compares (dt/2)|f'(v)| formed that way.
+row; the state is y = x + dt/2 v and v (y' = y + dt v'); the extrapolated increment
+2 delta_{n-1} - delta_{n-2} is formed once by the backward pass; the interior's symmetric
+stencils take a1 (y[i-1] + y[i+1]); the stiffness test compares (dt/2)|f'(v)| formed
+from the folded coefficients.
 No operation couples two lanes and nothing uses fast-math (no reassociation, no FMA
 contraction), so a member's result is bit for bit the same whatever the batch size,
 its lane or its neighbours, on any IEEE 754 machine.
