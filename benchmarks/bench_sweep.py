@@ -115,10 +115,10 @@ def cpu_line() -> str:
 
 def _solve_kernels():
     """Numba loops of repeated pre-factored solves: one system (fd's _ldl_solve) and one
-    group of the batched layout (fd_batch's fields _Z, _INV, _L1, _L2)."""
+    group of the batched layout (batch_kernel's fields _Z, _INV, _L1, _L2)."""
     import numba
 
-    from bridge_sim.physics import fd_batch as fb
+    from bridge_sim.physics import batch_kernel as fb
     from bridge_sim.physics.banded import _ldl_solve
 
     @numba.njit
@@ -150,7 +150,7 @@ def solve_table(repeats):
     """The yardstick the issue quotes: a pre-factored pentadiagonal LDL^T solve alone
     (forward and back substitution), per unknown and member, for one system and for the
     batched layout's groups (real factors of P at the benchmark's wind)."""
-    from bridge_sim.physics import fd_batch as fb
+    from bridge_sim.physics import batch_kernel as fb
 
     single, group = _solve_kernels()
     p = BridgeParams()
