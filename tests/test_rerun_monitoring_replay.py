@@ -472,7 +472,8 @@ def test_station_names_read_back_as_their_places():
     from bridge_sim.sim.monitoring import NAMED_STATIONS, station_fraction, station_name
 
     span = 195.0
-    for f in (*NAMED_STATIONS, 1 / 3, 0.1, 0.123456, 0.05, 0.999, 0.00123):
+    for f in (*NAMED_STATIONS, 1 / 3, 0.1, 0.123456, 0.05, 0.999, 0.00123, 2e-7, 1.23456e-9,
+              0.9999999):
         name = station_name(f)
         assert re.fullmatch(r'[A-Za-z0-9_]+', name), name
         assert station_fraction(name, span) == pytest.approx(f, rel=5e-4), name

@@ -57,9 +57,21 @@ class MonitoringError(BridgeSimError, ValueError):
 def station_name(fraction: float) -> str:
     """Sensor name (and topic segment) of a station at ``fraction`` of the span, as the
     node names them: 'quarter', 'mid', 'three_quarter', else 'at_<percent>_pct' to 4
-    significant digits with '_' for the point (1/3 -> 'at_33_33_pct')."""
-    return NAMED_STATIONS.get(round(fraction, 6),
-                              f'at_{fraction * 100:.4g}_pct'.replace('.', '_'))
+    significant digits with '_' for the point (1/3 -> 'at_33_33_pct'), more where 4 would
+    round onto a support (0.9999999 -> 'at_99_99999_pct'), never in exponent form
+    (2e-7 -> 'at_0_00002_pct': a topic segment has no '-')."""
+    named = NAMED_STATIONS.get(round(fraction, 6))
+    if named is not None:
+        return named
+    pct = fraction * 100
+    for digits in range(4, 17):  # more digits only where 4 would round onto a support
+        text = f'{pct:.{digits}g}'
+        if 'e' in text:
+            text = f'{pct:.{max(0, digits - 1 - math.floor(math.log10(abs(pct))))}f}'
+            text = text.rstrip('0').rstrip('.') if '.' in text else text
+        if 0.0 < float(text) < 100.0 or not 0.0 < pct < 100.0:
+            break
+    return f'at_{text}_pct'.replace('.', '_')
 
 
 def station_fraction(name: str, span: float) -> float | None:
