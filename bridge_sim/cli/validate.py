@@ -152,6 +152,43 @@ class Point:
         return self.half.amplitude + (self.half.amplitude - self.run.amplitude) / 15.0
 
 
+@dataclass(frozen=True)
+class Windows:
+    """How a run is sampled and judged (module doc): every ``stride`` steps, windows of
+    ``n_win`` samples averaged with Hann ``weights``, at most ``max_windows``; ``phi``
+    (norm ``norm``) the critical mode on the interior nodes."""
+
+    stride: int
+    n_win: int
+    weights: np.ndarray
+    phi: np.ndarray
+    norm: float
+    max_windows: int
+
+    @classmethod
+    def plan(cls, mode, dt: float, n_intervals: int) -> Windows:
+        period = 2 * math.pi / mode.omega
+        stride = max(1, round(period / (SAMPLES_PER_PERIOD * dt)))
+        n_win = max(8, round(WINDOW_PERIODS * period / (stride * dt)))
+        weights = np.hanning(n_win + 2)[1:-1]
+        phi = mode.on_grid(n_intervals)[1:-1]
+        return cls(stride, n_win, weights / weights.sum(), phi, float(phi @ phi),
+                   math.ceil(MAX_TIME / (n_win * stride * dt)))
+
+
+def judge_window(run: Run, m: float, first: bool, calm: int) -> tuple[str, int]:
+    """One window's verdict on ``run`` from its Hann mean m of the envelope: sets
+    run.amplitude and run.drift (against the previous window unless ``first``); returns
+    ('rest' | 'cycle' | '', the count of calm windows in a row)."""
+    if not first:
+        run.drift = abs(m - run.amplitude) / m if m > 0 else 0.0
+    run.amplitude = m
+    if m < REST_FRACTION * run.a0:
+        return 'rest', calm
+    calm = calm + 1 if run.drift < SETTLE_RTOL else 0
+    return ('cycle' if calm >= SETTLE_REPEATS else ''), calm
+
+
 def settle(sim, crit, u: float, a0: float, name: str = '', record: bool = False) -> Run:
     """Run ``sim`` from ``a0`` times the mode shape at wind u until settled (module doc)."""
     from bridge_sim.physics.envelope import LockInEnvelope
@@ -161,16 +198,9 @@ def settle(sim, crit, u: float, a0: float, name: str = '', record: bool = False)
     mode = crit.mode
     run = Run(name, u, a0)
     dt = sim.dt
-    period = 2 * math.pi / mode.omega
-    stride = max(1, round(period / (SAMPLES_PER_PERIOD * dt)))
-    n_win = max(8, round(WINDOW_PERIODS * period / (stride * dt)))
-    weights = np.hanning(n_win + 2)[1:-1]
-    weights /= weights.sum()
-    phi = mode.on_grid(sim.n_intervals)[1:-1]
-    norm = phi @ phi
-    omega = mode.omega
-    lock = LockInEnvelope(omega, stride * dt)
-    max_windows = math.ceil(MAX_TIME / (n_win * stride * dt))
+    wp = Windows.plan(mode, dt, sim.n_intervals)
+    stride, n_win, phi, norm = wp.stride, wp.n_win, wp.phi, wp.norm
+    lock = LockInEnvelope(mode.omega, stride * dt)
 
     sim.set_mode(mode, a0)
     sim.set_wind(u)
@@ -179,11 +209,10 @@ def settle(sim, crit, u: float, a0: float, name: str = '', record: bool = False)
     if record:
         ts, qs, envs, msm = [0.0], [a0], [a0], [a0]
     env = np.empty(n_win)
-    means = []
     calm = 0
     start = time.perf_counter()
     try:
-        for _ in range(max_windows):
+        for w in range(wp.max_windows):
             for i in range(n_win):
                 sim.advance(stride)
                 q = (sim.x @ phi) / norm
@@ -193,17 +222,9 @@ def settle(sim, crit, u: float, a0: float, name: str = '', record: bool = False)
                     qs.append(q)
                     envs.append(env[i])
                     msm.append(amp.advance(u, stride * dt))
-            m = float(weights @ env)
-            if means:
-                run.drift = abs(m - means[-1]) / m if m > 0 else 0.0
-            means.append(m)
-            run.amplitude = m
-            if m < REST_FRACTION * a0:
-                run.outcome = 'rest'
-                break
-            calm = calm + 1 if run.drift < SETTLE_RTOL else 0
-            if calm >= SETTLE_REPEATS:
-                run.outcome = 'cycle'
+            verdict, calm = judge_window(run, float(wp.weights @ env), w == 0, calm)
+            if verdict:
+                run.outcome = verdict
                 break
         else:
             run.outcome = 'unsettled'

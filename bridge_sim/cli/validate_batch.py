@@ -4,9 +4,8 @@ The sweep's runs are independent (one wind, one start each), so they advance tog
 8 members to a group of SIMD lanes, about 3x the single-run kernel's member-steps per
 second (benchmarks/bench_sweep.py). Each member is judged by ``validate.settle``'s
 criterion, window for window: the lock-in envelope of its critical-mode coordinate,
-sampled SAMPLES_PER_PERIOD times a period, Hann-averaged over WINDOW_PERIODS periods;
-rest below REST_FRACTION of the start, cycle after SETTLE_REPEATS windows whose means
-drift less than SETTLE_RTOL, unsettled at MAX_TIME. A member that settles leaves the
+sampled and judged as ``validate.Windows`` and ``validate.judge_window`` say (the same
+code as the single-run ``settle``), unsettled at MAX_TIME. A member that settles leaves the
 batch; the others' arithmetic does not change (no operation couples members). The
 batched and single-run kernels differ by round-off only (~1e-11 of the amplitude), far
 below the 0.5 % tolerance. The regime runs, which record their whole time history, stay
@@ -14,7 +13,6 @@ on the single-run kernel.
 """
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
@@ -31,21 +29,14 @@ def settle_all(params, crit, n_intervals: int, dt: float, starts, on_done=None) 
     from bridge_sim.physics.fd_batch import FDBatch
 
     mode = crit.mode
-    period = 2 * math.pi / mode.omega
-    stride = max(1, round(period / (v.SAMPLES_PER_PERIOD * dt)))
-    n_win = max(8, round(v.WINDOW_PERIODS * period / (stride * dt)))
-    weights = np.hanning(n_win + 2)[1:-1]
-    weights /= weights.sum()
-    phi = mode.on_grid(n_intervals)[1:-1]
-    norm = phi @ phi
-    max_windows = math.ceil(v.MAX_TIME / (n_win * stride * dt))
+    wp = v.Windows.plan(mode, dt, n_intervals)
+    stride, n_win, phi, norm = wp.stride, wp.n_win, wp.phi, wp.norm
     runs = [v.Run(name, u, a0) for u, a0, name in starts]
     if not runs:
         return runs
     batch = FDBatch(params, [u for u, _, _ in starts], n_intervals, dt)
     batch.set_mode(mode.on_grid(n_intervals), [a0 for _, a0, _ in starts])
     locks = [LockInEnvelope(mode.omega, stride * dt) for _ in runs]
-    means = [[] for _ in runs]
     calm = [0] * len(runs)
     alive = np.arange(len(runs))  # batch column -> run
     env = np.empty(n_win)
@@ -60,7 +51,7 @@ def settle_all(params, crit, n_intervals: int, dt: float, starts, on_done=None) 
         if on_done is not None:
             on_done(k, run)
 
-    for w in range(max_windows):
+    for w in range(wp.max_windows):
         samples, fail = batch.advance(n_win * stride, stride, phi)
         status = batch.status
         done = np.zeros(alive.size, dtype=bool)
@@ -75,20 +66,11 @@ def settle_all(params, crit, n_intervals: int, dt: float, starts, on_done=None) 
             qd = samples[1, :, j] / norm
             for i in range(n_win):
                 env[i] = locks[k].update(q[i], qd[i])
-            m = float(weights @ env)
-            if means[k]:
-                run.drift = abs(m - means[k][-1]) / m if m > 0 else 0.0
-            means[k].append(m)
-            run.amplitude = m
-            if m < v.REST_FRACTION * run.a0:
-                finish(k, 'rest')
+            verdict, calm[k] = v.judge_window(run, float(wp.weights @ env), w == 0, calm[k])
+            if verdict:
+                finish(k, verdict)
                 done[j] = True
-                continue
-            calm[k] = calm[k] + 1 if run.drift < v.SETTLE_RTOL else 0
-            if calm[k] >= v.SETTLE_REPEATS:
-                finish(k, 'cycle')
-                done[j] = True
-            elif w == max_windows - 1:
+            elif w == wp.max_windows - 1:
                 finish(k, 'unsettled', f'not settled after t = {batch.t:g} '
                                        f'(drift {run.drift:.2g})')
                 done[j] = True
