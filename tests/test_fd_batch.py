@@ -171,3 +171,13 @@ def test_a_bridge_given_by_its_groups_runs_batched_as_single():
         s.set_wind(winds[m])
         s.advance(steps)
         assert np.max(np.abs(b.x[:, m] - s.x)) <= RTOL * np.max(np.abs(s.x)), m
+
+
+def test_retire_returns_the_labels_left():
+    b = FDBatch(P, [0.5, 0.6, 0.7], 16)
+    ids = np.array([10, 11, 12])
+    assert b.retire([False, False, False], ids) is ids and b.size == 3
+    left = b.retire([False, True, False], ids)
+    assert left.tolist() == [10, 12] and b.size == 2
+    assert np.allclose(b.winds, [0.5, 0.7])
+    assert b.retire([True, True], left) is None

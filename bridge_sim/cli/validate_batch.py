@@ -74,9 +74,7 @@ def settle_all(params, crit, n_intervals: int, dt: float, starts, on_done=None) 
                 finish(k, 'unsettled', f'not settled after t = {batch.t:g} '
                                        f'(drift {run.drift:.2g})')
                 done[j] = True
-        if done.all():
+        alive = batch.retire(done, alive)
+        if alive is None:
             break
-        if done.any():
-            batch.keep(~done)
-            alive = alive[~done]
     return runs

@@ -156,9 +156,7 @@ def run_chunk(spec: dict) -> dict:
                 res['outcome'][k] = TWO_MODE if other >= TWO_MODE_FRACTION else CYCLE
                 res['settle_time_s'][k] = calm_since[k] * to_s
                 done[j] = True
-        if done.all():
+        alive = batch.retire(done, alive)
+        if alive is None:
             break
-        if done.any():
-            batch.keep(~done)
-            alive = alive[~done]
     return res

@@ -236,6 +236,18 @@ class FDBatch:
         samples = samples.transpose(1, 2, 0, 3).reshape(SAMPLE_ROWS, k, ng * LANES)
         return np.ascontiguousarray(samples[..., : self._M]), fail
 
+    def retire(self, done, ids):
+        """Drop the members where ``done`` is True; ``ids``: the caller's label of each
+        member (same length). Returns the labels of the members left, or None when none
+        is."""
+        done = np.asarray(done, dtype=bool)
+        if done.all():
+            return None
+        if done.any():
+            self.keep(~done)
+            return np.asarray(ids)[~done]
+        return ids
+
     def keep(self, mask):
         """Keep only the members where ``mask`` is True (drop finished ones); the others'
         results are unchanged (no arithmetic couples lanes)."""
