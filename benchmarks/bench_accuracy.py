@@ -5,7 +5,7 @@
 
 1. Settled limit-cycle amplitude against omega dt on the five bridges of
    bridge_sim/config (issue 13.2), against omega dt = 0.02, with the ratio to the bound
-   (omega dt)^4 that bridge_sim.physics.accuracy states (amplitude: the lock-in
+   (omega dt)^4 that bridge_sim.physics.fd.accuracy states (amplitude: the lock-in
    first-harmonic estimate, the one definition shared with validate and the node).
 2. The scheme's explicit aerodynamic correction against a fully implicit trapezoid
    (Newton on the node-wise force), both in numpy so that the cost per step compares
@@ -27,8 +27,9 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from bridge_sim.physics import fd, msm  # noqa: E402
-from bridge_sim.physics.params import BridgeParams  # noqa: E402
+from bridge_sim.physics.fd import simulation as fd  # noqa: E402
+from bridge_sim.physics.model import msm  # noqa: E402
+from bridge_sim.physics.model.params import BridgeParams  # noqa: E402
 
 
 def say(text: str = '') -> None:
@@ -41,7 +42,7 @@ OMEGA_DTS = (0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.7)
 
 def _bridge_settled(p, crit, u, dt, n_intervals=128):
     """Settled lock-in amplitude (envelope.LockInEnvelope, the one definition) at dt."""
-    from bridge_sim.physics.envelope import LockInEnvelope
+    from bridge_sim.physics.model.envelope import LockInEnvelope
 
     sim = fd.FDSimulation(p, n_intervals, dt)
     ap = crit.steady_amplitude(u)
@@ -93,7 +94,7 @@ def implicit_step(sys_, x, v, dt, u, tol=1e-11, max_iter=20):
 
 
 def _numpy_settled(stepper, p, crit, u, dt, n_intervals=128):
-    from bridge_sim.physics.envelope import LockInEnvelope
+    from bridge_sim.physics.model.envelope import LockInEnvelope
 
     sys_ = fd.build_system(p, n_intervals)
     ap = crit.steady_amplitude(u)
@@ -145,11 +146,11 @@ def section_implicit() -> None:
 def section_bridges() -> None:
     """Accuracy against omega dt on the five bridges of bridge_sim/config (issue 13.2):
     the settled amplitude at omega dt against omega dt = 0.02, with the ratio to the
-    bound (omega dt)^4 that bridge_sim.physics.accuracy states."""
+    bound (omega dt)^4 that bridge_sim.physics.fd.accuracy states."""
     from pathlib import Path
 
-    from bridge_sim.physics import accuracy
-    from bridge_sim.physics.params import load_params
+    from bridge_sim.physics.fd import accuracy
+    from bridge_sim.physics.model.params import load_params
 
     cfg = Path(__file__).resolve().parent.parent / 'bridge_sim' / 'config'
     say('Accuracy against omega dt on each bridge (error of the settled amplitude; '

@@ -1,4 +1,4 @@
-"""Benchmark of ``bridge-sim continue`` (physics/continuation.py), single-threaded.
+"""Benchmark of ``bridge-sim continue`` (physics/continuation/arclength.py), single-threaded.
 
     ./run.sh python benchmarks/bench_continuation.py           full run (~12 min; N = 512: 8)
     ./run.sh python benchmarks/bench_continuation.py --quick   no N = 512, fewer winds
@@ -37,12 +37,12 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 from bridge_sim.cli.validate import settle  # noqa: E402
-from bridge_sim.physics.accuracy import recommended_time_step  # noqa: E402
-from bridge_sim.physics.continuation import OrbitContinuation, continue_orbits  # noqa: E402
-from bridge_sim.physics.envelope import LockInEnvelope  # noqa: E402
-from bridge_sim.physics.fd import FDSimulation  # noqa: E402
-from bridge_sim.physics.msm import critical_mode, next_critical_speed  # noqa: E402
-from bridge_sim.physics.params import BridgeParams  # noqa: E402
+from bridge_sim.physics.continuation.arclength import OrbitContinuation, continue_orbits  # noqa: E402
+from bridge_sim.physics.fd.accuracy import recommended_time_step  # noqa: E402
+from bridge_sim.physics.fd.simulation import FDSimulation  # noqa: E402
+from bridge_sim.physics.model.envelope import LockInEnvelope  # noqa: E402
+from bridge_sim.physics.model.msm import critical_mode, next_critical_speed  # noqa: E402
+from bridge_sim.physics.model.params import BridgeParams  # noqa: E402
 
 P = BridgeParams()
 CRIT = critical_mode(P)

@@ -47,8 +47,9 @@ import scipy  # noqa: E402
 from scipy.integrate import BDF, Radau, solve_ivp  # noqa: E402
 from scipy.sparse import csc_matrix  # noqa: E402
 
-from bridge_sim.physics import fd, msm  # noqa: E402
-from bridge_sim.physics.params import BridgeParams  # noqa: E402
+from bridge_sim.physics.fd import simulation as fd  # noqa: E402
+from bridge_sim.physics.model import msm  # noqa: E402
+from bridge_sim.physics.model.params import BridgeParams  # noqa: E402
 
 U_BENCH = 39.0  # [m/s]
 HOUR = 3600.0  # [s]
@@ -81,7 +82,7 @@ def envelope_stats(ts, qs, qds, omega):
     (qds is kept for the callers; the lock-in estimate needs q only).
     Returns (amplitude [span], circular frequency [dimensionless]).
     """
-    from bridge_sim.physics.envelope import LockInEnvelope
+    from bridge_sim.physics.model.envelope import LockInEnvelope
 
     lock = LockInEnvelope(omega, float(ts[1] - ts[0]))
     vals = [lock.update(q) for q in qs]

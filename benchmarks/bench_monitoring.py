@@ -32,9 +32,9 @@ os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
 
 import numpy as np  # noqa: E402
 
-from bridge_sim.physics.fd import FDSimulation  # noqa: E402
-from bridge_sim.physics.params import BridgeParams  # noqa: E402
-from bridge_sim.physics.turbulence import TurbulenceParams, TurbulenceStream  # noqa: E402
+from bridge_sim.physics.fd.simulation import FDSimulation  # noqa: E402
+from bridge_sim.physics.model.params import BridgeParams  # noqa: E402
+from bridge_sim.physics.wind.turbulence import TurbulenceParams, TurbulenceStream  # noqa: E402
 from bridge_sim.sim.monitoring import Monitor, MonitoringConfig  # noqa: E402
 
 P = BridgeParams.case_study()
@@ -176,8 +176,8 @@ def triangle_jumps(low=24.0, high=48.0, rise=3600.0, fall=7200.0, N=128, dt_s=0.
     """The demo's triangle (ROS-free): wind speeds of the jumps with and without
     turbulence, counted as the demo counts them (the FD envelope on the critical mode
     crossing a*, the cycle amplitude at the fold U*)."""
-    from bridge_sim.physics.msm import critical_mode
-    from bridge_sim.physics.wind import triangle
+    from bridge_sim.physics.model.msm import critical_mode
+    from bridge_sim.physics.wind.profiles import triangle
 
     crit = critical_mode(P)
     a_star = crit.a_plus(crit.u_star * (1 + 1e-9))  # as the demo counts a jump

@@ -29,8 +29,8 @@ T0 = 1_767_225_600_000_000_000
 
 
 def part1(n_frames: int, steps: int, tmp: Path) -> None:
-    from bridge_sim.physics.msm import critical_mode
-    from bridge_sim.physics.params import BridgeParams
+    from bridge_sim.physics.model.msm import critical_mode
+    from bridge_sim.physics.model.params import BridgeParams
     from bridge_sim.sim.runtime import BridgeRuntime, RuntimeConfig
     from msgs_adapter.rerun import RerunSink, start_viewer
 
@@ -70,8 +70,8 @@ def part1(n_frames: int, steps: int, tmp: Path) -> None:
 
 
 def part2(bag: Path, tmp: Path) -> None:
-    from bridge_sim.physics.msm import critical_mode
-    from bridge_sim.physics.params import BridgeParams
+    from bridge_sim.physics.model.msm import critical_mode
+    from bridge_sim.physics.model.params import BridgeParams
     from bridge_sim.sim.frame import Frame
     from msgs_adapter.mcap import read_messages
     from msgs_adapter.rerun import RerunSink, frames_from_messages, start_viewer

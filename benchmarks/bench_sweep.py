@@ -42,10 +42,10 @@ import numpy as np  # noqa: E402
 
 from bridge_sim.ensemble import execute, outputs  # noqa: E402
 from bridge_sim.ensemble.grid import Plan, variants_from_vary  # noqa: E402
-from bridge_sim.physics import fd  # noqa: E402
-from bridge_sim.physics.fd_batch import FDBatch  # noqa: E402
-from bridge_sim.physics.msm import critical_mode  # noqa: E402
-from bridge_sim.physics.params import BridgeParams  # noqa: E402
+from bridge_sim.physics.fd import simulation as fd  # noqa: E402
+from bridge_sim.physics.fd.batch import FDBatch  # noqa: E402
+from bridge_sim.physics.model.msm import critical_mode  # noqa: E402
+from bridge_sim.physics.model.params import BridgeParams  # noqa: E402
 
 U_BENCH = 39.0  # [m/s], galloping
 TARGET, AIM = 5.0, 10.0
@@ -118,8 +118,8 @@ def _solve_kernels():
     group of the batched layout (batch_kernel's fields _Z, _INV, _L1, _L2)."""
     import numba
 
-    from bridge_sim.physics import batch_kernel as fb
-    from bridge_sim.physics.banded import _ldl_solve
+    from bridge_sim.physics.fd import batch_kernel as fb
+    from bridge_sim.physics.fd.banded import _ldl_solve
 
     @numba.njit
     def single(inv, l1, l2, z, reps):
@@ -150,7 +150,7 @@ def solve_table(repeats):
     """The yardstick the issue quotes: a pre-factored pentadiagonal LDL^T solve alone
     (forward and back substitution), per unknown and member, for one system and for the
     batched layout's groups (real factors of P at the benchmark's wind)."""
-    from bridge_sim.physics import batch_kernel as fb
+    from bridge_sim.physics.fd import batch_kernel as fb
 
     single, group = _solve_kernels()
     p = BridgeParams()
@@ -257,7 +257,7 @@ def main() -> int:
     print('\n3. separatrix from the grid vs the MSM a-')
     branch = None
     if args.branch:
-        from bridge_sim.physics.branch import load_branch
+        from bridge_sim.physics.continuation.branch import load_branch
 
         branch = load_branch(args.branch)
     rows = outputs.separatrix(plan, local, branch)

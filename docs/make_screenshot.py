@@ -42,8 +42,8 @@ def wind_at(t: float) -> float:
 
 def simulate(viewer, *, rate_hz: float, exaggeration: float, trail_s: float,
              branch=None, turbulence: float = 0.0):
-    from bridge_sim.physics.msm import critical_mode
-    from bridge_sim.physics.params import BridgeParams
+    from bridge_sim.physics.model.msm import critical_mode
+    from bridge_sim.physics.model.params import BridgeParams
     from bridge_sim.sim.frame import Event
     from bridge_sim.sim.runtime import BridgeRuntime, RuntimeConfig, run_profile
     from msgs_adapter.rerun import RerunSink

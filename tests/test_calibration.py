@@ -1,8 +1,8 @@
 """Appendix A: damping coefficients from beam and cable modal damping ratios."""
 import pytest
 
-from bridge_sim.physics.calibration import CalibrationError, calibrate_damping
-from bridge_sim.physics.params import BridgeParams
+from bridge_sim.physics.model.calibration import CalibrationError, calibrate_damping
+from bridge_sim.physics.model.params import BridgeParams
 
 
 def test_appendix_a_coefficients():
@@ -30,7 +30,7 @@ def _fd_ratio(params, mode, part, n_intervals=256):
     form): xi = phi.C phi / (2 omega phi.phi), omega^2 = phi.K phi / phi.phi."""
     import numpy as np
 
-    from bridge_sim.physics.fd import fd_bands
+    from bridge_sim.physics.fd.simulation import fd_bands
 
     d2, d4 = fd_bands(n_intervals)
     h = 1.0 / n_intervals
@@ -60,7 +60,7 @@ def test_fitted_coefficients_give_the_target_ratios(targets):
     # The fit is checked against what it was asked for, with its coefficients put into
     # the bridge and the ratios recomputed from the FD operators at N = 256 (O(h^2)
     # discretisation error ~1e-4 relative on these smooth modes: tolerance 2e-3).
-    from bridge_sim.physics.modes import antisymmetric_mode, symmetric_modes
+    from bridge_sim.physics.model.modes import antisymmetric_mode, symmetric_modes
 
     base = BridgeParams()
     fit = calibrate_damping(base, *targets)

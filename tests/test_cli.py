@@ -279,7 +279,7 @@ def test_wind_publisher_delivers_the_profile(ros_context):
     from rclpy.node import Node
     from std_msgs.msg import Float64
 
-    from bridge_sim.physics.wind import ramp
+    from bridge_sim.physics.wind.profiles import ramp
     from bridge_sim.ros.wind_publisher import WindPublisher
     from tests.conftest import spin_until
 

@@ -15,8 +15,8 @@ from pathlib import Path
 
 import pytest
 
-from bridge_sim.physics import msm
-from bridge_sim.physics.params import BridgeParams
+from bridge_sim.physics.model import msm
+from bridge_sim.physics.model.params import BridgeParams
 
 EXE = Path(sys.prefix) / 'bin' / 'bridge-sim'
 P = BridgeParams()

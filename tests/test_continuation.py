@@ -16,13 +16,17 @@ import numpy as np
 import pytest
 from scipy.optimize import root
 
-from bridge_sim.physics.branch import load_branch
-from bridge_sim.physics.continuation import OrbitContinuation, continue_orbits
-from bridge_sim.physics.fd import FDSimulation
-from bridge_sim.physics.fd_linear import fd_hopf, rest_eigenvalues
-from bridge_sim.physics.msm import critical_mode
-from bridge_sim.physics.params import BridgeParams
-from bridge_sim.physics.shooting import ShootingMap, harmonic_start, step_tangent_reference
+from bridge_sim.physics.continuation.arclength import OrbitContinuation, continue_orbits
+from bridge_sim.physics.continuation.branch import load_branch
+from bridge_sim.physics.continuation.shooting import (
+    ShootingMap,
+    harmonic_start,
+    step_tangent_reference,
+)
+from bridge_sim.physics.fd.linear import fd_hopf, rest_eigenvalues
+from bridge_sim.physics.fd.simulation import FDSimulation
+from bridge_sim.physics.model.msm import critical_mode
+from bridge_sim.physics.model.params import BridgeParams
 
 P = BridgeParams()
 CRIT = critical_mode(P)
@@ -258,7 +262,7 @@ def test_cli_bad_input(args, words):
 
 
 def test_load_branch_errors(tmp_path):
-    from bridge_sim.physics.branch import BranchFileError
+    from bridge_sim.physics.continuation.branch import BranchFileError
 
     with pytest.raises(BranchFileError, match='does not exist'):
         load_branch(tmp_path / 'none.json')
@@ -277,7 +281,7 @@ def test_bautin_fold_curve_meets_the_hopf_line():
     #   A3 = 0.1 A3_case (the largest in the fit), so 1 %;
     # - the fitted meeting point is at A3 = 0 within 1e-3 of the case study's |A3|
     #   (the cubic normal-form coefficient is proportional to A3 in the FD map too).
-    from bridge_sim.physics.bautin import bautin_fit, fold_curve
+    from bridge_sim.physics.continuation.bautin import bautin_fit, fold_curve
 
     A3s = [P.A3 * f for f in (1.0, 0.1, 0.05, 0.025, 0.0125)]
     pts, msg = fold_curve(P, N, CRIT.mode, A3s)
@@ -296,7 +300,7 @@ def test_fold_solver_agrees_with_the_branch(branch):
     # the fold solved directly (secant on du/dq = 0) and the fold located on the
     # pseudo-arclength branch (secant on the tangent's u-component): two routes to the
     # same point, both converged to ~1e-9, so 1e-7 relative
-    from bridge_sim.physics.bautin import fold_curve
+    from bridge_sim.physics.continuation.bautin import fold_curve
 
     br = branch
     pts, _ = fold_curve(P, N, CRIT.mode, [P.A3])
@@ -307,7 +311,7 @@ def test_fold_solver_agrees_with_the_branch(branch):
 def test_cli_supercritical_bridge(tmp_path):
     # a bridge whose Hopf point is supercritical (d3 < 0): said on stderr, the branch is
     # born stable and has no fold
-    from bridge_sim.physics.branch import load_branch as load
+    from bridge_sim.physics.continuation.branch import load_branch as load
 
     cfg = Path(__file__).resolve().parent.parent / 'bridge_sim' / 'config' / 'supercritical.yaml'
     j = tmp_path / 's.json'
@@ -322,7 +326,7 @@ def test_cli_supercritical_bridge(tmp_path):
 
 def test_json_is_strict_for_a_supercritical_bridge(tmp_path):
     # u* is NaN for a supercritical bridge: the file must still be standard JSON
-    from bridge_sim.physics.branch import write_json
+    from bridge_sim.physics.continuation.branch import write_json
 
     pa = P.replace(A3=-P.A3)
     msm = critical_mode(pa)
@@ -344,8 +348,8 @@ def test_neimark_sacker_on_the_symmetric_branch():
     # outside the unit circle), and on the upper branch the second symmetric mode's
     # complex pair leaves the circle: a Neimark-Sacker point, located where |mu| = 1
     # (secant to 1e-9 on |mu| - 1, so within 1e-6 of the circle)
-    from bridge_sim.physics.modes import get_mode
-    from bridge_sim.physics.msm import ModalMSM
+    from bridge_sim.physics.model.modes import get_mode
+    from bridge_sim.physics.model.msm import ModalMSM
 
     mode = get_mode(P.rho2, P.Lambda2, 'symmetric', 1)
     msm = ModalMSM(P, mode)

@@ -6,16 +6,16 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from bridge_sim.physics.fd import (
+from bridge_sim.physics.fd.simulation import (
     HAVE_NUMBA,
     FDSimulation,
     IntegrationError,
     aero_coefficients,
     build_system,
 )
-from bridge_sim.physics.modes import natural_modes
-from bridge_sim.physics.msm import ModalMSM, critical_mode
-from bridge_sim.physics.params import BridgeParams
+from bridge_sim.physics.model.modes import natural_modes
+from bridge_sim.physics.model.msm import ModalMSM, critical_mode
+from bridge_sim.physics.model.params import BridgeParams
 
 P = BridgeParams()
 CRIT = critical_mode(P)

@@ -16,10 +16,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bridge_sim.physics import fd
-from bridge_sim.physics.fd_batch import LANES, FDBatch
-from bridge_sim.physics.msm import critical_mode
-from bridge_sim.physics.params import BridgeParams
+from bridge_sim.physics.fd import simulation as fd
+from bridge_sim.physics.fd.batch import LANES, FDBatch
+from bridge_sim.physics.model.msm import critical_mode
+from bridge_sim.physics.model.params import BridgeParams
 
 RTOL = 1e-9
 
@@ -153,7 +153,7 @@ def test_python_backend_runs_the_same_kernel():
 def test_a_bridge_given_by_its_groups_runs_batched_as_single():
     from pathlib import Path
 
-    from bridge_sim.physics.params import load_params
+    from bridge_sim.physics.model.params import load_params
 
     dimless = load_params(Path(__file__).resolve().parents[1]
                           / 'bridge_sim/config/paper_dimensionless.yaml')

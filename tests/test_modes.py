@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from bridge_sim.physics.modes import (
+from bridge_sim.physics.model.modes import (
     ModeError,
     antisymmetric_mode,
     characteristic,
@@ -14,7 +14,7 @@ from bridge_sim.physics.modes import (
     natural_modes,
     symmetric_modes,
 )
-from bridge_sim.physics.params import BridgeParams
+from bridge_sim.physics.model.params import BridgeParams
 
 P = BridgeParams()
 
@@ -107,7 +107,7 @@ def test_cable_dominated_spans_against_galerkin(rho2, Lambda2):
 
 def test_characteristic_keeps_precision_near_zero():
     # r - 1 = 4 rho2 omega^2 / (1 + r): beta1 -> omega (string limit) instead of 0
-    from bridge_sim.physics.modes import _betas
+    from bridge_sim.physics.model.modes import _betas
 
     b1, _ = _betas(1e-9, 1e-6)
     assert b1 == pytest.approx(1e-6, rel=1e-9)

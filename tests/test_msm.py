@@ -6,8 +6,13 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from bridge_sim.physics.msm import AmplitudeIntegrator, ModalMSM, analyse_modes, critical_mode
-from bridge_sim.physics.params import BridgeParams
+from bridge_sim.physics.model.msm import (
+    AmplitudeIntegrator,
+    ModalMSM,
+    analyse_modes,
+    critical_mode,
+)
+from bridge_sim.physics.model.params import BridgeParams
 
 P = BridgeParams()
 

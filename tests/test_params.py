@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from bridge_sim.physics.params import BridgeParams, ParameterError, load_params
+from bridge_sim.physics.model.params import BridgeParams, ParameterError, load_params
 
 
 def test_case_study_yaml_equals_defaults():
@@ -125,7 +125,7 @@ def test_tiny_span_or_mass_is_a_parameter_error(changes):
 
 
 def test_dimensionless_file_and_its_errors(tmp_path):
-    from bridge_sim.physics.dimensionless import DimensionlessParams, paper_groups
+    from bridge_sim.physics.model.dimensionless import DimensionlessParams, paper_groups
 
     p = paper_groups()
     assert isinstance(p, DimensionlessParams) and p.is_dimensionless
@@ -158,8 +158,8 @@ def test_physics_imports_without_ros_mcap_rerun():
         '    for info in pkgutil.iter_modules(pkg.__path__, pkg.__name__ + "."):\n'
         '        importlib.import_module(info.name)\n'
         'from bridge_sim.physics import fd\n'
-        'from bridge_sim.physics.params import BridgeParams\n'
-        'from bridge_sim.physics.msm import critical_mode\n'
+        'from bridge_sim.physics.model.params import BridgeParams\n'
+        'from bridge_sim.physics.model.msm import critical_mode\n'
         'from bridge_sim.sim.runtime import BridgeRuntime\n'
         'p = BridgeParams.case_study(); c = critical_mode(p)\n'
         'BridgeRuntime(p)\n'

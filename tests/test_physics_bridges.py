@@ -6,11 +6,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bridge_sim.physics import accuracy
-from bridge_sim.physics.envelope import LockInEnvelope
-from bridge_sim.physics.fd import FDSimulation
-from bridge_sim.physics.msm import ModalMSM, analyse_modes, critical_mode
-from bridge_sim.physics.params import BridgeParams, load_params
+from bridge_sim.physics.fd.simulation import FDSimulation, accuracy
+from bridge_sim.physics.model.envelope import LockInEnvelope
+from bridge_sim.physics.model.msm import ModalMSM, analyse_modes, critical_mode
+from bridge_sim.physics.model.params import BridgeParams, load_params
 
 CONFIG = Path(__file__).parent.parent / 'bridge_sim' / 'config'
 BRIDGES = ['long_span', 'stiff_deck', 'symmetric_critical', 'supercritical']
@@ -101,8 +100,8 @@ def test_time_step_checks():
 
 
 def test_paper_groups_reproduce_table1():
-    from bridge_sim.physics.dimensionless import paper_groups
-    from bridge_sim.physics.modes import antisymmetric_mode, symmetric_modes
+    from bridge_sim.physics.model.dimensionless import paper_groups
+    from bridge_sim.physics.model.modes import antisymmetric_mode, symmetric_modes
 
     p = paper_groups()
     # omega~ printed to 2 decimals: 8.77, 15.61 (tolerance half a unit of the last digit)
@@ -136,7 +135,7 @@ def test_summary_for_diagnostics():
 def test_initial_mode_enters_the_step_limit():
     # a 3 m start in S2 diverged at dt = 0.15 s at every wind (omega_S2 dt = 1.2): with
     # the initial mode passed, 0.15 s is refused and the limit is below 0.1 s, which ran
-    from bridge_sim.physics.modes import symmetric_modes
+    from bridge_sim.physics.model.modes import symmetric_modes
 
     p = BridgeParams()
     s2 = symmetric_modes(p.rho2, p.Lambda2, 2)[1]

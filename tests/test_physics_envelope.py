@@ -4,16 +4,16 @@ import math
 import numpy as np
 import pytest
 
-from bridge_sim.physics.envelope import (
+from bridge_sim.physics.fd.simulation import FDSimulation
+from bridge_sim.physics.model.envelope import (
     LockInEnvelope,
     ModalProjector,
     dominant_mode,
     modal_amplitudes,
 )
-from bridge_sim.physics.fd import FDSimulation
-from bridge_sim.physics.modes import natural_modes
-from bridge_sim.physics.msm import critical_mode
-from bridge_sim.physics.params import BridgeParams
+from bridge_sim.physics.model.modes import natural_modes
+from bridge_sim.physics.model.msm import critical_mode
+from bridge_sim.physics.model.params import BridgeParams
 
 P = BridgeParams()
 CRIT = critical_mode(P)
@@ -98,8 +98,8 @@ def test_modal_envelopes_follow_a_symmetric_1_cycle():
     # A1), S1 dominates, and its lock-in amplitude settles to the MSM's S1 cycle within
     # 0.5 % (the validate tolerance). N = 128: at N = 64 the S1-S2 coupling is stronger
     # (S2 at 2-3 % of S1, the S1 amplitude -0.3 ... -1.8 % off; measured)
-    from bridge_sim.physics.envelope import ModalEnvelopes, labelled_modes
-    from bridge_sim.physics.msm import ModalMSM
+    from bridge_sim.physics.model.envelope import ModalEnvelopes, labelled_modes
+    from bridge_sim.physics.model.msm import ModalMSM
 
     modes = labelled_modes(P, 2)
     assert [m.label for m in modes] == ['antisymmetric 1', 'symmetric 1',

@@ -11,9 +11,9 @@ import sys
 import numpy as np
 import pytest
 
-from bridge_sim.physics.fd import FDSimulation, aero_coefficients, build_system
-from bridge_sim.physics.msm import AmplitudeIntegrator, critical_mode
-from bridge_sim.physics.params import CALM_WIND, BridgeParams, aerodynamic_wind
+from bridge_sim.physics.fd.simulation import FDSimulation, aero_coefficients, build_system
+from bridge_sim.physics.model.msm import AmplitudeIntegrator, critical_mode
+from bridge_sim.physics.model.params import CALM_WIND, BridgeParams, aerodynamic_wind
 
 P = BridgeParams()
 CRIT = critical_mode(P)
@@ -72,7 +72,7 @@ def test_absurdly_large_winds_raise_nothing_but_integration_errors(u):
     # the runtime refuses winds above max_wind_speed; the physics itself must still not
     # raise OverflowError (Python's float ** does): the MSM gives finite or inf numbers,
     # the FD model either runs or reports divergence as IntegrationError
-    from bridge_sim.physics.fd import IntegrationError
+    from bridge_sim.physics.fd.simulation import IntegrationError
 
     assert not math.isnan(float(CRIT.rate(0.01, u)))
     CRIT.cycles(u)

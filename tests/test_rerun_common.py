@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bridge_sim.physics.msm import critical_mode
-from bridge_sim.physics.params import BridgeParams
+from bridge_sim.physics.model.msm import critical_mode
+from bridge_sim.physics.model.params import BridgeParams
 from bridge_sim.sim.frame import Diag, Event, Frame
 from bridge_sim.sim.runtime import BridgeRuntime, RuntimeConfig, run_profile
 

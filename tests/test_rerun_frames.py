@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from bridge_sim.physics.regime import Regime
+from bridge_sim.physics.model.regime import Regime
 from bridge_sim.sim.frame import Event, Frame
 
 pytest.importorskip('rerun')
@@ -154,7 +154,7 @@ def test_regime_filled_in_from_the_msm_when_not_recorded(bridge):  # noqa: F811
     """No /diagnostics at all: the regime and the steady amplitude come from the MSM of
     the bridge at the recorded wind (Regime members), beyond the next mode's Uc too."""
     params, msm = bridge
-    from bridge_sim.physics.msm import next_critical_speed
+    from bridge_sim.physics.model.msm import next_critical_speed
 
     frames = frames_of(simulate(params, msm, 6, U0=30.0, U1=60.0))
     msgs = [m for m in node_messages(frames, wind_topic=True) if m.topic != '/diagnostics']

@@ -6,7 +6,7 @@ No mocks: the recording is made by a real BridgeNode (rclpy, its own in-process 
 with its virtual accelerometers on; the view is written by the CLI, checked by
 `rerun rrd verify` and read back with Rerun's reader; the expected values come from the
 MCAP read independently (the mcap package's reader, rclpy's deserializer) and from
-sim.alarms / physics.spectra run over those samples here.
+sim.alarms / physics.observation.spectra run over those samples here.
 """
 from __future__ import annotations
 
@@ -144,8 +144,8 @@ def expected_alarm(imu: dict, frame_stamps, schedule=None):
 
 def test_view_rebuilds_the_monitoring_row_of_a_recording(recording, tmp_path):
     from bridge_sim.cli.spectrum import model_modes
-    from bridge_sim.physics.params import BridgeParams
-    from bridge_sim.physics.spectra import welch_psd
+    from bridge_sim.physics.model.params import BridgeParams
+    from bridge_sim.physics.observation.spectra import welch_psd
     from bridge_sim.sim.config import PARAMETERS
     from msgs_adapter.rerun.monitoring import PSD_H, PSD_W
 
@@ -468,7 +468,7 @@ def test_station_names_read_back_as_their_places():
     name that says no place, or one outside the span, gives None."""
     import re
 
-    from bridge_sim.physics.sensors import make_stations
+    from bridge_sim.physics.observation.sensors import make_stations
     from bridge_sim.sim.monitoring import NAMED_STATIONS, station_fraction, station_name
 
     span = 195.0
@@ -493,7 +493,7 @@ def test_the_view_draws_what_the_live_run_drew(tmp_path, bridge):  # noqa: F811
     found from the names alone (stations at 30, 45, 80 % named by sim.monitoring's
     station_name: 45 % is the one nearest mid-span), its reading, the alarm level, and the
     PSD on the same frames (sim.monitoring.PSD_EVERY) with the same values."""
-    from bridge_sim.physics.regime import Regime
+    from bridge_sim.physics.model.regime import Regime
     from bridge_sim.sim.config import RuntimeConfig
     from bridge_sim.sim.monitoring import PSD_EVERY, MonitoringConfig, station_name
     from bridge_sim.sim.runtime import BridgeRuntime

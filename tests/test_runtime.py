@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from bridge_sim.errors import BridgeSimError
-from bridge_sim.physics.params import BridgeParams
+from bridge_sim.physics.model.params import BridgeParams
 from bridge_sim.sim.config import RuntimeConfig
 from bridge_sim.sim.runtime import BEYOND, CALM_WIND_M_PER_S, BridgeRuntime, WindRejected
 
@@ -166,7 +166,7 @@ def test_published_amplitude_is_steady_on_a_limit_cycle():
 
 
 def critical_mode_plus(U: float) -> float:
-    from bridge_sim.physics.msm import critical_mode
+    from bridge_sim.physics.model.msm import critical_mode
 
     c = critical_mode(P)
     return c.a_plus(P.u_from_U(U))

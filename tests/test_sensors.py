@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from bridge_sim.physics.fd import FDSimulation
-from bridge_sim.physics.modes import get_mode
-from bridge_sim.physics.msm import critical_mode
-from bridge_sim.physics.params import BridgeParams
-from bridge_sim.physics.sensors import (
+from bridge_sim.physics.fd.simulation import FDSimulation
+from bridge_sim.physics.model.modes import get_mode
+from bridge_sim.physics.model.msm import critical_mode
+from bridge_sim.physics.model.params import BridgeParams
+from bridge_sim.physics.observation.sensors import (
     SensorError,
     SensorNoise,
     StationAccelerometer,

@@ -7,11 +7,11 @@ import pytest
 from scipy.signal import lfilter
 
 from bridge_sim.cli.main import main as cli_main
-from bridge_sim.physics.fd import FDSimulation
-from bridge_sim.physics.modes import get_mode
-from bridge_sim.physics.msm import ModalMSM
-from bridge_sim.physics.params import BridgeParams
-from bridge_sim.physics.spectra import SpectrumError, identify_peaks, welch_psd
+from bridge_sim.physics.fd.simulation import FDSimulation
+from bridge_sim.physics.model.modes import get_mode
+from bridge_sim.physics.model.msm import ModalMSM
+from bridge_sim.physics.model.params import BridgeParams
+from bridge_sim.physics.observation.spectra import SpectrumError, identify_peaks, welch_psd
 from bridge_sim.sim.monitoring import Monitor, MonitoringConfig
 
 P = BridgeParams.case_study()

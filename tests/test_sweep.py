@@ -18,8 +18,8 @@ from bridge_sim.cli.main import main as cli_main
 from bridge_sim.ensemble import execute, outputs
 from bridge_sim.ensemble.grid import Plan, SweepError, variants_from_vary
 from bridge_sim.ensemble.members import MISSING, OUTCOMES
-from bridge_sim.physics.msm import critical_mode
-from bridge_sim.physics.params import BridgeParams
+from bridge_sim.physics.model.msm import critical_mode
+from bridge_sim.physics.model.params import BridgeParams
 
 P = BridgeParams()
 CRIT = critical_mode(P)
@@ -219,7 +219,7 @@ DIMLESS = Path(__file__).resolve().parents[1] / 'bridge_sim/config/paper_dimensi
 
 
 def test_a_bridge_given_by_its_groups_sweeps_and_varies_them(tmp_path, capsys):
-    from bridge_sim.physics.params import load_params
+    from bridge_sim.physics.model.params import load_params
 
     base = load_params(DIMLESS)
     crit = critical_mode(base)

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from scipy.signal import csd, welch
 
-from bridge_sim.physics.fd import FDSimulation
-from bridge_sim.physics.msm import critical_mode
-from bridge_sim.physics.params import BridgeParams
-from bridge_sim.physics.turbulence import (
+from bridge_sim.physics.fd.simulation import FDSimulation
+from bridge_sim.physics.model.msm import critical_mode
+from bridge_sim.physics.model.params import BridgeParams
+from bridge_sim.physics.wind.turbulence import (
     TurbulenceError,
     TurbulenceParams,
     TurbulenceStream,

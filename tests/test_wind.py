@@ -6,7 +6,7 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from bridge_sim.physics import wind as W
+from bridge_sim.physics.wind import profiles as W
 
 
 def test_shapes():

@@ -44,7 +44,7 @@ Examples:
                   second mode gallops too and one-mode theory no longer applies (a
                   heuristic with a known error of a few percent, see msm's docstring)
   time_step       recommended (dimensionless and s, omega dt = 0.088), max (omega dt =
-                  0.5), omega_ref, expected_error_at_recommended (bridge_sim.physics.accuracy)
+                  0.5), omega_ref, expected_error_at_recommended (bridge_sim.physics.fd.accuracy)
   quasi_steady    U_m_per_s (= Uc), structural_frequency_hz, shedding_frequency_hz,
                   ratio, min_ratio, valid
   calibration     Appendix A fit (targets xi_beam, xi_cable; eta_b, ce_b, eta_c, ce_c
@@ -136,7 +136,7 @@ def _mode_record(a) -> dict:
 
 def bifurcation_kind(a) -> str:
     """``ModalMSM.kind``: 'subcritical', 'supercritical', 'supercritical with fold' or
-    'unbounded' (see bridge_sim.physics.msm)."""
+    'unbounded' (see bridge_sim.physics.model.msm)."""
     return a.kind
 
 
@@ -152,7 +152,7 @@ def internal_resonances(params, crit, everything) -> list[dict]:
     resonance and the single-mode MSM misses it (on string-like spans A3 = 3 A1)."""
     import numpy as np
 
-    from bridge_sim.physics.modes import _GL_W, _GL_X
+    from bridge_sim.physics.model.modes import _GL_W, _GL_X
 
     out = []
     pc3 = crit.mode.shape(_GL_X) ** 3
@@ -168,7 +168,7 @@ def internal_resonances(params, crit, everything) -> list[dict]:
 
 def _calibration(params) -> dict:
     try:
-        from bridge_sim.physics import calibration
+        from bridge_sim.physics.model import calibration
     except ModuleNotFoundError as exc:  # not in every checkout
         if exc.name != 'bridge_sim.calibration':
             raise
@@ -219,7 +219,7 @@ def _is_paper_groups(params) -> bool:
 
 
 def _ce_variants(params) -> list[dict]:
-    from bridge_sim.physics.msm import analyse_modes
+    from bridge_sim.physics.model.msm import analyse_modes
 
     rows = []
     for ce, why in ((PAPER_CE_PRINTED, 'printed in the paper'),
@@ -235,9 +235,9 @@ def _ce_variants(params) -> list[dict]:
 
 
 def _analyse(params, k: int, count: int) -> dict:
-    from bridge_sim.physics import accuracy
-    from bridge_sim.physics.msm import analyse_modes, next_critical_speed
-    from bridge_sim.physics.params import BridgeParams
+    from bridge_sim.physics.fd import accuracy
+    from bridge_sim.physics.model.msm import analyse_modes, next_critical_speed
+    from bridge_sim.physics.model.params import BridgeParams
 
     everything = analyse_modes(params, count)
     shown = [a for a in everything if a.mode.n <= k]
@@ -253,7 +253,7 @@ def _analyse(params, k: int, count: int) -> dict:
     u_past = PAST_UC * crit.uc
     a_past = crit.steady_amplitude(u_past) or math.nan
     qs = crit.quasi_steady(crit.Uc)
-    from bridge_sim.physics.msm import QUASI_STEADY_MIN_RATIO
+    from bridge_sim.physics.model.msm import QUASI_STEADY_MIN_RATIO
 
     is_paper_groups = _is_paper_groups(params)
     is_case = (not params.is_dimensionless and params == BridgeParams()) or is_paper_groups
@@ -507,7 +507,7 @@ def format_report(r: dict) -> str:
 
 
 def main(args) -> int:
-    from bridge_sim.physics.params import load_params
+    from bridge_sim.physics.model.params import load_params
 
     try:
         params = load_params(args.config)

@@ -17,7 +17,7 @@ Exit code 0: the branch reached the end of the wind range; 1: it stopped early (
 convergence: the partial branch is still written, the message says where and why);
 2: bad option or bridge file.
 
-With --bautin: the two-parameter continuation in (u, A3) instead (physics/bautin.py):
+With --bautin: the two-parameter continuation in (u, A3) instead (physics/continuation/bautin.py):
 the Hopf and fold-of-cycles curves as A3 rises from the bridge's value towards 0, and
 the Bautin point where they meet (the Hopf bifurcation turns supercritical); --json and
 --png then hold those curves.
@@ -116,7 +116,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def parse_mode(params, text):
     """Mode from 'A1', 'S2', 'antisymmetric 1', 'symmetric-2' (case-insensitive)."""
-    from bridge_sim.physics.modes import get_mode
+    from bridge_sim.physics.model.modes import get_mode
 
     m = re.fullmatch(r'\s*(a|s|antisymmetric|symmetric)[\s_-]*([1-9][0-9]?)\s*', text.lower())
     if not m:
@@ -127,8 +127,8 @@ def parse_mode(params, text):
 
 def _plan(args):
     """Everything validated before work starts: (params, msm, u_min, u_max, next_uc)."""
-    from bridge_sim.physics.msm import ModalMSM, analyse_modes, critical_mode
-    from bridge_sim.physics.params import load_params
+    from bridge_sim.physics.model.msm import ModalMSM, analyse_modes, critical_mode
+    from bridge_sim.physics.model.params import load_params
 
     params = load_params(args.config)
     msm = critical_mode(params) if args.mode is None else ModalMSM(
@@ -284,10 +284,10 @@ def plot(br, params, msm, path, next_uc=math.inf):
 
 
 def main(args) -> int:
-    from bridge_sim.physics.accuracy import recommended_time_step
-    from bridge_sim.physics.branch import write_csv, write_json
-    from bridge_sim.physics.continuation import OrbitContinuation, continue_orbits
-    from bridge_sim.physics.fd_linear import HopfError
+    from bridge_sim.physics.continuation.arclength import OrbitContinuation, continue_orbits
+    from bridge_sim.physics.continuation.branch import write_csv, write_json
+    from bridge_sim.physics.fd.accuracy import recommended_time_step
+    from bridge_sim.physics.fd.linear import HopfError
 
     params, msm, u_min, u_max, next_uc = _plan(args)
     dt_target = recommended_time_step(params) if args.dt is None else args.dt
@@ -341,7 +341,7 @@ def bautin_main(args, params, msm, dt_target) -> int:
     """``--bautin``: the fold curve in (u, A3) up to the Bautin point (physics/bautin)."""
     import json
 
-    from bridge_sim.physics.bautin import BautinError, bautin_fit, fold_curve
+    from bridge_sim.physics.continuation.bautin import BautinError, bautin_fit, fold_curve
 
     if not msm.subcritical:
         raise ContinueError(f'the {msm.mode.label} Hopf point is already supercritical (MSM '

@@ -178,7 +178,7 @@ def _monitoring_parameters(args, rtf: float) -> list:
 def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
     from rclpy.parameter import Parameter
 
-    from bridge_sim.physics.wind import triangle
+    from bridge_sim.physics.wind.profiles import triangle
     from bridge_sim.ros.lifecycle import RosSession
     from bridge_sim.ros.node import make_node
     from bridge_sim.ros.wind_publisher import WindPublisher

@@ -105,7 +105,7 @@ def _rate(stamps, name):
 
 def model_modes(params, mean_wind: float):
     """[(label, frequency Hz, structural zeta, total zeta at mean_wind)]."""
-    from bridge_sim.physics.msm import analyse_modes
+    from bridge_sim.physics.model.msm import analyse_modes
 
     rows = []
     for a in analyse_modes(params, MODEL_MODES):
@@ -120,7 +120,7 @@ def model_modes(params, mean_wind: float):
 
 def analyse_sensor(stamps, accel, name, segment=None, fmin=0.1, fmax=2.0, count=4):
     """(fs, segment_s, peaks) of one sensor."""
-    from bridge_sim.physics.spectra import identify_peaks, welch_psd
+    from bridge_sim.physics.observation.spectra import identify_peaks, welch_psd
 
     fs = _rate(stamps, name)
     duration = len(stamps) / fs
@@ -165,7 +165,7 @@ def format_table(name, fs, seg, duration, peaks, model) -> str:
 
 
 def main(args) -> int:
-    from bridge_sim.physics.params import load_params
+    from bridge_sim.physics.model.params import load_params
 
     params = load_params(args.config)
     if not args.fmin < args.fmax:

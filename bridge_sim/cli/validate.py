@@ -19,7 +19,7 @@ Two checks, both on the critical mode (antisymmetric 1 for the case study):
 
 Amplitude: the FD state is projected on the mode shape phi (q = x.phi / phi.phi); the
 amplitude is the first-harmonic amplitude of q over the last period (the lock-in
-estimate of ``bridge_sim.physics.envelope``, the one definition used everywhere), which
+estimate of ``bridge_sim.physics.model.envelope``, the one definition used everywhere), which
 is the MSM's a and, unlike sqrt(q^2 + (q'/omega)^2), does not ripple with the cycle's
 third harmonic. Settled: the Hann-weighted mean of that amplitude over 10 periods changes by
 less than 1e-5 (relative) from one window to the next, twice in a row; decayed to rest:
@@ -32,7 +32,7 @@ default dt the FD amplitudes sit 0.01-0.07 % above a+ (the time step's share of 
 at most (omega dt)^4 = 6e-5: the amplitude converges at about fourth order in dt, since
 the aerodynamic force is averaged over each step's ends; what remains is the FD grid's
 and the first-order MSM's). A --dt whose expected error (omega dt)^4 exceeds 0.1 % is
-warned about; past omega dt = 0.5 it is refused (``bridge_sim.physics.accuracy``).
+warned about; past omega dt = 0.5 it is refused (``bridge_sim.physics.fd.accuracy``).
 Exit code 2: a bad option or bridge file (the message names it), or a bridge whose
 critical mode has no stable cycle to validate.
 
@@ -191,9 +191,9 @@ def judge_window(run: Run, m: float, first: bool, calm: int) -> tuple[str, int]:
 
 def settle(sim, crit, u: float, a0: float, name: str = '', record: bool = False) -> Run:
     """Run ``sim`` from ``a0`` times the mode shape at wind u until settled (module doc)."""
-    from bridge_sim.physics.envelope import LockInEnvelope
-    from bridge_sim.physics.fd import IntegrationError
-    from bridge_sim.physics.msm import AmplitudeIntegrator
+    from bridge_sim.physics.fd.simulation import IntegrationError
+    from bridge_sim.physics.model.envelope import LockInEnvelope
+    from bridge_sim.physics.model.msm import AmplitudeIntegrator
 
     mode = crit.mode
     run = Run(name, u, a0)
@@ -243,7 +243,7 @@ def settle(sim, crit, u: float, a0: float, name: str = '', record: bool = False)
 def wind_range(params, crit) -> tuple[float, float]:
     """(lo, hi) of the amplitude table's winds (dimensionless); ValidationError if the
     critical mode has no stable cycle anywhere."""
-    from bridge_sim.physics.msm import analyse_modes
+    from bridge_sim.physics.model.msm import analyse_modes
 
     if getattr(params, 'is_dimensionless', False) is False and params == _case_study():
         return PAPER_WINDS
@@ -272,7 +272,7 @@ def wind_range(params, crit) -> tuple[float, float]:
 
 
 def _case_study():
-    from bridge_sim.physics.params import BridgeParams
+    from bridge_sim.physics.model.params import BridgeParams
 
     return BridgeParams()
 
@@ -370,10 +370,9 @@ def _rel(fd, msm):
 
 
 def main(args) -> int:
-    from bridge_sim.physics import accuracy
-    from bridge_sim.physics.fd import FDSimulation
-    from bridge_sim.physics.msm import critical_mode
-    from bridge_sim.physics.params import load_params
+    from bridge_sim.physics.fd.simulation import FDSimulation, accuracy
+    from bridge_sim.physics.model.msm import critical_mode
+    from bridge_sim.physics.model.params import load_params
 
     t_start = time.perf_counter()
     out_dir = _check_out_dir(args.out, args.force)

@@ -1,4 +1,4 @@
-"""validate's amplitude sweep on the batched FD kernel (``physics.fd_batch``).
+"""validate's amplitude sweep on the batched FD kernel (``physics.fd.batch``).
 
 The sweep's runs are independent (one wind, one start each), so they advance together,
 8 members to a group of SIMD lanes, about 3x the single-run kernel's member-steps per
@@ -24,9 +24,9 @@ def settle_all(params, crit, n_intervals: int, dt: float, starts, on_done=None) 
     """``validate.settle`` for every (u, a0, name) of ``starts`` at once; returns their
     ``validate.Run`` in the same order. ``on_done(index, run)`` is called as each member
     finishes (progress). Run.wall is the batch's elapsed time when the member finished."""
-    from bridge_sim.physics.envelope import LockInEnvelope
-    from bridge_sim.physics.fd import OK
-    from bridge_sim.physics.fd_batch import FDBatch
+    from bridge_sim.physics.fd.batch import FDBatch
+    from bridge_sim.physics.fd.simulation import OK
+    from bridge_sim.physics.model.envelope import LockInEnvelope
 
     mode = crit.mode
     wp = v.Windows.plan(mode, dt, n_intervals)

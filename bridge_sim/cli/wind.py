@@ -26,7 +26,7 @@ import math
 import sys
 
 from bridge_sim.cli.common import SIGNAL_EXIT, StopSignals, integer, namespace, real
-from bridge_sim.physics import wind as W
+from bridge_sim.physics.wind import profiles as W
 
 MAX_DRY_RUN_ROWS = 10_000_000  # --dry-run lines at most (~200 MB of text)
 SPEED = real(0.0, W.MAX_SPEED, unit='m/s')

@@ -3,7 +3,7 @@
 - ``grid``: the sweep's plan (winds x initial amplitudes x bridge variants), parsed and
   validated before any work starts;
 - ``members``: one chunk of members run with the batched kernel
-  (``bridge_sim.physics.fd_batch``) until each settles (the criterion is stated there);
+  (``bridge_sim.physics.fd.batch``) until each settles (the criterion is stated there);
 - ``execute``: chunks run locally (threads: the kernel releases the GIL) or on a Dask
   ``distributed`` cluster, cached per chunk so that a rerun does only what is missing;
 - ``outputs``: the members table, the brute-force separatrix and the basin-map PNG.

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from bridge_sim.errors import BridgeSimError
-from bridge_sim.physics.params import BridgeParams, ParameterError, load_params
+from bridge_sim.physics.model.params import BridgeParams, ParameterError, load_params
 
 MAX_WIND = 200.0  # [m/s], as the node's max_wind_speed range
 MAX_COUNT = 10000  # values in one range
@@ -75,7 +75,7 @@ def bridge_from_fields(values: dict, label: str = ''):
     """A Variant's parameters back as a bridge: DimensionlessParams when they are the
     groups (a ``Lambda2`` field), else BridgeParams."""
     if 'Lambda2' in values:
-        from bridge_sim.physics.dimensionless import DimensionlessParams
+        from bridge_sim.physics.model.dimensionless import DimensionlessParams
 
         return DimensionlessParams(**values, source=label or '<dimensionless>')
     return BridgeParams(**values, source=label)

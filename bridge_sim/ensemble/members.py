@@ -1,6 +1,6 @@
 """One chunk of sweep members, run together with the batched FD kernel until each settles.
 
-Amplitude (one definition, ``bridge_sim.physics.envelope.LockInEnvelope``): the
+Amplitude (one definition, ``bridge_sim.physics.model.envelope.LockInEnvelope``): the
 first-harmonic amplitude of the critical mode's coordinate q(t) over the last period
 (the steady envelope), q = x.phi / phi.phi sampled 16 times a period.
 
@@ -36,11 +36,11 @@ import math
 import numpy as np
 
 from bridge_sim.ensemble.grid import bridge_from_fields, member_seeds
-from bridge_sim.physics.envelope import LockInEnvelope
-from bridge_sim.physics.fd import OK
-from bridge_sim.physics.fd_batch import FDBatch
-from bridge_sim.physics.msm import critical_mode
-from bridge_sim.physics.params import BridgeParams
+from bridge_sim.physics.fd.batch import FDBatch
+from bridge_sim.physics.fd.simulation import OK
+from bridge_sim.physics.model.envelope import LockInEnvelope
+from bridge_sim.physics.model.msm import critical_mode
+from bridge_sim.physics.model.params import BridgeParams
 
 OUTCOMES = ('rest', 'cycle', 'two-mode', 'diverged', 'unsettled', 'missing')
 REST, CYCLE, TWO_MODE, DIVERGED, UNSETTLED, MISSING = range(6)

@@ -102,7 +102,7 @@ def _branch_at(branch, stable: bool, U: float) -> float:
 def separatrix(plan: Plan, cols: dict, branch=None) -> list[dict]:
     """One row per (variant, wind): a-'s bracket and midpoint, a+, the MSM's and (first
     variant, with ``branch`` from ``bridge-sim continue``) the FD branch's."""
-    from bridge_sim.physics.msm import critical_mode
+    from bridge_sim.physics.model.msm import critical_mode
 
     nv, nw, na = len(plan.variants), len(plan.winds), len(plan.amplitudes)
     out_c = np.asarray(cols['outcome']).reshape(nv, nw, na)
@@ -172,7 +172,7 @@ def basin_map(out: Path, plan: Plan, cols: dict, branch=None, max_panels: int = 
     from matplotlib.colors import ListedColormap
     from matplotlib.patches import Rectangle
 
-    from bridge_sim.physics.msm import critical_mode
+    from bridge_sim.physics.model.msm import critical_mode
 
     nv, nw, na = len(plan.variants), len(plan.winds), len(plan.amplitudes)
     shown = min(nv, max_panels)

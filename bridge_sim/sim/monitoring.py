@@ -28,17 +28,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bridge_sim.errors import BridgeSimError
-from bridge_sim.physics.fd import FDSimulation
-from bridge_sim.physics.params import BridgeParams, aerodynamic_wind
-from bridge_sim.physics.sensors import (
+from bridge_sim.physics.fd.simulation import FDSimulation
+from bridge_sim.physics.model.params import BridgeParams, aerodynamic_wind
+from bridge_sim.physics.observation.sensors import (
     DEFAULT_NOISE_DENSITY,
     DEFAULT_RATE,
     SensorNoise,
     StationAccelerometer,
     make_stations,
 )
-from bridge_sim.physics.spectra import welch_psd
-from bridge_sim.physics.turbulence import TurbulenceParams, TurbulentWind
+from bridge_sim.physics.observation.spectra import welch_psd
+from bridge_sim.physics.wind.turbulence import TurbulenceParams, TurbulentWind
 from bridge_sim.sim.alarms import AlarmChange, AlarmMonitor, AlarmParams
 
 #: steps of turbulent load computed at once (and reused while the wind stays the same)

@@ -13,17 +13,17 @@ import math
 import numpy as np
 
 from bridge_sim.errors import BridgeSimError
-from bridge_sim.physics.accuracy import check_time_step, recommended_time_step_s
-from bridge_sim.physics.envelope import LockInEnvelope, ModalProjector
-from bridge_sim.physics.fd import FDSimulation, IntegrationError
-from bridge_sim.physics.modes import get_mode
-from bridge_sim.physics.msm import (
+from bridge_sim.physics.fd.accuracy import check_time_step, recommended_time_step_s
+from bridge_sim.physics.fd.simulation import FDSimulation, IntegrationError
+from bridge_sim.physics.model.envelope import LockInEnvelope, ModalProjector
+from bridge_sim.physics.model.modes import get_mode
+from bridge_sim.physics.model.msm import (
     AmplitudeIntegrator,
     ModalMSM,
     critical_mode,
     next_critical_speed,
 )
-from bridge_sim.physics.params import BridgeParams
+from bridge_sim.physics.model.params import BridgeParams
 from bridge_sim.sim.config import RuntimeConfig
 from bridge_sim.sim.frame import Event, Frame, Regime
 
@@ -44,7 +44,7 @@ MIN_TIME_STEP_S = 1e-4
 #: highest mode index accepted for initial_mode (and never above N/4: resolvable)
 MAX_MODE_INDEX = 20
 #: the modal coordinates are sampled at least this often per period of the fastest
-#: reported mode, for the lock-in amplitude estimate (physics.envelope.LockInEnvelope)
+#: reported mode, for the lock-in amplitude estimate (physics.model.envelope.LockInEnvelope)
 SAMPLES_PER_PERIOD = 64
 
 
@@ -154,7 +154,7 @@ class BridgeRuntime:
     def _resolve_time_step(self, params, config, same: bool) -> RuntimeConfig:
         """The step to integrate with [s]: chosen from the bridge when 0, else checked.
 
-        The accuracy follows omega dt of the galloping mode (physics.accuracy). Chosen
+        The accuracy follows omega dt of the galloping mode (physics.fd.accuracy). Chosen
         and warned about: for the critical mode and the initial one (what the run
         integrates). Refused: past the stability limit of every mode that can gallop up
         to max_wind_speed and of the initial mode, so no accepted step diverges.

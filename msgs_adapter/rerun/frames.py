@@ -16,7 +16,7 @@ from collections.abc import Iterable, Iterator
 
 import numpy as np
 
-from bridge_sim.physics.regime import Regime
+from bridge_sim.physics.model.regime import Regime
 from bridge_sim.sim import topics
 from bridge_sim.sim.frame import Diag, Event, Frame
 
@@ -170,13 +170,13 @@ class _Converter:
 
     def msm(self):
         if self._msm is None:
-            from bridge_sim.physics.msm import critical_mode
+            from bridge_sim.physics.model.msm import critical_mode
             self._msm = critical_mode(self.params)
         return self._msm
 
     def next_uc(self) -> float:
         if self._next_uc is None:
-            from bridge_sim.physics.msm import next_critical_speed
+            from bridge_sim.physics.model.msm import next_critical_speed
             self._next_uc = float(next_critical_speed(self.params))
         return self._next_uc
 

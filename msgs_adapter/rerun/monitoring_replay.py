@@ -17,8 +17,8 @@ stamps = the node's epoch + bridge time, the same clock as deck/points), so the 
   the recording's /diagnostics (the node writes them at the start and at each change);
   a change restarts the monitor from the first sample after its stamp, as the node
   does; without them, the node's defaults (``sim.config.PARAMETERS``);
-- ``psd``: ``physics.spectra.welch_psd`` of the mid sensor's last ``psd_window`` seconds
-  (``MonitoringConfig``), on every ``sim.monitoring.PSD_EVERY``-th frame, as
+- ``psd``: ``physics.observation.spectra.welch_psd`` of the mid sensor's last
+  ``psd_window`` seconds (``MonitoringConfig``), on every ``sim.monitoring.PSD_EVERY``-th frame, as
   ``BridgeRuntime.frame``.
 
 Equal to the live keys up to one sample at the edges of the alarm's window and hold (the
@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bridge_sim.physics.regime import Regime
+from bridge_sim.physics.model.regime import Regime
 from bridge_sim.sim import topics
 from bridge_sim.sim.alarms import AlarmError, AlarmMonitor, AlarmParams
 from bridge_sim.sim.config import PARAMETERS
@@ -317,7 +317,7 @@ class SensorReplay:
         self.amp_m = amp if math.isfinite(amp) else 0.0
 
     def _psd(self):
-        from bridge_sim.physics.spectra import SpectrumError, welch_psd
+        from bridge_sim.physics.observation.spectra import SpectrumError, welch_psd
 
         t = np.fromiter((s for s, _ in self.hist), dtype=np.int64, count=len(self.hist))
         x = np.fromiter((a for _, a in self.hist), dtype=float, count=len(self.hist))

@@ -147,7 +147,7 @@ class RerunSink:
                                  fd_branch=bool(self.diagram.fd_branch))
 
     def _modes_hz(self) -> dict:
-        from bridge_sim.physics.msm import analyse_modes
+        from bridge_sim.physics.model.msm import analyse_modes
 
         return {m.mode.label: float(m.frequency_hz) for m in analyse_modes(self.params)}
 

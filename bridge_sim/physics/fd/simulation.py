@@ -33,7 +33,7 @@ import numpy as np
 from scipy.linalg import solveh_banded
 
 from bridge_sim.errors import BridgeSimError
-from bridge_sim.physics.banded import (  # noqa: F401 - re-exported for the other kernels
+from bridge_sim.physics.fd.banded import (  # noqa: F401 - re-exported for the other kernels
     HAVE_NUMBA,
     _factor,
     _jit,
@@ -43,9 +43,9 @@ from bridge_sim.physics.banded import (  # noqa: F401 - re-exported for the othe
     _stage_residual,
     numba,
 )
-from bridge_sim.physics.envelope import modal_amplitudes
-from bridge_sim.physics.modes import Mode
-from bridge_sim.physics.params import BridgeParams, aerodynamic_wind
+from bridge_sim.physics.model.envelope import modal_amplitudes
+from bridge_sim.physics.model.modes import Mode
+from bridge_sim.physics.model.params import BridgeParams, aerodynamic_wind
 
 # A state beyond this many spans of displacement is a runaway, never physics (a
 # compile-time constant of the numba kernel, like JACOBIAN_SPLIT).

@@ -1,6 +1,6 @@
 """Pseudo-arclength continuation of the FD model's periodic orbits in the wind u.
 
-Problem (physics/shooting.py): unknowns X = (z, dt, u), z = (x, v, d1, d2) the 4 (N-1)
+Problem (physics/continuation/shooting.py): unknowns X = (z, dt, u), z = (x, v, d1, d2) the 4 (N-1)
 state of the map FDSimulation iterates, dt = T/M with the step count M per period
 fixed along the branch; equations
 
@@ -27,7 +27,7 @@ a back-substitution), then builds the exact monodromy at the converged orbit (ne
 there for the multipliers and the next tangent) and takes one exact Newton step. Where
 the chord stalls (near the Hopf point, at the fold), plain Newton takes over.
 
-Continuation: the branch starts at the FD Hopf point (physics/fd_linear.py) with a
+Continuation: the branch starts at the FD Hopf point (physics/fd/linear.py) with a
 small orbit (amplitude ``a_start``; wind from the normal form), is continued with the
 tangent (bordered null vector) as predictor and the pseudo-arclength hyperplane in the
 scaled plane (u/u_ref, q/a_ref) as corrector constraint (so the fold of cycles is passed:
@@ -58,9 +58,14 @@ import numpy as np
 from scipy.linalg import lu_factor, lu_solve
 
 from bridge_sim.errors import BridgeSimError
-from bridge_sim.physics.branch import Branch, OrbitPoint, SpecialPoint
-from bridge_sim.physics.fd_linear import fd_hopf
-from bridge_sim.physics.shooting import ShootingError, ShootingMap, harmonic_start, steps_for
+from bridge_sim.physics.continuation.branch import Branch, OrbitPoint, SpecialPoint
+from bridge_sim.physics.continuation.shooting import (
+    ShootingError,
+    ShootingMap,
+    harmonic_start,
+    steps_for,
+)
+from bridge_sim.physics.fd.linear import fd_hopf
 
 NEWTON_TOL = 1e-10  # scaled Newton update at convergence
 FLOOR_TOL = 1e-7  # accepted when the update stops shrinking below this (round-off floor)

@@ -1,6 +1,6 @@
 """The batched FD kernel (numba): groups of LANES members in flat rows of node records.
 
-Used by ``physics.fd_batch.FDBatch`` (the public interface, and the scheme's description:
+Used by ``physics.fd.batch.FDBatch`` (the public interface, and the scheme's description:
 its module docstring). Layout: a group of 8 members is one flat float64 row of node
 records, one record per node, each field of a record holding the 8 lanes (one cache line);
 two ghost records of zeros at each end. The passes read and write nothing but records, at
@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from bridge_sim.physics.fd import DIVERGED, JACOBIAN_SPLIT, OK, RUNAWAY, RUNAWAY_LIMIT
+from bridge_sim.physics.fd.simulation import DIVERGED, JACOBIAN_SPLIT, OK, RUNAWAY, RUNAWAY_LIMIT
 
 try:
     import numba

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 
-from bridge_sim.physics.msm import analyse_modes
+from bridge_sim.physics.model.msm import analyse_modes
 
 # The case study's default dt = 0.01 has omega dt = 0.0877 (error -4.5e-5 measured):
 # the recommended step keeps that omega dt for every bridge.

@@ -48,8 +48,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bridge_sim.physics.modes import Mode, natural_modes
-from bridge_sim.physics.params import BridgeParams, aerodynamic_wind
+from bridge_sim.physics.model.modes import Mode, natural_modes
+from bridge_sim.physics.model.params import BridgeParams, aerodynamic_wind
 
 # Quasi-steady aerodynamics needs vortex shedding well above the structural frequency
 # (Sec. 6.1: "ns >> n0"). The paper calls its ns/n0 = 1.02/0.33 = 3.1 at Uc valid; with

@@ -19,9 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from bridge_sim.errors import BridgeSimError
-from bridge_sim.physics.modes import antisymmetric_mode, symmetric_modes
-from bridge_sim.physics.msm import ModalMSM
-from bridge_sim.physics.params import BridgeParams
+from bridge_sim.physics.model.modes import antisymmetric_mode, symmetric_modes
+from bridge_sim.physics.model.msm import ModalMSM
+from bridge_sim.physics.model.params import BridgeParams
 
 
 class CalibrationError(BridgeSimError, ValueError):

@@ -1,8 +1,8 @@
 """Virtual accelerometers on the deck: vertical acceleration at stations along the span.
 
 The acceleration is the FD model's own: at a step end the semi-discrete equation
-x'' = q - (Cs x' + (ce + b1 u) x' + f(x') + K x) (``bridge_sim.physics.fd``) gives x'' at
-every interior node from the state, exactly as the trapezoidal scheme balances it at the
+x'' = q - (Cs x' + (ce + b1 u) x' + f(x') + K x) (``physics.fd.simulation``) gives
+x'' at every interior node from the state, exactly as the trapezoidal scheme balances it at the
 step ends (no finite differences of published displacements). Only the rows of the nodes
 next to the stations are evaluated, plus the two rank-one sums: O(N) per sample. A station
 between two nodes takes the linear interpolation of their accelerations; the towers
@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bridge_sim.errors import BridgeSimError
-from bridge_sim.physics.fd import FDSimulation, aero_coefficients
+from bridge_sim.physics.fd.simulation import FDSimulation, aero_coefficients
 
 DEFAULT_NOISE_DENSITY = 2.5e-4  # m/s^2/sqrt(Hz): 25 ug/sqrt(Hz) (ADXL355)
 DEFAULT_RATE = 100.0  # Hz

@@ -172,7 +172,7 @@ class LockInEnvelope:
 def labelled_modes(params, count: int = 2) -> list:
     """[A1, S1, A2, S2, ...] (``count`` of each kind, in that fixed label order, not
     sorted by omega) for publishing labelled amplitudes."""
-    from bridge_sim.physics.modes import antisymmetric_mode, symmetric_modes
+    from bridge_sim.physics.model.modes import antisymmetric_mode, symmetric_modes
 
     sym = symmetric_modes(params.rho2, params.Lambda2, count)
     out = []

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bridge_sim.errors import BridgeSimError
-from bridge_sim.physics.fd import build_system
+from bridge_sim.physics.fd.simulation import build_system
 
 FLOOR = 1e-8  # accepted update once it stops shrinking (round-off floor)
 

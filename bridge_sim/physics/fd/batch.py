@@ -45,7 +45,7 @@ import math
 
 import numpy as np
 
-from bridge_sim.physics.batch_kernel import (  # noqa: F401 (LANES: public)
+from bridge_sim.physics.fd.batch_kernel import (  # noqa: F401 (LANES: public)
     _C3,
     _C5,
     _CLIN,
@@ -62,7 +62,7 @@ from bridge_sim.physics.batch_kernel import (  # noqa: F401 (LANES: public)
     _py_groups,
     records_size,
 )
-from bridge_sim.physics.fd import OK, FDSystem, aero_coefficients, build_system
+from bridge_sim.physics.fd.simulation import OK, FDSystem, aero_coefficients, build_system
 
 
 def _symmetric_rows(bands, n: int) -> np.ndarray:

@@ -32,7 +32,7 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
-from bridge_sim.physics.params import ParameterError, check_group_ranges, echo
+from bridge_sim.physics.model.params import ParameterError, check_group_ranges, echo
 
 # name: (unit, lower, upper, lower inclusive?)
 _GROUPS = {
@@ -177,7 +177,7 @@ def paper_groups() -> DimensionlessParams:
     """The paper's printed groups, from the file shipped with the package."""
     from importlib import resources
 
-    from bridge_sim.physics.params import load_params
+    from bridge_sim.physics.model.params import load_params
 
     ref = resources.files('bridge_sim') / 'config' / 'paper_dimensionless.yaml'
     with resources.as_file(ref) as p:

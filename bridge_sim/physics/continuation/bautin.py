@@ -31,8 +31,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from bridge_sim.errors import BridgeSimError
-from bridge_sim.physics.continuation import NewtonFailure, OrbitContinuation
-from bridge_sim.physics.msm import ModalMSM
+from bridge_sim.physics.continuation.arclength import NewtonFailure, OrbitContinuation
+from bridge_sim.physics.model.msm import ModalMSM
 
 
 class BautinError(BridgeSimError, RuntimeError):

@@ -1,6 +1,6 @@
 """Periodic orbits of the FD time-stepping map by single shooting, with its exact tangent.
 
-The map actually iterated by ``FDSimulation`` (physics/fd.py, galloping branch
+The map actually iterated by ``FDSimulation`` (physics/fd/simulation.py, galloping branch
 (dt/2) max|f'(v)| <= JACOBIAN_SPLIT) is, per step, with state z = (x, v, d1, d2)
 (displacement, velocity, the last two velocity increments; 4 (N-1) numbers):
 
@@ -63,7 +63,7 @@ import math
 import numpy as np
 
 from bridge_sim.errors import BridgeSimError
-from bridge_sim.physics.fd import (
+from bridge_sim.physics.fd.simulation import (
     JACOBIAN_SPLIT,
     _factor,
     _jit,

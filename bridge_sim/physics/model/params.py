@@ -336,7 +336,7 @@ class BridgeParams:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
 
-    is_dimensionless = False  # class attribute: see physics.dimensionless
+    is_dimensionless = False  # class attribute: see physics.model.dimensionless
 
     def inputs(self) -> dict:
         """The dimensional inputs, keyed as in the YAML file [SI]."""
@@ -417,14 +417,14 @@ def load_params(path: str | Path | None = None):
     """The bridge in ``path``, or the paper's case study when ``path`` is None/empty.
 
     A file with a top-level ``dimensionless`` key gives a
-    ``bridge_sim.physics.dimensionless.DimensionlessParams`` (the paper's printed groups,
+    ``bridge_sim.physics.model.dimensionless.DimensionlessParams`` (the paper's printed groups,
     e.g. ``bridge_sim/config/paper_dimensionless.yaml``); any other file a BridgeParams.
     """
     if not path:
         return BridgeParams.case_study()
     data = read_bridge_yaml(path)
     if isinstance(data, dict) and 'dimensionless' in data:
-        from bridge_sim.physics.dimensionless import DimensionlessParams
+        from bridge_sim.physics.model.dimensionless import DimensionlessParams
 
         return DimensionlessParams.from_document(data, source=str(path))
     if isinstance(data, dict) and set(data) == {'bridge'}:

@@ -1,0 +1,3 @@
+"""Periodic orbits of the FD model: shooting, pseudo-arclength continuation,
+branches and the two-parameter (Bautin) continuation.
+"""

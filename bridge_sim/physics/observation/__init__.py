@@ -1,0 +1,2 @@
+"""What sensors see of the model: virtual accelerometers and spectra.
+"""

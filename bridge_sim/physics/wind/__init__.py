@@ -1,0 +1,2 @@
+"""Wind input: mean-speed profiles U(t) and turbulence along the span.
+"""
