@@ -6,7 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bridge_sim.physics.fd.simulation import FDSimulation, accuracy
+from bridge_sim.physics.fd import accuracy
+from bridge_sim.physics.fd.simulation import FDSimulation
 from bridge_sim.physics.model.envelope import LockInEnvelope
 from bridge_sim.physics.model.msm import ModalMSM, analyse_modes, critical_mode
 from bridge_sim.physics.model.params import BridgeParams, load_params

@@ -370,7 +370,8 @@ def _rel(fd, msm):
 
 
 def main(args) -> int:
-    from bridge_sim.physics.fd.simulation import FDSimulation, accuracy
+    from bridge_sim.physics.fd import accuracy
+    from bridge_sim.physics.fd.simulation import FDSimulation
     from bridge_sim.physics.model.msm import critical_mode
     from bridge_sim.physics.model.params import load_params
 
