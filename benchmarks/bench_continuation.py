@@ -36,7 +36,7 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from bridge_sim.cli.validate import settle  # noqa: E402
+from bridge_sim.analysis.validation import settle  # noqa: E402
 from bridge_sim.physics.continuation.arclength import OrbitContinuation, continue_orbits  # noqa: E402
 from bridge_sim.physics.fd.accuracy import recommended_time_step  # noqa: E402
 from bridge_sim.physics.fd.simulation import FDSimulation  # noqa: E402

@@ -57,12 +57,13 @@ def plots(out: Path, params, crit, sim, rows, reg_runs) -> list[Path]:
 
     panels = {}
     for item in reg_runs:
-        panels.setdefault(item[0][0], []).append(item)
+        panels.setdefault(item.key[0], []).append(item)
     fig, axes = plt.subplots(len(panels), 1, figsize=(9, 2.8 * len(panels)),
                              constrained_layout=True, squeeze=False)
     colours = ['tab:blue', 'tab:red']
     for ax, (letter, items) in zip(axes[:, 0], sorted(panels.items())):
-        for i, (_, desc, _, _, run, _) in enumerate(items):
+        for i, item in enumerate(items):
+            desc, run = item.description, item.run
             t = run.t / Om
             ax.plot(t, run.q * l, color=colours[i % 2], lw=0.5, alpha=0.8,
                     label=f'FD modal displacement ({desc})')
