@@ -70,7 +70,7 @@ def plots(out: Path, params, crit, sim, rows, reg_runs) -> list[Path]:
             ax.plot(t, run.msm_a * l, 'k-', lw=1.0)
             ax.plot(t, -run.msm_a * l, 'k-', lw=1.0,
                     label='MSM amplitude equation (eq. 27)' if i == len(items) - 1 else None)
-        run = items[0][4]
+        run = items[0].run
         ax.set_title(f'({letter}) u = {run.u:.3f} (U = {params.U_from_u(run.u):.1f} m/s): '
                      f'{crit.regime(run.u)}', fontsize=10)
         ax.set_ylabel('q [m]')
