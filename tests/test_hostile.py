@@ -270,7 +270,7 @@ def run_in_process(argv: list[str]):
 
 def run_reader(path: str):
     """The bag reader API on ``path``: read (and decode) every message, then summarise."""
-    from bridge_sim.errors import BridgeSimError
+    from bridge_sim.failures import USER_ERRORS
     from msgs_adapter.mcap import read_messages, summarize
 
     err = io.StringIO()
@@ -281,7 +281,7 @@ def run_reader(path: str):
             m.decode()  # a corrupt value is data; a crash is not
         summarize(path, scan=True)
         rc = 0
-    except BridgeSimError as exc:
+    except USER_ERRORS as exc:
         rc = 2
         err.write(f'bridge-sim reader: error: {exc}\n')
     except Hang:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import AnalysisError, BridgeSimError
 
 SCHEMA = 'bridge-sim-analyze/1'
 
@@ -37,7 +37,7 @@ CALIBRATION_TARGETS = {'xi_beam': (0.02, 0.015), 'xi_cable': (0.002, 0.0015)}
 MAX_MODES = 20
 
 
-class AnalyzeError(BridgeSimError, ValueError):
+class AnalyzeError(AnalysisError, ValueError):
     """The analysis cannot be carried out for this bridge."""
 
 

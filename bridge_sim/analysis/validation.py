@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bridge_sim.analysis import settling as S
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import AnalysisError
 
 TOLERANCE = 0.005  # FD vs MSM amplitude, relative
 START_ABOVE = 1.2
@@ -31,7 +31,7 @@ N_WINDS = 15
 QUICK_WINDS = 3
 
 
-class ValidationError(BridgeSimError, ValueError):
+class ValidationError(AnalysisError, ValueError):
     """The validation cannot be set up for this bridge or these options."""
 
 

@@ -24,7 +24,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import BridgeSimError, CliError
 
 ECHO_LIMIT = 60  # characters of a user's value an error message repeats, at most
 
@@ -51,13 +51,13 @@ def check_float(name: str, value: float, lo: float | None = None, hi: float | No
                 lo_open: bool = False, hi_open: bool = False, unit: str = '') -> float:
     """``value`` if finite and within the bounds, else BridgeSimError naming ``name``."""
     if not (isinstance(value, (int, float)) and not isinstance(value, bool)):
-        raise BridgeSimError(f'{name} must be a number, got {shown(value)}')
+        raise CliError(f'{name} must be a number, got {shown(value)}')
     v = float(value) + 0.0  # -0.0 -> 0.0
     ok = math.isfinite(v)
     ok = ok and (lo is None or (v > lo if lo_open else v >= lo))
     ok = ok and (hi is None or (v < hi if hi_open else v <= hi))
     if not ok:
-        raise BridgeSimError(f'{name} must be {_bounds_text(lo, hi, lo_open, hi_open, unit)}'
+        raise CliError(f'{name} must be {_bounds_text(lo, hi, lo_open, hi_open, unit)}'
                              f', got {value:g}')
     return v
 
@@ -114,7 +114,7 @@ def check_namespace(text: str, flag: str = '--namespace') -> str:
     """A ROS namespace, made absolute ('bridge1' -> '/bridge1'), or BridgeSimError saying
     which rule it breaks (the rules of rmw_validate_namespace)."""
     if not isinstance(text, str) or not text:
-        raise BridgeSimError(f"{flag}: empty namespace: give '/' or a name like "
+        raise CliError(f"{flag}: empty namespace: give '/' or a name like "
                              '/bridge1'.lstrip(': '))
     ns = text if text.startswith('/') else '/' + text
     why = None
@@ -129,7 +129,7 @@ def check_namespace(text: str, flag: str = '--namespace') -> str:
         why = (f'holds {shown(bad.group())}: only letters, digits and _ are allowed' if bad
                else 'has a part that starts with a digit')
     if why:
-        raise BridgeSimError(f'{flag} {shown(text)}'.strip() + ' is not a valid ROS namespace: it '
+        raise CliError(f'{flag} {shown(text)}'.strip() + ' is not a valid ROS namespace: it '
                              f'{why} '
                              "(example: /bridge1; '/' is the root)")
     return ns
@@ -146,10 +146,10 @@ def namespace(text: str) -> str:
 def check_topic(text: str, flag: str = '--topics') -> str:
     """A ROS topic name (absolute, relative or ~/private), or BridgeSimError."""
     if not isinstance(text, str) or not text:
-        raise BridgeSimError(f'{flag}: empty topic name: give a name like /deck/displacement')
+        raise CliError(f'{flag}: empty topic name: give a name like /deck/displacement')
     body = text[2:] if text.startswith('~/') else text[1:] if text.startswith('/') else text
     if len(text) > NAME_MAX or not re.fullmatch(rf'{_TOKEN}(/{_TOKEN})*', body):
-        raise BridgeSimError(f'{flag} {shown(text)} is not a valid ROS topic name: use '
+        raise CliError(f'{flag} {shown(text)} is not a valid ROS topic name: use '
                              'letters, digits and _ in parts separated by /, no part '
                              'starting with a digit (example: /deck/displacement)')
     return text
@@ -158,7 +158,7 @@ def check_topic(text: str, flag: str = '--topics') -> str:
 def check_node_name(text: str, flag: str = '--name') -> str:
     """A ROS node name (one token), or BridgeSimError."""
     if not isinstance(text, str) or len(text) > NAME_MAX or not re.fullmatch(_TOKEN, text):
-        raise BridgeSimError(f'{flag} {shown(text)} is not a valid ROS node name: letters, '
+        raise CliError(f'{flag} {shown(text)} is not a valid ROS node name: letters, '
                              'digits and _, not starting with a digit (example: bridge_sim)')
     return text
 
@@ -180,28 +180,28 @@ def check_output_file(text: str | os.PathLike | None, flag: str, *, force: bool 
     directory that does not exist or is not writable.
     """
     if text is None or not str(text).strip():
-        raise BridgeSimError(f'{flag}: empty file name: give a path like out/report.json')
+        raise CliError(f'{flag}: empty file name: give a path like out/report.json')
     p = Path(text)
     if p.is_symlink():
-        raise BridgeSimError(f'{flag} {p} is a symbolic link: refusing to write through it; '
+        raise CliError(f'{flag} {p} is a symbolic link: refusing to write through it; '
                              'give the real path')
     if p.exists():
         st = p.stat()
         if stat.S_ISDIR(st.st_mode):
-            raise BridgeSimError(f'{flag} {p} is a directory: give a file name inside it')
+            raise CliError(f'{flag} {p} is a directory: give a file name inside it')
         if not stat.S_ISREG(st.st_mode):
-            raise BridgeSimError(f'{flag} {p} is not a regular file (a device or FIFO): give '
+            raise CliError(f'{flag} {p} is not a regular file (a device or FIFO): give '
                                  'the name of a file to create')
         if not force:
-            raise BridgeSimError(f'{flag} {p} already exists: refusing to overwrite it; pass '
+            raise CliError(f'{flag} {p} already exists: refusing to overwrite it; pass '
                                  f'{force_flag} to replace it, or choose another name')
     parent = Path(os.path.abspath(p)).parent
     if not parent.is_dir():
         what = 'is not a directory' if os.path.lexists(parent) else 'does not exist'
-        raise BridgeSimError(f'{flag} {p}: the directory {parent} {what}: create it first '
+        raise CliError(f'{flag} {p}: the directory {parent} {what}: create it first '
                              f'(mkdir -p {parent}) or choose another path')
     if not os.access(parent, os.W_OK | os.X_OK):
-        raise BridgeSimError(f'{flag} {p}: cannot write in {parent} (permission denied): '
+        raise CliError(f'{flag} {p}: cannot write in {parent} (permission denied): '
                              'choose another directory')
     return p
 
@@ -210,23 +210,23 @@ def check_output_dir(text: str | os.PathLike | None, flag: str, *, create: bool 
     """A directory a command writes new files into: it exists (a symbolic link to a
     directory is fine) or can be created, and is writable. Created now if ``create``."""
     if text is None or not str(text).strip():
-        raise BridgeSimError(f'{flag}: empty directory name: give a path like recordings')
+        raise CliError(f'{flag}: empty directory name: give a path like recordings')
     p = Path(text)
     if os.path.lexists(p) and not p.exists():
-        raise BridgeSimError(f'{flag} {p} is a dangling symbolic link: give a real directory')
+        raise CliError(f'{flag} {p} is a dangling symbolic link: give a real directory')
     if p.exists() and not p.is_dir():
-        raise BridgeSimError(f'{flag} {p} is not a directory: give a directory to write into')
+        raise CliError(f'{flag} {p} is not a directory: give a directory to write into')
     base = _nearest_existing(p)
     if not base.is_dir():
-        raise BridgeSimError(f'{flag} {p}: {base} is not a directory: choose another path')
+        raise CliError(f'{flag} {p}: {base} is not a directory: choose another path')
     if not os.access(base, os.W_OK | os.X_OK):
-        raise BridgeSimError(f'{flag} {p}: cannot write in {base} (permission denied): '
+        raise CliError(f'{flag} {p}: cannot write in {base} (permission denied): '
                              'choose another directory')
     if create:
         try:
             p.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise BridgeSimError(f'{flag} {p}: cannot create the directory: '
+            raise CliError(f'{flag} {p}: cannot create the directory: '
                                  f'{exc.strerror or exc}') from None
     return p
 
@@ -250,14 +250,14 @@ def write_file_atomic(path: str | os.PathLike, data: str | bytes, *, force: bool
             try:
                 os.link(tmp, p)  # fails if p appeared since the check: never overwrite
             except FileExistsError:
-                raise BridgeSimError(f'{flag} {p} appeared while this command ran: not '
+                raise CliError(f'{flag} {p} appeared while this command ran: not '
                                      f'overwritten; the output was not saved') from None
             except OSError:  # no hard links on this file system
                 if os.path.lexists(p):
-                    raise BridgeSimError(f'{flag} {p} exists: not overwritten') from None
+                    raise CliError(f'{flag} {p} exists: not overwritten') from None
                 os.replace(tmp, p)
     except OSError as exc:
-        raise BridgeSimError(f'{flag} {p}: cannot write: {exc.strerror or exc}') from None
+        raise CliError(f'{flag} {p}: cannot write: {exc.strerror or exc}') from None
     finally:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)

@@ -39,12 +39,12 @@ import sys
 import time
 from pathlib import Path
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import CliError
 
 MAX_N = 1024  # the dense monodromy is (4N)^2: 4096^2 doubles = 134 MB at N = 1024
 
 
-class ContinueError(BridgeSimError, ValueError):
+class ContinueError(CliError, ValueError):
     """Bad options for the continuation."""
 
 

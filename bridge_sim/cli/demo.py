@@ -38,7 +38,7 @@ from datetime import datetime
 from pathlib import Path
 
 from bridge_sim.cli import common as C
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import CliError
 from bridge_sim.sim.config import PARAMETERS
 
 NODE_MAX_WIND = PARAMETERS['max_wind_speed'][0]  # [m/s]: the node rejects faster wind
@@ -99,10 +99,10 @@ def add_arguments(parser):
 def check_args(args) -> tuple[float, Path, Path | None]:
     """Everything checked before any work: (real-time factor, --out, --report)."""
     if getattr(args, 'ros_args', None):
-        raise BridgeSimError('demo takes no --ros-args: its node is set up by the options '
+        raise CliError('demo takes no --ros-args: its node is set up by the options '
                              '(see bridge-sim demo --help), or use bridge-sim run')
     if not args.low < args.high:
-        raise BridgeSimError(f'--low ({args.low:g} m/s) must be below --high '
+        raise CliError(f'--low ({args.low:g} m/s) must be below --high '
                              f'({args.high:g} m/s): the wind rises from low to high')
     rtf = 2000.0 if args.quick else args.real_time_factor
     report = None
@@ -110,7 +110,7 @@ def check_args(args) -> tuple[float, Path, Path | None]:
         report = C.check_output_file(args.report, '--report', force=args.force)
     out = C.check_output_dir(args.out, '--out', create=False)
     if report is not None and report.resolve() in (out.resolve(),):
-        raise BridgeSimError('--report must be a file, not the --out directory')
+        raise CliError('--report must be a file, not the --out directory')
     return rtf, out, report
 
 
@@ -218,7 +218,7 @@ def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
                 rec = start_viewer('save', str(rrd))
                 node.sinks.append(RerunSink(rec, rt.params, msm))
             if not msm.u_star == msm.u_star:  # NaN: no turning point (not subcritical)
-                raise BridgeSimError(f'the demo needs a subcritical bridge (a hysteresis '
+                raise CliError(f'the demo needs a subcritical bridge (a hysteresis '
                                      f'loop); this one is {msm.kind}')
             a_star = msm.a_plus(msm.u_star * (1 + 1e-9)) * l
             print(f'bridge_sim demo: {rt.params.source}; critical mode {msm.mode.label}, '
@@ -239,9 +239,9 @@ def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
                 if stop.stopped:
                     return True
                 if rt.diverged:
-                    raise BridgeSimError(f'the integration diverged: {rt.error}')
+                    raise CliError(f'the integration diverged: {rt.error}')
                 if time.monotonic() > t_wall + 30 + 3 * prof.duration / rtf:
-                    raise BridgeSimError('the demo did not finish in time: the machine may '
+                    raise CliError('the demo did not finish in time: the machine may '
                                          'be overloaded (try a lower --real-time-factor)')
                 if collector.t:
                     progress.maybe(lambda: f'  t = {rt.sim_time_s:7.0f}/{prof.duration:.0f} '
@@ -263,7 +263,7 @@ def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
                 'duration_s': prof.duration, 'frames': len(c.t), 'bag': str(bag),
                 'rrd': None if rrd is None else str(rrd)}
     if not c.t:
-        raise BridgeSimError(f'the node published no frame: nothing to report (bag: {bag})')
+        raise CliError(f'the node published no frame: nothing to report (bag: {bag})')
     up, down = find_jumps(c.t, c.wind, c.fd, args.rise, a_star)
     mup, mdown = find_jumps(c.t, c.wind, c.msm, args.rise, a_star)
     i_peak = max(range(len(c.fd)), key=lambda i: c.fd[i])

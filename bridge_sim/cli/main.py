@@ -11,7 +11,7 @@ import importlib
 import os
 import sys
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.failures import USER_ERRORS
 
 # name -> (module under bridge_sim.cli, one-line help)
 COMMANDS = {
@@ -99,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
     args.ros_args = ros_args
     try:
         return int(args._module.main(args) or 0)
-    except BridgeSimError as exc:
+    except USER_ERRORS as exc:
         print(f'bridge-sim {args.command}: error: {exc}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -30,7 +30,7 @@ import sys
 import time
 from pathlib import Path
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import CliError
 
 DEFAULT_DIR = Path('recordings')
 MAX_PROGRESS_S = 86400.0  # a progress line at least once a day; more is a typo
@@ -79,13 +79,13 @@ def validate(args) -> None:
     from bridge_sim.sim import topics as bridge_topics
 
     if args.output is not None and not args.output.strip():
-        raise BridgeSimError('-o/--output is empty: give a bag directory, e.g. '
+        raise CliError('-o/--output is empty: give a bag directory, e.g. '
                              '-o recordings/run1')
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
-        raise BridgeSimError(f'--duration must be a finite number of seconds > 0, got '
+        raise CliError(f'--duration must be a finite number of seconds > 0, got '
                              f'{args.duration:g}')
     if not (math.isfinite(args.progress) and 0 <= args.progress <= MAX_PROGRESS_S):
-        raise BridgeSimError(f'--progress must be in [0, {MAX_PROGRESS_S:g}] s (0: never), '
+        raise CliError(f'--progress must be in [0, {MAX_PROGRESS_S:g}] s (0: never), '
                              f'got {args.progress:g}')
     for ns in args.namespace:
         _utf8('--namespace', ns, 'namespace', '/bridge1')
@@ -95,7 +95,7 @@ def validate(args) -> None:
         try:
             validate_namespace(ns if ns.startswith('/') else '/' + ns)
         except InvalidNamespaceException as exc:
-            raise BridgeSimError(f'--namespace {ns!r} is not a valid ROS namespace: '
+            raise CliError(f'--namespace {ns!r} is not a valid ROS namespace: '
                                  f'{_why(exc)}') from None
     for t in args.topics or ():
         try:
@@ -103,7 +103,7 @@ def validate(args) -> None:
             for ns in args.namespace:
                 validate_full_topic_name(bridge_topics.resolve(t, ns))
         except (InvalidTopicNameException, ValueError) as exc:
-            raise BridgeSimError(f'--topics {t!r} is not a valid ROS topic name: '
+            raise CliError(f'--topics {t!r} is not a valid ROS topic name: '
                                  f'{_why(exc)}') from None
 
 
@@ -115,7 +115,7 @@ def _utf8(flag: str, text: str, what: str, example: str) -> None:
     except UnicodeEncodeError:
         from bridge_sim.cli.common import shown
 
-        raise BridgeSimError(f'{flag} {shown(text)} is not a valid ROS {what}: it is not '
+        raise CliError(f'{flag} {shown(text)} is not a valid ROS {what}: it is not '
                              'UTF-8 text; use letters, digits and _ in parts separated by / '
                              f'(example: {example})') from None
 

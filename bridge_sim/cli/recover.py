@@ -27,11 +27,11 @@ def add_arguments(parser) -> None:
 
 
 def main(args) -> int:
-    from bridge_sim.errors import BridgeSimError
+    from bridge_sim.errors import CliError
     from msgs_adapter.mcap import recover
 
     if args.output is not None and not args.output.strip():
-        raise BridgeSimError('-o/--output is empty: give a bag directory for the copy')
+        raise CliError('-o/--output is empty: give a bag directory for the copy')
     report = recover(args.bag, args.output, compression=args.compression,
                      on_progress=lambda n: print(f'  {n} messages copied', flush=True))
     state = 'was finalised' if report.was_finalized else 'was not finalised'

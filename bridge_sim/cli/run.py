@@ -14,7 +14,7 @@ ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (run.sh sets it).
 """
 from __future__ import annotations
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import CliError
 from bridge_sim.sim.config import PARAMETERS
 
 RERUN_MODES = ('spawn', 'serve', 'save', 'connect')
@@ -35,7 +35,7 @@ def add_arguments(parser):
 
 def main(args) -> int:
     if args.rerun and args.rerun[0] not in RERUN_MODES:
-        raise BridgeSimError(f'--rerun mode must be spawn, serve, save PATH or connect URL, '
+        raise CliError(f'--rerun mode must be spawn, serve, save PATH or connect URL, '
                              f'got {args.rerun[0]!r}')
     from bridge_sim.ros.node import run
 

@@ -22,7 +22,7 @@ import sys
 
 import numpy as np
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import CliError
 
 IMU_TYPE = 'sensor_msgs/msg/Imu'
 MODEL_MODES = 2  # first K antisymmetric and K symmetric modes
@@ -92,12 +92,12 @@ def read_sensors(path, names=None, progress=None):
 
 def _rate(stamps, name):
     if len(stamps) < 64:
-        raise BridgeSimError(f'sensor {name}: {len(stamps)} samples; a spectrum needs at '
+        raise CliError(f'sensor {name}: {len(stamps)} samples; a spectrum needs at '
                              'least 64 (record longer)')
     dt = np.diff(stamps)
     step = float(np.median(dt))
     if not step > 0 or np.max(np.abs(dt - step)) > 0.01 * step:
-        raise BridgeSimError(f'sensor {name}: samples are not evenly spaced (median '
+        raise CliError(f'sensor {name}: samples are not evenly spaced (median '
                              f'{step:g} s, worst {np.max(dt):g} s): a gap in the recording? '
                              'messages were lost')
     return 1.0 / step
@@ -126,10 +126,10 @@ def analyse_sensor(stamps, accel, name, segment=None, fmin=0.1, fmax=2.0, count=
     duration = len(stamps) / fs
     seg = min(600.0, duration / 4) if segment is None else segment
     if seg > duration:
-        raise BridgeSimError(f'--segment {seg:g} s is longer than the record of sensor {name} '
+        raise CliError(f'--segment {seg:g} s is longer than the record of sensor {name} '
                              f'({duration:.4g} s)')
     if fmax >= fs / 2:
-        raise BridgeSimError(f'--fmax {fmax:g} Hz is not below the Nyquist frequency '
+        raise CliError(f'--fmax {fmax:g} Hz is not below the Nyquist frequency '
                              f'{fs / 2:g} Hz of sensor {name}')
     f, S = welch_psd(accel, fs, seg)
     return fs, seg, identify_peaks(f, S, fmin, fmax, count)
@@ -169,9 +169,9 @@ def main(args) -> int:
 
     params = load_params(args.config)
     if not args.fmin < args.fmax:
-        raise BridgeSimError(f'--fmin {args.fmin:g} Hz must be below --fmax {args.fmax:g} Hz')
+        raise CliError(f'--fmin {args.fmin:g} Hz must be below --fmax {args.fmax:g} Hz')
     if args.peaks < 1:
-        raise BridgeSimError(f'--peaks {args.peaks}: must be >= 1')
+        raise CliError(f'--peaks {args.peaks}: must be >= 1')
 
     def progress(n):
         print(f'  read {n} sensor messages', file=sys.stderr, flush=True)
@@ -179,7 +179,7 @@ def main(args) -> int:
     sensors, mean_wind = read_sensors(args.file, args.sensor, progress)
     if not sensors:
         which = f' named {", ".join(args.sensor)}' if args.sensor else ''
-        raise BridgeSimError(
+        raise CliError(
             f'{args.file}: no {IMU_TYPE} sensor topics{which} (sensors/<name>/imu); the '
             'node publishes them when its sensors are on')
     model = model_modes(params, mean_wind)

@@ -42,7 +42,8 @@ import time
 from pathlib import Path
 
 from bridge_sim.cli import common as C
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import CliError
+from bridge_sim.failures import USER_ERRORS
 
 DEFAULT_WIND = '25:45:41'
 DEFAULT_AMPLITUDE = '0.05:3:32'
@@ -134,7 +135,7 @@ def build_plan(args):
         p = v.bridge()
         try:
             resolve_mode(p, args.mode, critical_mode(p), args.n_intervals)
-        except BridgeSimError as exc:
+        except USER_ERRORS as exc:
             raise SweepError(f'--mode: {exc}') from None
     return plan
 
@@ -151,7 +152,7 @@ def main(args) -> int:
         branch = load_branch(args.branch)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
-        raise BridgeSimError(f'--out {out}: exists and is not a directory')
+        raise CliError(f'--out {out}: exists and is not a directory')
     client, cluster = execute.connect(kind)  # an unreachable scheduler fails here
     t0 = time.monotonic()
     try:

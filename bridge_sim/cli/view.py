@@ -31,14 +31,14 @@ import time
 from pathlib import Path
 
 from bridge_sim.cli.common import StopSignals, integer, namespace, real
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import CliError
 
 # the same bounds as RerunSink's (msgs_adapter.rerun.sink), without importing rerun here
 MAX_EXAGGERATION = 1e6
 MAX_TRAIL_S = 1e9
 
 
-class ViewInputError(BridgeSimError, ValueError):
+class ViewInputError(CliError, ValueError):
     """The recording or an option of 'bridge-sim view' is unusable."""
 
 

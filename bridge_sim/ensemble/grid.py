@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import AnalysisError
 from bridge_sim.physics.model.params import BridgeParams, ParameterError, load_params
 
 MAX_WIND = 200.0  # [m/s], as the node's max_wind_speed range
@@ -23,7 +23,7 @@ MAX_COUNT = 10000  # values in one range
 MAX_MEMBERS = 2_000_000
 
 
-class SweepError(BridgeSimError, ValueError):
+class SweepError(AnalysisError, ValueError):
     """A sweep option is malformed or out of range (the message names it)."""
 
 

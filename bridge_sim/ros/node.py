@@ -23,7 +23,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import RosError
+from bridge_sim.failures import USER_ERRORS
 from bridge_sim.physics.fd.simulation import IntegrationError
 from bridge_sim.physics.model.params import load_params
 from bridge_sim.ros.sinks import GuardedRecorder, PublisherSink, RecorderSink, decode_wind
@@ -107,7 +108,7 @@ class BridgeNode(Node):
                 self.declare_parameter(name, default, _descriptor(name, default, desc, rng, ro))
             except InvalidParameterValueException as exc:
                 value = given[name].value if name in given else default
-                raise BridgeSimError(
+                raise RosError(
                     f'parameter {name} := {str(value)[:60]} is out of range {rng[0]:g}..'
                     f'{rng[1]:g} ({desc})' if rng is not None else
                     f'parameter {name} := {str(value)[:60]!r} is invalid ({desc})') from exc
@@ -115,7 +116,7 @@ class BridgeNode(Node):
                 value = given[name].value if name in given else default
                 kind = {'float': 'float', 'int': 'integer', 'str': 'string',
                         'bool': 'boolean'}[type(default).__name__]
-                raise BridgeSimError(
+                raise RosError(
                     f'parameter {name} := {str(value)[:60]!r} is not a {kind}'
                     f'{_range_text(rng)} ({desc})') from exc
         for name in given:
@@ -214,11 +215,11 @@ class BridgeNode(Node):
         stations = [float(f) for f in v['sensor_stations']]
         bad = [f for f in stations if not 0.0 < f < 1.0]
         if bad or not stations:
-            raise BridgeSimError(
+            raise RosError(
                 f'sensor_stations {stations[:8]} must be fractions of the span strictly '
                 'between 0 and 1 (0.5 = mid-span), at least one')
         if v['turbulence_spectrum'] not in ('kaimal', 'von_karman'):
-            raise BridgeSimError(f"turbulence_spectrum {str(v['turbulence_spectrum'])[:40]!r} "
+            raise RosError(f"turbulence_spectrum {str(v['turbulence_spectrum'])[:40]!r} "
                                  "must be 'kaimal' or 'von_karman'")
         try:
             return MonitoringConfig(
@@ -234,7 +235,7 @@ class BridgeNode(Node):
                 alarm=AlarmParams(accel_warn=float(v['alarm_accel_warn']),
                                   accel_error=float(v['alarm_accel_error'])))
         except ValueError as exc:  # the monitoring modules' errors are ValueErrors
-            raise BridgeSimError(str(exc)) from None
+            raise RosError(str(exc)) from None
 
     def _make_imu_sink(self):
         from bridge_sim.ros.sensors import ImuSink
@@ -293,7 +294,7 @@ class BridgeNode(Node):
             try:
                 config = self._monitoring_config(self.rt.params, mon_changes)
                 self.rt.set_monitoring(config)
-            except (BridgeSimError, ValueError) as exc:
+            except (*USER_ERRORS, ValueError) as exc:
                 return SetParametersResult(successful=False, reason=str(exc)[:300])
             self._make_imu_sink()
             self._event('info', f'monitoring set: {sorted(mon_changes)}')
@@ -543,7 +544,7 @@ def run(argv_ros: list[str], rerun_args=None, exaggeration: float = 1.0) -> int:
         session = RosSession(argv_ros).__enter__()
     except (RCLError, RuntimeError, ValueError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise BridgeSimError(f'malformed --ros-args: {first[:200]}; see '
+        raise RosError(f'malformed --ros-args: {first[:200]}; see '
                              '`bridge-sim run --help` for the syntax') from None
     node = None
     try:
@@ -577,7 +578,7 @@ def main(argv=None) -> int:
         argv = ['--ros-args'] + argv if any(a.startswith('-p') for a in argv) else argv
     try:
         return run(argv)
-    except BridgeSimError as exc:
+    except USER_ERRORS as exc:
         print(f'bridge_node: error: {exc}', file=sys.stderr)
         return 2
 

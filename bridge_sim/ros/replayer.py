@@ -15,13 +15,13 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import RosError
 from bridge_sim.sim.topics import CLOCK
 
 MIN_RATE, MAX_RATE = 1e-3, 1e3
 
 
-class ReplayError(BridgeSimError):
+class ReplayError(RosError):
     """A replay that cannot start (bad rate, offset past the end, no topics left)."""
 
 

@@ -11,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 from rclpy.serialization import deserialize_message, serialize_message
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import RosError
+from bridge_sim.failures import USER_ERRORS
 from bridge_sim.sim import geometry
 from bridge_sim.sim import topics as T
 from bridge_sim.sim.frame import Event, Frame, Regime
@@ -26,7 +27,7 @@ MARKER_POINTS = 129
 MARKER_RATE_HZ = 10.0
 
 
-class RecordingStopped(BridgeSimError):
+class RecordingStopped(RosError):
     """The in-process recording failed (full disk, I/O error) and was stopped."""
 
 
@@ -55,7 +56,7 @@ class RecorderSink:
         try:
             self.writer.write(topic, type_name, cdr, log_time_ns, log_time_ns)
             self.messages += 1
-        except (OSError, BridgeSimError) as exc:
+        except (OSError, *USER_ERRORS) as exc:
             self.error = f'recording to {self.path} stopped after {self.messages} messages: {exc}'
             self._close_quietly()
             raise RecordingStopped(self.error) from None
@@ -65,7 +66,7 @@ class RecorderSink:
         if w is not None:
             try:
                 w.close()
-            except (OSError, BridgeSimError):
+            except (OSError, *USER_ERRORS):
                 pass
 
     def close(self) -> None:

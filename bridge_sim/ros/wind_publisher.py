@@ -15,7 +15,7 @@ from collections.abc import Callable
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import RosError
 from bridge_sim.sim import topics
 
 
@@ -117,7 +117,7 @@ def publish(prof, length: float, *, ros_args=(), namespace: str = '/', rate: flo
     try:
         session.__enter__()
     except Exception as exc:  # rclpy's RCLError / UnknownROSArgsError: bad --ros-args
-        raise BridgeSimError(_ros_args_error(ros_args, exc)) from None
+        raise RosError(_ros_args_error(ros_args, exc)) from None
     try:
         wp = WindPublisher(prof, length, context=session.context, namespace=namespace,
                            rate=rate, time_scale=time_scale, follow_clock=follow_clock,

@@ -23,10 +23,10 @@ import math
 from dataclasses import dataclass
 from enum import IntEnum
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import SimError
 
 
-class AlarmError(BridgeSimError, ValueError):
+class AlarmError(SimError, ValueError):
     """Invalid alarm thresholds."""
 
 

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import SimError
 from bridge_sim.physics.fd.simulation import FDSimulation
 from bridge_sim.physics.model.params import BridgeParams, aerodynamic_wind
 from bridge_sim.physics.observation.sensors import (
@@ -50,7 +50,7 @@ PSD_EVERY = 50
 NAMED_STATIONS = {0.25: 'quarter', 0.5: 'mid', 0.75: 'three_quarter'}
 
 
-class MonitoringError(BridgeSimError, ValueError):
+class MonitoringError(SimError, ValueError):
     """Monitoring parameters that do not fit the runtime."""
 
 

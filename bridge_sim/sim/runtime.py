@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import SimError
 from bridge_sim.physics.fd.accuracy import check_time_step, recommended_time_step_s
 from bridge_sim.physics.fd.simulation import FDSimulation, IntegrationError
 from bridge_sim.physics.model.envelope import LockInEnvelope, ModalProjector
@@ -48,7 +48,7 @@ MAX_MODE_INDEX = 20
 SAMPLES_PER_PERIOD = 64
 
 
-class WindRejected(BridgeSimError, ValueError):
+class WindRejected(SimError, ValueError):
     """A wind speed that is NaN, infinite, negative or above the maximum."""
 
 
@@ -62,13 +62,13 @@ def parse_mode(params: BridgeParams, text: str, crit: ModalMSM, n_intervals: int
         kind, num = t[0], t[1:]
     num = num.strip()
     if not num.isdigit() or kind not in ('a', 'anti', 'antisymmetric', 's', 'sym', 'symmetric'):
-        raise BridgeSimError(
+        raise SimError(
             f"initial_mode {text!r}: expected 'critical', 'antisymmetric N' or "
             "'symmetric N' (N = 1, 2, ...)"
         )
     top = max(1, min(MAX_MODE_INDEX, n_intervals // 4))
     if not 1 <= len(num) <= 3 or not 1 <= int(num) <= top:
-        raise BridgeSimError(
+        raise SimError(
             f'initial_mode {text!r}: the mode index must be 1..{top} (at most N/4 = '
             f'{n_intervals // 4} for N = {n_intervals} intervals, and at most {MAX_MODE_INDEX})'
         )
@@ -178,7 +178,7 @@ class BridgeRuntime:
                                    '(expected settled-amplitude error < 0.01 %)')
             return dataclasses.replace(config, time_step=dt)
         if not (math.isfinite(dt) and dt >= MIN_TIME_STEP_S):
-            raise BridgeSimError(f'time_step {dt:g} s must be 0 (chosen from the bridge) or '
+            raise SimError(f'time_step {dt:g} s must be 0 (chosen from the bridge) or '
                                  f'at least {MIN_TIME_STEP_S:g} s')
         u_max = params.u_from_U(config.max_wind_speed)
         try:
@@ -186,7 +186,7 @@ class BridgeRuntime:
             self.time_step_note = check_time_step(params, dt, None, unit=' s', modes=start)
         except ValueError as exc:
             if not config.allow_coarse_time_step:
-                raise BridgeSimError(f'{exc} (or set allow_coarse_time_step)') from None
+                raise SimError(f'{exc} (or set allow_coarse_time_step)') from None
             self.time_step_note = f'{exc}; accepted because allow_coarse_time_step is set'
         return config
 
@@ -378,17 +378,17 @@ class BridgeRuntime:
         U = np.asarray(U, dtype=float)
         stable = np.asarray(stable, dtype=bool)
         if U.size < 2 or not np.all(np.isfinite(U)):
-            raise BridgeSimError('the branch file holds no usable branch (fewer than two '
+            raise SimError('the branch file holds no usable branch (fewer than two '
                                  'points or non-finite winds)')
         uc = self.tracked.Uc
         if not abs(U[0] - uc) <= 0.02 * uc:
-            raise BridgeSimError(
+            raise SimError(
                 f"the branch starts at {U[0]:.2f} m/s, not at this bridge's Uc {uc:.2f} m/s "
                 f'({self.tracked.mode.label}): it was computed for another bridge or mode '
                 '(run bridge-sim continue with the same --config and --mode)')
         on = np.flatnonzero(stable)
         if on.size == 0:
-            raise BridgeSimError('the branch file has no stable cycle: nothing to follow')
+            raise SimError('the branch file has no stable cycle: nothing to follow')
         first = on[0]
         off = np.flatnonzero(~stable[first:])
         if off.size:

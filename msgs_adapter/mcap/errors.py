@@ -1,23 +1,23 @@
 """The recording errors: each names the bag or file and says what to do."""
 from __future__ import annotations
 
-from bridge_sim.errors import BridgeSimError
+from msgs_adapter.errors import RecordingError
 
 
-class McapFileError(BridgeSimError):
+class McapFileError(RecordingError):
     """A recording cannot be read: names the file and says what is wrong with it."""
 
 
-class BagExistsError(BridgeSimError):
+class BagExistsError(RecordingError):
     """A recording would overwrite an existing file or directory."""
 
 
-class BagWriteError(BridgeSimError):
+class BagWriteError(RecordingError):
     """A write that cannot be done: closed writer, type clash, bad argument, or an OSError
     (disk full, file too large) that stopped the bag; what was written stays readable."""
 
 
-class SchemaNotFoundError(BridgeSimError):
+class SchemaNotFoundError(RecordingError):
     """No installed .msg file for a message type."""
 
 

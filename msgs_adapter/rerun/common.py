@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import rerun as rr
-from bridge_sim.errors import BridgeSimError
+from msgs_adapter.errors import ViewError
 
 #: the one timeline: epoch-anchored simulation time (the frames' ``stamp_ns``)
 TIMELINE = 'sim_time'
@@ -36,7 +36,7 @@ C_WARN = (241, 196, 15)
 C_ERROR = (231, 76, 60)
 
 
-class ViewerError(BridgeSimError, ValueError):
+class ViewerError(ViewError, ValueError):
     """A Rerun viewer or recording cannot be set up as asked, or an input is unusable."""
 
 

@@ -57,7 +57,7 @@ import time
 import numpy as np
 from scipy.linalg import lu_factor, lu_solve
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import PhysicsError
 from bridge_sim.physics.continuation.branch import Branch, OrbitPoint, SpecialPoint
 from bridge_sim.physics.continuation.shooting import (
     ShootingError,
@@ -77,7 +77,7 @@ MIN_COS = 0.8  # smallest accepted cosine between successive tangents
 TRIVIAL_NEAR = 1e-3
 
 
-class ContinuationError(BridgeSimError, RuntimeError):
+class ContinuationError(PhysicsError, RuntimeError):
     """The continuation cannot start or go on (the message says where and why)."""
 
 

@@ -30,12 +30,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import PhysicsError
 from bridge_sim.physics.continuation.arclength import NewtonFailure, OrbitContinuation
 from bridge_sim.physics.model.msm import ModalMSM
 
 
-class BautinError(BridgeSimError, RuntimeError):
+class BautinError(PhysicsError, RuntimeError):
     """The fold curve could not be followed (the message says where)."""
 
 

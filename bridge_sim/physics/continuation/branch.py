@@ -24,12 +24,12 @@ from pathlib import Path
 
 import numpy as np
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import PhysicsError
 
 FLOQUET_KEPT = 8  # leading multipliers written per point
 
 
-class BranchFileError(BridgeSimError, ValueError):
+class BranchFileError(PhysicsError, ValueError):
     """A branch file is missing or not in the expected shape."""
 
 

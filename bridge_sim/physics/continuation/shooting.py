@@ -62,7 +62,7 @@ import math
 
 import numpy as np
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import PhysicsError
 from bridge_sim.physics.fd.simulation import (
     JACOBIAN_SPLIT,
     _factor,
@@ -76,7 +76,7 @@ from bridge_sim.physics.fd.simulation import (
 OK, DIVERGED, STIFF = 0, 1, 3
 
 
-class ShootingError(BridgeSimError, RuntimeError):
+class ShootingError(PhysicsError, RuntimeError):
     """The shooting map could not be evaluated (non-finite state or stiff step)."""
 
 

@@ -23,13 +23,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import PhysicsError
 from bridge_sim.physics.fd.simulation import build_system
 
 FLOOR = 1e-8  # accepted update once it stops shrinking (round-off floor)
 
 
-class HopfError(BridgeSimError, RuntimeError):
+class HopfError(PhysicsError, RuntimeError):
     """No Hopf point of the FD model near the MSM's prediction."""
 
 

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import solveh_banded
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import PhysicsError
 from bridge_sim.physics.fd.banded import (  # noqa: F401 - re-exported for the other kernels
     HAVE_NUMBA,
     _factor,
@@ -54,7 +54,7 @@ RUNAWAY_LIMIT = 1.0
 OK, DIVERGED, RUNAWAY = 0, 1, 2
 
 
-class IntegrationError(BridgeSimError, RuntimeError):
+class IntegrationError(PhysicsError, RuntimeError):
     """The integration produced a non-finite or runaway state; the state was restored."""
 
 

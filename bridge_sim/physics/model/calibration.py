@@ -18,13 +18,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import PhysicsError
 from bridge_sim.physics.model.modes import antisymmetric_mode, symmetric_modes
 from bridge_sim.physics.model.msm import ModalMSM
 from bridge_sim.physics.model.params import BridgeParams
 
 
-class CalibrationError(BridgeSimError, ValueError):
+class CalibrationError(PhysicsError, ValueError):
     """The target damping ratios admit no physical (non-negative) coefficients."""
 
 

@@ -17,7 +17,7 @@ from functools import cached_property
 import numpy as np
 from scipy.optimize import brentq
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import PhysicsError
 
 # Gauss-Legendre rule on (-1/2, 1/2) for the modal integrals; the integrands are smooth
 # (cos, cosh, polynomials of them), so 200 nodes are exact to round-off for the first
@@ -27,7 +27,7 @@ _GL_X = 0.5 * _GL_X
 _GL_W = 0.5 * _GL_W
 
 
-class ModeError(BridgeSimError, ValueError):
+class ModeError(PhysicsError, ValueError):
     """A requested mode does not exist or could not be found."""
 
 

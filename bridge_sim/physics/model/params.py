@@ -12,10 +12,10 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import PhysicsError
 
 
-class ParameterError(BridgeSimError, ValueError):
+class ParameterError(PhysicsError, ValueError):
     """A bridge parameter is missing, of the wrong type, or outside its range."""
 
 

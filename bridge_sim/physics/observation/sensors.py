@@ -23,14 +23,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import PhysicsError
 from bridge_sim.physics.fd.simulation import FDSimulation, aero_coefficients
 
 DEFAULT_NOISE_DENSITY = 2.5e-4  # m/s^2/sqrt(Hz): 25 ug/sqrt(Hz) (ADXL355)
 DEFAULT_RATE = 100.0  # Hz
 
 
-class SensorError(BridgeSimError, ValueError):
+class SensorError(PhysicsError, ValueError):
     """An invalid sensor parameter."""
 
 

@@ -22,14 +22,14 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import find_peaks, welch
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import PhysicsError
 
 #: a half-power band narrower than this many frequency bins is window-limited (the Hann
 #: window alone gives 1.44 bins): its damping estimate is flagged as unresolved
 RESOLVED_BINS = 4
 
 
-class SpectrumError(BridgeSimError, ValueError):
+class SpectrumError(PhysicsError, ValueError):
     """A record too short or parameters that cannot give a spectrum."""
 
 

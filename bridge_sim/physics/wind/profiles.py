@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import PhysicsError
 
 # The top of the node's max_wind_speed range (bridge_sim.sim.config): no node accepts more.
 MAX_SPEED = 200.0  # [m/s]
@@ -29,7 +29,7 @@ MAX_CSV_BYTES = 256 * 1024 * 1024
 MAX_SEED = 2**64 - 1
 
 
-class WindProfileError(BridgeSimError, ValueError):
+class WindProfileError(PhysicsError, ValueError):
     """A wind profile argument is invalid; the message says which and why."""
 
 

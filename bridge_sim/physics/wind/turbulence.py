@@ -39,10 +39,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import PhysicsError
 
 
-class TurbulenceError(BridgeSimError, ValueError):
+class TurbulenceError(PhysicsError, ValueError):
     """An invalid turbulence parameter."""
 
 
