@@ -56,8 +56,10 @@ def test_physics_and_sim_never_import_the_upper_layers():
     checked here on the source too, so removing the lint config cannot hide a breach."""
     banned = ('rclpy', 'mcap', 'mcap_ros2', 'rosbags', 'rerun', 'msgs_adapter',
               'bridge_sim.ros', 'bridge_sim.cli', 'std_msgs', 'sensor_msgs')
-    for layer in ('physics', 'sim'):
-        below = banned + (('bridge_sim.sim',) if layer == 'physics' else ())
+    above = {'physics': ('bridge_sim.sim', 'bridge_sim.analysis'),
+             'analysis': ('bridge_sim.sim',), 'sim': ('bridge_sim.analysis',)}
+    for layer in ('physics', 'sim', 'analysis'):
+        below = banned + above[layer]
         for f in (REPO / 'bridge_sim' / layer).rglob('*.py'):
             for node in ast.walk(ast.parse(f.read_text(), str(f))):
                 names = []

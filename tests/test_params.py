@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from bridge_sim.physics.model.bridge import Bridge
 from bridge_sim.physics.model.params import BridgeParams, ParameterError, load_params
 
 
@@ -128,7 +129,7 @@ def test_dimensionless_file_and_its_errors(tmp_path):
     from bridge_sim.physics.model.dimensionless import DimensionlessParams, paper_groups
 
     p = paper_groups()
-    assert isinstance(p, DimensionlessParams) and p.is_dimensionless
+    assert isinstance(p, DimensionlessParams) and isinstance(p, Bridge)
     assert (p.rho2, p.Lambda2, p.ce_nd, p.b5) == (0.023997, 1161.79, 0.223, 4978.17)
     assert p.U_from_u(p.u_from_U(34.13)) == pytest.approx(34.13, rel=1e-14)
     text = (Path(__file__).parent.parent / 'bridge_sim' / 'config'
@@ -146,18 +147,20 @@ def test_dimensionless_file_and_its_errors(tmp_path):
 
 
 def test_physics_imports_without_ros_mcap_rerun():
-    """Every module of the physics and sim layers imports and runs with rclpy, mcap and
+    """Every module of the physics, sim and analysis layers imports and runs with rclpy, mcap and
     rerun absent."""
     code = (
         'import sys\n'
         "for m in ('rclpy', 'mcap', 'mcap_ros2', 'rerun', 'rosbags', 'std_msgs'):\n"
         '    sys.modules[m] = None\n'
         'import importlib, pkgutil\n'
-        'import bridge_sim.physics as ph, bridge_sim.sim as sm\n'
-        'for pkg in (ph, sm):\n'
-        '    for info in pkgutil.iter_modules(pkg.__path__, pkg.__name__ + "."):\n'
-        '        importlib.import_module(info.name)\n'
-        'from bridge_sim.physics import fd\n'
+        'import bridge_sim.physics as ph, bridge_sim.sim as sm, bridge_sim.analysis as an\n'
+        'n = 0\n'
+        'for pkg in (ph, sm, an):\n'
+        '    for info in pkgutil.walk_packages(pkg.__path__, pkg.__name__ + "."):\n'
+        '        importlib.import_module(info.name); n += 1\n'
+        'assert n > 30, n\n'
+        'from bridge_sim.physics.fd import simulation as fd\n'
         'from bridge_sim.physics.model.params import BridgeParams\n'
         'from bridge_sim.physics.model.msm import critical_mode\n'
         'from bridge_sim.sim.runtime import BridgeRuntime\n'
@@ -169,3 +172,21 @@ def test_physics_imports_without_ros_mcap_rerun():
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     assert out.stdout.startswith('ok 34.19')
+
+
+def test_both_bridge_descriptions_satisfy_the_bridge_protocol():
+    """issue 20: one bridge-parameter protocol (physics.model.bridge.Bridge) instead of
+    is_dimensionless flags; both classes give every member, and damping_si tells what
+    each can say in SI (the groups carry no units for it: NaN)."""
+    from bridge_sim.physics.model.dimensionless import DimensionlessParams  # noqa: F401
+
+    si = BridgeParams()
+    nd = load_params(Path(__file__).resolve().parents[1]
+                     / 'bridge_sim/config/paper_dimensionless.yaml')
+    for p in (si, nd):
+        assert isinstance(p, Bridge)
+        assert math.isclose(p.U_from_u(p.u_from_U(30.0)), 30.0, rel_tol=1e-12)  # round-off
+    assert si.damping_si()['eta_b'] == si.eta_b
+    assert all(math.isnan(v) for v in nd.damping_si().values())
+    assert 'rho2' in nd.field_units() and 'EbIb' in si.field_units()
+    assert not hasattr(si, 'is_dimensionless') and not hasattr(nd, 'is_dimensionless')

@@ -108,7 +108,7 @@ def _calibration(params) -> dict:
     except BridgeSimError as exc:
         return {'error': str(exc)}
     p = fit.params
-    si = not getattr(p, 'is_dimensionless', False)
+    si = p.damping_si()
     return {
         'xi_beam': list(CALIBRATION_TARGETS['xi_beam']),
         'xi_cable': list(CALIBRATION_TARGETS['xi_cable']),
@@ -116,10 +116,10 @@ def _calibration(params) -> dict:
         'ce_b': fit.ce_b,
         'eta_c': fit.eta_c,
         'ce_c': fit.ce_c,
-        'eta_b_si': p.eta_b if si else math.nan,
-        'ce_b_si': p.ce_b if si else math.nan,
-        'eta_c_si': p.eta_c if si else math.nan,
-        'ce_c_si': p.ce_c if si else math.nan,
+        'eta_b_si': si['eta_b'],
+        'ce_b_si': si['ce_b'],
+        'eta_c_si': si['eta_c'],
+        'ce_c_si': si['ce_c'],
         'bridge_ratios': list(fit.bridge_ratios),
     }
 
@@ -139,7 +139,9 @@ def analyse(params, k: int = 2) -> dict:
 
 
 def _is_paper_groups(params) -> bool:
-    if not getattr(params, 'is_dimensionless', False):
+    from bridge_sim.physics.model.dimensionless import DimensionlessParams
+
+    if not isinstance(params, DimensionlessParams):
         return False
     g = params.dimensionless()
     return all(math.isclose(g[key], value, rel_tol=1e-9) for key, _, value in PAPER_GROUPS
@@ -186,14 +188,14 @@ def _analyse(params, k: int, count: int) -> dict:
     from bridge_sim.physics.model.msm import QUASI_STEADY_MIN_RATIO
 
     is_paper_groups = _is_paper_groups(params)
-    is_case = (not params.is_dimensionless and params == BridgeParams()) or is_paper_groups
+    is_case = params == BridgeParams() or is_paper_groups  # never equal across the classes
     cal = _calibration(params)
     dt_rec = accuracy.recommended_time_step(params)
     out = {
         'schema': SCHEMA,
         'source': params.source,
         'is_case_study': is_case,
-        'is_dimensionless': bool(params.is_dimensionless),
+        'is_dimensionless': not isinstance(params, BridgeParams),
         'inputs': params.inputs(),
         'derived': params.derived(),
         'dimensionless': params.dimensionless(),

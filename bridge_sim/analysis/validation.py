@@ -245,7 +245,7 @@ def wind_range(params, crit) -> tuple[float, float]:
     critical mode has no stable cycle anywhere."""
     from bridge_sim.physics.model.msm import analyse_modes
 
-    if getattr(params, 'is_dimensionless', False) is False and params == _case_study():
+    if params == _case_study():  # a DimensionlessParams never equals a BridgeParams
         return PAPER_WINDS
     others = sorted(a.uc for a in analyse_modes(params, 4) if a is not crit)
     next_uc = next((u for u in others if u > crit.uc), math.inf)

@@ -64,11 +64,7 @@ def parse_range(text: str, name: str, lo: float, hi: float, unit: str) -> np.nda
 def _units(base) -> dict:
     """The parameters --vary may name for ``base``: BridgeParams' SI fields with their
     units, or a DimensionlessParams' groups and scales."""
-    if base is None or not getattr(base, 'is_dimensionless', False):
-        return BridgeParams.field_units()
-    from dataclasses import fields
-
-    return {f.name: '(dimensionless)' for f in fields(base) if f.name != 'source'}
+    return (base or BridgeParams.case_study()).field_units()
 
 
 def bridge_from_fields(values: dict, label: str = ''):

@@ -63,6 +63,7 @@ from bridge_sim.physics.fd.batch_kernel import (  # noqa: F401 (LANES: public)
     records_size,
 )
 from bridge_sim.physics.fd.simulation import OK, FDSystem, aero_coefficients, build_system
+from bridge_sim.physics.model.bridge import Bridge
 
 
 def _symmetric_rows(bands, n: int) -> np.ndarray:
@@ -99,7 +100,7 @@ class FDBatch:
                  backend: str = 'numba'):
         if isinstance(params_or_system, FDSystem):
             self.sys = params_or_system
-        elif hasattr(params_or_system, 'is_dimensionless'):  # BridgeParams or the groups
+        elif isinstance(params_or_system, Bridge):  # BridgeParams or the groups
             self.sys = build_system(params_or_system, n_intervals)
         else:
             raise TypeError('expected BridgeParams, DimensionlessParams or FDSystem, got '

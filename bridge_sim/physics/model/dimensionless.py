@@ -93,8 +93,6 @@ class DimensionlessParams:
     sag: float  #: [m], drawing only
     source: str = field(default='<dimensionless>', compare=False)
 
-    is_dimensionless = True  # class attribute: the bridge came from its groups
-
     def __post_init__(self):
         check_group_ranges(self.rho2, self.Lambda2, self.Omega)
 
@@ -126,6 +124,15 @@ class DimensionlessParams:
         return {**{k: v for k, v in self.dimensionless().items() if k not in ('ce_b', 'ce_c')},
                 'span': self.span, 'Omega': self.Omega, 'strouhal': self.strouhal,
                 'width': self.width, 'sag': self.sag}
+
+    def damping_si(self) -> dict:
+        """No SI damping: the groups carry no mass or stiffness to give it units."""
+        return dict.fromkeys(('eta_b', 'ce_b', 'eta_c', 'ce_c'), math.nan)
+
+    def field_units(self) -> dict:
+        """The groups and scales a sweep may vary (``Bridge``)."""
+        return {f.name: '(dimensionless)' for f in dataclasses.fields(self)
+                if f.name != 'source'}
 
     def replace(self, **changes) -> DimensionlessParams:
         return dataclasses.replace(self, **changes)

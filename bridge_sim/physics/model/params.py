@@ -336,7 +336,9 @@ class BridgeParams:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
 
-    is_dimensionless = False  # class attribute: see physics.model.dimensionless
+    def damping_si(self) -> dict:
+        """The Kelvin-Voigt and external damping coefficients in SI (``Bridge``)."""
+        return {'eta_b': self.eta_b, 'ce_b': self.ce_b, 'eta_c': self.eta_c, 'ce_c': self.ce_c}
 
     def inputs(self) -> dict:
         """The dimensional inputs, keyed as in the YAML file [SI]."""
