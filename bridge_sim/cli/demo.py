@@ -38,6 +38,7 @@ from datetime import datetime
 from pathlib import Path
 
 from bridge_sim.cli import common as C
+from bridge_sim.cli.rerun_args import add_rerun_args, choose
 from bridge_sim.errors import CliError
 from bridge_sim.sim.config import PARAMETERS
 
@@ -77,8 +78,9 @@ def add_arguments(parser):
                    help='directory for the bag and the .rrd (default ./recordings; created '
                    'if needed)')
     g.add_argument('--view', action='store_true',
-                   help='open a Rerun viewer on the .rrd at the end (needs a display)')
-    g.add_argument('--no-rerun', action='store_true', help='do not write the .rrd')
+                   help='open a Rerun viewer on the saved .rrd at the end (needs a display)')
+    add_rerun_args(parser, 'the view is saved next to the bag (OUT/demo-STAMP.rrd); '
+                   '--save puts it elsewhere, --spawn/--serve/--connect stream it live')
     g = parser.add_argument_group('monitoring (turbulence and virtual sensors)')
     t_lo, t_hi = _node_range('turbulence_intensity')
     g.add_argument('--turbulence', type=C.real(t_lo, t_hi), default=0.0, metavar='I',
@@ -109,6 +111,9 @@ def check_args(args) -> tuple[float, Path, Path | None]:
     if args.report is not None:
         report = C.check_output_file(args.report, '--report', force=args.force)
     out = C.check_output_dir(args.out, '--out', create=False)
+    choice = choose(args, 'save', Path('demo.rrd'))  # contradictory flags: refused now
+    if choice is not None and choice.mode == 'save' and args.save is not None:
+        C.check_output_file(args.save, '--save', force=args.force)
     if report is not None and report.resolve() in (out.resolve(),):
         raise CliError('--report must be a file, not the --out directory')
     return rtf, out, report
@@ -192,7 +197,8 @@ def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
     while bag.exists() or bag.with_suffix('.rrd').exists():
         bag = out / f'demo-{stamp}-{k}'
         k += 1
-    rrd = None if args.no_rerun else bag.with_name(bag.name + '.rrd')
+    choice = choose(args, 'save', bag.with_name(bag.name + '.rrd'))
+    rrd = Path(choice.target) if choice is not None and choice.mode == 'save' else None
     domain = int(os.environ.get('ROS_DOMAIN_ID') or random.randrange(100, 200))
 
     collector = Collector()
@@ -212,11 +218,10 @@ def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
             ros.add(node)
             rt = node.rt
             msm, l = rt.msm, rt.params.span
-            if rrd is not None:
-                from msgs_adapter.rerun import RerunSink, start_viewer
+            if choice is not None:
+                from msgs_adapter.rerun import RerunSink
 
-                rec = start_viewer('save', str(rrd))
-                node.sinks.append(RerunSink(rec, rt.params, msm))
+                node.sinks.append(RerunSink(choice.start(), rt.params, msm))
             if not msm.u_star == msm.u_star:  # NaN: no turning point (not subcritical)
                 raise CliError(f'the demo needs a subcritical bridge (a hysteresis '
                                      f'loop); this one is {msm.kind}')

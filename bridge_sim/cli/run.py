@@ -2,7 +2,8 @@
 
     bridge-sim run                                  # real time, case-study bridge
     bridge-sim run --ros-args -p real_time_factor:=100.0 -p initial_wind_speed:=38.0
-    bridge-sim run --rerun save out.rrd             # also log to Rerun
+    bridge-sim run --save out.rrd                   # also log to Rerun (--spawn, --serve,
+                                                    # --connect: the Rerun group below)
     bridge-sim run --ros-args --params-file config/params.yaml -r __ns:=/bridge1
 
 Subscribes wind/speed (std_msgs/Float64, m/s). Publishes deck/displacement,
@@ -14,17 +15,17 @@ ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (run.sh sets it).
 """
 from __future__ import annotations
 
+from bridge_sim.cli.rerun_args import add_rerun_args, choose, from_legacy
 from bridge_sim.errors import CliError
 from bridge_sim.sim.config import PARAMETERS
-
-RERUN_MODES = ('spawn', 'serve', 'save', 'connect')
 
 
 def add_arguments(parser):
     parser.add_argument(
         '--rerun', nargs='+', metavar=('MODE', 'ARG'),
-        help="also log to Rerun: 'spawn' (a local viewer), 'serve' (web viewer on "
-        "127.0.0.1), 'save PATH.rrd', or 'connect URL'")
+        help="the first spelling of the Rerun group, still accepted: 'spawn', 'serve', "
+        "'save PATH.rrd' or 'connect URL'")
+    add_rerun_args(parser, 'no Rerun output (the node publishes on ROS 2 only)')
     parser.add_argument('--exaggeration', type=float, default=1.0,
                         help='vertical exaggeration of the deck in the Rerun view (default 1)')
     parser.epilog = 'Parameters (set with --ros-args -p NAME:=VALUE):\n' + '\n'.join(
@@ -34,9 +35,10 @@ def add_arguments(parser):
 
 
 def main(args) -> int:
-    if args.rerun and args.rerun[0] not in RERUN_MODES:
-        raise CliError(f'--rerun mode must be spawn, serve, save PATH or connect URL, '
-                             f'got {args.rerun[0]!r}')
+    from_legacy(args)
+    if args.headless and args.save is None:
+        raise CliError('--headless: give the file with --save OUT.rrd')
+    choice = choose(args, 'off')
     from bridge_sim.ros.node import run
 
-    return run(args.ros_args, args.rerun, args.exaggeration)
+    return run(args.ros_args, choice, args.exaggeration)

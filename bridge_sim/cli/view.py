@@ -30,7 +30,8 @@ import sys
 import time
 from pathlib import Path
 
-from bridge_sim.cli.common import StopSignals, integer, namespace, real
+from bridge_sim.cli.common import StopSignals, namespace, real
+from bridge_sim.cli.rerun_args import add_rerun_args, choose
 from bridge_sim.errors import CliError
 
 # the same bounds as RerunSink's (msgs_adapter.rerun.sink), without importing rerun here
@@ -62,25 +63,8 @@ def add_arguments(parser) -> None:
                              'drawn over the MSM curves of the bifurcation diagram')
     parser.add_argument('--force', action='store_true',
                         help='overwrite an existing output .rrd')
-    # The flags of rerun.script_add_args, spelled out: rr.script_add_args would import
-    # rerun for --help, and rr.script_setup logs to the global recording and serves on
-    # 0.0.0.0; --bind/--port/--web-port keep the server on this machine.
-    g = parser.add_argument_group('Rerun output (the flags of rerun.script_add_args)')
-    g.add_argument('--headless', action='store_true',
-                   help='no viewer: save the view next to FILE (or to --save)')
-    g.add_argument('--connect', action='store_true', help='stream to a running viewer')
-    g.add_argument('--serve', action='store_true',
-                   help='serve a web viewer (on --bind, default 127.0.0.1) and stream to it')
-    g.add_argument('--url', default=None, help='the viewer to --connect to (a rerun+http URL)')
-    g.add_argument('--save', default=None, metavar='OUT.rrd', help='write a Rerun .rrd file')
-    g.add_argument('--stdout', action='store_true',
-                   help='write the stream to standard output (pipe into: rerun -)')
-    g.add_argument('--bind', default='127.0.0.1', metavar='ADDR',
-                   help='address --serve listens on (default 127.0.0.1: this machine only)')
-    g.add_argument('--port', type=integer(1, 65535), default=9876, metavar='PORT',
-                   help='gRPC port for --serve (9876)')
-    g.add_argument('--web-port', type=integer(1, 65535), default=9090, metavar='WEB_PORT',
-                   help='web viewer port (9090)')
+    add_rerun_args(parser, 'a viewer is spawned where there is a display, else the '
+                   'view is saved next to FILE (FILE.rrd)')
 
 
 def default_output(path: Path) -> Path:
@@ -109,25 +93,12 @@ def _check_args(args) -> None:
 
 
 def _choose_output(args):
-    """(mode, target, note): where the view goes."""
-    from msgs_adapter.rerun import has_display
-
-    if args.stdout:
-        return 'stdout', None, None
-    if args.serve:
-        return 'serve', None, None
-    if args.connect or args.url:
-        return 'connect', args.url, None
-    if args.save:
-        return 'save', args.save, None
-    out = default_output(Path(args.file))
-    if args.headless:
-        return 'save', str(out), f'--headless: saving the view to {out}'
-    if not has_display():
-        return 'save', str(out), (f'no display here (DISPLAY is not set): saving the view to '
-                                  f'{out}; open it where there is one with: rerun {out} '
-                                  '(or pass --save OUT.rrd, --serve or --connect)')
-    return 'spawn', None, None
+    """(mode, target, note): where the view goes (the shared Rerun group's choice)."""
+    choice = choose(args, 'spawn-or-save', default_output(Path(args.file)))
+    if choice is None:
+        raise ViewInputError('--no-rerun: the view has nowhere to go; give --save OUT.rrd '
+                             '(or --spawn, --serve, --connect, --stdout)')
+    return choice.mode, choice.target, choice.note
 
 
 def _check_output(args, target: str) -> None:

@@ -555,10 +555,10 @@ def run(argv_ros: list[str], rerun_args=None, exaggeration: float = 1.0) -> int:
                 raise
             return 0  # SIGINT/SIGTERM while the node was being built: a clean stop
         session.add(node)
-        if rerun_args:
-            from msgs_adapter.rerun import RerunSink, start_viewer
+        if rerun_args is not None:  # a cli.rerun_args.Choice
+            from msgs_adapter.rerun import RerunSink
 
-            rec = start_viewer(rerun_args[0], *rerun_args[1:])
+            rec = rerun_args.start()
             node.sinks.append(RerunSink(rec, node.rt.params, node.rt.msm,
                                         exaggeration=exaggeration,
                                         fd_branch=None if node.fd_branch is None
