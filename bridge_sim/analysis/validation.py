@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bridge_sim.analysis import settling as S
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import AnalysisError
 
 TOLERANCE = 0.005  # FD vs MSM amplitude, relative
 START_ABOVE = 1.2
@@ -31,7 +31,7 @@ N_WINDS = 15
 QUICK_WINDS = 3
 
 
-class ValidationError(BridgeSimError, ValueError):
+class ValidationError(AnalysisError, ValueError):
     """The validation cannot be set up for this bridge or these options."""
 
 
@@ -245,7 +245,7 @@ def wind_range(params, crit) -> tuple[float, float]:
     critical mode has no stable cycle anywhere."""
     from bridge_sim.physics.model.msm import analyse_modes
 
-    if getattr(params, 'is_dimensionless', False) is False and params == _case_study():
+    if params == _case_study():  # a DimensionlessParams never equals a BridgeParams
         return PAPER_WINDS
     others = sorted(a.uc for a in analyse_modes(params, 4) if a is not crit)
     next_uc = next((u for u in others if u > crit.uc), math.inf)
