@@ -40,6 +40,9 @@ def test_run_keeps_its_first_spelling():
     a = _args('run', ['--rerun', 'spawn'])
     from_legacy(a)
     assert choose(a, 'off').mode == 'spawn'
+    a = _args('run', ['--rerun', 'serve', '127.0.0.2'])
+    from_legacy(a)
+    assert (choose(a, 'off').mode, choose(a, 'off').bind) == ('serve', '127.0.0.2')
     a = _args('run', ['--rerun', 'bogus'])
     with pytest.raises(CliError, match="--rerun must be 'spawn'"):
         from_legacy(a)

@@ -129,5 +129,11 @@ def from_legacy(args) -> None:
         args.save = rest[0]
     elif mode == 'connect':
         args.connect, args.url = True, (rest[0] if rest else args.url)
+    elif mode == 'serve':
+        args.serve = True
+        if rest:  # 'serve ADDR': the address to listen on
+            args.bind = rest[0]
+    elif rest:
+        raise CliError(f'--rerun spawn takes no argument, got {rest[0]!r}')
     else:
-        setattr(args, mode, True)
+        args.spawn = True
