@@ -37,7 +37,8 @@ def test_no_class_defined_inside_a_function(path):
 HEAVY = ('scipy', 'numba', 'rclpy', 'rerun', 'mcap', 'matplotlib', 'distributed')
 
 
-@pytest.mark.parametrize('command', ['info', 'record', 'replay', 'view', 'recover'])
+@pytest.mark.parametrize('command', ['info', 'record', 'replay', 'view', 'recover',
+                                     'identify'])
 def test_help_of_a_command_imports_no_heavy_library(command):
     """`bridge-sim CMD --help` builds only CMD's parser: none of the libraries that made
     `info --help` take 1.2-1.9 s is imported (the time itself: benchmarks/bench_cli.py)."""
@@ -68,3 +69,26 @@ def test_physics_and_sim_never_import_the_upper_layers():
                 for name in names:
                     hit = [b for b in below if name == b or name.startswith(b + '.')]
                     assert not hit, f'{f.relative_to(REPO)} imports {name}'
+
+
+def test_identification_imports_no_model_and_no_upper_layer():
+    """bridge_sim.identification must work on a real bridge's data: it never imports the
+    model (physics, sim), ROS, MCAP or Rerun (ruff's banned-api in its ruff.toml, checked
+    here on the source too); relative imports stay inside the package."""
+    banned = ('rclpy', 'mcap', 'mcap_ros2', 'rosbags', 'rerun', 'msgs_adapter',
+              'bridge_sim.ros', 'bridge_sim.cli', 'std_msgs', 'sensor_msgs',
+              'bridge_sim.physics', 'bridge_sim.sim', 'bridge_sim.ensemble', 'matplotlib',
+              'numba')
+    for f in (REPO / 'bridge_sim' / 'identification').rglob('*.py'):
+        for node in ast.walk(ast.parse(f.read_text(), str(f))):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                names = [node.module]
+            elif isinstance(node, ast.ImportFrom) and node.level > 1:
+                names = ['..' + (node.module or '')]
+            for name in names:
+                hit = [b for b in banned if name == b or name.startswith(b + '.')]
+                assert not hit and not name.startswith('..'), \
+                    f'{f.relative_to(REPO)} imports {name}'

@@ -1,0 +1,51 @@
+"""Operational modal analysis and the galloping early warning, from the sensors alone.
+
+Physics-free (numpy and scipy only): it works on any bridge's accelerometers and never
+looks at the model's state. ``bridge_sim/identification/ruff.toml`` and
+``tests/test_architecture.py`` keep it so.
+
+API
+---
+Data (``record``)::
+
+    Record(time_s (n,), acc (n, k) [m/s^2], channels, wind_time_s=None, wind_m_per_s=None)
+    read_csv(path) -> Record                    # time_s, optional wind_m_per_s, one column
+                                                # per sensor [m/s^2]
+    prepare(record, *, resample=False, channels=None) -> Record
+        # NaN / flat channels dropped, offsets (gravity) removed, repeats and unsorted
+        # stamps fixed, gaps kept as NaN (skipped), uneven stamps refused or resampled;
+        # Record.notes: one line per thing done; Record.fs [Hz]
+
+Identification (``window``, ``ssi``)::
+
+    identify_window(acc (n, k), fs, *, channels=None, fmin_hz=0.1, fmax_hz=None,
+                    block_rows=None, max_order=60, blocks=10, start_s=0.0,
+                    wind_m_per_s=None) -> WindowResult
+    identify_record(record, window_s=None, *, progress=None, **options)
+        -> (list[WindowResult], notes)
+    WindowResult(start_s, end_s, wind_m_per_s, modes: tuple[Mode], notes, diagram)
+    Mode(frequency_hz, damping_ratio, frequency_std_hz, damping_ratio_std, shape,
+         channels, order, stable_orders)
+
+Forecast (``forecast``)::
+
+    forecast(windows, *, confidence=0.9, min_windows=3, min_range=0.15) -> Outlook
+    Outlook(forecast: Forecast | None, reason: str | None, trends: tuple[Trend])
+    Forecast(critical_wind_m_per_s, low_m_per_s, high_m_per_s, mode_frequency_hz,
+             windows_used, max_wind_m_per_s, margin_m_per_s, confidence)
+    fit_trend(winds, dampings, stds, *, confidence=0.9, ...) -> Trend  # one mode
+
+``to_dict()`` of WindowResult, Mode and Forecast gives the JSON of ``bridge-sim
+identify``. Every user-facing error is an ``IdentificationError`` (a BridgeSimError).
+A live monitor keeps a sliding buffer of samples, calls ``identify_window`` on it with the
+buffer's mean wind, keeps the WindowResults and calls ``forecast`` on them.
+"""
+from .errors import IdentificationError
+from .forecast import Forecast, Outlook, Trend, fit_trend, forecast, track_modes
+from .record import Record, prepare, read_csv
+from .ssi import Diagram, Mode
+from .window import WindowResult, identify_record, identify_window
+
+__all__ = ['Diagram', 'Forecast', 'IdentificationError', 'Mode', 'Outlook', 'Record',
+           'Trend', 'WindowResult', 'fit_trend', 'forecast', 'identify_record',
+           'identify_window', 'prepare', 'read_csv', 'track_modes']

@@ -1,0 +1,211 @@
+"""Damping against wind, and the forecast of the critical (galloping) wind.
+
+Below a Hopf bifurcation the critical mode's total damping ratio falls linearly with the
+mean wind and vanishes at Uc (flight-flutter practice: identify the damping at several
+speeds, fit the trend, extrapolate to zero). Per mode:
+
+    zeta = a + b U      (weighted least squares, weights 1 / std^2)
+    Uc = -a / b
+
+The 90 % band of Uc is Fieller's: the U where |a + b U| <= t sqrt(var(a + b U)), t the
+normal quantile when the points scatter as their stds say (reduced chi^2 <= 1), else the
+covariance is scaled by chi^2 and t is Student's with (points - 2) degrees of freedom
+(coverage 90-97 % in the tests). It is a bounded interval only when
+the slope is significantly non-zero (b^2 > t^2 var(b)); otherwise there is no forecast,
+and the refusal says why. Other refusals: fewer than ``min_windows`` windows with a wind
+speed, a wind range narrower than ``min_range`` of the highest wind, a slope that is not
+negative. Modes are followed across windows by frequency (within ``FREQ_MATCH``).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+FREQ_MATCH = 0.03   # relative frequency difference of one mode across windows
+MIN_WINDOWS = 3
+MIN_RANGE = 0.15    # wind range / highest wind
+
+
+@dataclass(frozen=True)
+class Trend:
+    """One mode's damping against wind: zeta = intercept + slope U, and its forecast."""
+
+    frequency_hz: float
+    winds: tuple
+    dampings: tuple
+    stds: tuple
+    intercept: float
+    slope: float
+    covariance: tuple  # ((var a, cov), (cov, var b))
+    critical_wind_m_per_s: float | None
+    low_m_per_s: float | None
+    high_m_per_s: float | None
+    reason: str | None  # why there is no forecast (None when there is one)
+
+    def to_dict(self) -> dict:
+        return {'mode_frequency_hz': self.frequency_hz, 'windows_used': len(self.winds),
+                'intercept': _f(self.intercept), 'slope_per_m_per_s': _f(self.slope),
+                'critical_wind_m_per_s': self.critical_wind_m_per_s,
+                'low_m_per_s': self.low_m_per_s, 'high_m_per_s': self.high_m_per_s,
+                'reason': self.reason}
+
+
+@dataclass(frozen=True)
+class Forecast:
+    """The mode that gallops first: its forecast critical wind and 90 % band [m/s]."""
+
+    critical_wind_m_per_s: float
+    low_m_per_s: float
+    high_m_per_s: float
+    mode_frequency_hz: float
+    windows_used: int
+    max_wind_m_per_s: float
+    margin_m_per_s: float  # critical wind - highest wind seen
+    confidence: float
+
+    def to_dict(self) -> dict:
+        return {'critical_wind_m_per_s': self.critical_wind_m_per_s,
+                'low_m_per_s': self.low_m_per_s, 'high_m_per_s': self.high_m_per_s,
+                'mode_frequency_hz': self.mode_frequency_hz,
+                'windows_used': self.windows_used,
+                'max_wind_m_per_s': self.max_wind_m_per_s,
+                'margin_m_per_s': self.margin_m_per_s, 'confidence': self.confidence}
+
+
+@dataclass(frozen=True)
+class Outlook:
+    """The result of ``forecast``: the forecast or None, the reason, every mode's trend."""
+
+    forecast: Forecast | None
+    reason: str | None
+    trends: tuple
+
+
+def _f(x):
+    return float(x) if x is not None and math.isfinite(x) else None
+
+
+def fit_trend(winds, dampings, stds, *, confidence: float = 0.90,
+              min_windows: int = MIN_WINDOWS, min_range: float = MIN_RANGE,
+              frequency_hz: float = math.nan) -> Trend:
+    """Weighted fit of damping ratio against mean wind [m/s] and its zero crossing."""
+    from scipy.stats import norm
+    from scipy.stats import t as student
+
+    U = np.asarray(winds, float)
+    z = np.asarray(dampings, float)
+    s = np.asarray(stds, float)
+    ok = np.isfinite(U) & np.isfinite(z) & np.isfinite(s) & (s > 0)
+    U, z, s = U[ok], z[ok], s[ok]
+    base = dict(frequency_hz=float(frequency_hz), winds=tuple(U), dampings=tuple(z),
+                stds=tuple(s))
+    nan2 = ((math.nan, math.nan), (math.nan, math.nan))
+
+    def refuse(reason, a=math.nan, b=math.nan, cov=nan2):
+        return Trend(**base, intercept=a, slope=b, covariance=cov,
+                     critical_wind_m_per_s=None, low_m_per_s=None, high_m_per_s=None,
+                     reason=reason)
+
+    if len(U) < min_windows:
+        return refuse(f'{len(U)} window(s) with a wind speed and a damping std; a trend '
+                      f'needs {min_windows} or more')
+    span = float(U.max() - U.min())
+    if span < min_range * U.max():
+        return refuse(f'winds span only {U.min():.3g}-{U.max():.3g} m/s (a range of '
+                      f'{span / U.max():.0%} of the highest; {min_range:.0%} needed): too '
+                      'narrow to extrapolate')
+    w = 1 / s**2
+    X = np.column_stack([np.ones_like(U), U])
+    N = X.T @ (w[:, None] * X)
+    cov = np.linalg.inv(N)
+    a, b = cov @ (X.T @ (w * z))
+    dof = len(U) - 2
+    chi2 = float(np.sum(w * (z - a - b * U) ** 2)) / dof if dof > 0 else 1.0
+    if chi2 > 1.0:  # more scatter than the stds say: trust the residuals (Birge ratio)
+        cov = cov * chi2
+        tq = float(student.ppf(0.5 + confidence / 2, dof))
+    else:  # the stds explain the scatter: take them as known
+        tq = float(norm.ppf(0.5 + confidence / 2))
+    covt = ((float(cov[0, 0]), float(cov[0, 1])), (float(cov[1, 0]), float(cov[1, 1])))
+    if not b < 0:
+        return refuse(f'damping does not fall with the wind (slope {b:+.3g} per m/s): no '
+                      'approach to galloping seen', a, b, covt)
+    # Fieller: (b^2 - t^2 Vbb) U^2 + 2 (a b - t^2 Vab) U + (a^2 - t^2 Vaa) <= 0
+    qa = b * b - tq * tq * cov[1, 1]
+    qb = 2 * (a * b - tq * tq * cov[0, 1])
+    qc = a * a - tq * tq * cov[0, 0]
+    if qa <= 0:
+        return refuse(f'slope {b:.3g} +- {math.sqrt(cov[1, 1]):.2g} per m/s is not '
+                      f'significantly negative at {confidence:.0%}: the {confidence:.0%} '
+                      'band of the critical wind is unbounded', a, b, covt)
+    disc = qb * qb - 4 * qa * qc
+    uc = -a / b
+    if disc < 0:  # cannot happen with qa > 0 (the estimate is inside); guard round-off
+        return refuse('the fit gives no band for the critical wind', a, b, covt)
+    r = math.sqrt(disc)
+    lo, hi = sorted(((-qb - r) / (2 * qa), (-qb + r) / (2 * qa)))
+    if uc <= 0:
+        return refuse(f'the fit crosses zero damping at {uc:.3g} m/s, not above calm', a, b,
+                      covt)
+    return Trend(**base, intercept=float(a), slope=float(b), covariance=covt,
+                 critical_wind_m_per_s=float(uc), low_m_per_s=float(lo),
+                 high_m_per_s=float(hi), reason=None)
+
+
+def track_modes(windows, freq_match: float = FREQ_MATCH):
+    """Follow modes across windows by frequency: a list of (frequency_hz, [(wind, mode)]),
+    one mode per window at most (the nearest), windows without a wind left out."""
+    items = sorted(((m.frequency_hz, w.wind_m_per_s, m, i) for i, w in enumerate(windows)
+                    if w.wind_m_per_s is not None for m in w.modes), key=lambda x: x[0])
+    groups = []
+    for f, U, m, i in items:
+        if groups and f <= groups[-1][0][-1] * (1 + freq_match):
+            groups[-1][0].append(f)
+            groups[-1][1].append((U, m, i))
+        else:
+            groups.append(([f], [(U, m, i)]))
+    out = []
+    for fs, members in groups:
+        fm = float(np.median(fs))
+        best = {}
+        for U, m, i in members:  # one per window: the nearest the group's median
+            if i not in best or abs(m.frequency_hz - fm) < abs(best[i][1].frequency_hz - fm):
+                best[i] = (U, m)
+        out.append((fm, [best[k] for k in sorted(best)]))
+    return out
+
+
+def forecast(windows, *, confidence: float = 0.90, min_windows: int = MIN_WINDOWS,
+             min_range: float = MIN_RANGE) -> Outlook:
+    """The forecast critical wind from identified windows (``WindowResult``s with a wind).
+
+    Every mode seen in ``min_windows`` windows or more gets a Trend; the critical mode is
+    the one with the lowest forecast critical wind. Outlook.forecast is None (and
+    Outlook.reason says why) when no mode gives a forecast."""
+    with_wind = [w for w in windows if w.wind_m_per_s is not None]
+    if not with_wind:
+        return Outlook(None, 'no window has a wind speed (no wind topic or column, or no '
+                       'valid reading): the damping cannot be set against the wind', ())
+    trends = []
+    for fm, pts in track_modes(with_wind):
+        if len(pts) < min_windows:
+            continue
+        trends.append(fit_trend([p[0] for p in pts], [p[1].damping_ratio for p in pts],
+                                [p[1].damping_ratio_std for p in pts],
+                                confidence=confidence, min_windows=min_windows,
+                                min_range=min_range, frequency_hz=fm))
+    good = [t for t in trends if t.reason is None]
+    if not good:
+        if not trends:
+            return Outlook(None, f'no mode was identified in {min_windows} or more windows '
+                           f'with a wind speed ({len(with_wind)} such window(s))', ())
+        why = '; '.join(f'{t.frequency_hz:.4g} Hz: {t.reason}' for t in trends)
+        return Outlook(None, f'no forecast: {why}', tuple(trends))
+    best = min(good, key=lambda t: t.critical_wind_m_per_s)
+    umax = max(w.wind_m_per_s for w in with_wind)
+    fc = Forecast(best.critical_wind_m_per_s, best.low_m_per_s, best.high_m_per_s,
+                  best.frequency_hz, len(best.winds), float(umax),
+                  float(best.critical_wind_m_per_s - umax), confidence)
+    return Outlook(fc, None, tuple(trends))

@@ -1,0 +1,178 @@
+"""Identification of one window, and of a whole record window by window."""
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import IdentificationError
+from .record import Record
+from .ssi import (
+    Diagram,
+    Mode,
+    check_window,
+    correlations,
+    default_block_rows,
+    jackknife,
+    real_shape,
+    select_modes,
+    stabilisation_diagram,
+)
+
+DEFAULT_FMIN = 0.1  # Hz
+DEFAULT_ORDER = 60
+
+
+@dataclass(frozen=True)
+class WindowResult:
+    """Modes of one window [start_s, end_s) and its mean wind (None: not measured)."""
+
+    start_s: float
+    end_s: float
+    wind_m_per_s: float | None
+    modes: tuple
+    notes: tuple = ()
+    diagram: Diagram | None = field(default=None, repr=False, compare=False)
+
+    def to_dict(self) -> dict:
+        return {'start_s': self.start_s, 'end_s': self.end_s,
+                'wind_m_per_s': self.wind_m_per_s,
+                'modes': [m.to_dict() for m in self.modes], 'notes': list(self.notes)}
+
+
+def _detrend(acc: np.ndarray) -> np.ndarray:
+    """Remove each channel's least-squares line (offset, gravity, a slow drift), NaN-aware."""
+    n = acc.shape[0]
+    t = np.linspace(-1.0, 1.0, n)
+    out = np.empty_like(acc)
+    for j in range(acc.shape[1]):
+        x = acc[:, j]
+        ok = np.isfinite(x)
+        tt, xx = t[ok], x[ok]
+        slope = np.dot(tt - tt.mean(), xx - xx.mean()) / max(np.dot(tt - tt.mean(),
+                                                                    tt - tt.mean()), 1e-300)
+        out[:, j] = x - xx.mean() - slope * (t - tt.mean())
+    return out
+
+
+def _decimate(acc: np.ndarray, q: int) -> np.ndarray:
+    """Anti-aliased decimation by q (zero-phase FIR); samples near a NaN stay NaN."""
+    from scipy.signal import decimate, firwin
+
+    bad = ~np.isfinite(acc)
+    y = decimate(np.where(bad, 0.0, acc), q, ftype='fir', zero_phase=True, axis=0)
+    if bad.any():
+        half = len(firwin(20 * q + 1, 1.0 / q)) // 2
+        kernel = np.ones(2 * half + 1)
+        near = np.column_stack([np.convolve(bad[:, j], kernel, 'same') > 0
+                                for j in range(acc.shape[1])])
+        y[near[::q][:len(y)]] = np.nan
+    return y
+
+
+def identify_window(acc, fs: float, *, channels=None, fmin_hz: float = DEFAULT_FMIN,
+                    fmax_hz: float | None = None, block_rows: int | None = None,
+                    max_order: int = DEFAULT_ORDER, blocks: int = 10,
+                    min_fraction: float = 0.25, start_s: float = 0.0,
+                    wind_m_per_s: float | None = None) -> WindowResult:
+    """SSI-cov modes of one window of evenly sampled accelerations.
+
+    Parameters
+    ----------
+    acc : array, shape (n, k) [m/s^2]; NaN = missing sample. Each channel's linear trend
+        (offset, gravity) is removed here.
+    fs : sampling rate [Hz].
+    channels : k names (default 'ch0', ...).
+    fmin_hz, fmax_hz : band searched [Hz]; fmax default 0.4 fs. A record sampled above
+        5 fmax is decimated first (zero-phase FIR), as the lags then span longer.
+    block_rows : i of the Toeplitz matrix (default: lags spanning a period of fmin).
+    max_order : highest model order of the stabilisation diagram (even orders from 2).
+    blocks : number of blocks for the correlation estimate and the jackknife.
+    min_fraction : a mode is stable at this fraction of the orders at least.
+
+    Returns a WindowResult (end_s = start_s + n / fs); raises IdentificationError when the
+    window cannot be identified (too short, no channel).
+    """
+    acc = np.asarray(acc, float)
+    if acc.ndim == 1:
+        acc = acc[:, None]
+    n, k = acc.shape
+    if not (math.isfinite(fs) and fs > 0):
+        raise IdentificationError(f'fs = {fs!r} Hz: must be a finite number > 0')
+    channels = tuple(channels) if channels is not None else tuple(f'ch{j}' for j in range(k))
+    notes = []
+    fmax = 0.4 * fs if fmax_hz is None else float(fmax_hz)
+    if not 0 < fmin_hz < fmax < fs / 2:
+        raise IdentificationError(f'band {fmin_hz:g}-{fmax:g} Hz must lie inside 0 - '
+                                  f'{fs / 2:g} Hz (the Nyquist frequency)')
+    end_s = start_s + n / fs
+    usable = [j for j in range(k) if np.isfinite(acc[:, j]).mean() > 0.5
+              and np.nanstd(acc[:, j]) > 0]
+    if len(usable) < k:
+        dropped = [channels[j] for j in range(k) if j not in usable]
+        notes.append(f'window {start_s:.6g}-{end_s:.6g} s: channel(s) {", ".join(dropped)} '
+                     'mostly missing or constant here: left out')
+        acc, channels = acc[:, usable], tuple(channels[j] for j in usable)
+        k = len(usable)
+    if k == 0:
+        raise IdentificationError(f'window {start_s:.6g}-{end_s:.6g} s: no usable channel')
+    x = _detrend(acc)
+    fs_eff = fs
+    q = int(fs // (5 * fmax))
+    if q >= 2:
+        x = _decimate(x, q)
+        fs_eff = fs / q
+    i = block_rows or default_block_rows(fs_eff, fmin_hz, k)
+    check_window(x.shape[0], fs_eff, fmin_hz, i, blocks)
+    corr = correlations(x, 2 * i - 1, blocks)
+    top = min(int(max_order), i * k - k)
+    orders = range(2, top + 1, 2)
+    diagram = stabilisation_diagram(corr.mean(), fs_eff, i, orders, fmin_hz, fmax)
+    picks = select_modes(diagram, min_fraction)
+    stds = jackknife(corr, fs_eff, diagram, picks)
+    modes = tuple(Mode(float(f), float(z), fs_, zs, tuple(float(v) for v in real_shape(phi)),
+                       channels, int(np.median(o)), int(seen))
+                  for (o, f, z, phi, seen), (fs_, zs) in zip(picks, stds))
+    if not modes:
+        notes.append(f'window {start_s:.6g}-{end_s:.6g} s: no stable mode in '
+                     f'{fmin_hz:g}-{fmax:g} Hz')
+    return WindowResult(float(start_s), float(end_s), wind_m_per_s, modes, tuple(notes),
+                        diagram)
+
+
+def identify_record(record: Record, window_s: float | None = None, *,
+                    progress: Callable[[int, int], None] | None = None,
+                    **options) -> tuple[list, list]:
+    """Identify a ``prepare``d record in consecutive windows of window_s seconds (default:
+    the whole record). Returns (windows, notes): a window that cannot be identified (too
+    short, a tail) is left out with one note line; the others are used. ``options`` go to
+    ``identify_window``; progress(done, total) is called after each window."""
+    if not math.isfinite(record.fs):
+        raise IdentificationError('the record is not prepared: call prepare(record) first')
+    n = len(record.time_s)
+    per = n if window_s is None else int(round(window_s * record.fs))
+    if per < 1:
+        raise IdentificationError(f'window of {window_s!r} s holds no sample')
+    starts = list(range(0, n, per))
+    notes, out = [], []
+    for w, a in enumerate(starts):
+        b = min(a + per, n)
+        t0 = float(record.time_s[a])
+        t1 = t0 + (b - a) / record.fs
+        wind = record.mean_wind(t0, t1)
+        try:
+            res = identify_window(record.acc[a:b], record.fs, channels=record.channels,
+                                  start_s=t0, wind_m_per_s=wind, **options)
+        except IdentificationError as exc:
+            notes.append(f'window {t0:.6g}-{t1:.6g} s skipped: {exc}')
+        else:
+            if record.wind_time_s is not None and wind is None:
+                notes.append(f'window {t0:.6g}-{t1:.6g} s: no wind reading (its modes are '
+                             'kept, it does not enter the forecast)')
+            notes.extend(res.notes)
+            out.append(res)
+        if progress is not None:
+            progress(w + 1, len(starts))
+    return out, notes

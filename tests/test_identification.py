@@ -1,0 +1,178 @@
+"""SSI-cov identification and the galloping forecast on records with a known truth.
+
+The records are modal oscillators under white-noise forces, discretised exactly (matrix
+exponential, ``bridge_sim.identification.synthetic``): the identified frequencies and
+damping ratios are compared with the ones the record was made from."""
+import math
+
+import numpy as np
+import pytest
+
+from bridge_sim.identification import (
+    IdentificationError,
+    WindowResult,
+    fit_trend,
+    forecast,
+    identify_window,
+)
+from bridge_sim.identification.ssi import Mode
+from bridge_sim.identification.synthetic import beam_shapes, modal_record
+
+F5 = [0.35, 0.62, 1.10, 1.28, 1.9]
+Z5 = [0.015, 0.013, 0.016, 0.007, 0.01]
+STATIONS8 = np.linspace(0.1, 0.9, 8)
+
+
+def _nearest(modes, f0):
+    return min(modes, key=lambda m: abs(m.frequency_hz - f0))
+
+
+def test_five_modes_from_one_hour_of_eight_channels():
+    """5 modes (0.35-1.9 Hz, 0.7-1.6 %), 8 channels, 1 h at 20 Hz, 2 % sensor noise.
+    Frequencies within 1 % (the issue's figure; the estimate's own scatter is ~0.1 %,
+    the MC test below), damping within 3 of its jackknife stds or 25 % (the issue's
+    figure for the critical mode), and each std below 35 % of the damping (1 h holds
+    450-2500 cycles: std/zeta ~ 1/sqrt(2 pi zeta f T) ~ 5-10 %; the jackknife measured
+    10-25 %, the most for the 1.9 Hz mode, which has a spurious cluster beside it)."""
+    y = modal_record(F5, Z5, beam_shapes(STATIONS8, 5), 20.0, 3600, seed=1)
+    res = identify_window(y, 20.0)
+    for f0, z0 in zip(F5, Z5):
+        m = _nearest(res.modes, f0)
+        assert m.frequency_hz == pytest.approx(f0, rel=0.01)
+        assert abs(m.damping_ratio - z0) < max(3 * m.damping_ratio_std, 0.25 * z0), m
+        assert m.damping_ratio_std < 0.35 * z0
+        assert 0 < m.frequency_std_hz < 0.005 * f0
+    # shapes: MAC with the true sin(r pi s) above 0.95 (2 % noise on 8 channels)
+    for r, f0 in enumerate(F5):
+        phi = np.array(_nearest(res.modes, f0).shape)
+        true = beam_shapes(STATIONS8, 5)[:, r]
+        assert (phi @ true) ** 2 / (phi @ phi * (true @ true)) > 0.95
+
+
+def test_offset_and_gravity_do_not_change_the_modes():
+    """+9.81 m/s^2 on one channel (an Imu at rest, REP 145) and an offset on another give
+    the same modes to 1e-9: the window's linear trend is removed before anything else."""
+    y = modal_record(F5[:3], Z5[:3], beam_shapes(STATIONS8[:4], 3), 10.0, 1200, seed=3)
+    a = identify_window(y, 10.0)
+    y2 = y.copy()
+    y2[:, 0] += 9.81
+    y2[:, 2] -= 0.37
+    b = identify_window(y2, 10.0)
+    assert len(a.modes) == len(b.modes) >= 3
+    for m, n in zip(a.modes, b.modes):
+        assert m.frequency_hz == pytest.approx(n.frequency_hz, rel=1e-9)
+        assert m.damping_ratio == pytest.approx(n.damping_ratio, rel=1e-7)
+
+
+def test_a_fast_record_is_decimated_and_a_low_band_found():
+    """A real bridge's 100 Hz record, modes 0.35 and 1.1 Hz, fmax 3 Hz: decimated by 6
+    (fs 16.7 Hz); frequencies within 1 % as at the native rate."""
+    y = modal_record([0.35, 1.1], [0.02, 0.01], beam_shapes([0.3, 0.6, 0.8], 2), 100.0,
+                     1200, seed=4)
+    res = identify_window(y, 100.0, fmax_hz=3.0)
+    assert res.diagram.fs == pytest.approx(100 / 6)
+    for f0 in (0.35, 1.1):
+        assert _nearest(res.modes, f0).frequency_hz == pytest.approx(f0, rel=0.01)
+
+
+@pytest.mark.slow
+def test_jackknife_std_against_monte_carlo():
+    """40 independent 1200 s records of a 3-mode, 3-channel system at 8 Hz: the jackknife
+    std (rms over the runs) against the Monte Carlo scatter of the estimates. Measured
+    ratios 0.85-1.4 (the jackknife is on the safe side for damping); the MC std of 40 runs
+    is itself uncertain by 1/sqrt(78) = 11 %, so the band [0.6, 1.8] is the measured range
+    widened by 2 sigma; a std off by 2x fails."""
+    f, z = [0.35, 0.62, 1.10], [0.015, 0.01, 0.02]
+    phi = beam_shapes([0.25, 0.4, 0.6], 3)
+    est, sd = [], []
+    for seed in range(40):
+        res = identify_window(modal_record(f, z, phi, 8.0, 1200, seed=seed), 8.0,
+                              fmin_hz=0.2)
+        ms = [_nearest(res.modes, f0) for f0 in f]
+        est.append([(m.frequency_hz, m.damping_ratio) for m in ms])
+        sd.append([(m.frequency_std_hz, m.damping_ratio_std) for m in ms])
+    est, sd = np.array(est), np.array(sd)
+    ratio = np.sqrt(np.mean(sd**2, axis=0)) / est.std(axis=0, ddof=1)
+    assert np.all((ratio > 0.6) & (ratio < 1.8)), ratio
+    # and the estimates are unbiased to within their scatter: frequency 0.2 %, damping
+    # 10 % (measured +6 to +9 % at 1200 s: the finite-record bias of SSI damping)
+    np.testing.assert_allclose(est[:, :, 0].mean(axis=0), f, rtol=2e-3)
+    np.testing.assert_allclose(est[:, :, 1].mean(axis=0), z, rtol=0.12)
+
+
+def test_a_too_short_window_is_refused_with_the_reason():
+    y = modal_record([0.35], [0.02], np.ones((2, 1)), 10.0, 60, seed=0)
+    with pytest.raises(IdentificationError, match='periods of the lowest frequency'):
+        identify_window(y, 10.0)
+
+
+# --- forecast ---------------------------------------------------------------------------
+
+def _window(U, f, z, s):
+    return WindowResult(0.0, 3600.0, U, (Mode(f, z, 1e-3, s, (1.0,), ('a',), 20, 20),))
+
+
+def test_forecast_finds_the_zero_crossing_of_a_known_line():
+    """zeta = 0.015 (1 - U / 34) with 5 % noise at 4 winds up to 0.85 Uc: Uc within 5 %
+    (the issue's figure) and inside the 90 % band; a second mode with a later crossing
+    (Uc 51 m/s) is not the critical one; the margin is Uc - 28.9."""
+    rng = np.random.default_rng(0)
+    winds = [10.0, 17.0, 24.0, 28.9]
+    ws = []
+    for U in winds:
+        for f, z0, uc in ((0.35, 0.015, 34.0), (0.62, 0.013, 51.0)):
+            z = z0 * (1 - U / uc)
+            s = 0.05 * z0
+            ws.append(WindowResult(0.0, 3600.0, U, (Mode(f, z + s * rng.standard_normal(),
+                                                         1e-3, s, (1.0,), ('a',), 20, 20),)))
+    out = forecast(ws)
+    fc = out.forecast
+    assert out.reason is None and fc is not None
+    assert fc.mode_frequency_hz == pytest.approx(0.35)
+    assert fc.critical_wind_m_per_s == pytest.approx(34.0, rel=0.05)
+    assert fc.low_m_per_s < 34.0 < fc.high_m_per_s
+    assert fc.margin_m_per_s == pytest.approx(fc.critical_wind_m_per_s - 28.9)
+    assert fc.windows_used == 4
+    assert set(fc.to_dict()) >= {'critical_wind_m_per_s', 'low_m_per_s', 'high_m_per_s',
+                                 'mode_frequency_hz', 'windows_used'}
+
+
+def test_fieller_band_covers_the_truth_at_the_stated_rate():
+    """500 noisy 4-point fits (5 % noise on the damping): the 90 % Fieller band contains
+    Uc in 86-99 % of them (binomial 3 sigma of 500 draws at 0.9 is +-4 %; one-sided: the
+    covariance is scaled up by chi^2 with Student's t when points scatter more than their
+    stds say, never down; 93.4 % measured over 2000 fits). A fit that refuses (unbounded
+    band) counts as covering, and refuses in under 10 % of fits (0.8 % measured)."""
+    rng = np.random.default_rng(1)
+    U = np.array([12.0, 18.0, 24.0, 29.0])
+    hits = refused = 0
+    for _ in range(500):
+        s = np.full(4, 0.0008)
+        z = 0.015 * (1 - U / 34.0) + s * rng.standard_normal(4)
+        t = fit_trend(U, z, s)
+        if t.reason is not None:
+            assert 'not significantly negative' in t.reason
+            refused += 1
+            hits += 1
+            continue
+        hits += t.low_m_per_s < 34.0 < t.high_m_per_s
+    assert 0.86 <= hits / 500 <= 0.99
+    assert refused < 50
+
+
+def test_forecast_refusals_say_why():
+    few = [_window(U, 0.35, 0.015 * (1 - U / 34), 1e-3) for U in (10, 20)]
+    assert forecast(few).forecast is None
+    assert '3 or more windows' in forecast(few).reason
+    narrow = [_window(U, 0.35, 0.015 * (1 - U / 34), 1e-4) for U in (20.0, 20.5, 21.0)]
+    assert 'too narrow' in forecast(narrow).reason
+    flat = [_window(U, 0.35, 0.015 + 1e-4 * (-1) ** i, 1e-3)
+            for i, U in enumerate((10, 15, 20, 25))]
+    out = forecast(flat)
+    assert out.forecast is None
+    assert 'not significantly negative' in out.reason or 'does not fall' in out.reason
+    rising = [_window(U, 0.35, 0.01 + 1e-4 * U, 1e-5) for U in (10, 15, 20, 25)]
+    assert 'does not fall' in forecast(rising).reason
+    nowind = [WindowResult(0, 1, None, (Mode(0.35, 0.01, 1e-3, 1e-3, (1.0,), ('a',), 2, 2),))]
+    assert 'no window has a wind speed' in forecast(nowind).reason
+    assert math.isnan(fit_trend([], [], []).intercept)

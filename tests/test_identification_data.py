@@ -1,0 +1,153 @@
+"""Real data rules of the identification: each bad input gets one clear line, and the rest
+of the data is still used (issue 21)."""
+import numpy as np
+import pytest
+
+from bridge_sim.identification import (
+    IdentificationError,
+    Record,
+    identify_record,
+    prepare,
+    read_csv,
+)
+from bridge_sim.identification.synthetic import beam_shapes, modal_record
+
+FS = 10.0
+F3, Z3 = [0.35, 0.62, 1.10], [0.015, 0.012, 0.02]
+
+
+def _record(T=1200.0, k=4, seed=0, wind=None):
+    y = modal_record(F3, Z3, beam_shapes(np.linspace(0.15, 0.8, k), 3), FS, T, seed=seed)
+    t = np.arange(len(y)) / FS
+    names = tuple(f's{j}' for j in range(k))
+    if wind is None:
+        return Record(t, y, names)
+    return Record(t, y, names, t.copy(), np.full(len(t), wind))
+
+
+def _frequencies(rec, **kw):
+    windows, notes = identify_record(prepare(rec, **kw), fmin_hz=0.2)
+    return [m.frequency_hz for m in windows[0].modes], notes
+
+
+def _found(freqs):
+    return all(min(abs(f / f0 - 1) for f in freqs) < 0.01 for f0 in F3)
+
+
+def _one_line(notes, *words):
+    hits = [n for n in notes if all(w in n for w in words)]
+    assert len(hits) == 1 and '\n' not in hits[0], notes
+    return hits[0]
+
+
+def test_a_channel_of_nan_is_dropped_by_name_and_the_rest_used():
+    rec = _record()
+    acc = rec.acc.copy()
+    acc[:, 1] = np.nan
+    p = prepare(Record(rec.time_s, acc, rec.channels))
+    assert p.channels == ('s0', 's2', 's3')
+    _one_line(p.notes, 'channel s1', 'NaN', 'dropped')
+    assert _found(_frequencies(Record(rec.time_s, acc, rec.channels))[0])
+
+
+def test_a_constant_channel_is_dropped_by_name():
+    rec = _record()
+    acc = rec.acc.copy()
+    acc[:, 2] = 9.81  # a stuck sensor reading gravity
+    p = prepare(Record(rec.time_s, acc, rec.channels))
+    assert 's2' not in p.channels
+    _one_line(p.notes, 'channel s2', 'constant', 'dropped')
+
+
+def test_gaps_are_left_out_not_filled_and_the_modes_still_found():
+    """Two gaps (NaN runs of 30 s and 12 s, and 200 dropped stamps): reported once each,
+    the correlations skip them, the three modes are found within 1 %."""
+    rec = _record()
+    acc = rec.acc.copy()
+    acc[3000:3300, 0] = np.nan
+    acc[6000:6120, :] = np.nan
+    keep = np.ones(len(rec.time_s), bool)
+    keep[9000:9200] = False
+    r2 = Record(rec.time_s[keep], acc[keep], rec.channels)
+    p = prepare(r2)
+    assert len(p.time_s) == len(rec.time_s)
+    _one_line(p.notes, 'missing sample', 'gap')
+    _one_line(p.notes, 'channel s0', 'NaN sample')
+    freqs, _ = _frequencies(r2)
+    assert _found(freqs)
+
+
+def test_unsorted_and_repeated_times_are_fixed_with_a_note():
+    rec = _record()
+    rng = np.random.default_rng(0)
+    order = rng.permutation(len(rec.time_s))
+    t = np.concatenate([rec.time_s[order], rec.time_s[:5]])
+    acc = np.concatenate([rec.acc[order], rec.acc[:5]])
+    p = prepare(Record(t, acc, rec.channels))
+    _one_line(p.notes, 'not sorted')
+    _one_line(p.notes, 'repeated time')
+    np.testing.assert_allclose(p.acc, rec.acc - rec.acc.mean(axis=0), atol=1e-12)
+
+
+def test_uneven_samples_are_refused_with_the_reason_or_resampled():
+    rec = _record(T=600)
+    t = rec.time_s + np.random.default_rng(1).uniform(-0.3, 0.3, len(rec.time_s)) / FS
+    t[0] = 0.0
+    with pytest.raises(IdentificationError, match='not evenly spaced.*resample=True'):
+        prepare(Record(t, rec.acc, rec.channels))
+    p = prepare(Record(np.sort(t), rec.acc, rec.channels), resample=True)
+    _one_line(p.notes, 'resampled by linear interpolation')
+    # small jitter (5 % of a period) is snapped to the grid
+    tj = rec.time_s + 0.005 * np.sin(np.arange(len(t)))
+    _one_line(prepare(Record(tj, rec.acc, rec.channels)).notes, 'snapped')
+
+
+def test_no_accelerometer_at_all_is_one_clear_error():
+    rec = _record(T=100)
+    with pytest.raises(IdentificationError, match='no usable accelerometer channel'):
+        prepare(Record(rec.time_s, np.full_like(rec.acc, np.nan), rec.channels))
+    with pytest.raises(IdentificationError, match='no accelerometer channel'):
+        prepare(rec, channels=['nope'])
+
+
+def test_a_short_tail_window_is_skipped_with_one_line_the_others_used():
+    rec = _record(T=1230.0)
+    windows, notes = identify_record(prepare(rec), 600.0, fmin_hz=0.2)
+    assert len(windows) == 2
+    _one_line(notes, 'window 1200', 'skipped', 'periods of the lowest frequency')
+
+
+def test_wind_missing_or_nan_is_said_and_windows_kept():
+    rec = _record(T=1200.0, wind=20.0)
+    wv = rec.wind_m_per_s.copy()
+    wv[: len(wv) // 2 + 10] = np.nan  # the first window has no valid reading
+    r = Record(rec.time_s, rec.acc, rec.channels, rec.wind_time_s, wv)
+    p = prepare(r)
+    _one_line(p.notes, 'wind', 'NaN')
+    windows, notes = identify_record(p, 600.0, fmin_hz=0.2)
+    assert [w.wind_m_per_s for w in windows] == [None, 20.0]
+    _one_line(notes, 'window 0-600 s', 'no wind reading')
+    assert windows[0].modes  # still identified
+
+
+def test_csv_with_a_text_column_and_bad_cells(tmp_path):
+    rec = _record(T=700.0, k=3, wind=18.0)
+    path = tmp_path / 'bridge.csv'
+    lines = ['time_s,wind_m_per_s,s0,s1,label,s2']
+    for i, t in enumerate(rec.time_s):
+        a = [float(v) for v in rec.acc[i]]
+        s1 = 'ERR' if i == 50 else repr(a[1])
+        lines.append(f'{float(t)!r},18.0,{a[0]!r},{s1},north,{a[2]!r}')
+    path.write_text('\n'.join(lines) + '\n')
+    r = read_csv(path)
+    assert r.channels == ('s0', 's1', 's2')
+    _one_line(r.notes, 'column label', 'not numeric')
+    _one_line(r.notes, 'column s1', "'ERR'")
+    assert np.isnan(r.acc[50, 1])
+    p = prepare(r)
+    assert p.fs == pytest.approx(FS)
+    assert p.mean_wind(0, 700) == pytest.approx(18.0)
+    bad = tmp_path / 'notime.csv'
+    bad.write_text('t,a\n0,1\n')
+    with pytest.raises(IdentificationError, match="no 'time_s' column"):
+        read_csv(bad)
