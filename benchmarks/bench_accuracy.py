@@ -149,8 +149,8 @@ def section_bridges() -> None:
     bound (omega dt)^4 that bridge_sim.physics.fd.accuracy states."""
     from pathlib import Path
 
+    from bridge_sim.io.bridge import load_params
     from bridge_sim.physics.fd import accuracy
-    from bridge_sim.physics.model.params import load_params
 
     cfg = Path(__file__).resolve().parent.parent / 'bridge_sim' / 'config'
     say('Accuracy against omega dt on each bridge (error of the settled amplitude; '

@@ -257,7 +257,7 @@ def main() -> int:
     print('\n3. separatrix from the grid vs the MSM a-')
     branch = None
     if args.branch:
-        from bridge_sim.physics.continuation.branch import load_branch
+        from bridge_sim.io.branch import load_branch
 
         branch = load_branch(args.branch)
     rows = outputs.separatrix(plan, local, branch)

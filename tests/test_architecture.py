@@ -57,7 +57,7 @@ def test_physics_and_sim_never_import_the_upper_layers():
     banned = ('rclpy', 'mcap', 'mcap_ros2', 'rosbags', 'rerun', 'msgs_adapter',
               'bridge_sim.ros', 'bridge_sim.cli', 'std_msgs', 'sensor_msgs')
     for layer in ('physics', 'sim'):
-        below = banned + (('bridge_sim.sim',) if layer == 'physics' else ())
+        below = banned + (('bridge_sim.sim', 'bridge_sim.io') if layer == 'physics' else ())
         for f in (REPO / 'bridge_sim' / layer).rglob('*.py'):
             for node in ast.walk(ast.parse(f.read_text(), str(f))):
                 names = []
@@ -68,3 +68,31 @@ def test_physics_and_sim_never_import_the_upper_layers():
                 for name in names:
                     hit = [b for b in below if name == b or name.startswith(b + '.')]
                     assert not hit, f'{f.relative_to(REPO)} imports {name}'
+
+
+FILE_CALLS = {'open', 'read_text', 'write_text', 'read_bytes', 'write_bytes', 'mkdir',
+              'unlink', 'savefig', 'savez', 'load', 'save', 'as_file', 'files'}
+CLOCK_MODULES = {'time', 'datetime', 'os', 'io', 'shutil', 'tempfile', 'glob',
+                 'importlib.resources', 'pathlib'}
+
+
+def test_physics_reads_no_files_and_no_clock():
+    """Issue 20/22: loading and saving live in bridge_sim.io, timings in the caller. The
+    physics imports none of the modules that read files or clocks, and calls no file
+    method (np.load/np.save included)."""
+    for f in (REPO / 'bridge_sim' / 'physics').rglob('*.py'):
+        for node in ast.walk(ast.parse(f.read_text(), str(f))):
+            where = f'{f.relative_to(REPO)}:{getattr(node, "lineno", 0)}'
+            if isinstance(node, ast.Import):
+                hit = [a.name for a in node.names if a.name in CLOCK_MODULES]
+                assert not hit, f'{where} imports {hit}'
+            elif isinstance(node, ast.ImportFrom) and node.level == 0:
+                mod = node.module or ''
+                assert mod not in CLOCK_MODULES and not any(
+                    mod == 'importlib' and a.name == 'resources' for a in node.names), \
+                    f'{where} imports from {mod}'
+            elif isinstance(node, ast.Call):
+                fn = node.func
+                name = fn.id if isinstance(fn, ast.Name) else (
+                    fn.attr if isinstance(fn, ast.Attribute) else '')
+                assert name not in FILE_CALLS, f'{where} calls {name}()'

@@ -151,8 +151,8 @@ def test_topic_and_node_names():
 def test_output_file_checks_happen_before_work(tmp_path):
     import os
 
-    from bridge_sim.cli.common import check_output_file
     from bridge_sim.errors import BridgeSimError
+    from bridge_sim.io import check_output_file
 
     existing = tmp_path / 'r.json'
     existing.write_text('old')
@@ -161,7 +161,7 @@ def test_output_file_checks_happen_before_work(tmp_path):
     os.symlink(existing, tmp_path / 'link.json')
     os.mkfifo(tmp_path / 'fifo.json')
     cases = {
-        '': 'empty file name',
+        '': 'empty path',
         str(existing): 'already exists: refusing to overwrite it; pass --force',
         str(tmp_path / 'dir'): 'is a directory',
         str(tmp_path / 'dangling.json'): 'symbolic link',
@@ -185,8 +185,8 @@ def test_output_file_checks_happen_before_work(tmp_path):
 
 
 def test_atomic_write_never_overwrites_without_force(tmp_path):
-    from bridge_sim.cli.common import write_file_atomic
     from bridge_sim.errors import BridgeSimError
+    from bridge_sim.io import write_file_atomic
 
     p = tmp_path / 'r.json'
     write_file_atomic(p, 'one')
@@ -202,15 +202,15 @@ def test_atomic_write_never_overwrites_without_force(tmp_path):
 def test_output_dir_checks(tmp_path):
     import os
 
-    from bridge_sim.cli.common import check_output_dir
     from bridge_sim.errors import BridgeSimError
+    from bridge_sim.io import check_output_dir
 
     f = tmp_path / 'f'
     f.write_text('')
     os.symlink(tmp_path / 'nowhere', tmp_path / 'dangling')
     for path, match in {'': 'empty', str(f): 'not a directory', '/dev/null': 'not a directory',
                         str(f / 'sub'): 'is not a directory',
-                        str(tmp_path / 'dangling'): 'dangling symbolic link'}.items():
+                        str(tmp_path / 'dangling'): 'symbolic link'}.items():
         with pytest.raises(BridgeSimError, match=match):
             check_output_dir(path, '--out')
     new = tmp_path / 'a' / 'b'

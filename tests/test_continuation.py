@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 from scipy.optimize import root
 
+from bridge_sim.io.branch import load_branch
 from bridge_sim.physics.continuation.arclength import OrbitContinuation, continue_orbits
-from bridge_sim.physics.continuation.branch import load_branch
 from bridge_sim.physics.continuation.shooting import (
     ShootingMap,
     harmonic_start,
@@ -311,7 +311,7 @@ def test_fold_solver_agrees_with_the_branch(branch):
 def test_cli_supercritical_bridge(tmp_path):
     # a bridge whose Hopf point is supercritical (d3 < 0): said on stderr, the branch is
     # born stable and has no fold
-    from bridge_sim.physics.continuation.branch import load_branch as load
+    from bridge_sim.io.branch import load_branch as load
 
     cfg = Path(__file__).resolve().parent.parent / 'bridge_sim' / 'config' / 'supercritical.yaml'
     j = tmp_path / 's.json'
@@ -326,7 +326,7 @@ def test_cli_supercritical_bridge(tmp_path):
 
 def test_json_is_strict_for_a_supercritical_bridge(tmp_path):
     # u* is NaN for a supercritical bridge: the file must still be standard JSON
-    from bridge_sim.physics.continuation.branch import write_json
+    from bridge_sim.io.branch import write_json
 
     pa = P.replace(A3=-P.A3)
     msm = critical_mode(pa)

@@ -153,7 +153,7 @@ def test_python_backend_runs_the_same_kernel():
 def test_a_bridge_given_by_its_groups_runs_batched_as_single():
     from pathlib import Path
 
-    from bridge_sim.physics.model.params import load_params
+    from bridge_sim.io.bridge import load_params
 
     dimless = load_params(Path(__file__).resolve().parents[1]
                           / 'bridge_sim/config/paper_dimensionless.yaml')

@@ -6,7 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from bridge_sim.physics.model.params import BridgeParams, ParameterError, load_params
+from bridge_sim.io.bridge import load_params
+from bridge_sim.physics.model.params import BridgeParams, ParameterError
 
 
 def test_case_study_yaml_equals_defaults():
@@ -100,8 +101,8 @@ def _alias_bomb(levels=9, width=9):
     (bytes(range(256)) * 2, 'binary'),
     ('span: 195\nname: caf\xe9\n'.encode('latin-1'), 'not UTF-8'),
     (b'span: [' * 5000, 'not valid YAML|nested'),
-    (b'# pad\n' * 20000, 'larger than'),
-    (('span: ' + 'x' * 100000 + '\n').encode(), 'larger than'),
+    (b'# pad\n' * 20000, 'bytes, more than the 65536'),
+    (('span: ' + 'x' * 100000 + '\n').encode(), 'bytes, more than the 65536'),
     (('spann' * 190 + ': 1\n').encode(), 'unknown parameter'),
     (b'[1, 2, 3]', 'expected a mapping'),
 ])
@@ -125,7 +126,8 @@ def test_tiny_span_or_mass_is_a_parameter_error(changes):
 
 
 def test_dimensionless_file_and_its_errors(tmp_path):
-    from bridge_sim.physics.model.dimensionless import DimensionlessParams, paper_groups
+    from bridge_sim.io.bridge import paper_groups
+    from bridge_sim.physics.model.dimensionless import DimensionlessParams
 
     p = paper_groups()
     assert isinstance(p, DimensionlessParams) and p.is_dimensionless

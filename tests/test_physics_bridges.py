@@ -6,11 +6,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from bridge_sim.io.bridge import load_params
 from bridge_sim.physics.fd import accuracy
 from bridge_sim.physics.fd.simulation import FDSimulation
 from bridge_sim.physics.model.envelope import LockInEnvelope
 from bridge_sim.physics.model.msm import ModalMSM, analyse_modes, critical_mode
-from bridge_sim.physics.model.params import BridgeParams, load_params
+from bridge_sim.physics.model.params import BridgeParams
 
 CONFIG = Path(__file__).parent.parent / 'bridge_sim' / 'config'
 BRIDGES = ['long_span', 'stiff_deck', 'symmetric_critical', 'supercritical']
@@ -101,7 +102,7 @@ def test_time_step_checks():
 
 
 def test_paper_groups_reproduce_table1():
-    from bridge_sim.physics.model.dimensionless import paper_groups
+    from bridge_sim.io.bridge import paper_groups
     from bridge_sim.physics.model.modes import antisymmetric_mode, symmetric_modes
 
     p = paper_groups()

@@ -219,7 +219,7 @@ DIMLESS = Path(__file__).resolve().parents[1] / 'bridge_sim/config/paper_dimensi
 
 
 def test_a_bridge_given_by_its_groups_sweeps_and_varies_them(tmp_path, capsys):
-    from bridge_sim.physics.model.params import load_params
+    from bridge_sim.io.bridge import load_params
 
     base = load_params(DIMLESS)
     crit = critical_mode(base)

@@ -6,6 +6,7 @@ import tracemalloc
 import numpy as np
 import pytest
 
+from bridge_sim.io import wind as WIO
 from bridge_sim.physics.wind import profiles as W
 
 
@@ -141,13 +142,13 @@ def test_bad_csv_names_the_line(tmp_path, text, match):
     f = tmp_path / 'w.csv'
     f.write_text(text)
     with pytest.raises(W.WindProfileError, match=match):
-        W.from_csv(f)
+        WIO.from_csv(f)
 
 
 def test_csv_accepts_header_comments_blank_lines_and_a_bom(tmp_path):
     f = tmp_path / 'w.csv'
     f.write_text('\ufefftime,speed\n# measured\n\n10,20\n 20 , 30 \n')
-    p = W.from_csv(f)
+    p = WIO.from_csv(f)
     assert p.duration == 10 and p(5) == 25
 
 
@@ -161,7 +162,7 @@ def test_csv_refuses_binary_non_utf8_fifo_and_directory(tmp_path):
              'fifo.csv': 'not a regular file', '.': 'is a directory'}
     for name, match in cases.items():
         with pytest.raises(W.WindProfileError, match=match):
-            W.from_csv(tmp_path / name)  # a FIFO is refused without opening it: no hang
+            WIO.from_csv(tmp_path / name)  # a FIFO is refused without opening it: no hang
 
 
 def test_vectorised_values_equal_the_scalar_profile():
@@ -178,6 +179,6 @@ def test_vectorised_values_equal_the_scalar_profile():
 def test_csv_over_the_size_limit_is_refused_unread(tmp_path):
     f = tmp_path / 'huge.csv'
     with open(f, 'wb') as fh:  # sparse: no disk used, nothing to read
-        fh.truncate(W.MAX_CSV_BYTES + 1)
-    with pytest.raises(W.WindProfileError, match='a wind CSV must be under 256 MiB'):
-        W.from_csv(f)
+        fh.truncate(WIO.MAX_CSV_BYTES + 1)
+    with pytest.raises(W.WindProfileError, match='more than the 268435456 bytes'):
+        WIO.from_csv(f)

@@ -507,7 +507,7 @@ def format_report(r: dict) -> str:
 
 
 def main(args) -> int:
-    from bridge_sim.physics.model.params import load_params
+    from bridge_sim.io.bridge import load_params
 
     try:
         params = load_params(args.config)

@@ -1,5 +1,5 @@
-"""What the bridge-sim commands share: argument types with ranges, ROS name checks, output
-files that are never overwritten by surprise, progress lines and signal handling.
+"""What the bridge-sim commands share: argument types with ranges, ROS name checks,
+progress lines and signal handling (files: bridge_sim.io).
 
 Every check here runs while the arguments are parsed or right after, before any work
 starts, and fails with one line that names the argument, says what is wrong and what to do:
@@ -11,18 +11,13 @@ than the standard library.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import math
-import os
 import re
 import signal
-import stat
 import sys
-import tempfile
 import threading
 import time
 from collections.abc import Callable
-from pathlib import Path
 
 from bridge_sim.errors import BridgeSimError
 
@@ -161,107 +156,6 @@ def check_node_name(text: str, flag: str = '--name') -> str:
         raise BridgeSimError(f'{flag} {shown(text)} is not a valid ROS node name: letters, '
                              'digits and _, not starting with a digit (example: bridge_sim)')
     return text
-
-
-# --- files ----------------------------------------------------------------------------------
-def _nearest_existing(p: Path) -> Path:
-    p = Path(os.path.abspath(p))
-    while not os.path.lexists(p) and p != p.parent:
-        p = p.parent
-    return p
-
-
-def check_output_file(text: str | os.PathLike | None, flag: str, *, force: bool = False,
-                      force_flag: str = '--force') -> Path:
-    """The path a command will write a file to, checked before any work starts.
-
-    Refused: an empty name; a symbolic link (even a dangling one: a write would land
-    elsewhere); a directory, device or FIFO; an existing file unless ``force``; a parent
-    directory that does not exist or is not writable.
-    """
-    if text is None or not str(text).strip():
-        raise BridgeSimError(f'{flag}: empty file name: give a path like out/report.json')
-    p = Path(text)
-    if p.is_symlink():
-        raise BridgeSimError(f'{flag} {p} is a symbolic link: refusing to write through it; '
-                             'give the real path')
-    if p.exists():
-        st = p.stat()
-        if stat.S_ISDIR(st.st_mode):
-            raise BridgeSimError(f'{flag} {p} is a directory: give a file name inside it')
-        if not stat.S_ISREG(st.st_mode):
-            raise BridgeSimError(f'{flag} {p} is not a regular file (a device or FIFO): give '
-                                 'the name of a file to create')
-        if not force:
-            raise BridgeSimError(f'{flag} {p} already exists: refusing to overwrite it; pass '
-                                 f'{force_flag} to replace it, or choose another name')
-    parent = Path(os.path.abspath(p)).parent
-    if not parent.is_dir():
-        what = 'is not a directory' if os.path.lexists(parent) else 'does not exist'
-        raise BridgeSimError(f'{flag} {p}: the directory {parent} {what}: create it first '
-                             f'(mkdir -p {parent}) or choose another path')
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise BridgeSimError(f'{flag} {p}: cannot write in {parent} (permission denied): '
-                             'choose another directory')
-    return p
-
-
-def check_output_dir(text: str | os.PathLike | None, flag: str, *, create: bool = True) -> Path:
-    """A directory a command writes new files into: it exists (a symbolic link to a
-    directory is fine) or can be created, and is writable. Created now if ``create``."""
-    if text is None or not str(text).strip():
-        raise BridgeSimError(f'{flag}: empty directory name: give a path like recordings')
-    p = Path(text)
-    if os.path.lexists(p) and not p.exists():
-        raise BridgeSimError(f'{flag} {p} is a dangling symbolic link: give a real directory')
-    if p.exists() and not p.is_dir():
-        raise BridgeSimError(f'{flag} {p} is not a directory: give a directory to write into')
-    base = _nearest_existing(p)
-    if not base.is_dir():
-        raise BridgeSimError(f'{flag} {p}: {base} is not a directory: choose another path')
-    if not os.access(base, os.W_OK | os.X_OK):
-        raise BridgeSimError(f'{flag} {p}: cannot write in {base} (permission denied): '
-                             'choose another directory')
-    if create:
-        try:
-            p.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise BridgeSimError(f'{flag} {p}: cannot create the directory: '
-                                 f'{exc.strerror or exc}') from None
-    return p
-
-
-def write_file_atomic(path: str | os.PathLike, data: str | bytes, *, force: bool = False,
-                      flag: str = 'output') -> Path:
-    """Write ``data`` to a temporary file beside ``path``, then move it into place: a
-    reader never sees half a file, and a failure leaves any old file as it was. Without
-    ``force`` an existing ``path`` (even one created meanwhile) is never replaced."""
-    p = Path(path)
-    raw = data.encode() if isinstance(data, str) else bytes(data)
-    fd, tmp = tempfile.mkstemp(prefix=f'.{p.name}.', suffix='.tmp', dir=p.parent or '.')
-    try:
-        with os.fdopen(fd, 'wb') as f:
-            f.write(raw)
-            f.flush()
-            os.fsync(f.fileno())
-        if force:
-            os.replace(tmp, p)
-        else:
-            try:
-                os.link(tmp, p)  # fails if p appeared since the check: never overwrite
-            except FileExistsError:
-                raise BridgeSimError(f'{flag} {p} appeared while this command ran: not '
-                                     f'overwritten; the output was not saved') from None
-            except OSError:  # no hard links on this file system
-                if os.path.lexists(p):
-                    raise BridgeSimError(f'{flag} {p} exists: not overwritten') from None
-                os.replace(tmp, p)
-    except OSError as exc:
-        raise BridgeSimError(f'{flag} {p}: cannot write: {exc.strerror or exc}') from None
-    finally:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-    return p
 
 
 # --- progress and signals -------------------------------------------------------------------

@@ -127,8 +127,8 @@ def parse_mode(params, text):
 
 def _plan(args):
     """Everything validated before work starts: (params, msm, u_min, u_max, next_uc)."""
+    from bridge_sim.io.bridge import load_params
     from bridge_sim.physics.model.msm import ModalMSM, analyse_modes, critical_mode
-    from bridge_sim.physics.model.params import load_params
 
     params = load_params(args.config)
     msm = critical_mode(params) if args.mode is None else ModalMSM(
@@ -284,8 +284,8 @@ def plot(br, params, msm, path, next_uc=math.inf):
 
 
 def main(args) -> int:
+    from bridge_sim.io.branch import write_csv, write_json
     from bridge_sim.physics.continuation.arclength import OrbitContinuation, continue_orbits
-    from bridge_sim.physics.continuation.branch import write_csv, write_json
     from bridge_sim.physics.fd.accuracy import recommended_time_step
     from bridge_sim.physics.fd.linear import HopfError
 
@@ -311,10 +311,13 @@ def main(args) -> int:
               'unstable cycle a- and no fold of cycles; following the stable branch',
               file=sys.stderr)
     bar = Progress(oc, u_max)
+    t0 = (time.perf_counter(), time.process_time())  # physics reads no clock: timed here
     br = continue_orbits(oc, u_min, u_max, ds=args.ds, ds_min=args.ds_min, ds_max=args.ds_max,
                          max_points=args.max_points, progress=bar)
     bar.done()
-    br.meta.update({'dt_target': dt_target, 'msm_u_star': msm.u_star, 'msm_uc': msm.uc,
+    br.meta.update({'time_s': time.perf_counter() - t0[0],
+                    'cpu_s': time.process_time() - t0[1], 'dt_target': dt_target,
+                    'msm_u_star': msm.u_star, 'msm_uc': msm.uc,
                     'next_mode_uc': next_uc if math.isfinite(next_uc) else None,
                     'bridge': args.config or 'case study'})
     try:

@@ -39,6 +39,7 @@ from pathlib import Path
 
 from bridge_sim.cli import common as C
 from bridge_sim.errors import BridgeSimError
+from bridge_sim.io import check_output_dir, check_output_file, write_file_atomic
 from bridge_sim.sim.config import PARAMETERS
 
 NODE_MAX_WIND = PARAMETERS['max_wind_speed'][0]  # [m/s]: the node rejects faster wind
@@ -107,8 +108,8 @@ def check_args(args) -> tuple[float, Path, Path | None]:
     rtf = 2000.0 if args.quick else args.real_time_factor
     report = None
     if args.report is not None:
-        report = C.check_output_file(args.report, '--report', force=args.force)
-    out = C.check_output_dir(args.out, '--out', create=False)
+        report = check_output_file(args.report, '--report', force=args.force)
+    out = check_output_dir(args.out, '--out', create=False)
     if report is not None and report.resolve() in (out.resolve(),):
         raise BridgeSimError('--report must be a file, not the --out directory')
     return rtf, out, report
@@ -185,7 +186,7 @@ def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
 
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     prof = triangle(args.low, args.high, args.rise, args.fall)
-    C.check_output_dir(out, '--out', create=True)
+    check_output_dir(out, '--out', create=True)
     stamp = datetime.now().strftime('%Y%m%d-%H%M%S')
     bag = out / f'demo-{stamp}'
     k = 1
@@ -333,7 +334,7 @@ def main(args) -> int:
         return C.SIGNAL_EXIT
     print_report(rep)
     if report is not None:
-        C.write_file_atomic(report, json.dumps(rep, indent=2) + '\n', force=args.force,
+        write_file_atomic(report, json.dumps(rep, indent=2) + '\n', force=args.force,
                             flag='--report')
         print(f'  report (JSON):      {report}')
     if args.view and rep['rrd']:

@@ -9,7 +9,9 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import signal
 import sys
+import threading
 
 from bridge_sim.errors import BridgeSimError
 
@@ -97,11 +99,18 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     args.ros_args = ros_args
+    from bridge_sim.io.work import InputsChecked
+
+    old_term = _sigterm_as_sigint()
     try:
         return int(args._module.main(args) or 0)
+    except InputsChecked:
+        print(f'bridge-sim {args.command}: inputs checked, nothing done '
+              '(BRIDGE_SIM_CHECK_ONLY is set)', file=sys.stderr)
+        return 0
     except BridgeSimError as exc:
         print(f'bridge-sim {args.command}: error: {exc}', file=sys.stderr)
-        return 2
+        return int(getattr(exc, 'exit_code', 2))
     except KeyboardInterrupt:
         return 130
     except BrokenPipeError:  # `bridge-sim info BAG | head`: the reader left, not an error
@@ -110,6 +119,21 @@ def main(argv: list[str] | None = None) -> int:
         except OSError:
             pass
         return 0
+    finally:
+        if old_term is not None:
+            signal.signal(signal.SIGTERM, old_term)
+
+
+def _on_sigterm(signum, frame):
+    raise KeyboardInterrupt  # SIGTERM == SIGINT: clean-up runs, the exit status is 130
+
+
+def _sigterm_as_sigint():
+    """SIGTERM handled as SIGINT for the whole command (a command that installs its own
+    StopSignals overrides both); the previous handler, or None off the main thread."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.signal(signal.SIGTERM, _on_sigterm)
 
 
 if __name__ == '__main__':

@@ -165,7 +165,7 @@ def format_table(name, fs, seg, duration, peaks, model) -> str:
 
 
 def main(args) -> int:
-    from bridge_sim.physics.model.params import load_params
+    from bridge_sim.io.bridge import load_params
 
     params = load_params(args.config)
     if not args.fmin < args.fmax:

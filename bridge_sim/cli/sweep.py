@@ -113,8 +113,8 @@ def build_plan(args):
         variants_from_vary,
     )
     from bridge_sim.ensemble.members import resolve_mode
+    from bridge_sim.io.bridge import load_params
     from bridge_sim.physics.model.msm import critical_mode
-    from bridge_sim.physics.model.params import load_params
 
     winds = parse_range(args.wind, '--wind', 0.0, MAX_WIND, 'm/s')
     if args.bridges and (args.vary or args.config):
@@ -146,7 +146,7 @@ def main(args) -> int:
     kind = execute.check_scheduler(args.scheduler)
     branch = None
     if args.branch:
-        from bridge_sim.physics.continuation.branch import load_branch
+        from bridge_sim.io.branch import load_branch
 
         branch = load_branch(args.branch)
     out = Path(args.out)

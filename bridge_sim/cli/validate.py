@@ -370,10 +370,10 @@ def _rel(fd, msm):
 
 
 def main(args) -> int:
+    from bridge_sim.io.bridge import load_params
     from bridge_sim.physics.fd import accuracy
     from bridge_sim.physics.fd.simulation import FDSimulation
     from bridge_sim.physics.model.msm import critical_mode
-    from bridge_sim.physics.model.params import load_params
 
     t_start = time.perf_counter()
     out_dir = _check_out_dir(args.out, args.force)

@@ -171,8 +171,8 @@ class _Progress:
 
 def _load(args):
     """Everything that can fail on bad input, before any work: (params, msm, branch)."""
+    from bridge_sim.io.bridge import load_params
     from bridge_sim.physics.model.msm import critical_mode
-    from bridge_sim.physics.model.params import load_params
     from msgs_adapter.rerun import load_fd_branch
 
     branch = None if args.branch is None else load_fd_branch(args.branch)

@@ -105,7 +105,9 @@ def build_profile(args):
     if pr == 'gusty':
         return W.gusty(args.mean, args.intensity, max(args.duration or 600.0, 1.0),
                        seed=args.seed, length_scale=args.length_scale)
-    return W.from_csv(args.file)
+    from bridge_sim.io.wind import from_csv
+
+    return from_csv(args.file)
 
 
 def check(args):

@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from bridge_sim.errors import BridgeSimError
-from bridge_sim.physics.model.params import BridgeParams, ParameterError, load_params
+from bridge_sim.io.bridge import load_params
+from bridge_sim.physics.model.params import BridgeParams, ParameterError
 
 MAX_WIND = 200.0  # [m/s], as the node's max_wind_speed range
 MAX_COUNT = 10000  # values in one range

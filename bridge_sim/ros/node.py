@@ -24,8 +24,8 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from bridge_sim.errors import BridgeSimError
+from bridge_sim.io.bridge import load_params
 from bridge_sim.physics.fd.simulation import IntegrationError
-from bridge_sim.physics.model.params import load_params
 from bridge_sim.ros.sinks import GuardedRecorder, PublisherSink, RecorderSink, decode_wind
 from bridge_sim.sim import topics as T
 from bridge_sim.sim.config import PARAMETERS, RuntimeConfig
@@ -148,7 +148,7 @@ class BridgeNode(Node):
         cfg = self.rt.config  # with the time step actually used
         self.fd_branch = None
         if g('branch_file'):
-            from bridge_sim.physics.continuation.branch import load_branch
+            from bridge_sim.io.branch import load_branch
 
             self.fd_branch = load_branch(g('branch_file'))
             self.get_logger().info(f"branch file {g('branch_file')}: "

@@ -52,7 +52,6 @@ period-M orbits lie on an invariant circle to round-off).
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 from scipy.linalg import lu_factor, lu_solve
@@ -366,7 +365,6 @@ def continue_orbits(oc: OrbitContinuation, u_min: float, u_max: float, ds: float
                     a_start: float | None = None, progress=None) -> Branch:
     """Hopf -> a- -> fold -> a+ up to u_max (or down to u_min). Never raises on a
     numerical failure after the start: the branch is returned 'partial' with a message."""
-    t0 = (time.perf_counter(), time.process_time())
     h = oc.hopf
     br = Branch()
     br.hopf = {'u': h.u, 'U_m_per_s': oc.params.U_from_u(h.u), 'omega': h.omega,
@@ -383,7 +381,7 @@ def continue_orbits(oc: OrbitContinuation, u_min: float, u_max: float, ds: float
         br.status, br.message = 'partial', (
             f'no periodic orbit found near the FD Hopf point u = {h.u:.6g} (first orbit of '
             f'amplitude {a_start:.3g}): {exc}')
-        return _finish(br, oc, t0)
+        return _finish(br, oc)
     br.points.append(p)
     while True:
         if len(br.points) >= max_points:
@@ -424,7 +422,7 @@ def continue_orbits(oc: OrbitContinuation, u_min: float, u_max: float, ds: float
             ds = min(ds * 1.4, ds_max)
         elif hard:
             ds = max(ds * 0.7, ds_min)
-    return _finish(br, oc, t0)
+    return _finish(br, oc)
 
 
 def _detect(oc, br: Branch, p: OrbitPoint, q: OrbitPoint, ds: float):
@@ -452,11 +450,9 @@ def _detect(oc, br: Branch, p: OrbitPoint, q: OrbitPoint, ds: float):
     br.special.append(SpecialPoint(kind, f.u, f.amplitude, mu, f.period, note))
 
 
-def _finish(br: Branch, oc, t0):
+def _finish(br: Branch, oc):
     br.meta.update({'newton_iterations': oc.newton_iterations,
                     'chord_iterations': oc.chord_iterations,
                     'orbits_corrected': oc.corrections,
-                    'tangent_integrations': oc.sm.tangent_evaluations,
-                    'time_s': time.perf_counter() - t0[0],
-                    'cpu_s': time.process_time() - t0[1]})
+                    'tangent_integrations': oc.sm.tangent_evaluations})
     return br

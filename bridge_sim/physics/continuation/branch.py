@@ -1,4 +1,5 @@
-"""A branch of periodic orbits as data: points, special points, JSON/CSV files.
+"""A branch of periodic orbits as data: points, special points, the JSON document and
+CSV table that bridge_sim.io.branch writes and reads.
 
 JSON shape (other tools read it; SI beside dimensionless):
 
@@ -16,11 +17,8 @@ over one exact period), ``amplitude_envelope`` the period mean of sqrt(q^2 + (q'
 """
 from __future__ import annotations
 
-import csv
-import json
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
@@ -154,38 +152,17 @@ def _clean(d: dict) -> dict:
     return {k: _num(v) if isinstance(v, float) else v for k, v in d.items()}
 
 
-def write_json(branch: Branch, params, path) -> None:
-    Path(path).write_text(json.dumps(branch_to_dict(branch, params), indent=1) + '\n')
-
-
 CSV_FIELDS = ('u', 'U_m_per_s', 'amplitude', 'amplitude_m', 'amplitude_envelope', 'period_s',
               'dt', 'steps_per_period', 'stable', 'unstable_multipliers',
               'max_multiplier_abs', 'trivial_multiplier_error', 'newton_iterations')
 
 
-def write_csv(branch: Branch, params, path) -> None:
+def csv_rows(branch: Branch, params) -> list[list]:
+    """The CSV table of the points: the header CSV_FIELDS, then one row per point
+    (bridge_sim.io.branch writes it)."""
     doc = branch_to_dict(branch, params)
-    with open(path, 'w', newline='') as fh:
-        w = csv.writer(fh)
-        w.writerow(CSV_FIELDS)
-        for p, row in zip(branch.points, doc['branch']):
-            row = dict(row, max_multiplier_abs=abs(p.max_multiplier))
-            w.writerow([row[k] for k in CSV_FIELDS])
-
-
-def load_branch(json_path):
-    """(U [m/s], amplitude [m], stable [bool]) arrays of a ``continue --json`` file."""
-    path = Path(json_path)
-    try:
-        doc = json.loads(path.read_text())
-        pts = doc['branch']
-        U = np.array([p['U_m_per_s'] for p in pts], dtype=float)
-        a = np.array([p['amplitude_m'] for p in pts], dtype=float)
-        st = np.array([bool(p['stable']) for p in pts], dtype=bool)
-    except FileNotFoundError:
-        raise BranchFileError(f'branch file {path} does not exist') from None
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise BranchFileError(
-            f'{path} is not a branch file of bridge-sim continue --json '
-            f'({type(exc).__name__}: {str(exc)[:80]})') from None
-    return U, a, st
+    rows = [list(CSV_FIELDS)]
+    for p, row in zip(branch.points, doc['branch']):
+        row = dict(row, max_multiplier_abs=abs(p.max_multiplier))
+        rows.append([row[k] for k in CSV_FIELDS])
+    return rows

@@ -171,14 +171,3 @@ class DimensionlessParams:
                        sag=values['sag'], source=source)
         except ParameterError as exc:
             raise ParameterError(f'{source}: {exc}') from None
-
-
-def paper_groups() -> DimensionlessParams:
-    """The paper's printed groups, from the file shipped with the package."""
-    from importlib import resources
-
-    from bridge_sim.physics.model.params import load_params
-
-    ref = resources.files('bridge_sim') / 'config' / 'paper_dimensionless.yaml'
-    with resources.as_file(ref) as p:
-        return load_params(p)

@@ -9,8 +9,6 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from importlib import resources
-from pathlib import Path
 
 from bridge_sim.errors import BridgeSimError
 
@@ -75,7 +73,6 @@ def aerodynamic_wind(u: float) -> float:
 
 
 # A bridge file is a few hundred bytes; refuse anything much larger before parsing it.
-MAX_FILE_BYTES = 64 * 1024
 ECHO_CHARS = 60  # an error message echoes at most this much of a user's value
 
 
@@ -117,49 +114,6 @@ def check_group_ranges(rho2: float, Lambda2: float, Omega: float) -> None:
                 f'tested on ({lo:g} ... {hi:g}); check span, masses, sag and stiffnesses '
                 'and their units'
             )
-
-
-def read_bridge_yaml(path: str | Path):
-    """Parse a bridge file safely: bounded size, UTF-8, plain YAML without aliases.
-
-    Aliases (``*name``) are refused: a few hundred bytes of nested aliases expand to
-    gigabytes, and a bridge file never needs them. Every failure is a one-line
-    ParameterError naming the file.
-    """
-    import yaml
-
-    path = Path(path)
-    if path.exists() and not path.is_file():  # a FIFO or device would block or stream
-        raise ParameterError(f'{path}: not a regular file; give a YAML bridge file')
-    try:
-        with path.open('rb') as fh:
-            raw = fh.read(MAX_FILE_BYTES + 1)
-    except OSError as exc:
-        raise ParameterError(f'cannot read bridge file {path}: {exc.strerror or exc}') from None
-    if len(raw) > MAX_FILE_BYTES:
-        raise ParameterError(f'{path}: larger than {MAX_FILE_BYTES // 1024} KiB; a bridge '
-                             'file is a short YAML mapping of numbers')
-    if b'\0' in raw:
-        raise ParameterError(f'{path}: a binary file, not a YAML bridge file')
-    try:
-        text = raw.decode('utf-8')
-    except UnicodeDecodeError as exc:
-        raise ParameterError(f'{path}: not UTF-8 text (byte {exc.start}); a bridge file is '
-                             'a YAML text file') from None
-    try:
-        for event in yaml.parse(text, Loader=yaml.SafeLoader):
-            if isinstance(event, yaml.AliasEvent):
-                raise ParameterError(f'{path}: YAML aliases (*name) are not allowed in a '
-                                     'bridge file; write the numbers out')
-        return yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, 'problem_mark', None)
-        where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
-        problem = getattr(exc, 'problem', None) or type(exc).__name__
-        raise ParameterError(f'{path}: not valid YAML{where} ({echo(str(problem), 80)})'
-                             ) from None
-    except RecursionError:
-        raise ParameterError(f'{path}: YAML nested too deeply') from None
 
 
 @dataclass(frozen=True)
@@ -393,40 +347,29 @@ class BridgeParams:
             raise ParameterError(f'{source}: {exc}') from None
 
     @classmethod
-    def from_yaml(cls, path: str | Path) -> BridgeParams:
-        """Load a dimensional bridge file (a mapping under a top-level 'bridge' key, or a
-        bare mapping). Use ``load_params`` to accept dimensionless files too."""
-        data = read_bridge_yaml(path)
-        if isinstance(data, dict) and set(data) == {'bridge'}:
-            data = data['bridge']
-        return cls.from_mapping(data, source=str(path))
-
-    @classmethod
     def case_study(cls) -> BridgeParams:
-        """The paper's case study, read from the YAML file shipped with the package."""
-        ref = resources.files('bridge_sim') / 'config' / 'case_study.yaml'
-        with resources.as_file(ref) as p:
-            return cls.from_yaml(p)
+        """The paper's case study (the defaults; bridge_sim/config/case_study.yaml holds
+        the same numbers, tests/test_params.py checks it)."""
+        return cls()
 
     @staticmethod
     def field_units() -> dict:
         return {name: spec[0] for name, spec in _FIELDS.items()}
 
 
-def load_params(path: str | Path | None = None):
-    """The bridge in ``path``, or the paper's case study when ``path`` is None/empty.
+def params_from_document(data, source: str = '<mapping>'):
+    """The bridge a parsed bridge file describes (no file is read here: bridge_sim.io
+    reads and bounds the file, then calls this).
 
-    A file with a top-level ``dimensionless`` key gives a
-    ``bridge_sim.physics.model.dimensionless.DimensionlessParams`` (the paper's printed groups,
-    e.g. ``bridge_sim/config/paper_dimensionless.yaml``); any other file a BridgeParams.
+    A document with a top-level ``dimensionless`` key gives a
+    ``bridge_sim.physics.model.dimensionless.DimensionlessParams`` (the paper's printed
+    groups, e.g. ``bridge_sim/config/paper_dimensionless.yaml``); a mapping under a single
+    ``bridge`` key, or a bare mapping, a BridgeParams.
     """
-    if not path:
-        return BridgeParams.case_study()
-    data = read_bridge_yaml(path)
     if isinstance(data, dict) and 'dimensionless' in data:
         from bridge_sim.physics.model.dimensionless import DimensionlessParams
 
-        return DimensionlessParams.from_document(data, source=str(path))
+        return DimensionlessParams.from_document(data, source=source)
     if isinstance(data, dict) and set(data) == {'bridge'}:
         data = data['bridge']
-    return BridgeParams.from_mapping(data, source=str(path))
+    return BridgeParams.from_mapping(data, source=source)

@@ -9,10 +9,7 @@ from __future__ import annotations
 
 import csv
 import math
-import os
-import stat
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -25,7 +22,6 @@ MAX_SPEED = 200.0  # [m/s]
 MIN_TIME = 1e-3  # [s]
 MAX_TIME = 1e9  # [s]
 # A wind CSV larger than this is refused before it is read (a million rows take ~20 MB).
-MAX_CSV_BYTES = 256 * 1024 * 1024
 MAX_SEED = 2**64 - 1
 
 
@@ -257,42 +253,12 @@ def gusty(mean: float, intensity: float, duration: float, *, seed: int = 0,
                  f_max=f_max, n_freq=n_freq)
 
 
-def _read_text(path: Path) -> str:
-    """The file's text; refuses what is not a regular UTF-8 file before blocking on it."""
-    try:
-        st = os.stat(path)
-    except OSError as exc:
-        raise WindProfileError(f'cannot read wind file {path}: {exc.strerror}') from None
-    if stat.S_ISDIR(st.st_mode):
-        raise WindProfileError(f'{path} is a directory: give a CSV file of time, speed rows')
-    if not stat.S_ISREG(st.st_mode):
-        raise WindProfileError(f'{path} is not a regular file (a FIFO, socket or device): '
-                               'give a CSV file of time, speed rows')
-    if st.st_size > MAX_CSV_BYTES:
-        raise WindProfileError(f'{path} is {st.st_size / 2**20:.0f} MiB: a wind CSV must be '
-                               f'under {MAX_CSV_BYTES // 2**20} MiB')
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise WindProfileError(f'cannot read wind file {path}: {exc.strerror}') from None
-    if b'\0' in data:
-        raise WindProfileError(f'{path} is a binary file (it holds NUL bytes): give a CSV '
-                               'file of time, speed rows')
-    try:
-        return data.decode('utf-8-sig')
-    except UnicodeDecodeError as exc:
-        line = data[: exc.start].count(b'\n') + 1
-        raise WindProfileError(f'{path}:{line}: not UTF-8 text (byte 0x{data[exc.start]:02x}):'
-                               ' give a CSV file of time, speed rows') from None
-
-
-def from_csv(path: str | Path) -> Profile:
-    """Two columns, time [s] and speed [m/s]; an optional header line; '#' comments; times
-    increasing, within +-MAX_TIME s; speeds in [0, MAX_SPEED] m/s."""
-    path = Path(path)
-    if not str(path) or str(path) == '.':
-        raise WindProfileError('no wind file given: pass a CSV file of time, speed rows')
-    text = _read_text(path)
+def from_csv_text(text: str, source: str = 'csv') -> Profile:
+    """A profile from the text of a CSV file (bridge_sim.io.wind reads the file): two
+    columns, time [s] and speed [m/s]; an optional header line; '#' comments; times
+    increasing, within +-MAX_TIME s; speeds in [0, MAX_SPEED] m/s. Errors name
+    ``source`` and the line."""
+    path = source
     t, u = [], []
     try:
         rows = list(enumerate(csv.reader(text.splitlines()), 1))
@@ -328,4 +294,5 @@ def from_csv(path: str | Path) -> Profile:
     if t[-1] - t0 > MAX_TIME:
         raise WindProfileError(f'{path}: the profile lasts {t[-1] - t0:g} s, more than '
                                f'{MAX_TIME:g} s')
-    return Profile(np.array(t) - t0, np.array(u), t[-1] - t0, f'csv {path.name}')
+    name = source.rsplit('/', 1)[-1]
+    return Profile(np.array(t) - t0, np.array(u), t[-1] - t0, f'csv {name}')

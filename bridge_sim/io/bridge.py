@@ -1,0 +1,44 @@
+"""Bridge files (YAML, SI units, or the paper's dimensionless groups): read through the
+one input path (bounded size and depth, UTF-8, no aliases, no FIFO or device), then
+validated field by field by the physics (``params_from_document``)."""
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+from bridge_sim.io.input import InputError, read_yaml
+from bridge_sim.physics.model.params import BridgeParams, ParameterError, params_from_document
+
+MAX_BRIDGE_BYTES = 64 * 1024  # a bridge file is a short mapping of numbers
+
+
+def read_bridge_yaml(path: str | Path, flag: str = '--config'):
+    """The parsed document of a bridge file; every failure is one ParameterError."""
+    try:
+        return read_yaml(path, what='bridge file', max_bytes=MAX_BRIDGE_BYTES, flag=flag)
+    except InputError as exc:
+        raise ParameterError(str(exc)) from None
+
+
+def load_params(path: str | Path | None = None, flag: str = '--config'):
+    """The bridge in ``path``, or the paper's case study when ``path`` is None/empty: a
+    BridgeParams, or a DimensionlessParams for a file with a ``dimensionless`` key."""
+    if path is None or (isinstance(path, str) and not path):
+        return BridgeParams.case_study()
+    return params_from_document(read_bridge_yaml(path, flag), source=str(path))
+
+
+def load_bridge_file(path: str | Path, flag: str = '--config') -> BridgeParams:
+    """A dimensional bridge file only (a dimensionless one is refused)."""
+    p = load_params(path, flag)
+    if getattr(p, 'is_dimensionless', False):
+        raise ParameterError(f'{flag} {path}: a dimensionless bridge file; this needs the '
+                             'dimensional inputs (SI units)')
+    return p
+
+
+def paper_groups():
+    """The paper's printed dimensionless groups, from the file shipped with the package."""
+    ref = resources.files('bridge_sim') / 'config' / 'paper_dimensionless.yaml'
+    with resources.as_file(ref) as p:
+        return load_params(p)

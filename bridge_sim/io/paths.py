@@ -1,0 +1,102 @@
+"""The rules every path a command is given must pass, before any work: length, encoding,
+no symbolic link anywhere on the way, the right kind of file.
+
+Linux limits: a name (one path component) of at most 255 bytes, a path of at most 4096
+bytes (NAME_MAX and PATH_MAX of <limits.h>); names are bytes, but a name that is not
+UTF-8 (a surrogate-escaped byte from the command line) is refused too, because the
+files it names cannot be shown, logged or published without loss.
+"""
+from __future__ import annotations
+
+import os
+import stat
+from pathlib import Path
+
+from bridge_sim.errors import BridgeSimError
+
+NAME_MAX = 255  # bytes in one path component
+PATH_MAX = 4096  # bytes in a whole path
+ECHO_LIMIT = 60  # characters of a user's path an error message repeats, at most
+
+
+class PathError(BridgeSimError, ValueError):
+    """A path given by the user breaks one of the file rules (exit status 2)."""
+
+
+def shown(value, limit: int = 2 * ECHO_LIMIT) -> str:
+    """``repr(value)`` cut to ``limit`` characters in the middle (the end of a path, its
+    file name, stays): an error never echoes a whole input."""
+    text = repr(str(value) if isinstance(value, os.PathLike) else value)
+    if len(text) <= limit:
+        return text
+    head = limit // 3
+    return text[:head] + '...' + text[-(limit - head - 3):]
+
+
+def plain(value, limit: int = 120) -> str:
+    """A path for a message: control characters and undecodable bytes escaped, cut."""
+    text = repr(str(value))[1:-1]
+    head = limit // 3
+    return text if len(text) <= limit else text[:head] + '...' + text[-(limit - head - 3):]
+
+
+def check_name(text, flag: str, *, utf8: bool = True) -> Path:
+    """``text`` as a Path if it is a usable name: not empty, UTF-8 (with ``utf8``; names
+    of existing files to read may be any bytes), no NUL byte, each component at most
+    NAME_MAX bytes and the whole at most PATH_MAX bytes."""
+    if text is None or not str(os.fspath(text)).strip():
+        raise PathError(f'{flag}: empty path: give a file or directory name')
+    s = os.fspath(text)
+    if isinstance(s, bytes):
+        s = os.fsdecode(s)
+    if '\0' in s:
+        raise PathError(f'{flag} {shown(s)}: a path cannot hold a NUL character')
+    try:
+        raw = s.encode('utf-8') if utf8 else os.fsencode(s)
+    except UnicodeEncodeError:
+        raise PathError(f'{flag} {shown(s)}: the name is not UTF-8 text; rename it with '
+                        'letters, digits, - _ . only') from None
+    if len(raw) > PATH_MAX:
+        raise PathError(f'{flag} {shown(s)}: the path is {len(raw)} bytes, more than the '
+                        f'{PATH_MAX} a path may have; choose a shorter one')
+    for part in raw.split(b'/'):
+        if len(part) > NAME_MAX:
+            raise PathError(f'{flag} {shown(s)}: a name of {len(part)} bytes, more than the '
+                            f'{NAME_MAX} a file name may have; choose a shorter one')
+    return Path(s)
+
+
+def symlink_on_the_way(p: Path) -> Path | None:
+    """The first directory on the way to ``p`` (p excluded) that is a symbolic link."""
+    a = Path(os.path.abspath(p))
+    for parent in reversed(a.parents):
+        if parent != Path('/') and os.path.islink(parent):
+            return parent
+    return None
+
+
+def refuse_links(p: Path, flag: str, *, last: bool = True) -> None:
+    """PathError if ``p`` (with ``last``) or a directory on the way to it is a symlink."""
+    if last and os.path.islink(p):
+        raise PathError(f'{flag} {shown(str(p))} is a symbolic link: refusing to write '
+                        'through it; give the real path')
+    link = symlink_on_the_way(p)
+    if link is not None:
+        raise PathError(f'{flag} {shown(str(p))}: the directory {shown(str(link))} on the way '
+                        'is a symbolic link: refusing to write through it; give the real path')
+
+
+def kind(st: os.stat_result) -> str:
+    """'file', 'directory', 'FIFO', 'device', 'socket' or 'special file'."""
+    m = st.st_mode
+    if stat.S_ISREG(m):
+        return 'file'
+    if stat.S_ISDIR(m):
+        return 'directory'
+    if stat.S_ISFIFO(m):
+        return 'FIFO'
+    if stat.S_ISCHR(m) or stat.S_ISBLK(m):
+        return 'device'
+    if stat.S_ISSOCK(m):
+        return 'socket'
+    return 'special file'
