@@ -94,10 +94,10 @@ def _progress(text: str) -> None:
 
 def main(args) -> int:
     from bridge_sim.analysis import validation as V
+    from bridge_sim.io.bridge import load_params
     from bridge_sim.physics.fd import accuracy
     from bridge_sim.physics.fd.simulation import FDSimulation
     from bridge_sim.physics.model.msm import critical_mode
-    from bridge_sim.physics.model.params import load_params
 
     t_start = time.perf_counter()
     out_dir = check_out_dir(args.out, args.force)
