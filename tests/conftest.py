@@ -72,6 +72,21 @@ def spin_until(executor, predicate, timeout: float, step: float = 0.01) -> bool:
     return bool(predicate())
 
 
+def bridge_node(ctx, ns=None, cli_args=None, sinks=(), **params):
+    """A BridgeNode on ``ctx`` with ``params`` as parameter overrides, and a
+    SingleThreadedExecutor (on the same context) that spins it: (node, executor)."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from bridge_sim.ros.node import BridgeNode
+
+    node = BridgeNode(context=ctx, namespace=ns, cli_args=cli_args, sinks=sinks,
+                      parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    return node, ex
+
+
 @pytest.fixture
 def subprocess_env(domain_id) -> dict:
     """Environment for a cross-process test: this test's domain, loopback DDS."""

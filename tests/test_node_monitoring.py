@@ -6,22 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import spin_until
+from conftest import bridge_node, spin_until
 
 pytestmark = pytest.mark.ros
 
 
-def _node(ctx, **params):
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.parameter import Parameter
-
-    from bridge_sim.ros.node import BridgeNode
-
-    node = BridgeNode(context=ctx,
-                      parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
-    return node, ex
+_node = bridge_node
 
 
 def test_accelerometers_publish_imu_at_their_rate(ros_context):

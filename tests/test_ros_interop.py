@@ -14,23 +14,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import REPO, spin_until
+from conftest import REPO, bridge_node, spin_until
 
 pytestmark = pytest.mark.ros
 BIN = Path(sys.prefix) / 'bin'
 
 
-def _node(ctx, ns=None, cli_args=None, **params):
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.parameter import Parameter
-
-    from bridge_sim.ros.node import BridgeNode
-
-    node = BridgeNode(context=ctx, namespace=ns, cli_args=cli_args,
-                      parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
-    return node, ex
+_node = bridge_node
 
 
 def _listener(ctx, ex, ns='/'):

@@ -14,21 +14,24 @@ sensor-data publishers are heard). Services ~/reset (std_srvs/Trigger), ~/pause
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
 import sys
 import time
 
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from bridge_sim.errors import BridgeSimError
 from bridge_sim.physics.fd.simulation import IntegrationError
 from bridge_sim.physics.model.params import load_params
+from bridge_sim.ros.parameters import (
+    MONITORING_PARAMETERS,
+    declare_all,
+    monitoring_config,
+)
 from bridge_sim.ros.sinks import GuardedRecorder, PublisherSink, RecorderSink, decode_wind
 from bridge_sim.sim import topics as T
-from bridge_sim.sim.config import PARAMETERS, RuntimeConfig
+from bridge_sim.sim.config import RuntimeConfig
 from bridge_sim.sim.frame import Diag, Event, Regime
 from bridge_sim.sim.pacer import RealTimePacer, Throttle
 from bridge_sim.sim.runtime import BridgeRuntime, WindRejected
@@ -38,35 +41,10 @@ from msgs_adapter import ros_msgs as rm
 DIAGNOSTICS_PERIOD_S = 1.0
 #: how long a throttled warning stays quiet [s]
 WARN_THROTTLE_S = 5.0
-#: parameters of the turbulence, the virtual sensors and the alarms (changeable live)
-MONITORING_PARAMETERS = ('turbulence_intensity', 'turbulence_length_scale', 'turbulence_seed',
-                         'turbulence_spectrum', 'sensors', 'sensor_stations', 'sensor_rate',
-                         'sensor_noise_density', 'sensor_bias', 'sensor_seed',
-                         'alarm_accel_warn', 'alarm_accel_error')
-#: parameters rclpy itself declares on every node
-_ROS_PARAMETERS = ('use_sim_time', 'start_type_description_service')
-
-
-def _descriptor(name, default, desc, rng, read_only):
-    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-
-    d = ParameterDescriptor(description=desc, read_only=read_only)
-    if rng is not None and isinstance(default, float):
-        d.floating_point_range = [FloatingPointRange(from_value=float(rng[0]),
-                                                     to_value=float(rng[1]), step=0.0)]
-    elif rng is not None:
-        d.integer_range = [IntegerRange(from_value=rng[0], to_value=rng[1], step=1)]
-    return d
-
-
 def _or_none(x: float):
     """A finite number, or 'none' where the quantity does not exist (U* of a
     supercritical Hopf, the basin of an unbounded section)."""
     return x if math.isfinite(x) else 'none'
-
-
-def _range_text(rng) -> str:
-    return '' if rng is None else f' (range {rng[0]:g}..{rng[1]:g})'
 
 
 class BridgeNode(Node):
@@ -90,41 +68,7 @@ class BridgeNode(Node):
 
     # --- set-up ---------------------------------------------------------------------------
     def _declare_parameters(self):
-        """Declare every parameter; an integer given for a float parameter is taken as that
-        float (what `ros2 param set` users type); a value out of range or of the wrong type
-        is a BridgeSimError naming it; unknown names given at start are warned about."""
-        from rclpy.exceptions import (
-            InvalidParameterTypeException,
-            InvalidParameterValueException,
-        )
-
-        given = dict(self._parameter_overrides)
-        for name, (default, desc, rng, ro) in PARAMETERS.items():
-            p = given.get(name)
-            if p is not None and isinstance(default, float) and p.type_ == Parameter.Type.INTEGER:
-                self._parameter_overrides[name] = Parameter(name, value=float(p.value))
-            try:
-                self.declare_parameter(name, default, _descriptor(name, default, desc, rng, ro))
-            except InvalidParameterValueException as exc:
-                value = given[name].value if name in given else default
-                raise BridgeSimError(
-                    f'parameter {name} := {str(value)[:60]} is out of range {rng[0]:g}..'
-                    f'{rng[1]:g} ({desc})' if rng is not None else
-                    f'parameter {name} := {str(value)[:60]!r} is invalid ({desc})') from exc
-            except (InvalidParameterTypeException, TypeError, ValueError) as exc:
-                value = given[name].value if name in given else default
-                kind = {'float': 'float', 'int': 'integer', 'str': 'string',
-                        'bool': 'boolean'}[type(default).__name__]
-                raise BridgeSimError(
-                    f'parameter {name} := {str(value)[:60]!r} is not a {kind}'
-                    f'{_range_text(rng)} ({desc})') from exc
-        for name in given:
-            if name not in PARAMETERS and name not in _ROS_PARAMETERS:
-                close = difflib.get_close_matches(name, list(PARAMETERS), n=1)
-                hint = f" (did you mean '{close[0]}'?)" if close else ''
-                self.get_logger().warning(
-                    f'ignoring unknown parameter {name!r}{hint}; `bridge-sim run --help` '
-                    'lists the parameters')
+        declare_all(self)
 
     def _build(self):
         from std_msgs.msg import Float64
@@ -198,43 +142,7 @@ class BridgeNode(Node):
         self._publish_diagnostics()
 
     def _monitoring_config(self, params, changes: dict | None = None):
-        """MonitoringConfig from the parameters (with ``changes`` applied), or None when
-        there is neither turbulence nor sensors; a bad value is a BridgeSimError."""
-        from bridge_sim.sim.alarms import AlarmParams
-        from bridge_sim.sim.monitoring import MonitoringConfig, station_name
-
-        v = {n: self.get_parameter(n).value for n in (
-            'turbulence_intensity', 'turbulence_length_scale', 'turbulence_seed',
-            'turbulence_spectrum', 'sensors', 'sensor_stations', 'sensor_rate',
-            'sensor_noise_density', 'sensor_bias', 'sensor_seed', 'alarm_accel_warn',
-            'alarm_accel_error')}
-        v.update(changes or {})
-        if v['turbulence_intensity'] == 0 and not v['sensors']:
-            return None
-        stations = [float(f) for f in v['sensor_stations']]
-        bad = [f for f in stations if not 0.0 < f < 1.0]
-        if bad or not stations:
-            raise BridgeSimError(
-                f'sensor_stations {stations[:8]} must be fractions of the span strictly '
-                'between 0 and 1 (0.5 = mid-span), at least one')
-        if v['turbulence_spectrum'] not in ('kaimal', 'von_karman'):
-            raise BridgeSimError(f"turbulence_spectrum {str(v['turbulence_spectrum'])[:40]!r} "
-                                 "must be 'kaimal' or 'von_karman'")
-        try:
-            return MonitoringConfig(
-                turbulence_intensity=float(v['turbulence_intensity']),
-                turbulence_length_scale=float(v['turbulence_length_scale']),
-                turbulence_seed=int(v['turbulence_seed']),
-                turbulence_spectrum=v['turbulence_spectrum'],
-                sensor_stations=tuple(f * params.span for f in stations),
-                sensor_names=tuple(station_name(f) for f in stations),
-                sensor_rate=float(v['sensor_rate']) if v['sensors'] else 0.0,
-                sensor_noise_density=float(v['sensor_noise_density']),
-                sensor_bias=float(v['sensor_bias']), sensor_seed=int(v['sensor_seed']),
-                alarm=AlarmParams(accel_warn=float(v['alarm_accel_warn']),
-                                  accel_error=float(v['alarm_accel_error'])))
-        except ValueError as exc:  # the monitoring modules' errors are ValueErrors
-            raise BridgeSimError(str(exc)) from None
+        return monitoring_config(self, params, changes)
 
     def _make_imu_sink(self):
         from bridge_sim.ros.sensors import ImuSink
