@@ -25,22 +25,21 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
 
-  <!-- Python libraries (rosdep keys; the -pip ones are installed by pip) -->
+  <!-- Python libraries: rosdep keys of rosdistro's rosdep/python.yaml and base.yaml
+       (tests/data/rosdep_keys_jazzy.txt). mcap, rerun-sdk, dask[distributed], pyarrow and
+       foxglove-sdk have no rosdep key: install them with pip from requirements.lock
+       (./run.sh does; see docs/ros-conventions.md) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numba</exec_depend>
-  <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
-  <exec_depend>python3-rerun-sdk-pip</exec_depend>
-  <exec_depend>python3-distributed-pip</exec_depend>
-  <exec_depend>python3-pyarrow</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-catkin-pkg</test_depend>
   <test_depend>python3-lxml</test_depend>
-  <test_depend>python3-mcap-ros2-support-pip</test_depend>
+  <test_depend>mcap-ros2-support</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

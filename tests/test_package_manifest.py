@@ -16,13 +16,19 @@ REPO = Path(__file__).resolve().parent.parent
 MANIFEST = REPO / 'package.xml'
 SCHEMA = Path(__file__).parent / 'data' / 'package_format3.xsd'
 
-# Python import name -> manifest key (ROS packages are their own keys)
+# Python import name -> rosdep key in the manifest (ROS packages are their own keys);
+# None: no rosdep key exists (tests/data/rosdep_keys_jazzy.txt), installed by pip from
+# requirements.lock and named in the manifest's comment and docs/ros-conventions.md
 PY_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
            'matplotlib': 'python3-matplotlib', 'numba': 'python3-numba',
-           'mcap': 'python3-mcap-pip', 'mcap_ros2': 'python3-mcap-ros2-support-pip',
-           'rerun_cli': 'python3-rerun-sdk-pip', 'pyarrow': 'python3-pyarrow',
-           'rosbags': 'python3-rosbags-pip', 'rerun': 'python3-rerun-sdk-pip',
-           'distributed': 'python3-distributed-pip', 'dask': 'python3-distributed-pip'}
+           'rosbags': 'python3-rosbags-pip', 'mcap_ros2': 'mcap-ros2-support',
+           'mcap': None, 'rerun_cli': None, 'rerun': None, 'pyarrow': None,
+           'distributed': None, 'dask': None, 'foxglove': None}
+#: pip distributions of the keyless imports, as the manifest's comment names them
+PIP_ONLY = {'mcap': 'mcap', 'rerun': 'rerun-sdk', 'rerun_cli': 'rerun-sdk',
+            'pyarrow': 'pyarrow', 'distributed': 'dask[distributed]',
+            'dask': 'dask[distributed]', 'foxglove': 'foxglove-sdk'}
+ROSDEP_SNAPSHOT = Path(__file__).parent / 'data' / 'rosdep_keys_jazzy.txt'
 STDLIB = set(sys.stdlib_module_names)
 FIRST_PARTY = {'bridge_sim', 'msgs_adapter'}
 
@@ -77,7 +83,8 @@ def test_declared_dependencies_are_the_used_ones():
     used = set()
     for name in _imports_of_package_code():
         if name in PY_KEYS:
-            used.add(PY_KEYS[name])
+            if PY_KEYS[name] is not None:
+                used.add(PY_KEYS[name])
         elif name in ('rclpy',) or name.endswith(('_msgs', '_srvs', '_interfaces')) \
                 or name == 'ament_index_python':
             used.add(name)
@@ -85,6 +92,56 @@ def test_declared_dependencies_are_the_used_ones():
             pytest.fail(f'package code imports {name!r}, which has no manifest key here')
     assert used - declared == set(), f'used but not declared: {sorted(used - declared)}'
     assert declared - used == set(), f'declared but unused: {sorted(declared - used)}'
+
+
+def _rosdep_keys() -> dict[str, set[str]]:
+    sections: dict[str, set[str]] = {}
+    current = None
+    for line in ROSDEP_SNAPSHOT.read_text().splitlines():
+        if line.startswith('#') or not line.strip():
+            continue
+        if line.startswith('['):
+            current = sections.setdefault(line.strip('[]'), set())
+        else:
+            current.add(line.strip())
+    return sections
+
+
+def test_every_manifest_key_resolves_in_the_rosdep_snapshot():
+    """Issue 23.1: `rosdep install` resolves every key. System keys are checked against
+    rosdistro's rosdep/base.yaml and python.yaml, ROS package keys against the packages
+    released in jazzy/distribution.yaml (snapshot and its commit in tests/data)."""
+    from catkin_pkg.package import parse_package
+
+    keys = _rosdep_keys()
+    assert len(keys['system']) > 2000 and len(keys['jazzy']) > 2000  # a real snapshot
+    pkg = parse_package(str(MANIFEST))
+    deps = {d.name for d in pkg.exec_depends + pkg.test_depends + pkg.build_depends
+            + pkg.buildtool_depends}
+    missing = sorted(d for d in deps if d not in keys['system'] | keys['jazzy'])
+    assert not missing, f'keys rosdep cannot resolve: {missing}'
+
+
+def test_the_issue_keys_are_absent_from_the_snapshot():
+    """The snapshot is not vacuous: the five keys that broke `rosdep install` are not in
+    it, and the pip-only libraries have no key under the usual spellings."""
+    keys = _rosdep_keys()
+    every = keys['system'] | keys['jazzy']
+    for bad in ('python3-mcap-pip', 'python3-rerun-sdk-pip', 'python3-distributed-pip',
+                'python3-pyarrow', 'python3-mcap-ros2-support-pip'):
+        assert bad not in every
+    for lib in ('mcap', 'rerun-sdk', 'distributed', 'dask', 'pyarrow', 'foxglove-sdk'):
+        assert not {f'python3-{lib}', f'python3-{lib}-pip'} & every, lib
+
+
+def test_manifest_names_how_to_install_the_pip_only_libraries():
+    text = MANIFEST.read_text()
+    for dist in set(PIP_ONLY.values()):
+        assert dist in text, f'package.xml does not say how to install {dist}'
+    lock = (REPO / 'requirements.lock').read_text().lower()
+    for dist in set(PIP_ONLY.values()):
+        name = dist.split('[')[0]
+        assert f'\n{name}==' in '\n' + lock, f'{name} is not pinned in requirements.lock'
 
 
 def _copy_source(dst: Path) -> None:
