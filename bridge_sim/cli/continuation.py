@@ -17,6 +17,11 @@ Exit code 0: the branch reached the end of the wind range; 1: it stopped early (
 convergence: the partial branch is still written, the message says where and why);
 2: bad option or bridge file.
 
+With --vary NAME=START:STOP:COUNT: the FD Hopf and fold-of-cycles curves against that
+bridge parameter, continued as codimension-one points (physics/continuation/two_parameter.py);
+--target-wind U solves for the value where the fold wind U* equals U; mode changes and
+Bautin points are detected (docs/continuation.md).
+
 With --bautin: the two-parameter continuation in (u, A3) instead (physics/continuation/bautin.py):
 the Hopf and fold-of-cycles curves as A3 rises from the bridge's value towards 0, and
 the Bautin point where they meet (the Hopf bifurcation turns supercritical); --json and
@@ -28,6 +33,7 @@ Examples:
   bridge-sim continue --json b.json --csv b.csv --png b.png
   bridge-sim continue --n-intervals 64 --u-max 0.9
   bridge-sim continue --mode S1                    from the first symmetric mode's Hopf
+  bridge-sim continue --vary ce_b=40:80:10 --target-wind 30 --json c.json --png c.png
 """
 from __future__ import annotations
 
@@ -108,6 +114,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--bautin', action='store_true',
                         help='two-parameter continuation in (u, A3): Hopf and fold curves '
                         'and their meeting point (Bautin)')
+    parser.add_argument('--vary', metavar='NAME=START:STOP:COUNT', default=None,
+                        help='two-parameter continuation: the Hopf and fold-of-cycles curves '
+                        'against this bridge parameter (the names of sweep --vary, SI units)')
+    parser.add_argument('--target-wind', metavar='U', type=_float_in(0, 200, '--target-wind'),
+                        default=None, help='with --vary: the value of the parameter at which '
+                        'the fold wind U* (the lowest wind where galloping can persist) is '
+                        'U [m/s]')
     parser.add_argument('--json', metavar='PATH', default=None, help='write the branch (JSON)')
     parser.add_argument('--csv', metavar='PATH', default=None, help='write the points (CSV)')
     parser.add_argument('--png', metavar='PATH', default=None,
@@ -291,6 +304,13 @@ def main(args) -> int:
 
     params, msm, u_min, u_max, next_uc = _plan(args)
     dt_target = recommended_time_step(params) if args.dt is None else args.dt
+    if args.vary is not None:
+        from bridge_sim.cli.continuation_curves import curves_main
+
+        return curves_main(args, params, dt_target)
+    if args.target_wind is not None:
+        raise ContinueError('--target-wind needs --vary NAME=START:STOP:COUNT (the parameter '
+                            'to solve for)')
     if args.bautin:
         return bautin_main(args, params, msm, dt_target)
     print(f'continue: {msm.mode.label} mode, MSM uc = {msm.uc:.5f} ({msm.Uc:.2f} m/s), '
