@@ -16,7 +16,12 @@ Prints, for the paper's case study (antisymmetric mode 1):
    orbit's own dt (target 0.05 %), and at validate's default dt (0.01); a- against the
    MSM and against the separatrix from bisection of plain FD runs; the two amplitude
    definitions (node's envelope mean and first harmonic) side by side;
-4. scaling: the whole diagram at N = 64, 128, 256, 512 (CPU and wall time, per orbit).
+4. scaling: the whole diagram at N = 64, 128, 256, 512 (CPU and wall time, per orbit);
+5. the two-parameter continuation (``continue --vary ce_b=40:80:10 --target-wind 30``)
+   at N = 128: CPU and wall time (target < 120 s), against the whole one-parameter
+   diagram at N = 128 measured in the same run; the Hopf and fold curves against the
+   MSM (target 0.3 %), the target value against the MSM's (target 1 %).
+   ``--two-parameter`` runs only this section (and its baseline).
 
 One process, one thread (OPENBLAS_NUM_THREADS=1 before numpy). The machine may be
 shared: CPU time (time.process_time) is printed beside wall time, with the load
@@ -112,9 +117,15 @@ def lockin_on_orbit(oc, p):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--quick', action='store_true', help='no N = 512, fewer winds')
+    ap.add_argument('--two-parameter', action='store_true',
+                    help='only section 5 (two-parameter continuation) and its baseline')
     args = ap.parse_args()
-    print(f'load average {os.getloadavg()[0]:.2f} (2 cores shared); one thread')
+    print(f'load average {os.getloadavg()[0]:.2f} (2 cores shared); one thread; CPU: '
+          f'{cpu_model()}')
     OrbitContinuation(P, 16, CRIT.mode, CRIT)  # compile / load the numba kernels
+    if args.two_parameter:
+        two_parameter(diagram(128))
+        return
 
     # --- 1. the whole diagram at N = 128 -------------------------------------------------
     N = 128
@@ -199,6 +210,52 @@ def main():
         print(f'   {n_int:5d} {4 * (n_int - 1):7d} {len(b.points):6d} '
               f'{b.meta["newton_iterations"]:9d} {w:8.1f} {c:8.1f} '
               f'{c / len(b.points):9.3f} {fu:10.6f} {o.hopf.u:10.6f}', flush=True)
+    two_parameter(rows[128])
+
+
+def cpu_model() -> str:
+    try:
+        with open('/proc/cpuinfo') as fh:
+            for line in fh:
+                if line.startswith('model name'):
+                    return line.split(':', 1)[1].strip()
+    except OSError:
+        pass
+    import platform
+
+    return platform.processor() or 'unknown'
+
+
+TARGET_TWO_PARAMETER = 120.0
+
+
+def two_parameter(base):
+    from bridge_sim.physics.continuation.two_parameter import TwoParameter
+
+    br, oc, base_wall, base_cpu = base
+    print('\n5. Two-parameter continuation, N = 128: ce_b = 40 ... 80 N s/m^2, 10 values, '
+          'target U* = 30 m/s')
+    tp = TwoParameter(P, 'ce_b', 128, DT)
+    w0, c0 = time.perf_counter(), time.process_time()
+    cv = tp.run(np.linspace(40.0, 80.0, 10), target_wind=30.0)
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    print(f'   {len(cv.points)} values + target: {wall:.1f} s wall, {cpu:.1f} s CPU '
+          f'(target < {TARGET_TWO_PARAMETER:.0f} s: {_verdict(cpu < TARGET_TWO_PARAMETER)}); '
+          f'{cv.meta["orbit_corrections"]} fold corrections')
+    print(f'   baseline, same run: the whole one-parameter diagram at N = 128 took '
+          f'{base_cpu:.1f} s CPU ({len(br.points)} orbits): ratio {cpu / base_cpu:.2f}')
+    eh = max(abs(p.hopf_u / p.msm_uc - 1) for p in cv.points)
+    ef = max(abs(p.fold_u / p.msm_u_star - 1) for p in cv.points)
+    print(f'   worst FD vs MSM: Hopf curve {100 * eh:.4f} %, fold curve {100 * ef:.4f} % '
+          f'(target {100 * TARGET_MSM:.1f} %: {_verdict(max(eh, ef) <= TARGET_MSM)})')
+    t = cv.target
+    if t is None:
+        print(f'   target: not found ({cv.message})')
+    else:
+        e = t['value'] / t['msm_value'] - 1
+        print(f'   target: ce_b = {t["value"]:.4f} N s/m^2 (MSM {t["msm_value"]:.4f}, '
+              f'{100 * e:+.3f} %; target 1 %: {_verdict(abs(e) <= 0.01)}), U* = '
+              f'{t["U_star_m_per_s"]:.6f} m/s')
 
 
 if __name__ == '__main__':
