@@ -9,6 +9,9 @@ layers' own base) and says what is wrong and what to do; ``USER_ERRORS`` in
     +-- AnalysisError    validate, analyze, sweeps (the analysis and ensemble layers)
     +-- RosError         the node, the recorder, the replayer, the wind publisher
     +-- CliError         a command's own input checks
+    +-- IoError          a file that cannot be read or written safely (bridge_sim.io)
+    +-- IdentificationError  modal identification and the forecast
+                         (bridge_sim.identification, defined there: it knows no model)
 """
 
 
@@ -34,3 +37,7 @@ class RosError(BridgeSimError):
 
 class CliError(BridgeSimError):
     """A command's arguments or input files are refused (``bridge_sim.cli``)."""
+
+
+class IoError(BridgeSimError):
+    """A file cannot be read or written under the file rules (``bridge_sim.io``)."""

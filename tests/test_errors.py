@@ -11,6 +11,7 @@ import pkgutil
 import bridge_sim
 import msgs_adapter
 from bridge_sim import errors as E
+from bridge_sim.identification import IdentificationError
 from msgs_adapter import errors as AE
 
 BASES = {
@@ -20,6 +21,8 @@ BASES = {
     'bridge_sim.ensemble': E.AnalysisError,
     'bridge_sim.ros': E.RosError,
     'bridge_sim.cli': E.CliError,
+    'bridge_sim.io': E.IoError,
+    'bridge_sim.identification': IdentificationError,
     'msgs_adapter.mcap': AE.RecordingError,
     'msgs_adapter.rerun': AE.ViewError,
 }

@@ -15,14 +15,14 @@ import json
 import os
 from pathlib import Path
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import IoError
 from bridge_sim.io.paths import check_name, kind, plain, shown
 
 MAX_DEPTH = 32  # nesting of mappings and lists in any document read
 MiB = 2**20
 
 
-class InputError(BridgeSimError, ValueError):
+class InputError(IoError, ValueError):
     """An input file cannot be used: missing, special, too big, not text, malformed."""
 
 

@@ -18,11 +18,11 @@ import secrets
 from collections.abc import Iterator
 from pathlib import Path
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import BridgeSimError, IoError
 from bridge_sim.io.paths import PathError, check_name, kind, refuse_links, shown
 
 
-class OutputError(BridgeSimError, OSError):
+class OutputError(IoError, OSError):
     """An output could not be written although its checks passed (a full disk, a
     directory removed meanwhile): the work is lost, the inputs were fine (exit 1)."""
 

@@ -12,14 +12,14 @@ import os
 import stat
 from pathlib import Path
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import IoError
 
 NAME_MAX = 255  # bytes in one path component
 PATH_MAX = 4096  # bytes in a whole path
 ECHO_LIMIT = 60  # characters of a user's path an error message repeats, at most
 
 
-class PathError(BridgeSimError, ValueError):
+class PathError(IoError, ValueError):
     """A path given by the user breaks one of the file rules (exit status 2)."""
 
 

@@ -13,7 +13,7 @@ import difflib
 
 from rclpy.parameter import Parameter
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import RosError
 from bridge_sim.sim.config import PARAMETERS
 
 #: parameters of the turbulence, the virtual sensors and the alarms (changeable live)
@@ -69,7 +69,7 @@ def declare_all(node) -> None:
             node.declare_parameter(name, default, descriptor(name, default, desc, rng, ro))
         except InvalidParameterValueException as exc:
             value = given[name].value if name in given else default
-            raise BridgeSimError(
+            raise RosError(
                 f'parameter {name} := {str(value)[:60]} is out of range {rng[0]:g}..'
                 f'{rng[1]:g} ({desc})' if rng is not None else
                 f'parameter {name} := {str(value)[:60]!r} is invalid ({desc})') from exc
@@ -77,7 +77,7 @@ def declare_all(node) -> None:
             value = given[name].value if name in given else default
             kind = {'float': 'float', 'int': 'integer', 'str': 'string',
                     'bool': 'boolean'}[type(default).__name__]
-            raise BridgeSimError(
+            raise RosError(
                 f'parameter {name} := {str(value)[:60]!r} is not a {kind}'
                 f'{_range_text(rng)} ({desc})') from exc
     node.add_pre_set_parameters_callback(as_float_where_declared)
@@ -103,11 +103,11 @@ def monitoring_config(node, params, changes: dict | None = None):
     stations = [float(f) for f in v['sensor_stations']]
     bad = [f for f in stations if not 0.0 < f < 1.0]
     if bad or not stations:
-        raise BridgeSimError(
+        raise RosError(
             f'sensor_stations {stations[:8]} must be fractions of the span strictly '
             'between 0 and 1 (0.5 = mid-span), at least one')
     if v['turbulence_spectrum'] not in ('kaimal', 'von_karman'):
-        raise BridgeSimError(f"turbulence_spectrum {str(v['turbulence_spectrum'])[:40]!r} "
+        raise RosError(f"turbulence_spectrum {str(v['turbulence_spectrum'])[:40]!r} "
                              "must be 'kaimal' or 'von_karman'")
     try:
         return MonitoringConfig(
@@ -123,4 +123,4 @@ def monitoring_config(node, params, changes: dict | None = None):
             alarm=AlarmParams(accel_warn=float(v['alarm_accel_warn']),
                               accel_error=float(v['alarm_accel_error'])))
     except ValueError as exc:  # the monitoring modules' errors are ValueErrors
-        raise BridgeSimError(str(exc)) from None
+        raise RosError(str(exc)) from None

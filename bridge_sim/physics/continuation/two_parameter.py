@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import PhysicsError
 from bridge_sim.physics.continuation.arclength import NewtonFailure, OrbitContinuation
 from bridge_sim.physics.continuation.bautin import BautinError, fold_at
 from bridge_sim.physics.fd.linear import HopfError, fd_hopf
@@ -50,7 +50,7 @@ TARGET_RTOL = 1e-6  # relative tolerance on U* at the target
 MAX_TARGET_ITER = 12
 
 
-class TwoParameterError(BridgeSimError, RuntimeError):
+class TwoParameterError(PhysicsError, RuntimeError):
     """The curves could not be started (the message says where and why)."""
 
 
