@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from bridge_sim.physics.model.regime import Regime
 from bridge_sim.sim.frame import Event, Frame
+from bridge_sim.sim.regime import Regime
 
 pytest.importorskip('rerun')
 from test_rerun_common import (  # noqa: E402

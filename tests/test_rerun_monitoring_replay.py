@@ -493,9 +493,9 @@ def test_the_view_draws_what_the_live_run_drew(tmp_path, bridge):  # noqa: F811
     found from the names alone (stations at 30, 45, 80 % named by sim.monitoring's
     station_name: 45 % is the one nearest mid-span), its reading, the alarm level, and the
     PSD on the same frames (sim.monitoring.PSD_EVERY) with the same values."""
-    from bridge_sim.physics.model.regime import Regime
     from bridge_sim.sim.config import RuntimeConfig
     from bridge_sim.sim.monitoring import PSD_EVERY, MonitoringConfig, station_name
+    from bridge_sim.sim.regime import Regime
     from bridge_sim.sim.runtime import BridgeRuntime
     from msgs_adapter.mcap import read_messages
     from msgs_adapter.rerun import frames_from_messages
@@ -510,13 +510,11 @@ def test_the_view_draws_what_the_live_run_drew(tmp_path, bridge):  # noqa: F811
                                              initial_amplitude=0.2), mon)
     live, samples = [], []
     for _ in range(2 * PSD_EVERY + 10):  # PSDs on frames 1 (too few samples), 51, 101
-        rt.advance(1.0)
-        for b in rt.sensor_batches:
+        for b in rt.advance(1.0).samples:
             for i, t in enumerate(b.times_s):
                 stamp = T0 + int(round(float(t) * 1e9))
                 samples += [(len(live), stamp, name, b.accel[i, k])
                             for k, name in enumerate(b.names)]
-        rt.sensor_batches.clear()
         live.append(rt.frame(T0 + int(round(rt.sim_time_s * 1e9))))
     assert not [f for f in live if f.regime == Regime.GALLOPING]  # still air
     msgs = node_messages(live)

@@ -34,12 +34,13 @@ def test_advance_in_whole_steps_with_carry_and_a_step_budget():
     rng = np.random.default_rng(3)
     asked = 0.0
     for seconds in rng.uniform(0.0, 0.13, 200):
-        n, wanted = rt.advance(seconds)
+        done = rt.advance(seconds)
+        n, wanted = done.steps, done.wanted
         asked += seconds
         assert n == wanted and abs(rt.sim_time_s - asked) <= 0.5 * dt + 1e-9
     t0 = rt.sim_time_s
-    n, wanted = rt.advance(4.0, max_steps=10)  # cannot keep up: simulated time lags
-    assert n == 10 and wanted in (99, 100, 101)
+    done = rt.advance(4.0, max_steps=10)  # cannot keep up: simulated time lags
+    assert done.steps == 10 and done.wanted in (99, 100, 101) and done.lagging
     assert rt.sim_time_s == pytest.approx(t0 + 10 * dt)
     assert rt.sim.dt == pytest.approx(dt * P.Omega)  # the physics is unchanged
 
@@ -52,7 +53,7 @@ def test_jittery_ticks_of_exactly_one_step_give_one_step_each():
     rt = BridgeRuntime(P, RuntimeConfig(time_step=dt, initial_wind_speed=30.0, n_intervals=32))
     rng = np.random.default_rng(4)
     times = dt * (np.arange(301) + rng.uniform(-0.2, 0.2, 301))
-    steps = [rt.advance(b - a)[0] for a, b in zip(times[:-1], times[1:])]
+    steps = [rt.advance(b - a).steps for a, b in zip(times[:-1], times[1:])]
     assert set(steps) == {1}
 
 

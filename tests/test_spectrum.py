@@ -133,10 +133,9 @@ def test_a_monitoring_change_mid_run_keeps_the_sample_grid(tmp_path, capsys):
     rt = BridgeRuntime(P, RuntimeConfig(n_intervals=32, time_step=0.04, initial_mode='S1',
                                         initial_amplitude=0.2), cfg)
     assert rt.monitor.decimation == 2
-    rt.advance_steps(101)  # odd: the change falls between two samples
+    b = rt.advance_steps(101).samples  # odd: the change falls between two samples
     rt.set_monitoring(dataclasses.replace(cfg, alarm=AlarmParams(accel_warn=0.5)))
-    rt.advance_steps(4899)
-    b = rt.sensor_batches
+    b += rt.advance_steps(4899).samples
     times = np.concatenate([x.times_s for x in b])
     np.testing.assert_allclose(times, 0.08 * np.arange(1, len(times) + 1), rtol=0, atol=1e-9)
     assert len(times) == 2500

@@ -33,7 +33,8 @@ from bridge_sim.ros.parameters import (
 from bridge_sim.ros.sinks import GuardedRecorder, PublisherSink, RecorderSink, decode_wind
 from bridge_sim.sim import topics as T
 from bridge_sim.sim.config import RuntimeConfig
-from bridge_sim.sim.frame import Diag, Event, Regime
+from bridge_sim.sim.diagnostics import Diagnostics, NodeState, compose
+from bridge_sim.sim.frame import Event, Regime
 from bridge_sim.sim.pacer import RealTimePacer, Throttle
 from bridge_sim.sim.runtime import BridgeRuntime, WindRejected
 from msgs_adapter import ros_msgs as rm
@@ -42,12 +43,6 @@ from msgs_adapter import ros_msgs as rm
 DIAGNOSTICS_PERIOD_S = 1.0
 #: how long a throttled warning stays quiet [s]
 WARN_THROTTLE_S = 5.0
-def _or_none(x: float):
-    """A finite number, or 'none' where the quantity does not exist (U* of a
-    supercritical Hopf, the basin of an unbounded section)."""
-    return x if math.isfinite(x) else 'none'
-
-
 class BridgeNode(Node):
     """The bridge simulation node; see the module docstring."""
 
@@ -229,10 +224,12 @@ class BridgeNode(Node):
         self.ticks += 1
         seconds, budget = self.pacer.plan()
         n = 0
+        done = None
         if not self.paused and not self.rt.diverged:
             t0 = self.pacer.perf()
             try:
-                n, wanted = self.rt.advance(seconds, max_steps=budget)
+                done = self.rt.advance(seconds, max_steps=budget)
+                n, wanted = done.steps, done.wanted
             except IntegrationError as exc:
                 n, wanted = 0, 0
                 self.get_logger().error(
@@ -246,19 +243,18 @@ class BridgeNode(Node):
                     f'wanted in a {self.pacer.period_s * 1e3:.0f} ms tick, {budget} fit '
                     f'(achieved factor {self.pacer.achieved_rtf:.0f}); the physics is '
                     'unchanged, simulated time lags', throttle_duration_sec=WARN_THROTTLE_S)
-        self._publish_sensors()
+        if done is not None:
+            self._publish_sensors(done)
         if n > 0 and not self.rt.diverged:
             self._publish_frame()
         elif self._diag_due.due():
             self._publish_diagnostics()
 
-    def _publish_sensors(self):
-        rt = self.rt
+    def _publish_sensors(self, done):
         if self.imu is not None:
-            for batch in rt.sensor_batches:
+            for batch in done.samples:
                 self.imu.publish(batch, epoch_ns=self.start_ns)
-        rt.sensor_batches.clear()
-        for ch in rt.alarm_changes:
+        for ch in done.alarms:
             level = {'ok': 'info'}.get(ch.new.name.lower(), ch.new.name.lower())
             text = f'alarm {ch.old.name} -> {ch.new.name}: {ch.reason}'
             if level == 'info':  # rclpy fixes one severity per call site
@@ -266,8 +262,7 @@ class BridgeNode(Node):
             else:
                 self.get_logger().warning(text)
             self._event(level, text)
-        if rt.alarm_changes:
-            rt.alarm_changes.clear()
+        if done.alarms:
             self._publish_diagnostics()
 
     def stamp_ns(self) -> int:
@@ -317,102 +312,22 @@ class BridgeNode(Node):
             self._event('warn', f'{n} publishers on /clock (one clock per graph)')
         self.clock_publishers = n
 
-    def diagnostics_values(self) -> dict:
-        rt, pacer = self.rt, self.pacer
-        qs = rt.msm.quasi_steady(rt.wind)
-        summ = rt.msm.summary(rt.sim.u)
-        status = 'diverged' if rt.diverged else ('paused' if self.paused else 'running')
-        vals = {
-            Diag.REGIME: str(rt.regime()),
-            Diag.STATUS: status,
-            Diag.WIND: rt.wind,
-            Diag.UC: rt.msm.Uc,
-            Diag.U_STAR: _or_none(rt.msm.U_star),
-            'bifurcation': summ['kind'],
-            'U_fold [m/s]': _or_none(summ['U_fold [m/s]']),
-            'basin [m]': _or_none(summ['basin_m']),
-            Diag.NEXT_UC: rt.next_uc,
-            'single_mode_limit [m/s]': rt.single_mode_limit,
-            'single_mode_limit_source': rt.single_mode_source,
-            Diag.CRITICAL_MODE: rt.msm.mode.label,
-            'tracked_mode': rt.tracked.mode.label,
-            'dominant_mode': rt.dominant_mode(),
-            Diag.MODAL_AMPLITUDE: rt.modal_amplitude() * rt.params.span,
-            Diag.MSM_AMPLITUDE: rt.amp.a * rt.params.span,
-            Diag.STEADY_AMPLITUDE: rt.steady_amplitude_m(),
-            Diag.SIM_TIME: rt.sim_time_s,
-            Diag.RTF_REQUESTED: pacer.real_time_factor,
-            Diag.RTF_ACHIEVED: pacer.achieved_rtf,
-            Diag.STEP_TIME: pacer.step_cost_s * 1e6,
-            Diag.TICK_TIME: pacer.last_tick_s * 1e3,
-            Diag.OVERRUNS: pacer.overruns,
-            Diag.REJECTED_WIND: rt.rejected,
-            Diag.QS_RATIO: qs['ratio'],
-            Diag.QS_VALID: qs['valid'],
-            Diag.N_INTERVALS: rt.config.n_intervals,
-            Diag.TIME_STEP: rt.config.time_step,
-            'recording': ('off' if self.recorder is None else
-                          'stopped' if self.recording_error else 'on'),
-        }
-        if self.publish_clock:
-            vals['clock_publishers'] = self.clock_publishers
-        mon = rt.monitor
-        if mon is not None:
-            vals['turbulence_intensity'] = mon.config.turbulence_intensity
-            if mon.names:
-                vals[Diag.ALARM_LEVEL] = mon.level.name.lower()
-                vals[Diag.ALARM_WARN] = mon.alarm.p.accel_warn
-                vals[Diag.ALARM_ERROR] = mon.alarm.p.accel_error
-                vals['sensors'] = ','.join(mon.names)
-                vals['sensor_rate [Hz]'] = mon.rate
-        if rt.diverged:
-            vals[Diag.ERROR] = rt.error
-        elif self.recording_error:
-            vals[Diag.ERROR] = self.recording_error
-        return vals
-
-    def diagnostics_level(self, vals: dict) -> tuple[str, str]:
-        """(level, message): the worse of the simulation's level and the sensor alarm's."""
-        level, message = self._simulation_level(vals)
-        mon = self.rt.monitor
-        if mon is not None and mon.names:
-            alarm = mon.level.name.lower()
-            rank = {'ok': 0, 'warn': 1, 'error': 2}
-            if rank[alarm] > rank[level]:
-                return alarm, f'acceleration alarm: {mon.alarm.reason}'
-        return level, message
-
-    def _simulation_level(self, vals: dict) -> tuple[str, str]:
-        """(level, message): ERROR for a divergence or a failed recording, WARN while the
-        deck gallops (or the MSM no longer applies, or the node falls behind), else OK.
-        The same levels as the Rerun event log."""
-        regime = Regime.parse(vals[Diag.REGIME])
-        if self.rt.diverged:
-            return 'error', f'integration stopped: {self.rt.error}; call ~/reset'
-        if self.recording_error:
-            return 'error', self.recording_error
-        if regime == Regime.BEYOND:
-            return 'warn', (f'past the single-mode limit {self.rt.single_mode_limit:.1f} m/s '
-                            f'({self.rt.single_mode_source}): MSM prediction invalid')
-        if regime == Regime.UNBOUNDED:
-            return 'warn', (f'unbounded growth at {self.rt.wind:.2f} m/s: no stable cycle '
-                            f'({vals["bifurcation"]} Hopf); amplitude '
-                            f'{vals[Diag.MODAL_AMPLITUDE]:.2f} m')
-        if regime.level == 'warn':
-            return 'warn', (f'galloping at {self.rt.wind:.2f} m/s: amplitude '
-                            f'{vals[Diag.MODAL_AMPLITUDE]:.2f} m')
-        if self.pacer.behind:
-            return 'warn', (f'behind real time: factor {self.pacer.achieved_rtf:.0f} of '
-                            f'{self.rtf:g} requested')
-        if self.publish_clock and self.clock_publishers > 1:
-            return 'warn', f'{self.clock_publishers} publishers on /clock'
-        return 'ok', f'{regime} at {self.rt.wind:.2f} m/s'
+    def diagnostics(self) -> Diagnostics:
+        """The node's status, composed by ``sim.diagnostics.compose`` (the one place)."""
+        state = NodeState(
+            paused=self.paused,
+            recording=('off' if self.recorder is None else
+                       'stopped' if self.recording_error else 'on'),
+            recording_error=self.recording_error,
+            publish_clock=self.publish_clock, clock_publishers=self.clock_publishers,
+            real_time_factor=self.rtf)
+        return compose(self.rt, self.pacer, state)
 
     def _publish_diagnostics(self):
         self._diag_due.mark()
         self._check_clock_publishers()
-        vals = self.diagnostics_values()
-        level, message = self.diagnostics_level(vals)
+        d = self.diagnostics()
+        vals, level, message = d.values, d.level, d.message
         fqn = self.get_fully_qualified_name()
         stamp = self.stamp_ns()
         msg = rm.diagnostics_msg(stamp, f'bridge_sim: {fqn}', fqn, level, message, vals)

@@ -13,7 +13,7 @@ from typing import Protocol
 
 import numpy as np
 
-from bridge_sim.physics.model.regime import Regime
+from bridge_sim.sim.regime import Regime
 
 __all__ = ['Diag', 'Event', 'Frame', 'Regime', 'Sink']
 

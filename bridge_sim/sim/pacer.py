@@ -6,8 +6,8 @@ DDS or sleeping. The node calls, per timer tick::
 
     seconds, max_steps = pacer.plan()
     t0 = pacer.perf()
-    steps, wanted = runtime.advance(seconds, max_steps)
-    pacer.done(steps, wanted, pacer.perf() - t0, runtime.sim_time_s)
+    done = runtime.advance(seconds, max_steps)  # done.steps, done.wanted
+    pacer.done(done.steps, done.wanted, pacer.perf() - t0, runtime.sim_time_s)
 """
 from __future__ import annotations
 

@@ -48,6 +48,23 @@ MAX_MODE_INDEX = 20
 SAMPLES_PER_PERIOD = 64
 
 
+@dataclasses.dataclass
+class Advanced:
+    """What one ``BridgeRuntime.advance`` did: the integrator steps taken and wanted (fewer
+    taken when the run cannot keep up), and what the monitor produced meanwhile: sensor
+    sample batches in time order and alarm changes. The node publishes them; nothing is
+    left in the runtime for anyone to clear."""
+
+    steps: int = 0
+    wanted: int = 0
+    samples: list = dataclasses.field(default_factory=list)  # sim.monitoring SensorBatch
+    alarms: list = dataclasses.field(default_factory=list)  # sim.alarms AlarmChange
+
+    @property
+    def lagging(self) -> bool:
+        return self.steps < self.wanted
+
+
 class WindRejected(SimError, ValueError):
     """A wind speed that is NaN, infinite, negative or above the maximum."""
 
@@ -113,8 +130,7 @@ class BridgeRuntime:
         self.monitor = None
         self._frames = 0
         self._galloping, self._amp_m = False, 0.0
-        self.sensor_batches: list = []  # SensorBatch per advance, taken by the node
-        self.alarm_changes: list = []
+        self._out = Advanced()  # what the advance under way produces
         self.set_monitoring(monitoring)
         # modal coordinates of the reported modes (and the tracked one, if another)
         self.modes = [get_mode(params.rho2, params.Lambda2, k, i) for k, i in REPORTED_MODES]
@@ -209,8 +225,8 @@ class BridgeRuntime:
         out = self.monitor.advance(self.sim, k, galloping=self._galloping,
                                    amplitude_m=self._amp_m)
         if len(out.samples):
-            self.sensor_batches.append(out.samples)
-        self.alarm_changes.extend(out.alarms)
+            self._out.samples.append(out.samples)
+        self._out.alarms.extend(out.alarms)
 
     # --- control --------------------------------------------------------------------------
     def reset(self):
@@ -276,26 +292,27 @@ class BridgeRuntime:
     def time_step(self) -> float:
         return self.config.time_step
 
-    def advance(self, seconds: float, max_steps: int | None = None) -> tuple[int, int]:
+    def advance(self, seconds: float, max_steps: int | None = None) -> Advanced:
         """Advance by ``seconds`` of bridge time in whole integrator steps (the remainder
         carries over), at most ``max_steps`` of them: past that the rest is dropped and
         simulated time lags (the physics, its time step included, never changes).
-        Returns (steps taken, steps wanted). Raises IntegrationError on divergence."""
+        Returns what happened (``Advanced``). Raises IntegrationError on divergence."""
         total = self._carry_s + seconds
         wanted = int(total / self.config.time_step)
         self._carry_s = total - wanted * self.config.time_step
         n = wanted
         if max_steps is not None and wanted > max_steps:
             n, self._carry_s = max_steps, 0.0
-        if n > 0:
-            self.advance_steps(n)
-        return max(n, 0), wanted
+        out = self.advance_steps(n) if n > 0 else Advanced()
+        out.wanted = wanted
+        return out
 
-    def advance_steps(self, n: int) -> int:
+    def advance_steps(self, n: int) -> Advanced:
         """Advance n integrator steps. The modal coordinates are sampled every
         ``sample_stride`` steps over the last lock-in window only: a longer advance runs
         its first part in one kernel call (so sampling costs at most one window of short
-        calls per advance, whatever the real-time factor)."""
+        calls per advance, whatever the real-time factor). Returns ``Advanced``."""
+        self._out = out = Advanced(steps=n, wanted=n)
         left = n
         tail = (self._keep + 1) * self.sample_stride
         if self.monitor is not None:  # the alarm's view of the state, once per advance
@@ -324,7 +341,7 @@ class BridgeRuntime:
         duration = n * self.sim.dt
         self.amp.advance(self.sim.u, duration)
         self.sim_time_s += n * self.config.time_step
-        return n
+        return out
 
     # --- observables (SI) -----------------------------------------------------------------
     def _sample(self):

@@ -16,9 +16,8 @@ from collections.abc import Iterable, Iterator
 
 import numpy as np
 
-from bridge_sim.physics.model.regime import Regime
 from bridge_sim.sim import topics
-from bridge_sim.sim.frame import Diag, Event, Frame
+from bridge_sim.sim.frame import Diag, Event, Frame, Regime
 
 # a recording's Uc that differs from this bridge's by more than this relative amount was
 # made with another bridge: far above the 6-digit rounding of old recordings (1e-5), far

@@ -42,11 +42,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bridge_sim.physics.model.regime import Regime
 from bridge_sim.sim import topics
 from bridge_sim.sim.alarms import AlarmError, AlarmMonitor, AlarmParams
 from bridge_sim.sim.config import PARAMETERS
-from bridge_sim.sim.frame import Diag, Event, Frame
+from bridge_sim.sim.frame import Diag, Event, Frame, Regime
 from msgs_adapter.ros_msgs import imu_stamp_ns_z
 
 IMU_TYPE = topics.PATTERNS['sensors/*/imu']
