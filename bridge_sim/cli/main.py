@@ -27,6 +27,7 @@ COMMANDS = {
     'demo': ('demo', 'the hysteresis demo: rising and falling wind, end to end'),
     'continue': ('continuation', 'limit cycles of the FD model by continuation (Hopf, fold)'),
     'spectrum': ('spectrum', 'modal peaks and damping of a recorded accelerometer'),
+    'identify': ('identify', 'modes from accelerometers (SSI-cov) and the galloping forecast'),
     'sweep': ('sweep', 'ensembles of FD runs: basin map, separatrix, parameter studies'),
 }
 

@@ -1,0 +1,272 @@
+"""Identify the modes of a recording window by window and forecast the galloping wind.
+
+RECORDING is an MCAP bag (directory or .mcap) with sensor_msgs/Imu topics
+sensors/<name>/imu (linear_acceleration.z [m/s^2]) and optionally wind/speed
+(std_msgs/Float64 [m/s]), or a CSV with a time_s column [s], an optional wind_m_per_s
+column [m/s] and one acceleration column per sensor [m/s^2].
+
+Each window of --window seconds is identified by covariance-driven stochastic subspace
+identification (SSI-cov, bridge_sim.identification): frequency, damping ratio and their
+jackknife stds, shape at the sensors. Each window's mean wind comes from the recorded
+wind. Each mode's damping is fitted against the wind and extrapolated to zero: the
+forecast critical wind with its 90 % band, the mode that gallops first and the margin
+from the highest wind seen; or the reason why there is no forecast.
+
+Data rules: NaN or constant channels are dropped (named), offsets and gravity removed,
+gaps left out of the correlations, unsorted or repeated stamps fixed, uneven stamps
+refused (or --resample'd); each is one line on stderr, and the rest of the data is used.
+
+examples:
+  bridge-sim identify recordings/hour --window 1200
+  bridge-sim identify bridge.csv --window 3600 --json out.json --png damping.png
+"""
+from __future__ import annotations
+
+import fnmatch
+import json
+import math
+import sys
+from pathlib import Path
+
+from bridge_sim.errors import BridgeSimError
+
+IMU_TYPE = 'sensor_msgs/msg/Imu'
+WIND_TYPE = 'std_msgs/msg/Float64'
+#: rosbag2 custom_data key holding the recorded bridge's parameters (JSON, SI)
+BRIDGE_KEY = 'bridge_sim.bridge'
+
+
+def _positive(text):
+    import argparse
+
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f'{text!r} must be a number > 0')
+    return v
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument('recording', metavar='RECORDING', help='MCAP bag or CSV file')
+    parser.add_argument('--window', metavar='SECONDS', type=_positive, default=None,
+                        help='identification window [s] (default: the whole record)')
+    parser.add_argument('--sensors', metavar='PATTERN', default=None,
+                        help="sensor names to use, a shell pattern (e.g. 'mid*')")
+    parser.add_argument('--fmin', metavar='HZ', type=_positive, default=0.1,
+                        help='lowest frequency searched [Hz] (default 0.1)')
+    parser.add_argument('--fmax', metavar='HZ', type=_positive, default=None,
+                        help='highest frequency searched [Hz] (default 0.4 x the sampling '
+                        'rate; a lower one decimates the record first)')
+    parser.add_argument('--resample', action='store_true',
+                        help='interpolate unevenly spaced stamps instead of refusing them')
+    parser.add_argument('--json', metavar='OUT', default=None, help='write the JSON result')
+    parser.add_argument('--csv', metavar='OUT', default=None,
+                        help='write one row per window and mode')
+    parser.add_argument('--png', metavar='OUT', default=None,
+                        help='plot damping against wind with the fit and the forecast')
+    parser.add_argument('--config', metavar='FILE', default=None,
+                        help='bridge YAML of the recorded bridge, for the model line in the '
+                        'PNG (default: the bridge description in the recording, if any)')
+    parser.add_argument('--force', action='store_true', help='overwrite existing outputs')
+
+
+def bridge_description(params) -> str:
+    """The text stored under BRIDGE_KEY in a recording's custom_data: JSON of the SI
+    inputs (BridgeParams.inputs())."""
+    return json.dumps({k: float(v) for k, v in params.inputs().items()}, sort_keys=True)
+
+
+def _progress(label):
+    def report(done, total=None):
+        tail = f'/{total}' if total else ''
+        print(f'  {label} {done}{tail}', file=sys.stderr, flush=True)
+    return report
+
+
+def read_bag(path, pattern=None, progress=None):
+    """(Record, custom_data) from an MCAP/sqlite3 bag: Imu z per sensor on common stamps
+    (a sensor missing a stamp the others have gets NaN there), wind/speed readings."""
+    import numpy as np
+
+    from bridge_sim.identification import Record
+    from msgs_adapter.mcap import MessageReader
+    from msgs_adapter.ros_msgs import imu_stamp_ns_z, ns_from_time
+
+    data: dict[str, dict] = {}
+    wt, wv = [], []
+    reader = MessageReader(path)
+    count = 0
+    for m in reader:
+        if m.type_name == IMU_TYPE and m.topic.endswith('/imu'):
+            name = m.topic.rstrip('/').split('/')[-2]
+            if pattern and not fnmatch.fnmatchcase(name, pattern):
+                continue
+            row = imu_stamp_ns_z(m.data)
+            if row is None:
+                msg = m.decode()
+                row = (ns_from_time(msg.header.stamp), msg.linear_acceleration.z)
+            data.setdefault(name, {})[row[0]] = row[1]
+            count += 1
+            if progress and count % 200_000 == 0:
+                progress(count)
+        elif m.topic.endswith('wind/speed') and m.type_name == WIND_TYPE:
+            wt.append(m.log_time_ns * 1e-9)
+            wv.append(float(m.decode().data))
+    custom = dict(reader.custom_data)
+    for s in reader.states:
+        for k, v in s.custom.items():
+            custom.setdefault(k, v)
+    if not data:
+        which = f' matching {pattern!r}' if pattern else ''
+        raise BridgeSimError(f'{path}: no accelerometer ({IMU_TYPE} topics '
+                             f'sensors/<name>/imu{which}); nothing to identify')
+    names = sorted(data)
+    stamps = np.array(sorted(set().union(*[d.keys() for d in data.values()])), np.int64)
+    acc = np.full((len(stamps), len(names)), np.nan)
+    for j, n in enumerate(names):
+        d = data[n]
+        idx = np.searchsorted(stamps, np.fromiter(d.keys(), np.int64))
+        acc[idx, j] = np.fromiter(d.values(), float)
+    t0 = stamps[0]
+    t = (stamps - t0) * 1e-9
+    wind = None
+    if wt:
+        wind = (np.array(wt) - t0 * 1e-9, np.array(wv))
+    rec = Record(t, acc, tuple(names), *(wind if wind else (None, None)))
+    return rec, custom
+
+
+def _model_lines(params):
+    """[(label, zeta0, Uc)] of the model's first modes: zeta(U) = zeta0 (1 - U/Uc)."""
+    from bridge_sim.physics.msm import analyse_modes
+
+    rows = []
+    for a in analyse_modes(params, 2):
+        short = ('A' if a.mode.kind == 'antisymmetric' else 'S') + str(a.mode.n)
+        uc = params.U_from_u(-a.d0 / a.d1) if a.d1 > 0 else math.inf
+        rows.append((short, a.frequency_hz, a.damping_ratio, float(uc)))
+    return rows
+
+
+def _params(args, custom):
+    if args.config:
+        from bridge_sim.physics.params import load_params
+
+        return load_params(args.config)
+    text = custom.get(BRIDGE_KEY)
+    if not text:
+        return None
+    from bridge_sim.physics.params import BridgeParams
+
+    try:
+        return BridgeParams.from_mapping(json.loads(text), source=f'{BRIDGE_KEY} in the '
+                                         'recording')
+    except (ValueError, TypeError) as exc:
+        print(f"bridge-sim identify: the recording's bridge description is unreadable "
+              f'({exc}): no model line', file=sys.stderr)
+        return None
+
+
+def _check_out(path, force):
+    if path is None:
+        return None
+    p = Path(path)
+    if p.exists() and not force:
+        raise BridgeSimError(f'{p} exists; pass --force to overwrite it')
+    if p.is_symlink():
+        raise BridgeSimError(f'{p} is a symbolic link; not written through it')
+    return p
+
+
+def _write(p: Path, text: str) -> None:
+    tmp = p.with_name(p.name + '.tmp')
+    tmp.write_text(text)
+    tmp.replace(p)
+
+
+def main(args) -> int:
+    from bridge_sim.identification import (
+        IdentificationError,
+        forecast,
+        identify_record,
+        prepare,
+        read_csv,
+    )
+
+    outs = {k: _check_out(getattr(args, k), args.force) for k in ('json', 'csv', 'png')}
+    path = Path(args.recording)
+    if not path.exists():
+        raise BridgeSimError(f'{path}: no such file or directory')
+    custom = {}
+    try:
+        if path.is_file() and path.suffix.lower() == '.csv':
+            rec = read_csv(path)
+            if args.sensors:
+                keep = [c for c in rec.channels if fnmatch.fnmatchcase(c, args.sensors)]
+                if not keep:
+                    raise BridgeSimError(f'{path}: no column matches --sensors '
+                                         f'{args.sensors!r} ({", ".join(rec.channels)})')
+                rec = prepare(rec, resample=args.resample, channels=keep)
+            else:
+                rec = prepare(rec, resample=args.resample)
+        else:
+            raw, custom = read_bag(path, args.sensors, _progress('read sensor messages'))
+            rec = prepare(raw, resample=args.resample)
+        for note in rec.notes:
+            print(f'bridge-sim identify: {note}', file=sys.stderr)
+        if rec.wind_time_s is None:
+            print('bridge-sim identify: no wind record (wind/speed topic or wind_m_per_s '
+                  'column): modes only, no forecast', file=sys.stderr)
+        total = len(rec.time_s) / rec.fs
+        nwin = 1 if args.window is None else math.ceil(total / args.window)
+        prog = _progress('identified window') if nwin > 1 else None
+        windows, notes = identify_record(rec, args.window, progress=prog, fmin_hz=args.fmin,
+                                         fmax_hz=args.fmax)
+    except IdentificationError as exc:
+        raise BridgeSimError(f'{path}: {exc}') from None
+    for note in notes:
+        print(f'bridge-sim identify: {note}', file=sys.stderr)
+    outlook = forecast(windows)
+    print(f'{path}: {len(rec.channels)} channel(s) ({", ".join(rec.channels)}) at '
+          f'{rec.fs:g} Hz, {total:.0f} s, {len(windows)} window(s)')
+    for w in windows:
+        wind = f'{w.wind_m_per_s:.2f} m/s' if w.wind_m_per_s is not None else 'no wind'
+        print(f'window {w.start_s:.0f}-{w.end_s:.0f} s, {wind}:')
+        for m in w.modes:
+            print(f'  {m.frequency_hz:8.4f} Hz +- {m.frequency_std_hz:.4f}   damping '
+                  f'{100 * m.damping_ratio:.3f} % +- {100 * m.damping_ratio_std:.3f}')
+    fc = outlook.forecast
+    if fc is None:
+        print(f'forecast: none ({outlook.reason})')
+    else:
+        print(f'forecast: mode {fc.mode_frequency_hz:.4f} Hz gallops first at '
+              f'{fc.critical_wind_m_per_s:.1f} m/s (90 % band {fc.low_m_per_s:.1f}-'
+              f'{fc.high_m_per_s:.1f} m/s, {fc.windows_used} windows); margin '
+              f'{fc.margin_m_per_s:.1f} m/s from the highest wind seen '
+              f'({fc.max_wind_m_per_s:.1f} m/s)')
+    doc = {'recording': str(path), 'channels': list(rec.channels), 'fs_hz': rec.fs,
+           'windows': [w.to_dict() for w in windows],
+           'forecast': None if fc is None else fc.to_dict(),
+           'forecast_reason': outlook.reason,
+           'trends': [t.to_dict() for t in outlook.trends],
+           'notes': list(rec.notes) + list(notes)}
+    if outs['json']:
+        _write(outs['json'], json.dumps(doc, indent=1) + '\n')
+    if outs['csv']:
+        lines = ['start_s,end_s,wind_m_per_s,frequency_hz,frequency_std_hz,damping_ratio,'
+                 'damping_ratio_std']
+        for w in windows:
+            for m in w.modes:
+                u = '' if w.wind_m_per_s is None else repr(w.wind_m_per_s)
+                lines.append(f'{w.start_s!r},{w.end_s!r},{u},{m.frequency_hz!r},'
+                             f'{m.frequency_std_hz!r},{m.damping_ratio!r},'
+                             f'{m.damping_ratio_std!r}')
+        _write(outs['csv'], '\n'.join(lines) + '\n')
+    if outs['png']:
+        from bridge_sim.cli.identify_plot import plot
+
+        params = _params(args, custom)
+        plot(outs['png'], outlook, None if params is None else _model_lines(params))
+    return 0

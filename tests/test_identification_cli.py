@@ -1,0 +1,99 @@
+"""'bridge-sim identify' on a CSV with a known truth and on a real MCAP bag of the
+buffeted FD model's sensors."""
+import json
+
+import numpy as np
+import pytest
+from test_spectrum import F_A1, F_S1, _buffeted_run, _write_bag
+
+from bridge_sim.cli.main import main as cli_main
+from bridge_sim.identification.synthetic import beam_shapes, modal_record
+
+UC = 34.0
+WINDS = (10.0, 17.0, 24.0, 28.9)  # up to 0.85 Uc
+
+
+def _csv(path, fs=8.0, T=1800.0):
+    """One window of T s per wind; mode 1 damping 1.5 % (1 - U/Uc), mode 2 fixed 1 %."""
+    phi = beam_shapes([0.25, 0.45, 0.7], 2)
+    lines = ['time_s,wind_m_per_s,a,b,c']
+    t0 = 0.0
+    for k, U in enumerate(WINDS):
+        y = modal_record([0.35, 0.62], [0.015 * (1 - U / UC), 0.01], phi, fs, T, seed=k)
+        y[:, 0] += 9.81  # gravity in one axis
+        for i, row in enumerate(y):
+            lines.append(f'{t0 + i / fs!r},{U!r},' + ','.join(repr(float(v)) for v in row))
+        t0 += T
+    path.write_text('\n'.join(lines) + '\n')
+
+
+def test_identify_a_csv_forecasts_the_known_critical_wind(tmp_path, capsys):
+    """Four 30-min windows at 10-28.9 m/s of a mode whose damping is 1.5 % (1 - U/34):
+    the forecast within 10 % of 34 m/s (4 points of ~10-25 % damping scatter each; the
+    issue's 5 % is for the benchmark's 1-hour windows) and its band holds 34; the JSON has
+    the issue's keys; the PNG is written."""
+    src = tmp_path / 'rec.csv'
+    _csv(src)
+    out, png = tmp_path / 'out.json', tmp_path / 'd.png'
+    assert cli_main(['identify', str(src), '--window', '1800', '--json', str(out),
+                     '--png', str(png), '--fmin', '0.2']) == 0
+    doc = json.loads(out.read_text())
+    np.testing.assert_allclose([w['wind_m_per_s'] for w in doc['windows']], WINDS, rtol=1e-12)
+    for w in doc['windows']:
+        assert set(w) >= {'start_s', 'end_s', 'wind_m_per_s', 'modes'}
+        for m in w['modes']:
+            assert set(m) >= {'frequency_hz', 'damping_ratio', 'damping_ratio_std',
+                              'frequency_std_hz'}
+    fc = doc['forecast']
+    assert fc is not None, doc['forecast_reason']
+    assert fc['mode_frequency_hz'] == pytest.approx(0.35, rel=0.01)
+    assert fc['critical_wind_m_per_s'] == pytest.approx(UC, rel=0.10)
+    assert fc['low_m_per_s'] < UC < fc['high_m_per_s']
+    assert fc['windows_used'] == 4
+    assert png.stat().st_size > 10_000
+    assert 'gallops first' in capsys.readouterr().out
+    # outputs are not overwritten
+    assert cli_main(['identify', str(src), '--json', str(out)]) == 2
+    assert 'exists' in capsys.readouterr().err
+
+
+def test_identify_a_bridge_sim_bag_finds_a1_and_s1(tmp_path, capsys):
+    """A real MCAP bag (BagWriter, read back by the mcap reader) of the buffeted FD model
+    at U = 20 m/s, N = 32, 1200 s at 12.5 Hz, quarter and mid-span sensors: A1 and S1
+    within 1 % (the issue's figure; the FD grid's own error at N = 32 is 0.24 % and
+    0.5 %), one window with the recorded wind; no forecast from one wind, and it says so;
+    a sensor channel of NaN is dropped with one line naming it."""
+    _, batch = _buffeted_run(T=1200.0, seed=2, rate=12.5, stations=(195 / 4, 195 / 2))
+    acc = np.column_stack([batch.accel, np.full(len(batch.times_s), np.nan)])
+    from bridge_sim.sim.monitoring import SensorBatch
+
+    batch = SensorBatch(batch.times_s, acc, batch.names + ('dead',), batch.variance)
+    bag = tmp_path / 'mon'
+    _write_bag(bag, batch, 20.0)
+    out = tmp_path / 'o.json'
+    assert cli_main(['identify', str(bag), '--json', str(out), '--fmax', '2']) == 0
+    err = capsys.readouterr().err
+    assert sum('channel dead' in line for line in err.splitlines()) == 1
+    doc = json.loads(out.read_text())
+    (w,) = doc['windows']
+    assert w['wind_m_per_s'] == pytest.approx(20.0)
+    freqs = [m['frequency_hz'] for m in w['modes']]
+    for f0 in (F_A1, F_S1):
+        assert min(abs(f / f0 - 1) for f in freqs) < 0.01, (f0, freqs)
+    assert doc['forecast'] is None and '3 or more' in doc['forecast_reason']
+
+
+def test_identify_bad_input_is_one_line(tmp_path, capsys):
+    from msgs_adapter.mcap import BagWriter
+
+    empty = tmp_path / 'nosensors'
+    with BagWriter(empty):
+        pass
+    assert cli_main(['identify', str(empty)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and 'no accelerometer' in err[0]
+    assert cli_main(['identify', str(tmp_path / 'missing.csv')]) == 2
+    bad = tmp_path / 'text.csv'
+    bad.write_text('time_s,a\n0,x\n1,y\n')
+    assert cli_main(['identify', str(bad)]) == 2
+    assert 'no acceleration column' in capsys.readouterr().err
