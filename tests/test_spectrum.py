@@ -98,14 +98,14 @@ def test_sensor_peaks_sit_on_the_model_frequencies():
     assert S[i] < 0.05 * Sq[i]
 
 
-def _write_bag(path, batch, wind):
+def _write_bag(path, batch, wind, custom_data=None):
     from rclpy.serialization import serialize_message
     from std_msgs.msg import Float64
 
     from bridge_sim.ros.sensors import IMU_TYPE, imu_msg, imu_topic
     from msgs_adapter.mcap import BagWriter
 
-    with BagWriter(path, log_time='sim') as bag:
+    with BagWriter(path, log_time='sim', custom_data=custom_data) as bag:
         for i, t in enumerate(batch.times_s):
             ns = int(round(t * 1e9))
             if i % 25 == 0:
@@ -154,7 +154,8 @@ def test_spectrum_command_on_a_recording(tmp_path, capsys):
     _, batch = _buffeted_run(T=1200.0, seed=2, rate=12.5, stations=(195 / 4, 195 / 2))
     bag = tmp_path / 'mon'
     _write_bag(bag, batch, 20.0)
-    assert cli_main(['spectrum', str(bag), '--segment', '200']) == 0
+    assert cli_main(['spectrum', str(bag), '--segment', '200', '--config',
+                     'bridge_sim/config/case_study.yaml']) == 0
     out = capsys.readouterr().out
     assert 'mean wind 20.00 m/s' in out
     for name in ('quarter', 'mid'):
@@ -179,3 +180,31 @@ def test_spectrum_command_on_a_recording(tmp_path, capsys):
     assert cli_main(['spectrum', str(bag), '--segment', '5000']) == 2
     assert 'longer than the record' in capsys.readouterr().err
     assert cli_main(['spectrum', str(tmp_path / 'missing')]) == 2
+
+
+def test_spectrum_drops_bad_channels_and_compares_only_with_a_known_bridge(tmp_path, capsys):
+    """Issue 21: a channel of NaN and a constant one are left out, each with one line
+    naming it, and the good one is analysed; a recording without a bridge description
+    gets no model columns (it may be any bridge); one with the description
+    (custom_data 'bridge_sim.bridge', as 'bridge-sim identify' reads it) gets them."""
+    from bridge_sim.cli.identify import BRIDGE_KEY, bridge_description
+    from bridge_sim.sim.monitoring import SensorBatch
+
+    _, b = _buffeted_run(T=600.0, seed=3, rate=12.5, stations=(195 / 4,))
+    n = len(b.times_s)
+    acc = np.column_stack([b.accel, np.full(n, np.nan), np.full(n, 9.81)])
+    batch = SensorBatch(b.times_s, acc, ('quarter', 'nan_one', 'flat_one'), b.variance)
+    bag = tmp_path / 'foreign'
+    _write_bag(bag, batch, 20.0)
+    assert cli_main(['spectrum', str(bag), '--segment', '150']) == 0
+    cap = capsys.readouterr()
+    err = cap.err.splitlines()
+    assert sum('nan_one' in e for e in err) == 1 and sum('flat_one' in e for e in err) == 1
+    assert 'no model columns' in cap.err
+    assert 'sensor quarter: 600 s' in cap.out
+    assert not any(line.split()[:1] == ['A1'] for line in cap.out.splitlines())
+    own = tmp_path / 'ours'
+    _write_bag(own, batch, 20.0, custom_data={BRIDGE_KEY: bridge_description(P)})
+    assert cli_main(['spectrum', str(own), '--segment', '150']) == 0
+    out = capsys.readouterr().out
+    assert any(line.split()[:1] == ['A1'] for line in out.splitlines())

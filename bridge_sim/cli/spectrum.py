@@ -6,7 +6,10 @@ overlap, segments of --segment seconds), identifies the most prominent peaks in
 [--fmin, --fmax] Hz, estimates their damping by the half-power bandwidth, and prints them
 against the model's natural frequencies and damping ratios (as 'bridge-sim analyze'):
 the structural damping, and the total with the aerodynamic part at the recording's mean
-wind (wind/speed) when the recording has it.
+wind (wind/speed) when the recording has it. The model is the recording's own bridge
+description (custom_data 'bridge_sim.bridge') or --config; a recording with neither (a
+real bridge's) gets its peaks only. A sensor of NaN or constant values is left out with
+one line naming it; NaN samples are filled by linear interpolation, with a line.
 
 The frequency resolution is 1/segment: a damping ratio is only meaningful when the
 half-power band (2 zeta f) spans several bins; such estimates are marked '(unresolved)'.
@@ -53,7 +56,9 @@ def add_arguments(parser) -> None:
     parser.add_argument('--peaks', metavar='K', type=int, default=4,
                         help='peaks reported per sensor (default 4)')
     parser.add_argument('--config', metavar='FILE', default=None,
-                        help='bridge YAML file of the recorded bridge; default: the case study')
+                        help='bridge YAML file of the recorded bridge, for the model columns '
+                        '(default: the bridge description in the recording; a recording '
+                        'without one gets no model columns)')
 
 
 def read_sensors(path, names=None, progress=None):
@@ -164,10 +169,49 @@ def format_table(name, fs, seg, duration, peaks, model) -> str:
     return '\n'.join(lines)
 
 
-def main(args) -> int:
+def _usable(stamps, accel, name):
+    """None, or why sensor ``name`` is left out (one line): NaN, constant."""
+    finite = np.isfinite(accel)
+    if not finite.any():
+        return f'sensor {name}: no finite sample (all NaN): left out'
+    if not finite.all():
+        return None  # handled by the caller: NaN samples removed
+    if np.std(accel) <= 1e-9 * max(1.0, abs(float(np.mean(accel)))):
+        return f'sensor {name}: constant at {np.mean(accel):.6g} m/s^2 (a dead sensor): left out'
+    return None
+
+
+def _recording_params(path, config):
+    """The model for the comparison: --config, else the recording's bridge description
+    (custom_data 'bridge_sim.bridge', see 'bridge-sim identify'), else None."""
     from bridge_sim.physics.params import load_params
 
-    params = load_params(args.config)
+    if config:
+        return load_params(config)
+    import json
+
+    from bridge_sim.cli.identify import BRIDGE_KEY
+    from bridge_sim.physics.params import BridgeParams
+    from msgs_adapter.mcap import MessageReader
+
+    try:
+        reader = MessageReader(path)
+        custom = dict(reader.custom_data)
+        next(reader, None)  # the metadata record of the bag's first file is read first
+        for st in reader.states:
+            custom.update({k: v for k, v in st.custom.items() if k not in custom})
+    except BridgeSimError:
+        return None
+    text = custom.get(BRIDGE_KEY)
+    if not text:
+        return None
+    try:
+        return BridgeParams.from_mapping(json.loads(text), source=f'{path}: {BRIDGE_KEY}')
+    except (ValueError, TypeError):
+        return None
+
+
+def main(args) -> int:
     if not args.fmin < args.fmax:
         raise BridgeSimError(f'--fmin {args.fmin:g} Hz must be below --fmax {args.fmax:g} Hz')
     if args.peaks < 1:
@@ -182,13 +226,36 @@ def main(args) -> int:
         raise BridgeSimError(
             f'{args.file}: no {IMU_TYPE} sensor topics{which} (sensors/<name>/imu); the '
             'node publishes them when its sensors are on')
-    model = model_modes(params, mean_wind)
+    params = _recording_params(args.file, args.config)
+    if params is None:
+        print('no bridge description in the recording and no --config: peaks only, no '
+              'model columns', file=sys.stderr)
+        model = []
+    else:
+        model = model_modes(params, mean_wind)
     if math.isfinite(mean_wind):
         print(f'mean wind {mean_wind:.2f} m/s (wind/speed); "at wind" = structural + '
               'aerodynamic damping')
+    shown = 0
     for name in sorted(sensors):
         stamps, accel = sensors[name]
-        fs, seg, peaks = analyse_sensor(stamps, accel, name, args.segment, args.fmin,
-                                        args.fmax, args.peaks)
+        why = _usable(stamps, accel, name)
+        if why is not None:
+            print(why, file=sys.stderr)
+            continue
+        bad = ~np.isfinite(accel)
+        if bad.any():
+            print(f'sensor {name}: {int(bad.sum())} NaN sample(s) filled by linear '
+                  'interpolation for the Welch PSD', file=sys.stderr)
+            accel = np.interp(stamps, stamps[~bad], accel[~bad])
+        try:
+            fs, seg, peaks = analyse_sensor(stamps, accel, name, args.segment, args.fmin,
+                                            args.fmax, args.peaks)
+        except BridgeSimError as exc:
+            print(f'{exc}: left out', file=sys.stderr)
+            continue
+        shown += 1
         print(format_table(name, fs, seg, len(stamps) / fs, peaks, model))
+    if not shown:
+        raise BridgeSimError(f'{args.file}: no sensor could be analysed (see above)')
     return 0
