@@ -198,3 +198,43 @@ def imu_stamp_ns_z(cdr: bytes) -> tuple[int, float] | None:
     if n < 1 or nsec >= 1_000_000_000 or 4 + pos + 224 > len(cdr) or cdr[15 + n] != 0:
         return None
     return sec * 1_000_000_000 + nsec, _DOUBLE.unpack_from(cdr, 4 + pos + 216)[0]
+
+
+# --- the run's typed records (bridge_sim.sim.description) ----------------------------------
+PSD_ROWS = ('frequency [Hz]', 'psd [(m/s^2)^2/Hz]')
+
+
+def string_msg(text: str):
+    from std_msgs.msg import String
+
+    return String(data=str(text))
+
+
+def uint8_msg(value: int):
+    from std_msgs.msg import UInt8
+
+    return UInt8(data=int(value))
+
+
+def psd_msg(f_hz, psd) -> Float64MultiArray:
+    """A PSD as a 2 x n array: the frequencies [Hz], then the PSD, row-major, the rows
+    named in ``layout.dim[0].label`` (PSD_ROWS, comma-separated)."""
+    f = np.ascontiguousarray(f_hz, dtype=np.float64)
+    s = np.ascontiguousarray(psd, dtype=np.float64)
+    if f.shape != s.shape or f.ndim != 1:
+        raise ValueError(f'frequencies {f.shape} and PSD {s.shape} must be one length')
+    m = Float64MultiArray()
+    m.layout.dim = [MultiArrayDimension(label=','.join(PSD_ROWS), size=2, stride=2 * f.size),
+                    MultiArrayDimension(label='bin', size=f.size, stride=f.size)]
+    m.data.frombytes(np.concatenate([f, s]).view(np.uint8))
+    return m
+
+
+def psd_from_msg(msg: Float64MultiArray) -> tuple[np.ndarray, np.ndarray]:
+    """(f_hz, psd) of a message written by ``psd_msg``; ValueError if it is not one."""
+    dims = msg.layout.dim
+    data = displacement_from_msg(msg)
+    if len(dims) != 2 or dims[0].size != 2 or 2 * dims[1].size != data.size:
+        raise ValueError('not a 2 x n PSD array (monitoring/psd)')
+    n = dims[1].size
+    return data[:n].copy(), data[n:].copy()

@@ -57,9 +57,10 @@ def test_alarm_reaches_diagnostics_and_bad_parameters_are_refused(ros_context):
     node, ex = _node(ros_context, sensors=True, initial_wind_speed=30.0,
                      initial_amplitude=0.5, real_time_factor=5.0)
     assert spin_until(ex, lambda: node.rt.monitor.level.name == 'WARN', timeout=20)
-    vals = node.diagnostics_values()
+    d = node.diagnostics()
+    vals = d.values
     assert vals['alarm_level'] == 'warn'
-    level, message = node.diagnostics_level(vals)
+    level, message = d.level, d.message
     assert level == 'warn' and 'acceleration' in message
     before = node.rt.monitor
     for name, value, match in [
@@ -72,7 +73,7 @@ def test_alarm_reaches_diagnostics_and_bad_parameters_are_refused(ros_context):
         assert not res.successful and match in res.reason, (name, res.reason)
         assert node.rt.monitor is before  # still running on the old values
     # ... and /diagnostics still says so: the thresholds the alarm runs (the defaults)
-    vals = node.diagnostics_values()
+    vals = node.diagnostics().values
     assert (vals[Diag.ALARM_WARN], vals[Diag.ALARM_ERROR]) == (
         PARAMETERS['alarm_accel_warn'][0], PARAMETERS['alarm_accel_error'][0])
     ticks = node.ticks
@@ -86,7 +87,7 @@ def test_turbulence_buffets_a_deck_at_rest(ros_context):
                      real_time_factor=200.0, turbulence_intensity=0.1)
     assert spin_until(ex, lambda: node.rt.sim_time_s > 300.0, timeout=30)
     assert node.rt.modal_amplitude() * node.rt.params.span > 1e-3  # metres: buffeted
-    assert node.diagnostics_values()['turbulence_intensity'] == 0.1
+    assert node.diagnostics().values['turbulence_intensity'] == 0.1
     node.close()
     still, ex2 = _node(ros_context, initial_wind_speed=25.0, initial_amplitude=0.0,
                        real_time_factor=200.0)

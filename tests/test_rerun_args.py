@@ -44,7 +44,7 @@ def test_run_keeps_its_first_spelling():
     from_legacy(a)
     assert (choose(a, 'off').mode, choose(a, 'off').bind) == ('serve', '127.0.0.2')
     a = _args('run', ['--rerun', 'bogus'])
-    with pytest.raises(CliError, match="--rerun must be 'spawn'"):
+    with pytest.raises(CliError, match='--rerun mode must be spawn, serve'):
         from_legacy(a)
     assert choose(_args('run', []), 'off') is None  # run's default: no Rerun output
 

@@ -120,7 +120,7 @@ def test_diagnostics_warn_while_galloping_ok_at_rest(ros_context):
     warn, ok = _byte(DiagnosticStatus.WARN), _byte(DiagnosticStatus.OK)
     assert spin_until(ex, lambda: got and _level(got[-1]) == warn, timeout=10)
     assert 'galloping' in got[-1].status[0].message
-    assert node.diagnostics_level(node.diagnostics_values())[0] == 'warn'
+    assert node.diagnostics().level == 'warn'
     node.rt.set_wind(20.0)  # below U*: the deck returns to rest, the regime is stable
     node._publish_diagnostics()
     assert spin_until(ex, lambda: _level(got[-1]) == ok, timeout=5)
@@ -196,9 +196,9 @@ def test_two_clock_publishers_are_reported(ros_context):
     ex.add_node(b)
     assert spin_until(ex, lambda: a.count_publishers('/clock') == 2, timeout=5)
     a._publish_diagnostics()
-    vals = a.diagnostics_values()
-    assert vals['clock_publishers'] == 2
-    assert a.diagnostics_level(vals)[0] == 'warn'
+    d = a.diagnostics()
+    assert d.values['clock_publishers'] == 2
+    assert d.level == 'warn'
     a.close()
     b.close()
 
@@ -290,9 +290,10 @@ def test_supercritical_bridge_diagnostics_say_none_for_u_star(ros_context):
     """Issue 13.5: a supercritical Hopf has no turning point; /diagnostics says so."""
     cfg = REPO / 'bridge_sim' / 'config' / 'supercritical.yaml'
     node, ex = _node(ros_context, config_file=str(cfg), initial_wind_speed=20.0)
-    vals = node.diagnostics_values()
+    d = node.diagnostics()
+    vals = d.values
     assert vals['U* [m/s]'] == 'none' and vals['bifurcation'] == 'supercritical'
-    assert node.diagnostics_level(vals)[0] == 'ok'
+    assert d.level == 'ok'
     node.close()
 
 
@@ -312,7 +313,7 @@ def test_branch_file_sets_the_single_mode_limit_from_floquet_stability(ros_conte
     assert rt.single_mode_source.startswith('Floquet')
     assert rt.single_mode_limit > 55.0 > rt.next_uc
     assert rt.regime() != 'beyond single-mode theory'
-    vals = node.diagnostics_values()
+    vals = node.diagnostics().values
     assert vals['single_mode_limit [m/s]'] == rt.single_mode_limit
     node.close()
     # a branch of another bridge is refused in one line

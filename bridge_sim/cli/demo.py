@@ -220,9 +220,12 @@ def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
             rt = node.rt
             msm, l = rt.msm, rt.params.span
             if choice is not None:
+                from bridge_sim.sim.description import natural_frequencies_hz
                 from msgs_adapter.rerun import RerunSink
 
-                node.sinks.append(RerunSink(choice.start(), rt.params, msm))
+                node.sinks.append(RerunSink(choice.start(), rt.params, msm,
+                                            natural_frequencies=natural_frequencies_hz(
+                                                rt.params)))
             if not msm.u_star == msm.u_star:  # NaN: no turning point (not subcritical)
                 raise CliError(f'the demo needs a subcritical bridge (a hysteresis '
                                      f'loop); this one is {msm.kind}')

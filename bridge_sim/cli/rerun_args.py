@@ -120,8 +120,8 @@ def from_legacy(args) -> None:
         return
     mode, rest = legacy[0], legacy[1:]
     if mode not in ('spawn', 'serve', 'save', 'connect') or len(rest) > 1:
-        raise CliError(f"--rerun must be 'spawn', 'serve', 'save PATH' or 'connect URL', "
-                       f'got {" ".join(legacy)!r}; or use --spawn, --serve, --save OUT.rrd, '
+        raise CliError(f'--rerun mode must be spawn, serve, save PATH or connect URL, got '
+                       f'{" ".join(legacy)!r}; or use --spawn, --serve, --save OUT.rrd, '
                        '--connect --url URL')
     if mode == 'save':
         if not rest:

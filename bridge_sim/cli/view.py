@@ -140,20 +140,50 @@ class _Progress:
         self.stream.flush()
 
 
+def recorded_description(src: Path, limit: int = 200):
+    """The first bridge/description of the recording (a dict), or None: it is among the
+    first messages of a recording made since it exists (published at the node's start)."""
+    from bridge_sim.sim import description as D
+    from bridge_sim.sim import topics
+    from msgs_adapter.mcap import read_messages
+
+    reader = read_messages(src)
+    try:
+        for k, m in enumerate(reader):
+            if k >= limit:
+                return None
+            if m.topic.endswith(topics.DESCRIPTION) and m.type_name == topics.TYPES[
+                    topics.DESCRIPTION]:
+                try:
+                    return D.parse(m.decode().data)
+                except D.DescriptionError as exc:
+                    print(f'bridge-sim view: warning: {exc}; using --config or the case '
+                          'study', file=sys.stderr)
+                    return None
+    finally:
+        reader.close()
+    return None
+
+
 def _load(args):
-    """Everything that can fail on bad input, before any work: (params, msm, branch)."""
+    """Everything that can fail on bad input, before any work: (params, msm, branch,
+    next_uc, natural frequencies). The bridge: --config, else the recording's own
+    description, else the case study."""
     from bridge_sim.io.bridge import load_params
-    from bridge_sim.physics.model.msm import critical_mode
+    from bridge_sim.physics.model.msm import critical_mode, next_critical_speed
+    from bridge_sim.sim import description as D
     from msgs_adapter.rerun import load_fd_branch
 
     branch = None if args.branch is None else load_fd_branch(args.branch)
-    params = load_params(args.config)
-    return params, critical_mode(params), branch
+    doc = None if args.config else recorded_description(Path(args.file))
+    params = D.params_from_description(doc) if doc is not None else load_params(args.config)
+    freqs = (doc or {}).get('natural_frequencies_hz') or D.natural_frequencies_hz(params)
+    return params, critical_mode(params), branch, next_critical_speed(params), freqs
 
 
 def main(args) -> int:
     _check_args(args)
-    params, msm, branch = _load(args)
+    params, msm, branch, next_uc, freqs = _load(args)
     from bridge_sim.sim.frame import Frame
     from msgs_adapter.mcap import read_messages, summarize
     from msgs_adapter.rerun import RerunSink, frames_from_messages, start_viewer
@@ -186,10 +216,11 @@ def main(args) -> int:
         ok = False
         try:
             sink = RerunSink(viewer, params, msm, exaggeration=args.exaggeration,
-                             trail_s=args.trail, fd_branch=branch)
+                             trail_s=args.trail, fd_branch=branch, natural_frequencies=freqs)
             progress = _Progress(total)
             for item in frames_from_messages(until_stopped(reader), params,
-                                             namespace=args.namespace, msm=msm):
+                                             namespace=args.namespace, msm=msm,
+                                             next_uc=next_uc):
                 if isinstance(item, Frame):
                     sink.frame(item)
                 else:

@@ -33,6 +33,7 @@ from bridge_sim.ros.parameters import (
 from bridge_sim.ros.sinks import GuardedRecorder, PublisherSink, RecorderSink, decode_wind
 from bridge_sim.sim import topics as T
 from bridge_sim.sim.config import RuntimeConfig
+from bridge_sim.sim.description import describe
 from bridge_sim.sim.diagnostics import Diagnostics, NodeState, compose
 from bridge_sim.sim.frame import Event, Regime
 from bridge_sim.sim.pacer import RealTimePacer, Throttle
@@ -135,7 +136,12 @@ class BridgeNode(Node):
             f'U* = {u_star_text}; N = {cfg.n_intervals}, dt = {cfg.time_step:.4g} s, '
             f'real_time_factor = {self.pacer.real_time_factor:g}, ticking at {self.rate:g} Hz; '
             f'deck topics carry each new state once (about {new_rate:g} Hz at this factor)')
+        self._publish_description()
         self._publish_diagnostics()
+
+    def _publish_description(self):
+        """bridge/description now (at start, and when what it says changes)."""
+        self.out.describe(describe(self.rt), self.stamp_ns())
 
     def _monitoring_config(self, params, changes: dict | None = None):
         return monitoring_config(self, params, changes)
@@ -201,6 +207,7 @@ class BridgeNode(Node):
                 return SetParametersResult(successful=False, reason=str(exc)[:300])
             self._make_imu_sink()
             self._event('info', f'monitoring set: {sorted(mon_changes)}')
+            self._publish_description()
             # now, so a recording has the new thresholds at the bridge time they start
             self._publish_diagnostics()
         for p in plist:
@@ -382,7 +389,11 @@ def run(argv_ros: list[str], rerun_args=None, exaggeration: float = 1.0) -> int:
             from msgs_adapter.rerun import RerunSink
 
             rec = rerun_args.start()
+            from bridge_sim.sim.description import natural_frequencies_hz
+
             node.sinks.append(RerunSink(rec, node.rt.params, node.rt.msm,
+                                        natural_frequencies=natural_frequencies_hz(
+                                            node.rt.params),
                                         exaggeration=exaggeration,
                                         fd_branch=None if node.fd_branch is None
                                         else list(zip(*node.fd_branch))))

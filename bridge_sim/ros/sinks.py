@@ -15,6 +15,7 @@ from bridge_sim.errors import RosError
 from bridge_sim.failures import USER_ERRORS
 from bridge_sim.sim import geometry
 from bridge_sim.sim import topics as T
+from bridge_sim.sim.description import ALARM_LABELS, ALARM_LEVELS, REGIMES, dumps
 from bridge_sim.sim.frame import Event, Frame, Regime
 from msgs_adapter import ros_msgs as rm
 
@@ -23,6 +24,8 @@ MODE_LABELS = ('A1', 'S1', 'A2', 'S2')
 #: deck/markers is for the eye: at most this many points per line strip (every k-th node,
 #: the towers included) and at most MARKER_RATE_HZ messages a second (every k-th frame);
 #: building rclpy Point objects costs about 1 us each, the real data is on deck/points
+REGIME_CODE = {r: i for i, r in enumerate(REGIMES)}
+ALARM_CODE = {name: i for i, name in enumerate(ALARM_LEVELS)}
 MARKER_POINTS = 129
 MARKER_RATE_HZ = 10.0
 
@@ -60,6 +63,14 @@ class RecorderSink:
             self.error = f'recording to {self.path} stopped after {self.messages} messages: {exc}'
             self._close_quietly()
             raise RecordingStopped(self.error) from None
+
+    def declare(self, topic: str, type_name: str, profiles) -> None:
+        """Add ``topic`` with the publisher's QoS (rclpy profiles) before its first
+        message, so a replay offers it the same way (e.g. transient local)."""
+        from msgs_adapter.mcap import qos_yaml
+
+        if self.writer is not None:
+            self.writer.add_topic(topic, type_name, qos_yaml(profiles))
 
     def _close_quietly(self) -> None:
         w, self.writer = self.writer, None
@@ -99,9 +110,10 @@ class PublisherSink:
                  recorder: RecorderSink | None = None, qos_depth: int = 10,
                  frame_rate_hz: float = 50.0):
         from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import PointCloud2
-        from std_msgs.msg import Float64, Float64MultiArray
+        from std_msgs.msg import Float64, Float64MultiArray, String, UInt8
         from visualization_msgs.msg import MarkerArray
 
         self.node = node
@@ -117,12 +129,20 @@ class PublisherSink:
         types = {T.DISPLACEMENT: Float64MultiArray, T.POINTS: PointCloud2,
                  T.MARKERS: MarkerArray, T.MODAL_AMPLITUDE: Float64,
                  T.MODE_AMPLITUDES: Float64MultiArray, T.MSM_AMPLITUDE: Float64,
-                 T.MSM_STEADY: Float64, T.DIAGNOSTICS: DiagnosticArray}
+                 T.MSM_STEADY: Float64, T.DIAGNOSTICS: DiagnosticArray,
+                 T.REGIME: UInt8, T.ALARM: Float64MultiArray, T.PSD: Float64MultiArray}
         if publish_clock:
             types[T.CLOCK] = Clock
         self.pub = {t: node.create_publisher(cls, t, qos_depth) for t, cls in types.items()}
+        # the description is state: a late subscriber (and every recorder) gets the last
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.pub[T.DESCRIPTION] = node.create_publisher(String, T.DESCRIPTION, latched)
+        types[T.DESCRIPTION] = String
         ns = node.get_namespace()
         self._fqn = {t: T.resolve(t, ns) for t in (*types, T.WIND)}
+        if recorder is not None:
+            recorder.declare(self._fqn[T.DESCRIPTION], T.TYPES[T.DESCRIPTION], [latched])
 
     # --- Sink protocol ------------------------------------------------------------------
     def frame(self, f: Frame) -> None:
@@ -139,8 +159,22 @@ class PublisherSink:
         if f.regime != Regime.BEYOND:  # past the next mode's Uc the MSM does not apply
             self.send(T.MSM_AMPLITUDE, rm.float64(f.msm_amplitude_m), stamp)
             self.send(T.MSM_STEADY, rm.float64(f.steady_amplitude_m), stamp)
+        # the typed records of this frame (sim/description.py): regime code, alarm, PSD
+        self.send(T.REGIME, rm.uint8_msg(REGIME_CODE[f.regime]), stamp)
+        level = f.extra.get('alarm_level')
+        if level is not None:
+            self.send(T.ALARM, rm.labelled_array_msg(
+                (ALARM_CODE[level], f.extra['accel_warn_mps2'], f.extra['accel_error_mps2']),
+                ALARM_LABELS), stamp)
+        psd = f.extra.get('psd')
+        if psd is not None:
+            self.send(T.PSD, rm.psd_msg(psd['f_hz'], psd['psd']), stamp)
         if T.CLOCK in self.pub:
             self.send(T.CLOCK, rm.clock_msg(stamp), stamp)
+
+    def describe(self, doc: dict, stamp_ns: int) -> None:
+        """Publish (and record) the run's description (``sim.description``)."""
+        self.send(T.DESCRIPTION, rm.string_msg(dumps(doc)), stamp_ns)
 
     def event(self, event: Event) -> None:
         pass  # events reach ROS as log lines and /diagnostics, written by the node

@@ -37,7 +37,7 @@ from bridge_sim.physics.observation.sensors import (
     StationAccelerometer,
     make_stations,
 )
-from bridge_sim.physics.observation.spectra import welch_psd
+from bridge_sim.physics.observation.spectra import SpectrumError, welch_psd
 from bridge_sim.physics.wind.turbulence import TurbulenceParams, TurbulentWind
 from bridge_sim.sim.alarms import AlarmChange, AlarmMonitor, AlarmParams
 
@@ -300,6 +300,11 @@ class Monitor:
     def level(self):
         return self.alarm.level
 
+    @property
+    def mid_index(self) -> int:
+        """Index of the sensor nearest mid-span (the one the view draws and the PSD is of)."""
+        return self._mid
+
     def frame_extra(self, with_psd: bool = False, segment_s: float | None = None) -> dict:
         """The monitoring keys of ``Frame.extra`` that the Rerun view draws
         (msgs_adapter.rerun.monitoring): accel_mid_mps2 (latest reading of the sensor
@@ -317,6 +322,17 @@ class Monitor:
             f, S = welch_psd(self.history()[:, k], self.rate, segment_s)
             out['psd'] = {'f_hz': f, 'psd': S}
         return out
+
+
+def psd_of(x, fs: float, segment_s: float | None = None):
+    """{'f_hz', 'psd'} of readings ``x`` at ``fs`` [Hz] as the live monitor computes it
+    (``frame_extra``), or None where there are too few samples (the view of an older
+    recording rebuilds its PSD frames with it)."""
+    try:
+        f, S = welch_psd(np.asarray(x, dtype=float), fs, segment_s)
+    except SpectrumError:
+        return None
+    return {'f_hz': f, 'psd': S}
 
 
 __all__ = ['PSD_EVERY', 'AlarmChange', 'Monitor', 'MonitorOutput', 'MonitoringConfig',

@@ -43,3 +43,15 @@ def resolve(topic: str, namespace: str = '/') -> str:
         return topic
     ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
     return f'{ns}/{topic}'
+
+# typed records of the run (sim/description.py): what a viewer needs, never re-derived
+DESCRIPTION = 'bridge/description'
+REGIME = 'bridge/regime'
+ALARM = 'monitoring/alarm'
+PSD = 'monitoring/psd'
+TYPES.update({
+    DESCRIPTION: 'std_msgs/msg/String',
+    REGIME: 'std_msgs/msg/UInt8',
+    ALARM: 'std_msgs/msg/Float64MultiArray',
+    PSD: 'std_msgs/msg/Float64MultiArray',
+})

@@ -34,6 +34,10 @@ _TOPIC_KINDS = (
     (topics.MODAL_AMPLITUDE, 'modal'),
     (topics.MSM_AMPLITUDE, 'msm'),
     (topics.MSM_STEADY, 'steady'),
+    (topics.REGIME, 'regime'),
+    (topics.ALARM, 'alarm'),
+    (topics.PSD, 'psd'),
+    (topics.DESCRIPTION, 'description'),
 )
 
 
@@ -77,17 +81,17 @@ def _message_classes() -> dict:
     from diagnostic_msgs.msg import DiagnosticArray
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import PointCloud2
-    from std_msgs.msg import Float64, Float64MultiArray
+    from std_msgs.msg import Float64, Float64MultiArray, String, UInt8
 
     classes = {c.__module__.split('.')[0] + '/msg/' + c.__name__: c for c in (
-        DiagnosticArray, Clock, PointCloud2, Float64, Float64MultiArray)}
+        DiagnosticArray, Clock, PointCloud2, Float64, Float64MultiArray, String, UInt8)}
     read = [topics.DIAGNOSTICS, topics.CLOCK] + [name for name, _ in _TOPIC_KINDS]
     assert {topics.TYPES[t] for t in read} <= classes.keys()
     return classes
 
 
 def frames_from_messages(messages: Iterable, params, *, namespace: str | None = None,
-                         msm=None) -> Iterator[Frame | Event]:
+                         msm=None, next_uc: float | None = None) -> Iterator[Frame | Event]:
     """Rebuild the node's ``Frame``s (and ``Event``s) from recorded bridge topics.
 
     Parameters
@@ -102,7 +106,12 @@ def frames_from_messages(messages: Iterable, params, *, namespace: str | None = 
         The node's namespace ('/b1'). By default the first namespace in which a bridge
         topic appears; topics of other namespaces are skipped.
     msm : ModalMSM, optional
-        The critical mode's MSM for ``params`` (computed when needed if not given).
+        The critical mode's MSM for ``params``, passed in (this module computes no
+        physics): it fills in what an older recording lacks (steady amplitude, regime)
+        and checks the recording's Uc. Without it nothing is filled in.
+    next_uc : float, optional
+        The next mode's Uc [m/s] for ``params`` (the single-mode limit of an older
+        recording that does not carry it).
 
     Yields
     ------
@@ -128,10 +137,16 @@ def frames_from_messages(messages: Iterable, params, *, namespace: str | None = 
     The virtual accelerometers' sensors/<name>/imu topics, where recorded, give the frames
     the monitoring keys of a live run (acceleration, thresholds, alarm level, PSD; see
     ``monitoring_replay``); without them the frames carry none.
+
+    Typed records (``bridge_sim.sim.description``): a recording made since they exist
+    carries bridge/description (the stations, thresholds, code tables, Uc, next Uc),
+    bridge/regime, monitoring/alarm and monitoring/psd. They are decoded, not
+    re-derived: the frame's regime is bridge/regime's, its alarm keys monitoring/alarm's
+    and its PSD monitoring/psd's. Older recordings are rebuilt as before.
     """
     from .monitoring_replay import SensorReplay
 
-    conv = _Converter(params, namespace, msm)
+    conv = _Converter(params, namespace, msm, next_uc)
     sensors = SensorReplay(conv)
     for m in messages:
         yield from sensors.items(sensors.feed(m) if sensors.wants(m) else conv.feed(m))
@@ -143,13 +158,17 @@ class _Converter:
 
     MAX_HELD = 5000  # frames held back waiting for a wind sample, at most
 
-    def __init__(self, params, namespace, msm):
+    def __init__(self, params, namespace, msm, next_uc=None):
         self.params = params
         self.span = float(params.span)
         ns = None if namespace is None else '/' + namespace.strip('/') + '/'
         self.ns = '/' if ns == '//' else ns
         self._msm = msm
-        self._next_uc = None
+        self._next_uc = next_uc
+        self.description: dict | None = None  # the last bridge/description
+        self.typed_regime = False  # bridge/regime seen: the frames' regime is its
+        self.typed_alarm = False  # monitoring/alarm seen: the alarm is decoded, not rebuilt
+        self.alarm = None  # its last value: (level, warn, error)
         self._classes = _message_classes()
         self.values = {'modal': math.nan, 'msm': math.nan, 'steady': math.nan}
         self.wind = math.nan
@@ -168,16 +187,11 @@ class _Converter:
         self.on_status = None  # called with (stamp_ns, values) of this bridge's statuses
 
     def msm(self):
-        if self._msm is None:
-            from bridge_sim.physics.model.msm import critical_mode
-            self._msm = critical_mode(self.params)
+        """The MSM passed in, or None (then nothing is filled in)."""
         return self._msm
 
     def next_uc(self) -> float:
-        if self._next_uc is None:
-            from bridge_sim.physics.model.msm import next_critical_speed
-            self._next_uc = float(next_critical_speed(self.params))
-        return self._next_uc
+        return math.inf if self._next_uc is None else self._next_uc
 
     # --- dispatch -----------------------------------------------------------------------
     def _decode(self, m, topic_name: str, out: list):
@@ -222,6 +236,8 @@ class _Converter:
                 return out
             if kind == 'wind':
                 return out + self._wind_msg(float(msg.data))
+            if kind in ('description', 'regime', 'alarm', 'psd'):
+                return out + self._typed(kind, msg, m)
             if kind in ('points', 'disp'):
                 return out + self._deck(kind, msg, m)
             return out + self._scalar(kind, float(msg.data))
@@ -238,7 +254,7 @@ class _Converter:
 
     def _new_tick(self):
         self.tick = {'seen': set(), 'x': None, 'z': None, 'z_disp': None, 'stamp_ns': None,
-                     'header': False}
+                     'header': False, 'psd': None}
 
     def _deck(self, kind, msg, m) -> list:
         from msgs_adapter.ros_msgs import displacement_from_msg, ns_from_time, points_from_msg
@@ -308,10 +324,16 @@ class _Converter:
         stamp = int(t['stamp_ns'])
         if self.first_ns is None:
             self.first_ns = stamp
+        regime = self.typed_value if self.typed_regime else self.regime
         f = Frame(stamp_ns=stamp, sim_time_s=self._sim_time(stamp), wind_speed=self.wind,
                   x_m=x, z_m=z, modal_amplitude_m=self.values['modal'],
                   msm_amplitude_m=self.values['msm'], steady_amplitude_m=self.values['steady'],
-                  regime=self.regime, extra={'source': 'recording'})
+                  regime=regime, extra={'source': 'recording'})
+        if self.alarm is not None:
+            level, warn, err = self.alarm
+            f.extra.update(alarm_level=level, accel_warn_mps2=warn, accel_error_mps2=err)
+        if t['psd'] is not None:
+            f.extra['psd'] = t['psd']
         if self.wind_topic:
             return self._release([f])
         self.held.append(f)
@@ -325,6 +347,8 @@ class _Converter:
         for f in frames:
             U = f.wind_speed
             u = float(self.params.u_from_U(U)) if math.isfinite(U) and U >= 0 else math.nan
+            if self._msm is None:
+                continue  # nothing passed in to fill in with
             if not math.isfinite(f.steady_amplitude_m) and math.isfinite(u):
                 f.steady_amplitude_m = self.msm().steady_amplitude(u) * self.span
             if f.regime is None and math.isfinite(u):
@@ -333,6 +357,53 @@ class _Converter:
         if frames is self.held:
             self.held = []
         return list(frames)
+
+    # --- typed records (bridge_sim.sim.description) --------------------------------------
+    def _typed(self, kind, msg, m) -> list:
+        from bridge_sim.sim import description as D
+        from msgs_adapter.ros_msgs import labelled_array_from_msg, psd_from_msg
+
+        out: list = []
+        try:
+            if kind == 'description':
+                self.description = D.parse(msg.data)
+                nuc = self.description.get('next_uc_m_per_s')
+                if isinstance(nuc, (int, float)):
+                    self._next_uc = float(nuc)
+                return out
+            if self.description is None:
+                raise ValueError('comes before any bridge/description (its code table)')
+            if kind == 'regime':
+                value = D.regime_of(self.description, int(msg.data))
+                out = self._scalar('regime', 0.0)
+                self.typed_regime, self.typed_value = True, value
+                if value != self.regime:
+                    stamp = (self.tick or {}).get('stamp_ns') or int(m.log_time_ns)
+                    at = f' at wind {self.wind:.2f} m/s' if math.isfinite(self.wind) else ''
+                    text = (f'regime {value}{at}' if self.regime is None
+                            else f'regime {self.regime} -> {value}{at}')
+                    out.append(Event(stamp_ns=int(stamp), text=text,
+                                     level='warn' if value.level == 'warn' else 'info'))
+                    self.regime = value
+                return out
+            if kind == 'alarm':
+                v = labelled_array_from_msg(msg)
+                levels = self.description['alarm_levels']
+                code = int(v['level'])
+                if not 0 <= code < len(levels):
+                    raise ValueError(f'alarm level code {code} is not one of 0..{len(levels) - 1}')
+                out = self._scalar('alarm', 0.0)
+                self.typed_alarm = True
+                self.alarm = (levels[code], float(v['warn_mps2']), float(v['error_mps2']))
+                return out
+            f, psd = psd_from_msg(msg)  # kind == 'psd'
+            if self.tick is None:
+                self._new_tick()
+            self.tick['psd'] = {'f_hz': f, 'psd': psd}
+            return out
+        except (ValueError, KeyError, TypeError) as exc:
+            self._bad(m, out, f'is not a valid {kind} record ({exc})')
+            return out
 
     # --- wind ---------------------------------------------------------------------------
     def _wind_msg(self, value) -> list:
@@ -411,7 +482,7 @@ class _Converter:
 
     def _check_uc(self, d, stamp, out):
         uc = _number(d, Diag.UC)
-        if uc is None or self.uc_checked:
+        if uc is None or self.uc_checked or self._msm is None:
             return
         self.uc_checked = True
         ours = self.msm().Uc
@@ -423,8 +494,8 @@ class _Converter:
 
     def _regime(self, d, stamp, wind, out):
         text = d.get(Diag.REGIME)
-        if text is None:
-            return
+        if text is None or self.typed_regime:
+            return  # bridge/regime carries it, typed
         try:
             regime = Regime.parse(text)
         except ValueError as exc:

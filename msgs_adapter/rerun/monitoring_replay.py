@@ -1,5 +1,12 @@
 """Recorded accelerometers -> the monitoring keys of ``Frame.extra`` (issue 16).
 
+A recording with the typed records (``bridge_sim.sim.description``, issue 20) carries
+the node's own alarm state and thresholds (monitoring/alarm), PSD frames
+(monitoring/psd) and station positions (bridge/description): the frames get those,
+decoded by ``frames._Converter``, and only the mid sensor's latest reading comes from
+the Imu topics here; nothing below is re-run. What follows is how an older recording,
+which has none of them, is rebuilt.
+
 A live run draws its monitoring row from ``Monitor.frame_extra`` (``bridge_sim.sim.
 monitoring``); the view of a recording rebuilds the same keys from the recorded
 ``sensors/<name>/imu`` topics (sensor_msgs/Imu, ``linear_acceleration.z`` [m/s²], header
@@ -156,11 +163,9 @@ class SensorReplay:
             return out
         s = self.sensors.get(m.topic)
         if s is None:
-            from bridge_sim.sim.monitoring import station_fraction  # the node's naming
-
             name = match.group(2)
             s = self.sensors[m.topic] = _Sensor(match.group(1) or '/', name,
-                                                station_fraction(name, self.span))
+                                                self._fraction(name))
         if s.last_ns is not None and stamp <= s.last_ns:
             self._skip(m, 'order', f'has a stamp that does not increase ({stamp} ns after '
                        f'{s.last_ns} ns)', out)
@@ -172,6 +177,19 @@ class SensorReplay:
         s.pending.append((stamp, a))
         s.last_ns = stamp
         return out
+
+    def _fraction(self, name: str) -> float | None:
+        """Where sensor ``name`` is (span fraction): the description's position, else
+        (an older recording) the node's naming read back."""
+        desc = self.conv.description
+        if desc is not None:
+            for st in desc.get('sensors', ()):
+                if isinstance(st, dict) and st.get('name') == name and isinstance(
+                        st.get('fraction'), (int, float)):
+                    return float(st['fraction'])
+        from bridge_sim.sim.monitoring import station_fraction  # the node's naming
+
+        return station_fraction(name, self.span)
 
     def _status(self, stamp: int, d: dict) -> list:
         """One /diagnostics status of the bridge: thresholds, the node's alarm level."""
@@ -260,8 +278,9 @@ class SensorReplay:
                 rows.setdefault(stamp, []).append(a)
                 if s is mid:
                     self._keep_mid(stamp, a)
-        for stamp in sorted(rows):
-            self._sample(stamp, rows[stamp])
+        if not self.conv.typed_alarm:  # an older recording: rebuild the alarm
+            for stamp in sorted(rows):
+                self._sample(stamp, rows[stamp])
         self.done_ns = cut if self.done_ns is None else max(self.done_ns, cut)
 
     def _keep_mid(self, stamp, a):
@@ -296,6 +315,10 @@ class SensorReplay:
             self.changes.append((stamp, self.alarm.level.name.lower()))
 
     def _extras(self, f: Frame) -> None:
+        if self.conv.typed_alarm:  # decoded: the alarm and PSD are the frame's already
+            if self.mid_latest is not None:
+                f.extra['accel_mid_mps2'] = self.mid_latest
+            return
         if self.t0_ns is None:
             return  # no sample yet
         from bridge_sim.sim.monitoring import PSD_EVERY  # as the live run (with sensors)
@@ -316,16 +339,11 @@ class SensorReplay:
         self.amp_m = amp if math.isfinite(amp) else 0.0
 
     def _psd(self):
-        from bridge_sim.physics.observation.spectra import SpectrumError, welch_psd
+        from bridge_sim.sim.monitoring import psd_of  # the live run's PSD (older recordings)
 
         t = np.fromiter((s for s, _ in self.hist), dtype=np.int64, count=len(self.hist))
         x = np.fromiter((a for _, a in self.hist), dtype=float, count=len(self.hist))
-        fs = 1e9 / float(np.median(np.diff(t)))
-        try:
-            f, S = welch_psd(x, fs)
-        except SpectrumError:
-            return None
-        return {'f_hz': f, 'psd': S}
+        return psd_of(x, 1e9 / float(np.median(np.diff(t))))
 
     # --- the end ------------------------------------------------------------------------
     def level_at(self, stamp: int) -> str | None:
@@ -340,7 +358,7 @@ class SensorReplay:
             yield Event(stamp_ns=stamp, level='warn',
                         text=f'sensors: {sum(self.skipped.values())} messages skipped '
                              f'({what})')
-        if not self.changes or not self.recorded:
+        if not self.changes or not self.recorded or self.conv.typed_alarm:
             return
         # a recorded status next to a rebuilt change may see the other side of it (the
         # one-sample edge effect of the module docstring)

@@ -101,7 +101,9 @@ class RerunSink:
     fd_branch : iterable of (U [m/s], amplitude [m], stable), optional
         FD limit-cycle points (``bridge-sim continue``) drawn over the MSM curves.
     natural_frequencies : dict {label: Hz}, optional
-        Marked on the PSD plot; default: the bridge's first modes (``analyse_modes``).
+        Marked on the PSD plot (``bridge_sim.sim.description.natural_frequencies_hz``, or
+        the recording's description); default: the critical mode's alone (``msm``). The
+        sink computes no physics: the MSM values are passed in.
     """
 
     def __init__(self, rec, params, msm, *, exaggeration: float = 1.0,
@@ -147,9 +149,7 @@ class RerunSink:
                                  fd_branch=bool(self.diagram.fd_branch))
 
     def _modes_hz(self) -> dict:
-        from bridge_sim.physics.model.msm import analyse_modes
-
-        return {m.mode.label: float(m.frequency_hz) for m in analyse_modes(self.params)}
+        return {self.msm.mode.label: float(self.msm.frequency_hz)}
 
     # static context, once
     def _log_static(self):

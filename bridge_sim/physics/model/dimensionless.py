@@ -143,6 +143,12 @@ class DimensionlessParams:
         return self.replace(eta_b_nd=float(eta_b), eta_c_nd=float(eta_c),
                             ce_nd=float(ce_b + ce_c))
 
+    @classmethod
+    def from_inputs(cls, inputs: dict, source: str = '<mapping>') -> DimensionlessParams:
+        """The inverse of ``inputs()``: the groups and the scales in one flat mapping."""
+        return cls.from_document({'dimensionless': {k: inputs.get(k) for k in _GROUPS},
+                                  'scale': {k: inputs.get(k) for k in _SCALE}}, source)
+
     # --- files --------------------------------------------------------------------------
     @classmethod
     def from_document(cls, data: dict, source: str = '<mapping>') -> DimensionlessParams:
