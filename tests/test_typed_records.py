@@ -132,8 +132,9 @@ def test_view_takes_the_bridge_from_the_recording(tmp_path):
     """A run of another bridge, viewed without --config: the view uses the recording's
     description (no 'another bridge' warning), and the .rrd passes rerun's verifier."""
     pytest.importorskip('rerun')
-    from bridge_sim.cli import main as cli
     from test_rerun_common import verify
+
+    from bridge_sim.cli import main as cli
 
     path = tmp_path / 'stiff'
     _run(path, 60.0, config_file=str(REPO / 'bridge_sim/config/stiff_deck.yaml'),
