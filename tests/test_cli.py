@@ -233,7 +233,7 @@ def _main(argv, capsys):
 
 def test_wind_gusty_long_dry_run_is_streamed(capsys):
     """Issue 12.7: 20000 s of gusts took 2.6 GB whatever the rate (the whole profile was
-    synthesised at once); now blocks of 51 s are, one at a time."""
+    synthesised at once); now blocks of the turbulence field are, one at a time."""
     import tracemalloc
 
     tracemalloc.start()

@@ -61,7 +61,7 @@ def test_curated_sample_recording_opens():
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
-    from msgs_adapter.mcap.io import summarize
+    from msgs_adapter.mcap import summarize
 
     bag = Path(__file__).resolve().parent.parent / 'recordings' / 'samples' / 'demo-hysteresis'
     info = summarize(bag)

@@ -415,10 +415,3 @@ def test_sigkilled_writer_leaves_readable_file(tmp_path, subprocess_env):
     assert 'NOT FINALISED' in res.stdout and f'{len(got)} msgs' in res.stdout
     assert 'bridge-sim recover' in res.stdout
 
-
-def test_old_module_path_still_imports():
-    # msgs_adapter.mcap.io is kept as a thin re-export until every user has moved
-    from msgs_adapter.mcap import io as old
-
-    assert old.BagWriter is BagWriter and old.read_messages is read_messages
-    assert old.summarize is summarize and old.McapFileError is McapFileError

@@ -35,52 +35,52 @@ def test_gusty_statistics_follow_the_von_karman_spectrum():
     assert W.gusty(36.0, 0.1, 600.0, seed=8)(100.0) != W.gusty(36.0, 0.1, 600.0, seed=7)(100.0)
 
 
-def test_gust_blocks_equal_the_sum_of_cosines_in_any_order():
-    """Issue 12.7: the block synthesis is the plain formula U + sum a_j cos(w_j t + phi_j),
-    whichever order the samples are read in (so a seed gives one profile)."""
+def test_gusts_are_the_turbulence_generators_von_karman_field():
+    """Issue 20: one von Karman generator. A gusty profile is one point of the frozen
+    field of physics.wind.turbulence (the node's), carried past at the mean speed; a
+    sample depends only on its index, so any reading order gives the same profile."""
+    from bridge_sim.physics.wind.turbulence import TurbulenceParams, TurbulenceStream
+
     g = W.gusty(36.0, 0.15, 100000.0, seed=3)
+    field = TurbulenceStream(TurbulenceParams(intensity=0.15, seed=3, spectrum='von_karman',
+                                              dx=36.0 * g.dt, block=4096, overlap=512),
+                             'u', n_nodes=2, node_spacing=1.0)
+    k = np.arange(9000)
+    expected = np.maximum(36.0 + 0.15 * 36.0 * field.samples(0, 9000)[:, 0], 0.0)
+    np.testing.assert_array_equal(g.samples(k), expected)  # the same arithmetic: exact
     rng = np.random.default_rng(0)
-    k = np.concatenate([np.arange(3000), rng.integers(0, g.n_samples, 1500),
-                        [g.n_samples - 1]])
-    direct = g.samples(k)
     order = rng.permutation(k.size)
-    streamed = np.empty_like(direct)
-    for j in order:  # random access: most reads load another block
-        streamed[j] = g(k[j] * g.dt)
-    # tolerance: the block form rounds w (t0 + tau) differently from w t; the phase error
-    # is ~ eps * w_max * t_max = 2.2e-16 * 12.6 rad/s * 1e5 s = 2.8e-10 rad per term, times
-    # sum(a_j) < 10 m/s: 3e-9 m/s; 1e-8 bounds it with room
-    assert np.max(np.abs(streamed - direct)) < 1e-8
-    direct = g.samples(np.arange(30000))
+    streamed = np.array([g(k[j] * g.dt) for j in order])
+    # k dt / dt can round below k: linear interpolation then reads 1e-12 of the next sample
+    np.testing.assert_allclose(streamed, expected[order], rtol=0, atol=1e-9)
     # between samples the profile is the linear interpolation of its neighbours
-    t = 1234.567
+    t = 234.567
     i = int(t / g.dt)
     frac = t / g.dt - i
-    assert g(t) == pytest.approx(direct[i] + frac * (direct[i + 1] - direct[i]), abs=1e-9)
+    assert g(t) == pytest.approx(expected[i] + frac * (expected[i + 1] - expected[i]),
+                                 abs=1e-9)
     # held at the ends, like the tabulated profiles
     assert g(-5.0) == g(0.0) and g(1e9) == g(g.duration)
 
 
-def test_gust_memory_is_bounded_whatever_the_duration():
-    """Issue 12.7: 100000 s of gusts used to need a 6 GiB array; now the work arrays are
-    one block (block x n_freq doubles) and do not grow with the duration."""
-    short = W.gusty(36.0, 0.1, 600.0, seed=1)
-    long = W.gusty(36.0, 0.1, 100000.0, seed=1)
-    assert long.work_bytes == short.work_bytes
-    assert long.work_bytes < 8 * 2**20  # two 1025 x 400 tables + a buffer: 6.6 MB
-    # and reading the whole profile allocates no more than that: traced peak (numpy
-    # reports its buffers to tracemalloc) under 2 x the work arrays, the margin being
-    # the one temporary of a block's mat-vec product
+def test_gust_memory_does_not_grow_with_the_duration():
+    """Issue 12.7: 100000 s of gusts used to need a 6 GiB array; the field keeps two
+    blocks, so what reading a profile allocates is the same for 600 s and 1e7 s."""
+    peaks = []
     tracemalloc.start()
     try:
-        tracemalloc.reset_peak()
-        g = W.gusty(36.0, 0.1, 100000.0, seed=1)
-        for x in np.linspace(0.0, 100000.0, 2000):
-            g(x)
-        _, peak = tracemalloc.get_traced_memory()
+        for d in (600.0, 1e7):
+            g = W.gusty(36.0, 0.1, d, seed=1)
+            tracemalloc.reset_peak()
+            for x in np.linspace(0.0, d, 500):
+                g(x)
+            peaks.append(tracemalloc.get_traced_memory()[1])
     finally:
         tracemalloc.stop()
-    assert peak < 2 * g.work_bytes
+    assert g.work_bytes == W.gusty(36.0, 0.1, 600.0, seed=1).work_bytes
+    # measured 2.77 MB for both (block temporaries and the FFT's own): the same within
+    # 10 %, and far below the 8 MiB this test has always allowed
+    assert abs(peaks[1] - peaks[0]) <= 0.1 * peaks[0] and peaks[1] < 8 * 2**20
 
 
 @pytest.mark.parametrize('make, match', [

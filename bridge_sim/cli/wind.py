@@ -16,8 +16,9 @@ with publish_clock:=true) so that the profile follows the simulation's own clock
 Every argument is checked before anything is published (exit 2 with one line saying
 which and why): speeds in [0, 200] m/s, times in [0.001, 1e9] s, --rate in [0.01, 10000]
 Hz, --time-scale in [0.001, 100000], --seed in [0, 2**64 - 1], a valid ROS --namespace, a
-CSV of exactly two columns. Gusts are synthesised in blocks of about 51 s, so memory stays
-at a few MB for any --duration. SIGINT and SIGTERM stop it alike (exit 130).
+CSV of exactly two columns. Gusts are one point of the node's von Karman turbulence field,
+synthesised in blocks of about 180 s, so memory stays at a few MB for any --duration.
+SIGINT and SIGTERM stop it alike (exit 130).
 """
 from __future__ import annotations
 

@@ -152,22 +152,24 @@ def sine(mean: float, amplitude: float, period: float, duration: float = math.in
 
 
 class Gusts:
-    """Mean speed plus along-wind turbulence with the von Karman spectrum, streamed.
+    """Mean speed plus along-wind turbulence, streamed: one point of the frozen von Karman
+    field of ``physics.wind.turbulence`` (the one generator of turbulence, also the
+    node's), carried past at the mean speed:
 
-    S(n) = 4 sigma^2 (L/U) / (1 + 70.8 (n L / U)^2)^(5/6), sigma = intensity * mean,
-    synthesised as a sum of ``n_freq`` cosines with random phases (reproducible with
-    ``seed``) on frequencies from 1/duration to f_max Hz, sampled at 10 f_max and linearly
-    interpolated between samples, clipped at 0 m/s.
+        U(t) = U + sigma g(U t),   sigma = intensity * U,   clipped at 0 m/s,
 
-    The samples are computed ``block`` at a time, on demand, and only the current block is
-    kept: memory is ``block x n_freq`` doubles whatever the duration (``work_bytes``), and a
-    sample's value depends only on its index, not on the block it was computed in, so a
-    profile is the same whichever order it is read in.
+    g the unit-variance field with S(kappa) = 4 L / (1 + 70.8 (kappa L)^2)^(5/6), kappa =
+    n / U (so S(n) = 4 sigma^2 (L/U) / (1 + 70.8 (n L / U)^2)^(5/6) in frequency), sampled
+    every dt = 1 / (10 f_max) s (dx = U dt) and linearly interpolated between samples.
+    Blocks of ``block`` samples are generated on demand, each from its own seed, so a
+    sample depends only on its index (the same profile in any reading order) and memory
+    is two blocks whatever the duration (``work_bytes``).
     """
 
     def __init__(self, mean: float, intensity: float, duration: float, *, seed: int = 0,
-                 length_scale: float = 150.0, f_max: float = 2.0, n_freq: int = 400,
-                 block: int = 1024):
+                 length_scale: float = 150.0, f_max: float = 2.0, block: int = 4096):
+        from bridge_sim.physics.wind.turbulence import TurbulenceParams, TurbulenceStream
+
         U = _check('mean', mean, lo=0.0, hi=MAX_SPEED, lo_open=True, unit='m/s')
         Iu = _check('intensity', intensity, lo=0.0)
         if Iu > 0.5:
@@ -175,82 +177,61 @@ class Gusts:
                                    'values are 0.05-0.2')
         d = _check('duration', duration, lo=1.0, hi=MAX_TIME, unit='s')
         L = _check('length_scale', length_scale, lo=1.0, hi=1e4, unit='m')
+        fm = _check('f_max', f_max, lo=0.0, hi=1e3, lo_open=True, unit='Hz')
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not (
                 0 <= seed <= MAX_SEED):
             raise WindProfileError(f'seed must be an integer in [0, 2**64 - 1], got '
                                    f'{_shown(seed)}')
         self.mean, self.intensity, self.duration, self.seed = U, Iu, d, int(seed)
         self.name = f'gusty {U:g} m/s, intensity {Iu:g}, seed {seed}'
-        sigma = Iu * U
-        n = np.linspace(1.0 / d, f_max, n_freq)
-        dn = n[1] - n[0]
-        S = 4 * sigma**2 * (L / U) / (1 + 70.8 * (n * L / U) ** 2) ** (5 / 6)
-        self.amp = np.sqrt(2 * S * dn)
-        self.omega = 2 * np.pi * n
-        self.phase = np.random.default_rng(self.seed).uniform(0, 2 * np.pi, n_freq)
-        self.dt = 1.0 / (10 * f_max)
+        self.sigma = Iu * U
+        self.dt = 1.0 / (10.0 * fm)
         self.n_samples = int(math.floor(d / self.dt + 1e-9)) + 1
-        self.block = int(block)
-        # cos(w (t0 + tau) + phi) = cos(w tau) cos(w t0 + phi) - sin(w tau) sin(w t0 + phi):
-        # one block's (tau, w) tables, built once, turn each block into two mat-vec products
-        tau = np.arange(self.block + 1) * self.dt
-        wt = np.multiply.outer(tau, self.omega)
-        self._cos, self._sin = np.cos(wt), np.sin(wt)
-        self._index = -1
-        # samples block*b .. block*(b+1) inclusive: interpolation never leaves a block
-        self._buf = np.empty(self.block + 1)
+        self._field = TurbulenceStream(
+            TurbulenceParams(intensity=Iu, length_scale=L, seed=int(seed),
+                             spectrum='von_karman', dx=U * self.dt, block=int(block),
+                             overlap=int(block) // 8), 'u', n_nodes=2, node_spacing=1.0)
 
     @property
     def work_bytes(self) -> int:
-        """Bytes of the synthesis arrays (two block tables and the block buffer): fixed by
-        ``block`` and ``n_freq``, independent of the duration."""
-        return self._cos.nbytes + self._sin.nbytes + self._buf.nbytes
+        """Bytes of the two blocks kept (n_nodes x block doubles each): fixed by ``block``,
+        independent of the duration."""
+        return 2 * self._field.n_nodes * self._field.p.block * 8
 
     def samples(self, k) -> np.ndarray:
-        """Speeds at sample indices ``k``, straight from the sum of cosines (the readable
-        formula the blocks are checked against)."""
-        t = np.asarray(k, dtype=float) * self.dt
-        u = self.mean + np.cos(np.multiply.outer(t, self.omega) + self.phase) @ self.amp
-        return np.maximum(u, 0.0)
-
-    def _load(self, b: int) -> np.ndarray:
-        if b != self._index:
-            arg = self.omega * (b * self.block * self.dt) + self.phase
-            u = self.mean + self._cos @ (self.amp * np.cos(arg)) \
-                - self._sin @ (self.amp * np.sin(arg))
-            np.maximum(u, 0.0, out=self._buf)
-            self._index = b
-        return self._buf
+        """Speeds at sample indices ``k`` (x = k dx along the field)."""
+        k = np.asarray(k, dtype=np.int64)
+        out = np.empty(k.shape)
+        for i, j in enumerate(k.ravel()):
+            out.flat[i] = self._field.samples(int(j), int(j) + 1)[0, 0]
+        return np.maximum(self.mean + self.sigma * out, 0.0)
 
     def __call__(self, t: float) -> float:
-        x = min(max(float(t), 0.0), self.duration) / self.dt
-        k = min(int(x), self.n_samples - 1)
-        frac = 0.0 if k == self.n_samples - 1 else x - k
-        b, i = divmod(k, self.block)
-        buf = self._load(b)
-        return float(buf[i] + frac * (buf[i + 1] - buf[i]))
+        return float(self.values(np.array([t]))[0])
 
     def values(self, t: np.ndarray) -> np.ndarray:
         """U at each of the times ``t`` (shape (n,) [s]) -> shape (n,) [m/s]; the same
-        numbers as calling the profile at each time, one block in memory at a time."""
+        numbers as calling the profile at each time, two blocks in memory at a time."""
         x = np.clip(np.asarray(t, dtype=float), 0.0, self.duration) / self.dt
         k = np.minimum(x.astype(np.int64), self.n_samples - 1)
         frac = np.where(k == self.n_samples - 1, 0.0, x - k)
-        b, i = np.divmod(k, self.block)
         out = np.empty(x.shape)
-        for blk in np.unique(b):
-            sel = b == blk
-            buf = self._load(int(blk))
-            ii = i[sel]
-            out[sel] = buf[ii] + frac[sel] * (buf[ii + 1] - buf[ii])
-        return out
+        hop = self._field.hop
+        chunk = k // hop  # read a block's worth at a time, forward: each generated once
+        for c in np.unique(chunk):
+            sel = np.flatnonzero(chunk == c)
+            k0, k1 = int(k[sel].min()), int(k[sel].max())
+            rows = self._field.samples(k0, k1 + 2)[:, 0]
+            i = k[sel] - k0
+            out[sel] = rows[i] + frac[sel] * (rows[i + 1] - rows[i])
+        return np.maximum(self.mean + self.sigma * out, 0.0)
 
 
 def gusty(mean: float, intensity: float, duration: float, *, seed: int = 0,
-          length_scale: float = 150.0, f_max: float = 2.0, n_freq: int = 400) -> Gusts:
+          length_scale: float = 150.0, f_max: float = 2.0) -> Gusts:
     """Mean speed plus von Karman turbulence; see ``Gusts``."""
     return Gusts(mean, intensity, duration, seed=seed, length_scale=length_scale,
-                 f_max=f_max, n_freq=n_freq)
+                 f_max=f_max)
 
 
 def from_csv_text(text: str, source: str = 'csv') -> Profile:
