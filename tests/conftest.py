@@ -1,20 +1,19 @@
 """Shared test set-up: DDS stays on loopback, each test gets its own ROS domain.
 
+Fixtures only; the helpers are in ``tests/support`` (``from support.ros import ...``).
+
 Real rclpy and real DDS throughout (no mocks): a private rclpy Context per test, on a
 domain id of its own so that tests (and parallel runs) never see each other.
 """
 from __future__ import annotations
 
-import contextlib
-import itertools
 import os
-import random
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
+
+from support.ros import next_domain_id
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 REPO = Path(__file__).resolve().parent.parent
@@ -31,16 +30,6 @@ if (_share / 'std_msgs').is_dir() and str(sys.prefix) not in os.environ.get(
     os.environ['AMENT_PREFIX_PATH'] = ':'.join(
         p for p in (sys.prefix, os.environ.get('AMENT_PREFIX_PATH', '')) if p
     )
-
-# Domain ids 0-232 are valid. This run takes a random block of 40 (seeded by pid and
-# time), so two runs on one machine are unlikely to overlap; each test takes the next id.
-_BASE = random.Random(os.getpid() ^ time.time_ns()).randrange(1, 232 - 40)
-_ids = itertools.count()
-
-
-def next_domain_id() -> int:
-    return _BASE + next(_ids) % 40
-
 
 @pytest.fixture
 def domain_id(monkeypatch) -> int:
@@ -62,29 +51,8 @@ def ros_context(domain_id):
     rclpy.try_shutdown(context=ctx)
 
 
-def spin_until(executor, predicate, timeout: float, step: float = 0.01) -> bool:
-    """Spin ``executor`` until ``predicate()`` is true or ``timeout`` seconds pass."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        executor.spin_once(timeout_sec=step)
-    return bool(predicate())
 
 
-def bridge_node(ctx, ns=None, cli_args=None, sinks=(), **params):
-    """A BridgeNode on ``ctx`` with ``params`` as parameter overrides, and a
-    SingleThreadedExecutor (on the same context) that spins it: (node, executor)."""
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.parameter import Parameter
-
-    from bridge_sim.ros.node import BridgeNode
-
-    node = BridgeNode(context=ctx, namespace=ns, cli_args=cli_args, sinks=sinks,
-                      parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
-    return node, ex
 
 
 @pytest.fixture
@@ -97,18 +65,12 @@ def subprocess_env(domain_id) -> dict:
     return env
 
 
-@contextlib.contextmanager
-def small_disk(path: Path, size: str = '256k'):
-    """A real full disk: a tmpfs of ``size`` mounted at ``path`` (needs root, as on the
-    CI machine). Yields 'tmpfs', or 'none' where mounting is not permitted (then the
-    directory is plain, and callers fall back to RLIMIT_FSIZE or skip)."""
-    path.mkdir(parents=True, exist_ok=True)
-    res = subprocess.run(['mount', '-t', 'tmpfs', '-o', f'size={size}', 'tmpfs', str(path)],
-                         capture_output=True, text=True)
-    if res.returncode != 0:
-        yield 'none'
-        return
-    try:
-        yield 'tmpfs'
-    finally:
-        subprocess.run(['umount', '-l', str(path)], capture_output=True)
+
+@pytest.fixture(scope='module')
+def bridge():
+    """The case study and its critical mode's MSM: (params, msm)."""
+    from bridge_sim.physics.model.msm import critical_mode
+    from bridge_sim.physics.model.params import BridgeParams
+
+    p = BridgeParams.case_study()
+    return p, critical_mode(p)

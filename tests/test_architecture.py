@@ -120,3 +120,20 @@ def test_physics_reads_no_files_and_no_clock():
                 name = fn.id if isinstance(fn, ast.Name) else (
                     fn.attr if isinstance(fn, ast.Attribute) else '')
                 assert name not in FILE_CALLS, f'{where} calls {name}()'
+
+
+def test_test_helpers_are_imported_one_way():
+    """Issue 20: one copy of each helper, in tests/support, imported as ``support.<module>``;
+    no test imports conftest (as conftest or tests.conftest: two copies, two domain-id
+    counters) or another test module."""
+    for f in sorted((REPO / 'tests').rglob('*.py')):
+        for node in ast.walk(ast.parse(f.read_text(), str(f))):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                names = [node.module]
+            for name in names:
+                bad = (name in ('conftest', 'tests') or name.startswith(('tests.', 'test_'))
+                       or name.startswith('conftest.'))
+                assert not bad, f'{f.relative_to(REPO)} imports {name}'

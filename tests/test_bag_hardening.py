@@ -19,7 +19,6 @@ import pytest
 from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64
 
-import conftest
 from bridge_sim.cli import main as cli
 from msgs_adapter.mcap import (
     BagWriter,
@@ -28,6 +27,7 @@ from msgs_adapter.mcap import (
     read_messages,
     summarize,
 )
+from support import disk
 
 T0 = 1_750_000_000_000_000_000
 
@@ -36,7 +36,7 @@ T0 = 1_750_000_000_000_000_000
 def small_disk(tmp_path):
     """(directory, how): a 256 KiB tmpfs ('tmpfs'), or a plain directory ('rlimit')."""
     d = tmp_path / 'disk'
-    with conftest.small_disk(d, '256k') as how:
+    with disk.small_disk(d, '256k') as how:
         yield d, 'rlimit' if how == 'none' else how
 
 
@@ -91,7 +91,7 @@ def test_full_disk_record_cli_exits_1_with_one_line(small_disk, ros_context,
     from rclpy.executors import SingleThreadedExecutor
     from std_msgs.msg import Float64MultiArray
 
-    from conftest import spin_until
+    from support.ros import spin_until
 
     disk, how = small_disk
     if how != 'tmpfs':

@@ -18,9 +18,9 @@ from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64
 
 from bridge_sim.cli import main as cli
-from conftest import spin_until
 from msgs_adapter import ros_msgs
 from msgs_adapter.mcap import BagWriter, read_messages, summarize
+from support.ros import spin_until
 
 T0 = 1_750_000_000_000_000_000
 TOPICS = ('/a', '/b', '/c', '/d')

@@ -281,7 +281,7 @@ def test_wind_publisher_delivers_the_profile(ros_context):
 
     from bridge_sim.physics.wind.profiles import ramp
     from bridge_sim.ros.wind_publisher import WindPublisher
-    from tests.conftest import spin_until
+    from support.ros import spin_until
 
     prof = ramp(10.0, 20.0, 2.0)
     wp = WindPublisher(prof, prof.duration, context=ros_context, namespace='/b1', rate=50.0,
@@ -313,7 +313,7 @@ def test_wind_process_stops_alike_on_sigint_and_sigterm(sig, subprocess_env, ros
     from rclpy.node import Node
     from std_msgs.msg import Float64
 
-    from tests.conftest import spin_until
+    from support.ros import spin_until
 
     got = []
     sub = Node('listener', context=ros_context)

@@ -4,10 +4,12 @@ import json
 
 import numpy as np
 import pytest
-from test_spectrum import F_A1, F_S1, _buffeted_run, _write_bag
 
 from bridge_sim.cli.main import main as cli_main
 from bridge_sim.identification.synthetic import beam_shapes, modal_record
+from support.sensors import F_A1, F_S1
+from support.sensors import buffeted_run as _buffeted_run
+from support.sensors import write_sensor_bag as _write_bag
 
 UC = 34.0
 WINDS = (10.0, 17.0, 24.0, 28.9)  # up to 0.85 Uc

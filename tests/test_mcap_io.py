@@ -31,6 +31,7 @@ from msgs_adapter.mcap import (
     schema_text,
     summarize,
 )
+from support.bags import write_bag
 
 T0 = 1_750_000_000_000_000_000  # 2025-06-15, inside Rerun's 1990-2100 window
 
@@ -59,11 +60,6 @@ def sample_messages(n: int = 30):
     return out
 
 
-def write_bag(path: Path, msgs, **kw) -> Path:
-    with BagWriter(path, **kw) as bag:
-        for topic, typ, msg, t, pub in msgs:
-            bag.write(topic, typ, serialize_message(msg), t, pub)
-    return path
 
 
 @pytest.fixture

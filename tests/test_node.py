@@ -9,13 +9,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import spin_until
+from support.ros import Listener, spin_until
 
 pytestmark = pytest.mark.ros
 
 
-class Listener:
-    """A plain rclpy node recording what the bridge publishes."""
+class BridgeListener(Listener):
+    """A plain rclpy node subscribed to what the bridge publishes, with a wind publisher;
+    ``data[key]``: the values (Float64) or messages received so far."""
+
+    TOPICS = {'modal': 'deck/modal_amplitude', 'msm': 'msm/amplitude',
+              'steady': 'msm/steady_amplitude', 'disp': 'deck/displacement',
+              'diag': '/diagnostics', 'clock': '/clock'}
 
     def __init__(self, ctx, ns='/'):
         from diagnostic_msgs.msg import DiagnosticArray
@@ -23,16 +28,18 @@ class Listener:
         from rosgraph_msgs.msg import Clock
         from std_msgs.msg import Float64, Float64MultiArray
 
-        self.node = Node('listener', namespace=ns, context=ctx)
-        self.data = {k: [] for k in ('modal', 'msm', 'steady', 'disp', 'diag', 'clock')}
-        sub = self.node.create_subscription
-        sub(Float64, 'deck/modal_amplitude', lambda m: self.data['modal'].append(m.data), 50)
-        sub(Float64, 'msm/amplitude', lambda m: self.data['msm'].append(m.data), 50)
-        sub(Float64, 'msm/steady_amplitude', lambda m: self.data['steady'].append(m.data), 50)
-        sub(Float64MultiArray, 'deck/displacement', lambda m: self.data['disp'].append(m), 50)
-        sub(DiagnosticArray, '/diagnostics', lambda m: self.data['diag'].append(m), 50)
-        sub(Clock, '/clock', lambda m: self.data['clock'].append(m), 50)
+        types = {'modal': Float64, 'msm': Float64, 'steady': Float64,
+                 'disp': Float64MultiArray, 'diag': DiagnosticArray, 'clock': Clock}
+        super().__init__(Node('listener', namespace=ns, context=ctx),
+                         {self.TOPICS[k]: t for k, t in types.items()}, depth=50)
         self.wind = self.node.create_publisher(Float64, 'wind/speed', 10)
+
+    @property
+    def data(self) -> dict:
+        out = {k: self.messages(t) for k, t in self.TOPICS.items()}
+        for k in ('modal', 'msm', 'steady'):
+            out[k] = [m.data for m in out[k]]
+        return out
 
     def send_wind(self, value):
         from std_msgs.msg import Float64
@@ -53,7 +60,7 @@ def make(ctx, ns='/', **params):
 
     node = make_node(ctx, namespace=ns,
                      parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
-    lis = Listener(ctx, ns)
+    lis = BridgeListener(ctx, ns)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     ex.add_node(lis.node)
@@ -224,7 +231,7 @@ def test_processes_run_wind_flood_and_sigterm(subprocess_env, ros_context):
     try:
         from rclpy.executors import SingleThreadedExecutor
 
-        lis = Listener(ros_context)
+        lis = BridgeListener(ros_context)
         ex = SingleThreadedExecutor(context=ros_context)
         ex.add_node(lis.node)
         assert spin_until(ex, lambda: lis.data['diag'] and

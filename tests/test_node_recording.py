@@ -3,7 +3,8 @@ is in the bag, equal, in order, with the right stamps, and readable by mcap's re
 import numpy as np
 import pytest
 
-from conftest import small_disk, spin_until
+from support.disk import small_disk
+from support.ros import spin_until
 
 pytestmark = pytest.mark.ros
 

@@ -22,9 +22,9 @@ from std_msgs.msg import Float64, Float64MultiArray
 
 from bridge_sim.ros.recorder import Recorder
 from bridge_sim.ros.replayer import Replayer, ReplayError
-from conftest import spin_until
 from msgs_adapter import ros_msgs
 from msgs_adapter.mcap import BagWriter, read_messages, summarize
+from support.ros import Listener, spin_until
 
 pytestmark = pytest.mark.ros
 
@@ -56,16 +56,6 @@ def make_bag(path, with_clock=False):
     return path
 
 
-class Listener:
-    """Plain subscriptions that note (monotonic receive time, message)."""
-
-    def __init__(self, node, topics):
-        self.got = {t: [] for t in topics}
-        self.subs = [node.create_subscription(typ, t, self._cb(t), 100)
-                     for t, typ in topics.items()]
-
-    def _cb(self, topic):
-        return lambda m: self.got[topic].append((time.monotonic(), m))
 
 
 def executor_with(ctx, *nodes):

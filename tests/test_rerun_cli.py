@@ -17,10 +17,10 @@ import pytest
 from bridge_sim.cli import main as cli
 
 pytest.importorskip('rerun')
-from test_rerun_common import (  # noqa: E402
+from support.bags import write_bag
+from support.rerun import (
     PER_FRAME_ENTITIES,
     T0,
-    bridge,  # noqa: F401 - fixture
     frames_of,
     free_port,
     gone,
@@ -29,9 +29,8 @@ from test_rerun_common import (  # noqa: E402
     read_rrd,
     simulate,
     verify,
-    wait_until,
-    write_bag,
 )
+from support.ros import wait_until
 
 REPO = Path(__file__).resolve().parent.parent
 SAMPLE = REPO / 'recordings' / 'samples' / 'demo-hysteresis'  # 20599 messages, in git

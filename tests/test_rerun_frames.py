@@ -10,15 +10,8 @@ from bridge_sim.sim.frame import Event, Frame
 from bridge_sim.sim.regime import Regime
 
 pytest.importorskip('rerun')
-from test_rerun_common import (  # noqa: E402
-    T0,
-    bridge,  # noqa: F401 - fixture
-    frames_of,
-    node_messages,
-    simulate,
-)
-
 from msgs_adapter.rerun import frames_from_messages, parse_number  # noqa: E402
+from support.rerun import T0, frames_of, node_messages, simulate
 
 SIX = lambda v: f'{v:.6g}'  # noqa: E731 - the writer of older recordings
 

@@ -19,16 +19,8 @@ import pytest
 from bridge_sim.cli import main as cli
 
 pytest.importorskip('rerun')
-from test_rerun_common import (  # noqa: E402
-    T0,
-    bridge,  # noqa: F401 - fixture
-    frames_of,
-    node_messages,
-    read_rrd,
-    simulate,
-    verify,
-    write_bag,
-)
+from support.bags import write_bag
+from support.rerun import T0, frames_of, node_messages, read_rrd, simulate, verify
 
 SLACK_NS = 1000  # a frame's samples: stamp <= frame stamp + 1 us (monitoring_replay)
 SIM_S = 200.0  # bridge seconds recorded: S1 from 0.2 m decays ERROR -> WARN -> OK in it
@@ -46,7 +38,7 @@ def _record(path: Path, params: dict, until_s: float, change=None):
     from rclpy.parameter import Parameter
 
     from bridge_sim.ros.node import BridgeNode
-    from conftest import next_domain_id, spin_until
+    from support.ros import next_domain_id, spin_until
 
     ctx = Context()
     rclpy.init(context=ctx, domain_id=next_domain_id())

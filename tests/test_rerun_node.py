@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 pytest.importorskip('rerun')
-from test_rerun_common import PER_FRAME_ENTITIES, read_rrd, verify  # noqa: E402
+from support.rerun import PER_FRAME_ENTITIES, read_rrd, verify
 
 
 @pytest.mark.ros
@@ -16,9 +16,9 @@ def test_live_node_run_to_rrd(tmp_path, ros_context):
     from sensor_msgs.msg import PointCloud2
 
     from bridge_sim.ros.node import make_node
-    from conftest import spin_until
     from msgs_adapter.rerun import RerunSink, start_viewer
     from msgs_adapter.ros_msgs import ns_from_time
+    from support.ros import spin_until
 
     node = make_node(ros_context, parameter_overrides=[
         Parameter('real_time_factor', value=100.0),

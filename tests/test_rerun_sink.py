@@ -8,20 +8,19 @@ from bridge_sim.sim.frame import Event
 
 rr = pytest.importorskip('rerun')
 from rerun.chunk import RrdReader  # noqa: E402
-from test_rerun_common import (  # noqa: E402
+
+from msgs_adapter import rerun as rv  # noqa: E402
+from msgs_adapter.rerun import RerunSink, ViewerError, start_viewer  # noqa: E402
+from msgs_adapter.rerun.sink import N_HANGERS  # noqa: E402
+from support.rerun import (  # noqa: E402
     PER_FRAME_ENTITIES,
     STATIC_ENTITIES,
-    bridge,  # noqa: F401 - fixture
     feed,
     frames_of,
     read_rrd,
     simulate,
     verify,
 )
-
-from msgs_adapter import rerun as rv  # noqa: E402
-from msgs_adapter.rerun import RerunSink, ViewerError, start_viewer  # noqa: E402
-from msgs_adapter.rerun.sink import N_HANGERS  # noqa: E402
 
 
 def quiet(_):

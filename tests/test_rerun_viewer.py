@@ -11,17 +11,6 @@ from pathlib import Path
 import pytest
 
 pytest.importorskip('rerun')
-from test_rerun_common import (  # noqa: E402
-    bridge,  # noqa: F401 - fixture
-    feed,
-    free_port,
-    gone,
-    listening,
-    simulate,
-    verify,
-    wait_until,
-)
-
 from msgs_adapter.rerun import (  # noqa: E402
     RerunSink,
     Viewer,
@@ -30,6 +19,8 @@ from msgs_adapter.rerun import (  # noqa: E402
     viewer_process,
 )
 from msgs_adapter.rerun.viewer import ServerProcess  # noqa: E402
+from support.rerun import feed, free_port, gone, listening, simulate, verify
+from support.ros import wait_until
 
 
 def quiet(_):

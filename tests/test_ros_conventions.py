@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from conftest import bridge_node, spin_until
+from support.ros import bridge_node, spin_until
 
 pytestmark = pytest.mark.ros
 

@@ -14,7 +14,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import REPO, bridge_node, spin_until
+from support.ros import bridge_node, spin_until
+
+REPO = Path(__file__).resolve().parents[1]
 
 pytestmark = pytest.mark.ros
 BIN = Path(sys.prefix) / 'bin'

@@ -233,7 +233,7 @@ def test_imu_sink_publishes_on_real_dds(ros_context):
     from sensor_msgs.msg import Imu
 
     from bridge_sim.ros.sensors import ImuSink, imu_topic
-    from conftest import spin_until
+    from support.ros import spin_until
 
     node = Node('sensors_pub', namespace='/b1', context=ros_context)
     lis = Node('sensors_sub', namespace='/b1', context=ros_context)

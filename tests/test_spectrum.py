@@ -7,16 +7,9 @@ import pytest
 from scipy.signal import lfilter
 
 from bridge_sim.cli.main import main as cli_main
-from bridge_sim.physics.fd.simulation import FDSimulation
-from bridge_sim.physics.model.modes import get_mode
-from bridge_sim.physics.model.msm import ModalMSM
-from bridge_sim.physics.model.params import BridgeParams
 from bridge_sim.physics.observation.spectra import SpectrumError, identify_peaks, welch_psd
-from bridge_sim.sim.monitoring import Monitor, MonitoringConfig
-
-P = BridgeParams.case_study()
-F_A1 = ModalMSM(P, get_mode(P.rho2, P.Lambda2, 'antisymmetric', 1)).frequency_hz
-F_S1 = ModalMSM(P, get_mode(P.rho2, P.Lambda2, 'symmetric', 1)).frequency_hz
+from bridge_sim.sim.monitoring import MonitoringConfig
+from support.sensors import F_A1, F_S1, P, buffeted_run, write_sensor_bag
 
 
 def _sdof(f0, zeta, fs, T, seed=0):
@@ -67,16 +60,6 @@ def test_spectrum_errors_are_clear():
         welch_psd(np.zeros(100), 10.0, segment_s=20.0)
 
 
-def _buffeted_run(T=1500.0, U=20.0, N=32, dt_s=0.04, rate=25.0, seed=1, stations=()):
-    s = FDSimulation(P, N, dt_s * P.Omega)
-    s.set_wind(P.u_from_U(U))
-    m = Monitor(P, N, dt_s, MonitoringConfig(turbulence_intensity=0.1, sensor_rate=rate,
-                                             turbulence_seed=seed, psd_window=T,
-                                             sensor_stations=stations,
-                                             sensor_names=('quarter', 'mid')[:len(stations)]))
-    m.advance(s, int(200 / dt_s))  # spin-up (several decay times of A1)
-    out = m.advance(s, int(T / dt_s))
-    return m, out.samples
 
 
 def test_sensor_peaks_sit_on_the_model_frequencies():
@@ -84,7 +67,7 @@ def test_sensor_peaks_sit_on_the_model_frequencies():
     spin-up, Welch segments 250 s): the quarter-span sensor's A1 peak and the mid-span
     sensor's S1 peak within 2 % of the model's frequencies (the issue's figure; the FD
     grid's own error at N = 32 is 0.24 % and 0.5 %)."""
-    m, batch = _buffeted_run()
+    m, batch = buffeted_run()
     names = list(batch.names)
     for name, f_model in (('quarter', F_A1), ('mid', F_S1)):
         f, S = welch_psd(batch.accel[:, names.index(name)], 25.0, 250.0)
@@ -98,22 +81,6 @@ def test_sensor_peaks_sit_on_the_model_frequencies():
     assert S[i] < 0.05 * Sq[i]
 
 
-def _write_bag(path, batch, wind, custom_data=None):
-    from rclpy.serialization import serialize_message
-    from std_msgs.msg import Float64
-
-    from bridge_sim.ros.sensors import IMU_TYPE, imu_msg, imu_topic
-    from msgs_adapter.mcap import BagWriter
-
-    with BagWriter(path, log_time='sim', custom_data=custom_data) as bag:
-        for i, t in enumerate(batch.times_s):
-            ns = int(round(t * 1e9))
-            if i % 25 == 0:
-                bag.write('/wind/speed', 'std_msgs/msg/Float64',
-                          serialize_message(Float64(data=wind)), ns, ns)
-            for k, name in enumerate(batch.names):
-                msg = imu_msg(ns, f'sensor_{name}', batch.accel[i, k], batch.variance)
-                bag.write('/' + imu_topic(name), IMU_TYPE, serialize_message(msg), ns, ns)
 
 
 def test_a_monitoring_change_mid_run_keeps_the_sample_grid(tmp_path, capsys):
@@ -140,7 +107,7 @@ def test_a_monitoring_change_mid_run_keeps_the_sample_grid(tmp_path, capsys):
     np.testing.assert_allclose(times, 0.08 * np.arange(1, len(times) + 1), rtol=0, atol=1e-9)
     assert len(times) == 2500
     bag = tmp_path / 'changed'
-    _write_bag(bag, SensorBatch(times, np.concatenate([x.accel for x in b]), b[0].names,
+    write_sensor_bag(bag, SensorBatch(times, np.concatenate([x.accel for x in b]), b[0].names,
                                 b[0].variance), 0.0)
     assert cli_main(['spectrum', str(bag)]) == 0, capsys.readouterr().err
     assert 'sensor mid: 200 s at 12.5 Hz' in capsys.readouterr().out
@@ -150,9 +117,9 @@ def test_spectrum_command_on_a_recording(tmp_path, capsys):
     """A real MCAP bag of the sensors (written by BagWriter, read back by the mcap
     reader) through 'bridge-sim spectrum': A1 and S1 rows with their identified peaks
     within 2 % of the model; a file without sensors and a bad option exit 2."""
-    _, batch = _buffeted_run(T=1200.0, seed=2, rate=12.5, stations=(195 / 4, 195 / 2))
+    _, batch = buffeted_run(T=1200.0, seed=2, rate=12.5, stations=(195 / 4, 195 / 2))
     bag = tmp_path / 'mon'
-    _write_bag(bag, batch, 20.0)
+    write_sensor_bag(bag, batch, 20.0)
     assert cli_main(['spectrum', str(bag), '--segment', '200', '--config',
                      'bridge_sim/config/case_study.yaml']) == 0
     out = capsys.readouterr().out
@@ -189,12 +156,12 @@ def test_spectrum_drops_bad_channels_and_compares_only_with_a_known_bridge(tmp_p
     from bridge_sim.cli.identify import BRIDGE_KEY, bridge_description
     from bridge_sim.sim.monitoring import SensorBatch
 
-    _, b = _buffeted_run(T=600.0, seed=3, rate=12.5, stations=(195 / 4,))
+    _, b = buffeted_run(T=600.0, seed=3, rate=12.5, stations=(195 / 4,))
     n = len(b.times_s)
     acc = np.column_stack([b.accel, np.full(n, np.nan), np.full(n, 9.81)])
     batch = SensorBatch(b.times_s, acc, ('quarter', 'nan_one', 'flat_one'), b.variance)
     bag = tmp_path / 'foreign'
-    _write_bag(bag, batch, 20.0)
+    write_sensor_bag(bag, batch, 20.0)
     assert cli_main(['spectrum', str(bag), '--segment', '150']) == 0
     cap = capsys.readouterr()
     err = cap.err.splitlines()
@@ -203,7 +170,7 @@ def test_spectrum_drops_bad_channels_and_compares_only_with_a_known_bridge(tmp_p
     assert 'sensor quarter: 600 s' in cap.out
     assert not any(line.split()[:1] == ['A1'] for line in cap.out.splitlines())
     own = tmp_path / 'ours'
-    _write_bag(own, batch, 20.0, custom_data={BRIDGE_KEY: bridge_description(P)})
+    write_sensor_bag(own, batch, 20.0, custom_data={BRIDGE_KEY: bridge_description(P)})
     assert cli_main(['spectrum', str(own), '--segment', '150']) == 0
     out = capsys.readouterr().out
     assert any(line.split()[:1] == ['A1'] for line in out.splitlines())

@@ -21,7 +21,7 @@ def _run(path: Path, until_s: float, **params):
     import rclpy
     from rclpy.context import Context
 
-    from conftest import bridge_node, next_domain_id, spin_until
+    from support.ros import bridge_node, next_domain_id, spin_until
 
     ctx = Context()
     rclpy.init(context=ctx, domain_id=next_domain_id())
@@ -132,9 +132,8 @@ def test_view_takes_the_bridge_from_the_recording(tmp_path):
     """A run of another bridge, viewed without --config: the view uses the recording's
     description (no 'another bridge' warning), and the .rrd passes rerun's verifier."""
     pytest.importorskip('rerun')
-    from test_rerun_common import verify
-
     from bridge_sim.cli import main as cli
+    from support.rerun import verify
 
     path = tmp_path / 'stiff'
     _run(path, 60.0, config_file=str(REPO / 'bridge_sim/config/stiff_deck.yaml'),

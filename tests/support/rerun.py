@@ -1,4 +1,4 @@
-"""Helpers shared by the Rerun test modules (test_rerun_*.py); no tests of its own.
+"""Helpers shared by the Rerun test modules (test_rerun_*.py).
 
 No mocks: the FD model and the MSM amplitude equation produce the frames, RerunSink writes
 real .rrd files, the `rerun` CLI from this environment verifies them (`rerun rrd verify`)
@@ -11,14 +11,10 @@ import os
 import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
-import pytest
 
-from bridge_sim.physics.model.msm import critical_mode
-from bridge_sim.physics.model.params import BridgeParams
 from bridge_sim.sim.frame import Diag, Event, Frame
 from bridge_sim.sim.runtime import BridgeRuntime, RuntimeConfig, run_profile
 
@@ -31,10 +27,6 @@ STATIC_ENTITIES = ('/bridge', '/bridge/towers', '/bridge/rest', '/bifurcation/ax
                    '/bifurcation/markers')
 
 
-@pytest.fixture(scope='module')
-def bridge():
-    p = BridgeParams.case_study()
-    return p, critical_mode(p)
 
 
 def simulate(params, msm, n_frames: int, *, steps_per_frame: int = 2, U0=33.0, U1=36.0,
@@ -176,13 +168,6 @@ def node_messages(items, *, ns='/', order='node', wind_topic=False, diag_every=1
     return out
 
 
-def write_bag(path: Path, msgs) -> Path:
-    from msgs_adapter.mcap import BagWriter
-
-    with BagWriter(path) as bag:
-        for m in msgs:
-            bag.write(m.topic, m.type_name, m.data, m.log_time_ns, m.publish_time_ns)
-    return path
 
 
 def gone(pid: int) -> bool:
@@ -192,13 +177,3 @@ def gone(pid: int) -> bool:
     except (FileNotFoundError, ProcessLookupError):
         return True
     return state in ('Z', 'X')
-
-
-def wait_until(pred, timeout: float) -> bool:
-    """Poll ``pred`` until true or ``timeout`` s pass (a deadline, not a measurement)."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if pred():
-            return True
-        time.sleep(0.05)
-    return bool(pred())

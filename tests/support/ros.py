@@ -1,0 +1,72 @@
+"""ROS helpers of the tests: domain ids, spin and wait loops, a bridge node, a listener.
+
+Imported one way only, ``from support.ros import ...`` (tests/ is on sys.path: pytest puts
+the test files' directory there), so the domain-id counter exists once per run.
+"""
+from __future__ import annotations
+
+import itertools
+import os
+import random
+import time
+
+# Domain ids 0-232 are valid. This run takes a random block of 40 (seeded by pid and
+# time), so two runs on one machine are unlikely to overlap; each test takes the next id.
+_BASE = random.Random(os.getpid() ^ time.time_ns()).randrange(1, 232 - 40)
+_ids = itertools.count()
+
+
+def next_domain_id() -> int:
+    return _BASE + next(_ids) % 40
+
+
+def wait_until(pred, timeout: float, step: float = 0.05) -> bool:
+    """Poll ``pred`` until true or ``timeout`` s pass (a deadline, not a measurement)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if pred():
+            return True
+        time.sleep(step)
+    return bool(pred())
+
+
+def spin_until(executor, predicate, timeout: float, step: float = 0.01) -> bool:
+    """Spin ``executor`` until ``predicate()`` is true or ``timeout`` seconds pass."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        executor.spin_once(timeout_sec=step)
+    return bool(predicate())
+
+
+def bridge_node(ctx, ns=None, cli_args=None, sinks=(), **params):
+    """A BridgeNode on ``ctx`` with ``params`` as parameter overrides, and a
+    SingleThreadedExecutor (on the same context) that spins it: (node, executor)."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from bridge_sim.ros.node import BridgeNode
+
+    node = BridgeNode(context=ctx, namespace=ns, cli_args=cli_args, sinks=sinks,
+                      parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    return node, ex
+
+
+class Listener:
+    """Plain subscriptions on ``node`` that note (monotonic receive time, message) per
+    topic in ``got``; ``topics``: {name: message class}."""
+
+    def __init__(self, node, topics, depth: int = 100):
+        self.node = node
+        self.got = {t: [] for t in topics}
+        self.subs = [node.create_subscription(typ, t, self._cb(t), depth)
+                     for t, typ in topics.items()]
+
+    def _cb(self, topic):
+        return lambda m: self.got[topic].append((time.monotonic(), m))
+
+    def messages(self, topic) -> list:
+        return [m for _, m in self.got[topic]]

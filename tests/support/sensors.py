@@ -1,0 +1,42 @@
+"""Simulated accelerometer records for the tests: a buffeted FD run with virtual sensors
+(no ROS) and a bag of its Imu samples written as the node writes them."""
+from __future__ import annotations
+
+from bridge_sim.physics.fd.simulation import FDSimulation
+from bridge_sim.physics.model.modes import get_mode
+from bridge_sim.physics.model.msm import ModalMSM
+from bridge_sim.physics.model.params import BridgeParams
+from bridge_sim.sim.monitoring import Monitor, MonitoringConfig
+
+P = BridgeParams.case_study()
+F_A1 = ModalMSM(P, get_mode(P.rho2, P.Lambda2, 'antisymmetric', 1)).frequency_hz
+F_S1 = ModalMSM(P, get_mode(P.rho2, P.Lambda2, 'symmetric', 1)).frequency_hz
+
+def buffeted_run(T=1500.0, U=20.0, N=32, dt_s=0.04, rate=25.0, seed=1, stations=()):
+    s = FDSimulation(P, N, dt_s * P.Omega)
+    s.set_wind(P.u_from_U(U))
+    m = Monitor(P, N, dt_s, MonitoringConfig(turbulence_intensity=0.1, sensor_rate=rate,
+                                             turbulence_seed=seed, psd_window=T,
+                                             sensor_stations=stations,
+                                             sensor_names=('quarter', 'mid')[:len(stations)]))
+    m.advance(s, int(200 / dt_s))  # spin-up (several decay times of A1)
+    out = m.advance(s, int(T / dt_s))
+    return m, out.samples
+
+
+def write_sensor_bag(path, batch, wind, custom_data=None):
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64
+
+    from bridge_sim.ros.sensors import IMU_TYPE, imu_msg, imu_topic
+    from msgs_adapter.mcap import BagWriter
+
+    with BagWriter(path, log_time='sim', custom_data=custom_data) as bag:
+        for i, t in enumerate(batch.times_s):
+            ns = int(round(t * 1e9))
+            if i % 25 == 0:
+                bag.write('/wind/speed', 'std_msgs/msg/Float64',
+                          serialize_message(Float64(data=wind)), ns, ns)
+            for k, name in enumerate(batch.names):
+                msg = imu_msg(ns, f'sensor_{name}', batch.accel[i, k], batch.variance)
+                bag.write('/' + imu_topic(name), IMU_TYPE, serialize_message(msg), ns, ns)
