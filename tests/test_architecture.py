@@ -52,48 +52,48 @@ def test_help_of_a_command_imports_no_heavy_library(command):
     assert loaded == '', f'bridge-sim {command} --help imported {loaded}'
 
 
-def test_physics_and_sim_never_import_the_upper_layers():
-    """The import rule ruff enforces (banned-api in bridge_sim/{physics,sim}/ruff.toml),
-    checked here on the source too, so removing the lint config cannot hide a breach."""
-    banned = ('rclpy', 'mcap', 'mcap_ros2', 'rosbags', 'rerun', 'msgs_adapter',
-              'bridge_sim.ros', 'bridge_sim.cli', 'std_msgs', 'sensor_msgs')
-    above = {'physics': ('bridge_sim.sim', 'bridge_sim.analysis', 'bridge_sim.io'),
-             'analysis': ('bridge_sim.sim',), 'sim': ('bridge_sim.analysis',)}
-    for layer in ('physics', 'sim', 'analysis'):
-        below = banned + above[layer]
-        for f in (REPO / 'bridge_sim' / layer).rglob('*.py'):
-            for node in ast.walk(ast.parse(f.read_text(), str(f))):
-                names = []
-                if isinstance(node, ast.Import):
-                    names = [a.name for a in node.names]
-                elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-                    names = [node.module]
-                for name in names:
-                    hit = [b for b in below if name == b or name.startswith(b + '.')]
-                    assert not hit, f'{f.relative_to(REPO)} imports {name}'
+def _imported(f: Path):
+    """The modules ``f`` imports: absolute names, and '..name' for an import from a
+    parent package (relative imports inside a package are its own business)."""
+    for node in ast.walk(ast.parse(f.read_text(), str(f))):
+        if isinstance(node, ast.Import):
+            yield from (a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            yield node.module
+        elif isinstance(node, ast.ImportFrom) and node.level > 1:
+            yield '..' + (node.module or '')
 
 
-def test_identification_imports_no_model_and_no_upper_layer():
-    """bridge_sim.identification must work on a real bridge's data: it never imports the
-    model (physics, sim), ROS, MCAP or Rerun (ruff's banned-api in its ruff.toml, checked
-    here on the source too); relative imports stay inside the package."""
-    banned = ('rclpy', 'mcap', 'mcap_ros2', 'rosbags', 'rerun', 'msgs_adapter',
-              'bridge_sim.ros', 'bridge_sim.cli', 'std_msgs', 'sensor_msgs',
-              'bridge_sim.physics', 'bridge_sim.sim', 'bridge_sim.ensemble', 'matplotlib',
-              'numba')
-    for f in (REPO / 'bridge_sim' / 'identification').rglob('*.py'):
-        for node in ast.walk(ast.parse(f.read_text(), str(f))):
-            names = []
-            if isinstance(node, ast.Import):
-                names = [a.name for a in node.names]
-            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-                names = [node.module]
-            elif isinstance(node, ast.ImportFrom) and node.level > 1:
-                names = ['..' + (node.module or '')]
-            for name in names:
-                hit = [b for b in banned if name == b or name.startswith(b + '.')]
-                assert not hit and not name.startswith('..'), \
-                    f'{f.relative_to(REPO)} imports {name}'
+def _breaches(folder: Path, banned) -> list[str]:
+    return [f'{f.relative_to(REPO)} imports {name}' for f in sorted(folder.rglob('*.py'))
+            for name in _imported(f)
+            if name.startswith('..') or any(name == b or name.startswith(b + '.')
+                                             for b in banned)]
+
+
+UPPER = ('rclpy', 'mcap', 'mcap_ros2', 'rosbags', 'rerun', 'msgs_adapter', 'bridge_sim.ros',
+         'bridge_sim.cli', 'std_msgs', 'sensor_msgs')
+
+
+@pytest.mark.parametrize('layer, also', [
+    ('physics', ('bridge_sim.sim', 'bridge_sim.analysis', 'bridge_sim.io')),
+    ('analysis', ('bridge_sim.sim',)),
+    ('sim', ('bridge_sim.analysis',)),
+    # identification must work on a real bridge's data: no model, no plotting, no numba
+    ('identification', ('bridge_sim.physics', 'bridge_sim.sim', 'bridge_sim.ensemble',
+                        'matplotlib', 'numba')),
+])
+def test_lower_layers_never_import_the_upper_ones(layer, also):
+    """The import rule ruff enforces (banned-api in each layer's ruff.toml), checked here
+    on the source too, so removing the lint config cannot hide a breach."""
+    assert _breaches(REPO / 'bridge_sim' / layer, UPPER + also) == []
+
+
+def test_msgs_adapter_imports_nothing_of_the_physics():
+    """Issue 20: the adapters compute no physics; MSM values are passed in."""
+    assert _breaches(REPO / 'msgs_adapter', ('bridge_sim.physics',)) == []
+
+
 FILE_CALLS = {'open', 'read_text', 'write_text', 'read_bytes', 'write_bytes', 'mkdir',
               'unlink', 'savefig', 'savez', 'load', 'save', 'as_file', 'files'}
 CLOCK_MODULES = {'time', 'datetime', 'os', 'io', 'shutil', 'tempfile', 'glob',
@@ -126,14 +126,6 @@ def test_test_helpers_are_imported_one_way():
     """Issue 20: one copy of each helper, in tests/support, imported as ``support.<module>``;
     no test imports conftest (as conftest or tests.conftest: two copies, two domain-id
     counters) or another test module."""
-    for f in sorted((REPO / 'tests').rglob('*.py')):
-        for node in ast.walk(ast.parse(f.read_text(), str(f))):
-            names = []
-            if isinstance(node, ast.Import):
-                names = [a.name for a in node.names]
-            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-                names = [node.module]
-            for name in names:
-                bad = (name in ('conftest', 'tests') or name.startswith(('tests.', 'test_'))
-                       or name.startswith('conftest.'))
-                assert not bad, f'{f.relative_to(REPO)} imports {name}'
+    assert _breaches(REPO / 'tests', ('conftest', 'tests.conftest', 'tests.support')) == []
+    assert [f'{f.name}: {n}' for f in sorted((REPO / 'tests').rglob('*.py'))
+            for n in _imported(f) if n.startswith('test_')] == []

@@ -117,17 +117,6 @@ def test_the_view_decodes_the_records_and_rebuilds_nothing(run):
     assert not [e for e in events if 'rebuilt' in e.text]
 
 
-def test_msgs_adapter_imports_nothing_of_the_physics():
-    import ast
-
-    for f in (REPO / 'msgs_adapter').rglob('*.py'):
-        for node in ast.walk(ast.parse(f.read_text(), str(f))):
-            if isinstance(node, ast.ImportFrom) and node.module:
-                assert not node.module.startswith('bridge_sim.physics'), f
-            elif isinstance(node, ast.Import):
-                assert not any(a.name.startswith('bridge_sim.physics') for a in node.names), f
-
-
 def test_view_takes_the_bridge_from_the_recording(tmp_path):
     """A run of another bridge, viewed without --config: the view uses the recording's
     description (no 'another bridge' warning), and the .rrd passes rerun's verifier."""

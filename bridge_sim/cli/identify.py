@@ -37,15 +37,10 @@ BRIDGE_KEY = 'bridge_sim.bridge'
 
 
 def _positive(text):
-    import argparse
+    """An argparse type: a finite number > 0 (``cli.common.real``)."""
+    from bridge_sim.cli.common import real
 
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
-    if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f'{text!r} must be a number > 0')
-    return v
+    return real(0.0, None, lo_open=True)(text)
 
 
 def add_arguments(parser) -> None:
