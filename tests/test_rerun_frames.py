@@ -110,11 +110,14 @@ def test_frames_from_messages_flags_another_bridge(bridge):  # noqa: F811
     params, msm = bridge
     frames = frames_of(simulate(params, msm, 5))
     other = params.replace(A1=-4.0)  # another deck section: Uc = 29.7 m/s
-    got = list(frames_from_messages(node_messages(frames), other))
+    from bridge_sim.physics.model.msm import critical_mode
+
+    # the caller passes the MSM in (msgs_adapter computes no physics)
+    got = list(frames_from_messages(node_messages(frames), other, msm=critical_mode(other)))
     warn = [g for g in got if isinstance(g, Event) and 'another bridge' in g.text]
     assert len(warn) == 1 and warn[0].level == 'warn'
     # the same bridge: no such warning
-    assert not [g for g in frames_from_messages(node_messages(frames), params)
+    assert not [g for g in frames_from_messages(node_messages(frames), params, msm=msm)
                 if isinstance(g, Event) and 'another bridge' in g.text]
 
 
@@ -151,11 +154,15 @@ def test_regime_filled_in_from_the_msm_when_not_recorded(bridge):  # noqa: F811
 
     frames = frames_of(simulate(params, msm, 6, U0=30.0, U1=60.0))
     msgs = [m for m in node_messages(frames, wind_topic=True) if m.topic != '/diagnostics']
-    rebuilt = frames_of(frames_from_messages(msgs, params))
     nuc = next_critical_speed(params)
+    # the MSM and the next Uc are passed in (msgs_adapter computes no physics) ...
+    rebuilt = frames_of(frames_from_messages(msgs, params, msm=msm, next_uc=nuc))
     for f in rebuilt:
         u = params.u_from_U(f.wind_speed)
         want = Regime.BEYOND if f.wind_speed > nuc else Regime(msm.regime(u))
         assert f.regime is want
     assert {f.regime for f in rebuilt} >= {Regime.BEYOND, Regime.GALLOPING}
     assert rebuilt[0].stamp_ns > T0 and isinstance(rebuilt[0], Frame)
+    # ... and without them nothing is filled in
+    bare = frames_of(frames_from_messages(msgs, params))
+    assert all(f.regime is None for f in bare)
