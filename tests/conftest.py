@@ -74,3 +74,26 @@ def bridge():
 
     p = BridgeParams.case_study()
     return p, critical_mode(p)
+
+
+# --- the tiers ----------------------------------------------------------------------------
+# `pytest -m "not slow"` is a developer's loop (pure numerics, adapters, in-process CLI
+# checks: under 2 minutes); the README's test command runs everything. Slow: what is
+# marked so by hand (long numerical runs), every test with real DDS (`ros`: nodes,
+# discovery, subprocesses; seconds each), and the modules below, whose tests start
+# processes, clusters or whole FD runs (measured with --durations: most take 2-25 s).
+SLOW_MODULES = {
+    'test_cli_physics', 'test_continuation', 'test_continuation_two_parameter',
+    'test_demo', 'test_hostile', 'test_hostile_generated', 'test_hostile_files',
+    'test_identification_cli', 'test_package_manifest', 'test_rerun_cli',
+    'test_rerun_monitoring_replay', 'test_rerun_viewer', 'test_signals_and_full_disk',
+    'test_spectrum', 'test_sweep', 'test_sweep_separatrix', 'test_bag_hardening',
+}
+
+
+def pytest_collection_modifyitems(config, items):
+    slow = pytest.mark.slow
+    for item in items:
+        module = item.module.__name__.rsplit('.', 1)[-1] if item.module else ''
+        if module in SLOW_MODULES or item.get_closest_marker('ros') is not None:
+            item.add_marker(slow)
