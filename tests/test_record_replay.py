@@ -191,20 +191,26 @@ def _publish_until(ex, pubs, seconds, hz=100.0, start=0):
     return k, sent_at
 
 
+def _record_cli(ctx, tmp_path, env, topics, progress, **popen):
+    """A node publishing Float64 on ``topics`` in NS, its executor, and `bridge-sim record`
+    started on NS into tmp_path/rec: (node, executor, publishers, out, process)."""
+    node = rclpy.create_node('bridge', namespace=NS, context=ctx)
+    pubs = tuple(node.create_publisher(Float64, t, 10) for t in topics)
+    ex = executor_with(ctx, node)
+    out = tmp_path / 'rec'
+    proc = subprocess.Popen(['bridge-sim', 'record', '-o', str(out), '--progress', progress,
+                             '--namespace', NS], env=env, **popen)
+    return node, ex, pubs, out, proc
+
+
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
 def test_record_cli_records_publisher_and_finalises(ros_context, tmp_path, subprocess_env,
                                                     sig):
     from rosbags.highlevel import AnyReader
 
-    node = rclpy.create_node('bridge', namespace=NS, context=ros_context)
-    wind = node.create_publisher(Float64, 'wind/speed', 10)
-    modal = node.create_publisher(Float64, 'deck/modal_amplitude', 10)
-    ex = executor_with(ros_context, node)
-    out = tmp_path / 'rec'
-    proc = subprocess.Popen(['bridge-sim', 'record', '-o', str(out), '--progress', '0.5',
-                             '--namespace', NS],
-                            env=subprocess_env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    node, ex, (wind, modal), out, proc = _record_cli(
+        ros_context, tmp_path, subprocess_env, ('wind/speed', 'deck/modal_amplitude'), '0.5',
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     lines = LineReader(proc.stdout)
     try:
         assert spin_until(ex, lambda: wind.get_subscription_count() > 0
@@ -231,14 +237,9 @@ def test_record_cli_records_publisher_and_finalises(ros_context, tmp_path, subpr
 
 
 def test_record_cli_sigkill_leaves_readable_bag(ros_context, tmp_path, subprocess_env):
-    node = rclpy.create_node('bridge', namespace=NS, context=ros_context)
-    wind = node.create_publisher(Float64, 'wind/speed', 10)
-    ex = executor_with(ros_context, node)
-    out = tmp_path / 'rec'
-    proc = subprocess.Popen(['bridge-sim', 'record', '-o', str(out), '--progress', '0',
-                             '--namespace', NS],
-                            env=subprocess_env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
+    node, ex, (wind,), out, proc = _record_cli(
+        ros_context, tmp_path, subprocess_env, ('wind/speed',), '0',
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     seen = []
     try:
         assert spin_until(ex, lambda: wind.get_subscription_count() > 0, timeout=20)
