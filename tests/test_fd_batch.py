@@ -181,3 +181,78 @@ def test_retire_returns_the_labels_left():
     assert left.tolist() == [10, 12] and b.size == 2
     assert np.allclose(b.winds, [0.5, 0.7])
     assert b.retire([True, True], left) is None
+
+
+def test_turbulence_input_is_the_single_run_kernels_bit_for_bit():
+    """buffeting_input gives the monitor's rows for the same seed: a single-run
+    simulation fed them directly ends bit for bit where the monitor's run ends."""
+    from bridge_sim.physics.wind.buffeting import buffeting_input
+    from bridge_sim.physics.wind.turbulence import TurbulenceParams, TurbulentWind
+    from bridge_sim.sim.monitoring import Monitor, MonitoringConfig
+
+    n_int, dt, steps = 32, 0.01, 300
+    u = P.u_from_U(30.0)
+    phi = CRIT.mode.on_grid(n_int)[1:-1]
+    runs = []
+    for via_monitor in (True, False):
+        s = fd.FDSimulation(P, n_int, dt)
+        s.set_state(2e-3 * phi)
+        s.set_wind(u)
+        if via_monitor:
+            cfg = MonitoringConfig(turbulence_intensity=0.15, turbulence_seed=7,
+                                   sensor_rate=0)
+            Monitor(P, n_int, dt / P.Omega, cfg).advance(s, steps)
+        else:
+            wind = TurbulentWind(TurbulenceParams(intensity=0.15, seed=7), n_int, P.span)
+            load, damp = buffeting_input(wind, u, 0.0, steps, dt / P.Omega,
+                                         P.velocity_scale, P.b1)
+            s.advance(steps, load=load, damp=damp)
+        runs.append((s.x.copy(), s.v.copy()))
+    assert np.array_equal(runs[0][0], runs[1][0]) and np.array_equal(runs[0][1], runs[1][1])
+    assert not np.array_equal(runs[0][0], _single(u, 2e-3 * phi, 0 * phi, steps, n_int)[0])
+
+
+def test_batch_with_turbulence_matches_single_run_kernel():
+    """Each member with its own seed's input, against the single-run kernel with the
+    same input (RTOL: the module doc's round-off bound), and independent of its
+    neighbours bit for bit; a low-wind member with a large start velocity among them."""
+    from bridge_sim.physics.wind.buffeting import buffeting_input
+    from bridge_sim.physics.wind.turbulence import TurbulenceParams, TurbulentWind
+
+    n_int, dt, steps = 32, 0.01, 600
+    phi = CRIT.mode.on_grid(n_int)[1:-1]
+    winds = np.array([P.u_from_U(U) for U in (8.0, 28.0, 36.0)])
+    amps = np.array([2e-2, 4e-3, 1e-3])
+    vels = np.array([0.3, 0.0, 0.0])
+    seeds = (1, 2, 3)
+    loads, damps = [], []
+    for u, seed in zip(winds, seeds):
+        wind = TurbulentWind(TurbulenceParams(intensity=0.2, seed=seed), n_int, P.span)
+        ld, dm = buffeting_input(wind, u, 0.0, steps, dt / P.Omega, P.velocity_scale, P.b1)
+        loads.append(ld)
+        damps.append(dm)
+    b = FDBatch(P, winds, n_int, dt)
+    b.set_state(phi[:, None] * amps[None, :], phi[:, None] * vels[None, :])
+    b.advance(steps, load=np.stack(loads, axis=2), damp=np.stack(damps, axis=2))
+    xb = b.x
+    for j, u in enumerate(winds):
+        s = fd.FDSimulation(P, n_int, dt)
+        s.set_state(phi * amps[j], phi * vels[j])
+        s.set_wind(u)
+        s.advance(steps, load=loads[j], damp=damps[j])
+        assert np.max(np.abs(xb[:, j] - s.x)) <= RTOL * np.max(np.abs(s.x))
+        quiet = _single(u, phi * amps[j], phi * vels[j], steps, n_int)[0]
+        assert np.max(np.abs(s.x - quiet)) > 1e3 * RTOL * np.max(np.abs(s.x))  # it acts
+    # the middle member alone gives the same bits
+    one = FDBatch(P, winds[1:2], n_int, dt)
+    one.set_state(phi[:, None] * amps[1:2], phi[:, None] * vels[1:2])
+    one.advance(steps, load=loads[1][:, :, None], damp=damps[1][:, :, None])
+    assert np.array_equal(one.x[:, 0], xb[:, 1])
+
+
+def test_batch_refuses_turbulence_input_of_the_wrong_shape():
+    b = FDBatch(P, [0.6, 0.7], 16, 0.01)
+    with pytest.raises(ValueError, match='load must have shape'):
+        b.advance(10, load=np.zeros((10, 15, 2)))
+    with pytest.raises(ValueError, match='damp needs load'):
+        b.advance(10, damp=np.zeros((11, 15, 2)))

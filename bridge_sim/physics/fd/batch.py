@@ -207,8 +207,13 @@ class FDBatch:
         amplitudes = np.broadcast_to(np.asarray(amplitudes, dtype=float), (self._M,))
         self.set_state(shape[:, None] * amplitudes[None, :])
 
-    def advance(self, n_steps: int, stride: int = 0, phi=None):
+    def advance(self, n_steps: int, stride: int = 0, phi=None, load=None, damp=None):
         """Advance ``n_steps``; returns (samples, fail_step).
+
+        load, damp : optional turbulence input, the single-run kernel's
+            (``FDSimulation.advance(load=, damp=)``) for every member: shape
+            (n_steps + 1, n, M), the load and extra damping at the step ends (damp None:
+            zero). The scheme adds them as fd._advance_kernel does.
 
         samples : with ``stride`` > 0, shape (4, n_steps // stride, M): sum(x phi),
             sum(v phi), sum(x^2), sum(v^2) after every ``stride`` steps (else empty).
@@ -228,13 +233,36 @@ class FDBatch:
         before = self._status.copy()
         kern = _py_groups if self.backend == 'python' else _advance_groups
         bd = self._bands
+        ld, dm = self._input(load, damp, n_steps, ng)
         kern(self._S, self._G, self.sys.n, n_steps, int(stride), self.dt, *bd, self._nk,
-             self._sym, self.sys.k_rank1, self.sys.c_rank1, phi, self._status, fail, samples)
+             self._sym, self.sys.k_rank1, self.sys.c_rank1, phi, self._status, fail, samples,
+             ld, dm)
         new = (before == OK) & (self._status != OK)
         fail = np.where(new, self.steps + fail, 0).reshape(-1)[: self._M]
         self.steps += n_steps
         samples = samples.transpose(1, 2, 0, 3).reshape(SAMPLE_ROWS, k, ng * LANES)
         return np.ascontiguousarray(samples[..., : self._M]), fail
+
+    def _input(self, load, damp, n_steps, ng):
+        """Turbulence input as the kernel wants it: (groups, n_steps + 1, n, LANES)."""
+        n = self.sys.n
+        if load is None:
+            if damp is not None:
+                raise ValueError('damp needs load (give zeros for no load)')
+            empty = np.zeros((ng, 0, n, LANES))
+            return empty, empty
+        shape = (n_steps + 1, n, self._M)
+        out = []
+        for name, a in (('load', load), ('damp', damp)):
+            a = np.zeros(shape) if a is None else np.asarray(a, dtype=float)
+            if a.shape != shape:
+                raise ValueError(f'{name} must have shape {shape} (step ends x interior '
+                                 f'nodes x members), got {a.shape}')
+            full = np.zeros((n_steps + 1, n, ng * LANES))
+            full[..., : self._M] = a
+            out.append(np.ascontiguousarray(
+                full.reshape(n_steps + 1, n, ng, LANES).transpose(2, 0, 1, 3)))
+        return out[0], out[1]
 
     def retire(self, done, ids):
         """Drop the members where ``done`` is True; ``ids``: the caller's label of each

@@ -42,9 +42,11 @@ LANES = 8
 # flag forward from the ghost before node 0 in the masked redo, the Sherman-Morrison
 # coefficient backward from the ghost after node n-1); P0's factors last (cold). The
 # state is y = x + dt/2 v and v (x = y - dt/2 v where it is wanted).
+# The turbulence input of the step (_TLR, _TDR: the load and damping at the step's two
+# ends, summed and times dt/2) is copied into the records before each step's passes.
 (_Y, _V, _DP, _EXT, _S1R, _Z, _INV, _L1, _L2, _W, _DOTR, _JMR, _AMR, _GLR, _AR, _BR,
- _H3R, _H5R, _K5R, _STIFFR, _COEFR, _CLINR, _INV0, _L10, _L20, _W0) = range(26)
-FIELDS = 26
+ _H3R, _H5R, _K5R, _STIFFR, _COEFR, _CLINR, _INV0, _L10, _L20, _W0, _TLR, _TDR) = range(28)
+FIELDS = 28
 # per-lane scalars outside the passes
 _CLIN, _C3, _C5, _DEN0, _DEN, _SUMW0, _SUMW, _RANK1 = range(8)
 SCALARS = 8
@@ -54,7 +56,7 @@ REC = FIELDS * LANES  # one node record
 # Offsets are unsigned: numba then emits no negative-index wraparound, the addresses stay
 # affine and the lane loops vectorise. Field f of a record is at O<f>, scalar k at O<k>.
 (OY, OV, ODP, OEXT, OS1R, OZ, OINV, OL1, OL2, OW, ODOTR, OJMR, OAMR, OGLR, OAR, OBR,
- OH3R, OH5R, OK5R, OSTIFFR, OCOEFR, OCLINR, OINV0, OL10, OL20, OW0) = (
+ OH3R, OH5R, OK5R, OSTIFFR, OCOEFR, OCLINR, OINV0, OL10, OL20, OW0, OTLR, OTDR) = (
     np.uint64(f * LANES) for f in range(FIELDS))
 OCLIN, OC3, OC5, ODEN0, ODEN, OSUMW0, OSUMW, ORANK1 = (np.uint64(k * LANES)
                                                        for k in range(SCALARS))
@@ -131,8 +133,10 @@ def _factor_lanes(S, G, n, kd, cd, pe, pf, dt, stiff_only):
 
 
 @_bjit_inline
-def _rhs_tail(S, o, om1, om2, m, st, masked):
-    """One lane of one row of _forward, from the stencils' st = -dt (K y + Cs v) on."""
+def _rhs_tail(S, o, om1, om2, m, st, masked, turb):
+    """One lane of one row of _forward, from the stencils' st = -dt (K y + Cs v) on;
+    with ``turb`` the turbulence term dt/2 (q0 + q1 - (c0 + c1) (v + dp/2)) of
+    fd._advance_kernel added to r before the explicit correction (so also where stiff)."""
     vi = S[o + OV + m]
     s2 = vi * vi
     h3 = S[o + OH3R + m]
@@ -143,6 +147,8 @@ def _rhs_tail(S, o, om1, om2, m, st, masked):
     # -dt (c_lin v + f(v)), f(v) = (c3 + c5 v^2) v^3
     ri = st + (S[o + OGLR + m] + (S[o + OAR + m] + S[o + OBR + m] * s2) * s2) * vi
     dp = S[o + OEXT + m]  # 2 delta_{n-1} - delta_{n-2}, formed by _backward
+    if turb:
+        ri += S[o + OTLR + m] - S[o + OTDR + m] * (vi + 0.5 * dp)
     # -dt dp (f'(v)/2 + f''(v) dp/4), f''(v) = (6 c3 + 20 c5 v^2) v
     rc = ri + dp * (jj + (h3 + S[o + OK5R + m] * s2) * vi * dp)
     if masked:
@@ -155,7 +161,7 @@ def _rhs_tail(S, o, om1, om2, m, st, masked):
 
 
 @_bjit
-def _forward(S, n, kd, ke, kf, cd, cce, cf, masked, sym_lo, sym_hi):
+def _forward(S, n, kd, ke, kf, cd, cce, cf, masked, sym_lo, sym_hi, turb):
     """Every row's right-hand side r (fd._advance_kernel's, the rank-one term left out:
     the caller adds it by linearity), with the explicit correction in every lane or, when
     ``masked``, in the lanes whose _STIFFR is 0 (carried from the ghost before node 0);
@@ -188,14 +194,14 @@ def _forward(S, n, kd, ke, kf, cd, cce, cf, masked, sym_lo, sym_hi):
                                             + a3 * (S[om2 + OY + m] + S[op2 + OY + m]))) + (
                     b0 * S[o + OV + m] + (b1 * (S[om1 + OV + m] + S[op1 + OV + m])
                                           + b3 * (S[om2 + OV + m] + S[op2 + OV + m])))
-                _rhs_tail(S, o, om1, om2, m, st, masked)
+                _rhs_tail(S, o, om1, om2, m, st, masked, turb)
         else:
             for m in range(UL):
                 st = ((a0 * S[o + OY + m] + a1 * S[om1 + OY + m]) + (
                     a2 * S[op1 + OY + m] + (a3 * S[om2 + OY + m] + a4 * S[op2 + OY + m]))) + (
                     (b0 * S[o + OV + m] + b1 * S[om1 + OV + m]) + (
                         b2 * S[op1 + OV + m] + (b3 * S[om2 + OV + m] + b4 * S[op2 + OV + m])))
-                _rhs_tail(S, o, om1, om2, m, st, masked)
+                _rhs_tail(S, o, om1, om2, m, st, masked, turb)
 
 
 @_bjit
@@ -287,13 +293,14 @@ def _start_group(S, G, n, dt, kd, ke, kf, cd, cce, cf, k_r1, c_r1):
 
 @_bjit
 def _advance_group(S, G, n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, nk, sym, k_r1,
-                   c_r1, phi, status, fail_step, samples):
+                   c_r1, phi, status, fail_step, samples, load, damp):
     """Advance one group of LANES members by ``n_steps`` steps, in place (module
     docstring). S: the group's node records (``records_size``); G: its lane scalars; the
     bands kd ... cf padded by GHOSTS zeros at both ends, and nk: the six of them times
     -dt, shape (6, n + 2 GHOSTS); sym: the first and past-the-last row whose stencils are
     symmetric; status, fail_step: int64, shape (LANES,); samples:
-    shape (4, n_steps // stride, LANES)."""
+    shape (4, n_steps // stride, LANES); load, damp: the turbulence input at the step
+    ends, shape (n_steps + 1, n, LANES), or (0, n, LANES) for none."""
     hd = 0.5 * dt
     qd = 0.25 * dt * dt
     sigma = hd * c_r1 + qd * k_r1
@@ -303,10 +310,18 @@ def _advance_group(S, G, n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, nk, sy
     head = first - UREC  # the ghost before node 0: the masked forward pass's stiff flags
     tail = last + UREC  # the ghost after node n-1: the backward pass's coefficient
     n_samples = samples.shape[1]
+    turb = load.shape[0] > 0
     for step in range(n_steps):
         for m in range(UL):
             G[ORANK1 + m] = S[first + OS1R + m]
-        _forward(S, n, nk[0], nk[1], nk[2], nk[3], nk[4], nk[5], False, sym[0], sym[1])
+        if turb:
+            for i in range(n):
+                o = _rec(i)
+                for m in range(UL):
+                    S[o + OTLR + m] = hd * (load[step, i, m] + load[step + 1, i, m])
+                    S[o + OTDR + m] = hd * (damp[step, i, m] + damp[step + 1, i, m])
+        _forward(S, n, nk[0], nk[1], nk[2], nk[3], nk[4], nk[5], False, sym[0], sym[1],
+                 turb)
         any_stiff = False
         for m in range(UL):
             stiff = not (S[last + OJMR + m] <= JACOBIAN_SPLIT)
@@ -319,7 +334,8 @@ def _advance_group(S, G, n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, nk, sy
             for m in range(UL):
                 G[OSUMW + m] = G[ODEN + m]
                 G[ODEN + m] = 1.0 + sigma * G[ODEN + m]
-            _forward(S, n, nk[0], nk[1], nk[2], nk[3], nk[4], nk[5], True, sym[0], sym[1])
+            _forward(S, n, nk[0], nk[1], nk[2], nk[3], nk[4], nk[5], True, sym[0], sym[1],
+                     turb)
             den = ODEN
             sumw = OSUMW
         failed = False
@@ -370,12 +386,13 @@ def _advance_group(S, G, n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, nk, sy
 
 @_bjit
 def _advance_groups(S, G, n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, nk, sym, k_r1,
-                    c_r1, phi, status, fail_step, samples):
+                    c_r1, phi, status, fail_step, samples, load, damp):
     """``_advance_group`` on every group in turn (rows of S, G, status, fail_step,
     samples): one group's working set stays in cache for all its steps."""
     for g in range(S.shape[0]):
         _advance_group(S[g], G[g], n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, nk, sym,
-                       k_r1, c_r1, phi, status[g], fail_step[g], samples[g])
+                       k_r1, c_r1, phi, status[g], fail_step[g], samples[g], load[g],
+                       damp[g])
 
 
 def _py_groups(*args):
