@@ -38,7 +38,9 @@ from datetime import datetime
 from pathlib import Path
 
 from bridge_sim.cli import common as C
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.cli.rerun_args import add_rerun_args, choose
+from bridge_sim.errors import CliError
+from bridge_sim.io import check_output_dir, check_output_file, write_file_atomic
 from bridge_sim.sim.config import PARAMETERS
 
 NODE_MAX_WIND = PARAMETERS['max_wind_speed'][0]  # [m/s]: the node rejects faster wind
@@ -77,8 +79,9 @@ def add_arguments(parser):
                    help='directory for the bag and the .rrd (default ./recordings; created '
                    'if needed)')
     g.add_argument('--view', action='store_true',
-                   help='open a Rerun viewer on the .rrd at the end (needs a display)')
-    g.add_argument('--no-rerun', action='store_true', help='do not write the .rrd')
+                   help='open a Rerun viewer on the saved .rrd at the end (needs a display)')
+    add_rerun_args(parser, 'the view is saved next to the bag (OUT/demo-STAMP.rrd); '
+                   '--save puts it elsewhere, --spawn/--serve/--connect stream it live')
     g = parser.add_argument_group('monitoring (turbulence and virtual sensors)')
     t_lo, t_hi = _node_range('turbulence_intensity')
     g.add_argument('--turbulence', type=C.real(t_lo, t_hi), default=0.0, metavar='I',
@@ -99,18 +102,21 @@ def add_arguments(parser):
 def check_args(args) -> tuple[float, Path, Path | None]:
     """Everything checked before any work: (real-time factor, --out, --report)."""
     if getattr(args, 'ros_args', None):
-        raise BridgeSimError('demo takes no --ros-args: its node is set up by the options '
+        raise CliError('demo takes no --ros-args: its node is set up by the options '
                              '(see bridge-sim demo --help), or use bridge-sim run')
     if not args.low < args.high:
-        raise BridgeSimError(f'--low ({args.low:g} m/s) must be below --high '
+        raise CliError(f'--low ({args.low:g} m/s) must be below --high '
                              f'({args.high:g} m/s): the wind rises from low to high')
     rtf = 2000.0 if args.quick else args.real_time_factor
     report = None
     if args.report is not None:
-        report = C.check_output_file(args.report, '--report', force=args.force)
-    out = C.check_output_dir(args.out, '--out', create=False)
+        report = check_output_file(args.report, '--report', force=args.force)
+    out = check_output_dir(args.out, '--out', create=False)
+    choice = choose(args, 'save', Path('demo.rrd'))  # contradictory flags: refused now
+    if choice is not None and choice.mode == 'save' and args.save is not None:
+        check_output_file(args.save, '--save', force=args.force)
     if report is not None and report.resolve() in (out.resolve(),):
-        raise BridgeSimError('--report must be a file, not the --out directory')
+        raise CliError('--report must be a file, not the --out directory')
     return rtf, out, report
 
 
@@ -185,14 +191,15 @@ def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
 
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     prof = triangle(args.low, args.high, args.rise, args.fall)
-    C.check_output_dir(out, '--out', create=True)
+    check_output_dir(out, '--out', create=True)
     stamp = datetime.now().strftime('%Y%m%d-%H%M%S')
     bag = out / f'demo-{stamp}'
     k = 1
     while bag.exists() or bag.with_suffix('.rrd').exists():
         bag = out / f'demo-{stamp}-{k}'
         k += 1
-    rrd = None if args.no_rerun else bag.with_name(bag.name + '.rrd')
+    choice = choose(args, 'save', bag.with_name(bag.name + '.rrd'))
+    rrd = Path(choice.target) if choice is not None and choice.mode == 'save' else None
     domain = int(os.environ.get('ROS_DOMAIN_ID') or random.randrange(100, 200))
 
     collector = Collector()
@@ -212,13 +219,12 @@ def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
             ros.add(node)
             rt = node.rt
             msm, l = rt.msm, rt.params.span
-            if rrd is not None:
-                from msgs_adapter.rerun import RerunSink, start_viewer
+            if choice is not None:
+                from msgs_adapter.rerun import RerunSink
 
-                rec = start_viewer('save', str(rrd))
-                node.sinks.append(RerunSink(rec, rt.params, msm))
+                node.sinks.append(RerunSink(choice.start(), rt.params, msm))
             if not msm.u_star == msm.u_star:  # NaN: no turning point (not subcritical)
-                raise BridgeSimError(f'the demo needs a subcritical bridge (a hysteresis '
+                raise CliError(f'the demo needs a subcritical bridge (a hysteresis '
                                      f'loop); this one is {msm.kind}')
             a_star = msm.a_plus(msm.u_star * (1 + 1e-9)) * l
             print(f'bridge_sim demo: {rt.params.source}; critical mode {msm.mode.label}, '
@@ -239,9 +245,9 @@ def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
                 if stop.stopped:
                     return True
                 if rt.diverged:
-                    raise BridgeSimError(f'the integration diverged: {rt.error}')
+                    raise CliError(f'the integration diverged: {rt.error}')
                 if time.monotonic() > t_wall + 30 + 3 * prof.duration / rtf:
-                    raise BridgeSimError('the demo did not finish in time: the machine may '
+                    raise CliError('the demo did not finish in time: the machine may '
                                          'be overloaded (try a lower --real-time-factor)')
                 if collector.t:
                     progress.maybe(lambda: f'  t = {rt.sim_time_s:7.0f}/{prof.duration:.0f} '
@@ -263,7 +269,7 @@ def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
                 'duration_s': prof.duration, 'frames': len(c.t), 'bag': str(bag),
                 'rrd': None if rrd is None else str(rrd)}
     if not c.t:
-        raise BridgeSimError(f'the node published no frame: nothing to report (bag: {bag})')
+        raise CliError(f'the node published no frame: nothing to report (bag: {bag})')
     up, down = find_jumps(c.t, c.wind, c.fd, args.rise, a_star)
     mup, mdown = find_jumps(c.t, c.wind, c.msm, args.rise, a_star)
     i_peak = max(range(len(c.fd)), key=lambda i: c.fd[i])
@@ -333,7 +339,7 @@ def main(args) -> int:
         return C.SIGNAL_EXIT
     print_report(rep)
     if report is not None:
-        C.write_file_atomic(report, json.dumps(rep, indent=2) + '\n', force=args.force,
+        write_file_atomic(report, json.dumps(rep, indent=2) + '\n', force=args.force,
                             flag='--report')
         print(f'  report (JSON):      {report}')
     if args.view and rep['rrd']:

@@ -15,15 +15,16 @@ from pathlib import Path
 
 import numpy as np
 
-from bridge_sim.errors import BridgeSimError
-from bridge_sim.physics.model.params import BridgeParams, ParameterError, load_params
+from bridge_sim.errors import AnalysisError
+from bridge_sim.io.bridge import load_params
+from bridge_sim.physics.model.params import BridgeParams, ParameterError
 
 MAX_WIND = 200.0  # [m/s], as the node's max_wind_speed range
 MAX_COUNT = 10000  # values in one range
 MAX_MEMBERS = 2_000_000
 
 
-class SweepError(BridgeSimError, ValueError):
+class SweepError(AnalysisError, ValueError):
     """A sweep option is malformed or out of range (the message names it)."""
 
 
@@ -64,11 +65,7 @@ def parse_range(text: str, name: str, lo: float, hi: float, unit: str) -> np.nda
 def _units(base) -> dict:
     """The parameters --vary may name for ``base``: BridgeParams' SI fields with their
     units, or a DimensionlessParams' groups and scales."""
-    if base is None or not getattr(base, 'is_dimensionless', False):
-        return BridgeParams.field_units()
-    from dataclasses import fields
-
-    return {f.name: '(dimensionless)' for f in fields(base) if f.name != 'source'}
+    return (base or BridgeParams.case_study()).field_units()
 
 
 def bridge_from_fields(values: dict, label: str = ''):

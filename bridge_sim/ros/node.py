@@ -14,22 +14,27 @@ sensor-data publishers are heard). Services ~/reset (std_srvs/Trigger), ~/pause
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
 import sys
 import time
 
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import RosError
+from bridge_sim.failures import USER_ERRORS
+from bridge_sim.io.bridge import load_params
 from bridge_sim.physics.fd.simulation import IntegrationError
-from bridge_sim.physics.model.params import load_params
+from bridge_sim.ros.parameters import (
+    MONITORING_PARAMETERS,
+    declare_all,
+    monitoring_config,
+)
 from bridge_sim.ros.sinks import GuardedRecorder, PublisherSink, RecorderSink, decode_wind
 from bridge_sim.sim import topics as T
-from bridge_sim.sim.config import PARAMETERS, RuntimeConfig
-from bridge_sim.sim.frame import Diag, Event, Regime
+from bridge_sim.sim.config import RuntimeConfig
+from bridge_sim.sim.diagnostics import Diagnostics, NodeState, compose
+from bridge_sim.sim.frame import Event, Regime
 from bridge_sim.sim.pacer import RealTimePacer, Throttle
 from bridge_sim.sim.runtime import BridgeRuntime, WindRejected
 from msgs_adapter import ros_msgs as rm
@@ -38,37 +43,6 @@ from msgs_adapter import ros_msgs as rm
 DIAGNOSTICS_PERIOD_S = 1.0
 #: how long a throttled warning stays quiet [s]
 WARN_THROTTLE_S = 5.0
-#: parameters of the turbulence, the virtual sensors and the alarms (changeable live)
-MONITORING_PARAMETERS = ('turbulence_intensity', 'turbulence_length_scale', 'turbulence_seed',
-                         'turbulence_spectrum', 'sensors', 'sensor_stations', 'sensor_rate',
-                         'sensor_noise_density', 'sensor_bias', 'sensor_seed',
-                         'alarm_accel_warn', 'alarm_accel_error')
-#: parameters rclpy itself declares on every node
-_ROS_PARAMETERS = ('use_sim_time', 'start_type_description_service')
-
-
-def _descriptor(name, default, desc, rng, read_only):
-    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-
-    d = ParameterDescriptor(description=desc, read_only=read_only)
-    if rng is not None and isinstance(default, float):
-        d.floating_point_range = [FloatingPointRange(from_value=float(rng[0]),
-                                                     to_value=float(rng[1]), step=0.0)]
-    elif rng is not None:
-        d.integer_range = [IntegerRange(from_value=rng[0], to_value=rng[1], step=1)]
-    return d
-
-
-def _or_none(x: float):
-    """A finite number, or 'none' where the quantity does not exist (U* of a
-    supercritical Hopf, the basin of an unbounded section)."""
-    return x if math.isfinite(x) else 'none'
-
-
-def _range_text(rng) -> str:
-    return '' if rng is None else f' (range {rng[0]:g}..{rng[1]:g})'
-
-
 class BridgeNode(Node):
     """The bridge simulation node; see the module docstring."""
 
@@ -90,41 +64,7 @@ class BridgeNode(Node):
 
     # --- set-up ---------------------------------------------------------------------------
     def _declare_parameters(self):
-        """Declare every parameter; an integer given for a float parameter is taken as that
-        float (what `ros2 param set` users type); a value out of range or of the wrong type
-        is a BridgeSimError naming it; unknown names given at start are warned about."""
-        from rclpy.exceptions import (
-            InvalidParameterTypeException,
-            InvalidParameterValueException,
-        )
-
-        given = dict(self._parameter_overrides)
-        for name, (default, desc, rng, ro) in PARAMETERS.items():
-            p = given.get(name)
-            if p is not None and isinstance(default, float) and p.type_ == Parameter.Type.INTEGER:
-                self._parameter_overrides[name] = Parameter(name, value=float(p.value))
-            try:
-                self.declare_parameter(name, default, _descriptor(name, default, desc, rng, ro))
-            except InvalidParameterValueException as exc:
-                value = given[name].value if name in given else default
-                raise BridgeSimError(
-                    f'parameter {name} := {str(value)[:60]} is out of range {rng[0]:g}..'
-                    f'{rng[1]:g} ({desc})' if rng is not None else
-                    f'parameter {name} := {str(value)[:60]!r} is invalid ({desc})') from exc
-            except (InvalidParameterTypeException, TypeError, ValueError) as exc:
-                value = given[name].value if name in given else default
-                kind = {'float': 'float', 'int': 'integer', 'str': 'string',
-                        'bool': 'boolean'}[type(default).__name__]
-                raise BridgeSimError(
-                    f'parameter {name} := {str(value)[:60]!r} is not a {kind}'
-                    f'{_range_text(rng)} ({desc})') from exc
-        for name in given:
-            if name not in PARAMETERS and name not in _ROS_PARAMETERS:
-                close = difflib.get_close_matches(name, list(PARAMETERS), n=1)
-                hint = f" (did you mean '{close[0]}'?)" if close else ''
-                self.get_logger().warning(
-                    f'ignoring unknown parameter {name!r}{hint}; `bridge-sim run --help` '
-                    'lists the parameters')
+        declare_all(self)
 
     def _build(self):
         from std_msgs.msg import Float64
@@ -148,7 +88,7 @@ class BridgeNode(Node):
         cfg = self.rt.config  # with the time step actually used
         self.fd_branch = None
         if g('branch_file'):
-            from bridge_sim.physics.continuation.branch import load_branch
+            from bridge_sim.io.branch import load_branch
 
             self.fd_branch = load_branch(g('branch_file'))
             self.get_logger().info(f"branch file {g('branch_file')}: "
@@ -198,43 +138,7 @@ class BridgeNode(Node):
         self._publish_diagnostics()
 
     def _monitoring_config(self, params, changes: dict | None = None):
-        """MonitoringConfig from the parameters (with ``changes`` applied), or None when
-        there is neither turbulence nor sensors; a bad value is a BridgeSimError."""
-        from bridge_sim.sim.alarms import AlarmParams
-        from bridge_sim.sim.monitoring import MonitoringConfig, station_name
-
-        v = {n: self.get_parameter(n).value for n in (
-            'turbulence_intensity', 'turbulence_length_scale', 'turbulence_seed',
-            'turbulence_spectrum', 'sensors', 'sensor_stations', 'sensor_rate',
-            'sensor_noise_density', 'sensor_bias', 'sensor_seed', 'alarm_accel_warn',
-            'alarm_accel_error')}
-        v.update(changes or {})
-        if v['turbulence_intensity'] == 0 and not v['sensors']:
-            return None
-        stations = [float(f) for f in v['sensor_stations']]
-        bad = [f for f in stations if not 0.0 < f < 1.0]
-        if bad or not stations:
-            raise BridgeSimError(
-                f'sensor_stations {stations[:8]} must be fractions of the span strictly '
-                'between 0 and 1 (0.5 = mid-span), at least one')
-        if v['turbulence_spectrum'] not in ('kaimal', 'von_karman'):
-            raise BridgeSimError(f"turbulence_spectrum {str(v['turbulence_spectrum'])[:40]!r} "
-                                 "must be 'kaimal' or 'von_karman'")
-        try:
-            return MonitoringConfig(
-                turbulence_intensity=float(v['turbulence_intensity']),
-                turbulence_length_scale=float(v['turbulence_length_scale']),
-                turbulence_seed=int(v['turbulence_seed']),
-                turbulence_spectrum=v['turbulence_spectrum'],
-                sensor_stations=tuple(f * params.span for f in stations),
-                sensor_names=tuple(station_name(f) for f in stations),
-                sensor_rate=float(v['sensor_rate']) if v['sensors'] else 0.0,
-                sensor_noise_density=float(v['sensor_noise_density']),
-                sensor_bias=float(v['sensor_bias']), sensor_seed=int(v['sensor_seed']),
-                alarm=AlarmParams(accel_warn=float(v['alarm_accel_warn']),
-                                  accel_error=float(v['alarm_accel_error'])))
-        except ValueError as exc:  # the monitoring modules' errors are ValueErrors
-            raise BridgeSimError(str(exc)) from None
+        return monitoring_config(self, params, changes)
 
     def _make_imu_sink(self):
         from bridge_sim.ros.sensors import ImuSink
@@ -293,7 +197,7 @@ class BridgeNode(Node):
             try:
                 config = self._monitoring_config(self.rt.params, mon_changes)
                 self.rt.set_monitoring(config)
-            except (BridgeSimError, ValueError) as exc:
+            except (*USER_ERRORS, ValueError) as exc:
                 return SetParametersResult(successful=False, reason=str(exc)[:300])
             self._make_imu_sink()
             self._event('info', f'monitoring set: {sorted(mon_changes)}')
@@ -320,10 +224,12 @@ class BridgeNode(Node):
         self.ticks += 1
         seconds, budget = self.pacer.plan()
         n = 0
+        done = None
         if not self.paused and not self.rt.diverged:
             t0 = self.pacer.perf()
             try:
-                n, wanted = self.rt.advance(seconds, max_steps=budget)
+                done = self.rt.advance(seconds, max_steps=budget)
+                n, wanted = done.steps, done.wanted
             except IntegrationError as exc:
                 n, wanted = 0, 0
                 self.get_logger().error(
@@ -337,19 +243,18 @@ class BridgeNode(Node):
                     f'wanted in a {self.pacer.period_s * 1e3:.0f} ms tick, {budget} fit '
                     f'(achieved factor {self.pacer.achieved_rtf:.0f}); the physics is '
                     'unchanged, simulated time lags', throttle_duration_sec=WARN_THROTTLE_S)
-        self._publish_sensors()
+        if done is not None:
+            self._publish_sensors(done)
         if n > 0 and not self.rt.diverged:
             self._publish_frame()
         elif self._diag_due.due():
             self._publish_diagnostics()
 
-    def _publish_sensors(self):
-        rt = self.rt
+    def _publish_sensors(self, done):
         if self.imu is not None:
-            for batch in rt.sensor_batches:
+            for batch in done.samples:
                 self.imu.publish(batch, epoch_ns=self.start_ns)
-        rt.sensor_batches.clear()
-        for ch in rt.alarm_changes:
+        for ch in done.alarms:
             level = {'ok': 'info'}.get(ch.new.name.lower(), ch.new.name.lower())
             text = f'alarm {ch.old.name} -> {ch.new.name}: {ch.reason}'
             if level == 'info':  # rclpy fixes one severity per call site
@@ -357,8 +262,7 @@ class BridgeNode(Node):
             else:
                 self.get_logger().warning(text)
             self._event(level, text)
-        if rt.alarm_changes:
-            rt.alarm_changes.clear()
+        if done.alarms:
             self._publish_diagnostics()
 
     def stamp_ns(self) -> int:
@@ -408,102 +312,22 @@ class BridgeNode(Node):
             self._event('warn', f'{n} publishers on /clock (one clock per graph)')
         self.clock_publishers = n
 
-    def diagnostics_values(self) -> dict:
-        rt, pacer = self.rt, self.pacer
-        qs = rt.msm.quasi_steady(rt.wind)
-        summ = rt.msm.summary(rt.sim.u)
-        status = 'diverged' if rt.diverged else ('paused' if self.paused else 'running')
-        vals = {
-            Diag.REGIME: str(rt.regime()),
-            Diag.STATUS: status,
-            Diag.WIND: rt.wind,
-            Diag.UC: rt.msm.Uc,
-            Diag.U_STAR: _or_none(rt.msm.U_star),
-            'bifurcation': summ['kind'],
-            'U_fold [m/s]': _or_none(summ['U_fold [m/s]']),
-            'basin [m]': _or_none(summ['basin_m']),
-            Diag.NEXT_UC: rt.next_uc,
-            'single_mode_limit [m/s]': rt.single_mode_limit,
-            'single_mode_limit_source': rt.single_mode_source,
-            Diag.CRITICAL_MODE: rt.msm.mode.label,
-            'tracked_mode': rt.tracked.mode.label,
-            'dominant_mode': rt.dominant_mode(),
-            Diag.MODAL_AMPLITUDE: rt.modal_amplitude() * rt.params.span,
-            Diag.MSM_AMPLITUDE: rt.amp.a * rt.params.span,
-            Diag.STEADY_AMPLITUDE: rt.steady_amplitude_m(),
-            Diag.SIM_TIME: rt.sim_time_s,
-            Diag.RTF_REQUESTED: pacer.real_time_factor,
-            Diag.RTF_ACHIEVED: pacer.achieved_rtf,
-            Diag.STEP_TIME: pacer.step_cost_s * 1e6,
-            Diag.TICK_TIME: pacer.last_tick_s * 1e3,
-            Diag.OVERRUNS: pacer.overruns,
-            Diag.REJECTED_WIND: rt.rejected,
-            Diag.QS_RATIO: qs['ratio'],
-            Diag.QS_VALID: qs['valid'],
-            Diag.N_INTERVALS: rt.config.n_intervals,
-            Diag.TIME_STEP: rt.config.time_step,
-            'recording': ('off' if self.recorder is None else
-                          'stopped' if self.recording_error else 'on'),
-        }
-        if self.publish_clock:
-            vals['clock_publishers'] = self.clock_publishers
-        mon = rt.monitor
-        if mon is not None:
-            vals['turbulence_intensity'] = mon.config.turbulence_intensity
-            if mon.names:
-                vals[Diag.ALARM_LEVEL] = mon.level.name.lower()
-                vals[Diag.ALARM_WARN] = mon.alarm.p.accel_warn
-                vals[Diag.ALARM_ERROR] = mon.alarm.p.accel_error
-                vals['sensors'] = ','.join(mon.names)
-                vals['sensor_rate [Hz]'] = mon.rate
-        if rt.diverged:
-            vals[Diag.ERROR] = rt.error
-        elif self.recording_error:
-            vals[Diag.ERROR] = self.recording_error
-        return vals
-
-    def diagnostics_level(self, vals: dict) -> tuple[str, str]:
-        """(level, message): the worse of the simulation's level and the sensor alarm's."""
-        level, message = self._simulation_level(vals)
-        mon = self.rt.monitor
-        if mon is not None and mon.names:
-            alarm = mon.level.name.lower()
-            rank = {'ok': 0, 'warn': 1, 'error': 2}
-            if rank[alarm] > rank[level]:
-                return alarm, f'acceleration alarm: {mon.alarm.reason}'
-        return level, message
-
-    def _simulation_level(self, vals: dict) -> tuple[str, str]:
-        """(level, message): ERROR for a divergence or a failed recording, WARN while the
-        deck gallops (or the MSM no longer applies, or the node falls behind), else OK.
-        The same levels as the Rerun event log."""
-        regime = Regime.parse(vals[Diag.REGIME])
-        if self.rt.diverged:
-            return 'error', f'integration stopped: {self.rt.error}; call ~/reset'
-        if self.recording_error:
-            return 'error', self.recording_error
-        if regime == Regime.BEYOND:
-            return 'warn', (f'past the single-mode limit {self.rt.single_mode_limit:.1f} m/s '
-                            f'({self.rt.single_mode_source}): MSM prediction invalid')
-        if regime == Regime.UNBOUNDED:
-            return 'warn', (f'unbounded growth at {self.rt.wind:.2f} m/s: no stable cycle '
-                            f'({vals["bifurcation"]} Hopf); amplitude '
-                            f'{vals[Diag.MODAL_AMPLITUDE]:.2f} m')
-        if regime.level == 'warn':
-            return 'warn', (f'galloping at {self.rt.wind:.2f} m/s: amplitude '
-                            f'{vals[Diag.MODAL_AMPLITUDE]:.2f} m')
-        if self.pacer.behind:
-            return 'warn', (f'behind real time: factor {self.pacer.achieved_rtf:.0f} of '
-                            f'{self.rtf:g} requested')
-        if self.publish_clock and self.clock_publishers > 1:
-            return 'warn', f'{self.clock_publishers} publishers on /clock'
-        return 'ok', f'{regime} at {self.rt.wind:.2f} m/s'
+    def diagnostics(self) -> Diagnostics:
+        """The node's status, composed by ``sim.diagnostics.compose`` (the one place)."""
+        state = NodeState(
+            paused=self.paused,
+            recording=('off' if self.recorder is None else
+                       'stopped' if self.recording_error else 'on'),
+            recording_error=self.recording_error,
+            publish_clock=self.publish_clock, clock_publishers=self.clock_publishers,
+            real_time_factor=self.rtf)
+        return compose(self.rt, self.pacer, state)
 
     def _publish_diagnostics(self):
         self._diag_due.mark()
         self._check_clock_publishers()
-        vals = self.diagnostics_values()
-        level, message = self.diagnostics_level(vals)
+        d = self.diagnostics()
+        vals, level, message = d.values, d.level, d.message
         fqn = self.get_fully_qualified_name()
         stamp = self.stamp_ns()
         msg = rm.diagnostics_msg(stamp, f'bridge_sim: {fqn}', fqn, level, message, vals)
@@ -543,7 +367,7 @@ def run(argv_ros: list[str], rerun_args=None, exaggeration: float = 1.0) -> int:
         session = RosSession(argv_ros).__enter__()
     except (RCLError, RuntimeError, ValueError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise BridgeSimError(f'malformed --ros-args: {first[:200]}; see '
+        raise RosError(f'malformed --ros-args: {first[:200]}; see '
                              '`bridge-sim run --help` for the syntax') from None
     node = None
     try:
@@ -554,10 +378,10 @@ def run(argv_ros: list[str], rerun_args=None, exaggeration: float = 1.0) -> int:
                 raise
             return 0  # SIGINT/SIGTERM while the node was being built: a clean stop
         session.add(node)
-        if rerun_args:
-            from msgs_adapter.rerun import RerunSink, start_viewer
+        if rerun_args is not None:  # a cli.rerun_args.Choice
+            from msgs_adapter.rerun import RerunSink
 
-            rec = start_viewer(rerun_args[0], *rerun_args[1:])
+            rec = rerun_args.start()
             node.sinks.append(RerunSink(rec, node.rt.params, node.rt.msm,
                                         exaggeration=exaggeration,
                                         fd_branch=None if node.fd_branch is None
@@ -577,7 +401,7 @@ def main(argv=None) -> int:
         argv = ['--ros-args'] + argv if any(a.startswith('-p') for a in argv) else argv
     try:
         return run(argv)
-    except BridgeSimError as exc:
+    except USER_ERRORS as exc:
         print(f'bridge_node: error: {exc}', file=sys.stderr)
         return 2
 
