@@ -3,7 +3,8 @@
 Every member starts at rest in --mode, scaled to its initial amplitude (metres; for an
 antisymmetric mode its largest displacement, for a symmetric one the midspan value),
 at its wind, and runs until it settles (bridge_sim.ensemble.members states the
-criterion; default time limit 3000 dimensionless time units, 3.3 h of the case study).
+criterion, the one shared with validate; a member's time limit follows its own slowest
+growth or decay rate, at least 3000 dimensionless time units, 3.3 h of the case study).
 Its outcome is rest, cycle, two-mode, diverged or unsettled; its amplitude is the
 first-harmonic amplitude of the critical mode's coordinate over the last period.
 Members run in chunks on the batched FD kernel; chunks run on every core (threads), on
@@ -85,8 +86,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--dt', metavar='DT', type=C.real(0, 0.1, lo_open=True), default=0.01,
                         help='FD time step, dimensionless (default 0.01)')
     parser.add_argument('--max-time', metavar='T', type=C.real(0, 1e6, lo_open=True),
-                        default=3000.0, help='time limit of a member, dimensionless '
-                        '(default 3000)')
+                        default=None, help='time limit of every member, dimensionless '
+                        "(default: each member's own, 30 of its slowest MSM e-folding "
+                        'times and at least 3000)')
     parser.add_argument('--chunk-size', metavar='M', type=_int_in(1, 4096, '--chunk-size'),
                         default=64, help='members per chunk (default 64)')
     parser.add_argument('--jobs', metavar='J', type=_int_in(1, 1024, '--jobs'), default=None,

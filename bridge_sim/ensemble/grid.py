@@ -172,7 +172,8 @@ class Plan:
     mode: str = 'critical'
     n_intervals: int = 128
     dt: float = 0.01  # dimensionless
-    max_time: float = 3000.0  # dimensionless time limit of a member
+    max_time: float | None = None  # dimensionless time limit of every member; None: each
+    #                               member's own (settling.time_limit of its MSM rates)
     seed: int = 0  # base of the members' seeds (turbulence, later)
 
     @property
@@ -194,8 +195,9 @@ class Plan:
 
     def digest(self, chunk_size: int) -> str:
         """Identity of the results (the chunking too: it names the cached files)."""
-        # format 2: the batched kernel's arithmetic regrouped (round-off differs from 1)
-        doc = dict(self.to_json(), chunk_size=chunk_size, format=2)
+        # format 2: the batched kernel's arithmetic regrouped (round-off differs from 1);
+        # format 3: the shared settling rule (analysis.settling) judges the members
+        doc = dict(self.to_json(), chunk_size=chunk_size, format=3)
         return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
 
 

@@ -1,28 +1,27 @@
 """One chunk of sweep members, run together with the batched FD kernel until each settles.
 
 Amplitude (one definition, ``bridge_sim.physics.model.envelope.LockInEnvelope``): the
-first-harmonic amplitude of the critical mode's coordinate q(t) over the last period
-(the steady envelope), q = x.phi / phi.phi sampled 16 times a period.
+first-harmonic amplitude of the critical mode's coordinate q(t) over the last period,
+sampled 16 times a period; a window's amplitude is its Hann-weighted mean.
 
-Settling criterion, checked at the end of every window of 5 periods of the critical
-mode (W = 5 * 2 pi / omega):
+Settling: the one rule of ``bridge_sim.analysis.settling`` (validate's), window after
+window, with the member's total size sqrt((x.x + v.v / omega^2) / phi.phi) beside its
+amplitude:
 
-- *rest*: the state's total size sqrt(mean over the window of (x.x + v.v / omega^2) /
-  phi.phi) has fallen below 1e-3 of its start;
-- *stationary* window: the amplitude A and the total size E each changed by at most
-  1e-4 (relative) since the previous window, and the change of A did not grow (a member
-  lingering near the unstable cycle a- drifts away ever faster: it is not settled);
-- *cycle*: two stationary windows in a row, with less than 5 % of the window's energy
-  outside the critical mode; *two-mode*: the same with 5 % or more outside it;
-- *diverged*: the state became non-finite or ran away (``fd_batch``);
-- *unsettled*: none of these within the time limit (default 3000 dimensionless time
-  units, 3.3 h of the case study).
+- *rest*: the size has fallen below 1e-3 of its start;
+- *cycle*: two stationary windows in a row (the amplitude and the size each within 1e-5,
+  and the trend of the changes says the member has stopped moving on the scale of its
+  own slowest rate: a member lingering near the unstable cycle a-, whose change does not
+  shrink, is never stationary), with less than 5 % of the energy outside the critical
+  mode; *two-mode*: the same with 5 % or more outside it;
+- *diverged*: the state became non-finite or ran away (``fd.batch``);
+- *unsettled*: none of these within the member's time limit: ``--max-time`` if given,
+  else ``settling.time_limit`` of the MSM's rates at its start and at the state it should
+  end in (30 slowest e-folding times, at least 3000 dimensionless units), so a start near
+  a- is run on until it leaves.
 
 The settling time is the end of the first of the two stationary windows (rest: the end
-of the window that reached rest; diverged: the failing step). With a convergence rate
-lambda towards a+, a relative drift of 1e-4 per window leaves the amplitude about
-1e-4 / (lambda W) from its limit: 0.3 % at lambda = 0.01 (close to the fold u*), far
-less elsewhere.
+of the window that reached rest; diverged: the failing step).
 
 Every member's result depends only on its own inputs: the batched kernel couples no
 members, and the per-member analysis works on that member's own samples (contiguous
@@ -31,10 +30,10 @@ the chunking and the engine.
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
+from bridge_sim.analysis import settling as S
+from bridge_sim.analysis.validation import run_time_limit
 from bridge_sim.ensemble.grid import bridge_from_fields, member_seeds
 from bridge_sim.physics.fd.batch import FDBatch
 from bridge_sim.physics.fd.simulation import OK
@@ -45,14 +44,8 @@ from bridge_sim.physics.model.params import BridgeParams
 OUTCOMES = ('rest', 'cycle', 'two-mode', 'diverged', 'unsettled', 'missing')
 REST, CYCLE, TWO_MODE, DIVERGED, UNSETTLED, MISSING = range(6)
 
-SAMPLES_PER_PERIOD = 16
-WINDOW_PERIODS = 5
-SETTLE_RTOL = 1e-4
-SETTLE_WINDOWS = 2
-ROUNDOFF_RTOL = 1e-12  # a change this small is stationary whatever its trend
-REST_FRACTION = 1e-3
 TWO_MODE_FRACTION = 0.05
-MAX_TIME = 3000.0  # dimensionless
+MAX_TIME = S.MAX_TIME  # dimensionless: the floor of every member's time limit
 
 
 def resolve_mode(params: BridgeParams, text: str, crit, n_intervals: int):
@@ -81,7 +74,6 @@ def run_chunk(spec: dict) -> dict:
     params = bridge_from_fields(spec['variant'])
     n_int = int(spec['n_intervals'])
     dt = float(spec['dt'])
-    max_time = float(spec.get('max_time', MAX_TIME))
     index = np.asarray(spec['index'], dtype=np.int64)
     winds = np.asarray(spec['wind_m_per_s'], dtype=float)
     amps = np.asarray(spec['initial_amplitude_m'], dtype=float)
@@ -97,25 +89,23 @@ def run_chunk(spec: dict) -> dict:
     to_s = 1.0 / params.Omega
     phi = crit.mode.on_grid(n_int)[1:-1]
     norm = float(phi @ phi)
-    period = 2.0 * math.pi / omega
-    stride = max(1, round(period / (SAMPLES_PER_PERIOD * dt)))
-    n_win = max(4, math.ceil(WINDOW_PERIODS * period / (stride * dt)))
-    win_steps = n_win * stride
-    max_windows = max(1, math.ceil(max_time / (win_steps * dt)))
+    us = params.u_from_U(winds)
+    given = spec.get('max_time')
+    limits = np.array([run_time_limit(crit, float(u), float(a) / span,
+                                      None if given is None else float(given))
+                       for u, a in zip(us, amps)])
+    wp = S.Windows.plan(omega, dt, float(limits.max()))
 
-    batch = FDBatch(params, params.u_from_U(winds), n_int, dt)
+    batch = FDBatch(params, us, n_int, dt)
     shape = start_mode.on_grid(n_int)[1:-1]
     batch.set_mode(shape, amps / span)
-    size0 = np.sqrt((shape @ shape) / norm) * amps / span  # E at t = 0 (at rest)
-    locks = [LockInEnvelope(omega, stride * dt) for _ in range(n)]
-    prev_a = np.full(n, np.nan)
-    prev_e = np.full(n, np.nan)
-    prev_d = np.full(n, np.inf)
-    calm = np.zeros(n, dtype=np.int64)
-    calm_since = np.zeros(n)
+    size0 = np.sqrt((shape @ shape) / norm) * amps / span  # the size at t = 0 (at rest)
+    locks = [LockInEnvelope(omega, wp.stride * dt) for _ in range(n)]
+    trackers = [S.Tracker(float(s0)) for s0 in size0]
+    env = np.empty(wp.n_win)
     alive = np.arange(n)  # batch column -> member position
-    for _ in range(max_windows):
-        samples, fail = batch.advance(win_steps, stride, phi)
+    for _ in range(wp.max_windows):
+        samples, fail = batch.advance(wp.steps, wp.stride, phi)
         status = batch.status
         t_end = batch.steps * dt
         done = np.zeros(alive.size, dtype=bool)
@@ -129,33 +119,27 @@ def run_chunk(spec: dict) -> dict:
             col = np.ascontiguousarray(samples[:, :, j])
             q = col[0] / norm
             qd = col[1] / norm
-            a = locks[k].update(q)
+            for i in range(wp.n_win):
+                env[i] = locks[k].update(q[i], qd[i])
             e_crit = float(np.mean(q * q + (qd / omega) ** 2))
-            e_tot = float(np.mean((col[2] + col[3] / omega**2) / norm))
-            size = math.sqrt(e_tot)
+            e_tot_i = (col[2] + col[3] / omega**2) / norm
+            e_tot = float(np.mean(e_tot_i))
             other = 1.0 - e_crit / e_tot if e_tot > 0 else 0.0
-            res['amplitude_m'][k] = a * span
+            tr = trackers[k]
+            verdict = tr.update(wp.mean(env), wp.mean(np.sqrt(e_tot_i)))
+            res['amplitude_m'][k] = env[-1] * span
             res['other_modes_fraction'][k] = other
             res['steps'][k] = batch.steps
-            if size <= REST_FRACTION * size0[k]:
+            if verdict == 'rest':
                 res['outcome'][k] = REST
                 res['settle_time_s'][k] = t_end * to_s
                 done[j] = True
-                continue
-            d = abs(a - prev_a[k])
-            stationary = (d <= SETTLE_RTOL * a and abs(size - prev_e[k]) <= SETTLE_RTOL * size
-                          and (d <= prev_d[k] or d <= ROUNDOFF_RTOL * a))
-            prev_a[k], prev_e[k], prev_d[k] = a, size, d
-            if stationary:
-                if calm[k] == 0:
-                    calm_since[k] = t_end
-                calm[k] += 1
-            else:
-                calm[k] = 0
-            if calm[k] >= SETTLE_WINDOWS:
+            elif verdict == 'cycle':
                 res['outcome'][k] = TWO_MODE if other >= TWO_MODE_FRACTION else CYCLE
-                res['settle_time_s'][k] = calm_since[k] * to_s
+                res['settle_time_s'][k] = (tr.calm_since + 1) * wp.steps * dt * to_s
                 done[j] = True
+            elif t_end >= limits[k] - 0.5 * wp.steps * dt:
+                done[j] = True  # unsettled at its own time limit
         alive = batch.retire(done, alive)
         if alive is None:
             break
