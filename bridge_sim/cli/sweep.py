@@ -26,6 +26,15 @@ Outputs in --out DIR:
 A rerun with the same options does only the chunks that are missing. Members of chunks
 that failed (after retries) are 'missing' in the table, and the exit code is 1.
 
+With --turbulence I: K = --seeds members per mean wind (and --amplitude, if given),
+each with its own turbulence seed, run from rest for --duration seconds of buffeting by
+a frozen turbulent field (the node's turbulence model, bit for bit); a member gallops
+when its amplitude reaches half-way from a- to a+ (bridge_sim.ensemble.turbulent).
+members.parquet then has turbulence_intensity, seed, time_to_gallop_s (null if it never
+galloped) and max_amplitude_m; fragility.csv the probability of galloping within the
+duration per wind with a 95 % Wilson interval, and fragility.png draws it against the
+MSM's Uc and U*.
+
 Examples:
   bridge-sim sweep --out basin/                       the case study's basin map
                                                       (41 winds x 32 amplitudes)
@@ -33,6 +42,7 @@ Examples:
   bridge-sim sweep --bridges bridges.yaml --out cmp/  a YAML list of bridge files
   bridge-sim sweep --scheduler local:2 --out basin/   on a Dask LocalCluster
   bridge-sim sweep --scheduler tcp://10.0.0.5:8786 --out basin/   on a cluster
+  bridge-sim sweep --wind 25:45:8 --turbulence 0.1 --seeds 32 --duration 3600 --out frag/
 """
 from __future__ import annotations
 
@@ -70,8 +80,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="bridge YAML file (SI units); default: the paper's case study")
     parser.add_argument('--wind', metavar='START:STOP:COUNT', default=DEFAULT_WIND,
                         help=f'wind speeds [m/s] (default {DEFAULT_WIND})')
-    parser.add_argument('--amplitude', metavar='START:STOP:COUNT', default=DEFAULT_AMPLITUDE,
-                        help=f'initial amplitudes [m] in --mode (default {DEFAULT_AMPLITUDE})')
+    parser.add_argument('--amplitude', metavar='START:STOP:COUNT', default=None,
+                        help=f'initial amplitudes [m] in --mode (default {DEFAULT_AMPLITUDE}; '
+                        'with --turbulence: from rest, unless given)')
+    parser.add_argument('--turbulence', metavar='I', default=None,
+                        type=C.real(0, 1, lo_open=True, hint='turbulence intensity sigma_u/U;'
+                                    ' typical 0.05-0.2'),
+                        help='turbulent ensembles: K seeded members per mean wind, each run for '
+                        '--duration, and the probability of galloping (fragility.csv/png)')
+    parser.add_argument('--seeds', metavar='K', type=C.integer(1, 100000), default=None,
+                        help='with --turbulence: members (seeds) per wind (default 32)')
+    parser.add_argument('--duration', metavar='T', default=None,
+                        type=C.real(0, 1e7, lo_open=True, unit='s'),
+                        help='with --turbulence: bridge time of each member [s] (default 3600)')
+    parser.add_argument('--seed', metavar='S', type=C.integer(0, 2**31 - 1), default=0,
+                        help='with --turbulence: the first turbulence seed (member s gets S + s;'
+                        ' default 0)')
     parser.add_argument('--mode', default='critical',
                         help="starting mode: 'critical' (default), 'antisymmetric N', "
                         "'symmetric N' (or A1, S2, ...)")
@@ -128,9 +152,23 @@ def build_plan(args):
         base = load_params(args.config)
         variants = variants_from_vary(base, [parse_vary(t, base) for t in args.vary])
     spans = [v.params['span'] for v in variants]
-    amps = parse_range(args.amplitude, '--amplitude', 0.0, 0.5 * min(spans), 'm')
+    turb = getattr(args, 'turbulence', None)
+    if turb is None:
+        for name in ('seeds', 'duration'):
+            if getattr(args, name, None) is not None:
+                raise SweepError(f'--{name} needs --turbulence I (a turbulent ensemble)')
+    if turb is not None and args.amplitude is None:
+        amps = [0.0]  # from rest
+    else:
+        amps = parse_range(args.amplitude or DEFAULT_AMPLITUDE, '--amplitude', 0.0,
+                           0.5 * min(spans), 'm')
+    extra = {}
+    if turb is not None:
+        extra = {'seed': args.seed, 'turbulence': float(turb),
+                 'seeds': args.seeds if args.seeds is not None else 32,
+                 'duration_s': args.duration if args.duration is not None else 3600.0}
     plan = Plan(tuple(float(w) for w in winds), tuple(float(a) for a in amps),
-                tuple(variants), args.mode, args.n_intervals, args.dt, args.max_time)
+                tuple(variants), args.mode, args.n_intervals, args.dt, args.max_time, **extra)
     if plan.size > MAX_MEMBERS:
         raise SweepError(f'{plan.size} members is more than {MAX_MEMBERS}; use coarser ranges')
     for v in variants:
@@ -160,8 +198,10 @@ def main(args) -> int:
     try:
         cache = execute.Cache(out, plan, args.chunk_size, overwrite=args.overwrite)
         engine = args.scheduler or f'local threads ({args.jobs or os.cpu_count()})'
+        seeds = f' x {plan.seeds} seeds, I = {plan.turbulence:g}, {plan.duration_s:g} s' \
+            if plan.turbulent else ''
         print(f'sweep: {plan.size} members ({len(plan.winds)} winds x '
-              f'{len(plan.amplitudes)} amplitudes x {len(plan.variants)} bridges), '
+              f'{len(plan.amplitudes)} amplitudes x {len(plan.variants)} bridges{seeds}), '
               f'N = {plan.n_intervals}, dt = {plan.dt:g}, chunks of {args.chunk_size}, '
               f'on {engine}')
         results, failed = execute.run_plan(plan, args.chunk_size, cache, kind, client,
@@ -175,9 +215,18 @@ def main(args) -> int:
     cols = execute.assemble(plan, args.chunk_size, results)
     table = outputs.member_columns(plan, cols)
     path = outputs.write_members(out, table)
-    rows = outputs.separatrix(plan, cols, branch)
-    outputs.write_separatrix(out, rows)
-    outputs.basin_map(out, plan, cols, branch)
+    if plan.turbulent:
+        from bridge_sim.ensemble import fragility as F
+
+        rows = F.fragility(plan, cols)
+        F.write_fragility(out, rows)
+        F.plot_fragility(out, plan, rows)
+        written = 'fragility.csv, fragility.png'
+    else:
+        rows = outputs.separatrix(plan, cols, branch)
+        outputs.write_separatrix(out, rows)
+        outputs.basin_map(out, plan, cols, branch)
+        written = 'separatrix.csv, basin_map.png'
     counts = {name: table['outcome'].count(name) for name in sorted(set(table['outcome']))}
     summary = {'members': plan.size, 'outcomes': counts, 'failed_chunks': failed,
                'wall_s': wall, 'engine': args.scheduler or 'local'}
@@ -185,7 +234,7 @@ def main(args) -> int:
     doc['summary'] = summary
     (out / 'sweep.json').write_text(json.dumps(doc, indent=1) + '\n')
     print(f'sweep: {", ".join(f"{k} {v}" for k, v in counts.items())} in {wall:.1f} s; '
-          f'wrote {path.name}, separatrix.csv, basin_map.png in {out}')
+          f'wrote {path.name}, {written} in {out}')
     if failed:
         print(f'sweep: {len(failed)} chunk(s) failed after retries; their '
               f"{counts.get('missing', 0)} members are 'missing' (rerun to retry them): "

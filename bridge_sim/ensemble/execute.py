@@ -37,26 +37,36 @@ FORMAT = 1
 
 
 def chunk_specs(plan: Plan, chunk_size: int) -> list[dict]:
-    """The plan's chunks, in order; member i of the plan keeps index i whatever the size."""
+    """The plan's chunks, in order; member i of the plan keeps index i whatever the size.
+    A chunk holds members of one variant and (turbulent plans) one seed, so its members
+    share one turbulent field."""
     iv, iw, ia = plan.members()
+    js = plan.seed_index()
+    tseeds = plan.turbulence_seeds()
     specs = []
     index = np.arange(plan.size)
     for v in range(len(plan.variants)):
-        sel = index[iv == v]
-        for lo in range(0, sel.size, chunk_size):
-            ids = sel[lo:lo + chunk_size]
-            specs.append({
-                'chunk': len(specs),
-                'variant': plan.variants[v].params,
-                'mode': plan.mode,
-                'n_intervals': plan.n_intervals,
-                'dt': plan.dt,
-                'max_time': plan.max_time,
-                'seed': plan.seed,
-                'index': ids,
-                'wind_m_per_s': np.asarray(plan.winds)[iw[ids]],
-                'initial_amplitude_m': np.asarray(plan.amplitudes)[ia[ids]],
-            })
+        for s in range(plan.n_seeds):
+            sel = index[(iv == v) & (js == s)]
+            for lo in range(0, sel.size, chunk_size):
+                ids = sel[lo:lo + chunk_size]
+                spec = {
+                    'chunk': len(specs),
+                    'variant': plan.variants[v].params,
+                    'mode': plan.mode,
+                    'n_intervals': plan.n_intervals,
+                    'dt': plan.dt,
+                    'max_time': plan.max_time,
+                    'seed': plan.seed,
+                    'index': ids,
+                    'wind_m_per_s': np.asarray(plan.winds)[iw[ids]],
+                    'initial_amplitude_m': np.asarray(plan.amplitudes)[ia[ids]],
+                }
+                if plan.turbulent:
+                    spec.update({'turbulence': plan.turbulence,
+                                 'duration_s': plan.duration_s,
+                                 'turbulence_seed': tseeds[ids]})
+                specs.append(spec)
     return specs
 
 
@@ -273,11 +283,14 @@ def assemble(plan: Plan, chunk_size: int, results: dict) -> dict:
         'seed': np.zeros(n, dtype=np.int64),
         'chunk': np.full(n, -1, dtype=np.int64),
     }
+    extra = ('time_to_gallop_s', 'max_amplitude_m') if plan.turbulent else ()
+    for k in extra:
+        cols[k] = np.full(n, np.nan)
     for s in chunk_specs(plan, chunk_size):
         cols['chunk'][s['index']] = s['chunk']
     for r in results.values():
         idx = r['index']
         for k in ('outcome', 'amplitude_m', 'settle_time_s', 'other_modes_fraction', 'steps',
-                  'seed'):
+                  'seed') + extra:
             cols[k][idx] = r[k]
     return cols

@@ -174,17 +174,42 @@ class Plan:
     dt: float = 0.01  # dimensionless
     max_time: float | None = None  # dimensionless time limit of every member; None: each
     #                               member's own (settling.time_limit of its MSM rates)
-    seed: int = 0  # base of the members' seeds (turbulence, later)
+    seed: int = 0  # base of the members' seeds (turbulence: member s gets seed + s)
+    turbulence: float = 0.0  # turbulence intensity I_u (0: none, the deterministic sweep)
+    seeds: int = 0  # turbulent members per wind and amplitude (each its own seed)
+    duration_s: float = 3600.0  # a turbulent member's run [s of bridge time]
+
+    @property
+    def turbulent(self) -> bool:
+        return self.turbulence > 0
+
+    @property
+    def n_seeds(self) -> int:
+        return self.seeds if self.turbulent else 1
 
     @property
     def size(self) -> int:
-        return len(self.winds) * len(self.amplitudes) * len(self.variants)
+        return len(self.winds) * len(self.amplitudes) * len(self.variants) * self.n_seeds
 
     def members(self):
-        """(variant, wind [m/s], amplitude [m]) index arrays, variant-major, then wind."""
+        """(variant, wind, amplitude) index arrays: variant-major, then (turbulent plans)
+        seed, then wind, then amplitude; ``seed_index`` gives the seed of each."""
+        iv, iw, ia, _ = self._grid()
+        return iv, iw, ia
+
+    def seed_index(self) -> np.ndarray:
+        """Each member's seed number s (0 .. seeds-1; 0 for a deterministic plan)."""
+        return self._grid()[3]
+
+    def turbulence_seeds(self) -> np.ndarray:
+        """Each member's turbulence seed: ``seed`` + its seed number."""
+        return self.seed + self.seed_index()
+
+    def _grid(self):
         nv, nw, na = len(self.variants), len(self.winds), len(self.amplitudes)
-        iv, iw, ia = np.meshgrid(np.arange(nv), np.arange(nw), np.arange(na), indexing='ij')
-        return iv.ravel(), iw.ravel(), ia.ravel()
+        iv, js, iw, ia = np.meshgrid(np.arange(nv), np.arange(self.n_seeds), np.arange(nw),
+                                     np.arange(na), indexing='ij')
+        return iv.ravel(), iw.ravel(), ia.ravel(), js.ravel()
 
     def to_json(self) -> dict:
         d = asdict(self)
@@ -198,6 +223,9 @@ class Plan:
         # format 2: the batched kernel's arithmetic regrouped (round-off differs from 1);
         # format 3: the shared settling rule (analysis.settling) judges the members
         doc = dict(self.to_json(), chunk_size=chunk_size, format=3)
+        if not self.turbulent:  # the deterministic plans' digests as before the fields
+            for k in ('turbulence', 'seeds', 'duration_s'):
+                doc.pop(k)
         return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
 
 

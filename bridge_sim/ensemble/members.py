@@ -41,8 +41,10 @@ from bridge_sim.physics.model.envelope import LockInEnvelope
 from bridge_sim.physics.model.msm import critical_mode
 from bridge_sim.physics.model.params import BridgeParams
 
-OUTCOMES = ('rest', 'cycle', 'two-mode', 'diverged', 'unsettled', 'missing')
-REST, CYCLE, TWO_MODE, DIVERGED, UNSETTLED, MISSING = range(6)
+OUTCOMES = ('rest', 'cycle', 'two-mode', 'diverged', 'unsettled', 'missing', 'galloping',
+            'buffeting')
+# galloping / buffeting: a turbulent member that did / did not gallop (ensemble.turbulent)
+REST, CYCLE, TWO_MODE, DIVERGED, UNSETTLED, MISSING, GALLOPING, BUFFETING = range(8)
 
 TWO_MODE_FRACTION = 0.05
 MAX_TIME = S.MAX_TIME  # dimensionless: the floor of every member's time limit
@@ -69,7 +71,10 @@ def run_chunk(spec: dict) -> dict:
     max_time, seed, index / wind_m_per_s / initial_amplitude_m (arrays of one length).
 
     Returns a dict of arrays, one entry per member: index, seed, outcome (codes into
-    OUTCOMES), amplitude_m, settle_time_s, other_modes_fraction, steps.
+    OUTCOMES), amplitude_m, settle_time_s, other_modes_fraction, steps; with
+    ``turbulence`` > 0 in the spec (and turbulence_seed, duration_s) the members are
+    turbulent (``ensemble.turbulent``): seed is then the turbulence seed, and
+    time_to_gallop_s and max_amplitude_m are added.
     """
     params = bridge_from_fields(spec['variant'])
     n_int = int(spec['n_intervals'])
@@ -84,6 +89,11 @@ def run_chunk(spec: dict) -> dict:
 
     crit = critical_mode(params)
     start_mode = resolve_mode(params, spec.get('mode', 'critical'), crit, n_int)
+    if float(spec.get('turbulence', 0.0)) > 0:
+        from bridge_sim.ensemble.turbulent import run_turbulent_chunk
+
+        return run_turbulent_chunk(spec, res, (params, crit, start_mode, n_int, dt, winds,
+                                               amps))
     omega = crit.omega
     span = params.span
     to_s = 1.0 / params.Omega

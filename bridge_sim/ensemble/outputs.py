@@ -18,7 +18,8 @@ from bridge_sim.ensemble.grid import Plan
 from bridge_sim.ensemble.members import CYCLE, OUTCOMES, REST
 
 COLORS = {'rest': '#4c78a8', 'cycle': '#e45756', 'two-mode': '#b279a2',
-          'diverged': '#222222', 'unsettled': '#f2cf5b', 'missing': '#bbbbbb'}
+          'diverged': '#222222', 'unsettled': '#f2cf5b', 'missing': '#bbbbbb',
+          'galloping': '#e45756', 'buffeting': '#4c78a8'}
 
 
 def member_columns(plan: Plan, cols: dict) -> dict:
@@ -40,6 +41,11 @@ def member_columns(plan: Plan, cols: dict) -> dict:
         'chunk': cols['chunk'],
         'seed': cols['seed'],
     }
+    if plan.turbulent:
+        table['turbulence_intensity'] = np.full(plan.size, plan.turbulence)
+        table['time_to_gallop_s'] = [None if math.isnan(t) else float(t)  # null: never
+                                     for t in cols['time_to_gallop_s']]
+        table['max_amplitude_m'] = cols['max_amplitude_m']
     names = sorted({k for v in plan.variants for k in v.changes})
     for name in names:
         vals = [plan.variants[int(v)].changes.get(name) for v in iv]
