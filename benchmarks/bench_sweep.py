@@ -20,6 +20,13 @@ Prints, for the paper's case study (every ratio from timings taken in this one r
    --branch JSON (bridge-sim continue --json) the same for the FD branch's a-, and the
    grid's a+ against the branch's.
 
+4. (``--fragility``, only this section) the turbulent fragility study of issue 24: 8
+   mean winds (25 ... 45 m/s) x 32 seeds x 1 bridge hour, I = 0.1, N = 128, from rest,
+   on the local thread pool (2 threads): wall and CPU time (target < 2 min on 2 cores),
+   the probability per wind; baseline in the same run: one chunk's 8 members for the
+   same hour on the kernel without turbulence (ratio: what the turbulence input and
+   its generation add).
+
 Kernel timings are the best of several repeats (the machine is shared; the load average
 is printed). Exit code 0 even when a target is missed (the verdicts are printed).
 """
@@ -202,7 +209,11 @@ def main() -> int:
     ap.add_argument('--skip-dask', action='store_true', help='no LocalCluster run')
     ap.add_argument('--branch', metavar='JSON', default=None,
                     help='bridge-sim continue --json output: compare its a- with the grid')
+    ap.add_argument('--fragility', action='store_true',
+                    help='only section 4: the turbulent fragility study')
     args = ap.parse_args()
+    if args.fragility:
+        return fragility_study()
     print(f'bench_sweep: python {sys.version.split()[0]}, {os.cpu_count()} cores, '
           f'load average {load()}')
     ns = (128, 512) if args.quick else (128, 512, 2048)
@@ -292,6 +303,48 @@ def main() -> int:
         print(f'   U = {row["wind_m_per_s"]:5.1f} m/s: grid a- in [{row["a_minus_lo_m"]:.3f},'
               f' {row["a_minus_hi_m"]:.3f}] m, MSM a- = {row["msm_a_minus_m"]:.3f} m; '
               f'grid a+ = {row["a_plus_m"]:.4f} m, MSM a+ = {row["msm_a_plus_m"]:.4f} m')
+    return 0
+
+
+TARGET_FRAGILITY = 120.0  # [s] wall, 2 cores
+
+
+def fragility_study() -> int:
+    from bridge_sim.analysis import settling as S
+    from bridge_sim.ensemble.fragility import fragility
+
+    print(f'bench_sweep --fragility: python {sys.version.split()[0]}, {os.cpu_count()} '
+          f'cores, load average {load()}; {cpu_line()}')
+    warm_up()
+    P = BridgeParams()
+    winds = tuple(float(u) for u in np.linspace(25.0, 45.0, 8))
+    variants = tuple(variants_from_vary(P, []))
+    plan = Plan(winds, (0.0,), variants, 'critical', 128, 0.01, None, seed=0,
+                turbulence=0.1, seeds=32, duration_s=3600.0)
+    # baseline: one chunk's 8 members for the same hour without turbulence
+    crit = critical_mode(P)
+    wp = S.Windows.plan(crit.omega, 0.01, 3600.0 * P.Omega)
+    steps = math.ceil(3600.0 * P.Omega / (wp.steps * 0.01)) * wp.steps
+    b = FDBatch(P, P.u_from_U(np.asarray(winds)), 128, 0.01)
+    b.set_mode(crit.mode.on_grid(128)[1:-1], np.full(len(winds), 1e-5))
+    c0 = time.process_time()
+    b.advance(steps, wp.stride, crit.mode.on_grid(128)[1:-1])
+    base_cpu = time.process_time() - c0
+    c0 = time.process_time()
+    cols, failed, wall = basin(plan, 64, jobs=2)
+    cpu = time.process_time() - c0
+    print(f'   {plan.size} members x 3600 s (N = 128, dt = 0.01, {steps} steps each): '
+          f'{wall:.1f} s wall, {cpu:.1f} s CPU on 2 threads; target < '
+          f'{TARGET_FRAGILITY:.0f} s: {"met" if wall < TARGET_FRAGILITY else "MISSED"}'
+          f'{"; failed chunks: " + str(failed) if failed else ""}')
+    print(f'   baseline, same run: 8 members x 3600 s without turbulence on the kernel: '
+          f'{base_cpu:.2f} s CPU; x32 seeds = {32 * base_cpu:.1f} s: turbulence multiplies '
+          f'the CPU by {cpu / (32 * base_cpu):.1f}')
+    for r in fragility(plan, cols):
+        print(f'   U = {r["wind_m_per_s"]:5.2f} m/s (U/Uc = {r["wind_over_uc"]:.3f}): '
+              f'P = {r["probability"]:.3f} [{r["ci95_low"]:.3f}, {r["ci95_high"]:.3f}] '
+              f'({r["galloped"]}/{r["members"]})')
+    print(f'   load average after: {load()}')
     return 0
 
 
