@@ -245,7 +245,10 @@ def _table(br, params, msm, next_uc):
         lines.append(f'trivial multiplier: max |mu - 1| = {worst:.2e} over '
                      f'{len(br.points)} orbits')
     m = br.meta
-    lines.append(f'N = {m["n_intervals"]}, {m["steps_per_period"]} steps per period; '
+    steps = f'{m["steps_per_period"]}'
+    for r in m.get('refinements', ()):
+        steps += f' -> {r["steps_to"]} (at u = {r["u"]:.4f}, stiffness bound)'
+    lines.append(f'N = {m["n_intervals"]}, {steps} steps per period; '
                  f'{m["orbits_corrected"]} orbits corrected with {m["newton_iterations"]} '
                  f'exact Jacobians and {m["chord_iterations"]} chord iterations; '
                  f'{m["time_s"]:.1f} s wall, {m["cpu_s"]:.1f} s CPU')

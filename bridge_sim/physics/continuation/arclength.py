@@ -84,6 +84,18 @@ class NewtonFailure(Exception):
     pass
 
 
+class StiffStep(NewtonFailure):
+    """The orbit's steps reach the scheme's stiffness bound: more steps per period help."""
+
+
+REFINE = 1.5  # steps per period x this at each refinement
+MAX_REFINEMENTS = 6  # 1.5^6 = 11x the starting steps per period
+
+
+def _failure(exc):
+    return (StiffStep if getattr(exc, 'stiff', False) else NewtonFailure)(str(exc))
+
+
 class OrbitContinuation:
     """Periodic orbits of ``mode`` for the bridge ``params`` at N = ``n_intervals``.
 
@@ -103,6 +115,7 @@ class OrbitContinuation:
         self.u_ref = self.hopf.u
         a = msm.a_plus(msm.uc * 1.0001) if msm.subcritical else msm.a_plus(1.2 * msm.uc)
         self.a_ref = a if math.isfinite(a) and a > 0 else 0.01
+        self._evaluations = (0, 0)  # (plain, tangent) integrations of maps replaced by refine
         self.newton_iterations = 0  # exact Jacobian evaluations (one tangent pass each)
         self.chord_iterations = 0  # plain M-step integrations with a reused Jacobian
         self.corrections = 0
@@ -127,7 +140,7 @@ class OrbitContinuation:
             gdt = (sm.advance(z, dt + hdt, u) - sm.advance(z, dt - hdt, u)) / (2 * hdt)
             gu = (sm.advance(z, dt, u + hu) - sm.advance(z, dt, u - hu)) / (2 * hu)
         except ShootingError as exc:
-            raise NewtonFailure(str(exc)) from None
+            raise _failure(exc) from None
         res = np.empty(m + 1)
         res[:m] = zM - z
         res[m] = self._phase_row @ X
@@ -154,7 +167,7 @@ class OrbitContinuation:
         try:
             zM = self.sm.advance(z, dt, u)
         except ShootingError as exc:
-            raise NewtonFailure(str(exc)) from None
+            raise _failure(exc) from None
         return np.concatenate([zM - z, [self._phase_row @ X]])
 
     def _update(self, X, dX):
@@ -298,6 +311,29 @@ class OrbitContinuation:
         X, A, Phi, it = self.correct(X, row, u)
         return self.make_point(X, A, Phi, it, row)
 
+    def refine(self, P: OrbitPoint) -> OrbitPoint:
+        """P again with REFINE x the steps per period (dt / REFINE), corrected at P's wind:
+        the way past the scheme's stiffness bound (a smaller dt keeps (dt/2) max|f'(v)|
+        below it). The increments d1, d2 of the state scale with dt."""
+        old = self.sm.steps
+        new = steps_for(P.period, P.period / (old * REFINE))
+        done = (self.sm.evaluations, self.sm.tangent_evaluations)
+        self._evaluations = tuple(a + b for a, b in zip(self._evaluations, done))
+        self.sm = ShootingMap(self.params, self.sm.sys.n_intervals, self.mode, new)
+        n, m = self.n, 4 * self.n
+        X = np.array(P.X, dtype=float)
+        X[2 * n:4 * n] *= old / new
+        X[m] = P.period / new
+        row = np.zeros(X.size)
+        row[-1] = 1.0
+        self._last = (None, None)  # the old map's Jacobian is no chord for the new one
+        X, A, Phi, it = self.correct(X, row, X[-1])
+        return self.make_point(X, A, Phi, it, self.arclength_row(P.tangent))
+
+    @property
+    def tangent_evaluations(self) -> int:
+        return self._evaluations[1] + self.sm.tangent_evaluations
+
     def step(self, P: OrbitPoint, ds: float):
         """Predict along P's tangent by ds and correct; returns the new point."""
         c = self.arclength_row(P.tangent)
@@ -400,6 +436,20 @@ def continue_orbits(oc: OrbitContinuation, u_min: float, u_max: float, ds: float
             cos = _tangent_cos(oc, p, q)
             if cos < MIN_COS:
                 raise NewtonFailure(f'tangent turned too fast (cos {cos:.2f})')
+        except StiffStep as exc:
+            refined = br.meta.setdefault('refinements', [])
+            why = _refine_failure(oc, p, exc) if len(refined) >= MAX_REFINEMENTS else ''
+            if not why:
+                try:
+                    steps = oc.sm.steps
+                    p = oc.refine(p)
+                    refined.append({'u': p.u, 'steps_from': steps, 'steps_to': oc.sm.steps,
+                                    'dt': p.dt})
+                    continue
+                except NewtonFailure as exc2:
+                    why = _refine_failure(oc, p, exc2)
+            br.status, br.message = 'partial', why
+            break
         except NewtonFailure as exc:
             ds *= 0.5
             if ds < ds_min:
@@ -423,6 +473,15 @@ def continue_orbits(oc: OrbitContinuation, u_min: float, u_max: float, ds: float
         elif hard:
             ds = max(ds * 0.7, ds_min)
     return _finish(br, oc)
+
+
+def _refine_failure(oc, p: OrbitPoint, exc) -> str:
+    """The message where refining the time step cannot carry the branch on."""
+    return (f'the orbit past u = {p.u:.6g} (U = {oc.params.U_from_u(p.u):.3f} m/s, amplitude '
+            f"{p.amplitude:.4g}) needs a smaller time step: the aerodynamic damping's "
+            f"stiffness (dt/2) max|f'(v)| passes the scheme's bound with {oc.sm.steps} steps "
+            f'per period (dt = {p.dt:.4g}), up to {MAX_REFINEMENTS} refinements ({exc}); '
+            f'rerun with --dt {0.5 * p.dt:.2g} or smaller, or stop below with --u-max')
 
 
 def _detect(oc, br: Branch, p: OrbitPoint, q: OrbitPoint, ds: float):
@@ -454,5 +513,6 @@ def _finish(br: Branch, oc):
     br.meta.update({'newton_iterations': oc.newton_iterations,
                     'chord_iterations': oc.chord_iterations,
                     'orbits_corrected': oc.corrections,
-                    'tangent_integrations': oc.sm.tangent_evaluations})
+                    'tangent_integrations': oc.tangent_evaluations,
+                    'steps_per_period_end': oc.sm.steps})
     return br

@@ -322,11 +322,15 @@ class ShootingMap:
                                     self.phi, self.q, self.qd, tangent, self._work,
                                     self._scratch)
         if status != OK:
-            what = 'non-finite state' if status == DIVERGED else (
-                'a step on the stiff branch of the scheme ((dt/2) max|J| > '
-                f'{JACOBIAN_SPLIT:g}: the orbit reaches low-wind, strongly damped states)')
-            raise ShootingError(f'{what} at step {done} of {self.steps} '
+            stiff = status != DIVERGED
+            what = 'non-finite state' if not stiff else (
+                "a step on the stiff branch of the scheme ((dt/2) max|f'(v)| > "
+                f"{JACOBIAN_SPLIT:g}: the aerodynamic damping f'(v) = 3 c3 v^2 + 5 c5 v^4 "
+                "at the orbit's velocities is too stiff for this time step)")
+            err = ShootingError(f'{what} at step {done} of {self.steps} '
                                 f'(u = {u:.6g}, dt = {dt:.6g})')
+            err.stiff = stiff  # a smaller dt (more steps per period) removes it
+            raise err
         return out
 
     def advance(self, z, dt: float, u: float):
