@@ -233,7 +233,7 @@ def _main(argv, capsys):
 
 def test_wind_gusty_long_dry_run_is_streamed(capsys):
     """Issue 12.7: 20000 s of gusts took 2.6 GB whatever the rate (the whole profile was
-    synthesised at once); now blocks of 51 s are, one at a time."""
+    synthesised at once); now blocks of the turbulence field are, one at a time."""
     import tracemalloc
 
     tracemalloc.start()
@@ -281,7 +281,7 @@ def test_wind_publisher_delivers_the_profile(ros_context):
 
     from bridge_sim.physics.wind.profiles import ramp
     from bridge_sim.ros.wind_publisher import WindPublisher
-    from tests.conftest import spin_until
+    from support.ros import spin_until
 
     prof = ramp(10.0, 20.0, 2.0)
     wp = WindPublisher(prof, prof.duration, context=ros_context, namespace='/b1', rate=50.0,
@@ -313,7 +313,7 @@ def test_wind_process_stops_alike_on_sigint_and_sigterm(sig, subprocess_env, ros
     from rclpy.node import Node
     from std_msgs.msg import Float64
 
-    from tests.conftest import spin_until
+    from support.ros import spin_until
 
     got = []
     sub = Node('listener', context=ros_context)
