@@ -152,14 +152,19 @@ def document(cv, tp) -> dict:
 
 
 def write_json(cv, tp, path):
-    with open(path, 'w') as fh:
-        json.dump(document(cv, tp), fh, indent=1, allow_nan=False)
+    from bridge_sim.io.output import write_file_atomic
+
+    text = json.dumps(document(cv, tp), indent=1, allow_nan=False) + '\n'
+    write_file_atomic(path, text, force=True, flag='--json')
 
 
 def write_csv(cv, tp, path):
     import csv
+    import io
 
-    with open(path, 'w', newline='') as fh:
+    from bridge_sim.io.output import write_file_atomic
+
+    with io.StringIO(newline='') as fh:
         w = csv.writer(fh)
         w.writerow([cv.name, 'mode', 'hopf_u', 'hopf_U_m_per_s', 'fold_u', 'fold_U_m_per_s',
                     'fold_amplitude_m', 'msm_uc', 'msm_u_star'])
@@ -167,6 +172,7 @@ def write_csv(cv, tp, path):
             w.writerow([repr(p.value), p.mode, repr(p.hopf_u), repr(p.hopf_U),
                         repr(p.fold_u), repr(p.fold_U), repr(p.fold_amplitude_m),
                         repr(p.msm_uc), repr(p.msm_u_star)])
+        write_file_atomic(path, fh.getvalue(), force=True, flag='--csv')
 
 
 def plot_curves(cv, tp, path, target_wind=None):
@@ -212,5 +218,8 @@ def plot_curves(cv, tp, path, target_wind=None):
     ax2.set_xlabel(f'{cv.name} [{cv.meta.get("unit", "")}]')
     ax2.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path)
+    from bridge_sim.io.output import atomic_output
+
+    with atomic_output(path, force=True, flag='--png') as tmp:
+        fig.savefig(tmp, format='png')
     plt.close(fig)

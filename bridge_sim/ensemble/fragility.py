@@ -74,15 +74,17 @@ def fragility(plan: Plan, cols: dict) -> list[dict]:
 
 
 def write_fragility(out: Path, rows: list[dict]) -> Path:
-    path = out / 'fragility.csv'
-    tmp = path.with_suffix('.csv.tmp')
-    with open(tmp, 'w', newline='') as fh:
+    import io
+
+    from bridge_sim.io.output import write_file_atomic
+
+    with io.StringIO(newline='') as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
         for r in rows:
             w.writerow({k: (repr(x) if isinstance(x, float) else x) for k, x in r.items()})
-    tmp.replace(path)
-    return path
+        return write_file_atomic(out / 'fragility.csv', fh.getvalue(), force=True,
+                                 flag='--out')
 
 
 def plot_fragility(out: Path, plan: Plan, rows: list[dict], max_curves: int = 8) -> Path:
@@ -119,7 +121,10 @@ def plot_fragility(out: Path, plan: Plan, rows: list[dict], max_curves: int = 8)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc='upper left')
     fig.tight_layout()
+    from bridge_sim.io.output import atomic_output
+
     path = out / 'fragility.png'
-    fig.savefig(path)
+    with atomic_output(path, force=True, flag='--out') as tmp:
+        fig.savefig(tmp, format='png')
     plt.close(fig)
     return path
