@@ -343,16 +343,8 @@ def main(args) -> int:
                     'msm_u_star': msm.u_star, 'msm_uc': msm.uc,
                     'next_mode_uc': next_uc if math.isfinite(next_uc) else None,
                     'bridge': args.config or 'case study'})
-    try:
-        if args.json:
-            write_json(br, params, args.json)
-        if args.csv:
-            write_csv(br, params, args.csv)
-        if args.png and br.points:
-            plot(br, params, msm, args.png, next_uc)
-    except OSError as exc:
-        raise ContinueError(f'could not write an output file: {exc.strerror or exc} '
-                            f'({_echo(exc.filename, 200)})') from None
+    write_outputs(args, lambda f: write_json(br, params, f), lambda f: write_csv(br, params, f),
+                  (lambda f: plot(br, params, msm, f, next_uc)) if br.points else None)
     print(_table(br, params, msm, next_uc))
     if br.status != 'complete':
         print(f'bridge-sim continue: {br.message}', file=sys.stderr)
@@ -439,3 +431,15 @@ def plot_bautin(pts, fit, params, path):
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+def write_outputs(args, json_out, csv_out, png_out) -> None:
+    """Write --json, --csv and --png with the given writers (callables of the path; None:
+    nothing to draw); a failed write is one line naming the file."""
+    try:
+        for path, write in ((args.json, json_out), (args.csv, csv_out), (args.png, png_out)):
+            if path and write is not None:
+                write(path)
+    except OSError as exc:
+        raise ContinueError(f'could not write an output file: {exc.strerror or exc} '
+                            f'({_echo(exc.filename, 200)})') from None

@@ -15,7 +15,7 @@ import json
 import math
 import sys
 
-from bridge_sim.cli.continuation import ContinueError, _echo
+from bridge_sim.cli.continuation import ContinueError, _echo, write_outputs
 
 JSON_FORMAT = 1
 
@@ -99,16 +99,8 @@ def curves_main(args, params, dt_target) -> int:
               f'(MSM {t["msm_value"]:.6g}, {100 * (t["value"] / t["msm_value"] - 1):+.3f} %)')
     print(f'{len(cv.points)} values, {cv.meta["orbit_corrections"]} fold corrections; '
           f'{cv.meta["time_s"]:.1f} s wall, {cv.meta["cpu_s"]:.1f} s CPU')
-    try:
-        if args.json:
-            write_json(cv, tp, args.json)
-        if args.csv:
-            write_csv(cv, tp, args.csv)
-        if args.png and cv.points:
-            plot_curves(cv, tp, args.png, args.target_wind)
-    except OSError as exc:
-        raise ContinueError(f'could not write an output file: {exc.strerror or exc} '
-                            f'({_echo(exc.filename, 200)})') from None
+    write_outputs(args, lambda f: write_json(cv, tp, f), lambda f: write_csv(cv, tp, f),
+                  (lambda f: plot_curves(cv, tp, f, args.target_wind)) if cv.points else None)
     failed = [p for p in cv.points if p.note]
     if cv.message or len(cv.points) < values.size or (args.target_wind is not None
                                                          and cv.target is None):

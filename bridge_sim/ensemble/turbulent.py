@@ -34,8 +34,8 @@ from bridge_sim.physics.wind.turbulence import TurbulenceParams, TurbulenceStrea
 class _KeptStream(TurbulenceStream):
     """A stream that keeps its blocks until ``forget_below``: members of one seed at
     different mean winds read it at different distances (the base class keeps two). It
-    keeps them as (samples, nodes) rows, so ``samples`` copies contiguous memory; the
-    values are the base class's, operation for operation."""
+    keeps them as contiguous (samples, nodes) rows, which the base class's ``samples``
+    reads (``_rows``): the values are the base class's, operation for operation."""
 
     def __init__(self, *args):
         super().__init__(*args)
@@ -46,25 +46,6 @@ class _KeptStream(TurbulenceStream):
         if r is None:
             r = self._kept[k] = np.ascontiguousarray(self._block(k).T)
         return r
-
-    def samples(self, i0: int, i1: int) -> np.ndarray:
-        if i0 < 0 or i1 < i0:
-            raise ValueError(f'turbulence samples [{i0}, {i1}): need 0 <= i0 <= i1')
-        out = np.empty((i1 - i0, self.n_nodes))
-        H, O = self.hop, self.p.overlap
-        i = i0
-        while i < i1:
-            k, o = divmod(i, H)
-            if o < O and k >= 1:  # the crossfade, as TurbulenceStream.samples
-                j = min(i1, i + O - o)
-                sl = slice(o, o + j - i)
-                out[i - i0:j - i0] = (self._fade_out[sl] * self._rows(k - 1)[H + o:H + o + j - i]
-                                      + self._fade_in[sl] * self._rows(k)[sl])
-            else:
-                j = min(i1, (k + 1) * H)
-                out[i - i0:j - i0] = self._rows(k)[o:o + j - i]
-            i = j
-        return out
 
     def forget_below(self, x_m: float) -> None:
         """Drop the blocks that no distance >= x_m [m] reads any more."""

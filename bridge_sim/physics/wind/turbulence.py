@@ -220,15 +220,19 @@ class TurbulenceStream:
             k, o = divmod(i, H)
             if o < O and k >= 1:  # crossfade region: end of block k-1, start of block k
                 j = min(i1, i + O - o)
-                a, b = self._block(k - 1), self._block(k)
                 sl = slice(o, o + j - i)
-                out[i - i0:j - i0] = (self._fade_out[sl] * a[:, H + o:H + o + j - i].T
-                                      + self._fade_in[sl] * b[:, sl].T)
+                out[i - i0:j - i0] = (self._fade_out[sl] * self._rows(k - 1)[H + o:H + o + j - i]
+                                      + self._fade_in[sl] * self._rows(k)[sl])
             else:
                 j = min(i1, (k + 1) * H)
-                out[i - i0:j - i0] = self._block(k)[:, o:o + j - i].T
+                out[i - i0:j - i0] = self._rows(k)[o:o + j - i]
             i = j
         return out
+
+    def _rows(self, k: int) -> np.ndarray:
+        """Block k as (samples, nodes) rows (a transposed view; a subclass may keep
+        contiguous copies, ``ensemble.turbulent``: the values are the same)."""
+        return self._block(k).T
 
     def at(self, x) -> np.ndarray:
         """Linear interpolation at travelled distances x [m] (ndarray, shape (m,), >= 0,
