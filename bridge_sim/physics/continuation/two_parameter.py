@@ -287,34 +287,18 @@ class TwoParameter:
         def gap(value):
             ms = {m.mode.label: m.uc for m in analyse_modes(self.bridge(value), 4)}
             return ms[a.mode] - ms[b.mode]
-        lo, hi = a.value, b.value
         try:
-            s_lo = gap(lo) > 0
-            if (gap(hi) > 0) == s_lo:
+            if (gap(b.value) > 0) == (gap(a.value) > 0):
                 return math.nan
-            for _ in range(60):
-                mid = 0.5 * (lo + hi)
-                if (gap(mid) > 0) == s_lo:
-                    lo = mid
-                else:
-                    hi = mid
+            return _bisect(lambda v: gap(v) > 0, a.value, b.value)
         except KeyError:
             return math.nan
-        return 0.5 * (lo + hi)
 
     def _bautin(self, pts, a: CurvePoint, b: CurvePoint) -> SpecialValue:
         """MSM: d3 = 0 by bisection; FD: (a_fold/u_fold)^2 extrapolated to zero."""
         def d3(value):
             return ModalMSM(self.bridge(value), self._mode_of(a.mode, value)).d3
-        lo, hi = a.value, b.value
-        s_lo = d3(lo) > 0
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            if (d3(mid) > 0) == s_lo:
-                lo = mid
-            else:
-                hi = mid
-        msm_value = 0.5 * (lo + hi)
+        msm_value = _bisect(lambda v: d3(v) > 0, a.value, b.value)
         folds = [p for p in pts if p.mode == a.mode and p.has_fold]
         near = sorted(folds, key=lambda p: abs(p.value - msm_value))[:2]
         fd_value = math.nan
@@ -391,3 +375,16 @@ class TwoParameter:
             if math.isfinite(glo) and math.isfinite(ghi) and glo * ghi <= 0:
                 return float(brentq(g, lo, hi, xtol=1e-12 * max(1.0, abs(near))))
         return math.nan
+
+
+def _bisect(positive, lo: float, hi: float, steps: int = 60) -> float:
+    """Where ``positive(value)`` changes between lo and hi (a sign change there), by
+    bisection: 60 halvings leave 2^-60 of the interval, below float resolution."""
+    s_lo = positive(lo)
+    for _ in range(steps):
+        mid = 0.5 * (lo + hi)
+        if positive(mid) == s_lo:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
