@@ -199,7 +199,16 @@ class ModalMSM:
                     + 5 * self.d5 / (16 * u * u * u) * a**4)
 
     def cycles(self, u: float) -> list[LimitCycle]:
-        """The limit cycles (a > 0) at wind u, largest first, with their stability."""
+        """The limit cycles (a > 0) at wind u, largest first, with their stability. The
+        last wind's answer is kept: a live run asks for the same wind every frame."""
+        last = getattr(self, '_last_cycles', None)
+        if last is not None and last[0] == u:
+            return list(last[1])
+        out = self._cycles(u)
+        self._last_cycles = (u, tuple(out))
+        return out
+
+    def _cycles(self, u: float) -> list[LimitCycle]:
         u = aerodynamic_wind(u) if u == u else 0.0
         if not u > 0:
             return []
@@ -220,7 +229,10 @@ class ModalMSM:
         for A in roots:
             if A > 0 and math.isfinite(A):
                 a = math.sqrt(A)
-                out.append(LimitCycle(a, bool(self.rate_slope(a, u) < 0)))
+                # d(da/dt)/da as rate_slope, in floats (numpy costs 10 us a scalar here)
+                slope = (self.d0 + u * self.d1 + 3 * self.d3 / (4 * u) * a**2
+                         + 5 * self.d5 / (16 * u * u * u) * a**4)
+                out.append(LimitCycle(a, bool(slope < 0)))
         return sorted(out, key=lambda c: -c.amplitude)
 
     def branches(self, u):
