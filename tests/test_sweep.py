@@ -84,7 +84,7 @@ def test_unreachable_scheduler_fails_fast(tmp_path, capsys):
 
 
 def test_a_different_plan_in_the_same_directory_is_refused(tmp_path):
-    execute.Cache(tmp_path, small_plan(), 4)
+    execute.Cache(tmp_path, small_plan(), 4).open()
     with pytest.raises(SweepError, match='different sweep'):
         execute.Cache(tmp_path, small_plan(amps=(0.2, 1.0)), 4)
 

@@ -33,15 +33,14 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import re
 import sys
 import time
-from pathlib import Path
 
 from bridge_sim.errors import BridgeSimError
 
 MAX_N = 1024  # the dense monodromy is (4N)^2: 4096^2 doubles = 134 MB at N = 1024
+MAX_STEPS = 20000  # steps per period of an orbit (the shooting integrates them per Newton step)
 
 
 class ContinueError(BridgeSimError, ValueError):
@@ -112,6 +111,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--csv', metavar='PATH', default=None, help='write the points (CSV)')
     parser.add_argument('--png', metavar='PATH', default=None,
                         help='plot the FD branches over the MSM curves (PNG)')
+    parser.add_argument('--force', action='store_true',
+                        help='replace existing --json/--csv/--png files')
 
 
 def parse_mode(params, text):
@@ -152,18 +153,25 @@ def _plan(args):
     if not args.ds_min <= args.ds <= args.ds_max:
         raise ContinueError(f'need --ds-min <= --ds <= --ds-max, got {args.ds_min:g}, '
                             f'{args.ds:g}, {args.ds_max:g}')
+    from bridge_sim.io import check_output_file
+
     for name in ('json', 'csv', 'png'):
-        path = getattr(args, name)
-        if path is None:
-            continue
-        target = Path(path)
-        if not target.resolve().parent.is_dir():
-            raise ContinueError(f'--{name} {_echo(path, 200)}: directory '
-                                f'{_echo(target.parent, 200)} does not exist')
-        if target.is_dir():
-            raise ContinueError(f'--{name} {_echo(path, 200)} is a directory; give a file name')
-        if not os.access(target.resolve().parent, os.W_OK):
-            raise ContinueError(f'--{name} {_echo(path, 200)}: directory is not writable')
+        if getattr(args, name) is not None:
+            check_output_file(getattr(args, name), f'--{name}', force=args.force,
+                              suffixes=('.png',) if name == 'png' else None)
+    if args.bautin and getattr(params, 'is_dimensionless', False):
+        raise ContinueError('--bautin varies A3, which a dimensionless bridge file does not '
+                            'give: use a bridge file in SI units (bridge_sim/config/*.yaml)')
+    dt = args.dt if args.dt is not None else 0.0
+    if dt and 2 * math.pi / msm.omega / dt > MAX_STEPS:
+        raise ContinueError(f'--dt {dt:g} gives {2 * math.pi / msm.omega / dt:.3g} steps per '
+                            f'period, more than {MAX_STEPS}: use a larger --dt')
+    # the FD Hopf point lies within 2 % of the MSM's (tests/test_continuation.py): a range
+    # that misses it by more is refused now, not after computing it
+    if not args.bautin and not u_min / 1.02 <= msm.uc <= 1.02 * u_max:
+        raise ContinueError(f'the Hopf point u = {msm.uc:.5f} (MSM; {msm.Uc:.2f} m/s) is '
+                            f'outside [--u-min, --u-max] = [{u_min:g}, {u_max:g}]: the branch '
+                            'starts there; widen the range')
     return params, msm, u_min, u_max, next_uc
 
 
@@ -240,7 +248,7 @@ def _table(br, params, msm, next_uc):
     return '\n'.join(lines)
 
 
-def plot(br, params, msm, path, next_uc=math.inf):
+def plot(br, params, msm, path, next_uc=math.inf, force=True):
     """FD branches (points; stable filled) over the MSM a+ (solid) and a- (dashed)."""
     import matplotlib
 
@@ -279,7 +287,10 @@ def plot(br, params, msm, path, next_uc=math.inf):
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc='upper left')
     fig.tight_layout()
-    fig.savefig(path)
+    from bridge_sim.io import atomic_output
+
+    with atomic_output(path, force=force, flag='--png') as tmp:
+        fig.savefig(tmp, format='png')
     plt.close(fig)
 
 
@@ -291,6 +302,9 @@ def main(args) -> int:
 
     params, msm, u_min, u_max, next_uc = _plan(args)
     dt_target = recommended_time_step(params) if args.dt is None else args.dt
+    from bridge_sim.io import inputs_checked
+
+    inputs_checked('continue')
     if args.bautin:
         return bautin_main(args, params, msm, dt_target)
     print(f'continue: {msm.mode.label} mode, MSM uc = {msm.uc:.5f} ({msm.Uc:.2f} m/s), '
@@ -320,16 +334,12 @@ def main(args) -> int:
                     'msm_u_star': msm.u_star, 'msm_uc': msm.uc,
                     'next_mode_uc': next_uc if math.isfinite(next_uc) else None,
                     'bridge': args.config or 'case study'})
-    try:
-        if args.json:
-            write_json(br, params, args.json)
-        if args.csv:
-            write_csv(br, params, args.csv)
-        if args.png and br.points:
-            plot(br, params, msm, args.png, next_uc)
-    except OSError as exc:
-        raise ContinueError(f'could not write an output file: {exc.strerror or exc} '
-                            f'({_echo(exc.filename, 200)})') from None
+    if args.json:
+        write_json(br, params, args.json, force=args.force)
+    if args.csv:
+        write_csv(br, params, args.csv, force=args.force)
+    if args.png and br.points:
+        plot(br, params, msm, args.png, next_uc, force=args.force)
     print(_table(br, params, msm, next_uc))
     if br.status != 'complete':
         print(f'bridge-sim continue: {br.message}', file=sys.stderr)
@@ -380,17 +390,19 @@ def bautin_main(args, params, msm, dt_target) -> int:
                                'amplitude_m': f.amplitude * params.span,
                                'msm_u': f.msm_u_star, 'msm_amplitude': f.msm_a_fold}
                               for f in pts]}
-        with open(args.json, 'w') as fh:
-            json.dump(doc, fh, indent=1)
+        from bridge_sim.io import write_file_atomic
+
+        write_file_atomic(args.json, json.dumps(doc, indent=1) + '\n', force=args.force,
+                          flag='--json')
     if args.png and pts:
-        plot_bautin(pts, fit, params, args.png)
+        plot_bautin(pts, fit, params, args.png, force=args.force)
     if message or fit is None:
         print(f'bridge-sim continue: {message}', file=sys.stderr)
         return 1
     return 0
 
 
-def plot_bautin(pts, fit, params, path):
+def plot_bautin(pts, fit, params, path, force=True):
     import matplotlib
 
     matplotlib.use('Agg')
@@ -414,5 +426,8 @@ def plot_bautin(pts, fit, params, path):
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path)
+    from bridge_sim.io import atomic_output
+
+    with atomic_output(path, force=force, flag='--png') as tmp:
+        fig.savefig(tmp, format='png')
     plt.close(fig)

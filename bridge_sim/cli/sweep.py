@@ -36,10 +36,8 @@ Examples:
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import time
-from pathlib import Path
 
 from bridge_sim.cli import common as C
 from bridge_sim.errors import BridgeSimError
@@ -95,6 +93,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "or 'tcp://HOST:PORT' (an existing Dask scheduler)")
     parser.add_argument('--branch', metavar='JSON', default=None,
                         help='FD branch of bridge-sim continue --json to draw on the map')
+    parser.add_argument('--dashboard', metavar='PORT', type=_int_in(1, 65535, '--dashboard'),
+                        default=None, help='with --scheduler local:N: serve the Dask '
+                        'dashboard on 127.0.0.1:PORT (default: no dashboard)')
     parser.add_argument('--overwrite', action='store_true',
                         help='discard a different sweep cached in --out')
     parser.add_argument('--no-progress', action='store_true', help='no progress bar')
@@ -149,13 +150,19 @@ def main(args) -> int:
         from bridge_sim.io.branch import load_branch
 
         branch = load_branch(args.branch)
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise BridgeSimError(f'--out {out}: exists and is not a directory')
-    client, cluster = execute.connect(kind)  # an unreachable scheduler fails here
+    if args.dashboard is not None and (kind is None or kind[0] != 'local'):
+        raise BridgeSimError('--dashboard needs --scheduler local:N (a cluster of its own); '
+                             "an existing scheduler's dashboard is that scheduler's")
+    from bridge_sim.io import check_output_dir, inputs_checked
+
+    out = check_output_dir(args.out, '--out', create=False)
+    # the cache is checked before the cluster starts (a different sweep in --out is
+    # refused here); it is created once the scheduler is reached
+    cache = execute.Cache(out, plan, args.chunk_size, overwrite=args.overwrite)
+    inputs_checked('sweep')
+    client, cluster = execute.connect(kind, dashboard=args.dashboard)  # unreachable: fails
     t0 = time.monotonic()
     try:
-        cache = execute.Cache(out, plan, args.chunk_size, overwrite=args.overwrite)
         engine = args.scheduler or f'local threads ({args.jobs or os.cpu_count()})'
         print(f'sweep: {plan.size} members ({len(plan.winds)} winds x '
               f'{len(plan.amplitudes)} amplitudes x {len(plan.variants)} bridges), '
@@ -178,9 +185,7 @@ def main(args) -> int:
     counts = {name: table['outcome'].count(name) for name in sorted(set(table['outcome']))}
     summary = {'members': plan.size, 'outcomes': counts, 'failed_chunks': failed,
                'wall_s': wall, 'engine': args.scheduler or 'local'}
-    doc = json.loads((out / 'sweep.json').read_text())
-    doc['summary'] = summary
-    (out / 'sweep.json').write_text(json.dumps(doc, indent=1) + '\n')
+    cache.write_manifest(summary)
     print(f'sweep: {", ".join(f"{k} {v}" for k, v in counts.items())} in {wall:.1f} s; '
           f'wrote {path.name}, separatrix.csv, basin_map.png in {out}')
     if failed:

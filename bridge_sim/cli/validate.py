@@ -53,7 +53,6 @@ from __future__ import annotations
 import argparse
 import csv
 import math
-import os
 import sys
 import time
 from dataclasses import dataclass, field
@@ -331,32 +330,17 @@ OUTPUT_FILES = ('fd_vs_msm.csv', 'regimes.csv', 'regime_histories.csv', 'bifurca
 
 
 def _check_out_dir(out, force: bool = False) -> Path | None:
-    """--out DIR, checked before any work: a directory, or creatable as one, whose output
-    files do not exist yet (unless ``force``) and are not symbolic links."""
-    if not out:
+    """--out DIR, checked before any work by the one output path (bridge_sim.io): a
+    directory, or creatable as one, reached through no symbolic link, whose output files
+    do not exist yet (unless ``force``) and are regular files if they do."""
+    from bridge_sim.io import check_output_dir, check_output_file
+
+    if out is None:
         return None
-    path = Path(out)
-    links = [f for f in OUTPUT_FILES if (path / f).is_symlink()]
-    if links:
-        raise ValidationError(f'--out {out}: {links[0]} is a symbolic link: refusing to write '
-                              'through it')
-    present = [f for f in OUTPUT_FILES if (path / f).exists()]
-    if present and not force:
-        raise ValidationError(f'--out {out} already holds {", ".join(present)}: refusing to '
-                              'overwrite; pass --force or choose another directory')
-    if os.path.lexists(path) and not path.exists():
-        raise ValidationError(f'--out {out}: a symbolic link that leads nowhere (dangling, or '
-                              'a loop); give a real directory (created if needed)')
-    if path.exists() and not path.is_dir():
-        raise ValidationError(f'--out {out}: exists and is not a directory; give a directory '
-                              '(created if needed)')
-    if not path.exists():
-        parent = next((p for p in path.parents if p.exists()), Path('.'))
-        if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
-            raise ValidationError(f'--out {out}: cannot create it ({parent} is not a writable '
-                                  'directory)')
-    elif not os.access(path, os.W_OK | os.X_OK):
-        raise ValidationError(f'--out {out}: the directory is not writable')
+    path = check_output_dir(out, '--out', create=False)
+    if path.is_dir():
+        for f in OUTPUT_FILES:
+            check_output_file(path / f, f'--out {f}:', force=force)
     return path
 
 
@@ -399,6 +383,9 @@ def main(args) -> int:
             raise ValidationError(f'--dt: {exc}') from None
         if warning:
             _progress(f'validate: warning: --dt: {warning}')
+    from bridge_sim.io import inputs_checked
+
+    inputs_checked('validate')
     sim = FDSimulation(params, n_intervals=args.n_intervals, dt=dt)
     # the full run repeats the first start of each wind at dt/2 to separate the time
     # step's error from the MSM's (Richardson extrapolation to dt -> 0)
@@ -536,12 +523,15 @@ def format_regimes(params, crit, reg_runs) -> str:
 # --- files ------------------------------------------------------------------------------------
 def write_outputs(out: Path, params, crit, sim, rows, reg_runs) -> list[Path]:
     """The CSV tables and the two PNG plots; returns the paths written."""
-    out.mkdir(parents=True, exist_ok=True)
+    from bridge_sim.io import atomic_output, check_output_dir
+
+    check_output_dir(out, '--out')
     l, Om = params.span, params.Omega
     paths = []
 
     p = out / 'fd_vs_msm.csv'
-    with p.open('w', newline='') as fh:
+    with atomic_output(p, force=True, flag='--out') as tmp, \
+            open(tmp, 'w', newline='') as fh:
         w = csv.writer(fh)
         w.writerow(['u', 'U_m_per_s', 'start', 'a0', 'msm_a_plus', 'fd_a', 'rel_diff',
                     'msm_a_plus_m', 'fd_a_m', 'outcome', 'settled_t_s', 'drift',
@@ -560,7 +550,8 @@ def write_outputs(out: Path, params, crit, sim, rows, reg_runs) -> list[Path]:
     paths.append(p)
 
     p = out / 'regimes.csv'
-    with p.open('w', newline='') as fh:
+    with atomic_output(p, force=True, flag='--out') as tmp, \
+            open(tmp, 'w', newline='') as fh:
         w = csv.writer(fh)
         w.writerow(['case', 'description', 'u', 'U_m_per_s', 'msm_regime', 'a0_m',
                     'expected', 'outcome', 'fd_final_a_m', 'msm_steady_a_m', 'end_t_s', 'ok'])
@@ -572,7 +563,8 @@ def write_outputs(out: Path, params, crit, sim, rows, reg_runs) -> list[Path]:
     paths.append(p)
 
     p = out / 'regime_histories.csv'
-    with p.open('w', newline='') as fh:
+    with atomic_output(p, force=True, flag='--out') as tmp, \
+            open(tmp, 'w', newline='') as fh:
         w = csv.writer(fh)
         w.writerow(['case', 't_s', 'q_m', 'fd_envelope_m', 'msm_a_m'])
         for key, _, _, _, run, _ in reg_runs:

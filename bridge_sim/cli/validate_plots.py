@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+from bridge_sim.io import atomic_output
+
 
 def plots(out: Path, params, crit, sim, rows, reg_runs) -> list[Path]:
     """bifurcation.png and regimes.png into ``out``; returns their paths."""
@@ -51,7 +53,8 @@ def plots(out: Path, params, crit, sim, rows, reg_runs) -> list[Path]:
     ax.legend(loc='center right', fontsize=8)
     ax.grid(alpha=0.3)
     p = out / 'bifurcation.png'
-    fig.savefig(p, dpi=120)
+    with atomic_output(p, force=True, flag='--out') as tmp:
+        fig.savefig(tmp, dpi=120)
     plt.close(fig)
     paths.append(p)
 
@@ -77,7 +80,8 @@ def plots(out: Path, params, crit, sim, rows, reg_runs) -> list[Path]:
         ax.legend(loc='upper right', fontsize=7)
     axes[-1, 0].set_xlabel('time [s]')
     p = out / 'regimes.png'
-    fig.savefig(p, dpi=110)
+    with atomic_output(p, force=True, flag='--out') as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
     paths.append(p)
     return paths

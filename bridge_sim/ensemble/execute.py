@@ -60,20 +60,45 @@ def chunk_specs(plan: Plan, chunk_size: int) -> list[dict]:
     return specs
 
 
+#: what every cached chunk holds: name -> numpy dtype kind ('i' integer, 'f' float)
+CHUNK_COLUMNS = {'index': 'i', 'outcome': 'i', 'amplitude_m': 'f', 'settle_time_s': 'f',
+                 'other_modes_fraction': 'f', 'steps': 'i', 'seed': 'i'}
+MAX_CHUNK_BYTES = 64 * 2**20
+
+
+class ChunkError(SweepError):
+    """A cached chunk that fails its checks (it is recomputed)."""
+
+
 class Cache:
-    """DIR/sweep.json + DIR/chunks/NNNNN.npz (module docstring)."""
+    """DIR/sweep.json + DIR/chunks/NNNNN.npz (module docstring).
+
+    Construction only checks (a different sweep in ``out`` is refused unless
+    ``overwrite``) and writes nothing; ``open()`` creates the directory and the manifest.
+    Every chunk read is checked (``check_chunk``): digest, member indices equal to the
+    chunk's (in range, complete, in order), each column's shape and dtype; one that fails
+    is redone, with a warning naming it.
+    """
 
     def __init__(self, out: Path, plan: Plan, chunk_size: int, overwrite: bool = False):
+        from bridge_sim.io import InputError, read_json
+
         self.out = Path(out)
         self.dir = self.out / 'chunks'
         self.digest = plan.digest(chunk_size)
+        self.doc = {'format': FORMAT, 'digest': self.digest, 'chunk_size': chunk_size,
+                    'plan': plan.to_json()}
+        self.overwrite = self._opened = False
+        self.warn = lambda text: print(f'sweep: warning: {text}', file=sys.stderr, flush=True)
+        self._specs = {s['chunk']: s for s in chunk_specs(plan, chunk_size)}
         manifest = self.out / 'sweep.json'
         if self.out.exists() and not self.out.is_dir():
             raise SweepError(f'--out {out}: exists and is not a directory')
-        if manifest.exists():
+        if os.path.lexists(manifest):
             try:
-                old = json.loads(manifest.read_text()).get('digest')
-            except (OSError, ValueError):
+                old = read_json(manifest, what='sweep manifest', max_bytes=MAX_CHUNK_BYTES)
+                old = old.get('digest') if isinstance(old, dict) else None
+            except InputError:
                 old = None
             if old != self.digest:
                 if not overwrite:
@@ -81,35 +106,87 @@ class Cache:
                         f'--out {out} holds a different sweep (other grid, bridge, N, dt, '
                         'mode, time limit or chunk size); choose another --out, or pass '
                         '--overwrite to discard it')
-                for f in self.dir.glob('*.npz'):
-                    f.unlink()
-        self.dir.mkdir(parents=True, exist_ok=True)
-        doc = {'format': FORMAT, 'digest': self.digest, 'chunk_size': chunk_size,
-               'plan': plan.to_json()}
-        tmp = manifest.with_suffix('.json.tmp')
-        tmp.write_text(json.dumps(doc, indent=1) + '\n')
-        os.replace(tmp, manifest)
+                self.overwrite = True
+
+    def open(self) -> Cache:
+        """Create the directory and write the manifest (after every check has passed);
+        idempotent."""
+        from bridge_sim.io import check_output_dir
+
+        if self._opened:
+            return self
+        self._opened = True
+        check_output_dir(self.dir, '--out')
+        if self.overwrite:
+            for f in self.dir.glob('*.npz'):
+                f.unlink()
+        self.write_manifest()
+        return self
+
+    def write_manifest(self, summary: dict | None = None) -> None:
+        from bridge_sim.io import write_file_atomic
+
+        doc = dict(self.doc, **({'summary': summary} if summary is not None else {}))
+        write_file_atomic(self.out / 'sweep.json', json.dumps(doc, indent=1) + '\n',
+                          force=True, flag='--out')
 
     def path(self, chunk: int) -> Path:
         return self.dir / f'{chunk:05d}.npz'
 
+    def check_chunk(self, chunk: int, z) -> dict:
+        """The chunk's columns if ``z`` (an open npz) is the chunk ``chunk`` of this plan;
+        ChunkError saying what is wrong otherwise."""
+        spec = self._specs.get(chunk)
+        if spec is None:
+            raise ChunkError(f'chunk {chunk} is not a chunk of this plan')
+        if 'digest' not in z.files or str(z['digest']) != self.digest:
+            raise ChunkError("its digest is not this plan's")
+        missing = [k for k in CHUNK_COLUMNS if k not in z.files]
+        if missing:
+            raise ChunkError(f'it lacks {", ".join(missing)}')
+        want = np.asarray(spec['index'])
+        out = {}
+        for k in z.files:
+            if k == 'digest':
+                continue
+            a = z[k]
+            if a.dtype.kind not in 'iufb' or a.shape != want.shape:
+                raise ChunkError(f'{k} has shape {a.shape} and dtype {a.dtype}, expected '
+                                 f'{want.shape} numbers')
+            if k in CHUNK_COLUMNS and a.dtype.kind not in CHUNK_COLUMNS[k] + (
+                    'u' if CHUNK_COLUMNS[k] == 'i' else ''):
+                raise ChunkError(f'{k} has dtype {a.dtype}')
+            out[k] = a
+        if not np.array_equal(out['index'], want):
+            raise ChunkError("its member indices are not the chunk's (out of range, "
+                             "incomplete or another chunk's)")
+        if np.any((out['outcome'] < 0) | (out['outcome'] >= MISSING)):
+            raise ChunkError('an outcome code is out of range')
+        return out
+
     def load(self, chunk: int):
+        """The checked result of a cached chunk, or None (absent, or damaged: redone)."""
+        import io as _io
+
+        from bridge_sim.io import InputError, read_bytes
+
         p = self.path(chunk)
-        if not p.exists():
+        if not os.path.lexists(p):
             return None
         try:
-            with np.load(p) as z:
-                if str(z['digest']) != self.digest:
-                    return None
-                return {k: z[k] for k in z.files if k != 'digest'}
-        except (OSError, ValueError, KeyError):
-            return None  # a damaged file is redone
+            raw = read_bytes(p, what='cache chunk', max_bytes=MAX_CHUNK_BYTES)
+            with np.load(_io.BytesIO(raw), allow_pickle=False) as z:
+                return self.check_chunk(chunk, z)
+        except (InputError, ChunkError, OSError, ValueError, KeyError, EOFError) as exc:
+            self.warn(f'cached chunk {p.name} is damaged ({str(exc)[:160]}): recomputing it')
+            return None
 
     def save(self, chunk: int, result: dict):
-        p = self.path(chunk)
-        tmp = p.with_name(p.stem + '.tmp.npz')
-        np.savez(tmp, digest=np.array(self.digest), **result)
-        os.replace(tmp, p)
+        from bridge_sim.io import atomic_output
+
+        with atomic_output(self.path(chunk), force=True, flag='--out') as tmp, \
+                open(tmp, 'wb') as fh:
+            np.savez(fh, digest=np.array(self.digest), **result)
 
 
 class Progress:
@@ -166,15 +243,17 @@ def check_scheduler(text: str | None):
     raise SweepError(f"--scheduler {text!r}: expected 'local:N' or 'tcp://HOST:PORT'")
 
 
-def _dask_client(kind):
+def _dask_client(kind, dashboard: int | None = None):
     try:
         from distributed import Client, LocalCluster
     except ImportError:
         raise SweepError('--scheduler needs the Dask distributed package: '
                          'pip install distributed') from None
     if kind[0] == 'local':
+        # the dashboard only when asked (--dashboard PORT), and then on loopback only
+        address = None if dashboard is None else f'127.0.0.1:{int(dashboard)}'
         cluster = LocalCluster(n_workers=kind[1], threads_per_worker=1, processes=True,
-                               host='127.0.0.1', dashboard_address=None)
+                               host='127.0.0.1', dashboard_address=address)
         return Client(cluster), cluster
     try:
         client = Client(kind[1], timeout=CONNECT_TIMEOUT)
@@ -185,11 +264,11 @@ def _dask_client(kind):
     return client, None
 
 
-def connect(kind):
+def connect(kind, dashboard: int | None = None):
     """(client, cluster) for a checked scheduler, or (None, None) for the thread pool."""
     if kind is None:
         return None, None
-    return _dask_client(kind)
+    return _dask_client(kind, dashboard)
 
 
 def run_plan(plan: Plan, chunk_size: int, cache: Cache, kind=None, client=None,
@@ -201,6 +280,7 @@ def run_plan(plan: Plan, chunk_size: int, cache: Cache, kind=None, client=None,
     ``jobs`` threads (default: every core). ``on_chunk(chunk_id)`` is called as each
     chunk's result is saved (tests use it).
     """
+    cache.open()
     specs = chunk_specs(plan, chunk_size)
     results, todo = {}, []
     for s in specs:
@@ -223,6 +303,14 @@ def run_plan(plan: Plan, chunk_size: int, cache: Cache, kind=None, client=None,
 
     if not todo:
         return results, failed
+    _run_todo(todo, finish, failed, cache, client, jobs, retries)
+    lost = sorted(set(s['chunk'] for s in specs) - set(results) - set(failed))
+    for c in lost:  # never silently missing: a chunk with no result is a failed chunk
+        failed[c] = 'no result came back for it'
+    return results, failed
+
+
+def _run_todo(todo, finish, failed, cache, client, jobs, retries):
     if client is None:
         jobs = jobs or os.cpu_count() or 1
         with ThreadPoolExecutor(max_workers=min(jobs, len(todo))) as pool:
@@ -248,7 +336,6 @@ def run_plan(plan: Plan, chunk_size: int, cache: Cache, kind=None, client=None,
             except Exception as exc:  # noqa: BLE001 - includes KilledWorker
                 failed[spec['chunk']] = f'{type(exc).__name__}: {exc}'
             f.release()
-    return results, failed
 
 
 def _with_retries(spec, retries):

@@ -142,15 +142,13 @@ def variants_from_vary(base: BridgeParams, varies: list[tuple[str, np.ndarray]])
 
 def variants_from_list(path: str) -> list[Variant]:
     """A YAML list of bridge files (paths relative to the list's folder)."""
-    import yaml
+    from bridge_sim.io import InputError, read_yaml
 
     p = Path(path)
     try:
-        doc = yaml.safe_load(p.read_text())
-    except OSError as exc:
-        raise SweepError(f'--bridges {path}: cannot read it ({exc.strerror})') from None
-    except yaml.YAMLError as exc:
-        raise SweepError(f'--bridges {path}: not valid YAML ({exc})') from None
+        doc = read_yaml(p, what='bridge list', flag='--bridges')
+    except InputError as exc:
+        raise SweepError(f'--bridges: {exc}') from None
     if isinstance(doc, dict) and set(doc) == {'bridges'}:
         doc = doc['bridges']
     if not isinstance(doc, list) or not doc or not all(isinstance(s, str) for s in doc):

@@ -16,6 +16,7 @@ import numpy as np
 
 from bridge_sim.ensemble.grid import Plan
 from bridge_sim.ensemble.members import CYCLE, OUTCOMES, REST
+from bridge_sim.io import atomic_output
 
 COLORS = {'rest': '#4c78a8', 'cycle': '#e45756', 'two-mode': '#b279a2',
           'diverged': '#222222', 'unsettled': '#f2cf5b', 'missing': '#bbbbbb'}
@@ -54,20 +55,17 @@ def write_members(out: Path, table: dict) -> Path:
         import pyarrow.parquet as pq
     except ImportError:
         pa = None
-    if pa is not None:
-        path = out / 'members.parquet'
-        tmp = path.with_suffix('.parquet.tmp')
-        pq.write_table(pa.table({k: list(v) if isinstance(v, list) else v
-                                 for k, v in table.items()}), tmp)
-    else:  # pragma: no cover - pyarrow comes with the pinned environment
-        path = out / 'members.csv'
-        tmp = path.with_suffix('.csv.tmp')
-        with open(tmp, 'w', newline='') as fh:
-            w = csv.writer(fh)
-            w.writerow(table)
-            for row in zip(*table.values()):
-                w.writerow(row)
-    tmp.replace(path)
+    path = out / ('members.parquet' if pa is not None else 'members.csv')
+    with atomic_output(path, force=True, flag='--out') as tmp:
+        if pa is not None:
+            pq.write_table(pa.table({k: list(v) if isinstance(v, list) else v
+                                     for k, v in table.items()}), tmp)
+        else:  # pragma: no cover - pyarrow comes with the pinned environment
+            with open(tmp, 'w', newline='') as fh:
+                w = csv.writer(fh)
+                w.writerow(table)
+                for row in zip(*table.values()):
+                    w.writerow(row)
     return path
 
 
@@ -144,7 +142,7 @@ def separatrix(plan: Plan, cols: dict, branch=None) -> list[dict]:
 
 def write_separatrix(out: Path, rows: list[dict]) -> Path:
     path = out / 'separatrix.csv'
-    with open(path, 'w', newline='') as fh:
+    with atomic_output(path, force=True, flag='--out') as tmp, open(tmp, 'w', newline='') as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
         for r in rows:
@@ -218,6 +216,9 @@ def basin_map(out: Path, plan: Plan, cols: dict, branch=None, max_panels: int = 
         fig.suptitle(f'first {shown} of {nv} bridge variants', fontsize=9)
     fig.tight_layout()
     path = out / 'basin_map.png'
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        with atomic_output(path, force=True, flag='--out') as tmp:
+            fig.savefig(tmp, dpi=110, format='png')
+    finally:
+        plt.close(fig)
     return path
