@@ -95,7 +95,7 @@ def test_headless_saves_beside_the_recording_never_over_a_file(tmp_path, bag, ca
     verify(tmp_path / 'run1.rrd')
     before = (tmp_path / 'run1.rrd').read_bytes()
     assert cli.main(['view', str(copy), '--headless']) == 2
-    assert 'already exists: pass --force' in capsys.readouterr().err
+    assert 'already exists: refusing to overwrite it; pass --force' in capsys.readouterr().err
     assert (tmp_path / 'run1.rrd').read_bytes() == before
 
 
@@ -189,7 +189,7 @@ def test_view_cli_rejects_bad_options_before_work(tmp_path, bag, capsys, args, m
 
 
 @pytest.mark.parametrize('args, match', [
-    (['--branch', 'missing.json'], '--branch missing.json: no such file'),
+    (['--branch', 'missing.json'], '--branch missing.json: it does not exist'),
     (['--connect', '--url', 'http://x'], 'rerun+http://HOST:PORT/proxy'),
     (['--connect', '--url', 'http://' + 'x' * 5000], 'rerun+http://HOST:PORT/proxy'),
 ])

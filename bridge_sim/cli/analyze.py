@@ -513,6 +513,9 @@ def main(args) -> int:
         params = load_params(args.config)
     except RecursionError:
         raise AnalyzeError(f'{args.config}: nested too deeply to be a bridge file') from None
+    from bridge_sim.io import inputs_checked
+
+    inputs_checked('analyze')
     report = analyse(params, args.modes)
     if args.json:
         text = json.dumps(_finite_or_none(report), indent=2, allow_nan=False)

@@ -324,6 +324,9 @@ def print_report(r: dict):
 
 def main(args) -> int:
     rtf, out, report = check_args(args)
+    from bridge_sim.io import inputs_checked
+
+    inputs_checked('demo')
     with C.StopSignals() as stop:
         rep = run_demo(args, rtf, out, stop)
     if 'stopped_by' in rep:

@@ -176,6 +176,10 @@ def main(args) -> int:
     from msgs_adapter.mcap import BagWriter
 
     out = Path(args.output) if args.output else default_output()
+    from bridge_sim.io import check_output_dir, inputs_checked
+
+    check_output_dir(out, '-o/--output', create=False)  # names, links (BagWriter: not there)
+    inputs_checked('record')
     # refuses to overwrite, before ROS starts
     writer = BagWriter(out, compression=args.compression,
                        log_time='sim' if args.use_sim_time else 'wall')

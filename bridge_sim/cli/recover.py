@@ -27,11 +27,17 @@ def add_arguments(parser) -> None:
 
 
 def main(args) -> int:
-    from bridge_sim.errors import BridgeSimError
-    from msgs_adapter.mcap import recover
+    from pathlib import Path
 
-    if args.output is not None and not args.output.strip():
-        raise BridgeSimError('-o/--output is empty: give a bag directory for the copy')
+    from bridge_sim.io import check_name, check_output_dir, inputs_checked
+    from msgs_adapter.mcap import recover
+    from msgs_adapter.mcap.recover import default_output
+
+    src = check_name(args.bag, 'BAG', utf8=False)
+    out = default_output(src) if args.output is None else Path(args.output)
+    check_output_dir(out if args.output is None else args.output, '-o/--output',
+                     create=False)  # names, links; recover itself refuses an existing one
+    inputs_checked('recover')
     report = recover(args.bag, args.output, compression=args.compression,
                      on_progress=lambda n: print(f'  {n} messages copied', flush=True))
     state = 'was finalised' if report.was_finalized else 'was not finalised'

@@ -83,6 +83,9 @@ def main(args) -> int:
                 args.start_offset * 1e9 > info.end_ns - info.start_ns:
             raise ReplayError(f'--start-offset {args.start_offset:g} s is past the end of the '
                               f'recording ({info.duration_ns / 1e9:.3f} s): give at most that')
+    from bridge_sim.io import inputs_checked
+
+    inputs_checked('replay')
     import rclpy
     from rclpy.executors import ExternalShutdownException
 

@@ -37,6 +37,13 @@ def main(args) -> int:
     if args.rerun and args.rerun[0] not in RERUN_MODES:
         raise BridgeSimError(f'--rerun mode must be spawn, serve, save PATH or connect URL, '
                              f'got {args.rerun[0]!r}')
+    if args.rerun and args.rerun[0] == 'save' and len(args.rerun) > 1:
+        from bridge_sim.io import check_output_file
+
+        check_output_file(args.rerun[1], '--rerun save', suffixes=('.rrd',))
+    from bridge_sim.io import inputs_checked
+
+    inputs_checked('run')  # the node checks its parameters at start-up, before any work
     from bridge_sim.ros.node import run
 
     return run(args.ros_args, args.rerun, args.exaggeration)

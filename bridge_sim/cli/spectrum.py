@@ -173,6 +173,10 @@ def main(args) -> int:
     if args.peaks < 1:
         raise BridgeSimError(f'--peaks {args.peaks}: must be >= 1')
 
+    from bridge_sim.io import inputs_checked
+
+    inputs_checked('spectrum')
+
     def progress(n):
         print(f'  read {n} sensor messages', file=sys.stderr, flush=True)
 

@@ -118,7 +118,7 @@ def _choose_output(args):
         return 'serve', None, None
     if args.connect or args.url:
         return 'connect', args.url, None
-    if args.save:
+    if args.save is not None:  # --save '' is refused by the output check, not ignored
         return 'save', args.save, None
     out = default_output(Path(args.file))
     if args.headless:
@@ -131,13 +131,11 @@ def _choose_output(args):
 
 
 def _check_output(args, target: str) -> None:
-    out, src = Path(target), Path(args.file)
-    if out.is_symlink():
-        raise ViewInputError(f'{out} is a symbolic link: refusing to write through it '
-                             '(give the real path, or remove the link)')
-    if out.exists() and not args.force:
-        raise ViewInputError(f'{out} already exists: pass --force to overwrite it, or '
-                             '--save another path')
+    from bridge_sim.io import check_output_file
+
+    flag = '--save' if args.save is not None else 'the view file'
+    out = check_output_file(target, flag, force=args.force, suffixes=('.rrd',))
+    src = Path(args.file)
     with contextlib.suppress(OSError):
         if out.exists() and out.resolve() == src.resolve():
             raise ViewInputError(f'{out} is the recording itself: --save another path')
@@ -191,6 +189,9 @@ def main(args) -> int:
     mode, target, note = _choose_output(args)
     if mode == 'save':
         _check_output(args, target)
+    from bridge_sim.io import inputs_checked
+
+    inputs_checked('view')
     reader = read_messages(src)  # McapFileError (a BridgeSimError) if unreadable
     try:
         total = summarize(src).message_count or None

@@ -163,6 +163,9 @@ def main(args) -> int:
     prof, length = check(args)
     if args.dry_run:
         return dry_run(prof, length, args)
+    from bridge_sim.io import inputs_checked
+
+    inputs_checked('wind')
     _warn_fast(prof, length)
     from bridge_sim.ros.wind_publisher import publish
 

@@ -11,7 +11,6 @@ Optionally, points of the FD model's own limit-cycle branches (``bridge-sim cont
 """
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Iterable
 from pathlib import Path
@@ -66,15 +65,13 @@ def load_fd_branch(path: str | Path) -> list[tuple[float, float, bool]]:
     Reads ``branch[*].U_m_per_s``, ``.amplitude_m`` and ``.stable``; ViewerError naming the
     file and the first thing wrong with it.
     """
+    from bridge_sim.io import InputError, read_json
+
     p = Path(path)
-    if not p.is_file():
-        what = 'no such file' if not p.exists() else 'not a regular file'
-        raise ViewerError(f'--branch {p}: {what} (give the JSON of bridge-sim continue --json)')
-    try:
-        text = p.read_text(encoding='utf-8')
-        data = json.loads(text)
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
-        raise ViewerError(f'--branch {p}: not a readable JSON file ({_short(exc)})') from None
+    try:  # the one input path: no FIFO or device, bounded size and depth, strict JSON
+        data = read_json(p, what='--branch', max_bytes=64 * 2**20)
+    except InputError as exc:
+        raise ViewerError(f'{exc} (give the JSON of bridge-sim continue --json)') from None
     branch = data.get('branch') if isinstance(data, dict) else None
     if not isinstance(branch, list):
         raise ViewerError(f'--branch {p}: no "branch" list (expected the JSON of '
