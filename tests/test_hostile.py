@@ -43,12 +43,18 @@ from tests.hostile import (
     make_damaged_bags,
     make_files,
 )
+from tests.hostile.harness import (
+    INPROC_TIMEOUT_S,
+    MAX_ERROR_LINE,
+    Hang,
+    _is_refusal,
+    _on_alarm,
+    run_in_process,
+)
 
 EXE = str(Path(sys.prefix) / 'bin' / 'bridge-sim')
 N_BAGS = 16
-INPROC_TIMEOUT_S = 10
 SUBPROC_TIMEOUT_S = 30
-MAX_ERROR_LINE = 600
 
 # case id -> reason: cases that fail because of a module this tier's owner does not own.
 # Empty: the twelve found so far (validate --out symlinks and --dt 1e-300/5e-324, unbounded
@@ -235,39 +241,6 @@ def _fill(argv, files):
             for a in argv]
 
 
-class Hang(BaseException):
-    """Raised by SIGALRM in an in-process case that ran too long (BaseException: no
-    command's `except Exception` swallows it)."""
-
-
-def _on_alarm(signum, frame):
-    raise Hang
-
-
-def run_in_process(argv: list[str]):
-    """(exit code or 'hang'/'traceback', stdout, stderr) of main(argv) in this process."""
-    from bridge_sim.cli.main import main
-
-    out, err = io.StringIO(), io.StringIO()
-    old = signal.signal(signal.SIGALRM, _on_alarm)
-    signal.setitimer(signal.ITIMER_REAL, INPROC_TIMEOUT_S)
-    try:
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            try:
-                rc = main(argv)
-            except SystemExit as e:
-                rc = e.code if isinstance(e.code, int) else 1
-            except Hang:
-                rc = 'hang'
-            except BaseException:  # noqa: BLE001 - the point: anything escaping main
-                rc = 'traceback'
-                traceback.print_exc(file=err)
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, old)
-    return rc, out.getvalue(), err.getvalue()
-
-
 def run_reader(path: str):
     """The bag reader API on ``path``: read (and decode) every message, then summarise."""
     from bridge_sim.errors import BridgeSimError
@@ -293,31 +266,6 @@ def run_reader(path: str):
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, old)
     return rc, '', err.getvalue()
-
-
-def _is_refusal(err: str, *, ros_logs: bool, reading: bool = False) -> str | None:
-    """None if ``err`` is a clean one-line refusal, else what is wrong with it. With
-    ``reading`` (a damaged recording: the damage is found while reading it), warnings and
-    progress lines may precede the error."""
-    if 'Traceback' in err:
-        return 'a traceback'
-    lines = [ln for ln in err.splitlines() if ln.strip()]
-    errors = [ln for ln in lines if ': error: ' in ln]
-    if len(errors) != 1:
-        return f'{len(errors)} error lines'
-    if not errors[0].startswith('bridge-sim'):
-        return 'the error line does not start with bridge-sim'
-    if len(errors[0]) > MAX_ERROR_LINE:
-        return f'an error line of {len(errors[0])} characters'
-    for ln in lines:
-        if ln in errors or ln.startswith(('usage:', ' ')):
-            continue
-        if ros_logs and ln.startswith('['):
-            continue
-        if reading:  # warnings about skipped chunks, progress lines
-            continue
-        return f'an extra line: {ln[:100]!r}'
-    return None
 
 
 def check_outcome(argv, expect, rc, out, err, *, ros_logs=False, reading=False):

@@ -38,6 +38,27 @@ Di Nino & Luongo, Appl. Sci. 2020, 10, 1689; pass --config FILE for another one.
 Run 'bridge-sim COMMAND --help' for the options of each command."""
 
 
+MAX_MESSAGE = 400  # characters of an error message, at most (a hostile value is cut)
+
+
+def one_line(text: str, limit: int = MAX_MESSAGE) -> str:
+    """An error message as one bounded line: newlines become spaces, the middle of an
+    overlong message (a huge echoed value) is cut, its end (what to do) stays."""
+    text = ' '.join(str(text).split())
+    if len(text) <= limit:
+        return text
+    head = limit // 2
+    return text[:head] + ' ... ' + text[-(limit - head - 5):]
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with bounded error lines: an invalid choice or value is echoed cut."""
+
+    def error(self, message):
+        self.print_usage(sys.stderr)
+        self.exit(2, f'{self.prog}: error: {one_line(message)}\n')
+
+
 def command_module(name: str):
     """The module implementing command ``name`` (imported now)."""
     return importlib.import_module(f'bridge_sim.cli.{COMMANDS[name][0]}')
@@ -45,7 +66,7 @@ def command_module(name: str):
 
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     """The parser; only ``command``'s module is imported and gets its real arguments."""
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog='bridge-sim',
         description='Galloping of a suspension bridge in a steady crosswind: physics, '
         'ROS 2 node, recording, replay and Rerun view.',
@@ -109,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
               '(BRIDGE_SIM_CHECK_ONLY is set)', file=sys.stderr)
         return 0
     except BridgeSimError as exc:
-        print(f'bridge-sim {args.command}: error: {exc}', file=sys.stderr)
+        print(f'bridge-sim {args.command}: error: {one_line(exc)}', file=sys.stderr)
         return int(getattr(exc, 'exit_code', 2))
     except KeyboardInterrupt:
         return 130

@@ -174,7 +174,9 @@ def main(args) -> int:
         raise BridgeSimError(f'--peaks {args.peaks}: must be >= 1')
 
     from bridge_sim.io import inputs_checked
+    from msgs_adapter.mcap import read_messages
 
+    read_messages(args.file)  # a missing, special or non-MCAP file fails before any work
     inputs_checked('spectrum')
 
     def progress(n):

@@ -117,7 +117,12 @@ def _regular(p: Path) -> None:
 
 def bag_storage(path: str | os.PathLike) -> str:
     """'mcap' or 'sqlite3': the storage of a bag directory or file."""
-    p = Path(path)
+    from bridge_sim.io import PathError, check_name
+
+    try:  # the one input path's name rules (length, NUL): an overlong name is one line
+        p = check_name(path, 'recording', utf8=False)
+    except PathError as exc:
+        raise McapFileError(str(exc)) from None
     if p.is_dir():
         info = md.read_metadata_file(p)
         if info is not None and info.get('storage_identifier') == 'sqlite3':

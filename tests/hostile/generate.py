@@ -1,0 +1,247 @@
+"""The generated hostile tier (issue 22): cases built from each command's own argparse
+definition (``bridge_sim.cli.main.build_parser(command)``), never listed by hand.
+
+Every option that takes a value and every positional argument of every command (and of
+every sub-command, e.g. each ``wind`` profile) is tried with every hostile value class in
+``VALUE_CLASSES``; a new command or option is covered the day it is added. A command
+whose required arguments need real values gets them from ``BASE`` (the arguments that
+make the rest of the command line valid; a command missing there starts from nothing and
+its required arguments are filled from ``FALLBACK``).
+
+Cases run in process with ``BRIDGE_SIM_CHECK_ONLY=1`` (bridge_sim.io.work): a command
+line whose inputs all pass stops at ``inputs_checked()`` with exit status 0, before any
+work, so the whole tier runs in minutes. ``{name}`` placeholders name files that
+``make_hostile_tree`` creates at run time.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+from pathlib import Path
+
+# class -> value (placeholders in braces; '{scratch}' is the case's own empty directory)
+VALUE_CLASSES = {
+    'empty': '',
+    'huge': '9' * 400,
+    'huge_float': '1e308',
+    'negative': '-1',
+    'nan': 'nan',
+    'inf': 'inf',
+    'non_utf8': os.fsdecode(b'caf\xe9-\xff\xfe'),
+    'long_name': '{scratch}/' + 'n' * 300,
+    'long_path': '{scratch}/' + 'd/' * 2100 + 'f',
+    'fifo': '{fifo}',
+    'device': '/dev/zero',
+    'symlink': '{link_to_existing}',
+    'symlinked_dir': '{linkdir}/new.out',
+    'directory': '{dir}',
+    'existing': '{existing}',
+    'readonly_dir': '{rodir}/new.out',
+    'full_disk': '{full}/new.out',
+}
+
+GOOD_BAG = '{good_bag}'
+# command (or 'command profile') -> (positional values, options) that make a valid line
+BASE: dict[str, tuple[list[str], list[str]]] = {
+    'info': ([GOOD_BAG], []),
+    'replay': ([GOOD_BAG], []),
+    'spectrum': ([GOOD_BAG], []),
+    'view': ([GOOD_BAG], ['--save', '{scratch}/v.rrd']),
+    'recover': ([GOOD_BAG], ['-o', '{scratch}/rec']),
+    'record': ([], ['-o', '{scratch}/bag', '--duration', '1']),
+    'sweep': ([], ['--out', '{scratch}/sweep']),
+    'validate': ([], ['--quick']),
+    'demo': ([], ['--out', '{scratch}/demo']),
+    'wind constant': (['30'], ['--dry-run', '--duration', '2']),
+    'wind ramp': (['20', '40', '2'], ['--dry-run']),
+    'wind steps': (['30', '36'], ['--dry-run', '--hold', '1']),
+    'wind triangle': (['20', '40', '1', '1'], ['--dry-run']),
+    'wind sine': (['30', '4', '1'], ['--dry-run', '--duration', '2']),
+    'wind gusty': (['36'], ['--dry-run', '--duration', '2']),
+    'wind csv': (['{wind_csv}'], ['--dry-run']),
+}
+FALLBACK = GOOD_BAG  # a required positional of a command missing from BASE
+
+
+def _subparser(parser: argparse.ArgumentParser, name: str) -> argparse.ArgumentParser:
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return sub.choices[name]
+
+
+def _values(action: argparse.Action, value: str) -> list[str]:
+    n = action.nargs
+    if isinstance(n, int):
+        return [value] * n
+    if n in ('+', '*', '?', None, argparse.REMAINDER):
+        return [value]
+    return [value]
+
+
+def _lines(prefix: list[str], p: argparse.ArgumentParser, key: str):
+    """(option or positional label, argv builder) for every value-taking argument of the
+    parser ``p`` (recursing into sub-commands)."""
+    subs = [a for a in p._actions if isinstance(a, argparse._SubParsersAction)]
+    if subs:
+        for name, sp in subs[0].choices.items():
+            yield from _lines(prefix + [name], sp, f'{key} {name}')
+        return
+    pos_base, opt_base = BASE.get(key, (None, []))
+    positionals = [a for a in p._actions if not a.option_strings]
+    if pos_base is None:
+        pos_base = [FALLBACK for a in positionals if a.required or a.nargs is None]
+    for k, a in enumerate(positionals):
+        def build(v, k=k, a=a):
+            pos = list(pos_base)
+            if k < len(pos):
+                pos[k] = v
+            else:
+                pos.append(v)
+            return prefix + pos + opt_base
+        yield a.dest, build
+    for a in p._actions:
+        if not a.option_strings or a.nargs == 0 or isinstance(a, argparse._HelpAction):
+            continue
+        flag = max(a.option_strings, key=len)
+
+        def build(v, a=a, flag=flag):
+            opts = list(opt_base)
+            if flag in opts:  # the hostile value replaces the base's value
+                i = opts.index(flag)
+                del opts[i:i + 2]
+            return prefix + pos_base + opts + [flag, *_values(a, v)]
+        yield flag, build
+
+
+def generated_cases():
+    """[(case id, command, argument label, class, argv)] over every command."""
+    from bridge_sim.cli.main import COMMANDS, build_parser
+
+    cases = []
+    for cmd in COMMANDS:
+        sp = _subparser(build_parser(cmd), cmd)
+        for label, build in _lines([cmd], sp, cmd):
+            for cls, value in VALUE_CLASSES.items():
+                argv = build(value)
+                cid = f'{"-".join(argv[:1])}-{label.lstrip("-")}-{cls}'
+                if argv[0] == 'wind':
+                    cid = f'wind-{argv[1]}-{label.lstrip("-")}-{cls}'
+                cases.append((cid, cmd, label, cls, argv))
+    return cases
+
+
+def census(cases) -> tuple[dict[str, int], dict[str, int]]:
+    by_cmd: dict[str, int] = {}
+    by_cls: dict[str, int] = {}
+    for _, cmd, _, cls, _ in cases:
+        by_cmd[cmd] = by_cmd.get(cmd, 0) + 1
+        by_cls[cls] = by_cls.get(cls, 0) + 1
+    return by_cmd, by_cls
+
+
+# --- the files the placeholders name ------------------------------------------------------
+def _mount_tmpfs(path: Path, options: str) -> bool:
+    """A small tmpfs at ``path`` (root only); False where mounting is not allowed."""
+    if os.geteuid() != 0:
+        return False
+    r = subprocess.run(['mount', '-t', 'tmpfs', '-o', options, 'tmpfs', str(path)],
+                       capture_output=True, timeout=10)
+    return r.returncode == 0
+
+
+def unmount(path: Path) -> None:
+    if os.path.ismount(path):
+        subprocess.run(['umount', '-l', str(path)], capture_output=True, timeout=10)
+
+
+def make_hostile_tree(d: Path) -> tuple[dict[str, str], list[Path]]:
+    """The files of the placeholders in ``d``; returns (placeholder -> path, mounts made)."""
+    d.mkdir(parents=True, exist_ok=True)
+    mounts: list[Path] = []
+    try:
+        return _make_tree(d, mounts), mounts
+    except BaseException:
+        for m in mounts:
+            unmount(m)
+        raise
+
+
+def _make_tree(d: Path, mounts: list[Path]) -> dict[str, str]:
+    from tests.hostile import write_good_bag
+
+    f: dict[str, str] = {}
+    os.mkfifo(d / 'fifo')
+    f['fifo'] = str(d / 'fifo')
+    (d / 'dir').mkdir()
+    f['dir'] = str(d / 'dir')
+    (d / 'existing.txt').write_text('an existing file: must stay as it is\n')
+    f['existing'] = str(d / 'existing.txt')
+    os.symlink(d / 'existing.txt', d / 'link_to_existing')
+    f['link_to_existing'] = str(d / 'link_to_existing')
+    (d / 'real').mkdir()
+    os.symlink(d / 'real', d / 'linkdir')
+    f['linkdir'] = str(d / 'linkdir')
+    ro = d / 'rodir'
+    ro.mkdir()
+    if _mount_tmpfs(ro, 'ro,size=64k'):  # root ignores permission bits: a read-only mount
+        mounts.append(ro)
+    else:
+        ro.chmod(0o555)
+    f['rodir'] = str(ro)
+    full = d / 'full'
+    full.mkdir()
+    if _mount_tmpfs(full, 'size=16k'):
+        mounts.append(full)
+        fd = os.open(full / 'filler', os.O_WRONLY | os.O_CREAT)
+        try:  # fill it: every later write there fails with ENOSPC
+            while os.write(fd, b'\0' * 4096):
+                pass
+        except OSError:
+            pass
+        finally:
+            os.close(fd)
+    f['full'] = str(full)
+    (d / 'wind.csv').write_text('time,speed\n0,20\n1,30\n2,25\n')
+    f['wind_csv'] = str(d / 'wind.csv')
+    f['good_bag'] = str(write_good_bag(d / 'good_bag', n=30))
+    return f
+
+
+def snapshot(d: Path) -> dict[str, tuple]:
+    """What 'existing files untouched' compares: every entry under ``d`` (links not
+    followed; the bag's and the sentinels' contents by size and mtime and bytes)."""
+    out = {}
+    for root, dirs, files in os.walk(d):
+        for name in dirs + files:
+            p = Path(root) / name
+            st = os.lstat(p)
+            data = b''
+            if p.is_file() and not p.is_symlink() and st.st_size < 1 << 16 \
+                    and name != 'filler':
+                data = p.read_bytes()
+            out[str(p)] = (st.st_mode, st.st_size, st.st_mtime_ns, data)
+        dirs[:] = [x for x in dirs if not os.path.islink(Path(root) / x)]
+    return out
+
+
+# --- what an output option must refuse ------------------------------------------------------
+#: (command, option) -> 'file' or 'dir': the arguments a command writes to. The general
+#: checks hold for every case; these must also be refused (exit 2) for the classes below.
+OUTPUTS = {
+    ('continue', '--json'): 'file', ('continue', '--csv'): 'file',
+    ('continue', '--png'): 'file', ('view', '--save'): 'file', ('demo', '--report'): 'file',
+    ('sweep', '--out'): 'dir', ('validate', '--out'): 'dir', ('demo', '--out'): 'dir',
+    ('record', '--output'): 'dir', ('recover', '--output'): 'dir',
+}
+REFUSED_FOR_OUTPUT = {
+    'file': {'empty', 'non_utf8', 'long_name', 'long_path', 'fifo', 'device', 'symlink',
+             'symlinked_dir', 'directory', 'existing'},
+    'dir': {'empty', 'non_utf8', 'long_name', 'long_path', 'fifo', 'device', 'symlink',
+            'symlinked_dir', 'existing'},
+}
+OUTPUT_NAMES = ('--out', '--output', '--save', '--json', '--csv', '--png', '--report')
+
+
+def must_refuse(cmd: str, label: str, cls: str) -> bool:
+    kind = OUTPUTS.get((cmd, label))
+    return kind is not None and cls in REFUSED_FOR_OUTPUT[kind]

@@ -1,0 +1,71 @@
+"""The hostile tiers' harness: run a command in this process with a hang guard, and judge
+its stderr (tests/test_hostile.py, tests/test_hostile_generated.py)."""
+from __future__ import annotations
+
+import contextlib
+import io
+import signal
+import traceback
+
+INPROC_TIMEOUT_S = 10
+MAX_ERROR_LINE = 600
+
+
+class Hang(BaseException):
+    """Raised by SIGALRM in an in-process case that ran too long (BaseException: no
+    command's `except Exception` swallows it)."""
+
+
+def _on_alarm(signum, frame):
+    raise Hang
+
+
+def run_in_process(argv: list[str]):
+    """(exit code or 'hang'/'traceback', stdout, stderr) of main(argv) in this process."""
+    from bridge_sim.cli.main import main
+
+    out, err = io.StringIO(), io.StringIO()
+    old = signal.signal(signal.SIGALRM, _on_alarm)
+    signal.setitimer(signal.ITIMER_REAL, INPROC_TIMEOUT_S)
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                rc = main(argv)
+            except SystemExit as e:
+                rc = e.code if isinstance(e.code, int) else 1
+            except Hang:
+                rc = 'hang'
+            except BaseException:  # noqa: BLE001 - the point: anything escaping main
+                rc = 'traceback'
+                traceback.print_exc(file=err)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+    return rc, out.getvalue(), err.getvalue()
+
+
+def _is_refusal(err: str, *, ros_logs: bool, reading: bool = False) -> str | None:
+    """None if ``err`` is a clean one-line refusal, else what is wrong with it. With
+    ``reading`` (a damaged recording: the damage is found while reading it), warnings and
+    progress lines may precede the error."""
+    if 'Traceback' in err:
+        return 'a traceback'
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    errors = [ln for ln in lines if ': error: ' in ln]
+    if len(errors) != 1:
+        return f'{len(errors)} error lines'
+    if not errors[0].startswith('bridge-sim'):
+        return 'the error line does not start with bridge-sim'
+    if len(errors[0]) > MAX_ERROR_LINE:
+        return f'an error line of {len(errors[0])} characters'
+    for ln in lines:
+        if ln in errors or ln.startswith(('usage:', ' ')):
+            continue
+        if ros_logs and ln.startswith('['):
+            continue
+        if reading:  # warnings about skipped chunks, progress lines
+            continue
+        return f'an extra line: {ln[:100]!r}'
+    return None
+
+

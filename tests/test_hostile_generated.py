@@ -1,0 +1,127 @@
+"""The generated hostile tier (issue 22): every option and positional of every command
+(tests/hostile/generate.py reads them from the argparse definitions) times every hostile
+value class (empty, huge, negative, NaN, infinite, non-UTF-8, overlong name and path,
+FIFO, device, symlink, symlinked directory, directory, existing file, read-only
+directory, full disk: a tmpfs where the machine allows mounting).
+
+Each case runs the command in this process with BRIDGE_SIM_CHECK_ONLY=1, so a command
+line that passes every check stops before any work (exit 0). Each case must show: no
+traceback, no hang (10 s), an exit status of 0, 1, 2 or 130, exactly one error line of
+at most 600 characters when it fails (none when it passes), and every existing file of
+the hostile tree untouched (nothing created, changed or removed there either: checking
+writes nothing). No expected failures: ``XFAIL`` is empty and must stay so.
+"""
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from bridge_sim.io.work import CHECK_ONLY_ENV
+from tests.hostile.generate import (
+    OUTPUT_NAMES,
+    OUTPUTS,
+    VALUE_CLASSES,
+    census,
+    generated_cases,
+    make_hostile_tree,
+    must_refuse,
+    snapshot,
+    unmount,
+)
+from tests.hostile.harness import MAX_ERROR_LINE, _is_refusal, run_in_process
+
+CASES = generated_cases()
+XFAIL: dict[str, str] = {}
+
+
+@pytest.fixture(scope='module')
+def tree(tmp_path_factory):
+    base = tmp_path_factory.mktemp('hostile_generated')
+    files, mounts = make_hostile_tree(base)
+    yield files, base, bool(mounts)
+    for m in mounts:
+        unmount(m)
+
+
+def _fill(argv, files):
+    return [re.sub(r'\{(\w+)\}', lambda m: files.get(m.group(1), m.group(0)), a)
+            for a in argv]
+
+
+def judge(rc, err) -> str | None:
+    """None if (rc, err) is an acceptable outcome, else what is wrong."""
+    if rc not in (0, 1, 2, 130):
+        return f'ended with {rc!r}'
+    if 'Traceback' in err:
+        return 'a traceback'
+    errors = [ln for ln in err.splitlines() if ': error: ' in ln]
+    if rc == 0:
+        return f'exit 0 with an error line: {errors[0][:200]!r}' if errors else None
+    return _is_refusal(err, ros_logs=False, reading=True)
+
+
+@pytest.mark.parametrize('cid, cmd, label, cls, argv',
+                         [pytest.param(*c, id=c[0], marks=[pytest.mark.xfail(
+                             strict=True, reason=XFAIL[c[0]])] if c[0] in XFAIL else [])
+                          for c in CASES])
+def test_generated_case(cid, cmd, label, cls, argv, tree, tmp_path, monkeypatch):
+    files, base, _ = tree
+    monkeypatch.setenv(CHECK_ONLY_ENV, '1')
+    monkeypatch.chdir(tmp_path)  # a relative hostile name lands in the case's scratch dir
+    argv = _fill(argv, dict(files, scratch=str(tmp_path)))
+    before = snapshot(base)
+    rc, out, err = run_in_process(argv)
+    problem = judge(rc, err)
+    shown = ' '.join(a if len(a) <= 60 else f'{a[:20]}...{a[-20:]}' for a in argv)[:300]
+    assert problem is None, f'{shown}: {problem}\n{err[-2000:]}'
+    if must_refuse(cmd, label, cls):  # an output path that breaks the file rules
+        assert rc == 2, f'{shown}: an output of class {cls} was accepted (exit {rc})'
+    after = snapshot(base)
+    changed = sorted(set(before) ^ set(after) | {k for k in before if after.get(k) != before[k]})
+    assert not changed, f'{shown}: touched {changed[:3]}'
+
+
+def test_the_generated_tier_is_large_and_covers_every_command_and_class():
+    from bridge_sim.cli.main import COMMANDS
+
+    assert len(CASES) >= 1000
+    by_cmd, by_cls = census(CASES)
+    assert set(by_cmd) == set(COMMANDS)  # a new command is in the tier without a case
+    assert set(by_cls) == set(VALUE_CLASSES)
+    assert len({c[0] for c in CASES}) == len(CASES)
+    assert not XFAIL
+
+
+def test_every_output_option_is_held_to_the_file_rules():
+    """An option with an output's name in any command is in OUTPUTS (so the stricter
+    expectation covers a new one), and each entry of OUTPUTS exists."""
+    labels = {(c[1], c[2]) for c in CASES}
+    named = {(cmd, lab) for cmd, lab in labels if lab in OUTPUT_NAMES}
+    assert named - set(OUTPUTS) == set(), named - set(OUTPUTS)
+    assert set(OUTPUTS) <= labels, set(OUTPUTS) - labels
+
+
+def test_the_judge_rejects_what_it_must():
+    good = 'usage: bridge-sim x\nbridge-sim x: error: --y: bad\n'
+    assert judge(2, good) is None and judge(0, '') is None
+    for rc, err in ((-15, ''), ('hang', ''), ('traceback', ''), (3, good),
+                    (2, 'Traceback (most recent call last):\n'), (0, good),
+                    (2, 'bridge-sim x: error: ' + 'e' * MAX_ERROR_LINE),
+                    (2, good + good), (1, 'no error line\n')):
+        assert judge(rc, err) is not None, (rc, err)
+
+
+def test_the_tree_has_real_hostile_files(tree):
+    import os
+    import stat
+
+    files, _, mounted = tree
+    assert stat.S_ISFIFO(os.lstat(files['fifo']).st_mode)
+    assert os.path.islink(files['link_to_existing']) and os.path.islink(files['linkdir'])
+    if mounted:  # root: a read-only mount and a full one, as the classes promise
+        with pytest.raises(OSError):
+            open(os.path.join(files['rodir'], 'x'), 'w').close()
+        with pytest.raises(OSError), open(os.path.join(files['full'], 'x'), 'wb') as fh:
+            fh.write(b'\0' * 65536)
+            fh.flush()
