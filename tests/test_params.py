@@ -157,15 +157,15 @@ def test_physics_imports_without_ros_mcap_rerun():
         'import importlib, pkgutil\n'
         'import bridge_sim.physics as ph, bridge_sim.sim as sm\n'
         'for pkg in (ph, sm):\n'
-        '    for info in pkgutil.iter_modules(pkg.__path__, pkg.__name__ + "."):\n'
+        '    for info in pkgutil.walk_packages(pkg.__path__, pkg.__name__ + "."):\n'
         '        importlib.import_module(info.name)\n'
-        'from bridge_sim.physics import fd\n'
+        'from bridge_sim.physics.fd.simulation import FDSimulation\n'
         'from bridge_sim.physics.model.params import BridgeParams\n'
         'from bridge_sim.physics.model.msm import critical_mode\n'
         'from bridge_sim.sim.runtime import BridgeRuntime\n'
         'p = BridgeParams.case_study(); c = critical_mode(p)\n'
         'BridgeRuntime(p)\n'
-        's = fd.FDSimulation(p, 16, 0.01); s.set_mode(c.mode, 0.01); s.advance(10)\n'
+        's = FDSimulation(p, 16, 0.01); s.set_mode(c.mode, 0.01); s.advance(10)\n'
         "print('ok', round(c.Uc, 2))\n"
     )
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True)

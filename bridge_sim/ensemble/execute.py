@@ -168,7 +168,7 @@ class Cache:
         """The checked result of a cached chunk, or None (absent, or damaged: redone)."""
         import io as _io
 
-        from bridge_sim.io import InputError, read_bytes
+        from bridge_sim.io import read_bytes
 
         p = self.path(chunk)
         if not os.path.lexists(p):
@@ -177,7 +177,7 @@ class Cache:
             raw = read_bytes(p, what='cache chunk', max_bytes=MAX_CHUNK_BYTES)
             with np.load(_io.BytesIO(raw), allow_pickle=False) as z:
                 return self.check_chunk(chunk, z)
-        except (InputError, ChunkError, OSError, ValueError, KeyError, EOFError) as exc:
+        except Exception as exc:  # noqa: BLE001 - any damage (BadZipFile, EOFError, ...)
             self.warn(f'cached chunk {p.name} is damaged ({str(exc)[:160]}): recomputing it')
             return None
 

@@ -35,13 +35,13 @@ def write_csv(branch: Branch, params, path, *, force: bool = True, flag: str = '
     return write_file_atomic(path, buf.getvalue(), force=force, flag=flag)
 
 
-def load_branch(json_path, flag: str = 'branch file'):
+def load_branch(json_path, flag: str = 'branch file', what: str = 'branch file'):
     """(U [m/s], amplitude [m], stable [bool]) arrays of a ``continue --json`` file,
     every point checked: finite U in [0, 1000] m/s, finite amplitude in [0, 1e4] m, a
     JSON bool for ``stable``."""
     path = Path(json_path) if json_path is not None else None
     try:
-        doc = read_json(path, what='branch file', max_bytes=MAX_BRANCH_BYTES, flag=flag)
+        doc = read_json(path, what=what, max_bytes=MAX_BRANCH_BYTES, flag=flag)
         pts = sequence(mapping(doc, f'{flag} {path}', ('branch',))['branch'],
                        f'{flag} {path}: branch', max_len=MAX_POINTS)
         U, a, st = [], [], []

@@ -106,6 +106,7 @@ def parse_yaml(text: str, name: str):
                     raise InputError(f'{name}: nested more than {MAX_DEPTH} levels deep')
             elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
                 depth -= 1
+        _no_duplicate_keys(yaml.compose(text, Loader=yaml.SafeLoader), name)
         return yaml.safe_load(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, 'problem_mark', None)
@@ -115,6 +116,26 @@ def parse_yaml(text: str, name: str):
                          ) from None
     except RecursionError:
         raise InputError(f'{name}: nested too deeply') from None
+
+
+def _no_duplicate_keys(node, name: str) -> None:
+    """InputError if a mapping gives a key twice (YAML would keep the last silently)."""
+    import yaml
+
+    stack = [node] if node is not None else []
+    while stack:
+        n = stack.pop()
+        if isinstance(n, yaml.MappingNode):
+            seen = set()
+            for k, v in n.value:
+                key = k.value if isinstance(k, yaml.ScalarNode) else None
+                if key is not None and key in seen:
+                    raise InputError(f'{name}:{k.start_mark.line + 1}: the key '
+                                     f'{shown(key)} is given twice; give each key once')
+                seen.add(key)
+                stack.extend((k, v))
+        elif isinstance(n, yaml.SequenceNode):
+            stack.extend(n.value)
 
 
 def read_yaml(path, *, what: str = 'YAML file', max_bytes: int = 1 * MiB, flag: str = ''):

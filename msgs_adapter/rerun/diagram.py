@@ -65,23 +65,15 @@ def load_fd_branch(path: str | Path) -> list[tuple[float, float, bool]]:
     Reads ``branch[*].U_m_per_s``, ``.amplitude_m`` and ``.stable``; ViewerError naming the
     file and the first thing wrong with it.
     """
-    from bridge_sim.io import InputError, read_json
+    from bridge_sim.errors import BridgeSimError
+    from bridge_sim.io.branch import load_branch
 
     p = Path(path)
-    try:  # the one input path: no FIFO or device, bounded size and depth, strict JSON
-        data = read_json(p, what='--branch', max_bytes=64 * 2**20)
-    except InputError as exc:
-        raise ViewerError(f'{exc} (give the JSON of bridge-sim continue --json)') from None
-    branch = data.get('branch') if isinstance(data, dict) else None
-    if not isinstance(branch, list):
-        raise ViewerError(f'--branch {p}: no "branch" list (expected the JSON of '
-                          'bridge-sim continue --json)')
-    pts = []
-    for k, b in enumerate(branch):
-        if not isinstance(b, dict) or not {'U_m_per_s', 'amplitude_m', 'stable'} <= b.keys():
-            raise ViewerError(f'--branch {p}: branch[{k}] needs U_m_per_s, amplitude_m and '
-                              f'stable, got {_short(b)}')
-        pts.append((b['U_m_per_s'], b['amplitude_m'], b['stable']))
+    try:  # the one input path and the branch schema (bridge_sim.io.branch)
+        U, a, stable = load_branch(p, flag='--branch', what='--branch')
+    except BridgeSimError as exc:
+        raise ViewerError(str(exc)) from None
+    pts = list(zip(U.tolist(), a.tolist(), stable.tolist()))
     try:
         return fd_branch_points(pts)
     except ViewerError as exc:
