@@ -83,12 +83,14 @@ def subprocess_env(domain_id) -> dict:
 
 
 @contextlib.contextmanager
-def small_disk(path: Path, size: str = '256k'):
+def small_disk(path: Path, size: str = '256k', read_only: bool = False):
     """A real full disk: a tmpfs of ``size`` mounted at ``path`` (needs root, as on the
-    CI machine). Yields 'tmpfs', or 'none' where mounting is not permitted (then the
-    directory is plain, and callers fall back to RLIMIT_FSIZE or skip)."""
+    CI machine); ``read_only``: mounted read-only. Yields 'tmpfs', or 'none' where
+    mounting is not permitted (then the directory is plain, and callers fall back to
+    RLIMIT_FSIZE or skip)."""
     path.mkdir(parents=True, exist_ok=True)
-    res = subprocess.run(['mount', '-t', 'tmpfs', '-o', f'size={size}', 'tmpfs', str(path)],
+    opts = f'size={size}' + (',ro' if read_only else '')
+    res = subprocess.run(['mount', '-t', 'tmpfs', '-o', opts, 'tmpfs', str(path)],
                          capture_output=True, text=True)
     if res.returncode != 0:
         yield 'none'

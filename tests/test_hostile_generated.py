@@ -13,6 +13,7 @@ writes nothing). No expected failures: ``XFAIL`` is empty and must stay so.
 """
 from __future__ import annotations
 
+import contextlib
 import re
 
 import pytest
@@ -27,7 +28,6 @@ from tests.hostile.generate import (
     make_hostile_tree,
     must_refuse,
     snapshot,
-    unmount,
 )
 from tests.hostile.harness import MAX_ERROR_LINE, _is_refusal, run_in_process
 
@@ -38,10 +38,9 @@ XFAIL: dict[str, str] = {}
 @pytest.fixture(scope='module')
 def tree(tmp_path_factory):
     base = tmp_path_factory.mktemp('hostile_generated')
-    files, mounts = make_hostile_tree(base)
-    yield files, base, bool(mounts)
-    for m in mounts:
-        unmount(m)
+    with contextlib.ExitStack() as stack:
+        files, mounted = make_hostile_tree(base, stack)
+        yield files, base, mounted
 
 
 def _fill(argv, files):

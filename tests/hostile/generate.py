@@ -16,8 +16,8 @@ work, so the whole tier runs in minutes. ``{name}`` placeholders name files that
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
-import subprocess
 from pathlib import Path
 
 # class -> value (placeholders in braces; '{scratch}' is the case's own empty directory)
@@ -140,33 +140,15 @@ def census(cases) -> tuple[dict[str, int], dict[str, int]]:
 
 
 # --- the files the placeholders name ------------------------------------------------------
-def _mount_tmpfs(path: Path, options: str) -> bool:
-    """A small tmpfs at ``path`` (root only); False where mounting is not allowed."""
-    if os.geteuid() != 0:
-        return False
-    r = subprocess.run(['mount', '-t', 'tmpfs', '-o', options, 'tmpfs', str(path)],
-                       capture_output=True, timeout=10)
-    return r.returncode == 0
-
-
-def unmount(path: Path) -> None:
-    if os.path.ismount(path):
-        subprocess.run(['umount', '-l', str(path)], capture_output=True, timeout=10)
-
-
-def make_hostile_tree(d: Path) -> tuple[dict[str, str], list[Path]]:
-    """The files of the placeholders in ``d``; returns (placeholder -> path, mounts made)."""
+def make_hostile_tree(d: Path, stack: contextlib.ExitStack) -> tuple[dict[str, str], bool]:
+    """The files of the placeholders in ``d``: (placeholder -> path, whether the read-only
+    and full directories are real tmpfs mounts). The mounts are undone by ``stack``."""
     d.mkdir(parents=True, exist_ok=True)
-    mounts: list[Path] = []
-    try:
-        return _make_tree(d, mounts), mounts
-    except BaseException:
-        for m in mounts:
-            unmount(m)
-        raise
+    return _make_tree(d, stack)
 
 
-def _make_tree(d: Path, mounts: list[Path]) -> dict[str, str]:
+def _make_tree(d: Path, stack: contextlib.ExitStack) -> tuple[dict[str, str], bool]:
+    from conftest import small_disk
     from tests.hostile import write_good_bag
 
     f: dict[str, str] = {}
@@ -182,16 +164,13 @@ def _make_tree(d: Path, mounts: list[Path]) -> dict[str, str]:
     os.symlink(d / 'real', d / 'linkdir')
     f['linkdir'] = str(d / 'linkdir')
     ro = d / 'rodir'
-    ro.mkdir()
-    if _mount_tmpfs(ro, 'ro,size=64k'):  # root ignores permission bits: a read-only mount
-        mounts.append(ro)
-    else:
+    # root ignores permission bits: a read-only mount where allowed, else mode 555
+    mounted = stack.enter_context(small_disk(ro, '64k', read_only=True)) == 'tmpfs'
+    if not mounted:
         ro.chmod(0o555)
     f['rodir'] = str(ro)
     full = d / 'full'
-    full.mkdir()
-    if _mount_tmpfs(full, 'size=16k'):
-        mounts.append(full)
+    if stack.enter_context(small_disk(full, '16k')) == 'tmpfs':
         fd = os.open(full / 'filler', os.O_WRONLY | os.O_CREAT)
         try:  # fill it: every later write there fails with ENOSPC
             while os.write(fd, b'\0' * 4096):
@@ -204,7 +183,7 @@ def _make_tree(d: Path, mounts: list[Path]) -> dict[str, str]:
     (d / 'wind.csv').write_text('time,speed\n0,20\n1,30\n2,25\n')
     f['wind_csv'] = str(d / 'wind.csv')
     f['good_bag'] = str(write_good_bag(d / 'good_bag', n=30))
-    return f
+    return f, mounted
 
 
 def snapshot(d: Path) -> dict[str, tuple]:

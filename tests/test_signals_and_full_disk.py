@@ -1,0 +1,142 @@
+"""SIGTERM behaves as SIGINT (issue 22): status 130, nothing partial written, a Dask
+cluster's worker processes stopped; and a full disk (a real tmpfs) during the work ends
+in status 1 with one line naming the file and nothing partial. Real processes, real
+signals, real mounts (the full-disk tests skip where mounting is not allowed)."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from conftest import small_disk
+
+EXE = str(Path(sys.prefix) / 'bin' / 'bridge-sim')
+
+
+def _children(pid: int) -> set[int]:
+    """Every descendant of ``pid`` (from /proc)."""
+    kids, todo = set(), [pid]
+    while todo:
+        p = todo.pop()
+        for t in Path(f'/proc/{p}/task').glob('*'):
+            try:
+                found = {int(c) for c in (t / 'children').read_text().split()}
+            except OSError:
+                continue
+            todo.extend(found - kids)
+            kids |= found
+    return kids
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f'/proc/{pid}/stat').read_text().split(') ', 1)[1][0]
+    except OSError:
+        return False
+    return state != 'Z'
+
+
+def _start(argv, env, marker: str, timeout: float = 60.0):
+    p = subprocess.Popen([EXE, *argv], env=env, stdout=subprocess.PIPE,
+                         stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    lines, t0 = [], time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        line = p.stdout.readline()
+        if not line:
+            break
+        lines.append(line)
+        if marker in line:
+            return p, lines
+    p.kill()
+    pytest.fail(f'{argv[0]} never printed {marker!r}:\n{"".join(lines)[-2000:]}')
+
+
+def _stop(p, sig=signal.SIGTERM, timeout=60.0):
+    kids = _children(p.pid)
+    p.send_signal(sig)
+    try:
+        out, _ = p.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(p.pid, signal.SIGKILL)
+        pytest.fail('the command did not stop within 60 s of the signal')
+    return p.returncode, out, kids
+
+
+def test_sigterm_stops_continue_with_130_and_no_partial_file(tmp_path, subprocess_env):
+    j, png = tmp_path / 'b.json', tmp_path / 'b.png'
+    p, _ = _start(['continue', '--n-intervals', '64', '--json', str(j), '--png', str(png)],
+                  subprocess_env, 'continue:')
+    time.sleep(1.0)  # inside the continuation
+    rc, out, _ = _stop(p)
+    assert rc == 130, out[-2000:]
+    assert 'Traceback' not in out
+    assert list(tmp_path.iterdir()) == []  # no output, no temporary file
+
+
+def test_sigterm_stops_a_dask_sweep_and_its_workers(tmp_path, subprocess_env):
+    out_dir = tmp_path / 'sw'
+    p, _ = _start(['sweep', '--out', str(out_dir), '--scheduler', 'local:1',
+                   '--n-intervals', '16', '--dt', '0.02', '--wind', '30:40:4',
+                   '--amplitude', '0.2:2:4', '--chunk-size', '2', '--max-time', '3000'],
+                  subprocess_env, 'sweep:', timeout=120)
+    time.sleep(1.0)
+    rc, out, kids = _stop(p)
+    assert rc == 130, out[-3000:]
+    assert 'Traceback' not in out
+    assert kids, 'the LocalCluster started no worker process'
+    t0 = time.monotonic()
+    while any(_alive(k) for k in kids) and time.monotonic() - t0 < 20:
+        time.sleep(0.2)
+    assert not [k for k in kids if _alive(k)], 'worker processes outlived the sweep'
+    for f in out_dir.rglob('*'):  # every file there is whole: no temporary left
+        assert '.part' not in f.name, f
+
+
+@pytest.fixture
+def full(tmp_path):
+    d = tmp_path / 'full'
+    with small_disk(d, '64k') as how:
+        if how != 'tmpfs':
+            pytest.skip('mounting a tmpfs is not allowed here')
+        yield d
+
+
+def test_full_disk_in_continue_is_one_line_exit_1_nothing_partial(full, subprocess_env):
+    big = full / 'filler'
+    with open(big, 'wb') as fh:  # leave about 4 KiB: the JSON of a branch is larger
+        fh.write(b'\0' * (60 * 1024))
+    res = subprocess.run([EXE, 'continue', '--n-intervals', '8', '--max-points', '30',
+                          '--json', str(full / 'b.json')], env=subprocess_env,
+                         capture_output=True, text=True, timeout=300)
+    errors = [ln for ln in res.stderr.splitlines() if ': error: ' in ln]
+    assert res.returncode == 1, res.stderr[-2000:]
+    assert len(errors) == 1 and 'b.json' in errors[0] and 'No space left' in errors[0], \
+        res.stderr[-2000:]
+    assert sorted(p.name for p in full.iterdir()) == ['filler']
+
+
+def test_full_disk_in_sweep_is_one_line_exit_1_nothing_partial(full, subprocess_env):
+    (full / 'sw').mkdir()
+    fd = os.open(full / 'filler', os.O_WRONLY | os.O_CREAT)
+    try:  # fill it completely
+        while os.write(fd, b'\0' * 4096):
+            pass
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+    res = subprocess.run([EXE, 'sweep', '--out', str(full / 'sw'), '--n-intervals', '8',
+                          '--dt', '0.05', '--wind', '30:40:2', '--amplitude', '0.2:1:2',
+                          '--max-time', '60', '--no-progress'], env=subprocess_env,
+                         capture_output=True, text=True, timeout=300)
+    errors = [ln for ln in res.stderr.splitlines() if ': error: ' in ln]
+    assert res.returncode == 1, res.stderr[-2000:]
+    assert len(errors) == 1 and 'No space left' in errors[0], res.stderr[-2000:]
+    assert 'None' not in errors[0]  # the file is named, never 'None'
+    left = sorted(str(p.relative_to(full)) for p in full.rglob('*'))
+    assert all('.part' not in name for name in left), left
