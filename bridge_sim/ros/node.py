@@ -200,17 +200,21 @@ class BridgeNode(Node):
     def _monitoring_config(self, params, changes: dict | None = None):
         """MonitoringConfig from the parameters (with ``changes`` applied), or None when
         there is neither turbulence nor sensors; a bad value is a BridgeSimError."""
+        from rclpy.exceptions import ParameterUninitializedException
+
         from bridge_sim.sim.alarms import AlarmParams
         from bridge_sim.sim.monitoring import MonitoringConfig, station_name
 
-        v = {n: self.get_parameter(n).value for n in (
-            'turbulence_intensity', 'turbulence_length_scale', 'turbulence_seed',
-            'turbulence_spectrum', 'sensors', 'sensor_stations', 'sensor_rate',
-            'sensor_noise_density', 'sensor_bias', 'sensor_seed', 'alarm_accel_warn',
-            'alarm_accel_error')}
+        v = {}
+        for n in MONITORING_PARAMETERS:
+            try:
+                v[n] = self.get_parameter(n).value
+            except ParameterUninitializedException:  # e.g. -p sensor_stations:=[]
+                raise BridgeSimError(f'{n} has no value (an empty list has no type in ROS): '
+                                     'give one, e.g. sensor_stations:=[0.5]') from None
         v.update(changes or {})
-        if v['turbulence_intensity'] == 0 and not v['sensors']:
-            return None
+        # the values of a feature that is off are checked too, exactly as a live change
+        # (issue 22): a dormant bad value is refused at start-up, not when switched on
         stations = [float(f) for f in v['sensor_stations']]
         bad = [f for f in stations if not 0.0 < f < 1.0]
         if bad or not stations:
@@ -221,7 +225,7 @@ class BridgeNode(Node):
             raise BridgeSimError(f"turbulence_spectrum {str(v['turbulence_spectrum'])[:40]!r} "
                                  "must be 'kaimal' or 'von_karman'")
         try:
-            return MonitoringConfig(
+            config = MonitoringConfig(
                 turbulence_intensity=float(v['turbulence_intensity']),
                 turbulence_length_scale=float(v['turbulence_length_scale']),
                 turbulence_seed=int(v['turbulence_seed']),
@@ -235,6 +239,7 @@ class BridgeNode(Node):
                                   accel_error=float(v['alarm_accel_error'])))
         except ValueError as exc:  # the monitoring modules' errors are ValueErrors
             raise BridgeSimError(str(exc)) from None
+        return None if v['turbulence_intensity'] == 0 and not v['sensors'] else config
 
     def _make_imu_sink(self):
         from bridge_sim.ros.sensors import ImuSink
