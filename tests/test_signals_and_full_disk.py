@@ -140,3 +140,18 @@ def test_full_disk_in_sweep_is_one_line_exit_1_nothing_partial(full, subprocess_
     assert 'None' not in errors[0]  # the file is named, never 'None'
     left = sorted(str(p.relative_to(full)) for p in full.rglob('*'))
     assert all('.part' not in name for name in left), left
+
+
+def test_sigint_stops_a_threaded_sweep_without_running_the_rest(tmp_path, subprocess_env):
+    """The thread-pool engine: SIGINT cancels the chunks not started (the running ones
+    finish and are saved whole), exit 130, far fewer chunks cached than planned."""
+    out_dir = tmp_path / 'sw'
+    p, _ = _start(['sweep', '--out', str(out_dir), '--jobs', '1', '--n-intervals', '128',
+                   '--wind', '30:40:6', '--amplitude', '0.2:2:6', '--chunk-size', '1'],
+                  subprocess_env, 'sweep:')
+    time.sleep(0.5)
+    rc, out, _ = _stop(p, signal.SIGINT)
+    assert rc == 130, out[-3000:]
+    chunks = list((out_dir / 'chunks').glob('*.npz'))
+    assert len(chunks) < 36, 'every chunk ran after the signal'
+    assert not [f for f in out_dir.rglob('*') if '.part' in f.name]

@@ -315,12 +315,16 @@ def _run_todo(todo, finish, failed, cache, client, jobs, retries):
         jobs = jobs or os.cpu_count() or 1
         with ThreadPoolExecutor(max_workers=min(jobs, len(todo))) as pool:
             futs = {pool.submit(_with_retries, s, retries): s for s in todo}
-            for f in as_completed(futs):
-                spec = futs[f]
-                try:
-                    finish(spec, f.result())
-                except Exception as exc:  # noqa: BLE001 - reported, the others go on
-                    failed[spec['chunk']] = f'{type(exc).__name__}: {exc}'
+            try:
+                for f in as_completed(futs):
+                    spec = futs[f]
+                    try:
+                        finish(spec, f.result())
+                    except Exception as exc:  # noqa: BLE001 - reported, the others go on
+                        failed[spec['chunk']] = f'{type(exc).__name__}: {exc}'
+            except BaseException:  # a signal: start nothing more (running chunks finish)
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise
     else:
         from distributed import as_completed as dask_completed
 

@@ -1,0 +1,37 @@
+"""Print the hostile tiers' case counts: the generated tier per command and per value
+class, the crafted files per format, and the seeded tier (tests/test_hostile.py).
+
+    ./run.sh python -m tests.hostile.census
+"""
+from __future__ import annotations
+
+
+def main() -> None:
+    from tests.hostile.crafted import crafted_cases
+    from tests.hostile.generate import VALUE_CLASSES, census, generated_cases
+    from tests.test_hostile import CASES as SEEDED
+
+    cases = generated_cases()
+    by_cmd, by_cls = census(cases)
+    print(f'generated tier: {len(cases)} cases = {len(cases) // len(VALUE_CLASSES)} '
+          f'argument slots (each wind profile counted apart) x {len(VALUE_CLASSES)} value '
+          'classes')
+    print('| command | cases |\n| --- | ---: |')
+    for k, v in by_cmd.items():
+        print(f'| {k} | {v} |')
+    print('\n| value class | cases |\n| --- | ---: |')
+    for k, v in by_cls.items():
+        print(f'| {k} | {v} |')
+    crafted = crafted_cases()
+    fmts: dict[str, int] = {}
+    for c in crafted:
+        fmts[c[1]] = fmts.get(c[1], 0) + 1
+    print(f'\ncrafted files: {len(crafted)} cases ' + ', '.join(f'{k} {v}' for k, v in
+                                                              fmts.items())
+          + '; plus 16 damaged sweep cache chunks (tests/test_hostile_files.py)')
+    print(f'seeded tier (tests/test_hostile.py): {len(SEEDED)} cases')
+    print(f'total: {len(cases) + len(crafted) + 16 + len(SEEDED)}')
+
+
+if __name__ == '__main__':
+    main()
