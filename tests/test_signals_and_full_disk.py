@@ -5,6 +5,7 @@ signals, real mounts (the full-disk tests skip where mounting is not allowed).""
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -155,3 +156,54 @@ def test_sigint_stops_a_threaded_sweep_without_running_the_rest(tmp_path, subpro
     chunks = list((out_dir / 'chunks').glob('*.npz'))
     assert len(chunks) < 36, 'every chunk ran after the signal'
     assert not [f for f in out_dir.rglob('*') if '.part' in f.name]
+
+
+def _listening(pids: set[int]) -> list[str]:
+    """Local addresses of the TCP sockets that the processes ``pids`` listen on (ss)."""
+    res = subprocess.run(['ss', '-ltnpH'], capture_output=True, text=True, timeout=10)
+    out = []
+    for line in res.stdout.splitlines():
+        owners = {int(x) for x in re.findall(r'pid=(\d+)', line)}
+        if owners & pids:
+            out.append(line.split()[3])
+    return out
+
+
+def test_a_dask_sweep_listens_on_loopback_only_and_has_no_dashboard(tmp_path,
+                                                                     subprocess_env):
+    p, _ = _start(['sweep', '--out', str(tmp_path / 'sw'), '--scheduler', 'local:1',
+                   '--n-intervals', '128', '--wind', '30:40:4', '--amplitude', '0.2:2:4',
+                   '--chunk-size', '1'], subprocess_env, 'sweep:', timeout=120)
+    try:
+        time.sleep(0.5)
+        addrs = _listening({p.pid} | _children(p.pid))
+        assert addrs, 'the scheduler listens nowhere?'
+        assert all(a.startswith('127.0.0.1:') for a in addrs), addrs
+        assert not any(a.endswith(':8787') for a in addrs), addrs  # Dask's dashboard port
+        import urllib.error
+        import urllib.request
+
+        for a in addrs:  # no listener serves a dashboard page
+            try:
+                urllib.request.urlopen(f'http://{a}/status', timeout=2)
+                served = True
+            except urllib.error.HTTPError:
+                served = False  # an HTTP server without the dashboard's route
+            except Exception:  # noqa: BLE001 - not HTTP at all (Dask's own comms)
+                served = False
+            assert not served, f'a dashboard at {a}'
+    finally:
+        rc, out, _ = _stop(p)
+    assert rc == 130, out[-2000:]
+
+
+def test_the_dashboard_is_refused_without_its_package_or_its_own_cluster(tmp_path):
+    import importlib.util
+
+    from bridge_sim.cli.main import main
+
+    argv = ['sweep', '--out', str(tmp_path / 'sw'), '--dashboard', '8799']
+    assert main(argv) == 2  # the thread pool has no dashboard
+    if importlib.util.find_spec('bokeh') is None:
+        assert main(argv + ['--scheduler', 'local:1']) == 2
+    assert not (tmp_path / 'sw').exists()

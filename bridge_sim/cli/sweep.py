@@ -153,6 +153,12 @@ def main(args) -> int:
     if args.dashboard is not None and (kind is None or kind[0] != 'local'):
         raise BridgeSimError('--dashboard needs --scheduler local:N (a cluster of its own); '
                              "an existing scheduler's dashboard is that scheduler's")
+    if args.dashboard is not None:
+        import importlib.util
+
+        if importlib.util.find_spec('bokeh') is None:
+            raise BridgeSimError('--dashboard needs the bokeh package, which is not '
+                                 'installed: pip install bokeh, or leave --dashboard out')
     from bridge_sim.io import check_output_dir, inputs_checked
 
     out = check_output_dir(args.out, '--out', create=False)

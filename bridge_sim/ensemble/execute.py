@@ -10,7 +10,8 @@ directory is refused (use another --out or --overwrite).
 Engines:
 - ``local`` (default): a thread pool on every core; the batched kernel releases the GIL;
 - ``local:N``: a ``distributed.LocalCluster`` of N single-threaded worker processes on
-  127.0.0.1 (no dashboard, nothing on other interfaces);
+  127.0.0.1 (no dashboard unless --dashboard PORT, then on 127.0.0.1; nothing on other
+  interfaces);
 - ``tcp://HOST:PORT``: an existing Dask scheduler (workers need only this package).
 
 Retries: a chunk whose worker dies is rescheduled by Dask, and a chunk that raises is
@@ -250,10 +251,14 @@ def _dask_client(kind, dashboard: int | None = None):
         raise SweepError('--scheduler needs the Dask distributed package: '
                          'pip install distributed') from None
     if kind[0] == 'local':
-        # the dashboard only when asked (--dashboard PORT), and then on loopback only
-        address = None if dashboard is None else f'127.0.0.1:{int(dashboard)}'
+        # The dashboard only when asked (--dashboard PORT), and then on loopback only.
+        # dashboard_address=None does not disable it (dask/distributed#8136, #7207: the
+        # scheduler's HTTP server then takes :8787): ask for no dashboard explicitly and
+        # put the remaining HTTP routes (health, metrics) on a free loopback port.
+        address = '127.0.0.1:0' if dashboard is None else f'127.0.0.1:{int(dashboard)}'
         cluster = LocalCluster(n_workers=kind[1], threads_per_worker=1, processes=True,
-                               host='127.0.0.1', dashboard_address=address)
+                               host='127.0.0.1', dashboard_address=address,
+                               scheduler_kwargs={'dashboard': dashboard is not None})
         return Client(cluster), cluster
     try:
         client = Client(kind[1], timeout=CONNECT_TIMEOUT)
