@@ -157,7 +157,7 @@ def test_demo_checks_everything_before_any_work(tmp_path, capsys):
         rc = main(['demo', '--out', '/dev/null'])
     except SystemExit as e:
         rc = e.code
-    assert rc == 2 and '--out /dev/null is not a directory' in capsys.readouterr().err
+    assert rc == 2 and "--out '/dev/null' is a device, not a directory" in capsys.readouterr().err
     assert report.read_text() == 'keep me'
 
 

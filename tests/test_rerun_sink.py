@@ -212,14 +212,16 @@ def test_load_fd_branch_reads_continue_json(tmp_path):
     p.write_text(json.dumps(doc))
     assert rv.load_fd_branch(p) == [(29.3, 0.8, False), (29.3, 1.6, True)]
     bad = tmp_path / 'bad.json'
-    for text, match in (('{', 'not a readable JSON'), ('[]', 'no "branch" list'),
-                        ('{"branch": [{"U_m_per_s": 1}]}', r'branch\[0\] needs'),
+    # the messages of the one input path and the branch schema (bridge_sim.io.branch)
+    for text, match in (('{', 'not valid JSON'), ('[]', 'expected a mapping'),
+                        ('{"branch": [{"U_m_per_s": 1}]}',
+                         r'branch\[0\]: missing amplitude_m, stable'),
                         ('{"branch": [{"U_m_per_s": -1, "amplitude_m": 1, "stable": true}]}',
-                         '>= 0')):
+                         r'U_m_per_s: expected a finite number in \[0')):
         bad.write_text(text)
         with pytest.raises(ViewerError, match=match):
             rv.load_fd_branch(bad)
-    with pytest.raises(ViewerError, match='no such file'):
+    with pytest.raises(ViewerError, match='does not exist'):
         rv.load_fd_branch(tmp_path / 'missing.json')
 
 
