@@ -37,7 +37,8 @@ def test_no_class_defined_inside_a_function(path):
 HEAVY = ('scipy', 'numba', 'rclpy', 'rerun', 'mcap', 'matplotlib', 'distributed')
 
 
-@pytest.mark.parametrize('command', ['info', 'record', 'replay', 'view', 'recover'])
+@pytest.mark.parametrize('command', ['info', 'record', 'replay', 'view', 'recover',
+                                     'identify'])
 def test_help_of_a_command_imports_no_heavy_library(command):
     """`bridge-sim CMD --help` builds only CMD's parser: none of the libraries that made
     `info --help` take 1.2-1.9 s is imported (the time itself: benchmarks/bench_cli.py)."""
@@ -51,23 +52,46 @@ def test_help_of_a_command_imports_no_heavy_library(command):
     assert loaded == '', f'bridge-sim {command} --help imported {loaded}'
 
 
-def test_physics_and_sim_never_import_the_upper_layers():
-    """The import rule ruff enforces (banned-api in bridge_sim/{physics,sim}/ruff.toml),
-    checked here on the source too, so removing the lint config cannot hide a breach."""
-    banned = ('rclpy', 'mcap', 'mcap_ros2', 'rosbags', 'rerun', 'msgs_adapter',
-              'bridge_sim.ros', 'bridge_sim.cli', 'std_msgs', 'sensor_msgs')
-    for layer in ('physics', 'sim'):
-        below = banned + (('bridge_sim.sim', 'bridge_sim.io') if layer == 'physics' else ())
-        for f in (REPO / 'bridge_sim' / layer).rglob('*.py'):
-            for node in ast.walk(ast.parse(f.read_text(), str(f))):
-                names = []
-                if isinstance(node, ast.Import):
-                    names = [a.name for a in node.names]
-                elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-                    names = [node.module]
-                for name in names:
-                    hit = [b for b in below if name == b or name.startswith(b + '.')]
-                    assert not hit, f'{f.relative_to(REPO)} imports {name}'
+def _imported(f: Path):
+    """The modules ``f`` imports: absolute names, and '..name' for an import from a
+    parent package (relative imports inside a package are its own business)."""
+    for node in ast.walk(ast.parse(f.read_text(), str(f))):
+        if isinstance(node, ast.Import):
+            yield from (a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            yield node.module
+        elif isinstance(node, ast.ImportFrom) and node.level > 1:
+            yield '..' + (node.module or '')
+
+
+def _breaches(folder: Path, banned) -> list[str]:
+    return [f'{f.relative_to(REPO)} imports {name}' for f in sorted(folder.rglob('*.py'))
+            for name in _imported(f)
+            if name.startswith('..') or any(name == b or name.startswith(b + '.')
+                                             for b in banned)]
+
+
+UPPER = ('rclpy', 'mcap', 'mcap_ros2', 'rosbags', 'rerun', 'msgs_adapter', 'bridge_sim.ros',
+         'bridge_sim.cli', 'std_msgs', 'sensor_msgs')
+
+
+@pytest.mark.parametrize('layer, also', [
+    ('physics', ('bridge_sim.sim', 'bridge_sim.analysis', 'bridge_sim.io')),
+    ('analysis', ('bridge_sim.sim',)),
+    ('sim', ('bridge_sim.analysis',)),
+    # identification must work on a real bridge's data: no model, no plotting, no numba
+    ('identification', ('bridge_sim.physics', 'bridge_sim.sim', 'bridge_sim.ensemble',
+                        'matplotlib', 'numba')),
+])
+def test_lower_layers_never_import_the_upper_ones(layer, also):
+    """The import rule ruff enforces (banned-api in each layer's ruff.toml), checked here
+    on the source too, so removing the lint config cannot hide a breach."""
+    assert _breaches(REPO / 'bridge_sim' / layer, UPPER + also) == []
+
+
+def test_msgs_adapter_imports_nothing_of_the_physics():
+    """Issue 20: the adapters compute no physics; MSM values are passed in."""
+    assert _breaches(REPO / 'msgs_adapter', ('bridge_sim.physics',)) == []
 
 
 FILE_CALLS = {'open', 'read_text', 'write_text', 'read_bytes', 'write_bytes', 'mkdir',
@@ -96,3 +120,12 @@ def test_physics_reads_no_files_and_no_clock():
                 name = fn.id if isinstance(fn, ast.Name) else (
                     fn.attr if isinstance(fn, ast.Attribute) else '')
                 assert name not in FILE_CALLS, f'{where} calls {name}()'
+
+
+def test_test_helpers_are_imported_one_way():
+    """Issue 20: one copy of each helper, in tests/support, imported as ``support.<module>``;
+    no test imports conftest (as conftest or tests.conftest: two copies, two domain-id
+    counters) or another test module."""
+    assert _breaches(REPO / 'tests', ('conftest', 'tests.conftest', 'tests.support')) == []
+    assert [f'{f.name}: {n}' for f in sorted((REPO / 'tests').rglob('*.py'))
+            for n in _imported(f) if n.startswith('test_')] == []

@@ -15,8 +15,7 @@ import pytest
 
 from bridge_sim.io.work import CHECK_ONLY_ENV
 from tests.hostile.crafted import crafted_cases
-from tests.hostile.harness import run_in_process
-from tests.test_hostile_generated import judge
+from tests.hostile.harness import judge, run_in_process
 
 CASES = crafted_cases()
 

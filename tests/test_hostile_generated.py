@@ -29,7 +29,7 @@ from tests.hostile.generate import (
     must_refuse,
     snapshot,
 )
-from tests.hostile.harness import MAX_ERROR_LINE, _is_refusal, run_in_process
+from tests.hostile.harness import MAX_ERROR_LINE, judge, run_in_process
 
 CASES = generated_cases()
 XFAIL: dict[str, str] = {}
@@ -46,18 +46,6 @@ def tree(tmp_path_factory):
 def _fill(argv, files):
     return [re.sub(r'\{(\w+)\}', lambda m: files.get(m.group(1), m.group(0)), a)
             for a in argv]
-
-
-def judge(rc, err) -> str | None:
-    """None if (rc, err) is an acceptable outcome, else what is wrong."""
-    if rc not in (0, 1, 2, 130):
-        return f'ended with {rc!r}'
-    if 'Traceback' in err:
-        return 'a traceback'
-    errors = [ln for ln in err.splitlines() if ': error: ' in ln]
-    if rc == 0:
-        return f'exit 0 with an error line: {errors[0][:200]!r}' if errors else None
-    return _is_refusal(err, ros_logs=False, reading=True)
 
 
 @pytest.mark.parametrize('cid, cmd, label, cls, argv',

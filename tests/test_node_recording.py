@@ -3,7 +3,8 @@ is in the bag, equal, in order, with the right stamps, and readable by mcap's re
 import numpy as np
 import pytest
 
-from conftest import small_disk, spin_until
+from support.disk import small_disk
+from support.ros import spin_until
 
 pytestmark = pytest.mark.ros
 
@@ -17,7 +18,7 @@ def test_node_records_what_it_publishes(ros_context, tmp_path):
     from std_msgs.msg import Float64, Float64MultiArray
 
     from bridge_sim.ros.node import make_node
-    from msgs_adapter.mcap.io import read_messages
+    from msgs_adapter.mcap import read_messages
     from msgs_adapter.ros_msgs import displacement_from_msg, ns_from_time
 
     bag = tmp_path / 'run'

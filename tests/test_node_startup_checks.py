@@ -4,9 +4,9 @@ starts, not when the feature is switched on. Real rclpy nodes on a private conte
 from __future__ import annotations
 
 import pytest
-from test_node_monitoring import _node  # noqa: E402 - the node helper of that module
 
 from bridge_sim.errors import BridgeSimError
+from support.ros import bridge_node
 
 
 @pytest.mark.parametrize('name, value, match', [
@@ -18,7 +18,7 @@ def test_dormant_monitoring_values_are_refused_at_start_up(ros_context, name, va
     """Sensors and turbulence are off (the defaults); the bad value is refused anyway,
     with the message a live change gets (tests/test_node_monitoring.py)."""
     with pytest.raises(BridgeSimError, match=match):
-        _node(ros_context, **{name: value})
+        bridge_node(ros_context, **{name: value})
 
 
 def test_an_empty_station_list_is_refused_in_one_line(subprocess_env):

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import small_disk
+from support.disk import small_disk
 
 EXE = str(Path(sys.prefix) / 'bin' / 'bridge-sim')
 

@@ -19,7 +19,7 @@ import threading
 import time
 from collections.abc import Callable
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import BridgeSimError, CliError
 
 ECHO_LIMIT = 60  # characters of a user's value an error message repeats, at most
 
@@ -46,13 +46,13 @@ def check_float(name: str, value: float, lo: float | None = None, hi: float | No
                 lo_open: bool = False, hi_open: bool = False, unit: str = '') -> float:
     """``value`` if finite and within the bounds, else BridgeSimError naming ``name``."""
     if not (isinstance(value, (int, float)) and not isinstance(value, bool)):
-        raise BridgeSimError(f'{name} must be a number, got {shown(value)}')
+        raise CliError(f'{name} must be a number, got {shown(value)}')
     v = float(value) + 0.0  # -0.0 -> 0.0
     ok = math.isfinite(v)
     ok = ok and (lo is None or (v > lo if lo_open else v >= lo))
     ok = ok and (hi is None or (v < hi if hi_open else v <= hi))
     if not ok:
-        raise BridgeSimError(f'{name} must be {_bounds_text(lo, hi, lo_open, hi_open, unit)}'
+        raise CliError(f'{name} must be {_bounds_text(lo, hi, lo_open, hi_open, unit)}'
                              f', got {value:g}')
     return v
 
@@ -109,7 +109,7 @@ def check_namespace(text: str, flag: str = '--namespace') -> str:
     """A ROS namespace, made absolute ('bridge1' -> '/bridge1'), or BridgeSimError saying
     which rule it breaks (the rules of rmw_validate_namespace)."""
     if not isinstance(text, str) or not text:
-        raise BridgeSimError(f"{flag}: empty namespace: give '/' or a name like "
+        raise CliError(f"{flag}: empty namespace: give '/' or a name like "
                              '/bridge1'.lstrip(': '))
     ns = text if text.startswith('/') else '/' + text
     why = None
@@ -124,7 +124,7 @@ def check_namespace(text: str, flag: str = '--namespace') -> str:
         why = (f'holds {shown(bad.group())}: only letters, digits and _ are allowed' if bad
                else 'has a part that starts with a digit')
     if why:
-        raise BridgeSimError(f'{flag} {shown(text)}'.strip() + ' is not a valid ROS namespace: it '
+        raise CliError(f'{flag} {shown(text)}'.strip() + ' is not a valid ROS namespace: it '
                              f'{why} '
                              "(example: /bridge1; '/' is the root)")
     return ns
@@ -141,10 +141,10 @@ def namespace(text: str) -> str:
 def check_topic(text: str, flag: str = '--topics') -> str:
     """A ROS topic name (absolute, relative or ~/private), or BridgeSimError."""
     if not isinstance(text, str) or not text:
-        raise BridgeSimError(f'{flag}: empty topic name: give a name like /deck/displacement')
+        raise CliError(f'{flag}: empty topic name: give a name like /deck/displacement')
     body = text[2:] if text.startswith('~/') else text[1:] if text.startswith('/') else text
     if len(text) > NAME_MAX or not re.fullmatch(rf'{_TOKEN}(/{_TOKEN})*', body):
-        raise BridgeSimError(f'{flag} {shown(text)} is not a valid ROS topic name: use '
+        raise CliError(f'{flag} {shown(text)} is not a valid ROS topic name: use '
                              'letters, digits and _ in parts separated by /, no part '
                              'starting with a digit (example: /deck/displacement)')
     return text
@@ -153,7 +153,7 @@ def check_topic(text: str, flag: str = '--topics') -> str:
 def check_node_name(text: str, flag: str = '--name') -> str:
     """A ROS node name (one token), or BridgeSimError."""
     if not isinstance(text, str) or len(text) > NAME_MAX or not re.fullmatch(_TOKEN, text):
-        raise BridgeSimError(f'{flag} {shown(text)} is not a valid ROS node name: letters, '
+        raise CliError(f'{flag} {shown(text)} is not a valid ROS node name: letters, '
                              'digits and _, not starting with a digit (example: bridge_sim)')
     return text
 

@@ -13,7 +13,7 @@ import signal
 import sys
 import threading
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.failures import USER_ERRORS
 
 # name -> (module under bridge_sim.cli, one-line help)
 COMMANDS = {
@@ -29,6 +29,7 @@ COMMANDS = {
     'demo': ('demo', 'the hysteresis demo: rising and falling wind, end to end'),
     'continue': ('continuation', 'limit cycles of the FD model by continuation (Hopf, fold)'),
     'spectrum': ('spectrum', 'modal peaks and damping of a recorded accelerometer'),
+    'identify': ('identify', 'modes from accelerometers (SSI-cov) and the galloping forecast'),
     'sweep': ('sweep', 'ensembles of FD runs: basin map, separatrix, parameter studies'),
 }
 
@@ -129,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f'bridge-sim {args.command}: inputs checked, nothing done '
               '(BRIDGE_SIM_CHECK_ONLY is set)', file=sys.stderr)
         return 0
-    except BridgeSimError as exc:
+    except USER_ERRORS as exc:
         print(f'bridge-sim {args.command}: error: {one_line(exc)}', file=sys.stderr)
         return int(getattr(exc, 'exit_code', 2))
     except KeyboardInterrupt:

@@ -40,7 +40,8 @@ import os
 import time
 
 from bridge_sim.cli import common as C
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import CliError
+from bridge_sim.failures import USER_ERRORS
 
 DEFAULT_WIND = '25:45:41'
 DEFAULT_AMPLITUDE = '0.05:3:32'
@@ -135,7 +136,7 @@ def build_plan(args):
         p = v.bridge()
         try:
             resolve_mode(p, args.mode, critical_mode(p), args.n_intervals)
-        except BridgeSimError as exc:
+        except USER_ERRORS as exc:
             raise SweepError(f'--mode: {exc}') from None
     return plan
 
@@ -151,14 +152,14 @@ def main(args) -> int:
 
         branch = load_branch(args.branch)
     if args.dashboard is not None and (kind is None or kind[0] != 'local'):
-        raise BridgeSimError('--dashboard needs --scheduler local:N (a cluster of its own); '
-                             "an existing scheduler's dashboard is that scheduler's")
+        raise CliError('--dashboard needs --scheduler local:N (a cluster of its own); '
+                       "an existing scheduler's dashboard is that scheduler's")
     if args.dashboard is not None:
         import importlib.util
 
         if importlib.util.find_spec('bokeh') is None:
-            raise BridgeSimError('--dashboard needs the bokeh package, which is not '
-                                 'installed: pip install bokeh, or leave --dashboard out')
+            raise CliError('--dashboard needs the bokeh package, which is not '
+                           'installed: pip install bokeh, or leave --dashboard out')
     from bridge_sim.io import check_output_dir, inputs_checked
 
     out = check_output_dir(args.out, '--out', create=False)

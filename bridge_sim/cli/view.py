@@ -30,15 +30,16 @@ import sys
 import time
 from pathlib import Path
 
-from bridge_sim.cli.common import StopSignals, integer, namespace, real
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.cli.common import StopSignals, namespace, real
+from bridge_sim.cli.rerun_args import add_rerun_args, choose
+from bridge_sim.errors import CliError
 
 # the same bounds as RerunSink's (msgs_adapter.rerun.sink), without importing rerun here
 MAX_EXAGGERATION = 1e6
 MAX_TRAIL_S = 1e9
 
 
-class ViewInputError(BridgeSimError, ValueError):
+class ViewInputError(CliError, ValueError):
     """The recording or an option of 'bridge-sim view' is unusable."""
 
 
@@ -62,25 +63,8 @@ def add_arguments(parser) -> None:
                              'drawn over the MSM curves of the bifurcation diagram')
     parser.add_argument('--force', action='store_true',
                         help='overwrite an existing output .rrd')
-    # The flags of rerun.script_add_args, spelled out: rr.script_add_args would import
-    # rerun for --help, and rr.script_setup logs to the global recording and serves on
-    # 0.0.0.0; --bind/--port/--web-port keep the server on this machine.
-    g = parser.add_argument_group('Rerun output (the flags of rerun.script_add_args)')
-    g.add_argument('--headless', action='store_true',
-                   help='no viewer: save the view next to FILE (or to --save)')
-    g.add_argument('--connect', action='store_true', help='stream to a running viewer')
-    g.add_argument('--serve', action='store_true',
-                   help='serve a web viewer (on --bind, default 127.0.0.1) and stream to it')
-    g.add_argument('--url', default=None, help='the viewer to --connect to (a rerun+http URL)')
-    g.add_argument('--save', default=None, metavar='OUT.rrd', help='write a Rerun .rrd file')
-    g.add_argument('--stdout', action='store_true',
-                   help='write the stream to standard output (pipe into: rerun -)')
-    g.add_argument('--bind', default='127.0.0.1', metavar='ADDR',
-                   help='address --serve listens on (default 127.0.0.1: this machine only)')
-    g.add_argument('--port', type=integer(1, 65535), default=9876, metavar='PORT',
-                   help='gRPC port for --serve (9876)')
-    g.add_argument('--web-port', type=integer(1, 65535), default=9090, metavar='WEB_PORT',
-                   help='web viewer port (9090)')
+    add_rerun_args(parser, 'a viewer is spawned where there is a display, else the '
+                   'view is saved next to FILE (FILE.rrd)')
 
 
 def default_output(path: Path) -> Path:
@@ -109,25 +93,12 @@ def _check_args(args) -> None:
 
 
 def _choose_output(args):
-    """(mode, target, note): where the view goes."""
-    from msgs_adapter.rerun import has_display
-
-    if args.stdout:
-        return 'stdout', None, None
-    if args.serve:
-        return 'serve', None, None
-    if args.connect or args.url:
-        return 'connect', args.url, None
-    if args.save is not None:  # --save '' is refused by the output check, not ignored
-        return 'save', args.save, None
-    out = default_output(Path(args.file))
-    if args.headless:
-        return 'save', str(out), f'--headless: saving the view to {out}'
-    if not has_display():
-        return 'save', str(out), (f'no display here (DISPLAY is not set): saving the view to '
-                                  f'{out}; open it where there is one with: rerun {out} '
-                                  '(or pass --save OUT.rrd, --serve or --connect)')
-    return 'spawn', None, None
+    """(mode, target, note): where the view goes (the shared Rerun group's choice)."""
+    choice = choose(args, 'spawn-or-save', default_output(Path(args.file)))
+    if choice is None:
+        raise ViewInputError('--no-rerun: the view has nowhere to go; give --save OUT.rrd '
+                             '(or --spawn, --serve, --connect, --stdout)')
+    return choice.mode, choice.target, choice.note
 
 
 def _check_output(args, target: str) -> None:
@@ -167,20 +138,50 @@ class _Progress:
         self.stream.flush()
 
 
+def recorded_description(src: Path, limit: int = 200):
+    """The first bridge/description of the recording (a dict), or None: it is among the
+    first messages of a recording made since it exists (published at the node's start)."""
+    from bridge_sim.sim import description as D
+    from bridge_sim.sim import topics
+    from msgs_adapter.mcap import read_messages
+
+    reader = read_messages(src)
+    try:
+        for k, m in enumerate(reader):
+            if k >= limit:
+                return None
+            if m.topic.endswith(topics.DESCRIPTION) and m.type_name == topics.TYPES[
+                    topics.DESCRIPTION]:
+                try:
+                    return D.parse(m.decode().data)
+                except D.DescriptionError as exc:
+                    print(f'bridge-sim view: warning: {exc}; using --config or the case '
+                          'study', file=sys.stderr)
+                    return None
+    finally:
+        reader.close()
+    return None
+
+
 def _load(args):
-    """Everything that can fail on bad input, before any work: (params, msm, branch)."""
+    """Everything that can fail on bad input, before any work: (params, msm, branch,
+    next_uc, natural frequencies). The bridge: --config, else the recording's own
+    description, else the case study."""
     from bridge_sim.io.bridge import load_params
-    from bridge_sim.physics.model.msm import critical_mode
+    from bridge_sim.physics.model.msm import critical_mode, next_critical_speed
+    from bridge_sim.sim import description as D
     from msgs_adapter.rerun import load_fd_branch
 
     branch = None if args.branch is None else load_fd_branch(args.branch)
-    params = load_params(args.config)
-    return params, critical_mode(params), branch
+    doc = None if args.config else recorded_description(Path(args.file))
+    params = D.params_from_description(doc) if doc is not None else load_params(args.config)
+    freqs = (doc or {}).get('natural_frequencies_hz') or D.natural_frequencies_hz(params)
+    return params, critical_mode(params), branch, next_critical_speed(params), freqs
 
 
 def main(args) -> int:
     _check_args(args)
-    params, msm, branch = _load(args)
+    params, msm, branch, next_uc, freqs = _load(args)
     from bridge_sim.sim.frame import Frame
     from msgs_adapter.mcap import read_messages, summarize
     from msgs_adapter.rerun import RerunSink, frames_from_messages, start_viewer
@@ -216,10 +217,11 @@ def main(args) -> int:
         ok = False
         try:
             sink = RerunSink(viewer, params, msm, exaggeration=args.exaggeration,
-                             trail_s=args.trail, fd_branch=branch)
+                             trail_s=args.trail, fd_branch=branch, natural_frequencies=freqs)
             progress = _Progress(total)
             for item in frames_from_messages(until_stopped(reader), params,
-                                             namespace=args.namespace, msm=msm):
+                                             namespace=args.namespace, msm=msm,
+                                             next_uc=next_uc):
                 if isinstance(item, Frame):
                     sink.frame(item)
                 else:

@@ -10,26 +10,31 @@ from pathlib import Path
 
 import numpy as np
 
+from bridge_sim.errors import IoError
 from bridge_sim.io.input import InputError, read_json
 from bridge_sim.io.output import write_file_atomic
 from bridge_sim.io.schema import boolean, mapping, number, sequence
-from bridge_sim.physics.continuation.branch import (
-    Branch,
-    BranchFileError,
-    branch_to_dict,
-    csv_rows,
-)
 
 MAX_BRANCH_BYTES = 64 * 2**20
+
+
+class BranchFileError(IoError, ValueError):
+    """A branch file is missing or not in the expected shape. (Reading one imports no
+    physics: the view and the node read branches too.)"""
+
 MAX_POINTS = 100_000
 
 
-def write_json(branch: Branch, params, path, *, force: bool = True, flag: str = '--json'):
+def write_json(branch, params, path, *, force: bool = True, flag: str = '--json'):
+    from bridge_sim.physics.continuation.branch import branch_to_dict
+
     text = json.dumps(branch_to_dict(branch, params), indent=1, allow_nan=False) + '\n'
     return write_file_atomic(path, text, force=force, flag=flag)
 
 
-def write_csv(branch: Branch, params, path, *, force: bool = True, flag: str = '--csv'):
+def write_csv(branch, params, path, *, force: bool = True, flag: str = '--csv'):
+    from bridge_sim.physics.continuation.branch import csv_rows
+
     buf = io.StringIO(newline='')
     csv.writer(buf).writerows(csv_rows(branch, params))
     return write_file_atomic(path, buf.getvalue(), force=force, flag=flag)

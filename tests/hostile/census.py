@@ -1,5 +1,5 @@
 """Print the hostile tiers' case counts: the generated tier per command and per value
-class, the crafted files per format, and the seeded tier (tests/test_hostile.py).
+class, the crafted files per format, (the seeded tier, tests/test_hostile.py, counts its own).
 
     ./run.sh python -m tests.hostile.census
 """
@@ -9,7 +9,6 @@ from __future__ import annotations
 def main() -> None:
     from tests.hostile.crafted import crafted_cases
     from tests.hostile.generate import VALUE_CLASSES, census, generated_cases
-    from tests.test_hostile import CASES as SEEDED
 
     cases = generated_cases()
     by_cmd, by_cls = census(cases)
@@ -29,8 +28,8 @@ def main() -> None:
     print(f'\ncrafted files: {len(crafted)} cases ' + ', '.join(f'{k} {v}' for k, v in
                                                               fmts.items())
           + '; plus 16 damaged sweep cache chunks (tests/test_hostile_files.py)')
-    print(f'seeded tier (tests/test_hostile.py): {len(SEEDED)} cases')
-    print(f'total: {len(cases) + len(crafted) + 16 + len(SEEDED)}')
+    print(f'total generated and crafted: {len(cases) + len(crafted) + 16} (the seeded tier, '
+          'tests/test_hostile.py, adds its own)')
 
 
 if __name__ == '__main__':

@@ -148,7 +148,7 @@ def make_hostile_tree(d: Path, stack: contextlib.ExitStack) -> tuple[dict[str, s
 
 
 def _make_tree(d: Path, stack: contextlib.ExitStack) -> tuple[dict[str, str], bool]:
-    from conftest import small_disk
+    from support.disk import small_disk
     from tests.hostile import write_good_bag
 
     f: dict[str, str] = {}
@@ -211,6 +211,8 @@ OUTPUTS = {
     ('continue', '--png'): 'file', ('view', '--save'): 'file', ('demo', '--report'): 'file',
     ('sweep', '--out'): 'dir', ('validate', '--out'): 'dir', ('demo', '--out'): 'dir',
     ('record', '--output'): 'dir', ('recover', '--output'): 'dir',
+    ('demo', '--save'): 'file', ('run', '--save'): 'file', ('identify', '--json'): 'file',
+    ('identify', '--csv'): 'file', ('identify', '--png'): 'file',
 }
 REFUSED_FOR_OUTPUT = {
     'file': {'empty', 'non_utf8', 'long_name', 'long_path', 'fifo', 'device', 'symlink',

@@ -69,3 +69,15 @@ def _is_refusal(err: str, *, ros_logs: bool, reading: bool = False) -> str | Non
     return None
 
 
+
+
+def judge(rc, err) -> str | None:
+    """None if (rc, err) is an acceptable outcome, else what is wrong."""
+    if rc not in (0, 1, 2, 130):
+        return f'ended with {rc!r}'
+    if 'Traceback' in err:
+        return 'a traceback'
+    errors = [ln for ln in err.splitlines() if ': error: ' in ln]
+    if rc == 0:
+        return f'exit 0 with an error line: {errors[0][:200]!r}' if errors else None
+    return _is_refusal(err, ros_logs=False, reading=True)

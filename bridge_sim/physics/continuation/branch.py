@@ -22,13 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bridge_sim.errors import BridgeSimError
-
 FLOQUET_KEPT = 8  # leading multipliers written per point
-
-
-class BranchFileError(BridgeSimError, ValueError):
-    """A branch file is missing or not in the expected shape."""
 
 
 @dataclass

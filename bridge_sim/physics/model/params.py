@@ -10,10 +10,10 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import PhysicsError
 
 
-class ParameterError(BridgeSimError, ValueError):
+class ParameterError(PhysicsError, ValueError):
     """A bridge parameter is missing, of the wrong type, or outside its range."""
 
 
@@ -290,7 +290,9 @@ class BridgeParams:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
 
-    is_dimensionless = False  # class attribute: see physics.model.dimensionless
+    def damping_si(self) -> dict:
+        """The Kelvin-Voigt and external damping coefficients in SI (``Bridge``)."""
+        return {'eta_b': self.eta_b, 'ce_b': self.ce_b, 'eta_c': self.eta_c, 'ce_c': self.ce_c}
 
     def inputs(self) -> dict:
         """The dimensional inputs, keyed as in the YAML file [SI]."""
