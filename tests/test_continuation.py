@@ -262,7 +262,7 @@ def test_cli_bad_input(args, words):
 
 
 def test_load_branch_errors(tmp_path):
-    from bridge_sim.physics.continuation.branch import BranchFileError
+    from bridge_sim.io.branch import BranchFileError
 
     with pytest.raises(BranchFileError, match='does not exist'):
         load_branch(tmp_path / 'none.json')

@@ -99,6 +99,7 @@ def curves_main(args, params, dt_target) -> int:
               f'(MSM {t["msm_value"]:.6g}, {100 * (t["value"] / t["msm_value"] - 1):+.3f} %)')
     print(f'{len(cv.points)} values, {cv.meta["orbit_corrections"]} fold corrections; '
           f'{cv.meta["time_s"]:.1f} s wall, {cv.meta["cpu_s"]:.1f} s CPU')
+    # written through the one output path (atomic; a failure is one line naming the file)
     write_outputs(args, lambda f: write_json(cv, tp, f), lambda f: write_csv(cv, tp, f),
                   (lambda f: plot_curves(cv, tp, f, args.target_wind)) if cv.points else None)
     failed = [p for p in cv.points if p.note]
@@ -144,19 +145,19 @@ def document(cv, tp) -> dict:
 
 
 def write_json(cv, tp, path):
-    from bridge_sim.io.output import write_file_atomic
+    from bridge_sim.io import write_file_atomic
 
-    text = json.dumps(document(cv, tp), indent=1, allow_nan=False) + '\n'
-    write_file_atomic(path, text, force=True, flag='--json')
+    write_file_atomic(path, json.dumps(document(cv, tp), indent=1, allow_nan=False),
+                      force=True, flag='--json')
 
 
 def write_csv(cv, tp, path):
     import csv
-    import io
 
-    from bridge_sim.io.output import write_file_atomic
+    from bridge_sim.io import atomic_output
 
-    with io.StringIO(newline='') as fh:
+    with atomic_output(path, force=True, flag='--csv') as tmp, \
+            open(tmp, 'w', newline='') as fh:
         w = csv.writer(fh)
         w.writerow([cv.name, 'mode', 'hopf_u', 'hopf_U_m_per_s', 'fold_u', 'fold_U_m_per_s',
                     'fold_amplitude_m', 'msm_uc', 'msm_u_star'])
@@ -164,7 +165,6 @@ def write_csv(cv, tp, path):
             w.writerow([repr(p.value), p.mode, repr(p.hopf_u), repr(p.hopf_U),
                         repr(p.fold_u), repr(p.fold_U), repr(p.fold_amplitude_m),
                         repr(p.msm_uc), repr(p.msm_u_star)])
-        write_file_atomic(path, fh.getvalue(), force=True, flag='--csv')
 
 
 def plot_curves(cv, tp, path, target_wind=None):
@@ -210,7 +210,7 @@ def plot_curves(cv, tp, path, target_wind=None):
     ax2.set_xlabel(f'{cv.name} [{cv.meta.get("unit", "")}]')
     ax2.grid(alpha=0.3)
     fig.tight_layout()
-    from bridge_sim.io.output import atomic_output
+    from bridge_sim.io import atomic_output
 
     with atomic_output(path, force=True, flag='--png') as tmp:
         fig.savefig(tmp, format='png')

@@ -164,21 +164,20 @@ def _params(args, custom):
         return None
 
 
-def _check_out(path, force):
+def _check_out(path, force, flag):
+    """An output file, checked by the one output path (bridge_sim.io) before any work."""
+    from bridge_sim.io import check_output_file
+
     if path is None:
         return None
-    p = Path(path)
-    if p.exists() and not force:
-        raise CliError(f'{p} exists; pass --force to overwrite it')
-    if p.is_symlink():
-        raise CliError(f'{p} is a symbolic link; not written through it')
-    return p
+    return check_output_file(path, flag, force=force,
+                             suffixes=('.png',) if flag == '--png' else None)
 
 
 def _write(p: Path, text: str) -> None:
-    tmp = p.with_name(p.name + '.tmp')
-    tmp.write_text(text)
-    tmp.replace(p)
+    from bridge_sim.io import write_file_atomic
+
+    write_file_atomic(p, text, force=True, flag=str(p))
 
 
 def main(args) -> int:
@@ -190,10 +189,13 @@ def main(args) -> int:
         read_csv,
     )
 
-    outs = {k: _check_out(getattr(args, k), args.force) for k in ('json', 'csv', 'png')}
-    path = Path(args.recording)
+    outs = {k: _check_out(getattr(args, k), args.force, f'--{k}') for k in ('json', 'csv', 'png')}
+    from bridge_sim.io import check_name, inputs_checked
+
+    path = check_name(args.recording, 'RECORDING', utf8=False)  # length, NUL
     if not path.exists():
         raise CliError(f'{path}: no such file or directory')
+    inputs_checked('identify')
     custom = {}
     try:
         if path.is_file() and path.suffix.lower() == '.csv':

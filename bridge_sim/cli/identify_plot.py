@@ -48,7 +48,8 @@ def plot(path, outlook, model=None) -> None:
                  fontsize=10)
     ax.legend(fontsize=7, loc='upper right')
     fig.tight_layout()
-    tmp = path.with_name(path.name + '.tmp.png')
-    fig.savefig(tmp, dpi=110)
+    from bridge_sim.io import atomic_output
+
+    with atomic_output(path, force=True, flag='--png') as tmp:
+        fig.savefig(tmp, dpi=110, format='png')
     plt.close(fig)
-    tmp.replace(path)

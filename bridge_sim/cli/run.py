@@ -39,6 +39,13 @@ def main(args) -> int:
     if args.headless and args.save is None:
         raise CliError('--headless: give the file with --save OUT.rrd')
     choice = choose(args, 'off')
+    if choice is not None and choice.mode == 'save':
+        from bridge_sim.io import check_output_file
+
+        check_output_file(choice.target, '--save', suffixes=('.rrd',))
+    from bridge_sim.io import inputs_checked
+
+    inputs_checked('run')  # the node checks its parameters at start-up, before any work
     from bridge_sim.ros.node import run
 
     return run(args.ros_args, choice, args.exaggeration)

@@ -213,6 +213,16 @@ def main(args) -> int:
     if args.peaks < 1:
         raise CliError(f'--peaks {args.peaks}: must be >= 1')
 
+    from bridge_sim.io import inputs_checked
+    from msgs_adapter.mcap import read_messages
+
+    read_messages(args.file)  # a missing, special or non-MCAP file fails before any work
+    if args.config:  # a bad bridge file fails now, not after reading the whole recording
+        from bridge_sim.io.bridge import load_params
+
+        load_params(args.config)
+    inputs_checked('spectrum')
+
     def progress(n):
         print(f'  read {n} sensor messages', file=sys.stderr, flush=True)
 

@@ -125,6 +125,9 @@ def main(args) -> int:
         if warning:
             _progress(f'validate: warning: --dt: {warning}')
     max_time = None if args.max_time is None else args.max_time * params.Omega
+    from bridge_sim.io import inputs_checked
+
+    inputs_checked('validate')
     sim = FDSimulation(params, n_intervals=args.n_intervals, dt=dt)
     # the full run repeats the first start of each wind at dt/2 to separate the time
     # step's error from the MSM's (Richardson extrapolation to dt -> 0)

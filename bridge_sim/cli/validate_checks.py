@@ -1,10 +1,7 @@
 """validate --out DIR, checked before any work."""
 from __future__ import annotations
 
-import os
 from pathlib import Path
-
-from bridge_sim.analysis import validation as V
 
 #: the files --out DIR receives (issue 12.9: never overwritten without --force)
 OUTPUT_FILES = ('fd_vs_msm.csv', 'regimes.csv', 'regime_histories.csv', 'bifurcation.png',
@@ -12,30 +9,15 @@ OUTPUT_FILES = ('fd_vs_msm.csv', 'regimes.csv', 'regime_histories.csv', 'bifurca
 
 
 def check_out_dir(out, force: bool = False) -> Path | None:
-    """--out DIR, checked before any work: a directory, or creatable as one, whose output
-    files do not exist yet (unless ``force``) and are not symbolic links."""
-    if not out:
+    """--out DIR, checked before any work by the one output path (bridge_sim.io): a
+    directory, or creatable as one, reached through no symbolic link, whose output files
+    do not exist yet (unless ``force``) and are regular files if they do."""
+    from bridge_sim.io import check_output_dir, check_output_file
+
+    if out is None:
         return None
-    path = Path(out)
-    links = [f for f in OUTPUT_FILES if (path / f).is_symlink()]
-    if links:
-        raise V.ValidationError(f'--out {out}: {links[0]} is a symbolic link: refusing to write '
-                              'through it')
-    present = [f for f in OUTPUT_FILES if (path / f).exists()]
-    if present and not force:
-        raise V.ValidationError(f'--out {out} already holds {", ".join(present)}: refusing to '
-                              'overwrite; pass --force or choose another directory')
-    if os.path.lexists(path) and not path.exists():
-        raise V.ValidationError(f'--out {out}: a symbolic link that leads nowhere (dangling, or '
-                              'a loop); give a real directory (created if needed)')
-    if path.exists() and not path.is_dir():
-        raise V.ValidationError(f'--out {out}: exists and is not a directory; give a directory '
-                              '(created if needed)')
-    if not path.exists():
-        parent = next((p for p in path.parents if p.exists()), Path('.'))
-        if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
-            raise V.ValidationError(f'--out {out}: cannot create it ({parent} is not a writable '
-                                  'directory)')
-    elif not os.access(path, os.W_OK | os.X_OK):
-        raise V.ValidationError(f'--out {out}: the directory is not writable')
+    path = check_output_dir(out, '--out', create=False)
+    if path.is_dir():
+        for f in OUTPUT_FILES:
+            check_output_file(path / f, f'--out {f}:', force=force)
     return path

@@ -10,12 +10,15 @@ from bridge_sim.analysis import validation as V
 
 def write_outputs(out: Path, params, crit, sim, rows, reg_runs) -> list[Path]:
     """The CSV tables and the two PNG plots; returns the paths written."""
-    out.mkdir(parents=True, exist_ok=True)
+    from bridge_sim.io import atomic_output, check_output_dir
+
+    check_output_dir(out, '--out')
     l, Om = params.span, params.Omega
     paths = []
 
     p = out / 'fd_vs_msm.csv'
-    with p.open('w', newline='') as fh:
+    with atomic_output(p, force=True, flag='--out') as tmp, \
+            open(tmp, 'w', newline='') as fh:
         w = csv.writer(fh)
         w.writerow(['u', 'U_m_per_s', 'start', 'a0', 'msm_a_plus', 'fd_a', 'rel_diff',
                     'msm_a_plus_m', 'fd_a_m', 'outcome', 'settled_t_s', 'drift',
@@ -34,7 +37,8 @@ def write_outputs(out: Path, params, crit, sim, rows, reg_runs) -> list[Path]:
     paths.append(p)
 
     p = out / 'regimes.csv'
-    with p.open('w', newline='') as fh:
+    with atomic_output(p, force=True, flag='--out') as tmp, \
+            open(tmp, 'w', newline='') as fh:
         w = csv.writer(fh)
         w.writerow(['case', 'description', 'u', 'U_m_per_s', 'msm_regime', 'a0_m',
                     'expected', 'outcome', 'fd_final_a_m', 'msm_steady_a_m', 'end_t_s', 'ok'])
@@ -48,7 +52,8 @@ def write_outputs(out: Path, params, crit, sim, rows, reg_runs) -> list[Path]:
     paths.append(p)
 
     p = out / 'regime_histories.csv'
-    with p.open('w', newline='') as fh:
+    with atomic_output(p, force=True, flag='--out') as tmp, \
+            open(tmp, 'w', newline='') as fh:
         w = csv.writer(fh)
         w.writerow(['case', 't_s', 'q_m', 'fd_envelope_m', 'msm_a_m'])
         for g in reg_runs:

@@ -223,16 +223,21 @@ def _interp_nan(grid, t, x):
     return y
 
 
+MAX_CSV_BYTES = 2**30  # a day of 8 channels at 100 Hz is about 0.6 GB of text
+
+
 def read_csv(path) -> Record:
     """A CSV with a ``time_s`` column [s], an optional ``wind_m_per_s`` column [m/s] and
     one acceleration column per sensor [m/s^2]. A non-numeric cell is NaN; a column with
     no numeric cell is dropped with a note; rows are kept as they are (``prepare`` sorts
     them). Raises IdentificationError for a file without ``time_s`` or without data."""
+    from bridge_sim.io.input import InputError, read_text
+
     p = Path(path)
-    try:
-        with p.open(newline='') as fh:
-            rows = list(csv.reader(fh))
-    except (OSError, UnicodeDecodeError) as exc:
+    try:  # the one input path: a regular UTF-8 file of bounded size, no FIFO or device
+        rows = list(csv.reader(read_text(p, what='CSV file', max_bytes=MAX_CSV_BYTES)
+                               .splitlines()))
+    except (InputError, csv.Error) as exc:
         raise IdentificationError(f'{p}: cannot read it as CSV ({exc})') from None
     rows = [r for r in rows if r and not r[0].lstrip().startswith('#')]
     if not rows:

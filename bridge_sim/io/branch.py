@@ -10,38 +10,43 @@ from pathlib import Path
 
 import numpy as np
 
+from bridge_sim.errors import IoError
 from bridge_sim.io.input import InputError, read_json
 from bridge_sim.io.output import write_file_atomic
 from bridge_sim.io.schema import boolean, mapping, number, sequence
-from bridge_sim.physics.continuation.branch import (
-    Branch,
-    BranchFileError,
-    branch_to_dict,
-    csv_rows,
-)
 
 MAX_BRANCH_BYTES = 64 * 2**20
+
+
+class BranchFileError(IoError, ValueError):
+    """A branch file is missing or not in the expected shape. (Reading one imports no
+    physics: the view and the node read branches too.)"""
+
 MAX_POINTS = 100_000
 
 
-def write_json(branch: Branch, params, path, *, force: bool = True, flag: str = '--json'):
+def write_json(branch, params, path, *, force: bool = True, flag: str = '--json'):
+    from bridge_sim.physics.continuation.branch import branch_to_dict
+
     text = json.dumps(branch_to_dict(branch, params), indent=1, allow_nan=False) + '\n'
     return write_file_atomic(path, text, force=force, flag=flag)
 
 
-def write_csv(branch: Branch, params, path, *, force: bool = True, flag: str = '--csv'):
+def write_csv(branch, params, path, *, force: bool = True, flag: str = '--csv'):
+    from bridge_sim.physics.continuation.branch import csv_rows
+
     buf = io.StringIO(newline='')
     csv.writer(buf).writerows(csv_rows(branch, params))
     return write_file_atomic(path, buf.getvalue(), force=force, flag=flag)
 
 
-def load_branch(json_path, flag: str = 'branch file'):
+def load_branch(json_path, flag: str = 'branch file', what: str = 'branch file'):
     """(U [m/s], amplitude [m], stable [bool]) arrays of a ``continue --json`` file,
     every point checked: finite U in [0, 1000] m/s, finite amplitude in [0, 1e4] m, a
     JSON bool for ``stable``."""
     path = Path(json_path) if json_path is not None else None
     try:
-        doc = read_json(path, what='branch file', max_bytes=MAX_BRANCH_BYTES, flag=flag)
+        doc = read_json(path, what=what, max_bytes=MAX_BRANCH_BYTES, flag=flag)
         pts = sequence(mapping(doc, f'{flag} {path}', ('branch',))['branch'],
                        f'{flag} {path}: branch', max_len=MAX_POINTS)
         U, a, st = [], [], []

@@ -11,7 +11,6 @@ Optionally, points of the FD model's own limit-cycle branches (``bridge-sim cont
 """
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Iterable
 from pathlib import Path
@@ -66,25 +65,15 @@ def load_fd_branch(path: str | Path) -> list[tuple[float, float, bool]]:
     Reads ``branch[*].U_m_per_s``, ``.amplitude_m`` and ``.stable``; ViewerError naming the
     file and the first thing wrong with it.
     """
+    from bridge_sim.errors import BridgeSimError
+    from bridge_sim.io.branch import load_branch
+
     p = Path(path)
-    if not p.is_file():
-        what = 'no such file' if not p.exists() else 'not a regular file'
-        raise ViewerError(f'--branch {p}: {what} (give the JSON of bridge-sim continue --json)')
-    try:
-        text = p.read_text(encoding='utf-8')
-        data = json.loads(text)
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
-        raise ViewerError(f'--branch {p}: not a readable JSON file ({_short(exc)})') from None
-    branch = data.get('branch') if isinstance(data, dict) else None
-    if not isinstance(branch, list):
-        raise ViewerError(f'--branch {p}: no "branch" list (expected the JSON of '
-                          'bridge-sim continue --json)')
-    pts = []
-    for k, b in enumerate(branch):
-        if not isinstance(b, dict) or not {'U_m_per_s', 'amplitude_m', 'stable'} <= b.keys():
-            raise ViewerError(f'--branch {p}: branch[{k}] needs U_m_per_s, amplitude_m and '
-                              f'stable, got {_short(b)}')
-        pts.append((b['U_m_per_s'], b['amplitude_m'], b['stable']))
+    try:  # the one input path and the branch schema (bridge_sim.io.branch)
+        U, a, stable = load_branch(p, flag='--branch', what='--branch')
+    except BridgeSimError as exc:
+        raise ViewerError(str(exc)) from None
+    pts = list(zip(U.tolist(), a.tolist(), stable.tolist()))
     try:
         return fd_branch_points(pts)
     except ViewerError as exc:

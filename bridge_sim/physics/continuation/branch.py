@@ -22,13 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bridge_sim.errors import PhysicsError
-
 FLOQUET_KEPT = 8  # leading multipliers written per point
-
-
-class BranchFileError(PhysicsError, ValueError):
-    """A branch file is missing or not in the expected shape."""
 
 
 @dataclass
