@@ -168,7 +168,7 @@ def test_physics_imports_without_ros_mcap_rerun():
         'from bridge_sim.sim.runtime import BridgeRuntime\n'
         'p = BridgeParams.case_study(); c = critical_mode(p)\n'
         'BridgeRuntime(p)\n'
-        's = FDSimulation(p, 16, 0.01); s.set_mode(c.mode, 0.01); s.advance(10)\n'
+        's = fd.FDSimulation(p, 16, 0.01); s.set_mode(c.mode, 0.01); s.advance(10)\n'
         "print('ok', round(c.Uc, 2))\n"
     )
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True)

@@ -151,7 +151,10 @@ def test_view_rebuilds_the_monitoring_row_of_a_recording(recording, tmp_path):
     # --- acceleration: at every frame the mid sensor's latest reading, exactly (float64)
     acc = data['/sensors/acceleration']
     frames = data['/bridge/deck']['sim_time']
-    assert acc['rows'] >= len(frames) - 1 >= 60  # the first frame may precede the samples
+    # the first frame may precede the samples; how many frames 200 bridge seconds give
+    # depends on the machine's load (a late tick asks for more time: 100 idle, 47 seen on
+    # a loaded CI machine), 20 is a floor that still tests many frames
+    assert acc['rows'] >= len(frames) - 1 >= 20
     stamps, a_mid = imu['/sensors/mid/imu']
     idx = np.searchsorted(stamps, np.array(acc['sim_time']) + SLACK_NS, side='right') - 1
     vals = np.array(acc['cols']['Scalars:scalars'])

@@ -230,8 +230,9 @@ class ModalMSM:
             if A > 0 and math.isfinite(A):
                 a = math.sqrt(A)
                 # d(da/dt)/da as rate_slope, in floats (numpy costs 10 us a scalar here)
-                slope = (self.d0 + u * self.d1 + 3 * self.d3 / (4 * u) * a**2
-                         + 5 * self.d5 / (16 * u * u * u) * a**4)
+                # (products, not **: an absurd wind gives inf, never OverflowError)
+                slope = (self.d0 + u * self.d1 + 3 * self.d3 / (4 * u) * A
+                         + 5 * self.d5 / (16 * u * u * u) * (A * A))
                 out.append(LimitCycle(a, bool(slope < 0)))
         return sorted(out, key=lambda c: -c.amplitude)
 
