@@ -16,6 +16,22 @@ from sensor_msgs.msg import PointCloud2, PointField
 from std_msgs.msg import ColorRGBA, Float64, Float64MultiArray, Header, MultiArrayDimension
 from visualization_msgs.msg import Marker, MarkerArray
 
+#: standard gravity [m/s^2] (ISO 80000-3), what REP 145's Imu carries on z at rest
+STANDARD_GRAVITY = 9.80665
+
+
+def gravity_of(readings_z) -> float:
+    """The gravity to subtract from a sensor's Imu ``linear_acceleration.z`` readings when
+    the recording does not say (no ``sensor_gravity`` in its /diagnostics):
+    STANDARD_GRAVITY if they carry it (REP 145, the node's default since issue 23), 0.0
+    if not (recordings made before, or with sensor_remove_gravity). A structure's vibration
+    has zero mean, so the median of the readings lies near +g or near 0; half of g
+    between them decides."""
+    z = np.asarray(readings_z, dtype=float)
+    z = z[np.isfinite(z)]
+    return STANDARD_GRAVITY if z.size and np.median(z) > 0.5 * STANDARD_GRAVITY else 0.0
+
+
 LEVELS = {'ok': DiagnosticStatus.OK, 'warn': DiagnosticStatus.WARN,
           'error': DiagnosticStatus.ERROR, 'stale': DiagnosticStatus.STALE}
 

@@ -9,6 +9,7 @@ import pytest
 from conftest import bridge_node, spin_until
 
 pytestmark = pytest.mark.ros
+G = 9.80665  # m/s^2, standard gravity (REP 145)
 
 
 _node = bridge_node
@@ -42,8 +43,9 @@ def test_accelerometers_publish_imu_at_their_rate(ros_context):
     assert np.all(np.abs(gaps - 0.01) < 2e-9), gaps[:10]
     # A1 at 0.35 Hz from a 0.5 m start: |a| ~ omega^2 a = 2.4 m/s^2 near mid-span of A1's
     # quarter points; mid-span is A1's node, so the quarter sensors see far more
-    q = np.abs([x.linear_acceleration.z for x in got['quarter'][-100:]]).max()
-    mid = np.abs([x.linear_acceleration.z for x in got['mid'][-100:]]).max()
+    # (the readings carry +g, REP 145: the dynamics are the reading less STANDARD_GRAVITY)
+    q = np.abs([x.linear_acceleration.z - G for x in got['quarter'][-100:]]).max()
+    mid = np.abs([x.linear_acceleration.z - G for x in got['mid'][-100:]]).max()
     assert q > 1.0 and mid < 0.1 * q
     node.close()
 

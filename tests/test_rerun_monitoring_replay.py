@@ -106,10 +106,16 @@ def read_independently(path: Path):
                     v = {kv.key: kv.value for kv in s.values}
                     status.append((st.sec * 1_000_000_000 + st.nanosec, v.get('regime'),
                                    v.get('alarm_level'), v))
+    # the readings carry what the recording's /diagnostics says (REP 145: +g): the
+    # dynamics are the reading less that (one value in these runs)
+    gravity = {float(v['sensor_gravity [m/s^2]']) for *_, v in status
+               if 'sensor_gravity [m/s^2]' in v}
+    assert len(gravity) <= 1
+    g = gravity.pop() if gravity else 0.0
     out = {}
     for topic, rows in imu.items():
         a = np.array(sorted(rows), dtype=object)
-        out[topic] = (np.array(a[:, 0], dtype=np.int64), np.array(a[:, 1], dtype=float))
+        out[topic] = (np.array(a[:, 0], dtype=np.int64), np.array(a[:, 1], dtype=float) - g)
     return out, status
 
 
@@ -297,14 +303,41 @@ def test_a_recording_without_sensors_has_no_monitoring_row(tmp_path, bridge):  #
     assert not [e for e in data if e.startswith(('/sensors', '/spectrum'))]
 
 
-def _imu(topic, stamp_ns, a, log_ns):
+def _imu(topic, stamp_ns, a, log_ns, gravity=False):
+    """A recorded Imu reading; gravity=False: as recorded before issue 23 (no +g)."""
     from rclpy.serialization import serialize_message
 
     from bridge_sim.ros.sensors import IMU_TYPE, imu_msg
     from msgs_adapter.mcap import RecordedMessage
 
-    return RecordedMessage(topic, IMU_TYPE, log_ns, log_ns,
-                           serialize_message(imu_msg(stamp_ns, 'sensor_x', a, 1e-6)))
+    return RecordedMessage(topic, IMU_TYPE, log_ns, log_ns, serialize_message(
+        imu_msg(stamp_ns, 'sensor_x', a, 1e-6, include_gravity=gravity)))
+
+
+@pytest.mark.parametrize('gravity', [False, True])
+def test_view_reads_readings_with_and_without_gravity(tmp_path, bridge, gravity):  # noqa: F811
+    """Issue 23.4: REP 145 readings (+g) and gravity-free ones (recordings from before,
+    or sensor_remove_gravity) give the same dynamics in the view, with no /diagnostics to
+    say which: the first reading decides. Tolerance 4e-15 m/s^2: adding and taking off
+    9.80665 rounds each reading once each way (2 ulp of 9.8)."""
+    from msgs_adapter.mcap import read_messages
+    from msgs_adapter.rerun import frames_from_messages
+
+    params, msm = bridge
+    frames = frames_of(simulate(params, msm, 30))
+    msgs = [m for m in node_messages(frames) if m.topic != '/diagnostics']
+    deck_log = [m.log_time_ns for m in msgs if m.topic == '/deck/points']
+    truth = {}
+    for k, f in enumerate(frames):
+        a = 0.3 * math.sin(0.7 * k) + (5.0 if k == 12 else 0.0)  # one large reading
+        msgs.append(_imu('/sensors/mid/imu', f.stamp_ns, a, deck_log[k] - 10, gravity))
+        truth[f.stamp_ns] = a
+    msgs.sort(key=lambda m: m.log_time_ns)
+    path = write_bag(tmp_path / 'g', msgs)
+    drawn = frames_of(list(frames_from_messages(read_messages(path), params, msm=msm)))
+    assert len(drawn) == 30
+    for f in drawn:
+        assert abs(f.extra['accel_mid_mps2'] - truth[f.stamp_ns]) <= 4e-15
 
 
 def test_hostile_sensor_messages_are_counted_and_skipped(tmp_path, bridge):  # noqa: F811

@@ -61,3 +61,45 @@ def test_live_integer_for_a_float_parameter_is_taken_as_that_float(ros_context):
         assert node.get_parameter('turbulence_seed').type_ == Parameter.Type.INTEGER
     finally:
         node.close()
+
+
+def _imu_listener(ctx, ex, topic, box):
+    from rclpy.node import Node
+    from sensor_msgs.msg import Imu
+
+    lis = Node('imu_listener', context=ctx)
+    lis.create_subscription(Imu, topic, box.append, 1000)
+    ex.add_node(lis)
+    return lis
+
+
+def test_imu_carries_gravity_by_default_and_a_parameter_removes_it(ros_context):
+    """Issue 23.4, REP 145: at rest (no wind, no initial amplitude) the mid-span reading
+    is +9.80665 m/s^2 on z up; `sensor_remove_gravity` (live) gives the dynamics alone,
+    near 0; /diagnostics says which, so readers of a recording subtract the right value.
+    Tolerance 0.01 m/s^2: the sensor noise at 100 Hz is sqrt(D^2 f/2) = 1.8e-3 m/s^2
+    (D = 2.5e-4 m/s^2/sqrt(Hz)), so 0.01 is 5.6 sigma of one sample."""
+    from rclpy.parameter import Parameter
+
+    from bridge_sim.sim.frame import Diag
+    from msgs_adapter.ros_msgs import ns_from_time
+
+    node, ex = bridge_node(ros_context, sensors=True, sensor_stations=[0.5],
+                           initial_amplitude=0.0, real_time_factor=10.0)
+    got: list = []
+    _imu_listener(ros_context, ex, '/sensors/mid/imu', got)
+    try:
+        assert spin_until(ex, lambda: len(got) >= 50, timeout=20)
+        z = [m.linear_acceleration.z for m in got]
+        assert max(abs(v - 9.80665) for v in z) < 0.01, z[:5]
+        assert node.diagnostics_values()[Diag.SENSOR_GRAVITY] == 9.80665
+        res = node.set_parameters([Parameter('sensor_remove_gravity', value=True)])[0]
+        assert res.successful, res.reason
+        assert node.diagnostics_values()[Diag.SENSOR_GRAVITY] == 0.0
+        switch_ns = node.stamp_ns()  # samples stamped after this are published after it
+        after = lambda: [m.linear_acceleration.z for m in got  # noqa: E731
+                         if ns_from_time(m.header.stamp) > switch_ns]
+        assert spin_until(ex, lambda: len(after()) >= 50, timeout=20)
+        assert max(abs(v) for v in after()) < 0.01, after()[:5]
+    finally:
+        node.close()

@@ -234,6 +234,7 @@ def test_imu_sink_publishes_on_real_dds(ros_context):
 
     from bridge_sim.ros.sensors import ImuSink, imu_topic
     from conftest import spin_until
+    from msgs_adapter.ros_msgs import STANDARD_GRAVITY
 
     node = Node('sensors_pub', namespace='/b1', context=ros_context)
     lis = Node('sensors_sub', namespace='/b1', context=ros_context)
@@ -257,7 +258,8 @@ def test_imu_sink_publishes_on_real_dds(ros_context):
         k = m.names.index('mid')
         for i, msg in enumerate(got['mid']):
             assert msg.header.frame_id == 'sensor_mid'
-            assert msg.linear_acceleration.z == batch.accel[i, k]
+            # REP 145: +g on an upward z axis (the sum in float64, as the sink forms it)
+            assert msg.linear_acceleration.z == batch.accel[i, k] + STANDARD_GRAVITY
             assert msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec == \
                 10**18 + round(batch.times_s[i] * 1e9)
             assert msg.orientation_covariance[0] == -1.0

@@ -51,7 +51,8 @@ def test_fast_imu_decoding_matches_rclpy():
     from msgs_adapter.ros_msgs import imu_stamp_ns_z, ns_from_time
 
     for frame in ('', 'a', 'sensor_mid', 'sensor_three_quarter', 'x' * 13):
-        msg = imu_msg(1_700_000_000_123_456_789, frame, -0.123456789, 1e-6)
+        msg = imu_msg(1_700_000_000_123_456_789, frame, -0.123456789, 1e-6,
+                      include_gravity=False)
         cdr = serialize_message(msg)
         back = deserialize_message(cdr, Imu)
         t, z = imu_stamp_ns_z(cdr)
@@ -98,11 +99,15 @@ def test_sensor_peaks_sit_on_the_model_frequencies():
     assert S[i] < 0.05 * Sq[i]
 
 
-def _write_bag(path, batch, wind):
+def _write_bag(path, batch, wind, gravity=True, said=None):
+    """A bag of ``batch``'s readings: with +g (REP 145) or without (before issue 23);
+    ``said``: the sensor_gravity [m/s^2] its /diagnostics states (None: no diagnostics)."""
     from rclpy.serialization import serialize_message
     from std_msgs.msg import Float64
 
     from bridge_sim.ros.sensors import IMU_TYPE, imu_msg, imu_topic
+    from bridge_sim.sim.frame import Diag
+    from msgs_adapter import ros_msgs as rm
     from msgs_adapter.mcap import BagWriter
 
     with BagWriter(path, log_time='sim') as bag:
@@ -111,9 +116,32 @@ def _write_bag(path, batch, wind):
             if i % 25 == 0:
                 bag.write('/wind/speed', 'std_msgs/msg/Float64',
                           serialize_message(Float64(data=wind)), ns, ns)
+            if said is not None and i % 100 == 0:
+                d = rm.diagnostics_msg(ns, 'bridge_sim: /bridge_sim', '/bridge_sim', 'ok',
+                                       'ok', {Diag.SENSOR_GRAVITY: said})
+                bag.write('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray',
+                          serialize_message(d), ns, ns)
             for k, name in enumerate(batch.names):
-                msg = imu_msg(ns, f'sensor_{name}', batch.accel[i, k], batch.variance)
+                msg = imu_msg(ns, f'sensor_{name}', batch.accel[i, k], batch.variance,
+                              include_gravity=gravity)
                 bag.write('/' + imu_topic(name), IMU_TYPE, serialize_message(msg), ns, ns)
+
+
+@pytest.mark.parametrize('gravity, said', [(False, None), (True, None), (True, 9.80665),
+                                           (False, 0.0)])
+def test_recordings_with_and_without_gravity_read_the_same(tmp_path, gravity, said):
+    """Issue 23.4: readings with +g (REP 145, the node's default) or without (recordings
+    made before, or sensor_remove_gravity) read back as the same dynamics, whether the
+    recording's /diagnostics says which or not. Tolerance 4e-15 m/s^2: +g and -g round
+    each reading once each way (2 ulp of 9.8)."""
+    from bridge_sim.cli.spectrum import read_sensors
+
+    _, batch = _buffeted_run(T=100.0, rate=12.5, stations=(195 / 4, 195 / 2))
+    _write_bag(tmp_path / 'b', batch, 20.0, gravity=gravity, said=said)
+    got, wind = read_sensors(tmp_path / 'b')
+    assert wind == 20.0 and sorted(got) == ['mid', 'quarter']
+    for k, name in enumerate(batch.names):
+        np.testing.assert_allclose(got[name][1], batch.accel[:, k], rtol=0, atol=4e-15)
 
 
 def test_a_monitoring_change_mid_run_keeps_the_sample_grid(tmp_path, capsys):

@@ -36,6 +36,7 @@ from bridge_sim.sim.frame import Diag, Event, Regime
 from bridge_sim.sim.pacer import RealTimePacer, Throttle
 from bridge_sim.sim.runtime import BridgeRuntime, WindRejected
 from msgs_adapter import ros_msgs as rm
+from msgs_adapter.ros_msgs import STANDARD_GRAVITY
 
 #: /diagnostics period, besides every regime change [s]
 DIAGNOSTICS_PERIOD_S = 1.0
@@ -154,7 +155,9 @@ class BridgeNode(Node):
         if mon is not None and mon.names:
             per_tick = mon.rate * self.pacer.real_time_factor / self.rate
             self.imu = ImuSink(self, mon.names, qos_depth=max(10, int(2 * per_tick) + 10),
-                               recorder=GuardedRecorder(self.recorder, self._on_recording_error))
+                               recorder=GuardedRecorder(self.recorder, self._on_recording_error),
+                               include_gravity=not self.get_parameter(
+                                   'sensor_remove_gravity').value)
 
     @staticmethod
     def _steady_clock():
@@ -215,6 +218,10 @@ class BridgeNode(Node):
                 self.rt.set_max_wind_speed(p.value)
             elif p.name == 'marker_exaggeration':
                 self.out.marker_exaggeration = float(p.value)
+            elif p.name == 'sensor_remove_gravity' and self.imu is not None:
+                self.imu.include_gravity = not p.value
+                self._event('info', f'sensor_remove_gravity set to {p.value}')
+                self._publish_diagnostics()  # readers of a recording learn it from here
         return SetParametersResult(successful=True)
 
     def _on_recording_error(self, text: str):
@@ -364,6 +371,7 @@ class BridgeNode(Node):
                 vals[Diag.ALARM_ERROR] = mon.alarm.p.accel_error
                 vals['sensors'] = ','.join(mon.names)
                 vals['sensor_rate [Hz]'] = mon.rate
+                vals[Diag.SENSOR_GRAVITY] = STANDARD_GRAVITY if self.imu.include_gravity else 0.0
         if rt.diverged:
             vals[Diag.ERROR] = rt.error
         elif self.recording_error:

@@ -2,8 +2,9 @@
 
 Topic ``sensors/<name>/imu`` (namespace-relative), frame_id ``sensor_<name>`` (z up,
 REP 103). A uniaxial vertical accelerometer: ``linear_acceleration.z`` carries the
-reading [m/s^2], gravity removed (AC-coupled structural sensor; pass
-``include_gravity=True`` for the REP 145 convention of +g at rest). Covariances, REP 145:
+reading [m/s^2] with gravity, as REP 145 asks (+9.80665 at rest on an upward z axis);
+``include_gravity=False`` (the node's ``sensor_remove_gravity``) gives the dynamics
+alone, as an AC-coupled structural sensor would. Covariances, REP 145:
 orientation and angular velocity are not measured (element 0 = -1); the acceleration
 covariance is diagonal with the reading's honest error variance (noise + unknown bias)
 on zz, and x, y are not measured either: they are 0 with a variance of 1e6 (m/s^2)^2,
@@ -20,10 +21,10 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Imu
 
 from msgs_adapter import ros_msgs as rm
+from msgs_adapter.ros_msgs import STANDARD_GRAVITY
 
 IMU_TYPE = 'sensor_msgs/msg/Imu'
 UNMEASURED_VARIANCE = 1e6  # (m/s^2)^2
-STANDARD_GRAVITY = 9.80665  # m/s^2
 
 
 def imu_topic(name: str) -> str:
@@ -31,7 +32,7 @@ def imu_topic(name: str) -> str:
 
 
 def imu_msg(stamp_ns: int, frame_id: str, accel_z: float, variance: float,
-            include_gravity: bool = False) -> Imu:
+            include_gravity: bool = True) -> Imu:
     """One reading as an Imu message (pure; see the module docstring)."""
     m = Imu()
     m.header.stamp = rm.time_from_ns(stamp_ns)
@@ -56,7 +57,7 @@ class ImuSink:
     """
 
     def __init__(self, node, names, *, qos_depth: int = 1000, recorder=None,
-                 include_gravity: bool = False):
+                 include_gravity: bool = True):
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=int(qos_depth),
                          reliability=ReliabilityPolicy.RELIABLE)
         self.names = tuple(names)

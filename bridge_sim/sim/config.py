@@ -41,6 +41,9 @@ PARAMETERS = {
                 False),
     'sensor_stations': ([0.25, 0.5, 0.75], 'accelerometer positions as fractions of the '
                         'span (0..1, exclusive)', None, False),
+    'sensor_remove_gravity': (False, 'publish the accelerometers without gravity (pure '
+                              'dynamics); false: REP 145, +9.80665 m/s^2 on z at rest',
+                              None, False),
     'sensor_rate': (100.0, 'accelerometer sampling rate in bridge time [Hz]; must divide '
                     'the step rate', (0.1, 10000.0), False),
     'sensor_noise_density': (2.5e-4, 'accelerometer noise density [m/s^2/sqrt(Hz)] '

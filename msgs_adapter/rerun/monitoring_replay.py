@@ -4,7 +4,11 @@ A live run draws its monitoring row from ``Monitor.frame_extra`` (``bridge_sim.s
 monitoring``); the view of a recording rebuilds the same keys from the recorded
 ``sensors/<name>/imu`` topics (sensor_msgs/Imu, ``linear_acceleration.z`` [m/s²], header
 stamps = the node's epoch + bridge time, the same clock as deck/points), so the same
-``MonitoringView`` draws them:
+``MonitoringView`` draws them. Gravity is taken off the readings: the value of the
+recording's ``Diag.SENSOR_GRAVITY`` (9.80665 by REP 145, or 0 with
+sensor_remove_gravity), or, where the recording has none before a sensor's first
+sample (recordings from before issue 23 carry no gravity), that sample decides
+(``ros_msgs.gravity_of``):
 
 - ``accel_mid_mps2``: the latest reading (stamp <= the frame's) of the sensor nearest
   mid-span, the one the live run draws. Its position comes from its name as the node
@@ -47,7 +51,7 @@ from bridge_sim.sim import topics
 from bridge_sim.sim.alarms import AlarmError, AlarmMonitor, AlarmParams
 from bridge_sim.sim.config import PARAMETERS
 from bridge_sim.sim.frame import Diag, Event, Frame
-from msgs_adapter.ros_msgs import imu_stamp_ns_z
+from msgs_adapter.ros_msgs import gravity_of, imu_stamp_ns_z
 
 IMU_TYPE = topics.PATTERNS['sensors/*/imu']
 #: a frame's samples: stamp <= the frame's + this (the node's frame and sample stamps are
@@ -87,6 +91,7 @@ class _Sensor:
     fraction: float | None
     pending: collections.deque = field(default_factory=collections.deque)  # (ns, a)
     last_ns: int | None = None
+    gravity: float | None = None  # [m/s^2] subtracted from its readings; None: not known
 
 
 class SensorReplay:
@@ -115,6 +120,7 @@ class SensorReplay:
         self.skipped = collections.Counter()
         self._mid_key = None
         self._mid_sensor = None
+        self.gravity: float | None = None  # the node's sensor_gravity, from /diagnostics
 
     # --- input ------------------------------------------------------------------------
     @staticmethod
@@ -170,13 +176,27 @@ class SensorReplay:
             self._skip(m, 'late', 'has a sample older than frames already drawn '
                        f'({stamp} ns <= {self.done_ns} ns)', out)
             return out
-        s.pending.append((stamp, a))
+        if s.gravity is None:
+            # what the recording says, else (a recording from before issue 23, or one
+            # that starts without /diagnostics) the first reading: near +g or near 0
+            s.gravity = self.gravity if self.gravity is not None else gravity_of([a])
+        s.pending.append((stamp, a - s.gravity))
         s.last_ns = stamp
         return out
 
     def _status(self, stamp: int, d: dict) -> list:
         """One /diagnostics status of the bridge: thresholds, the node's alarm level."""
         out = []
+        g = d.get(Diag.SENSOR_GRAVITY)
+        if g is not None:
+            try:
+                g = float(g)
+            except ValueError:
+                g = None
+        if g is not None and math.isfinite(g) and g != self.gravity:
+            self.gravity = g  # Imu readings carry this from here on (a live change)
+            for sensor in self.sensors.values():
+                sensor.gravity = g
         level = d.get(LEVEL_KEY)
         if level in ('ok', 'warn', 'error') and len(self.recorded) < MAX_STATUSES:
             self.recorded.append((int(stamp), level))
