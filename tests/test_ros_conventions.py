@@ -103,3 +103,50 @@ def test_imu_carries_gravity_by_default_and_a_parameter_removes_it(ros_context):
         assert max(abs(v) for v in after()) < 0.01, after()[:5]
     finally:
         node.close()
+
+
+def _recorded_topics(bag) -> dict[str, int]:
+    """{topic: messages} of a bag, read with the mcap package's own reader."""
+    from mcap.reader import make_reader
+
+    counts: dict[str, int] = {}
+    (f,) = bag.glob('*.mcap')
+    with open(f, 'rb') as fh:
+        for _, channel, _ in make_reader(fh).iter_messages():
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+    return counts
+
+
+def test_in_process_recording_stores_remapped_and_namespaced_names(ros_context, tmp_path):
+    """Issue 23.6: `-r deck/points:=/cloud` (and an Imu remap) under namespace /b1: the
+    recording stores the names on the wire, /cloud and /b1/deck/displacement, as a
+    `ros2 bag record` of the graph would; a subscriber on /cloud gets the points."""
+    from rclpy.node import Node
+    from sensor_msgs.msg import PointCloud2
+    from std_msgs.msg import Float64
+
+    bag = tmp_path / 'remapped'
+    node, ex = bridge_node(
+        ros_context, ns='/b1', record_path=str(bag), sensors=True, sensor_stations=[0.5],
+        real_time_factor=5.0,
+        cli_args=['--ros-args', '-r', 'deck/points:=/cloud',
+                  '-r', 'sensors/mid/imu:=accel/mid', '-r', 'wind/speed:=/weather/wind'])
+    lis = Node('cloud_listener', context=ros_context)
+    got = []
+    lis.create_subscription(PointCloud2, '/cloud', got.append, 10)
+    ex.add_node(lis)
+    wind = lis.create_publisher(Float64, '/weather/wind', 10)
+    assert spin_until(ex, lambda: len(got) >= 5, timeout=20)
+
+    def blow():
+        wind.publish(Float64(data=30.0))
+        return node.rt.wind == 30.0
+
+    assert spin_until(ex, blow, timeout=10)
+    node.close()
+    topics = _recorded_topics(bag)
+    assert topics.get('/cloud', 0) >= 5
+    assert '/b1/deck/points' not in topics
+    assert topics.get('/b1/deck/displacement', 0) >= 5
+    assert topics.get('/b1/accel/mid', 0) > 0 and '/b1/sensors/mid/imu' not in topics
+    assert '/diagnostics' in topics and topics.get('/weather/wind', 0) >= 1

@@ -120,8 +120,10 @@ class PublisherSink:
         if publish_clock:
             types[T.CLOCK] = Clock
         self.pub = {t: node.create_publisher(cls, t, qos_depth) for t, cls in types.items()}
-        ns = node.get_namespace()
-        self._fqn = {t: T.resolve(t, ns) for t in (*types, T.WIND)}
+        # the names on the wire, after namespace and remapping (-r deck/points:=/cloud):
+        # what the recording stores, as `ros2 bag record` of the same graph would
+        self._fqn = {t: p.topic_name for t, p in self.pub.items()}
+        self._fqn[T.WIND] = node.resolve_topic_name(T.WIND)
 
     # --- Sink protocol ------------------------------------------------------------------
     def frame(self, f: Frame) -> None:
