@@ -150,3 +150,88 @@ def test_in_process_recording_stores_remapped_and_namespaced_names(ros_context, 
     assert topics.get('/b1/deck/displacement', 0) >= 5
     assert topics.get('/b1/accel/mid', 0) > 0 and '/b1/sensors/mid/imu' not in topics
     assert '/diagnostics' in topics and topics.get('/weather/wind', 0) >= 1
+
+
+def test_lockstep_with_an_external_clock(ros_context):
+    """Issue 23.2: with use_sim_time:=true the node follows another node's /clock (a real
+    rosgraph_msgs/Clock publisher on DDS): after each clock time it has advanced exactly
+    to it (the times are whole steps from the first, so to the nanosecond), no message
+    carries a stamp past the latest clock time, it waits while the clock stands still,
+    ignores a clock that goes back, and puts no /clock of its own on the graph."""
+    from rclpy.node import Node
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import PointCloud2
+
+    from msgs_adapter import ros_msgs as rm
+
+    node, ex = bridge_node(ros_context, use_sim_time=True, real_time_factor=1.0)
+    ext = Node('external_sim', context=ros_context)
+    clock = ext.create_publisher(Clock, '/clock', 10)
+    stamps: list[int] = []
+    ext.create_subscription(PointCloud2, 'deck/points',
+                            lambda m: stamps.append(rm.ns_from_time(m.header.stamp)), 100)
+    ex.add_node(ext)
+    dt_ns = round(node.rt.time_step * 1e9)
+    t0 = 1_000 * 10**9
+    try:
+        assert spin_until(ex, lambda: clock.get_subscription_count() > 0, timeout=10)
+        assert node.count_publishers('/clock') == 1  # only the external one
+        latest = 0
+        for k in (0, 25, 26, 100, 100, 400):  # 0.5 s, then one step, a long stride, ...
+            latest = t0 + k * dt_ns
+            clock.publish(rm.clock_msg(latest))
+            assert spin_until(ex, lambda: node.stamp_ns() == latest, timeout=10), \
+                (k, node.stamp_ns() - latest)
+            ticks = node.ticks
+            assert spin_until(ex, lambda: node.ticks > ticks + 5, timeout=5)
+            assert node.stamp_ns() == latest  # the clock stood still: so did the bridge
+            assert max(stamps, default=0) <= latest
+        clock.publish(rm.clock_msg(t0 + 50 * dt_ns))  # back: a restarted replay
+        ticks = node.ticks
+        assert spin_until(ex, lambda: node.ticks > ticks + 5, timeout=5)
+        assert node.stamp_ns() == latest and node.follower.went_back >= 1
+        assert stamps and max(stamps) <= latest and stamps == sorted(set(stamps))
+        node._publish_diagnostics()  # counts the /clock publishers
+        vals = node.diagnostics_values()
+        assert vals['clock'].startswith('following') and vals['clock_publishers'] == 1
+    finally:
+        node.close()
+
+
+def test_clock_is_published_by_default_and_stamps_are_on_it(ros_context):
+    """Issue 23.2: by default the node publishes /clock, and every deck stamp is a time
+    that /clock carried no later than the message (the tick's clock goes out first)."""
+    from rclpy.node import Node
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import PointCloud2
+
+    from msgs_adapter import ros_msgs as rm
+
+    node, ex = bridge_node(ros_context, real_time_factor=10.0)
+    lis = Node('timeline_listener', context=ros_context)
+    clocks: list[int] = []
+    late: list[int] = []
+
+    def on_points(m):
+        s = rm.ns_from_time(m.header.stamp)
+        if clocks and s > clocks[-1]:
+            late.append(s - clocks[-1])
+
+    lis.create_subscription(Clock, '/clock', lambda m: clocks.append(rm.ns_from_time(m.clock)),
+                            100)
+    lis.create_subscription(PointCloud2, 'deck/points', on_points, 100)
+    ex.add_node(lis)
+    try:
+        assert spin_until(ex, lambda: len(clocks) > 50, timeout=20)
+        assert node.count_publishers('/clock') == 1
+        assert not late, late[:5]
+        assert clocks == sorted(clocks)
+    finally:
+        node.close()
+
+
+def test_publish_clock_false_without_use_sim_time_is_refused(ros_context):
+    from bridge_sim.errors import BridgeSimError
+
+    with pytest.raises(BridgeSimError, match=r'publish_clock:=false .* use_sim_time:=true'):
+        bridge_node(ros_context, publish_clock=False)

@@ -18,6 +18,6 @@
     initial_wind_speed: 0.0    # [m/s]
     max_wind_speed: 80.0       # [m/s]
     frame_id: bridge
-    publish_clock: false
+    publish_clock: true        # /clock in bridge time (use_sim_time:=true follows another)
     record_path: ''            # in-process recording to this new bag directory
     marker_exaggeration: 1.0   # deck/markers vertical exaggeration (changeable live)

@@ -33,7 +33,7 @@ from bridge_sim.ros.sinks import GuardedRecorder, PublisherSink, RecorderSink, d
 from bridge_sim.sim import topics as T
 from bridge_sim.sim.config import RuntimeConfig
 from bridge_sim.sim.frame import Diag, Event, Regime
-from bridge_sim.sim.pacer import RealTimePacer, Throttle
+from bridge_sim.sim.pacer import ClockFollower, RealTimePacer, Throttle
 from bridge_sim.sim.runtime import BridgeRuntime, WindRejected
 from msgs_adapter import ros_msgs as rm
 from msgs_adapter.ros_msgs import STANDARD_GRAVITY
@@ -105,7 +105,15 @@ class BridgeNode(Node):
             self.get_logger().info(note)
         self.rate = g('publish_rate')
         self.frame_id = g('frame_id')
-        self.publish_clock = g('publish_clock')
+        self.use_sim_time = bool(g('use_sim_time'))
+        self.follower = ClockFollower(cfg.time_step) if self.use_sim_time else None
+        # one timeline on the graph: the node's own /clock, or another node's it follows
+        self.publish_clock = g('publish_clock') and not self.use_sim_time
+        if not g('publish_clock') and not self.use_sim_time:
+            raise BridgeSimError(
+                'publish_clock:=false would stamp messages in bridge time that nothing on '
+                'the graph publishes: keep publish_clock (the default), or follow another '
+                "node's /clock with use_sim_time:=true")
         self.pacer = RealTimePacer(self.rate, g('real_time_factor'))
         self._diag_due = Throttle(DIAGNOSTICS_PERIOD_S)
         self.recorder = RecorderSink(g('record_path')) if g('record_path') else None
@@ -126,7 +134,9 @@ class BridgeNode(Node):
         self.paused = False
         self.ticks = 0  # timer ticks so far (tests wait on it instead of sleeping)
         self.clock_publishers = 1
-        self.start_ns = time.time_ns()  # stamps = this epoch + simulated time
+        # stamps = this epoch + bridge time: the wall clock at start with the node's own
+        # /clock, the first clock time received when it follows another node's
+        self.start_ns = 0 if self.use_sim_time else time.time_ns()
         self._last_regime = self.rt.regime()
         self._last_stamp = None
         self.timer = self.create_timer(1.0 / self.rate, self._tick, clock=self._steady_clock())
@@ -235,10 +245,18 @@ class BridgeNode(Node):
         self.ticks += 1
         seconds, budget = self.pacer.plan()
         n = 0
+        if self.follower is not None:  # lockstep: up to the clock's time, never past it
+            follow = self.follower.steps(self.get_clock().now().nanoseconds,
+                                         self.rt.sim_time_s)
+            self.start_ns = self.follower.origin_ns or 0
         if not self.paused and not self.rt.diverged:
             t0 = self.pacer.perf()
             try:
-                n, wanted = self.rt.advance(seconds, max_steps=budget)
+                if self.follower is None:
+                    n, wanted = self.rt.advance(seconds, max_steps=budget)
+                else:
+                    wanted = follow
+                    n = self.rt.advance_steps(min(follow, budget)) if follow else 0
             except IntegrationError as exc:
                 n, wanted = 0, 0
                 self.get_logger().error(
@@ -252,6 +270,8 @@ class BridgeNode(Node):
                     f'wanted in a {self.pacer.period_s * 1e3:.0f} ms tick, {budget} fit '
                     f'(achieved factor {self.pacer.achieved_rtf:.0f}); the physics is '
                     'unchanged, simulated time lags', throttle_duration_sec=WARN_THROTTLE_S)
+        if n > 0 and self.publish_clock:
+            self.out.clock(self.stamp_ns())  # first: no sample is stamped ahead of /clock
         self._publish_sensors()
         if n > 0 and not self.rt.diverged:
             self._publish_frame()
@@ -311,9 +331,10 @@ class BridgeNode(Node):
 
     # --- diagnostics ----------------------------------------------------------------------
     def _check_clock_publishers(self):
-        if not self.publish_clock:
-            return
         n = self.count_publishers(T.CLOCK)
+        if self.use_sim_time:
+            self.clock_publishers = n
+            return
         if n > 1 and n != self.clock_publishers:
             self.get_logger().warning(
                 f'{n} publishers on /clock: another node publishes a clock on this graph, so '
@@ -360,8 +381,9 @@ class BridgeNode(Node):
             'recording': ('off' if self.recorder is None else
                           'stopped' if self.recording_error else 'on'),
         }
-        if self.publish_clock:
-            vals['clock_publishers'] = self.clock_publishers
+        vals['clock'] = ('following /clock (use_sim_time)' if self.use_sim_time
+                         else 'published (/clock)')
+        vals['clock_publishers'] = self.clock_publishers
         mon = rt.monitor
         if mon is not None:
             vals['turbulence_intensity'] = mon.config.turbulence_intensity
@@ -411,7 +433,9 @@ class BridgeNode(Node):
         if self.pacer.behind:
             return 'warn', (f'behind real time: factor {self.pacer.achieved_rtf:.0f} of '
                             f'{self.rtf:g} requested')
-        if self.publish_clock and self.clock_publishers > 1:
+        if self.use_sim_time and self.clock_publishers == 0:
+            return 'warn', 'use_sim_time: waiting for a /clock publisher'
+        if self.clock_publishers > 1:
             return 'warn', f'{self.clock_publishers} publishers on /clock'
         return 'ok', f'{regime} at {self.rt.wind:.2f} m/s'
 

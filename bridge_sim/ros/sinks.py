@@ -140,8 +140,12 @@ class PublisherSink:
         if f.regime != Regime.BEYOND:  # past the next mode's Uc the MSM does not apply
             self.send(T.MSM_AMPLITUDE, rm.float64(f.msm_amplitude_m), stamp)
             self.send(T.MSM_STEADY, rm.float64(f.steady_amplitude_m), stamp)
+
+    def clock(self, stamp_ns: int) -> None:
+        """/clock at ``stamp_ns`` (the node calls it once a tick, before the tick's
+        messages, so none carries a stamp ahead of the clock)."""
         if T.CLOCK in self.pub:
-            self.send(T.CLOCK, rm.clock_msg(stamp), stamp)
+            self.send(T.CLOCK, rm.clock_msg(stamp_ns), stamp_ns)
 
     def event(self, event: Event) -> None:
         pass  # events reach ROS as log lines and /diagnostics, written by the node

@@ -24,8 +24,9 @@ PARAMETERS = {
     'max_wind_speed': (80.0, 'wind speeds above this are rejected [m/s]', (1.0, 200.0),
                        False),
     'frame_id': ('bridge', 'frame_id of deck/points (x along the span, z up)', None, True),
-    'publish_clock': (False, 'publish /clock with the simulation time at every tick', None,
-                      True),
+    'publish_clock': (True, 'publish /clock in bridge time at every tick (stamps are on '
+                      "it); false only with use_sim_time:=true, following another node's "
+                      '/clock in lockstep', None, True),
     'record_path': ('', 'record every published message in-process to this new bag '
                     'directory (empty = off); log times are simulation time', None, True),
     'allow_coarse_time_step': (False, 'accept a time_step past the stability limit (it '

@@ -11,6 +11,7 @@ DDS or sleeping. The node calls, per timer tick::
 """
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 
@@ -101,3 +102,39 @@ class Throttle:
     def mark(self) -> None:
         """Count now as a firing (something was published out of turn)."""
         self._last = self.clock()
+
+
+class ClockFollower:
+    """Lockstep with an external clock (``use_sim_time:=true`` and another node's /clock):
+    the bridge's time follows each clock time and never passes it.
+
+    The first clock time seen is the bridge's time 0 (``origin_ns``); each tick, ``steps``
+    is the number of whole integrator steps of ``dt_s`` that bring the bridge up to the
+    clock's latest time, never beyond it (the remainder waits for the next clock time). A
+    clock that goes back (a replay restarted) is counted in ``went_back`` and ignored: the
+    bridge waits until the clock passes its time again.
+    """
+
+    #: steps are counted to within this fraction of a step, so float sums of the steps
+    #: (about 1e-12 s off) neither lose a step nor gain one (1e-9 step < 1 ns of stamp)
+    STEP_SLACK = 1e-9
+
+    def __init__(self, dt_s: float):
+        self.dt_s = float(dt_s)
+        self.origin_ns: int | None = None
+        self.latest_ns: int | None = None
+        self.went_back = 0
+
+    def steps(self, now_ns: int, sim_time_s: float) -> int:
+        """Whole steps from ``sim_time_s`` up to clock time ``now_ns`` (0 while no clock
+        has been received: ROS time 0 means none yet)."""
+        now_ns = int(now_ns)
+        if now_ns <= 0:
+            return 0
+        if self.origin_ns is None:
+            self.origin_ns = now_ns
+        if self.latest_ns is not None and now_ns < self.latest_ns:
+            self.went_back += 1
+        self.latest_ns = now_ns
+        ahead_s = (now_ns - self.origin_ns) * 1e-9 - sim_time_s
+        return max(0, math.floor(ahead_s / self.dt_s + self.STEP_SLACK))
