@@ -180,10 +180,10 @@ def test_lockstep_with_an_external_clock(ros_context):
         for k in (0, 25, 26, 100, 100, 400):  # 0.5 s, then one step, a long stride, ...
             latest = t0 + k * dt_ns
             clock.publish(rm.clock_msg(latest))
-            assert spin_until(ex, lambda: node.stamp_ns() == latest, timeout=10), \
+            assert spin_until(ex, lambda t=latest: node.stamp_ns() == t, timeout=10), \
                 (k, node.stamp_ns() - latest)
             ticks = node.ticks
-            assert spin_until(ex, lambda: node.ticks > ticks + 5, timeout=5)
+            assert spin_until(ex, lambda n=ticks: node.ticks > n + 5, timeout=5)
             assert node.stamp_ns() == latest  # the clock stood still: so did the bridge
             assert max(stamps, default=0) <= latest
         clock.publish(rm.clock_msg(t0 + 50 * dt_ns))  # back: a restarted replay
