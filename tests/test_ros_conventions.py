@@ -235,3 +235,80 @@ def test_publish_clock_false_without_use_sim_time_is_refused(ros_context):
 
     with pytest.raises(BridgeSimError, match=r'publish_clock:=false .* use_sim_time:=true'):
         bridge_node(ros_context, publish_clock=False)
+
+
+def _sockets(pid: int) -> list[tuple[str, str]]:
+    """(protocol, local address:port) of every UDP and TCP socket of process ``pid``."""
+    import subprocess
+
+    out = []
+    for proto, flag in (('udp', '-u'), ('tcp', '-t')):
+        res = subprocess.run(['ss', '-H', flag, '-a', '-n', '-p'], capture_output=True,
+                             text=True, check=True)
+        out += [(proto, ln.split()[3]) for ln in res.stdout.splitlines()
+                if f'pid={pid},' in ln]
+    return out
+
+
+def test_a_running_node_has_every_socket_on_loopback(subprocess_env, ros_context):
+    """Issue 23.8: `bridge-sim run` under the shipped profile and LOCALHOST (what run.sh
+    sets): every UDP and TCP socket of the process, discovery, data and send sockets
+    alike, is bound to 127.0.0.1 (none on 0.0.0.0, an external address or a multicast
+    group), and a LOCALHOST node in this process still discovers it and gets its data."""
+    import shutil
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from sensor_msgs.msg import PointCloud2
+
+    if shutil.which('ss') is None:
+        pytest.skip('ss (iproute2) is not installed')
+    env = dict(subprocess_env, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    assert 'fastdds_localhost.xml' in env['FASTDDS_DEFAULT_PROFILES_FILE']
+    proc = subprocess.Popen([str(Path(sys.prefix) / 'bin' / 'bridge-sim'), 'run'], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    lis = Node('loopback_listener', context=ros_context)
+    got = []
+    lis.create_subscription(PointCloud2, '/deck/points', got.append, 10)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(lis)
+    try:
+        assert spin_until(ex, lambda: len(got) >= 5, timeout=60), 'no data from the node'
+        time.sleep(0.5)  # every transport is up once data flows
+        socks = _sockets(proc.pid)
+        assert len(socks) >= 3, socks  # discovery and data, at least
+        off = [s for s in socks if not s[1].startswith('127.0.0.1:')]
+        assert not off, f'sockets off loopback: {off} (all: {socks})'
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.communicate(timeout=20)
+        lis.destroy_node()
+    assert proc.returncode == 0
+
+
+def test_loopback_discovery_only_replaces_localhost_under_the_shipped_profile(tmp_path):
+    from bridge_sim.ros.lifecycle import loopback_discovery
+    from conftest import DDS_PROFILE
+
+    other = tmp_path / 'other.xml'
+    other.write_text('<dds/>')
+    cases = [({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+               'FASTDDS_DEFAULT_PROFILES_FILE': str(DDS_PROFILE)}, 'SYSTEM_DEFAULT'),
+             ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+               'FASTDDS_DEFAULT_PROFILES_FILE': str(other)}, 'LOCALHOST'),
+             ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET',
+               'FASTDDS_DEFAULT_PROFILES_FILE': str(DDS_PROFILE)}, 'SUBNET'),
+             ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'RMW_IMPLEMENTATION':
+               'rmw_cyclonedds_cpp', 'FASTDDS_DEFAULT_PROFILES_FILE': str(DDS_PROFILE)},
+              'LOCALHOST'),
+             ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}, 'LOCALHOST')]
+    for env, want in cases:
+        env = dict(env)
+        changed = want != env['ROS_AUTOMATIC_DISCOVERY_RANGE']
+        assert loopback_discovery(env) == changed
+        assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == want

@@ -1,10 +1,18 @@
 <?xml version="1.0" encoding="UTF-8" ?>
 <!--
-  Fast DDS profile that keeps every DDS socket of a bridge_sim process on loopback.
-  ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST keeps discovery traffic local, but Fast DDS
-  still binds its UDP sockets on 0.0.0.0 and on every interface; this profile replaces
-  the built-in transports with a UDPv4 transport restricted to 127.0.0.1 plus shared
-  memory. run.sh exports FASTDDS_DEFAULT_PROFILES_FILE=<this file> unless it is set.
+  Fast DDS profile that keeps every socket of a bridge_sim process on loopback.
+
+  It does what ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST asks, with its own transports:
+  discovery by unicast with 127.0.0.1 as the initial peer (ports of participants 0..31
+  tried, no multicast), data on a UDPv4 transport restricted to 127.0.0.1 plus shared
+  memory. Under LOCALHOST itself rmw_fastrtps (jazzy, participant.cpp) appends a UDPv4
+  transport of its own with no interface allowlist, whose send sockets bind 0.0.0.0 and
+  each external address; so bridge-sim processes that find this profile in force turn
+  LOCALHOST into SYSTEM_DEFAULT, where rmw leaves the transports to the profile
+  (bridge_sim.ros.lifecycle.loopback_discovery). Peers under plain LOCALHOST, with or
+  without this profile, discover them as usual (unicast to 127.0.0.1).
+  run.sh exports FASTDDS_DEFAULT_PROFILES_FILE=<this file> unless it is set.
+  Check with: ss -H -u -a -n -p | grep pid=<pid>,
 -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
@@ -12,6 +20,7 @@
       <transport_descriptor>
         <transport_id>bridge_sim_udp_loopback</transport_id>
         <type>UDPv4</type>
+        <maxInitialPeersRange>32</maxInitialPeersRange>
         <interfaceWhiteList>
           <address>127.0.0.1</address>
         </interfaceWhiteList>
@@ -23,6 +32,17 @@
     </transport_descriptors>
     <participant profile_name="bridge_sim_loopback" is_default_profile="true">
       <rtps>
+        <builtin>
+          <metatrafficUnicastLocatorList>
+            <locator><udpv4><address>127.0.0.1</address></udpv4></locator>
+          </metatrafficUnicastLocatorList>
+          <initialPeersList>
+            <locator><udpv4><address>127.0.0.1</address></udpv4></locator>
+          </initialPeersList>
+        </builtin>
+        <defaultUnicastLocatorList>
+          <locator><udpv4><address>127.0.0.1</address></udpv4></locator>
+        </defaultUnicastLocatorList>
         <userTransports>
           <transport_id>bridge_sim_udp_loopback</transport_id>
           <transport_id>bridge_sim_shm</transport_id>

@@ -11,13 +11,43 @@ why it stopped: 'done' (the predicate), 'timeout', or 'signal' (SIGINT/SIGTERM/C
 """
 from __future__ import annotations
 
+import os
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, MutableMapping, Sequence
 
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
+
+#: the participant profile of bridge_sim/config/fastdds_localhost.xml
+LOOPBACK_PROFILE = 'bridge_sim_loopback'
+
+
+def loopback_discovery(environ: MutableMapping[str, str] = os.environ) -> bool:
+    """With the shipped loopback profile in force and ROS_AUTOMATIC_DISCOVERY_RANGE =
+    LOCALHOST, set the range to SYSTEM_DEFAULT (before rclpy.init) and return True.
+
+    Under LOCALHOST, rmw_fastrtps appends a UDPv4 transport with no interface allowlist
+    (its send sockets bind 0.0.0.0 and each external address); the profile does
+    LOCALHOST's job itself (unicast discovery, 127.0.0.1 as the initial peer, no
+    multicast) on transports restricted to loopback, and rmw leaves those alone only
+    under SYSTEM_DEFAULT. Another RMW, another profile or another range: unchanged."""
+    if environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', '').upper() != 'LOCALHOST':
+        return False
+    if environ.get('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp') != 'rmw_fastrtps_cpp':
+        return False
+    path = (environ.get('FASTDDS_DEFAULT_PROFILES_FILE')
+            or environ.get('FASTRTPS_DEFAULT_PROFILES_FILE'))
+    try:
+        with open(path, encoding='utf-8') as fh:
+            text = fh.read(100_000)
+    except (OSError, TypeError):
+        return False
+    if f'profile_name="{LOOPBACK_PROFILE}"' not in text:
+        return False
+    environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SYSTEM_DEFAULT'
+    return True
 
 
 class RosSession:
@@ -33,6 +63,7 @@ class RosSession:
 
     def __enter__(self) -> RosSession:
         kw = {} if self._domain_id is None else {'domain_id': self._domain_id}
+        loopback_discovery()  # every socket on 127.0.0.1 (see the function)
         # rclpy installs its SIGINT/SIGTERM handlers only for the default context unless
         # asked: a process-level app wants them (they shut every context down cleanly)
         rclpy.init(args=self._args, context=self.context,
