@@ -312,3 +312,51 @@ def test_loopback_discovery_only_replaces_localhost_under_the_shipped_profile(tm
         changed = want != env['ROS_AUTOMATIC_DISCOVERY_RANGE']
         assert loopback_discovery(env) == changed
         assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == want
+
+
+def test_a_keep_last_5_sensor_data_subscriber_gets_the_samples_at_the_defaults(
+        subprocess_env, ros_context):
+    """Issue 23.5: at the defaults (100 Hz sensors, 50 Hz ticks, factor 1: two samples per
+    sensor per tick) a standard sensor-data subscriber (best effort, keep last 5) in
+    another process receives the samples. Measured here, on 2 loaded cores: 100 % at
+    factor 1 and 2, 98 % at 2.5, 64 % at 5, 44 % at 10 (bursts of rate x factor / 50 Hz
+    per tick overflow a depth of 5; docs/ros-conventions.md gives the depth for those).
+    Asserted: at least 99 % of the samples over 3 s, in order, none twice (the 1 %
+    allows one scheduler stall of a loaded test machine)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import Imu
+
+    from msgs_adapter.ros_msgs import ns_from_time
+
+    assert qos_profile_sensor_data.depth == 5
+    proc = subprocess.Popen([str(Path(sys.prefix) / 'bin' / 'bridge-sim'), 'run',
+                             '--ros-args', '-p', 'sensors:=true'], env=subprocess_env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    lis = Node('sensor_data_listener', context=ros_context)
+    stamps: list[int] = []
+    lis.create_subscription(Imu, '/sensors/mid/imu',
+                            lambda m: stamps.append(ns_from_time(m.header.stamp)),
+                            qos_profile_sensor_data)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(lis)
+    try:
+        assert spin_until(ex, lambda: len(stamps) > 10, timeout=60)
+        first = len(stamps)
+        end = time.monotonic() + 3.0
+        spin_until(ex, lambda: time.monotonic() > end, timeout=10)
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.communicate(timeout=20)
+        lis.destroy_node()
+    got = stamps[first:]
+    assert got == sorted(set(got))
+    expected = round((got[-1] - got[0]) / 10_000_000) + 1  # one sample per 10 ms
+    assert len(got) >= 0.99 * expected and expected > 250, (len(got), expected)
