@@ -84,3 +84,101 @@ def test_layout_command_writes_a_namespaced_layout(tmp_path, capsys):
     assert main(['-o', str(out)]) == 2  # never overwrites
     assert 'cannot write' in capsys.readouterr().err
     assert main(['--stations', '1.5']) == 2
+
+
+def test_run_serves_the_topics_to_a_foxglove_client(ros_context):
+    """Issue 23.7: the node's topics on a Foxglove WebSocket on 127.0.0.1, with their ROS
+    2 schemas: a client speaking the Foxglove protocol (tests/foxglove_ws.py, stdlib)
+    sees the channels advertised (ros2msg schema, cdr), subscribes, and decodes deck
+    points, an accelerometer (+g, REP 145) and the bridge's diagnostics with the schema
+    the server sent."""
+    from foxglove_ws import SUBPROTOCOLS, FoxgloveClient
+
+    from bridge_sim.ros.foxglove_server import FoxgloveSink
+
+    node, ex = bridge_node(ros_context, sensors=True, sensor_stations=[0.5],
+                           initial_amplitude=0.0, real_time_factor=2.0)
+    fox = FoxgloveSink(port=0)  # any free port
+    node.add_tap(fox)
+    client = None
+    try:
+        assert fox.url.startswith('ws://127.0.0.1:')
+        spin_until(ex, lambda: fox.messages > 50, timeout=10)
+        client = FoxgloveClient('127.0.0.1', fox.port)
+        want = {'/deck/points', '/sensors/mid/imu', '/diagnostics', '/clock'}
+        assert spin_until(ex, lambda: want <= set(client.by_topic), timeout=10), \
+            client.by_topic.keys()
+        assert client.subprotocol in SUBPROTOCOLS and client.server_info is not None
+        ch = client.by_topic['/deck/points']
+        assert (ch['encoding'], ch['schemaName'], ch['schemaEncoding']) == \
+            ('cdr', 'sensor_msgs/msg/PointCloud2', 'ros2msg')
+        subs = {t: client.subscribe(t) for t in ('/deck/points', '/sensors/mid/imu',
+                                                 '/diagnostics')}
+        spin_until(ex, lambda: all(any(s == k for s, _, _ in client.messages)
+                                   for k in subs.values()), timeout=15)
+        points = client.decoded(subs['/deck/points'])
+        assert points and points[-1].width == 129 and points[-1].header.frame_id == 'bridge'
+        imu = client.decoded(subs['/sensors/mid/imu'])
+        assert imu and abs(imu[-1].linear_acceleration.z - 9.80665) < 0.01
+        diag = client.decoded(subs['/diagnostics'])
+        assert diag and diag[-1].status[0].hardware_id == '/bridge_sim'
+    finally:
+        if client is not None:
+            client.close()
+        node.close()  # closes the Foxglove server with the other sinks
+
+
+def test_foxglove_port_in_use_is_one_clear_error():
+    import socket
+
+    from bridge_sim.ros.foxglove_server import FoxgloveError, FoxgloveSink
+
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        s.listen()
+        with pytest.raises(FoxgloveError, match=r'cannot serve Foxglove on 127\.0\.0\.1:\d+'):
+            FoxgloveSink(port=s.getsockname()[1])
+
+
+def test_replay_serves_a_recording_to_a_foxglove_client(tmp_path, subprocess_env):
+    """`bridge-sim replay --foxglove`: the recorded messages reach a Foxglove client,
+    decoded with the advertised ROS 2 schema, with their recorded values."""
+    import re as _re
+    import signal
+    import subprocess
+    import sys
+    import threading
+    import time
+    from pathlib import Path
+
+    from foxglove_ws import FoxgloveClient
+    from test_record_replay import WIND, make_bag
+
+    path = make_bag(tmp_path / 'bag')
+    proc = subprocess.Popen([str(Path(sys.prefix) / 'bin' / 'bridge-sim'), 'replay',
+                             str(path), '--loop', '--wait', '0', '--progress', '0',
+                             '--foxglove', '--foxglove-port', '0'], env=subprocess_env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    client = None
+    try:
+        lines: list[str] = []
+        threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True).start()
+        port, end = None, time.monotonic() + 60
+        while port is None and time.monotonic() < end and proc.poll() is None:
+            m = _re.search(r'ws://127\.0\.0\.1:(\d+)', ''.join(lines))
+            port = int(m.group(1)) if m else None
+            time.sleep(0.05)
+        assert port, lines
+        client = FoxgloveClient('127.0.0.1', port)
+        assert client.wait_for(lambda: WIND in client.by_topic, timeout=10), client.by_topic
+        sub = client.subscribe(WIND)
+        assert client.wait_for(lambda: len(client.decoded(sub)) >= 20, timeout=15)
+        values = [m.data for m in client.decoded(sub)]
+        assert set(values) <= {float(k) for k in range(101)}  # the recorded winds
+        assert all(b == a + 1 or b == 0.0 for a, b in zip(values, values[1:]))  # in order
+    finally:
+        if client is not None:
+            client.close()
+        proc.send_signal(signal.SIGTERM)
+        proc.communicate(timeout=20)
+    assert proc.returncode == 0

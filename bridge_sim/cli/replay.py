@@ -17,6 +17,7 @@ examples:
   bridge-sim replay recordings/run1 --rate 10 --loop
   bridge-sim replay recordings/run1 --start-offset 30 --topics deck/displacement
   bridge-sim replay recordings/run1 --clock      # for nodes run with use_sim_time:=true
+  bridge-sim replay recordings/run1 --foxglove   # also to the Foxglove app (ws://127.0.0.1:8765)
 """
 from __future__ import annotations
 
@@ -44,6 +45,11 @@ def add_arguments(parser) -> None:
     parser.add_argument('--wait', type=float, default=2.0, metavar='S',
                         help='wait up to S seconds for subscribers before starting '
                         '(default: 2)')
+    parser.add_argument('--foxglove', action='store_true',
+                        help='also serve the replayed messages to the Foxglove app on '
+                        'ws://127.0.0.1:PORT (Foxglove WebSocket, ROS 2 schemas)')
+    parser.add_argument('--foxglove-port', type=int, default=8765, metavar='PORT',
+                        help='port of --foxglove on 127.0.0.1 (default 8765; 0: any free)')
     parser.add_argument('--progress', type=float, default=5.0, metavar='S',
                         help='print progress every S seconds; 0: never (default: 5)')
 
@@ -83,6 +89,20 @@ def main(args) -> int:
                 args.start_offset * 1e9 > info.end_ns - info.start_ns:
             raise ReplayError(f'--start-offset {args.start_offset:g} s is past the end of the '
                               f'recording ({info.duration_ns / 1e9:.3f} s): give at most that')
+    fox = None
+    if args.foxglove:
+        from bridge_sim.ros.foxglove_server import FoxgloveSink
+
+        fox = FoxgloveSink(args.foxglove_port)
+        print(f'Foxglove: open {fox.url} in the Foxglove app', flush=True)
+    try:
+        return _replay(args, fox)
+    finally:
+        if fox is not None:
+            fox.close()
+
+
+def _replay(args, fox) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
@@ -100,7 +120,7 @@ def main(args) -> int:
             clock_hz=args.clock_rate, executor=ros.executor,
             on_progress=_progress if args.progress > 0 else None,
             progress_s=args.progress if args.progress > 0 else 5.0,
-            on_damage=lambda d: _warn(f'skipped {d}'))
+            on_damage=lambda d: _warn(f'skipped {d}'), taps=[fox] if fox else [])
         names = ', '.join(sorted(replayer.publishers))
         kind = 'sim time' if replayer.log_time == 'sim' else 'wall clock'
         print(f'replaying {args.file}: {replayer.span_s:.1f} s recorded ({kind} log times) at '

@@ -29,7 +29,13 @@ from bridge_sim.ros.parameters import (
     declare_all,
     monitoring_config,
 )
-from bridge_sim.ros.sinks import GuardedRecorder, PublisherSink, RecorderSink, decode_wind
+from bridge_sim.ros.sinks import (
+    GuardedRecorder,
+    PublisherSink,
+    RecorderSink,
+    Tee,
+    decode_wind,
+)
 from bridge_sim.sim import topics as T
 from bridge_sim.sim.config import RuntimeConfig
 from bridge_sim.sim.frame import Diag, Event, Regime
@@ -165,9 +171,17 @@ class BridgeNode(Node):
         if mon is not None and mon.names:
             per_tick = mon.rate * self.pacer.real_time_factor / self.rate
             self.imu = ImuSink(self, mon.names, qos_depth=max(10, int(2 * per_tick) + 10),
-                               recorder=GuardedRecorder(self.recorder, self._on_recording_error),
+                               recorder=Tee(GuardedRecorder(self.recorder,
+                                                            self._on_recording_error),
+                                            *self.out.taps),
                                include_gravity=not self.get_parameter(
                                    'sensor_remove_gravity').value)
+
+    def add_tap(self, tap) -> None:
+        """Give every message's bytes also to ``tap`` (``write(topic, type_name, cdr,
+        log_time_ns)``, ``close()``; a FoxgloveSink), the accelerometers' included."""
+        self.out.taps.append(tap)
+        self._make_imu_sink()
 
     @staticmethod
     def _steady_clock():
@@ -472,7 +486,8 @@ def make_node(context=None, node_name: str = 'bridge_sim', namespace: str | None
                       parameter_overrides=parameter_overrides, sinks=sinks, cli_args=cli_args)
 
 
-def run(argv_ros: list[str], rerun_args=None, exaggeration: float = 1.0) -> int:
+def run(argv_ros: list[str], rerun_args=None, exaggeration: float = 1.0,
+        foxglove_port: int | None = None) -> int:
     """Run the node until SIGINT/SIGTERM; start-up errors are one line and exit 2."""
     from rclpy._rclpy_pybind11 import RCLError
     from rclpy.executors import ExternalShutdownException
@@ -494,6 +509,13 @@ def run(argv_ros: list[str], rerun_args=None, exaggeration: float = 1.0) -> int:
                 raise
             return 0  # SIGINT/SIGTERM while the node was being built: a clean stop
         session.add(node)
+        if foxglove_port is not None:
+            from bridge_sim.ros.foxglove_server import FoxgloveSink
+
+            fox = FoxgloveSink(foxglove_port)
+            node.add_tap(fox)
+            node.get_logger().info(f'Foxglove: open {fox.url} in the Foxglove app (layout: '
+                                   'bridge_sim/config/foxglove_layout.json)')
         if rerun_args:
             from msgs_adapter.rerun import RerunSink, start_viewer
 

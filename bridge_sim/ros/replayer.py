@@ -107,7 +107,7 @@ class Replayer:
     def __init__(self, node, path, *, rate: float = 1.0, loop: bool = False,
                  start_offset_s: float = 0.0, topics=None, clock: bool = False,
                  clock_hz: float = 50.0, executor=None, on_progress=None,
-                 progress_s: float = 5.0, on_damage=None) -> None:
+                 progress_s: float = 5.0, on_damage=None, taps=()) -> None:
         from msgs_adapter.mcap import message_class, summarize
 
         check_rates(rate, start_offset_s, clock_hz if clock else None)
@@ -121,6 +121,7 @@ class Replayer:
         self.on_progress = on_progress
         self.progress_s = float(progress_s)
         self.on_damage = on_damage
+        self.taps = list(taps)  # also given each published message (a FoxgloveSink)
         self.damage: list = []  # Damage met while replaying (first pass), in file order
         # topic -> [count, first log time ns]: messages the middleware refused (first pass)
         self.unpublishable: dict[str, list[int]] = {}
@@ -266,6 +267,8 @@ class Replayer:
                 except rcl_error:  # CDR the middleware cannot publish: skip and count it
                     self._note_unpublishable(m)
                     continue
+                for tap in self.taps:
+                    tap.write(m.topic, m.type_name, m.data, m.log_time_ns)
                 late = time.monotonic() - target
                 st = self.stats
                 st.published[m.topic] += 1

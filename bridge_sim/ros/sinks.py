@@ -91,6 +91,18 @@ class GuardedRecorder:
             self.on_error(str(exc))
 
 
+class Tee:
+    """Writes to every target that has a ``write(topic, type_name, cdr, log_time_ns)`` (the
+    recorder, a Foxglove server, ...), in order."""
+
+    def __init__(self, *targets):
+        self.targets = [t for t in targets if t is not None]
+
+    def write(self, topic: str, type_name: str, cdr: bytes, log_time_ns: int) -> None:
+        for t in self.targets:
+            t.write(topic, type_name, cdr, log_time_ns)
+
+
 class PublisherSink:
     """Publishes frames on the node's topics (Sink protocol) and feeds the recorder."""
 
@@ -113,6 +125,7 @@ class PublisherSink:
         self._marker_every = max(1, round(frame_rate_hz / MARKER_RATE_HZ))
         self._frames = 0
         self.last: dict[str, bytes] = {}  # topic -> the last bytes published
+        self.taps: list = []  # more writers of the same bytes (a Foxglove server)
         types = {T.DISPLACEMENT: Float64MultiArray, T.POINTS: PointCloud2,
                  T.MARKERS: MarkerArray, T.MODAL_AMPLITUDE: Float64,
                  T.MODE_AMPLITUDES: Float64MultiArray, T.MSM_AMPLITUDE: Float64,
@@ -151,6 +164,9 @@ class PublisherSink:
         pass  # events reach ROS as log lines and /diagnostics, written by the node
 
     def close(self) -> None:
+        taps, self.taps = self.taps, []
+        for tap in taps:
+            tap.close()
         if self.recorder is not None:
             self.recorder.close()
 
@@ -177,6 +193,8 @@ class PublisherSink:
         self.record(topic, cdr, stamp_ns)
 
     def record(self, topic: str, cdr: bytes, stamp_ns: int) -> None:
+        for tap in self.taps:
+            tap.write(self._fqn[topic], T.TYPES[topic], cdr, stamp_ns)
         if self.recorder is None or not self.recorder.active:
             return
         try:
