@@ -1,6 +1,13 @@
 """Benchmark the bridge node across processes on this machine.
 
-    ./run.sh python benchmarks/bench_node.py [--seconds 10]
+    ./run.sh python benchmarks/bench_node.py [--seconds 10] [--baseline DIR] [--quick]
+
+With ``--baseline DIR`` (a checkout of another version with its own .venv, e.g. the
+main branch) every CPU case runs that version's `bridge-sim run` too, in the same run, so
+the ratio is measured under the same load. CPU is CPU time (utime + stime of the node
+process from /proc), not wall time: the machine is shared. The per-topic breakdown is the
+CPU time (time.process_time) of building and publishing each topic's messages in a node
+driven in this process, with a subscriber on every topic.
 
 Starts `bridge-sim run` as a separate process for each case and measures, from a
 subscriber in this process: the achieved publish rate of deck/displacement, the
@@ -27,8 +34,16 @@ os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
 import numpy as np  # noqa: E402
 
 TARGETS = """Targets (issue 4): rate within 1 % of requested; p99 latency < 5 ms at N = 128 /
-50 Hz; the N = 128 node at real-time factor 1 under 10 % of one core; real-time factor
->= 2000 sustained while publishing at 50 Hz with /clock on."""
+50 Hz; real-time factor >= 2000 sustained while publishing at 50 Hz with /clock on.
+Issue 23: the N = 128 node at real-time factor 1 at most 5 % of one core at 50 Hz and
+15 % at 200 Hz."""
+
+
+def cpu_model() -> str:
+    for line in Path('/proc/cpuinfo').read_text().splitlines():
+        if line.startswith('model name'):
+            return line.split(':', 1)[1].strip()
+    return 'unknown CPU'
 
 
 def cpu_seconds(pid: int) -> float:
@@ -36,8 +51,8 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
-def start_node(params: dict) -> subprocess.Popen:
-    exe = Path(sys.prefix) / 'bin' / 'bridge-sim'
+def start_node(params: dict, prefix: Path | None = None) -> subprocess.Popen:
+    exe = (prefix or Path(sys.prefix)) / 'bin' / 'bridge-sim'
     args = [str(exe), 'run', '--ros-args']
     for k, v in params.items():
         args += ['-p', f'{k}:={v}']
@@ -52,7 +67,23 @@ def stop(proc):
         proc.kill()
 
 
-def measure(ex, node, n_intervals, rate, seconds):
+#: every deck topic and its type, for the "all subscribed" cases
+DECK_TOPICS = {'deck/points': 'sensor_msgs.msg:PointCloud2',
+               'deck/markers': 'visualization_msgs.msg:MarkerArray',
+               'deck/modal_amplitude': 'std_msgs.msg:Float64',
+               'deck/mode_amplitudes': 'std_msgs.msg:Float64MultiArray',
+               'msm/amplitude': 'std_msgs.msg:Float64',
+               'msm/steady_amplitude': 'std_msgs.msg:Float64'}
+
+
+def _type(spec: str):
+    import importlib
+
+    mod, cls = spec.split(':')
+    return getattr(importlib.import_module(mod), cls)
+
+
+def measure(ex, node, n_intervals, rate, seconds, prefix=None, every_topic=False):
     from std_msgs.msg import Float64MultiArray
 
     recv = []
@@ -61,8 +92,11 @@ def measure(ex, node, n_intervals, rate, seconds):
         recv.append((time.time_ns(), info['source_timestamp'], len(msg.data)))
 
     sub = node.create_subscription(Float64MultiArray, 'deck/displacement', cb, 100)
+    others = [node.create_subscription(_type(t), name, lambda m: None, 10)
+              for name, t in DECK_TOPICS.items()] if every_topic else []
     proc = start_node({'n_intervals': n_intervals, 'publish_rate': float(rate),
-                       'real_time_factor': 1.0, 'initial_wind_speed': 39.0})
+                       'real_time_factor': 1.0, 'initial_wind_speed': 39.0,
+                       'publish_clock': True}, prefix)
     try:
         deadline = time.monotonic() + 30
         while not recv and time.monotonic() < deadline:
@@ -81,6 +115,8 @@ def measure(ex, node, n_intervals, rate, seconds):
     finally:
         stop(proc)
         node.destroy_subscription(sub)
+        for o in others:
+            node.destroy_subscription(o)
     lat = np.array([(r - s) * 1e-6 for r, s, _ in recv])
     assert all(n == n_intervals + 1 for _, _, n in recv)
     return len(recv) / wall, np.percentile(lat, 50), np.percentile(lat, 99), cpu
@@ -109,11 +145,96 @@ def sustained_rtf(ex, node, seconds, requested=100000.0):
     return float(np.median(vals)), float(np.median(steps)), int(seen[-1]['overruns'])
 
 
+def breakdown(n_intervals: int, rate: float, ticks: int = 2000) -> tuple[float, dict]:
+    """(CPU ms per tick, {topic: CPU us per tick}) of a node driven in this process with a
+    subscriber on every topic: what building and publishing each topic costs."""
+    import collections
+
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from bridge_sim.ros.node import BridgeNode
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=(int(os.environ['ROS_DOMAIN_ID']) + 1) % 230)
+    try:
+        node = BridgeNode(context=ctx, parameter_overrides=[
+            Parameter('n_intervals', value=n_intervals),
+            Parameter('publish_rate', value=float(rate)),
+            Parameter('initial_wind_speed', value=39.0)])
+        node.timer.cancel()  # driven below, one tick at a time
+        lis = rclpy.create_node('bench_breakdown', context=ctx)
+        from std_msgs.msg import Float64MultiArray
+        subs = [lis.create_subscription(_type(t), name, lambda m: None, 10)
+                for name, t in DECK_TOPICS.items()]
+        subs.append(lis.create_subscription(Float64MultiArray, 'deck/displacement',
+                                            lambda m: None, 10))
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(lis)
+        end = time.monotonic() + 3
+        while time.monotonic() < end:  # match every subscriber
+            ex.spin_once(timeout_sec=0.05)
+        node.out._subscribers_due._last = -float('inf')
+        cost: collections.Counter = collections.Counter()
+        out = node.out
+        send_cdr = out.send_cdr
+
+        def timed_cdr(topic, data, stamp):
+            t = time.process_time()
+            send_cdr(topic, data, stamp)
+            cost[f'publish {topic}'] += time.process_time() - t
+
+        out.send_cdr = timed_cdr
+        from bridge_sim.ros import sinks
+
+        saved = {name: getattr(sinks.cdr, name) for name in
+                 ('float64', 'float64_array', 'points', 'clock')}
+        saved_markers = out._markers
+
+        def timed(name, f):
+            def g(*a, **k):
+                t = time.process_time()
+                r = f(*a, **k)
+                cost[f'build {name}'] += time.process_time() - t
+                return r
+            return g
+
+        for name, f in saved.items():
+            setattr(sinks.cdr, name, timed(name, f))
+        out._markers = timed('markers', saved_markers)
+        period = 1.0 / rate
+        t0 = time.process_time()
+        for _ in range(ticks):
+            node.pacer._last = node.pacer.clock() - period
+            node._tick()
+            ex.spin_once(timeout_sec=0)
+        total = time.process_time() - t0
+        for name, f in saved.items():
+            setattr(sinks.cdr, name, f)
+        node.close()
+        node.destroy_node()
+        lis.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+    return 1e3 * total / ticks, {k: 1e6 * v / ticks for k, v in cost.items()}
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument('--seconds', type=float, default=10.0, help='per case (default 10)')
+    ap.add_argument('--baseline', type=Path, default=None, metavar='DIR',
+                    help='also run the CPU cases with DIR/.venv/bin/bridge-sim')
+    ap.add_argument('--quick', action='store_true',
+                    help='the N = 128 CPU cases and the breakdown only')
     args = ap.parse_args()
+    base = None
+    if args.baseline is not None:
+        base = args.baseline.resolve() / '.venv'
+        if not (base / 'bin' / 'bridge-sim').exists():
+            raise SystemExit(f'--baseline {args.baseline}: no .venv/bin/bridge-sim there')
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
@@ -122,16 +243,45 @@ def main():
     node = Node('bench_listener')
     ex = SingleThreadedExecutor()
     ex.add_node(node)
-    print(f'bench_node: {os.cpu_count()} cores, OPENBLAS_NUM_THREADS=1, DDS on loopback, '
-          f'ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}, {args.seconds:g} s per case')
-    print(f'{"N":>6} {"rate asked":>10} {"achieved":>9} {"err %":>6} {"p50 ms":>7} '
-          f'{"p99 ms":>7} {"node CPU %":>10}')
-    for n_int, rate in ((128, 50), (128, 200), (2048, 50), (2048, 200)):
-        print(f'  running: N = {n_int}, {rate} Hz for {args.seconds:g} s', file=sys.stderr,
-              flush=True)
-        got, p50, p99, cpu = measure(ex, node, n_int, rate, args.seconds)
-        print(f'{n_int:>6} {rate:>10} {got:>9.2f} {100 * (got / rate - 1):>6.2f} '
-              f'{p50:>7.2f} {p99:>7.2f} {100 * cpu:>10.1f}', flush=True)
+    print(f'bench_node: {cpu_model()}, {os.cpu_count()} cores, load '
+          f'{os.getloadavg()[0]:.1f}, OPENBLAS_NUM_THREADS=1, DDS on loopback, '
+          f'ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}, {args.seconds:g} s per case; '
+          'CPU = utime + stime of the node process / wall time (% of one core)')
+    print(f'{"version":>9} {"N":>6} {"rate":>5} {"subscribed":>10} {"achieved":>9} '
+          f'{"p50 ms":>7} {"p99 ms":>7} {"node CPU %":>10}')
+    versions = [('this', None)] + ([('baseline', base)] if base else [])
+    cases = [(128, 50, False), (128, 200, False), (128, 50, True), (128, 200, True)]
+    if not args.quick:
+        cases += [(2048, 50, False), (2048, 200, False)]
+    results = {}
+    for n_int, rate, every in cases:
+        for label, prefix in versions:
+            print(f'  running: {label}, N = {n_int}, {rate} Hz for {args.seconds:g} s',
+                  file=sys.stderr, flush=True)
+            got, p50, p99, cpu = measure(ex, node, n_int, rate, args.seconds, prefix, every)
+            results[label, n_int, rate, every] = cpu
+            print(f'{label:>9} {n_int:>6} {rate:>5} '
+                  f'{"every topic" if every else "displacement":>10} {got:>9.2f} '
+                  f'{p50:>7.2f} {p99:>7.2f} {100 * cpu:>10.1f}', flush=True)
+    if base:
+        for (label, n_int, rate, every), cpu in results.items():
+            if label == 'this':
+                b = results['baseline', n_int, rate, every]
+                print(f'  N = {n_int}, {rate} Hz, {"every topic" if every else "displacement"}'
+                      f' subscribed: {100 * cpu:.1f} % vs {100 * b:.1f} % baseline '
+                      f'(ratio {cpu / b:.2f})')
+    for rate in (50.0, 200.0):
+        ms, per_topic = breakdown(128, rate)
+        print(f'breakdown, N = 128, {rate:g} Hz, every topic subscribed: {ms:.3f} ms CPU per '
+              f'tick in the node ({100 * ms * rate / 1e3:.1f} % of a core before DDS and '
+              'the executor); building + publishing per topic [us per tick]:')
+        for topic, us in sorted(per_topic.items(), key=lambda kv: -kv[1]):
+            print(f'    {topic:24s} {us:7.1f}')
+    if args.quick:
+        print(TARGETS)
+        node.destroy_node()
+        rclpy.shutdown()
+        return
     print('  running: as fast as it goes (real_time_factor 100000 asked), 50 Hz, /clock',
           file=sys.stderr, flush=True)
     rtf, step_us, overruns = sustained_rtf(ex, node, args.seconds)

@@ -12,9 +12,11 @@ import numpy as np
 from rclpy.serialization import deserialize_message, serialize_message
 
 from bridge_sim.errors import BridgeSimError
+from bridge_sim.ros import cdr
 from bridge_sim.sim import geometry
 from bridge_sim.sim import topics as T
 from bridge_sim.sim.frame import Event, Frame, Regime
+from bridge_sim.sim.pacer import Throttle
 from msgs_adapter import ros_msgs as rm
 
 #: labels of deck/mode_amplitudes, in order
@@ -24,6 +26,9 @@ MODE_LABELS = ('A1', 'S1', 'A2', 'S2')
 #: building rclpy Point objects costs about 1 us each, the real data is on deck/points
 MARKER_POINTS = 129
 MARKER_RATE_HZ = 10.0
+#: how often the deck topics' subscribers are counted [s]: a topic with none is not built
+#: (a new subscriber waits at most this long for its first message)
+SUBSCRIBERS_PERIOD_S = 0.5
 
 
 class RecordingStopped(BridgeSimError):
@@ -137,28 +142,51 @@ class PublisherSink:
         # what the recording stores, as `ros2 bag record` of the same graph would
         self._fqn = {t: p.topic_name for t, p in self.pub.items()}
         self._fqn[T.WIND] = node.resolve_topic_name(T.WIND)
+        self._all = frozenset(self.pub)
+        self._with_subscribers = self._all
+        self._subscribers_due = Throttle(SUBSCRIBERS_PERIOD_S)
 
     # --- Sink protocol ------------------------------------------------------------------
     def frame(self, f: Frame) -> None:
+        """The frame's messages, their CDR built from numpy (``ros.cdr``); a topic no one
+        subscribes to is skipped unless a recorder or a tap takes every message."""
         stamp = f.stamp_ns
-        self.send(T.DISPLACEMENT, rm.displacement_msg(f.z_m), stamp)
-        self.send(T.POINTS, rm.points_msg(f.x_m, f.z_m, stamp, self.frame_id), stamp)
-        if self._frames % self._marker_every == 0:
+        want = self._wanted()
+        if T.DISPLACEMENT in want:
+            self.send_cdr(T.DISPLACEMENT, cdr.float64_array(f.z_m, 'node'), stamp)
+        if T.POINTS in want:
+            self.send_cdr(T.POINTS, cdr.points(f.x_m, f.z_m, stamp, self.frame_id), stamp)
+        if self._frames % self._marker_every == 0 and T.MARKERS in want:
             self.send(T.MARKERS, self._markers(f), stamp)
         self._frames += 1
-        self.send(T.MODAL_AMPLITUDE, rm.float64(f.modal_amplitude_m), stamp)
+        if T.MODAL_AMPLITUDE in want:
+            self.send_cdr(T.MODAL_AMPLITUDE, cdr.float64(f.modal_amplitude_m), stamp)
         modes = f.extra.get('mode_amplitudes_m')
-        if modes is not None:
-            self.send(T.MODE_AMPLITUDES, rm.labelled_array_msg(modes, MODE_LABELS), stamp)
+        if modes is not None and T.MODE_AMPLITUDES in want:
+            self.send_cdr(T.MODE_AMPLITUDES,
+                          cdr.float64_array(modes, ','.join(MODE_LABELS)), stamp)
         if f.regime != Regime.BEYOND:  # past the next mode's Uc the MSM does not apply
-            self.send(T.MSM_AMPLITUDE, rm.float64(f.msm_amplitude_m), stamp)
-            self.send(T.MSM_STEADY, rm.float64(f.steady_amplitude_m), stamp)
+            if T.MSM_AMPLITUDE in want:
+                self.send_cdr(T.MSM_AMPLITUDE, cdr.float64(f.msm_amplitude_m), stamp)
+            if T.MSM_STEADY in want:
+                self.send_cdr(T.MSM_STEADY, cdr.float64(f.steady_amplitude_m), stamp)
+
+    def _wanted(self) -> frozenset:
+        """The deck topics to build this frame: all of them for a recorder or a tap, else
+        those with subscribers (counted at most every SUBSCRIBERS_PERIOD_S)."""
+        if self.taps or (self.recorder is not None and self.recorder.active):
+            return self._all
+        if self._subscribers_due.due():
+            self._with_subscribers = frozenset(
+                t for t, p in self.pub.items() if p.get_subscription_count() > 0)
+        return self._with_subscribers
 
     def clock(self, stamp_ns: int) -> None:
         """/clock at ``stamp_ns`` (the node calls it once a tick, before the tick's
-        messages, so none carries a stamp ahead of the clock)."""
+        messages, so none carries a stamp ahead of the clock). Always sent: it is the
+        graph's timeline."""
         if T.CLOCK in self.pub:
-            self.send(T.CLOCK, rm.clock_msg(stamp_ns), stamp_ns)
+            self.send_cdr(T.CLOCK, cdr.clock(stamp_ns), stamp_ns)
 
     def event(self, event: Event) -> None:
         pass  # events reach ROS as log lines and /diagnostics, written by the node
@@ -187,10 +215,13 @@ class PublisherSink:
 
     def send(self, topic: str, msg, stamp_ns: int) -> None:
         """Serialise ``msg`` once; publish and record the same bytes."""
-        cdr = serialize_message(msg)
-        self.pub[topic].publish(cdr)
-        self.last[topic] = cdr
-        self.record(topic, cdr, stamp_ns)
+        self.send_cdr(topic, serialize_message(msg), stamp_ns)
+
+    def send_cdr(self, topic: str, data: bytes, stamp_ns: int) -> None:
+        """Publish and record serialised bytes."""
+        self.pub[topic].publish(data)
+        self.last[topic] = data
+        self.record(topic, data, stamp_ns)
 
     def record(self, topic: str, cdr: bytes, stamp_ns: int) -> None:
         for tap in self.taps:
