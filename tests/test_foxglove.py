@@ -4,11 +4,15 @@ topics and /diagnostics status on DDS."""
 from __future__ import annotations
 
 import json
+import os
 import re
+from pathlib import Path
 
 import pytest
 
-from conftest import REPO, bridge_node, spin_until
+from support.ros import bridge_node, spin_until
+
+REPO = Path(__file__).resolve().parent.parent
 
 pytestmark = pytest.mark.ros
 
@@ -88,13 +92,12 @@ def test_layout_command_writes_a_namespaced_layout(tmp_path, capsys):
 
 def test_run_serves_the_topics_to_a_foxglove_client(ros_context):
     """Issue 23.7: the node's topics on a Foxglove WebSocket on 127.0.0.1, with their ROS
-    2 schemas: a client speaking the Foxglove protocol (tests/foxglove_ws.py, stdlib)
+    2 schemas: a client speaking the Foxglove protocol (support/foxglove_ws.py, stdlib)
     sees the channels advertised (ros2msg schema, cdr), subscribes, and decodes deck
     points, an accelerometer (+g, REP 145) and the bridge's diagnostics with the schema
     the server sent."""
-    from foxglove_ws import SUBPROTOCOLS, FoxgloveClient
-
     from bridge_sim.ros.foxglove_server import FoxgloveSink
+    from support.foxglove_ws import SUBPROTOCOLS, FoxgloveClient
 
     node, ex = bridge_node(ros_context, sensors=True, sensor_stations=[0.5],
                            initial_amplitude=0.0, real_time_factor=2.0)
@@ -149,12 +152,21 @@ def test_replay_serves_a_recording_to_a_foxglove_client(tmp_path, subprocess_env
     import sys
     import threading
     import time
-    from pathlib import Path
 
-    from foxglove_ws import FoxgloveClient
-    from test_record_replay import WIND, make_bag
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64
 
-    path = make_bag(tmp_path / 'bag')
+    from msgs_adapter.mcap import BagWriter
+    from support.foxglove_ws import FoxgloveClient
+
+    wind = f'/fx{os.getpid()}/wind/speed'  # this process's: no other run's messages
+    path = tmp_path / 'bag'
+    t0 = 1_750_000_000_000_000_000
+    with BagWriter(path) as bag:
+        for k in range(101):
+            ns = t0 + k * 20_000_000
+            bag.write(wind, 'std_msgs/msg/Float64', serialize_message(Float64(data=float(k))),
+                      ns, ns)
     proc = subprocess.Popen([str(Path(sys.prefix) / 'bin' / 'bridge-sim'), 'replay',
                              str(path), '--loop', '--wait', '0', '--progress', '0',
                              '--foxglove', '--foxglove-port', '0'], env=subprocess_env,
@@ -170,8 +182,8 @@ def test_replay_serves_a_recording_to_a_foxglove_client(tmp_path, subprocess_env
             time.sleep(0.05)
         assert port, lines
         client = FoxgloveClient('127.0.0.1', port)
-        assert client.wait_for(lambda: WIND in client.by_topic, timeout=10), client.by_topic
-        sub = client.subscribe(WIND)
+        assert client.wait_for(lambda: wind in client.by_topic, timeout=10), client.by_topic
+        sub = client.subscribe(wind)
         assert client.wait_for(lambda: len(client.decoded(sub)) >= 20, timeout=15)
         values = [m.data for m in client.decoded(sub)]
         assert set(values) <= {float(k) for k in range(101)}  # the recorded winds

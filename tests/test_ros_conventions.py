@@ -2,9 +2,11 @@
 REP 145 accelerometers, remapped names in the in-process recording."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
-from conftest import bridge_node, spin_until
+from support.ros import bridge_node, spin_until
 
 pytestmark = pytest.mark.ros
 
@@ -92,10 +94,10 @@ def test_imu_carries_gravity_by_default_and_a_parameter_removes_it(ros_context):
         assert spin_until(ex, lambda: len(got) >= 50, timeout=20)
         z = [m.linear_acceleration.z for m in got]
         assert max(abs(v - 9.80665) for v in z) < 0.01, z[:5]
-        assert node.diagnostics_values()[Diag.SENSOR_GRAVITY] == 9.80665
+        assert node.diagnostics().values[Diag.SENSOR_GRAVITY] == 9.80665
         res = node.set_parameters([Parameter('sensor_remove_gravity', value=True)])[0]
         assert res.successful, res.reason
-        assert node.diagnostics_values()[Diag.SENSOR_GRAVITY] == 0.0
+        assert node.diagnostics().values[Diag.SENSOR_GRAVITY] == 0.0
         switch_ns = node.stamp_ns()  # samples stamped after this are published after it
         after = lambda: [m.linear_acceleration.z for m in got  # noqa: E731
                          if ns_from_time(m.header.stamp) > switch_ns]
@@ -192,7 +194,7 @@ def test_lockstep_with_an_external_clock(ros_context):
         assert node.stamp_ns() == latest and node.follower.went_back >= 1
         assert stamps and max(stamps) <= latest and stamps == sorted(set(stamps))
         node._publish_diagnostics()  # counts the /clock publishers
-        vals = node.diagnostics_values()
+        vals = node.diagnostics().values
         assert vals['clock'].startswith('following') and vals['clock_publishers'] == 1
     finally:
         node.close()
@@ -293,18 +295,20 @@ def test_a_running_node_has_every_socket_on_loopback(subprocess_env, ros_context
 
 def test_loopback_discovery_only_replaces_localhost_under_the_shipped_profile(tmp_path):
     from bridge_sim.ros.lifecycle import loopback_discovery
-    from conftest import DDS_PROFILE
+
+    profile = Path(__file__).resolve().parent.parent / 'bridge_sim' / 'config' / \
+        'fastdds_localhost.xml'
 
     other = tmp_path / 'other.xml'
     other.write_text('<dds/>')
     cases = [({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
-               'FASTDDS_DEFAULT_PROFILES_FILE': str(DDS_PROFILE)}, 'SYSTEM_DEFAULT'),
+               'FASTDDS_DEFAULT_PROFILES_FILE': str(profile)}, 'SYSTEM_DEFAULT'),
              ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
                'FASTDDS_DEFAULT_PROFILES_FILE': str(other)}, 'LOCALHOST'),
              ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET',
-               'FASTDDS_DEFAULT_PROFILES_FILE': str(DDS_PROFILE)}, 'SUBNET'),
+               'FASTDDS_DEFAULT_PROFILES_FILE': str(profile)}, 'SUBNET'),
              ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'RMW_IMPLEMENTATION':
-               'rmw_cyclonedds_cpp', 'FASTDDS_DEFAULT_PROFILES_FILE': str(DDS_PROFILE)},
+               'rmw_cyclonedds_cpp', 'FASTDDS_DEFAULT_PROFILES_FILE': str(profile)},
               'LOCALHOST'),
              ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}, 'LOCALHOST')]
     for env, want in cases:

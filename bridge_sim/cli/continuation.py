@@ -17,6 +17,11 @@ Exit code 0: the branch reached the end of the wind range; 1: it stopped early (
 convergence: the partial branch is still written, the message says where and why);
 2: bad option or bridge file.
 
+With --vary NAME=START:STOP:COUNT: the FD Hopf and fold-of-cycles curves against that
+bridge parameter, continued as codimension-one points (physics/continuation/two_parameter.py);
+--target-wind U solves for the value where the fold wind U* equals U; mode changes and
+Bautin points are detected (docs/continuation.md).
+
 With --bautin: the two-parameter continuation in (u, A3) instead (physics/continuation/bautin.py):
 the Hopf and fold-of-cycles curves as A3 rises from the bridge's value towards 0, and
 the Bautin point where they meet (the Hopf bifurcation turns supercritical); --json and
@@ -28,6 +33,7 @@ Examples:
   bridge-sim continue --json b.json --csv b.csv --png b.png
   bridge-sim continue --n-intervals 64 --u-max 0.9
   bridge-sim continue --mode S1                    from the first symmetric mode's Hopf
+  bridge-sim continue --vary ce_b=40:80:10 --target-wind 30 --json c.json --png c.png
 """
 from __future__ import annotations
 
@@ -39,12 +45,12 @@ import sys
 import time
 from pathlib import Path
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import CliError
 
 MAX_N = 1024  # the dense monodromy is (4N)^2: 4096^2 doubles = 134 MB at N = 1024
 
 
-class ContinueError(BridgeSimError, ValueError):
+class ContinueError(CliError, ValueError):
     """Bad options for the continuation."""
 
 
@@ -108,6 +114,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--bautin', action='store_true',
                         help='two-parameter continuation in (u, A3): Hopf and fold curves '
                         'and their meeting point (Bautin)')
+    parser.add_argument('--vary', metavar='NAME=START:STOP:COUNT', default=None,
+                        help='two-parameter continuation: the Hopf and fold-of-cycles curves '
+                        'against this bridge parameter (the names of sweep --vary, SI units)')
+    parser.add_argument('--target-wind', metavar='U', type=_float_in(0, 200, '--target-wind'),
+                        default=None, help='with --vary: the value of the parameter at which '
+                        'the fold wind U* (the lowest wind where galloping can persist) is '
+                        'U [m/s]')
     parser.add_argument('--json', metavar='PATH', default=None, help='write the branch (JSON)')
     parser.add_argument('--csv', metavar='PATH', default=None, help='write the points (CSV)')
     parser.add_argument('--png', metavar='PATH', default=None,
@@ -127,8 +140,8 @@ def parse_mode(params, text):
 
 def _plan(args):
     """Everything validated before work starts: (params, msm, u_min, u_max, next_uc)."""
+    from bridge_sim.io.bridge import load_params
     from bridge_sim.physics.model.msm import ModalMSM, analyse_modes, critical_mode
-    from bridge_sim.physics.model.params import load_params
 
     params = load_params(args.config)
     msm = critical_mode(params) if args.mode is None else ModalMSM(
@@ -284,13 +297,20 @@ def plot(br, params, msm, path, next_uc=math.inf):
 
 
 def main(args) -> int:
+    from bridge_sim.io.branch import write_csv, write_json
     from bridge_sim.physics.continuation.arclength import OrbitContinuation, continue_orbits
-    from bridge_sim.physics.continuation.branch import write_csv, write_json
     from bridge_sim.physics.fd.accuracy import recommended_time_step
     from bridge_sim.physics.fd.linear import HopfError
 
     params, msm, u_min, u_max, next_uc = _plan(args)
     dt_target = recommended_time_step(params) if args.dt is None else args.dt
+    if args.vary is not None:
+        from bridge_sim.cli.continuation_curves import curves_main
+
+        return curves_main(args, params, dt_target)
+    if args.target_wind is not None:
+        raise ContinueError('--target-wind needs --vary NAME=START:STOP:COUNT (the parameter '
+                            'to solve for)')
     if args.bautin:
         return bautin_main(args, params, msm, dt_target)
     print(f'continue: {msm.mode.label} mode, MSM uc = {msm.uc:.5f} ({msm.Uc:.2f} m/s), '
@@ -311,10 +331,13 @@ def main(args) -> int:
               'unstable cycle a- and no fold of cycles; following the stable branch',
               file=sys.stderr)
     bar = Progress(oc, u_max)
+    t0 = (time.perf_counter(), time.process_time())  # physics reads no clock: timed here
     br = continue_orbits(oc, u_min, u_max, ds=args.ds, ds_min=args.ds_min, ds_max=args.ds_max,
                          max_points=args.max_points, progress=bar)
     bar.done()
-    br.meta.update({'dt_target': dt_target, 'msm_u_star': msm.u_star, 'msm_uc': msm.uc,
+    br.meta.update({'time_s': time.perf_counter() - t0[0],
+                    'cpu_s': time.process_time() - t0[1], 'dt_target': dt_target,
+                    'msm_u_star': msm.u_star, 'msm_uc': msm.uc,
                     'next_mode_uc': next_uc if math.isfinite(next_uc) else None,
                     'bridge': args.config or 'case study'})
     try:

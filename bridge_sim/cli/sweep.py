@@ -42,7 +42,8 @@ import time
 from pathlib import Path
 
 from bridge_sim.cli import common as C
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import CliError
+from bridge_sim.failures import USER_ERRORS
 
 DEFAULT_WIND = '25:45:41'
 DEFAULT_AMPLITUDE = '0.05:3:32'
@@ -113,8 +114,8 @@ def build_plan(args):
         variants_from_vary,
     )
     from bridge_sim.ensemble.members import resolve_mode
+    from bridge_sim.io.bridge import load_params
     from bridge_sim.physics.model.msm import critical_mode
-    from bridge_sim.physics.model.params import load_params
 
     winds = parse_range(args.wind, '--wind', 0.0, MAX_WIND, 'm/s')
     if args.bridges and (args.vary or args.config):
@@ -134,7 +135,7 @@ def build_plan(args):
         p = v.bridge()
         try:
             resolve_mode(p, args.mode, critical_mode(p), args.n_intervals)
-        except BridgeSimError as exc:
+        except USER_ERRORS as exc:
             raise SweepError(f'--mode: {exc}') from None
     return plan
 
@@ -146,12 +147,12 @@ def main(args) -> int:
     kind = execute.check_scheduler(args.scheduler)
     branch = None
     if args.branch:
-        from bridge_sim.physics.continuation.branch import load_branch
+        from bridge_sim.io.branch import load_branch
 
         branch = load_branch(args.branch)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
-        raise BridgeSimError(f'--out {out}: exists and is not a directory')
+        raise CliError(f'--out {out}: exists and is not a directory')
     client, cluster = execute.connect(kind)  # an unreachable scheduler fails here
     t0 = time.monotonic()
     try:

@@ -57,19 +57,20 @@ def plots(out: Path, params, crit, sim, rows, reg_runs) -> list[Path]:
 
     panels = {}
     for item in reg_runs:
-        panels.setdefault(item[0][0], []).append(item)
+        panels.setdefault(item.key[0], []).append(item)
     fig, axes = plt.subplots(len(panels), 1, figsize=(9, 2.8 * len(panels)),
                              constrained_layout=True, squeeze=False)
     colours = ['tab:blue', 'tab:red']
     for ax, (letter, items) in zip(axes[:, 0], sorted(panels.items())):
-        for i, (_, desc, _, _, run, _) in enumerate(items):
+        for i, item in enumerate(items):
+            desc, run = item.description, item.run
             t = run.t / Om
             ax.plot(t, run.q * l, color=colours[i % 2], lw=0.5, alpha=0.8,
                     label=f'FD modal displacement ({desc})')
             ax.plot(t, run.msm_a * l, 'k-', lw=1.0)
             ax.plot(t, -run.msm_a * l, 'k-', lw=1.0,
                     label='MSM amplitude equation (eq. 27)' if i == len(items) - 1 else None)
-        run = items[0][4]
+        run = items[0].run
         ax.set_title(f'({letter}) u = {run.u:.3f} (U = {params.U_from_u(run.u):.1f} m/s): '
                      f'{crit.regime(run.u)}', fontsize=10)
         ax.set_ylabel('q [m]')

@@ -21,9 +21,10 @@ import time
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import RosError
+from bridge_sim.failures import USER_ERRORS
+from bridge_sim.io.bridge import load_params
 from bridge_sim.physics.fd.simulation import IntegrationError
-from bridge_sim.physics.model.params import load_params
 from bridge_sim.ros.parameters import (
     MONITORING_PARAMETERS,
     declare_all,
@@ -38,9 +39,11 @@ from bridge_sim.ros.sinks import (
 )
 from bridge_sim.sim import topics as T
 from bridge_sim.sim.config import RuntimeConfig
-from bridge_sim.sim.frame import Diag, Event, Regime
+from bridge_sim.sim.description import describe
+from bridge_sim.sim.diagnostics import Diagnostics, NodeState, compose
+from bridge_sim.sim.frame import Event, Regime
 from bridge_sim.sim.pacer import ClockFollower, RealTimePacer, Throttle
-from bridge_sim.sim.runtime import BridgeRuntime, WindRejected
+from bridge_sim.sim.runtime import Advanced, BridgeRuntime, WindRejected
 from msgs_adapter import ros_msgs as rm
 from msgs_adapter.ros_msgs import STANDARD_GRAVITY
 
@@ -48,12 +51,6 @@ from msgs_adapter.ros_msgs import STANDARD_GRAVITY
 DIAGNOSTICS_PERIOD_S = 1.0
 #: how long a throttled warning stays quiet [s]
 WARN_THROTTLE_S = 5.0
-def _or_none(x: float):
-    """A finite number, or 'none' where the quantity does not exist (U* of a
-    supercritical Hopf, the basin of an unbounded section)."""
-    return x if math.isfinite(x) else 'none'
-
-
 class BridgeNode(Node):
     """The bridge simulation node; see the module docstring."""
 
@@ -99,7 +96,7 @@ class BridgeNode(Node):
         cfg = self.rt.config  # with the time step actually used
         self.fd_branch = None
         if g('branch_file'):
-            from bridge_sim.physics.continuation.branch import load_branch
+            from bridge_sim.io.branch import load_branch
 
             self.fd_branch = load_branch(g('branch_file'))
             self.get_logger().info(f"branch file {g('branch_file')}: "
@@ -116,7 +113,7 @@ class BridgeNode(Node):
         # one timeline on the graph: the node's own /clock, or another node's it follows
         self.publish_clock = g('publish_clock') and not self.use_sim_time
         if not g('publish_clock') and not self.use_sim_time:
-            raise BridgeSimError(
+            raise RosError(
                 'publish_clock:=false would stamp messages in bridge time that nothing on '
                 'the graph publishes: keep publish_clock (the default), or follow another '
                 "node's /clock with use_sim_time:=true")
@@ -156,7 +153,12 @@ class BridgeNode(Node):
             f'U* = {u_star_text}; N = {cfg.n_intervals}, dt = {cfg.time_step:.4g} s, '
             f'real_time_factor = {self.pacer.real_time_factor:g}, ticking at {self.rate:g} Hz; '
             f'deck topics carry each new state once (about {new_rate:g} Hz at this factor)')
+        self._publish_description()
         self._publish_diagnostics()
+
+    def _publish_description(self):
+        """bridge/description now (at start, and when what it says changes)."""
+        self.out.describe(describe(self.rt), self.stamp_ns())
 
     def _monitoring_config(self, params, changes: dict | None = None):
         return monitoring_config(self, params, changes)
@@ -228,10 +230,11 @@ class BridgeNode(Node):
             try:
                 config = self._monitoring_config(self.rt.params, mon_changes)
                 self.rt.set_monitoring(config)
-            except (BridgeSimError, ValueError) as exc:
+            except (*USER_ERRORS, ValueError) as exc:
                 return SetParametersResult(successful=False, reason=str(exc)[:300])
             self._make_imu_sink()
             self._event('info', f'monitoring set: {sorted(mon_changes)}')
+            self._publish_description()
             # now, so a recording has the new thresholds at the bridge time they start
             self._publish_diagnostics()
         for p in plist:
@@ -259,6 +262,7 @@ class BridgeNode(Node):
         self.ticks += 1
         seconds, budget = self.pacer.plan()
         n = 0
+        done = None
         if self.follower is not None:  # lockstep: up to the clock's time, never past it
             follow = self.follower.steps(self.get_clock().now().nanoseconds,
                                          self.rt.sim_time_s)
@@ -267,10 +271,12 @@ class BridgeNode(Node):
             t0 = self.pacer.perf()
             try:
                 if self.follower is None:
-                    n, wanted = self.rt.advance(seconds, max_steps=budget)
+                    done = self.rt.advance(seconds, max_steps=budget)
                 else:
-                    wanted = follow
-                    n = self.rt.advance_steps(min(follow, budget)) if follow else 0
+                    k = min(follow, budget)
+                    done = self.rt.advance_steps(k) if k > 0 else Advanced()
+                    done.wanted = follow
+                n, wanted = done.steps, done.wanted
             except IntegrationError as exc:
                 n, wanted = 0, 0
                 self.get_logger().error(
@@ -286,19 +292,18 @@ class BridgeNode(Node):
                     'unchanged, simulated time lags', throttle_duration_sec=WARN_THROTTLE_S)
         if n > 0 and self.publish_clock:
             self.out.clock(self.stamp_ns())  # first: no sample is stamped ahead of /clock
-        self._publish_sensors()
+        if done is not None:
+            self._publish_sensors(done)
         if n > 0 and not self.rt.diverged:
             self._publish_frame()
         elif self._diag_due.due():
             self._publish_diagnostics()
 
-    def _publish_sensors(self):
-        rt = self.rt
+    def _publish_sensors(self, done):
         if self.imu is not None:
-            for batch in rt.sensor_batches:
+            for batch in done.samples:
                 self.imu.publish(batch, epoch_ns=self.start_ns)
-        rt.sensor_batches.clear()
-        for ch in rt.alarm_changes:
+        for ch in done.alarms:
             level = {'ok': 'info'}.get(ch.new.name.lower(), ch.new.name.lower())
             text = f'alarm {ch.old.name} -> {ch.new.name}: {ch.reason}'
             if level == 'info':  # rclpy fixes one severity per call site
@@ -306,8 +311,7 @@ class BridgeNode(Node):
             else:
                 self.get_logger().warning(text)
             self._event(level, text)
-        if rt.alarm_changes:
-            rt.alarm_changes.clear()
+        if done.alarms:
             self._publish_diagnostics()
 
     def stamp_ns(self) -> int:
@@ -358,106 +362,24 @@ class BridgeNode(Node):
             self._event('warn', f'{n} publishers on /clock (one clock per graph)')
         self.clock_publishers = n
 
-    def diagnostics_values(self) -> dict:
-        rt, pacer = self.rt, self.pacer
-        qs = rt.msm.quasi_steady(rt.wind)
-        summ = rt.msm.summary(rt.sim.u)
-        status = 'diverged' if rt.diverged else ('paused' if self.paused else 'running')
-        vals = {
-            Diag.REGIME: str(rt.regime()),
-            Diag.STATUS: status,
-            Diag.WIND: rt.wind,
-            Diag.UC: rt.msm.Uc,
-            Diag.U_STAR: _or_none(rt.msm.U_star),
-            'bifurcation': summ['kind'],
-            'U_fold [m/s]': _or_none(summ['U_fold [m/s]']),
-            'basin [m]': _or_none(summ['basin_m']),
-            Diag.NEXT_UC: rt.next_uc,
-            'single_mode_limit [m/s]': rt.single_mode_limit,
-            'single_mode_limit_source': rt.single_mode_source,
-            Diag.CRITICAL_MODE: rt.msm.mode.label,
-            'tracked_mode': rt.tracked.mode.label,
-            'dominant_mode': rt.dominant_mode(),
-            Diag.MODAL_AMPLITUDE: rt.modal_amplitude() * rt.params.span,
-            Diag.MSM_AMPLITUDE: rt.amp.a * rt.params.span,
-            Diag.STEADY_AMPLITUDE: rt.steady_amplitude_m(),
-            Diag.SIM_TIME: rt.sim_time_s,
-            Diag.RTF_REQUESTED: pacer.real_time_factor,
-            Diag.RTF_ACHIEVED: pacer.achieved_rtf,
-            Diag.STEP_TIME: pacer.step_cost_s * 1e6,
-            Diag.TICK_TIME: pacer.last_tick_s * 1e3,
-            Diag.OVERRUNS: pacer.overruns,
-            Diag.REJECTED_WIND: rt.rejected,
-            Diag.QS_RATIO: qs['ratio'],
-            Diag.QS_VALID: qs['valid'],
-            Diag.N_INTERVALS: rt.config.n_intervals,
-            Diag.TIME_STEP: rt.config.time_step,
-            'recording': ('off' if self.recorder is None else
-                          'stopped' if self.recording_error else 'on'),
-        }
-        vals['clock'] = ('following /clock (use_sim_time)' if self.use_sim_time
-                         else 'published (/clock)')
-        vals['clock_publishers'] = self.clock_publishers
-        mon = rt.monitor
-        if mon is not None:
-            vals['turbulence_intensity'] = mon.config.turbulence_intensity
-            if mon.names:
-                vals[Diag.ALARM_LEVEL] = mon.level.name.lower()
-                vals[Diag.ALARM_WARN] = mon.alarm.p.accel_warn
-                vals[Diag.ALARM_ERROR] = mon.alarm.p.accel_error
-                vals['sensors'] = ','.join(mon.names)
-                vals['sensor_rate [Hz]'] = mon.rate
-                vals[Diag.SENSOR_GRAVITY] = STANDARD_GRAVITY if self.imu.include_gravity else 0.0
-        if rt.diverged:
-            vals[Diag.ERROR] = rt.error
-        elif self.recording_error:
-            vals[Diag.ERROR] = self.recording_error
-        return vals
-
-    def diagnostics_level(self, vals: dict) -> tuple[str, str]:
-        """(level, message): the worse of the simulation's level and the sensor alarm's."""
-        level, message = self._simulation_level(vals)
-        mon = self.rt.monitor
-        if mon is not None and mon.names:
-            alarm = mon.level.name.lower()
-            rank = {'ok': 0, 'warn': 1, 'error': 2}
-            if rank[alarm] > rank[level]:
-                return alarm, f'acceleration alarm: {mon.alarm.reason}'
-        return level, message
-
-    def _simulation_level(self, vals: dict) -> tuple[str, str]:
-        """(level, message): ERROR for a divergence or a failed recording, WARN while the
-        deck gallops (or the MSM no longer applies, or the node falls behind), else OK.
-        The same levels as the Rerun event log."""
-        regime = Regime.parse(vals[Diag.REGIME])
-        if self.rt.diverged:
-            return 'error', f'integration stopped: {self.rt.error}; call ~/reset'
-        if self.recording_error:
-            return 'error', self.recording_error
-        if regime == Regime.BEYOND:
-            return 'warn', (f'past the single-mode limit {self.rt.single_mode_limit:.1f} m/s '
-                            f'({self.rt.single_mode_source}): MSM prediction invalid')
-        if regime == Regime.UNBOUNDED:
-            return 'warn', (f'unbounded growth at {self.rt.wind:.2f} m/s: no stable cycle '
-                            f'({vals["bifurcation"]} Hopf); amplitude '
-                            f'{vals[Diag.MODAL_AMPLITUDE]:.2f} m')
-        if regime.level == 'warn':
-            return 'warn', (f'galloping at {self.rt.wind:.2f} m/s: amplitude '
-                            f'{vals[Diag.MODAL_AMPLITUDE]:.2f} m')
-        if self.pacer.behind:
-            return 'warn', (f'behind real time: factor {self.pacer.achieved_rtf:.0f} of '
-                            f'{self.rtf:g} requested')
-        if self.use_sim_time and self.clock_publishers == 0:
-            return 'warn', 'use_sim_time: waiting for a /clock publisher'
-        if self.clock_publishers > 1:
-            return 'warn', f'{self.clock_publishers} publishers on /clock'
-        return 'ok', f'{regime} at {self.rt.wind:.2f} m/s'
+    def diagnostics(self) -> Diagnostics:
+        """The node's status, composed by ``sim.diagnostics.compose`` (the one place)."""
+        state = NodeState(
+            paused=self.paused,
+            recording=('off' if self.recorder is None else
+                       'stopped' if self.recording_error else 'on'),
+            recording_error=self.recording_error,
+            publish_clock=self.publish_clock, clock_publishers=self.clock_publishers,
+            real_time_factor=self.rtf, use_sim_time=self.use_sim_time,
+            sensor_gravity=(None if self.imu is None else
+                            STANDARD_GRAVITY if self.imu.include_gravity else 0.0))
+        return compose(self.rt, self.pacer, state)
 
     def _publish_diagnostics(self):
         self._diag_due.mark()
         self._check_clock_publishers()
-        vals = self.diagnostics_values()
-        level, message = self.diagnostics_level(vals)
+        d = self.diagnostics()
+        vals, level, message = d.values, d.level, d.message
         fqn = self.get_fully_qualified_name()
         stamp = self.stamp_ns()
         msg = rm.diagnostics_msg(stamp, f'bridge_sim: {fqn}', fqn, level, message, vals)
@@ -498,7 +420,7 @@ def run(argv_ros: list[str], rerun_args=None, exaggeration: float = 1.0,
         session = RosSession(argv_ros).__enter__()
     except (RCLError, RuntimeError, ValueError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise BridgeSimError(f'malformed --ros-args: {first[:200]}; see '
+        raise RosError(f'malformed --ros-args: {first[:200]}; see '
                              '`bridge-sim run --help` for the syntax') from None
     node = None
     try:
@@ -516,11 +438,15 @@ def run(argv_ros: list[str], rerun_args=None, exaggeration: float = 1.0,
             node.add_tap(fox)
             node.get_logger().info(f'Foxglove: open {fox.url} in the Foxglove app (layout: '
                                    'bridge_sim/config/foxglove_layout.json)')
-        if rerun_args:
-            from msgs_adapter.rerun import RerunSink, start_viewer
+        if rerun_args is not None:  # a cli.rerun_args.Choice
+            from msgs_adapter.rerun import RerunSink
 
-            rec = start_viewer(rerun_args[0], *rerun_args[1:])
+            rec = rerun_args.start()
+            from bridge_sim.sim.description import natural_frequencies_hz
+
             node.sinks.append(RerunSink(rec, node.rt.params, node.rt.msm,
+                                        natural_frequencies=natural_frequencies_hz(
+                                            node.rt.params),
                                         exaggeration=exaggeration,
                                         fd_branch=None if node.fd_branch is None
                                         else list(zip(*node.fd_branch))))
@@ -539,7 +465,7 @@ def main(argv=None) -> int:
         argv = ['--ros-args'] + argv if any(a.startswith('-p') for a in argv) else argv
     try:
         return run(argv)
-    except BridgeSimError as exc:
+    except USER_ERRORS as exc:
         print(f'bridge_node: error: {exc}', file=sys.stderr)
         return 2
 

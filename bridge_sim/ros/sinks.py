@@ -11,10 +11,12 @@ from __future__ import annotations
 import numpy as np
 from rclpy.serialization import deserialize_message, serialize_message
 
-from bridge_sim.errors import BridgeSimError
+from bridge_sim.errors import RosError
+from bridge_sim.failures import USER_ERRORS
 from bridge_sim.ros import cdr
 from bridge_sim.sim import geometry
 from bridge_sim.sim import topics as T
+from bridge_sim.sim.description import ALARM_LABELS, ALARM_LEVELS, REGIMES, dumps
 from bridge_sim.sim.frame import Event, Frame, Regime
 from bridge_sim.sim.pacer import Throttle
 from msgs_adapter import ros_msgs as rm
@@ -24,6 +26,8 @@ MODE_LABELS = ('A1', 'S1', 'A2', 'S2')
 #: deck/markers is for the eye: at most this many points per line strip (every k-th node,
 #: the towers included) and at most MARKER_RATE_HZ messages a second (every k-th frame);
 #: building rclpy Point objects costs about 1 us each, the real data is on deck/points
+REGIME_CODE = {r: i for i, r in enumerate(REGIMES)}
+ALARM_CODE = {name: i for i, name in enumerate(ALARM_LEVELS)}
 MARKER_POINTS = 129
 MARKER_RATE_HZ = 10.0
 #: how often the deck topics' subscribers are counted [s]: a topic with none is not built
@@ -31,7 +35,7 @@ MARKER_RATE_HZ = 10.0
 SUBSCRIBERS_PERIOD_S = 0.5
 
 
-class RecordingStopped(BridgeSimError):
+class RecordingStopped(RosError):
     """The in-process recording failed (full disk, I/O error) and was stopped."""
 
 
@@ -60,17 +64,25 @@ class RecorderSink:
         try:
             self.writer.write(topic, type_name, cdr, log_time_ns, log_time_ns)
             self.messages += 1
-        except (OSError, BridgeSimError) as exc:
+        except (OSError, *USER_ERRORS) as exc:
             self.error = f'recording to {self.path} stopped after {self.messages} messages: {exc}'
             self._close_quietly()
             raise RecordingStopped(self.error) from None
+
+    def declare(self, topic: str, type_name: str, profiles) -> None:
+        """Add ``topic`` with the publisher's QoS (rclpy profiles) before its first
+        message, so a replay offers it the same way (e.g. transient local)."""
+        from msgs_adapter.mcap import qos_yaml
+
+        if self.writer is not None:
+            self.writer.add_topic(topic, type_name, qos_yaml(profiles))
 
     def _close_quietly(self) -> None:
         w, self.writer = self.writer, None
         if w is not None:
             try:
                 w.close()
-            except (OSError, BridgeSimError):
+            except (OSError, *USER_ERRORS):
                 pass
 
     def close(self) -> None:
@@ -115,9 +127,10 @@ class PublisherSink:
                  recorder: RecorderSink | None = None, qos_depth: int = 10,
                  frame_rate_hz: float = 50.0):
         from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import PointCloud2
-        from std_msgs.msg import Float64, Float64MultiArray
+        from std_msgs.msg import Float64, Float64MultiArray, String, UInt8
         from visualization_msgs.msg import MarkerArray
 
         self.node = node
@@ -134,10 +147,16 @@ class PublisherSink:
         types = {T.DISPLACEMENT: Float64MultiArray, T.POINTS: PointCloud2,
                  T.MARKERS: MarkerArray, T.MODAL_AMPLITUDE: Float64,
                  T.MODE_AMPLITUDES: Float64MultiArray, T.MSM_AMPLITUDE: Float64,
-                 T.MSM_STEADY: Float64, T.DIAGNOSTICS: DiagnosticArray}
+                 T.MSM_STEADY: Float64, T.DIAGNOSTICS: DiagnosticArray,
+                 T.REGIME: UInt8, T.ALARM: Float64MultiArray, T.PSD: Float64MultiArray}
         if publish_clock:
             types[T.CLOCK] = Clock
         self.pub = {t: node.create_publisher(cls, t, qos_depth) for t, cls in types.items()}
+        # the description is state: a late subscriber (and every recorder) gets the last
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.pub[T.DESCRIPTION] = node.create_publisher(String, T.DESCRIPTION, latched)
+        types[T.DESCRIPTION] = String
         # the names on the wire, after namespace and remapping (-r deck/points:=/cloud):
         # what the recording stores, as `ros2 bag record` of the same graph would
         self._fqn = {t: p.topic_name for t, p in self.pub.items()}
@@ -145,11 +164,14 @@ class PublisherSink:
         self._all = frozenset(self.pub)
         self._with_subscribers = self._all
         self._subscribers_due = Throttle(SUBSCRIBERS_PERIOD_S)
+        if recorder is not None:
+            recorder.declare(self._fqn[T.DESCRIPTION], T.TYPES[T.DESCRIPTION], [latched])
 
     # --- Sink protocol ------------------------------------------------------------------
     def frame(self, f: Frame) -> None:
-        """The frame's messages, their CDR built from numpy (``ros.cdr``); a topic no one
-        subscribes to is skipped unless a recorder or a tap takes every message."""
+        """The frame's messages, the frequent ones as CDR built from numpy (``ros.cdr``);
+        a topic no one subscribes to is skipped unless a recorder or a tap takes every
+        message."""
         stamp = f.stamp_ns
         want = self._wanted()
         if T.DISPLACEMENT in want:
@@ -170,9 +192,20 @@ class PublisherSink:
                 self.send_cdr(T.MSM_AMPLITUDE, cdr.float64(f.msm_amplitude_m), stamp)
             if T.MSM_STEADY in want:
                 self.send_cdr(T.MSM_STEADY, cdr.float64(f.steady_amplitude_m), stamp)
+        # the typed records of this frame (sim/description.py): regime code, alarm, PSD
+        if T.REGIME in want:
+            self.send(T.REGIME, rm.uint8_msg(REGIME_CODE[f.regime]), stamp)
+        level = f.extra.get('alarm_level')
+        if level is not None and T.ALARM in want:
+            self.send_cdr(T.ALARM, cdr.float64_array(
+                (ALARM_CODE[level], f.extra['accel_warn_mps2'], f.extra['accel_error_mps2']),
+                ','.join(ALARM_LABELS)), stamp)
+        psd = f.extra.get('psd')
+        if psd is not None and T.PSD in want:
+            self.send(T.PSD, rm.psd_msg(psd['f_hz'], psd['psd']), stamp)
 
     def _wanted(self) -> frozenset:
-        """The deck topics to build this frame: all of them for a recorder or a tap, else
+        """The topics to build this frame: all of them for a recorder or a tap, else
         those with subscribers (counted at most every SUBSCRIBERS_PERIOD_S)."""
         if self.taps or (self.recorder is not None and self.recorder.active):
             return self._all
@@ -187,6 +220,10 @@ class PublisherSink:
         graph's timeline."""
         if T.CLOCK in self.pub:
             self.send_cdr(T.CLOCK, cdr.clock(stamp_ns), stamp_ns)
+
+    def describe(self, doc: dict, stamp_ns: int) -> None:
+        """Publish (and record) the run's description (``sim.description``)."""
+        self.send(T.DESCRIPTION, rm.string_msg(dumps(doc)), stamp_ns)
 
     def event(self, event: Event) -> None:
         pass  # events reach ROS as log lines and /diagnostics, written by the node

@@ -93,8 +93,6 @@ class DimensionlessParams:
     sag: float  #: [m], drawing only
     source: str = field(default='<dimensionless>', compare=False)
 
-    is_dimensionless = True  # class attribute: the bridge came from its groups
-
     def __post_init__(self):
         check_group_ranges(self.rho2, self.Lambda2, self.Omega)
 
@@ -127,6 +125,15 @@ class DimensionlessParams:
                 'span': self.span, 'Omega': self.Omega, 'strouhal': self.strouhal,
                 'width': self.width, 'sag': self.sag}
 
+    def damping_si(self) -> dict:
+        """No SI damping: the groups carry no mass or stiffness to give it units."""
+        return dict.fromkeys(('eta_b', 'ce_b', 'eta_c', 'ce_c'), math.nan)
+
+    def field_units(self) -> dict:
+        """The groups and scales a sweep may vary (``Bridge``)."""
+        return {f.name: '(dimensionless)' for f in dataclasses.fields(self)
+                if f.name != 'source'}
+
     def replace(self, **changes) -> DimensionlessParams:
         return dataclasses.replace(self, **changes)
 
@@ -135,6 +142,12 @@ class DimensionlessParams:
         """A copy with these dimensionless damping coefficients (ce = ce_b + ce_c)."""
         return self.replace(eta_b_nd=float(eta_b), eta_c_nd=float(eta_c),
                             ce_nd=float(ce_b + ce_c))
+
+    @classmethod
+    def from_inputs(cls, inputs: dict, source: str = '<mapping>') -> DimensionlessParams:
+        """The inverse of ``inputs()``: the groups and the scales in one flat mapping."""
+        return cls.from_document({'dimensionless': {k: inputs.get(k) for k in _GROUPS},
+                                  'scale': {k: inputs.get(k) for k in _SCALE}}, source)
 
     # --- files --------------------------------------------------------------------------
     @classmethod
@@ -171,14 +184,3 @@ class DimensionlessParams:
                        sag=values['sag'], source=source)
         except ParameterError as exc:
             raise ParameterError(f'{source}: {exc}') from None
-
-
-def paper_groups() -> DimensionlessParams:
-    """The paper's printed groups, from the file shipped with the package."""
-    from importlib import resources
-
-    from bridge_sim.physics.model.params import load_params
-
-    ref = resources.files('bridge_sim') / 'config' / 'paper_dimensionless.yaml'
-    with resources.as_file(ref) as p:
-        return load_params(p)
