@@ -5,7 +5,7 @@
   It does what ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST asks, with its own transports:
   discovery by unicast with 127.0.0.1 as the initial peer (ports of participants 0..31
   tried, no multicast), data on a UDPv4 transport restricted to 127.0.0.1 plus shared
-  memory. Under LOCALHOST itself rmw_fastrtps (jazzy, participant.cpp) appends a UDPv4
+  memory (no defaultUnicastLocatorList: one would leave the shared-memory locators out). Under LOCALHOST itself rmw_fastrtps (jazzy, participant.cpp) appends a UDPv4
   transport of its own with no interface allowlist, whose send sockets bind 0.0.0.0 and
   each external address; so bridge-sim processes that find this profile in force turn
   LOCALHOST into SYSTEM_DEFAULT, where rmw leaves the transports to the profile
@@ -40,9 +40,6 @@
             <locator><udpv4><address>127.0.0.1</address></udpv4></locator>
           </initialPeersList>
         </builtin>
-        <defaultUnicastLocatorList>
-          <locator><udpv4><address>127.0.0.1</address></udpv4></locator>
-        </defaultUnicastLocatorList>
         <userTransports>
           <transport_id>bridge_sim_udp_loopback</transport_id>
           <transport_id>bridge_sim_shm</transport_id>
