@@ -233,6 +233,7 @@ def test_imu_sink_publishes_on_real_dds(ros_context):
     from sensor_msgs.msg import Imu
 
     from bridge_sim.ros.sensors import ImuSink, imu_topic
+    from msgs_adapter.ros_msgs import STANDARD_GRAVITY
     from support.ros import spin_until
 
     node = Node('sensors_pub', namespace='/b1', context=ros_context)
@@ -257,7 +258,8 @@ def test_imu_sink_publishes_on_real_dds(ros_context):
         k = m.names.index('mid')
         for i, msg in enumerate(got['mid']):
             assert msg.header.frame_id == 'sensor_mid'
-            assert msg.linear_acceleration.z == batch.accel[i, k]
+            # REP 145: +g on an upward z axis (the sum in float64, as the sink forms it)
+            assert msg.linear_acceleration.z == batch.accel[i, k] + STANDARD_GRAVITY
             assert msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec == \
                 10**18 + round(batch.times_s[i] * 1e9)
             assert msg.orientation_covariance[0] == -1.0

@@ -30,15 +30,22 @@ from bridge_sim.ros.parameters import (
     declare_all,
     monitoring_config,
 )
-from bridge_sim.ros.sinks import GuardedRecorder, PublisherSink, RecorderSink, decode_wind
+from bridge_sim.ros.sinks import (
+    GuardedRecorder,
+    PublisherSink,
+    RecorderSink,
+    Tee,
+    decode_wind,
+)
 from bridge_sim.sim import topics as T
 from bridge_sim.sim.config import RuntimeConfig
 from bridge_sim.sim.description import describe
 from bridge_sim.sim.diagnostics import Diagnostics, NodeState, compose
 from bridge_sim.sim.frame import Event, Regime
-from bridge_sim.sim.pacer import RealTimePacer, Throttle
-from bridge_sim.sim.runtime import BridgeRuntime, WindRejected
+from bridge_sim.sim.pacer import ClockFollower, RealTimePacer, Throttle
+from bridge_sim.sim.runtime import Advanced, BridgeRuntime, WindRejected
 from msgs_adapter import ros_msgs as rm
+from msgs_adapter.ros_msgs import STANDARD_GRAVITY
 
 #: /diagnostics period, besides every regime change [s]
 DIAGNOSTICS_PERIOD_S = 1.0
@@ -101,7 +108,15 @@ class BridgeNode(Node):
             self.get_logger().info(note)
         self.rate = g('publish_rate')
         self.frame_id = g('frame_id')
-        self.publish_clock = g('publish_clock')
+        self.use_sim_time = bool(g('use_sim_time'))
+        self.follower = ClockFollower(cfg.time_step) if self.use_sim_time else None
+        # one timeline on the graph: the node's own /clock, or another node's it follows
+        self.publish_clock = g('publish_clock') and not self.use_sim_time
+        if not g('publish_clock') and not self.use_sim_time:
+            raise RosError(
+                'publish_clock:=false would stamp messages in bridge time that nothing on '
+                'the graph publishes: keep publish_clock (the default), or follow another '
+                "node's /clock with use_sim_time:=true")
         self.pacer = RealTimePacer(self.rate, g('real_time_factor'))
         self._diag_due = Throttle(DIAGNOSTICS_PERIOD_S)
         self.recorder = RecorderSink(g('record_path')) if g('record_path') else None
@@ -122,7 +137,9 @@ class BridgeNode(Node):
         self.paused = False
         self.ticks = 0  # timer ticks so far (tests wait on it instead of sleeping)
         self.clock_publishers = 1
-        self.start_ns = time.time_ns()  # stamps = this epoch + simulated time
+        # stamps = this epoch + bridge time: the wall clock at start with the node's own
+        # /clock, the first clock time received when it follows another node's
+        self.start_ns = 0 if self.use_sim_time else time.time_ns()
         self._last_regime = self.rt.regime()
         self._last_stamp = None
         self.timer = self.create_timer(1.0 / self.rate, self._tick, clock=self._steady_clock())
@@ -156,7 +173,17 @@ class BridgeNode(Node):
         if mon is not None and mon.names:
             per_tick = mon.rate * self.pacer.real_time_factor / self.rate
             self.imu = ImuSink(self, mon.names, qos_depth=max(10, int(2 * per_tick) + 10),
-                               recorder=GuardedRecorder(self.recorder, self._on_recording_error))
+                               recorder=Tee(GuardedRecorder(self.recorder,
+                                                            self._on_recording_error),
+                                            *self.out.taps),
+                               include_gravity=not self.get_parameter(
+                                   'sensor_remove_gravity').value)
+
+    def add_tap(self, tap) -> None:
+        """Give every message's bytes also to ``tap`` (``write(topic, type_name, cdr,
+        log_time_ns)``, ``close()``; a FoxgloveSink), the accelerometers' included."""
+        self.out.taps.append(tap)
+        self._make_imu_sink()
 
     @staticmethod
     def _steady_clock():
@@ -218,6 +245,10 @@ class BridgeNode(Node):
                 self.rt.set_max_wind_speed(p.value)
             elif p.name == 'marker_exaggeration':
                 self.out.marker_exaggeration = float(p.value)
+            elif p.name == 'sensor_remove_gravity' and self.imu is not None:
+                self.imu.include_gravity = not p.value
+                self._event('info', f'sensor_remove_gravity set to {p.value}')
+                self._publish_diagnostics()  # readers of a recording learn it from here
         return SetParametersResult(successful=True)
 
     def _on_recording_error(self, text: str):
@@ -232,10 +263,19 @@ class BridgeNode(Node):
         seconds, budget = self.pacer.plan()
         n = 0
         done = None
+        if self.follower is not None:  # lockstep: up to the clock's time, never past it
+            follow = self.follower.steps(self.get_clock().now().nanoseconds,
+                                         self.rt.sim_time_s)
+            self.start_ns = self.follower.origin_ns or 0
         if not self.paused and not self.rt.diverged:
             t0 = self.pacer.perf()
             try:
-                done = self.rt.advance(seconds, max_steps=budget)
+                if self.follower is None:
+                    done = self.rt.advance(seconds, max_steps=budget)
+                else:
+                    k = min(follow, budget)
+                    done = self.rt.advance_steps(k) if k > 0 else Advanced()
+                    done.wanted = follow
                 n, wanted = done.steps, done.wanted
             except IntegrationError as exc:
                 n, wanted = 0, 0
@@ -250,6 +290,8 @@ class BridgeNode(Node):
                     f'wanted in a {self.pacer.period_s * 1e3:.0f} ms tick, {budget} fit '
                     f'(achieved factor {self.pacer.achieved_rtf:.0f}); the physics is '
                     'unchanged, simulated time lags', throttle_duration_sec=WARN_THROTTLE_S)
+        if n > 0 and self.publish_clock:
+            self.out.clock(self.stamp_ns())  # first: no sample is stamped ahead of /clock
         if done is not None:
             self._publish_sensors(done)
         if n > 0 and not self.rt.diverged:
@@ -307,9 +349,10 @@ class BridgeNode(Node):
 
     # --- diagnostics ----------------------------------------------------------------------
     def _check_clock_publishers(self):
-        if not self.publish_clock:
-            return
         n = self.count_publishers(T.CLOCK)
+        if self.use_sim_time:
+            self.clock_publishers = n
+            return
         if n > 1 and n != self.clock_publishers:
             self.get_logger().warning(
                 f'{n} publishers on /clock: another node publishes a clock on this graph, so '
@@ -327,7 +370,9 @@ class BridgeNode(Node):
                        'stopped' if self.recording_error else 'on'),
             recording_error=self.recording_error,
             publish_clock=self.publish_clock, clock_publishers=self.clock_publishers,
-            real_time_factor=self.rtf)
+            real_time_factor=self.rtf, use_sim_time=self.use_sim_time,
+            sensor_gravity=(None if self.imu is None else
+                            STANDARD_GRAVITY if self.imu.include_gravity else 0.0))
         return compose(self.rt, self.pacer, state)
 
     def _publish_diagnostics(self):
@@ -363,7 +408,8 @@ def make_node(context=None, node_name: str = 'bridge_sim', namespace: str | None
                       parameter_overrides=parameter_overrides, sinks=sinks, cli_args=cli_args)
 
 
-def run(argv_ros: list[str], rerun_args=None, exaggeration: float = 1.0) -> int:
+def run(argv_ros: list[str], rerun_args=None, exaggeration: float = 1.0,
+        foxglove_port: int | None = None) -> int:
     """Run the node until SIGINT/SIGTERM; start-up errors are one line and exit 2."""
     from rclpy._rclpy_pybind11 import RCLError
     from rclpy.executors import ExternalShutdownException
@@ -385,6 +431,13 @@ def run(argv_ros: list[str], rerun_args=None, exaggeration: float = 1.0) -> int:
                 raise
             return 0  # SIGINT/SIGTERM while the node was being built: a clean stop
         session.add(node)
+        if foxglove_port is not None:
+            from bridge_sim.ros.foxglove_server import FoxgloveSink
+
+            fox = FoxgloveSink(foxglove_port)
+            node.add_tap(fox)
+            node.get_logger().info(f'Foxglove: open {fox.url} in the Foxglove app (layout: '
+                                   'bridge_sim/config/foxglove_layout.json)')
         if rerun_args is not None:  # a cli.rerun_args.Choice
             from msgs_adapter.rerun import RerunSink
 

@@ -13,10 +13,12 @@ from rclpy.serialization import deserialize_message, serialize_message
 
 from bridge_sim.errors import RosError
 from bridge_sim.failures import USER_ERRORS
+from bridge_sim.ros import cdr
 from bridge_sim.sim import geometry
 from bridge_sim.sim import topics as T
 from bridge_sim.sim.description import ALARM_LABELS, ALARM_LEVELS, REGIMES, dumps
 from bridge_sim.sim.frame import Event, Frame, Regime
+from bridge_sim.sim.pacer import Throttle
 from msgs_adapter import ros_msgs as rm
 
 #: labels of deck/mode_amplitudes, in order
@@ -28,6 +30,9 @@ REGIME_CODE = {r: i for i, r in enumerate(REGIMES)}
 ALARM_CODE = {name: i for i, name in enumerate(ALARM_LEVELS)}
 MARKER_POINTS = 129
 MARKER_RATE_HZ = 10.0
+#: how often the deck topics' subscribers are counted [s]: a topic with none is not built
+#: (a new subscriber waits at most this long for its first message)
+SUBSCRIBERS_PERIOD_S = 0.5
 
 
 class RecordingStopped(RosError):
@@ -103,6 +108,18 @@ class GuardedRecorder:
             self.on_error(str(exc))
 
 
+class Tee:
+    """Writes to every target that has a ``write(topic, type_name, cdr, log_time_ns)`` (the
+    recorder, a Foxglove server, ...), in order."""
+
+    def __init__(self, *targets):
+        self.targets = [t for t in targets if t is not None]
+
+    def write(self, topic: str, type_name: str, cdr: bytes, log_time_ns: int) -> None:
+        for t in self.targets:
+            t.write(topic, type_name, cdr, log_time_ns)
+
+
 class PublisherSink:
     """Publishes frames on the node's topics (Sink protocol) and feeds the recorder."""
 
@@ -126,6 +143,7 @@ class PublisherSink:
         self._marker_every = max(1, round(frame_rate_hz / MARKER_RATE_HZ))
         self._frames = 0
         self.last: dict[str, bytes] = {}  # topic -> the last bytes published
+        self.taps: list = []  # more writers of the same bytes (a Foxglove server)
         types = {T.DISPLACEMENT: Float64MultiArray, T.POINTS: PointCloud2,
                  T.MARKERS: MarkerArray, T.MODAL_AMPLITUDE: Float64,
                  T.MODE_AMPLITUDES: Float64MultiArray, T.MSM_AMPLITUDE: Float64,
@@ -139,38 +157,69 @@ class PublisherSink:
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.pub[T.DESCRIPTION] = node.create_publisher(String, T.DESCRIPTION, latched)
         types[T.DESCRIPTION] = String
-        ns = node.get_namespace()
-        self._fqn = {t: T.resolve(t, ns) for t in (*types, T.WIND)}
+        # the names on the wire, after namespace and remapping (-r deck/points:=/cloud):
+        # what the recording stores, as `ros2 bag record` of the same graph would
+        self._fqn = {t: p.topic_name for t, p in self.pub.items()}
+        self._fqn[T.WIND] = node.resolve_topic_name(T.WIND)
+        self._all = frozenset(self.pub)
+        self._with_subscribers = self._all
+        self._subscribers_due = Throttle(SUBSCRIBERS_PERIOD_S)
         if recorder is not None:
             recorder.declare(self._fqn[T.DESCRIPTION], T.TYPES[T.DESCRIPTION], [latched])
 
     # --- Sink protocol ------------------------------------------------------------------
     def frame(self, f: Frame) -> None:
+        """The frame's messages, the frequent ones as CDR built from numpy (``ros.cdr``);
+        a topic no one subscribes to is skipped unless a recorder or a tap takes every
+        message."""
         stamp = f.stamp_ns
-        self.send(T.DISPLACEMENT, rm.displacement_msg(f.z_m), stamp)
-        self.send(T.POINTS, rm.points_msg(f.x_m, f.z_m, stamp, self.frame_id), stamp)
-        if self._frames % self._marker_every == 0:
+        want = self._wanted()
+        if T.DISPLACEMENT in want:
+            self.send_cdr(T.DISPLACEMENT, cdr.float64_array(f.z_m, 'node'), stamp)
+        if T.POINTS in want:
+            self.send_cdr(T.POINTS, cdr.points(f.x_m, f.z_m, stamp, self.frame_id), stamp)
+        if self._frames % self._marker_every == 0 and T.MARKERS in want:
             self.send(T.MARKERS, self._markers(f), stamp)
         self._frames += 1
-        self.send(T.MODAL_AMPLITUDE, rm.float64(f.modal_amplitude_m), stamp)
+        if T.MODAL_AMPLITUDE in want:
+            self.send_cdr(T.MODAL_AMPLITUDE, cdr.float64(f.modal_amplitude_m), stamp)
         modes = f.extra.get('mode_amplitudes_m')
-        if modes is not None:
-            self.send(T.MODE_AMPLITUDES, rm.labelled_array_msg(modes, MODE_LABELS), stamp)
+        if modes is not None and T.MODE_AMPLITUDES in want:
+            self.send_cdr(T.MODE_AMPLITUDES,
+                          cdr.float64_array(modes, ','.join(MODE_LABELS)), stamp)
         if f.regime != Regime.BEYOND:  # past the next mode's Uc the MSM does not apply
-            self.send(T.MSM_AMPLITUDE, rm.float64(f.msm_amplitude_m), stamp)
-            self.send(T.MSM_STEADY, rm.float64(f.steady_amplitude_m), stamp)
+            if T.MSM_AMPLITUDE in want:
+                self.send_cdr(T.MSM_AMPLITUDE, cdr.float64(f.msm_amplitude_m), stamp)
+            if T.MSM_STEADY in want:
+                self.send_cdr(T.MSM_STEADY, cdr.float64(f.steady_amplitude_m), stamp)
         # the typed records of this frame (sim/description.py): regime code, alarm, PSD
-        self.send(T.REGIME, rm.uint8_msg(REGIME_CODE[f.regime]), stamp)
+        if T.REGIME in want:
+            self.send(T.REGIME, rm.uint8_msg(REGIME_CODE[f.regime]), stamp)
         level = f.extra.get('alarm_level')
-        if level is not None:
-            self.send(T.ALARM, rm.labelled_array_msg(
+        if level is not None and T.ALARM in want:
+            self.send_cdr(T.ALARM, cdr.float64_array(
                 (ALARM_CODE[level], f.extra['accel_warn_mps2'], f.extra['accel_error_mps2']),
-                ALARM_LABELS), stamp)
+                ','.join(ALARM_LABELS)), stamp)
         psd = f.extra.get('psd')
-        if psd is not None:
+        if psd is not None and T.PSD in want:
             self.send(T.PSD, rm.psd_msg(psd['f_hz'], psd['psd']), stamp)
+
+    def _wanted(self) -> frozenset:
+        """The topics to build this frame: all of them for a recorder or a tap, else
+        those with subscribers (counted at most every SUBSCRIBERS_PERIOD_S)."""
+        if self.taps or (self.recorder is not None and self.recorder.active):
+            return self._all
+        if self._subscribers_due.due():
+            self._with_subscribers = frozenset(
+                t for t, p in self.pub.items() if p.get_subscription_count() > 0)
+        return self._with_subscribers
+
+    def clock(self, stamp_ns: int) -> None:
+        """/clock at ``stamp_ns`` (the node calls it once a tick, before the tick's
+        messages, so none carries a stamp ahead of the clock). Always sent: it is the
+        graph's timeline."""
         if T.CLOCK in self.pub:
-            self.send(T.CLOCK, rm.clock_msg(stamp), stamp)
+            self.send_cdr(T.CLOCK, cdr.clock(stamp_ns), stamp_ns)
 
     def describe(self, doc: dict, stamp_ns: int) -> None:
         """Publish (and record) the run's description (``sim.description``)."""
@@ -180,6 +229,9 @@ class PublisherSink:
         pass  # events reach ROS as log lines and /diagnostics, written by the node
 
     def close(self) -> None:
+        taps, self.taps = self.taps, []
+        for tap in taps:
+            tap.close()
         if self.recorder is not None:
             self.recorder.close()
 
@@ -200,12 +252,17 @@ class PublisherSink:
 
     def send(self, topic: str, msg, stamp_ns: int) -> None:
         """Serialise ``msg`` once; publish and record the same bytes."""
-        cdr = serialize_message(msg)
-        self.pub[topic].publish(cdr)
-        self.last[topic] = cdr
-        self.record(topic, cdr, stamp_ns)
+        self.send_cdr(topic, serialize_message(msg), stamp_ns)
+
+    def send_cdr(self, topic: str, data: bytes, stamp_ns: int) -> None:
+        """Publish and record serialised bytes."""
+        self.pub[topic].publish(data)
+        self.last[topic] = data
+        self.record(topic, data, stamp_ns)
 
     def record(self, topic: str, cdr: bytes, stamp_ns: int) -> None:
+        for tap in self.taps:
+            tap.write(self._fqn[topic], T.TYPES[topic], cdr, stamp_ns)
         if self.recorder is None or not self.recorder.active:
             return
         try:

@@ -26,6 +26,8 @@ class NodeState:
     publish_clock: bool = False
     clock_publishers: int = 0
     real_time_factor: float = 1.0
+    use_sim_time: bool = False  # following another node's /clock (lockstep)
+    sensor_gravity: float | None = None  # [m/s^2] in the Imu readings; None: no sensors
 
 
 @dataclass(frozen=True)
@@ -88,8 +90,9 @@ def values(rt, pacer, state: NodeState) -> dict:
         Diag.TIME_STEP: rt.config.time_step,
         'recording': state.recording,
     }
-    if state.publish_clock:
-        vals['clock_publishers'] = state.clock_publishers
+    vals['clock'] = ('following /clock (use_sim_time)' if state.use_sim_time
+                     else 'published (/clock)' if state.publish_clock else 'none')
+    vals['clock_publishers'] = state.clock_publishers
     mon = rt.monitor
     if mon is not None:
         vals['turbulence_intensity'] = mon.config.turbulence_intensity
@@ -99,6 +102,8 @@ def values(rt, pacer, state: NodeState) -> dict:
             vals[Diag.ALARM_ERROR] = mon.alarm.p.accel_error
             vals['sensors'] = ','.join(mon.names)
             vals['sensor_rate [Hz]'] = mon.rate
+            if state.sensor_gravity is not None:
+                vals[Diag.SENSOR_GRAVITY] = state.sensor_gravity
     if rt.diverged:
         vals[Diag.ERROR] = rt.error
     elif state.recording_error:
@@ -128,6 +133,8 @@ def _simulation_level(rt, pacer, state: NodeState, vals: dict) -> tuple[str, str
     if pacer.behind:
         return 'warn', (f'behind real time: factor {pacer.achieved_rtf:.0f} of '
                         f'{state.real_time_factor:g} requested')
-    if state.publish_clock and state.clock_publishers > 1:
+    if state.use_sim_time and state.clock_publishers == 0:
+        return 'warn', 'use_sim_time: waiting for a /clock publisher'
+    if state.clock_publishers > 1:
         return 'warn', f'{state.clock_publishers} publishers on /clock'
     return 'ok', f'{regime} at {rt.wind:.2f} m/s'

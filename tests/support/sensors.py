@@ -24,11 +24,16 @@ def buffeted_run(T=1500.0, U=20.0, N=32, dt_s=0.04, rate=25.0, seed=1, stations=
     return m, out.samples
 
 
-def write_sensor_bag(path, batch, wind, custom_data=None):
+def write_sensor_bag(path, batch, wind, custom_data=None, gravity=True, said=None):
+    """A bag of ``batch``'s readings as the node writes them: with +g (REP 145, the
+    default) or without (recordings from before issue 23); ``said``: the sensor_gravity
+    [m/s^2] its /diagnostics states (None: no diagnostics)."""
     from rclpy.serialization import serialize_message
     from std_msgs.msg import Float64
 
     from bridge_sim.ros.sensors import IMU_TYPE, imu_msg, imu_topic
+    from bridge_sim.sim.frame import Diag
+    from msgs_adapter import ros_msgs as rm
     from msgs_adapter.mcap import BagWriter
 
     with BagWriter(path, log_time='sim', custom_data=custom_data) as bag:
@@ -37,6 +42,12 @@ def write_sensor_bag(path, batch, wind, custom_data=None):
             if i % 25 == 0:
                 bag.write('/wind/speed', 'std_msgs/msg/Float64',
                           serialize_message(Float64(data=wind)), ns, ns)
+            if said is not None and i % 100 == 0:
+                d = rm.diagnostics_msg(ns, 'bridge_sim: /bridge_sim', '/bridge_sim', 'ok',
+                                       'ok', {Diag.SENSOR_GRAVITY: said})
+                bag.write('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray',
+                          serialize_message(d), ns, ns)
             for k, name in enumerate(batch.names):
-                msg = imu_msg(ns, f'sensor_{name}', batch.accel[i, k], batch.variance)
+                msg = imu_msg(ns, f'sensor_{name}', batch.accel[i, k], batch.variance,
+                              include_gravity=gravity)
                 bag.write('/' + imu_topic(name), IMU_TYPE, serialize_message(msg), ns, ns)
