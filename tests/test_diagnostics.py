@@ -24,7 +24,7 @@ def test_rest_is_ok_and_carries_the_numbers_the_view_reads():
     assert d.level == 'ok' and d.message == 'stable at 20.00 m/s'
     assert d.values[Diag.UC] == rt.msm.Uc  # the float itself: the writer uses repr
     assert d.values[Diag.WIND] == 20.0 and d.values[Diag.STATUS] == 'running'
-    assert d.values['recording'] == 'off' and 'clock_publishers' not in d.values
+    assert d.values['recording'] == 'off' and d.values['clock'] == 'none'
 
 
 def test_galloping_warns_and_node_state_changes_level():
