@@ -134,7 +134,6 @@ def hour(duration, N=128, dt_s=0.04, rate=25.0):
     from rclpy.serialization import serialize_message
     from std_msgs.msg import Float64
 
-    from bridge_sim.cli.main import main as cli_main
     from bridge_sim.ros.sensors import IMU_TYPE, imu_msg, imu_topic
     from msgs_adapter.mcap import BagWriter
 
@@ -166,8 +165,10 @@ def hour(duration, N=128, dt_s=0.04, rate=25.0):
     size = sum(os.path.getsize(os.path.join(bag_path, f)) for f in os.listdir(bag_path))
     print(f'  recording: {size / 2**20:.1f} MiB; bridge-sim spectrum --segment 600:')
     t0 = time.monotonic()
-    rc = cli_main(['spectrum', bag_path, '--segment', '600'])
-    print(f'  (analysis {time.monotonic() - t0:.1f} s, exit {rc})')
+    # as a user runs it (a process of its own: its start-up, about 1 s, is in the time)
+    rc = subprocess.run([os.path.join(os.path.dirname(sys.executable), 'bridge-sim'),
+                         'spectrum', bag_path, '--segment', '600']).returncode
+    print(f'  (analysis {time.monotonic() - t0:.1f} s with the process start, exit {rc})')
     shutil.rmtree(tmp, ignore_errors=True)
 
 

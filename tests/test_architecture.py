@@ -129,3 +129,8 @@ def test_test_helpers_are_imported_one_way():
     assert _breaches(REPO / 'tests', ('conftest', 'tests.conftest', 'tests.support')) == []
     assert [f'{f.name}: {n}' for f in sorted((REPO / 'tests').rglob('*.py'))
             for n in _imported(f) if n.startswith('test_')] == []
+
+
+def test_no_benchmark_imports_the_cli():
+    """Issue 20: benchmarks measure the layers below the CLI (or run it as a process)."""
+    assert _breaches(REPO / 'benchmarks', ('bridge_sim.cli',)) == []
