@@ -2,16 +2,21 @@
 
     ./run.sh python benchmarks/bench_identification.py [--skip-speed] [--skip-score]
         [--bridges case_study stiff_deck long_span] [--duration 3600] [--n 32]
-        [--fractions 0.4 0.55 0.7 0.85] [--lengths 1200 3600 10800] [--pyoma2]
+        [--fractions 0.4 0.55 0.7 0.85] [--lengths 1200 3600 10800] [--seeds 5]
+        [--pyoma2]
 
 1. Speed: identify_window on a synthetic 1 h, 8-channel, 20 Hz record (5 modes) on one
    core (OPENBLAS_NUM_THREADS=1), CPU seconds, with the CPU model; with --pyoma2 (if
    installed) the same record through pyOMA2's SSI-cov with its uncertainty.
-2. Scoring on simulated recordings: the project's FD model (N = --n) buffeted by
-   turbulence (I_u = 0.1) with 8 virtual accelerometers at 5 Hz, one record of --duration
-   per wind at --fractions of the bridge's Uc; each window identified, the modes matched
-   to the model's (A1, S1, A2, S2: MSM damping xi (1 - U/Uc)), the forecast against Uc.
-3. Error against record length (--lengths, case study only).
+2. Scoring on simulated recordings: the project's FD model (N = --n, step 0.04 s)
+   buffeted by turbulence (I_u = 0.1) with 8 virtual accelerometers at 5 Hz, one record of
+   --duration per wind at --fractions of the FD model's own Hopf wind; each window
+   identified and its modes matched to the truth of the simulated system: the FD model
+   linearised about rest at that wind through its own time step (``fd_truth``; the MSM's
+   xi (1 - U/Uc) is the continuum's, off by the grid and the step: -1.7 % in frequency
+   for A2 at N = 32). Targets: frequencies within 1 %, the critical mode's damping within
+   max(25 %, 0.001); the forecast within 5 % of the FD Hopf wind, its band holding it.
+3. Error against record length (--lengths, case study only): --seeds runs each.
 A benchmark, not a test: it prints figures; nothing is asserted.
 """
 from __future__ import annotations
@@ -70,79 +75,137 @@ def speed(with_pyoma2: bool) -> None:
             print(f'  {fi:.4f} Hz  zeta {zi:.4f} +- {si:.4f}')
 
 
-def simulate(params, U, duration, n_nodes, seed):
-    """(times, accel (m, 8)) of the buffeted FD model at mean wind U, after spin-up."""
+DT = 0.04  # s, the integrator's step of the scored runs (sensors every 5th step)
+
+
+def simulate(params, U, duration, n_nodes, seed, rate=5.0):
+    """accel (m, 8) [m/s^2] of the buffeted FD model at mean wind U, after a 300 s spin-up."""
     from bridge_sim.physics.fd.simulation import FDSimulation
     from bridge_sim.sim.monitoring import Monitor, MonitoringConfig
 
-    dt = 0.04
-    s = FDSimulation(params, n_nodes, dt * params.Omega)
+    s = FDSimulation(params, n_nodes, DT * params.Omega)
     s.set_wind(params.u_from_U(U))
     stations = tuple(params.span * np.linspace(0.1, 0.9, 8))
     names = tuple(f's{k}' for k in range(8))
-    m = Monitor(params, n_nodes, dt, MonitoringConfig(
-        turbulence_intensity=0.1, sensor_rate=5.0, turbulence_seed=seed,
+    m = Monitor(params, n_nodes, DT, MonitoringConfig(
+        turbulence_intensity=0.1, sensor_rate=rate, turbulence_seed=seed,
         sensor_stations=stations, sensor_names=names, psd_window=60.0))
-    m.advance(s, int(300 / dt))
+    m.advance(s, int(300 / DT))
     chunks = []
-    left = int(duration / dt)
+    left = int(round(duration / DT))
     while left > 0:
-        k = min(left, int(600 / dt))
+        k = min(left, int(600 / DT))
         chunks.append(m.advance(s, k).samples)
         left -= k
-        print(f'    simulated {sum(len(c) for c in chunks) / 5.0:.0f} s of {duration:.0f}',
-              file=sys.stderr, flush=True)
     return np.concatenate([c.accel for c in chunks])
 
 
-def model_truth(params):
+def fd_truth(params, U, n_nodes, count=4):
+    """[(label, f [Hz], zeta)] of the simulated system itself at mean wind U: the FD model
+    linearised about rest at N = n_nodes (``rest_eigenvalues``), mapped through its
+    trapezoidal step of DT (z = (1 + lam h/2) / (1 - lam h/2), the Cayley map: frequencies
+    warped by up to -0.7 % at 1.1 Hz here), labelled by the nearest MSM mode."""
+    from bridge_sim.physics.fd.linear import rest_eigenvalues
     from bridge_sim.physics.model.msm import analyse_modes
 
+    lam = rest_eigenvalues(params, n_nodes, params.u_from_U(U))
+    lam = lam[lam.imag > 0]
+    h = DT * params.Omega
+    s = np.log((1 + lam * h / 2) / (1 - lam * h / 2)) / DT
+    f, z = np.abs(s) / (2 * np.pi), -s.real / np.abs(s)
+    order = np.argsort(f)[:count]
+    msm = analyse_modes(params, 2)
     out = []
-    for a in analyse_modes(params, 2):
-        label = ('A' if a.mode.kind == 'antisymmetric' else 'S') + str(a.mode.n)
-        uc = float(params.U_from_u(-a.d0 / a.d1))
-        out.append((label, a.frequency_hz, a.damping_ratio, uc))
+    for j in order:
+        a = min(msm, key=lambda a: abs(a.frequency_hz - f[j]))
+        out.append((('A' if a.mode.kind == 'antisymmetric' else 'S') + str(a.mode.n),
+                    float(f[j]), float(z[j])))
     return out
 
 
-def score(name, duration, fractions, n_nodes, seed=0):
+def critical_winds(params, n_nodes):
+    """(MSM Uc, FD Hopf wind at N = n_nodes, MSM label, MSM frequency) of the first mode
+    to gallop."""
+    from bridge_sim.physics.fd.linear import fd_hopf
+    from bridge_sim.physics.model.msm import critical_mode
+
+    a = critical_mode(params, 2)
+    h = fd_hopf(params, n_nodes, a.mode, -a.d0 / a.d1)
+    label = ('A' if a.mode.kind == 'antisymmetric' else 'S') + str(a.mode.n)
+    return float(a.Uc), float(params.U_from_u(h.u)), label, a.frequency_hz
+
+
+def score(name, duration, fractions, n_nodes, seed=0, quiet=False):
+    """One forecast from one record of ``duration`` per wind; returns (Uc forecast, low,
+    high, FD Uc) or None, and prints each identified mode against ``fd_truth``."""
     from bridge_sim.io.bridge import load_params
 
     path = None if name == 'case_study' else f'bridge_sim/config/{name}.yaml'
     params = load_params(path)
-    truth = model_truth(params)
-    uc = min(t[3] for t in truth)
-    crit = min(truth, key=lambda t: t[3])
-    print(f'{name}: model Uc {uc:.2f} m/s ({crit[0]}, {crit[1]:.4f} Hz), N = {n_nodes}, '
-          f'{duration:.0f} s per wind')
+    uc_msm, uc, crit, f_crit = critical_winds(params, n_nodes)
+    say = (lambda *a: None) if quiet else print
+    say(f'{name}: critical {crit} ({f_crit:.4f} Hz), Uc {uc_msm:.2f} m/s (MSM), {uc:.2f} '
+        f'm/s (FD Hopf at N = {n_nodes}); {duration:.0f} s per wind, seed {seed}')
     windows = []
+    fails = {'f': 0, 'zeta': 0, 'seen': 0, 'missed': 0}
     for k, fr in enumerate(fractions):
         U = fr * uc
+        truth = fd_truth(params, U, n_nodes)
         acc = simulate(params, U, duration, n_nodes, seed + k)
-        res = identify_window(acc, 5.0, fmin_hz=0.5 * min(t[1] for t in truth),
-                              fmax_hz=2.0, wind_m_per_s=U)
+        res = identify_window(acc, 5.0, fmin_hz=0.5 * truth[0][1], fmax_hz=2.0,
+                              wind_m_per_s=U)
         windows.append(WindowResult(0.0, duration, U, res.modes))
-        for label, f0, z0, ucm in truth:
-            zt = z0 * (1 - U / ucm)
+        for label, f0, zt in truth:
+            if f0 > 2.0:
+                continue
             m = min(res.modes, key=lambda m: abs(m.frequency_hz - f0), default=None)
             if m is None or abs(m.frequency_hz / f0 - 1) > 0.03:
-                print(f'  U {U:6.2f}  {label}: not identified')
+                say(f'  U {U:6.2f}  {label}: not identified')
+                fails['missed'] += 1
                 continue
             df = 100 * (m.frequency_hz / f0 - 1)
-            print(f'  U {U:6.2f}  {label}: f {m.frequency_hz:.4f} ({df:+.2f} %)'
-                  f'  zeta {m.damping_ratio:.5f} +- {m.damping_ratio_std:.5f} vs model '
-                  f'{zt:.5f} ({m.damping_ratio - zt:+.5f})')
+            dz = m.damping_ratio - zt
+            tol = max(0.25 * zt, 0.001)
+            fails['seen'] += 1
+            fails['f'] += abs(df) > 1.0
+            fails['zeta'] += abs(dz) > tol and label == crit
+            say(f'  U {U:6.2f}  {label}: f {m.frequency_hz:.4f} vs {f0:.4f} ({df:+.2f} %)'
+                f'  zeta {m.damping_ratio:.5f} +- {m.damping_ratio_std:.5f} vs {zt:.5f} '
+                f'({dz:+.5f}{", beyond 25 % / 0.001" if abs(dz) > tol else ""})')
+    say(f'  modes: {fails["seen"]} identified, {fails["missed"]} missed; frequency beyond 1 '
+        f'%: {fails["f"]}; critical-mode damping beyond max(25 %, 0.001): {fails["zeta"]}')
     out = forecast(windows)
     fc = out.forecast
     if fc is None:
-        print(f'  forecast: none ({out.reason})')
-    else:
-        print(f'  forecast: {fc.critical_wind_m_per_s:.2f} m/s [{fc.low_m_per_s:.2f}, '
-              f'{fc.high_m_per_s:.2f}] vs Uc {uc:.2f} '
-              f'({100 * (fc.critical_wind_m_per_s / uc - 1):+.1f} %, '
-              f'band holds Uc: {fc.low_m_per_s <= uc <= fc.high_m_per_s}), mode '
-              f'{fc.mode_frequency_hz:.4f} Hz')
+        say(f'  forecast: none ({out.reason})')
+        return None
+    say(f'  forecast: {fc.critical_wind_m_per_s:.2f} m/s [{fc.low_m_per_s:.2f}, '
+        f'{fc.high_m_per_s:.2f}] vs Uc {uc:.2f} (FD) '
+        f'({100 * (fc.critical_wind_m_per_s / uc - 1):+.1f} %, '
+        f'band holds Uc: {fc.low_m_per_s <= uc <= fc.high_m_per_s}), mode '
+        f'{fc.mode_frequency_hz:.4f} Hz')
+    return fc.critical_wind_m_per_s, fc.low_m_per_s, fc.high_m_per_s, uc
+
+
+def lengths_study(lengths, fractions, n_nodes, seeds):
+    """The case study's forecast against record length per wind, over ``seeds`` runs."""
+    for length in lengths:
+        errs, held, none = [], 0, 0
+        for r in range(seeds):
+            got = score('case_study', length, fractions, n_nodes, seed=100 + 10 * r,
+                        quiet=True)
+            if got is None:
+                none += 1
+                continue
+            uc_f, lo, hi, uc = got
+            errs.append(100 * (uc_f / uc - 1))
+            held += lo <= uc <= hi
+        e = np.array(errs)
+        print(f'record {length:6.0f} s per wind, {seeds} runs: forecast error '
+              + (f'{e.mean():+.1f} % mean, {np.abs(e).max():.1f} % worst, '
+                 f'{np.sum(np.abs(e) <= 5)}/{len(e)} within 5 %, band holds Uc in '
+                 f'{held}/{len(e)}' if len(e) else 'none')
+              + (f'; {none} run(s) without a forecast' if none else ''), flush=True)
 
 
 def main(argv=None) -> int:
@@ -155,14 +218,18 @@ def main(argv=None) -> int:
     ap.add_argument('--n', type=int, default=32)
     ap.add_argument('--fractions', type=float, nargs='+', default=[0.4, 0.55, 0.7, 0.85])
     ap.add_argument('--lengths', type=float, nargs='*', default=[1200.0, 3600.0, 10800.0])
+    ap.add_argument('--seeds', type=int, default=5,
+                    help='runs per record length in the length study')
     a = ap.parse_args(argv)
+    print(f'CPU: {cpu_model()}, {os.cpu_count()} logical CPUs; OPENBLAS_NUM_THREADS=1',
+          flush=True)
     if not a.skip_speed:
         speed(a.pyoma2)
     if not a.skip_score:
         for b in a.bridges:
             score(b, a.duration, a.fractions, a.n)
-        for length in a.lengths:
-            score('case_study', length, a.fractions, a.n, seed=100)
+        if a.lengths:
+            lengths_study(a.lengths, a.fractions, a.n, a.seeds)
     return 0
 
 

@@ -1,0 +1,203 @@
+"""Sliding windows over a live stream of accelerometer samples (for a monitor node).
+
+    live = SlidingWindows(window_s=1800, hop_s=600)
+    live.add('mid', stamps_s, values, wind_m_per_s)   # any channel, any order of calls
+    job = live.next_window()                          # a Window when one is due, else None
+    result = job.identify(fmin_hz=0.1)                # slow: run it in a worker thread
+    outlook = live.accept(result)                     # the forecast on the kept windows
+
+A window ends at ``end`` = first stamp + window_s, then every hop_s; it is due when every
+channel seen so far has a sample at or past ``end`` (or the newest channel is a whole hop
+past it: a silent sensor does not stall the others); after a gap in the stream longer
+than a hop the schedule restarts from the first sample after it. Samples are put on one grid (rate:
+the median stamp interval of the busiest channel; a stamp more than 10 % of a period off
+the grid is left out and counted); a missing sample is NaN, which ``identify_window``
+skips. The wind of a sample is the last wind reading the caller had when the sample
+arrived; the window's wind is their mean (None without any). Pure numpy: no ROS here.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import IdentificationError
+from .forecast import forecast
+from .window import WindowResult, identify_window
+
+SNAP = 0.1  # a stamp within this fraction of a period of the grid is on it
+
+
+@dataclass(frozen=True)
+class Window:
+    """One window's samples on a grid: acc (n, k) [m/s^2] (NaN = missing), fs [Hz]."""
+
+    start_s: float
+    end_s: float
+    fs: float
+    acc: np.ndarray
+    channels: tuple
+    wind_m_per_s: float | None
+    wind_std_m_per_s: float | None
+    off_grid: int  # samples left out (stamps off the grid)
+
+    def identify(self, **options) -> WindowResult:
+        """``identify_window`` on this window (options: fmin_hz, fmax_hz, ...)."""
+        return identify_window(self.acc, self.fs, channels=self.channels,
+                               start_s=self.start_s, wind_m_per_s=self.wind_m_per_s,
+                               **options)
+
+
+class _Channel:
+    """One channel's samples: appended chunks, joined (and sorted) only when read."""
+
+    def __init__(self):
+        self._chunks: list = []
+        self._t = np.empty(0)
+        self._x = np.empty(0)
+        self._u = np.empty(0)
+        self.last = -math.inf  # newest stamp [s]
+        self.size = 0
+
+    def extend(self, t, x, u):
+        if t.size:
+            self._chunks.append((t, x, u))
+            self.last = max(self.last, float(t.max()))
+            self.size += t.size
+
+    def arrays(self):
+        if self._chunks:
+            t = np.concatenate([self._t] + [c[0] for c in self._chunks])
+            x = np.concatenate([self._x] + [c[1] for c in self._chunks])
+            u = np.concatenate([self._u] + [c[2] for c in self._chunks])
+            self._chunks = []
+            if np.any(np.diff(t) < 0):  # out of order: sort (stable)
+                o = np.argsort(t, kind='stable')
+                t, x, u = t[o], x[o], u[o]
+            self._t, self._x, self._u = t, x, u
+        return self._t, self._x, self._u
+
+    def drop_before(self, t0):
+        t, x, u = self.arrays()
+        k = int(np.searchsorted(t, t0))
+        if k:
+            self._t, self._x, self._u = t[k:], x[k:], u[k:]
+            self.size -= k
+
+    def first(self):
+        t = self.arrays()[0]
+        return float(t[0]) if t.size else None
+
+
+class SlidingWindows:
+    """Buffers of every channel, the window schedule and the identified windows kept.
+
+    window_s, hop_s [s] > 0; max_windows: identified windows kept for the forecast (the
+    oldest are forgotten); forecast_options go to ``forecast`` (confidence, ...)."""
+
+    def __init__(self, *, window_s: float, hop_s: float, max_windows: int = 100,
+                 **forecast_options):
+        for name, v in (('window_s', window_s), ('hop_s', hop_s)):
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise IdentificationError(f'{name} = {v!r} s: must be a finite number > 0')
+        if int(max_windows) < 1:
+            raise IdentificationError(f'max_windows = {max_windows!r}: must be >= 1')
+        self.window_s, self.hop_s = float(window_s), float(hop_s)
+        self.max_windows = int(max_windows)
+        self.forecast_options = forecast_options
+        self.channels: dict[str, _Channel] = {}
+        self.windows: list[WindowResult] = []
+        self.next_end: float | None = None
+        self.skipped = 0  # windows that could not be identified (their reasons: notes)
+        self.notes: list[str] = []
+
+    def add(self, channel: str, stamps_s, values, wind_m_per_s: float | None = None):
+        """Samples of one channel: stamps [s] (any epoch, the same for every channel),
+        values [m/s^2]; the wind reading current when they arrived [m/s] or None."""
+        t = np.atleast_1d(np.asarray(stamps_s, float))
+        x = np.atleast_1d(np.asarray(values, float))
+        if t.shape != x.shape:
+            raise IdentificationError(f'{channel}: {t.size} stamps but {x.size} values')
+        u = np.full(t.shape, np.nan if wind_m_per_s is None else float(wind_m_per_s))
+        self.channels.setdefault(channel, _Channel()).extend(t, x, u)
+        if self.next_end is None and t.size:
+            self.next_end = float(t.min()) + self.window_s
+
+    def newest_s(self) -> float:
+        """The newest stamp of any channel [s] (nan before any sample)."""
+        ends = [c.last for c in self.channels.values() if c.size]
+        return max(ends) if ends else math.nan
+
+    def next_window(self) -> Window | None:
+        """The next due window (and the schedule moves on a hop), or None."""
+        if self.next_end is None:
+            return None
+        ends = [c.last for c in self.channels.values() if c.size]
+        if not ends:
+            return None
+        newest = max(ends)
+        end = self.next_end
+        if min(ends) < end and newest < end + self.hop_s:
+            return None
+        start = end - self.window_s
+        self.next_end = end + self.hop_s
+        win = self._grid(start, end)
+        if win is None:
+            self.skipped += 1
+            self.notes.append(f'window {start:.6g}-{end:.6g} s: too few samples to grid')
+        for c in self.channels.values():  # keep what later windows still need
+            c.drop_before(self.next_end - self.window_s)
+        oldest = min((c.first() for c in self.channels.values() if c.size), default=None)
+        if oldest is not None and oldest > self.next_end - self.window_s + self.hop_s:
+            # a gap in the stream (a pause, a restart): the schedule restarts after it
+            self.next_end = float(oldest) + self.window_s
+        return win
+
+    def _grid(self, start: float, end: float) -> Window | None:
+        parts = {}
+        for name, c in self.channels.items():
+            t, x, u = c.arrays()
+            a, b = np.searchsorted(t, [start, end])
+            if b - a >= 2:
+                parts[name] = (t[a:b], x[a:b], u[a:b])
+        if not parts:
+            return None
+        busiest = max(parts.values(), key=lambda p: p[0].size)[0]
+        dt = float(np.median(np.diff(busiest)))
+        if not dt > 0:
+            return None
+        fs = 1.0 / dt
+        n = int(math.floor((end - start) * fs + SNAP))
+        names = tuple(sorted(parts))
+        acc = np.full((n, len(names)), np.nan)
+        winds, off = [], 0
+        t0 = busiest[0] - dt * math.floor((busiest[0] - start) * fs + SNAP)
+        for j, name in enumerate(names):
+            t, x, u = parts[name]
+            pos = (t - t0) * fs
+            idx = np.round(pos).astype(int)
+            ok = (np.abs(pos - idx) <= SNAP) & (idx >= 0) & (idx < n)
+            off += int(np.count_nonzero(~ok))
+            acc[idx[ok], j] = x[ok]
+            winds.append(u[ok])
+        u = np.concatenate(winds)
+        u = u[np.isfinite(u)]
+        return Window(float(t0), float(t0 + n * dt), fs, acc, names,
+                      float(u.mean()) if u.size else None,
+                      float(u.std()) if u.size else None, off)
+
+    def accept(self, result: WindowResult | None, reason: str | None = None):
+        """Keep an identified window (None: it failed, ``reason`` why); the Outlook."""
+        if result is None:
+            self.skipped += 1
+            if reason:
+                self.notes.append(reason)
+                del self.notes[:-20]
+        else:
+            self.windows.append(result)
+            del self.windows[:-self.max_windows]
+        return self.outlook()
+
+    def outlook(self):
+        return forecast(self.windows, **self.forecast_options)

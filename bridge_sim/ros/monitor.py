@@ -1,0 +1,250 @@
+"""The early-warning monitor: a separate node that sees only what a real bridge would give.
+
+Subscribes every ``sensors/*/imu`` topic it finds in the graph (matched by name under its
+namespace and by type sensor_msgs/msg/Imu; looked for every second, so sensors that
+appear later join), with sensor-data QoS (best effort, which hears reliable publishers
+too), and ``wind/speed`` (std_msgs/Float64, m/s). It never reads the model.
+
+Every ``hop_s`` of sensor time it identifies the last ``window_s`` (SSI-cov,
+``bridge_sim.identification``) in a worker thread (nice +10 where the OS allows), so the
+executor and a simulation in the same process keep their pace; a window that comes due
+while the worker is busy waits for it (never two at once). Publishes:
+
+- ``monitor/modes`` (std_msgs/String, JSON 'bridge-sim-modes/1'): each identified window,
+  its modes (frequency, damping, stds, shape by channel), its mean wind;
+- ``monitor/forecast`` (std_msgs/String, JSON 'bridge-sim-forecast/1', latched): the
+  forecast critical wind, its band, the margin, or why there is none, and every trend;
+- ``/diagnostics``: 'bridge_sim_monitor: <node>' at 1 Hz; WARN when the lower end of the
+  band is less than ``margin_warn_m_per_s`` above the highest wind seen, OK otherwise
+  (with or without a forecast), STALE while no sensor topic is found.
+
+JSON in a String rather than Float64MultiArray: a window carries a variable number of
+modes, each with per-channel shapes keyed by sensor name, and a forecast may be absent
+with a reason; a labelled MultiArray layout can name dimensions but not channels, None or
+reasons. The schema name is in every message ('schema').
+"""
+from __future__ import annotations
+
+import concurrent.futures as cf
+import fnmatch
+import json
+import math
+import os
+import threading
+import time
+
+from rclpy.node import Node
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
+
+from bridge_sim.identification import IdentificationError
+from bridge_sim.identification.live import SlidingWindows
+from msgs_adapter import ros_msgs as rm
+
+IMU_TYPE = 'sensor_msgs/msg/Imu'
+MODES_SCHEMA = 'bridge-sim-modes/1'
+FORECAST_SCHEMA = 'bridge-sim-forecast/1'
+
+#: name -> (default, description, (low, high) or None)
+PARAMETERS = {
+    'window_s': (1800.0, 'length of each identified window [s of sensor time]',
+                 (10.0, 1e6)),
+    'hop_s': (600.0, 'sensor time between the ends of two windows [s]', (1.0, 1e6)),
+    'margin_warn_m_per_s': (5.0, "WARN when the forecast band's lower end is less than "
+                            'this above the highest wind seen [m/s]', (0.0, 1e3)),
+    'fmin_hz': (0.1, 'lowest frequency searched [Hz]', (1e-3, 1e3)),
+    'fmax_hz': (0.0, 'highest frequency searched [Hz]; 0 = 0.4 x the sensor rate',
+                (0.0, 1e3)),
+    'max_windows': (100, 'identified windows kept for the forecast', (3, 100000)),
+    'topic_pattern': ('sensors/*/imu', 'accelerometer topics, a glob relative to the '
+                      'node namespace', None),
+    'confidence': (0.9, 'confidence of the forecast band', (0.5, 0.999)),
+}
+
+
+def _params_declared(node):
+    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+
+    for name, (default, desc, rng) in PARAMETERS.items():
+        d = ParameterDescriptor(description=desc)
+        if rng is not None and isinstance(default, float):
+            d.floating_point_range = [FloatingPointRange(from_value=float(rng[0]),
+                                                         to_value=float(rng[1]), step=0.0)]
+        elif rng is not None:
+            d.integer_range = [IntegerRange(from_value=rng[0], to_value=rng[1], step=1)]
+        node.declare_parameter(name, default, d)
+    return {n: node.get_parameter(n).value for n in PARAMETERS}
+
+
+def _worker_init():
+    try:  # Linux: a thread's niceness is its own (setpriority on its thread id)
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 10)
+    except (AttributeError, OSError):
+        pass
+
+
+class MonitorNode(Node):
+    """See the module docstring. ``on_update(result, outlook)`` is called in the
+    executor's thread after each identified window (e.g. a Rerun view)."""
+
+    def __init__(self, *, context=None, namespace=None, cli_args=None,
+                 parameter_overrides=None, on_update=None, node_name='bridge_monitor'):
+        super().__init__(node_name, context=context, namespace=namespace,
+                         cli_args=cli_args, parameter_overrides=parameter_overrides or [])
+        from diagnostic_msgs.msg import DiagnosticArray
+        from std_msgs.msg import Float64, String
+
+        p = self.p = _params_declared(self)
+        self.live = SlidingWindows(window_s=p['window_s'], hop_s=p['hop_s'],
+                                   max_windows=p['max_windows'], confidence=p['confidence'])
+        self.on_update = on_update
+        self.wind: float | None = None
+        self.subscribed: dict[str, str] = {}  # full topic -> channel name
+        self.outlook = None
+        self.last_result = None
+        self.identified = 0
+        self.cpu_s = 0.0  # worker CPU spent identifying [s]
+        self._job = None
+        self._pool = cf.ThreadPoolExecutor(1, thread_name_prefix='identify',
+                                           initializer=_worker_init)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.pub_modes = self.create_publisher(String, 'monitor/modes', 10)
+        self.pub_forecast = self.create_publisher(String, 'monitor/forecast', latched)
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._String = String
+        wind_qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
+        self.create_subscription(Float64, 'wind/speed', self._on_wind, wind_qos)
+        self.create_timer(1.0, self._discover)
+        self.create_timer(0.1, self._poll)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self._discover()
+        self.get_logger().info(
+            f"monitor ready: windows of {p['window_s']:g} s every {p['hop_s']:g} s on "
+            f"'{p['topic_pattern']}', WARN below a {p['margin_warn_m_per_s']:g} m/s margin")
+
+    # --- inputs -----------------------------------------------------------------------------
+    def _discover(self):
+        from sensor_msgs.msg import Imu
+
+        pattern = self.p['topic_pattern']
+        if not pattern.startswith('/'):  # relative, as ROS names are (a glob cannot resolve)
+            pattern = self.get_namespace().rstrip('/') + '/' + pattern
+        for name, types in self.get_topic_names_and_types():
+            if name in self.subscribed or IMU_TYPE not in types:
+                continue
+            if not fnmatch.fnmatchcase(name, pattern):
+                continue
+            channel = name.rsplit('/', 2)[-2] if name.count('/') >= 2 else name
+            self.subscribed[name] = channel
+            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                             reliability=ReliabilityPolicy.BEST_EFFORT)
+            self.create_subscription(Imu, name, lambda m, c=channel: self._on_imu(c, m), qos)
+            self.get_logger().info(f'accelerometer {channel}: {name}')
+
+    def _on_wind(self, msg):
+        v = float(msg.data)
+        self.wind = v if math.isfinite(v) and v >= 0 else None
+
+    def _on_imu(self, channel, msg):
+        t = rm.ns_from_time(msg.header.stamp) * 1e-9
+        self.live.add(channel, t, msg.linear_acceleration.z, self.wind)
+        self._maybe_start()
+
+    # --- identification -------------------------------------------------------------------
+    def _maybe_start(self):
+        if self._job is not None:
+            return
+        win = self.live.next_window()
+        if win is None:
+            return
+        opts = {'fmin_hz': self.p['fmin_hz']}
+        if self.p['fmax_hz'] > 0:
+            opts['fmax_hz'] = self.p['fmax_hz']
+        self._job = (win, self._pool.submit(_identify, win, opts))
+
+    def _poll(self):
+        if self._job is None or not self._job[1].done():
+            return
+        win, fut = self._job
+        self._job = None
+        result, reason, cpu = fut.result()
+        self.cpu_s += cpu
+        self.identified += result is not None
+        self.outlook = self.live.accept(result, reason)
+        self.last_result = result
+        if result is not None:
+            self.pub_modes.publish(self._String(data=json.dumps(modes_doc(win, result))))
+        else:
+            self.get_logger().warning(reason)
+        self.pub_forecast.publish(self._String(data=json.dumps(
+            forecast_doc(self.outlook, len(self.live.windows)))))
+        if self.on_update is not None:
+            self.on_update(result, self.outlook)
+        self._publish_diagnostics()
+        self._maybe_start()
+
+    # --- status ---------------------------------------------------------------------------
+    def status(self) -> tuple[str, str, dict]:
+        """(level, message, values) of /diagnostics (pure of ROS; see the module doc)."""
+        vals = {'sensor_topics': len(self.subscribed), 'windows': len(self.live.windows),
+                'windows_failed': self.live.skipped, 'worker_cpu_s': round(self.cpu_s, 3),
+                'wind_m_per_s': self.wind if self.wind is not None else 'none'}
+        if not self.subscribed:
+            return 'stale', f"no topic matches '{self.p['topic_pattern']}' yet", vals
+        fc = None if self.outlook is None else self.outlook.forecast
+        if fc is None:
+            why = 'no window identified yet' if self.outlook is None else self.outlook.reason
+            return 'ok', f'no forecast: {why}', vals
+        guard = fc.low_m_per_s - fc.max_wind_m_per_s
+        vals.update({'critical_wind_m_per_s': fc.critical_wind_m_per_s,
+                     'band_low_m_per_s': fc.low_m_per_s, 'band_high_m_per_s': fc.high_m_per_s,
+                     'max_wind_m_per_s': fc.max_wind_m_per_s,
+                     'margin_m_per_s': fc.margin_m_per_s, 'band_margin_m_per_s': guard,
+                     'mode_frequency_hz': fc.mode_frequency_hz})
+        text = (f'galloping forecast {fc.critical_wind_m_per_s:.1f} m/s '
+                f'[{fc.low_m_per_s:.1f}, {fc.high_m_per_s:.1f}] ({fc.mode_frequency_hz:.3g} '
+                f'Hz), highest wind {fc.max_wind_m_per_s:.1f} m/s')
+        if guard < self.p['margin_warn_m_per_s']:
+            return 'warn', f'{text}: margin {guard:.1f} m/s below ' \
+                f"{self.p['margin_warn_m_per_s']:g}", vals
+        return 'ok', text, vals
+
+    def _publish_diagnostics(self):
+        level, message, vals = self.status()
+        fqn = self.get_fully_qualified_name()
+        self.pub_diag.publish(rm.diagnostics_msg(self.get_clock().now().nanoseconds,
+                                                 f'bridge_sim_monitor: {fqn}', fqn, level,
+                                                 message, vals))
+
+    def close(self):
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _identify(win, opts):
+    t = time.thread_time()
+    try:
+        if win is None:
+            return None, 'a window held too few samples to put on a grid', 0.0
+        res = win.identify(**opts)
+        return res, None, time.thread_time() - t
+    except IdentificationError as exc:
+        return None, f'window {win.start_s:.6g}-{win.end_s:.6g} s skipped: {exc}', \
+            time.thread_time() - t
+
+
+def modes_doc(win, result) -> dict:
+    d = result.to_dict()
+    d.update(schema=MODES_SCHEMA, fs_hz=win.fs, channels=list(win.channels),
+             wind_std_m_per_s=win.wind_std_m_per_s, off_grid_samples=win.off_grid)
+    return d
+
+
+def forecast_doc(outlook, windows: int) -> dict:
+    return {'schema': FORECAST_SCHEMA, 'windows': windows,
+            'forecast': None if outlook.forecast is None else outlook.forecast.to_dict(),
+            'reason': outlook.reason, 'trends': [t.to_dict() for t in outlook.trends]}

@@ -1,0 +1,145 @@
+"""The early-warning monitor (issue 21): sliding windows without ROS, then the monitor node
+against a real bridge node with sensors on real DDS."""
+from __future__ import annotations
+
+import json
+import threading
+
+import numpy as np
+import pytest
+
+from bridge_sim.identification import IdentificationError
+from bridge_sim.identification.live import SlidingWindows
+from bridge_sim.identification.synthetic import beam_shapes, modal_record
+from conftest import bridge_node, spin_until
+
+
+def _feed(live, y, fs, t0, wind, chunk=37):
+    """Feed y (n, k) channel by channel in chunks, as messages arrive."""
+    t = t0 + np.arange(len(y)) / fs
+    for a in range(0, len(y), chunk):
+        for j in range(y.shape[1]):
+            live.add(f's{j}', t[a:a + chunk], y[a:a + chunk, j], wind)
+
+
+def test_sliding_windows_schedule_grid_and_identify():
+    f, z = [0.35, 0.62], [0.012, 0.01]
+    fs = 5.0
+    y = modal_record(f, z, beam_shapes(np.linspace(0.1, 0.9, 4), 2), fs, 1500, seed=3)
+    live = SlidingWindows(window_s=600, hop_s=300)
+    _feed(live, y[:2999], fs, 1000.0, 20.0)  # 599.8 s: not yet a whole window
+    assert live.next_window() is None
+    _feed(live, y[2999:], fs, 1000.0 + 2999 / fs, 20.0)
+    wins = []
+    while (w := live.next_window()) is not None:
+        wins.append(w)
+    # 1500 s of data: windows ending at 600, 900, 1200 s after the first stamp (1500 is
+    # due when a sample at or past it arrives)
+    assert [round(w.end_s - 1000.0, 6) for w in wins] == [600.0, 900.0, 1200.0]
+    w = wins[0]
+    assert w.acc.shape == (3000, 4) and w.fs == pytest.approx(fs, rel=1e-9)
+    assert np.isfinite(w.acc).all() and w.off_grid == 0 and w.wind_m_per_s == 20.0
+    # the grid holds the samples exactly (same values as the record's first 600 s)
+    np.testing.assert_array_equal(w.acc, y[:3000])
+    res = w.identify(fmin_hz=0.2)
+    got = sorted(m.frequency_hz for m in res.modes)
+    # 600 s of a 2-mode record: frequency scatter ~ zeta f / sqrt(f T) ~ 0.1 %; 1 % bound
+    assert len(got) == 2 and np.allclose(got, f, rtol=0.01), got
+    assert live.accept(res).forecast is None  # one window: no trend yet
+
+
+def test_sliding_windows_gaps_jumps_and_bad_input():
+    live = SlidingWindows(window_s=100, hop_s=50)
+    t = np.arange(0, 120, 0.2)
+    x = np.sin(t)
+    live.add('a', t, x)
+    live.add('b', np.delete(t, [10, 11]), np.delete(x, [10, 11]))  # two samples lost
+    live.add('b', [3.31], [0.0])  # off the grid (0.31 s past a 0.2 s grid point)
+    w = live.next_window()
+    assert w.channels == ('a', 'b') and np.isnan(w.acc[10:12, 1]).all()
+    assert w.off_grid == 1 and w.wind_m_per_s is None
+    # a silent channel does not stall the schedule once another is a hop past the end
+    live.add('a', np.arange(120, 200.1, 0.2), np.zeros(401))
+    assert live.next_window() is not None
+    # a gap in the stream: the schedule restarts after it
+    live.add('a', np.arange(1e4, 1e4 + 60, 0.2), np.zeros(300))
+    live.add('b', np.arange(1e4, 1e4 + 60, 0.2), np.zeros(300))
+    while live.next_window() is not None:
+        pass
+    assert live.next_end == pytest.approx(1e4 + 100)
+    with pytest.raises(IdentificationError, match='window_s'):
+        SlidingWindows(window_s=0, hop_s=1)
+    with pytest.raises(IdentificationError, match='3 stamps but 2 values'):
+        live.add('a', [1, 2, 3], [1, 2])
+
+
+@pytest.mark.ros
+def test_monitor_node_identifies_the_bridge_from_its_imu_topics(ros_context):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+    from std_msgs.msg import Float64, String
+
+    from bridge_sim.physics.fd.linear import rest_eigenvalues
+    from bridge_sim.ros.monitor import MonitorNode
+    from msgs_adapter.ros_msgs import diagnostics_values
+
+    U = 20.0
+    node, ex = bridge_node(ros_context, sensors=True, sensor_rate=5.0, n_intervals=32,
+                           time_step=0.04, turbulence_intensity=0.1, initial_amplitude=0.0,
+                           initial_wind_speed=U, real_time_factor=50.0)
+    mon = MonitorNode(context=ros_context, parameter_overrides=[
+        Parameter('window_s', value=400.0), Parameter('hop_s', value=200.0),
+        Parameter('fmin_hz', value=0.2), Parameter('fmax_hz', value=2.0)])
+    # the monitor and the listener spin in their own executor and thread, as the monitor
+    # would in its own process: one executor's spin_once runs one callback, too few for
+    # the bridge's bursts of Imu messages (its readers' history would overflow)
+    ex2 = SingleThreadedExecutor(context=ros_context)
+    ex2.add_node(mon)
+    lis = Node('monitor_listener', context=ros_context)
+    ex2.add_node(lis)
+    stop = threading.Event()
+    spinner = threading.Thread(target=lambda: [ex2.spin_once(timeout_sec=0.01)
+                                               for _ in iter(stop.is_set, True)])
+    modes, forecasts, diags = [], [], []
+    lis.create_subscription(String, 'monitor/modes', lambda m: modes.append(m.data), 10)
+    lis.create_subscription(String, 'monitor/forecast', lambda m: forecasts.append(m.data),
+                            QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    lis.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 50)
+    wind = lis.create_publisher(Float64, 'wind/speed', 10)
+    spinner.start()
+    try:
+        assert spin_until(ex, lambda: len(mon.subscribed) == 3, timeout=10), mon.subscribed
+        assert sorted(mon.subscribed.values()) == ['mid', 'quarter', 'three_quarter']
+
+        def tick():  # the wind is a reading the monitor needs: publish it as a sensor would
+            wind.publish(Float64(data=U))
+            return len(modes) >= 1
+        assert spin_until(ex, tick, timeout=60), (mon.live.notes, mon.live.newest_s())
+    finally:
+        stop.set()
+        spinner.join()
+        mon.close()
+        node.close()
+    doc = json.loads(modes[0])
+    assert doc['schema'] == 'bridge-sim-modes/1' and doc['wind_m_per_s'] == pytest.approx(U)
+    assert doc['fs_hz'] == pytest.approx(5.0, rel=1e-6)
+    assert doc['off_grid_samples'] == 0
+    assert doc['end_s'] - doc['start_s'] == pytest.approx(400.0, abs=0.2)
+    # truth: the FD model's own A1 at N = 32 and this wind, linearised about rest
+    p = node.rt.params
+    lam = rest_eigenvalues(p, 32, p.u_from_U(U))
+    f_a1 = np.sort(np.abs(lam[lam.imag > 0]) * p.Omega / (2 * np.pi))[0]
+    got = [m['frequency_hz'] for m in doc['modes']]
+    # 400 s of buffeting: A1 within 1 % (the benchmark's figure for 1 h is 0.2 %; the
+    # trapezoidal step warps A1 by -0.06 % at 0.04 s)
+    assert any(abs(g / f_a1 - 1) < 0.01 for g in got), (got, f_a1)
+    fc = json.loads(forecasts[-1])
+    assert fc['schema'] == 'bridge-sim-forecast/1' and fc['forecast'] is None
+    assert 'window' in fc['reason']  # one wind only: no trend, and it says why
+    st = [diagnostics_values(d) for d in diags]
+    mine = [v for d in st for k, v in d.items() if k.startswith('bridge_sim_monitor')]
+    assert mine and mine[-1]['level'] == 0 and mine[-1]['sensor_topics'] == '3'
+    assert 'no forecast' in mine[-1]['message']
