@@ -38,7 +38,7 @@ HEAVY = ('scipy', 'numba', 'rclpy', 'rerun', 'mcap', 'matplotlib', 'distributed'
 
 
 @pytest.mark.parametrize('command', ['info', 'record', 'replay', 'view', 'recover',
-                                     'identify'])
+                                     'identify', 'monitor'])
 def test_help_of_a_command_imports_no_heavy_library(command):
     """`bridge-sim CMD --help` builds only CMD's parser: none of the libraries that made
     `info --help` take 1.2-1.9 s is imported (the time itself: benchmarks/bench_cli.py)."""

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import IdentificationError
-from .forecast import forecast
+from .forecast import Outlook, forecast
 from .window import WindowResult, identify_window
 
 SNAP = 0.1  # a stamp within this fraction of a period of the grid is on it
@@ -199,5 +199,7 @@ class SlidingWindows:
             del self.windows[:-self.max_windows]
         return self.outlook()
 
-    def outlook(self):
+    def outlook(self) -> Outlook:
+        if not self.windows:
+            return Outlook(None, f'no window identified yet ({self.skipped} skipped)', ())
         return forecast(self.windows, **self.forecast_options)

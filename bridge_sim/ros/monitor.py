@@ -88,8 +88,8 @@ def _worker_init():
 
 
 class MonitorNode(Node):
-    """See the module docstring. ``on_update(result, outlook)`` is called in the
-    executor's thread after each identified window (e.g. a Rerun view)."""
+    """See the module docstring. ``on_update(result, outlook, reason)`` is called in the
+    executor's thread after each window (result None: it failed, ``reason`` why)."""
 
     def __init__(self, *, context=None, namespace=None, cli_args=None,
                  parameter_overrides=None, on_update=None, node_name='bridge_monitor'):
@@ -184,7 +184,7 @@ class MonitorNode(Node):
         self.pub_forecast.publish(self._String(data=json.dumps(
             forecast_doc(self.outlook, len(self.live.windows)))))
         if self.on_update is not None:
-            self.on_update(result, self.outlook)
+            self.on_update(result, self.outlook, reason)
         self._publish_diagnostics()
         self._maybe_start()
 
