@@ -74,6 +74,21 @@ def test_sliding_windows_gaps_jumps_and_bad_input():
 
 
 @pytest.mark.ros
+@pytest.mark.parametrize('frame_id', ['', 'a', 'sensor_mid', 'sensor_three_quarter_x'])
+def test_imu_stamp_and_z_reads_the_cdr_bytes(frame_id):
+    from rclpy.serialization import serialize_message
+
+    from bridge_sim.ros.sensors import imu_msg
+    from msgs_adapter.ros_msgs import imu_stamp_and_z
+
+    # frame_id lengths 0-22 move the doubles' 8-byte alignment through every case
+    m = imu_msg(1_797_870_000_123_456_789, frame_id, -0.1234567, 1e-6, include_gravity=True)
+    m.linear_acceleration.x, m.linear_acceleration.y = 5.0, 6.0
+    stamp, z = imu_stamp_and_z(serialize_message(m))
+    assert stamp == 1_797_870_000_123_456_789 and z == m.linear_acceleration.z
+
+
+@pytest.mark.ros
 def test_monitor_node_identifies_the_bridge_from_its_imu_topics(ros_context):
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.executors import SingleThreadedExecutor

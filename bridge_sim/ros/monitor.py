@@ -33,6 +33,7 @@ import os
 import threading
 import time
 
+import numpy as np
 from rclpy.node import Node
 from rclpy.qos import (
     DurabilityPolicy,
@@ -87,6 +88,25 @@ def _worker_init():
         pass
 
 
+class _Pending:
+    """One topic's subscription callback: keeps the CDR bytes and the wind then current."""
+
+    def __init__(self, wind):
+        self.wind = wind
+        self.stamps: list = []
+        self.winds: list = []
+
+    def __call__(self, data: bytes):
+        self.stamps.append(data)
+        w = self.wind()
+        self.winds.append(math.nan if w is None else w)
+
+    def take(self):
+        raw, winds = self.stamps, np.array(self.winds)
+        self.stamps, self.winds = [], []
+        return raw, winds
+
+
 class MonitorNode(Node):
     """See the module docstring. ``on_update(result, outlook, reason)`` is called in the
     executor's thread after each window (result None: it failed, ``reason`` why)."""
@@ -109,6 +129,7 @@ class MonitorNode(Node):
         self.identified = 0
         self.cpu_s = 0.0  # worker CPU spent identifying [s]
         self._job = None
+        self._pending: dict[str, _Pending] = {}
         self._pool = cf.ThreadPoolExecutor(1, thread_name_prefix='identify',
                                            initializer=_worker_init)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -143,22 +164,32 @@ class MonitorNode(Node):
             self.subscribed[name] = channel
             qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                              reliability=ReliabilityPolicy.BEST_EFFORT)
-            self.create_subscription(Imu, name, lambda m, c=channel: self._on_imu(c, m), qos)
+            self._pending[channel] = _Pending(lambda: self.wind)
+            # raw: the stamp and z are read from the CDR bytes (0.5 us, not 50 us a sample)
+            self.create_subscription(Imu, name, self._pending[channel], qos, raw=True)
             self.get_logger().info(f'accelerometer {channel}: {name}')
 
     def _on_wind(self, msg):
         v = float(msg.data)
         self.wind = v if math.isfinite(v) and v >= 0 else None
 
-    def _on_imu(self, channel, msg):
-        t = rm.ns_from_time(msg.header.stamp) * 1e-9
-        self.live.add(channel, t, msg.linear_acceleration.z, self.wind)
-        self._maybe_start()
+    def _flush(self):
+        """Hand the samples received since the last call to the windows (as arrays)."""
+        for channel, pending in self._pending.items():
+            if pending.stamps:
+                raw, winds = pending.take()
+                st = np.array([rm.imu_stamp_and_z(b) for b in raw])
+                nan = np.isnan(winds)
+                groups = [(None, nan)] if nan.any() else []
+                groups += [(float(u), winds == u) for u in np.unique(winds[~nan])]
+                for u, k in groups:  # one call per wind reading seen (None: no reading)
+                    self.live.add(channel, st[k, 0] * 1e-9, st[k, 1], u)
 
     # --- identification -------------------------------------------------------------------
     def _maybe_start(self):
         if self._job is not None:
             return
+        self._flush()
         win = self.live.next_window()
         if win is None:
             return
@@ -168,7 +199,10 @@ class MonitorNode(Node):
         self._job = (win, self._pool.submit(_identify, win, opts))
 
     def _poll(self):
-        if self._job is None or not self._job[1].done():
+        if self._job is None:
+            self._maybe_start()
+            return
+        if not self._job[1].done():
             return
         win, fut = self._job
         self._job = None
