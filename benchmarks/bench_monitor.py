@@ -12,8 +12,8 @@ real-time factor --rtf for --seconds wall seconds, three ways, in this one run:
 3. with 'bridge-sim monitor' as a separate process (same windows).
 
 Printed: the achieved real-time factor (simulated / wall seconds) and its ratio to the
-baseline, this process's CPU per wall second and per simulated second (the cost), the monitor's windows and its worker CPU per
-window; the CPU model. A benchmark, not a test: nothing is asserted.
+baseline, this process's CPU per wall second and per simulated second (the cost), the
+monitor's windows and its worker CPU per window; the CPU model. A benchmark, not a test: nothing is asserted.
 """
 from __future__ import annotations
 
