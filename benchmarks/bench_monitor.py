@@ -13,7 +13,8 @@ real-time factor --rtf for --seconds wall seconds, three ways, in this one run:
 
 Printed: the achieved real-time factor (simulated / wall seconds) and its ratio to the
 baseline, this process's CPU per wall second and per simulated second (the cost), the
-monitor's windows and its worker CPU per window; the CPU model. A benchmark, not a test: nothing is asserted.
+monitor's windows and its worker CPU per window; the CPU model. A benchmark, not a test:
+nothing is asserted.
 """
 from __future__ import annotations
 
