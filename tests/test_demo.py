@@ -125,6 +125,16 @@ def test_demo_stops_alike_on_sigint_and_sigterm(sig, tmp_path, subprocess_env):
     assert v.returncode == 0, v.stdout + v.stderr
 
 
+def test_sensor_plan_never_samples_below_five_times_the_mode():
+    from bridge_sim.cli.demo import MAX_IMU_PER_S, sensor_plan
+
+    assert sensor_plan(200.0, 0.624) == (5.0, 200.0, None)  # 5 Hz affordable: kept
+    rate, rtf, note = sensor_plan(2000.0, 0.624)  # --quick: 0.5 Hz before
+    assert rate == 4.0 and rtf == MAX_IMU_PER_S / 4.0 and '250x instead of 2000x' in note
+    rate, rtf, note = sensor_plan(400.0, 0.3)  # a slower bridge: 2 Hz >= 1.5 Hz suffices
+    assert (rate, rtf, note) == (2.0, 400.0, None)
+
+
 def test_demo_checks_everything_before_any_work(tmp_path, capsys):
     """Issue 12.5/12.6/12.9: each bad option fails at once with exit 2 and one line, and
     nothing is created: no --out directory, no bag, and an existing report kept."""
@@ -181,5 +191,11 @@ def test_turbulent_demo_jumps_up_near_uc(tmp_path, subprocess_env):
     assert 'buffeted' in out.stdout
     from msgs_adapter.mcap import summarize
 
-    topics = {t.topic for t in summarize(Path(r['bag'])).topics}
-    assert {'/sensors/mid/imu', '/sensors/quarter/imu'} <= topics
+    topics = {t.topic: t for t in summarize(Path(r['bag'])).topics}
+    assert {'/sensors/mid/imu', '/sensors/quarter/imu'} <= set(topics)
+    # item 21.5: the sensors sample at least 5 x S1 (0.624 Hz, the highest mode they are
+    # meant to show), so --quick runs slower rather than sampling at 0.5 Hz as it did;
+    # every sample of the 10800 bridge seconds is in the bag (1 % for the ends)
+    rate = r['sensor_rate_hz']
+    assert rate >= 5 * 0.6239 and 'sensors at' in out.stdout
+    assert topics['/sensors/quarter/imu'].message_count >= 0.99 * rate * 10800

@@ -67,6 +67,9 @@ def test_sliding_windows_gaps_jumps_and_bad_input():
     while live.next_window() is not None:
         pass
     assert live.next_end == pytest.approx(1e4 + 100)
+    late = SlidingWindows(window_s=60, hop_s=50, start_delay_s=30)
+    late.add('a', t, x)
+    assert late.next_window().start_s == pytest.approx(30.0)  # the transient skipped
     with pytest.raises(IdentificationError, match='window_s'):
         SlidingWindows(window_s=0, hop_s=1)
     with pytest.raises(IdentificationError, match='3 stamps but 2 values'):

@@ -88,10 +88,16 @@ def add_arguments(parser):
                    help='turbulence intensity sigma_u/U of a Kaimal field with Davenport '
                    "coherence (0 = the paper's steady wind; 0.1 is typical): the deck is "
                    'buffeted, and the jump up comes close to Uc; also turns on three '
-                   'accelerometers (5 Hz of bridge time, less in faster runs) for the alarm '
-                   'and the PSD')
+                   'accelerometers (5 Hz of bridge time; never below 5 x the highest mode '
+                   'they show: a faster run is slowed to keep them so) for the alarm and '
+                   'the PSD')
     g.add_argument('--turbulence-seed', type=C.integer(0, 2**31 - 1), default=0,
                    help='seed of the turbulent field (default 0)')
+    g.add_argument('--early-warning', action='store_true',
+                   help='instead of the triangle: turbulent wind (0.1 unless --turbulence) '
+                   'rising in hour-long steps from 0.45 to 0.85 Uc, the monitor node '
+                   'forecasting galloping from the sensors alone; the report sets each '
+                   'forecast against Uc and the FD Hopf point (N = 32); 1-2 minutes')
     g = parser.add_argument_group('output')
     g.add_argument('--report', metavar='FILE.json',
                    help='also write the report as JSON (its directory must exist)')
@@ -163,14 +169,45 @@ def _interp(w, i, a0, a1, th):
     return w[i - 1] + s * (w[i] - w[i - 1])
 
 
-#: accelerometer rate of the turbulent demo [Hz of bridge time]: 5 Hz resolves A1 and S1
-#: (0.35, 0.62 Hz); faster runs sample less often, so that no sensor publishes more than
-#: MAX_IMU_PER_S messages a wall second (at 200x: 5 Hz; --quick's 2000x: 0.5 Hz)
+#: accelerometer rate of the turbulent demo [Hz of bridge time] where the run affords it
 DEMO_SENSOR_RATE = 5.0
+#: Imu messages a sensor may publish a wall second (rate x real-time factor)
 MAX_IMU_PER_S = 1000.0
+#: a sensor samples at least this many times the highest frequency it is meant to show
+SAMPLES_PER_CYCLE = 5.0
+#: sensor rates offered [Hz]: each a whole number of the node's time steps
+NICE_RATES = (1.0, 2.0, 2.5, 4.0, 5.0, 8.0, 10.0, 20.0, 25.0)
 
 
-def _monitoring_parameters(args, rtf: float) -> list:
+def shown_frequency_hz(params) -> float:
+    """The highest frequency the demo's sensors are meant to show [Hz]: the first
+    antisymmetric and the first symmetric mode, the two candidates to gallop first."""
+    from bridge_sim.physics.model.msm import analyse_modes
+
+    return max(a.frequency_hz for a in analyse_modes(params, 1))
+
+
+def sensor_plan(rtf: float, f_show_hz: float,
+                prefer_lowest: bool = False) -> tuple[float, float, str | None]:
+    """(sensor rate [Hz], real-time factor, note or None). The rate is DEMO_SENSOR_RATE
+    when rate x factor stays within MAX_IMU_PER_S; else the lowest NICE_RATES at or above
+    SAMPLES_PER_CYCLE x f_show_hz (never below it: a sensor sampled slower cannot show the
+    modes, and an identification from it is meaningless), with the real-time factor lowered
+    to what that rate allows; the note says so. prefer_lowest: that lowest rate always."""
+    if DEMO_SENSOR_RATE * rtf <= MAX_IMU_PER_S and not prefer_lowest:
+        return DEMO_SENSOR_RATE, rtf, None
+    need = SAMPLES_PER_CYCLE * f_show_hz
+    rate = next((r for r in NICE_RATES if r >= need), need)
+    if rate * rtf <= MAX_IMU_PER_S:
+        return rate, rtf, None
+    slower = MAX_IMU_PER_S / rate
+    return rate, slower, (
+        f'sensors at {rate:g} Hz (>= {SAMPLES_PER_CYCLE:g} x {f_show_hz:.3g} Hz, the highest '
+        f'mode they show) allow at most {MAX_IMU_PER_S:g} / {rate:g} = {slower:g}x real '
+        f'time: running at {slower:g}x instead of {rtf:g}x')
+
+
+def _monitoring_parameters(args, rate: float) -> list:
     from rclpy.parameter import Parameter
 
     if not args.turbulence:
@@ -178,7 +215,7 @@ def _monitoring_parameters(args, rtf: float) -> list:
     return [Parameter('turbulence_intensity', value=float(args.turbulence)),
             Parameter('turbulence_seed', value=int(args.turbulence_seed)),
             Parameter('sensors', value=True),
-            Parameter('sensor_rate', value=min(DEMO_SENSOR_RATE, MAX_IMU_PER_S / rtf))]
+            Parameter('sensor_rate', value=float(rate))]
 
 
 def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
@@ -191,6 +228,13 @@ def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
 
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     prof = triangle(args.low, args.high, args.rise, args.fall)
+    rate = DEMO_SENSOR_RATE
+    if args.turbulence:
+        from bridge_sim.physics.model.params import BridgeParams
+
+        rate, rtf, note = sensor_plan(rtf, shown_frequency_hz(BridgeParams.case_study()))
+        if note:
+            print(f'bridge_sim demo: {note}', flush=True)
     check_output_dir(out, '--out', create=True)
     stamp = datetime.now().strftime('%Y%m%d-%H%M%S')
     bag = out / f'demo-{stamp}'
@@ -214,7 +258,7 @@ def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
                 Parameter('initial_amplitude', value=float(args.initial_amplitude)),
                 Parameter('n_intervals', value=int(args.n_intervals)),
                 Parameter('record_path', value=str(bag)),
-                *_monitoring_parameters(args, rtf),
+                *_monitoring_parameters(args, rate),
             ], sinks=[collector])
             ros.add(node)
             rt = node.rt
@@ -281,6 +325,7 @@ def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
         'wind_at_peak_amplitude_m_per_s': c.wind[i_peak],
         'min_amplitude_m': min(c.fd[: max(1, i_peak)]),
         'turbulence_intensity': args.turbulence, 'turbulence_seed': args.turbulence_seed,
+        'sensor_rate_hz': rate if args.turbulence else None,
         'frames': len(c.t), 'real_time_factor': rtf, 'real_time_factor_achieved': rtf_achieved,
         'bag': str(bag), 'rrd': None if rrd is None else str(rrd),
     }
@@ -289,6 +334,32 @@ def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
 
 def _fmt(v, unit='m/s'):
     return 'not reached' if v is None else f'{v:6.2f} {unit}'
+
+
+def _stopped(rep) -> int:
+    files = rep['bag'] + (f' and {rep["rrd"]}' if rep['rrd'] else '')
+    print(f'bridge-sim demo: stopped by {rep["stopped_by"]} at t = {rep["sim_time_s"]:.0f}'
+          f' of {rep["duration_s"]:.0f} bridge seconds; finalised: {files}',
+          file=sys.stderr, flush=True)
+    return C.SIGNAL_EXIT
+
+
+def early_warning_main(args, rtf, out, report) -> int:
+    from bridge_sim.cli import demo_early_warning as ew
+
+    with C.StopSignals() as stop:
+        rep = ew.run_early_warning(args, rtf, out, stop)
+    if 'stopped_by' in rep:
+        return _stopped(rep)
+    ew.print_report(rep)
+    if report is not None:
+        write_file_atomic(report, json.dumps(rep, indent=2) + '\n', force=args.force,
+                          flag='--report')
+        print(f'  report (JSON): {report}')
+    if rep['forecast'] is None:
+        print(f'no forecast: {rep["forecast_reason"]}', file=sys.stderr)
+        return 1
+    return 0
 
 
 def print_report(r: dict):
@@ -329,6 +400,8 @@ def print_report(r: dict):
 
 def main(args) -> int:
     rtf, out, report = check_args(args)
+    if args.early_warning:
+        return early_warning_main(args, rtf, out, report)
     with C.StopSignals() as stop:
         rep = run_demo(args, rtf, out, stop)
     if 'stopped_by' in rep:

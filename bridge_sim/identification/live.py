@@ -6,14 +6,15 @@
     result = job.identify(fmin_hz=0.1)                # slow: run it in a worker thread
     outlook = live.accept(result)                     # the forecast on the kept windows
 
-A window ends at ``end`` = first stamp + window_s, then every hop_s; it is due when every
-channel seen so far has a sample at or past ``end`` (or the newest channel is a whole hop
-past it: a silent sensor does not stall the others); after a gap in the stream longer
-than a hop the schedule restarts from the first sample after it. Samples are put on one grid (rate:
-the median stamp interval of the busiest channel; a stamp more than 10 % of a period off
-the grid is left out and counted); a missing sample is NaN, which ``identify_window``
-skips. The wind of a sample is the last wind reading the caller had when the sample
-arrived; the window's wind is their mean (None without any). Pure numpy: no ROS here.
+A window ends at ``end`` = first stamp + start_delay_s + window_s, then every hop_s; it
+is due when every channel seen so far has a sample at or past ``end`` (or the newest
+channel is a whole hop past it: a silent sensor does not stall the others); after a gap
+in the stream longer than a hop the schedule restarts from the first sample after it.
+Samples are put on one grid (rate: the median stamp interval of the busiest channel; a
+stamp more than 10 % of a period off the grid is left out and counted); a missing sample
+is NaN, which ``identify_window`` skips. The wind of a sample is the last wind reading
+the caller had when the sample arrived; the window's wind is their mean (None without
+any). Pure numpy: no ROS here.
 """
 from __future__ import annotations
 
@@ -93,14 +94,19 @@ class _Channel:
 class SlidingWindows:
     """Buffers of every channel, the window schedule and the identified windows kept.
 
-    window_s, hop_s [s] > 0; max_windows: identified windows kept for the forecast (the
+    window_s, hop_s [s] > 0; start_delay_s [s]: sensor time skipped before the first
+    window (a transient); max_windows: identified windows kept for the forecast (the
     oldest are forgotten); forecast_options go to ``forecast`` (confidence, ...)."""
 
     def __init__(self, *, window_s: float, hop_s: float, max_windows: int = 100,
-                 **forecast_options):
+                 start_delay_s: float = 0.0, **forecast_options):
         for name, v in (('window_s', window_s), ('hop_s', hop_s)):
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise IdentificationError(f'{name} = {v!r} s: must be a finite number > 0')
+        if not (isinstance(start_delay_s, (int, float)) and 0 <= start_delay_s < math.inf):
+            raise IdentificationError(f'start_delay_s = {start_delay_s!r} s: must be a '
+                                      'finite number >= 0')
+        self.start_delay_s = float(start_delay_s)
         if int(max_windows) < 1:
             raise IdentificationError(f'max_windows = {max_windows!r}: must be >= 1')
         self.window_s, self.hop_s = float(window_s), float(hop_s)
@@ -122,7 +128,7 @@ class SlidingWindows:
         u = np.full(t.shape, np.nan if wind_m_per_s is None else float(wind_m_per_s))
         self.channels.setdefault(channel, _Channel()).extend(t, x, u)
         if self.next_end is None and t.size:
-            self.next_end = float(t.min()) + self.window_s
+            self.next_end = float(t.min()) + self.start_delay_s + self.window_s
 
     def newest_s(self) -> float:
         """The newest stamp of any channel [s] (nan before any sample)."""

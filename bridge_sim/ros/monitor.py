@@ -60,6 +60,7 @@ PARAMETERS = {
     'fmin_hz': (0.1, 'lowest frequency searched [Hz]', (1e-3, 1e3)),
     'fmax_hz': (0.0, 'highest frequency searched [Hz]; 0 = 0.4 x the sensor rate',
                 (0.0, 1e3)),
+    'start_delay_s': (0.0, 'sensor time skipped before the first window [s]', (0.0, 1e9)),
     'max_windows': (100, 'identified windows kept for the forecast', (3, 100000)),
     'topic_pattern': ('sensors/*/imu', 'accelerometer topics, a glob relative to the '
                       'node namespace', None),
@@ -120,7 +121,8 @@ class MonitorNode(Node):
 
         p = self.p = _params_declared(self)
         self.live = SlidingWindows(window_s=p['window_s'], hop_s=p['hop_s'],
-                                   max_windows=p['max_windows'], confidence=p['confidence'])
+                                   max_windows=p['max_windows'], confidence=p['confidence'],
+                                   start_delay_s=p['start_delay_s'])
         self.on_update = on_update
         self.wind: float | None = None
         self.subscribed: dict[str, str] = {}  # full topic -> channel name
