@@ -12,7 +12,7 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import Imu, PointCloud2, PointField
+from sensor_msgs.msg import PointCloud2, PointField
 from std_msgs.msg import ColorRGBA, Float64, Float64MultiArray, Header, MultiArrayDimension
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -200,17 +200,41 @@ def imu_stamp_ns_z(cdr: bytes) -> tuple[int, float] | None:
     return sec * 1_000_000_000 + nsec, _DOUBLE.unpack_from(cdr, 4 + pos + 216)[0]
 
 
-def imu_stamp_and_z(cdr: bytes) -> tuple[int, float]:
-    """(header stamp [ns], linear_acceleration.z [m/s^2]) straight from a serialised
-    sensor_msgs/Imu (CDR bytes, as a ``raw=True`` subscription gets them): 0.5 us where
-    ``deserialize_message`` takes about 50 (a monitor reading every sensor pays that per
-    sample). Little-endian CDR is read in place; anything else is deserialised."""
-    if cdr[:2] != b'\x00\x01':
-        from rclpy.serialization import deserialize_message
+# --- the run's typed records (bridge_sim.sim.description) ----------------------------------
+PSD_ROWS = ('frequency [Hz]', 'psd [(m/s^2)^2/Hz]')
 
-        m = deserialize_message(cdr, Imu)
-        return ns_from_time(m.header.stamp), float(m.linear_acceleration.z)
-    sec, nsec, n = struct.unpack_from('<iII', cdr, 4)
-    off = 4 + ((12 + n + 7) & ~7)  # frame_id's chars, then doubles aligned to 8 (CDR)
-    # orientation (4), its covariance (9), angular_velocity (3), its covariance (9), x, y
-    return sec * 1_000_000_000 + nsec, struct.unpack_from('<d', cdr, off + 27 * 8)[0]
+
+def string_msg(text: str):
+    from std_msgs.msg import String
+
+    return String(data=str(text))
+
+
+def uint8_msg(value: int):
+    from std_msgs.msg import UInt8
+
+    return UInt8(data=int(value))
+
+
+def psd_msg(f_hz, psd) -> Float64MultiArray:
+    """A PSD as a 2 x n array: the frequencies [Hz], then the PSD, row-major, the rows
+    named in ``layout.dim[0].label`` (PSD_ROWS, comma-separated)."""
+    f = np.ascontiguousarray(f_hz, dtype=np.float64)
+    s = np.ascontiguousarray(psd, dtype=np.float64)
+    if f.shape != s.shape or f.ndim != 1:
+        raise ValueError(f'frequencies {f.shape} and PSD {s.shape} must be one length')
+    m = Float64MultiArray()
+    m.layout.dim = [MultiArrayDimension(label=','.join(PSD_ROWS), size=2, stride=2 * f.size),
+                    MultiArrayDimension(label='bin', size=f.size, stride=f.size)]
+    m.data.frombytes(np.concatenate([f, s]).view(np.uint8))
+    return m
+
+
+def psd_from_msg(msg: Float64MultiArray) -> tuple[np.ndarray, np.ndarray]:
+    """(f_hz, psd) of a message written by ``psd_msg``; ValueError if it is not one."""
+    dims = msg.layout.dim
+    data = displacement_from_msg(msg)
+    if len(dims) != 2 or dims[0].size != 2 or 2 * dims[1].size != data.size:
+        raise ValueError('not a 2 x n PSD array (monitoring/psd)')
+    n = dims[1].size
+    return data[:n].copy(), data[n:].copy()

@@ -61,7 +61,7 @@ def test_curated_sample_recording_opens():
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
-    from msgs_adapter.mcap.io import summarize
+    from msgs_adapter.mcap import summarize
 
     bag = Path(__file__).resolve().parent.parent / 'recordings' / 'samples' / 'demo-hysteresis'
     info = summarize(bag)
@@ -167,7 +167,7 @@ def test_demo_checks_everything_before_any_work(tmp_path, capsys):
         rc = main(['demo', '--out', '/dev/null'])
     except SystemExit as e:
         rc = e.code
-    assert rc == 2 and '--out /dev/null is not a directory' in capsys.readouterr().err
+    assert rc == 2 and "--out '/dev/null' is a device, not a directory" in capsys.readouterr().err
     assert report.read_text() == 'keep me'
 
 

@@ -11,7 +11,7 @@ import pytest
 from bridge_sim.identification import IdentificationError
 from bridge_sim.identification.live import SlidingWindows
 from bridge_sim.identification.synthetic import beam_shapes, modal_record
-from conftest import bridge_node, spin_until
+from support.ros import bridge_node, spin_until
 
 
 def _feed(live, y, fs, t0, wind, chunk=37):
@@ -74,21 +74,6 @@ def test_sliding_windows_gaps_jumps_and_bad_input():
         SlidingWindows(window_s=0, hop_s=1)
     with pytest.raises(IdentificationError, match='3 stamps but 2 values'):
         live.add('a', [1, 2, 3], [1, 2])
-
-
-@pytest.mark.ros
-@pytest.mark.parametrize('frame_id', ['', 'a', 'sensor_mid', 'sensor_three_quarter_x'])
-def test_imu_stamp_and_z_reads_the_cdr_bytes(frame_id):
-    from rclpy.serialization import serialize_message
-
-    from bridge_sim.ros.sensors import imu_msg
-    from msgs_adapter.ros_msgs import imu_stamp_and_z
-
-    # frame_id lengths 0-22 move the doubles' 8-byte alignment through every case
-    m = imu_msg(1_797_870_000_123_456_789, frame_id, -0.1234567, 1e-6, include_gravity=True)
-    m.linear_acceleration.x, m.linear_acceleration.y = 5.0, 6.0
-    stamp, z = imu_stamp_and_z(serialize_message(m))
-    assert stamp == 1_797_870_000_123_456_789 and z == m.linear_acceleration.z
 
 
 @pytest.mark.ros

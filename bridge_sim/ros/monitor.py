@@ -180,7 +180,7 @@ class MonitorNode(Node):
         for channel, pending in self._pending.items():
             if pending.stamps:
                 raw, winds = pending.take()
-                st = np.array([rm.imu_stamp_and_z(b) for b in raw])
+                st = np.array([_stamp_z(b) for b in raw])
                 nan = np.isnan(winds)
                 groups = [(None, nan)] if nan.any() else []
                 groups += [(float(u), winds == u) for u in np.unique(winds[~nan])]
@@ -259,6 +259,19 @@ class MonitorNode(Node):
 
     def close(self):
         self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _stamp_z(cdr: bytes) -> tuple[int, float]:
+    """(stamp [ns], z [m/s^2]) of an Imu's CDR bytes: read in place (about 1 us, against
+    rclpy's 50), or decoded where they are not plain little-endian CDR."""
+    got = rm.imu_stamp_ns_z(cdr)
+    if got is None:
+        from rclpy.serialization import deserialize_message
+        from sensor_msgs.msg import Imu
+
+        m = deserialize_message(cdr, Imu)
+        got = rm.ns_from_time(m.header.stamp), float(m.linear_acceleration.z)
+    return got
 
 
 def _identify(win, opts):
