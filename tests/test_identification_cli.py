@@ -99,3 +99,63 @@ def test_identify_bad_input_is_one_line(tmp_path, capsys):
     bad.write_text('time_s,a\n0,x\n1,y\n')
     assert cli_main(['identify', str(bad)]) == 2
     assert 'no acceleration column' in capsys.readouterr().err
+
+
+def test_identify_takes_the_bridge_from_the_recording(tmp_path, capsys):
+    """Item 21.E: the model (JSON 'model', the PNG's model lines) is the recording's own
+    bridge/description (here the stiff deck's, though the samples are the case study's:
+    the model is what the recording says it is); a bag of the first kind, with custom_data
+    'bridge_sim.bridge', still works; a bag with neither has no model; --config wins."""
+    from bridge_sim.cli.identify import BRIDGE_KEY, _model_lines, bridge_description
+    from bridge_sim.io.bridge import load_params
+    from support.sensors import P, description_text
+
+    stiff = load_params('bridge_sim/config/stiff_deck.yaml')
+    _, batch = _buffeted_run(T=600.0, seed=4, rate=5.0, stations=(195 / 4, 195 / 2))
+
+    def model_of(bag, *extra):
+        out = tmp_path / f'{bag.name}.json'
+        assert cli_main(['identify', str(bag), '--json', str(out), '--fmin', '0.2',
+                         *extra]) == 0
+        return json.loads(out.read_text())['model']
+
+    def expect(params):
+        return [{'mode': lab, 'frequency_hz': f, 'damping_ratio_calm': z,
+                 'critical_wind_m_per_s': uc} for lab, f, z, uc in _model_lines(params)]
+
+    described = tmp_path / 'described'
+    _write_bag(described, batch, 20.0, description=description_text(stiff))
+    assert model_of(described) == expect(stiff)
+    legacy = tmp_path / 'legacy'
+    _write_bag(legacy, batch, 20.0, custom_data={BRIDGE_KEY: bridge_description(P)})
+    assert model_of(legacy) == expect(P)
+    bare = tmp_path / 'bare'
+    _write_bag(bare, batch, 20.0)
+    assert model_of(bare) is None
+    assert model_of(described, '--config', 'bridge_sim/config/case_study.yaml',
+                    '--force') == expect(P)
+    broken = tmp_path / 'broken'
+    _write_bag(broken, batch, 20.0, description='{"schema": "other/9"}')
+    capsys.readouterr()
+    assert model_of(broken) is None
+    err = capsys.readouterr().err
+    assert sum('bridge/description' in line and 'warning' in line
+               for line in err.splitlines()) == 1
+
+
+def test_identify_outputs_go_through_bridge_sim_io(tmp_path, capsys):
+    """Every output is checked before the work (a PNG must be named .png, a link is
+    refused) and written atomically; an existing one only with --force."""
+    src = tmp_path / 'in.csv'
+    _csv(src, T=900.0)
+    assert cli_main(['identify', str(src), '--png', str(tmp_path / 'd.jpg')]) == 2
+    assert '.png' in capsys.readouterr().err
+    target = tmp_path / 'real.json'
+    link = tmp_path / 'link.json'
+    link.symlink_to(target)
+    assert cli_main(['identify', str(src), '--json', str(link)]) == 2
+    assert 'link' in capsys.readouterr().err and not target.exists()
+    out = tmp_path / 'o.csv'
+    assert cli_main(['identify', str(src), '--csv', str(out), '--fmin', '0.2']) == 0
+    assert out.read_text().startswith('start_s,end_s,wind_m_per_s,frequency_hz')
+    assert not [p for p in tmp_path.iterdir() if '.part' in p.name]  # no temporary left

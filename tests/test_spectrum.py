@@ -155,6 +155,7 @@ def test_spectrum_drops_bad_channels_and_compares_only_with_a_known_bridge(tmp_p
     (custom_data 'bridge_sim.bridge', as 'bridge-sim identify' reads it) gets them."""
     from bridge_sim.cli.identify import BRIDGE_KEY, bridge_description
     from bridge_sim.sim.monitoring import SensorBatch
+    from support.sensors import description_text
 
     _, b = buffeted_run(T=600.0, seed=3, rate=12.5, stations=(195 / 4,))
     n = len(b.times_s)
@@ -174,3 +175,8 @@ def test_spectrum_drops_bad_channels_and_compares_only_with_a_known_bridge(tmp_p
     assert cli_main(['spectrum', str(own), '--segment', '150']) == 0
     out = capsys.readouterr().out
     assert any(line.split()[:1] == ['A1'] for line in out.splitlines())
+    # a recording of today: the bridge from its bridge/description topic
+    described = tmp_path / 'described'
+    write_sensor_bag(described, batch, 20.0, description=description_text(P))
+    assert cli_main(['spectrum', str(described), '--segment', '150']) == 0
+    assert out == capsys.readouterr().out.replace(str(described), str(own))

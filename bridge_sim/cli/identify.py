@@ -32,7 +32,8 @@ from bridge_sim.errors import CliError
 
 IMU_TYPE = 'sensor_msgs/msg/Imu'
 WIND_TYPE = 'std_msgs/msg/Float64'
-#: rosbag2 custom_data key holding the recorded bridge's parameters (JSON, SI)
+#: rosbag2 custom_data key of the first recordings' bridge (JSON of the SI inputs), still
+#: read; recordings now carry the bridge/description topic (bridge_sim.sim.description)
 BRIDGE_KEY = 'bridge_sim.bridge'
 
 
@@ -68,9 +69,35 @@ def add_arguments(parser) -> None:
 
 
 def bridge_description(params) -> str:
-    """The text stored under BRIDGE_KEY in a recording's custom_data: JSON of the SI
-    inputs (BridgeParams.inputs())."""
+    """The text the first recordings stored under BRIDGE_KEY in their custom_data: JSON
+    of the SI inputs (BridgeParams.inputs()); kept to write such bags in tests."""
     return json.dumps({k: float(v) for k, v in params.inputs().items()}, sort_keys=True)
+
+
+def recorded_params(description: str | dict | None, custom: dict, prog: str):
+    """The recorded bridge: its bridge/description (text or parsed), else the legacy
+    custom_data BRIDGE_KEY, else None; an unreadable one is one warning line and None."""
+    from bridge_sim.sim import description as D
+
+    if description is not None:
+        try:
+            doc = D.parse(description) if isinstance(description, str) else description
+            return D.params_from_description(doc)
+        except D.DescriptionError as exc:
+            print(f'{prog}: warning: {exc}; no model', file=sys.stderr)
+            return None
+    text = custom.get(BRIDGE_KEY)
+    if not text:
+        return None
+    from bridge_sim.physics.model.params import BridgeParams
+
+    try:
+        return BridgeParams.from_mapping(json.loads(text), source=f'{BRIDGE_KEY} in the '
+                                         'recording')
+    except (ValueError, TypeError) as exc:
+        print(f"{prog}: warning: the recording's bridge description is unreadable "
+              f'({exc}); no model', file=sys.stderr)
+        return None
 
 
 def _progress(label):
@@ -81,16 +108,19 @@ def _progress(label):
 
 
 def read_bag(path, pattern=None, progress=None):
-    """(Record, custom_data) from an MCAP/sqlite3 bag: Imu z per sensor on common stamps
-    (a sensor missing a stamp the others have gets NaN there), wind/speed readings."""
+    """(Record, custom_data, bridge/description text or None) from an MCAP/sqlite3 bag:
+    Imu z per sensor on common stamps (a sensor missing a stamp the others have gets NaN
+    there), wind/speed readings, the first bridge/description."""
     import numpy as np
 
     from bridge_sim.identification import Record
+    from bridge_sim.sim import topics
     from msgs_adapter.mcap import MessageReader
     from msgs_adapter.ros_msgs import imu_stamp_ns_z, ns_from_time
 
     data: dict[str, dict] = {}
     wt, wv = [], []
+    description = None
     reader = MessageReader(path)
     count = 0
     for m in reader:
@@ -109,6 +139,9 @@ def read_bag(path, pattern=None, progress=None):
         elif m.topic.endswith('wind/speed') and m.type_name == WIND_TYPE:
             wt.append(m.log_time_ns * 1e-9)
             wv.append(float(m.decode().data))
+        elif description is None and m.topic.endswith(topics.DESCRIPTION) and \
+                m.type_name == topics.TYPES[topics.DESCRIPTION]:
+            description = m.decode().data
     custom = dict(reader.custom_data)
     for s in reader.states:
         for k, v in s.custom.items():
@@ -130,7 +163,7 @@ def read_bag(path, pattern=None, progress=None):
     if wt:
         wind = (np.array(wt) - t0 * 1e-9, np.array(wv))
     rec = Record(t, acc, tuple(names), *(wind if wind else (None, None)))
-    return rec, custom
+    return rec, custom, description
 
 
 def _model_lines(params):
@@ -145,40 +178,22 @@ def _model_lines(params):
     return rows
 
 
-def _params(args, custom):
+def _finite(x):
+    return float(x) if math.isfinite(x) else None
+
+
+def _params(args, custom, description):
     if args.config:
         from bridge_sim.io.bridge import load_params
 
         return load_params(args.config)
-    text = custom.get(BRIDGE_KEY)
-    if not text:
-        return None
-    from bridge_sim.physics.model.params import BridgeParams
-
-    try:
-        return BridgeParams.from_mapping(json.loads(text), source=f'{BRIDGE_KEY} in the '
-                                         'recording')
-    except (ValueError, TypeError) as exc:
-        print(f"bridge-sim identify: the recording's bridge description is unreadable "
-              f'({exc}): no model line', file=sys.stderr)
-        return None
+    return recorded_params(description, custom, 'bridge-sim identify')
 
 
-def _check_out(path, force):
-    if path is None:
-        return None
-    p = Path(path)
-    if p.exists() and not force:
-        raise CliError(f'{p} exists; pass --force to overwrite it')
-    if p.is_symlink():
-        raise CliError(f'{p} is a symbolic link; not written through it')
-    return p
+def _write(p: Path, text: str, args, flag: str) -> None:
+    from bridge_sim.io import write_file_atomic
 
-
-def _write(p: Path, text: str) -> None:
-    tmp = p.with_name(p.name + '.tmp')
-    tmp.write_text(text)
-    tmp.replace(p)
+    write_file_atomic(p, text, force=args.force, flag=flag)
 
 
 def main(args) -> int:
@@ -189,12 +204,17 @@ def main(args) -> int:
         prepare,
         read_csv,
     )
+    from bridge_sim.io import check_output_file
 
-    outs = {k: _check_out(getattr(args, k), args.force) for k in ('json', 'csv', 'png')}
+    # every output checked before any work (bridge_sim.io: no links, no special files,
+    # nothing overwritten without --force); written atomically at the end
+    outs = {k: None if getattr(args, k) is None else check_output_file(
+        getattr(args, k), f'--{k}', force=args.force,
+        suffixes=('.png',) if k == 'png' else None) for k in ('json', 'csv', 'png')}
     path = Path(args.recording)
     if not path.exists():
         raise CliError(f'{path}: no such file or directory')
-    custom = {}
+    custom, description = {}, None
     try:
         if path.is_file() and path.suffix.lower() == '.csv':
             rec = read_csv(path)
@@ -207,7 +227,8 @@ def main(args) -> int:
             else:
                 rec = prepare(rec, resample=args.resample)
         else:
-            raw, custom = read_bag(path, args.sensors, _progress('read sensor messages'))
+            raw, custom, description = read_bag(path, args.sensors,
+                                                _progress('read sensor messages'))
             rec = prepare(raw, resample=args.resample)
         for note in rec.notes:
             print(f'bridge-sim identify: {note}', file=sys.stderr)
@@ -241,14 +262,19 @@ def main(args) -> int:
               f'{fc.high_m_per_s:.1f} m/s, {fc.windows_used} windows); margin '
               f'{fc.margin_m_per_s:.1f} m/s from the highest wind seen '
               f'({fc.max_wind_m_per_s:.1f} m/s)')
+    params = _params(args, custom, description)
+    model = None if params is None else _model_lines(params)
     doc = {'recording': str(path), 'channels': list(rec.channels), 'fs_hz': rec.fs,
+           'model': None if model is None else [
+               {'mode': lab, 'frequency_hz': f, 'damping_ratio_calm': z0,
+                'critical_wind_m_per_s': _finite(uc)} for lab, f, z0, uc in model],
            'windows': [w.to_dict() for w in windows],
            'forecast': None if fc is None else fc.to_dict(),
            'forecast_reason': outlook.reason,
            'trends': [t.to_dict() for t in outlook.trends],
            'notes': list(rec.notes) + list(notes)}
     if outs['json']:
-        _write(outs['json'], json.dumps(doc, indent=1) + '\n')
+        _write(outs['json'], json.dumps(doc, indent=1) + '\n', args, '--json')
     if outs['csv']:
         lines = ['start_s,end_s,wind_m_per_s,frequency_hz,frequency_std_hz,damping_ratio,'
                  'damping_ratio_std']
@@ -258,10 +284,11 @@ def main(args) -> int:
                 lines.append(f'{w.start_s!r},{w.end_s!r},{u},{m.frequency_hz!r},'
                              f'{m.frequency_std_hz!r},{m.damping_ratio!r},'
                              f'{m.damping_ratio_std!r}')
-        _write(outs['csv'], '\n'.join(lines) + '\n')
+        _write(outs['csv'], '\n'.join(lines) + '\n', args, '--csv')
     if outs['png']:
         from bridge_sim.cli.identify_plot import plot
+        from bridge_sim.io import atomic_output
 
-        params = _params(args, custom)
-        plot(outs['png'], outlook, None if params is None else _model_lines(params))
+        with atomic_output(outs['png'], force=args.force, flag='--png') as tmp:
+            plot(tmp, outlook, model)
     return 0

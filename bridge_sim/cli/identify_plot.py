@@ -48,7 +48,5 @@ def plot(path, outlook, model=None) -> None:
                  fontsize=10)
     ax.legend(fontsize=7, loc='upper right')
     fig.tight_layout()
-    tmp = path.with_name(path.name + '.tmp.png')
-    fig.savefig(tmp, dpi=110)
+    fig.savefig(path, dpi=110)  # the caller's bridge_sim.io.atomic_output temporary
     plt.close(fig)
-    tmp.replace(path)

@@ -7,9 +7,10 @@ overlap, segments of --segment seconds), identifies the most prominent peaks in
 against the model's natural frequencies and damping ratios (as 'bridge-sim analyze'):
 the structural damping, and the total with the aerodynamic part at the recording's mean
 wind (wind/speed) when the recording has it. The model is the recording's own bridge
-description (custom_data 'bridge_sim.bridge') or --config; a recording with neither (a
-real bridge's) gets its peaks only. A sensor of NaN or constant values is left out with
-one line naming it; NaN samples are filled by linear interpolation, with a line.
+description (its bridge/description topic; older bags: custom_data 'bridge_sim.bridge') or
+--config; a recording with neither (a real bridge's) gets its peaks only. A sensor of
+NaN or constant values is left out with one line naming it; NaN samples are filled by
+linear interpolation, with a line.
 
 The frequency resolution is 1/segment: a damping ratio is only meaningful when the
 half-power band (2 zeta f) spans several bins; such estimates are marked '(unresolved)'.
@@ -21,6 +22,7 @@ examples:
 from __future__ import annotations
 
 import math
+import pathlib
 import sys
 
 import numpy as np
@@ -178,19 +180,19 @@ def _usable(stamps, accel, name):
 
 
 def _recording_params(path, config):
-    """The model for the comparison: --config, else the recording's bridge description
-    (custom_data 'bridge_sim.bridge', see 'bridge-sim identify'), else None."""
+    """The model for the comparison: --config, else the recording's bridge/description
+    (older bags: custom_data 'bridge_sim.bridge'), else None."""
     from bridge_sim.io.bridge import load_params
 
     if config:
         return load_params(config)
-    import json
-
-    from bridge_sim.cli.identify import BRIDGE_KEY
-    from bridge_sim.physics.model.params import BridgeParams
+    from bridge_sim.cli.identify import recorded_params
+    from bridge_sim.cli.view import recorded_description
     from msgs_adapter.mcap import MessageReader
 
     try:
+        doc = recorded_description(pathlib.Path(path), prog='bridge-sim spectrum',
+                                   fallback='no model columns')
         reader = MessageReader(path)
         custom = dict(reader.custom_data)
         next(reader, None)  # the metadata record of the bag's first file is read first
@@ -198,13 +200,7 @@ def _recording_params(path, config):
             custom.update({k: v for k, v in st.custom.items() if k not in custom})
     except USER_ERRORS:
         return None
-    text = custom.get(BRIDGE_KEY)
-    if not text:
-        return None
-    try:
-        return BridgeParams.from_mapping(json.loads(text), source=f'{path}: {BRIDGE_KEY}')
-    except (ValueError, TypeError):
-        return None
+    return recorded_params(doc, custom, 'bridge-sim spectrum')
 
 
 def main(args) -> int:

@@ -140,9 +140,11 @@ class _Progress:
         self.stream.flush()
 
 
-def recorded_description(src: Path, limit: int = 200):
+def recorded_description(src: Path, limit: int = 200, prog: str = 'bridge-sim view',
+                         fallback: str = 'using --config or the case study'):
     """The first bridge/description of the recording (a dict), or None: it is among the
-    first messages of a recording made since it exists (published at the node's start)."""
+    first messages of a recording made since it exists (published at the node's start).
+    An unreadable one is one warning line (``prog``: ..., ``fallback``) and None."""
     from bridge_sim.sim import description as D
     from bridge_sim.sim import topics
     from msgs_adapter.mcap import read_messages
@@ -157,8 +159,7 @@ def recorded_description(src: Path, limit: int = 200):
                 try:
                     return D.parse(m.decode().data)
                 except D.DescriptionError as exc:
-                    print(f'bridge-sim view: warning: {exc}; using --config or the case '
-                          'study', file=sys.stderr)
+                    print(f'{prog}: warning: {exc}; {fallback}', file=sys.stderr)
                     return None
     finally:
         reader.close()

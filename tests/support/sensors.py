@@ -24,14 +24,29 @@ def buffeted_run(T=1500.0, U=20.0, N=32, dt_s=0.04, rate=25.0, seed=1, stations=
     return m, out.samples
 
 
-def write_sensor_bag(path, batch, wind, custom_data=None):
+def description_text(params) -> str:
+    """The bridge/description a node running ``params`` publishes (its own code path)."""
+    from bridge_sim.sim import description as D
+    from bridge_sim.sim.config import RuntimeConfig
+    from bridge_sim.sim.runtime import BridgeRuntime
+
+    return D.dumps(D.describe(BridgeRuntime(params, RuntimeConfig(n_intervals=16))))
+
+
+def write_sensor_bag(path, batch, wind, custom_data=None, description=None):
+    """A bag of ``batch``'s Imu samples and ``wind`` [m/s] every 25 samples; optionally
+    the first recordings' custom_data and a bridge/description text (first message)."""
     from rclpy.serialization import serialize_message
-    from std_msgs.msg import Float64
+    from std_msgs.msg import Float64, String
 
     from bridge_sim.ros.sensors import IMU_TYPE, imu_msg, imu_topic
     from msgs_adapter.mcap import BagWriter
 
     with BagWriter(path, log_time='sim', custom_data=custom_data) as bag:
+        if description is not None:
+            ns = int(round(batch.times_s[0] * 1e9))
+            bag.write('/bridge/description', 'std_msgs/msg/String',
+                      serialize_message(String(data=description)), ns, ns)
         for i, t in enumerate(batch.times_s):
             ns = int(round(t * 1e9))
             if i % 25 == 0:
