@@ -199,3 +199,32 @@ def test_turbulent_demo_jumps_up_near_uc(tmp_path, subprocess_env):
     rate = r['sensor_rate_hz']
     assert rate >= 5 * 0.6239 and 'sensors at' in out.stdout
     assert topics['/sensors/quarter/imu'].message_count >= 0.99 * rate * 10800
+
+
+def test_early_warning_demo_identifies_every_step_and_reports(tmp_path, subprocess_env):
+    """Item 21.6 on shortened steps (1200 s, of which 300 s are left out): the monitor
+    node, seeing only the sensors and wind/speed, identifies the critical mode A1 in each
+    of the five windows within 1 % of its frequency (the benchmark's 1 h figure is
+    0.1-0.2 %; 900 s windows scatter more), each at its step's wind, and the report sets
+    whatever the forecast is (or its reason) against Uc and the FD Hopf point. The full
+    demo's figures (1 h steps) are in docs/identification.md."""
+    exe = Path(sys.prefix) / 'bin' / 'bridge-sim'
+    report = tmp_path / 'report.json'
+    out = subprocess.run([str(exe), 'demo', '--early-warning', '--step-hold', '1200',
+                          '--no-rerun', '--out', str(tmp_path / 'rec'), '--report',
+                          str(report)], env=subprocess_env, capture_output=True, text=True,
+                         timeout=400)
+    assert out.returncode in (0, 1), out.stdout + out.stderr  # 1: no forecast (said why)
+    r = json.loads(report.read_text()) if report.exists() else None
+    if out.returncode == 1:
+        assert 'no forecast' in out.stderr
+    assert r is not None and r['mode'] == 'early-warning'
+    assert r['Uc_fd_m_per_s'] == pytest.approx(r['Uc_m_per_s'], rel=0.005)  # N = 32
+    assert len(r['windows']) == 5 and r['sensor_rate_hz'] >= 5 * 0.6239
+    f_a1 = r['critical_frequency_hz']
+    for row, U in zip(r['windows'], r['winds_m_per_s']):
+        w = row['window']
+        assert w is not None and w['wind_m_per_s'] == pytest.approx(U, rel=1e-6)
+        assert min(abs(m['frequency_hz'] / f_a1 - 1) for m in w['modes']) < 0.01
+    assert r['diagnostics_level'] in ('ok', 'warn')
+    assert 'FD Hopf point' in out.stdout and 'after step 5' in out.stdout

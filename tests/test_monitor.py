@@ -15,11 +15,13 @@ from support.ros import bridge_node, spin_until
 
 
 def _feed(live, y, fs, t0, wind, chunk=37):
-    """Feed y (n, k) channel by channel in chunks, as messages arrive."""
+    """Feed y (n, k) channel by channel in chunks, as messages arrive; one wind reading
+    at the start."""
     t = t0 + np.arange(len(y)) / fs
+    live.add_wind(t0, wind)
     for a in range(0, len(y), chunk):
         for j in range(y.shape[1]):
-            live.add(f's{j}', t[a:a + chunk], y[a:a + chunk, j], wind)
+            live.add(f's{j}', t[a:a + chunk], y[a:a + chunk, j])
 
 
 def test_sliding_windows_schedule_grid_and_identify():
@@ -70,6 +72,16 @@ def test_sliding_windows_gaps_jumps_and_bad_input():
     late = SlidingWindows(window_s=60, hop_s=50, start_delay_s=30)
     late.add('a', t, x)
     assert late.next_window().start_s == pytest.approx(30.0)  # the transient skipped
+    # the wind is a step signal: its time average over the window
+    wind = SlidingWindows(window_s=100, hop_s=100)
+    wind.add_wind(-50.0, 10.0)
+    wind.add_wind(25.0, 20.0)
+    wind.add_wind(75.0, 40.0)
+    assert wind.mean_wind(0.0, 100.0)[0] == pytest.approx((25 * 10 + 50 * 20 + 25 * 40) / 100)
+    assert wind.mean_wind(80.0, 90.0) == (40.0, 0.0)
+    assert wind.mean_wind(-90.0, -60.0) == (None, None)  # before any reading
+    with pytest.raises(IdentificationError, match='older'):
+        wind.add_wind(0.0, 5.0)
     with pytest.raises(IdentificationError, match='window_s'):
         SlidingWindows(window_s=0, hop_s=1)
     with pytest.raises(IdentificationError, match='3 stamps but 2 values'):
@@ -146,3 +158,34 @@ def test_monitor_node_identifies_the_bridge_from_its_imu_topics(ros_context):
     mine = [v for d in st for k, v in d.items() if k.startswith('bridge_sim_monitor')]
     assert mine and mine[-1]['level'] == 0 and mine[-1]['sensor_topics'] == '3'
     assert 'no forecast' in mine[-1]['message']
+
+
+@pytest.mark.ros
+def test_monitor_warns_when_the_band_nears_the_highest_wind(ros_context):
+    """/diagnostics: OK with a forecast far off, WARN once the band's lower end is less
+    than margin_warn_m_per_s above the highest wind seen (windows of a known trend)."""
+    from rclpy.parameter import Parameter
+
+    from bridge_sim.identification import Mode, WindowResult
+    from bridge_sim.ros.monitor import MonitorNode
+
+    def window(U, zeta):
+        m = Mode(0.35, zeta, 1e-4, 2e-4, (1.0,), ('a',), 20, 20)
+        return WindowResult(0.0, 1.0, U, (m,))
+
+    mon = MonitorNode(context=ros_context, parameter_overrides=[
+        Parameter('margin_warn_m_per_s', value=5.0)])
+    try:
+        mon.subscribed['/sensors/a/imu'] = 'a'  # as if discovered
+        for U in (10.0, 15.0, 20.0):  # zeta = 0.015 (1 - U/34): Uc 34 m/s
+            mon.outlook = mon.live.accept(window(U, 0.015 * (1 - U / 34.0)))
+        level, message, vals = mon.status()
+        assert level == 'ok' and 'forecast 34.0 m/s' in message, message
+        assert vals['band_margin_m_per_s'] > 5.0
+        mon.outlook = mon.live.accept(window(30.0, 0.015 * (1 - 30.0 / 34.0)))
+        level, message, vals = mon.status()
+        assert level == 'warn' and 'below 5' in message, message
+        assert vals['band_margin_m_per_s'] < 5.0 and vals['max_wind_m_per_s'] == 30.0
+    finally:
+        mon.close()
+        mon.destroy_node()

@@ -98,6 +98,9 @@ def add_arguments(parser):
                    'rising in hour-long steps from 0.45 to 0.85 Uc, the monitor node '
                    'forecasting galloping from the sensors alone; the report sets each '
                    'forecast against Uc and the FD Hopf point (N = 32); 1-2 minutes')
+    g.add_argument('--step-hold', type=C.real(600.0, 36000.0, unit='s'), default=3600.0,
+                   metavar='SECONDS', help='with --early-warning: bridge seconds per wind '
+                   'step (default 3600; the first 600, or a quarter if less, are left out)')
     g = parser.add_argument_group('output')
     g.add_argument('--report', metavar='FILE.json',
                    help='also write the report as JSON (its directory must exist)')

@@ -22,7 +22,7 @@ from pathlib import Path
 from bridge_sim.errors import CliError
 
 FRACTIONS = (0.45, 0.55, 0.65, 0.75, 0.85)  # of the MSM Uc
-HOLD_S = 3600.0     # bridge seconds per step
+HOLD_S = 3600.0     # bridge seconds per step (--step-hold)
 SETTLE_S = 600.0    # the start of each step left out (1/(zeta omega) <= 230 s here)
 N_INTERVALS = 32    # FD grid: 0.1 % off the N = 128 Hopf wind, four times faster
 TURBULENCE = 0.1
@@ -74,7 +74,9 @@ def run_early_warning(args, rtf: float, out: Path, stop) -> dict:
     params = BridgeParams.case_study()
     crit, uc, uc_fd = truth(params)
     speeds = [f * uc for f in FRACTIONS]
-    prof = steps(speeds, HOLD_S)
+    hold = float(getattr(args, 'step_hold', HOLD_S))
+    settle = min(SETTLE_S, 0.25 * hold)
+    prof = steps(speeds, hold)
     turb = args.turbulence or TURBULENCE
     # the lowest rate that shows the modes (>= 5 x S1): each Imu message costs the node
     rate, rtf, note = sensor_plan(rtf, shown_frequency_hz(params), prefer_lowest=True)
@@ -91,7 +93,7 @@ def run_early_warning(args, rtf: float, out: Path, stop) -> dict:
     print(f'bridge_sim demo --early-warning: case study, critical {crit.mode.label} at '
           f'{crit.frequency_hz:.4f} Hz, Uc = {uc:.2f} m/s (MSM), {uc_fd:.2f} m/s (FD Hopf, '
           f'N = {N_INTERVALS}); wind {", ".join(f"{u:.1f}" for u in speeds)} m/s, '
-          f'{HOLD_S:g} s each, turbulence {turb:g}; sensors at {rate:g} Hz; {rtf:g}x real '
+          f'{hold:g} s each, turbulence {turb:g}; sensors at {rate:g} Hz; {rtf:g}x real '
           f'time (~{prof.duration / rtf:.0f} s); ROS_DOMAIN_ID={domain}', flush=True)
     if note:
         print(f'  {note}', flush=True)
@@ -143,9 +145,10 @@ def run_early_warning(args, rtf: float, out: Path, stop) -> dict:
                 Parameter('sensor_rate', value=float(rate))])
             ros.add(node)
             mon = MonitorNode(context=ros.context, on_update=on_update, parameter_overrides=[
-                Parameter('window_s', value=HOLD_S - SETTLE_S),
-                Parameter('hop_s', value=HOLD_S),
-                Parameter('start_delay_s', value=SETTLE_S),
+                Parameter('use_sim_time', value=True),  # the wind on the sensors' clock
+                Parameter('window_s', value=hold - settle),
+                Parameter('hop_s', value=hold),
+                Parameter('start_delay_s', value=settle),
                 Parameter('fmin_hz', value=0.5 * crit.frequency_hz),
                 Parameter('fmax_hz', value=min(2.0, 0.4 * rate))])
             # the monitor spins apart, as it would in its own process: one executor runs
@@ -196,7 +199,7 @@ def run_early_warning(args, rtf: float, out: Path, stop) -> dict:
     final = rows[-1]['forecast'] if rows else None
     return {'mode': 'early-warning', 'Uc_m_per_s': uc, 'Uc_fd_m_per_s': uc_fd,
             'critical_mode': crit.mode.label, 'critical_frequency_hz': crit.frequency_hz,
-            'winds_m_per_s': speeds, 'hold_s': HOLD_S, 'settle_s': SETTLE_S,
+            'winds_m_per_s': speeds, 'hold_s': hold, 'settle_s': settle,
             'n_intervals': N_INTERVALS, 'turbulence_intensity': turb,
             'turbulence_seed': args.turbulence_seed, 'sensor_rate_hz': rate,
             'windows': rows, 'forecast': final,

@@ -1,7 +1,8 @@
 """Sliding windows over a live stream of accelerometer samples (for a monitor node).
 
     live = SlidingWindows(window_s=1800, hop_s=600)
-    live.add('mid', stamps_s, values, wind_m_per_s)   # any channel, any order of calls
+    live.add('mid', stamps_s, values)                 # any channel, any order of calls
+    live.add_wind(t_s, wind_m_per_s)                  # a wind reading and its time
     job = live.next_window()                          # a Window when one is due, else None
     result = job.identify(fmin_hz=0.1)                # slow: run it in a worker thread
     outlook = live.accept(result)                     # the forecast on the kept windows
@@ -12,9 +13,9 @@ channel is a whole hop past it: a silent sensor does not stall the others); afte
 in the stream longer than a hop the schedule restarts from the first sample after it.
 Samples are put on one grid (rate: the median stamp interval of the busiest channel; a
 stamp more than 10 % of a period off the grid is left out and counted); a missing sample
-is NaN, which ``identify_window`` skips. The wind of a sample is the last wind reading
-the caller had when the sample arrived; the window's wind is their mean (None without
-any). Pure numpy: no ROS here.
+is NaN, which ``identify_window`` skips. The wind is a step signal through its readings
+(each holds until the next) on the sensors' time axis; a window's wind is its time
+average over the window (None before any reading). Pure numpy: no ROS here.
 """
 from __future__ import annotations
 
@@ -115,20 +116,51 @@ class SlidingWindows:
         self.channels: dict[str, _Channel] = {}
         self.windows: list[WindowResult] = []
         self.next_end: float | None = None
+        self.wind_t: list[float] = []
+        self.wind_u: list[float] = []
         self.skipped = 0  # windows that could not be identified (their reasons: notes)
         self.notes: list[str] = []
 
-    def add(self, channel: str, stamps_s, values, wind_m_per_s: float | None = None):
-        """Samples of one channel: stamps [s] (any epoch, the same for every channel),
-        values [m/s^2]; the wind reading current when they arrived [m/s] or None."""
+    def add(self, channel: str, stamps_s, values):
+        """Samples of one channel: stamps [s] (any epoch, the same for every channel and
+        for the wind), values [m/s^2]."""
         t = np.atleast_1d(np.asarray(stamps_s, float))
         x = np.atleast_1d(np.asarray(values, float))
         if t.shape != x.shape:
             raise IdentificationError(f'{channel}: {t.size} stamps but {x.size} values')
-        u = np.full(t.shape, np.nan if wind_m_per_s is None else float(wind_m_per_s))
-        self.channels.setdefault(channel, _Channel()).extend(t, x, u)
+        self.channels.setdefault(channel, _Channel()).extend(t, x, np.zeros_like(t))
         if self.next_end is None and t.size:
             self.next_end = float(t.min()) + self.start_delay_s + self.window_s
+
+    def add_wind(self, t_s: float, wind_m_per_s: float) -> None:
+        """A wind reading [m/s] at time t_s [s] (the sensors' time axis); it holds until
+        the next one. Readings must come in time order; a non-finite one is ignored."""
+        t, u = float(t_s), float(wind_m_per_s)
+        if not (math.isfinite(t) and math.isfinite(u)):
+            return
+        if self.wind_t and t < self.wind_t[-1]:
+            raise IdentificationError(f'wind reading at {t:.6g} s is older than the last '
+                                      f'one ({self.wind_t[-1]:.6g} s)')
+        self.wind_t.append(t)
+        self.wind_u.append(u)
+
+    def mean_wind(self, start: float, end: float) -> tuple[float | None, float | None]:
+        """(time average [m/s], time-weighted std) of the wind step signal over
+        [start, end]; None before any reading (the part before the first reading is left
+        out)."""
+        if not self.wind_t or end <= start:
+            return None, None
+        t = np.asarray(self.wind_t)
+        u = np.asarray(self.wind_u)
+        i0 = max(int(np.searchsorted(t, start, 'right')) - 1, 0)
+        i1 = int(np.searchsorted(t, end, 'left'))
+        edges = np.clip(np.append(t[i0:i1], end), start, end)
+        w = np.diff(edges)
+        vals = u[i0:i1]
+        if vals.size == 0 or w.sum() <= 0:
+            return (float(u[i1 - 1]), 0.0) if i1 > 0 and t[i1 - 1] <= end else (None, None)
+        mean = float(np.sum(w * vals) / w.sum())
+        return mean, float(np.sqrt(np.sum(w * (vals - mean) ** 2) / w.sum()))
 
     def newest_s(self) -> float:
         """The newest stamp of any channel [s] (nan before any sample)."""
@@ -152,8 +184,11 @@ class SlidingWindows:
         if win is None:
             self.skipped += 1
             self.notes.append(f'window {start:.6g}-{end:.6g} s: too few samples to grid')
+        keep = self.next_end - self.window_s
         for c in self.channels.values():  # keep what later windows still need
-            c.drop_before(self.next_end - self.window_s)
+            c.drop_before(keep)
+        k = max(int(np.searchsorted(self.wind_t, keep, 'right')) - 1, 0)
+        del self.wind_t[:k], self.wind_u[:k]  # the reading current at ``keep`` stays
         oldest = min((c.first() for c in self.channels.values() if c.size), default=None)
         if oldest is not None and oldest > self.next_end - self.window_s + self.hop_s:
             # a gap in the stream (a pause, a restart): the schedule restarts after it
@@ -177,21 +212,17 @@ class SlidingWindows:
         n = int(math.floor((end - start) * fs + SNAP))
         names = tuple(sorted(parts))
         acc = np.full((n, len(names)), np.nan)
-        winds, off = [], 0
+        off = 0
         t0 = busiest[0] - dt * math.floor((busiest[0] - start) * fs + SNAP)
         for j, name in enumerate(names):
-            t, x, u = parts[name]
+            t, x, _ = parts[name]
             pos = (t - t0) * fs
             idx = np.round(pos).astype(int)
             ok = (np.abs(pos - idx) <= SNAP) & (idx >= 0) & (idx < n)
             off += int(np.count_nonzero(~ok))
             acc[idx[ok], j] = x[ok]
-            winds.append(u[ok])
-        u = np.concatenate(winds)
-        u = u[np.isfinite(u)]
-        return Window(float(t0), float(t0 + n * dt), fs, acc, names,
-                      float(u.mean()) if u.size else None,
-                      float(u.std()) if u.size else None, off)
+        mean, std = self.mean_wind(float(t0), float(t0 + n * dt))
+        return Window(float(t0), float(t0 + n * dt), fs, acc, names, mean, std, off)
 
     def accept(self, result: WindowResult | None, reason: str | None = None):
         """Keep an identified window (None: it failed, ``reason`` why); the Outlook."""

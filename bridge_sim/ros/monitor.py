@@ -3,7 +3,10 @@
 Subscribes every ``sensors/*/imu`` topic it finds in the graph (matched by name under its
 namespace and by type sensor_msgs/msg/Imu; looked for every second, so sensors that
 appear later join), with sensor-data QoS (best effort, which hears reliable publishers
-too), and ``wind/speed`` (std_msgs/Float64, m/s). It never reads the model.
+too), and ``wind/speed`` (std_msgs/Float64, m/s; a reading holds until the next, on the
+node's clock: run it with use_sim_time:=true beside a simulated bridge that publishes
+/clock faster than real time, as the sensors' stamps are that clock). It never reads the
+model.
 
 Every ``hop_s`` of sensor time it identifies the last ``window_s`` (SSI-cov,
 ``bridge_sim.identification``) in a worker thread (nice +10 where the OS allows), so the
@@ -34,6 +37,7 @@ import threading
 import time
 
 import numpy as np
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import (
     DurabilityPolicy,
@@ -90,22 +94,17 @@ def _worker_init():
 
 
 class _Pending:
-    """One topic's subscription callback: keeps the CDR bytes and the wind then current."""
+    """One topic's subscription callback: keeps the CDR bytes until the next flush."""
 
-    def __init__(self, wind):
-        self.wind = wind
-        self.stamps: list = []
-        self.winds: list = []
+    def __init__(self):
+        self.raw: list = []
 
     def __call__(self, data: bytes):
-        self.stamps.append(data)
-        w = self.wind()
-        self.winds.append(math.nan if w is None else w)
+        self.raw.append(data)
 
-    def take(self):
-        raw, winds = self.stamps, np.array(self.winds)
-        self.stamps, self.winds = [], []
-        return raw, winds
+    def take(self) -> list:
+        raw, self.raw = self.raw, []
+        return raw
 
 
 class MonitorNode(Node):
@@ -142,9 +141,11 @@ class MonitorNode(Node):
         self._String = String
         wind_qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.create_subscription(Float64, 'wind/speed', self._on_wind, wind_qos)
-        self.create_timer(1.0, self._discover)
-        self.create_timer(0.1, self._poll)
-        self.create_timer(1.0, self._publish_diagnostics)
+        # wall-clock timers: with use_sim_time the ROS clock may run 100s of times faster
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(1.0, self._discover, clock=steady)
+        self.create_timer(0.1, self._poll, clock=steady)
+        self.create_timer(1.0, self._publish_diagnostics, clock=steady)
         self._discover()
         self.get_logger().info(
             f"monitor ready: windows of {p['window_s']:g} s every {p['hop_s']:g} s on "
@@ -166,7 +167,7 @@ class MonitorNode(Node):
             self.subscribed[name] = channel
             qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                              reliability=ReliabilityPolicy.BEST_EFFORT)
-            self._pending[channel] = _Pending(lambda: self.wind)
+            self._pending[channel] = _Pending()
             # raw: the stamp and z are read from the CDR bytes (0.5 us, not 50 us a sample)
             self.create_subscription(Imu, name, self._pending[channel], qos, raw=True)
             self.get_logger().info(f'accelerometer {channel}: {name}')
@@ -174,18 +175,22 @@ class MonitorNode(Node):
     def _on_wind(self, msg):
         v = float(msg.data)
         self.wind = v if math.isfinite(v) and v >= 0 else None
+        if self.wind is None:
+            return
+        t = self.get_clock().now().nanoseconds * 1e-9  # sim time with use_sim_time
+        try:
+            self.live.add_wind(t, v)
+        except IdentificationError:  # the clock went back (a replay restarted): anew
+            self.live.wind_t.clear()
+            self.live.wind_u.clear()
+            self.live.add_wind(t, v)
 
     def _flush(self):
         """Hand the samples received since the last call to the windows (as arrays)."""
         for channel, pending in self._pending.items():
-            if pending.stamps:
-                raw, winds = pending.take()
-                st = np.array([_stamp_z(b) for b in raw])
-                nan = np.isnan(winds)
-                groups = [(None, nan)] if nan.any() else []
-                groups += [(float(u), winds == u) for u in np.unique(winds[~nan])]
-                for u, k in groups:  # one call per wind reading seen (None: no reading)
-                    self.live.add(channel, st[k, 0] * 1e-9, st[k, 1], u)
+            if pending.raw:
+                st = np.array([_stamp_z(b) for b in pending.take()])
+                self.live.add(channel, st[:, 0] * 1e-9, st[:, 1])
 
     # --- identification -------------------------------------------------------------------
     def _maybe_start(self):
