@@ -37,8 +37,14 @@ Forecast (``forecast``)::
 
 ``to_dict()`` of WindowResult, Mode and Forecast gives the JSON of ``bridge-sim
 identify``. Every user-facing error is an ``IdentificationError`` (a BridgeSimError).
-A live monitor keeps a sliding buffer of samples, calls ``identify_window`` on it with the
-buffer's mean wind, keeps the WindowResults and calls ``forecast`` on them.
+Live (``live``)::
+
+    SlidingWindows(window_s=, hop_s=, start_delay_s=0, max_windows=100, **forecast_opts)
+    .add(channel, stamps_s, values); .add_wind(t_s, wind_m_per_s)
+    .next_window() -> Window | None   # due windows on one grid; Window.identify(**opts)
+    .accept(WindowResult | None, reason) -> Outlook   # the forecast on the kept windows
+
+``bridge_sim.ros.monitor`` (``bridge-sim monitor``) runs it on a bridge's Imu topics.
 """
 from .errors import IdentificationError
 from .forecast import Forecast, Outlook, Trend, fit_trend, forecast, track_modes
