@@ -48,8 +48,5 @@ def plot(path, outlook, model=None) -> None:
                  fontsize=10)
     ax.legend(fontsize=7, loc='upper right')
     fig.tight_layout()
-    from bridge_sim.io import atomic_output
-
-    with atomic_output(path, force=True, flag='--png') as tmp:
-        fig.savefig(tmp, dpi=110, format='png')
+    fig.savefig(path, dpi=110)  # the caller's bridge_sim.io.atomic_output temporary
     plt.close(fig)
