@@ -126,7 +126,7 @@ def test_demo_stops_alike_on_sigint_and_sigterm(sig, tmp_path, subprocess_env):
 
 
 def test_sensor_plan_never_samples_below_five_times_the_mode():
-    from bridge_sim.cli.demo import MAX_IMU_PER_S, sensor_plan
+    from bridge_sim.cli.demo_sensors import MAX_IMU_PER_S, sensor_plan
 
     assert sensor_plan(200.0, 0.624) == (5.0, 200.0, None)  # 5 Hz affordable: kept
     rate, rtf, note = sensor_plan(2000.0, 0.624)  # --quick: 0.5 Hz before

@@ -34,10 +34,22 @@ import random
 import signal
 import sys
 import time
-from datetime import datetime
 from pathlib import Path
 
 from bridge_sim.cli import common as C
+from bridge_sim.cli.demo_report import (
+    Collector,
+    _amp,
+    find_jumps,
+    new_bag,
+    print_report,
+)
+from bridge_sim.cli.demo_sensors import (
+    DEMO_SENSOR_RATE,
+    _monitoring_parameters,
+    sensor_plan,
+    shown_frequency_hz,
+)
 from bridge_sim.cli.rerun_args import add_rerun_args, choose
 from bridge_sim.errors import CliError
 from bridge_sim.io import check_output_dir, check_output_file, write_file_atomic
@@ -129,98 +141,6 @@ def check_args(args) -> tuple[float, Path, Path | None]:
     return rtf, out, report
 
 
-class Collector:
-    """A sink that keeps the scalar history of the run for the report."""
-
-    def __init__(self):
-        self.t, self.wind, self.fd, self.msm, self.steady = [], [], [], [], []
-        self.events = []
-
-    def frame(self, f):
-        self.t.append(f.sim_time_s)
-        self.wind.append(f.wind_speed)
-        self.fd.append(f.modal_amplitude_m)
-        self.msm.append(f.msm_amplitude_m)
-        self.steady.append(f.steady_amplitude_m)
-
-    def event(self, e):
-        self.events.append(e)
-
-    def close(self):
-        pass
-
-
-def find_jumps(t, wind, amp, t_peak: float, threshold: float):
-    """Wind at the first upward crossing of ``threshold`` before ``t_peak`` and at the
-    first downward crossing after it (linear interpolation between frames)."""
-    up = down = None
-    for i in range(1, len(t)):
-        a0, a1 = amp[i - 1], amp[i]
-        if up is None and a0 < threshold <= a1:
-            up = (i, _interp(wind, i, a0, a1, threshold))
-        elif up is not None and down is None and t[i] > t_peak and a0 >= threshold > a1:
-            down = (i, _interp(wind, i, a0, a1, threshold))
-    return (None if up is None else up[1]), (None if down is None else down[1])
-
-
-def _amp(a: float) -> str:
-    return f'{a:8.3f}' if a >= 0.01 else f'{a:8.1e}'
-
-
-def _interp(w, i, a0, a1, th):
-    s = (th - a0) / (a1 - a0) if a1 != a0 else 1.0
-    return w[i - 1] + s * (w[i] - w[i - 1])
-
-
-#: accelerometer rate of the turbulent demo [Hz of bridge time] where the run affords it
-DEMO_SENSOR_RATE = 5.0
-#: Imu messages a sensor may publish a wall second (rate x real-time factor)
-MAX_IMU_PER_S = 1000.0
-#: a sensor samples at least this many times the highest frequency it is meant to show
-SAMPLES_PER_CYCLE = 5.0
-#: sensor rates offered [Hz]: each a whole number of the node's time steps
-NICE_RATES = (1.0, 2.0, 2.5, 4.0, 5.0, 8.0, 10.0, 20.0, 25.0)
-
-
-def shown_frequency_hz(params) -> float:
-    """The highest frequency the demo's sensors are meant to show [Hz]: the first
-    antisymmetric and the first symmetric mode, the two candidates to gallop first."""
-    from bridge_sim.physics.model.msm import analyse_modes
-
-    return max(a.frequency_hz for a in analyse_modes(params, 1))
-
-
-def sensor_plan(rtf: float, f_show_hz: float,
-                prefer_lowest: bool = False) -> tuple[float, float, str | None]:
-    """(sensor rate [Hz], real-time factor, note or None). The rate is DEMO_SENSOR_RATE
-    when rate x factor stays within MAX_IMU_PER_S; else the lowest NICE_RATES at or above
-    SAMPLES_PER_CYCLE x f_show_hz (never below it: a sensor sampled slower cannot show the
-    modes, and an identification from it is meaningless), with the real-time factor lowered
-    to what that rate allows; the note says so. prefer_lowest: that lowest rate always."""
-    if DEMO_SENSOR_RATE * rtf <= MAX_IMU_PER_S and not prefer_lowest:
-        return DEMO_SENSOR_RATE, rtf, None
-    need = SAMPLES_PER_CYCLE * f_show_hz
-    rate = next((r for r in NICE_RATES if r >= need), need)
-    if rate * rtf <= MAX_IMU_PER_S:
-        return rate, rtf, None
-    slower = MAX_IMU_PER_S / rate
-    return rate, slower, (
-        f'sensors at {rate:g} Hz (>= {SAMPLES_PER_CYCLE:g} x {f_show_hz:.3g} Hz, the highest '
-        f'mode they show) allow at most {MAX_IMU_PER_S:g} / {rate:g} = {slower:g}x real '
-        f'time: running at {slower:g}x instead of {rtf:g}x')
-
-
-def _monitoring_parameters(args, rate: float) -> list:
-    from rclpy.parameter import Parameter
-
-    if not args.turbulence:
-        return []
-    return [Parameter('turbulence_intensity', value=float(args.turbulence)),
-            Parameter('turbulence_seed', value=int(args.turbulence_seed)),
-            Parameter('sensors', value=True),
-            Parameter('sensor_rate', value=float(rate))]
-
-
 def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
     from rclpy.parameter import Parameter
 
@@ -238,15 +158,7 @@ def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
         rate, rtf, note = sensor_plan(rtf, shown_frequency_hz(BridgeParams.case_study()))
         if note:
             print(f'bridge_sim demo: {note}', flush=True)
-    check_output_dir(out, '--out', create=True)
-    stamp = datetime.now().strftime('%Y%m%d-%H%M%S')
-    bag = out / f'demo-{stamp}'
-    k = 1
-    while bag.exists() or bag.with_suffix('.rrd').exists():
-        bag = out / f'demo-{stamp}-{k}'
-        k += 1
-    choice = choose(args, 'save', bag.with_name(bag.name + '.rrd'))
-    rrd = Path(choice.target) if choice is not None and choice.mode == 'save' else None
+    bag, rrd, choice = new_bag(out, 'demo', args)
     domain = int(os.environ.get('ROS_DOMAIN_ID') or random.randrange(100, 200))
 
     collector = Collector()
@@ -338,78 +250,14 @@ def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
     return rep
 
 
-def _fmt(v, unit='m/s'):
-    return 'not reached' if v is None else f'{v:6.2f} {unit}'
-
-
-def _stopped(rep) -> int:
-    files = rep['bag'] + (f' and {rep["rrd"]}' if rep['rrd'] else '')
-    print(f'bridge-sim demo: stopped by {rep["stopped_by"]} at t = {rep["sim_time_s"]:.0f}'
-          f' of {rep["duration_s"]:.0f} bridge seconds; finalised: {files}',
-          file=sys.stderr, flush=True)
-    return C.SIGNAL_EXIT
-
-
-def early_warning_main(args, rtf, out, report) -> int:
-    from bridge_sim.cli import demo_early_warning as ew
-
-    with C.StopSignals() as stop:
-        rep = ew.run_early_warning(args, rtf, out, stop)
-    if 'stopped_by' in rep:
-        return _stopped(rep)
-    ew.print_report(rep)
-    if report is not None:
-        write_file_atomic(report, json.dumps(rep, indent=2) + '\n', force=args.force,
-                          flag='--report')
-        print(f'  report (JSON): {report}')
-    if rep['forecast'] is None:
-        print(f'no forecast: {rep["forecast_reason"]}', file=sys.stderr)
-        return 1
-    return 0
-
-
-def print_report(r: dict):
-    def rel(a, b):
-        return '' if a is None or b is None else f'({100 * (a / b - 1):+.1f} %)'
-
-    print('\nResult')
-    print(f'  jump up    (deck leaves rest):   FD {_fmt(r["fd_jump_up_m_per_s"])}   MSM '
-          f'amplitude equation {_fmt(r["msm_jump_up_m_per_s"])} '
-          f'{rel(r["fd_jump_up_m_per_s"], r["msm_jump_up_m_per_s"])}   static Uc '
-          f'{r["Uc_m_per_s"]:.2f} m/s')
-    print(f'  jump down  (deck falls to rest): FD {_fmt(r["fd_jump_down_m_per_s"])}   MSM '
-          f'amplitude equation {_fmt(r["msm_jump_down_m_per_s"])}   static U* '
-          f'{r["U_star_m_per_s"]:.2f} m/s {rel(r["fd_jump_down_m_per_s"], r["U_star_m_per_s"])}')
-    print(f'  amplitude reached: {r["peak_amplitude_m"]:.2f} m at '
-          f'{r["wind_at_peak_amplitude_m_per_s"]:.1f} m/s, a+ there {r["a_plus_at_peak_m"]:.2f} m '
-          f'{rel(r["peak_amplitude_m"], r["a_plus_at_peak_m"])}; lowest amplitude before '
-          f'the jump {r["min_amplitude_m"]:.1e} m')
-    if r.get('turbulence_intensity'):
-        print(f'  With turbulence (I = {r["turbulence_intensity"]:g}) the deck is buffeted '
-              'below Uc instead of decaying to rest, so it\n  jumps up close to Uc; the MSM '
-              'amplitude equation, which sees the steady mean wind only, keeps the\n  '
-              'delayed jump of a slow passage through the Hopf point: the difference is '
-              'the effect of\n  turbulence. Falling, the deck leaves the galloping branch '
-              'near U* either way.')
-    else:
-        print('  The jump up comes well after Uc: below Uc the deck decayed to the amplitude '
-              'above, and a slow\n  passage through a Hopf point keeps that memory; the '
-              'amplitude equation run under the same wind\n  predicts the same delay. The '
-              'jump down is close to U*, delayed slightly by the passage through the fold. '
-              'With\n  --turbulence 0.1 the buffeted deck jumps up close to Uc.')
-    print(f'\nFiles\n  bag (rosbag2 MCAP): {r["bag"]}')
-    if r['rrd']:
-        print(f'  Rerun recording:    {r["rrd"]}   (open with: rerun {r["rrd"]})')
-    print(f'  {r["frames"]} frames at real-time factor {r["real_time_factor_achieved"]:.0f}'
-          f' (asked {r["real_time_factor"]:g})')
-
-
 def main(args) -> int:
     rtf, out, report = check_args(args)
     from bridge_sim.io import inputs_checked
 
     inputs_checked('demo')
     if args.early_warning:
+        from bridge_sim.cli.demo_early_warning import early_warning_main
+
         return early_warning_main(args, rtf, out, report)
     with C.StopSignals() as stop:
         rep = run_demo(args, rtf, out, stop)

@@ -16,7 +16,6 @@ import random
 import signal
 import threading
 import time
-from datetime import datetime
 from pathlib import Path
 
 from bridge_sim.errors import CliError
@@ -60,9 +59,7 @@ def run_early_warning(args, rtf: float, out: Path, stop) -> dict:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
-    from bridge_sim.cli.demo import sensor_plan, shown_frequency_hz
-    from bridge_sim.cli.rerun_args import choose
-    from bridge_sim.io import check_output_dir
+    from bridge_sim.cli.demo_sensors import sensor_plan, shown_frequency_hz
     from bridge_sim.physics.model.params import BridgeParams
     from bridge_sim.physics.wind.profiles import steps
     from bridge_sim.ros.lifecycle import RosSession
@@ -80,15 +77,9 @@ def run_early_warning(args, rtf: float, out: Path, stop) -> dict:
     turb = args.turbulence or TURBULENCE
     # the lowest rate that shows the modes (>= 5 x S1): each Imu message costs the node
     rate, rtf, note = sensor_plan(rtf, shown_frequency_hz(params), prefer_lowest=True)
-    check_output_dir(out, '--out', create=True)
-    stamp = datetime.now().strftime('%Y%m%d-%H%M%S')
-    bag = out / f'early-warning-{stamp}'
-    k = 1
-    while bag.exists() or bag.with_suffix('.rrd').exists():
-        bag = out / f'early-warning-{stamp}-{k}'
-        k += 1
-    choice = choose(args, 'save', bag.with_name(bag.name + '.rrd'))
-    rrd = Path(choice.target) if choice is not None and choice.mode == 'save' else None
+    from bridge_sim.cli.demo_report import new_bag
+
+    bag, rrd, choice = new_bag(out, 'early-warning', args)
     domain = int(os.environ.get('ROS_DOMAIN_ID') or random.randrange(100, 200))
     print(f'bridge_sim demo --early-warning: case study, critical {crit.mode.label} at '
           f'{crit.frequency_hz:.4f} Hz, Uc = {uc:.2f} m/s (MSM), {uc_fd:.2f} m/s (FD Hopf, '
@@ -234,3 +225,26 @@ def print_report(r: dict) -> None:
     print(f'  recording: {r["bag"]}' + (f'   view: {r["rrd"]}' if r['rrd'] else ''))
     print(f'  {r["wall_s"]:.0f} s wall at real-time factor {r["real_time_factor_achieved"]:.0f}'
           f' (asked {r["real_time_factor"]:g})')
+
+
+def early_warning_main(args, rtf, out, report) -> int:
+    import json
+    import sys
+
+    from bridge_sim.cli import common as C
+    from bridge_sim.cli.demo_report import _stopped
+    from bridge_sim.io import write_file_atomic
+
+    with C.StopSignals() as stop:
+        rep = run_early_warning(args, rtf, out, stop)
+    if 'stopped_by' in rep:
+        return _stopped(rep)
+    print_report(rep)
+    if report is not None:
+        write_file_atomic(report, json.dumps(rep, indent=2) + '\n', force=args.force,
+                          flag='--report')
+        print(f'  report (JSON): {report}')
+    if rep['forecast'] is None:
+        print(f'no forecast: {rep["forecast_reason"]}', file=sys.stderr)
+        return 1
+    return 0
