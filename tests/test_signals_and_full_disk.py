@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from support.disk import small_disk
+from support.disk import fill, small_disk
 
 EXE = str(Path(sys.prefix) / 'bin' / 'bridge-sim')
 
@@ -123,14 +123,7 @@ def test_full_disk_in_continue_is_one_line_exit_1_nothing_partial(full, subproce
 
 def test_full_disk_in_sweep_is_one_line_exit_1_nothing_partial(full, subprocess_env):
     (full / 'sw').mkdir()
-    fd = os.open(full / 'filler', os.O_WRONLY | os.O_CREAT)
-    try:  # fill it completely
-        while os.write(fd, b'\0' * 4096):
-            pass
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
+    fill(full)  # fill it completely
     res = subprocess.run([EXE, 'sweep', '--out', str(full / 'sw'), '--n-intervals', '8',
                           '--dt', '0.05', '--wind', '30:40:2', '--amplitude', '0.2:1:2',
                           '--max-time', '60', '--no-progress'], env=subprocess_env,

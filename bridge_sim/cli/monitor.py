@@ -66,8 +66,18 @@ def main(args) -> int:
     from bridge_sim.ros.lifecycle import RosSession
     from bridge_sim.ros.monitor import MonitorNode, forecast_doc
 
-    out = check_output_file(args.json, '--json', force=args.force) if args.json else None
+    out = (check_output_file(args.json, '--json', force=args.force)
+           if args.json is not None else None)
     choice = choose(args, 'off')
+    if choice is not None and choice.mode == 'save':  # the one output path, as run's
+        check_output_file(choice.target, '--save', force=args.force, suffixes=('.rrd',))
+    if args.namespace is not None:  # as rclpy would refuse it, but before any work
+        from bridge_sim.cli.common import check_namespace
+
+        check_namespace(args.namespace, '--namespace')
+    from bridge_sim.io import inputs_checked
+
+    inputs_checked('monitor')
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     view = None
     if choice is not None:

@@ -148,7 +148,7 @@ def make_hostile_tree(d: Path, stack: contextlib.ExitStack) -> tuple[dict[str, s
 
 
 def _make_tree(d: Path, stack: contextlib.ExitStack) -> tuple[dict[str, str], bool]:
-    from support.disk import small_disk
+    from support.disk import fill, small_disk
     from tests.hostile import write_good_bag
 
     f: dict[str, str] = {}
@@ -171,14 +171,7 @@ def _make_tree(d: Path, stack: contextlib.ExitStack) -> tuple[dict[str, str], bo
     f['rodir'] = str(ro)
     full = d / 'full'
     if stack.enter_context(small_disk(full, '16k')) == 'tmpfs':
-        fd = os.open(full / 'filler', os.O_WRONLY | os.O_CREAT)
-        try:  # fill it: every later write there fails with ENOSPC
-            while os.write(fd, b'\0' * 4096):
-                pass
-        except OSError:
-            pass
-        finally:
-            os.close(fd)
+        fill(full)  # every later write there fails with ENOSPC
     f['full'] = str(full)
     (d / 'wind.csv').write_text('time,speed\n0,20\n1,30\n2,25\n')
     f['wind_csv'] = str(d / 'wind.csv')
@@ -213,6 +206,7 @@ OUTPUTS = {
     ('record', '--output'): 'dir', ('recover', '--output'): 'dir',
     ('demo', '--save'): 'file', ('run', '--save'): 'file', ('identify', '--json'): 'file',
     ('identify', '--csv'): 'file', ('identify', '--png'): 'file',
+    ('monitor', '--json'): 'file', ('monitor', '--save'): 'file',
 }
 REFUSED_FOR_OUTPUT = {
     'file': {'empty', 'non_utf8', 'long_name', 'long_path', 'fifo', 'device', 'symlink',

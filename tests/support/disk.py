@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import contextlib
+import os
 import subprocess
 from pathlib import Path
 
@@ -23,3 +24,16 @@ def small_disk(path: Path, size: str = '256k', read_only: bool = False):
         yield 'tmpfs'
     finally:
         subprocess.run(['umount', '-l', str(path)], capture_output=True)
+
+
+def fill(path: Path) -> None:
+    """Fill the file system under ``path`` with a file ``filler``: every later write there
+    fails with ENOSPC."""
+    fd = os.open(path / 'filler', os.O_WRONLY | os.O_CREAT)
+    try:
+        while os.write(fd, b'\0' * 4096):
+            pass
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
