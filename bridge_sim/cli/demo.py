@@ -43,6 +43,7 @@ from bridge_sim.cli.demo_report import (
     find_jumps,
     new_bag,
     print_report,
+    run_over,
 )
 from bridge_sim.cli.demo_sensors import (
     DEMO_SENSOR_RATE,
@@ -204,13 +205,8 @@ def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
             wind.start()
 
             def finished() -> bool:
-                if stop.stopped:
+                if run_over(stop, rt, t_wall + 30 + 3 * prof.duration / rtf):
                     return True
-                if rt.diverged:
-                    raise CliError(f'the integration diverged: {rt.error}')
-                if time.monotonic() > t_wall + 30 + 3 * prof.duration / rtf:
-                    raise CliError('the demo did not finish in time: the machine may '
-                                         'be overloaded (try a lower --real-time-factor)')
                 if collector.t:
                     progress.maybe(lambda: f'  t = {rt.sim_time_s:7.0f}/{prof.duration:.0f} '
                                    f's  wind {rt.wind:5.1f} m/s  deck '

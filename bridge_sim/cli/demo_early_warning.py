@@ -18,8 +18,6 @@ import threading
 import time
 from pathlib import Path
 
-from bridge_sim.errors import CliError
-
 FRACTIONS = (0.45, 0.55, 0.65, 0.75, 0.85)  # of the MSM Uc
 HOLD_S = 3600.0     # bridge seconds per step (--step-hold)
 SETTLE_S = 600.0    # the start of each step left out (1/(zeta omega) <= 230 s here)
@@ -77,7 +75,7 @@ def run_early_warning(args, rtf: float, out: Path, stop) -> dict:
     turb = args.turbulence or TURBULENCE
     # the lowest rate that shows the modes (>= 5 x S1): each Imu message costs the node
     rate, rtf, note = sensor_plan(rtf, shown_frequency_hz(params), prefer_lowest=True)
-    from bridge_sim.cli.demo_report import new_bag
+    from bridge_sim.cli.demo_report import new_bag, run_over
 
     bag, rrd, choice = new_bag(out, 'early-warning', args)
     domain = int(os.environ.get('ROS_DOMAIN_ID') or random.randrange(100, 200))
@@ -156,13 +154,8 @@ def run_early_warning(args, rtf: float, out: Path, stop) -> dict:
             rt = node.rt
 
             def finished() -> bool:
-                if stop.stopped:
+                if run_over(stop, rt, t_wall + 60 + 3 * prof.duration / rtf):
                     return True
-                if rt.diverged:
-                    raise CliError(f'the integration diverged: {rt.error}')
-                if time.monotonic() > t_wall + 60 + 3 * prof.duration / rtf:
-                    raise CliError('the demo did not finish in time: the machine may be '
-                                   'overloaded (try a lower --real-time-factor)')
                 return wind.done and rt.sim_time_s >= prof.duration and \
                     len(rows) >= len(FRACTIONS)
 

@@ -9,6 +9,23 @@ from pathlib import Path
 from bridge_sim.cli import common as C
 
 
+def run_over(stop, rt, deadline: float) -> bool:
+    """True once ``stop`` has a signal; CliError if the integration diverged or the wall
+    clock (monotonic) passed ``deadline``: the checks every demo loop starts with."""
+    import time
+
+    from bridge_sim.errors import CliError
+
+    if stop.stopped:
+        return True
+    if rt.diverged:
+        raise CliError(f'the integration diverged: {rt.error}')
+    if time.monotonic() > deadline:
+        raise CliError('the demo did not finish in time: the machine may be overloaded '
+                       '(try a lower --real-time-factor)')
+    return False
+
+
 def new_bag(out: Path, prefix: str, args):
     """(bag path, .rrd path or None, Rerun choice) for a new run in ``out``: a name that
     exists neither as a bag nor as an .rrd; the view saved beside it unless the Rerun

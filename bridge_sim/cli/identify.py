@@ -251,20 +251,9 @@ def main(args) -> int:
     print(f'{path}: {len(rec.channels)} channel(s) ({", ".join(rec.channels)}) at '
           f'{rec.fs:g} Hz, {total:.0f} s, {len(windows)} window(s)')
     for w in windows:
-        wind = f'{w.wind_m_per_s:.2f} m/s' if w.wind_m_per_s is not None else 'no wind'
-        print(f'window {w.start_s:.0f}-{w.end_s:.0f} s, {wind}:')
-        for m in w.modes:
-            print(f'  {m.frequency_hz:8.4f} Hz +- {m.frequency_std_hz:.4f}   damping '
-                  f'{100 * m.damping_ratio:.3f} % +- {100 * m.damping_ratio_std:.3f}')
+        print(w.describe())
     fc = outlook.forecast
-    if fc is None:
-        print(f'forecast: none ({outlook.reason})')
-    else:
-        print(f'forecast: mode {fc.mode_frequency_hz:.4f} Hz gallops first at '
-              f'{fc.critical_wind_m_per_s:.1f} m/s (90 % band {fc.low_m_per_s:.1f}-'
-              f'{fc.high_m_per_s:.1f} m/s, {fc.windows_used} windows); margin '
-              f'{fc.margin_m_per_s:.1f} m/s from the highest wind seen '
-              f'({fc.max_wind_m_per_s:.1f} m/s)')
+    print(outlook.describe())
     params = _params(args, custom, description)
     model = None if params is None else _model_lines(params)
     doc = {'recording': str(path), 'channels': list(rec.channels), 'fs_hz': rec.fs,

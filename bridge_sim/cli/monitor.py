@@ -54,13 +54,6 @@ def overrides(args) -> list:
     return [Parameter(n, value=float(v)) for n, v in pairs if v is not None]
 
 
-def describe(result) -> str:
-    wind = 'no wind' if result.wind_m_per_s is None else f'wind {result.wind_m_per_s:.2f} m/s'
-    modes = ', '.join(f'{m.frequency_hz:.4f} Hz zeta {m.damping_ratio:.4f}'
-                      for m in result.modes) or 'no stable mode'
-    return f'window {result.start_s:.0f}-{result.end_s:.0f} s, {wind}: {modes}'
-
-
 def main(args) -> int:
     from bridge_sim.io import check_output_file, write_file_atomic
     from bridge_sim.ros.lifecycle import RosSession
@@ -88,7 +81,7 @@ def main(args) -> int:
                                 else 5.0)
 
     def on_update(result, outlook, reason):
-        print(describe(result) if result is not None else reason, flush=True)
+        print(result.describe(detail=False) if result is not None else reason, flush=True)
         fc = outlook.forecast
         print(f'  forecast {fc.critical_wind_m_per_s:.2f} m/s [{fc.low_m_per_s:.2f}, '
               f'{fc.high_m_per_s:.2f}], margin {fc.margin_m_per_s:.2f} m/s'

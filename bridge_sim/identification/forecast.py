@@ -82,6 +82,17 @@ class Outlook:
     reason: str | None
     trends: tuple
 
+    def describe(self) -> str:
+        """One line: the forecast with its band and margin, or why there is none."""
+        fc = self.forecast
+        if fc is None:
+            return f'forecast: none ({self.reason})'
+        return (f'forecast: mode {fc.mode_frequency_hz:.4f} Hz gallops first at '
+                f'{fc.critical_wind_m_per_s:.1f} m/s (90 % band {fc.low_m_per_s:.1f}-'
+                f'{fc.high_m_per_s:.1f} m/s, {fc.windows_used} windows); margin '
+                f'{fc.margin_m_per_s:.1f} m/s from the highest wind seen '
+                f'({fc.max_wind_m_per_s:.1f} m/s)')
+
 
 def _f(x):
     return float(x) if x is not None and math.isfinite(x) else None

@@ -41,6 +41,21 @@ class WindowResult:
                 'wind_m_per_s': self.wind_m_per_s,
                 'modes': [m.to_dict() for m in self.modes], 'notes': list(self.notes)}
 
+    def describe(self, detail: bool = True) -> str:
+        """The window as text: a heading and a line a mode (frequency, damping, their
+        std) with ``detail``, else one line."""
+        wind = 'no wind' if self.wind_m_per_s is None else f'{self.wind_m_per_s:.2f} m/s'
+        head = f'window {self.start_s:.0f}-{self.end_s:.0f} s, {wind}:'
+        if not detail:
+            modes = ', '.join(f'{m.frequency_hz:.4f} Hz zeta {m.damping_ratio:.4f}'
+                              for m in self.modes) or 'no stable mode'
+            wind = 'no wind' if self.wind_m_per_s is None else f'wind {wind}'
+            return f'window {self.start_s:.0f}-{self.end_s:.0f} s, {wind}: {modes}'
+        return '\n'.join([head] + [
+            f'  {m.frequency_hz:8.4f} Hz +- {m.frequency_std_hz:.4f}   damping '
+            f'{100 * m.damping_ratio:.3f} % +- {100 * m.damping_ratio_std:.3f}'
+            for m in self.modes])
+
 
 def _detrend(acc: np.ndarray) -> np.ndarray:
     """Remove each channel's least-squares line (offset, gravity, a slow drift), NaN-aware."""
