@@ -35,23 +35,24 @@ from dataclasses import dataclass, field
 from bridge_sim.physics.model.params import ParameterError, check_group_ranges, echo
 
 # name: (unit, lower, upper, lower inclusive?)
-_GROUPS = {
-    'rho2': ('1', 0.0, 1e3, False),
-    'Lambda2': ('1', 0.0, 1e6, False),
-    'eta_b': ('1', 0.0, 10.0, True),
-    'eta_c': ('1', 0.0, 10.0, True),
-    'ce': ('1', 0.0, 1e3, True),
-    'b1': ('1', -1e3, 1e3, True),
-    'b3': ('1', -1e8, 1e8, True),
-    'b5': ('1', -1e12, 1e12, True),
-}
-_SCALE = {
-    'span': ('m', 0.0, 1e4, False),
-    'Omega': ('rad/s', 0.0, 1e3, False),
-    'strouhal': ('1', 0.0, 1.0, False),
-    'width': ('m', 0.0, 100.0, False),
-    'sag': ('m', 0.0, 1e4, False),
-}
+_SPEC = (  # (section, name, unit, lower, upper, lower inclusive?)
+    ('dimensionless', 'rho2', '1', 0.0, 1e3, False),
+    ('dimensionless', 'Lambda2', '1', 0.0, 1e6, False),
+    ('dimensionless', 'eta_b', '1', 0.0, 10.0, True),
+    ('dimensionless', 'eta_c', '1', 0.0, 10.0, True),
+    ('dimensionless', 'ce', '1', 0.0, 1e3, True),
+    ('dimensionless', 'b1', '1', -1e3, 1e3, True),
+    ('dimensionless', 'b3', '1', -1e8, 1e8, True),
+    ('dimensionless', 'b5', '1', -1e12, 1e12, True),
+    ('scale', 'span', 'm', 0.0, 1e4, False),
+    ('scale', 'Omega', 'rad/s', 0.0, 1e3, False),
+    ('scale', 'strouhal', '1', 0.0, 1.0, False),
+    ('scale', 'width', 'm', 0.0, 100.0, False),
+    ('scale', 'sag', 'm', 0.0, 1e4, False),
+)
+# name: (unit, lower, upper, lower inclusive?) per section of the file
+_GROUPS = {n: tuple(spec) for sec, n, *spec in _SPEC if sec == 'dimensionless'}
+_SCALE = {n: tuple(spec) for sec, n, *spec in _SPEC if sec == 'scale'}
 
 
 def _number(section: str, name: str, value, spec, source: str) -> float:

@@ -116,6 +116,12 @@ def check_group_ranges(rho2: float, Lambda2: float, Omega: float) -> None:
             )
 
 
+#: the dimensionless groups as the paper keys them, and the attribute holding each
+GROUP_ATTRIBUTES = (('rho2', 'rho2'), ('Lambda2', 'Lambda2'), ('eta_b', 'eta_b_nd'),
+                    ('eta_c', 'eta_c_nd'), ('ce_b', 'ce_b_nd'), ('ce_c', 'ce_c_nd'),
+                    ('ce', 'ce_nd'), ('b1', 'b1'), ('b3', 'b3'), ('b5', 'b5'))
+
+
 @dataclass(frozen=True)
 class BridgeParams:
     """Dimensional inputs of the single-span suspension bridge (SI units).
@@ -263,18 +269,7 @@ class BridgeParams:
 
     def dimensionless(self) -> dict:
         """Every dimensionless group, keyed as in the paper."""
-        return {
-            'rho2': self.rho2,
-            'Lambda2': self.Lambda2,
-            'eta_b': self.eta_b_nd,
-            'eta_c': self.eta_c_nd,
-            'ce_b': self.ce_b_nd,
-            'ce_c': self.ce_c_nd,
-            'ce': self.ce_nd,
-            'b1': self.b1,
-            'b3': self.b3,
-            'b5': self.b5,
-        }
+        return {key: getattr(self, attr) for key, attr in GROUP_ATTRIBUTES}
 
     def derived(self) -> dict:
         """Dimensional derived quantities [SI]."""
