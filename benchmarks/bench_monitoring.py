@@ -167,7 +167,9 @@ def hour(duration, N=128, dt_s=0.04, rate=25.0):
     t0 = time.monotonic()
     # as a user runs it (a process of its own: its start-up, about 1 s, is in the time)
     rc = subprocess.run([os.path.join(os.path.dirname(sys.executable), 'bridge-sim'),
-                         'spectrum', bag_path, '--segment', '600']).returncode
+                         'spectrum', bag_path, '--segment', '600', '--config',
+                         os.path.join(os.path.dirname(__file__), '..', 'bridge_sim', 'config',
+                                      'case_study.yaml')]).returncode
     print(f'  (analysis {time.monotonic() - t0:.1f} s with the process start, exit {rc})')
     shutil.rmtree(tmp, ignore_errors=True)
 
