@@ -214,8 +214,10 @@ def test_view_rebuilds_the_monitoring_row_of_a_recording(recording, tmp_path):
 
 #: thresholds of the run below [m/s^2]: S1's 3 m/s^2 is a WARN under the first pair (an
 #: ERROR under the defaults 0.7 / 2.5), OK from about 32 s (below 0.8 x 2 for the 10 s
-#: hold); the second pair, set at 40-42 s (the first 2 s tick past 40 s at factor 100)
-#: where the peak is 0.4-0.65, makes it an ERROR, then WARN, then OK again by 120 s
+#: hold); the second pair, set at 40-42 s (the first tick past 40 s) where the peak is
+#: 0.4-0.65, makes it an ERROR, then WARN, then OK again by 120 s. Factor 10, not 100: a
+#: tick delayed by a loaded machine asks for delay x factor of bridge time, and at 100 a
+#: 0.1 s stall moved the change past 46 s, where the peak no longer reaches 0.3
 THRESHOLDS = ((2.0, 4.0), (0.1, 0.3))
 CHANGE_S = 40.0
 
@@ -226,10 +228,13 @@ def recording_thresholds(tmp_path_factory):
     while it runs (ros2 param set); 120 bridge seconds."""
     (w0, e0), (w1, e1) = THRESHOLDS
     params = dict(sensors=True, sensor_rate=25.0, initial_mode='symmetric 1',
-                  initial_amplitude=0.2, real_time_factor=100.0, alarm_accel_warn=w0,
+                  initial_amplitude=0.2, real_time_factor=10.0, alarm_accel_warn=w0,
                   alarm_accel_error=e0)
-    return _record(tmp_path_factory.mktemp('thr') / 'thr', params, 120.0,
-                   change=(CHANGE_S, {'alarm_accel_warn': w1, 'alarm_accel_error': e1}))
+    path, changed_s = _record(tmp_path_factory.mktemp('thr') / 'thr', params, 120.0,
+                              change=(CHANGE_S, {'alarm_accel_warn': w1,
+                                                 'alarm_accel_error': e1}))
+    assert changed_s <= CHANGE_S + 4.0, f'the change landed at {changed_s:.1f} s (a stall)'
+    return path, changed_s
 
 
 def test_a_run_with_other_thresholds_is_viewed_with_them(recording_thresholds, tmp_path):
