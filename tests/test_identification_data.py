@@ -137,11 +137,13 @@ def test_csv_with_a_text_column_and_bad_cells(tmp_path):
     for i, t in enumerate(rec.time_s):
         a = [float(v) for v in rec.acc[i]]
         s1 = 'ERR' if i == 50 else repr(a[1])
-        lines.append(f'{float(t)!r},18.0,{a[0]!r},{s1},north,{a[2]!r}')
+        lines.append(f'{float(t)!r},18.0,{a[0]!r},{s1},north,{a[2]!r},nan')
+    lines[0] += ',dead'
     path.write_text('\n'.join(lines) + '\n')
     r = read_csv(path)
     assert r.channels == ('s0', 's1', 's2')
     _one_line(r.notes, 'column label', 'not numeric')
+    _one_line(r.notes, 'column dead', 'no finite value')  # a channel of NaN, said as such
     _one_line(r.notes, 'column s1', "'ERR'")
     assert np.isnan(r.acc[50, 1])
     p = prepare(r)

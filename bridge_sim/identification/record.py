@@ -254,7 +254,10 @@ def read_csv(path) -> Record:
     for j, name in enumerate(header):
         vals = np.array([_num(r[j]) if j < len(r) else math.nan for r in body])
         if name != TIME_COLUMN and not np.isfinite(vals).any():
-            notes.append(f'column {name}: not numeric: dropped')
+            texts = {r[j].strip().lower() for r in body if j < len(r)}
+            why = ('no finite value (all NaN or empty)' if texts <= {'nan', '', 'inf', '-inf'}
+                   else 'not numeric')
+            notes.append(f'column {name}: {why}: dropped')
             continue
         bad = int(np.sum(~np.isfinite(vals)))
         if name not in (TIME_COLUMN,) and 0 < bad:
