@@ -65,6 +65,31 @@ def executor_with(ctx, *nodes):
     return ex
 
 
+def test_a_shutdown_between_two_waits_ends_the_replay_cleanly(ros_context, tmp_path):
+    """rclpy's signal handler shuts the context down from another thread; a wait that
+    starts after that raises RCLError 'the given context is not valid', not
+    ExternalShutdownException (ros2/ros2cli#854; the fresh-clone CI saw `replay
+    --foxglove` exit 1 on SIGTERM from it). The replay must return, not raise."""
+    import threading
+
+    from bridge_sim.ros.lifecycle import spin_once
+
+    path = make_bag(tmp_path / 'bag')
+    node = rclpy.create_node('replay', context=ros_context)
+    ex = executor_with(ros_context, node)
+    rep = Replayer(node, path, loop=True, executor=ex)
+    passes = []
+    threading.Timer(0.5, lambda: (passes.append(rep.stats.message_count),
+                                  rclpy.shutdown(context=ros_context))).start()
+    stats = rep.run()  # raised RCLError before the fix, whenever the race was lost
+    assert passes and passes[0] > 0  # it was replaying when the context went
+    assert stats.message_count >= passes[0]
+    with pytest.raises(Exception, match='context is not valid'):
+        ex.spin_once(timeout_sec=0.01)  # what rclpy does on its own
+    assert spin_once(ex, 0.01) is False  # what our wrapper makes of it
+    rep.destroy()
+
+
 @pytest.mark.parametrize('rate', [1.0, 10.0])
 def test_replay_delivers_all_in_order(ros_context, tmp_path, rate):
     path = make_bag(tmp_path / 'bag')

@@ -37,17 +37,14 @@ def truth(params):
 
 
 def _spin_thread(executor, stop: threading.Event):
-    from rclpy.executors import ExternalShutdownException
+    from bridge_sim.ros.lifecycle import spin_once
 
     def loop():
         try:
-            while not stop.is_set():
-                executor.spin_once(timeout_sec=0.02)
-        except (ExternalShutdownException, KeyboardInterrupt):
+            while not stop.is_set() and spin_once(executor, 0.02):
+                pass
+        except KeyboardInterrupt:
             pass
-        except Exception:  # noqa: BLE001 - the context was shut down by a signal
-            if executor.context.ok():
-                raise
     t = threading.Thread(target=loop, name='monitor-executor', daemon=True)
     t.start()
     return t

@@ -50,6 +50,24 @@ def loopback_discovery(environ: MutableMapping[str, str] = os.environ) -> bool:
     return True
 
 
+def spin_once(executor, timeout_s: float) -> bool:
+    """One ``executor.spin_once``; False when a signal has shut the context down.
+
+    rclpy's signal handler shuts contexts down from another thread, so a wait that
+    starts meanwhile raises ExternalShutdownException, or RCLError 'failed to initialize
+    wait set: the given context is not valid' (ros2/ros2cli#854): both mean stopped.
+    Any error while the context is still valid is re-raised."""
+    try:
+        executor.spin_once(timeout_sec=timeout_s)
+    except ExternalShutdownException:
+        return False
+    except Exception:
+        if executor.context.ok():
+            raise
+        return False
+    return executor.context.ok()
+
+
 class RosSession:
     def __init__(self, ros_args: Sequence[str] | None = None, *, domain_id: int | None = None,
                  prog: str = 'bridge-sim', signals: bool = True):
@@ -92,14 +110,10 @@ class RosSession:
                     return 'done'
                 if deadline is not None and time.monotonic() >= deadline:
                     return 'timeout'
-                self.executor.spin_once(timeout_sec=step_s)
-        except (KeyboardInterrupt, ExternalShutdownException):
+                if not spin_once(self.executor, step_s):
+                    break
+        except KeyboardInterrupt:
             pass
-        except Exception:
-            # a signal shut the context down while a callback was running: that is a
-            # clean stop; anything else is a real error
-            if self.context.ok():
-                raise
         self.interrupted = True
         return 'signal'
 

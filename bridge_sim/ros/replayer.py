@@ -265,6 +265,8 @@ class Replayer:
                 try:
                     self.publishers[m.topic].publish(m.data)
                 except rcl_error:  # CDR the middleware cannot publish: skip and count it
+                    if not self._ok():  # no: a signal shut the context down meanwhile
+                        return
                     self._note_unpublishable(m)
                     continue
                 for tap in self.taps:
@@ -323,7 +325,9 @@ class Replayer:
         if dt <= 0:
             return
         if self.executor is not None:
-            self.executor.spin_once(timeout_sec=dt)
+            from bridge_sim.ros.lifecycle import spin_once
+
+            spin_once(self.executor, dt)  # a signal's shutdown: _ok() sees it next
         else:
             time.sleep(dt)
 
