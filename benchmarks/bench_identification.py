@@ -2,8 +2,8 @@
 
     ./run.sh python benchmarks/bench_identification.py [--skip-speed] [--skip-score]
         [--bridges case_study stiff_deck long_span] [--duration 3600] [--n 32]
-        [--fractions 0.4 0.55 0.7 0.85] [--lengths 1200 3600 10800] [--seeds 5]
-        [--pyoma2]
+        [--fractions 0.4 0.55 0.7 0.85] [--lengths 1200 3600 10800] [--seeds 10]
+        [--length-bridges case_study] [--pyoma2]
 
 1. Speed: identify_window on a synthetic 1 h, 8-channel, 20 Hz record (5 modes) on one
    core (OPENBLAS_NUM_THREADS=1), CPU seconds, with the CPU model; with --pyoma2 (if
@@ -16,7 +16,9 @@
    xi (1 - U/Uc) is the continuum's, off by the grid and the step: -1.7 % in frequency
    for A2 at N = 32). Targets: frequencies within 1 %, the critical mode's damping within
    max(25 %, 0.001); the forecast within 5 % of the FD Hopf wind, its band holding it.
-3. Error against record length (--lengths, case study only): --seeds runs each.
+3. Error against record length (--lengths; --length-bridges, default the case study):
+   --seeds records of the longest length per wind, each cut into independent pieces of
+   every length, forecast with the smoothed-std weights and with each window's own std.
 A benchmark, not a test: it prints figures; nothing is asserted.
 """
 from __future__ import annotations
@@ -187,25 +189,79 @@ def score(name, duration, fractions, n_nodes, seed=0, quiet=False):
     return fc.critical_wind_m_per_s, fc.low_m_per_s, fc.high_m_per_s, uc
 
 
-def lengths_study(lengths, fractions, n_nodes, seeds):
-    """The case study's forecast against record length per wind, over ``seeds`` runs."""
-    for length in lengths:
-        errs, held, none = [], 0, 0
-        for r in range(seeds):
-            got = score('case_study', length, fractions, n_nodes, seed=100 + 10 * r,
-                        quiet=True)
-            if got is None:
-                none += 1
-                continue
-            uc_f, lo, hi, uc = got
-            errs.append(100 * (uc_f / uc - 1))
-            held += lo <= uc <= hi
-        e = np.array(errs)
-        print(f'record {length:6.0f} s per wind, {seeds} runs: forecast error '
-              + (f'{e.mean():+.1f} % mean, {np.abs(e).max():.1f} % worst, '
-                 f'{np.sum(np.abs(e) <= 5)}/{len(e)} within 5 %, band holds Uc in '
-                 f'{held}/{len(e)}' if len(e) else 'none')
-              + (f'; {none} run(s) without a forecast' if none else ''), flush=True)
+def lengths_study(lengths, fractions, n_nodes, seeds, name='case_study'):
+    """The forecast against record length per wind, over ``seeds`` runs of one record of
+    max(lengths) per wind, each cut into independent pieces of every length (a 3 h record
+    gives three 1 h replicates and nine of 20 min), identified once; each replicate's
+    forecast with the smoothed-std weights (the default) and with each window's own
+    std. Counts: within 5 % of the FD Hopf wind, band holding it, and forecasts of a
+    mode other than the critical one (a wrong 'gallops first')."""
+    from bridge_sim.identification.forecast import forecast as fc_of
+    from bridge_sim.io.bridge import load_params
+
+    path = None if name == 'case_study' else f'bridge_sim/config/{name}.yaml'
+    params = load_params(path)
+    _, uc, crit, _ = critical_winds(params, n_nodes)
+    truth = [fd_truth(params, fr * uc, n_nodes) for fr in fractions]
+    f_crit = [t for t in truth[-1] if t[0] == crit][0][1]
+    longest = max(lengths)
+    pieces = {L: [] for L in lengths}  # length -> [(seed, piece) -> [modes per wind]]
+    t_start = time.monotonic()
+    for r in range(seeds):
+        per_wind = []
+        for k, fr in enumerate(fractions):
+            acc = simulate(params, fr * uc, longest, n_nodes, 1000 + 10 * r + k)
+            per_wind.append(acc)
+        for L in lengths:
+            n = int(round(L * 5.0))
+            for j in range(int(longest // L)):
+                wins = []
+                for k, fr in enumerate(fractions):
+                    res = identify_window(per_wind[k][j * n:(j + 1) * n], 5.0,
+                                          fmin_hz=0.5 * truth[k][0][1], fmax_hz=2.0)
+                    wins.append(WindowResult(0.0, L, fr * uc, res.modes))
+                pieces[L].append(wins)
+        print(f'  {name}: seed {r + 1}/{seeds} simulated and identified '
+              f'({time.monotonic() - t_start:.0f} s)', flush=True)
+    print(f'{name}: forecast against record length per wind ({len(fractions)} winds '
+          f'{fractions[0]:g}-{fractions[-1]:g} Uc, FD Uc {uc:.2f} m/s, critical {crit} '
+          f'{f_crit:.4f} Hz; {seeds} seeds)')
+    print('  per wind  weights  replicates  mean err  std   worst  within 5 %  band holds '
+          ' wrong mode  cautioned')
+    for L in lengths:
+        for smooth in (True, False):
+            errs, held, wrong, caut = [], 0, 0, 0
+            for wins in pieces[L]:
+                out = _forecast_with(fc_of, wins, smooth)
+                fc = out.forecast
+                if fc is None or abs(fc.mode_frequency_hz / f_crit - 1) > 0.03:
+                    wrong += 1
+                    caut += any(f'mode {t.frequency_hz:.4g} Hz:' in c for c in out.cautions
+                                for t in out.trends
+                                if abs(t.frequency_hz / f_crit - 1) <= 0.03)
+                    continue
+                errs.append(100 * (fc.critical_wind_m_per_s / uc - 1))
+                held += fc.low_m_per_s <= uc <= fc.high_m_per_s
+            e = np.array(errs) if errs else np.array([np.nan])
+            m = len(pieces[L])
+            print(f'  {L / 60:6.0f} min {"smooth" if smooth else "own   "}  {m:10d}  '
+                  f'{e.mean():+7.1f} % {e.std():5.1f} {np.abs(e).max():6.1f}  '
+                  f'{np.sum(np.abs(e) <= 5):4d} / {m:<4d} {held:4d} / {m:<4d} '
+                  f'{wrong:4d}       {caut:4d}', flush=True)
+
+
+def _forecast_with(fc_of, wins, smooth: bool):
+    """``forecast`` with the smoothed-std weights on or off (``fit_trend(smooth=)``)."""
+    import functools
+    import importlib
+
+    mod = importlib.import_module('bridge_sim.identification.forecast')
+    fit = mod.fit_trend
+    mod.fit_trend = functools.partial(fit, smooth=smooth)
+    try:
+        return fc_of(wins)
+    finally:
+        mod.fit_trend = fit
 
 
 def main(argv=None) -> int:
@@ -218,8 +274,11 @@ def main(argv=None) -> int:
     ap.add_argument('--n', type=int, default=32)
     ap.add_argument('--fractions', type=float, nargs='+', default=[0.4, 0.55, 0.7, 0.85])
     ap.add_argument('--lengths', type=float, nargs='*', default=[1200.0, 3600.0, 10800.0])
-    ap.add_argument('--seeds', type=int, default=5,
-                    help='runs per record length in the length study')
+    ap.add_argument('--seeds', type=int, default=10,
+                    help='seeds of the length study (each: one record of the longest '
+                    'length per wind, cut into independent pieces)')
+    ap.add_argument('--length-bridges', nargs='+', default=['case_study'],
+                    help='bridges of the length study')
     a = ap.parse_args(argv)
     print(f'CPU: {cpu_model()}, {os.cpu_count()} logical CPUs; OPENBLAS_NUM_THREADS=1',
           flush=True)
@@ -229,7 +288,8 @@ def main(argv=None) -> int:
         for b in a.bridges:
             score(b, a.duration, a.fractions, a.n)
         if a.lengths:
-            lengths_study(a.lengths, a.fractions, a.n, a.seeds)
+            for b in a.length_bridges:
+                lengths_study(a.lengths, a.fractions, a.n, a.seeds, b)
     return 0
 
 

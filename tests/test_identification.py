@@ -113,7 +113,10 @@ def _window(U, f, z, s):
 
 
 def test_forecast_finds_the_zero_crossing_of_a_known_line():
-    """zeta = 0.015 (1 - U / 34) with 5 % noise at 4 winds up to 0.85 Uc: Uc within 5 %
+    """zeta = 0.015 (1 - U / 34) at 4 winds up to 0.85 Uc, each point drawn with the
+    scatter of a damping identified from one hour (std sqrt(zeta / (2 omega T)), the
+    single-mode Cramer-Rao bound, x 1.5 as measured on the simulated bridge) and
+    reporting a jackknife std that is itself noisy (chi^2 with 9 dof): Uc within 5 %
     (the issue's figure) and inside the 90 % band; a second mode with a later crossing
     (Uc 51 m/s) is not the critical one; the margin is Uc - 28.9."""
     rng = np.random.default_rng(0)
@@ -122,9 +125,11 @@ def test_forecast_finds_the_zero_crossing_of_a_known_line():
     for U in winds:
         for f, z0, uc in ((0.35, 0.015, 34.0), (0.62, 0.013, 51.0)):
             z = z0 * (1 - U / uc)
-            s = 0.05 * z0
+            s = 1.5 * math.sqrt(z / (2 * 2 * math.pi * f * 3600))
+            s_rep = s * math.sqrt(rng.chisquare(9) / 9)
             ws.append(WindowResult(0.0, 3600.0, U, (Mode(f, z + s * rng.standard_normal(),
-                                                         1e-3, s, (1.0,), ('a',), 20, 20),)))
+                                                         1e-3, s_rep, (1.0,), ('a',), 20,
+                                                         20),)))
     out = forecast(ws)
     fc = out.forecast
     assert out.reason is None and fc is not None
@@ -158,6 +163,64 @@ def test_fieller_band_covers_the_truth_at_the_stated_rate():
         hits += t.low_m_per_s < 34.0 < t.high_m_per_s
     assert 0.86 <= hits / 500 <= 0.99
     assert refused < 50
+
+
+def test_smoothed_stds_follow_the_damping_and_keep_the_band_honest():
+    """The weights' stds are c sqrt(zeta_fit / T): exact on points on a line, whatever
+    the stds' own noise (c is their geometric mean). With damping scatter that grows with
+    the damping (var ~ zeta / T) and jackknife stds that follow the estimate (as measured
+    on the simulated bridge: d ln std / d ln zeta = 0.47, relative scatter 0.31-0.37,
+    here sqrt(chi^2_6 / 6)), over 400 four-wind fits the 90 % band of the smoothed fit
+    covers Uc in 85-97 % (binomial 3 sigma of 400 at 0.9: +-4.5 %) and it refuses no
+    more often than weighting by each window's own std (measured 13 against 21)."""
+    from bridge_sim.identification.forecast import smoothed_stds
+
+    U = np.array([13.7, 18.8, 23.9, 29.0])
+    z_true = 0.0155 * (1 - U / 34.2)
+    T = np.array([3600.0, 3600.0, 1800.0, 3600.0])
+    noisy = np.sqrt(z_true / T) * np.array([1.3, 0.7, 1.1, 0.9])
+    sm = smoothed_stds(U, z_true, noisy, T)
+    c = np.exp(np.mean(np.log(noisy / np.sqrt(z_true / T))))
+    np.testing.assert_allclose(sm, c * np.sqrt(z_true / T), rtol=1e-9)
+
+    rng = np.random.default_rng(3)
+    w = 2 * (2 * np.pi * 0.35) * 3600
+    s_true = 1.5 * np.sqrt(z_true / w)
+    held, refused = 0, {True: 0, False: 0}
+    for _ in range(400):
+        z = z_true + s_true * rng.standard_normal(4)
+        s = 1.5 * np.sqrt(np.maximum(z, 2e-4) / w) * np.sqrt(rng.chisquare(6, 4) / 6)
+        for smooth in (True, False):
+            t = fit_trend(U, z, s, smooth=smooth)
+            refused[smooth] += t.reason is not None
+            if smooth:
+                held += t.reason is not None or t.low_m_per_s <= 34.2 <= t.high_m_per_s
+    assert 0.85 <= held / 400 <= 0.97
+    assert refused[True] <= refused[False]
+
+
+def test_a_refused_trend_heading_to_zero_first_is_a_caution():
+    """A mode whose damping falls toward zero at about 38 m/s, but too unevenly for a
+    significant slope, beside a mode with a clean forecast at 51 m/s: the forecast is the
+    51 m/s mode's, and the outlook names the other as a caution (an early warning must
+    not call the bridge safe in silence); a caution is never raised for a mode whose
+    line crosses zero after the forecast."""
+    U = [13.7, 18.8, 23.9, 29.0]
+    a1 = [0.009, 0.003, 0.0065, 0.0025]  # falls, but zig-zags: slope not significant
+    s2 = [0.0052, 0.00456, 0.00393, 0.00306]  # a clean line to 51 m/s
+    ws = [WindowResult(0.0, 3600.0, u, (Mode(0.35, z, 1e-3, 3e-4, (1.0,), ('a',), 20, 20),
+                                        Mode(1.27, y, 1e-3, 3e-4, (1.0,), ('a',), 20, 20)))
+          for u, z, y in zip(U, a1, s2)]
+    out = forecast(ws)
+    assert out.forecast.mode_frequency_hz == pytest.approx(1.27)
+    assert out.forecast.critical_wind_m_per_s == pytest.approx(51.3, abs=0.5)
+    assert len(out.cautions) == 1 and 'mode 0.35 Hz' in out.cautions[0]
+    assert 'not significant' in out.cautions[0] and 'caution:' in out.describe()
+    late = [WindowResult(0.0, 3600.0, u, (Mode(1.27, y, 1e-3, 3e-4, (1.0,), ('a',), 20, 20),
+                                          Mode(0.35, 0.02 - 1e-5 * u * (1 + (-1) ** k), 1e-3,
+                                               3e-4, (1.0,), ('a',), 20, 20)))
+            for k, (u, y) in enumerate(zip(U, s2))]
+    assert forecast(late).cautions == ()
 
 
 def test_forecast_refusals_say_why():

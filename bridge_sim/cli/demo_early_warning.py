@@ -96,7 +96,8 @@ def run_early_warning(args, rtf: float, out: Path, stop) -> dict:
         rows.append({'window': None if result is None else result.to_dict(),
                      'reason': reason,
                      'forecast': None if fc is None else fc.to_dict(),
-                     'forecast_reason': outlook.reason})
+                     'forecast_reason': outlook.reason,
+                     'cautions': list(outlook.cautions)})
         if result is None:
             print(f'  window skipped: {reason}', flush=True)
         else:

@@ -250,6 +250,9 @@ class MonitorNode(Node):
         text = (f'galloping forecast {fc.critical_wind_m_per_s:.1f} m/s '
                 f'[{fc.low_m_per_s:.1f}, {fc.high_m_per_s:.1f}] ({fc.mode_frequency_hz:.3g} '
                 f'Hz), highest wind {fc.max_wind_m_per_s:.1f} m/s')
+        vals['cautions'] = len(self.outlook.cautions)
+        if self.outlook.cautions:  # a refused trend heading to zero first: say so
+            text += '; caution: ' + '; '.join(self.outlook.cautions)
         if guard < self.p['margin_warn_m_per_s']:
             return 'warn', f'{text}: margin {guard:.1f} m/s below ' \
                 f"{self.p['margin_warn_m_per_s']:g}", vals
@@ -301,4 +304,5 @@ def modes_doc(win, result) -> dict:
 def forecast_doc(outlook, windows: int) -> dict:
     return {'schema': FORECAST_SCHEMA, 'windows': windows,
             'forecast': None if outlook.forecast is None else outlook.forecast.to_dict(),
-            'reason': outlook.reason, 'trends': [t.to_dict() for t in outlook.trends]}
+            'reason': outlook.reason, 'cautions': list(outlook.cautions),
+            'trends': [t.to_dict() for t in outlook.trends]}
