@@ -75,6 +75,28 @@ def test_a_fast_record_is_decimated_and_a_low_band_found():
         assert _nearest(res.modes, f0).frequency_hz == pytest.approx(f0, rel=0.01)
 
 
+def test_many_channels_at_a_high_rate_find_the_low_modes():
+    """A real bridge's array: 20 channels at 100 Hz, six modes 0.21-2.3 Hz, one channel
+    dead, one with a 1 g offset, no fmax given. Before reference-based SSI the Toeplitz
+    bound (i x channels <= 400) left lags of 0.2 s and the three modes below 1 Hz were
+    missed; now the correlations are against 8 reference channels, the default band
+    stops where the lags still span half a period of fmin (a note says so) and every mode is
+    found within 1 % in frequency and 25 % in damping (the synthetic tests' tolerance)."""
+    f = [0.21, 0.45, 0.62, 1.1, 1.5, 2.3]
+    z = [0.01, 0.008, 0.012, 0.006, 0.01, 0.015]
+    y = modal_record(f, z, beam_shapes(np.linspace(0.05, 0.95, 20), 6), 100.0, 1200, seed=3)
+    y[:, 3] = np.nan
+    y[:, 5] += 9.81
+    res = identify_window(y, 100.0)
+    notes = ' '.join(res.notes)
+    assert 'against 8 references' in notes and 'ch3' in notes
+    assert 'searched 0.1-3.96 Hz' in notes
+    for f0, z0 in zip(f, z):
+        m = _nearest(res.modes, f0)
+        assert m.frequency_hz == pytest.approx(f0, rel=0.01)
+        assert m.damping_ratio == pytest.approx(z0, rel=0.25)
+
+
 @pytest.mark.slow
 def test_jackknife_std_against_monte_carlo():
     """40 independent 1200 s records of a 3-mode, 3-channel system at 8 Hz: the jackknife
@@ -221,6 +243,43 @@ def test_a_refused_trend_heading_to_zero_first_is_a_caution():
                                                3e-4, (1.0,), ('a',), 20, 20)))
             for k, (u, y) in enumerate(zip(U, s2))]
     assert forecast(late).cautions == ()
+
+
+def test_overlapping_windows_of_one_stream_keep_the_band_honest():
+    """A live monitor's windows (3 hops long, one every hop) share data, so their
+    damping estimates are correlated by their overlap. Modelled exactly: each hop has its
+    own independent estimate error (std ~ sqrt(zeta / hop)), a window's estimate is the
+    mean over its 3 hops, 12 windows over 4 winds. Of 400 such streams the 90 % band
+    (refusals aside) covers Uc in 85-97 % of fits with ``overlapping=True`` (generalised
+    least squares on the overlap correlation; 94 % measured) and in fewer than 85 % when
+    the windows are taken as independent (79 % measured: a band too narrow)."""
+    from bridge_sim.identification.forecast import overlap_correlation
+
+    np.testing.assert_allclose(overlap_correlation([(0, 3), (1, 4), (3, 6), (10, 11)]),
+                               [[1, 2 / 3, 0, 0], [2 / 3, 1, 1 / 3, 0], [0, 1 / 3, 1, 0],
+                                [0, 0, 0, 1]])
+    rng = np.random.default_rng(5)
+    hop, nb, nwin = 600.0, 3, 12
+    U_hop = np.repeat([13.7, 18.8, 23.9, 29.0], 5)[:nwin + nb - 1]
+    z_hop = 0.0155 * (1 - U_hop / 34.2)
+    s_hop = 1.5 * np.sqrt(z_hop / (2 * 2 * np.pi * 0.35 * hop))
+    held = {True: 0, False: 0}
+    bounded = {True: 0, False: 0}
+    for _ in range(400):
+        e = z_hop + s_hop * rng.standard_normal(len(U_hop))
+        sl = [slice(k, k + nb) for k in range(nwin)]
+        U = [U_hop[q].mean() for q in sl]
+        z = [e[q].mean() for q in sl]
+        s = [np.sqrt(np.sum(s_hop[q] ** 2)) / nb * np.sqrt(rng.chisquare(9) / 9) for q in sl]
+        spans = [(k * hop, (k + nb) * hop) for k in range(nwin)]
+        for ov in (True, False):
+            t = fit_trend(U, z, s, spans=spans, overlapping=ov)
+            if t.reason is None:
+                bounded[ov] += 1
+                held[ov] += t.low_m_per_s <= 34.2 <= t.high_m_per_s
+    assert 0.85 <= held[True] / bounded[True] <= 0.97
+    assert held[False] / bounded[False] < 0.85
+    assert bounded[True] >= 300  # refusing is not how it stays honest (332 measured)
 
 
 def test_forecast_refusals_say_why():

@@ -169,9 +169,9 @@ def test_monitor_warns_when_the_band_nears_the_highest_wind(ros_context):
     from bridge_sim.identification import Mode, WindowResult
     from bridge_sim.ros.monitor import MonitorNode
 
-    def window(U, zeta):
+    def window(U, zeta):  # one after the other on the stream's clock, as live ones are
         m = Mode(0.35, zeta, 1e-4, 2e-4, (1.0,), ('a',), 20, 20)
-        return WindowResult(0.0, 1.0, U, (m,))
+        return WindowResult(U, U + 1.0, U, (m,))
 
     mon = MonitorNode(context=ros_context, parameter_overrides=[
         Parameter('margin_warn_m_per_s', value=5.0)])

@@ -136,24 +136,45 @@ def smoothed_stds(winds, dampings, stds, durations=None, iterations: int = 3):
     return sm
 
 
+def overlap_correlation(spans) -> np.ndarray:
+    """R_ij = overlap of windows i and j / sqrt(T_i T_j) [spans: (start_s, end_s)]: the
+    correlation of two estimates from overlapping stretches of one record (each an
+    average over its window; a Gram matrix of the windows' indicators, so positive
+    semi-definite). Disjoint windows: the identity."""
+    sp = np.asarray(spans, float).reshape(-1, 2)
+    lo = np.maximum(sp[:, None, 0], sp[None, :, 0])
+    hi = np.minimum(sp[:, None, 1], sp[None, :, 1])
+    T = sp[:, 1] - sp[:, 0]
+    return np.clip(hi - lo, 0.0, None) / np.sqrt(np.outer(T, T))
+
+
 def fit_trend(winds, dampings, stds, *, confidence: float = 0.90,
               min_windows: int = MIN_WINDOWS, min_range: float = MIN_RANGE,
-              frequency_hz: float = math.nan, durations=None,
+              frequency_hz: float = math.nan, spans=None, overlapping: bool = False,
               smooth: bool = True) -> Trend:
     """Weighted fit of damping ratio against mean wind [m/s] and its zero crossing.
 
-    ``durations`` [s] (one per window; None: all alike) enter the smoothed stds
-    (``smooth``, see the module's docstring); ``stds`` are the windows' own."""
+    ``spans`` [s] ((start, end) per window; None: windows of one length) give the window
+    lengths of the smoothed stds (``smooth``, see the module's docstring). With
+    ``overlapping`` (windows cut from one stream on one clock, as the live monitor's:
+    window 1800 s every 600 s) they also give the correlation of overlapping windows
+    (``overlap_correlation``), and the fit is generalised least squares: treating such
+    windows as independent would narrow the band by about sqrt(window / hop). Windows
+    from separate records (each with its own time origin) must not say ``overlapping``.
+    ``stds`` are the windows' own."""
     from scipy.stats import norm
     from scipy.stats import t as student
 
     U = np.asarray(winds, float)
     z = np.asarray(dampings, float)
     s = np.asarray(stds, float)
-    T = np.ones_like(U) if durations is None else np.asarray(durations, float)
+    sp = (np.column_stack([np.zeros_like(U), np.ones_like(U)]) if spans is None
+          else np.asarray(spans, float).reshape(-1, 2))
+    T = sp[:, 1] - sp[:, 0]
     ok = (np.isfinite(U) & np.isfinite(z) & np.isfinite(s) & (s > 0) & np.isfinite(T)
           & (T > 0))
     U, z, s, T = U[ok], z[ok], s[ok], T[ok]
+    R = overlap_correlation(sp[ok]) if overlapping and spans is not None else np.eye(len(U))
     base = dict(frequency_hz=float(frequency_hz), winds=tuple(U), dampings=tuple(z),
                 stds=tuple(s))
     nan2 = ((math.nan, math.nan), (math.nan, math.nan))
@@ -171,13 +192,16 @@ def fit_trend(winds, dampings, stds, *, confidence: float = 0.90,
         return refuse(f'winds span only {U.min():.3g}-{U.max():.3g} m/s (a range of '
                       f'{span / U.max():.0%} of the highest; {min_range:.0%} needed): too '
                       'narrow to extrapolate')
-    w = 1 / (smoothed_stds(U, z, s, T) if smooth else s)**2
+    sd = smoothed_stds(U, z, s, T) if smooth else s
+    # generalised least squares with V = diag(sd) R diag(sd) (R = I: weighted LS)
+    W = np.linalg.pinv(sd[:, None] * R * sd[None, :], hermitian=True)
     X = np.column_stack([np.ones_like(U), U])
-    N = X.T @ (w[:, None] * X)
+    N = X.T @ W @ X
     cov = np.linalg.inv(N)
-    a, b = cov @ (X.T @ (w * z))
+    a, b = cov @ (X.T @ W @ z)
     dof = len(U) - 2
-    chi2 = float(np.sum(w * (z - a - b * U) ** 2)) / dof if dof > 0 else 1.0
+    r = z - a - b * U
+    chi2 = float(r @ W @ r) / dof if dof > 0 else 1.0
     if chi2 > 1.0:  # more scatter than the stds say: trust the residuals (Birge ratio)
         cov = cov * chi2
         tq = float(student.ppf(0.5 + confidence / 2, dof))
@@ -211,9 +235,10 @@ def fit_trend(winds, dampings, stds, *, confidence: float = 0.90,
 
 def track_modes(windows, freq_match: float = FREQ_MATCH):
     """Follow modes across windows by frequency: a list of (frequency_hz, [(wind, mode,
-    duration_s)]), one mode per window at most (the nearest), windows without a wind
-    left out."""
-    items = sorted(((m.frequency_hz, w.wind_m_per_s, m, i, float(w.end_s - w.start_s))
+    (start_s, end_s))]), one mode per window at most (the nearest), windows without a
+    wind left out."""
+    items = sorted(((m.frequency_hz, w.wind_m_per_s, m, i,
+                     (float(w.start_s), float(w.end_s)))
                     for i, w in enumerate(windows) if w.wind_m_per_s is not None
                     for m in w.modes), key=lambda x: x[0])
     groups = []
@@ -235,12 +260,13 @@ def track_modes(windows, freq_match: float = FREQ_MATCH):
 
 
 def forecast(windows, *, confidence: float = 0.90, min_windows: int = MIN_WINDOWS,
-             min_range: float = MIN_RANGE) -> Outlook:
+             min_range: float = MIN_RANGE, overlapping: bool = False) -> Outlook:
     """The forecast critical wind from identified windows (``WindowResult``s with a wind).
 
     Every mode seen in ``min_windows`` windows or more gets a Trend; the critical mode is
     the one with the lowest forecast critical wind. Outlook.forecast is None (and
-    Outlook.reason says why) when no mode gives a forecast."""
+    Outlook.reason says why) when no mode gives a forecast. ``overlapping``: the windows
+    come from one stream on one clock and may overlap (see ``fit_trend``)."""
     with_wind = [w for w in windows if w.wind_m_per_s is not None]
     if not with_wind:
         return Outlook(None, 'no window has a wind speed (no wind topic or column, or no '
@@ -251,7 +277,8 @@ def forecast(windows, *, confidence: float = 0.90, min_windows: int = MIN_WINDOW
             continue
         trends.append(fit_trend([p[0] for p in pts], [p[1].damping_ratio for p in pts],
                                 [p[1].damping_ratio_std for p in pts],
-                                durations=[p[2] for p in pts], confidence=confidence,
+                                spans=[p[2] for p in pts], overlapping=overlapping,
+                                confidence=confidence,
                                 min_windows=min_windows, min_range=min_range,
                                 frequency_hz=fm))
     good = [t for t in trends if t.reason is None]

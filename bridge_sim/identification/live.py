@@ -239,4 +239,5 @@ class SlidingWindows:
     def outlook(self) -> Outlook:
         if not self.windows:
             return Outlook(None, f'no window identified yet ({self.skipped} skipped)', ())
-        return forecast(self.windows, **self.forecast_options)
+        # one stream on one clock: overlapping windows are correlated (fit_trend)
+        return forecast(self.windows, overlapping=True, **self.forecast_options)

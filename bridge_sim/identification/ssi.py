@@ -11,7 +11,11 @@ frequency, damping and shape.
 Steps, each a function of plain arrays (inspectable as pyOMA2's are):
 
 1. ``correlations``: R_k per block of the window, lag 0..2i-1, by FFT, skipping missing
-   (NaN) samples: every lag's sum is divided by the number of valid pairs it had.
+   (NaN) samples: every lag's sum is divided by the number of valid pairs it had. With
+   more than MAX_REFS channels the correlations are taken against MAX_REFS reference
+   channels only (reference-based SSI-cov, Peeters & De Roeck 1999): R_k is k x r, the
+   Toeplitz matrix (i k) x (i r), and the lags can span a period of the lowest mode
+   whatever the number of channels (``pick_references`` chooses them).
 2. ``stabilisation_diagram``: SVD of T once, poles at every order, each flagged stable
    against the order below (frequency within 1 %, damping within 10 %, MAC >= 0.95).
 3. ``select_modes``: stable poles clustered (average linkage on |df|/f + (1 - MAC)); a
@@ -43,7 +47,8 @@ STABLE_F = 0.01
 STABLE_ZETA = 0.10
 STABLE_MAC = 0.95
 MAX_DAMPING = 0.20   # poles damped more are noise (or the excitation's colour), not modes
-MAX_ROWS = 400       # i * channels: the Toeplitz matrix's size, bounded for speed
+MAX_ROWS = 400       # i * references: the Toeplitz matrix's columns, bounded for speed
+MAX_REFS = 8         # reference channels (all channels when there are this many or fewer)
 MIN_PERIODS = 10     # a window holds at least this many periods of fmin
 
 
@@ -62,15 +67,40 @@ class Correlations:
         return s / np.maximum(c, 1)
 
 
-def correlations(acc: np.ndarray, max_lag: int, blocks: int = 10) -> Correlations:
-    """Lagged output correlations of acc (n, k) for lags 0..max_lag, in ``blocks`` blocks.
+def pick_references(acc: np.ndarray, count: int = MAX_REFS) -> np.ndarray:
+    """Indices (sorted) of ``count`` reference channels of acc (n, k): the channel of
+    largest RMS first, then each time the channel least correlated (largest |rho| at lag
+    0 to those already picked, smallest) so that the references see different mode
+    shapes (a channel at a node of one mode is picked for the others). All channels when
+    k <= count."""
+    n, k = acc.shape
+    if k <= count:
+        return np.arange(k)
+    x = np.where(np.isfinite(acc), acc, 0.0)
+    rms = np.sqrt(np.mean(x * x, axis=0))
+    rho = np.abs(np.corrcoef(x, rowvar=False))
+    rho = np.where(np.isfinite(rho), rho, 1.0)
+    picked = [int(np.argmax(rms))]
+    while len(picked) < count:
+        score = rho[:, picked].max(axis=1)
+        score[picked] = np.inf
+        picked.append(int(np.argmin(score)))
+    return np.array(sorted(picked))
+
+
+def correlations(acc: np.ndarray, max_lag: int, blocks: int = 10,
+                 refs=None) -> Correlations:
+    """Lagged output correlations of acc (n, k) for lags 0..max_lag, in ``blocks`` blocks,
+    against the reference channels ``refs`` (indices; None: all): sums (B, L+1, k, r).
 
     NaN samples are skipped (their products count for nothing, in the sum and in the
     pair count); pairs across block borders are left out (a fraction max_lag / block
     length of the pairs)."""
     n, k = acc.shape
+    refs = np.arange(k) if refs is None else np.asarray(refs, int)
+    r = len(refs)
     edges = np.linspace(0, n, blocks + 1).astype(int)
-    sums = np.zeros((blocks, max_lag + 1, k, k))
+    sums = np.zeros((blocks, max_lag + 1, k, r))
     counts = np.zeros_like(sums)
     for b in range(blocks):
         x = acc[edges[b]:edges[b + 1]]
@@ -78,24 +108,27 @@ def correlations(acc: np.ndarray, max_lag: int, blocks: int = 10) -> Correlation
         valid = np.isfinite(x)
         nfft = sfft.next_fast_len(m + max_lag, real=True)
         X = sfft.rfft(np.where(valid, x, 0.0), nfft, axis=0)
-        # S[j, a, c] = sum_t x_a(t + j) x_c(t)
-        sums[b] = sfft.irfft(X[:, :, None] * X.conj()[:, None, :], nfft, axis=0)[:max_lag + 1]
+        # S[j, a, c] = sum_t x_a(t + j) x_ref_c(t)
+        sums[b] = sfft.irfft(X[:, :, None] * X[:, refs].conj()[:, None, :], nfft,
+                             axis=0)[:max_lag + 1]
         if valid.all():
             counts[b] = (m - np.arange(max_lag + 1))[:, None, None]
         else:
             M = sfft.rfft(valid.astype(float), nfft, axis=0)
-            c = sfft.irfft(M[:, :, None] * M.conj()[:, None, :], nfft, axis=0)[:max_lag + 1]
+            c = sfft.irfft(M[:, :, None] * M[:, refs].conj()[:, None, :], nfft,
+                           axis=0)[:max_lag + 1]
             counts[b] = np.round(c)
     return Correlations(sums, counts)
 
 
 def toeplitz(R: np.ndarray, i: int) -> np.ndarray:
-    """Block Toeplitz (i k, i k) of lags 1..2i-1: block (r, c) = R[i + r - c]."""
-    k = R.shape[1]
-    T = np.empty((i * k, i * k))
-    for r in range(i):
+    """Block Toeplitz (i k, i r) of lags 1..2i-1 [R: (L+1, k, r)]: block (a, c) =
+    R[i + a - c]."""
+    k, r = R.shape[1], R.shape[2]
+    T = np.empty((i * k, i * r))
+    for a in range(i):
         for c in range(i):
-            T[r * k:(r + 1) * k, c * k:(c + 1) * k] = R[i + r - c]
+            T[a * k:(a + 1) * k, c * r:(c + 1) * r] = R[i + a - c]
     return T
 
 
@@ -305,10 +338,20 @@ def jackknife(corr: Correlations, fs: float, diagram: Diagram, picks) -> list:
     return out
 
 
-def default_block_rows(fs: float, fmin: float, channels: int) -> int:
-    """i: the lags 1..2i-1 span about one period of fmin, bounded to i k <= MAX_ROWS."""
+def default_block_rows(fs: float, fmin: float, references: int) -> int:
+    """i: the lags 1..2i-1 span about one period of fmin, bounded to i r <= MAX_ROWS."""
     i = int(math.ceil(fs / (2 * fmin)))
-    return max(4, min(i, MAX_ROWS // channels))
+    return max(4, min(i, MAX_ROWS // references))
+
+
+def default_fmax(fs: float, fmin: float, references: int) -> float:
+    """The band's top when none is given: 0.4 fs, or lower where, at the rate of 5 fmax
+    the record is then decimated to, the lags 1..2i-1 within i r <= MAX_ROWS would not
+    span half a period of fmin: fmax = 2 (2 i_max - 1) fmin / 5 (at fmin 0.1 Hz: 3.96 Hz
+    with 8 references, 7.96 Hz with 4). Half a period, as the bound already gives an 8
+    channel record at 20 Hz; longer lags in time added noise poles (measured)."""
+    i_max = max(4, MAX_ROWS // references)
+    return min(0.4 * fs, 2 * (2 * i_max - 1) * fmin / 5)
 
 
 def check_window(n: int, fs: float, fmin: float, i: int, blocks: int) -> None:

@@ -10,12 +10,15 @@ import numpy as np
 from .errors import IdentificationError
 from .record import Record
 from .ssi import (
+    MAX_REFS,
     Diagram,
     Mode,
     check_window,
     correlations,
     default_block_rows,
+    default_fmax,
     jackknife,
+    pick_references,
     real_shape,
     select_modes,
     stabilisation_diagram,
@@ -91,7 +94,8 @@ def identify_window(acc, fs: float, *, channels=None, fmin_hz: float = DEFAULT_F
                     fmax_hz: float | None = None, block_rows: int | None = None,
                     max_order: int = DEFAULT_ORDER, blocks: int = 10,
                     min_fraction: float = 0.25, start_s: float = 0.0,
-                    wind_m_per_s: float | None = None) -> WindowResult:
+                    wind_m_per_s: float | None = None,
+                    references: int = MAX_REFS) -> WindowResult:
     """SSI-cov modes of one window of evenly sampled accelerations.
 
     Parameters
@@ -100,12 +104,16 @@ def identify_window(acc, fs: float, *, channels=None, fmin_hz: float = DEFAULT_F
         (offset, gravity) is removed here.
     fs : sampling rate [Hz].
     channels : k names (default 'ch0', ...).
-    fmin_hz, fmax_hz : band searched [Hz]; fmax default 0.4 fs. A record sampled above
-        5 fmax is decimated first (zero-phase FIR), as the lags then span longer.
+    fmin_hz, fmax_hz : band searched [Hz]; fmax default 0.4 fs, or lower where the lags
+        could not span half a period of fmin (``ssi.default_fmax``: 3.96 Hz at fmin
+        0.1 Hz with 8 references; a note says so). A record sampled above 5 fmax is
+        decimated first (zero-phase FIR), as the lags then span longer.
     block_rows : i of the Toeplitz matrix (default: lags spanning a period of fmin).
     max_order : highest model order of the stabilisation diagram (even orders from 2).
     blocks : number of blocks for the correlation estimate and the jackknife.
     min_fraction : a mode is stable at this fraction of the orders at least.
+    references : with more channels than this, the correlations are taken against this
+        many reference channels (``ssi.pick_references``; a note names them).
 
     Returns a WindowResult (end_s = start_s + n / fs); raises IdentificationError when the
     window cannot be identified (too short, no channel).
@@ -118,7 +126,10 @@ def identify_window(acc, fs: float, *, channels=None, fmin_hz: float = DEFAULT_F
         raise IdentificationError(f'fs = {fs!r} Hz: must be a finite number > 0')
     channels = tuple(channels) if channels is not None else tuple(f'ch{j}' for j in range(k))
     notes = []
-    fmax = 0.4 * fs if fmax_hz is None else float(fmax_hz)
+    if not (isinstance(references, int) and references >= 1):
+        raise IdentificationError(f'references = {references!r}: must be an integer >= 1')
+    fmax = float(fmax_hz) if fmax_hz is not None else \
+        default_fmax(fs, fmin_hz, min(references, k)) if fmin_hz > 0 else 0.4 * fs
     if not 0 < fmin_hz < fmax < fs / 2:
         raise IdentificationError(f'band {fmin_hz:g}-{fmax:g} Hz must lie inside 0 - '
                                   f'{fs / 2:g} Hz (the Nyquist frequency)')
@@ -133,16 +144,26 @@ def identify_window(acc, fs: float, *, channels=None, fmin_hz: float = DEFAULT_F
         k = len(usable)
     if k == 0:
         raise IdentificationError(f'window {start_s:.6g}-{end_s:.6g} s: no usable channel')
+    if fmax_hz is None and fmax < 0.4 * fs * (1 - 1e-12):
+        notes.append(f'window {start_s:.6g}-{end_s:.6g} s: searched {fmin_hz:g}-{fmax:.3g} '
+                     f'Hz (the default top for lags spanning half a period of {fmin_hz:g} '
+                     'Hz; '
+                     'give fmax_hz (identify --fmax) to search higher, or raise fmin)')
     x = _detrend(acc)
     fs_eff = fs
     q = int(fs // (5 * fmax))
     if q >= 2:
         x = _decimate(x, q)
         fs_eff = fs / q
-    i = block_rows or default_block_rows(fs_eff, fmin_hz, k)
+    refs = pick_references(x, references)
+    r = len(refs)
+    if r < k:
+        notes.append(f'window {start_s:.6g}-{end_s:.6g} s: {k} channels, correlations '
+                     f'against {r} references ({", ".join(channels[j] for j in refs)})')
+    i = block_rows or default_block_rows(fs_eff, fmin_hz, r)
     check_window(x.shape[0], fs_eff, fmin_hz, i, blocks)
-    corr = correlations(x, 2 * i - 1, blocks)
-    top = min(int(max_order), i * k - k)
+    corr = correlations(x, 2 * i - 1, blocks, refs)
+    top = min(int(max_order), i * r - r)
     orders = range(2, top + 1, 2)
     diagram = stabilisation_diagram(corr.mean(), fs_eff, i, orders, fmin_hz, fmax)
     picks = select_modes(diagram, min_fraction)
