@@ -159,3 +159,36 @@ def test_identify_outputs_go_through_bridge_sim_io(tmp_path, capsys):
     assert cli_main(['identify', str(src), '--csv', str(out), '--fmin', '0.2']) == 0
     assert out.read_text().startswith('start_s,end_s,wind_m_per_s,frequency_hz')
     assert not [p for p in tmp_path.iterdir() if '.part' in p.name]  # no temporary left
+
+
+def test_identify_reads_a_loggers_file_by_its_column_names(tmp_path, capsys):
+    """A ';' export named .txt, the time as 'Timestamp' (ISO) and the wind as 'U10':
+    --time-column / --wind-column read it, the forecast is the same as from the
+    documented CSV (the same numbers: to 1e-9 relative), and without the options the one
+    error line says which option names the time column."""
+    import datetime as dt
+
+    src = tmp_path / 'rec.csv'
+    _csv(src)
+    rows = [r.split(',') for r in src.read_text().splitlines()]
+    t0 = dt.datetime(2025, 1, 1)
+    lines = ['# exported by a logger', 'Timestamp;U10;a;b;c']
+    for r in rows[1:]:
+        stamp = (t0 + dt.timedelta(seconds=float(r[0]))).isoformat(sep=' ')
+        lines.append(';'.join([stamp] + r[1:]))
+    txt = tmp_path / 'logger.txt'
+    txt.write_text('\n'.join(lines) + '\n')
+    a, b = tmp_path / 'a.json', tmp_path / 'b.json'
+    assert cli_main(['identify', str(src), '--window', '1800', '--fmin', '0.2',
+                     '--json', str(a)]) == 0
+    assert cli_main(['identify', str(txt), '--window', '1800', '--fmin', '0.2',
+                     '--time-column', 'Timestamp', '--wind-column', 'U10',
+                     '--json', str(b)]) == 0
+    fa, fb = (json.loads(p.read_text())['forecast'] for p in (a, b))
+    assert fa is not None and fb is not None
+    assert fb['critical_wind_m_per_s'] == pytest.approx(fa['critical_wind_m_per_s'],
+                                                        rel=1e-9)
+    capsys.readouterr()
+    assert cli_main(['identify', str(txt)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and '--time-column NAME' in err[0]

@@ -153,3 +153,68 @@ def test_csv_with_a_text_column_and_bad_cells(tmp_path):
     bad.write_text('t,a\n0,1\n')
     with pytest.raises(IdentificationError, match="no 'time_s' column"):
         read_csv(bad)
+
+
+def _logger_export(rec, path, delim=';'):
+    """The record as a data logger exports it: metadata comment lines, ISO date-times in
+    a 'Timestamp' column, the anemometer as 'U10', milli-g with an offset, NA cells, a
+    truncated line mid-file and a duplicated column name."""
+    import datetime as dt
+
+    t0 = dt.datetime(2024, 5, 1, 12, 0, 0)
+    lines = ['# logger: bridge north span', '# units: mg', '',
+             delim.join(['Timestamp', 'U10', 'acc', 'acc', 'acc2', 'acc3'])]
+    mg = rec.acc / 9.80665e-3 + 1000.0  # 1 g offset, milli-g
+    for i, t in enumerate(rec.time_s):
+        stamp = (t0 + dt.timedelta(seconds=float(t))).isoformat(sep=' ')
+        cells = [stamp, '17.5'] + [repr(float(v)) for v in mg[i]]
+        if i == 100:
+            cells[3] = 'NA'
+        lines.append(delim.join(cells))
+        if i == 200:
+            lines.append(delim.join(cells[:3]))  # a truncated line
+    path.write_text('\n'.join(lines) + '\n')
+
+
+@pytest.mark.parametrize('engine', ['pyarrow', 'python'])
+def test_a_loggers_export_is_read_as_it_is(tmp_path, engine):
+    """Semicolons, comments before the header, ISO date-times, other column names, a
+    duplicated name, NA, a truncated line, milli-g with an offset: each said in one line,
+    and the modes are those of the m/s^2 record (the identification is linear: within
+    1 %); pyarrow and the csv module read the same numbers."""
+    rec = _record(T=800.0, k=4)
+    path = tmp_path / 'logger.txt'
+    _logger_export(rec, path)
+    r = read_csv(path, time_column='Timestamp', wind_column='U10', engine=engine)
+    assert r.channels == ('acc', 'acc.2', 'acc2', 'acc3')
+    _one_line(r.notes, 'Timestamp', 'ISO date-times', '2024-05-01T12:00:00')
+    _one_line(r.notes, "'acc' appears 2 times")
+    _one_line(r.notes, '1 row(s)', 'skipped')
+    np.testing.assert_allclose(r.time_s, rec.time_s, atol=1e-6)
+    assert np.isnan(r.acc[100, 1]) and np.isfinite(r.acc[99, 1])
+    assert r.wind_m_per_s[0] == 17.5
+    freqs, _ = _frequencies(r)
+    assert _found(freqs), freqs
+    other = read_csv(path, time_column='Timestamp', wind_column='U10',
+                     engine='python' if engine == 'pyarrow' else 'pyarrow')
+    np.testing.assert_array_equal(other.acc, r.acc)  # NaN where NaN, equal elsewhere
+    with pytest.raises(IdentificationError, match='--time-column NAME'):
+        read_csv(path)  # no time_s: the error says how to name it
+
+
+def test_a_tab_delimited_file_with_a_text_time_is_refused_with_the_reason(tmp_path):
+    path = tmp_path / 'x.tsv'
+    path.write_text('time_s\ta\nnoon\t1\nlater\t2\n')
+    with pytest.raises(IdentificationError, match="no number and no ISO date-time.*'noon'"):
+        read_csv(path)
+
+
+@pytest.mark.parametrize('engine', ['pyarrow', 'python'])
+def test_iso_times_with_a_bad_stamp_keep_the_rest(tmp_path, engine):
+    path = tmp_path / 'x.csv'
+    rows = [f'2024-05-01T00:00:{k:02d}Z,{(-1) ** k}' for k in range(40)]
+    rows[7] = 'garbled,1'
+    path.write_text('time_s,a\n' + '\n'.join(rows) + '\n')
+    r = read_csv(path, engine=engine)
+    assert np.isnan(r.time_s[7]) and r.time_s[8] == pytest.approx(8.0)
+    assert any('ISO date-times' in n for n in r.notes)

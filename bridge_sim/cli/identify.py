@@ -2,8 +2,10 @@
 
 RECORDING is an MCAP bag (directory or .mcap) with sensor_msgs/Imu topics
 sensors/<name>/imu (linear_acceleration.z [m/s^2]) and optionally wind/speed
-(std_msgs/Float64 [m/s]), or a CSV with a time_s column [s], an optional wind_m_per_s
-column [m/s] and one acceleration column per sensor [m/s^2].
+(std_msgs/Float64 [m/s]), or a CSV (any other file: ',', ';' or tab delimited, '#'
+lines before the header skipped) with a time_s column [s, or ISO 8601 date-times], an
+optional wind_m_per_s column [m/s] and one acceleration column per sensor [m/s^2; any
+unit gives the same modes]; --time-column / --wind-column name other columns.
 
 Each window of --window seconds is identified by covariance-driven stochastic subspace
 identification (SSI-cov, bridge_sim.identification): frequency, damping ratio and their
@@ -19,6 +21,7 @@ refused (or --resample'd); each is one line on stderr, and the rest of the data 
 examples:
   bridge-sim identify recordings/hour --window 1200
   bridge-sim identify bridge.csv --window 3600 --json out.json --png damping.png
+  bridge-sim identify logger.txt --time-column Timestamp --wind-column U10 --fmax 5
 """
 from __future__ import annotations
 
@@ -54,7 +57,14 @@ def add_arguments(parser) -> None:
                         help='lowest frequency searched [Hz] (default 0.1)')
     parser.add_argument('--fmax', metavar='HZ', type=_positive, default=None,
                         help='highest frequency searched [Hz] (default 0.4 x the sampling '
-                        'rate; a lower one decimates the record first)')
+                        'rate, or lower where the lags could not span half a period of '
+                        'fmin: 3.96 Hz at 0.1 Hz with 8+ channels; a note says so); a '
+                        'low one decimates the record first')
+    parser.add_argument('--time-column', metavar='NAME', default='time_s',
+                        help='CSV: the time column, seconds or ISO 8601 date-times '
+                        '(default time_s)')
+    parser.add_argument('--wind-column', metavar='NAME', default='wind_m_per_s',
+                        help='CSV: the anemometer column [m/s] (default wind_m_per_s)')
     parser.add_argument('--resample', action='store_true',
                         help='interpolate unevenly spaced stamps instead of refusing them')
     parser.add_argument('--json', metavar='OUT', default=None, help='write the JSON result')
@@ -66,6 +76,18 @@ def add_arguments(parser) -> None:
                         help='bridge YAML of the recorded bridge, for the model line in the '
                         'PNG (default: the bridge description in the recording, if any)')
     parser.add_argument('--force', action='store_true', help='overwrite existing outputs')
+
+
+def _is_text(path) -> bool:
+    """A regular file that does not start with the MCAP magic (a bag is a directory or an
+    .mcap file)."""
+    if not path.is_file() or path.suffix.lower() == '.mcap':
+        return False
+    try:
+        with open(path, 'rb') as fh:
+            return fh.read(5) != b'\x89MCAP'
+    except OSError:
+        return False
 
 
 def bridge_description(params) -> str:
@@ -219,8 +241,9 @@ def main(args) -> int:
     inputs_checked('identify')
     custom, description = {}, None
     try:
-        if path.is_file() and path.suffix.lower() == '.csv':
-            rec = read_csv(path)
+        if _is_text(path):  # a CSV (any name: .csv, .txt, .dat, ...), not an MCAP file
+            rec = read_csv(path, time_column=args.time_column,
+                           wind_column=args.wind_column)
             if args.sensors:
                 keep = [c for c in rec.channels if fnmatch.fnmatchcase(c, args.sensors)]
                 if not keep:

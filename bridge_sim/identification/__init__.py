@@ -9,7 +9,8 @@ API
 Data (``record``)::
 
     Record(time_s (n,), acc (n, k) [m/s^2], channels, wind_time_s=None, wind_m_per_s=None)
-    read_csv(path) -> Record                    # time_s, optional wind_m_per_s, one column
+    read_csv(path, *, time_column='time_s', wind_column='wind_m_per_s') -> Record
+                                                # time [s or ISO], optional wind, one column
                                                 # per sensor [m/s^2]
     prepare(record, *, resample=False, channels=None) -> Record
         # NaN / flat channels dropped, offsets (gravity) removed, repeats and unsorted
@@ -46,9 +47,10 @@ Live (``live``)::
 
 ``bridge_sim.ros.monitor`` (``bridge-sim monitor``) runs it on a bridge's Imu topics.
 """
+from .csvfile import read_csv
 from .errors import IdentificationError
 from .forecast import Forecast, Outlook, Trend, fit_trend, forecast, track_modes
-from .record import Record, prepare, read_csv
+from .record import Record, prepare
 from .ssi import Diagram, Mode
 from .window import WindowResult, identify_record, identify_window
 

@@ -98,7 +98,7 @@ class Outlook:
     forecast: Forecast | None
     reason: str | None
     trends: tuple
-    cautions: tuple = ()  # refused trends that cross zero below the forecast (or at all)
+    cautions: tuple = ()  # with a forecast: refused trends that cross zero below it
 
     def describe(self) -> str:
         """One line: the forecast with its band and margin, or why there is none; then
@@ -287,7 +287,7 @@ def forecast(windows, *, confidence: float = 0.90, min_windows: int = MIN_WINDOW
             return Outlook(None, f'no mode was identified in {min_windows} or more windows '
                            f'with a wind speed ({len(with_wind)} such window(s))', ())
         why = '; '.join(f'{t.frequency_hz:.4g} Hz: {t.reason}' for t in trends)
-        return Outlook(None, f'no forecast: {why}', tuple(trends), _cautions(trends))
+        return Outlook(None, f'no forecast: {why}', tuple(trends))
     best = min(good, key=lambda t: t.critical_wind_m_per_s)
     umax = max(w.wind_m_per_s for w in with_wind)
     fc = Forecast(best.critical_wind_m_per_s, best.low_m_per_s, best.high_m_per_s,

@@ -19,10 +19,8 @@ Units: time [s], acceleration [m/s^2], wind [m/s]. Physics-free: numpy only.
 """
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
@@ -32,8 +30,6 @@ from .errors import IdentificationError
 JITTER = 0.1
 #: a channel with more than this fraction of NaN is dropped rather than used with gaps
 MAX_NAN_FRACTION = 0.5
-TIME_COLUMN = 'time_s'
-WIND_COLUMN = 'wind_m_per_s'
 
 
 @dataclass(frozen=True)
@@ -223,62 +219,3 @@ def _interp_nan(grid, t, x):
     return y
 
 
-MAX_CSV_BYTES = 2**30  # a day of 8 channels at 100 Hz is about 0.6 GB of text
-
-
-def read_csv(path) -> Record:
-    """A CSV with a ``time_s`` column [s], an optional ``wind_m_per_s`` column [m/s] and
-    one acceleration column per sensor [m/s^2]. A non-numeric cell is NaN; a column with
-    no numeric cell is dropped with a note; rows are kept as they are (``prepare`` sorts
-    them). Raises IdentificationError for a file without ``time_s`` or without data."""
-    from bridge_sim.io.input import InputError, read_text
-
-    p = Path(path)
-    try:  # the one input path: a regular UTF-8 file of bounded size, no FIFO or device
-        rows = list(csv.reader(read_text(p, what='CSV file', max_bytes=MAX_CSV_BYTES)
-                               .splitlines()))
-    except (InputError, csv.Error) as exc:
-        raise IdentificationError(f'{p}: cannot read it as CSV ({exc})') from None
-    rows = [r for r in rows if r and not r[0].lstrip().startswith('#')]
-    if not rows:
-        raise IdentificationError(f'{p}: empty CSV')
-    header = [h.strip() for h in rows[0]]
-    if TIME_COLUMN not in header:
-        raise IdentificationError(f'{p}: no {TIME_COLUMN!r} column (header: '
-                                  f'{", ".join(header)[:200]})')
-    body = rows[1:]
-    if not body:
-        raise IdentificationError(f'{p}: a header and no data')
-    cols = {}
-    notes = []
-    for j, name in enumerate(header):
-        vals = np.array([_num(r[j]) if j < len(r) else math.nan for r in body])
-        if name != TIME_COLUMN and not np.isfinite(vals).any():
-            texts = {r[j].strip().lower() for r in body if j < len(r)}
-            why = ('no finite value (all NaN or empty)' if texts <= {'nan', '', 'inf', '-inf'}
-                   else 'not numeric')
-            notes.append(f'column {name}: {why}: dropped')
-            continue
-        bad = int(np.sum(~np.isfinite(vals)))
-        if name not in (TIME_COLUMN,) and 0 < bad:
-            texts = {r[j].strip() for r in body if j < len(r) and not math.isfinite(_num(r[j]))}
-            shown = sorted(t for t in texts if t.lower() not in ('nan', ''))[:3]
-            if shown:
-                notes.append(f'column {name}: {bad} non-numeric cell(s) (e.g. '
-                             f'{", ".join(map(repr, shown))}) read as missing')
-        cols[name] = vals
-    t = cols.pop(TIME_COLUMN)
-    wind = cols.pop(WIND_COLUMN, None)
-    if not cols:
-        raise IdentificationError(f'{p}: no acceleration column besides {TIME_COLUMN!r}'
-                                  + (f' and {WIND_COLUMN!r}' if wind is not None else ''))
-    acc = np.column_stack(list(cols.values()))
-    return Record(t, acc, tuple(cols), None if wind is None else t.copy(), wind,
-                  notes=tuple(notes))
-
-
-def _num(text: str) -> float:
-    try:
-        return float(text)
-    except ValueError:
-        return math.nan
