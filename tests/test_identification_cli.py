@@ -106,7 +106,8 @@ def test_identify_takes_the_bridge_from_the_recording(tmp_path, capsys):
     bridge/description (here the stiff deck's, though the samples are the case study's:
     the model is what the recording says it is); a bag of the first kind, with custom_data
     'bridge_sim.bridge', still works; a bag with neither has no model; --config wins."""
-    from bridge_sim.cli.identify import BRIDGE_KEY, _model_lines, bridge_description
+    from bridge_sim.cli.identify import _model_lines
+    from bridge_sim.cli.identify_input import BRIDGE_KEY, bridge_description
     from bridge_sim.io.bridge import load_params
     from support.sensors import P, description_text
 

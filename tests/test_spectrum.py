@@ -171,7 +171,7 @@ def test_spectrum_drops_bad_channels_and_compares_only_with_a_known_bridge(tmp_p
     naming it, and the good one is analysed; a recording without a bridge description
     gets no model columns (it may be any bridge); one with the description
     (custom_data 'bridge_sim.bridge', as 'bridge-sim identify' reads it) gets them."""
-    from bridge_sim.cli.identify import BRIDGE_KEY, bridge_description
+    from bridge_sim.cli.identify_input import BRIDGE_KEY, bridge_description
     from bridge_sim.sim.monitoring import SensorBatch
     from support.sensors import description_text
 

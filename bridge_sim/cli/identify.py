@@ -31,13 +31,8 @@ import math
 import sys
 from pathlib import Path
 
+from bridge_sim.cli.identify_input import _is_text, read_bag, recorded_params
 from bridge_sim.errors import CliError
-
-IMU_TYPE = 'sensor_msgs/msg/Imu'
-WIND_TYPE = 'std_msgs/msg/Float64'
-#: rosbag2 custom_data key of the first recordings' bridge (JSON of the SI inputs), still
-#: read; recordings now carry the bridge/description topic (bridge_sim.sim.description)
-BRIDGE_KEY = 'bridge_sim.bridge'
 
 
 def _positive(text):
@@ -78,114 +73,11 @@ def add_arguments(parser) -> None:
     parser.add_argument('--force', action='store_true', help='overwrite existing outputs')
 
 
-def _is_text(path) -> bool:
-    """A regular file that does not start with the MCAP magic (a bag is a directory or an
-    .mcap file)."""
-    if not path.is_file() or path.suffix.lower() == '.mcap':
-        return False
-    try:
-        with open(path, 'rb') as fh:
-            return fh.read(5) != b'\x89MCAP'
-    except OSError:
-        return False
-
-
-def bridge_description(params) -> str:
-    """The text the first recordings stored under BRIDGE_KEY in their custom_data: JSON
-    of the SI inputs (BridgeParams.inputs()); kept to write such bags in tests."""
-    return json.dumps({k: float(v) for k, v in params.inputs().items()}, sort_keys=True)
-
-
-def recorded_params(description: str | dict | None, custom: dict, prog: str):
-    """The recorded bridge: its bridge/description (text or parsed), else the legacy
-    custom_data BRIDGE_KEY, else None; an unreadable one is one warning line and None."""
-    from bridge_sim.sim import description as D
-
-    if description is not None:
-        try:
-            doc = D.parse(description) if isinstance(description, str) else description
-            return D.params_from_description(doc)
-        except D.DescriptionError as exc:
-            print(f'{prog}: warning: {exc}; no model', file=sys.stderr)
-            return None
-    text = custom.get(BRIDGE_KEY)
-    if not text:
-        return None
-    from bridge_sim.physics.model.params import BridgeParams
-
-    try:
-        return BridgeParams.from_mapping(json.loads(text), source=f'{BRIDGE_KEY} in the '
-                                         'recording')
-    except (ValueError, TypeError) as exc:
-        print(f"{prog}: warning: the recording's bridge description is unreadable "
-              f'({exc}); no model', file=sys.stderr)
-        return None
-
-
 def _progress(label):
     def report(done, total=None):
         tail = f'/{total}' if total else ''
         print(f'  {label} {done}{tail}', file=sys.stderr, flush=True)
     return report
-
-
-def read_bag(path, pattern=None, progress=None):
-    """(Record, custom_data, bridge/description text or None) from an MCAP/sqlite3 bag:
-    Imu z per sensor on common stamps (a sensor missing a stamp the others have gets NaN
-    there), wind/speed readings, the first bridge/description."""
-    import numpy as np
-
-    from bridge_sim.identification import Record
-    from bridge_sim.sim import topics
-    from msgs_adapter.mcap import MessageReader
-    from msgs_adapter.ros_msgs import imu_stamp_ns_z, ns_from_time
-
-    data: dict[str, dict] = {}
-    wt, wv = [], []
-    description = None
-    reader = MessageReader(path)
-    count = 0
-    for m in reader:
-        if m.type_name == IMU_TYPE and m.topic.endswith('/imu'):
-            name = m.topic.rstrip('/').split('/')[-2]
-            if pattern and not fnmatch.fnmatchcase(name, pattern):
-                continue
-            row = imu_stamp_ns_z(m.data)
-            if row is None:
-                msg = m.decode()
-                row = (ns_from_time(msg.header.stamp), msg.linear_acceleration.z)
-            data.setdefault(name, {})[row[0]] = row[1]
-            count += 1
-            if progress and count % 200_000 == 0:
-                progress(count)
-        elif m.topic.endswith('wind/speed') and m.type_name == WIND_TYPE:
-            wt.append(m.log_time_ns * 1e-9)
-            wv.append(float(m.decode().data))
-        elif description is None and m.topic.endswith(topics.DESCRIPTION) and \
-                m.type_name == topics.TYPES[topics.DESCRIPTION]:
-            description = m.decode().data
-    custom = dict(reader.custom_data)
-    for s in reader.states:
-        for k, v in s.custom.items():
-            custom.setdefault(k, v)
-    if not data:
-        which = f' matching {pattern!r}' if pattern else ''
-        raise CliError(f'{path}: no accelerometer ({IMU_TYPE} topics '
-                             f'sensors/<name>/imu{which}); nothing to identify')
-    names = sorted(data)
-    stamps = np.array(sorted(set().union(*[d.keys() for d in data.values()])), np.int64)
-    acc = np.full((len(stamps), len(names)), np.nan)
-    for j, n in enumerate(names):
-        d = data[n]
-        idx = np.searchsorted(stamps, np.fromiter(d.keys(), np.int64))
-        acc[idx, j] = np.fromiter(d.values(), float)
-    t0 = stamps[0]
-    t = (stamps - t0) * 1e-9
-    wind = None
-    if wt:
-        wind = (np.array(wt) - t0 * 1e-9, np.array(wv))
-    rec = Record(t, acc, tuple(names), *(wind if wind else (None, None)))
-    return rec, custom, description
 
 
 def _model_lines(params):

@@ -221,7 +221,7 @@ def _recording_params(path, config):
 
     if config:
         return load_params(config)
-    from bridge_sim.cli.identify import recorded_params
+    from bridge_sim.cli.identify_input import recorded_params
     from bridge_sim.cli.view import recorded_description
     from msgs_adapter.mcap import MessageReader
 
