@@ -175,7 +175,14 @@ def test_view_rebuilds_the_monitoring_row_of_a_recording(recording, tmp_path):
                if k == 0 or levels[k - 1] != lv]
     alarm = data['/sensors/alarm']
     got = list(zip(alarm['sim_time'], [s[0] for s in alarm['cols']['StateChange:state']]))
-    assert got == changes
+    # the same levels in the same order; each change at the frame the samples say, or at
+    # the next frame (a tick late under load publishes the change with the next frame:
+    # seen once on a loaded machine, 2 s of bridge time late)
+    assert [lv for _, lv in got] == [lv for _, lv in changes]
+    frame_t = list(acc['sim_time'])
+    for (t_got, _), (t_exp, _) in zip(got, changes):
+        k = frame_t.index(t_exp)
+        assert t_got in frame_t[k:k + 2], (t_got, t_exp)
     assert [lv for _, lv in got] == ['error', 'warn', 'ok']  # S1's decay crosses both
     # ... and the node's own (live) alarm went through the same levels
     live = [lv for _, _, lv, _ in status if lv is not None]

@@ -91,7 +91,7 @@ def test_recordings_with_and_without_gravity_read_the_same(tmp_path, gravity, sa
     made before, or sensor_remove_gravity) read back as the same dynamics, whether the
     recording's /diagnostics says which or not. Tolerance 4e-15 m/s^2: +g and -g round
     each reading once each way (2 ulp of 9.8)."""
-    from bridge_sim.cli.spectrum import read_sensors
+    from bridge_sim.cli.identify_input import read_sensors
 
     _, batch = buffeted_run(T=100.0, rate=12.5, stations=(195 / 4, 195 / 2))
     write_sensor_bag(tmp_path / 'b', batch, 20.0, gravity=gravity, said=said)

@@ -1,16 +1,18 @@
-"""What ``bridge-sim identify`` (and ``spectrum``) read: a recording's accelerometers,
-wind and bridge, from an MCAP bag or any text file (a CSV, read by
+"""What ``bridge-sim identify`` and ``spectrum`` read: a recording's accelerometers, wind
+and bridge, from an MCAP bag or any text file (a CSV, read by
 ``bridge_sim.identification.read_csv``)."""
 from __future__ import annotations
 
 import fnmatch
 import json
+import math
 import sys
 
 from bridge_sim.errors import CliError
 
 IMU_TYPE = 'sensor_msgs/msg/Imu'
 WIND_TYPE = 'std_msgs/msg/Float64'
+DIAG_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
 #: rosbag2 custom_data key of the first recordings' bridge (JSON of the SI inputs), still
 #: read; recordings now carry the bridge/description topic (bridge_sim.sim.description)
 BRIDGE_KEY = 'bridge_sim.bridge'
@@ -117,3 +119,75 @@ def read_bag(path, pattern=None, progress=None):
         wind = (np.array(wt) - t0 * 1e-9, np.array(wv))
     rec = Record(t, acc, tuple(names), *(wind if wind else (None, None)))
     return rec, custom, description
+
+
+def read_sensors(path, names=None, progress=None):
+    """{name: (stamps_s (m,), accel (m,))} of the Imu topics of a recording, sorted by
+    stamp, gravity taken off (REP 145 readings and older gravity-free ones alike; see
+    ``_gravity``), and the mean of wind/speed (nan if absent). Stamps and readings are read from
+    the CDR bytes (``ros_msgs.imu_stamp_ns_z``, 50x faster than rclpy, which decodes any
+    other encoding)."""
+    import numpy as np
+
+    from msgs_adapter.mcap import read_messages
+    from msgs_adapter.ros_msgs import imu_stamp_ns_z, ns_from_time
+
+    data: dict[str, list] = {}
+    wind = []
+    gravity: list[tuple[float, float]] = []  # (stamp [s], sensor_gravity [m/s^2])
+    count = 0
+    for m in read_messages(path):
+        if m.type_name == IMU_TYPE and m.topic.endswith('/imu'):
+            name = m.topic.rstrip('/').split('/')[-2]
+            if names and name not in names:
+                continue
+            row = imu_stamp_ns_z(m.data)
+            if row is None:
+                msg = m.decode()
+                row = (ns_from_time(msg.header.stamp), msg.linear_acceleration.z)
+            data.setdefault(name, []).append((row[0] * 1e-9, row[1]))
+            count += 1
+            if progress and count % 100_000 == 0:
+                progress(count)
+        elif m.topic.endswith('wind/speed') and m.type_name == WIND_TYPE:
+            wind.append(m.decode().data)
+        elif m.topic == '/diagnostics' and m.type_name == DIAG_TYPE:
+            gravity += _gravity_statuses(m.decode())
+    out = {}
+    for name, rows in data.items():
+        a = np.array(rows)
+        a = a[np.argsort(a[:, 0], kind='stable')]
+        out[name] = (a[:, 0], a[:, 1] - _gravity(a[:, 0], a[:, 1], gravity))
+    return out, (float(np.mean(wind)) if wind else math.nan)
+
+
+def _gravity_statuses(msg) -> list[tuple[float, float]]:
+    """(stamp [s], gravity [m/s^2]) of the statuses of a DiagnosticArray that say what
+    the Imu readings carry (``Diag.SENSOR_GRAVITY``)."""
+    from bridge_sim.sim.frame import Diag
+    from msgs_adapter.ros_msgs import diagnostics_values, ns_from_time
+
+    out = []
+    for d in diagnostics_values(msg).values():
+        try:
+            g = float(d[Diag.SENSOR_GRAVITY])
+        except (KeyError, ValueError):
+            continue
+        out.append((ns_from_time(msg.header.stamp) * 1e-9, g))
+    return out
+
+
+def _gravity(stamps, accel, statuses):
+    """The gravity in each reading: from the recording's /diagnostics where it says (the
+    value in force at each stamp, the first one before it), else decided from the
+    readings (``ros_msgs.gravity_of``: recordings from before issue 23 carry none)."""
+    import numpy as np
+
+    from msgs_adapter.ros_msgs import gravity_of
+
+    if not statuses:
+        return gravity_of(accel)
+    statuses = sorted(statuses)
+    t = np.array([s[0] for s in statuses])
+    g = np.array([s[1] for s in statuses])
+    return g[np.clip(np.searchsorted(t, stamps, side='right') - 1, 0, None)]

@@ -27,11 +27,10 @@ import sys
 
 import numpy as np
 
+from bridge_sim.cli.identify_input import IMU_TYPE, read_sensors
 from bridge_sim.errors import CliError
 from bridge_sim.failures import USER_ERRORS
 
-IMU_TYPE = 'sensor_msgs/msg/Imu'
-DIAG_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
 MODEL_MODES = 2  # first K antisymmetric and K symmetric modes
 
 
@@ -58,74 +57,6 @@ def add_arguments(parser) -> None:
                         help='bridge YAML file of the recorded bridge, for the model columns '
                         '(default: the bridge description in the recording; a recording '
                         'without one gets no model columns)')
-
-
-def read_sensors(path, names=None, progress=None):
-    """{name: (stamps_s (m,), accel (m,))} of the Imu topics of a recording, sorted by
-    stamp, gravity taken off (REP 145 readings and older gravity-free ones alike; see
-    ``_gravity``), and the mean of wind/speed (nan if absent). Stamps and readings are read from
-    the CDR bytes (``ros_msgs.imu_stamp_ns_z``, 50x faster than rclpy, which decodes any
-    other encoding)."""
-    from msgs_adapter.mcap import read_messages
-    from msgs_adapter.ros_msgs import imu_stamp_ns_z, ns_from_time
-
-    data: dict[str, list] = {}
-    wind = []
-    gravity: list[tuple[float, float]] = []  # (stamp [s], sensor_gravity [m/s^2])
-    count = 0
-    for m in read_messages(path):
-        if m.type_name == IMU_TYPE and m.topic.endswith('/imu'):
-            name = m.topic.rstrip('/').split('/')[-2]
-            if names and name not in names:
-                continue
-            row = imu_stamp_ns_z(m.data)
-            if row is None:
-                msg = m.decode()
-                row = (ns_from_time(msg.header.stamp), msg.linear_acceleration.z)
-            data.setdefault(name, []).append((row[0] * 1e-9, row[1]))
-            count += 1
-            if progress and count % 100_000 == 0:
-                progress(count)
-        elif m.topic.endswith('wind/speed') and m.type_name == 'std_msgs/msg/Float64':
-            wind.append(m.decode().data)
-        elif m.topic == '/diagnostics' and m.type_name == DIAG_TYPE:
-            gravity += _gravity_statuses(m.decode())
-    out = {}
-    for name, rows in data.items():
-        a = np.array(rows)
-        a = a[np.argsort(a[:, 0], kind='stable')]
-        out[name] = (a[:, 0], a[:, 1] - _gravity(a[:, 0], a[:, 1], gravity))
-    return out, (float(np.mean(wind)) if wind else math.nan)
-
-
-def _gravity_statuses(msg) -> list[tuple[float, float]]:
-    """(stamp [s], gravity [m/s^2]) of the statuses of a DiagnosticArray that say what
-    the Imu readings carry (``Diag.SENSOR_GRAVITY``)."""
-    from bridge_sim.sim.frame import Diag
-    from msgs_adapter.ros_msgs import diagnostics_values, ns_from_time
-
-    out = []
-    for d in diagnostics_values(msg).values():
-        try:
-            g = float(d[Diag.SENSOR_GRAVITY])
-        except (KeyError, ValueError):
-            continue
-        out.append((ns_from_time(msg.header.stamp) * 1e-9, g))
-    return out
-
-
-def _gravity(stamps, accel, statuses):
-    """The gravity in each reading: from the recording's /diagnostics where it says (the
-    value in force at each stamp, the first one before it), else decided from the
-    readings (``ros_msgs.gravity_of``: recordings from before issue 23 carry none)."""
-    from msgs_adapter.ros_msgs import gravity_of
-
-    if not statuses:
-        return gravity_of(accel)
-    statuses = sorted(statuses)
-    t = np.array([s[0] for s in statuses])
-    g = np.array([s[1] for s in statuses])
-    return g[np.clip(np.searchsorted(t, stamps, side='right') - 1, 0, None)]
 
 
 def _rate(stamps, name):
