@@ -198,3 +198,31 @@ def test_spectrum_drops_bad_channels_and_compares_only_with_a_known_bridge(tmp_p
     write_sensor_bag(described, batch, 20.0, description=description_text(P))
     assert cli_main(['spectrum', str(described), '--segment', '150']) == 0
     assert out == capsys.readouterr().out.replace(str(described), str(own))
+
+
+def test_spectrum_reads_a_csv_by_identifys_rules(tmp_path, capsys):
+    """A real bridge's CSV (no bridge of ours): ';' delimited, a channel of NaN, one with a
+    1 g offset, a gap: the dead channel is named and dropped, the peaks of
+    the others sit on the known modes (within the Welch resolution 1/segment, the
+    spectrum's own accuracy), and there are no model columns."""
+    from bridge_sim.identification.synthetic import beam_shapes, modal_record
+
+    fs, f0 = 20.0, [0.35, 0.62, 1.1]
+    y = modal_record(f0, [0.01, 0.012, 0.008], beam_shapes([0.2, 0.5, 0.7], 3), fs, 1200,
+                     seed=2)
+    y[:, 1] += 9.81
+    lines = ['# a logger', 'time_s;north;mid;south;dead']
+    for i, row in enumerate(y):
+        cells = [repr(i / fs)] + [repr(float(v)) for v in row] + ['nan']
+        if 4000 <= i < 4100:
+            cells[1:4] = ['', '', '']
+        lines.append(';'.join(cells))
+    path = tmp_path / 'real.csv'
+    path.write_text('\n'.join(lines) + '\n')
+    assert cli_main(['spectrum', str(path), '--segment', '200', '--peaks', '3']) == 0
+    out, err = capsys.readouterr()
+    assert 'column dead' in err and 'no model columns' in err
+    assert 'sensor dead' not in out and 'sensor mid' in out
+    peaks = [float(ln.split()[1]) for ln in out.splitlines() if ln.startswith('  ?')]
+    for f in f0:
+        assert min(abs(p - f) for p in peaks) <= 1 / 200

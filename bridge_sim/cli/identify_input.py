@@ -191,3 +191,26 @@ def _gravity(stamps, accel, statuses):
     t = np.array([s[0] for s in statuses])
     g = np.array([s[1] for s in statuses])
     return g[np.clip(np.searchsorted(t, stamps, side='right') - 1, 0, None)]
+
+
+def read_csv_sensors(path, names=None, *, time_column: str = 'time_s',
+                     wind_column: str = 'wind_m_per_s', prog: str = 'bridge-sim spectrum'):
+    """As ``read_sensors``, from a CSV (``identification.read_csv`` and ``prepare``: the
+    data rules of ``identify``, each note one line on stderr): {name: (stamps_s,
+    accel)} on the record's regular grid (NaN where a sample is missing), offsets
+    removed, and the mean wind (nan without one)."""
+
+    from bridge_sim.identification import prepare, read_csv
+
+    rec = read_csv(path, time_column=time_column, wind_column=wind_column)
+    if names:
+        missing = [n for n in names if n not in rec.channels]
+        if missing:
+            raise CliError(f'{path}: no column {", ".join(missing)} (columns: '
+                           f'{", ".join(rec.channels)})')
+    rec = prepare(rec, channels=names or None)
+    for note in rec.notes:
+        print(f'{prog}: {note}', file=sys.stderr)
+    wind = rec.mean_wind(float(rec.time_s[0]), float(rec.time_s[-1]) + 1.0)
+    return ({n: (rec.time_s, rec.acc[:, j]) for j, n in enumerate(rec.channels)},
+            math.nan if wind is None else float(wind))

@@ -1,7 +1,9 @@
 """Identify the bridge's modes from a recorded accelerometer: peaks and damping.
 
 Reads the sensor_msgs/Imu topics (sensors/<name>/imu, linear_acceleration.z) of FILE (a
-bag directory or .mcap file), computes the Welch PSD of each sensor (Hann window, 50 %
+bag directory or .mcap file), or the columns of a CSV as 'bridge-sim identify' reads it
+(same data rules: delimiters, ISO times, --time-column/--wind-column, dead channels
+named and dropped, offsets removed, gaps kept as missing), computes the Welch PSD of each sensor (Hann window, 50 %
 overlap, segments of --segment seconds), identifies the most prominent peaks in
 [--fmin, --fmax] Hz, estimates their damping by the half-power bandwidth, and prints them
 against the model's natural frequencies and damping ratios (as 'bridge-sim analyze'):
@@ -27,7 +29,7 @@ import sys
 
 import numpy as np
 
-from bridge_sim.cli.identify_input import IMU_TYPE, read_sensors
+from bridge_sim.cli.identify_input import IMU_TYPE, _is_text, read_csv_sensors, read_sensors
 from bridge_sim.errors import CliError
 from bridge_sim.failures import USER_ERRORS
 
@@ -42,7 +44,8 @@ def _positive(text):
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument('file', metavar='FILE', help='bag directory or .mcap file')
+    parser.add_argument('file', metavar='FILE',
+                        help="bag directory or .mcap file, or a CSV as 'identify' reads it")
     parser.add_argument('--sensor', metavar='NAME', action='append', default=None,
                         help='sensor name (repeatable); default: every recorded sensor')
     parser.add_argument('--segment', metavar='S', type=_positive, default=None,
@@ -57,6 +60,10 @@ def add_arguments(parser) -> None:
                         help='bridge YAML file of the recorded bridge, for the model columns '
                         '(default: the bridge description in the recording; a recording '
                         'without one gets no model columns)')
+    parser.add_argument('--time-column', metavar='NAME', default='time_s',
+                        help='CSV: the time column, seconds or ISO 8601 (default time_s)')
+    parser.add_argument('--wind-column', metavar='NAME', default='wind_m_per_s',
+                        help='CSV: the anemometer column [m/s] (default wind_m_per_s)')
 
 
 def _rate(stamps, name):
@@ -145,13 +152,15 @@ def _usable(stamps, accel, name):
     return None
 
 
-def _recording_params(path, config):
+def _recording_params(path, config, csv=False):
     """The model for the comparison: --config, else the recording's bridge/description
-    (older bags: custom_data 'bridge_sim.bridge'), else None."""
+    (older bags: custom_data 'bridge_sim.bridge'), else None (a CSV has none)."""
     from bridge_sim.io.bridge import load_params
 
     if config:
         return load_params(config)
+    if csv:
+        return None
     from bridge_sim.cli.identify_input import recorded_params
     from bridge_sim.cli.view import recorded_description
     from msgs_adapter.mcap import MessageReader
@@ -178,7 +187,9 @@ def main(args) -> int:
     from bridge_sim.io import inputs_checked
     from msgs_adapter.mcap import read_messages
 
-    read_messages(args.file)  # a missing, special or non-MCAP file fails before any work
+    csv = _is_text(pathlib.Path(args.file))
+    if not csv:
+        read_messages(args.file)  # a missing, special or non-MCAP file fails before work
     if args.config:  # a bad bridge file fails now, not after reading the whole recording
         from bridge_sim.io.bridge import load_params
 
@@ -188,13 +199,18 @@ def main(args) -> int:
     def progress(n):
         print(f'  read {n} sensor messages', file=sys.stderr, flush=True)
 
-    sensors, mean_wind = read_sensors(args.file, args.sensor, progress)
+    if csv:  # the data rules of identify (bridge_sim.identification.prepare)
+        sensors, mean_wind = read_csv_sensors(args.file, args.sensor,
+                                              time_column=args.time_column,
+                                              wind_column=args.wind_column)
+    else:
+        sensors, mean_wind = read_sensors(args.file, args.sensor, progress)
     if not sensors:
         which = f' named {", ".join(args.sensor)}' if args.sensor else ''
         raise CliError(
             f'{args.file}: no {IMU_TYPE} sensor topics{which} (sensors/<name>/imu); the '
             'node publishes them when its sensors are on')
-    params = _recording_params(args.file, args.config)
+    params = _recording_params(args.file, args.config, csv)
     if params is None:
         print('no bridge description in the recording and no --config: peaks only, no '
               'model columns', file=sys.stderr)
