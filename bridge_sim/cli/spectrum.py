@@ -5,9 +5,8 @@ bag directory or .mcap file), or the columns of a CSV as 'bridge-sim identify' r
 (same data rules: delimiters, ISO times, --time-column/--wind-column, dead channels
 named and dropped, offsets removed, gaps kept as missing), computes the Welch PSD of each
 sensor (Hann window, 50 % overlap, segments of --segment seconds), identifies the most
-prominent peaks in
-[--fmin, --fmax] Hz, estimates their damping by the half-power bandwidth, and prints them
-against the model's natural frequencies and damping ratios (as 'bridge-sim analyze'):
+prominent peaks in [--fmin, --fmax] Hz, estimates their damping by the half-power
+bandwidth, and prints them against the model's natural frequencies and damping ratios (as 'bridge-sim analyze'):
 the structural damping, and the total with the aerodynamic part at the recording's mean
 wind (wind/speed) when the recording has it. The model is the recording's own bridge
 description (its bridge/description topic; older bags: custom_data 'bridge_sim.bridge') or
