@@ -194,8 +194,9 @@ def lengths_study(lengths, fractions, n_nodes, seeds, name='case_study'):
     max(lengths) per wind, each cut into independent pieces of every length (a 3 h record
     gives three 1 h replicates and nine of 20 min), identified once; each replicate's
     forecast with the smoothed-std weights (the default) and with each window's own
-    std. Counts: within 5 % of the FD Hopf wind, band holding it, and forecasts of a
-    mode other than the critical one (a wrong 'gallops first')."""
+    std. Counts: forecasts made, within 5 % of the FD Hopf wind, band holding it (any
+    mode named: the wind is the question), and forecasts naming a mode other than the
+    critical one (with how many of those carry a caution naming the critical one)."""
     from bridge_sim.identification.forecast import forecast as fc_of
     from bridge_sim.io.bridge import load_params
 
@@ -226,28 +227,31 @@ def lengths_study(lengths, fractions, n_nodes, seeds, name='case_study'):
     print(f'{name}: forecast against record length per wind ({len(fractions)} winds '
           f'{fractions[0]:g}-{fractions[-1]:g} Uc, FD Uc {uc:.2f} m/s, critical {crit} '
           f'{f_crit:.4f} Hz; {seeds} seeds)')
-    print('  per wind  weights  replicates  mean err  std   worst  within 5 %  band holds '
-          ' wrong mode  cautioned')
+    print('  per wind  weights  replicates  forecasts  mean err  std   worst  within 5 % '
+          ' band holds  another mode named  (cautioned)')
     for L in lengths:
         for smooth in (True, False):
-            errs, held, wrong, caut = [], 0, 0, 0
+            errs, held, other, caut = [], 0, 0, 0
             for wins in pieces[L]:
                 out = _forecast_with(fc_of, wins, smooth)
                 fc = out.forecast
-                if fc is None or abs(fc.mode_frequency_hz / f_crit - 1) > 0.03:
-                    wrong += 1
+                if fc is None:
+                    continue
+                # the operator's question is the wind: scored against Uc whichever mode
+                # the forecast names; naming another mode is counted beside it
+                errs.append(100 * (fc.critical_wind_m_per_s / uc - 1))
+                held += fc.low_m_per_s <= uc <= fc.high_m_per_s
+                if abs(fc.mode_frequency_hz / f_crit - 1) > 0.03:
+                    other += 1
                     caut += any(f'mode {t.frequency_hz:.4g} Hz:' in c for c in out.cautions
                                 for t in out.trends
                                 if abs(t.frequency_hz / f_crit - 1) <= 0.03)
-                    continue
-                errs.append(100 * (fc.critical_wind_m_per_s / uc - 1))
-                held += fc.low_m_per_s <= uc <= fc.high_m_per_s
             e = np.array(errs) if errs else np.array([np.nan])
             m = len(pieces[L])
             print(f'  {L / 60:6.0f} min {"smooth" if smooth else "own   "}  {m:10d}  '
-                  f'{e.mean():+7.1f} % {e.std():5.1f} {np.abs(e).max():6.1f}  '
+                  f'{len(errs):9d}  {e.mean():+7.1f} % {e.std():5.1f} {np.abs(e).max():6.1f}  '
                   f'{np.sum(np.abs(e) <= 5):4d} / {m:<4d} {held:4d} / {m:<4d} '
-                  f'{wrong:4d}       {caut:4d}', flush=True)
+                  f'{other:8d}           ({caut})', flush=True)
 
 
 def _forecast_with(fc_of, wins, smooth: bool):
