@@ -291,9 +291,9 @@ def main(argv=None) -> int:
     if not a.skip_score:
         for b in a.bridges:
             score(b, a.duration, a.fractions, a.n)
-        if a.lengths:
-            for b in a.length_bridges:
-                lengths_study(a.lengths, a.fractions, a.n, a.seeds, b)
+    if a.lengths:  # --lengths with nothing after it skips the study
+        for b in a.length_bridges:
+            lengths_study(a.lengths, a.fractions, a.n, a.seeds, b)
     return 0
 
 

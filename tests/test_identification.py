@@ -236,8 +236,13 @@ def test_a_refused_trend_heading_to_zero_first_is_a_caution():
     out = forecast(ws)
     assert out.forecast.mode_frequency_hz == pytest.approx(1.27)
     assert out.forecast.critical_wind_m_per_s == pytest.approx(51.3, abs=0.5)
-    assert len(out.cautions) == 1 and 'mode 0.35 Hz' in out.cautions[0]
-    assert 'not significant' in out.cautions[0] and 'caution:' in out.describe()
+    assert len(out.cautions) == 1 and 'mode 0.35 Hz' in out.cautions[0].text
+    assert 'not significant' in out.cautions[0].text and 'caution:' in out.describe()
+    c = out.cautions[0]
+    assert c.frequency_hz == 0.35 and c.crossing_m_per_s == pytest.approx(38.4, abs=0.5)
+    assert out.earliest_m_per_s == pytest.approx(c.crossing_m_per_s)  # below the band
+    assert set(c.to_dict()) == {'mode_frequency_hz', 'crossing_m_per_s', 'windows_used',
+                                'text'}
     late = [WindowResult(0.0, 3600.0, u, (Mode(1.27, y, 1e-3, 3e-4, (1.0,), ('a',), 20, 20),
                                           Mode(0.35, 0.02 - 1e-5 * u * (1 + (-1) ** k), 1e-3,
                                                3e-4, (1.0,), ('a',), 20, 20)))

@@ -189,3 +189,35 @@ def test_monitor_warns_when_the_band_nears_the_highest_wind(ros_context):
     finally:
         mon.close()
         mon.destroy_node()
+
+
+def test_monitor_warns_on_a_cautioned_mode_heading_to_zero_first(ros_context):
+    """A mode whose damping falls toward zero at about 38 m/s on a trend too uneven to be
+    significant, beside a clean one forecast at 51 m/s (band from about 44): with a 10 m/s
+    margin and 29 m/s seen, the band alone says OK (15 m/s of margin); the caution's
+    crossing (9.4 m/s of margin) makes it WARN, and the message names the mode."""
+    from rclpy.parameter import Parameter
+
+    from bridge_sim.identification import Mode, WindowResult
+    from bridge_sim.ros.monitor import MonitorNode
+
+    U = [13.7, 18.8, 23.9, 29.0]
+    a1 = [0.009, 0.003, 0.0065, 0.0025]
+    s2 = [0.0052, 0.00456, 0.00393, 0.00306]
+    mon = MonitorNode(context=ros_context, parameter_overrides=[
+        Parameter('margin_warn_m_per_s', value=10.0)])
+    try:
+        mon.subscribed['/sensors/a/imu'] = 'a'
+        for k, (u, z, y) in enumerate(zip(U, a1, s2)):
+            modes = (Mode(0.35, z, 1e-3, 3e-4, (1.0,), ('a',), 20, 20),
+                     Mode(1.27, y, 1e-3, 3e-4, (1.0,), ('a',), 20, 20))
+            mon.outlook = mon.live.accept(WindowResult(3600.0 * k, 3600.0 * (k + 1), u,
+                                                       modes))
+        assert mon.outlook.forecast.mode_frequency_hz == 1.27
+        level, message, vals = mon.status()
+        assert vals['band_margin_m_per_s'] > 10.0  # the band alone: OK
+        assert level == 'warn' and 'caution: mode 0.35 Hz' in message, message
+        assert vals['cautions'] == 1 and vals['earliest_margin_m_per_s'] < 10.0
+    finally:
+        mon.close()
+        mon.destroy_node()

@@ -97,7 +97,7 @@ def run_early_warning(args, rtf: float, out: Path, stop) -> dict:
                      'reason': reason,
                      'forecast': None if fc is None else fc.to_dict(),
                      'forecast_reason': outlook.reason,
-                     'cautions': list(outlook.cautions)})
+                     'cautions': [c.to_dict() for c in outlook.cautions]})
         if result is None:
             print(f'  window skipped: {reason}', flush=True)
         else:

@@ -178,7 +178,7 @@ def main(args) -> int:
            'windows': [w.to_dict() for w in windows],
            'forecast': None if fc is None else fc.to_dict(),
            'forecast_reason': outlook.reason,
-           'cautions': list(outlook.cautions),
+           'cautions': [c.to_dict() for c in outlook.cautions],
            'trends': [t.to_dict() for t in outlook.trends],
            'notes': list(rec.notes) + list(notes)}
     if outs['json']:

@@ -3,16 +3,16 @@
 Reads the sensor_msgs/Imu topics (sensors/<name>/imu, linear_acceleration.z) of FILE (a
 bag directory or .mcap file), or the columns of a CSV as 'bridge-sim identify' reads it
 (same data rules: delimiters, ISO times, --time-column/--wind-column, dead channels
-named and dropped, offsets removed, gaps kept as missing), computes the Welch PSD of each
-sensor (Hann window, 50 % overlap, segments of --segment seconds), identifies the most
-prominent peaks in [--fmin, --fmax] Hz, estimates their damping by the half-power
-bandwidth, and prints them against the model's natural frequencies and damping ratios (as 'bridge-sim analyze'):
-the structural damping, and the total with the aerodynamic part at the recording's mean
-wind (wind/speed) when the recording has it. The model is the recording's own bridge
-description (its bridge/description topic; older bags: custom_data 'bridge_sim.bridge') or
---config; a recording with neither (a real bridge's) gets its peaks only. A sensor of
-NaN or constant values is left out with one line naming it; NaN samples are filled by
-linear interpolation, with a line.
+named and dropped, offsets removed, gaps kept as missing), computes the Welch PSD of
+each sensor (Hann window, 50 % overlap, segments of --segment seconds), identifies the
+most prominent peaks in [--fmin, --fmax] Hz, estimates their damping by the half-power
+bandwidth, and prints them against the model's natural frequencies and damping ratios
+(as 'bridge-sim analyze'): the structural damping, and the total with the aerodynamic
+part at the recording's mean wind (wind/speed) when the recording has it. The model is
+the recording's own bridge description (its bridge/description topic; older bags:
+custom_data 'bridge_sim.bridge') or --config; a recording with neither (a real bridge's)
+gets its peaks only. A sensor of NaN or constant values is left out with one line naming
+it; NaN samples are filled by linear interpolation, with a line.
 
 The frequency resolution is 1/segment: a damping ratio is only meaningful when the
 half-power band (2 zeta f) spans several bins; such estimates are marked '(unresolved)'.

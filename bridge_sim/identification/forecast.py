@@ -92,13 +92,35 @@ class Forecast:
 
 
 @dataclass(frozen=True)
+class Caution:
+    """A mode whose damping falls toward zero before the forecast's, on a trend that is
+    not significant: it may gallop first."""
+
+    frequency_hz: float
+    crossing_m_per_s: float  # where its (insignificant) line reaches zero damping
+    windows_used: int
+
+    @property
+    def text(self) -> str:
+        return (f'mode {self.frequency_hz:.4g} Hz: damping falls toward zero at about '
+                f'{self.crossing_m_per_s:.3g} m/s, but its trend is not significant '
+                f'({self.windows_used} windows): it may gallop first; more windows at '
+                'high wind would tell')
+
+    def to_dict(self) -> dict:
+        return {'mode_frequency_hz': self.frequency_hz,
+                'crossing_m_per_s': self.crossing_m_per_s,
+                'windows_used': self.windows_used, 'text': self.text}
+
+
+@dataclass(frozen=True)
 class Outlook:
     """The result of ``forecast``: the forecast or None, the reason, every mode's trend."""
 
     forecast: Forecast | None
     reason: str | None
     trends: tuple
-    cautions: tuple = ()  # with a forecast: refused trends that cross zero below it
+    cautions: tuple = ()  # of Caution: with a forecast, refused trends crossing zero first
 
     def describe(self) -> str:
         """One line: the forecast with its band and margin, or why there is none; then
@@ -112,7 +134,16 @@ class Outlook:
                     f'{fc.high_m_per_s:.1f} m/s, {fc.windows_used} windows); margin '
                     f'{fc.margin_m_per_s:.1f} m/s from the highest wind seen '
                     f'({fc.max_wind_m_per_s:.1f} m/s)')
-        return '; '.join([text, *(f'caution: {c}' for c in self.cautions)])
+        return '; '.join([text, *(f'caution: {c.text}' for c in self.cautions)])
+
+    @property
+    def earliest_m_per_s(self) -> float | None:
+        """The lowest wind at which a mode may gallop: the forecast band's lower end, or a
+        caution's zero crossing if lower (None without a forecast). An early warning
+        errs early: the monitor's WARN is on this."""
+        if self.forecast is None:
+            return None
+        return min([self.forecast.low_m_per_s, *(c.crossing_m_per_s for c in self.cautions)])
 
 
 def _f(x):
@@ -305,8 +336,5 @@ def _cautions(trends, below: float = math.inf) -> tuple:
             continue
         u = -t.intercept / t.slope
         if u < below:
-            out.append(f'mode {t.frequency_hz:.4g} Hz: damping falls toward zero at about '
-                       f'{u:.3g} m/s, but its trend is not significant '
-                       f'({len(t.winds)} windows): it may gallop first; more windows at '
-                       'high wind would tell')
+            out.append(Caution(float(t.frequency_hz), float(u), len(t.winds)))
     return tuple(out)

@@ -18,8 +18,9 @@ while the worker is busy waits for it (never two at once). Publishes:
 - ``monitor/forecast`` (std_msgs/String, JSON 'bridge-sim-forecast/1', latched): the
   forecast critical wind, its band, the margin, or why there is none, and every trend;
 - ``/diagnostics``: 'bridge_sim_monitor: <node>' at 1 Hz; WARN when the lower end of the
-  band is less than ``margin_warn_m_per_s`` above the highest wind seen, OK otherwise
-  (with or without a forecast), STALE while no sensor topic is found.
+  band (or, lower still, the zero crossing of a cautioned mode: a falling trend not yet
+  significant) is less than ``margin_warn_m_per_s`` above the highest wind seen, OK
+  otherwise (with or without a forecast), STALE while no sensor topic is found.
 
 JSON in a String rather than Float64MultiArray: a window carries a variable number of
 modes, each with per-channel shapes keyed by sensor name, and a forecast may be absent
@@ -59,10 +60,12 @@ PARAMETERS = {
     'window_s': (1800.0, 'length of each identified window [s of sensor time]',
                  (10.0, 1e6)),
     'hop_s': (600.0, 'sensor time between the ends of two windows [s]', (1.0, 1e6)),
-    'margin_warn_m_per_s': (5.0, "WARN when the forecast band's lower end is less than "
-                            'this above the highest wind seen [m/s]', (0.0, 1e3)),
+    'margin_warn_m_per_s': (5.0, "WARN when the forecast band's lower end (or a cautioned "
+                            "mode's zero crossing) is less than this above the highest "
+                            'wind seen [m/s]', (0.0, 1e3)),
     'fmin_hz': (0.1, 'lowest frequency searched [Hz]', (1e-3, 1e3)),
-    'fmax_hz': (0.0, 'highest frequency searched [Hz]; 0 = 0.4 x the sensor rate',
+    'fmax_hz': (0.0, "highest frequency searched [Hz]; 0 = identify's default (0.4 x the "
+                'sensor rate, lower where the lags could not span half a period of fmin)',
                 (0.0, 1e3)),
     'start_delay_s': (0.0, 'sensor time skipped before the first window [s]', (0.0, 1e9)),
     'max_windows': (100, 'identified windows kept for the forecast', (3, 100000)),
@@ -251,8 +254,10 @@ class MonitorNode(Node):
                 f'[{fc.low_m_per_s:.1f}, {fc.high_m_per_s:.1f}] ({fc.mode_frequency_hz:.3g} '
                 f'Hz), highest wind {fc.max_wind_m_per_s:.1f} m/s')
         vals['cautions'] = len(self.outlook.cautions)
-        if self.outlook.cautions:  # a refused trend heading to zero first: say so
-            text += '; caution: ' + '; '.join(self.outlook.cautions)
+        if self.outlook.cautions:  # a refused trend heading to zero first: it counts too
+            text += '; caution: ' + '; '.join(c.text for c in self.outlook.cautions)
+            guard = self.outlook.earliest_m_per_s - fc.max_wind_m_per_s
+            vals['earliest_margin_m_per_s'] = guard
         if guard < self.p['margin_warn_m_per_s']:
             return 'warn', f'{text}: margin {guard:.1f} m/s below ' \
                 f"{self.p['margin_warn_m_per_s']:g}", vals
@@ -304,5 +309,6 @@ def modes_doc(win, result) -> dict:
 def forecast_doc(outlook, windows: int) -> dict:
     return {'schema': FORECAST_SCHEMA, 'windows': windows,
             'forecast': None if outlook.forecast is None else outlook.forecast.to_dict(),
-            'reason': outlook.reason, 'cautions': list(outlook.cautions),
+            'reason': outlook.reason,
+            'cautions': [c.to_dict() for c in outlook.cautions],
             'trends': [t.to_dict() for t in outlook.trends]}
