@@ -243,7 +243,7 @@ def lengths_study(lengths, fractions, n_nodes, seeds, name='case_study'):
                 held += fc.low_m_per_s <= uc <= fc.high_m_per_s
                 if abs(fc.mode_frequency_hz / f_crit - 1) > 0.03:
                     other += 1
-                    caut += any(f'mode {t.frequency_hz:.4g} Hz:' in c for c in out.cautions
+                    caut += any(abs(c.frequency_hz - t.frequency_hz) < 1e-12 for c in out.cautions
                                 for t in out.trends
                                 if abs(t.frequency_hz / f_crit - 1) <= 0.03)
             e = np.array(errs) if errs else np.array([np.nan])
