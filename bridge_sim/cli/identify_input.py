@@ -21,12 +21,12 @@ BRIDGE_KEY = 'bridge_sim.bridge'
 def _is_text(path) -> bool:
     """A regular file that does not start with the MCAP magic (a bag is a directory or an
     .mcap file)."""
-    if not path.is_file() or path.suffix.lower() == '.mcap':
-        return False
-    try:
-        with open(path, 'rb') as fh:
+    try:  # a name too long, a loop of links...: not text; the reader says what is wrong
+        if not path.is_file() or path.suffix.lower() == '.mcap':
+            return False
+        with open(path, 'rb') as fh:  # a regular file: opening it cannot block
             return fh.read(5) != b'\x89MCAP'
-    except OSError:
+    except (OSError, ValueError):
         return False
 
 

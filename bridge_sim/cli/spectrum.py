@@ -184,10 +184,10 @@ def main(args) -> int:
     if args.peaks < 1:
         raise CliError(f'--peaks {args.peaks}: must be >= 1')
 
-    from bridge_sim.io import inputs_checked
+    from bridge_sim.io import check_name, inputs_checked
     from msgs_adapter.mcap import read_messages
 
-    csv = _is_text(pathlib.Path(args.file))
+    csv = _is_text(check_name(args.file, 'FILE', utf8=False))  # length, NUL: first
     if not csv:
         read_messages(args.file)  # a missing, special or non-MCAP file fails before work
     if args.config:  # a bad bridge file fails now, not after reading the whole recording
