@@ -43,6 +43,7 @@ import re
 import sys
 import time
 
+from bridge_sim.cli import common as C
 from bridge_sim.errors import CliError
 
 MAX_N = 1024  # the dense monodromy is (4N)^2: 4096^2 doubles = 134 MB at N = 1024
@@ -59,56 +60,30 @@ def _echo(text, limit=40):
     return repr(text if len(text) <= limit else text[:limit] + '...')
 
 
-def _int_in(lo, hi, name):
-    def conv(text):
-        try:
-            n = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f'expected an integer, got {_echo(text)}') from None
-        if not lo <= n <= hi:
-            raise argparse.ArgumentTypeError(f'{name} must be in {lo} ... {hi}, got {n}')
-        return n
-    return conv
-
-
-def _float_in(lo, hi, name, open_lo=True):
-    def conv(text):
-        try:
-            x = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f'expected a number, got {_echo(text)}') from None
-        ok = math.isfinite(x) and (x > lo if open_lo else x >= lo) and x <= hi
-        if not ok:
-            raise argparse.ArgumentTypeError(f'{name} must be in {"(" if open_lo else "["}'
-                                             f'{lo:g}, {hi:g}], got {_echo(text)}')
-        return x
-    return conv
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--config', metavar='FILE', default=None,
                         help="bridge YAML file (SI units); default: the paper's case study")
-    parser.add_argument('--n-intervals', metavar='N', type=_int_in(8, MAX_N, '--n-intervals'),
+    parser.add_argument('--n-intervals', metavar='N', type=C.integer(8, MAX_N),
                         default=128, help='FD subintervals along the span (default 128)')
-    parser.add_argument('--dt', metavar='DT', type=_float_in(0, 0.1, '--dt'), default=None,
+    parser.add_argument('--dt', metavar='DT', type=C.real(0, 0.1, lo_open=True), default=None,
                         help="target FD time step, dimensionless (default: validate's, "
                         'omega dt = 0.088; 0.01 for the case study); steps per period M = '
                         'the odd integer nearest T / DT, the orbit has dt = T / M')
     parser.add_argument('--mode', metavar='MODE', default=None,
                         help="start from this mode's Hopf point: A1, S1, A2, ... or "
                         "'antisymmetric 1' (default: the critical mode)")
-    parser.add_argument('--u-min', metavar='U', type=_float_in(0, 100, '--u-min', False),
+    parser.add_argument('--u-min', metavar='U', type=C.real(0, 100),
                         default=0.0, help='stop below this dimensionless wind (default 0)')
-    parser.add_argument('--u-max', metavar='U', type=_float_in(0, 100, '--u-max'),
+    parser.add_argument('--u-max', metavar='U', type=C.real(0, 100, lo_open=True),
                         default=None, help="stop above this dimensionless wind (default: 1 %% "
                         "past the next mode's critical wind)")
-    parser.add_argument('--ds', metavar='DS', type=_float_in(0, 1, '--ds'), default=0.05,
+    parser.add_argument('--ds', metavar='DS', type=C.real(0, 1, lo_open=True), default=0.05,
                         help='initial arclength step in the scaled (u/u_H, q/a_ref) plane')
-    parser.add_argument('--ds-min', metavar='DS', type=_float_in(0, 1, '--ds-min'),
+    parser.add_argument('--ds-min', metavar='DS', type=C.real(0, 1, lo_open=True),
                         default=1e-4, help='smallest step before giving up (default 1e-4)')
-    parser.add_argument('--ds-max', metavar='DS', type=_float_in(0, 1, '--ds-max'),
+    parser.add_argument('--ds-max', metavar='DS', type=C.real(0, 1, lo_open=True),
                         default=0.2, help='largest step (default 0.2)')
-    parser.add_argument('--max-points', metavar='K', type=_int_in(2, 100000, '--max-points'),
+    parser.add_argument('--max-points', metavar='K', type=C.integer(2, 100000),
                         default=400, help='stop after K points (default 400)')
     parser.add_argument('--bautin', action='store_true',
                         help='two-parameter continuation in (u, A3): Hopf and fold curves '
@@ -116,7 +91,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--vary', metavar='NAME=START:STOP:COUNT', default=None,
                         help='two-parameter continuation: the Hopf and fold-of-cycles curves '
                         'against this bridge parameter (the names of sweep --vary, SI units)')
-    parser.add_argument('--target-wind', metavar='U', type=_float_in(0, 200, '--target-wind'),
+    parser.add_argument('--target-wind', metavar='U', type=C.real(0, 200, lo_open=True),
                         default=None, help='with --vary: the value of the parameter at which '
                         'the fold wind U* (the lowest wind where galloping can persist) is '
                         'U [m/s]')

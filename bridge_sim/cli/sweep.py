@@ -58,19 +58,6 @@ DEFAULT_WIND = '25:45:41'
 DEFAULT_AMPLITUDE = '0.05:3:32'
 
 
-def _int_in(lo, hi, name):
-    def parse(text):
-        try:
-            n = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f'{name}: expected an integer, got {text!r}') \
-                from None
-        if not lo <= n <= hi:
-            raise argparse.ArgumentTypeError(f'{name} must be in {lo} ... {hi}, got {n}')
-        return n
-    return parse
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--out', metavar='DIR', required=True,
                         help='output and cache directory (created if needed)')
@@ -103,7 +90,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--bridges', metavar='LIST.yaml', default=None,
                         help='a YAML list of bridge files, one variant each (instead of '
                         '--vary/--config)')
-    parser.add_argument('--n-intervals', metavar='N', type=_int_in(8, 4096, '--n-intervals'),
+    parser.add_argument('--n-intervals', metavar='N', type=C.integer(8, 4096),
                         default=128, help='FD subintervals along the span (default 128)')
     parser.add_argument('--dt', metavar='DT', type=C.real(0, 0.1, lo_open=True), default=0.01,
                         help='FD time step, dimensionless (default 0.01)')
@@ -111,16 +98,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         default=None, help='time limit of every member, dimensionless '
                         "(default: each member's own, 30 of its slowest MSM e-folding "
                         'times and at least 3000)')
-    parser.add_argument('--chunk-size', metavar='M', type=_int_in(1, 4096, '--chunk-size'),
+    parser.add_argument('--chunk-size', metavar='M', type=C.integer(1, 4096),
                         default=64, help='members per chunk (default 64)')
-    parser.add_argument('--jobs', metavar='J', type=_int_in(1, 1024, '--jobs'), default=None,
+    parser.add_argument('--jobs', metavar='J', type=C.integer(1, 1024), default=None,
                         help='local threads (default: every core)')
     parser.add_argument('--scheduler', metavar='ADDR', default=None,
                         help="'local:N' (a Dask LocalCluster of N processes on 127.0.0.1) "
                         "or 'tcp://HOST:PORT' (an existing Dask scheduler)")
     parser.add_argument('--branch', metavar='JSON', default=None,
                         help='FD branch of bridge-sim continue --json to draw on the map')
-    parser.add_argument('--dashboard', metavar='PORT', type=_int_in(1, 65535, '--dashboard'),
+    parser.add_argument('--dashboard', metavar='PORT', type=C.integer(1, 65535),
                         default=None, help='with --scheduler local:N: serve the Dask '
                         'dashboard on 127.0.0.1:PORT (default: no dashboard)')
     parser.add_argument('--overwrite', action='store_true',
