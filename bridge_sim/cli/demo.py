@@ -4,27 +4,20 @@
     bridge-sim demo --view          # also open a Rerun viewer (needs a display)
     bridge-sim demo --quick         # the same run ten times faster (coarser sampling)
 
-Starts the bridge node (the paper's case study, N = 128) at a real-time factor high
-enough to finish in about a minute, from a small amplitude on the critical
-(antisymmetric) mode; drives a triangle wind profile from below U* up past Uc and back
-down below U* on wind/speed (following the node's /clock); records every message
-in-process to a new MCAP bag under recordings/, writes a Rerun .rrd beside it, and
-prints a report: the wind speeds at which the simulated deck jumped up and down, the
-static predictions Uc and U*, the jumps of the MSM amplitude equation run under the
-same wind history (a slow passage through a subcritical Hopf point is delayed, and the
-amplitude equation predicts that delay too), the amplitude reached against a+, and the
-files written. DDS stays on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST).
-
-A jump is counted when the modal amplitude crosses a*, the amplitude of the stable
-branch at its fold U* (the smallest limit cycle the bridge can sustain): above it the
-deck is on the galloping branch, below it it is falling back to rest.
+Starts the bridge node (the paper's case study, N = 128) fast enough to finish in about a
+minute, from a small amplitude on the critical mode; drives a triangle wind from below U*
+past Uc and back on wind/speed (following the node's /clock); records every message to a
+new MCAP bag under recordings/ and a Rerun .rrd beside it; and reports the winds at which
+the deck jumped up and down against Uc and U*, the jumps of the MSM amplitude equation
+under the same wind (a slow passage through a subcritical Hopf point is delayed, and the
+amplitude equation predicts that too), and the amplitude reached against a+. A jump is
+where the modal amplitude crosses a*, the stable branch's amplitude at its fold U*. DDS
+stays on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST).
 
 Every option is checked before anything starts (exit 2, one line): --low < --high within
-[0, 80] m/s (the node rejects faster wind unless its max_wind_speed is raised), the
-node's ranges for --real-time-factor, --n-intervals and --initial-amplitude, an --out
-that is (or can be made) a directory, a --report whose directory exists and which is not
-overwritten unless --force. SIGINT (Ctrl-C) and SIGTERM stop the run alike: the bag and
-the .rrd are finalised, the files are named, and the exit status is 130.
+[0, 80] m/s, the node's ranges, an --out that is (or can be made) a directory, a --report
+whose directory exists and which is not overwritten unless --force. SIGINT and SIGTERM
+stop the run alike: the bag and the .rrd are finalised, named, and the exit is 130.
 """
 from __future__ import annotations
 
@@ -40,8 +33,9 @@ from bridge_sim.cli import common as C
 from bridge_sim.cli.demo_report import (
     Collector,
     _amp,
-    find_jumps,
+    hysteresis_report,
     new_bag,
+    open_viewer,
     print_report,
     run_over,
 )
@@ -59,7 +53,7 @@ from bridge_sim.sim.config import PARAMETERS
 NODE_MAX_WIND = PARAMETERS['max_wind_speed'][0]  # [m/s]: the node rejects faster wind
 
 
-def _node_range(name: str):
+def _node_range(name: str):  # (lo, hi) of a node parameter
     return PARAMETERS[name][2]
 
 
@@ -76,8 +70,7 @@ def add_arguments(parser):
                    help=f'peak wind [m/s], at most {NODE_MAX_WIND:g}')
     g.add_argument('--rise', type=seconds, default=3600.0, help='seconds from low to high')
     g.add_argument('--fall', type=seconds, default=7200.0,
-                   help='seconds from high back to low (slow: the jump down is a '
-                   'saddle-node passage, delayed in proportion to rate^(2/3))')
+                   help='seconds from high back to low (the jump down lags as rate^(2/3))')
     g = parser.add_argument_group('run')
     g.add_argument('--real-time-factor', type=C.real(rtf_lo, rtf_hi), default=200.0,
                    help=f'bridge seconds per wall second, {rtf_lo:g}-{rtf_hi:g} '
@@ -88,9 +81,8 @@ def add_arguments(parser):
                    help=f'initial amplitude on the critical mode [m], {a_lo:g}-{a_hi:g}')
     g.add_argument('--n-intervals', type=C.integer(n_lo, n_hi), default=128,
                    help=f'FD intervals N, {n_lo}-{n_hi}')
-    g.add_argument('--out', default='recordings',
-                   help='directory for the bag and the .rrd (default ./recordings; created '
-                   'if needed)')
+    g.add_argument('--out', default='recordings', help='directory for the bag and the .rrd '
+                   '(default ./recordings; created if needed)')
     g.add_argument('--view', action='store_true',
                    help='open a Rerun viewer on the saved .rrd at the end (needs a display)')
     add_rerun_args(parser, 'the view is saved next to the bag (OUT/demo-STAMP.rrd); '
@@ -98,19 +90,16 @@ def add_arguments(parser):
     g = parser.add_argument_group('monitoring (turbulence and virtual sensors)')
     t_lo, t_hi = _node_range('turbulence_intensity')
     g.add_argument('--turbulence', type=C.real(t_lo, t_hi), default=0.0, metavar='I',
-                   help='turbulence intensity sigma_u/U of a Kaimal field with Davenport '
-                   "coherence (0 = the paper's steady wind; 0.1 is typical): the deck is "
-                   'buffeted, and the jump up comes close to Uc; also turns on three '
-                   'accelerometers (5 Hz of bridge time; never below 5 x the highest mode '
-                   'they show: a faster run is slowed to keep them so) for the alarm and '
-                   'the PSD')
+                   help="turbulence intensity sigma_u/U (Kaimal, Davenport; 0 = the paper's "
+                   'steady wind, 0.1 typical): the deck is buffeted and jumps near Uc; three '
+                   'accelerometers (never below 5 x the highest mode they show: a faster run '
+                   'is slowed to keep them so) feed the alarm and the PSD')
     g.add_argument('--turbulence-seed', type=C.integer(0, 2**31 - 1), default=0,
                    help='seed of the turbulent field (default 0)')
     g.add_argument('--early-warning', action='store_true',
-                   help='instead of the triangle: turbulent wind (0.1 unless --turbulence) '
-                   'rising in hour-long steps from 0.45 to 0.85 Uc, the monitor node '
-                   'forecasting galloping from the sensors alone; the report sets each '
-                   'forecast against Uc and the FD Hopf point (N = 32); 1-2 minutes')
+                   help='instead of the triangle: turbulent wind (0.1 unless --turbulence) in '
+                   'hour-long steps from 0.45 to 0.85 Uc, the monitor node forecasting '
+                   'galloping from the sensors alone, against Uc and the FD Hopf point')
     g.add_argument('--step-hold', type=C.real(600.0, 36000.0, unit='s'), default=3600.0,
                    metavar='SECONDS', help='with --early-warning: bridge seconds per wind '
                    'step (default 3600; the first 600, or a quarter if less, are left out)')
@@ -221,29 +210,13 @@ def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
             if node is not None:
                 node.close()  # finalises the bag and the .rrd, whatever happened
 
-    c = collector
+    files = {'bag': str(bag), 'rrd': None if rrd is None else str(rrd)}
     if stop.stopped:
         return {'stopped_by': stop.name, 'sim_time_s': 0.0 if rt is None else rt.sim_time_s,
-                'duration_s': prof.duration, 'frames': len(c.t), 'bag': str(bag),
-                'rrd': None if rrd is None else str(rrd)}
-    if not c.t:
-        raise CliError(f'the node published no frame: nothing to report (bag: {bag})')
-    up, down = find_jumps(c.t, c.wind, c.fd, args.rise, a_star)
-    mup, mdown = find_jumps(c.t, c.wind, c.msm, args.rise, a_star)
-    i_peak = max(range(len(c.fd)), key=lambda i: c.fd[i])
-    rep = {
-        'Uc_m_per_s': msm.Uc, 'U_star_m_per_s': msm.U_star, 'fold_amplitude_m': a_star,
-        'fd_jump_up_m_per_s': up, 'fd_jump_down_m_per_s': down,
-        'msm_jump_up_m_per_s': mup, 'msm_jump_down_m_per_s': mdown,
-        'peak_amplitude_m': c.fd[i_peak], 'a_plus_at_peak_m': c.steady[i_peak],
-        'wind_at_peak_amplitude_m_per_s': c.wind[i_peak],
-        'min_amplitude_m': min(c.fd[: max(1, i_peak)]),
-        'turbulence_intensity': args.turbulence, 'turbulence_seed': args.turbulence_seed,
-        'sensor_rate_hz': rate if args.turbulence else None,
-        'frames': len(c.t), 'real_time_factor': rtf, 'real_time_factor_achieved': rtf_achieved,
-        'bag': str(bag), 'rrd': None if rrd is None else str(rrd),
-    }
-    return rep
+                'duration_s': prof.duration, 'frames': len(collector.t), **files}
+    return hysteresis_report(collector, msm, a_star, args, {
+        'sensor_rate_hz': rate if args.turbulence else None, 'real_time_factor': rtf,
+        'real_time_factor_achieved': rtf_achieved, **files})
 
 
 def main(args) -> int:
@@ -269,15 +242,7 @@ def main(args) -> int:
                             flag='--report')
         print(f'  report (JSON):      {report}')
     if args.view and rep['rrd']:
-        from msgs_adapter.rerun import has_display, rerun_executable
-
-        if not has_display():
-            print('no display here: open the .rrd on a machine with one (rerun FILE.rrd)',
-                  file=sys.stderr)
-        else:
-            import subprocess
-
-            subprocess.Popen([rerun_executable(), rep['rrd']], start_new_session=True)
+        open_viewer(rep['rrd'])
     ok = rep['fd_jump_up_m_per_s'] is not None and rep['fd_jump_down_m_per_s'] is not None
     if not ok:
         print('the deck did not complete the hysteresis loop with these settings: raise '

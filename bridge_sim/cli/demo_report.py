@@ -134,3 +134,41 @@ def print_report(r: dict):
         print(f'  Rerun recording:    {r["rrd"]}   (open with: rerun {r["rrd"]})')
     print(f'  {r["frames"]} frames at real-time factor {r["real_time_factor_achieved"]:.0f}'
           f' (asked {r["real_time_factor"]:g})')
+
+
+def hysteresis_report(c: Collector, msm, a_star: float, args, extra: dict) -> dict:
+    """The demo's report from what the collector saw: the FD and MSM jumps up and down
+    (where the amplitude crosses a_star), the peak against a+, plus ``extra``."""
+    from bridge_sim.errors import CliError
+
+    if not c.t:
+        raise CliError(f'the node published no frame: nothing to report (bag: '
+                       f'{extra.get("bag")})')
+    up, down = find_jumps(c.t, c.wind, c.fd, args.rise, a_star)
+    mup, mdown = find_jumps(c.t, c.wind, c.msm, args.rise, a_star)
+    i_peak = max(range(len(c.fd)), key=lambda i: c.fd[i])
+    return {
+        'Uc_m_per_s': msm.Uc, 'U_star_m_per_s': msm.U_star, 'fold_amplitude_m': a_star,
+        'fd_jump_up_m_per_s': up, 'fd_jump_down_m_per_s': down,
+        'msm_jump_up_m_per_s': mup, 'msm_jump_down_m_per_s': mdown,
+        'peak_amplitude_m': c.fd[i_peak], 'a_plus_at_peak_m': c.steady[i_peak],
+        'wind_at_peak_amplitude_m_per_s': c.wind[i_peak],
+        'min_amplitude_m': min(c.fd[: max(1, i_peak)]),
+        'turbulence_intensity': args.turbulence, 'turbulence_seed': args.turbulence_seed,
+        'frames': len(c.t), **extra,
+    }
+
+
+def open_viewer(rrd: str) -> None:
+    """A Rerun viewer on the saved .rrd (detached), or one line saying there is no
+    display."""
+    import subprocess
+    import sys
+
+    from msgs_adapter.rerun import has_display, rerun_executable
+
+    if not has_display():
+        print('no display here: open the .rrd on a machine with one (rerun FILE.rrd)',
+              file=sys.stderr)
+        return
+    subprocess.Popen([rerun_executable(), rrd], start_new_session=True)

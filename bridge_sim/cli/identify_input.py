@@ -1,5 +1,5 @@
-"""What ``bridge-sim identify`` and ``spectrum`` read: a recording's accelerometers, wind
-and bridge, from an MCAP bag or any text file (a CSV, read by
+"""What ``bridge-sim identify``, ``spectrum`` and ``view`` read: a recording's
+accelerometers, wind and bridge, from an MCAP bag or any text file (a CSV, read by
 ``bridge_sim.identification.read_csv``)."""
 from __future__ import annotations
 
@@ -214,3 +214,29 @@ def read_csv_sensors(path, names=None, *, time_column: str = 'time_s',
     wind = rec.mean_wind(float(rec.time_s[0]), float(rec.time_s[-1]) + 1.0)
     return ({n: (rec.time_s, rec.acc[:, j]) for j, n in enumerate(rec.channels)},
             math.nan if wind is None else float(wind))
+
+
+def recorded_description(src, limit: int = 200, prog: str = 'bridge-sim view',
+                         fallback: str = 'using --config or the case study'):
+    """The first bridge/description of the recording (a dict), or None: it is among the
+    first messages of a recording made since it exists (published at the node's start).
+    An unreadable one is one warning line (``prog``: ..., ``fallback``) and None."""
+    from bridge_sim.sim import description as D
+    from bridge_sim.sim import topics
+    from msgs_adapter.mcap import read_messages
+
+    reader = read_messages(src)
+    try:
+        for k, m in enumerate(reader):
+            if k >= limit:
+                return None
+            if m.topic.endswith(topics.DESCRIPTION) and m.type_name == topics.TYPES[
+                    topics.DESCRIPTION]:
+                try:
+                    return D.parse(m.decode().data)
+                except D.DescriptionError as exc:
+                    print(f'{prog}: warning: {exc}; {fallback}', file=sys.stderr)
+                    return None
+    finally:
+        reader.close()
+    return None

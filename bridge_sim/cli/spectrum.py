@@ -161,8 +161,7 @@ def _recording_params(path, config, csv=False):
         return load_params(config)
     if csv:
         return None
-    from bridge_sim.cli.identify_input import recorded_params
-    from bridge_sim.cli.view import recorded_description
+    from bridge_sim.cli.identify_input import recorded_description, recorded_params
     from msgs_adapter.mcap import MessageReader
 
     try:

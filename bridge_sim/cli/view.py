@@ -138,32 +138,6 @@ class _Progress:
         self.stream.flush()
 
 
-def recorded_description(src: Path, limit: int = 200, prog: str = 'bridge-sim view',
-                         fallback: str = 'using --config or the case study'):
-    """The first bridge/description of the recording (a dict), or None: it is among the
-    first messages of a recording made since it exists (published at the node's start).
-    An unreadable one is one warning line (``prog``: ..., ``fallback``) and None."""
-    from bridge_sim.sim import description as D
-    from bridge_sim.sim import topics
-    from msgs_adapter.mcap import read_messages
-
-    reader = read_messages(src)
-    try:
-        for k, m in enumerate(reader):
-            if k >= limit:
-                return None
-            if m.topic.endswith(topics.DESCRIPTION) and m.type_name == topics.TYPES[
-                    topics.DESCRIPTION]:
-                try:
-                    return D.parse(m.decode().data)
-                except D.DescriptionError as exc:
-                    print(f'{prog}: warning: {exc}; {fallback}', file=sys.stderr)
-                    return None
-    finally:
-        reader.close()
-    return None
-
-
 def _load(args):
     """Everything that can fail on bad input, before any work: (params, msm, branch,
     next_uc, natural frequencies). The bridge: --config, else the recording's own
@@ -174,6 +148,8 @@ def _load(args):
     from msgs_adapter.rerun import load_fd_branch
 
     branch = None if args.branch is None else load_fd_branch(args.branch)
+    from bridge_sim.cli.identify_input import recorded_description
+
     doc = None if args.config else recorded_description(Path(args.file))
     params = D.params_from_description(doc) if doc is not None else load_params(args.config)
     freqs = (doc or {}).get('natural_frequencies_hz') or D.natural_frequencies_hz(params)
