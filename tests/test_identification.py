@@ -79,8 +79,8 @@ def test_many_channels_at_a_high_rate_find_the_low_modes():
     """A real bridge's array: 20 channels at 100 Hz, six modes 0.21-2.3 Hz, one channel
     dead, one with a 1 g offset, no fmax given. Before reference-based SSI the Toeplitz
     bound (i x channels <= 400) left lags of 0.2 s and the three modes below 1 Hz were
-    missed; now the correlations are against 8 reference channels, the default band
-    stops where the lags still span half a period of fmin (a note says so) and every mode is
+    missed; now the correlations are against 8 reference channels, the default band is
+    identified in two parts with lags that fit each (a note says so) and every mode is
     found within 1 % in frequency and 25 % in damping (the synthetic tests' tolerance)."""
     f = [0.21, 0.45, 0.62, 1.1, 1.5, 2.3]
     z = [0.01, 0.008, 0.012, 0.006, 0.01, 0.015]
@@ -90,7 +90,23 @@ def test_many_channels_at_a_high_rate_find_the_low_modes():
     res = identify_window(y, 100.0)
     notes = ' '.join(res.notes)
     assert 'against 8 references' in notes and 'ch3' in notes
-    assert 'searched 0.1-3.96 Hz' in notes
+    assert 'two parts, 0.1-3.96 Hz and 3.96-40 Hz' in notes
+    for f0, z0 in zip(f, z):
+        m = _nearest(res.modes, f0)
+        assert m.frequency_hz == pytest.approx(f0, rel=0.01)
+        assert m.damping_ratio == pytest.approx(z0, rel=0.25)
+
+
+def test_the_default_band_keeps_high_modes_of_a_short_span_bridge():
+    """A short-span bridge's record (5 channels at 100 Hz, modes 0.3-10.3 Hz, as a
+    highway overpass has): with no fmax given, the upper part of the default band finds
+    the modes above the lag-limited top (6.36 Hz here), the lower part the slow ones; all
+    six within 1 % in frequency and 25 % in damping."""
+    f = [0.3, 1.2, 3.9, 5.0, 9.8, 10.3]
+    z = [0.01, 0.012, 0.009, 0.011, 0.015, 0.013]
+    y = modal_record(f, z, beam_shapes(np.linspace(0.07, 0.93, 5), 6), 100.0, 1800, seed=5)
+    res = identify_window(y, 100.0)
+    assert any('two parts' in n for n in res.notes)
     for f0, z0 in zip(f, z):
         m = _nearest(res.modes, f0)
         assert m.frequency_hz == pytest.approx(f0, rel=0.01)

@@ -52,9 +52,9 @@ def add_arguments(parser) -> None:
                         help='lowest frequency searched [Hz] (default 0.1)')
     parser.add_argument('--fmax', metavar='HZ', type=_positive, default=None,
                         help='highest frequency searched [Hz] (default 0.4 x the sampling '
-                        'rate, or lower where the lags could not span half a period of '
-                        'fmin: 3.96 Hz at 0.1 Hz with 8+ channels; a note says so); a '
-                        'low one decimates the record first')
+                        'rate; where lags spanning half a period of fmin cannot reach it, '
+                        'the band is identified in two parts and a note says so); a low '
+                        'one decimates the record first')
     parser.add_argument('--time-column', metavar='NAME', default='time_s',
                         help='CSV: the time column, seconds or ISO 8601 date-times '
                         '(default time_s)')

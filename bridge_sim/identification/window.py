@@ -104,10 +104,12 @@ def identify_window(acc, fs: float, *, channels=None, fmin_hz: float = DEFAULT_F
         (offset, gravity) is removed here.
     fs : sampling rate [Hz].
     channels : k names (default 'ch0', ...).
-    fmin_hz, fmax_hz : band searched [Hz]; fmax default 0.4 fs, or lower where the lags
-        could not span half a period of fmin (``ssi.default_fmax``: 3.96 Hz at fmin
-        0.1 Hz with 8 references; a note says so). A record sampled above 5 fmax is
-        decimated first (zero-phase FIR), as the lags then span longer.
+    fmin_hz, fmax_hz : band searched [Hz]; fmax default 0.4 fs. Where the lags could not
+        span half a period of fmin up to 0.4 fs (``ssi.default_fmax``: 3.96 Hz at fmin
+        0.1 Hz with 8 references), the default band is identified in two parts, each
+        with lags that fit it: fmin to that top (decimated), and that top to 0.4 fs (at
+        the native rate); the modes are merged and a note says so. A record sampled
+        above 5 fmax is decimated first (zero-phase FIR), as the lags then span longer.
     block_rows : i of the Toeplitz matrix (default: lags spanning a period of fmin).
     max_order : highest model order of the stabilisation diagram (even orders from 2).
     blocks : number of blocks for the correlation estimate and the jackknife.
@@ -130,6 +132,11 @@ def identify_window(acc, fs: float, *, channels=None, fmin_hz: float = DEFAULT_F
         raise IdentificationError(f'references = {references!r}: must be an integer >= 1')
     fmax = float(fmax_hz) if fmax_hz is not None else \
         default_fmax(fs, fmin_hz, min(references, k)) if fmin_hz > 0 else 0.4 * fs
+    if fmax_hz is None and fmax < 0.4 * fs * (1 - 1e-9) and math.isfinite(fs):
+        return _two_bands(acc, fs, fmax, channels=channels, fmin_hz=fmin_hz,
+                          block_rows=block_rows, max_order=max_order, blocks=blocks,
+                          min_fraction=min_fraction, start_s=start_s,
+                          wind_m_per_s=wind_m_per_s, references=references)
     if not 0 < fmin_hz < fmax < fs / 2:
         raise IdentificationError(f'band {fmin_hz:g}-{fmax:g} Hz must lie inside 0 - '
                                   f'{fs / 2:g} Hz (the Nyquist frequency)')
@@ -144,11 +151,6 @@ def identify_window(acc, fs: float, *, channels=None, fmin_hz: float = DEFAULT_F
         k = len(usable)
     if k == 0:
         raise IdentificationError(f'window {start_s:.6g}-{end_s:.6g} s: no usable channel')
-    if fmax_hz is None and fmax < 0.4 * fs * (1 - 1e-12):
-        notes.append(f'window {start_s:.6g}-{end_s:.6g} s: searched {fmin_hz:g}-{fmax:.3g} '
-                     f'Hz (the default top for lags spanning half a period of {fmin_hz:g} '
-                     'Hz; '
-                     'give fmax_hz (identify --fmax) to search higher, or raise fmin)')
     x = _detrend(acc)
     fs_eff = fs
     q = int(fs // (5 * fmax))
@@ -176,6 +178,29 @@ def identify_window(acc, fs: float, *, channels=None, fmin_hz: float = DEFAULT_F
                      f'{fmin_hz:g}-{fmax:g} Hz')
     return WindowResult(float(start_s), float(end_s), wind_m_per_s, modes, tuple(notes),
                         diagram)
+
+
+def _two_bands(acc, fs: float, split: float, *, fmin_hz: float, start_s: float, **kw):
+    """The default band in two parts (see ``identify_window``): [fmin, split] with lags
+    spanning half a period of fmin, and [split, 0.4 fs] at the native rate; a mode found
+    in both (within 1 % at the split) is kept once, from the lower band."""
+    low = identify_window(acc, fs, fmin_hz=fmin_hz, fmax_hz=split, start_s=start_s, **kw)
+    top = 0.4 * fs
+    note = (f'window {start_s:.6g}-{low.end_s:.6g} s: the default band {fmin_hz:g}-'
+            f'{top:.3g} Hz identified in two parts, {fmin_hz:g}-{split:.3g} Hz and '
+            f'{split:.3g}-{top:.3g} Hz, each with lags that fit it')
+    try:
+        high = identify_window(acc, fs, fmin_hz=split, fmax_hz=top, start_s=start_s, **kw)
+    except IdentificationError as exc:  # e.g. too short for the upper band's lags
+        return WindowResult(low.start_s, low.end_s, low.wind_m_per_s, low.modes,
+                            low.notes + (f'{note}; the upper part failed: {exc}',),
+                            low.diagram)
+    modes = list(low.modes) + [m for m in high.modes if not any(
+        abs(m.frequency_hz / n.frequency_hz - 1) < 0.01 for n in low.modes)]
+    notes = tuple(dict.fromkeys(low.notes + high.notes + (note,)))
+    return WindowResult(low.start_s, low.end_s, low.wind_m_per_s,
+                        tuple(sorted(modes, key=lambda m: m.frequency_hz)), notes,
+                        low.diagram)
 
 
 def identify_record(record: Record, window_s: float | None = None, *,
