@@ -42,9 +42,18 @@ def _alive(pid: int) -> bool:
     return state != 'Z'
 
 
+def _default_sigint():
+    """In the child: SIGINT back to its default. A shell's background job (a CI script
+    run with '&') starts with SIGINT ignored, and Python then never installs its
+    KeyboardInterrupt handler: the signal these tests send would be lost (seen: a sweep
+    ran to the end after SIGINT in a CI run started that way)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start(argv, env, marker: str, timeout: float = 60.0):
     p = subprocess.Popen([EXE, *argv], env=env, stdout=subprocess.PIPE,
-                         stderr=subprocess.STDOUT, text=True, start_new_session=True)
+                         stderr=subprocess.STDOUT, text=True, start_new_session=True,
+                         preexec_fn=_default_sigint)
     lines, t0 = [], time.monotonic()
     while time.monotonic() - t0 < timeout:
         line = p.stdout.readline()
