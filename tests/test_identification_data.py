@@ -218,3 +218,23 @@ def test_iso_times_with_a_bad_stamp_keep_the_rest(tmp_path, engine):
     r = read_csv(path, engine=engine)
     assert np.isnan(r.time_s[7]) and r.time_s[8] == pytest.approx(8.0)
     assert any('ISO date-times' in n for n in r.notes)
+
+
+@pytest.mark.parametrize('engine', ['pyarrow', 'python'])
+def test_decimal_commas_crlf_bom_and_quotes_are_read(tmp_path, engine):
+    """A European export (';' with decimal commas) reads as the same numbers as the
+    point-decimal file, with one note naming the columns; a Windows one (BOM, CRLF,
+    quoted header) reads as it is, without a note."""
+    t = np.arange(400) / 20
+    y = np.sin(2 * np.pi * 0.5 * t)
+    eu = tmp_path / 'eu.csv'
+    eu.write_text('time_s;a;b\n' + ''.join(
+        f'{a:.3f};{b:.6f};{-b:.6f}\n'.replace('.', ',') for a, b in zip(t, y)))
+    win = tmp_path / 'win.csv'
+    win.write_bytes(('\ufeff"time_s","a","b"\r\n' + ''.join(
+        f'{a:.3f},{b:.6f},{-b:.6f}\r\n' for a, b in zip(t, y))).encode('utf-8'))
+    r_eu, r_win = (read_csv(p, engine=engine) for p in (eu, win))
+    np.testing.assert_array_equal(r_eu.acc, r_win.acc)
+    np.testing.assert_array_equal(r_eu.time_s, r_win.time_s)
+    _one_line(r_eu.notes, 'time_s, a, b', 'decimal commas')
+    assert r_win.notes == () and r_win.channels == ('a', 'b')

@@ -17,6 +17,8 @@ to do):
   header;
 - time as ISO date-times (``2024-05-01 12:00:00.01``, with or without a zone) is read as
   seconds from the first;
+- with ';' or tab, decimal commas ('0,123', as European exports write them) are read as
+  decimal points, with a note; a BOM, CRLF line ends and quoted names are read as they are;
 - empty, NaN, NA or null cells are missing values; a cell that is not a number is
   missing too, and named with examples; a column with no number at all is dropped;
 - acceleration in any unit gives the same modes (the identification is linear); shapes
@@ -67,7 +69,8 @@ def read_csv(path, *, time_column: str = TIME_COLUMN, wind_column: str = WIND_CO
     delim, header = _header(p, header_line, time_column)
     names, notes = _unique(header)
     if engine == 'python':
-        columns, bad, skipped = _parse_python(text, skip + 1, delim, names, time_column)
+        columns, bad, skipped, commas = _parse_python(text, skip + 1, delim, names,
+                                                      time_column)
     else:
         try:
             import pyarrow  # noqa: F401
@@ -75,10 +78,13 @@ def read_csv(path, *, time_column: str = TIME_COLUMN, wind_column: str = WIND_CO
             if engine == 'pyarrow':
                 raise IdentificationError('engine pyarrow: pyarrow is not installed'
                                           ) from None
-            columns, bad, skipped = _parse_python(text, skip + 1, delim, names, time_column)
+            columns, bad, skipped, commas = _parse_python(text, skip + 1, delim, names,
+                                                      time_column)
         else:
-            columns, bad, skipped = _parse_arrow(p, text, skip + 1, delim, names,
+            columns, bad, skipped, commas = _parse_arrow(p, text, skip + 1, delim, names,
                                                   time_column)
+    if commas:
+        notes.append(f'column(s) {", ".join(commas)}: decimal commas read as decimal points')
     if skipped:
         notes.append(f"{skipped} row(s) with a number of fields other than the header's "
                      f'{len(names)} (comments, truncated lines): skipped')
@@ -166,6 +172,21 @@ def _unique(header):
     return out, notes
 
 
+def _numbers(cells, delim: str):
+    """(the cells as floats, NaN where not a number; whether a decimal comma was read).
+    With ';' or tab as the delimiter, a column whose cells are numbers only with a
+    decimal comma ('0,123', as European exports write them) is read with the comma as
+    the decimal point."""
+    vals = np.array([_num(c) for c in cells], float)
+    if delim == ',' or np.isfinite(vals).mean() > 0.5:
+        return vals, False
+    comma = np.array([_num(c.replace(',', '.')) if ',' in c else math.nan for c in cells],
+                     float)
+    if np.isfinite(comma).sum() > np.isfinite(vals).sum():
+        return np.where(np.isfinite(vals), vals, comma), True
+    return vals, False
+
+
 def _num(text: str) -> float:
     try:
         return float(text)
@@ -187,10 +208,12 @@ def _parse_python(text, first_row: int, delim: str, names, time_column: str):
             skipped += 1
             continue
         rows.append(r)
-    cols, bad = [], {}
+    cols, bad, commas = [], {}, []
     for j, name in enumerate(names):
         cells = [r[j] for r in rows]
-        vals = np.array([_num(c) for c in cells], float)
+        vals, comma = _numbers(cells, delim)
+        if comma:
+            commas.append(name)
         miss = ~np.isfinite(vals)
         if name == time_column and miss.all() and cells:
             iso = _iso_seconds(cells)
@@ -200,7 +223,7 @@ def _parse_python(text, first_row: int, delim: str, names, time_column: str):
         if miss.any():
             bad[name] = {cells[i].strip() for i in np.flatnonzero(miss)[:10000]}
         cols.append(vals)
-    return cols, bad, skipped
+    return cols, bad, skipped, commas
 
 
 def _iso_seconds(cells):
@@ -246,7 +269,7 @@ def _parse_arrow(p: Path, text: str, first_row: int, delim: str, names,
                                                  strings_can_be_null=True))
     except (pa.ArrowInvalid, pa.ArrowException) as exc:
         raise IdentificationError(f'{p}: cannot read it as CSV ({exc})') from None
-    cols, bad = [], {}
+    cols, bad, commas = [], {}, []
     for j, name in enumerate(names):
         col = table.column(j)
         typ = col.type
@@ -261,7 +284,9 @@ def _parse_arrow(p: Path, text: str, first_row: int, delim: str, names,
                               .to_numpy(zero_copy_only=False), float)
         else:  # text somewhere: cell by cell, as the csv module would
             cells = ['' if c is None else str(c) for c in col.to_pylist()]
-            vals = np.array([_num(c) for c in cells], float)
+            vals, comma = _numbers(cells, delim)
+            if comma:
+                commas.append(name)
             miss = ~np.isfinite(vals)
             iso = _iso_seconds(cells) if name == time_column and miss.all() and cells \
                 else None
@@ -271,7 +296,7 @@ def _parse_arrow(p: Path, text: str, first_row: int, delim: str, names,
             elif miss.any():
                 bad[name] = {cells[i].strip() for i in np.flatnonzero(miss)[:10000]}
         cols.append(vals)
-    return cols, bad, skipped[0]
+    return cols, bad, skipped[0], commas
 
 
 def _times(p: Path, t: np.ndarray, texts, name: str):
