@@ -67,8 +67,11 @@ def recording(tmp_path_factory):
     """A real node run with sensors (25 Hz; quarter, mid, three-quarter span), recorded by
     the node's own recorder: S1 started at 0.2 m in still air (mid-span sees S1 at
     omega^2 a = 3 m/s^2, above the ERROR limit, and it decays through WARN to OK)."""
+    # factor 50: 200 frames when every tick is on time (a frame a tick), so even a
+    # loaded machine that runs half its ticks late (47 frames were seen at factor 100)
+    # keeps well past frame 51, the one that draws the PSD
     params = dict(sensors=True, sensor_rate=25.0, initial_mode='symmetric 1',
-                  initial_amplitude=0.2, real_time_factor=100.0)
+                  initial_amplitude=0.2, real_time_factor=50.0)
     return _record(tmp_path_factory.mktemp('rec') / 'mon', params, SIM_S)[0]
 
 
@@ -192,7 +195,8 @@ def test_view_rebuilds_the_monitoring_row_of_a_recording(recording, tmp_path):
     assert not [t for t in texts if 'differs from the recorded alarm_level' in t]
     # --- the PSD: welch_psd of the mid sensor's samples up to the frame that drew it
     line = data['/spectrum/line']
-    assert line['rows'] == 1  # frame 51 (frame 1 had fewer than 64 samples)
+    # every 50th frame from frame 51 (frame 1 had fewer than 64 samples); the last drawn
+    assert line['rows'] == (len(frames) - 1) // 50 >= 1
     S_ns = line['sim_time'][-1]
     keep = stamps <= S_ns + SLACK_NS
     fs = 1e9 / float(np.median(np.diff(stamps)))
