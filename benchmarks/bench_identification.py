@@ -233,7 +233,7 @@ def lengths_study(lengths, fractions, n_nodes, seeds, name='case_study'):
         for smooth in (True, False):
             errs, held, other, caut = [], 0, 0, 0
             for wins in pieces[L]:
-                out = _forecast_with(fc_of, wins, smooth)
+                out = fc_of(wins, smooth=smooth)
                 fc = out.forecast
                 if fc is None:
                     continue
@@ -252,20 +252,6 @@ def lengths_study(lengths, fractions, n_nodes, seeds, name='case_study'):
                   f'{len(errs):9d}  {e.mean():+7.1f} % {e.std():5.1f} {np.abs(e).max():6.1f}  '
                   f'{np.sum(np.abs(e) <= 5):4d} / {m:<4d} {held:4d} / {m:<4d} '
                   f'{other:8d}           ({caut})', flush=True)
-
-
-def _forecast_with(fc_of, wins, smooth: bool):
-    """``forecast`` with the smoothed-std weights on or off (``fit_trend(smooth=)``)."""
-    import functools
-    import importlib
-
-    mod = importlib.import_module('bridge_sim.identification.forecast')
-    fit = mod.fit_trend
-    mod.fit_trend = functools.partial(fit, smooth=smooth)
-    try:
-        return fc_of(wins)
-    finally:
-        mod.fit_trend = fit
 
 
 def main(argv=None) -> int:

@@ -238,3 +238,13 @@ def test_decimal_commas_crlf_bom_and_quotes_are_read(tmp_path, engine):
     np.testing.assert_array_equal(r_eu.time_s, r_win.time_s)
     _one_line(r_eu.notes, 'time_s, a, b', 'decimal commas')
     assert r_win.notes == () and r_win.channels == ('a', 'b')
+
+
+@pytest.mark.parametrize('engine', ['pyarrow', 'python'])
+def test_a_second_date_column_is_not_an_accelerometer(tmp_path, engine):
+    path = tmp_path / 'x.csv'
+    rows = [f'{k * 0.05!r},2024-05-01T00:00:{k % 60:02d},{(-1) ** k}' for k in range(200)]
+    path.write_text('time_s,logged_at,a\n' + '\n'.join(rows) + '\n')
+    r = read_csv(path, engine=engine)
+    assert r.channels == ('a',)
+    assert any('logged_at' in n and 'dropped' in n for n in r.notes)

@@ -44,6 +44,7 @@ TIME_COLUMN = 'time_s'
 WIND_COLUMN = 'wind_m_per_s'
 MAX_CSV_BYTES = 2**30  # a day of 8 channels at 100 Hz is about 0.6 GB of text
 DELIMITERS = (',', ';', '\t')
+ISO = object()  # a parser's mark for a column read as ISO date-times (seconds)
 NULLS = ('', 'nan', 'NaN', 'NAN', 'NA', 'N/A', 'null', 'NULL', 'None', '-nan')
 
 
@@ -100,6 +101,9 @@ def read_csv(path, *, time_column: str = TIME_COLUMN, wind_column: str = WIND_CO
         if name == time_column:
             continue
         texts = bad.get(name, set())
+        if texts is ISO:  # a second date-time column: a time, not an acceleration
+            notes.append(f'column {name}: date-times, not an acceleration: dropped')
+            continue
         if not np.isfinite(vals).any():
             shown = sorted(x for x in texts if x.strip().lower() not in _LOWER_NULLS)
             why = f'not numeric (e.g. {", ".join(map(repr, shown[:3]))})' if shown else \
@@ -197,7 +201,7 @@ def _num(text: str) -> float:
 def _parse_python(text, first_row: int, delim: str, names, time_column: str):
     """(columns as float arrays, {name: non-numeric texts}, rows skipped) with the csv
     module; non-numeric cells are NaN, their texts kept per column; a time column of
-    ISO date-times is read as seconds since the epoch (texts {'iso'})."""
+    ISO date-times is read as seconds since the epoch (texts ``ISO``)."""
     width = len(names)
     lines = text.splitlines()[first_row:]
     rows, skipped = [], 0
@@ -219,7 +223,7 @@ def _parse_python(text, first_row: int, delim: str, names, time_column: str):
             iso = _iso_seconds(cells)
             if iso is not None:
                 vals, miss = iso, np.zeros(len(cells), bool)
-                bad[name] = {'iso'}
+                bad[name] = ISO
         if miss.any():
             bad[name] = {cells[i].strip() for i in np.flatnonzero(miss)[:10000]}
         cols.append(vals)
@@ -277,7 +281,7 @@ def _parse_arrow(p: Path, text: str, first_row: int, delim: str, names,
             ns = col.cast(pa.timestamp('ns', tz=typ.tz)).cast(pa.int64())
             vals = ns.to_numpy(zero_copy_only=False).astype(float) / 1e9
             vals[np.asarray(col.is_null())] = math.nan
-            bad[name] = {'iso'}
+            bad[name] = ISO
         elif pa.types.is_integer(typ) or pa.types.is_floating(typ) or pa.types.is_null(typ) \
                 or pa.types.is_boolean(typ):
             vals = np.asarray(col.cast(pa.float64()).fill_null(math.nan)
@@ -292,7 +296,7 @@ def _parse_arrow(p: Path, text: str, first_row: int, delim: str, names,
                 else None
             if iso is not None:  # date-times with a bad cell: pyarrow left them as text
                 vals, miss = iso, ~np.isfinite(iso)
-                bad[name] = {'iso'}
+                bad[name] = ISO
             elif miss.any():
                 bad[name] = {cells[i].strip() for i in np.flatnonzero(miss)[:10000]}
         cols.append(vals)
@@ -302,7 +306,7 @@ def _parse_arrow(p: Path, text: str, first_row: int, delim: str, names,
 def _times(p: Path, t: np.ndarray, texts, name: str):
     """(times [s], note or None): numbers as they are; ISO date-times (seconds since the
     epoch) as seconds from the first."""
-    if texts == {'iso'}:
+    if texts is ISO:
         t0 = float(np.nanmin(t)) if np.isfinite(t).any() else math.nan
         when = datetime.fromtimestamp(t0, tz=UTC).isoformat() \
             if math.isfinite(t0) else '?'

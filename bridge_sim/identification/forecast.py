@@ -291,13 +291,15 @@ def track_modes(windows, freq_match: float = FREQ_MATCH):
 
 
 def forecast(windows, *, confidence: float = 0.90, min_windows: int = MIN_WINDOWS,
-             min_range: float = MIN_RANGE, overlapping: bool = False) -> Outlook:
+             min_range: float = MIN_RANGE, overlapping: bool = False,
+             smooth: bool = True) -> Outlook:
     """The forecast critical wind from identified windows (``WindowResult``s with a wind).
 
     Every mode seen in ``min_windows`` windows or more gets a Trend; the critical mode is
     the one with the lowest forecast critical wind. Outlook.forecast is None (and
     Outlook.reason says why) when no mode gives a forecast. ``overlapping``: the windows
-    come from one stream on one clock and may overlap (see ``fit_trend``)."""
+    come from one stream on one clock and may overlap; ``smooth``: the weights' stds
+    smoothed (both: see ``fit_trend``)."""
     with_wind = [w for w in windows if w.wind_m_per_s is not None]
     if not with_wind:
         return Outlook(None, 'no window has a wind speed (no wind topic or column, or no '
@@ -309,6 +311,7 @@ def forecast(windows, *, confidence: float = 0.90, min_windows: int = MIN_WINDOW
         trends.append(fit_trend([p[0] for p in pts], [p[1].damping_ratio for p in pts],
                                 [p[1].damping_ratio_std for p in pts],
                                 spans=[p[2] for p in pts], overlapping=overlapping,
+                                smooth=smooth,
                                 confidence=confidence,
                                 min_windows=min_windows, min_range=min_range,
                                 frequency_hz=fm))
