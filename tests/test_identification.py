@@ -319,3 +319,15 @@ def test_forecast_refusals_say_why():
     nowind = [WindowResult(0, 1, None, (Mode(0.35, 0.01, 1e-3, 1e-3, (1.0,), ('a',), 2, 2),))]
     assert 'no window has a wind speed' in forecast(nowind).reason
     assert math.isnan(fit_trend([], [], []).intercept)
+
+
+def test_exactly_the_minimum_periods_is_enough_whatever_the_rate_rounding():
+    """A 100 s record at a rate read from 3-decimal stamps (20.000000000001 Hz) holds 10
+    periods of 0.1 Hz: accepted (it was refused as '10 periods, at least 10 needed'); a
+    sample fewer is still refused, with a message that shows the shortfall."""
+    from bridge_sim.identification.ssi import check_window
+
+    fs = 20.000000000001137
+    check_window(2000, fs, 0.1, 10, 10)
+    with pytest.raises(IdentificationError, match='9.995 periods'):
+        check_window(1999, fs, 0.1, 10, 10)

@@ -356,9 +356,11 @@ def default_fmax(fs: float, fmin: float, references: int) -> float:
 
 def check_window(n: int, fs: float, fmin: float, i: int, blocks: int) -> None:
     duration = n / fs
-    if duration * fmin < MIN_PERIODS:
+    # relative 1e-9: a rate estimated from decimal stamps (20.000000000001 Hz) must not
+    # turn exactly 10 periods into 9.9999999999
+    if duration * fmin < MIN_PERIODS * (1 - 1e-9):
         raise IdentificationError(
-            f'window of {duration:.4g} s holds {duration * fmin:.3g} periods of the lowest '
+            f'window of {duration:.4g} s holds {duration * fmin:.4g} periods of the lowest '
             f'frequency searched ({fmin:g} Hz); at least {MIN_PERIODS} are needed: use a '
             'longer window or a higher fmin')
     if n < blocks * 4 * (2 * i):
