@@ -10,14 +10,26 @@ import os
 import random
 import time
 
-# Domain ids 0-232 are valid. This run takes a random block of 40 (seeded by pid and
-# time), so two runs on one machine are unlikely to overlap; each test takes the next id.
-_BASE = random.Random(os.getpid() ^ time.time_ns()).randrange(1, 232 - 40)
+# Domain ids 0-232 are valid. BRIDGE_SIM_TEST_DOMAINS=START:COUNT gives this run a block
+# of its own (for runs side by side that must never meet); otherwise the run takes a
+# random block of 40 (seeded by pid and time), so two runs on one machine are unlikely to
+# overlap. Each test takes the next id of the block.
+def _block() -> tuple[int, int]:
+    spec = os.environ.get('BRIDGE_SIM_TEST_DOMAINS', '')
+    if spec:
+        start, count = (int(v) for v in spec.split(':'))
+        if not (0 <= start and 1 <= count and start + count <= 233):
+            raise ValueError(f'BRIDGE_SIM_TEST_DOMAINS={spec!r}: need START:COUNT within 0-232')
+        return start, count
+    return random.Random(os.getpid() ^ time.time_ns()).randrange(1, 232 - 40), 40
+
+
+_BASE, _COUNT = _block()
 _ids = itertools.count()
 
 
 def next_domain_id() -> int:
-    return _BASE + next(_ids) % 40
+    return _BASE + next(_ids) % _COUNT
 
 
 def wait_until(pred, timeout: float, step: float = 0.05) -> bool:
