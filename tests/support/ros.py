@@ -10,6 +10,7 @@ import os
 import random
 import time
 
+
 # Domain ids 0-232 are valid. BRIDGE_SIM_TEST_DOMAINS=START:COUNT gives this run a block
 # of its own (for runs side by side that must never meet); otherwise the run takes a
 # random block of 40 (seeded by pid and time), so two runs on one machine are unlikely to

@@ -1,8 +1,8 @@
-"""The two PNG plots of ``bridge-sim validate --out`` (split from validate.py).
+"""The two PNG plots of ``bridge-sim validate --out``.
 
 bifurcation.png: a+ and a- in metres against U in m/s (stable solid, unstable dashed)
 with the FD points; regimes.png: the modal displacement of each regime run against
-time, with the MSM amplitude equation's envelope. Helper of a command, not a command.
+time, with the MSM amplitude equation's envelope.
 """
 from __future__ import annotations
 

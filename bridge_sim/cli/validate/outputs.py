@@ -1,15 +1,34 @@
-"""validate --out DIR: the CSV tables (and, via validate_plots, the PNG plots)."""
+"""validate --out DIR: checked before any work, then the CSV tables (and, via plots,
+the PNG plots). Imports nothing heavy at module level: ``validate --help`` loads it."""
 from __future__ import annotations
 
 import csv
 import math
 from pathlib import Path
 
-from bridge_sim.analysis import validation as V
+#: the files --out DIR receives (issue 12.9: never overwritten without --force)
+OUTPUT_FILES = ('fd_vs_msm.csv', 'regimes.csv', 'regime_histories.csv', 'bifurcation.png',
+                'regimes.png')
+
+
+def check_out_dir(out, force: bool = False) -> Path | None:
+    """--out DIR, checked before any work by the one output path (bridge_sim.io): a
+    directory, or creatable as one, reached through no symbolic link, whose output files
+    do not exist yet (unless ``force``) and are regular files if they do."""
+    from bridge_sim.io import check_output_dir, check_output_file
+
+    if out is None:
+        return None
+    path = check_output_dir(out, '--out', create=False)
+    if path.is_dir():
+        for f in OUTPUT_FILES:
+            check_output_file(path / f, f'--out {f}:', force=force)
+    return path
 
 
 def write_outputs(out: Path, params, crit, sim, rows, reg_runs) -> list[Path]:
     """The CSV tables and the two PNG plots; returns the paths written."""
+    from bridge_sim.analysis import validation as V
     from bridge_sim.io import atomic_output, check_output_dir
 
     check_output_dir(out, '--out')
@@ -62,7 +81,7 @@ def write_outputs(out: Path, params, crit, sim, rows, reg_runs) -> list[Path]:
                 w.writerow([key, f'{t:.3f}', f'{q:.6e}', f'{e:.6e}', f'{a:.6e}'])
     paths.append(p)
 
-    from bridge_sim.cli.validate_plots import plots
+    from bridge_sim.cli.validate.plots import plots
 
     paths += plots(out, params, crit, sim, rows, reg_runs)
     return paths

@@ -1,4 +1,4 @@
-"""continue's progress bar, table and bifurcation-diagram PNG."""
+"""continue's progress bar, table, bifurcation-diagram PNG and the writing of its files."""
 from __future__ import annotations
 
 import math
@@ -126,3 +126,12 @@ def plot(br, params, msm, path, next_uc=math.inf, force=True):
     with atomic_output(path, force=force, flag='--png') as tmp:
         fig.savefig(tmp, format='png')
     plt.close(fig)
+
+
+def write_outputs(args, json_out, csv_out, png_out) -> None:
+    """Write --json, --csv and --png with the given writers (callables of the path; None:
+    nothing to draw), each through the one output path (bridge_sim.io: atomic, and a
+    failure is one line naming the file, exit 1)."""
+    for path, write in ((args.json, json_out), (args.csv, csv_out), (args.png, png_out)):
+        if path and write is not None:
+            write(path)

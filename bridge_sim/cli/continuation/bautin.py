@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import sys
 
-from bridge_sim.cli.continuation import ContinueError
+from bridge_sim.cli.continuation.plan import ContinueError
 
 BAUTIN_FACTORS = (1.0, 0.7, 0.5, 0.35, 0.25, 0.15, 0.1, 0.06, 0.03, 0.015)
 

@@ -15,7 +15,8 @@ import json
 import math
 import sys
 
-from bridge_sim.cli.continuation import ContinueError, _echo, write_outputs
+from bridge_sim.cli.continuation.outputs import write_outputs
+from bridge_sim.cli.continuation.plan import ContinueError, _echo
 
 JSON_FORMAT = 1
 
@@ -38,7 +39,7 @@ def plan(args, params):
     unit = BridgeParams.field_units().get(name, '(dimensionless)')
     mode = None
     if args.mode is not None:
-        from bridge_sim.cli.continuation import parse_mode
+        from bridge_sim.cli.continuation.plan import parse_mode
         mode = parse_mode(params, args.mode)
     tp = TwoParameter(params, name, args.n_intervals, 0.01, mode)
     persist = []

@@ -39,25 +39,11 @@ from __future__ import annotations
 
 import argparse
 import math
-import re
 import sys
 import time
 
 from bridge_sim.cli import common as C
-from bridge_sim.errors import CliError
-
-MAX_N = 1024  # the dense monodromy is (4N)^2: 4096^2 doubles = 134 MB at N = 1024
-MAX_STEPS = 20000  # steps per period of an orbit (the shooting integrates them per Newton step)
-
-
-class ContinueError(CliError, ValueError):
-    """Bad options for the continuation."""
-
-
-def _echo(text, limit=40):
-    """A user's text for an error message, bounded (hostile input must not flood)."""
-    text = str(text)
-    return repr(text if len(text) <= limit else text[:limit] + '...')
+from bridge_sim.cli.continuation.plan import MAX_N, ContinueError, plan
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -103,73 +89,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='replace existing --json/--csv/--png files')
 
 
-def parse_mode(params, text):
-    """Mode from 'A1', 'S2', 'antisymmetric 1', 'symmetric-2' (case-insensitive)."""
-    from bridge_sim.physics.model.modes import get_mode
-
-    m = re.fullmatch(r'\s*(a|s|antisymmetric|symmetric)[\s_-]*([1-9][0-9]?)\s*', text.lower())
-    if not m:
-        raise ContinueError(f"--mode {_echo(text)}: expected A1, S1, A2, ... or 'symmetric 1'")
-    kind = 'antisymmetric' if m.group(1).startswith('a') else 'symmetric'
-    return get_mode(params.rho2, params.Lambda2, kind, int(m.group(2)))
-
-
-def _plan(args):
-    """Everything validated before work starts: (params, msm, u_min, u_max, next_uc)."""
-    from bridge_sim.io.bridge import load_params
-    from bridge_sim.physics.model.msm import ModalMSM, analyse_modes, critical_mode
-
-    params = load_params(args.config)
-    msm = critical_mode(params) if args.mode is None else ModalMSM(
-        params, parse_mode(params, args.mode))
-    if not math.isfinite(msm.uc):
-        raise ContinueError(f'the {msm.mode.label} mode cannot gallop (b1 = {params.b1:g}, '
-                            f'd0 = {msm.d0:.4g}): there is no Hopf point to start from')
-    ucs = sorted(a.uc for a in analyse_modes(params, 4) if a.uc > msm.uc * (1 + 1e-9))
-    next_uc = ucs[0] if ucs else math.inf
-    u_max = args.u_max if args.u_max is not None else (
-        1.01 * next_uc if math.isfinite(next_uc) else 2.0 * msm.uc)
-    u_min = args.u_min
-    if not u_min < u_max:
-        raise ContinueError(f'--u-min {u_min:g} must be below --u-max {u_max:g}')
-    lo = msm.u_star if msm.subcritical else msm.uc
-    if u_max < 0.98 * lo:
-        raise ContinueError(
-            f'no limit cycle of the {msm.mode.label} mode in u = [{u_min:g}, {u_max:g}]: '
-            f'cycles exist only above u = {lo:.4f} ({params.U_from_u(lo):.2f} m/s, MSM '
-            f'{"u*" if msm.subcritical else "uc"}); raise --u-max')
-    if not args.ds_min <= args.ds <= args.ds_max:
-        raise ContinueError(f'need --ds-min <= --ds <= --ds-max, got {args.ds_min:g}, '
-                            f'{args.ds:g}, {args.ds_max:g}')
-    from bridge_sim.io import check_output_file
-
-    for name in ('json', 'csv', 'png'):
-        if getattr(args, name) is not None:
-            check_output_file(getattr(args, name), f'--{name}', force=args.force,
-                              suffixes=('.png',) if name == 'png' else None)
-    if args.bautin and getattr(params, 'is_dimensionless', False):
-        raise ContinueError('--bautin varies A3, which a dimensionless bridge file does not '
-                            'give: use a bridge file in SI units (bridge_sim/config/*.yaml)')
-    dt = args.dt if args.dt is not None else 0.0
-    if dt and 2 * math.pi / msm.omega / dt > MAX_STEPS:
-        raise ContinueError(f'--dt {dt:g} gives {2 * math.pi / msm.omega / dt:.3g} steps per '
-                            f'period, more than {MAX_STEPS}: use a larger --dt')
-    # the FD Hopf point lies within 2 % of the MSM's (tests/test_continuation.py): a range
-    # that misses it by more is refused now, not after computing it
-    if not args.bautin and not u_min / 1.02 <= msm.uc <= 1.02 * u_max:
-        raise ContinueError(f'the Hopf point u = {msm.uc:.5f} (MSM; {msm.Uc:.2f} m/s) is '
-                            f'outside [--u-min, --u-max] = [{u_min:g}, {u_max:g}]: the branch '
-                            'starts there; widen the range')
-    return params, msm, u_min, u_max, next_uc
-
-
 def main(args) -> int:
     from bridge_sim.io.branch import write_csv, write_json
     from bridge_sim.physics.continuation.arclength import OrbitContinuation, continue_orbits
     from bridge_sim.physics.fd.accuracy import recommended_time_step
     from bridge_sim.physics.fd.linear import HopfError
 
-    params, msm, u_min, u_max, next_uc = _plan(args)
+    params, msm, u_min, u_max, next_uc = plan(args)
     dt_target = recommended_time_step(params) if args.dt is None else args.dt
     if args.target_wind is not None and args.vary is None:
         raise ContinueError('--target-wind needs --vary NAME=START:STOP:COUNT (the parameter '
@@ -178,11 +104,11 @@ def main(args) -> int:
 
     inputs_checked('continue')
     if args.vary is not None:
-        from bridge_sim.cli.continuation_curves import curves_main
+        from bridge_sim.cli.continuation.curves import curves_main
 
         return curves_main(args, params, dt_target)
     if args.bautin:
-        from bridge_sim.cli.continuation_bautin import bautin_main
+        from bridge_sim.cli.continuation.bautin import bautin_main
 
         return bautin_main(args, params, msm, dt_target)
     print(f'continue: {msm.mode.label} mode, MSM uc = {msm.uc:.5f} ({msm.Uc:.2f} m/s), '
@@ -202,7 +128,7 @@ def main(args) -> int:
               f'{msm.d3:.4g}, d5 = {msm.d5:.4g}): the cycle is born stable, there is no '
               'unstable cycle a- and no fold of cycles; following the stable branch',
               file=sys.stderr)
-    from bridge_sim.cli.continuation_outputs import Progress, _table, plot
+    from bridge_sim.cli.continuation.outputs import Progress, _table, plot, write_outputs
 
     bar = Progress(oc, u_max)
     t0 = (time.perf_counter(), time.process_time())  # physics reads no clock: timed here
@@ -223,12 +149,3 @@ def main(args) -> int:
         print(f'bridge-sim continue: {br.message}', file=sys.stderr)
         return 1
     return 0
-
-
-def write_outputs(args, json_out, csv_out, png_out) -> None:
-    """Write --json, --csv and --png with the given writers (callables of the path; None:
-    nothing to draw), each through the one output path (bridge_sim.io: atomic, and a
-    failure is one line naming the file, exit 1)."""
-    for path, write in ((args.json, json_out), (args.csv, csv_out), (args.png, png_out)):
-        if path and write is not None:
-            write(path)

@@ -58,7 +58,7 @@ import sys
 import time
 
 from bridge_sim.cli import common as C
-from bridge_sim.cli.validate_checks import check_out_dir
+from bridge_sim.cli.validate.outputs import check_out_dir
 
 MIN_DT = 1e-5  # 1000 times finer than the case study's 0.01: the runs would take ~1000x
 
@@ -193,13 +193,13 @@ def main(args) -> int:
                   f'from a0 = {a0 * l:.3f} m: {run.outcome} at t = {run.t_end / Om:6.0f} s '
                   f'{run.wall:5.2f} s (total {time.perf_counter() - t_start:5.1f} s)')
 
-    from bridge_sim.cli.validate_format import format_regimes, format_sweep
+    from bridge_sim.cli.validate.tables import format_regimes, format_sweep
 
     print(format_sweep(params, crit, sim, rows))
     print()
     print(format_regimes(params, crit, reg_runs))
     if out_dir is not None:
-        from bridge_sim.cli.validate_outputs import write_outputs
+        from bridge_sim.cli.validate.outputs import write_outputs
 
         written = write_outputs(out_dir, params, crit, sim, rows, reg_runs)
         print()
