@@ -85,6 +85,7 @@ def _damaged_chunks(good: bytes, digest: str):
     yield 'float_index', _npz(**dict(cols, index=idx.astype(float)))
     yield 'string_outcome', _npz(**dict(cols, outcome=np.array(['rest'] * idx.size)))
     yield 'outcome_out_of_range', _npz(**dict(cols, outcome=np.full(idx.size, 99)))
+    yield 'outcome_missing', _npz(**dict(cols, outcome=np.full(idx.size, 5)))  # MISSING
     yield 'column_missing', _npz(**{k: v for k, v in cols.items() if k != 'steps'})
     buf = io.BytesIO()
     np.savez(buf, **dict(cols, amplitude_m=np.array([{'x': 1}] * idx.size, dtype=object)))

@@ -119,6 +119,43 @@ def test_wilson_interval(k, n):
     assert lo <= k / n <= hi
 
 
+def test_wilson_is_exact_at_the_ends_for_every_seed_count():
+    """n = 1..100 and every k: exactly 0 below at k = 0 and 1 above at k = n (the closed
+    form left 1.4e-17 at P = 0 for 24 seeds, and 1 - 1e-16 at P = 1 for 10: the interval
+    then excluded its estimate and the plot's error bars were negative), inside [0, 1],
+    containing k/n, and otherwise the quadratic's roots to 1e-12 (rounding of a closed
+    form of O(1) terms)."""
+    for n in range(1, 101):
+        for k in range(n + 1):
+            lo, hi = wilson(k, n)
+            p = k / n
+            assert 0.0 <= lo <= p <= hi <= 1.0, (k, n, lo, hi)
+            rlo, rhi = _wilson_roots(k, n)
+            assert (lo == 0.0) if k == 0 else math.isclose(lo, rlo, abs_tol=1e-12), (k, n)
+            assert (hi == 1.0) if k == n else math.isclose(hi, rhi, abs_tol=1e-12), (k, n)
+    assert all(map(math.isnan, wilson(0, 0)))  # no members, no interval
+    with pytest.raises(ValueError):
+        wilson(5, 4)
+
+
+@pytest.mark.parametrize('seeds', [3, 10, 13, 24, 27, 48])
+def test_fragility_plot_draws_p_0_and_1(tmp_path, seeds):
+    """The seed counts the issue saw crash the plot (at P = 0: 3, 24, 48; at P = 1: 10,
+    13, 27): a column with nobody galloping at the first wind and everybody at the
+    second gives rows with exact ends, and fragility.png is drawn."""
+    from bridge_sim.ensemble.fragility import plot_fragility
+
+    plan = plan_of(winds=(22.0, 40.0), seeds=seeds, duration=60.0)
+    iv, iw, ia = plan.members()
+    out = np.where(iw == 0, BUFFETING, GALLOPING)
+    rows = fragility(plan, {'outcome': out})
+    assert rows[0]['probability'] == 0.0 and rows[0]['ci95_low'] == 0.0
+    assert rows[1]['probability'] == 1.0 and rows[1]['ci95_high'] == 1.0
+    assert rows[0]['ci95_high'] > 0.0 and rows[1]['ci95_low'] < 1.0
+    png = plot_fragility(tmp_path, plan, rows)
+    assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+
+
 def test_fragility_rows_count_the_members(tmp_path):
     plan = plan_of(winds=(22.0, 40.0), seeds=4, duration=400.0)
     cols = run(plan, tmp_path, 64)
@@ -149,6 +186,37 @@ def test_cli_writes_members_fragility_and_png(tmp_path, capsys):
     assert len(lines) == 3 and 'ci95_low' in lines[0] and 'ci95_high' in lines[0]
     assert (out / 'fragility.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     assert set(t['outcome']) <= {OUTCOMES[GALLOPING], OUTCOMES[BUFFETING]}
+
+
+def test_a_plot_that_fails_keeps_the_data_and_says_so_in_one_line(tmp_path, capsys):
+    """The figure is written last: when it cannot be (here its path is a directory, a
+    real failure of the write), members.parquet, fragility.csv and sweep.json with its
+    summary are there, the error is one line naming the figure and what to do, exit 1;
+    the rerun (from the cached chunks) draws it once the path is free."""
+    import json
+
+    out = tmp_path / 'frag'
+    argv = ['sweep', '--out', str(out), '--wind', '22:40:2', '--turbulence', '0.15',
+            '--seeds', '2', '--duration', '100', '--n-intervals', str(N), '--dt', str(DT),
+            '--no-progress']
+    out.mkdir()
+    (out / 'fragility.png').mkdir()
+    rc = cli_main(argv)
+    cap = capsys.readouterr()
+    assert rc == 1
+    err = [ln for ln in cap.err.splitlines() if ln.strip()]
+    assert len(err) == 1 and err[0].startswith('bridge-sim sweep: error: fragility.png'), err
+    assert 'rerun' in err[0] and 'fragility.csv' in err[0]
+    assert len((out / 'fragility.csv').read_text().splitlines()) == 3
+    assert len(read_members(out / 'members.parquet')['seed']) == 4
+    doc = json.loads((out / 'sweep.json').read_text())
+    assert doc['summary']['members'] == 4 and 'fragility.png' in doc['summary']['plot_error']
+    (out / 'fragility.png').rmdir()
+    assert cli_main(argv) == 0
+    # turbulent chunks (outcome codes galloping 6, buffeting 7) are resumed, not redone
+    assert 'damaged' not in capsys.readouterr().err
+    assert (out / 'fragility.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    assert 'plot_error' not in json.loads((out / 'sweep.json').read_text())['summary']
 
 
 @pytest.mark.parametrize('argv, words', [

@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
 
 from bridge_sim.cli import common as C
@@ -220,22 +221,49 @@ def main(args) -> int:
 
         rows = F.fragility(plan, cols)
         F.write_fragility(out, rows)
-        F.plot_fragility(out, plan, rows)
-        written = 'fragility.csv, fragility.png'
+        data, figure = 'fragility.csv', 'fragility.png'
+
+        def draw():
+            F.plot_fragility(out, plan, rows)
     else:
         rows = outputs.separatrix(plan, cols, branch)
         outputs.write_separatrix(out, rows)
-        outputs.basin_map(out, plan, cols, branch)
-        written = 'separatrix.csv, basin_map.png'
+        data, figure = 'separatrix.csv', 'basin_map.png'
+
+        def draw():
+            outputs.basin_map(out, plan, cols, branch)
     counts = {name: table['outcome'].count(name) for name in sorted(set(table['outcome']))}
     summary = {'members': plan.size, 'outcomes': counts, 'failed_chunks': failed,
                'wall_s': wall, 'engine': args.scheduler or 'local'}
+    # the data and the summary are written before the figure: a plot that fails loses
+    # nothing (sweep.json then says so too)
     cache.write_manifest(summary)
+    plot_error = _draw(draw)
+    drawn = f', {figure}'
+    if plot_error is not None:
+        drawn = ''
+        if (out / figure).is_file():  # an earlier run's figure is not this one's
+            (out / figure).unlink()
+        cache.write_manifest(dict(summary, plot_error=f'{figure}: {plot_error}'))
     print(f'sweep: {", ".join(f"{k} {v}" for k, v in counts.items())} in {wall:.1f} s; '
-          f'wrote {path.name}, {written} in {out}')
+          f'wrote {path.name}, {data}{drawn} in {out}')
+    if plot_error is not None:
+        print(f'bridge-sim sweep: error: {figure} not drawn ({plot_error}); the data are '
+              f'written ({path.name}, {data}, sweep.json); rerun the same command to draw '
+              'it again from the cached chunks', file=sys.stderr)
     if failed:
         print(f'sweep: {len(failed)} chunk(s) failed after retries; their '
               f"{counts.get('missing', 0)} members are 'missing' (rerun to retry them): "
               + '; '.join(f'chunk {c}: {m}' for c, m in sorted(failed.items())[:3]))
-        return 1
-    return 0
+    return 1 if failed or plot_error is not None else 0
+
+
+def _draw(draw) -> str | None:
+    """Run the plot; None if it drew, else its error on one line. Any exception: the
+    figure is the last output, after the data, and its failure must lose none of them."""
+    try:
+        draw()
+    except Exception as exc:  # noqa: BLE001 - reported in one line, the data are kept
+        text = ' '.join(str(exc).split()) or 'no message'
+        return f'{type(exc).__name__}: {text}'
+    return None

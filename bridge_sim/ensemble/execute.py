@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from bridge_sim.ensemble.grid import Plan, SweepError
-from bridge_sim.ensemble.members import MISSING, run_chunk
+from bridge_sim.ensemble.members import MISSING, OUTCOMES, run_chunk
 
 RETRIES = 2
 CONNECT_TIMEOUT = 5.0  # [s] to reach a scheduler
@@ -171,7 +171,8 @@ class Cache:
         if not np.array_equal(out['index'], want):
             raise ChunkError("its member indices are not the chunk's (out of range, "
                              "incomplete or another chunk's)")
-        if np.any((out['outcome'] < 0) | (out['outcome'] >= MISSING)):
+        o = out['outcome']  # every code but 'missing' (never cached: it is not a result)
+        if np.any((o < 0) | (o >= len(OUTCOMES)) | (o == MISSING)):
             raise ChunkError('an outcome code is out of range')
         return out
 

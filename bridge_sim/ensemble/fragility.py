@@ -26,14 +26,23 @@ Z95 = 1.959963984540054
 
 
 def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
-    """The Wilson score interval of k successes in n trials (NaN, NaN for n = 0)."""
+    """The Wilson score interval of k successes in n trials (NaN, NaN for n = 0).
+
+    Exact at the ends: the lower bound is 0 at k = 0 and the upper bound 1 at k = n (the
+    closed form leaves rounding there: 1.4e-17 at k = 0, 1 - 1e-16 at k = n). The
+    bounds are clipped into [0, 1] and always contain the estimate k/n.
+    """
     if n == 0:
         return math.nan, math.nan
+    if not 0 <= k <= n:
+        raise ValueError(f'wilson: {k} successes in {n} trials')
     p = k / n
     den = 1 + z * z / n
     mid = (p + z * z / (2 * n)) / den
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return max(0.0, mid - half), min(1.0, mid + half)
+    lo = 0.0 if k == 0 else min(max(0.0, mid - half), p)
+    hi = 1.0 if k == n else max(min(1.0, mid + half), p)
+    return lo, hi
 
 
 def fragility(plan: Plan, cols: dict) -> list[dict]:
