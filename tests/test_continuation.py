@@ -296,6 +296,52 @@ def test_bautin_fold_curve_meets_the_hopf_line():
     assert abs(fit['A3_bautin']) <= 1e-3 * abs(P.A3)
 
 
+def test_bautin_on_a_dimensionless_bridge_is_the_si_bridges():
+    # continue --bautin goes through Bridge.cubic_coefficient: A3 on an SI bridge, b3 on
+    # a dimensionless one. The case study given by its own groups (b3 = A3 times a
+    # constant) must give the same fold curve at the same factors: the same numbers up
+    # to the one multiplication that makes b3 (fold 1e-12, amplitude 1e-10 relative:
+    # Newton to ~1e-9 on the amplitude from a start that differs by round-off), and the
+    # Bautin point at 0 in both.
+    from bridge_sim.physics.continuation.bautin import bautin_fit, fold_curve
+    from bridge_sim.physics.model.dimensionless import DimensionlessParams
+
+    groups = {k: v for k, v in P.dimensionless().items() if k not in ('ce_b', 'ce_c')}
+    D = DimensionlessParams.from_inputs({**groups, 'span': P.span, 'Omega': P.Omega,
+                                         'strouhal': P.strouhal, 'width': P.width,
+                                         'sag': P.sag})
+    assert P.cubic_coefficient() == ('A3', P.A3) and D.cubic_coefficient() == ('b3', D.b3)
+    factors = (1.0, 0.1, 0.05, 0.025)
+    si, msg_si = fold_curve(P, 16, CRIT.mode, [P.A3 * f for f in factors])
+    nd, msg_nd = fold_curve(D, 16, critical_mode(D).mode, [D.b3 * f for f in factors])
+    assert msg_si == msg_nd == '' and len(si) == len(nd) == len(factors)
+    for a, b in zip(si, nd):
+        assert math.isclose(b.A3, D.b3 * a.A3 / P.A3, rel_tol=1e-14)
+        assert math.isclose(a.u_fold, b.u_fold, rel_tol=1e-12)
+        assert math.isclose(a.amplitude, b.amplitude, rel_tol=1e-10)
+    assert abs(bautin_fit(nd)['A3_bautin']) <= 1e-3 * abs(D.b3)
+
+
+def test_cli_bautin_on_the_papers_dimensionless_file(tmp_path):
+    # the traceback ('DimensionlessParams' object has no attribute 'A3'): the
+    # curves in (u, b3), keyed by b3 in the JSON, from the file's own b3 down to 0.015 of
+    # it, the Bautin point at b3 = 0 (1e-3 of |b3|, as for A3 above), the PNG written
+    cfg = Path(__file__).resolve().parent.parent / 'bridge_sim' / 'config' / \
+        'paper_dimensionless.yaml'
+    j, g = tmp_path / 'b.json', tmp_path / 'b.png'
+    res = _cli('--config', str(cfg), '--bautin', '--n-intervals', '16', '--json', str(j),
+               '--png', str(g))
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split()[0] == 'b3' and 'Bautin point (FD): b3 =' in res.stdout
+    doc = json.loads(j.read_text())
+    assert doc['coefficient'] == 'b3' and doc['message'] == ''
+    b3 = [f['b3'] for f in doc['fold_curve']]
+    assert b3[0] == -54.5443 and len(b3) == 10 and math.isclose(b3[-1], 0.015 * b3[0])
+    assert abs(doc['bautin']['b3_bautin']) <= 1e-3 * 54.5443
+    assert all(f['u'] < h['u'] for f, h in zip(doc['fold_curve'], doc['hopf_curve']))
+    assert g.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+
+
 def test_fold_solver_agrees_with_the_branch(branch):
     # the fold solved directly (secant on du/dq = 0) and the fold located on the
     # pseudo-arclength branch (secant on the tangent's u-component): two routes to the

@@ -25,7 +25,8 @@ Bautin points are detected (docs/continuation.md).
 With --bautin: the two-parameter continuation in (u, A3) instead (physics/continuation/bautin.py):
 the Hopf and fold-of-cycles curves as A3 rises from the bridge's value towards 0, and
 the Bautin point where they meet (the Hopf bifurcation turns supercritical); --json and
---png then hold those curves.
+--png then hold those curves. On a dimensionless bridge file the cubic coefficient is
+its group b3 (proportional to A3), and the output names b3.
 
 Examples:
   bridge-sim continue                              case study, N = 128 (~12 s CPU)
@@ -72,8 +73,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--max-points', metavar='K', type=C.integer(2, 100000),
                         default=400, help='stop after K points (default 400)')
     parser.add_argument('--bautin', action='store_true',
-                        help='two-parameter continuation in (u, A3): Hopf and fold curves '
-                        'and their meeting point (Bautin)')
+                        help='two-parameter continuation in (u, A3) (b3 on a dimensionless '
+                        'bridge): Hopf and fold curves and their meeting point (Bautin)')
     parser.add_argument('--vary', metavar='NAME=START:STOP:COUNT', default=None,
                         help='two-parameter continuation: the Hopf and fold-of-cycles curves '
                         'against this bridge parameter (the names of sweep --vary, SI units)')

@@ -1,4 +1,8 @@
-"""continue --bautin: the fold curve in (u, A3) up to the Bautin point, its table, JSON and PNG."""
+"""continue --bautin: the fold curve in (u, A3) up to the Bautin point, its table, JSON and PNG.
+
+The cubic coefficient is the bridge's own field (``Bridge.cubic_coefficient``): A3 on an
+SI bridge, the group b3 on a dimensionless one; the table, the JSON keys and the plot
+name it."""
 from __future__ import annotations
 
 import sys
@@ -18,9 +22,10 @@ def bautin_main(args, params, msm, dt_target) -> int:
         raise ContinueError(f'the {msm.mode.label} Hopf point is already supercritical (MSM '
                             f'd3 = {msm.d3:.4g}): no fold of cycles to follow towards a '
                             'Bautin point')
-    A3s = [params.A3 * f for f in BAUTIN_FACTORS]
+    name, own = params.cubic_coefficient()
+    A3s = [own * f for f in BAUTIN_FACTORS]
     U = params.U_from_u
-    print(f'{"A3":>9} {"U_fold":>8} {"u_fold FD":>10} {"u* MSM":>10} {"rel":>9} '
+    print(f'{name:>9} {"U_fold":>8} {"u_fold FD":>10} {"u* MSM":>10} {"rel":>9} '
           f'{"a_fold [m]":>10} {"a MSM [m]":>10} {"u_H FD":>10} {"uc MSM":>10}')
 
     def row(f):
@@ -35,15 +40,17 @@ def bautin_main(args, params, msm, dt_target) -> int:
     except BautinError as exc:
         fit = None
         message = message or str(exc)
-    if fit is not None:
-        print(f'Bautin point (FD): A3 = {fit["A3_bautin"]:.3g} (MSM: 0), u = '
+    if fit is not None:  # keyed by the bridge's own coefficient: A3_bautin or b3_bautin
+        fit = {(f'{name}_bautin' if k == 'A3_bautin' else k): v for k, v in fit.items()}
+        print(f'Bautin point (FD): {name} = {fit[f"{name}_bautin"]:.3g} (MSM: 0), u = '
               f'{fit["u_bautin"]:.6f} ({U(fit["u_bautin"]):.3f} m/s); u_H - u_fold = '
-              f'{fit["c_u"]:.3g} A3^2 (worst residual {100 * fit["rel_residual_u"]:.2f} %)')
+              f'{fit["c_u"]:.3g} {name}^2 (worst residual '
+              f'{100 * fit["rel_residual_u"]:.2f} %)')
     if args.json:
-        doc = {'bautin': fit, 'message': message,
-               'hopf_curve': [{'A3': f.A3, 'u': f.u_hopf, 'U_m_per_s': U(f.u_hopf)}
+        doc = {'coefficient': name, 'bautin': fit, 'message': message,
+               'hopf_curve': [{name: f.A3, 'u': f.u_hopf, 'U_m_per_s': U(f.u_hopf)}
                               for f in pts],
-               'fold_curve': [{'A3': f.A3, 'u': f.u_fold, 'U_m_per_s': U(f.u_fold),
+               'fold_curve': [{name: f.A3, 'u': f.u_fold, 'U_m_per_s': U(f.u_fold),
                                'amplitude': f.amplitude,
                                'amplitude_m': f.amplitude * params.span,
                                'msm_u': f.msm_u_star, 'msm_amplitude': f.msm_a_fold}
@@ -53,14 +60,16 @@ def bautin_main(args, params, msm, dt_target) -> int:
         write_file_atomic(args.json, json.dumps(doc, indent=1) + '\n', force=args.force,
                           flag='--json')
     if args.png and pts:
-        plot_bautin(pts, fit, params, args.png, force=args.force)
+        point = None if fit is None else (fit['u_bautin'], fit[f'{name}_bautin'])
+        plot_bautin(pts, point, params, args.png, force=args.force)
     if message or fit is None:
         print(f'bridge-sim continue: {message}', file=sys.stderr)
         return 1
     return 0
 
 
-def plot_bautin(pts, fit, params, path, force=True):
+def plot_bautin(pts, bautin, params, path, force=True):
+    """The curves in (U, cubic coefficient); ``bautin`` the fitted (u, value) or None."""
     import matplotlib
 
     matplotlib.use('Agg')
@@ -75,11 +84,12 @@ def plot_bautin(pts, fit, params, path, force=True):
     ax.plot(U(np.array([f.u_fold for f in pts])), A3, 'o-', color='tab:orange', ms=4,
             label='FD fold of cycles')
     ax.plot(U(np.array([f.msm_u_star for f in pts])), A3, 'k--', lw=1, label='MSM u*')
-    if fit is not None:
-        ax.plot([U(fit['u_bautin'])], [fit['A3_bautin']], '*', color='tab:red', ms=12,
+    if bautin is not None:
+        ax.plot([U(bautin[0])], [bautin[1]], '*', color='tab:red', ms=12,
                 label='Bautin point (FD)')
+    name = params.cubic_coefficient()[0]
     ax.set_xlabel('wind speed U [m/s]')
-    ax.set_ylabel('aerodynamic coefficient A3')
+    ax.set_ylabel(f'cubic aerodynamic coefficient {name}')
     ax.set_title('Hopf and fold-of-cycles curves meeting at the Bautin point')
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)

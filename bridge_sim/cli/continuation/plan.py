@@ -65,9 +65,6 @@ def plan(args):
         if getattr(args, name) is not None:
             check_output_file(getattr(args, name), f'--{name}', force=args.force,
                               suffixes=('.png',) if name == 'png' else None)
-    if args.bautin and getattr(params, 'is_dimensionless', False):
-        raise ContinueError('--bautin varies A3, which a dimensionless bridge file does not '
-                            'give: use a bridge file in SI units (bridge_sim/config/*.yaml)')
     dt = args.dt if args.dt is not None else 0.0
     if dt and 2 * math.pi / msm.omega / dt > MAX_STEPS:
         raise ContinueError(f'--dt {dt:g} gives {2 * math.pi / msm.omega / dt:.3g} steps per '

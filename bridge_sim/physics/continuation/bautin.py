@@ -1,5 +1,9 @@
 """Two-parameter continuation in (u, A3): the Hopf and fold-of-cycles curves, Bautin point.
 
+A3 here is the bridge's cubic aerodynamic coefficient, whatever field holds it
+(``Bridge.cubic_coefficient``): A3 on an SI bridge, the group b3 on a dimensionless one
+(b3 is A3 times a constant of the bridge, so every statement below holds for either).
+
 The Hopf bifurcation of the FD model is subcritical because of the cubic aerodynamic
 coefficient A3 (< 0 for the 2:1 rectangle: negative cubic damping, d3 > 0). As A3 rises
 towards 0 the fold of cycles moves up to the Hopf point and its amplitude shrinks; they
@@ -41,7 +45,7 @@ class BautinError(PhysicsError, RuntimeError):
 
 @dataclass
 class FoldPoint:
-    A3: float
+    A3: float  # the cubic coefficient's value (A3 or b3: ``Bridge.cubic_coefficient``)
     u_fold: float
     amplitude: float  # first harmonic at the fold (span fraction)
     q0: float
@@ -97,17 +101,20 @@ def fold_at(oc, X_guess, q_guess, tol=1e-7, max_iter=12):
 def fold_curve(params, n_intervals, mode, A3_values, dt_target=0.01, progress=None):
     """Follow the fold of cycles in A3 (module doc); returns a list of FoldPoint.
 
-    A3_values : sequence of A3 (< 0), the first the bridge's own or near it. Stops with
-    the points so far (and a message) if a fold cannot be found.
+    A3_values : sequence of values (< 0) of the cubic coefficient (``Bridge.
+    cubic_coefficient``: A3, or b3 on a dimensionless bridge), the first the bridge's own
+    or near it. Stops with the points so far (and a message) if a fold cannot be found.
     """
+    name, _ = params.cubic_coefficient()
     out = []
     X, q = None, None
     message = ''
     for A3 in A3_values:
-        pa = params.replace(A3=float(A3))
+        pa = params.replace(**{name: float(A3)})
         msm = ModalMSM(pa, mode)
         if not msm.subcritical:
-            message = f'A3 = {A3:g}: the MSM Hopf point is not subcritical (d3 = {msm.d3:.3g})'
+            message = (f'{name} = {A3:g}: the MSM Hopf point is not subcritical '
+                       f'(d3 = {msm.d3:.3g})')
             break
         oc = OrbitContinuation(pa, n_intervals, mode, msm, dt_target=dt_target)
         a_fold = math.sqrt(-2 * msm.u_star**2 * msm.d3 / msm.d5)
@@ -122,7 +129,7 @@ def fold_curve(params, n_intervals, mode, A3_values, dt_target=0.01, progress=No
                 X[-1] = prev.u_fold + (msm.u_star - prev.msm_u_star)
             p, n = fold_at(oc, X, q)
         except (NewtonFailure, BautinError) as exc:
-            message = f'A3 = {A3:g}: no fold found ({exc})'
+            message = f'{name} = {A3:g}: no fold found ({exc})'
             break
         fp = FoldPoint(A3=float(A3), u_fold=p.u, amplitude=p.amplitude, q0=p.q0,
                        u_hopf=oc.hopf.u, msm_u_star=msm.u_star, msm_uc=msm.uc,

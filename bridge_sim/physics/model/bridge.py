@@ -31,6 +31,10 @@ class Bridge(Protocol):
 
     def field_units(self) -> dict: ...  # the fields a sweep may vary, with their units
 
+    def cubic_coefficient(self) -> tuple[str, float]: ...  # the field of the cubic
+    # aerodynamic coefficient and its value: ('A3', A3) in SI, ('b3', b3) in groups (b3 is
+    # A3 times a constant of the bridge, so either scales the cubic term alike)
+
     def replace(self, **changes) -> Bridge: ...
 
     def with_damping_nd(self, eta_b: float, ce_b: float, eta_c: float,

@@ -135,6 +135,10 @@ class DimensionlessParams:
         return {f.name: '(dimensionless)' for f in dataclasses.fields(self)
                 if f.name != 'source'}
 
+    def cubic_coefficient(self) -> tuple[str, float]:
+        """The cubic aerodynamic coefficient's field and value (``Bridge``): the group b3."""
+        return 'b3', self.b3
+
     def replace(self, **changes) -> DimensionlessParams:
         return dataclasses.replace(self, **changes)
 

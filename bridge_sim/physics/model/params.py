@@ -281,6 +281,10 @@ class BridgeParams:
             'velocity_scale_m_per_s': self.velocity_scale,
         }
 
+    def cubic_coefficient(self) -> tuple[str, float]:
+        """The cubic aerodynamic coefficient's field and value (``Bridge``): A3 [1]."""
+        return 'A3', self.A3
+
     def replace(self, **changes) -> BridgeParams:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
