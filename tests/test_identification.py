@@ -256,7 +256,13 @@ def test_a_refused_trend_heading_to_zero_first_is_a_caution():
     assert 'not significant' in out.cautions[0].text and 'caution:' in out.describe()
     c = out.cautions[0]
     assert c.frequency_hz == 0.35 and c.crossing_m_per_s == pytest.approx(38.4, abs=0.5)
-    assert out.earliest_m_per_s == pytest.approx(c.crossing_m_per_s)  # below the band
+    # the warning is on the lowest wind at which the caution's band of its line reaches
+    # zero (below its point crossing, and here below the highest wind seen: WARN)
+    g = out.governing
+    assert g.status == 'caution' and g.frequency_hz == pytest.approx(0.35)
+    assert 'non-significant falling trend bounds the warning' in g.why
+    assert out.earliest_m_per_s == g.earliest_m_per_s < c.crossing_m_per_s
+    assert out.earliest_m_per_s < out.forecast.low_m_per_s
     assert set(c.to_dict()) == {'mode_frequency_hz', 'crossing_m_per_s', 'windows_used',
                                 'text'}
     late = [WindowResult(0.0, 3600.0, u, (Mode(1.27, y, 1e-3, 3e-4, (1.0,), ('a',), 20, 20),

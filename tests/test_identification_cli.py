@@ -52,6 +52,14 @@ def test_identify_a_csv_forecasts_the_known_critical_wind(tmp_path, capsys):
     assert fc['critical_wind_m_per_s'] == pytest.approx(UC, rel=0.10)
     assert fc['low_m_per_s'] < UC < fc['high_m_per_s']
     assert fc['windows_used'] == 4
+    # the warning's governing track and every track (issue 27 item 2)
+    g = doc['governing']
+    assert g['mode_frequency_hz'] == pytest.approx(0.35, rel=0.01)
+    assert g['earliest_m_per_s'] <= fc['low_m_per_s'] and g['why']
+    crit = doc['tracks'][g['track']]
+    assert crit['status'] == 'forecast' and crit['windows'] == 4
+    assert crit['low_m_per_s'] == fc['low_m_per_s']
+    assert crit['mac_min'] is None or crit['mac_min'] >= 0.7
     assert png.stat().st_size > 10_000
     assert 'gallops first' in capsys.readouterr().out
     # outputs are not overwritten

@@ -199,7 +199,7 @@ def test_monitor_warns_on_a_cautioned_mode_heading_to_zero_first(ros_context):
     from rclpy.parameter import Parameter
 
     from bridge_sim.identification import Mode, WindowResult
-    from bridge_sim.ros.monitor import MonitorNode
+    from bridge_sim.ros.monitor import MonitorNode, forecast_doc
 
     U = [13.7, 18.8, 23.9, 29.0]
     a1 = [0.009, 0.003, 0.0065, 0.0025]
@@ -218,6 +218,31 @@ def test_monitor_warns_on_a_cautioned_mode_heading_to_zero_first(ros_context):
         assert vals['band_margin_m_per_s'] > 10.0  # the band alone: OK
         assert level == 'warn' and 'caution: mode 0.35 Hz' in message, message
         assert vals['cautions'] == 1 and vals['earliest_margin_m_per_s'] < 10.0
+        # the governing track and every track, in /diagnostics and on the topic
+        assert vals['governing_status'] == 'caution'
+        assert vals['governing_mode_frequency_hz'] == 0.35
+        assert vals['earliest_m_per_s'] == mon.outlook.earliest_m_per_s
+        tracks = json.loads(vals['tracks'])
+        assert [t['status'] for t in tracks] == ['caution', 'forecast']
+        doc = forecast_doc(mon.outlook, 4)
+        assert doc['governing']['status'] == 'caution' and len(doc['tracks']) == 2
+        assert json.loads(json.dumps(doc)) == doc
+        # the caution alone: no forecast at all, and still WARN (it said OK before)
+        alone = MonitorNode(context=ros_context, parameter_overrides=[
+            Parameter('margin_warn_m_per_s', value=10.0)])
+        try:
+            alone.subscribed['/sensors/a/imu'] = 'a'
+            for k, (u, z) in enumerate(zip(U, a1)):
+                alone.outlook = alone.live.accept(WindowResult(
+                    3600.0 * k, 3600.0 * (k + 1), u,
+                    (Mode(0.35, z, 1e-3, 3e-4, (1.0,), ('a',), 20, 20),)))
+            level, message, vals = alone.status()
+            assert alone.outlook.forecast is None
+            assert level == 'warn' and 'warning on mode 0.35 Hz' in message, message
+            assert message.count('no forecast') == 1
+        finally:
+            alone.close()
+            alone.destroy_node()
     finally:
         mon.close()
         mon.destroy_node()

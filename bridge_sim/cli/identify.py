@@ -179,6 +179,8 @@ def main(args) -> int:
            'forecast': None if fc is None else fc.to_dict(),
            'forecast_reason': outlook.reason,
            'cautions': [c.to_dict() for c in outlook.cautions],
+           'governing': None if outlook.governing is None else outlook.governing.to_dict(),
+           'tracks': [t.to_dict() for t in outlook.tracks],
            'trends': [t.to_dict() for t in outlook.trends],
            'notes': list(rec.notes) + list(notes)}
     if outs['json']:

@@ -31,7 +31,10 @@ Identification (``window``, ``ssi``)::
 Forecast (``forecast``)::
 
     forecast(windows, *, confidence=0.9, min_windows=3, min_range=0.15) -> Outlook
-    Outlook(forecast: Forecast | None, reason: str | None, trends: tuple[Trend])
+    Outlook(forecast: Forecast | None, reason: str | None, trends: tuple[Trend],
+            cautions, tracks: tuple[TrackSummary], governing: Governing | None)
+    .earliest_m_per_s    # the lowest wind at which any mode may reach zero damping
+    track_modes(windows) -> list[Track]   # modes across windows by frequency and shape
     Forecast(critical_wind_m_per_s, low_m_per_s, high_m_per_s, mode_frequency_hz,
              windows_used, max_wind_m_per_s, margin_m_per_s, confidence)
     fit_trend(winds, dampings, stds, *, confidence=0.9, ...) -> Trend  # one mode
@@ -49,11 +52,21 @@ Live (``live``)::
 """
 from .csvfile import read_csv
 from .errors import IdentificationError
-from .forecast import Forecast, Outlook, Trend, fit_trend, forecast, track_modes
+from .forecast import (
+    Forecast,
+    Governing,
+    Outlook,
+    TrackSummary,
+    Trend,
+    fit_trend,
+    forecast,
+)
 from .record import Record, prepare
 from .ssi import Diagram, Mode
+from .tracking import Track, track_modes
 from .window import WindowResult, identify_record, identify_window
 
-__all__ = ['Diagram', 'Forecast', 'IdentificationError', 'Mode', 'Outlook', 'Record',
-           'Trend', 'WindowResult', 'fit_trend', 'forecast', 'identify_record',
-           'identify_window', 'prepare', 'read_csv', 'track_modes']
+__all__ = ['Diagram', 'Forecast', 'Governing', 'IdentificationError', 'Mode', 'Outlook',
+           'Record', 'Track', 'TrackSummary', 'Trend', 'WindowResult', 'fit_trend',
+           'forecast', 'identify_record', 'identify_window', 'prepare', 'read_csv',
+           'track_modes']

@@ -25,12 +25,21 @@ is a bounded interval only when the slope is significantly non-zero (b^2 > t^2 v
 otherwise there is no forecast, and the refusal says why. Other refusals: fewer than
 ``min_windows`` windows with a wind speed, a wind range narrower than ``min_range`` of
 the highest wind, a slope that is not negative. Modes are followed across windows by
-frequency (within ``FREQ_MATCH``).
+frequency, shape (MAC) and damping, one mode of a window to a track at most
+(``tracking``).
 
-The critical mode is the one with the lowest forecast. A mode whose damping falls but
-whose trend was refused (not significant) and whose line crosses zero below that
-forecast is named in ``Outlook.cautions``: it may gallop first, and more data at high
-wind would tell.
+What governs is chosen by risk. Each track gets a ``TrackSummary`` whose ``low_m_per_s``
+is the lowest wind at which its damping may reach zero at the stated confidence: a
+forecast's band lower end; for a falling trend that is not yet significant (a
+*caution*) the lowest wind, from the lowest it was seen at, where zero lies inside the
+band of its line (the same Fieller set, unbounded above); for a track not seen to fall,
+the same above the highest wind seen (usually far, or none). ``Outlook.governing`` is the
+track with the lowest such wind, and says why ('lowest band end', 'non-significant
+falling trend bounds the warning', ...); ``Outlook.earliest_m_per_s`` is that wind, the
+one the monitor's WARN is on. A caution is never dropped in favour of another mode's
+confident forecast. ``Outlook.forecast`` stays the significant trend with the lowest
+forecast critical wind (the critical mode, when one is significant), and
+``Outlook.cautions`` names the falling, not significant trends that may gallop before it.
 """
 from __future__ import annotations
 
@@ -39,7 +48,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-FREQ_MATCH = 0.03   # relative frequency difference of one mode across windows
+from .tracking import track_modes
+
 MIN_WINDOWS = 3
 MIN_RANGE = 0.15    # wind range / highest wind
 STD_FLOOR = 0.25    # of the mean |damping|: the smoothed-std model's lowest damping
@@ -60,6 +70,30 @@ class Trend:
     low_m_per_s: float | None
     high_m_per_s: float | None
     reason: str | None  # why there is no forecast (None when there is one)
+    quantile: float = math.nan  # t of the band (normal or Student's, see fit_trend)
+
+    def zero_from(self, u_from: float) -> float | None:
+        """The lowest wind >= u_from [m/s] at which zero damping lies inside the line's
+        band (|a + b U| <= t sd(a + b U), Fieller's set); None when there is none (or no
+        fit)."""
+        (vaa, vab), (_, vbb) = self.covariance
+        a, b, t = self.intercept, self.slope, self.quantile
+        if not all(math.isfinite(v) for v in (a, b, t, vaa, vab, vbb, u_from)):
+            return None
+        qa = b * b - t * t * vbb
+        qb = 2 * (a * b - t * t * vab)
+        qc = a * a - t * t * vaa
+        if qa * u_from * u_from + qb * u_from + qc <= 0:
+            return float(u_from)
+        if qa == 0:
+            u = -qc / qb if qb != 0 else math.nan
+            return float(u) if u > u_from else None
+        disc = qb * qb - 4 * qa * qc
+        if disc < 0:
+            return None
+        roots = sorted(((-qb - math.sqrt(disc)) / (2 * qa), (-qb + math.sqrt(disc)) / (2 * qa)))
+        above = [u for u in roots if u > u_from]
+        return float(above[0]) if above else None
 
     def to_dict(self) -> dict:
         return {'mode_frequency_hz': self.frequency_hz, 'windows_used': len(self.winds),
@@ -120,7 +154,10 @@ class Outlook:
     forecast: Forecast | None
     reason: str | None
     trends: tuple
-    cautions: tuple = ()  # of Caution: with a forecast, refused trends crossing zero first
+    cautions: tuple = ()  # of Caution: falling trends not significant, crossing zero first
+    tracks: tuple = ()    # of TrackSummary: every track seen in two windows or more
+    governing: Governing | None = None  # the track the warning is on, and why
+    max_wind_m_per_s: float | None = None  # the highest window wind seen
 
     def describe(self) -> str:
         """One line: the forecast with its band and margin, or why there is none; then
@@ -134,16 +171,19 @@ class Outlook:
                     f'{fc.high_m_per_s:.1f} m/s, {fc.windows_used} windows); margin '
                     f'{fc.margin_m_per_s:.1f} m/s from the highest wind seen '
                     f'({fc.max_wind_m_per_s:.1f} m/s)')
-        return '; '.join([text, *(f'caution: {c.text}' for c in self.cautions)])
+        parts = [text, *(f'caution: {c.text}' for c in self.cautions)]
+        g = self.governing
+        if g is not None:
+            parts.append(f'warning on mode {g.frequency_hz:.4g} Hz from '
+                         f'{g.earliest_m_per_s:.1f} m/s ({g.why})')
+        return '; '.join(parts)
 
     @property
     def earliest_m_per_s(self) -> float | None:
-        """The lowest wind at which a mode may gallop: the forecast band's lower end, or a
-        caution's zero crossing if lower (None without a forecast). An early warning
-        errs early: the monitor's WARN is on this."""
-        if self.forecast is None:
-            return None
-        return min([self.forecast.low_m_per_s, *(c.crossing_m_per_s for c in self.cautions)])
+        """The lowest wind at which any mode may reach zero damping at the stated
+        confidence: the governing track's ``low_m_per_s`` (None when no track bounds
+        it). An early warning errs early: the monitor's WARN is on this."""
+        return None if self.governing is None else self.governing.earliest_m_per_s
 
 
 def _f(x):
@@ -210,10 +250,10 @@ def fit_trend(winds, dampings, stds, *, confidence: float = 0.90,
                 stds=tuple(s))
     nan2 = ((math.nan, math.nan), (math.nan, math.nan))
 
-    def refuse(reason, a=math.nan, b=math.nan, cov=nan2):
+    def refuse(reason, a=math.nan, b=math.nan, cov=nan2, quantile=math.nan):
         return Trend(**base, intercept=a, slope=b, covariance=cov,
                      critical_wind_m_per_s=None, low_m_per_s=None, high_m_per_s=None,
-                     reason=reason)
+                     reason=reason, quantile=quantile)
 
     if len(U) < min_windows:
         return refuse(f'{len(U)} window(s) with a wind speed and a damping std; a trend '
@@ -241,7 +281,7 @@ def fit_trend(winds, dampings, stds, *, confidence: float = 0.90,
     covt = ((float(cov[0, 0]), float(cov[0, 1])), (float(cov[1, 0]), float(cov[1, 1])))
     if not b < 0:
         return refuse(f'damping does not fall with the wind (slope {b:+.3g} per m/s): no '
-                      'approach to galloping seen', a, b, covt)
+                      'approach to galloping seen', a, b, covt, tq)
     # Fieller: (b^2 - t^2 Vbb) U^2 + 2 (a b - t^2 Vab) U + (a^2 - t^2 Vaa) <= 0
     qa = b * b - tq * tq * cov[1, 1]
     qb = 2 * (a * b - tq * tq * cov[0, 1])
@@ -249,95 +289,197 @@ def fit_trend(winds, dampings, stds, *, confidence: float = 0.90,
     if qa <= 0:
         return refuse(f'slope {b:.3g} +- {math.sqrt(cov[1, 1]):.2g} per m/s is not '
                       f'significantly negative at {confidence:.0%}: the {confidence:.0%} '
-                      'band of the critical wind is unbounded', a, b, covt)
+                      'band of the critical wind is unbounded', a, b, covt, tq)
     disc = qb * qb - 4 * qa * qc
     uc = -a / b
     if disc < 0:  # cannot happen with qa > 0 (the estimate is inside); guard round-off
-        return refuse('the fit gives no band for the critical wind', a, b, covt)
+        return refuse('the fit gives no band for the critical wind', a, b, covt, tq)
     r = math.sqrt(disc)
     lo, hi = sorted(((-qb - r) / (2 * qa), (-qb + r) / (2 * qa)))
     if uc <= 0:
         return refuse(f'the fit crosses zero damping at {uc:.3g} m/s, not above calm', a, b,
-                      covt)
+                      covt, tq)
     return Trend(**base, intercept=float(a), slope=float(b), covariance=covt,
                  critical_wind_m_per_s=float(uc), low_m_per_s=float(lo),
-                 high_m_per_s=float(hi), reason=None)
+                 high_m_per_s=float(hi), reason=None, quantile=tq)
 
 
-def track_modes(windows, freq_match: float = FREQ_MATCH):
-    """Follow modes across windows by frequency: a list of (frequency_hz, [(wind, mode,
-    (start_s, end_s))]), one mode per window at most (the nearest), windows without a
-    wind left out."""
-    items = sorted(((m.frequency_hz, w.wind_m_per_s, m, i,
-                     (float(w.start_s), float(w.end_s)))
-                    for i, w in enumerate(windows) if w.wind_m_per_s is not None
-                    for m in w.modes), key=lambda x: x[0])
-    groups = []
-    for f, U, m, i, T in items:
-        if groups and f <= groups[-1][0][-1] * (1 + freq_match):
-            groups[-1][0].append(f)
-            groups[-1][1].append((U, m, i, T))
-        else:
-            groups.append(([f], [(U, m, i, T)]))
-    out = []
-    for fs, members in groups:
-        fm = float(np.median(fs))
-        best = {}
-        for U, m, i, T in members:  # one per window: the nearest the group's median
-            if i not in best or abs(m.frequency_hz - fm) < abs(best[i][1].frequency_hz - fm):
-                best[i] = (U, m, T)
-        out.append((fm, [best[k] for k in sorted(best)]))
-    return out
+STATUS_TEXT = {
+    'forecast': 'a significant falling trend: a bounded band',
+    'caution': 'falling, not yet significant: bounds the warning',
+    'not falling': 'no fall seen: bounds the warning only where the band of its line '
+                   'reaches zero above the winds seen',
+    'undetermined': 'not falling, and its damping cannot be told from zero at the highest '
+                    'wind seen',
+    'too few windows': 'seen in too few windows for a trend',
+    'narrow wind range': 'seen over too narrow a range of winds for a trend',
+}
+
+
+@dataclass(frozen=True)
+class TrackSummary:
+    """One track's trend as the early warning reads it (JSON ``tracks[]``). ``low_m_per_s``
+    is the lowest wind at which its damping may reach zero at the stated confidence:
+    the band's lower end of a forecast; for a caution (a falling trend not yet
+    significant) the lowest wind from its lowest seen at which zero lies in the band of
+    its line (Fieller's set); for a track not seen to fall, the same above its highest
+    wind, if any. ``high_m_per_s``: the band's upper end (None when unbounded)."""
+
+    frequency_hz: float
+    mac_min: float | None
+    windows: int
+    slope_per_m_per_s: float | None
+    critical_wind_m_per_s: float | None
+    low_m_per_s: float | None
+    high_m_per_s: float | None
+    status: str
+    reason: str | None
+    under_resolved_windows: int = 0
+
+    def to_dict(self) -> dict:
+        return {'frequency_hz': self.frequency_hz, 'mac_min': self.mac_min,
+                'windows': self.windows, 'slope_per_m_per_s': self.slope_per_m_per_s,
+                'critical_wind_m_per_s': self.critical_wind_m_per_s,
+                'low_m_per_s': self.low_m_per_s, 'high_m_per_s': self.high_m_per_s,
+                'status': self.status, 'reason': self.reason,
+                'under_resolved_windows': self.under_resolved_windows}
+
+
+@dataclass(frozen=True)
+class Governing:
+    """The track the warning is on: the lowest ``low_m_per_s`` over all tracks, and why."""
+
+    track: int                  # index into Outlook.tracks
+    frequency_hz: float
+    earliest_m_per_s: float     # the lowest wind at which any mode may reach zero damping
+    status: str
+    why: str
+
+    def to_dict(self) -> dict:
+        return {'track': self.track, 'mode_frequency_hz': self.frequency_hz,
+                'earliest_m_per_s': self.earliest_m_per_s, 'status': self.status,
+                'why': self.why}
+
+
+def _summary(track, trend, under: int) -> TrackSummary:
+    n = len(track.members)
+    base = dict(frequency_hz=track.frequency_hz, mac_min=track.mac_min, windows=n,
+                slope_per_m_per_s=_f(trend.slope), under_resolved_windows=under)
+    if trend.reason is None:
+        return TrackSummary(**base, critical_wind_m_per_s=trend.critical_wind_m_per_s,
+                            low_m_per_s=trend.low_m_per_s, high_m_per_s=trend.high_m_per_s,
+                            status='forecast', reason=None)
+    if not math.isfinite(trend.slope):
+        status = 'narrow wind range' if 'too narrow' in trend.reason else 'too few windows'
+        return TrackSummary(**base, critical_wind_m_per_s=None, low_m_per_s=None,
+                            high_m_per_s=None, status=status, reason=trend.reason)
+    a, b = trend.intercept, trend.slope
+    cross = -a / b if b != 0 and -a / b > 0 else None
+    if b < 0:
+        return TrackSummary(**base, critical_wind_m_per_s=_f(cross),
+                            low_m_per_s=trend.zero_from(min(trend.winds)),
+                            high_m_per_s=None, status='caution', reason=trend.reason)
+    top = max(trend.winds)
+    low = trend.zero_from(top)
+    if low is not None and low <= top:
+        return TrackSummary(**base, critical_wind_m_per_s=None, low_m_per_s=None,
+                            high_m_per_s=None, status='undetermined',
+                            reason=f'{trend.reason}; its damping at {top:.3g} m/s cannot '
+                            'be told from zero')
+    return TrackSummary(**base, critical_wind_m_per_s=None, low_m_per_s=low,
+                        high_m_per_s=None, status='not falling', reason=trend.reason)
+
+
+def _governing(summaries, fc, confidence: float) -> Governing | None:
+    cands = [(s.low_m_per_s, s.status != 'forecast', k) for k, s in enumerate(summaries)
+             if s.low_m_per_s is not None]
+    if not cands:
+        return None
+    low, _, k = min(cands)
+    s = summaries[k]
+    conf = f'{100 * confidence:.0f} %'
+    if s.status == 'forecast':
+        why = (f'lowest band end: its {conf} band of the critical wind starts at {low:.3g} '
+               'm/s, the lowest wind at which any mode may reach zero damping')
+        if fc is not None and abs(fc.mode_frequency_hz - s.frequency_hz) > 0:
+            why += (f' (mode {fc.mode_frequency_hz:.4g} Hz has the lowest forecast, '
+                    f'{fc.critical_wind_m_per_s:.3g} m/s, but its band starts higher)')
+    elif s.status == 'caution':
+        why = (f'non-significant falling trend bounds the warning: its damping falls '
+               f'(slope {s.slope_per_m_per_s:.3g} per m/s) but not yet significantly; at '
+               f'{conf} it may reach zero from {low:.3g} m/s')
+        if fc is not None:
+            why += (f', below the band of the forecast mode {fc.mode_frequency_hz:.4g} Hz '
+                    f'(from {fc.low_m_per_s:.3g} m/s)')
+        why += '; more windows at high wind would tell'
+    else:
+        why = (f'its damping is not seen to fall, but at {conf} its line may reach zero '
+               f'from {low:.3g} m/s, lower than any other track')
+    if s.under_resolved_windows:
+        why += (f'; under-resolved in {s.under_resolved_windows} of its {s.windows} '
+                'windows (too few periods for its damping: stds raised to the floor)')
+    return Governing(k, s.frequency_hz, float(low), s.status, why)
+
+
+def _under(window, mode) -> bool:
+    return any(abs(f - mode.frequency_hz) <= 1e-9 * max(f, 1.0)
+               for f in getattr(window, 'under_resolved', ()))
 
 
 def forecast(windows, *, confidence: float = 0.90, min_windows: int = MIN_WINDOWS,
              min_range: float = MIN_RANGE, overlapping: bool = False,
              smooth: bool = True) -> Outlook:
-    """The forecast critical wind from identified windows (``WindowResult``s with a wind).
+    """The forecast critical wind and the early warning from identified windows
+    (``WindowResult``s with a wind).
 
-    Every mode seen in ``min_windows`` windows or more gets a Trend; the critical mode is
-    the one with the lowest forecast critical wind. Outlook.forecast is None (and
-    Outlook.reason says why) when no mode gives a forecast. ``overlapping``: the windows
-    come from one stream on one clock and may overlap; ``smooth``: the weights' stds
-    smoothed (both: see ``fit_trend``)."""
+    Modes are followed across windows by frequency, shape and damping (``tracking``);
+    every track seen in ``min_windows`` windows or more gets a Trend, every track in two
+    or more a ``TrackSummary``. Outlook.forecast is the significant trend with the lowest
+    forecast critical wind (None, and Outlook.reason says why, when no trend is
+    significant). Outlook.governing is the track the warning is on: the lowest
+    ``low_m_per_s`` over all tracks, cautions included (a falling trend that is not yet
+    significant bounds the warning; it is never dropped for another mode's confident
+    forecast). ``overlapping``: the windows come from one stream on one clock and may
+    overlap; ``smooth``: the weights' stds smoothed (both: see ``fit_trend``)."""
     with_wind = [w for w in windows if w.wind_m_per_s is not None]
     if not with_wind:
         return Outlook(None, 'no window has a wind speed (no wind topic or column, or no '
                        'valid reading): the damping cannot be set against the wind', ())
-    trends = []
-    for fm, pts in track_modes(with_wind):
-        if len(pts) < min_windows:
+    trends, summaries = [], []
+    for tr in track_modes(with_wind):
+        if len(tr.members) < 2:
             continue
-        trends.append(fit_trend([p[0] for p in pts], [p[1].damping_ratio for p in pts],
-                                [p[1].damping_ratio_std for p in pts],
-                                spans=[p[2] for p in pts], overlapping=overlapping,
-                                smooth=smooth,
-                                confidence=confidence,
-                                min_windows=min_windows, min_range=min_range,
-                                frequency_hz=fm))
+        ms = tr.members
+        t = fit_trend([m.wind_m_per_s for m in ms], [m.mode.damping_ratio for m in ms],
+                      [m.mode.damping_ratio_std for m in ms], spans=[m.span for m in ms],
+                      overlapping=overlapping, smooth=smooth, confidence=confidence,
+                      min_windows=min_windows, min_range=min_range,
+                      frequency_hz=tr.frequency_hz)
+        if len(ms) >= min_windows:
+            trends.append(t)
+        summaries.append(_summary(tr, t, sum(_under(with_wind[m.window], m.mode)
+                                             for m in ms)))
     good = [t for t in trends if t.reason is None]
-    if not good:
+    fc = None
+    if good:
+        best = min(good, key=lambda t: t.critical_wind_m_per_s)
+        umax = max(w.wind_m_per_s for w in with_wind)
+        fc = Forecast(best.critical_wind_m_per_s, best.low_m_per_s, best.high_m_per_s,
+                      best.frequency_hz, len(best.winds), float(umax),
+                      float(best.critical_wind_m_per_s - umax), confidence)
+    gov = _governing(summaries, fc, confidence)
+    cautions = tuple(Caution(s.frequency_hz, s.critical_wind_m_per_s, s.windows)
+                     for s in summaries if s.status == 'caution'
+                     and s.critical_wind_m_per_s is not None
+                     and (fc is None or s.critical_wind_m_per_s < fc.critical_wind_m_per_s
+                          or (s.low_m_per_s is not None and s.low_m_per_s < fc.low_m_per_s)))
+    reason = None
+    if fc is None:
         if not trends:
-            return Outlook(None, f'no mode was identified in {min_windows} or more windows '
-                           f'with a wind speed ({len(with_wind)} such window(s))', ())
-        why = '; '.join(f'{t.frequency_hz:.4g} Hz: {t.reason}' for t in trends)
-        return Outlook(None, f'no forecast: {why}', tuple(trends))
-    best = min(good, key=lambda t: t.critical_wind_m_per_s)
-    umax = max(w.wind_m_per_s for w in with_wind)
-    fc = Forecast(best.critical_wind_m_per_s, best.low_m_per_s, best.high_m_per_s,
-                  best.frequency_hz, len(best.winds), float(umax),
-                  float(best.critical_wind_m_per_s - umax), confidence)
-    return Outlook(fc, None, tuple(trends), _cautions(trends, best.critical_wind_m_per_s))
-
-
-def _cautions(trends, below: float = math.inf) -> tuple:
-    """Refused trends whose damping falls and whose line crosses zero above calm and
-    below ``below`` [m/s]: they may gallop first."""
-    out = []
-    for t in trends:
-        if t.reason is None or not (t.slope < 0 and t.intercept > 0):
-            continue
-        u = -t.intercept / t.slope
-        if u < below:
-            out.append(Caution(float(t.frequency_hz), float(u), len(t.winds)))
-    return tuple(out)
+            reason = (f'no mode was identified in {min_windows} or more windows with a wind '
+                      f'speed ({len(with_wind)} such window(s))')
+        else:
+            reason = 'no forecast: ' + '; '.join(f'{t.frequency_hz:.4g} Hz: {t.reason}'
+                                                 for t in trends)
+    return Outlook(fc, reason, tuple(trends), cautions, tuple(summaries), gov,
+                   float(max(w.wind_m_per_s for w in with_wind)))

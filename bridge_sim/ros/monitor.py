@@ -16,10 +16,13 @@ while the worker is busy waits for it (never two at once). Publishes:
 - ``monitor/modes`` (std_msgs/String, JSON 'bridge-sim-modes/1'): each identified window,
   its modes (frequency, damping, stds, shape by channel), its mean wind;
 - ``monitor/forecast`` (std_msgs/String, JSON 'bridge-sim-forecast/1', latched): the
-  forecast critical wind, its band, the margin, or why there is none, and every trend;
-- ``/diagnostics``: 'bridge_sim_monitor: <node>' at 1 Hz; WARN when the lower end of the
-  band (or, lower still, the zero crossing of a cautioned mode: a falling trend not yet
-  significant) is less than ``margin_warn_m_per_s`` above the highest wind seen, OK
+  forecast critical wind, its band, the margin, or why there is none, the governing
+  track (and why), every track and every trend;
+- ``/diagnostics``: 'bridge_sim_monitor: <node>' at 1 Hz; WARN when the lowest wind at
+  which any tracked mode may reach zero damping at the band's confidence (the governing
+  track's: the band's lower end, or, lower still, where the band of a falling trend not
+  yet significant reaches zero; ``Outlook.governing``, with or without a forecast) is
+  less than ``margin_warn_m_per_s`` above the highest wind seen, OK
   otherwise (with or without a forecast), STALE while no sensor topic is found.
 
 JSON in a String rather than Float64MultiArray: a window carries a variable number of
@@ -240,24 +243,41 @@ class MonitorNode(Node):
                 'wind_m_per_s': self.wind if self.wind is not None else 'none'}
         if not self.subscribed:
             return 'stale', f"no topic matches '{self.p['topic_pattern']}' yet", vals
-        fc = None if self.outlook is None else self.outlook.forecast
-        if fc is None:
-            why = 'no window identified yet' if self.outlook is None else self.outlook.reason
+        out = self.outlook
+        fc = None if out is None else out.forecast
+        gov = None if out is None else out.governing
+        if gov is not None:  # the track the warning is on (issue 27): cautions included
+            vals.update({'governing_mode_frequency_hz': gov.frequency_hz,
+                         'governing_status': gov.status, 'governing_why': gov.why,
+                         'earliest_m_per_s': gov.earliest_m_per_s,
+                         'tracks': json.dumps([t.to_dict() for t in out.tracks])})
+        if fc is None and gov is None:
+            why = 'no window identified yet' if out is None else out.reason
             return 'ok', f'no forecast: {why}', vals
-        guard = fc.low_m_per_s - fc.max_wind_m_per_s
-        vals.update({'critical_wind_m_per_s': fc.critical_wind_m_per_s,
-                     'band_low_m_per_s': fc.low_m_per_s, 'band_high_m_per_s': fc.high_m_per_s,
-                     'max_wind_m_per_s': fc.max_wind_m_per_s,
-                     'margin_m_per_s': fc.margin_m_per_s, 'band_margin_m_per_s': guard,
-                     'mode_frequency_hz': fc.mode_frequency_hz})
-        text = (f'galloping forecast {fc.critical_wind_m_per_s:.1f} m/s '
-                f'[{fc.low_m_per_s:.1f}, {fc.high_m_per_s:.1f}] ({fc.mode_frequency_hz:.3g} '
-                f'Hz), highest wind {fc.max_wind_m_per_s:.1f} m/s')
-        vals['cautions'] = len(self.outlook.cautions)
-        if self.outlook.cautions:  # a refused trend heading to zero first: it counts too
-            text += '; caution: ' + '; '.join(c.text for c in self.outlook.cautions)
-            guard = self.outlook.earliest_m_per_s - fc.max_wind_m_per_s
+        if fc is None:
+            text = f"no forecast ({out.reason.removeprefix('no forecast: ')})"
+            guard = math.inf
+        else:
+            guard = fc.low_m_per_s - fc.max_wind_m_per_s
+            vals.update({'critical_wind_m_per_s': fc.critical_wind_m_per_s,
+                         'band_low_m_per_s': fc.low_m_per_s,
+                         'band_high_m_per_s': fc.high_m_per_s,
+                         'max_wind_m_per_s': fc.max_wind_m_per_s,
+                         'margin_m_per_s': fc.margin_m_per_s, 'band_margin_m_per_s': guard,
+                         'mode_frequency_hz': fc.mode_frequency_hz})
+            text = (f'galloping forecast {fc.critical_wind_m_per_s:.1f} m/s '
+                    f'[{fc.low_m_per_s:.1f}, {fc.high_m_per_s:.1f}] '
+                    f'({fc.mode_frequency_hz:.3g} Hz), highest wind '
+                    f'{fc.max_wind_m_per_s:.1f} m/s')
+        vals['cautions'] = len(out.cautions)
+        if out.cautions:  # a refused trend heading to zero first: it counts too
+            text += '; caution: ' + '; '.join(c.text for c in out.cautions)
+        if gov is not None:
+            guard = min(guard, gov.earliest_m_per_s - out.max_wind_m_per_s)
             vals['earliest_margin_m_per_s'] = guard
+            if fc is None or gov.frequency_hz != fc.mode_frequency_hz or out.cautions:
+                text += (f'; warning on mode {gov.frequency_hz:.3g} Hz from '
+                         f'{gov.earliest_m_per_s:.1f} m/s ({gov.status})')
         if guard < self.p['margin_warn_m_per_s']:
             return 'warn', f'{text}: margin {guard:.1f} m/s below ' \
                 f"{self.p['margin_warn_m_per_s']:g}", vals
@@ -311,4 +331,6 @@ def forecast_doc(outlook, windows: int) -> dict:
             'forecast': None if outlook.forecast is None else outlook.forecast.to_dict(),
             'reason': outlook.reason,
             'cautions': [c.to_dict() for c in outlook.cautions],
+            'governing': None if outlook.governing is None else outlook.governing.to_dict(),
+            'tracks': [t.to_dict() for t in outlook.tracks],
             'trends': [t.to_dict() for t in outlook.trends]}

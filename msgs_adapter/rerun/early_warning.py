@@ -46,8 +46,15 @@ class EarlyWarningView:
         self.margin_warn = float(margin_warn_m_per_s)  # band low end - highest wind [m/s]
         self._scale = None
 
-    def _warn(self, fc) -> bool:
-        return fc.low_m_per_s - fc.max_wind_m_per_s < self.margin_warn
+    def _warn(self, outlook) -> bool:
+        """The monitor's rule: the lowest wind at which any mode may reach zero damping
+        (the governing track's, cautions included) within the margin of the highest wind."""
+        low = getattr(outlook, 'earliest_m_per_s', None)
+        top = getattr(outlook, 'max_wind_m_per_s', None)
+        if low is None or top is None:
+            fc = outlook.forecast
+            return fc is not None and fc.low_m_per_s - fc.max_wind_m_per_s < self.margin_warn
+        return low - top < self.margin_warn
 
     def update(self, result, outlook) -> None:
         """Draw one monitor update (result None: the window failed; outlook may be None)."""
@@ -67,10 +74,14 @@ class EarlyWarningView:
         if outlook is None:
             return
         fc = outlook.forecast
-        rec.log(f'{ROOT}/log', rr.TextLog(
-            f'forecast {fc.critical_wind_m_per_s:.1f} m/s [{fc.low_m_per_s:.1f}, '
-            f'{fc.high_m_per_s:.1f}]' if fc is not None else f'{outlook.reason}',
-            level='WARN' if fc is not None and self._warn(fc) else 'INFO'))
+        gov = getattr(outlook, 'governing', None)
+        text = (f'forecast {fc.critical_wind_m_per_s:.1f} m/s [{fc.low_m_per_s:.1f}, '
+                f'{fc.high_m_per_s:.1f}]' if fc is not None else f'{outlook.reason}')
+        if gov is not None:  # the lowest wind any mode may reach zero damping (cautions too)
+            text += (f'; warning on mode {gov.frequency_hz:.3g} Hz from '
+                     f'{gov.earliest_m_per_s:.1f} m/s ({gov.status})')
+        rec.log(f'{ROOT}/log', rr.TextLog(text, level='WARN' if self._warn(outlook)
+                                          else 'INFO'))
         self._canvas(outlook)
 
     def _canvas(self, outlook) -> None:
@@ -112,7 +123,7 @@ class EarlyWarningView:
         log(f'{ROOT}/damping/trends', rr.LineStrips2D(lines, colors=lcols, radii=ui(1.5)))
         if fc is not None and fc.critical_wind_m_per_s <= u_max:
             hi = min(fc.high_m_per_s, u_max)
-            warn = self._warn(fc)
+            warn = self._warn(outlook)
             log(f'{ROOT}/damping/forecast', rr.LineStrips2D(
                 [[[fc.low_m_per_s * sx, 0.0], [hi * sx, 0.0]]],
                 colors=[C_WARN if warn else C_OK], radii=ui(5.0)))
