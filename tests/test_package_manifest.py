@@ -191,3 +191,14 @@ def test_colcon_builds_installs_and_the_ament_index_finds_it(tmp_path, subproces
                          capture_output=True, text=True, timeout=120)
     assert run.returncode == 2, run.stdout + run.stderr
     assert 'n_intervals' in run.stderr and 'Traceback' not in run.stderr
+    # issue 29.2: with no DDS variable set, every socket of the installed node is on
+    # loopback (it points Fast DDS at its shipped profile itself)
+    if shutil.which('ss') is not None:
+        from support.ros import DDS_VARS, sockets_of_running
+
+        bare = {k: v for k, v in env.items() if k not in DDS_VARS}
+        socks, rc, err = sockets_of_running([str(exe)], bare)
+        assert len(socks) >= 3, (socks, err[-2000:])
+        off = [s for s in socks if not s[1].startswith('127.0.0.1:')]
+        assert not off, f'installed bridge_node: sockets off loopback: {off} (all: {socks})'
+        assert 'Traceback' not in err, err[-2000:]

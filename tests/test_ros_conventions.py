@@ -302,7 +302,16 @@ def test_loopback_discovery_only_replaces_localhost_under_the_shipped_profile(tm
     other = tmp_path / 'other.xml'
     other.write_text('<dds/>')
     cases = [({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+               'FASTRTPS_DEFAULT_PROFILES_FILE': str(profile)}, 'SYSTEM_DEFAULT'),
+             ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+               'FASTRTPS_DEFAULT_PROFILES_FILE': str(profile),
                'FASTDDS_DEFAULT_PROFILES_FILE': str(profile)}, 'SYSTEM_DEFAULT'),
+             # Fast DDS 2.14 does not read FASTDDS_: that one alone opens nothing
+             ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+               'FASTDDS_DEFAULT_PROFILES_FILE': str(profile)}, 'LOCALHOST'),
+             ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+               'FASTRTPS_DEFAULT_PROFILES_FILE': str(other),
+               'FASTDDS_DEFAULT_PROFILES_FILE': str(profile)}, 'LOCALHOST'),
              ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
                'FASTDDS_DEFAULT_PROFILES_FILE': str(other)}, 'LOCALHOST'),
              ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET',

@@ -5,7 +5,8 @@
         reason = ros.spin(until=lambda: done, timeout_s=None)
 
 ``RosSession`` initialises rclpy on a private Context (SIGINT and SIGTERM handlers
-installed, so either stops ``spin`` cleanly), spins a SingleThreadedExecutor, and on
+installed, so either stops ``spin`` cleanly), spins an executor (``make_executor``:
+rclpy's EventsExecutor, or SingleThreadedExecutor as the fallback), and on
 exit destroys its nodes and shuts the context down, whatever happened. ``spin`` returns
 why it stopped: 'done' (the predicate), 'timeout', or 'signal' (SIGINT/SIGTERM/Ctrl-C).
 """
@@ -13,59 +14,72 @@ from __future__ import annotations
 
 import os
 import time
-from collections.abc import Callable, MutableMapping, Sequence
+from collections.abc import Callable, Sequence
 
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
-#: the participant profile of bridge_sim/config/fastdds_localhost.xml
-LOOPBACK_PROFILE = 'bridge_sim_loopback'
+from bridge_sim.ros.dds import LOOPBACK_PROFILE, loopback_discovery, loopback_environment
+
+__all__ = ['EXECUTORS', 'LOOPBACK_PROFILE', 'RosSession', 'executor_kind',
+           'loopback_discovery', 'make_executor', 'spin_once']
+
+#: the executors a session can spin: EventsExecutor where rclpy has it (the default), or
+#: SingleThreadedExecutor (the fallback: the node's `executor` parameter, or
+#: BRIDGE_SIM_EXECUTOR=single for every command)
+EXECUTORS = ('events', 'single')
 
 
-def loopback_discovery(environ: MutableMapping[str, str] = os.environ) -> bool:
-    """With the shipped loopback profile in force and ROS_AUTOMATIC_DISCOVERY_RANGE =
-    LOCALHOST, set the range to SYSTEM_DEFAULT (before rclpy.init) and return True.
+def make_executor(context, kind: str | None = None):
+    """The executor of ``kind`` ('events' | 'single'; None or empty: BRIDGE_SIM_EXECUTOR,
+    else 'events') on ``context``; 'events' falls back to SingleThreadedExecutor where rclpy
+    has no ``rclpy.experimental.EventsExecutor``. Its kind is ``executor_kind(ex)``."""
+    from bridge_sim.errors import RosError
 
-    Under LOCALHOST, rmw_fastrtps appends a UDPv4 transport with no interface allowlist
-    (its send sockets bind 0.0.0.0 and each external address); the profile does
-    LOCALHOST's job itself (unicast discovery, 127.0.0.1 as the initial peer, no
-    multicast) on transports restricted to loopback, and rmw leaves those alone only
-    under SYSTEM_DEFAULT. Another RMW, another profile or another range: unchanged."""
-    if environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', '').upper() != 'LOCALHOST':
-        return False
-    if environ.get('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp') != 'rmw_fastrtps_cpp':
-        return False
-    path = (environ.get('FASTDDS_DEFAULT_PROFILES_FILE')
-            or environ.get('FASTRTPS_DEFAULT_PROFILES_FILE'))
-    try:
-        with open(path, encoding='utf-8') as fh:
-            text = fh.read(100_000)
-    except (OSError, TypeError):
-        return False
-    if f'profile_name="{LOOPBACK_PROFILE}"' not in text:
-        return False
-    environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SYSTEM_DEFAULT'
-    return True
+    given = str(kind or os.environ.get('BRIDGE_SIM_EXECUTOR', ''))
+    name = (given or 'events').strip().lower()
+    if name not in EXECUTORS:
+        raise RosError(f'executor {given[:40]!r} is not one of {", ".join(EXECUTORS)} '
+                       '(set it with -p executor:=single or BRIDGE_SIM_EXECUTOR=single)')
+    if name == 'events':
+        try:
+            from rclpy.experimental import EventsExecutor
+        except ImportError:  # an older rclpy: the fallback
+            pass
+        else:
+            return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
 
 
-def spin_once(executor, timeout_s: float) -> bool:
+def executor_kind(executor) -> str:
+    """'single' for rclpy's SingleThreadedExecutor, else 'events'."""
+    return 'single' if isinstance(executor, SingleThreadedExecutor) else 'events'
+
+
+def spin_once(executor, timeout_s: float, on_error=None) -> bool:
     """One ``executor.spin_once``; False when a signal has shut the context down.
 
     rclpy's signal handler shuts contexts down from another thread, so a wait that
     starts meanwhile raises ExternalShutdownException, or RCLError 'failed to initialize
-    wait set: the given context is not valid' (ros2/ros2cli#854): both mean stopped.
-    Any error while the context is still valid is re-raised."""
+    wait set: the given context is not valid' (ros2/ros2cli#854): both mean stopped
+    (either executor). Any other error while the context is still valid goes to
+    ``on_error(exc)`` (a PeerGuard's ``executor_failure``: the process goes on), or is
+    re-raised without one."""
+    context = executor.context
     try:
         executor.spin_once(timeout_sec=timeout_s)
     except ExternalShutdownException:
         return False
-    except Exception:
-        if executor.context.ok():
+    except Exception as exc:
+        if not context.ok():
+            return False
+        if on_error is None:
             raise
-        return False
-    return executor.context.ok()
+        on_error(exc)
+    return context.ok()
+
 
 
 class RosSession:
@@ -75,24 +89,40 @@ class RosSession:
         self._args = [prog, *(ros_args or [])]
         self._domain_id = domain_id
         self._signals = signals
-        self.executor: SingleThreadedExecutor | None = None
+        self._executor = None
+        self._entered = False
         self.nodes: list = []
         self.interrupted = False
+        self.on_error = None  # exceptions out of spin_once, context valid (a PeerGuard's)
 
     def __enter__(self) -> RosSession:
         kw = {} if self._domain_id is None else {'domain_id': self._domain_id}
-        loopback_discovery()  # every socket on 127.0.0.1 (see the function)
+        loopback_environment()  # every socket on 127.0.0.1 (bridge_sim.ros.dds)
         # rclpy installs its SIGINT/SIGTERM handlers only for the default context unless
         # asked: a process-level app wants them (they shut every context down cleanly)
         rclpy.init(args=self._args, context=self.context,
                    signal_handler_options=SignalHandlerOptions.ALL if self._signals
                    else SignalHandlerOptions.NO, **kw)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self._entered = True
         return self
 
+    @property
+    def executor(self):
+        """The session's executor, made on first use (``make_executor``: the first added
+        node's ``executor`` parameter if it declares one, else BRIDGE_SIM_EXECUTOR)."""
+        if self._executor is None and self._entered:
+            self._executor = make_executor(self.context)
+        return self._executor
+
     def add(self, node):
-        """Attach ``node`` to the executor; it is destroyed when the session ends."""
+        """Attach ``node`` to the executor; it is destroyed when the session ends. A node
+        with a ``guard`` (ros.guard.PeerGuard) gets what fails inside the executor."""
         self.nodes.append(node)
+        if self._executor is None and node.has_parameter('executor'):
+            self._executor = make_executor(self.context,
+                                           node.get_parameter('executor').value)
+        if self.on_error is None and getattr(node, 'guard', None) is not None:
+            self.on_error = node.guard.executor_failure
         self.executor.add_node(node)
         return node
 
@@ -110,7 +140,7 @@ class RosSession:
                     return 'done'
                 if deadline is not None and time.monotonic() >= deadline:
                     return 'timeout'
-                if not spin_once(self.executor, step_s):
+                if not spin_once(self.executor, step_s, self.on_error):
                     break
         except KeyboardInterrupt:
             pass
@@ -120,12 +150,15 @@ class RosSession:
     def __exit__(self, exc_type, exc, tb) -> bool:
         for node in reversed(self.nodes):
             try:
-                if self.executor is not None:
-                    self.executor.remove_node(node)
+                if self._executor is not None:
+                    self._executor.remove_node(node)
                 node.destroy_node()
             except Exception:  # noqa: BLE001 - best effort during shutdown
                 pass
-        if self.executor is not None:
-            self.executor.shutdown(timeout_sec=0.5)
+        if self._executor is not None:
+            try:
+                self._executor.shutdown(timeout_sec=0.5)
+            except Exception:  # noqa: BLE001 - the context may already be shut down
+                pass
         rclpy.try_shutdown(context=self.context)
         return exc_type is KeyboardInterrupt  # Ctrl-C during set-up is a clean stop too

@@ -52,6 +52,7 @@ from rclpy.qos import (
 
 from bridge_sim.identification import IdentificationError
 from bridge_sim.identification.live import SlidingWindows
+from bridge_sim.ros.guard import PeerGuard
 from msgs_adapter import ros_msgs as rm
 
 IMU_TYPE = 'sensor_msgs/msg/Imu'
@@ -145,13 +146,17 @@ class MonitorNode(Node):
         self.pub_forecast = self.create_publisher(String, 'monitor/forecast', latched)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self._String = String
+        # what peers send never stops the node
+        self.guard = PeerGuard(self.get_logger(), alive=self.context.ok)
+        guard = self.guard.wrap
         wind_qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
-        self.create_subscription(Float64, 'wind/speed', self._on_wind, wind_qos)
+        self.create_subscription(Float64, 'wind/speed', guard('wind/speed', self._on_wind),
+                                 wind_qos, raw=True)
         # wall-clock timers: with use_sim_time the ROS clock may run 100s of times faster
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(1.0, self._discover, clock=steady)
-        self.create_timer(0.1, self._poll, clock=steady)
-        self.create_timer(1.0, self._publish_diagnostics, clock=steady)
+        self.create_timer(1.0, guard('discovery', self._discover), clock=steady)
+        self.create_timer(0.1, guard('identification', self._poll), clock=steady)
+        self.create_timer(1.0, guard('diagnostics', self._publish_diagnostics), clock=steady)
         self._discover()
         self.get_logger().info(
             f"monitor ready: windows of {p['window_s']:g} s every {p['hop_s']:g} s on "
@@ -178,8 +183,10 @@ class MonitorNode(Node):
             self.create_subscription(Imu, name, self._pending[channel], qos, raw=True)
             self.get_logger().info(f'accelerometer {channel}: {name}')
 
-    def _on_wind(self, msg):
-        v = float(msg.data)
+    def _on_wind(self, cdr: bytes):
+        from bridge_sim.ros.sinks import decode_wind
+
+        v = float(decode_wind(cdr))
         self.wind = v if math.isfinite(v) and v >= 0 else None
         if self.wind is None:
             return
@@ -195,8 +202,23 @@ class MonitorNode(Node):
         """Hand the samples received since the last call to the windows (as arrays)."""
         for channel, pending in self._pending.items():
             if pending.raw:
-                st = np.array([_stamp_z(b) for b in pending.take()])
-                self.live.add(channel, st[:, 0] * 1e-9, st[:, 1])
+                st = [got for got in (self._decode_imu(channel, b) for b in pending.take())
+                      if got is not None]
+                if st:
+                    st = np.array(st)
+                    self.live.add(channel, st[:, 0] * 1e-9, st[:, 1])
+
+    def _decode_imu(self, channel: str, cdr: bytes):
+        """(stamp [ns], z) of one message, or None (counted, warned) if it is undecodable
+        or not finite: one bad message drops itself, never the window."""
+        try:
+            got = _stamp_z(cdr)
+            if not (math.isfinite(got[1]) and 0 <= got[0] < 2**63):
+                raise ValueError(f'non-finite or out-of-range sample {got!r}')
+            return got
+        except Exception as exc:  # noqa: BLE001 - rclpy's RMWError, struct, ...
+            self.guard.failed(f'sensor {channel}', exc)
+            return None
 
     # --- identification -------------------------------------------------------------------
     def _maybe_start(self):
@@ -240,7 +262,10 @@ class MonitorNode(Node):
         """(level, message, values) of /diagnostics (pure of ROS; see the module doc)."""
         vals = {'sensor_topics': len(self.subscribed), 'windows': len(self.live.windows),
                 'windows_failed': self.live.skipped, 'worker_cpu_s': round(self.cpu_s, 3),
-                'wind_m_per_s': self.wind if self.wind is not None else 'none'}
+                'wind_m_per_s': self.wind if self.wind is not None else 'none',
+                'peer_failures': self.guard.total}
+        if self.guard.last is not None:
+            vals['peer_failure_last'] = self.guard.last
         if not self.subscribed:
             return 'stale', f"no topic matches '{self.p['topic_pattern']}' yet", vals
         out = self.outlook

@@ -25,6 +25,7 @@ from bridge_sim.errors import RosError
 from bridge_sim.failures import USER_ERRORS
 from bridge_sim.io.bridge import load_params
 from bridge_sim.physics.fd.simulation import IntegrationError
+from bridge_sim.ros.guard import PeerGuard, parameters_fallback, service_fallback
 from bridge_sim.ros.parameters import (
     MONITORING_PARAMETERS,
     declare_all,
@@ -130,10 +131,17 @@ class BridgeNode(Node):
         self._make_imu_sink()
         # best effort hears reliable and best-effort (sensor-data) publishers alike
         wind_qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
-        self.create_subscription(Float64, T.WIND, self._on_wind, wind_qos, raw=True)
-        self.create_service(Trigger, '~/reset', self._on_reset)
-        self.create_service(SetBool, '~/pause', self._on_pause)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        guard = self.guard = PeerGuard(self.get_logger(), alive=self.context.ok,
+                                       on_failure=lambda source, text:
+                                       self._event('warn', f'{source}: dropped: {text}'))
+        self.create_subscription(Float64, T.WIND, guard.wrap(T.WIND, self._on_wind),
+                                 wind_qos, raw=True)
+        self.create_service(Trigger, '~/reset', guard.wrap('~/reset', self._on_reset,
+                                                            service_fallback))
+        self.create_service(SetBool, '~/pause', guard.wrap('~/pause', self._on_pause,
+                                                            service_fallback))
+        self.add_on_set_parameters_callback(guard.wrap('parameters', self._on_set_parameters,
+                                                       parameters_fallback))
         self.paused = False
         self.ticks = 0  # timer ticks so far (tests wait on it instead of sleeping)
         self.clock_publishers = 1
@@ -142,7 +150,8 @@ class BridgeNode(Node):
         self.start_ns = 0 if self.use_sim_time else time.time_ns()
         self._last_regime = self.rt.regime()
         self._last_stamp = None
-        self.timer = self.create_timer(1.0 / self.rate, self._tick, clock=self._steady_clock())
+        self.timer = self.create_timer(1.0 / self.rate, guard.wrap('tick', self._tick),
+                                       clock=self._steady_clock())
         s = self.rt.summary()
         u_star = s['U* [m/s]']
         u_star_text = (f'{u_star:.2f} m/s' if math.isfinite(u_star)
@@ -372,7 +381,8 @@ class BridgeNode(Node):
             publish_clock=self.publish_clock, clock_publishers=self.clock_publishers,
             real_time_factor=self.rtf, use_sim_time=self.use_sim_time,
             sensor_gravity=(None if self.imu is None else
-                            STANDARD_GRAVITY if self.imu.include_gravity else 0.0))
+                            STANDARD_GRAVITY if self.imu.include_gravity else 0.0),
+            peer_failures=self.guard.total, peer_failure=self.guard.last)
         return compose(self.rt, self.pacer, state)
 
     def _publish_diagnostics(self):

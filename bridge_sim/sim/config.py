@@ -23,6 +23,10 @@ PARAMETERS = {
                            (0.0, 200.0), True),
     'max_wind_speed': (80.0, 'wind speeds above this are rejected [m/s]', (1.0, 200.0),
                        False),
+    'executor': ('', "rclpy executor: 'events' (rclpy.experimental.EventsExecutor, the "
+                 "cheaper; SingleThreadedExecutor where rclpy lacks it) or 'single' "
+                 "(SingleThreadedExecutor); empty = BRIDGE_SIM_EXECUTOR, else 'events'",
+                 None, True),
     'frame_id': ('bridge', 'frame_id of deck/points (x along the span, z up)', None, True),
     'publish_clock': (True, 'publish /clock in bridge time at every tick (stamps are on '
                       "it); false only with use_sim_time:=true, following another node's "

@@ -28,6 +28,8 @@ class NodeState:
     real_time_factor: float = 1.0
     use_sim_time: bool = False  # following another node's /clock (lockstep)
     sensor_gravity: float | None = None  # [m/s^2] in the Imu readings; None: no sensors
+    peer_failures: int = 0  # callbacks on outside data that failed (ros.guard), dropped
+    peer_failure: str | None = None  # the latest one: 'source: error'
 
 
 @dataclass(frozen=True)
@@ -93,6 +95,9 @@ def values(rt, pacer, state: NodeState) -> dict:
     vals['clock'] = ('following /clock (use_sim_time)' if state.use_sim_time
                      else 'published (/clock)' if state.publish_clock else 'none')
     vals['clock_publishers'] = state.clock_publishers
+    vals['peer_failures'] = state.peer_failures
+    if state.peer_failure is not None:
+        vals['peer_failure_last'] = state.peer_failure
     mon = rt.monitor
     if mon is not None:
         vals['turbulence_intensity'] = mon.config.turbulence_intensity

@@ -83,3 +83,43 @@ class Listener:
 
     def messages(self, topic) -> list:
         return [m for _, m in self.got[topic]]
+
+
+# --- sockets of a process (ss, iproute2) ----------------------------------------------------
+DDS_VARS = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE',
+            'ROS_AUTOMATIC_DISCOVERY_RANGE')
+
+
+def sockets_of(pid: int) -> list[tuple[str, str]]:
+    """(protocol, local address:port) of every UDP and TCP socket of process ``pid``
+    (`ss -H -uanp` / `-tanp`)."""
+    import subprocess
+
+    out = []
+    for proto, flag in (('udp', '-u'), ('tcp', '-t')):
+        res = subprocess.run(['ss', '-H', flag, '-a', '-n', '-p'], capture_output=True,
+                             text=True, check=True)
+        out += [(proto, ln.split()[3]) for ln in res.stdout.splitlines()
+                if f'pid={pid},' in ln]
+    return out
+
+
+def sockets_of_running(cmd: list[str], env: dict, settle_s: float = 3.0,
+                       timeout: float = 90.0) -> tuple[list, int, str]:
+    """Start ``cmd``, wait until it has DDS sockets (at least 3) and ``settle_s`` more,
+    list them, stop it with SIGINT: (sockets, exit status, stderr)."""
+    import signal
+    import subprocess
+
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        wait_until(lambda: len(sockets_of(proc.pid)) >= 3 or proc.poll() is not None,
+                   timeout, step=0.2)
+        time.sleep(settle_s)  # every transport is up
+        socks = sockets_of(proc.pid)
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+    return socks, proc.returncode, err

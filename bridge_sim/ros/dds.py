@@ -1,0 +1,84 @@
+"""DDS stays on this machine by construction, whatever started the process.
+
+``loopback_environment()`` runs in every bridge_sim ROS process before ``rclpy.init``
+(``lifecycle.RosSession`` calls it): run.sh, the venv's ``bridge-sim`` and colcon's
+``bridge_node`` alike.
+
+- Neither FASTRTPS_DEFAULT_PROFILES_FILE (the name Fast DDS 2.x, the one of Jazzy's
+  wheels, reads) nor FASTDDS_DEFAULT_PROFILES_FILE (the name of Fast DDS 3.x) set: both
+  are pointed at the shipped loopback profile (``bridge_sim/config/fastdds_localhost.xml``),
+  and ROS_AUTOMATIC_DISCOVERY_RANGE, if unset, becomes LOCALHOST.
+- One of them set: the other is given the same file, so whichever name the Fast DDS in
+  use reads finds the file the user meant.
+- Both set to different files: left alone.
+
+Then ``loopback_discovery`` turns LOCALHOST into SYSTEM_DEFAULT only when the file Fast
+DDS reads holds the loopback profile (see it): a variable that merely exists never opens
+discovery. A profile of your own (another file) is used as it is: that is how a bridge
+reaches other machines.
+"""
+from __future__ import annotations
+
+import os
+from collections.abc import MutableMapping
+from pathlib import Path
+
+#: the participant profile of bridge_sim/config/fastdds_localhost.xml
+LOOPBACK_PROFILE = 'bridge_sim_loopback'
+#: the shipped profile file
+PROFILE_FILE = Path(__file__).resolve().parent.parent / 'config' / 'fastdds_localhost.xml'
+#: the profile variables: Fast DDS 2.x reads the first, 3.x the second
+PROFILE_VARS = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
+
+
+def loopback_environment(environ: MutableMapping[str, str] = os.environ) -> str:
+    """Set the DDS environment as the module doc says, before rclpy.init; returns what
+    was done: 'shipped profile', 'copied', 'left' (both set) plus the discovery outcome."""
+    given = {v: environ.get(v, '') for v in PROFILE_VARS}
+    if not any(given.values()):
+        for v in PROFILE_VARS:
+            environ[v] = str(PROFILE_FILE)
+        environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+        what = 'shipped profile'
+    elif not all(given.values()):
+        path = next(p for p in given.values() if p)
+        for v in PROFILE_VARS:
+            environ[v] = path
+        what = 'copied'
+    else:
+        what = 'left'
+    if loopback_discovery(environ):
+        what += ', LOCALHOST -> SYSTEM_DEFAULT'
+    return what
+
+
+def _has_loopback_profile(path: str | None) -> bool:
+    try:
+        with open(path, encoding='utf-8') as fh:
+            text = fh.read(100_000)
+    except (OSError, TypeError, ValueError):
+        return False
+    return f'profile_name="{LOOPBACK_PROFILE}"' in text
+
+
+def loopback_discovery(environ: MutableMapping[str, str] = os.environ) -> bool:
+    """With the shipped loopback profile in force and ROS_AUTOMATIC_DISCOVERY_RANGE =
+    LOCALHOST, set the range to SYSTEM_DEFAULT (before rclpy.init) and return True.
+
+    Under LOCALHOST, rmw_fastrtps appends a UDPv4 transport with no interface allowlist
+    (its send sockets bind 0.0.0.0 and each external address); the profile does
+    LOCALHOST's job itself (unicast discovery, 127.0.0.1 as the initial peer, no
+    multicast) on transports restricted to loopback, and rmw leaves those alone only
+    under SYSTEM_DEFAULT. "In force" means every profile variable that is set names a
+    file holding the profile, and FASTRTPS_DEFAULT_PROFILES_FILE (what Fast DDS 2.14
+    reads) is one of them: FASTDDS_DEFAULT_PROFILES_FILE alone is ignored by Fast DDS
+    2.x, so it opens nothing. Another RMW, another profile or another range: unchanged."""
+    if environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', '').upper() != 'LOCALHOST':
+        return False
+    if environ.get('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp') != 'rmw_fastrtps_cpp':
+        return False
+    paths = [environ.get(v) for v in PROFILE_VARS if environ.get(v)]
+    if not environ.get(PROFILE_VARS[0]) or not all(map(_has_loopback_profile, paths)):
+        return False
+    environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SYSTEM_DEFAULT'
+    return True

@@ -1,0 +1,126 @@
+"""What a peer sends can fail to decode or be absurd: it must never stop a node.
+
+``PeerGuard`` wraps every callback that decodes, parses or computes on outside data
+(subscriptions, services, parameter sets, the WebSocket): an exception becomes a counted
+warning, rate-limited per source (the first one at once, then at most one every
+``period_s`` with the count so far), and the callback returns its fallback. What rclpy
+itself decodes before a callback runs (a /clock message of a use_sim_time node, a
+parameter-service request) fails inside ``executor.spin_once``: ``lifecycle.spin_once``
+hands that exception to ``executor_failure`` while the context is still valid.
+
+    guard = PeerGuard(node.get_logger())
+    node.create_subscription(Float64, 'wind/speed', guard.wrap('wind/speed', on_wind),
+                             qos, raw=True)
+    guard.total, guard.counts, guard.last      # for /diagnostics
+
+A signal's KeyboardInterrupt and rclpy's ExternalShutdownException pass through, and so
+does anything raised once ``alive()`` is false (the context shutting down: a publish that
+fails then is the shutdown, not a peer).
+"""
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+#: the quiet time of one source's warning [s]
+WARN_PERIOD_S = 5.0
+#: characters of an exception text kept (a hostile payload can be echoed in it)
+TEXT_LIMIT = 200
+
+
+def describe(exc: BaseException) -> str:
+    """One bounded line naming the exception: type and first line of its text, control
+    characters shown escaped (a peer's bytes cannot forge a log line)."""
+    text = str(exc).strip().splitlines()
+    first = text[0] if text else ''
+    first = first.encode('unicode_escape', 'backslashreplace').decode('ascii')
+    if len(first) > TEXT_LIMIT:
+        first = first[:TEXT_LIMIT] + '...'
+    return f'{type(exc).__name__}: {first}' if first else type(exc).__name__
+
+
+def _passes(exc: BaseException) -> bool:
+    """Exceptions that stop the process on purpose (a signal, rclpy's shutdown)."""
+    if not isinstance(exc, Exception):
+        return True
+    return type(exc).__name__ == 'ExternalShutdownException'
+
+
+class PeerGuard:
+    """Counts and reports the failures of callbacks on outside data (module doc)."""
+
+    def __init__(self, logger, *, period_s: float = WARN_PERIOD_S,
+                 clock: Callable[[], float] = time.monotonic,
+                 on_failure: Callable[[str, str], None] | None = None,
+                 alive: Callable[[], bool] = lambda: True):
+        self.logger = logger
+        self.alive = alive
+        self.period_s = float(period_s)
+        self.clock = clock
+        self.on_failure = on_failure  # (source, text), after counting (the node's event)
+        self.counts: dict[str, int] = {}
+        self.last: str | None = None  # 'source: text' of the latest failure
+        self._quiet_until: dict[str, float] = {}
+        self._unreported: dict[str, int] = {}
+
+    @property
+    def total(self) -> int:
+        return sum(self.counts.values())
+
+    def failed(self, source: str, exc: BaseException) -> None:
+        """Count ``exc`` against ``source`` and warn unless ``source`` warned lately."""
+        n = self.counts[source] = self.counts.get(source, 0) + 1
+        text = describe(exc)
+        self.last = f'{source}: {text}'
+        now = self.clock()
+        if now < self._quiet_until.get(source, -1.0):
+            self._unreported[source] = self._unreported.get(source, 0) + 1
+            return
+        self._quiet_until[source] = now + self.period_s
+        quiet = self._unreported.pop(source, 0)
+        more = f', {quiet} more since the last warning' if quiet else ''
+        self.logger.warning(f'{source}: dropped what a peer sent ({text}); {n} so far{more}; '
+                            'the node goes on')
+        if self.on_failure is not None:
+            try:
+                self.on_failure(source, text)
+            except Exception:  # noqa: BLE001 - reporting must not fail the callback
+                pass
+
+    def wrap(self, source: str, fn: Callable, fallback: Callable | None = None) -> Callable:
+        """``fn`` guarded: on an exception ``failed(source, exc)``, then
+        ``fallback(exc, *args)`` is returned (None without one)."""
+
+        def guarded(*args):
+            try:
+                return fn(*args)
+            except BaseException as exc:
+                if _passes(exc) or not self.alive():
+                    raise
+                self.failed(source, exc)
+                return None if fallback is None else fallback(exc, *args)
+
+        guarded.__name__ = getattr(fn, '__name__', 'guarded')
+        guarded.__wrapped__ = fn
+        return guarded
+
+    def executor_failure(self, exc: BaseException) -> None:
+        """An exception out of ``executor.spin_once`` with the context still valid: what
+        rclpy decoded for us (a /clock message, a service request) was not decodable."""
+        self.failed('executor', exc)
+
+
+def service_fallback(exc: BaseException, request, response):
+    """A std_srvs-style response (success, message) saying why the request failed."""
+    if hasattr(response, 'success'):
+        response.success = False
+    if hasattr(response, 'message'):
+        response.message = f'failed: {describe(exc)}'
+    return response
+
+
+def parameters_fallback(exc: BaseException, params):
+    """A parameter set refused with the reason, not an exception in rclpy's service."""
+    from rcl_interfaces.msg import SetParametersResult
+
+    return SetParametersResult(successful=False, reason=f'refused: {describe(exc)}')

@@ -1,0 +1,177 @@
+"""A hostile ROS peer cannot stop a node (issue 31.1): raw CDR garbage on every topic the
+bridge node and the monitor subscribe, published by a real rclpy peer (a publisher's
+``publish(bytes)`` sends the bytes as they are), is dropped, counted in /diagnostics
+('peer_failures') and warned about; the node goes on and still takes good messages.
+On both executors (ros.lifecycle.make_executor)."""
+import time
+
+import pytest
+
+from support.ros import wait_until
+
+pytestmark = pytest.mark.ros
+
+# b'' and 2 bytes do not deserialize as a Float64 or an Imu; a Float64 is 12 bytes of CDR
+# and the middleware refuses longer ones, an Imu takes any length (frame_id is unbounded)
+GARBAGE = (b'', b'\x00\x01', b'\x00\x01\x00\x00\xff\xff')
+IMU_GARBAGE = GARBAGE + (b'\x00\x01\x00\x00' + b'\xff' * 400, b'\x01\x00\x00\x00' * 3)
+
+
+class Peer:
+    """A node on its own context (another participant, as another process would be)."""
+
+    def __init__(self, domain_id):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.ctx = Context()
+        rclpy.init(context=self.ctx, domain_id=domain_id)
+        self.node = rclpy.create_node('hostile_peer', context=self.ctx)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self.diag = []
+
+    def listen_diagnostics(self):
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self.diag.append, 50)
+
+    def last_values(self, prefix: str) -> dict | None:
+        from msgs_adapter.ros_msgs import diagnostics_values
+
+        for msg in reversed(self.diag):
+            for name, vals in diagnostics_values(msg).items():
+                if name.startswith(prefix):
+                    return vals
+        return None
+
+    def close(self):
+        import rclpy
+
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.ctx)
+
+
+def _session(domain_id, node_factory, executor):
+    from bridge_sim.ros.lifecycle import RosSession, make_executor
+
+    ros = RosSession(signals=False, domain_id=domain_id).__enter__()
+    node = node_factory(ros.context)
+    ros._executor = make_executor(ros.context, executor)  # the kind under test
+    ros.add(node)
+    return ros, node
+
+
+def _spin_both(ros, peer, until, timeout):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if until():
+            return True
+        assert ros.spin(timeout_s=0.05) == 'timeout', 'the node stopped'
+        peer.ex.spin_once(timeout_sec=0.01)
+    return bool(until())
+
+
+@pytest.mark.parametrize('executor', ['events', 'single'])
+def test_garbage_on_wind_speed_is_counted_and_the_bridge_goes_on(domain_id, executor):
+    from std_msgs.msg import Float64
+
+    from bridge_sim.ros.lifecycle import executor_kind
+    from bridge_sim.ros.node import BridgeNode
+
+    peer = Peer(domain_id)
+    ros, node = _session(domain_id, lambda ctx: BridgeNode(context=ctx), executor)
+    assert executor_kind(ros.executor) == executor
+    try:
+        peer.listen_diagnostics()
+        pub = peer.node.create_publisher(Float64, 'wind/speed', 10)
+        assert wait_until(lambda: pub.get_subscription_count() > 0, 10)
+        for data in GARBAGE:
+            pub.publish(data)
+        assert _spin_both(ros, peer, lambda: node.guard.total >= len(GARBAGE), 10), \
+            node.guard.counts
+        assert set(node.guard.counts) == {'wind/speed'}
+        assert 'wind/speed' in node.guard.last
+        ticks = node.ticks
+        pub.publish(Float64(data=37.0))  # a good message after the garbage is heard
+        assert _spin_both(ros, peer, lambda: node.rt.wind == 37.0 and node.ticks > ticks + 5,
+                          10)
+        node._publish_diagnostics()
+        assert _spin_both(ros, peer, lambda: (peer.last_values('bridge_sim') or {}).get(
+            'peer_failures') == str(len(GARBAGE)), 10), peer.last_values('bridge_sim')
+        assert 'wind/speed' in peer.last_values('bridge_sim')['peer_failure_last']
+    finally:
+        node.close()
+        ros.__exit__(None, None, None)
+        peer.close()
+
+
+@pytest.mark.parametrize('executor', ['events', 'single'])
+def test_garbage_on_clock_leaves_a_use_sim_time_bridge_following_the_clock(domain_id,
+                                                                          executor):
+    """rclpy decodes /clock itself (TimeSource): an undecodable one is dropped inside rclpy
+    (an rcutils error line), the node follows the good ones that come next."""
+    from rclpy.parameter import Parameter
+    from rosgraph_msgs.msg import Clock
+
+    from bridge_sim.ros.node import BridgeNode
+
+    peer = Peer(domain_id)
+    ros, node = _session(domain_id, lambda ctx: BridgeNode(context=ctx, parameter_overrides=[
+        Parameter('use_sim_time', value=True), Parameter('publish_clock', value=False)]),
+        executor)
+    try:
+        pub = peer.node.create_publisher(Clock, '/clock', 10)
+        assert wait_until(lambda: pub.get_subscription_count() > 0, 10)
+        for data in GARBAGE:
+            pub.publish(data)
+        for k in range(1, 40):
+            msg = Clock()
+            msg.clock.sec, msg.clock.nanosec = 1000 + k // 10, (k % 10) * 100_000_000
+            pub.publish(msg)
+            _spin_both(ros, peer, lambda: False, 0.05)
+        assert _spin_both(ros, peer, lambda: node.rt.sim_time_s > 2.0, 10), \
+            node.rt.sim_time_s
+    finally:
+        node.close()
+        ros.__exit__(None, None, None)
+        peer.close()
+
+
+@pytest.mark.parametrize('executor', ['events', 'single'])
+def test_garbage_on_imu_and_wind_is_counted_and_the_monitor_goes_on(domain_id, executor):
+    from sensor_msgs.msg import Imu
+    from std_msgs.msg import Float64
+
+    from bridge_sim.ros.monitor import MonitorNode
+
+    peer = Peer(domain_id)
+    imu = peer.node.create_publisher(Imu, 'sensors/s1/imu', 10)
+    ros, mon = _session(domain_id, lambda ctx: MonitorNode(context=ctx), executor)
+    try:
+        peer.listen_diagnostics()
+        wind = peer.node.create_publisher(Float64, 'wind/speed', 10)
+        assert _spin_both(ros, peer, lambda: imu.get_subscription_count() > 0
+                          and wind.get_subscription_count() > 0, 15)
+        for data in IMU_GARBAGE:
+            imu.publish(data)
+        for data in GARBAGE:
+            wind.publish(data)
+        good = Imu()
+        good.header.stamp.sec = 5
+        good.linear_acceleration.z = 9.5
+        imu.publish(good)
+        wind.publish(Float64(data=12.5))
+        want = len(IMU_GARBAGE) + len(GARBAGE)
+        assert _spin_both(ros, peer, lambda: mon.guard.total >= want and mon.wind == 12.5,
+                          15), mon.guard.counts
+        assert set(mon.guard.counts) == {'wind/speed', 'sensor s1'}, mon.guard.counts
+        assert mon.guard.counts['sensor s1'] == len(IMU_GARBAGE)
+        assert _spin_both(ros, peer, lambda: (peer.last_values('bridge_sim_monitor') or {})
+                          .get('peer_failures') == str(want), 10), \
+            peer.last_values('bridge_sim_monitor')
+    finally:
+        mon.close()
+        ros.__exit__(None, None, None)
+        peer.close()
