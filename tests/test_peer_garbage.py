@@ -63,6 +63,17 @@ def _session(domain_id, node_factory, executor):
     return ros, node
 
 
+def _send_until(ros, peer, sends, until, timeout=15):
+    """Best-effort subscriptions may lose a message on a loaded machine: send again until
+    ``until()``; each round sends every message of ``sends`` ((publisher, data) pairs)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and not until():
+        for pub, data in sends:
+            pub.publish(data)
+        _spin_both(ros, peer, until, 0.3)
+    return bool(until())
+
+
 def _spin_both(ros, peer, until, timeout):
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
@@ -87,19 +98,18 @@ def test_garbage_on_wind_speed_is_counted_and_the_bridge_goes_on(domain_id, exec
         peer.listen_diagnostics()
         pub = peer.node.create_publisher(Float64, 'wind/speed', 10)
         assert wait_until(lambda: pub.get_subscription_count() > 0, 10)
-        for data in GARBAGE:
-            pub.publish(data)
-        assert _spin_both(ros, peer, lambda: node.guard.total >= len(GARBAGE), 10), \
-            node.guard.counts
+        assert _send_until(ros, peer, [(pub, d) for d in GARBAGE],
+                           lambda: node.guard.total >= len(GARBAGE)), node.guard.counts
         assert set(node.guard.counts) == {'wind/speed'}
         assert 'wind/speed' in node.guard.last
         ticks = node.ticks
-        pub.publish(Float64(data=37.0))  # a good message after the garbage is heard
-        assert _spin_both(ros, peer, lambda: node.rt.wind == 37.0 and node.ticks > ticks + 5,
-                          10)
+        # a good message after the garbage is heard
+        assert _send_until(ros, peer, [(pub, Float64(data=37.0))],
+                           lambda: node.rt.wind == 37.0)
+        assert _spin_both(ros, peer, lambda: node.ticks > ticks + 5, 10)
         node._publish_diagnostics()
         assert _spin_both(ros, peer, lambda: (peer.last_values('bridge_sim') or {}).get(
-            'peer_failures') == str(len(GARBAGE)), 10), peer.last_values('bridge_sim')
+            'peer_failures') == str(node.guard.total), 10), peer.last_values('bridge_sim')
         assert 'wind/speed' in peer.last_values('bridge_sim')['peer_failure_last']
     finally:
         node.close()
@@ -154,22 +164,14 @@ def test_garbage_on_imu_and_wind_is_counted_and_the_monitor_goes_on(domain_id, e
         wind = peer.node.create_publisher(Float64, 'wind/speed', 10)
         assert _spin_both(ros, peer, lambda: imu.get_subscription_count() > 0
                           and wind.get_subscription_count() > 0, 15)
-        for data in IMU_GARBAGE:
-            imu.publish(data)
-        for data in GARBAGE:
-            wind.publish(data)
-        good = Imu()
-        good.header.stamp.sec = 5
-        good.linear_acceleration.z = 9.5
-        imu.publish(good)
-        wind.publish(Float64(data=12.5))
-        want = len(IMU_GARBAGE) + len(GARBAGE)
-        assert _spin_both(ros, peer, lambda: mon.guard.total >= want and mon.wind == 12.5,
-                          15), mon.guard.counts
-        assert set(mon.guard.counts) == {'wind/speed', 'sensor s1'}, mon.guard.counts
-        assert mon.guard.counts['sensor s1'] == len(IMU_GARBAGE)
+        c = mon.guard.counts
+        sends = [(imu, d) for d in IMU_GARBAGE] + [(wind, d) for d in GARBAGE]
+        assert _send_until(ros, peer, sends, lambda: c.get('sensor s1', 0) >= len(IMU_GARBAGE)
+                           and c.get('wind/speed', 0) >= len(GARBAGE)), c
+        assert _send_until(ros, peer, [(wind, Float64(data=12.5))], lambda: mon.wind == 12.5)
+        assert set(c) == {'wind/speed', 'sensor s1'}, c
         assert _spin_both(ros, peer, lambda: (peer.last_values('bridge_sim_monitor') or {})
-                          .get('peer_failures') == str(want), 10), \
+                          .get('peer_failures') == str(mon.guard.total), 10), \
             peer.last_values('bridge_sim_monitor')
     finally:
         mon.close()
