@@ -168,11 +168,14 @@ def clock_msg(stamp_ns: int) -> Clock:
     return Clock(clock=time_from_ns(stamp_ns))
 
 
-def diagnostics_msg(stamp_ns: int, name: str, hardware_id: str, level: str, message: str,
+def diagnostics_msg(stamp_ns: int, name: str, hardware_id: str, level, message: str,
                     values: dict) -> DiagnosticArray:
-    """One DiagnosticStatus in a DiagnosticArray; values are formatted as strings."""
+    """One DiagnosticStatus in a DiagnosticArray; values are formatted as strings.
+    ``level``: the status number (an int such as bridge_sim's Severity, whose numbers are
+    DiagnosticStatus's) or its name in ``LEVELS``."""
     status = DiagnosticStatus(
-        level=LEVELS[level], name=name, hardware_id=hardware_id, message=message,
+        level=LEVELS[level] if isinstance(level, str) else bytes([int(level)]), name=name,
+        hardware_id=hardware_id, message=message,
         values=[KeyValue(key=str(k), value=_fmt(v)) for k, v in values.items()],
     )
     return DiagnosticArray(header=Header(stamp=time_from_ns(stamp_ns)), status=[status])

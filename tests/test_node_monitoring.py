@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from bridge_sim.sim.severity import Severity
 from support.ros import bridge_node, spin_until
 
 pytestmark = pytest.mark.ros
@@ -63,7 +64,7 @@ def test_alarm_reaches_diagnostics_and_bad_parameters_are_refused(ros_context):
     vals = d.values
     assert vals['alarm_level'] == 'warn'
     level, message = d.level, d.message
-    assert level == 'warn' and 'acceleration' in message
+    assert level == Severity.WARN and 'acceleration' in message
     before = node.rt.monitor
     for name, value, match in [
             ('sensor_stations', [0.5, 1.5], 'strictly between 0 and 1'),

@@ -8,6 +8,7 @@ import pytest
 
 from bridge_sim.sim.frame import Event, Frame
 from bridge_sim.sim.regime import Regime
+from bridge_sim.sim.severity import Severity
 
 pytest.importorskip('rerun')
 from msgs_adapter.rerun import frames_from_messages, parse_number  # noqa: E402
@@ -50,7 +51,7 @@ def test_frames_from_messages_rebuilds_the_ticks(bridge, order):  # noqa: F811
                                atol=tol)
     np.testing.assert_array_equal(wind[51:], frames[50].wind_speed)
     assert rebuilt[25].extra['wind'] == 'interpolated'
-    assert [e.level for e in events] == ['info', 'warn']
+    assert [e.level for e in events] == [Severity.OK, Severity.WARN]
     assert events[0].text.startswith('regime bistable at wind 33.00')
     assert 'bistable -> galloping' in events[1].text
 
@@ -102,8 +103,8 @@ def test_frames_from_messages_warn_and_error_statuses_once_per_change(bridge):  
     got = list(frames_from_messages(
         node_messages(frames, diag_every=5, level_of=lambda f: by_stamp[f.stamp_ns]), params))
     events = [(g.level, g.text.split(': ', 1)[0]) for g in got if isinstance(g, Event)]
-    assert events == [('info', 'regime bistable at wind 30.00 m/s'),
-                      ('warn', 'bridge_sim'), ('error', 'bridge_sim')]
+    assert events == [(Severity.OK, 'regime bistable at wind 30.00 m/s'),
+                      (Severity.WARN, 'bridge_sim'), (Severity.ERROR, 'bridge_sim')]
 
 
 def test_frames_from_messages_flags_another_bridge(bridge):  # noqa: F811
@@ -115,7 +116,7 @@ def test_frames_from_messages_flags_another_bridge(bridge):  # noqa: F811
     # the caller passes the MSM in (msgs_adapter computes no physics)
     got = list(frames_from_messages(node_messages(frames), other, msm=critical_mode(other)))
     warn = [g for g in got if isinstance(g, Event) and 'another bridge' in g.text]
-    assert len(warn) == 1 and warn[0].level == 'warn'
+    assert len(warn) == 1 and warn[0].level == Severity.WARN
     # the same bridge: no such warning
     assert not [g for g in frames_from_messages(node_messages(frames), params, msm=msm)
                 if isinstance(g, Event) and 'another bridge' in g.text]
@@ -134,7 +135,7 @@ def test_messages_of_another_type_are_skipped_not_imported(bridge):  # noqa: F81
     garbled = [replace(m, data=b'\x00\x01') if m.topic == '/msm/amplitude' else m
                for m in evil]
     got = list(frames_from_messages(garbled, params))
-    warns = [g.text for g in got if isinstance(g, Event) and g.level == 'warn']
+    warns = [g.text for g in got if isinstance(g, Event) and g.level == Severity.WARN]
     assert sum('/deck/modal_amplitude has type idlelib/idle/X' in w for w in warns) == 1
     assert sum('/msm/amplitude has a message that does not decode' in w for w in warns) == 1
     rebuilt = frames_of(got)

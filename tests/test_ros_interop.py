@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from bridge_sim.sim.severity import Severity
 from support.ros import bridge_node, spin_until
 
 REPO = Path(__file__).resolve().parents[1]
@@ -122,7 +123,7 @@ def test_diagnostics_warn_while_galloping_ok_at_rest(ros_context):
     warn, ok = _byte(DiagnosticStatus.WARN), _byte(DiagnosticStatus.OK)
     assert spin_until(ex, lambda: got and _level(got[-1]) == warn, timeout=10)
     assert 'galloping' in got[-1].status[0].message
-    assert node.diagnostics().level == 'warn'
+    assert node.diagnostics().level == Severity.WARN
     node.rt.set_wind(20.0)  # below U*: the deck returns to rest, the regime is stable
     node._publish_diagnostics()
     assert spin_until(ex, lambda: _level(got[-1]) == ok, timeout=5)
@@ -200,7 +201,7 @@ def test_two_clock_publishers_are_reported(ros_context):
     a._publish_diagnostics()
     d = a.diagnostics()
     assert d.values['clock_publishers'] == 2
-    assert d.level == 'warn'
+    assert d.level == Severity.WARN
     a.close()
     b.close()
 
@@ -295,7 +296,7 @@ def test_supercritical_bridge_diagnostics_say_none_for_u_star(ros_context):
     d = node.diagnostics()
     vals = d.values
     assert vals['U* [m/s]'] == 'none' and vals['bifurcation'] == 'supercritical'
-    assert d.level == 'ok'
+    assert d.level == Severity.OK
     node.close()
 
 

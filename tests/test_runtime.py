@@ -9,6 +9,7 @@ from bridge_sim.errors import BridgeSimError
 from bridge_sim.physics.model.params import BridgeParams
 from bridge_sim.sim.config import RuntimeConfig
 from bridge_sim.sim.runtime import BEYOND, CALM_WIND_M_PER_S, BridgeRuntime, WindRejected
+from bridge_sim.sim.severity import Severity
 
 P = BridgeParams()
 
@@ -179,20 +180,21 @@ def test_time_step_follows_the_bridge():
     error; one past the stability limit is refused unless allow_coarse_time_step."""
     rt = BridgeRuntime(P, RuntimeConfig(n_intervals=32))
     assert rt.time_step == pytest.approx(0.01 / P.Omega, rel=1e-12)
-    assert 'chosen from the bridge' in rt.time_step_note
+    assert 'chosen from the bridge' in rt.step.note and rt.step.severity == Severity.OK
     rt = BridgeRuntime(P, RuntimeConfig(n_intervals=32, time_step=0.04))
-    assert rt.time_step == 0.04 and rt.time_step_note is None
+    assert rt.time_step == 0.04 and rt.step.note is None and rt.step.severity == Severity.OK
     # below 51.5 m/s only A1 gallops, so its stability limit (0.227 s) applies: 0.09 s is
     # accepted but coarse (omega dt = 0.2, error bound 0.16 %); up to 80 m/s it is refused
     rt = BridgeRuntime(P, RuntimeConfig(n_intervals=32, time_step=0.09, max_wind_speed=40.0))
-    assert 'coarse' in rt.time_step_note and '%' in rt.time_step_note
+    assert 'coarse' in rt.step.note and '%' in rt.step.note
+    assert rt.step.severity == Severity.WARN  # the log level is data, not found in the text
     with pytest.raises(BridgeSimError, match='too large for this bridge'):
         BridgeRuntime(P, RuntimeConfig(n_intervals=32, time_step=0.09))
     with pytest.raises(BridgeSimError, match='too large for this bridge'):
         BridgeRuntime(P, RuntimeConfig(n_intervals=32, time_step=0.5))
     rt = BridgeRuntime(P, RuntimeConfig(n_intervals=32, time_step=0.5,
                                         allow_coarse_time_step=True))
-    assert 'allow_coarse_time_step' in rt.time_step_note
+    assert 'allow_coarse_time_step' in rt.step.note and rt.step.severity == Severity.WARN
     # a start in symmetric 2 (omega 4x the critical one) gets a finer automatic step
     rt = BridgeRuntime(P, RuntimeConfig(n_intervals=32, initial_mode='symmetric 2'))
     assert rt.time_step < 0.5 * 0.01 / P.Omega

@@ -15,8 +15,9 @@ from bridge_sim.physics.observation.sensors import (
     StationAccelerometer,
     make_stations,
 )
-from bridge_sim.sim.alarms import AlarmError, AlarmMonitor, AlarmParams, Level
+from bridge_sim.sim.alarms import AlarmError, AlarmMonitor, AlarmParams
 from bridge_sim.sim.monitoring import Monitor, MonitoringConfig, MonitoringError
+from bridge_sim.sim.severity import Severity
 
 P = BridgeParams.case_study()
 L = P.span
@@ -172,7 +173,7 @@ def test_alarm_levels_and_hysteresis():
     env = 3.0 * (1 - np.abs(t - 300) / 300)
     sig = env * np.sin(2 * np.pi * 0.35 * t)
     ch = _feed(mon, t, sig)
-    assert [c.new for c in ch] == [Level.WARN, Level.ERROR, Level.WARN, Level.OK]
+    assert [c.new for c in ch] == [Severity.WARN, Severity.ERROR, Severity.WARN, Severity.OK]
     up_warn, up_err, down_warn, down_ok = (c.time_s for c in ch)
     assert env[t.searchsorted(up_warn)] >= p.accel_warn * 0.99
     assert env[t.searchsorted(up_err)] >= p.accel_error * 0.99
@@ -188,15 +189,15 @@ def test_alarm_does_not_chatter_around_a_threshold():
     t = np.arange(0, 300, 0.04)
     amp = 0.7 + 0.05 * np.sin(2 * np.pi * t / 20)  # peak wanders 0.65 .. 0.75 m/s^2
     ch = _feed(mon, t, amp * np.sin(2 * np.pi * 0.35 * t))
-    assert [c.new for c in ch] == [Level.WARN]
+    assert [c.new for c in ch] == [Severity.WARN]
 
 
 def test_alarm_warns_while_galloping():
     mon = AlarmMonitor()
-    assert mon.update(0.0, 0.01, galloping=True).new == Level.WARN
+    assert mon.update(0.0, 0.01, galloping=True).new == Severity.WARN
     assert mon.update(100.0, 0.01, galloping=True) is None
     assert mon.update(105.0, 0.01) is None  # hold time not over yet
-    assert mon.update(116.0, 0.01).new == Level.OK
+    assert mon.update(116.0, 0.01).new == Severity.OK
 
 
 def test_monitor_alarm_on_a_galloping_deck():
@@ -204,7 +205,7 @@ def test_monitor_alarm_on_a_galloping_deck():
     (~10 m/s^2), so the alarm goes to ERROR; at 15 m/s, from rest, it stays OK."""
     crit = critical_mode(P)
     N, dt_s = 32, 0.04
-    for U, start, expect in ((40.0, 0.01, Level.ERROR), (15.0, 0.0, Level.OK)):
+    for U, start, expect in ((40.0, 0.01, Severity.ERROR), (15.0, 0.0, Severity.OK)):
         s = _sim(N, dt_s * P.Omega, u=P.u_from_U(U), amp=start)
         m = Monitor(P, N, dt_s, MonitoringConfig(sensor_rate=25.0, turbulence_intensity=0.1))
         m.advance(s, 2000)

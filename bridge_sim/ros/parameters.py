@@ -14,7 +14,7 @@ import difflib
 from rclpy.parameter import Parameter
 
 from bridge_sim.errors import RosError
-from bridge_sim.sim.config import PARAMETERS
+from bridge_sim.sim.config import PARAMETERS, RuntimeConfig
 
 #: parameters of the turbulence, the virtual sensors and the alarms (changeable live)
 MONITORING_PARAMETERS = ('turbulence_intensity', 'turbulence_length_scale', 'turbulence_seed',
@@ -133,3 +133,28 @@ def monitoring_config(node, params, changes: dict | None = None):
     except ValueError as exc:  # the monitoring modules' errors are ValueErrors
         raise RosError(str(exc)) from None
     return None if v['turbulence_intensity'] == 0 and not v['sensors'] else config
+
+
+def runtime_config(get) -> RuntimeConfig:
+    """The runtime's configuration from the node's parameters (``get(name)`` -> value):
+    the bridge seconds of one publish tick and the sensors' sampling period go with it,
+    so an automatic time step divides them."""
+    return RuntimeConfig(
+        n_intervals=get('n_intervals'), time_step=get('time_step'),
+        initial_mode=get('initial_mode'), initial_amplitude=get('initial_amplitude'),
+        initial_wind_speed=get('initial_wind_speed'), max_wind_speed=get('max_wind_speed'),
+        allow_coarse_time_step=get('allow_coarse_time_step'),
+        tick_s=get('real_time_factor') / get('publish_rate'),
+        sample_s=1.0 / get('sensor_rate') if get('sensors') else 0.0)
+
+
+def clock_choice(get) -> tuple[bool, bool]:
+    """(use_sim_time, publish_clock): one timeline on the graph, the node's own /clock or
+    another node's it follows; RosError for neither."""
+    use_sim_time = bool(get('use_sim_time'))
+    if not get('publish_clock') and not use_sim_time:
+        raise RosError(
+            'publish_clock:=false would stamp messages in bridge time that nothing on '
+            'the graph publishes: keep publish_clock (the default), or follow another '
+            "node's /clock with use_sim_time:=true")
+    return use_sim_time, bool(get('publish_clock')) and not use_sim_time

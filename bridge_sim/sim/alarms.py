@@ -1,4 +1,5 @@
-"""Alarm levels OK / WARN / ERROR from the deck's vertical acceleration, with hysteresis.
+"""Alarm levels OK / WARN / ERROR (``sim.severity.Severity``, the one scale) from the
+deck's vertical acceleration, with hysteresis.
 
 Default thresholds, a serviceability (comfort) criterion on the vertical acceleration of
 the deck:
@@ -21,21 +22,13 @@ from __future__ import annotations
 import collections
 import math
 from dataclasses import dataclass
-from enum import IntEnum
 
 from bridge_sim.errors import SimError
+from bridge_sim.sim.severity import Severity
 
 
 class AlarmError(SimError, ValueError):
     """Invalid alarm thresholds."""
-
-
-class Level(IntEnum):
-    """Same numbers as diagnostic_msgs/DiagnosticStatus: OK 0, WARN 1, ERROR 2."""
-
-    OK = 0
-    WARN = 1
-    ERROR = 2
 
 
 @dataclass(frozen=True)
@@ -62,8 +55,8 @@ class AlarmParams:
 @dataclass(frozen=True)
 class AlarmChange:
     time_s: float
-    old: Level
-    new: Level
+    old: Severity
+    new: Severity
     reason: str
 
 
@@ -73,7 +66,7 @@ class AlarmMonitor:
 
     def __init__(self, params: AlarmParams | None = None):
         self.p = AlarmParams() if params is None else params
-        self.level = Level.OK
+        self.level = Severity.OK
         self.reason = 'at rest'
         self._win: collections.deque = collections.deque()  # (t, value), max over window
         self._below_since: float | None = None
@@ -88,17 +81,17 @@ class AlarmMonitor:
             w.popleft()
         return w[0][1]
 
-    def target(self, peak: float, galloping: bool, amplitude_m: float) -> tuple[Level, str]:
+    def target(self, peak: float, galloping: bool, amplitude_m: float) -> tuple[Severity, str]:
         p = self.p
         if peak >= p.accel_error:
-            return Level.ERROR, f'peak |a| {peak:.3g} m/s^2 >= {p.accel_error:g} (Setra CL3)'
+            return Severity.ERROR, f'peak |a| {peak:.3g} m/s^2 >= {p.accel_error:g} (Setra CL3)'
         if peak >= p.accel_warn:
-            return Level.WARN, f'peak |a| {peak:.3g} m/s^2 >= {p.accel_warn:g} (EN 1990 A2)'
+            return Severity.WARN, f'peak |a| {peak:.3g} m/s^2 >= {p.accel_warn:g} (EN 1990 A2)'
         if galloping:
-            return Level.WARN, 'galloping'
+            return Severity.WARN, 'galloping'
         if amplitude_m >= p.amplitude_warn:
-            return Level.WARN, f'amplitude {amplitude_m:.3g} m >= {p.amplitude_warn:g} m'
-        return Level.OK, f'peak |a| {peak:.3g} m/s^2'
+            return Severity.WARN, f'amplitude {amplitude_m:.3g} m >= {p.amplitude_warn:g} m'
+        return Severity.OK, f'peak |a| {peak:.3g} m/s^2'
 
     def update(self, t: float, peak_accel: float, galloping: bool = False,
                amplitude_m: float = 0.0) -> AlarmChange | None:
@@ -114,9 +107,9 @@ class AlarmMonitor:
             return None
         # going down: the peak must sit below release x the current level's threshold
         p = self.p
-        limit = p.accel_error if self.level == Level.ERROR else p.accel_warn
-        clear = peak < p.release * limit and not (self.level == Level.WARN and galloping)
-        if self.level == Level.WARN and amplitude_m >= p.release * p.amplitude_warn:
+        limit = p.accel_error if self.level == Severity.ERROR else p.accel_warn
+        clear = peak < p.release * limit and not (self.level == Severity.WARN and galloping)
+        if self.level == Severity.WARN and amplitude_m >= p.release * p.amplitude_warn:
             clear = False
         if not clear:
             self._below_since = None
@@ -129,6 +122,6 @@ class AlarmMonitor:
         return None
 
     def _set(self, t, new, why):
-        change = AlarmChange(t, self.level, Level(new), why)
-        self.level, self.reason = Level(new), why
+        change = AlarmChange(t, self.level, Severity(new), why)
+        self.level, self.reason = Severity(new), why
         return change

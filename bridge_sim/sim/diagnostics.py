@@ -1,7 +1,7 @@
 """The bridge's /diagnostics status, composed in one pure place.
 
 ``compose(runtime, pacer, state)`` gives the values (keyed by ``frame.Diag``), the level
-('ok' | 'warn' | 'error') and the message of the node's DiagnosticStatus. The node only
+(a ``Severity``) and the message of the node's DiagnosticStatus. The node only
 converts and publishes the result; the view of a recording reads the same keys back.
 No ROS here: ``state`` carries what only the node knows (paused, the recorder, the
 clock publishers).
@@ -12,8 +12,7 @@ import math
 from dataclasses import dataclass
 
 from bridge_sim.sim.frame import Diag, Regime
-
-LEVEL_RANK = {'ok': 0, 'warn': 1, 'error': 2}
+from bridge_sim.sim.severity import Severity
 
 
 @dataclass(frozen=True)
@@ -35,7 +34,7 @@ class NodeState:
 @dataclass(frozen=True)
 class Diagnostics:
     values: dict
-    level: str
+    level: Severity
     message: str
 
 
@@ -50,9 +49,8 @@ def compose(rt, pacer, state: NodeState) -> Diagnostics:
     level, message = _simulation_level(rt, pacer, state, vals)
     mon = rt.monitor
     if mon is not None and mon.names:
-        alarm = mon.level.name.lower()
-        if LEVEL_RANK[alarm] > LEVEL_RANK[level]:
-            level, message = alarm, f'acceleration alarm: {mon.alarm.reason}'
+        if mon.level > level:
+            level, message = mon.level, f'acceleration alarm: {mon.alarm.reason}'
     return Diagnostics(vals, level, message)
 
 
@@ -102,7 +100,7 @@ def values(rt, pacer, state: NodeState) -> dict:
     if mon is not None:
         vals['turbulence_intensity'] = mon.config.turbulence_intensity
         if mon.names:
-            vals[Diag.ALARM_LEVEL] = mon.level.name.lower()
+            vals[Diag.ALARM_LEVEL] = mon.level.label
             vals[Diag.ALARM_WARN] = mon.alarm.p.accel_warn
             vals[Diag.ALARM_ERROR] = mon.alarm.p.accel_error
             vals['sensors'] = ','.join(mon.names)
@@ -116,30 +114,30 @@ def values(rt, pacer, state: NodeState) -> dict:
     return vals
 
 
-def _simulation_level(rt, pacer, state: NodeState, vals: dict) -> tuple[str, str]:
+def _simulation_level(rt, pacer, state: NodeState, vals: dict) -> tuple[Severity, str]:
     """(level, message): ERROR for a divergence or a failed recording, WARN while the
     deck gallops (or the MSM no longer applies, or the node falls behind), else OK.
     The same levels as the Rerun event log."""
     regime = Regime.parse(vals[Diag.REGIME])
     if rt.diverged:
-        return 'error', f'integration stopped: {rt.error}; call ~/reset'
+        return Severity.ERROR, f'integration stopped: {rt.error}; call ~/reset'
     if state.recording_error:
-        return 'error', state.recording_error
+        return Severity.ERROR, state.recording_error
     if regime == Regime.BEYOND:
-        return 'warn', (f'past the single-mode limit {rt.single_mode_limit:.1f} m/s '
+        return Severity.WARN, (f'past the single-mode limit {rt.single_mode_limit:.1f} m/s '
                         f'({rt.single_mode_source}): MSM prediction invalid')
     if regime == Regime.UNBOUNDED:
-        return 'warn', (f'unbounded growth at {rt.wind:.2f} m/s: no stable cycle '
+        return Severity.WARN, (f'unbounded growth at {rt.wind:.2f} m/s: no stable cycle '
                         f'({vals["bifurcation"]} Hopf); amplitude '
                         f'{vals[Diag.MODAL_AMPLITUDE]:.2f} m')
-    if regime.level == 'warn':
-        return 'warn', (f'galloping at {rt.wind:.2f} m/s: amplitude '
+    if regime.level == Severity.WARN:
+        return Severity.WARN, (f'galloping at {rt.wind:.2f} m/s: amplitude '
                         f'{vals[Diag.MODAL_AMPLITUDE]:.2f} m')
     if pacer.behind:
-        return 'warn', (f'behind real time: factor {pacer.achieved_rtf:.0f} of '
+        return Severity.WARN, (f'behind real time: factor {pacer.achieved_rtf:.0f} of '
                         f'{state.real_time_factor:g} requested')
     if state.use_sim_time and state.clock_publishers == 0:
-        return 'warn', 'use_sim_time: waiting for a /clock publisher'
+        return Severity.WARN, 'use_sim_time: waiting for a /clock publisher'
     if state.clock_publishers > 1:
-        return 'warn', f'{state.clock_publishers} publishers on /clock'
-    return 'ok', f'{regime} at {rt.wind:.2f} m/s'
+        return Severity.WARN, f'{state.clock_publishers} publishers on /clock'
+    return Severity.OK, f'{regime} at {rt.wind:.2f} m/s'

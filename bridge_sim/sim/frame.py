@@ -14,8 +14,9 @@ from typing import Protocol
 import numpy as np
 
 from bridge_sim.sim.regime import Regime
+from bridge_sim.sim.severity import Severity
 
-__all__ = ['Diag', 'Event', 'Frame', 'Regime', 'Sink']
+__all__ = ['Diag', 'Event', 'Frame', 'Regime', 'Severity', 'Sink']
 
 
 @dataclass
@@ -45,7 +46,7 @@ class Event:
     """Something a user should see as a log line: regime change, rejected wind, ..."""
 
     stamp_ns: int
-    level: str  # 'info' | 'warn' | 'error'
+    level: Severity  # as a log line: level.log_name, 'info' | 'warn' | 'error'
     text: str
 
 

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 from enum import StrEnum
 
+from bridge_sim.sim.severity import Severity
+
 
 class Regime(StrEnum):
     STABLE = 'stable'  # only rest is stable
@@ -21,10 +23,12 @@ class Regime(StrEnum):
         return self.value
 
     @property
-    def level(self) -> str:
-        """Monitoring level of this regime: 'ok' at (possible) rest, 'warn' galloping.
-        (A diverged integration is 'error'; that is a status, not a regime.)"""
-        return 'warn' if self in (Regime.GALLOPING, Regime.BEYOND, Regime.UNBOUNDED) else 'ok'
+    def level(self) -> Severity:
+        """Monitoring severity of this regime: OK at (possible) rest, WARN galloping.
+        (A diverged integration is ERROR; that is a status, not a regime.)"""
+        if self in (Regime.GALLOPING, Regime.BEYOND, Regime.UNBOUNDED):
+            return Severity.WARN
+        return Severity.OK
 
     @classmethod
     def parse(cls, text: str) -> Regime:

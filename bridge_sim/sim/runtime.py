@@ -13,7 +13,6 @@ import math
 import numpy as np
 
 from bridge_sim.errors import SimError
-from bridge_sim.physics.fd.accuracy import check_time_step, recommended_time_step_s
 from bridge_sim.physics.fd.simulation import FDSimulation, IntegrationError
 from bridge_sim.physics.model.envelope import LockInEnvelope, ModalProjector
 from bridge_sim.physics.model.modes import get_mode
@@ -26,6 +25,7 @@ from bridge_sim.physics.model.msm import (
 from bridge_sim.physics.model.params import BridgeParams
 from bridge_sim.sim.config import RuntimeConfig
 from bridge_sim.sim.frame import Event, Frame, Regime
+from bridge_sim.sim.timestep import TimeStep, resolve_time_step
 
 BEYOND = Regime.BEYOND  # kept for callers of the old name
 
@@ -38,9 +38,6 @@ CALM_WIND_M_PER_S = 0.5
 #: the modes whose amplitudes the runtime reports (deck/mode_amplitudes), in order
 REPORTED_MODES = (('antisymmetric', 1), ('symmetric', 1), ('antisymmetric', 2),
                   ('symmetric', 2))
-#: smallest time step accepted [s] (below it no machine keeps up with real time)
-MIN_TIME_STEP_S = 1e-4
-
 #: highest mode index accepted for initial_mode (and never above N/4: resolvable)
 MAX_MODE_INDEX = 20
 #: the modal coordinates are sampled at least this often per period of the fastest
@@ -63,6 +60,19 @@ class Advanced:
     @property
     def lagging(self) -> bool:
         return self.steps < self.wanted
+
+
+@dataclasses.dataclass(frozen=True)
+class RunSummary:
+    """Static facts of a run: the critical and tracked modes, their winds, the grid."""
+
+    critical_mode: str
+    tracked_mode: str
+    uc_m_per_s: float
+    u_star_m_per_s: float  # inf: none (a supercritical Hopf)
+    next_uc_m_per_s: float
+    n_intervals: int
+    time_step_s: float
 
 
 class WindRejected(SimError, ValueError):
@@ -109,7 +119,6 @@ class BridgeRuntime:
     def __init__(self, params: BridgeParams, config: RuntimeConfig | None = None,
                  monitoring=None):
         config = RuntimeConfig() if config is None else config
-        self.time_step_note: str | None = None
         self.params = params
         self.config = config
         self.msm = critical_mode(params)
@@ -123,8 +132,9 @@ class BridgeRuntime:
         self.init_mode = parse_mode(params, config.initial_mode, self.msm, n)
         same = self.init_mode.label == self.msm.mode.label
         self.tracked = self.msm if same else ModalMSM(params, self.init_mode)
-        config = self._resolve_time_step(params, config, same)
-        self.config = config
+        #: the step and what to say about it (sim.timestep: the time-step policy)
+        self.step: TimeStep = resolve_time_step(params, config, self.init_mode, same)
+        self.config = config = dataclasses.replace(config, time_step=self.step.seconds)
         self.sim = FDSimulation(params, n, config.time_step * params.Omega)
         warm_up(params, self.sim.dt)
         self.monitor = None
@@ -166,45 +176,6 @@ class BridgeRuntime:
         self.rejected = 0
         self.set_wind(config.initial_wind_speed)
         self.reset()
-
-    def _resolve_time_step(self, params, config, same: bool) -> RuntimeConfig:
-        """The step to integrate with [s]: chosen from the bridge when 0, else checked.
-
-        The accuracy follows omega dt of the galloping mode (physics.fd.accuracy). Chosen
-        and warned about: for the critical mode and the initial one (what the run
-        integrates). Refused: past the stability limit of every mode that can gallop up
-        to max_wind_speed and of the initial mode, so no accepted step diverges.
-        ``time_step_note`` says what was chosen or what a coarse step costs."""
-        start = () if same else (self.init_mode,)
-        dt = float(config.time_step)
-        if dt == 0.0:
-            dt = recommended_time_step_s(params, None, modes=start)
-            tick = float(config.tick_s)
-            sample = float(config.sample_s)
-            how = ''
-            if math.isfinite(sample) and sample > 0:
-                per = math.ceil(sample / dt - 1e-9)
-                dt = sample / per  # divides the sensors' sampling period
-                how = f', {per} per sensor sample'
-            elif math.isfinite(tick) and tick > 0:
-                per_tick = math.ceil(tick / dt - 1e-9)
-                dt = tick / per_tick  # divides the tick: a new state every tick
-                how = f', {per_tick} per publish tick'
-            self.time_step_note = (f'time step {dt:.4g} s chosen from the bridge{how} '
-                                   '(expected settled-amplitude error < 0.01 %)')
-            return dataclasses.replace(config, time_step=dt)
-        if not (math.isfinite(dt) and dt >= MIN_TIME_STEP_S):
-            raise SimError(f'time_step {dt:g} s must be 0 (chosen from the bridge) or '
-                                 f'at least {MIN_TIME_STEP_S:g} s')
-        u_max = params.u_from_U(config.max_wind_speed)
-        try:
-            check_time_step(params, dt, u_max, unit=' s', modes=(self.init_mode,))
-            self.time_step_note = check_time_step(params, dt, None, unit=' s', modes=start)
-        except ValueError as exc:
-            if not config.allow_coarse_time_step:
-                raise SimError(f'{exc} (or set allow_coarse_time_step)') from None
-            self.time_step_note = f'{exc}; accepted because allow_coarse_time_step is set'
-        return config
 
     def set_monitoring(self, monitoring) -> None:
         """Turbulence, virtual sensors and alarms (``sim.monitoring.MonitoringConfig``),
@@ -453,17 +424,13 @@ class BridgeRuntime:
             frame.extra.update(self.monitor.frame_extra(with_psd=self._frames % PSD_EVERY == 1))
         return frame
 
-    def summary(self) -> dict:
-        """Static facts for diagnostics: Uc, U*, the critical and tracked modes."""
-        return {
-            'critical_mode': self.msm.mode.label,
-            'tracked_mode': self.tracked.mode.label,
-            'Uc [m/s]': self.msm.Uc,
-            'U* [m/s]': self.msm.U_star,
-            'next mode Uc [m/s]': self.next_uc,
-            'n_intervals': self.config.n_intervals,
-            'time_step [s]': self.config.time_step,
-        }
+    def summary(self) -> RunSummary:
+        """Static facts of the run: Uc, U*, the critical and tracked modes, the grid."""
+        return RunSummary(
+            critical_mode=self.msm.mode.label, tracked_mode=self.tracked.mode.label,
+            uc_m_per_s=self.msm.Uc, u_star_m_per_s=self.msm.U_star,
+            next_uc_m_per_s=self.next_uc, n_intervals=self.config.n_intervals,
+            time_step_s=self.config.time_step)
 
 
 def run_profile(rt: BridgeRuntime, wind, *, steps_per_frame: int, epoch_ns: int,
@@ -473,7 +440,7 @@ def run_profile(rt: BridgeRuntime, wind, *, steps_per_frame: int, epoch_ns: int,
     wind : callable, bridge time [s] since the start -> wind speed [m/s], applied before
     each frame's steps; one Frame per ``steps_per_frame`` steps, stamped ``epoch_ns`` +
     simulated time, until ``until_s`` of bridge time or ``frames`` frames. An Event
-    precedes the first frame of each new regime (level 'warn' where the regime's is).
+    precedes the first frame of each new regime (at the regime's severity).
     For tests, documentation and offline views that want the node's output shape.
     """
     regime = None
@@ -483,8 +450,8 @@ def run_profile(rt: BridgeRuntime, wind, *, steps_per_frame: int, epoch_ns: int,
         rt.advance_steps(steps_per_frame)
         f = rt.frame(epoch_ns + int(round(rt.sim_time_s * 1e9)))
         if f.regime != regime:
-            level = 'warn' if f.regime.level == 'warn' else 'info'
-            yield Event(f.stamp_ns, level, f'regime {regime} -> {f.regime} at wind {U:.2f} m/s')
+            yield Event(f.stamp_ns, f.regime.level,
+                        f'regime {regime} -> {f.regime} at wind {U:.2f} m/s')
             regime = f.regime
         yield f
         k += 1

@@ -2,18 +2,17 @@
 from __future__ import annotations
 
 import rerun as rr
+from bridge_sim.sim.severity import Severity
 from msgs_adapter.errors import ViewError
 
 #: the one timeline: epoch-anchored simulation time (the frames' ``stamp_ns``)
 TIMELINE = 'sim_time'
 
+#: an event's severity -> the text log's level
 LEVELS = {
-    'info': rr.TextLogLevel.INFO,
-    'ok': rr.TextLogLevel.INFO,
-    'warn': rr.TextLogLevel.WARN,
-    'warning': rr.TextLogLevel.WARN,
-    'error': rr.TextLogLevel.ERROR,
-    'debug': rr.TextLogLevel.DEBUG,
+    Severity.OK: rr.TextLogLevel.INFO,
+    Severity.WARN: rr.TextLogLevel.WARN,
+    Severity.ERROR: rr.TextLogLevel.ERROR,
 }
 
 # colours (RGB)

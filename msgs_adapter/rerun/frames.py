@@ -17,7 +17,7 @@ from collections.abc import Iterable, Iterator
 import numpy as np
 
 from bridge_sim.sim import topics
-from bridge_sim.sim.frame import Diag, Event, Frame, Regime
+from bridge_sim.sim.frame import Diag, Event, Frame, Regime, Severity
 
 # a recording's Uc that differs from this bridge's by more than this relative amount was
 # made with another bridge: far above the 6-digit rounding of old recordings (1e-5), far
@@ -211,7 +211,7 @@ class _Converter:
         self.skipped += 1
         if m.topic not in self.bad_topics:
             self.bad_topics.add(m.topic)
-            out.append(Event(stamp_ns=int(m.log_time_ns), level='warn',
+            out.append(Event(stamp_ns=int(m.log_time_ns), level=Severity.WARN,
                              text=f'topic {m.topic} {what}: skipped'))
 
     def feed(self, m) -> list:
@@ -383,7 +383,7 @@ class _Converter:
                     text = (f'regime {value}{at}' if self.regime is None
                             else f'regime {self.regime} -> {value}{at}')
                     out.append(Event(stamp_ns=int(stamp), text=text,
-                                     level='warn' if value.level == 'warn' else 'info'))
+                                     level=value.level))
                     self.regime = value
                 return out
             if kind == 'alarm':
@@ -473,7 +473,7 @@ class _Converter:
             problem = (level, _NUMBER.sub('#', d.get('message', ''))) if level in (1, 2) \
                 else None
             if problem is not None and problem != self.problem:
-                out.append(Event(stamp_ns=stamp, level='warn' if level == 1 else 'error',
+                out.append(Event(stamp_ns=stamp, level=Severity(level),
                                  text=f'{name}: {d.get("message", "")}'.strip()))
             self.problem = problem
             if wind is not None:
@@ -487,7 +487,7 @@ class _Converter:
         self.uc_checked = True
         ours = self.msm().Uc
         if not math.isclose(uc[0], ours, rel_tol=ANOTHER_BRIDGE_REL):
-            out.append(Event(stamp_ns=stamp, level='warn', text=(
+            out.append(Event(stamp_ns=stamp, level=Severity.WARN, text=(
                 f'the recording says Uc = {uc[0]:.2f} m/s, this bridge has Uc = '
                 f'{ours:.2f} m/s: the node ran another bridge (pass its --config); '
                 'the diagram and filled-in values use this one')))
@@ -501,13 +501,13 @@ class _Converter:
         except ValueError as exc:
             if ('regime', text) not in self.bad_topics:
                 self.bad_topics.add(('regime', text))
-                out.append(Event(stamp_ns=stamp, level='warn', text=f'/diagnostics: {exc}'))
+                out.append(Event(stamp_ns=stamp, level=Severity.WARN, text=f'/diagnostics: {exc}'))
             return
         if regime != self.regime:
             at = '' if wind is None else f' at wind {wind[0]:.2f} m/s'
             text = (f'regime {regime}{at}' if self.regime is None
                     else f'regime {self.regime} -> {regime}{at}')
-            out.append(Event(stamp_ns=stamp, level='warn' if regime.level == 'warn' else 'info',
+            out.append(Event(stamp_ns=stamp, level=regime.level,
                              text=text))
         # frames held back up to this stamp keep the regime they were in
         for f in self.held:

@@ -56,7 +56,7 @@ import numpy as np
 from bridge_sim.sim import topics
 from bridge_sim.sim.alarms import AlarmError, AlarmMonitor, AlarmParams
 from bridge_sim.sim.config import PARAMETERS
-from bridge_sim.sim.frame import Diag, Event, Frame, Regime
+from bridge_sim.sim.frame import Diag, Event, Frame, Regime, Severity
 from msgs_adapter.ros_msgs import gravity_of, imu_stamp_ns_z
 
 IMU_TYPE = topics.PATTERNS['sensors/*/imu']
@@ -141,7 +141,7 @@ class SensorReplay:
         key = (m.topic, 'sensor ' + kind)
         if key not in self.conv.bad_topics:
             self.conv.bad_topics.add(key)
-            out.append(Event(stamp_ns=int(m.log_time_ns), level='warn',
+            out.append(Event(stamp_ns=int(m.log_time_ns), level=Severity.WARN,
                              text=f'topic {m.topic} {what}: skipped'))
 
     def feed(self, m) -> list:
@@ -227,7 +227,7 @@ class SensorReplay:
         except (AlarmError, ValueError) as exc:
             if ('alarm', 'thresholds') not in self.conv.bad_topics:
                 self.conv.bad_topics.add(('alarm', 'thresholds'))
-                out.append(Event(stamp_ns=int(stamp), level='warn',
+                out.append(Event(stamp_ns=int(stamp), level=Severity.WARN,
                                  text=f'/diagnostics: {exc}; the alarm keeps '
                                       f'{last.accel_warn:g} / {last.accel_error:g} m/s^2'))
             return out
@@ -375,7 +375,7 @@ class SensorReplay:
         stamp = self.done_ns or 0
         if self.skipped:
             what = ', '.join(f'{n} {k}' for k, n in sorted(self.skipped.items()))
-            yield Event(stamp_ns=stamp, level='warn',
+            yield Event(stamp_ns=stamp, level=Severity.WARN,
                         text=f'sensors: {sum(self.skipped.values())} messages skipped '
                              f'({what})')
         if not self.changes or not self.recorded or self.conv.typed_alarm:
@@ -389,7 +389,7 @@ class SensorReplay:
         if bad:
             t, lv = bad[0]
             p = self.alarm.p
-            yield Event(stamp_ns=int(t), level='warn', text=(
+            yield Event(stamp_ns=int(t), level=Severity.WARN, text=(
                 f'the alarm rebuilt here (thresholds {p.accel_warn:g} / {p.accel_error:g} '
                 f'm/s^2) differs from the recorded alarm_level at {len(bad)} of '
                 f'{len(self.recorded)} statuses (first: {lv}, rebuilt '

@@ -32,7 +32,7 @@ import math
 import numpy as np
 
 import rerun as rr
-from bridge_sim.sim.frame import Event, Frame
+from bridge_sim.sim.frame import Event, Frame, Severity
 
 from .blueprint import default_blueprint
 from .common import (
@@ -287,7 +287,7 @@ class RerunSink:
     def event(self, event: Event) -> None:
         if self._closed:
             return
-        level = LEVELS.get(str(event.level).lower(), rr.TextLogLevel.INFO)
+        level = LEVELS[Severity(event.level)]
         self.rec.set_time(TIMELINE, timestamp=np.datetime64(int(event.stamp_ns), 'ns'))
         self.rec.log('log/events', rr.TextLog(str(event.text), level=level))
         self.events += 1
