@@ -102,7 +102,7 @@ def _process_defaults() -> None:
 def node_main() -> int:
     """The ``bridge_node`` console script (``ros2 run bridge_sim bridge_node``)."""
     _process_defaults()
-    from bridge_sim.ros.node import main as node
+    from bridge_sim.ros.process import main as node
 
     return node()
 

@@ -53,7 +53,7 @@ def main(args) -> int:
     from bridge_sim.io import inputs_checked
 
     inputs_checked('run')  # the node checks its parameters at start-up, before any work
-    from bridge_sim.ros.node import run
+    from bridge_sim.ros.process import run
 
     return run(args.ros_args, choice, args.exaggeration,
                args.foxglove_port if args.foxglove else None)
