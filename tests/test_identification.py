@@ -114,6 +114,56 @@ def test_the_default_band_keeps_high_modes_of_a_short_span_bridge():
 
 
 @pytest.mark.slow
+def test_damping_near_uc_is_unbiased_in_one_hour_windows():
+    """Issue 27 item 3: a critical mode at 0.2 % damping (0.35 Hz) beside three others,
+    40 independent 1 h records of 8 channels at 5 Hz. The mean error of the identified
+    damping is within the issue's +-5 % plus 2.5 standard errors of a 40-record mean
+    (the scatter is about 27 % a window, so 2.5 x 27 / sqrt(40) = 10.7 %): without the
+    finite-record correction (ssi.finite_record_bias, +6 % here; +13 % at c = 2, the
+    maximum-likelihood value) the mean sits 1-2 standard errors higher. The scatter is at
+    most 1.3 x the Cramer-Rao floor sqrt(zeta / (omega T)) of one mode under white
+    noise (measured 1.08-1.33 x over 370 records), widened by 2.5 x the relative
+    uncertainty of a 40-record std (1 / sqrt(78)). The issue's floor sqrt(zeta /
+    (2 omega T)) is sqrt(2) lower than what a maximum-likelihood fit achieves on the same
+    records (docs/identification.md, "Damping near Uc")."""
+    f, z = [0.35, 0.62, 1.10, 1.28], [0.002, 0.013, 0.016, 0.007]
+    phi = beam_shapes(STATIONS8, 4)
+    T, n = 3600.0, 40
+    err = []
+    for seed in range(n):
+        res = identify_window(modal_record(f, z, phi, 5.0, T, seed=7000 + seed), 5.0)
+        m = _nearest(res.modes, f[0])
+        assert m.frequency_hz == pytest.approx(f[0], rel=0.01)
+        err.append(m.damping_ratio / z[0] - 1)
+    err = np.array(err)
+    se = err.std(ddof=1) / math.sqrt(n)
+    assert abs(err.mean()) <= 0.05 + 2.5 * se, (err.mean(), se)
+    floor = math.sqrt(z[0] / (2 * math.pi * f[0] * T)) / z[0]
+    assert err.std(ddof=1) <= 1.3 * floor * (1 + 2.5 / math.sqrt(2 * (n - 1))), \
+        (err.std(ddof=1), floor)
+
+
+def test_the_finite_record_correction_follows_the_data_length():
+    """The correction is c / (omega T) with T the data the correlations had: a window
+    with a quarter of its samples missing (NaN) is corrected as one of 3/4 its length
+    (the damping of the same record identified both ways differs by about
+    c / omega (1 / T_valid - 1 / T), within the jackknife std)."""
+    from bridge_sim.identification.ssi import BIAS_DECAY, finite_record_bias
+
+    assert finite_record_bias(0.35, 3600.0) == pytest.approx(
+        BIAS_DECAY / (2 * math.pi * 0.35 * 3600.0))
+    y = modal_record(F5, Z5, beam_shapes(STATIONS8, 5), 5.0, 3600, seed=3)
+    full = _nearest(identify_window(y, 5.0).modes, 0.35)
+    gappy = y.copy()
+    gappy[::4] = np.nan
+    part = _nearest(identify_window(gappy, 5.0).modes, 0.35)
+    shift = finite_record_bias(0.35, 0.75 * 3600.0) - finite_record_bias(0.35, 3600.0)
+    assert shift > 0
+    assert part.damping_ratio == pytest.approx(full.damping_ratio - shift,
+                                               abs=full.damping_ratio_std)
+
+
+@pytest.mark.slow
 def test_jackknife_std_against_monte_carlo():
     """40 independent 1200 s records of a 3-mode, 3-channel system at 8 Hz: the jackknife
     std (rms over the runs) against the Monte Carlo scatter of the estimates. Measured

@@ -30,6 +30,17 @@ Steps, each a function of plain arrays (inspectable as pyOMA2's are):
    the first-order perturbation of Reynders, Pintelon & De Roeck (2008), which needs the
    same block statistics plus the SVD's sensitivities.
 
+5. Finite-record bias (``finite_record_bias``): the damping of a mode identified from T
+   seconds of its ambient response reads high by about c / (omega T) (absolute, whatever
+   the damping): the decay rate zeta omega of a randomly excited oscillator estimated
+   from T seconds is biased by about c / T (for the Ornstein-Uhlenbeck process, the
+   complex envelope of such a mode, the maximum-likelihood estimate has c = 2). For this
+   SSI-cov c = BIAS_DECAY = 1.0 +- 0.23, measured on five synthetic truths (1-4 modes,
+   zeta 0.0015-0.003, 0.35 and 1.1 Hz, 1 h and 6000 s, 5 and 20 Hz; 370 records); a
+   Whittle maximum-likelihood fit of the periodogram on the same records reads c = 2. It
+   is subtracted from each mode's damping (and from each jackknife replicate's, with its
+   own length); docs/identification.md ("Damping near Uc") has the figures.
+
 Units: acc [m/s^2] (any unit: the identification is linear), fs [Hz], frequencies [Hz],
 damping ratios [1].
 """
@@ -50,6 +61,14 @@ MAX_DAMPING = 0.20   # poles damped more are noise (or the excitation's colour),
 MAX_ROWS = 400       # i * references: the Toeplitz matrix's columns, bounded for speed
 MAX_REFS = 8         # reference channels (all channels when there are this many or fewer)
 MIN_PERIODS = 10     # a window holds at least this many periods of fmin
+BIAS_DECAY = 1.0     # finite-record bias of the decay rate zeta omega: BIAS_DECAY / T (measured)
+
+
+def finite_record_bias(frequency_hz, duration_s):
+    """The damping ratio's finite-record bias BIAS_DECAY / (omega T) [1] of a mode at
+    frequency_hz identified from duration_s seconds of data (module docstring, step 5):
+    subtract it from the estimate. Same shape as frequency_hz."""
+    return BIAS_DECAY / (2 * math.pi * np.asarray(frequency_hz, float) * duration_s)
 
 
 @dataclass(frozen=True)
@@ -301,10 +320,13 @@ def select_modes(diagram: Diagram, min_fraction: float = 0.25):
     return kept
 
 
-def jackknife(corr: Correlations, fs: float, diagram: Diagram, picks) -> list:
+def jackknife(corr: Correlations, fs: float, diagram: Diagram, picks,
+              duration_s: float | None = None) -> list:
     """(frequency std, damping std) of each pick by delete-one-block jackknife: each
     replicate takes, at each of the pick's orders, the pole nearest it (frequency and
-    MAC) and the trimmed mean over those orders, as the estimate itself was made."""
+    MAC) and the trimmed mean over those orders, as the estimate itself was made; with
+    ``duration_s`` (the window's data [s]) each replicate's damping is corrected by the
+    finite-record bias of its own length, (B - 1) / B of the window's."""
     B = corr.sums.shape[0]
     reps = np.full((len(picks), B, 2), np.nan)
     for b in range(B):
@@ -325,7 +347,11 @@ def jackknife(corr: Correlations, fs: float, diagram: Diagram, picks) -> list:
                     got.append((f[j], z[j]))
             if len(got) >= max(1, len(orders) // 2):
                 got = np.array(got)
-                reps[m, b] = centre(got[:, 0]), centre(got[:, 1])
+                fr = centre(got[:, 0])
+                zr = centre(got[:, 1])
+                if duration_s is not None:
+                    zr -= float(finite_record_bias(fr, duration_s * (B - 1) / B))
+                reps[m, b] = fr, zr
     out = []
     for m in range(len(picks)):
         r = reps[m][np.isfinite(reps[m, :, 0])]

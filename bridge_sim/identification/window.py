@@ -17,6 +17,7 @@ from .ssi import (
     correlations,
     default_block_rows,
     default_fmax,
+    finite_record_bias,
     jackknife,
     pick_references,
     real_shape,
@@ -169,8 +170,12 @@ def identify_window(acc, fs: float, *, channels=None, fmin_hz: float = DEFAULT_F
     orders = range(2, top + 1, 2)
     diagram = stabilisation_diagram(corr.mean(), fs_eff, i, orders, fmin_hz, fmax)
     picks = select_modes(diagram, min_fraction)
-    stds = jackknife(corr, fs_eff, diagram, picks)
-    modes = tuple(Mode(float(f), float(z), fs_, zs, tuple(float(v) for v in real_shape(phi)),
+    # the data the correlations had [s] (the lag-0 pairs of the reference channels):
+    # missing samples shorten it, and with it the finite-record bias grows
+    data_s = float(np.median(np.diagonal(corr.counts[:, 0].sum(axis=0)[refs])) / fs_eff)
+    stds = jackknife(corr, fs_eff, diagram, picks, data_s)
+    modes = tuple(Mode(float(f), float(z - finite_record_bias(f, data_s)), fs_, zs,
+                       tuple(float(v) for v in real_shape(phi)),
                        channels, int(np.median(o)), int(seen))
                   for (o, f, z, phi, seen), (fs_, zs) in zip(picks, stds))
     if not modes:
