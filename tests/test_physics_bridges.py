@@ -57,14 +57,15 @@ def test_kinds_and_their_cycles():
 
 @pytest.mark.parametrize('name', BRIDGES)
 def test_recommended_step_meets_its_bound(name):
-    # the recommended dt keeps omega dt <= 0.088, so the bound (omega dt)^4 <= 6e-5; the
-    # error at 4x that step (omega dt ~ 0.35) is measured against a step 4x smaller and
-    # must lie within the bound (omega dt)^4 (measured ratio 0.3-0.96), and be negative
+    # the recommended dt keeps omega dt <= 0.088 and the bound <= 1e-4 (physics/fd/accuracy;
+    # tests/test_fd_accuracy.py checks it against exact FD orbits); the error at 4x that
+    # step (omega dt ~ 0.35, where -x^4 dominates) is measured against a step 4x smaller
+    # and must lie within the bound, and be negative
     p = bridge(name)
     crit = critical_mode(p)
     dt = accuracy.recommended_time_step(p)
     assert crit.omega * dt <= accuracy.OMEGA_DT_RECOMMENDED
-    assert accuracy.step_accuracy(p, dt) <= 6e-5
+    assert accuracy.step_accuracy(p, dt) <= accuracy.DEFAULT_BOUND
     u = crit.uc * 1.05 if not crit.subcritical else crit.uc + 0.2 * (crit.uc - crit.u_star)
 
     def settled(step):

@@ -191,6 +191,7 @@ def _analyse(params, k: int, count: int) -> dict:
     is_case = params == BridgeParams() or is_paper_groups  # never equal across the classes
     cal = _calibration(params)
     dt_rec = accuracy.recommended_time_step(params)
+    err = accuracy.step_error(params, dt_rec)
     out = {
         'schema': SCHEMA,
         'source': params.source,
@@ -227,6 +228,10 @@ def _analyse(params, k: int, count: int) -> dict:
             'recommended': dt_rec,
             'recommended_s': dt_rec / params.Omega,
             'expected_error_at_recommended': accuracy.step_accuracy(params, dt_rec),
+            'omega_dt': err.omega_dt,
+            'jacobian_dt': err.jacobian_dt,
+            'expected_order': err.order,
+            'damping_epsilon': accuracy.damping_epsilon(params),
             'max': accuracy.max_time_step(params),
             'max_s': accuracy.max_time_step(params) / params.Omega,
         },

@@ -43,8 +43,10 @@ Examples:
                   next_label, next_critical_speed_m_per_s, next_uc: past this wind a
                   second mode gallops too and one-mode theory no longer applies (a
                   heuristic with a known error of a few percent, see msm's docstring)
-  time_step       recommended (dimensionless and s, omega dt = 0.088), max (omega dt =
-                  0.5), omega_ref, expected_error_at_recommended (bridge_sim.physics.fd.accuracy)
+  time_step       recommended (dimensionless and s: omega dt <= 0.088, (dt/2) J_c <= 0.05,
+                  error bound <= 1e-4), max (omega dt = 0.5), omega_ref, omega_dt,
+                  jacobian_dt, expected_error_at_recommended (the bound), expected_order
+                  (2 or 4), damping_epsilon (bridge_sim.physics.fd.accuracy)
   quasi_steady    U_m_per_s (= Uc), structural_frequency_hz, shedding_frequency_hz,
                   ratio, min_ratio, valid
   calibration     Appendix A fit (targets xi_beam, xi_cable; eta_b, ce_b, eta_c, ce_c

@@ -124,10 +124,14 @@ def format_report(r: dict) -> str:
         add('  of the cycle drives it and the single-mode amplitude is off by percent '
             '(string-like spans: A3 = 3 A1)')
     t = r['time_step']
-    add(f'  FD time step: recommended {t["recommended"]:g} ({t["recommended_s"]:.4g} s, '
-        f'omega dt = 0.088 on omega {t["omega_ref"]:.3f}: amplitude error <= '
-        f'{100 * t["expected_error_at_recommended"]:.1g} %), at most {t["max"]:.3g} '
-        f'({t["max_s"]:.3g} s)')
+    add(f'  FD time step: recommended {t["recommended"]:g} ({t["recommended_s"]:.4g} s; '
+        f'omega dt = {t["omega_dt"]:.3f} on omega {t["omega_ref"]:.3f}, (dt/2) J_c = '
+        f'{t["jacobian_dt"]:.3f} of the aerodynamic damping on the cycle), at most '
+        f'{t["max"]:.3g} ({t["max_s"]:.3g} s)')
+    add(f'    expected settled-amplitude error at it: within +-'
+        f'{100 * t["expected_error_at_recommended"]:.2g} %, converging at order '
+        f'{t["expected_order"]} in dt (damping epsilon = {t["damping_epsilon"]:.3f}; '
+        'bridge_sim/physics/fd/accuracy.py)')
     add('')
     q = r['quasi_steady']
     verdict = 'satisfied' if q['valid'] else 'NOT satisfied'
