@@ -50,7 +50,7 @@ def test_frames_from_messages_rebuilds_the_ticks(bridge, order):  # noqa: F811
     np.testing.assert_allclose(wind[:51], [b.wind_speed for b in frames[:51]], rtol=0,
                                atol=tol)
     np.testing.assert_array_equal(wind[51:], frames[50].wind_speed)
-    assert rebuilt[25].extra['wind'] == 'interpolated'
+    assert rebuilt[25].extra.wind_interpolated
     assert [e.level for e in events] == [Severity.OK, Severity.WARN]
     assert events[0].text.startswith('regime bistable at wind 33.00')
     assert 'bistable -> galloping' in events[1].text

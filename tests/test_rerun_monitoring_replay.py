@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from bridge_sim.cli import main as cli
+from bridge_sim.sim.severity import Severity
 
 pytest.importorskip('rerun')
 from support.bags import write_bag
@@ -304,8 +305,8 @@ def test_a_recording_without_sensors_has_no_monitoring_row(tmp_path, bridge):  #
     params, msm = bridge
     path = write_bag(tmp_path / 'plain', node_messages(frames_of(simulate(params, msm, 40))))
     got = list(frames_from_messages(read_messages(path), params, msm=msm))
-    keys = {'accel_mid_mps2', 'accel_warn_mps2', 'accel_error_mps2', 'alarm_level', 'psd'}
-    assert not [f for f in frames_of(got) if keys & f.extra.keys()]
+    assert not [f for f in frames_of(got) if f.extra.monitoring
+                or f.extra.accel_warn_mps2 is not None or f.extra.accel_error_mps2 is not None]
     out = tmp_path / 'plain.rrd'
     assert cli.main(['view', str(path), '--save', str(out)]) == 0
     verify(out)
@@ -348,7 +349,7 @@ def test_view_reads_readings_with_and_without_gravity(tmp_path, bridge, gravity)
     drawn = frames_of(list(frames_from_messages(read_messages(path), params, msm=msm)))
     assert len(drawn) == 30
     for f in drawn:
-        assert abs(f.extra['accel_mid_mps2'] - truth[f.stamp_ns]) <= 4e-15
+        assert abs(f.extra.accel_mid_mps2 - truth[f.stamp_ns]) <= 4e-15
 
 
 def test_hostile_sensor_messages_are_counted_and_skipped(tmp_path, bridge):  # noqa: F811
@@ -398,7 +399,7 @@ def test_hostile_sensor_messages_are_counted_and_skipped(tmp_path, bridge):  # n
     drawn = frames_of(got)
     assert len(drawn) == 40
     for f in drawn:
-        assert f.extra['accel_mid_mps2'] == good[f.stamp_ns]  # the good samples, exactly
+        assert f.extra.accel_mid_mps2 == good[f.stamp_ns]  # the good samples, exactly
     out = tmp_path / 'hostile.rrd'
     assert cli.main(['view', str(path), '--save', str(out)]) == 0
     verify(out)
@@ -474,8 +475,8 @@ def test_thresholds_recorded_in_diagnostics_drive_the_alarm(tmp_path, bridge):  
     mon = AlarmMonitor(AlarmParams(accel_warn=warn, accel_error=err))
     for k, f in enumerate(frames_of(got)):
         mon.update((f.stamp_ns - frames[0].stamp_ns) * 1e-9, 0.02 * k)
-        assert (f.extra['accel_warn_mps2'], f.extra['accel_error_mps2']) == (warn, err)
-        assert f.extra['alarm_level'] == mon.level.name.lower(), k
+        assert (f.extra.accel_warn_mps2, f.extra.accel_error_mps2) == (warn, err)
+        assert f.extra.alarm_level == mon.level, k
     assert mon.level.name == 'ERROR'
     texts = [e.text for e in got if not hasattr(e, 'z_m')]
     refused = [t for t in texts if 'must be above' in t]
@@ -499,9 +500,9 @@ def test_sensors_of_the_viewed_namespace_only(tmp_path, bridge):  # noqa: F811
     msgs.sort(key=lambda m: m.log_time_ns)
     got = frames_of(frames_from_messages(read_messages(write_bag(tmp_path / 'ns', msgs)),
                                          params, namespace='/b1', msm=msm))
-    assert [f.extra['accel_mid_mps2'] for f in got] == [0.01 * k for k in range(20)]
+    assert [f.extra.accel_mid_mps2 for f in got] == [0.01 * k for k in range(20)]
     # b2's 5 m/s^2 would be an ERROR (the ramp's galloping may give a WARN)
-    assert 'error' not in {f.extra['alarm_level'] for f in got}
+    assert Severity.ERROR not in {f.extra.alarm_level for f in got}
 
 
 def test_station_names_read_back_as_their_places():
@@ -569,13 +570,13 @@ def test_the_view_draws_what_the_live_run_drew(tmp_path, bridge):  # noqa: F811
     got = frames_of(frames_from_messages(read_messages(write_bag(tmp_path / 'live', msgs)),
                                          params, msm=msm))
     assert len(got) == len(live)
-    assert {lv.extra['alarm_level'] for lv in live} == {'error', 'warn', 'ok'}
-    with_psd = [k for k, f in enumerate(live) if 'psd' in f.extra]
+    assert {lv.extra.alarm_level for lv in live} == set(Severity)
+    with_psd = [k for k, f in enumerate(live) if f.extra.psd is not None]
     assert with_psd == [PSD_EVERY, 2 * PSD_EVERY]  # frames 51 and 101 (counted from 1)
     for k, (lv, g) in enumerate(zip(live, got)):
         for key in ('accel_mid_mps2', 'accel_warn_mps2', 'accel_error_mps2', 'alarm_level'):
-            assert g.extra[key] == lv.extra[key], (k, key)
-        assert ('psd' in g.extra) == ('psd' in lv.extra), k
-        if 'psd' in lv.extra:
-            np.testing.assert_array_equal(g.extra['psd']['f_hz'], lv.extra['psd']['f_hz'])
-            np.testing.assert_array_equal(g.extra['psd']['psd'], lv.extra['psd']['psd'])
+            assert getattr(g.extra, key) == getattr(lv.extra, key), (k, key)
+        assert (g.extra.psd is None) == (lv.extra.psd is None), k
+        if lv.extra.psd is not None:
+            np.testing.assert_array_equal(g.extra.psd.f_hz, lv.extra.psd.f_hz)
+            np.testing.assert_array_equal(g.extra.psd.psd, lv.extra.psd.psd)

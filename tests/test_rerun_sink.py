@@ -1,10 +1,13 @@
 """RerunSink and the bifurcation diagram: a live run into real .rrd files, read back."""
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
-from bridge_sim.sim.frame import Event
+from bridge_sim.sim.frame import Event, Psd
+from bridge_sim.sim.severity import Severity
 
 rr = pytest.importorskip('rerun')
 from rerun.chunk import RrdReader  # noqa: E402
@@ -238,10 +241,10 @@ def test_monitoring_entities_from_frames_with_sensor_data(tmp_path, bridge):  # 
     for k, f in enumerate(frames):
         if k < 5:
             continue  # the first frames carry no sensor data
-        f.extra.update(accel_mid_mps2=0.01 * k, accel_warn_mps2=0.5, accel_error_mps2=1.0,
-                       alarm_level=levels[k])
+        f.extra = dataclasses.replace(f.extra, accel_mid_mps2=0.01 * k, accel_warn_mps2=0.5,
+                                      accel_error_mps2=1.0, alarm_level=Severity.parse(levels[k]))
         if k % 10 == 0:
-            f.extra['psd'] = {'f_hz': f_hz, 'psd': psd * k}
+            f.extra.psd = Psd(f_hz, psd * k)
     path = tmp_path / 'mon.rrd'
     modes = {m: v for m, v in [('antisymmetric 1', n0), ('symmetric 1', 0.62),
                                ('antisymmetric 5', 9.0)]}
@@ -296,7 +299,7 @@ def test_monitoring_row_only_once_sensor_data_came(tmp_path, bridge):  # noqa: F
     sink = RerunSink(start_viewer('save', str(tmp_path / 'b.rrd'), announce=quiet), *bridge)
     feed(sink, frames[:2])
     assert ACCEL not in origins(sink.blueprint().root_container)
-    frames[2].extra['alarm_level'] = 'ok'
+    frames[2].extra.alarm_level = Severity.OK
     feed(sink, frames[2:])
     sink.close()
     assert ACCEL in origins(sink.blueprint().root_container)
@@ -306,7 +309,7 @@ def test_a_malformed_psd_is_skipped_and_said_once(tmp_path, bridge):  # noqa: F8
     """A sink must not stop the node: bad sensor data is not drawn, one warning says so."""
     frames = frames_of(simulate(*bridge, 3))
     for f in frames:
-        f.extra['psd'] = {'f_hz': np.arange(5.0), 'psd': np.ones(4)}
+        f.extra.psd = Psd(np.arange(5.0), np.ones(4))
     path = tmp_path / 'bad.rrd'
     sink = RerunSink(start_viewer('save', str(path), announce=quiet), *bridge)
     feed(sink, frames)

@@ -16,6 +16,7 @@ from bridge_sim.physics.observation.sensors import (
     make_stations,
 )
 from bridge_sim.sim.alarms import AlarmError, AlarmMonitor, AlarmParams
+from bridge_sim.sim.frame import FrameExtra
 from bridge_sim.sim.monitoring import Monitor, MonitoringConfig, MonitoringError
 from bridge_sim.sim.severity import Severity
 
@@ -277,11 +278,11 @@ def test_frame_extra_for_the_rerun_view():
     s = _sim(32, 0.04 * P.Omega, u=P.u_from_U(15.0), amp=0.0)
     m = Monitor(P, 32, 0.04, MonitoringConfig(sensor_rate=25.0, turbulence_intensity=0.1))
     ex = m.frame_extra()
-    assert ex == {'accel_warn_mps2': 0.7, 'accel_error_mps2': 2.5, 'alarm_level': 'ok'}
+    assert ex == FrameExtra(accel_warn_mps2=0.7, accel_error_mps2=2.5, alarm_level=Severity.OK)
     batch = m.advance(s, 200).samples
     ex = m.frame_extra(with_psd=True)
-    assert ex['accel_mid_mps2'] == batch.accel[-1, batch.names.index('mid')]
-    assert ex['psd']['f_hz'].shape == ex['psd']['psd'].shape
+    assert ex.accel_mid_mps2 == batch.accel[-1, batch.names.index('mid')]
+    assert ex.psd.f_hz.shape == ex.psd.psd.shape
 
 
 def test_history_keeps_the_latest_window_in_order():

@@ -104,16 +104,16 @@ def test_the_view_decodes_the_records_and_rebuilds_nothing(run):
     got = _independent(path)
     frames, events = _frames(path, params, drop_sensors=True)
     assert len(frames) == len(got['/deck/points'])
-    assert [f.extra['alarm_level'] for f in frames] == [
+    assert [f.extra.alarm_level.label for f in frames] == [
         ALARM_LEVELS[int(m.data[0])] for m in got['/monitoring/alarm']]
-    assert [f.extra['accel_error_mps2'] for f in frames] == [
+    assert [f.extra.accel_error_mps2 for f in frames] == [
         float(m.data[2]) for m in got['/monitoring/alarm']]
     assert [f.regime for f in frames] == [REGIMES[m.data] for m in got['/bridge/regime']]
-    psds = [f.extra['psd'] for f in frames if 'psd' in f.extra]
+    psds = [f.extra.psd for f in frames if f.extra.psd is not None]
     assert len(psds) == len(got['/monitoring/psd'])
     for p, m in zip(psds, got['/monitoring/psd']):
         data = np.asarray(m.data)
-        np.testing.assert_array_equal(np.concatenate([p['f_hz'], p['psd']]), data)
+        np.testing.assert_array_equal(np.concatenate([p.f_hz, p.psd]), data)
     assert not [e for e in events if 'rebuilt' in e.text]
 
 

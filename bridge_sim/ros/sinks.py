@@ -16,7 +16,7 @@ from bridge_sim.failures import USER_ERRORS
 from bridge_sim.ros import cdr
 from bridge_sim.sim import geometry
 from bridge_sim.sim import topics as T
-from bridge_sim.sim.description import ALARM_LABELS, ALARM_LEVELS, REGIMES, dumps
+from bridge_sim.sim.description import ALARM_LABELS, REGIMES, dumps
 from bridge_sim.sim.frame import Event, Frame, Regime
 from bridge_sim.sim.pacer import Throttle
 from msgs_adapter import ros_msgs as rm
@@ -27,7 +27,6 @@ MODE_LABELS = ('A1', 'S1', 'A2', 'S2')
 #: the towers included) and at most MARKER_RATE_HZ messages a second (every k-th frame);
 #: building rclpy Point objects costs about 1 us each, the real data is on deck/points
 REGIME_CODE = {r: i for i, r in enumerate(REGIMES)}
-ALARM_CODE = {name: i for i, name in enumerate(ALARM_LEVELS)}
 MARKER_POINTS = 129
 MARKER_RATE_HZ = 10.0
 #: how often the deck topics' subscribers are counted [s]: a topic with none is not built
@@ -183,7 +182,7 @@ class PublisherSink:
         self._frames += 1
         if T.MODAL_AMPLITUDE in want:
             self.send_cdr(T.MODAL_AMPLITUDE, cdr.float64(f.modal_amplitude_m), stamp)
-        modes = f.extra.get('mode_amplitudes_m')
+        modes = f.extra.mode_amplitudes_m
         if modes is not None and T.MODE_AMPLITUDES in want:
             self.send_cdr(T.MODE_AMPLITUDES,
                           cdr.float64_array(modes, ','.join(MODE_LABELS)), stamp)
@@ -195,14 +194,13 @@ class PublisherSink:
         # the typed records of this frame (sim/description.py): regime code, alarm, PSD
         if T.REGIME in want:
             self.send(T.REGIME, rm.uint8_msg(REGIME_CODE[f.regime]), stamp)
-        level = f.extra.get('alarm_level')
-        if level is not None and T.ALARM in want:
+        x = f.extra
+        if x.alarm_level is not None and T.ALARM in want:
             self.send_cdr(T.ALARM, cdr.float64_array(
-                (ALARM_CODE[level], f.extra['accel_warn_mps2'], f.extra['accel_error_mps2']),
+                (int(x.alarm_level), x.accel_warn_mps2, x.accel_error_mps2),
                 ','.join(ALARM_LABELS)), stamp)
-        psd = f.extra.get('psd')
-        if psd is not None and T.PSD in want:
-            self.send(T.PSD, rm.psd_msg(psd['f_hz'], psd['psd']), stamp)
+        if x.psd is not None and T.PSD in want:
+            self.send(T.PSD, rm.psd_msg(x.psd.f_hz, x.psd.psd), stamp)
 
     def _wanted(self) -> frozenset:
         """The topics to build this frame: all of them for a recorder or a tap, else

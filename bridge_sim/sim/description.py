@@ -36,10 +36,11 @@ import math
 
 from bridge_sim.errors import SimError
 from bridge_sim.sim.regime import Regime
+from bridge_sim.sim.severity import Severity
 
 SCHEMA = 'bridge-sim-description/1'
 REGIMES = tuple(Regime)  # code -> Regime (bridge/regime)
-ALARM_LEVELS = ('ok', 'warn', 'error')  # code -> level (monitoring/alarm)
+ALARM_LEVELS = tuple(s.label for s in Severity)  # code (the Severity) -> its label
 ALARM_LABELS = ('level', 'warn_mps2', 'error_mps2')  # monitoring/alarm's elements
 MAX_TEXT = 1 << 20  # a description longer than this is refused (it is about 2 kB)
 

@@ -16,7 +16,36 @@ import numpy as np
 from bridge_sim.sim.regime import Regime
 from bridge_sim.sim.severity import Severity
 
-__all__ = ['Diag', 'Event', 'Frame', 'Regime', 'Severity', 'Sink']
+__all__ = ['Diag', 'Event', 'Frame', 'FrameExtra', 'Psd', 'Regime', 'Severity', 'Sink']
+
+
+@dataclass
+class Psd:
+    """A power spectral density: frequencies [Hz] and the PSD [(m/s^2)^2/Hz]."""
+
+    f_hz: np.ndarray
+    psd: np.ndarray
+
+
+@dataclass
+class FrameExtra:
+    """What a frame carries besides the deck's state; None where it is not known (no
+    sensors, or a recording that lacks it)."""
+
+    mode_amplitudes_m: np.ndarray | None = None  # A1, S1, A2, S2 (deck/mode_amplitudes) [m]
+    accel_mid_mps2: float | None = None  # latest reading of the sensor nearest mid-span
+    alarm_level: Severity | None = None  # the acceleration alarm's level
+    accel_warn_mps2: float | None = None  # its thresholds
+    accel_error_mps2: float | None = None
+    psd: Psd | None = None  # the mid sensor's spectrum, on every PSD_EVERY-th frame
+    wind_interpolated: bool = False  # rebuilt from a recording: wind between two samples
+    from_recording: bool = False  # rebuilt from a recording
+
+    @property
+    def monitoring(self) -> bool:
+        """True if it carries any of the monitoring row's values."""
+        return (self.accel_mid_mps2 is not None or self.alarm_level is not None
+                or self.psd is not None)
 
 
 @dataclass
@@ -38,7 +67,7 @@ class Frame:
     msm_amplitude_m: float  # MSM amplitude equation under the same wind history [m]
     steady_amplitude_m: float  # stable a+ at the current wind, 0 where only rest [m]
     regime: Regime
-    extra: dict = field(default_factory=dict)
+    extra: FrameExtra = field(default_factory=FrameExtra)
 
 
 @dataclass

@@ -40,6 +40,7 @@ from bridge_sim.physics.observation.sensors import (
 from bridge_sim.physics.observation.spectra import SpectrumError, welch_psd
 from bridge_sim.physics.wind.turbulence import TurbulenceParams, TurbulentWind
 from bridge_sim.sim.alarms import AlarmChange, AlarmMonitor, AlarmParams
+from bridge_sim.sim.frame import FrameExtra, Psd
 
 #: steps of turbulent load computed at once (and reused while the wind stays the same)
 LOAD_AHEAD = 512
@@ -305,34 +306,34 @@ class Monitor:
         """Index of the sensor nearest mid-span (the one the view draws and the PSD is of)."""
         return self._mid
 
-    def frame_extra(self, with_psd: bool = False, segment_s: float | None = None) -> dict:
-        """The monitoring keys of ``Frame.extra`` that the Rerun view draws
-        (msgs_adapter.rerun.monitoring): accel_mid_mps2 (latest reading of the sensor
-        nearest mid-span), accel_warn_mps2, accel_error_mps2, alarm_level ('ok' | 'warn'
-        | 'error') and, if with_psd and enough samples are kept, psd {'f_hz', 'psd'}."""
-        out = {'accel_warn_mps2': self.alarm.p.accel_warn,
-               'accel_error_mps2': self.alarm.p.accel_error,
-               'alarm_level': self.alarm.level.name.lower()}
+    def frame_extra(self, with_psd: bool = False,
+                    segment_s: float | None = None) -> FrameExtra:
+        """The monitoring row of a frame (what the Rerun view draws,
+        msgs_adapter.rerun.monitoring): the latest reading of the sensor nearest mid-span,
+        the alarm's thresholds and level and, if with_psd and enough samples are kept,
+        the mid sensor's PSD."""
+        out = FrameExtra(accel_warn_mps2=self.alarm.p.accel_warn,
+                         accel_error_mps2=self.alarm.p.accel_error, alarm_level=self.alarm.level)
         if not self.stations or self._nbuf == 0:
             return out
         k = self._mid
         cap = len(self._buf)
-        out['accel_mid_mps2'] = float(self._buf[(self._nbuf - 1) % cap, k])
+        out.accel_mid_mps2 = float(self._buf[(self._nbuf - 1) % cap, k])
         if with_psd and min(self._nbuf, cap) >= 64:
             f, S = welch_psd(self.history()[:, k], self.rate, segment_s)
-            out['psd'] = {'f_hz': f, 'psd': S}
+            out.psd = Psd(f, S)
         return out
 
 
 def psd_of(x, fs: float, segment_s: float | None = None):
-    """{'f_hz', 'psd'} of readings ``x`` at ``fs`` [Hz] as the live monitor computes it
+    """The PSD of readings ``x`` at ``fs`` [Hz] as the live monitor computes it
     (``frame_extra``), or None where there are too few samples (the view of an older
     recording rebuilds its PSD frames with it)."""
     try:
         f, S = welch_psd(np.asarray(x, dtype=float), fs, segment_s)
     except SpectrumError:
         return None
-    return {'f_hz': f, 'psd': S}
+    return Psd(f, S)
 
 
 __all__ = ['PSD_EVERY', 'AlarmChange', 'Monitor', 'MonitorOutput', 'MonitoringConfig',

@@ -1,20 +1,23 @@
 """The simulation the node runs, without ROS: FD model + MSM amplitude equation + frames.
 
-``BridgeRuntime`` owns the finite-difference simulation and the multiple-scale amplitude
-equation integrated alongside it under the same wind history, validates wind input,
-advances by simulated seconds in fixed integrator steps, and builds ``Frame``s in SI
-units. Wall-clock pacing lives in ``sim.pacer``; this class never reads a clock.
+``BridgeRuntime`` composes small collaborators, one job each: the time-step policy
+(``sim.timestep``), the wind input (``sim.wind_input``), the modal sampling and its
+envelopes (``sim.sampling``), the regime rule (``sim.regime``) and the frame assembly
+(``sim.assembly``). It owns the finite-difference simulation and the multiple-scale
+amplitude equation integrated alongside it under the same wind history, and advances
+them by simulated seconds in fixed integrator steps. Wall-clock pacing lives in
+``sim.pacer``, the tick loop in ``sim.loop``; this class never reads a clock, and none
+of its getters changes its state.
 """
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 
 from bridge_sim.errors import SimError
 from bridge_sim.physics.fd.simulation import FDSimulation, IntegrationError
-from bridge_sim.physics.model.envelope import LockInEnvelope, ModalProjector
+from bridge_sim.physics.model.envelope import ModalProjector
 from bridge_sim.physics.model.modes import get_mode
 from bridge_sim.physics.model.msm import (
     AmplitudeIntegrator,
@@ -23,26 +26,23 @@ from bridge_sim.physics.model.msm import (
     next_critical_speed,
 )
 from bridge_sim.physics.model.params import BridgeParams
+from bridge_sim.sim.assembly import FrameAssembler
 from bridge_sim.sim.config import RuntimeConfig
 from bridge_sim.sim.frame import Event, Frame, Regime
+from bridge_sim.sim.regime import BRANCH_SOURCE, NEXT_MODE_SOURCE, limit_from_branch, regime_at
+from bridge_sim.sim.sampling import ModalSampler
 from bridge_sim.sim.timestep import TimeStep, resolve_time_step
+from bridge_sim.sim.wind_input import CALM_WIND_M_PER_S, WindInput, WindRejected
 
 BEYOND = Regime.BEYOND  # kept for callers of the old name
-
-#: Winds below this are calm [m/s]: the aerodynamic force is switched off. Below a cup
-#: anemometer's starting threshold (about 0.5 m/s) no real wind is measured, and the
-#: quasi-steady force's (b3/U) v^3 and (b5/U^3) v^5 terms blow up as U -> 0 (the theory
-#: needs |v_t| << U), so every tiny, subnormal or -0.0 wind maps to exactly 0.
-CALM_WIND_M_PER_S = 0.5
+__all__ = ['BEYOND', 'CALM_WIND_M_PER_S', 'Advanced', 'BridgeRuntime', 'RunSummary',
+           'WindRejected', 'parse_mode', 'run_profile']
 
 #: the modes whose amplitudes the runtime reports (deck/mode_amplitudes), in order
 REPORTED_MODES = (('antisymmetric', 1), ('symmetric', 1), ('antisymmetric', 2),
                   ('symmetric', 2))
 #: highest mode index accepted for initial_mode (and never above N/4: resolvable)
 MAX_MODE_INDEX = 20
-#: the modal coordinates are sampled at least this often per period of the fastest
-#: reported mode, for the lock-in amplitude estimate (physics.model.envelope.LockInEnvelope)
-SAMPLES_PER_PERIOD = 64
 
 
 @dataclasses.dataclass
@@ -73,10 +73,6 @@ class RunSummary:
     next_uc_m_per_s: float
     n_intervals: int
     time_step_s: float
-
-
-class WindRejected(SimError, ValueError):
-    """A wind speed that is NaN, infinite, negative or above the maximum."""
 
 
 def parse_mode(params: BridgeParams, text: str, crit: ModalMSM, n_intervals: int = 128):
@@ -120,14 +116,13 @@ class BridgeRuntime:
                  monitoring=None):
         config = RuntimeConfig() if config is None else config
         self.params = params
-        self.config = config
         self.msm = critical_mode(params)
         self.next_uc = next_critical_speed(params)
         # past this wind [m/s] the one-mode prediction is not trusted (regime BEYOND): by
         # default the next mode's Uc, a heuristic; use_branch() puts the FD cycle's own
         # Floquet stability in its place
         self.single_mode_limit = self.next_uc
-        self.single_mode_source = "next mode's Uc (heuristic)"
+        self.single_mode_source = NEXT_MODE_SOURCE
         n = config.n_intervals
         self.init_mode = parse_mode(params, config.initial_mode, self.msm, n)
         same = self.init_mode.label == self.msm.mode.label
@@ -138,7 +133,6 @@ class BridgeRuntime:
         self.sim = FDSimulation(params, n, config.time_step * params.Omega)
         warm_up(params, self.sim.dt)
         self.monitor = None
-        self._frames = 0
         self._galloping, self._amp_m = False, 0.0
         self._out = Advanced()  # what the advance under way produces
         self.set_monitoring(monitoring)
@@ -152,28 +146,12 @@ class BridgeRuntime:
             labels.append(self.tracked.mode.label)
         self._tracked_index = labels.index(self.tracked.mode.label)
         self.projector = ModalProjector(shapes, n)
-        # one definition of amplitude: the sliding one-period first-harmonic (lock-in)
-        # amplitude of each modal coordinate, sampled every `sample_stride` steps (64 a
-        # period of the tracked mode); a mode too fast for that sampling keeps the
-        # instantaneous envelope
-        per_period = 2 * math.pi / (self.tracked.mode.omega * self.sim.dt)
-        self.sample_stride = max(1, int(per_period // SAMPLES_PER_PERIOD))
-        self._lockins = []
-        for w in self.projector.omega:
-            try:
-                self._lockins.append(LockInEnvelope(w, self.sample_stride * self.sim.dt))
-            except ValueError:
-                self._lockins.append(None)
-        windows = [lk.window for lk in self._lockins if lk is not None] or [1]
-        self._keep = max(windows)
-        self._samples = np.zeros((len(self._lockins), 2 * self._keep))
-        self._n_samples = 0
-        self.x_m = np.linspace(0.0, params.span, n + 1)
-        self.x_m.flags.writeable = False  # shared by every frame
+        self.sampler = ModalSampler(self.projector, self.sim.dt, self.tracked.mode.omega)
+        self.frames = FrameAssembler(params.span, n, len(self.modes), self._tracked_index)
+        self.x_m = self.frames.x_m
         self.sim_time_s = 0.0  # monotonic across resets: stamps never go back
         self._carry_s = 0.0
-        self.wind = 0.0
-        self.rejected = 0
+        self.winds = WindInput(config.max_wind_speed)
         self.set_wind(config.initial_wind_speed)
         self.reset()
 
@@ -208,12 +186,9 @@ class BridgeRuntime:
         # whole steps are counted from half a step, so a tick of exactly k steps gives k
         # steps even when the wall clock jitters by less than half a step
         self._carry_s = 0.5 * self.config.time_step
-        for lock in self._lockins:
-            if lock is not None:
-                lock.reset()
-        self._n_samples = 0
-        self._to_sample = 0
-        self._sample()
+        self.sampler.reset()
+        self.sampler.sample(self.sim.x)
+        self.sampler.fold()
         self.amp = AmplitudeIntegrator(self.tracked, self.modal_amplitude())
 
     @property
@@ -224,44 +199,38 @@ class BridgeRuntime:
     def error(self) -> str:
         return self.sim.message
 
+    @property
+    def wind(self) -> float:
+        """The wind applied [m/s] (the last valid one received)."""
+        return self.winds.value
+
+    @property
+    def rejected(self) -> int:
+        """How many wind speeds were rejected."""
+        return self.winds.rejected
+
     def check_wind(self, U) -> float:
         """The wind speed U [m/s] if valid (calm winds as exactly 0), else WindRejected."""
-        try:
-            U = float(U)
-        except (TypeError, ValueError, OverflowError):
-            raise WindRejected(f'wind speed {str(U)[:40]!r} is not a number') from None
-        if not math.isfinite(U):
-            raise WindRejected(f'wind speed {U} m/s is not finite')
-        if U < 0:
-            raise WindRejected(
-                f'wind speed {U:g} m/s is negative (the topic carries the mean speed '
-                'normal to the bridge, >= 0)'
-            )
-        if U > self.config.max_wind_speed:
-            raise WindRejected(
-                f'wind speed {U:g} m/s exceeds max_wind_speed = '
-                f'{self.config.max_wind_speed:g} m/s'
-            )
-        return 0.0 if U < CALM_WIND_M_PER_S else U
+        return self.winds.check(U)
 
     def set_wind(self, U) -> float:
         """Validate and apply a wind speed [m/s]; the last valid wind is kept on error."""
-        try:
-            U = self.check_wind(U)
-        except WindRejected:
-            self.rejected += 1
-            raise
-        self.wind = U
+        U = self.winds.set(U)
         self.sim.set_wind(self.params.u_from_U(U))
         return U
 
     def set_max_wind_speed(self, value: float):
         self.config = dataclasses.replace(self.config, max_wind_speed=float(value))
+        self.winds.max_wind_speed = self.config.max_wind_speed
 
     # --- time -----------------------------------------------------------------------------
     @property
     def time_step(self) -> float:
         return self.config.time_step
+
+    @property
+    def sample_stride(self) -> int:
+        return self.sampler.stride
 
     def advance(self, seconds: float, max_steps: int | None = None) -> Advanced:
         """Advance by ``seconds`` of bridge time in whole integrator steps (the remainder
@@ -279,33 +248,14 @@ class BridgeRuntime:
         return out
 
     def advance_steps(self, n: int) -> Advanced:
-        """Advance n integrator steps. The modal coordinates are sampled every
-        ``sample_stride`` steps over the last lock-in window only: a longer advance runs
-        its first part in one kernel call (so sampling costs at most one window of short
-        calls per advance, whatever the real-time factor). Returns ``Advanced``."""
+        """Advance n integrator steps, the modal coordinates sampled as they go
+        (``sim.sampling``). Returns ``Advanced``."""
         self._out = out = Advanced(steps=n, wanted=n)
-        left = n
-        tail = (self._keep + 1) * self.sample_stride
         if self.monitor is not None:  # the alarm's view of the state, once per advance
             self._galloping = self.regime() == Regime.GALLOPING
             self._amp_m = self.modal_amplitude() * self.params.span
         try:
-            if left > 2 * tail:
-                bulk = left - tail
-                self._advance_fd(bulk)
-                left -= bulk
-                for lock in self._lockins:
-                    if lock is not None:
-                        lock.reset()
-                self._n_samples = 0
-                self._to_sample = 0
-            while left > 0:
-                k = min(left, self._to_sample or self.sample_stride)
-                self._advance_fd(k)
-                left -= k
-                self._to_sample = (self._to_sample or self.sample_stride) - k
-                if self._to_sample == 0:
-                    self._sample()
+            self.sampler.run(n, self._advance_fd, lambda: self.sim.x)
         except IntegrationError:
             self._carry_s = 0.0
             raise
@@ -314,30 +264,9 @@ class BridgeRuntime:
         self.sim_time_s += n * self.config.time_step
         return out
 
-    # --- observables (SI) -----------------------------------------------------------------
-    def _sample(self):
-        """Store the modal coordinates now (cheap); the lock-ins read them on demand."""
-        if self._n_samples == self._samples.shape[1]:  # keep only what a window needs
-            self._samples[:, :self._keep] = self._samples[:, -self._keep:]
-            self._n_samples = self._keep
-        q, _ = self.projector.coordinates(self.sim.x)
-        self._samples[:, self._n_samples] = q
-        self._n_samples += 1
-
+    # --- observables (SI); none changes state ---------------------------------------------
     def _envelopes(self) -> np.ndarray:
-        """Amplitude of every projected mode (span fractions): the lock-in estimate over
-        the last period once one period has been sampled, before that (and right after a
-        reset, or for a mode too fast for the sampling) the instantaneous envelope
-        sqrt(q^2 + (q'/omega)^2)."""
-        if self._n_samples:
-            block = self._samples[:, :self._n_samples]
-            for k, lock in enumerate(self._lockins):
-                if lock is not None:
-                    lock.update(block[k])
-            self._n_samples = 0
-        inst = self.projector.amplitudes(self.sim.x, self.sim.v)
-        return np.array([a if lk is None or not lk.ready else lk.value
-                         for lk, a in zip(self._lockins, inst)])
+        return self.sampler.envelopes(self.sim.x, self.sim.v)
 
     def modal_amplitude(self) -> float:
         """FD amplitude of the tracked mode (span fraction)."""
@@ -349,80 +278,36 @@ class BridgeRuntime:
 
     def dominant_mode(self) -> str:
         """Label of the reported mode with the largest modal energy (or 'none' at rest)."""
-        env = self._envelopes()[:len(self.modes)]
-        energy = self.projector.energies(np.append(env, [0.0] * (len(self._lockins)
-                                                                - len(env))))[:len(env)]
+        env = self._envelopes()
+        k = len(self.modes)
+        energy = self.projector.energies(np.append(env[:k], [0.0] * (len(env) - k)))[:k]
         if not np.any(energy > 0):
             return 'none'
         return self.mode_labels[int(np.argmax(energy))]
 
     def use_branch(self, U, amplitude_m, stable) -> str:
         """Base the single-mode limit on the FD limit cycles of ``bridge-sim continue``
-        (arrays in branch order, from the Hopf point): the wind where the stable cycle
-        of the tracked mode first loses stability (a Floquet multiplier leaves the unit
-        circle: torus or period doubling, i.e. two-mode motion), or the branch's end if
-        it never does. Returns a sentence saying what was found. BridgeSimError if the
-        branch is not of this bridge's tracked mode (its Hopf point is not its Uc)."""
-        U = np.asarray(U, dtype=float)
-        stable = np.asarray(stable, dtype=bool)
-        if U.size < 2 or not np.all(np.isfinite(U)):
-            raise SimError('the branch file holds no usable branch (fewer than two '
-                                 'points or non-finite winds)')
-        uc = self.tracked.Uc
-        if not abs(U[0] - uc) <= 0.02 * uc:
-            raise SimError(
-                f"the branch starts at {U[0]:.2f} m/s, not at this bridge's Uc {uc:.2f} m/s "
-                f'({self.tracked.mode.label}): it was computed for another bridge or mode '
-                '(run bridge-sim continue with the same --config and --mode)')
-        on = np.flatnonzero(stable)
-        if on.size == 0:
-            raise SimError('the branch file has no stable cycle: nothing to follow')
-        first = on[0]
-        off = np.flatnonzero(~stable[first:])
-        if off.size:
-            k = first + off[0]
-            limit = 0.5 * (U[k - 1] + U[k])
-            how = (f'the FD cycle loses stability at {limit:.2f} m/s (a Floquet multiplier '
-                   'leaves the unit circle)')
-        else:
-            limit = float(np.max(U[first:]))
-            how = (f'the FD cycle stays stable up to the end of the branch, {limit:.2f} m/s '
-                   '(no multiplier leaves the unit circle)')
-        self.single_mode_limit = float(limit)
-        self.single_mode_source = 'Floquet stability of the FD cycle (branch file)'
+        (``sim.regime.limit_from_branch``). Returns a sentence saying what was found.
+        SimError if the branch is not of this bridge's tracked mode."""
+        limit, how = limit_from_branch(U, stable, self.tracked.Uc, self.tracked.mode.label)
+        self.single_mode_limit = limit
+        self.single_mode_source = BRANCH_SOURCE
         return how
 
     def regime(self) -> Regime:
-        if self.wind > self.single_mode_limit:
-            return Regime.BEYOND
-        return Regime(self.msm.regime(self.sim.u))
+        return regime_at(self.msm, self.sim.u, self.wind, self.single_mode_limit)
 
     def steady_amplitude_m(self) -> float:
         return self.tracked.steady_amplitude(self.sim.u) * self.params.span
 
     def frame(self, stamp_ns: int) -> Frame:
-        """The current state as a Frame: ``z_m`` is a fresh array, ``x_m`` the run's
-        shared read-only grid."""
-        l = self.params.span
-        env = self._envelopes()
-        k = len(self.modes)
-        frame = Frame(
-            stamp_ns=int(stamp_ns),
-            sim_time_s=self.sim_time_s,
-            wind_speed=self.wind,
-            x_m=self.x_m,
-            z_m=self.sim.displacement() * l,
-            modal_amplitude_m=float(env[self._tracked_index]) * l,
-            msm_amplitude_m=self.amp.a * l,
-            steady_amplitude_m=self.steady_amplitude_m(),
-            regime=self.regime(),
-            extra={'mode_amplitudes_m': env[:k] * l},
-        )
-        if self.monitor is not None:
-            self._frames += 1
-            from bridge_sim.sim.monitoring import PSD_EVERY  # loaded with the monitor
-            frame.extra.update(self.monitor.frame_extra(with_psd=self._frames % PSD_EVERY == 1))
-        return frame
+        """The current state as a Frame (``sim.assembly``): ``z_m`` is a fresh array,
+        ``x_m`` the run's shared read-only grid."""
+        return self.frames.build(
+            stamp_ns, sim_time_s=self.sim_time_s, wind=self.wind,
+            z=self.sim.displacement(), envelopes=self._envelopes(), msm_amplitude=self.amp.a,
+            steady_amplitude_m=self.steady_amplitude_m(), regime=self.regime(),
+            monitor=self.monitor)
 
     def summary(self) -> RunSummary:
         """Static facts of the run: Uc, U*, the critical and tracked modes, the grid."""

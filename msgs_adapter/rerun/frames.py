@@ -17,7 +17,7 @@ from collections.abc import Iterable, Iterator
 import numpy as np
 
 from bridge_sim.sim import topics
-from bridge_sim.sim.frame import Diag, Event, Frame, Regime, Severity
+from bridge_sim.sim.frame import Diag, Event, Frame, FrameExtra, Psd, Regime, Severity
 
 # a recording's Uc that differs from this bridge's by more than this relative amount was
 # made with another bridge: far above the 6-digit rounding of old recordings (1e-5), far
@@ -130,7 +130,7 @@ def frames_from_messages(messages: Iterable, params, *, namespace: str | None = 
     recorder keeps only what the node publishes) from /diagnostics' wind, the wind the
     node applied, sampled at 1 Hz (wall) and on every regime change: frames between two
     samples are held back and get the wind interpolated linearly between them
-    (``extra['wind'] == 'interpolated'``), so a fast run does not draw a staircase.
+    (``extra.wind_interpolated``), so a fast run does not draw a staircase.
     Missing steady amplitude and regime are filled in from the MSM of ``params`` (regime
     None where there is no wind yet to judge by).
 
@@ -328,12 +328,13 @@ class _Converter:
         f = Frame(stamp_ns=stamp, sim_time_s=self._sim_time(stamp), wind_speed=self.wind,
                   x_m=x, z_m=z, modal_amplitude_m=self.values['modal'],
                   msm_amplitude_m=self.values['msm'], steady_amplitude_m=self.values['steady'],
-                  regime=regime, extra={'source': 'recording'})
+                  regime=regime, extra=FrameExtra(from_recording=True))
         if self.alarm is not None:
             level, warn, err = self.alarm
-            f.extra.update(alarm_level=level, accel_warn_mps2=warn, accel_error_mps2=err)
+            f.extra.alarm_level = level
+            f.extra.accel_warn_mps2, f.extra.accel_error_mps2 = warn, err
         if t['psd'] is not None:
-            f.extra['psd'] = t['psd']
+            f.extra.psd = t['psd']
         if self.wind_topic:
             return self._release([f])
         self.held.append(f)
@@ -394,12 +395,13 @@ class _Converter:
                     raise ValueError(f'alarm level code {code} is not one of 0..{len(levels) - 1}')
                 out = self._scalar('alarm', 0.0)
                 self.typed_alarm = True
-                self.alarm = (levels[code], float(v['warn_mps2']), float(v['error_mps2']))
+                self.alarm = (Severity.parse(levels[code]), float(v['warn_mps2']),
+                              float(v['error_mps2']))
                 return out
             f, psd = psd_from_msg(msg)  # kind == 'psd'
             if self.tick is None:
                 self._new_tick()
-            self.tick['psd'] = {'f_hz': f, 'psd': psd}
+            self.tick['psd'] = Psd(f, psd)
             return out
         except (ValueError, KeyError, TypeError) as exc:
             self._bad(m, out, f'is not a valid {kind} record ({exc})')
@@ -438,7 +440,7 @@ class _Converter:
             else:
                 w = (f.stamp_ns - prev[0]) / (stamp - prev[0])
                 f.wind_speed = prev[1] + min(max(w, 0.0), 1.0) * (U - prev[1])
-                f.extra['wind'] = 'interpolated'
+                f.extra.wind_interpolated = True
         for f in self.held:  # newer than this sample: hold it until the next one
             f.wind_speed = U
         return self._release(ready)

@@ -18,6 +18,8 @@ import numpy as np
 
 import rerun as rr
 import rerun.blueprint as rrb
+from bridge_sim.sim.frame import FrameExtra
+from bridge_sim.sim.severity import Severity
 
 from .common import C_AXES, C_ERROR, C_FD, C_MARK, C_OK, C_WARN, ui
 from .diagram import dashes, log_axes, nice_step
@@ -26,7 +28,7 @@ ACCEL = 'sensors/acceleration'
 ALARM = 'sensors/alarm'
 PSD = 'spectrum'
 
-ALARM_LEVELS = ('ok', 'warn', 'error')
+ALARM_LEVELS = tuple(s.label for s in Severity)
 ACCEL_SERIES = ('mid-span acceleration [m/s²]', 'warn +', 'warn -', 'error +', 'error -')
 
 PSD_W, PSD_H = 100.0, 60.0
@@ -55,23 +57,21 @@ class MonitoringView:
         self._canvas = None  # (f_max, log10 top, decades)
         self.psd_problem = None
 
-    def frame(self, rec: rr.RecordingStream, extra: dict) -> bool:
+    def frame(self, rec: rr.RecordingStream, extra: FrameExtra) -> bool:
         """Log what ``extra`` has; True the first time it had anything (send a layout)."""
-        accel = extra.get('accel_mid_mps2')
-        level = extra.get('alarm_level')
-        psd = extra.get('psd')
-        if accel is None and level is None and psd is None:
+        accel, level, psd = extra.accel_mid_mps2, extra.alarm_level, extra.psd
+        if not extra.monitoring:
             return False
         first = not self.active
         if first:
             self._log_static(rec)
             self.active = True
         if accel is not None:
-            warn = _num(extra.get('accel_warn_mps2'))
-            err = _num(extra.get('accel_error_mps2'))
+            warn = _num(extra.accel_warn_mps2)
+            err = _num(extra.accel_error_mps2)
             rec.log(ACCEL, rr.Scalars([_num(accel), warn, -warn, err, -err]))
-        if level is not None and str(level) != self._alarm:
-            self._alarm = str(level)
+        if level is not None and Severity(level).label != self._alarm:
+            self._alarm = Severity(level).label
             rec.log(ALARM, rr.StateChange(state=self._alarm))
         if psd is not None:
             self._log_psd(rec, psd)
@@ -89,10 +89,10 @@ class MonitoringView:
     def _log_psd(self, rec, psd):
         # a sink must not stop the node: a malformed PSD is skipped, said once in the log
         try:
-            f = np.asarray(psd['f_hz'], dtype=float)
-            p = np.asarray(psd['psd'], dtype=float)
-        except (KeyError, TypeError, ValueError):
-            return self._bad_psd(rec, "must be {'f_hz': array, 'psd': array}, got "
+            f = np.asarray(psd.f_hz, dtype=float)
+            p = np.asarray(psd.psd, dtype=float)
+        except (AttributeError, TypeError, ValueError):
+            return self._bad_psd(rec, 'must be a Psd of two arrays, got '
                                  f'{type(psd).__name__}')
         if f.shape != p.shape or f.ndim != 1:
             return self._bad_psd(rec, 'f_hz and psd must be 1-D arrays of one length, got '
@@ -121,7 +121,7 @@ class MonitoringView:
 
     def _bad_psd(self, rec, what: str) -> None:
         if not self.psd_problem:
-            self.psd_problem = f"Frame.extra['psd'] {what}: not drawn"
+            self.psd_problem = f'Frame.extra.psd {what}: not drawn'
             rec.log('log/events', rr.TextLog(self.psd_problem, level=rr.TextLogLevel.WARN))
 
     def _log_canvas(self, rec):

@@ -337,22 +337,22 @@ class SensorReplay:
     def _extras(self, f: Frame) -> None:
         if self.conv.typed_alarm:  # decoded: the alarm and PSD are the frame's already
             if self.mid_latest is not None:
-                f.extra['accel_mid_mps2'] = self.mid_latest
+                f.extra.accel_mid_mps2 = self.mid_latest
             return
         if self.t0_ns is None:
             return  # no sample yet
         from bridge_sim.sim.monitoring import PSD_EVERY  # as the live run (with sensors)
 
         p = self.alarm.p
-        f.extra.update(accel_warn_mps2=p.accel_warn, accel_error_mps2=p.accel_error,
-                       alarm_level=self.alarm.level.name.lower())
+        f.extra.accel_warn_mps2, f.extra.accel_error_mps2 = p.accel_warn, p.accel_error
+        f.extra.alarm_level = self.alarm.level
         if self.mid_latest is not None:
-            f.extra['accel_mid_mps2'] = self.mid_latest
+            f.extra.accel_mid_mps2 = self.mid_latest
         self.frames += 1
         if self.frames % PSD_EVERY == 1 and len(self.hist) >= PSD_MIN_SAMPLES:
             psd = self._psd()
             if psd is not None:
-                f.extra['psd'] = psd
+                f.extra.psd = psd
         # the runtime gives the alarm the state before each advance: this frame's
         self.galloping = f.regime == Regime.GALLOPING
         amp = float(f.modal_amplitude_m)

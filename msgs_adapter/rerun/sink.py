@@ -260,7 +260,8 @@ class RerunSink:
             if self._trail_changed(int(frame.stamp_ns), pfd):
                 pts = np.array([(px, py) for _, px, py in self._trail], dtype=np.float32)
                 log('bifurcation/trail', rr.LineStrips2D(pts[None]))
-        if frame.extra and self.monitoring.frame(rec, frame.extra) and self.send_blueprint:
+        shown = frame.extra.monitoring and self.monitoring.frame(rec, frame.extra)
+        if shown and self.send_blueprint:
             rec.send_blueprint(self.blueprint())  # now with the monitoring row
         self.frames += 1
 
