@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import json
 import threading
+import time
 
 import numpy as np
 import pytest
 
-from bridge_sim.identification import IdentificationError
+from bridge_sim.identification import IdentificationError, identify_window
 from bridge_sim.identification.live import SlidingWindows
 from bridge_sim.identification.synthetic import beam_shapes, modal_record
 from support.ros import bridge_node, spin_until
@@ -246,3 +247,120 @@ def test_monitor_warns_on_a_cautioned_mode_heading_to_zero_first(ros_context):
     finally:
         mon.close()
         mon.destroy_node()
+
+
+def _lossy(fs=100.0, duration=200.0, loss=0.6, seed=4):
+    """Three channels of a 2-mode record (0.5 and 1.3 Hz, damping 1 %) at ``fs``, a
+    fraction ``loss`` of each channel's samples lost at random (NaN), as best-effort
+    messages are at high real-time factors."""
+    y = modal_record([0.5, 1.3], [0.01, 0.01], beam_shapes(np.array([0.25, 0.5, 0.75]), 2),
+                     fs, duration, seed=seed)
+    y[np.random.default_rng(seed + 1).random(y.shape) < loss] = np.nan
+    return y
+
+
+def test_lost_samples_are_gaps_on_an_epoch_grid_and_identified_through():
+    """Issue 27.8: 60 % of a 100 Hz stream lost on epoch stamps (1.8e9 s, as a live
+    bridge's are) stays on its grid (the rate is not taken for half of it from a median
+    step of two intervals, and 1800 s at 100 Hz do not drift off it: before, the float
+    stamps' 0.24 us carried into the rate), and the window is identified through the
+    gaps, the decimation included (before: 'no usable channel')."""
+    fs, epoch = 100.0, 1.798e9
+    live = SlidingWindows(window_s=1800, hop_s=1800)
+    n = int(1900 * fs)
+    keep = np.flatnonzero(np.random.default_rng(1).random(n) >= 0.6)
+    ns = int(epoch * 1e9) + keep * 10_000_000  # integer ns stamps, as the Imu's
+    live.add('mid', ns * 1e-9, np.ones(keep.size))
+    w = live.next_window()
+    assert w.fs == pytest.approx(fs, rel=1e-9) and w.off_grid == 0
+    # every sample kept is on the grid: the present fraction is the 40 % kept (+- 1 %)
+    assert np.isfinite(w.acc).mean() == pytest.approx(0.4, abs=0.01)
+    res = identify_window(_lossy(), fs, fmin_hz=0.3, fmax_hz=2.0, start_s=epoch)
+    got = sorted(m.frequency_hz for m in res.modes)
+    # 200 s with 60 % lost: frequency scatter ~ zeta f / sqrt(0.4 f T), about 0.2 %
+    # (0.5 % seen over 6 seeds, the same as without loss); 1 % bound
+    for f in (0.5, 1.3):
+        assert min(abs(g / f - 1) for g in got) < 0.01, got
+    assert any('samples missing (ch0 60 %, ch1 60 %, ch2 60 %)' in n for n in res.notes), res.notes
+    when = time.strftime('%Y-%m-%d %H:%M:%S', time.gmtime(epoch))  # 1.798e9 s, a time
+    assert any(f'window {when}.0-' in n and ' UTC' in n for n in res.notes), res.notes
+    assert all('e+09' not in n for n in res.notes), res.notes
+
+
+@pytest.mark.ros
+def test_monitor_identifies_through_lost_messages_and_warns_when_blind(ros_context):
+    """Issue 27.8 on real DDS: a 100 Hz accelerometer whose messages arrive with 60 %
+    lost (epoch stamps) is identified, not skipped; then a sensor that reads a constant
+    gives a window with no usable channel, and /diagnostics turns WARN ('identifies
+    nothing'), where it used to stay OK; each reason is said once, with times as times."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import Imu
+
+    from bridge_sim.ros.monitor import MonitorNode
+    from msgs_adapter.ros_msgs import diagnostics_values
+
+    fs, epoch_ns = 100.0, 1_798_000_000 * 10**9
+    updates = []
+    mon = MonitorNode(context=ros_context, on_update=lambda *a: updates.append(a),
+                      parameter_overrides=[
+                          Parameter('window_s', value=200.0), Parameter('hop_s', value=200.0),
+                          Parameter('fmin_hz', value=0.3), Parameter('fmax_hz', value=2.0)])
+    src = Node('lossy_sensor', context=ros_context)
+    diags = []
+    src.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 50)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(mon)
+    ex.add_node(src)
+    y = _lossy(duration=400.0)
+    # then 440 s of a constant (12 % of it sent): windows 400-600 and 600-800 s have
+    # nothing to identify
+    flat = np.where(np.random.default_rng(9).random((int(440 * fs), 3)) < 0.12, 0.0, np.nan)
+    acc = np.concatenate([y, flat])
+    names = ('quarter', 'mid', 'three_quarter')
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    pubs = [src.create_publisher(Imu, f'sensors/{n}/imu', qos) for n in names]
+    order = [(i, j) for i in range(len(acc)) for j in range(3) if np.isfinite(acc[i, j])]
+
+    def send(a, b):
+        for i, j in order[a:b]:
+            m = Imu()
+            t = epoch_ns + i * 10_000_000
+            m.header.stamp.sec, m.header.stamp.nanosec = divmod(t, 10**9)
+            m.linear_acceleration.z = float(acc[i, j])
+            pubs[j].publish(m)
+    try:
+        assert spin_until(ex, lambda: len(mon.subscribed) == 3 and all(
+            p.get_subscription_count() for p in pubs), timeout=10), mon.subscribed
+        sent = 0
+        while sent < len(order):  # in bursts the monitor takes as they come
+            send(sent, sent + 200)
+            sent += 200
+            for _ in range(250):  # one callback a spin
+                ex.spin_once(timeout_sec=0.0)
+        assert spin_until(ex, lambda: len(updates) >= 3, timeout=120), mon.live.notes
+        assert spin_until(ex, lambda: diags and any(
+            v.get('windows_blind') == '1' for d in diags[-3:]
+            for k, v in diagnostics_values(d).items() if k.startswith('bridge_sim_monitor')),
+            timeout=10)
+    finally:
+        mon.close()
+        mon.destroy_node()
+        src.destroy_node()
+    (r1, _, why1), (r2, _, _), (r3, _, why3) = updates[:3]
+    assert why1 is None and r1 is not None and why3 is not None and r3 is None
+    for res in (r1, r2):  # both lossy windows identified, both modes within 2 %: 200 s
+        # windows scatter 0.4 % (zeta / sqrt(zeta omega T)), the loss (DDS may add to
+        # it) somewhat more: 1.6 % seen once in 150 s windows
+        got = [m.frequency_hz for m in res.modes]
+        assert all(min(abs(g / f - 1) for g in got) < 0.02 for f in (0.5, 1.3)), got
+    assert 'no usable channel' in why3 and 'UTC' in why3 and 'e+09' not in why3, why3
+    assert why3.count('window ') == 1, why3  # said once, not 'window ... skipped: window'
+    mine = [v for d in diags for k, v in diagnostics_values(d).items()
+            if k.startswith('bridge_sim_monitor')]
+    last = mine[-1]
+    assert last['level'] == 1 and 'identifies nothing' in last['message'], last
+    assert last['message'].count('no forecast') <= 1, last['message']

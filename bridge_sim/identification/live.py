@@ -26,6 +26,7 @@ import numpy as np
 
 from .errors import IdentificationError
 from .forecast import Outlook, forecast
+from .times import span
 from .window import WindowResult, identify_window
 
 SNAP = 0.1  # a stamp within this fraction of a period of the grid is on it
@@ -49,6 +50,29 @@ class Window:
         return identify_window(self.acc, self.fs, channels=self.channels,
                                start_s=self.start_s, wind_m_per_s=self.wind_m_per_s,
                                **options)
+
+
+def sample_interval(t: np.ndarray) -> float:
+    """The sampling interval [s] of sorted stamps ``t`` with samples missing, however
+    many: the median step, or the median of the steps below 3/4 of it while they are at
+    least a tenth (so a stream that lost most of its samples, whose median step is two
+    or three intervals, is not put on a grid at half its rate); then the span over the
+    count of intervals it holds (each step rounded to a whole number of that interval):
+    epoch stamps in float seconds resolve 0.24 us, which a one-step median carries into
+    the rate, and a 1800 s window at 100 Hz would turn into periods of drift. nan with
+    fewer than 2 distinct stamps."""
+    d = np.diff(t)
+    d = d[d > 0]
+    if d.size == 0:
+        return math.nan
+    d0 = float(np.median(d))
+    while True:
+        low = d[d < 0.75 * d0]
+        if low.size < 0.1 * d.size:
+            break
+        d0 = float(np.median(low))
+    steps = float(np.maximum(np.round(d / d0), 1.0).sum())
+    return float(d.sum() / steps)
 
 
 class _Channel:
@@ -183,7 +207,7 @@ class SlidingWindows:
         win = self._grid(start, end)
         if win is None:
             self.skipped += 1
-            self.notes.append(f'window {start:.6g}-{end:.6g} s: too few samples to grid')
+            self.notes.append(f'window {span(start, end)}: too few samples to grid')
         keep = self.next_end - self.window_s
         for c in self.channels.values():  # keep what later windows still need
             c.drop_before(keep)
@@ -205,7 +229,7 @@ class SlidingWindows:
         if not parts:
             return None
         busiest = max(parts.values(), key=lambda p: p[0].size)[0]
-        dt = float(np.median(np.diff(busiest)))
+        dt = sample_interval(busiest)
         if not dt > 0:
             return None
         fs = 1.0 / dt

@@ -24,9 +24,16 @@ from .ssi import (
     select_modes,
     stabilisation_diagram,
 )
+from .times import span
 
 DEFAULT_FMIN = 0.1  # Hz
 DEFAULT_ORDER = 60
+#: a channel with fewer samples present than this fraction of a window is left out there
+#: (the correlations skip missing samples, so scattered losses only cost pairs)
+MIN_PRESENT = 0.1
+#: a decimated sample needs this fraction of its filter's weight in present samples,
+#: relative to the channel's mean presence (so scattered losses keep every sample)
+MIN_WEIGHT = 0.5
 
 
 @dataclass(frozen=True)
@@ -49,12 +56,12 @@ class WindowResult:
         """The window as text: a heading and a line a mode (frequency, damping, their
         std) with ``detail``, else one line."""
         wind = 'no wind' if self.wind_m_per_s is None else f'{self.wind_m_per_s:.2f} m/s'
-        head = f'window {self.start_s:.0f}-{self.end_s:.0f} s, {wind}:'
+        head = f'window {span(self.start_s, self.end_s, 0)}, {wind}:'
         if not detail:
             modes = ', '.join(f'{m.frequency_hz:.4f} Hz zeta {m.damping_ratio:.4f}'
                               for m in self.modes) or 'no stable mode'
             wind = 'no wind' if self.wind_m_per_s is None else f'wind {wind}'
-            return f'window {self.start_s:.0f}-{self.end_s:.0f} s, {wind}: {modes}'
+            return f'window {span(self.start_s, self.end_s, 0)}, {wind}: {modes}'
         return '\n'.join([head] + [
             f'  {m.frequency_hz:8.4f} Hz +- {m.frequency_std_hz:.4f}   damping '
             f'{100 * m.damping_ratio:.3f} % +- {100 * m.damping_ratio_std:.3f}'
@@ -77,17 +84,25 @@ def _detrend(acc: np.ndarray) -> np.ndarray:
 
 
 def _decimate(acc: np.ndarray, q: int) -> np.ndarray:
-    """Anti-aliased decimation by q (zero-phase FIR); samples near a NaN stay NaN."""
-    from scipy.signal import decimate, firwin
+    """Anti-aliased decimation by q (zero-phase FIR), tolerant of gaps.
+
+    Missing samples (NaN), however many, as best-effort messages dropped under load
+    are, are filtered by normalised convolution: the zero-filled signal and its mask go
+    through the same filter and the first is divided by the second. A decimated sample
+    whose filter holds less than MIN_WEIGHT of the channel's mean presence (a gap about
+    as long as the filter) stays NaN. The broadband content a lost sample took with it
+    is not restored: it comes back as white noise in the band, about (1 - p) / (p q) of
+    the signal's variance with a fraction p present (measured: 0.3 of the std at 60 %
+    lost, q = 10, on a record as white above its modes as buffeting is)."""
+    from scipy.signal import decimate
 
     bad = ~np.isfinite(acc)
     y = decimate(np.where(bad, 0.0, acc), q, ftype='fir', zero_phase=True, axis=0)
     if bad.any():
-        half = len(firwin(20 * q + 1, 1.0 / q)) // 2
-        kernel = np.ones(2 * half + 1)
-        near = np.column_stack([np.convolve(bad[:, j], kernel, 'same') > 0
-                                for j in range(acc.shape[1])])
-        y[near[::q][:len(y)]] = np.nan
+        w = decimate((~bad).astype(float), q, ftype='fir', zero_phase=True, axis=0)
+        floor = MIN_WEIGHT * (~bad).mean(axis=0)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            y = np.where((w >= floor) & (w > 0), y / w, np.nan)
     return y
 
 
@@ -142,16 +157,24 @@ def identify_window(acc, fs: float, *, channels=None, fmin_hz: float = DEFAULT_F
         raise IdentificationError(f'band {fmin_hz:g}-{fmax:g} Hz must lie inside 0 - '
                                   f'{fs / 2:g} Hz (the Nyquist frequency)')
     end_s = start_s + n / fs
-    usable = [j for j in range(k) if np.isfinite(acc[:, j]).mean() > 0.5
+    present = np.isfinite(acc).mean(axis=0) if n else np.zeros(k)
+    usable = [j for j in range(k) if present[j] >= MIN_PRESENT
               and np.nanstd(acc[:, j]) > 0]
     if len(usable) < k:
         dropped = [channels[j] for j in range(k) if j not in usable]
-        notes.append(f'window {start_s:.6g}-{end_s:.6g} s: channel(s) {", ".join(dropped)} '
+        notes.append(f'window {span(start_s, end_s)}: channel(s) {", ".join(dropped)} '
                      'mostly missing or constant here: left out')
         acc, channels = acc[:, usable], tuple(channels[j] for j in usable)
         k = len(usable)
     if k == 0:
-        raise IdentificationError(f'window {start_s:.6g}-{end_s:.6g} s: no usable channel')
+        raise IdentificationError(
+            f'window {span(start_s, end_s)}: no usable channel (each needs at least '
+            f'{100 * MIN_PRESENT:g} % of its samples, not constant)')
+    lost = [f'{channels[i]} {100 * (1 - present[j]):.0f} %' for i, j in enumerate(usable)
+            if present[j] < 0.9]
+    if lost:
+        notes.append(f'window {span(start_s, end_s)}: samples missing ({", ".join(lost)}): '
+                     'the gaps are skipped')
     x = _detrend(acc)
     fs_eff = fs
     q = int(fs // (5 * fmax))
@@ -161,7 +184,7 @@ def identify_window(acc, fs: float, *, channels=None, fmin_hz: float = DEFAULT_F
     refs = pick_references(x, references)
     r = len(refs)
     if r < k:
-        notes.append(f'window {start_s:.6g}-{end_s:.6g} s: {k} channels, correlations '
+        notes.append(f'window {span(start_s, end_s)}: {k} channels, correlations '
                      f'against {r} references ({", ".join(channels[j] for j in refs)})')
     i = block_rows or default_block_rows(fs_eff, fmin_hz, r)
     check_window(x.shape[0], fs_eff, fmin_hz, i, blocks)
@@ -179,7 +202,7 @@ def identify_window(acc, fs: float, *, channels=None, fmin_hz: float = DEFAULT_F
                        channels, int(np.median(o)), int(seen))
                   for (o, f, z, phi, seen), (fs_, zs) in zip(picks, stds))
     if not modes:
-        notes.append(f'window {start_s:.6g}-{end_s:.6g} s: no stable mode in '
+        notes.append(f'window {span(start_s, end_s)}: no stable mode in '
                      f'{fmin_hz:g}-{fmax:g} Hz')
     return WindowResult(float(start_s), float(end_s), wind_m_per_s, modes, tuple(notes),
                         diagram)
@@ -191,7 +214,7 @@ def _two_bands(acc, fs: float, split: float, *, fmin_hz: float, start_s: float, 
     in both (within 1 % at the split) is kept once, from the lower band."""
     low = identify_window(acc, fs, fmin_hz=fmin_hz, fmax_hz=split, start_s=start_s, **kw)
     top = 0.4 * fs
-    note = (f'window {start_s:.6g}-{low.end_s:.6g} s: the default band {fmin_hz:g}-'
+    note = (f'window {span(start_s, low.end_s)}: the default band {fmin_hz:g}-'
             f'{top:.3g} Hz identified in two parts, {fmin_hz:g}-{split:.3g} Hz and '
             f'{split:.3g}-{top:.3g} Hz, each with lags that fit it')
     try:
@@ -232,10 +255,10 @@ def identify_record(record: Record, window_s: float | None = None, *,
             res = identify_window(record.acc[a:b], record.fs, channels=record.channels,
                                   start_s=t0, wind_m_per_s=wind, **options)
         except IdentificationError as exc:
-            notes.append(f'window {t0:.6g}-{t1:.6g} s skipped: {exc}')
+            notes.append(f'window {span(t0, t1)} skipped: {exc}')
         else:
             if record.wind_time_s is not None and wind is None:
-                notes.append(f'window {t0:.6g}-{t1:.6g} s: no wind reading (its modes are '
+                notes.append(f'window {span(t0, t1)}: no wind reading (its modes are '
                              'kept, it does not enter the forecast)')
             notes.extend(res.notes)
             out.append(res)

@@ -22,8 +22,11 @@ while the worker is busy waits for it (never two at once). Publishes:
   which any tracked mode may reach zero damping at the band's confidence (the governing
   track's: the band's lower end, or, lower still, where the band of a falling trend not
   yet significant reaches zero; ``Outlook.governing``, with or without a forecast) is
-  less than ``margin_warn_m_per_s`` above the highest wind seen, OK
-  otherwise (with or without a forecast), STALE while no sensor topic is found.
+  less than ``margin_warn_m_per_s`` above the highest wind seen, and WARN while it
+  identifies nothing (the last window failed or gave no mode: a blind monitor never
+  reassures); OK otherwise (with or without a forecast), STALE while no sensor topic is
+  found. Samples lost on the way (best effort, at high real-time factors) are gaps the
+  identification skips (``identify_window``), not windows lost.
 
 JSON in a String rather than Float64MultiArray: a window carries a variable number of
 modes, each with per-channel shapes keyed by sensor name, and a forecast may be absent
@@ -52,6 +55,7 @@ from rclpy.qos import (
 
 from bridge_sim.identification import IdentificationError
 from bridge_sim.identification.live import SlidingWindows
+from bridge_sim.identification.times import span
 from bridge_sim.ros.guard import PeerGuard
 from msgs_adapter import ros_msgs as rm
 
@@ -135,6 +139,8 @@ class MonitorNode(Node):
         self.outlook = None
         self.last_result = None
         self.identified = 0
+        self.blind = 0  # windows in a row that identified no mode
+        self.blind_why = ''
         self.cpu_s = 0.0  # worker CPU spent identifying [s]
         self._job = None
         self._pending: dict[str, _Pending] = {}
@@ -244,11 +250,15 @@ class MonitorNode(Node):
         result, reason, cpu = fut.result()
         self.cpu_s += cpu
         self.identified += result is not None
+        # windows in a row, up to the last, that identified no mode (failed or empty)
+        self.blind = 0 if result is not None and result.modes else self.blind + 1
+        self.blind_why = reason if result is None else (
+            result.notes[-1] if result.notes else 'no stable mode')
         self.outlook = self.live.accept(result, reason)
         self.last_result = result
         if result is not None:
             self.pub_modes.publish(self._String(data=json.dumps(modes_doc(win, result))))
-        else:
+        elif self.on_update is None:  # else the caller says it (once, not twice)
             self.get_logger().warning(reason)
         self.pub_forecast.publish(self._String(data=json.dumps(
             forecast_doc(self.outlook, len(self.live.windows)))))
@@ -276,9 +286,15 @@ class MonitorNode(Node):
                          'governing_status': gov.status, 'governing_why': gov.why,
                          'earliest_m_per_s': gov.earliest_m_per_s,
                          'tracks': json.dumps([t.to_dict() for t in out.tracks])})
+        vals['windows_blind'] = self.blind
+        blind = ''
+        if self.blind:  # a monitor that identifies nothing sees nothing: never OK
+            blind = (f'identifies nothing: the last {self.blind} window(s) gave no mode '
+                     f'({self.blind_why})')
         if fc is None and gov is None:
             why = 'no window identified yet' if out is None else out.reason
-            return 'ok', f'no forecast: {why}', vals
+            text = why if why.startswith('no forecast') else f'no forecast: {why}'
+            return ('warn', f'{blind}; {text}', vals) if blind else ('ok', text, vals)
         if fc is None:
             text = f"no forecast ({out.reason.removeprefix('no forecast: ')})"
             guard = math.inf
@@ -304,8 +320,10 @@ class MonitorNode(Node):
                 text += (f'; warning on mode {gov.frequency_hz:.3g} Hz from '
                          f'{gov.earliest_m_per_s:.1f} m/s ({gov.status})')
         if guard < self.p['margin_warn_m_per_s']:
-            return 'warn', f'{text}: margin {guard:.1f} m/s below ' \
-                f"{self.p['margin_warn_m_per_s']:g}", vals
+            text = f"{text}: margin {guard:.1f} m/s below {self.p['margin_warn_m_per_s']:g}"
+            return 'warn', f'{blind}; {text}' if blind else text, vals
+        if blind:
+            return 'warn', f'{blind}; last {text}', vals
         return 'ok', text, vals
 
     def _publish_diagnostics(self):
@@ -339,9 +357,11 @@ def _identify(win, opts):
             return None, 'a window held too few samples to put on a grid', 0.0
         res = win.identify(**opts)
         return res, None, time.thread_time() - t
-    except IdentificationError as exc:
-        return None, f'window {win.start_s:.6g}-{win.end_s:.6g} s skipped: {exc}', \
-            time.thread_time() - t
+    except IdentificationError as exc:  # its text names the window, or it is added
+        why = str(exc)
+        if not why.startswith('window '):
+            why = f'window {span(win.start_s, win.end_s)}: {why}'
+        return None, f'skipped {why}', time.thread_time() - t
 
 
 def modes_doc(win, result) -> dict:
