@@ -5,7 +5,7 @@
 
 Prints, for the paper's case study (every ratio from timings taken in this one run):
 
-1. kernel, one thread: ns per node per step of the single-run kernel (fd._advance_kernel
+1. kernel, one thread: ns per node per step of the single-run kernel (scheme.advance
    through FDSimulation.advance) and ns per node per step per member of the batched
    kernel (fd_batch) at M = 1, 8, 32, 64, 256 members, for N = 128, 512, 2048, with the
    speed-up in member-steps per second; target at N = 128, M = 64: >= 5x (aim 10x);
@@ -126,7 +126,7 @@ def _solve_kernels():
     import numba
 
     from bridge_sim.physics.fd import batch_kernel as fb
-    from bridge_sim.physics.fd.banded import _ldl_solve
+    from bridge_sim.physics.fd.scheme import _ldl_solve
 
     @numba.njit
     def single(inv, l1, l2, z, reps):

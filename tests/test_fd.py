@@ -198,3 +198,39 @@ def test_bad_inputs():
         FDSimulation(P, 16, 0.0)
     with pytest.raises(ValueError, match='n_intervals'):
         FDSimulation(P, 2, 0.01)
+
+
+@pytest.mark.parametrize('bridge', ['case_study', 'stiff_deck'])
+def test_single_run_and_shooting_residual_are_one_step(bridge):
+    """Issue 28.4: the single run and the shooting map iterate the same kernel
+    (scheme.advance), so from the same state (x, v, d1, d2) on the galloping branch they
+    give the same bits after M steps, and a batch member agrees with both to round-off
+    (the batch is the same scheme with its arithmetic regrouped for SIMD lanes)."""
+    from bridge_sim.io.bridge import load_params
+    from bridge_sim.physics.continuation.shooting import ShootingMap
+    from bridge_sim.physics.fd.batch import FDBatch
+
+    p = load_params(f'bridge_sim/config/{bridge}.yaml')
+    crit = critical_mode(p)
+    N, M, dt = 32, 101, 0.01
+    u = 1.2 * crit.uc
+    sim = FDSimulation(p, N, dt)
+    sim.set_wind(u)
+    sim.set_mode(crit.mode, 0.3 * crit.a_plus(u))
+    sim.advance(40)  # increments of a running state, not zeros
+    z0 = np.concatenate([sim.x, sim.v, sim._dprev, sim._dprev2])
+    sim.advance(M)
+    zs = np.concatenate([sim.x, sim.v, sim._dprev, sim._dprev2])
+    zm = ShootingMap(p, N, crit.mode, M).advance(z0, dt, u)
+    assert np.array_equal(zs, zm)  # bit for bit: one kernel, no tolerance
+    n = N - 1
+    b = FDBatch(p, [u], N, dt)
+    b.set_state(z0[:n, None], z0[n:2 * n, None])
+    b.advance(M + 40)  # the batch starts from zero increments: compare after a settle
+    sim2 = FDSimulation(p, N, dt)
+    sim2.set_wind(u)
+    sim2.set_state(z0[:n], z0[n:2 * n])
+    sim2.advance(M + 40)
+    # regrouped arithmetic: round-off, amplified over 141 steps of a growing cycle
+    scale = np.abs(sim2.x).max()
+    np.testing.assert_allclose(b.x[:, 0], sim2.x, rtol=0, atol=1e-12 * scale)

@@ -18,7 +18,7 @@ terms, so
     d r = -dt (K (dx + dt/2 dv) + Cs dv + c_lin dv + g . dv + h . (2 dd1 - dd2))
     g = J + f'' dp / 2 + f''' dp^2 / 4,   h = J / 2 + f'' dp / 2
 
-and d delta = (P + sigma 1 1^T)^-1 d r with the same factorisation. ``orbit_kernel``
+and d delta = (P + sigma 1 1^T)^-1 d r with the same factorisation. ``scheme.advance``
 propagates all 4 (N-1) tangent columns alongside the state (O(N^2) per step, no
 allocation), giving the dense monodromy exactly (to round-off) of the map iterated.
 
@@ -63,187 +63,23 @@ import math
 import numpy as np
 
 from bridge_sim.errors import PhysicsError
-from bridge_sim.physics.fd.simulation import (
+from bridge_sim.physics.fd.scheme import (
+    DIVERGED,
     JACOBIAN_SPLIT,
-    _factor,
-    _jit,
-    _ldl_solve,
-    _stage_residual,
-    aero_coefficients,
-    build_system,
+    OK,
+    TANGENT_BLOCK,
+    Orbit,
+    advance,
+    coefficients,
+    factors,
+    operators,
+    step_work,
 )
-
-OK, DIVERGED, STIFF = 0, 1, 3
+from bridge_sim.physics.fd.simulation import aero_coefficients, build_system
 
 
 class ShootingError(PhysicsError, RuntimeError):
     """The shooting map could not be evaluated (non-finite state or stiff step)."""
-
-
-TANGENT_BLOCK = 32  # tangent columns advanced together (inner loops run over them)
-
-
-@_jit
-def _tangent_step(tan, n, dt, c_lin, g, h, kd, ke, kf, cd, cce, cf, k_r1, c_r1, inv0, l10,
-                  l20, w0, sigma, denom0, scratch):
-    """One step of the tangent map on all columns of tan (4n, m), in blocks of columns.
-
-    Row blocks of tan: dx, dv, dd1, dd2. Row-major, so a block's columns are contiguous
-    and the inner loops (over the block's columns) vectorise.
-    """
-    m = tan.shape[1]
-    hd = 0.5 * dt
-    Y = scratch[0]
-    DR = scratch[1]
-    sy = scratch[2][0]
-    sv = scratch[2][1]
-    tc = scratch[2][2]
-    for j0 in range(0, m, TANGENT_BLOCK):
-        nb = min(TANGENT_BLOCK, m - j0)
-        for b in range(nb):
-            sy[b] = 0.0
-            sv[b] = 0.0
-        for i in range(n):
-            for b in range(nb):
-                yv = tan[i, j0 + b] + hd * tan[n + i, j0 + b]
-                Y[i, b] = yv
-                sy[b] += yv
-                sv[b] += tan[n + i, j0 + b]
-        for i in range(n):
-            gi = c_lin + g[i]
-            hi = h[i]
-            if 2 <= i < n - 2:  # interior rows: no bounds checks, the inner loop vectorises
-                for b in range(nb):
-                    j = j0 + b
-                    ky = (kd[i] * Y[i, b] + ke[i - 1] * Y[i - 1, b] + ke[i] * Y[i + 1, b]
-                          + kf[i - 2] * Y[i - 2, b] + kf[i] * Y[i + 2, b])
-                    cv = (cd[i] * tan[n + i, j] + cce[i - 1] * tan[n + i - 1, j]
-                          + cce[i] * tan[n + i + 1, j] + cf[i - 2] * tan[n + i - 2, j]
-                          + cf[i] * tan[n + i + 2, j])
-                    DR[i, b] = -dt * (cv + gi * tan[n + i, j] + ky + c_r1 * sv[b]
-                                      + k_r1 * sy[b] + hi * (2.0 * tan[2 * n + i, j]
-                                                             - tan[3 * n + i, j]))
-                continue
-            for b in range(nb):
-                j = j0 + b
-                tv = tan[n + i, j]
-                ky = kd[i] * Y[i, b]
-                cv = cd[i] * tv
-                if i >= 1:
-                    ky += ke[i - 1] * Y[i - 1, b]
-                    cv += cce[i - 1] * tan[n + i - 1, j]
-                if i + 1 < n:
-                    ky += ke[i] * Y[i + 1, b]
-                    cv += cce[i] * tan[n + i + 1, j]
-                if i >= 2:
-                    ky += kf[i - 2] * Y[i - 2, b]
-                    cv += cf[i - 2] * tan[n + i - 2, j]
-                if i + 2 < n:
-                    ky += kf[i] * Y[i + 2, b]
-                    cv += cf[i] * tan[n + i + 2, j]
-                DR[i, b] = -dt * (cv + gi * tv + ky + c_r1 * sv[b] + k_r1 * sy[b]
-                                  + hi * (2.0 * tan[2 * n + i, j] - tan[3 * n + i, j]))
-        # (L D L^T)^-1 in place, as _ldl_solve, column by column of the block
-        for b in range(nb):
-            DR[1, b] -= l10[1] * DR[0, b]
-        for i in range(2, n):
-            a1 = l10[i]
-            a2 = l20[i]
-            for b in range(nb):
-                DR[i, b] -= a1 * DR[i - 1, b] + a2 * DR[i - 2, b]
-        for b in range(nb):
-            DR[n - 1, b] *= inv0[n - 1]
-            DR[n - 2, b] = DR[n - 2, b] * inv0[n - 2] - l10[n - 1] * DR[n - 1, b]
-            tc[b] = DR[n - 1, b] + DR[n - 2, b]
-        for i in range(n - 3, -1, -1):
-            di = inv0[i]
-            a1 = l10[i + 1]
-            a2 = l20[i + 2]
-            for b in range(nb):
-                zi = DR[i, b] * di - a1 * DR[i + 1, b] - a2 * DR[i + 2, b]
-                DR[i, b] = zi
-                tc[b] += zi
-        for b in range(nb):
-            tc[b] = sigma * tc[b] / denom0
-        for i in range(n):
-            for b in range(nb):
-                di = DR[i, b] - tc[b] * w0[i]
-                j = j0 + b
-                tan[3 * n + i, j] = tan[2 * n + i, j]
-                tan[2 * n + i, j] = di
-                tan[i, j] += dt * tan[n + i, j] + hd * di
-                tan[n + i, j] += di
-
-
-@_jit
-def orbit_kernel(z, n_steps, dt, c_lin, c3, c5, kd, ke, kf, cd, cce, cf, k_r1, c_r1, phi,
-                 q, qd, tangent, work, scratch):
-    """Advance z = (x, v, d1, d2) in place by ``n_steps`` steps of the galloping branch.
-
-    z : (4n,) state, updated in place. phi : (n,) mode shape; q, qd : (n_steps,) filled
-    with the modal coordinate and its rate at the start of each step. tangent : (4n, m)
-    columns = tangent vectors propagated in place (m = 0 for none). work : (16, n) and
-    scratch : (3, n, TANGENT_BLOCK) scratch arrays.
-    Returns (steps_done, status): OK, DIVERGED (non-finite) or STIFF (a step left the
-    galloping branch (dt/2) max|J| <= JACOBIAN_SPLIT, where the scheme differs).
-    """
-    n = phi.shape[0]
-    x = z[0:n]
-    v = z[n:2 * n]
-    d1 = z[2 * n:3 * n]
-    d2 = z[3 * n:4 * n]
-    y = work[0]
-    r = work[1]
-    J = work[2]
-    zz = work[3]
-    g = work[11]
-    h = work[12]
-    hd = 0.5 * dt
-    sigma, denom0 = _factor(n, dt, c_lin, kd, ke, kf, cd, cce, cf, k_r1, c_r1, work)
-    inv0 = work[8]
-    l10 = work[9]
-    l20 = work[10]
-    w0 = work[4]
-    pn = 0.0
-    for i in range(n):
-        pn += phi[i] * phi[i]
-    m = tangent.shape[1]
-    for step in range(n_steps):
-        sq = 0.0
-        sqd = 0.0
-        for i in range(n):
-            sq += x[i] * phi[i]
-            sqd += v[i] * phi[i]
-        q[step] = sq / pn
-        qd[step] = sqd / pn
-        jmax = _stage_residual(x, v, y, r, J, n, hd, dt, c_lin, c3, c5, kd, ke, kf, cd, cce,
-                               cf, c_r1, k_r1)
-        if not (hd * jmax <= JACOBIAN_SPLIT):
-            return step, 3
-        for i in range(n):
-            dp = 2.0 * d1[i] - d2[i]
-            vi = v[i]
-            f2 = (6.0 * c3 + 20.0 * c5 * vi * vi) * vi
-            f3 = 6.0 * c3 + 60.0 * c5 * vi * vi
-            r[i] -= dt * dp * (0.5 * J[i] + 0.25 * f2 * dp)
-            g[i] = J[i] + 0.5 * f2 * dp + 0.25 * f3 * dp * dp
-            h[i] = 0.5 * J[i] + 0.5 * f2 * dp
-        coef = sigma * _ldl_solve(inv0, l10, l20, r, zz) / denom0
-        if not math.isfinite(coef):
-            return step, 1
-        # tangent columns, before the state moves (g, h are at the step's start)
-        if m > 0:
-            _tangent_step(tangent, n, dt, c_lin, g, h, kd, ke, kf, cd, cce, cf, k_r1, c_r1,
-                          inv0, l10, l20, w0, sigma, denom0, scratch)
-        for i in range(n):
-            di = zz[i] - coef * w0[i]
-            d2[i] = d1[i]
-            d1[i] = di
-            x[i] += dt * v[i] + hd * di
-            v[i] += di
-            if not math.isfinite(x[i]):
-                return step + 1, 1
-    return n_steps, 0
 
 
 def step_tangent_reference(sys, z, dt: float, u: float):
@@ -305,7 +141,10 @@ class ShootingMap:
         self.dim = 4 * self.n
         self.phi = np.ascontiguousarray(mode.on_grid(n_intervals)[1:-1])
         self.phi_norm = float(self.phi @ self.phi)
-        self._work = np.zeros((16, self.n))
+        self._ops = operators(self.sys)
+        self._p0 = factors(self.n)
+        self._wk = step_work(self.n)
+        self._no_input = np.zeros((0, self.n))
         self._scratch = np.zeros((3, max(self.n, 3), TANGENT_BLOCK))
         self.q = np.zeros(self.steps)
         self.qd = np.zeros(self.steps)
@@ -315,12 +154,13 @@ class ShootingMap:
     def _run(self, z, dt, u, tangent, steps=None):
         steps = self.steps if steps is None else steps
         c_lin, c3, c5 = aero_coefficients(self.sys, u)
-        K, C = self.sys.K, self.sys.Cs
         out = np.array(z, dtype=float, copy=True)
-        done, status = orbit_kernel(out, steps, dt, c_lin, c3, c5, K[0], K[1], K[2],
-                                    C[0], C[1], C[2], self.sys.k_rank1, self.sys.c_rank1,
-                                    self.phi, self.q, self.qd, tangent, self._work,
-                                    self._scratch)
+        n = self.n
+        co = coefficients(self._ops, dt, c_lin, c3, c5, self._p0)
+        orbit = Orbit(self.phi, self.q, self.qd, tangent, self._scratch)
+        done, status = advance(out[:n], out[n:2 * n], out[2 * n:3 * n], out[3 * n:], steps,
+                               self._ops, co, self._p0, self._wk, self._no_input,
+                               self._no_input, False, math.inf, orbit)
         if status != OK:
             stiff = status != DIVERGED
             what = 'non-finite state' if not stiff else (

@@ -1,3 +1,4 @@
-"""The finite-difference model: the single-run simulation, the batched kernel, the
-banded building blocks, its linearisation and its time-step accuracy.
+"""The finite-difference model: the scheme (the one step, its operators and its
+linearisation), the single-run simulation, the batched kernel, the linear analysis and
+the time-step accuracy.
 """

@@ -1,6 +1,6 @@
 """Batched FD integrator: M members of one FD system advanced together.
 
-The scheme of ``fd._advance_kernel`` (trapezoidal rule, pentadiagonal LDL^T plus
+The scheme of ``scheme.advance`` (trapezoidal rule, pentadiagonal LDL^T plus
 Sherman-Morrison for the cable's rank-one term, aerodynamic force averaged over the
 step's ends with the explicit correction, J on P's diagonal where the quintic damping
 is stiff), laid out for SIMD. Members go in groups of ``LANES`` (8), interleaved: a
@@ -62,7 +62,8 @@ from bridge_sim.physics.fd.batch_kernel import (  # noqa: F401 (LANES: public)
     _py_groups,
     records_size,
 )
-from bridge_sim.physics.fd.simulation import OK, FDSystem, aero_coefficients, build_system
+from bridge_sim.physics.fd.scheme import OK, operators
+from bridge_sim.physics.fd.simulation import FDSystem, aero_coefficients, build_system
 from bridge_sim.physics.model.bridge import Bridge
 
 
@@ -120,12 +121,9 @@ class FDBatch:
         self.winds = winds
         self._coefs = np.array([aero_coefficients(self.sys, float(u)) for u in winds]).T
         n = self.sys.n
-        pad = np.zeros((6, n + 2 * GHOSTS))  # K's and Cs's bands, band[i] at i + GHOSTS
-        for j, band in enumerate((*self.sys.K, *self.sys.Cs)):
-            pad[j, GHOSTS:GHOSTS + band.shape[0]] = band
-        self._bands = pad
-        self._nk = -self.dt * pad  # the forward pass's bands, scaled by -dt
-        self._sym = _symmetric_rows(self._nk, n)
+        self._ops = operators(self.sys, pad=GHOSTS)  # band[i] at i + GHOSTS
+        self._nops = operators(self.sys, pad=GHOSTS, scale=-self.dt)  # the forward pass's
+        self._sym = _symmetric_rows(self._nops[:6], n)
         self._alloc(M)
         self.steps = 0
 
@@ -214,7 +212,7 @@ class FDBatch:
         load, damp : optional turbulence input, the single-run kernel's
             (``FDSimulation.advance(load=, damp=)``) for every member: shape
             (n_steps + 1, n, M), the load and extra damping at the step ends (damp None:
-            zero). The scheme adds them as fd._advance_kernel does.
+            zero). The scheme adds them as scheme.advance does.
 
         samples : with ``stride`` > 0, shape (4, n_steps // stride, M): sum(x phi),
             sum(v phi), sum(x^2), sum(v^2) after every ``stride`` steps (else empty).
@@ -233,11 +231,9 @@ class FDBatch:
         fail = np.zeros((ng, LANES), dtype=np.int64)
         before = self._status.copy()
         kern = _py_groups if self.backend == 'python' else _advance_groups
-        bd = self._bands
         ld, dm = self._input(load, damp, n_steps, ng)
-        kern(self._S, self._G, self.sys.n, n_steps, int(stride), self.dt, *bd, self._nk,
-             self._sym, self.sys.k_rank1, self.sys.c_rank1, phi, self._status, fail, samples,
-             ld, dm)
+        kern(self._S, self._G, self.sys.n, n_steps, int(stride), self.dt, self._ops,
+             self._nops, self._sym, phi, self._status, fail, samples, ld, dm)
         new = (before == OK) & (self._status != OK)
         fail = np.where(new, self.steps + fail, 0).reshape(-1)[: self._M]
         self.steps += n_steps

@@ -14,15 +14,18 @@ import math
 
 import numpy as np
 
-from bridge_sim.physics.fd.simulation import DIVERGED, JACOBIAN_SPLIT, OK, RUNAWAY, RUNAWAY_LIMIT
-
-try:
-    import numba
-
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover
-    numba = None
-    HAVE_NUMBA = False
+from bridge_sim.physics.fd.scheme import (
+    DIVERGED,
+    HAVE_NUMBA,
+    JACOBIAN_SPLIT,
+    OK,
+    RUNAWAY,
+    RUNAWAY_LIMIT,
+    numba,
+    p_main,
+    p_off,
+    rank_one_sigma,
+)
 
 _bjit = (lambda fn: numba.njit(cache=True, nogil=True, error_model='numpy')(fn)) if HAVE_NUMBA \
     else (lambda fn: fn)
@@ -77,29 +80,28 @@ def _rec(i):
 
 
 @_bjit
-def _factor_lanes(S, G, n, kd, cd, pe, pf, dt, stiff_only):
+def _factor_lanes(S, G, n, ops, pe, pf, dt, stiff_only):
     """LDL^T of every lane's P (diagonal 1 + dt/2 (cd + c_lin) + dt^2/4 kd, plus (dt/2)
     f'(v) in the lanes whose _STIFFR is set when ``stiff_only``; the flag is carried from
     the ghost before node 0) into _INV, _L1, _L2, then w = P^-1 1 into _W and
     1 + sigma sum(w)'s sum(w) into _DEN: fd's _ldl_factor and _ldl_solve, operation for
-    operation, in every lane. pe[i], pf[i]: P's e[i - 1], f[i - 2] (0 outside). A lane
+    operation, in every lane (ops: the padded bands). pe[i], pf[i]: P's e[i - 1],
+    f[i - 2] (0 outside). A lane
     that is not stiff gets P0's factors again, bit for bit. The running sum goes through
     _S1R, free between a step's forward and backward passes."""
-    hd = 0.5 * dt
-    qd = 0.25 * dt * dt
     for i in range(n):
         o = _rec(i)
         o1 = o - UREC
         o2 = o - U2REC
         f2 = pf[i]
         e1 = pe[i]
-        kdi = kd[i + GHOSTS]
-        cdi = cd[i + GHOSTS]
+        kdi = ops.kd[i + GHOSTS]
+        cdi = ops.cd[i + GHOSTS]
         for m in range(UL):
             a2 = f2 * S[o2 + OINV + m]
             off1 = e1 - a2 * S[o1 + OL1 + m] / S[o2 + OINV + m]
             a1 = off1 * S[o1 + OINV + m]
-            di = 1.0 + hd * (cdi + S[o + OCLINR + m]) + qd * kdi
+            di = p_main(dt, cdi, S[o + OCLINR + m], kdi)
             if stiff_only:
                 vi = S[o + OV + m]
                 s2 = vi * vi
@@ -136,7 +138,7 @@ def _factor_lanes(S, G, n, kd, cd, pe, pf, dt, stiff_only):
 def _rhs_tail(S, o, om1, om2, m, st, masked, turb):
     """One lane of one row of _forward, from the stencils' st = -dt (K y + Cs v) on;
     with ``turb`` the turbulence term dt/2 (q0 + q1 - (c0 + c1) (v + dp/2)) of
-    fd._advance_kernel added to r before the explicit correction (so also where stiff)."""
+    scheme.advance added to r before the explicit correction (so also where stiff)."""
     vi = S[o + OV + m]
     s2 = vi * vi
     h3 = S[o + OH3R + m]
@@ -161,16 +163,20 @@ def _rhs_tail(S, o, om1, om2, m, st, masked, turb):
 
 
 @_bjit
-def _forward(S, n, kd, ke, kf, cd, cce, cf, masked, sym_lo, sym_hi, turb):
-    """Every row's right-hand side r (fd._advance_kernel's, the rank-one term left out:
+def _forward(S, n, nops, masked, sym, turb):
+    """Every row's right-hand side r (scheme.advance's, the rank-one term left out:
     the caller adds it by linearity), with the explicit correction in every lane or, when
     ``masked``, in the lanes whose _STIFFR is 0 (carried from the ghost before node 0);
     the forward substitution z = L^-1 r with the current factors, the running w.r (_DOTR)
-    and max (dt/2)|f'(v)| (_JMR). Bands scaled by -dt and padded: band[i] at i + GHOSTS.
+    and max (dt/2)|f'(v)| (_JMR). nops: the bands scaled by -dt and padded (band[i] at
+    i + GHOSTS).
     The lane constants (_GLR ... _K5R) fold -dt and the scheme's factors into c_lin, c3
     and c5, so the force, its Jacobian and the correction share their terms. Rows
-    sym_lo .. sym_hi-1 have symmetric stencils (the uniform grid's interior): there
+    sym[0] .. sym[1]-1 have symmetric stencils (the uniform grid's interior): there
     a1 (y[i-1] + y[i+1]) + a3 (y[i-2] + y[i+2]) takes half the products."""
+    kd, ke, kf, cd, cce, cf = nops.kd, nops.ke, nops.kf, nops.cd, nops.cce, nops.cf
+    sym_lo = sym[0]
+    sym_hi = sym[1]
     for i in range(n):
         r = i + GHOSTS
         o = _rec(i)
@@ -247,20 +253,19 @@ def _copy_fields(S, n, src, dst, count):
 
 
 @_bjit
-def _start_group(S, G, n, dt, kd, ke, kf, cd, cce, cf, k_r1, c_r1):
+def _start_group(S, G, n, dt, ops):
     """The lanes' coefficients into every record; P0 = I + dt/2 (Cs + c_lin) + dt^2/4 K
     of every lane factored in the primary fields, with their copy (_INV0 ...), _DEN0 and
     sum(w) (_SUMW0);
     y = x + dt/2 v with its sums. Returns P's bands as _factor_lanes wants them."""
-    hd = 0.5 * dt
-    qd = 0.25 * dt * dt
-    sigma = hd * c_r1 + qd * k_r1
+    k_r1, c_r1 = ops.k_r1, ops.c_r1
+    sigma = rank_one_sigma(dt, c_r1, k_r1)
     pe = np.zeros(n)
     pf = np.zeros(n)
     for i in range(n):  # row i: P's e[i - 1] and f[i - 2] (ghost bands are 0)
         r = i + GHOSTS
-        pe[i] = hd * cce[r - 1] + qd * ke[r - 1]
-        pf[i] = hd * cf[r - 2] + qd * kf[r - 2]
+        pe[i] = p_off(dt, ops.cce[r - 1], ops.ke[r - 1])
+        pf[i] = p_off(dt, ops.cf[r - 2], ops.kf[r - 2])
     for r in range(n + 2 * GHOSTS):
         o = np.uint64(r) * UREC
         for m in range(UL):
@@ -278,7 +283,7 @@ def _start_group(S, G, n, dt, kd, ke, kf, cd, cce, cf, k_r1, c_r1):
             S[o + OL1 + m] = 0.0
             S[o + OL2 + m] = 0.0
             S[o + OW + m] = 0.0
-    _factor_lanes(S, G, n, kd, cd, pe, pf, dt, False)
+    _factor_lanes(S, G, n, ops, pe, pf, dt, False)
     for m in range(UL):
         G[OSUMW0 + m] = G[ODEN + m]
         G[ODEN0 + m] = 1.0 + sigma * G[ODEN + m]
@@ -292,19 +297,19 @@ def _start_group(S, G, n, dt, kd, ke, kf, cd, cce, cf, k_r1, c_r1):
 
 
 @_bjit
-def _advance_group(S, G, n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, nk, sym, k_r1,
-                   c_r1, phi, status, fail_step, samples, load, damp):
+def _advance_group(S, G, n, n_steps, stride, dt, ops, nops, sym, phi, status, fail_step,
+                   samples, load, damp):
     """Advance one group of LANES members by ``n_steps`` steps, in place (module
-    docstring). S: the group's node records (``records_size``); G: its lane scalars; the
-    bands kd ... cf padded by GHOSTS zeros at both ends, and nk: the six of them times
-    -dt, shape (6, n + 2 GHOSTS); sym: the first and past-the-last row whose stencils are
-    symmetric; status, fail_step: int64, shape (LANES,); samples:
-    shape (4, n_steps // stride, LANES); load, damp: the turbulence input at the step
-    ends, shape (n_steps + 1, n, LANES), or (0, n, LANES) for none."""
+    docstring). S: the group's node records (``records_size``); G: its lane scalars; ops:
+    the Operators with the bands padded by GHOSTS zeros at both ends, and nops: the same
+    times -dt; sym: the first and past-the-last row whose stencils are symmetric;
+    status, fail_step: int64, shape (LANES,); samples: shape (4, n_steps // stride,
+    LANES); load, damp: the turbulence input at the step ends, shape (n_steps + 1, n,
+    LANES), or (0, n, LANES) for none."""
     hd = 0.5 * dt
-    qd = 0.25 * dt * dt
-    sigma = hd * c_r1 + qd * k_r1
-    pe, pf = _start_group(S, G, n, dt, kd, ke, kf, cd, cce, cf, k_r1, c_r1)
+    k_r1, c_r1 = ops.k_r1, ops.c_r1
+    sigma = rank_one_sigma(dt, c_r1, k_r1)
+    pe, pf = _start_group(S, G, n, dt, ops)
     first = _rec(0)
     last = _rec(n - 1)
     head = first - UREC  # the ghost before node 0: the masked forward pass's stiff flags
@@ -320,8 +325,7 @@ def _advance_group(S, G, n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, nk, sy
                 for m in range(UL):
                     S[o + OTLR + m] = hd * (load[step, i, m] + load[step + 1, i, m])
                     S[o + OTDR + m] = hd * (damp[step, i, m] + damp[step + 1, i, m])
-        _forward(S, n, nk[0], nk[1], nk[2], nk[3], nk[4], nk[5], False, sym[0], sym[1],
-                 turb)
+        _forward(S, n, nops, False, sym, turb)
         any_stiff = False
         for m in range(UL):
             stiff = not (S[last + OJMR + m] <= JACOBIAN_SPLIT)
@@ -330,12 +334,11 @@ def _advance_group(S, G, n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, nk, sy
         den = ODEN0
         sumw = OSUMW0
         if any_stiff:  # J on the stiff lanes' diagonals (the others get P0's factors again)
-            _factor_lanes(S, G, n, kd, cd, pe, pf, dt, True)
+            _factor_lanes(S, G, n, ops, pe, pf, dt, True)
             for m in range(UL):
                 G[OSUMW + m] = G[ODEN + m]
                 G[ODEN + m] = 1.0 + sigma * G[ODEN + m]
-            _forward(S, n, nk[0], nk[1], nk[2], nk[3], nk[4], nk[5], True, sym[0], sym[1],
-                     turb)
+            _forward(S, n, nops, True, sym, turb)
             den = ODEN
             sumw = OSUMW
         failed = False
@@ -385,14 +388,13 @@ def _advance_group(S, G, n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, nk, sy
 
 
 @_bjit
-def _advance_groups(S, G, n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, nk, sym, k_r1,
-                    c_r1, phi, status, fail_step, samples, load, damp):
+def _advance_groups(S, G, n, n_steps, stride, dt, ops, nops, sym, phi, status, fail_step,
+                    samples, load, damp):
     """``_advance_group`` on every group in turn (rows of S, G, status, fail_step,
     samples): one group's working set stays in cache for all its steps."""
     for g in range(S.shape[0]):
-        _advance_group(S[g], G[g], n, n_steps, stride, dt, kd, ke, kf, cd, cce, cf, nk, sym,
-                       k_r1, c_r1, phi, status[g], fail_step[g], samples[g], load[g],
-                       damp[g])
+        _advance_group(S[g], G[g], n, n_steps, stride, dt, ops, nops, sym, phi, status[g],
+                       fail_step[g], samples[g], load[g], damp[g])
 
 
 def _py_groups(*args):

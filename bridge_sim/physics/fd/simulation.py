@@ -21,8 +21,9 @@ strong (stiff quintic damping at low wind) P includes J and is refactored, in O(
 that step. For the undamped, unloaded system the scheme conserves the discrete energy
 exactly (to round-off).
 
-Two implementations of the same step: ``step_reference`` (numpy/scipy, readable) and a
-numba kernel that runs many steps without allocating; the tests cross-check them.
+Two implementations of the same step: ``step_reference`` (numpy/scipy, readable) and
+``scheme.advance`` (numba; the one kernel of the single run here and of the shooting map
+with its tangent), many steps without allocating; the tests cross-check them.
 """
 from __future__ import annotations
 
@@ -33,25 +34,25 @@ import numpy as np
 from scipy.linalg import solveh_banded
 
 from bridge_sim.errors import PhysicsError
-from bridge_sim.physics.fd.banded import (  # noqa: F401 - re-exported for the other kernels
+from bridge_sim.physics.fd.scheme import (  # noqa: F401 - the scheme's names, re-exported
+    DIVERGED,
     HAVE_NUMBA,
-    _factor,
+    JACOBIAN_SPLIT,
+    OK,
+    RUNAWAY,
+    RUNAWAY_LIMIT,
     _jit,
-    _ldl_factor,
-    _ldl_solve,
-    _penta_at,
-    _stage_residual,
+    advance,
+    coefficients,
+    factors,
+    no_orbit,
     numba,
+    operators,
+    step_work,
 )
 from bridge_sim.physics.model.envelope import modal_amplitudes
 from bridge_sim.physics.model.modes import Mode
 from bridge_sim.physics.model.params import BridgeParams, aerodynamic_wind
-
-# A state beyond this many spans of displacement is a runaway, never physics (a
-# compile-time constant of the numba kernel, like JACOBIAN_SPLIT).
-RUNAWAY_LIMIT = 1.0
-
-OK, DIVERGED, RUNAWAY = 0, 1, 2
 
 
 class IntegrationError(PhysicsError, RuntimeError):
@@ -153,12 +154,6 @@ def aero_coefficients(sys: FDSystem, u: float):
     return sys.ce + sys.b1 * u, sys.b3 / u, sys.b5 / (u * u * u)  # u*u*u: inf, never OverflowError
 
 
-# Below this value of (dt/2) max|f'(v)| the aerodynamic Jacobian term (dt/2) J delta is
-# evaluated with the previous step's delta (error O(dt^3) per step: the scheme stays
-# second order) and the wind's constant matrix is used; above it (stiff quintic damping
-# at low wind) the matrix is refactored with J on its diagonal for that step.
-JACOBIAN_SPLIT = 0.1
-
 
 def _p_bands(sys: FDSystem, dt: float, c_lin: float, J=None):
     """Bands of P = I + dt/2 (Cs_band + c_lin + diag J) + dt^2/4 K_band."""
@@ -223,78 +218,6 @@ def step_reference(sys: FDSystem, x, v, dt: float, u: float, delta_prev=None, lo
     return x + dt * v + 0.5 * dt * delta, v + delta, (delta, d1)
 
 
-@_jit
-def _advance_kernel(x, v, dprev, dprev2, n_steps, dt, c_lin, c3, c5, kd, ke, kf, cd, cce, cf,
-                    k_r1, c_r1, work, load, damp):
-    """Advance x, v in place by ``n_steps`` of the scheme of ``step_reference``.
-
-    dprev, dprev2 : the last two steps' velocity increments, updated in place.
-    load, damp : shape (n_steps + 1, n), the external input at the step ends (see
-    ``step_reference``), or shape (0, n) for none (then nothing is added).
-    Returns (steps_done, status). ``work`` is a (16, n) scratch array: nothing is
-    allocated per step. The wind's constant matrix P0 is factored once per call.
-    """
-    n = x.shape[0]
-    y = work[0]
-    r = work[1]
-    J = work[2]
-    z = work[3]
-    w0 = work[4]
-    pd = work[5]
-    pe = work[6][: n - 1]
-    pf = work[7][: n - 2]
-    inv0 = work[8]
-    l10 = work[9]
-    l20 = work[10]
-    inv = work[11]
-    l1 = work[12]
-    l2 = work[13]
-    w = work[14]
-    hd = 0.5 * dt
-    sigma, denom0 = _factor(n, dt, c_lin, kd, ke, kf, cd, cce, cf, k_r1, c_r1, work)
-    for step in range(n_steps):
-        # y = x + dt/2 v; r = -dt (Cs v + c_lin v + f(v) + K y); J = f'(v)
-        jmax = _stage_residual(x, v, y, r, J, n, hd, dt, c_lin, c3, c5, kd, ke, kf, cd, cce,
-                               cf, c_r1, k_r1)
-        if load.shape[0] > 0:
-            for i in range(n):
-                dp = 2.0 * dprev[i] - dprev2[i]
-                r[i] += hd * (load[step, i] + load[step + 1, i]
-                              - (damp[step, i] + damp[step + 1, i]) * (v[i] + 0.5 * dp))
-        if hd * jmax <= JACOBIAN_SPLIT:  # constant matrix, force averaged explicitly
-            for i in range(n):
-                dp = 2.0 * dprev[i] - dprev2[i]
-                vi = v[i]
-                f2 = (6.0 * c3 + 20.0 * c5 * vi * vi) * vi
-                r[i] -= dt * dp * (0.5 * J[i] + 0.25 * f2 * dp)
-            coef = sigma * _ldl_solve(inv0, l10, l20, r, z) / denom0
-            wv = w0
-        else:  # stiff: J on the diagonal, refactor for this step
-            for i in range(n):
-                y[i] = pd[i] + hd * J[i]
-            _ldl_factor(y, pe, pf, inv, l1, l2)
-            for i in range(n):
-                w[i] = 1.0
-            sw = _ldl_solve(inv, l1, l2, w, w)
-            coef = sigma * _ldl_solve(inv, l1, l2, r, z) / (1.0 + sigma * sw)
-            wv = w
-        if not math.isfinite(coef):
-            return step, 1
-        amax = 0.0
-        for i in range(n):
-            di = z[i] - coef * wv[i]
-            dprev2[i] = dprev[i]
-            dprev[i] = di
-            x[i] += dt * v[i] + hd * di
-            v[i] += di
-            ax = abs(x[i])
-            if ax > amax:
-                amax = ax
-        if not (amax <= RUNAWAY_LIMIT):  # NaN fails this test too
-            return step + 1, 2
-    return n_steps, 0
-
-
 class FDSimulation:
     """Stateful wrapper: state (x, v), time t, wind u, counters and status.
 
@@ -326,7 +249,10 @@ class FDSimulation:
         self._v_save = np.zeros(n)
         self._d_save = np.zeros(n)
         self._d2_save = np.zeros(n)
-        self._work = np.zeros((16, n))
+        self._ops = operators(self.sys)
+        self._p0 = factors(n)  # the wind's step matrix, factored at each advance()
+        self._wk = step_work(n)
+        self._orbit = no_orbit(n)
         self._no_load = np.zeros((0, n))
         self.t = 0.0
         self.u = 0.0
@@ -409,15 +335,13 @@ class FDSimulation:
         if self.backend == 'numpy':
             done, status = self._advance_numpy(n_steps, load, damp)
         else:
-            kern = _advance_kernel if self.backend == 'numba' else getattr(
-                _advance_kernel, 'py_func', _advance_kernel)
-            K, C = self.sys.K, self.sys.Cs
-            done, status = kern(self.x, self.v, self._dprev, self._dprev2, n_steps, self.dt,
-                                c_lin, c3, c5,
-                                K[0], K[1], K[2], C[0], C[1], C[2], self.sys.k_rank1,
-                                self.sys.c_rank1, self._work,
+            kern = advance if self.backend == 'numba' else getattr(advance, 'py_func', advance)
+            co = coefficients(self._ops, self.dt, c_lin, c3, c5, self._p0)
+            done, status = kern(self.x, self.v, self._dprev, self._dprev2, n_steps,
+                                self._ops, co, self._p0, self._wk,
                                 self._no_load if load is None else load,
-                                self._no_load if load is None else damp)
+                                self._no_load if load is None else damp, True,
+                                RUNAWAY_LIMIT, self._orbit)
         if status != OK:
             t_fail = self.t + done * self.dt
             self.x[:] = self._x_save
