@@ -214,6 +214,31 @@ def test_validate_fails_with_exit_1_when_fd_misses_msm():
     assert 'coarse for this bridge' in res.stderr
 
 
+def test_validate_blames_the_step_when_the_fd_is_not_converged():
+    # the full run's discretisation check: at dt = 0.04 the FD's own step error is about
+    # -1 % against its dt -> 0 limit (exact FD orbits): FAIL, exit 1, naming the step
+    res = _run('validate', '--dt', '0.04', timeout=300)
+    assert res.returncode == 1, res.stdout[-3000:] + res.stderr[-2000:]
+    fails = res.stdout.split('validate: FAIL')[1]
+    assert 'discretisation: u = 0.5500' in fails and 'time step is too coarse' in fails
+    assert 'Discretisation check' in res.stdout
+
+
+def test_validate_passes_a_converged_light_deck_with_a_warning_on_the_msm():
+    # issue 30.3: on a light deck (mass ratio 100, tests/data/light_deck.yaml) the FD is
+    # converged (its step error <= 0.0004 % of its dt -> 0 limit) and the first-order MSM
+    # sits 0.52 % below it at the highest winds, where eps = 0.22: a property of the
+    # theory, so PASS (exit 0) with WARN lines that say so and give eps
+    cfg = Path(__file__).parent / 'data' / 'light_deck.yaml'
+    res = _run('validate', '--config', str(cfg), timeout=600)
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-2000:]
+    warns = [ln for ln in res.stdout.splitlines() if ln.startswith('validate: WARN model')]
+    assert warns and all('first-order MSM a+ is' in w and 'eps = 0.2' in w for w in warns)
+    assert 'validate: PASS with' in res.stdout
+    disc = res.stdout.split('Discretisation check')[1].split('Regimes')[0]
+    assert disc.count('OK    u =') == 3
+
+
 def test_validate_refuses_a_step_past_the_cliff():
     # issue 13.2: at dt = 0.1 validate used to accept a -17 % error
     res = _run('validate', '--quick', '--dt', '0.1')

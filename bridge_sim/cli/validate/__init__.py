@@ -1,52 +1,59 @@
 """Validate the finite-difference model against the MSM prediction (paper Sec. 6.3, Fig. 5).
 
-Two checks, both on the critical mode (antisymmetric 1 for the case study):
+Two models are checked, each against its own reference, so that a failure names the
+right one (docs/validation.md, "validate: checks, output, exit codes"):
 
-1. Limit-cycle amplitudes (Fig. 5d). At winds across the paper's range u = 0.55 ... 0.90
-   (U = 26.9 ... 44.0 m/s; for another bridge the same span relative to u* and uc, kept
-   below the next mode's uc where single-mode theory stops, and below the fold of a
-   d3 < 0 < d5 section) the FD model (N = 128 intervals by default, dt following the
-   bridge: omega dt = 0.088, 0.01 for the case study) starts in the mode shape at rest,
-   once above the MSM upper branch a+(u) (at 1.2 a+) and once below it (0.8 a+, or
-   half-way between the unstable branch a- and a+ where that is higher), and runs until
-   settled. The settled FD amplitude is printed beside a+(u) with the relative difference;
-   the full run repeats the first start at dt/2 and prints the Richardson extrapolation
-   dt -> 0 too, which separates the time step's error from the MSM's.
-2. The three regimes (Fig. 5a-c): below u* a large start decays to rest; between u* and
-   uc (bistable) a start below a- decays and a start between a- and a+ grows to a+;
-   above uc a small start grows to a+. Each FD history is compared with the MSM
-   amplitude equation (eq. 27) integrated from the same start.
+1. Discretisation check (full run only): the FD model against its own dt -> 0 limit.
+   At the amplitude table's first, middle and last wind the FD map's exact periodic
+   orbit (the continuation's shooting Newton, no settling noise) is solved at dt, dt/2
+   and dt/4 on the run's grid; the measured order of convergence extrapolates it to
+   dt -> 0 (``bridge_sim.analysis.convergence``). The step's own error is compared with
+   the bound of the error model (``bridge_sim.physics.fd.accuracy``): beyond it a WARN,
+   beyond 0.1 % a FAIL (the step is too coarse for this bridge), as is a cycle that
+   takes steps on the scheme's stiff, second-order branch.
+2. Model check: the MSM a+ against the converged FD. At winds across the paper's range
+   u = 0.55 ... 0.90 (U = 26.9 ... 44.0 m/s; for another bridge the same span relative to
+   u* and uc, kept below the next mode's uc where single-mode theory stops, and below the
+   fold of a d3 < 0 < d5 section) the FD model (N = 128 intervals by default, dt
+   following the bridge: 0.01 for the case study) starts in the mode shape at rest, once
+   above the MSM upper branch a+(u) (at 1.2 a+) and once below it (0.8 a+, or half-way
+   between the unstable branch a- and a+ where that is higher), and runs until settled;
+   its amplitude, corrected by the step's own error from check 1, is compared with a+.
+   Within 0.5 % it passes. Beyond that but within 0.5 eps^2 (eps: the largest rate of the
+   MSM's amplitude equation over omega, its small parameter; the first-order theory
+   neglects O(eps^2)) it passes with a WARN stating the MSM's error and eps: a property
+   of the theory at that eps (a light deck, eps = 0.22), not of the FD. Beyond both, FAIL.
+   The regimes (Fig. 5a-c: decay below u*, bistability between u* and uc, growth above
+   uc) are judged alike, each FD history beside the MSM's eq. 27 from the same start.
 
 Amplitude: the FD state is projected on the mode shape phi (q = x.phi / phi.phi); the
 amplitude is the first-harmonic amplitude of q over the last period (the lock-in
-estimate of ``bridge_sim.physics.model.envelope``, the one definition used everywhere), which
-is the MSM's a and, unlike sqrt(q^2 + (q'/omega)^2), does not ripple with the cycle's
-third harmonic. Settled: the one settling rule of ``bridge_sim.analysis.settling`` (10-period Hann
+estimate of ``bridge_sim.physics.model.envelope``, the one definition used everywhere),
+the MSM's a. Settled: the one settling rule of ``bridge_sim.analysis.settling`` (10-period Hann
 windows, 1e-5 relative twice in a row, with the separatrix guard); decayed to rest: the
 window mean is below 1e-3 of the start. A run that does neither within its time limit
 (30 of its slowest MSM e-folding times, at least 3000 dimensionless units = 3.3 bridge
 hours of the case study; --max-time SECONDS sets it) counts as unsettled (a failure).
 The plan and the judgement live in ``bridge_sim.analysis.validation``.
 
-The exit code is 1 if any settled FD amplitude differs from the MSM a+ by more than
-0.5 %, if a run does not settle, or if a regime ends in the wrong state. With the
-default dt the FD amplitudes sit 0.01-0.07 % above a+ (the time step's share of that is
-at most (omega dt)^4 = 6e-5: the amplitude converges at about fourth order in dt, since
-the aerodynamic force is averaged over each step's ends; what remains is the FD grid's
-and the first-order MSM's). A --dt whose expected error (omega dt)^4 exceeds 0.1 % is
-warned about; past omega dt = 0.5 it is refused (``bridge_sim.physics.fd.accuracy``).
-Exit code 2: a bad option or bridge file (the message names it), or a bridge whose
-critical mode has no stable cycle to validate.
+Exit code 0: PASS, every check within its tolerance (WARN lines, if any, say where the
+MSM or the step is off within what the theory or the 0.1 % limit allows); 1: FAIL (a
+run did not settle or ended in the wrong regime, the FD's own step error exceeds 0.1 %,
+or the converged FD differs from the MSM by more than 0.5 % and 0.5 eps^2); 2: a bad
+option or bridge file (the message names it), or a bridge whose critical mode has no
+stable cycle to validate. A --dt whose expected error exceeds 0.1 %, or that puts the
+cycle on the stiff branch, is warned about; past omega dt = 0.5 it is refused.
 
-With --out DIR it writes fd_vs_msm.csv (the amplitude table), regimes.csv (one row per
-regime run), regime_histories.csv (their time histories, SI) and two PNG plots:
-bifurcation.png (a+ and a- in metres vs U in m/s, stable solid, unstable dashed, with
-the FD points) and regimes.png (modal displacement in metres vs time in seconds).
+With --out DIR it writes fd_vs_msm.csv (the amplitude table, with each row's step error,
+converged amplitude, eps and verdict), regimes.csv (one row per regime run),
+regime_histories.csv (their time histories, SI) and two PNG plots: bifurcation.png (a+
+and a- in metres vs U in m/s, stable solid, unstable dashed, with the FD points) and
+regimes.png (modal displacement in metres vs time in seconds).
 
 Examples:
-  bridge-sim validate                       full run: 15 winds x 2 starts (~5 s)
+  bridge-sim validate                       full run: 15 winds x 2 starts, 3 checks (~12 s)
   bridge-sim validate --out results/        also write the CSV tables and plots
-  bridge-sim validate --quick               3 winds, one start each (~2 s)
+  bridge-sim validate --quick               3 winds, one start each, no discretisation check
   bridge-sim validate --n-intervals 256     a finer FD grid
   bridge-sim validate --quick --config bridge_sim/config/stiff_deck.yaml
 """
@@ -129,30 +136,31 @@ def main(args) -> int:
 
     inputs_checked('validate')
     sim = FDSimulation(params, n_intervals=args.n_intervals, dt=dt)
-    # the full run repeats the first start of each wind at dt/2 to separate the time
-    # step's error from the MSM's (Richardson extrapolation to dt -> 0)
-    sim_half = None if args.quick else FDSimulation(params, n_intervals=args.n_intervals,
-                                                    dt=dt / 2)
     l, Om = params.span, params.Omega
-    plan = [(u, label, a0, i == 0 and sim_half is not None) for u in winds
-            for i, (label, a0) in enumerate(V.sweep_starts(crit, u, args.quick))]
+    plan = [(u, label, a0) for u in winds
+            for label, a0 in V.sweep_starts(crit, u, args.quick)]
     regimes = V.regime_plan(crit, winds)
-    refined = [i for i, (*_, refine) in enumerate(plan) if refine]
-    total = len(plan) + len(refined) + len(regimes)
+    # the full run's discretisation check: exact FD orbits at dt, dt/2, dt/4 at the
+    # table's first, middle and last wind (analysis.convergence)
+    from bridge_sim.analysis import convergence as K
+
+    check_us = [] if args.quick else K.check_winds(winds)
+    total = len(plan) + len(regimes)
 
     star = (f'u* = {crit.u_star:.4f} ({crit.U_star:.2f} m/s)' if crit.subcritical
             else f'{crit.kind}, no u*')
     _progress(f'validate: {crit.mode.label} mode, {star}, uc = {crit.uc:.4f} '
               f'({crit.Uc:.2f} m/s); FD N = {sim.n_intervals}, dt = {sim.dt:g} '
-              f'(omega dt = {crit.omega * sim.dt:.3f}, expected error <= '
-              f'{100 * accuracy.step_accuracy(params, sim.dt):.2g} %), backend '
-              f'{sim.backend}; {total} runs')
+              f'({accuracy.step_error(params, sim.dt).describe()}), backend '
+              f'{sim.backend}; {total} runs'
+              + (f' and the discretisation check at {len(check_us)} winds' if check_us
+                 else ''))
     t0 = time.perf_counter()
     sim.set_mode(crit.mode, 1e-3)
     sim.advance(2)  # compile (or load) the numba kernel before timing anything
     _progress(f'  kernel ready in {time.perf_counter() - t0:.1f} s')
 
-    starts = [(u, a0, label) for u, label, a0, _ in plan]
+    starts = [(u, a0, label) for u, label, a0 in plan]
     finished = [0]
 
     def report(step):
@@ -165,22 +173,35 @@ def main(args) -> int:
                       f' % vs MSM)  (total {time.perf_counter() - t_start:4.1f} s)')
         return on_done
 
-    _progress(f'  amplitude sweep: {len(plan)} runs together on the batched kernel'
-              + (f', then {len(refined)} at dt/2' if refined else ''))
+    _progress(f'  amplitude sweep: {len(plan)} runs together on the batched kernel')
     runs = V.settle_all(params, crit, sim.n_intervals, sim.dt, starts, report(''), max_time)
-    halves = {}
-    if refined:
-        done_half = V.settle_all(params, crit, sim_half.n_intervals, sim_half.dt,
-                                 [starts[i] for i in refined], report(' at dt/2'), max_time)
-        halves = dict(zip(refined, done_half))
-    rows, failures = [], []
-    for i, ((u, label, _, _), run) in enumerate(zip(plan, runs)):
-        point = V.Point(run, crit.a_plus(u), halves.get(i))
+    checks, failures, warnings = [], [], []
+    for u in check_us:
+        t0 = time.perf_counter()
+        c = K.check(params, crit, sim.n_intervals, sim.dt, float(u), crit.a_plus(u))
+        checks.append(c)
+        _progress(f'  discretisation check {c.describe(params.U_from_u(u))} '
+                  f'({time.perf_counter() - t0:.1f} s)')
+        if c.verdict == 'fail':
+            failures.append(f'discretisation: {c.describe(params.U_from_u(u))}'
+                            + ('' if not c.amplitudes else
+                               f', more than {100 * K.DT_TOLERANCE:g} %: the time step is '
+                               'too coarse for this bridge'))
+        elif c.verdict == 'warn':
+            warnings.append(f'discretisation: {c.describe(params.U_from_u(u))}: beyond the '
+                            "error model's bound")
+    rows = []
+    for (u, label, _), run in zip(plan, runs):
+        point = V.Point(run, crit.a_plus(u), V.msm_epsilon(crit, u), K.error_at(checks, u))
         rows.append(point)
-        if not point.ok:
-            failures.append(f'u = {u:.4f} from {label}: {run.outcome}, a = '
-                            f'{run.amplitude:.6g} ({100 * point.rel:+.3f} % vs MSM) '
-                            f'{run.message}'.strip())
+        where = f'u = {u:.4f} ({params.U_from_u(u):.2f} m/s) from {label}'
+        if point.verdict == 'fail':
+            failures.append(f'{where}: {run.outcome}, a = {run.amplitude:.6g} '
+                            f'({100 * point.model_rel:+.3f} % vs MSM, beyond '
+                            f"{100 * V.TOLERANCE:g} % and the theory's "
+                            f'{100 * V.msm_allowance(point.eps):.2g} %) {run.message}'.strip())
+        elif point.verdict == 'warn':
+            warnings.append(f'model: {where}: {V.msm_warning(point.model_rel, point.eps)}')
 
     reg_runs = []
     for k, (key, desc, u, a0, expected) in enumerate(regimes, finished[0] + 1):
@@ -189,14 +210,19 @@ def main(args) -> int:
         reg_runs.append(reg)
         if not reg.ok:
             failures.append(f'regime {key}: {reg.why}')
+        elif reg.warn:
+            warnings.append(f'model: regime {key}: {reg.warn}')
         _progress(f'[{k:2d}/{total}] regime {key} u = {u:.4f} ({params.U_from_u(u):5.2f} m/s) '
                   f'from a0 = {a0 * l:.3f} m: {run.outcome} at t = {run.t_end / Om:6.0f} s '
                   f'{run.wall:5.2f} s (total {time.perf_counter() - t_start:5.1f} s)')
 
-    from bridge_sim.cli.validate.tables import format_regimes, format_sweep
+    from bridge_sim.cli.validate.tables import format_convergence, format_regimes, format_sweep
 
     print(format_sweep(params, crit, sim, rows))
     print()
+    if checks:
+        print(format_convergence(params, checks))
+        print()
     print(format_regimes(params, crit, reg_runs))
     if out_dir is not None:
         from bridge_sim.cli.validate.outputs import write_outputs
@@ -205,13 +231,20 @@ def main(args) -> int:
         print()
         print('wrote ' + ', '.join(str(p) for p in written))
     print()
+    for w in warnings:
+        print(f'validate: WARN {w}')
     if failures:
-        print(f'validate: FAIL ({len(failures)} of {total} runs):')
+        print(f'validate: FAIL ({len(failures)} checks):')
         for f in failures:
             print(f'  {f}')
         return 1
-    worst = max(abs(r.rel) for r in rows)
-    print(f'validate: PASS: {len(rows)} FD amplitudes within {100 * worst:.3f} % of the MSM '
-          f'a+ (tolerance {100 * V.TOLERANCE:g} %), {len(reg_runs)} regime runs as predicted '
+    worst = max(abs(r.model_rel) for r in rows)
+    disc = (f'the FD within {100 * max(abs(c.error) for c in checks):.4f} % of its '
+            f'dt -> 0 limit at {len(checks)} winds, ' if checks else
+            'no discretisation check (--quick), ')
+    print(f'validate: PASS{f" with {len(warnings)} warnings" if warnings else ""}: {disc}'
+          f'{len(rows)} FD amplitudes within {100 * worst:.3f} % of the MSM a+ (tolerance '
+          f"{100 * V.TOLERANCE:g} %, or {V.MSM_EPS2:g} eps^2 where the MSM's eps is "
+          f'large: a WARN), {len(reg_runs)} regime runs as predicted '
           f'({time.perf_counter() - t_start:.1f} s)')
     return 0

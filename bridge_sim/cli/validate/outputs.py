@@ -3,7 +3,6 @@ the PNG plots). Imports nothing heavy at module level: ``validate --help`` loads
 from __future__ import annotations
 
 import csv
-import math
 from pathlib import Path
 
 #: the files --out DIR receives (issue 12.9: never overwritten without --force)
@@ -28,7 +27,6 @@ def check_out_dir(out, force: bool = False) -> Path | None:
 
 def write_outputs(out: Path, params, crit, sim, rows, reg_runs) -> list[Path]:
     """The CSV tables and the two PNG plots; returns the paths written."""
-    from bridge_sim.analysis import validation as V
     from bridge_sim.io import atomic_output, check_output_dir
 
     check_output_dir(out, '--out')
@@ -41,18 +39,16 @@ def write_outputs(out: Path, params, crit, sim, rows, reg_runs) -> list[Path]:
         w = csv.writer(fh)
         w.writerow(['u', 'U_m_per_s', 'start', 'a0', 'msm_a_plus', 'fd_a', 'rel_diff',
                     'msm_a_plus_m', 'fd_a_m', 'outcome', 'settled_t_s', 'drift',
-                    'n_intervals', 'dt', 'fd_a_half_dt', 'fd_a_extrapolated',
-                    'rel_diff_extrapolated', 'ok'])
+                    'n_intervals', 'dt', 'dt_error', 'fd_a_converged', 'model_rel_diff',
+                    'msm_eps', 'verdict', 'ok'])
         for r in rows:
             run, ap = r.run, r.a_plus
-            half = r.half.amplitude if r.half is not None else math.nan
-            ex = r.extrapolated
             w.writerow([f'{run.u:.6f}', f'{params.U_from_u(run.u):.4f}', run.name,
                         f'{run.a0:.8e}', f'{ap:.8e}', f'{run.amplitude:.8e}', f'{r.rel:.6e}',
                         f'{ap * l:.6f}', f'{run.amplitude * l:.6f}', run.outcome,
                         f'{run.t_end / Om:.2f}', f'{run.drift:.3e}', sim.n_intervals,
-                        sim.dt, f'{half:.8e}', f'{ex:.8e}', f'{V.rel(ex, ap):.6e}',
-                        int(r.ok)])
+                        sim.dt, f'{r.dt_error:.6e}', f'{r.converged:.8e}',
+                        f'{r.model_rel:.6e}', f'{r.eps:.6f}', r.verdict, int(r.ok)])
     paths.append(p)
 
     p = out / 'regimes.csv'

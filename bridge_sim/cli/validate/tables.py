@@ -9,20 +9,30 @@ from bridge_sim.analysis import validation as V
 def format_sweep(params, crit, sim, rows) -> str:
     l, Om = params.span, params.Omega
     out = [f'FD settled amplitude vs MSM a+ (Fig. 5d): {crit.mode.label} mode, FD N = '
-           f'{sim.n_intervals}, dt = {sim.dt:g}; tolerance {100 * V.TOLERANCE:g} %',
-           '      u  U [m/s]  start     MSM a+      FD a       diff  dt->0 diff  a+ [m]  '
-           'FD [m]  settled [s]   drift  ok']
+           f'{sim.n_intervals}, dt = {sim.dt:g}; tolerance {100 * V.TOLERANCE:g} % (or '
+           f"{V.MSM_EPS2:g} eps^2, the first-order MSM's neglected terms)",
+           '      u  U [m/s]  start     MSM a+      FD a       diff  dt->0 diff    eps  '
+           'a+ [m]  FD [m]  settled [s]   drift  verdict']
     for r in rows:
         run = r.run
-        ex = r.extrapolated
-        ex_txt = f'{100 * V.rel(ex, r.a_plus):+8.3f} %' if math.isfinite(ex) else f'{"":>10}'
+        ex_txt = (f'{100 * r.model_rel:+8.3f} %' if math.isfinite(r.dt_error)
+                  else f'{"":>10}')
         out.append(f'  {run.u:.4f}  {params.U_from_u(run.u):6.2f}  {run.name:<8}'
                    f'{r.a_plus:>9.6f}{run.amplitude:>10.6f}  {100 * r.rel:+7.3f} %  {ex_txt}'
-                   f'{r.a_plus * l:>8.4f}{run.amplitude * l:>8.4f}{run.t_end / Om:>12.0f}'
-                   f'{run.drift:>9.1e}  {"ok" if r.ok else "FAIL"}')
-    if any(math.isfinite(r.extrapolated) for r in rows):
-        out.append(f'  dt->0: Richardson extrapolation of the runs at dt = {sim.dt:g} and '
-                   f'{sim.dt / 2:g} (the settled amplitude converges at about 4th order)')
+                   f'{r.eps:>7.3f}{r.a_plus * l:>8.4f}{run.amplitude * l:>8.4f}'
+                   f'{run.t_end / Om:>12.0f}{run.drift:>9.1e}  {r.verdict.upper()}')
+    if any(math.isfinite(r.dt_error) for r in rows):
+        out.append('  dt->0: the FD amplitude corrected by its own step error (the '
+                   'discretisation check below), against the MSM a+')
+    return '\n'.join(out)
+
+
+def format_convergence(params, checks) -> str:
+    """The discretisation check: the FD against its own dt -> 0 limit."""
+    out = ['Discretisation check: the FD model against its own dt -> 0 limit (exact FD '
+           'orbits at dt, dt/2, dt/4; analysis/convergence.py)']
+    for c in checks:
+        out.append(f'  {c.verdict.upper():<5} {c.describe(params.U_from_u(c.u))}')
     return '\n'.join(out)
 
 
