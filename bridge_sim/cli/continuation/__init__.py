@@ -54,7 +54,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         default=128, help='FD subintervals along the span (default 128)')
     parser.add_argument('--dt', metavar='DT', type=C.real(0, 0.1, lo_open=True), default=None,
                         help="target FD time step, dimensionless (default: validate's, "
-                        'omega dt = 0.088; 0.01 for the case study); steps per period M = '
+                        "the bridge's recommended step: omega dt <= 0.088 and the "
+                        'aerodynamic damping on the fourth-order branch; 0.01 for the case '
+                        'study); steps per period M = '
                         'the odd integer nearest T / DT, the orbit has dt = T / M')
     parser.add_argument('--mode', metavar='MODE', default=None,
                         help="start from this mode's Hopf point: A1, S1, A2, ... or "

@@ -29,12 +29,11 @@ right one (docs/validation.md, "validate: checks, output, exit codes"):
 Amplitude: the FD state is projected on the mode shape phi (q = x.phi / phi.phi); the
 amplitude is the first-harmonic amplitude of q over the last period (the lock-in
 estimate of ``bridge_sim.physics.model.envelope``, the one definition used everywhere),
-the MSM's a. Settled: the one settling rule of ``bridge_sim.analysis.settling`` (10-period Hann
-windows, 1e-5 relative twice in a row, with the separatrix guard); decayed to rest: the
-window mean is below 1e-3 of the start. A run that does neither within its time limit
+the MSM's a. Settled: ``bridge_sim.analysis.settling``'s rule (10-period Hann windows,
+1e-5 relative twice in a row, the separatrix guard); at rest: below 1e-3 of the start. A run that does neither within its time limit
 (30 of its slowest MSM e-folding times, at least 3000 dimensionless units = 3.3 bridge
-hours of the case study; --max-time SECONDS sets it) counts as unsettled (a failure).
-The plan and the judgement live in ``bridge_sim.analysis.validation``.
+hours of the case study; --max-time SECONDS sets it) is unsettled (a failure). The plan
+and the judgement: ``bridge_sim.analysis.validation``.
 
 Exit code 0: PASS, every check within its tolerance (WARN lines, if any, say where the
 MSM or the step is off within what the theory or the 0.1 % limit allows); 1: FAIL (a
@@ -54,7 +53,6 @@ Examples:
   bridge-sim validate                       full run: 15 winds x 2 starts, 3 checks (~12 s)
   bridge-sim validate --out results/        also write the CSV tables and plots
   bridge-sim validate --quick               3 winds, one start each, no discretisation check
-  bridge-sim validate --n-intervals 256     a finer FD grid
   bridge-sim validate --quick --config bridge_sim/config/stiff_deck.yaml
 """
 from __future__ import annotations
@@ -82,8 +80,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     dt_type = C.real(MIN_DT, 0.1, hint='dimensionless; a smaller step needs too many steps '
                      'to run')
     parser.add_argument('--dt', metavar='DT', type=dt_type, default=None,
-                        help='FD time step, dimensionless (1/Omega units); default: '
-                        'omega dt = 0.088 for the critical mode (0.01 for the case study)')
+                        help='FD time step, dimensionless (1/Omega units); default: the '
+                        "bridge's recommended step (omega dt <= 0.088, the cycle's "
+                        'aerodynamic damping on the fourth-order branch, error bound 1e-4; '
+                        '0.01 for the case study)')
     parser.add_argument('--max-time', metavar='SECONDS', type=C.real(1.0, 1e8), default=None,
                         help='time limit of each run in bridge seconds; default: 30 of its '
                         'slowest growth or decay times (MSM), at least 3000 dimensionless '
