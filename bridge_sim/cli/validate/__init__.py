@@ -30,10 +30,10 @@ Amplitude: the FD state is projected on the mode shape phi (q = x.phi / phi.phi)
 amplitude is the first-harmonic amplitude of q over the last period (the lock-in
 estimate of ``bridge_sim.physics.model.envelope``, the one definition used everywhere),
 the MSM's a. Settled: ``bridge_sim.analysis.settling``'s rule (10-period Hann windows,
-1e-5 relative twice in a row, the separatrix guard); at rest: below 1e-3 of the start. A run that does neither within its time limit
-(30 of its slowest MSM e-folding times, at least 3000 dimensionless units = 3.3 bridge
-hours of the case study; --max-time SECONDS sets it) is unsettled (a failure). The plan
-and the judgement: ``bridge_sim.analysis.validation``.
+1e-5 relative twice in a row, the separatrix guard); at rest: below 1e-3 of the start.
+A run that does neither within its time limit (30 of its slowest MSM e-folding times, at
+least 3000 dimensionless units = 3.3 bridge hours of the case study; --max-time SECONDS
+sets it) is unsettled (a failure). The plan: ``bridge_sim.analysis.validation``.
 
 Exit code 0: PASS, every check within its tolerance (WARN lines, if any, say where the
 MSM or the step is off within what the theory or the 0.1 % limit allows); 1: FAIL (a
