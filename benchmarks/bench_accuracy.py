@@ -4,9 +4,11 @@
     ./run.sh python benchmarks/bench_accuracy.py --bridges    the table only
 
 1. Settled limit-cycle amplitude against omega dt on the five bridges of
-   bridge_sim/config (issue 13.2), against omega dt = 0.02, with the ratio to the bound
-   (omega dt)^4 that bridge_sim.physics.fd.accuracy states (amplitude: the lock-in
-   first-harmonic estimate, the one definition shared with validate and the node).
+   bridge_sim/config (issue 13.2) and the light deck and short stiff span of tests/data
+   (issue 30), against omega dt = 0.02, with the ratio to (omega dt)^4 (amplitude: the
+   lock-in first-harmonic estimate, the one definition shared with validate and the
+   node); then, per bridge, the recommended step, its (dt/2) J_c, the error model's
+   bound (bridge_sim.physics.fd.accuracy) and the error measured at it.
 2. The scheme's explicit aerodynamic correction against a fully implicit trapezoid
    (Newton on the node-wise force), both in numpy so that the cost per step compares
    like with like; the error at equal omega dt and the Newton iterations per step.
@@ -36,7 +38,8 @@ def say(text: str = '') -> None:
     print(text, flush=True)
 
 
-BRIDGES = ('case_study', 'long_span', 'stiff_deck', 'symmetric_critical', 'supercritical')
+BRIDGES = ('case_study', 'long_span', 'stiff_deck', 'symmetric_critical', 'supercritical',
+           'tests/data/light_deck', 'tests/data/short_stiff_span')
 OMEGA_DTS = (0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.7)
 
 
@@ -152,13 +155,16 @@ def section_bridges() -> None:
     from bridge_sim.io.bridge import load_params
     from bridge_sim.physics.fd import accuracy
 
-    cfg = Path(__file__).resolve().parent.parent / 'bridge_sim' / 'config'
+    root = Path(__file__).resolve().parent.parent
+    cfg = root / 'bridge_sim' / 'config'
     say('Accuracy against omega dt on each bridge (error of the settled amplitude; '
         'ratio to (omega dt)^4)')
     say('  bridge              mode            omega  dt_rec  ' + ''.join(
         f'{x:>17.2f}' for x in OMEGA_DTS))
+    rows = []
     for name in BRIDGES:
-        p = load_params(cfg / f'{name}.yaml')
+        p = load_params((root / f'{name}.yaml') if '/' in name else cfg / f'{name}.yaml')
+        name = name.rsplit('/', 1)[-1]
         crit = msm.critical_mode(p)
         u = (crit.uc + 0.3 * (crit.uc - crit.u_star)) if crit.subcritical else 1.15 * crit.uc
         ref = _bridge_settled(p, crit, u, 0.02 / crit.omega)
@@ -171,6 +177,16 @@ def section_bridges() -> None:
                 cells.append(f'{"diverged":>17}')
         say(f'  {name:<20}{crit.mode.label:<16}{crit.omega:6.2f}  '
             f'{accuracy.recommended_time_step(p):<6g}  ' + ''.join(f'{c:>17}' for c in cells))
+        dt = accuracy.recommended_time_step(p)
+        e = accuracy.step_error(p, dt)
+        rows.append((name, dt, e, _bridge_settled(p, crit, u, dt) / ref - 1))
+    say()
+    say('At the recommended step (same wind; error against omega dt = 0.02, so it carries')
+    say("that reference's own error, <= the bound at 0.02):")
+    say('  bridge              dt        omega dt  (dt/2) J_c  bound      measured   order')
+    for name, dt, e, err in rows:
+        say(f'  {name:<20}{dt:<10g}{e.omega_dt:8.3f}  {e.jacobian_dt:10.3f}  '
+            f'{e.bound:9.2e}  {err:+9.2e}  {e.order}')
     say()
 
 
