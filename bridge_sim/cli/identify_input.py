@@ -105,6 +105,9 @@ def read_bag(path, pattern=None, progress=None):
         which = f' matching {pattern!r}' if pattern else ''
         raise CliError(f'{path}: no accelerometer ({IMU_TYPE} topics '
                              f'sensors/<name>/imu{which}); nothing to identify')
+    notes = _not_accelerations(data)
+    if not data:
+        raise CliError(f'{path}: no accelerometer left: {notes[0]}')
     names = sorted(data)
     stamps = np.array(sorted(set().union(*[d.keys() for d in data.values()])), np.int64)
     acc = np.full((len(stamps), len(names)), np.nan)
@@ -117,8 +120,20 @@ def read_bag(path, pattern=None, progress=None):
     wind = None
     if wt:
         wind = (np.array(wt) - t0 * 1e-9, np.array(wv))
-    rec = Record(t, acc, tuple(names), *(wind if wind else (None, None)))
+    rec = Record(t, acc, tuple(names), *(wind if wind else (None, None)),
+                 notes=tuple(notes))
     return rec, custom, description
+
+
+def _not_accelerations(data: dict) -> list:
+    """Drop from ``data`` the sensors whose names carry a unit or quantity that is not an
+    acceleration's ('strain_ue', 'force_kN': ``identification.units``); the note."""
+    from bridge_sim.identification.units import left_out_note, non_accelerations
+
+    other = non_accelerations(data)
+    for n in other:
+        del data[n]
+    return [left_out_note(other, 'sensor')] if other else []
 
 
 def read_sensors(path, names=None, progress=None):
@@ -153,6 +168,8 @@ def read_sensors(path, names=None, progress=None):
             wind.append(m.decode().data)
         elif m.topic == '/diagnostics' and m.type_name == DIAG_TYPE:
             gravity += _gravity_statuses(m.decode())
+    for note in _not_accelerations(data):
+        print(note, file=sys.stderr)
     out = {}
     for name, rows in data.items():
         a = np.array(rows)

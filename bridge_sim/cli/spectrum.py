@@ -5,14 +5,17 @@ bag directory or .mcap file), or the columns of a CSV as 'bridge-sim identify' r
 (same data rules: delimiters, ISO times, --time-column/--wind-column, dead channels
 named and dropped, offsets removed, gaps kept as missing), computes the Welch PSD of
 each sensor (Hann window, 50 % overlap, segments of --segment seconds), identifies the
-most prominent peaks in [--fmin, --fmax] Hz, estimates their damping by the half-power
-bandwidth, and prints them against the model's natural frequencies and damping ratios
-(as 'bridge-sim analyze'): the structural damping, and the total with the aerodynamic
-part at the recording's mean wind (wind/speed) when the recording has it. The model is
+most prominent peaks in [--fmin, --fmax] Hz (--fmax by default 0.4 x the sensor's rate,
+as identify's: a 2 Hz record is read to 0.8 Hz, a 100 Hz one to 40 Hz), estimates the
+damping of every peak by the half-power bandwidth, and prints them against the model's
+natural frequencies and damping ratios (as 'bridge-sim analyze'): the structural
+damping, and the total with the aerodynamic part at the recording's mean wind
+(wind/speed) when the recording has it. The model is
 the recording's own bridge description (its bridge/description topic; older bags:
 custom_data 'bridge_sim.bridge') or --config; a recording with neither (a real bridge's)
 gets its peaks only. A sensor of NaN or constant values is left out with one line naming
-it; NaN samples are filled by linear interpolation, with a line.
+it, and so is one whose name carries another quantity's unit ('strain_ue', 'F [kN]');
+NaN samples are filled by linear interpolation, with a line.
 
 The frequency resolution is 1/segment: a damping ratio is only meaningful when the
 half-power band (2 zeta f) spans several bins; such estimates are marked '(unresolved)'.
@@ -52,8 +55,9 @@ def add_arguments(parser) -> None:
                         help='Welch segment length [s] (default: min(600, duration/4))')
     parser.add_argument('--fmin', metavar='HZ', type=_positive, default=0.1,
                         help='lowest frequency searched [Hz] (default 0.1)')
-    parser.add_argument('--fmax', metavar='HZ', type=_positive, default=2.0,
-                        help='highest frequency searched [Hz] (default 2)')
+    parser.add_argument('--fmax', metavar='HZ', type=_positive, default=None,
+                        help='highest frequency searched [Hz] (default: 0.4 x each '
+                        "sensor's sampling rate, as identify's)")
     parser.add_argument('--peaks', metavar='K', type=int, default=4,
                         help='peaks reported per sensor (default 4)')
     parser.add_argument('--config', metavar='FILE', default=None,
@@ -94,11 +98,20 @@ def model_modes(params, mean_wind: float):
     return rows
 
 
-def analyse_sensor(stamps, accel, name, segment=None, fmin=0.1, fmax=2.0, count=4):
-    """(fs, segment_s, peaks) of one sensor."""
+FMAX_OF_RATE = 0.4  # the default band's top, a fraction of the rate (as identify's)
+
+
+def analyse_sensor(stamps, accel, name, segment=None, fmin=0.1, fmax=None, count=4):
+    """(fs, segment_s, peaks) of one sensor; fmax None: FMAX_OF_RATE x its rate."""
     from bridge_sim.physics.observation.spectra import identify_peaks, welch_psd
 
     fs = _rate(stamps, name)
+    if fmax is None:
+        fmax = FMAX_OF_RATE * fs
+        if not fmin < fmax:
+            raise CliError(f'--fmin {fmin:g} Hz is not below {fmax:g} Hz, the default '
+                           f'--fmax of sensor {name} (0.4 x its {fs:g} Hz rate): lower '
+                           '--fmin')
     duration = len(stamps) / fs
     seg = min(600.0, duration / 4) if segment is None else segment
     if seg > duration:
@@ -128,16 +141,22 @@ def format_table(name, fs, seg, duration, peaks, model) -> str:
                          f'{zt_s:>8}  not seen')
             continue
         used.add(id(best))
-        zp = f'{100 * best.damping:.2f}%' if math.isfinite(best.damping) else '-'
-        if not best.resolved and math.isfinite(best.damping):
-            zp += ' (unresolved: band < 4 bins, an upper bound)'
+        zp = _peak_zeta(best)
         lines.append(f'  {label:<5} {fm:>12.4f} {best.frequency:>12.4f} '
                      f'{100 * (best.frequency / fm - 1):>+6.2f}% {100 * zs:>9.2f}% '
                      f'{zt_s:>8}  {zp}')
-    for p in peaks:
+    for p in peaks:  # peaks no model mode explains: their half-power damping too
         if id(p) not in used:
-            lines.append(f'  {"?":<5} {"":>12} {p.frequency:>12.4f}')
+            lines.append(f'  {"?":<5} {"":>12} {p.frequency:>12.4f} {"":>7} {"":>10} '
+                         f'{"":>8}  {_peak_zeta(p)}')
     return '\n'.join(lines)
+
+
+def _peak_zeta(p) -> str:
+    if not math.isfinite(p.damping):
+        return '- (no half-power band inside the spectrum)'
+    text = f'{100 * p.damping:.2f}%'
+    return text if p.resolved else text + ' (unresolved: band < 4 bins, an upper bound)'
 
 
 def _usable(stamps, accel, name):
@@ -178,7 +197,7 @@ def _recording_params(path, config, csv=False):
 
 
 def main(args) -> int:
-    if not args.fmin < args.fmax:
+    if args.fmax is not None and not args.fmin < args.fmax:
         raise CliError(f'--fmin {args.fmin:g} Hz must be below --fmax {args.fmax:g} Hz')
     if args.peaks < 1:
         raise CliError(f'--peaks {args.peaks}: must be >= 1')

@@ -22,7 +22,9 @@ to do):
 - empty, NaN, NA or null cells are missing values; a cell that is not a number is
   missing too, and named with examples; a column with no number at all is dropped;
 - acceleration in any unit gives the same modes (the identification is linear); shapes
-  are in the file's unit.
+  are in the file's unit. A column whose name carries another quantity's unit or name
+  ('SG1 [ue]', 'cable_force_kN', 'Tilt (deg)', 'T_deck [degC]': ``units.kind_of``) is not
+  an acceleration: it is left out, with a note naming it.
 
 pyarrow parses the file when it is installed (4x faster than the csv module here: 0.8 s
 against 3.2 s for 30 min of 24 channels at 100 Hz, 37 MB); the same rules, cell for
@@ -39,6 +41,7 @@ import numpy as np
 
 from .errors import IdentificationError
 from .record import Record
+from .units import left_out_note, non_accelerations
 
 TIME_COLUMN = 'time_s'
 WIND_COLUMN = 'wind_m_per_s'
@@ -117,9 +120,14 @@ def read_csv(path, *, time_column: str = TIME_COLUMN, wind_column: str = WIND_CO
                          f'{", ".join(map(repr, shown))}) read as missing')
         cols[name] = vals
     wind = cols.pop(wind_column, None)
+    other = non_accelerations(cols)  # strain, force, tilt...: not accelerations
+    if other:
+        notes.append(left_out_note(other))
+        cols = {k: v for k, v in cols.items() if k not in other}
     if not cols:
         raise IdentificationError(f'{p}: no acceleration column besides {time_column!r}'
-                                  + (f' and {wind_column!r}' if wind is not None else ''))
+                                  + (f' and {wind_column!r}' if wind is not None else '')
+                                  + (f' ({left_out_note(other)})' if other else ''))
     acc = np.column_stack(list(cols.values()))
     return Record(t, acc, tuple(cols), None if wind is None else t.copy(), wind,
                   notes=tuple(notes))

@@ -11,6 +11,7 @@ from .errors import IdentificationError
 from .record import Record
 from .ssi import (
     MAX_REFS,
+    MAX_ROWS,
     Diagram,
     Mode,
     check_window,
@@ -126,7 +127,9 @@ def identify_window(acc, fs: float, *, channels=None, fmin_hz: float = DEFAULT_F
         with lags that fit it: fmin to that top (decimated), and that top to 0.4 fs (at
         the native rate); the modes are merged and a note says so. A record sampled
         above 5 fmax is decimated first (zero-phase FIR), as the lags then span longer.
-    block_rows : i of the Toeplitz matrix (default: lags spanning a period of fmin).
+    block_rows : i of the Toeplitz matrix (default: lags spanning a period of fmin, and
+        at least (max_order / 2 + r) / r rows with r references, so a high narrow band
+        still reaches half of max_order).
     max_order : highest model order of the stabilisation diagram (even orders from 2).
     blocks : number of blocks for the correlation estimate and the jackknife.
     min_fraction : a mode is stable at this fraction of the orders at least.
@@ -186,7 +189,11 @@ def identify_window(acc, fs: float, *, channels=None, fmin_hz: float = DEFAULT_F
     if r < k:
         notes.append(f'window {span(start_s, end_s)}: {k} channels, correlations '
                      f'against {r} references ({", ".join(channels[j] for j in refs)})')
-    i = block_rows or default_block_rows(fs_eff, fmin_hz, r)
+    # lags spanning a period of fmin, and rows enough for half of max_order at least: a
+    # band high above the rate's bottom (--fmin 4 at 100 Hz, one channel: 13 rows, orders
+    # to 12) gave too few orders for any mode to be stable (issue 27.10)
+    i = block_rows or max(default_block_rows(fs_eff, fmin_hz, r),
+                          min(-(-(int(max_order) // 2 + r) // r), MAX_ROWS // r))
     check_window(x.shape[0], fs_eff, fmin_hz, i, blocks)
     corr = correlations(x, 2 * i - 1, blocks, refs)
     top = min(int(max_order), i * r - r)
