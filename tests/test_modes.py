@@ -111,3 +111,33 @@ def test_characteristic_keeps_precision_near_zero():
 
     b1, _ = _betas(1e-9, 1e-6)
     assert b1 == pytest.approx(1e-6, rel=1e-9)
+
+
+def test_one_mode_name_grammar_for_the_node_the_sweep_and_continue():
+    """Issue 28.3: initial_mode (and sweep --mode) and continue --mode read mode names by
+    one grammar: every spelling either names the same mode for both or is refused by
+    both (they accepted different spellings: 'anti 1' only by the node, 'symmetric-2'
+    only by continue)."""
+    from bridge_sim.cli.continuation.plan import ContinueError
+    from bridge_sim.cli.continuation.plan import parse_mode as continue_mode
+    from bridge_sim.errors import BridgeSimError
+    from bridge_sim.physics.model.modes import parse_mode_name
+    from bridge_sim.physics.model.msm import critical_mode
+    from bridge_sim.sim.runtime import parse_mode as node_mode
+
+    crit = critical_mode(P)
+    s2 = get_mode(P.rho2, P.Lambda2, 'symmetric', 2)
+    for text in ('symmetric 2', 'S2', 's2', 'sym 2', 'symmetric-2', 'SYMMETRIC_2',
+                 ' s 2 ', 'sym-2', 'symmetric2'):
+        assert parse_mode_name(text) == ('symmetric', 2), text
+        assert node_mode(P, text, crit).label == s2.label, text
+        assert continue_mode(P, text).label == s2.label, text
+    for text in ('critical', '', ' Critical '):
+        assert node_mode(P, text, crit) is crit.mode and continue_mode(P, text) is None
+    for text in ('torsional 1', 'X9', 's', '2', 'a 1 b', 'symmetric 2.5', 's+1'):
+        with pytest.raises(BridgeSimError):
+            node_mode(P, text, crit)
+        with pytest.raises(ContinueError):
+            continue_mode(P, text)
+    with pytest.raises(BridgeSimError, match='mode index must be'):
+        node_mode(P, 's' + '9' * 5000, crit)  # no int() of 5000 digits

@@ -264,6 +264,28 @@ def test_params_file_loads(ros_context, tmp_path):
     node.close()
 
 
+def test_the_shipped_params_file_is_the_parameter_table(ros_context):
+    """Issue 28.3: bridge_sim/config/params.yaml is generated from sim.config.PARAMETERS
+    (`python -m bridge_sim.sim.config`), and a node given it holds every parameter at the
+    table's default, of the table's type (the file once set time_step 0.04 where the
+    default is 0, chosen from the bridge)."""
+    from bridge_sim.ros.node import make_node
+    from bridge_sim.sim.config import PARAMETERS, PARAMS_FILE, params_file_text
+
+    assert PARAMS_FILE.read_text() == params_file_text(), \
+        'params.yaml is out of date: regenerate it with `python -m bridge_sim.sim.config`'
+    node = make_node(ros_context, cli_args=['--ros-args', '--params-file', str(PARAMS_FILE)])
+    try:
+        for name, p in PARAMETERS.items():
+            value = node.get_parameter(name).value
+            if isinstance(p.default, list):  # rclpy gives a double array as array('d')
+                value = list(value)
+            assert value == p.default and type(value) is type(p.default), (name, value)
+        assert node.rt.step.note and 'chosen from the bridge' in node.rt.step.note
+    finally:
+        node.close()
+
+
 def test_beyond_single_mode_theory_stops_the_prediction(ros_context):
     # 55 m/s is past the symmetric modes' Uc (51.5 and 54.2 m/s): the one-mode MSM no
     # longer describes the FD model, so msm/* pause and the node says why

@@ -1,9 +1,9 @@
 """The one settling rule: when an FD run has reached rest or a limit cycle.
 
 Used by ``validate`` (single and batched runs), by the sweep's members and by the
-benchmarks. A run is sampled ``SAMPLES_PER_PERIOD`` times a period of the critical mode;
-every ``WINDOW_PERIODS`` periods the Hann-weighted mean of its amplitude over that
-window is handed to a :class:`Tracker`, which answers
+benchmarks. A run is sampled ``SETTLING_SAMPLES_PER_PERIOD`` times a period of the
+critical mode; every ``WINDOW_PERIODS`` periods the Hann-weighted mean of its amplitude
+over that window is handed to a :class:`Tracker`, which answers
 
 - ``'rest'``: the run's size (its amplitude, or a total size given with it) fell below
   ``REST_FRACTION`` of its start;
@@ -41,7 +41,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-SAMPLES_PER_PERIOD = 16
+#: samples of a run's amplitude per period of the critical mode, for the settling windows
+#: (not the live run's lock-in sampling: sim.sampling.LOCKIN_SAMPLES_PER_PERIOD)
+SETTLING_SAMPLES_PER_PERIOD = 16
 WINDOW_PERIODS = 10
 RTOL = 1e-5
 REPEATS = 2
@@ -67,7 +69,7 @@ class Windows:
     @classmethod
     def plan(cls, omega: float, dt: float, max_time: float = MAX_TIME) -> Windows:
         period = 2 * math.pi / omega
-        stride = max(1, round(period / (SAMPLES_PER_PERIOD * dt)))
+        stride = max(1, round(period / (SETTLING_SAMPLES_PER_PERIOD * dt)))
         n_win = max(8, round(WINDOW_PERIODS * period / (stride * dt)))
         weights = np.hanning(n_win + 2)[1:-1]
         return cls(stride, n_win, weights / weights.sum(),

@@ -9,10 +9,11 @@ import math
 import sys
 
 from bridge_sim.errors import CliError
+from bridge_sim.sim import topics
 
-IMU_TYPE = 'sensor_msgs/msg/Imu'
-WIND_TYPE = 'std_msgs/msg/Float64'
-DIAG_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
+IMU_TYPE = topics.PATTERNS[topics.IMU]
+WIND_TYPE = topics.TYPES[topics.WIND]
+DIAG_TYPE = topics.TYPES[topics.DIAGNOSTICS]
 #: rosbag2 custom_data key of the first recordings' bridge (JSON of the SI inputs), still
 #: read; recordings now carry the bridge/description topic (bridge_sim.sim.description)
 BRIDGE_KEY = 'bridge_sim.bridge'
@@ -69,7 +70,6 @@ def read_bag(path, pattern=None, progress=None):
     import numpy as np
 
     from bridge_sim.identification import Record
-    from bridge_sim.sim import topics
     from msgs_adapter.mcap import MessageReader
     from msgs_adapter.ros_msgs import imu_stamp_ns_z, ns_from_time
 
@@ -239,7 +239,6 @@ def recorded_description(src, limit: int = 200, prog: str = 'bridge-sim view',
     first messages of a recording made since it exists (published at the node's start).
     An unreadable one is one warning line (``prog``: ..., ``fallback``) and None."""
     from bridge_sim.sim import description as D
-    from bridge_sim.sim import topics
     from msgs_adapter.mcap import read_messages
 
     reader = read_messages(src)

@@ -20,15 +20,16 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Imu
 
+from bridge_sim.sim import topics as T
 from msgs_adapter import ros_msgs as rm
 from msgs_adapter.ros_msgs import STANDARD_GRAVITY
 
-IMU_TYPE = 'sensor_msgs/msg/Imu'
+IMU_TYPE = T.PATTERNS[T.IMU]
 UNMEASURED_VARIANCE = 1e6  # (m/s^2)^2
 
 
 def imu_topic(name: str) -> str:
-    return f'sensors/{name}/imu'
+    return T.IMU.replace('*', name)
 
 
 def imu_msg(stamp_ns: int, frame_id: str, accel_z: float, variance: float,

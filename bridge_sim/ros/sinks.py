@@ -125,12 +125,7 @@ class PublisherSink:
     def __init__(self, node, *, frame_id: str, publish_clock: bool, params,
                  recorder: RecorderSink | None = None, qos_depth: int = 10,
                  frame_rate_hz: float = 50.0):
-        from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-        from rosgraph_msgs.msg import Clock
-        from sensor_msgs.msg import PointCloud2
-        from std_msgs.msg import Float64, Float64MultiArray, String, UInt8
-        from visualization_msgs.msg import MarkerArray
 
         self.node = node
         self.frame_id = frame_id
@@ -143,19 +138,13 @@ class PublisherSink:
         self._frames = 0
         self.last: dict[str, bytes] = {}  # topic -> the last bytes published
         self.taps: list = []  # more writers of the same bytes (a Foxglove server)
-        types = {T.DISPLACEMENT: Float64MultiArray, T.POINTS: PointCloud2,
-                 T.MARKERS: MarkerArray, T.MODAL_AMPLITUDE: Float64,
-                 T.MODE_AMPLITUDES: Float64MultiArray, T.MSM_AMPLITUDE: Float64,
-                 T.MSM_STEADY: Float64, T.DIAGNOSTICS: DiagnosticArray,
-                 T.REGIME: UInt8, T.ALARM: Float64MultiArray, T.PSD: Float64MultiArray}
-        if publish_clock:
-            types[T.CLOCK] = Clock
-        self.pub = {t: node.create_publisher(cls, t, qos_depth) for t, cls in types.items()}
         # the description is state: a late subscriber (and every recorder) gets the last
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.pub[T.DESCRIPTION] = node.create_publisher(String, T.DESCRIPTION, latched)
-        types[T.DESCRIPTION] = String
+        qos = {'frame': qos_depth, 'latched': latched, 'clock': qos_depth}
+        self.pub = {t.name: node.create_publisher(T.message_class(t.type_name), t.name,
+                                                  qos[t.role])
+                    for t in T.TOPICS if t.role in qos and (publish_clock or t.role != 'clock')}
         # the names on the wire, after namespace and remapping (-r deck/points:=/cloud):
         # what the recording stores, as `ros2 bag record` of the same graph would
         self._fqn = {t: p.topic_name for t, p in self.pub.items()}

@@ -1,11 +1,26 @@
-"""The runtime's configuration and the node's parameters: every range written once here,
-mirrored into the ROS ``ParameterDescriptor``s by ``bridge_sim.ros.node``."""
+"""The node's parameters, in one table: every default, description and range written once
+here. Derived from it: the ROS ``ParameterDescriptor``s (``bridge_sim.ros.parameters``),
+the ``RuntimeConfig`` defaults below and the shipped ROS parameters file
+(``params_file_text``; ``python -m bridge_sim.sim.config`` writes
+bridge_sim/config/params.yaml)."""
 from __future__ import annotations
 
+import sys
+import textwrap
 from dataclasses import dataclass
+from pathlib import Path
+from typing import NamedTuple
+
+
+class Param(NamedTuple):
+    default: object  # its type is the parameter's (float, int, str, bool, list of float)
+    description: str
+    range: tuple | None  # (low, high) inclusive, or None
+    read_only: bool
+
 
 # name: (default, description, range or None, read_only)
-PARAMETERS = {
+_TABLE = {
     'config_file': ('', "bridge YAML file; empty = the paper's case study", None, True),
     'n_intervals': (128, 'FD intervals N along the span (N+1 published nodes)', (8, 8192),
                     True),
@@ -67,23 +82,80 @@ PARAMETERS = {
     'marker_exaggeration': (1.0, 'vertical exaggeration of the deck in deck/markers '
                             '(RViz/Foxglove; changeable live)', (0.0, 10000.0), False),
 }
+PARAMETERS = {name: Param(*row) for name, row in _TABLE.items()}
 
 #: parameters whose value may change while the node runs
 LIVE_PARAMETERS = tuple(n for n, (_, _, _, ro) in PARAMETERS.items() if not ro)
 
 
+def _default(name: str):
+    return PARAMETERS[name].default
+
+
 @dataclass(frozen=True)
 class RuntimeConfig:
-    n_intervals: int = 128
-    time_step: float = 0.0  # integrator step [s]; 0 = chosen from the bridge
-    allow_coarse_time_step: bool = False  # accept a step past the stability limit
+    """What ``sim.runtime.BridgeRuntime`` runs with; the defaults are the parameters'."""
+
+    n_intervals: int = _default('n_intervals')
+    time_step: float = _default('time_step')  # integrator step [s]; 0 = chosen from the bridge
+    allow_coarse_time_step: bool = _default('allow_coarse_time_step')  # accept a step past
+    #                      the stability limit
     tick_s: float = 0.0  # bridge seconds per publish tick (the node's); an automatic step
     #                      then divides it, so every tick brings the same number of steps
     sample_s: float = 0.0  # sensor sampling period in bridge seconds (0 = no sensors): an
     #                        automatic step then divides it (the sensors need that)
-    initial_mode: str = 'critical'  # 'critical' | 'antisymmetric N' | 'symmetric N'
-    initial_amplitude: float = 0.2  # [m]
-    initial_wind_speed: float = 0.0  # [m/s]
-    max_wind_speed: float = 80.0  # [m/s]
+    initial_mode: str = _default('initial_mode')  # 'critical' | 'antisymmetric N' | ...
+    initial_amplitude: float = _default('initial_amplitude')  # [m]
+    initial_wind_speed: float = _default('initial_wind_speed')  # [m/s]
+    max_wind_speed: float = _default('max_wind_speed')  # [m/s]
 
 
+#: where the shipped ROS parameters file is (installed with colcon as
+#: share/bridge_sim/config/params.yaml)
+PARAMS_FILE = Path(__file__).resolve().parent.parent / 'config' / 'params.yaml'
+
+_PARAMS_FILE_HEAD = """\
+# The bridge node's ROS 2 parameters at their defaults, generated from the parameter
+# table (bridge_sim/sim/config.py) by `python -m bridge_sim.sim.config`: edit the table,
+# not this file. Use it as a starting point:
+#   bridge-sim run --ros-args --params-file bridge_sim/config/params.yaml
+# (installed with colcon as share/bridge_sim/config/params.yaml)
+#
+# The key '/**' matches the node under any name and namespace, so the file also applies
+# to `-r __ns:=/b1` (a key 'bridge_sim:' would silently match only the un-namespaced
+# node). To give two bridges different values in one file, key each by its fully
+# qualified name instead, e.g. '/b1/bridge_sim:' and '/b2/bridge_sim:'.
+/**:
+  ros__parameters:
+"""
+
+
+def _yaml_value(v) -> str:
+    if isinstance(v, bool):
+        return 'true' if v else 'false'
+    if isinstance(v, str):
+        return "'" + v.replace("'", "''") + "'"  # quoted: 'on' or 'null' stay strings
+    if isinstance(v, (list, tuple)):
+        return '[' + ', '.join(_yaml_value(x) for x in v) + ']'
+    return repr(v)
+
+
+def params_file_text() -> str:
+    """The shipped ROS parameters file: every parameter at its default, its description
+    (and range, and whether it changes live) as the comment above it."""
+    lines = [_PARAMS_FILE_HEAD]
+    for name, p in PARAMETERS.items():
+        note = p.description
+        if p.range is not None:
+            note += f' (range {p.range[0]:g}..{p.range[1]:g})'
+        if p.read_only:
+            note += ' [at start only]'
+        lines += textwrap.wrap(note, 88, initial_indent='    # ', subsequent_indent='    # ')
+        lines.append(f'    {name}: {_yaml_value(p.default)}\n')
+    return '\n'.join(lines[:1]) + '\n'.join(lines[1:])
+
+
+if __name__ == '__main__':  # python -m bridge_sim.sim.config [PATH]: write the file
+    out = Path(sys.argv[1]) if len(sys.argv) > 1 else PARAMS_FILE
+    out.write_text(params_file_text())
+    print(f'wrote {out}')

@@ -18,7 +18,7 @@ import numpy as np
 from bridge_sim.errors import SimError
 from bridge_sim.physics.fd.simulation import FDSimulation, IntegrationError
 from bridge_sim.physics.model.envelope import ModalProjector
-from bridge_sim.physics.model.modes import get_mode
+from bridge_sim.physics.model.modes import ModeError, get_mode, parse_mode_name
 from bridge_sim.physics.model.msm import (
     AmplitudeIntegrator,
     ModalMSM,
@@ -76,26 +76,25 @@ class RunSummary:
 
 
 def parse_mode(params: BridgeParams, text: str, crit: ModalMSM, n_intervals: int = 128):
-    """'critical', 'antisymmetric 2', 'symmetric 1', 'a1', 's2' -> Mode."""
-    t = str(text).strip().lower()
-    if t in ('critical', ''):
-        return crit.mode
-    kind, _, num = t.replace('_', ' ').partition(' ')
-    if not num and len(t) >= 2 and t[0] in 'as' and t[1:].isdigit():
-        kind, num = t[0], t[1:]
-    num = num.strip()
-    if not num.isdigit() or kind not in ('a', 'anti', 'antisymmetric', 's', 'sym', 'symmetric'):
+    """The mode an initial_mode names (``physics.model.modes.parse_mode_name``, the one
+    grammar): 'critical' -> the critical mode; its index 1..N/4 (and at most 20)."""
+    try:
+        name = parse_mode_name(text)
+    except ModeError:
         raise SimError(
             f"initial_mode {text!r}: expected 'critical', 'antisymmetric N' or "
             "'symmetric N' (N = 1, 2, ...)"
-        )
+        ) from None
+    if name is None:
+        return crit.mode
+    kind, num = name
     top = max(1, min(MAX_MODE_INDEX, n_intervals // 4))
-    if not 1 <= len(num) <= 3 or not 1 <= int(num) <= top:
+    if not 1 <= num <= top:
         raise SimError(
             f'initial_mode {text!r}: the mode index must be 1..{top} (at most N/4 = '
             f'{n_intervals // 4} for N = {n_intervals} intervals, and at most {MAX_MODE_INDEX})'
         )
-    return get_mode(params.rho2, params.Lambda2, kind, int(num))
+    return get_mode(params.rho2, params.Lambda2, kind, num)
 
 
 def warm_up(params: BridgeParams, dt: float):

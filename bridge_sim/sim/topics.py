@@ -1,9 +1,13 @@
-"""Names and types of the node's topics: the one place they are spelled out.
+"""The node's topics, in one table: name, ROS type, who publishes it, and its QoS kind.
 
 Names without a leading slash are relative, so a namespaced node (``-r __ns:=/b1``)
 publishes ``/b1/deck/displacement``; ``/diagnostics`` and ``/clock`` are global by ROS
-convention.
+convention. ``TYPES`` (topic -> type, as rosbag2 writes it) and ``PATTERNS`` (the
+per-sensor topics) are derived from ``TOPICS``; the node's publishers are made from it.
 """
+from __future__ import annotations
+
+from dataclasses import dataclass
 
 WIND = 'wind/speed'
 DISPLACEMENT = 'deck/displacement'
@@ -15,24 +19,62 @@ MSM_AMPLITUDE = 'msm/amplitude'
 MSM_STEADY = 'msm/steady_amplitude'
 DIAGNOSTICS = '/diagnostics'
 CLOCK = '/clock'
-
-#: topic -> ROS type name, as rosbag2 writes it
-TYPES = {
-    WIND: 'std_msgs/msg/Float64',
-    DISPLACEMENT: 'std_msgs/msg/Float64MultiArray',
-    POINTS: 'sensor_msgs/msg/PointCloud2',
-    MODAL_AMPLITUDE: 'std_msgs/msg/Float64',
-    MODE_AMPLITUDES: 'std_msgs/msg/Float64MultiArray',
-    MARKERS: 'visualization_msgs/msg/MarkerArray',
-    MSM_AMPLITUDE: 'std_msgs/msg/Float64',
-    MSM_STEADY: 'std_msgs/msg/Float64',
-    DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
-    CLOCK: 'rosgraph_msgs/msg/Clock',
-}
+# typed records of the run (sim/description.py): what a viewer needs, never re-derived
+DESCRIPTION = 'bridge/description'
+REGIME = 'bridge/regime'
+ALARM = 'monitoring/alarm'
+PSD = 'monitoring/psd'
+#: the virtual accelerometers' topics, one per sensor name
+IMU = 'sensors/*/imu'
 
 
-#: the virtual accelerometers' topics (one per sensor name): pattern -> type
-PATTERNS = {'sensors/*/imu': 'sensor_msgs/msg/Imu'}
+@dataclass(frozen=True)
+class Topic:
+    """One topic of the bridge node. ``role``: 'frame' (published from each frame or
+    status, QoS depth 10), 'latched' (state: reliable, transient local, depth 1),
+    'clock' (published only with publish_clock), 'input' (the node subscribes) or
+    'sensor' (a pattern: one topic per accelerometer, published by ros.sensors)."""
+
+    name: str
+    type_name: str  # as rosbag2 writes it: 'std_msgs/msg/Float64'
+    role: str = 'frame'
+
+    @property
+    def pattern(self) -> bool:
+        return '*' in self.name
+
+
+TOPICS = (
+    Topic(WIND, 'std_msgs/msg/Float64', 'input'),
+    Topic(DISPLACEMENT, 'std_msgs/msg/Float64MultiArray'),
+    Topic(POINTS, 'sensor_msgs/msg/PointCloud2'),
+    Topic(MODAL_AMPLITUDE, 'std_msgs/msg/Float64'),
+    Topic(MODE_AMPLITUDES, 'std_msgs/msg/Float64MultiArray'),
+    Topic(MARKERS, 'visualization_msgs/msg/MarkerArray'),
+    Topic(MSM_AMPLITUDE, 'std_msgs/msg/Float64'),
+    Topic(MSM_STEADY, 'std_msgs/msg/Float64'),
+    Topic(DIAGNOSTICS, 'diagnostic_msgs/msg/DiagnosticArray'),
+    Topic(CLOCK, 'rosgraph_msgs/msg/Clock', 'clock'),
+    Topic(DESCRIPTION, 'std_msgs/msg/String', 'latched'),
+    Topic(REGIME, 'std_msgs/msg/UInt8'),
+    Topic(ALARM, 'std_msgs/msg/Float64MultiArray'),
+    Topic(PSD, 'std_msgs/msg/Float64MultiArray'),
+    Topic(IMU, 'sensor_msgs/msg/Imu', 'sensor'),
+)
+
+#: topic -> ROS type name, as rosbag2 writes it (the named topics)
+TYPES = {t.name: t.type_name for t in TOPICS if not t.pattern}
+#: the per-sensor topics: pattern -> type
+PATTERNS = {t.name: t.type_name for t in TOPICS if t.pattern}
+
+
+def message_class(type_name: str):
+    """The rclpy message class of 'pkg/msg/Name' (the message packages are imported
+    here, by the ROS layer only)."""
+    import importlib
+
+    pkg, _, name = type_name.split('/')
+    return getattr(importlib.import_module(f'{pkg}.msg'), name)
 
 
 def resolve(topic: str, namespace: str = '/') -> str:
@@ -43,15 +85,3 @@ def resolve(topic: str, namespace: str = '/') -> str:
         return topic
     ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
     return f'{ns}/{topic}'
-
-# typed records of the run (sim/description.py): what a viewer needs, never re-derived
-DESCRIPTION = 'bridge/description'
-REGIME = 'bridge/regime'
-ALARM = 'monitoring/alarm'
-PSD = 'monitoring/psd'
-TYPES.update({
-    DESCRIPTION: 'std_msgs/msg/String',
-    REGIME: 'std_msgs/msg/UInt8',
-    ALARM: 'std_msgs/msg/Float64MultiArray',
-    PSD: 'std_msgs/msg/Float64MultiArray',
-})

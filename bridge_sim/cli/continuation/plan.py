@@ -3,12 +3,12 @@ wind range, the arclength steps, the output files), and the error they raise."""
 from __future__ import annotations
 
 import math
-import re
 
 from bridge_sim.errors import CliError
 
 MAX_N = 1024  # the dense monodromy is (4N)^2: 4096^2 doubles = 134 MB at N = 1024
 MAX_STEPS = 20000  # steps per period of an orbit (the shooting integrates them per Newton step)
+MAX_MODE_INDEX = 99  # --mode's highest index
 
 
 class ContinueError(CliError, ValueError):
@@ -22,14 +22,22 @@ def _echo(text, limit=40):
 
 
 def parse_mode(params, text):
-    """Mode from 'A1', 'S2', 'antisymmetric 1', 'symmetric-2' (case-insensitive)."""
-    from bridge_sim.physics.model.modes import get_mode
+    """The mode --mode names (``physics.model.modes.parse_mode_name``, the one grammar:
+    'A1', 'S2', 'antisymmetric 1', 'symmetric-2', case-insensitive), or None for
+    'critical'; its index 1..99."""
+    from bridge_sim.physics.model.modes import ModeError, get_mode, parse_mode_name
 
-    m = re.fullmatch(r'\s*(a|s|antisymmetric|symmetric)[\s_-]*([1-9][0-9]?)\s*', text.lower())
-    if not m:
-        raise ContinueError(f"--mode {_echo(text)}: expected A1, S1, A2, ... or 'symmetric 1'")
-    kind = 'antisymmetric' if m.group(1).startswith('a') else 'symmetric'
-    return get_mode(params.rho2, params.Lambda2, kind, int(m.group(2)))
+    try:
+        name = parse_mode_name(text)
+    except ModeError:
+        raise ContinueError(f"--mode {_echo(text)}: expected A1, S1, A2, ... or "
+                            "'symmetric 1'") from None
+    if name is None:
+        return None
+    kind, num = name
+    if not 1 <= num <= MAX_MODE_INDEX:
+        raise ContinueError(f'--mode {_echo(text)}: the mode index must be 1..{MAX_MODE_INDEX}')
+    return get_mode(params.rho2, params.Lambda2, kind, num)
 
 
 def plan(args):
@@ -38,8 +46,8 @@ def plan(args):
     from bridge_sim.physics.model.msm import ModalMSM, analyse_modes, critical_mode
 
     params = load_params(args.config)
-    msm = critical_mode(params) if args.mode is None else ModalMSM(
-        params, parse_mode(params, args.mode))
+    mode = None if args.mode is None else parse_mode(params, args.mode)
+    msm = critical_mode(params) if mode is None else ModalMSM(params, mode)
     if not math.isfinite(msm.uc):
         raise ContinueError(f'the {msm.mode.label} mode cannot gallop (b1 = {params.b1:g}, '
                             f'd0 = {msm.d0:.4g}): there is no Hopf point to start from')

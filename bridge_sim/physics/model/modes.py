@@ -11,6 +11,7 @@ fine grid and polished with Brent's method.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -205,12 +206,36 @@ def natural_modes(rho2: float, Lambda2: float, count: int = 4) -> list[Mode]:
     return sorted(modes, key=lambda m: m.omega)
 
 
+#: the spellings of a mode's kind (case-insensitive): with ``parse_mode_name``, the one
+#: grammar of mode names (the node's initial_mode, the sweep's and continue's --mode)
+KIND_NAMES = {'a': 'antisymmetric', 'anti': 'antisymmetric', 'antisymmetric': 'antisymmetric',
+              's': 'symmetric', 'sym': 'symmetric', 'symmetric': 'symmetric'}
+_MODE_NAME = re.compile(r'(antisymmetric|anti|a|symmetric|sym|s)[\s_-]*([0-9]+)', re.I)
+
+
+def parse_mode_name(text) -> tuple[str, int] | None:
+    """The mode a name means: None for 'critical' (or empty: the caller's critical mode),
+    else (kind, index) from a kind (``KIND_NAMES``) and an index, apart or not, separated
+    by spaces, '_' or '-': 'antisymmetric 2', 'symmetric_1', 'S2', 'a-1', 'sym 3'. An
+    index of more than 9 digits is 10**9 (past any range a caller accepts). ModeError
+    for anything else; the caller checks the index against its range."""
+    t = str(text).strip()
+    if t.lower() in ('', 'critical'):
+        return None
+    m = _MODE_NAME.fullmatch(t)
+    if not m:
+        raise ModeError(f"mode {t[:40]!r}: expected 'critical', 'antisymmetric N' or "
+                        "'symmetric N' (or A1, S2, ...)")
+    num = m.group(2)
+    return KIND_NAMES[m.group(1).lower()], int(num) if len(num) <= 9 else 10**9
+
+
 def get_mode(rho2: float, Lambda2: float, kind: str, n: int = 1) -> Mode:
-    """Mode by kind ('antisymmetric'/'a' or 'symmetric'/'s') and 1-based index."""
-    k = kind.lower()
-    if k in ('a', 'anti', 'antisymmetric'):
+    """Mode by kind (a spelling in ``KIND_NAMES``) and 1-based index."""
+    k = KIND_NAMES.get(str(kind).lower())
+    if k == 'antisymmetric':
         return antisymmetric_mode(rho2, n)
-    if k in ('s', 'sym', 'symmetric'):
+    if k == 'symmetric':
         if n < 1:
             raise ModeError(f'mode index n must be >= 1, got {n}')
         return symmetric_modes(rho2, Lambda2, n)[-1]
