@@ -1,19 +1,25 @@
 #!/usr/bin/env bash
 # bridge_sim's one entry point. On first use it creates .venv/ inside the checkout and
-# installs the pinned stack (requirements.lock) plus this package; later runs reuse it.
+# installs the pinned runtime (requirements.lock) plus this package; the test, lint and
+# layer tools (requirements-dev.lock) come on top for every command but demo/bridge-sim.
 #
 #   ./run.sh demo              the hysteresis demo (the main job)
-#   ./run.sh test              lint + the whole test suite
+#   ./run.sh test              lint + the whole test suite (import layers included), in parallel
 #   ./run.sh bridge-sim ARGS   any bridge-sim command (analyze, validate, run, wind, ...)
-#   ./run.sh CMD ARGS          any command inside the project environment
+#   ./run.sh CMD ARGS          any command inside the project environment (with dev tools)
 set -euo pipefail
 
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 venv="$here/.venv"
 stamp="$venv/.bridge_sim-stamp"
+dev_stamp="$venv/.bridge_sim-dev-stamp"
 py=${PYTHON:-python3}
 
 log() { printf '[run.sh] %s\n' "$*" >&2; }
+
+pip_install() {
+    "$venv/bin/python" -m pip install --quiet --disable-pip-version-check "$@"
+}
 
 bootstrap() {
     if ! "$py" -c 'import sys; sys.exit(sys.version_info < (3, 11))' 2>/dev/null; then
@@ -37,15 +43,32 @@ bootstrap() {
         fi
     fi
     log 'installing pinned packages from requirements.lock'
-    "$venv/bin/python" -m pip install --quiet --disable-pip-version-check -r "$reqs"
-    "$venv/bin/python" -m pip install --quiet --disable-pip-version-check \
-        --no-build-isolation --no-deps -e "$here"
+    pip_install -r "$reqs"
+    pip_install --no-build-isolation --no-deps -e "$here"
     date > "$stamp"
 }
+
+bootstrap_dev() {
+    log 'installing the test and lint tools from requirements-dev.lock'
+    pip_install -r "$here/requirements.lock" -r "$here/requirements-dev.lock"
+    date > "$dev_stamp"
+}
+
+cmd=${1:-help}
+[ $# -gt 0 ] && shift
 
 if [ ! -f "$stamp" ] || [ "$here/requirements.lock" -nt "$stamp" ] || [ "$here/setup.py" -nt "$stamp" ]; then
     bootstrap
 fi
+case "$cmd" in
+    demo|bridge-sim|bridge_node|help|-h|--help) ;;
+    *)
+        if [ ! -f "$dev_stamp" ] || [ "$here/requirements-dev.lock" -nt "$dev_stamp" ] \
+                || [ "$here/requirements.lock" -nt "$dev_stamp" ]; then
+            bootstrap_dev
+        fi
+        ;;
+esac
 
 export VIRTUAL_ENV="$venv"
 export PATH="$venv/bin:$PATH"
@@ -63,8 +86,6 @@ export OPENBLAS_NUM_THREADS=${OPENBLAS_NUM_THREADS:-1}
 export RERUN_ANALYTICS=${RERUN_ANALYTICS:-0}
 export NUMBA_CACHE_DIR=${NUMBA_CACHE_DIR:-$here/.venv/numba-cache}
 
-cmd=${1:-help}
-[ $# -gt 0 ] && shift
 case "$cmd" in
     demo)
         exec bridge-sim demo "$@"
@@ -73,9 +94,11 @@ case "$cmd" in
         cd "$here"
         log 'ruff check'
         ruff check .
-        log 'pytest'
+        # One xdist worker per core (-n auto): the suite is mostly CPU-bound (FD runs,
+        # numba, process starts). BRIDGE_SIM_TEST_WORKERS overrides it (0: one process).
+        log "pytest on ${BRIDGE_SIM_TEST_WORKERS:-auto} workers"
         set +e
-        python -m pytest "$@"
+        python -m pytest -n "${BRIDGE_SIM_TEST_WORKERS:-auto}" "$@"
         rc=$?
         set -e
         if [ $rc -eq 5 ]; then
@@ -85,7 +108,7 @@ case "$cmd" in
         exit $rc
         ;;
     help|-h|--help)
-        sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//'
+        sed -n '2,10p' "$0" | sed 's/^# \{0,1\}//'
         ;;
     *)
         exec "$cmd" "$@"

@@ -17,8 +17,18 @@ setup(
             glob('bridge_sim/config/*.yaml') + glob('bridge_sim/config/*.xml')
             + glob('bridge_sim/config/*.json'))),
     ],
-    install_requires=['setuptools'],
-    extras_require={'test': ['pytest']},
+    # What the package imports (requirements.lock pins the tested versions). `pip install .`
+    # gives the model's commands (analyze, validate, continue, sweep, identify of a CSV);
+    # the node and the recordings need ROS 2 Jazzy: a sourced ROS installation, or its pip
+    # wheels, `pip install .[ros]`.
+    install_requires=[
+        'numpy>=2.0', 'scipy>=1.13', 'numba>=0.60', 'PyYAML>=6.0', 'matplotlib>=3.8',
+        'mcap>=1.2', 'rosbags>=0.10', 'rerun-sdk>=0.41,<0.42', 'pyarrow>=15',
+        'distributed>=2024.8', 'foxglove-sdk>=0.30',
+    ],
+    extras_require={
+        'ros': ['ros-jazzy-rclpy[fastrtps]>=7.1', 'ros-jazzy-common-interfaces>=5.3'],
+    },
     zip_safe=True,
     maintainer='bridge_sim developers',
     maintainer_email='bridge-sim@example.org',

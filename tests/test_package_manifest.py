@@ -12,6 +12,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.slow
+
 REPO = Path(__file__).resolve().parent.parent
 MANIFEST = REPO / 'package.xml'
 SCHEMA = Path(__file__).parent / 'data' / 'package_format3.xsd'
@@ -92,6 +94,67 @@ def test_declared_dependencies_are_the_used_ones():
             pytest.fail(f'package code imports {name!r}, which has no manifest key here')
     assert used - declared == set(), f'used but not declared: {sorted(used - declared)}'
     assert declared - used == set(), f'declared but unused: {sorted(declared - used)}'
+
+
+def _setup_requirements() -> tuple[list[str], dict[str, list[str]]]:
+    """setup.py's install_requires and extras_require, read from its source."""
+    for node in ast.walk(ast.parse((REPO / 'setup.py').read_text())):
+        if isinstance(node, ast.Call) and getattr(node.func, 'id', '') == 'setup':
+            kw = {k.arg: k.value for k in node.keywords}
+            return ast.literal_eval(kw['install_requires']), ast.literal_eval(
+                kw['extras_require'])
+    raise AssertionError('no setup() call in setup.py')
+
+
+def _dist(requirement: str) -> str:
+    from packaging.requirements import Requirement
+
+    return Requirement(requirement).name.lower().replace('_', '-')
+
+
+def _is_ros(name: str) -> bool:
+    return name in ('rclpy', 'ament_index_python') or name.endswith(
+        ('_msgs', '_srvs', '_interfaces'))
+
+
+def test_pip_install_requires_what_the_package_imports():
+    """Issue 28: `pip install .` in a fresh venv gives a working `bridge-sim analyze`
+    (checked by hand in a scratch venv: README.md), because install_requires names the
+    distribution of every library the package code imports (ROS 2 in the 'ros' extra),
+    and nothing it does not import; requirements.lock pins each of them."""
+    from importlib.metadata import packages_distributions
+
+    requires, extras = _setup_requirements()
+    named = {_dist(r) for r in requires}
+    dists = packages_distributions()
+    used, ros = set(), False
+    for name in _imports_of_package_code():
+        if _is_ros(name):
+            ros = True
+            continue
+        assert name in dists, f'package code imports {name!r}: not installed here'
+        used |= {d.lower().replace('_', '-') for d in dists[name]}
+    assert used - named == set(), f'imported, not in install_requires: {used - named}'
+    assert named - used == set(), f'in install_requires, not imported: {named - used}'
+    assert ros and {_dist(r) for r in extras['ros']} == {'ros-jazzy-rclpy',
+                                                         'ros-jazzy-common-interfaces'}
+    lock = {_dist(line) for line in (REPO / 'requirements.lock').read_text().splitlines()
+            if line.strip() and not line.startswith('#')}
+    assert named | {'ros-jazzy-rclpy', 'ros-jazzy-common-interfaces'} <= lock
+
+
+def test_runtime_and_development_locks_are_apart():
+    """requirements.lock is the runtime (the demo's environment: no test, lint or colcon
+    tool), requirements-dev.lock the rest; no package is pinned twice."""
+    def pins(name):
+        return {_dist(line) for line in (REPO / name).read_text().splitlines()
+                if line.strip() and not line.startswith('#')}
+
+    runtime, dev = pins('requirements.lock'), pins('requirements-dev.lock')
+    assert not runtime & dev, runtime & dev
+    for tool in ('pytest', 'pytest-xdist', 'ruff', 'import-linter', 'colcon-core',
+                 'catkin-pkg', 'lxml', 'mcap-ros2-support'):
+        assert tool in dev and tool not in runtime, tool
 
 
 def _rosdep_keys() -> dict[str, set[str]]:
