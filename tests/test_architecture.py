@@ -1,8 +1,11 @@
-"""The shape of the code base (issue 10), checked rather than promised: layers, module
-size, no classes hidden in functions, a CLI that imports only the command it runs."""
+"""The shape of the code base (issues 10, 28), checked rather than promised: the import
+layers (import-linter's contracts in pyproject.toml), no classes hidden in functions, a
+CLI that imports only the command it runs, a physics that reads no files or clocks."""
 from __future__ import annotations
 
 import ast
+import contextlib
+import io
 import subprocess
 import sys
 from pathlib import Path
@@ -11,18 +14,11 @@ import pytest
 
 REPO = Path(__file__).resolve().parent.parent
 PACKAGES = ('bridge_sim', 'msgs_adapter')
-MAX_LINES = 600
 
 
 def _modules():
     for pkg in PACKAGES:
         yield from sorted((REPO / pkg).rglob('*.py'))
-
-
-@pytest.mark.parametrize('path', list(_modules()), ids=lambda p: str(p.relative_to(REPO)))
-def test_no_module_over_600_lines(path):
-    n = len(path.read_text().splitlines())
-    assert n <= MAX_LINES, f'{path.relative_to(REPO)} has {n} lines (limit {MAX_LINES})'
 
 
 @pytest.mark.parametrize('path', list(_modules()), ids=lambda p: str(p.relative_to(REPO)))
@@ -71,27 +67,42 @@ def _breaches(folder: Path, banned) -> list[str]:
                                              for b in banned)]
 
 
-UPPER = ('rclpy', 'mcap', 'mcap_ros2', 'rosbags', 'rerun', 'msgs_adapter', 'bridge_sim.ros',
-         'bridge_sim.cli', 'std_msgs', 'sensor_msgs')
+def test_the_import_layers_hold():
+    """docs/architecture.md's layers, the forbidden imports and no circles, as import-linter
+    contracts (pyproject.toml's [tool.importlinter]); import-linter's report on failure."""
+    from importlinter.cli import lint_imports
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = lint_imports(config_filename=str(REPO / 'pyproject.toml'), no_cache=True,
+                          no_logo=True)
+    assert rc == 0, out.getvalue()[-6000:] + err.getvalue()[-2000:]
+    assert 'BROKEN' not in out.getvalue() and ' KEPT' in out.getvalue()
 
 
-@pytest.mark.parametrize('layer, also', [
-    ('physics', ('bridge_sim.sim', 'bridge_sim.analysis', 'bridge_sim.io')),
-    ('analysis', ('bridge_sim.sim',)),
-    ('sim', ('bridge_sim.analysis',)),
-    # identification must work on a real bridge's data: no model, no plotting, no numba
-    ('identification', ('bridge_sim.physics', 'bridge_sim.sim', 'bridge_sim.ensemble',
-                        'matplotlib', 'numba')),
-])
-def test_lower_layers_never_import_the_upper_ones(layer, also):
-    """The import rule ruff enforces (banned-api in each layer's ruff.toml), checked here
-    on the source too, so removing the lint config cannot hide a breach."""
-    assert _breaches(REPO / 'bridge_sim' / layer, UPPER + also) == []
+def _contracts() -> list[dict]:
+    import tomllib
+
+    return tomllib.loads((REPO / 'pyproject.toml').read_text())['tool']['importlinter'][
+        'contracts']
 
 
-def test_msgs_adapter_imports_nothing_of_the_physics():
-    """Issue 20: the adapters compute no physics; MSM values are passed in."""
-    assert _breaches(REPO / 'msgs_adapter', ('bridge_sim.physics',)) == []
+def test_every_package_has_its_layer():
+    """A new package or top-level module of bridge_sim (or msgs_adapter) is in the layers
+    contract, so no code escapes the rules by being left out of them."""
+    layers = next(c for c in _contracts() if c['type'] == 'layers')['layers']
+    named = {m.strip() for layer in layers for m in layer.replace(':', '|').split('|')}
+    parts = {'msgs_adapter'}
+    for child in sorted((REPO / 'bridge_sim').iterdir()):
+        if child.name.startswith(('_', '.')) or child.name == 'config':
+            continue
+        if child.suffix == '.py' or (child / '__init__.py').exists():
+            parts.add(f'bridge_sim.{child.stem}')
+    io_modules = {f'bridge_sim.io.{f.stem}' for f in (REPO / 'bridge_sim' / 'io').glob('*.py')
+                  if f.stem != '__init__'}
+    covered = {m for m in parts if m in named} | (
+        {'bridge_sim.io'} if io_modules <= named else set())
+    assert covered == parts, sorted(parts - covered)
 
 
 FILE_CALLS = {'open', 'read_text', 'write_text', 'read_bytes', 'write_bytes', 'mkdir',

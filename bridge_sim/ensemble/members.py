@@ -35,16 +35,22 @@ import numpy as np
 from bridge_sim.analysis import settling as S
 from bridge_sim.analysis.validation import run_time_limit
 from bridge_sim.ensemble.grid import bridge_from_fields, member_seeds
+from bridge_sim.ensemble.outcomes import (  # noqa: F401 - the codes, also read from here
+    BUFFETING,
+    CYCLE,
+    DIVERGED,
+    GALLOPING,
+    MISSING,
+    OUTCOMES,
+    REST,
+    TWO_MODE,
+    UNSETTLED,
+)
 from bridge_sim.physics.fd.batch import FDBatch
 from bridge_sim.physics.fd.simulation import OK
 from bridge_sim.physics.model.envelope import LockInEnvelope
 from bridge_sim.physics.model.msm import critical_mode
 from bridge_sim.physics.model.params import BridgeParams
-
-OUTCOMES = ('rest', 'cycle', 'two-mode', 'diverged', 'unsettled', 'missing', 'galloping',
-            'buffeting')
-# galloping / buffeting: a turbulent member that did / did not gallop (ensemble.turbulent)
-REST, CYCLE, TWO_MODE, DIVERGED, UNSETTLED, MISSING, GALLOPING, BUFFETING = range(8)
 
 TWO_MODE_FRACTION = 0.05
 MAX_TIME = S.MAX_TIME  # dimensionless: the floor of every member's time limit

@@ -104,7 +104,7 @@ def gallop_level(crit, u: float) -> float:
 def run_turbulent_chunk(spec: dict, res: dict, ctx) -> dict:
     """Fill ``res`` (members._empty plus the turbulent columns) for ``spec``; ``ctx``:
     (params, crit, start_mode, n_int, dt, winds, amps) from members.run_chunk."""
-    from bridge_sim.ensemble.members import BUFFETING, DIVERGED, GALLOPING
+    from bridge_sim.ensemble.outcomes import BUFFETING, DIVERGED, GALLOPING
 
     params, crit, start_mode, n_int, dt, winds, amps = ctx
     n = winds.size

@@ -7,7 +7,8 @@ from importlib import resources
 from pathlib import Path
 
 from bridge_sim.io.input import InputError, read_yaml
-from bridge_sim.physics.model.params import BridgeParams, ParameterError, params_from_document
+from bridge_sim.physics.model.dimensionless import params_from_document
+from bridge_sim.physics.model.params import BridgeParams, ParameterError
 
 MAX_BRIDGE_BYTES = 64 * 1024  # a bridge file is a short mapping of numbers
 
@@ -26,15 +27,6 @@ def load_params(path: str | Path | None = None, flag: str = '--config'):
     if path is None or (isinstance(path, str) and not path):
         return BridgeParams.case_study()
     return params_from_document(read_bridge_yaml(path, flag), source=str(path))
-
-
-def load_bridge_file(path: str | Path, flag: str = '--config') -> BridgeParams:
-    """A dimensional bridge file only (a dimensionless one is refused)."""
-    p = load_params(path, flag)
-    if getattr(p, 'is_dimensionless', False):
-        raise ParameterError(f'{flag} {path}: a dimensionless bridge file; this needs the '
-                             'dimensional inputs (SI units)')
-    return p
 
 
 def paper_groups():

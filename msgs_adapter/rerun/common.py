@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import rerun as rr
+
 from bridge_sim.sim.severity import Severity
 from msgs_adapter.errors import ViewError
 

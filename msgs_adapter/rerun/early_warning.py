@@ -17,7 +17,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
 import rerun as rr
 import rerun.blueprint as rrb
 

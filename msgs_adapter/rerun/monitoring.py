@@ -15,9 +15,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
 import rerun as rr
 import rerun.blueprint as rrb
+
 from bridge_sim.sim.frame import FrameExtra
 from bridge_sim.sim.severity import Severity
 

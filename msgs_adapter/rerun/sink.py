@@ -30,8 +30,8 @@ import collections
 import math
 
 import numpy as np
-
 import rerun as rr
+
 from bridge_sim.sim.frame import Event, Frame, Severity
 
 from .blueprint import default_blueprint

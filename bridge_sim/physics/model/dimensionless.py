@@ -32,7 +32,12 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
-from bridge_sim.physics.model.params import ParameterError, check_group_ranges, echo
+from bridge_sim.physics.model.params import (
+    BridgeParams,
+    ParameterError,
+    check_group_ranges,
+    echo,
+)
 
 # name: (unit, lower, upper, lower inclusive?)
 _SPEC = (  # (section, name, unit, lower, upper, lower inclusive?)
@@ -189,3 +194,18 @@ class DimensionlessParams:
                        sag=values['sag'], source=source)
         except ParameterError as exc:
             raise ParameterError(f'{source}: {exc}') from None
+
+
+def params_from_document(data, source: str = '<mapping>'):
+    """The bridge a parsed bridge file describes (no file is read here: bridge_sim.io
+    reads and bounds the file, then calls this).
+
+    A document with a top-level ``dimensionless`` key gives a DimensionlessParams (the
+    paper's printed groups, e.g. ``bridge_sim/config/paper_dimensionless.yaml``); a
+    mapping under a single ``bridge`` key, or a bare mapping, a BridgeParams.
+    """
+    if isinstance(data, dict) and 'dimensionless' in data:
+        return DimensionlessParams.from_document(data, source=source)
+    if isinstance(data, dict) and set(data) == {'bridge'}:
+        data = data['bridge']
+    return BridgeParams.from_mapping(data, source=source)

@@ -356,21 +356,3 @@ class BridgeParams:
     @staticmethod
     def field_units() -> dict:
         return {name: spec[0] for name, spec in _FIELDS.items()}
-
-
-def params_from_document(data, source: str = '<mapping>'):
-    """The bridge a parsed bridge file describes (no file is read here: bridge_sim.io
-    reads and bounds the file, then calls this).
-
-    A document with a top-level ``dimensionless`` key gives a
-    ``bridge_sim.physics.model.dimensionless.DimensionlessParams`` (the paper's printed
-    groups, e.g. ``bridge_sim/config/paper_dimensionless.yaml``); a mapping under a single
-    ``bridge`` key, or a bare mapping, a BridgeParams.
-    """
-    if isinstance(data, dict) and 'dimensionless' in data:
-        from bridge_sim.physics.model.dimensionless import DimensionlessParams
-
-        return DimensionlessParams.from_document(data, source=source)
-    if isinstance(data, dict) and set(data) == {'bridge'}:
-        data = data['bridge']
-    return BridgeParams.from_mapping(data, source=source)
