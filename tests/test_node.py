@@ -126,7 +126,7 @@ def test_parameters_refused_with_reason(ros_context):
     res = node.set_parameters([Parameter('n_intervals', value=64)])
     assert not res[0].successful and 'read-only' in res[0].reason
     res = node.set_parameters([Parameter('real_time_factor', value=50.0)])
-    assert res[0].successful and node.rtf == 50.0
+    assert res[0].successful and node.pacer.real_time_factor == 50.0
     n = len(lis.data['modal'])
     assert spin_until(ex, lambda: len(lis.data['modal']) > n + 3, timeout=5)
     node.close()

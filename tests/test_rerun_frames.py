@@ -78,6 +78,17 @@ def test_parse_number_resolution():
     assert parse_number(repr(0.1 + 0.2))[1] == pytest.approx(5e-18)
     for bad in ('nan', 'inf', 'True', '', 'x1'):
         assert parse_number(bad) is None
+    assert parse_number('-.25') == (-0.25, pytest.approx(5e-3))
+    assert parse_number('12') == (12.0, pytest.approx(0.5))
+
+
+def test_a_warning_is_known_by_its_wording_apart_from_its_numbers():
+    from msgs_adapter.rerun.old_recordings import wording
+
+    a = wording('behind real time: factor 180 of 200 (90.0%)')
+    assert a == wording('behind real time: factor 17.5 of 200 (8.75%)') == \
+        'behind real time: factor # of # #'
+    assert a != wording('behind real time: clock 180 of 200 (90.0%)')
 
 
 def test_frames_from_messages_namespace_and_wind_topic(bridge):  # noqa: F811

@@ -48,14 +48,14 @@ def test_live_integer_for_a_float_parameter_is_taken_as_that_float(ros_context):
     try:
         res = _set_over_service(ros_context, ex, '/bridge_sim', 'real_time_factor', 20)
         assert res.successful, res.reason
-        assert node.rtf == 20.0
+        assert node.pacer.real_time_factor == 20.0
         p = node.get_parameter('real_time_factor')
         assert p.type_ == Parameter.Type.DOUBLE and p.value == 20.0
         res = _set_over_service(ros_context, ex, '/bridge_sim', 'marker_exaggeration', 3)
         assert res.successful and node.out.marker_exaggeration == 3.0
         # still range-checked once converted: 0 is below 0.001
         res = _set_over_service(ros_context, ex, '/bridge_sim', 'real_time_factor', 0)
-        assert not res.successful and node.rtf == 20.0
+        assert not res.successful and node.pacer.real_time_factor == 20.0
         res = _set_over_service(ros_context, ex, '/bridge_sim', 'real_time_factor', 'fast')
         assert not res.successful and 'type' in res.reason.lower()
         res = _set_over_service(ros_context, ex, '/bridge_sim', 'turbulence_seed', 7)

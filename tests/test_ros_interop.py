@@ -188,7 +188,7 @@ def test_markers_and_labelled_mode_amplitudes(ros_context):
 def test_integer_for_float_parameter_is_accepted(ros_context):
     """Issue 12.5: `-p real_time_factor:=100` is what users type."""
     node, ex = _node(ros_context, real_time_factor=100, initial_wind_speed=30)
-    assert node.rtf == 100.0 and node.rt.wind == 30.0
+    assert node.pacer.real_time_factor == 100.0 and node.rt.wind == 30.0
     node.close()
 
 

@@ -8,7 +8,8 @@ import pytest
 from bridge_sim.errors import BridgeSimError
 from bridge_sim.physics.model.params import BridgeParams
 from bridge_sim.sim.config import RuntimeConfig
-from bridge_sim.sim.runtime import BEYOND, CALM_WIND_M_PER_S, BridgeRuntime, WindRejected
+from bridge_sim.sim.regime import Regime
+from bridge_sim.sim.runtime import CALM_WIND_M_PER_S, BridgeRuntime, WindRejected
 from bridge_sim.sim.severity import Severity
 
 P = BridgeParams()
@@ -75,7 +76,7 @@ def test_reset_and_frames_in_si_units():
 def test_regime_beyond_the_next_critical_speed():
     rt = BridgeRuntime(P, RuntimeConfig(initial_wind_speed=55.0))
     assert rt.next_uc == pytest.approx(51.5, abs=0.05)
-    assert rt.regime() == BEYOND
+    assert rt.regime() == Regime.BEYOND
 
 
 @pytest.mark.parametrize('mode, label', [('critical', 'antisymmetric 1'),

@@ -20,8 +20,6 @@ import sys
 from bridge_sim.sim import topics as T
 from bridge_sim.sim.config import PARAMETERS
 
-#: the shipped layout, the generator's output for the root namespace
-SHIPPED = 'foxglove_layout.json'
 DEFAULT_STATIONS = tuple(PARAMETERS['sensor_stations'][0])
 
 

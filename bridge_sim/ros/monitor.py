@@ -137,7 +137,6 @@ class MonitorNode(Node):
         self.wind: float | None = None
         self.subscribed: dict[str, str] = {}  # full topic -> channel name
         self.outlook = None
-        self.last_result = None
         self.identified = 0
         self.blind = 0  # windows in a row that identified no mode
         self.blind_why = ''
@@ -255,7 +254,6 @@ class MonitorNode(Node):
         self.blind_why = reason if result is None else (
             result.notes[-1] if result.notes else 'no stable mode')
         self.outlook = self.live.accept(result, reason)
-        self.last_result = result
         if result is not None:
             self.pub_modes.publish(self._String(data=json.dumps(modes_doc(win, result))))
         elif self.on_update is None:  # else the caller says it (once, not twice)

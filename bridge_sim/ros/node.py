@@ -178,7 +178,6 @@ class BridgeNode(Node):
     ticks = property(lambda self: self.loop.ticks)
     paused = property(lambda self: self.loop.paused)
     start_ns = property(lambda self: self.loop.start_ns)
-    rtf = property(lambda self: self.loop.pacer.real_time_factor)
     clock_publishers = property(lambda self: self.loop.clock_publishers)
 
     def stamp_ns(self) -> int:

@@ -84,8 +84,6 @@ _TABLE = {
 }
 PARAMETERS = {name: Param(*row) for name, row in _TABLE.items()}
 
-#: parameters whose value may change while the node runs
-LIVE_PARAMETERS = tuple(n for n, (_, _, _, ro) in PARAMETERS.items() if not ro)
 
 
 def _default(name: str):

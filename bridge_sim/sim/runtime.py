@@ -34,8 +34,7 @@ from bridge_sim.sim.sampling import ModalSampler
 from bridge_sim.sim.timestep import TimeStep, resolve_time_step
 from bridge_sim.sim.wind_input import CALM_WIND_M_PER_S, WindInput, WindRejected
 
-BEYOND = Regime.BEYOND  # kept for callers of the old name
-__all__ = ['BEYOND', 'CALM_WIND_M_PER_S', 'Advanced', 'BridgeRuntime', 'RunSummary',
+__all__ = ['CALM_WIND_M_PER_S', 'Advanced', 'BridgeRuntime', 'RunSummary',
            'WindRejected', 'parse_mode', 'run_profile']
 
 #: the modes whose amplitudes the runtime reports (deck/mode_amplitudes), in order

@@ -14,8 +14,9 @@ Everything logs to a ``rerun.RecordingStream`` passed in, never to Rerun's globa
 from .blueprint import default_blueprint
 from .common import TIMELINE, ViewerError
 from .diagram import BifurcationDiagram, fd_branch_points, load_fd_branch
-from .frames import frames_from_messages, parse_number
+from .frames import frames_from_messages
 from .monitoring import MonitoringView
+from .old_recordings import parse_number
 from .sink import RerunSink
 from .viewer import (
     MODES,

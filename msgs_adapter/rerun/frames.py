@@ -4,14 +4,14 @@ The view of a recording goes through the same ``RerunSink`` as a live run, so it
 the same frames (with the monitoring keys rebuilt from the recorded sensors by
 ``monitoring_replay``). Messages are decoded only as the bridge topics' own types
 (``bridge_sim.sim.topics.TYPES``), never as whatever type a file names. /diagnostics
-values are read by their ``Diag`` keys; numbers are parsed at the precision they were
-written with (17 digits since the writer uses ``repr``, 6 in older recordings), and
-compared within that precision, never within a guessed tolerance.
+values are read by their ``Diag`` keys; what a recording says only as /diagnostics text
+(older recordings: 6-digit numbers, the regime's name) is read by ``old_recordings``,
+never by a regular expression here; numbers are compared within the precision they
+were written with, never within a guessed tolerance.
 """
 from __future__ import annotations
 
 import math
-import re
 from collections.abc import Iterable, Iterator
 
 import numpy as np
@@ -19,13 +19,12 @@ import numpy as np
 from bridge_sim.sim import topics
 from bridge_sim.sim.frame import Diag, Event, Frame, FrameExtra, Psd, Regime, Severity
 
+from .old_recordings import parse_number, regime_of_status, wording
+
 # a recording's Uc that differs from this bridge's by more than this relative amount was
 # made with another bridge: far above the 6-digit rounding of old recordings (1e-5), far
 # below what a change of deck section or mass does (several %)
 ANOTHER_BRIDGE_REL = 5e-3
-
-_NUMBER = re.compile(r'[-+]?\d[\d.]*(?:[eE][-+]?\d+)?')
-_DECIMAL = re.compile(r'^\s*[-+]?(\d*)(?:\.(\d*))?(?:[eE]([-+]?\d+))?\s*$')
 
 _TOPIC_KINDS = (
     (topics.POINTS, 'points'),
@@ -39,26 +38,6 @@ _TOPIC_KINDS = (
     (topics.PSD, 'psd'),
     (topics.DESCRIPTION, 'description'),
 )
-
-
-def parse_number(text) -> tuple[float, float] | None:
-    """(value, resolution) of a number written as text, or None if it is not a finite one.
-
-    ``resolution`` is half a unit in the last digit written: the value is known to
-    +-resolution ('34.1907' -> 5e-5; repr's 17 digits -> about one float64 ulp).
-    """
-    try:
-        value = float(text)
-    except (TypeError, ValueError):
-        return None
-    if not math.isfinite(value):
-        return None
-    m = _DECIMAL.match(str(text))
-    if m is None:
-        return value, 0.0
-    frac = m.group(2) or ''
-    exp = int(m.group(3) or 0)
-    return value, 0.5 * 10.0 ** (exp - len(frac))
 
 
 def _number(d: dict, key: str) -> tuple[float, float] | None:
@@ -472,7 +451,7 @@ class _Converter:
             level = int(d.get('level', 0))
             # once per change of level or of the message's wording (not of its numbers:
             # 'behind real time: factor 180 of 200' changes every second)
-            problem = (level, _NUMBER.sub('#', d.get('message', ''))) if level in (1, 2) \
+            problem = (level, wording(d.get('message', ''))) if level in (1, 2) \
                 else None
             if problem is not None and problem != self.problem:
                 out.append(Event(stamp_ns=stamp, level=Severity(level),
@@ -499,7 +478,7 @@ class _Converter:
         if text is None or self.typed_regime:
             return  # bridge/regime carries it, typed
         try:
-            regime = Regime.parse(text)
+            regime = regime_of_status(text)
         except ValueError as exc:
             if ('regime', text) not in self.bad_topics:
                 self.bad_topics.add(('regime', text))

@@ -56,7 +56,6 @@ import math
 import numpy as np
 from scipy.linalg import lu_factor, lu_solve
 
-from bridge_sim.errors import PhysicsError
 from bridge_sim.physics.continuation.branch import Branch, OrbitPoint, SpecialPoint
 from bridge_sim.physics.continuation.shooting import (
     ShootingError,
@@ -74,10 +73,6 @@ MAX_CHORD = 20
 FD_REL = 1e-6  # relative step of the central differences in dt and u
 MIN_COS = 0.8  # smallest accepted cosine between successive tangents
 TRIVIAL_NEAR = 1e-3
-
-
-class ContinuationError(PhysicsError, RuntimeError):
-    """The continuation cannot start or go on (the message says where and why)."""
 
 
 class NewtonFailure(Exception):

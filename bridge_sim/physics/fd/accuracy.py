@@ -233,12 +233,6 @@ def max_time_step(params, u_max: float | None = None, modes=()) -> float:
     return OMEGA_DT_MAX / reference_omega(params, u_max, modes=modes)
 
 
-def max_stable_time_step(params, u_max: float | None = None, modes=()) -> float:
-    """Alias of ``max_time_step``: the refusal limit, which also keeps a margin of 1.7 to
-    the smallest omega dt at which the integration was seen to diverge (0.85)."""
-    return max_time_step(params, u_max, modes)
-
-
 def check_time_step(params, dt: float, u_max: float | None = None,
                     unit: str = '', modes=()) -> str | None:
     """None if dt is fine; a warning if its expected error exceeds 0.1 %; ValueError
