@@ -13,8 +13,11 @@ from pathlib import Path
 
 import pytest
 
-from support.ros import next_domain_id
+from support.ros import DOMAINS_ENV, next_domain_id, random_block
 
+# One block of DDS domain ids per run, exported before xdist starts its workers (they
+# inherit it and split it: support/ros.py).
+os.environ.setdefault(DOMAINS_ENV, random_block())
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 REPO = Path(__file__).resolve().parent.parent
 DDS_PROFILE = REPO / 'bridge_sim' / 'config' / 'fastdds_localhost.xml'
@@ -78,22 +81,11 @@ def bridge():
 
 # --- the tiers ----------------------------------------------------------------------------
 # `pytest -m "not slow"` is a developer's loop (pure numerics, adapters, in-process CLI
-# checks: under 2 minutes); the README's test command runs everything. Slow: what is
-# marked so by hand (long numerical runs), every test with real DDS (`ros`: nodes,
-# discovery, subprocesses; seconds each), and the modules below, whose tests start
-# processes, clusters or whole FD runs (measured with --durations: most take 2-25 s).
-SLOW_MODULES = {
-    'test_cli_physics', 'test_continuation', 'test_continuation_two_parameter',
-    'test_demo', 'test_hostile', 'test_hostile_generated', 'test_hostile_files',
-    'test_identification_cli', 'test_package_manifest', 'test_rerun_cli',
-    'test_rerun_monitoring_replay', 'test_rerun_viewer', 'test_signals_and_full_disk',
-    'test_spectrum', 'test_sweep', 'test_sweep_separatrix', 'test_bag_hardening',
-}
-
-
+# checks); the README's test command runs everything. Slow: what carries the marker
+# (`pytestmark = pytest.mark.slow` in a module whose tests start processes, clusters or
+# whole FD runs; @pytest.mark.slow on one test), and every test with real DDS (`ros`).
 def pytest_collection_modifyitems(config, items):
     slow = pytest.mark.slow
     for item in items:
-        module = item.module.__name__.rsplit('.', 1)[-1] if item.module else ''
-        if module in SLOW_MODULES or item.get_closest_marker('ros') is not None:
+        if item.get_closest_marker('ros') is not None:
             item.add_marker(slow)

@@ -29,6 +29,8 @@ from msgs_adapter.mcap import (
 )
 from support import disk
 
+pytestmark = pytest.mark.slow
+
 T0 = 1_750_000_000_000_000_000
 
 

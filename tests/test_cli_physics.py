@@ -8,24 +8,21 @@ own inputs the test says so and asserts our value.
 import csv
 import json
 import math
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 from bridge_sim.physics.model import msm
 from bridge_sim.physics.model.params import BridgeParams
+from support.cli import run_cli
 
-EXE = Path(sys.prefix) / 'bin' / 'bridge-sim'
+pytestmark = pytest.mark.slow
+
 P = BridgeParams()
 
 
 def _run(*args, timeout=120):
-    env = dict(os.environ, OPENBLAS_NUM_THREADS='1')
-    return subprocess.run([str(EXE), *args], capture_output=True, text=True, env=env,
-                          timeout=timeout)
+    return run_cli(*args, timeout=timeout)  # in this process: tests/support/cli.py
 
 
 def _bridge_file(**changes) -> str:

@@ -7,9 +7,6 @@ runs bisected for the separatrix a-, and a dense eigen-solve for the Hopf point.
 """
 import json
 import math
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -27,11 +24,13 @@ from bridge_sim.physics.fd.linear import fd_hopf, rest_eigenvalues
 from bridge_sim.physics.fd.simulation import FDSimulation
 from bridge_sim.physics.model.msm import critical_mode
 from bridge_sim.physics.model.params import BridgeParams
+from support.cli import run_cli
+
+pytestmark = pytest.mark.slow
 
 P = BridgeParams()
 CRIT = critical_mode(P)
 N = 32
-EXE = Path(sys.prefix) / 'bin' / 'bridge-sim'
 
 
 @pytest.fixture(scope='module')
@@ -210,9 +209,7 @@ def test_branch_hopf_fold_and_stability(oc, branch):
 
 
 def _cli(*args):
-    env = dict(os.environ, OPENBLAS_NUM_THREADS='1')
-    return subprocess.run([str(EXE), 'continue', *args], capture_output=True, text=True,
-                          env=env, timeout=300)
+    return run_cli('continue', *args)  # in this process: tests/support/cli.py
 
 
 def test_cli_outputs(tmp_path):

@@ -8,10 +8,6 @@ solved with scipy's brentq for the target and the crossings.
 """
 import json
 import math
-import os
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,10 +18,12 @@ from bridge_sim.physics.continuation.two_parameter import TwoParameter
 from bridge_sim.physics.fd.linear import fd_hopf
 from bridge_sim.physics.model.msm import analyse_modes, critical_mode
 from bridge_sim.physics.model.params import BridgeParams
+from support.cli import run_cli
+
+pytestmark = pytest.mark.slow
 
 P = BridgeParams()
 N = 64  # FD vs MSM at N = 64: 0.03 % (the issue's bound 0.3 % holds with margin)
-EXE = Path(sys.prefix) / 'bin' / 'bridge-sim'
 MSM_RTOL = 3e-3  # the issue's figure: curves within 0.3 % of the MSM where it holds
 
 
@@ -117,9 +115,7 @@ def test_bautin_point_where_the_hopf_turns_supercritical():
 
 
 def _cli(*args):
-    env = dict(os.environ, OPENBLAS_NUM_THREADS='1')
-    return subprocess.run([str(EXE), 'continue', *args], capture_output=True, text=True,
-                          env=env, timeout=300)
+    return run_cli('continue', *args)  # in this process: tests/support/cli.py
 
 
 def test_cli_json_png(tmp_path):

@@ -38,3 +38,4 @@ def test_galloping_warns_and_node_state_changes_level():
     d = compose(calm, _pacer(), NodeState(publish_clock=True, clock_publishers=2))
     assert d.level == Severity.WARN and d.message == '2 publishers on /clock'
     assert compose(calm, _pacer(), NodeState(paused=True)).values[Diag.STATUS] == 'paused'
+

@@ -52,6 +52,8 @@ from tests.hostile.harness import (
     run_in_process,
 )
 
+pytestmark = pytest.mark.slow
+
 EXE = str(Path(sys.prefix) / 'bin' / 'bridge-sim')
 N_BAGS = 16
 SUBPROC_TIMEOUT_S = 30

@@ -17,6 +17,8 @@ from bridge_sim.io.work import CHECK_ONLY_ENV
 from tests.hostile.crafted import crafted_cases
 from tests.hostile.harness import judge, run_in_process
 
+pytestmark = pytest.mark.slow
+
 CASES = crafted_cases()
 
 

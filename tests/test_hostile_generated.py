@@ -1,8 +1,10 @@
 """The generated hostile tier (issue 22): every option and positional of every command
-(tests/hostile/generate.py reads them from the argparse definitions) times every hostile
+(tests/hostile/generate.py reads them from the argparse definitions) with every hostile
 value class (empty, huge, negative, NaN, infinite, non-UTF-8, overlong name and path,
 FIFO, device, symlink, symlinked directory, directory, existing file, read-only
-directory, full disk: a tmpfs where the machine allows mounting).
+directory, full disk: a tmpfs where the machine allows mounting) that can behave
+differently there (issue 28: values that an argument's converter refuses alike, or turns
+into the same value, are one case; generate.py says how).
 
 Each case runs the command in this process with BRIDGE_SIM_CHECK_ONLY=1, so a command
 line that passes every check stops before any work (exit 0). Each case must show: no
@@ -22,14 +24,20 @@ from bridge_sim.io.work import CHECK_ONLY_ENV
 from tests.hostile.generate import (
     OUTPUT_NAMES,
     OUTPUTS,
+    REFUSED,
     VALUE_CLASSES,
+    all_cases,
     census,
+    class_key,
+    conversion,
     generated_cases,
     make_hostile_tree,
     must_refuse,
     snapshot,
 )
 from tests.hostile.harness import MAX_ERROR_LINE, judge, run_in_process
+
+pytestmark = pytest.mark.slow
 
 CASES = generated_cases()
 XFAIL: dict[str, str] = {}
@@ -69,15 +77,49 @@ def test_generated_case(cid, cmd, label, cls, argv, tree, tmp_path, monkeypatch)
     assert not changed, f'{shown}: touched {changed[:3]}'
 
 
-def test_the_generated_tier_is_large_and_covers_every_command_and_class():
+def test_the_generated_tier_covers_every_command_argument_and_class():
+    """Every command, every argument and every value class has its cases; a case left out
+    has a kept twin (same argument, and a converter that treats both values alike); what
+    an argument without a converter receives is never merged."""
     from bridge_sim.cli.main import COMMANDS
 
-    assert len(CASES) >= 1000
+    full = all_cases()
     by_cmd, by_cls = census(CASES)
     assert set(by_cmd) == set(COMMANDS)  # a new command is in the tier without a case
     assert set(by_cls) == set(VALUE_CLASSES)
     assert len({c[0] for c in CASES}) == len(CASES)
-    assert not XFAIL
+    kept = {c[0] for c in CASES}
+    slot = {}  # (command, argv[1] for wind, label) -> {class key: kept case ids}
+    for cid, cmd, label, cls, argv, action in full:
+        key = (cmd, argv[1] if cmd == 'wind' else '', label)
+        slot.setdefault(key, {}).setdefault(class_key(action, cls), set()).add(cid)
+    for key, groups in slot.items():
+        for group in groups.values():
+            assert len(group & kept) == 1, (key, group)  # one representative each
+    unconverted = [c for c in full if conversion(c[5], VALUE_CLASSES[c[3]]) is None]
+    assert unconverted and {c[0] for c in unconverted} <= kept
+    assert len(CASES) < len(full) and not XFAIL
+
+
+def test_the_converter_grouping_tells_outcomes_apart():
+    """The rule that merges cases: same converted value or both refused, with the echo
+    classes apart, and no converter, no merging."""
+    import argparse
+
+    from bridge_sim.cli.common import integer, real
+
+    num = argparse.Action(['--x'], 'x', type=real(0, 10))
+    assert conversion(num, '') == conversion(num, '{fifo}') == REFUSED
+    assert conversion(num, '1e308') == conversion(num, 'inf') == REFUSED
+    assert conversion(num, '3') == ('accepted', '3.0') != conversion(num, '4')
+    assert class_key(num, 'non_utf8') == 'non_utf8' and class_key(num, 'fifo') == REFUSED
+    big = argparse.Action(['--n'], 'n', type=int)
+    assert conversion(big, '9' * 400) == ('accepted', '9' * 400)
+    pick = argparse.Action(['--c'], 'c', choices=['a', 'b'])
+    assert conversion(pick, 'a') != conversion(pick, 'z') == REFUSED
+    free = argparse.Action(['--f'], 'f')
+    assert conversion(free, '{fifo}') is None and class_key(free, 'fifo') == 'fifo'
+    assert integer(0, 5)('3') == 3  # the converters the tier relies on are the CLI's own
 
 
 def test_every_output_option_is_held_to_the_file_rules():

@@ -11,6 +11,8 @@ from support.sensors import F_A1, F_S1
 from support.sensors import buffeted_run as _buffeted_run
 from support.sensors import write_sensor_bag as _write_bag
 
+pytestmark = pytest.mark.slow
+
 UC = 34.0
 WINDS = (10.0, 17.0, 24.0, 28.9)  # up to 0.85 Uc
 

@@ -32,6 +32,8 @@ from support.rerun import (
 )
 from support.ros import wait_until
 
+pytestmark = pytest.mark.slow
+
 REPO = Path(__file__).resolve().parent.parent
 SAMPLE = REPO / 'recordings' / 'samples' / 'demo-hysteresis'  # 20599 messages, in git
 HANG = 120  # s: a hang detector for subprocesses, far above any normal run

@@ -23,6 +23,8 @@ pytest.importorskip('rerun')
 from support.bags import write_bag
 from support.rerun import T0, frames_of, node_messages, read_rrd, simulate, verify
 
+pytestmark = pytest.mark.slow
+
 SLACK_NS = 1000  # a frame's samples: stamp <= frame stamp + 1 us (monitoring_replay)
 SIM_S = 200.0  # bridge seconds recorded: S1 from 0.2 m decays ERROR -> WARN -> OK in it
 MONITORING = ('/sensors/acceleration', '/sensors/alarm', '/spectrum/line')

@@ -23,6 +23,9 @@ def test_live_node_run_to_rrd(tmp_path, ros_context):
     node = make_node(ros_context, parameter_overrides=[
         Parameter('real_time_factor', value=100.0),
         Parameter('initial_wind_speed', value=38.0)])
+    # ticks exactly on time (the pacer reads the tick count as its clock): each frame is
+    # 2 s of bridge time however loaded the machine (late ticks: tests/test_pacer.py)
+    node.pacer.clock = lambda: node.ticks * node.pacer.period_s
     path = tmp_path / 'live.rrd'
     sink = RerunSink(start_viewer('save', str(path), announce=lambda s: None),
                      node.rt.params, node.rt.msm)
@@ -48,9 +51,9 @@ def test_live_node_run_to_rrd(tmp_path, ros_context):
     deck = data['/bridge/deck']
     assert deck['rows'] == n_frames
     assert set(stamps) <= set(deck['sim_time'])  # the same epoch-anchored stamps
-    # 100x real time at 50 frames per wall second: 2 s of bridge time per frame, to
-    # within the pacer's catch-up (10 %)
-    assert deck['sim_time'][-1] - deck['sim_time'][0] == pytest.approx(
-        (n_frames - 1) * 100.0 / 50.0 * 1e9, rel=0.1)
+    # 100x real time at 50 ticks per second: 2 s of bridge time per frame, in whole
+    # integrator steps (what the last step leaves over: less than one step)
+    span = deck['sim_time'][-1] - deck['sim_time'][0]
+    assert abs(span - (n_frames - 1) * 100.0 / 50.0 * 1e9) < node.rt.time_step * 1e9
     for ent in PER_FRAME_ENTITIES:
         assert data[ent]['rows'] == n_frames, ent

@@ -22,6 +22,8 @@ from msgs_adapter.rerun.viewer import ServerProcess  # noqa: E402
 from support.rerun import feed, free_port, gone, listening, simulate, verify
 from support.ros import wait_until
 
+pytestmark = pytest.mark.slow
+
 
 def quiet(_):
     pass

@@ -43,6 +43,14 @@ def _level(msg) -> int:
     return _byte(msg.status[0].level)
 
 
+def on_time_ticks(node) -> None:
+    """The node's pacer reads the wall clock as the tick count says: every tick comes
+    exactly one period after the last, as on an idle machine. The DDS and the timer stay
+    real; what a late tick does (catch up by more steps) is proven in
+    tests/test_pacer.py, not a property a loaded machine may break here."""
+    node.pacer.clock = lambda: node.ticks * node.pacer.period_s
+
+
 def test_no_two_deck_messages_share_a_stamp_at_the_defaults(ros_context):
     """Issue 11.2: at the defaults (50 Hz, factor 1) the automatic step divides the tick
     (0.02 s: one step a tick), so deck messages carry a new state every tick; a tick with
@@ -54,6 +62,7 @@ def test_no_two_deck_messages_share_a_stamp_at_the_defaults(ros_context):
     from msgs_adapter.ros_msgs import ns_from_time
 
     node, ex = _node(ros_context, initial_wind_speed=30.0)
+    on_time_ticks(node)
     lis = _listener(ros_context, ex)
     stamps, disp = [], []
     lis.create_subscription(PointCloud2, 'deck/points',
@@ -65,12 +74,10 @@ def test_no_two_deck_messages_share_a_stamp_at_the_defaults(ros_context):
     assert spin_until(ex, lambda: len(disp) >= len(stamps), timeout=5)
     assert len(set(stamps)) == len(stamps)
     steps = np.diff(stamps) / (node.rt.time_step * 1e9)
-    # each message is at least one new integrator step later (round-off: 1e-6 of a step)
-    assert np.all(steps > 1 - 1e-6) and np.allclose(steps, np.round(steps), atol=1e-6)
     assert node.rt.time_step == pytest.approx(0.02, rel=1e-12)  # 1 / 50 Hz of bridge time
-    # nearly every tick brings one new state (ticks late on this loaded machine may
-    # bring two: 90 % of the gaps are single steps)
-    assert np.mean(np.round(steps) == 1) > 0.9, np.round(steps)
+    # every on-time tick brings exactly one new integrator step (round-off: 1e-6 of a
+    # step); a message lost in DDS would show as a gap of two
+    assert np.allclose(steps, 1, atol=1e-6), np.round(steps, 6)
     node.close()
 
 

@@ -16,6 +16,8 @@ import pytest
 
 from support.disk import fill, small_disk
 
+pytestmark = pytest.mark.slow
+
 EXE = str(Path(sys.prefix) / 'bin' / 'bridge-sim')
 
 

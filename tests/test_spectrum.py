@@ -11,6 +11,8 @@ from bridge_sim.physics.observation.spectra import SpectrumError, identify_peaks
 from bridge_sim.sim.monitoring import MonitoringConfig
 from support.sensors import F_A1, F_S1, P, buffeted_run, write_sensor_bag
 
+pytestmark = pytest.mark.slow
+
 
 def _sdof(f0, zeta, fs, T, seed=0):
     """White noise through an exact (impulse-invariant) discretisation of an SDOF."""

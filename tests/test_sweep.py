@@ -21,6 +21,8 @@ from bridge_sim.ensemble.members import MISSING, OUTCOMES
 from bridge_sim.physics.model.msm import critical_mode
 from bridge_sim.physics.model.params import BridgeParams
 
+pytestmark = pytest.mark.slow
+
 P = BridgeParams()
 CRIT = critical_mode(P)
 # small and quick: N = 16, dt = 0.02 (the scheme is the same at any N and dt)

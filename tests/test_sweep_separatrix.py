@@ -22,6 +22,8 @@ from bridge_sim.io.bridge import load_params
 from bridge_sim.physics.continuation.arclength import OrbitContinuation, continue_orbits
 from bridge_sim.physics.model.msm import critical_mode
 
+pytestmark = pytest.mark.slow
+
 BRIDGE = Path(__file__).parent / 'data' / 'light_footbridge.yaml'
 N, DT = 32, 0.01
 WINDS = (27.0, 28.8, 30.0)

@@ -8,13 +8,14 @@ from __future__ import annotations
 
 def main() -> None:
     from tests.hostile.crafted import crafted_cases
-    from tests.hostile.generate import VALUE_CLASSES, census, generated_cases
+    from tests.hostile.generate import VALUE_CLASSES, all_cases, census, generated_cases
 
     cases = generated_cases()
+    full = all_cases()
     by_cmd, by_cls = census(cases)
-    print(f'generated tier: {len(cases)} cases = {len(cases) // len(VALUE_CLASSES)} '
-          f'argument slots (each wind profile counted apart) x {len(VALUE_CLASSES)} value '
-          'classes')
+    print(f'generated tier: {len(cases)} distinct cases of {len(full)} = '
+          f'{len(full) // len(VALUE_CLASSES)} argument slots (each wind profile counted '
+          f'apart) x {len(VALUE_CLASSES)} value classes')
     print('| command | cases |\n| --- | ---: |')
     for k, v in by_cmd.items():
         print(f'| {k} | {v} |')

@@ -12,12 +12,21 @@ Cases run in process with ``BRIDGE_SIM_CHECK_ONLY=1`` (bridge_sim.io.work): a co
 line whose inputs all pass stops at ``inputs_checked()`` with exit status 0, before any
 work, so the whole tier runs in minutes. ``{name}`` placeholders name files that
 ``make_hostile_tree`` creates at run time.
+
+One case per argument and class of value that can behave differently
+(``distinct_cases``): an argument with an argparse ``type`` or ``choices`` hands the
+command only the converted value, so two classes whose conversion gives the same value,
+or that are both refused by it, take the same path through the command. Of a refused
+group the tier keeps the class that comes first, and always the non-UTF-8 and the
+longest value (what the refusal echoes: its encoding and its length). An argument
+without a converter (a path, a name, a pattern) keeps every class.
 """
 from __future__ import annotations
 
 import argparse
 import contextlib
 import os
+import re
 from pathlib import Path
 
 # class -> value (placeholders in braces; '{scratch}' is the case's own empty directory)
@@ -79,8 +88,8 @@ def _values(action: argparse.Action, value: str) -> list[str]:
 
 
 def _lines(prefix: list[str], p: argparse.ArgumentParser, key: str):
-    """(option or positional label, argv builder) for every value-taking argument of the
-    parser ``p`` (recursing into sub-commands)."""
+    """(option or positional label, action, argv builder) for every value-taking argument
+    of the parser ``p`` (recursing into sub-commands)."""
     subs = [a for a in p._actions if isinstance(a, argparse._SubParsersAction)]
     if subs:
         for name, sp in subs[0].choices.items():
@@ -98,7 +107,7 @@ def _lines(prefix: list[str], p: argparse.ArgumentParser, key: str):
             else:
                 pos.append(v)
             return prefix + pos + opt_base
-        yield a.dest, build
+        yield a.dest, a, build
     for a in p._actions:
         if not a.option_strings or a.nargs == 0 or isinstance(a, argparse._HelpAction):
             continue
@@ -110,24 +119,76 @@ def _lines(prefix: list[str], p: argparse.ArgumentParser, key: str):
                 i = opts.index(flag)
                 del opts[i:i + 2]
             return prefix + pos_base + opts + [flag, *_values(a, v)]
-        yield flag, build
+        yield flag, a, build
 
 
-def generated_cases():
-    """[(case id, command, argument label, class, argv)] over every command."""
+def all_cases():
+    """[(case id, command, argument label, class, argv, argparse action)]: every argument
+    of every command times every value class (the full product)."""
     from bridge_sim.cli.main import COMMANDS, build_parser
 
     cases = []
     for cmd in COMMANDS:
         sp = _subparser(build_parser(cmd), cmd)
-        for label, build in _lines([cmd], sp, cmd):
+        for label, action, build in _lines([cmd], sp, cmd):
             for cls, value in VALUE_CLASSES.items():
                 argv = build(value)
                 cid = f'{"-".join(argv[:1])}-{label.lstrip("-")}-{cls}'
                 if argv[0] == 'wind':
                     cid = f'wind-{argv[1]}-{label.lstrip("-")}-{cls}'
-                cases.append((cid, cmd, label, cls, argv))
+                cases.append((cid, cmd, label, cls, argv, action))
     return cases
+
+
+#: what a placeholder looks like when a converter reads it (a path under pytest's tmp)
+_PLACEHOLDER_SHAPE = '/tmp/pytest-of-root/pytest-0/hostile_generated0/'
+REFUSED = 'refused'
+
+
+def conversion(action: argparse.Action, value: str):
+    """What the command receives for ``value`` through ``action``'s converter: the
+    converted value, or REFUSED; None for an argument without a converter (every value
+    reaches the command as it is)."""
+    if action.type is None and action.choices is None:
+        return None
+    text = re.sub(r'\{(\w+)\}', lambda m: _PLACEHOLDER_SHAPE + m.group(1), value)
+    try:
+        v = action.type(text) if action.type is not None else text
+    except Exception:  # noqa: BLE001 - argparse refuses on any of them
+        return REFUSED
+    if action.choices is not None and v not in action.choices:
+        return REFUSED
+    return ('accepted', repr(v))
+
+
+#: refused classes kept apart from their group: what the refusal echoes differs
+ECHO_CLASSES = ('non_utf8', 'long_path')
+
+
+def class_key(action: argparse.Action, cls: str):
+    """Two classes with the same key take the same path for this argument."""
+    outcome = conversion(action, VALUE_CLASSES[cls])
+    if outcome is None or (outcome == REFUSED and cls in ECHO_CLASSES):
+        return cls
+    return outcome
+
+
+def distinct_cases(cases):
+    """The first case of each (command, argument slot, class key)."""
+    kept, seen = [], set()
+    for c in cases:
+        cid, cmd, label, cls, argv, action = c
+        key = (cmd, argv[1] if cmd == 'wind' else '', label, class_key(action, cls))
+        if key not in seen:
+            seen.add(key)
+            kept.append(c)
+    return kept
+
+
+def generated_cases():
+    """[(case id, command, argument label, class, argv)]: one case per argument and
+    class of value that can behave differently."""
+    return [c[:5] for c in distinct_cases(all_cases())]
 
 
 def census(cases) -> tuple[dict[str, int], dict[str, int]]:

@@ -20,13 +20,14 @@ def _on_alarm(signum, frame):
     raise Hang
 
 
-def run_in_process(argv: list[str]):
-    """(exit code or 'hang'/'traceback', stdout, stderr) of main(argv) in this process."""
+def run_in_process(argv: list[str], timeout: float = INPROC_TIMEOUT_S):
+    """(exit code or 'hang'/'traceback', stdout, stderr) of main(argv) in this process;
+    'hang' past ``timeout`` seconds."""
     from bridge_sim.cli.main import main
 
     out, err = io.StringIO(), io.StringIO()
     old = signal.signal(signal.SIGALRM, _on_alarm)
-    signal.setitimer(signal.ITIMER_REAL, INPROC_TIMEOUT_S)
+    signal.setitimer(signal.ITIMER_REAL, timeout)
     try:
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
             try:

@@ -10,27 +10,60 @@ import os
 import random
 import time
 
-
 # Domain ids 0-232 are valid. BRIDGE_SIM_TEST_DOMAINS=START:COUNT gives this run a block
-# of its own (for runs side by side that must never meet); otherwise the run takes a
-# random block of 40 (seeded by pid and time), so two runs on one machine are unlikely to
-# overlap. Each test takes the next id of the block.
-def _block() -> tuple[int, int]:
-    spec = os.environ.get('BRIDGE_SIM_TEST_DOMAINS', '')
-    if spec:
+# of its own (for runs side by side that must never meet); without it, conftest.py picks
+# a random block of 40 once per run (seeded by pid and time) and exports it before xdist
+# starts its workers, so they all see the same block. The block is split between the
+# workers (PYTEST_XDIST_WORKER gwK of PYTEST_XDIST_WORKER_COUNT): worker K owns the K-th
+# slice, so two workers never share a domain. Each test takes the next id of its slice.
+DOMAINS_ENV = 'BRIDGE_SIM_TEST_DOMAINS'
+RANDOM_BLOCK = 40
+
+
+def random_block() -> str:
+    """A START:COUNT block of RANDOM_BLOCK ids, for a run given none."""
+    start = random.Random(os.getpid() ^ time.time_ns()).randrange(1, 232 - RANDOM_BLOCK)
+    return f'{start}:{RANDOM_BLOCK}'
+
+
+def parse_block(spec: str) -> tuple[int, int]:
+    try:
         start, count = (int(v) for v in spec.split(':'))
-        if not (0 <= start and 1 <= count and start + count <= 233):
-            raise ValueError(f'BRIDGE_SIM_TEST_DOMAINS={spec!r}: need START:COUNT within 0-232')
+    except ValueError:
+        raise ValueError(f'{DOMAINS_ENV}={spec!r}: expected START:COUNT, e.g. 76:25') from None
+    if not (0 <= start and 1 <= count and start + count <= 233):
+        raise ValueError(f'{DOMAINS_ENV}={spec!r}: need START:COUNT within 0-232')
+    return start, count
+
+
+def worker_slice(start: int, count: int, worker: str, workers: int) -> tuple[int, int]:
+    """(first id, number of ids) of xdist worker ``worker`` ('gw3'; '' without xdist) of
+    ``workers`` in the block (start, count)."""
+    if not worker:
         return start, count
-    return random.Random(os.getpid() ^ time.time_ns()).randrange(1, 232 - 40), 40
+    k = int(worker.removeprefix('gw'))
+    size = count // workers
+    if size < 1:
+        raise ValueError(f'{DOMAINS_ENV}: {count} domain ids cannot be split between '
+                         f'{workers} workers: give at least one per worker')
+    return start + k * size, size
 
 
-_BASE, _COUNT = _block()
+def _block() -> tuple[int, int]:
+    start, count = parse_block(os.environ.get(DOMAINS_ENV) or random_block())
+    return worker_slice(start, count, os.environ.get('PYTEST_XDIST_WORKER', ''),
+                        int(os.environ.get('PYTEST_XDIST_WORKER_COUNT', '1')))
+
+
+_slice: list[tuple[int, int]] = []  # this process's (first id, count), on first use
 _ids = itertools.count()
 
 
 def next_domain_id() -> int:
-    return _BASE + next(_ids) % _COUNT
+    if not _slice:
+        _slice.append(_block())
+    base, count = _slice[0]
+    return base + next(_ids) % count
 
 
 def wait_until(pred, timeout: float, step: float = 0.05) -> bool:
