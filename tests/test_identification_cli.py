@@ -69,6 +69,36 @@ def test_identify_a_csv_forecasts_the_known_critical_wind(tmp_path, capsys):
     assert 'exists' in capsys.readouterr().err
 
 
+def test_identify_without_window_splits_at_the_wind_steps_and_forecasts(tmp_path,
+                                                                      capsys):
+    """A newcomer's first run: no --window. The record steps through four winds of 30 min
+    each: a window a step (the first 300 s after each step left out, a sixth of it),
+    and a forecast whose band holds the truth; stderr says how the windows were made."""
+    src = tmp_path / 'rec.csv'
+    _csv(src)
+    out = tmp_path / 'out.json'
+    assert cli_main(['identify', str(src), '--json', str(out), '--fmin', '0.2']) == 0
+    err = capsys.readouterr().err
+    assert 'windows at the 3 change(s) of the mean wind' in err
+    doc = json.loads(out.read_text())
+    np.testing.assert_allclose([w['wind_m_per_s'] for w in doc['windows']], WINDS,
+                               rtol=1e-12)
+    np.testing.assert_allclose([w['end_s'] - w['start_s'] for w in doc['windows']],
+                               [1800, 1500, 1500, 1500], atol=0.5)
+    fc = doc['forecast']
+    assert fc is not None, doc['forecast_reason']
+    assert fc['low_m_per_s'] < UC < fc['high_m_per_s']
+    assert doc['governing']['earliest_m_per_s'] <= UC
+
+
+def test_identify_help_opens_with_a_first_command(capsys):
+    with pytest.raises(SystemExit):
+        cli_main(['identify', '--help'])
+    text = capsys.readouterr().out
+    body = text.split('\n\n', 1)[1].lstrip()  # after the usage lines
+    assert body.startswith('first:') and 'bridge-sim identify' in body.splitlines()[1]
+
+
 def test_identify_a_bridge_sim_bag_finds_a1_and_s1(tmp_path, capsys):
     """A real MCAP bag (BagWriter, read back by the mcap reader) of the buffeted FD model
     at U = 20 m/s, N = 32, 1200 s at 12.5 Hz, quarter and mid-span sensors: A1 and S1

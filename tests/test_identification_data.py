@@ -111,10 +111,11 @@ def test_no_accelerometer_at_all_is_one_clear_error():
 
 
 def test_a_short_tail_window_is_skipped_with_one_line_the_others_used():
+    """A 30 s tail of 600 s windows is left out (issue 27 item 5), in one line."""
     rec = _record(T=1230.0)
     windows, notes = identify_record(prepare(rec), 600.0, fmin_hz=0.2)
     assert len(windows) == 2
-    _one_line(notes, 'window 1200', 'skipped', 'periods of the lowest frequency')
+    _one_line(notes, 'window 1200-1230 s', 'left out', 'tail of 5 % of a window')
 
 
 def test_wind_missing_or_nan_is_said_and_windows_kept():

@@ -1,4 +1,9 @@
-"""Identify the modes of a recording window by window and forecast the galloping wind.
+"""first:  bridge-sim demo --early-warning --step-hold 1200 --out /tmp/ew --no-rerun
+        bridge-sim identify /tmp/ew/early-warning-*/
+        (a bag of five wind steps in about 40 s, then its modes, the damping against the
+        wind and the forecast critical wind: no option needed)
+
+Identify the modes of a recording window by window and forecast the galloping wind.
 
 RECORDING is an MCAP bag (directory or .mcap) with sensor_msgs/Imu topics
 sensors/<name>/imu (linear_acceleration.z [m/s^2]) and optionally wind/speed
@@ -7,19 +12,29 @@ lines before the header skipped) with a time_s column [s, or ISO 8601 date-times
 optional wind_m_per_s column [m/s] and one acceleration column per sensor [m/s^2; any
 unit gives the same modes]; --time-column / --wind-column name other columns.
 
-Each window of --window seconds is identified by covariance-driven stochastic subspace
+Windows: --window seconds each (a tail under half a window is left out), or, by default
+with a recorded wind, one window per step of the mean wind (a change of more than 5 %
+over 10 min; the first 10 min after a step, at most a sixth of it, left out; none
+longer than 3600 s), or 1800 s windows where the wind does not step; without a wind,
+the whole record.
+
+Each window is identified by covariance-driven stochastic subspace
 identification (SSI-cov, bridge_sim.identification): frequency, damping ratio and their
 jackknife stds, shape at the sensors. Each window's mean wind comes from the recorded
-wind. Each mode's damping is fitted against the wind and extrapolated to zero: the
-forecast critical wind with its 90 % band, the mode that gallops first and the margin
-from the highest wind seen; or the reason why there is no forecast.
+wind. Modes are tracked across windows by frequency and shape (MAC); each track's
+damping is fitted against the wind and extrapolated to zero: the forecast critical
+wind with its 90 % band, the mode that gallops first and the margin from the highest
+wind seen, or the reason why there is no forecast; and the warning: the lowest wind at
+which any mode may reach zero damping at 90 % (a falling trend not yet significant
+included), the mode it is on and why. A mode a window holds too few periods of for its
+damping is named under-resolved (its std raised to the floor).
 
 Data rules: NaN or constant channels are dropped (named), offsets and gravity removed,
 gaps left out of the correlations, unsorted or repeated stamps fixed, uneven stamps
 refused (or --resample'd); each is one line on stderr, and the rest of the data is used.
 
 examples:
-  bridge-sim identify recordings/hour --window 1200
+  bridge-sim identify recordings/hour --window 1200   # windows of 20 min
   bridge-sim identify bridge.csv --window 3600 --json out.json --png damping.png
   bridge-sim identify logger.txt --time-column Timestamp --wind-column U10 --fmax 5
 """
@@ -45,11 +60,16 @@ def _positive(text):
 def add_arguments(parser) -> None:
     parser.add_argument('recording', metavar='RECORDING', help='MCAP bag or CSV file')
     parser.add_argument('--window', metavar='SECONDS', type=_positive, default=None,
-                        help='identification window [s] (default: the whole record)')
+                        help='identification window [s]; a tail under half a window is '
+                        'left out (default: with a wind record, windows at the changes '
+                        'of the mean wind, none over 3600 s, or of 1800 s where it does '
+                        'not change: see above; without one, the whole record)')
     parser.add_argument('--sensors', metavar='PATTERN', default=None,
                         help="sensor names to use, a shell pattern (e.g. 'mid*')")
-    parser.add_argument('--fmin', metavar='HZ', type=_positive, default=0.1,
-                        help='lowest frequency searched [Hz] (default 0.1)')
+    parser.add_argument('--fmin', metavar='HZ', type=_positive, default=None,
+                        help='lowest frequency searched [Hz] (default 0.1, or higher for a '
+                        'window too short for it: about 40 periods of fmin a window; a '
+                        'note says so)')
     parser.add_argument('--fmax', metavar='HZ', type=_positive, default=None,
                         help='highest frequency searched [Hz] (default 0.4 x the sampling '
                         'rate; where lags spanning half a period of fmin cannot reach it, '
@@ -118,6 +138,7 @@ def main(args) -> int:
         prepare,
         read_csv,
     )
+    from bridge_sim.identification.plan import wind_windows
     from bridge_sim.io import check_output_file
 
     # every output checked before any work (bridge_sim.io: no links, no special files,
@@ -154,10 +175,16 @@ def main(args) -> int:
             print('bridge-sim identify: no wind record (wind/speed topic or wind_m_per_s '
                   'column): modes only, no forecast', file=sys.stderr)
         total = len(rec.time_s) / rec.fs
-        nwin = 1 if args.window is None else math.ceil(total / args.window)
+        spans = None
+        if args.window is None and rec.wind_time_s is not None and rec.wind_time_s.size:
+            spans, plan_notes = wind_windows(rec)  # windows that give a forecast
+            for note in plan_notes:
+                print(f'bridge-sim identify: {note}', file=sys.stderr)
+        nwin = len(spans) if spans is not None else \
+            1 if args.window is None else math.ceil(total / args.window)
         prog = _progress('identified window') if nwin > 1 else None
-        windows, notes = identify_record(rec, args.window, progress=prog, fmin_hz=args.fmin,
-                                         fmax_hz=args.fmax)
+        windows, notes = identify_record(rec, args.window, spans=spans, progress=prog,
+                                         fmin_hz=args.fmin, fmax_hz=args.fmax)
     except IdentificationError as exc:
         raise CliError(f'{path}: {exc}') from None
     for note in notes:

@@ -173,6 +173,12 @@ class Outlook:
                     f'({fc.max_wind_m_per_s:.1f} m/s)')
         parts = [text, *(f'caution: {c.text}' for c in self.cautions)]
         g = self.governing
+        for k, t in enumerate(self.tracks):  # (the governing track's why says it)
+            if t.under_resolved_windows and (g is None or k != g.track):
+                parts.append(f'mode {t.frequency_hz:.4g} Hz is under-resolved in '
+                             f'{t.under_resolved_windows} of its {t.windows} windows (too '
+                             'few periods for its damping: its stds are raised, a longer '
+                             'window resolves it)')
         if g is not None:
             parts.append(f'warning on mode {g.frequency_hz:.4g} Hz from '
                          f'{g.earliest_m_per_s:.1f} m/s ({g.why})')

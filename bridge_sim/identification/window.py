@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -35,6 +35,11 @@ MIN_PRESENT = 0.1
 #: a decimated sample needs this fraction of its filter's weight in present samples,
 #: relative to the channel's mean presence (so scattered losses keep every sample)
 MIN_WEIGHT = 0.5
+#: an under-resolved mode's damping std is at least this times the floor sqrt(zeta / (2
+#: omega T)): the scatter measured on such modes (synthetic, 0.108 Hz in 1 h at damping
+#: 0.2 %: 1.4x the floor, mean error +38 %; at 0.5 %, resolved: 1.2x, +8 %)
+UNDER_RESOLVED_STD = 1.4
+NEAR_FMIN = 1.1     # a mode below this times fmin gets a note
 
 
 @dataclass(frozen=True)
@@ -47,11 +52,13 @@ class WindowResult:
     modes: tuple
     notes: tuple = ()
     diagram: Diagram | None = field(default=None, repr=False, compare=False)
+    under_resolved: tuple = ()  # frequencies [Hz] of the modes too few periods resolve
 
     def to_dict(self) -> dict:
         return {'start_s': self.start_s, 'end_s': self.end_s,
                 'wind_m_per_s': self.wind_m_per_s,
-                'modes': [m.to_dict() for m in self.modes], 'notes': list(self.notes)}
+                'modes': [m.to_dict() for m in self.modes], 'notes': list(self.notes),
+                'under_resolved_hz': list(self.under_resolved)}
 
     def describe(self, detail: bool = True) -> str:
         """The window as text: a heading and a line a mode (frequency, damping, their
@@ -67,6 +74,44 @@ class WindowResult:
             f'  {m.frequency_hz:8.4f} Hz +- {m.frequency_std_hz:.4f}   damping '
             f'{100 * m.damping_ratio:.3f} % +- {100 * m.damping_ratio_std:.3f}'
             for m in self.modes])
+
+
+def periods_needed(damping_ratio: float, blocks: int = 10) -> float:
+    """Periods a window must hold to resolve a mode's damping: blocks / (2 pi zeta), i.e.
+    each of the jackknife's blocks at least one correlation time 1/(zeta omega) long
+    (the jackknife and the correlation estimate assume blocks nearly independent). In
+    terms of the floor sqrt(zeta / (2 omega T)): its relative std is then 1/sqrt(2
+    blocks), 22 % with 10 blocks. Infinite for a damping <= 0."""
+    return blocks / (2 * math.pi * damping_ratio) if damping_ratio > 0 else math.inf
+
+
+def _resolve(modes, duration_s: float, blocks: int, start_s: float, end_s: float):
+    """(modes, under-resolved frequencies, notes): a mode with fewer periods in the window
+    than ``periods_needed`` (at its damping less one jackknife std) gets a note and a
+    damping std of at least UNDER_RESOLVED_STD times the floor."""
+    out, under, notes = [], [], []
+    for m in modes:
+        periods = m.frequency_hz * duration_s
+        # judged on the damping one std lower: a damping read too high (as under-resolved
+        # ones are: +38 % measured) must not pass for resolved
+        need = periods_needed(m.damping_ratio - m.damping_ratio_std, blocks)
+        if periods >= need:
+            out.append(m)
+            continue
+        z = max(m.damping_ratio, 0.0)
+        floor = math.sqrt(z / (2 * 2 * math.pi * m.frequency_hz * duration_s))
+        std = max(m.damping_ratio_std, UNDER_RESOLVED_STD * floor)
+        out.append(replace(m, damping_ratio_std=float(std)))
+        under.append(m.frequency_hz)
+        notes.append(f'window {span(start_s, end_s)}: mode {m.frequency_hz:.4g} Hz is '
+                     f'under-resolved: {periods:.0f} periods, '
+                     f'{"more" if math.isinf(need) else f"{need:.0f}"} needed for its '
+                     f'damping {100 * m.damping_ratio:.2g} +- '
+                     f'{100 * m.damping_ratio_std:.2g} % (each of the {blocks} blocks '
+                     'shorter than its correlation time 1/(zeta omega)); its damping std is '
+                     f'{100 * std:.2g} %, at least {UNDER_RESOLVED_STD:g}x the floor '
+                     'sqrt(zeta / (2 omega T)); a longer window resolves it')
+    return tuple(out), tuple(under), notes
 
 
 def _detrend(acc: np.ndarray) -> np.ndarray:
@@ -107,12 +152,27 @@ def _decimate(acc: np.ndarray, q: int) -> np.ndarray:
     return y
 
 
-def identify_window(acc, fs: float, *, channels=None, fmin_hz: float = DEFAULT_FMIN,
+def default_fmin(duration_s: float, fs: float, blocks: int = 10) -> float:
+    """The default lowest frequency searched: DEFAULT_FMIN (0.1 Hz), or higher where the
+    window is too short for it: the lowest fmin whose lags (spanning a period of fmin)
+    fit ``blocks`` blocks of 4 x 2i lags (``ssi.check_window``), 4 blocks / (T - 8
+    blocks / fs), about 40 periods of fmin with 10 blocks. Never lower than 0.1 Hz: on
+    synthetic records (8 channels, 5 Hz, modes 0.35-1.3 Hz) a lower fmin, as 360 periods
+    of a 3 h window (0.033 Hz) or 0.056-0.07 Hz in 1 h, added noise modes (5 in 4
+    windows at 3 h, 2-4 in 6 at 1 h; none at 0.1 Hz); a mode below it needs --fmin."""
+    room = duration_s - 8 * blocks / fs
+    if not room > 0:
+        return DEFAULT_FMIN
+    return max(DEFAULT_FMIN, 4 * blocks / room)
+
+
+def identify_window(acc, fs: float, *, channels=None,
+                    fmin_hz: float | None = DEFAULT_FMIN,
                     fmax_hz: float | None = None, block_rows: int | None = None,
                     max_order: int = DEFAULT_ORDER, blocks: int = 10,
                     min_fraction: float = 0.25, start_s: float = 0.0,
                     wind_m_per_s: float | None = None,
-                    references: int = MAX_REFS) -> WindowResult:
+                    references: int = MAX_REFS, _low_edge: bool = True) -> WindowResult:
     """SSI-cov modes of one window of evenly sampled accelerations.
 
     Parameters
@@ -121,7 +181,8 @@ def identify_window(acc, fs: float, *, channels=None, fmin_hz: float = DEFAULT_F
         (offset, gravity) is removed here.
     fs : sampling rate [Hz].
     channels : k names (default 'ch0', ...).
-    fmin_hz, fmax_hz : band searched [Hz]; fmax default 0.4 fs. Where the lags could not
+    fmin_hz, fmax_hz : band searched [Hz]; fmin None: ``default_fmin`` of the window (0.1
+        Hz, higher for a window too short for it); fmax default 0.4 fs. Where the lags could not
         span half a period of fmin up to 0.4 fs (``ssi.default_fmax``: 3.96 Hz at fmin
         0.1 Hz with 8 references), the default band is identified in two parts, each
         with lags that fit it: fmin to that top (decimated), and that top to 0.4 fs (at
@@ -136,6 +197,11 @@ def identify_window(acc, fs: float, *, channels=None, fmin_hz: float = DEFAULT_F
     references : with more channels than this, the correlations are taken against this
         many reference channels (``ssi.pick_references``; a note names them).
 
+    A mode the window holds too few periods of for its damping (``periods_needed``) is
+    named in WindowResult.under_resolved, with a note, and its damping std is raised to
+    at least UNDER_RESOLVED_STD times the floor; a mode within 10 % above fmin gets a
+    note (poles below fmin are not searched).
+
     Returns a WindowResult (end_s = start_s + n / fs); raises IdentificationError when the
     window cannot be identified (too short, no channel).
     """
@@ -147,6 +213,12 @@ def identify_window(acc, fs: float, *, channels=None, fmin_hz: float = DEFAULT_F
         raise IdentificationError(f'fs = {fs!r} Hz: must be a finite number > 0')
     channels = tuple(channels) if channels is not None else tuple(f'ch{j}' for j in range(k))
     notes = []
+    if fmin_hz is None:
+        fmin_hz = default_fmin(n / fs, fs, blocks)
+        if fmin_hz > DEFAULT_FMIN:
+            notes.append(f'window {span(start_s, start_s + n / fs)}: too short for '
+                         f'{DEFAULT_FMIN:g} Hz: the band starts at {fmin_hz:.3g} Hz (give a '
+                         'longer window to search lower)')
     if not (isinstance(references, int) and references >= 1):
         raise IdentificationError(f'references = {references!r}: must be an integer >= 1')
     fmax = float(fmax_hz) if fmax_hz is not None else \
@@ -211,8 +283,16 @@ def identify_window(acc, fs: float, *, channels=None, fmin_hz: float = DEFAULT_F
     if not modes:
         notes.append(f'window {span(start_s, end_s)}: no stable mode in '
                      f'{fmin_hz:g}-{fmax:g} Hz')
-    return WindowResult(float(start_s), float(end_s), wind_m_per_s, modes, tuple(notes),
-                        diagram)
+    modes, under, more = _resolve(modes, n / fs, blocks, start_s, end_s)
+    near = [m.frequency_hz for m in modes if m.frequency_hz < NEAR_FMIN * fmin_hz] \
+        if _low_edge else []  # (the upper part of two bands starts at the split)
+    if near:
+        notes.append(f'window {span(start_s, end_s)}: mode(s) '
+                     f'{", ".join(f"{f:.4g}" for f in near)} Hz within '
+                     f'{100 * (NEAR_FMIN - 1):.0f} % of the lowest frequency searched '
+                     f'({fmin_hz:g} Hz): poles below it are not searched; a lower fmin checks it')
+    return WindowResult(float(start_s), float(end_s), wind_m_per_s, modes,
+                        tuple(notes + more), diagram, under)
 
 
 def _two_bands(acc, fs: float, split: float, *, fmin_hz: float, start_s: float, **kw):
@@ -225,36 +305,42 @@ def _two_bands(acc, fs: float, split: float, *, fmin_hz: float, start_s: float, 
             f'{top:.3g} Hz identified in two parts, {fmin_hz:g}-{split:.3g} Hz and '
             f'{split:.3g}-{top:.3g} Hz, each with lags that fit it')
     try:
-        high = identify_window(acc, fs, fmin_hz=split, fmax_hz=top, start_s=start_s, **kw)
+        high = identify_window(acc, fs, fmin_hz=split, fmax_hz=top, start_s=start_s,
+                               _low_edge=False, **kw)
     except IdentificationError as exc:  # e.g. too short for the upper band's lags
         return WindowResult(low.start_s, low.end_s, low.wind_m_per_s, low.modes,
                             low.notes + (f'{note}; the upper part failed: {exc}',),
-                            low.diagram)
+                            low.diagram, low.under_resolved)
     modes = list(low.modes) + [m for m in high.modes if not any(
         abs(m.frequency_hz / n.frequency_hz - 1) < 0.01 for n in low.modes)]
     notes = tuple(dict.fromkeys(low.notes + high.notes + (note,)))
+    kept = {m.frequency_hz for m in modes}
+    under = tuple(f for f in low.under_resolved + high.under_resolved if f in kept)
     return WindowResult(low.start_s, low.end_s, low.wind_m_per_s,
                         tuple(sorted(modes, key=lambda m: m.frequency_hz)), notes,
-                        low.diagram)
+                        low.diagram, under)
 
 
 def identify_record(record: Record, window_s: float | None = None, *,
-                    progress: Callable[[int, int], None] | None = None,
+                    spans=None, progress: Callable[[int, int], None] | None = None,
                     **options) -> tuple[list, list]:
     """Identify a ``prepare``d record in consecutive windows of window_s seconds (default:
-    the whole record). Returns (windows, notes): a window that cannot be identified (too
-    short, a tail) is left out with one note line; the others are used. ``options`` go to
-    ``identify_window``; progress(done, total) is called after each window."""
+    the whole record; a tail shorter than the window is kept or dropped by
+    ``plan.fixed_windows``' rule, with a note) or in the given ``spans`` ((first, end)
+    sample ranges, e.g. ``plan.wind_windows``). Returns (windows, notes): a window that
+    cannot be identified (too short) is left out with one note line; the others are
+    used. ``options`` go to ``identify_window``; progress(done, total) is called after
+    each window."""
+    from .plan import fixed_windows
+
     if not math.isfinite(record.fs):
         raise IdentificationError('the record is not prepared: call prepare(record) first')
     n = len(record.time_s)
-    per = n if window_s is None else int(round(window_s * record.fs))
-    if per < 1:
-        raise IdentificationError(f'window of {window_s!r} s holds no sample')
-    starts = list(range(0, n, per))
     notes, out = [], []
-    for w, a in enumerate(starts):
-        b = min(a + per, n)
+    if spans is None:
+        spans, notes = ([(0, n)], []) if window_s is None else \
+            fixed_windows(n, record.fs, window_s, float(record.time_s[0]) if n else 0.0)
+    for w, (a, b) in enumerate(spans):
         t0 = float(record.time_s[a])
         t1 = t0 + (b - a) / record.fs
         wind = record.mean_wind(t0, t1)
@@ -270,5 +356,5 @@ def identify_record(record: Record, window_s: float | None = None, *,
             notes.extend(res.notes)
             out.append(res)
         if progress is not None:
-            progress(w + 1, len(starts))
+            progress(w + 1, len(spans))
     return out, notes
