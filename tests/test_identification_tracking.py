@@ -189,3 +189,19 @@ def test_a_track_not_seen_to_fall_bounds_only_beyond_the_winds_seen():
     assert t.low_m_per_s > 2 * max(U)
     assert out.governing.status == 'not falling'
     assert out.earliest_m_per_s == t.low_m_per_s
+
+
+def test_a_mode_whose_damping_cannot_be_told_from_zero_bounds_the_warning_now():
+    """A mode not seen to fall whose damping at the highest wind cannot be told from zero
+    (0.1 % +- 0.1 %): 'undetermined', and the warning is at that highest wind (it may be
+    at zero damping now), below another mode's comfortable forecast."""
+    U = [10.0, 15.0, 20.0, 25.0]
+    ws = [_win(k, u, [_mode(0.108, 0.001 + 1e-5 * u, SHAPE_A, s=1e-3),
+                      _mode(0.35, 0.012 * (1 - u / 60.0), SHAPE_B, s=5e-5)])
+          for k, u in enumerate(U)]
+    out = forecast(ws)
+    und = [t for t in out.tracks if t.frequency_hz == 0.108]
+    assert und[0].status == 'undetermined' and und[0].low_m_per_s == 25.0
+    assert out.forecast.mode_frequency_hz == 0.35
+    assert out.earliest_m_per_s == 25.0 and out.governing.status == 'undetermined'
+    assert 'cannot be told from zero' in out.governing.why

@@ -17,6 +17,7 @@ from bridge_sim.identification import (
 from bridge_sim.identification.plan import fixed_windows, wind_windows
 from bridge_sim.identification.synthetic import beam_shapes, modal_record
 from bridge_sim.identification.window import (
+    RESOLUTION_STD,
     UNDER_RESOLVED_STD,
     default_fmin,
     periods_needed,
@@ -54,6 +55,8 @@ def test_a_mode_near_fmin_with_little_damping_is_named_under_resolved():
     assert f'{m.frequency_hz * T:.0f} periods' in note[0]
     floor = math.sqrt(m.damping_ratio / (2 * 2 * math.pi * m.frequency_hz * T))
     assert m.damping_ratio_std >= UNDER_RESOLVED_STD * floor * (1 - 1e-12)
+    limit = 10 / (2 * math.pi * m.frequency_hz * T)  # the damping 1 h resolves: 0.41 %
+    assert m.damping_ratio_std >= RESOLUTION_STD * limit * (1 - 1e-12)
     assert any('within 10 % of the lowest frequency searched' in n for n in w.notes)
     assert w.to_dict()['under_resolved_hz'] == [m.frequency_hz]
 

@@ -315,8 +315,8 @@ STATUS_TEXT = {
     'caution': 'falling, not yet significant: bounds the warning',
     'not falling': 'no fall seen: bounds the warning only where the band of its line '
                    'reaches zero above the winds seen',
-    'undetermined': 'not falling, and its damping cannot be told from zero at the highest '
-                    'wind seen',
+    'undetermined': 'not falling, but its damping cannot be told from zero at the highest '
+                    'wind seen: bounds the warning there',
     'too few windows': 'seen in too few windows for a trend',
     'narrow wind range': 'seen over too narrow a range of winds for a trend',
 }
@@ -329,7 +329,8 @@ class TrackSummary:
     the band's lower end of a forecast; for a caution (a falling trend not yet
     significant) the lowest wind from its lowest seen at which zero lies in the band of
     its line (Fieller's set); for a track not seen to fall, the same above its highest
-    wind, if any. ``high_m_per_s``: the band's upper end (None when unbounded)."""
+    wind, if any, or that highest wind itself when its damping there cannot be told from
+    zero ('undetermined'). ``high_m_per_s``: the band's upper end (None when unbounded)."""
 
     frequency_hz: float
     mac_min: float | None
@@ -388,7 +389,7 @@ def _summary(track, trend, under: int) -> TrackSummary:
     top = max(trend.winds)
     low = trend.zero_from(top)
     if low is not None and low <= top:
-        return TrackSummary(**base, critical_wind_m_per_s=None, low_m_per_s=None,
+        return TrackSummary(**base, critical_wind_m_per_s=None, low_m_per_s=float(top),
                             high_m_per_s=None, status='undetermined',
                             reason=f'{trend.reason}; its damping at {top:.3g} m/s cannot '
                             'be told from zero')
@@ -418,6 +419,9 @@ def _governing(summaries, fc, confidence: float) -> Governing | None:
             why += (f', below the band of the forecast mode {fc.mode_frequency_hz:.4g} Hz '
                     f'(from {fc.low_m_per_s:.3g} m/s)')
         why += '; more windows at high wind would tell'
+    elif s.status == 'undetermined':
+        why = (f'its damping is not seen to fall, but at {low:.3g} m/s, the highest wind '
+               f'seen, it cannot be told from zero at {conf}')
     else:
         why = (f'its damping is not seen to fall, but at {conf} its line may reach zero '
                f'from {low:.3g} m/s, lower than any other track')

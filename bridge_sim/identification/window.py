@@ -39,6 +39,10 @@ MIN_WEIGHT = 0.5
 #: omega T)): the scatter measured on such modes (synthetic, 0.108 Hz in 1 h at damping
 #: 0.2 %: 1.4x the floor, mean error +38 %; at 0.5 %, resolved: 1.2x, +8 %)
 UNDER_RESOLVED_STD = 1.4
+#: ... and at least this times the damping the window resolves, blocks / (2 pi periods):
+#: an under-resolved estimate reads high by up to 0.6 of it (measured: 0.108 Hz in 1 h,
+#: true 0.09 % read 0.31 %, the window resolving 0.41 %), which the floor does not cover
+RESOLUTION_STD = 0.5
 NEAR_FMIN = 1.1     # a mode below this times fmin gets a note
 
 
@@ -88,7 +92,8 @@ def periods_needed(damping_ratio: float, blocks: int = 10) -> float:
 def _resolve(modes, duration_s: float, blocks: int, start_s: float, end_s: float):
     """(modes, under-resolved frequencies, notes): a mode with fewer periods in the window
     than ``periods_needed`` (at its damping less one jackknife std) gets a note and a
-    damping std of at least UNDER_RESOLVED_STD times the floor."""
+    damping std of at least UNDER_RESOLVED_STD times the floor and RESOLUTION_STD times
+    the damping the window resolves."""
     out, under, notes = [], [], []
     for m in modes:
         periods = m.frequency_hz * duration_s
@@ -100,7 +105,8 @@ def _resolve(modes, duration_s: float, blocks: int, start_s: float, end_s: float
             continue
         z = max(m.damping_ratio, 0.0)
         floor = math.sqrt(z / (2 * 2 * math.pi * m.frequency_hz * duration_s))
-        std = max(m.damping_ratio_std, UNDER_RESOLVED_STD * floor)
+        limit = blocks / (2 * math.pi * periods)  # the damping this window resolves
+        std = max(m.damping_ratio_std, UNDER_RESOLVED_STD * floor, RESOLUTION_STD * limit)
         out.append(replace(m, damping_ratio_std=float(std)))
         under.append(m.frequency_hz)
         notes.append(f'window {span(start_s, end_s)}: mode {m.frequency_hz:.4g} Hz is '
@@ -110,7 +116,8 @@ def _resolve(modes, duration_s: float, blocks: int, start_s: float, end_s: float
                      f'{100 * m.damping_ratio_std:.2g} % (each of the {blocks} blocks '
                      'shorter than its correlation time 1/(zeta omega)); its damping std is '
                      f'{100 * std:.2g} %, at least {UNDER_RESOLVED_STD:g}x the floor '
-                     'sqrt(zeta / (2 omega T)); a longer window resolves it')
+                     f'sqrt(zeta / (2 omega T)) and {RESOLUTION_STD:g}x the damping this '
+                     f'window resolves ({100 * limit:.2g} %); a longer window resolves it')
     return tuple(out), tuple(under), notes
 
 
