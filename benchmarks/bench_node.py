@@ -1,6 +1,7 @@
 """Benchmark the bridge node across processes on this machine.
 
     ./run.sh python benchmarks/bench_node.py [--seconds 10] [--baseline DIR] [--quick]
+    ./run.sh python benchmarks/bench_node.py --minimal 3 --seconds 8   # vs a minimal node
 
 With ``--baseline DIR`` (a checkout of another version with its own .venv, e.g. the
 main branch) every CPU case runs that version's `bridge-sim run` too, in the same run, so
@@ -36,7 +37,8 @@ import numpy as np  # noqa: E402
 TARGETS = """Targets (issue 4): rate within 1 % of requested; p99 latency < 5 ms at N = 128 /
 50 Hz; real-time factor >= 2000 sustained while publishing at 50 Hz with /clock on.
 Issue 23: the N = 128 node at real-time factor 1 at most 5 % of one core at 50 Hz and
-15 % at 200 Hz."""
+15 % at 200 Hz. Issue 29.1 (--minimal): the node at most the minimal node's CPU, and at
+least 195 Hz received at 200 Hz."""
 
 
 def cpu_model() -> str:
@@ -52,6 +54,10 @@ def cpu_seconds(pid: int) -> float:
 
 
 def start_node(params: dict, prefix: Path | None = None) -> subprocess.Popen:
+    if params.get('executor') == 'minimal':  # benchmarks/minimal_node.py, same rate
+        args = [sys.executable, str(Path(__file__).with_name('minimal_node.py')),
+                '--rate', str(params['publish_rate'])]
+        return subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
     exe = (prefix or Path(sys.prefix)) / 'bin' / 'bridge-sim'
     args = [str(exe), 'run', '--ros-args']
     for k, v in params.items():
@@ -83,7 +89,8 @@ def _type(spec: str):
     return getattr(importlib.import_module(mod), cls)
 
 
-def measure(ex, node, n_intervals, rate, seconds, prefix=None, every_topic=False):
+def measure(ex, node, n_intervals, rate, seconds, prefix=None, every_topic=False,
+            executor=None):
     from std_msgs.msg import Float64MultiArray
 
     recv = []
@@ -94,9 +101,11 @@ def measure(ex, node, n_intervals, rate, seconds, prefix=None, every_topic=False
     sub = node.create_subscription(Float64MultiArray, 'deck/displacement', cb, 100)
     others = [node.create_subscription(_type(t), name, lambda m: None, 10)
               for name, t in DECK_TOPICS.items()] if every_topic else []
-    proc = start_node({'n_intervals': n_intervals, 'publish_rate': float(rate),
-                       'real_time_factor': 1.0, 'initial_wind_speed': 39.0,
-                       'publish_clock': True}, prefix)
+    params = {'n_intervals': n_intervals, 'publish_rate': float(rate),
+              'real_time_factor': 1.0, 'initial_wind_speed': 39.0, 'publish_clock': True}
+    if executor is not None:  # one new state per tick, so every tick publishes
+        params.update(executor=executor, time_step=1.0 / rate)
+    proc = start_node(params, prefix)
     try:
         deadline = time.monotonic() + 30
         while not recv and time.monotonic() < deadline:
@@ -120,6 +129,34 @@ def measure(ex, node, n_intervals, rate, seconds, prefix=None, every_topic=False
     lat = np.array([(r - s) * 1e-6 for r, s, _ in recv])
     assert all(n == n_intervals + 1 for _, _, n in recv)
     return len(recv) / wall, np.percentile(lat, 50), np.percentile(lat, 99), cpu
+
+
+def versus_minimal(ex, node, seconds: float, repeats: int) -> None:
+    """Issue 29.1: the node (EventsExecutor, then SingleThreadedExecutor) against the
+    minimal node (benchmarks/minimal_node.py) at 50 and 200 Hz, back to back, ``repeats``
+    rounds: CPU time of each process per wall second, and the array's received rate."""
+    kinds = ('events', 'single', 'minimal')
+    print(f'node vs the minimal node (SingleThreadedExecutor, one 129-value array and one '
+          f'Float64 per tick), N = 128, one new state per tick, {repeats} rounds back to '
+          'back:')
+    print(f'{"rate":>5} {"executor":>9} {"CPU % per round":>28} {"median":>7} '
+          f'{"received Hz (min)":>18}')
+    for rate in (50, 200):
+        cpu = {k: [] for k in kinds}
+        got = {k: [] for k in kinds}
+        for r in range(repeats):
+            for kind in kinds:
+                print(f'  running: {kind}, {rate} Hz, round {r + 1}/{repeats}, load '
+                      f'{os.getloadavg()[0]:.1f}', file=sys.stderr, flush=True)
+                hz, _, _, c = measure(ex, node, 128, rate, seconds, executor=kind)
+                cpu[kind].append(100 * c)
+                got[kind].append(hz)
+        for kind in kinds:
+            print(f'{rate:>5} {kind:>9} {" ".join(f"{c:5.1f}" for c in cpu[kind]):>28} '
+                  f'{np.median(cpu[kind]):>7.1f} {min(got[kind]):>18.1f}', flush=True)
+        ratio = np.median(cpu['events']) / np.median(cpu['minimal'])
+        print(f'  {rate} Hz: node on EventsExecutor / minimal node = {ratio:.2f} (CPU '
+              'medians)', flush=True)
 
 
 def sustained_rtf(ex, node, seconds, requested=100000.0):
@@ -229,6 +266,9 @@ def main():
                     help='also run the CPU cases with DIR/.venv/bin/bridge-sim')
     ap.add_argument('--quick', action='store_true',
                     help='the N = 128 CPU cases and the breakdown only')
+    ap.add_argument('--minimal', type=int, default=0, metavar='ROUNDS',
+                    help='only the comparison with the minimal node (issue 29.1), ROUNDS '
+                    'rounds back to back')
     args = ap.parse_args()
     base = None
     if args.baseline is not None:
@@ -236,17 +276,26 @@ def main():
         if not (base / 'bin' / 'bridge-sim').exists():
             raise SystemExit(f'--baseline {args.baseline}: no .venv/bin/bridge-sim there')
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
+
+    from bridge_sim.ros.lifecycle import executor_kind, make_executor
 
     rclpy.init()
     node = Node('bench_listener')
-    ex = SingleThreadedExecutor()
+    ex = make_executor(rclpy.get_default_context())  # the listener's own cost kept low
     ex.add_node(node)
     print(f'bench_node: {cpu_model()}, {os.cpu_count()} cores, load '
           f'{os.getloadavg()[0]:.1f}, OPENBLAS_NUM_THREADS=1, DDS on loopback, '
           f'ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}, {args.seconds:g} s per case; '
-          'CPU = utime + stime of the node process / wall time (% of one core)')
+          'CPU = utime + stime of the node process / wall time (% of one core); the '
+          f'listener spins a {executor_kind(ex)} executor')
+    if args.minimal:
+        versus_minimal(ex, node, args.seconds, args.minimal)
+        print(TARGETS)
+        print(f'load average after: {os.getloadavg()[0]:.1f}')
+        node.destroy_node()
+        rclpy.shutdown()
+        return
     print(f'{"version":>9} {"N":>6} {"rate":>5} {"subscribed":>10} {"achieved":>9} '
           f'{"p50 ms":>7} {"p99 ms":>7} {"node CPU %":>10}')
     versions = [('this', None)] + ([('baseline', base)] if base else [])

@@ -52,16 +52,22 @@ class BridgeListener(Listener):
         return next(iter(diagnostics_values(self.data['diag'][-1]).values()))
 
 
-def make(ctx, ns='/', **params):
-    from rclpy.executors import SingleThreadedExecutor
+#: the executors a node runs on (issue 29.1): tests of what relies on the executor (timers,
+#: services, parameter callbacks, the wind subscription, the pacer, shutdown) take both
+EXECUTORS = ('events', 'single')
+
+
+def make(ctx, ns='/', executor='single', **params):
     from rclpy.parameter import Parameter
 
+    from bridge_sim.ros.lifecycle import executor_kind, make_executor
     from bridge_sim.ros.node import make_node
 
     node = make_node(ctx, namespace=ns,
                      parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
     lis = BridgeListener(ctx, ns)
-    ex = SingleThreadedExecutor(context=ctx)
+    ex = make_executor(ctx, executor)
+    assert executor_kind(ex) == executor
     ex.add_node(node)
     ex.add_node(lis.node)
     return node, lis, ex
@@ -99,8 +105,10 @@ def test_decays_below_u_star(ros_context):
     node.close()
 
 
-def test_bad_wind_rejected_node_keeps_publishing(ros_context):
-    node, lis, ex = make(ros_context, real_time_factor=10.0, initial_wind_speed=30.0)
+@pytest.mark.parametrize('executor', EXECUTORS)
+def test_bad_wind_rejected_node_keeps_publishing(ros_context, executor):
+    node, lis, ex = make(ros_context, executor=executor, real_time_factor=10.0,
+                         initial_wind_speed=30.0)
     assert spin_until(ex, lambda: lis.wind.get_subscription_count() > 0, timeout=5)
     for bad in (float('nan'), float('inf'), -5.0, 1e6):
         lis.send_wind(bad)
@@ -117,10 +125,11 @@ def test_bad_wind_rejected_node_keeps_publishing(ros_context):
     node.close()
 
 
-def test_parameters_refused_with_reason(ros_context):
+@pytest.mark.parametrize('executor', EXECUTORS)
+def test_parameters_refused_with_reason(ros_context, executor):
     from rclpy.parameter import Parameter
 
-    node, lis, ex = make(ros_context)
+    node, lis, ex = make(ros_context, executor=executor)
     res = node.set_parameters([Parameter('real_time_factor', value=-1.0)])
     assert not res[0].successful and 'out of range' in res[0].reason.lower()
     res = node.set_parameters([Parameter('n_intervals', value=64)])
@@ -151,11 +160,12 @@ def _call(ex, client, req):
     return fut.result()
 
 
-def test_reset_pause_and_clock(ros_context):
+@pytest.mark.parametrize('executor', EXECUTORS)
+def test_reset_pause_and_clock(ros_context, executor):
     from std_srvs.srv import SetBool, Trigger
 
-    node, lis, ex = make(ros_context, real_time_factor=500.0, initial_wind_speed=39.0,
-                         publish_clock=True, initial_amplitude=0.5)
+    node, lis, ex = make(ros_context, executor=executor, real_time_factor=500.0,
+                         initial_wind_speed=39.0, publish_clock=True, initial_amplitude=0.5)
     assert spin_until(ex, lambda: node.rt.sim_time_s > 300, timeout=10)
     pause = lis.node.create_client(SetBool, '/bridge_sim/pause')
     reset = lis.node.create_client(Trigger, '/bridge_sim/reset')
@@ -217,13 +227,14 @@ def test_namespaced_nodes_do_not_interfere(ros_context):
     b.close()
 
 
-def test_processes_run_wind_flood_and_sigterm(subprocess_env, ros_context):
+@pytest.mark.parametrize('executor', EXECUTORS)
+def test_processes_run_wind_flood_and_sigterm(subprocess_env, ros_context, executor):
     """The installed `bridge-sim run` and `bridge-sim wind` as processes; 1 kHz wind."""
     bindir = Path(sys.prefix) / 'bin'
     node = subprocess.Popen(
         [str(bindir / 'bridge-sim'), 'run', '--ros-args', '-p', 'real_time_factor:=20.0',
-         '-p', 'publish_rate:=50.0'], env=subprocess_env, stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT, text=True)
+         '-p', 'publish_rate:=50.0', '-p', f'executor:={executor}'], env=subprocess_env,
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     wind = subprocess.Popen(
         [str(bindir / 'bridge-sim'), 'wind', 'constant', '37.5', '--rate', '1000',
          '--quiet'], env=subprocess_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
