@@ -282,7 +282,9 @@ def main():
 
     rclpy.init()
     node = Node('bench_listener')
-    ex = make_executor(rclpy.get_default_context())  # the listener's own cost kept low
+    # the listener's callback takes the message info (source timestamps), which rclpy
+    # 7.1.6's EventsExecutor fails on (SystemError: null argument to internal routine)
+    ex = make_executor(rclpy.get_default_context(), 'single')
     ex.add_node(node)
     print(f'bench_node: {cpu_model()}, {os.cpu_count()} cores, load '
           f'{os.getloadavg()[0]:.1f}, OPENBLAS_NUM_THREADS=1, DDS on loopback, '

@@ -348,7 +348,7 @@ def test_replay_signal_stops_cleanly(small_bag, subprocess_env, sig):
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 0, stderr
+    assert proc.returncode == 130, stderr  # the signal rule (docs/hardening.md)
     assert 'Traceback' not in stderr and 'RCLError' not in stderr, stderr
     assert 'published' in stdout
 

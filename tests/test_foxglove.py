@@ -193,4 +193,4 @@ def test_replay_serves_a_recording_to_a_foxglove_client(tmp_path, subprocess_env
             client.close()
         proc.send_signal(signal.SIGTERM)
         proc.communicate(timeout=20)
-    assert proc.returncode == 0, ''.join(lines)
+    assert proc.returncode == 130, ''.join(lines)  # the signal rule (docs/hardening.md)

@@ -258,7 +258,7 @@ def test_processes_run_wind_flood_and_sigterm(subprocess_env, ros_context, execu
         node.send_signal(signal.SIGTERM)
         out_node, _ = node.communicate(timeout=20)
         wind.communicate(timeout=20)
-    assert node.returncode == 0, out_node
+    assert node.returncode == 130, out_node  # the signal rule (docs/hardening.md)
     assert 'Traceback' not in out_node
 
 

@@ -177,3 +177,26 @@ def test_garbage_on_imu_and_wind_is_counted_and_the_monitor_goes_on(domain_id, e
         mon.close()
         ros.__exit__(None, None, None)
         peer.close()
+
+
+def test_monitoring_topics_are_advertised_only_with_the_sensors_on(ros_context):
+    """Issue 29.9: publishers exist only for what the configuration publishes."""
+    from rclpy.parameter import Parameter
+
+    from support.ros import bridge_node
+
+    def published(node):
+        return {name for name, _ in node.get_publisher_names_and_types_by_node(
+            node.get_name(), node.get_namespace())}
+
+    node, ex = bridge_node(ros_context, time_step=0.005)  # a step rate above sensor_rate
+    try:
+        names = published(node)
+        assert '/deck/displacement' in names
+        assert not {'/monitoring/alarm', '/monitoring/psd'} & names, names
+        assert node.set_parameters([Parameter('sensors', value=True)])[0].successful
+        assert {'/monitoring/alarm', '/monitoring/psd'} <= published(node)
+        assert node.set_parameters([Parameter('sensors', value=False)])[0].successful
+        assert not {'/monitoring/alarm', '/monitoring/psd'} & published(node)
+    finally:
+        node.close()

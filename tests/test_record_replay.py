@@ -248,7 +248,7 @@ def test_record_cli_records_publisher_and_finalises(ros_context, tmp_path, subpr
         stderr = proc.stderr.read()
         proc.wait(20)
     stdout = lines.text()
-    assert proc.returncode == 0, stderr
+    assert proc.returncode == 130, stderr  # the signal rule (docs/hardening.md)
     assert f'wrote {out}' in stdout and 'Traceback' not in stderr
     assert WIND in stdout  # progress lines name the topics
     reader = read_messages(out)

@@ -290,7 +290,7 @@ def test_a_running_node_has_every_socket_on_loopback(subprocess_env, ros_context
         proc.send_signal(signal.SIGTERM)
         proc.communicate(timeout=20)
         lis.destroy_node()
-    assert proc.returncode == 0
+    assert proc.returncode == 130  # the signal rule (docs/hardening.md)
 
 
 def test_loopback_discovery_only_replaces_localhost_under_the_shipped_profile(tmp_path):

@@ -287,7 +287,7 @@ def test_unknown_parameter_warned_and_rtps_sockets_on_loopback(subprocess_env):
     finally:
         proc.send_signal(signal.SIGTERM)
         proc.communicate(timeout=20)
-    assert proc.returncode == 0
+    assert proc.returncode == 130  # the signal rule (docs/hardening.md)
 
 
 def shutil_which(name):

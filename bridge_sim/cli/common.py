@@ -20,6 +20,7 @@ import time
 from collections.abc import Callable
 
 from bridge_sim.errors import BridgeSimError, CliError
+from bridge_sim.signals import SIGNAL_EXIT  # noqa: F401 - 130 after SIGINT or SIGTERM
 
 ECHO_LIMIT = 60  # characters of a user's value an error message repeats, at most
 
@@ -181,7 +182,6 @@ class Progress:
         return True
 
 
-SIGNAL_EXIT = 130  # exit status after a clean stop on SIGINT or SIGTERM
 
 
 class StopSignals:
@@ -210,6 +210,9 @@ class StopSignals:
         return '' if self.signum is None else signal.Signals(self.signum).name
 
     def _handler(self, signum, frame):
+        from bridge_sim import signals
+
+        signals.note(signum)  # the process exits 130 (bridge_sim.signals)
         self._count += 1
         if self.signum is None:
             self.signum = signum

@@ -13,7 +13,7 @@ import signal
 import sys
 import threading
 
-from bridge_sim.failures import USER_ERRORS
+from bridge_sim import signals
 
 # name -> (module under bridge_sim.cli, one-line help)
 COMMANDS = {
@@ -100,16 +100,45 @@ def _process_defaults() -> None:
 
 
 def node_main() -> int:
-    """The ``bridge_node`` console script (``ros2 run bridge_sim bridge_node``)."""
-    _process_defaults()
-    from bridge_sim.ros.process import main as node
+    """The ``bridge_node`` console script (``ros2 run bridge_sim bridge_node``): the
+    signal rule (``bridge_sim.signals``) holds from before its imports."""
+    signals.install()
+    try:
+        _process_defaults()
+        from bridge_sim.ros.process import main as node
 
-    return node()
+        status = node()
+    except KeyboardInterrupt:
+        status = signals.SIGNAL_EXIT
+    except Exception:
+        if not signals.seen():
+            raise
+        status = signals.SIGNAL_EXIT  # what the signal broke on its way out
+    return signals.finish(status)
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``bridge-sim``. As the console script (``argv`` None) the signal rule holds for the
+    whole process (``bridge_sim.signals``): SIGINT or SIGTERM at any moment, exit 130."""
+    if argv is not None:
+        return _main(list(argv))
+    signals.install()
+    try:
+        status = _main(sys.argv[1:])
+    except KeyboardInterrupt:  # before or after the command's own handling
+        status = signals.SIGNAL_EXIT
+    except Exception:
+        if not signals.seen():
+            raise
+        status = signals.SIGNAL_EXIT
+    return signals.finish(status)
+
+
+def _main(argv: list[str]) -> int:
+    from bridge_sim.failures import USER_ERRORS
+
     _process_defaults()
-    argv = sys.argv[1:] if argv is None else list(argv)
+    noted = signals.seen()
     # ROS arguments (--ros-args ...) belong to rclpy, not to argparse.
     ros_args: list[str] = []
     if '--ros-args' in argv:
@@ -126,7 +155,9 @@ def main(argv: list[str] | None = None) -> int:
 
     old_term = _sigterm_as_sigint()
     try:
-        return int(args._module.main(args) or 0)
+        status = int(args._module.main(args) or 0)
+        # stopped by a signal: 130, whatever the command made of it (run, record, replay)
+        return signals.SIGNAL_EXIT if signals.seen() and not noted else status
     except InputsChecked:
         print(f'bridge-sim {args.command}: inputs checked, nothing done '
               '(BRIDGE_SIM_CHECK_ONLY is set)', file=sys.stderr)
@@ -135,7 +166,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f'bridge-sim {args.command}: error: {one_line(exc)}', file=sys.stderr)
         return int(getattr(exc, 'exit_code', 2))
     except KeyboardInterrupt:
-        return 130
+        return signals.SIGNAL_EXIT
     except BrokenPipeError:  # `bridge-sim info BAG | head`: the reader left, not an error
         try:
             sys.stdout = open(os.devnull, 'w')  # noqa: SIM115 - silence the exit flush
@@ -148,6 +179,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _on_sigterm(signum, frame):
+    signals.note(signum)
     raise KeyboardInterrupt  # SIGTERM == SIGINT: clean-up runs, the exit status is 130
 
 

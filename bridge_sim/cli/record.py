@@ -142,6 +142,9 @@ class StopSignals:
         self._old: dict = {}
 
     def _handle(self, signum, frame) -> None:
+        from bridge_sim import signals
+
+        signals.note(signum)  # the process exits 130 (bridge_sim.signals)
         self.stopped = True
         if self.on_stop is not None:
             self.on_stop()
@@ -189,7 +192,8 @@ def main(args) -> int:
     recorder = None
     try:
         with StopSignals() as stop, \
-                RosSession(getattr(args, 'ros_args', []), prog='bridge-sim-record') as ros:
+                RosSession(getattr(args, 'ros_args', []), prog='bridge-sim-record',
+                           executor='single') as ros:  # (EventsExecutor: no MessageInfo)
             import rclpy
 
             overrides = [Parameter('use_sim_time', value=True)] if args.use_sim_time else []
@@ -218,5 +222,7 @@ def main(args) -> int:
     size = writer.mcap_path.stat().st_size
     print(f'wrote {out}: {format_counts(writer.counts())}, {size / 1e6:.2f} MB, '
           f'{time.monotonic() - t0:.1f} s', flush=True)
-    return 0
+    from bridge_sim.signals import SIGNAL_EXIT
+
+    return SIGNAL_EXIT if stop.stopped else 0  # the bag is finalised either way
 

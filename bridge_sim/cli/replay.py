@@ -146,8 +146,10 @@ def _replay(args, fox) -> int:
             pass
         finally:
             replayer.destroy()
+    from bridge_sim.signals import SIGNAL_EXIT
+
     if replayer is None:  # stopped by a signal while setting up
-        return 0
+        return SIGNAL_EXIT
     st = replayer.stats
     print(f'published {st.message_count} messages'
           f'{f" and {st.clock_messages} clock messages" if st.clock_messages else ""} '
@@ -161,4 +163,4 @@ def _replay(args, fox) -> int:
     if replayer.unpublishable:
         _warn(f'{replayer.unpublishable_count} recorded messages were skipped: their CDR '
               f'could not be published (corrupt payloads): {replayer.unpublishable_text()}')
-    return 0
+    return SIGNAL_EXIT if stop.stopped else 0

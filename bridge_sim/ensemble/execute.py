@@ -267,9 +267,12 @@ def _dask_client(kind, dashboard: int | None = None):
         # scheduler's HTTP server then takes :8787): ask for no dashboard explicitly and
         # put the remaining HTTP routes (health, metrics) on a free loopback port.
         address = '127.0.0.1:0' if dashboard is None else f'127.0.0.1:{int(dashboard)}'
+        # the workers ignore SIGINT (quiet_worker): a terminal's Ctrl-C reaches the whole
+        # process group, and this process closes the cluster
         cluster = LocalCluster(n_workers=kind[1], threads_per_worker=1, processes=True,
                                host='127.0.0.1', dashboard_address=address,
-                               scheduler_kwargs={'dashboard': dashboard is not None})
+                               scheduler_kwargs={'dashboard': dashboard is not None},
+                               preload=['bridge_sim.ensemble.quiet_worker'])
         return Client(cluster), cluster
     try:
         client = Client(kind[1], timeout=CONNECT_TIMEOUT)

@@ -84,11 +84,12 @@ def spin_once(executor, timeout_s: float, on_error=None) -> bool:
 
 class RosSession:
     def __init__(self, ros_args: Sequence[str] | None = None, *, domain_id: int | None = None,
-                 prog: str = 'bridge-sim', signals: bool = True):
+                 prog: str = 'bridge-sim', signals: bool = True, executor: str | None = None):
         self.context = Context()
         self._args = [prog, *(ros_args or [])]
         self._domain_id = domain_id
         self._signals = signals
+        self._kind = executor  # None: the first node's parameter, else BRIDGE_SIM_EXECUTOR
         self._executor = None
         self._entered = False
         self.nodes: list = []
@@ -108,17 +109,18 @@ class RosSession:
 
     @property
     def executor(self):
-        """The session's executor, made on first use (``make_executor``: the first added
-        node's ``executor`` parameter if it declares one, else BRIDGE_SIM_EXECUTOR)."""
+        """The session's executor, made on first use (``make_executor``: the session's
+        ``executor`` if given, else the first added node's ``executor`` parameter if it
+        declares one, else BRIDGE_SIM_EXECUTOR)."""
         if self._executor is None and self._entered:
-            self._executor = make_executor(self.context)
+            self._executor = make_executor(self.context, self._kind)
         return self._executor
 
     def add(self, node):
         """Attach ``node`` to the executor; it is destroyed when the session ends. A node
         with a ``guard`` (ros.guard.PeerGuard) gets what fails inside the executor."""
         self.nodes.append(node)
-        if self._executor is None and node.has_parameter('executor'):
+        if self._executor is None and self._kind is None and node.has_parameter('executor'):
             self._executor = make_executor(self.context,
                                            node.get_parameter('executor').value)
         if self.on_error is None and getattr(node, 'guard', None) is not None:

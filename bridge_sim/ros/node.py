@@ -147,6 +147,7 @@ class BridgeNode(Node):
         from bridge_sim.ros.sensors import ImuSink
 
         mon = self.rt.monitor
+        self.out.set_monitoring(mon is not None and bool(mon.names))
         if self.imu is not None:
             self.imu.destroy(self)
             self.imu = None
@@ -287,7 +288,9 @@ class BridgeNode(Node):
             real_time_factor=self.pacer.real_time_factor, use_sim_time=self.use_sim_time,
             sensor_gravity=(None if self.imu is None else
                             STANDARD_GRAVITY if self.imu.include_gravity else 0.0),
-            peer_failures=self.guard.total, peer_failure=self.guard.last)
+            peer_failures=self.guard.total, peer_failure=self.guard.last,
+            **({} if self.loop.follower is None else
+               self.loop.follower.state(self.rt.sim_time_s)))
         return compose(self.rt, self.pacer, state)
 
     def _publish_diagnostics(self):

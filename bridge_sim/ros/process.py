@@ -11,6 +11,7 @@ import sys
 from bridge_sim.errors import RosError
 from bridge_sim.failures import USER_ERRORS
 from bridge_sim.ros.node import BridgeNode
+from bridge_sim.signals import SIGNAL_EXIT
 
 
 def run(argv_ros: list[str], rerun_args=None, exaggeration: float = 1.0,
@@ -34,7 +35,7 @@ def run(argv_ros: list[str], rerun_args=None, exaggeration: float = 1.0,
         except (RCLError, KeyboardInterrupt, ExternalShutdownException):
             if session.context.ok():
                 raise
-            return 0  # SIGINT/SIGTERM while the node was being built: a clean stop
+            return SIGNAL_EXIT  # SIGINT/SIGTERM while the node was being built
         session.add(node)
         if foxglove_port is not None:
             from bridge_sim.ros.foxglove_server import FoxgloveSink
@@ -60,7 +61,7 @@ def run(argv_ros: list[str], rerun_args=None, exaggeration: float = 1.0,
         if node is not None:
             node.close()
         session.__exit__(None, None, None)
-    return 0
+    return SIGNAL_EXIT if session.interrupted else 0
 
 
 def main(argv=None) -> int:

@@ -146,6 +146,9 @@ class Recorder:
                 self.on_new_topic(name, type_name)
 
     def _callback(self, topic: str, type_name: str):
+        # takes the MessageInfo (DDS stamps): spin it on a SingleThreadedExecutor, as
+        # rclpy 7.1.6's EventsExecutor fails on such callbacks ('SystemError: null
+        # argument to internal routine')
         write = self._write
 
         def on_message(data: bytes, info: dict) -> None:

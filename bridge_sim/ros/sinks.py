@@ -138,6 +138,7 @@ class PublisherSink:
         self._frames = 0
         self.last: dict[str, bytes] = {}  # topic -> the last bytes published
         self.taps: list = []  # more writers of the same bytes (a Foxglove server)
+        self._qos_depth = qos_depth
         # the description is state: a late subscriber (and every recorder) gets the last
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -154,6 +155,23 @@ class PublisherSink:
         self._subscribers_due = Throttle(SUBSCRIBERS_PERIOD_S)
         if recorder is not None:
             recorder.declare(self._fqn[T.DESCRIPTION], T.TYPES[T.DESCRIPTION], [latched])
+
+    def set_monitoring(self, on: bool) -> None:
+        """Advertise the 'monitoring' topics (monitoring/alarm, monitoring/psd) while the
+        sensors are on, withdraw them when off: nothing else publishes them, and an idle
+        publisher misleads `ros2 topic list` and recorders."""
+        for t in T.TOPICS:
+            if t.role != 'monitoring':
+                continue
+            topic = t.name
+            if on and topic not in self.pub:
+                self.pub[topic] = self.node.create_publisher(T.message_class(t.type_name),
+                                                             topic, self._qos_depth)
+                self._fqn[topic] = self.pub[topic].topic_name
+            elif not on and topic in self.pub:
+                self.node.destroy_publisher(self.pub.pop(topic))
+        self._all = frozenset(self.pub)
+        self._with_subscribers = self._with_subscribers & self._all
 
     # --- Sink protocol ------------------------------------------------------------------
     def frame(self, f: Frame) -> None:
@@ -184,11 +202,11 @@ class PublisherSink:
         if T.REGIME in want:
             self.send(T.REGIME, rm.uint8_msg(REGIME_CODE[f.regime]), stamp)
         x = f.extra
-        if x.alarm_level is not None and T.ALARM in want:
+        if x.alarm_level is not None and T.ALARM in want and T.ALARM in self.pub:
             self.send_cdr(T.ALARM, cdr.float64_array(
                 (int(x.alarm_level), x.accel_warn_mps2, x.accel_error_mps2),
                 ','.join(ALARM_LABELS)), stamp)
-        if x.psd is not None and T.PSD in want:
+        if x.psd is not None and T.PSD in want and T.PSD in self.pub:
             self.send(T.PSD, rm.psd_msg(x.psd.f_hz, x.psd.psd), stamp)
 
     def _wanted(self) -> frozenset:

@@ -27,6 +27,10 @@ class NodeState:
     real_time_factor: float = 1.0
     use_sim_time: bool = False  # following another node's /clock (lockstep)
     sensor_gravity: float | None = None  # [m/s^2] in the Imu readings; None: no sensors
+    clock_lag_s: float = 0.0  # use_sim_time: the followed clock's time not simulated yet
+    clock_lagging: bool = False  # ... by more than ClockFollower.LAG_WARN_S
+    clock_waiting_s: float = 0.0  # use_sim_time: ahead of a clock that went back [s]
+    clock_jumps_back: int = 0
     peer_failures: int = 0  # callbacks on outside data that failed (ros.guard), dropped
     peer_failure: str | None = None  # the latest one: 'source: error'
 
@@ -93,6 +97,9 @@ def values(rt, pacer, state: NodeState) -> dict:
     vals['clock'] = ('following /clock (use_sim_time)' if state.use_sim_time
                      else 'published (/clock)' if state.publish_clock else 'none')
     vals['clock_publishers'] = state.clock_publishers
+    if state.use_sim_time:  # lag in the followed clock's own time
+        vals['clock_lag [s]'] = state.clock_lag_s
+        vals['clock_jumps_back'] = state.clock_jumps_back
     vals['peer_failures'] = state.peer_failures
     if state.peer_failure is not None:
         vals['peer_failure_last'] = state.peer_failure
@@ -133,7 +140,14 @@ def _simulation_level(rt, pacer, state: NodeState, vals: dict) -> tuple[Severity
     if regime.level == Severity.WARN:
         return Severity.WARN, (f'galloping at {rt.wind:.2f} m/s: amplitude '
                         f'{vals[Diag.MODAL_AMPLITUDE]:.2f} m')
-    if pacer.behind:
+    if state.use_sim_time and state.clock_waiting_s > 0:
+        return Severity.WARN, (f'the followed /clock went back: waiting until it passes '
+                               f'bridge time {rt.sim_time_s:.6g} s again '
+                               f'({state.clock_waiting_s:.6g} s to go)')
+    if state.use_sim_time and state.clock_lagging:
+        return Severity.WARN, (f'behind the followed /clock: {state.clock_lag_s:.3g} s of '
+                               'its time not simulated yet')
+    if not state.use_sim_time and pacer.behind:  # real time: the factor asked for
         return Severity.WARN, (f'behind real time: factor {pacer.achieved_rtf:.0f} of '
                         f'{state.real_time_factor:g} requested')
     if state.use_sim_time and state.clock_publishers == 0:

@@ -143,6 +143,10 @@ class SimLoop:
         if self.follower is not None:  # lockstep: up to the clock's time, never past it
             follow = self.follower.steps(clock_now_ns, self.rt.sim_time_s)
             self.start_ns = self.follower.origin_ns or 0
+            jump = self.follower.jump_note(self.rt.sim_time_s)
+            if jump is not None:  # once per jump; /diagnostics says it while waiting
+                out += [Log(Severity.WARN, jump), self.event(Severity.WARN, jump),
+                        DIAGNOSTICS]
         if not self.paused and not self.rt.diverged:
             t0 = self.pacer.perf()
             try:

@@ -124,6 +124,45 @@ class ClockFollower:
         self.origin_ns: int | None = None
         self.latest_ns: int | None = None
         self.went_back = 0
+        self._back: tuple[int, int] | None = None  # (from, to) of a jump not yet told
+    #: behind the followed clock: more than this much of its time not simulated yet [s]
+    LAG_WARN_S = 1.0
+
+    def lag_s(self, sim_time_s: float) -> float:
+        """Clock time not simulated yet (the clock's own seconds; 0 before any clock)."""
+        if self.latest_ns is None or self.origin_ns is None:
+            return 0.0
+        return max(0.0, (self.latest_ns - self.origin_ns) * 1e-9 - sim_time_s)
+
+    def behind(self, sim_time_s: float) -> bool:
+        """Lagging the clock it follows by more than LAG_WARN_S (and two steps)."""
+        return self.lag_s(sim_time_s) > max(self.LAG_WARN_S, 2 * self.dt_s)
+
+    def waiting_s(self, sim_time_s: float) -> float:
+        """How far the bridge is ahead of the clock (> 0 after the clock went back: the
+        bridge holds until the clock passes its time again) [s]."""
+        if self.latest_ns is None or self.origin_ns is None:
+            return 0.0
+        ahead = sim_time_s - (self.latest_ns - self.origin_ns) * 1e-9
+        return ahead if ahead > self.dt_s else 0.0
+
+    def state(self, sim_time_s: float) -> dict:
+        """The ``sim.diagnostics.NodeState`` fields of following this clock."""
+        return {'clock_lag_s': self.lag_s(sim_time_s),
+                'clock_lagging': self.behind(sim_time_s),
+                'clock_waiting_s': self.waiting_s(sim_time_s),
+                'clock_jumps_back': self.went_back}
+
+    def jump_note(self, sim_time_s: float) -> str | None:
+        """Once per jump back: the line that says it (None otherwise)."""
+        if self._back is None:
+            return None
+        (old, new), self._back = self._back, None
+        o = self.origin_ns or 0
+        return (f'the followed /clock went back {(old - new) * 1e-9:.6g} s (from '
+                f'{(old - o) * 1e-9:.6g} to {(new - o) * 1e-9:.6g} s after its first time): '
+                f'the bridge holds at {sim_time_s:.6g} s until the clock passes it again '
+                f'({self.went_back} jump(s) back so far)')
 
     def steps(self, now_ns: int, sim_time_s: float) -> int:
         """Whole steps from ``sim_time_s`` up to clock time ``now_ns`` (0 while no clock
@@ -135,6 +174,7 @@ class ClockFollower:
             self.origin_ns = now_ns
         if self.latest_ns is not None and now_ns < self.latest_ns:
             self.went_back += 1
+            self._back = (self.latest_ns, now_ns)
         self.latest_ns = now_ns
         ahead_s = (now_ns - self.origin_ns) * 1e-9 - sim_time_s
         return max(0, math.floor(ahead_s / self.dt_s + self.STEP_SLACK))

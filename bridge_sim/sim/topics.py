@@ -32,8 +32,9 @@ IMU = 'sensors/*/imu'
 class Topic:
     """One topic of the bridge node. ``role``: 'frame' (published from each frame or
     status, QoS depth 10), 'latched' (state: reliable, transient local, depth 1),
-    'clock' (published only with publish_clock), 'input' (the node subscribes) or
-    'sensor' (a pattern: one topic per accelerometer, published by ros.sensors)."""
+    'clock' (published only with publish_clock), 'monitoring' (as 'frame', advertised
+    only while the sensors are on), 'input' (the node subscribes) or 'sensor' (a
+    pattern: one topic per accelerometer, published by ros.sensors)."""
 
     name: str
     type_name: str  # as rosbag2 writes it: 'std_msgs/msg/Float64'
@@ -57,8 +58,8 @@ TOPICS = (
     Topic(CLOCK, 'rosgraph_msgs/msg/Clock', 'clock'),
     Topic(DESCRIPTION, 'std_msgs/msg/String', 'latched'),
     Topic(REGIME, 'std_msgs/msg/UInt8'),
-    Topic(ALARM, 'std_msgs/msg/Float64MultiArray'),
-    Topic(PSD, 'std_msgs/msg/Float64MultiArray'),
+    Topic(ALARM, 'std_msgs/msg/Float64MultiArray', 'monitoring'),
+    Topic(PSD, 'std_msgs/msg/Float64MultiArray', 'monitoring'),
     Topic(IMU, 'sensor_msgs/msg/Imu', 'sensor'),
 )
 

@@ -1,0 +1,150 @@
+"""One signal rule (issues 29.4 and 31.8): SIGINT or SIGTERM at any moment of a long-running
+command's start-up or run, imports included, gives exit status 130 and no traceback, its
+files finalised; a signal after main returned gives 130 too (not -2 or -15); Dask workers
+stop quietly on Ctrl-C (SIGINT to the whole process group, as a terminal sends it).
+Real processes, real signals."""
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from support.ros import wait_until
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+REPO = Path(__file__).resolve().parent.parent
+BIN = Path(sys.prefix) / 'bin'
+SAMPLE = next((REPO / 'recordings' / 'samples').glob('*'), None)
+
+
+def _default_sigint():
+    signal.signal(signal.SIGINT, signal.SIG_DFL)  # a background shell job ignores it
+
+
+def _commands(tmp: Path) -> dict:
+    return {
+        'run': ['bridge-sim', 'run'],
+        'bridge_node': ['bridge_node'],
+        'record': ['bridge-sim', 'record', '-o', str(tmp / 'bag')],
+        'replay': ['bridge-sim', 'replay', str(SAMPLE), '--wait', '0', '--loop'],
+        'monitor': ['bridge-sim', 'monitor'],
+        'wind': ['bridge-sim', 'wind', 'constant', '30', '--quiet'],
+        'sweep': ['bridge-sim', 'sweep', '--out', str(tmp / 'sw'), '--n-intervals', '16',
+                  '--dt', '0.02', '--wind', '30:40:6', '--amplitude', '0.2:2:6',
+                  '--max-time', '3000'],
+        'demo': ['bridge-sim', 'demo', '--quick', '--out', str(tmp / 'demo')],
+    }
+
+
+def _catches_sigterm(pid: int) -> bool:
+    """bridge_sim's handlers are in place (/proc: SIGTERM among the caught signals; the
+    interpreter alone catches only SIGINT)."""
+    try:
+        for line in Path(f'/proc/{pid}/status').read_text().splitlines():
+            if line.startswith('SigCgt:'):
+                return bool(int(line.split()[1], 16) & (1 << (signal.SIGTERM - 1)))
+    except OSError:
+        pass
+    return False
+
+
+def _run_and_signal(argv, env, sig, delay_s):
+    """Start ``argv``; ``delay_s`` after its handlers are installed (the first thing the
+    console script does: what comes before is the interpreter's own start), signal it."""
+    p = subprocess.Popen([str(BIN / argv[0]), *argv[1:]], env=env, stdout=subprocess.PIPE,
+                         stderr=subprocess.STDOUT, text=True, preexec_fn=_default_sigint)
+    wait_until(lambda: _catches_sigterm(p.pid) or p.poll() is not None, 30, step=0.005)
+    time.sleep(delay_s)
+    if p.poll() is None:
+        p.send_signal(sig)
+    try:
+        out, _ = p.communicate(timeout=90)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        out, _ = p.communicate()
+        pytest.fail(f'{argv} did not stop within 90 s of {sig.name}:\n{out[-2000:]}')
+    return p.returncode, out
+
+
+@pytest.mark.parametrize('command', list(_commands(Path('/'))))
+def test_a_signal_at_any_moment_exits_130_without_a_traceback(command, tmp_path,
+                                                              subprocess_env):
+    """Three moments per command, counted from its handlers' installation: during the
+    imports (0-0.3 s), during start-up (0.3-2 s) and while running (4 s); SIGINT and
+    SIGTERM alternate, the moments are drawn (the seed is in the failure message)."""
+    if command == 'replay' and SAMPLE is None:
+        pytest.skip('no sample recording in recordings/samples')
+    seed = random.randrange(10**6)
+    rng = random.Random(seed)
+    moments = [rng.uniform(0.0, 0.3), rng.uniform(0.3, 2.0), 4.0]
+    for k, delay in enumerate(moments):
+        sig = (signal.SIGINT, signal.SIGTERM)[(k + seed) % 2]
+        work = tmp_path / f'm{k}'
+        work.mkdir()
+        rc, out = _run_and_signal(_commands(work)[command], subprocess_env, sig, delay)
+        what = f'{command}: {sig.name} at {delay:.2f} s (seed {seed}):\n{out[-3000:]}'
+        assert rc == 130, what
+        assert 'Traceback' not in out and 'Error:' not in out.replace('error:', ''), what
+        for part in work.rglob('*.part'):
+            pytest.fail(f'{part} left behind: {what}')
+        if command == 'record' and (work / 'bag').exists():  # finalised: mcap reads it
+            from mcap.reader import make_reader
+
+            mcaps = list((work / 'bag').glob('*.mcap'))
+            assert mcaps, what
+            with open(mcaps[0], 'rb') as fh:
+                assert make_reader(fh).get_summary() is not None, what
+
+
+LATE = """
+import os, signal, sys, time
+from bridge_sim import signals
+signals.install()
+status = signals.finish(0)   # main has returned 0
+{after}
+sys.exit(status)
+"""
+
+
+@pytest.mark.parametrize('sig', ['SIGINT', 'SIGTERM'])
+@pytest.mark.parametrize('after', [
+    # a signal while Python still runs code (an exit hook, a thread join)
+    'os.kill(os.getpid(), getattr(signal, SIG)); time.sleep(2)',
+    # one sent from an exit hook, while the interpreter is tearing down
+    'import atexit; atexit.register(lambda: os.kill(os.getpid(), getattr(signal, SIG)))',
+])
+def test_a_signal_after_main_returned_exits_130(sig, after):
+    code = LATE.format(after=after.replace('SIG', repr(sig)))
+    res = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         timeout=30)
+    assert res.returncode == 130, res.stderr
+    assert 'Traceback' not in res.stderr
+
+
+def test_ctrl_c_stops_a_dask_sweep_and_its_workers_quietly(tmp_path, subprocess_env):
+    """SIGINT to the process group (a terminal's Ctrl-C): the workers get it too."""
+    p = subprocess.Popen(
+        [str(BIN / 'bridge-sim'), 'sweep', '--out', str(tmp_path / 'sw'), '--scheduler',
+         'local:2', '--n-intervals', '32', '--dt', '0.02', '--wind', '30:40:12',
+         '--amplitude', '0.2:2:12', '--chunk-size', '2', '--max-time', '20000'],
+        env=subprocess_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        start_new_session=True, preexec_fn=_default_sigint)
+    lines = []
+    assert wait_until(lambda: lines.append(p.stdout.readline()) or 'sweep:' in lines[-1],
+                      120, step=0), ''.join(lines)
+    time.sleep(5.0)  # the workers run chunks (144 members: a minute or more here)
+    os.killpg(p.pid, signal.SIGINT)
+    try:
+        out, _ = p.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        os.killpg(p.pid, signal.SIGKILL)
+        pytest.fail('the sweep did not stop within 60 s of Ctrl-C')
+    out = ''.join(lines) + out
+    assert p.returncode == 130, out[-3000:]
+    assert 'Traceback' not in out and 'KeyboardInterrupt' not in out, out[-3000:]
+    assert ' - ERROR - ' not in out, out[-3000:]  # distributed's log of a cut heartbeat
