@@ -43,7 +43,7 @@ def test_lag_jump_back_and_a_stopped_clock(ros_context):
 
     def status():
         d = node.diagnostics()
-        return d.level, d.message
+        return d.level.label, d.message
 
     try:
         assert spin_until(ex, lambda: pub.get_subscription_count() > 0, 10)
@@ -70,7 +70,7 @@ def test_lag_jump_back_and_a_stopped_clock(ros_context):
         assert spin_until(ex, lambda: node.loop.follower.went_back == 1, 5)
         spin_until(ex, lambda: False, 0.3)
         jumps = [e for e in sink.events[n:] if 'went back' in e.text]
-        assert len(jumps) == 1 and jumps[0].level == 'warn', sink.events[n:]
+        assert len(jumps) == 1 and jumps[0].level.label == 'warn', sink.events[n:]
         level, message = status()
         assert level == 'warn' and 'went back' in message, (level, message)
         assert node.diagnostics().values['clock_jumps_back'] == 1
