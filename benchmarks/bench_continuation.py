@@ -1,7 +1,8 @@
 """Benchmark of ``bridge-sim continue`` (physics/continuation/arclength.py), single-threaded.
 
-    ./run.sh python benchmarks/bench_continuation.py           full run (~12 min; N = 512: 8)
+    ./run.sh python benchmarks/bench_continuation.py           full run (~8 min on one core)
     ./run.sh python benchmarks/bench_continuation.py --quick   no N = 512, fewer winds
+    ./run.sh python benchmarks/bench_continuation.py --scaling only section 4 (~2 min)
 
 Prints, for the paper's case study (antisymmetric mode 1):
 
@@ -16,7 +17,11 @@ Prints, for the paper's case study (antisymmetric mode 1):
    orbit's own dt (target 0.05 %), and at validate's default dt (0.01); a- against the
    MSM and against the separatrix from bisection of plain FD runs; the two amplitude
    definitions (node's envelope mean and first harmonic) side by side;
-4. scaling: the whole diagram at N = 64, 128, 256, 512 (CPU and wall time, per orbit);
+4. scaling: the whole diagram at N = 64, 128, 256, 512 (CPU and wall time, per orbit)
+   with the default method (auto: the dense monodromy up to N = 128, matrix-free
+   Newton-Krylov and Arnoldi above), the matrix-free one at N = 128 and the dense one at
+   N = 256 beside it (today's method, the baseline in the same run; --dense-512 adds it
+   at N = 512, minutes); target: N = 512 in <= 60 s;
 5. the two-parameter continuation (``continue --vary ce_b=40:80:10 --target-wind 30``)
    at N = 128: CPU and wall time (target < 120 s), against the whole one-parameter
    diagram at N = 128 measured in the same run; the Hopf and fold curves against the
@@ -63,11 +68,11 @@ def _verdict(ok):
     return 'OK' if ok else 'MISSED'
 
 
-def diagram(n_intervals):
+def diagram(n_intervals, method='auto'):
     """(branch, continuation, wall s, cpu s) of the whole diagram at N."""
     u_max = 1.01 * P.u_from_U(next_critical_speed(P))
     w0, c0 = time.perf_counter(), time.process_time()
-    oc = OrbitContinuation(P, n_intervals, CRIT.mode, CRIT, dt_target=DT)
+    oc = OrbitContinuation(P, n_intervals, CRIT.mode, CRIT, dt_target=DT, method=method)
     br = continue_orbits(oc, 0.0, u_max)
     return br, oc, time.perf_counter() - w0, time.process_time() - c0
 
@@ -117,6 +122,10 @@ def lockin_on_orbit(oc, p):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--quick', action='store_true', help='no N = 512, fewer winds')
+    ap.add_argument('--scaling', action='store_true',
+                    help='only section 4 (the whole diagram at N = 64 ... 512)')
+    ap.add_argument('--dense-512', action='store_true',
+                    help='section 4 also runs the dense method at N = 512 (minutes)')
     ap.add_argument('--two-parameter', action='store_true',
                     help='only section 5 (two-parameter continuation) and its baseline')
     args = ap.parse_args()
@@ -125,6 +134,9 @@ def main():
     OrbitContinuation(P, 16, CRIT.mode, CRIT)  # compile / load the numba kernels
     if args.two_parameter:
         two_parameter(diagram(128))
+        return
+    if args.scaling:
+        scaling(args)
         return
 
     # --- 1. the whole diagram at N = 128 -------------------------------------------------
@@ -199,18 +211,41 @@ def main():
               f'{aml:9.6f} {100 * (p.amplitude / aml - 1):+8.4f}% '
               f'{abs(p.max_multiplier):11.6f} {_verdict(abs(r) <= TARGET_SEPARATRIX)}')
 
-    # --- 4. scaling ---------------------------------------------------------------------
-    print('\n4. Scaling of the whole diagram')
-    print(f'   {"N":>5} {"states":>7} {"orbits":>6} {"Jacobians":>9} {"wall s":>8} '
-          f'{"CPU s":>8} {"CPU/orbit":>9} {"fold u":>10} {"Hopf u":>10}')
-    rows = {128: (br, oc, wall, cpu)}
-    for n_int in (64, 128, 256) if args.quick else (64, 128, 256, 512):
-        b, o, w, c = rows[n_int] if n_int in rows else diagram(n_int)
+    scaling(args, {(128, 'auto'): (br, oc, wall, cpu)})
+    two_parameter((br, oc, wall, cpu))
+
+
+TARGET_512 = 60.0  # s, the whole diagram at N = 512 (issue 30 item 5)
+
+
+def scaling(args, rows=None):
+    """4. The whole diagram at N = 64 ... 512 with the default method ('auto': the dense
+    monodromy up to N = 128, matrix-free above), and the other method beside it where
+    it is affordable (dense at 256 is the baseline: today's method, same run)."""
+    rows = {} if rows is None else rows
+    print('\n4. Scaling of the whole diagram (auto: dense up to N = 128, krylov above)')
+    print(f'   {"N":>5} {"method":>7} {"states":>7} {"orbits":>6} {"Newton":>6} '
+          f'{"products":>8} {"wall s":>8} {"CPU s":>8} {"CPU/orbit":>9} {"fold u":>12} '
+          f'{"load":>5}')
+    plan = [(64, 'auto'), (128, 'auto'), (128, 'krylov'), (256, 'auto'), (256, 'dense')]
+    if not args.quick:
+        plan += [(512, 'auto')] + ([(512, 'dense')] if args.dense_512 else [])
+    folds = {}
+    for n_int, method in plan:
+        b, o, w, c = rows[(n_int, method)] if (n_int, method) in rows else diagram(n_int,
+                                                                                   method)
         fu = b.fold.u if b.fold else math.nan
-        print(f'   {n_int:5d} {4 * (n_int - 1):7d} {len(b.points):6d} '
-              f'{b.meta["newton_iterations"]:9d} {w:8.1f} {c:8.1f} '
-              f'{c / len(b.points):9.3f} {fu:10.6f} {o.hopf.u:10.6f}', flush=True)
-    two_parameter(rows[128])
+        folds.setdefault(n_int, []).append(fu)
+        print(f'   {n_int:5d} {o.method:>7} {4 * (n_int - 1):7d} {len(b.points):6d} '
+              f'{b.meta["newton_iterations"]:6d} {b.meta["tangent_products"]:8d} {w:8.1f} '
+              f'{c:8.1f} {c / len(b.points):9.3f} {fu:12.9f} {os.getloadavg()[0]:5.1f}',
+              flush=True)
+        if n_int == 512 and o.method == 'krylov':
+            print(f'   N = 512, whole diagram: {c:.1f} s CPU (target <= {TARGET_512:g} s '
+                  f'on 2 cores): {_verdict(c <= TARGET_512)}')
+    for n_int, fu in folds.items():
+        if len(fu) > 1:
+            print(f'   N = {n_int}: fold u, dense against krylov: {abs(fu[1] - fu[0]):.1e}')
 
 
 def cpu_model() -> str:

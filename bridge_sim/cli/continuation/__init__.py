@@ -74,6 +74,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         default=0.2, help='largest step (default 0.2)')
     parser.add_argument('--max-points', metavar='K', type=C.integer(2, 100000),
                         default=400, help='stop after K points (default 400)')
+    parser.add_argument('--method', choices=('auto', 'dense', 'krylov'), default='auto',
+                        help='the shooting Jacobian: dense (the monodromy whole and all its '
+                        'eigenvalues), krylov (never formed: Newton-Krylov and Arnoldi, '
+                        'the leading Floquet multipliers; much faster at large N) or auto '
+                        '(default: dense up to N = 128, krylov above)')
     parser.add_argument('--bautin', action='store_true',
                         help='two-parameter continuation in (u, A3) (b3 on a dimensionless '
                         'bridge): Hopf and fold curves and their meeting point (Bautin)')
@@ -118,7 +123,8 @@ def main(args) -> int:
           f'u* = {msm.u_star:.5f}; N = {args.n_intervals}; u in [{u_min:g}, {u_max:.4g}]',
           file=sys.stderr, flush=True)
     try:
-        oc = OrbitContinuation(params, args.n_intervals, msm.mode, msm, dt_target=dt_target)
+        oc = OrbitContinuation(params, args.n_intervals, msm.mode, msm, dt_target=dt_target,
+                               method=args.method)
     except HopfError as exc:
         raise ContinueError(str(exc)) from None
     h = oc.hopf

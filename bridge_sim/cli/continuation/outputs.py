@@ -74,9 +74,14 @@ def _table(br, params, msm, next_uc):
     steps = f'{m["steps_per_period"]}'
     for r in m.get('refinements', ()):
         steps += f' -> {r["steps_to"]} (at u = {r["u"]:.4f}, stiffness bound)'
+    if m.get('method') == 'krylov':
+        work = (f'{m["newton_iterations"]} Newton-Krylov iterations and '
+                f'{m["tangent_products"]} Jacobian-vector products (no monodromy formed)')
+    else:
+        work = (f'{m["newton_iterations"]} exact Jacobians and {m["chord_iterations"]} '
+                'chord iterations')
     lines.append(f'N = {m["n_intervals"]}, {steps} steps per period; '
-                 f'{m["orbits_corrected"]} orbits corrected with {m["newton_iterations"]} '
-                 f'exact Jacobians and {m["chord_iterations"]} chord iterations; '
+                 f'{m["orbits_corrected"]} orbits corrected with {work}; '
                  f'{m["time_s"]:.1f} s wall, {m["cpu_s"]:.1f} s CPU')
     lines.append(f'status: {br.status}: {br.message}')
     return '\n'.join(lines)

@@ -8,24 +8,25 @@ fixed along the branch; equations
     q'(z) = v . phi / phi . phi = 0         (phase: the orbit starts where q is extremal)
     c . (X - X_pred) = 0                    (pseudo-arclength in the (u, q) plane)
 
-Newton on the dense monodromy built from the step's exact linearisation, not
-Newton-Krylov, because:
+Two methods for the Newton steps and the multipliers (``method``; 'auto': dense up to
+N = AUTO_DENSE_MAX_N, krylov above):
 
-- the monodromy is needed anyway, whole: for the Floquet multipliers (one dense
-  eigvals) and the bifurcation tests; at N = 128 the full tangent pass (508 columns
-  through 71 steps, blocked so the inner loops vectorise) costs 0.06 s of CPU, a dense
-  eigvals 0.05 s, a solve of 510 unknowns 0.01 s;
-- Krylov would not converge in few iterations: the trapezoidal rule is not L-stable, so
-  the stiff, overdamped high-wavenumber modes of the grid keep multipliers close to the
-  unit circle (64 of 508 above 0.5 in modulus at N = 128, hundreds at N = 512, piled up
-  near 0.98-0.999); GMRES on Phi - I would need about as many vectors as the dense
-  monodromy has columns.
-
-The exact Jacobian is evaluated once per continuation point: the corrector starts with
-chord iterations on the previous point's Jacobian (each one plain M-step integration and
-a back-substitution), then builds the exact monodromy at the converged orbit (needed
-there for the multipliers and the next tangent) and takes one exact Newton step. Where
-the chord stalls (near the Hopf point, at the fold), plain Newton takes over.
+- 'dense': Newton on the dense monodromy built from the step's exact linearisation. At
+  N = 128 the full tangent pass (508 columns through 71 steps, blocked so the inner
+  loops vectorise) costs 0.06 s of CPU, a dense eigvals 0.05 s, a solve of 510
+  unknowns 0.01 s; at N = 512 0.9 s, 1.8 s and 0.3 s per orbit. The exact Jacobian is
+  evaluated once per continuation point: the corrector starts with chord iterations on
+  the previous point's Jacobian (each one plain M-step integration and a
+  back-substitution), then builds the exact monodromy at the converged orbit (needed
+  there for the multipliers and the next tangent) and takes one exact Newton step.
+  Where the chord stalls (near the Hopf point, at the fold), plain Newton takes over.
+- 'krylov' (krylov.py): the monodromy is never formed; Newton-Krylov (GMRES on the
+  bordered system, products Phi w from one tangent column each) and the multipliers
+  from an Arnoldi factorisation (the converged Ritz values). GMRES converges in a few
+  tens of products although the stiff, overdamped grid modes keep hundreds of
+  multipliers near the unit circle (64 of 508 above 0.5 in modulus at N = 128, 354
+  above 0.98 at N = 512): with M odd they sit just inside -1, so Phi - I has them near
+  -2, away from 0 (krylov.py's docstring).
 
 Continuation: the branch starts at the FD Hopf point (physics/fd/linear.py) with a
 small orbit (amplitude ``a_start``; wind from the normal form), is continued with the
@@ -57,6 +58,14 @@ import numpy as np
 from scipy.linalg import lu_factor, lu_solve
 
 from bridge_sim.physics.continuation.branch import Branch, OrbitPoint, SpecialPoint
+from bridge_sim.physics.continuation.krylov import (
+    GMRES_RTOL,
+    NEWTON_RTOL,
+    KrylovFailure,
+    MatrixFreeJacobian,
+    matrix_free_system,
+    trivial_index,
+)
 from bridge_sim.physics.continuation.shooting import (
     ShootingError,
     ShootingMap,
@@ -83,6 +92,8 @@ class StiffStep(NewtonFailure):
     """The orbit's steps reach the scheme's stiffness bound: more steps per period help."""
 
 
+METHODS = ('auto', 'dense', 'krylov')
+AUTO_DENSE_MAX_N = 128  # 'auto': the dense monodromy up to this N, matrix-free above
 REFINE = 1.5  # steps per period x this at each refinement
 MAX_REFINEMENTS = 6  # 1.5^6 = 11x the starting steps per period
 
@@ -95,10 +106,18 @@ class OrbitContinuation:
     """Periodic orbits of ``mode`` for the bridge ``params`` at N = ``n_intervals``.
 
     dt_target : the time step the steps-per-period count is chosen from (validate's dt).
+    method : 'dense' (the monodromy whole, its eigenvalues all: chord and Newton),
+    'krylov' (never formed: Newton-Krylov and Arnoldi, physics/continuation/krylov.py)
+    or 'auto' (dense up to N = AUTO_DENSE_MAX_N, krylov above).
     """
 
     def __init__(self, params, n_intervals: int, mode, msm, dt_target: float = 0.01,
-                 u_hopf_guess: float | None = None):
+                 u_hopf_guess: float | None = None, method: str = 'auto'):
+        if method not in METHODS:
+            raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+        if method == 'auto':
+            method = 'dense' if n_intervals <= AUTO_DENSE_MAX_N else 'krylov'
+        self.method = method
         self.params = params
         self.mode = mode
         self.msm = msm
@@ -110,7 +129,8 @@ class OrbitContinuation:
         self.u_ref = self.hopf.u
         a = msm.a_plus(msm.uc * 1.0001) if msm.subcritical else msm.a_plus(1.2 * msm.uc)
         self.a_ref = a if math.isfinite(a) and a > 0 else 0.01
-        self._evaluations = (0, 0)  # (plain, tangent) integrations of maps replaced by refine
+        self._evaluations = (0, 0, 0)  # (plain, tangent, product) integrations of maps
+        # replaced by refine
         self.newton_iterations = 0  # exact Jacobian evaluations (one tangent pass each)
         self.chord_iterations = 0  # plain M-step integrations with a reused Jacobian
         self.corrections = 0
@@ -183,6 +203,8 @@ class OrbitContinuation:
         """
         X0 = np.array(X, dtype=float)
         self.last_chord = None
+        if self.method == 'krylov':
+            return self._newton_krylov(X0, c_row, c_rhs)
         if A0 is not None:
             try:
                 return self._chord(X0, c_row, c_rhs, A0)
@@ -237,6 +259,43 @@ class OrbitContinuation:
         raise NewtonFailure(f'no convergence in {MAX_NEWTON} Newton iterations '
                             f'(scaled update {err:.2g})')
 
+    def _matrix_free(self, X):
+        """(residual (4n+1,), the MatrixFreeJacobian at X)."""
+        m = 4 * self.n
+        if not (X[m] > 0 and X[m + 1] > 0):
+            raise NewtonFailure(f'dt = {X[m]:.3g}, u = {X[m + 1]:.3g} left the physical range')
+        try:
+            return matrix_free_system(self.sm, X, self._phase_row, FD_REL)
+        except ShootingError as exc:
+            raise _failure(exc) from None
+
+    def _newton_krylov(self, X, c_row, c_rhs):
+        """Newton on the bordered system, each step by GMRES (krylov.py); the same
+        convergence rules as ``_newton``. Returns (X, Jacobian, None, iterations)."""
+        prev = math.inf
+        rtol = NEWTON_RTOL
+        for it in range(1, MAX_NEWTON + 1):
+            res, jac = self._matrix_free(X)
+            try:
+                dX = jac.solve(c_row, -np.concatenate([res, [c_row @ X - c_rhs]]),
+                               self._scale(X), rtol)
+            except KrylovFailure as exc:
+                raise NewtonFailure(str(exc)) from None
+            except ShootingError as exc:
+                raise _failure(exc) from None
+            X, err = self._update(X, dX)
+            self.newton_iterations += 1
+            if err <= NEWTON_TOL or (err <= FLOOR_TOL and err > 0.3 * prev):
+                self.corrections += 1
+                return X, jac, None, it
+            if err > 0.5 and it > 2:
+                raise NewtonFailure(f'Newton diverging (scaled update {err:.2g})')
+            prev = err
+            # inexact Newton: the next solve as accurate as the convergence needs
+            rtol = min(NEWTON_RTOL, max(GMRES_RTOL, 1e-2 * err))
+        raise NewtonFailure(f'no convergence in {MAX_NEWTON} Newton iterations '
+                            f'(scaled update {err:.2g})')
+
     # --- tangent, multipliers, points -----------------------------------------------------
     def weights(self):
         return 1.0 / self.u_ref**2, 1.0 / self.a_ref**2
@@ -249,11 +308,18 @@ class OrbitContinuation:
         return c
 
     def tangent(self, A, c_prev):
-        """Null vector of A (4n+1, 4n+2), normalised in the (u, q) norm, c_prev . t > 0."""
-        full = np.vstack([A, c_prev])
-        rhs = np.zeros(full.shape[0])
-        rhs[-1] = 1.0
-        t = np.linalg.solve(full, rhs)
+        """Null vector of A (4n+1, 4n+2; dense or a MatrixFreeJacobian), normalised in the
+        (u, q) norm, c_prev . t > 0."""
+        if isinstance(A, MatrixFreeJacobian):
+            try:
+                t = A.null_vector(c_prev, self._scale(A.X))
+            except KrylovFailure as exc:
+                raise NewtonFailure(str(exc)) from None
+        else:
+            full = np.vstack([A, c_prev])
+            rhs = np.zeros(full.shape[0])
+            rhs[-1] = 1.0
+            t = np.linalg.solve(full, rhs)
         wu, wq = self.weights()
         norm = math.sqrt(wu * t[-1] ** 2 + wq * (self._q_row @ t) ** 2)
         return t / norm
@@ -276,8 +342,16 @@ class OrbitContinuation:
         z, dt, u = X[:m], float(X[m]), float(X[m + 1])
         self.sm.advance(z, dt, u)  # fills q samples at the converged orbit
         h1, env = self.sm.amplitudes()
-        mults = np.linalg.eigvals(Phi)
-        ti, mults = self._trivial(Phi, mults, X)
+        if isinstance(A, MatrixFreeJacobian):
+            mults, vecs = A.ritz()
+            if mults.size == 0:
+                raise NewtonFailure('no Floquet multiplier converged in the Arnoldi '
+                                    'factorisation')
+            flow = self.sm.advance_steps(z, dt, u, 1) - z
+            ti = trivial_index(mults, vecs, flow, TRIVIAL_NEAR)
+        else:
+            mults = np.linalg.eigvals(Phi)
+            ti, mults = self._trivial(Phi, mults, X)
         tau = self.tangent(A, c_prev)
         pt = OrbitPoint(u=u, dt=dt, steps=self.sm.steps, amplitude=h1, amplitude_envelope=env,
                           q0=float(self._q_row @ X), multipliers=mults, trivial_index=ti,
@@ -312,7 +386,7 @@ class OrbitContinuation:
         below it). The increments d1, d2 of the state scale with dt."""
         old = self.sm.steps
         new = steps_for(P.period, P.period / (old * REFINE))
-        done = (self.sm.evaluations, self.sm.tangent_evaluations)
+        done = (self.sm.evaluations, self.sm.tangent_evaluations, self.sm.tangent_products)
         self._evaluations = tuple(a + b for a, b in zip(self._evaluations, done))
         self.sm = ShootingMap(self.params, self.sm.sys.n_intervals, self.mode, new)
         n, m = self.n, 4 * self.n
@@ -328,6 +402,10 @@ class OrbitContinuation:
     @property
     def tangent_evaluations(self) -> int:
         return self._evaluations[1] + self.sm.tangent_evaluations
+
+    @property
+    def tangent_products(self) -> int:
+        return self._evaluations[2] + self.sm.tangent_products
 
     def step(self, P: OrbitPoint, ds: float):
         """Predict along P's tangent by ds and correct; returns the new point."""
@@ -461,8 +539,10 @@ def continue_orbits(oc: OrbitContinuation, u_min: float, u_max: float, ds: float
         p = q
         # step control on the work of the correction: chord iterations (each one plain
         # integration), or exact Newton iterations where the chord was not used
-        easy = q.newton_iterations <= 2 if chord is None else chord <= 5
-        hard = q.newton_iterations >= 5 if chord is None else chord >= 10
+        # (Newton-Krylov counts its inexact first step too: one more each way)
+        slack = 1 if oc.method == 'krylov' else 0
+        easy = q.newton_iterations <= 2 + slack if chord is None else chord <= 5
+        hard = q.newton_iterations >= 5 + slack if chord is None else chord >= 10
         if easy:
             ds = min(ds * 1.4, ds_max)
         elif hard:
@@ -509,5 +589,6 @@ def _finish(br: Branch, oc):
                     'chord_iterations': oc.chord_iterations,
                     'orbits_corrected': oc.corrections,
                     'tangent_integrations': oc.tangent_evaluations,
+                    'tangent_products': oc.tangent_products, 'method': oc.method,
                     'steps_per_period_end': oc.sm.steps})
     return br

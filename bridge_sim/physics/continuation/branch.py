@@ -11,7 +11,8 @@ JSON shape (other tools read it; SI beside dimensionless):
      "meta": {...}}
 
 ``floquet`` lists the leading multipliers (largest modulus first, the trivial one
-included) as [re, im] pairs; ``trivial_multiplier_error`` is |mu_trivial - 1|.
+included) as [re, im] pairs (with meta.method 'krylov': of the converged Ritz values,
+the exterior multipliers; krylov.py); ``trivial_multiplier_error`` is |mu_trivial - 1|.
 ``amplitude`` is the node's definition (the first harmonic of the modal coordinate, here
 over one exact period), ``amplitude_envelope`` the period mean of sqrt(q^2 + (q'/w)^2).
 """

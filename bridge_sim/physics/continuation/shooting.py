@@ -74,6 +74,7 @@ from bridge_sim.physics.fd.scheme import (
     factors,
     operators,
     step_work,
+    tangent_run,
 )
 from bridge_sim.physics.fd.simulation import aero_coefficients, build_system
 
@@ -145,19 +146,22 @@ class ShootingMap:
         self._p0 = factors(self.n)
         self._wk = step_work(self.n)
         self._no_input = np.zeros((0, self.n))
+        self._no_record = np.zeros((2, 0, self.n))
         self._scratch = np.zeros((3, max(self.n, 3), TANGENT_BLOCK))
         self.q = np.zeros(self.steps)
         self.qd = np.zeros(self.steps)
         self.evaluations = 0  # M-step integrations (plain)
         self.tangent_evaluations = 0  # M-step integrations with the full tangent
+        self.tangent_products = 0  # M-step integrations with one tangent column (Phi w)
 
-    def _run(self, z, dt, u, tangent, steps=None):
+    def _run(self, z, dt, u, tangent, steps=None, record=None):
         steps = self.steps if steps is None else steps
         c_lin, c3, c5 = aero_coefficients(self.sys, u)
         out = np.array(z, dtype=float, copy=True)
         n = self.n
         co = coefficients(self._ops, dt, c_lin, c3, c5, self._p0)
-        orbit = Orbit(self.phi, self.q, self.qd, tangent, self._scratch)
+        orbit = Orbit(self.phi, self.q, self.qd, tangent, self._scratch,
+                      self._no_record if record is None else record)
         done, status = advance(out[:n], out[n:2 * n], out[2 * n:3 * n], out[3 * n:], steps,
                                self._ops, co, self._p0, self._wk, self._no_input,
                                self._no_input, False, math.inf, orbit)
@@ -188,6 +192,24 @@ class ShootingMap:
         tan = np.eye(self.dim)  # column j: the image of e_j
         out = self._run(z, dt, u, tan)
         return out, tan
+
+    def linearisation(self, z, dt: float, u: float):
+        """The tangent map of F^M at (z, dt, u), recorded once, as a function tan -> Phi tan
+        (in place, tan (4n, m)): the products of ``advance_tangent`` bit for bit, at the
+        cost of the tangent steps alone (Newton-Krylov's products, krylov.py)."""
+        gh = np.zeros((2, self.steps, self.n))
+        self._run(z, dt, u, np.zeros((self.dim, 0)), record=gh)
+        c_lin, c3, c5 = aero_coefficients(self.sys, u)
+        p0 = factors(self.n)
+        co = coefficients(self._ops, dt, c_lin, c3, c5, p0)  # its own: _run reuses _p0
+        ops, scratch = self._ops, self._scratch
+
+        def apply(tan):
+            self.tangent_products += 1
+            tangent_run(ops, p0, co, gh, tan, scratch)
+            return tan
+
+        return apply
 
     def modal(self, z):
         """(q, q') of a state on the mode (span fraction, its rate)."""

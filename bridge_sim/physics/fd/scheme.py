@@ -253,19 +253,21 @@ class Orbit(NamedTuple):
     """What the shooting map asks of ``advance`` besides the state (zero-size arrays for
     none): the mode shape phi (n,) and, per step, q and q' (its modal coordinate and
     rate at the step's start); tangent columns (4n, m) propagated with the state and the
-    tangent's scratch (3, n, TANGENT_BLOCK)."""
+    tangent's scratch (3, n, TANGENT_BLOCK); gh (2, steps, n): the linearisation's g, h
+    of every step recorded (for ``tangent_run``), or shape (2, 0, n)."""
 
     phi: np.ndarray
     q: np.ndarray
     qd: np.ndarray
     tangent: np.ndarray
     scratch: np.ndarray
+    gh: np.ndarray
 
 
 def no_orbit(n: int) -> Orbit:
     """The single run's Orbit: nothing sampled, no tangent."""
     return Orbit(np.zeros(0), np.zeros(0), np.zeros(0), np.zeros((4 * n, 0)),
-                 np.zeros((3, 0, TANGENT_BLOCK)))
+                 np.zeros((3, 0, TANGENT_BLOCK)), np.zeros((2, 0, n)))
 
 
 @_jit
@@ -301,6 +303,8 @@ def advance(x, v, d1, d2, n_steps, ops, co, p0, wk, load, damp, stiff_ok, limit,
     phi, q, qd = orbit.phi, orbit.q, orbit.qd
     sampled = phi.shape[0] > 0
     tangent = orbit.tangent.shape[1] > 0
+    gh = orbit.gh
+    record = gh.shape[1] > 0
     turbulent = load.shape[0] > 0
     pn = 0.0
     for i in range(phi.shape[0]):
@@ -327,7 +331,7 @@ def advance(x, v, d1, d2, n_steps, ops, co, p0, wk, load, damp, stiff_ok, limit,
                 vi = v[i]
                 f2 = (6.0 * c3 + 20.0 * c5 * vi * vi) * vi
                 r[i] -= dt * dp * (0.5 * J[i] + 0.25 * f2 * dp)
-            if tangent:  # the linearisation's node-wise terms, at the step's start
+            if tangent or record:  # the linearisation's node-wise terms, at the step's start
                 for i in range(n):
                     dp = 2.0 * d1[i] - d2[i]
                     vi = v[i]
@@ -335,6 +339,10 @@ def advance(x, v, d1, d2, n_steps, ops, co, p0, wk, load, damp, stiff_ok, limit,
                     f3 = 6.0 * c3 + 60.0 * c5 * vi * vi
                     g[i] = J[i] + 0.5 * f2 * dp + 0.25 * f3 * dp * dp
                     h[i] = 0.5 * J[i] + 0.5 * f2 * dp
+                if record:
+                    for i in range(n):
+                        gh[0, k, i] = g[i]
+                        gh[1, k, i] = h[i]
             coef = sigma * _ldl_solve(inv0, l10, l20, r, z) / denom0
             wv = w0
         elif not stiff_ok:
@@ -503,3 +511,12 @@ def tangent_step(ops, p0, co, g, h, tan, scratch):
                 tan[2 * n + i, j] = di
                 tan[i, j] += dt * tan[n + i, j] + hd * di
                 tan[n + i, j] += di
+
+
+@_jit
+def tangent_run(ops, p0, co, gh, tan, scratch):
+    """The tangent columns tan (4n, m) through the steps whose g, h ``advance`` recorded
+    in gh (2, steps, n), in place: the same products as propagating them with the state,
+    without integrating the state again."""
+    for k in range(gh.shape[1]):
+        tangent_step(ops, p0, co, gh[0, k], gh[1, k], tan, scratch)
