@@ -223,7 +223,8 @@ def test_cli_outputs(tmp_path):
     pt = doc['branch'][0]
     assert {'u', 'U_m_per_s', 'amplitude', 'amplitude_m', 'period_s', 'stable',
             'floquet'} <= set(pt)
-    U, a, stable = load_branch(j)
+    b = load_branch(j)
+    U, a, stable = b.wind_m_per_s, b.amplitude_m, b.stable
     assert len(U) == len(doc['branch']) == len(c.read_text().splitlines()) - 1
     assert math.isclose(a[-1], doc['branch'][-1]['amplitude'] * P.span, rel_tol=1e-12)
     assert not stable[0] and stable[-1]
@@ -363,8 +364,7 @@ def test_cli_supercritical_bridge(tmp_path):
     assert 'supercritical' in res.stderr
     doc = json.loads(j.read_text())
     assert doc['fold'] is None
-    _, _, stable = load(j)
-    assert stable.all()
+    assert load(j).stable.all()
 
 
 def test_json_is_strict_for_a_supercritical_bridge(tmp_path):

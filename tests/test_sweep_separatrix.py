@@ -18,6 +18,7 @@ import pytest
 from bridge_sim.ensemble import execute, outputs
 from bridge_sim.ensemble.grid import Plan, variants_from_vary
 from bridge_sim.ensemble.members import CYCLE, REST, UNSETTLED
+from bridge_sim.io.branch import Branch
 from bridge_sim.io.bridge import load_params
 from bridge_sim.physics.continuation.arclength import OrbitContinuation, continue_orbits
 from bridge_sim.physics.model.msm import critical_mode
@@ -39,7 +40,8 @@ def footbridge():
     u = np.array([q.u for q in br.points])
     a = np.array([q.amplitude for q in br.points]) * p.span
     stable = np.array([q.stable for q in br.points])
-    branch = (p.U_from_u(u), a, stable)
+    branch = Branch(np.asarray(p.U_from_u(u), dtype=float), np.asarray(a, dtype=float),
+                    np.asarray(stable, dtype=bool))
     return p, crit, branch
 
 

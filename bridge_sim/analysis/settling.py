@@ -5,10 +5,10 @@ benchmarks. A run is sampled ``SETTLING_SAMPLES_PER_PERIOD`` times a period of t
 critical mode; every ``WINDOW_PERIODS`` periods the Hann-weighted mean of its amplitude
 over that window is handed to a :class:`Tracker`, which answers
 
-- ``'rest'``: the run's size (its amplitude, or a total size given with it) fell below
+- ``Outcome.REST``: the run's size (its amplitude, or a total size given with it) fell below
   ``REST_FRACTION`` of its start;
-- ``'cycle'``: ``REPEATS`` stationary windows in a row (below);
-- ``''``: not yet.
+- ``Outcome.CYCLE``: ``REPEATS`` stationary windows in a row (below);
+- ``Outcome.PENDING``: not yet.
 
 A window is *stationary* when the amplitude (and the size, when given) changed by at
 most ``RTOL`` (relative) since the previous window **and** the trend of those changes
@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
 
@@ -53,7 +54,24 @@ MAX_TIME = 3000.0  # the floor of every time limit (dimensionless; 3.3 h of the 
 E_FOLDS = 30.0  # a limit of 30 slowest e-folding times: ln(1e5) = 11.5 to converge, the
 #                rest for leaving a small start or the neighbourhood of a-
 
-OUTCOMES = ('rest', 'cycle', 'unsettled', 'diverged')
+
+
+class Outcome(StrEnum):
+    """How a run ended (a StrEnum: it writes and compares as the strings validate's
+    tables and files have always carried). PENDING: the Tracker's "not yet"."""
+
+    REST = 'rest'
+    CYCLE = 'cycle'
+    UNSETTLED = 'unsettled'
+    DIVERGED = 'diverged'
+    PENDING = ''
+
+    def __str__(self) -> str:
+        return self.value
+
+
+#: the outcomes of a finished run
+OUTCOMES = (Outcome.REST, Outcome.CYCLE, Outcome.UNSETTLED, Outcome.DIVERGED)
 
 
 @dataclass(frozen=True)
@@ -110,15 +128,15 @@ class Tracker:
     _size: float = math.nan
 
     def update(self, amplitude: float, size: float | None = None) -> str:
-        """Judge one more window; returns 'rest', 'cycle' or ''."""
+        """Judge one more window: Outcome.REST, CYCLE or PENDING (not yet)."""
         size = amplitude if size is None else size
         prev_a, prev_size, prev_change = self.amplitude, self._size, self._change
         self.windows += 1
         self.amplitude, self._size = amplitude, size
         if size <= REST_FRACTION * self.start:
-            return 'rest'
+            return Outcome.REST
         if math.isnan(prev_a):
-            return ''
+            return Outcome.PENDING
         change = amplitude - prev_a
         self._change = change
         self.drift = abs(change) / amplitude if amplitude > 0 else 0.0
@@ -128,7 +146,7 @@ class Tracker:
             self.calm += 1
         else:
             self.calm = 0
-        return 'cycle' if self.calm >= REPEATS else ''
+        return Outcome.CYCLE if self.calm >= REPEATS else Outcome.PENDING
 
     @staticmethod
     def stationary(change: float, prev_change: float, amplitude: float, size: float,

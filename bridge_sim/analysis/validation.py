@@ -46,7 +46,7 @@ class Run:
     u: float
     a0: float
     max_time: float = S.MAX_TIME  # dimensionless
-    outcome: str = ''  # one of settling.OUTCOMES
+    outcome: S.Outcome = S.Outcome.PENDING  # one of settling.OUTCOMES once finished
     amplitude: float = math.nan  # last window mean of the envelope
     drift: float = math.nan  # relative change over the last window
     t_end: float = 0.0  # dimensionless
@@ -57,13 +57,13 @@ class Run:
     env: np.ndarray = field(default=None, repr=False)  # its envelope
     msm_a: np.ndarray = field(default=None, repr=False)  # MSM a(t) from the same start
 
-    def judge(self, tracker: S.Tracker, window_mean: float) -> str:
+    def judge(self, tracker: S.Tracker, window_mean: float) -> S.Outcome:
         verdict = tracker.update(window_mean)
         self.amplitude, self.drift = tracker.amplitude, tracker.drift
         return verdict
 
     def unsettled(self, t: float) -> None:
-        self.outcome = 'unsettled'
+        self.outcome = S.Outcome.UNSETTLED
         self.message = (f'not settled after t = {t:g} (drift {self.drift:.2g}); a longer '
                         '--max-time lets it run on')
 
@@ -125,7 +125,7 @@ class Point:
 
     @property
     def verdict(self) -> str:
-        if self.run.outcome != 'cycle':
+        if self.run.outcome != S.Outcome.CYCLE:
             return 'fail'
         return model_verdict(self.model_rel, self.eps)
 
@@ -140,7 +140,7 @@ class Regime:
 
     key: str
     description: str
-    expected: str  # 'rest' | 'cycle'
+    expected: S.Outcome  # REST | CYCLE
     target: float  # the MSM's steady amplitude (0 for rest)
     run: Run
     ok: bool = False
@@ -203,7 +203,7 @@ def settle(sim, crit, u: float, a0: float, name: str = '', record: bool = False,
         else:
             run.unsettled(sim.t)
     except IntegrationError as exc:
-        run.outcome = 'diverged'
+        run.outcome = S.Outcome.DIVERGED
         run.message = str(exc)
     run.t_end = sim.t
     run.wall = time.perf_counter() - start
@@ -255,7 +255,7 @@ def settle_all(params, crit, n_intervals: int, dt: float, starts, on_done=None,
         for j, k in enumerate(alive):
             run = runs[k]
             if status[j] != OK:
-                finish(k, 'diverged', 'the FD state became non-finite or ran away at '
+                finish(k, S.Outcome.DIVERGED, 'the FD state became non-finite or ran away at '
                        f't = {fail[j] * dt:g}', fail[j] * dt)
                 done[j] = True
                 continue
@@ -269,14 +269,14 @@ def settle_all(params, crit, n_intervals: int, dt: float, starts, on_done=None,
                 done[j] = True
             elif batch.t >= run.max_time - 0.5 * wp.steps * dt:
                 run.unsettled(batch.t)
-                finish(k, 'unsettled')
+                finish(k, S.Outcome.UNSETTLED)
                 done[j] = True
         alive = batch.retire(done, alive)
         if alive is None:
             break
     for k in (alive if alive is not None else ()):
         runs[k].unsettled(batch.t)
-        finish(k, 'unsettled')
+        finish(k, S.Outcome.UNSETTLED)
     return runs
 
 
@@ -348,30 +348,31 @@ def regime_plan(crit, winds=None) -> list[tuple[str, str, float, float, str]]:
     a_big = START_ABOVE * crit.steady_amplitude(1.001 * uc if crit.subcritical else u_soft)
     a_big = min(a_big, 0.8 * crit.basin((0.85 * us) if crit.subcritical else 0.85 * uc))
     if crit.subcritical:
-        plan = [('a', 'u < u*: large start', 0.85 * us, a_big, 'rest')]
+        plan = [('a', 'u < u*: large start', 0.85 * us, a_big, S.Outcome.REST)]
     else:
-        plan = [('a', 'u < uc: large start', 0.85 * uc, a_big, 'rest')]
+        plan = [('a', 'u < uc: large start', 0.85 * uc, a_big, S.Outcome.REST)]
     if crit.subcritical:
         ub = 0.5 * (us + uc)
         ap, am = (float(b[0]) for b in crit.branches(ub))
-        plan.append(('b-small', 'u* < u < uc: start below a-', ub, 0.7 * am, 'rest'))
+        plan.append(('b-small', 'u* < u < uc: start below a-', ub, 0.7 * am, S.Outcome.REST))
         plan.append(('b-large', 'u* < u < uc: start between a- and a+', ub,
-                     am + 0.3 * (ap - am), 'cycle'))
+                     am + 0.3 * (ap - am), S.Outcome.CYCLE))
         uc_run = uc + 0.6 * span
         if winds is not None:
             uc_run = min(uc_run, float(np.max(winds)))
     else:
         uc_run = u_soft
-    plan.append(('c', 'u > uc: small start', uc_run, 0.05 * crit.a_plus(uc_run), 'cycle'))
+    plan.append(('c', 'u > uc: small start', uc_run, 0.05 * crit.a_plus(uc_run),
+                 S.Outcome.CYCLE))
     return plan
 
 
 def judge_regime(crit, key: str, desc: str, expected: str, run: Run, span: float) -> Regime:
     """A regime run's verdict: the expected state and, for a cycle, the MSM amplitude
     within TOLERANCE, or within the first-order theory's O(eps^2) (a warning)."""
-    target = crit.steady_amplitude(run.u) if expected == 'cycle' else 0.0
+    target = crit.steady_amplitude(run.u) if expected == S.Outcome.CYCLE else 0.0
     reg = Regime(key, desc, expected, target, run, run.outcome == expected)
-    if reg.ok and expected == 'cycle':
+    if reg.ok and expected == S.Outcome.CYCLE:
         diff = rel(run.amplitude, target)
         eps = msm_epsilon(crit, run.u, target)
         verdict = model_verdict(diff, eps)

@@ -146,11 +146,11 @@ def run_chunk(spec: dict) -> dict:
             res['amplitude_m'][k] = env[-1] * span
             res['other_modes_fraction'][k] = other
             res['steps'][k] = batch.steps
-            if verdict == 'rest':
+            if verdict == S.Outcome.REST:
                 res['outcome'][k] = REST
                 res['settle_time_s'][k] = t_end * to_s
                 done[j] = True
-            elif verdict == 'cycle':
+            elif verdict == S.Outcome.CYCLE:
                 res['outcome'][k] = TWO_MODE if other >= TWO_MODE_FRACTION else CYCLE
                 res['settle_time_s'][k] = (tr.calm_since + 1) * wp.steps * dt * to_s
                 done[j] = True

@@ -91,7 +91,7 @@ def _branch_at(branch, stable: bool, U: float) -> float:
     """The FD branch's amplitude [m] at U on its stable or unstable part (NaN outside)."""
     if branch is None:
         return math.nan
-    bu, ba, bs = (np.asarray(a) for a in branch)
+    bu, ba, bs = branch.wind_m_per_s, branch.amplitude_m, branch.stable
     sel = bs if stable else ~bs
     if sel.sum() < 2:
         return math.nan
@@ -168,7 +168,7 @@ def _edges(values):
 def basin_map(out: Path, plan: Plan, cols: dict, branch=None, max_panels: int = 12) -> Path:
     """basin_map.png: initial amplitude vs wind, coloured by outcome, one panel per
     variant (the first ``max_panels``), with the MSM a+ (solid) and a- (dashed) and the
-    FD branch of ``bridge-sim continue`` (``branch`` = (U, a, stable) arrays) over it."""
+    FD branch of ``bridge-sim continue`` (``branch``, an io.branch.Branch) over it."""
     import matplotlib
 
     matplotlib.use('Agg')
@@ -206,7 +206,7 @@ def basin_map(out: Path, plan: Plan, cols: dict, branch=None, max_panels: int = 
         ax.plot(U, ap * params.span, 'k-', lw=1.6, label='MSM a+ (stable)')
         ax.plot(U, am * params.span, 'k--', lw=1.6, label='MSM a- (unstable)')
         if branch is not None and k == 0:
-            bu, ba, bs = branch
+            bu, ba, bs = branch.wind_m_per_s, branch.amplitude_m, branch.stable
             ax.plot(np.where(bs, bu, np.nan), np.where(bs, ba, np.nan), '-', color='#2ca02c',
                     lw=1.2, label='FD branch (continue), stable')
             ax.plot(np.where(~bs, bu, np.nan), np.where(~bs, ba, np.nan), ':',

@@ -274,9 +274,20 @@ def centre(values) -> float:
     return float(trim_mean(np.asarray(values, float), 0.25))
 
 
-def select_modes(diagram: Diagram, min_fraction: float = 0.25):
-    """Clusters of stable poles seen at >= min_fraction of the orders: a list of
-    (orders, frequency, damping, complex shape, number of orders), by frequency. The
+@dataclass(frozen=True)
+class Pick:
+    """A mode picked from the stabilisation diagram: a cluster of stable poles."""
+
+    orders: tuple  # the model orders of its poles, one pole each
+    frequency_hz: float  # trimmed mean over those orders
+    damping_ratio: float  # trimmed mean over those orders
+    shape: np.ndarray  # complex, of the pole nearest the frequency
+    seen: int  # number of orders it was seen at
+
+
+def select_modes(diagram: Diagram, min_fraction: float = 0.25) -> list[Pick]:
+    """Clusters of stable poles seen at >= min_fraction of the orders, as ``Pick``s by
+    frequency. The
     frequency and damping are the trimmed means over the cluster's orders (one pole each),
     the shape that of the pole nearest that frequency."""
     from scipy.cluster.hierarchy import fcluster, linkage
@@ -308,19 +319,19 @@ def select_modes(diagram: Diagram, min_fraction: float = 0.25):
         med_z = centre([rows[j][2] for j in idx])
         j = idx[int(np.argmin(np.abs(f[idx] - med_f)))]
         orders = tuple(rows[j2][0] for j2 in idx)
-        modes.append((orders, med_f, med_z, rows[j][3], len(best)))
-    modes.sort(key=lambda m: m[1])
+        modes.append(Pick(orders, med_f, med_z, rows[j][3], len(best)))
+    modes.sort(key=lambda m: m.frequency_hz)
     kept = []  # two clusters of one mode (e.g. split by a shape change): keep the larger
     for m in modes:
-        if kept and abs(m[1] / kept[-1][1] - 1) < STABLE_F:
-            if m[4] > kept[-1][4]:
+        if kept and abs(m.frequency_hz / kept[-1].frequency_hz - 1) < STABLE_F:
+            if m.seen > kept[-1].seen:
                 kept[-1] = m
             continue
         kept.append(m)
     return kept
 
 
-def jackknife(corr: Correlations, fs: float, diagram: Diagram, picks,
+def jackknife(corr: Correlations, fs: float, diagram: Diagram, picks: list[Pick],
               duration_s: float | None = None) -> list:
     """(frequency std, damping std) of each pick by delete-one-block jackknife: each
     replicate takes, at each of the pick's orders, the pole nearest it (frequency and
@@ -333,7 +344,8 @@ def jackknife(corr: Correlations, fs: float, diagram: Diagram, picks,
         real = Realisation(corr.mean(drop=b), diagram.block_rows,
                            diagram.poles[-1].order, fs)
         cache = {}
-        for m, (orders, f0, _z0, phi0, _) in enumerate(picks):
+        for m, pick in enumerate(picks):
+            orders, f0, phi0 = pick.orders, pick.frequency_hz, pick.shape
             got = []
             for n in orders:
                 if n not in cache:

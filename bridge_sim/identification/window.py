@@ -283,10 +283,11 @@ def identify_window(acc, fs: float, *, channels=None,
     # missing samples shorten it, and with it the finite-record bias grows
     data_s = float(np.median(np.diagonal(corr.counts[:, 0].sum(axis=0)[refs])) / fs_eff)
     stds = jackknife(corr, fs_eff, diagram, picks, data_s)
-    modes = tuple(Mode(float(f), float(z - finite_record_bias(f, data_s)), fs_, zs,
-                       tuple(float(v) for v in real_shape(phi)),
-                       channels, int(np.median(o)), int(seen))
-                  for (o, f, z, phi, seen), (fs_, zs) in zip(picks, stds))
+    modes = tuple(Mode(float(p.frequency_hz),
+                       float(p.damping_ratio - finite_record_bias(p.frequency_hz, data_s)),
+                       fs_, zs, tuple(float(v) for v in real_shape(p.shape)),
+                       channels, int(np.median(p.orders)), int(p.seen))
+                  for p, (fs_, zs) in zip(picks, stds))
     if not modes:
         notes.append(f'window {span(start_s, end_s)}: no stable mode in '
                      f'{fmin_hz:g}-{fmax:g} Hz')

@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +26,21 @@ class BranchFileError(IoError, ValueError):
 MAX_POINTS = 100_000
 
 
+@dataclass(frozen=True)
+class Branch:
+    """The FD limit cycles of a ``continue --json`` file, in branch order from the Hopf
+    point: winds [m/s], amplitudes [m] and stability, arrays of one length."""
+
+    wind_m_per_s: np.ndarray
+    amplitude_m: np.ndarray
+    stable: np.ndarray
+
+    def points(self) -> list[tuple[float, float, bool]]:
+        """(U [m/s], amplitude [m], stable) per point, as the Rerun diagram takes them."""
+        return list(zip(self.wind_m_per_s.tolist(), self.amplitude_m.tolist(),
+                        self.stable.tolist()))
+
+
 def write_json(branch, params, path, *, force: bool = True, flag: str = '--json'):
     from bridge_sim.physics.continuation.branch import branch_to_dict
 
@@ -40,8 +56,8 @@ def write_csv(branch, params, path, *, force: bool = True, flag: str = '--csv'):
     return write_file_atomic(path, buf.getvalue(), force=force, flag=flag)
 
 
-def load_branch(json_path, flag: str = 'branch file', what: str = 'branch file'):
-    """(U [m/s], amplitude [m], stable [bool]) arrays of a ``continue --json`` file,
+def load_branch(json_path, flag: str = 'branch file', what: str = 'branch file') -> Branch:
+    """The ``Branch`` of a ``continue --json`` file,
     every point checked: finite U in [0, 1000] m/s, finite amplitude in [0, 1e4] m, a
     JSON bool for ``stable``."""
     path = Path(json_path) if json_path is not None else None
@@ -59,4 +75,4 @@ def load_branch(json_path, flag: str = 'branch file', what: str = 'branch file')
     except InputError as exc:
         raise BranchFileError(f'{exc}: not a branch file of bridge-sim continue --json'
                               ) from None
-    return np.array(U, dtype=float), np.array(a, dtype=float), np.array(st, dtype=bool)
+    return Branch(np.array(U, dtype=float), np.array(a, dtype=float), np.array(st, dtype=bool))

@@ -85,8 +85,8 @@ class BridgeNode(Node):
             from bridge_sim.io.branch import load_branch
 
             self.fd_branch = load_branch(g('branch_file'))
-            self.get_logger().info(f"branch file {g('branch_file')}: "
-                                   f'{self.rt.use_branch(*self.fd_branch)}')
+            how = self.rt.use_branch(self.fd_branch.wind_m_per_s, self.fd_branch.stable)
+            self.get_logger().info(f"branch file {g('branch_file')}: {how}")
         if self.rt.step.note:
             self._log(Log(self.rt.step.severity, self.rt.step.note))
         self.rate = g('publish_rate')

@@ -55,7 +55,7 @@ def run(argv_ros: list[str], rerun_args=None, exaggeration: float = 1.0,
                                             node.rt.params),
                                         exaggeration=exaggeration,
                                         fd_branch=None if node.fd_branch is None
-                                        else list(zip(*node.fd_branch))))
+                                        else node.fd_branch.points()))
         session.spin()
     finally:
         if node is not None:

@@ -283,9 +283,10 @@ class BridgeRuntime:
             return 'none'
         return self.mode_labels[int(np.argmax(energy))]
 
-    def use_branch(self, U, amplitude_m, stable) -> str:
+    def use_branch(self, U, stable) -> str:
         """Base the single-mode limit on the FD limit cycles of ``bridge-sim continue``
-        (``sim.regime.limit_from_branch``). Returns a sentence saying what was found.
+        (winds ``U`` [m/s] in branch order and their stability; ``sim.regime.
+        limit_from_branch``). Returns a sentence saying what was found.
         SimError if the branch is not of this bridge's tracked mode."""
         limit, how = limit_from_branch(U, stable, self.tracked.Uc, self.tracked.mode.label)
         self.single_mode_limit = limit

@@ -69,10 +69,9 @@ def load_fd_branch(path: str | Path) -> list[tuple[float, float, bool]]:
 
     p = Path(path)
     try:  # the one input path and the branch schema (bridge_sim.io.branch)
-        U, a, stable = load_branch(p, flag='--branch', what='--branch')
+        pts = load_branch(p, flag='--branch', what='--branch').points()
     except BridgeSimError as exc:
         raise ViewerError(str(exc)) from None
-    pts = list(zip(U.tolist(), a.tolist(), stable.tolist()))
     try:
         return fd_branch_points(pts)
     except ViewerError as exc:
