@@ -143,7 +143,7 @@ class PublisherSink:
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         qos = {'frame': qos_depth, 'latched': latched, 'clock': qos_depth}
-        self.pub = {t.name: node.create_publisher(T.message_class(t.type_name), t.name,
+        self.pub = {t.name: node.create_publisher(message_class(t.type_name), t.name,
                                                   qos[t.role])
                     for t in T.TOPICS if t.role in qos and (publish_clock or t.role != 'clock')}
         # the names on the wire, after namespace and remapping (-r deck/points:=/cloud):
@@ -275,6 +275,14 @@ class PublisherSink:
         except RecordingStopped as exc:
             if self.on_recording_error is not None:
                 self.on_recording_error(str(exc))
+
+
+def message_class(type_name: str):
+    """The rclpy message class of a ROS type name ('std_msgs/msg/Float64')."""
+    import importlib
+
+    pkg, _, name = type_name.split('/')
+    return getattr(importlib.import_module(f'{pkg}.msg'), name)
 
 
 def decode_wind(cdr: bytes) -> float:

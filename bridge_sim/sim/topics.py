@@ -69,15 +69,6 @@ TYPES = {t.name: t.type_name for t in TOPICS if not t.pattern}
 PATTERNS = {t.name: t.type_name for t in TOPICS if t.pattern}
 
 
-def message_class(type_name: str):
-    """The rclpy message class of 'pkg/msg/Name' (the message packages are imported
-    here, by the ROS layer only)."""
-    import importlib
-
-    pkg, _, name = type_name.split('/')
-    return getattr(importlib.import_module(f'{pkg}.msg'), name)
-
-
 def resolve(topic: str, namespace: str = '/') -> str:
     """Fully qualified name of ``topic`` in ``namespace`` ('/b1' + 'deck/points').
 
