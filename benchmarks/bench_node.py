@@ -140,7 +140,7 @@ def versus_minimal(ex, node, seconds: float, repeats: int) -> None:
           f'Float64 per tick), N = 128, one new state per tick, {repeats} rounds back to '
           'back:')
     print(f'{"rate":>5} {"executor":>9} {"CPU % per round":>28} {"median":>7} '
-          f'{"received Hz (min)":>18}')
+          f'{"received Hz per round":>28}')
     for rate in (50, 200):
         cpu = {k: [] for k in kinds}
         got = {k: [] for k in kinds}
@@ -153,7 +153,8 @@ def versus_minimal(ex, node, seconds: float, repeats: int) -> None:
                 got[kind].append(hz)
         for kind in kinds:
             print(f'{rate:>5} {kind:>9} {" ".join(f"{c:5.1f}" for c in cpu[kind]):>28} '
-                  f'{np.median(cpu[kind]):>7.1f} {min(got[kind]):>18.1f}', flush=True)
+                  f'{np.median(cpu[kind]):>7.1f} '
+                  f'{" ".join(f"{h:6.1f}" for h in got[kind]):>28}', flush=True)
         ratio = np.median(cpu['events']) / np.median(cpu['minimal'])
         print(f'  {rate} Hz: node on EventsExecutor / minimal node = {ratio:.2f} (CPU '
               'medians)', flush=True)

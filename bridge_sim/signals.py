@@ -81,6 +81,18 @@ def _last_exit_hook() -> None:
         os._exit(_status[0])
 
 
+def _unraisable(hook):
+    """sys.unraisablehook that stays quiet once a signal was noted: the KeyboardInterrupt
+    may have cut an object's constructor short (numba compiling: llvmlite's __del__ then
+    prints 'Exception ignored ... AttributeError'), which is the stop, not an error."""
+
+    def quiet(unraisable):
+        if not _noted:
+            hook(unraisable)
+
+    return quiet
+
+
 def install() -> None:
     """The process-wide handlers (module doc); main thread only, once."""
     if threading.current_thread() is not threading.main_thread():
@@ -89,6 +101,7 @@ def install() -> None:
         signal.signal(s, _interrupt)
     if not getattr(install, 'done', False):
         atexit.register(_last_exit_hook)
+        sys.unraisablehook = _unraisable(sys.unraisablehook)
         install.done = True
 
 
