@@ -165,7 +165,7 @@ class PublisherSink:
                 continue
             topic = t.name
             if on and topic not in self.pub:
-                self.pub[topic] = self.node.create_publisher(T.message_class(t.type_name),
+                self.pub[topic] = self.node.create_publisher(message_class(t.type_name),
                                                              topic, self._qos_depth)
                 self._fqn[topic] = self.pub[topic].topic_name
             elif not on and topic in self.pub:
