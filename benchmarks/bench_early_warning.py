@@ -269,6 +269,47 @@ def monitor_stream(case: Case, step_s: float, seed: int, chunk_s: float = 600.0)
     return outlooks
 
 
+def damping_errors(case: Case, windows, length_s: float) -> list:
+    """The critical mode's identified damping against the truth in each per-wind window:
+    [{'fraction', 'zeta', 'error' (relative, None: not identified), 'floor'}], floor the
+    relative Cramer-Rao scatter sqrt(1 / (zeta omega T)) of one mode under white noise."""
+    out = []
+    for fr, w in zip(FRACTIONS, windows):
+        f, z, _ = case.modes(fr * UC)
+        fc, zc = float(f[case.critical]), float(z[case.critical])
+        ms = [m for m in w.modes if is_critical(m.frequency_hz, case.frequencies,
+                                                case.critical)]
+        m = min(ms, key=lambda m: abs(m.frequency_hz - fc), default=None)
+        out.append({'fraction': fr, 'zeta': zc,
+                    'error': None if m is None else float(m.damping_ratio / zc - 1),
+                    'floor': math.sqrt(1 / (zc * 2 * math.pi * fc * length_s))})
+    return out
+
+
+def damping_table(results) -> None:
+    """Per case, record length and wind: the critical mode's mean damping error (and
+    its standard error), its scatter against the floor, the windows that missed it."""
+    print('| case | per wind | wind / Uc | true damping | identified | mean error | '
+          'scatter | scatter / floor |')
+    print('| --- | --- | --- | --- | --- | --- | --- | --- |')
+    keys = sorted({k for r in results.values() for k in r if k.startswith('damping')},
+                  key=lambda k: float(k.split()[1]))
+    for k in keys:
+        for name, r in results.items():
+            for fr in FRACTIONS:
+                rows = [d for d in r.get(k, []) if d['fraction'] == fr]
+                if not rows:
+                    continue
+                e = np.array([d['error'] for d in rows if d['error'] is not None])
+                n = e.size
+                se = e.std(ddof=1) / math.sqrt(n) if n > 1 else math.nan
+                sd = e.std(ddof=1) if n > 1 else math.nan
+                print(f'| {name} | {k.split()[1]} s | {fr:g} | {100 * rows[0]["zeta"]:.2f} '
+                      f'% | {n} / {len(rows)} | {_fmt(100 * e.mean() if n else math.nan, "+.1f")}'
+                      f' +- {_fmt(100 * se, ".1f")} % | {_fmt(100 * sd, ".1f", " %")} | '
+                      f'{_fmt(sd / rows[0]["floor"], ".2f")} |', flush=True)
+
+
 def run_battery(cases, seeds: int, lengths, monitor_lengths, progress=print) -> dict:
     """{case: {'<L> s': [score...], 'monitor <L> s': [...], 'final monitor <L> s': [...]}},
     printing progress (one line per case and seed)."""
@@ -281,9 +322,11 @@ def run_battery(cases, seeds: int, lengths, monitor_lengths, progress=print) -> 
             case = make_case(name, seed)
             line = []
             for L in lengths:
-                outlook, _ = per_wind_records(case, L, seed)
+                outlook, windows = per_wind_records(case, L, seed)
                 s = score_outlook(outlook, UC, case.frequencies, case.critical)
                 res.setdefault(f'{L:.0f} s', []).append(s)
+                res.setdefault(f'damping {L:.0f} s', []).extend(
+                    damping_errors(case, windows, L))
                 line.append(_short(L, s))
             for L in monitor_lengths:
                 outs = monitor_stream(case, L, seed)
@@ -310,7 +353,8 @@ def _short(L, s) -> str:
 
 
 def table(results) -> list:
-    """Rows of the report: (case, runs, summary)."""
+    """Rows of the report: (case, runs, summary) [results: (case, {runs: scores})]."""
+    results = dict(results)
     rows = []
     keys = sorted({k for r in results.values() for k in r}, key=_key_order)
     for k in keys:
@@ -383,7 +427,9 @@ def main(argv=None) -> int:
                       progress=lambda s: print(s, flush=True))
     print(f'battery done: {time.monotonic() - t0:.0f} s wall, '
           f'{time.process_time() - c0:.0f} s CPU', flush=True)
-    print_table(table(res))
+    print_table(table([(n, {k: v for k, v in r.items() if not k.startswith('damping')})
+                       for n, r in res.items()]))
+    damping_table(res)
     if a.json:
         with open(a.json, 'w') as fh:
             json.dump({'commit': head, 'results': res}, fh, indent=1)

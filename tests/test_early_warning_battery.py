@@ -97,6 +97,13 @@ def test_a_tiny_battery_scores_what_it_forecast():
     outlook, windows = bench.per_wind_records(case, 1200.0, 0)
     assert [w.wind_m_per_s for w in windows] == [f * bench.UC for f in bench.FRACTIONS]
     assert r['1200 s'][0] == bench.score_outlook(outlook, bench.UC, case.frequencies, 0)
+    # the critical mode's damping error per wind, against the law the record was made of
+    d = r['damping 1200 s']
+    assert [x['fraction'] for x in d] == list(bench.FRACTIONS)
+    for x, w in zip(d, windows):
+        m = min(w.modes, key=lambda m: abs(m.frequency_hz - 0.35))
+        assert x['zeta'] == pytest.approx(0.012 * (1 - x['fraction']))
+        assert x['error'] == pytest.approx(m.damping_ratio / x['zeta'] - 1)
     outs = bench.monitor_stream(case, 1200.0, 0)
     assert [bench.score_outlook(o, bench.UC, case.frequencies, 0) for o in outs] == \
         r['monitor 1200 s']
