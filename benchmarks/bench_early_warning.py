@@ -230,12 +230,18 @@ def summarise(scores) -> dict:
 
 # --- the runs ----------------------------------------------------------------------------
 
+def _seed(case: Case, seed: int, part: int) -> int:
+    """The generator's seed of one record: its own for every case, seed and part (cases
+    sharing a frequency must not share their noise, or their errors are one sample)."""
+    return 1_000_000 * (CASES.index(case.name) + 1) + 1000 * seed + part
+
+
 def per_wind_records(case: Case, length_s: float, seed: int):
     """Forecast from one stationary record of length_s per wind: (outlook, windows)."""
     windows = []
     for k, fr in enumerate(FRACTIONS):
         U = fr * UC
-        acc = _record(case, [(U, length_s)], seed=1000 * seed + k)
+        acc = _record(case, [(U, length_s)], seed=_seed(case, seed, k))
         windows.append(identify_window(acc, FS, start_s=k * length_s, wind_m_per_s=U))
     return forecast(windows), windows
 
@@ -246,7 +252,7 @@ def monitor_stream(case: Case, step_s: float, seed: int, chunk_s: float = 600.0)
     # one sample past the last step: a window is due once a sample at or past its end
     # has come, so the window ending with the last step is identified too
     acc = _record(case, segs[:-1] + [(segs[-1][0], step_s + 1 / FS)],
-                  seed=1000 * seed + 500)
+                  seed=_seed(case, seed, 500))
     live = SlidingWindows(window_s=WINDOW_S, hop_s=HOP_S)
     t = np.arange(acc.shape[0]) / FS
     names = [f'a{j}' for j in range(acc.shape[1])]
