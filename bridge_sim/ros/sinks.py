@@ -19,10 +19,9 @@ from bridge_sim.sim import topics as T
 from bridge_sim.sim.description import ALARM_LABELS, REGIMES, dumps
 from bridge_sim.sim.frame import Event, Frame, Regime
 from bridge_sim.sim.pacer import Throttle
+from bridge_sim.sim.runtime import MODE_LABELS
 from msgs_adapter import ros_msgs as rm
 
-#: labels of deck/mode_amplitudes, in order
-MODE_LABELS = ('A1', 'S1', 'A2', 'S2')
 #: deck/markers is for the eye: at most this many points per line strip (every k-th node,
 #: the towers included) and at most MARKER_RATE_HZ messages a second (every k-th frame);
 #: building rclpy Point objects costs about 1 us each, the real data is on deck/points
@@ -127,6 +126,8 @@ class PublisherSink:
                  frame_rate_hz: float = 50.0):
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+        from msgs_adapter.mcap import message_class  # the one type-name lookup
+
         self.node = node
         self.frame_id = frame_id
         self.recorder = recorder
@@ -160,6 +161,8 @@ class PublisherSink:
         """Advertise the 'monitoring' topics (monitoring/alarm, monitoring/psd) while the
         sensors are on, withdraw them when off: nothing else publishes them, and an idle
         publisher misleads `ros2 topic list` and recorders."""
+        from msgs_adapter.mcap import message_class
+
         for t in T.TOPICS:
             if t.role != 'monitoring':
                 continue
@@ -275,14 +278,6 @@ class PublisherSink:
         except RecordingStopped as exc:
             if self.on_recording_error is not None:
                 self.on_recording_error(str(exc))
-
-
-def message_class(type_name: str):
-    """The rclpy message class of a ROS type name ('std_msgs/msg/Float64')."""
-    import importlib
-
-    pkg, _, name = type_name.split('/')
-    return getattr(importlib.import_module(f'{pkg}.msg'), name)
 
 
 def decode_wind(cdr: bytes) -> float:

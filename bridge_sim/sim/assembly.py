@@ -1,8 +1,6 @@
 """Frame assembly: the runtime's state at one instant as a ``Frame``, in SI units."""
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 
 from bridge_sim.sim.frame import Frame, FrameExtra, Regime
@@ -33,9 +31,9 @@ class FrameAssembler:
             from bridge_sim.sim.monitoring import PSD_EVERY  # loaded with the monitor
 
             extra = monitor.frame_extra(with_psd=self.frames % PSD_EVERY == 1)
+        extra.mode_amplitudes_m = envelopes[:self.reported] * span
         return Frame(
             stamp_ns=int(stamp_ns), sim_time_s=sim_time_s, wind_speed=wind, x_m=self.x_m,
             z_m=z * span, modal_amplitude_m=float(envelopes[self.tracked]) * span,
             msm_amplitude_m=msm_amplitude * span, steady_amplitude_m=steady_amplitude_m,
-            regime=regime, extra=dataclasses.replace(
-                extra, mode_amplitudes_m=envelopes[:self.reported] * span))
+            regime=regime, extra=extra)

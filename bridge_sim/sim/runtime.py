@@ -40,6 +40,8 @@ __all__ = ['CALM_WIND_M_PER_S', 'Advanced', 'BridgeRuntime', 'RunSummary',
 #: the modes whose amplitudes the runtime reports (deck/mode_amplitudes), in order
 REPORTED_MODES = (('antisymmetric', 1), ('symmetric', 1), ('antisymmetric', 2),
                   ('symmetric', 2))
+#: their labels (deck/mode_amplitudes' layout, bridge/description's mode_labels)
+MODE_LABELS = tuple(f'{k[0].upper()}{i}' for k, i in REPORTED_MODES)
 #: highest mode index accepted for initial_mode (and never above N/4: resolvable)
 MAX_MODE_INDEX = 20
 
@@ -136,7 +138,7 @@ class BridgeRuntime:
         self.set_monitoring(monitoring)
         # modal coordinates of the reported modes (and the tracked one, if another)
         self.modes = [get_mode(params.rho2, params.Lambda2, k, i) for k, i in REPORTED_MODES]
-        self.mode_labels = tuple(f'{k[0].upper()}{i}' for k, i in REPORTED_MODES)
+        self.mode_labels = MODE_LABELS
         labels = [m.label for m in self.modes]
         shapes = list(self.modes)
         if self.tracked.mode.label not in labels:
