@@ -199,3 +199,54 @@ def test_time_step_follows_the_bridge():
     # a start in symmetric 2 (omega 4x the critical one) gets a finer automatic step
     rt = BridgeRuntime(P, RuntimeConfig(n_intervals=32, initial_mode='symmetric 2'))
     assert rt.time_step < 0.5 * 0.01 / P.Omega
+
+
+def test_no_getter_changes_the_state():
+    """Issue 28.1: reading the amplitudes, the dominant mode or a frame changes nothing
+    (the old _envelopes() consumed the stored samples): a run read after every advance and
+    one read only at the end give the same frame, bit for bit."""
+    cfg = RuntimeConfig(n_intervals=32, initial_wind_speed=38.0)
+    read, quiet = BridgeRuntime(P, cfg), BridgeRuntime(P, cfg)
+    for k in range(60):
+        for rt in (read, quiet):
+            rt.advance_steps((1, 5, 40)[k % 3])
+        for _ in range(3):
+            read.modal_amplitude(), read.mode_amplitudes_m(), read.dominant_mode()
+            read.frame(k)
+    a, b = read.frame(0), quiet.frame(0)
+    np.testing.assert_array_equal(a.z_m, b.z_m)
+    np.testing.assert_array_equal(a.extra.mode_amplitudes_m, b.extra.mode_amplitudes_m)
+    assert (a.modal_amplitude_m, a.msm_amplitude_m) == (b.modal_amplitude_m, b.msm_amplitude_m)
+
+
+def test_the_tick_loop_orders_its_outputs_and_carries_severities():
+    """Issue 28.1: the tick loop runs without ROS; a tick that advances gives /clock first,
+    then the frame, then the regime change's event (at the regime's severity) and
+    "diagnostics now"; a paused tick advances nothing."""
+    from bridge_sim.sim.frame import Event, Frame
+    from bridge_sim.sim.loop import DIAGNOSTICS, Clock, SimLoop
+    from bridge_sim.sim.pacer import RealTimePacer
+    from bridge_sim.sim.regime import Regime
+
+    rt = BridgeRuntime(P, RuntimeConfig(n_intervals=32, initial_wind_speed=20.0,
+                                        time_step=0.04))
+    t = [0.0]
+    loop = SimLoop(rt, RealTimePacer(50.0, 1.0, clock=lambda: t[0], perf=lambda: t[0]),
+                   start_ns=1_000_000_000)
+    out = loop.tick()
+    assert isinstance(out[0], Clock) and isinstance(out[1], Frame)
+    assert out[0].stamp_ns == out[1].stamp_ns == loop.stamp_ns() > 1_000_000_000
+    rt.set_wind(40.0)  # past Uc: the deck gallops
+    t[0] += 0.2  # five steps of wall time
+    out = loop.tick()
+    kinds = [type(o) for o in out]
+    assert kinds[:2] == [Clock, Frame] and Event in kinds and out[-1] is DIAGNOSTICS
+    ev = next(o for o in out if isinstance(o, Event))
+    assert out[1].regime == Regime.GALLOPING and ev.level == Severity.WARN
+    assert 'stable -> galloping' in ev.text
+    loop.pause(True)
+    t[0] += 0.2
+    assert not [o for o in loop.tick() if isinstance(o, (Clock, Frame))]
+    wind = loop.wind(float('nan'))
+    assert [type(o).__name__ for o in wind] == ['Log', 'Event']
+    assert wind[0].severity == wind[1].level == Severity.WARN and rt.wind == 40.0
