@@ -310,18 +310,6 @@ def fit_trend(winds, dampings, stds, *, confidence: float = 0.90,
                  high_m_per_s=float(hi), reason=None, quantile=tq)
 
 
-STATUS_TEXT = {
-    'forecast': 'a significant falling trend: a bounded band',
-    'caution': 'falling, not yet significant: bounds the warning',
-    'not falling': 'no fall seen: bounds the warning only where the band of its line '
-                   'reaches zero above the winds seen',
-    'undetermined': 'not falling, but its damping cannot be told from zero at the highest '
-                    'wind seen: bounds the warning there',
-    'too few windows': 'seen in too few windows for a trend',
-    'narrow wind range': 'seen over too narrow a range of winds for a trend',
-}
-
-
 @dataclass(frozen=True)
 class TrackSummary:
     """One track's trend as the early warning reads it (JSON ``tracks[]``). ``low_m_per_s``
@@ -408,7 +396,7 @@ def _governing(summaries, fc, confidence: float) -> Governing | None:
     if s.status == 'forecast':
         why = (f'lowest band end: its {conf} band of the critical wind starts at {low:.3g} '
                'm/s, the lowest wind at which any mode may reach zero damping')
-        if fc is not None and abs(fc.mode_frequency_hz - s.frequency_hz) > 0:
+        if fc is not None and fc.mode_frequency_hz != s.frequency_hz:
             why += (f' (mode {fc.mode_frequency_hz:.4g} Hz has the lowest forecast, '
                     f'{fc.critical_wind_m_per_s:.3g} m/s, but its band starts higher)')
     elif s.status == 'caution':
