@@ -2,6 +2,9 @@
 
     ./run.sh python benchmarks/bench_integrator.py            full run, about a minute
     ./run.sh python benchmarks/bench_integrator.py --quick    smaller spans (smoke test)
+    ./run.sh python benchmarks/bench_integrator.py --against DIR
+        the kernel's CPU time against another checkout's (DIR: a tree with bridge_sim/,
+        e.g. `git worktree add /tmp/old REV`), alternated in one run: before/after a change
 
 Prints, for the paper's case study at U = 39 m/s (u = 0.80, galloping in antisymmetric
 mode 1):
@@ -35,6 +38,10 @@ import os
 for _var in ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS',
              'NUMBA_NUM_THREADS'):
     os.environ[_var] = '1'  # before numpy/scipy/numba are imported
+if os.environ.get('BENCH_BRIDGE_SIM_TREE'):  # --against: this process measures that tree
+    import sys as _sys
+
+    _sys.path.insert(0, os.environ['BENCH_BRIDGE_SIM_TREE'])
 
 import argparse  # noqa: E402
 import math  # noqa: E402
@@ -449,11 +456,68 @@ def section_summary(rtf, ratios, numba_match, numba, dt_res, ex_a):
     say(f'  total benchmark time {time.perf_counter() - T_START:.1f} s')
 
 
+KERNEL_SPANS = ((128, HOUR), (512, HOUR / 4), (2048, HOUR / 16))
+
+
+def kernel_cpu(case: Case, repeats: int = 5) -> dict:
+    """Best-of-``repeats`` CPU seconds of one advance over each of KERNEL_SPANS (after
+    a warm-up), {N: seconds}."""
+    out = {}
+    for n_int, span in KERNEL_SPANS:
+        n = int(round(case.to_dimless(span) / DT))
+        best = math.inf
+        for k in range(repeats + 1):
+            sim = fd.FDSimulation(case.params, n_intervals=n_int, dt=DT, backend='numba')
+            sim.set_mode(case.mode, 1e-3)
+            sim.set_wind(case.u)
+            t0 = time.process_time()
+            sim.advance(n if k else 10)
+            if k:
+                best = min(best, time.process_time() - t0)
+        out[n_int] = best
+    return out
+
+
+def section_against(case: Case, tree: str, rounds: int = 2) -> None:
+    """This tree's kernel against ``tree``'s, CPU time, rounds alternated (one run)."""
+    import json
+    import subprocess
+
+    import bridge_sim
+
+    say(f'Kernel CPU time, this tree ({os.path.dirname(bridge_sim.__file__)}) against '
+        f'{tree}; best of 5, rounds alternated')
+    env = dict(os.environ, BENCH_BRIDGE_SIM_TREE=tree)
+    mine, theirs = [], []
+    for r in range(rounds):
+        out = subprocess.run([sys.executable, __file__, '--kernel-cpu'], env=env,
+                             capture_output=True, text=True, check=True).stdout
+        theirs.append({int(k): v for k, v in json.loads(out.splitlines()[-1]).items()})
+        mine.append(kernel_cpu(case))
+        say(f'  round {r + 1}: load average {os.getloadavg()[0]:.1f}')
+    say('       N   bridge [s]   against [s CPU]   this tree [s CPU]   this / against')
+    for n_int, span in KERNEL_SPANS:
+        a = min(t[n_int] for t in theirs)
+        b = min(m[n_int] for m in mine)
+        say(f'  {n_int:6d}   {span:10.0f}   {a:15.4f}   {b:17.4f}   {b / a:14.3f}')
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--quick', action='store_true', help='short spans (smoke test only)')
+    ap.add_argument('--against', metavar='DIR', default=None,
+                    help="only the kernel's CPU time against the checkout DIR's, alternated")
+    ap.add_argument('--kernel-cpu', action='store_true', help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     case = Case()
+    if args.kernel_cpu:  # the child of --against: one JSON line
+        import json
+
+        print(json.dumps(kernel_cpu(case)))
+        return 0
+    if args.against:
+        section_against(case, os.path.abspath(args.against))
+        return 0
     section_setup(case)
     rtf = section_rtf(case, args.quick)
     dt_res, ex_a = section_dt(case, args.quick)
