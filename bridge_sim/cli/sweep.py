@@ -93,8 +93,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         '--vary/--config)')
     parser.add_argument('--n-intervals', metavar='N', type=C.integer(8, 4096),
                         default=128, help='FD subintervals along the span (default 128)')
-    parser.add_argument('--dt', metavar='DT', type=C.real(0, 0.1, lo_open=True), default=0.01,
-                        help='FD time step, dimensionless (default 0.01)')
+    parser.add_argument('--dt', metavar='DT', type=C.real(0, 0.1, lo_open=True), default=None,
+                        help="FD time step, dimensionless (default: the bridges' recommended "
+                        'step, the smallest over the variants: 0.01 for the case study)')
     parser.add_argument('--max-time', metavar='T', type=C.real(0, 1e6, lo_open=True),
                         default=None, help='time limit of every member, dimensionless '
                         "(default: each member's own, 30 of its slowest MSM e-folding "
@@ -157,7 +158,8 @@ def build_plan(args):
                  'seeds': args.seeds if args.seeds is not None else 32,
                  'duration_s': args.duration if args.duration is not None else 3600.0}
     plan = Plan(tuple(float(w) for w in winds), tuple(float(a) for a in amps),
-                tuple(variants), args.mode, args.n_intervals, args.dt, args.max_time, **extra)
+                tuple(variants), args.mode, args.n_intervals, _time_step(args.dt, variants),
+                args.max_time, **extra)
     if plan.size > MAX_MEMBERS:
         raise SweepError(f'{plan.size} members is more than {MAX_MEMBERS}; use coarser ranges')
     for v in variants:
@@ -267,3 +269,14 @@ def _draw(draw) -> str | None:
         text = ' '.join(str(exc).split()) or 'no message'
         return f'{type(exc).__name__}: {text}'
     return None
+
+
+def _time_step(dt, variants) -> float:
+    """--dt, or the recommended step of every variant's bridge, the smallest of them
+    (physics/fd/accuracy: omega dt <= 0.088, the cycle's aerodynamic damping on the
+    fourth-order branch, error bound 1e-4)."""
+    if dt is not None:
+        return float(dt)
+    from bridge_sim.physics.fd.accuracy import recommended_time_step
+
+    return min(recommended_time_step(v.bridge()) for v in variants)
