@@ -173,10 +173,12 @@ def test_demo_checks_everything_before_any_work(tmp_path, capsys):
 
 def test_turbulent_demo_jumps_up_near_uc(tmp_path, subprocess_env):
     """Issue 16.5: `demo --turbulence 0.1` runs the same triangle; the buffeted deck jumps
-    up close to Uc (measured 35.4-36.0 m/s against Uc = 34.19), while the steady-wind
-    amplitude equation keeps its delayed jump (45-46 m/s), and it falls near U* either way.
-    Bounds: the jump up within 10 % above Uc and well below the steady jump; the jump down
-    within 5 % of U* (the fold's slow passage and the buffeting move it by 1-3 %)."""
+    up soon after Uc = 34.19 m/s, while the steady-wind amplitude equation keeps its
+    delayed jump (45-46 m/s), and it falls near U* either way. Measured over seeds 0-9
+    (docs/monitoring.md, issue 30.6): Uc + 0.0 ... 3.0 m/s, seed 0 (this run) Uc + 3.0
+    with --quick (+2.8 at full speed: the frames' sampling); down -3.2 ... +0.1 % of U*.
+    Bounds: the jump up between Uc and Uc + 3.5 m/s (the seeds' largest + 0.5 m/s, twice
+    the sampling's share) and well below the steady jump; the jump down within 5 % of U*."""
     exe = Path(sys.prefix) / 'bin' / 'bridge-sim'
     report = tmp_path / 'report.json'
     out = subprocess.run([str(exe), 'demo', '--quick', '--turbulence', '0.1', '--no-rerun',
@@ -186,7 +188,7 @@ def test_turbulent_demo_jumps_up_near_uc(tmp_path, subprocess_env):
     r = json.loads(report.read_text())
     up, mup, uc = r['fd_jump_up_m_per_s'], r['msm_jump_up_m_per_s'], r['Uc_m_per_s']
     assert r['turbulence_intensity'] == 0.1
-    assert uc <= up <= 1.10 * uc and up < mup - 5.0, (up, mup, uc)
+    assert uc <= up <= uc + 3.5 and up < mup - 5.0, (up, mup, uc)
     assert r['fd_jump_down_m_per_s'] == pytest.approx(r['U_star_m_per_s'], rel=0.05)
     assert 'buffeted' in out.stdout
     from msgs_adapter.mcap import summarize

@@ -91,9 +91,9 @@ def add_arguments(parser):
     t_lo, t_hi = _node_range('turbulence_intensity')
     g.add_argument('--turbulence', type=C.real(t_lo, t_hi), default=0.0, metavar='I',
                    help="turbulence intensity sigma_u/U (Kaimal, Davenport; 0 = the paper's "
-                   'steady wind, 0.1 typical): the deck is buffeted and jumps near Uc; three '
-                   'accelerometers (never below 5 x the highest mode they show: a faster run '
-                   'is slowed to keep them so) feed the alarm and the PSD')
+                   'steady wind, 0.1 typical): the deck is buffeted and jumps 0-3 m/s above '
+                   'Uc; three accelerometers (never below 5 x the highest mode they show: a '
+                   'faster run is slowed to keep them so) feed the alarm and the PSD')
     g.add_argument('--turbulence-seed', type=C.integer(0, 2**31 - 1), default=0,
                    help='seed of the turbulent field (default 0)')
     g.add_argument('--early-warning', action='store_true',

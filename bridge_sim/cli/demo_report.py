@@ -118,7 +118,8 @@ def print_report(r: dict):
           f'the jump {r["min_amplitude_m"]:.1e} m')
     if r.get('turbulence_intensity'):
         print(f'  With turbulence (I = {r["turbulence_intensity"]:g}) the deck is buffeted '
-              'below Uc instead of decaying to rest, so it\n  jumps up close to Uc; the MSM '
+              'below Uc instead of decaying to rest, so it\n  jumps up soon after Uc (0-3 m/s '
+              'above it, how much depending on the seed); the MSM '
               'amplitude equation, which sees the steady mean wind only, keeps the\n  '
               'delayed jump of a slow passage through the Hopf point: the difference is '
               'the effect of\n  turbulence. Falling, the deck leaves the galloping branch '
@@ -128,7 +129,7 @@ def print_report(r: dict):
               'above, and a slow\n  passage through a Hopf point keeps that memory; the '
               'amplitude equation run under the same wind\n  predicts the same delay. The '
               'jump down is close to U*, delayed slightly by the passage through the fold. '
-              'With\n  --turbulence 0.1 the buffeted deck jumps up close to Uc.')
+              'With\n  --turbulence 0.1 the buffeted deck jumps up 0-3 m/s above Uc.')
     print(f'\nFiles\n  bag (rosbag2 MCAP): {r["bag"]}')
     if r['rrd']:
         print(f'  Rerun recording:    {r["rrd"]}   (open with: rerun {r["rrd"]})')
