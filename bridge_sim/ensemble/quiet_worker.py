@@ -3,9 +3,12 @@
 A terminal's Ctrl-C sends SIGINT to the whole process group: the sweep itself handles it
 (it closes the cluster, which stops the workers, and exits 130). A worker takes it as
 "the sweep is ending": it raises nothing (no KeyboardInterrupt traceback from its event
-loop) and from then on keeps distributed's log quiet, since the heartbeats and tasks the
-closing cluster cuts short are expected, not errors. SIGTERM (what the nanny sends when
-it closes a worker) keeps its default.
+loop). SIGTERM (what the nanny sends when it closes a worker) keeps its default.
+
+A worker's own distributed log says only CRITICAL: what fails in a chunk reaches the
+sweep through its future (retried, then reported by the sweep), and when the sweep stops
+(a signal, or the end) the scheduler closes before its workers, whose heartbeats then
+logged 'Failed to communicate with scheduler' with a traceback: expected, not an error.
 """
 from __future__ import annotations
 
@@ -19,6 +22,7 @@ def _on_ctrl_c(signum, frame) -> None:
 
 
 def _install() -> None:
+    logging.getLogger('distributed').setLevel(logging.CRITICAL)
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, _on_ctrl_c)
 
