@@ -3,7 +3,8 @@
 At a wind u the settled FD amplitude is the amplitude of the periodic orbit of the FD
 map (M steps of the scheme per period). That orbit is solved exactly (the shooting
 Newton of ``physics.continuation``, converged to ~1e-10, no settling noise) at the run's
-step dt and at dt/2 and dt/4, on the run's grid. The measured order of convergence
+step dt and at dt/2 and dt/4, on the run's grid (at most N = 128: ``check_grid``). The
+measured order of convergence
 
     p = log2((a(dt) - a(dt/2)) / (a(dt/2) - a(dt/4)))
 
@@ -22,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 DT_TOLERANCE = 1e-3  # the FD's own time-step error at which validate fails (0.1 %)
+MAX_GRID = 128  # the check's grid at most: the orbit's dense monodromy costs N^3
 ORDER_RANGE = (1.0, 8.0)  # a measured order outside this is not trusted
 
 
@@ -123,6 +125,13 @@ def check(params, crit, n_intervals: int, dt: float, u: float, a_guess: float) -
     out.amplitudes = (a1, a2, a4)
     out.limit = a4 + (a4 - a2) / (2.0**out.order_used - 1.0)
     return out
+
+
+def check_grid(n_intervals: int) -> int:
+    """The grid of the check: the run's, at most MAX_GRID (the step's error is a
+    property of the galloping mode's cycle: the x^4 term the same to 1 % from N = 32 on,
+    the eps x^2 term within a factor 2 from N = 16 to 64 and converging)."""
+    return min(int(n_intervals), MAX_GRID)
 
 
 def check_winds(winds) -> list[float]:

@@ -40,14 +40,13 @@ MSM or the step is off within what the theory or the 0.1 % limit allows); 1: FAI
 run did not settle or ended in the wrong regime, the FD's own step error exceeds 0.1 %,
 or the converged FD differs from the MSM by more than 0.5 % and 0.5 eps^2); 2: a bad
 option or bridge file (the message names it), or a bridge whose critical mode has no
-stable cycle to validate. A --dt whose expected error exceeds 0.1 %, or that puts the
-cycle on the stiff branch, is warned about; past omega dt = 0.5 it is refused.
+stable cycle to validate. A --dt with an expected error past 0.1 % or stiff steps is
+warned about (refused past omega dt = 0.5).
 
-With --out DIR it writes fd_vs_msm.csv (the amplitude table, with each row's step error,
-converged amplitude, eps and verdict), regimes.csv (one row per regime run),
-regime_histories.csv (their time histories, SI) and two PNG plots: bifurcation.png (a+
-and a- in metres vs U in m/s, stable solid, unstable dashed, with the FD points) and
-regimes.png (modal displacement in metres vs time in seconds).
+With --out DIR: fd_vs_msm.csv (the amplitude table, with each row's step error, converged
+amplitude, eps and verdict), regimes.csv, regime_histories.csv (SI) and two PNG plots:
+bifurcation.png (a+ and a- in metres vs U in m/s, stable solid, unstable dashed, the FD
+points) and regimes.png (modal displacement in metres vs time in seconds).
 
 Examples:
   bridge-sim validate                       full run: 15 winds x 2 starts, 3 checks (~12 s)
@@ -178,7 +177,8 @@ def main(args) -> int:
     checks, failures, warnings = [], [], []
     for u in check_us:
         t0 = time.perf_counter()
-        c = K.check(params, crit, sim.n_intervals, sim.dt, float(u), crit.a_plus(u))
+        c = K.check(params, crit, K.check_grid(sim.n_intervals), sim.dt, float(u),
+                    crit.a_plus(u))
         checks.append(c)
         _progress(f'  discretisation check {c.describe(params.U_from_u(u))} '
                   f'({time.perf_counter() - t0:.1f} s)')
@@ -221,7 +221,7 @@ def main(args) -> int:
     print(format_sweep(params, crit, sim, rows))
     print()
     if checks:
-        print(format_convergence(params, checks))
+        print(format_convergence(params, checks, sim.n_intervals))
         print()
     print(format_regimes(params, crit, reg_runs))
     if out_dir is not None:

@@ -27,10 +27,14 @@ def format_sweep(params, crit, sim, rows) -> str:
     return '\n'.join(out)
 
 
-def format_convergence(params, checks) -> str:
+def format_convergence(params, checks, n_intervals: int) -> str:
     """The discretisation check: the FD against its own dt -> 0 limit."""
+    from bridge_sim.analysis.convergence import check_grid
+
+    n = check_grid(n_intervals)
+    grid = f'N = {n}' + ('' if n == n_intervals else f', the run has {n_intervals}')
     out = ['Discretisation check: the FD model against its own dt -> 0 limit (exact FD '
-           'orbits at dt, dt/2, dt/4; analysis/convergence.py)']
+           f'orbits at dt, dt/2, dt/4 on {grid}; analysis/convergence.py)']
     for c in checks:
         out.append(f'  {c.verdict.upper():<5} {c.describe(params.U_from_u(c.u))}')
     return '\n'.join(out)
