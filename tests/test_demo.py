@@ -230,3 +230,57 @@ def test_early_warning_demo_identifies_every_step_and_reports(tmp_path, subproce
         assert min(abs(m['frequency_hz'] / f_a1 - 1) for m in w['modes']) < 0.01
     assert r['diagnostics_level'] in ('ok', 'warn')
     assert 'FD Hopf point' in out.stdout and 'after step 5' in out.stdout
+
+
+def _figures(report: dict) -> list:
+    """The numbers of an early-warning report that a run's physics sets: per window its
+    length, mean wind and every mode's frequency, damping and their stds; the forecast."""
+    out = []
+    for row in report['windows']:
+        w = row['window']
+        out.append(None if w is None else (
+            round(w['end_s'] - w['start_s'], 6), w['wind_m_per_s'],
+            [(m['frequency_hz'], m['damping_ratio'], m['frequency_std_hz'],
+              m['damping_ratio_std']) for m in w['modes']]))
+        fc = row['forecast']
+        out.append(None if fc is None else (fc['critical_wind_m_per_s'], fc['low_m_per_s'],
+                                            fc['high_m_per_s']))
+    return out
+
+
+def _close(a, b, rel=1e-9):
+    if isinstance(a, (list, tuple)):
+        return type(a) is type(b) and len(a) == len(b) and all(
+            _close(x, y, rel) for x, y in zip(a, b))
+    if isinstance(a, float) and isinstance(b, float):
+        return a == pytest.approx(b, rel=rel, abs=1e-15)
+    return a == b
+
+
+@pytest.mark.slow
+def test_early_warning_demo_is_the_same_whatever_the_machines_speed(tmp_path,
+                                                                    subprocess_env):
+    """Issue 27.9: the wind steps on bridge time (in the runtime), so the same seed gives
+    the same figures to 1e-9 at 200x and at 60x real time (as a machine three times
+    slower would run it: other tick lengths, other wind-message timing). Before, the
+    second step landed at 3711 s in one run and 3620 s in another, and the records
+    after it were uncorrelated. The alarm, with its hysteresis, changes level a few times
+    a run at most (it flipped OK <-> WARN 62 times)."""
+    exe = Path(sys.prefix) / 'bin' / 'bridge-sim'
+    reports = []
+    for k, rtf in enumerate((200, 60)):
+        report = tmp_path / f'r{k}.json'
+        out = subprocess.run([str(exe), 'demo', '--early-warning', '--step-hold', '600',
+                              '--real-time-factor', str(rtf), '--no-rerun', '--out',
+                              str(tmp_path / f'rec{k}'), '--report', str(report)],
+                             env=subprocess_env, capture_output=True, text=True, timeout=600)
+        assert out.returncode in (0, 1) and report.exists(), out.stdout + out.stderr
+        assert out.stderr.count('no forecast: no forecast') == 0
+        alarms = [ln for ln in out.stderr.splitlines() if 'alarm ' in ln and ' -> ' in ln]
+        assert len(alarms) <= 3, alarms
+        reports.append(json.loads(report.read_text()))
+    a, b = (_figures(r) for r in reports)
+    assert len(a) == 10 and all(x is not None for x in a[::2])
+    assert _close(a, b), (a, b)
+    for row, U in zip(reports[0]['windows'], reports[0]['winds_m_per_s']):
+        assert row['window']['wind_m_per_s'] == pytest.approx(U, rel=1e-12)

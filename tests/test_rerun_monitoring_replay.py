@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from bridge_sim.cli import main as cli
+from bridge_sim.sim.alarms import AlarmParams
 from bridge_sim.sim.severity import Severity
 
 pytest.importorskip('rerun')
@@ -73,8 +74,11 @@ def recording(tmp_path_factory):
     # factor 50: 200 frames when every tick is on time (a frame a tick), so even a
     # loaded machine that runs half its ticks late (47 frames were seen at factor 100)
     # keeps well past frame 51, the one that draws the PSD
+    # the alarm's window and hold of before issue 27 (5 s, 10 s): the decay crosses
+    # both levels within the run (300 s of hold would outlast it)
     params = dict(sensors=True, sensor_rate=25.0, initial_mode='symmetric 1',
-                  initial_amplitude=0.2, real_time_factor=50.0)
+                  initial_amplitude=0.2, real_time_factor=50.0, alarm_window=5.0,
+                  alarm_hold=10.0)
     return _record(tmp_path_factory.mktemp('rec') / 'mon', params, SIM_S)[0]
 
 
@@ -139,7 +143,8 @@ def expected_alarm(imu: dict, frame_stamps, schedule=None):
         while i < len(times) and times[i] <= f + SLACK_NS:
             while todo and (mon is None or todo[0][0] + SLACK_NS < times[i]):
                 _, warn, err = todo.pop(0)
-                mon = AlarmMonitor(AlarmParams(accel_warn=warn, accel_error=err))
+                mon = AlarmMonitor(AlarmParams(accel_warn=warn, accel_error=err, window=5.0,
+                                       hold=10.0))
             mon.update((times[i] - times[0]) * 1e-9, peak[times[i]])
             i += 1
         levels.append('ok' if mon is None else mon.level.name.lower())
@@ -243,7 +248,7 @@ def recording_thresholds(tmp_path_factory):
     (w0, e0), (w1, e1) = THRESHOLDS
     params = dict(sensors=True, sensor_rate=25.0, initial_mode='symmetric 1',
                   initial_amplitude=0.2, real_time_factor=10.0, alarm_accel_warn=w0,
-                  alarm_accel_error=e0)
+                  alarm_accel_error=e0, alarm_window=5.0, alarm_hold=10.0)
     path, changed_s = _record(tmp_path_factory.mktemp('thr') / 'thr', params, 120.0,
                               change=(CHANGE_S, {'alarm_accel_warn': w1,
                                                  'alarm_accel_error': e1}))
@@ -474,7 +479,8 @@ def test_thresholds_recorded_in_diagnostics_drive_the_alarm(tmp_path, bridge):  
     msgs.sort(key=lambda m: m.log_time_ns)
     got = list(frames_from_messages(read_messages(write_bag(tmp_path / 'thr', msgs)), params,
                                     msm=msm))
-    mon = AlarmMonitor(AlarmParams(accel_warn=warn, accel_error=err))
+    # a bag that does not say its window and hold: those of before issue 27
+    mon = AlarmMonitor(AlarmParams(accel_warn=warn, accel_error=err, window=5.0, hold=10.0))
     for k, f in enumerate(frames_of(got)):
         mon.update((f.stamp_ns - frames[0].stamp_ns) * 1e-9, 0.02 * k)
         assert (f.extra.accel_warn_mps2, f.extra.accel_error_mps2) == (warn, err)
@@ -551,7 +557,8 @@ def test_the_view_draws_what_the_live_run_drew(tmp_path, bridge):  # noqa: F811
     fractions = (0.3, 0.45, 0.8)
     mon = MonitoringConfig(sensor_rate=25.0,
                            sensor_stations=tuple(f * params.span for f in fractions),
-                           sensor_names=tuple(station_name(f) for f in fractions))
+                           sensor_names=tuple(station_name(f) for f in fractions),
+                           alarm=AlarmParams(window=5.0, hold=10.0))  # S1's decay: fast
     rt = BridgeRuntime(params, RuntimeConfig(n_intervals=64, time_step=0.04,
                                              initial_mode='symmetric 1',
                                              initial_amplitude=0.2), mon)

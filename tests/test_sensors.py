@@ -164,14 +164,14 @@ def _feed(mon, t, amp):
 
 
 def test_alarm_levels_and_hysteresis():
-    """A 0.35 Hz acceleration whose amplitude ramps 0 -> 3 -> 0 m/s^2 over 600 s: OK ->
-    WARN -> ERROR on the way up, ERROR -> WARN -> OK on the way down, each level exactly
-    once (no chatter), and down-steps only after the amplitude is below release x
-    threshold for the hold time."""
+    """A 0.35 Hz acceleration whose amplitude ramps 0 -> 3 -> 0 m/s^2 over 1200 s, then
+    rests: OK -> WARN -> ERROR on the way up, ERROR -> WARN -> OK on the way down (one
+    level at a time), each level exactly once (no chatter), and down-steps only after the
+    amplitude is below release x threshold for the hold time."""
     p = AlarmParams()
     mon = AlarmMonitor(p)
-    t = np.arange(0, 600, 0.04)
-    env = 3.0 * (1 - np.abs(t - 300) / 300)
+    t = np.arange(0, 1800, 0.04)
+    env = np.clip(3.0 * (1 - np.abs(t - 600) / 600), 0.0, None)
     sig = env * np.sin(2 * np.pi * 0.35 * t)
     ch = _feed(mon, t, sig)
     assert [c.new for c in ch] == [Severity.WARN, Severity.ERROR, Severity.WARN, Severity.OK]
@@ -182,7 +182,46 @@ def test_alarm_levels_and_hysteresis():
     # the envelope was below it `hold` before the step (and above it `window` earlier)
     assert env[t.searchsorted(down_warn - p.hold)] < p.release * p.accel_error
     assert env[t.searchsorted(down_ok - p.hold)] < p.release * p.accel_warn
-    assert env[t.searchsorted(down_ok - p.hold - p.window - 1.0)] > p.release * p.accel_warn
+    # one level at a time: WARN -> OK's hold starts at ERROR -> WARN at the earliest
+    assert down_ok >= down_warn + p.hold - 0.05
+
+
+def test_alarm_goes_down_one_level_at_a_time():
+    """From ERROR straight to rest: ERROR -> WARN after one hold, WARN -> OK after a
+    second (the levels' order is kept; it used to jump ERROR -> OK)."""
+    p = AlarmParams()
+    mon = AlarmMonitor(p)
+    t = np.arange(0, 3 * p.hold, 0.25)
+    sig = np.where(t < 20, 3.0, 0.01) * np.cos(2 * np.pi * 0.35 * t)
+    ch = _feed(mon, t, sig)
+    assert [c.new for c in ch] == [Severity.ERROR, Severity.WARN, Severity.OK]
+    # each down-step a hold after the peak fell below its release (20 s + the window)
+    assert ch[1].time_s == pytest.approx(20 + p.window + p.hold, abs=1.0)
+    assert ch[2].time_s == pytest.approx(ch[1].time_s + p.hold, abs=1.0)
+
+
+def test_alarm_does_not_chatter_on_buffeting_around_a_threshold():
+    """A narrow-band random response (A1, 0.35 Hz, damping 0.3 %: its envelope wanders
+    over 1/(zeta omega) = 150 s) whose peaks cross 0.7 m/s^2 now and then (1 % of the
+    samples), for 2 h: every stay at WARN lasts the hold (300 s) at least, where the old
+    5 s window and 10 s hold left WARN within 25 s of entering it, and fewer changes.
+    (On the FD model's buffeting at 29 m/s, 1 h: 1 change against 24; the module doc.)"""
+    from scipy.signal import lfilter
+
+    fs, f0, z = 4.0, 0.35, 0.003
+    w, r = 2 * np.pi * f0 / fs, np.exp(-z * 2 * np.pi * f0 / fs)
+    x = lfilter([1.0], [1.0, -2 * r * np.cos(w), r * r],
+                np.random.default_rng(4).standard_normal(int(7200 * fs)))
+    x *= 0.7 / np.quantile(np.abs(x), 0.99)
+    t = np.arange(x.size) / fs
+
+    def stays(changes):  # durations at WARN
+        return [b.time_s - a.time_s for a, b in zip(changes, changes[1:])
+                if a.new == Severity.WARN]
+    ch = _feed(AlarmMonitor(), t, x)
+    old = _feed(AlarmMonitor(AlarmParams(window=5.0, hold=10.0)), t, x)
+    assert ch[0].new == Severity.WARN and min(stays(ch)) >= AlarmParams().hold, ch
+    assert min(stays(old)) < 25.0 and len(old) > len(ch), (stays(old), len(ch))
 
 
 def test_alarm_does_not_chatter_around_a_threshold():
@@ -198,7 +237,8 @@ def test_alarm_warns_while_galloping():
     assert mon.update(0.0, 0.01, galloping=True).new == Severity.WARN
     assert mon.update(100.0, 0.01, galloping=True) is None
     assert mon.update(105.0, 0.01) is None  # hold time not over yet
-    assert mon.update(116.0, 0.01).new == Severity.OK
+    assert mon.update(105.0 + mon.p.hold - 1.0, 0.01) is None
+    assert mon.update(105.0 + mon.p.hold + 1.0, 0.01).new == Severity.OK
 
 
 def test_monitor_alarm_on_a_galloping_deck():

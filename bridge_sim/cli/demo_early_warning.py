@@ -2,12 +2,12 @@
 
 The bridge node (case study, N = 32, turbulence 0.1 unless --turbulence says otherwise,
 three accelerometers) meets a turbulent wind rising in steps of one hour of bridge time
-from 0.45 to 0.85 Uc; the monitor node (``bridge_sim.ros.monitor``), which sees only the
-sensors and the wind topic, identifies the last 50 minutes of each step (the first 10
-are the transient) and forecasts the critical wind after each. The report sets the
-forecast after each step against Uc (the MSM) and against the FD model's own Hopf point
-at N = 32 (``physics.fd.linear.fd_hopf``). About a minute or two of wall time at the
-default 200x (5 h of bridge time); the bag and the early-warning view (.rrd) are kept.
+from 0.45 to 0.85 Uc, applied on bridge time (``BridgeRuntime.follow_wind``: the same seed
+gives the same figures whatever the machine's speed); the monitor node, which sees only
+the sensors and wind/speed, identifies 49 minutes of each step (the first 10 are the
+transient, the last one a guard) and forecasts the critical wind after each, set against
+Uc (the MSM) and the FD model's Hopf point at N = 32. About a minute or two of wall time
+at the default 200x (5 h of bridge time); the bag and the view (.rrd) are kept.
 """
 from __future__ import annotations
 
@@ -21,6 +21,7 @@ from pathlib import Path
 FRACTIONS = (0.45, 0.55, 0.65, 0.75, 0.85)  # of the MSM Uc
 HOLD_S = 3600.0     # bridge seconds per step (--step-hold)
 SETTLE_S = 600.0    # the start of each step left out (1/(zeta omega) <= 230 s here)
+GUARD_S = 60.0      # and its end: a wind reading is stamped on arrival (the next one early)
 N_INTERVALS = 32    # FD grid: 0.1 % off the N = 128 Hopf wind, four times faster
 TURBULENCE = 0.1
 PUBLISH_RATE = 10.0  # Hz: the deck is not what this demo shows; fewer, longer ticks
@@ -67,7 +68,7 @@ def run_early_warning(args, rtf: float, out: Path, stop) -> dict:
     crit, uc, uc_fd = truth(params)
     speeds = [f * uc for f in FRACTIONS]
     hold = float(getattr(args, 'step_hold', HOLD_S))
-    settle = min(SETTLE_S, 0.25 * hold)
+    settle, guard = min(SETTLE_S, 0.25 * hold), min(GUARD_S, 0.05 * hold)
     prof = steps(speeds, hold)
     turb = args.turbulence or TURBULENCE
     # the lowest rate that shows the modes (>= 5 x S1): each Imu message costs the node
@@ -130,10 +131,12 @@ def run_early_warning(args, rtf: float, out: Path, stop) -> dict:
                 Parameter('turbulence_seed', value=int(args.turbulence_seed)),
                 Parameter('sensors', value=True),
                 Parameter('sensor_rate', value=float(rate))])
+            node.rt.follow_wind(prof)  # a wind topic lands where its tick was (3711 s, 3620 s)
+            node.loop.paused = True  # until the monitor and the wind are connected
             ros.add(node)
             mon = MonitorNode(context=ros.context, on_update=on_update, parameter_overrides=[
                 Parameter('use_sim_time', value=True),  # the wind on the sensors' clock
-                Parameter('window_s', value=hold - settle),
+                Parameter('window_s', value=hold - settle - guard),
                 Parameter('hop_s', value=hold),
                 Parameter('start_delay_s', value=settle),
                 Parameter('fmin_hz', value=0.5 * crit.frequency_hz),
@@ -145,10 +148,14 @@ def run_early_warning(args, rtf: float, out: Path, stop) -> dict:
             spinner = _spin_thread(ex2, halt)
             wind = WindPublisher(prof, prof.duration, context=ros.context, rate=20.0,
                                  follow_clock=True, quiet=True)
+            wind.clock0 = node.loop.start_ns  # profile time = bridge time (the /clock's)
             ros.add(wind.node)
-            ros.spin(until=lambda: stop.stopped or wind.pub.get_subscription_count() > 1,
-                     timeout_s=10.0)
+            sensors = len(node.rt.monitor.names)
+            ros.spin(until=lambda: stop.stopped or (
+                wind.pub.get_subscription_count() > 1 and len(mon.subscribed) >= sensors
+                and node.imu is not None and node.imu.matched() >= sensors), timeout_s=30.0)
             wind.start()
+            node.loop.pause(False)  # every sample from the first on reaches the monitor
             rt = node.rt
 
             def finished() -> bool:
@@ -199,7 +206,7 @@ def print_report(r: dict) -> None:
         w = row['window']
         wind = f'{w["wind_m_per_s"]:5.2f} m/s' if w and w['wind_m_per_s'] else '   -    '
         if fc is None:
-            why = row['forecast_reason'].split('; ')[0]
+            why = row['forecast_reason'].removeprefix('no forecast: ').split('; ')[0]
             print(f'  after step {i + 1} ({wind}): no forecast ({why[:160]})')
             continue
         u, lo, hi = fc['critical_wind_m_per_s'], fc['low_m_per_s'], fc['high_m_per_s']
@@ -236,6 +243,7 @@ def early_warning_main(args, rtf, out, report) -> int:
                           flag='--report')
         print(f'  report (JSON): {report}')
     if rep['forecast'] is None:
-        print(f'no forecast: {rep["forecast_reason"]}', file=sys.stderr)
+        print(f"no forecast: {rep['forecast_reason'].removeprefix('no forecast: ')}",
+              file=sys.stderr)
         return 1
     return 0

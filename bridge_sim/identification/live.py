@@ -124,7 +124,7 @@ class SlidingWindows:
     oldest are forgotten); forecast_options go to ``forecast`` (confidence, ...)."""
 
     def __init__(self, *, window_s: float, hop_s: float, max_windows: int = 100,
-                 start_delay_s: float = 0.0, **forecast_options):
+                 start_delay_s: float = 0.0, origin_s: float = 0.0, **forecast_options):
         for name, v in (('window_s', window_s), ('hop_s', hop_s)):
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise IdentificationError(f'{name} = {v!r} s: must be a finite number > 0')
@@ -132,6 +132,11 @@ class SlidingWindows:
             raise IdentificationError(f'start_delay_s = {start_delay_s!r} s: must be a '
                                       'finite number >= 0')
         self.start_delay_s = float(start_delay_s)
+        #: added to the stamps given (which are relative to it) in the windows made: a
+        #: caller with epoch stamps passes them from a whole second near the first, so
+        #: float seconds keep 1e-13 s, not 0.24 us (the rate, and so every frequency,
+        #: carried 6e-10 of it in 420 s windows)
+        self.origin_s = float(origin_s)
         if int(max_windows) < 1:
             raise IdentificationError(f'max_windows = {max_windows!r}: must be >= 1')
         self.window_s, self.hop_s = float(window_s), float(hop_s)
@@ -146,8 +151,8 @@ class SlidingWindows:
         self.notes: list[str] = []
 
     def add(self, channel: str, stamps_s, values):
-        """Samples of one channel: stamps [s] (any epoch, the same for every channel and
-        for the wind), values [m/s^2]."""
+        """Samples of one channel: stamps [s] from ``origin_s`` (the same for every
+        channel and for the wind), values [m/s^2]."""
         t = np.atleast_1d(np.asarray(stamps_s, float))
         x = np.atleast_1d(np.asarray(values, float))
         if t.shape != x.shape:
@@ -207,7 +212,8 @@ class SlidingWindows:
         win = self._grid(start, end)
         if win is None:
             self.skipped += 1
-            self.notes.append(f'window {span(start, end)}: too few samples to grid')
+            self.notes.append(f'window {span(self.origin_s + start, self.origin_s + end)}: '
+                              'too few samples to grid')
         keep = self.next_end - self.window_s
         for c in self.channels.values():  # keep what later windows still need
             c.drop_before(keep)
@@ -246,7 +252,8 @@ class SlidingWindows:
             off += int(np.count_nonzero(~ok))
             acc[idx[ok], j] = x[ok]
         mean, std = self.mean_wind(float(t0), float(t0 + n * dt))
-        return Window(float(t0), float(t0 + n * dt), fs, acc, names, mean, std, off)
+        o = self.origin_s
+        return Window(o + float(t0), o + float(t0 + n * dt), fs, acc, names, mean, std, off)
 
     def accept(self, result: WindowResult | None, reason: str | None = None):
         """Keep an identified window (None: it failed, ``reason`` why); the Outlook."""

@@ -139,6 +139,7 @@ class MonitorNode(Node):
         self.outlook = None
         self.identified = 0
         self.blind = 0  # windows in a row that identified no mode
+        self._origin_ns = None  # see _origin
         self.blind_why = ''
         self.cpu_s = 0.0  # worker CPU spent identifying [s]
         self._job = None
@@ -195,7 +196,10 @@ class MonitorNode(Node):
         self.wind = v if math.isfinite(v) and v >= 0 else None
         if self.wind is None:
             return
-        t = self.get_clock().now().nanoseconds * 1e-9  # sim time with use_sim_time
+        now = self.get_clock().now().nanoseconds  # sim time with use_sim_time
+        if now == 0:  # use_sim_time before the first /clock: no time to put it at
+            return
+        t = (now - self._origin(now)) * 1e-9
         try:
             self.live.add_wind(t, v)
         except IdentificationError:  # the clock went back (a replay restarted): anew
@@ -210,8 +214,16 @@ class MonitorNode(Node):
                 st = [got for got in (self._decode_imu(channel, b) for b in pending.take())
                       if got is not None]
                 if st:
-                    st = np.array(st)
-                    self.live.add(channel, st[:, 0] * 1e-9, st[:, 1])
+                    ns = np.array([s[0] for s in st], np.int64)
+                    rel = (ns - self._origin(int(ns[0]))) * 1e-9  # exact to 1e-13 s
+                    self.live.add(channel, rel, np.array([s[1] for s in st]))
+
+    def _origin(self, first_ns: int) -> int:
+        """The windows' origin [ns]: the whole second of the first stamp or reading."""
+        if self._origin_ns is None:
+            self._origin_ns = first_ns // 10**9 * 10**9
+            self.live.origin_s = float(self._origin_ns // 10**9)
+        return self._origin_ns
 
     def _decode_imu(self, channel: str, cdr: bytes):
         """(stamp [ns], z) of one message, or None (counted, warned) if it is undecodable

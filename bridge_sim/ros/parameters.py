@@ -20,7 +20,8 @@ from bridge_sim.sim.config import PARAMETERS, RuntimeConfig
 MONITORING_PARAMETERS = ('turbulence_intensity', 'turbulence_length_scale', 'turbulence_seed',
                          'turbulence_spectrum', 'sensors', 'sensor_stations', 'sensor_rate',
                          'sensor_noise_density', 'sensor_bias', 'sensor_seed',
-                         'alarm_accel_warn', 'alarm_accel_error')
+                         'alarm_accel_warn', 'alarm_accel_error', 'alarm_window',
+                         'alarm_hold')
 #: parameters rclpy itself declares on every node
 ROS_PARAMETERS = ('use_sim_time', 'start_type_description_service')
 #: the floating-point parameters (an integer is accepted for them)
@@ -129,7 +130,8 @@ def monitoring_config(node, params, changes: dict | None = None):
             sensor_noise_density=float(v['sensor_noise_density']),
             sensor_bias=float(v['sensor_bias']), sensor_seed=int(v['sensor_seed']),
             alarm=AlarmParams(accel_warn=float(v['alarm_accel_warn']),
-                              accel_error=float(v['alarm_accel_error'])))
+                              accel_error=float(v['alarm_accel_error']),
+                              window=float(v['alarm_window']), hold=float(v['alarm_hold'])))
     except ValueError as exc:  # the monitoring modules' errors are ValueErrors
         raise RosError(str(exc)) from None
     return None if v['turbulence_intensity'] == 0 and not v['sensors'] else config

@@ -70,6 +70,10 @@ class ImuSink:
         self.published = 0
         self._templates: dict = {}
 
+    def matched(self) -> int:
+        """How many of the topics have at least one subscriber matched."""
+        return sum(1 for p in self._pubs.values() if p.get_subscription_count() > 0)
+
     def publish(self, batch, epoch_ns: int = 0) -> int:
         """Publish every sample of ``batch``; stamps are epoch_ns + round(t * 1e9).
         Returns the number of messages."""

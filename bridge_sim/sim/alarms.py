@@ -13,9 +13,23 @@ the deck:
 
 WARN also when the caller says the deck is galloping, or past an optional amplitude
 threshold. The metric is the peak |a| over all sensors in the last ``window`` seconds
-(longer than the A1 period, 2.9 s, so a steady oscillation gives a steady peak). Going up
-is immediate; going down needs the peak below ``release`` x the lower threshold for
-``hold`` seconds (hysteresis in value and time: no chatter).
+(10 s: several A1 periods, 2.9 s, so a steady oscillation gives a steady peak). Going up
+is immediate (an early warning errs early); going down is one level at a time (ERROR ->
+WARN -> OK: the levels' order is kept) and needs the peak below ``release`` x the
+current level's threshold for ``hold`` seconds of bridge time (hysteresis in value and
+time). The hold, 300 s, is set by the buffeting response, not by the threshold: the
+envelope of a lightly damped mode wanders over its correlation time 1/(zeta omega),
+90-150 s for A1 at 0.3-0.5 % damping, so a shorter hold clears between two excursions
+of the same storm. Measured on the case study's buffeting (N = 32, turbulence 0.1,
+three sensors at 4 Hz, 1 h at each wind; changes of level in the hour):
+
+| wind | window 5 s, hold 10 s (before) | 10 s, 60 s | 10 s, 120 s | 10 s, 300 s |
+| --- | --- | --- | --- | --- |
+| 22.2 m/s (peak 0.56 m/s^2) | 0 | 0 | 0 | 0 |
+| 25.6 m/s (0.26 % of samples above 0.7) | 13 | 11 | 9 | 1 |
+| 29.1 m/s (18 % above 0.7) | 24 | 3 | 1 | 1 |
+
+(the demo's alarm flipped OK <-> WARN 62 times a run, every 20-60 s of bridge time).
 """
 from __future__ import annotations
 
@@ -36,9 +50,9 @@ class AlarmParams:
     accel_warn: float = 0.7  # m/s^2, EN 1990 A2.4.3.2(2)
     accel_error: float = 2.5  # m/s^2, Setra 2006 CL3 upper limit
     amplitude_warn: float = math.inf  # m (modal amplitude); inf = not used
-    window: float = 5.0  # s
+    window: float = 10.0  # s: the peak's window
     release: float = 0.8  # fraction of a threshold to go back down
-    hold: float = 10.0  # s below release before going down
+    hold: float = 300.0  # s below release before going down a level (module docstring)
 
     def __post_init__(self):
         for name in ('accel_warn', 'accel_error', 'amplitude_warn', 'window', 'hold'):
@@ -116,9 +130,13 @@ class AlarmMonitor:
             return None
         if self._below_since is None:
             self._below_since = t
-        if t - self._below_since >= p.hold:
+        if t - self._below_since >= p.hold:  # one level down; the next needs its own hold
             self._below_since = None
-            return self._set(t, new, why)
+            step = Severity(self.level - 1)
+            if step > new:
+                why = (f'peak |a| {peak:.3g} m/s^2 < {p.release:g} x {limit:g} for '
+                       f'{p.hold:g} s')
+            return self._set(t, max(step, new), why)
         return None
 
     def _set(self, t, new, why):

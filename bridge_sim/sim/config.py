@@ -75,6 +75,11 @@ _TABLE = {
                          '(EN 1990 A2.4.3.2 comfort limit)', (0.01, 100.0), False),
     'alarm_accel_error': (2.5, 'ERROR above this peak vertical acceleration [m/s^2] '
                           '(Setra 2006, class CL3 upper limit)', (0.01, 100.0), False),
+    'alarm_window': (10.0, 'the alarm: peak |a| over this many seconds of bridge time [s]',
+                     (0.1, 3600.0), False),
+    'alarm_hold': (300.0, 'the alarm goes down a level after this many seconds of bridge '
+                   'time below 0.8 x its threshold [s] (hysteresis: longer than the '
+                   "buffeting envelope's wandering, 1/(zeta omega))", (0.1, 86400.0), False),
     'branch_file': ('', 'JSON of `bridge-sim continue` for this bridge: the FD limit cycles '
                     'are drawn in the Rerun diagram and their Floquet stability sets where '
                     "the single-mode prediction stops (instead of the next mode's Uc)",

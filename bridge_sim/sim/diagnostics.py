@@ -110,6 +110,8 @@ def values(rt, pacer, state: NodeState) -> dict:
             vals[Diag.ALARM_LEVEL] = mon.level.label
             vals[Diag.ALARM_WARN] = mon.alarm.p.accel_warn
             vals[Diag.ALARM_ERROR] = mon.alarm.p.accel_error
+            vals[Diag.ALARM_WINDOW] = mon.alarm.p.window
+            vals[Diag.ALARM_HOLD] = mon.alarm.p.hold
             vals['sensors'] = ','.join(mon.names)
             vals['sensor_rate [Hz]'] = mon.rate
             if state.sensor_gravity is not None:

@@ -119,6 +119,8 @@ class Diag:
     ALARM_LEVEL = 'alarm_level'
     ALARM_WARN = 'alarm_accel_warn [m/s^2]'
     ALARM_ERROR = 'alarm_accel_error [m/s^2]'
+    ALARM_WINDOW = 'alarm_window [s]'  # the hysteresis (absent before issue 27: 5 s, 10 s)
+    ALARM_HOLD = 'alarm_hold [s]'
     # what the Imu readings carry besides the dynamics: 9.80665 (REP 145, the default)
     # or 0.0 (sensor_remove_gravity), so a reader subtracts the right value
     SENSOR_GRAVITY = 'sensor_gravity [m/s^2]'

@@ -94,7 +94,11 @@ class SimLoop:
     # --- controls -------------------------------------------------------------------------
     def wind(self, value) -> list:
         """Apply a wind speed [m/s] received; a rejected one is an Event (and a log line,
-        at most once a second) and keeps the last wind."""
+        at most once a second) and keeps the last wind. While the runtime follows a wind
+        profile on bridge time (``BridgeRuntime.follow_wind``), a wind received is
+        recorded by the node but not applied."""
+        if self.rt.wind_profile is not None:
+            return []
         try:
             self.rt.set_wind(value)
         except WindRejected as exc:

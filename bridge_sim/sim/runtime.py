@@ -150,6 +150,9 @@ class BridgeRuntime:
         self.frames = FrameAssembler(params.span, n, len(self.modes), self._tracked_index)
         self.x_m = self.frames.x_m
         self.sim_time_s = 0.0  # monotonic across resets: stamps never go back
+        self.steps_done = 0  # integrator steps since the start (the profile's clock)
+        self.wind_profile = None  # follow_wind's profile, or None (winds from set_wind)
+        self._wind_every = 0
         self._carry_s = 0.0
         self.winds = WindInput(config.max_wind_speed)
         self.set_wind(config.initial_wind_speed)
@@ -247,9 +250,41 @@ class BridgeRuntime:
         out.wanted = wanted
         return out
 
+    def follow_wind(self, profile, every_s: float = 1.0) -> None:
+        """Take the wind from ``profile`` (bridge time [s] since the start -> m/s) on
+        bridge time: at every ``every_s`` of it, on a whole step (k x every_s, from
+        t = 0), however the advances are cut. So a run is the same whatever the wall
+        clock did (a step of the profile lands on the same integrator step in every run,
+        where a wind topic lands where the tick that received it was). None: stop."""
+        if profile is None:
+            self.wind_profile = None
+            return
+        self._wind_every = max(1, int(round(float(every_s) / self.config.time_step)))
+        self.wind_profile = profile
+
     def advance_steps(self, n: int) -> Advanced:
         """Advance n integrator steps, the modal coordinates sampled as they go
-        (``sim.sampling``). Returns ``Advanced``."""
+        (``sim.sampling``); with ``follow_wind``, the wind is set from the profile at each
+        of its update steps on the way. Returns ``Advanced``."""
+        if self.wind_profile is None:
+            return self._advance_steps(n)
+        out = Advanced(steps=n, wanted=n)
+        left = n
+        while left > 0:
+            phase = self.steps_done % self._wind_every
+            if phase == 0:
+                U = self.winds.check(self.wind_profile(self.steps_done * self.time_step))
+                if U != self.wind:
+                    self.set_wind(U)
+            k = min(left, self._wind_every - phase)
+            part = self._advance_steps(k)
+            out.samples += part.samples
+            out.alarms += part.alarms
+            left -= k
+        self._out = out
+        return out
+
+    def _advance_steps(self, n: int) -> Advanced:
         self._out = out = Advanced(steps=n, wanted=n)
         if self.monitor is not None:  # the alarm's view of the state, once per advance
             self._galloping = self.regime() == Regime.GALLOPING
@@ -262,6 +297,7 @@ class BridgeRuntime:
         duration = n * self.sim.dt
         self.amp.advance(self.sim.u, duration)
         self.sim_time_s += n * self.config.time_step
+        self.steps_done += n
         return out
 
     # --- observables (SI); none changes state ---------------------------------------------

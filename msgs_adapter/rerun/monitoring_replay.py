@@ -70,6 +70,9 @@ MAX_STATUSES = 100_000  # recorded alarm levels kept for the consistency check
 #: /diagnostics keys of the node's alarm thresholds [m/s^2] and level (written by
 #: BridgeNode.diagnostics_values)
 WARN_KEY, ERROR_KEY, LEVEL_KEY = Diag.ALARM_WARN, Diag.ALARM_ERROR, Diag.ALARM_LEVEL
+WINDOW_KEY, HOLD_KEY = Diag.ALARM_WINDOW, Diag.ALARM_HOLD
+#: the alarm's window and hold [s] of a recording from before they were recorded
+LEGACY_WINDOW_S, LEGACY_HOLD_S = 5.0, 10.0
 
 _TOPIC = re.compile(r'^(/(?:[^/]+/)*)?sensors/([A-Za-z0-9_]+)/imu$')
 
@@ -85,9 +88,11 @@ def _rclpy_stamp_ns_z(cdr: bytes) -> tuple[int, float]:
 
 
 def default_alarm() -> AlarmParams:
-    """The node's default thresholds (its parameters' defaults)."""
+    """The node's default thresholds (its parameters' defaults), with the window and
+    hold of recordings that do not say theirs (before issue 27)."""
     return AlarmParams(accel_warn=PARAMETERS['alarm_accel_warn'][0],
-                       accel_error=PARAMETERS['alarm_accel_error'][0])
+                       accel_error=PARAMETERS['alarm_accel_error'][0],
+                       window=LEGACY_WINDOW_S, hold=LEGACY_HOLD_S)
 
 
 @dataclass
@@ -218,12 +223,15 @@ class SensorReplay:
         if level in ('ok', 'warn', 'error') and len(self.recorded) < MAX_STATUSES:
             self.recorded.append((int(stamp), level))
         warn, err = d.get(WARN_KEY), d.get(ERROR_KEY)
-        if warn is None and err is None:
+        window, hold = d.get(WINDOW_KEY), d.get(HOLD_KEY)
+        if warn is None and err is None and window is None and hold is None:
             return out
         last = self.thresholds[-1][1] if self.thresholds else self.alarm.p
         try:
             p = AlarmParams(accel_warn=float(last.accel_warn if warn is None else warn),
-                            accel_error=float(last.accel_error if err is None else err))
+                            accel_error=float(last.accel_error if err is None else err),
+                            window=float(last.window if window is None else window),
+                            hold=float(last.hold if hold is None else hold))
         except (AlarmError, ValueError) as exc:
             if ('alarm', 'thresholds') not in self.conv.bad_topics:
                 self.conv.bad_topics.add(('alarm', 'thresholds'))
@@ -231,7 +239,7 @@ class SensorReplay:
                                  text=f'/diagnostics: {exc}; the alarm keeps '
                                       f'{last.accel_warn:g} / {last.accel_error:g} m/s^2'))
             return out
-        if (p.accel_warn, p.accel_error) != (last.accel_warn, last.accel_error):
+        if p != last:
             self.thresholds.append((int(stamp), p))
         return out
 
