@@ -105,6 +105,14 @@
     # limit) (range 0.01..100)
     alarm_accel_error: 2.5
 
+    # the alarm: peak |a| over this many seconds of bridge time [s] (range 0.1..3600)
+    alarm_window: 10.0
+
+    # the alarm goes down a level after this many seconds of bridge time below 0.8 x its
+    # threshold [s] (hysteresis: longer than the buffeting envelope's wandering, 1/(zeta
+    # omega)) (range 0.1..86400)
+    alarm_hold: 300.0
+
     # JSON of `bridge-sim continue` for this bridge: the FD limit cycles are drawn in
     # the Rerun diagram and their Floquet stability sets where the single-mode
     # prediction stops (instead of the next mode's Uc) [at start only]
