@@ -28,6 +28,7 @@ from msgs_adapter.mcap import (
     summarize,
 )
 from support import disk
+from support.cli import run_cli
 
 pytestmark = pytest.mark.slow
 
@@ -126,7 +127,7 @@ def test_full_disk_record_cli_exits_1_with_one_line(small_disk, ros_context,
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 1, stderr
-    assert 'Traceback' not in stderr
+    assert 'Traceback' not in stderr, stderr[-3000:]
     errors = [line for line in stderr.splitlines() if 'error' in line.lower()]
     assert len(errors) == 1 and 'No space left' in errors[0], stderr
     got = [m.decode().data[0] for m in read_messages(out)]
@@ -185,16 +186,15 @@ def test_crafted_type_replay_refuses_without_importing(tmp_path, subprocess_env)
 
 @pytest.mark.parametrize('argv', [['info'], ['info', '--check'], ['replay', '--wait', '0'],
                                   ['view'], ['recover']])
-def test_fifo_is_refused_not_opened(tmp_path, subprocess_env, argv):
+def test_fifo_is_refused_not_opened(tmp_path, argv):
     fifo = tmp_path / 'x.mcap'
     os.mkfifo(fifo)
     bagdir = tmp_path / 'bag'
     bagdir.mkdir()
     os.mkfifo(bagdir / 'bag_0.mcap')
     for target in (fifo, bagdir):
-        cmd = ['bridge-sim', argv[0], str(target), *argv[1:]]
-        res = subprocess.run(cmd, capture_output=True, text=True, env=subprocess_env,
-                             timeout=60)  # a reader that opens a FIFO blocks: a timeout
+        cmd = [argv[0], str(target), *argv[1:]]
+        res = run_cli(*cmd, timeout=60)  # a reader that opens a FIFO blocks: a timeout
         assert res.returncode == 2, (cmd, res.stdout, res.stderr)
         assert 'not a regular file' in res.stderr and 'Traceback' not in res.stderr
     assert not (tmp_path / 'x-recovered').exists()
@@ -293,8 +293,7 @@ def test_record_killed_right_after_start(tmp_path, subprocess_env):
     finally:
         proc.send_signal(signal.SIGKILL)
         proc.wait(30)
-    res = subprocess.run(['bridge-sim', 'info', str(out)], capture_output=True, text=True,
-                         env=subprocess_env, timeout=60)
+    res = run_cli('info', out, timeout=60)
     assert res.returncode == 0, res.stderr
     assert 'killed before any message' in res.stdout and 'NOT FINALISED' in res.stdout
 

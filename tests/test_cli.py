@@ -7,16 +7,19 @@ from pathlib import Path
 import pytest
 
 from bridge_sim.cli.main import COMMANDS
+from support.cli import run_cli
 
 EXE = str(Path(sys.prefix) / 'bin' / 'bridge-sim')
 
 
-def run(*args, env=None):
-    return subprocess.run([EXE, *args], capture_output=True, text=True, timeout=60, env=env)
+def run(*args):
+    """bridge-sim ARGS in this process (tests/support/cli.py): the console script itself is
+    started by test_top_level_help_lists_every_command."""
+    return run_cli(*args, timeout=60)
 
 
 def test_top_level_help_lists_every_command():
-    out = run('--help')
+    out = subprocess.run([EXE, '--help'], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0
     for name, (_, helptext) in COMMANDS.items():
         assert name in out.stdout and helptext in out.stdout

@@ -32,6 +32,7 @@ from msgs_adapter.mcap import (
     summarize,
 )
 from support.bags import write_bag
+from support.cli import run_cli
 
 T0 = 1_750_000_000_000_000_000  # 2025-06-15, inside Rerun's 1990-2100 window
 
@@ -405,8 +406,7 @@ def test_sigkilled_writer_leaves_readable_file(tmp_path, subprocess_env):
     assert [m.decode().data for m in got] == [float(k) for k in range(len(got))]
     # every message written before the second observed timed flush is on disk
     assert len(got) >= flushed[1]
-    res = subprocess.run(['bridge-sim', 'info', str(path)], capture_output=True, text=True,
-                         env=subprocess_env, timeout=30)
+    res = run_cli('info', path, timeout=30)
     assert res.returncode == 0, res.stderr
     assert 'NOT FINALISED' in res.stdout and f'{len(got)} msgs' in res.stdout
     assert 'bridge-sim recover' in res.stdout
