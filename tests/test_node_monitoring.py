@@ -40,8 +40,12 @@ def test_accelerometers_publish_imu_at_their_rate(ros_context):
                                                                 rel=1e-9)
     stamps = np.array([ns_from_time(x.header.stamp) for x in got['mid']])
     gaps = np.diff(stamps) / 1e9
-    # 100 Hz of bridge time, stamps exact to the nanosecond rounding
-    assert np.all(np.abs(gaps - 0.01) < 2e-9), gaps[:10]
+    # 100 Hz of bridge time, stamps exact to the nanosecond rounding; the sensor QoS is
+    # best effort, so a loaded machine may drop samples in transit: a gap is then a whole
+    # number of sampling periods, never anything else
+    periods = np.round(gaps / 0.01)
+    assert np.all(periods >= 1) and np.all(np.abs(gaps - 0.01 * periods) < 2e-9 * periods), \
+        gaps[:10]
     # A1 at 0.35 Hz from a 0.5 m start: |a| ~ omega^2 a = 2.4 m/s^2 near mid-span of A1's
     # quarter points; mid-span is A1's node, so the quarter sensors see far more
     # (the readings carry +g, REP 145: the dynamics are the reading less STANDARD_GRAVITY)

@@ -6,7 +6,14 @@ import os
 
 import pytest
 
-from support.ros import DOMAINS_ENV, next_domain_id, parse_block, random_block, worker_slice
+from support.ros import (
+    DOMAINS_ENV,
+    RANDOM_BLOCK,
+    next_domain_id,
+    parse_block,
+    random_block,
+    worker_slice,
+)
 
 
 def test_workers_get_disjoint_slices_of_the_block():
@@ -27,7 +34,7 @@ def test_a_block_is_checked_and_a_random_one_is_valid():
             parse_block(bad)
     for _ in range(50):
         start, count = parse_block(random_block())
-        assert count == 40 and 1 <= start and start + count <= 232
+        assert count == RANDOM_BLOCK and 1 <= start and start + count <= 232
 
 
 def test_this_process_draws_from_its_own_slice():

@@ -12,12 +12,14 @@ import time
 
 # Domain ids 0-232 are valid. BRIDGE_SIM_TEST_DOMAINS=START:COUNT gives this run a block
 # of its own (for runs side by side that must never meet); without it, conftest.py picks
-# a random block of 40 once per run (seeded by pid and time) and exports it before xdist
+# a random block of 80 once per run (seeded by pid and time) and exports it before xdist
 # starts its workers, so they all see the same block. The block is split between the
 # workers (PYTEST_XDIST_WORKER gwK of PYTEST_XDIST_WORKER_COUNT): worker K owns the K-th
 # slice, so two workers never share a domain. Each test takes the next id of its slice.
 DOMAINS_ENV = 'BRIDGE_SIM_TEST_DOMAINS'
-RANDOM_BLOCK = 40
+# 40 ids a worker on 2 cores: a SIGKILLed process's participant stays discovered until
+# its lease runs out (Fast DDS: 20 s), so an id should not come round again sooner
+RANDOM_BLOCK = 80
 
 
 def random_block() -> str:
