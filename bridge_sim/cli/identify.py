@@ -48,6 +48,7 @@ from pathlib import Path
 
 from bridge_sim.cli.identify_input import _is_text, read_bag, recorded_params
 from bridge_sim.errors import CliError
+from bridge_sim.io.paths import plain
 
 
 def _positive(text):
@@ -161,7 +162,8 @@ def main(args) -> int:
                 keep = [c for c in rec.channels if fnmatch.fnmatchcase(c, args.sensors)]
                 if not keep:
                     raise CliError(f'{path}: no column matches --sensors '
-                                         f'{args.sensors!r} ({", ".join(rec.channels)})')
+                                         f'{args.sensors!r} '
+                                         f'({", ".join(map(plain, rec.channels))})')
                 rec = prepare(rec, resample=args.resample, channels=keep)
             else:
                 rec = prepare(rec, resample=args.resample)
@@ -190,7 +192,8 @@ def main(args) -> int:
     for note in notes:
         print(f'bridge-sim identify: {note}', file=sys.stderr)
     outlook = forecast(windows)
-    print(f'{path}: {len(rec.channels)} channel(s) ({", ".join(rec.channels)}) at '
+    names = ', '.join(map(plain, rec.channels))
+    print(f'{plain(path)}: {len(rec.channels)} channel(s) ({names}) at '
           f'{rec.fs:g} Hz, {total:.0f} s, {len(windows)} window(s)')
     for w in windows:
         print(w.describe())

@@ -9,6 +9,7 @@ import math
 import sys
 
 from bridge_sim.errors import CliError
+from bridge_sim.io.paths import plain
 from bridge_sim.sim import topics
 
 IMU_TYPE = topics.PATTERNS[topics.IMU]
@@ -223,8 +224,8 @@ def read_csv_sensors(path, names=None, *, time_column: str = 'time_s',
     if names:
         missing = [n for n in names if n not in rec.channels]
         if missing:
-            raise CliError(f'{path}: no column {", ".join(missing)} (columns: '
-                           f'{", ".join(rec.channels)})')
+            raise CliError(f'{path}: no column {", ".join(map(plain, missing))} (columns: '
+                           f'{", ".join(map(plain, rec.channels))})')
     rec = prepare(rec, channels=names or None)
     for note in rec.notes:
         print(f'{prog}: {note}', file=sys.stderr)

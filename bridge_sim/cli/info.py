@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import datetime as _dt
 
+from bridge_sim.io.paths import controls_escaped, plain
+
 
 def add_arguments(parser) -> None:
     parser.add_argument('file', metavar='FILE', help='bag directory or .mcap file')
@@ -43,7 +45,7 @@ def _size(n: int) -> str:
 def format_info(info) -> str:
     """The text 'bridge-sim info' prints for a BagInfo."""
     lines = []
-    files = ', '.join(str(f.name) for f in info.files)
+    files = ', '.join(plain(f.name) for f in info.files)
     state = 'finalised' if info.finalized else (
         'NOT FINALISED (no summary or footer: the recorder was killed or is still running; '
         'shown is what could be read)')
@@ -70,20 +72,20 @@ def format_info(info) -> str:
     lines += [f'{k + ":":<{w}} {v}' for k, v in rows]
     lines.append(f'{"Topics:":<{w}} {len(info.topics)}')
     if info.topics:
-        tw = max(len(t.topic) for t in info.topics)
-        yw = max(len(t.type_name) for t in info.topics)
+        tw = max(len(plain(t.topic, None)) for t in info.topics)
+        yw = max(len(plain(t.type_name, None)) for t in info.topics)
         cw = max(len(str(t.message_count)) for t in info.topics)
         for t in info.topics:
             rate = f'{t.rate_hz:9.2f} Hz' if t.rate_hz is not None else '        - Hz'
-            lines.append(f'  {t.topic:<{tw}}  {t.type_name:<{yw}}  '
+            lines.append(f'  {plain(t.topic, None):<{tw}}  {plain(t.type_name, None):<{yw}}  '
                          f'{t.message_count:>{cw}} msgs  {rate}  cdr')
     if info.problems:
         lines.append('Problems:')
-        lines += [f'  {p}' for p in info.problems]
+        lines += [f'  {controls_escaped(p)}' for p in info.problems]
     if not info.finalized or info.lost_data:
         lines.append('Note: the messages above are readable (bridge-sim replay/view read them); '
                      'for tools that need the MCAP summary (rosbags, ros2 bag), write a '
-                     f'finalised copy with: bridge-sim recover {info.path}')
+                     f'finalised copy with: bridge-sim recover {plain(info.path)}')
     return '\n'.join(lines)
 
 
@@ -93,7 +95,7 @@ def main(args) -> int:
     try:
         info = summarize(args.file, scan=args.check)
     except EmptyBagError as exc:  # not an error: a bag that holds nothing, and says why
-        print(f'State:       EMPTY ({exc})')
+        print(f'State:       EMPTY ({controls_escaped(str(exc))})')
         return 0
     print(format_info(info))
     return 0

@@ -46,7 +46,9 @@ MAX_MESSAGE = 400  # characters of an error message, at most (a hostile value is
 def one_line(text: str, limit: int = MAX_MESSAGE) -> str:
     """An error message as one bounded line: newlines become spaces, the middle of an
     overlong message (a huge echoed value) is cut, its end (what to do) stays."""
-    text = ' '.join(str(text).split())
+    from bridge_sim.io.paths import controls_escaped
+
+    text = controls_escaped(' '.join(str(text).split()))
     if len(text) <= limit:
         return text
     head = limit // 2
@@ -154,6 +156,8 @@ def _main(argv: list[str]) -> int:
     from bridge_sim.io.work import InputsChecked
 
     old_term = _sigterm_as_sigint()
+    streams = sys.stdout, sys.stderr
+    sys.stdout, sys.stderr = _Escaping(sys.stdout), _Escaping(sys.stderr)
     try:
         status = int(args._module.main(args) or 0)
         # stopped by a signal: 130, whatever the command made of it (run, record, replay)
@@ -174,8 +178,30 @@ def _main(argv: list[str]) -> int:
             pass
         return 0
     finally:
+        if isinstance(sys.stdout, _Escaping):  # (BrokenPipeError replaced it: leave that)
+            sys.stdout = streams[0]
+        sys.stderr = streams[1]
         if old_term is not None:
             signal.signal(signal.SIGTERM, old_term)
+
+
+class _Escaping:
+    """The net under ``io.paths.plain`` for every command's text output: a control
+    character (ESC, BEL, a C1 control, a bidirectional override) that reached a message
+    unescaped is written escaped, so nothing printed can recolour or rewrite the terminal.
+    A message's own newlines, tabs and carriage returns (progress lines) pass."""
+
+    def __init__(self, stream):
+        from bridge_sim.io.paths import controls_escaped
+
+        self._stream, self._escape = stream, controls_escaped
+
+    def write(self, text):
+        return self._stream.write(self._escape(text, keep='\n\t\r')
+                                  if isinstance(text, str) else text)
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
 
 
 def _on_sigterm(signum, frame):

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import sys
 
+from bridge_sim.io.paths import plain
+
 
 def add_arguments(parser) -> None:
     parser.add_argument('bag', metavar='BAG', help='bag directory or .mcap file to recover')
@@ -45,7 +47,7 @@ def main(args) -> int:
     print(f'recovered {report.message_count} messages from {report.source} ({state}) '
           f'into {report.output}', flush=True)
     for topic, n in sorted(report.counts.items()):
-        print(f'  {topic}: {n}', flush=True)
+        print(f'  {plain(topic)}: {n}', flush=True)
     if report.start_ns is not None:
         print(f'  log time {report.start_ns / 1e9:.3f} to {report.end_ns / 1e9:.3f} s '
               f'({(report.end_ns - report.start_ns) / 1e9:.3f} s)', flush=True)

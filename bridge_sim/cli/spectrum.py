@@ -35,6 +35,7 @@ import numpy as np
 from bridge_sim.cli.identify_input import IMU_TYPE, _is_text, read_csv_sensors, read_sensors
 from bridge_sim.errors import CliError
 from bridge_sim.failures import USER_ERRORS
+from bridge_sim.io.paths import plain
 
 MODEL_MODES = 2  # first K antisymmetric and K symmetric modes
 
@@ -72,12 +73,12 @@ def add_arguments(parser) -> None:
 
 def _rate(stamps, name):
     if len(stamps) < 64:
-        raise CliError(f'sensor {name}: {len(stamps)} samples; a spectrum needs at '
+        raise CliError(f'sensor {plain(name)}: {len(stamps)} samples; a spectrum needs at '
                              'least 64 (record longer)')
     dt = np.diff(stamps)
     step = float(np.median(dt))
     if not step > 0 or np.max(np.abs(dt - step)) > 0.01 * step:
-        raise CliError(f'sensor {name}: samples are not evenly spaced (median '
+        raise CliError(f'sensor {plain(name)}: samples are not evenly spaced (median '
                              f'{step:g} s, worst {np.max(dt):g} s): a gap in the recording? '
                              'messages were lost')
     return 1.0 / step
@@ -110,16 +111,16 @@ def analyse_sensor(stamps, accel, name, segment=None, fmin=0.1, fmax=None, count
         fmax = FMAX_OF_RATE * fs
         if not fmin < fmax:
             raise CliError(f'--fmin {fmin:g} Hz is not below {fmax:g} Hz, the default '
-                           f'--fmax of sensor {name} (0.4 x its {fs:g} Hz rate): lower '
+                           f'--fmax of sensor {plain(name)} (0.4 x its {fs:g} Hz rate): lower '
                            '--fmin')
     duration = len(stamps) / fs
     seg = min(600.0, duration / 4) if segment is None else segment
     if seg > duration:
-        raise CliError(f'--segment {seg:g} s is longer than the record of sensor {name} '
+        raise CliError(f'--segment {seg:g} s is longer than the record of sensor {plain(name)} '
                              f'({duration:.4g} s)')
     if fmax >= fs / 2:
         raise CliError(f'--fmax {fmax:g} Hz is not below the Nyquist frequency '
-                             f'{fs / 2:g} Hz of sensor {name}')
+                             f'{fs / 2:g} Hz of sensor {plain(name)}')
     f, S = welch_psd(accel, fs, seg)
     return fs, seg, identify_peaks(f, S, fmin, fmax, count)
 
@@ -128,7 +129,7 @@ MATCH = 0.03  # a peak within 3 % of a model frequency is that mode's
 
 
 def format_table(name, fs, seg, duration, peaks, model) -> str:
-    lines = [f'sensor {name}: {duration:.0f} s at {fs:g} Hz, Welch segments {seg:g} s '
+    lines = [f'sensor {plain(name)}: {duration:.0f} s at {fs:g} Hz, Welch segments {seg:g} s '
              f'(resolution {1 / seg:.4f} Hz)',
              f'  {"mode":<5} {"model f [Hz]":>12} {"peak f [Hz]":>12} {"diff":>7} '
              f'{"model zeta":>10} {"at wind":>8}  peak zeta']
@@ -163,11 +164,12 @@ def _usable(stamps, accel, name):
     """None, or why sensor ``name`` is left out (one line): NaN, constant."""
     finite = np.isfinite(accel)
     if not finite.any():
-        return f'sensor {name}: no finite sample (all NaN): left out'
+        return f'sensor {plain(name)}: no finite sample (all NaN): left out'
     if not finite.all():
         return None  # handled by the caller: NaN samples removed
     if np.std(accel) <= 1e-9 * max(1.0, abs(float(np.mean(accel)))):
-        return f'sensor {name}: constant at {np.mean(accel):.6g} m/s^2 (a dead sensor): left out'
+        return (f'sensor {plain(name)}: constant at {np.mean(accel):.6g} m/s^2 '
+                '(a dead sensor): left out')
     return None
 
 
@@ -247,7 +249,7 @@ def main(args) -> int:
             continue
         bad = ~np.isfinite(accel)
         if bad.any():
-            print(f'sensor {name}: {int(bad.sum())} NaN sample(s) filled by linear '
+            print(f'sensor {plain(name)}: {int(bad.sum())} NaN sample(s) filled by linear '
                   'interpolation for the Welch PSD', file=sys.stderr)
             accel = np.interp(stamps, stamps[~bad], accel[~bad])
         try:

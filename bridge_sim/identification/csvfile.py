@@ -39,6 +39,8 @@ from pathlib import Path
 
 import numpy as np
 
+from bridge_sim.io.paths import plain
+
 from .errors import IdentificationError
 from .record import Record
 from .units import left_out_note, non_accelerations
@@ -105,18 +107,18 @@ def read_csv(path, *, time_column: str = TIME_COLUMN, wind_column: str = WIND_CO
             continue
         texts = bad.get(name, set())
         if texts is ISO:  # a second date-time column: a time, not an acceleration
-            notes.append(f'column {name}: date-times, not an acceleration: dropped')
+            notes.append(f'column {plain(name)}: date-times, not an acceleration: dropped')
             continue
         if not np.isfinite(vals).any():
             shown = sorted(x for x in texts if x.strip().lower() not in _LOWER_NULLS)
             why = f'not numeric (e.g. {", ".join(map(repr, shown[:3]))})' if shown else \
                 'no finite value (all NaN or empty)'
-            notes.append(f'column {name}: {why}: dropped')
+            notes.append(f'column {plain(name)}: {why}: dropped')
             continue
         shown = sorted(x for x in texts if x.strip().lower() not in _LOWER_NULLS)[:3]
         if shown:
             count = int(np.sum(~np.isfinite(vals)))
-            notes.append(f'column {name}: {count} non-numeric or missing cell(s) (e.g. '
+            notes.append(f'column {plain(name)}: {count} non-numeric or missing cell(s) (e.g. '
                          f'{", ".join(map(repr, shown))}) read as missing')
         cols[name] = vals
     wind = cols.pop(wind_column, None)
@@ -162,7 +164,7 @@ def _header(p: Path, line: str, time_column: str):
             best = (d, fields)
     if best is None:
         raise IdentificationError(
-            f'{p}: no {time_column!r} column (header: {line[:200]}); name the time column '
+            f'{p}: no {time_column!r} column (header: {plain(line, 200)}); name the time column '
             'with --time-column NAME (and the anemometer with --wind-column NAME); '
             "delimiters tried: ',', ';', tab")
     return best
@@ -318,7 +320,8 @@ def _times(p: Path, t: np.ndarray, texts, name: str):
         t0 = float(np.nanmin(t)) if np.isfinite(t).any() else math.nan
         when = datetime.fromtimestamp(t0, tz=UTC).isoformat() \
             if math.isfinite(t0) else '?'
-        return t - t0, f'column {name}: ISO date-times, read as seconds from the first ({when})'
+        return t - t0, (f'column {plain(name)}: ISO date-times, read as seconds from the '
+                        f'first ({when})')
     if not np.isfinite(t).any():
         shown = sorted(texts or ())[:3]
         raise IdentificationError(f'{p}: column {name!r} holds no number and no ISO '

@@ -24,6 +24,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from bridge_sim.io.paths import plain
+
 from .errors import IdentificationError
 
 #: stamps within this fraction of a period of the regular grid are snapped to it
@@ -163,15 +165,15 @@ def prepare(record: Record, *, resample: bool = False, channels=None) -> Record:
         x = acc[:, j]
         bad = ~np.isfinite(x)
         if bad.all():
-            notes.append(f'channel {name}: no finite sample (all NaN): dropped')
+            notes.append(f'channel {plain(name)}: no finite sample (all NaN): dropped')
         elif bad.mean() > MAX_NAN_FRACTION:
-            notes.append(f'channel {name}: {bad.mean():.0%} of samples NaN: dropped')
+            notes.append(f'channel {plain(name)}: {bad.mean():.0%} of samples NaN: dropped')
         elif np.nanstd(x) <= 1e-9 * max(1.0, abs(float(np.nanmean(x)))):
-            notes.append(f'channel {name}: constant at {np.nanmean(x):.6g} m/s^2 (a dead '
+            notes.append(f'channel {plain(name)}: constant at {np.nanmean(x):.6g} m/s^2 (a dead '
                          'or saturated sensor): dropped')
         else:
             if bad.any():
-                notes.append(f'channel {name}: {int(bad.sum())} NaN sample(s) treated as '
+                notes.append(f'channel {plain(name)}: {int(bad.sum())} NaN sample(s) treated as '
                              'missing')
             acc[:, j] = np.where(bad, np.nan, x)
             keep.append(j)

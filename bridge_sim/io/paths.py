@@ -33,11 +33,33 @@ def shown(value, limit: int = 2 * ECHO_LIMIT) -> str:
     return text[:head] + '...' + text[-(limit - head - 3):]
 
 
-def plain(value, limit: int = 120) -> str:
-    """A path for a message: control characters and undecodable bytes escaped, cut."""
-    text = repr(str(value))[1:-1]
+def plain(value, limit: int | None = 120) -> str:
+    """The one rule for printing a name that comes from outside (a path, a CSV channel, a
+    bag topic, a frame id, a type name): every character that is not printable (C0 and C1
+    controls such as newline, carriage return and ESC; DEL; Unicode line separators and
+    bidirectional controls; undecodable bytes) and the backslash are shown escaped as
+    Python writes them (``\\n``, ``\\x1b``, ``\\u202e``), so a name can neither forge a line
+    nor recolour the terminal; cut in the middle beyond ``limit`` characters (None: never).
+    """
+    text = repr(os.fspath(value) if isinstance(value, os.PathLike) else str(value))[1:-1]
+    if limit is None or len(text) <= limit:
+        return text
     head = limit // 3
-    return text if len(text) <= limit else text[:head] + '...' + text[-(limit - head - 3):]
+    return text[:head] + '...' + text[-(limit - head - 3):]
+
+
+# every non-printable character below U+0100 (what a terminal acts on), keyed for translate
+_CONTROLS = {c: repr(chr(c))[1:-1] for c in (*range(0x20), *range(0x7f, 0xa0))}
+for _c in (0x2028, 0x2029, 0x200e, 0x200f, *range(0x202a, 0x202f), *range(0x2066, 0x206a)):
+    _CONTROLS[_c] = repr(chr(_c))[1:-1]
+
+
+def controls_escaped(text: str, keep: str = '') -> str:
+    """``text`` with its control characters escaped as ``plain`` shows them, except those in
+    ``keep`` (a message's own newlines): the net under ``plain`` for whole messages."""
+    table = _CONTROLS if not keep else {k: v for k, v in _CONTROLS.items()
+                                        if chr(k) not in keep}
+    return text.translate(table)
 
 
 def check_name(text, flag: str, *, utf8: bool = True) -> Path:

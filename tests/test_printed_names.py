@@ -1,0 +1,85 @@
+"""Issue 31.3: a name from outside (a CSV channel, a bag topic, a file name) is printed
+through one rule (``bridge_sim.io.paths.plain``): control characters escaped, so an ESC
+sequence cannot recolour the terminal and a newline in a name cannot forge a line such
+as ``bridge-sim spectrum: error: ...``. Hostile names through the real commands."""
+import numpy as np
+import pytest
+
+from bridge_sim.identification.synthetic import beam_shapes, modal_record
+from bridge_sim.io.paths import controls_escaped, plain
+from support.cli import run_cli
+
+FORGED = 'bridge-sim spectrum: error: forged'
+HOSTILE = ('red\x1b[31mX', f'nl\n{FORGED}', 'cr\rsecret', 'bidi\u202eevil')
+# a CSV line cannot hold a newline or CR in a header (the reader splits lines first)
+IN_CSV = ('red\x1b[31mX', f'nel\x85{FORGED}', 'bs\x08\x08\x08secret', 'bidi\u202eevil')
+
+
+def _check(out: str, err: str):
+    text = out + err
+    assert '\x1b' not in text and '\u202e' not in text
+    for line in text.splitlines():
+        assert not line.startswith(FORGED), line
+        assert not line.startswith('secret'), line
+    assert '\\r' not in text.replace('\\rsecret', '')  # only the name's own, escaped
+
+
+def test_plain_is_one_rule_for_any_name():
+    for name in HOSTILE:
+        shown = plain(name)
+        assert shown.isprintable() and shown.startswith(name[:2])
+    assert plain('a\\b') == 'a\\\\b'  # a backslash is escaped: an escape cannot be faked
+    assert plain('x' * 500, 30) == 'x' * 10 + '...' + 'x' * 17
+    assert controls_escaped('a\x1b[0m\nb', keep='\n') == 'a\\x1b[0m\nb'
+
+
+def _csv(path, names):
+    fs = 20.0
+    y = modal_record([0.35, 0.62], [0.01, 0.012], beam_shapes([0.3, 0.6], 2), fs, 600,
+                     seed=1)
+    quoted = ['"' + n.replace('"', '""') + '"' for n in names]
+    lines = ['time_s,' + ','.join(quoted)]
+    lines += [','.join([repr(i / fs)] + [repr(float(v)) for v in row] + ['nan'] * (
+        len(names) - y.shape[1])) for i, row in enumerate(y)]
+    path.write_text('\n'.join(lines) + '\n')
+    return path
+
+
+@pytest.mark.parametrize('command', ['identify', 'spectrum'])
+def test_hostile_csv_headers_are_printed_escaped(tmp_path, command):
+    """Two good channels with hostile names and two dead ones (each named in a note)."""
+    path = _csv(tmp_path / 'log.csv', IN_CSV)
+    r = run_cli(command, path)
+    _check(r.stdout, r.stderr)
+    shown = r.stdout + r.stderr
+    assert '\x85' not in shown and '\x08' not in shown
+    assert 'red\\x1b[31mX' in shown and f'nel\\x85{FORGED}' in shown, shown
+    assert 'bs\\x08\\x08\\x08secret' in shown
+
+
+def test_hostile_topic_names_are_printed_escaped(tmp_path):
+    """Sensors whose topic names hold ESC, newline, CR and a bidi override: info,
+    identify and spectrum show each escaped, and forge no line."""
+    from bridge_sim.identification.synthetic import beam_shapes, modal_record
+    from bridge_sim.sim.monitoring import SensorBatch
+    from support.sensors import write_sensor_bag
+
+    fs = 20.0
+    y = modal_record([0.35, 0.62], [0.01, 0.012], beam_shapes([0.2, 0.4, 0.6, 0.8], 2),
+                     fs, 600, seed=1)
+    t = np.arange(len(y)) / fs
+    batch = SensorBatch(t, y, HOSTILE, 1e-6)
+    bag = tmp_path / 'bag'
+    write_sensor_bag(bag, batch, 20.0)
+    for argv in (['info', bag], ['identify', bag], ['spectrum', bag, '--segment', '100']):
+        r = run_cli(*argv)
+        assert r.returncode == 0, (argv, r.stderr)
+        _check(r.stdout, r.stderr)
+        assert 'nl\\nbridge-sim' in r.stdout + r.stderr, (argv, r.stdout)
+
+
+def test_a_hostile_file_name_is_printed_escaped(tmp_path):
+    path = _csv(tmp_path / f'x\x1b[2J\n{FORGED}.csv', ('a', 'b'))
+    for command in ('identify', 'spectrum'):
+        r = run_cli(command, path)
+        _check(r.stdout, r.stderr)
