@@ -99,3 +99,25 @@ def test_csv_columns_of_other_quantities_are_left_out_by_name(tmp_path, engine):
     only = _write(tmp_path / 'only.csv', 10.0, y[:, :1], ['SG1 [ue]'])
     with pytest.raises(IdentificationError, match=r'no acceleration column.*SG1 \[ue\]'):
         read_csv(only, engine=engine)
+
+
+@pytest.mark.ros
+def test_a_bags_sensor_named_with_another_unit_is_left_out(tmp_path, capsys):
+    """The bag readers (spectrum's and identify's) apply the same rule to the sensor
+    names of the Imu topics: 'strain_ue' is left out with a note, 'mid' is read."""
+    from bridge_sim.cli.identify_input import read_bag
+    from bridge_sim.sim.monitoring import SensorBatch
+    from support.sensors import write_sensor_bag
+
+    fs = 5.0
+    y = modal_record([0.4], [0.01], np.ones((2, 1)), fs, 600, seed=5)
+    t = np.arange(1, len(y) + 1) / fs
+    bag = tmp_path / 'mixed'
+    write_sensor_bag(bag, SensorBatch(t, y, ('mid', 'strain_ue'), 0.0), 20.0)
+    rec = read_bag(bag)[0]
+    assert rec.channels == ('mid',)
+    assert any("'strain_ue': strain" in n for n in rec.notes), rec.notes
+    assert cli_main(['spectrum', str(bag), '--segment', '100', '--peaks', '1']) == 0
+    out, err = capsys.readouterr()
+    assert 'strain_ue' in err and 'strain' in err
+    assert 'sensor mid' in out and 'sensor strain_ue' not in out
