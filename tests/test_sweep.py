@@ -71,6 +71,35 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, argv, words):
     assert not out.exists()  # nothing was started
 
 
+@pytest.mark.parametrize('argv', [
+    # the product of three --vary of 10000 values each (1e12 bridges): refused by
+    # arithmetic, before one bridge of it is built (it used to take 23 GB and be killed)
+    ['--vary', 'ce_b=40:80:10000', '--vary', 'mb=900:950:10000', '--vary', 'sag=10:20:10000'],
+    ['--wind', '25:45:10000', '--vary', 'ce_b=40:80:10000'],
+    ['--wind', '25:45:100', '--amplitude', '0.1:1:100', '--vary', 'ce_b=40:80:1000'],
+    ['--wind', '25:45:100', '--turbulence', '0.1', '--seeds', '1000', '--vary',
+     'ce_b=40:80:100'],
+])
+def test_a_product_too_large_is_refused_before_it_is_built(tmp_path, capsys, argv,
+                                                           monkeypatch):
+    import bridge_sim.ensemble.grid as G
+
+    built = []
+    real = G.Variant.__init__
+
+    def counting(self, *a, **k):
+        built.append(1)
+        real(self, *a, **k)
+
+    monkeypatch.setattr(G.Variant, '__init__', counting)
+    out = tmp_path / 'out'
+    assert cli_main(['sweep', '--out', str(out), *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith('bridge-sim sweep: error:'), err
+    assert 'members' in err and f'more than {G.MAX_MEMBERS}' in err and '--vary' in err, err
+    assert not built and not out.exists()
+
+
 def test_unreachable_scheduler_fails_fast(tmp_path, capsys):
     with socket.socket() as s:  # a port on loopback that nothing listens on
         s.bind(('127.0.0.1', 0))

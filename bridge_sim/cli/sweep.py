@@ -47,6 +47,7 @@ Examples:
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import time
@@ -124,6 +125,7 @@ def build_plan(args):
         MAX_WIND,
         Plan,
         SweepError,
+        check_product,
         parse_range,
         parse_vary,
         variants_from_list,
@@ -134,15 +136,26 @@ def build_plan(args):
     from bridge_sim.physics.model.msm import critical_mode
 
     winds = parse_range(args.wind, '--wind', 0.0, MAX_WIND, 'm/s')
+    turb = getattr(args, 'turbulence', None)
     if args.bridges and (args.vary or args.config):
         raise SweepError('--bridges replaces --config and --vary: give one or the other')
     if args.bridges:
         variants = variants_from_list(args.bridges)
     else:
         base = load_params(args.config)
-        variants = variants_from_vary(base, [parse_vary(t, base) for t in args.vary])
+        varies = [parse_vary(t, base) for t in args.vary]
+        # the plan's size by arithmetic, before any bridge of the product is built
+        # (the amplitudes' range is checked against the spans below; here only counted)
+        counts = {'winds': len(winds)}
+        if turb is None or args.amplitude is not None:
+            counts['amplitudes'] = len(parse_range(args.amplitude or DEFAULT_AMPLITUDE,
+                                                   '--amplitude', -math.inf, math.inf, 'm'))
+        if turb is not None:
+            counts['seeds'] = args.seeds if args.seeds is not None else 32
+        counts.update((f'--vary {n}', len(v)) for n, v in varies)
+        check_product(counts, MAX_MEMBERS)
+        variants = variants_from_vary(base, varies)
     spans = [v.params['span'] for v in variants]
-    turb = getattr(args, 'turbulence', None)
     if turb is None:
         for name in ('seeds', 'duration'):
             if getattr(args, name, None) is not None:

@@ -118,8 +118,24 @@ def _name(p: BridgeParams) -> str:
     return Path(p.source).name if p.source else 'bridge'
 
 
-def variants_from_vary(base: BridgeParams, varies: list[tuple[str, np.ndarray]]):
-    """Cartesian product of the --vary ranges over ``base``; each bridge validated now."""
+def check_product(counts: dict, limit: int = MAX_MEMBERS) -> int:
+    """The product of ``counts`` (what -> number of values), refused past ``limit`` by
+    arithmetic alone: nothing of the size of the product is built first."""
+    total = 1
+    for n in counts.values():
+        total *= max(int(n), 1)
+    if total > limit:
+        shape = ' x '.join(f'{n} {w}' for w, n in counts.items())
+        raise SweepError(f'{total} members ({shape}) is more than {limit}; use coarser '
+                         'ranges or fewer --vary')
+    return total
+
+
+def variants_from_vary(base: BridgeParams, varies: list[tuple[str, np.ndarray]],
+                       limit: int = MAX_MEMBERS):
+    """Cartesian product of the --vary ranges over ``base``; each bridge validated now.
+    Its size is checked against ``limit`` before the product is built."""
+    check_product({f'--vary {n}': len(v) for n, v in varies}, limit)
     combos = [{}]
     for name, values in varies:
         if any(name in c for c in combos):
