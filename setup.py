@@ -28,6 +28,8 @@ setup(
     ],
     extras_require={
         'ros': ['ros-jazzy-rclpy[fastrtps]>=7.1', 'ros-jazzy-common-interfaces>=5.3'],
+        # colcon test runs pytest for a package that names it here (ament_python's way)
+        'test': ['pytest'],
     },
     zip_safe=True,
     maintainer='bridge_sim developers',
@@ -38,6 +40,7 @@ setup(
         'console_scripts': [
             'bridge-sim = bridge_sim.cli.main:main',
             'bridge_node = bridge_sim.cli.main:node_main',
+            'monitor = bridge_sim.cli.main:monitor_main',
         ],
     },
 )

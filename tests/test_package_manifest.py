@@ -207,13 +207,25 @@ def test_manifest_names_how_to_install_the_pip_only_libraries():
         assert f'\n{name}==' in '\n' + lock, f'{name} is not pinned in requirements.lock'
 
 
+#: what `colcon test` runs in the scratch workspace: a selected subset (the whole suite
+#: takes many minutes on two shared cores; README.md gives both commands): the bridge
+#: files and the CLI, the wind publisher over real DDS included, run by colcon's pytest
+#: step from the workspace's copy of tests/
+COLCON_TEST_SUBSET = ['tests/test_params.py', 'tests/test_cli.py', '-m', 'not slow']
+
+
 def _copy_source(dst: Path) -> None:
+    """The README's recipe: every file git tracks (`git archive HEAD | tar -x -C DST`),
+    from the working tree here so that uncommitted edits are the ones tested."""
     dst.mkdir(parents=True)
-    for name in ('package.xml', 'setup.py', 'setup.cfg', 'pyproject.toml'):
-        shutil.copy2(REPO / name, dst / name)
-    ignore = shutil.ignore_patterns('__pycache__', '*.pyc')
-    for name in ('bridge_sim', 'msgs_adapter', 'resource'):
-        shutil.copytree(REPO / name, dst / name, ignore=ignore)
+    listed = subprocess.run(['git', 'ls-files', '-z'], cwd=REPO, capture_output=True,
+                            timeout=60)
+    if listed.returncode != 0:
+        pytest.skip('not a git checkout: the recipe copies what git tracks')
+    for name in listed.stdout.decode().split('\0'):
+        if name and (REPO / name).is_file():
+            (dst / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(REPO / name, dst / name)
 
 
 @pytest.mark.slow
@@ -265,3 +277,28 @@ def test_colcon_builds_installs_and_the_ament_index_finds_it(tmp_path, subproces
         off = [s for s in socks if not s[1].startswith('127.0.0.1:')]
         assert not off, f'installed bridge_node: sockets off loopback: {off} (all: {socks})'
         assert 'Traceback' not in err, err[-2000:]
+    # issue 29.8: `colcon test` runs the copied tests/ (a subset here: COLCON_TEST_SUBSET)
+    tested = subprocess.run([str(colcon), 'test', '--base-paths', 'src',
+                             '--pytest-args', *COLCON_TEST_SUBSET], cwd=ws, env=env,
+                            capture_output=True, text=True, timeout=600)
+    assert tested.returncode == 0, tested.stdout[-3000:] + tested.stderr[-3000:]
+    import xml.etree.ElementTree as ET
+
+    suite = ET.parse(ws / 'build' / 'bridge_sim' / 'pytest.xml').getroot()
+    suite = suite if suite.tag == 'testsuite' else suite.find('testsuite')
+    ran = int(suite.get('tests')) - int(suite.get('skipped'))
+    assert ran >= 20 and suite.get('failures') == '0' and suite.get('errors') == '0', \
+        ET.tostring(suite)[:3000]
+    names = {c.get('classname', '') for c in suite.iter('testcase')}
+    assert any('test_cli' in n for n in names) and any('test_params' in n for n in names)
+    result = subprocess.run([str(colcon), 'test-result', '--test-result-base', 'build'],
+                            cwd=ws, env=env, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0 and f'{suite.get("tests")} tests' in result.stdout, \
+        result.stdout + result.stderr
+    # the monitor's executable, as `ros2 run bridge_sim monitor` starts it
+    mon = prefix / 'lib' / 'bridge_sim' / 'monitor'
+    assert mon.is_file() and os.access(mon, os.X_OK)
+    helped = subprocess.run([str(mon), '--help'], env=env, capture_output=True, text=True,
+                            timeout=120)
+    assert helped.returncode == 0 and 'bridge-sim monitor' in helped.stdout, \
+        helped.stdout + helped.stderr

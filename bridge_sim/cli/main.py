@@ -124,9 +124,19 @@ def main(argv: list[str] | None = None) -> int:
     whole process (``bridge_sim.signals``): SIGINT or SIGTERM at any moment, exit 130."""
     if argv is not None:
         return _main(list(argv))
+    return _console([])
+
+
+def monitor_main() -> int:
+    """The ``monitor`` console script (``ros2 run bridge_sim monitor``): ``bridge-sim
+    monitor`` with the same arguments, exit codes and signal rule."""
+    return _console(['monitor'])
+
+
+def _console(command: list[str]) -> int:
     signals.install()
     try:
-        status = _main(sys.argv[1:])
+        status = _main(command + sys.argv[1:])
     except KeyboardInterrupt:  # before or after the command's own handling
         status = signals.SIGNAL_EXIT
     except Exception:
