@@ -79,6 +79,77 @@ def test_node_records_what_it_publishes(ros_context, tmp_path):
     assert by_topic['/deck/points'] == len(pts)
 
 
+def test_recorded_qos_is_what_each_publisher_offers(ros_context, tmp_path):
+    """Issue 29.7: every topic's offered_qos_profiles in the bag is what its publisher
+    offers in the graph (the Imu topics' depth follows the factor: 18 at factor 2, not
+    rclpy's default 10), and wind/speed, which the node only subscribes to, carries the
+    wind publisher's own profile, not one made up. Read back by mcap's and rosbags'
+    readers, not ours."""
+    import yaml
+    from mcap.reader import make_reader
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rosbags.rosbag2 import Reader
+    from std_msgs.msg import Float64
+
+    from bridge_sim.ros.node import make_node
+
+    bag = tmp_path / 'run'
+    node = make_node(ros_context, parameter_overrides=[
+        Parameter('record_path', value=str(bag)), Parameter('sensors', value=True),
+        Parameter('real_time_factor', value=2.0)])
+    gust = Node('gust', context=ros_context)
+    wind_qos = QoSProfile(depth=7, reliability=ReliabilityPolicy.BEST_EFFORT,
+                          durability=DurabilityPolicy.VOLATILE)
+    pub = gust.create_publisher(Float64, 'wind/speed', wind_qos)
+    gust.create_timer(0.05, lambda: pub.publish(Float64(data=30.0)))
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(node)
+    ex.add_node(gust)
+    imu = dict(node.imu._full)  # sensor name -> its topic's full name
+    assert spin_until(ex, lambda: node.imu.published > 30 and node.recorder.writer.counts()
+                      .get('/wind/speed', 0) > 2, timeout=30)
+    # reliability and durability as the graph shows them to another node; the depth is
+    # not discovered (the graph says 0): the publisher's own
+    offered = {}
+    pubs = {**{t: node.imu._pubs[n] for n, t in imu.items()},
+            **{node.out._fqn[t]: p for t, p in node.out.pub.items()}}
+    for topic in [*imu.values(), '/deck/points', '/bridge/description', '/clock']:
+        infos = gust.get_publishers_info_by_topic(topic)
+        assert len(infos) == 1, (topic, infos)
+        q = infos[0].qos_profile
+        offered[topic] = (pubs[topic].qos_profile.depth, q.reliability.name.lower(),
+                          q.durability.name.lower())
+    wind_seen = node.get_publishers_info_by_topic('/wind/speed')[0].qos_profile
+    node.close()
+    node.destroy_node()
+    gust.destroy_node()
+
+    with open(next(bag.glob('*.mcap')), 'rb') as f:
+        channels = make_reader(f).get_summary().channels.values()
+    stored = {c.topic: yaml.safe_load(c.metadata['offered_qos_profiles']) for c in channels}
+    for topic, q in offered.items():
+        (got,) = stored[topic]
+        assert (got['depth'], got['reliability'], got['durability']) == q, topic
+    depths = {stored[t][0]['depth'] for t in imu.values()}
+    # sensor_rate 100 Hz x factor 2 / publish_rate 50 Hz = 4 samples a tick: 2 x 4 + 10
+    assert depths == {18}, depths
+    assert stored['/bridge/description'][0]['durability'] == 'transient_local'
+    # wind/speed: the gust node's profile as the graph gives it (rosbag2 stores the same),
+    # depth and history undiscovered, not rclpy's reliable default
+    (wind,) = stored['/wind/speed']
+    assert (wind['reliability'], wind['durability']) == ('best_effort', 'volatile'), wind
+    assert (wind['depth'], wind['history']) == (wind_seen.depth,
+                                                wind_seen.history.name.lower()), wind
+    with Reader(bag) as reader:  # rosbags: metadata.yaml and the channels agree
+        by_topic = {c.topic: c.ext.offered_qos_profiles for c in reader.connections}
+    assert set(by_topic) == set(stored)
+    assert by_topic['/wind/speed'][0].reliability.name.lower() == 'best_effort'
+    assert {by_topic[t][0].depth for t in imu.values()} == {18}
+
+
 @pytest.fixture
 def full_disk(tmp_path):
     """A 512 KiB tmpfs (a real full disk); skipped where mounting is not permitted."""

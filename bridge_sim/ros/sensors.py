@@ -66,6 +66,9 @@ class ImuSink:
         self._pubs = {n: node.create_publisher(Imu, t, qos) for n, t in self.topics.items()}
         self._full = {n: node.resolve_topic_name(t) for n, t in self.topics.items()}
         self.recorder = recorder
+        if hasattr(recorder, 'declare'):  # the bag stores what each publisher offers
+            for n, p in self._pubs.items():
+                recorder.declare(self._full[n], IMU_TYPE, [p.qos_profile])
         self.include_gravity = include_gravity
         self.published = 0
         self._templates: dict = {}

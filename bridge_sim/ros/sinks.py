@@ -68,12 +68,19 @@ class RecorderSink:
             raise RecordingStopped(self.error) from None
 
     def declare(self, topic: str, type_name: str, profiles) -> None:
-        """Add ``topic`` with the publisher's QoS (rclpy profiles) before its first
-        message, so a replay offers it the same way (e.g. transient local)."""
+        """Add ``topic`` with its publishers' offered QoS (rclpy profiles) before its first
+        message, so a replay offers it the same way (e.g. transient local). An empty
+        ``profiles`` stores an empty list: no publisher was seen, no profile invented."""
         from msgs_adapter.mcap import qos_yaml
 
-        if self.writer is not None:
-            self.writer.add_topic(topic, type_name, qos_yaml(profiles))
+        if self.writer is None:
+            return
+        try:
+            self.writer.add_topic(topic, type_name, qos_yaml(profiles) if profiles else '[]')
+        except (OSError, *USER_ERRORS) as exc:
+            self.error = f'recording to {self.path} stopped after {self.messages} messages: {exc}'
+            self._close_quietly()
+            raise RecordingStopped(self.error) from None
 
     def _close_quietly(self) -> None:
         w, self.writer = self.writer, None
@@ -105,6 +112,14 @@ class GuardedRecorder:
         except RecordingStopped as exc:
             self.on_error(str(exc))
 
+    def declare(self, topic: str, type_name: str, profiles) -> None:
+        if self.recorder is None or not self.recorder.active:
+            return
+        try:
+            self.recorder.declare(topic, type_name, profiles)
+        except RecordingStopped as exc:
+            self.on_error(str(exc))
+
 
 class Tee:
     """Writes to every target that has a ``write(topic, type_name, cdr, log_time_ns)`` (the
@@ -116,6 +131,12 @@ class Tee:
     def write(self, topic: str, type_name: str, cdr: bytes, log_time_ns: int) -> None:
         for t in self.targets:
             t.write(topic, type_name, cdr, log_time_ns)
+
+    def declare(self, topic: str, type_name: str, profiles) -> None:
+        """The topic's offered QoS, to the targets that store it (a recorder)."""
+        for t in self.targets:
+            if hasattr(t, 'declare'):
+                t.declare(topic, type_name, profiles)
 
 
 class PublisherSink:
@@ -154,8 +175,9 @@ class PublisherSink:
         self._all = frozenset(self.pub)
         self._with_subscribers = self._all
         self._subscribers_due = Throttle(SUBSCRIBERS_PERIOD_S)
+        self._declared: set[str] = set()  # topics whose QoS the recorder has
         if recorder is not None:
-            recorder.declare(self._fqn[T.DESCRIPTION], T.TYPES[T.DESCRIPTION], [latched])
+            self._declare(T.DESCRIPTION)
 
     def set_monitoring(self, on: bool) -> None:
         """Advertise the 'monitoring' topics (monitoring/alarm, monitoring/psd) while the
@@ -274,10 +296,27 @@ class PublisherSink:
         if self.recorder is None or not self.recorder.active:
             return
         try:
+            if topic not in self._declared:
+                self._declare(topic)
             self.recorder.write(self._fqn[topic], T.TYPES[topic], cdr, stamp_ns)
         except RecordingStopped as exc:
             if self.on_recording_error is not None:
                 self.on_recording_error(str(exc))
+
+
+    def _declare(self, topic: str) -> None:
+        """Give the recorder ``topic``'s offered QoS before its first message: the
+        node's own publisher's profile, or for a topic the node only subscribes to
+        (wind/speed) the profiles its publishers offer in the graph now (rosbag2's
+        offered_qos_profiles), none if none is seen; never an invented one."""
+        pub = self.pub.get(topic)
+        if pub is not None:
+            profiles = [pub.qos_profile]
+        else:
+            profiles = [i.qos_profile for i in
+                        self.node.get_publishers_info_by_topic(self._fqn[topic])]
+        self._declared.add(topic)
+        self.recorder.declare(self._fqn[topic], T.TYPES[topic], profiles)
 
 
 def decode_wind(cdr: bytes) -> float:

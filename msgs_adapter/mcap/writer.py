@@ -184,7 +184,7 @@ class BagWriter:
         if not topic.startswith('/'):
             raise BagWriteError(f'topic {topic!r} must be a fully qualified name (leading /)')
         qos = parse_qos_yaml(qos_text) if qos_text is not None else [default_qos()]
-        text = qos_yaml(qos)
+        text = qos_yaml(qos) if qos else '[]'  # [] : no publisher's profile known
         schema_id = self._schemas.get(type_name)
         if schema_id is None:
             data = schema if schema is not None else schema_text(type_name).encode('utf-8')
