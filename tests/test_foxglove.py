@@ -131,6 +131,57 @@ def test_run_serves_the_topics_to_a_foxglove_client(ros_context):
         node.close()  # closes the Foxglove server with the other sinks
 
 
+def test_description_reaches_late_foxglove_clients_and_ros_subscribers(ros_context):
+    """Issue 29.5: bridge/description is state (transient local). It is published when
+    the node starts, before `run --foxglove` attaches the Foxglove server (as
+    ros/process.py does here), yet a Foxglove client that connects after many frames,
+    and a second one later still, each get it on subscribing; so does a ROS
+    subscriber (transient local, depth 1) that joins after the node has run a while."""
+    from rclpy.node import Node
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+
+    from bridge_sim.ros.foxglove_server import FoxgloveSink
+    from support.foxglove_ws import FoxgloveClient
+
+    node, ex = bridge_node(ros_context, real_time_factor=20.0)
+    fox = FoxgloveSink(port=0)
+    node.add_tap(fox)
+    clients, lis = [], None
+    try:
+        def late_client():
+            assert spin_until(ex, lambda: False, timeout=1.0) is False  # time passes
+            client = FoxgloveClient('127.0.0.1', fox.port)
+            clients.append(client)
+            assert spin_until(ex, lambda: '/bridge/description' in client.by_topic,
+                              timeout=10), client.by_topic.keys()
+            sub = client.subscribe('/bridge/description')
+            assert spin_until(ex, lambda: client.decoded(sub), timeout=10), \
+                'a late Foxglove client got no bridge/description'
+            return json.loads(client.decoded(sub)[-1].data)
+
+        first = late_client()
+        assert first['schema'] == 'bridge-sim-description/1' and node.ticks > 10
+        ticks = node.ticks
+        second = late_client()
+        assert second == first and node.ticks > ticks
+        # a ROS subscriber that joins late, with the topic's QoS
+        lis = Node('late_listener', context=ros_context)
+        ex.add_node(lis)
+        got = []
+        lis.create_subscription(String, 'bridge/description', lambda m: got.append(m.data),
+                                QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                           durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        assert spin_until(ex, lambda: got, timeout=10), 'a late ROS subscriber got nothing'
+        assert json.loads(got[-1]) == first
+    finally:
+        for c in clients:
+            c.close()
+        if lis is not None:
+            lis.destroy_node()
+        node.close()
+
+
 def test_foxglove_port_in_use_is_one_clear_error():
     import socket
 

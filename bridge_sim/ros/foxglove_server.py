@@ -7,6 +7,13 @@ channel is advertised with its ROS 2 schema (``ros2msg``, the text rosbag2 store
 ``msgs_adapter.mcap.schemas.schema_text``) and ``cdr`` encoding, so Foxglove's app
 (``ws://127.0.0.1:8765``) decodes them as it decodes a ROS 2 bag; nothing is sent for a
 channel no client subscribes to (the SDK's server filters).
+
+A latched topic (``latch(topic)``: bridge/description, transient local on ROS) keeps its
+latest message, and every new subscriber of its channel gets it at once, as a late ROS
+subscriber gets a transient-local topic's last sample: a client that connects long
+after the description was published still learns the run. (The SDK logs to all of a
+channel's subscribers at once, so the earlier ones get that message again: it is state,
+the same bytes.)
 """
 from __future__ import annotations
 
@@ -34,15 +41,18 @@ class FoxgloveSink:
             raise FoxgloveError(f'--foxglove-port {port} must be 0..65535')
         self._foxglove = foxglove
         self._context = foxglove.Context()
+        self._channels: dict = {}
+        self._latched: set[str] = set()
+        self._latest: dict[str, tuple[bytes, int]] = {}  # latched topic -> its last message
         try:
             self.server = foxglove.start_server(name=name, host=host, port=int(port),
-                                                context=self._context)
+                                                context=self._context,
+                                                server_listener=_Resend(self))
         except Exception as exc:  # noqa: BLE001 - the SDK raises its own error types
             raise FoxgloveError(f'cannot serve Foxglove on {host}:{port}: {exc} (pick '
                                 'another --foxglove-port)') from None
         self.host = host
         self.port = self.server.port
-        self._channels: dict = {}
         self.messages = 0
 
     @property
@@ -60,9 +70,22 @@ class FoxgloveSink:
                 topic, schema=schema, message_encoding='cdr', context=self._context)
         return ch
 
+    def latch(self, topic: str) -> None:
+        """Keep ``topic``'s latest message for every later subscriber (see the module)."""
+        self._latched.add(topic)
+
     def write(self, topic: str, type_name: str, cdr: bytes, log_time_ns: int) -> None:
-        self._channel(topic, type_name).log(bytes(cdr), log_time=int(log_time_ns))
+        data = bytes(cdr)
+        if topic in self._latched:
+            self._latest[topic] = (data, int(log_time_ns))
+        self._channel(topic, type_name).log(data, log_time=int(log_time_ns))
         self.messages += 1
+
+    def _subscribed(self, topic: str) -> None:
+        """A client subscribed to ``topic``: the latest message of a latched one."""
+        latest, ch = self._latest.get(topic), self._channels.get(topic)
+        if latest is not None and ch is not None:
+            ch.log(latest[0], log_time=latest[1])
 
     def close(self) -> None:
         server, self.server = getattr(self, 'server', None), None
@@ -70,3 +93,14 @@ class FoxgloveSink:
             for ch in self._channels.values():
                 ch.close()
             server.stop()
+
+
+class _Resend:
+    """The server's listener (``foxglove.websocket.ServerListener``): a new subscription
+    to a latched channel gets its latest message."""
+
+    def __init__(self, sink: FoxgloveSink):
+        self.sink = sink
+
+    def on_subscribe(self, client, channel) -> None:
+        self.sink._subscribed(channel.topic)

@@ -163,7 +163,7 @@ class BridgeNode(Node):
     def add_tap(self, tap) -> None:
         """Give every message's bytes also to ``tap`` (``write(topic, type_name, cdr,
         log_time_ns)``, ``close()``; a FoxgloveSink), the accelerometers' included."""
-        self.out.taps.append(tap)
+        self.out.add_tap(tap)
         self._make_imu_sink()
 
     @staticmethod

@@ -158,6 +158,13 @@ class Replayer:
             name: node.create_publisher(message_class(t.type_name), name,
                                         publisher_qos(t.qos_yaml))
             for name, t in chosen.items()}
+        from rclpy.qos import DurabilityPolicy
+
+        for name, pub in self.publishers.items():  # state topics: a later client gets them
+            if pub.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL:
+                for tap in self.taps:
+                    if hasattr(tap, 'latch'):
+                        tap.latch(name)
         self._clock_pub = None
         if self.clock:
             from rosgraph_msgs.msg import Clock

@@ -253,7 +253,20 @@ class PublisherSink:
 
     def describe(self, doc: dict, stamp_ns: int) -> None:
         """Publish (and record) the run's description (``sim.description``)."""
+        self._description_ns = stamp_ns
         self.send(T.DESCRIPTION, rm.string_msg(dumps(doc)), stamp_ns)
+
+    def add_tap(self, tap) -> None:
+        """Give every later message's bytes also to ``tap`` (a FoxgloveSink), and the
+        description now: it is state (transient local), published before the tap came,
+        and a tap that can (``latch``) keeps it for its later subscribers."""
+        self.taps.append(tap)
+        fqn = self._fqn[T.DESCRIPTION]
+        if hasattr(tap, 'latch'):
+            tap.latch(fqn)
+        if T.DESCRIPTION in self.last:
+            tap.write(fqn, T.TYPES[T.DESCRIPTION], self.last[T.DESCRIPTION],
+                      self._description_ns)
 
     def event(self, event: Event) -> None:
         pass  # events reach ROS as log lines and /diagnostics, written by the node
