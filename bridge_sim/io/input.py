@@ -13,12 +13,15 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 from pathlib import Path
 
 from bridge_sim.errors import IoError
 from bridge_sim.io.paths import check_name, kind, plain, shown
 
 MAX_DEPTH = 32  # nesting of mappings and lists in any document read
+MAX_INT = 2**63 - 1  # a whole number read from a document fits in int64 (stamps, seeds)
+MIN_NORMAL = sys.float_info.min  # a nonzero float below this is subnormal (2.2e-308)
 MiB = 2**20
 
 
@@ -90,6 +93,39 @@ def check_depth(doc, name: str = 'document', limit: int = MAX_DEPTH) -> None:
             stack.extend((v, d + 1) for v in (x.values() if isinstance(x, dict) else x))
 
 
+def _field(path: tuple) -> str:
+    return ''.join(f'[{k}]' if isinstance(k, int) else (f'.{k}' if i else str(k))
+                   for i, k in enumerate(path)) or '(the document)'
+
+
+def check_numbers(doc, name: str = 'document') -> None:
+    """InputError naming the field if ``doc`` holds a whole number beyond int64 (a
+    400-digit integer overflows every float conversion) or a subnormal float (nonzero
+    and below 2.2e-308: no physical value, and it loses its digits in any arithmetic).
+    Huge but normal floats are left to the fields' own range checks."""
+    stack = [(doc, ())]
+    while stack:
+        x, path = stack.pop()
+        if isinstance(x, bool):
+            continue
+        if isinstance(x, int):
+            if abs(x) > MAX_INT:
+                digits = len(str(abs(x))) if abs(x) < 10**4000 else 'thousands of'
+                raise InputError(f'{name}: {shown(_field(path), 80)} is a {digits}-digit '
+                                 f'integer, beyond the {MAX_INT} a number here may be; '
+                                 'give a physical value')
+        elif isinstance(x, float):
+            if x != 0.0 and abs(x) < MIN_NORMAL:
+                raise InputError(f'{name}: {shown(_field(path), 80)} = {x!r} is subnormal '
+                                 f'(nonzero and below {MIN_NORMAL:.3g}); give 0 or a '
+                                 'physical value')
+        elif isinstance(x, dict):
+            stack.extend((v, path + (k if isinstance(k, (str, int)) else repr(k),))
+                         for k, v in x.items())
+        elif isinstance(x, (list, tuple)):
+            stack.extend((v, path + (i,)) for i, v in enumerate(x))
+
+
 def parse_yaml(text: str, name: str):
     """A YAML document from text: safe loader, no aliases, bounded depth."""
     import yaml
@@ -107,7 +143,7 @@ def parse_yaml(text: str, name: str):
             elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
                 depth -= 1
         _no_duplicate_keys(yaml.compose(text, Loader=yaml.SafeLoader), name)
-        return yaml.safe_load(text)
+        doc = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, 'problem_mark', None)
         where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
@@ -116,6 +152,12 @@ def parse_yaml(text: str, name: str):
                          ) from None
     except RecursionError:
         raise InputError(f'{name}: nested too deeply') from None
+    except ValueError as exc:  # e.g. an integer of more than 4300 digits
+        if isinstance(exc, InputError):
+            raise
+        raise InputError(f'{name}: a value cannot be read ({shown(str(exc), 80)})') from None
+    check_numbers(doc, name)
+    return doc
 
 
 def _no_duplicate_keys(node, name: str) -> None:
@@ -161,6 +203,7 @@ def read_json(path, *, what: str = 'JSON file', max_bytes: int = 64 * MiB, flag:
             raise
         raise InputError(f'{name}: not valid JSON ({shown(str(exc), 80)})') from None
     check_depth(doc, name)
+    check_numbers(doc, name)
     return doc
 
 

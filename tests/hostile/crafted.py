@@ -37,6 +37,13 @@ def bridge_files() -> dict[str, bytes]:
         'span_inf': _bridge_with('span: .inf'),
         'span_1e400': _bridge_with('span: 1e400'),
         'span_negative': _bridge_with('span: -195'),
+        # numbers from outside (issue 31): beyond int64, past Python's 4300-digit limit,
+        # subnormal as a YAML float and as a string the physics converts
+        'span_400_digits': _bridge_with('span: ' + '9' * 400),
+        'span_5000_digits': _bridge_with('span: ' + '9' * 5000),
+        'span_subnormal': _bridge_with('span: 1.0e-320'),
+        'span_subnormal_string': _bridge_with('span: "1e-320"'),
+        'dimensionless_400_digits': b'dimensionless:\n  rho2: ' + b'9' * 400 + b'\n',
         'span_null': _bridge_with('span:'),
         'missing_fields': b'span: 195\n',
         'unknown_key': BRIDGE_FIELDS.encode() + b'colour: red\n',
@@ -83,6 +90,9 @@ def branch_files() -> dict[str, bytes]:
         'amplitude_string': _branch([dict(GOOD_POINT, amplitude_m='0.2')]),
         'amplitude_list': _branch([dict(GOOD_POINT, amplitude_m=[0.2])]),
         'wind_1e400': b'{"branch": [{"U_m_per_s": 1e400, "amplitude_m": 0.2, "stable": true}]}',
+        'wind_400_digits': b'{"branch": [{"U_m_per_s": ' + b'9' * 400 +
+                           b', "amplitude_m": 0.2, "stable": true}]}',
+        'amplitude_subnormal': _branch([dict(GOOD_POINT, amplitude_m=1e-320)]),
         'wind_negative': _branch([dict(GOOD_POINT, U_m_per_s=-5.0)]),
         'key_missing': _branch([{'U_m_per_s': 35.0, 'stable': True}]),
         'non_utf8': b'{"branch": [], "note": "caf\xe9"}',

@@ -33,6 +33,7 @@ import math
 from dataclasses import dataclass, field
 
 from bridge_sim.physics.model.params import (
+    MIN_NORMAL,
     BridgeParams,
     ParameterError,
     check_group_ranges,
@@ -70,8 +71,13 @@ def _number(section: str, name: str, value, spec, source: str) -> float:
             raise ParameterError(f'{what} must be a plain number, got {echo(value)}') from None
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ParameterError(f'{what} must be a number, got {echo(value)}')
+    if isinstance(value, int) and abs(value) > 10**300:  # float() would overflow
+        raise ParameterError(f'{what} must be a physical value, got a huge integer')
     if not math.isfinite(value):
         raise ParameterError(f'{what} must be finite, got {value!r}')
+    if value != 0 and abs(value) < MIN_NORMAL:
+        raise ParameterError(f'{what} = {value!r} is subnormal (nonzero and below '
+                             f'{MIN_NORMAL:.3g}): give 0 or a physical value')
     below = value < lo if lo_incl else value <= lo
     if below or value > hi:
         bound = '>=' if lo_incl else '>'

@@ -65,6 +65,8 @@ OMEGA_RANGE = (1e-4, 1e3)  # time scale Omega [rad/s]
 # -0.0, subnormals and 1e-300 are calm.
 CALM_WIND = 1e-3
 
+MIN_NORMAL = 2.2250738585072014e-308  # the smallest normal double; below it, subnormal
+
 
 def aerodynamic_wind(u: float) -> float:
     """The wind the aerodynamic terms see: u, or 0.0 below CALM_WIND (calm)."""
@@ -92,8 +94,15 @@ def _check_field(name: str, value, source: str = '') -> None:
             f'{where}{name} [{unit}] must be a number, got {echo(value)} '
             f'({type(value).__name__})'
         )
+    if isinstance(value, int) and abs(value) > 10**300:  # float() would overflow
+        raise ParameterError(f'{where}{name} [{unit}] must be a physical value, got a '
+                             f'{len(str(abs(value))) if abs(value) < 10**4000 else "huge"}'
+                             '-digit integer')
     if not math.isfinite(value):
         raise ParameterError(f'{where}{name} [{unit}] must be finite, got {value!r}')
+    if value != 0 and abs(value) < MIN_NORMAL:
+        raise ParameterError(f'{where}{name} [{unit}] = {value!r} is subnormal (nonzero and '
+                             f'below {MIN_NORMAL:.3g}): give 0 or a physical value')
     below = value < lo if lo_incl else value <= lo
     if below or value > hi:
         bound = '>=' if lo_incl else '>'
