@@ -93,7 +93,7 @@ def read_bag(path, pattern=None, progress=None):
             if progress and count % 200_000 == 0:
                 progress(count)
         elif m.topic.endswith('wind/speed') and m.type_name == WIND_TYPE:
-            wt.append(m.log_time_ns * 1e-9)
+            wt.append(m.log_time_ns)
             wv.append(float(m.decode().data))
         elif description is None and m.topic.endswith(topics.DESCRIPTION) and \
                 m.type_name == topics.TYPES[topics.DESCRIPTION]:
@@ -117,10 +117,10 @@ def read_bag(path, pattern=None, progress=None):
         idx = np.searchsorted(stamps, np.fromiter(d.keys(), np.int64))
         acc[idx, j] = np.fromiter(d.values(), float)
     t0 = stamps[0]
-    t = (stamps - t0) * 1e-9
+    t = (stamps - t0) / 1e9  # the start subtracted in integer ns, then seconds
     wind = None
     if wt:
-        wind = (np.array(wt) - t0 * 1e-9, np.array(wv))
+        wind = ((np.array(wt, np.int64) - t0) / 1e9, np.array(wv))  # exact: ints first
     rec = Record(t, acc, tuple(names), *(wind if wind else (None, None)),
                  notes=tuple(notes))
     return rec, custom, description
@@ -150,7 +150,7 @@ def read_sensors(path, names=None, progress=None):
 
     data: dict[str, list] = {}
     wind = []
-    gravity: list[tuple[float, float]] = []  # (stamp [s], sensor_gravity [m/s^2])
+    gravity: list[tuple[int, float]] = []  # (stamp [ns], sensor_gravity [m/s^2])
     count = 0
     for m in read_messages(path):
         if m.type_name == IMU_TYPE and m.topic.endswith('/imu'):
@@ -161,7 +161,7 @@ def read_sensors(path, names=None, progress=None):
             if row is None:
                 msg = m.decode()
                 row = (ns_from_time(msg.header.stamp), msg.linear_acceleration.z)
-            data.setdefault(name, []).append((row[0] * 1e-9, row[1]))
+            data.setdefault(name, []).append((int(row[0]), row[1]))
             count += 1
             if progress and count % 100_000 == 0:
                 progress(count)
@@ -171,16 +171,21 @@ def read_sensors(path, names=None, progress=None):
             gravity += _gravity_statuses(m.decode())
     for note in _not_accelerations(data):
         print(note, file=sys.stderr)
+    # stamps from the first in integer nanoseconds, then seconds: exact, whatever the origin
+    t0 = min((min(r[0] for r in rows) for rows in data.values()), default=0)
+    gravity = [((g_ns - t0) / 1e9, g) for g_ns, g in gravity]
     out = {}
     for name, rows in data.items():
-        a = np.array(rows)
-        a = a[np.argsort(a[:, 0], kind='stable')]
-        out[name] = (a[:, 0], a[:, 1] - _gravity(a[:, 0], a[:, 1], gravity))
+        ns = np.array([r[0] for r in rows], np.int64)
+        order = np.argsort(ns, kind='stable')
+        t = (ns[order] - t0) / 1e9
+        z = np.array([r[1] for r in rows], float)[order]
+        out[name] = (t, z - _gravity(t, z, gravity))
     return out, (float(np.mean(wind)) if wind else math.nan)
 
 
 def _gravity_statuses(msg) -> list[tuple[float, float]]:
-    """(stamp [s], gravity [m/s^2]) of the statuses of a DiagnosticArray that say what
+    """(stamp [ns], gravity [m/s^2]) of the statuses of a DiagnosticArray that say what
     the Imu readings carry (``Diag.SENSOR_GRAVITY``)."""
     from bridge_sim.sim.frame import Diag
     from msgs_adapter.ros_msgs import diagnostics_values, ns_from_time
@@ -191,7 +196,7 @@ def _gravity_statuses(msg) -> list[tuple[float, float]]:
             g = float(d[Diag.SENSOR_GRAVITY])
         except (KeyError, ValueError):
             continue
-        out.append((ns_from_time(msg.header.stamp) * 1e-9, g))
+        out.append((ns_from_time(msg.header.stamp), g))
     return out
 
 

@@ -75,13 +75,15 @@ def _rate(stamps, name):
     if len(stamps) < 64:
         raise CliError(f'sensor {plain(name)}: {len(stamps)} samples; a spectrum needs at '
                              'least 64 (record longer)')
+    from bridge_sim.identification.record import step_ns
+
     dt = np.diff(stamps)
-    step = float(np.median(dt))
+    step = step_ns(stamps) / 1e9  # exact: the median integer-ns step (issue 31.5)
     if not step > 0 or np.max(np.abs(dt - step)) > 0.01 * step:
         raise CliError(f'sensor {plain(name)}: samples are not evenly spaced (median '
                              f'{step:g} s, worst {np.max(dt):g} s): a gap in the recording? '
                              'messages were lost')
-    return 1.0 / step
+    return 1e9 / step_ns(stamps)
 
 
 def model_modes(params, mean_wind: float):

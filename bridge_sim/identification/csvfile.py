@@ -34,7 +34,8 @@ from __future__ import annotations
 
 import csv
 import math
-from datetime import UTC, datetime
+from datetime import UTC, datetime, timedelta
+from decimal import ROUND_HALF_EVEN, Decimal, InvalidOperation
 from pathlib import Path
 
 import numpy as np
@@ -98,7 +99,7 @@ def read_csv(path, *, time_column: str = TIME_COLUMN, wind_column: str = WIND_CO
     if n == 0:
         raise IdentificationError(f'{p}: a header and no data')
     t_raw = columns[names.index(time_column)]
-    t, t_note = _times(p, t_raw, bad.get(time_column), time_column)
+    t, origin_s, t_note = _times(p, t_raw, bad.get(time_column), time_column)
     if t_note:
         notes.append(t_note)
     cols = {}
@@ -132,7 +133,7 @@ def read_csv(path, *, time_column: str = TIME_COLUMN, wind_column: str = WIND_CO
                                   + (f' ({left_out_note(other)})' if other else ''))
     acc = np.column_stack(list(cols.values()))
     return Record(t, acc, tuple(cols), None if wind is None else t.copy(), wind,
-                  notes=tuple(notes))
+                  notes=tuple(notes), origin_s=origin_s)
 
 
 _LOWER_NULLS = {x.lower() for x in NULLS} | {'inf', '-inf', '+inf'}
@@ -225,37 +226,81 @@ def _parse_python(text, first_row: int, delim: str, names, time_column: str):
     cols, bad, commas = [], {}, []
     for j, name in enumerate(names):
         cells = [r[j] for r in rows]
+        if name == time_column:
+            vals, bad[name], comma = _stamps_ns(cells, delim)
+            cols.append(vals)
+            commas += [name] if comma else []
+            continue
         vals, comma = _numbers(cells, delim)
         if comma:
             commas.append(name)
         miss = ~np.isfinite(vals)
-        if name == time_column and miss.all() and cells:
-            iso = _iso_seconds(cells)
-            if iso is not None:
-                vals, miss = iso, np.zeros(len(cells), bool)
-                bad[name] = ISO
         if miss.any():
             bad[name] = {cells[i].strip() for i in np.flatnonzero(miss)[:10000]}
         cols.append(vals)
     return cols, bad, skipped, commas
 
 
-def _iso_seconds(cells):
-    """Seconds since the epoch of ISO 8601 date-times (naive ones taken as UTC), or None
-    when the first cell is not one; a later cell that is not one is NaN."""
+MISSING_NS = np.iinfo(np.int64).min  # a stamp that is not a time
+MAX_STAMP_S = 4e9  # |stamp| [s] at most: epoch seconds to 2096; differences fit int64 ns
+_NS = Decimal(10) ** 9
+
+
+def _stamps_ns(cells, delim: str):
+    """The time column exactly: (int64 nanoseconds, MISSING_NS where a cell is not a
+    time; ``ISO`` or the set of the texts that are not times; whether a decimal comma
+    was read). Numbers are read as exact
+    decimals (``Decimal``), never through a float, so '1735000000.05' and '-999.95' keep
+    every digit; ISO 8601 date-times (if the first cell is one) to the microsecond. A
+    decimal comma is read as the point where the delimiter is not a comma."""
+    out = np.full(len(cells), MISSING_NS, np.int64)
+    comma = False
+    for i, c in enumerate(cells):
+        c = c.strip()
+        if delim != ',' and ',' in c:
+            c, comma = c.replace(',', '.'), True
+        whole, _, frac = c.partition('.')
+        if 0 < len(frac) <= 9 and frac.isdigit() and whole.lstrip('-').isdigit() and \
+                len(whole) < 11:  # the usual '1798000000.05': integers only, no Decimal
+            ns = int(whole) * 10**9 + int(frac) * 10**(9 - len(frac)) * (
+                -1 if whole.startswith('-') else 1)
+            if abs(ns) <= MAX_STAMP_S * 1e9:
+                out[i] = ns
+            continue
+        try:
+            d = Decimal(c)
+        except InvalidOperation:
+            continue
+        if d.is_finite() and abs(d) <= MAX_STAMP_S:
+            out[i] = int((d * _NS).to_integral_value(ROUND_HALF_EVEN))
+    ok = out != MISSING_NS
+    if not ok.any() and cells:
+        iso = _iso_ns(cells)
+        if iso is not None:
+            return iso, ISO, False
+    return out, {cells[i].strip() for i in np.flatnonzero(~ok)[:10000]}, comma
+
+
+def _iso_ns(cells):
+    """Nanoseconds since the epoch of ISO 8601 date-times (naive ones taken as UTC),
+    exact to the microsecond (integer arithmetic on the datetime), or None when the
+    first cell is not one; a later cell that is not one is MISSING_NS."""
+    epoch = datetime(1970, 1, 1, tzinfo=UTC)
+    us = timedelta(microseconds=1)
+
     def one(c):
         d = datetime.fromisoformat(c.strip().replace('Z', '+00:00'))
-        return (d if d.tzinfo else d.replace(tzinfo=UTC)).timestamp()
+        return ((d if d.tzinfo else d.replace(tzinfo=UTC)) - epoch) // us * 1000
     try:
         one(cells[0])
     except ValueError:
         return None
-    out = np.empty(len(cells))
+    out = np.empty(len(cells), np.int64)
     for i, c in enumerate(cells):
         try:
             out[i] = one(c)
-        except ValueError:
-            out[i] = math.nan
+        except (ValueError, OverflowError):
+            out[i] = MISSING_NS
     return out
 
 
@@ -280,14 +325,19 @@ def _parse_arrow(p: Path, text: str, first_row: int, delim: str, names,
             parse_options=pacsv.ParseOptions(delimiter=delim, invalid_row_handler=on_invalid,
                                              ignore_empty_lines=True),
             convert_options=pacsv.ConvertOptions(null_values=list(NULLS),
-                                                 strings_can_be_null=True))
+                                                 strings_can_be_null=True,
+                                                 column_types={time_column: pa.string()}))
     except (pa.ArrowInvalid, pa.ArrowException) as exc:
         raise IdentificationError(f'{p}: cannot read it as CSV ({exc})') from None
     cols, bad, commas = [], {}, []
     for j, name in enumerate(names):
         col = table.column(j)
         typ = col.type
-        if pa.types.is_timestamp(typ):  # ISO date-times: seconds since the epoch (UTC)
+        if name == time_column:  # as text, read exactly (``_stamps_ns``)
+            cells = ['' if c is None else c for c in col.to_pylist()]
+            vals, bad[name], comma = _stamps_ns(cells, delim)
+            commas += [name] if comma else []
+        elif pa.types.is_timestamp(typ):  # ISO date-times: seconds since the epoch (UTC)
             ns = col.cast(pa.timestamp('ns', tz=typ.tz)).cast(pa.int64())
             vals = ns.to_numpy(zero_copy_only=False).astype(float) / 1e9
             vals[np.asarray(col.is_null())] = math.nan
@@ -302,29 +352,29 @@ def _parse_arrow(p: Path, text: str, first_row: int, delim: str, names,
             if comma:
                 commas.append(name)
             miss = ~np.isfinite(vals)
-            iso = _iso_seconds(cells) if name == time_column and miss.all() and cells \
-                else None
-            if iso is not None:  # date-times with a bad cell: pyarrow left them as text
-                vals, miss = iso, ~np.isfinite(iso)
-                bad[name] = ISO
-            elif miss.any():
+            if miss.any():
                 bad[name] = {cells[i].strip() for i in np.flatnonzero(miss)[:10000]}
         cols.append(vals)
     return cols, bad, skipped[0], commas
 
 
-def _times(p: Path, t: np.ndarray, texts, name: str):
-    """(times [s], note or None): numbers as they are; ISO date-times (seconds since the
-    epoch) as seconds from the first."""
-    if texts is ISO:
-        t0 = float(np.nanmin(t)) if np.isfinite(t).any() else math.nan
-        when = datetime.fromtimestamp(t0, tz=UTC).isoformat() \
-            if math.isfinite(t0) else '?'
-        return t - t0, (f'column {plain(name)}: ISO date-times, read as seconds from the '
-                        f'first ({when})')
-    if not np.isfinite(t).any():
+def _times(p: Path, ns: np.ndarray, texts, name: str):
+    """(times [s] from the first stamp, the first stamp [s], note or None) from exact
+    nanoseconds: the start is subtracted in integers before any float, so the same
+    samples give the same times whatever the origin (seconds from 0, shifted, epoch
+    seconds, ISO date-times). A stamp that is not a time is NaN."""
+    ok = ns != MISSING_NS
+    if not ok.any():
         shown = sorted(texts or ())[:3]
         raise IdentificationError(f'{p}: column {name!r} holds no number and no ISO '
                                   f'date-time (e.g. {", ".join(map(repr, shown))}): give the '
                                   'time in seconds, or as ISO 8601 date-times')
-    return t, None
+    ns0 = int(ns[ok].min())
+    t = np.where(ok, (ns - ns0) / 1e9, math.nan)  # the difference is exact in int64
+    origin_s = ns0 / 1e9
+    if texts is ISO:
+        when = datetime.fromtimestamp(ns0 // 10**9, tz=UTC).replace(
+            microsecond=(ns0 % 10**9) // 1000).isoformat()
+        return t, 0.0, (f'column {plain(name)}: ISO date-times, read as seconds from the '
+                        f'first ({when})')
+    return t, origin_s, None

@@ -30,6 +30,8 @@ from .errors import IdentificationError
 
 #: stamps within this fraction of a period of the regular grid are snapped to it
 JITTER = 0.1
+#: a record whose regular grid would be more than this fraction gap is refused (issue 31.2)
+MAX_GAP_FRACTION = 0.5
 #: a channel with more than this fraction of NaN is dropped rather than used with gaps
 MAX_NAN_FRACTION = 0.5
 
@@ -44,6 +46,10 @@ class Record:
     wind_time_s, wind_m_per_s : ndarray, shape (w,) [s], [m/s], or None: the mean wind
         speed measured at its own stamps (held until the next reading)
     fs : float [Hz], the sampling rate once ``prepare``d (nan before)
+    origin_s : float [s], what time_s = 0 is in the user's own time (a CSV's first stamp,
+        epoch seconds or any other origin; 0 for ISO date-times and recordings): readers
+        give time_s from the first stamp, subtracted exactly, so that the results do not
+        depend on the origin; only what is shown adds it back
     """
 
     time_s: np.ndarray
@@ -53,6 +59,7 @@ class Record:
     wind_m_per_s: np.ndarray | None = None
     fs: float = math.nan
     notes: tuple = field(default=())
+    origin_s: float = 0.0
 
     def __post_init__(self):
         t = np.asarray(self.time_s, float)
@@ -116,11 +123,24 @@ def _clean_times(t, acc, notes):
     return t, acc
 
 
+def step_ns(t) -> int:
+    """The sampling period [ns] of sorted stamps t [s] taken exactly: the stamps from the
+    first in integer nanoseconds, and the median of their integer steps (the lower one
+    of an even count: a step that occurs), never a float mean; at least 1."""
+    rel = np.round((np.asarray(t, float) - t[0]) * 1e9).astype(np.int64)
+    d = np.diff(rel)
+    return max(1, int(np.partition(d, (len(d) - 1) // 2)[(len(d) - 1) // 2])) if d.size else 1
+
+
 def _grid(t, resample, notes):
-    """Regular grid for stamps t: (t0, dt, index of each stamp on the grid) or resampled."""
-    dt = float(np.median(np.diff(t)))
-    k = np.round((t - t[0]) / dt)
-    off = np.abs(t - t[0] - k * dt)
+    """Regular grid for stamps t: (dt, index of each stamp on the grid, resampled), the
+    period and the indices exact in integer nanoseconds (``step_ns``): the same samples
+    give the same grid and rate whatever the time origin."""
+    step = step_ns(t)
+    dt = step / 1e9
+    rel = np.round((t - t[0]) * 1e9).astype(np.int64)
+    k = (rel + step // 2) // step
+    off = np.abs(rel - k * step) / 1e9
     if np.all(off <= JITTER * dt) and np.all(np.diff(k) > 0):
         if np.any(off > 1e-6 * dt):
             notes.append(f'stamps jitter by up to {np.max(off) / dt:.1%} of the {dt:g} s '
@@ -182,12 +202,19 @@ def prepare(record: Record, *, resample: bool = False, channels=None) -> Record:
                                   + '; '.join(notes[-len(names):]))
     acc, names = acc[:, keep], [names[j] for j in keep]
     dt, k, resampled = _grid(t, resample, notes)
+    grid_n = int(k[-1]) + 1 if not resampled else int(np.floor((t[-1] - t[0]) / dt)) + 1
+    if grid_n > len(t) / (1.0 - MAX_GAP_FRACTION):  # before the grid is allocated
+        raise IdentificationError(
+            f'{len(t)} samples on a grid of {grid_n} at {1 / dt:g} Hz from '
+            f'{t[0]:.6g} to {t[-1]:.6g} s: {1 - len(t) / grid_n:.2%} of the record would be '
+            f'gap (at most {MAX_GAP_FRACTION:.0%} is accepted): a stamp far off '
+            'the others? remove it, or identify the pieces separately')
     if resampled:
-        grid = t[0] + dt * np.arange(int(np.floor((t[-1] - t[0]) / dt)) + 1)
+        grid = t[0] + dt * np.arange(grid_n)
         out = np.column_stack([_interp_nan(grid, t, acc[:, j]) for j in range(acc.shape[1])])
         t_out = grid
     else:
-        n = int(k[-1]) + 1
+        n = grid_n
         out = np.full((n, acc.shape[1]), np.nan)
         out[k] = acc
         t_out = t[0] + dt * np.arange(n)
@@ -209,7 +236,8 @@ def prepare(record: Record, *, resample: bool = False, channels=None) -> Record:
         wt, wv = wt[order], wv[order]
         if wt.size == 0:
             notes.append('wind: no valid reading: windows get no wind speed')
-    return Record(t_out, out, tuple(names), wt, wv, 1.0 / dt, tuple(notes))
+    return Record(t_out, out, tuple(names), wt, wv, 1e9 / step_ns(t), tuple(notes),
+                  record.origin_s)
 
 
 def _interp_nan(grid, t, x):

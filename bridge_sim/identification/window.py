@@ -347,19 +347,21 @@ def identify_record(record: Record, window_s: float | None = None, *,
     notes, out = [], []
     if spans is None:
         spans, notes = ([(0, n)], []) if window_s is None else \
-            fixed_windows(n, record.fs, window_s, float(record.time_s[0]) if n else 0.0)
+            fixed_windows(n, record.fs, window_s,
+                          record.origin_s + float(record.time_s[0]) if n else 0.0)
+    o = record.origin_s  # the user's time origin: added to what is shown only
     for w, (a, b) in enumerate(spans):
         t0 = float(record.time_s[a])
         t1 = t0 + (b - a) / record.fs
         wind = record.mean_wind(t0, t1)
         try:
             res = identify_window(record.acc[a:b], record.fs, channels=record.channels,
-                                  start_s=t0, wind_m_per_s=wind, **options)
+                                  start_s=o + t0, wind_m_per_s=wind, **options)
         except IdentificationError as exc:
-            notes.append(f'window {span(t0, t1)} skipped: {exc}')
+            notes.append(f'window {span(o + t0, o + t1)} skipped: {exc}')
         else:
             if record.wind_time_s is not None and wind is None:
-                notes.append(f'window {span(t0, t1)}: no wind reading (its modes are '
+                notes.append(f'window {span(o + t0, o + t1)}: no wind reading (its modes are '
                              'kept, it does not enter the forecast)')
             notes.extend(res.notes)
             out.append(res)
