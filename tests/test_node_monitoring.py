@@ -32,7 +32,7 @@ def test_accelerometers_publish_imu_at_their_rate(ros_context):
         lis.create_subscription(Imu, f'sensors/{name}/imu', box.append, 1000)
     assert spin_until(ex, lambda: all(len(b) > 200 for b in got.values()), timeout=20)
     m = got['mid'][-1]
-    assert m.header.frame_id == 'sensor_mid'
+    assert m.header.frame_id == 'bridge/sensor_mid'  # the node's frame_id, then the sensor
     assert m.orientation_covariance[0] == -1.0 and m.angular_velocity_covariance[0] == -1.0
     # honest covariance: white noise of density D sampled at f_s has variance
     # D^2 f_s / 2 (the Nyquist bandwidth); the bias is 0 here
@@ -130,3 +130,58 @@ def test_record_takes_the_sensor_topics_by_default(ros_context, tmp_path):
     assert {'/sensors/quarter/imu', '/sensors/mid/imu', '/sensors/three_quarter/imu'} <= topics
     assert '/sensors/a/b/imu' not in topics
     assert ('/sensors/mid/imu', 'sensor_msgs/msg/Imu') in seen
+
+
+def test_imu_frames_follow_frame_and_namespace_and_poses_are_data(ros_context, tmp_path):
+    """Issue 29.6: in namespace /b1 with frame_id 'deck' the Imu frames are
+    'b1/deck/sensor_<name>', and each sensor's pose in the deck frame is a latched
+    geometry_msgs/TransformStamped on sensors/<name>/transform: parent 'deck', child the
+    Imu frame, x = the station the description gives [m], identity rotation. A
+    subscriber that joins late gets them (transient local), and the bag has them (read
+    back with rosbags)."""
+    import json
+
+    from geometry_msgs.msg import TransformStamped
+    from rclpy.node import Node
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rosbags.highlevel import AnyReader
+    from sensor_msgs.msg import Imu
+    from std_msgs.msg import String
+
+    bag = tmp_path / 'run'
+    node, ex = _node(ros_context, ns='/b1', sensors=True, frame_id='deck',
+                     sensor_stations=[0.3, 0.45], real_time_factor=5.0,
+                     record_path=str(bag))
+    lis = Node('frames_listener', namespace='/b1', context=ros_context)
+    ex.add_node(lis)
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    desc, imu = [], {}
+    lis.create_subscription(String, 'bridge/description', lambda m: desc.append(m.data),
+                            latched)
+    names = list(node.imu.names)
+    for n in names:
+        lis.create_subscription(Imu, f'sensors/{n}/imu',
+                                lambda m, n=n: imu.setdefault(n, m), 100)
+    assert spin_until(ex, lambda: desc and len(imu) == len(names), timeout=20)
+    stations = {s['name']: s['position_m'] for s in json.loads(desc[-1])['sensors']}
+    assert set(stations) == set(names) and len(names) == 2
+    for n, m in imu.items():
+        assert m.header.frame_id == f'b1/deck/sensor_{n}'
+    poses = {}  # subscribed after the poses went out: transient local delivers them
+    for n in names:
+        lis.create_subscription(TransformStamped, f'sensors/{n}/transform',
+                                lambda m, n=n: poses.setdefault(n, m), latched)
+    assert spin_until(ex, lambda: len(poses) == len(names), timeout=10), poses
+    for n, t in poses.items():
+        assert (t.header.frame_id, t.child_frame_id) == ('deck', f'b1/deck/sensor_{n}')
+        tr, q = t.transform.translation, t.transform.rotation
+        assert (tr.x, tr.y, tr.z) == (stations[n], 0.0, 0.0)
+        assert (q.x, q.y, q.z, q.w) == (0.0, 0.0, 0.0, 1.0)
+    node.close()
+    node.destroy_node()
+    with AnyReader([bag]) as reader:
+        conns = [c for c in reader.connections if c.topic.endswith('/transform')]
+        got = {reader.deserialize(raw, c.msgtype).child_frame_id
+               for c, _, raw in reader.messages(connections=conns)}
+    assert got == {f'b1/deck/sensor_{n}' for n in names}

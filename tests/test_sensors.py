@@ -299,7 +299,7 @@ def test_imu_sink_publishes_on_real_dds(ros_context):
         assert spin_until(ex, lambda: len(got['mid']) == 20 and len(got['quarter']) == 20, 5)
         k = m.names.index('mid')
         for i, msg in enumerate(got['mid']):
-            assert msg.header.frame_id == 'sensor_mid'
+            assert msg.header.frame_id == 'b1/bridge/sensor_mid'  # namespace/frame/sensor
             # REP 145: +g on an upward z axis (the sum in float64, as the sink forms it)
             assert msg.linear_acceleration.z == batch.accel[i, k] + STANDARD_GRAVITY
             assert msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec == \

@@ -158,7 +158,8 @@ class BridgeNode(Node):
                                                             self._on_recording_error),
                                             *self.out.taps),
                                include_gravity=not self.get_parameter(
-                                   'sensor_remove_gravity').value)
+                                   'sensor_remove_gravity').value,
+                               frame_id=self.frame_id, stations=mon.stations)
 
     def add_tap(self, tap) -> None:
         """Give every message's bytes also to ``tap`` (``write(topic, type_name, cdr,

@@ -1,8 +1,15 @@
 """ROS sink of the virtual accelerometers: one ``sensor_msgs/Imu`` topic per sensor.
 
-Topic ``sensors/<name>/imu`` (namespace-relative), frame_id ``sensor_<name>`` (z up,
-REP 103). A uniaxial vertical accelerometer: ``linear_acceleration.z`` carries the
-reading [m/s^2] with gravity, as REP 145 asks (+9.80665 at rest on an upward z axis);
+Topic ``sensors/<name>/imu`` (namespace-relative), frame_id ``[<ns>/]<frame>/sensor_<name>``
+(``imu_frame``: the node's ``frame_id`` and namespace, z up, REP 103), and its pose in the
+deck frame on ``sensors/<name>/transform`` (geometry_msgs/TransformStamped, reliable,
+transient local, depth 1: parent the deck frame, child the Imu frame, translation
+x = the station [m from the left tower], identity rotation; the pose at rest: the
+sensor rides on the deck, its motion is the reading). tf2_msgs, which /tf_static
+needs, has no pip wheel (docs/ros-conventions.md).
+
+A uniaxial vertical accelerometer: ``linear_acceleration.z`` carries the reading
+[m/s^2] with gravity, as REP 145 asks (+9.80665 at rest on an upward z axis);
 ``include_gravity=False`` (the node's ``sensor_remove_gravity``) gives the dynamics
 alone, as an AC-coupled structural sensor would. Covariances, REP 145:
 orientation and angular velocity are not measured (element 0 = -1); the acceleration
@@ -16,7 +23,8 @@ written to the bag with the same stamp (what is recorded is what went on the wir
 from __future__ import annotations
 
 import numpy as np
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from geometry_msgs.msg import TransformStamped
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Imu
 
@@ -25,11 +33,31 @@ from msgs_adapter import ros_msgs as rm
 from msgs_adapter.ros_msgs import STANDARD_GRAVITY
 
 IMU_TYPE = T.PATTERNS[T.IMU]
+POSE_TYPE = T.PATTERNS[T.SENSOR_POSE]
 UNMEASURED_VARIANCE = 1e6  # (m/s^2)^2
 
 
 def imu_topic(name: str) -> str:
     return T.IMU.replace('*', name)
+
+
+def imu_frame(frame_id: str, namespace: str, name: str) -> str:
+    """The Imu frame of sensor ``name``: ``<frame_id>/sensor_<name>``, after the node's
+    namespace without its leading slash (``/b1``, ``bridge`` -> ``b1/bridge/sensor_mid``),
+    so two namespaced bridges never share a sensor frame."""
+    ns = namespace.strip('/')
+    return f'{ns}/{frame_id}/sensor_{name}' if ns else f'{frame_id}/sensor_{name}'
+
+
+def pose_msg(stamp_ns: int, parent: str, child: str, x_m: float) -> TransformStamped:
+    """A sensor's rest pose in the deck frame: ``x_m`` along the span, z up (pure)."""
+    m = TransformStamped()
+    m.header.stamp = rm.time_from_ns(stamp_ns)
+    m.header.frame_id = parent
+    m.child_frame_id = child
+    m.transform.translation.x = float(x_m)
+    m.transform.rotation.w = 1.0
+    return m
 
 
 def imu_msg(stamp_ns: int, frame_id: str, accel_z: float, variance: float,
@@ -58,17 +86,31 @@ class ImuSink:
     """
 
     def __init__(self, node, names, *, qos_depth: int = 1000, recorder=None,
-                 include_gravity: bool = True):
+                 include_gravity: bool = True, frame_id: str = 'bridge', stations=()):
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=int(qos_depth),
                          reliability=ReliabilityPolicy.RELIABLE)
         self.names = tuple(names)
         self.topics = {n: imu_topic(n) for n in self.names}
+        self.frames = {n: imu_frame(frame_id, node.get_namespace(), n) for n in self.names}
         self._pubs = {n: node.create_publisher(Imu, t, qos) for n, t in self.topics.items()}
         self._full = {n: node.resolve_topic_name(t) for n, t in self.topics.items()}
+        # stations (``Station``s: name, s_m): their poses, sent with the first samples
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self._poses = {st.name: (node.create_publisher(
+            TransformStamped, T.SENSOR_POSE.replace('*', st.name),
+            latched), st.s_m) for st in stations if st.name in self.frames}
+        self._pose_full = {n: p.topic_name for n, (p, _) in self._poses.items()}
+        self._poses_sent = False
+        self.frame_id = frame_id
         self.recorder = recorder
         if hasattr(recorder, 'declare'):  # the bag stores what each publisher offers
             for n, p in self._pubs.items():
                 recorder.declare(self._full[n], IMU_TYPE, [p.qos_profile])
+            for n, (p, _) in self._poses.items():
+                recorder.declare(self._pose_full[n], POSE_TYPE, [p.qos_profile])
+        for topic in self._pose_full.values() if hasattr(recorder, 'latch') else ():
+            recorder.latch(topic)  # a late Foxglove client gets the poses too
         self.include_gravity = include_gravity
         self.published = 0
         self._templates: dict = {}
@@ -82,6 +124,8 @@ class ImuSink:
         Returns the number of messages."""
         count = 0
         g = STANDARD_GRAVITY if self.include_gravity else 0.0
+        if not self._poses_sent and len(batch.times_s):
+            self._publish_poses(int(epoch_ns) + int(round(float(batch.times_s[0]) * 1e9)))
         # one message per sensor, reused: only the stamp and the reading change
         msgs = [self._template(name, batch.variance) for name in batch.names]
         for i, t in enumerate(batch.times_s):
@@ -100,14 +144,24 @@ class ImuSink:
         self.published += count
         return count
 
+    def _publish_poses(self, stamp_ns: int) -> None:
+        """Each sensor's pose once (latched), stamped with its first sample."""
+        self._poses_sent = True
+        for name, (pub, x_m) in self._poses.items():
+            cdr = serialize_message(pose_msg(stamp_ns, self.frame_id, self.frames[name], x_m))
+            pub.publish(cdr)
+            if self.recorder is not None:
+                self.recorder.write(self._pose_full[name], POSE_TYPE, cdr, stamp_ns)
+
     def _template(self, name, variance):
         key = (name, variance)
         msg = self._templates.get(key)
         if msg is None:
-            msg = self._templates[key] = imu_msg(0, f'sensor_{name}', 0.0, variance)
+            msg = self._templates[key] = imu_msg(0, self.frames[name], 0.0, variance)
         return msg
 
     def destroy(self, node) -> None:
-        for p in self._pubs.values():
+        for p in [*self._pubs.values(), *(p for p, _ in self._poses.values())]:
             node.destroy_publisher(p)
         self._pubs.clear()
+        self._poses.clear()

@@ -138,6 +138,12 @@ class Tee:
             if hasattr(t, 'declare'):
                 t.declare(topic, type_name, profiles)
 
+    def latch(self, topic: str) -> None:
+        """``topic`` is state: the targets that can (a FoxgloveSink) keep its latest."""
+        for t in self.targets:
+            if hasattr(t, 'latch'):
+                t.latch(topic)
+
 
 class PublisherSink:
     """Publishes frames on the node's topics (Sink protocol) and feeds the recorder."""

@@ -26,6 +26,8 @@ ALARM = 'monitoring/alarm'
 PSD = 'monitoring/psd'
 #: the virtual accelerometers' topics, one per sensor name
 IMU = 'sensors/*/imu'
+#: each accelerometer's pose in the deck frame (geometry_msgs/TransformStamped, latched)
+SENSOR_POSE = 'sensors/*/transform'
 
 
 @dataclass(frozen=True)
@@ -61,6 +63,7 @@ TOPICS = (
     Topic(ALARM, 'std_msgs/msg/Float64MultiArray', 'monitoring'),
     Topic(PSD, 'std_msgs/msg/Float64MultiArray', 'monitoring'),
     Topic(IMU, 'sensor_msgs/msg/Imu', 'sensor'),
+    Topic(SENSOR_POSE, 'geometry_msgs/msg/TransformStamped', 'sensor'),
 )
 
 #: topic -> ROS type name, as rosbag2 writes it (the named topics)
