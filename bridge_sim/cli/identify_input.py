@@ -53,11 +53,12 @@ def recorded_params(description: str | dict | None, custom: dict, prog: str):
     text = custom.get(BRIDGE_KEY)
     if not text:
         return None
+    from bridge_sim.io.input import parse_json
     from bridge_sim.physics.model.params import BridgeParams
 
-    try:
-        return BridgeParams.from_mapping(json.loads(text), source=f'{BRIDGE_KEY} in the '
-                                         'recording')
+    try:  # the input layer's JSON rules (a 50000-deep text is one line, not a traceback)
+        return BridgeParams.from_mapping(parse_json(text, f'custom_data {BRIDGE_KEY}'),
+                                         source=f'{BRIDGE_KEY} in the recording')
     except (ValueError, TypeError) as exc:
         print(f"{prog}: warning: the recording's bridge description is unreadable "
               f'({exc}); no model', file=sys.stderr)

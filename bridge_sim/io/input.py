@@ -126,13 +126,25 @@ def check_numbers(doc, name: str = 'document') -> None:
             stack.extend((v, path + (i,)) for i, v in enumerate(x))
 
 
-def parse_yaml(text: str, name: str):
-    """A YAML document from text: safe loader, no aliases, bounded depth."""
+def _loader():
+    """libyaml's safe loader when present (about 10x faster than the pure-Python one, the
+    same resolution of scalars), else PyYAML's."""
     import yaml
 
+    return getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+
+
+def parse_yaml(text: str, name: str):
+    """A YAML document from text: safe loader, no aliases, bounded depth, no key twice,
+    numbers checked (``check_numbers``). The text is scanned once for its events (aliases
+    and depth, before any node is built), then composed once and constructed from that
+    composition."""
+    import yaml
+
+    loader = _loader()
     try:
         depth = 0
-        for event in yaml.parse(text, Loader=yaml.SafeLoader):
+        for event in yaml.parse(text, Loader=loader):
             if isinstance(event, yaml.AliasEvent):
                 raise InputError(f'{name}: YAML aliases (*name) are not allowed; write the '
                                  'values out')
@@ -142,12 +154,15 @@ def parse_yaml(text: str, name: str):
                     raise InputError(f'{name}: nested more than {MAX_DEPTH} levels deep')
             elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
                 depth -= 1
-        _no_duplicate_keys(yaml.compose(text, Loader=yaml.SafeLoader), name)
-        doc = yaml.safe_load(text)
+        node = yaml.compose(text, Loader=loader)
+        _no_duplicate_keys(node, name)
+        doc = None if node is None else loader('').construct_document(node)
     except yaml.YAMLError as exc:
         mark = getattr(exc, 'problem_mark', None)
         where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
         problem = getattr(exc, 'problem', None) or type(exc).__name__
+        if 'nesting depth' in str(problem):  # libyaml's own bound (1000) is passed first
+            raise InputError(f'{name}: nested more than {MAX_DEPTH} levels deep') from None
         raise InputError(f'{name}: not valid YAML{where} ({shown(str(problem), 80)})'
                          ) from None
     except RecursionError:
@@ -186,14 +201,13 @@ def read_yaml(path, *, what: str = 'YAML file', max_bytes: int = 1 * MiB, flag: 
                       _where(path, what))
 
 
-def read_json(path, *, what: str = 'JSON file', max_bytes: int = 64 * MiB, flag: str = ''):
-    """The JSON document in ``path``: bounded size and depth; NaN/Infinity refused."""
-    text = read_text(path, what=what, max_bytes=max_bytes, flag=flag)
-    name = _where(path, what)
-
+def parse_json(text: str, name: str):
+    """A JSON document from text: strict (NaN/Infinity refused), at most MAX_DEPTH levels
+    (checked on the text before the parser recurses), numbers checked."""
     def no_constant(c):
         raise InputError(f'{name}: {c} is not a JSON number')
 
+    _check_json_depth(text, name)
     try:
         doc = json.loads(text, parse_constant=no_constant)
     except RecursionError:
@@ -205,6 +219,30 @@ def read_json(path, *, what: str = 'JSON file', max_bytes: int = 64 * MiB, flag:
     check_depth(doc, name)
     check_numbers(doc, name)
     return doc
+
+
+def _check_json_depth(text: str, name: str, limit: int = MAX_DEPTH) -> None:
+    """InputError if the brackets of JSON ``text`` (outside strings) nest deeper than
+    ``limit``: a 50000-deep text is refused in one linear scan, before any recursion."""
+    import re
+
+    if text.count('[') + text.count('{') <= limit:
+        return
+    depth = 0
+    for m in re.finditer(r'"(?:[^"\\]|\\.)*"|[\[{]|[\]}]', text):
+        c = m.group()
+        if c in '[{':
+            depth += 1
+            if depth > limit:
+                raise InputError(f'{name}: nested more than {limit} levels deep')
+        elif c in ']}':
+            depth -= 1
+
+
+def read_json(path, *, what: str = 'JSON file', max_bytes: int = 64 * MiB, flag: str = ''):
+    """The JSON document in ``path``: bounded size and depth; NaN/Infinity refused."""
+    text = read_text(path, what=what, max_bytes=max_bytes, flag=flag)
+    return parse_json(text, _where(path, what))
 
 
 def exists(path) -> bool:

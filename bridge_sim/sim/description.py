@@ -107,10 +107,12 @@ def parse(text: str) -> dict:
     """The description in ``text``; DescriptionError naming what is wrong."""
     if not isinstance(text, str) or len(text) > MAX_TEXT:
         raise DescriptionError('bridge/description: not a JSON text of at most 1 MiB')
-    try:
-        doc = json.loads(text)
-    except ValueError as exc:
-        raise DescriptionError(f'bridge/description: not JSON ({exc})') from None
+    from bridge_sim.io.input import InputError, parse_json
+
+    try:  # the input layer's JSON rules: strict, bounded depth (a 50000-deep text is one
+        doc = parse_json(text, 'bridge/description')  # line), numbers checked
+    except InputError as exc:
+        raise DescriptionError(str(exc)) from None
     if not isinstance(doc, dict) or doc.get('schema') != SCHEMA:
         got = doc.get('schema') if isinstance(doc, dict) else type(doc).__name__
         raise DescriptionError(f'bridge/description: schema {str(got)[:60]!r}, this version '

@@ -107,17 +107,64 @@ def write_metadata_file(bag_dir: Path, text: str) -> None:
     os.replace(tmp, bag_dir / 'metadata.yaml')
 
 
+#: metadata.yaml's size bound, checked on the open file before it is read: rosbag2 writes a
+#: few kB (about 300 bytes a topic and a file), so 1 MiB is some 3000 split files; parsing
+#: 1 MiB takes about 2.5 s on a loaded 2-core machine
+MAX_METADATA_BYTES = 2**20
+
+_last: tuple | None = None  # (identity of the file read, its information): read once
+
+
 def read_metadata_file(bag_dir: Path) -> dict | None:
-    """``rosbag2_bagfile_information`` of ``bag_dir/metadata.yaml``; None if absent/broken."""
-    meta = bag_dir / 'metadata.yaml'
-    if not meta.is_file():
-        return None
+    """``rosbag2_bagfile_information`` of ``bag_dir/metadata.yaml``; None if absent, or
+    its YAML broken or not rosbag2's. Read through the one input path (a regular file of
+    at most MAX_METADATA_BYTES, checked before reading; no aliases; bounded depth and
+    numbers), once: a second call for the same unchanged file returns the first's result.
+    A file that is too big, special, or holds a ``custom_data`` that is not a mapping of
+    names to text is McapFileError (one line)."""
+    global _last
+    from bridge_sim.io import InputError, read_text
+    from bridge_sim.io.input import parse_yaml
+
+    from .errors import McapFileError
+
+    meta = Path(bag_dir) / 'metadata.yaml'
     try:
-        info = yaml.safe_load(meta.read_text(encoding='utf-8'))
-        info = info['rosbag2_bagfile_information']
-    except Exception:  # noqa: BLE001 (a broken metadata.yaml is treated as absent)
+        st = os.stat(meta)
+    except (OSError, ValueError):
         return None
-    return info if isinstance(info, dict) else None
+    key = (str(meta), st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
+    if _last is not None and _last[0] == key:
+        return _last[1]
+    try:
+        text = read_text(meta, what='metadata', max_bytes=MAX_METADATA_BYTES)
+    except InputError as exc:
+        raise McapFileError(f"{exc}; rosbag2 writes a few kB there: give the bag's own "
+                            'metadata.yaml, or remove it') from None
+    try:
+        doc = parse_yaml(text, f'metadata {meta}')
+    except InputError as exc:
+        if 'not valid YAML' not in str(exc):  # aliases, depth, numbers: refused
+            raise McapFileError(str(exc)) from None
+        doc = None  # a broken metadata.yaml is treated as absent
+    info = doc.get('rosbag2_bagfile_information') if isinstance(doc, dict) else None
+    if not isinstance(info, dict):
+        info = None
+    else:
+        custom = info.get('custom_data')
+        if custom is not None and not (
+                isinstance(custom, dict) and all(
+                    isinstance(k, str) and not isinstance(v, (dict, list)) for k, v in
+                    custom.items())):
+            what = type(custom).__name__ if not isinstance(custom, dict) else \
+                'a mapping with a value that is not text'
+            raise McapFileError(f'{meta}: custom_data is {what}, not a mapping of names to '
+                                'text; correct or remove it')
+        if custom:  # rosbag2's custom_data is text to text: an unquoted 3 is '3'
+            info['custom_data'] = {k: v if isinstance(v, str) else str(v)
+                                   for k, v in custom.items()}
+    _last = (key, info)
+    return info
 
 
 def log_time_kind(custom_data) -> str | None:
