@@ -65,6 +65,84 @@ def recorded_params(description: str | dict | None, custom: dict, prog: str):
         return None
 
 
+#: Imu messages of one sensor that may repeat a header stamp (kept: the first) before
+#: the sensor's stamps are refused as not saying when its samples were taken
+MAX_REPEATED_STAMPS = 0.01
+
+
+class _ImuRows:
+    """The Imu readings of a bag as it is read: (stamp ns, z) per topic; a message that
+    cannot be decoded is skipped and counted (as replay does), not the whole bag
+    refused (issue 31.6)."""
+
+    def __init__(self):
+        self.rows: dict[str, list] = {}
+        self.bad = 0
+        self.first_bad = ''
+
+    def add(self, m) -> None:
+        from msgs_adapter.ros_msgs import imu_stamp_ns_z, ns_from_time
+
+        row = imu_stamp_ns_z(m.data)
+        if row is None:
+            try:
+                msg = m.decode()
+                row = (int(ns_from_time(msg.header.stamp)), float(msg.linear_acceleration.z))
+            except Exception as exc:  # noqa: BLE001 - garbage bytes: any decoder error
+                self.skip(m, exc)
+                return
+        self.rows.setdefault(m.topic, []).append((int(row[0]), row[1]))
+
+    def skip(self, m, exc) -> None:
+        self.bad += 1
+        if not self.first_bad:
+            self.first_bad = (f'{plain(m.topic)} at log time {m.log_time_ns / 1e9:.3f} s: '
+                              f'{type(exc).__name__}')
+
+    def by_sensor(self, path, notes: list) -> dict:
+        """{sensor name: [(ns, z)] sorted by stamp}: the name is the topic's part before
+        /imu; topics that would share a name (``/a/mid/imu`` and ``/b/mid/imu``,
+        ``/sensors//imu`` and ``/imu``) are kept apart under their whole topic names, with
+        a note. A repeated header stamp keeps the first reading, with a note; more than
+        MAX_REPEATED_STAMPS of them is refused (20 Hz data stamped in pairs would be
+        analysed at 10 Hz)."""
+        if self.bad:
+            notes.append(f'{self.bad} Imu message(s) that cannot be decoded skipped (first: '
+                         f'{self.first_bad})')
+        short = {t: t.rstrip('/').split('/')[-2] if t.count('/') >= 2 else '' for t in self.rows}
+        seen: dict[str, list] = {}
+        for t, n in short.items():
+            seen.setdefault(n, []).append(t)
+        out = {}
+        for n, group in seen.items():
+            if len(group) > 1 or not n:
+                if len(group) > 1:
+                    notes.append(f'topics {", ".join(map(plain, group))} would all be sensor '
+                                 f'{plain(n) or "(empty)"}: kept apart under their topic names')
+                for t in group:
+                    out[t] = self.rows[t]
+            else:
+                out[n] = self.rows[group[0]]
+        for n, rows in out.items():
+            rows.sort(key=lambda r: r[0])
+            ns = [r[0] for r in rows]
+            rep = sum(1 for a, b in zip(ns, ns[1:]) if a == b)
+            if not rep:
+                continue
+            first = next(a for a, b in zip(ns, ns[1:]) if a == b)
+            if rep > MAX_REPEATED_STAMPS * len(rows):
+                raise CliError(
+                    f'{path}: sensor {plain(n)}: {rep} of {len(rows)} Imu messages repeat '
+                    f'the header stamp of another (first {first / 1e9:.9f} s): the stamps do '
+                    'not say when the samples were taken (a clock too coarse for the rate?); '
+                    "fix the sensor's stamps before identifying")
+            notes.append(f'sensor {plain(n)}: {rep} Imu message(s) repeat a header stamp '
+                         f'(first {first / 1e9:.9f} s): the first reading of each kept')
+            keep = [r for i, r in enumerate(rows) if i == 0 or rows[i - 1][0] != r[0]]
+            rows[:] = keep
+        return out
+
+
 def read_bag(path, pattern=None, progress=None):
     """(Record, custom_data, bridge/description text or None) from an MCAP/sqlite3 bag:
     Imu z per sensor on common stamps (a sensor missing a stamp the others have gets NaN
@@ -73,29 +151,30 @@ def read_bag(path, pattern=None, progress=None):
 
     from bridge_sim.identification import Record
     from msgs_adapter.mcap import MessageReader
-    from msgs_adapter.ros_msgs import imu_stamp_ns_z, ns_from_time
 
-    data: dict[str, dict] = {}
+    imu = _ImuRows()
     wt, wv = [], []
+    wind_bad = 0
     description = None
     reader = MessageReader(path)
     count = 0
     for m in reader:
         if m.type_name == IMU_TYPE and m.topic.endswith('/imu'):
-            name = m.topic.rstrip('/').split('/')[-2]
+            name = m.topic.rstrip('/').split('/')[-2] if m.topic.count('/') >= 2 else ''
             if pattern and not fnmatch.fnmatchcase(name, pattern):
                 continue
-            row = imu_stamp_ns_z(m.data)
-            if row is None:
-                msg = m.decode()
-                row = (ns_from_time(msg.header.stamp), msg.linear_acceleration.z)
-            data.setdefault(name, {})[row[0]] = row[1]
+            imu.add(m)
             count += 1
             if progress and count % 200_000 == 0:
                 progress(count)
         elif m.topic.endswith('wind/speed') and m.type_name == WIND_TYPE:
+            try:
+                u = float(m.decode().data)
+            except Exception:  # noqa: BLE001 - garbage bytes: skipped and counted
+                wind_bad += 1
+                continue
             wt.append(m.log_time_ns)
-            wv.append(float(m.decode().data))
+            wv.append(u)
         elif description is None and m.topic.endswith(topics.DESCRIPTION) and \
                 m.type_name == topics.TYPES[topics.DESCRIPTION]:
             description = m.decode().data
@@ -103,11 +182,16 @@ def read_bag(path, pattern=None, progress=None):
     for s in reader.states:
         for k, v in s.custom.items():
             custom.setdefault(k, v)
-    if not data:
+    if not imu.rows:
         which = f' matching {pattern!r}' if pattern else ''
+        bad = f' ({imu.bad} undecodable: {imu.first_bad})' if imu.bad else ''
         raise CliError(f'{path}: no accelerometer ({IMU_TYPE} topics '
-                             f'sensors/<name>/imu{which}); nothing to identify')
-    notes = _not_accelerations(data)
+                             f'sensors/<name>/imu{which}){bad}; nothing to identify')
+    early: list = []
+    if wind_bad:
+        early.append(f'{wind_bad} wind/speed message(s) that cannot be decoded skipped')
+    data = {n: dict(rows) for n, rows in imu.by_sensor(path, early).items()}
+    notes = early + _not_accelerations(data)
     if not data:
         raise CliError(f'{path}: no accelerometer left: {notes[0]}')
     names = sorted(data)
@@ -147,31 +231,34 @@ def read_sensors(path, names=None, progress=None):
     import numpy as np
 
     from msgs_adapter.mcap import read_messages
-    from msgs_adapter.ros_msgs import imu_stamp_ns_z, ns_from_time
 
-    data: dict[str, list] = {}
+    imu = _ImuRows()
     wind = []
     gravity: list[tuple[int, float]] = []  # (stamp [ns], sensor_gravity [m/s^2])
     count = 0
     for m in read_messages(path):
         if m.type_name == IMU_TYPE and m.topic.endswith('/imu'):
-            name = m.topic.rstrip('/').split('/')[-2]
-            if names and name not in names:
+            name = m.topic.rstrip('/').split('/')[-2] if m.topic.count('/') >= 2 else ''
+            if names and name not in names and m.topic not in names:
                 continue
-            row = imu_stamp_ns_z(m.data)
-            if row is None:
-                msg = m.decode()
-                row = (ns_from_time(msg.header.stamp), msg.linear_acceleration.z)
-            data.setdefault(name, []).append((int(row[0]), row[1]))
+            imu.add(m)
             count += 1
             if progress and count % 100_000 == 0:
                 progress(count)
         elif m.topic.endswith('wind/speed') and m.type_name == WIND_TYPE:
-            wind.append(m.decode().data)
+            try:
+                wind.append(float(m.decode().data))
+            except Exception:  # noqa: BLE001 - garbage bytes: skipped (counted by replay)
+                continue
         elif m.topic == '/diagnostics' and m.type_name == DIAG_TYPE:
-            gravity += _gravity_statuses(m.decode())
-    for note in _not_accelerations(data):
-        print(note, file=sys.stderr)
+            try:
+                gravity += _gravity_statuses(m.decode())
+            except Exception:  # noqa: BLE001 - garbage bytes: this status is skipped
+                continue
+    notes: list = []
+    data = imu.by_sensor(path, notes)
+    for note in notes + _not_accelerations(data):
+        print(f'bridge-sim spectrum: {note}', file=sys.stderr)
     # stamps from the first in integer nanoseconds, then seconds: exact, whatever the origin
     t0 = min((min(r[0] for r in rows) for rows in data.values()), default=0)
     gravity = [((g_ns - t0) / 1e9, g) for g_ns, g in gravity]
