@@ -8,10 +8,12 @@ from __future__ import annotations
 import os
 import shutil
 import time
+from pathlib import Path
 
 import pytest
 
 from msgs_adapter.mcap import metadata as md
+from msgs_adapter.mcap.reader import MAGIC
 from tests.hostile import write_good_bag
 from tests.hostile.harness import judge, run_in_process
 
@@ -143,3 +145,47 @@ def test_description_nested_50000_deep_is_one_warning_not_a_traceback(tmp_path):
     warned = [ln for ln in err.splitlines() if 'bridge/description' in ln]
     assert len(warned) == 1 and 'nested more than 32 levels deep' in warned[0], err[-1000:]
 
+
+
+def _bomb_bag(tmp_path, declared: int, expands_to: int = 2**30) -> Path:
+    """A bag (one .mcap written record by record with the mcap library) holding one zstd
+    chunk of a few tens of kB that expands to ``expands_to`` bytes and declares
+    ``declared``."""
+    import zstandard
+    from mcap.data_stream import RecordBuilder
+    from mcap.records import Chunk, DataEnd, Footer, Header
+
+    comp = zstandard.ZstdCompressor().compressobj()
+    block = b'\0' * 2**20
+    data = b''.join(comp.compress(block) for _ in range(expands_to // len(block)))
+    data += comp.flush()
+    b = RecordBuilder()
+    Header(profile='ros2', library='crafted').write(b)
+    Chunk(compression='zstd', data=data, message_start_time=0, message_end_time=0,
+          uncompressed_crc=0, uncompressed_size=declared).write(b)
+    DataEnd(data_section_crc=0).write(b)
+    Footer(summary_start=0, summary_offset_start=0, summary_crc=0).write(b)
+    bag = tmp_path / 'bomb'
+    bag.mkdir()
+    (bag / 'bomb_0.mcap').write_bytes(MAGIC + b.end() + MAGIC)
+    return bag
+
+
+@pytest.mark.parametrize('declared, words', [
+    (2**30, ['declares 1073741824 bytes uncompressed', 'more than the 67108864']),
+    (1000, ['declares 1000 bytes', 'expands to more than the 67108864']),  # it lies
+])
+def test_a_zstd_bomb_chunk_is_refused_before_it_is_allocated(tmp_path, declared, words):
+    import resource
+
+    bag = _bomb_bag(tmp_path, declared)
+    size = (bag / 'bomb_0.mcap').stat().st_size
+    assert size < 100_000, size  # tens of kB on disk
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    for argv in (['identify', str(bag)], ['spectrum', str(bag)]):
+        _one_line(argv, 'bomb_0.mcap', 'the chunk at byte', *words)
+    # peak memory (KiB): at most the 64 MiB bound and the compressed chunk above what
+    # this process had already used, never the 1 GiB (it used 2.1 GB); 200 MiB of slack
+    # for what the commands themselves import and allocate
+    grew = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before
+    assert grew < 200 * 1024, f'peak RSS grew by {grew} KiB'

@@ -20,6 +20,56 @@ from .schemas import message_class
 
 MAGIC = b'\x89MCAP0\r\n'
 
+#: a chunk's uncompressed size bound, checked on the size it declares before anything is
+#: allocated and on the bytes it actually gives while it is decompressed (a 37 kB zstd
+#: chunk can expand to 1 GiB). Writers close a chunk at about 1 MiB (rosbag2: 768 KiB,
+#: BagWriter's chunk_size); only a single message bigger than that makes a larger one.
+MAX_CHUNK_BYTES = 64 * 2**20
+
+
+class ChunkTooLargeError(McapFileError):
+    """A chunk that declares or expands to more than MAX_CHUNK_BYTES: the file is refused."""
+
+
+def _chunk_records(chunk, path, start: int, limit: int = MAX_CHUNK_BYTES):
+    """The records of ``chunk``, decompressed into at most ``limit`` bytes: its declared
+    uncompressed size is checked first, then the decompressor is read for at most
+    limit + 1 bytes (a frame's own content size is never trusted for allocation)."""
+    import dataclasses
+
+    from mcap.stream_reader import breakup_chunk
+
+    where = f'{path}: the chunk at byte {start}'
+    if chunk.uncompressed_size > limit:
+        raise ChunkTooLargeError(f'{where} declares {chunk.uncompressed_size} bytes '
+                                 f'uncompressed, more than the {limit} bytes a chunk may '
+                                 'hold: not a recording this reader takes')
+    comp = chunk.compression or ''
+    if comp in ('zstd', 'lz4'):
+        if comp == 'zstd':
+            import io
+
+            import zstandard
+
+            with zstandard.ZstdDecompressor().stream_reader(
+                    io.BytesIO(chunk.data), read_across_frames=True) as r:
+                data = r.read(limit + 1)
+        else:
+            import lz4.frame
+
+            data = lz4.frame.LZ4FrameDecompressor().decompress(chunk.data,
+                                                               max_length=limit + 1)
+        if len(data) > limit:
+            raise ChunkTooLargeError(f'{where} declares {chunk.uncompressed_size} bytes '
+                                     f'uncompressed but expands to more than the {limit} '
+                                     'bytes a chunk may hold: not a recording this reader '
+                                     'takes')
+        if len(data) != chunk.uncompressed_size:
+            raise ValueError(f'declares {chunk.uncompressed_size} bytes uncompressed, '
+                             f'expands to {len(data)}')
+        chunk = dataclasses.replace(chunk, compression='', data=data)
+    return breakup_chunk(chunk, validate_crc=True)
+
 
 @dataclass(frozen=True, slots=True)
 class RecordedMessage:
@@ -232,8 +282,6 @@ def scan_mcap(state: FileState, want: set[str] | None) -> Iterator[RecordedMessa
         Metadata,
         Schema,
     )
-    from mcap.stream_reader import breakup_chunk
-
     schemas: dict[int, str] = {}
     channels: dict[int, tuple[str, str]] = {}  # id -> (topic, type)
     path, size = state.path, state.size
@@ -297,7 +345,9 @@ def scan_mcap(state: FileState, want: set[str] | None) -> Iterator[RecordedMessa
                     elif isinstance(rec, Chunk):
                         state.compression.add(rec.compression or 'none')
                         try:
-                            msgs = take(breakup_chunk(rec, validate_crc=True))
+                            msgs = take(_chunk_records(rec, path, start))
+                        except ChunkTooLargeError:
+                            raise
                         except Exception as exc:  # noqa: BLE001 (bad data: a corrupt chunk)
                             lost = Damage(path, 'corrupt chunk', start,
                                           str(exc) or type(exc).__name__,
@@ -316,7 +366,7 @@ def scan_mcap(state: FileState, want: set[str] | None) -> Iterator[RecordedMessa
                         yield from msgs
                         f.seek(f_pos)
                 break  # the footer, or the library's reader ended
-            except GeneratorExit:
+            except (GeneratorExit, ChunkTooLargeError):
                 raise
             except EndOfFile:
                 if pos >= size:
