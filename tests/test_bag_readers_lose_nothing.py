@@ -1,8 +1,9 @@
-"""Issue 31.6: the bag readers of identify and spectrum merge nothing and make nothing
+"""Issue 31.6: the readers of identify and spectrum (bags and CSV) merge nothing and make nothing
 up silently: repeated Imu header stamps are kept once with a note or, when they are the
 rule (20 Hz stamped in pairs), refused; topics that would share a sensor name are kept
 apart; a few undecodable messages are skipped and counted, not the bag refused. Real
 MCAP bags written by the project's writer, through the real commands."""
+import numpy as np
 import pytest
 
 from bridge_sim.identification.synthetic import beam_shapes, modal_record
@@ -78,3 +79,28 @@ def test_a_few_undecodable_messages_are_skipped_and_counted(tmp_path, command):
     else:  # the spectrum needs even samples: the damaged sensor is left out, the other used
         assert r.returncode == 0, r.stderr
         assert 'sensor q:' in r.stdout
+
+
+@pytest.mark.parametrize('engine', ['python', 'pyarrow'])
+def test_decimal_commas_mixed_with_points_are_read_not_lost(tmp_path, engine):
+    """A ';' export with '0,123' on one row in four and '0.123' on the others (the old
+    reader made the commas missing cells): every cell is read, equal
+    to the same file written with points only (exact: the same decimal digits), and a
+    note names the column; a thousands comma ('1,234.5') is not a number and is named."""
+    from bridge_sim.identification import read_csv
+
+    rng = np.random.default_rng(3)
+    x = [float(v) for v in rng.normal(size=400).round(6)]
+    pts = ['time_s;north'] + [f'{i / 20};{v!r}' for i, v in enumerate(x)]
+    mixed = ['time_s;north'] + [f'{i / 20};{v!r}'.replace('.', ',') if i % 4 == 1 else
+                            f'{i / 20};{v!r}' for i, v in enumerate(x)]
+    mixed[5] = mixed[5].split(';')[0] + ';1,234.5'
+    (tmp_path / 'p.csv').write_text('\n'.join(pts) + '\n')
+    (tmp_path / 'm.csv').write_text('\n'.join(mixed) + '\n')
+    a = read_csv(tmp_path / 'p.csv', engine=engine)
+    b = read_csv(tmp_path / 'm.csv', engine=engine)
+    assert np.array_equal(a.time_s, b.time_s)
+    same = np.arange(400) != 4
+    assert np.array_equal(a.acc[same, 0], b.acc[same, 0]) and np.isnan(b.acc[4, 0])
+    assert any('decimal commas read as decimal points' in n and 'north' in n for n in b.notes)
+    assert any("'1,234.5'" in n for n in b.notes), b.notes

@@ -91,7 +91,8 @@ def read_csv(path, *, time_column: str = TIME_COLUMN, wind_column: str = WIND_CO
             columns, bad, skipped, commas = _parse_arrow(p, text, skip + 1, delim, names,
                                                   time_column)
     if commas:
-        notes.append(f'column(s) {", ".join(commas)}: decimal commas read as decimal points')
+        notes.append(f'column(s) {", ".join(map(plain, commas))}: decimal commas read as '
+                     'decimal points')
     if skipped:
         notes.append(f"{skipped} row(s) with a number of fields other than the header's "
                      f'{len(names)} (comments, truncated lines): skipped')
@@ -189,17 +190,23 @@ def _unique(header):
 
 def _numbers(cells, delim: str):
     """(the cells as floats, NaN where not a number; whether a decimal comma was read).
-    With ';' or tab as the delimiter, a column whose cells are numbers only with a
-    decimal comma ('0,123', as European exports write them) is read with the comma as
-    the decimal point."""
+    With ';' or tab as the delimiter, a cell that is a number only with a decimal comma
+    ('0,123', as European exports write them) is read with the comma as the decimal
+    point, in a column of commas or among cells with points."""
     vals = np.array([_num(c) for c in cells], float)
-    if delim == ',' or np.isfinite(vals).mean() > 0.5:
+    if delim == ',':
         return vals, False
-    comma = np.array([_num(c.replace(',', '.')) if ',' in c else math.nan for c in cells],
-                     float)
-    if np.isfinite(comma).sum() > np.isfinite(vals).sum():
-        return np.where(np.isfinite(vals), vals, comma), True
-    return vals, False
+    # a cell that is a number only with its comma as the point is read so, also among
+    # cells with points (exports that mix them row by row, issue 31.6): never dropped
+    # silently as missing; '1,234.5' (a thousands comma) stays not a number, and is named
+    miss = np.flatnonzero(~np.isfinite(vals))
+    comma = [(i, _num(cells[i].replace(',', '.'))) for i in miss if ',' in cells[i]]
+    comma = [(i, v) for i, v in comma if math.isfinite(v)]
+    if not comma:
+        return vals, False
+    for i, v in comma:
+        vals[i] = v
+    return vals, True
 
 
 def _num(text: str) -> float:
