@@ -282,7 +282,7 @@ def test_serve_keeps_serving_until_stopped_and_leaves_no_child(bag, sig):
             p.kill()
             p.communicate()
     err = ''.join(lines) + err
-    assert p.returncode == 0, err
+    assert p.returncode == 130, err  # the one signal rule (docs/hardening.md#signals)
     assert 'Traceback' not in err
     assert wait_until(lambda: gone(server), timeout=10)  # no orphaned rerun server
     assert not listening(grpc) and not listening(web)

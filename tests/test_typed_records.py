@@ -39,8 +39,11 @@ def _run(path: Path, until_s: float, **params):
 def run(tmp_path_factory):
     """S1 from 0.2 m in still air, sensors at 25 Hz: the alarm goes ERROR -> WARN -> OK."""
     path = tmp_path_factory.mktemp('typed') / 'bag'
+    # the alarm's window and hold of before issue 27 (5 s, 10 s): the default 300 s hold
+    # would keep WARN past the end of the 400 s decay, and OK would never be recorded
     params = _run(path, 400.0, sensors=True, sensor_rate=25.0, initial_mode='symmetric 1',
-                  initial_amplitude=0.2, real_time_factor=100.0)
+                  initial_amplitude=0.2, real_time_factor=100.0, alarm_window=5.0,
+                  alarm_hold=10.0)
     return path, params
 
 
