@@ -117,12 +117,42 @@ def _finite(x):
     return float(x) if math.isfinite(x) else None
 
 
-def _params(args, custom, description):
+def _params(args, custom, description, config=None):
+    if config is not None:  # --config, loaded before the work
+        return config
+    return recorded_params(description, custom, 'bridge-sim identify')
+
+
+def _check_before_work(args, outs, path):
+    """What can be refused before any work (issue 31.7): one output path given twice, an
+    output that is the recording, an empty band; --config is loaded here."""
+    import os
+
+    if args.fmin is not None and args.fmax is not None and args.fmin >= args.fmax:
+        raise CliError(f'--fmin {args.fmin:g} Hz is not below --fmax {args.fmax:g} Hz: the '
+                       'band searched would be empty; give fmin < fmax')
+    seen = {os.path.realpath(path): 'RECORDING'}
+    for flag, p in outs.items():
+        if p is None:
+            continue
+        key = os.path.realpath(p)
+        if key in seen:
+            raise CliError(f'--{flag} {plain(p)} is the same file as {seen[key]}: give '
+                           'each output its own path')
+        seen[key] = f'--{flag}'
     if args.config:
         from bridge_sim.io.bridge import load_params
 
         return load_params(args.config)
-    return recorded_params(description, custom, 'bridge-sim identify')
+    return None
+
+
+def _nyquist(args, fs: float) -> None:
+    """A band wholly beyond the record's Nyquist frequency is refused before the work."""
+    if args.fmin is not None and args.fmin >= fs / 2:
+        raise CliError(f'--fmin {args.fmin:g} Hz is at or beyond the Nyquist frequency '
+                       f'{fs / 2:g} Hz of the record ({fs:g} Hz): nothing can be identified '
+                       'there; lower --fmin')
 
 
 def _write(p: Path, text: str, args, flag: str) -> None:
@@ -152,6 +182,7 @@ def main(args) -> int:
     path = check_name(args.recording, 'RECORDING', utf8=False)  # length, NUL
     if not path.exists():
         raise CliError(f'{path}: no such file or directory')
+    config = _check_before_work(args, outs, path)
     inputs_checked('identify')
     custom, description = {}, None
     try:
@@ -176,6 +207,7 @@ def main(args) -> int:
         if rec.wind_time_s is None:
             print('bridge-sim identify: no wind record (wind/speed topic or wind_m_per_s '
                   'column): modes only, no forecast', file=sys.stderr)
+        _nyquist(args, rec.fs)
         total = len(rec.time_s) / rec.fs
         spans = None
         if args.window is None and rec.wind_time_s is not None and rec.wind_time_s.size:
@@ -191,6 +223,12 @@ def main(args) -> int:
         raise CliError(f'{path}: {exc}') from None
     for note in notes:
         print(f'bridge-sim identify: {note}', file=sys.stderr)
+    if not any(w.modes for w in windows):  # nothing identified: not a success (31.7)
+        why = 'every window was skipped' if not windows else \
+            f'no mode in {len(windows)} window(s)'
+        raise CliError(f'{plain(path)}: nothing identified ({why}; see the notes above): '
+                       'give a longer --window, a band below the Nyquist frequency, or '
+                       'check the channels')
     outlook = forecast(windows)
     names = ', '.join(map(plain, rec.channels))
     print(f'{plain(path)}: {len(rec.channels)} channel(s) ({names}) at '
@@ -199,7 +237,7 @@ def main(args) -> int:
         print(w.describe())
     fc = outlook.forecast
     print(outlook.describe())
-    params = _params(args, custom, description)
+    params = _params(args, custom, description, config)
     model = None if params is None else _model_lines(params)
     doc = {'recording': str(path), 'channels': list(rec.channels), 'fs_hz': rec.fs,
            'model': None if model is None else [
