@@ -83,3 +83,18 @@ def test_a_hostile_file_name_is_printed_escaped(tmp_path):
     for command in ('identify', 'spectrum'):
         r = run_cli(command, path)
         _check(r.stdout, r.stderr)
+
+
+def test_the_readers_messages_escape_topic_names(tmp_path):
+    """The error a corrupt recorded message raises (replay and view print it as their
+    'skipped' warning) shows its hostile topic and type names escaped."""
+    from msgs_adapter.mcap import MessageReader, UndecodableMessageError
+    from support.bags import write_bag
+
+    topic = f'/sensors/x\n{FORGED}\x1b[0m/imu'
+    bag = write_bag(tmp_path / 'bag', [(topic, 'sensor_msgs/msg/Imu', b'\0\1\0\0\xff', 1, 1)])
+    (m,) = list(MessageReader(bag))
+    with pytest.raises(UndecodableMessageError) as info:
+        m.decode()
+    text = str(info.value)
+    assert text.isprintable() and f'x\\n{FORGED}\\x1b[0m' in text, text

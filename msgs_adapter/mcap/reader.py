@@ -14,6 +14,8 @@ from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from bridge_sim.io.paths import plain
+
 from . import metadata as md
 from .errors import EmptyBagError, McapFileError, UndecodableMessageError
 from .schemas import message_class
@@ -93,8 +95,8 @@ class RecordedMessage:
             return deserialize_message(self.data, cls)
         except Exception as exc:  # noqa: BLE001 - rclpy raises RMWError, or others for odd CDR
             raise UndecodableMessageError(
-                f'{self.topic} at log time {self.log_time_ns / 1e9:.9f} s: {len(self.data)} '
-                f'bytes of CDR do not decode as {self.type_name} '
+                f'{plain(self.topic)} at log time {self.log_time_ns / 1e9:.9f} s: '
+                f'{len(self.data)} bytes of CDR do not decode as {plain(self.type_name)} '
                 f'({type(exc).__name__}: {_first_line(exc)}); the recorded message is '
                 'corrupt: skip it') from None
 
@@ -128,7 +130,7 @@ class Damage:
         return self.kind != 'not finalised'
 
     def __str__(self) -> str:
-        where = f'{self.file.name}: {self.kind} at byte {self.offset}'
+        where = f'{plain(self.file.name)}: {self.kind} at byte {self.offset}'
         if self.start_ns is not None and self.end_ns is not None:
             where += f', log time {self.start_ns / 1e9:.3f}-{self.end_ns / 1e9:.3f} s'
         if self.messages is not None:
