@@ -26,9 +26,9 @@
   <exec_depend>rosgraph_msgs</exec_depend>
 
   <!-- Python libraries: rosdep keys of rosdistro's rosdep/python.yaml and base.yaml
-       (tests/data/rosdep_keys_jazzy.txt). mcap, rerun-sdk, dask[distributed], pyarrow and
-       foxglove-sdk have no rosdep key: install them with pip from requirements.lock
-       (./run.sh does; see docs/ros-conventions.md) -->
+       (tests/data/rosdep_keys_jazzy.txt). mcap, rerun-sdk, dask[distributed], pyarrow,
+       foxglove-sdk, zstandard and lz4 have no rosdep key: install them with pip from
+       requirements.lock (./run.sh does; see docs/ros-conventions.md) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

@@ -25,6 +25,8 @@ setup(
         'numpy>=2.0', 'scipy>=1.13', 'numba>=0.60', 'PyYAML>=6.0', 'matplotlib>=3.8',
         'mcap>=1.2', 'rosbags>=0.10', 'rerun-sdk>=0.41,<0.42', 'pyarrow>=15',
         'distributed>=2024.8', 'foxglove-sdk>=0.30',
+        # the MCAP reader decompresses chunks itself, bounded (issue 31): mcap's own codecs
+        'zstandard>=0.22', 'lz4>=4.0',
     ],
     extras_require={
         'ros': ['ros-jazzy-rclpy[fastrtps]>=7.1', 'ros-jazzy-common-interfaces>=5.3'],

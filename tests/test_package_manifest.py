@@ -25,11 +25,13 @@ PY_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-
            'matplotlib': 'python3-matplotlib', 'numba': 'python3-numba',
            'rosbags': 'python3-rosbags-pip', 'mcap_ros2': 'mcap-ros2-support',
            'mcap': None, 'rerun_cli': None, 'rerun': None, 'pyarrow': None,
-           'distributed': None, 'dask': None, 'foxglove': None}
+           'distributed': None, 'dask': None, 'foxglove': None, 'zstandard': None,
+           'lz4': None}
 #: pip distributions of the keyless imports, as the manifest's comment names them
 PIP_ONLY = {'mcap': 'mcap', 'rerun': 'rerun-sdk', 'rerun_cli': 'rerun-sdk',
             'pyarrow': 'pyarrow', 'distributed': 'dask[distributed]',
-            'dask': 'dask[distributed]', 'foxglove': 'foxglove-sdk'}
+            'dask': 'dask[distributed]', 'foxglove': 'foxglove-sdk',
+            'zstandard': 'zstandard', 'lz4': 'lz4'}
 ROSDEP_SNAPSHOT = Path(__file__).parent / 'data' / 'rosdep_keys_jazzy.txt'
 STDLIB = set(sys.stdlib_module_names)
 FIRST_PARTY = {'bridge_sim', 'msgs_adapter'}
