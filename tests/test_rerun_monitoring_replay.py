@@ -213,9 +213,18 @@ def test_view_rebuilds_the_monitoring_row_of_a_recording(recording, tmp_path):
     f, P = f[ok], P[ok]
     xy = np.array(line['cols']['LineStrips2D:strips'][-1][0], dtype=float)
     assert len(xy) == len(f)
-    # x = f scaled to the canvas, whose width is the first PSD's top frequency (this one's);
+    # x = f scaled to the canvas, whose width is the highest top frequency of the PSDs
+    # drawn so far (the sink widens it when a later top exceeds it by 1e-4: a loaded
+    # machine's early windows may hold other sample counts, so other frequency grids);
     # Rerun stores 2D points as float32: 2^-24 relative of 100 units, about 1e-5
-    np.testing.assert_allclose(xy[:, 0], f * PSD_W / f[-1], atol=1e-4)
+    width = None
+    for t_ns in line['sim_time']:
+        upto = stamps <= t_ns + SLACK_NS
+        fk, Pk = welch_psd(a_mid[upto][-int(600 * fs):], fs)
+        top = float(fk[(fk > 0) & (Pk > 0)][-1])
+        if width is None or top > width * 1.0001:
+            width = top if width is None else max(width, top)
+    np.testing.assert_allclose(xy[:, 0], f * PSD_W / width, atol=1e-4)
     # y = -(log10 P - bottom) * scale where not clipped: affine in log10 P (float32 again)
     inside = (xy[:, 1] < -1e-3) & (xy[:, 1] > -PSD_H + 1e-3)
     assert inside.sum() > 10

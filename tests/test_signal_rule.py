@@ -34,9 +34,11 @@ def _commands(tmp: Path) -> dict:
         'replay': ['bridge-sim', 'replay', str(SAMPLE), '--wait', '0', '--loop'],
         'monitor': ['bridge-sim', 'monitor'],
         'wind': ['bridge-sim', 'wind', 'constant', '30', '--quiet'],
+        # 900 members of 30000 s: minutes of work (36 of 3000 s ended in 0.8 s on an
+        # idle core, before the 4 s moment)
         'sweep': ['bridge-sim', 'sweep', '--out', str(tmp / 'sw'), '--n-intervals', '16',
-                  '--dt', '0.02', '--wind', '30:40:6', '--amplitude', '0.2:2:6',
-                  '--max-time', '3000'],
+                  '--dt', '0.02', '--wind', '30:40:30', '--amplitude', '0.2:2:30',
+                  '--max-time', '30000'],
         'demo': ['bridge-sim', 'demo', '--quick', '--out', str(tmp / 'demo')],
     }
 
@@ -60,7 +62,8 @@ def _run_and_signal(argv, env, sig, delay_s):
                          stderr=subprocess.STDOUT, text=True, preexec_fn=_default_sigint)
     wait_until(lambda: _catches_sigterm(p.pid) or p.poll() is not None, 30, step=0.005)
     time.sleep(delay_s)
-    if p.poll() is None:
+    signalled = p.poll() is None
+    if signalled:
         p.send_signal(sig)
     try:
         out, _ = p.communicate(timeout=90)
@@ -68,7 +71,7 @@ def _run_and_signal(argv, env, sig, delay_s):
         p.kill()
         out, _ = p.communicate()
         pytest.fail(f'{argv} did not stop within 90 s of {sig.name}:\n{out[-2000:]}')
-    return p.returncode, out
+    return p.returncode, out, signalled
 
 
 @pytest.mark.parametrize('command', list(_commands(Path('/'))))
@@ -86,9 +89,11 @@ def test_a_signal_at_any_moment_exits_130_without_a_traceback(command, tmp_path,
         sig = (signal.SIGINT, signal.SIGTERM)[(k + seed) % 2]
         work = tmp_path / f'm{k}'
         work.mkdir()
-        rc, out = _run_and_signal(_commands(work)[command], subprocess_env, sig, delay)
+        rc, out, signalled = _run_and_signal(_commands(work)[command], subprocess_env, sig,
+                                             delay)
         what = f'{command}: {sig.name} at {delay:.2f} s (seed {seed}):\n{out[-3000:]}'
-        assert rc == 130, what
+        # a command that finished before the moment was not signalled: it exits 0
+        assert rc == (130 if signalled else 0), what
         assert 'Traceback' not in out and 'Error:' not in out.replace('error:', ''), what
         for part in work.rglob('*.part'):
             pytest.fail(f'{part} left behind: {what}')
@@ -130,14 +135,16 @@ def test_ctrl_c_stops_a_dask_sweep_and_its_workers_quietly(tmp_path, subprocess_
     """SIGINT to the process group (a terminal's Ctrl-C): the workers get it too."""
     p = subprocess.Popen(
         [str(BIN / 'bridge-sim'), 'sweep', '--out', str(tmp_path / 'sw'), '--scheduler',
-         'local:2', '--n-intervals', '32', '--dt', '0.02', '--wind', '30:40:12',
-         '--amplitude', '0.2:2:12', '--chunk-size', '2', '--max-time', '20000'],
+         'local:2', '--n-intervals', '32', '--dt', '0.02', '--wind', '30:40:40',
+         '--amplitude', '0.2:2:40', '--chunk-size', '2', '--max-time', '20000'],
         env=subprocess_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
         start_new_session=True, preexec_fn=_default_sigint)
     lines = []
     assert wait_until(lambda: lines.append(p.stdout.readline()) or 'sweep:' in lines[-1],
                       120, step=0), ''.join(lines)
-    time.sleep(5.0)  # the workers run chunks (144 members: a minute or more here)
+    # the workers run chunks (1600 members: 144 took 2.5 s on an idle core, a minute
+    # under load; this is well past the moment on any machine)
+    time.sleep(3.0)
     os.killpg(p.pid, signal.SIGINT)
     try:
         out, _ = p.communicate(timeout=60)
