@@ -230,6 +230,41 @@ def test_forecast_finds_the_zero_crossing_of_a_known_line():
                                  'mode_frequency_hz', 'windows_used'}
 
 
+def test_the_warning_does_not_err_late_on_a_damping_that_steepens_toward_uc():
+    """zeta = 0.010 (1 - (U / 40)^2), exact, at 4 winds from 0.45 to 0.85 Uc with 3 h stds
+    (the floor sqrt(zeta / (omega T))): the line through them crosses zero late (+7 %,
+    its band's low end above Uc: a false reassurance), the U^2 law's band holds Uc, and
+    the track's warning (``low_m_per_s``, the governing wind) is the U^2 law's, at or
+    below Uc. On a linear truth through the same winds the hedge costs at most 8 % of
+    Uc (4 % for the point crossing, see ``shape_hedge``) and never puts the warning
+    above the line's band end."""
+    from bridge_sim.identification.forecast import shape_hedge
+
+    f, T, uc = 0.35, 10800.0, 40.0
+    winds = [0.45 * uc, 0.583 * uc, 0.717 * uc, 0.85 * uc]
+
+    def windows(law):
+        out = []
+        for U in winds:
+            z = law(U / uc)
+            s = math.sqrt(z / (2 * math.pi * f * T))
+            out.append(WindowResult(0.0, T, U, (Mode(f, z, 1e-3, s, (1.0,), ('a',), 20,
+                                                     20),)))
+        return out
+
+    steep = forecast(windows(lambda u: 0.010 * (1 - u * u)))
+    assert steep.forecast.low_m_per_s > uc  # the line alone would reassure falsely
+    (track,) = steep.tracks
+    assert track.low_from == 'U^2 law' and track.low_m_per_s <= uc
+    assert steep.governing.earliest_m_per_s == track.low_m_per_s
+    assert 'U^2 law' in steep.governing.why
+    line = forecast(windows(lambda u: 0.010 * (1 - u)))
+    (lt,) = line.tracks
+    assert line.forecast.low_m_per_s < uc < line.forecast.high_m_per_s
+    assert 0.92 * line.forecast.low_m_per_s <= lt.low_m_per_s <= line.forecast.low_m_per_s
+    assert shape_hedge(line.trends[0]) == pytest.approx(lt.low_m_per_s)
+
+
 def test_fieller_band_covers_the_truth_at_the_stated_rate():
     """500 noisy 4-point fits (5 % noise on the damping): the 90 % Fieller band contains
     Uc in 86-99 % of them (binomial 3 sigma of 500 draws at 0.9 is +-4 %; one-sided: the

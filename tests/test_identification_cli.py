@@ -60,7 +60,9 @@ def test_identify_a_csv_forecasts_the_known_critical_wind(tmp_path, capsys):
     assert g['earliest_m_per_s'] <= fc['low_m_per_s'] and g['why']
     crit = doc['tracks'][g['track']]
     assert crit['status'] == 'forecast' and crit['windows'] == 4
-    assert crit['low_m_per_s'] == fc['low_m_per_s']
+    # the track's warning end is the line's band end, or the U^2 law's when lower
+    assert crit['low_m_per_s'] <= fc['low_m_per_s']
+    assert (crit['low_m_per_s'] == fc['low_m_per_s']) == (crit['low_from'] == 'line')
     assert crit['mac_min'] is None or crit['mac_min'] >= 0.7
     assert png.stat().st_size > 10_000
     assert 'gallops first' in capsys.readouterr().out

@@ -163,8 +163,11 @@ def test_monitor_node_identifies_the_bridge_from_its_imu_topics(ros_context):
 
 @pytest.mark.ros
 def test_monitor_warns_when_the_band_nears_the_highest_wind(ros_context):
-    """/diagnostics: OK with a forecast far off, WARN once the band's lower end is less
-    than margin_warn_m_per_s above the highest wind seen (windows of a known trend)."""
+    """/diagnostics: OK with a forecast far off, WARN once the warning wind is less than
+    margin_warn_m_per_s above the highest wind seen (windows of a known trend). From 10-20
+    m/s the line's band starts at 32.2 m/s, but the U^2 law's (the shape hedge of
+    issue 27: a damping that steepens toward Uc) at 24.7 m/s: 4.7 m/s of margin, OK
+    against 3 m/s; a window at 30 m/s brings both within it."""
     from rclpy.parameter import Parameter
 
     from bridge_sim.identification import Mode, WindowResult
@@ -175,7 +178,7 @@ def test_monitor_warns_when_the_band_nears_the_highest_wind(ros_context):
         return WindowResult(U, U + 1.0, U, (m,))
 
     mon = MonitorNode(context=ros_context, parameter_overrides=[
-        Parameter('margin_warn_m_per_s', value=5.0)])
+        Parameter('margin_warn_m_per_s', value=3.0)])
     try:
         mon.subscribed['/sensors/a/imu'] = 'a'  # as if discovered
         for U in (10.0, 15.0, 20.0):  # zeta = 0.015 (1 - U/34): Uc 34 m/s
@@ -183,9 +186,10 @@ def test_monitor_warns_when_the_band_nears_the_highest_wind(ros_context):
         level, message, vals = mon.status()
         assert level == 'ok' and 'forecast 34.0 m/s' in message, message
         assert vals['band_margin_m_per_s'] > 5.0
+        assert 3.0 < mon.outlook.earliest_m_per_s - 20.0 < 5.0  # the U^2 law's band end
         mon.outlook = mon.live.accept(window(30.0, 0.015 * (1 - 30.0 / 34.0)))
         level, message, vals = mon.status()
-        assert level == 'warn' and 'below 5' in message, message
+        assert level == 'warn' and 'below 3' in message, message
         assert vals['band_margin_m_per_s'] < 5.0 and vals['max_wind_m_per_s'] == 30.0
     finally:
         mon.close()

@@ -330,6 +330,7 @@ class TrackSummary:
     status: str
     reason: str | None
     under_resolved_windows: int = 0
+    low_from: str | None = None  # 'line' or 'U^2 law' (``shape_hedge``) for a forecast
 
     def to_dict(self) -> dict:
         return {'frequency_hz': self.frequency_hz, 'mac_min': self.mac_min,
@@ -337,7 +338,8 @@ class TrackSummary:
                 'critical_wind_m_per_s': self.critical_wind_m_per_s,
                 'low_m_per_s': self.low_m_per_s, 'high_m_per_s': self.high_m_per_s,
                 'status': self.status, 'reason': self.reason,
-                'under_resolved_windows': self.under_resolved_windows}
+                'under_resolved_windows': self.under_resolved_windows,
+                'low_from': self.low_from}
 
 
 @dataclass(frozen=True)
@@ -356,14 +358,43 @@ class Governing:
                 'why': self.why}
 
 
-def _summary(track, trend, under: int) -> TrackSummary:
+def shape_hedge(trend: Trend, spans=None, overlapping: bool = False,
+                confidence: float = 0.90) -> float | None:
+    """The band's lower end [m/s] under a second law of the same two parameters, zeta =
+    a + c U^2 (Fieller's set in U^2), when its fall is significant; None otherwise.
+
+    A straight line is the quasi-steady theory's law (aerodynamic damping proportional to
+    U), but a damping that steepens toward Uc (a section whose slope of the lift curve
+    grows, an aeroelastic frequency shift) makes the line cross zero late, and four or
+    five winds below 0.85 Uc cannot resolve a third parameter (the quadratic's curvature
+    is not significant with one or two degrees of freedom). The U^2 law is concave: it
+    crosses zero no later than the line through the same points when the truth is linear
+    (about 4 % earlier for points spread over 0.45-0.85 Uc), and exactly where a law
+    steepening as 1 - (U/Uc)^2 does. The warning takes the lower of the two ends, so it
+    may err early on a linear truth and does not err late on a steepening one. The
+    forecast (``Outlook.forecast``) stays the line's."""
+    U = np.asarray(trend.winds, float)
+    if len(U) < 3 or trend.reason is not None:
+        return None
+    q = fit_trend(U * U, trend.dampings, trend.stds, confidence=confidence, spans=spans,
+                  overlapping=overlapping, min_windows=3, min_range=0.0,
+                  frequency_hz=trend.frequency_hz)
+    if q.reason is not None or q.low_m_per_s is None or q.low_m_per_s <= 0:
+        return None
+    return math.sqrt(q.low_m_per_s)
+
+
+def _summary(track, trend, under: int, hedge: float | None = None) -> TrackSummary:
     n = len(track.members)
     base = dict(frequency_hz=track.frequency_hz, mac_min=track.mac_min, windows=n,
                 slope_per_m_per_s=_f(trend.slope), under_resolved_windows=under)
     if trend.reason is None:
+        low, source = trend.low_m_per_s, 'line'
+        if hedge is not None and hedge < low:
+            low, source = hedge, 'U^2 law'
         return TrackSummary(**base, critical_wind_m_per_s=trend.critical_wind_m_per_s,
-                            low_m_per_s=trend.low_m_per_s, high_m_per_s=trend.high_m_per_s,
-                            status='forecast', reason=None)
+                            low_m_per_s=low, high_m_per_s=trend.high_m_per_s,
+                            status='forecast', reason=None, low_from=source)
     if not math.isfinite(trend.slope):
         status = 'narrow wind range' if 'too narrow' in trend.reason else 'too few windows'
         return TrackSummary(**base, critical_wind_m_per_s=None, low_m_per_s=None,
@@ -396,6 +427,9 @@ def _governing(summaries, fc, confidence: float) -> Governing | None:
     if s.status == 'forecast':
         why = (f'lowest band end: its {conf} band of the critical wind starts at {low:.3g} '
                'm/s, the lowest wind at which any mode may reach zero damping')
+        if s.low_from == 'U^2 law':
+            why += (' (from the U^2 law, which would hold if the damping steepened toward '
+                    "Uc; the line's band starts higher)")
         if fc is not None and fc.mode_frequency_hz != s.frequency_hz:
             why += (f' (mode {fc.mode_frequency_hz:.4g} Hz has the lowest forecast, '
                     f'{fc.critical_wind_m_per_s:.3g} m/s, but its band starts higher)')
@@ -455,8 +489,10 @@ def forecast(windows, *, confidence: float = 0.90, min_windows: int = MIN_WINDOW
                       frequency_hz=tr.frequency_hz)
         if len(ms) >= min_windows:
             trends.append(t)
+        hedge = (shape_hedge(t, spans=[m.span for m in ms], overlapping=overlapping,
+                             confidence=confidence) if len(ms) >= min_windows else None)
         summaries.append(_summary(tr, t, sum(_under(with_wind[m.window], m.mode)
-                                             for m in ms)))
+                                             for m in ms), hedge))
     good = [t for t in trends if t.reason is None]
     fc = None
     if good:
