@@ -241,15 +241,9 @@ def test_publish_clock_false_without_use_sim_time_is_refused(ros_context):
 
 def _sockets(pid: int) -> list[tuple[str, str]]:
     """(protocol, local address:port) of every UDP and TCP socket of process ``pid``."""
-    import subprocess
+    from support.ros import sockets_of
 
-    out = []
-    for proto, flag in (('udp', '-u'), ('tcp', '-t')):
-        res = subprocess.run(['ss', '-H', flag, '-a', '-n', '-p'], capture_output=True,
-                             text=True, check=True)
-        out += [(proto, ln.split()[3]) for ln in res.stdout.splitlines()
-                if f'pid={pid},' in ln]
-    return out
+    return sockets_of(pid)
 
 
 def test_a_running_node_has_every_socket_on_loopback(subprocess_env, ros_context):
