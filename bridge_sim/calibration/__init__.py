@@ -1,0 +1,64 @@
+"""The calibrated twin: the design model updated from a bridge's identified modes, and
+its whole bifurcation diagram forecast with bands (issue 32; docs/calibration.md).
+
+Layer: beside ``bridge_sim.analysis`` and ``sim``; imports the physics (modes, MSM) and
+the identification's results, never ROS, MCAP or a file (the CLI reads and writes).
+
+API
+---
+Observations (``observations``)::
+
+    Observation(wind_m_per_s, frequency_hz, frequency_std_hz, damping_ratio,
+                damping_ratio_std, shape, channels, stations_m, duration_s, start_s=0.0)
+        # one identified mode in one window; stations_m: each channel's position from the
+        # left tower [m] or None (unknown: matched by frequency alone)
+    observations_from_windows(windows, stations_m=None) -> list[Observation]
+        # from identification WindowResults; stations_m {channel: m}; windows with no
+        # wind left out
+
+Calibration (``fit``)::
+
+    calibrate(design: BridgeParams, observations, *, free=DEFAULT_FREE, priors=None,
+              progress=None) -> Calibration
+        # free: bridge-file names (DEFAULT_FREE: eta_b, ce_b, eta_c, EbIb, EcAc, A1);
+        # priors {name: relative std} over DEFAULT_PRIOR; progress(stage, done, total)
+    Calibration
+        .parameters      {name: (value, std)}  in the bridge file's units
+        .covariance      ndarray (len(free), len(free)), units of the parameters, order .free
+        .log_covariance  the same of ln|parameter| (what the fit and the sampling use)
+        .free, .design, .params (the calibrated BridgeParams)
+        .informed        {name: bool}: posterior std < INFORMED_RATIO (0.7) x prior std
+        .information_ratio {name: posterior std / prior std}
+        .matches         (Match: observation, mode, frequency_hz, damping_ratio, mac,
+                          frequency_residual, damping_residual [sigmas]), ...
+        .misfits         (Misfit: kind 'unmodelled mode' | 'residual', quantity, mode,
+                          frequency_hz, windows, chi2, message), ...
+        .chi2, .dof, .notes, .to_dict()
+        .forecast(winds_m_per_s=None, *, samples=400, confidence=0.90, seed=0,
+                  progress=None) -> TwinForecast
+
+Forecast (``forecast``)::
+
+    TwinForecast(parameters, critical_wind: Band, fold_wind: Band,
+                 amplitudes: ((wind, Band), ...), jump: Band, mode, bifurcation, ...)
+    Band(value, low, high, share)    # value at the calibrated parameters, band: quantiles
+    .to_dict() -> {'parameters': {NAME: {value, std}},
+                   'critical_wind_m_per_s': {value, low, high},
+                   'fold_wind_m_per_s': {value, low, high},   # U* (subcritical) or the
+                                                              # fold above Uc; null: none
+                   'amplitude_m': [{wind_m_per_s, value, low, high, share}],  # a+ [m]
+                   'mode': 'antisymmetric 1', 'bifurcation': one of msm.KINDS,
+                   'jump_m': {value, low, high, wind_m_per_s},  # a+ at Uc
+                   'method': {...}}
+    .describe() -> str
+
+Every refusal is a ``CalibrationError`` (an AnalysisError: one line, what is wrong).
+"""
+from .fit import INFORMED_RATIO, Calibration, Match, Misfit, calibrate
+from .forecast import Band, TwinForecast
+from .model import DEFAULT_FREE, DEFAULT_PRIOR, FREEABLE
+from .observations import CalibrationError, Observation, observations_from_windows
+
+__all__ = ['DEFAULT_FREE', 'DEFAULT_PRIOR', 'FREEABLE', 'INFORMED_RATIO', 'Band',
+           'Calibration', 'CalibrationError', 'Match', 'Misfit', 'Observation',
+           'TwinForecast', 'calibrate', 'observations_from_windows']

@@ -1,0 +1,122 @@
+"""What the twin is calibrated on: one identified mode in one window (``Observation``),
+made from the identification's ``WindowResult`` objects."""
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+from bridge_sim.errors import AnalysisError
+
+#: the identification's finite-record bias constant c of c / (omega T) is subtracted
+#: there (``identification.ssi.BIAS_DECAY`` = 1.0); its uncertainty, 0.23 (the weighted
+#: fit of five truths, docs/identification.md 'Damping near Uc'), is added here to each
+#: damping's std in quadrature: the correction's own error, the same sign in every window
+BIAS_DECAY_STD = 0.23
+
+
+class CalibrationError(AnalysisError, ValueError):
+    """The twin cannot be calibrated as asked: the message names what is wrong."""
+
+
+@dataclass(frozen=True)
+class Observation:
+    """One identified mode in one window.
+
+    wind_m_per_s: the window's mean wind [m/s]; frequency_hz, frequency_std_hz [Hz];
+    damping_ratio, damping_ratio_std [1] (the identification's, its finite-record bias
+    already subtracted); shape: the mode's values at ``channels`` (max |.| = 1);
+    stations_m: each channel's position along the span from the left tower [m], None
+    when unknown (the modes are then matched by frequency alone); duration_s: the
+    window's length [s]; start_s: where it starts [s] (names the window in messages).
+    """
+
+    wind_m_per_s: float
+    frequency_hz: float
+    frequency_std_hz: float
+    damping_ratio: float
+    damping_ratio_std: float
+    shape: tuple
+    channels: tuple
+    stations_m: tuple | None
+    duration_s: float
+    start_s: float = 0.0
+
+    def __post_init__(self):
+        for name in ('wind_m_per_s', 'frequency_hz', 'frequency_std_hz', 'damping_ratio',
+                     'damping_ratio_std', 'duration_s', 'start_s'):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                    not math.isfinite(value):
+                raise CalibrationError(f'observation at {self.start_s!r} s: {name} = '
+                                       f'{value!r} is not a finite number')
+            object.__setattr__(self, name, float(value))
+        if self.wind_m_per_s < 0:
+            raise CalibrationError(f'observation at {self.start_s:g} s: wind '
+                                   f'{self.wind_m_per_s:g} m/s is negative')
+        if self.frequency_hz <= 0 or self.duration_s <= 0:
+            raise CalibrationError(f'observation at {self.start_s:g} s: frequency '
+                                   f'{self.frequency_hz:g} Hz and duration '
+                                   f'{self.duration_s:g} s must be > 0')
+        if self.frequency_std_hz < 0 or self.damping_ratio_std < 0:
+            raise CalibrationError(f'observation at {self.start_s:g} s: a negative std')
+        shape = tuple(float(v) for v in self.shape)
+        channels = tuple(str(c) for c in self.channels)
+        if len(shape) != len(channels) or not all(math.isfinite(v) for v in shape):
+            raise CalibrationError(f'observation at {self.start_s:g} s: the shape must be '
+                                   'one finite value a channel')
+        object.__setattr__(self, 'shape', shape)
+        object.__setattr__(self, 'channels', channels)
+        if self.stations_m is not None:
+            st = tuple(float(v) for v in self.stations_m)
+            if len(st) != len(channels) or not all(math.isfinite(v) for v in st):
+                raise CalibrationError(f'observation at {self.start_s:g} s: one finite '
+                                       'station position a channel, or None')
+            object.__setattr__(self, 'stations_m', st)
+
+    @property
+    def damping_std(self) -> float:
+        """The damping's std as the fit uses it: the identification's, and the
+        uncertainty of its finite-record correction, BIAS_DECAY_STD / (omega T)."""
+        bias = BIAS_DECAY_STD / (2 * math.pi * self.frequency_hz * self.duration_s)
+        return math.hypot(self.damping_ratio_std, bias)
+
+    def to_dict(self) -> dict:
+        return {'wind_m_per_s': self.wind_m_per_s, 'frequency_hz': self.frequency_hz,
+                'frequency_std_hz': self.frequency_std_hz,
+                'damping_ratio': self.damping_ratio,
+                'damping_ratio_std': self.damping_ratio_std,
+                'shape': dict(zip(self.channels, self.shape)),
+                'stations_m': None if self.stations_m is None else
+                dict(zip(self.channels, self.stations_m)),
+                'duration_s': self.duration_s, 'start_s': self.start_s}
+
+
+def observations_from_windows(windows, stations_m=None) -> list[Observation]:
+    """One Observation per mode of each identification window (``WindowResult``, what
+    ``identify_window`` and ``identify_record`` return).
+
+    stations_m: {channel: position along the span from the left tower [m]} (a
+    recording's ``bridge/description`` sensors give it), or None: positions unknown.
+    A channel missing from the mapping makes that window's positions unknown. A window
+    with no wind (None) is left out: it gives no point of damping against wind. A
+    mode whose std is not finite (the jackknife failed) is left out too.
+    """
+    if stations_m is not None and not isinstance(stations_m, Mapping):
+        raise CalibrationError('stations_m must map each channel name to its position '
+                               'along the span [m]')
+    out = []
+    for w in windows:
+        if w.wind_m_per_s is None:
+            continue
+        duration = float(w.end_s) - float(w.start_s)
+        for m in w.modes:
+            if not (math.isfinite(m.frequency_std_hz) and math.isfinite(m.damping_ratio_std)):
+                continue
+            st = None
+            if stations_m is not None and all(c in stations_m for c in m.channels):
+                st = tuple(float(stations_m[c]) for c in m.channels)
+            out.append(Observation(float(w.wind_m_per_s), m.frequency_hz, m.frequency_std_hz,
+                                   m.damping_ratio, m.damping_ratio_std, tuple(m.shape),
+                                   tuple(m.channels), st, duration, float(w.start_s)))
+    return out

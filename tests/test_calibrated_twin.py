@@ -1,0 +1,191 @@
+"""The calibrated twin (bridge_sim.calibration, issue 32): parameters recovered from
+observations the model itself generates, informed and uninformed parameters, misfits,
+the forecast's bands and the refusals."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from bridge_sim.calibration import (
+    CalibrationError,
+    Observation,
+    calibrate,
+    observations_from_windows,
+)
+from bridge_sim.calibration.model import model_modes
+from bridge_sim.physics.model.msm import critical_mode
+from bridge_sim.physics.model.params import BridgeParams
+
+DESIGN = BridgeParams.case_study()
+TRUTH = DESIGN.replace(eta_b=DESIGN.eta_b * 1.3, ce_b=DESIGN.ce_b * 0.8,
+                       A1=DESIGN.A1 * 1.12, EbIb=DESIGN.EbIb * 1.05,
+                       EcAc=DESIGN.EcAc * 0.96)
+STATIONS = tuple(f * DESIGN.span for f in (0.2, 0.35, 0.5, 0.7))
+T = 3600.0
+FRACTIONS = (0.45, 0.6, 0.72, 0.85)
+
+
+def synthetic(truth=TRUTH, *, noise=1.0, seed=0, extra_hz=None, stations=STATIONS,
+              fractions=FRACTIONS):
+    """Observations of the truth's first two modes of each kind at winds ``fractions``
+    of its Uc, as 1 h windows: each damping with the std 1.2 sqrt(zeta / (omega T))
+    (1.08-1.33x that floor is what the identification scatters, docs/identification.md),
+    each frequency with the std zeta f / 2; ``noise`` scales the noise drawn (the stated
+    stds are kept). ``extra_hz``: a mode of that frequency the model does not have (a
+    torsional shape: alternating signs at the stations)."""
+    rng = np.random.default_rng(seed)
+    modes = model_modes(truth, 2)
+    uc = critical_mode(truth, 2).Uc
+    out = []
+    for k, frac in enumerate(fractions):
+        U = frac * uc
+        rows = [(m.frequency_hz, float(m.damping_ratio(U)),
+                 m.shape_at(stations, truth.span)) for m in modes.values()]
+        if extra_hz is not None:
+            rows.append((extra_hz, 0.01, np.array([(-1.0) ** j for j in
+                                                   range(len(stations))])))
+        for f, z, shape in rows:
+            zs = 1.2 * math.sqrt(z / (2 * math.pi * f * T))
+            fs = 0.5 * z * f
+            out.append(Observation(U, f + noise * fs * rng.standard_normal(), fs,
+                                   z + noise * zs * rng.standard_normal(), zs,
+                                   tuple(shape / np.abs(shape).max()),
+                                   tuple(f'ch{j}' for j in range(len(stations))),
+                                   stations, T, start_s=k * T))
+    return out
+
+
+def test_noise_free_observations_give_back_the_truth():
+    """With the noise drawn 1e-4 times the stated stds and priors of relative std 5 (the
+    widest allowed) the MAP is the truth: every free parameter within 1e-3 relative of
+    it (the prior's pull, (posterior / prior std)^2 of the design's offset, is below
+    1e-4 then; the noise's share is 1e-4 of the posterior stds, below 1e-5)."""
+    from bridge_sim.calibration import DEFAULT_FREE
+
+    cal = calibrate(DESIGN, synthetic(noise=1e-4), priors=dict.fromkeys(DEFAULT_FREE, 5.0))
+    for name, (value, _) in cal.parameters.items():
+        assert value == pytest.approx(getattr(TRUTH, name), rel=1e-3), name
+    assert not cal.misfits
+    assert cal.chi2 < 1e-3
+
+
+def test_noisy_observations_recover_the_truth_within_their_posterior():
+    """With the stated noise, each informed parameter lies within 3.5 posterior stds
+    of the truth (seed fixed: a 3.5 sigma miss is a 5e-4 event per parameter), and the
+    parameters the records inform are the damping, the stiffnesses and A1."""
+    cal = calibrate(DESIGN, synthetic(seed=3))
+    for name, (value, std) in cal.parameters.items():
+        assert abs(value - getattr(TRUTH, name)) < 3.5 * std, (name, value, std)
+    inf = cal.informed
+    assert inf['eta_b'] and inf['EbIb'] and inf['EcAc'] and inf['A1'], inf
+    cov = cal.covariance
+    assert cov.shape == (len(cal.free),) * 2
+    assert np.allclose(cov, cov.T)
+    assert np.all(np.linalg.eigvalsh(cov / np.outer(np.sqrt(np.diag(cov)),
+                                                   np.sqrt(np.diag(cov)))) > -1e-9)
+
+
+def test_the_cubic_coefficient_is_not_informed_by_pre_critical_records():
+    """A3 freed: the linear damping carries no trace of it, so its posterior is its
+    prior (ratio 1 to 1e-6) and it keeps its design value; the report says so."""
+    cal = calibrate(DESIGN, synthetic(seed=1), free=('eta_b', 'ce_b', 'A1', 'EbIb', 'A3'))
+    assert cal.informed['A3'] is False
+    assert cal.information_ratio['A3'] == pytest.approx(1.0, abs=1e-6)
+    value, std = cal.parameters['A3']
+    assert value == pytest.approx(DESIGN.A3, rel=1e-9)
+    assert std == pytest.approx(0.5 * abs(DESIGN.A3), rel=1e-6)  # the default prior
+    assert cal.informed['A1'] is True
+    assert cal.to_dict()['parameters']['A3']['informed'] is False
+
+
+def test_a_mode_the_model_does_not_have_is_a_misfit_not_fitted():
+    """A torsional mode at 0.80 Hz (alternating signs at the stations, between S1 and
+    A2) in every window: reported once as an unmodelled mode over 4 windows, never
+    matched, and the fit of the others unchanged."""
+    with_extra = calibrate(DESIGN, synthetic(seed=2, extra_hz=0.80))
+    without = calibrate(DESIGN, synthetic(seed=2))
+    [mis] = [m for m in with_extra.misfits if m.kind == 'unmodelled mode']
+    assert mis.windows == 4 and mis.frequency_hz == pytest.approx(0.80, rel=0.01)
+    assert 'not in the model' in mis.message
+    assert all(abs(m.observation.frequency_hz - 0.80) > 0.01 for m in with_extra.matches)
+    assert len(with_extra.matches) == len(without.matches) == 16
+
+
+def test_a_systematic_damping_error_says_the_model_does_not_fit_there():
+    """S1's damping made 60 % higher in every window than the truth's law while the
+    other modes follow it: a residual misfit on S1's damping."""
+    obs = synthetic(seed=4)
+    s1 = model_modes(TRUTH, 2)['symmetric 1'].frequency_hz
+    bent = [Observation(o.wind_m_per_s, o.frequency_hz, o.frequency_std_hz,
+                        o.damping_ratio * (1.6 if abs(o.frequency_hz / s1 - 1) < 0.02
+                                           else 1.0),
+                        o.damping_ratio_std, o.shape, o.channels, o.stations_m,
+                        o.duration_s, o.start_s) for o in obs]
+    cal = calibrate(DESIGN, bent)
+    kinds = {(m.kind, m.mode, m.quantity) for m in cal.misfits}
+    assert ('residual', 'symmetric 1', 'damping') in kinds, cal.misfits
+    assert 'does not fit' in next(m.message for m in cal.misfits if m.mode == 'symmetric 1')
+
+
+def test_the_forecast_bands_hold_the_truth_and_keep_the_issue_keys():
+    """The forecast of a calibration of seed 3: Uc, U* and the jump's bands hold the
+    truth's (the truth is inside its posterior, previous test), every key of the issue
+    is there, and the same seed gives the same numbers."""
+    cal = calibrate(DESIGN, synthetic(seed=3))
+    fc = cal.forecast(samples=200, seed=1)
+    d = fc.to_dict()
+    assert set(d) == {'parameters', 'critical_wind_m_per_s', 'fold_wind_m_per_s',
+                      'amplitude_m', 'mode', 'bifurcation', 'jump_m', 'method'}
+    truth = critical_mode(TRUTH, 2)
+    cw = d['critical_wind_m_per_s']
+    assert cw['low'] <= truth.Uc <= cw['high']
+    fw = d['fold_wind_m_per_s']
+    assert fw['low'] <= truth.U_star <= fw['high']
+    assert d['mode'] == truth.mode.label and d['bifurcation'] == truth.kind
+    assert d['amplitude_m'] and all({'wind_m_per_s', 'value', 'low', 'high'} <= set(a)
+                                    for a in d['amplitude_m'])
+    assert d['jump_m']['value'] > 0
+    assert cal.forecast(samples=200, seed=1).to_dict() == d
+
+
+def test_observations_from_windows_keeps_winds_and_stations():
+    """From identification WindowResults: the window without wind is left out, the
+    stations follow the channel names, the duration is the window's."""
+    from bridge_sim.identification.ssi import Mode
+    from bridge_sim.identification.window import WindowResult
+
+    m = Mode(0.35, 0.01, 0.001, 0.002, (1.0, 0.5), ('a', 'b'), 20, 10)
+    ws = [WindowResult(0.0, 3600.0, 20.0, (m,)), WindowResult(3600.0, 7200.0, None, (m,))]
+    [o] = observations_from_windows(ws, {'a': 50.0, 'b': 100.0})
+    assert o.stations_m == (50.0, 100.0) and o.duration_s == 3600.0
+    assert o.wind_m_per_s == 20.0
+    [o] = observations_from_windows(ws, {'a': 50.0})  # b unknown: positions unknown
+    assert o.stations_m is None
+
+
+@pytest.mark.parametrize('change, message', [
+    (dict(free=('eta_b', 'stiffness')), 'not a parameter calibrate can free'),
+    (dict(free=('eta_b', 'eta_b')), 'more than once'),
+    (dict(priors={'A1': -1.0}), 'relative std'),
+])
+def test_bad_free_names_and_priors_are_refused(change, message):
+    with pytest.raises(CalibrationError, match=message):
+        calibrate(DESIGN, synthetic(), **change)
+
+
+def test_too_few_winds_no_match_and_nan_are_refused():
+    obs = synthetic()
+    one_wind = [o for o in obs if o.wind_m_per_s == obs[0].wind_m_per_s]
+    with pytest.raises(CalibrationError, match='too few winds'):
+        calibrate(DESIGN, one_wind)
+    far = [Observation(o.wind_m_per_s, 3.0 * o.frequency_hz, o.frequency_std_hz,
+                       o.damping_ratio, o.damping_ratio_std, o.shape, o.channels,
+                       o.stations_m, o.duration_s, o.start_s) for o in obs]
+    with pytest.raises(CalibrationError, match='matches a model mode'):
+        calibrate(DESIGN, far)
+    with pytest.raises(CalibrationError, match='not a finite number'):
+        Observation(math.nan, 0.35, 0.001, 0.01, 0.001, (1.0,), ('a',), None, 3600.0)
+    with pytest.raises(CalibrationError, match='no identified mode'):
+        calibrate(DESIGN, [])
