@@ -317,7 +317,8 @@ def calibrated(design, windows, rec: Records, seed: int,
         return {'unavailable': f'bridge_sim.calibration: {exc}'}
     t0 = time.process_time()
     try:
-        obs = observations_from_windows(windows, stations_m=list(map(float, rec.stations_m)))
+        obs = observations_from_windows(
+            windows, stations_m={c: float(x) for c, x in zip(rec.names, rec.stations_m)})
         cal = calibrate(design, obs)
         doc = cal.forecast(confidence=confidence, seed=seed).to_dict()
     except Exception as exc:  # noqa: BLE001  a benchmark scores failures too
@@ -444,12 +445,18 @@ def score_truth(truth: dict, plain: dict, twin: dict, true_params) -> dict:
             'kind': twin.get('bifurcation'), 'mode': twin.get('mode'),
             'kind_right': _kind_of(twin.get('bifurcation')) == truth['msm']['kind'],
             'cpu_s': twin.get('cpu_s'), 'amplitudes': []})
+        j = twin.get('jump_m') or {}
+        a_jump = stable_amplitude(fd['branch'], fd['hopf_U'])
+        t['jump'] = {**j, 'fd_true': a_jump, 'error_pct': error_pct(j.get('value'), a_jump),
+                     'holds': holds(j, a_jump)}
+        uc_twin = c.get('value')
         for row in twin.get('amplitude_m') or []:
             U = row.get('wind_m_per_s')
             a_fd = stable_amplitude(fd['branch'], U)
             a_msm = msm_amplitude(true_params, U)
             t['amplitudes'].append({
-                'wind_m_per_s': U, 'value': row.get('value'), 'low': row.get('low'),
+                'wind_m_per_s': U, 'at': wind_label(U, uc_twin, f.get('value')),
+                'value': row.get('value'), 'low': row.get('low'),
                 'high': row.get('high'), 'fd_true': a_fd, 'msm_true': a_msm,
                 'error_pct': error_pct(row.get('value'), a_fd),
                 'holds': holds(row, a_fd),
@@ -457,6 +464,17 @@ def score_truth(truth: dict, plain: dict, twin: dict, true_params) -> dict:
                 'msm_holds': holds(row, a_msm)})
     out['twin'] = t
     return out
+
+
+def wind_label(U, uc, fold) -> str:
+    """Where a forecast wind lies on the twin's own diagram: 'U*' (its fold wind), else
+    its fraction of the twin's Uc ('1.05 Uc'); the default winds are U*, midway to Uc,
+    1, 1.05, 1.1 and 1.2 Uc."""
+    if fold is not None and U is not None and abs(U - fold) <= 1e-9 * abs(fold):
+        return 'U*'
+    if uc is None or U is None:
+        return '?'
+    return f'{U / uc:.2f} Uc'
 
 
 def _kind_of(bifurcation):
@@ -500,6 +518,9 @@ def summarise(scores) -> dict:
     """The battery's figures (``summary`` per quantity and forecast)."""
     tw = [s['twin'] for s in scores if s['twin']['available']]
     amps = [a for t in tw for a in t['amplitudes']]
+    # past the twin's Uc (where every sample has a cycle) and below it (U*, midway)
+    post = [a for a in amps if a['at'] not in ('U*', '?') and float(a['at'][:-3]) >= 1.0]
+    pre = [a for a in amps if a not in post]
     pl = [s['plain'] for s in scores]
     out = {
         'truths': len(scores), 'twin_forecasts': len(tw),
@@ -512,10 +533,18 @@ def summarise(scores) -> dict:
                                [t['U_star_holds'] for t in tw], goal=GOALS['U_star']),
         'U_star_fd_twin': summary([t['U_star_fd_error_pct'] for t in tw],
                                   [t['U_star_fd_holds'] for t in tw], goal=GOALS['U_star']),
-        'a_plus_twin': summary([a['error_pct'] for a in amps], [a['holds'] for a in amps],
+        'a_plus_twin': summary([a['error_pct'] for a in post], [a['holds'] for a in post],
                                goal=GOALS['a_plus']),
-        'a_plus_msm_twin': summary([a['msm_error_pct'] for a in amps],
-                                   [a['msm_holds'] for a in amps], goal=GOALS['a_plus']),
+        'a_plus_msm_twin': summary([a['msm_error_pct'] for a in post],
+                                   [a['msm_holds'] for a in post], goal=GOALS['a_plus']),
+        'a_plus_below_twin': summary([a['error_pct'] for a in pre],
+                                     [a['holds'] for a in pre], goal=GOALS['a_plus']),
+        'jump_twin': summary([t['jump']['error_pct'] for t in tw],
+                             [t['jump']['holds'] for t in tw], goal=GOALS['a_plus']),
+        'a_plus_by_wind': {k: summary([a['error_pct'] for a in amps if a['at'] == k],
+                                      [a['holds'] for a in amps if a['at'] == k],
+                                      goal=GOALS['a_plus'])
+                           for k in sorted({a['at'] for a in amps})},
         'a_plus_no_truth': sum(a['fd_true'] is None for a in amps),
         'kind_right': sum(bool(t['kind_right']) for t in tw),
         'false_safety_plain': sum(bool(p['false_safety']) for p in pl),
@@ -591,15 +620,17 @@ def print_summary(rows) -> None:
     names = {'Uc_plain': ('Uc', 'data-only'), 'Uc_twin': ('Uc', 'calibrated'),
              'U_star_twin': ('U* (MSM)', 'calibrated'),
              'U_star_fd_twin': ('U* (FD fold)', 'calibrated'),
-             'a_plus_twin': ('a+ (FD)', 'calibrated'),
-             'a_plus_msm_twin': ('a+ (MSM)', 'calibrated')}
+             'a_plus_twin': ('a+ (FD), 1-1.2 Uc', 'calibrated'),
+             'a_plus_msm_twin': ('a+ (MSM), 1-1.2 Uc', 'calibrated'),
+             'a_plus_below_twin': ('a+ (FD), U* and midway', 'calibrated'),
+             'jump_twin': ('jump (FD a+ at its Hopf)', 'calibrated')}
     for label, sm in rows:
         for key, (q, how) in names.items():
             x = sm[key]
             if not x['n'] and not x['bands']:
                 continue
-            goal = GOALS.get(key.split('_twin')[0].split('_plain')[0].replace('_fd', '')
-                             .replace('_msm', ''))
+            goal = GOALS['a_plus' if key.startswith(('a_plus', 'jump')) else
+                         'U_star' if key.startswith('U_star') else 'Uc']
             cov = '-' if x['coverage'] is None else (
                 f'{x["held"]} / {x["bands"]} ({100 * x["coverage"]:.0f} %; 95 % range '
                 f'{100 * x["coverage_range"][0]:.0f}-{100 * x["coverage_range"][1]:.0f} %'
@@ -608,6 +639,11 @@ def print_summary(rows) -> None:
                   f'{_f(x["rms_pct"], ".1f")} % | {_f(x["worst_pct"], "+.1f")} % | '
                   f'{"-" if x["within_goal"] is None else x["within_goal"]} (<= {goal:g} %)'
                   f' | {cov} |', flush=True)
+    print(f'\na+ (FD truth) by forecast wind, {rows[-1][0]}:')
+    for k, x in rows[-1][1]['a_plus_by_wind'].items():
+        print(f'  {k}: n {x["n"]} (no FD cycle there: {x["missing"]}), mean '
+              f'{_f(x["mean_pct"], "+.1f")} %, RMS {_f(x["rms_pct"], ".1f")} %, band holds '
+              f'{x["held"]} / {x["bands"]}', flush=True)
     for label, sm in rows:
         print(f'{label}: {sm["truths"]} truths; data-only forecasts {sm["plain_forecasts"]},'
               f' false safety {sm["false_safety_plain"]} of {sm["warned_plain"]} warnings; '

@@ -182,27 +182,35 @@ def test_stable_amplitude_interpolates_the_stable_branch_only():
 
 
 def test_calibrated_amplitudes_are_scored_against_the_fd_and_msm_truth():
-    """A forecast a+ row at a wind on the FD stable branch is scored against that
-    branch's amplitude there and the MSM's a+ of the true bridge; a row below the fold
-    has no FD truth (counted apart, not as an error)."""
+    """A forecast a+ row at a wind on the FD stable branch (1.1 of the twin's Uc) is
+    scored against that branch's amplitude there and the MSM's a+ of the true bridge; the
+    row at the twin's U*, below the FD fold, has no FD truth (counted apart, not as an
+    error); the jump is scored against the FD stable cycle at the FD Hopf wind."""
     P = BridgeParams.case_study()
     truth = {'msm': bench.msm_truth(P),
              'fd': {'hopf_U': 34.0, 'fold_U': 26.0,
                     'branch': [[26.0, 1.0, True], [40.0, 2.4, True]]}}
     rows = [{'wind_m_per_s': 33.0, 'value': 1.8, 'low': 1.6, 'high': 2.0},
             {'wind_m_per_s': 20.0, 'value': 0.5, 'low': 0.4, 'high': 0.6}]
-    twin = {'critical_wind_m_per_s': {'value': 34.0, 'low': 33.0, 'high': 35.0},
-            'fold_wind_m_per_s': {'value': 26.5, 'low': 25.0, 'high': 28.0},
-            'amplitude_m': rows, 'bifurcation': 'subcritical'}
+    twin = {'critical_wind_m_per_s': {'value': 30.0, 'low': 29.0, 'high': 35.0},
+            'fold_wind_m_per_s': {'value': 20.0, 'low': 19.0, 'high': 28.0},
+            'amplitude_m': rows, 'bifurcation': 'subcritical',
+            'jump_m': {'value': 2.0, 'low': 1.0, 'high': 3.0, 'wind_m_per_s': 30.0}}
     s = bench.score_truth(truth, {'Uc': None, 'earliest': None}, twin, P)
     a, b = s['twin']['amplitudes']
+    assert (a['at'], b['at']) == (f'{33.0 / 30.0:.2f} Uc', 'U*')
     fd_a = 1.0 + 1.4 * (33.0 - 26.0) / 14.0
     assert a['fd_true'] == pytest.approx(fd_a) and a['holds'] == (1.6 <= fd_a <= 2.0)
     assert a['error_pct'] == pytest.approx(100 * (1.8 / fd_a - 1))
     msm_a = bench.msm_amplitude(P, 33.0)
     assert msm_a is not None and a['msm_error_pct'] == pytest.approx(100 * (1.8 / msm_a - 1))
     assert b['fd_true'] is None and b['error_pct'] is None
+    jump_fd = 1.0 + 1.4 * (34.0 - 26.0) / 14.0  # the FD branch at its Hopf wind
+    assert s['twin']['jump']['fd_true'] == pytest.approx(jump_fd)
+    assert s['twin']['jump']['error_pct'] == pytest.approx(100 * (2.0 / jump_fd - 1))
     sm = bench.summarise([s])
-    assert sm['a_plus_no_truth'] == 1 and sm['a_plus_twin']['n'] == 1
+    assert sm['a_plus_no_truth'] == 1
+    assert sm['a_plus_twin']['n'] == 1 and sm['a_plus_below_twin']['missing'] == 1
+    assert sm['a_plus_by_wind']['U*']['n'] == 0
     assert s['twin']['kind_right'] and s['twin']['U_star_holds'] == (
-        25.0 <= truth['msm']['U_star'] <= 28.0)
+        19.0 <= truth['msm']['U_star'] <= 28.0)
