@@ -189,3 +189,144 @@ def test_too_few_winds_no_match_and_nan_are_refused():
         Observation(math.nan, 0.35, 0.001, 0.01, 0.001, (1.0,), ('a',), None, 3600.0)
     with pytest.raises(CalibrationError, match='no identified mode'):
         calibrate(DESIGN, [])
+
+
+# --- bridge-sim calibrate ------------------------------------------------------------------
+
+CASE_STUDY = 'bridge_sim/config/case_study.yaml'
+
+
+def _stations_arg(stations=STATIONS) -> str:
+    return ','.join(f's{j}={x!r}' for j, x in enumerate(stations))
+
+
+def write_csv(path, truth=TRUTH, *, fractions=FRACTIONS, hold_s=1800.0, seed=1,
+              wind=True):
+    """A logger's CSV of ``truth``'s first two modes of each kind at the 4 stations
+    (``synthetic.stepped_modal_record``: modal oscillators discretised exactly, the state
+    carried across each step of the wind), 5 Hz, the wind held at each fraction of Uc."""
+    from bridge_sim.identification.synthetic import stepped_modal_record
+
+    modes = list(model_modes(truth, 2).values())
+    uc = critical_mode(truth, 2).Uc
+    shapes = np.column_stack([m.shape_at(STATIONS, truth.span) for m in modes])
+
+    def at(U):
+        f = np.array([m.frequency_hz for m in modes])
+        z = np.array([float(m.damping_ratio(U)) for m in modes])
+        return f, z, np.sqrt(z / f)
+
+    winds = [f * uc for f in fractions]
+    fs = 5.0
+    y = stepped_modal_record(at, [(U, hold_s) for U in winds], shapes, fs, seed=seed,
+                             spin_up_s=600.0)
+    cols = [np.arange(y.shape[0]) / fs] + \
+        ([np.repeat(winds, int(hold_s * fs))] if wind else []) + list(y.T)
+    head = 'time_s,' + ('wind_m_per_s,' if wind else '') + \
+        ','.join(f's{j}' for j in range(len(STATIONS)))
+    np.savetxt(path, np.column_stack(cols), delimiter=',', header=head, comments='',
+               fmt='%.7g')
+    return path
+
+
+@pytest.fixture(scope='module')
+def stepped_csv(tmp_path_factory):
+    return write_csv(tmp_path_factory.mktemp('calibrate') / 'logger.csv')
+
+
+def test_default_free_of_the_command_is_the_librarys():
+    from bridge_sim.calibration import DEFAULT_FREE
+    from bridge_sim.cli import calibrate as cmd
+
+    assert tuple(cmd.DEFAULT_FREE.split(',')) == DEFAULT_FREE
+
+
+@pytest.mark.slow
+def test_calibrate_a_logger_csv_writes_a_bridge_file_analyze_reads(stepped_csv, tmp_path):
+    """The command on a CSV of a known truth: the JSON holds the issue's keys, the band
+    of Uc holds the truth's (4 windows of 25-30 min: a band of about +-10 %), every
+    identified mode is matched with a MAC above 0.95 at the given stations, and the
+    calibrated file is the one analyze reads: its Uc is the forecast's to 1e-9."""
+    import json
+
+    from bridge_sim.io.bridge import load_params
+    from support.cli import run_cli
+
+    out, rep = tmp_path / 'calibrated.yaml', tmp_path / 'report.json'
+    r = run_cli('calibrate', stepped_csv, '--config', CASE_STUDY, '--stations',
+                _stations_arg(), '--out', out, '--json', rep, '--samples', '200')
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(rep.read_text())
+    for key in ('parameters', 'critical_wind_m_per_s', 'fold_wind_m_per_s', 'amplitude_m',
+                'mode', 'bifurcation', 'jump_m', 'method', 'calibration'):
+        assert key in doc, key
+    truth = critical_mode(TRUTH, 2)
+    cw = doc['critical_wind_m_per_s']
+    assert cw['low'] <= truth.Uc <= cw['high'], (cw, truth.Uc)
+    matches = doc['calibration']['matches']
+    assert len(matches) == 16 and min(m['mac'] for m in matches) > 0.95
+    assert doc['calibration']['covariance'] and doc['calibration']['misfits'] == []
+    text = out.read_text()
+    assert text.startswith('# Calibrated by bridge-sim calibrate on ')
+    assert 'logger.csv' in text
+    cal = load_params(out)
+    for name, est in doc['parameters'].items():
+        assert getattr(cal, name) == est['value'], name
+    a = run_cli('analyze', '--config', out, '--json')
+    assert a.returncode == 0, a.stderr
+    assert json.loads(a.stdout)['critical']['Uc_m_per_s'] == pytest.approx(cw['value'],
+                                                                             rel=1e-9)
+
+
+@pytest.mark.parametrize('extra, message', [
+    (['--free', 'eta_b,stiffness'], "--free 'stiffness': not a parameter calibrate can free"),
+    (['--free', 'eta_b', '--prior', 'A1=0.1'], '--prior A1: not in --free'),
+    (['--prior', 'A1=nan'], "--prior 'A1=nan': expected NAME=NUMBER"),
+    (['--prior', 'A1=-1'], 'the relative std must be a number in (0, 5]'),
+    (['--winds', 'nan'], "--winds 'nan': give winds > 0"),
+    (['--stations', 's0=-3'], '--stations: each position must lie inside the span'),
+])
+def test_calibrate_refuses_bad_options_before_any_work(extra, message, tmp_path):
+    """Refused in one line before the recording is read (the recording here is not even
+    a recording: reading it would fail otherwise)."""
+    from support.cli import run_cli
+
+    junk = tmp_path / 'never_read.csv'
+    junk.write_text('time_s,wind_m_per_s,a\n')
+    r = run_cli('calibrate', junk, '--config', CASE_STUDY, *extra)
+    assert r.returncode == 2, r.stdout + r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if 'error' in ln]
+    assert len(lines) == 1 and message in lines[0], r.stderr
+
+
+def test_calibrate_check_only_stops_after_the_checks(stepped_csv, tmp_path, monkeypatch):
+    from bridge_sim.io.work import CHECK_ONLY_ENV
+    from support.cli import run_cli
+
+    monkeypatch.setenv(CHECK_ONLY_ENV, '1')
+    out = tmp_path / 'c.yaml'
+    r = run_cli('calibrate', stepped_csv, '--config', CASE_STUDY, '--out', out)
+    assert r.returncode == 0 and 'inputs checked, nothing done' in r.stderr
+    assert not out.exists()
+
+
+@pytest.mark.slow
+def test_calibrate_refuses_records_it_cannot_use(tmp_path):
+    """A record with no wind, a record at one wind, and a design whose modes are far
+    from the identified ones: one line each, naming what is wrong."""
+    from support.cli import run_cli
+
+    no_wind = write_csv(tmp_path / 'no_wind.csv', fractions=(0.5, 0.8), hold_s=1200.0,
+                        wind=False)
+    r = run_cli('calibrate', no_wind, '--config', CASE_STUDY, '--window', '1200')
+    assert r.returncode == 2 and 'no wind record' in r.stderr, r.stderr
+    one = write_csv(tmp_path / 'one.csv', fractions=(0.6,), hold_s=2400.0)
+    r = run_cli('calibrate', one, '--config', CASE_STUDY, '--window', '1200')
+    assert r.returncode == 2 and 'too few winds' in r.stderr, r.stderr
+    far = tmp_path / 'far.yaml'
+    far.write_text(open(CASE_STUDY).read().replace('sag: 19.5 ', 'sag: 5.0 '))
+    two = write_csv(tmp_path / 'two.csv', fractions=(0.5, 0.8), hold_s=1200.0)
+    r = run_cli('calibrate', two, '--config', far, '--window', '1200',
+                '--stations', _stations_arg())
+    assert r.returncode == 2 and 'matches a model mode' in r.stderr, r.stderr
+    assert len([ln for ln in r.stderr.splitlines() if 'error:' in ln]) == 1

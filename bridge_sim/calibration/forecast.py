@@ -12,7 +12,10 @@ from bridge_sim.calibration import model as M
 from bridge_sim.calibration.observations import CalibrationError
 from bridge_sim.physics.model.msm import analyse_modes
 
-#: default forecast winds, as fractions of the calibrated Uc, beside U* itself
+#: default forecast winds: these fractions of the way from U* to Uc (a subcritical
+#: bridge's hysteresis range; at U* itself a+ is the fold, where half the samples have
+#: no cycle), then these fractions of Uc
+BETWEEN = (0.25, 0.5, 0.75)
 DEFAULT_FRACTIONS = (1.0, 1.05, 1.1, 1.2)
 
 
@@ -138,13 +141,12 @@ class TwinForecast:
 
 
 def default_winds(central: Outcome) -> list:
-    """U* (when it exists) and DEFAULT_FRACTIONS of Uc: from where the deck may gallop
-    to beyond the onset."""
-    out = [central.fold] if central.kind == 'subcritical' and \
-        math.isfinite(central.fold) else []
+    """BETWEEN U* and Uc (when U* exists) and DEFAULT_FRACTIONS of Uc: from where the
+    deck may gallop to beyond the onset."""
+    out = []
     if math.isfinite(central.uc):
-        if out:
-            out.append(0.5 * (out[0] + central.uc))
+        if central.kind == 'subcritical' and math.isfinite(central.fold):
+            out += [central.fold + f * (central.uc - central.fold) for f in BETWEEN]
         out += [f * central.uc for f in DEFAULT_FRACTIONS]
     return [float(u) for u in out]
 

@@ -30,6 +30,7 @@ COMMANDS = {
     'continue': ('continuation', 'limit cycles of the FD model by continuation (Hopf, fold)'),
     'spectrum': ('spectrum', 'modal peaks and damping of a recorded accelerometer'),
     'identify': ('identify', 'modes from accelerometers (SSI-cov) and the galloping forecast'),
+    'calibrate': ('calibrate', 'the design calibrated to records, and its forecast with bands'),
     'monitor': ('monitor', 'live modes and galloping forecast from the sensors'),
     'sweep': ('sweep', 'ensembles of FD runs: basin map, separatrix, parameter studies'),
 }

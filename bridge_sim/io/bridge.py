@@ -34,3 +34,28 @@ def paper_groups():
     ref = resources.files('bridge_sim') / 'config' / 'paper_dimensionless.yaml'
     with resources.as_file(ref) as p:
         return load_params(p)
+
+
+def bridge_text(params: BridgeParams, header=()) -> str:
+    """A bridge file of ``params`` in the format every command reads (``load_params``):
+    ``#`` lines of ``header`` first, then the ``bridge:`` mapping, one field a line at
+    full precision (Python's shortest round-trip form) with its unit."""
+    if not isinstance(params, BridgeParams):
+        raise ParameterError('only an SI bridge (BridgeParams) can be written as a bridge '
+                             'file here')
+    units = BridgeParams.field_units()
+    lines = [f'# {line}'.rstrip() for text in header for line in str(text).splitlines()]
+    lines.append('bridge:')
+    width = max(len(n) for n in units) + 2
+    for name, value in params.inputs().items():
+        lines.append(f'  {(name + ":").ljust(width)} {float(value)!r}  # [{units[name]}]')
+    return '\n'.join(lines) + '\n'
+
+
+def write_bridge(params: BridgeParams, path, header=(), *, force: bool = False,
+                 flag: str = '--out') -> Path:
+    """Write ``bridge_text(params, header)`` to ``path`` atomically (the file rules of
+    ``io.output``: nothing overwritten without ``force``)."""
+    from bridge_sim.io.output import write_file_atomic
+
+    return write_file_atomic(path, bridge_text(params, header), force=force, flag=flag)

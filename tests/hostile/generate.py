@@ -51,6 +51,7 @@ VALUE_CLASSES = {
 }
 
 GOOD_BAG = '{good_bag}'
+DESIGN = str(Path(__file__).resolve().parents[2] / 'bridge_sim' / 'config' / 'case_study.yaml')
 # command (or 'command profile') -> (positional values, options) that make a valid line
 BASE: dict[str, tuple[list[str], list[str]]] = {
     'info': ([GOOD_BAG], []),
@@ -62,6 +63,7 @@ BASE: dict[str, tuple[list[str], list[str]]] = {
     'sweep': ([], ['--out', '{scratch}/sweep']),
     'validate': ([], ['--quick']),
     'demo': ([], ['--out', '{scratch}/demo']),
+    'calibrate': ([GOOD_BAG], ['--config', DESIGN]),
     'wind constant': (['30'], ['--dry-run', '--duration', '2']),
     'wind ramp': (['20', '40', '2'], ['--dry-run']),
     'wind steps': (['30', '36'], ['--dry-run', '--hold', '1']),
@@ -268,6 +270,7 @@ OUTPUTS = {
     ('demo', '--save'): 'file', ('run', '--save'): 'file', ('identify', '--json'): 'file',
     ('identify', '--csv'): 'file', ('identify', '--png'): 'file',
     ('monitor', '--json'): 'file', ('monitor', '--save'): 'file',
+    ('calibrate', '--json'): 'file', ('calibrate', '--out'): 'file',
 }
 REFUSED_FOR_OUTPUT = {
     'file': {'empty', 'non_utf8', 'long_name', 'long_path', 'fifo', 'device', 'symlink',

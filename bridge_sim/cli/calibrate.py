@@ -1,0 +1,387 @@
+"""first:  bridge-sim demo --early-warning --step-hold 1200 --out /tmp/ew --no-rerun
+        bridge-sim calibrate /tmp/ew/early-warning-*/ --config bridge_sim/config/case_study.yaml
+        (a bag of five wind steps in about a minute, then the design model calibrated to
+        its modes and the forecast bifurcation diagram with 90 % bands)
+
+Calibrate a design bridge file to monitoring records and forecast from it.
+
+RECORDING... are MCAP bags or CSV files, read as `bridge-sim identify` reads them
+(accelerometers, the wind, windows at the wind's steps or of --window seconds). Each
+window is identified (SSI-cov); every identified mode at every wind then updates the
+--free parameters of the design file (--config) at once: a Bayesian fit of their
+frequencies through the model's modes and of their damping through the MSM's linear
+rate, -(d0 + d1 u) / omega, whose aerodynamic part d1 = -b1 / 2 (A1) is shared by every
+mode. Priors: each free parameter log-normal around its design value (relative stds
+damping 0.5, stiffness 0.15, A1 0.3, A3 and A5 0.5, masses 0.1; --prior NAME=REL).
+
+Printed: each parameter, design -> calibrated +- std, and whether the records inform it
+(posterior std below 0.7 of the prior's; an uninformed one keeps its design value and
+prior), each model mode against the modes identified on it, what the model cannot fit
+(a mode it does not have: this model is vertical bending only; a mode it misses
+systematically), and the forecast of the calibrated model with 90 % bands from its
+parameters' posterior (sampled): Uc and the critical mode, the bifurcation's kind, the
+fold wind (U*: down to which the deck keeps galloping), a+ at the --winds and the jump at
+Uc. --out writes the calibrated bridge file (every command reads it: `bridge-sim analyze
+--config OUT`), --json the report (docs/calibration.md).
+
+Modes are matched by frequency and by MAC at the sensors' stations, from the recording's
+bridge/description (a CSV has none: give --stations, or modes are matched by frequency
+alone).
+
+examples:
+  bridge-sim calibrate day1/ day2/ --config design.yaml --out calibrated.yaml --json r.json
+  bridge-sim calibrate logger.csv --config design.yaml --stations mid=97.5,quarter=48.75
+  bridge-sim calibrate bag/ --config design.yaml --free eta_b,ce_b,A1,EbIb --prior A1=0.1
+"""
+from __future__ import annotations
+
+import fnmatch
+import json
+import math
+import sys
+from datetime import UTC
+
+from bridge_sim.errors import CliError
+from bridge_sim.io.paths import plain
+
+PROG = 'bridge-sim calibrate'
+DEFAULT_FREE = 'eta_b,ce_b,eta_c,EbIb,EcAc,A1'  # calibration.model.DEFAULT_FREE (a test
+#                                                 keeps the two equal; --help stays light)
+
+
+def _positive(text):
+    from bridge_sim.cli.common import real
+
+    return real(0.0, None, lo_open=True)(text)
+
+
+def _samples(text):
+    from bridge_sim.cli.common import integer
+
+    return integer(20, 100000)(text)
+
+
+def _names(text: str) -> tuple:
+    names = tuple(n.strip() for n in str(text).split(',') if n.strip())
+    if not names:
+        raise ValueError('empty')
+    return names
+
+
+def _pairs(text: str, flag: str) -> dict:
+    """NAME=NUMBER,NAME=NUMBER -> {name: float}; CliError naming the bad item."""
+    out = {}
+    for item in str(text).split(','):
+        if not item.strip():
+            continue
+        name, sep, value = item.partition('=')
+        try:
+            number = float(value)
+        except ValueError:
+            number = math.nan
+        if not sep or not name.strip() or not math.isfinite(number):
+            raise CliError(f'{flag} {item.strip()[:40]!r}: expected NAME=NUMBER (e.g. '
+                           f'{"A1=0.1" if flag == "--prior" else "mid=97.5"})')
+        out[name.strip()] = number
+    if not out:
+        raise CliError(f'{flag}: give NAME=NUMBER items separated by commas')
+    return out
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument('recordings', metavar='RECORDING', nargs='+',
+                        help='MCAP bag(s) or CSV file(s) of the bridge at several winds')
+    parser.add_argument('--config', metavar='DESIGN.yaml', required=True,
+                        help='the design bridge file (SI), the model to calibrate')
+    parser.add_argument('--free', metavar='NAME,...', default=DEFAULT_FREE,
+                        help=f'bridge-file parameters to calibrate (default {DEFAULT_FREE}; '
+                        'any of eta_b, ce_b, eta_c, ce_c, EbIb, EcAc, mb, mc, A1, A3, A5, '
+                        'sag, depth, air_density)')
+    parser.add_argument('--prior', metavar='NAME=REL,...', default=None,
+                        help='prior relative std of a free parameter (ln|value| normal '
+                        'around the design value), e.g. A1=0.1,eta_b=0.3')
+    parser.add_argument('--window', metavar='SECONDS', type=_positive, default=None,
+                        help='identification window [s] (default: at the changes of the '
+                        'mean wind, as identify)')
+    parser.add_argument('--winds', metavar='U,...', default=None,
+                        help='winds [m/s] of the forecast a+ (default: a quarter, half and '
+                        'three quarters of the way from U* to Uc, and 1, 1.05, 1.1 and 1.2 '
+                        'Uc of the calibrated model)')
+    parser.add_argument('--samples', metavar='N', default=400, type=_samples,
+                        help='posterior samples for the bands (default 400)')
+    parser.add_argument('--stations', metavar='NAME=M,...', default=None,
+                        help="sensor positions from the left tower [m] (default: the "
+                        "recording's bridge/description)")
+    parser.add_argument('--sensors', metavar='PATTERN', default=None,
+                        help="sensor names to use, a shell pattern (e.g. 'mid*')")
+    parser.add_argument('--fmin', metavar='HZ', type=_positive, default=None,
+                        help='lowest frequency identified [Hz] (default as identify)')
+    parser.add_argument('--fmax', metavar='HZ', type=_positive, default=None,
+                        help='highest frequency identified [Hz] (default as identify)')
+    parser.add_argument('--time-column', metavar='NAME', default='time_s',
+                        help='CSV: the time column (default time_s)')
+    parser.add_argument('--wind-column', metavar='NAME', default='wind_m_per_s',
+                        help='CSV: the anemometer column [m/s] (default wind_m_per_s)')
+    parser.add_argument('--resample', action='store_true',
+                        help='interpolate unevenly spaced stamps instead of refusing them')
+    parser.add_argument('--json', metavar='OUT', default=None, help='write the JSON report')
+    parser.add_argument('--out', metavar='CALIBRATED.yaml', default=None,
+                        help='write the calibrated bridge file')
+    parser.add_argument('--force', action='store_true', help='overwrite existing outputs')
+
+
+def _say(text: str) -> None:
+    print(f'{PROG}: {text}', file=sys.stderr, flush=True)
+
+
+def _progress(stage: str, done: int, total: int) -> None:
+    if stage == 'fit':  # a fit takes a few iterations of a fraction of a second
+        if done % 10 == 1:
+            print(f'  fit iteration {done}', file=sys.stderr, flush=True)
+    elif done % 100 == 0 or done == total:
+        print(f'  {stage} {done}/{total} samples', file=sys.stderr, flush=True)
+
+
+def _check_before_work(args):
+    """Everything refusable before reading a recording: outputs, the design, --free,
+    --prior, --winds, --stations. Returns (outs, design, free, priors, winds, stations)."""
+    import os
+
+    from bridge_sim.calibration import CalibrationError
+    from bridge_sim.calibration.model import check_free
+    from bridge_sim.io import check_name, check_output_file
+    from bridge_sim.io.bridge import load_params
+
+    outs = {k: None if getattr(args, k) is None else check_output_file(
+        getattr(args, k), f'--{k}', force=args.force,
+        suffixes=('.yaml', '.yml') if k == 'out' else None) for k in ('json', 'out')}
+    paths = []
+    for text in args.recordings:
+        p = check_name(text, 'RECORDING', utf8=False)
+        if not p.exists():
+            raise CliError(f'{plain(p)}: no such file or directory')
+        paths.append(p)
+    seen = {}
+    for p in paths:
+        key = os.path.realpath(p)
+        if key in seen:
+            raise CliError(f'{plain(p)} is given twice: give each recording once')
+        seen[key] = 'RECORDING'
+    for flag, p in outs.items():
+        if p is not None:
+            key = os.path.realpath(p)
+            if key in seen:
+                raise CliError(f'--{flag} {plain(p)} is the same file as {seen[key]}: '
+                               'give each output its own path')
+            seen[key] = f'--{flag}'
+    if args.fmin is not None and args.fmax is not None and args.fmin >= args.fmax:
+        raise CliError(f'--fmin {args.fmin:g} Hz is not below --fmax {args.fmax:g} Hz')
+    design = load_params(args.config)
+    try:
+        free = _names(args.free)
+    except ValueError:
+        raise CliError('--free: give parameter names separated by commas') from None
+    priors = _pairs(args.prior, '--prior') if args.prior else {}
+    try:
+        free, _ = check_free(design, free, priors)
+    except CalibrationError as exc:
+        raise CliError(str(exc)) from None
+    unfree = sorted(set(priors) - set(free))
+    if unfree:
+        raise CliError(f'--prior {", ".join(unfree)}: not in --free ({", ".join(free)}); a '
+                       'prior is for a parameter that is fitted')
+    winds = None
+    if args.winds:
+        try:
+            winds = [float(u) for u in args.winds.split(',') if u.strip()]
+        except ValueError:
+            winds = []
+        if not winds or not all(math.isfinite(u) and u > 0 for u in winds):
+            raise CliError(f'--winds {args.winds[:40]!r}: give winds > 0 [m/s] separated by '
+                           'commas')
+    stations = _pairs(args.stations, '--stations') if args.stations else None
+    if stations is not None and not all(0 < x < design.span for x in stations.values()):
+        raise CliError(f'--stations: each position must lie inside the span (0 - '
+                       f'{design.span:g} m from the left tower)')
+    return paths, outs, design, free, priors, winds, stations
+
+
+def _read(path, args):
+    """(prepared Record, stations {name: m} or None) of one recording, as identify reads
+    it; notes on stderr."""
+    from bridge_sim.cli.identify import _progress as read_progress
+    from bridge_sim.cli.identify_input import _is_text, read_bag
+    from bridge_sim.identification import prepare, read_csv
+
+    stations = None
+    if _is_text(path):
+        rec = read_csv(path, time_column=args.time_column, wind_column=args.wind_column)
+        keep = None
+        if args.sensors:
+            keep = [c for c in rec.channels if fnmatch.fnmatchcase(c, args.sensors)]
+            if not keep:
+                raise CliError(f'{plain(path)}: no column matches --sensors '
+                               f'{args.sensors!r}')
+        rec = prepare(rec, resample=args.resample, channels=keep)
+    else:
+        raw, _custom, description = read_bag(path, args.sensors,
+                                             read_progress('read sensor messages'))
+        rec = prepare(raw, resample=args.resample)
+        stations = _recorded_stations(description)
+    for note in rec.notes:
+        _say(f'{plain(path)}: {note}')
+    return rec, stations
+
+
+def _recorded_stations(description) -> dict | None:
+    """{sensor name: position [m]} from a recording's bridge/description, or None."""
+    if description is None:
+        return None
+    from bridge_sim.sim import description as D
+
+    try:
+        doc = D.parse(description)
+    except D.DescriptionError as exc:
+        _say(f'warning: {exc}; sensor positions unknown')
+        return None
+    out = {}
+    for s in doc.get('sensors') or []:
+        if isinstance(s, dict) and isinstance(s.get('name'), str) and \
+                isinstance(s.get('position_m'), (int, float)):
+            out[s['name']] = float(s['position_m'])
+    return out or None
+
+
+def _identify(path, rec, args):
+    from bridge_sim.cli.identify import _progress as id_progress
+    from bridge_sim.identification import identify_record
+    from bridge_sim.identification.plan import wind_windows
+
+    if rec.wind_time_s is None or not rec.wind_time_s.size:
+        raise CliError(f'{plain(path)}: no wind record (a wind/speed topic or a '
+                       f'{args.wind_column} column): calibrating needs the wind of each '
+                       'window; give a recording with its wind')
+    if args.fmin is not None and args.fmin >= rec.fs / 2:
+        raise CliError(f'--fmin {args.fmin:g} Hz is at or beyond the Nyquist frequency '
+                       f'{rec.fs / 2:g} Hz of {plain(path)}')
+    spans = None
+    if args.window is None:
+        spans, notes = wind_windows(rec)
+        for note in notes:
+            _say(f'{plain(path)}: {note}')
+    total = len(spans) if spans is not None else \
+        math.ceil(len(rec.time_s) / rec.fs / args.window)
+    windows, notes = identify_record(rec, args.window, spans=spans,
+                                     progress=id_progress('identified window')
+                                     if total > 1 else None,
+                                     fmin_hz=args.fmin, fmax_hz=args.fmax)
+    for note in notes:
+        _say(f'{plain(path)}: {note}')
+    return windows
+
+
+def _table(cal) -> list:
+    lines = ['parameter      design          calibrated +- std          post/prior  informed']
+    ratio, informed = cal.information_ratio, cal.informed
+    for n, (v, s) in cal.parameters.items():
+        d = getattr(cal.design, n)
+        lines.append(f'  {n:<11} {d:<15.6g} {v:<13.6g} +- {s:<10.3g} {ratio[n]:>6.2f}     '
+                     f'{"yes" if informed[n] else "no: design value and prior kept"}')
+    by_mode: dict = {}
+    for m in cal.matches:
+        by_mode.setdefault(m.mode, []).append(m)
+    lines.append('model mode         f model [Hz]   identified windows   f resid   zeta resid'
+                 '   MAC')
+    for label, ms in by_mode.items():
+        fr = sum(m.frequency_residual for m in ms) / len(ms)
+        zr = sum(m.damping_residual for m in ms) / len(ms)
+        macs = [m.mac for m in ms if m.mac is not None]
+        mac = f'{min(macs):.2f}-{max(macs):.2f}' if macs else 'n/a'
+        lines.append(f'  {label:<16} {ms[0].frequency_hz:<14.4f} {len(ms):<20d} '
+                     f'{fr:+7.2f}   {zr:+7.2f}      {mac}')
+    return lines
+
+
+def main(args) -> int:
+    from bridge_sim.calibration import CalibrationError, calibrate, observations_from_windows
+    from bridge_sim.identification import IdentificationError
+    from bridge_sim.io import inputs_checked
+
+    paths, outs, design, free, priors, winds, stations = _check_before_work(args)
+    inputs_checked('calibrate')
+    observations, used = [], []
+    for path in paths:
+        try:
+            rec, recorded = _read(path, args)
+            windows = _identify(path, rec, args)
+        except IdentificationError as exc:
+            raise CliError(f'{plain(path)}: {exc}') from None
+        where = stations or recorded
+        if where is None:
+            _say(f'{plain(path)}: sensor positions unknown (no bridge/description; '
+                 '--stations gives them): modes matched by frequency alone')
+        else:
+            missing = [c for c in rec.channels if c not in where]
+            if missing:
+                _say(f'{plain(path)}: no position for sensor(s) {", ".join(missing)}: '
+                     'modes matched by frequency alone')
+        obs = observations_from_windows(windows, where)
+        if not obs:
+            raise CliError(f'{plain(path)}: no identified mode with a wind in '
+                           f'{len(windows)} window(s): nothing to calibrate on (see the '
+                           'notes above)')
+        print(f'{plain(path)}: {len(rec.channels)} channel(s) at {rec.fs:g} Hz, '
+              f'{len(windows)} window(s), {len(obs)} identified mode(s) at winds '
+              + ', '.join(f'{u:.1f}' for u in sorted({o.wind_m_per_s for o in obs}))
+              + ' m/s')
+        observations += obs
+        used.append(str(path))
+    try:
+        cal = calibrate(design, observations, free=free, priors=priors, progress=_progress)
+        fc = cal.forecast(winds, samples=args.samples, progress=_progress)
+    except CalibrationError as exc:
+        raise CliError(str(exc)) from None
+    print('\n'.join(_table(cal)))
+    for m in cal.misfits:
+        print(f'model misfit: {m.message}')
+    for note in cal.notes:
+        print(f'note: {note}')
+    print(fc.describe())
+    from datetime import datetime
+
+    stamp = datetime.now(UTC).strftime('%Y-%m-%d %H:%M UTC')
+    if outs['out']:
+        from bridge_sim.io.bridge import write_bridge
+
+        header = [f'Calibrated by bridge-sim calibrate on {stamp} from the design '
+                  f'{plain(args.config)}',
+                  f'free: {", ".join(free)}; records: ' + ', '.join(map(plain, used)),
+                  f'{len(cal.matches)} identified modes in '
+                  f'{len({(o.start_s, o.wind_m_per_s) for o in observations})} windows; '
+                  'the estimates with their std are in the --json report']
+        header += [f'{n} = {v:.6g} +- {s:.3g}' + ('' if cal.informed[n] else
+                                                  ' (not informed: the design value)')
+                   for n, (v, s) in cal.parameters.items()]
+        write_bridge(cal.params, outs['out'], header, force=args.force)
+    if outs['json']:
+        from bridge_sim.io import write_file_atomic
+
+        doc = {'schema': 'bridge-sim-calibrate/1', 'date': stamp,
+               'recordings': used, 'design': str(args.config),
+               **fc.to_dict(),
+               'calibration': cal.to_dict(),
+               'observations': [o.to_dict() for o in observations]}
+        write_file_atomic(outs['json'], json.dumps(_finite(doc), indent=1, allow_nan=False)
+                          + '\n', force=args.force, flag='--json')
+    return 0
+
+
+def _finite(x):
+    """JSON-safe: non-finite floats become null."""
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite(v) for v in x]
+    return x
