@@ -13,7 +13,8 @@ defaults: the baseline, what every monitoring command already pays), the calibra
 (``calibrate``, the default --free) and the propagation (``Calibration.forecast``, 400
 samples). Printed: the figures, the twin's cost as a ratio of the identification's, and
 the total CPU time against the 10 s target (one process, one thread: on an idle machine
-the wall time is the CPU time; the wall time under load is printed too). A benchmark, not a test: nothing is asserted.
+the wall time is the CPU time; the wall time under load is printed too). A benchmark,
+not a test: nothing is asserted.
 """
 from __future__ import annotations
 
@@ -66,10 +67,16 @@ def record(truth):
     return y, winds, {f'acc{k}': x for k, x in enumerate(stations)}, uc
 
 
-def timed(fn):
+def timed(fn, *args, **kw):
     c, w = time.process_time(), time.perf_counter()
-    out = fn()
+    out = fn(*args, **kw)
     return out, time.process_time() - c, time.perf_counter() - w
+
+
+def identify_all(y, winds, names, per):
+    return [identify_window(y[k * per:(k + 1) * per], FS, channels=names,
+                            start_s=k * HOLD_S, wind_m_per_s=U, fmin_hz=None)
+            for k, U in enumerate(winds)]
 
 
 def main() -> None:
@@ -89,14 +96,10 @@ def main() -> None:
           f'{uc:.2f} m/s')
     rows = []
     for rep in range(args.repeat):
-        def ident():
-            return [identify_window(y[k * per:(k + 1) * per], FS, channels=names,
-                                    start_s=k * HOLD_S, wind_m_per_s=U, fmin_hz=None)
-                    for k, U in enumerate(winds)]
-        windows, c_id, w_id = timed(ident)
+        windows, c_id, w_id = timed(identify_all, y, winds, names, per)
         obs = observations_from_windows(windows, stations)
-        cal, c_cal, w_cal = timed(lambda: calibrate(design, obs))
-        fc, c_fc, w_fc = timed(lambda: cal.forecast(samples=args.samples, seed=rep))
+        cal, c_cal, w_cal = timed(calibrate, design, obs)
+        fc, c_fc, w_fc = timed(cal.forecast, samples=args.samples, seed=rep)
         rows.append((c_id, w_id, c_cal, w_cal, c_fc, w_fc))
         cw = fc.critical_wind
         print(f'run {rep + 1}: identification {c_id:.2f} s CPU ({w_id:.2f} wall), '
