@@ -271,129 +271,160 @@ def _header_length(f, pos: int) -> tuple[int, int] | None:
 
 
 def scan_mcap(state: FileState, want: set[str] | None) -> Iterator[RecordedMessage]:
-    """Read ``state.path`` record by record; yield its messages; note damage in ``state``."""
-    from mcap.exceptions import EndOfFile
-    from mcap.records import (
-        Channel,
-        Chunk,
-        DataEnd,
-        Footer,
-        Header,
-        Message,
-        MessageIndex,
-        Metadata,
-        Schema,
-    )
-    schemas: dict[int, str] = {}
-    channels: dict[int, tuple[str, str]] = {}  # id -> (topic, type)
-    path, size = state.path, state.size
+    """Read ``state.path`` record by record; yield its messages; note damage in ``state``.
 
-    def take(records) -> list[RecordedMessage]:
+    After a record that does not parse the walk goes on at the next record where the
+    damaged one's length allows (``_Scan.failed``); what each record means is
+    ``_Scan.record``'s."""
+    scan = _Scan(state, want)
+    size = state.size
+    with open(state.path, 'rb') as f:
+        pos = 8
+        while pos < size:
+            try:
+                for start, rec in _records(f, pos, size):
+                    pos = f.tell()
+                    state.valid_end = pos
+                    msgs = scan.record(f, start, pos, rec)
+                    if msgs is None:  # the footer: the end
+                        pos = size
+                        break
+                    yield from msgs
+                    f.seek(pos)
+                break  # the footer, or the library's reader ended
+            except (GeneratorExit, ChunkTooLargeError):
+                raise
+            except Exception as exc:  # noqa: BLE001 (a record that does not parse)
+                pos = scan.failed(f, pos, exc)
+                if pos is None:
+                    break
+    scan.finish()
+
+
+class _Scan:
+    """One pass over an MCAP file: what its records mean (into ``state``), the messages
+    wanted, and the damage where a record or a chunk does not read."""
+
+    def __init__(self, state: FileState, want: set[str] | None) -> None:
+        from mcap import records
+
+        self.R = records
+        self.state = state
+        self.want = want
+        self.schemas: dict[int, str] = {}
+        self.channels: dict[int, tuple[str, str]] = {}  # id -> (topic, type)
+        self.in_summary = False
+        self.lost: Damage | None = None  # the last skipped chunk, counted by its indexes
+
+    def record(self, f, start: int, pos: int, rec) -> list[RecordedMessage] | None:
+        """The messages of one top-level record, in log-time order ([] for none), or None
+        for the footer (the end: whether the file was finalised is noted)."""
+        R, state = self.R, self.state
+        if isinstance(rec, R.MessageIndex):
+            if self.lost is not None:
+                self.lost.messages = (self.lost.messages or 0) + len(rec.records)
+            return []
+        self.lost = None
+        if isinstance(rec, R.Footer):
+            f.seek(pos)
+            state.finalized = f.read(8) == MAGIC and pos + 8 == state.size
+            if not state.finalized:
+                state.damage.append(Damage(state.path, 'corrupt record', start,
+                                           'no closing magic after the footer'))
+            state.valid_end = state.size
+            return None
+        if self.in_summary:
+            return []  # the summary repeats schemas/channels and indexes
+        if isinstance(rec, R.Header):
+            state.profile = rec.profile
+        elif isinstance(rec, R.Metadata):
+            if rec.name == md.BRIDGE_RECORD:
+                state.custom.update(rec.metadata)
+        elif isinstance(rec, R.DataEnd):
+            self.in_summary = True
+        elif isinstance(rec, R.Chunk):
+            return self.chunk(start, rec)
+        else:
+            return self.take([rec])
+        return []
+
+    def chunk(self, start: int, rec) -> list[RecordedMessage]:
+        """A chunk's messages; a chunk that does not read is damage, and the message
+        indexes after it count what it held."""
+        state = self.state
+        state.compression.add(rec.compression or 'none')
+        try:
+            msgs = self.take(_chunk_records(rec, state.path, start))
+        except ChunkTooLargeError:
+            raise
+        except Exception as exc:  # noqa: BLE001 (bad data: a corrupt chunk)
+            self.lost = Damage(state.path, 'corrupt chunk', start, str(exc) or type(exc).__name__,
+                               rec.message_start_time, rec.message_end_time)
+            state.damage.append(self.lost)
+            return []
+        state.chunks += 1
+        # one writer: in time order already; a stable sort costs little
+        msgs.sort(key=lambda m: m.log_time_ns)
+        return msgs
+
+    def take(self, records) -> list[RecordedMessage]:
+        """Schemas and channels noted; the wanted messages of ``records``."""
+        R, state = self.R, self.state
         out = []
         for r in records:
-            if isinstance(r, Schema):
-                schemas[r.id] = r.name
+            if isinstance(r, R.Schema):
+                self.schemas[r.id] = r.name
                 state.schemas.setdefault(r.name, (r.encoding, bytes(r.data)))
-            elif isinstance(r, Channel):
-                channels[r.id] = (r.topic, schemas.get(r.schema_id, ''))
+            elif isinstance(r, R.Channel):
+                self.channels[r.id] = (r.topic, self.schemas.get(r.schema_id, ''))
                 state.channel_meta.setdefault(
-                    r.topic, (channels[r.id][1], r.metadata.get('offered_qos_profiles', '')))
-            elif isinstance(r, Message):
-                ch = channels.get(r.channel_id)
+                    r.topic, (self.channels[r.id][1], r.metadata.get('offered_qos_profiles', '')))
+            elif isinstance(r, R.Message):
+                ch = self.channels.get(r.channel_id)
                 if ch is None:
-                    state.damage.append(Damage(path, 'corrupt record', -1,
+                    state.damage.append(Damage(state.path, 'corrupt record', -1,
                                                f'message on unknown channel {r.channel_id}',
                                                messages=1))
                     continue
                 state.messages += 1
-                if want is None or ch[0] in want:
+                if self.want is None or ch[0] in self.want:
                     out.append(RecordedMessage(ch[0], ch[1], r.log_time, r.publish_time,
                                                bytes(r.data)))
         return out
 
-    with open(path, 'rb') as f:
-        pos = 8
-        in_summary = False
-        lost: Damage | None = None  # the last skipped chunk, counted by its message indexes
-        while pos < size:
-            records = _records(f, pos, size)
-            try:
-                for start, rec in records:
-                    pos = f.tell()
-                    state.valid_end = pos
-                    if isinstance(rec, MessageIndex):
-                        if lost is not None:
-                            lost.messages = (lost.messages or 0) + len(rec.records)
-                        continue
-                    lost = None
-                    if isinstance(rec, Footer):
-                        f.seek(pos)
-                        state.finalized = f.read(8) == MAGIC and pos + 8 == size
-                        if not state.finalized:
-                            state.damage.append(Damage(path, 'corrupt record', start,
-                                                       'no closing magic after the footer'))
-                        state.valid_end = size
-                        pos = size
-                        break
-                    if in_summary:
-                        continue  # the summary repeats schemas/channels and indexes
-                    if isinstance(rec, Header):
-                        state.profile = rec.profile
-                    elif isinstance(rec, Metadata):
-                        if rec.name == md.BRIDGE_RECORD:
-                            state.custom.update(rec.metadata)
-                    elif isinstance(rec, DataEnd):
-                        in_summary = True
-                    elif isinstance(rec, Chunk):
-                        state.compression.add(rec.compression or 'none')
-                        try:
-                            msgs = take(_chunk_records(rec, path, start))
-                        except ChunkTooLargeError:
-                            raise
-                        except Exception as exc:  # noqa: BLE001 (bad data: a corrupt chunk)
-                            lost = Damage(path, 'corrupt chunk', start,
-                                          str(exc) or type(exc).__name__,
-                                          rec.message_start_time, rec.message_end_time)
-                            state.damage.append(lost)
-                            continue
-                        state.chunks += 1
-                        # one writer: in time order already; a stable sort costs little
-                        msgs.sort(key=lambda m: m.log_time_ns)
-                        f_pos = f.tell()
-                        yield from msgs
-                        f.seek(f_pos)
-                    else:
-                        msgs = take([rec])
-                        f_pos = f.tell()
-                        yield from msgs
-                        f.seek(f_pos)
-                break  # the footer, or the library's reader ended
-            except (GeneratorExit, ChunkTooLargeError):
-                raise
-            except EndOfFile:
-                if pos >= size:
-                    break  # ended cleanly between two records (no footer)
-                hl = _header_length(f, pos)
-                what = (f'a record (opcode 0x{hl[0]:02x}) claims {hl[1]} bytes, only '
-                        f'{size - pos - 9} remain' if hl else
-                        f'{size - pos} stray bytes (a partial record header)')
-                state.damage.append(Damage(path, 'truncated', pos, what))
-                break
-            except Exception as exc:  # noqa: BLE001 (a record that does not parse)
-                hl = _header_length(f, pos)
-                reason = str(exc) or type(exc).__name__
-                if hl is None or pos + 9 + hl[1] > size:
-                    state.damage.append(Damage(path, 'truncated', pos, reason))
-                    break
-                state.damage.append(Damage(path, 'corrupt record', pos,
-                                           f'opcode 0x{hl[0]:02x}: {reason}'))
-                pos += 9 + hl[1]  # skip it and go on with the next record
-                lost = None
-    if not state.finalized and not any(d.kind == 'truncated' for d in state.damage):
-        empty = ', empty: killed before any message' if state.messages == 0 else ''
-        state.damage.append(Damage(
-            path, 'not finalised', state.valid_end,
-            f'no summary or footer (the recorder was killed or is still running{empty})'))
+    def failed(self, f, pos: int, exc: Exception) -> int | None:
+        """The damage of a record at ``pos`` that did not read: truncated (the file ends
+        inside it) or corrupt (its length fits: skipped). Returns where to go on, or
+        None to stop."""
+        from mcap.exceptions import EndOfFile
+
+        state, size = self.state, self.state.size
+        hl = _header_length(f, pos)
+        if isinstance(exc, EndOfFile):
+            if pos >= size:
+                return None  # ended cleanly between two records (no footer)
+            what = (f'a record (opcode 0x{hl[0]:02x}) claims {hl[1]} bytes, only '
+                    f'{size - pos - 9} remain' if hl else
+                    f'{size - pos} stray bytes (a partial record header)')
+            state.damage.append(Damage(state.path, 'truncated', pos, what))
+            return None
+        reason = str(exc) or type(exc).__name__
+        if hl is None or pos + 9 + hl[1] > size:
+            state.damage.append(Damage(state.path, 'truncated', pos, reason))
+            return None
+        state.damage.append(Damage(state.path, 'corrupt record', pos,
+                                   f'opcode 0x{hl[0]:02x}: {reason}'))
+        self.lost = None
+        return pos + 9 + hl[1]  # skip it and go on with the next record
+
+    def finish(self) -> None:
+        """A file without a footer that lost nothing is 'not finalised'."""
+        state = self.state
+        if not state.finalized and not any(d.kind == 'truncated' for d in state.damage):
+            empty = ', empty: killed before any message' if state.messages == 0 else ''
+            state.damage.append(Damage(
+                state.path, 'not finalised', state.valid_end,
+                f'no summary or footer (the recorder was killed or is still running{empty})'))
 
 
 def _rosbags_qos(q) -> dict:
