@@ -45,6 +45,7 @@ import math  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
+from common import cpu_model  # noqa: E402
 
 from bridge_sim.analysis.validation import settle  # noqa: E402
 from bridge_sim.physics.continuation.arclength import OrbitContinuation, continue_orbits  # noqa: E402
@@ -248,17 +249,6 @@ def scaling(args, rows=None):
             print(f'   N = {n_int}: fold u, dense against krylov: {abs(fu[1] - fu[0]):.1e}')
 
 
-def cpu_model() -> str:
-    try:
-        with open('/proc/cpuinfo') as fh:
-            for line in fh:
-                if line.startswith('model name'):
-                    return line.split(':', 1)[1].strip()
-    except OSError:
-        pass
-    import platform
-
-    return platform.processor() or 'unknown'
 
 
 TARGET_TWO_PARAMETER = 120.0

@@ -26,6 +26,7 @@ import time
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
 import numpy as np  # noqa: E402
+from common import cpu_model  # noqa: E402
 
 from bridge_sim.identification import identify_window  # noqa: E402
 from bridge_sim.identification.ssi import finite_record_bias  # noqa: E402
@@ -95,9 +96,7 @@ def main(argv=None) -> int:
     ap.add_argument('--truths', nargs='+', default=list(TRUTHS), choices=list(TRUTHS))
     ap.add_argument('--seed', type=int, default=500_000, help='first record seed')
     a = ap.parse_args(argv)
-    cpu = next((ln.split(':', 1)[1].strip() for ln in open('/proc/cpuinfo')
-                if ln.startswith('model name')), 'unknown')
-    print(f'CPU: {cpu}, load {os.getloadavg()[0]:.1f}; {a.records} records per truth',
+    print(f'CPU: {cpu_model()}, load {os.getloadavg()[0]:.1f}; {a.records} records per truth',
           flush=True)
     rows, t0 = [], time.monotonic()
     for j, name in enumerate(a.truths):

@@ -58,6 +58,7 @@ from dataclasses import dataclass
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
 import numpy as np  # noqa: E402
+from common import cpu_model  # noqa: E402
 
 from bridge_sim.identification import forecast, identify_window  # noqa: E402
 from bridge_sim.identification.errors import IdentificationError  # noqa: E402
@@ -394,14 +395,6 @@ def print_table(rows) -> None:
               f'{s["within_5pct"]} | {s["band_holds"]} |', flush=True)
 
 
-def cpu_model() -> str:
-    try:
-        for line in open('/proc/cpuinfo'):
-            if line.startswith('model name'):
-                return line.split(':', 1)[1].strip()
-    except OSError:
-        pass
-    return 'unknown'
 
 
 def main(argv=None) -> int:

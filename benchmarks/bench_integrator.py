@@ -51,6 +51,7 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
+from common import cpu_model  # noqa: E402
 from scipy.integrate import BDF, Radau, solve_ivp  # noqa: E402
 from scipy.sparse import csc_matrix  # noqa: E402
 
@@ -231,7 +232,7 @@ def section_setup(case: Case):
     say('Integrator benchmark (bridge_sim.fd), case study of Di Nino & Luongo (2020)')
     say(f'  python {platform.python_version()}, numpy {np.__version__}, scipy '
         f'{scipy.__version__}, numba {getattr(fd.numba, "__version__", "absent")}; '
-        f'{platform.machine()}, {os.cpu_count()} CPUs, load average '
+        f'{cpu_model()} ({platform.machine()}), {os.cpu_count()} CPUs, load average '
         + ' '.join(f'{x:.2f}' for x in os.getloadavg()))
     say('  one process, one thread: OPENBLAS_NUM_THREADS=1 (and OMP/MKL/NUMBA_NUM_THREADS=1) '
         'set before importing numpy')

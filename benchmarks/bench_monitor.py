@@ -28,6 +28,8 @@ import threading
 import time
 from pathlib import Path
 
+from common import cpu_model
+
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ['OPENBLAS_NUM_THREADS'] = '1'
 os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
@@ -35,11 +37,6 @@ os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
 WINDOW, HOP = 600.0, 100.0
 
 
-def cpu_model() -> str:
-    for line in open('/proc/cpuinfo'):
-        if line.startswith('model name'):
-            return line.split(':', 1)[1].strip()
-    return 'unknown'
 
 
 def bridge(ctx, rtf, n):

@@ -33,6 +33,7 @@ os.environ['OPENBLAS_NUM_THREADS'] = '1'
 os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
 
 import numpy as np  # noqa: E402
+from common import cpu_model  # noqa: E402
 
 TARGETS = """Targets (issue 4): rate within 1 % of requested; p99 latency < 5 ms at N = 128 /
 50 Hz; real-time factor >= 2000 sustained while publishing at 50 Hz with /clock on.
@@ -41,11 +42,6 @@ Issue 23: the N = 128 node at real-time factor 1 at most 5 % of one core at 50 H
 least 195 Hz received at 200 Hz."""
 
 
-def cpu_model() -> str:
-    for line in Path('/proc/cpuinfo').read_text().splitlines():
-        if line.startswith('model name'):
-            return line.split(':', 1)[1].strip()
-    return 'unknown CPU'
 
 
 def cpu_seconds(pid: int) -> float:

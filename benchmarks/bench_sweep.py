@@ -27,6 +27,10 @@ Prints, for the paper's case study (every ratio from timings taken in this one r
    same hour on the kernel without turbulence (ratio: what the turbulence input and
    its generation add).
 
+5. (``--against DIR``, only this section) the batched kernel's CPU time per node, step
+   and member in this tree and in the checkout DIR (a copy of another commit: numba
+   writes its cache beside the sources), rounds alternated in one run, with the ratio.
+
 Kernel timings are the best of several repeats (the machine is shared; the load average
 is printed). Exit code 0 even when a target is missed (the verdicts are printed).
 """
@@ -37,6 +41,10 @@ import os
 for _var in ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS',
              'NUMBA_NUM_THREADS'):
     os.environ[_var] = '1'  # before numpy/numba are imported
+if os.environ.get('BENCH_BRIDGE_SIM_TREE'):  # --against: this process measures that tree
+    import sys as _sys
+
+    _sys.path.insert(0, os.environ['BENCH_BRIDGE_SIM_TREE'])
 
 import argparse  # noqa: E402
 import math  # noqa: E402
@@ -46,6 +54,7 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
+from common import cpu_model  # noqa: E402
 
 from bridge_sim.ensemble import execute, outputs  # noqa: E402
 from bridge_sim.ensemble.grid import Plan, variants_from_vary  # noqa: E402
@@ -106,18 +115,66 @@ def kernel_table(ns, ms, member_steps, repeats):
     return ratios
 
 
+AGAINST_CASES = ((128, 8), (128, 64), (512, 64))
+
+
+def batch_cpu(repeats: int = 15, member_steps: int = 400_000) -> dict:
+    """CPU ns per node, step and member of the batched kernel at AGAINST_CASES (N, M),
+    best of ``repeats`` short calls (after a warm-up): {'N,M': ns}."""
+    p = BridgeParams()
+    crit = critical_mode(p)
+    u = p.u_from_U(U_BENCH)
+    out = {}
+    for n_int, m in AGAINST_CASES:
+        b = FDBatch(p, np.full(m, u), n_int, 0.01)
+        b.set_mode(crit.mode.on_grid(n_int), np.linspace(0.008, 0.012, m))
+        b.advance(5)
+        steps = max(20, member_steps // (n_int * m))
+        best = math.inf
+        for _ in range(repeats):
+            t0 = time.thread_time()
+            b.advance(steps)
+            best = min(best, time.thread_time() - t0)
+        out[f'{n_int},{m}'] = best / (steps * (n_int - 1) * m) * 1e9
+    return out
+
+
+def against(tree: str, rounds: int = 4) -> int:
+    """Section 5: this tree's batched kernel against ``tree``'s, rounds alternated."""
+    import json
+    import subprocess
+
+    import bridge_sim
+
+    print(f'5. batched kernel, CPU ns per node per step per member: this tree '
+          f'({os.path.dirname(bridge_sim.__file__)}) against {tree}; {cpu_line()}')
+    env = dict(os.environ, BENCH_BRIDGE_SIM_TREE=tree)
+    mine, theirs = [], []
+    for r in range(rounds):
+        out = subprocess.run([sys.executable, __file__, '--batch-cpu'], env=env,
+                             capture_output=True, text=True, check=True).stdout
+        theirs.append(json.loads(out.splitlines()[-1]))
+        mine.append(batch_cpu())
+        print(f'   round {r + 1}: load average {load()}', flush=True)
+    print(f'   {"N":>5} {"M":>4} {"against":>9} {"this tree":>10} {"this / against":>15}')
+    for n_int, m in AGAINST_CASES:
+        k = f'{n_int},{m}'
+        a = min(t[k] for t in theirs)
+        b = min(t[k] for t in mine)
+        print(f'   {n_int:5d} {m:4d} {a:9.2f} {b:10.2f} {b / a:15.3f}')
+    return 0
+
+
 def cpu_line() -> str:
     """The CPU model and its widest SIMD extension (Linux /proc/cpuinfo; else unknown)."""
     try:
         info = Path('/proc/cpuinfo').read_text()
     except OSError:
-        return 'CPU unknown'
-    model = next((ln.split(':', 1)[1].strip() for ln in info.splitlines()
-                  if ln.startswith('model name')), 'unknown')
+        info = ''
     flags = next((ln.split(':', 1)[1].split() for ln in info.splitlines()
                   if ln.startswith('flags')), [])
-    simd = next((f for f in ('avx512f', 'avx2', 'avx', 'sse4_2') if f in flags), 'none')
-    return f'CPU {model}, widest SIMD: {simd}'
+    simd = next((f for f in ('avx512f', 'avx2', 'avx', 'sse4_2') if f in flags), 'unknown')
+    return f'CPU {cpu_model()}, widest SIMD: {simd}'
 
 
 def _solve_kernels():
@@ -211,7 +268,21 @@ def main() -> int:
                     help='bridge-sim continue --json output: compare its a- with the grid')
     ap.add_argument('--fragility', action='store_true',
                     help='only section 4: the turbulent fragility study')
+    ap.add_argument('--against', metavar='DIR', default=None,
+                    help="only section 5: the batched kernel's CPU time against the "
+                    "checkout DIR's, rounds alternated")
+    ap.add_argument('--batch-cpu', action='store_true', help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.batch_cpu:  # the child of --against: one JSON line
+        import json
+
+        import bridge_sim
+
+        print(os.path.dirname(bridge_sim.__file__))
+        print(json.dumps(batch_cpu()))
+        return 0
+    if args.against:
+        return against(os.path.abspath(args.against))
     if args.fragility:
         return fragility_study()
     print(f'bench_sweep: python {sys.version.split()[0]}, {os.cpu_count()} cores, '

@@ -14,8 +14,10 @@ from bridge_sim.identification import WindowResult, forecast
 from bridge_sim.identification.ssi import Mode
 from bridge_sim.identification.synthetic import stepped_modal_record
 
-_spec = importlib.util.spec_from_file_location(
-    'bench_early_warning', Path(__file__).parents[1] / 'benchmarks' / 'bench_early_warning.py')
+_BENCH = Path(__file__).parents[1] / 'benchmarks'
+sys.path.insert(0, str(_BENCH))  # as when it runs: its folder first (benchmarks/common.py)
+_spec = importlib.util.spec_from_file_location('bench_early_warning',
+                                               _BENCH / 'bench_early_warning.py')
 bench = importlib.util.module_from_spec(_spec)
 sys.modules['bench_early_warning'] = bench  # dataclasses look their module up
 _spec.loader.exec_module(bench)
