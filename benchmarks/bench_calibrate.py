@@ -1,7 +1,9 @@
 """Speed of the calibrated twin (issue 32.6): 5 windows of 8 channels, identified and
-calibrated, the propagation included, in at most 10 s on 2 cores.
+calibrated, the propagation included, in at most 10 s on 2 cores; and (--pooling) what
+pooling every mode buys.
 
     ./run.sh python benchmarks/bench_calibrate.py [--repeat 3] [--samples 400]
+    ./run.sh python benchmarks/bench_calibrate.py --pooling 40 [--png docs/calibration_pooling.png]
 
 The record: the case study's first two antisymmetric and symmetric modes as a truth (the
 design perturbed: eta_b x1.3, ce_b x0.8, A1 x1.12, EbIb x1.05), at 0.45, 0.55, 0.65, 0.75
@@ -13,8 +15,19 @@ defaults: the baseline, what every monitoring command already pays), the calibra
 (``calibrate``, the default --free) and the propagation (``Calibration.forecast``, 400
 samples). Printed: the figures, the twin's cost as a ratio of the identification's, and
 the total CPU time against the 10 s target (one process, one thread: on an idle machine
-the wall time is the CPU time; the wall time under load is printed too). A benchmark,
-not a test: nothing is asserted.
+the wall time is the CPU time; the wall time under load is printed too).
+
+--pooling SEEDS: the forecast Uc from observations the model itself generates (no
+identification: the noise is stated, so the comparison is of the methods alone). Each
+seed draws a true bridge from the case study (eta_b, ce_b, eta_c x U(0.6, 1.4), A1 x
+U(0.8, 1.2), EbIb, EcAc x U(0.92, 1.08)), and each of its first two antisymmetric and
+symmetric modes at 0.45, 0.55, 0.65, 0.75, 0.85 of its Uc gives a damping drawn with the
+std 1.2 sqrt(zeta / (omega T)), T = 1 h (1.08-1.33x that floor is the identification's
+scatter, docs/identification.md), and a frequency with the std zeta f / 2. Compared on the
+same observations: (a) a weighted line through the critical mode's damping, (b) the twin
+calibrated on the critical mode alone, (c) the twin on every mode. --png draws one
+seed's damping against the wind with the lines and the twin, and the errors of all.
+A benchmark, not a test: nothing is asserted.
 """
 from __future__ import annotations
 
@@ -79,11 +92,132 @@ def identify_all(y, winds, names, per):
             for k, U in enumerate(winds)]
 
 
+def synthetic_observations(truth, rng, T=HOLD_S):
+    """The model's own observations of ``truth`` (the docstring's --pooling)."""
+    from bridge_sim.calibration import Observation
+
+    modes = model_modes(truth, 2)
+    stations = tuple(truth.span * k / 9 for k in range(1, 9))
+    uc = critical_mode(truth, 2).Uc
+    out = []
+    for k, frac in enumerate(FRACTIONS):
+        U = frac * uc
+        for m in modes.values():
+            f, z = m.frequency_hz, float(m.damping_ratio(U))
+            zs, fs = 1.2 * np.sqrt(z / (2 * np.pi * f * T)), 0.5 * z * f
+            shape = m.shape_at(stations, truth.span)
+            out.append(Observation(U, f + fs * rng.standard_normal(), fs,
+                                   z + zs * rng.standard_normal(), zs,
+                                   tuple(shape / np.abs(shape).max()),
+                                   tuple(f'acc{j}' for j in range(8)), stations, T,
+                                   start_s=k * T))
+    return out
+
+
+def line_uc(obs, f_crit):
+    """Uc of a weighted line through the damping of the mode at f_crit."""
+    pts = [(o.wind_m_per_s, o.damping_ratio, o.damping_ratio_std) for o in obs
+           if abs(o.frequency_hz / f_crit - 1) < 0.05]
+    U, z, s = map(np.array, zip(*pts))
+    b, a = np.polyfit(U, z, 1, w=1 / s)
+    return -a / b if b < 0 else np.inf, (a, b)
+
+
+def pooling(seeds: int, png: str | None) -> None:
+    design = BridgeParams.case_study()
+    rows, example = [], None
+    t0 = time.process_time()
+    for seed in range(seeds):
+        rng = np.random.default_rng(seed)
+        f = {n: rng.uniform(0.6, 1.4) for n in ('eta_b', 'ce_b', 'eta_c')}
+        f['A1'] = rng.uniform(0.8, 1.2)
+        f.update({n: rng.uniform(0.92, 1.08) for n in ('EbIb', 'EcAc')})
+        truth = design.replace(**{n: getattr(design, n) * v for n, v in f.items()})
+        crit = critical_mode(truth, 2)
+        obs = synthetic_observations(truth, rng)
+        uc_line, ab = line_uc(obs, crit.frequency_hz)
+        alone = [o for o in obs if abs(o.frequency_hz / crit.frequency_hz - 1) < 0.05]
+        one = calibrate(design, alone).forecast(samples=200, seed=seed).critical_wind
+        cal = calibrate(design, obs)
+        allm = cal.forecast(samples=200, seed=seed).critical_wind
+        rows.append([uc_line / crit.Uc - 1, one.value / crit.Uc - 1,
+                     allm.value / crit.Uc - 1, one.low <= crit.Uc <= one.high,
+                     allm.low <= crit.Uc <= allm.high,
+                     (one.high - one.low) / one.value, (allm.high - allm.low) / allm.value])
+        if example is None:
+            example = (truth, obs, cal, crit)
+    r = np.array(rows, float)
+    print(f'pooling: {seeds} true bridges, 4 modes at {len(FRACTIONS)} winds '
+          f'({", ".join(f"{x:g}" for x in FRACTIONS)} Uc), 1 h each; '
+          f'{time.process_time() - t0:.1f} s CPU')
+    print('| forecast of Uc | mean error | RMS error | worst | 90 % band holds Uc | '
+          'band width |')
+    print('| --- | --- | --- | --- | --- | --- |')
+    for label, j, cover, width in (('line through the critical mode', 0, None, None),
+                                   ('twin, the critical mode alone', 1, 3, 5),
+                                   ('twin, every mode', 2, 4, 6)):
+        e = 100 * r[:, j]
+        held = '' if cover is None else f'{int(r[:, cover].sum())} / {seeds}'
+        wide = '' if width is None else f'{100 * np.median(r[:, width]):.1f} %'
+        print(f'| {label} | {e.mean():+.1f} % | {np.sqrt(np.mean(e * e)):.1f} % | '
+              f'{e[np.argmax(np.abs(e))]:+.1f} % | {held} | {wide} |')
+    if png:
+        plot(png, example, r)
+
+
+def plot(png, example, r) -> None:
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    from bridge_sim.calibration.model import model_modes as mm
+
+    truth, obs, cal, crit = example
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.2))
+    U = np.linspace(0, 1.05 * crit.Uc, 50)
+    colours = plt.rcParams['axes.prop_cycle'].by_key()['color']
+    for k, (label, m) in enumerate(mm(cal.params, 2).items()):
+        pts = [o for o in obs if abs(o.frequency_hz / m.frequency_hz - 1) < 0.05]
+        c = colours[k % len(colours)]
+        ax.errorbar([o.wind_m_per_s for o in pts], [100 * o.damping_ratio for o in pts],
+                    [100 * o.damping_ratio_std for o in pts], fmt='o', color=c, ms=4,
+                    label=f'{label} ({m.frequency_hz:.2f} Hz)')
+        ax.plot(U, 100 * m.damping_ratio(U), '-', color=c, lw=1.5)
+        _, (a, b) = line_uc(obs, m.frequency_hz)
+        ax.plot(U, 100 * (a + b * U), ':', color=c, lw=1)
+    ax.axhline(0, color='k', lw=0.5)
+    ax.axvline(crit.Uc, color='k', ls='--', lw=0.8)
+    ax.set_xlabel('mean wind U [m/s]')
+    ax.set_ylabel('damping ratio [%]')
+    ax.set_title('one truth: the twin (solid, one A1 for every mode)\n'
+                 'against a line per mode (dotted); dashed: true Uc', fontsize=9)
+    ax.legend(fontsize=7)
+    bins = np.linspace(-20, 20, 41)
+    for j, label in ((0, 'line through the critical mode'), (1, 'twin, critical mode alone'),
+                     (2, 'twin, every mode')):
+        bx.hist(100 * r[:, j], bins=bins, histtype='step', lw=1.5,
+                label=f'{label}: RMS {100 * np.sqrt(np.mean(r[:, j] ** 2)):.1f} %')
+    bx.set_xlabel('error of the forecast Uc [%]')
+    bx.set_ylabel('true bridges')
+    bx.set_title(f'{len(r)} true bridges, 4 modes x {len(FRACTIONS)} winds, 1 h each',
+                 fontsize=9)
+    bx.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    print(f'wrote {png}')
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--repeat', type=int, default=3)
     ap.add_argument('--samples', type=int, default=400)
+    ap.add_argument('--pooling', type=int, default=0, metavar='SEEDS')
+    ap.add_argument('--png', default=None)
     args = ap.parse_args()
+    if args.pooling:
+        pooling(args.pooling, args.png)
+        return
     design = BridgeParams.case_study()
     truth = design.replace(eta_b=design.eta_b * 1.3, ce_b=design.ce_b * 0.8,
                            A1=design.A1 * 1.12, EbIb=design.EbIb * 1.05)

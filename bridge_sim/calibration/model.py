@@ -23,10 +23,16 @@ from bridge_sim.physics.model.params import BridgeParams, ParameterError
 DEFAULT_FREE = ('eta_b', 'ce_b', 'eta_c', 'EbIb', 'EcAc', 'A1')
 
 #: the prior relative std (in log space: ln|p| ~ N(ln|p_design|, rel^2)) of each field
-#: that may be freed; ``--prior NAME=REL`` changes one
-DEFAULT_PRIOR = {'eta_b': 0.5, 'ce_b': 0.5, 'eta_c': 0.5, 'ce_c': 0.5,
-                 'EbIb': 0.15, 'EcAc': 0.15, 'mb': 0.1, 'mc': 0.1,
-                 'A1': 0.3, 'A3': 0.5, 'A5': 0.5, 'sag': 0.05, 'depth': 0.1,
+#: that may be freed; ``--prior NAME=REL`` changes one. The design's uncertainty as the
+#: issue puts the plausible ranges (structural damping +-40 %, A1 +-20 %, stiffness
+#: +-8 %), each range's half-width taken as one std: a design off by the whole range is
+#: one std from its prior (a uniform draw over the range has a std of half-width / sqrt 3).
+#: Widening them costs little on synthetic truths (damping 0.5, stiffness 0.15, A1 0.3:
+#: Uc scatter 3.8 % against 3.4 %, docs/calibration.md); the masses like the stiffnesses,
+#: A3 and A5 wide (pre-critical records do not inform them anyway)
+DEFAULT_PRIOR = {'eta_b': 0.4, 'ce_b': 0.4, 'eta_c': 0.4, 'ce_c': 0.4,
+                 'EbIb': 0.08, 'EcAc': 0.08, 'mb': 0.08, 'mc': 0.08,
+                 'A1': 0.2, 'A3': 0.5, 'A5': 0.5, 'sag': 0.05, 'depth': 0.1,
                  'air_density': 0.05}
 
 FREEABLE = tuple(DEFAULT_PRIOR)

@@ -12,7 +12,7 @@ window is identified (SSI-cov); every identified mode at every wind then updates
 frequencies through the model's modes and of their damping through the MSM's linear
 rate, -(d0 + d1 u) / omega, whose aerodynamic part d1 = -b1 / 2 (A1) is shared by every
 mode. Priors: each free parameter log-normal around its design value (relative stds
-damping 0.5, stiffness 0.15, A1 0.3, A3 and A5 0.5, masses 0.1; --prior NAME=REL).
+damping 0.4, stiffness and mass 0.08, A1 0.2, A3 and A5 0.5; --prior NAME=REL).
 
 Printed: each parameter, design -> calibrated +- std, and whether the records inform it
 (posterior std below 0.7 of the prior's; an uninformed one keeps its design value and
