@@ -33,12 +33,12 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import time
 
 os.environ['OPENBLAS_NUM_THREADS'] = '1'
 
 import numpy as np  # noqa: E402
+from common import cpu_model  # noqa: E402
 
 from bridge_sim.calibration import calibrate, observations_from_windows  # noqa: E402
 from bridge_sim.calibration.model import model_modes  # noqa: E402
@@ -53,14 +53,6 @@ FS = 5.0
 TARGET_S = 10.0
 
 
-def cpu_model() -> str:
-    try:
-        for line in open('/proc/cpuinfo'):
-            if line.startswith('model name'):
-                return line.split(':', 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or 'unknown'
 
 
 def record(truth):

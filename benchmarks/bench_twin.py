@@ -57,6 +57,7 @@ from pathlib import Path
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
 import numpy as np  # noqa: E402
+from common import cpu_model  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 BRIDGES = {'case_study': REPO / 'bridge_sim' / 'config' / 'case_study.yaml',
@@ -682,14 +683,6 @@ def plot(results, path: Path) -> None:
     plt.close(fig)
 
 
-def cpu_model() -> str:
-    try:
-        for row in open('/proc/cpuinfo'):
-            if row.startswith('model name'):
-                return row.split(':', 1)[1].strip()
-    except OSError:
-        pass
-    return 'unknown'
 
 
 def main(argv=None) -> int:

@@ -16,8 +16,9 @@ from bridge_sim.physics.fd.linear import rest_eigenvalues
 from bridge_sim.physics.model.msm import analyse_modes
 from bridge_sim.physics.model.params import BridgeParams
 
-_spec = importlib.util.spec_from_file_location(
-    'bench_twin', Path(__file__).parents[1] / 'benchmarks' / 'bench_twin.py')
+_BENCH = Path(__file__).parents[1] / 'benchmarks'
+sys.path.insert(0, str(_BENCH))  # as when it runs: its folder first (benchmarks/common.py)
+_spec = importlib.util.spec_from_file_location('bench_twin', _BENCH / 'bench_twin.py')
 bench = importlib.util.module_from_spec(_spec)
 sys.modules['bench_twin'] = bench  # dataclasses look their module up
 _spec.loader.exec_module(bench)
