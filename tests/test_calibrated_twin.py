@@ -330,3 +330,39 @@ def test_calibrate_refuses_records_it_cannot_use(tmp_path):
                 '--stations', _stations_arg())
     assert r.returncode == 2 and 'matches a model mode' in r.stderr, r.stderr
     assert len([ln for ln in r.stderr.splitlines() if 'error:' in ln]) == 1
+
+
+@pytest.mark.slow
+def test_calibrate_two_bags_of_a_buffeted_fd_bridge_reads_the_stations(tmp_path):
+    """Two MCAP bags of the FD model (N = 32) buffeted by turbulence at 16 and 26 m/s, two
+    accelerometers whose positions only the bags' bridge/description gives: the modes
+    below 1.5 Hz (A1, S1, S2) are matched with a MAC at those stations, nothing is a
+    misfit (the FD grid's error on these three is within the model error), and the
+    calibrated model's Uc band holds the case study's (34.19 m/s: the bags' bridge is the
+    design itself)."""
+    import json
+
+    from support.cli import run_cli
+    from support.sensors import buffeted_run, description_text, write_sensor_bag
+
+    bags = []
+    for U in (16.0, 26.0):
+        m, batch = buffeted_run(T=900.0, U=U, seed=3, rate=5.0, stations=(195 / 4, 195 / 2))
+        doc = json.loads(description_text(DESIGN))
+        doc['sensors'] = [{'name': s.name, 'position_m': s.s_m, 'fraction': s.s_m / 195}
+                          for s in m.stations]
+        bags.append(tmp_path / f'u{int(U)}')
+        write_sensor_bag(bags[-1], batch, U, description=json.dumps(doc))
+    rep = tmp_path / 'r.json'
+    r = run_cli('calibrate', *bags, '--config', CASE_STUDY, '--fmax', '1.5', '--json', rep,
+                '--samples', '100')
+    assert r.returncode == 0, r.stderr
+    assert 'positions unknown' not in r.stderr
+    doc = json.loads(rep.read_text())
+    cal = doc['calibration']
+    assert {m['mode'] for m in cal['matches']} >= {'antisymmetric 1', 'symmetric 1'}
+    assert all(m['mac'] is not None and m['mac'] > 0.9 for m in cal['matches'])
+    assert cal['misfits'] == []
+    cw = doc['critical_wind_m_per_s']
+    assert cw['low'] <= critical_mode(DESIGN, 2).Uc <= cw['high']
+    assert doc['recordings'] == [str(b) for b in bags]

@@ -210,7 +210,9 @@ def _match(observations, modes: dict, span: float):
 
 
 def _unmodelled(observations, unmatched: dict, modes: dict) -> list:
-    """One Misfit per unmodelled mode: the unmatched observations grouped by frequency."""
+    """One Misfit per unmodelled mode: the unmatched observations grouped by frequency.
+    One seen in a single window of three or more is named as perhaps a spurious pole."""
+    total = len(_windows(observations))
     groups: list[list[int]] = []
     for i in sorted(unmatched, key=lambda j: observations[j].frequency_hz):
         f = observations[i].frequency_hz
@@ -225,12 +227,17 @@ def _unmodelled(observations, unmatched: dict, modes: dict) -> list:
         near = f'nearest model mode {M.short_label(label)} at ' \
                f'{modes[label].frequency_hz:.4g} Hz ({100 * rel:+.0f} %' + \
                ('' if q is None else f', MAC {q:.2f}') + ')'
+        if len(g) == 1 and total >= 3:
+            tail = (f'; seen in 1 of {total} windows only: perhaps a spurious pole of the '
+                    'identification rather than a mode')
+        else:
+            tail = ('. This model is vertical bending only (no torsion, no lateral sway): '
+                    'the mode is not fitted, and the model is wrong about it')
         out.append(Misfit(
             kind='unmodelled mode', quantity='mode', frequency_hz=f, windows=len(g),
             mode=None, message=(
-                f'identified mode at {f:.4g} Hz ({len(g)} window(s)) is not in the model: '
-                f'{why}; {near}. This model is vertical bending only (no torsion, no '
-                'lateral sway): the mode is not fitted, and the model is wrong about it')))
+                f'identified mode at {f:.4g} Hz ({len(g)} of {total} windows) is not in '
+                f'the model: {why}; {near}{tail}')))
     return out
 
 

@@ -44,8 +44,10 @@ MAC_MIN = 0.6
 #: the model's own frequency error (relative std), added to the identified frequency's
 #: std in quadrature: the continuous model against the bridge it stands for (the FD
 #: grid, the shallow-cable theory); without it a 0.02 % jackknife std would let the
-#: frequencies alone decide the stiffnesses and call every small model error a misfit
-FREQUENCY_MODEL_STD = 0.003
+#: frequencies alone decide the stiffnesses and call every small model error a misfit.
+#: An FD bridge at N = 64 sits 0.07-0.40 % off the first four modes (benchmarks/
+#: bench_twin.py): within it; at N = 32, 0.9-1.6 % (2 % on S3): reported as misfits
+FREQUENCY_MODEL_STD = 0.005
 MAX_MODES = 8  # a kind: past the 8th antisymmetric and symmetric modes nothing is matched
 
 
