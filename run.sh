@@ -96,9 +96,11 @@ case "$cmd" in
         ruff check .
         # One xdist worker per core (-n auto): the suite is mostly CPU-bound (FD runs,
         # numba, process starts). BRIDGE_SIM_TEST_WORKERS overrides it (0: one process).
+        # tests/conftest.py puts the long tests first; --maxschedchunk 2 hands them out
+        # two at a time, so a worker never queues long tests while the other runs dry.
         log "pytest on ${BRIDGE_SIM_TEST_WORKERS:-auto} workers"
         set +e
-        python -m pytest -n "${BRIDGE_SIM_TEST_WORKERS:-auto}" "$@"
+        python -m pytest -n "${BRIDGE_SIM_TEST_WORKERS:-auto}" --maxschedchunk 2 "$@"
         rc=$?
         set -e
         if [ $rc -eq 5 ]; then

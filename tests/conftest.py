@@ -89,3 +89,29 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.get_closest_marker('ros') is not None:
             item.add_marker(slow)
+    _longest_first(items)
+
+
+# --- the order: the long tests first, so that the xdist workers end together ---------------
+# xdist hands tests out in collection order (run.sh: at most 2 at a time, --maxschedchunk),
+# so a long test collected last kept one worker busy while the other had finished. Units
+# go longest first by tests/durations.txt (a measured run; a test it does not name counts
+# 0 s and keeps its place): a module with a module-scoped fixture is one unit (its tests
+# stay together, the fixture is built once per worker), any other test is a unit alone.
+# Only the order changes: which tests run is the markers' and -k's business.
+def _longest_first(items):
+    from support.durations import read
+
+    seconds = read()
+    if not seconds:
+        return
+    unit_of, cost, first = {}, {}, {}
+    for k, item in enumerate(items):
+        defs = getattr(item, '_fixtureinfo', None)
+        shared = defs is not None and any(
+            d.scope == 'module' for fd in defs.name2fixturedefs.values() for d in fd)
+        unit = item.module.__name__ if shared and item.module is not None else item.nodeid
+        unit_of[item.nodeid] = unit
+        cost[unit] = cost.get(unit, 0.0) + seconds.get(item.nodeid, 0.0)
+        first.setdefault(unit, k)
+    items.sort(key=lambda it: (-cost[unit_of[it.nodeid]], first[unit_of[it.nodeid]]))

@@ -13,9 +13,11 @@ zeroed or garbled, damaged metadata). Every case must end in one of two ways:
 Anything else fails: a traceback, another exit code, or a hang (an in-process case gets
 10 s, a subprocess 30 s). Argument cases run in process through
 ``bridge_sim.cli.main.main(argv)`` (stdout/stderr captured, SystemExit caught) where no
-ROS node can start; the commands that start one (record, replay, run, wind without
---dry-run) run as a handful of subprocesses. A case that fails because of another
-owner's module is marked ``xfail(strict=True)`` naming the owner and the defect.
+ROS node can start, and so do the node's start-up refusals (run --ros-args: rclpy in this
+process, the stderr descriptor read too); the commands that start a node that runs or
+publishes (record, replay, wind without --dry-run) run as a handful of subprocesses. A
+case that fails because of another owner's module is marked ``xfail(strict=True)`` naming
+the owner and the defect.
 """
 from __future__ import annotations
 
@@ -193,13 +195,19 @@ SUBPROCESS_CASES = [
     ('sub-replay-damaged', ['replay', '{bag00}', '--rate', '100', '--wait', '0'], 'any'),
     ('sub-replay-garbage-cdr', ['replay', '{garbage_cdr}', '--rate', '100', '--wait', '0'],
      'any'),
-    ('sub-run-n-intervals', ['run', '--ros-args', '-p', 'n_intervals:=3'], 'refuse'),
-    ('sub-run-initial-mode', ['run', '--ros-args', '-p', 'initial_mode:=s100000'], 'refuse'),
-    ('sub-run-malformed-ros-args', ['run', '--ros-args', '-p'], 'refuse'),
     ('sub-wind-bad-ns', ['wind', 'constant', '30', '--namespace', 'bad ns'], 'refuse'),
     ('sub-wind-malformed-ros-args', ['wind', 'constant', '30', '--ros-args', '-p'], 'refuse'),
     ('sub-wind-options-after-ros-args', ['wind', 'constant', '30', '--ros-args', '--quiet'],
      'refuse'),
+]
+
+# The node's start-up refusals: rclpy and the node in this process, with what rcl writes
+# to the stderr descriptor judged too (capfd); `bridge-sim run` across the process boundary
+# is tests/test_ros_interop.py's console-script case.
+ROS_INPROC_CASES = [
+    ('ros-run-n-intervals', ['run', '--ros-args', '-p', 'n_intervals:=3'], 'refuse'),
+    ('ros-run-initial-mode', ['run', '--ros-args', '-p', 'initial_mode:=s100000'], 'refuse'),
+    ('ros-run-malformed-ros-args', ['run', '--ros-args', '-p'], 'refuse'),
 ]
 
 
@@ -211,6 +219,7 @@ def all_cases():
     cases += [(i, a, e, 'inproc') for i, a, e in file_command_cases(rng)]
     cases += [(i, a, e, 'inproc') for i, a, e in TARGETED_CASES]
     cases += [(i, a, e, 'subproc') for i, a, e in SUBPROCESS_CASES]
+    cases += [(i, a, e, 'inproc-ros') for i, a, e in ROS_INPROC_CASES]
     return cases
 
 
@@ -219,7 +228,7 @@ CASES = all_cases()
 
 def _param(case):
     cid, argv, expect, mode = case
-    marks = [pytest.mark.ros] if mode == 'subproc' else []
+    marks = [pytest.mark.ros] if mode in ('subproc', 'inproc-ros') else []
     if cid in XFAIL:
         marks.append(pytest.mark.xfail(strict=True, reason=XFAIL[cid]))
     return pytest.param(argv, expect, mode, id=cid, marks=marks)
@@ -317,7 +326,7 @@ def _wind_precheck(argv):
 
 
 @pytest.mark.parametrize('argv, expect, mode', [_param(c) for c in CASES])
-def test_hostile(argv, expect, mode, files, subprocess_env):
+def test_hostile(argv, expect, mode, files, subprocess_env, request):
     reading = any(re.fullmatch(r'\{bag\d+\}', a) for a in argv)  # a damaged recording
     argv = _fill(argv, files)
     if mode == 'subproc':
@@ -329,6 +338,12 @@ def test_hostile(argv, expect, mode, files, subprocess_env):
         except subprocess.TimeoutExpired as exc:
             rc, out, err = 'hang', '', str(exc.stderr or '')
         check_outcome(argv, expect, rc, out, err, ros_logs=True, reading=reading)
+        return
+    if mode == 'inproc-ros':
+        capfd = request.getfixturevalue('capfd')
+        rc, out, err = run_in_process(argv)
+        check_outcome(argv, expect, rc, out, err + capfd.readouterr().err, ros_logs=True,
+                      reading=reading)
         return
     if argv[0] == '@reader':
         rc, out, err = run_reader(argv[1])

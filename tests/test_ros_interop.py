@@ -119,11 +119,15 @@ def test_best_effort_and_reliable_wind_publishers_are_both_heard(ros_context):
 
 
 def test_diagnostics_warn_while_galloping_ok_at_rest(ros_context):
-    """Issue 11.4: galloping is WARN on /diagnostics, as in the Rerun event log; rest OK."""
+    """Issue 11.4: galloping is WARN on /diagnostics, as in the Rerun event log; rest OK.
+    The return to OK is awaited in bridge time (about 200 s of it at 200x: one second of
+    wall clock on any machine, with the ticks on time), never in a wall-clock second count
+    that a loaded machine, running the bridge slower, cannot meet."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
     node, ex = _node(ros_context, initial_wind_speed=39.0, initial_amplitude=2.0,
                      real_time_factor=200.0)
+    on_time_ticks(node)
     lis = _listener(ros_context, ex)
     got = []
     lis.create_subscription(DiagnosticArray, '/diagnostics', got.append, 10)
@@ -132,8 +136,11 @@ def test_diagnostics_warn_while_galloping_ok_at_rest(ros_context):
     assert 'galloping' in got[-1].status[0].message
     assert node.diagnostics().level == Severity.WARN
     node.rt.set_wind(20.0)  # below U*: the deck returns to rest, the regime is stable
+    t0 = node.rt.sim_time_s
     node._publish_diagnostics()
-    assert spin_until(ex, lambda: _level(got[-1]) == ok, timeout=5)
+    spin_until(ex, lambda: _level(got[-1]) == ok or node.rt.sim_time_s > t0 + 2000,
+               timeout=300)  # a guard against a hang only
+    assert _level(got[-1]) == ok, (node.rt.sim_time_s - t0, got[-1].status[0].message)
     node.close()
 
 
@@ -218,7 +225,7 @@ def _run(args, env, timeout=60):
                           capture_output=True, text=True, timeout=timeout)
 
 
-@pytest.mark.parametrize('args, match', [
+START_UP_ERRORS = [
     (['-p', 'n_intervals:=3'], r'n_intervals := 3 is out of range 8\.\.8192'),
     (['-p', 'real_time_factor:=fast'], r'real_time_factor := .fast. is not a float'),
     (['-p', 'time_step:=-1.0'], r'time_step'),
@@ -226,14 +233,33 @@ def _run(args, env, timeout=60):
     (['-p', 'initial_mode:=s100000'], r'mode index must be'),
     (['-p'], r'malformed --ros-args'),
     (['-r', 'bad remap'], r'malformed --ros-args'),
-])
-def test_start_up_errors_are_one_line(subprocess_env, args, match):
-    """Issue 12.5: exit 2 and one line naming the fault, never a traceback."""
+]
+
+
+def _one_error_line(rc, err, match):
+    assert rc == 2, err
+    assert 'Traceback' not in err
+    lines = [ln for ln in err.splitlines() if 'error' in ln]
+    assert len(lines) == 1 and re.search(match, lines[0]), err
+
+
+@pytest.mark.parametrize('args, match', START_UP_ERRORS)
+def test_start_up_errors_are_one_line(domain_id, capfd, args, match):
+    """Issue 12.5: exit 2 and one line naming the fault, never a traceback. In this
+    process (the command's main; rclpy's and rcl's own writes to the stderr descriptor
+    are read too, through capfd); the console script's exit status is the next test's."""
+    from support.cli import run_cli
+
+    out = run_cli('run', '--ros-args', *args, timeout=60)
+    _one_error_line(out.returncode, out.stderr + capfd.readouterr().err, match)
+
+
+def test_a_start_up_error_of_the_console_script_is_one_line(subprocess_env):
+    """The same contract across the process boundary, once: `bridge-sim run` started as
+    a user starts it exits 2 with one error line (rcl's own parse error included)."""
+    args, match = START_UP_ERRORS[-1]
     out = _run(args, subprocess_env)
-    assert out.returncode == 2, out.stdout + out.stderr
-    assert 'Traceback' not in out.stderr
-    err = [ln for ln in out.stderr.splitlines() if 'error' in ln]
-    assert len(err) == 1 and re.search(match, err[0]), out.stderr
+    _one_error_line(out.returncode, out.stderr, match)
 
 
 def _wait_for(proc, pattern: str, timeout: float) -> str:

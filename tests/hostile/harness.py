@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import os
 import signal
 import traceback
 
@@ -22,9 +23,11 @@ def _on_alarm(signum, frame):
 
 def run_in_process(argv: list[str], timeout: float = INPROC_TIMEOUT_S):
     """(exit code or 'hang'/'traceback', stdout, stderr) of main(argv) in this process;
-    'hang' past ``timeout`` seconds."""
+    'hang' past ``timeout`` seconds. The environment is put back afterwards: a command
+    sets what its own process needs (bridge_sim.ros.dds: the DDS discovery range)."""
     from bridge_sim.cli.main import main
 
+    environ = dict(os.environ)
     out, err = io.StringIO(), io.StringIO()
     old = signal.signal(signal.SIGALRM, _on_alarm)
     signal.setitimer(signal.ITIMER_REAL, timeout)
@@ -42,6 +45,9 @@ def run_in_process(argv: list[str], timeout: float = INPROC_TIMEOUT_S):
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, old)
+        if os.environ != environ:
+            os.environ.clear()
+            os.environ.update(environ)
     return rc, out.getvalue(), err.getvalue()
 
 
