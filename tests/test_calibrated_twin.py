@@ -202,31 +202,11 @@ def _stations_arg(stations=STATIONS) -> str:
 
 def write_csv(path, truth=TRUTH, *, fractions=FRACTIONS, hold_s=1800.0, seed=1,
               wind=True):
-    """A logger's CSV of ``truth``'s first two modes of each kind at the 4 stations
-    (``synthetic.stepped_modal_record``: modal oscillators discretised exactly, the state
-    carried across each step of the wind), 5 Hz, the wind held at each fraction of Uc."""
-    from bridge_sim.identification.synthetic import stepped_modal_record
+    """A logger's CSV of ``truth`` at the 4 stations, 5 Hz (support.sensors.stepped_csv)."""
+    from support.sensors import stepped_csv
 
-    modes = list(model_modes(truth, 2).values())
-    uc = critical_mode(truth, 2).Uc
-    shapes = np.column_stack([m.shape_at(STATIONS, truth.span) for m in modes])
-
-    def at(U):
-        f = np.array([m.frequency_hz for m in modes])
-        z = np.array([float(m.damping_ratio(U)) for m in modes])
-        return f, z, np.sqrt(z / f)
-
-    winds = [f * uc for f in fractions]
-    fs = 5.0
-    y = stepped_modal_record(at, [(U, hold_s) for U in winds], shapes, fs, seed=seed,
-                             spin_up_s=600.0)
-    cols = [np.arange(y.shape[0]) / fs] + \
-        ([np.repeat(winds, int(hold_s * fs))] if wind else []) + list(y.T)
-    head = 'time_s,' + ('wind_m_per_s,' if wind else '') + \
-        ','.join(f's{j}' for j in range(len(STATIONS)))
-    np.savetxt(path, np.column_stack(cols), delimiter=',', header=head, comments='',
-               fmt='%.7g')
-    return path
+    return stepped_csv(path, truth, STATIONS, fractions, hold_s=hold_s, seed=seed,
+                       wind=wind)
 
 
 @pytest.fixture(scope='module')

@@ -40,7 +40,23 @@ def _commands(tmp: Path) -> dict:
                   '--dt', '0.02', '--wind', '30:40:30', '--amplitude', '0.2:2:30',
                   '--max-time', '30000'],
         'demo': ['bridge-sim', 'demo', '--quick', '--out', str(tmp / 'demo')],
+        # a logger CSV of two winds (written first, _prepare), then 100000 posterior
+        # samples: minutes of work
+        'calibrate': ['bridge-sim', 'calibrate', str(tmp / 'logger.csv'), '--config',
+                      str(REPO / 'bridge_sim' / 'config' / 'case_study.yaml'),
+                      '--samples', '100000', '--out', str(tmp / 'c.yaml')],
     }
+
+
+def _prepare(command: str, work: Path) -> None:
+    """The input files a command's line names."""
+    if command == 'calibrate':
+        from bridge_sim.physics.model.params import BridgeParams
+        from support.sensors import stepped_csv
+
+        p = BridgeParams.case_study()
+        stepped_csv(work / 'logger.csv', p, (0.25 * p.span, 0.4 * p.span, 0.7 * p.span),
+                    (0.5, 0.8), hold_s=1200.0)
 
 
 def _catches_sigterm(pid: int) -> bool:
@@ -89,6 +105,7 @@ def test_a_signal_at_any_moment_exits_130_without_a_traceback(command, tmp_path,
         sig = (signal.SIGINT, signal.SIGTERM)[(k + seed) % 2]
         work = tmp_path / f'm{k}'
         work.mkdir()
+        _prepare(command, work)
         rc, out, signalled = _run_and_signal(_commands(work)[command], subprocess_env, sig,
                                              delay)
         what = f'{command}: {sig.name} at {delay:.2f} s (seed {seed}):\n{out[-3000:]}'

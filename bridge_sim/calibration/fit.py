@@ -410,6 +410,11 @@ def calibrate(design: BridgeParams, observations, *, free=M.DEFAULT_FREE, priors
                           matched[i][1], float(rf[k]), float(rz[k]))
                     for k, i in enumerate(prob.idx))
     misfits = _unmodelled(obs, unmatched, modes) + _residual_misfits(matches)
+    fixed = [n for n in ('A3', 'A5') if n not in free]
+    if fixed:
+        notes.append(f'{" and ".join(fixed)} not freed: the forecast\'s U*, a+ and jump rest on '
+                     'their design values (pre-critical records do not inform them; freed, '
+                     'they keep their design values and their priors widen those bands)')
     used = len({m.mode for m in matches})
     notes.append(f'{n} identified mode(s) in {len(_windows(obs))} window(s) fitted through '
                  f'{used} model mode(s); {len(unmatched)} not in the model')

@@ -67,3 +67,37 @@ def write_sensor_bag(path, batch, wind, custom_data=None, description=None, grav
                 msg = imu_msg(ns, f'sensor_{name}', batch.accel[i, k], batch.variance,
                               include_gravity=gravity)
                 bag.write('/' + imu_topic(name), IMU_TYPE, serialize_message(msg), ns, ns)
+
+
+def stepped_csv(path, truth, stations, fractions, *, hold_s=1800.0, seed=1, wind=True,
+                fs=5.0):
+    """A logger's CSV of ``truth``'s first two modes of each kind at ``stations`` [m from
+    the left tower] (``identification.synthetic.stepped_modal_record``: modal oscillators
+    discretised exactly, the state carried across each step of the wind), the wind held
+    at each of ``fractions`` of the truth's Uc for ``hold_s``; columns time_s,
+    wind_m_per_s (unless ``wind`` is False), s0, s1, ..."""
+    import numpy as np
+
+    from bridge_sim.calibration.model import model_modes
+    from bridge_sim.identification.synthetic import stepped_modal_record
+    from bridge_sim.physics.model.msm import critical_mode
+
+    modes = list(model_modes(truth, 2).values())
+    uc = critical_mode(truth, 2).Uc
+    shapes = np.column_stack([m.shape_at(stations, truth.span) for m in modes])
+
+    def at(U):
+        f = np.array([m.frequency_hz for m in modes])
+        z = np.array([float(m.damping_ratio(U)) for m in modes])
+        return f, z, np.sqrt(z / f)
+
+    winds = [f * uc for f in fractions]
+    y = stepped_modal_record(at, [(U, hold_s) for U in winds], shapes, fs, seed=seed,
+                             spin_up_s=600.0)
+    cols = [np.arange(y.shape[0]) / fs] + \
+        ([np.repeat(winds, int(hold_s * fs))] if wind else []) + list(y.T)
+    head = 'time_s,' + ('wind_m_per_s,' if wind else '') + \
+        ','.join(f's{j}' for j in range(len(stations)))
+    np.savetxt(path, np.column_stack(cols), delimiter=',', header=head, comments='',
+               fmt='%.7g')
+    return path
