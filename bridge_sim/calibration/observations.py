@@ -48,29 +48,29 @@ class Observation:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or \
                     not math.isfinite(value):
-                raise CalibrationError(f'observation at {self.start_s!r} s: {name} = '
+                raise CalibrationError(f'window at {self.start_s!r} s: {name} = '
                                        f'{value!r} is not a finite number')
             object.__setattr__(self, name, float(value))
         if self.wind_m_per_s < 0:
-            raise CalibrationError(f'observation at {self.start_s:g} s: wind '
+            raise CalibrationError(f'window at {self.start_s:g} s: wind '
                                    f'{self.wind_m_per_s:g} m/s is negative')
         if self.frequency_hz <= 0 or self.duration_s <= 0:
-            raise CalibrationError(f'observation at {self.start_s:g} s: frequency '
+            raise CalibrationError(f'window at {self.start_s:g} s: frequency '
                                    f'{self.frequency_hz:g} Hz and duration '
                                    f'{self.duration_s:g} s must be > 0')
         if self.frequency_std_hz < 0 or self.damping_ratio_std < 0:
-            raise CalibrationError(f'observation at {self.start_s:g} s: a negative std')
+            raise CalibrationError(f'window at {self.start_s:g} s: a negative std')
         shape = tuple(float(v) for v in self.shape)
         channels = tuple(str(c) for c in self.channels)
         if len(shape) != len(channels) or not all(math.isfinite(v) for v in shape):
-            raise CalibrationError(f'observation at {self.start_s:g} s: the shape must be '
+            raise CalibrationError(f'window at {self.start_s:g} s: the shape must be '
                                    'one finite value a channel')
         object.__setattr__(self, 'shape', shape)
         object.__setattr__(self, 'channels', channels)
         if self.stations_m is not None:
             st = tuple(float(v) for v in self.stations_m)
             if len(st) != len(channels) or not all(math.isfinite(v) for v in st):
-                raise CalibrationError(f'observation at {self.start_s:g} s: one finite '
+                raise CalibrationError(f'window at {self.start_s:g} s: one finite '
                                        'station position a channel, or None')
             object.__setattr__(self, 'stations_m', st)
 

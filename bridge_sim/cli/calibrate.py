@@ -15,8 +15,8 @@ mode. Priors: each free parameter log-normal around its design value (relative s
 damping 0.4, stiffness and mass 0.08, A1 0.2, A3 and A5 0.5; --prior NAME=REL).
 
 Printed: each parameter, design -> calibrated +- std, and whether the records inform it
-(posterior std below 0.7 of the prior's; an uninformed one keeps its design value and
-prior), each model mode against the modes identified on it, what the model cannot fit
+(posterior std below 0.7 of the prior's; one the records do not inform keeps its design
+value and prior), each model mode against the modes identified on it, what the model cannot fit
 (a mode it does not have: this model is vertical bending only; a mode it misses
 systematically), and the forecast of the calibrated model with 90 % bands from its
 parameters' posterior (sampled): Uc and the critical mode, the bifurcation's kind, the
@@ -285,8 +285,10 @@ def _table(cal) -> list:
     ratio, informed = cal.information_ratio, cal.informed
     for n, (v, s) in cal.parameters.items():
         d = getattr(cal.design, n)
+        verdict = 'yes' if informed[n] else 'no: the design value and its prior' \
+            if ratio[n] >= 0.95 else 'weakly: mostly its prior'
         lines.append(f'  {n:<11} {d:<15.6g} {v:<13.6g} +- {s:<10.3g} {ratio[n]:>6.2f}     '
-                     f'{"yes" if informed[n] else "no: design value and prior kept"}')
+                     f'{verdict}')
     by_mode: dict = {}
     for m in cal.matches:
         by_mode.setdefault(m.mode, []).append(m)
@@ -325,7 +327,10 @@ def main(args) -> int:
             if missing:
                 _say(f'{plain(path)}: no position for sensor(s) {", ".join(missing)}: '
                      'modes matched by frequency alone')
-        obs = observations_from_windows(windows, where)
+        try:
+            obs = observations_from_windows(windows, where)
+        except CalibrationError as exc:  # a NaN wind, a NaN damping: name the recording
+            raise CliError(f'{plain(path)}: {exc}; check its wind and sensors') from None
         if not obs:
             raise CliError(f'{plain(path)}: no identified mode with a wind in '
                            f'{len(windows)} window(s): nothing to calibrate on (see the '
@@ -360,7 +365,7 @@ def main(args) -> int:
                   f'{len({(o.start_s, o.wind_m_per_s) for o in observations})} windows; '
                   'the estimates with their std are in the --json report']
         header += [f'{n} = {v:.6g} +- {s:.3g}' + ('' if cal.informed[n] else
-                                                  ' (not informed: the design value)')
+                                                  ' (not informed: mostly its prior)')
                    for n, (v, s) in cal.parameters.items()]
         write_bridge(cal.params, outs['out'], header, force=args.force)
     if outs['json']:
