@@ -346,3 +346,52 @@ def test_calibrate_two_bags_of_a_buffeted_fd_bridge_reads_the_stations(tmp_path)
     cw = doc['critical_wind_m_per_s']
     assert cw['low'] <= critical_mode(DESIGN, 2).Uc <= cw['high']
     assert doc['recordings'] == [str(b) for b in bags]
+
+
+@pytest.mark.parametrize('name', ['supercritical', 'symmetric_critical', 'stiff_deck',
+                                  'long_span'])
+def test_other_bridges_are_recovered_and_forecast_by_their_kind(name):
+    """The shipped bridges (a soft Hopf; a symmetric critical mode; a stiff deck; a long
+    span whose A1 and S1 lie 7 % apart): a truth perturbed from each design, its own
+    noise-free observations (1e-4 of the stated noise, priors of std 5) give every
+    informed parameter back within 1e-3, the forecast has the truth's critical mode and
+    kind, and a soft onset has no fold wind and no jump. The long span is cable-dominated
+    (rho2 ~ 1e-4: the deck's bending adds nothing to its frequencies or damping), so its
+    EbIb and eta_b are reported uninformed and stay at their design values."""
+    from bridge_sim.calibration import DEFAULT_FREE
+    from bridge_sim.io.bridge import load_params
+
+    design = load_params(f'bridge_sim/config/{name}.yaml')
+    truth = design.replace(eta_b=design.eta_b * 0.8, ce_b=design.ce_b * 1.2,
+                           A1=design.A1 * 0.9, EbIb=design.EbIb * 1.04)
+    stations = tuple(f * design.span for f in (0.2, 0.35, 0.5, 0.7))
+    cal = calibrate(design, synthetic(truth, noise=1e-4, stations=stations),
+                    priors=dict.fromkeys(DEFAULT_FREE, 5.0))
+    for n, (value, _) in cal.parameters.items():
+        if cal.informed[n]:
+            assert value == pytest.approx(getattr(truth, n), rel=1e-3), n
+    if name == 'long_span':
+        assert design.rho2 < 1e-3
+        for n in ('EbIb', 'eta_b'):
+            assert not cal.informed[n] and cal.information_ratio[n] > 0.95, n
+            assert cal.parameters[n][0] == pytest.approx(getattr(design, n), rel=0.01), n
+    assert not cal.misfits
+    fc = cal.forecast(samples=50).to_dict()
+    want = critical_mode(truth, 2)
+    assert fc['mode'] == want.mode.label and fc['bifurcation'] == want.kind
+    assert fc['critical_wind_m_per_s']['value'] == pytest.approx(want.Uc, rel=1e-3)
+    if want.kind == 'supercritical':
+        assert fc['fold_wind_m_per_s']['value'] is None and fc['jump_m']['value'] == 0.0
+    else:
+        assert fc['fold_wind_m_per_s']['value'] == pytest.approx(want.U_star, rel=2e-3)
+
+
+def test_without_station_positions_modes_are_matched_by_frequency_alone():
+    """Positions unknown: every mode still matched (the four are far apart in
+    frequency), no MAC, and a note says what that risks."""
+    obs = [Observation(o.wind_m_per_s, o.frequency_hz, o.frequency_std_hz, o.damping_ratio,
+                       o.damping_ratio_std, o.shape, o.channels, None, o.duration_s,
+                       o.start_s) for o in synthetic(seed=5)]
+    cal = calibrate(DESIGN, obs)
+    assert len(cal.matches) == 16 and all(m.mac is None for m in cal.matches)
+    assert any('matched by frequency alone' in n for n in cal.notes)
