@@ -15,6 +15,7 @@ import pytest
 
 from bridge_sim.analysis import convergence as K
 from bridge_sim.analysis import validation as V
+from bridge_sim.analysis.verdict import Verdict
 from bridge_sim.io.bridge import load_params
 from bridge_sim.physics.model.msm import critical_mode
 from bridge_sim.physics.model.params import BridgeParams
@@ -34,7 +35,7 @@ def reference(p, crit, u, dt):
     return (16 * r2 - r1) / 15
 
 
-@pytest.mark.parametrize('dt, verdict', [(0.01, 'ok'), (0.04, 'fail')])
+@pytest.mark.parametrize('dt, verdict', [(0.01, Verdict.OK), (0.04, Verdict.FAIL)])
 def test_discretisation_check_measures_the_steps_own_error(dt, verdict):
     # at dt = 0.04 (omega dt = 0.35) the FD's own error is about -1 %: the check fails,
     # blaming the step; at 0.01 it is -5e-5, inside the model's bound. The limit it
@@ -42,7 +43,7 @@ def test_discretisation_check_measures_the_steps_own_error(dt, verdict):
     # 3 % of the step's error (the measured order carries the x^6 term's share)
     u = 0.8
     c = K.check(P, CRIT, 16, dt, u, CRIT.a_plus(u))
-    assert c.verdict == verdict and math.isfinite(c.order) and 3.5 <= c.order <= 5.0
+    assert c.verdict is verdict and math.isfinite(c.order) and 3.5 <= c.order <= 5.0
     ref = reference(P, CRIT, u, dt)
     err = c.amplitudes[0] / ref - 1
     assert err < 0 and abs(c.error / err - 1) <= 0.03, (c.error, err)
@@ -56,7 +57,7 @@ def test_discretisation_check_names_stiff_steps():
     crit = critical_mode(p)
     lo, hi = V.wind_range(p, crit)
     c = K.check(p, crit, 16, 0.01, hi, crit.a_plus(hi))
-    assert c.verdict == 'fail' and not c.amplitudes
+    assert c.verdict is Verdict.FAIL and not c.amplitudes
     assert 'stiff' in c.message and '--dt' in c.message
 
 
@@ -69,16 +70,16 @@ def test_model_check_warns_where_the_msm_is_off_by_its_own_order():
     lo, hi = V.wind_range(p, crit)
     eps = V.msm_epsilon(crit, hi)
     assert 0.2 <= eps <= 0.24
-    assert V.model_verdict(0.0052, eps) == 'warn'
-    assert V.model_verdict(0.0049, eps) == 'ok'
-    assert V.model_verdict(0.03, eps) == 'fail'  # beyond what O(eps^2) explains
+    assert V.model_verdict(0.0052, eps) is Verdict.WARN
+    assert V.model_verdict(0.0049, eps) is Verdict.OK
+    assert V.model_verdict(0.03, eps) is Verdict.FAIL  # beyond what O(eps^2) explains
     text = V.msm_warning(0.0052, eps)
     assert 'first-order MSM a+ is 0.520 % below' in text and f'eps = {eps:.3f}' in text
     # the case study's eps is 0.015-0.033: 0.5 eps^2 < 0.5 %, so no allowance there
     for u in V.sweep_winds(P, CRIT, quick=True):
         e = V.msm_epsilon(CRIT, u)
         assert 0.01 <= e <= 0.035 and V.msm_allowance(e) < V.TOLERANCE
-        assert V.model_verdict(0.0051, e) == 'fail'
+        assert V.model_verdict(0.0051, e) is Verdict.FAIL
 
 
 def test_point_uses_the_converged_amplitude():
@@ -86,10 +87,10 @@ def test_point_uses_the_converged_amplitude():
     pt = V.Point(run, a_plus=1.0, eps=0.02, dt_error=0.004)
     assert pt.converged == pytest.approx(1.0052 / 1.004, rel=1e-15)
     assert pt.model_rel == pytest.approx(1.0052 / 1.004 - 1, rel=1e-12)
-    assert pt.verdict == 'ok'  # the settled +0.52 % is mostly the step's +0.4 %
-    assert V.Point(run, a_plus=1.0, eps=0.02).verdict == 'fail'  # without the check
+    assert pt.verdict is Verdict.OK  # the settled +0.52 % is mostly the step's +0.4 %
+    assert V.Point(run, a_plus=1.0, eps=0.02).verdict is Verdict.FAIL  # without the check
     assert V.Point(V.Run('x', 0.8, 0.01, outcome='unsettled', amplitude=1.0), 1.0,
-                   0.02).verdict == 'fail'
+                   0.02).verdict is Verdict.FAIL
 
 
 def test_error_at_interpolates_between_checked_winds():

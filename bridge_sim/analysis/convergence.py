@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bridge_sim.analysis.verdict import Verdict
+
 DT_TOLERANCE = 1e-3  # the FD's own time-step error at which validate fails (0.1 %)
 MAX_GRID = 128  # the check's grid at most: the orbit's dense monodromy costs N^3
 ORDER_RANGE = (1.0, 8.0)  # a measured order outside this is not trusted
@@ -47,14 +49,14 @@ class Convergence:
         return self.amplitudes[0] / self.limit - 1 if self.amplitudes else math.nan
 
     @property
-    def verdict(self) -> str:
-        """'ok', 'warn' (beyond the model's bound, within DT_TOLERANCE) or 'fail'."""
+    def verdict(self) -> Verdict:
+        """OK, WARN (beyond the model's bound, within DT_TOLERANCE) or FAIL."""
         if not self.amplitudes:
-            return 'fail'
+            return Verdict.FAIL
         e = abs(self.error)
         if e > DT_TOLERANCE:
-            return 'fail'
-        return 'warn' if e > self.bound else 'ok'
+            return Verdict.FAIL
+        return Verdict.WARN if e > self.bound else Verdict.OK
 
     def describe(self, U=None) -> str:
         where = f'u = {self.u:.4f}' + (f' ({U:.2f} m/s)' if U is not None else '')

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bridge_sim.analysis import settling as S
+from bridge_sim.analysis.verdict import Verdict
 from bridge_sim.errors import AnalysisError
 
 TOLERANCE = 0.005  # FD vs MSM amplitude, relative
@@ -88,14 +89,14 @@ def msm_allowance(eps: float) -> float:
     return MSM_EPS2 * eps * eps
 
 
-def model_verdict(diff: float, eps: float) -> str:
-    """'ok' (within TOLERANCE), 'warn' (beyond it but within what the first-order
-    theory's neglected O(eps^2) terms allow: the MSM's error, not the FD's) or 'fail'."""
+def model_verdict(diff: float, eps: float) -> Verdict:
+    """OK (within TOLERANCE), WARN (beyond it but within what the first-order theory's
+    neglected O(eps^2) terms allow: the MSM's error, not the FD's) or FAIL."""
     if not math.isfinite(diff):
-        return 'fail'
+        return Verdict.FAIL
     if abs(diff) <= TOLERANCE:
-        return 'ok'
-    return 'warn' if abs(diff) <= msm_allowance(eps) else 'fail'
+        return Verdict.OK
+    return Verdict.WARN if abs(diff) <= msm_allowance(eps) else Verdict.FAIL
 
 
 @dataclass
@@ -124,14 +125,14 @@ class Point:
         return rel(self.converged, self.a_plus)
 
     @property
-    def verdict(self) -> str:
+    def verdict(self) -> Verdict:
         if self.run.outcome != S.Outcome.CYCLE:
-            return 'fail'
+            return Verdict.FAIL
         return model_verdict(self.model_rel, self.eps)
 
     @property
     def ok(self) -> bool:
-        return self.verdict != 'fail'
+        return self.verdict is not Verdict.FAIL
 
 
 @dataclass
@@ -376,8 +377,8 @@ def judge_regime(crit, key: str, desc: str, expected: str, run: Run, span: float
         diff = rel(run.amplitude, target)
         eps = msm_epsilon(crit, run.u, target)
         verdict = model_verdict(diff, eps)
-        reg.ok = verdict != 'fail'
-        if verdict == 'warn':
+        reg.ok = verdict is not Verdict.FAIL
+        if verdict is Verdict.WARN:
             reg.warn = msm_warning(diff, eps)
     if not reg.ok:
         if run.outcome == expected:  # the right state, the wrong amplitude

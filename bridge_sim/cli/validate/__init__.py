@@ -142,6 +142,7 @@ def main(args) -> int:
     # the full run's discretisation check: exact FD orbits at dt, dt/2, dt/4 at the
     # table's first, middle and last wind (analysis.convergence)
     from bridge_sim.analysis import convergence as K
+    from bridge_sim.analysis.verdict import Verdict
 
     check_us = [] if args.quick else K.check_winds(winds)
     total = len(plan) + len(regimes)
@@ -182,12 +183,12 @@ def main(args) -> int:
         checks.append(c)
         _progress(f'  discretisation check {c.describe(params.U_from_u(u))} '
                   f'({time.perf_counter() - t0:.1f} s)')
-        if c.verdict == 'fail':
+        if c.verdict is Verdict.FAIL:
             failures.append(f'discretisation: {c.describe(params.U_from_u(u))}'
                             + ('' if not c.amplitudes else
                                f', more than {100 * K.DT_TOLERANCE:g} %: the time step is '
                                'too coarse for this bridge'))
-        elif c.verdict == 'warn':
+        elif c.verdict is Verdict.WARN:
             warnings.append(f'discretisation: {c.describe(params.U_from_u(u))}: beyond the '
                             "error model's bound")
     rows = []
@@ -195,12 +196,12 @@ def main(args) -> int:
         point = V.Point(run, crit.a_plus(u), V.msm_epsilon(crit, u), K.error_at(checks, u))
         rows.append(point)
         where = f'u = {u:.4f} ({params.U_from_u(u):.2f} m/s) from {label}'
-        if point.verdict == 'fail':
+        if point.verdict is Verdict.FAIL:
             failures.append(f'{where}: {run.outcome}, a = {run.amplitude:.6g} '
                             f'({100 * point.model_rel:+.3f} % vs MSM, beyond '
                             f"{100 * V.TOLERANCE:g} % and the theory's "
                             f'{100 * V.msm_allowance(point.eps):.2g} %) {run.message}'.strip())
-        elif point.verdict == 'warn':
+        elif point.verdict is Verdict.WARN:
             warnings.append(f'model: {where}: {V.msm_warning(point.model_rel, point.eps)}')
 
     reg_runs = []

@@ -48,7 +48,7 @@ def write_outputs(out: Path, params, crit, sim, rows, reg_runs) -> list[Path]:
                         f'{ap * l:.6f}', f'{run.amplitude * l:.6f}', run.outcome,
                         f'{run.t_end / Om:.2f}', f'{run.drift:.3e}', sim.n_intervals,
                         sim.dt, f'{r.dt_error:.6e}', f'{r.converged:.8e}',
-                        f'{r.model_rel:.6e}', f'{r.eps:.6f}', r.verdict, int(r.ok)])
+                        f'{r.model_rel:.6e}', f'{r.eps:.6f}', r.verdict.label, int(r.ok)])
     paths.append(p)
 
     p = out / 'regimes.csv'

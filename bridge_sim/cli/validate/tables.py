@@ -20,7 +20,7 @@ def format_sweep(params, crit, sim, rows) -> str:
         out.append(f'  {run.u:.4f}  {params.U_from_u(run.u):6.2f}  {run.name:<8}'
                    f'{r.a_plus:>9.6f}{run.amplitude:>10.6f}  {100 * r.rel:+7.3f} %  {ex_txt}'
                    f'{r.eps:>7.3f}{r.a_plus * l:>8.4f}{run.amplitude * l:>8.4f}'
-                   f'{run.t_end / Om:>12.0f}{run.drift:>9.1e}  {r.verdict.upper()}')
+                   f'{run.t_end / Om:>12.0f}{run.drift:>9.1e}  {r.verdict.name}')
     if any(math.isfinite(r.dt_error) for r in rows):
         out.append('  dt->0: the FD amplitude corrected by its own step error (the '
                    'discretisation check below), against the MSM a+')
@@ -36,7 +36,7 @@ def format_convergence(params, checks, n_intervals: int) -> str:
     out = ['Discretisation check: the FD model against its own dt -> 0 limit (exact FD '
            f'orbits at dt, dt/2, dt/4 on {grid}; analysis/convergence.py)']
     for c in checks:
-        out.append(f'  {c.verdict.upper():<5} {c.describe(params.U_from_u(c.u))}')
+        out.append(f'  {c.verdict.name:<5} {c.describe(params.U_from_u(c.u))}')
     return '\n'.join(out)
 
 
