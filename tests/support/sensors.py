@@ -43,11 +43,14 @@ def write_sensor_bag(path, batch, wind, custom_data=None, description=None, grav
     from rclpy.serialization import serialize_message
     from std_msgs.msg import Float64, String
 
-    from bridge_sim.ros.sensors import IMU_TYPE, imu_msg, imu_topic
+    from bridge_sim.ros.sensors import IMU_TYPE, imu_frame, imu_msg, imu_topic
+    from bridge_sim.sim.config import PARAMETERS
     from bridge_sim.sim.frame import Diag
     from msgs_adapter import ros_msgs as rm
     from msgs_adapter.mcap import BagWriter
 
+    # the node's Imu frames at its defaults (frame_id, no namespace): bridge/sensor_<name>
+    frames = {n: imu_frame(PARAMETERS['frame_id'].default, '/', n) for n in batch.names}
     with BagWriter(path, log_time='sim', custom_data=custom_data) as bag:
         if description is not None:
             ns = int(round(batch.times_s[0] * 1e9))
@@ -64,7 +67,7 @@ def write_sensor_bag(path, batch, wind, custom_data=None, description=None, grav
                 bag.write('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray',
                           serialize_message(d), ns, ns)
             for k, name in enumerate(batch.names):
-                msg = imu_msg(ns, f'sensor_{name}', batch.accel[i, k], batch.variance,
+                msg = imu_msg(ns, frames[name], batch.accel[i, k], batch.variance,
                               include_gravity=gravity)
                 bag.write('/' + imu_topic(name), IMU_TYPE, serialize_message(msg), ns, ns)
 
