@@ -147,6 +147,11 @@ def test_the_forecast_bands_hold_the_truth_and_keep_the_issue_keys():
     assert d['amplitude_m'] and all({'wind_m_per_s', 'value', 'low', 'high'} <= set(a)
                                     for a in d['amplitude_m'])
     assert d['jump_m']['value'] > 0
+    for a in d['amplitude_m']:  # subcritical: the unstable a- only between U* and Uc
+        if a['wind_m_per_s'] < d['critical_wind_m_per_s']['value']:
+            assert 0 < a['unstable']['value'] < a['value']
+        else:
+            assert a['unstable']['value'] is None
     assert cal.forecast(samples=200, seed=1).to_dict() == d
 
 

@@ -42,11 +42,13 @@ Forecast (``forecast``)::
     TwinForecast(parameters, critical_wind: Band, fold_wind: Band,
                  amplitudes: ((wind, Band), ...), jump: Band, mode, bifurcation, ...)
     Band(value, low, high, share)    # value at the calibrated parameters, band: quantiles
+                                     # of the samples holding it, share: their fraction
     .to_dict() -> {'parameters': {NAME: {value, std}},
                    'critical_wind_m_per_s': {value, low, high},
                    'fold_wind_m_per_s': {value, low, high},   # U* (subcritical) or the
                                                               # fold above Uc; null: none
-                   'amplitude_m': [{wind_m_per_s, value, low, high, share}],  # a+ [m]
+                   'amplitude_m': [{wind_m_per_s, value, low, high, share,  # a+ [m]:
+                                    unstable: {value, low, high, share}}],  # stable, a-
                    'mode': 'antisymmetric 1', 'bifurcation': one of msm.KINDS,
                    'jump_m': {value, low, high, wind_m_per_s},  # a+ at Uc
                    'method': {...}}

@@ -51,7 +51,8 @@ def _band(value, samples, confidence) -> Band:
 @dataclass(frozen=True)
 class Outcome:
     """What one set of parameters gives: the critical mode's label, Uc, kind, U* (or
-    the fold above Uc), a+ at the winds [m] and the jump at Uc [m]."""
+    the fold above Uc), a+ (the stable cycle) and a- (the unstable one, the edge of the
+    rest state's or the cycle's basin) at the winds [m, NaN: none] and the jump at Uc."""
 
     mode: str
     uc: float
@@ -59,6 +60,7 @@ class Outcome:
     fold: float
     amplitudes: tuple
     jump: float
+    unstable: tuple = ()
 
 
 def outcome(params, count: int, winds) -> Outcome:
@@ -70,7 +72,12 @@ def outcome(params, count: int, winds) -> Outcome:
     fold = crit.U_star if kind == 'subcritical' else \
         crit.fold_U if kind == 'supercritical with fold' else math.nan
     span = params.span
-    amps = tuple(crit.a_plus(params.u_from_U(U)) * span for U in winds)
+    amps, unstable = [], []
+    for U in winds:
+        cyc = crit.cycles(params.u_from_U(U))
+        amps.append(max((c.amplitude for c in cyc if c.stable), default=math.nan) * span)
+        unstable.append(max((c.amplitude for c in cyc if not c.stable), default=math.nan)
+                        * span)
     if not math.isfinite(uc):
         jump = math.nan
     elif kind == 'subcritical':
@@ -79,7 +86,8 @@ def outcome(params, count: int, winds) -> Outcome:
         jump = math.inf
     else:
         jump = 0.0  # a soft onset: the cycle grows from zero
-    return Outcome(crit.mode.label, float(uc), kind, float(fold), amps, float(jump))
+    return Outcome(crit.mode.label, float(uc), kind, float(fold), tuple(amps), float(jump),
+                   tuple(unstable))
 
 
 @dataclass(frozen=True)
@@ -89,7 +97,7 @@ class TwinForecast:
     parameters: dict                 # {name: (value, std)}
     critical_wind: Band              # Uc [m/s]
     fold_wind: Band                  # U* (subcritical) or the fold above Uc [m/s]
-    amplitudes: tuple                # ((wind [m/s], Band [m]), ...): a+
+    amplitudes: tuple                # ((wind [m/s], Band [m]), ...): a+, the stable cycle
     jump: Band                       # a+ at Uc [m]: what the deck jumps to
     mode: str
     bifurcation: str
@@ -99,14 +107,18 @@ class TwinForecast:
     mode_share: dict = field(default_factory=dict)
     bifurcation_share: dict = field(default_factory=dict)
     dropped: int = 0
+    unstable: tuple = ()             # (Band [m], ...) at the same winds: a-, the unstable
 
     def to_dict(self) -> dict:
         return {
             'parameters': {n: {'value': v, 'std': s} for n, (v, s) in self.parameters.items()},
             'critical_wind_m_per_s': self.critical_wind.to_dict(),
             'fold_wind_m_per_s': self.fold_wind.to_dict(),
-            'amplitude_m': [{'wind_m_per_s': float(u), **b.to_dict(), 'share': b.share}
-                            for u, b in self.amplitudes],
+            'amplitude_m': [{'wind_m_per_s': float(u), **b.to_dict(), 'share': b.share,
+                             **({'unstable': {**self.unstable[j].to_dict(),
+                                              'share': self.unstable[j].share}}
+                                if j < len(self.unstable) else {})}
+                            for j, (u, b) in enumerate(self.amplitudes)],
             'mode': self.mode,
             'bifurcation': self.bifurcation,
             'jump_m': {**self.jump.to_dict(), 'wind_m_per_s': self.critical_wind.value},
@@ -135,8 +147,11 @@ class TwinForecast:
                  f'{self.mode} at {b(self.critical_wind, "m/s")}, {self.bifurcation}',
                  f'  fold wind {b(self.fold_wind, "m/s")}; jump at Uc '
                  f'{b(self.jump, "m", ".3f")}']
-        for u, a in self.amplitudes:
-            lines.append(f'  a+ at {u:.2f} m/s: {b(a, "m", ".3f")}')
+        for j, (u, a) in enumerate(self.amplitudes):
+            low = self.unstable[j] if j < len(self.unstable) else None
+            tail = '' if low is None or low.value is None else \
+                f'; a- (unstable) {b(low, "m", ".3f")}'
+            lines.append(f'  a+ at {u:.2f} m/s: {b(a, "m", ".3f")}{tail}')
         return '\n'.join(lines)
 
 
@@ -174,7 +189,7 @@ def propagate(cal, winds_m_per_s=None, *, samples: int = 400, confidence: float 
     w, V = np.linalg.eigh(C)
     L = V * np.sqrt(np.clip(w, 0, None))
     draws = cal.theta + rng.standard_normal((samples, len(cal.free))) @ L.T
-    ucs, folds, jumps, modes, kinds, amps = [], [], [], [], [], []
+    ucs, folds, jumps, modes, kinds, amps, unst = [], [], [], [], [], [], []
     dropped = 0
     for k, t in enumerate(draws):
         try:
@@ -189,12 +204,14 @@ def propagate(cal, winds_m_per_s=None, *, samples: int = 400, confidence: float 
         modes.append(o.mode)
         kinds.append(o.kind)
         amps.append(o.amplitudes)
+        unst.append(o.unstable)
         if progress is not None and (k + 1) % 50 == 0:
             progress('forecast', k + 1, samples)
     if not ucs:
         raise CalibrationError('every posterior sample left the physical range: the '
                                'posterior is too wide to forecast from; fix more parameters')
     amps = np.array(amps, float).reshape(len(ucs), len(winds))
+    unst = np.array(unst, float).reshape(len(ucs), len(winds))
     kept = len(ucs)
     share = {m: modes.count(m) / kept for m in sorted(set(modes))}
     kshare = {m: kinds.count(m) / kept for m in sorted(set(kinds))}
@@ -207,4 +224,6 @@ def propagate(cal, winds_m_per_s=None, *, samples: int = 400, confidence: float 
         jump=_band(central.jump, jumps, confidence),
         mode=central.mode, bifurcation=central.kind, samples=samples,
         confidence=confidence, seed=seed, mode_share=share, bifurcation_share=kshare,
-        dropped=dropped)
+        dropped=dropped,
+        unstable=tuple(_band(central.unstable[j], unst[:, j], confidence)
+                       for j in range(len(winds))))
