@@ -98,6 +98,11 @@ case "$cmd" in
         # numba, process starts). BRIDGE_SIM_TEST_WORKERS overrides it (0: one process).
         # tests/conftest.py puts the long tests first; --maxschedchunk 2 hands them out
         # two at a time, so a worker never queues long tests while the other runs dry.
+        # Bytecode is written (__pycache__, ignored by git) even where the environment
+        # says not to: else every worker and every bridge-sim the tests start compiles
+        # the package and rewrites the test modules' asserts again (10 s a worker's
+        # collection, 0.4 s a process start, measured at load 12-19).
+        unset PYTHONDONTWRITEBYTECODE
         log "pytest on ${BRIDGE_SIM_TEST_WORKERS:-auto} workers"
         set +e
         python -m pytest -n "${BRIDGE_SIM_TEST_WORKERS:-auto}" --maxschedchunk 2 "$@"

@@ -83,7 +83,10 @@ def bridge():
 # `pytest -m "not slow"` is a developer's loop (pure numerics, adapters, in-process CLI
 # checks); the README's test command runs everything. Slow: what carries the marker
 # (`pytestmark = pytest.mark.slow` in a module whose tests start processes, clusters or
-# whole FD runs; @pytest.mark.slow on one test), and every test with real DDS (`ros`).
+# whole FD runs; @pytest.mark.slow on one test that takes more than about a second on an
+# idle core: a whole FD run, a long identification, a subprocess), and every test with
+# real DDS (`ros`). The markers alone decide the tiers; no list of modules or tests does
+# (tests/durations.txt orders the run, it selects nothing).
 def pytest_collection_modifyitems(config, items):
     slow = pytest.mark.slow
     for item in items:

@@ -32,6 +32,7 @@ def _msgs(topics, *, pair_stamps=False, garbage_every=0, T=1200.0):
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('command', ['identify', 'spectrum'])
 def test_pairs_of_stamps_are_refused_not_read_at_half_the_rate(tmp_path, command):
     bag = write_bag(tmp_path / 'pairs', _msgs(['/sensors/mid/imu'], pair_stamps=True))
@@ -40,6 +41,7 @@ def test_pairs_of_stamps_are_refused_not_read_at_half_the_rate(tmp_path, command
     assert 'repeat the header stamp' in r.stderr and '12000 of 24000' in r.stderr, r.stderr
 
 
+@pytest.mark.slow
 def test_one_repeated_stamp_keeps_the_first_with_a_note(tmp_path):
     msgs = _msgs(['/sensors/mid/imu', '/sensors/quarter/imu'])
     msgs.insert(500, msgs[100])  # one message recorded twice
@@ -50,6 +52,7 @@ def test_one_repeated_stamp_keeps_the_first_with_a_note(tmp_path):
     assert 'at 20 Hz' in r.stdout
 
 
+@pytest.mark.slow
 def test_topics_that_would_share_a_name_are_kept_apart(tmp_path):
     topics = ['/sensors//imu', '/imu', '/a/mid/imu', '/b/mid/imu']
     bag = write_bag(tmp_path / 'alike', _msgs(topics))
@@ -64,6 +67,7 @@ def test_topics_that_would_share_a_name_are_kept_apart(tmp_path):
     assert sum(line.startswith('sensor ') for line in r.stdout.splitlines()) == 4, r.stdout
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('command', ['identify', 'spectrum'])
 def test_a_few_undecodable_messages_are_skipped_and_counted(tmp_path, command):
     """One garbage Imu message in 1000 (24 of 24000): skipped, counted in one note; the

@@ -64,6 +64,7 @@ ENTRY_POINTS = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('entry', list(ENTRY_POINTS))
 def test_every_socket_is_on_loopback_with_no_dds_variable_set(entry, subprocess_env):
     if shutil.which('ss') is None:

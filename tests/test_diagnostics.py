@@ -3,6 +3,8 @@ without ROS on real runtimes: the values the view reads back (Diag keys), the le
 its message, across the regimes and the node states that change them."""
 from __future__ import annotations
 
+import pytest
+
 from bridge_sim.physics.model.params import BridgeParams
 from bridge_sim.sim.config import RuntimeConfig
 from bridge_sim.sim.diagnostics import NodeState, compose
@@ -19,6 +21,7 @@ def _pacer():
     return RealTimePacer(50.0, 1.0, clock=lambda: t[0], perf=lambda: t[0])
 
 
+@pytest.mark.slow
 def test_rest_is_ok_and_carries_the_numbers_the_view_reads():
     rt = BridgeRuntime(P, RuntimeConfig(n_intervals=32, initial_wind_speed=20.0))
     d = compose(rt, _pacer(), NodeState())

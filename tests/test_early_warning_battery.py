@@ -86,6 +86,7 @@ def test_an_outlook_without_a_warning_is_not_counted_as_safe():
     assert summ['with_warning'] == 0 and math.isnan(summ['false_safety_rate'])
 
 
+@pytest.mark.slow
 def test_a_tiny_battery_scores_what_it_forecast():
     """One seed of the separated case, 1200 s per wind, and the monitor on a stream of
     1200 s steps (4800 s: windows of 1800 s every 600 s end at 1800, ..., 4800 s, so 6

@@ -57,6 +57,7 @@ def _fd_rhs(sys, u):
     return rhs, jac
 
 
+@pytest.mark.slow
 def test_time_integration_second_order_against_solve_ivp():
     N, u, T = 16, 0.85, 2.0
     sim0 = FDSimulation(P, N, 0.01, backend='numpy')
@@ -200,6 +201,7 @@ def test_bad_inputs():
         FDSimulation(P, 2, 0.01)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('bridge', ['case_study', 'stiff_deck'])
 def test_single_run_and_shooting_residual_are_one_step(bridge):
     """Issue 28.4: the single run and the shooting map iterate the same kernel

@@ -75,6 +75,7 @@ def test_a_fast_record_is_decimated_and_a_low_band_found():
         assert _nearest(res.modes, f0).frequency_hz == pytest.approx(f0, rel=0.01)
 
 
+@pytest.mark.slow
 def test_many_channels_at_a_high_rate_find_the_low_modes():
     """A real bridge's array: 20 channels at 100 Hz, six modes 0.21-2.3 Hz, one channel
     dead, one with a 1 g offset, no fmax given. Before reference-based SSI the Toeplitz

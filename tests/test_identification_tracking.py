@@ -34,6 +34,7 @@ def test_the_shapes_differ_as_the_tests_say():
     assert mac(one, one) is None  # one channel: MAC says nothing
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('sep', [0.015, 0.03])
 def test_a_close_pair_with_different_shapes_stays_two_tracks(sep):
     """The issue's first failure: a mode 1.5-3 % above the critical one, shapes MAC 0.37,

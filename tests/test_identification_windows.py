@@ -61,6 +61,7 @@ def test_a_mode_near_fmin_with_little_damping_is_named_under_resolved():
     assert w.to_dict()['under_resolved_hz'] == [m.frequency_hz]
 
 
+@pytest.mark.slow
 def test_an_under_resolved_critical_mode_is_forecast_or_named_never_replaced():
     """A 0.108 Hz critical mode in 1 h windows, damping 0.6 % (1 - U / 40) at 4 winds,
     beside a 0.35 Hz mode falling later (Uc 60): the warning is on the 0.108 Hz track (it

@@ -21,6 +21,7 @@ def test_dormant_monitoring_values_are_refused_at_start_up(ros_context, name, va
         bridge_node(ros_context, **{name: value})
 
 
+@pytest.mark.slow
 def test_an_empty_station_list_is_refused_in_one_line(subprocess_env):
     import subprocess
     import sys

@@ -148,6 +148,7 @@ def test_dimensionless_file_and_its_errors(tmp_path):
         load_params(f)
 
 
+@pytest.mark.slow
 def test_physics_imports_without_ros_mcap_rerun():
     """Every module of the physics, sim and analysis layers imports and runs with rclpy, mcap and
     rerun absent."""

@@ -57,6 +57,7 @@ def test_hostile_csv_headers_are_printed_escaped(tmp_path, command):
     assert 'bs\\x08\\x08\\x08secret' in shown
 
 
+@pytest.mark.slow
 def test_hostile_topic_names_are_printed_escaped(tmp_path):
     """Sensors whose topic names hold ESC, newline, CR and a bidi override: info,
     identify and spectrum show each escaped, and forge no line."""

@@ -30,6 +30,7 @@ def quiet(_):
     pass
 
 
+@pytest.mark.slow
 def test_live_run_to_rrd_verifies_and_reads_back(tmp_path, bridge):  # noqa: F811
     params, msm = bridge
     items = simulate(params, msm, 400)

@@ -254,6 +254,7 @@ def test_monitor_alarm_on_a_galloping_deck():
         assert crit.Uc > 15.0
 
 
+@pytest.mark.slow
 def test_psd_on_demand():
     N, dt_s = 32, 0.04
     s = _sim(N, dt_s * P.Omega, u=P.u_from_U(15.0), amp=0.0)

@@ -90,6 +90,7 @@ def test_members_gallop_where_the_msm_allows_it(tmp_path):
     assert np.all(cols['max_amplitude_m'][below] < 0.5)
 
 
+@pytest.mark.slow
 def test_identical_whatever_the_chunking_and_the_engine(tmp_path):
     distributed = pytest.importorskip('distributed')
     plan = plan_of(winds=(30.0, 34.0, 38.0), seeds=3, duration=400.0)
@@ -188,6 +189,7 @@ def test_cli_writes_members_fragility_and_png(tmp_path, capsys):
     assert set(t['outcome']) <= {OUTCOMES[GALLOPING], OUTCOMES[BUFFETING]}
 
 
+@pytest.mark.slow
 def test_a_plot_that_fails_keeps_the_data_and_says_so_in_one_line(tmp_path, capsys):
     """The figure is written last: when it cannot be (here its path is a directory, a
     real failure of the write), members.parquet, fragility.csv and sweep.json with its

@@ -46,6 +46,7 @@ def copies(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_the_rate_is_exact_whatever_the_origin(copies):
     for form, path in copies.items():
         rec = prepare(read_csv(path))
@@ -53,6 +54,7 @@ def test_the_rate_is_exact_whatever_the_origin(copies):
         assert rec.time_s[0] == 0.0 and len(rec.time_s) == 1200 * FS
 
 
+@pytest.mark.slow
 def test_the_same_samples_give_the_same_modes_in_every_time_format(copies):
     """Frequencies, damping, their stds and shapes equal to the last bit (the exact
     tolerance: the same numbers enter the same arithmetic), over 600 s windows."""
@@ -66,6 +68,7 @@ def test_the_same_samples_give_the_same_modes_in_every_time_format(copies):
         assert results[form] == results['zero'], form
 
 
+@pytest.mark.slow
 def test_identify_prints_the_users_times_and_the_same_modes(copies, tmp_path):
     """Through the command: the JSON's modes are equal; the window starts are in each
     file's own time (seconds, -1000 s, the epoch)."""

@@ -40,6 +40,7 @@ def test_spectra_integrate_to_one(spec):
         assert np.trapezoid(spectrum(spec, comp, k, 100.0), k) == pytest.approx(1.0, rel=5e-3)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('comp,spec', [('u', 'kaimal'), ('w', 'kaimal'), ('w', 'von_karman')])
 def test_auto_spectra_within_5_percent(comp, spec):
     """Welch PSD (Hann, NPER = 1024 samples, 50 % overlap, 20 blocks = 143k samples),
@@ -55,6 +56,7 @@ def test_auto_spectra_within_5_percent(comp, spec):
         assert Sm[m].mean() == pytest.approx(target[m].mean(), rel=0.05), (a, b)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('comp', ['u', 'w'])
 def test_coherence_within_5_percent(comp):
     """Co-coherence Re S_jk / S_jj over all node pairs at separations 1, 2, 4 spacings,
@@ -152,6 +154,7 @@ def test_wind_scales_with_the_mean_speed():
     assert w10.std() == pytest.approx(0.5, rel=0.1)
 
 
+@pytest.mark.slow
 def test_buffeting_rms_of_the_critical_mode_within_10_percent():
     """Below Uc (U = 15 m/s = 0.44 Uc, I_u = 0.1, Kaimal, N = 32, dt = 0.04 s): the RMS of
     the FD projection on A1 over 12000 s (after 5 decay times of spin-up) against

@@ -22,6 +22,7 @@ def test_shapes():
     assert W.constant(38)(1e6) == 38 and math.isinf(W.constant(38).duration)
 
 
+@pytest.mark.slow
 def test_gusty_statistics_follow_the_von_karman_spectrum():
     g = W.gusty(36.0, 0.1, 3600.0, seed=7)
     t = np.arange(0, 3600, 0.05)
