@@ -270,6 +270,7 @@ def test_calibrate_a_logger_csv_writes_a_bridge_file_analyze_reads(stepped_csv, 
     (['--prior', 'A1=-1'], 'the relative std must be a number in (0, 5]'),
     (['--winds', 'nan'], "--winds 'nan': give winds > 0"),
     (['--stations', 's0=-3'], '--stations: each position must lie inside the span'),
+    (['--config', 'bridge_sim/config/paper_dimensionless.yaml'], 'must be an SI bridge file'),
 ])
 def test_calibrate_refuses_bad_options_before_any_work(extra, message, tmp_path):
     """Refused in one line before the recording is read (the recording here is not even
