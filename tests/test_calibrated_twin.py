@@ -401,3 +401,10 @@ def test_without_station_positions_modes_are_matched_by_frequency_alone():
     cal = calibrate(DESIGN, obs)
     assert len(cal.matches) == 16 and all(m.mac is None for m in cal.matches)
     assert any('matched by frequency alone' in n for n in cal.notes)
+
+
+def test_two_recordings_with_the_same_windows_are_both_fitted():
+    """Two records whose windows share starts and winds (two bags, each from 0 s, at the
+    same winds): each window matched on its own, every mode of both fitted."""
+    cal = calibrate(DESIGN, synthetic(seed=6) + synthetic(seed=7))
+    assert len(cal.matches) == 32 and not cal.misfits

@@ -152,11 +152,18 @@ class Calibration:
 
 
 def _windows(observations):
-    """Indices of the observations grouped by window (start, wind)."""
-    groups: dict = {}
+    """Indices of the observations grouped by window: consecutive observations of the
+    same start, wind and length (``observations_from_windows`` gives them window by
+    window; two recordings whose windows share a start and a wind stay apart)."""
+    groups: list[list[int]] = []
+    last = None
     for i, o in enumerate(observations):
-        groups.setdefault((o.start_s, o.wind_m_per_s, o.duration_s), []).append(i)
-    return list(groups.values())
+        key = (o.start_s, o.wind_m_per_s, o.duration_s)
+        if key != last:
+            groups.append([])
+            last = key
+        groups[-1].append(i)
+    return groups
 
 
 def _match(observations, modes: dict, span: float):
@@ -230,6 +237,10 @@ def _unmodelled(observations, unmatched: dict, modes: dict) -> list:
         if len(g) == 1 and total >= 3:
             tail = (f'; seen in 1 of {total} windows only: perhaps a spurious pole of the '
                     'identification rather than a mode')
+        elif why.startswith('another'):
+            tail = ('; two identified modes on one model mode: a mode the model does not '
+                    'have beside it (torsional, lateral) or one mode split in two by the '
+                    'identification; not fitted')
         else:
             tail = ('. This model is vertical bending only (no torsion, no lateral sway): '
                     'the mode is not fitted, and the model is wrong about it')
