@@ -157,12 +157,15 @@ def test_view_cli_bad_inputs(tmp_path, capsys, make, match):
     (lambda d: _fifo_in_dir(d, 'fifo'), 'not a regular file'),
 ])
 def test_view_cli_refuses_fifos(tmp_path, make, match):
-    """A FIFO is refused, not opened (which would hang): run as a process, with a hang
-    detector; one line, exit 2, nothing written."""
+    """A FIFO is refused, not opened (which would hang): run in this process under the
+    hostile harness's hang detector (SIGALRM interrupts a blocked open); one line, exit 2,
+    nothing written."""
+    from tests.hostile.harness import run_in_process
+
     path = make(tmp_path)
-    p = view(path, '--save', tmp_path / 'o.rrd')
-    out, err = p.communicate(timeout=HANG)
-    assert p.returncode == 2, err
+    rc, out, err = run_in_process(['view', str(path), '--save', str(tmp_path / 'o.rrd')],
+                                  timeout=HANG)
+    assert rc == 2, err
     assert match in err and 'Traceback' not in err
     assert len(err.strip().splitlines()) == 1, err
     assert not (tmp_path / 'o.rrd').exists() and not list(tmp_path.glob('.*.part'))

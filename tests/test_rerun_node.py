@@ -18,14 +18,15 @@ def test_live_node_run_to_rrd(tmp_path, ros_context):
     from bridge_sim.ros.node import make_node
     from msgs_adapter.rerun import RerunSink, start_viewer
     from msgs_adapter.ros_msgs import ns_from_time
-    from support.ros import spin_until
+    from support.ros import spin_until, ticks_on_time
 
     node = make_node(ros_context, parameter_overrides=[
         Parameter('real_time_factor', value=100.0),
         Parameter('initial_wind_speed', value=38.0)])
-    # ticks exactly on time (the pacer reads the tick count as its clock): each frame is
-    # 2 s of bridge time however loaded the machine (late ticks: tests/test_pacer.py)
-    node.pacer.clock = lambda: node.ticks * node.pacer.period_s
+    # ticks exactly on time and within budget: each frame is 2 s of bridge time however
+    # loaded the machine (the fresh-clone run under load saw 77.2 s for 41 frames when
+    # only the clock was pinned: slow steps did not fit; late ticks: tests/test_pacer.py)
+    ticks_on_time(node)
     path = tmp_path / 'live.rrd'
     sink = RerunSink(start_viewer('save', str(path), announce=lambda s: None),
                      node.rt.params, node.rt.msm)

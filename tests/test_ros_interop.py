@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from bridge_sim.sim.severity import Severity
-from support.ros import bridge_node, spin_until
+from support.ros import bridge_node, spin_until, ticks_on_time
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -43,14 +43,6 @@ def _level(msg) -> int:
     return _byte(msg.status[0].level)
 
 
-def on_time_ticks(node) -> None:
-    """The node's pacer reads the wall clock as the tick count says: every tick comes
-    exactly one period after the last, as on an idle machine. The DDS and the timer stay
-    real; what a late tick does (catch up by more steps) is proven in
-    tests/test_pacer.py, not a property a loaded machine may break here."""
-    node.pacer.clock = lambda: node.ticks * node.pacer.period_s
-
-
 def test_no_two_deck_messages_share_a_stamp_at_the_defaults(ros_context):
     """Issue 11.2: at the defaults (50 Hz, factor 1) the automatic step divides the tick
     (0.02 s: one step a tick), so deck messages carry a new state every tick; a tick with
@@ -62,7 +54,7 @@ def test_no_two_deck_messages_share_a_stamp_at_the_defaults(ros_context):
     from msgs_adapter.ros_msgs import ns_from_time
 
     node, ex = _node(ros_context, initial_wind_speed=30.0)
-    on_time_ticks(node)
+    ticks_on_time(node)
     lis = _listener(ros_context, ex)
     stamps, disp = [], []
     lis.create_subscription(PointCloud2, 'deck/points',
@@ -127,7 +119,7 @@ def test_diagnostics_warn_while_galloping_ok_at_rest(ros_context):
 
     node, ex = _node(ros_context, initial_wind_speed=39.0, initial_amplitude=2.0,
                      real_time_factor=200.0)
-    on_time_ticks(node)
+    ticks_on_time(node)
     lis = _listener(ros_context, ex)
     got = []
     lis.create_subscription(DiagnosticArray, '/diagnostics', got.append, 10)

@@ -103,6 +103,17 @@ def bridge_node(ctx, ns=None, cli_args=None, sinks=(), **params):
     return node, ex
 
 
+def ticks_on_time(node) -> None:
+    """Pace ``node`` as an idle machine would: its pacer reads the tick count as its clock
+    (every tick one period after the last) and every step as free (all the steps a tick
+    wants fit its budget), so each tick brings exactly period x real_time_factor of
+    bridge time however loaded the machine. The timer, the DDS and the physics stay
+    real; what a late tick or a slow step does is tests/test_pacer.py's (exact)."""
+    work = itertools.count()
+    node.pacer.clock = lambda: node.ticks * node.pacer.period_s
+    node.pacer.perf = lambda: next(work) * 1e-9  # 1 ns a measurement: never over budget
+
+
 class Listener:
     """Plain subscriptions on ``node`` that note (monotonic receive time, message) per
     topic in ``got``; ``topics``: {name: message class}."""
