@@ -10,6 +10,7 @@ import numpy as np
 
 from bridge_sim.calibration import model as M
 from bridge_sim.calibration.observations import CalibrationError
+from bridge_sim.errors import PhysicsError
 from bridge_sim.physics.model.msm import analyse_modes
 
 #: default forecast winds: these fractions of the way from U* to Uc (a subcritical
@@ -195,7 +196,7 @@ def propagate(cal, winds_m_per_s=None, *, samples: int = 400, confidence: float 
         try:
             p = M.with_theta(cal.design, cal.free, t)
             o = outcome(p, cal.mode_count, winds)
-        except CalibrationError:
+        except (CalibrationError, PhysicsError):  # a sample out of the model's range
             dropped += 1
             continue
         ucs.append(o.uc)

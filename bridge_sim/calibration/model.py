@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bridge_sim.calibration.observations import CalibrationError
+from bridge_sim.errors import PhysicsError
 from bridge_sim.physics.model.msm import ModalMSM, analyse_modes
 from bridge_sim.physics.model.params import BridgeParams, ParameterError
 
@@ -140,10 +141,15 @@ def mode_count(design: BridgeParams, top_hz: float) -> int:
 
 
 def model_modes(params: BridgeParams, count: int) -> dict:
-    """{label: ModelMode} of the first ``count`` modes of each kind."""
+    """{label: ModelMode} of the first ``count`` modes of each kind; CalibrationError
+    where the mode solver cannot find them (a bridge far out of its range)."""
     vs = params.velocity_scale
+    try:
+        msms = analyse_modes(params, count)
+    except PhysicsError as exc:
+        raise CalibrationError(f"the model's modes cannot be found here: {exc}") from None
     return {a.mode.label: ModelMode(a.mode.label, a.frequency_hz, a.d0, a.d1, a.mode.omega,
-                                    vs, a) for a in analyse_modes(params, count)}
+                                    vs, a) for a in msms}
 
 
 def mac(a, b) -> float:
