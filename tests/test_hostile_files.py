@@ -129,9 +129,8 @@ def test_damaged_cache_chunks_are_recomputed_and_no_member_is_missing(tmp_path, 
         else:
             c.path(0).write_bytes(data)
         assert c.load(0) is None, name  # refused (no hang on the FIFO), with a warning
-        assert 'cached chunk 00000.npz is damaged' in capsys.readouterr().err, name
-        if data is None:
-            os.unlink(c.path(0))
+        said = 'is not a regular file: set aside' if data is None else 'is damaged'
+        assert f'cached chunk 00000.npz {said}' in capsys.readouterr().err, name
         res, failed = execute.run_plan(plan, 2, c, progress=False)
         cols = execute.assemble(plan, 2, res)
         assert not failed and not np.any(cols['outcome'] == MISSING), name

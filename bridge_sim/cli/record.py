@@ -174,14 +174,14 @@ def main(args) -> int:
     validate(args)
     from rclpy.parameter import Parameter
 
+    from bridge_sim.io import check_output_dir, inputs_checked
     from bridge_sim.ros.lifecycle import RosSession
     from bridge_sim.ros.recorder import Recorder, steady_clock
-    from msgs_adapter.mcap import BagWriter
+    from msgs_adapter.mcap import BagWriter, check_new_bag
 
     out = Path(args.output) if args.output else default_output()
-    from bridge_sim.io import check_output_dir, inputs_checked
-
-    check_output_dir(out, '-o/--output', create=False)  # names, links (BagWriter: not there)
+    check_output_dir(out, '-o/--output', create=False)  # names, links
+    check_new_bag(out)  # not there yet, no .mcap: BagWriter's own checks, before any work
     inputs_checked('record')
     # refuses to overwrite, before ROS starts
     writer = BagWriter(out, compression=args.compression,

@@ -33,13 +33,14 @@ def main(args) -> int:
 
     from bridge_sim.io import check_name, check_output_dir, inputs_checked
     from msgs_adapter.mcap import bag_files, recover
-    from msgs_adapter.mcap.recover import default_output
+    from msgs_adapter.mcap.recover import check_recover, default_output
 
     src = check_name(args.bag, 'BAG', utf8=False)
     out = default_output(src) if args.output is None else Path(args.output)
     check_output_dir(out if args.output is None else args.output, '-o/--output',
                      create=False)  # names, links; recover itself refuses an existing one
     bag_files(src)  # a missing, empty or special source fails here, before any work
+    check_recover(src, args.output)  # the source opens; the output is new, not inside it
     inputs_checked('recover')
     report = recover(args.bag, args.output, compression=args.compression,
                      on_progress=lambda n: print(f'  {n} messages copied', flush=True))

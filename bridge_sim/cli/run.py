@@ -50,9 +50,13 @@ def main(args) -> int:
         from bridge_sim.io import check_output_file
 
         check_output_file(choice.target, '--save', suffixes=('.rrd',))
-    from bridge_sim.io import inputs_checked
+    if not args.ros_args:
+        from bridge_sim.io import inputs_checked
 
-    inputs_checked('run')  # the node checks its parameters at start-up, before any work
+        # the parameters are the table's defaults (tests/test_params.py): nothing to check
+        inputs_checked('run')
+    # else the node checks its parameters, bridge file, branch file and record_path at
+    # start-up, then calls inputs_checked itself, before anything is created or published
     from bridge_sim.ros.process import run
 
     return run(args.ros_args, choice, args.exaggeration,

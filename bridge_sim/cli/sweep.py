@@ -51,6 +51,7 @@ import math
 import os
 import sys
 import time
+from pathlib import Path
 
 from bridge_sim.cli import common as C
 from bridge_sim.errors import CliError
@@ -184,6 +185,26 @@ def build_plan(args):
     return plan
 
 
+#: what a sweep writes in --out (the cache's chunks/ and sweep.json, the data, the figure)
+OUTPUT_FILES = ('sweep.json', 'members.parquet', 'members.csv', 'separatrix.csv',
+                'basin_map.png', 'fragility.csv', 'fragility.png')
+
+
+def _check_outputs(out: Path) -> None:
+    """The files a sweep will replace in an existing ``--out``, before any work: each is a
+    regular file or absent (a symbolic link, FIFO or directory there is refused now, not
+    after the whole sweep), and chunks/ is a real directory."""
+    from bridge_sim.io import check_output_dir, check_output_file
+
+    if not out.is_dir():
+        return
+    for name in OUTPUT_FILES:
+        if os.path.lexists(out / name):
+            check_output_file(out / name, '--out', force=True)
+    if os.path.lexists(out / 'chunks'):
+        check_output_dir(out / 'chunks', '--out', create=False)
+
+
 def main(args) -> int:
     from bridge_sim.ensemble import execute, outputs
 
@@ -206,6 +227,7 @@ def main(args) -> int:
     from bridge_sim.io import check_output_dir, inputs_checked
 
     out = check_output_dir(args.out, '--out', create=False)
+    _check_outputs(out)
     # the cache is checked before the cluster starts (a different sweep in --out is
     # refused here); it is created once the scheduler is reached
     cache = execute.Cache(out, plan, args.chunk_size, overwrite=args.overwrite)

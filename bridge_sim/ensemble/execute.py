@@ -185,6 +185,9 @@ class Cache:
         p = self.path(chunk)
         if not os.path.lexists(p):
             return None
+        if os.path.islink(p) or not os.path.isfile(p):  # a link, FIFO, directory, ...
+            self._set_aside(p)
+            return None
         try:
             raw = read_bytes(p, what='cache chunk', max_bytes=MAX_CHUNK_BYTES)
             with np.load(_io.BytesIO(raw), allow_pickle=False) as z:
@@ -192,6 +195,25 @@ class Cache:
         except Exception as exc:  # noqa: BLE001 - any damage (BadZipFile, EOFError, ...)
             self.warn(f'cached chunk {p.name} is damaged ({str(exc)[:160]}): recomputing it')
             return None
+
+    def _set_aside(self, p: Path) -> None:
+        """Move a chunk that is not a regular file (a symbolic link, FIFO, directory,
+        socket) out of the way, untouched and unfollowed, so the recomputed chunk can be
+        saved in its place: <name>.set-aside[.N]."""
+        from bridge_sim.io.paths import shown
+
+        what = 'a symbolic link' if os.path.islink(p) else 'not a regular file'
+        for k in range(1000):
+            dest = p.with_name(f'{p.name}.set-aside' + (f'.{k}' if k else ''))
+            if not os.path.lexists(dest):
+                break
+        try:
+            os.rename(p, dest)  # renames the link itself, never its target
+        except OSError as exc:
+            raise SweepError(f'--out: cached chunk {shown(str(p))} is {what} and cannot be '
+                             f'moved aside ({exc.strerror or exc}): remove it and rerun'
+                             ) from None
+        self.warn(f'cached chunk {p.name} is {what}: set aside as {dest.name}, recomputing it')
 
     def save(self, chunk: int, result: dict):
         from bridge_sim.io import atomic_output

@@ -24,6 +24,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from bridge_sim.failures import USER_ERRORS
 from bridge_sim.io.bridge import load_params
+from bridge_sim.io.work import inputs_checked
 from bridge_sim.ros.guard import PeerGuard, parameters_fallback, service_fallback
 from bridge_sim.ros.parameters import (
     MONITORING_PARAMETERS,
@@ -98,6 +99,13 @@ class BridgeNode(Node):
                             follower=ClockFollower(cfg.time_step) if self.use_sim_time
                             else None, publish_clock=self.publish_clock,
                             start_ns=time.time_ns())
+        if g('record_path'):
+            from msgs_adapter.mcap import check_new_bag
+
+            check_new_bag(g('record_path'))
+        # every parameter and file has passed: BRIDGE_SIM_CHECK_ONLY stops here, before
+        # anything is created, published or recorded (`run --ros-args ...`, bridge_node)
+        inputs_checked('run')
         self.recorder = RecorderSink(g('record_path')) if g('record_path') else None
         self.out = PublisherSink(self, frame_id=self.frame_id, publish_clock=self.publish_clock,
                                  params=params, recorder=self.recorder,

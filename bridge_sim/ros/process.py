@@ -69,8 +69,14 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv and argv[0] != '--ros-args':
         argv = ['--ros-args'] + argv if any(a.startswith('-p') for a in argv) else argv
+    from bridge_sim.io.work import InputsChecked
+
     try:
         return run(argv)
+    except InputsChecked:
+        print('bridge_node: inputs checked, nothing done (BRIDGE_SIM_CHECK_ONLY is set)',
+              file=sys.stderr)
+        return 0
     except USER_ERRORS as exc:
         print(f'bridge_node: error: {exc}', file=sys.stderr)
         return 2

@@ -28,7 +28,14 @@ from .reader import Damage, MessageReader, RecordedMessage, bag_files, bag_stora
 from .recover import RecoverReport, recover
 from .schemas import is_installed, message_class, schema_text, type_hash
 from .summary import BagInfo, TopicInfo, summarize
-from .writer import COMPRESSIONS, MESSAGE_ENCODING, PROFILE, SCHEMA_ENCODING, BagWriter
+from .writer import (
+    COMPRESSIONS,
+    MESSAGE_ENCODING,
+    PROFILE,
+    SCHEMA_ENCODING,
+    BagWriter,
+    check_new_bag,
+)
 
 __all__ = [
     'BagExistsError', 'BagWriteError', 'EmptyBagError', 'McapFileError', 'SchemaNotFoundError',
@@ -37,5 +44,5 @@ __all__ = [
     'keep_last_qos', 'qos_yaml', 'Damage', 'MessageReader', 'RecordedMessage', 'bag_files',
     'bag_storage', 'read_messages', 'RecoverReport', 'recover', 'is_installed',
     'message_class', 'schema_text', 'type_hash', 'BagInfo', 'TopicInfo', 'summarize',
-    'COMPRESSIONS', 'MESSAGE_ENCODING', 'PROFILE', 'SCHEMA_ENCODING', 'BagWriter',
+    'COMPRESSIONS', 'MESSAGE_ENCODING', 'PROFILE', 'SCHEMA_ENCODING', 'BagWriter', 'check_new_bag',
 ]

@@ -11,10 +11,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from bridge_sim.io.paths import plain
+
 from . import metadata as md
 from .errors import BagExistsError, McapFileError
 from .reader import Damage, MessageReader
-from .writer import BagWriter
+from .writer import BagWriter, check_new_bag
 
 
 @dataclass
@@ -48,6 +50,30 @@ def default_output(source: Path) -> Path:
     return p
 
 
+def check_recover(source: str | os.PathLike, output: str | os.PathLike | None = None
+                  ) -> tuple[MessageReader, Path]:
+    """What ``recover`` checks before it creates anything (`bridge-sim recover` runs it
+    before its work too, so BRIDGE_SIM_CHECK_ONLY refuses what the real run refuses): the
+    source opens as an MCAP recording, and the output is not the source, not inside it,
+    and not there yet. Returns the source's reader and the output path."""
+    src = Path(source)
+    reader = MessageReader(src)  # validates the source before anything is created
+    if reader.storage != 'mcap':
+        raise McapFileError(f'{plain(str(src))}: a {reader.storage} bag is not an MCAP '
+                            'recording to recover (rosbags reads it as it is)')
+    out = Path(output) if output is not None else default_output(src)
+    src_dir = src if src.is_dir() else src.parent
+    if out.resolve() == src.resolve() or (src.is_dir() and src_dir.resolve()
+                                          in out.resolve().parents):
+        raise BagExistsError(f'{plain(str(out))}: the output must not be the source or '
+                             'inside it')
+    if os.path.lexists(out):
+        raise BagExistsError(f'{plain(str(out))} already exists: refusing to overwrite; '
+                             'choose another output with -o')
+    check_new_bag(out)  # the writer's own checks (a name ending in .mcap)
+    return reader, out
+
+
 def recover(source: str | os.PathLike, output: str | os.PathLike | None = None, *,
             compression: str = 'zstd',
             on_progress: Callable[[int], None] | None = None) -> RecoverReport:
@@ -57,18 +83,7 @@ def recover(source: str | os.PathLike, output: str | os.PathLike | None = None, 
     exists (nothing is overwritten) or is inside the source.
     """
     src = Path(source)
-    reader = MessageReader(src)  # validates the source before anything is created
-    if reader.storage != 'mcap':
-        raise McapFileError(f'{src}: a {reader.storage} bag is not an MCAP recording to '
-                            'recover (rosbags reads it as it is)')
-    out = Path(output) if output is not None else default_output(src)
-    src_dir = src if src.is_dir() else src.parent
-    if out.resolve() == src.resolve() or (src.is_dir() and src_dir.resolve()
-                                          in out.resolve().parents):
-        raise BagExistsError(f'{out}: the output must not be the source or inside it')
-    if out.exists():
-        raise BagExistsError(f'{out} already exists: refusing to overwrite; choose another '
-                             'output with -o')
+    reader, out = check_recover(src, output)
     report = RecoverReport(src, out, source_bytes=sum(f.stat().st_size for f in reader.files))
     writer: BagWriter | None = None
     n = 0

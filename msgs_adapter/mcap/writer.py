@@ -12,6 +12,8 @@ import threading
 from dataclasses import dataclass
 from pathlib import Path
 
+from bridge_sim.io.paths import plain
+
 from . import metadata as md
 from .errors import BagExistsError, BagWriteError
 from .qos import default_qos, parse_qos_yaml, qos_yaml
@@ -32,6 +34,25 @@ class _Topic:
     qos_text: str
     type_hash: str
     count: int = 0
+
+
+def check_new_bag(path: str | os.PathLike) -> Path:
+    """The checks a new bag directory passes before BagWriter creates it (also run by
+    `record`, `recover` and the node's record_path before any work, so
+    BRIDGE_SIM_CHECK_ONLY refuses what the real run refuses): not empty, no .mcap
+    suffix, nothing there yet (not even a dangling link)."""
+    p = Path(path)
+    if not str(path).strip():
+        raise BagWriteError('the bag path is empty: give a directory name')
+    if p.suffix == '.mcap':
+        raise BagWriteError(
+            f'{plain(str(p))}: BagWriter writes a bag directory (rosbag2 layout); give a '
+            'directory name without .mcap, e.g. recordings/run1')
+    if os.path.lexists(p):
+        raise BagExistsError(
+            f'{plain(str(p))} already exists: refusing to overwrite a recording; '
+            'choose another path')
+    return p
 
 
 class BagWriter:
@@ -75,17 +96,7 @@ class BagWriter:
             raise BagWriteError(f'chunk_size must be >= 1024 bytes, got {chunk_size!r}')
         if log_time not in md.LOG_TIME_KINDS:
             raise BagWriteError(f"log_time must be 'wall' or 'sim', got {log_time!r}")
-        self.path = Path(path)
-        if not str(path).strip():
-            raise BagWriteError('the bag path is empty: give a directory name')
-        if self.path.suffix == '.mcap':
-            raise BagWriteError(
-                f'{self.path}: BagWriter writes a bag directory (rosbag2 layout); give a '
-                'directory name without .mcap, e.g. recordings/run1')
-        if self.path.exists() or self.path.is_symlink():
-            raise BagExistsError(
-                f'{self.path} already exists: refusing to overwrite a recording; '
-                'choose another path')
+        self.path = check_new_bag(path)
         try:
             self.path.mkdir(parents=True, exist_ok=False)
         except FileExistsError:

@@ -108,13 +108,18 @@ def main(args) -> int:
     if args.target_wind is not None and args.vary is None:
         raise ContinueError('--target-wind needs --vary NAME=START:STOP:COUNT (the parameter '
                             'to solve for)')
+    curves = None
+    if args.vary is not None:  # its range and every bridge of it, before any work
+        from bridge_sim.cli.continuation.curves import plan as curves_plan
+
+        curves = curves_plan(args, params)
     from bridge_sim.io import inputs_checked
 
     inputs_checked('continue')
-    if args.vary is not None:
+    if curves is not None:
         from bridge_sim.cli.continuation.curves import curves_main
 
-        return curves_main(args, params, dt_target)
+        return curves_main(args, params, dt_target, curves)
     if args.bautin:
         from bridge_sim.cli.continuation.bautin import bautin_main
 

@@ -64,10 +64,11 @@ def plan(args, params):
     return name, unit, values, tp
 
 
-def curves_main(args, params, dt_target) -> int:
+def curves_main(args, params, dt_target, planned=None) -> int:
+    """The curves; ``planned``: ``plan(args, params)`` if the caller checked it already."""
     from bridge_sim.physics.continuation.two_parameter import TwoParameterError
 
-    name, unit, values, tp = plan(args, params)
+    name, unit, values, tp = plan(args, params) if planned is None else planned
     tp.dt_target = float(dt_target)
     print(f'continue: Hopf and fold curves against {name} = {values[0]:g} ... '
           f'{values[-1]:g} {unit} ({values.size} values); N = {args.n_intervals}',
