@@ -236,6 +236,7 @@ def read_sensors(path, names=None, progress=None):
     wind = []
     gravity: list[tuple[int, float]] = []  # (stamp [ns], sensor_gravity [m/s^2])
     count = 0
+    skipped = {'wind/speed': 0, '/diagnostics': 0}  # undecodable messages: counted, said
     for m in read_messages(path):
         if m.type_name == IMU_TYPE and m.topic.endswith('/imu'):
             name = m.topic.rstrip('/').split('/')[-2] if m.topic.count('/') >= 2 else ''
@@ -248,14 +249,21 @@ def read_sensors(path, names=None, progress=None):
         elif m.topic.endswith('wind/speed') and m.type_name == WIND_TYPE:
             try:
                 wind.append(float(m.decode().data))
-            except Exception:  # noqa: BLE001 - garbage bytes: skipped (counted by replay)
+            except Exception:  # noqa: BLE001 - garbage bytes: skipped and counted
+                skipped['wind/speed'] += 1
                 continue
         elif m.topic == '/diagnostics' and m.type_name == DIAG_TYPE:
             try:
                 gravity += _gravity_statuses(m.decode())
             except Exception:  # noqa: BLE001 - garbage bytes: this status is skipped
+                skipped['/diagnostics'] += 1
                 continue
-    notes: list = []
+    notes: list = [f'{n} {topic} message(s) that cannot be decoded skipped'
+                   for topic, n in skipped.items() if n]
+    bad_wind = [w for w in wind if not (math.isfinite(w) and w >= 0)]
+    if bad_wind:  # as prepare does for identify: a NaN or negative reading is no wind
+        notes.append(f'wind: {len(bad_wind)} reading(s) NaN, infinite or negative: ignored')
+        wind = [w for w in wind if math.isfinite(w) and w >= 0]
     data = imu.by_sensor(path, notes)
     for note in notes + _not_accelerations(data):
         print(f'bridge-sim spectrum: {note}', file=sys.stderr)

@@ -242,9 +242,17 @@ def main(args) -> int:
     if math.isfinite(mean_wind):
         print(f'mean wind {mean_wind:.2f} m/s (wind/speed); "at wind" = structural + '
               'aerodynamic damping')
+    from bridge_sim.identification.record import MAX_ABS_SAMPLE
+
     shown = 0
     for name in sorted(sensors):
         stamps, accel = sensors[name]
+        huge = np.abs(np.where(np.isfinite(accel), accel, 0.0)) > MAX_ABS_SAMPLE
+        if huge.any():  # not a reading in any unit: missing, before the Welch PSD
+            print(f'sensor {plain(name)}: {int(huge.sum())} sample(s) beyond '
+                  f'+-{MAX_ABS_SAMPLE:g}: not a reading in any unit, treated as missing',
+                  file=sys.stderr)
+            accel = np.where(huge, np.nan, accel)
         why = _usable(stamps, accel, name)
         if why is not None:
             print(why, file=sys.stderr)

@@ -70,6 +70,15 @@ def read_csv(path, *, time_column: str = TIME_COLUMN, wind_column: str = WIND_CO
         text = read_text(p, what='CSV file', max_bytes=MAX_CSV_BYTES)
     except InputError as exc:
         raise IdentificationError(f'{p}: cannot read it as CSV ({exc})') from None
+    if '\r' in text and text.count('\r') != text.count('\r\n'):  # CR-only line ends
+        text = text.replace('\r\n', '\n').replace('\r', '\n')
+    try:
+        return _read(p, text, time_column, wind_column, engine)
+    except csv.Error as exc:  # e.g. a field longer than the csv module's limit
+        raise IdentificationError(f'{p}: cannot read it as CSV ({exc})') from None
+
+
+def _read(p: Path, text: str, time_column: str, wind_column: str, engine: str) -> Record:
     skip, header_line = _leading(text)
     if header_line is None:
         raise IdentificationError(f'{p}: empty CSV')

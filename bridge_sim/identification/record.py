@@ -34,6 +34,14 @@ JITTER = 0.1
 MAX_GAP_FRACTION = 0.5
 #: a channel with more than this fraction of NaN is dropped rather than used with gaps
 MAX_NAN_FRACTION = 0.5
+#: a sample beyond this magnitude is not a reading in any unit (1e15 m/s^2 is 1e20 ug):
+#: missing, with a note, before any correlation or SVD sees it (a single 1e308 cell made
+#: the SVD fail to converge, and a Welch spectrum of inf)
+MAX_ABS_SAMPLE = 1e15
+#: more than this fraction of repeated stamps is refused: the stamps do not say when the
+#: samples were taken (20 Hz data stamped in pairs would be analysed at 10 Hz); the
+#: bag readers' rule too (cli.identify_input.MAX_REPEATED_STAMPS)
+MAX_REPEATED_FRACTION = 0.01
 
 
 @dataclass(frozen=True)
@@ -116,6 +124,11 @@ def _clean_times(t, acc, notes):
         order = np.argsort(t, kind='stable')
         t, acc = t[order], acc[order]
     rep = np.concatenate([[False], np.diff(t) == 0])
+    if rep.sum() > MAX_REPEATED_FRACTION * len(t):
+        raise IdentificationError(
+            f'{int(rep.sum())} of {len(t)} samples repeat the time of another (first at '
+            f'{t[rep][0]:.6g} s): the stamps do not say when the samples were taken (a '
+            'clock too coarse for the rate?); fix the time column before identifying')
     if rep.any():
         notes.append(f'{int(rep.sum())} repeated time(s) (first at {t[rep][0]:.6g} s): '
                      'the first sample of each kept')
@@ -181,8 +194,16 @@ def prepare(record: Record, *, resample: bool = False, channels=None) -> Record:
     if len(t) < 16:
         raise IdentificationError(f'{len(t)} samples: too few for an identification')
     keep = []
+    acc = np.array(acc, float)  # a copy: the caller's record is never changed
     for j, name in enumerate(names):
         x = acc[:, j]
+        huge = np.abs(np.where(np.isfinite(x), x, 0.0)) > MAX_ABS_SAMPLE
+        if huge.any():
+            notes.append(f'channel {plain(name)}: {int(huge.sum())} sample(s) beyond '
+                         f'+-{MAX_ABS_SAMPLE:g} (first {x[huge][0]:.6g} at '
+                         f'{t[huge][0]:.6g} s): not a reading in any unit, treated as '
+                         'missing')
+            x = np.where(huge, np.nan, x)
         bad = ~np.isfinite(x)
         if bad.all():
             notes.append(f'channel {plain(name)}: no finite sample (all NaN): dropped')

@@ -1,0 +1,326 @@
+"""The file-content tier (issue 31.10): hostile file contents generated from a small grammar
+of each format bridge-sim reads (tests/support/file_grammar.py), each given to every
+command that reads that format, one case per class that can behave differently (a class:
+a production rule x the consumer reading it).
+
+Formats and consumers:
+- a logger's CSV (header, cells, time column, line ends, BOM): identify, spectrum;
+- a wind CSV: wind csv --dry-run;
+- a bag's metadata.yaml (types, depth, huge lists, custom_data): info, identify, spectrum,
+  replay, view, recover;
+- MCAP chunks (declared and actual sizes, CRC, compression, truncation; bounded by
+  msgs_adapter/mcap/reader.py): info, identify, spectrum, replay, view, recover;
+- CDR payloads (Imu, wind/speed, bridge/description: garbage, lengths, NaN, 1e308, JSON
+  nested 50 000 deep): identify, spectrum, view;
+- bridge YAML numbers (the classes tests/hostile/crafted.py does not hold: 1e308, -0.0,
+  int64 + 1, subnormal, hex, numeric strings, missing fields): analyze, continue, sweep,
+  identify, spectrum, view.
+Live peers (garbage CDR on ROS topics, a hostile WebSocket client) are
+tests/test_peer_garbage.py and tests/test_foxglove*.py.
+
+The oracle, for every case: no traceback, no hang, exit 0, 1 or 2 (docs/hardening.md),
+no raw control character printed; a failure is exactly one error line naming what is
+wrong (and exit 2 for bad input); a success is a correct result: the good file's printed
+modes where the rule keeps every sample (``same``), else the truth's modes with a note
+that names what was dropped. Commands run in this process (their main(argv)).
+"""
+from __future__ import annotations
+
+import re
+import shutil
+
+import pytest
+
+from bridge_sim.io.work import CHECK_ONLY_ENV
+from support import file_grammar as G
+from tests.hostile.harness import _is_refusal, run_in_process
+
+TIMEOUT_S = 60
+RAW_CONTROLS = re.compile('[\x00-\x08\x0b\x0c\x0e-\x1f\x7f\x80-\x9f\u2028\u2029\u202a-\u202e'
+                          '\u2066-\u2069]')
+
+
+@pytest.fixture(scope='module')
+def place(tmp_path_factory):
+    d = tmp_path_factory.mktemp('grammar')
+    y = G.synthetic_accelerations()
+    good_csv = G.good_csv(y)
+    (d / 'good.csv').write_bytes(good_csv.render())
+    G.write_imu_bag(d / 'good', y)
+    G.write_imu_bag(d / 'good_none', y, compression='none')
+    (d / 'wind_good.csv').write_bytes(G._wind(G.WIND_GOOD))
+    return {'dir': d, 'csv': good_csv, 'base': {}}
+
+
+# --- reading the results -------------------------------------------------------------------
+def _mode_lines(out: str) -> list[str]:
+    """The printed modes: identify's and spectrum's lines holding a damping in %, without
+    names (a renamed channel prints the same numbers)."""
+    return [' '.join(re.findall(r'-?\d+\.\d+', ln)) for ln in out.splitlines() if '%' in ln]
+
+
+def _frequencies(out: str) -> list[float]:
+    return [float(x) for ln in _mode_lines(out) for x in ln.split()]
+
+
+def _has_truth(out: str) -> bool:
+    fs = _frequencies(out)
+    return all(any(abs(f - t) <= 0.03 * t for f in fs) for t in G.TRUTH_HZ)
+
+
+def _error_line(err: str) -> str:
+    return next(ln for ln in err.splitlines() if ': error: ' in ln)
+
+
+def _run(argv, monkeypatch, tmp_path, check_only=False):
+    if check_only:
+        monkeypatch.setenv(CHECK_ONLY_ENV, '1')
+    monkeypatch.chdir(tmp_path)
+    return run_in_process([str(a) for a in argv], timeout=TIMEOUT_S)
+
+
+def _base(place, key, argv, monkeypatch, tmp_path, check_only=False):
+    """The good file's result for ``key`` (command and format), computed once."""
+    if key not in place['base']:
+        rc, out, err = _run(argv, monkeypatch, tmp_path, check_only)
+        assert rc == 0, (argv, rc, err[-2000:])
+        place['base'][key] = out
+    return place['base'][key]
+
+
+LOSS_WORDS = ('skip', 'chunk', 'damaged', 'DAMAGED', 'undecodable', 'cannot be decoded',
+              'dropped', 'left out', 'missing', 'lost', 'truncated', 'ignored', 'description')
+
+
+def _result(cmd: str, out: str):
+    """What a command's output says about the data, to compare with the good file's:
+    the printed modes (identify, spectrum), the messages per topic (recover, info)."""
+    if cmd in ('identify', 'spectrum'):
+        return _mode_lines(out)
+    if cmd in ('recover', 'info'):
+        return sorted(re.findall(r'(/\S+)\s.*?(\d+)(?: msgs)?$', out, re.M))
+    return None
+
+
+def judge(rc, out, err, expect: str, base: str | None, cmd: str) -> str | None:
+    """None if the outcome meets ``expect`` (see tests/support/file_grammar.py), else
+    what is wrong. ``base``: the good file's output of the same command."""
+    if rc in ('hang', 'traceback'):
+        return f'a {rc}: {err[-1500:]}'
+    if rc not in (0, 1, 2):
+        return f'exit {rc}'
+    if 'Traceback' in err:
+        return 'a traceback on stderr'
+    bad = RAW_CONTROLS.search(out + err)
+    if bad:
+        return f'a raw control character {bad.group()!r} was printed'
+    kind, _, words = expect.partition(':')
+    words = words.split()
+    if rc != 0:
+        problem = _is_refusal(err, ros_logs=True, reading=True)
+        if problem:
+            return f'exit {rc}: {problem}: {err[-1500:]}'
+        if kind in ('same', 'same_modes', 'note'):
+            return f'refused what it must read: {_error_line(err)}'
+        line = _error_line(err)
+        if rc != 2:
+            return f'exit {rc} for a bad input (expected 2): {line}'
+        # 'refuse': the error line names it; 'either': it or the notes before it do
+        missing = [w for w in words if w not in (line if kind == 'refuse' else err)]
+        return f'the refusal does not name {missing}: {err[-800:]}' if missing else None
+    errors = [ln for ln in err.splitlines() if ': error: ' in ln]
+    if errors:
+        return f'exit 0 with an error line: {errors[0][:300]}'
+    if kind == 'refuse':
+        return f'accepted what it must refuse (exit 0): {err[-800:]}'
+    got = _result(cmd, out)
+    if got is None:
+        return None
+    if kind in ('same', 'any', 'skip') and base is not None and got != _result(cmd, base):
+        if kind == 'same':
+            return f'a different result: {got[:4]} against {_result(cmd, base)[:4]}'
+        if not _noted(out + err, LOSS_WORDS):
+            return f'a different result, silently: {got[:4]} against {_result(cmd, base)[:4]}'
+    if cmd in ('identify', 'spectrum') and not _has_truth(out):
+        return f'exit 0 without the truth {G.TRUTH_HZ} Hz: {_mode_lines(out)[:6]}'
+    if kind in ('note', 'either') and words and not _noted(err, words, every=True):
+        return f'no note naming {words}: {err[-800:]}'
+    return None
+
+
+def _noted(err, words, every=False):
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    test = all if every else any
+    return any(test(w in ln for w in words) for ln in lines)
+
+
+# --- CSV ------------------------------------------------------------------------------------
+CSV_CASES = [(rule, cmd) for rule in G.CSV_RULES for cmd in ('identify', 'spectrum')]
+
+
+@pytest.mark.parametrize('rule, cmd', CSV_CASES, ids=[f'csv-{r}-{c}' for r, c in CSV_CASES])
+def test_csv_rule(rule, cmd, place, tmp_path, monkeypatch):
+    expect = G.CSV_RULES[rule][1]
+    base = _base(place, ('csv', cmd), [cmd, place['dir'] / 'good.csv'], monkeypatch, tmp_path)
+    f = tmp_path / 'rec.csv'
+    f.write_bytes(G.make_csv(rule, place['csv']))
+    rc, out, err = _run([cmd, f], monkeypatch, tmp_path)
+    problem = judge(rc, out, err, expect, base, cmd)
+    assert problem is None, f'{rule} x {cmd}: {problem}'
+
+
+WIND_CASES = list(G.WIND_RULES)
+
+
+@pytest.mark.parametrize('rule', WIND_CASES, ids=[f'wind_csv-{r}' for r in WIND_CASES])
+def test_wind_csv_rule(rule, place, tmp_path, monkeypatch):
+    data, expect = G.WIND_RULES[rule]
+    base = _base(place, ('wind',), ['wind', 'csv', place['dir'] / 'wind_good.csv',
+                                    '--dry-run'], monkeypatch, tmp_path)
+    f = tmp_path / 'wind.csv'
+    f.write_bytes(data)
+    rc, out, err = _run(['wind', 'csv', f, '--dry-run'], monkeypatch, tmp_path)
+    problem = judge(rc, out, err, expect, None, 'wind')
+    assert problem is None, f'{rule}: {problem}'
+    if rc == 0 and expect == 'same':
+        assert out == base, (out[-500:], base[-500:])
+
+
+# --- bags: metadata.yaml, MCAP chunks, CDR payloads ---------------------------------------
+BAG_COMMANDS = {
+    'info': (['info', '{bag}'], False),
+    'identify': (['identify', '{bag}'], False),
+    'spectrum': (['spectrum', '{bag}', '--sensor', 'mid'], False),
+    'view': (['view', '{bag}', '--save', '{scratch}/v.rrd'], False),
+    'recover': (['recover', '{bag}', '-o', '{scratch}/copy'], False),
+    'replay': (['replay', '{bag}', '--rate', '1000', '--wait', '0'], True),
+}
+
+
+def _bag_argv(cmd, bag, tmp_path):
+    argv, ros = BAG_COMMANDS[cmd]
+    return [a.format(bag=bag, scratch=tmp_path) for a in argv], ros
+
+
+def _bag_base(place, cmd, monkeypatch, tmp_path, good='good'):
+    argv, _ = _bag_argv(cmd, place['dir'] / good, tmp_path)
+    out = _base(place, ('bag', cmd, good), argv, monkeypatch, tmp_path)
+    for p in ('v.rrd', 'copy'):  # the base run's outputs: the case writes its own
+        q = tmp_path / p
+        if q.is_dir():
+            shutil.rmtree(q)
+        elif q.exists():
+            q.unlink()
+    return out
+
+
+def _bag_case(place, cmd, bag, expect, monkeypatch, tmp_path, request, good='good'):
+    argv, ros = _bag_argv(cmd, bag, tmp_path)
+    if ros:  # its own domain; SingleThreadedExecutor (rclpy's EventsExecutor enables
+        # faulthandler, which needs a real stderr: in process, stderr is captured)
+        request.getfixturevalue('domain_id')
+        monkeypatch.setenv('BRIDGE_SIM_EXECUTOR', 'single')
+    base = _bag_base(place, cmd, monkeypatch, tmp_path, good)
+    rc, out, err = _run(argv, monkeypatch, tmp_path)
+    return judge(rc, out, err, expect, base, cmd), rc, err
+
+
+# every command opens a bag through one reader (msgs_adapter.mcap.MessageReader, which
+# reads metadata.yaml once); they differ in what they take from it: info shows it,
+# replay publishes with its QoS profiles, recover copies it, and identify, spectrum and
+# view take their model from custom_data. So a rule on custom_data is a class for each
+# of those, and any other rule for info, identify (the reader), replay and recover.
+META_CASES = [(rule, cmd) for rule in G.META_RULES for cmd in BAG_COMMANDS
+              if cmd in (('info', 'identify', 'spectrum', 'view', 'recover')
+                         if rule.startswith('custom_data') else
+                         ('info', 'identify', 'replay', 'recover'))]
+
+
+@pytest.mark.parametrize('rule, cmd', META_CASES, ids=[f'meta-{r}-{c}' for r, c in META_CASES])
+def test_metadata_rule(rule, cmd, place, tmp_path, monkeypatch, request):
+    make, expect = G.META_RULES[rule]
+    bag = G.copy_bag(place['dir'] / 'good', tmp_path / 'bag')
+    meta = bag / 'metadata.yaml'
+    meta.write_text(make(meta.read_text()))
+    problem, rc, err = _bag_case(place, cmd, bag, expect, monkeypatch, tmp_path, request)
+    assert problem is None, f'{rule} x {cmd}: {problem}'
+
+
+# info reads a finalised bag's summary and metadata, not its chunks: it reads a chunk's
+# records only where the summary is gone (a truncated file, a record length past the end)
+MCAP_CASES = [(rule, cmd) for rule in G.MCAP_RULES for cmd in BAG_COMMANDS
+              if cmd != 'info' or rule in ('truncated_in_chunk', 'chunk_record_length_2_62')]
+
+
+@pytest.mark.parametrize('rule, cmd', MCAP_CASES, ids=[f'mcap-{r}-{c}' for r, c in MCAP_CASES])
+def test_mcap_rule(rule, cmd, place, tmp_path, monkeypatch, request):
+    make, expect = G.MCAP_RULES[rule]
+    good = 'good' if rule.startswith('zstd') else 'good_none'
+    bag = G.copy_bag(place['dir'] / good, tmp_path / 'bag')
+    f = G.mcap_file(bag)
+    f.write_bytes(bytes(make(bytearray(f.read_bytes()))))
+    problem, rc, err = _bag_case(place, cmd, bag, expect, monkeypatch, tmp_path, request,
+                                 good)
+    assert problem is None, f'{rule} x {cmd}: {problem}'
+
+
+CDR_CONSUMERS = ('identify', 'spectrum', 'view')
+CDR_CASES = [(rule, cmd) for rule in G.CDR_RULES for cmd in CDR_CONSUMERS]
+CDR_EXPECT = {'imu_nan_accel': 'either:', 'imu_1e308_accel': 'either:',
+              'imu_trailing_bytes': 'any'}
+
+
+@pytest.mark.parametrize('rule, cmd', CDR_CASES, ids=[f'cdr-{r}-{c}' for r, c in CDR_CASES])
+def test_cdr_rule(rule, cmd, place, tmp_path, monkeypatch, request):
+    make, kind = G.CDR_RULES[rule]
+    bag = G.write_bag_with_payload(tmp_path / 'bag', place['dir'] / 'good_none', kind,
+                                   make())
+    expect = CDR_EXPECT.get(rule, 'skip')
+    problem, rc, err = _bag_case(place, cmd, bag, expect, monkeypatch, tmp_path, request,
+                                 'good_none')
+    assert problem is None, f'{rule} x {cmd}: {problem}'
+    if rc == 0 and kind != 'description' and expect == 'skip' and cmd != 'view':
+        # one message of 5061 is lost: said (the printed result may be the same)
+        assert _noted(err, LOSS_WORDS), f'{rule} x {cmd}: silent: {err[-800:]}'
+
+
+# --- bridge YAML numbers --------------------------------------------------------------------
+BRIDGE_COMMANDS = {
+    'analyze': ['analyze', '--config', '{f}'],
+    'continue': ['continue', '--config', '{f}'],
+    'sweep': ['sweep', '--out', '{scratch}/s', '--config', '{f}'],
+    'identify': ['identify', '{csv}', '--config', '{f}'],
+    'spectrum': ['spectrum', '{bag}', '--config', '{f}'],
+    'view': ['view', '{bag}', '--save', '{scratch}/v.rrd', '--config', '{f}'],
+}
+BRIDGE_CASES = [(rule, cmd) for rule in G.BRIDGE_RULES for cmd in BRIDGE_COMMANDS]
+
+
+@pytest.mark.parametrize('rule, cmd', BRIDGE_CASES,
+                         ids=[f'bridge-{r}-{c}' for r, c in BRIDGE_CASES])
+def test_bridge_yaml_rule(rule, cmd, place, tmp_path, monkeypatch):
+    data, expect = G.BRIDGE_RULES[rule]
+    f = tmp_path / 'b.yaml'
+    f.write_bytes(data)
+    argv = [a.format(f=f, scratch=tmp_path, csv=place['dir'] / 'good.csv',
+                     bag=place['dir'] / 'good') for a in BRIDGE_COMMANDS[cmd]]
+    rc, out, err = _run(argv, monkeypatch, tmp_path, check_only=True)  # checks only
+    problem = judge(rc, out, err, expect, None, f'{cmd} (checks only)')
+    assert problem is None, f'{rule} x {cmd}: {problem}'
+
+
+def test_run_reads_a_bridge_file_through_the_same_rule(place, tmp_path, monkeypatch,
+                                                       domain_id):
+    """`run -p config_file:=` (the node's load_params, checked under CHECK_ONLY too)."""
+    f = tmp_path / 'b.yaml'
+    f.write_bytes(G.BRIDGE_RULES['span_1e308'][0])
+    rc, out, err = _run(['run', '--ros-args', '-p', f'config_file:={f}'], monkeypatch,
+                        tmp_path, check_only=True)
+    assert judge(rc, out, err, 'refuse:span', None, 'run') is None, err[-2000:]
+
+
+def test_the_tier_holds_every_format_and_consumer():
+    assert {c for _, c in CSV_CASES} == {'identify', 'spectrum'}
+    assert {c for _, c in META_CASES} == set(BAG_COMMANDS)
+    assert len(CSV_CASES) + len(WIND_CASES) + len(META_CASES) + len(MCAP_CASES) + len(
+        CDR_CASES) + len(BRIDGE_CASES) >= 300
