@@ -200,3 +200,94 @@ def test_monitoring_topics_are_advertised_only_with_the_sensors_on(ros_context):
         assert not {'/monitoring/alarm', '/monitoring/psd'} & published(node)
     finally:
         node.close()
+
+
+# --- a hostile WebSocket client on the Foxglove server --------------------------------
+def _ws_garbage():
+    import json
+
+    def j(doc):
+        return 1, json.dumps(doc).encode()
+
+    return {
+        'text_not_json': (1, b'{"op": '),
+        'text_not_utf8': (1, b'\xff\xfe\x00'),
+        'json_not_an_object': (1, b'[1, 2, 3]'),
+        'unknown_op': j({'op': 'selfDestruct'}),
+        'subscribe_ids_of_every_type': j({'op': 'subscribe', 'subscriptions': [
+            {'id': 'x', 'channelId': -1}, {'id': 2**70, 'channelId': 2**70},
+            {'id': None}, 5]}),
+        'subscribe_unknown_channel': j({'op': 'subscribe', 'subscriptions': [
+            {'id': 1, 'channelId': 99999}]}),
+        'subscribe_the_same_id_twice': j({'op': 'subscribe', 'subscriptions': [
+            {'id': 3, 'channelId': 1}, {'id': 3, 'channelId': 1}]}),
+        'unsubscribe_unknown': j({'op': 'unsubscribe', 'subscriptionIds': [12345, -1]}),
+        'fetch_asset_etc_passwd': j({'op': 'fetchAsset', 'uri': 'file:///etc/passwd',
+                                     'requestId': 1}),
+        'json_nested_50000_deep': (1, b'[' * 50_000 + b']' * 50_000),
+        'text_5_mb': (1, b'{"op": "subscribe", "subscriptions": [' + b', '.join(
+            [b'{"id": 9, "channelId": 1}'] * 200_000) + b']}'),
+        'binary_unknown_opcode': (2, b'\xff' + bytes(range(64))),
+        'binary_message_on_unadvertised_channel': (2, b'\x01' + (7).to_bytes(4, 'little')
+                                                   + b'junk'),
+        'binary_empty': (2, b''),
+    }
+
+
+def test_a_hostile_websocket_client_leaves_the_foxglove_server_serving(capfd):
+    """Issue 31.1 (WebSocket): a client that speaks the handshake and then sends garbage
+    of every kind (frames that are not JSON, not UTF-8, unknown ops, ids of every type,
+    JSON 50 000 deep, 5 MB, binary frames of unknown opcodes, fetchAsset of /etc/passwd),
+    and a peer that is not a WebSocket client at all, leave the server up: a good client
+    connecting after them is advertised the channel and receives the messages written; no
+    asset is served, and no Python error escapes the server's callbacks."""
+    import socket
+
+    from bridge_sim.ros.foxglove_server import FoxgloveSink
+    from support.foxglove_ws import FoxgloveClient
+
+    class Recording(FoxgloveClient):
+        def _frame(self):
+            f = super()._frame()
+            self.__dict__.setdefault('frames', []).append(f)
+            return f
+
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64
+
+    fox = FoxgloveSink(port=0)
+    cdr = serialize_message(Float64(data=30.0))
+    try:
+        fox.write('/wind/speed', 'std_msgs/msg/Float64', cdr, 1)
+        for raw in (b'\x00' * 4096, b'GET / HTTP/1.1\r\nHost: x\r\n\r\n',
+                    b'GET / HTTP/1.1\r\nUpgrade: websocket\r\nSec-WebSocket-Key: !\r\n\r\n'):
+            with socket.create_connection(('127.0.0.1', fox.port), timeout=5) as s:
+                s.sendall(raw)
+                try:
+                    s.recv(4096)
+                except OSError:
+                    pass
+        for name, (op, data) in _ws_garbage().items():
+            bad = Recording('127.0.0.1', fox.port)
+            try:
+                bad.wait_for(lambda: bad.by_topic, 10)
+                bad._send(op, data)
+                bad.wait_for(lambda: False, 0.2)
+                served = b''.join(d for _, d in getattr(bad, 'frames', []))
+                assert b'root:' not in served, name  # /etc/passwd never served
+            finally:
+                bad.close()
+        good = FoxgloveClient('127.0.0.1', fox.port)
+        try:
+            assert good.wait_for(lambda: '/wind/speed' in good.by_topic, 10), good.by_topic
+            sub = good.subscribe('/wind/speed')
+            assert good.wait_for(lambda: fox.write('/wind/speed', 'std_msgs/msg/Float64',
+                                                   cdr, 2) or any(
+                s == sub for s, _, _ in good.messages), 10), 'the server stopped serving'
+            assert good.decoded(sub)[-1].data == 30.0
+        finally:
+            good.close()
+    finally:
+        fox.close()
+    err = capfd.readouterr().err
+    assert 'Traceback' not in err and 'Exception' not in err, err[-3000:]

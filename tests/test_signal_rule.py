@@ -172,3 +172,32 @@ def test_ctrl_c_stops_a_dask_sweep_and_its_workers_quietly(tmp_path, subprocess_
     assert p.returncode == 130, out[-3000:]
     assert 'Traceback' not in out and 'KeyboardInterrupt' not in out, out[-3000:]
     assert ' - ERROR - ' not in out, out[-3000:]  # distributed's log of a cut heartbeat
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_in_a_real_commands_last_moments_exits_130_or_0(sig, tmp_path,
+                                                                   subprocess_env):
+    """A real short command (analyze: its report printed, then main returns, the exit hooks
+    run, the interpreter ends), signalled at drawn moments after its last line: the
+    status is 130 when the signal found it alive, 0 only when it had already ended, never
+    -2/-15 and never a traceback (the LATE cases above hold the rule in a bare script)."""
+    rng = random.Random(31)
+    for k in range(6):
+        p = subprocess.Popen([str(BIN / 'bridge-sim'), 'analyze'], env=subprocess_env,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             preexec_fn=_default_sigint)
+        for line in p.stdout:  # its last line: stdout (a pipe) is flushed as main ends
+            if line.startswith('  assembled bridge damping ratios'):
+                break
+        time.sleep(rng.choice([0.0, 0.0005, 0.002, 0.01]) if k else 0.0)
+        try:
+            p.send_signal(sig)
+            sent = True
+        except ProcessLookupError:
+            sent = False
+        _, err = p.communicate(timeout=60)
+        assert 'Traceback' not in err and 'KeyboardInterrupt' not in err, err[-2000:]
+        # 0 only if it ended before the signal (a process that is exiting may be gone
+        # between the last line and the kill: no assertion on how fast the machine is)
+        assert p.returncode in (0, 130), (p.returncode, err[-2000:])
+        assert sent or p.returncode == 0
