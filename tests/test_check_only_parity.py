@@ -13,6 +13,8 @@ import pytest
 from bridge_sim.io.work import CHECK_ONLY_ENV
 from support.cli import run_cli
 
+pytestmark = pytest.mark.slow  # real nodes, sweeps, the real run beside the dry check
+
 
 def _error(res) -> str:
     lines = [ln for ln in res.stderr.splitlines() if ': error: ' in ln]
@@ -42,6 +44,7 @@ def bad_yaml(tmp_path):
     return p
 
 
+@pytest.mark.ros
 @pytest.mark.parametrize('param, want', [
     ('config_file:={bad}', 'not valid YAML'),
     ('config_file:={missing}', 'does not exist'),
@@ -57,6 +60,7 @@ def test_run_refuses_under_check_only_what_the_node_refuses(domain_id, monkeypat
     assert line.startswith('bridge-sim run: error: ') and want in line, line
 
 
+@pytest.mark.ros
 def test_run_with_good_ros_args_stops_before_creating_anything(domain_id, monkeypatch,
                                                                tmp_path):
     monkeypatch.setenv(CHECK_ONLY_ENV, '1')

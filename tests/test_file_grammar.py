@@ -35,6 +35,8 @@ from bridge_sim.io.work import CHECK_ONLY_ENV
 from support import file_grammar as G
 from tests.hostile.harness import _is_refusal, run_in_process
 
+pytestmark = pytest.mark.slow  # a whole identification per case, and a bag to write
+
 TIMEOUT_S = 60
 RAW_CONTROLS = re.compile('[\x00-\x08\x0b\x0c\x0e-\x1f\x7f\x80-\x9f\u2028\u2029\u202a-\u202e'
                           '\u2066-\u2069]')
@@ -309,6 +311,7 @@ def test_bridge_yaml_rule(rule, cmd, place, tmp_path, monkeypatch):
     assert problem is None, f'{rule} x {cmd}: {problem}'
 
 
+@pytest.mark.ros
 def test_run_reads_a_bridge_file_through_the_same_rule(place, tmp_path, monkeypatch,
                                                        domain_id):
     """`run -p config_file:=` (the node's load_params, checked under CHECK_ONLY too)."""

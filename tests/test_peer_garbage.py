@@ -270,7 +270,7 @@ def test_a_hostile_websocket_client_leaves_the_foxglove_server_serving(capfd):
         for name, (op, data) in _ws_garbage().items():
             bad = Recording('127.0.0.1', fox.port)
             try:
-                bad.wait_for(lambda: bad.by_topic, 10)
+                bad.wait_for(lambda b=bad: b.by_topic, 10)
                 bad._send(op, data)
                 bad.wait_for(lambda: False, 0.2)
                 served = b''.join(d for _, d in getattr(bad, 'frames', []))
