@@ -294,6 +294,9 @@ BRIDGE_COMMANDS = {
     'identify': ['identify', '{csv}', '--config', '{f}'],
     'spectrum': ['spectrum', '{bag}', '--config', '{f}'],
     'view': ['view', '{bag}', '--save', '{scratch}/v.rrd', '--config', '{f}'],
+    # (calibrate reads its recordings as identify does, read_csv/read_bag and prepare: its
+    # design file is its own consumer of the bridge rules)
+    'calibrate': ['calibrate', '{csv}', '--config', '{f}'],
 }
 BRIDGE_CASES = [(rule, cmd) for rule in G.BRIDGE_RULES for cmd in BRIDGE_COMMANDS]
 
