@@ -336,15 +336,22 @@ def test_monitor_identifies_through_lost_messages_and_warns_when_blind(ros_conte
             m.header.stamp.sec, m.header.stamp.nanosec = divmod(t, 10**9)
             m.linear_acceleration.z = float(acc[i, j])
             pubs[j].publish(m)
+    # the test's own subscriber, as the monitor's (best effort, depth 1000): a burst is
+    # sent once the last one has arrived, so the loss is the record's 60 %, not what a
+    # loaded machine's late DDS threads add (the fresh-clone run lost the 0.5 Hz mode so)
+    heard = [0]
+    best_effort = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
+    for n in names:
+        src.create_subscription(Imu, f'sensors/{n}/imu',
+                                lambda m: heard.__setitem__(0, heard[0] + 1), best_effort)
     try:
         assert spin_until(ex, lambda: len(mon.subscribed) == 3 and all(
-            p.get_subscription_count() for p in pubs), timeout=10), mon.subscribed
+            p.get_subscription_count() >= 2 for p in pubs), timeout=10), mon.subscribed
         sent = 0
         while sent < len(order):  # in bursts the monitor takes as they come
             send(sent, sent + 200)
-            sent += 200
-            for _ in range(250):  # one callback a spin
-                ex.spin_once(timeout_sec=0.0)
+            sent = min(sent + 200, len(order))
+            spin_until(ex, lambda n=sent: heard[0] >= n, timeout=30)  # a guard only
         assert spin_until(ex, lambda: len(updates) >= 3, timeout=120), mon.live.notes
         assert spin_until(ex, lambda: diags and any(
             v.get('windows_blind') == '1' for d in diags[-3:]
