@@ -224,7 +224,26 @@ def _bag_case(place, cmd, bag, expect, monkeypatch, tmp_path, request, good='goo
         monkeypatch.setenv('BRIDGE_SIM_EXECUTOR', 'single')
     base = _bag_base(place, cmd, monkeypatch, tmp_path, good)
     rc, out, err = _run(argv, monkeypatch, tmp_path)
-    return judge(rc, out, err, expect, base, cmd), rc, err
+    problem = judge(rc, out, err, expect, base, cmd)
+    if problem is None and rc == 0 and cmd in ('view', 'recover'):
+        problem = _written(cmd, tmp_path)
+    return problem, rc, err
+
+
+def _written(cmd, tmp_path) -> str | None:
+    """What a successful view or recover wrote is there and readable: an .rrd starting
+    with Rerun's magic; a finalised MCAP copy that the mcap library reads."""
+    if cmd == 'view':
+        rrd = tmp_path / 'v.rrd'
+        ok = rrd.is_file() and rrd.read_bytes()[:4] in (b'RRF2', b'RRF0', b'RRIS')
+        return None if ok else f'view exited 0 without a Rerun file: {rrd}'
+    from mcap.reader import make_reader
+
+    files = list((tmp_path / 'copy').glob('*.mcap'))
+    if not files:
+        return 'recover exited 0 without a copy'
+    with open(files[0], 'rb') as fh:
+        return None if make_reader(fh).get_summary() is not None else 'copy not finalised'
 
 
 # every command opens a bag through one reader (msgs_adapter.mcap.MessageReader, which
