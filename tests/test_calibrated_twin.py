@@ -408,3 +408,26 @@ def test_two_recordings_with_the_same_windows_are_both_fitted():
     same winds): each window matched on its own, every mode of both fitted."""
     cal = calibrate(DESIGN, synthetic(seed=6) + synthetic(seed=7))
     assert len(cal.matches) == 32 and not cal.misfits
+
+
+def test_overlapping_windows_count_the_data_they_hold_once():
+    """Sliding windows of 1800 s every 600 s (the live monitor's): the middle window
+    shares 3 windows' worth of data (itself, 2/3 and 1/3 of a window each side), the
+    first 2 (1 + 2/3 + 1/3), the second 8/3; the fit's stds grow as sqrt(overlap)
+    (the model's frequency error too). Three copies of each observation with
+    overlap 3 inform the parameters as one copy does: the same posterior to 1e-9."""
+    import dataclasses
+
+    from bridge_sim.identification.ssi import Mode
+    from bridge_sim.identification.window import WindowResult
+
+    m = Mode(0.35, 0.01, 0.001, 0.002, (1.0,), ('a',), 20, 10)
+    ws = [WindowResult(600.0 * k, 600.0 * k + 1800.0, 20.0, (m,)) for k in range(5)]
+    overlaps = [o.overlap for o in observations_from_windows(ws)]
+    assert overlaps == pytest.approx([2.0, 8 / 3, 3.0, 8 / 3, 2.0])
+    obs = synthetic(seed=8)
+    once = calibrate(DESIGN, obs)
+    thrice = calibrate(DESIGN, [dataclasses.replace(o, overlap=3.0)
+                                for _ in range(3) for o in obs])
+    assert np.allclose(thrice.log_covariance, once.log_covariance, rtol=1e-6, atol=1e-12)
+    assert np.allclose(thrice.theta, once.theta, atol=1e-6)

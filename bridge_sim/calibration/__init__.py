@@ -9,12 +9,14 @@ API
 Observations (``observations``)::
 
     Observation(wind_m_per_s, frequency_hz, frequency_std_hz, damping_ratio,
-                damping_ratio_std, shape, channels, stations_m, duration_s, start_s=0.0)
+                damping_ratio_std, shape, channels, stations_m, duration_s, start_s=0.0,
+                overlap=1.0)
         # one identified mode in one window; stations_m: each channel's position from the
-        # left tower [m] or None (unknown: matched by frequency alone)
+        # left tower [m] or None (unknown: matched by frequency alone); overlap: windows'
+        # worth of data shared with the record's other windows (its variances x overlap)
     observations_from_windows(windows, stations_m=None) -> list[Observation]
-        # from identification WindowResults; stations_m {channel: m}; windows with no
-        # wind left out
+        # from identification WindowResults (one record's: overlap is computed among
+        # them); stations_m {channel: m}; windows with no wind left out
 
 Calibration (``fit``)::
 

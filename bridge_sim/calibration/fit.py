@@ -266,7 +266,9 @@ class _Problem:
         obs = [observations[i] for i in self.idx]
         self.labels = [matched[i][0] for i in self.idx]
         self.f = np.array([o.frequency_hz for o in obs])
-        self.sf = np.hypot([o.frequency_std_hz for o in obs], M.FREQUENCY_MODEL_STD * self.f)
+        self.sf = np.hypot([o.frequency_std_hz for o in obs],
+                           M.FREQUENCY_MODEL_STD * self.f) * \
+            np.sqrt([o.overlap for o in obs])
         self.z = np.array([o.damping_ratio for o in obs])
         self.sz = np.array([o.damping_std for o in obs])
         self.U = np.array([o.wind_m_per_s for o in obs])

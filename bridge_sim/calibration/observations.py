@@ -28,7 +28,11 @@ class Observation:
     already subtracted); shape: the mode's values at ``channels`` (max |.| = 1);
     stations_m: each channel's position along the span from the left tower [m], None
     when unknown (the modes are then matched by frequency alone); duration_s: the
-    window's length [s]; start_s: where it starts [s] (names the window in messages).
+    window's length [s]; start_s: where it starts [s] (names the window in messages);
+    overlap: how many windows' worth of data the window shares with the others of its
+    record, itself included (1: none; 3 for 1800 s windows every 600 s): the fit counts
+    its frequency and damping with variances that many times larger, so overlapping
+    windows (the live monitor's) carry no more weight than the data they hold.
     """
 
     wind_m_per_s: float
@@ -41,10 +45,11 @@ class Observation:
     stations_m: tuple | None
     duration_s: float
     start_s: float = 0.0
+    overlap: float = 1.0
 
     def __post_init__(self):
         for name in ('wind_m_per_s', 'frequency_hz', 'frequency_std_hz', 'damping_ratio',
-                     'damping_ratio_std', 'duration_s', 'start_s'):
+                     'damping_ratio_std', 'duration_s', 'start_s', 'overlap'):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or \
                     not math.isfinite(value):
@@ -60,6 +65,9 @@ class Observation:
                                    f'{self.duration_s:g} s must be > 0')
         if self.frequency_std_hz < 0 or self.damping_ratio_std < 0:
             raise CalibrationError(f'window at {self.start_s:g} s: a negative std')
+        if self.overlap < 1:
+            raise CalibrationError(f'window at {self.start_s:g} s: overlap '
+                                   f'{self.overlap:g} below 1 (itself)')
         shape = tuple(float(v) for v in self.shape)
         channels = tuple(str(c) for c in self.channels)
         if len(shape) != len(channels) or not all(math.isfinite(v) for v in shape):
@@ -77,9 +85,11 @@ class Observation:
     @property
     def damping_std(self) -> float:
         """The damping's std as the fit uses it: the identification's, and the
-        uncertainty of its finite-record correction, BIAS_DECAY_STD / (omega T)."""
+        uncertainty of its finite-record correction, BIAS_DECAY_STD / (omega T), times
+        sqrt(overlap)."""
         bias = BIAS_DECAY_STD / (2 * math.pi * self.frequency_hz * self.duration_s)
-        return math.hypot(self.damping_ratio_std, bias)
+        return math.hypot(self.damping_ratio_std, bias) * math.sqrt(self.overlap)
+
 
     def to_dict(self) -> dict:
         return {'wind_m_per_s': self.wind_m_per_s, 'frequency_hz': self.frequency_hz,
@@ -89,7 +99,8 @@ class Observation:
                 'shape': dict(zip(self.channels, self.shape)),
                 'stations_m': None if self.stations_m is None else
                 dict(zip(self.channels, self.stations_m)),
-                'duration_s': self.duration_s, 'start_s': self.start_s}
+                'duration_s': self.duration_s, 'start_s': self.start_s,
+                'overlap': self.overlap}
 
 
 def observations_from_windows(windows, stations_m=None) -> list[Observation]:
@@ -100,16 +111,23 @@ def observations_from_windows(windows, stations_m=None) -> list[Observation]:
     recording's ``bridge/description`` sensors give it), or None: positions unknown.
     A channel missing from the mapping makes that window's positions unknown. A window
     with no wind (None) is left out: it gives no point of damping against wind. A
-    mode whose std is not finite (the jackknife failed) is left out too.
+    mode whose std is not finite (the jackknife failed) is left out too. Windows that
+    overlap (the live monitor's sliding ones) get their ``overlap``: give one call the
+    windows of one record (the windows of two records may share their times).
     """
     if stations_m is not None and not isinstance(stations_m, Mapping):
         raise CalibrationError('stations_m must map each channel name to its position '
                                'along the span [m]')
     out = []
+    spans = [(float(w.start_s), float(w.end_s)) for w in windows
+             if w.wind_m_per_s is not None]
     for w in windows:
         if w.wind_m_per_s is None:
             continue
         duration = float(w.end_s) - float(w.start_s)
+        shared = sum(max(0.0, min(b, float(w.end_s)) - max(a, float(w.start_s)))
+                     for a, b in spans)
+        overlap = max(1.0, shared / duration) if duration > 0 else 1.0
         for m in w.modes:
             if not (math.isfinite(m.frequency_std_hz) and math.isfinite(m.damping_ratio_std)):
                 continue
@@ -118,5 +136,6 @@ def observations_from_windows(windows, stations_m=None) -> list[Observation]:
                 st = tuple(float(stations_m[c]) for c in m.channels)
             out.append(Observation(float(w.wind_m_per_s), m.frequency_hz, m.frequency_std_hz,
                                    m.damping_ratio, m.damping_ratio_std, tuple(m.shape),
-                                   tuple(m.channels), st, duration, float(w.start_s)))
+                                   tuple(m.channels), st, duration, float(w.start_s),
+                                   overlap))
     return out
