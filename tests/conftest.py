@@ -118,3 +118,43 @@ def _longest_first(items):
         cost[unit] = cost.get(unit, 0.0) + seconds.get(item.nodeid, 0.0)
         first.setdefault(unit, k)
     items.sort(key=lambda it: (-cost[unit_of[it.nodeid]], first[unit_of[it.nodeid]]))
+
+
+# --- numba's cache, filled once before the workers run tests --------------------------------
+# The controller (not a worker) of an xdist run starts tests/support/warm.py while the
+# workers collect, and scheduling waits for it (at most WARM_WAIT_S): on a cold cache the
+# two workers, and the bridge-sim processes the first tests start, compiled the same FD
+# kernels at once. A failed warm-up costs nothing but the time it took: it is said and the
+# tests compile what they need, as before.
+WARM_WAIT_S = 600
+
+
+def pytest_configure(config):
+    if hasattr(config, 'workerinput') or not getattr(config.option, 'numprocesses', None):
+        return
+    import subprocess
+
+    config._bridge_sim_warm = subprocess.Popen(
+        [sys.executable, '-m', 'tests.support.warm'], cwd=REPO, stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT, text=True)
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_xdist_node_collection_finished(node, ids):
+    proc = getattr(node.config, '_bridge_sim_warm', None)
+    if proc is None:
+        return
+    node.config._bridge_sim_warm = None
+    import subprocess
+
+    try:
+        out, _ = proc.communicate(timeout=WARM_WAIT_S)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, _ = proc.communicate()
+    line = (out or '').strip().splitlines()[-1:] or ['no output']
+    if proc.returncode != 0:
+        line = [f'the numba warm-up failed (exit {proc.returncode}): {line[0]}']
+    reporter = node.config.pluginmanager.get_plugin('terminalreporter')
+    if reporter is not None:
+        reporter.write_line(f'[conftest] {line[0]}')

@@ -204,24 +204,17 @@ def test_turbulent_demo_jumps_up_near_uc(tmp_path, subprocess_env):
     assert topics['/sensors/quarter/imu'].message_count >= 0.99 * rate * 10800
 
 
-def test_early_warning_demo_identifies_every_step_and_reports(tmp_path, subprocess_env):
-    """Item 21.6 on shortened steps (1200 s, of which 300 s are left out): the monitor
-    node, seeing only the sensors and wind/speed, identifies the critical mode A1 in each
-    of the five windows within 1 % of its frequency (the benchmark's 1 h figure is
-    0.1-0.2 %; 900 s windows scatter more), each at its step's wind, and the report sets
-    whatever the forecast is (or its reason) against Uc and the FD Hopf point. The full
-    demo's figures (1 h steps) are in docs/identification.md."""
-    exe = Path(sys.prefix) / 'bin' / 'bridge-sim'
-    report = tmp_path / 'report.json'
-    out = subprocess.run([str(exe), 'demo', '--early-warning', '--step-hold', '1200',
-                          '--no-rerun', '--out', str(tmp_path / 'rec'), '--report',
-                          str(report)], env=subprocess_env, capture_output=True, text=True,
-                         timeout=400)
-    assert out.returncode in (0, 1), out.stdout + out.stderr  # 1: no forecast (said why)
-    r = json.loads(report.read_text()) if report.exists() else None
-    if out.returncode == 1:
+def _identifies_every_step(r: dict, out) -> None:
+    """Item 21.6 on shortened steps (600 s, of which 180 s are left out: 420 s windows):
+    the monitor node, seeing only the sensors and wind/speed, identifies the critical mode
+    A1 in each of the five windows within 1 % of its frequency (measured 0.1-0.6 % under
+    load 15; the benchmark's 1 h figure is 0.1-0.2 %: short windows scatter more), each at
+    its step's wind, and the report sets whatever the forecast is (or its reason) against
+    Uc and the FD Hopf point. The full demo's figures (1 h steps) are in
+    docs/identification.md."""
+    if out.returncode == 1:  # 1: no forecast (said why)
         assert 'no forecast' in out.stderr
-    assert r is not None and r['mode'] == 'early-warning'
+    assert r['mode'] == 'early-warning'
     assert r['Uc_fd_m_per_s'] == pytest.approx(r['Uc_m_per_s'], rel=0.005)  # N = 32
     assert len(r['windows']) == 5 and r['sensor_rate_hz'] >= 5 * 0.6239
     f_a1 = r['critical_frequency_hz']
@@ -259,14 +252,17 @@ def _close(a, b, rel=1e-9):
 
 
 @pytest.mark.slow
-def test_early_warning_demo_is_the_same_whatever_the_machines_speed(tmp_path,
-                                                                    subprocess_env):
-    """Issue 27.9: the wind steps on bridge time (in the runtime), so the same seed gives
-    the same figures to 1e-9 at 200x and at 60x real time (as a machine three times
-    slower would run it: other tick lengths, other wind-message timing). Before, the
-    second step landed at 3711 s in one run and 3620 s in another, and the records
-    after it were uncorrelated. The alarm, with its hysteresis, changes level a few times
-    a run at most (it flipped OK <-> WARN 62 times)."""
+def test_early_warning_demo_identifies_every_step_the_same_whatever_the_machines_speed(
+        tmp_path, subprocess_env):
+    """Two runs of the early-warning demo, one at 200x and one at 60x real time: the
+    first is held to what the demo must identify and report (_identifies_every_step; it
+    was a run of its own, with 1200 s steps), and the two to each other (issue 27.9):
+    the wind steps on bridge time (in the runtime), so the same seed gives the same
+    figures to 1e-9 at 200x and at 60x (as a machine three times slower would run it:
+    other tick lengths, other wind-message timing). Before, the second step landed at
+    3711 s in one run and 3620 s in another, and the records after it were
+    uncorrelated. The alarm, with its hysteresis, changes level a few times a run at most
+    (it flipped OK <-> WARN 62 times)."""
     exe = Path(sys.prefix) / 'bin' / 'bridge-sim'
     reports = []
     for k, rtf in enumerate((200, 60)):
@@ -276,6 +272,8 @@ def test_early_warning_demo_is_the_same_whatever_the_machines_speed(tmp_path,
                               str(tmp_path / f'rec{k}'), '--report', str(report)],
                              env=subprocess_env, capture_output=True, text=True, timeout=600)
         assert out.returncode in (0, 1) and report.exists(), out.stdout + out.stderr
+        if k == 0:
+            _identifies_every_step(json.loads(report.read_text()), out)
         assert out.stderr.count('no forecast: no forecast') == 0
         alarms = [ln for ln in out.stderr.splitlines() if 'alarm ' in ln and ' -> ' in ln]
         assert len(alarms) <= 3, alarms
