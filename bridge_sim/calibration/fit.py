@@ -76,7 +76,7 @@ class Misfit:
                 'mode': self.mode, 'chi2': self.chi2, 'message': self.message}
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # arrays inside: compared by identity
 class Calibration:
     """The calibrated twin (module ``bridge_sim.calibration``'s docstring)."""
 
