@@ -60,6 +60,7 @@ import numpy as np  # noqa: E402
 from common import cpu_model  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
+
 BRIDGES = {'case_study': REPO / 'bridge_sim' / 'config' / 'case_study.yaml',
            'symmetric_critical': REPO / 'bridge_sim' / 'config' / 'symmetric_critical.yaml',
            'light_footbridge': REPO / 'tests' / 'data' / 'light_footbridge.yaml',
@@ -417,7 +418,17 @@ def holds(band: dict | None, truth) -> bool | None:
     return bool(band['low'] <= truth <= band['high'])
 
 
-def score_truth(truth: dict, plain: dict, twin: dict, true_params) -> dict:
+def comparable_truth(name: str, true_params, design, free) -> float:
+    """The true value a calibrated parameter is to be compared with: its own, except
+    ce_b when ce_c is not free: the model holds only ce_b + ce_c, so the fitted ce_b
+    carries ce_c's perturbation too (ce_b + ce_c - the design's ce_c)."""
+    v = float(getattr(true_params, name))
+    if name == 'ce_b' and 'ce_c' not in free and design is not None:
+        v += float(true_params.ce_c) - float(design.ce_c)
+    return v
+
+
+def score_truth(truth: dict, plain: dict, twin: dict, true_params, design=None) -> dict:
     """One truth's scores: per quantity the estimate, the truth, the error [%] and
     whether the band holds it; the data-only and calibrated false safety."""
     uc = truth['msm']['Uc']
@@ -463,6 +474,14 @@ def score_truth(truth: dict, plain: dict, twin: dict, true_params) -> dict:
                 'holds': holds(row, a_fd),
                 'msm_error_pct': error_pct(row.get('value'), a_msm),
                 'msm_holds': holds(row, a_msm)})
+    if t['available']:
+        t['parameters'] = {}
+        free = tuple(twin.get('parameters') or {})
+        for name, est in (twin.get('parameters') or {}).items():
+            true = comparable_truth(name, true_params, design, free)
+            z = None if not est.get('std') else (est['value'] - true) / est['std']
+            t['parameters'][name] = {'true': true, 'value': est['value'], 'std': est['std'],
+                                     'error_pct': error_pct(est['value'], true), 'z': z}
     out['twin'] = t
     return out
 
@@ -515,6 +534,23 @@ def summary(errors, holds_, nominal: float = CONFIDENCE, goal: float | None = No
     return out
 
 
+def _parameter_summary(twins) -> dict:
+    """Per calibrated parameter: its errors against the true bridge [%] (mean, RMS) and
+    the RMS of (estimate - truth) / std (1 when the stated stds are right) and how many
+    truths lie within 1.645 std (90 % nominal)."""
+    out = {}
+    for name in sorted({n for t in twins for n in t.get('parameters', {})}):
+        rows = [t['parameters'][name] for t in twins if name in t.get('parameters', {})]
+        e = np.array([r['error_pct'] for r in rows if r['error_pct'] is not None], float)
+        z = np.array([r['z'] for r in rows if r['z'] is not None], float)
+        out[name] = {'n': len(rows),
+                     'mean_pct': float(e.mean()) if e.size else None,
+                     'rms_pct': float(np.sqrt(np.mean(e * e))) if e.size else None,
+                     'rms_z': float(np.sqrt(np.mean(z * z))) if z.size else None,
+                     'within_90': int(np.sum(np.abs(z) <= 1.645)), 'with_std': int(z.size)}
+    return out
+
+
 def summarise(scores) -> dict:
     """The battery's figures (``summary`` per quantity and forecast)."""
     tw = [s['twin'] for s in scores if s['twin']['available']]
@@ -548,6 +584,7 @@ def summarise(scores) -> dict:
                            for k in sorted({a['at'] for a in amps})},
         'a_plus_no_truth': sum(a['fd_true'] is None for a in amps),
         'kind_right': sum(bool(t['kind_right']) for t in tw),
+        'parameters': _parameter_summary(tw),
         'false_safety_plain': sum(bool(p['false_safety']) for p in pl),
         'warned_plain': sum(p['earliest'] is not None for p in pl),
         'false_safety_twin': sum(bool(t['false_safety']) for t in tw),
@@ -558,9 +595,9 @@ def summarise(scores) -> dict:
 # --- the run ------------------------------------------------------------------------------
 
 def run_one(name: str, design, seed: int, plan: Plan, cache: Path | None,
-            progress=print) -> dict:
+            progress=print, ranges=None) -> dict:
     """One truth end to end: its perturbation, records, windows, forecasts, truth, scores."""
-    factors = perturbation(name, seed)
+    factors = perturbation(name, seed, ranges)
     true = true_bridge(design, factors, f'{name} truth seed {seed}')
     msm = msm_truth(true)
     winds = [f * msm['Uc'] for f in plan.fractions]
@@ -575,7 +612,7 @@ def run_one(name: str, design, seed: int, plan: Plan, cache: Path | None,
     t3 = time.process_time()
     plain = data_only(windows)
     twin = calibrated(design, windows, rec, seed)
-    scores = score_truth(truth, plain, twin, true)
+    scores = score_truth(truth, plain, twin, true, design)
     return {'bridge': name, 'seed': seed, 'factors': factors, 'true_bridge': bridge_yaml(true),
             'fs_hz': rec.fs, 'winds_m_per_s': list(map(float, rec.winds)),
             'settles_s': list(map(float, rec.settles_s)), 'records_cached': rec.cached,
@@ -645,6 +682,11 @@ def print_summary(rows) -> None:
         print(f'  {k}: n {x["n"]} (no FD cycle there: {x["missing"]}), mean '
               f'{_f(x["mean_pct"], "+.1f")} %, RMS {_f(x["rms_pct"], ".1f")} %, band holds '
               f'{x["held"]} / {x["bands"]}', flush=True)
+    print(f'\ncalibrated parameters against the true bridge, {rows[-1][0]}:')
+    for k, x in rows[-1][1]['parameters'].items():
+        print(f'  {k}: error mean {_f(x["mean_pct"], "+.1f")} %, RMS {_f(x["rms_pct"], ".1f")}'
+              f' %; RMS (estimate - truth) / std {_f(x["rms_z"], ".2f")}; within 1.645 std '
+              f'{x["within_90"]} / {x["with_std"]}', flush=True)
     for label, sm in rows:
         print(f'{label}: {sm["truths"]} truths; data-only forecasts {sm["plain_forecasts"]},'
               f' false safety {sm["false_safety_plain"]} of {sm["warned_plain"]} warnings; '
@@ -704,7 +746,24 @@ def main(argv=None) -> int:
                     help='cache of simulated records and continuations (default: %(default)s);'
                     " 'none' for none")
     ap.add_argument('--plot', help='write the Uc error plot (PNG) here')
+    ap.add_argument('--perturb', metavar='NAME=R,...', default='',
+                    help='more parameters to perturb by +-R (a fraction), drawn after the '
+                    'default ones (which keep their draws): e.g. A3=0.2,A5=0.2, the '
+                    'nonlinear coefficients the pre-critical records cannot inform')
     a = ap.parse_args(argv)
+    from bridge_sim.physics.model.params import BridgeParams
+
+    names = {f.name for f in dataclasses.fields(BridgeParams)} - {'source'}
+    ranges = dict(RANGES)
+    for item in filter(None, a.perturb.split(',')):
+        key, _, r = item.partition('=')
+        try:
+            ranges[key.strip()] = float(r)
+        except ValueError:
+            ap.error(f'--perturb {item!r}: give NAME=R, R a fraction (A3=0.2)')
+        if not (key.strip() in names and 0 < ranges[key.strip()] < 1):
+            ap.error(f'--perturb {item!r}: NAME must be a bridge-file parameter and '
+                     '0 < R < 1')
     if a.quick:
         a.seeds, a.bridges, a.hold = 1, ['case_study'], 1200.0
     if a.seeds < 1 or a.hold <= 0:
@@ -720,13 +779,13 @@ def main(argv=None) -> int:
           f'{a.first_seed + a.seeds - 1}; winds {", ".join(f"{f:g}" for f in plan.fractions)}'
           f' of the true Uc, {plan.hold_s:g} s each after a settle; N = {plan.n_intervals}, '
           f'turbulence {plan.turbulence:g}, {plan.sensors} accelerometers; perturbation '
-          + ', '.join(f'{k} +-{100 * r:.0f} %' for k, r in RANGES.items()), flush=True)
+          + ', '.join(f'{k} +-{100 * r:.0f} %' for k, r in ranges.items()), flush=True)
     results = []
     t0, c0 = time.monotonic(), time.process_time()
     total = len(designs) * a.seeds
     for name, design in designs:
         for seed in range(a.first_seed, a.first_seed + a.seeds):
-            r = run_one(name, design, seed, plan, cache, progress=print)
+            r = run_one(name, design, seed, plan, cache, progress=print, ranges=ranges)
             results.append(r)
             c = r['cpu_s']
             print(f'  [{len(results)}/{total}] {name} seed {seed}: {line(r)}  '
@@ -746,7 +805,7 @@ def main(argv=None) -> int:
         print(f'plot: {a.plot}')
     if a.json:
         Path(a.json).write_text(json.dumps({'commit': head, 'cpu': cpu_model(),
-                                            'plan': plan.key(), 'ranges': RANGES,
+                                            'plan': plan.key(), 'ranges': ranges,
                                             'summary': dict(rows), 'results': results},
                                            indent=1, default=_json_default))
         print(f'json: {a.json}')

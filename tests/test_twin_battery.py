@@ -26,7 +26,8 @@ _spec.loader.exec_module(bench)
 
 def test_perturbation_is_seeded_stays_in_its_ranges_and_fills_them():
     """The same (bridge, seed) gives the same factors; another seed or bridge another
-    draw; every factor lies in 1 +- its range, and over 300 draws each parameter comes
+    draw (extra parameters, --perturb, drawn after the default ones, leave those as
+    they were); every factor lies in 1 +- its range, and over 300 draws each parameter comes
     within a tenth of its range of both ends (for a uniform draw the chance of missing
     one end is 0.95^300 = 2e-7); the true bridge is the design with exactly those
     factors applied and every other field untouched."""
@@ -35,6 +36,9 @@ def test_perturbation_is_seeded_stays_in_its_ranges_and_fills_them():
     assert a != bench.perturbation('case_study', 4)
     assert a != bench.perturbation('symmetric_critical', 3)
     assert set(a) == set(bench.RANGES)
+    more = bench.perturbation('case_study', 3, dict(bench.RANGES, A3=0.2, A5=0.2))
+    assert {k: more[k] for k in a} == a  # --perturb adds draws, keeps the default ones
+    assert all(abs(more[k] - 1) <= 0.2 for k in ('A3', 'A5'))
     draws = {k: [] for k in bench.RANGES}
     for seed in range(300):
         for k, f in bench.perturbation('light_footbridge', seed).items():
