@@ -696,7 +696,8 @@ def print_summary(rows) -> None:
 
 
 def plot(results, path: Path) -> None:
-    """Calibrated against data-only Uc errors, one point per truth, a column per bridge."""
+    """Calibrated against data-only Uc errors: per bridge a column of each, a grey line
+    joining the two forecasts of one truth (same records)."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -704,21 +705,25 @@ def plot(results, path: Path) -> None:
     names = list(dict.fromkeys(r['bridge'] for r in results))
     fig, ax = plt.subplots(figsize=(7.5, 4.2))
     for i, name in enumerate(names):
-        rs = [r for r in results if r['bridge'] == name]
-        for j, (key, colour, off) in enumerate((('plain', 'tab:orange', -0.12),
-                                                ('twin', 'tab:blue', 0.12))):
-            e = [r['scores'][key].get('Uc_error_pct') for r in rs]
-            e = [x for x in e if x is not None]
-            ax.scatter(np.full(len(e), i + off) + np.linspace(-0.05, 0.05, len(e)), e,
-                       s=16, color=colour,
-                       label=(('data-only (damping lines)', 'calibrated twin')[j]
-                              if i == 0 else None))
-    ax.axhspan(-GOALS['Uc'], GOALS['Uc'], color='0.9', zorder=0,
+        for r in (r for r in results if r['bridge'] == name):
+            e0 = r['scores']['plain'].get('Uc_error_pct')
+            e1 = r['scores']['twin'].get('Uc_error_pct')
+            if e0 is not None and e1 is not None:
+                ax.plot([i - 0.2, i + 0.2], [e0, e1], color='0.75', lw=0.7, zorder=1)
+            for x, e, colour in ((i - 0.2, e0, 'tab:orange'), (i + 0.2, e1, 'tab:blue')):
+                if e is not None:
+                    ax.scatter([x], [e], s=18, color=colour, zorder=2)
+    ax.scatter([], [], s=18, color='tab:orange', label='data-only (a damping line per mode)')
+    ax.scatter([], [], s=18, color='tab:blue', label='calibrated twin (design file + records)')
+    ax.axhspan(-GOALS['Uc'], GOALS['Uc'], color='0.92', zorder=0,
                label=f'goal +-{GOALS["Uc"]:g} %')
     ax.axhline(0, color='0.4', lw=0.8)
     ax.set_xticks(range(len(names)), names)
-    ax.set_ylabel('forecast Uc error against the truth [%]')
-    ax.set_title('Uc from 5 x 1 h of turbulent monitoring, per true bridge')
+    ax.set_xlim(-0.6, len(names) - 0.4)
+    ax.set_ylabel('Uc forecast error against the truth [%]')
+    w = results[0]['windows']
+    ax.set_title(f'{len(results)} true bridges, {len(w)} winds x '
+                 f'{(w[0]["end_s"] - w[0]["start_s"]) / 3600:.2g} h of turbulent monitoring each')
     ax.legend(fontsize=8, loc='best')
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -750,7 +755,13 @@ def main(argv=None) -> int:
                     help='more parameters to perturb by +-R (a fraction), drawn after the '
                     'default ones (which keep their draws): e.g. A3=0.2,A5=0.2, the '
                     'nonlinear coefficients the pre-critical records cannot inform')
+    ap.add_argument('--report', nargs='+', metavar='JSON',
+                    help='run nothing: print the figures (and --plot) of the truths in '
+                    'these --json files (runs split over processes; a truth in two files '
+                    "counts once, the later file's)")
     a = ap.parse_args(argv)
+    if a.report:
+        return report_files(a.report, a.plot)
     from bridge_sim.physics.model.params import BridgeParams
 
     names = {f.name for f in dataclasses.fields(BridgeParams)} - {'source'}
@@ -795,20 +806,44 @@ def main(argv=None) -> int:
     print(f'battery done: {time.monotonic() - t0:.0f} s wall, '
           f'{time.process_time() - c0:.0f} s CPU; load now '
           f'{" ".join(f"{x:.1f}" for x in os.getloadavg())}', flush=True)
-    rows = [(n, summarise([r['scores'] for r in results if r['bridge'] == n]))
-            for n, _ in designs]
-    if len(designs) > 1:
-        rows.append(('all', summarise([r['scores'] for r in results])))
-    print_summary(rows)
-    if a.plot:
-        plot(results, Path(a.plot))
-        print(f'plot: {a.plot}')
+    rows = report(results, a.plot)
     if a.json:
         Path(a.json).write_text(json.dumps({'commit': head, 'cpu': cpu_model(),
                                             'plan': plan.key(), 'ranges': ranges,
                                             'summary': dict(rows), 'results': results},
                                            indent=1, default=_json_default))
         print(f'json: {a.json}')
+    return 0
+
+
+def report(results, plot_path=None) -> list:
+    """Print the figures of ``results`` (per bridge, and all) and plot them; the rows."""
+    names = list(dict.fromkeys(r['bridge'] for r in results))
+    rows = [(n, summarise([r['scores'] for r in results if r['bridge'] == n]))
+            for n in names]
+    if len(names) > 1:
+        rows.append(('all', summarise([r['scores'] for r in results])))
+    print_summary(rows)
+    if plot_path:
+        plot(results, Path(plot_path))
+        print(f'plot: {plot_path}')
+    return rows
+
+
+def report_files(paths, plot_path=None) -> int:
+    """``--report``: the figures of the truths in earlier --json files."""
+    found = {}
+    for path in paths:
+        try:
+            doc = json.loads(Path(path).read_text())
+            rs = doc['results']
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise SystemExit(f'--report {path}: not a bench_twin --json file ({exc})') from None
+        print(f'{path}: {len(rs)} truths (commit {doc.get("commit")}, {doc.get("cpu")}, '
+              f'perturbation {doc.get("ranges")})')
+        for r in rs:
+            found[(r['bridge'], r['seed'])] = r
+    report(list(found.values()), plot_path)
     return 0
 
 
