@@ -487,13 +487,14 @@ def score_truth(truth: dict, plain: dict, twin: dict, true_params, design=None) 
 
 
 def wind_label(U, uc, fold) -> str:
-    """Where a forecast wind lies on the twin's own diagram: 'U*' (its fold wind), else
-    its fraction of the twin's Uc ('1.05 Uc'); the default winds are U*, midway to Uc,
-    1, 1.05, 1.1 and 1.2 Uc."""
-    if fold is not None and U is not None and abs(U - fold) <= 1e-9 * abs(fold):
-        return 'U*'
+    """Where a forecast wind lies on the twin's own diagram: below its Uc (a subcritical
+    twin) as the fraction of the way from its U* to its Uc ('U* + 0.50 (Uc - U*)'), else
+    as its fraction of the twin's Uc ('1.05 Uc'), the default winds being U* + 0.25, 0.5,
+    0.75 (Uc - U*) and 1, 1.05, 1.1, 1.2 Uc."""
     if uc is None or U is None:
         return '?'
+    if fold is not None and U < uc * (1 - 1e-9) and uc > fold:
+        return f'U* + {(U - fold) / (uc - fold):.2f} (Uc - U*)'
     return f'{U / uc:.2f} Uc'
 
 
@@ -556,7 +557,7 @@ def summarise(scores) -> dict:
     tw = [s['twin'] for s in scores if s['twin']['available']]
     amps = [a for t in tw for a in t['amplitudes']]
     # past the twin's Uc (where every sample has a cycle) and below it (U*, midway)
-    post = [a for a in amps if a['at'] not in ('U*', '?') and float(a['at'][:-3]) >= 1.0]
+    post = [a for a in amps if a['at'].endswith(' Uc') and float(a['at'][:-3]) >= 1.0]
     pre = [a for a in amps if a not in post]
     pl = [s['plain'] for s in scores]
     out = {
@@ -660,7 +661,7 @@ def print_summary(rows) -> None:
              'U_star_fd_twin': ('U* (FD fold)', 'calibrated'),
              'a_plus_twin': ('a+ (FD), 1-1.2 Uc', 'calibrated'),
              'a_plus_msm_twin': ('a+ (MSM), 1-1.2 Uc', 'calibrated'),
-             'a_plus_below_twin': ('a+ (FD), U* and midway', 'calibrated'),
+             'a_plus_below_twin': ('a+ (FD), between U* and Uc', 'calibrated'),
              'jump_twin': ('jump (FD a+ at its Hopf)', 'calibrated')}
     for label, sm in rows:
         for key, (q, how) in names.items():
@@ -669,10 +670,12 @@ def print_summary(rows) -> None:
                 continue
             goal = GOALS['a_plus' if key.startswith(('a_plus', 'jump')) else
                          'U_star' if key.startswith('U_star') else 'Uc']
+            verdict = '' if x.get('nominal_consistent', True) else \
+                ', too wide' if x['coverage'] > CONFIDENCE else ', TOO NARROW'
             cov = '-' if x['coverage'] is None else (
                 f'{x["held"]} / {x["bands"]} ({100 * x["coverage"]:.0f} %; 95 % range '
                 f'{100 * x["coverage_range"][0]:.0f}-{100 * x["coverage_range"][1]:.0f} %'
-                f'{"" if x["nominal_consistent"] else ", NOT nominal"})')
+                f'{verdict})')
             print(f'| {label} | {q} | {how} | {x["n"]} | {_f(x["mean_pct"], "+.1f")} % | '
                   f'{_f(x["rms_pct"], ".1f")} % | {_f(x["worst_pct"], "+.1f")} % | '
                   f'{"-" if x["within_goal"] is None else x["within_goal"]} (<= {goal:g} %)'

@@ -203,7 +203,7 @@ def test_calibrated_amplitudes_are_scored_against_the_fd_and_msm_truth():
             'jump_m': {'value': 2.0, 'low': 1.0, 'high': 3.0, 'wind_m_per_s': 30.0}}
     s = bench.score_truth(truth, {'Uc': None, 'earliest': None}, twin, P)
     a, b = s['twin']['amplitudes']
-    assert (a['at'], b['at']) == (f'{33.0 / 30.0:.2f} Uc', 'U*')
+    assert (a['at'], b['at']) == (f'{33.0 / 30.0:.2f} Uc', 'U* + 0.00 (Uc - U*)')
     fd_a = 1.0 + 1.4 * (33.0 - 26.0) / 14.0
     assert a['fd_true'] == pytest.approx(fd_a) and a['holds'] == (1.6 <= fd_a <= 2.0)
     assert a['error_pct'] == pytest.approx(100 * (1.8 / fd_a - 1))
@@ -216,6 +216,6 @@ def test_calibrated_amplitudes_are_scored_against_the_fd_and_msm_truth():
     sm = bench.summarise([s])
     assert sm['a_plus_no_truth'] == 1
     assert sm['a_plus_twin']['n'] == 1 and sm['a_plus_below_twin']['missing'] == 1
-    assert sm['a_plus_by_wind']['U*']['n'] == 0
+    assert sm['a_plus_by_wind']['U* + 0.00 (Uc - U*)']['n'] == 0
     assert s['twin']['kind_right'] and s['twin']['U_star_holds'] == (
         19.0 <= truth['msm']['U_star'] <= 28.0)
