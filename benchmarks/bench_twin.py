@@ -845,9 +845,20 @@ def report_files(paths, plot_path=None) -> int:
         print(f'{path}: {len(rs)} truths (commit {doc.get("commit")}, {doc.get("cpu")}, '
               f'perturbation {doc.get("ranges")})')
         for r in rs:
-            found[(r['bridge'], r['seed'])] = r
+            found[(r['bridge'], r['seed'])] = rescore(r)
     report(list(found.values()), plot_path)
     return 0
+
+
+def rescore(r: dict) -> dict:
+    """A stored truth scored again by this scorer (from its truth, forecasts and true
+    bridge file), so a report never mixes two versions of the scoring."""
+    from bridge_sim.io.input import parse_yaml
+    from bridge_sim.physics.model.dimensionless import params_from_document
+
+    true = params_from_document(parse_yaml(r['true_bridge'], 'true bridge'))
+    design = load_design(r['bridge'])[1] if r['bridge'] in BRIDGES else None
+    return dict(r, scores=score_truth(r['truth'], r['data_only'], r['twin'], true, design))
 
 
 def _json_default(x):
