@@ -219,3 +219,40 @@ def test_calibrated_amplitudes_are_scored_against_the_fd_and_msm_truth():
     assert sm['a_plus_by_wind']['U* + 0.00 (Uc - U*)']['n'] == 0
     assert s['twin']['kind_right'] and s['twin']['U_star_holds'] == (
         19.0 <= truth['msm']['U_star'] <= 28.0)
+
+
+def test_report_rescores_a_stored_truth_from_its_json(tmp_path, capsys):
+    """A truth as --json stores it (its true bridge file, truth, forecasts), read back by
+    --report, is scored again from those parts: the same scores as scoring it directly,
+    and the printed table has its row."""
+    import json
+
+    P = bench.true_bridge(BridgeParams.case_study(), bench.perturbation('case_study', 5))
+    truth = {'msm': bench.msm_truth(P),
+             'fd': {'hopf_U': 33.0, 'fold_U': 25.0, 'branch': [[25.0, 1.0, True],
+                                                              [45.0, 3.0, True]]}}
+    plain = {'Uc': {'value': 35.0, 'low': 30.0, 'high': 41.0}, 'earliest': 30.0}
+    twin = {'critical_wind_m_per_s': {'value': 33.5, 'low': 32.0, 'high': 35.0},
+            'fold_wind_m_per_s': {'value': 25.5, 'low': 24.0, 'high': 27.0},
+            'amplitude_m': [{'wind_m_per_s': 35.0, 'value': 2.1, 'low': 1.9, 'high': 2.3}],
+            'bifurcation': 'subcritical', 'parameters': {'A1': {'value': P.A1, 'std': 0.1}}}
+    direct = bench.score_truth(truth, plain, twin, P, BridgeParams.case_study())
+    r = {'bridge': 'case_study', 'seed': 5, 'true_bridge': bench.bridge_yaml(P),
+         'truth': truth, 'data_only': plain, 'twin': twin, 'scores': {}, 'windows': []}
+    path = tmp_path / 'run.json'
+    path.write_text(json.dumps({'commit': 'x', 'results': [r]}))
+    assert bench.rescore(json.loads(path.read_text())['results'][0])['scores'] == json.loads(
+        json.dumps(direct))
+    assert direct['twin']['parameters']['A1']['z'] == 0.0
+    assert bench.main(['--report', str(path)]) == 0
+    assert '| case_study | Uc | calibrated | 1 |' in capsys.readouterr().out
+
+
+def test_bad_perturb_option_is_one_clear_error(capsys):
+    """--perturb with a name that is no bridge parameter, or a range outside (0, 1), stops
+    before any work with a message naming the option."""
+    for bad in ('B7=0.2', 'A3=1.5', 'A3=x'):
+        with pytest.raises(SystemExit) as exc:
+            bench.main(['--perturb', bad])
+        assert exc.value.code == 2
+        assert f'--perturb {bad!r}' in capsys.readouterr().err
