@@ -238,9 +238,12 @@ def test_calibrate_a_logger_csv_writes_a_bridge_file_analyze_reads(stepped_csv, 
     from support.cli import run_cli
 
     out, rep = tmp_path / 'calibrated.yaml', tmp_path / 'report.json'
+    png = tmp_path / 'twin.png'
     r = run_cli('calibrate', stepped_csv, '--config', CASE_STUDY, '--stations',
-                _stations_arg(), '--out', out, '--json', rep, '--samples', '200')
+                _stations_arg(), '--out', out, '--json', rep, '--samples', '200',
+                '--png', png)
     assert r.returncode == 0, r.stderr
+    assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and png.stat().st_size > 20000
     doc = json.loads(rep.read_text())
     for key in ('parameters', 'critical_wind_m_per_s', 'fold_wind_m_per_s', 'amplitude_m',
                 'mode', 'bifurcation', 'jump_m', 'method', 'calibration'):

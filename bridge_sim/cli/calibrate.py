@@ -22,7 +22,8 @@ systematically), and the forecast of the calibrated model with 90 % bands from i
 parameters' posterior (sampled): Uc and the critical mode, the bifurcation's kind, the
 fold wind (U*: down to which the deck keeps galloping), a+ at the --winds and the jump at
 Uc. --out writes the calibrated bridge file (every command reads it: `bridge-sim analyze
---config OUT`), --json the report (docs/calibration.md).
+--config OUT`), --json the report (docs/calibration.md), --png the identified damping
+against the calibrated model and the predicted bifurcation diagram with its bands.
 
 Modes are matched by frequency and by MAC at the sensors' stations, from the recording's
 bridge/description (a CSV has none: give --stations, or modes are matched by frequency
@@ -127,6 +128,9 @@ def add_arguments(parser) -> None:
     parser.add_argument('--json', metavar='OUT', default=None, help='write the JSON report')
     parser.add_argument('--out', metavar='CALIBRATED.yaml', default=None,
                         help='write the calibrated bridge file')
+    parser.add_argument('--png', metavar='OUT', default=None,
+                        help='plot the identified damping against the calibrated model and '
+                        'the predicted bifurcation diagram with its bands')
     parser.add_argument('--force', action='store_true', help='overwrite existing outputs')
 
 
@@ -154,7 +158,8 @@ def _check_before_work(args):
 
     outs = {k: None if getattr(args, k) is None else check_output_file(
         getattr(args, k), f'--{k}', force=args.force,
-        suffixes=('.yaml', '.yml') if k == 'out' else None) for k in ('json', 'out')}
+        suffixes={'out': ('.yaml', '.yml'), 'png': ('.png',)}.get(k))
+        for k in ('json', 'out', 'png')}
     paths = []
     for text in args.recordings:
         p = check_name(text, 'RECORDING', utf8=False)
@@ -368,6 +373,12 @@ def main(args) -> int:
                                                   ' (not informed: mostly its prior)')
                    for n, (v, s) in cal.parameters.items()]
         write_bridge(cal.params, outs['out'], header, force=args.force)
+    if outs['png']:
+        from bridge_sim.cli.calibrate_plot import plot
+        from bridge_sim.io import atomic_output
+
+        with atomic_output(outs['png'], force=args.force, flag='--png') as tmp:
+            plot(tmp, cal, fc)
     if outs['json']:
         from bridge_sim.io import write_file_atomic
 

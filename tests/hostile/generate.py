@@ -271,6 +271,7 @@ OUTPUTS = {
     ('identify', '--csv'): 'file', ('identify', '--png'): 'file',
     ('monitor', '--json'): 'file', ('monitor', '--save'): 'file',
     ('calibrate', '--json'): 'file', ('calibrate', '--out'): 'file',
+    ('calibrate', '--png'): 'file',
 }
 REFUSED_FOR_OUTPUT = {
     'file': {'empty', 'non_utf8', 'long_name', 'long_path', 'fifo', 'device', 'symlink',
