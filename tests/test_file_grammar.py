@@ -171,6 +171,33 @@ def test_csv_rule(rule, cmd, place, tmp_path, monkeypatch):
     assert problem is None, f'{rule} x {cmd}: {problem}'
 
 
+@pytest.mark.parametrize('rule', list(G.CSV_RULES), ids=[f'csv-{r}-engines' for r in G.CSV_RULES])
+def test_csv_rule_reads_the_same_by_both_engines(rule, place, tmp_path):
+    """The CSV reader's second consumer: without pyarrow (engine='python', the csv
+    module) every rule is read cell for cell as pyarrow reads it, or refused alike in one
+    line."""
+    import numpy as np
+
+    from bridge_sim.identification.csvfile import read_csv
+    from bridge_sim.identification.errors import IdentificationError
+
+    f = tmp_path / 'rec.csv'
+    f.write_bytes(G.make_csv(rule, place['csv']))
+    got = {}
+    for engine in ('python', 'pyarrow'):
+        try:
+            got[engine] = read_csv(f, engine=engine)
+        except IdentificationError as exc:
+            assert '\n' not in str(exc), (engine, str(exc)[:300])
+            got[engine] = None
+    a, b = got['python'], got['pyarrow']
+    assert (a is None) == (b is None), (rule, a, b)
+    if a is not None:
+        assert a.channels == b.channels and a.notes == b.notes, (a.notes, b.notes)
+        assert np.array_equal(a.time_s, b.time_s, equal_nan=True)
+        assert np.array_equal(a.acc, b.acc, equal_nan=True)
+
+
 WIND_CASES = list(G.WIND_RULES)
 
 
@@ -345,7 +372,7 @@ def test_run_reads_a_bridge_file_through_the_same_rule(place, tmp_path, monkeypa
 
 
 def test_the_tier_holds_every_format_and_consumer():
-    assert {c for _, c in CSV_CASES} == {'identify', 'spectrum'}
+    assert {c for _, c in CSV_CASES} == {'identify', 'spectrum'}  # and both engines
     assert {c for _, c in META_CASES} == set(BAG_COMMANDS)
     assert len(CSV_CASES) + len(WIND_CASES) + len(META_CASES) + len(MCAP_CASES) + len(
         CDR_CASES) + len(BRIDGE_CASES) >= 300

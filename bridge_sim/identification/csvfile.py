@@ -120,17 +120,19 @@ def _read(p: Path, text: str, time_column: str, wind_column: str, engine: str) -
         if texts is ISO:  # a second date-time column: a time, not an acceleration
             notes.append(f'column {plain(name)}: date-times, not an acceleration: dropped')
             continue
+        # the cells that are not numbers at all (a number too big for a float, '9' * 400,
+        # is read as infinite by both engines, and said by prepare); examples cut short
+        shown = sorted(_example(x) for x in texts
+                       if x.strip().lower() not in _LOWER_NULLS and math.isnan(_num(x)))
         if not np.isfinite(vals).any():
-            shown = sorted(x for x in texts if x.strip().lower() not in _LOWER_NULLS)
-            why = f'not numeric (e.g. {", ".join(map(repr, shown[:3]))})' if shown else \
+            why = f'not numeric (e.g. {", ".join(shown[:3])})' if shown else \
                 'no finite value (all NaN or empty)'
             notes.append(f'column {plain(name)}: {why}: dropped')
             continue
-        shown = sorted(x for x in texts if x.strip().lower() not in _LOWER_NULLS)[:3]
         if shown:
             count = int(np.sum(~np.isfinite(vals)))
             notes.append(f'column {plain(name)}: {count} non-numeric or missing cell(s) (e.g. '
-                         f'{", ".join(map(repr, shown))}) read as missing')
+                         f'{", ".join(shown[:3])}) read as missing')
         cols[name] = vals
     wind = cols.pop(wind_column, None)
     other = non_accelerations(cols)  # strain, force, tilt...: not accelerations
@@ -147,6 +149,13 @@ def _read(p: Path, text: str, time_column: str, wind_column: str, engine: str) -
 
 
 _LOWER_NULLS = {x.lower() for x in NULLS} | {'inf', '-inf', '+inf'}
+
+
+def _example(cell: str, limit: int = 40) -> str:
+    """A cell shown in a note: repr, its middle cut past ``limit`` characters (a 50 MB
+    cell is not echoed)."""
+    c = cell.strip()
+    return repr(c if len(c) <= limit else f'{c[:limit // 2]}...{c[-limit // 2:]}')
 
 
 def _leading(text: str):
