@@ -256,8 +256,16 @@ def _unmodelled(observations, unmatched: dict, modes: dict) -> list:
 
 
 class _Problem:
-    """The residual vector of the MAP fit at theta: data (identified - model) / std for
-    each matched mode's frequency and damping, then the prior theta / prior_std."""
+    """The residual vector of the MAP fit at theta: each matched mode's frequencies
+    (identified - model) whitened by their covariance, then its dampings (identified -
+    model) / std, then the prior theta / prior_std.
+
+    A mode's frequency errors: the identification's, independent between windows, and
+    the model's own (FREQUENCY_MODEL_STD), one error of that mode in every window (the
+    continuum against the bridge, the FD grid against the continuum: systematic), so
+    the mode's frequencies across its windows have the covariance diag(s_i^2) + m m^T
+    and a model error does not average away over windows (counted independently, it
+    let an FD grid's 0.1-0.4 % offsets pin EbIb 1.1 % low at a std of 0.2 %)."""
 
     def __init__(self, design, free, prior_std, observations, matched, count):
         self.design, self.free, self.prior_std = design, free, prior_std
@@ -266,9 +274,17 @@ class _Problem:
         obs = [observations[i] for i in self.idx]
         self.labels = [matched[i][0] for i in self.idx]
         self.f = np.array([o.frequency_hz for o in obs])
-        self.sf = np.hypot([o.frequency_std_hz for o in obs],
-                           M.FREQUENCY_MODEL_STD * self.f) * \
-            np.sqrt([o.overlap for o in obs])
+        own = np.array([o.frequency_std_hz for o in obs]) * np.sqrt([o.overlap for o in obs])
+        model = M.FREQUENCY_MODEL_STD * self.f
+        self.sf = np.hypot(own, model)  # each frequency's own std (reported residuals)
+        n = len(obs)
+        self.whiten = np.zeros((n, n))  # block-diagonal: L^-1 of each mode's covariance
+        self.groups = {}
+        for k, label in enumerate(self.labels):
+            self.groups.setdefault(label, []).append(k)
+        for g in self.groups.values():
+            C = np.diag(own[g] ** 2) + np.outer(model[g], model[g])
+            self.whiten[np.ix_(g, g)] = np.linalg.inv(np.linalg.cholesky(C))
         self.z = np.array([o.damping_ratio for o in obs])
         self.sz = np.array([o.damping_std for o in obs])
         self.U = np.array([o.wind_m_per_s for o in obs])
@@ -282,7 +298,7 @@ class _Problem:
 
     def residuals(self, theta):
         f, z, _, _ = self.predict(theta)
-        return np.concatenate([(self.f - f) / self.sf, (self.z - z) / self.sz,
+        return np.concatenate([self.whiten @ (self.f - f), (self.z - z) / self.sz,
                                np.asarray(theta) / self.prior_std])
 
     def jacobian(self, theta, r0, h=1e-6):
@@ -333,9 +349,11 @@ def _levenberg_marquardt(prob: _Problem, theta0, progress=None):
     return theta, r, J, it
 
 
-def _residual_misfits(matches) -> list:
+def _residual_misfits(matches, frequency_chi2: dict) -> list:
     """A Misfit per matched mode and quantity whose residuals' chi-square is beyond
-    MISFIT_P (the calibrated model misses them systematically)."""
+    MISFIT_P (the calibrated model misses them systematically); a frequency's chi-square
+    is of its whitened residuals (``frequency_chi2`` {label: chi2}: its windows share
+    the model's error)."""
     from scipy.stats import chi2 as chi2_dist
 
     out = []
@@ -346,7 +364,7 @@ def _residual_misfits(matches) -> list:
         for quantity, attr in (('frequency', 'frequency_residual'),
                                ('damping', 'damping_residual')):
             z = np.array([getattr(m, attr) for m in ms])
-            c2 = float(z @ z)
+            c2 = float(frequency_chi2[label]) if quantity == 'frequency' else float(z @ z)
             if chi2_dist.sf(c2, len(z)) >= MISFIT_P:
                 continue
             f = float(np.mean([m.observation.frequency_hz for m in ms]))
@@ -418,11 +436,13 @@ def calibrate(design: BridgeParams, observations, *, free=M.DEFAULT_FREE, priors
     cov = np.linalg.pinv(H, hermitian=True)
     f_model, z_model, params, modes = prob.predict(theta)
     n = len(prob.idx)
-    rf, rz = r[:n], r[n:2 * n]
+    rw, rz = r[:n], r[n:2 * n]
+    rf = (prob.f - f_model) / prob.sf  # each frequency against its own std, as reported
+    fchi2 = {label: float(rw[g] @ rw[g]) for label, g in prob.groups.items()}
     matches = tuple(Match(obs[i], prob.labels[k], float(f_model[k]), float(z_model[k]),
                           matched[i][1], float(rf[k]), float(rz[k]))
                     for k, i in enumerate(prob.idx))
-    misfits = _unmodelled(obs, unmatched, modes) + _residual_misfits(matches)
+    misfits = _unmodelled(obs, unmatched, modes) + _residual_misfits(matches, fchi2)
     fixed = [n for n in ('A3', 'A5') if n not in free]
     if fixed:
         notes.append(f'{" and ".join(fixed)} not freed: the forecast\'s U*, a+ and jump rest on '
@@ -434,5 +454,5 @@ def calibrate(design: BridgeParams, observations, *, free=M.DEFAULT_FREE, priors
     return Calibration(design=design, free=free, theta=theta, log_covariance=cov,
                        prior_std=prior_std, params=params, matches=matches,
                        misfits=tuple(misfits), observations=obs,
-                       chi2=float(rf @ rf + rz @ rz), dof=max(2 * n - len(free), 0),
+                       chi2=float(rw @ rw + rz @ rz), dof=max(2 * n - len(free), 0),
                        iterations=it_total, mode_count=count, notes=tuple(notes))

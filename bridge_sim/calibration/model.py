@@ -47,7 +47,8 @@ MAC_MIN = 0.6
 #: grid, the shallow-cable theory); without it a 0.02 % jackknife std would let the
 #: frequencies alone decide the stiffnesses and call every small model error a misfit.
 #: An FD bridge at N = 64 sits 0.07-0.40 % off the first four modes (benchmarks/
-#: bench_twin.py): within it; at N = 32, 0.9-1.6 % (2 % on S3): reported as misfits
+#: bench_twin.py): within it. It is one error of a mode in all its windows, not one a
+#: window (fit._Problem: it does not average away over the windows)
 FREQUENCY_MODEL_STD = 0.005
 MAX_MODES = 8  # a kind: past the 8th antisymmetric and symmetric modes nothing is matched
 
