@@ -212,10 +212,6 @@ class BridgeRuntime:
         """How many wind speeds were rejected."""
         return self.winds.rejected
 
-    def check_wind(self, U) -> float:
-        """The wind speed U [m/s] if valid (calm winds as exactly 0), else WindRejected."""
-        return self.winds.check(U)
-
     def set_wind(self, U) -> float:
         """Validate and apply a wind speed [m/s]; the last valid wind is kept on error."""
         U = self.winds.set(U)
@@ -230,10 +226,6 @@ class BridgeRuntime:
     @property
     def time_step(self) -> float:
         return self.config.time_step
-
-    @property
-    def sample_stride(self) -> int:
-        return self.sampler.stride
 
     def advance(self, seconds: float, max_steps: int | None = None) -> Advanced:
         """Advance by ``seconds`` of bridge time in whole integrator steps (the remainder
