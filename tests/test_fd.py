@@ -206,8 +206,8 @@ def test_bad_inputs():
 def test_single_run_and_shooting_residual_are_one_step(bridge):
     """Issue 28.4: the single run and the shooting map iterate the same kernel
     (scheme.advance), so from the same state (x, v, d1, d2) on the galloping branch they
-    give the same bits after M steps, and a batch member agrees with both to round-off
-    (the batch is the same scheme with its arithmetic regrouped for SIMD lanes)."""
+    give the same bits after M steps, and so does a batch member (the batch computes
+    the step with the scheme's node functions, in SIMD lanes)."""
     from bridge_sim.io.bridge import load_params
     from bridge_sim.physics.continuation.shooting import ShootingMap
     from bridge_sim.physics.fd.batch import FDBatch
@@ -228,11 +228,9 @@ def test_single_run_and_shooting_residual_are_one_step(bridge):
     n = N - 1
     b = FDBatch(p, [u], N, dt)
     b.set_state(z0[:n, None], z0[n:2 * n, None])
-    b.advance(M + 40)  # the batch starts from zero increments: compare after a settle
+    b.advance(M + 40)  # the batch starts from zero increments, as set_state does
     sim2 = FDSimulation(p, N, dt)
     sim2.set_wind(u)
     sim2.set_state(z0[:n], z0[n:2 * n])
     sim2.advance(M + 40)
-    # regrouped arithmetic: round-off, amplified over 141 steps of a growing cycle
-    scale = np.abs(sim2.x).max()
-    np.testing.assert_allclose(b.x[:, 0], sim2.x, rtol=0, atol=1e-12 * scale)
+    assert np.array_equal(b.x[:, 0], sim2.x) and np.array_equal(b.v[:, 0], sim2.v)

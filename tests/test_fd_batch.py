@@ -1,15 +1,10 @@
 """The batched FD kernel against the single-run kernel, and its members' independence.
 
-Tolerance of the cross-check: the batched kernel performs the single-run kernel's scheme
-with its arithmetic regrouped (constants folded, the rank-one term added by linearity,
-the Sherman-Morrison numerator as w.r, sums in another order: fd_batch's docstring), so
-the states differ by round-off only: ~1e-16 of the largest state per step, accumulated
-over the steps of the test (<= 3000); against the final state's size that grows as a
-member decays. 1e-9 of the final state bounds it: observed 6e-11 for the growing and
-slowly decaying members and 3e-10 for the stiff one, which decays to ~1e-3 of its start
-(a stiffness decision taken differently would show as O(dt^3) = 1e-6). Independence is
-exact: a member's arithmetic never involves another member, so its results are compared
-bit for bit.
+No tolerance: the batched kernel computes every value of a step with the scheme's own
+node functions (physics/fd/scheme.py), the operands in the same order as the single-run
+kernel, only laid out in SIMD lanes (issue 28.4), so a member's state is the single
+run's bit for bit, stiff steps and turbulence input included. Independence is exact too:
+a member's arithmetic never involves another member.
 """
 from __future__ import annotations
 
@@ -20,8 +15,6 @@ from bridge_sim.physics.fd import simulation as fd
 from bridge_sim.physics.fd.batch import LANES, FDBatch
 from bridge_sim.physics.model.msm import critical_mode
 from bridge_sim.physics.model.params import BridgeParams
-
-RTOL = 1e-9
 
 P = BridgeParams()
 CRIT = critical_mode(P)
@@ -58,9 +51,7 @@ def test_batch_matches_single_run_kernel_including_stiff_steps():
     b.advance(steps)
     for m in range(winds.size):
         xs, vs = _single(winds[m], x0[:, m], v0[:, m], steps, n_int, dt)
-        scale = max(np.max(np.abs(xs)), 1e-300)
-        assert np.max(np.abs(b.x[:, m] - xs)) <= RTOL * scale, m
-        assert np.max(np.abs(b.v[:, m] - vs)) <= RTOL * max(np.max(np.abs(vs)), 1e-300), m
+        assert np.array_equal(b.x[:, m], xs) and np.array_equal(b.v[:, m], vs), m
     assert np.all(b.status == fd.OK)
 
 
@@ -118,7 +109,7 @@ def test_a_failing_member_stops_alone():
     assert fail[1] == 1 and fail[0] == 0
     assert np.all(b.x[:, 1] == 0.0)
     xs, _ = _single(0.8, x0[:, 0], v0[:, 0], 200, n_int)
-    assert np.max(np.abs(b.x[:, 0] - xs)) <= RTOL * np.max(np.abs(xs))
+    assert np.array_equal(b.x[:, 0], xs)
 
 
 def test_samples_are_the_modal_projections_of_the_state():
@@ -170,7 +161,7 @@ def test_a_bridge_given_by_its_groups_runs_batched_as_single():
         s.set_state(x0[:, m], np.zeros(n_int - 1))
         s.set_wind(winds[m])
         s.advance(steps)
-        assert np.max(np.abs(b.x[:, m] - s.x)) <= RTOL * np.max(np.abs(s.x)), m
+        assert np.array_equal(b.x[:, m], s.x), m
 
 
 def test_retire_returns_the_labels_left():
@@ -214,8 +205,8 @@ def test_turbulence_input_is_the_single_run_kernels_bit_for_bit():
 
 def test_batch_with_turbulence_matches_single_run_kernel():
     """Each member with its own seed's input, against the single-run kernel with the
-    same input (RTOL: the module doc's round-off bound), and independent of its
-    neighbours bit for bit; a low-wind member with a large start velocity among them."""
+    same input, and independent of its neighbours, bit for bit; a low-wind member with a
+    large start velocity among them."""
     from bridge_sim.physics.wind.buffeting import buffeting_input
     from bridge_sim.physics.wind.turbulence import TurbulenceParams, TurbulentWind
 
@@ -240,9 +231,9 @@ def test_batch_with_turbulence_matches_single_run_kernel():
         s.set_state(phi * amps[j], phi * vels[j])
         s.set_wind(u)
         s.advance(steps, load=loads[j], damp=damps[j])
-        assert np.max(np.abs(xb[:, j] - s.x)) <= RTOL * np.max(np.abs(s.x))
+        assert np.array_equal(xb[:, j], s.x)
         quiet = _single(u, phi * amps[j], phi * vels[j], steps, n_int)[0]
-        assert np.max(np.abs(s.x - quiet)) > 1e3 * RTOL * np.max(np.abs(s.x))  # it acts
+        assert np.max(np.abs(s.x - quiet)) > 1e-6 * np.max(np.abs(s.x))  # it acts
     # the middle member alone gives the same bits
     one = FDBatch(P, winds[1:2], n_int, dt)
     one.set_state(phi[:, None] * amps[1:2], phi[:, None] * vels[1:2])

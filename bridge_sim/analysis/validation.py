@@ -217,7 +217,7 @@ def settle_all(params, crit, n_intervals: int, dt: float, starts, on_done=None,
                max_time: float | None = None) -> list[Run]:
     """``settle`` for every (u, a0, name) of ``starts`` at once on the batched kernel
     (``physics.fd.batch``: 8 members to a group of SIMD lanes; members are not coupled,
-    and the batched and single-run kernels differ by round-off, ~1e-11 of the amplitude).
+    and a member's state is the single-run kernel's bit for bit).
     Each member is judged by the same rule, window for window; a member that settles
     leaves the batch. Returns the runs in the order of ``starts``; ``on_done(index, run)``
     is called as each finishes."""

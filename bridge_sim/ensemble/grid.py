@@ -235,8 +235,9 @@ class Plan:
     def digest(self, chunk_size: int) -> str:
         """Identity of the results (the chunking too: it names the cached files)."""
         # format 2: the batched kernel's arithmetic regrouped (round-off differs from 1);
-        # format 3: the shared settling rule (analysis.settling) judges the members
-        doc = dict(self.to_json(), chunk_size=chunk_size, format=3)
+        # format 3: the shared settling rule (analysis.settling) judges the members;
+        # format 4: the batched kernel computes the single run's arithmetic (issue 28.4)
+        doc = dict(self.to_json(), chunk_size=chunk_size, format=4)
         if not self.turbulent:  # the deterministic plans' digests as before the fields
             for k in ('turbulence', 'seeds', 'duration_s'):
                 doc.pop(k)

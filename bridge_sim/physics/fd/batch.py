@@ -3,34 +3,31 @@
 The scheme of ``scheme.advance`` (trapezoidal rule, pentadiagonal LDL^T plus
 Sherman-Morrison for the cable's rank-one term, aerodynamic force averaged over the
 step's ends with the explicit correction, J on P's diagonal where the quintic damping
-is stiff), laid out for SIMD. Members go in groups of ``LANES`` (8), interleaved: a
-group is one flat float64 row of node records, each record holding every field of one
-node for the 8 lanes (the state y = x + dt/2 v and v, the increments, z, the factors,
-running sums and lane constants: 8 doubles, one cache line, per field), with two ghost
-records of zeros at each end (the stencils need no bounds checks and no edge code).
-Every inner loop runs over the 8 lanes at unsigned offsets that are compile-time
-constants from the record, so LLVM vectorises it (AVX2: two 4-wide vectors) without
-runtime alias checks. A group runs all its steps before the next (its ~220 kB at
-N = 128 stay in L2). 8 lanes were as fast per member as 16 and waste less on a chunk's
-last unsettled members (benchmarks/bench_sweep.py). A step is two passes: forward
-(right-hand side, correction, forward substitution, and the Sherman-Morrison numerator
-w.r with w = P^-1 1, P being symmetric) and backward (back substitution, update of the
-state and the increments, the rank-one term's sum for the next step).
+is stiff), laid out for SIMD and computed by the scheme's own node functions
+(``scheme.penta``, ``rhs``, ``correction``, ``ldl_row``, ``forward_row``, ``back_row``,
+``update`` ...), the operands in the single-run kernel's order: a member's state is the
+single run's bit for bit (tests/test_fd_batch.py, stiff steps and turbulence included).
+
+Members go in groups of ``LANES`` (8), interleaved: a group is one flat float64 row of
+node records, each record holding every field of one node for the 8 lanes (the state
+x, v and the increments, y = x + dt/2 v, z, the factors, running sums and lane
+constants: 8 doubles, one cache line, per field), with two ghost records of zeros at
+each end (the stencils need no bounds checks and no edge code). Every inner loop runs
+over the 8 lanes at unsigned offsets that are compile-time constants from the record,
+so LLVM vectorises it (AVX2: two 4-wide vectors) without runtime alias checks. A group
+runs all its steps before the next (its ~220 kB at N = 128 stay in L2). 8 lanes were as
+fast per member as 16 and waste less on a chunk's last unsettled members
+(benchmarks/bench_sweep.py). A step is three passes, as the scheme's order of
+operations asks: forward (right-hand side, correction, forward substitution), backward
+(back substitution and the sum of z, whose Sherman-Morrison coefficient the update
+needs) and update (the state and the increments, y and the sums of the next step's
+rank-one term).
 
 Members share the FD system (N, K and Cs bands, dt); each has its own wind (c_lin, c3,
-c5 of ``fd.aero_coefficients``), state, increments and factors of P.
-This kernel performs the single-run kernel's scheme with its arithmetic regrouped, so the
-two differ by round-off: -dt and the scheme's factors are folded into the bands and the
-lanes' coefficients (the force, its Jacobian and the correction share their terms); the
-cable's rank-one term is added by linearity (r = r' - dt rank1 1, so w.r = w.r' - dt
-rank1 sum(w) and P^-1 r - coef w = P^-1 r' - (coef + dt rank1) w) instead of in every
-row; the state is y = x + dt/2 v and v (y' = y + dt v'); the extrapolated increment
-2 delta_{n-1} - delta_{n-2} is formed once by the backward pass; the interior's symmetric
-stencils take a1 (y[i-1] + y[i+1]); the stiffness test compares (dt/2)|f'(v)| formed
-from the folded coefficients.
-No operation couples two lanes and nothing uses fast-math (no reassociation, no FMA
-contraction), so a member's result is bit for bit the same whatever the batch size,
-its lane or its neighbours, on any IEEE 754 machine.
+c5 of ``fd.aero_coefficients``), state, increments and factors of P. No operation
+couples two lanes and nothing uses fast-math (no reassociation, no FMA contraction), so
+a member's result is bit for bit the same whatever the batch size, its lane or its
+neighbours, on any IEEE 754 machine.
 
 Stiff steps: when any member's (dt/2) max|J| exceeds ``fd.JACOBIAN_SPLIT`` the step is
 redone with P refactored in every lane of the group, J on the diagonal of the stiff
@@ -49,10 +46,10 @@ from bridge_sim.physics.fd.batch_kernel import (  # noqa: F401 (LANES: public)
     _C3,
     _C5,
     _CLIN,
+    _D1,
     _DP,
-    _EXT,
     _V,
-    _Y,
+    _X,
     FIELDS,
     GHOSTS,
     LANES,
@@ -65,28 +62,6 @@ from bridge_sim.physics.fd.batch_kernel import (  # noqa: F401 (LANES: public)
 from bridge_sim.physics.fd.scheme import OK, operators
 from bridge_sim.physics.fd.simulation import FDSystem, aero_coefficients, build_system
 from bridge_sim.physics.model.bridge import Bridge
-
-
-def _symmetric_rows(bands, n: int) -> np.ndarray:
-    """[lo, hi): the widest run of rows whose stencils are symmetric in every band
-    (e[i-1] == e[i] and f[i-2] == f[i] of K and Cs), int64; [0, 0) if none."""
-    r = np.arange(n) + GHOSTS
-    ok = np.ones(n, dtype=bool)
-    for e, f in ((bands[1], bands[2]), (bands[4], bands[5])):
-        ok &= (e[r - 1] == e[r]) & (f[r - 2] == f[r])
-    best = (0, 0)
-    i = 0
-    while i < n:
-        if ok[i]:
-            j = i
-            while j < n and ok[j]:
-                j += 1
-            if j - i > best[1] - best[0]:
-                best = (i, j)
-            i = j
-        else:
-            i += 1
-    return np.array(best, dtype=np.int64)
 
 
 class FDBatch:
@@ -120,10 +95,7 @@ class FDBatch:
             raise ValueError('every dimensionless wind must be finite and >= 0')
         self.winds = winds
         self._coefs = np.array([aero_coefficients(self.sys, float(u)) for u in winds]).T
-        n = self.sys.n
         self._ops = operators(self.sys, pad=GHOSTS)  # band[i] at i + GHOSTS
-        self._nops = operators(self.sys, pad=GHOSTS, scale=-self.dt)  # the forward pass's
-        self._sym = _symmetric_rows(self._nops[:6], n)
         self._alloc(M)
         self.steps = 0
 
@@ -170,9 +142,8 @@ class FDBatch:
 
     @property
     def x(self):
-        """Displacements of the interior nodes, shape (n, M) (a copy; the kernel keeps
-        y = x + dt/2 v)."""
-        return self._get(_Y) - (0.5 * self.dt) * self._get(_V)
+        """Displacements of the interior nodes, shape (n, M) (a copy)."""
+        return self._get(_X)
 
     @property
     def v(self):
@@ -190,9 +161,9 @@ class FDBatch:
         v = np.zeros_like(x) if v is None else np.asarray(v, dtype=float)
         if x.shape != (n, M) or v.shape != (n, M):
             raise ValueError(f'x and v must have shape ({n}, {M})')
-        for f in (_DP, _EXT):
+        for f in (_D1, _DP):
             self._field(f)[:] = 0.0
-        self._put(_Y, x + (0.5 * self.dt) * v)
+        self._put(_X, x)
         self._put(_V, v)
         self._status[:] = OK
         self.steps = 0
@@ -233,7 +204,7 @@ class FDBatch:
         kern = _py_groups if self.backend == 'python' else _advance_groups
         ld, dm = self._input(load, damp, n_steps, ng)
         kern(self._S, self._G, self.sys.n, n_steps, int(stride), self.dt, self._ops,
-             self._nops, self._sym, phi, self._status, fail, samples, ld, dm)
+             phi, self._status, fail, samples, ld, dm)
         new = (before == OK) & (self._status != OK)
         fail = np.where(new, self.steps + fail, 0).reshape(-1)[: self._M]
         self.steps += n_steps
@@ -279,7 +250,7 @@ class FDBatch:
         mask = np.asarray(mask, dtype=bool)
         if mask.shape != (self._M,):
             raise ValueError(f'mask must have shape ({self._M},)')
-        kept = {f: self._get(f)[:, mask] for f in (_Y, _V, _DP, _EXT)}
+        kept = {f: self._get(f)[:, mask] for f in (_X, _V, _D1, _DP)}
         status = self.status[mask]
         self.winds = self.winds[mask]
         self._coefs = self._coefs[:, mask]

@@ -5,9 +5,11 @@ aerodynamic correction, the solve and the update, and the step's exact linearisa
 One kernel, ``advance``, steps the single run (``simulation.FDSimulation``: every wind,
 turbulence input, the stiff branch) and the shooting map (``continuation.shooting``:
 the galloping branch only, the modal samples, and the tangent columns through
-``tangent_step``); the batched kernel (``batch_kernel``, the same scheme laid out in
-SIMD lanes, module docstring of ``batch``) takes its step matrix from ``p_main``,
-``p_off`` and ``rank_one_sigma`` here. The scheme itself is described in
+``tangent_step``); the batched kernel (``batch_kernel``: SIMD lanes, module docstring
+of ``batch``) computes every value of its step with the node functions here (``penta``,
+``rhs``, ``correction``, ``ldl_row``, ``forward_row``, ``back_row``, ``update`` ...),
+which ``advance`` calls too, in the same order: a batch member is the single run bit for
+bit. The scheme itself is described in
 ``simulation``'s module docstring and written plainly in ``simulation.step_reference``.
 
 Data travel as named struct-of-arrays (NamedTuples, which numba passes as tuples and
@@ -115,14 +117,14 @@ class StepWork(NamedTuple):
     stiff: Factors
 
 
-def operators(sys, pad: int = 0, scale: float = 1.0) -> Operators:
-    """The bands of ``sys`` (an FDSystem) times ``scale``, each with ``pad`` zeros at both
-    ends (the batched kernel's ghost nodes), contiguous float64."""
+def operators(sys, pad: int = 0) -> Operators:
+    """The bands of ``sys`` (an FDSystem), each with ``pad`` zeros at both ends (the
+    batched kernel's ghost nodes), contiguous float64."""
     bands = []
     for band in (*sys.K, *sys.Cs):
         a = np.zeros(band.shape[0] + 2 * pad)
         a[pad:pad + band.shape[0]] = band
-        bands.append(scale * a if scale != 1.0 else a)
+        bands.append(a)
     return Operators(*bands, float(sys.k_rank1), float(sys.c_rank1))
 
 
@@ -148,43 +150,35 @@ def _ldl_factor(d, e, f, invd, l1, l2):
     """LDL^T of the symmetric pentadiagonal (d, e, f): 1/D into invd, L into (l1, l2)."""
     n = d.shape[0]
     for i in range(n):
-        a2 = 0.0
-        a1 = 0.0
-        if i >= 2:
-            a2 = f[i - 2] * invd[i - 2]
-        if i >= 1:
-            off1 = e[i - 1]
-            if i >= 2:
-                off1 -= a2 * l1[i - 1] / invd[i - 2]
-            a1 = off1 * invd[i - 1]
-        di = d[i]
-        if i >= 1:
-            di -= a1 * a1 / invd[i - 1]
-        if i >= 2:
-            di -= a2 * a2 / invd[i - 2]
-        invd[i] = 1.0 / di
-        l1[i] = a1
-        l2[i] = a2
+        e1 = e[i - 1] if i >= 1 else 0.0
+        f2 = f[i - 2] if i >= 2 else 0.0
+        inv1 = invd[i - 1] if i >= 1 else 1.0
+        inv2 = invd[i - 2] if i >= 2 else 1.0
+        l1_1 = l1[i - 1] if i >= 1 else 0.0
+        invd[i], l1[i], l2[i] = ldl_row(d[i], e1, f2, inv1, inv2, l1_1)
 
 
 @_jit
 def _ldl_solve(invd, l1, l2, b, out):
-    """out = (L D L^T)^-1 b (out may be b); returns sum(out)."""
+    """out = (L D L^T)^-1 b (out may be b), row by row (``forward_row``, ``back_row``;
+    the rows without two neighbours get zeros); returns sum(out), summed as the back
+    substitution goes."""
     n = b.shape[0]
-    for i in range(n):
-        zi = b[i]
-        if i >= 1:
-            zi -= l1[i] * out[i - 1]
-        if i >= 2:
-            zi -= l2[i] * out[i - 2]
-        out[i] = zi
+    for i in range(min(n, 2)):
+        out[i] = forward_row(b[i], l1[i], l2[i], out[i - 1] if i >= 1 else 0.0, 0.0)
+    for i in range(2, n):
+        out[i] = forward_row(b[i], l1[i], l2[i], out[i - 1], out[i - 2])
     s = 0.0
-    for i in range(n - 1, -1, -1):
-        zi = out[i] * invd[i]
-        if i + 1 < n:
-            zi -= l1[i + 1] * out[i + 1]
-        if i + 2 < n:
-            zi -= l2[i + 2] * out[i + 2]
+    if n >= 1:
+        zi = back_row(out[n - 1], invd[n - 1], 0.0, 0.0, 0.0, 0.0)
+        out[n - 1] = zi
+        s += zi
+    if n >= 2:
+        zi = back_row(out[n - 2], invd[n - 2], l1[n - 1], 0.0, out[n - 1], 0.0)
+        out[n - 2] = zi
+        s += zi
+    for i in range(n - 3, -1, -1):
+        zi = back_row(out[i], invd[i], l1[i + 1], l2[i + 2], out[i + 1], out[i + 2])
         out[i] = zi
         s += zi
     return s
@@ -192,7 +186,9 @@ def _ldl_solve(invd, l1, l2, b, out):
 
 @_jit
 def _penta_at(i, n, d, e, f, y):
-    """(band y)_i with bounds checks, for the first and last two rows."""
+    """(band y)_i with bounds checks, for the first and last two rows: ``penta``'s sum,
+    in its order, with the absent neighbours' terms left out (the batch adds their exact
+    zeros instead; the same bits: measured 6 % faster at N = 128 than passing zeros)."""
     acc = d[i] * y[i]
     if i >= 1:
         acc += e[i - 1] * y[i - 1]
@@ -221,6 +217,110 @@ def p_off(dt, c, k):
 def rank_one_sigma(dt, c_r1, k_r1):
     """The rank-one coefficient of the step matrix: dt/2 c_r1 + dt^2/4 k_r1."""
     return (0.5 * dt) * c_r1 + (0.25 * dt * dt) * k_r1
+
+
+# The scheme node by node. Both layouts of the step (``advance`` here: one member, a
+# vector per quantity; ``batch_kernel``: LANES members interleaved in node records) call
+# these for every node, so the arithmetic of a step is written once and a batch member
+# is the single run bit for bit. Missing neighbours (the first and last two rows) come
+# as zeros: adding or subtracting an exact zero changes nothing.
+
+
+@_jit_inline
+def penta(d, em, ep, fm, fp, am2, am1, a, ap1, ap2):
+    """Row i of a symmetric pentadiagonal band times a: d_i a_i + e_{i-1} a_{i-1} +
+    e_i a_{i+1} + f_{i-2} a_{i-2} + f_i a_{i+2} (em = e_{i-1}, ep = e_i, fm, fp)."""
+    return d * a + em * am1 + ep * ap1 + fm * am2 + fp * ap2
+
+
+@_jit_inline
+def half_step(x, v, hd):
+    """y = x + dt/2 v, where K acts."""
+    return x + hd * v
+
+
+@_jit_inline
+def rank_one(c_r1, sv, k_r1, sy):
+    """The cable integral's term of every row: c_r1 sum(v) + k_r1 sum(y)."""
+    return c_r1 * sv + k_r1 * sy
+
+
+@_jit_inline
+def jacobian(vi, c3, c5):
+    """J = f'(v) = (3 c3 + 5 c5 v^2) v^2."""
+    v2 = vi * vi
+    return (3.0 * c3 + 5.0 * c5 * v2) * v2
+
+
+@_jit_inline
+def rhs(dt, cv, ky, rank1, vi, c_lin, c3, c5):
+    """A row of the right-hand side, r = -dt (Cs v + c_lin v + f(v) + K y + rank one),
+    f(v) = (c3 + c5 v^2) v^3, from the row's cv = (Cs v)_i and ky = (K y)_i."""
+    v2 = vi * vi
+    return -dt * (cv + c_lin * vi + (c3 + c5 * v2) * v2 * vi + ky + rank1)
+
+
+@_jit_inline
+def turbulence(r, hd, load2, damp2, vi, dp):
+    """r plus the external input dt/2 (q0 + q1 - (c0 + c1) (v + dp/2)); load2 = q0 + q1,
+    damp2 = c0 + c1 (the step's two ends)."""
+    return r + hd * (load2 - damp2 * (vi + 0.5 * dp))
+
+
+@_jit_inline
+def curvature(vi, c3, c5):
+    """f''(v) = (6 c3 + 20 c5 v^2) v."""
+    return (6.0 * c3 + 20.0 * c5 * vi * vi) * vi
+
+
+@_jit_inline
+def correction(r, dt, vi, jv, dp, c3, c5):
+    """r with the galloping branch's explicit correction, -dt dp (J/2 + f''(v) dp/4): the
+    aerodynamic force averaged over the step's ends, dp = 2 d1 - d2 extrapolated."""
+    return r - dt * dp * (0.5 * jv + 0.25 * curvature(vi, c3, c5) * dp)
+
+
+@_jit_inline
+def stiff_pivot(d0, hd, jv):
+    """A stiff step's diagonal of P: P0's plus (dt/2) J."""
+    return d0 + hd * jv
+
+
+@_jit_inline
+def ldl_row(d, e, f, inv1, inv2, l1_1):
+    """Row i of the LDL^T of a symmetric pentadiagonal matrix: (1/D_i, L_i,i-1, L_i,i-2)
+    from its d_i, e_{i-1}, f_{i-2} and rows i-1, i-2 (1/D: inv1, inv2; L_i-1,i-2: l1_1;
+    rows before the first: inv 1, the rest 0)."""
+    a2 = f * inv2
+    off1 = e - a2 * l1_1 / inv2
+    a1 = off1 * inv1
+    return 1.0 / (d - a1 * a1 / inv1 - a2 * a2 / inv2), a1, a2
+
+
+@_jit_inline
+def forward_row(b, l1, l2, z1, z2):
+    """Forward substitution's row: b_i - L_i,i-1 z_{i-1} - L_i,i-2 z_{i-2}."""
+    return b - l1 * z1 - l2 * z2
+
+
+@_jit_inline
+def back_row(z, inv, l1n, l2n, z1, z2):
+    """Back substitution's row: z_i / D_i - L_i+1,i z_{i+1} - L_i+2,i z_{i+2}."""
+    return z * inv - l1n * z1 - l2n * z2
+
+
+@_jit_inline
+def sherman_morrison(sigma, s, denom):
+    """The rank-one update's coefficient: sigma 1.(P^-1 r) / (1 + sigma 1.w)."""
+    return sigma * s / denom
+
+
+@_jit_inline
+def update(x, v, z, coef, w, dt, hd):
+    """The step's end at a node: delta = z - coef w (z = P^-1 r), x' = x + dt v + dt/2
+    delta, v' = v + delta. Returns (x', v', delta)."""
+    di = z - coef * w
+    return x + (dt * v + hd * di), v + di, di
 
 
 @_jit
@@ -322,20 +422,16 @@ def advance(x, v, d1, d2, n_steps, ops, co, p0, wk, load, damp, stiff_ok, limit,
         jmax = _stage(x, v, y, r, J, kd, ke, kf, cd, cce, cf, k_r1, c_r1, dt, c_lin, c3, c5)
         if turbulent:
             for i in range(n):
-                dp = 2.0 * d1[i] - d2[i]
-                r[i] += hd * (load[k, i] + load[k + 1, i]
-                              - (damp[k, i] + damp[k + 1, i]) * (v[i] + 0.5 * dp))
+                r[i] = turbulence(r[i], hd, load[k, i] + load[k + 1, i],
+                                  damp[k, i] + damp[k + 1, i], v[i], 2.0 * d1[i] - d2[i])
         if hd * jmax <= JACOBIAN_SPLIT:  # constant matrix, force averaged explicitly
             for i in range(n):
-                dp = 2.0 * d1[i] - d2[i]
-                vi = v[i]
-                f2 = (6.0 * c3 + 20.0 * c5 * vi * vi) * vi
-                r[i] -= dt * dp * (0.5 * J[i] + 0.25 * f2 * dp)
+                r[i] = correction(r[i], dt, v[i], J[i], 2.0 * d1[i] - d2[i], c3, c5)
             if tangent or record:  # the linearisation's node-wise terms, at the step's start
                 for i in range(n):
                     dp = 2.0 * d1[i] - d2[i]
                     vi = v[i]
-                    f2 = (6.0 * c3 + 20.0 * c5 * vi * vi) * vi
+                    f2 = curvature(vi, c3, c5)
                     f3 = 6.0 * c3 + 60.0 * c5 * vi * vi
                     g[i] = J[i] + 0.5 * f2 * dp + 0.25 * f3 * dp * dp
                     h[i] = 0.5 * J[i] + 0.5 * f2 * dp
@@ -343,18 +439,18 @@ def advance(x, v, d1, d2, n_steps, ops, co, p0, wk, load, damp, stiff_ok, limit,
                     for i in range(n):
                         gh[0, k, i] = g[i]
                         gh[1, k, i] = h[i]
-            coef = sigma * _ldl_solve(inv0, l10, l20, r, z) / denom0
+            coef = sherman_morrison(sigma, _ldl_solve(inv0, l10, l20, r, z), denom0)
             wv = w0
         elif not stiff_ok:
             return k, STIFF
         else:  # stiff: J on the diagonal, refactor for this step
             for i in range(n):
-                pd[i] = p0.d[i] + hd * J[i]
+                pd[i] = stiff_pivot(p0.d[i], hd, J[i])
             _ldl_factor(pd, pe, pf, inv, l1, l2)
             for i in range(n):
                 w[i] = 1.0
             sw = _ldl_solve(inv, l1, l2, w, w)
-            coef = sigma * _ldl_solve(inv, l1, l2, r, z) / (1.0 + sigma * sw)
+            coef = sherman_morrison(sigma, _ldl_solve(inv, l1, l2, r, z), 1.0 + sigma * sw)
             wv = w
         if not math.isfinite(coef):
             return k, DIVERGED
@@ -362,11 +458,9 @@ def advance(x, v, d1, d2, n_steps, ops, co, p0, wk, load, damp, stiff_ok, limit,
             tangent_step(ops, p0, co, g, h, orbit.tangent, orbit.scratch)
         amax = 0.0
         for i in range(n):
-            di = z[i] - coef * wv[i]
+            x[i], v[i], di = update(x[i], v[i], z[i], coef, wv[i], dt, hd)
             d2[i] = d1[i]
             d1[i] = di
-            x[i] += dt * v[i] + hd * di
-            v[i] += di
             ax = abs(x[i])
             if ax > amax:
                 amax = ax
@@ -390,27 +484,26 @@ def _stage(x, v, y, r, J, kd, ke, kf, cd, cce, cf, k_r1, c_r1, dt, c_lin, c3, c5
     sy = 0.0
     sv = 0.0
     for i in range(n):
-        y[i] = x[i] + hd * v[i]
+        y[i] = half_step(x[i], v[i], hd)
         sy += y[i]
         sv += v[i]
-    rank1 = c_r1 * sv + k_r1 * sy
+    rank1 = rank_one(c_r1, sv, k_r1, sy)
     jmax = 0.0
     for i in range(n):
         if 2 <= i < n - 2:  # interior rows: no bounds checks
-            ky = (kd[i] * y[i] + ke[i - 1] * y[i - 1] + ke[i] * y[i + 1]
-                  + kf[i - 2] * y[i - 2] + kf[i] * y[i + 2])
-            cv = (cd[i] * v[i] + cce[i - 1] * v[i - 1] + cce[i] * v[i + 1]
-                  + cf[i - 2] * v[i - 2] + cf[i] * v[i + 2])
+            ky = penta(kd[i], ke[i - 1], ke[i], kf[i - 2], kf[i],
+                       y[i - 2], y[i - 1], y[i], y[i + 1], y[i + 2])
+            cv = penta(cd[i], cce[i - 1], cce[i], cf[i - 2], cf[i],
+                       v[i - 2], v[i - 1], v[i], v[i + 1], v[i + 2])
         else:
             ky = _penta_at(i, n, kd, ke, kf, y)
             cv = _penta_at(i, n, cd, cce, cf, v)
         vi = v[i]
-        v2 = vi * vi
-        jv = (3.0 * c3 + 5.0 * c5 * v2) * v2
+        jv = jacobian(vi, c3, c5)
         J[i] = jv
         if abs(jv) > jmax:
             jmax = abs(jv)
-        r[i] = -dt * (cv + c_lin * vi + (c3 + c5 * v2) * v2 * vi + ky + rank1)
+        r[i] = rhs(dt, cv, ky, rank1, vi, c_lin, c3, c5)
     return jmax
 
 
