@@ -1,7 +1,9 @@
 """Score the calibrated twin against the truth on the project's own physics (issue 32.3).
 
     ./run.sh python benchmarks/bench_twin.py [--seeds 10] [--bridges NAME|FILE ...]
-        [--quick] [--json OUT] [--cache DIR] [--plot PNG]
+        [--quick] [--json OUT] [--cache DIR] [--plot PNG] [--perturb A3=0.2,A5=0.2]
+        [--free NAME,...] [--hold S] [--n-intervals N]
+    ./run.sh python benchmarks/bench_twin.py --report OUT1.json OUT2.json [--plot PNG]
 
 Per bridge and seed:
 
@@ -309,7 +311,7 @@ def _num(x):
 
 
 def calibrated(design, windows, rec: Records, seed: int,
-               confidence: float = CONFIDENCE) -> dict:
+               confidence: float = CONFIDENCE, free=None) -> dict:
     """The calibrated twin's forecast from the DESIGN bridge and the windows: the issue's
     JSON (``TwinForecast.to_dict``) plus 'cpu_s'; {'error': ...} where it fails, and
     {'unavailable': ...} where the calibration package is not there."""
@@ -321,7 +323,7 @@ def calibrated(design, windows, rec: Records, seed: int,
     try:
         obs = observations_from_windows(
             windows, stations_m={c: float(x) for c, x in zip(rec.names, rec.stations_m)})
-        cal = calibrate(design, obs)
+        cal = calibrate(design, obs) if free is None else calibrate(design, obs, free=free)
         doc = cal.forecast(confidence=confidence, seed=seed).to_dict()
     except Exception as exc:  # noqa: BLE001  a benchmark scores failures too
         return {'error': f'{type(exc).__name__}: {exc}'}
@@ -596,7 +598,7 @@ def summarise(scores) -> dict:
 # --- the run ------------------------------------------------------------------------------
 
 def run_one(name: str, design, seed: int, plan: Plan, cache: Path | None,
-            progress=print, ranges=None) -> dict:
+            progress=print, ranges=None, free=None) -> dict:
     """One truth end to end: its perturbation, records, windows, forecasts, truth, scores."""
     factors = perturbation(name, seed, ranges)
     true = true_bridge(design, factors, f'{name} truth seed {seed}')
@@ -612,7 +614,7 @@ def run_one(name: str, design, seed: int, plan: Plan, cache: Path | None,
     truth = cached_truth(cache, true, plan.n_intervals)
     t3 = time.process_time()
     plain = data_only(windows)
-    twin = calibrated(design, windows, rec, seed)
+    twin = calibrated(design, windows, rec, seed, free=free)
     scores = score_truth(truth, plain, twin, true, design)
     return {'bridge': name, 'seed': seed, 'factors': factors, 'true_bridge': bridge_yaml(true),
             'fs_hz': rec.fs, 'winds_m_per_s': list(map(float, rec.winds)),
@@ -762,7 +764,10 @@ def main(argv=None) -> int:
                     help='run nothing: print the figures (and --plot) of the truths in '
                     'these --json files (runs split over processes; a truth in two files '
                     "counts once, the later file's)")
+    ap.add_argument('--free', metavar='NAME,...',
+                    help="the parameters calibrate frees (default: calibrate's own default)")
     a = ap.parse_args(argv)
+    free = None if not a.free else tuple(x.strip() for x in a.free.split(',') if x.strip())
     if a.report:
         return report_files(a.report, a.plot)
     from bridge_sim.physics.model.params import BridgeParams
@@ -793,13 +798,15 @@ def main(argv=None) -> int:
           f'{a.first_seed + a.seeds - 1}; winds {", ".join(f"{f:g}" for f in plan.fractions)}'
           f' of the true Uc, {plan.hold_s:g} s each after a settle; N = {plan.n_intervals}, '
           f'turbulence {plan.turbulence:g}, {plan.sensors} accelerometers; perturbation '
-          + ', '.join(f'{k} +-{100 * r:.0f} %' for k, r in ranges.items()), flush=True)
+          + ', '.join(f'{k} +-{100 * r:.0f} %' for k, r in ranges.items())
+          + f'; calibrate frees {", ".join(free) if free else "its default"}', flush=True)
     results = []
     t0, c0 = time.monotonic(), time.process_time()
     total = len(designs) * a.seeds
     for name, design in designs:
         for seed in range(a.first_seed, a.first_seed + a.seeds):
-            r = run_one(name, design, seed, plan, cache, progress=print, ranges=ranges)
+            r = run_one(name, design, seed, plan, cache, progress=print, ranges=ranges,
+                        free=free)
             results.append(r)
             c = r['cpu_s']
             print(f'  [{len(results)}/{total}] {name} seed {seed}: {line(r)}  '
@@ -812,7 +819,7 @@ def main(argv=None) -> int:
     rows = report(results, a.plot)
     if a.json:
         Path(a.json).write_text(json.dumps({'commit': head, 'cpu': cpu_model(),
-                                            'plan': plan.key(), 'ranges': ranges,
+                                            'plan': plan.key(), 'ranges': ranges, 'free': free,
                                             'summary': dict(rows), 'results': results},
                                            indent=1, default=_json_default))
         print(f'json: {a.json}')
