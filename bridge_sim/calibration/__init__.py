@@ -56,6 +56,14 @@ Forecast (``forecast``)::
                    'method': {...}}
     .describe() -> str
 
+Live (``live``)::
+
+    LiveTwin(design, *, source='', free=DEFAULT_FREE, priors=None, samples=400,
+             confidence=0.90, seed=0)
+        .update(windows, stations_m=None, *, rms_mps2=None, wind_m_per_s=None) -> dict
+        # recalibrated from every window so far; the 'bridge-sim-twin/1' document (the
+        # monitor's monitor/twin); a failure keeps the last forecast, 'stale', and why
+
 Every refusal is a ``CalibrationError`` (an AnalysisError: one line, what is wrong).
 """
 from .fit import INFORMED_RATIO, Calibration, Match, Misfit, calibrate

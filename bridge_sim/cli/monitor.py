@@ -3,14 +3,20 @@
     bridge-sim monitor                               # beside 'bridge-sim run' (sensors on)
     bridge-sim monitor --window 1800 --hop 600 --margin-warn 5 --save monitor.rrd
     bridge-sim monitor --namespace /bridge1 --duration 600 --json forecast.json
+    bridge-sim monitor --config design.yaml          # and the calibrated twin, live
 
 A separate ROS 2 node (``bridge_sim.ros.monitor``; its parameters can also be set with
 --ros-args -p NAME:=VALUE): it subscribes every sensors/*/imu topic it finds and
 wind/speed, identifies each window of sensor time (SSI-cov) in a worker thread, and
 publishes monitor/modes, monitor/forecast (JSON in std_msgs/String) and /diagnostics
 (WARN when the forecast band's lower end is less than --margin-warn above the highest
-wind seen). One line is printed per window. Stops on Ctrl-C / SIGTERM (exit 130) or
-after --duration wall seconds (exit 0); --json then holds the last forecast.
+wind seen). With --config DESIGN.yaml (the parameter config_file) it also recalibrates
+the design from every window after each one, in its worker thread, and publishes the
+calibrated forecast on monitor/twin (JSON 'bridge-sim-twin/1') and in /diagnostics
+(twin_*); the earlier of the twin's and the data's warning winds governs WARN. One line
+is printed per window (and per recalibration). Stops on Ctrl-C / SIGTERM (exit 130) or
+after --duration wall seconds (exit 0); --json then holds the last forecast
+(and the twin's last document under 'twin').
 """
 from __future__ import annotations
 
@@ -34,12 +40,16 @@ def add_arguments(parser):
                         help='lowest frequency searched [Hz] (default 0.1)')
     parser.add_argument('--fmax', type=C.real(0.0, 1e3, unit='Hz'), default=None,
                         help='highest frequency searched [Hz] (default 0.4 x sensor rate)')
+    parser.add_argument('--config', default=None, metavar='DESIGN.yaml',
+                        help='the design bridge file: recalibrate it after each window and '
+                        'publish the calibrated forecast on monitor/twin (default: no twin)')
     parser.add_argument('--namespace', type=C.namespace, default=None,
                         help='the bridge namespace (default: the root)')
     parser.add_argument('--duration', type=C.real(0.1, 1e9, unit='s'), default=None,
                         help='stop after this many wall seconds (default: until Ctrl-C)')
     parser.add_argument('--json', default=None, metavar='OUT.json',
-                        help='write the last forecast (monitor/forecast JSON) here at the end')
+                        help='write the last forecast (monitor/forecast JSON; with --config '
+                        'the last monitor/twin document under "twin") here at the end')
     parser.add_argument('--force', action='store_true', help='overwrite --json')
     add_rerun_args(parser, 'no Rerun output (the monitor publishes on ROS 2 only)')
 
@@ -51,7 +61,10 @@ def overrides(args) -> list:
     pairs = (('window_s', args.window), ('hop_s', args.hop),
              ('margin_warn_m_per_s', args.margin_warn), ('fmin_hz', args.fmin),
              ('fmax_hz', args.fmax))
-    return [Parameter(n, value=float(v)) for n, v in pairs if v is not None]
+    out = [Parameter(n, value=float(v)) for n, v in pairs if v is not None]
+    if getattr(args, 'config', None):
+        out.append(Parameter('config_file', value=str(args.config)))
+    return out
 
 
 def main(args) -> int:
@@ -68,6 +81,15 @@ def main(args) -> int:
         from bridge_sim.cli.common import check_namespace
 
         check_namespace(args.namespace, '--namespace')
+    if args.config is not None:  # read and checked as the node will, before any work
+        from bridge_sim.errors import BridgeSimError
+        from bridge_sim.ros.monitor_twin import load_twin
+
+        try:
+            load_twin(args.config, '--config')
+        except BridgeSimError as exc:  # one line that names the option
+            text = str(exc)
+            raise C.CliError(text if '--config' in text else f'--config: {text}') from None
     from bridge_sim.io import inputs_checked
 
     inputs_checked('monitor')
@@ -76,7 +98,8 @@ def main(args) -> int:
     if choice is not None:
         from msgs_adapter.rerun.early_warning import EarlyWarningView, blueprint
 
-        viewer = choice.start(application_id='bridge_sim_monitor', blueprint=blueprint())
+        viewer = choice.start(application_id='bridge_sim_monitor',
+                              blueprint=blueprint(twin=args.config is not None))
         view = EarlyWarningView(viewer.rec, args.margin_warn if args.margin_warn is not None
                                 else 5.0)
 
@@ -93,17 +116,36 @@ def main(args) -> int:
         if view is not None:
             view.update(result, outlook)
 
+    def on_twin(doc):
+        fc = doc.get('forecast')
+        if fc is None:
+            print(f"  twin: none ({doc.get('reason')})", flush=True)
+        else:
+            c, f = fc['critical_wind_m_per_s'], fc['fold_wind_m_per_s']
+            band = '' if c['low'] is None else f" [{c['low']:.2f}, {c['high']:.2f}]"
+            fold = 'none' if f['value'] is None else f"{f['value']:.2f} m/s"
+            print(f"  twin {c['value']:.2f} m/s{band} ({fc['mode']}, {fc['bifurcation']}, "
+                  f"fold {fold}) from {doc['calibrated_windows']} window(s)"
+                  + (f"; now: {doc['reason']}" if doc.get('reason') else ''), flush=True)
+        for m in (doc.get('calibration') or {}).get('misfits') or []:
+            print(f"  twin misfit: {m['message']}", flush=True)
+        if view is not None:
+            view.update_twin(doc)
+
     with RosSession(args.ros_args, prog='bridge-sim-monitor') as ros:
         node = ros.add(MonitorNode(context=ros.context, namespace=args.namespace,
-                                   parameter_overrides=overrides(args), on_update=on_update))
+                                   parameter_overrides=overrides(args), on_update=on_update,
+                                   on_twin=on_twin))
         try:
             why = ros.spin(timeout_s=args.duration)
         finally:
             node.close()
             if out is not None and node.outlook is not None:
-                write_file_atomic(out, json.dumps(forecast_doc(node.outlook,
-                                                               len(node.live.windows)),
-                                                  indent=1), force=args.force, flag='--json')
+                doc = forecast_doc(node.outlook, len(node.live.windows))
+                if node.twin.doc is not None:
+                    doc['twin'] = node.twin.doc
+                write_file_atomic(out, json.dumps(doc, indent=1), force=args.force,
+                                  flag='--json')
                 print(f'forecast written to {out}')
             if view is not None:
                 viewer.close()

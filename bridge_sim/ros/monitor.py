@@ -28,6 +28,11 @@ while the worker is busy waits for it (never two at once). Publishes:
   found. Samples lost on the way (best effort, at high real-time factors) are gaps the
   identification skips (``identify_window``), not windows lost.
 
+With ``config_file`` (a design bridge file) the monitor also runs the calibrated twin
+(``bridge_sim.ros.monitor_twin``): recalibrated after each window in the worker, on
+``monitor/twin`` and in /diagnostics (twin_*); WARN is then on the earlier of the twin's
+Uc band lower end and the data-only warning wind (the twin never makes it later).
+
 JSON in a String rather than Float64MultiArray: a window carries a variable number of
 modes, each with per-channel shapes keyed by sensor name, and a forecast may be absent
 with a reason; a labelled MultiArray layout can name dimensions but not channels, None or
@@ -80,6 +85,9 @@ PARAMETERS = {
     'topic_pattern': ('sensors/*/imu', 'accelerometer topics, a glob relative to the '
                       'node namespace', None),
     'confidence': (0.9, 'confidence of the forecast band', (0.5, 0.999)),
+    'config_file': ('', 'design bridge file (YAML) of the calibrated twin: recalibrated from '
+                    'every window after each one, published on monitor/twin; empty = no '
+                    'twin (bridge_sim.ros.monitor_twin)', None),
 }
 
 
@@ -123,13 +131,21 @@ class MonitorNode(Node):
     executor's thread after each window (result None: it failed, ``reason`` why)."""
 
     def __init__(self, *, context=None, namespace=None, cli_args=None,
-                 parameter_overrides=None, on_update=None, node_name='bridge_monitor'):
+                 parameter_overrides=None, on_update=None, node_name='bridge_monitor',
+                 on_twin=None):
         super().__init__(node_name, context=context, namespace=namespace,
                          cli_args=cli_args, parameter_overrides=parameter_overrides or [])
         from diagnostic_msgs.msg import DiagnosticArray
         from std_msgs.msg import Float64, String
 
         p = self.p = _params_declared(self)
+        from bridge_sim.io.work import inputs_checked
+        from bridge_sim.ros.monitor_twin import TwinPart, load_twin
+
+        twin = load_twin(p['config_file']) if p['config_file'] else None
+        # every parameter and file has passed: BRIDGE_SIM_CHECK_ONLY stops here, before
+        # anything is created or published (`monitor --ros-args -p config_file:=...`)
+        inputs_checked('monitor')
         self.live = SlidingWindows(window_s=p['window_s'], hop_s=p['hop_s'],
                                    max_windows=p['max_windows'], confidence=p['confidence'],
                                    start_delay_s=p['start_delay_s'])
@@ -154,6 +170,7 @@ class MonitorNode(Node):
         self._String = String
         # what peers send never stops the node
         self.guard = PeerGuard(self.get_logger(), alive=self.context.ok)
+        self.twin = TwinPart(self, twin, on_twin)
         guard = self.guard.wrap
         wind_qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.create_subscription(Float64, 'wind/speed', guard('wind/speed', self._on_wind),
@@ -251,6 +268,8 @@ class MonitorNode(Node):
         self._job = (win, self._pool.submit(_identify, win, opts))
 
     def _poll(self):
+        if self.twin.poll():
+            self._publish_diagnostics()
         if self._job is None:
             self._maybe_start()
             return
@@ -274,6 +293,8 @@ class MonitorNode(Node):
             forecast_doc(self.outlook, len(self.live.windows)))))
         if self.on_update is not None:
             self.on_update(result, self.outlook, reason)
+        self.twin.window_done(win, result, self.live.windows, None if result is None
+                              else result.wind_m_per_s)
         self._publish_diagnostics()
         self._maybe_start()
 
@@ -286,8 +307,39 @@ class MonitorNode(Node):
                 'peer_failures': self.guard.total}
         if self.guard.last is not None:
             vals['peer_failure_last'] = self.guard.last
+        vals.update(self.twin.values())
         if not self.subscribed:
             return 'stale', f"no topic matches '{self.p['topic_pattern']}' yet", vals
+        level, text, guard = self._data_status(vals)
+        # the twin (monitor_twin): its Uc band's lower end is one more wind the deck may
+        # gallop at; the earlier of it and the data-only one governs (an early warning
+        # errs early, never late)
+        twin_low = self.twin.critical_low_m_per_s()
+        seen = [w.wind_m_per_s for w in self.live.windows if w.wind_m_per_s is not None]
+        if self.twin.twin is not None:
+            text = f'{text}; {self.twin.text()}'
+        if twin_low is not None and seen:
+            twin_guard = twin_low - max(seen)
+            vals['twin_band_margin_m_per_s'] = twin_guard
+            if twin_guard < guard:
+                guard = twin_guard
+                vals['warning_from'] = 'twin'
+            else:
+                vals['warning_from'] = 'data'
+        blind = ''
+        if self.blind:  # a monitor that identifies nothing sees nothing: never OK
+            blind = (f'identifies nothing: the last {self.blind} window(s) gave no mode '
+                     f'({self.blind_why})')
+        if guard < self.p['margin_warn_m_per_s']:
+            text = f"{text}: margin {guard:.1f} m/s below {self.p['margin_warn_m_per_s']:g}"
+            return 'warn', f'{blind}; {text}' if blind else text, vals
+        if blind:
+            return 'warn', f'{blind}; {level}{text}', vals
+        return 'ok', text, vals
+
+    def _data_status(self, vals) -> tuple[str, str, float]:
+        """The data-only forecast's part of status(): ('last ' or '', its text, the
+        margin its warning is on [m/s]: inf without a forecast or a governing track)."""
         out = self.outlook
         fc = None if out is None else out.forecast
         gov = None if out is None else out.governing
@@ -297,14 +349,10 @@ class MonitorNode(Node):
                          'earliest_m_per_s': gov.earliest_m_per_s,
                          'tracks': json.dumps([t.to_dict() for t in out.tracks])})
         vals['windows_blind'] = self.blind
-        blind = ''
-        if self.blind:  # a monitor that identifies nothing sees nothing: never OK
-            blind = (f'identifies nothing: the last {self.blind} window(s) gave no mode '
-                     f'({self.blind_why})')
         if fc is None and gov is None:
             why = 'no window identified yet' if out is None else out.reason
-            text = why if why.startswith('no forecast') else f'no forecast: {why}'
-            return ('warn', f'{blind}; {text}', vals) if blind else ('ok', text, vals)
+            return '', why if why.startswith('no forecast') else f'no forecast: {why}', \
+                math.inf
         if fc is None:
             text = f"no forecast ({out.reason.removeprefix('no forecast: ')})"
             guard = math.inf
@@ -329,12 +377,7 @@ class MonitorNode(Node):
             if fc is None or gov.frequency_hz != fc.mode_frequency_hz or out.cautions:
                 text += (f'; warning on mode {gov.frequency_hz:.3g} Hz from '
                          f'{gov.earliest_m_per_s:.1f} m/s ({gov.status})')
-        if guard < self.p['margin_warn_m_per_s']:
-            text = f"{text}: margin {guard:.1f} m/s below {self.p['margin_warn_m_per_s']:g}"
-            return 'warn', f'{blind}; {text}' if blind else text, vals
-        if blind:
-            return 'warn', f'{blind}; last {text}', vals
-        return 'ok', text, vals
+        return 'last ', text, guard
 
     def _publish_diagnostics(self):
         level, message, vals = self.status()
