@@ -50,9 +50,10 @@ def cpu_seconds(pid: int) -> float:
 
 
 def start_node(params: dict, prefix: Path | None = None) -> subprocess.Popen:
-    if params.get('executor') == 'minimal':  # benchmarks/minimal_node.py, same rate
+    if str(params.get('executor')).startswith('minimal'):  # benchmarks/minimal_node.py
         args = [sys.executable, str(Path(__file__).with_name('minimal_node.py')),
-                '--rate', str(params['publish_rate'])]
+                '--rate', str(params['publish_rate']), '--executor',
+                'events' if params['executor'] == 'minimal-events' else 'single']
         return subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
     exe = (prefix or Path(sys.prefix)) / 'bin' / 'bridge-sim'
     args = [str(exe), 'run', '--ros-args']

@@ -5,6 +5,8 @@
 A SingleThreadedExecutor and one wall-clock timer that publishes one 129-value
 std_msgs/Float64MultiArray on deck/displacement and one std_msgs/Float64 on
 deck/modal_amplitude per tick: the least a node that streams the deck can do in rclpy.
+``--executor events`` spins rclpy's EventsExecutor instead: the floor of what the
+executor costs a node that does nothing else (bench_node prints it beside the rest).
 Runs until SIGINT or SIGTERM.
 """
 from __future__ import annotations
@@ -20,6 +22,9 @@ from std_msgs.msg import Float64, Float64MultiArray
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument('--rate', type=float, default=50.0, help='ticks per second')
+    ap.add_argument('--executor', choices=('single', 'events'), default='single',
+                    help='SingleThreadedExecutor (default, the comparison of issue 29.1) '
+                    "or rclpy.experimental's EventsExecutor")
     args = ap.parse_args()
     rclpy.init()
     node = Node('minimal_bridge')
@@ -35,10 +40,19 @@ def main() -> int:
         one.publish(Float64(data=float(k[0])))
 
     node.create_timer(1.0 / args.rate, tick)
-    ex = SingleThreadedExecutor()
+    if args.executor == 'events':
+        from rclpy.experimental import EventsExecutor
+
+        ex = EventsExecutor()
+    else:
+        ex = SingleThreadedExecutor()
     ex.add_node(node)
     try:
-        ex.spin()
+        if args.executor == 'events':  # as the bridge node spins it (ros.lifecycle): rclpy
+            while rclpy.ok():  # 7.1.6's EventsExecutor.spin() never runs the timer here
+                ex.spin_once(timeout_sec=0.05)
+        else:
+            ex.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -69,3 +69,30 @@ def test_shutdown_from_another_thread_stops_spin_cleanly(domain_id, executor, mo
                 t.join()
                 node.close()
         assert wait_until(lambda: not ros.context.ok(), 1)
+
+
+@pytest.mark.parametrize('executor', ['events', 'single'])
+def test_a_spin_to_a_deadline_serves_the_timer_and_the_wind(domain_id, executor):
+    """``spin`` without a predicate (the bridge node's: until a signal) serves whole spans
+    in the executor's own loop (``lifecycle.spin_for``): the tick timer runs, a wind
+    message from another node is applied, and each span ends at its deadline."""
+    import rclpy
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import Float64
+
+    from bridge_sim.ros.lifecycle import RosSession
+    from bridge_sim.ros.node import BridgeNode
+
+    with RosSession(signals=False, domain_id=domain_id) as ros:
+        node = ros.add(BridgeNode(context=ros.context, parameter_overrides=[
+            Parameter('executor', value=executor), Parameter('initial_wind_speed', value=20.0)]))
+        peer = ros.add(rclpy.create_node('wind_peer', context=ros.context))
+        pub = peer.create_publisher(Float64, 'wind/speed', 10)
+        ticks = node.ticks
+        for _ in range(200):  # at most 40 s on a loaded machine
+            pub.publish(Float64(data=31.5))
+            assert ros.spin(timeout_s=0.2) == 'timeout'
+            if node.rt.wind == 31.5 and node.ticks > ticks + 10:
+                break
+        assert node.rt.wind == 31.5 and node.ticks > ticks + 10
+        node.close()

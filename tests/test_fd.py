@@ -234,3 +234,45 @@ def test_single_run_and_shooting_residual_are_one_step(bridge):
     sim2.set_state(z0[:n], z0[n:2 * n])
     sim2.advance(M + 40)
     assert np.array_equal(b.x[:, 0], sim2.x) and np.array_equal(b.v[:, 0], sim2.v)
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason='numba not installed')
+def test_the_bound_kernel_and_kept_factors_give_the_same_bits():
+    """The single run refactors the step matrix only when the wind changes and calls the
+    kernel's machine code without numba's per-call type resolution (issue 29.1: a 200 Hz
+    node pays both every tick). Against a run that refactors and dispatches at every
+    advance, as before: bit for bit, through one-step advances, wind changes (to calm and
+    back), stiff low-wind steps (the matrix refactored in the kernel's own work arrays),
+    turbulent input (the dispatcher's path) and a reset after divergence."""
+    from bridge_sim.physics.fd.scheme import JACOBIAN_SPLIT, advance
+
+    def plan(sim, old):
+        rng = np.random.default_rng(7)
+        sim.set_mode(MODE, 0.04)
+        for k, (u, steps) in enumerate([(0.9, 1), (0.9, 1), (0.9, 7), (0.0, 3), (0.9, 1),
+                                        (0.02, 40), (0.02, 1), (0.8, 25)]):
+            sim.set_wind(u)
+            if old:  # the old path: refactor and dispatch every time
+                sim._co_key = sim._kernel = None
+            if k == 5:  # low wind and a large state: stiff steps
+                c_lin, c3, c5 = aero_coefficients(sim.sys, u)
+                J = 3 * c3 * sim.v**2 + 5 * c5 * sim.v**4
+                assert 0.5 * sim.dt * np.max(np.abs(J)) > JACOBIAN_SPLIT
+            sim.advance(steps)
+            load = rng.normal(scale=1e-4, size=(4, sim.sys.n))
+            sim.advance(3, load=load, damp=np.zeros_like(load))
+        with pytest.raises(IntegrationError):
+            sim.advance(5, load=np.full((6, sim.sys.n), np.inf))
+        sim.set_mode(MODE, 0.01)
+        sim.set_wind(0.9)
+        if old:
+            sim._co_key = sim._kernel = None
+        sim.advance(2)
+        return sim
+
+    new = plan(FDSimulation(P, 64, 0.05), old=False)
+    ref = plan(FDSimulation(P, 64, 0.05), old=True)
+    assert new._kernel is not None and new._kernel[2] is not advance  # the bound code ran
+    for a, b in ((new.x, ref.x), (new.v, ref.v), (new._dprev, ref._dprev)):
+        assert np.array_equal(a, b)
+    assert new.steps == ref.steps and new.t == ref.t

@@ -14,6 +14,7 @@ the 4-byte encapsulation header; a string is uint32 length (with the NUL), bytes
 """
 from __future__ import annotations
 
+import functools
 import struct
 
 import numpy as np
@@ -76,15 +77,21 @@ def float64_array(values, label: str) -> bytes:
     """std_msgs/Float64MultiArray with one dimension ``label`` of size = stride = n and
     data_offset 0 (``ros_msgs.displacement_msg`` and ``labelled_array_msg``)."""
     v = np.ascontiguousarray(values, dtype='<f8')
+    return _array_head(label, v.size) + v.tobytes()
+
+
+@functools.lru_cache(maxsize=64)
+def _array_head(label: str, n: int) -> bytes:
+    """Everything of ``float64_array`` before the elements: it depends on the label and
+    the size only, so a topic's every message after the first reuses it."""
     w = _Writer()
     w.u32(1)
     w.string(label)
-    w.u32(v.size)
-    w.u32(v.size)
+    w.u32(n)
+    w.u32(n)
     w.u32(0)  # data_offset
-    w.u32(v.size)
+    w.u32(n)
     w.align(8)  # Fast-CDR aligns the elements even of an empty sequence
-    w.raw(v.tobytes())
     return w.bytes()
 
 

@@ -20,11 +20,12 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 
 from bridge_sim.ros.dds import LOOPBACK_PROFILE, loopback_discovery, loopback_environment
 
 __all__ = ['EXECUTORS', 'LOOPBACK_PROFILE', 'RosSession', 'executor_kind',
-           'loopback_discovery', 'make_executor', 'spin_once']
+           'loopback_discovery', 'make_executor', 'spin_for', 'spin_once']
 
 #: the executors a session can spin: EventsExecutor where rclpy has it (the default), or
 #: SingleThreadedExecutor (the fallback: the node's `executor` parameter, or
@@ -67,9 +68,30 @@ def spin_once(executor, timeout_s: float, on_error=None) -> bool:
     (either executor). Any other error while the context is still valid goes to
     ``on_error(exc)`` (a PeerGuard's ``executor_failure``: the process goes on), or is
     re-raised without one."""
+    return _served(executor, lambda: executor.spin_once(timeout_sec=timeout_s), on_error)
+
+
+def spin_for(executor, timeout_s: float, on_error=None) -> bool:
+    """Serve every callback that comes due within ``timeout_s``; False when a signal has
+    shut the context down (errors as ``spin_once``).
+
+    On EventsExecutor the callbacks of the whole span run inside rclpy's own C++ loop
+    (``spin_until_future_complete`` on a future that never completes), which returns to
+    Python once, at the end: a 200 Hz timer no longer costs a Python spin loop per tick
+    (benchmarks/bench_node.py). On SingleThreadedExecutor it is one ``spin_once``. For
+    spins that only stop on a signal or a deadline (the bridge node): a predicate is
+    seen only between spans, so ``RosSession.spin(until=...)`` keeps ``spin_once``."""
+    if isinstance(executor, SingleThreadedExecutor):
+        return spin_once(executor, timeout_s, on_error)
+    never = Future()
+    return _served(executor, lambda: executor.spin_until_future_complete(
+        never, timeout_sec=timeout_s), on_error)
+
+
+def _served(executor, serve, on_error) -> bool:
     context = executor.context
     try:
-        executor.spin_once(timeout_sec=timeout_s)
+        serve()
     except ExternalShutdownException:
         return False
     except Exception as exc:
@@ -79,7 +101,6 @@ def spin_once(executor, timeout_s: float, on_error=None) -> bool:
             raise
         on_error(exc)
     return context.ok()
-
 
 
 class RosSession:
@@ -140,9 +161,16 @@ class RosSession:
             while self.context.ok():
                 if until is not None and until():
                     return 'done'
-                if deadline is not None and time.monotonic() >= deadline:
-                    return 'timeout'
-                if not spin_once(self.executor, step_s, self.on_error):
+                step = step_s
+                if deadline is not None:
+                    step = min(step_s, deadline - time.monotonic())
+                    if step <= 0:
+                        return 'timeout'
+                if until is None:  # nothing to look at between callbacks
+                    served = spin_for(self.executor, step, self.on_error)
+                else:
+                    served = spin_once(self.executor, step, self.on_error)
+                if not served:
                     break
         except KeyboardInterrupt:
             pass

@@ -134,6 +134,8 @@ class BridgeRuntime:
         warm_up(params, self.sim.dt)
         self.monitor = None
         self._galloping, self._amp_m = False, 0.0
+        self._regime_key: tuple | None = None  # (u, wind, limit) of _regime
+        self._regime = None
         self._out = Advanced()  # what the advance under way produces
         self.set_monitoring(monitoring)
         # modal coordinates of the reported modes (and the tracked one, if another)
@@ -324,7 +326,13 @@ class BridgeRuntime:
         return how
 
     def regime(self) -> Regime:
-        return regime_at(self.msm, self.sim.u, self.wind, self.single_mode_limit)
+        # the regime is a function of the wind alone: kept for the last one (every tick
+        # of a live run asks it at the same wind)
+        key = (self.sim.u, self.wind, self.single_mode_limit)
+        if key != self._regime_key:
+            self._regime = regime_at(self.msm, *key)
+            self._regime_key = key
+        return self._regime
 
     def steady_amplitude_m(self) -> float:
         return self.tracked.steady_amplitude(self.sim.u) * self.params.span

@@ -45,6 +45,11 @@ class ModalSampler:
         self._samples = np.zeros((len(self._lockins), 2 * self._keep))
         self._n = 0
         self._to_sample = 0
+        # the lock-ins' values and which of them hold a whole window, as arrays (they
+        # change only in fold and reset): envelopes then needs no Python loop
+        self._ready = np.zeros(len(self._lockins), dtype=bool)
+        self._values = np.full(len(self._lockins), np.nan)
+        self._all_ready = False
 
     def reset(self) -> None:
         """Forget every sample (a new initial condition)."""
@@ -53,6 +58,13 @@ class ModalSampler:
                 lock.reset()
         self._n = 0
         self._to_sample = 0
+        self._lockins_changed()
+
+    def _lockins_changed(self) -> None:
+        for k, lock in enumerate(self._lockins):
+            self._ready[k] = lock is not None and lock.ready
+            self._values[k] = math.nan if lock is None else lock.value
+        self._all_ready = bool(self._ready.all())
 
     def sample(self, x: np.ndarray) -> None:
         """Store the modal coordinates of state ``x`` now (cheap; folded by ``fold``)."""
@@ -71,6 +83,7 @@ class ModalSampler:
                 if lock is not None:
                     lock.update(block[k])
             self._n = 0
+            self._lockins_changed()
 
     def run(self, n: int, advance: Callable[[int], None],
             state: Callable[[], np.ndarray]) -> None:
@@ -98,6 +111,6 @@ class ModalSampler:
         """Amplitude of every projected mode (span fractions) at state (x, v): the lock-in
         estimate once one period has been sampled, else the instantaneous envelope.
         Reads only."""
-        inst = self.projector.amplitudes(x, v)
-        return np.array([a if lk is None or not lk.ready else lk.value
-                         for lk, a in zip(self._lockins, inst)])
+        if self._all_ready:  # (the usual case after one period: no projection needed)
+            return self._values.copy()
+        return np.where(self._ready, self._values, self.projector.amplitudes(x, v))

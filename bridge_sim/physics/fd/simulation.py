@@ -250,10 +250,13 @@ class FDSimulation:
         self._d_save = np.zeros(n)
         self._d2_save = np.zeros(n)
         self._ops = operators(self.sys)
-        self._p0 = factors(n)  # the wind's step matrix, factored at each advance()
+        self._p0 = factors(n)  # the wind's step matrix, factored when the wind changes
+        self._co_key: tuple | None = None  # (c_lin, c3, c5) _p0 and _co are made for
+        self._co = None
         self._wk = step_work(n)
         self._orbit = no_orbit(n)
         self._no_load = np.zeros((0, n))
+        self._kernel = None  # (x, v, the kernel's machine code) bound by _run_kernel
         self.t = 0.0
         self.u = 0.0
         self.steps = 0
@@ -335,13 +338,8 @@ class FDSimulation:
         if self.backend == 'numpy':
             done, status = self._advance_numpy(n_steps, load, damp)
         else:
-            kern = advance if self.backend == 'numba' else getattr(advance, 'py_func', advance)
-            co = coefficients(self._ops, self.dt, c_lin, c3, c5, self._p0)
-            done, status = kern(self.x, self.v, self._dprev, self._dprev2, n_steps,
-                                self._ops, co, self._p0, self._wk,
-                                self._no_load if load is None else load,
-                                self._no_load if load is None else damp, True,
-                                RUNAWAY_LIMIT, self._orbit)
+            done, status = self._run_kernel(n_steps, self._coefficients(c_lin, c3, c5),
+                                            load, damp)
         if status != OK:
             t_fail = self.t + done * self.dt
             self.x[:] = self._x_save
@@ -359,6 +357,44 @@ class FDSimulation:
         self.t += n_steps * self.dt
         self.steps += n_steps
         return n_steps
+
+    def _coefficients(self, c_lin: float, c3: float, c5: float):
+        """The wind's Coefficients, with ``_p0`` factored for them. Both depend on the
+        aerodynamic coefficients only (dt and the operators are fixed) and nothing else
+        writes ``_p0`` (the kernel's stiff steps refactor into their own StepWork), so
+        they are made again only when the wind changes: the same bits as refactoring
+        at every advance, without a kernel call per tick."""
+        key = (c_lin, c3, c5)
+        if key != self._co_key:
+            self._co = coefficients(self._ops, self.dt, c_lin, c3, c5, self._p0)
+            self._co_key = key
+        return self._co
+
+    def _run_kernel(self, n_steps: int, co, load, damp):
+        """``scheme.advance`` on this run's state: (steps done, status).
+
+        numba's dispatcher works out the type of every argument at every call, and the
+        five NamedTuples of arrays here take it about 20 us (a step of N = 128 takes
+        about 8): a real-time node pays it every tick. Without external input the
+        arguments are this run's own arrays, of one type for its whole life, so the
+        machine code the dispatcher chose on the first call (``_bound_kernel``) is
+        called directly after it, while ``x`` and ``v`` are still the arrays it was
+        bound with. The same code on the same arrays: the same bits."""
+        if self.backend != 'numba':
+            kern = getattr(advance, 'py_func', advance)
+        elif load is not None:
+            kern = advance
+        elif self._kernel is not None and self._kernel[0] is self.x and self._kernel[1] is self.v:
+            kern = self._kernel[2]
+        else:
+            kern = advance
+        args = (self.x, self.v, self._dprev, self._dprev2, n_steps, self._ops, co, self._p0,
+                self._wk, self._no_load if load is None else load,
+                self._no_load if load is None else damp, True, RUNAWAY_LIMIT, self._orbit)
+        out = kern(*args)
+        if kern is advance and load is None:
+            self._kernel = (self.x, self.v, _bound_kernel(advance, args))
+        return out
 
     def _check_input(self, load, damp, n_steps):
         # (non-finite input is caught like any non-finite state: status DIVERGED)
@@ -401,6 +437,17 @@ class FDSimulation:
     def modal_amplitude(self, mode: Mode) -> float:
         """Envelope sqrt(q^2 + (q'/omega)^2) of the projection on ``mode`` (span fraction)."""
         return modal_amplitude(self.x, self.v, mode, self.n_intervals)
+
+
+def _bound_kernel(dispatcher, args):
+    """The compiled overload of numba ``dispatcher`` for ``args``' types, called without
+    the dispatcher's per-call type resolution; the dispatcher itself where numba does not
+    expose it (the call is the same either way)."""
+    try:
+        sig = tuple(dispatcher.typeof_pyval(a) for a in args)
+        return dispatcher.overloads[sig].entry_point
+    except (AttributeError, KeyError, TypeError):  # pragma: no cover - another numba
+        return dispatcher
 
 
 def modal_amplitude(x, v, mode: Mode, n_intervals: int) -> float:

@@ -326,21 +326,30 @@ class AmplitudeIntegrator:
         self.a = float(a0)
         self.t = 0.0
         self.h_max = h_max
+        self._coefficients = None  # (u, (c1, c3, c5)) of the last advance
+
+    def _polynomial(self, u: float) -> tuple[float, float, float]:
+        """(c1, c3, c5) of da/dt = a (c1 + a^2 (c3 + a^2 c5)) at wind u."""
+        m = self.msm
+        u = aerodynamic_wind(u)
+        if u == 0:
+            return m.d0, 0.0, 0.0
+        with np.errstate(over='ignore', invalid='ignore', divide='ignore'):
+            return (float(np.float64(m.d0) + np.float64(u) * m.d1),
+                    float(np.float64(m.d3) / (4 * np.float64(u))),
+                    float(np.float64(m.d5) / (16 * np.float64(u) ** 3)))
 
     def advance(self, u: float, duration: float) -> float:
         """Advance by ``duration`` (dimensionless time) at wind u; returns the new a."""
         # the wind is constant over the call: the polynomial's coefficients once (numpy, so
         # an absurd u gives inf, never OverflowError), then plain float arithmetic, which
         # runs ~20x faster than numpy scalars and overflows to inf the same way
-        m = self.msm
-        u = aerodynamic_wind(u)
-        if u == 0:
-            c1, c3, c5 = m.d0, 0.0, 0.0
+        # (kept for the last wind: a live run advances at the same wind tick after tick)
+        if self._coefficients is not None and self._coefficients[0] == u:
+            c1, c3, c5 = self._coefficients[1]
         else:
-            with np.errstate(over='ignore', invalid='ignore', divide='ignore'):
-                c1 = float(np.float64(m.d0) + np.float64(u) * m.d1)
-                c3 = float(np.float64(m.d3) / (4 * np.float64(u)))
-                c5 = float(np.float64(m.d5) / (16 * np.float64(u) ** 3))
+            c1, c3, c5 = self._polynomial(u)
+            self._coefficients = (u, (c1, c3, c5))
 
         def f(a):
             a2 = a * a
