@@ -3,6 +3,13 @@
     ./run.sh python benchmarks/bench_node.py [--seconds 10] [--baseline DIR] [--quick]
     ./run.sh python benchmarks/bench_node.py --minimal 3 --seconds 8   # vs a minimal node
 
+``--minimal ROUNDS`` (issue 29.1) runs only the comparison with benchmarks/minimal_node.py
+at 50 and 200 Hz: the node on EventsExecutor and on SingleThreadedExecutor, the minimal
+node on SingleThreadedExecutor (the baseline) and on EventsExecutor (what the executor
+alone costs), every kind once per round, back to back. It prints the CPU model, the
+checkout's commit, the load average before and after each rate, CPU and received rate
+per round, the ratios of the medians, and each target met or not in this run.
+
 With ``--baseline DIR`` (a checkout of another version with its own .venv, e.g. the
 main branch) every CPU case runs that version's `bridge-sim run` too, in the same run, so
 the ratio is measured under the same load. CPU is CPU time (utime + stime of the node
@@ -42,6 +49,39 @@ Issue 23: the N = 128 node at real-time factor 1 at most 5 % of one core at 50 H
 least 195 Hz received at 200 Hz."""
 
 
+
+
+def simd() -> str:
+    """', AVX2' / ', AVX-512' (what the numba kernels may use), or ''."""
+    flags = next((line.split(':', 1)[1].split() for line in
+                  Path('/proc/cpuinfo').read_text().splitlines()
+                  if line.startswith('flags')), [])
+    return ''.join(f', {name}' for flag, name in (('avx2', 'AVX2'), ('avx512f', 'AVX-512'))
+                   if flag in flags)
+
+
+def version() -> str:
+    """The checkout measured (git commit, '+changes' if its tree differs) and rclpy's."""
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as dist_version
+
+    here = Path(__file__).resolve().parent.parent
+    try:
+        head = subprocess.run(['git', '-C', str(here), 'rev-parse', '--short', 'HEAD'],
+                              capture_output=True, text=True, timeout=10).stdout.strip()
+        dirty = subprocess.run(['git', '-C', str(here), 'status', '--porcelain',
+                                '--untracked-files=no'],
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        head, dirty = '', ''
+    rclpy = 'unknown'
+    for dist in ('ros-rclpy', 'ros-jazzy-rclpy'):
+        try:
+            rclpy = dist_version(dist)
+            break
+        except PackageNotFoundError:
+            continue
+    return f'commit {head or "unknown"}{" +changes" if dirty else ""}, rclpy {rclpy}'
 
 
 def cpu_seconds(pid: int) -> float:
@@ -128,19 +168,35 @@ def measure(ex, node, n_intervals, rate, seconds, prefix=None, every_topic=False
     return len(recv) / wall, np.percentile(lat, 50), np.percentile(lat, 99), cpu
 
 
+#: issue 29.1's absolute targets: the node on EventsExecutor, % of one core
+CPU_TARGETS = {50: 5.0, 200: 15.0}
+#: the rows of the --minimal comparison: (kind, what it is)
+MINIMAL_KINDS = (('events', 'node, EventsExecutor (the default)'),
+                 ('single', 'node, SingleThreadedExecutor (-p executor:=single)'),
+                 ('minimal', 'minimal node, SingleThreadedExecutor (the baseline)'),
+                 ('minimal-events', 'minimal node, EventsExecutor (the executor floor)'))
+
+
 def versus_minimal(ex, node, seconds: float, repeats: int) -> None:
     """Issue 29.1: the node (EventsExecutor, then SingleThreadedExecutor) against the
     minimal node (benchmarks/minimal_node.py) at 50 and 200 Hz, back to back, ``repeats``
-    rounds: CPU time of each process per wall second, and the array's received rate."""
-    kinds = ('events', 'single', 'minimal')
-    print(f'node vs the minimal node (SingleThreadedExecutor, one 129-value array and one '
-          f'Float64 per tick), N = 128, one new state per tick, {repeats} rounds back to '
-          'back:')
-    print(f'{"rate":>5} {"executor":>9} {"CPU % per round":>28} {"median":>7} '
-          f'{"received Hz per round":>28}')
+    rounds, each round every kind once: CPU time of each process per wall second, the
+    array's received rate and the load average around each rate's block. The minimal
+    node on EventsExecutor is measured too: what the executor alone costs a node that
+    does nothing else. Ends with each target and whether it was met in this run."""
+    kinds = [k for k, _ in MINIMAL_KINDS]
+    print(f'node vs the minimal node (one 129-value array and one Float64 per tick), '
+          f'N = 128, one new state per tick, {repeats} round(s) back to back, '
+          f'{seconds:g} s each:')
+    for k, what in MINIMAL_KINDS:
+        print(f'  {k:>14}: {what}')
+    print(f'{"rate":>5} {"kind":>14} {"CPU % per round":>24} {"median":>7} '
+          f'{"received Hz per round":>24} {"CPU ms/msg":>10}')
+    verdicts = []
     for rate in (50, 200):
         cpu = {k: [] for k in kinds}
         got = {k: [] for k in kinds}
+        load0 = os.getloadavg()
         for r in range(repeats):
             for kind in kinds:
                 print(f'  running: {kind}, {rate} Hz, round {r + 1}/{repeats}, load '
@@ -148,13 +204,33 @@ def versus_minimal(ex, node, seconds: float, repeats: int) -> None:
                 hz, _, _, c = measure(ex, node, 128, rate, seconds, executor=kind)
                 cpu[kind].append(100 * c)
                 got[kind].append(hz)
+        load1 = os.getloadavg()
         for kind in kinds:
-            print(f'{rate:>5} {kind:>9} {" ".join(f"{c:5.1f}" for c in cpu[kind]):>28} '
+            per_msg = 10 * np.median(cpu[kind]) / max(np.median(got[kind]), 1e-9)
+            print(f'{rate:>5} {kind:>14} {" ".join(f"{c:5.1f}" for c in cpu[kind]):>24} '
                   f'{np.median(cpu[kind]):>7.1f} '
-                  f'{" ".join(f"{h:6.1f}" for h in got[kind]):>28}', flush=True)
-        ratio = np.median(cpu['events']) / np.median(cpu['minimal'])
-        print(f'  {rate} Hz: node on EventsExecutor / minimal node = {ratio:.2f} (CPU '
-              'medians)', flush=True)
+                  f'{" ".join(f"{h:6.1f}" for h in got[kind]):>24} {per_msg:>10.3f}',
+                  flush=True)
+        med = {k: float(np.median(v)) for k, v in cpu.items()}
+        ratio = med['events'] / med['minimal']
+        print(f'  {rate} Hz: node on EventsExecutor / minimal node = {ratio:.2f}, '
+              f'SingleThreadedExecutor / minimal node = {med["single"] / med["minimal"]:.2f}, '
+              f'minimal node EventsExecutor / SingleThreadedExecutor = '
+              f'{med["minimal-events"] / med["minimal"]:.2f} (CPU medians); load average '
+              f'(1, 5, 15 min) {", ".join(f"{x:.1f}" for x in load0)} before this rate, '
+              f'{", ".join(f"{x:.1f}" for x in load1)} after', flush=True)
+        verdicts.append((f'{rate} Hz: node CPU {med["events"]:.1f} % <= minimal node '
+                         f'{med["minimal"]:.1f} %', med['events'] <= med['minimal']))
+        verdicts.append((f'{rate} Hz: node CPU {med["events"]:.1f} % <= '
+                         f'{CPU_TARGETS[rate]:g} % of a core', med['events'] <= CPU_TARGETS[rate]))
+        if rate == 200:
+            low = min(got['events'])
+            verdicts.append((f'200 Hz: node array received at >= 195 Hz in every round '
+                             f'(lowest {low:.1f} Hz)', low >= 195))
+    print('issue 29.1 targets in this run (absolute figures move with the load; the ratio '
+          'in one run is the comparison):')
+    for text, ok in verdicts:
+        print(f'  {"met    " if ok else "NOT met"}  {text}')
 
 
 def sustained_rtf(ex, node, seconds, requested=100000.0):
@@ -284,15 +360,17 @@ def main():
     # 7.1.6's EventsExecutor fails on (SystemError: null argument to internal routine)
     ex = make_executor(rclpy.get_default_context(), 'single')
     ex.add_node(node)
-    print(f'bench_node: {cpu_model()}, {os.cpu_count()} cores, load '
-          f'{os.getloadavg()[0]:.1f}, OPENBLAS_NUM_THREADS=1, DDS on loopback, '
+    print(f'bench_node: {cpu_model()}, {os.cpu_count()} cores{simd()}, load average '
+          f'(1, 5, 15 min) {", ".join(f"{x:.1f}" for x in os.getloadavg())}, '
+          f'{version()}, OPENBLAS_NUM_THREADS=1, DDS on loopback, '
           f'ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}, {args.seconds:g} s per case; '
           'CPU = utime + stime of the node process / wall time (% of one core); the '
           f'listener spins a {executor_kind(ex)} executor')
     if args.minimal:
         versus_minimal(ex, node, args.seconds, args.minimal)
         print(TARGETS)
-        print(f'load average after: {os.getloadavg()[0]:.1f}')
+        print(f'load average after (1, 5, 15 min): '
+              f'{", ".join(f"{x:.1f}" for x in os.getloadavg())}')
         node.destroy_node()
         rclpy.shutdown()
         return

@@ -216,6 +216,15 @@ def test_manifest_names_how_to_install_the_pip_only_libraries():
 COLCON_TEST_SUBSET = ['tests/test_params.py', 'tests/test_cli.py', '-m', 'not slow']
 
 
+def test_the_readme_gives_the_subset_colcon_test_runs_in_the_check():
+    """README.md says exactly what the scratch workspace's `colcon test` runs (issue 29):
+    the command with COLCON_TEST_SUBSET, and that the whole suite is not run there."""
+    readme = ' '.join((REPO / 'README.md').read_text().split())
+    args = ' '.join(f'"{a}"' if ' ' in a else a for a in COLCON_TEST_SUBSET)
+    assert f'colcon test --pytest-args {args}' in readme
+    assert 'The whole suite under colcon is not run by any check' in readme
+
+
 def _copy_source(dst: Path) -> None:
     """The README's recipe: every file git tracks (`git archive HEAD | tar -x -C DST`),
     from the working tree here so that uncommitted edits are the ones tested."""

@@ -321,3 +321,63 @@ def test_replay_cli_reaches_plain_subscriber(ros_context, tmp_path, subprocess_e
     assert [m.data for _, m in lis.got[WIND]] == [float(k) for k in range(N)]
     disp = [m for _, m in lis.got[DISP]]
     np.testing.assert_array_equal(np.frombuffer(disp[7].data, np.float64), np.full(129, 7e-3))
+
+
+def _bag_with_description(path, docs):
+    """bridge/description as the node records it (transient local, depth 1, reliable):
+    ``docs`` at 0.5 s apart from T0, then WIND for 2 s, so the description's last message
+    is replayed well before the end."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+
+    from msgs_adapter.mcap import qos_yaml
+
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    with BagWriter(path) as bag:
+        bag.add_topic(DESC, 'std_msgs/msg/String', qos_yaml([latched]))
+        for k, doc in enumerate(docs):
+            bag.write(DESC, 'std_msgs/msg/String', serialize_message(String(data=doc)),
+                      T0 + k * 500_000_000)
+        for k in range(N):
+            bag.write(WIND, 'std_msgs/msg/Float64', serialize_message(Float64(data=float(k))),
+                      T0 + 1_000_000_000 + k * 1_000_000_000 // HZ)
+    return path
+
+
+DESC = f'{NS}/bridge/description'
+
+
+def test_replay_latches_the_description_for_a_late_ros_subscriber(ros_context, tmp_path):
+    """bridge/description is state: recorded transient local, it is replayed transient
+    local, so a ROS subscriber that joins after it was replayed (here: after the whole
+    replay) still gets it, the latest last, from the replay's publisher; a volatile late
+    subscriber of the same topic gets nothing (the latching is the recorded QoS's, not an
+    accident of timing), nor does a late subscriber of the volatile wind topic."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+
+    docs = ['{"run": "first"}', '{"run": "second, after a parameter change"}']
+    path = _bag_with_description(tmp_path / 'bag', docs)
+    rep_node = rclpy.create_node('replay', context=ros_context)
+    ex = executor_with(ros_context, rep_node)
+    rep = Replayer(rep_node, path, rate=4.0, executor=ex)
+    assert rep.publishers[DESC].qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+    assert rep.publishers[WIND].qos_profile.durability == DurabilityPolicy.VOLATILE
+    stats = rep.run()  # nobody subscribes while it runs
+    assert stats.published[DESC] == 2 and stats.published[WIND] == N
+
+    late = rclpy.create_node('late', context=ros_context)
+    ex.add_node(late)
+    latched, volatile, wind = [], [], []
+    late.create_subscription(String, DESC, latched.append, QoSProfile(
+        depth=1, reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    late.create_subscription(String, DESC, volatile.append, QoSProfile(
+        depth=1, reliability=ReliabilityPolicy.RELIABLE))
+    late.create_subscription(Float64, WIND, wind.append, 10)
+    assert spin_until(ex, lambda: latched and latched[-1].data == docs[-1], timeout=15), \
+        [m.data for m in latched]
+    assert {m.data for m in latched} <= set(docs)
+    spin_until(ex, lambda: False, timeout=0.5)  # anything else already sent would be here
+    assert volatile == [] and wind == []
