@@ -51,7 +51,7 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
-from common import cpu_model  # noqa: E402
+from common import cpu_model, rounds_against  # noqa: E402
 from scipy.integrate import BDF, Radau, solve_ivp  # noqa: E402
 from scipy.sparse import csc_matrix  # noqa: E402
 
@@ -481,21 +481,13 @@ def kernel_cpu(case: Case, repeats: int = 5) -> dict:
 
 def section_against(case: Case, tree: str, rounds: int = 2) -> None:
     """This tree's kernel against ``tree``'s, CPU time, rounds alternated (one run)."""
-    import json
-    import subprocess
-
     import bridge_sim
 
     say(f'Kernel CPU time, this tree ({os.path.dirname(bridge_sim.__file__)}) against '
         f'{tree}; best of 5, rounds alternated')
-    env = dict(os.environ, BENCH_BRIDGE_SIM_TREE=tree)
-    mine, theirs = [], []
-    for r in range(rounds):
-        out = subprocess.run([sys.executable, __file__, '--kernel-cpu'], env=env,
-                             capture_output=True, text=True, check=True).stdout
-        theirs.append({int(k): v for k, v in json.loads(out.splitlines()[-1]).items()})
-        mine.append(kernel_cpu(case))
-        say(f'  round {r + 1}: load average {os.getloadavg()[0]:.1f}')
+    theirs, mine = rounds_against(__file__, '--kernel-cpu', tree, lambda: kernel_cpu(case),
+                                  rounds, say)
+    theirs = [{int(k): v for k, v in t.items()} for t in theirs]
     say('       N   bridge [s]   against [s CPU]   this tree [s CPU]   this / against')
     for n_int, span in KERNEL_SPANS:
         a = min(t[n_int] for t in theirs)

@@ -54,7 +54,7 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
-from common import cpu_model  # noqa: E402
+from common import cpu_model, rounds_against  # noqa: E402
 
 from bridge_sim.ensemble import execute, outputs  # noqa: E402
 from bridge_sim.ensemble.grid import Plan, variants_from_vary  # noqa: E402
@@ -141,21 +141,12 @@ def batch_cpu(repeats: int = 15, member_steps: int = 400_000) -> dict:
 
 def against(tree: str, rounds: int = 4) -> int:
     """Section 5: this tree's batched kernel against ``tree``'s, rounds alternated."""
-    import json
-    import subprocess
-
     import bridge_sim
 
     print(f'5. batched kernel, CPU ns per node per step per member: this tree '
           f'({os.path.dirname(bridge_sim.__file__)}) against {tree}; {cpu_line()}')
-    env = dict(os.environ, BENCH_BRIDGE_SIM_TREE=tree)
-    mine, theirs = [], []
-    for r in range(rounds):
-        out = subprocess.run([sys.executable, __file__, '--batch-cpu'], env=env,
-                             capture_output=True, text=True, check=True).stdout
-        theirs.append(json.loads(out.splitlines()[-1]))
-        mine.append(batch_cpu())
-        print(f'   round {r + 1}: load average {load()}', flush=True)
+    theirs, mine = rounds_against(__file__, '--batch-cpu', tree, batch_cpu, rounds,
+                                  lambda text: print(text, flush=True))
     print(f'   {"N":>5} {"M":>4} {"against":>9} {"this tree":>10} {"this / against":>15}')
     for n_int, m in AGAINST_CASES:
         k = f'{n_int},{m}'
