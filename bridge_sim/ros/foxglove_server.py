@@ -5,22 +5,68 @@ WebSocket server (the ``foxglove-sdk`` package), bound to 127.0.0.1.
 recorder takes: each message's CDR bytes, the same bytes the node published. A topic's
 channel is advertised with its ROS 2 schema (``ros2msg``, the text rosbag2 stores:
 ``msgs_adapter.mcap.schemas.schema_text``) and ``cdr`` encoding, so Foxglove's app
-(``ws://127.0.0.1:8765``) decodes them as it decodes a ROS 2 bag; nothing is sent for a
-channel no client subscribes to (the SDK's server filters).
+(``ws://127.0.0.1:8765``) decodes them as it decodes a ROS 2 bag; nothing is handed to
+the server for a channel no client subscribes to.
 
 A latched topic (``latch(topic)``: bridge/description, transient local on ROS) keeps its
-latest message, and every new subscriber of its channel gets it at once, as a late ROS
-subscriber gets a transient-local topic's last sample: a client that connects long
-after the description was published still learns the run. (The SDK logs to all of a
-channel's subscribers at once, so the earlier ones get that message again: it is state,
-the same bytes.)
+latest message, and every new subscriber of its channel gets it soon after subscribing,
+as a late ROS subscriber gets a transient-local topic's last sample: a client that
+connects long after the description was published still learns the run. (The SDK logs to
+all of a channel's subscribers at once, so the earlier ones get that message again: it is
+state, the same bytes. A storm of subscriptions is answered at most once per
+``RESEND_PERIOD_S`` per topic.)
+
+The audience never sets the simulation's pace (issue 31.9). ``write`` runs on the node's
+tick, and the SDK copies each message to every subscriber there, so:
+
+- each client has its own bounded queue (the SDK's ``message_backlog_size``,
+  ``CLIENT_BACKLOG`` messages): a client that reads slowly or never loses its own oldest
+  messages, and holds at most that many in memory;
+- the whole audience costs the tick at most ``TICK_SHARE`` of the wall time (measured
+  around the SDK's calls), and is handed at most ``FANOUT_PER_S`` client-messages and
+  ``FANOUT_BYTES_PER_S`` bytes a second: over that, every topic offered faster than
+  ``THIN_FLOOR_HZ`` is thinned by the same factor (never below that rate), so a numerous
+  audience gets fewer frames each, and the tick's cost stays bounded (a loaded machine,
+  where each call takes longer, thins more);
+- when clients leave, the memory their queues held is given back to the system
+  (glibc's ``malloc_trim``), so the node's RSS comes back down.
+
+``dropped`` counts the messages thinned away; ``subscriptions`` the live subscriptions.
+
+The SDK's own log lines (a client gone without closing: one "Broken pipe" per message
+queued for it; a client's invalid message, echoed) reach stderr through ``SdkLog``: at
+most one line per ``LOG_PERIOD_S`` per kind, with the count of the others, its text
+escaped (``io.paths.plain``: what a client sent cannot forge a line).
 """
 from __future__ import annotations
+
+import logging
+import sys
+import threading
+import time
 
 from bridge_sim.errors import RosError
 
 DEFAULT_PORT = 8765
 HOST = '127.0.0.1'
+#: messages the SDK queues per client before it drops that client's oldest
+CLIENT_BACKLOG = 256
+#: the share of the wall time the SDK's calls may take on the tick
+TICK_SHARE = 0.1
+#: client-messages a second handed to the server for the whole audience (2-9 us each on
+#: the tick, measured on a loaded 2-core machine), and bytes a second
+FANOUT_PER_S = 50_000
+FANOUT_BYTES_PER_S = 50e6
+#: a topic offered at most this often [Hz] is never thinned (/diagnostics, markers, ...)
+THIN_FLOOR_HZ = 5.0
+#: the window over which the offered rates are measured [s]
+WINDOW_S = 0.5
+#: a latched topic's latest is sent to new subscribers at most this often [s]
+RESEND_PERIOD_S = 0.2
+#: after the last subscription of a client goes, its memory is returned this late [s]
+TRIM_DELAY_S = 1.0
+#: one SDK log line per kind at most this often [s]
+LOG_PERIOD_S = 5.0
 
 
 class FoxgloveError(RosError):
@@ -31,7 +77,9 @@ class FoxgloveSink:
     """A Foxglove WebSocket server on ``host``:``port`` carrying the written messages."""
 
     def __init__(self, port: int = DEFAULT_PORT, *, host: str = HOST,
-                 name: str = 'bridge_sim'):
+                 name: str = 'bridge_sim', backlog: int = CLIENT_BACKLOG,
+                 fanout_per_s: float = FANOUT_PER_S,
+                 fanout_bytes_per_s: float = FANOUT_BYTES_PER_S):
         try:
             import foxglove
         except ImportError:
@@ -39,25 +87,42 @@ class FoxgloveSink:
                                 '-r requirements.lock (./run.sh does)') from None
         if not 0 <= int(port) <= 65535:
             raise FoxgloveError(f'--foxglove-port {port} must be 0..65535')
+        SdkLog.install()
         self._foxglove = foxglove
         self._context = foxglove.Context()
         self._channels: dict = {}
         self._latched: set[str] = set()
         self._latest: dict[str, tuple[bytes, int]] = {}  # latched topic -> its last message
+        self._lock = threading.Lock()  # the listener runs on the server's threads
+        self._subs: dict[str, set[tuple[int, int]]] = {}  # topic -> {(client, channel)}
+        self._clients: dict[int, int] = {}  # client id -> its subscriptions
+        self._resend_due: set[str] = set()
+        self._resent_at: dict[str, float] = {}
+        self._trim: threading.Timer | None = None
+        self.fanout_per_s = float(fanout_per_s)
+        self.fanout_bytes_per_s = float(fanout_bytes_per_s)
+        self._thin = _Thinning(self)
         try:
             self.server = foxglove.start_server(name=name, host=host, port=int(port),
                                                 context=self._context,
-                                                server_listener=_Resend(self))
+                                                server_listener=_Listener(self),
+                                                message_backlog_size=int(backlog))
         except Exception as exc:  # noqa: BLE001 - the SDK raises its own error types
             raise FoxgloveError(f'cannot serve Foxglove on {host}:{port}: {exc} (pick '
                                 'another --foxglove-port)') from None
         self.host = host
         self.port = self.server.port
-        self.messages = 0
+        self.messages = 0  # written to the sink
+        self.dropped = 0  # thinned away (a numerous audience)
 
     @property
     def url(self) -> str:
         return f'ws://{self.host}:{self.port}'
+
+    @property
+    def subscriptions(self) -> int:
+        with self._lock:
+            return sum(len(s) for s in self._subs.values())
 
     def _channel(self, topic: str, type_name: str):
         ch = self._channels.get(topic)
@@ -75,17 +140,68 @@ class FoxgloveSink:
         self._latched.add(topic)
 
     def write(self, topic: str, type_name: str, cdr: bytes, log_time_ns: int) -> None:
-        data = bytes(cdr)
-        if topic in self._latched:
-            self._latest[topic] = (data, int(log_time_ns))
-        self._channel(topic, type_name).log(data, log_time=int(log_time_ns))
         self.messages += 1
+        ch = self._channel(topic, type_name)  # advertised from the first message on
+        latched = topic in self._latched
+        if latched:
+            self._latest[topic] = (bytes(cdr), int(log_time_ns))
+        if self._resend_due:
+            self._resend()
+        subs = len(self._subs.get(topic, ()))
+        if not subs:
+            return
+        if latched:
+            ch.log(bytes(cdr), log_time=int(log_time_ns))
+        elif self._thin.admit(topic, subs, len(cdr)):
+            t0 = time.perf_counter()
+            ch.log(bytes(cdr), log_time=int(log_time_ns))
+            self._thin.spent(subs, time.perf_counter() - t0)
+        else:
+            self.dropped += 1
 
-    def _subscribed(self, topic: str) -> None:
-        """A client subscribed to ``topic``: the latest message of a latched one."""
-        latest, ch = self._latest.get(topic), self._channels.get(topic)
-        if latest is not None and ch is not None:
-            ch.log(latest[0], log_time=latest[1])
+    # --- the listener's side (the server's threads) -----------------------------------------
+    def _subscribed(self, client_id: int, channel_id: int, topic: str) -> None:
+        with self._lock:
+            self._subs.setdefault(topic, set()).add((client_id, channel_id))
+            self._clients[client_id] = self._clients.get(client_id, 0) + 1
+            if topic in self._latched:
+                self._resend_due.add(topic)
+        if topic in self._latched:
+            self._resend()
+
+    def _unsubscribed(self, client_id: int, channel_id: int, topic: str) -> None:
+        with self._lock:
+            subs = self._subs.get(topic)
+            if subs is None or (client_id, channel_id) not in subs:
+                return
+            subs.discard((client_id, channel_id))
+            left = self._clients[client_id] = self._clients[client_id] - 1
+            if left <= 0:
+                del self._clients[client_id]
+                if self._trim is None:  # its queue goes when the server drops it
+                    self._trim = threading.Timer(TRIM_DELAY_S, self._give_back)
+                    self._trim.daemon = True
+                    self._trim.start()
+
+    def _resend(self) -> None:
+        """The latest of each latched topic due, to its subscribers (at most once per
+        RESEND_PERIOD_S per topic; the rest wait for a later write)."""
+        now = time.monotonic()
+        with self._lock:
+            due = [t for t in self._resend_due
+                   if now - self._resent_at.get(t, -1e9) >= RESEND_PERIOD_S]
+            for t in due:
+                self._resend_due.discard(t)
+                self._resent_at[t] = now
+        for t in due:
+            latest, ch = self._latest.get(t), self._channels.get(t)
+            if latest is not None and ch is not None:
+                ch.log(latest[0], log_time=latest[1])
+
+    def _give_back(self) -> None:
+        with self._lock:
+            self._trim = None
+        malloc_trim()
 
     def close(self) -> None:
         server, self.server = getattr(self, 'server', None), None
@@ -93,14 +209,134 @@ class FoxgloveSink:
             for ch in self._channels.values():
                 ch.close()
             server.stop()
+        trim = getattr(self, '_trim', None)
+        if trim is not None:
+            trim.cancel()
 
 
-class _Resend:
-    """The server's listener (``foxglove.websocket.ServerListener``): a new subscription
-    to a latched channel gets its latest message."""
+class _Thinning:
+    """The audience's fan-out budget (module doc): per window of WINDOW_S, the offered
+    client-messages and bytes, and the time the admitted ones took, set one factor ``k``
+    for the next window; a topic offered at ``r`` Hz then passes a share
+    ``max(1/k, THIN_FLOOR_HZ/r)`` of its messages, evenly (a per-topic credit)."""
+
+    def __init__(self, sink: FoxgloveSink, clock=time.monotonic):
+        self.sink = sink
+        self.clock = clock
+        self.k = 1.0
+        self._start = clock()
+        self._offered: dict[str, int] = {}  # topic -> messages this window
+        self._units = 0  # client-messages this window
+        self._bytes = 0.0
+        self._admitted = 0  # client-messages handed over this window
+        self._spent_s = 0.0  # and the time they took
+        self._rate: dict[str, float] = {}  # topic -> offered Hz, the last window
+        self._credit: dict[str, float] = {}
+
+    def admit(self, topic: str, subs: int, size: int) -> bool:
+        now = self.clock()
+        if now - self._start >= WINDOW_S:
+            self._roll(now)
+        self._offered[topic] = self._offered.get(topic, 0) + 1
+        self._units += subs
+        self._bytes += subs * size
+        if self.k <= 1.0:
+            return True
+        rate = self._rate.get(topic, 0.0)
+        if rate <= THIN_FLOOR_HZ:
+            return True
+        share = max(1.0 / self.k, THIN_FLOOR_HZ / rate)
+        credit = self._credit.get(topic, 1.0) + share
+        if credit >= 1.0:
+            self._credit[topic] = credit - 1.0
+            return True
+        self._credit[topic] = credit
+        return False
+
+    def spent(self, subs: int, seconds: float) -> None:
+        self._admitted += subs
+        self._spent_s += seconds
+
+    def _roll(self, now: float) -> None:
+        span = now - self._start
+        self._rate = {t: n / span for t, n in self._offered.items()}
+        # what handing over everything offered would have cost, at this window's price
+        cost = self._spent_s / self._admitted * self._units if self._admitted else 0.0
+        self.k = max(1.0, cost / (TICK_SHARE * span),
+                     self._units / span / self.sink.fanout_per_s,
+                     self._bytes / span / self.sink.fanout_bytes_per_s)
+        self._start, self._offered, self._units, self._bytes = now, {}, 0, 0.0
+        self._admitted, self._spent_s = 0, 0.0
+
+
+class _Listener:
+    """The server's listener (``foxglove.websocket.ServerListener``): who is subscribed
+    to what (the fan-out budget and the latched topics' resend)."""
 
     def __init__(self, sink: FoxgloveSink):
         self.sink = sink
 
     def on_subscribe(self, client, channel) -> None:
-        self.sink._subscribed(channel.topic)
+        self.sink._subscribed(client.id, channel.id, channel.topic)
+
+    def on_unsubscribe(self, client, channel) -> None:
+        self.sink._unsubscribed(client.id, channel.id, channel.topic)
+
+
+def malloc_trim() -> bool:
+    """Return the C heap's free memory to the system (glibc; False elsewhere)."""
+    import ctypes
+    import ctypes.util
+
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library('c') or 'libc.so.6')
+        return bool(libc.malloc_trim(0))
+    except (OSError, AttributeError):
+        return False
+
+
+class SdkLog(logging.Handler):
+    """The SDK's log records (its Rust ``log`` crate through pyo3-log: loggers under
+    ``foxglove``), to stderr: one line per kind (logger and level) per LOG_PERIOD_S,
+    escaped and bounded (module doc)."""
+
+    _installed: SdkLog | None = None
+
+    def __init__(self, stream=None, clock=time.monotonic):
+        super().__init__(logging.WARNING)
+        self.stream = stream
+        self.clock = clock
+        self._quiet_until: dict[tuple[str, int], float] = {}
+        self._held: dict[tuple[str, int], int] = {}
+
+    @classmethod
+    def install(cls) -> SdkLog:
+        if cls._installed is None:
+            log = logging.getLogger('foxglove')
+            cls._installed = cls()
+            log.addHandler(cls._installed)
+            log.propagate = False
+            log.setLevel(logging.WARNING)
+        return cls._installed
+
+    def emit(self, record: logging.LogRecord) -> None:
+        from bridge_sim.io.paths import plain
+
+        key = (record.name, record.levelno)
+        now = self.clock()
+        if now < self._quiet_until.get(key, -1.0):
+            self._held[key] = self._held.get(key, 0) + 1
+            return
+        self._quiet_until[key] = now + LOG_PERIOD_S
+        held = self._held.pop(key, 0)
+        more = f' ({held} more like it in {LOG_PERIOD_S:g} s)' if held else ''
+        try:
+            text = plain(record.getMessage(), 300)
+        except Exception:  # noqa: BLE001 - a record that does not format
+            text = plain(record.msg, 300)
+        stream = self.stream or sys.stderr
+        try:
+            stream.write(f'foxglove: {record.levelname.lower()}: {text}{more}\n')
+            stream.flush()
+        except (OSError, ValueError):
+            pass

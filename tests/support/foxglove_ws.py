@@ -146,6 +146,12 @@ class FoxgloveClient:
         decode = DecoderFactory().decoder_for(ch['encoding'], schema)
         return [decode(data) for s, _, data in list(self.messages) if s == sub]
 
+    def stop_reading(self) -> None:
+        """Never read again, the socket left open: a client whose buffers fill (the
+        server sees a slow client that never catches up)."""
+        self._stop = True
+        self._thread.join(timeout=5)
+
     def close(self) -> None:
         self._stop = True
         try:

@@ -1,0 +1,392 @@
+"""Benchmark the node's pace and memory under a Foxglove audience (issue 31.9).
+
+    ./run.sh python benchmarks/bench_foxglove_clients.py [--seconds 8] [--factor 10]
+                                                         [--baseline DIR]
+
+Starts `bridge-sim run --foxglove` (sensors on, real_time_factor --factor) as its own
+process, then connects real WebSocket clients on 127.0.0.1 from another process (the
+Foxglove protocol: RFC 6455 handshake, ``subscribe`` to every advertised channel), in
+steps: 0, 10 reading clients, 100 clients (half of them never read a byte after
+subscribing: slow clients whose socket buffers fill), then all of them gone. At each
+step it prints the real-time factor the node reports in /diagnostics ('real_time_factor
+achieved', median over the step), the node's RSS and its CPU (utime + stime from /proc,
+as a share of one core), and the machine's load. The ratio is each step's factor against
+the 0-client factor measured in the same run. With ``--baseline DIR`` (another checkout
+with its own .venv, e.g. main before the bounded queues) the same steps run on that
+version's node too, under the same load.
+
+Reading clients drain their sockets in bulk without decoding (so their own CPU stays
+small); bytes received are counted to show that they are served.
+"""
+from __future__ import annotations
+
+import argparse
+import base64
+import json
+import os
+import selectors
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ['OPENBLAS_NUM_THREADS'] = '1'
+os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
+
+SUBPROTOCOLS = 'foxglove.sdk.v1, foxglove.websocket.v1'
+
+
+def cpu_model() -> str:
+    for line in Path('/proc/cpuinfo').read_text().splitlines():
+        if line.startswith('model name'):
+            return line.split(':', 1)[1].strip()
+    return 'unknown CPU'
+
+
+def cpu_seconds(pid: int) -> float:
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def rss_mb(pid: int) -> float:
+    for line in Path(f'/proc/{pid}/status').read_text().splitlines():
+        if line.startswith('VmRSS:'):
+            return int(line.split()[1]) / 1024
+    return float('nan')
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+# --- the clients (run in their own process: `--clients-worker PORT N_READ N_STILL`) ------
+class Client:
+    """One Foxglove WebSocket connection: handshake, the advertised channels, a subscribe
+    to all of them; then either drained in bulk (``reading``) or never read again."""
+
+    def __init__(self, port: int, reading: bool):
+        self.reading = reading
+        self.sock = socket.create_connection(('127.0.0.1', port), timeout=30)
+        key = base64.b64encode(os.urandom(16)).decode()
+        self.sock.sendall((f'GET / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n'
+                           'Upgrade: websocket\r\nConnection: Upgrade\r\n'
+                           f'Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n'
+                           f'Sec-WebSocket-Protocol: {SUBPROTOCOLS}\r\n\r\n').encode())
+        buf = b''
+        while b'\r\n\r\n' not in buf:
+            chunk = self.sock.recv(4096)
+            if not chunk:
+                raise ConnectionError('closed during the handshake')
+            buf += chunk
+        head, _, self.buf = buf.partition(b'\r\n\r\n')
+        if b' 101 ' not in head.split(b'\r\n', 1)[0] + b' ':
+            raise ConnectionError(head.split(b'\r\n', 1)[0].decode('latin-1'))
+        self.received = 0
+
+    def _frame(self):
+        while True:
+            if len(self.buf) >= 2:
+                n, at = self.buf[1] & 0x7F, 2
+                if n == 126 and len(self.buf) >= 4:
+                    n, at = struct.unpack_from('>H', self.buf, 2)[0], 4
+                elif n == 127 and len(self.buf) >= 10:
+                    n, at = struct.unpack_from('>Q', self.buf, 2)[0], 10
+                if n < 126 or at > 2:
+                    if len(self.buf) >= at + n:
+                        op, data = self.buf[0] & 0x0F, self.buf[at:at + n]
+                        self.buf = self.buf[at + n:]
+                        return op, data
+            chunk = self.sock.recv(1 << 16)
+            if not chunk:
+                raise ConnectionError('closed')
+            self.buf += chunk
+
+    def subscribe_all(self, settle_s: float = 1.0) -> int:
+        """Read the advertisements for ``settle_s`` after the first, subscribe to all."""
+        channels, first = {}, None
+        self.sock.settimeout(0.2)
+        while first is None or time.monotonic() - first < settle_s:
+            try:
+                op, data = self._frame()
+            except TimeoutError:
+                continue
+            if op == 1:
+                msg = json.loads(data)
+                if msg.get('op') == 'advertise':
+                    channels.update({c['id']: c['topic'] for c in msg['channels']})
+                    first = first or time.monotonic()
+        subs = [{'id': i + 1, 'channelId': cid} for i, cid in enumerate(sorted(channels))]
+        payload = json.dumps({'op': 'subscribe', 'subscriptions': subs}).encode()
+        mask = os.urandom(4)
+        n = len(payload)
+        head = bytes([0x81]) + (bytes([0x80 | n]) if n < 126 else
+                                bytes([0x80 | 126]) + struct.pack('>H', n))
+        self.sock.sendall(head + mask + bytes(c ^ mask[i % 4] for i, c in enumerate(payload)))
+        self.sock.setblocking(False)
+        return len(subs)
+
+    def drain(self) -> bool:
+        try:
+            while True:
+                chunk = self.sock.recv(1 << 20)
+                if not chunk:
+                    return False
+                self.received += len(chunk)
+        except BlockingIOError:
+            return True
+
+
+def clients_worker(port: int, n_read: int, n_still: int) -> int:
+    """Connect the clients, print 'ready', serve until stdin closes, print bytes read."""
+    clients = [Client(port, reading=i < n_read) for i in range(n_read + n_still)]
+    channels = [c.subscribe_all() for c in clients]
+    print(f'ready {min(channels, default=0)}', flush=True)
+    sel = selectors.DefaultSelector()
+    for c in clients:
+        if c.reading:
+            sel.register(c.sock, selectors.EVENT_READ, c)
+    sel.register(sys.stdin, selectors.EVENT_READ, None)
+    while True:
+        for key, _ in sel.select(timeout=1.0):
+            if key.data is None:
+                if not sys.stdin.readline():
+                    print(f'received {sum(c.received for c in clients)}', flush=True)
+                    for c in clients:
+                        c.sock.close()
+                    return 0
+            elif not key.data.drain():
+                sel.unregister(key.fileobj)
+
+
+class Audience:
+    def __init__(self, port: int, n_read: int, n_still: int):
+        self.proc = subprocess.Popen(
+            [sys.executable, __file__, '--clients-worker', str(port), str(n_read),
+             str(n_still)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+        line = self.proc.stdout.readline().split()
+        if not line or line[0] != 'ready':
+            raise RuntimeError(f'the clients did not connect ({line})')
+        self.channels = int(line[1])
+        self.pid = self.proc.pid
+
+    def close(self) -> int:
+        self.proc.stdin.close()
+        out = self.proc.stdout.read().split()
+        self.proc.wait(timeout=30)
+        return int(out[1]) if len(out) > 1 else 0
+
+
+# --- the sink alone, in this process ---------------------------------------------------------
+#: one 20 ms tick of the node at real_time_factor 10 with three sensors (measured from a
+#: client: 815 Imu messages a second per sensor, 17 a second per deck topic): (topic,
+#: type, bytes, messages per tick)
+TICK = ([(f'/sensors/s{i}/imu', 'sensor_msgs/msg/Imu', 340, 16) for i in range(3)]
+        + [(f'/deck/t{i}', 'std_msgs/msg/Float64MultiArray', 1100, 1) for i in range(8)]
+        + [('/deck/markers', 'visualization_msgs/msg/MarkerArray', 8000, 1)])
+
+
+def tick_cost(n_read: int, n_still: int, seconds: float, thinning: bool) -> dict:
+    """Feed a FoxgloveSink the node's stream at 50 ticks a second on this thread, with an
+    audience in another process: the thread CPU the writes take per wall second, the
+    ticks kept (of 50 a second: a tick that overruns delays the next), and the share of
+    messages thinned away."""
+    from bridge_sim.ros import foxglove_server as fs
+
+    kw = {} if thinning else {'fanout_per_s': 1e12, 'fanout_bytes_per_s': 1e18}
+    share, fs.TICK_SHARE = fs.TICK_SHARE, fs.TICK_SHARE if thinning else 1e9
+    sink = fs.FoxgloveSink(port=0, **kw)
+    payload = {size: bytes(size) for _, _, size, _ in TICK}
+    try:
+        for topic, typ, size, _ in TICK:
+            sink.write(topic, typ, payload[size], 1)
+        aud = Audience(sink.port, n_read, n_still) if n_read + n_still else None
+        try:
+            period, ticks, busy = 0.02, 0, 0.0
+            t0 = time.monotonic()
+            nxt = t0
+            while time.monotonic() - t0 < seconds:
+                c0 = time.thread_time()
+                for topic, typ, size, n in TICK:
+                    for _ in range(n):
+                        sink.write(topic, typ, payload[size], time.time_ns())
+                busy += time.thread_time() - c0
+                ticks += 1
+                nxt += period
+                time.sleep(max(0.0, nxt - time.monotonic()))
+            wall = time.monotonic() - t0
+        finally:
+            got = aud.close() if aud is not None else None
+        return {'busy': 100 * busy / wall, 'ticks': ticks / wall,
+                'thinned': 100 * sink.dropped / max(sink.messages, 1), 'read': got}
+    finally:
+        sink.close()
+        fs.TICK_SHARE = share
+
+
+def tick_costs(seconds: float) -> None:
+    print("\nthe sink alone (this process): the node's stream at factor 10, 50 ticks/s; "
+          "busy: the writes' thread CPU, % of the wall time; ticks: kept per second (50 "
+          'asked); thinned: messages not handed to the server')
+    print(f'  {"audience":34s} {"thinning":>8s} {"busy %":>7s} {"ticks/s":>7s} '
+          f'{"thinned":>7s} {"read":>9s} {"load":>5s}')
+    for n_read, n_still in ((0, 0), (10, 0), (50, 50)):
+        for thinning in (False, True):
+            r = tick_cost(n_read, n_still, seconds, thinning)
+            read = '' if r['read'] is None else f'{r["read"] / 1e6:6.1f} MB'
+            print(f'  {n_read + n_still:3d} clients ({n_still:2d} never read)'
+                  f'{"":10s} {"on" if thinning else "off":>8s} {r["busy"]:7.1f} '
+                  f'{r["ticks"]:7.1f} {r["thinned"]:6.0f}% {read:>9s} '
+                  f'{os.getloadavg()[0]:5.1f}', flush=True)
+
+
+# --- the node ------------------------------------------------------------------------------
+def start_node(port: int, factor: float, prefix: Path | None) -> subprocess.Popen:
+    exe = (prefix or Path(sys.prefix)) / 'bin' / 'bridge-sim'
+    args = [str(exe), 'run', '--foxglove', '--foxglove-port', str(port), '--ros-args',
+            '-p', f'real_time_factor:={factor}', '-p', 'sensors:=true',
+            '-p', 'initial_wind_speed:=30.0']
+    return subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def stop(proc):
+    proc.send_signal(signal.SIGINT)
+    try:
+        proc.wait(timeout=20)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
+class Listener:
+    """/diagnostics in this process: the node's own achieved factor."""
+
+    def __init__(self):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+
+        from msgs_adapter.ros_msgs import diagnostics_values
+
+        self.ctx = Context()
+        rclpy.init(context=self.ctx)
+        self.node = rclpy.create_node('bench_foxglove_clients', context=self.ctx)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self.seen: list[tuple[float, dict]] = []
+        self.node.create_subscription(
+            DiagnosticArray, '/diagnostics',
+            lambda m: self.seen.extend((time.monotonic(), v) for k, v in
+                                       diagnostics_values(m).items() if 'bridge' in k), 10)
+
+    def spin(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.ex.spin_once(timeout_sec=0.05)
+
+    def since(self, t0: float) -> tuple[float, float, float]:
+        """(factor: bridge seconds per wall second between the first and last status
+        since t0, bridge seconds simulated, median tick time [ms])."""
+        got = [(t, float(v['sim_time [s]']), float(v.get('tick_time [ms]', 'nan')))
+               for t, v in self.seen if t >= t0 and 'sim_time [s]' in v]
+        if len(got) < 2:
+            return float('nan'), float('nan'), float('nan')
+        ticks = sorted(g[2] for g in got)
+        sim = got[-1][1] - got[0][1]
+        return sim / (got[-1][0] - got[0][0]), sim, ticks[len(ticks) // 2]
+
+    def close(self):
+        import rclpy
+
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.ctx)
+
+
+def step(lis: Listener, pid: int, seconds: float, settle: float = 3.0,
+         audience: int | None = None) -> dict:
+    lis.spin(settle)
+    t0, c0 = time.monotonic(), cpu_seconds(pid)
+    a0 = cpu_seconds(audience) if audience else 0.0
+    lis.spin(seconds)
+    wall = time.monotonic() - t0
+    cpu = cpu_seconds(pid) - c0
+    factor, sim, tick = lis.since(t0)
+    return {'factor': factor, 'rss': rss_mb(pid), 'cpu': 100 * cpu / wall,
+            'cost': 1e3 * cpu / wall / factor if factor > 0 else float('nan'),
+            'tick': tick, 'load': os.getloadavg()[0],
+            'audience': 100 * (cpu_seconds(audience) - a0) / wall if audience else 0.0}
+
+
+def run_version(label: str, prefix: Path | None, factor: float, seconds: float) -> list:
+    port = free_port()
+    lis = Listener()
+    node = start_node(port, factor, prefix)
+    rows = []
+    try:
+        lis.spin(0.0)
+        deadline = time.monotonic() + 120
+        while not lis.seen and time.monotonic() < deadline:  # the node is up
+            lis.spin(0.5)
+        if not lis.seen:
+            raise RuntimeError(f'{label}: the node published no /diagnostics in 120 s')
+        rows.append(('0 clients', step(lis, node.pid, seconds, settle=5.0), None))
+        for n_read, n_still in ((10, 0), (50, 50)):
+            aud = Audience(port, n_read, n_still)
+            try:
+                r = step(lis, node.pid, seconds, audience=aud.pid)
+            finally:
+                got = aud.close()
+            rows.append((f'{n_read + n_still} clients ({n_still} never read; '
+                         f'{aud.channels} channels each)', r, got))
+        rows.append(('all gone (5 s later)', step(lis, node.pid, seconds, settle=5.0), None))
+    finally:
+        stop(node)
+        lis.close()
+    base = rows[0][1]['factor']
+    print(f'\n{label}: real_time_factor {factor:g} asked', flush=True)
+    print('  factor: bridge s per wall s; ratio: to 0 clients; CPU: the node, % of one '
+          'core; ms/s: node CPU per simulated second; tick: median tick time; clients: '
+          'their process, % of one core; read: bytes the reading clients got')
+    print(f'  {"step":46s} {"factor":>6s} {"ratio":>5s} {"RSS MB":>6s} {"CPU %":>5s} '
+          f'{"ms/s":>5s} {"tick":>5s} {"load":>5s} {"clients":>7s} {"read":>8s}')
+    for name, r, got in rows:
+        served = '' if got is None else f'{got / 1e6:6.1f} MB'
+        print(f'  {name:46s} {r["factor"]:6.2f} {r["factor"] / base:5.2f} '
+              f'{r["rss"]:6.0f} {r["cpu"]:5.0f} {r["cost"]:5.0f} {r["tick"]:5.1f} '
+              f'{r["load"]:5.1f} {r["audience"]:6.0f}% {served:>8s}', flush=True)
+    return rows
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    ap.add_argument('--seconds', type=float, default=8.0, help='measured seconds per step')
+    ap.add_argument('--factor', type=float, default=10.0, help='real_time_factor asked')
+    ap.add_argument('--baseline', type=Path, metavar='DIR',
+                    help='another checkout with its own .venv, measured in the same run')
+    ap.add_argument('--sink-only', action='store_true',
+                    help="only the in-process section (the sink fed the node's stream)")
+    ap.add_argument('--clients-worker', nargs=3, type=int, help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.clients_worker:
+        return clients_worker(*args.clients_worker)
+    print(f'{cpu_model()}, {os.cpu_count()} CPUs, load {os.getloadavg()[0]:.1f} at start',
+          flush=True)
+    tick_costs(args.seconds)
+    if args.sink_only:
+        return 0
+    run_version('this checkout', None, args.factor, args.seconds)
+    if args.baseline is not None:
+        run_version(f'baseline {args.baseline}', args.baseline.resolve() / '.venv',
+                    args.factor, args.seconds)
+    print(f'\nload {os.getloadavg()[0]:.1f} at the end')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,146 @@
+"""The Foxglove audience never sets the simulation's pace (issue 31.9): each client has a
+bounded queue of its own, a numerous audience is thinned, the SDK's log lines are
+bounded and escaped. Real node, real WebSocket clients on 127.0.0.1; no timing
+assertion: ticks and messages are counted, memory is compared with what an unbounded
+queue would hold."""
+from __future__ import annotations
+
+import io
+import logging
+import os
+
+import pytest
+
+from support.ros import bridge_node, spin_until
+
+
+def _rss_mb() -> float:
+    with open(f'/proc/{os.getpid()}/status') as f:
+        for line in f:
+            if line.startswith('VmRSS:'):
+                return int(line.split()[1]) / 1024
+    raise AssertionError('no VmRSS')
+
+
+@pytest.mark.ros
+def test_clients_that_never_read_neither_grow_memory_nor_stop_the_ticks(ros_context):
+    """20 clients subscribe to every channel and never read a byte again; one more reads.
+    While the node writes 40 000 more messages to the sink (about 20 MB to each client:
+    held for them, 400 MB), the node's memory grows by less than what the bounded queues
+    can hold (20 x CLIENT_BACKLOG x the largest message, plus 30 MB of slack), the ticks
+    go on (counted), the reading client keeps receiving, and when the silent ones leave
+    their subscriptions go and the node goes on."""
+    from bridge_sim.ros.foxglove_server import CLIENT_BACKLOG, FoxgloveSink
+    from support.foxglove_ws import FoxgloveClient
+
+    node, ex = bridge_node(ros_context, sensors=True, real_time_factor=10.0,
+                           initial_wind_speed=30.0)
+    fox = FoxgloveSink(port=0)
+    node.add_tap(fox)
+    silent, reader = [], None
+    try:
+        assert spin_until(ex, lambda: fox.messages > 200, timeout=60)
+        for _ in range(20):
+            c = FoxgloveClient('127.0.0.1', fox.port)
+            assert spin_until(ex, lambda c=c: len(c.by_topic) >= 10, timeout=30), c.by_topic
+            for topic in list(c.by_topic):
+                c.subscribe(topic)
+            silent.append(c)
+        reader = FoxgloveClient('127.0.0.1', fox.port)
+        assert spin_until(ex, lambda: len(reader.by_topic) >= 10, timeout=30)
+        imu = next(t for t in reader.by_topic if t.endswith('/imu'))
+        sub = reader.subscribe(imu)
+        n_topics = len(silent[0].by_topic)
+        assert spin_until(ex, lambda: fox.subscriptions == 20 * n_topics + 1, timeout=30), \
+            fox.subscriptions
+        for c in silent:
+            c.stop_reading()
+        # fill what the kernel and the queues hold, then measure
+        start = fox.messages
+        assert spin_until(ex, lambda: fox.messages > start + 10_000, timeout=300)
+        rss0, ticks0, got0, msgs0 = _rss_mb(), node.loop.ticks, len(reader.messages), \
+            fox.messages
+        largest = 0
+        while fox.messages < msgs0 + 40_000:
+            assert spin_until(ex, lambda m=fox.messages: fox.messages > m + 1000,
+                              timeout=300), 'the node stopped writing'
+            largest = max(largest, _rss_mb() - rss0)
+        ticks = node.loop.ticks - ticks0
+        got = sum(1 for s, _, _ in list(reader.messages)[got0:] if s == sub)
+        # the largest message a client holds: deck/markers, under 16 kB at N = 128
+        bound = 20 * CLIENT_BACKLOG * 16e3 / 1e6 + 30
+        assert largest < bound, (largest, bound)
+        assert ticks > 100, ticks  # 40 000 messages are >= 300 ticks at 3 sensors
+        assert got > 100, got  # the reading client is still served
+        for c in silent:
+            c.close()
+        silent = []
+        assert spin_until(ex, lambda: fox.subscriptions == 1, timeout=60), fox.subscriptions
+        ticks1 = node.loop.ticks
+        assert spin_until(ex, lambda: node.loop.ticks > ticks1 + 50, timeout=60)
+    finally:
+        for c in silent + ([reader] if reader else []):
+            c.close()
+        node.close()
+
+
+class _Clock:
+    def __init__(self):
+        self.t = 0.0
+
+    def __call__(self):
+        return self.t
+
+
+class _Sink:
+    fanout_per_s = 1000.0
+    fanout_bytes_per_s = 1e12
+
+
+def test_thinning_is_even_and_spares_the_slow_topics():
+    """Over the budget every topic offered faster than THIN_FLOOR_HZ passes the same
+    share, evenly spread; a slow topic passes whole. 10 clients x (800 + 4) messages a
+    second against 1000 client-messages a second: k = 8.04, so the fast topic passes
+    one message in 8.04 (12.4 %, to within one message of a window) and the 4 Hz one all."""
+    from bridge_sim.ros.foxglove_server import WINDOW_S, _Thinning
+
+    clock = _Clock()
+    thin = _Thinning(_Sink(), clock=clock)
+    passed = {'fast': [], 'slow': []}
+    for window in range(6):
+        for i in range(400):  # 800 Hz over a window of 0.5 s
+            clock.t = window * WINDOW_S + i * WINDOW_S / 400
+            passed['fast'].append(thin.admit('fast', 10, 300))
+            if i % 200 == 0:  # 4 Hz
+                passed['slow'].append(thin.admit('slow', 10, 300))
+    assert thin.k == pytest.approx(10 * 804 / 1000, rel=1e-3)
+    late = passed['fast'][800:]  # after the first window and the one measured
+    assert abs(sum(late) - len(late) / thin.k) <= 4, (sum(late), len(late) / thin.k)
+    at = [i for i, p in enumerate(late) if p]
+    gaps = [b - a for a, b in zip(at, at[1:])]
+    assert set(gaps) <= {8, 9}, set(gaps)  # evenly: one in 8 or 9
+    assert all(passed['slow'])
+
+
+def test_sdk_log_lines_are_few_and_escaped():
+    """The SDK's log records: one line per kind per LOG_PERIOD_S with the count of the
+    others; a newline and an ESC in a record (a client's text echoed) are shown escaped."""
+    from bridge_sim.ros.foxglove_server import LOG_PERIOD_S, SdkLog
+
+    out, clock = io.StringIO(), _Clock()
+    h = SdkLog(stream=out, clock=clock)
+    log = logging.getLogger('foxglove.test_sdk_log')
+    rec = log.makeRecord(log.name, logging.ERROR, __file__, 1,
+                         'Invalid message from 127.0.0.1:1: %s',
+                         ('x\nbridge-sim: error: forged\x1b[31m',), None)
+    for i in range(1000):
+        clock.t = i * 0.001
+        h.handle(rec)
+    clock.t = LOG_PERIOD_S + 1
+    h.handle(rec)
+    lines = out.getvalue().splitlines()
+    assert len(lines) == 2, lines
+    assert lines[0] == ('foxglove: error: Invalid message from 127.0.0.1:1: '
+                        'x\\nbridge-sim: error: forged\\x1b[31m')
+    assert lines[1].endswith('(999 more like it in 5 s)')
+    assert '\x1b' not in out.getvalue()
