@@ -189,3 +189,39 @@ def test_a_zstd_bomb_chunk_is_refused_before_it_is_allocated(tmp_path, declared,
     # for what the commands themselves import and allocate
     grew = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before
     assert grew < 200 * 1024, f'peak RSS grew by {grew} KiB'
+
+
+def test_a_message_record_over_its_bound_is_skipped_unread_and_counted(tmp_path):
+    """A message record outside chunks declaring more than MAX_RECORD_BYTES (here real:
+    the file holds all of it) is skipped unread as a corrupt record naming its size; the
+    message after it is read, and the peak memory does not grow by the record's size."""
+    import resource
+
+    from mcap.data_stream import RecordBuilder
+    from mcap.records import Channel, DataEnd, Footer, Header, Message, Schema
+
+    from msgs_adapter.mcap.reader import MAX_RECORD_BYTES, MessageReader
+
+    b = RecordBuilder()
+    Header(profile='ros2', library='crafted').write(b)
+    Schema(id=1, name='std_msgs/msg/Float64', encoding='ros2msg', data=b'float64 data').write(b)
+    Channel(id=1, schema_id=1, topic='/wind/speed', message_encoding='cdr',
+            metadata={}).write(b)
+    good = b'\x00\x01\x00\x00' + bytes(8)
+    huge = MAX_RECORD_BYTES + 2**20
+    Message(channel_id=1, sequence=0, log_time=1, publish_time=1, data=bytes(huge)).write(b)
+    Message(channel_id=1, sequence=1, log_time=2, publish_time=2, data=good).write(b)
+    DataEnd(data_section_crc=0).write(b)
+    Footer(summary_start=0, summary_offset_start=0, summary_crc=0).write(b)
+    bag = tmp_path / 'huge'
+    bag.mkdir()
+    (bag / 'huge_0.mcap').write_bytes(MAGIC + b.end() + MAGIC)
+    del b
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    reader = MessageReader(bag)
+    got = list(reader)
+    grew = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before
+    assert [(m.topic, m.log_time_ns, m.data) for m in got] == [('/wind/speed', 2, good)]
+    assert any(f'declares {huge + 22} bytes, more than the {MAX_RECORD_BYTES}' in p
+               for p in reader.problems), reader.problems
+    assert grew < huge // 1024 // 2, f'peak RSS grew by {grew} KiB'  # never read whole

@@ -291,3 +291,97 @@ def test_a_hostile_websocket_client_leaves_the_foxglove_server_serving(capfd):
         fox.close()
     err = capfd.readouterr().err
     assert 'Traceback' not in err and 'Exception' not in err, err[-3000:]
+
+
+def test_an_imu_message_larger_than_an_imu_can_be_is_refused_unkept(domain_id):
+    """Issue 31.2: a 64 kB message on an Imu topic (an Imu is about 330 bytes and its frame
+    id) is refused before the monitor keeps it (guard.MAX_BYTES), counted and warned
+    about; a good sample after it is still taken."""
+    from sensor_msgs.msg import Imu
+
+    from bridge_sim.ros.guard import MAX_BYTES
+    from bridge_sim.ros.monitor import MonitorNode
+    from bridge_sim.ros.sensors import imu_msg
+
+    peer = Peer(domain_id)
+    imu = peer.node.create_publisher(Imu, 'sensors/s1/imu', 10)
+    ros, mon = _session(domain_id, lambda ctx: MonitorNode(context=ctx), 'single')
+    try:
+        assert _spin_both(ros, peer, lambda: imu.get_subscription_count() > 0, 15)
+        huge = b'\x00\x01\x00\x00' + bytes(64 * 1024)
+        assert len(huge) > MAX_BYTES['sensor_msgs/msg/Imu']
+        c = mon.guard.counts
+        assert _send_until(ros, peer, [(imu, huge)], lambda: c.get('sensor s1', 0) >= 1), c
+        assert f"more than the {MAX_BYTES['sensor_msgs/msg/Imu']}" in mon.guard.last
+        assert not mon._pending['s1'].raw  # nothing of it kept
+        good = imu_msg(5 * 10**9, 's1', 0.25, 1e-6)
+        assert _send_until(ros, peer, [(imu, good)], lambda: mon._pending['s1'].raw), \
+            'a good sample after the huge one was not taken'
+    finally:
+        mon.close()
+        ros.__exit__(None, None, None)
+        peer.close()
+
+
+def test_garbage_on_clock_leaves_the_wind_publisher_and_the_recorder_going(domain_id,
+                                                                           tmp_path):
+    """Issue 31.1, the other /clock subscribers: `bridge-sim wind --follow-clock` (its own
+    /clock subscription) and `bridge-sim record --use-sim-time` (rclpy's TimeSource) take
+    raw CDR garbage on /clock and go on: the wind follows the good clock after it, and the
+    recorder records a message stamped from it."""
+    import rclpy
+    from rclpy.parameter import Parameter
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import String
+
+    from bridge_sim.physics.wind.profiles import constant
+    from bridge_sim.ros.lifecycle import RosSession
+    from bridge_sim.ros.recorder import Recorder
+    from bridge_sim.ros.wind_publisher import WindPublisher
+    from msgs_adapter.mcap import BagWriter, read_messages
+
+    peer = Peer(domain_id)
+    ros = RosSession(signals=False, domain_id=domain_id, executor='single').__enter__()
+    wind = WindPublisher(constant(20.0), 1e9, context=ros.context,
+                         follow_clock=True, quiet=True, rate=50.0)
+    ros.add(wind.node)
+    wind.start()
+    rec_node = ros.add(rclpy.create_node('bridge_recorder', context=ros.context,
+                                         parameter_overrides=[Parameter('use_sim_time',
+                                                                        value=True)]))
+    writer = BagWriter(tmp_path / 'bag', log_time='sim')
+    recorder = Recorder(rec_node, writer, topics=['probe'], use_sim_time=True)
+    try:
+        clock = peer.node.create_publisher(Clock, '/clock', 10)
+        probe = peer.node.create_publisher(String, 'probe', 10)
+        assert _spin_both(ros, peer, lambda: clock.get_subscription_count() >= 2
+                          and 'probe' in str(recorder.subscriptions), 15), \
+            (clock.get_subscription_count(), recorder.subscriptions)
+        for data in GARBAGE:
+            clock.publish(data)
+        _spin_both(ros, peer, lambda: False, 0.3)
+
+        def tick(k):
+            msg = Clock()
+            msg.clock.sec, msg.clock.nanosec = 1000 + k // 10, (k % 10) * 100_000_000
+            return msg
+
+        k = 0
+
+        def more():
+            nonlocal k
+            k += 1
+            clock.publish(tick(k))
+            probe.publish(String(data=f'p{k}'))
+            return wind.clock is not None and wind.sent > 0 and \
+                writer.counts().get('/probe', 0) > 0
+
+        assert _spin_both(ros, peer, more, 20), (wind.clock, wind.sent, writer.counts())
+        assert wind.clock >= 1000 * 10**9
+    finally:
+        recorder.destroy()
+        writer.close()
+        ros.__exit__(None, None, None)
+        peer.close()
+    stamps = [m.log_time_ns for m in read_messages(tmp_path / 'bag', topics=['/probe'])]
+    assert stamps and min(stamps) >= 1000 * 10**9, stamps  # stamped from the good /clock

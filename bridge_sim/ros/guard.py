@@ -13,6 +13,13 @@ hands that exception to ``executor_failure`` while the context is still valid.
                              qos, raw=True)
     guard.total, guard.counts, guard.last      # for /diagnostics
 
+A raw subscription's callback can be given ``max_bytes``: a message larger than its type
+can sensibly be (``MAX_BYTES``) is refused before the callback sees it (nothing decoded,
+recorded or kept), counted and warned about like an undecodable one. What the CDR itself
+declares (a sequence or string length beyond the payload) is checked by the decoder:
+rclpy's deserializer, or ``msgs_adapter.ros_msgs``' in-place readers, which check every
+length against the bytes there are before reading.
+
 A signal's KeyboardInterrupt and rclpy's ExternalShutdownException pass through, and so
 does anything raised once ``alive()`` is false (the context shutting down: a publish that
 fails then is the shutdown, not a peer).
@@ -26,6 +33,13 @@ from collections.abc import Callable
 WARN_PERIOD_S = 5.0
 #: characters of an exception text kept (a hostile payload can be echoed in it)
 TEXT_LIMIT = 200
+#: the largest CDR a subscribed message may be [bytes], by type: a Float64 is 12 bytes; an
+#: Imu about 330 plus its frame id (a ROS name: at most a few hundred characters)
+MAX_BYTES = {'std_msgs/msg/Float64': 64, 'sensor_msgs/msg/Imu': 4096}
+
+
+class OversizeError(ValueError):
+    """A peer's message larger than its type can sensibly be."""
 
 
 def describe(exc: BaseException) -> str:
@@ -87,12 +101,18 @@ class PeerGuard:
             except Exception:  # noqa: BLE001 - reporting must not fail the callback
                 pass
 
-    def wrap(self, source: str, fn: Callable, fallback: Callable | None = None) -> Callable:
+    def wrap(self, source: str, fn: Callable, fallback: Callable | None = None, *,
+             max_bytes: int | None = None) -> Callable:
         """``fn`` guarded: on an exception ``failed(source, exc)``, then
-        ``fallback(exc, *args)`` is returned (None without one)."""
+        ``fallback(exc, *args)`` is returned (None without one). With ``max_bytes`` (a raw
+        subscription: the first argument is the message's bytes) a longer message is such
+        a failure before ``fn`` is called."""
 
         def guarded(*args):
             try:
+                if max_bytes is not None and len(args[0]) > max_bytes:
+                    raise OversizeError(f'{len(args[0])} bytes, more than the {max_bytes} '
+                                        'its type can hold')
                 return fn(*args)
             except BaseException as exc:
                 if _passes(exc) or not self.alive():

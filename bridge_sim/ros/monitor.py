@@ -61,7 +61,7 @@ from rclpy.qos import (
 from bridge_sim.identification import IdentificationError
 from bridge_sim.identification.live import SlidingWindows
 from bridge_sim.identification.times import span
-from bridge_sim.ros.guard import PeerGuard
+from bridge_sim.ros.guard import MAX_BYTES, PeerGuard
 from msgs_adapter import ros_msgs as rm
 
 IMU_TYPE = 'sensor_msgs/msg/Imu'
@@ -173,8 +173,9 @@ class MonitorNode(Node):
         self.twin = TwinPart(self, twin, on_twin)
         guard = self.guard.wrap
         wind_qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
-        self.create_subscription(Float64, 'wind/speed', guard('wind/speed', self._on_wind),
-                                 wind_qos, raw=True)
+        self.create_subscription(Float64, 'wind/speed', guard(
+            'wind/speed', self._on_wind, max_bytes=MAX_BYTES['std_msgs/msg/Float64']),
+            wind_qos, raw=True)
         # wall-clock timers: with use_sim_time the ROS clock may run 100s of times faster
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0, guard('discovery', self._discover), clock=steady)
@@ -203,7 +204,10 @@ class MonitorNode(Node):
                              reliability=ReliabilityPolicy.BEST_EFFORT)
             self._pending[channel] = _Pending()
             # raw: the stamp and z are read from the CDR bytes (0.5 us, not 50 us a sample)
-            self.create_subscription(Imu, name, self._pending[channel], qos, raw=True)
+            # a message larger than an Imu can be is refused before it is kept
+            self.create_subscription(Imu, name, self.guard.wrap(
+                f'sensor {channel}', self._pending[channel],
+                max_bytes=MAX_BYTES[IMU_TYPE]), qos, raw=True)
             self.get_logger().info(f'accelerometer {channel}: {name}')
 
     def _on_wind(self, cdr: bytes):

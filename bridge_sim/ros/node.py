@@ -25,7 +25,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from bridge_sim.failures import USER_ERRORS
 from bridge_sim.io.bridge import load_params
 from bridge_sim.io.work import inputs_checked
-from bridge_sim.ros.guard import PeerGuard, parameters_fallback, service_fallback
+from bridge_sim.ros.guard import MAX_BYTES, PeerGuard, parameters_fallback, service_fallback
 from bridge_sim.ros.parameters import (
     MONITORING_PARAMETERS,
     clock_choice,
@@ -120,8 +120,9 @@ class BridgeNode(Node):
         guard = self.guard = PeerGuard(self.get_logger(), alive=self.context.ok,
                                        on_failure=lambda source, text:
                                        self._event(Severity.WARN, f'{source}: dropped: {text}'))
-        self.create_subscription(Float64, T.WIND, guard.wrap(T.WIND, self._on_wind),
-                                 wind_qos, raw=True)
+        self.create_subscription(Float64, T.WIND, guard.wrap(
+            T.WIND, self._on_wind, max_bytes=MAX_BYTES['std_msgs/msg/Float64']),
+            wind_qos, raw=True)
         self.create_service(Trigger, '~/reset', guard.wrap('~/reset', self._on_reset,
                                                             service_fallback))
         self.create_service(SetBool, '~/pause', guard.wrap('~/pause', self._on_pause,

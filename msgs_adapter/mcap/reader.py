@@ -27,6 +27,11 @@ MAGIC = b'\x89MCAP0\r\n'
 #: chunk can expand to 1 GiB). Writers close a chunk at about 1 MiB (rosbag2: 768 KiB,
 #: BagWriter's chunk_size); only a single message bigger than that makes a larger one.
 MAX_CHUNK_BYTES = 64 * 2**20
+#: any one record's bound, checked on the length it declares before it is read: a chunk's
+#: compressed data (at most its bound, plus what a compressor adds to data that does not
+#: compress) or a message outside chunks. A longer one is skipped as a corrupt record and
+#: counted; the reader goes on with the next.
+MAX_RECORD_BYTES = MAX_CHUNK_BYTES + 2**20
 
 
 class ChunkTooLargeError(McapFileError):
@@ -255,7 +260,7 @@ def _records(f, start: int, size: int):
 
     f.seek(start)
     reader = StreamReader(f, skip_magic=True, emit_chunks=True,
-                          record_size_limit=max(0, size - start))
+                          record_size_limit=max(0, min(size - start, MAX_RECORD_BYTES)))
     pos = start
     for rec in reader.records:
         yield pos, rec
@@ -412,6 +417,9 @@ class _Scan:
         if hl is None or pos + 9 + hl[1] > size:
             state.damage.append(Damage(state.path, 'truncated', pos, reason))
             return None
+        if hl[1] > MAX_RECORD_BYTES:
+            reason = (f'declares {hl[1]} bytes, more than the {MAX_RECORD_BYTES} a record '
+                      'may hold: skipped unread')
         state.damage.append(Damage(state.path, 'corrupt record', pos,
                                    f'opcode 0x{hl[0]:02x}: {reason}'))
         self.lost = None
