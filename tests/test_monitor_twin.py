@@ -226,3 +226,70 @@ def test_the_view_draws_the_predicted_diagram_into_a_verified_rrd(tmp_path):
     assert op['source'] == 'sensors'
     assert op['amplitude_m'] == pytest.approx(2 ** 0.5 * 0.02 / (2 * 3.141592653589793 * f)
                                               ** 2, rel=1e-12)
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+def test_monitor_with_config_beside_a_simulated_bridge_publishes_its_twin(ros_context,
+                                                                          design_file):
+    """End to end: a buffeted FD bridge (N = 32, sensors at 5 Hz) at two winds, the
+    monitor identifying its 300 s windows from the Imu topics and recalibrating the
+    design after each: monitor/twin carries a forecast from both winds, the stations
+    from bridge/description, and /diagnostics the twin keys."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+    from std_msgs.msg import Float64, String
+
+    from bridge_sim.ros.monitor import MonitorNode
+    from msgs_adapter.ros_msgs import diagnostics_values
+
+    winds = (16.0, 24.0)
+    node, ex = bridge_node(ros_context, sensors=True, sensor_rate=5.0, n_intervals=32,
+                           time_step=0.04, turbulence_intensity=0.1, initial_amplitude=0.0,
+                           initial_wind_speed=winds[0], real_time_factor=50.0)
+    mon = MonitorNode(context=ros_context, parameter_overrides=[
+        Parameter('window_s', value=300.0), Parameter('hop_s', value=300.0),
+        Parameter('fmin_hz', value=0.2), Parameter('fmax_hz', value=2.0),
+        Parameter('config_file', value=str(design_file))])
+    ex2 = SingleThreadedExecutor(context=ros_context)
+    ex2.add_node(mon)
+    lis = Node('twin_e2e_listener', context=ros_context)
+    ex2.add_node(lis)
+    twins, diags = [], []
+    lis.create_subscription(String, 'monitor/twin', lambda m: twins.append(m.data),
+                            QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    lis.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 50)
+    wind = lis.create_publisher(Float64, 'wind/speed', 10)
+    stop = threading.Event()
+    spinner = threading.Thread(target=lambda: [ex2.spin_once(timeout_sec=0.01)
+                                               for _ in iter(stop.is_set, True)])
+    spinner.start()
+    try:
+        def tick():  # the second wind once a window is identified at the first
+            wind.publish(Float64(data=winds[min(len(mon.live.windows), 1)]))
+            return mon.twin.recalibrations >= 2 and json.loads(twins[-1])['windows'] >= 2
+        assert spin_until(ex, tick, timeout=400), (mon.live.notes, mon.twin.doc)
+        assert spin_until(ex, lambda: any('twin_windows' in v for d in diags[-3:]
+                                          for v in diagnostics_values(d).values()),
+                          timeout=10)
+    finally:
+        stop.set()
+        spinner.join()
+        mon.close()
+        node.close()
+    doc = json.loads(twins[-1])
+    assert doc['schema'] == 'bridge-sim-twin/1'
+    assert sorted(doc['stations']) == ['mid', 'quarter', 'three_quarter']
+    got = [w.wind_m_per_s for w in mon.live.windows]
+    assert any(abs(u - winds[1]) < 0.5 for u in got), got
+    # two winds spread by a third, A1 and S1 matched at MAC >= 0.6: a forecast (seen:
+    # 40.6 [30.3, 58.5] m/s from two 300 s windows; the FD bridge's Uc is 34.2)
+    assert doc['reason'] is None and doc['calibrated_windows'] >= 2, doc['reason']
+    c = doc['forecast']['critical_wind_m_per_s']
+    assert c['low'] < c['value'] < c['high'] and c['value'] > max(got), c
+    last = [v for d in diags for k, v in diagnostics_values(d).items()
+            if k.startswith('bridge_sim_monitor') and 'twin_windows' in v][-1]
+    assert all(k in last for k in KEYS) and 'twin_reason' not in last, last
