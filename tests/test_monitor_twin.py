@@ -167,7 +167,8 @@ def test_without_station_positions_the_twin_goes_on_and_says_so(ros_context, des
     ('bridge:\n  span: [1\n', 'not valid YAML'),
     ('paper', 'dimensionless'),
 ])
-def test_a_bad_config_is_one_line_before_any_work(tmp_path, monkeypatch, content, want):
+def test_a_bad_config_is_one_line_before_any_work(domain_id, tmp_path, monkeypatch, content,
+                                                  want):
     from bridge_sim.io.work import CHECK_ONLY_ENV
     from support.cli import run_cli
 
@@ -180,16 +181,20 @@ def test_a_bad_config_is_one_line_before_any_work(tmp_path, monkeypatch, content
     elif content is not None:
         p.write_text(content)
     out = tmp_path / 'f.json'
-    lines = []
-    for dry in ('1', ''):  # BRIDGE_SIM_CHECK_ONLY parity: the same line, dry and real
-        monkeypatch.setenv(CHECK_ONLY_ENV, dry)
-        res = run_cli('monitor', '--config', str(p), '--json', str(out), '--duration',
-                      '30', timeout=60)
-        err = [ln for ln in res.stderr.splitlines() if ': error: ' in ln]
-        assert res.returncode == 2 and len(err) == 1, res.stderr[-2000:]
-        assert '--config' in err[0] and want in err[0] and 'Traceback' not in res.stderr
-        lines.append(err[0])
-    assert lines[0] == lines[1] and not out.exists()
+    # the option, and the node's parameter (`ros2 run bridge_sim monitor --ros-args`)
+    for flag, given in (('--config', ['--config', str(p)]),
+                        ('config_file', ['--ros-args', '-p', f'config_file:={p}'])):
+        lines = []
+        for dry in ('1', ''):  # BRIDGE_SIM_CHECK_ONLY parity: the same line, dry and real
+            monkeypatch.setenv(CHECK_ONLY_ENV, dry)
+            res = run_cli('monitor', '--json', str(out), '--duration', '30', *given,
+                          timeout=60)
+            err = [ln for ln in res.stderr.splitlines() if ': error: ' in ln]
+            assert res.returncode == 2 and len(err) == 1, res.stderr[-2000:]
+            assert f'{flag}: ' in err[0] and want in err[0], err
+            assert 'Traceback' not in res.stderr
+            lines.append(err[0])
+        assert lines[0] == lines[1] and not out.exists()
 
 
 def test_the_view_draws_the_predicted_diagram_into_a_verified_rrd(tmp_path):

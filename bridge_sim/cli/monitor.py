@@ -82,17 +82,13 @@ def main(args) -> int:
 
         check_namespace(args.namespace, '--namespace')
     if args.config is not None:  # read and checked as the node will, before any work
-        from bridge_sim.errors import BridgeSimError
         from bridge_sim.ros.monitor_twin import load_twin
 
-        try:
-            load_twin(args.config, '--config')
-        except BridgeSimError as exc:  # one line that names the option
-            text = str(exc)
-            raise C.CliError(text if '--config' in text else f'--config: {text}') from None
-    from bridge_sim.io import inputs_checked
+        load_twin(args.config, '--config')  # one line naming --config
+    if not args.ros_args:  # else the node checks its parameters (config_file) first, then
+        from bridge_sim.io import inputs_checked  # stops there under the dry check
 
-    inputs_checked('monitor')
+        inputs_checked('monitor')
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     view = None
     if choice is not None:

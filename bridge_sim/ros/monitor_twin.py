@@ -38,10 +38,17 @@ def load_twin(path: str, flag: str = 'config_file'):
     """The LiveTwin of the design bridge file ``path``: one-line errors (BridgeSimError)
     naming ``flag`` for a file that cannot be read or is not an SI bridge."""
     from bridge_sim.calibration.live import LiveTwin
+    from bridge_sim.errors import BridgeSimError, CliError, RosError
     from bridge_sim.io.bridge import load_params
 
-    design = load_params(path, flag)
-    return LiveTwin(design, source=str(path))
+    try:
+        return LiveTwin(load_params(path, flag), source=str(path))
+    except BridgeSimError as exc:  # one line that names the option or parameter
+        text = str(exc)
+        if flag in text:
+            raise
+        raise (CliError if flag.startswith('--') else RosError)(
+            f'{flag}: {text}') from None
 
 
 def window_rms(win) -> dict:
