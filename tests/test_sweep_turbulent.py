@@ -191,34 +191,41 @@ def test_cli_writes_members_fragility_and_png(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_a_plot_that_fails_keeps_the_data_and_says_so_in_one_line(tmp_path, capsys):
-    """The figure is written last: when it cannot be (here its path is a directory, a
-    real failure of the write), members.parquet, fragility.csv and sweep.json with its
-    summary are there, the error is one line naming the figure and what to do, exit 1;
-    the rerun (from the cached chunks) draws it once the path is free."""
+    """The figure is written last: when it cannot be (here a real full disk: a tmpfs that
+    holds the data, about 10 kB, but not the 50 kB PNG; a directory in its place is now
+    refused before any work, issue 31.7), members.parquet, fragility.csv and sweep.json
+    with its summary are there, the error is one line naming the figure and what to do,
+    exit 1; the rerun (from the cached chunks, copied where there is room) draws it."""
     import json
+    import shutil
+
+    from support import disk
 
     out = tmp_path / 'frag'
-    argv = ['sweep', '--out', str(out), '--wind', '22:40:2', '--turbulence', '0.15',
-            '--seeds', '2', '--duration', '100', '--n-intervals', str(N), '--dt', str(DT),
-            '--no-progress']
-    out.mkdir()
-    (out / 'fragility.png').mkdir()
-    rc = cli_main(argv)
-    cap = capsys.readouterr()
-    assert rc == 1
-    err = [ln for ln in cap.err.splitlines() if ln.strip()]
-    assert len(err) == 1 and err[0].startswith('bridge-sim sweep: error: fragility.png'), err
-    assert 'rerun' in err[0] and 'fragility.csv' in err[0]
-    assert len((out / 'fragility.csv').read_text().splitlines()) == 3
-    assert len(read_members(out / 'members.parquet')['seed']) == 4
-    doc = json.loads((out / 'sweep.json').read_text())
-    assert doc['summary']['members'] == 4 and 'fragility.png' in doc['summary']['plot_error']
-    (out / 'fragility.png').rmdir()
-    assert cli_main(argv) == 0
+    argv = ['sweep', '--wind', '22:40:2', '--turbulence', '0.15', '--seeds', '2',
+            '--duration', '100', '--n-intervals', str(N), '--dt', str(DT), '--no-progress']
+    with disk.small_disk(out, '40k') as how:
+        if how != 'tmpfs':
+            pytest.skip('mounting a small tmpfs needs root (the CI machine has it)')
+        rc = cli_main(argv + ['--out', str(out)])
+        cap = capsys.readouterr()
+        assert rc == 1
+        err = [ln for ln in cap.err.splitlines() if ln.strip()]
+        assert len(err) == 1 and err[0].startswith('bridge-sim sweep: error: fragility.png'), err
+        assert 'rerun' in err[0] and 'fragility.csv' in err[0]
+        assert not (out / 'fragility.png').exists()
+        assert len((out / 'fragility.csv').read_text().splitlines()) == 3
+        assert len(read_members(out / 'members.parquet')['seed']) == 4
+        doc = json.loads((out / 'sweep.json').read_text())
+        assert doc['summary']['members'] == 4
+        assert 'fragility.png' in doc['summary']['plot_error']
+        room = tmp_path / 'room'
+        shutil.copytree(out, room)
+    assert cli_main(argv + ['--out', str(room)]) == 0
     # turbulent chunks (outcome codes galloping 6, buffeting 7) are resumed, not redone
     assert 'damaged' not in capsys.readouterr().err
-    assert (out / 'fragility.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
-    assert 'plot_error' not in json.loads((out / 'sweep.json').read_text())['summary']
+    assert (room / 'fragility.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    assert 'plot_error' not in json.loads((room / 'sweep.json').read_text())['summary']
 
 
 @pytest.mark.parametrize('argv, words', [
