@@ -99,3 +99,43 @@ def test_the_readers_messages_escape_topic_names(tmp_path):
         m.decode()
     text = str(info.value)
     assert text.isprintable() and f'x\\n{FORGED}\\x1b[0m' in text, text
+
+
+def test_view_shows_hostile_topics_frame_ids_and_statuses_escaped(tmp_path, bridge):
+    """Names that reach the Rerun view by other paths: a recording's sensor topic and
+    frame id holding a newline and an ESC, a deck topic of the wrong type with such a name
+    in it, and a /diagnostics status whose name and message hold them. `view --save`
+    prints nothing raw, and the text log in the .rrd (log/events) holds each escaped."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    from bridge_sim.ros.sensors import imu_msg
+    from support.bags import write_bag
+    from support.rerun import frames_of, node_messages, read_rrd, simulate
+
+    params, msm = bridge
+    frames = frames_of(simulate(params, msm, 60))
+    msgs = list(node_messages(frames))
+    t0 = msgs[0].log_time_ns
+    nasty = f'x\n{FORGED}\x1b[31m'
+    for k in range(20):
+        t = t0 + k * 10**7
+        msgs.append((f'/sensors/{nasty}/imu', 'sensor_msgs/msg/Imu',
+                     imu_msg(t, f'frame\n{FORGED}\x1b[0m', 9.8, 1e-6), t, t))
+    status = DiagnosticStatus(level=DiagnosticStatus.WARN, name=f'peer {nasty}',
+                              message=f'said\n{FORGED}\x1b[2J', hardware_id='/peer',
+                              values=[KeyValue(key='k', value='v')])
+    msgs.append(('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray',
+                 DiagnosticArray(status=[status]), t0 + 5 * 10**7, t0 + 5 * 10**7))
+    msgs.append((f'/deck/{nasty}', 'std_msgs/msg/Float64', b'\0\1\0\0' + bytes(8),
+                 t0 + 6 * 10**7, t0 + 6 * 10**7))
+    bag = write_bag(tmp_path / 'bag', msgs)
+    out = tmp_path / 'view.rrd'
+    r = run_cli('view', bag, '--save', out)
+    assert r.returncode == 0, r.stderr[-2000:]
+    _check(r.stdout, r.stderr)
+    texts = [t[0] for t in read_rrd(out)['/log/events']['cols']['TextLog:text']]
+    for text in texts:
+        assert text.isprintable(), text
+    joined = '\n'.join(texts)
+    assert f'x\\n{FORGED}\\x1b[31m' in joined, texts  # the sensor topic, escaped
+    assert f'said\\n{FORGED}\\x1b[2J' in joined, texts  # the peer's status message

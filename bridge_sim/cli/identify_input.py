@@ -258,7 +258,7 @@ def read_sensors(path, names=None, progress=None):
             except Exception:  # noqa: BLE001 - garbage bytes: this status is skipped
                 skipped['/diagnostics'] += 1
                 continue
-    notes: list = [f'{n} {topic} message(s) that cannot be decoded skipped'
+    notes: list = [f'{n} {plain(topic)} message(s) that cannot be decoded skipped'
                    for topic, n in skipped.items() if n]
     bad_wind = [w for w in wind if not (math.isfinite(w) and w >= 0)]
     if bad_wind:  # as prepare does for identify: a NaN or negative reading is no wind

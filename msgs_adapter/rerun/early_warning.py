@@ -28,6 +28,8 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from bridge_sim.io.paths import controls_escaped, plain
+
 from .common import C_MARK, C_OK, C_STABLE, C_UNSTABLE, C_WARN, TIMELINE, ui
 from .diagram import dashes, log_axes, nice_ceil, nice_step
 
@@ -96,8 +98,8 @@ class EarlyWarningView:
         if gov is not None:  # the lowest wind any mode may reach zero damping (cautions too)
             text += (f'; warning on mode {gov.frequency_hz:.3g} Hz from '
                      f'{gov.earliest_m_per_s:.1f} m/s ({gov.status})')
-        rec.log(f'{ROOT}/log', rr.TextLog(text, level='WARN' if self._warn(outlook)
-                                          else 'INFO'))
+        rec.log(f'{ROOT}/log', rr.TextLog(controls_escaped(text), level='WARN'
+                                          if self._warn(outlook) else 'INFO'))
         self._canvas(outlook)
 
     def _canvas(self, outlook) -> None:
@@ -159,7 +161,8 @@ class EarlyWarningView:
         rec, log = self.rec, self.rec.log
         fc = doc.get('forecast')
         if not fc:
-            log(f'{ROOT}/log', rr.TextLog(f"twin: none ({doc.get('reason')})", level='INFO'))
+            log(f'{ROOT}/log', rr.TextLog(f"twin: none ({plain(doc.get('reason'), 300)})",
+                                          level='INFO'))
             return
         uc, fold = fc['critical_wind_m_per_s'], fc['fold_wind_m_per_s']
         amps = fc.get('amplitude_m') or []
@@ -241,7 +244,7 @@ class EarlyWarningView:
         log(f'{ROOT}/log', rr.TextLog(
             f"twin: Uc {u_c:.1f} m/s{band} ({fc['mode']}, {fc['bifurcation']}), fold "
             f"{fold_text}, from {doc.get('calibrated_windows')} window(s)"
-            + (f"; now: {doc['reason']}" if doc.get('reason') else ''),
+            + (f"; now: {plain(doc['reason'], 300)}" if doc.get('reason') else ''),
             level='WARN' if warn else 'INFO'))
 
     def _twin_warns(self, doc) -> bool:

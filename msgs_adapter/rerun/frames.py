@@ -16,6 +16,7 @@ from collections.abc import Iterable, Iterator
 
 import numpy as np
 
+from bridge_sim.io.paths import plain
 from bridge_sim.sim import topics
 from bridge_sim.sim.frame import Diag, Event, Frame, FrameExtra, Psd, Regime, Severity
 
@@ -177,13 +178,14 @@ class _Converter:
         """The message as its topic's type, or None (and a warning, once per topic)."""
         want = topics.TYPES[topic_name]
         if m.type_name != want:
-            self._bad(m, out, f'has type {m.type_name}, not {want}')
+            self._bad(m, out, f'has type {plain(m.type_name)}, not {want}')
             return None
         from rclpy.serialization import deserialize_message
         try:
             return deserialize_message(m.data, self._classes[want])
         except Exception as exc:  # noqa: BLE001 - damaged CDR: skip it, say so
-            self._bad(m, out, f'has a message that does not decode as {want} ({exc})')
+            self._bad(m, out, f'has a message that does not decode as {want} '
+                      f'({plain(exc, 200)})')
             return None
 
     def _bad(self, m, out, what):
@@ -191,7 +193,7 @@ class _Converter:
         if m.topic not in self.bad_topics:
             self.bad_topics.add(m.topic)
             out.append(Event(stamp_ns=int(m.log_time_ns), level=Severity.WARN,
-                             text=f'topic {m.topic} {what}: skipped'))
+                             text=f'topic {plain(m.topic)} {what}: skipped'))
 
     def feed(self, m) -> list:
         topic = m.topic
@@ -454,8 +456,9 @@ class _Converter:
             problem = (level, wording(d.get('message', ''))) if level in (1, 2) \
                 else None
             if problem is not None and problem != self.problem:
+                said = plain(d.get('message', ''), 300)
                 out.append(Event(stamp_ns=stamp, level=Severity(level),
-                                 text=f'{name}: {d.get("message", "")}'.strip()))
+                                 text=f'{plain(name)}: {said}'.strip()))
             self.problem = problem
             if wind is not None:
                 out += self._wind_sample(stamp, *wind)

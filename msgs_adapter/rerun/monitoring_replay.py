@@ -53,6 +53,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from bridge_sim.io.paths import plain
 from bridge_sim.sim import topics
 from bridge_sim.sim.alarms import AlarmError, AlarmMonitor, AlarmParams
 from bridge_sim.sim.config import PARAMETERS
@@ -147,7 +148,7 @@ class SensorReplay:
         if key not in self.conv.bad_topics:
             self.conv.bad_topics.add(key)
             out.append(Event(stamp_ns=int(m.log_time_ns), level=Severity.WARN,
-                             text=f'topic {m.topic} {what}: skipped'))
+                             text=f'topic {plain(m.topic)} {what}: skipped'))
 
     def feed(self, m) -> list:
         """Read one sensor message; returns warning events."""
@@ -158,7 +159,7 @@ class SensorReplay:
                        'digits, _)', out)
             return out
         if m.type_name != IMU_TYPE:
-            self._skip(m, 'type', f'has type {m.type_name}, not {IMU_TYPE}', out)
+            self._skip(m, 'type', f'has type {plain(m.type_name)}, not {IMU_TYPE}', out)
             return out
         row = imu_stamp_ns_z(m.data)
         if row is None:
@@ -166,7 +167,7 @@ class SensorReplay:
                 row = _rclpy_stamp_ns_z(m.data)
             except Exception as exc:  # noqa: BLE001 - damaged CDR: skip it, say so
                 self._skip(m, 'decode', f'has a message that does not decode as {IMU_TYPE} '
-                           f'({exc})', out)
+                           f'({plain(exc, 200)})', out)
                 return out
         stamp, a = row
         if not math.isfinite(a):

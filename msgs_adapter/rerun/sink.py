@@ -32,6 +32,7 @@ import math
 import numpy as np
 import rerun as rr
 
+from bridge_sim.io.paths import controls_escaped
 from bridge_sim.sim.frame import Event, Frame, Severity
 
 from .blueprint import default_blueprint
@@ -290,7 +291,8 @@ class RerunSink:
             return
         level = LEVELS[Severity(event.level)]
         self.rec.set_time(TIMELINE, timestamp=np.datetime64(int(event.stamp_ns), 'ns'))
-        self.rec.log('log/events', rr.TextLog(str(event.text), level=level))
+        # the net under io.paths.plain: a name that reached the text another way
+        self.rec.log('log/events', rr.TextLog(controls_escaped(str(event.text)), level=level))
         self.events += 1
 
     def close(self) -> None:
