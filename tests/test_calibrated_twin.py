@@ -137,7 +137,8 @@ def test_the_forecast_bands_hold_the_truth_and_keep_the_issue_keys():
     fc = cal.forecast(samples=200, seed=1)
     d = fc.to_dict()
     assert set(d) == {'parameters', 'critical_wind_m_per_s', 'fold_wind_m_per_s',
-                      'amplitude_m', 'mode', 'bifurcation', 'jump_m', 'method'}
+                      'amplitude_m', 'mode', 'bifurcation', 'jump_m', 'method', 'notes'}
+    assert d['notes'] == []  # a good fit at 0.45-0.85 Uc: nothing the bands do not hold
     truth = critical_mode(TRUTH, 2)
     cw = d['critical_wind_m_per_s']
     assert cw['low'] <= truth.Uc <= cw['high']

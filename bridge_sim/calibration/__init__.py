@@ -36,6 +36,9 @@ Calibration (``fit``)::
         .misfits         (Misfit: kind 'unmodelled mode' | 'residual', quantity, mode,
                           frequency_hz, windows, chi2, message), ...
         .chi2, .dof, .notes, .to_dict()
+        .inflation       the covariance's factor for a poor fit (chi2 / 2n; 1: none)
+        .warnings        what makes the bands less sure than they look: a poor fit, a
+                         prior-data conflict (a free parameter > 3 prior stds away)
         .forecast(winds_m_per_s=None, *, samples=400, confidence=0.90, seed=0,
                   progress=None) -> TwinForecast
 
@@ -53,6 +56,8 @@ Forecast (``forecast``)::
                                     unstable: {value, low, high, share}}],  # stable, a-
                    'mode': 'antisymmetric 1', 'bifurcation': one of msm.KINDS,
                    'jump_m': {value, low, high, wind_m_per_s},  # a+ at Uc
+                   'notes': [...],  # what the bands do not hold (.notes): the fit's
+                                    # warnings, a far extrapolation, windows past Uc
                    'method': {...}}
     .describe() -> str
 

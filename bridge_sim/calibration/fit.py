@@ -26,6 +26,10 @@ MAX_ITERATIONS = 40
 #: modes of two windows closer than this (relative frequency) are the same unmodelled
 #: mode in a misfit record
 SAME_MODE = 0.03
+#: a free parameter the records pull more than this many prior stds from its design
+#: value is a prior-data conflict (two-sided tail 0.3 %): the design is off beyond its
+#: prior, or a parameter held fixed is wrong and this one stands in for it
+PRIOR_CONFLICT = 3.0
 
 
 @dataclass(frozen=True)
@@ -94,6 +98,11 @@ class Calibration:
     iterations: int = 0
     mode_count: int = 2
     notes: tuple = ()
+    #: the factor the covariance was multiplied by for a poor fit (1: none)
+    inflation: float = 1.0
+    #: what makes the forecast less sure than its bands say (a poor fit, a prior-data
+    #: conflict): each a line; ``forecast`` carries them into its own notes
+    warnings: tuple = ()
 
     @property
     def parameters(self) -> dict:
@@ -142,6 +151,7 @@ class Calibration:
             'covariance': self.covariance.tolist(),
             'log_covariance': self.log_covariance.tolist(),
             'chi2': self.chi2, 'dof': self.dof, 'iterations': self.iterations,
+            'covariance_inflation': self.inflation, 'warnings': list(self.warnings),
             'matches': [m.to_dict() for m in self.matches],
             'misfits': [m.to_dict() for m in self.misfits],
             'notes': list(self.notes),
@@ -210,6 +220,10 @@ def _match(observations, modes: dict, span: float):
                 why = f'no model mode within {100 * M.FREQUENCY_TOLERANCE:.0f} %'
             elif q is not None and q < M.MAC_MIN:
                 why = f"its shape is not the model's (MAC {q:.2f} < {M.MAC_MIN:g})"
+                if abs(rel) < SAME_MODE:
+                    why += (f' at {100 * abs(rel):.1f} % of its frequency: a mode the model '
+                            'lacks, or the sensors are not as given (a position, a sign, '
+                            'or a column in other units with no unit in its name)')
             else:
                 why = 'another identified mode of its window took the model mode'
             unmatched[i] = (labels[c], q, rel, why)
@@ -443,6 +457,9 @@ def calibrate(design: BridgeParams, observations, *, free=M.DEFAULT_FREE, priors
                           matched[i][1], float(rf[k]), float(rz[k]))
                     for k, i in enumerate(prob.idx))
     misfits = _unmodelled(obs, unmatched, modes) + _residual_misfits(matches, fchi2)
+    warnings, inflation = _fit_quality(free, theta, prior_std, r, n)
+    if inflation > 1:
+        cov = cov * inflation
     fixed = [n for n in ('A3', 'A5') if n not in free]
     if fixed:
         notes.append(f'{" and ".join(fixed)} not freed: the forecast\'s U*, a+ and jump rest on '
@@ -455,4 +472,42 @@ def calibrate(design: BridgeParams, observations, *, free=M.DEFAULT_FREE, priors
                        prior_std=prior_std, params=params, matches=matches,
                        misfits=tuple(misfits), observations=obs,
                        chi2=float(rw @ rw + rz @ rz), dof=max(2 * n - len(free), 0),
-                       iterations=it_total, mode_count=count, notes=tuple(notes))
+                       iterations=it_total, mode_count=count, notes=tuple(notes),
+                       inflation=inflation, warnings=tuple(warnings))
+
+
+def _fit_quality(free, theta, prior_std, r, n) -> tuple[list, float]:
+    """(warnings, covariance inflation) of the fit whose residuals are ``r`` (n
+    frequencies, n dampings, then the priors').
+
+    A poor fit must widen the bands or warn, never reassure: when the whole chi-square
+    (data and priors, 2n residuals' worth: the priors add as many residuals as
+    parameters) is beyond MISFIT_P, the covariance is multiplied by chi2 / (2n) (the
+    Birge ratio squared: the residuals' scatter taken as the noise's), and a warning
+    says so and that the bands then hold only the free parameters' share of the error.
+    A free parameter pulled beyond PRIOR_CONFLICT prior stds is named too."""
+    from scipy.stats import chi2 as chi2_dist
+
+    warnings = []
+    total = float(r @ r)
+    dof = max(2 * n, 1)
+    inflation = 1.0
+    if chi2_dist.sf(total, dof) < MISFIT_P:
+        inflation = total / dof
+        warnings.append(
+            f'the calibrated model does not fit the records (chi2 {total:.0f} on {dof} '
+            f'residuals): the covariance is widened {inflation:.1f}x (the bands '
+            f'{math.sqrt(inflation):.1f}x), yet the bands hold only the uncertainty of the '
+            f'free parameters ({", ".join(free)}): a parameter held fixed, or the model '
+            'itself, is wrong here (see the misfits); free what they point at (the '
+            'default --free frees the damping, stiffness and A1) before trusting them')
+    for name, t, p in zip(free, theta, prior_std):
+        k = abs(float(t)) / float(p)
+        if k > PRIOR_CONFLICT:
+            warnings.append(
+                f'the records pull {name} to {math.exp(float(t)):.2f}x its design value, '
+                f'{k:.1f} prior stds away: the design is off beyond its prior, or a '
+                f'parameter held fixed is wrong and {name} stands in for it; its prior '
+                f'still pulls it back, so the bands may be too narrow: widen --prior '
+                f'{name}=... or free the parameter that is wrong')
+    return warnings, inflation

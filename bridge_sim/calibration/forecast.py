@@ -18,6 +18,10 @@ from bridge_sim.physics.model.msm import analyse_modes
 #: no cycle), then these fractions of Uc
 BETWEEN = (0.25, 0.5, 0.75)
 DEFAULT_FRACTIONS = (1.0, 1.05, 1.1, 1.2)
+#: the forecast extrapolates far when the highest wind recorded is below this fraction
+#: of the forecast Uc (the issue's records reach 0.85 Uc; at 0.6 the damping line is
+#: followed over more than its own length in the wind): a note says so
+FAR_BELOW = 0.6
 
 
 @dataclass(frozen=True)
@@ -109,6 +113,9 @@ class TwinForecast:
     bifurcation_share: dict = field(default_factory=dict)
     dropped: int = 0
     unstable: tuple = ()             # (Band [m], ...) at the same winds: a-, the unstable
+    notes: tuple = ()                # what the bands do not hold (a poor fit, a far
+    #                                  extrapolation, winds past Uc, a band no free
+    #                                  parameter moves): one line each
 
     def to_dict(self) -> dict:
         return {
@@ -123,6 +130,7 @@ class TwinForecast:
             'mode': self.mode,
             'bifurcation': self.bifurcation,
             'jump_m': {**self.jump.to_dict(), 'wind_m_per_s': self.critical_wind.value},
+            'notes': list(self.notes),
             'method': {
                 'name': 'posterior sampling through the closed-form MSM',
                 'posterior': 'Laplace (Gaussian in ln|parameter|) at the MAP of a '
@@ -153,6 +161,7 @@ class TwinForecast:
             tail = '' if low is None or low.value is None else \
                 f'; a- (unstable) {b(low, "m", ".3f")}'
             lines.append(f'  a+ at {u:.2f} m/s: {b(a, "m", ".3f")}{tail}')
+        lines += [f'  warning: {n}' for n in self.notes]
         return '\n'.join(lines)
 
 
@@ -216,9 +225,12 @@ def propagate(cal, winds_m_per_s=None, *, samples: int = 400, confidence: float 
     kept = len(ucs)
     share = {m: modes.count(m) / kept for m in sorted(set(modes))}
     kshare = {m: kinds.count(m) / kept for m in sorted(set(kinds))}
+    uc_band = _band(central.uc, ucs, confidence)
+    notes = list(getattr(cal, 'warnings', ())) + _limits(cal, central, uc_band, folds)
     return TwinForecast(
+        notes=tuple(notes),
         parameters=cal.parameters,
-        critical_wind=_band(central.uc, ucs, confidence),
+        critical_wind=uc_band,
         fold_wind=_band(central.fold, folds, confidence),
         amplitudes=tuple((u, _band(central.amplitudes[j], amps[:, j], confidence))
                          for j, u in enumerate(winds)),
@@ -228,3 +240,34 @@ def propagate(cal, winds_m_per_s=None, *, samples: int = 400, confidence: float 
         dropped=dropped,
         unstable=tuple(_band(central.unstable[j], unst[:, j], confidence)
                        for j in range(len(winds))))
+
+
+def _limits(cal, central: Outcome, uc_band: Band, folds) -> list:
+    """What the forecast's bands do not hold, from where the records lie: winds far
+    below the forecast Uc (an extrapolation the wind law's error is not in), windows at
+    or past it (a galloping deck's cycle is no decaying mode: the linear law does not
+    hold there), a Uc band that no free parameter moves (zero width)."""
+    out = []
+    winds = [o.wind_m_per_s for o in cal.observations]
+    top = max(winds, default=math.nan)
+    uc = central.uc
+    if math.isfinite(uc) and uc > 0 and math.isfinite(top):
+        if top < FAR_BELOW * uc:
+            out.append(f'the highest wind recorded, {top:.1f} m/s, is {100 * top / uc:.0f} % '
+                       f'of the forecast Uc {uc:.1f} m/s: the forecast extrapolates the '
+                       'damping law far past the records, and the bands hold the '
+                       "parameters' uncertainty, not the law's own error; records nearer "
+                       'Uc narrow and check it')
+        past = sorted({round(u, 1) for u in winds if u >= uc})
+        if past:
+            out.append(f'window(s) at {", ".join(f"{u:g}" for u in past)} m/s at or past '
+                       f'the forecast Uc {uc:.1f} m/s: either the deck was at rest there '
+                       'and the forecast is too low, or it galloped there, a cycle whose '
+                       'identified damping does not follow the linear law fitted here '
+                       '(calibrate on the windows below that wind)')
+    if uc_band.low is not None and uc_band.high is not None and \
+            uc_band.high - uc_band.low <= 1e-9 * max(abs(uc_band.high), 1.0):
+        out.append(f'no free parameter ({", ".join(cal.free)}) moves Uc: its band has no '
+                   "width and holds none of the design's uncertainty; free the damping and "
+                   'A1 (the default --free) for a band')
+    return out

@@ -6,6 +6,8 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+import numpy as np
+
 from bridge_sim.errors import AnalysisError
 
 #: the identification's finite-record bias constant c of c / (omega T) is subtracted
@@ -114,10 +116,15 @@ def observations_from_windows(windows, stations_m=None) -> list[Observation]:
     mode whose std is not finite (the jackknife failed) is left out too. Windows that
     overlap (the live monitor's sliding ones) get their ``overlap``: give one call the
     windows of one record (the windows of two records may share their times).
+    Shapes are in m/s^2: a channel whose name carries an acceleration unit ('mid [mg]',
+    'acc_g': ``identification.units.acceleration_scale``) is scaled to it, so a logger
+    that mixes units matches the model's shapes (``unit_scales`` says which).
     """
     if stations_m is not None and not isinstance(stations_m, Mapping):
         raise CalibrationError('stations_m must map each channel name to its position '
                                'along the span [m]')
+    from bridge_sim.identification.units import acceleration_scale as scale
+
     out = []
     spans = [(float(w.start_s), float(w.end_s)) for w in windows
              if w.wind_m_per_s is not None]
@@ -131,11 +138,22 @@ def observations_from_windows(windows, stations_m=None) -> list[Observation]:
         for m in w.modes:
             if not (math.isfinite(m.frequency_std_hz) and math.isfinite(m.damping_ratio_std)):
                 continue
+            shape = np.asarray(m.shape, float) * [scale(c) for c in m.channels]
+            top = float(np.max(np.abs(shape))) if shape.size else 0.0
+            shape = shape / top if top > 0 else shape
             st = None
             if stations_m is not None and all(c in stations_m for c in m.channels):
                 st = tuple(float(stations_m[c]) for c in m.channels)
             out.append(Observation(float(w.wind_m_per_s), m.frequency_hz, m.frequency_std_hz,
-                                   m.damping_ratio, m.damping_ratio_std, tuple(m.shape),
+                                   m.damping_ratio, m.damping_ratio_std, tuple(shape),
                                    tuple(m.channels), st, duration, float(w.start_s),
                                    overlap))
     return out
+
+
+def unit_scales(channels) -> dict:
+    """{channel: m/s^2 per its unit} of the channels whose names carry an acceleration
+    unit other than m/s^2 (empty: every channel in m/s^2 or without a unit)."""
+    from bridge_sim.identification.units import acceleration_scale
+
+    return {c: k for c in channels if (k := acceleration_scale(c)) != 1.0}

@@ -21,9 +21,11 @@ value and prior), each model mode against the modes identified on it, what the m
 systematically), and the forecast of the calibrated model with 90 % bands from its
 parameters' posterior (sampled): Uc and the critical mode, the bifurcation's kind, the
 fold wind (U*: down to which the deck keeps galloping), a+ at the --winds and the jump at
-Uc. --out writes the calibrated bridge file (every command reads it: `bridge-sim analyze
---config OUT`), --json the report (docs/calibration.md), --png the identified damping
-against the calibrated model and the predicted bifurcation diagram with its bands.
+Uc, and warning lines for what the bands do not hold (a poor fit, which also widens them;
+a prior-data conflict; winds far below Uc or past it). --out writes the calibrated
+bridge file (every command reads it: `bridge-sim analyze --config OUT`), --json the report
+(docs/calibration.md), --png the identified damping against the calibrated model and the
+predicted bifurcation diagram with its bands.
 
 Modes are matched by frequency and by MAC at the sensors' stations, from the recording's
 bridge/description (a CSV has none: give --stations, or modes are matched by frequency
@@ -181,6 +183,16 @@ def _check_before_work(args):
             seen[key] = f'--{flag}'
     if args.fmin is not None and args.fmax is not None and args.fmin >= args.fmax:
         raise CliError(f'--fmin {args.fmin:g} Hz is not below --fmax {args.fmax:g} Hz')
+    if args.window is not None:
+        from bridge_sim.identification.ssi import MIN_PERIODS
+        from bridge_sim.identification.window import DEFAULT_FMIN
+
+        fmin = args.fmin if args.fmin is not None else DEFAULT_FMIN
+        if args.window * fmin < MIN_PERIODS * (1 - 1e-9):
+            raise CliError(f'--window {args.window:g} s holds {args.window * fmin:.3g} periods '
+                           f'of the lowest frequency searched ({fmin:g} Hz); give --window '
+                           f'{MIN_PERIODS / fmin:g} s at least (an hour a wind resolves the '
+                           'damping), or a higher --fmin')
     design = load_params(args.config)
     try:
         free = _names(args.free)
@@ -280,9 +292,37 @@ def _identify(path, rec, args):
                                      progress=id_progress('identified window')
                                      if total > 1 else None,
                                      fmin_hz=args.fmin, fmax_hz=args.fmax)
-    for note in notes:
+    for note in collapse_notes(notes):
         _say(f'{plain(path)}: {note}')
     return windows
+
+
+#: a note repeated window after window ('window 0-50 s skipped: ...') is shown this many
+#: times, then counted
+REPEATS_SHOWN = 3
+
+
+def collapse_notes(notes) -> list:
+    """The notes with each window's repeat of the same reason ('window A-B s skipped:
+    REASON', 'window A-B s: REASON') shown REPEATS_SHOWN times, then one line counting
+    the rest: a 50 s --window over a day would print thousands of the same line."""
+    import re
+
+    out, seen, extra = [], {}, {}
+    for note in notes:
+        m = re.match(r'window [^:]*?( skipped)?: (.*)$', str(note))
+        key = None if m is None else (m.group(1), re.sub(r'[-+]?\d[\d.e+-]*', '#',
+                                                         m.group(2)))
+        if key is None or seen.get(key, 0) < REPEATS_SHOWN:
+            out.append(note)
+            if key is not None:
+                seen[key] = seen.get(key, 0) + 1
+        else:
+            extra[key] = extra.get(key, 0) + 1
+    for (skipped, _), n in extra.items():
+        out.append(f'... and {n} more window(s) {"skipped" if skipped else "noted"} for the '
+                   'same reason')
+    return out
 
 
 def _table(cal) -> list:
@@ -311,6 +351,7 @@ def _table(cal) -> list:
 
 def main(args) -> int:
     from bridge_sim.calibration import CalibrationError, calibrate, observations_from_windows
+    from bridge_sim.calibration.observations import unit_scales
     from bridge_sim.identification import IdentificationError
     from bridge_sim.io import inputs_checked
 
@@ -324,6 +365,11 @@ def main(args) -> int:
         except IdentificationError as exc:
             raise CliError(f'{plain(path)}: {exc}') from None
         where = stations or recorded
+        if stations is not None:
+            stray = sorted(set(stations) - set(rec.channels))
+            if stray:
+                _say(f'{plain(path)}: --stations {", ".join(stray)}: no such channel here '
+                     f'(its channels: {", ".join(rec.channels)}): ignored')
         if where is None:
             _say(f'{plain(path)}: sensor positions unknown (no bridge/description; '
                  '--stations gives them): modes matched by frequency alone')
@@ -332,6 +378,10 @@ def main(args) -> int:
             if missing:
                 _say(f'{plain(path)}: no position for sensor(s) {", ".join(missing)}: '
                      'modes matched by frequency alone')
+        scales = unit_scales(rec.channels)
+        if scales:
+            _say(f'{plain(path)}: shapes compared in m/s^2: ' + ', '.join(
+                f'{c} x {k:.4g}' for c, k in scales.items()) + ' (the units in their names)')
         try:
             obs = observations_from_windows(windows, where)
         except CalibrationError as exc:  # a NaN wind, a NaN damping: name the recording

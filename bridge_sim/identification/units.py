@@ -117,3 +117,30 @@ def left_out_note(found: dict, what: str = 'column') -> str:
     items = '; '.join(f'{n!r}: {k} ({why})' for n, (k, why) in found.items())
     return (f'{what}(s) left out, their names say they are not accelerations: {items} '
             '(rename a column to keep it)')
+
+
+#: m/s^2 per unit of the acceleration units a name may carry (``acceleration_scale``)
+_G = 9.80665
+_ACCEL_SCALE = {'g': _G, 'gn': _G, 'gs': _G, 'gee': _G, 'mg': 1e-3 * _G, 'ug': 1e-6 * _G,
+                'ng': 1e-9 * _G, 'gal': 1e-2, 'cm/s^2': 1e-2, 'cm/s2': 1e-2,
+                'mgal': 1e-5, 'mm/s^2': 1e-3, 'mm/s2': 1e-3, 'in/s^2': 0.0254,
+                'in/s2': 0.0254, 'ft/s^2': 0.3048, 'ft/s2': 0.3048}
+
+
+def acceleration_scale(name: str) -> float:
+    """m/s^2 per unit of the acceleration unit the name carries ('mid [mg]', 'acc_g',
+    'deck in gal': ``kind_of``'s conventions); 1.0 for m/s^2 or no unit. Shapes of
+    channels in mixed units are compared once each is scaled by it."""
+    name = str(name).strip()
+    m = _BRACKET.match(name) or _IN.match(name)
+    if m:
+        return _ACCEL_SCALE.get(_norm(m.group(2)), 1.0)
+    parts = [p for p in re.split(r'[_\s.\-]+', name) if p]
+    for k in (3, 2, 1):
+        if len(parts) <= k:
+            continue
+        for form in (_norm('_'.join(parts[-k:])), _norm(''.join(parts[-k:])),
+                     _norm('/'.join(parts[-k:]))):
+            if form in _ACCEL:
+                return _ACCEL_SCALE.get(form, 1.0)
+    return 1.0
