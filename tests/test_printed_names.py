@@ -139,3 +139,31 @@ def test_view_shows_hostile_topics_frame_ids_and_statuses_escaped(tmp_path, brid
     joined = '\n'.join(texts)
     assert f'x\\n{FORGED}\\x1b[31m' in joined, texts  # the sensor topic, escaped
     assert f'said\\n{FORGED}\\x1b[2J' in joined, texts  # the peer's status message
+
+
+@pytest.mark.ros
+def test_replay_skips_topics_ros_refuses_and_says_so_escaped(tmp_path, subprocess_env):
+    """A recording's topic named with a newline, an ESC or a CR cannot be published (ROS
+    refuses the name): `replay` says so once per topic, the name escaped, and replays
+    the rest (it was a traceback holding the raw name)."""
+    import subprocess
+
+    from std_msgs.msg import Float64
+
+    from support.bags import write_bag
+
+    msgs = [('/wind/speed', 'std_msgs/msg/Float64', Float64(data=20.0), 10**9 + k * 10**7,
+             10**9 + k * 10**7) for k in range(10)]
+    msgs += [(f'/sensors/{name}/imu', 'std_msgs/msg/Float64', Float64(data=1.0),
+              10**9 + k * 10**7, 10**9 + k * 10**7) for k in range(10) for name in HOSTILE]
+    bag = write_bag(tmp_path / 'bag', msgs)
+    r = subprocess.run(['bridge-sim', 'replay', str(bag), '--rate', '100', '--wait', '0',
+                        '--progress', '0'], capture_output=True, text=True,
+                       env=subprocess_env, timeout=120)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert 'Traceback' not in r.stderr, r.stderr[-2000:]
+    _check(r.stdout, r.stderr)
+    refused = [ln for ln in r.stderr.splitlines() if 'not replayed' in ln]
+    assert len(refused) == len(HOSTILE), r.stderr
+    assert any(f'nl\\n{FORGED}' in ln for ln in refused), refused
+    assert 'published 10 messages' in r.stdout, r.stdout

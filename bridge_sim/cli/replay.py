@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import sys
 
+from bridge_sim.io.paths import plain
 from bridge_sim.ros.replayer import MAX_RATE, MIN_RATE, ReplayError, check_rates
 
 __all__ = ['ReplayError', 'add_arguments', 'main']
@@ -124,9 +125,12 @@ def _replay(args, fox) -> int:
             on_progress=_progress if args.progress > 0 else None,
             progress_s=args.progress if args.progress > 0 else 5.0,
             on_damage=lambda d: _warn(f'skipped {d}'), taps=[fox] if fox else [])
-        names = ', '.join(sorted(replayer.publishers))
+        for topic, why in sorted(replayer.refused_topics.items()):
+            _warn(f'topic {plain(topic)} not replayed: {why}')
+        names = ', '.join(plain(t) for t in sorted(replayer.publishers))
         kind = 'sim time' if replayer.log_time == 'sim' else 'wall clock'
-        print(f'replaying {args.file}: {replayer.span_s:.1f} s recorded ({kind} log times) at '
+        print(f'replaying {plain(args.file)}: {replayer.span_s:.1f} s recorded ({kind} log '
+              f'times) at '
               f'rate {args.rate:g}{" (looping)" if args.loop else ""} on {names}'
               f'{" + /clock" if args.clock else ""}', flush=True)
         for d in replayer.info.damage:

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from bridge_sim.errors import RosError
+from bridge_sim.io.paths import plain
 from bridge_sim.sim.topics import CLOCK
 
 MIN_RATE, MAX_RATE = 1e-3, 1e3
@@ -145,14 +146,25 @@ class Replayer:
             unknown = sorted(want - set(chosen))
             if unknown:
                 raise ReplayError(
-                    f'{self.path}: no such topic(s) in the recording: {", ".join(unknown)} '
-                    f'(it has {", ".join(sorted(chosen)) or "none"})')
+                    f'{plain(self.path)}: no such topic(s) in the recording: '
+                    f'{", ".join(plain(t) for t in unknown)} (it has '
+                    f'{", ".join(plain(t) for t in sorted(chosen)) or "none"})')
             chosen = {k: v for k, v in chosen.items() if k in want}
         self.skipped_clock = self.clock and CLOCK in chosen
         if self.clock:
             chosen.pop(CLOCK, None)
+        # a recorded name ROS refuses (a newline, an ESC, a space: any file may hold one)
+        # is not replayed: topic -> why, for the caller to say (names shown escaped)
+        self.refused_topics: dict[str, str] = {}
+        for name in list(chosen):
+            why = _invalid_topic_name(name)
+            if why is not None:
+                self.refused_topics[name] = why
+                del chosen[name]
         if not chosen:
-            raise ReplayError(f'{self.path}: no topics left to replay')
+            raise ReplayError(f'{self.path}: no topics left to replay'
+                              + (f' ({len(self.refused_topics)} recorded under names ROS '
+                                 'refuses)' if self.refused_topics else ''))
         self.topics = chosen
         self.publishers = {
             name: node.create_publisher(message_class(t.type_name), name,
@@ -357,3 +369,18 @@ class Replayer:
             self.node.destroy_publisher(self._clock_pub)
         self.publishers = {}
         self._clock_pub = None
+
+
+def _invalid_topic_name(name: str) -> str | None:
+    """Why ROS refuses ``name`` as a topic name, or None (rclpy's own rule)."""
+    from rclpy.exceptions import InvalidTopicNameException
+    from rclpy.validate_full_topic_name import validate_full_topic_name
+
+    try:
+        validate_full_topic_name(name)
+    except InvalidTopicNameException as exc:
+        return str(exc).split(':', 2)[1].strip() if str(exc).count(':') >= 2 else \
+            'not a valid ROS topic name'
+    except Exception:  # noqa: BLE001 - a name the validator cannot even take
+        return 'not a valid ROS topic name'
+    return None
