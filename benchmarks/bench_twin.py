@@ -749,6 +749,8 @@ def main(argv=None) -> int:
     ap.add_argument('--hold', type=float, default=3600.0, help='seconds scored per wind')
     ap.add_argument('--n-intervals', type=int, default=64,
                     help='FD intervals of the simulated truth and its continuation')
+    ap.add_argument('--omega-dt', type=float, default=Plan.omega_dt,
+                    help='largest omega dt of the fourth mode (default %(default)s)')
     ap.add_argument('--quick', action='store_true',
                     help='a smoke run: 1 seed of the case study, 1200 s per wind')
     ap.add_argument('--json', help='write every truth and score to this file')
@@ -789,7 +791,9 @@ def main(argv=None) -> int:
         ap.error('--seeds must be >= 1 and --hold > 0')
     cache = None if a.cache == 'none' else Path(a.cache)
     designs = [load_design(b) for b in a.bridges]
-    plan = Plan(n_intervals=a.n_intervals, hold_s=a.hold)
+    if not 0 < a.omega_dt <= 0.5:
+        ap.error(f'--omega-dt {a.omega_dt:g}: give 0 < omega dt <= 0.5')
+    plan = Plan(n_intervals=a.n_intervals, hold_s=a.hold, omega_dt=a.omega_dt)
     head = os.popen(f'git -C {REPO} rev-parse --short HEAD 2>/dev/null').read().strip()
     print(f'CPU: {cpu_model()}, {os.cpu_count()} logical CPUs, load '
           f'{" ".join(f"{x:.1f}" for x in os.getloadavg())}; OPENBLAS_NUM_THREADS='
@@ -797,6 +801,7 @@ def main(argv=None) -> int:
     print(f'battery: {", ".join(n for n, _ in designs)}; seeds {a.first_seed}..'
           f'{a.first_seed + a.seeds - 1}; winds {", ".join(f"{f:g}" for f in plan.fractions)}'
           f' of the true Uc, {plan.hold_s:g} s each after a settle; N = {plan.n_intervals}, '
+          f'omega dt <= {plan.omega_dt:g} on the fourth mode, '
           f'turbulence {plan.turbulence:g}, {plan.sensors} accelerometers; perturbation '
           + ', '.join(f'{k} +-{100 * r:.0f} %' for k, r in ranges.items())
           + f'; calibrate frees {", ".join(free) if free else "its default"}', flush=True)
