@@ -311,7 +311,7 @@ def _num(x):
 
 
 def calibrated(design, windows, rec: Records, seed: int,
-               confidence: float = CONFIDENCE, free=None) -> dict:
+               confidence: float = CONFIDENCE, free=None, priors=None) -> dict:
     """The calibrated twin's forecast from the DESIGN bridge and the windows: the issue's
     JSON (``TwinForecast.to_dict``) plus 'cpu_s'; {'error': ...} where it fails, and
     {'unavailable': ...} where the calibration package is not there."""
@@ -323,7 +323,8 @@ def calibrated(design, windows, rec: Records, seed: int,
     try:
         obs = observations_from_windows(
             windows, stations_m={c: float(x) for c, x in zip(rec.names, rec.stations_m)})
-        cal = calibrate(design, obs) if free is None else calibrate(design, obs, free=free)
+        kw = {k: v for k, v in (('free', free), ('priors', priors)) if v is not None}
+        cal = calibrate(design, obs, **kw)
         doc = cal.forecast(confidence=confidence, seed=seed).to_dict()
     except Exception as exc:  # noqa: BLE001  a benchmark scores failures too
         return {'error': f'{type(exc).__name__}: {exc}'}
@@ -598,7 +599,7 @@ def summarise(scores) -> dict:
 # --- the run ------------------------------------------------------------------------------
 
 def run_one(name: str, design, seed: int, plan: Plan, cache: Path | None,
-            progress=print, ranges=None, free=None) -> dict:
+            progress=print, ranges=None, free=None, priors=None) -> dict:
     """One truth end to end: its perturbation, records, windows, forecasts, truth, scores."""
     factors = perturbation(name, seed, ranges)
     true = true_bridge(design, factors, f'{name} truth seed {seed}')
@@ -614,7 +615,7 @@ def run_one(name: str, design, seed: int, plan: Plan, cache: Path | None,
     truth = cached_truth(cache, true, plan.n_intervals)
     t3 = time.process_time()
     plain = data_only(windows)
-    twin = calibrated(design, windows, rec, seed, free=free)
+    twin = calibrated(design, windows, rec, seed, free=free, priors=priors)
     scores = score_truth(truth, plain, twin, true, design)
     return {'bridge': name, 'seed': seed, 'factors': factors, 'true_bridge': bridge_yaml(true),
             'fs_hz': rec.fs, 'winds_m_per_s': list(map(float, rec.winds)),
@@ -768,7 +769,17 @@ def main(argv=None) -> int:
                     "counts once, the later file's)")
     ap.add_argument('--free', metavar='NAME,...',
                     help="the parameters calibrate frees (default: calibrate's own default)")
+    ap.add_argument('--prior', metavar='NAME=REL,...', default='',
+                    help="calibrate's prior relative stds to change (as calibrate --prior)")
     a = ap.parse_args(argv)
+    priors = {}
+    for item in filter(None, a.prior.split(',')):
+        key, _, r = item.partition('=')
+        try:
+            priors[key.strip()] = float(r)
+        except ValueError:
+            ap.error(f'--prior {item!r}: give NAME=REL, REL a fraction (A1=0.4)')
+    priors = priors or None
     free = None if not a.free else tuple(x.strip() for x in a.free.split(',') if x.strip())
     if a.report:
         return report_files(a.report, a.plot)
@@ -804,14 +815,15 @@ def main(argv=None) -> int:
           f'omega dt <= {plan.omega_dt:g} on the fourth mode, '
           f'turbulence {plan.turbulence:g}, {plan.sensors} accelerometers; perturbation '
           + ', '.join(f'{k} +-{100 * r:.0f} %' for k, r in ranges.items())
-          + f'; calibrate frees {", ".join(free) if free else "its default"}', flush=True)
+          + f'; calibrate frees {", ".join(free) if free else "its default"}'
+          + (f', priors {priors}' if priors else ''), flush=True)
     results = []
     t0, c0 = time.monotonic(), time.process_time()
     total = len(designs) * a.seeds
     for name, design in designs:
         for seed in range(a.first_seed, a.first_seed + a.seeds):
             r = run_one(name, design, seed, plan, cache, progress=print, ranges=ranges,
-                        free=free)
+                        free=free, priors=priors)
             results.append(r)
             c = r['cpu_s']
             print(f'  [{len(results)}/{total}] {name} seed {seed}: {line(r)}  '
@@ -824,7 +836,8 @@ def main(argv=None) -> int:
     rows = report(results, a.plot)
     if a.json:
         Path(a.json).write_text(json.dumps({'commit': head, 'cpu': cpu_model(),
-                                            'plan': plan.key(), 'ranges': ranges, 'free': free,
+                                            'plan': plan.key(), 'ranges': ranges,
+                                            'free': free, 'priors': priors,
                                             'summary': dict(rows), 'results': results},
                                            indent=1, default=_json_default))
         print(f'json: {a.json}')
