@@ -351,7 +351,8 @@ DESC = f'{NS}/bridge/description'
 def test_replay_latches_the_description_for_a_late_ros_subscriber(ros_context, tmp_path):
     """bridge/description is state: recorded transient local, it is replayed transient
     local, so a ROS subscriber that joins after it was replayed (here: after the whole
-    replay) still gets it, the latest last, from the replay's publisher; a volatile late
+    replay) still gets it from the replay's publisher, and only the latest: the replay
+    keeps the recorded depth (1), not its 100 of volatile topics; a volatile late
     subscriber of the same topic gets nothing (the latching is the recorded QoS's, not an
     accident of timing), nor does a late subscriber of the volatile wind topic."""
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -364,20 +365,21 @@ def test_replay_latches_the_description_for_a_late_ros_subscriber(ros_context, t
     rep = Replayer(rep_node, path, rate=4.0, executor=ex)
     assert rep.publishers[DESC].qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
     assert rep.publishers[WIND].qos_profile.durability == DurabilityPolicy.VOLATILE
+    assert rep.publishers[DESC].qos_profile.depth == 1
     stats = rep.run()  # nobody subscribes while it runs
     assert stats.published[DESC] == 2 and stats.published[WIND] == N
 
     late = rclpy.create_node('late', context=ros_context)
     ex.add_node(late)
     latched, volatile, wind = [], [], []
-    late.create_subscription(String, DESC, latched.append, QoSProfile(
-        depth=1, reliability=ReliabilityPolicy.RELIABLE,
+    late.create_subscription(String, DESC, latched.append, QoSProfile(  # room for both
+        depth=10, reliability=ReliabilityPolicy.RELIABLE,
         durability=DurabilityPolicy.TRANSIENT_LOCAL))
     late.create_subscription(String, DESC, volatile.append, QoSProfile(
         depth=1, reliability=ReliabilityPolicy.RELIABLE))
     late.create_subscription(Float64, WIND, wind.append, 10)
     assert spin_until(ex, lambda: latched and latched[-1].data == docs[-1], timeout=15), \
         [m.data for m in latched]
-    assert {m.data for m in latched} <= set(docs)
     spin_until(ex, lambda: False, timeout=0.5)  # anything else already sent would be here
+    assert [m.data for m in latched] == docs[-1:]
     assert volatile == [] and wind == []

@@ -42,7 +42,10 @@ def check_rates(rate: float, start_offset_s: float = 0.0,
 
 
 def publisher_qos(qos_yaml_text: str, depth: int = 100):
-    """Publisher QoS from the recorded offered profiles (reliable, volatile by default)."""
+    """Publisher QoS from the recorded offered profiles (reliable, volatile by default;
+    ``depth`` for volatile topics; a transient-local one keeps the recorded depth, at most
+    ``depth``, 1 where none is recorded, so a late joiner gets the latest state, as from
+    the node)."""
     import yaml
 
     from msgs_adapter.mcap import keep_last_qos
@@ -57,6 +60,10 @@ def publisher_qos(qos_yaml_text: str, depth: int = 100):
     dur = [str(p.get('durability', '')).lower() for p in profiles if isinstance(p, dict)]
     best_effort = bool(rel) and all(r == 'best_effort' for r in rel)
     transient = bool(dur) and all(d == 'transient_local' for d in dur)
+    if transient:  # a late joiner gets what the recorded publisher kept, not 100 old states
+        kept = [p.get('depth') for p in profiles if isinstance(p, dict)]
+        kept = [k for k in kept if isinstance(k, int) and not isinstance(k, bool) and k > 0]
+        depth = min(min(kept), depth) if kept else 1
     return keep_last_qos(depth, best_effort=best_effort, transient_local=transient)
 
 
