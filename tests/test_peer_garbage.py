@@ -385,3 +385,70 @@ def test_garbage_on_clock_leaves_the_wind_publisher_and_the_recorder_going(domai
         peer.close()
     stamps = [m.log_time_ns for m in read_messages(tmp_path / 'bag', topics=['/probe'])]
     assert stamps and min(stamps) >= 1000 * 10**9, stamps  # stamped from the good /clock
+
+
+def test_hostile_remote_parameter_sets_and_service_storms_leave_the_bridge_going(domain_id):
+    """Issue 31.1, services and parameters from another participant: parameter sets of
+    the wrong type, NaN, inf, an int beyond int64's use, a 1 MB string, a 100 000-long
+    array, unknown names, through the node's own parameter service (what `ros2 param set`
+    sends), each refused with a reason; then 50 ~/pause and ~/reset calls, five at a
+    time. The node answers every one and still ticks and takes a good set."""
+    from rcl_interfaces.msg import Parameter as ParamMsg
+    from rcl_interfaces.msg import ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+    from std_srvs.srv import SetBool, Trigger
+
+    from bridge_sim.ros.node import BridgeNode
+
+    def value(kind, **kw):
+        return ParameterValue(type=kind, **kw)
+
+    hostile = [
+        ('real_time_factor', value(ParameterType.PARAMETER_STRING, string_value='fast')),
+        ('real_time_factor', value(ParameterType.PARAMETER_DOUBLE, double_value=float('nan'))),
+        ('real_time_factor', value(ParameterType.PARAMETER_DOUBLE, double_value=float('inf'))),
+        ('max_wind_speed', value(ParameterType.PARAMETER_DOUBLE, double_value=-1e308)),
+        ('n_intervals', value(ParameterType.PARAMETER_INTEGER, integer_value=2**63 - 1)),
+        ('marker_exaggeration', value(ParameterType.PARAMETER_STRING,
+                                      string_value='x' * 2**20)),
+        ('marker_exaggeration', value(ParameterType.PARAMETER_DOUBLE_ARRAY,
+                                      double_array_value=[1.0] * 100_000)),
+        ('no such\nname\x1b[31m', value(ParameterType.PARAMETER_BOOL, bool_value=True)),
+        ('sensor_remove_gravity', value(ParameterType.PARAMETER_BYTE_ARRAY,
+                                        byte_array_value=[b'\xff'] * 1000)),
+    ]
+    peer = Peer(domain_id)
+    ros, node = _session(domain_id, lambda ctx: BridgeNode(context=ctx), 'events')
+    try:
+        setp = peer.node.create_client(SetParameters, '/bridge_sim/set_parameters')
+        pause = peer.node.create_client(SetBool, '/bridge_sim/pause')
+        reset = peer.node.create_client(Trigger, '/bridge_sim/reset')
+        assert _spin_both(ros, peer, lambda: setp.service_is_ready() and pause.service_is_ready()
+                          and reset.service_is_ready(), 20)
+
+        def call(client, request):
+            fut = client.call_async(request)
+            assert _spin_both(ros, peer, fut.done, 30), 'no answer'
+            return fut.result()
+
+        for name, v in hostile:
+            res = call(setp, SetParameters.Request(parameters=[ParamMsg(name=name, value=v)]))
+            assert len(res.results) == 1 and not res.results[0].successful, (name, res)
+            assert res.results[0].reason, name
+        assert node.get_parameter('real_time_factor').value == 1.0
+        for k in range(10):  # in fives: a service keeps 10 requests (its QoS depth)
+            futs = [pause.call_async(SetBool.Request(data=j % 2 == 0)) for j in range(3)]
+            futs += [reset.call_async(Trigger.Request()) for _ in range(2)]
+            assert _spin_both(ros, peer, lambda fs=futs: all(f.done() for f in fs), 30), k
+            assert all(f.result().success for f in futs)
+        call(pause, SetBool.Request(data=False))
+        ticks = node.ticks
+        assert _spin_both(ros, peer, lambda: node.ticks > ticks + 5, 20)
+        good = ParamMsg(name='real_time_factor',
+                        value=value(ParameterType.PARAMETER_DOUBLE, double_value=3.0))
+        assert call(setp, SetParameters.Request(parameters=[good])).results[0].successful
+        assert node.get_parameter('real_time_factor').value == 3.0
+    finally:
+        node.close()
+        ros.__exit__(None, None, None)
+        peer.close()
