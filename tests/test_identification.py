@@ -358,41 +358,70 @@ def test_a_refused_trend_heading_to_zero_first_is_a_caution():
     assert forecast(late).cautions == ()
 
 
+def _overlapping_streams(nwin: int, per_wind: int, extra: float, runs: int = 400):
+    """Coverage of Uc by the 90 % band, bounded fits and their median width, overlapping
+    and taken as independent, over ``runs`` modelled streams: each hop has its own
+    independent estimate error (std ~ sqrt(zeta / hop)), a window's estimate is the mean
+    over its 3 hops plus, with ``extra``, an error of its own (that fraction of the
+    mean's std: an SSI estimate is not an average of its hops)."""
+    rng = np.random.default_rng(5)
+    hop, nb = 600.0, 3
+    U_hop = np.repeat([13.7, 18.8, 23.9, 29.0], per_wind)[:nwin + nb - 1]
+    z_hop = 0.0155 * (1 - U_hop / 34.2)
+    s_hop = 1.5 * np.sqrt(z_hop / (2 * 2 * np.pi * 0.35 * hop))
+    out = {ov: {'held': 0, 'bounded': 0, 'widths': []} for ov in (True, False)}
+    sl = [slice(k, k + nb) for k in range(nwin)]
+    spans = [(k * hop, (k + nb) * hop) for k in range(nwin)]
+    for _ in range(runs):
+        e = z_hop + s_hop * rng.standard_normal(len(U_hop))
+        sd = [np.sqrt(np.sum(s_hop[q] ** 2)) / nb for q in sl]
+        U = [U_hop[q].mean() for q in sl]
+        z = [e[q].mean() + extra * d * rng.standard_normal() for q, d in zip(sl, sd)]
+        s = [d * np.sqrt(1 + extra**2) * np.sqrt(rng.chisquare(9) / 9) for d in sd]
+        for ov in (True, False):
+            t = fit_trend(U, z, s, spans=spans, overlapping=ov)
+            if t.reason is None:
+                o = out[ov]
+                o['bounded'] += 1
+                o['held'] += t.low_m_per_s <= 34.2 <= t.high_m_per_s
+                o['widths'].append(t.high_m_per_s - t.low_m_per_s)
+    return {ov: (o['held'] / o['bounded'], o['bounded'], float(np.median(o['widths'])))
+            for ov, o in out.items()}
+
+
 def test_overlapping_windows_of_one_stream_keep_the_band_honest():
     """A live monitor's windows (3 hops long, one every hop) share data, so their
-    damping estimates are correlated by their overlap. Modelled exactly: each hop has its
-    own independent estimate error (std ~ sqrt(zeta / hop)), a window's estimate is the
-    mean over its 3 hops, 12 windows over 4 winds. Of 400 such streams the 90 % band
-    (refusals aside) covers Uc in 85-97 % of fits with ``overlapping=True`` (generalised
-    least squares on the overlap correlation; 94 % measured) and in fewer than 85 % when
-    the windows are taken as independent (79 % measured: a band too narrow)."""
+    damping estimates are correlated by their overlap (``_overlapping_streams``). With
+    ``overlapping=True`` the weighted fit's covariance is taken on that correlation (the
+    sandwich) with Satterthwaite's degrees of freedom. 12 windows over 4 winds, 400
+    streams: the 90 % band (refusals aside) covers Uc in 85-97 % of fits (94.4 %
+    measured; 80 % when the windows are taken as independent: a band too narrow), and
+    285 of 400 are bounded. The generalised least squares this replaced (on the inverse
+    of the overlap correlation) bounded more here (332), where each window is exactly
+    the mean of its hops, but see the next test."""
     from bridge_sim.identification.forecast import overlap_correlation
 
     np.testing.assert_allclose(overlap_correlation([(0, 3), (1, 4), (3, 6), (10, 11)]),
                                [[1, 2 / 3, 0, 0], [2 / 3, 1, 1 / 3, 0], [0, 1 / 3, 1, 0],
                                 [0, 0, 0, 1]])
-    rng = np.random.default_rng(5)
-    hop, nb, nwin = 600.0, 3, 12
-    U_hop = np.repeat([13.7, 18.8, 23.9, 29.0], 5)[:nwin + nb - 1]
-    z_hop = 0.0155 * (1 - U_hop / 34.2)
-    s_hop = 1.5 * np.sqrt(z_hop / (2 * 2 * np.pi * 0.35 * hop))
-    held = {True: 0, False: 0}
-    bounded = {True: 0, False: 0}
-    for _ in range(400):
-        e = z_hop + s_hop * rng.standard_normal(len(U_hop))
-        sl = [slice(k, k + nb) for k in range(nwin)]
-        U = [U_hop[q].mean() for q in sl]
-        z = [e[q].mean() for q in sl]
-        s = [np.sqrt(np.sum(s_hop[q] ** 2)) / nb * np.sqrt(rng.chisquare(9) / 9) for q in sl]
-        spans = [(k * hop, (k + nb) * hop) for k in range(nwin)]
-        for ov in (True, False):
-            t = fit_trend(U, z, s, spans=spans, overlapping=ov)
-            if t.reason is None:
-                bounded[ov] += 1
-                held[ov] += t.low_m_per_s <= 34.2 <= t.high_m_per_s
-    assert 0.85 <= held[True] / bounded[True] <= 0.97
-    assert held[False] / bounded[False] < 0.85
-    assert bounded[True] >= 300  # refusing is not how it stays honest (332 measured)
+    got = _overlapping_streams(12, 5, 0.0)
+    assert 0.85 <= got[True][0] <= 0.97, got
+    assert got[False][0] < 0.85, got
+    assert got[True][1] >= 260, got  # refusing is not how it stays honest (285 measured)
+
+
+def test_many_overlapping_windows_do_not_widen_the_band_beyond_their_overlap():
+    """The monitor's 3 h steps: 70 windows, each with an error of its own beside its
+    hops' mean (half the mean's std). The band stays honest (85-97 %; 93 % measured) and
+    about sqrt(window / hop) = 1.7x as wide as the independent fit's (1.8x measured). The
+    generalised least squares it replaced made it 4.0x (9.7 against 2.4 m/s): the
+    inverse of the nearly singular overlap correlation weighted combinations of windows
+    the model says are noise-free, which these (as SSI estimates) are not; on the
+    battery's close pair the critical slope's std came out 4.6x the independent fit's,
+    and after 12 h of stream neither mode of the pair had a forecast."""
+    got = _overlapping_streams(70, 18, 0.5)
+    assert 0.85 <= got[True][0] <= 0.97, got
+    assert got[True][1] == 400 and got[True][2] <= 2.2 * got[False][2], got
 
 
 def test_forecast_refusals_say_why():

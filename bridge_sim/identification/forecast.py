@@ -235,7 +235,8 @@ def fit_trend(winds, dampings, stds, *, confidence: float = 0.90,
     lengths of the smoothed stds (``smooth``, see the module's docstring). With
     ``overlapping`` (windows cut from one stream on one clock, as the live monitor's:
     window 1800 s every 600 s) they also give the correlation of overlapping windows
-    (``overlap_correlation``), and the fit is generalised least squares: treating such
+    (``overlap_correlation``), and the weighted fit's covariance is taken on it (the
+    sandwich estimator; Student's t with Satterthwaite's degrees of freedom): treating such
     windows as independent would narrow the band by about sqrt(window / hop). Windows
     from separate records (each with its own time origin) must not say ``overlapping``.
     ``stds`` are the windows' own."""
@@ -270,15 +271,27 @@ def fit_trend(winds, dampings, stds, *, confidence: float = 0.90,
                       f'{span / U.max():.0%} of the highest; {min_range:.0%} needed): too '
                       'narrow to extrapolate')
     sd = smoothed_stds(U, z, s, T) if smooth else s
-    # generalised least squares with V = diag(sd) R diag(sd) (R = I: weighted LS)
-    W = np.linalg.pinv(sd[:, None] * R * sd[None, :], hermitian=True)
+    # weighted least squares; with overlapping windows its covariance is the sandwich
+    # A X' W V W X A on V = diag(sd) R diag(sd) (R = I: the usual A). Not generalised
+    # least squares on V: R of windows one hop apart is nearly singular (windows of 3
+    # hops: its spectrum has a zero), and its inverse put huge weights on combinations
+    # of windows that R says are noise-free, which SSI estimates (not averages of their
+    # hops) are not: over 70 windows of 3 h steps the slope's std came out 4.6x the
+    # independent fit's, where sqrt(window / hop) = 1.7x is the overlap's cost
     X = np.column_stack([np.ones_like(U), U])
-    N = X.T @ W @ X
-    cov = np.linalg.inv(N)
-    a, b = cov @ (X.T @ W @ z)
-    dof = len(U) - 2
+    W = np.diag(1 / sd**2)
+    A = np.linalg.inv(X.T @ W @ X)
+    a, b = A @ (X.T @ W @ z)
+    V = sd[:, None] * R * sd[None, :]
+    cov = A @ X.T @ W @ V @ W @ X @ A
     r = z - a - b * U
-    chi2 = float(r @ W @ r) / dof if dof > 0 else 1.0
+    # the Birge ratio against the residuals' expected r' W r under V (n - 2 when R = I)
+    M = np.eye(len(U)) - X @ A @ X.T @ W
+    BV = M.T @ W @ M @ V
+    expected = float(np.trace(BV))
+    # Satterthwaite's degrees of freedom of r' W r (n - 2 when R = I)
+    dof = expected * expected / float(np.trace(BV @ BV)) if len(U) > 2 else 0.0
+    chi2 = float(r @ W @ r) / expected if dof > 0 and expected > 0 else 1.0
     if chi2 > 1.0:  # more scatter than the stds say: trust the residuals (Birge ratio)
         cov = cov * chi2
         tq = float(student.ppf(0.5 + confidence / 2, dof))
