@@ -16,11 +16,14 @@ from bridge_sim.identification import (
 )
 from bridge_sim.identification.plan import fixed_windows, wind_windows
 from bridge_sim.identification.synthetic import beam_shapes, modal_record
+from bridge_sim.identification.ssi import Mode
 from bridge_sim.identification.window import (
-    RESOLUTION_STD,
+    UNDER_RESOLVED_DECAYS,
     UNDER_RESOLVED_STD,
+    _resolve,
     default_fmin,
     periods_needed,
+    under_resolved_std,
 )
 
 SHAPES = beam_shapes(np.linspace(0.1, 0.9, 8), 2)
@@ -28,12 +31,12 @@ SHAPES = beam_shapes(np.linspace(0.1, 0.9, 8), 2)
 
 def test_periods_needed_is_a_block_per_correlation_time():
     """blocks / (2 pi zeta): each of the 10 blocks one correlation time 1/(zeta omega)
-    long; the floor's relative std there is 1/sqrt(2 blocks)."""
+    long; the Cramer-Rao bound's relative std there is 1/sqrt(blocks)."""
     assert periods_needed(0.002) == pytest.approx(10 / (2 * math.pi * 0.002))
     f, z = 0.3, 0.004
     T = periods_needed(z) / f
-    floor = math.sqrt(z / (2 * 2 * math.pi * f * T)) / z
-    assert floor == pytest.approx(1 / math.sqrt(20))
+    bound = math.sqrt(z / (2 * math.pi * f * T)) / z
+    assert bound == pytest.approx(1 / math.sqrt(10))
     assert periods_needed(0.0) == math.inf and periods_needed(-1e-3) == math.inf
 
 
@@ -41,7 +44,7 @@ def test_a_mode_near_fmin_with_little_damping_is_named_under_resolved():
     """The issue's fourth failure: a critical mode at 0.108 Hz (1.08x fmin) with damping
     0.2 % in 1 h (390 periods; 796 needed) beside a 0.35 Hz mode at 1 % (1260 periods,
     159 needed). The first is named (under_resolved, a note with its periods, a std of
-    at least 1.4x the floor); the second is not; both are found."""
+    at least 1.5x the Cramer-Rao bound); the second is not; both are found."""
     fs, T = 5.0, 3600.0
     y = modal_record([0.108, 0.35], [0.002, 0.01], SHAPES, fs, T, seed=1)
     w = identify_window(y, fs, wind_m_per_s=20.0)
@@ -53,12 +56,38 @@ def test_a_mode_near_fmin_with_little_damping_is_named_under_resolved():
     assert len(note) == 1 and f'{low[0].frequency_hz:.4g} Hz' in note[0]
     m = low[0]
     assert f'{m.frequency_hz * T:.0f} periods' in note[0]
-    floor = math.sqrt(m.damping_ratio / (2 * 2 * math.pi * m.frequency_hz * T))
-    assert m.damping_ratio_std >= UNDER_RESOLVED_STD * floor * (1 - 1e-12)
-    limit = 10 / (2 * math.pi * m.frequency_hz * T)  # the damping 1 h resolves: 0.41 %
-    assert m.damping_ratio_std >= RESOLUTION_STD * limit * (1 - 1e-12)
+    wt = 2 * math.pi * m.frequency_hz * T
+    bound = math.sqrt(max(m.damping_ratio, UNDER_RESOLVED_DECAYS / wt) / wt)
+    assert m.damping_ratio_std >= UNDER_RESOLVED_STD * bound * (1 - 1e-12)
+    assert 'Cramer-Rao bound sqrt(zeta / (omega T))' in note[0]
     assert any('within 10 % of the lowest frequency searched' in n for n in w.notes)
     assert w.to_dict()['under_resolved_hz'] == [m.frequency_hz]
+
+
+def _mode(f, z, s):
+    return Mode(f, z, 1e-4, s, (1.0, 0.5), ('a', 'b'), 10, 20)
+
+
+def test_under_resolved_notes_say_what_is_true():
+    """Issue 27's wording: a damping whose one-std lower end is at or below zero has no
+    count of periods that resolves it; the note says its damping cannot be told from
+    zero and what the window does resolve (it used to read '13593 periods, more
+    needed'). A finite count is given as a count. The std: 1.5x the Cramer-Rao bound of
+    the damping, or of UNDER_RESOLVED_DECAYS / (omega T) when the damping reads lower."""
+    T = 3600.0
+    (m,), under, (note,) = _resolve([_mode(0.3, 0.0002, 0.0003)], T, 10, 0.0, T)
+    assert under == (0.3,)
+    assert 'cannot be told from zero' in note and 'more needed' not in note
+    assert '1080 periods here resolve a damping of 0.15 % or more' in note  # 10/(2 pi 1080)
+    wt = 2 * math.pi * 0.3 * T
+    assert m.damping_ratio_std == pytest.approx(
+        UNDER_RESOLVED_STD * math.sqrt(UNDER_RESOLVED_DECAYS / wt / wt), rel=1e-12)
+    (m,), _, (note,) = _resolve([_mode(0.3, 0.0012, 0.0004)], T, 10, 0.0, T)
+    assert f'1080 periods, {periods_needed(0.0008):.0f} needed for its damping 0.12' in note
+    assert m.damping_ratio_std == pytest.approx(
+        UNDER_RESOLVED_STD * math.sqrt(0.0012 / wt), rel=1e-12)
+    assert under_resolved_std(0.003, 0.01, 0.3, T) == 0.01  # a larger jackknife std stays
+    assert _resolve([_mode(0.3, 0.01, 0.001)], T, 10, 0.0, T)[1:] == ((), [])
 
 
 @pytest.mark.slow

@@ -35,14 +35,18 @@ MIN_PRESENT = 0.1
 #: a decimated sample needs this fraction of its filter's weight in present samples,
 #: relative to the channel's mean presence (so scattered losses keep every sample)
 MIN_WEIGHT = 0.5
-#: an under-resolved mode's damping std is at least this times the floor sqrt(zeta / (2
-#: omega T)): the scatter measured on such modes (synthetic, 0.108 Hz in 1 h at damping
-#: 0.2 %: 1.4x the floor, mean error +38 %; at 0.5 %, resolved: 1.2x, +8 %)
-UNDER_RESOLVED_STD = 1.4
-#: ... and at least this times the damping the window resolves, blocks / (2 pi periods):
-#: an under-resolved estimate reads high by up to 0.6 of it (measured: 0.108 Hz in 1 h,
-#: true 0.09 % read 0.31 %, the window resolving 0.41 %), which the floor does not cover
-RESOLUTION_STD = 0.5
+#: an under-resolved mode's damping std is at least this times the Cramer-Rao bound
+#: sqrt(zeta' / (omega T)) of a damping from T seconds (docs/identification.md, "The
+#: floor"), zeta' = max(zeta, UNDER_RESOLVED_DECAYS / (omega T)): measured on such modes
+#: (0.108, 0.3 and 0.6 Hz in 1800 and 3600 s windows, 1.5-14 correlation times, 20
+#: records each) the error scatters 0.8-1.9x that bound (mostly 1.0-1.6x) and the
+#: jackknife's own std understates it (error / std: rms 1.3-2.9), with no mean error
+#: beyond 2 standard errors
+UNDER_RESOLVED_STD = 1.5
+#: ... with the damping taken at least this many correlation times 1/(zeta omega) in the
+#: window, so a damping read near zero does not get a std near zero (measured at 1.5
+#: correlation times: scatter 1.2-2.4 / (omega T))
+UNDER_RESOLVED_DECAYS = 2.0
 NEAR_FMIN = 1.1     # a mode below this times fmin gets a note
 
 
@@ -83,41 +87,51 @@ class WindowResult:
 def periods_needed(damping_ratio: float, blocks: int = 10) -> float:
     """Periods a window must hold to resolve a mode's damping: blocks / (2 pi zeta), i.e.
     each of the jackknife's blocks at least one correlation time 1/(zeta omega) long
-    (the jackknife and the correlation estimate assume blocks nearly independent). In
-    terms of the floor sqrt(zeta / (2 omega T)): its relative std is then 1/sqrt(2
-    blocks), 22 % with 10 blocks. Infinite for a damping <= 0."""
+    (the jackknife and the correlation estimate assume blocks nearly independent). The
+    Cramer-Rao bound sqrt(zeta / (omega T)) of the damping's relative std is then
+    1/sqrt(blocks), 32 % with 10 blocks. Infinite for a damping <= 0."""
     return blocks / (2 * math.pi * damping_ratio) if damping_ratio > 0 else math.inf
+
+
+def under_resolved_std(damping_ratio: float, std: float, frequency_hz: float,
+                       duration_s: float) -> float:
+    """An under-resolved mode's damping std: at least UNDER_RESOLVED_STD times the
+    Cramer-Rao bound sqrt(zeta' / (omega T)), zeta' = max(zeta, UNDER_RESOLVED_DECAYS /
+    (omega T)); the jackknife's ``std`` when larger."""
+    wt = 2 * math.pi * frequency_hz * duration_s
+    z = max(damping_ratio, UNDER_RESOLVED_DECAYS / wt)
+    return max(std, UNDER_RESOLVED_STD * math.sqrt(z / wt))
 
 
 def _resolve(modes, duration_s: float, blocks: int, start_s: float, end_s: float):
     """(modes, under-resolved frequencies, notes): a mode with fewer periods in the window
     than ``periods_needed`` (at its damping less one jackknife std) gets a note and a
-    damping std of at least UNDER_RESOLVED_STD times the floor and RESOLUTION_STD times
-    the damping the window resolves."""
+    damping std of at least ``under_resolved_std``."""
     out, under, notes = [], [], []
     for m in modes:
         periods = m.frequency_hz * duration_s
-        # judged on the damping one std lower: a damping read too high (as under-resolved
-        # ones are: +38 % measured) must not pass for resolved
+        # judged on the damping one std lower: a damping read too high must not pass for
+        # resolved
         need = periods_needed(m.damping_ratio - m.damping_ratio_std, blocks)
         if periods >= need:
             out.append(m)
             continue
-        z = max(m.damping_ratio, 0.0)
-        floor = math.sqrt(z / (2 * 2 * math.pi * m.frequency_hz * duration_s))
-        limit = blocks / (2 * math.pi * periods)  # the damping this window resolves
-        std = max(m.damping_ratio_std, UNDER_RESOLVED_STD * floor, RESOLUTION_STD * limit)
+        std = under_resolved_std(m.damping_ratio, m.damping_ratio_std, m.frequency_hz,
+                                 duration_s)
         out.append(replace(m, damping_ratio_std=float(std)))
         under.append(m.frequency_hz)
+        limit = blocks / (2 * math.pi * periods)  # the lowest damping this window resolves
+        seen = f'{100 * m.damping_ratio:.2g} +- {100 * m.damping_ratio_std:.2g} %'
+        why = (f'its damping {seen} cannot be told from zero, and its {periods:.0f} '
+               f'periods here resolve a damping of {100 * limit:.2g} % or more'
+               if math.isinf(need) else
+               f'{periods:.0f} periods, {need:.0f} needed for its damping {seen}')
         notes.append(f'window {span(start_s, end_s)}: mode {m.frequency_hz:.4g} Hz is '
-                     f'under-resolved: {periods:.0f} periods, '
-                     f'{"more" if math.isinf(need) else f"{need:.0f}"} needed for its '
-                     f'damping {100 * m.damping_ratio:.2g} +- '
-                     f'{100 * m.damping_ratio_std:.2g} % (each of the {blocks} blocks '
-                     'shorter than its correlation time 1/(zeta omega)); its damping std is '
-                     f'{100 * std:.2g} %, at least {UNDER_RESOLVED_STD:g}x the floor '
-                     f'sqrt(zeta / (2 omega T)) and {RESOLUTION_STD:g}x the damping this '
-                     f'window resolves ({100 * limit:.2g} %); a longer window resolves it')
+                     f'under-resolved: {why} (each of the {blocks} blocks shorter than '
+                     'its correlation time 1/(zeta omega)); its damping std is '
+                     f'{100 * std:.2g} %, at least {UNDER_RESOLVED_STD:g}x the '
+                     "Cramer-Rao bound sqrt(zeta / (omega T)) (the scatter measured on "
+                     'such modes); a longer window resolves it')
     return tuple(out), tuple(under), notes
 
 
@@ -206,8 +220,8 @@ def identify_window(acc, fs: float, *, channels=None,
 
     A mode the window holds too few periods of for its damping (``periods_needed``) is
     named in WindowResult.under_resolved, with a note, and its damping std is raised to
-    at least UNDER_RESOLVED_STD times the floor; a mode within 10 % above fmin gets a
-    note (poles below fmin are not searched).
+    ``under_resolved_std`` (1.5x the Cramer-Rao bound, the scatter measured); a mode
+    within 10 % above fmin gets a note (poles below fmin are not searched).
 
     Returns a WindowResult (end_s = start_s + n / fs); raises IdentificationError when the
     window cannot be identified (too short, no channel).
