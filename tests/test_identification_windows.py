@@ -15,8 +15,8 @@ from bridge_sim.identification import (
     prepare,
 )
 from bridge_sim.identification.plan import fixed_windows, wind_windows
-from bridge_sim.identification.synthetic import beam_shapes, modal_record
 from bridge_sim.identification.ssi import Mode
+from bridge_sim.identification.synthetic import beam_shapes, modal_record
 from bridge_sim.identification.window import (
     UNDER_RESOLVED_DECAYS,
     UNDER_RESOLVED_STD,

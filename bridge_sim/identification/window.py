@@ -130,7 +130,7 @@ def _resolve(modes, duration_s: float, blocks: int, start_s: float, end_s: float
                      f'under-resolved: {why} (each of the {blocks} blocks shorter than '
                      'its correlation time 1/(zeta omega)); its damping std is '
                      f'{100 * std:.2g} %, at least {UNDER_RESOLVED_STD:g}x the '
-                     "Cramer-Rao bound sqrt(zeta / (omega T)) (the scatter measured on "
+                     'Cramer-Rao bound sqrt(zeta / (omega T)) (the scatter measured on '
                      'such modes); a longer window resolves it')
     return tuple(out), tuple(under), notes
 
