@@ -257,9 +257,10 @@ def test_early_warning_demo_identifies_every_step_the_same_whatever_the_machines
     """Two runs of the early-warning demo, one at 200x and one at 60x real time: the
     first is held to what the demo must identify and report (_identifies_every_step; it
     was a run of its own, with 1200 s steps), and the two to each other (issue 27.9):
-    the wind steps on bridge time (in the runtime), so the same seed gives the same
-    figures to 1e-9 at 200x and at 60x (as a machine three times slower would run it:
-    other tick lengths, other wind-message timing). Before, the second step landed at
+    the wind steps on bridge time (in the runtime) and the monitor hears every sample
+    (in process), so the same seed gives the same figures to 1e-9 at 200x and at 60x
+    (as a machine three times slower would run it: other tick lengths, other
+    wind-message timing), under load or not. Before, the second step landed at
     3711 s in one run and 3620 s in another, and the records after it were
     uncorrelated. The alarm, with its hysteresis, changes level a few times a run at most
     (it flipped OK <-> WARN 62 times)."""
@@ -290,17 +291,16 @@ def test_early_warning_demo_identifies_every_step_the_same_whatever_the_machines
         assert n > 0.9 * max(len(t0), len(t1))
         np.testing.assert_array_equal(t0[:n], t1[:n])
         np.testing.assert_array_equal(v0[:n], v1[:n])
-    # the live monitor's windows: the same spans and winds (bridge time) to 1e-9, and
-    # the same modes; their figures agree to 1e-9 when the monitor heard every sample.
-    # Under load (the suite's other worker) it may not: the Imu topics are best effort,
-    # and one CI run's first window differed (damping +0.6 %) while the recordings were
-    # identical. So the modal figures are held to the first window's own resolution:
-    # frequencies to 0.1 %, and the same number of modes
-    for wa, wb in zip(a[::2], b[::2]):
-        assert _close(wa[:2], wb[:2]), (wa[:2], wb[:2])
-        assert len(wa[2]) == len(wb[2]), (wa, wb)
-        for ma, mb in zip(wa[2], wb[2]):
-            assert ma[0] == pytest.approx(mb[0], rel=1e-3), (wa, wb)
+    # the live monitor's windows and forecasts: the same spans, winds and modes
+    # (frequency, damping, their stds), the same forecasts, to 1e-9 relative. The
+    # monitor is fed in process by the node (every sample, whatever the load); over
+    # best-effort DDS a loaded CI run's first window once differed by 0.6 % in damping
+    # while the recordings were identical. 1e-9 relative: the issue's figure
+    for r in reports:  # every sample reached the monitor: no window says any was missing
+        notes = [n for row in r['windows'] for n in row['window']['notes']]
+        assert not [n for n in notes if 'samples missing' in n], notes
+    for k, (fa, fb) in enumerate(zip(a, b)):
+        assert _close(fa, fb), (k, fa, fb)
     for row, U in zip(reports[0]['windows'], reports[0]['winds_m_per_s']):
         assert row['window']['wind_m_per_s'] == pytest.approx(U, rel=1e-12)
 

@@ -6,16 +6,20 @@ from 0.45 to 0.85 Uc, applied on bridge time (``BridgeRuntime.follow_wind``: the
 gives the same figures whatever the machine's speed); the monitor node, which sees only
 the sensors and wind/speed, identifies 49 minutes of each step (the first 10 are the
 transient, the last one a guard) and forecasts the critical wind after each, set against
-Uc (the MSM) and the FD model's Hopf point at N = 32. About a minute or two of wall time
-at the default 200x (5 h of bridge time); the bag and the view (.rrd) are kept.
+Uc (the MSM) and the FD model's Hopf point at N = 32. The monitor is fed in process by
+the bridge node (the bytes it publishes, as its recorder gets them): every sample, so the
+same seed gives the same windows and figures to 1e-9 under any load. About a minute or
+two of wall time at the default 200x (5 h of bridge time); the bag and the view (.rrd)
+are kept.
 """
 from __future__ import annotations
 
+import math
 import os
 import random
 import signal
-import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 FRACTIONS = (0.45, 0.55, 0.65, 0.75, 0.85)  # of the MSM Uc
@@ -25,6 +29,7 @@ GUARD_S = 60.0      # and its end: a wind reading is stamped on arrival (the nex
 N_INTERVALS = 32    # FD grid: 0.1 % off the N = 128 Hopf wind, four times faster
 TURBULENCE = 0.1
 PUBLISH_RATE = 10.0  # Hz: the deck is not what this demo shows; fewer, longer ticks
+STALL_S = 120.0     # wall seconds without progress (bridge time, windows) that end a run
 
 
 def truth(params):
@@ -37,166 +42,221 @@ def truth(params):
     return a, float(a.Uc), float(params.U_from_u(h.u))
 
 
-def _spin_thread(executor, stop: threading.Event):
-    from bridge_sim.ros.lifecycle import spin_once
+@dataclass(frozen=True)
+class Plan:
+    """What a run is: the truth, the wind steps, the sensors and the windows."""
 
-    def loop():
-        try:
-            while not stop.is_set() and spin_once(executor, 0.02):
-                pass
-        except KeyboardInterrupt:
-            pass
-    t = threading.Thread(target=loop, name='monitor-executor', daemon=True)
-    t.start()
-    return t
+    crit: object            # the MSM critical mode (msm.critical_mode)
+    uc: float               # its Uc [m/s]
+    uc_fd: float            # the FD Hopf wind at N_INTERVALS [m/s]
+    speeds: tuple           # the steps' winds [m/s]
+    hold: float             # bridge seconds per step
+    settle: float           # the start of each step left out [s]
+    guard: float            # and its end [s]
+    profile: object         # the wind profile (steps on bridge time)
+    turbulence: float
+    rate: float             # sensor rate [Hz]
+    rtf: float              # real-time factor (as the sensors allow)
+    note: str | None        # why the factor was lowered, if it was
 
 
-def run_early_warning(args, rtf: float, out: Path, stop) -> dict:
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.parameter import Parameter
-
+def plan_run(args, rtf: float) -> Plan:
+    """The run ``args`` ask for (``--step-hold``, ``--turbulence``) at factor ``rtf``."""
     from bridge_sim.cli.demo_sensors import sensor_plan, shown_frequency_hz
     from bridge_sim.physics.model.params import BridgeParams
     from bridge_sim.physics.wind.profiles import steps
-    from bridge_sim.ros.lifecycle import RosSession
-    from bridge_sim.ros.monitor import MonitorNode
-    from bridge_sim.ros.node import make_node
-    from bridge_sim.ros.wind_publisher import WindPublisher
 
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     params = BridgeParams.case_study()
     crit, uc, uc_fd = truth(params)
-    speeds = [f * uc for f in FRACTIONS]
+    speeds = tuple(f * uc for f in FRACTIONS)
     hold = float(getattr(args, 'step_hold', HOLD_S))
-    settle, guard = min(SETTLE_S, 0.25 * hold), min(GUARD_S, 0.05 * hold)
-    prof = steps(speeds, hold)
-    turb = args.turbulence or TURBULENCE
     # the lowest rate that shows the modes (>= 5 x S1): each Imu message costs the node
     rate, rtf, note = sensor_plan(rtf, shown_frequency_hz(params), prefer_lowest=True)
-    from bridge_sim.cli.demo_report import new_bag, run_over
+    return Plan(crit, uc, uc_fd, speeds, hold, min(SETTLE_S, 0.25 * hold),
+                min(GUARD_S, 0.05 * hold), steps(list(speeds), hold),
+                args.turbulence or TURBULENCE, rate, rtf, note)
 
+
+class Windows:
+    """The monitor's ``on_update``: one row a window (the report's), a line printed, and
+    the early-warning view (Rerun) updated when there is one."""
+
+    def __init__(self, plan: Plan, view=None):
+        self.plan, self.view = plan, view
+        self.rows: list = []
+
+    def __call__(self, result, outlook, reason):
+        fc = outlook.forecast
+        self.rows.append({'window': None if result is None else result.to_dict(),
+                          'reason': reason,
+                          'forecast': None if fc is None else fc.to_dict(),
+                          'forecast_reason': outlook.reason,
+                          'cautions': [c.to_dict() for c in outlook.cautions]})
+        print(f'  {self.line(result, fc, reason)}', flush=True)
+        if self.view is not None:
+            self.view.update(result, outlook)
+
+    def line(self, result, fc, reason) -> str:
+        if result is None:
+            return f'window skipped: {reason}'
+        f_crit = self.plan.crit.frequency_hz
+        m = min(result.modes, key=lambda m: abs(m.frequency_hz - f_crit), default=None)
+        seen = 'critical mode not identified' if m is None else (
+            f'{m.frequency_hz:.4f} Hz, damping {m.damping_ratio:.4f} +- '
+            f'{m.damping_ratio_std:.4f}')
+        fct = (f'forecast {fc.critical_wind_m_per_s:.1f} m/s [{fc.low_m_per_s:.1f}, '
+               f'{fc.high_m_per_s:.1f}]' if fc is not None else 'no forecast yet')
+        return f'wind {result.wind_m_per_s or 0:5.2f} m/s: {seen}; {fct}'
+
+
+def _bridge_node(ros, plan: Plan, bag: Path, seed: int):
+    """The bridge node, paused, following the wind steps on bridge time."""
+    from rclpy.parameter import Parameter
+
+    from bridge_sim.ros.node import make_node
+
+    node = make_node(ros.context, parameter_overrides=[
+        Parameter('real_time_factor', value=float(plan.rtf)),
+        Parameter('publish_clock', value=True),
+        Parameter('publish_rate', value=PUBLISH_RATE),
+        Parameter('initial_wind_speed', value=float(plan.speeds[0])),
+        Parameter('initial_amplitude', value=0.0),
+        Parameter('n_intervals', value=N_INTERVALS),
+        Parameter('record_path', value=str(bag)),
+        Parameter('turbulence_intensity', value=float(plan.turbulence)),
+        Parameter('turbulence_seed', value=int(seed)),
+        Parameter('sensors', value=True),
+        Parameter('sensor_rate', value=float(plan.rate))])
+    node.rt.follow_wind(plan.profile)  # a wind topic lands where its tick was (3711, 3620 s)
+    node.loop.paused = True  # until the wind reaches the node
+    return ros.add(node)
+
+
+def _monitor_node(ros, plan: Plan, node, on_update):
+    """The monitor, fed in process by the bridge node (``MonitorNode(in_process=True)``):
+    every Imu sample and each wind reading at the bridge time the node received it,
+    whatever the load (over DDS a stalled subscriber loses samples, best effort or
+    reliable: the Imu topics' first window once differed by 0.6 % in damping between
+    two runs with bit-identical recordings)."""
+    from rclpy.parameter import Parameter
+
+    from bridge_sim.ros.monitor import MonitorNode
+
+    mon = MonitorNode(context=ros.context, on_update=on_update, in_process=True,
+                      parameter_overrides=[
+                          Parameter('window_s', value=plan.hold - plan.settle - plan.guard),
+                          Parameter('hop_s', value=plan.hold),
+                          Parameter('start_delay_s', value=plan.settle),
+                          Parameter('fmin_hz', value=0.5 * plan.crit.frequency_hz),
+                          Parameter('fmax_hz', value=min(2.0, 0.4 * plan.rate))])
+    node.add_tap(mon.tap())
+    return ros.add(mon)
+
+
+def _drive(ros, plan: Plan, node, windows: Windows, stop) -> None:
+    """Start the wind, run the bridge through the steps, until every window is in."""
+    from bridge_sim.cli.demo_report import run_over
+    from bridge_sim.errors import CliError
+    from bridge_sim.ros.wind_publisher import WindPublisher
+
+    prof = plan.profile
+    wind = WindPublisher(prof, prof.duration, context=ros.context, rate=20.0,
+                         follow_clock=True, quiet=True)
+    wind.clock0 = node.loop.start_ns  # profile time = bridge time (the /clock's)
+    ros.add(wind.node)
+    ros.spin(until=lambda: stop.stopped or wind.pub.get_subscription_count() > 0,
+             timeout_s=30.0)
+    wind.start()
+    node.loop.pause(False)
+    rt = node.rt
+    seen = [None, time.monotonic()]  # (bridge time, windows) last seen, and when
+
+    def finished() -> bool:
+        # a watchdog on progress, not on the wall clock: a loaded machine runs slower
+        # (the bridge on bridge time gives the same figures), a stuck one stops advancing
+        # (bridge time past the profile's end is no progress: the windows are then due)
+        now = (min(rt.sim_time_s, prof.duration), len(windows.rows))
+        if now != seen[0]:
+            seen[:] = [now, time.monotonic()]
+        if run_over(stop, rt, math.inf):
+            return True
+        if time.monotonic() > seen[1] + STALL_S:
+            raise CliError(f'the demo made no progress in {STALL_S:.0f} s (bridge time '
+                           f'{rt.sim_time_s:.0f} of {prof.duration:.0f} s, '
+                           f'{len(windows.rows)} of {len(FRACTIONS)} windows): the machine '
+                           'may be overloaded, or the monitor stuck')
+        return wind.done and rt.sim_time_s >= prof.duration and \
+            len(windows.rows) >= len(FRACTIONS)
+
+    if ros.spin(until=finished) == 'signal' and not stop.stopped:
+        stop.signum = signal.SIGINT
+
+
+def run_early_warning(args, rtf: float, out: Path, stop) -> dict:
+    """Run the demo (see the module docstring); the report (a dict), or what was done
+    when a signal stopped it."""
+    from bridge_sim.cli.demo_report import new_bag
+    from bridge_sim.ros.lifecycle import RosSession
+
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    plan = plan_run(args, rtf)
     bag, rrd, choice = new_bag(out, 'early-warning', args)
     domain = int(os.environ.get('ROS_DOMAIN_ID') or random.randrange(100, 200))
-    print(f'bridge_sim demo --early-warning: case study, critical {crit.mode.label} at '
-          f'{crit.frequency_hz:.4f} Hz, Uc = {uc:.2f} m/s (MSM), {uc_fd:.2f} m/s (FD Hopf, '
-          f'N = {N_INTERVALS}); wind {", ".join(f"{u:.1f}" for u in speeds)} m/s, '
-          f'{hold:g} s each, turbulence {turb:g}; sensors at {rate:g} Hz; {rtf:g}x real '
-          f'time (~{prof.duration / rtf:.0f} s); ROS_DOMAIN_ID={domain}', flush=True)
-    if note:
-        print(f'  {note}', flush=True)
-    rows, view, viewer = [], None, None
+    print(f'bridge_sim demo --early-warning: case study, critical {plan.crit.mode.label} '
+          f'at {plan.crit.frequency_hz:.4f} Hz, Uc = {plan.uc:.2f} m/s (MSM), '
+          f'{plan.uc_fd:.2f} m/s (FD Hopf, N = {N_INTERVALS}); wind '
+          f'{", ".join(f"{u:.1f}" for u in plan.speeds)} m/s, {plan.hold:g} s each, '
+          f'turbulence {plan.turbulence:g}; sensors at {plan.rate:g} Hz; {plan.rtf:g}x '
+          f'real time (~{plan.profile.duration / plan.rtf:.0f} s); ROS_DOMAIN_ID={domain}',
+          flush=True)
+    if plan.note:
+        print(f'  {plan.note}', flush=True)
+    viewer = None
     if choice is not None:
         from msgs_adapter.rerun.early_warning import EarlyWarningView, blueprint
 
         viewer = choice.start(application_id='bridge_sim_early_warning',
                               blueprint=blueprint())
-        view = EarlyWarningView(viewer.rec)
-
-    def on_update(result, outlook, reason):
-        fc = outlook.forecast
-        rows.append({'window': None if result is None else result.to_dict(),
-                     'reason': reason,
-                     'forecast': None if fc is None else fc.to_dict(),
-                     'forecast_reason': outlook.reason,
-                     'cautions': [c.to_dict() for c in outlook.cautions]})
-        if result is None:
-            print(f'  window skipped: {reason}', flush=True)
-        else:
-            m = min(result.modes, key=lambda m: abs(m.frequency_hz - crit.frequency_hz),
-                    default=None)
-            seen = 'critical mode not identified' if m is None else (
-                f'{m.frequency_hz:.4f} Hz, damping {m.damping_ratio:.4f} +- '
-                f'{m.damping_ratio_std:.4f}')
-            fct = (f'forecast {fc.critical_wind_m_per_s:.1f} m/s [{fc.low_m_per_s:.1f}, '
-                   f'{fc.high_m_per_s:.1f}]' if fc is not None else 'no forecast yet')
-            print(f'  wind {result.wind_m_per_s or 0:5.2f} m/s: {seen}; {fct}', flush=True)
-        if view is not None:
-            view.update(result, outlook)
-
+    windows = Windows(plan, None if viewer is None else EarlyWarningView(viewer.rec))
     node = mon = None
-    halt = threading.Event()
-    spinner = None
     t_wall = time.monotonic()
     with RosSession(domain_id=domain, prog='bridge-sim-demo') as ros:
         try:
-            node = make_node(ros.context, parameter_overrides=[
-                Parameter('real_time_factor', value=float(rtf)),
-                Parameter('publish_clock', value=True),
-                Parameter('publish_rate', value=PUBLISH_RATE),
-                Parameter('initial_wind_speed', value=float(speeds[0])),
-                Parameter('initial_amplitude', value=0.0),
-                Parameter('n_intervals', value=N_INTERVALS),
-                Parameter('record_path', value=str(bag)),
-                Parameter('turbulence_intensity', value=float(turb)),
-                Parameter('turbulence_seed', value=int(args.turbulence_seed)),
-                Parameter('sensors', value=True),
-                Parameter('sensor_rate', value=float(rate))])
-            node.rt.follow_wind(prof)  # a wind topic lands where its tick was (3711 s, 3620 s)
-            node.loop.paused = True  # until the monitor and the wind are connected
-            ros.add(node)
-            mon = MonitorNode(context=ros.context, on_update=on_update, parameter_overrides=[
-                Parameter('use_sim_time', value=True),  # the wind on the sensors' clock
-                Parameter('window_s', value=hold - settle - guard),
-                Parameter('hop_s', value=hold),
-                Parameter('start_delay_s', value=settle),
-                Parameter('fmin_hz', value=0.5 * crit.frequency_hz),
-                Parameter('fmax_hz', value=min(2.0, 0.4 * rate))])
-            # the monitor spins apart, as it would in its own process: one executor runs
-            # one callback per spin, too few for the bursts of Imu messages of each tick
-            ex2 = SingleThreadedExecutor(context=ros.context)
-            ex2.add_node(mon)
-            spinner = _spin_thread(ex2, halt)
-            wind = WindPublisher(prof, prof.duration, context=ros.context, rate=20.0,
-                                 follow_clock=True, quiet=True)
-            wind.clock0 = node.loop.start_ns  # profile time = bridge time (the /clock's)
-            ros.add(wind.node)
-            sensors = len(node.rt.monitor.names)
-            ros.spin(until=lambda: stop.stopped or (
-                wind.pub.get_subscription_count() > 1 and len(mon.subscribed) >= sensors
-                and node.imu is not None and node.imu.matched() >= sensors), timeout_s=30.0)
-            wind.start()
-            node.loop.pause(False)  # every sample from the first on reaches the monitor
-            rt = node.rt
-
-            def finished() -> bool:
-                if run_over(stop, rt, t_wall + 60 + 3 * prof.duration / rtf):
-                    return True
-                return wind.done and rt.sim_time_s >= prof.duration and \
-                    len(rows) >= len(FRACTIONS)
-
-            if ros.spin(until=finished) == 'signal' and not stop.stopped:
-                stop.signum = signal.SIGINT
-            achieved = rt.sim_time_s / max(time.monotonic() - t_wall, 1e-9)
+            node = _bridge_node(ros, plan, bag, args.turbulence_seed)
+            mon = _monitor_node(ros, plan, node, windows)
+            _drive(ros, plan, node, windows, stop)
+            achieved = node.rt.sim_time_s / max(time.monotonic() - t_wall, 1e-9)
         finally:
-            halt.set()
-            if spinner is not None:
-                spinner.join(timeout=5)
             if mon is not None:
                 mon.close()
-                ex2.remove_node(mon)
-                mon.destroy_node()
-                ex2.shutdown(timeout_sec=0.5)
             if node is not None:
                 node.close()
             if viewer is not None:
                 viewer.close()
+    files = {'bag': str(bag), 'rrd': None if rrd is None else str(rrd)}
     if stop.stopped:
         return {'stopped_by': stop.name, 'sim_time_s': node.rt.sim_time_s if node else 0.0,
-                'duration_s': prof.duration, 'frames': len(rows), 'bag': str(bag),
-                'rrd': None if rrd is None else str(rrd)}
-    level, message, _ = mon.status()
-    final = rows[-1]['forecast'] if rows else None
-    return {'mode': 'early-warning', 'Uc_m_per_s': uc, 'Uc_fd_m_per_s': uc_fd,
-            'critical_mode': crit.mode.label, 'critical_frequency_hz': crit.frequency_hz,
-            'winds_m_per_s': speeds, 'hold_s': hold, 'settle_s': settle,
-            'n_intervals': N_INTERVALS, 'turbulence_intensity': turb,
-            'turbulence_seed': args.turbulence_seed, 'sensor_rate_hz': rate,
-            'windows': rows, 'forecast': final,
+                'duration_s': plan.profile.duration, 'frames': len(windows.rows), **files}
+    return report(plan, args, windows.rows, mon.status(), achieved,
+                  time.monotonic() - t_wall, files)
+
+
+def report(plan: Plan, args, rows, status, achieved: float, wall_s: float,
+           files: dict) -> dict:
+    """The run's report (``--report`` writes it as JSON)."""
+    level, message, _ = status
+    return {'mode': 'early-warning', 'Uc_m_per_s': plan.uc, 'Uc_fd_m_per_s': plan.uc_fd,
+            'critical_mode': plan.crit.mode.label,
+            'critical_frequency_hz': plan.crit.frequency_hz,
+            'winds_m_per_s': list(plan.speeds), 'hold_s': plan.hold,
+            'settle_s': plan.settle, 'n_intervals': N_INTERVALS,
+            'turbulence_intensity': plan.turbulence,
+            'turbulence_seed': args.turbulence_seed, 'sensor_rate_hz': plan.rate,
+            'windows': rows, 'forecast': rows[-1]['forecast'] if rows else None,
             'forecast_reason': rows[-1]['forecast_reason'] if rows else 'no window',
             'diagnostics_level': level, 'diagnostics_message': message,
-            'real_time_factor': rtf, 'real_time_factor_achieved': achieved,
-            'wall_s': time.monotonic() - t_wall,
-            'bag': str(bag), 'rrd': None if rrd is None else str(rrd)}
+            'real_time_factor': plan.rtf, 'real_time_factor_achieved': achieved,
+            'wall_s': wall_s, **files}
 
 
 def print_report(r: dict) -> None:

@@ -33,6 +33,15 @@ With ``config_file`` (a design bridge file) the monitor also runs the calibrated
 ``monitor/twin`` and in /diagnostics (twin_*); WARN is then on the earlier of the twin's
 Uc band lower end and the data-only warning wind (the twin never makes it later).
 
+In process (``in_process=True``): a bridge node in the same process hands the monitor the
+bytes it publishes (``node.add_tap(monitor.tap())``, as it hands them to its in-process
+recorder and to a Foxglove server): every Imu sample, in order, and each wind/speed
+reading at the bridge time the node received it, whatever the load. The monitor then
+subscribes to neither. Over DDS no QoS gives that: a subscriber whose executor stalls
+loses what the publisher's history no longer holds, best effort or reliable (measured:
+a 2 s stall lost 60-75 % of 8000 messages with keep-last 1000, best effort and reliable
+alike, and 25 % with keep-all on both sides; Fast DDS, one process).
+
 JSON in a String rather than Float64MultiArray: a window carries a variable number of
 modes, each with per-channel shapes keyed by sensor name, and a forecast may be absent
 with a reason; a labelled MultiArray layout can name dimensions but not channels, None or
@@ -40,6 +49,7 @@ reasons. The schema name is in every message ('schema').
 """
 from __future__ import annotations
 
+import collections
 import concurrent.futures as cf
 import fnmatch
 import json
@@ -65,6 +75,7 @@ from bridge_sim.ros.guard import MAX_BYTES, PeerGuard
 from msgs_adapter import ros_msgs as rm
 
 IMU_TYPE = 'sensor_msgs/msg/Imu'
+WIND_TYPE = 'std_msgs/msg/Float64'
 MODES_SCHEMA = 'bridge-sim-modes/1'
 FORECAST_SCHEMA = 'bridge-sim-forecast/1'
 
@@ -126,13 +137,35 @@ class _Pending:
         return raw
 
 
+class _Tap:
+    """What ``MonitorNode.tap`` returns: a writer (``write(topic, type_name, cdr,
+    log_time_ns)``, ``close()``, as a node's taps are) that queues the accelerometers'
+    bytes and the wind readings for the monitor; thread-safe (the node writes from its
+    own thread, the monitor reads from its executor's)."""
+
+    def __init__(self, pattern: str, wind_topic: str):
+        self.pattern, self.wind_topic = pattern, wind_topic
+        self.queue: collections.deque = collections.deque()
+
+    def write(self, topic: str, type_name: str, cdr: bytes, log_time_ns: int) -> None:
+        if type_name == IMU_TYPE and fnmatch.fnmatchcase(topic, self.pattern):
+            self.queue.append((topic, cdr, None))
+        elif topic == self.wind_topic and type_name == WIND_TYPE:
+            self.queue.append((topic, cdr, int(log_time_ns)))
+
+    def close(self) -> None:
+        pass
+
+
 class MonitorNode(Node):
     """See the module docstring. ``on_update(result, outlook, reason)`` is called in the
-    executor's thread after each window (result None: it failed, ``reason`` why)."""
+    executor's thread after each window (result None: it failed, ``reason`` why).
+    ``in_process``: the samples and the wind come only from ``tap()`` (no subscription
+    to either)."""
 
     def __init__(self, *, context=None, namespace=None, cli_args=None,
                  parameter_overrides=None, on_update=None, node_name='bridge_monitor',
-                 on_twin=None):
+                 on_twin=None, in_process: bool = False):
         super().__init__(node_name, context=context, namespace=namespace,
                          cli_args=cli_args, parameter_overrides=parameter_overrides or [])
         from diagnostic_msgs.msg import DiagnosticArray
@@ -172,52 +205,90 @@ class MonitorNode(Node):
         self.guard = PeerGuard(self.get_logger(), alive=self.context.ok)
         self.twin = TwinPart(self, twin, on_twin)
         guard = self.guard.wrap
-        wind_qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
-        self.create_subscription(Float64, 'wind/speed', guard(
-            'wind/speed', self._on_wind, max_bytes=MAX_BYTES['std_msgs/msg/Float64']),
-            wind_qos, raw=True)
+        self._wind_in = guard('wind/speed', self._on_wind,
+                              max_bytes=MAX_BYTES['std_msgs/msg/Float64'])
+        self._tap = None
+        if in_process:
+            self._tap = _Tap(self._pattern(), self.resolve_topic_name('wind/speed'))
+        else:
+            wind_qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
+            self.create_subscription(Float64, 'wind/speed', self._wind_in, wind_qos,
+                                     raw=True)
         # wall-clock timers: with use_sim_time the ROS clock may run 100s of times faster
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(1.0, guard('discovery', self._discover), clock=steady)
+        if not in_process:
+            self.create_timer(1.0, guard('discovery', self._discover), clock=steady)
         self.create_timer(0.1, guard('identification', self._poll), clock=steady)
         self.create_timer(1.0, guard('diagnostics', self._publish_diagnostics), clock=steady)
-        self._discover()
+        if not in_process:
+            self._discover()
         self.get_logger().info(
             f"monitor ready: windows of {p['window_s']:g} s every {p['hop_s']:g} s on "
             f"'{p['topic_pattern']}', WARN below a {p['margin_warn_m_per_s']:g} m/s margin")
 
     # --- inputs -----------------------------------------------------------------------------
-    def _discover(self):
-        from sensor_msgs.msg import Imu
+    def tap(self) -> _Tap:
+        """The writer a bridge node in this process hands its bytes to (``node.add_tap``):
+        the only source of a monitor made with ``in_process=True``."""
+        if self._tap is None:
+            raise RuntimeError('tap() needs a MonitorNode made with in_process=True (else '
+                               'its samples come over DDS and would be counted twice)')
+        return self._tap
 
+    def _pattern(self) -> str:
         pattern = self.p['topic_pattern']
         if not pattern.startswith('/'):  # relative, as ROS names are (a glob cannot resolve)
             pattern = self.get_namespace().rstrip('/') + '/' + pattern
+        return pattern
+
+    def _channel(self, topic: str) -> str:
+        """The channel of an Imu topic (its sensor's name), registered on first use."""
+        channel = self.subscribed.get(topic)
+        if channel is None:
+            channel = topic.rsplit('/', 2)[-2] if topic.count('/') >= 2 else topic
+            self.subscribed[topic] = channel
+            self._pending[channel] = _Pending()
+            self.get_logger().info(f'accelerometer {channel}: {topic}')
+        return channel
+
+    def _discover(self):
+        from sensor_msgs.msg import Imu
+
+        pattern = self._pattern()
         for name, types in self.get_topic_names_and_types():
             if name in self.subscribed or IMU_TYPE not in types:
                 continue
             if not fnmatch.fnmatchcase(name, pattern):
                 continue
-            channel = name.rsplit('/', 2)[-2] if name.count('/') >= 2 else name
-            self.subscribed[name] = channel
+            channel = self._channel(name)
             qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                              reliability=ReliabilityPolicy.BEST_EFFORT)
-            self._pending[channel] = _Pending()
             # raw: the stamp and z are read from the CDR bytes (0.5 us, not 50 us a sample)
             # a message larger than an Imu can be is refused before it is kept
             self.create_subscription(Imu, name, self.guard.wrap(
                 f'sensor {channel}', self._pending[channel],
                 max_bytes=MAX_BYTES[IMU_TYPE]), qos, raw=True)
-            self.get_logger().info(f'accelerometer {channel}: {name}')
 
-    def _on_wind(self, cdr: bytes):
+    def _drain_tap(self):
+        """Hand what the tap queued (in the node's order) to the channels and the wind."""
+        q = self._tap.queue
+        while q:
+            topic, cdr, wind_ns = q.popleft()
+            if wind_ns is None:
+                self._pending[self._channel(topic)](cdr)
+            else:
+                self._wind_in(cdr, wind_ns)
+
+    def _on_wind(self, cdr: bytes, at_ns: int | None = None):
+        """A wind reading, put at ``at_ns`` (the tap's: when the bridge node received it)
+        or else now on the node's clock."""
         from bridge_sim.ros.sinks import decode_wind
 
         v = float(decode_wind(cdr))
         self.wind = v if math.isfinite(v) and v >= 0 else None
         if self.wind is None:
             return
-        now = self.get_clock().now().nanoseconds  # sim time with use_sim_time
+        now = self.get_clock().now().nanoseconds if at_ns is None else at_ns
         if now == 0:  # use_sim_time before the first /clock: no time to put it at
             return
         t = (now - self._origin(now)) * 1e-9
@@ -230,6 +301,8 @@ class MonitorNode(Node):
 
     def _flush(self):
         """Hand the samples received since the last call to the windows (as arrays)."""
+        if self._tap is not None:
+            self._drain_tap()
         for channel, pending in self._pending.items():
             if pending.raw:
                 st = [got for got in (self._decode_imu(channel, b) for b in pending.take())
