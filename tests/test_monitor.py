@@ -353,8 +353,10 @@ def test_monitor_identifies_through_lost_messages_and_warns_when_blind(ros_conte
             sent = min(sent + 200, len(order))
             spin_until(ex, lambda n=sent: heard[0] >= n, timeout=30)  # a guard only
         assert spin_until(ex, lambda: len(updates) >= 3, timeout=120), mon.live.notes
+        # the diagnostics after the first blind window (any of them: the second blind
+        # window may have come while the messages were sent, and more since)
         assert spin_until(ex, lambda: diags and any(
-            v.get('windows_blind') == '1' for d in diags[-3:]
+            v.get('windows_blind') == '1' for d in diags
             for k, v in diagnostics_values(d).items() if k.startswith('bridge_sim_monitor')),
             timeout=10)
     finally:
