@@ -10,17 +10,20 @@ speeds, fit the trend, extrapolate to zero). Per mode:
 Weights. The scatter of a damping ratio identified from T seconds of ambient response
 grows with the damping itself: var(zeta) ~ c zeta / (f T) (the asymptotic variance of a
 damping estimate from a randomly excited mode; for one mode under white noise the
-Cramer-Rao bound is zeta / (2 omega T)). Each window's jackknife std is a noisy (9
-degrees of freedom) measurement of that: weighting each point by its own std lets a
-window whose std came out small by chance pull the fit. So the stds are smoothed: the
-model c zeta_fit(U) / T, with zeta_fit from the line (iterated) and c fitted to all the
-windows' jackknife stds at once (geometric mean). On simulated records (1 h per wind,
-60 four-wind forecasts) this cut the forecast scatter from 6.1 % to 5.3 % of Uc.
+Cramer-Rao bound is zeta / (omega T), docs/identification.md "The floor": the issue's
+zeta / (2 omega T) is half of it, below what any estimator reaches). Each window's
+jackknife std is a noisy (9 degrees of freedom) measurement of that: weighting each
+point by its own std lets a window whose std came out small by chance pull the fit. So
+the stds are smoothed: the model c zeta_fit(U) / T, with zeta_fit from the line
+(iterated) and c fitted to all the windows' jackknife stds at once (geometric mean). On
+simulated records (1 h per wind, 60 four-wind forecasts) this cut the forecast scatter
+from 6.1 % to 5.3 % of Uc.
 ``smooth=False`` weights by each window's own std.
 
 The 90 % band of Uc is Fieller's: the U where |a + b U| <= t sqrt(var(a + b U)), t the
 normal quantile when the points scatter as their stds say (reduced chi^2 <= 1), else the
-covariance is scaled by chi^2 and t is Student's with (points - 2) degrees of freedom. It
+covariance is scaled by chi^2 and t is Student's with (points - 2) degrees of freedom
+(for overlapping windows, Satterthwaite's: see ``fit_trend``). It
 is a bounded interval only when the slope is significantly non-zero (b^2 > t^2 var(b));
 otherwise there is no forecast, and the refusal says why. Other refusals: fewer than
 ``min_windows`` windows with a wind speed, a wind range narrower than ``min_range`` of
