@@ -60,17 +60,36 @@ def test_records_far_below_uc_say_the_forecast_extrapolates():
     assert fc.critical_wind.low <= want <= fc.critical_wind.high
 
 
-def test_a_window_past_the_forecast_uc_is_named():
-    """A record whose last window is past the truth's Uc, identified as a sustained
-    cycle (damping 0.01 %, not the linear law's negative value): the calibrated Uc falls
-    at or below that wind, and the forecast names the window."""
-    obs = synthetic(noise=0.0, seed=0)
+def test_a_window_past_uc_is_left_out_not_fitted():
+    """A record whose last window is past the truth's Uc (1.3 Uc), its critical mode
+    identified as a sustained cycle (damping 0.01 %, not the linear law's negative
+    value). Fitted, it put the Uc band's low end 13 % past the truth (late). Now the
+    window is left out (it is past the low end of the calibrated band), said, and the
+    forecast is the one of the windows below, to round-off (the same observations)."""
+    obs = synthetic(noise=1.0, seed=0)
     uc = critical_mode(TRUTH, 2).Uc
     last = [o for o in obs if o.start_s == obs[-1].start_s]
+    past = [Observation(1.3 * uc, o.frequency_hz, o.frequency_std_hz,
+                        1e-4 if k == 0 else o.damping_ratio, o.damping_ratio_std, o.shape,
+                        o.channels, o.stations_m, o.duration_s,
+                        start_s=o.start_s + o.duration_s) for k, o in enumerate(last)]
+    fc = calibrate(DESIGN, obs + past).forecast(samples=40)
+    clean = calibrate(DESIGN, obs).forecast(samples=40)
+    assert any('left out of the fit' in n and f'{1.3 * uc:.1f}' in n for n in fc.notes)
+    assert fc.critical_wind.low <= uc <= fc.critical_wind.high
+    assert fc.critical_wind.value == pytest.approx(clean.critical_wind.value, rel=1e-9)
+
+
+def test_a_window_past_uc_that_cannot_be_left_out_is_named():
+    """Two winds, the higher past the calibrated Uc: leaving it out would leave one wind,
+    so it stays, and the forecast's notes name it."""
+    obs = [o for o in synthetic(noise=0.0, seed=0) if o.start_s < 2 * 3600.0]
+    uc = critical_mode(TRUTH, 2).Uc
+    first = [o for o in obs if o.start_s == 0.0]
     past = [Observation(1.3 * uc, o.frequency_hz, o.frequency_std_hz, 1e-4,
                         o.damping_ratio_std, o.shape, o.channels, o.stations_m,
-                        o.duration_s, start_s=o.start_s + o.duration_s) for o in last]
-    fc = calibrate(DESIGN, obs + past).forecast(samples=40)
+                        o.duration_s, start_s=9 * 3600.0) for o in first]
+    fc = calibrate(DESIGN, first + past).forecast(samples=40)
     assert any('at or past the forecast Uc' in n for n in fc.notes)
 
 

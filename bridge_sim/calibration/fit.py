@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -402,9 +402,72 @@ def _residual_misfits(matches, frequency_chi2: dict) -> list:
 def calibrate(design: BridgeParams, observations, *, free=M.DEFAULT_FREE, priors=None,
               progress: Callable | None = None) -> Calibration:
     """Calibrate ``free`` parameters of ``design`` to the identified modes (module
-    docstring). progress(stage, done, total) is called as the fit goes."""
-    free, prior_std = M.check_free(design, free, priors)
+    docstring). progress(stage, done, total) is called as the fit goes.
+
+    Windows at or past the low end of the calibrated Uc's 90 % band (sampled) are
+    left out and the fit redone, until none is (at most MAX_DROPS times), and a warning
+    says so: a deck galloping there is a cycle whose identified damping (about 0) is not
+    the linear law's negative value, and fitted it pulls Uc late, past the very wind
+    where the deck galloped (a window at 1.3 Uc put the band's low end 13 % late); if
+    the deck was at rest there instead, leaving the window out only makes the forecast
+    earlier, the safe side."""
     obs = tuple(observations)
+    cal = _calibrate(design, obs, free, priors, progress)
+    dropped: list = []
+    for _ in range(MAX_DROPS):
+        low = _uc_low(cal)
+        past = [o for o in cal.observations if math.isfinite(low) and o.wind_m_per_s >= low]
+        if not past:
+            break
+        keep = tuple(o for o in cal.observations if o.wind_m_per_s < low)
+        winds = sorted({round(o.wind_m_per_s, 3) for o in keep})
+        if len(winds) < 2 or winds[-1] - winds[0] < MIN_WIND_SPREAD * winds[-1]:
+            break  # too little would be left: the forecast's notes name those windows
+        dropped += past
+        cal = _calibrate(design, keep, free, priors, progress)
+    if dropped:
+        winds = sorted({round(o.wind_m_per_s, 1) for o in dropped})
+        n = len({(o.start_s, o.wind_m_per_s, o.duration_s) for o in dropped})
+        cal = replace(cal, warnings=(
+            f'{n} window(s) at {", ".join(f"{u:g}" for u in winds)} m/s left out of the fit: '
+            'at or past the low end of the calibrated Uc band, where the deck may gallop '
+            '(a cycle, not a decaying mode: it would pull Uc late); the forecast is from '
+            'the windows below',) + cal.warnings)
+    return cal
+
+
+#: the most times windows past the calibrated Uc are left out and the fit redone
+MAX_DROPS = 3
+#: posterior samples of Uc alone for the band's low end (about 1 ms each)
+UC_LOW_SAMPLES = 200
+
+
+def _uc_low(cal: Calibration, confidence: float = 0.90, samples: int = UC_LOW_SAMPLES
+            ) -> float:
+    """The low end of the calibrated Uc's band as ``forecast`` draws it (its posterior
+    sampled, seed 0, the (1 - confidence) / 2 quantile of the samples' Uc: the band
+    the forecast prints, Uc's alone); nan where no sample has a Uc."""
+    from bridge_sim.calibration.forecast import outcome
+    from bridge_sim.errors import PhysicsError
+
+    rng = np.random.default_rng(0)
+    C = 0.5 * (cal.log_covariance + cal.log_covariance.T)
+    w, V = np.linalg.eigh(C)
+    draws = cal.theta + rng.standard_normal((samples, len(cal.free))) @ \
+        (V * np.sqrt(np.clip(w, 0, None))).T
+    ucs = []
+    for t in draws:
+        try:
+            ucs.append(outcome(M.with_theta(cal.design, cal.free, t), cal.mode_count, ()).uc)
+        except (CalibrationError, PhysicsError):
+            continue
+    ucs = np.array([u for u in ucs if math.isfinite(u)])
+    return float(np.quantile(ucs, (1 - confidence) / 2)) if ucs.size >= 20 else math.nan
+
+
+def _calibrate(design, obs, free, priors, progress) -> Calibration:
+    """One fit of ``calibrate`` on the observations as given."""
+    free, prior_std = M.check_free(design, free, priors)
     if not obs:
         raise CalibrationError('no identified mode with a wind to calibrate on: the records '
                                'need a wind (wind/speed topic or wind column) and modes')
