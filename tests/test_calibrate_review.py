@@ -182,3 +182,18 @@ def test_calibrate_names_stations_of_no_channel_and_mixed_units(tmp_path):
     assert 'shapes compared in m/s^2: s0_mg x 0.009807' in r.stderr
     assert '--stations s9: no such channel here' in r.stderr
     assert 'model misfit' not in r.stdout, r.stdout
+
+
+def test_a_mode_folded_back_by_the_sampling_is_named_as_such():
+    """A mode at 0.90 Hz that the case study does not have: at 2 Hz sampling it is its A2
+    (1.10 Hz, past the 1 Hz Nyquist frequency) folded back, and the note says so; at
+    5 Hz nothing folds there and no such note is made."""
+    from bridge_sim.calibration.model import model_modes
+    from bridge_sim.cli.calibrate import alias_notes
+
+    a2 = model_modes(TRUTH, 2)['antisymmetric 2'].frequency_hz
+    cal = calibrate(DESIGN, synthetic(noise=1.0, seed=1, extra_hz=2.0 - a2))
+    assert any(m.kind == 'unmodelled mode' for m in cal.misfits)
+    [note] = alias_notes(cal, [2.0])
+    assert "the model's A2" in note and 'folded back by the 2 Hz sampling' in note
+    assert alias_notes(cal, [5.0]) == []

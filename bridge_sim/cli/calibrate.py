@@ -357,7 +357,7 @@ def main(args) -> int:
 
     paths, outs, design, free, priors, winds, stations = _check_before_work(args)
     inputs_checked('calibrate')
-    observations, used = [], []
+    observations, used, rates = [], [], []
     for path in paths:
         try:
             rec, recorded = _read(path, args)
@@ -396,6 +396,7 @@ def main(args) -> int:
               + ' m/s')
         observations += obs
         used.append(str(path))
+        rates.append(rec.fs)
     try:
         cal = calibrate(design, observations, free=free, priors=priors, progress=_progress)
         fc = cal.forecast(winds, samples=args.samples, progress=_progress)
@@ -404,6 +405,8 @@ def main(args) -> int:
     print('\n'.join(_table(cal)))
     for m in cal.misfits:
         print(f'model misfit: {m.message}')
+    for note in alias_notes(cal, rates):
+        print(f'note: {note}')
     for note in cal.notes:
         print(f'note: {note}')
     print(fc.describe())
@@ -440,6 +443,43 @@ def main(args) -> int:
         write_file_atomic(outs['json'], json.dumps(_finite(doc), indent=1, allow_nan=False)
                           + '\n', force=args.force, flag='--json')
     return 0
+
+
+#: a folded model mode names an unmodelled one within this relative frequency: the
+#: model's own error (0.5 %, FREQUENCY_MODEL_STD) twice; wider, the dense higher modes
+#: match by chance (3 % put the case study's A4 folded at 5 Hz on a 0.88 Hz mode)
+ALIAS_TOLERANCE = 0.01
+
+
+def alias_notes(cal, rates) -> list:
+    """A note for each mode the model lacks whose frequency is a model mode's between the
+    Nyquist frequency of a recording and its rate, folded back (fs - f, within ALIAS_TOLERANCE): a
+    logger without an anti-alias filter shows such a mode where the model has none (the
+    first fold only: a mode past fs carries little energy, and matches by chance)."""
+    from bridge_sim.calibration.model import MAX_MODES, model_modes, short_label
+    from bridge_sim.calibration.observations import CalibrationError
+
+    lacking = [m for m in cal.misfits if m.kind == 'unmodelled mode']
+    if not lacking or not rates:
+        return []
+    try:
+        modes = model_modes(cal.params, MAX_MODES)
+    except CalibrationError:
+        return []
+    out = []
+    for m in lacking:
+        for fs in sorted(set(rates)):
+            hits = [(k, mm.frequency_hz) for k, mm in modes.items()
+                    if fs / 2 < mm.frequency_hz < fs and
+                    abs((fs - mm.frequency_hz) / m.frequency_hz - 1) < ALIAS_TOLERANCE]
+            if hits:
+                k, f = hits[0]
+                out.append(f"the mode at {m.frequency_hz:.4g} Hz may be the model's "
+                           f'{short_label(k)} at {f:.4g} Hz folded back by the {fs:g} Hz '
+                           f'sampling (above its Nyquist frequency {fs / 2:g} Hz): a logger '
+                           'without an anti-alias filter; not a mode the model lacks')
+                break
+    return out
 
 
 def _finite(x):
