@@ -371,13 +371,16 @@ def main():
                     help='another checkout with its own .venv, measured in the same run')
     ap.add_argument('--sink-only', action='store_true',
                     help="only the in-process section (the sink fed the node's stream)")
+    ap.add_argument('--node-only', action='store_true',
+                    help='only the node section (bridge-sim run --foxglove)')
     ap.add_argument('--clients-worker', nargs=3, type=int, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.clients_worker:
         return clients_worker(*args.clients_worker)
     print(f'{cpu_model()}, {os.cpu_count()} CPUs, load {os.getloadavg()[0]:.1f} at start',
           flush=True)
-    tick_costs(args.seconds)
+    if not args.node_only:
+        tick_costs(args.seconds)
     if args.sink_only:
         return 0
     run_version('this checkout', None, args.factor, args.seconds)
