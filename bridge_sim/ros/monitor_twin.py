@@ -130,6 +130,11 @@ class TwinPart:
         self._due = (list(windows), window_rms(win), wind)
         self.start()
 
+    @property
+    def idle(self) -> bool:
+        """No recalibration running or due (every identified window calibrated)."""
+        return self._job is None and self._due is None
+
     def start(self) -> None:
         if self._job is not None or self._due is None:
             return
