@@ -224,6 +224,32 @@ def _identifies_every_step(r: dict, out) -> None:
         assert min(abs(m['frequency_hz'] / f_a1 - 1) for m in w['modes']) < 0.01
     assert r['diagnostics_level'] in ('ok', 'warn')
     assert 'FD Hopf point' in out.stdout and 'after step 5' in out.stdout
+    _twin(r, out)
+
+
+def _twin(r: dict, out) -> None:
+    """Issue 32.4: the bridge simulated is the design perturbed (seeded factors on the
+    damping and A1, its file beside the bag); the monitor, given the design file,
+    recalibrated after each of the five windows (the first, one wind, says why there is
+    none) and its last forecast is the published monitor/twin document."""
+    from bridge_sim.cli.demo_twin import perturbed
+    from bridge_sim.io.bridge import load_params
+    from bridge_sim.physics.model.params import BridgeParams
+
+    tw = r['twin']
+    design = BridgeParams.case_study()
+    truth, factors = perturbed(design, r['turbulence_seed'])
+    assert tw['factors'] == factors and tw['Uc_truth_m_per_s'] == r['Uc_m_per_s']
+    assert load_params(tw['design_file']) == design and load_params(tw['truth_file']) == truth
+    assert abs(tw['Uc_truth_m_per_s'] / tw['Uc_design_m_per_s'] - 1) > 0.01
+    rec = tw['recalibrations']
+    assert len(rec) == 5 and rec[0] is None and rec[-1] is not None, rec
+    assert rec[-1]['windows'] == 5
+    last = tw['last']
+    assert last['schema'] == 'bridge-sim-twin/1' and last['calibrated_windows'] == 5
+    assert sorted(last['stations']) == ['mid', 'quarter', 'three_quarter']
+    assert last['forecast']['critical_wind_m_per_s'] == rec[-1]['critical_wind_m_per_s']
+    assert 'twin (5 window(s))' in out.stdout and "against the truth's" in out.stdout
 
 
 def _figures(report: dict) -> list:

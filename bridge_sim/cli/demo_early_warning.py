@@ -11,6 +11,13 @@ the bridge node (the bytes it publishes, as its recorder gets them): every sampl
 same seed gives the same windows and figures to 1e-9 under any load. About a minute or
 two of wall time at the default 200x (5 h of bridge time); the bag and the view (.rrd)
 are kept.
+
+The calibrated twin (issue 32.4, ``demo_twin``): the bridge simulated is the case study
+with its structural damping and A1 off by factors seeded by --turbulence-seed (printed,
+and written as ``<bag>-truth.yaml``); the monitor gets the case study's own file
+(``<bag>-design.yaml``) as ``config_file``, recalibrates it after each window and
+publishes the twin beside the data-only forecast; the view shows the predicted a(U) with
+its band and the operating point; the report sets both against the truth.
 """
 from __future__ import annotations
 
@@ -49,7 +56,7 @@ class Plan:
     crit: object            # the MSM critical mode (msm.critical_mode)
     uc: float               # its Uc [m/s]
     uc_fd: float            # the FD Hopf wind at N_INTERVALS [m/s]
-    speeds: tuple           # the steps' winds [m/s]
+    speeds: tuple           # the steps' winds [m/s] (fractions of the truth's Uc)
     hold: float             # bridge seconds per step
     settle: float           # the start of each step left out [s]
     guard: float            # and its end [s]
@@ -58,15 +65,20 @@ class Plan:
     rate: float             # sensor rate [Hz]
     rtf: float              # real-time factor (as the sensors allow)
     note: str | None        # why the factor was lowered, if it was
+    design: object = None   # the design file's bridge (the case study): the monitor's
+    real: object = None     # the simulated truth (demo_twin.perturbed)
+    factors: dict | None = None  # truth / design of each perturbed parameter
 
 
 def plan_run(args, rtf: float) -> Plan:
     """The run ``args`` ask for (``--step-hold``, ``--turbulence``) at factor ``rtf``."""
     from bridge_sim.cli.demo_sensors import sensor_plan, shown_frequency_hz
+    from bridge_sim.cli.demo_twin import perturbed
     from bridge_sim.physics.model.params import BridgeParams
     from bridge_sim.physics.wind.profiles import steps
 
-    params = BridgeParams.case_study()
+    design = BridgeParams.case_study()
+    params, factors = perturbed(design, getattr(args, 'turbulence_seed', 0))
     crit, uc, uc_fd = truth(params)
     speeds = tuple(f * uc for f in FRACTIONS)
     hold = float(getattr(args, 'step_hold', HOLD_S))
@@ -74,7 +86,7 @@ def plan_run(args, rtf: float) -> Plan:
     rate, rtf, note = sensor_plan(rtf, shown_frequency_hz(params), prefer_lowest=True)
     return Plan(crit, uc, uc_fd, speeds, hold, min(SETTLE_S, 0.25 * hold),
                 min(GUARD_S, 0.05 * hold), steps(list(speeds), hold),
-                args.turbulence or TURBULENCE, rate, rtf, note)
+                args.turbulence or TURBULENCE, rate, rtf, note, design, params, factors)
 
 
 class Windows:
@@ -109,13 +121,15 @@ class Windows:
         return f'wind {result.wind_m_per_s or 0:5.2f} m/s: {seen}; {fct}'
 
 
-def _bridge_node(ros, plan: Plan, bag: Path, seed: int):
-    """The bridge node, paused, following the wind steps on bridge time."""
+def _bridge_node(ros, plan: Plan, bag: Path, seed: int, truth_file: Path):
+    """The bridge node (the truth's file), paused, following the wind steps on bridge
+    time."""
     from rclpy.parameter import Parameter
 
     from bridge_sim.ros.node import make_node
 
     node = make_node(ros.context, parameter_overrides=[
+        Parameter('config_file', value=str(truth_file)),
         Parameter('real_time_factor', value=float(plan.rtf)),
         Parameter('publish_clock', value=True),
         Parameter('publish_rate', value=PUBLISH_RATE),
@@ -132,7 +146,7 @@ def _bridge_node(ros, plan: Plan, bag: Path, seed: int):
     return ros.add(node)
 
 
-def _monitor_node(ros, plan: Plan, node, on_update):
+def _monitor_node(ros, plan: Plan, node, on_update, design_file: Path, on_twin=None):
     """The monitor, fed in process by the bridge node (``MonitorNode(in_process=True)``):
     every Imu sample and each wind reading at the bridge time the node received it,
     whatever the load (over DDS a stalled subscriber loses samples, best effort or
@@ -143,7 +157,8 @@ def _monitor_node(ros, plan: Plan, node, on_update):
     from bridge_sim.ros.monitor import MonitorNode
 
     mon = MonitorNode(context=ros.context, on_update=on_update, in_process=True,
-                      parameter_overrides=[
+                      on_twin=on_twin, parameter_overrides=[
+                          Parameter('config_file', value=str(design_file)),
                           Parameter('window_s', value=plan.hold - plan.settle - plan.guard),
                           Parameter('hop_s', value=plan.hold),
                           Parameter('start_delay_s', value=plan.settle),
@@ -199,10 +214,17 @@ def run_early_warning(args, rtf: float, out: Path, stop) -> dict:
     from bridge_sim.ros.lifecycle import RosSession
 
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    from bridge_sim.cli.demo_twin import TwinRows, write_files
+
     plan = plan_run(args, rtf)
     bag, rrd, choice = new_bag(out, 'early-warning', args)
+    design_file, truth_file = write_files(bag, plan.design, plan.real, plan.factors,
+                                          args.turbulence_seed)
     domain = int(os.environ.get('ROS_DOMAIN_ID') or random.randrange(100, 200))
-    print(f'bridge_sim demo --early-warning: case study, critical {plan.crit.mode.label} '
+    said = ', '.join(f'{n} x {f:.3f}' for n, f in plan.factors.items())
+    print(f'bridge_sim demo --early-warning: the case study with {said} (seed '
+          f'{args.turbulence_seed}; the monitor calibrates the unperturbed design file '
+          f'{design_file.name}), critical {plan.crit.mode.label} '
           f'at {plan.crit.frequency_hz:.4f} Hz, Uc = {plan.uc:.2f} m/s (MSM), '
           f'{plan.uc_fd:.2f} m/s (FD Hopf, N = {N_INTERVALS}); wind '
           f'{", ".join(f"{u:.1f}" for u in plan.speeds)} m/s, {plan.hold:g} s each, '
@@ -216,15 +238,20 @@ def run_early_warning(args, rtf: float, out: Path, stop) -> dict:
         from msgs_adapter.rerun.early_warning import EarlyWarningView, blueprint
 
         viewer = choice.start(application_id='bridge_sim_early_warning',
-                              blueprint=blueprint())
-    windows = Windows(plan, None if viewer is None else EarlyWarningView(viewer.rec))
+                              blueprint=blueprint(twin=True))
+    view = None if viewer is None else EarlyWarningView(viewer.rec)
+    windows = Windows(plan, view)
+    twins = TwinRows(plan.uc, view)
     node = mon = None
     t_wall = time.monotonic()
     with RosSession(domain_id=domain, prog='bridge-sim-demo') as ros:
         try:
-            node = _bridge_node(ros, plan, bag, args.turbulence_seed)
-            mon = _monitor_node(ros, plan, node, windows)
+            node = _bridge_node(ros, plan, bag, args.turbulence_seed, truth_file)
+            mon = _monitor_node(ros, plan, node, windows, design_file, twins)
             _drive(ros, plan, node, windows, stop)
+            if not stop.stopped:  # the last window's recalibration (a second or two)
+                ros.spin(until=lambda: stop.stopped or (mon.twin.idle and len(
+                    twins.rows) >= len(windows.rows)), timeout_s=STALL_S)
             achieved = node.rt.sim_time_s / max(time.monotonic() - t_wall, 1e-9)
         finally:
             if mon is not None:
@@ -237,8 +264,28 @@ def run_early_warning(args, rtf: float, out: Path, stop) -> dict:
     if stop.stopped:
         return {'stopped_by': stop.name, 'sim_time_s': node.rt.sim_time_s if node else 0.0,
                 'duration_s': plan.profile.duration, 'frames': len(windows.rows), **files}
-    return report(plan, args, windows.rows, mon.status(), achieved,
-                  time.monotonic() - t_wall, files)
+    rep = report(plan, args, windows.rows, mon.status(), achieved,
+                 time.monotonic() - t_wall, files)
+    rep['twin'] = twin_report(plan, twins.rows, design_file, truth_file)
+    return rep
+
+
+def twin_report(plan: Plan, rows: list, design_file: Path, truth_file: Path) -> dict:
+    """The twin's part of the report: the truth, the design, each recalibration's
+    forecast (Uc, band, fold, kind) and the last monitor/twin document."""
+    from bridge_sim.physics.model.msm import critical_mode
+
+    d = critical_mode(plan.design, 2)
+    return {'design_file': str(design_file), 'truth_file': str(truth_file),
+            'factors': plan.factors, 'Uc_design_m_per_s': float(d.Uc),
+            'Uc_truth_m_per_s': plan.uc,
+            'U_star_truth_m_per_s': float(plan.crit.U_star),
+            'recalibrations': [None if r.get('forecast') is None else {
+                'windows': r['calibrated_windows'],
+                'critical_wind_m_per_s': r['forecast']['critical_wind_m_per_s'],
+                'fold_wind_m_per_s': r['forecast']['fold_wind_m_per_s'],
+                'bifurcation': r['forecast']['bifurcation']} for r in rows],
+            'last': rows[-1] if rows else None}
 
 
 def report(plan: Plan, args, rows, status, achieved: float, wall_s: float,
@@ -280,6 +327,21 @@ def print_report(r: dict) -> None:
               f'; the final 90 % band {"holds" if held else "misses"} the FD Hopf point')))
     print(f'  monitor /diagnostics: {r["diagnostics_level"].upper()}: '
           f'{r["diagnostics_message"]}')
+    tw = r.get('twin')
+    last = tw and tw['last']
+    if last is not None and last.get('forecast') is not None:
+        c = last['forecast']['critical_wind_m_per_s']
+        f = last['forecast']['fold_wind_m_per_s']
+        band = '' if c['low'] is None else f" [{c['low']:.2f}, {c['high']:.2f}]"
+        held = c['low'] is not None and c['low'] <= tw['Uc_truth_m_per_s'] <= c['high']
+        fold = '' if f['value'] is None else f", U* {f['value']:.2f} m/s (truth " \
+            f"{tw['U_star_truth_m_per_s']:.2f})"
+        print(f"  twin (calibrated from the design file, Uc {tw['Uc_design_m_per_s']:.2f} "
+              f"m/s): Uc {c['value']:.2f} m/s{band} against the truth's "
+              f"{tw['Uc_truth_m_per_s']:.2f} ({'held' if held else 'missed'} by the band)"
+              + fold)
+    elif tw is not None:
+        print(f"  twin: none ({last and last.get('reason')})")
     print(f'  recording: {r["bag"]}' + (f'   view: {r["rrd"]}' if r['rrd'] else ''))
     print(f'  {r["wall_s"]:.0f} s wall at real-time factor {r["real_time_factor_achieved"]:.0f}'
           f' (asked {r["real_time_factor"]:g})')
