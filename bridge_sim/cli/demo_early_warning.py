@@ -195,6 +195,10 @@ def _drive(ros, plan: Plan, node, windows: Windows, stop) -> None:
             seen[:] = [now, time.monotonic()]
         if run_over(stop, rt, math.inf):
             return True
+        if rt.sim_time_s >= prof.duration and not node.loop.paused:
+            # the steps are over: the bridge waits for the last windows (the worker also
+            # recalibrates the twin), so the bag ends with the steps at any speed
+            node.loop.pause(True)
         if time.monotonic() > seen[1] + STALL_S:
             raise CliError(f'the demo made no progress in {STALL_S:.0f} s (bridge time '
                            f'{rt.sim_time_s:.0f} of {prof.duration:.0f} s, '
