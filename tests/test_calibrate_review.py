@@ -7,12 +7,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_calibrated_twin import DESIGN, STATIONS, TRUTH, synthetic, write_csv
 
 from bridge_sim.calibration import Observation, calibrate, observations_from_windows
 from bridge_sim.calibration.observations import unit_scales
 from bridge_sim.identification.units import acceleration_scale
 from bridge_sim.physics.model.msm import critical_mode
+from support.twin import DESIGN, STATIONS, TRUTH, synthetic, write_csv
 
 
 def test_a_poor_fit_widens_the_bands_and_warns():
