@@ -34,6 +34,18 @@ if (_share / 'std_msgs').is_dir() and str(sys.prefix) not in os.environ.get(
         p for p in (sys.prefix, os.environ.get('AMENT_PREFIX_PATH', '')) if p
     )
 
+@pytest.fixture(autouse=True)
+def _environment_put_back():
+    """A command run in this process sets what its own process needs (bridge_sim.ros.dds
+    sets the DDS discovery range): put the environment back after every test, so the next
+    test, on this worker whatever the order, starts from the run's own."""
+    saved = dict(os.environ)
+    yield
+    if os.environ != saved:
+        os.environ.clear()
+        os.environ.update(saved)
+
+
 @pytest.fixture
 def domain_id(monkeypatch) -> int:
     """A fresh ROS domain id, also exported for subprocesses started by the test."""
