@@ -6,7 +6,8 @@ layers' own base) and says what is wrong and what to do; ``USER_ERRORS`` in
     BridgeSimError
     +-- PhysicsError     bad bridge parameters, a diverging integration, continuation
     +-- SimError         the running simulation without ROS: runtime, monitoring, alarms
-    +-- AnalysisError    validate, analyze, sweeps (the analysis and ensemble layers)
+    +-- AnalysisError    validate, analyze, sweeps, the calibrated twin (the analysis,
+                         ensemble and calibration layers)
     +-- RosError         the node, the recorder, the replayer, the wind publisher
     +-- CliError         a command's own input checks
     +-- IoError          a file that cannot be read or written safely (bridge_sim.io)
@@ -28,7 +29,8 @@ class SimError(BridgeSimError):
 
 
 class AnalysisError(BridgeSimError):
-    """An analysis cannot be carried out (``bridge_sim.analysis``, ``bridge_sim.ensemble``)."""
+    """An analysis cannot be carried out (``bridge_sim.analysis``, ``bridge_sim.ensemble``,
+    ``bridge_sim.calibration``)."""
 
 
 class RosError(BridgeSimError):

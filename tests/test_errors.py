@@ -19,6 +19,7 @@ BASES = {
     'bridge_sim.sim': E.SimError,
     'bridge_sim.analysis': E.AnalysisError,
     'bridge_sim.ensemble': E.AnalysisError,
+    'bridge_sim.calibration': E.AnalysisError,  # the twin: beside analysis (issue 32)
     'bridge_sim.ros': E.RosError,
     'bridge_sim.cli': E.CliError,
     'bridge_sim.io': E.IoError,
