@@ -164,6 +164,7 @@ def _monitor_node(ros, plan: Plan, node, on_update, design_file: Path, on_twin=N
                           Parameter('start_delay_s', value=plan.settle),
                           Parameter('fmin_hz', value=0.5 * plan.crit.frequency_hz),
                           Parameter('fmax_hz', value=min(2.0, 0.4 * plan.rate))])
+    mon.align(node.loop.start_ns)  # windows at the same bridge times in every run
     node.add_tap(mon.tap())
     return ros.add(mon)
 

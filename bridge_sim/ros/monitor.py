@@ -313,11 +313,23 @@ class MonitorNode(Node):
                     self.live.add(channel, rel, np.array([s[1] for s in st]))
 
     def _origin(self, first_ns: int) -> int:
-        """The windows' origin [ns]: the whole second of the first stamp or reading."""
+        """The windows' origin [ns]: the whole second of the first stamp or reading (or
+        the one ``align`` set)."""
         if self._origin_ns is None:
             self._origin_ns = first_ns // 10**9 * 10**9
             self.live.origin_s = float(self._origin_ns // 10**9)
         return self._origin_ns
+
+    def align(self, origin_ns: int) -> None:
+        """Put the windows' origin at ``origin_ns`` (a bridge node's epoch, its stamps at
+        bridge time 0), before any sample: windows then start at the same bridge times in
+        every run, whatever fraction of a second the node's wall-clock epoch holds (with
+        the whole second of the first stamp, two runs' windows were up to 1 s apart in
+        bridge time, so their samples and modes differed)."""
+        if self._origin_ns is not None:
+            raise RuntimeError('align() must come before the first sample or reading')
+        self._origin_ns = int(origin_ns)
+        self.live.origin_s = self._origin_ns * 1e-9
 
     def _decode_imu(self, channel: str, cdr: bytes):
         """(stamp [ns], z) of one message, or None (counted, warned) if it is undecodable
