@@ -1,13 +1,16 @@
 """The Foxglove audience never sets the simulation's pace (issue 31.9): each client has a
-bounded queue of its own, a numerous audience is thinned, the SDK's log lines are
-bounded and escaped. Real node, real WebSocket clients on 127.0.0.1; no timing
+bounded queue of its own, a numerous audience is thinned, and whatever the clients do
+the server's close returns. Real node, real WebSocket clients on 127.0.0.1; no timing
 assertion: ticks and messages are counted, memory is compared with what an unbounded
-queue would hold."""
+queue would hold, and a hang is a deadline missed (the failing case in a process of its
+own: a deadlock there holds the GIL, so nothing in the process could time it out)."""
 from __future__ import annotations
 
-import io
-import logging
+import json
 import os
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -122,25 +125,43 @@ def test_thinning_is_even_and_spares_the_slow_topics():
     assert all(passed['slow'])
 
 
-def test_sdk_log_lines_are_few_and_escaped():
-    """The SDK's log records: one line per kind per LOG_PERIOD_S with the count of the
-    others; a newline and an ESC in a record (a client's text echoed) are shown escaped."""
-    from bridge_sim.ros.foxglove_server import LOG_PERIOD_S, SdkLog
+_CLOSE_CASES = Path(__file__).parent / 'support' / 'foxglove_close.py'
 
-    out, clock = io.StringIO(), _Clock()
-    h = SdkLog(stream=out, clock=clock)
-    log = logging.getLogger('foxglove.test_sdk_log')
-    rec = log.makeRecord(log.name, logging.ERROR, __file__, 1,
-                         'Invalid message from 127.0.0.1:1: %s',
-                         ('x\nbridge-sim: error: forged\x1b[31m',), None)
-    for i in range(1000):
-        clock.t = i * 0.001
-        h.handle(rec)
-    clock.t = LOG_PERIOD_S + 1
-    h.handle(rec)
-    lines = out.getvalue().splitlines()
-    assert len(lines) == 2, lines
-    assert lines[0] == ('foxglove: error: Invalid message from 127.0.0.1:1: '
-                        'x\\nbridge-sim: error: forged\\x1b[31m')
-    assert lines[1].endswith('(999 more like it in 5 s)')
-    assert '\x1b' not in out.getvalue()
+
+@pytest.mark.slow
+@pytest.mark.parametrize('case', ['silent', 'storm'])
+def test_close_returns_whatever_the_clients_do(case):
+    """``FoxgloveSink.close`` returns, and its process exits, with real hostile clients
+    still connected (tests/support/foxglove_close.py, one process per case): three that
+    subscribed to 60 kB messages and never read again (the SDK's stop waited forever
+    for them to take a Close frame), or one whose 200 000 subscriptions to a channel it
+    was never advertised the server is still working through (the SDK logged each under
+    a lock that Channel.close waits for, holding the GIL the log needed: a deadlock, 3 of
+    3 runs before). A close that gives up waiting says so in one line and counts it. The
+    120 s are a deadline against a hang, not a speed: close itself gives up after 2 s."""
+    try:
+        out = subprocess.run([sys.executable, str(_CLOSE_CASES), case], capture_output=True,
+                             text=True, timeout=120, cwd=Path(__file__).parents[1])
+    except subprocess.TimeoutExpired as exc:
+        pytest.fail(f'{case}: close or the exit after it hung for 120 s; stderr: '
+                    f'{(exc.stderr or b"")[-2000:]!r}')
+    assert out.returncode == 0, out.stderr[-3000:]
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    assert res['clients'] >= 1 and res['messages'] > 1, res
+    if res['closed']:
+        assert res['stop_overruns'] == 0, res
+    else:
+        assert res['stop_overruns'] == 1, res
+        assert out.stderr.count('foxglove: warning: the server did not stop within 2 s') \
+            == 1, out.stderr[-3000:]
+    assert 'Traceback' not in out.stderr, out.stderr[-3000:]
+
+
+def test_the_sdk_never_needs_the_gil_to_log():
+    """The pinned foxglove-sdk has the switch that turns its Rust side's logging off
+    (``disable_logging``): without it a record logged by a server thread under an SDK
+    lock waits for the GIL (see test_close_returns_whatever_the_clients_do[storm])."""
+    from bridge_sim.ros.foxglove_server import quiet_sdk_log
+
+    assert quiet_sdk_log(), ('this foxglove-sdk has no _foxglove_py.disable_logging: '
+                             'its server threads may need the GIL while holding its locks')

@@ -33,10 +33,26 @@ tick, and the SDK copies each message to every subscriber there, so:
 
 ``dropped`` counts the messages thinned away; ``subscriptions`` the live subscriptions.
 
-The SDK's own log lines (a client gone without closing: one "Broken pipe" per message
-queued for it; a client's invalid message, echoed) reach stderr through ``SdkLog``: at
-most one line per ``LOG_PERIOD_S`` per kind, with the count of the others, its text
-escaped (``io.paths.plain``: what a client sent cannot forge a line).
+Shutdown is bounded whatever the clients do (``close``). Two things could hang it, both
+seen under load (issue 31): the SDK's Rust threads log through Python's ``logging``
+(pyo3-log), which needs the GIL, and some of those records are logged while an SDK lock
+is held (a client's subscription to a channel it was never advertised: an error logged
+under that client's channel map); ``Channel.close`` and ``Channel.log`` hold the GIL
+while they wait for the same locks, so a hostile client's storm of such subscriptions
+deadlocked ``close`` (and could ``write``). And the SDK's ``stop`` waits, without a
+limit, for every client to take its Close frame, which a client that stopped reading
+never does. So:
+
+- the SDK's own log records are switched off (its ``disable_logging``: Rust's log level
+  set to off, so no SDK thread ever needs the GIL to log) -- they were about clients'
+  misbehaviour (a broken pipe per queued message, a client's bad message echoed);
+- the listener's callbacks (the SDK's threads) only note who subscribed, under a lock
+  of ours that is never held across a call into the SDK; the latched resend is made on
+  the next ``write``, on the writer's thread;
+- ``close`` stops the server first, then closes the channels (no client left to
+  contend with), both on a thread of their own (the SDK releases the GIL while it
+  waits), and returns after at most ``CLOSE_DEADLINE_S``: past that, one warning line,
+  counted in ``stop_overruns``, and what is left ends with the process.
 """
 from __future__ import annotations
 
@@ -65,8 +81,8 @@ WINDOW_S = 0.5
 RESEND_PERIOD_S = 0.2
 #: after the last subscription of a client goes, its memory is returned this late [s]
 TRIM_DELAY_S = 1.0
-#: one SDK log line per kind at most this often [s]
-LOG_PERIOD_S = 5.0
+#: ``close`` waits at most this long for the server to stop [s] (module doc)
+CLOSE_DEADLINE_S = 5.0
 
 
 class FoxgloveError(RosError):
@@ -87,7 +103,7 @@ class FoxgloveSink:
                                 '-r requirements.lock (./run.sh does)') from None
         if not 0 <= int(port) <= 65535:
             raise FoxgloveError(f'--foxglove-port {port} must be 0..65535')
-        SdkLog.install()
+        quiet_sdk_log()
         self._foxglove = foxglove
         self._context = foxglove.Context()
         self._channels: dict = {}
@@ -110,10 +126,13 @@ class FoxgloveSink:
         except Exception as exc:  # noqa: BLE001 - the SDK raises its own error types
             raise FoxgloveError(f'cannot serve Foxglove on {host}:{port}: {exc} (pick '
                                 'another --foxglove-port)') from None
+        finally:
+            quiet_sdk_log()  # again: the SDK's first server installs its logger
         self.host = host
         self.port = self.server.port
         self.messages = 0  # written to the sink
         self.dropped = 0  # thinned away (a numerous audience)
+        self.stop_overruns = 0  # closes that gave up waiting for the server (module doc)
 
     @property
     def url(self) -> str:
@@ -140,6 +159,8 @@ class FoxgloveSink:
         self._latched.add(topic)
 
     def write(self, topic: str, type_name: str, cdr: bytes, log_time_ns: int) -> None:
+        if self.server is None:
+            return  # closed
         self.messages += 1
         ch = self._channel(topic, type_name)  # advertised from the first message on
         latched = topic in self._latched
@@ -165,9 +186,7 @@ class FoxgloveSink:
             self._subs.setdefault(topic, set()).add((client_id, channel_id))
             self._clients[client_id] = self._clients.get(client_id, 0) + 1
             if topic in self._latched:
-                self._resend_due.add(topic)
-        if topic in self._latched:
-            self._resend()
+                self._resend_due.add(topic)  # sent by the next write (module doc)
 
     def _unsubscribed(self, client_id: int, channel_id: int, topic: str) -> None:
         with self._lock:
@@ -203,15 +222,36 @@ class FoxgloveSink:
             self._trim = None
         malloc_trim()
 
-    def close(self) -> None:
+    def close(self, deadline_s: float = CLOSE_DEADLINE_S) -> bool:
+        """Stop serving (module doc): the server first, then the channels, on a thread of
+        their own; returns after at most ``deadline_s``, True when all was closed, False
+        (one warning line, ``stop_overruns``) when the server was still waiting for its
+        clients. Idempotent."""
         server, self.server = getattr(self, 'server', None), None
-        if server is not None:
-            for ch in self._channels.values():
-                ch.close()
-            server.stop()
         trim = getattr(self, '_trim', None)
         if trim is not None:
             trim.cancel()
+        if server is None:
+            return True
+        channels, self._channels = list(self._channels.values()), {}
+        done = threading.Event()
+
+        def stop():
+            try:
+                server.stop()  # the SDK waits for its clients with the GIL released
+                for ch in channels:
+                    ch.close()  # no client left: nothing holds the SDK's locks
+            finally:
+                done.set()
+
+        threading.Thread(target=stop, name='foxglove-stop', daemon=True).start()
+        if done.wait(deadline_s):
+            return True
+        self.stop_overruns += 1
+        print(f'foxglove: warning: the server did not stop within {deadline_s:g} s (a '
+              'client that stopped reading keeps it waiting); it ends with the process',
+              file=sys.stderr, flush=True)
+        return False
 
 
 class _Thinning:
@@ -295,48 +335,20 @@ def malloc_trim() -> bool:
         return False
 
 
-class SdkLog(logging.Handler):
-    """The SDK's log records (its Rust ``log`` crate through pyo3-log: loggers under
-    ``foxglove``), to stderr: one line per kind (logger and level) per LOG_PERIOD_S,
-    escaped and bounded (module doc)."""
-
-    _installed: SdkLog | None = None
-
-    def __init__(self, stream=None, clock=time.monotonic):
-        super().__init__(logging.WARNING)
-        self.stream = stream
-        self.clock = clock
-        self._quiet_until: dict[tuple[str, int], float] = {}
-        self._held: dict[tuple[str, int], int] = {}
-
-    @classmethod
-    def install(cls) -> SdkLog:
-        if cls._installed is None:
-            log = logging.getLogger('foxglove')
-            cls._installed = cls()
-            log.addHandler(cls._installed)
-            log.propagate = False
-            log.setLevel(logging.WARNING)
-        return cls._installed
-
-    def emit(self, record: logging.LogRecord) -> None:
-        from bridge_sim.io.paths import plain
-
-        key = (record.name, record.levelno)
-        now = self.clock()
-        if now < self._quiet_until.get(key, -1.0):
-            self._held[key] = self._held.get(key, 0) + 1
-            return
-        self._quiet_until[key] = now + LOG_PERIOD_S
-        held = self._held.pop(key, 0)
-        more = f' ({held} more like it in {LOG_PERIOD_S:g} s)' if held else ''
-        try:
-            text = plain(record.getMessage(), 300)
-        except Exception:  # noqa: BLE001 - a record that does not format
-            text = plain(record.msg, 300)
-        stream = self.stream or sys.stderr
-        try:
-            stream.write(f'foxglove: {record.levelname.lower()}: {text}{more}\n')
-            stream.flush()
-        except (OSError, ValueError):
-            pass
+def quiet_sdk_log() -> bool:
+    """Switch the SDK's own log records off (module doc: an SDK thread that logs needs
+    the GIL, sometimes while it holds a lock that a call holding the GIL waits for).
+    Its Rust side's level is set to off (``disable_logging``, which the SDK's
+    ``set_log_level`` cannot do once a server has started); an SDK without it gets its
+    Python loggers set above CRITICAL, so its records are dropped on the Rust side after
+    the first of each kind. True when the first way was there."""
+    logging.getLogger('foxglove').setLevel(logging.CRITICAL + 1)
+    try:
+        from foxglove import _foxglove_py
+    except ImportError:
+        return False
+    off = getattr(_foxglove_py, 'disable_logging', None)
+    if off is None:
+        return False
+    off()
+    return True

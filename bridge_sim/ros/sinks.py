@@ -278,11 +278,15 @@ class PublisherSink:
         pass  # events reach ROS as log lines and /diagnostics, written by the node
 
     def close(self) -> None:
+        """The recording first (what was promised), then the taps (a Foxglove server's
+        close waits a bounded time for its clients)."""
         taps, self.taps = self.taps, []
-        for tap in taps:
-            tap.close()
-        if self.recorder is not None:
-            self.recorder.close()
+        try:
+            if self.recorder is not None:
+                self.recorder.close()
+        finally:
+            for tap in taps:
+                tap.close()
 
     # --- messages -----------------------------------------------------------------------
     def _markers(self, f: Frame):
