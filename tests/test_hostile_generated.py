@@ -22,11 +22,16 @@ import pytest
 
 from bridge_sim.io.work import CHECK_ONLY_ENV
 from tests.hostile.generate import (
+    ABSENT,
+    FILE_METAVARS,
+    INPUTS,
     OUTPUT_NAMES,
     OUTPUTS,
     REFUSED,
+    SAME_TEXT,
     VALUE_CLASSES,
     all_cases,
+    argument_kind,
     census,
     class_key,
     conversion,
@@ -92,33 +97,69 @@ def test_the_generated_tier_covers_every_command_argument_and_class():
     slot = {}  # (command, argv[1] for wind, label) -> {class key: kept case ids}
     for cid, cmd, label, cls, argv, action in full:
         key = (cmd, argv[1] if cmd == 'wind' else '', label)
-        slot.setdefault(key, {}).setdefault(class_key(action, cls), set()).add(cid)
+        slot.setdefault(key, {}).setdefault(class_key(action, cls, (cmd, label)),
+                                            set()).add(cid)
     for key, groups in slot.items():
         for group in groups.values():
             assert len(group & kept) == 1, (key, group)  # one representative each
-    unconverted = [c for c in full if conversion(c[5], VALUE_CLASSES[c[3]]) is None]
-    assert unconverted and {c[0] for c in unconverted} <= kept
+    # what stays apart for an argument without a converter: every class but the merged
+    for cid, cmd, label, cls, _, action in full:
+        kind = argument_kind(action, (cmd, label))
+        merged = set(ABSENT.get(kind, ())) | (
+            {c for alike in SAME_TEXT for c in alike} if kind == 'text' else set())
+        if kind != 'converted' and cls not in merged:
+            assert cid in kept, cid
     assert len(CASES) < len(full) and not XFAIL
 
 
+def test_every_argument_that_names_a_file_is_a_path_to_the_tier():
+    """An argument without a converter whose metavar or name says it is a file is in
+    INPUTS or OUTPUTS (so a new one is never taken for text by mistake, nor text for a
+    path: each entry exists and has no converter)."""
+    slots = {}
+    for _, cmd, label, _, _, action in all_cases():
+        slots[(cmd, label)] = action
+    for (cmd, label), a in slots.items():
+        if argument_kind(a, (cmd, label)) != 'text':
+            continue
+        meta = a.metavar if isinstance(a.metavar, str) else ''
+        named = meta.split('.')[0] in FILE_METAVARS or re.search(
+            r'\.(ya?ml|json|rrd|csv|png|mcap)$', meta) is not None or a.dest in (
+            'file', 'bag', 'recording', 'recordings', 'out', 'output', 'save')
+        assert not named, f'{cmd} {label} ({meta or a.dest}): put it in INPUTS or OUTPUTS'
+    for s in INPUTS | set(OUTPUTS):
+        assert s in slots and argument_kind(slots[s], s) in ('input', 'output'), s
+
+
 def test_the_converter_grouping_tells_outcomes_apart():
-    """The rule that merges cases: same converted value or both refused, with the echo
-    classes apart, and no converter, no merging."""
+    """The rule that merges cases: the same converted value or refused by the same branch
+    of the converter, with the echo classes apart; without a converter, a path's absent
+    names and a text's alike spellings."""
     import argparse
 
     from bridge_sim.cli.common import integer, real
 
     num = argparse.Action(['--x'], 'x', type=real(0, 10))
-    assert conversion(num, '') == conversion(num, '{fifo}') == REFUSED
-    assert conversion(num, '1e308') == conversion(num, 'inf') == REFUSED
+    assert conversion(num, '') == conversion(num, '{fifo}')  # not a number: one branch
+    assert conversion(num, '1e308') == conversion(num, 'inf')  # out of range: another
+    assert conversion(num, '') != conversion(num, 'inf')
+    assert {conversion(num, v)[0] for v in ('', '{fifo}', '1e308', 'inf')} == {REFUSED}
     assert conversion(num, '3') == ('accepted', '3.0') != conversion(num, '4')
-    assert class_key(num, 'non_utf8') == 'non_utf8' and class_key(num, 'fifo') == REFUSED
+    assert class_key(num, 'non_utf8') == 'non_utf8' and class_key(num, 'fifo')[0] == REFUSED
     big = argparse.Action(['--n'], 'n', type=int)
     assert conversion(big, '9' * 400) == ('accepted', '9' * 400)
     pick = argparse.Action(['--c'], 'c', choices=['a', 'b'])
-    assert conversion(pick, 'a') != conversion(pick, 'z') == REFUSED
+    assert conversion(pick, 'a') != conversion(pick, 'z') and conversion(pick, 'z')[0] == REFUSED
     free = argparse.Action(['--f'], 'f')
     assert conversion(free, '{fifo}') is None and class_key(free, 'fifo') == 'fifo'
+    # a path: what names nothing is one class; an input and an output differ on the rest
+    inp, out = ('analyze', '--config'), ('validate', '--out')
+    assert class_key(free, 'nan', inp) == class_key(free, 'readonly_dir', inp)
+    assert class_key(free, 'nan', out) != class_key(free, 'readonly_dir', out)
+    assert class_key(free, 'fifo', inp) != class_key(free, 'directory', inp)
+    # text: the tree's paths spelled alike are one class, a name and a number are not
+    assert class_key(free, 'fifo') == class_key(free, 'directory') != class_key(free, 'device')
+    assert class_key(free, 'nan') != class_key(free, 'negative')
     assert integer(0, 5)('3') == 3  # the converters the tier relies on are the CLI's own
 
 

@@ -14,12 +14,26 @@ work, so the whole tier runs in minutes. ``{name}`` placeholders name files that
 ``make_hostile_tree`` creates at run time.
 
 One case per argument and class of value that can behave differently
-(``distinct_cases``): an argument with an argparse ``type`` or ``choices`` hands the
-command only the converted value, so two classes whose conversion gives the same value,
-or that are both refused by it, take the same path through the command. Of a refused
-group the tier keeps the class that comes first, and always the non-UTF-8 and the
-longest value (what the refusal echoes: its encoding and its length). An argument
-without a converter (a path, a name, a pattern) keeps every class.
+(``distinct_cases``, ``class_key``):
+
+- an argument with an argparse ``type`` or ``choices`` hands the command only the
+  converted value, so two classes whose conversion gives the same value, or that the same
+  branch of it refuses (the same message, what it quotes left out), take the same path
+  through the command. Of a refused group the tier keeps the class that comes first,
+  and always the non-UTF-8 and the longest value (what the refusal echoes: its encoding
+  and its length);
+- an argument without a converter that names a file the command reads (``INPUTS``) or
+  writes (``OUTPUTS``) is a path to the file rules: the values that name nothing on disk
+  (``ABSENT``) are one class there, the rest (empty, overlong, non-UTF-8, each kind of
+  file) keep a case each;
+- any other argument without a converter (a name, a pattern, a list, an address) parses
+  the text itself: only values that are the same text to a parser are one class there
+  (``SAME_TEXT``: paths in the hostile tree spelled alike, which no parser of text can
+  tell apart without opening them).
+
+``python -m tests.hostile.census`` prints the counts; ``--verify`` runs the whole product
+and checks that the cases merged into one give one outcome (exit status and error line,
+the value itself left out).
 """
 from __future__ import annotations
 
@@ -149,30 +163,79 @@ REFUSED = 'refused'
 
 def conversion(action: argparse.Action, value: str):
     """What the command receives for ``value`` through ``action``'s converter: the
-    converted value, or REFUSED; None for an argument without a converter (every value
-    reaches the command as it is)."""
+    converted value, or (REFUSED, the exception's type, its message's pattern): values
+    refused by the same branch of the converter are one class; None for an argument
+    without a converter (every value reaches the command as it is)."""
     if action.type is None and action.choices is None:
         return None
     text = re.sub(r'\{(\w+)\}', lambda m: _PLACEHOLDER_SHAPE + m.group(1), value)
     try:
         v = action.type(text) if action.type is not None else text
-    except Exception:  # noqa: BLE001 - argparse refuses on any of them
-        return REFUSED
+    except Exception as exc:  # noqa: BLE001 - argparse refuses on any of them
+        return (REFUSED, type(exc).__name__, refusal_pattern(str(exc)))
     if action.choices is not None and v not in action.choices:
-        return REFUSED
+        return (REFUSED, 'choices', '')
     return ('accepted', repr(v))
+
+
+def refusal_pattern(message: str) -> str:
+    """A refusal's message with what it quotes (the value, whole or cut) left out: which
+    branch of the check refused ('expected a number' or 'must be in [0, 10]'), not the
+    value it refused."""
+    return re.sub(r"'[^']*'|\"[^\"]*\"", "'...'", message)
 
 
 #: refused classes kept apart from their group: what the refusal echoes differs
 ECHO_CLASSES = ('non_utf8', 'long_path')
 
+#: (command, argument) -> the arguments without a converter that name a file or directory
+#: the command reads (the files it writes are OUTPUTS); a test holds every argument whose
+#: metavar names a file to one of the two tables
+INPUTS = {(cmd, '--config') for cmd in ('analyze', 'validate', 'view', 'continue', 'spectrum',
+                                        'identify', 'calibrate', 'monitor', 'sweep')} | {
+    ('wind', 'file'), ('info', 'file'), ('replay', 'file'), ('view', 'file'),
+    ('spectrum', 'file'), ('recover', 'bag'), ('identify', 'recording'),
+    ('calibrate', 'recordings'), ('view', '--branch'), ('sweep', '--branch'),
+    ('sweep', '--bridges')}
+#: the classes that name nothing on disk (short relative names in the case's empty
+#: directory, or a new name in an existing directory): one class for a path. What
+#: differs for an output (a directory that is a link, read-only or full) is kept there.
+ABSENT = {'input': ('huge_float', 'negative', 'nan', 'inf', 'symlinked_dir', 'readonly_dir',
+                    'full_disk'),
+          'output': ('huge_float', 'negative', 'nan', 'inf')}
+#: for an argument that parses its text (a name, a pattern, a list): the hostile tree's
+#: paths that are spelled alike (TREE/word, TREE/word/new.out)
+SAME_TEXT = (('fifo', 'directory'), ('symlinked_dir', 'readonly_dir', 'full_disk'))
+#: metavars that name a file: such an argument must be in INPUTS or OUTPUTS
+FILE_METAVARS = ('FILE', 'DIR', 'PATH', 'OUT', 'BAG', 'RECORDING', 'JSON')
 
-def class_key(action: argparse.Action, cls: str):
-    """Two classes with the same key take the same path for this argument."""
-    outcome = conversion(action, VALUE_CLASSES[cls])
-    if outcome is None or (outcome == REFUSED and cls in ECHO_CLASSES):
-        return cls
-    return outcome
+
+def argument_kind(action: argparse.Action, slot: tuple[str, str] | None) -> str:
+    """'converted' (argparse converts the value), 'input', 'output' or 'text'."""
+    if action.type is not None or action.choices is not None:
+        return 'converted'
+    if slot in INPUTS:
+        return 'input'
+    if slot in OUTPUTS:
+        return 'output'
+    return 'text'
+
+
+def class_key(action: argparse.Action, cls: str, slot: tuple[str, str] | None = None):
+    """Two classes with the same key take the same path for this argument (``slot``:
+    (command, argument label), which says whether it is a file the command reads or
+    writes)."""
+    kind = argument_kind(action, slot)
+    if kind == 'converted':
+        outcome = conversion(action, VALUE_CLASSES[cls])
+        return cls if outcome[0] == REFUSED and cls in ECHO_CLASSES else outcome
+    if kind in ABSENT and cls in ABSENT[kind]:
+        return 'names nothing on disk'
+    if kind == 'text':
+        for alike in SAME_TEXT:
+            if cls in alike:
+                return alike[0]
+    return cls
 
 
 def distinct_cases(cases):
@@ -180,7 +243,8 @@ def distinct_cases(cases):
     kept, seen = [], set()
     for c in cases:
         cid, cmd, label, cls, argv, action = c
-        key = (cmd, argv[1] if cmd == 'wind' else '', label, class_key(action, cls))
+        key = (cmd, argv[1] if cmd == 'wind' else '', label,
+               class_key(action, cls, (cmd, label)))
         if key not in seen:
             seen.add(key)
             kept.append(c)
