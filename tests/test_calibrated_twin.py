@@ -226,9 +226,9 @@ def test_calibrate_a_logger_csv_writes_a_bridge_file_analyze_reads(stepped_csv, 
     (['--free', 'eta_b,stiffness'], "--free 'stiffness': not a parameter calibrate can free"),
     (['--free', 'eta_b', '--prior', 'A1=0.1'], '--prior A1: not in --free'),
     (['--prior', 'A1=nan'], "--prior 'A1=nan': expected NAME=NUMBER"),
-    (['--prior', 'A1=-1'], 'the relative std must be a number in (0, 5]'),
-    (['--winds', 'nan'], "--winds 'nan': give winds > 0"),
-    (['--stations', 's0=-3'], '--stations: each position must lie inside the span'),
+    (['--prior', 'A1=-1'], 'the relative std must be a number in [1e-06, 5]'),
+    (['--winds', 'nan'], '--winds nan: give winds in [0.01, 200] m/s'),
+    (['--stations', 's0=-3'], '--stations: sensor s0 at -3 m is not inside the span'),
     (['--config', 'bridge_sim/config/paper_dimensionless.yaml'], 'must be an SI bridge file'),
 ])
 def test_calibrate_refuses_bad_options_before_any_work(extra, message, tmp_path):

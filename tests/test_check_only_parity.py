@@ -154,3 +154,45 @@ def test_a_cache_chunk_that_is_not_a_file_is_set_aside_and_the_rerun_succeeds(
     assert os.path.lexists(out / 'chunks' / '00000.npz.set-aside')
     third = run_cli('sweep', '--out', str(out), *SWEEP, timeout=300)  # and it stays clean
     assert third.returncode == 0 and 'set aside' not in third.stderr, third.stderr[-2000:]
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize('argv, want', [
+    (['--fmax', '0.05'], '--fmax 0.05 Hz is not above --fmin 0.1 Hz'),
+    (['--fmin', '1', '--fmax', '1'], '--fmax 1 Hz is not above --fmin 1 Hz'),
+    (['--ros-args', '-p', 'fmax_hz:=0.05'], 'fmax_hz 0.05 Hz is not above fmin_hz 0.1 Hz'),
+])
+def test_monitor_refuses_an_empty_band_before_any_work(domain_id, monkeypatch, argv, want):
+    """A band that holds nothing (fmax at or below fmin, a subnormal fmax) made every
+    window identify nothing, for as long as the monitor ran: refused in one line, by the
+    command's flags and by the node's parameters, under the dry check too."""
+    line = _same_refusal(monkeypatch, 'monitor', '--duration', '1', *argv)
+    assert want in line, line
+
+
+@pytest.mark.parametrize('command', ['identify', 'calibrate'])
+@pytest.mark.parametrize('how', ['same path', 'hard link', 'inside the bag'])
+def test_an_output_that_is_an_input_is_refused_before_any_work(monkeypatch, tmp_path,
+                                                               command, how):
+    """identify's and calibrate's outputs against their inputs, even with --force: the
+    design file (--config) by its path or a hard link to it (it was overwritten by the
+    calibrated or identified output), and a file inside the bag being read (its
+    metadata.yaml)."""
+    import shutil
+    from pathlib import Path
+
+    design = tmp_path / 'design.yaml'
+    shutil.copy(Path(__file__).resolve().parents[1] / 'bridge_sim/config/case_study.yaml',
+                design)
+    os.link(design, tmp_path / 'hard.yaml')
+    bag = tmp_path / 'bag'
+    bag.mkdir()
+    (bag / 'metadata.yaml').write_text('rosbag2_bagfile_information: {}\n')
+    out = {'same path': design, 'hard link': tmp_path / 'hard.yaml',
+           'inside the bag': bag / 'metadata.yaml'}[how]
+    before = design.read_bytes(), (bag / 'metadata.yaml').read_bytes()
+    line = _same_refusal(monkeypatch, command, bag, '--config', design, '--json', out,
+                         '--force')
+    want = 'inside the recording' if how == 'inside the bag' else 'the same file as --config'
+    assert want in line, line
+    assert (design.read_bytes(), (bag / 'metadata.yaml').read_bytes()) == before

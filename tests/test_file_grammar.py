@@ -376,3 +376,126 @@ def test_the_tier_holds_every_format_and_consumer():
     assert {c for _, c in META_CASES} == set(BAG_COMMANDS)
     assert len(CSV_CASES) + len(WIND_CASES) + len(META_CASES) + len(MCAP_CASES) + len(
         CDR_CASES) + len(BRIDGE_CASES) >= 300
+
+
+# --- calibrate: its options' lists, its outputs, a description's positions ----------------
+CALIBRATE_BASE = ['--window', '1200', '--samples', '20']
+#: refused once the recording is read (what it names is looked for in the file)
+REFUSED_ONCE_READ = {'wind_column_forging_a_line'}
+DESIGN_FILE = 'bridge_sim/config/case_study.yaml'
+
+
+@pytest.fixture(scope='module')
+def twin_place(tmp_path_factory):
+    """A logger's CSV at two winds (support.twin: the case study perturbed, 4 stations,
+    5 Hz, 2 x 1200 s), a copy of the design with a hard link to it, and a bag directory."""
+    import os
+    from pathlib import Path
+
+    from support.twin import write_csv
+
+    d = tmp_path_factory.mktemp('twin')
+    csv = write_csv(d / 'logger.csv', fractions=(0.5, 0.8), hold_s=1200.0)
+    design = d / 'design.yaml'
+    shutil.copy(Path(__file__).resolve().parents[1] / DESIGN_FILE, design)
+    os.link(design, d / 'hard.yaml')
+    bag = d / 'bag'
+    bag.mkdir()
+    (bag / 'metadata.yaml').write_text('rosbag2_bagfile_information: {}\n')
+    return {'csv': csv, 'design': design, 'hard': d / 'hard.yaml', 'bag': bag}
+
+
+def _digests(*paths):
+    import hashlib
+
+    return [hashlib.sha256(p.read_bytes()).hexdigest() for p in paths]
+
+
+@pytest.mark.parametrize('rule', list(G.CALIBRATE_RULES),
+                         ids=[f'calibrate-{r}' for r in G.CALIBRATE_RULES])
+def test_calibrate_rule(rule, twin_place, tmp_path, monkeypatch):
+    """Each class once under BRIDGE_SIM_CHECK_ONLY and once for real: a refusal is the
+    same one line in both (the checks run before any work, and the dry check runs them
+    all), never a traceback after the work; what passes gives exit 0 in both, the real
+    run with its result and the note; no raw control character and no forged line is
+    printed; the design and the recording are untouched (an output that is an input is
+    refused even with --force)."""
+    extra, expect = G.CALIBRATE_RULES[rule]
+    where = {k: str(v) for k, v in twin_place.items()}
+    recording = where['csv']
+    if extra[0] == '{bag}':
+        recording, extra = where['bag'], extra[1:]
+    argv = ['calibrate', recording, '--config', where['design'], *CALIBRATE_BASE,
+            *(a.format(d=tmp_path, **where) for a in extra)]
+    before = _digests(twin_place['design'], twin_place['csv'])
+    runs = {}
+    for dry in (True, False):
+        if not dry:
+            monkeypatch.delenv(CHECK_ONLY_ENV, raising=False)
+        rc, out, err = _run(argv, monkeypatch, tmp_path, check_only=dry)
+        if dry and rc == 0:
+            assert 'inputs checked, nothing done' in err, err[-500:]
+        else:
+            problem = judge(rc, out, err, expect, None, 'calibrate')
+            assert problem is None, f'{rule} ({"dry" if dry else "real"}): {problem}'
+        assert not [ln for ln in (out + err).splitlines() if 'warning: forged' in ln
+                    and ln.startswith('bridge-sim calibrate: warning: forged')], err[-800:]
+        runs[dry] = rc, err
+    if rule in REFUSED_ONCE_READ:
+        assert runs[True][0] == 0 and runs[False][0] == 2, runs
+    elif expect.startswith('refuse'):
+        assert _error_line(runs[True][1]) == _error_line(runs[False][1]), runs
+    else:
+        assert runs[True][0] == 0, runs[True]
+    assert _digests(twin_place['design'], twin_place['csv']) == before, 'an input changed'
+
+
+@pytest.mark.parametrize('rule', list(G.DESCRIPTION_RULES),
+                         ids=[f'description-{r}-calibrate' for r in G.DESCRIPTION_RULES])
+def test_description_rule_leaves_calibrates_positions_unknown(rule, capsys):
+    """A bag's bridge/description with a sensor off the deck or absurd (calibrate's bag
+    reader; the monitor's twin reads the same rule live: tests/test_peer_garbage.py):
+    the positions are unknown (modes matched by frequency alone) and a warning names
+    why, escaped; before, 1e308 was a traceback in the matching and a position off the
+    span called every mode one the model lacks."""
+    import json
+
+    from bridge_sim.cli.calibrate import _recorded_stations
+    from bridge_sim.physics.model.params import BridgeParams
+    from support.sensors import description_text
+
+    def text(**first):
+        doc = json.loads(description_text(BridgeParams.case_study()))
+        doc['sensors'] = [{'name': f's{k}', 'position_m': x} for k, x in
+                          enumerate((39.0, 68.25, 97.5, 136.5))]
+        doc['sensors'][0].update(first)
+        return json.dumps(doc)
+
+    span = BridgeParams.case_study().span
+    assert _recorded_stations(text(), span) == {'s0': 39.0, 's1': 68.25, 's2': 97.5,
+                                                's3': 136.5}
+    fields, words = G.DESCRIPTION_RULES[rule]
+    assert _recorded_stations(text(**fields), span) is None
+    err = capsys.readouterr().err
+    assert words in err and 'sensor positions unknown' in err, err
+    assert not RAW_CONTROLS.search(err) and 'forged' not in err.split('\n', 1)[-1], err
+
+
+def test_the_calibrated_file_reads_back_and_names_its_design_escaped(twin_place, tmp_path,
+                                                                    monkeypatch):
+    """What calibrate --out writes is a bridge file analyze reads (the file rules: its
+    values through the bridge-number rules above); a design whose name holds a newline
+    and an ESC is named in the file's header escaped, on one comment line."""
+    odd = tmp_path / 'de\nsign\x1b[31m.yaml'
+    shutil.copy(twin_place['design'], odd)
+    rc, out, err = _run(['calibrate', twin_place['csv'], '--config', odd, *CALIBRATE_BASE,
+                         '--stations', G.TWIN_STATIONS, '--out', tmp_path / 'cal.yaml'],
+                        monkeypatch, tmp_path)
+    assert rc == 0, err[-1500:]
+    lines = (tmp_path / 'cal.yaml').read_text().splitlines()
+    assert lines[0].startswith('# Calibrated') and 'de\\nsign\\x1b[31m.yaml' in lines[0]
+    assert not RAW_CONTROLS.search('\n'.join(lines))
+    uc = float(re.search(r'critical \S+ \d+ at ([\d.]+)', out).group(1))
+    rc, out, err = _run(['analyze', '--config', tmp_path / 'cal.yaml'], monkeypatch, tmp_path)
+    assert rc == 0, err[-1500:]
+    assert f'{uc:.2f}' in out, (uc, out[-1500:])  # the forecast's central Uc, to 0.01 m/s

@@ -3,6 +3,8 @@ bridge node and the monitor subscribe, published by a real rclpy peer (a publish
 ``publish(bytes)`` sends the bytes as they are), is dropped, counted in /diagnostics
 ('peer_failures') and warned about; the node goes on and still takes good messages.
 On both executors (ros.lifecycle.make_executor)."""
+import math
+import re
 import time
 
 import pytest
@@ -10,6 +12,7 @@ import pytest
 from support.ros import wait_until
 
 pytestmark = pytest.mark.ros
+RAW = re.compile('[\x00-\x1f\x7f-\x9f]')
 
 # b'' and 2 bytes do not deserialize as a Float64 or an Imu; a Float64 is 12 bytes of CDR
 # and the middleware refuses longer ones, an Imu takes any length (frame_id is unbounded)
@@ -450,5 +453,96 @@ def test_hostile_remote_parameter_sets_and_service_storms_leave_the_bridge_going
         assert node.get_parameter('real_time_factor').value == 3.0
     finally:
         node.close()
+        ros.__exit__(None, None, None)
+        peer.close()
+
+
+def _description(**sensor) -> str:
+    """A bridge/description of the case study naming one sensor (``sensor``'s fields)."""
+    import json
+
+    from bridge_sim.physics.model.params import BridgeParams
+    from support.sensors import description_text
+
+    doc = json.loads(description_text(BridgeParams.case_study()))
+    doc['sensors'] = [dict({'name': 'mid', 'position_m': 97.5, 'fraction': 0.5}, **sensor)]
+    return json.dumps(doc)
+
+
+#: what a hostile peer publishes on bridge/description (latched) to the monitor's twin:
+#: raw CDR that is no String, a String declaring 2^31 bytes, one longer than a description
+#: may be (refused unread), text that is no description, JSON nested 50 000 deep, and
+#: sensor positions off the deck or absurd; each leaves the positions unknown, says why
+#: (twin_stations) and is counted (peer_failures)
+HOSTILE_DESCRIPTIONS = {
+    'empty CDR': (b'', 'unreadable'),
+    'two bytes': (b'\x00\x01', 'unreadable'),
+    'length 2^31': (b'\x00\x01\x00\x00' + (2 ** 31).to_bytes(4, 'little') + b'abc\x00',
+                    'unreadable'),
+    'not JSON': ('bridge-sim: error: forged\n\x1b[31m', 'unreadable'),
+    'nested 50 000 deep': ('[' * 50000 + ']' * 50000, 'unreadable'),
+    'position 1e308': (_description(position_m=1e308), 'not inside the span'),
+    'position -5 m': (_description(position_m=-5.0), 'not inside the span'),
+    'position past the span': (_description(position_m=500.0), 'not inside the span'),
+    'position 0 (a tower)': (_description(position_m=0.0), 'not inside the span'),
+    'a newline in a name': (_description(name='mid\nbridge-sim: error: forged',
+                                         position_m=-1.0), 'not inside the span'),
+}
+
+
+@pytest.mark.parametrize('executor', ['events', 'single'])
+def test_hostile_descriptions_and_winds_leave_the_monitors_twin_going(domain_id, executor,
+                                                                       tmp_path):
+    """The monitor with its twin (config_file) subscribes bridge/description too (the
+    sensors' positions for the MAC): every hostile description above is counted, leaves
+    the positions unknown with the reason in twin_stations (escaped: no raw control
+    character), and a good one after them is used. A wind/speed reading that is no wind
+    (NaN, negative, 250 m/s past every node's max_wind_speed, 1e308) is counted and not
+    windowed; a good one is heard. The node goes on throughout."""
+    from rclpy.parameter import Parameter
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Float64, String
+
+    from bridge_sim.io.bridge import bridge_text
+    from bridge_sim.physics.model.params import BridgeParams
+    from bridge_sim.ros.monitor import MonitorNode
+
+    design = tmp_path / 'design.yaml'
+    design.write_text(bridge_text(BridgeParams.case_study(), ['the design']))
+    peer = Peer(domain_id)
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    desc = peer.node.create_publisher(String, 'bridge/description', latched)
+    wind = peer.node.create_publisher(Float64, 'wind/speed', 10)
+    ros, mon = _session(domain_id, lambda ctx: MonitorNode(context=ctx, parameter_overrides=[
+        Parameter('config_file', value=str(design))]), executor)
+    try:
+        peer.listen_diagnostics()
+        assert _spin_both(ros, peer, lambda: desc.get_subscription_count() > 0
+                          and wind.get_subscription_count() > 0, 15)
+        c = mon.guard.counts
+        payloads = dict(HOSTILE_DESCRIPTIONS, oversize=('x' * (2 << 20), 'more than'))
+        for k, (data, why) in enumerate(payloads.values()):
+            msg = data if isinstance(data, bytes) else String(data=data)
+            assert _send_until(ros, peer, [(desc, msg)],
+                               lambda k=k: c.get('bridge/description', 0) > k), (k, c)
+            if why != 'more than':  # refused unread: the positions are as they were
+                assert mon.twin.stations is None and why in mon.twin.stations_why, \
+                    (k, mon.twin.stations_why)
+            assert not RAW.search(mon.guard.last) and not RAW.search(
+                mon.twin.stations_why), mon.twin.stations_why
+        assert _send_until(ros, peer, [(desc, String(data=_description()))],
+                           lambda: mon.twin.stations == {'mid': 97.5}), mon.twin.stations_why
+        bad_winds = (math.nan, -1.0, 250.0, 1e308)
+        assert _send_until(ros, peer, [(wind, Float64(data=v)) for v in bad_winds],
+                           lambda: c.get('wind/speed', 0) >= len(bad_winds)), c
+        assert not mon.live.wind_u, 'a wind that is no wind was windowed'
+        assert _send_until(ros, peer, [(wind, Float64(data=12.5))], lambda: mon.wind == 12.5)
+        assert set(c) == {'bridge/description', 'wind/speed'}, c
+        assert _spin_both(ros, peer, lambda: (peer.last_values('bridge_sim_monitor') or {})
+                          .get('peer_failures') == str(mon.guard.total), 10), \
+            peer.last_values('bridge_sim_monitor')
+    finally:
+        mon.close()
         ros.__exit__(None, None, None)
         peer.close()

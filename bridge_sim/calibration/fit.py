@@ -412,6 +412,14 @@ def calibrate(design: BridgeParams, observations, *, free=M.DEFAULT_FREE, priors
     the deck was at rest there instead, leaving the window out only makes the forecast
     earlier, the safe side."""
     obs = tuple(observations)
+    try:
+        return _calibrate_dropping(design, obs, free, priors, progress)
+    except (np.linalg.LinAlgError, FloatingPointError, OverflowError) as exc:  # the net
+        raise CalibrationError(f'the fit failed numerically ({type(exc).__name__}: {exc}): '
+                               'check the priors and the recordings') from None
+
+
+def _calibrate_dropping(design, obs, free, priors, progress) -> Calibration:
     cal = _calibrate(design, obs, free, priors, progress)
     dropped: list = []
     for _ in range(MAX_DROPS):

@@ -37,6 +37,10 @@ DEFAULT_PRIOR = {'eta_b': 0.4, 'ce_b': 0.4, 'eta_c': 0.4, 'ce_c': 0.4,
                  'air_density': 0.05}
 
 FREEABLE = tuple(DEFAULT_PRIOR)
+#: a prior's relative std: at least 1e-6 (a subnormal one, 5e-324, made the prior's
+#: residual theta / std infinite and the covariance's eigenvalues fail to converge: a
+#: traceback), at most 5 (e^5: flat)
+PRIOR_RANGE = (1e-6, 5.0)
 
 #: a model mode is a candidate for an identified one within this relative frequency
 FREQUENCY_TOLERANCE = 0.15
@@ -78,10 +82,12 @@ def check_free(design, free, priors=None) -> tuple[tuple, np.ndarray]:
             raise CalibrationError(f'--prior {str(n)[:40]!r}: not a parameter calibrate can '
                                    f'free; choose from {", ".join(FREEABLE)}')
         v = priors[n]
+        lo, hi = PRIOR_RANGE
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not \
-                (math.isfinite(v) and 0 < v <= 5):
+                (math.isfinite(v) and lo <= v <= hi):
             raise CalibrationError(f'--prior {n}={v!r}: the relative std must be a number '
-                                   'in (0, 5] (0.2 = 20 %)')
+                                   f'in [{lo:g}, {hi:g}] (0.2 = 20 %; to hold a parameter at '
+                                   'its design value, leave it out of --free)')
     for n in free:
         if getattr(design, n) == 0:
             raise CalibrationError(f'--free {n}: its design value is 0, so it has no scale '
@@ -156,5 +162,7 @@ def model_modes(params: BridgeParams, count: int) -> dict:
 def mac(a, b) -> float:
     """Modal assurance criterion of two real shapes at the same points."""
     a, b = np.asarray(a, float), np.asarray(b, float)
-    den = float(a @ a) * float(b @ b)
-    return float((a @ b) ** 2 / den) if den > 0 else 0.0
+    with np.errstate(all='ignore'):
+        den = float(a @ a) * float(b @ b)
+        value = float((a @ b) ** 2 / den) if den > 0 else 0.0
+    return value if math.isfinite(value) else 0.0  # a shape that cannot be evaluated

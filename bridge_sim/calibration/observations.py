@@ -157,3 +157,27 @@ def unit_scales(channels) -> dict:
     from bridge_sim.identification.units import acceleration_scale
 
     return {c: k for c in channels if (k := acceleration_scale(c)) != 1.0}
+
+
+def check_stations(stations: Mapping, span: float, source: str = '--stations') -> dict:
+    """{channel: position [m]} of ``stations`` after the checks every source of positions
+    passes (--stations, a recording's or a live bridge's bridge/description): each a
+    number (not a bool), finite and strictly inside the span (0, span) from the left
+    tower. A position outside it is no sensor on the deck (a hostile or damaged
+    description, a position in other units) and would call every mode 'not the model's'
+    or break the MAC: CalibrationError naming the first such channel and ``source``."""
+    from bridge_sim.io.paths import plain
+
+    out = {}
+    for name, x in stations.items():
+        number = not isinstance(x, bool) and isinstance(x, (int, float))
+        try:
+            v = float(x) if number else math.nan
+        except OverflowError:  # an integer beyond a float
+            v = math.inf
+        if not (math.isfinite(v) and 0 < v < span):
+            shown = f'{v:.6g} m' if number else plain(repr(x), 40)
+            raise CalibrationError(f'{source}: sensor {plain(str(name))} at {shown} is not '
+                                   f'inside the span (0 - {span:g} m from the left tower)')
+        out[str(name)] = v
+    return out

@@ -50,12 +50,27 @@ from bridge_sim.io.paths import plain
 PROG = 'bridge-sim calibrate'
 DEFAULT_FREE = 'eta_b,ce_b,eta_c,EbIb,EcAc,A1'  # calibration.model.DEFAULT_FREE (a test
 #                                                 keeps the two equal; --help stays light)
+#: --winds: each in this range [m/s] (the node's max_wind_speed is at most 200 m/s), at
+#: most this many (each wind costs every posterior sample its MSM amplitudes: 100 000
+#: winds took 35 s and printed as many lines)
+FORECAST_WIND_RANGE = (0.01, 200.0)
+MAX_FORECAST_WINDS = 1000
+#: --stations: at most this many positions
+MAX_STATIONS = 10000
 
 
-def _positive(text):
-    from bridge_sim.cli.common import real
+def _window(text):
+    """An argparse type: a window [s] (``cli.common.window_seconds``)."""
+    from bridge_sim.cli.common import window_seconds
 
-    return real(0.0, None, lo_open=True)(text)
+    return window_seconds(text)
+
+
+def _hz(text):
+    """An argparse type: a frequency [Hz] (``cli.common.frequency_hz``)."""
+    from bridge_sim.cli.common import frequency_hz
+
+    return frequency_hz(text)
 
 
 def _samples(text):
@@ -83,8 +98,11 @@ def _pairs(text: str, flag: str) -> dict:
         except ValueError:
             number = math.nan
         if not sep or not name.strip() or not math.isfinite(number):
-            raise CliError(f'{flag} {item.strip()[:40]!r}: expected NAME=NUMBER (e.g. '
+            raise CliError(f'{flag} {plain(item.strip(), 40)!r}: expected NAME=NUMBER (e.g. '
                            f'{"A1=0.1" if flag == "--prior" else "mid=97.5"})')
+        if name.strip() in out:
+            raise CliError(f'{flag} {plain(name.strip(), 40)}: given twice: give each name '
+                           'once')
         out[name.strip()] = number
     if not out:
         raise CliError(f'{flag}: give NAME=NUMBER items separated by commas')
@@ -103,7 +121,7 @@ def add_arguments(parser) -> None:
     parser.add_argument('--prior', metavar='NAME=REL,...', default=None,
                         help='prior relative std of a free parameter (ln|value| normal '
                         'around the design value), e.g. A1=0.1,eta_b=0.3')
-    parser.add_argument('--window', metavar='SECONDS', type=_positive, default=None,
+    parser.add_argument('--window', metavar='SECONDS', type=_window, default=None,
                         help='identification window [s] (default: at the changes of the '
                         'mean wind, as identify)')
     parser.add_argument('--winds', metavar='U,...', default=None,
@@ -117,9 +135,9 @@ def add_arguments(parser) -> None:
                         "recording's bridge/description)")
     parser.add_argument('--sensors', metavar='PATTERN', default=None,
                         help="sensor names to use, a shell pattern (e.g. 'mid*')")
-    parser.add_argument('--fmin', metavar='HZ', type=_positive, default=None,
+    parser.add_argument('--fmin', metavar='HZ', type=_hz, default=None,
                         help='lowest frequency identified [Hz] (default as identify)')
-    parser.add_argument('--fmax', metavar='HZ', type=_positive, default=None,
+    parser.add_argument('--fmax', metavar='HZ', type=_hz, default=None,
                         help='highest frequency identified [Hz] (default as identify)')
     parser.add_argument('--time-column', metavar='NAME', default='time_s',
                         help='CSV: the time column (default time_s)')
@@ -151,10 +169,10 @@ def _progress(stage: str, done: int, total: int) -> None:
 def _check_before_work(args):
     """Everything refusable before reading a recording: outputs, the design, --free,
     --prior, --winds, --stations. Returns (outs, design, free, priors, winds, stations)."""
-    import os
-
     from bridge_sim.calibration import CalibrationError
     from bridge_sim.calibration.model import check_free
+    from bridge_sim.calibration.observations import check_stations
+    from bridge_sim.cli.common import file_identity, inside
     from bridge_sim.io import check_name, check_output_file
     from bridge_sim.io.bridge import load_params
 
@@ -170,16 +188,22 @@ def _check_before_work(args):
         paths.append(p)
     seen = {}
     for p in paths:
-        key = os.path.realpath(p)
+        key = file_identity(p)
         if key in seen:
             raise CliError(f'{plain(p)} is given twice: give each recording once')
         seen[key] = 'RECORDING'
+    config = check_name(args.config, '--config', utf8=False)
+    seen.setdefault(file_identity(config), '--config')
     for flag, p in outs.items():
         if p is not None:
-            key = os.path.realpath(p)
+            key = file_identity(p)
             if key in seen:
                 raise CliError(f'--{flag} {plain(p)} is the same file as {seen[key]}: '
                                'give each output its own path')
+            inside = next((r for r in paths if r.is_dir() and inside(p, r)), None)
+            if inside is not None:
+                raise CliError(f'--{flag} {plain(p)} is inside the recording {plain(inside)}: '
+                               'write outputs beside a bag, not into it')
             seen[key] = f'--{flag}'
     if args.fmin is not None and args.fmax is not None and args.fmin >= args.fmax:
         raise CliError(f'--fmin {args.fmin:g} Hz is not below --fmax {args.fmax:g} Hz')
@@ -193,7 +217,7 @@ def _check_before_work(args):
                            f'of the lowest frequency searched ({fmin:g} Hz); give --window '
                            f'{MIN_PERIODS / fmin:g} s at least (an hour a wind resolves the '
                            'damping), or a higher --fmin')
-    design = load_params(args.config)
+    design = load_params(config)
     try:
         free = _names(args.free)
     except ValueError:
@@ -213,17 +237,28 @@ def _check_before_work(args):
             winds = [float(u) for u in args.winds.split(',') if u.strip()]
         except ValueError:
             winds = []
-        if not winds or not all(math.isfinite(u) and u > 0 for u in winds):
-            raise CliError(f'--winds {args.winds[:40]!r}: give winds > 0 [m/s] separated by '
-                           'commas')
+        lo, hi = FORECAST_WIND_RANGE
+        if not winds or not all(math.isfinite(u) and lo <= u <= hi for u in winds):
+            raise CliError(f'--winds {plain(args.winds[:40])}: give winds in [{lo:g}, {hi:g}] '
+                           'm/s separated by commas (the node refuses winds past '
+                           f'{hi:g} m/s)')
+        if len(winds) > MAX_FORECAST_WINDS:
+            raise CliError(f'--winds: {len(winds)} winds, more than the '
+                           f'{MAX_FORECAST_WINDS} a forecast takes (each costs every posterior '
+                           'sample); give fewer')
     stations = _pairs(args.stations, '--stations') if args.stations else None
-    if stations is not None and not all(0 < x < design.span for x in stations.values()):
-        raise CliError(f'--stations: each position must lie inside the span (0 - '
-                       f'{design.span:g} m from the left tower)')
+    if stations is not None:
+        if len(stations) > MAX_STATIONS:
+            raise CliError(f'--stations: {len(stations)} positions, more than the '
+                           f'{MAX_STATIONS} channels a recording may have')
+        try:
+            stations = check_stations(stations, design.span, '--stations')
+        except CalibrationError as exc:
+            raise CliError(str(exc)) from None
     return paths, outs, design, free, priors, winds, stations
 
 
-def _read(path, args):
+def _read(path, args, span):
     """(prepared Record, stations {name: m} or None) of one recording, as identify reads
     it; notes on stderr."""
     from bridge_sim.cli.identify import _progress as read_progress
@@ -238,22 +273,24 @@ def _read(path, args):
             keep = [c for c in rec.channels if fnmatch.fnmatchcase(c, args.sensors)]
             if not keep:
                 raise CliError(f'{plain(path)}: no column matches --sensors '
-                               f'{args.sensors!r}')
+                               f"'{plain(args.sensors)}'")
         rec = prepare(rec, resample=args.resample, channels=keep)
     else:
         raw, _custom, description = read_bag(path, args.sensors,
                                              read_progress('read sensor messages'))
         rec = prepare(raw, resample=args.resample)
-        stations = _recorded_stations(description)
+        stations = _recorded_stations(description, span)
     for note in rec.notes:
         _say(f'{plain(path)}: {note}')
     return rec, stations
 
 
-def _recorded_stations(description) -> dict | None:
-    """{sensor name: position [m]} from a recording's bridge/description, or None."""
+def _recorded_stations(description, span: float) -> dict | None:
+    """{sensor name: position [m]} from a recording's bridge/description, or None (a
+    warning says why: unreadable, or a position outside the span: check_stations)."""
     if description is None:
         return None
+    from bridge_sim.calibration.observations import CalibrationError, check_stations
     from bridge_sim.sim import description as D
 
     try:
@@ -264,9 +301,14 @@ def _recorded_stations(description) -> dict | None:
     out = {}
     for s in doc.get('sensors') or []:
         if isinstance(s, dict) and isinstance(s.get('name'), str) and \
-                isinstance(s.get('position_m'), (int, float)):
-            out[s['name']] = float(s['position_m'])
-    return out or None
+                isinstance(s.get('position_m'), (int, float)) and \
+                not isinstance(s.get('position_m'), bool):
+            out[s['name']] = s['position_m']
+    try:
+        return check_stations(out, span, 'bridge/description') or None
+    except CalibrationError as exc:
+        _say(f'warning: {exc}; sensor positions unknown')
+        return None
 
 
 def _identify(path, rec, args):
@@ -276,7 +318,7 @@ def _identify(path, rec, args):
 
     if rec.wind_time_s is None or not rec.wind_time_s.size:
         raise CliError(f'{plain(path)}: no wind record (a wind/speed topic or a '
-                       f'{args.wind_column} column): calibrating needs the wind of each '
+                       f'{plain(args.wind_column)} column): calibrating needs the wind of each '
                        'window; give a recording with its wind')
     if args.fmin is not None and args.fmin >= rec.fs / 2:
         raise CliError(f'--fmin {args.fmin:g} Hz is at or beyond the Nyquist frequency '
@@ -360,7 +402,7 @@ def main(args) -> int:
     observations, used, rates = [], [], []
     for path in paths:
         try:
-            rec, recorded = _read(path, args)
+            rec, recorded = _read(path, args, design.span)
             windows = _identify(path, rec, args)
         except IdentificationError as exc:
             raise CliError(f'{plain(path)}: {exc}') from None
@@ -368,20 +410,24 @@ def main(args) -> int:
         if stations is not None:
             stray = sorted(set(stations) - set(rec.channels))
             if stray:
-                _say(f'{plain(path)}: --stations {", ".join(stray)}: no such channel here '
-                     f'(its channels: {", ".join(rec.channels)}): ignored')
+                _say(f'{plain(path)}: --stations {", ".join(map(plain, stray))}: no such '
+                     f'channel here (its channels: {", ".join(map(plain, rec.channels))}): '
+                     'ignored')
         if where is None:
-            _say(f'{plain(path)}: sensor positions unknown (no bridge/description; '
-                 '--stations gives them): modes matched by frequency alone')
+            _say(f'{plain(path)}: sensor positions unknown (none usable in a '
+                 'bridge/description; --stations gives them): modes matched by frequency '
+                 'alone')
         else:
             missing = [c for c in rec.channels if c not in where]
             if missing:
-                _say(f'{plain(path)}: no position for sensor(s) {", ".join(missing)}: '
+                _say(f'{plain(path)}: no position for sensor(s) '
+                     f'{", ".join(map(plain, missing))}: '
                      'modes matched by frequency alone')
         scales = unit_scales(rec.channels)
         if scales:
             _say(f'{plain(path)}: shapes compared in m/s^2: ' + ', '.join(
-                f'{c} x {k:.4g}' for c, k in scales.items()) + ' (the units in their names)')
+                f'{plain(c)} x {k:.4g}' for c, k in scales.items())
+                 + ' (the units in their names)')
         try:
             obs = observations_from_windows(windows, where)
         except CalibrationError as exc:  # a NaN wind, a NaN damping: name the recording
@@ -413,8 +459,20 @@ def main(args) -> int:
     from datetime import datetime
 
     stamp = datetime.now(UTC).strftime('%Y-%m-%d %H:%M UTC')
+    _write_outputs(outs, args, cal, fc, free, used, observations, stamp)
+    return 0
+
+
+def _write_outputs(outs, args, cal, fc, free, used, observations, stamp) -> None:
+    """Every output's text made first (nothing written if one cannot be), then each
+    written atomically, the plot first (the likeliest to fail: matplotlib, the largest
+    file); a write that fails (a full disk) names the outputs already written."""
+    from bridge_sim.errors import BridgeSimError
+    from bridge_sim.io import atomic_output, write_file_atomic
+
+    texts = {}
     if outs['out']:
-        from bridge_sim.io.bridge import write_bridge
+        from bridge_sim.io.bridge import bridge_text
 
         header = [f'Calibrated by bridge-sim calibrate on {stamp} from the design '
                   f'{plain(args.config)}',
@@ -425,24 +483,31 @@ def main(args) -> int:
         header += [f'{n} = {v:.6g} +- {s:.3g}' + ('' if cal.informed[n] else
                                                   ' (not informed: mostly its prior)')
                    for n, (v, s) in cal.parameters.items()]
-        write_bridge(cal.params, outs['out'], header, force=args.force)
-    if outs['png']:
-        from bridge_sim.cli.calibrate_plot import plot
-        from bridge_sim.io import atomic_output
-
-        with atomic_output(outs['png'], force=args.force, flag='--png') as tmp:
-            plot(tmp, cal, fc)
+        texts['out'] = bridge_text(cal.params, header)
     if outs['json']:
-        from bridge_sim.io import write_file_atomic
-
         doc = {'schema': 'bridge-sim-calibrate/1', 'date': stamp,
                'recordings': used, 'design': str(args.config),
                **fc.to_dict(),
                'calibration': cal.to_dict(),
                'observations': [o.to_dict() for o in observations]}
-        write_file_atomic(outs['json'], json.dumps(_finite(doc), indent=1, allow_nan=False)
-                          + '\n', force=args.force, flag='--json')
-    return 0
+        texts['json'] = json.dumps(_finite(doc), indent=1, allow_nan=False) + '\n'
+    written = []
+    for key in ('png', 'out', 'json'):
+        if not outs[key]:
+            continue
+        try:
+            if key == 'png':
+                from bridge_sim.cli.calibrate_plot import plot
+
+                with atomic_output(outs['png'], force=args.force, flag='--png') as tmp:
+                    plot(tmp, cal, fc)
+            else:
+                write_file_atomic(outs[key], texts[key], force=args.force, flag=f'--{key}')
+        except BridgeSimError as exc:
+            if written:
+                raise CliError(f'{exc}; already written: {", ".join(written)}') from None
+            raise
+        written.append(f'--{key} {plain(outs[key])}')
 
 
 #: a folded model mode names an unmodelled one within this relative frequency: the

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import re
 import signal
 import sys
@@ -80,6 +81,41 @@ def real(lo: float | None = None, hi: float | None = None, *, lo_open: bool = Fa
 
     parse.__name__ = 'number'
     return parse
+
+
+#: what an identification may search and cut (identify's and calibrate's --fmin, --fmax,
+#: --window): a band inside [1e-6, 1e6] Hz and windows of 1e-3 to 1e9 s (31 years). A
+#: subnormal --fmin or a 1e308 --window overflowed the window plan: a traceback
+FREQUENCY_RANGE_HZ = (1e-6, 1e6)
+WINDOW_RANGE_S = (1e-3, 1e9)
+
+
+def frequency_hz(text: str) -> float:
+    """An argparse ``type``: a frequency [Hz] within FREQUENCY_RANGE_HZ."""
+    return real(*FREQUENCY_RANGE_HZ, unit='Hz')(text)
+
+
+def window_seconds(text: str) -> float:
+    """An argparse ``type``: a window length [s] within WINDOW_RANGE_S."""
+    return real(*WINDOW_RANGE_S, unit='s')(text)
+
+
+def file_identity(path):
+    """What makes two paths one file (an output against the inputs): its device and inode
+    where it exists (a hard link or another spelling of the same file), else its resolved
+    path."""
+    try:
+        st = os.stat(path)
+        return ('inode', st.st_dev, st.st_ino)
+    except OSError:
+        return ('path', os.path.realpath(path))
+
+
+def inside(path, directory) -> bool:
+    """Whether ``path`` lies under ``directory`` (both resolved): an output written into
+    a bag directory that is being read."""
+    d = os.path.realpath(directory)
+    return os.path.realpath(path).startswith(d.rstrip(os.sep) + os.sep)
 
 
 def integer(lo: int | None = None, hi: int | None = None) -> Callable[[str], int]:

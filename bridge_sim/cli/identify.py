@@ -51,27 +51,34 @@ from bridge_sim.errors import CliError
 from bridge_sim.io.paths import plain
 
 
-def _positive(text):
-    """An argparse type: a finite number > 0 (``cli.common.real``)."""
-    from bridge_sim.cli.common import real
+def _window(text):
+    """An argparse type: a window [s] (``cli.common.window_seconds``)."""
+    from bridge_sim.cli.common import window_seconds
 
-    return real(0.0, None, lo_open=True)(text)
+    return window_seconds(text)
+
+
+def _hz(text):
+    """An argparse type: a frequency [Hz] (``cli.common.frequency_hz``)."""
+    from bridge_sim.cli.common import frequency_hz
+
+    return frequency_hz(text)
 
 
 def add_arguments(parser) -> None:
     parser.add_argument('recording', metavar='RECORDING', help='MCAP bag or CSV file')
-    parser.add_argument('--window', metavar='SECONDS', type=_positive, default=None,
+    parser.add_argument('--window', metavar='SECONDS', type=_window, default=None,
                         help='identification window [s]; a tail under half a window is '
                         'left out (default: with a wind record, windows at the changes '
                         'of the mean wind, none over 3600 s, or of 1800 s where it does '
                         'not change: see above; without one, the whole record)')
     parser.add_argument('--sensors', metavar='PATTERN', default=None,
                         help="sensor names to use, a shell pattern (e.g. 'mid*')")
-    parser.add_argument('--fmin', metavar='HZ', type=_positive, default=None,
+    parser.add_argument('--fmin', metavar='HZ', type=_hz, default=None,
                         help='lowest frequency searched [Hz] (default 0.1, or higher for a '
                         'window too short for it: about 40 periods of fmin a window; a '
                         'note says so)')
-    parser.add_argument('--fmax', metavar='HZ', type=_positive, default=None,
+    parser.add_argument('--fmax', metavar='HZ', type=_hz, default=None,
                         help='highest frequency searched [Hz] (default 0.4 x the sampling '
                         'rate; where lags spanning half a period of fmin cannot reach it, '
                         'the band is identified in two parts and a note says so); a low '
@@ -131,14 +138,21 @@ def _check_before_work(args, outs, path):
     if args.fmin is not None and args.fmax is not None and args.fmin >= args.fmax:
         raise CliError(f'--fmin {args.fmin:g} Hz is not below --fmax {args.fmax:g} Hz: the '
                        'band searched would be empty; give fmin < fmax')
-    seen = {os.path.realpath(path): 'RECORDING'}
+    from bridge_sim.cli.common import file_identity, inside
+
+    seen = {file_identity(path): 'RECORDING'}
+    if args.config:
+        seen.setdefault(file_identity(args.config), '--config')
     for flag, p in outs.items():
         if p is None:
             continue
-        key = os.path.realpath(p)
+        key = file_identity(p)
         if key in seen:
             raise CliError(f'--{flag} {plain(p)} is the same file as {seen[key]}: give '
                            'each output its own path')
+        if os.path.isdir(path) and inside(p, path):
+            raise CliError(f'--{flag} {plain(p)} is inside the recording {plain(path)}: '
+                           'write outputs beside a bag, not into it')
         seen[key] = f'--{flag}'
     if args.config:
         from bridge_sim.io.bridge import load_params

@@ -81,6 +81,12 @@ def main(args) -> int:
         from bridge_sim.cli.common import check_namespace
 
         check_namespace(args.namespace, '--namespace')
+    from bridge_sim.ros.monitor import PARAMETERS, check_band
+
+    if not args.ros_args:  # as the node will, before any work (with --ros-args: the node)
+        check_band(args.fmin if args.fmin is not None else PARAMETERS['fmin_hz'][0],
+                   args.fmax if args.fmax is not None else PARAMETERS['fmax_hz'][0],
+                   ('--fmin', '--fmax'))
     if args.config is not None:  # read and checked as the node will, before any work
         from bridge_sim.ros.monitor_twin import load_twin
 

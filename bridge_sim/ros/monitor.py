@@ -72,7 +72,13 @@ from bridge_sim.identification import IdentificationError
 from bridge_sim.identification.live import SlidingWindows
 from bridge_sim.identification.times import span
 from bridge_sim.ros.guard import MAX_BYTES, PeerGuard
+from bridge_sim.sim.config import PARAMETERS as NODE_PARAMETERS
 from msgs_adapter import ros_msgs as rm
+
+#: a wind/speed reading above this [m/s] (the bridge node's largest max_wind_speed), NaN,
+#: infinite or negative is a peer's failure: counted, not windowed (a 1e308 m/s reading
+#: made a window's mean wind and the twin's fit absurd)
+MAX_WIND_M_PER_S = NODE_PARAMETERS['max_wind_speed'][2][1]
 
 IMU_TYPE = 'sensor_msgs/msg/Imu'
 WIND_TYPE = 'std_msgs/msg/Float64'
@@ -114,6 +120,17 @@ def _params_declared(node):
             d.integer_range = [IntegerRange(from_value=rng[0], to_value=rng[1], step=1)]
         node.declare_parameter(name, default, d)
     return {n: node.get_parameter(n).value for n in PARAMETERS}
+
+
+def check_band(fmin_hz: float, fmax_hz: float, names=('fmin_hz', 'fmax_hz')) -> None:
+    """RosError for a band that holds nothing (0 < fmax <= fmin: every window would
+    identify nothing); fmax 0 is identify's default."""
+    if 0 < fmax_hz <= fmin_hz:
+        from bridge_sim.errors import RosError
+
+        raise RosError(f'{names[1]} {fmax_hz:g} Hz is not above {names[0]} {fmin_hz:g} Hz: '
+                       'the band searched would be empty; give fmin < fmax (fmax 0: the '
+                       'default)')
 
 
 def _worker_init():
@@ -175,6 +192,7 @@ class MonitorNode(Node):
         from bridge_sim.io.work import inputs_checked
         from bridge_sim.ros.monitor_twin import TwinPart, load_twin
 
+        check_band(p['fmin_hz'], p['fmax_hz'])
         twin = load_twin(p['config_file']) if p['config_file'] else None
         # every parameter and file has passed: BRIDGE_SIM_CHECK_ONLY stops here, before
         # anything is created or published (`monitor --ros-args -p config_file:=...`)
@@ -285,9 +303,11 @@ class MonitorNode(Node):
         from bridge_sim.ros.sinks import decode_wind
 
         v = float(decode_wind(cdr))
-        self.wind = v if math.isfinite(v) and v >= 0 else None
-        if self.wind is None:
-            return
+        if not (math.isfinite(v) and 0 <= v <= MAX_WIND_M_PER_S):  # counted by the guard
+            self.wind = None
+            raise ValueError(f'wind {v:g} m/s is not a wind (0 to {MAX_WIND_M_PER_S:g} m/s, '
+                             "the bridge node's largest max_wind_speed): not used")
+        self.wind = v
         now = self.get_clock().now().nanoseconds if at_ns is None else at_ns
         if now == 0:  # use_sim_time before the first /clock: no time to put it at
             return

@@ -31,7 +31,12 @@ import time
 import numpy as np
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from bridge_sim.sim.description import MAX_TEXT
+
 TWIN_SCHEMA = 'bridge-sim-twin/1'
+#: the longest bridge/description CDR taken [bytes]: the description's own bound
+#: (sim.description.MAX_TEXT, 1 MiB of JSON; a node's is about 2 kB) and the CDR framing
+MAX_DESCRIPTION_BYTES = MAX_TEXT + 64
 
 
 def load_twin(path: str, flag: str = 'config_file'):
@@ -92,22 +97,39 @@ class TwinPart:
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.pub = node.create_publisher(String, 'monitor/twin', latched)
-        node.create_subscription(String, 'bridge/description',
-                                 node.guard.wrap('bridge/description', self._on_description),
-                                 latched)
+        # raw: a message longer than a description may be is refused unread, an
+        # undecodable or unreadable one counted by the guard (peer_failures)
+        node.create_subscription(String, 'bridge/description', node.guard.wrap(
+            'bridge/description', self._on_description,
+            max_bytes=MAX_DESCRIPTION_BYTES), latched, raw=True)
         self._publish()
 
-    def _on_description(self, msg):
+    def _on_description(self, cdr: bytes):
+        """A bridge/description's sensor positions; what cannot be used (not a String,
+        not a description, a position off the deck) leaves the positions unknown, says
+        why (stations_why) and is raised for the guard to count."""
+        from rclpy.serialization import deserialize_message
+
+        from bridge_sim.ros.guard import describe
         from bridge_sim.sim import description as D
 
         try:
-            doc = D.parse(msg.data)
-        except D.DescriptionError as exc:
-            self.stations, self.stations_why = None, f'bridge/description unreadable: {exc}'
-            return
-        got = {s['name']: float(s['position_m']) for s in doc.get('sensors') or []
+            doc = D.parse(deserialize_message(cdr, self._String).data)
+        except Exception as exc:
+            self.stations = None
+            self.stations_why = f'bridge/description unreadable: {describe(exc)}'
+            raise
+        from bridge_sim.calibration.observations import CalibrationError, check_stations
+
+        got = {s['name']: s['position_m'] for s in doc.get('sensors') or []
                if isinstance(s, dict) and isinstance(s.get('name'), str)
-               and isinstance(s.get('position_m'), (int, float))}
+               and isinstance(s.get('position_m'), (int, float))
+               and not isinstance(s.get('position_m'), bool)}
+        try:  # a position off the deck (a hostile or damaged description): none is used
+            got = check_stations(got, self.twin.design.span, 'bridge/description')
+        except CalibrationError as exc:
+            self.stations, self.stations_why = None, str(exc)
+            raise
         self.stations = got or None
         self.stations_why = None if got else 'bridge/description names no sensor position'
 

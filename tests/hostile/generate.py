@@ -51,6 +51,7 @@ VALUE_CLASSES = {
     'negative': '-1',
     'nan': 'nan',
     'inf': 'inf',
+    'subnormal': '5e-324',
     'non_utf8': os.fsdecode(b'caf\xe9-\xff\xfe'),
     'long_name': '{scratch}/' + 'n' * 300,
     'long_path': '{scratch}/' + 'd/' * 2100 + 'f',
@@ -200,9 +201,9 @@ INPUTS = {(cmd, '--config') for cmd in ('analyze', 'validate', 'view', 'continue
 #: the classes that name nothing on disk (short relative names in the case's empty
 #: directory, or a new name in an existing directory): one class for a path. What
 #: differs for an output (a directory that is a link, read-only or full) is kept there.
-ABSENT = {'input': ('huge_float', 'negative', 'nan', 'inf', 'symlinked_dir', 'readonly_dir',
-                    'full_disk'),
-          'output': ('huge_float', 'negative', 'nan', 'inf')}
+ABSENT = {'input': ('huge_float', 'negative', 'nan', 'inf', 'subnormal', 'symlinked_dir',
+                    'readonly_dir', 'full_disk'),
+          'output': ('huge_float', 'negative', 'nan', 'inf', 'subnormal')}
 #: for an argument that parses its text (a name, a pattern, a list): the hostile tree's
 #: paths that are spelled alike (TREE/word, TREE/word/new.out)
 SAME_TEXT = (('fifo', 'directory'), ('symlinked_dir', 'readonly_dir', 'full_disk'))

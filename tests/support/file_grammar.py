@@ -531,6 +531,64 @@ BRIDGE_RULES = {
 }
 
 
+# --- calibrate's own inputs: its options' lists, its outputs, a description's positions ---
+#: the stations of support.twin's logger CSV (s0..s3), as --stations gives them
+TWIN_STATIONS = 's0=39,s1=68.25,s2=97.5,s3=136.5'
+FORGED = '\nbridge-sim calibrate: warning: forged'
+
+#: name -> (calibrate's extra arguments, expectation). Placeholders: {csv} the logger's
+#: CSV, {design} the design file, {hard} a hard link to it, {bag} a bag directory, {d}
+#: the case's directory. Each class of what calibrate does with a value that passes
+#: argparse: the list options (--prior, --winds, --stations: parsed by the command itself)
+#: with subnormal, huge, repeated, too many and control-character items; the bounded
+#: converters (--window, --fmin, --fmax); an output that is an input (the design by name or
+#: by a hard link, the recording, a file inside the bag being read); a name printed back
+CALIBRATE_RULES = {
+    'prior_subnormal': (['--prior', 'A1=5e-324'], 'refuse:--prior'),
+    'prior_1e-300': (['--prior', 'A1=1e-300'], 'refuse:--prior'),
+    'prior_twice': (['--prior', 'A1=0.1,A1=0.2'], 'refuse:--prior twice'),
+    'winds_subnormal': (['--winds', '5e-324'], 'refuse:--winds'),
+    'winds_1e308': (['--winds', '20,1e308'], 'refuse:--winds'),
+    'winds_1001': (['--winds', ','.join(f'{20 + k / 100:g}' for k in range(1001))],
+                   'refuse:--winds 1001'),
+    'stations_1e308': (['--stations', 's0=1e308'], 'refuse:--stations s0 span'),
+    'stations_at_a_tower': (['--stations', 's0=0,s1=68.25'], 'refuse:--stations s0 span'),
+    'stations_past_the_span': (['--stations', 's0=195.5'], 'refuse:--stations span'),
+    'stations_twice': (['--stations', 's0=39,s0=40'], 'refuse:--stations twice'),
+    'stations_10001': (['--stations', ','.join(f'x{k}=50' for k in range(10001))],
+                       'refuse:--stations 10001'),
+    'window_1e308': (['--window', '1e308'], 'refuse:--window'),
+    'window_subnormal': (['--window', '5e-324'], 'refuse:--window'),
+    'fmin_subnormal': (['--fmin', '5e-324'], 'refuse:--fmin'),
+    'fmax_1e308': (['--fmax', '1e308'], 'refuse:--fmax'),
+    'out_is_the_design': (['--out', '{design}', '--force'], 'refuse:--out --config'),
+    'out_hard_link_to_the_design': (['--out', '{hard}', '--force'], 'refuse:--out --config'),
+    'json_is_the_design': (['--json', '{design}', '--force'], 'refuse:--json --config'),
+    'json_is_the_recording': (['--json', '{csv}', '--force'], 'refuse:--json RECORDING'),
+    'png_is_the_json': (['--json', '{d}/r.png', '--png', '{d}/r.png'], 'refuse:--png --json'),
+    'json_inside_the_bag': (['{bag}', '--json', '{bag}/metadata.yaml', '--force'],
+                            'refuse:--json inside'),
+    'station_name_forging_a_line': (['--stations', TWIN_STATIONS + ',s9' + FORGED + '=100'],
+                                    'note:s9'),
+    'wind_column_forging_a_line': (['--wind-column', 'w' + FORGED + '\x1b[31m'],
+                                   'refuse:wind'),
+}
+
+#: a bridge/description's sensor entry, as calibrate's bag reader and the monitor's twin
+#: take positions from it: name -> (the first sensor's fields changed, what the warning
+#: names); every one leaves the positions unknown (modes matched by frequency alone)
+DESCRIPTION_RULES = {
+    'position_1e308': ({'position_m': 1e308}, 'not inside the span'),
+    'position_negative': ({'position_m': -5.0}, 'not inside the span'),
+    'position_at_a_tower': ({'position_m': 0.0}, 'not inside the span'),
+    'position_past_the_span': ({'position_m': 500.0}, 'not inside the span'),
+    'position_subnormal': ({'position_m': 5e-324}, 'subnormal'),
+    'position_400_digits': ({'position_m': 10 ** 400}, 'integer'),
+    'name_forging_a_line': ({'name': 's0' + FORGED, 'position_m': -1.0},
+                            'not inside the span'),
+}
+
+
 def write_files(d: Path, files: dict[str, bytes]) -> dict[str, Path]:
     d.mkdir(parents=True, exist_ok=True)
     out = {}
@@ -541,7 +599,8 @@ def write_files(d: Path, files: dict[str, bytes]) -> dict[str, Path]:
     return out
 
 
-__all__ = ['BRIDGE_RULES', 'CDR_RULES', 'CSV_RULES', 'META_RULES', 'MCAP_RULES',
-           'WIND_RULES', 'Csv', 'copy_bag', 'good_csv', 'make_csv', 'mcap_file',
+__all__ = ['BRIDGE_RULES', 'CALIBRATE_RULES', 'CDR_RULES', 'CSV_RULES', 'DESCRIPTION_RULES',
+           'META_RULES', 'MCAP_RULES', 'WIND_RULES', 'Csv', 'copy_bag', 'good_csv',
+           'make_csv', 'mcap_file',
            'synthetic_accelerations', 'write_bag_with_payload', 'write_files',
            'write_imu_bag']
