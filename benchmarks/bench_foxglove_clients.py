@@ -199,6 +199,7 @@ def tick_cost(n_read: int, n_still: int, seconds: float, thinning: bool) -> dict
     from bridge_sim.ros import foxglove_server as fs
 
     kw = {} if thinning else {'fanout_per_s': 1e12, 'fanout_bytes_per_s': 1e18}
+    kw['max_clients'] = 1000  # the whole audience served: this measures the fan-out
     share, fs.TICK_SHARE = fs.TICK_SHARE, fs.TICK_SHARE if thinning else 1e9
     sink = fs.FoxgloveSink(port=0, **kw)
     payload = {size: bytes(size) for _, _, size, _ in TICK}
@@ -251,6 +252,10 @@ def start_node(port: int, factor: float, prefix: Path | None) -> subprocess.Pope
     args = [str(exe), 'run', '--foxglove', '--foxglove-port', str(port), '--ros-args',
             '-p', f'real_time_factor:={factor}', '-p', 'sensors:=true',
             '-p', 'initial_wind_speed:=30.0']
+    if '--foxglove-clients' in subprocess.run([str(exe), 'run', '--help'], text=True,
+                                              capture_output=True).stdout:
+        args[5:5] = ['--foxglove-clients', '1000']  # the whole audience served (a baseline
+        # from before the cap has none)
     return subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 

@@ -165,3 +165,104 @@ def test_the_sdk_never_needs_the_gil_to_log():
 
     assert quiet_sdk_log(), ('this foxglove-sdk has no _foxglove_py.disable_logging: '
                              'its server threads may need the GIL while holding its locks')
+
+
+def _float64_cdr(x: float) -> bytes:
+    import struct
+
+    return b'\x00\x01\x00\x00' + struct.pack('<d', x)
+
+
+def _client(fox):
+    """A real client that has been advertised /wind/speed and subscribed to it, or None
+    when the server cut it during its handshake (refused)."""
+    from support.foxglove_ws import FoxgloveClient
+
+    try:
+        c = FoxgloveClient('127.0.0.1', fox.port)
+    except (ConnectionError, OSError):
+        return None
+    if c.wait_for(lambda: '/wind/speed' in c.by_topic or not c.connected, 30) and \
+            c.connected:
+        try:
+            c.subscribe('/wind/speed')
+        except OSError:
+            pass
+    return c
+
+
+def _served(fox, clients, value: float) -> bool:
+    """Write ``value`` until every client in ``clients`` has received it."""
+    from support.foxglove_ws import FoxgloveClient
+
+    cdr = _float64_cdr(value)
+
+    def got_it(c: FoxgloveClient) -> bool:
+        return any(data == cdr for _, _, data in list(c.messages))
+
+    return clients[0].wait_for(lambda: fox.write('/wind/speed', 'std_msgs/msg/Float64',
+                                                 cdr, 1) or all(map(got_it, clients)), 30)
+
+
+def test_clients_beyond_the_cap_are_refused_and_the_others_served(capfd):
+    """max_clients=3 (the default is MAX_CLIENTS): three real clients connect and
+    subscribe and are served; two more are cut by the server (their connection closes),
+    counted in ``refused``, and reported in warning lines whose counts add up to it;
+    the three go on being served; when one of them leaves, a new client is admitted in
+    its place and served. (Each wait is a deadline against a hang, not a speed.)"""
+    from bridge_sim.ros.foxglove_server import FoxgloveSink
+
+    fox = FoxgloveSink(port=0, max_clients=3)
+    fox.write('/wind/speed', 'std_msgs/msg/Float64', _float64_cdr(1.0), 1)
+    clients = []
+    try:
+        for _ in range(3):
+            c = _client(fox)
+            assert c is not None and c.connected
+            clients.append(c)
+            assert c.wait_for(lambda: fox.clients == len(clients), 30), fox.clients
+        assert _served(fox, clients, 2.0), 'the three admitted clients are not served'
+        extra = [_client(fox) for _ in range(2)]
+        clients += [c for c in extra if c is not None]
+        assert clients[0].wait_for(lambda: fox.refused == 2, 30), fox.refused
+        assert all(c is None or c.wait_for(lambda c=c: not c.connected, 30)
+                   for c in extra), 'a refused client is still connected'
+        assert fox.clients == 3
+        first = clients[:3]
+        assert all(c.connected for c in first)
+        assert _served(fox, first, 3.0), 'the admitted clients lost service'
+        first[0].close()
+        assert first[0].wait_for(lambda: fox.clients == 2, 30), fox.clients
+        late = _client(fox)
+        assert late is not None
+        clients.append(late)
+        assert late.wait_for(lambda: fox.clients == 3, 30), fox.clients
+        assert _served(fox, first[1:] + [late], 4.0), 'the client admitted late is not served'
+        assert late.connected and fox.refused == 2
+    finally:
+        for c in clients:
+            c.close()
+        fox.close()
+    err = capfd.readouterr().err
+    lines = [ln for ln in err.splitlines() if 'client(s) refused' in ln]
+    assert lines, err[-2000:]
+    assert sum(int(ln.split('warning: ')[1].split()[0]) for ln in lines) == 2, lines
+    assert all(ln.startswith('foxglove: warning: ') and 'at most 3 are served' in ln
+               for ln in lines), lines
+
+
+@pytest.mark.parametrize('argv', [['run', '--foxglove', '--foxglove-clients', '0'],
+                                  ['replay', 'missing.mcap', '--foxglove',
+                                   '--foxglove-clients', '100001']])
+def test_the_cap_is_checked_before_any_work(argv, capsys, tmp_path, monkeypatch):
+    """A cap out of 1..100000 is one line and exit 2 before any work: before the node or
+    ROS starts (run), before the recording is even opened (replay)."""
+    from bridge_sim.cli.main import main
+    from bridge_sim.ros.foxglove_server import FoxgloveError, FoxgloveSink
+
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f'--foxglove-clients {argv[-1]} must be 1..100000' in err[0], err
+    with pytest.raises(FoxgloveError, match=r'--foxglove-clients 0 must be 1\.\.100000'):
+        FoxgloveSink(port=0, max_clients=0)

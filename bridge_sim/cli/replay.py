@@ -51,6 +51,12 @@ def add_arguments(parser) -> None:
                         'ws://127.0.0.1:PORT (Foxglove WebSocket, ROS 2 schemas)')
     parser.add_argument('--foxglove-port', type=int, default=8765, metavar='PORT',
                         help='port of --foxglove on 127.0.0.1 (default 8765; 0: any free)')
+    from bridge_sim.ros.foxglove_server import MAX_CLIENTS
+
+    parser.add_argument('--foxglove-clients', type=int, default=MAX_CLIENTS, metavar='N',
+                        help=f'serve at most N Foxglove clients at once (default '
+                        f'{MAX_CLIENTS}); one beyond is disconnected, counted and warned '
+                        'about')
     parser.add_argument('--progress', type=float, default=5.0, metavar='S',
                         help='print progress every S seconds; 0: never (default: 5)')
 
@@ -64,6 +70,10 @@ def _validate(args) -> None:
         v = getattr(args, name)
         if not (math.isfinite(v) and v >= 0):
             raise ReplayError(f'--{name} must be a finite number of seconds >= 0, got {v:g}')
+    if args.foxglove:
+        from bridge_sim.ros.foxglove_server import check_max_clients
+
+        check_max_clients(args.foxglove_clients)
 
 
 def _progress(r) -> None:
@@ -97,7 +107,7 @@ def main(args) -> int:
     if args.foxglove:
         from bridge_sim.ros.foxglove_server import FoxgloveSink
 
-        fox = FoxgloveSink(args.foxglove_port)
+        fox = FoxgloveSink(args.foxglove_port, max_clients=args.foxglove_clients)
         print(f'Foxglove: open {fox.url} in the Foxglove app', flush=True)
     try:
         return _replay(args, fox)

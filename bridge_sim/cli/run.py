@@ -35,6 +35,12 @@ def add_arguments(parser):
                         '(Foxglove WebSocket, ROS 2 schemas; no ROS install needed there)')
     parser.add_argument('--foxglove-port', type=int, default=8765, metavar='PORT',
                         help='port of --foxglove on 127.0.0.1 (default 8765; 0: any free)')
+    from bridge_sim.ros.foxglove_server import MAX_CLIENTS
+
+    parser.add_argument('--foxglove-clients', type=int, default=MAX_CLIENTS, metavar='N',
+                        help=f'serve at most N Foxglove clients at once (default '
+                        f'{MAX_CLIENTS}); one beyond is disconnected, counted and warned '
+                        'about')
     parser.epilog = 'Parameters (set with --ros-args -p NAME:=VALUE):\n' + '\n'.join(
         f'  {n} (default {d!r}{"" if r is None else f", range {r[0]}..{r[1]}"})'
         f'{" [read-only]" if ro else ""}: {desc}'
@@ -50,6 +56,10 @@ def main(args) -> int:
         from bridge_sim.io import check_output_file
 
         check_output_file(choice.target, '--save', suffixes=('.rrd',))
+    if args.foxglove:
+        from bridge_sim.ros.foxglove_server import check_max_clients
+
+        check_max_clients(args.foxglove_clients)
     if not args.ros_args:
         from bridge_sim.io import inputs_checked
 
@@ -60,4 +70,4 @@ def main(args) -> int:
     from bridge_sim.ros.process import run
 
     return run(args.ros_args, choice, args.exaggeration,
-               args.foxglove_port if args.foxglove else None)
+               args.foxglove_port if args.foxglove else None, args.foxglove_clients)

@@ -33,6 +33,16 @@ tick, and the SDK copies each message to every subscriber there, so:
 
 ``dropped`` counts the messages thinned away; ``subscriptions`` the live subscriptions.
 
+The audience is capped: at most ``MAX_CLIENTS`` clients at once (``max_clients``,
+``--foxglove-clients``). The SDK offers no way to refuse or drop a client, so a watcher
+thread (``_Doorman``) looks at the process's own sockets every ``DOOR_PERIOD_S`` (Linux'
+``/proc/self/fd``; a duplicate of each new socket, kept only while it is looked at),
+admits the connections to the server's port in the order it first sees them, and shuts
+down (``shutdown(2)``) each one beyond the cap: the SDK then sees that client go, as if
+it had hung up. ``refused`` counts them, with one warning line per ``LOG_PERIOD_S`` at
+most. A refused client may be advertised the channels before it is cut (at most one
+period); the clients admitted are never touched. Elsewhere than Linux there is no cap.
+
 Shutdown is bounded whatever the clients do (``close``). Two things could hang it, both
 seen under load (issue 31): the SDK's Rust threads log through Python's ``logging``
 (pyo3-log), which needs the GIL, and some of those records are logged while an SDK lock
@@ -83,10 +93,23 @@ RESEND_PERIOD_S = 0.2
 TRIM_DELAY_S = 1.0
 #: ``close`` waits at most this long for the server to stop [s] (module doc)
 CLOSE_DEADLINE_S = 5.0
+#: the most clients served at once (module doc; --foxglove-clients)
+MAX_CLIENTS = 64
+#: how often the watcher looks for new connections [s]
+DOOR_PERIOD_S = 0.25
+#: one warning line about refused clients at most this often [s]
+LOG_PERIOD_S = 5.0
 
 
 class FoxgloveError(RosError):
     """The Foxglove server could not start (port in use, package missing)."""
+
+
+def check_max_clients(n: int) -> None:
+    """``--foxglove-clients``: 1..100000 (checked before any work)."""
+    if not 1 <= int(n) <= 100_000:
+        raise FoxgloveError(f'--foxglove-clients {n} must be 1..100000 (the most clients '
+                            f'served at once; default {MAX_CLIENTS})')
 
 
 class FoxgloveSink:
@@ -95,7 +118,8 @@ class FoxgloveSink:
     def __init__(self, port: int = DEFAULT_PORT, *, host: str = HOST,
                  name: str = 'bridge_sim', backlog: int = CLIENT_BACKLOG,
                  fanout_per_s: float = FANOUT_PER_S,
-                 fanout_bytes_per_s: float = FANOUT_BYTES_PER_S):
+                 fanout_bytes_per_s: float = FANOUT_BYTES_PER_S,
+                 max_clients: int = MAX_CLIENTS):
         try:
             import foxglove
         except ImportError:
@@ -103,6 +127,7 @@ class FoxgloveSink:
                                 '-r requirements.lock (./run.sh does)') from None
         if not 0 <= int(port) <= 65535:
             raise FoxgloveError(f'--foxglove-port {port} must be 0..65535')
+        check_max_clients(max_clients)
         quiet_sdk_log()
         self._foxglove = foxglove
         self._context = foxglove.Context()
@@ -133,6 +158,19 @@ class FoxgloveSink:
         self.messages = 0  # written to the sink
         self.dropped = 0  # thinned away (a numerous audience)
         self.stop_overruns = 0  # closes that gave up waiting for the server (module doc)
+        self.max_clients = int(max_clients)
+        self._door = _Doorman(self.port, self.max_clients)
+        self._door.start()
+
+    @property
+    def clients(self) -> int:
+        """The connections admitted and still open (module doc)."""
+        return len(self._door._admitted)
+
+    @property
+    def refused(self) -> int:
+        """Clients cut for being beyond ``max_clients`` (module doc)."""
+        return self._door.refused
 
     @property
     def url(self) -> str:
@@ -231,6 +269,9 @@ class FoxgloveSink:
         trim = getattr(self, '_trim', None)
         if trim is not None:
             trim.cancel()
+        door = getattr(self, '_door', None)
+        if door is not None:
+            door.stop()
         if server is None:
             return True
         channels, self._channels = list(self._channels.values()), {}
@@ -307,6 +348,129 @@ class _Thinning:
                      self._bytes / span / self.sink.fanout_bytes_per_s)
         self._start, self._offered, self._units, self._bytes = now, {}, 0, 0.0
         self._admitted, self._spent_s = 0, 0.0
+
+
+class _Doorman(threading.Thread):
+    """The client cap (module doc): every DOOR_PERIOD_S, the process's new sockets that
+    are established TCP connections to the server's ``port`` are admitted in the order
+    first seen, up to ``cap`` at once; each one beyond it is shut down, through a
+    duplicate of its descriptor whose inode is checked (a number reused meanwhile is
+    never touched) and closed at once. No other socket is ever duplicated."""
+
+    def __init__(self, port: int, cap: int, fd_dir: str = '/proc/self/fd'):
+        super().__init__(name='foxglove-clients', daemon=True)
+        self.port, self.cap, self.fd_dir = int(port), int(cap), fd_dir
+        self.refused = 0
+        self._admitted: set[int] = set()  # socket inodes
+        self._seen: set[int] = set()  # inodes looked at (admitted, refused, or not ours)
+        self._stop_event = threading.Event()
+        self._warned_at = -1e9
+        self._held = 0  # refusals not yet reported
+
+    def stop(self) -> None:
+        """End the watch; the refusals not yet reported get their line."""
+        self._stop_event.set()
+        if self.is_alive() and self is not threading.current_thread():
+            self.join(timeout=1.0)  # at most one sweep
+        self._warned_at = -1e9
+        self._warn()
+
+    def run(self) -> None:
+        import os
+
+        if not os.path.isdir(self.fd_dir):
+            return  # not Linux: no cap (module doc)
+        while not self._stop_event.wait(DOOR_PERIOD_S):
+            try:
+                self.sweep()
+            except Exception:  # noqa: BLE001 - the watcher must not end the node
+                continue
+
+    def sweep(self) -> int:
+        """One look (the thread's loop, and tests): returns the connections refused."""
+        import os
+
+        live: dict[int, int] = {}  # inode -> fd, the sockets now
+        for name in os.listdir(self.fd_dir):
+            try:
+                link = os.readlink(f'{self.fd_dir}/{name}')
+            except OSError:
+                continue  # closed meanwhile
+            if link.startswith('socket:['):
+                live[int(link[8:-1])] = int(name)
+        self._admitted &= live.keys()
+        self._seen &= live.keys()
+        new = live.keys() - self._seen
+        refused = 0
+        if new:
+            ours = self._connections()
+            for inode in sorted(new, key=live.get):
+                self._seen.add(inode)
+                if inode not in ours:
+                    continue  # not a connection to the server (DDS, the clients' ends...)
+                if len(self._admitted) < self.cap:
+                    self._admitted.add(inode)
+                elif self._cut(live[inode], inode):
+                    refused += 1
+        if refused:
+            self.refused += refused
+            self._held += refused
+        self._warn()
+        return refused
+
+    def _connections(self) -> set[int]:
+        """The inodes of the established TCP connections whose local port is ours
+        (``/proc/net/tcp`` and ``tcp6``: state 01)."""
+        inodes: set[int] = set()
+        for table in ('/proc/net/tcp', '/proc/net/tcp6'):
+            try:
+                with open(table) as f:
+                    next(f, None)
+                    for line in f:
+                        parts = line.split()
+                        if len(parts) > 9 and parts[3] == '01' and \
+                                int(parts[1].rsplit(':', 1)[1], 16) == self.port:
+                            inodes.add(int(parts[9]))
+            except (OSError, ValueError):
+                continue
+        return inodes
+
+    @staticmethod
+    def _cut(fd: int, inode: int) -> bool:
+        """Shut the connection ``fd`` down, through a duplicate whose inode is checked
+        (the number may have been reused meanwhile)."""
+        import os
+        import socket
+
+        try:
+            dup = os.dup(fd)
+        except OSError:
+            return False
+        try:
+            if os.fstat(dup).st_ino != inode:
+                os.close(dup)
+                return False
+            s = socket.socket(fileno=dup)  # a TCP socket of the server's, non-blocking
+        except OSError:
+            os.close(dup)
+            return False
+        try:
+            s.shutdown(socket.SHUT_RDWR)
+            return True
+        except OSError:
+            return False
+        finally:
+            s.close()
+
+    def _warn(self) -> None:
+        now = time.monotonic()
+        if not self._held or now - self._warned_at < LOG_PERIOD_S:
+            return
+        self._warned_at = now
+        n, self._held = self._held, 0
+        print(f'foxglove: warning: {n} client(s) refused: at most {self.cap} are served at '
+              f'once ({self.refused} refused in all; --foxglove-clients raises the cap)',
+              file=sys.stderr, flush=True)
 
 
 class _Listener:

@@ -15,7 +15,7 @@ from bridge_sim.signals import SIGNAL_EXIT
 
 
 def run(argv_ros: list[str], rerun_args=None, exaggeration: float = 1.0,
-        foxglove_port: int | None = None) -> int:
+        foxglove_port: int | None = None, foxglove_clients: int | None = None) -> int:
     """Run the node until SIGINT/SIGTERM; start-up errors are one line and exit 2."""
     from rclpy._rclpy_pybind11 import RCLError
     from rclpy.executors import ExternalShutdownException
@@ -40,7 +40,8 @@ def run(argv_ros: list[str], rerun_args=None, exaggeration: float = 1.0,
         if foxglove_port is not None:
             from bridge_sim.ros.foxglove_server import FoxgloveSink
 
-            fox = FoxgloveSink(foxglove_port)
+            fox = FoxgloveSink(foxglove_port, **({} if foxglove_clients is None else
+                                                 {'max_clients': foxglove_clients}))
             node.add_tap(fox)
             node.get_logger().info(f'Foxglove: open {fox.url} in the Foxglove app (layout: '
                                    'bridge_sim/config/foxglove_layout.json)')

@@ -146,6 +146,12 @@ class FoxgloveClient:
         decode = DecoderFactory().decoder_for(ch['encoding'], schema)
         return [decode(data) for s, _, data in list(self.messages) if s == sub]
 
+    @property
+    def connected(self) -> bool:
+        """Whether the connection is still open (the reader ends when the server closes
+        it, or on stop_reading and close)."""
+        return self._thread.is_alive()
+
     def stop_reading(self) -> None:
         """Never read again, the socket left open: a client whose buffers fill (the
         server sees a slow client that never catches up)."""
