@@ -196,3 +196,27 @@ def test_an_output_that_is_an_input_is_refused_before_any_work(monkeypatch, tmp_
     want = 'inside the recording' if how == 'inside the bag' else 'the same file as --config'
     assert want in line, line
     assert (design.read_bytes(), (bag / 'metadata.yaml').read_bytes()) == before
+
+
+def test_a_recording_given_with_its_bag_is_refused_before_any_work(monkeypatch, tmp_path):
+    """A bag directory and a file inside it given to calibrate are one recording: its
+    windows would be fitted twice (every std too small by sqrt 2, silently)."""
+    bag = tmp_path / 'bag'
+    bag.mkdir()
+    (bag / 'bag_0.mcap').write_bytes(b'')
+    line = _same_refusal(monkeypatch, 'calibrate', bag, bag / 'bag_0.mcap', '--config',
+                         'bridge_sim/config/case_study.yaml')
+    assert 'is given twice (the bag' in line, line
+
+
+@pytest.mark.parametrize('argv, want', [
+    (['--early-warning', '--n-intervals', '64'], '--n-intervals: not used by --early-warning'),
+    (['--early-warning', '--low', '10', '--view'], '--low, --view: not used by'),
+    (['--step-hold', '1200'], '--step-hold is for --early-warning'),
+])
+def test_demo_refuses_options_its_run_would_ignore(monkeypatch, tmp_path, argv, want):
+    """demo --early-warning runs a fixed plan (the perturbed case study, N = 32, five wind
+    steps): the triangle's options given with it were ignored without a word (a run at
+    N = 32 for one asked at 64), and --step-hold without it too."""
+    line = _same_refusal(monkeypatch, 'demo', '--out', tmp_path, *argv)
+    assert want in line, line

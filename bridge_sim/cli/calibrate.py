@@ -189,8 +189,10 @@ def _check_before_work(args):
     seen = {}
     for p in paths:
         key = file_identity(p)
-        if key in seen:
-            raise CliError(f'{plain(p)} is given twice: give each recording once')
+        holder = next((r for r in paths if r is not p and r.is_dir() and inside(p, r)), None)
+        if key in seen or holder is not None:  # its windows would be fitted twice
+            also = '' if holder is None else f' (the bag {plain(holder)} holds it)'
+            raise CliError(f'{plain(p)} is given twice{also}: give each recording once')
         seen[key] = 'RECORDING'
     config = check_name(args.config, '--config', utf8=False)
     seen.setdefault(file_identity(config), '--config')

@@ -57,6 +57,14 @@ def _node_range(name: str):  # (lo, hi) of a node parameter
     return PARAMETERS[name][2]
 
 
+#: the triangle demo's options and their defaults: an early-warning run has its own fixed
+#: plan (demo_early_warning: the perturbed case study, N = 32, five wind steps), so one of
+#: these given with --early-warning would be ignored; it is refused instead
+TRIANGLE_DEFAULTS = {'low': 24.0, 'high': 48.0, 'rise': 3600.0, 'fall': 7200.0,
+                     'initial_amplitude': 0.2, 'n_intervals': 128, 'view': False}
+STEP_HOLD_S = 3600.0  # --step-hold's default (early-warning only)
+
+
 def add_arguments(parser):
     rtf_lo, rtf_hi = _node_range('real_time_factor')
     n_lo, n_hi = _node_range('n_intervals')
@@ -65,11 +73,13 @@ def add_arguments(parser):
                    hint="the demo's node rejects faster wind: its max_wind_speed")
     seconds = C.real(1.0, 1e7, unit='s')
     g = parser.add_argument_group('wind profile (triangle, bridge seconds)')
-    g.add_argument('--low', type=speed, default=24.0, help='start and end wind [m/s]')
-    g.add_argument('--high', type=speed, default=48.0,
+    d = TRIANGLE_DEFAULTS
+    g.add_argument('--low', type=speed, default=d['low'], help='start and end wind [m/s]')
+    g.add_argument('--high', type=speed, default=d['high'],
                    help=f'peak wind [m/s], at most {NODE_MAX_WIND:g}')
-    g.add_argument('--rise', type=seconds, default=3600.0, help='seconds from low to high')
-    g.add_argument('--fall', type=seconds, default=7200.0,
+    g.add_argument('--rise', type=seconds, default=d['rise'],
+                   help='seconds from low to high')
+    g.add_argument('--fall', type=seconds, default=d['fall'],
                    help='seconds from high back to low (the jump down lags as rate^(2/3))')
     g = parser.add_argument_group('run')
     g.add_argument('--real-time-factor', type=C.real(rtf_lo, rtf_hi), default=200.0,
@@ -77,9 +87,10 @@ def add_arguments(parser):
                    '(default 200: ~55 s)')
     g.add_argument('--quick', action='store_true',
                    help='real-time factor 2000 (about 6 s); frames every 40 bridge seconds')
-    g.add_argument('--initial-amplitude', type=C.real(a_lo, a_hi, unit='m'), default=0.2,
+    g.add_argument('--initial-amplitude', type=C.real(a_lo, a_hi, unit='m'),
+                   default=d['initial_amplitude'],
                    help=f'initial amplitude on the critical mode [m], {a_lo:g}-{a_hi:g}')
-    g.add_argument('--n-intervals', type=C.integer(n_lo, n_hi), default=128,
+    g.add_argument('--n-intervals', type=C.integer(n_lo, n_hi), default=d['n_intervals'],
                    help=f'FD intervals N, {n_lo}-{n_hi}')
     g.add_argument('--out', default='recordings', help='directory for the bag and the .rrd '
                    '(default ./recordings; created if needed)')
@@ -100,7 +111,7 @@ def add_arguments(parser):
                    help='instead of the triangle: turbulent wind (0.1 unless --turbulence) in '
                    'hour-long steps from 0.45 to 0.85 Uc, the monitor node forecasting '
                    'galloping from the sensors alone, against Uc and the FD Hopf point')
-    g.add_argument('--step-hold', type=C.real(600.0, 36000.0, unit='s'), default=3600.0,
+    g.add_argument('--step-hold', type=C.real(600.0, 36000.0, unit='s'), default=STEP_HOLD_S,
                    metavar='SECONDS', help='with --early-warning: bridge seconds per wind '
                    'step (default 3600; the first 600, or a quarter if less, are left out)')
     g = parser.add_argument_group('output')
@@ -118,6 +129,17 @@ def check_args(args) -> tuple[float, Path, Path | None]:
     if not args.low < args.high:
         raise CliError(f'--low ({args.low:g} m/s) must be below --high '
                              f'({args.high:g} m/s): the wind rises from low to high')
+    if args.early_warning:
+        given = [f'--{n.replace("_", "-")}' for n, v in TRIANGLE_DEFAULTS.items()
+                 if getattr(args, n) != v]
+        if given:
+            raise CliError(f'{", ".join(given)}: not used by --early-warning (its run is fixed: '
+                           'the case study perturbed, N = 32, five wind steps from 0.45 to '
+                           '0.85 Uc); its own options are --step-hold, --turbulence, '
+                           '--turbulence-seed and --real-time-factor or --quick')
+    elif args.step_hold != STEP_HOLD_S:
+        raise CliError('--step-hold is for --early-warning (the wind steps it holds); the '
+                       'triangle demo takes --low, --high, --rise and --fall')
     rtf = 2000.0 if args.quick else args.real_time_factor
     report = None
     if args.report is not None:
