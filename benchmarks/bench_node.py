@@ -2,6 +2,17 @@
 
     ./run.sh python benchmarks/bench_node.py [--seconds 10] [--baseline DIR] [--quick]
     ./run.sh python benchmarks/bench_node.py --minimal 3 --seconds 8   # vs a minimal node
+    ./run.sh python benchmarks/bench_node.py --sensors --against DIR  # 100 Hz sensors
+
+``--sensors`` (issue 27.8) measures what limits the node's real-time factor with three
+100 Hz accelerometers (15 000 Imu messages a second at factor 50): in this process, the
+CPU per bridge second of a node driven tick by tick, split into the integration with the
+sensors' sampling and the Imu publication (so the factor one core allows, ``ceiling``);
+then `bridge-sim run` at ``--factor`` (default 50) as a process, alone and beside
+`bridge-sim monitor --window 300 --hop 150 --fmin 0.3 --fmax 2`, the factor it reports in
+/diagnostics (median of the last ``--seconds``) and its CPU. With ``--against DIR`` (a
+tree with bridge_sim/, e.g. `git archive REV | tar -x -C DIR`: run on this .venv with
+DIR first on the path) every case runs that tree too, alternated in the same run.
 
 ``--minimal ROUNDS`` (issue 29.1) runs only the comparison with benchmarks/minimal_node.py
 at 50 and 200 Hz: the node on EventsExecutor and on SingleThreadedExecutor, the minimal
@@ -35,12 +46,14 @@ import sys
 import time
 from pathlib import Path
 
+if os.environ.get('BENCH_BRIDGE_SIM_TREE'):  # --against: this process measures that tree
+    sys.path.insert(0, os.environ['BENCH_BRIDGE_SIM_TREE'])
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ['OPENBLAS_NUM_THREADS'] = '1'
 os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
 
 import numpy as np  # noqa: E402
-from common import cpu_model  # noqa: E402
+from common import cpu_model, rounds_against  # noqa: E402
 
 TARGETS = """Targets (issue 4): rate within 1 % of requested; p99 latency < 5 ms at N = 128 /
 50 Hz; real-time factor >= 2000 sustained while publishing at 50 Hz with /clock on.
@@ -87,6 +100,21 @@ def version() -> str:
 def cpu_seconds(pid: int) -> float:
     fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+#: `bridge-sim` from the tree first on PYTHONPATH (``--against``: another checkout's source)
+_CONSOLE = ('import sys; from bridge_sim.cli.main import main; sys.argv[0] = "bridge-sim"; '
+            'sys.exit(main())')
+
+
+def bridge_sim(args: list, tree: str | None = None, **kw) -> subprocess.Popen:
+    """`bridge-sim ARGS` as a process: this .venv's, or with ``tree``'s source first."""
+    if tree is None:
+        return subprocess.Popen([str(Path(sys.prefix) / 'bin' / 'bridge-sim'), *args], **kw)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [tree, *filter(None, [os.environ.get('PYTHONPATH')])]))
+    env.pop('BENCH_BRIDGE_SIM_TREE', None)
+    return subprocess.Popen([sys.executable, '-c', _CONSOLE, *args], env=env, **kw)
 
 
 def start_node(params: dict, prefix: Path | None = None) -> subprocess.Popen:
@@ -332,6 +360,153 @@ def breakdown(n_intervals: int, rate: float, ticks: int = 2000) -> tuple[float, 
     return 1e3 * total / ticks, {k: 1e6 * v / ticks for k, v in cost.items()}
 
 
+#: the sensors' case of --sensors: three accelerometers (the default stations) at 100 Hz
+SENSOR_PARAMS = {'sensors': True, 'sensor_rate': 100.0, 'initial_wind_speed': 30.0}
+
+
+def sensor_cpu(factor: float, ticks: int = 150) -> dict:
+    """A node with SENSOR_PARAMS at ``factor`` driven ``ticks`` ticks in this process (no
+    subscriber): CPU seconds per bridge second, in all, in the integration with the
+    sensors' sampling (``rt.advance``) and in the Imu publication (``imu.publish_all``)."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+
+    from bridge_sim.ros.node import BridgeNode
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=(int(os.environ['ROS_DOMAIN_ID']) + 2) % 230)
+    try:
+        params = {**SENSOR_PARAMS, 'real_time_factor': float(factor)}
+        node = BridgeNode(context=ctx, parameter_overrides=[
+            Parameter(k, value=v) for k, v in params.items()])
+        node.timer.cancel()  # driven below, one tick at a time
+        cost = {'advance': 0.0, 'publish': 0.0}
+
+        def timed(key, f):
+            def g(*a, **k):
+                t = time.process_time()
+                try:
+                    return f(*a, **k)
+                finally:
+                    cost[key] += time.process_time() - t
+            return g
+
+        node.rt.advance = timed('advance', node.rt.advance)
+        # (this tree publishes a tick's batches through publish_all, older ones each)
+        name = 'publish_all' if hasattr(node.imu, 'publish_all') else 'publish'
+        setattr(node.imu, name, timed('publish', getattr(node.imu, name)))
+        period = node.pacer.period_s
+        for _ in range(10):  # warm: the JIT, the first poses
+            node.pacer._last = node.pacer.clock() - period
+            node._tick()
+        cost.update(advance=0.0, publish=0.0)
+        b0, c0 = node.rt.sim_time_s, time.process_time()
+        for _ in range(ticks):
+            node.pacer._last = node.pacer.clock() - period
+            node._tick()
+        total = time.process_time() - c0
+        bridge = node.rt.sim_time_s - b0
+        node.close()
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+    return {'total': total / bridge, 'advance': cost['advance'] / bridge,
+            'publish': cost['publish'] / bridge, 'bridge_s': bridge}
+
+
+def run_factor(factor: float, seconds: float, tree: str | None, with_monitor: bool,
+               ex, node) -> tuple[float, float, float | None]:
+    """`bridge-sim run` (``tree``'s, or this one's) with SENSOR_PARAMS at ``factor``,
+    beside this tree's `bridge-sim monitor` if ``with_monitor``: (median factor its
+    /diagnostics report over the last ``seconds``, node CPU [share of a core], monitor CPU
+    or None)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from msgs_adapter.ros_msgs import diagnostics_values
+
+    seen = []
+
+    def on_diag(m):
+        for d in diagnostics_values(m).values():
+            if 'real_time_factor achieved' in d:
+                seen.append((time.monotonic(), float(d['real_time_factor achieved'])))
+
+    sub = node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 50)
+    params = {**SENSOR_PARAMS, 'real_time_factor': float(factor)}
+    args = ['run', '--ros-args']
+    for k, v in params.items():
+        args += ['-p', f'{k}:={str(v).lower() if isinstance(v, bool) else v}']
+    proc = bridge_sim(args, tree, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+    mon = bridge_sim(['monitor', '--window', '300', '--hop', '150', '--fmin', '0.3',
+                      '--fmax', '2'], stdout=subprocess.DEVNULL,
+                     stderr=subprocess.STDOUT) if with_monitor else None
+    try:
+        deadline = time.monotonic() + 60
+        while len(seen) < 3 and time.monotonic() < deadline:  # started, JIT warm
+            ex.spin_once(timeout_sec=0.05)
+        if len(seen) < 3:
+            raise SystemExit('no /diagnostics from the node in 60 s: is DDS working here?')
+        t0 = time.monotonic()
+        c0 = cpu_seconds(proc.pid)
+        m0 = cpu_seconds(mon.pid) if mon else 0.0
+        while time.monotonic() - t0 < seconds:
+            ex.spin_once(timeout_sec=0.05)
+        wall = time.monotonic() - t0
+        cpu = (cpu_seconds(proc.pid) - c0) / wall
+        mcpu = (cpu_seconds(mon.pid) - m0) / wall if mon else None
+    finally:
+        for p in (proc, mon):
+            if p is not None:
+                stop(p)
+        node.destroy_subscription(sub)
+    got = [f for t, f in seen if t >= t0 + 1.0] or [f for _, f in seen[-1:]]
+    return float(np.median(got)), cpu, mcpu
+
+
+def versus_sensors(ex, node, factor: float, seconds: float, tree: str | None,
+                   rounds: int) -> None:
+    """Issue 27.8: what limits the factor with three 100 Hz sensors (module docstring)."""
+    say = lambda *a: print(*a, flush=True)  # noqa: E731
+    say(f'three accelerometers at 100 Hz, N = 128, dt = 0.01 s, no turbulence; '
+        f'{rounds} round(s)' + (f', this tree against {tree}, alternated' if tree else ''))
+    if tree:
+        theirs, mine = rounds_against(__file__, '--sensor-cpu', tree,
+                                      lambda: sensor_cpu(factor), rounds,
+                                      lambda t: print(t, file=sys.stderr, flush=True))
+        rows = [('against', theirs), ('this', mine)]
+    else:
+        rows = [('this', [sensor_cpu(factor) for _ in range(rounds)])]
+    say('in this process, no subscriber: CPU ms per bridge second (medians over rounds)')
+    say(f'{"tree":>8} {"in all":>8} {"advance":>8} {"publish":>8} {"other":>8} '
+        f'{"us/msg":>7} {"ceiling":>8}')
+    med = {}
+    for label, rs in rows:
+        m = {k: float(np.median([r[k] for r in rs])) for k in ('total', 'advance', 'publish')}
+        med[label] = m
+        other = m['total'] - m['advance'] - m['publish']
+        say(f'{label:>8} {1e3 * m["total"]:8.1f} {1e3 * m["advance"]:8.1f} '
+            f'{1e3 * m["publish"]:8.1f} {1e3 * other:8.1f} '
+            f'{1e6 * m["publish"] / 300:7.2f} {1 / m["total"]:7.0f}x')
+    if tree:
+        a, b = med['against'], med['this']
+        say(f'  this / against: in all {b["total"] / a["total"]:.2f}, publish '
+            f'{b["publish"] / a["publish"]:.2f}, advance {b["advance"] / a["advance"]:.2f}; '
+            f'the factor one core allows {1 / b["total"]:.0f}x against {1 / a["total"]:.0f}x')
+    say(f'`bridge-sim run` at real_time_factor {factor:g}, factor reported in /diagnostics '
+        f'(median over {seconds:g} s) and CPU (% of a core):')
+    say(f'{"tree":>8} {"monitor":>8} {"factor":>7} {"node CPU":>9} {"monitor CPU":>12} '
+        f'{"load":>5}')
+    trees = [('against', tree), ('this', None)] if tree else [('this', None)]
+    for with_monitor in (False, True):
+        for _ in range(rounds):
+            for label, t in trees:
+                f, cpu, mcpu = run_factor(factor, seconds, t, with_monitor, ex, node)
+                say(f'{label:>8} {"beside" if with_monitor else "none":>8} {f:7.1f} '
+                    f'{100 * cpu:9.1f} {"" if mcpu is None else f"{100 * mcpu:.1f}":>12} '
+                    f'{os.getloadavg()[0]:5.1f}')
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -343,7 +518,20 @@ def main():
     ap.add_argument('--minimal', type=int, default=0, metavar='ROUNDS',
                     help='only the comparison with the minimal node (issue 29.1), ROUNDS '
                     'rounds back to back')
+    ap.add_argument('--sensors', action='store_true',
+                    help='only the factor with three 100 Hz sensors (issue 27.8)')
+    ap.add_argument('--factor', type=float, default=50.0,
+                    help='--sensors: the real_time_factor asked (default 50)')
+    ap.add_argument('--rounds', type=int, default=2, help='--sensors: rounds (default 2)')
+    ap.add_argument('--against', metavar='DIR', default=None,
+                    help="--sensors: also measure the tree DIR's source, alternated")
+    ap.add_argument('--sensor-cpu', action='store_true', help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.sensor_cpu:  # the child of --sensors --against: one JSON line
+        import json
+
+        print(json.dumps(sensor_cpu(args.factor)))
+        return
     base = None
     if args.baseline is not None:
         base = args.baseline.resolve() / '.venv'
@@ -366,6 +554,13 @@ def main():
           f'ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}, {args.seconds:g} s per case; '
           'CPU = utime + stime of the node process / wall time (% of one core); the '
           f'listener spins a {executor_kind(ex)} executor')
+    if args.sensors:
+        versus_sensors(ex, node, args.factor, args.seconds, args.against, args.rounds)
+        print(f'load average after (1, 5, 15 min): '
+              f'{", ".join(f"{x:.1f}" for x in os.getloadavg())}')
+        node.destroy_node()
+        rclpy.shutdown()
+        return
     if args.minimal:
         versus_minimal(ex, node, args.seconds, args.minimal)
         print(TARGETS)

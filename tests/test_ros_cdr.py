@@ -55,3 +55,31 @@ def test_points(n, frame, stamp):
     same(got, rm.points_msg(x, z, stamp, frame))
     back = deserialize_message(got, PointCloud2)
     np.testing.assert_array_equal(rm.points_from_msg(back)[1], z.astype(np.float32))
+
+
+@pytest.mark.parametrize('frame', ['b1/bridge/sensor_mid', '', 'b', 'abcdefg',
+                                   'bridge/sensor_quarter'])
+@pytest.mark.parametrize('gravity', [True, False])
+def test_imu_batch(frame, gravity):
+    """Every row of a batch equals serialize_message of the node's Imu message
+    (``sensors.imu_msg``) at that stamp and reading, but in the padding; the z column
+    carries the float64 sum the sink forms (reading + g), bit for bit."""
+    from sensor_msgs.msg import Imu
+
+    from bridge_sim.ros.sensors import UNMEASURED_VARIANCE, imu_msg
+    from msgs_adapter.ros_msgs import STANDARD_GRAVITY, imu_stamp_ns_z
+
+    rng = np.random.default_rng(len(frame))
+    stamps = np.array(STAMPS[:3] + [1_798_151_153_886_411_568], dtype=np.int64)
+    z = rng.normal(size=stamps.size) * 0.3
+    g = STANDARD_GRAVITY if gravity else 0.0
+    variance = 1.7e-6
+    rows = cdr.imu_batch(stamps, z + g, frame, cdr.imu_fixed(variance, UNMEASURED_VARIANCE))
+    assert rows.shape[0] == stamps.size
+    for i, stamp in enumerate(stamps.tolist()):
+        msg = imu_msg(stamp, frame, z[i], variance, include_gravity=gravity)
+        same(rows[i].tobytes(), msg)
+        back = deserialize_message(rows[i].tobytes(), Imu)
+        assert back.linear_acceleration.z == z[i] + g
+        if frame:
+            assert imu_stamp_ns_z(rows[i].tobytes()) == (stamp, z[i] + g)

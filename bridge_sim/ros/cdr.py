@@ -119,3 +119,57 @@ def points(x_m, z_m, stamp_ns: int, frame_id: str) -> bytes:
     w.raw(pts.tobytes())
     w.raw(b'\x01')  # is_dense
     return w.bytes()
+
+
+#: sensor_msgs/Imu after its header: orientation (4), orientation_covariance (9),
+#: angular_velocity (3), its covariance (9), linear_acceleration (3), its covariance (9)
+_IMU_DOUBLES = 37
+#: linear_acceleration.z among them
+_IMU_Z = 4 + 9 + 3 + 9 + 2
+
+
+@functools.lru_cache(maxsize=256)
+def _imu_template(frame_id: str, covariances: tuple) -> tuple[np.ndarray, int]:
+    """(one Imu message's bytes with stamp 0 and z 0, the offset of z in them) for
+    ``frame_id`` and the 37 doubles after the header (``covariances``: the fixed ones,
+    z left 0): every field but the stamp and z is the same in each of a sensor's
+    messages, so a batch is this row repeated with two columns written."""
+    w = _Writer()
+    w.time(0)
+    w.string(frame_id)
+    w.align(8)
+    z_at = len(_HEAD) + w.pos + 8 * _IMU_Z
+    w.raw(np.asarray(covariances, dtype='<f8').tobytes())
+    return np.frombuffer(w.bytes(), dtype=np.uint8), z_at
+
+
+def imu_fixed(variance: float, unmeasured: float) -> tuple:
+    """The 37 doubles after an Imu header that do not change from message to message
+    (``bridge_sim.ros.sensors.imu_msg``): orientation w = 1, the orientation's and the
+    angular velocity's covariance element 0 = -1 (REP 145: not measured), the linear
+    acceleration's covariance diagonal (``unmeasured``, ``unmeasured``, ``variance``)."""
+    d = np.zeros(_IMU_DOUBLES)
+    d[3] = 1.0                        # orientation.w
+    d[4] = -1.0                       # orientation_covariance[0]
+    d[4 + 9 + 3] = -1.0               # angular_velocity_covariance[0]
+    cov = 4 + 9 + 3 + 9 + 3           # linear_acceleration_covariance
+    d[cov] = d[cov + 4] = float(unmeasured)
+    d[cov + 8] = float(variance)
+    return tuple(d.tolist())
+
+
+def imu_batch(stamps_ns, z, frame_id: str, fixed: tuple) -> np.ndarray:
+    """sensor_msgs/Imu messages of one sensor, one row of bytes each (m, size) uint8:
+    row i has stamp ``stamps_ns[i]`` (int64 ns) and linear_acceleration.z ``z[i]``, and
+    ``frame_id`` and ``fixed`` (``imu_fixed``) in all. Equal, row by row, to
+    serialize_message of ``sensors.imu_msg`` but in the padding (tests/test_ros_cdr.py).
+    Built with numpy for the whole batch: no message object, no per-message pack."""
+    row, z_at = _imu_template(frame_id, fixed)
+    stamps = np.asarray(stamps_ns, dtype=np.int64)
+    out = np.empty((stamps.size, row.size), dtype=np.uint8)
+    out[:] = row
+    sec, nsec = np.divmod(stamps, 1_000_000_000)
+    out[:, 4:8] = sec.astype('<i4').view(np.uint8).reshape(-1, 4)
+    out[:, 8:12] = nsec.astype('<u4').view(np.uint8).reshape(-1, 4)
+    out[:, z_at:z_at + 8] = np.ascontiguousarray(z, dtype='<f8').view(np.uint8).reshape(-1, 8)
+    return out

@@ -162,10 +162,12 @@ class BridgeNode(Node):
             self.imu = None
         if mon is not None and mon.names:
             per_tick = mon.rate * self.pacer.real_time_factor / self.rate
+            # the bytes also go to the recorder and the taps, when there are any
+            copies = [*([] if self.recorder is None else
+                        [GuardedRecorder(self.recorder, self._on_recording_error)]),
+                      *self.out.taps]
             self.imu = ImuSink(self, mon.names, qos_depth=max(10, int(2 * per_tick) + 10),
-                               recorder=Tee(GuardedRecorder(self.recorder,
-                                                            self._on_recording_error),
-                                            *self.out.taps),
+                               recorder=Tee(*copies) if copies else None,
                                include_gravity=not self.get_parameter(
                                    'sensor_remove_gravity').value,
                                frame_id=self.frame_id, stations=mon.stations)
@@ -268,8 +270,7 @@ class BridgeNode(Node):
                 self.out.clock(o.stamp_ns)  # first: no sample is stamped ahead of /clock
             elif isinstance(o, Samples):
                 if self.imu is not None:
-                    for batch in o.batches:
-                        self.imu.publish(batch, epoch_ns=o.epoch_ns)
+                    self.imu.publish_all(o.batches, epoch_ns=o.epoch_ns)
             elif o is DIAGNOSTICS:
                 self._publish_diagnostics()
 

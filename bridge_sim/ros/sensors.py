@@ -17,8 +17,9 @@ covariance is diagonal with the reading's honest error variance (noise + unknown
 on zz, and x, y are not measured either: they are 0 with a variance of 1e6 (m/s^2)^2,
 i.e. uninformative (REP 145 has no per-axis "absent" flag).
 
-Each message is serialised once; the bytes are published and, if a recorder is given,
-written to the bag with the same stamp (what is recorded is what went on the wire).
+Each message's bytes are made once (``cdr.imu_batch``, a sensor's whole batch at a time);
+they are published and, if a recorder is given, written to the bag with the same stamp
+(what is recorded is what went on the wire).
 """
 from __future__ import annotations
 
@@ -28,6 +29,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Imu
 
+from bridge_sim.ros import cdr
 from bridge_sim.sim import topics as T
 from msgs_adapter import ros_msgs as rm
 from msgs_adapter.ros_msgs import STANDARD_GRAVITY
@@ -113,7 +115,6 @@ class ImuSink:
             recorder.latch(topic)  # a late Foxglove client gets the poses too
         self.include_gravity = include_gravity
         self.published = 0
-        self._templates: dict = {}
 
     def matched(self) -> int:
         """How many of the topics have at least one subscriber matched."""
@@ -121,27 +122,60 @@ class ImuSink:
 
     def publish(self, batch, epoch_ns: int = 0) -> int:
         """Publish every sample of ``batch``; stamps are epoch_ns + round(t * 1e9).
-        Returns the number of messages."""
-        count = 0
-        g = STANDARD_GRAVITY if self.include_gravity else 0.0
-        if not self._poses_sent and len(batch.times_s):
+        Returns the number of messages.
+
+        The bytes of a batch are built at once per sensor (``cdr.imu_batch``: the
+        sensor's fixed message with each sample's stamp and z written in by numpy), so
+        what is left per message is the publication itself: at factor 50 with three
+        100 Hz sensors that is 15 000 a second, where rclpy's serialize_message of a
+        reused message cost 10-40 us each (benchmarks/bench_node.py --sensors)."""
+        m = len(batch.times_s)
+        if not m:
+            return 0
+        if not self._poses_sent:
             self._publish_poses(int(epoch_ns) + int(round(float(batch.times_s[0]) * 1e9)))
-        # one message per sensor, reused: only the stamp and the reading change
-        msgs = [self._template(name, batch.variance) for name in batch.names]
-        for i, t in enumerate(batch.times_s):
-            stamp = int(epoch_ns) + int(round(float(t) * 1e9))
-            sec, nsec = divmod(stamp, 1_000_000_000)
-            for k, name in enumerate(batch.names):
-                msg = msgs[k]
-                msg.header.stamp.sec = sec
-                msg.header.stamp.nanosec = nsec
-                msg.linear_acceleration.z = float(batch.accel[i, k]) + g
-                cdr = serialize_message(msg)
-                self._pubs[name].publish(cdr)
-                if self.recorder is not None:
-                    self.recorder.write(self._full[name], IMU_TYPE, cdr, stamp)
-                count += 1
+        g = STANDARD_GRAVITY if self.include_gravity else 0.0
+        # round half to even, as round() of each float did; int64 holds epoch stamps
+        stamps = int(epoch_ns) + np.rint(np.asarray(batch.times_s, dtype=float) * 1e9
+                                         ).astype(np.int64)
+        fixed = self._fixed(batch.variance)
+        accel = np.asarray(batch.accel, dtype=float)
+        rows = []
+        for k, name in enumerate(batch.names):
+            b = cdr.imu_batch(stamps, accel[:, k] + g, self.frames[name], fixed)
+            size, blob = b.shape[1], b.tobytes()
+            rows.append([blob[i:i + size] for i in range(0, m * size, size)])
+        pubs = [self._pubs[name].publish for name in batch.names]
+        topics = [self._full[name] for name in batch.names]
+        write = self.recorder.write if self.recorder is not None else None
+        # in time order, every sensor's sample of an instant together (as recorded)
+        if write is None:
+            for i in range(m):
+                for k, pub in enumerate(pubs):
+                    pub(rows[k][i])
+        else:
+            for i, stamp in enumerate(stamps.tolist()):
+                for k, pub in enumerate(pubs):
+                    data = rows[k][i]
+                    pub(data)
+                    write(topics[k], IMU_TYPE, data, stamp)
+        count = m * len(pubs)
         self.published += count
+        return count
+
+    def publish_all(self, batches, epoch_ns: int = 0) -> int:
+        """Publish the batches of one tick (``sim.loop.Samples``) as one batch where they
+        follow each other with the same sensors and variance: a tick's advance comes in
+        chunks (the lock-in sampling's), and each batch has a fixed cost."""
+        count = 0
+        run: list = []
+        for batch in batches:
+            if run and (batch.names != run[0].names or batch.variance != run[0].variance):
+                count += self.publish(_joined(run), epoch_ns)
+                run = []
+            run.append(batch)
+        if run:
+            count += self.publish(_joined(run), epoch_ns)
         return count
 
     def _publish_poses(self, stamp_ns: int) -> None:
@@ -153,15 +187,24 @@ class ImuSink:
             if self.recorder is not None:
                 self.recorder.write(self._pose_full[name], POSE_TYPE, cdr, stamp_ns)
 
-    def _template(self, name, variance):
-        key = (name, variance)
-        msg = self._templates.get(key)
-        if msg is None:
-            msg = self._templates[key] = imu_msg(0, self.frames[name], 0.0, variance)
-        return msg
+    @staticmethod
+    def _fixed(variance) -> tuple:
+        """The doubles of every message but z (``cdr.imu_fixed``; ``imu_msg``'s)."""
+        return cdr.imu_fixed(float(variance), UNMEASURED_VARIANCE)
 
     def destroy(self, node) -> None:
         for p in [*self._pubs.values(), *(p for p, _ in self._poses.values())]:
             node.destroy_publisher(p)
         self._pubs.clear()
         self._poses.clear()
+
+
+def _joined(batches):
+    """One ``SensorBatch`` of consecutive batches of the same sensors and variance."""
+    if len(batches) == 1:
+        return batches[0]
+    from bridge_sim.sim.monitoring import SensorBatch
+
+    b = batches[0]
+    return SensorBatch(np.concatenate([x.times_s for x in batches]),
+                       np.concatenate([x.accel for x in batches]), b.names, b.variance)

@@ -231,7 +231,14 @@ class Monitor:
             # monitor built mid-run (new parameters): no gap or doubled sample at the change
             self._phase = int(round(t0_s / self.time_step)) % self.decimation
         load, damp = self._loads(sim, max(n, 0))
-        times, rows, changes = [], [], []
+        changes = []
+        # the state at each sample, kept as the steps go; the accelerations of them all
+        # are formed at the end (``accel_many``), one sample costing two row copies
+        n_samples = (self._phase + n) // self.decimation if self.decimation and n > 0 else 0
+        xs = np.empty((n_samples, sim.x.size))
+        vs = np.empty((n_samples, sim.v.size))
+        at = np.empty(n_samples, dtype=np.intp)  # steps done at each sample
+        j = 0
         done = 0
         while done < n:
             k = n - done
@@ -247,24 +254,26 @@ class Monitor:
             self._phase += k
             if self._phase == self.decimation:
                 self._phase = 0
-                a = self._acc.accel(sim, None if load is None else load[done],
-                                    None if damp is None else damp[done])
-                t = t0_s + done * self.time_step
-                times.append(t)
-                rows.append(a)
+                xs[j] = sim.x
+                vs[j] = sim.v
+                at[j] = done
+                j += 1
         if load is not None and n > 0:
             self.air_m += aerodynamic_wind(sim.u) * self._V * self.time_step * n
             self._cache[1] += n
         k = len(self.stations)
-        true = np.array(rows).reshape(len(rows), k)
+        times = t0_s + at * self.time_step
+        true = self._acc.accel_many(xs, vs, sim.u, None if load is None else load[at],
+                                    None if damp is None else damp[at]) \
+            if k and n_samples else np.zeros((n_samples, k))
         meas = self.noise.measure(true) if k else true
-        for t, a in zip(times, meas):
-            ch = self.alarm.update(t, float(np.max(np.abs(a))) if k else 0.0,
-                                   galloping, amplitude_m)
+        peaks = np.max(np.abs(meas), axis=1).tolist() if k else [0.0] * n_samples
+        for t, peak in zip(times.tolist(), peaks):
+            ch = self.alarm.update(t, peak, galloping, amplitude_m)
             if ch is not None:
                 changes.append(ch)
         self._store(meas)
-        batch = SensorBatch(np.array(times), meas, self.names, self.noise.variance)
+        batch = SensorBatch(times, meas, self.names, self.noise.variance)
         return MonitorOutput(batch, changes)
 
     def _store(self, meas):

@@ -98,7 +98,8 @@ def _band_rows(band, rows, n):
 class StationAccelerometer:
     """Noise-free vertical acceleration [m/s^2] of an ``FDSimulation`` at stations.
 
-    ``accel(sim, load=None, damp=None)`` -> ndarray shape (n_stations,). ``load`` and
+    ``accel(sim, load=None, damp=None)`` -> ndarray shape (n_stations,) (``accel_many``:
+    of several states at once). ``load`` and
     ``damp`` (shape (N-1,), dimensionless) are the external load and the extra damping
     coefficient that act at this instant (the turbulence), as passed to the integrator.
     """
@@ -129,17 +130,26 @@ class StationAccelerometer:
         self.scale = span * omega**2  # dimensionless acceleration -> m/s^2
 
     def accel(self, sim: FDSimulation, load=None, damp=None):
-        c_lin, c3, c5 = aero_coefficients(self.sys, sim.u)
-        vr = sim.v[self._rows]
+        return self.accel_many(sim.x[None], sim.v[None], sim.u,
+                               None if load is None else np.asarray(load)[None],
+                               None if damp is None else np.asarray(damp)[None])[0]
+
+    def accel_many(self, x, v, u: float, load=None, damp=None):
+        """``accel`` of m states at once: x, v shape (m, N-1) at wind ``u``, load and damp
+        (m, N-1) or None -> shape (m, n_stations). The sensors' samples of a whole
+        ``advance`` are formed here together (a few matrix products instead of a dozen
+        numpy calls per sample)."""
+        c_lin, c3, c5 = aero_coefficients(self.sys, u)
+        vr = v[:, self._rows]
         v2 = vr * vr
         node = (c_lin + (c3 + c5 * v2) * v2) * vr  # node-wise damping and aerodynamics
         if load is not None:
-            node -= load[self._rows]
+            node -= load[:, self._rows]
         if damp is not None:
-            node += damp[self._rows] * vr
-        a = self._WK @ sim.x
-        a += self._WC @ sim.v
-        a += self._P @ node
+            node += damp[:, self._rows] * vr
+        a = x @ self._WK.T
+        a += v @ self._WC.T
+        a += node @ self._P.T
         return a * -self.scale
 
 
