@@ -102,19 +102,20 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
-#: `bridge-sim` from the tree first on PYTHONPATH (``--against``: another checkout's source)
-_CONSOLE = ('import sys; from bridge_sim.cli.main import main; sys.argv[0] = "bridge-sim"; '
-            'sys.exit(main())')
+#: `bridge-sim` with another tree's source first on the path (``--against``; before the
+#: current directory, which ``python -c`` puts first, and this .venv's editable install)
+_CONSOLE = ('import sys; sys.path.insert(0, {tree!r}); from bridge_sim.cli.main import main; '
+            'sys.argv[0] = "bridge-sim"; sys.exit(main())')
 
 
 def bridge_sim(args: list, tree: str | None = None, **kw) -> subprocess.Popen:
     """`bridge-sim ARGS` as a process: this .venv's, or with ``tree``'s source first."""
     if tree is None:
         return subprocess.Popen([str(Path(sys.prefix) / 'bin' / 'bridge-sim'), *args], **kw)
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        [tree, *filter(None, [os.environ.get('PYTHONPATH')])]))
-    env.pop('BENCH_BRIDGE_SIM_TREE', None)
-    return subprocess.Popen([sys.executable, '-c', _CONSOLE, *args], env=env, **kw)
+    env = {k: v for k, v in os.environ.items() if k != 'BENCH_BRIDGE_SIM_TREE'}
+    return subprocess.Popen([sys.executable, '-c',
+                             _CONSOLE.format(tree=str(Path(tree).resolve())), *args],
+                            env=env, **kw)
 
 
 def start_node(params: dict, prefix: Path | None = None) -> subprocess.Popen:
