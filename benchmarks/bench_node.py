@@ -361,8 +361,10 @@ def breakdown(n_intervals: int, rate: float, ticks: int = 2000) -> tuple[float, 
     return 1e3 * total / ticks, {k: 1e6 * v / ticks for k, v in cost.items()}
 
 
-#: the sensors' case of --sensors: three accelerometers (the default stations) at 100 Hz
-SENSOR_PARAMS = {'sensors': True, 'sensor_rate': 100.0, 'initial_wind_speed': 30.0}
+#: the sensors' case of --sensors: three accelerometers (the default stations) at 100 Hz,
+#: buffeted (the monitor's example in docs/identification.md: modes need the excitation)
+SENSOR_PARAMS = {'sensors': True, 'sensor_rate': 100.0, 'initial_wind_speed': 30.0,
+                 'turbulence_intensity': 0.1}
 
 
 def sensor_cpu(factor: float, ticks: int = 150) -> dict:
@@ -469,7 +471,7 @@ def versus_sensors(ex, node, factor: float, seconds: float, tree: str | None,
                    rounds: int) -> None:
     """Issue 27.8: what limits the factor with three 100 Hz sensors (module docstring)."""
     say = lambda *a: print(*a, flush=True)  # noqa: E731
-    say(f'three accelerometers at 100 Hz, N = 128, dt = 0.01 s, no turbulence; '
+    say(f'three accelerometers at 100 Hz, N = 128, dt = 0.01 s, turbulence 0.1; '
         f'{rounds} round(s)' + (f', this tree against {tree}, alternated' if tree else ''))
     if tree:
         theirs, mine = rounds_against(__file__, '--sensor-cpu', tree,

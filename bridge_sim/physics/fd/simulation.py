@@ -256,7 +256,7 @@ class FDSimulation:
         self._wk = step_work(n)
         self._orbit = no_orbit(n)
         self._no_load = np.zeros((0, n))
-        self._kernel = None  # (x, v, the kernel's machine code) bound by _run_kernel
+        self._kernel = None  # (x, v, {input kind: the kernel's machine code}): _run_kernel
         self.t = 0.0
         self.u = 0.0
         self.steps = 0
@@ -375,26 +375,36 @@ class FDSimulation:
 
         numba's dispatcher works out the type of every argument at every call, and the
         five NamedTuples of arrays here take it about 20 us (a step of N = 128 takes
-        about 8): a real-time node pays it every tick. Without external input the
-        arguments are this run's own arrays, of one type for its whole life, so the
-        machine code the dispatcher chose on the first call (``_bound_kernel``) is
-        called directly after it, while ``x`` and ``v`` are still the arrays it was
-        bound with. The same code on the same arrays: the same bits."""
+        about 8): a real-time node pays it every tick, and with turbulence and 100 Hz
+        sensors every step (the sensors sample between steps). The arguments are this
+        run's own arrays, of one type for its whole life, and the external input
+        (``_check_input``: C-contiguous float64, two dimensions) is of one type too
+        while it is writeable and aligned (the monitor's slices of its own rows): the
+        machine code the dispatcher chose on the first call of each kind
+        (``_bound_kernel``) is called directly after it, while ``x`` and ``v`` are
+        still the arrays it was bound with. The same code on the same arrays: the same
+        bits."""
         if self.backend != 'numba':
-            kern = getattr(advance, 'py_func', advance)
-        elif load is not None:
-            kern = advance
-        elif self._kernel is not None and self._kernel[0] is self.x and self._kernel[1] is self.v:
-            kern = self._kernel[2]
-        else:
-            kern = advance
-        args = (self.x, self.v, self._dprev, self._dprev2, n_steps, self._ops, co, self._p0,
+            return getattr(advance, 'py_func', advance)(*self._kernel_args(n_steps, co,
+                                                                           load, damp))
+        kind = None if load is None else (load.flags.writeable and load.flags.aligned
+                                          and damp.flags.writeable and damp.flags.aligned)
+        bound = self._kernel
+        args = self._kernel_args(n_steps, co, load, damp)
+        if kind is False:  # another array type: the dispatcher's own resolution
+            return advance(*args)
+        if bound is not None and bound[0] is self.x and bound[1] is self.v and kind in bound[2]:
+            return bound[2][kind](*args)
+        out = advance(*args)
+        if bound is None or bound[0] is not self.x or bound[1] is not self.v:
+            bound = self._kernel = (self.x, self.v, {})
+        bound[2][kind] = _bound_kernel(advance, args)
+        return out
+
+    def _kernel_args(self, n_steps: int, co, load, damp) -> tuple:
+        return (self.x, self.v, self._dprev, self._dprev2, n_steps, self._ops, co, self._p0,
                 self._wk, self._no_load if load is None else load,
                 self._no_load if load is None else damp, True, RUNAWAY_LIMIT, self._orbit)
-        out = kern(*args)
-        if kern is advance and load is None:
-            self._kernel = (self.x, self.v, _bound_kernel(advance, args))
-        return out
 
     def _check_input(self, load, damp, n_steps):
         # (non-finite input is caught like any non-finite state: status DIVERGED)
