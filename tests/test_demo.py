@@ -172,6 +172,59 @@ def test_demo_checks_everything_before_any_work(tmp_path, capsys):
     assert report.read_text() == 'keep me'
 
 
+def _ew_report(data_only: bool, twin: bool) -> dict:
+    """An early-warning report's forecast fields as run_early_warning writes them: the
+    monitor's last outlook and the last monitor/twin document (bridge-sim-twin/1)."""
+    fc = {'critical_wind_m_per_s': 33.1, 'low_m_per_s': 30.2, 'high_m_per_s': 36.8}
+    doc = {'schema': 'bridge-sim-twin/1', 'calibrated_windows': 5,
+           'forecast': {'critical_wind_m_per_s': {'value': 34.0, 'low': 32.9, 'high': 35.2}}
+           if twin else None, 'reason': None if twin else 'the fit is not informed yet'}
+    return {'forecast': fc if data_only else None,
+            'forecast_reason': 'forecast' if data_only else
+            'no forecast: no track has a significant trend yet', 'twin': {'last': doc}}
+
+
+@pytest.mark.parametrize('data_only', [True, False])
+@pytest.mark.parametrize('twin', [True, False])
+def test_early_warning_succeeds_on_a_forecast_from_either_source(data_only, twin):
+    """Issue 32's leftover: the demo shows an early warning, the wind at which the bridge
+    gallops; it exits 0 when the run ended with one from the data-only trends or from the
+    twin (it exited 1 when the data-only one was missing even with the twin's), says
+    which, and exits 1 with both reasons when neither gave one."""
+    from bridge_sim.cli.demo_early_warning import outcome, warning_sources
+
+    rep = _ew_report(data_only, twin)
+    code, line = outcome(rep)
+    assert warning_sources(rep) == [n for n, on in (('data-only', data_only),
+                                                    ('twin', twin)) if on]
+    assert code == (0 if data_only or twin else 1)
+    if not data_only:  # the missing source's reason, once, without its prefix twice
+        assert 'no track has a significant trend yet' in line
+        assert 'no forecast: no forecast' not in line
+    if not twin:
+        assert 'the fit is not informed yet' in line
+    if code == 0:
+        assert line.startswith('early warning: ')
+        assert ('twin only' in line) == (twin and not data_only)
+        assert ('data-only trends only' in line) == (data_only and not twin)
+    else:
+        assert line.startswith('no forecast: data-only: ')
+
+
+def test_early_warning_without_a_twin_document_names_its_absence():
+    """A run stopped before the first recalibration has no twin document: the data-only
+    forecast alone decides, and the line says the twin gave none."""
+    from bridge_sim.cli.demo_early_warning import outcome
+
+    rep = _ew_report(True, False)
+    rep['twin'] = {'last': None}
+    code, line = outcome(rep)
+    assert code == 0 and 'data-only trends only' in line and 'no recalibration' in line
+    rep['forecast'] = None
+    code, line = outcome(rep)
+    assert code == 1 and line.endswith('; twin: no recalibration')
+
+
 def test_turbulent_demo_jumps_up_near_uc(tmp_path, subprocess_env):
     """Issue 16.5: `demo --turbulence 0.1` runs the same triangle; the buffeted deck jumps
     up soon after Uc = 34.19 m/s, while the steady-wind amplitude equation keeps its
@@ -212,8 +265,12 @@ def _identifies_every_step(r: dict, out) -> None:
     its step's wind, and the report sets whatever the forecast is (or its reason) against
     Uc and the FD Hopf point. The full demo's figures (1 h steps) are in
     docs/identification.md."""
-    if out.returncode == 1:  # 1: no forecast (said why)
-        assert 'no forecast' in out.stderr
+    # issue 32: the demo shows an early warning, from either source; 1 when neither
+    assert out.returncode == (0 if r['warning_from'] else 1), (r['warning_from'], out.stderr)
+    if out.returncode == 1:
+        assert 'no forecast: data-only: ' in out.stderr and '; twin: ' in out.stderr
+    else:
+        assert 'early warning: ' in out.stdout
     assert r['mode'] == 'early-warning'
     assert r['Uc_fd_m_per_s'] == pytest.approx(r['Uc_m_per_s'], rel=0.005)  # N = 32
     assert len(r['windows']) == 5 and r['sensor_rate_hz'] >= 5 * 0.6239

@@ -110,7 +110,11 @@ def add_arguments(parser):
     g.add_argument('--early-warning', action='store_true',
                    help='instead of the triangle: turbulent wind (0.1 unless --turbulence) in '
                    'hour-long steps from 0.45 to 0.85 Uc, the monitor node forecasting '
-                   'galloping from the sensors alone, against Uc and the FD Hopf point')
+                   'galloping from the sensors alone, against Uc and the FD Hopf point, '
+                   'and its twin calibrated from the design file; exit 0 when the run '
+                   'ends with a forecast of the critical wind from either (the data-only '
+                   "damping trends or the twin: the last line says which, the report's "
+                   'warning_from too), 1 when neither gives one')
     g.add_argument('--step-hold', type=C.real(600.0, 36000.0, unit='s'), default=STEP_HOLD_S,
                    metavar='SECONDS', help='with --early-warning: bridge seconds per wind '
                    'step (default 3600; the first 600, or a quarter if less, are left out)')

@@ -1,5 +1,8 @@
 """`bridge-sim demo --early-warning`: the galloping forecast from the sensors, live.
 
+Exit 0 when the run ends with a forecast of the critical wind from the data-only trends
+or from the twin (``outcome``: the last line says which), 1 when neither gives one.
+
 The bridge node (case study, N = 32, turbulence 0.1 unless --turbulence says otherwise,
 three accelerometers) meets a turbulent wind rising in steps of one hour of bridge time
 from 0.45 to 0.85 Uc, applied on bridge time (``BridgeRuntime.follow_wind``: the same seed
@@ -272,6 +275,7 @@ def run_early_warning(args, rtf: float, out: Path, stop) -> dict:
     rep = report(plan, args, windows.rows, mon.status(), achieved,
                  time.monotonic() - t_wall, files)
     rep['twin'] = twin_report(plan, twins.rows, design_file, truth_file)
+    rep['warning_from'] = warning_sources(rep)
     return rep
 
 
@@ -369,8 +373,35 @@ def early_warning_main(args, rtf, out, report) -> int:
         write_file_atomic(report, json.dumps(rep, indent=2) + '\n', force=args.force,
                           flag='--report')
         print(f'  report (JSON): {report}')
-    if rep['forecast'] is None:
-        print(f"no forecast: {rep['forecast_reason'].removeprefix('no forecast: ')}",
-              file=sys.stderr)
-        return 1
-    return 0
+    code, said = outcome(rep)
+    print(said, file=sys.stderr if code else sys.stdout)
+    return code
+
+
+def warning_sources(rep: dict) -> list:
+    """Which forecasts of the critical wind the run ended with, in order: 'data-only'
+    (the monitor's damping trends, ``report['forecast']``) and 'twin' (the calibrated
+    model's, ``report['twin']['last']['forecast']``)."""
+    last = (rep.get('twin') or {}).get('last') or {}
+    return [name for name, fc in (('data-only', rep.get('forecast')),
+                                  ('twin', last.get('forecast'))) if fc is not None]
+
+
+def outcome(rep: dict) -> tuple[int, str]:
+    """(exit code, the closing line) of a finished run. The demo is meant to show an
+    early warning, a forecast of the wind at which the bridge gallops: it succeeded (0)
+    when the run ended with one from either source (``warning_sources``), and says
+    which; it failed (1) when neither gave one, with each one's reason."""
+    got = warning_sources(rep)
+    why = rep['forecast_reason'].removeprefix('no forecast: ')
+    last = (rep.get('twin') or {}).get('last') or {}
+    if got == ['data-only', 'twin']:
+        return 0, 'early warning: forecasts from the data-only trends and from the twin'
+    if got == ['twin']:
+        return 0, (f'early warning: from the twin only (the data-only trends gave no '
+                   f'forecast: {why})')
+    if got == ['data-only']:
+        return 0, (f"early warning: from the data-only trends only (the twin gave no "
+                   f"forecast: {last.get('reason') or 'no recalibration'})")
+    return 1, (f"no forecast: data-only: {why}; twin: "
+               f"{last.get('reason') or 'no recalibration'}")
