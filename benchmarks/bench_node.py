@@ -2,6 +2,7 @@
 
     ./run.sh python benchmarks/bench_node.py [--seconds 10] [--baseline DIR] [--quick]
     ./run.sh python benchmarks/bench_node.py --minimal 3 --seconds 8   # vs a minimal node
+    ./run.sh python benchmarks/bench_node.py --minimal 1 --against DIR  # and DIR's node
     ./run.sh python benchmarks/bench_node.py --sensors --against DIR  # 100 Hz sensors
 
 ``--sensors`` (issue 27.8) measures what limits the node's real-time factor with three
@@ -118,7 +119,15 @@ def bridge_sim(args: list, tree: str | None = None, **kw) -> subprocess.Popen:
                             env=env, **kw)
 
 
-def start_node(params: dict, prefix: Path | None = None) -> subprocess.Popen:
+def start_node(params: dict, prefix: Path | None = None,
+               tree: str | None = None) -> subprocess.Popen:
+    """`bridge-sim run` with ``params`` (``prefix``'s venv, or ``tree``'s source on this
+    one), or the minimal node for the executor kinds 'minimal*'."""
+    if tree is not None:
+        args = ['run', '--ros-args']
+        for k, v in params.items():
+            args += ['-p', f'{k}:={v}']
+        return bridge_sim(args, tree, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
     if str(params.get('executor')).startswith('minimal'):  # benchmarks/minimal_node.py
         args = [sys.executable, str(Path(__file__).with_name('minimal_node.py')),
                 '--rate', str(params['publish_rate']), '--executor',
@@ -156,7 +165,7 @@ def _type(spec: str):
 
 
 def measure(ex, node, n_intervals, rate, seconds, prefix=None, every_topic=False,
-            executor=None):
+            executor=None, tree=None):
     from std_msgs.msg import Float64MultiArray
 
     recv = []
@@ -171,7 +180,7 @@ def measure(ex, node, n_intervals, rate, seconds, prefix=None, every_topic=False
               'real_time_factor': 1.0, 'initial_wind_speed': 39.0, 'publish_clock': True}
     if executor is not None:  # one new state per tick, so every tick publishes
         params.update(executor=executor, time_step=1.0 / rate)
-    proc = start_node(params, prefix)
+    proc = start_node(params, prefix, tree)
     try:
         deadline = time.monotonic() + 30
         while not recv and time.monotonic() < deadline:
@@ -206,18 +215,19 @@ MINIMAL_KINDS = (('events', 'node, EventsExecutor (the default)'),
                  ('minimal-events', 'minimal node, EventsExecutor (the executor floor)'))
 
 
-def versus_minimal(ex, node, seconds: float, repeats: int) -> None:
+def versus_minimal(ex, node, seconds: float, repeats: int, tree: str | None = None) -> None:
     """Issue 29.1: the node (EventsExecutor, then SingleThreadedExecutor) against the
     minimal node (benchmarks/minimal_node.py) at 50 and 200 Hz, back to back, ``repeats``
     rounds, each round every kind once: CPU time of each process per wall second, the
     array's received rate and the load average around each rate's block. The minimal
     node on EventsExecutor is measured too: what the executor alone costs a node that
     does nothing else. Ends with each target and whether it was met in this run."""
-    kinds = [k for k, _ in MINIMAL_KINDS]
+    kinds = [k for k, _ in MINIMAL_KINDS] + (['against'] if tree else [])
     print(f'node vs the minimal node (one 129-value array and one Float64 per tick), '
           f'N = 128, one new state per tick, {repeats} round(s) back to back, '
           f'{seconds:g} s each:')
-    for k, what in MINIMAL_KINDS:
+    for k, what in MINIMAL_KINDS + ((('against', f'node of {tree}, EventsExecutor '
+                                      '(--against)'),) if tree else ()):
         print(f'  {k:>14}: {what}')
     print(f'{"rate":>5} {"kind":>14} {"CPU % per round":>24} {"median":>7} '
           f'{"received Hz per round":>24} {"CPU ms/msg":>10}')
@@ -230,7 +240,10 @@ def versus_minimal(ex, node, seconds: float, repeats: int) -> None:
             for kind in kinds:
                 print(f'  running: {kind}, {rate} Hz, round {r + 1}/{repeats}, load '
                       f'{os.getloadavg()[0]:.1f}', file=sys.stderr, flush=True)
-                hz, _, _, c = measure(ex, node, 128, rate, seconds, executor=kind)
+                against = kind == 'against'
+                hz, _, _, c = measure(ex, node, 128, rate, seconds,
+                                      executor='events' if against else kind,
+                                      tree=tree if against else None)
                 cpu[kind].append(100 * c)
                 got[kind].append(hz)
         load1 = os.getloadavg()
@@ -248,6 +261,10 @@ def versus_minimal(ex, node, seconds: float, repeats: int) -> None:
               f'{med["minimal-events"] / med["minimal"]:.2f} (CPU medians); load average '
               f'(1, 5, 15 min) {", ".join(f"{x:.1f}" for x in load0)} before this rate, '
               f'{", ".join(f"{x:.1f}" for x in load1)} after', flush=True)
+        if tree:
+            print(f'  {rate} Hz: against {tree}: node / minimal node = '
+                  f'{med["against"] / med["minimal"]:.2f}; this node / that node = '
+                  f'{med["events"] / med["against"]:.2f}', flush=True)
         verdicts.append((f'{rate} Hz: node CPU {med["events"]:.1f} % <= minimal node '
                          f'{med["minimal"]:.1f} %', med['events'] <= med['minimal']))
         verdicts.append((f'{rate} Hz: node CPU {med["events"]:.1f} % <= '
@@ -527,7 +544,8 @@ def main():
                     help='--sensors: the real_time_factor asked (default 50)')
     ap.add_argument('--rounds', type=int, default=2, help='--sensors: rounds (default 2)')
     ap.add_argument('--against', metavar='DIR', default=None,
-                    help="--sensors: also measure the tree DIR's source, alternated")
+                    help="--sensors, --minimal: also measure the tree DIR's source, "
+                    'alternated')
     ap.add_argument('--sensor-cpu', action='store_true', help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.sensor_cpu:  # the child of --sensors --against: one JSON line
@@ -565,7 +583,7 @@ def main():
         rclpy.shutdown()
         return
     if args.minimal:
-        versus_minimal(ex, node, args.seconds, args.minimal)
+        versus_minimal(ex, node, args.seconds, args.minimal, args.against)
         print(TARGETS)
         print(f'load average after (1, 5, 15 min): '
               f'{", ".join(f"{x:.1f}" for x in os.getloadavg())}')
