@@ -343,7 +343,12 @@ BRIDGE_COMMANDS = {
     # (calibrate reads its recordings as identify does, read_csv/read_bag and prepare: its
     # design file is its own consumer of the bridge rules)
     'calibrate': ['calibrate', '{csv}', '--config', '{f}'],
+    # (the monitor's twin reads its design through load_twin: the bridge rules, then the
+    # twin's own check of what it frees)
+    'monitor': ['monitor', '--config', '{f}'],
 }
+#: a rule whose expectation differs for one consumer
+BRIDGE_EXPECT = {('eta_c_zero', 'calibrate'): 'note:eta_c fixed'}
 BRIDGE_CASES = [(rule, cmd) for rule in G.BRIDGE_RULES for cmd in BRIDGE_COMMANDS]
 
 
@@ -351,6 +356,7 @@ BRIDGE_CASES = [(rule, cmd) for rule in G.BRIDGE_RULES for cmd in BRIDGE_COMMAND
                          ids=[f'bridge-{r}-{c}' for r, c in BRIDGE_CASES])
 def test_bridge_yaml_rule(rule, cmd, place, tmp_path, monkeypatch):
     data, expect = G.BRIDGE_RULES[rule]
+    expect = BRIDGE_EXPECT.get((rule, cmd), expect)
     f = tmp_path / 'b.yaml'
     f.write_bytes(data)
     argv = [a.format(f=f, scratch=tmp_path, csv=place['dir'] / 'good.csv',

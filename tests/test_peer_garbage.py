@@ -516,6 +516,7 @@ def test_hostile_descriptions_and_winds_leave_the_monitors_twin_going(domain_id,
     wind = peer.node.create_publisher(Float64, 'wind/speed', 10)
     ros, mon = _session(domain_id, lambda ctx: MonitorNode(context=ctx, parameter_overrides=[
         Parameter('config_file', value=str(design))]), executor)
+    mon.twin.description_period_s = 0.0  # each parsed at once (the flood: the next test)
     try:
         peer.listen_diagnostics()
         assert _spin_both(ros, peer, lambda: desc.get_subscription_count() > 0
@@ -542,6 +543,48 @@ def test_hostile_descriptions_and_winds_leave_the_monitors_twin_going(domain_id,
         assert _spin_both(ros, peer, lambda: (peer.last_values('bridge_sim_monitor') or {})
                           .get('peer_failures') == str(mon.guard.total), 10), \
             peer.last_values('bridge_sim_monitor')
+    finally:
+        mon.close()
+        ros.__exit__(None, None, None)
+        peer.close()
+
+
+def test_a_flood_of_descriptions_costs_the_monitor_one_parse_a_period(domain_id, tmp_path):
+    """A peer publishing distinct bridge/descriptions as fast as it can: a 1 MiB one took
+    about 1 s of the executor's thread to check, so a flood starved the Imu subscriptions.
+    The twin parses at most one every DESCRIPTION_PERIOD_S (5 s) and, when due, the newest
+    one waiting: 40 descriptions in about a second are two parses, the second of them the
+    last sent."""
+    from rclpy.parameter import Parameter
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+
+    from bridge_sim.io.bridge import bridge_text
+    from bridge_sim.physics.model.params import BridgeParams
+    from bridge_sim.ros.monitor import MonitorNode
+    from bridge_sim.ros.monitor_twin import DESCRIPTION_PERIOD_S
+
+    design = tmp_path / 'design.yaml'
+    design.write_text(bridge_text(BridgeParams.case_study(), ['the design']))
+    peer = Peer(domain_id)
+    desc = peer.node.create_publisher(String, 'bridge/description', QoSProfile(
+        depth=1, reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    ros, mon = _session(domain_id, lambda ctx: MonitorNode(context=ctx, parameter_overrides=[
+        Parameter('config_file', value=str(design))]), 'single')
+    try:
+        assert _spin_both(ros, peer, lambda: desc.get_subscription_count() > 0, 15)
+        t0 = time.monotonic()
+        for k in range(40):
+            desc.publish(String(data=_description(position_m=50.0 + k)))
+            _spin_both(ros, peer, lambda: False, 0.02)
+        assert _spin_both(ros, peer, lambda: mon.twin.descriptions_parsed >= 1, 5)
+        if time.monotonic() - t0 < DESCRIPTION_PERIOD_S:
+            assert mon.twin.descriptions_parsed == 1, mon.twin.descriptions_parsed
+        assert _spin_both(ros, peer, lambda: mon.twin.stations == {'mid': 89.0},
+                          DESCRIPTION_PERIOD_S + 10), mon.twin.stations
+        assert mon.twin.descriptions_parsed <= 2 + (time.monotonic() - t0) / \
+            DESCRIPTION_PERIOD_S, mon.twin.descriptions_parsed
     finally:
         mon.close()
         ros.__exit__(None, None, None)

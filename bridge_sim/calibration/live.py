@@ -82,6 +82,9 @@ class LiveTwin:
             raise CalibrationError(f'{source or "the design"}: a dimensionless bridge file '
                                    'cannot be calibrated; give an SI bridge file (bridge: '
                                    'with its geometry and coefficients)')
+        self.fixed_notes = []
+        if tuple(free) == M.DEFAULT_FREE:  # a design's zero (eta_c = 0) is left fixed
+            free, self.fixed_notes = M.default_free(design)
         self.free, _ = M.check_free(design, free, priors)
         self.design, self.source, self.priors = design, source, priors
         self.samples, self.confidence, self.seed = samples, confidence, seed
@@ -147,6 +150,7 @@ class LiveTwin:
             d = cal.to_dict()
             doc['calibration'] = {k: d[k] for k in ('free', 'parameters', 'chi2', 'dof',
                                                     'misfits', 'notes')}
+            doc['calibration']['notes'] = list(self.fixed_notes) + list(d['notes'])
             doc['calibration']['matches'] = len(cal.matches)
         else:
             doc['calibration'] = None

@@ -96,6 +96,17 @@ def check_free(design, free, priors=None) -> tuple[tuple, np.ndarray]:
     return free, np.array([float(priors.get(n, DEFAULT_PRIOR[n])) for n in free])
 
 
+def default_free(design) -> tuple[tuple, list]:
+    """(the default free parameters a design can have, notes): DEFAULT_FREE without
+    those whose design value is 0 (a bridge without cable damping, eta_c = 0: a 0 has no
+    scale for the fit, which works on ln|value|), each left fixed with a note. Asked for
+    by name (--free) such a parameter is refused instead (check_free)."""
+    zero = [n for n in DEFAULT_FREE if getattr(design, n, None) == 0]
+    notes = [f'{n} is 0 in the design: left fixed (the fit scales a design value; give one '
+             'to calibrate it)' for n in zero]
+    return tuple(n for n in DEFAULT_FREE if n not in zero), notes
+
+
 def with_theta(design: BridgeParams, free, theta) -> BridgeParams:
     """The design with each free parameter scaled by exp(theta) (its sign kept)."""
     try:

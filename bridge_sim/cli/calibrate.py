@@ -170,11 +170,12 @@ def _check_before_work(args):
     """Everything refusable before reading a recording: outputs, the design, --free,
     --prior, --winds, --stations. Returns (outs, design, free, priors, winds, stations)."""
     from bridge_sim.calibration import CalibrationError
-    from bridge_sim.calibration.model import check_free
+    from bridge_sim.calibration.model import check_free, default_free
     from bridge_sim.calibration.observations import check_stations
     from bridge_sim.cli.common import file_identity, inside
     from bridge_sim.io import check_name, check_output_file
     from bridge_sim.io.bridge import load_params
+    from bridge_sim.physics.model.params import BridgeParams
 
     outs = {k: None if getattr(args, k) is None else check_output_file(
         getattr(args, k), f'--{k}', force=args.force,
@@ -225,6 +226,10 @@ def _check_before_work(args):
     except ValueError:
         raise CliError('--free: give parameter names separated by commas') from None
     priors = _pairs(args.prior, '--prior') if args.prior else {}
+    if free == tuple(DEFAULT_FREE.split(',')) and isinstance(design, BridgeParams):
+        free, notes = default_free(design)  # a design's zero (eta_c = 0) is left fixed
+        for note in notes:
+            _say(f'note: {note}')
     try:
         free, _ = check_free(design, free, priors)
     except CalibrationError as exc:

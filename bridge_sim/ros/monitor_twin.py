@@ -37,6 +37,12 @@ TWIN_SCHEMA = 'bridge-sim-twin/1'
 #: the longest bridge/description CDR taken [bytes]: the description's own bound
 #: (sim.description.MAX_TEXT, 1 MiB of JSON; a node's is about 2 kB) and the CDR framing
 MAX_DESCRIPTION_BYTES = MAX_TEXT + 64
+#: a new bridge/description is parsed at most once every this many seconds [s]; the newest
+#: one waiting is parsed when due (``TwinPart.poll``), a repeat of the last is not parsed
+#: again. A peer's flood of distinct 1 MiB descriptions took about 1 s of the executor's
+#: thread each (the input layer's depth and number checks), starving the Imu subscriptions;
+#: now it costs at most one parse a period. A bridge publishes its description once.
+DESCRIPTION_PERIOD_S = 5.0
 
 
 def load_twin(path: str, flag: str = 'config_file'):
@@ -91,8 +97,14 @@ class TwinPart:
         self._due = None  # (windows, rms, wind) of the newest window not yet calibrated
         self.cpu_s = 0.0
         self.recalibrations = 0
+        self.description_period_s = DESCRIPTION_PERIOD_S
+        self.descriptions_parsed = 0
+        self._description = None  # the last description's CDR parsed
+        self._waiting = None  # the newest one not yet parsed
+        self._next_parse = -math.inf
         if twin is None:
             return
+        self._parse = node.guard.wrap('bridge/description', self._parse_description)
         self._String = String
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -105,6 +117,23 @@ class TwinPart:
         self._publish()
 
     def _on_description(self, cdr: bytes):
+        """A bridge/description received: kept as the newest, parsed now or when due
+        (DESCRIPTION_PERIOD_S)."""
+        cdr = bytes(cdr)
+        if cdr != self._description:
+            self._waiting = cdr
+            self._parse_due()
+
+    def _parse_due(self) -> None:
+        if self._waiting is None or time.monotonic() < self._next_parse:
+            return
+        cdr, self._waiting = self._waiting, None
+        self._description = cdr
+        self._next_parse = time.monotonic() + self.description_period_s
+        self.descriptions_parsed += 1
+        self._parse(cdr)
+
+    def _parse_description(self, cdr: bytes):
         """A bridge/description's sensor positions; what cannot be used (not a String,
         not a description, a position off the deck) leaves the positions unknown, says
         why (stations_why) and is raised for the guard to count."""
@@ -167,7 +196,10 @@ class TwinPart:
                                                  stations, rms, wind))
 
     def poll(self) -> bool:
-        """Publish a finished recalibration (executor thread); True when one was."""
+        """Publish a finished recalibration (executor thread); True when one was. A
+        bridge/description waiting is parsed first when due."""
+        if self.twin is not None:
+            self._parse_due()
         if self._job is None or not self._job[1].done():
             return False
         why, fut = self._job

@@ -525,6 +525,8 @@ BRIDGE_RULES = {
     'A5_subnormal': (bridge_yaml('A5: 4.9e-324', 'A5'), 'refuse:A5'),
     'A3_huge_negative': (bridge_yaml('A3: -1e308', 'A3'), 'refuse:A3'),
     'g_missing': (bridge_yaml('', 'g'), 'any'),
+    # a bridge without cable damping: read by every consumer; the twin leaves eta_c fixed
+    'eta_c_zero': (bridge_yaml('eta_c: 0.0', 'eta_c'), 'same'),
     'dimensionless_1e308': (b'dimensionless:\n  rho2: 1e308\n', 'refuse:'),
     'dimensionless_deep': (b'dimensionless:\n  rho2: ' + _deep(40).encode() + b'\n',
                            'refuse:'),
