@@ -16,6 +16,7 @@ from __future__ import annotations
 import datetime as _dt
 
 from bridge_sim.io.paths import controls_escaped, plain
+from msgs_adapter.mcap.limits import MAX_MESSAGE_BYTES
 
 
 def add_arguments(parser) -> None:
@@ -68,6 +69,15 @@ def format_info(info) -> str:
         ('End', _when(info.end_ns, info.log_time)),
         ('Messages', str(info.message_count)),
     ]
+    skipped = []
+    if info.not_recorded:
+        skipped.append(f'{info.not_recorded} messages longer than a recording holds '
+                       f'({MAX_MESSAGE_BYTES} bytes)')
+    if info.queue_full:
+        skipped.append(f'{info.queue_full} messages that found the write queue full (the '
+                       'peers sent faster than the disk took)')
+    if skipped:
+        rows.append(('Not recorded', '; '.join(skipped) + ': the recorder skipped them'))
     w = max(len(k) for k, _ in rows) + 1
     lines += [f'{k + ":":<{w}} {v}' for k, v in rows]
     lines.append(f'{"Topics:":<{w}} {len(info.topics)}')

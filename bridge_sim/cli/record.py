@@ -14,6 +14,11 @@ killed (SIGKILL) still leaves a readable file up to its last chunk (written ever
 finalised copy. If the disk fills up, recording stops with a one-line error (exit 1) and
 the bag stays readable up to its last chunk.
 
+A message longer than a recording holds (63 MiB of CDR: what every reader takes) is not
+recorded; nor is one that finds the write queue full (256 MiB waiting: the peers send
+faster than the disk takes). Both are counted per topic, warned about (at most once per
+5 s per topic), and noted in the bag ('bridge-sim info' shows them).
+
 examples:
   bridge-sim record                              # -> recordings/<date>_<time>/
   bridge-sim record -o recordings/run1 --duration 60
@@ -165,8 +170,10 @@ class StopSignals:
 
 
 def format_counts(counts: dict[str, int]) -> str:
+    from bridge_sim.io.paths import plain
+
     total = sum(counts.values())
-    parts = ', '.join(f'{t} {n}' for t, n in sorted(counts.items()))
+    parts = ', '.join(f'{plain(t)} {n}' for t, n in sorted(counts.items()))
     return f'{total} messages' + (f' ({parts})' if parts else '')
 
 
@@ -219,6 +226,15 @@ def main(args) -> int:
         n = len(recorder._pending) + recorder.pre_clock_dropped
         print(f'bridge-sim record: warning: {n} messages arrived before any /clock and were '
               'not recorded (--use-sim-time needs a /clock publisher)', file=sys.stderr)
+    if recorder is not None and recorder.oversize:
+        print(f'bridge-sim record: warning: not recorded, each longer than the '
+              f'{recorder.max_message_bytes} bytes a recording holds: '
+              f'{format_counts(recorder.oversize)}; the bag says so (bridge-sim info)',
+              file=sys.stderr, flush=True)
+    if recorder is not None and recorder.queue_full:
+        print('bridge-sim record: warning: not recorded, the write queue being full (the '
+              f'peers sent faster than the disk took): {format_counts(recorder.queue_full)}; '
+              'the bag says so (bridge-sim info)', file=sys.stderr, flush=True)
     size = writer.mcap_path.stat().st_size
     print(f'wrote {out}: {format_counts(writer.counts())}, {size / 1e6:.2f} MB, '
           f'{time.monotonic() - t0:.1f} s', flush=True)

@@ -53,7 +53,14 @@ def main(args) -> int:
         print(f'  log time {report.start_ns / 1e9:.3f} to {report.end_ns / 1e9:.3f} s '
               f'({(report.end_ns - report.start_ns) / 1e9:.3f} s)', flush=True)
     lost = [d for d in report.damage if d.lost_data]
-    if not lost:
+    if report.too_long:
+        from msgs_adapter.mcap.limits import MAX_CHUNK_BYTES
+
+        parts = ', '.join(f'{plain(t)} {n}' for t, n in sorted(report.too_long.items()))
+        print(f'lost: {sum(report.too_long.values())} messages too long for a chunk of '
+              f'{MAX_CHUNK_BYTES} bytes were not copied ({parts})', file=sys.stderr,
+              flush=True)
+    if not lost and not report.too_long:
         print('lost: nothing readable was lost' + (
             '' if report.was_finalized else
             " (messages still in the recorder's memory when it died, at most its last "

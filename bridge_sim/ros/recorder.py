@@ -7,14 +7,46 @@ Used by ``bridge-sim record`` and in-process by tests. Log times are the DDS rec
 from __future__ import annotations
 
 import sys
+import threading
 import time
+from collections import deque
 from fnmatch import fnmatchcase
 
+from bridge_sim.io.paths import controls_escaped, plain
+from bridge_sim.ros.guard import PeerGuard
 from bridge_sim.sim import topics as bridge_topics
 from msgs_adapter.mcap import BagWriteError, keep_last_qos, message_class, qos_yaml
+from msgs_adapter.mcap.errors import MessageTooLargeError
+from msgs_adapter.mcap.limits import MAX_MESSAGE_BYTES
+from msgs_adapter.mcap.metadata import NOT_RECORDED_KEY, QUEUE_FULL_KEY
 
-#: messages received before the first /clock, kept to be stamped with its time
+#: messages received before the first /clock, kept to be stamped with its time: at most
+#: this many, and at most PRE_CLOCK_BYTES of them together
 PRE_CLOCK_LIMIT = 10_000
+PRE_CLOCK_BYTES = 64 * 2**20
+#: what the recorder holds of messages received and not yet written [bytes]: its write
+#: queue, between the DDS callbacks (which only take a message and queue it) and the
+#: writer thread (which compresses and writes). A message that would take the queue past
+#: this, or past QUEUE_MESSAGES messages, is not recorded, but counted and warned about:
+#: a peer faster than the disk loses messages, it does not grow the recorder.
+QUEUE_BYTES = 256 * 2**20
+QUEUE_MESSAGES = 100_000
+
+
+def _types(types) -> str:
+    return ', '.join(plain(t) for t in types)
+
+
+class QueueFullError(RuntimeError):
+    """A message that found the recorder's write queue full: not recorded."""
+
+
+class _Warnings:
+    """PeerGuard's logger: its rate-limited warnings as `bridge-sim record` lines."""
+
+    @staticmethod
+    def warning(text: str) -> None:
+        print(f'bridge-sim record: warning: {text}', file=sys.stderr, flush=True)
 
 
 def steady_clock():
@@ -79,11 +111,26 @@ class Recorder:
 
     A write that fails (disk full) sets ``error`` (a BagWriteError) and stops recording;
     the caller checks ``error`` and stops.
+
+    What a peer sends cannot stop it: a message longer than a recording holds
+    (``msgs_adapter.mcap.limits.MAX_MESSAGE_BYTES``, checked on its length before anything
+    else) is not recorded, counted per topic in ``oversize`` and in the bag's custom_data
+    (``NOT_RECORDED_KEY``), and warned about at once, then at most once per 5 s per topic
+    (``bridge_sim.ros.guard.PeerGuard``, the topic shown escaped); any other failure of a
+    callback is counted and warned about the same way (``guard``). The callbacks only
+    take and queue; a thread writes. A message that finds the write queue full
+    (QUEUE_BYTES, QUEUE_MESSAGES) is not recorded, counted in ``queue_full`` and the bag's
+    custom_data (``QUEUE_FULL_KEY``) and warned about alike. So the recorder holds at most
+    QUEUE_BYTES of messages plus the writer's open chunk, whatever the peers send, and a
+    callback never waits on the disk. (DDS's own queue, the subscription's ``depth`` times
+    the peer's message length, fills only while this process gets less CPU than the peers
+    send: docs/hardening.md.) ``destroy()`` writes what is queued, then stops the thread.
     """
 
     def __init__(self, node, writer, *, topics=None, all_topics: bool = False,
                  namespaces=('/',), discovery_period_s: float = 0.2, depth: int = 1000,
-                 use_sim_time: bool = False, on_new_topic=None) -> None:
+                 use_sim_time: bool = False, on_new_topic=None,
+                 max_message_bytes: int = MAX_MESSAGE_BYTES) -> None:
         self.node = node
         self.writer = writer
         self.all_topics = bool(all_topics)
@@ -95,7 +142,19 @@ class Recorder:
         self.subscriptions: dict[str, object] = {}
         self.error: BagWriteError | None = None
         self.pre_clock_dropped = 0
+        self.max_message_bytes = min(int(max_message_bytes), MAX_MESSAGE_BYTES)
+        self.oversize: dict[str, int] = {}  # topic -> messages not recorded: too long
+        self.queue_full: dict[str, int] = {}  # topic -> not recorded: the queue was full
+        self._queue: deque = deque()
+        self._queued_bytes = 0
+        self._cond = threading.Condition()
+        self._closing = False
+        self._thread = threading.Thread(target=self._write_loop, name='recorder-write',
+                                        daemon=True)
+        self.guard = PeerGuard(_Warnings())
+        self._thread.start()
         self._pending: list[tuple] = []
+        self._pending_bytes = 0
         self._warned: set[str] = set()
         self._clock = node.get_clock()
         self.discover()
@@ -117,13 +176,13 @@ class Recorder:
                 continue
             type_name = types[0]
             if expected is not None and expected not in types:
-                self._warn(name, f'{name} has type {", ".join(types)}, not {expected}: '
+                self._warn(name, f'{plain(name)} has type {_types(types)}, not {expected}: '
                            'not recorded')
                 continue
             type_name = expected or type_name
             if len(types) > 1:
-                self._warn(name, f'{name} has several types ({", ".join(types)}); '
-                           f'recording {type_name}')
+                self._warn(name, f'{plain(name)} has several types ({_types(types)}); '
+                           f'recording {plain(type_name)}')
             pubs = [p for p in self.node.get_publishers_info_by_topic(name)
                     if p.topic_type == type_name]
             if not pubs:
@@ -131,7 +190,7 @@ class Recorder:
             try:
                 cls = message_class(type_name)
             except Exception as exc:  # noqa: BLE001 (an uninstalled type: skip that topic)
-                self._warn(name, f'{name}: {exc}')
+                self._warn(name, f'{plain(name)}: {controls_escaped(str(exc))}')
                 continue
             profiles = [p.qos_profile for p in pubs]
             try:
@@ -149,20 +208,28 @@ class Recorder:
         # takes the MessageInfo (DDS stamps): spin it on a SingleThreadedExecutor, as
         # rclpy 7.1.6's EventsExecutor fails on such callbacks ('SystemError: null
         # argument to internal routine')
-        write = self._write
+        write = self._enqueue
 
         def on_message(data: bytes, info: dict) -> None:
+            if len(data) > self.max_message_bytes:  # before it is kept or written
+                self._too_long(topic, MessageTooLargeError(
+                    f'a message of {len(data)} bytes, more than the '
+                    f'{self.max_message_bytes} a recording holds: not recorded'))
+                return
             if self.use_sim_time:
                 log = self._clock.now().nanoseconds
                 if log == 0:  # no /clock yet
-                    if len(self._pending) < PRE_CLOCK_LIMIT:
+                    if (len(self._pending) < PRE_CLOCK_LIMIT
+                            and self._pending_bytes + len(data) <= PRE_CLOCK_BYTES):
                         self._pending.append((topic, type_name, data,
                                               info.get('source_timestamp') or None))
+                        self._pending_bytes += len(data)
                     else:
                         self.pre_clock_dropped += 1
                     return
                 if self._pending:
                     pending, self._pending = self._pending, []
+                    self._pending_bytes = 0
                     for t, typ, d, pub in pending:
                         write(t, typ, d, log, pub)
             else:
@@ -170,15 +237,70 @@ class Recorder:
                 log = info.get('received_timestamp') or time.time_ns()
             write(topic, type_name, data, log, info.get('source_timestamp') or None)
 
-        return on_message
+        return self.guard.wrap(plain(topic), on_message)
+
+    def _enqueue(self, topic, type_name, data, log_ns, pub_ns) -> None:
+        """Queue one message for the writer thread, or count it as not recorded."""
+        with self._cond:
+            if self.error is not None or self._closing:
+                return
+            full = (self._queued_bytes + len(data) > QUEUE_BYTES
+                    or len(self._queue) >= QUEUE_MESSAGES)
+            if not full:
+                self._queue.append((topic, type_name, data, log_ns, pub_ns))
+                self._queued_bytes += len(data)
+                self._cond.notify()
+        if full:
+            self.queue_full[topic] = self.queue_full.get(topic, 0) + 1
+            self.writer.note(QUEUE_FULL_KEY, str(sum(self.queue_full.values())))
+            self.guard.failed(plain(topic), QueueFullError(
+                f'the write queue holds {self._queued_bytes} bytes in {len(self._queue)} '
+                f'messages (at most {QUEUE_BYTES} bytes, {QUEUE_MESSAGES} messages): the '
+                'disk is slower than the peers; not recorded'))
+
+    def _write_loop(self) -> None:
+        while True:
+            with self._cond:
+                while not self._queue and not self._closing:
+                    self._cond.wait()
+                if not self._queue:
+                    return
+                item = self._queue[0]
+            try:
+                self._write(*item)
+            except Exception as exc:  # noqa: BLE001 - the thread must go on (counted)
+                self.guard.failed(plain(item[0]), exc)
+            with self._cond:
+                self._queue.popleft()
+                self._queued_bytes -= len(item[2])
+                self._cond.notify_all()
+
+    def drain(self) -> None:
+        """Wait until every queued message is written (or the bag failed)."""
+        with self._cond:
+            while self._queue and self.error is None:
+                self._cond.wait(0.1)
 
     def _write(self, topic, type_name, data, log_ns, pub_ns) -> None:
         if self.error is not None:
             return
         try:
             self.writer.write(topic, type_name, data, log_ns, pub_ns)
+        except MessageTooLargeError as exc:  # the writer's own bound (its chunk's room)
+            self._too_long(topic, exc)
         except BagWriteError as exc:
             self.error = exc
+
+    def _too_long(self, topic: str, exc: Exception) -> None:
+        """Count a message not recorded for its length; note it in the bag; warn."""
+        self.oversize[topic] = self.oversize.get(topic, 0) + 1
+        self.writer.note(NOT_RECORDED_KEY, str(self.not_recorded))
+        self.guard.failed(plain(topic), exc)
+
+    @property
+    def not_recorded(self) -> int:
+        """Messages not recorded because they were longer than a recording holds."""
+        return sum(self.oversize.values())
 
     def _warn(self, key: str, text: str) -> None:
         if key not in self._warned:
@@ -186,8 +308,13 @@ class Recorder:
             print(f'bridge-sim record: warning: {text}', file=sys.stderr, flush=True)
 
     def destroy(self) -> None:
+        """Stop subscribing, write what is queued, stop the writer thread."""
         self._timer.cancel()
         self.node.destroy_timer(self._timer)
         for sub in self.subscriptions.values():
             self.node.destroy_subscription(sub)
         self.subscriptions.clear()
+        with self._cond:
+            self._closing = True
+            self._cond.notify_all()
+        self._thread.join()

@@ -32,3 +32,8 @@ class EmptyBagError(McapFileError):
 class UndecodableMessageError(McapFileError):
     """A recorded message whose CDR does not decode as its type (names topic and log time);
     the file itself is sound, so a reader can skip the message and count it."""
+
+
+class MessageTooLargeError(RecordingError):
+    """A message longer than a recording holds (``limits.MAX_MESSAGE_BYTES``): not
+    written; the bag goes on (unlike BagWriteError, it stops nothing)."""

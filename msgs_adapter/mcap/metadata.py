@@ -19,7 +19,14 @@ MESSAGE_ENCODING = 'cdr'
 LOG_TIME_KEY = 'bridge_sim.log_time'
 LOG_TIME_KINDS = ('wall', 'sim')
 #: name of the MCAP metadata record with our custom data, written at the start of a bag
+#: (and again at its close when an entry was noted since: the later one's entries count)
 BRIDGE_RECORD = 'bridge_sim'
+#: custom_data: how many messages the recorder did not record, each longer than a
+#: recording holds (msgs_adapter.mcap.limits.MAX_MESSAGE_BYTES)
+NOT_RECORDED_KEY = 'bridge_sim.not_recorded_oversize'
+#: custom_data: how many messages the recorder did not record because its write queue was
+#: full (the peers sent faster than the disk took)
+QUEUE_FULL_KEY = 'bridge_sim.not_recorded_queue_full'
 
 
 class _PlainDumper(yaml.SafeDumper):
@@ -165,6 +172,16 @@ def read_metadata_file(bag_dir: Path) -> dict | None:
                                    for k, v in custom.items()}
     _last = (key, info)
     return info
+
+
+def not_recorded(custom_data, key: str = NOT_RECORDED_KEY) -> int:
+    """How many messages the recorder said it did not record, for ``key``'s reason (0 when
+    the bag does not say, or says it in a form that is not a plain count of at most 18
+    digits)."""
+    v = custom_data.get(key) if isinstance(custom_data, dict) else None
+    if isinstance(v, str) and v.isascii() and v.isdigit() and len(v) <= 18:
+        return int(v)
+    return 0
 
 
 def log_time_kind(custom_data) -> str | None:

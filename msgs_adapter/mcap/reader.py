@@ -18,20 +18,10 @@ from bridge_sim.io.paths import plain
 
 from . import metadata as md
 from .errors import EmptyBagError, McapFileError, UndecodableMessageError
+from .limits import MAX_CHUNK_BYTES, MAX_RECORD_BYTES
 from .schemas import message_class
 
 MAGIC = b'\x89MCAP0\r\n'
-
-#: a chunk's uncompressed size bound, checked on the size it declares before anything is
-#: allocated and on the bytes it actually gives while it is decompressed (a 37 kB zstd
-#: chunk can expand to 1 GiB). Writers close a chunk at about 1 MiB (rosbag2: 768 KiB,
-#: BagWriter's chunk_size); only a single message bigger than that makes a larger one.
-MAX_CHUNK_BYTES = 64 * 2**20
-#: any one record's bound, checked on the length it declares before it is read: a chunk's
-#: compressed data (at most its bound, plus what a compressor adds to data that does not
-#: compress) or a message outside chunks. A longer one is skipped as a corrupt record and
-#: counted; the reader goes on with the next.
-MAX_RECORD_BYTES = MAX_CHUNK_BYTES + 2**20
 
 
 class ChunkTooLargeError(McapFileError):
@@ -527,12 +517,18 @@ class MessageReader:
         return sum(d.messages or 0 for d in self.damage if d.lost_data)
 
     @property
-    def log_time(self) -> str | None:
+    def custom(self) -> dict[str, str]:
+        """The bag's custom data: metadata.yaml's, then what the files' bridge_sim
+        records add (complete once iteration has finished)."""
         custom = dict(self.custom_data)
         for s in self.states:
             for k, v in s.custom.items():
                 custom.setdefault(k, v)
-        return md.log_time_kind(custom)
+        return custom
+
+    @property
+    def log_time(self) -> str | None:
+        return md.log_time_kind(self.custom)
 
     def __iter__(self) -> MessageReader:
         return self

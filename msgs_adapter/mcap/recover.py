@@ -14,7 +14,8 @@ from pathlib import Path
 from bridge_sim.io.paths import plain
 
 from . import metadata as md
-from .errors import BagExistsError, McapFileError
+from .errors import BagExistsError, BagWriteError, McapFileError, MessageTooLargeError
+from .limits import MAX_CHUNK_BYTES
 from .reader import Damage, MessageReader
 from .writer import BagWriter, check_new_bag
 
@@ -30,6 +31,7 @@ class RecoverReport:
     was_finalized: bool = False
     source_bytes: int = 0
     readable_bytes: int = 0  # source bytes up to the end of the last readable record
+    too_long: dict[str, int] = field(default_factory=dict)  # topic -> messages not copied
 
     @property
     def message_count(self) -> int:
@@ -74,13 +76,38 @@ def check_recover(source: str | os.PathLike, output: str | os.PathLike | None = 
     return reader, out
 
 
+class RecoverWriteError(BagWriteError):
+    """The copy could not be written (a full disk): it was removed; exit status 1."""
+
+    exit_code = 1
+
+
+def _give_up(writer: BagWriter | None, out: Path, exc: BagWriteError) -> None:
+    """Remove the copy that could not be finished (recover made it: it did not exist
+    before) and raise one error naming the output."""
+    import shutil
+
+    if writer is not None:
+        writer.close()
+    shutil.rmtree(out, ignore_errors=True)
+    why = str(exc).split(' (errno', 1)[0]
+    raise RecoverWriteError(f'{why}: the copy {plain(str(out))} could not be finished and '
+                            'was removed (the source is unchanged); free space, then run '
+                            'recover again') from None
+
+
 def recover(source: str | os.PathLike, output: str | os.PathLike | None = None, *,
             compression: str = 'zstd',
             on_progress: Callable[[int], None] | None = None) -> RecoverReport:
     """Copy every readable message of ``source`` into a new finalised bag ``output``.
 
-    Raises McapFileError if ``source`` cannot be read at all, BagExistsError if ``output``
-    exists (nothing is overwritten) or is inside the source.
+    Raises McapFileError if ``source`` cannot be read at all, RecoverWriteError (exit
+    status 1) if the copy cannot be written (a full disk: the copy is removed, nothing
+    partial is left), BagExistsError if ``output`` exists (nothing is overwritten) or is inside the source. Every message read is copied,
+    also one longer than BagWriter takes from a recorder (``limits.MAX_MESSAGE_BYTES``;
+    another writer's chunk held it), each such in a chunk of its own; one that does not
+    fit a chunk even so is not copied: ``too_long`` counts it per topic and the copy's
+    custom_data says so (``metadata.NOT_RECORDED_KEY``).
     """
     src = Path(source)
     reader, out = check_recover(src, output)
@@ -102,7 +129,13 @@ def recover(source: str | os.PathLike, output: str | os.PathLike | None = None, 
                 writer.add_topic(m.topic, m.type_name, qos or None,
                                  schema=schema[1] if schema else None)
                 report.counts[m.topic] = 0
-            writer.write(m.topic, m.type_name, m.data, m.log_time_ns, m.publish_time_ns)
+            try:
+                writer.write(m.topic, m.type_name, m.data, m.log_time_ns, m.publish_time_ns,
+                             max_bytes=MAX_CHUNK_BYTES)
+            except MessageTooLargeError:  # another writer's chunk held it: the copy cannot
+                report.too_long[m.topic] = report.too_long.get(m.topic, 0) + 1
+                writer.note(md.NOT_RECORDED_KEY, str(sum(report.too_long.values())))
+                continue
             report.counts[m.topic] += 1
             if report.start_ns is None or m.log_time_ns < report.start_ns:
                 report.start_ns = m.log_time_ns
@@ -119,10 +152,14 @@ def recover(source: str | os.PathLike, output: str | os.PathLike | None = None, 
                     schema = st.schemas.get(typ)
                     writer.add_topic(topic, typ, qos or None,
                                      schema=schema[1] if schema else None)
+    except BagWriteError as exc:  # the disk is full: no partial copy is left
+        _give_up(writer, out, exc)
     finally:
         reader.close()
         if writer is not None:
             writer.close()
+    if writer is not None and writer.error is not None:  # failed in its close
+        _give_up(writer, out, writer.error)
     report.damage = list(reader.damage)
     report.was_finalized = reader.finalized
     report.readable_bytes = sum(s.valid_end for s in reader.states)

@@ -48,6 +48,8 @@ class BagInfo:
     damage: tuple[Damage, ...] = ()
     log_time: str | None = None  # 'sim', 'wall' or None (the bag does not say)
     storage: str = 'mcap'
+    not_recorded: int = 0  # messages the recorder did not record: too long (custom_data)
+    queue_full: int = 0  # messages the recorder did not record: its write queue was full
 
     @property
     def duration_ns(self) -> int:
@@ -103,10 +105,10 @@ def _summarize_scan(reader: MessageReader) -> BagInfo:
     comp = set().union(*(s.compression for s in reader.states)) - {'none'}
     return _bag_info(reader, per, channels, comp, sum(s.chunks for s in reader.states),
                      reader.states[0].profile if reader.states else '', True,
-                     reader.log_time)
+                     reader.custom)
 
 
-def _bag_info(reader, per, channels, comp, chunks, profile, scanned, log_time) -> BagInfo:
+def _bag_info(reader, per, channels, comp, chunks, profile, scanned, custom) -> BagInfo:
     topics = tuple(
         TopicInfo(t, e[0], e[1], e[2], e[3], channels.get(t, ('', ''))[1])
         for t, e in sorted(per.items()))
@@ -120,7 +122,9 @@ def _bag_info(reader, per, channels, comp, chunks, profile, scanned, log_time) -
         message_count=sum(t.message_count for t in topics),
         start_ns=min(firsts) if firsts else None, end_ns=max(lasts) if lasts else None,
         topics=topics, profile=profile, scanned=scanned, damage=tuple(reader.damage),
-        log_time=log_time, storage=reader.storage)
+        log_time=md.log_time_kind(custom), storage=reader.storage,
+        not_recorded=md.not_recorded(custom),
+        queue_full=md.not_recorded(custom, md.QUEUE_FULL_KEY))
 
 
 def _summarize_indexed(reader: MessageReader) -> BagInfo:
@@ -148,13 +152,17 @@ def _summarize_indexed(reader: MessageReader) -> BagInfo:
             chunks += len(summary.chunk_indexes)
             comp.update(ci.compression or 'none' for ci in summary.chunk_indexes)
             order = sorted(summary.chunk_indexes, key=lambda ci: ci.message_start_time)
+            by_channel: dict[int, list] = {}  # one pass: channels x chunks took hours
+            for ci in order:
+                for cid in ci.message_index_offsets:
+                    by_channel.setdefault(cid, []).append(ci)
             for cid, ch in summary.channels.items():
                 schema = summary.schemas.get(ch.schema_id)
                 type_name = schema.name if schema is not None else ''
                 channels.setdefault(
                     ch.topic, (type_name, ch.metadata.get('offered_qos_profiles', '')))
                 n = counts.get(cid, 0)
-                with_ch = [ci for ci in order if cid in ci.message_index_offsets]
+                with_ch = by_channel.get(cid, [])
                 first = last = None
                 if n and with_ch:
                     first = min(_index_times(f, with_ch[0].message_index_offsets[cid]))
@@ -164,8 +172,7 @@ def _summarize_indexed(reader: MessageReader) -> BagInfo:
                     e[2] = min(x for x in (e[2], first) if x is not None)
                     e[3] = max(x for x in (e[3], last) if x is not None)
                 e[1] += n
-    return _bag_info(reader, per, channels, comp - {'none'}, chunks, profile, False,
-                     md.log_time_kind(custom))
+    return _bag_info(reader, per, channels, comp - {'none'}, chunks, profile, False, custom)
 
 
 def _index_times(f, offset: int) -> list[int]:

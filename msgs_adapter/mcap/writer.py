@@ -15,7 +15,8 @@ from pathlib import Path
 from bridge_sim.io.paths import plain
 
 from . import metadata as md
-from .errors import BagExistsError, BagWriteError
+from .errors import BagExistsError, BagWriteError, MessageTooLargeError
+from .limits import MAX_CHUNK_BYTES, MAX_MESSAGE_BYTES, MESSAGE_RECORD_HEADER
 from .qos import default_qos, parse_qos_yaml, qos_yaml
 from .schemas import schema_text, type_hash
 
@@ -75,6 +76,11 @@ class BagWriter:
     custom_data : dict of str to str, optional
         More rosbag2 ``custom_data`` entries.
 
+    Every chunk holds at most ``limits.MAX_CHUNK_BYTES`` (what the readers take): a
+    message longer than ``limits.MAX_MESSAGE_BYTES`` is refused (MessageTooLargeError,
+    nothing written, the bag goes on), and a message that would take the open chunk past
+    the bound closes it first, so a big message lies in a chunk of its own.
+
     ``write`` may be called from rclpy callbacks; a lock guards the file, and a background
     thread closes chunks on time. Times are passed in (ns); the writer reads the wall clock
     only to pace its flushes. An OSError while writing (disk full, file size limit) raises
@@ -106,6 +112,7 @@ class BagWriter:
             raise BagWriteError(f'cannot create bag directory {self.path}: {exc}') from None
         self.mcap_path = self.path / f'{self.path.name}_0.mcap'
         self.compression = compression
+        self._chunk_size = int(chunk_size)
         self.chunk_flush_s = float(chunk_flush_s)
         self.log_time = log_time
         self.custom_data = {**(custom_data or {}), md.LOG_TIME_KEY: log_time}
@@ -120,6 +127,7 @@ class BagWriter:
         self._dirty = False
         self._closed = False
         self.error: BagWriteError | None = None
+        self._noted = False  # custom_data changed after the start (note())
         self._raised = False
         self._sync_fd = -1
         # The .mcap name appears only once it holds the header and the bridge_sim record
@@ -130,6 +138,8 @@ class BagWriter:
             self._file = open(part, 'xb')  # noqa: SIM115 (closed in close())
             self._writer = Writer(self._file, chunk_size=int(chunk_size), compression=ctype)
             self._writer.start(profile=PROFILE, library=LIBRARY)
+            # the library's open chunk (one object, reset per chunk), for its fill
+            self._builder = getattr(self._writer, '_Writer__chunk_builder', None)
             self._writer.add_metadata(md.BRIDGE_RECORD, dict(self.custom_data))
             self._file.flush()
             os.fsync(self._file.fileno())
@@ -167,6 +177,15 @@ class BagWriter:
         """Messages written so far, per topic."""
         with self._lock:
             return {t: v.count for t, v in self._topics.items()}
+
+    def note(self, key: str, value: str) -> None:
+        """Set a custom_data entry after the start (e.g. how many messages a recorder did not
+        record): at close it goes into metadata.yaml, the rosbag2 record and a second
+        bridge_sim record in the file (a reader takes the last one's entries). Takes no
+        lock (a dict item set is atomic), so a callback noting a count never waits on a
+        write that the disk holds up."""
+        self.custom_data[str(key)] = str(value)
+        self._noted = True
 
     def add_topic(self, topic: str, type_name: str, qos_yaml: str | None = None, *,
                   schema: bytes | None = None) -> None:
@@ -214,15 +233,23 @@ class BagWriter:
         return t
 
     def write(self, topic: str, type_name: str, data: bytes, log_time_ns: int,
-              publish_time_ns: int | None = None) -> None:
+              publish_time_ns: int | None = None, *,
+              max_bytes: int = MAX_MESSAGE_BYTES) -> None:
         """Append one CDR-serialised message.
 
         ``data``: CDR bytes (``rclpy.serialization.serialize_message(msg)`` or a raw
         subscription's payload). ``log_time_ns``: receive time [ns since the epoch], or sim
         time [ns] for a bag with ``log_time='sim'``. ``publish_time_ns``: send time [ns];
         defaults to ``log_time_ns``. Raises BagWriteError once if the file cannot be
-        written (disk full); after that, writes do nothing.
+        written (disk full); after that, writes do nothing. Raises MessageTooLargeError
+        (nothing written, the bag goes on) for ``data`` longer than ``max_bytes``
+        (MAX_MESSAGE_BYTES; `recover` passes the chunk bound, copying whatever a reader
+        read that still fits in a chunk of its own) or than its chunk can hold.
         """
+        if len(data) > max_bytes:
+            raise MessageTooLargeError(
+                f'{plain(topic)}: a message of {len(data)} bytes, more than the '
+                f'{max_bytes} a recording holds: not written')
         log_time_ns = int(log_time_ns)
         pub = log_time_ns if publish_time_ns is None else int(publish_time_ns)
         with self._lock:
@@ -233,6 +260,17 @@ class BagWriter:
             t = self._topics.get(topic)
             if t is None or t.type_name != type_name:
                 t = self._add_topic_locked(topic, type_name, None)
+            record = MESSAGE_RECORD_HEADER + len(data)
+            if self._chunk_fill() + record > MAX_CHUNK_BYTES:
+                self._guard(self._writer.flush)  # close the open chunk: this one's own
+                if self.error is not None:
+                    return
+                if self._chunk_fill() + record > MAX_CHUNK_BYTES:  # (its records alone)
+                    raise MessageTooLargeError(
+                        f'{plain(topic)}: a message of {len(data)} bytes does not fit in a '
+                        f'chunk of {MAX_CHUNK_BYTES} bytes beside the '
+                        f'{self._chunk_fill()} bytes of schemas and channels registered '
+                        'since the last one: not written')
             self._guard(self._writer.add_message, t.channel_id, log_time_ns, data, pub,
                         sequence=t.count)
             t.count += 1
@@ -242,6 +280,12 @@ class BagWriter:
             if self._end_ns is None or log_time_ns > self._end_ns:
                 self._end_ns = log_time_ns
             self._dirty = True
+
+    def _chunk_fill(self) -> int:
+        """Bytes in the open chunk (the mcap Writer's chunk builder; without one known,
+        a full chunk_size, so a big message still starts a chunk of its own)."""
+        count = getattr(self._builder, 'count', None)
+        return count if isinstance(count, int) else self._chunk_size
 
     def _guard(self, fn, *args, **kw):
         """Call ``fn``; an OSError becomes the bag's one BagWriteError (raised once)."""
@@ -302,6 +346,8 @@ class BagWriter:
             self._closed = True
             try:
                 if self.error is None:
+                    if self._noted:
+                        self._writer.add_metadata(md.BRIDGE_RECORD, dict(self.custom_data))
                     text = md.metadata_text(self._information())
                     self._writer.add_metadata('rosbag2', md.rosbag2_record(text))
                     self._writer.finish()

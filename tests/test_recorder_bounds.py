@@ -1,0 +1,381 @@
+"""What the recorder writes is what the readers read, and a hostile peer cannot exhaust it
+(issue 31.2): every message is checked against the one bound a recording holds
+(``msgs_adapter.mcap.limits.MAX_MESSAGE_BYTES``, shared with the readers' chunk bound), a
+longer one is skipped, counted, warned about with its topic escaped and noted in the bag;
+what waits to be written is bounded in bytes; a killed recorder's file still recovers.
+
+Real rclpy/DDS peers publishing raw CDR (serialized bytes), the real `bridge-sim record`
+process, and the result read back by the mcap library's own reader (and rosbags).
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import threading
+
+import pytest
+
+from msgs_adapter.mcap import BagWriter, read_messages
+from msgs_adapter.mcap.errors import MessageTooLargeError
+from msgs_adapter.mcap.limits import MAX_CHUNK_BYTES, MAX_MESSAGE_BYTES, MAX_RECORD_BYTES
+
+NS = f'/rb{os.getpid()}'
+BIG = f'{NS}/flood'
+WIND = f'{NS}/wind/speed'
+BYTES = 'std_msgs/msg/UInt8MultiArray'
+
+
+def cdr_bytes(n: int, fill: bytes | None = None) -> bytes:
+    """A UInt8MultiArray's CDR of exactly ``n`` bytes (header 4, empty layout 8, the
+    sequence's length 4, then n - 16 data bytes): raw CDR, as a hostile peer sends it."""
+    body = fill if fill is not None else bytes(n - 16)
+    assert len(body) == n - 16
+    return (b'\x00\x01\x00\x00' + (0).to_bytes(4, 'little') + (0).to_bytes(4, 'little')
+            + (n - 16).to_bytes(4, 'little') + body)
+
+
+def mcap_chunks_and_messages(bag):
+    """(uncompressed chunk sizes, [(topic, length)]) read by the mcap library itself."""
+    from mcap.reader import make_reader
+
+    (f,) = sorted(bag.glob('*.mcap'))
+    with open(f, 'rb') as fh:
+        reader = make_reader(fh)
+        summary = reader.get_summary()
+        chunks = [ci.uncompressed_size for ci in summary.chunk_indexes]
+        msgs = [(ch.topic, len(m.data)) for _, ch, m in reader.iter_messages()]
+    return chunks, msgs
+
+
+def test_writer_keeps_every_chunk_within_what_the_readers_take(tmp_path):
+    """Small messages, then one of exactly MAX_MESSAGE_BYTES (incompressible): it closes
+    the open chunk before it, so no chunk passes MAX_CHUNK_BYTES and no chunk record
+    MAX_RECORD_BYTES; one byte more is refused, and the bag goes on."""
+    bag = tmp_path / 'bag'
+    with BagWriter(bag, compression='zstd') as w:
+        for k in range(4):
+            w.write('/small', BYTES, cdr_bytes(400_000), 10 + k)
+        w.write(BIG, BYTES, cdr_bytes(MAX_MESSAGE_BYTES, os.urandom(MAX_MESSAGE_BYTES - 16)),
+                20)
+        with pytest.raises(MessageTooLargeError, match=f'more than the {MAX_MESSAGE_BYTES}'):
+            w.write('/x\nbridge-sim info: error: forged', BYTES,
+                    cdr_bytes(MAX_MESSAGE_BYTES + 1), 21)
+        w.write('/small', BYTES, cdr_bytes(1000), 22)
+    chunks, msgs = mcap_chunks_and_messages(bag)
+    assert max(chunks) <= MAX_CHUNK_BYTES
+    assert [n for _, n in msgs] == [400_000] * 4 + [MAX_MESSAGE_BYTES, 1000]
+    ours = read_messages(bag)
+    assert [len(m.data) for m in ours] == [n for _, n in msgs]
+    assert not ours.damage
+    with open(next(bag.glob('*.mcap')), 'rb') as fh:
+        from mcap.reader import make_reader
+
+        compressed = [ci.compressed_size for ci in make_reader(fh).get_summary().chunk_indexes]
+    assert max(compressed) <= MAX_RECORD_BYTES
+
+
+def test_the_refusal_names_the_topic_escaped(tmp_path):
+    with BagWriter(tmp_path / 'bag') as w:
+        with pytest.raises(MessageTooLargeError) as e:
+            w.write('/x\n\x1b[31mred', BYTES, cdr_bytes(MAX_MESSAGE_BYTES + 1), 1)
+    text = str(e.value)
+    assert '\n' not in text and '\x1b' not in text and r'/x\n\x1b[31mred' in text
+
+
+class Lines:
+    """A subprocess's stdout lines, collected on a thread."""
+
+    def __init__(self, stream) -> None:
+        self.lines: list[str] = []
+        self._t = threading.Thread(target=lambda: self.lines.extend(stream), daemon=True)
+        self._t.start()
+
+    def has(self, text: str) -> bool:
+        return any(text in line for line in list(self.lines))
+
+
+def _recorder(env, out, *extra):
+    return subprocess.Popen(['bridge-sim', 'record', '-o', str(out), '--progress', '0.3',
+                             '--topics', BIG, WIND, *extra], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def _peer(ctx):
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import Float64, UInt8MultiArray
+
+    node = rclpy.create_node('hostile', namespace=NS, context=ctx)
+    big = node.create_publisher(UInt8MultiArray, BIG, 10)
+    wind = node.create_publisher(Float64, WIND, 10)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    return node, ex, big, wind
+
+
+@pytest.mark.ros
+def test_record_skips_counts_and_notes_messages_longer_than_a_recording_holds(
+        ros_context, tmp_path, subprocess_env):
+    """A peer publishes raw CDR on a recorded topic: two messages longer than a recording
+    holds (one byte over the bound, and 80 MB), one of exactly the bound, and small ones
+    on another topic between. The recorder skips the two, warns with the topic, notes the
+    count in the bag, and records the rest: the mcap library reads every message back."""
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64
+
+    from support.ros import spin_until
+
+    node, ex, big, wind = _peer(ros_context)
+    out = tmp_path / 'rec'
+    proc = _recorder(subprocess_env, out)
+    lines = Lines(proc.stdout)
+    try:
+        assert spin_until(ex, lambda: big.get_subscription_count() > 0
+                          and wind.get_subscription_count() > 0, timeout=30)
+        sizes = [MAX_MESSAGE_BYTES + 1, 80_000_000, MAX_MESSAGE_BYTES, 1000]
+        for k, n in enumerate(sizes):
+            wind.publish(serialize_message(Float64(data=float(k))))
+            big.publish(cdr_bytes(n))
+            # one at a time: the publisher's own queue of 10 never overwrites one unsent
+            assert spin_until(ex, lambda k=k: lines.has(f'{WIND} {k + 1}'), timeout=60)
+        assert spin_until(ex, lambda: lines.has(f'{BIG} 2'), timeout=60)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert 'Traceback' not in err
+    warned = [ln for ln in err.splitlines() if 'warning' in ln and BIG in ln]
+    assert warned and f'more than the {MAX_MESSAGE_BYTES} a recording holds' in warned[0]
+    assert 'not recorded' in err and f'{BIG} 2' in err.splitlines()[-1]
+    chunks, msgs = mcap_chunks_and_messages(out)
+    assert max(chunks) <= MAX_CHUNK_BYTES
+    assert [n for t, n in msgs if t == BIG] == [MAX_MESSAGE_BYTES, 1000]
+    assert len([t for t, _ in msgs if t == WIND]) == 4
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([out]) as r:  # the finalised bag opens in rosbags too
+        assert sum(1 for _ in r.messages()) == 6
+    info = subprocess.run(['bridge-sim', 'info', str(out)], capture_output=True, text=True,
+                          env=subprocess_env, timeout=60)
+    assert info.returncode == 0, info.stderr
+    assert (f'Not recorded: 2 messages longer than a recording holds ({MAX_MESSAGE_BYTES} '
+            'bytes)') in info.stdout
+
+
+@pytest.mark.ros
+def test_a_killed_recorder_after_skipping_leaves_a_recoverable_file(
+        ros_context, tmp_path, subprocess_env):
+    """SIGKILL after an oversize message was skipped: the live file reads up to its last
+    chunk and `bridge-sim recover` finalises a copy that the mcap library reads."""
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64
+
+    from support.ros import spin_until
+
+    node, ex, big, wind = _peer(ros_context)
+    out = tmp_path / 'rec'
+    proc = _recorder(subprocess_env, out)
+    Lines(proc.stdout)
+    try:
+        assert spin_until(ex, lambda: big.get_subscription_count() > 0
+                          and wind.get_subscription_count() > 0, timeout=30)
+        big.publish(cdr_bytes(MAX_MESSAGE_BYTES + 1))
+        big.publish(cdr_bytes(5000))
+        k = 0
+
+        def on_disk() -> bool:
+            nonlocal k
+            wind.publish(serialize_message(Float64(data=float(k))))
+            k += 1
+            topics = [m.topic for m in read_messages(out)]
+            return BIG in topics and topics.count(WIND) >= 20
+
+        assert spin_until(ex, on_disk, timeout=60, step=0.02)
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        _, err = proc.communicate(timeout=60)
+    assert f'{BIG}: dropped what a peer sent' in err and 'Traceback' not in err
+    fixed = tmp_path / 'fixed'
+    res = subprocess.run(['bridge-sim', 'recover', str(out), '-o', str(fixed)],
+                         capture_output=True, text=True, env=subprocess_env, timeout=120)
+    assert res.returncode == 0, res.stderr
+    chunks, msgs = mcap_chunks_and_messages(fixed)
+    assert [n for t, n in msgs if t == BIG] == [5000]
+    assert len([t for t, _ in msgs if t == WIND]) >= 20
+
+
+@pytest.mark.ros
+def test_a_full_write_queue_drops_counts_and_notes_never_grows(ros_context, tmp_path,
+                                                              monkeypatch):
+    """The disk stalls (the writer's lock held) while a peer publishes: the recorder holds
+    at most QUEUE_BYTES of messages; the rest are counted, warned about and noted in the
+    bag; once the disk goes on, everything queued is written in order."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    import bridge_sim.ros.recorder as rec_mod
+    from msgs_adapter.mcap import summarize
+    from support.ros import spin_until
+
+    monkeypatch.setattr(rec_mod, 'QUEUE_BYTES', 1_000_000)
+    node, ex, big, _ = _peer(ros_context)
+    rec_node = rclpy.create_node('recorder', context=ros_context)
+    rex = SingleThreadedExecutor(context=ros_context)
+    rex.add_node(rec_node)
+    writer = BagWriter(tmp_path / 'bag')
+    rec = rec_mod.Recorder(rec_node, writer, topics=[BIG], discovery_period_s=0.05)
+    try:
+        assert spin_until(rex, lambda: big.get_subscription_count() > 0, timeout=30)
+        with writer._lock:  # the disk stalls: the writer thread waits on its first message
+            for k in range(10):
+                big.publish(cdr_bytes(300_000, bytes([k]) * (300_000 - 16)))
+                ex.spin_once(timeout_sec=0)
+            assert spin_until(rex, lambda: sum(rec.queue_full.values()) == 7, timeout=60)
+            assert rec._queued_bytes <= rec_mod.QUEUE_BYTES
+        rec.drain()
+    finally:
+        rec.destroy()
+        writer.close()
+    got = [m.data[16] for m in read_messages(tmp_path / 'bag')]
+    assert got == [0, 1, 2]  # the queued ones, in order; 7 found the queue full
+    assert summarize(tmp_path / 'bag').queue_full == 7
+    assert rec.guard.counts == {BIG: 7}
+
+
+@pytest.mark.ros
+def test_messages_before_the_first_clock_are_bounded_in_bytes(ros_context, tmp_path,
+                                                              monkeypatch):
+    """--use-sim-time keeps what arrives before /clock to stamp it later: at most
+    PRE_CLOCK_BYTES of it (it was 10 000 messages of any length: 630 GB at the bound)."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from rosgraph_msgs.msg import Clock
+
+    import bridge_sim.ros.recorder as rec_mod
+    from support.ros import spin_until
+
+    monkeypatch.setattr(rec_mod, 'PRE_CLOCK_BYTES', 1_000_000)
+    node, ex, big, _ = _peer(ros_context)
+    clock = node.create_publisher(Clock, '/clock', 10)
+    rec_node = rclpy.create_node('recorder', context=ros_context, parameter_overrides=[
+        Parameter('use_sim_time', value=True)])
+    rex = SingleThreadedExecutor(context=ros_context)
+    rex.add_node(rec_node)
+    writer = BagWriter(tmp_path / 'bag', log_time='sim')
+    rec = rec_mod.Recorder(rec_node, writer, topics=[BIG], discovery_period_s=0.05,
+                           use_sim_time=True)
+    try:
+        assert spin_until(rex, lambda: big.get_subscription_count() > 0, timeout=30)
+        for _ in range(5):
+            big.publish(cdr_bytes(300_000))
+            ex.spin_once(timeout_sec=0)
+        assert spin_until(rex, lambda: len(rec._pending) + rec.pre_clock_dropped == 5,
+                          timeout=60)
+        assert len(rec._pending) == 3 and rec.pre_clock_dropped == 2
+        assert rec._pending_bytes <= rec_mod.PRE_CLOCK_BYTES
+        while not writer.message_count:
+            clock.publish(Clock(clock=rclpy.time.Time(seconds=5).to_msg()))
+            ex.spin_once(timeout_sec=0)
+            big.publish(cdr_bytes(100))
+            rex.spin_once(timeout_sec=0.05)
+        rec.drain()
+    finally:
+        rec.destroy()
+        writer.close()
+    lengths = [len(m.data) for m in read_messages(tmp_path / 'bag')]
+    assert lengths[:3] == [300_000] * 3
+
+
+def _uint8_cdr_schema(w):
+    return w.register_schema('std_msgs/msg/UInt8MultiArray', 'ros2msg',
+                             b'std_msgs/MultiArrayLayout layout\nuint8[] data\n')
+
+
+def test_recover_keeps_the_copy_readable_when_the_source_held_a_big_message(tmp_path):
+    """Another writer (the mcap library, chunks of 900 kB) closed a chunk of small
+    messages, then wrote a message of 64 MiB - 4 kB in a chunk of its own: a file every
+    reader takes. recover used to append that message to its open chunk of small ones: a
+    68 MB chunk, and a copy that info, replay and view refused whole. Now the copy's
+    chunks are within the bound, every message copied, read back by the mcap library."""
+    from mcap.writer import CompressionType, Writer
+
+    from support.cli import run_cli
+
+    src = tmp_path / 'src.mcap'
+    big = MAX_CHUNK_BYTES - 4096
+    with open(src, 'wb') as f:
+        w = Writer(f, chunk_size=900_000, compression=CompressionType.NONE)
+        w.start(profile='ros2', library='another writer')
+        sid = _uint8_cdr_schema(w)
+        small = w.register_channel('/small', 'cdr', sid, {'offered_qos_profiles': ''})
+        large = w.register_channel('/big', 'cdr', sid, {'offered_qos_profiles': ''})
+        for k in range(9):
+            w.add_message(small, k, cdr_bytes(100_000), k)
+        w.add_message(large, 20, cdr_bytes(big), 20)
+        w.add_message(small, 30, cdr_bytes(1000), 30)
+        w.finish()
+    assert len(list(read_messages(src))) == 11  # the source reads
+    out = tmp_path / 'copy'
+    res = run_cli('recover', src, '-o', out)
+    assert res.returncode == 0, res.stderr
+    chunks, msgs = mcap_chunks_and_messages(out)
+    assert max(chunks) <= MAX_CHUNK_BYTES
+    assert [n for t, n in msgs if t == '/big'] == [big]
+    assert [n for t, n in msgs if t == '/small'] == [100_000] * 9 + [1000]
+    info = run_cli('info', '--check', out)
+    assert info.returncode == 0, info.stderr
+    assert 'Messages:    11' in info.stdout
+
+
+def test_info_reads_a_summary_of_many_channels_and_chunks_in_one_pass(tmp_path):
+    """A finalised file of 40 000 channels, each with one message in a chunk of its own
+    (11 MB): info matched every channel against every chunk index (1.6e9 look-ups: it was
+    stopped after 300 s, 73 s of CPU). Now one pass (1.4 s of CPU); the oracle is the
+    hostile tiers' "no hang", with room for a loaded machine."""
+    from mcap.writer import CompressionType, Writer
+
+    from support.cli import run_cli
+
+    n = 40_000
+    path = tmp_path / 'many.mcap'
+    with open(path, 'wb') as f:
+        w = Writer(f, chunk_size=16, compression=CompressionType.NONE)
+        w.start(profile='ros2', library='another writer')
+        sid = _uint8_cdr_schema(w)
+        channels = [w.register_channel(f'/t{k}', 'cdr', sid) for k in range(n)]
+        for k, cid in enumerate(channels):
+            w.add_message(cid, k, cdr_bytes(16), k)
+        w.finish()
+    res = run_cli('info', path, timeout=30)
+    assert res.returncode == 0, res.stderr
+    assert f'Topics:      {n}' in res.stdout and f'Messages:    {n}' in res.stdout
+
+
+@pytest.mark.parametrize('messages', [400, 1600], ids=['fails-in-close', 'fails-in-write'])
+def test_recover_onto_a_full_disk_leaves_nothing_and_exits_1(tmp_path, messages):
+    """A 256 kB disk: the copy fails when its chunk is written at the close (400 messages
+    of 2 kB: one chunk) or in the copying (1600: chunks of 1 MiB). recover said
+    'recovered 400 messages ... lost: nothing readable was lost' and exited 0, leaving an
+    unfinalised 256 kB copy; now one error line naming the output, exit status 1 (the
+    file rules' full disk), no copy left, the source unchanged."""
+    from support.cli import run_cli
+    from support.disk import small_disk
+
+    src = tmp_path / 'src'
+    with BagWriter(src) as w:
+        for k in range(messages):
+            w.write('/d', BYTES, cdr_bytes(2000, os.urandom(1984)), k)
+    before = {p.name: p.read_bytes() for p in src.iterdir()}
+    with small_disk(tmp_path / 'disk', '256k') as kind:
+        if kind != 'tmpfs':
+            pytest.skip('mounting a tmpfs is not permitted here')
+        out = tmp_path / 'disk' / 'copy'
+        res = run_cli('recover', src, '-o', out)
+        assert res.returncode == 1, (res.stdout, res.stderr)
+        lines = res.stderr.strip().splitlines()
+        assert len(lines) == 1 and 'No space left on device' in lines[0]
+        assert str(out) in lines[0] and 'recovered' not in res.stdout
+        assert not out.exists() and not list((tmp_path / 'disk').iterdir())
+    assert {p.name: p.read_bytes() for p in src.iterdir()} == before
