@@ -103,11 +103,12 @@ def recover(source: str | os.PathLike, output: str | os.PathLike | None = None, 
 
     Raises McapFileError if ``source`` cannot be read at all, RecoverWriteError (exit
     status 1) if the copy cannot be written (a full disk: the copy is removed, nothing
-    partial is left), BagExistsError if ``output`` exists (nothing is overwritten) or is inside the source. Every message read is copied,
-    also one longer than BagWriter takes from a recorder (``limits.MAX_MESSAGE_BYTES``;
-    another writer's chunk held it), each such in a chunk of its own; one that does not
-    fit a chunk even so is not copied: ``too_long`` counts it per topic and the copy's
-    custom_data says so (``metadata.NOT_RECORDED_KEY``).
+    partial is left), BagExistsError if ``output`` exists (nothing is overwritten) or is
+    inside the source. Every message read is copied, also one longer than BagWriter takes
+    from a recorder (``limits.MAX_MESSAGE_BYTES``; another writer's chunk held it), each
+    such in a chunk of its own; one that does not fit a chunk even so is not copied:
+    ``too_long`` counts it per topic and the copy's custom_data says so
+    (``metadata.NOT_RECORDED_KEY``).
     """
     src = Path(source)
     reader, out = check_recover(src, output)
