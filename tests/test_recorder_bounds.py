@@ -379,3 +379,50 @@ def test_recover_onto_a_full_disk_leaves_nothing_and_exits_1(tmp_path, messages)
         assert str(out) in lines[0] and 'recovered' not in res.stdout
         assert not out.exists() and not list((tmp_path / 'disk').iterdir())
     assert {p.name: p.read_bytes() for p in src.iterdir()} == before
+
+
+def test_a_bag_of_many_topics_keeps_its_metadata_within_what_the_readers_take(tmp_path):
+    """Each topic adds about 700 bytes to metadata.yaml; 4000 topics (`record --all` on a
+    crowded graph, or a peer's sensors/*/imu) made 2.7 MB, and info, replay and view
+    refused the bag ('metadata.yaml is 2723401 bytes, more than the 1048576 ...'). Now a
+    topic that would take it past the bound is refused (TooManyTopicsError: the bag goes
+    on), and recover of a bare file of that many channels says which it left out."""
+    from mcap.writer import CompressionType, Writer
+
+    from msgs_adapter.mcap.errors import TooManyTopicsError
+    from msgs_adapter.mcap.metadata import MAX_METADATA_BYTES
+    from support.cli import run_cli
+
+    n = 1600
+    src = tmp_path / 'many.mcap'
+    with open(src, 'wb') as f:
+        w = Writer(f, compression=CompressionType.NONE)
+        w.start(profile='ros2', library='another writer')
+        sid = _uint8_cdr_schema(w)
+        for k in range(n):
+            cid = w.register_channel(f'/sensors/s{k}/imu', 'cdr', sid,
+                                     {'offered_qos_profiles': ''})
+            w.add_message(cid, k, cdr_bytes(16), k)
+        w.finish()
+    out = tmp_path / 'copy'
+    res = run_cli('recover', src, '-o', out)
+    assert res.returncode == 0, res.stderr
+    assert (out / 'metadata.yaml').stat().st_size <= MAX_METADATA_BYTES
+    info = run_cli('info', out)
+    assert info.returncode == 0, info.stderr
+    kept = int(info.stdout.split('Topics:')[1].split()[0])
+    assert 1000 < kept < n  # the bound's worth (about 1400 at these names)
+    assert f'lost: {n - kept} topics ({n - kept} messages) were not copied' in res.stderr
+    assert f'Not recorded: {n - kept} topics' in info.stdout
+    with BagWriter(tmp_path / 'direct') as bag:
+        refused = 0
+        for k in range(n):
+            try:
+                bag.write(f'/t{k}', BYTES, cdr_bytes(16), k)
+            except TooManyTopicsError:
+                refused += 1
+        with pytest.raises(TooManyTopicsError, match='metadata.yaml would pass'):
+            bag.write(f'/t{n - 1}', BYTES, cdr_bytes(16), n)  # refused again, at once
+    assert refused > 0
+    assert (tmp_path / 'direct' / 'metadata.yaml').stat().st_size <= MAX_METADATA_BYTES
+    assert len(list(read_messages(tmp_path / 'direct'))) == n - refused

@@ -76,6 +76,9 @@ def format_info(info) -> str:
     if info.queue_full:
         skipped.append(f'{info.queue_full} messages that found the write queue full (the '
                        'peers sent faster than the disk took)')
+    if info.topics_refused:
+        skipped.append(f'{info.topics_refused} topics (with them metadata.yaml would pass '
+                       'what the readers take)')
     if skipped:
         rows.append(('Not recorded', '; '.join(skipped) + ': the recorder skipped them'))
     w = max(len(k) for k, _ in rows) + 1

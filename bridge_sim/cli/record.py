@@ -231,6 +231,10 @@ def main(args) -> int:
               f'{recorder.max_message_bytes} bytes a recording holds: '
               f'{format_counts(recorder.oversize)}; the bag says so (bridge-sim info)',
               file=sys.stderr, flush=True)
+    if recorder is not None and recorder.topics_refused:
+        print(f'bridge-sim record: warning: {len(recorder.topics_refused)} topics were not '
+              "recorded: with them the bag's metadata.yaml would pass what the readers take; "
+              'the bag says so (bridge-sim info)', file=sys.stderr, flush=True)
     if recorder is not None and recorder.queue_full:
         print('bridge-sim record: warning: not recorded, the write queue being full (the '
               f'peers sent faster than the disk took): {format_counts(recorder.queue_full)}; '

@@ -60,7 +60,14 @@ def main(args) -> int:
         print(f'lost: {sum(report.too_long.values())} messages too long for a chunk of '
               f'{MAX_CHUNK_BYTES} bytes were not copied ({parts})', file=sys.stderr,
               flush=True)
-    if not lost and not report.too_long:
+    if report.unlisted:
+        from msgs_adapter.mcap.metadata import MAX_METADATA_BYTES
+
+        print(f'lost: {len(report.unlisted)} topics ({sum(report.unlisted.values())} '
+              f"messages) were not copied: with them the copy's metadata.yaml would pass "
+              f'the {MAX_METADATA_BYTES} bytes the readers take (first: '
+              f'{plain(next(iter(report.unlisted)))})', file=sys.stderr, flush=True)
+    if not lost and not report.too_long and not report.unlisted:
         print('lost: nothing readable was lost' + (
             '' if report.was_finalized else
             " (messages still in the recorder's memory when it died, at most its last "

@@ -16,9 +16,9 @@ from bridge_sim.io.paths import controls_escaped, plain
 from bridge_sim.ros.guard import PeerGuard
 from bridge_sim.sim import topics as bridge_topics
 from msgs_adapter.mcap import BagWriteError, keep_last_qos, message_class, qos_yaml
-from msgs_adapter.mcap.errors import MessageTooLargeError
+from msgs_adapter.mcap.errors import MessageTooLargeError, TooManyTopicsError
 from msgs_adapter.mcap.limits import MAX_MESSAGE_BYTES
-from msgs_adapter.mcap.metadata import NOT_RECORDED_KEY, QUEUE_FULL_KEY
+from msgs_adapter.mcap.metadata import NOT_RECORDED_KEY, QUEUE_FULL_KEY, TOPICS_REFUSED_KEY
 
 #: messages received before the first /clock, kept to be stamped with its time: at most
 #: this many, and at most PRE_CLOCK_BYTES of them together
@@ -145,6 +145,7 @@ class Recorder:
         self.max_message_bytes = min(int(max_message_bytes), MAX_MESSAGE_BYTES)
         self.oversize: dict[str, int] = {}  # topic -> messages not recorded: too long
         self.queue_full: dict[str, int] = {}  # topic -> not recorded: the queue was full
+        self.topics_refused: set[str] = set()  # not recorded: metadata.yaml was full
         self._queue: deque = deque()
         self._queued_bytes = 0
         self._cond = threading.Condition()
@@ -165,7 +166,7 @@ class Recorder:
     def discover(self) -> None:
         """Subscribe to every wanted topic that now has a publisher."""
         for name, types in self.node.get_topic_names_and_types():
-            if name in self.subscriptions or not types:
+            if name in self.subscriptions or name in self.topics_refused or not types:
                 continue
             expected = self.wanted.get(name)
             if expected is None:
@@ -195,6 +196,11 @@ class Recorder:
             profiles = [p.qos_profile for p in pubs]
             try:
                 self.writer.add_topic(name, type_name, qos_yaml(profiles))
+            except TooManyTopicsError as exc:  # the bag's metadata.yaml is full
+                self.topics_refused.add(name)
+                self.writer.note(TOPICS_REFUSED_KEY, str(len(self.topics_refused)))
+                self._warn(name, str(exc))
+                continue
             except BagWriteError as exc:
                 self.error = self.error or exc
                 return

@@ -37,3 +37,8 @@ class UndecodableMessageError(McapFileError):
 class MessageTooLargeError(RecordingError):
     """A message longer than a recording holds (``limits.MAX_MESSAGE_BYTES``): not
     written; the bag goes on (unlike BagWriteError, it stops nothing)."""
+
+
+class TooManyTopicsError(RecordingError):
+    """A topic whose entry would take the bag's metadata.yaml past what the readers take
+    (``metadata.MAX_METADATA_BYTES``): not recorded; the bag goes on."""

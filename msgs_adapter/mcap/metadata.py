@@ -27,6 +27,9 @@ NOT_RECORDED_KEY = 'bridge_sim.not_recorded_oversize'
 #: custom_data: how many messages the recorder did not record because its write queue was
 #: full (the peers sent faster than the disk took)
 QUEUE_FULL_KEY = 'bridge_sim.not_recorded_queue_full'
+#: custom_data: how many topics were not recorded because their entries would have taken
+#: metadata.yaml past MAX_METADATA_BYTES
+TOPICS_REFUSED_KEY = 'bridge_sim.not_recorded_topics'
 
 
 class _PlainDumper(yaml.SafeDumper):

@@ -14,7 +14,13 @@ from pathlib import Path
 from bridge_sim.io.paths import plain
 
 from . import metadata as md
-from .errors import BagExistsError, BagWriteError, McapFileError, MessageTooLargeError
+from .errors import (
+    BagExistsError,
+    BagWriteError,
+    McapFileError,
+    MessageTooLargeError,
+    TooManyTopicsError,
+)
 from .limits import MAX_CHUNK_BYTES
 from .reader import Damage, MessageReader
 from .writer import BagWriter, check_new_bag
@@ -32,6 +38,8 @@ class RecoverReport:
     source_bytes: int = 0
     readable_bytes: int = 0  # source bytes up to the end of the last readable record
     too_long: dict[str, int] = field(default_factory=dict)  # topic -> messages not copied
+    # topic -> messages not copied: its entry would take metadata.yaml past its bound
+    unlisted: dict[str, int] = field(default_factory=dict)
 
     @property
     def message_count(self) -> int:
@@ -123,12 +131,20 @@ def recover(source: str | os.PathLike, output: str | os.PathLike | None = None, 
                 custom['bridge_sim.recovered_from'] = str(src)
                 writer = BagWriter(out, compression=compression, chunk_flush_s=3600.0,
                                    log_time=reader.log_time or 'wall', custom_data=custom)
+            if m.topic in report.unlisted:
+                report.unlisted[m.topic] += 1  # its topic did not fit metadata.yaml
+                continue
             if m.topic not in report.counts:
                 st = reader.states[-1]
                 typ, qos = st.channel_meta.get(m.topic, (m.type_name, ''))
                 schema = st.schemas.get(m.type_name)
-                writer.add_topic(m.topic, m.type_name, qos or None,
-                                 schema=schema[1] if schema else None)
+                try:
+                    writer.add_topic(m.topic, m.type_name, qos or None,
+                                     schema=schema[1] if schema else None)
+                except TooManyTopicsError:
+                    report.unlisted[m.topic] = 1
+                    writer.note(md.TOPICS_REFUSED_KEY, str(len(report.unlisted)))
+                    continue
                 report.counts[m.topic] = 0
             try:
                 writer.write(m.topic, m.type_name, m.data, m.log_time_ns, m.publish_time_ns,
@@ -151,8 +167,11 @@ def recover(source: str | os.PathLike, output: str | os.PathLike | None = None, 
             for st in reader.states:
                 for topic, (typ, qos) in st.channel_meta.items():
                     schema = st.schemas.get(typ)
-                    writer.add_topic(topic, typ, qos or None,
-                                     schema=schema[1] if schema else None)
+                    try:
+                        writer.add_topic(topic, typ, qos or None,
+                                         schema=schema[1] if schema else None)
+                    except TooManyTopicsError:
+                        report.unlisted[topic] = 0
     except BagWriteError as exc:  # the disk is full: no partial copy is left
         _give_up(writer, out, exc)
     finally:

@@ -50,6 +50,7 @@ class BagInfo:
     storage: str = 'mcap'
     not_recorded: int = 0  # messages the recorder did not record: too long (custom_data)
     queue_full: int = 0  # messages the recorder did not record: its write queue was full
+    topics_refused: int = 0  # topics not recorded: metadata.yaml would pass its bound
 
     @property
     def duration_ns(self) -> int:
@@ -124,7 +125,8 @@ def _bag_info(reader, per, channels, comp, chunks, profile, scanned, custom) -> 
         topics=topics, profile=profile, scanned=scanned, damage=tuple(reader.damage),
         log_time=md.log_time_kind(custom), storage=reader.storage,
         not_recorded=md.not_recorded(custom),
-        queue_full=md.not_recorded(custom, md.QUEUE_FULL_KEY))
+        queue_full=md.not_recorded(custom, md.QUEUE_FULL_KEY),
+        topics_refused=md.not_recorded(custom, md.TOPICS_REFUSED_KEY))
 
 
 def _summarize_indexed(reader: MessageReader) -> BagInfo:

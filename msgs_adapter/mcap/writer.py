@@ -15,7 +15,7 @@ from pathlib import Path
 from bridge_sim.io.paths import plain
 
 from . import metadata as md
-from .errors import BagExistsError, BagWriteError, MessageTooLargeError
+from .errors import BagExistsError, BagWriteError, MessageTooLargeError, TooManyTopicsError
 from .limits import MAX_CHUNK_BYTES, MAX_MESSAGE_BYTES, MESSAGE_RECORD_HEADER
 from .qos import default_qos, parse_qos_yaml, qos_yaml
 from .schemas import schema_text, type_hash
@@ -35,6 +35,21 @@ class _Topic:
     qos_text: str
     type_hash: str
     count: int = 0
+
+
+def _metadata_bytes(topic: md.TopicRecord, indent: int) -> int:
+    """The bytes ``topic`` adds to metadata.yaml at most (its entry at ``indent``, with
+    room for a message count of 20 digits)."""
+    text = md.dump_yaml([{'topic_metadata': {
+        'name': topic.name, 'type': topic.type_name,
+        'serialization_format': MESSAGE_ENCODING, 'offered_qos_profiles': topic.qos,
+        'type_description_hash': topic.type_hash}, 'message_count': 10**19}])
+    return len(text.encode('utf-8')) + indent * text.count('\n')
+
+
+#: room in metadata.yaml for what is not the topics: its fixed fields, times, counts and
+#: the custom_data entries noted during the recording
+METADATA_HEADROOM = 4096
 
 
 def check_new_bag(path: str | os.PathLike) -> Path:
@@ -128,6 +143,12 @@ class BagWriter:
         self._closed = False
         self.error: BagWriteError | None = None
         self._noted = False  # custom_data changed after the start (note())
+        # metadata.yaml's bytes so far, at most: a topic that would take it past what the
+        # readers take (md.MAX_METADATA_BYTES) is refused (TooManyTopicsError)
+        self._meta_bytes = len(md.metadata_text(md.bag_information(
+            self.mcap_path.name, [], 0, 0, self.custom_data)).encode('utf-8')) + \
+            METADATA_HEADROOM
+        self._refused: dict[str, int] = {}  # topics refused so: their entries' bytes
         self._raised = False
         self._sync_fd = -1
         # The .mcap name appears only once it holds the header and the bridge_sim record
@@ -213,15 +234,25 @@ class BagWriter:
             return t
         if not topic.startswith('/'):
             raise BagWriteError(f'topic {topic!r} must be a fully qualified name (leading /)')
-        qos = parse_qos_yaml(qos_text) if qos_text is not None else [default_qos()]
-        text = qos_yaml(qos) if qos else '[]'  # [] : no publisher's profile known
+        entry = self._refused.get(topic)
+        if entry is None:
+            qos = parse_qos_yaml(qos_text) if qos_text is not None else [default_qos()]
+            text = qos_yaml(qos) if qos else '[]'  # [] : no publisher's profile known
+            thash = type_hash(type_name)
+            entry = _metadata_bytes(md.TopicRecord(topic, type_name, qos, thash, 0), 4)
+        if topic in self._refused or self._meta_bytes + entry > md.MAX_METADATA_BYTES:
+            self._refused[topic] = entry
+            raise TooManyTopicsError(
+                f"{plain(topic)}: not recorded: with its {entry} bytes the bag's "
+                f'metadata.yaml would pass the {md.MAX_METADATA_BYTES} bytes the readers '
+                f'take ({len(self._topics)} topics recorded)')
+        self._meta_bytes += entry
         schema_id = self._schemas.get(type_name)
         if schema_id is None:
             data = schema if schema is not None else schema_text(type_name).encode('utf-8')
             schema_id = self._writer.register_schema(
                 name=type_name, encoding=SCHEMA_ENCODING, data=data)
             self._schemas[type_name] = schema_id
-        thash = type_hash(type_name)
         meta = {'offered_qos_profiles': text}
         if thash:
             meta['topic_type_hash'] = thash
