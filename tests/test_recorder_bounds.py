@@ -426,3 +426,31 @@ def test_a_bag_of_many_topics_keeps_its_metadata_within_what_the_readers_take(tm
     assert refused > 0
     assert (tmp_path / 'direct' / 'metadata.yaml').stat().st_size <= MAX_METADATA_BYTES
     assert len(list(read_messages(tmp_path / 'direct'))) == n - refused
+
+
+def test_a_chunk_skipped_unread_counts_the_messages_it_held(tmp_path):
+    """Another writer's 70 MB chunk (longer than a record may be) is skipped unread, as
+    before; the message indexes after it now count its message as lost, where replay said
+    '0 messages were skipped in 1 damaged part' and info showed no loss."""
+    from mcap.writer import CompressionType, Writer
+
+    from support.cli import run_cli
+
+    path = tmp_path / 'big.mcap'
+    with open(path, 'wb') as f:
+        w = Writer(f, chunk_size=1024, compression=CompressionType.NONE)
+        w.start(profile='ros2', library='another writer')
+        sid = _uint8_cdr_schema(w)
+        small = w.register_channel('/small', 'cdr', sid, {'offered_qos_profiles': ''})
+        big = w.register_channel('/big', 'cdr', sid, {'offered_qos_profiles': ''})
+        w.add_message(small, 1, cdr_bytes(2000), 1)
+        w.add_message(big, 2, cdr_bytes(70_000_000), 2)
+        w.add_message(small, 3, cdr_bytes(2000), 3)
+        w.finish()
+    reader = read_messages(path)
+    assert [m.topic for m in reader] == ['/small', '/small']
+    assert reader.skipped_messages == 1 and reader.truncated
+    for check in (['--check'], []):  # the summary's word is not taken for that chunk
+        info = run_cli('info', *check, path)
+        assert info.returncode == 0, info.stderr
+        assert 'DAMAGED (1 messages known lost)' in info.stdout

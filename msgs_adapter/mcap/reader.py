@@ -22,6 +22,7 @@ from .limits import MAX_CHUNK_BYTES, MAX_RECORD_BYTES
 from .schemas import message_class
 
 MAGIC = b'\x89MCAP0\r\n'
+CHUNK_OPCODE = 0x06
 
 
 class ChunkTooLargeError(McapFileError):
@@ -410,9 +411,10 @@ class _Scan:
         if hl[1] > MAX_RECORD_BYTES:
             reason = (f'declares {hl[1]} bytes, more than the {MAX_RECORD_BYTES} a record '
                       'may hold: skipped unread')
-        state.damage.append(Damage(state.path, 'corrupt record', pos,
-                                   f'opcode 0x{hl[0]:02x}: {reason}'))
-        self.lost = None
+        damage = Damage(state.path, 'corrupt record', pos, f'opcode 0x{hl[0]:02x}: {reason}')
+        state.damage.append(damage)
+        # a chunk skipped: the message indexes after it count what it held
+        self.lost = damage if hl[0] == CHUNK_OPCODE else None
         return pos + 9 + hl[1]  # skip it and go on with the next record
 
     def finish(self) -> None:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from . import metadata as md
 from .errors import McapFileError
+from .limits import MAX_CHUNK_BYTES, MAX_RECORD_BYTES
 from .reader import Damage, MessageReader
 
 
@@ -151,6 +152,9 @@ def _summarize_indexed(reader: MessageReader) -> BagInfo:
                     for k, v in rec.metadata.items():
                         custom.setdefault(k, v)
             counts = summary.statistics.channel_message_counts
+            if any(ci.uncompressed_size > MAX_CHUNK_BYTES or ci.chunk_length > MAX_RECORD_BYTES
+                   for ci in summary.chunk_indexes):  # the readers skip or refuse it:
+                raise McapFileError(f'{path}: a chunk past the bounds')  # say so (scan)
             chunks += len(summary.chunk_indexes)
             comp.update(ci.compression or 'none' for ci in summary.chunk_indexes)
             order = sorted(summary.chunk_indexes, key=lambda ci: ci.message_start_time)
