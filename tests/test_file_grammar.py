@@ -505,3 +505,36 @@ def test_the_calibrated_file_reads_back_and_names_its_design_escaped(twin_place,
     rc, out, err = _run(['analyze', '--config', tmp_path / 'cal.yaml'], monkeypatch, tmp_path)
     assert rc == 0, err[-1500:]
     assert f'{uc:.2f}' in out, (uc, out[-1500:])  # the forecast's central Uc, to 0.01 m/s
+
+
+#: the logger's wind column changed: name -> (row index, wind) -> new cell, expectation
+CALIBRATE_WIND_RULES = {
+    'wind_in_other_units': (lambda i, u: f'{25 * u:.6g}', 'refuse:wind'),
+    'wind_spikes_1e300': (lambda i, u: '1e300' if i % 1000 == 0 else f'{u:.6g}',
+                          'note:not a wind'),
+}
+
+
+@pytest.mark.parametrize('rule', list(CALIBRATE_WIND_RULES),
+                         ids=[f'calibrate-{r}' for r in CALIBRATE_WIND_RULES])
+def test_calibrate_wind_column_rule(rule, twin_place, tmp_path, monkeypatch):
+    """Winds that are no wind (above 200 m/s: identification.record.MAX_WIND_M_PER_S)
+    reach the physics in calibrate (the windows' winds are the fit's abscissa): a column
+    25x too large (km/h-like) was calibrated to a Uc of 540 m/s with exit 0, and one
+    1e300 reading in 1000 made its window's mean wind 1e297 m/s ('too few winds'). Now
+    such readings are ignored with a note: no wind left is one line, a few are dropped."""
+    change, expect = CALIBRATE_WIND_RULES[rule]
+    rows = twin_place['csv'].read_text().splitlines()
+    out = [rows[0]]
+    for i, row in enumerate(rows[1:]):
+        v = row.split(',')
+        v[1] = change(i, float(v[1]))
+        out.append(','.join(v))
+    f = tmp_path / 'logger.csv'
+    f.write_text('\n'.join(out) + '\n')
+    rc, out_, err = _run(['calibrate', f, '--config', twin_place['design'], *CALIBRATE_BASE,
+                          '--stations', G.TWIN_STATIONS], monkeypatch, tmp_path)
+    problem = judge(rc, out_, err, expect, None, 'calibrate')
+    assert problem is None, f'{rule}: {problem}'
+    if rc == 0:
+        assert not re.search(r'at winds [\d.]{6,}', out_), out_  # winds of a bridge

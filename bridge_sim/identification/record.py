@@ -38,6 +38,11 @@ MAX_NAN_FRACTION = 0.5
 #: missing, with a note, before any correlation or SVD sees it (a single 1e308 cell made
 #: the SVD fail to converge, and a Welch spectrum of inf)
 MAX_ABS_SAMPLE = 1e15
+#: a wind reading above this [m/s] is not a wind (the bridge node refuses any above its
+#: max_wind_speed, at most 200 m/s; the strongest gust measured is about 113 m/s): ignored
+#: with the NaN and negative ones. A record's wind column in other units (km/h x 1e5) or
+#: a few 1e300 spikes gave windows at 1e6 m/s and a 'calibrated' Uc of 2e6 m/s, exit 0
+MAX_WIND_M_PER_S = 200.0
 #: more than this fraction of repeated stamps is refused: the stamps do not say when the
 #: samples were taken (20 Hz data stamped in pairs would be analysed at 10 Hz); the
 #: bag readers' rule too (cli.identify_input.MAX_REPEATED_STAMPS)
@@ -249,9 +254,11 @@ def prepare(record: Record, *, resample: bool = False, channels=None) -> Record:
     out = out - np.nanmean(out, axis=0)
     wt, wv = record.wind_time_s, record.wind_m_per_s
     if wt is not None:
-        ok = np.isfinite(wt) & np.isfinite(wv) & (wv >= 0)
+        with np.errstate(invalid='ignore'):
+            ok = np.isfinite(wt) & np.isfinite(wv) & (wv >= 0) & (wv <= MAX_WIND_M_PER_S)
         if not ok.all():
-            notes.append(f'wind: {int((~ok).sum())} reading(s) NaN or negative: ignored')
+            notes.append(f'wind: {int((~ok).sum())} reading(s) NaN, negative or above '
+                         f'{MAX_WIND_M_PER_S:g} m/s (not a wind): ignored')
         wt, wv = wt[ok], wv[ok]
         order = np.argsort(wt, kind='stable')
         wt, wv = wt[order], wv[order]

@@ -201,6 +201,10 @@ CSV_RULES = {
     'cell_nul_byte': (lambda c: _cells(c, 2, [7], '0.1\x00'), 'refuse:'),
     'cell_50mb': (lambda c: _cells(c, 2, [9], '1' * 50_000_000), 'either:'),
     'wind_nan_everywhere': (lambda c: _cells(c, 1, range(2400), 'nan'), 'either:'),
+    # winds that are no wind (identification.record.MAX_WIND_M_PER_S): a column in other
+    # units, and a few 1e300 spikes (one made its window's mean wind 1e297 m/s)
+    'wind_above_200_everywhere': (lambda c: _cells(c, 1, range(2400), '500'), 'either:'),
+    'wind_spikes_1e300': (lambda c: _cells(c, 1, FEW, '1e300'), 'either:'),
     # time column
     'time_epoch_seconds': (lambda c: _time(c, lambda i: f'{EPOCH_S + i / FS:.1f}'), 'same'),
     'time_iso8601': (lambda c: _time(c, _iso), 'same'),
