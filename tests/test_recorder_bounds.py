@@ -454,3 +454,22 @@ def test_a_chunk_skipped_unread_counts_the_messages_it_held(tmp_path):
         info = run_cli('info', *check, path)
         assert info.returncode == 0, info.stderr
         assert 'DAMAGED (1 messages known lost)' in info.stdout
+
+
+def test_recover_stopped_midway_leaves_no_copy_that_looks_whole(tmp_path):
+    """SIGINT while recover copies: exit 130 and no copy. It left a finalised copy of
+    144 895 of 300 000 messages that info showed as a sound recording."""
+    src = tmp_path / 'src'
+    with BagWriter(src, compression='none') as w:
+        for k in range(200_000):
+            w.write('/d', BYTES, cdr_bytes(200), k)
+    out = tmp_path / 'copy'
+    proc = subprocess.Popen(['bridge-sim', 'recover', str(src), '-o', str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    first = proc.stdout.readline()  # '  10000 messages copied': the copy is under way
+    assert 'messages copied' in first, first + proc.stderr.read()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert 'Traceback' not in err
+    assert not out.exists()

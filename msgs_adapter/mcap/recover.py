@@ -90,14 +90,19 @@ class RecoverWriteError(BagWriteError):
     exit_code = 1
 
 
+def _remove(out: Path) -> None:
+    """Remove the copy recover made (it did not exist before: check_recover)."""
+    import shutil
+
+    shutil.rmtree(out, ignore_errors=True)
+
+
 def _give_up(writer: BagWriter | None, out: Path, exc: BagWriteError) -> None:
     """Remove the copy that could not be finished (recover made it: it did not exist
     before) and raise one error naming the output."""
-    import shutil
-
     if writer is not None:
         writer.close()
-    shutil.rmtree(out, ignore_errors=True)
+    _remove(out)
     why = str(exc).split(' (errno', 1)[0]
     raise RecoverWriteError(f'{why}: the copy {plain(str(out))} could not be finished and '
                             'was removed (the source is unchanged); free space, then run '
@@ -174,6 +179,11 @@ def recover(source: str | os.PathLike, output: str | os.PathLike | None = None, 
                         report.unlisted[topic] = 0
     except BagWriteError as exc:  # the disk is full: no partial copy is left
         _give_up(writer, out, exc)
+    except BaseException:  # a signal (KeyboardInterrupt), a file refused midway: the
+        if writer is not None:  # copy would look whole; none is left (only ours: a
+            writer.close()  # BagExistsError is another's directory, never removed)
+            _remove(out)
+        raise
     finally:
         reader.close()
         if writer is not None:
