@@ -260,10 +260,13 @@ def read_sensors(path, names=None, progress=None):
                 continue
     notes: list = [f'{n} {plain(topic)} message(s) that cannot be decoded skipped'
                    for topic, n in skipped.items() if n]
-    bad_wind = [w for w in wind if not (math.isfinite(w) and w >= 0)]
-    if bad_wind:  # as prepare does for identify: a NaN or negative reading is no wind
-        notes.append(f'wind: {len(bad_wind)} reading(s) NaN, infinite or negative: ignored')
-        wind = [w for w in wind if math.isfinite(w) and w >= 0]
+    from bridge_sim.identification.record import MAX_WIND_M_PER_S as top
+
+    bad_wind = [w for w in wind if not (math.isfinite(w) and 0 <= w <= top)]
+    if bad_wind:  # as prepare does for identify: a NaN, negative or > 200 m/s is no wind
+        notes.append(f'wind: {len(bad_wind)} reading(s) NaN, infinite, negative or above '
+                     f'{top:g} m/s (not a wind): ignored')
+        wind = [w for w in wind if math.isfinite(w) and 0 <= w <= top]
     data = imu.by_sensor(path, notes)
     for note in notes + _not_accelerations(data):
         print(f'bridge-sim spectrum: {note}', file=sys.stderr)

@@ -469,6 +469,8 @@ CDR_RULES = {  # name -> (make() -> bytes, on which topic ('imu', 'wind', 'descr
     'imu_1e308_accel': (lambda: imu_cdr(1e308), 'imu'),
     'wind_truncated': (lambda: b'\x00\x01\x00\x00\x00', 'wind'),
     'wind_nan': (lambda: b'\x00\x01\x00\x00' + struct.pack('<d', float('nan')), 'wind'),
+    # a finite reading that is no wind (identification.record.MAX_WIND_M_PER_S)
+    'wind_1e300': (lambda: b'\x00\x01\x00\x00' + struct.pack('<d', 1e300), 'wind'),
     'description_deep_json': (lambda: _string_cdr('[' * 50_000 + ']' * 50_000),
                               'description'),
     'description_not_json': (lambda: _string_cdr('{"bridge": '), 'description'),
