@@ -146,7 +146,7 @@ def test_a_window_too_short_for_fmin_is_refused_before_any_work(tmp_path):
 
 
 def test_notes_repeated_window_after_window_are_counted():
-    from bridge_sim.cli.calibrate import REPEATS_SHOWN, collapse_notes
+    from bridge_sim.cli.identify_input import REPEATS_SHOWN, collapse_notes
 
     notes = [f'window {50 * k}-{50 * k + 50} s skipped: window of 250 samples is too short'
              for k in range(10)] + ['window 0-50 s: mode 0.35 Hz is under-resolved',

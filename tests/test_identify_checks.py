@@ -68,3 +68,22 @@ def test_an_output_that_is_the_recording_is_refused(record):
     _refused(run_cli('identify', record, '--csv', record, '--force'), 'same file',
              'RECORDING')
     assert record.read_bytes() == before
+
+
+def test_a_window_too_short_for_the_default_fmin_is_one_note_with_a_count(record):
+    """--window 200 on 600 s at 20 Hz: each window's default band starts above 0.1 Hz
+    (identification.window.default_fmin: 40 / (200 - 8 x 10 / 20) = 0.204 Hz), and the
+    record says so once, counting the windows, with the window that would search from
+    0.1 Hz (4 x 10 / 0.1 + 8 x 10 / 20 = 404 s); the modes are still identified."""
+    from bridge_sim.identification.window import default_fmin
+
+    r = run_cli('identify', record, '--window', '200')
+    assert r.returncode == 0, r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if 'too short for 0.1 Hz' in ln]
+    assert len(lines) == 1, r.stderr
+    assert 'all 3 windows are' in lines[0]
+    assert f'starts at {default_fmin(200.0, 20.0):.3g} Hz' in lines[0]
+    assert default_fmin(200.0, 20.0) > 0.1 and default_fmin(404.0, 20.0) == 0.1 \
+        and default_fmin(403.0, 20.0) > 0.1  # the window the note names, to the second
+    assert 'a window of 404 s or more' in lines[0]
+    assert r.stdout.count(' Hz +- ') >= 3

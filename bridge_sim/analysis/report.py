@@ -271,15 +271,4 @@ def _paper_rows(params, shown, a_past, qs, cal) -> list[dict]:
             for k, q, o, p in rows]
 
 
-def finite_or_none(obj):
-    """JSON has no inf/nan: write them as null."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: finite_or_none(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [finite_or_none(v) for v in obj]
-    return obj
-
-
 # --- the text report ------------------------------------------------------------------------

@@ -24,6 +24,7 @@ from bridge_sim.calibration.fit import calibrate
 from bridge_sim.calibration.forecast import default_winds, outcome
 from bridge_sim.calibration.observations import CalibrationError, observations_from_windows
 from bridge_sim.errors import BridgeSimError
+from bridge_sim.io.output import finite_or_none
 from bridge_sim.physics.model.params import BridgeParams
 
 SCHEMA = 'bridge-sim-twin/1'
@@ -31,17 +32,6 @@ SCHEMA = 'bridge-sim-twin/1'
 #: with the forecast's default winds among them
 DIAGRAM_POINTS = 24
 DIAGRAM_TOP = 1.3
-
-
-def finite(x):
-    """JSON-safe: non-finite floats become None (recursively)."""
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {k: finite(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [finite(v) for v in x]
-    return x
 
 
 def diagram_winds(cal) -> list | None:
@@ -154,7 +144,7 @@ class LiveTwin:
             doc['calibration']['matches'] = len(cal.matches)
         else:
             doc['calibration'] = None
-        return finite(doc)
+        return finite_or_none(doc)
 
     def critical_low_m_per_s(self) -> float | None:
         """The lower end of the twin's Uc band (its value where it has no band), or None

@@ -89,12 +89,12 @@ def main(args) -> int:
         params = load_params(args.config)
     except RecursionError:
         raise R.AnalyzeError(f'{args.config}: nested too deeply to be a bridge file') from None
-    from bridge_sim.io import inputs_checked
+    from bridge_sim.io import finite_or_none, inputs_checked
 
     inputs_checked('analyze')
     report = R.analyse(params, args.modes)
     if args.json:
-        text = json.dumps(R.finite_or_none(report), indent=2, allow_nan=False)
+        text = json.dumps(finite_or_none(report), indent=2, allow_nan=False)
     else:
         text = format_report(report)
     try:

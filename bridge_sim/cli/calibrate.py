@@ -38,7 +38,6 @@ examples:
 """
 from __future__ import annotations
 
-import fnmatch
 import json
 import math
 import sys
@@ -57,20 +56,6 @@ FORECAST_WIND_RANGE = (0.01, 200.0)
 MAX_FORECAST_WINDS = 1000
 #: --stations: at most this many positions
 MAX_STATIONS = 10000
-
-
-def _window(text):
-    """An argparse type: a window [s] (``cli.common.window_seconds``)."""
-    from bridge_sim.cli.common import window_seconds
-
-    return window_seconds(text)
-
-
-def _hz(text):
-    """An argparse type: a frequency [Hz] (``cli.common.frequency_hz``)."""
-    from bridge_sim.cli.common import frequency_hz
-
-    return frequency_hz(text)
 
 
 def _samples(text):
@@ -110,6 +95,8 @@ def _pairs(text: str, flag: str) -> dict:
 
 
 def add_arguments(parser) -> None:
+    from bridge_sim.cli.identify_input import add_recording_args
+
     parser.add_argument('recordings', metavar='RECORDING', nargs='+',
                         help='MCAP bag(s) or CSV file(s) of the bridge at several winds')
     parser.add_argument('--config', metavar='DESIGN.yaml', required=True,
@@ -121,9 +108,6 @@ def add_arguments(parser) -> None:
     parser.add_argument('--prior', metavar='NAME=REL,...', default=None,
                         help='prior relative std of a free parameter (ln|value| normal '
                         'around the design value), e.g. A1=0.1,eta_b=0.3')
-    parser.add_argument('--window', metavar='SECONDS', type=_window, default=None,
-                        help='identification window [s] (default: at the changes of the '
-                        'mean wind, as identify)')
     parser.add_argument('--winds', metavar='U,...', default=None,
                         help='winds [m/s] of the forecast a+ (default: a quarter, half and '
                         'three quarters of the way from U* to Uc, and 1, 1.05, 1.1 and 1.2 '
@@ -133,18 +117,7 @@ def add_arguments(parser) -> None:
     parser.add_argument('--stations', metavar='NAME=M,...', default=None,
                         help="sensor positions from the left tower [m] (default: the "
                         "recording's bridge/description)")
-    parser.add_argument('--sensors', metavar='PATTERN', default=None,
-                        help="sensor names to use, a shell pattern (e.g. 'mid*')")
-    parser.add_argument('--fmin', metavar='HZ', type=_hz, default=None,
-                        help='lowest frequency identified [Hz] (default as identify)')
-    parser.add_argument('--fmax', metavar='HZ', type=_hz, default=None,
-                        help='highest frequency identified [Hz] (default as identify)')
-    parser.add_argument('--time-column', metavar='NAME', default='time_s',
-                        help='CSV: the time column (default time_s)')
-    parser.add_argument('--wind-column', metavar='NAME', default='wind_m_per_s',
-                        help='CSV: the anemometer column [m/s] (default wind_m_per_s)')
-    parser.add_argument('--resample', action='store_true',
-                        help='interpolate unevenly spaced stamps instead of refusing them')
+    add_recording_args(parser)
     parser.add_argument('--json', metavar='OUT', default=None, help='write the JSON report')
     parser.add_argument('--out', metavar='CALIBRATED.yaml', default=None,
                         help='write the calibrated bridge file')
@@ -173,6 +146,7 @@ def _check_before_work(args):
     from bridge_sim.calibration.model import check_free, default_free
     from bridge_sim.calibration.observations import check_stations
     from bridge_sim.cli.common import file_identity, inside
+    from bridge_sim.cli.identify_input import check_band
     from bridge_sim.io import check_name, check_output_file
     from bridge_sim.io.bridge import load_params
     from bridge_sim.physics.model.params import BridgeParams
@@ -208,8 +182,7 @@ def _check_before_work(args):
                 raise CliError(f'--{flag} {plain(p)} is inside the recording {plain(inside)}: '
                                'write outputs beside a bag, not into it')
             seen[key] = f'--{flag}'
-    if args.fmin is not None and args.fmax is not None and args.fmin >= args.fmax:
-        raise CliError(f'--fmin {args.fmin:g} Hz is not below --fmax {args.fmax:g} Hz')
+    check_band(args)
     if args.window is not None:
         from bridge_sim.identification.ssi import MIN_PERIODS
         from bridge_sim.identification.window import DEFAULT_FMIN
@@ -269,24 +242,10 @@ def _read(path, args, span):
     """(prepared Record, stations {name: m} or None) of one recording, as identify reads
     it; notes on stderr."""
     from bridge_sim.cli.identify import _progress as read_progress
-    from bridge_sim.cli.identify_input import _is_text, read_bag
-    from bridge_sim.identification import prepare, read_csv
+    from bridge_sim.cli.identify_input import read_record
 
-    stations = None
-    if _is_text(path):
-        rec = read_csv(path, time_column=args.time_column, wind_column=args.wind_column)
-        keep = None
-        if args.sensors:
-            keep = [c for c in rec.channels if fnmatch.fnmatchcase(c, args.sensors)]
-            if not keep:
-                raise CliError(f'{plain(path)}: no column matches --sensors '
-                               f"'{plain(args.sensors)}'")
-        rec = prepare(rec, resample=args.resample, channels=keep)
-    else:
-        raw, _custom, description = read_bag(path, args.sensors,
-                                             read_progress('read sensor messages'))
-        rec = prepare(raw, resample=args.resample)
-        stations = _recorded_stations(description, span)
+    rec, _custom, description = read_record(path, args, read_progress('read sensor messages'))
+    stations = _recorded_stations(description, span)
     for note in rec.notes:
         _say(f'{plain(path)}: {note}')
     return rec, stations
@@ -320,6 +279,7 @@ def _recorded_stations(description, span: float) -> dict | None:
 
 def _identify(path, rec, args):
     from bridge_sim.cli.identify import _progress as id_progress
+    from bridge_sim.cli.identify_input import check_band, collapse_notes
     from bridge_sim.identification import identify_record
     from bridge_sim.identification.plan import wind_windows
 
@@ -327,9 +287,7 @@ def _identify(path, rec, args):
         raise CliError(f'{plain(path)}: no wind record (a wind/speed topic or a '
                        f'{plain(args.wind_column)} column): calibrating needs the wind of each '
                        'window; give a recording with its wind')
-    if args.fmin is not None and args.fmin >= rec.fs / 2:
-        raise CliError(f'--fmin {args.fmin:g} Hz is at or beyond the Nyquist frequency '
-                       f'{rec.fs / 2:g} Hz of {plain(path)}')
+    check_band(args, rec.fs, path)
     spans = None
     if args.window is None:
         spans, notes = wind_windows(rec)
@@ -344,34 +302,6 @@ def _identify(path, rec, args):
     for note in collapse_notes(notes):
         _say(f'{plain(path)}: {note}')
     return windows
-
-
-#: a note repeated window after window ('window 0-50 s skipped: ...') is shown this many
-#: times, then counted
-REPEATS_SHOWN = 3
-
-
-def collapse_notes(notes) -> list:
-    """The notes with each window's repeat of the same reason ('window A-B s skipped:
-    REASON', 'window A-B s: REASON') shown REPEATS_SHOWN times, then one line counting
-    the rest: a 50 s --window over a day would print thousands of the same line."""
-    import re
-
-    out, seen, extra = [], {}, {}
-    for note in notes:
-        m = re.match(r'window [^:]*?( skipped)?: (.*)$', str(note))
-        key = None if m is None else (m.group(1), re.sub(r'[-+]?\d[\d.e+-]*', '#',
-                                                         m.group(2)))
-        if key is None or seen.get(key, 0) < REPEATS_SHOWN:
-            out.append(note)
-            if key is not None:
-                seen[key] = seen.get(key, 0) + 1
-        else:
-            extra[key] = extra.get(key, 0) + 1
-    for (skipped, _), n in extra.items():
-        out.append(f'... and {n} more window(s) {"skipped" if skipped else "noted"} for the '
-                   'same reason')
-    return out
 
 
 def _table(cal) -> list:
@@ -475,7 +405,7 @@ def _write_outputs(outs, args, cal, fc, free, used, observations, stamp) -> None
     written atomically, the plot first (the likeliest to fail: matplotlib, the largest
     file); a write that fails (a full disk) names the outputs already written."""
     from bridge_sim.errors import BridgeSimError
-    from bridge_sim.io import atomic_output, write_file_atomic
+    from bridge_sim.io import atomic_output, finite_or_none, write_file_atomic
 
     texts = {}
     if outs['out']:
@@ -497,7 +427,7 @@ def _write_outputs(outs, args, cal, fc, free, used, observations, stamp) -> None
                **fc.to_dict(),
                'calibration': cal.to_dict(),
                'observations': [o.to_dict() for o in observations]}
-        texts['json'] = json.dumps(_finite(doc), indent=1, allow_nan=False) + '\n'
+        texts['json'] = json.dumps(finite_or_none(doc), indent=1, allow_nan=False) + '\n'
     written = []
     for key in ('png', 'out', 'json'):
         if not outs[key]:
@@ -552,14 +482,3 @@ def alias_notes(cal, rates) -> list:
                            'without an anti-alias filter; not a mode the model lacks')
                 break
     return out
-
-
-def _finite(x):
-    """JSON-safe: non-finite floats become null."""
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {k: _finite(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_finite(v) for v in x]
-    return x

@@ -40,56 +40,25 @@ examples:
 """
 from __future__ import annotations
 
-import fnmatch
 import json
 import math
 import sys
 from pathlib import Path
 
-from bridge_sim.cli.identify_input import _is_text, read_bag, recorded_params
+from bridge_sim.cli.identify_input import (
+    add_recording_args,
+    check_band,
+    collapse_notes,
+    read_record,
+    recorded_params,
+)
 from bridge_sim.errors import CliError
 from bridge_sim.io.paths import plain
 
 
-def _window(text):
-    """An argparse type: a window [s] (``cli.common.window_seconds``)."""
-    from bridge_sim.cli.common import window_seconds
-
-    return window_seconds(text)
-
-
-def _hz(text):
-    """An argparse type: a frequency [Hz] (``cli.common.frequency_hz``)."""
-    from bridge_sim.cli.common import frequency_hz
-
-    return frequency_hz(text)
-
-
 def add_arguments(parser) -> None:
     parser.add_argument('recording', metavar='RECORDING', help='MCAP bag or CSV file')
-    parser.add_argument('--window', metavar='SECONDS', type=_window, default=None,
-                        help='identification window [s]; a tail under half a window is '
-                        'left out (default: with a wind record, windows at the changes '
-                        'of the mean wind, none over 3600 s, or of 1800 s where it does '
-                        'not change: see above; without one, the whole record)')
-    parser.add_argument('--sensors', metavar='PATTERN', default=None,
-                        help="sensor names to use, a shell pattern (e.g. 'mid*')")
-    parser.add_argument('--fmin', metavar='HZ', type=_hz, default=None,
-                        help='lowest frequency searched [Hz] (default 0.1, or higher for a '
-                        'window too short for it: about 40 periods of fmin a window; a '
-                        'note says so)')
-    parser.add_argument('--fmax', metavar='HZ', type=_hz, default=None,
-                        help='highest frequency searched [Hz] (default 0.4 x the sampling '
-                        'rate; where lags spanning half a period of fmin cannot reach it, '
-                        'the band is identified in two parts and a note says so); a low '
-                        'one decimates the record first')
-    parser.add_argument('--time-column', metavar='NAME', default='time_s',
-                        help='CSV: the time column, seconds or ISO 8601 date-times '
-                        '(default time_s)')
-    parser.add_argument('--wind-column', metavar='NAME', default='wind_m_per_s',
-                        help='CSV: the anemometer column [m/s] (default wind_m_per_s)')
-    parser.add_argument('--resample', action='store_true',
-                        help='interpolate unevenly spaced stamps instead of refusing them')
+    add_recording_args(parser)
     parser.add_argument('--json', metavar='OUT', default=None, help='write the JSON result')
     parser.add_argument('--csv', metavar='OUT', default=None,
                         help='write one row per window and mode')
@@ -135,9 +104,7 @@ def _check_before_work(args, outs, path):
     output that is the recording, an empty band; --config is loaded here."""
     import os
 
-    if args.fmin is not None and args.fmax is not None and args.fmin >= args.fmax:
-        raise CliError(f'--fmin {args.fmin:g} Hz is not below --fmax {args.fmax:g} Hz: the '
-                       'band searched would be empty; give fmin < fmax')
+    check_band(args)
     from bridge_sim.cli.common import file_identity, inside
 
     seen = {file_identity(path): 'RECORDING'}
@@ -161,14 +128,6 @@ def _check_before_work(args, outs, path):
     return None
 
 
-def _nyquist(args, fs: float) -> None:
-    """A band wholly beyond the record's Nyquist frequency is refused before the work."""
-    if args.fmin is not None and args.fmin >= fs / 2:
-        raise CliError(f'--fmin {args.fmin:g} Hz is at or beyond the Nyquist frequency '
-                       f'{fs / 2:g} Hz of the record ({fs:g} Hz): nothing can be identified '
-                       'there; lower --fmin')
-
-
 def _write(p: Path, text: str, args, flag: str) -> None:
     from bridge_sim.io import write_file_atomic
 
@@ -180,8 +139,6 @@ def main(args) -> int:
         IdentificationError,
         forecast,
         identify_record,
-        prepare,
-        read_csv,
     )
     from bridge_sim.identification.plan import wind_windows
     from bridge_sim.io import check_output_file
@@ -198,30 +155,15 @@ def main(args) -> int:
         raise CliError(f'{path}: no such file or directory')
     config = _check_before_work(args, outs, path)
     inputs_checked('identify')
-    custom, description = {}, None
     try:
-        if _is_text(path):  # a CSV (any name: .csv, .txt, .dat, ...), not an MCAP file
-            rec = read_csv(path, time_column=args.time_column,
-                           wind_column=args.wind_column)
-            if args.sensors:
-                keep = [c for c in rec.channels if fnmatch.fnmatchcase(c, args.sensors)]
-                if not keep:
-                    raise CliError(f'{path}: no column matches --sensors '
-                                         f'{args.sensors!r} '
-                                         f'({", ".join(map(plain, rec.channels))})')
-                rec = prepare(rec, resample=args.resample, channels=keep)
-            else:
-                rec = prepare(rec, resample=args.resample)
-        else:
-            raw, custom, description = read_bag(path, args.sensors,
-                                                _progress('read sensor messages'))
-            rec = prepare(raw, resample=args.resample)
+        rec, custom, description = read_record(path, args,
+                                               _progress('read sensor messages'))
         for note in rec.notes:
             print(f'bridge-sim identify: {note}', file=sys.stderr)
         if rec.wind_time_s is None:
             print('bridge-sim identify: no wind record (wind/speed topic or wind_m_per_s '
                   'column): modes only, no forecast', file=sys.stderr)
-        _nyquist(args, rec.fs)
+        check_band(args, rec.fs)
         total = len(rec.time_s) / rec.fs
         spans = None
         if args.window is None and rec.wind_time_s is not None and rec.wind_time_s.size:
@@ -235,7 +177,7 @@ def main(args) -> int:
                                          fmin_hz=args.fmin, fmax_hz=args.fmax)
     except IdentificationError as exc:
         raise CliError(f'{path}: {exc}') from None
-    for note in notes:
+    for note in collapse_notes(notes):
         print(f'bridge-sim identify: {note}', file=sys.stderr)
     if not any(w.modes for w in windows):  # nothing identified: not a success (31.7)
         why = 'every window was skipped' if not windows else \

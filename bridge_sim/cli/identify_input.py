@@ -1,6 +1,8 @@
-"""What ``bridge-sim identify``, ``spectrum`` and ``view`` read: a recording's
-accelerometers, wind and bridge, from an MCAP bag or any text file (a CSV, read by
-``bridge_sim.identification.read_csv``)."""
+"""What ``bridge-sim identify``, ``calibrate``, ``spectrum`` and ``view`` read: a
+recording's accelerometers, wind and bridge, from an MCAP bag or any text file (a CSV,
+read by ``bridge_sim.identification.read_csv``); the one argument group of identify and
+calibrate that says how (``add_recording_args``) and the one reader it drives
+(``read_record``)."""
 from __future__ import annotations
 
 import fnmatch
@@ -63,6 +65,111 @@ def recorded_params(description: str | dict | None, custom: dict, prog: str):
         print(f"{prog}: warning: the recording's bridge description is unreadable "
               f'({exc}); no model', file=sys.stderr)
         return None
+
+
+def _window(text):
+    """An argparse type: a window [s] (``cli.common.window_seconds``)."""
+    from bridge_sim.cli.common import window_seconds
+
+    return window_seconds(text)
+
+
+def _hz(text):
+    """An argparse type: a frequency [Hz] (``cli.common.frequency_hz``)."""
+    from bridge_sim.cli.common import frequency_hz
+
+    return frequency_hz(text)
+
+
+def add_recording_args(parser) -> None:
+    """The recording options of ``identify`` and ``calibrate``: the windows, the sensors,
+    the band and the CSV's columns (one group: both read a recording the same way)."""
+    g = parser.add_argument_group('how the recording is read and identified')
+    g.add_argument('--window', metavar='SECONDS', type=_window, default=None,
+                   help='identification window [s]; a tail under half a window is left '
+                   'out (default: with a wind record, windows at the changes of the mean '
+                   'wind, none over 3600 s, or of 1800 s where it does not change; without '
+                   'one, the whole record)')
+    g.add_argument('--sensors', metavar='PATTERN', default=None,
+                   help="sensor names to use, a shell pattern (e.g. 'mid*')")
+    g.add_argument('--fmin', metavar='HZ', type=_hz, default=None,
+                   help='lowest frequency searched [Hz] (default 0.1, or higher for a '
+                   'window too short for it: about 40 periods of fmin a window; a note '
+                   'says so)')
+    g.add_argument('--fmax', metavar='HZ', type=_hz, default=None,
+                   help='highest frequency searched [Hz] (default 0.4 x the sampling rate; '
+                   'where lags spanning half a period of fmin cannot reach it, the band is '
+                   'identified in two parts and a note says so); a low one decimates the '
+                   'record first')
+    g.add_argument('--time-column', metavar='NAME', default='time_s',
+                   help='CSV: the time column, seconds or ISO 8601 date-times (default '
+                   'time_s)')
+    g.add_argument('--wind-column', metavar='NAME', default='wind_m_per_s',
+                   help='CSV: the anemometer column [m/s] (default wind_m_per_s)')
+    g.add_argument('--resample', action='store_true',
+                   help='interpolate unevenly spaced stamps instead of refusing them')
+
+
+def read_record(path, args, progress=None):
+    """(prepared Record, custom_data, bridge/description text or None) of one recording
+    read with ``add_recording_args``' options: a CSV (any text file) by its columns, or a
+    bag; --sensors applied (CliError naming the channels when none matches). The notes
+    of the preparation are in ``Record.notes``: the caller prints them."""
+    from bridge_sim.identification import prepare, read_csv
+
+    if _is_text(path):  # a CSV (any name: .csv, .txt, .dat, ...), not an MCAP file
+        rec = read_csv(path, time_column=args.time_column, wind_column=args.wind_column)
+        keep = None
+        if args.sensors:
+            keep = [c for c in rec.channels if fnmatch.fnmatchcase(c, args.sensors)]
+            if not keep:
+                raise CliError(f'{plain(path)}: no column matches --sensors '
+                               f"'{plain(args.sensors)}' ({', '.join(map(plain, rec.channels))})")
+        return prepare(rec, resample=args.resample, channels=keep), {}, None
+    raw, custom, description = read_bag(path, args.sensors, progress)
+    return prepare(raw, resample=args.resample), custom, description
+
+
+def check_band(args, fs: float | None = None, path=None) -> None:
+    """--fmin below --fmax (before any work), and, given the record's rate ``fs``, --fmin
+    below its Nyquist frequency (nothing can be identified beyond it): CliError."""
+    if fs is None:
+        if args.fmin is not None and args.fmax is not None and args.fmin >= args.fmax:
+            raise CliError(f'--fmin {args.fmin:g} Hz is not below --fmax {args.fmax:g} Hz: '
+                           'the band searched would be empty; give fmin < fmax')
+    elif args.fmin is not None and args.fmin >= fs / 2:
+        of = 'the record' if path is None else plain(path)
+        raise CliError(f'--fmin {args.fmin:g} Hz is at or beyond the Nyquist frequency '
+                       f'{fs / 2:g} Hz of {of} ({fs:g} Hz): nothing can be identified '
+                       'there; lower --fmin')
+
+
+#: a note repeated window after window ('window 0-50 s skipped: ...') is shown this many
+#: times, then counted
+REPEATS_SHOWN = 3
+
+
+def collapse_notes(notes) -> list:
+    """The notes with each window's repeat of the same reason ('window A-B s skipped:
+    REASON', 'window A-B s: REASON') shown REPEATS_SHOWN times, then one line counting
+    the rest: a 50 s --window over a day would print thousands of the same line."""
+    import re
+
+    out, seen, extra = [], {}, {}
+    for note in notes:
+        m = re.match(r'window [^:]*?( skipped)?: (.*)$', str(note))
+        key = None if m is None else (m.group(1), re.sub(r'[-+]?\d[\d.e+-]*', '#',
+                                                         m.group(2)))
+        if key is None or seen.get(key, 0) < REPEATS_SHOWN:
+            out.append(note)
+            if key is not None:
+                seen[key] = seen.get(key, 0) + 1
+        else:
+            extra[key] = extra.get(key, 0) + 1
+    for (skipped, _), n in extra.items():
+        out.append(f'... and {n} more window(s) {"skipped" if skipped else "noted"} for the '
+                   'same reason')
+    return out
 
 
 #: Imu messages of one sensor that may repeat a header stamp (kept: the first) before

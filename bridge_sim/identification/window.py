@@ -193,7 +193,8 @@ def identify_window(acc, fs: float, *, channels=None,
                     max_order: int = DEFAULT_ORDER, blocks: int = 10,
                     min_fraction: float = 0.25, start_s: float = 0.0,
                     wind_m_per_s: float | None = None,
-                    references: int = MAX_REFS, _low_edge: bool = True) -> WindowResult:
+                    references: int = MAX_REFS, _low_edge: bool = True,
+                    _fmin_note: bool = True) -> WindowResult:
     """SSI-cov modes of one window of evenly sampled accelerations.
 
     Parameters
@@ -236,7 +237,7 @@ def identify_window(acc, fs: float, *, channels=None,
     notes = []
     if fmin_hz is None:
         fmin_hz = default_fmin(n / fs, fs, blocks)
-        if fmin_hz > DEFAULT_FMIN:
+        if fmin_hz > DEFAULT_FMIN and _fmin_note:  # (identify_record: one note for all)
             notes.append(f'window {span(start_s, start_s + n / fs)}: too short for '
                          f'{DEFAULT_FMIN:g} Hz: the band starts at {fmin_hz:.3g} Hz (give a '
                          'longer window to search lower)')
@@ -364,13 +365,21 @@ def identify_record(record: Record, window_s: float | None = None, *,
             fixed_windows(n, record.fs, window_s,
                           record.origin_s + float(record.time_s[0]) if n else 0.0)
     o = record.origin_s  # the user's time origin: added to what is shown only
+    raised = []  # the default fmin of each window too short for DEFAULT_FMIN [Hz]
+    own_fmin = options.get('fmin_hz') is None
+    blocks = options.get('blocks', 10)
     for w, (a, b) in enumerate(spans):
         t0 = float(record.time_s[a])
         t1 = t0 + (b - a) / record.fs
         wind = record.mean_wind(t0, t1)
+        if own_fmin:
+            f = default_fmin((b - a) / record.fs, record.fs, blocks)
+            if f > DEFAULT_FMIN:
+                raised.append(f)
         try:
             res = identify_window(record.acc[a:b], record.fs, channels=record.channels,
-                                  start_s=o + t0, wind_m_per_s=wind, **options)
+                                  start_s=o + t0, wind_m_per_s=wind, _fmin_note=False,
+                                  **options)
         except IdentificationError as exc:
             notes.append(f'window {span(o + t0, o + t1)} skipped: {exc}')
         else:
@@ -381,4 +390,20 @@ def identify_record(record: Record, window_s: float | None = None, *,
             out.append(res)
         if progress is not None:
             progress(w + 1, len(spans))
+    if raised:
+        notes.insert(0, fmin_raised_note(raised, len(spans), record.fs, blocks))
     return out, notes
+
+
+def fmin_raised_note(raised, total: int, fs: float, blocks: int = 10) -> str:
+    """One note for the windows too short for DEFAULT_FMIN (their default fmins
+    ``raised`` [Hz], of ``total`` windows): how many, where their band starts, and the
+    window that searches from DEFAULT_FMIN (``default_fmin`` solved for the duration)."""
+    lo, hi = min(raised), max(raised)
+    starts = f'{lo:.3g} Hz' if f'{lo:.3g}' == f'{hi:.3g}' else f'{lo:.3g}-{hi:.3g} Hz'
+    need = 4 * blocks / DEFAULT_FMIN + 8 * blocks / fs
+    which = 'the window is' if total == 1 else \
+        f'all {total} windows are' if len(raised) == total else \
+        f'{len(raised)} of {total} windows are'
+    return (f'{which} too short for {DEFAULT_FMIN:g} Hz: the band starts at {starts} (a '
+            f'window of {need:.0f} s or more searches from {DEFAULT_FMIN:g} Hz)')

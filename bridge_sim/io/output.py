@@ -13,6 +13,7 @@ The rules (docs/hardening.md states them for users):
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import secrets
 from collections.abc import Iterator
@@ -171,3 +172,17 @@ def write_file_atomic(path, data: str | bytes, *, force: bool = False,
     with atomic_output(path, force=force, flag=flag) as tmp, open(tmp, 'wb') as fh:
         fh.write(raw)
     return Path(path)
+
+
+def finite_or_none(obj):
+    """A document made JSON-safe: JSON has no inf or nan, so every non-finite float in
+    ``obj`` (dicts, lists and tuples walked) becomes None, written as null; the one rule
+    of every JSON file and document bridge-sim writes from numbers (analyze --json,
+    calibrate --json, the twin's monitor/twin)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: finite_or_none(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite_or_none(v) for v in obj]
+    return obj
