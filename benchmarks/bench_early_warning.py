@@ -58,7 +58,7 @@ from dataclasses import dataclass
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
 import numpy as np  # noqa: E402
-from common import cpu_model  # noqa: E402
+from common import cpu_model, fmt  # noqa: E402
 
 from bridge_sim.identification import forecast, identify_window  # noqa: E402
 from bridge_sim.identification.errors import IdentificationError  # noqa: E402
@@ -312,9 +312,9 @@ def damping_table(results) -> None:
                 se = e.std(ddof=1) / math.sqrt(n) if n > 1 else math.nan
                 sd = e.std(ddof=1) if n > 1 else math.nan
                 print(f'| {name} | {k.split()[1]} s | {fr:g} | {100 * rows[0]["zeta"]:.2f} '
-                      f'% | {n} / {len(rows)} | {_fmt(100 * e.mean() if n else math.nan, "+.1f")}'
-                      f' +- {_fmt(100 * se, ".1f")} % | {_fmt(100 * sd, ".1f", " %")} | '
-                      f'{_fmt(sd / rows[0]["floor"], ".2f")} |', flush=True)
+                      f'% | {n} / {len(rows)} | {fmt(100 * e.mean() if n else math.nan, "+.1f")}'
+                      f' +- {fmt(100 * se, ".1f")} % | {fmt(100 * sd, ".1f", " %")} | '
+                      f'{fmt(sd / rows[0]["floor"], ".2f")} |', flush=True)
 
 
 def run_battery(cases, seeds: int, lengths, monitor_lengths, progress=print) -> dict:
@@ -378,20 +378,16 @@ def _key_order(k: str):
     return kind, float(k.split()[-2])
 
 
-def _fmt(x, spec: str, unit: str = '') -> str:
-    return '-' if x is None or not math.isfinite(x) else f'{x:{spec}}{unit}'
-
-
 def print_table(rows) -> None:
     print('| case | runs | outlooks | with a warning | false safety | critical named | '
           'forecasts | mean error | std | worst | within 5 % | band holds Uc |')
     print('| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |')
     for name, k, s in rows:
         print(f'| {name} | {k} | {s["outlooks"]} | {s["with_warning"]} | '
-              f'{s["false_safety"]} ({_fmt(100 * s["false_safety_rate"], ".0f", " %")}) | '
-              f'{s["named_critical"]} ({_fmt(100 * s["named_critical_rate"], ".0f", " %")})'
-              f' | {s["forecasts"]} | {_fmt(s["error_mean_pct"], "+.1f", " %")} | '
-              f'{_fmt(s["error_std_pct"], ".1f")} | {_fmt(s["error_worst_pct"], "+.1f")} | '
+              f'{s["false_safety"]} ({fmt(100 * s["false_safety_rate"], ".0f", " %")}) | '
+              f'{s["named_critical"]} ({fmt(100 * s["named_critical_rate"], ".0f", " %")})'
+              f' | {s["forecasts"]} | {fmt(s["error_mean_pct"], "+.1f", " %")} | '
+              f'{fmt(s["error_std_pct"], ".1f")} | {fmt(s["error_worst_pct"], "+.1f")} | '
               f'{s["within_5pct"]} | {s["band_holds"]} |', flush=True)
 
 

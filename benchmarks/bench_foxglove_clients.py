@@ -21,11 +21,9 @@ small); bytes received are counted to show that they are served.
 from __future__ import annotations
 
 import argparse
-import base64
 import json
 import os
 import selectors
-import signal
 import socket
 import struct
 import subprocess
@@ -37,26 +35,9 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ['OPENBLAS_NUM_THREADS'] = '1'
 os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
 
-SUBPROTOCOLS = 'foxglove.sdk.v1, foxglove.websocket.v1'
+from common import cpu_model, cpu_seconds, rss_mb, stop  # noqa: E402
 
-
-def cpu_model() -> str:
-    for line in Path('/proc/cpuinfo').read_text().splitlines():
-        if line.startswith('model name'):
-            return line.split(':', 1)[1].strip()
-    return 'unknown CPU'
-
-
-def cpu_seconds(pid: int) -> float:
-    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
-
-
-def rss_mb(pid: int) -> float:
-    for line in Path(f'/proc/{pid}/status').read_text().splitlines():
-        if line.startswith('VmRSS:'):
-            return int(line.split()[1]) / 1024
-    return float('nan')
+from bridge_sim.ros.foxglove_client import client_frame, connect  # noqa: E402
 
 
 def free_port() -> int:
@@ -72,21 +53,7 @@ class Client:
 
     def __init__(self, port: int, reading: bool):
         self.reading = reading
-        self.sock = socket.create_connection(('127.0.0.1', port), timeout=30)
-        key = base64.b64encode(os.urandom(16)).decode()
-        self.sock.sendall((f'GET / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n'
-                           'Upgrade: websocket\r\nConnection: Upgrade\r\n'
-                           f'Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n'
-                           f'Sec-WebSocket-Protocol: {SUBPROTOCOLS}\r\n\r\n').encode())
-        buf = b''
-        while b'\r\n\r\n' not in buf:
-            chunk = self.sock.recv(4096)
-            if not chunk:
-                raise ConnectionError('closed during the handshake')
-            buf += chunk
-        head, _, self.buf = buf.partition(b'\r\n\r\n')
-        if b' 101 ' not in head.split(b'\r\n', 1)[0] + b' ':
-            raise ConnectionError(head.split(b'\r\n', 1)[0].decode('latin-1'))
+        self.sock, _, self.buf = connect('127.0.0.1', port, timeout=30)
         self.received = 0
 
     def _frame(self):
@@ -122,12 +89,8 @@ class Client:
                     channels.update({c['id']: c['topic'] for c in msg['channels']})
                     first = first or time.monotonic()
         subs = [{'id': i + 1, 'channelId': cid} for i, cid in enumerate(sorted(channels))]
-        payload = json.dumps({'op': 'subscribe', 'subscriptions': subs}).encode()
-        mask = os.urandom(4)
-        n = len(payload)
-        head = bytes([0x81]) + (bytes([0x80 | n]) if n < 126 else
-                                bytes([0x80 | 126]) + struct.pack('>H', n))
-        self.sock.sendall(head + mask + bytes(c ^ mask[i % 4] for i, c in enumerate(payload)))
+        self.sock.sendall(client_frame(1, json.dumps({'op': 'subscribe',
+                                                      'subscriptions': subs}).encode()))
         self.sock.setblocking(False)
         return len(subs)
 
@@ -257,15 +220,6 @@ def start_node(port: int, factor: float, prefix: Path | None) -> subprocess.Pope
         args[5:5] = ['--foxglove-clients', '1000']  # the whole audience served (a baseline
         # from before the cap has none)
     return subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-
-
-def stop(proc):
-    proc.send_signal(signal.SIGINT)
-    try:
-        proc.wait(timeout=20)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
 
 
 class Listener:

@@ -41,7 +41,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -54,7 +53,7 @@ os.environ['OPENBLAS_NUM_THREADS'] = '1'
 os.environ.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
 
 import numpy as np  # noqa: E402
-from common import cpu_model, rounds_against  # noqa: E402
+from common import cpu_model, cpu_seconds, rounds_against, stop  # noqa: E402
 
 TARGETS = """Targets (issue 4): rate within 1 % of requested; p99 latency < 5 ms at N = 128 /
 50 Hz; real-time factor >= 2000 sustained while publishing at 50 Hz with /clock on.
@@ -98,11 +97,6 @@ def version() -> str:
     return f'commit {head or "unknown"}{" +changes" if dirty else ""}, rclpy {rclpy}'
 
 
-def cpu_seconds(pid: int) -> float:
-    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
-
-
 #: `bridge-sim` with another tree's source first on the path (``--against``; before the
 #: current directory, which ``python -c`` puts first, and this .venv's editable install)
 _CONSOLE = ('import sys; sys.path.insert(0, {tree!r}); from bridge_sim.cli.main import main; '
@@ -138,14 +132,6 @@ def start_node(params: dict, prefix: Path | None = None,
     for k, v in params.items():
         args += ['-p', f'{k}:={v}']
     return subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
-
-
-def stop(proc):
-    proc.send_signal(signal.SIGINT)
-    try:
-        proc.wait(timeout=15)
-    except subprocess.TimeoutExpired:
-        proc.kill()
 
 
 #: every deck topic and its type, for the "all subscribed" cases

@@ -50,6 +50,7 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
+from common import cpu_seconds  # noqa: E402
 
 SCALARS = ('wind/speed', 'deck/modal_amplitude', 'msm/amplitude', 'msm/steady_amplitude')
 N_NODES = 129
@@ -275,15 +276,6 @@ def publisher_main(args) -> int:
     node.destroy_node()
     rclpy.try_shutdown()
     return 0
-
-
-def cpu_seconds(pid: int) -> float:
-    """utime + stime of a live process [s] (Linux /proc)."""
-    try:
-        fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-        return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
-    except (OSError, IndexError, ValueError):
-        return float('nan')
 
 
 def live_benchmark(args, workdir: Path) -> dict:

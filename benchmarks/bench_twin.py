@@ -59,7 +59,7 @@ from pathlib import Path
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
 import numpy as np  # noqa: E402
-from common import cpu_model  # noqa: E402
+from common import cpu_model, fmt  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -634,24 +634,20 @@ def line(r: dict) -> str:
 
     def est(b):
         return '-' if not b or b.get('value') is None else \
-            f'{b["value"]:.1f} [{_f(b.get("low"))}, {_f(b.get("high"))}]'
+            f'{b["value"]:.1f} [{fmt(b.get("low"))}, {fmt(b.get("high"))}]'
     parts = [f'Uc {s["Uc_true"]:.2f} (FD {s["Uc_fd_true"]:.2f})',
-             f'data-only {est(p["Uc"])} {_f(p["Uc_error_pct"], "+.1f")} %'
+             f'data-only {est(p["Uc"])} {fmt(p["Uc_error_pct"], "+.1f")} %'
              + (' FALSE SAFETY' if p['false_safety'] else '')]
     if t['available']:
-        parts.append(f'twin {est(t["Uc"])} {_f(t["Uc_error_pct"], "+.1f")} %; U* '
-                     f'{_f(s["U_star_true"])} twin {est(t["U_star"])}')
+        parts.append(f'twin {est(t["Uc"])} {fmt(t["Uc_error_pct"], "+.1f")} %; U* '
+                     f'{fmt(s["U_star_true"])} twin {est(t["U_star"])}')
         if t['amplitudes']:
             a = t['amplitudes'][0]
-            parts.append(f'a+({a["wind_m_per_s"]:.1f}) FD {_f(a["fd_true"], ".3f")} m, twin '
-                         f'{_f(a["value"], ".3f")} m')
+            parts.append(f'a+({a["wind_m_per_s"]:.1f}) FD {fmt(a["fd_true"], ".3f")} m, twin '
+                         f'{fmt(a["value"], ".3f")} m')
     else:
         parts.append(f'twin: {t["why"]}')
     return '; '.join(parts)
-
-
-def _f(x, spec: str = '.1f') -> str:
-    return '-' if x is None or not math.isfinite(x) else f'{x:{spec}}'
 
 
 def print_summary(rows) -> None:
@@ -679,19 +675,19 @@ def print_summary(rows) -> None:
                 f'{x["held"]} / {x["bands"]} ({100 * x["coverage"]:.0f} %; 95 % range '
                 f'{100 * x["coverage_range"][0]:.0f}-{100 * x["coverage_range"][1]:.0f} %'
                 f'{verdict})')
-            print(f'| {label} | {q} | {how} | {x["n"]} | {_f(x["mean_pct"], "+.1f")} % | '
-                  f'{_f(x["rms_pct"], ".1f")} % | {_f(x["worst_pct"], "+.1f")} % | '
+            print(f'| {label} | {q} | {how} | {x["n"]} | {fmt(x["mean_pct"], "+.1f")} % | '
+                  f'{fmt(x["rms_pct"], ".1f")} % | {fmt(x["worst_pct"], "+.1f")} % | '
                   f'{"-" if x["within_goal"] is None else x["within_goal"]} (<= {goal:g} %)'
                   f' | {cov} |', flush=True)
     print(f'\na+ (FD truth) by forecast wind, {rows[-1][0]}:')
     for k, x in rows[-1][1]['a_plus_by_wind'].items():
         print(f'  {k}: n {x["n"]} (no FD cycle there: {x["missing"]}), mean '
-              f'{_f(x["mean_pct"], "+.1f")} %, RMS {_f(x["rms_pct"], ".1f")} %, band holds '
+              f'{fmt(x["mean_pct"], "+.1f")} %, RMS {fmt(x["rms_pct"], ".1f")} %, band holds '
               f'{x["held"]} / {x["bands"]}', flush=True)
     print(f'\ncalibrated parameters against the true bridge, {rows[-1][0]}:')
     for k, x in rows[-1][1]['parameters'].items():
-        print(f'  {k}: error mean {_f(x["mean_pct"], "+.1f")} %, RMS {_f(x["rms_pct"], ".1f")}'
-              f' %; RMS (estimate - truth) / std {_f(x["rms_z"], ".2f")}; within 1.645 std '
+        print(f'  {k}: error mean {fmt(x["mean_pct"], "+.1f")} %, RMS {fmt(x["rms_pct"], ".1f")}'
+              f' %; RMS (estimate - truth) / std {fmt(x["rms_z"], ".2f")}; within 1.645 std '
               f'{x["within_90"]} / {x["with_std"]}', flush=True)
     for label, sm in rows:
         print(f'{label}: {sm["truths"]} truths; data-only forecasts {sm["plain_forecasts"]},'
@@ -828,7 +824,7 @@ def main(argv=None) -> int:
             c = r['cpu_s']
             print(f'  [{len(results)}/{total}] {name} seed {seed}: {line(r)}  '
                   f'[sim {c["simulate"]:.0f} s, identify {c["identify"]:.0f} s, truth '
-                  f'{c["truth"]:.1f} s, twin {_f(c["twin"])} s CPU; '
+                  f'{c["truth"]:.1f} s, twin {fmt(c["twin"])} s CPU; '
                   f'{time.monotonic() - t0:.0f} s wall]', flush=True)
     print(f'battery done: {time.monotonic() - t0:.0f} s wall, '
           f'{time.process_time() - c0:.0f} s CPU; load now '

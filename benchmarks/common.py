@@ -43,3 +43,51 @@ def rounds_against(script: str, child_flag: str, tree: str, measure, rounds: int
         say(f'   round {r + 1}: load average '
             + ' / '.join(f'{x:.1f}' for x in os.getloadavg()))
     return theirs, mine
+
+
+def cpu_seconds(pid: int) -> float:
+    """utime + stime of a live process [s] (Linux /proc), NaN once it is gone: CPU time,
+    not wall time, since the machine is shared."""
+    import os
+    from pathlib import Path
+
+    try:
+        fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+    except (OSError, IndexError, ValueError):
+        return float('nan')
+
+
+def rss_mb(pid: int) -> float:
+    """The resident set of a live process [MiB] (VmRSS, Linux /proc), NaN if unknown."""
+    from pathlib import Path
+
+    try:
+        for line in Path(f'/proc/{pid}/status').read_text().splitlines():
+            if line.startswith('VmRSS:'):
+                return int(line.split()[1]) / 1024
+    except (OSError, IndexError, ValueError):
+        pass
+    return float('nan')
+
+
+def stop(proc, timeout: float = 20.0) -> None:
+    """End a node started by a benchmark as a user would (SIGINT), killed if it has not
+    exited after ``timeout`` seconds."""
+    import signal
+    import subprocess
+
+    proc.send_signal(signal.SIGINT)
+    try:
+        proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
+def fmt(x, spec: str = '.1f', unit: str = '') -> str:
+    """A figure in a report's table: ``x`` formatted by ``spec`` with ``unit``, or '-'
+    for none (None, NaN, inf)."""
+    import math
+
+    return '-' if x is None or not math.isfinite(x) else f'{x:{spec}}{unit}'

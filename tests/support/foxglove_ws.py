@@ -1,49 +1,24 @@
 """A minimal client of the Foxglove WebSocket protocol on the standard library alone, for
-tests. It offers both subprotocol names, as Foxglove's app does: ``foxglove.sdk.v1`` (the
-only one foxglove-sdk 0.30.3's server accepts: it refuses a handshake that offers
-``foxglove.websocket.v1`` alone, measured) and the older ``foxglove.websocket.v1``. Then
-the RFC 6455 handshake and framing, the server's ``serverInfo`` and ``advertise``, the
-client's ``subscribe``, and binary Message Data frames (opcode 0x01: uint32 subscription
-id, uint64 log time [ns], payload), decoded with mcap-ros2-support from the schema text
-the server advertised (not our code's)."""
+tests: the handshake and the client's frames of ``bridge_sim.ros.foxglove_client`` (both
+subprotocol names offered, as Foxglove's app does), then the server's ``serverInfo`` and
+``advertise``, the client's ``subscribe``, and binary Message Data frames (opcode 0x01:
+uint32 subscription id, uint64 log time [ns], payload), decoded with mcap-ros2-support
+from the schema text the server advertised (not our code's)."""
 from __future__ import annotations
 
-import base64
-import hashlib
 import json
-import os
-import socket
 import struct
 import threading
 import time
 
-SUBPROTOCOLS = ('foxglove.sdk.v1', 'foxglove.websocket.v1')
-_GUID = '258EAFA5-E914-47DA-95CA-C5AB0DC85B11'
+from bridge_sim.ros.foxglove_client import SUBPROTOCOLS, client_frame, connect
+
+__all__ = ['SUBPROTOCOLS', 'FoxgloveClient']
 
 
 class FoxgloveClient:
     def __init__(self, host: str, port: int, timeout: float = 10.0):
-        self.sock = socket.create_connection((host, port), timeout=timeout)
-        key = base64.b64encode(os.urandom(16)).decode()
-        self.sock.sendall((f'GET / HTTP/1.1\r\nHost: {host}:{port}\r\nUpgrade: websocket\r\n'
-                           f'Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n'
-                           f'Sec-WebSocket-Version: 13\r\n'
-                           f'Sec-WebSocket-Protocol: {", ".join(SUBPROTOCOLS)}\r\n\r\n').encode())
-        head = b''
-        while b'\r\n\r\n' not in head:
-            chunk = self.sock.recv(1)
-            if not chunk:
-                raise ConnectionError('closed during the handshake')
-            head += chunk
-        lines = head.decode('latin-1').split('\r\n')
-        if ' 101 ' not in lines[0] + ' ':
-            raise ConnectionError(f'handshake refused: {lines[0]}')
-        fields = {k.strip().lower(): v.strip() for k, _, v in
-                  (ln.partition(':') for ln in lines[1:] if ln)}
-        accept = base64.b64encode(hashlib.sha1((key + _GUID).encode()).digest()).decode()
-        if fields.get('sec-websocket-accept') != accept:
-            raise ConnectionError('bad Sec-WebSocket-Accept')
-        self.subprotocol = fields.get('sec-websocket-protocol')
+        self.sock, self.subprotocol, self._pending = connect(host, port, timeout)
         self.server_info: dict | None = None
         self.channels: dict[int, dict] = {}  # id -> advertised channel
         self.by_topic: dict[str, dict] = {}
@@ -57,7 +32,7 @@ class FoxgloveClient:
 
     # --- framing ------------------------------------------------------------------------
     def _recv_exact(self, n: int) -> bytes:
-        buf = b''
+        buf, self._pending = self._pending[:n], self._pending[n:]
         while len(buf) < n:
             try:
                 chunk = self.sock.recv(n - len(buf))
@@ -84,17 +59,8 @@ class FoxgloveClient:
         return b0 & 0x0F, data  # (fragmented frames are not used by the server here)
 
     def _send(self, opcode: int, data: bytes) -> None:
-        mask = os.urandom(4)
-        n = len(data)
-        head = bytes([0x80 | opcode])
-        if n < 126:
-            head += bytes([0x80 | n])
-        elif n < 65536:
-            head += bytes([0x80 | 126]) + struct.pack('>H', n)
-        else:
-            head += bytes([0x80 | 127]) + struct.pack('>Q', n)
         with self._lock:
-            self.sock.sendall(head + mask + bytes(c ^ mask[i % 4] for i, c in enumerate(data)))
+            self.sock.sendall(client_frame(opcode, data))
 
     def _run(self) -> None:
         try:
