@@ -25,6 +25,37 @@ KEYS = ('twin_critical_wind_m_per_s', 'twin_band_low_m_per_s', 'twin_band_high_m
         'twin_fold_wind_m_per_s', 'twin_mode', 'twin_bifurcation')
 
 
+class _Listener:
+    """The monitor spun on its own executor in a thread, with a listener node beside it
+    that keeps monitor/twin (latched) and /diagnostics: ``twins`` (JSON text), ``diags``."""
+
+    def __init__(self, ctx, mon, name: str):
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        from rclpy.qos import DurabilityPolicy, QoSProfile
+        from std_msgs.msg import String
+
+        self.ex = SingleThreadedExecutor(context=ctx)
+        self.ex.add_node(mon)
+        self.node = Node(name, context=ctx)
+        self.ex.add_node(self.node)
+        self.twins: list = []
+        self.diags: list = []
+        self.node.create_subscription(
+            String, 'monitor/twin', lambda m: self.twins.append(m.data),
+            QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self.diags.append, 50)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=lambda: [
+            self.ex.spin_once(timeout_sec=0.01) for _ in iter(self._stop.is_set, True)])
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join()
+
+
 @pytest.fixture
 def design_file(tmp_path):
     p = tmp_path / 'design.yaml'
@@ -35,12 +66,7 @@ def design_file(tmp_path):
 @pytest.mark.ros
 def test_monitor_publishes_the_twin_beside_the_data_and_warns_on_the_earlier(
         ros_context, design_file):
-    from diagnostic_msgs.msg import DiagnosticArray
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
     from rclpy.parameter import Parameter
-    from rclpy.qos import DurabilityPolicy, QoSProfile
-    from std_msgs.msg import String
 
     from bridge_sim.ros.monitor import MonitorNode
     from msgs_adapter.ros_msgs import diagnostics_values
@@ -51,18 +77,8 @@ def test_monitor_publishes_the_twin_beside_the_data_and_warns_on_the_earlier(
     docs = []
     mon = MonitorNode(context=ros_context, on_twin=docs.append, parameter_overrides=[
         Parameter('config_file', value=str(design_file))])
-    ex2 = SingleThreadedExecutor(context=ros_context)
-    ex2.add_node(mon)
-    lis = Node('twin_listener', context=ros_context)
-    ex2.add_node(lis)
-    twins, diags = [], []
-    lis.create_subscription(String, 'monitor/twin', lambda m: twins.append(m.data),
-                            QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
-    lis.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 50)
-    stop = threading.Event()
-    spinner = threading.Thread(target=lambda: [ex2.spin_once(timeout_sec=0.01)
-                                               for _ in iter(stop.is_set, True)])
-    spinner.start()
+    lis = _Listener(ros_context, mon, 'twin_listener')
+    twins, diags = lis.twins, lis.diags
     try:
         assert spin_until(ex, lambda: mon.twin.stations is not None and len(twins) >= 1,
                           timeout=20), (mon.twin.stations_why, twins)
@@ -80,8 +96,7 @@ def test_monitor_publishes_the_twin_beside_the_data_and_warns_on_the_earlier(
             'twin_critical_wind_m_per_s' in v for d in diags
             for v in diagnostics_values(d).values()), timeout=20)
     finally:
-        stop.set()
-        spinner.join()
+        lis.stop()
         mon.close()
         node.close()
     # one window: one wind, refused with the reason; then calibrated from all so far
@@ -241,12 +256,8 @@ def test_monitor_with_config_beside_a_simulated_bridge_publishes_its_twin(ros_co
     monitor identifying its 300 s windows from the Imu topics and recalibrating the
     design after each: monitor/twin carries a forecast from both winds, the stations
     from bridge/description, and /diagnostics the twin keys."""
-    from diagnostic_msgs.msg import DiagnosticArray
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
     from rclpy.parameter import Parameter
-    from rclpy.qos import DurabilityPolicy, QoSProfile
-    from std_msgs.msg import Float64, String
+    from std_msgs.msg import Float64
 
     from bridge_sim.ros.monitor import MonitorNode
     from msgs_adapter.ros_msgs import diagnostics_values
@@ -259,19 +270,9 @@ def test_monitor_with_config_beside_a_simulated_bridge_publishes_its_twin(ros_co
         Parameter('window_s', value=300.0), Parameter('hop_s', value=300.0),
         Parameter('fmin_hz', value=0.2), Parameter('fmax_hz', value=2.0),
         Parameter('config_file', value=str(design_file))])
-    ex2 = SingleThreadedExecutor(context=ros_context)
-    ex2.add_node(mon)
-    lis = Node('twin_e2e_listener', context=ros_context)
-    ex2.add_node(lis)
-    twins, diags = [], []
-    lis.create_subscription(String, 'monitor/twin', lambda m: twins.append(m.data),
-                            QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
-    lis.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 50)
-    wind = lis.create_publisher(Float64, 'wind/speed', 10)
-    stop = threading.Event()
-    spinner = threading.Thread(target=lambda: [ex2.spin_once(timeout_sec=0.01)
-                                               for _ in iter(stop.is_set, True)])
-    spinner.start()
+    lis = _Listener(ros_context, mon, 'twin_e2e_listener')
+    twins, diags = lis.twins, lis.diags
+    wind = lis.node.create_publisher(Float64, 'wind/speed', 10)
     try:
         def tick():  # the second wind once a window is identified at the first
             wind.publish(Float64(data=winds[min(len(mon.live.windows), 1)]))
@@ -281,8 +282,7 @@ def test_monitor_with_config_beside_a_simulated_bridge_publishes_its_twin(ros_co
                                           for v in diagnostics_values(d).values()),
                           timeout=10)
     finally:
-        stop.set()
-        spinner.join()
+        lis.stop()
         mon.close()
         node.close()
     doc = json.loads(twins[-1])
