@@ -7,6 +7,7 @@ the CI machine); otherwise RLIMIT_FSIZE in a subprocess gives EFBIG instead of E
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -296,6 +297,23 @@ def test_record_killed_right_after_start(tmp_path, subprocess_env):
     res = run_cli('info', out, timeout=60)
     assert res.returncode == 0, res.stderr
     assert 'killed before any message' in res.stdout and 'NOT FINALISED' in res.stdout
+    # what the recorder wrote first, read by the mcap library's stream reader: the
+    # bridge_sim record stating the recording format (bridge_sim.sim.recording_format)
+    from mcap.exceptions import EndOfFile
+    from mcap.records import Metadata
+    from mcap.stream_reader import StreamReader
+
+    from bridge_sim.sim.recording_format import RECORDING_FORMAT
+    from msgs_adapter.mcap.metadata import FORMAT_KEY
+
+    (mcap,) = out.glob('*.mcap')
+    records = []
+    with open(mcap, 'rb') as f, contextlib.suppress(EndOfFile):  # a killed file just ends
+        for r in StreamReader(f).records:
+            if isinstance(r, Metadata):
+                records.append(r)
+    assert [r.metadata.get(FORMAT_KEY) for r in records if r.name == 'bridge_sim'] == [
+        str(RECORDING_FORMAT)]
 
 
 # -- replay of a damaged bag, and signals -----------------------------------------------------

@@ -97,6 +97,29 @@ def test_the_run_writes_its_typed_records(run):
     assert 2 <= len(got['/monitoring/psd']) <= n // 50 + 1
 
 
+def test_the_run_states_its_recording_format(run, capsys):
+    """The node's recorder (the one the demo records with) states the format it writes,
+    in the MCAP bridge_sim record (the mcap library's reader) and in metadata.yaml
+    (PyYAML), and bridge-sim info shows it."""
+    import yaml
+    from mcap.reader import make_reader
+
+    from bridge_sim.cli import main as cli
+    from bridge_sim.sim.recording_format import RECORDING_FORMAT
+    from msgs_adapter.mcap.metadata import FORMAT_KEY
+
+    path, _ = run
+    (f,) = path.glob('*.mcap')
+    with open(f, 'rb') as fh:
+        records = {m.name: m.metadata for m in make_reader(fh).iter_metadata()}
+    assert records['bridge_sim'][FORMAT_KEY] == str(RECORDING_FORMAT)
+    meta = yaml.safe_load((path / 'metadata.yaml').read_text())
+    assert meta['rosbag2_bagfile_information']['custom_data'][FORMAT_KEY] == \
+        str(RECORDING_FORMAT)
+    assert cli.main(['info', str(path)]) == 0
+    assert f'Format:      {RECORDING_FORMAT} (stated in the bag)' in capsys.readouterr().out
+
+
 def test_the_view_decodes_the_records_and_rebuilds_nothing(run):
     """With no MSM passed in and the accelerometer topics removed, the frames still carry
     the alarm, its thresholds, the PSD and the regime: they are the recorded values

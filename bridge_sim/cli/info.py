@@ -5,6 +5,8 @@ a bare .mcap file. A recording whose recorder was killed has no summary or foote
 read chunk by chunk and reported as NOT FINALISED, with what is readable. A file that is not
 MCAP (or not a regular file) is an error (exit code 2). A killed bag can be finalised into a
 copy that every tool opens with 'bridge-sim recover'. rosbag2 sqlite3 bags are read too.
+Format: the bridge recording format (docs/recordings.md 'Format versions'), as the bag
+states it or, in a bag that does not, inferred from its topics.
 
 examples:
   bridge-sim info recordings/run1
@@ -16,6 +18,7 @@ from __future__ import annotations
 import datetime as _dt
 
 from bridge_sim.io.paths import controls_escaped, plain
+from bridge_sim.sim import recording_format
 from msgs_adapter.mcap.limits import MAX_MESSAGE_BYTES
 
 
@@ -68,6 +71,8 @@ def format_info(info) -> str:
         ('Start', _when(info.start_ns, info.log_time)),
         ('End', _when(info.end_ns, info.log_time)),
         ('Messages', str(info.message_count)),
+        ('Format', recording_format.infer(info.recording_format,
+                                          (t.topic for t in info.topics)).describe()),
     ]
     skipped = []
     if info.not_recorded:

@@ -191,8 +191,11 @@ def main(args) -> int:
     check_new_bag(out)  # not there yet, no .mcap: BagWriter's own checks, before any work
     inputs_checked('record')
     # refuses to overwrite, before ROS starts
+    from bridge_sim.sim.recording_format import RECORDING_FORMAT
+
     writer = BagWriter(out, compression=args.compression,
-                       log_time='sim' if args.use_sim_time else 'wall')
+                       log_time='sim' if args.use_sim_time else 'wall',
+                       recording_format=RECORDING_FORMAT)
     print(f'recording to {out}' + (' (log time from /clock)' if args.use_sim_time else ''),
           flush=True)
     t0 = time.monotonic()

@@ -159,6 +159,7 @@ def _load(args):
 def main(args) -> int:
     _check_args(args)
     params, msm, branch, next_uc, freqs = _load(args)
+    from bridge_sim.sim import recording_format
     from bridge_sim.sim.frame import Frame
     from msgs_adapter.mcap import read_messages, summarize
     from msgs_adapter.rerun import RerunSink, frames_from_messages, start_viewer
@@ -171,10 +172,15 @@ def main(args) -> int:
 
     inputs_checked('view')
     reader = read_messages(src)  # McapFileError (a BridgeSimError) if unreadable
+    fmt = None
     try:
-        total = summarize(src).message_count or None
+        info = summarize(src)
+        total = info.message_count or None
+        fmt = recording_format.infer(info.recording_format, (t.topic for t in info.topics))
     except Exception:  # noqa: BLE001 - the total is only for the progress line
         total = None
+    if fmt is not None and fmt.number != recording_format.RECORDING_FORMAT:
+        print(f'bridge-sim view: recording format {fmt.describe()}', file=sys.stderr)
     if note:
         print(f'bridge-sim view: {note}', file=sys.stderr)
 

@@ -45,10 +45,11 @@ class RecorderSink:
     """
 
     def __init__(self, path: str):
+        from bridge_sim.sim.recording_format import RECORDING_FORMAT
         from msgs_adapter.mcap import BagWriter
 
         self.path = path
-        self.writer = BagWriter(path, log_time='sim')
+        self.writer = BagWriter(path, log_time='sim', recording_format=RECORDING_FORMAT)
         self.error: str | None = None
         self.messages = 0
 

@@ -3,7 +3,8 @@
 Written as rosbag2 (Jazzy) writes them: plain YAML (no anchors, ``~`` for null), and a
 ``rosbag2`` MCAP metadata record holding ``serialized_metadata`` (the same YAML) and
 ``ROS_DISTRO``. ``custom_data`` carries ``bridge_sim.log_time: sim|wall``: whether the
-log times are simulation time (/clock) or wall-clock receive times.
+log times are simulation time (/clock) or wall-clock receive times; and, in a bridge
+recording, ``bridge_sim.recording_format: N`` (``bridge_sim.sim.recording_format``).
 """
 from __future__ import annotations
 
@@ -18,6 +19,8 @@ ROS_DISTRO = 'jazzy'
 MESSAGE_ENCODING = 'cdr'
 LOG_TIME_KEY = 'bridge_sim.log_time'
 LOG_TIME_KINDS = ('wall', 'sim')
+#: custom_data key of a bridge recording's format number (bridge_sim.sim.recording_format)
+FORMAT_KEY = 'bridge_sim.recording_format'
 #: name of the MCAP metadata record with our custom data, written at the start of a bag
 #: (and again at its close when an entry was noted since: the later one's entries count)
 BRIDGE_RECORD = 'bridge_sim'

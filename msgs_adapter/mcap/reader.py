@@ -479,7 +479,8 @@ class MessageReader:
     ``damage``: list of Damage (skipped chunks, cut-off ends), structured;
     ``problems``: the same as text; ``truncated``: True if any data was lost;
     ``skipped_messages``: messages known to be lost in skipped chunks;
-    ``log_time``: 'sim', 'wall' or None (the bag does not say).
+    ``log_time``: 'sim', 'wall' or None (the bag does not say); ``recording_format``:
+    the format number it stores, or None.
     """
 
     def __init__(self, path: str | os.PathLike, topics: Iterable[str] | None = None) -> None:
@@ -531,6 +532,12 @@ class MessageReader:
     @property
     def log_time(self) -> str | None:
         return md.log_time_kind(self.custom)
+
+    @property
+    def recording_format(self) -> str | None:
+        """The recording format number the bag stores (text), None if it stores none."""
+        v = self.custom.get(md.FORMAT_KEY)
+        return None if v is None else str(v)
 
     def __iter__(self) -> MessageReader:
         return self

@@ -167,8 +167,10 @@ def recover(source: str | os.PathLike, output: str | os.PathLike | None = None, 
             if on_progress is not None and n % 10000 == 0:
                 on_progress(n)
         if writer is None:  # no message at all: still a valid, empty, finalised bag
+            fmt = reader.recording_format  # kept as the source states it (or not)
             writer = BagWriter(out, compression=compression, log_time=reader.log_time or 'wall',
-                               custom_data={'bridge_sim.recovered_from': str(src)})
+                               custom_data={'bridge_sim.recovered_from': str(src),
+                                            **({} if fmt is None else {md.FORMAT_KEY: fmt})})
             for st in reader.states:
                 for topic, (typ, qos) in st.channel_meta.items():
                     schema = st.schemas.get(typ)

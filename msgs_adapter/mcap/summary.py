@@ -48,6 +48,7 @@ class BagInfo:
     scanned: bool = False  # every chunk was read and its CRC checked
     damage: tuple[Damage, ...] = ()
     log_time: str | None = None  # 'sim', 'wall' or None (the bag does not say)
+    recording_format: str | None = None  # the format number it stores (text), or None
     storage: str = 'mcap'
     not_recorded: int = 0  # messages the recorder did not record: too long (custom_data)
     queue_full: int = 0  # messages the recorder did not record: its write queue was full
@@ -127,7 +128,9 @@ def _bag_info(reader, per, channels, comp, chunks, profile, scanned, custom) -> 
         log_time=md.log_time_kind(custom), storage=reader.storage,
         not_recorded=md.not_recorded(custom),
         queue_full=md.not_recorded(custom, md.QUEUE_FULL_KEY),
-        topics_refused=md.not_recorded(custom, md.TOPICS_REFUSED_KEY))
+        topics_refused=md.not_recorded(custom, md.TOPICS_REFUSED_KEY),
+        recording_format=None if custom.get(md.FORMAT_KEY) is None
+        else str(custom[md.FORMAT_KEY]))
 
 
 def _summarize_indexed(reader: MessageReader) -> BagInfo:

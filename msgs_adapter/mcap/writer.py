@@ -90,6 +90,11 @@ class BagWriter:
         time (/clock). Stored as ``custom_data['bridge_sim.log_time']``.
     custom_data : dict of str to str, optional
         More rosbag2 ``custom_data`` entries.
+    recording_format : int, optional
+        The bridge recording format the bag holds (``bridge_sim.sim.recording_format``;
+        the recorders pass ``RECORDING_FORMAT``), stored as
+        ``custom_data['bridge_sim.recording_format']``; None stores none (a bag of other
+        topics, or a copy of a bag that states none).
 
     Every chunk holds at most ``limits.MAX_CHUNK_BYTES`` (what the readers take): a
     message longer than ``limits.MAX_MESSAGE_BYTES`` is refused (MessageTooLargeError,
@@ -105,7 +110,8 @@ class BagWriter:
 
     def __init__(self, path: str | os.PathLike, *, compression: str = 'zstd',
                  chunk_flush_s: float = 1.0, chunk_size: int = 1024 * 1024,
-                 log_time: str = 'wall', custom_data: dict[str, str] | None = None) -> None:
+                 log_time: str = 'wall', custom_data: dict[str, str] | None = None,
+                 recording_format: int | None = None) -> None:
         from mcap.writer import CompressionType, Writer
 
         if compression not in COMPRESSIONS:
@@ -131,6 +137,8 @@ class BagWriter:
         self.chunk_flush_s = float(chunk_flush_s)
         self.log_time = log_time
         self.custom_data = {**(custom_data or {}), md.LOG_TIME_KEY: log_time}
+        if recording_format is not None:
+            self.custom_data[md.FORMAT_KEY] = str(int(recording_format))
         ctype = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
                  'none': CompressionType.NONE}[compression]
         self._lock = threading.Lock()
