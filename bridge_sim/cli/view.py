@@ -179,8 +179,6 @@ def main(args) -> int:
         fmt = recording_format.infer(info.recording_format, (t.topic for t in info.topics))
     except Exception:  # noqa: BLE001 - the total is only for the progress line
         total = None
-    if fmt is not None and fmt.number != recording_format.RECORDING_FORMAT:
-        print(f'bridge-sim view: recording format {fmt.describe()}', file=sys.stderr)
     if note:
         print(f'bridge-sim view: {note}', file=sys.stderr)
 
@@ -188,6 +186,9 @@ def main(args) -> int:
         # save: to a temporary file beside the target, renamed over it only on success
         viewer = start_viewer(mode, target, bind=args.bind, grpc_port=args.port,
                               web_port=args.web_port, atomic=True)
+        if fmt is not None and fmt.number != recording_format.RECORDING_FORMAT:
+            # (once the viewer is up: a refusal before it stays one line)
+            print(f'bridge-sim view: recording format {fmt.describe()}', file=sys.stderr)
         count = [0]
 
         def until_stopped(messages):
