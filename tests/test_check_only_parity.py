@@ -198,6 +198,21 @@ def test_an_output_that_is_an_input_is_refused_before_any_work(monkeypatch, tmp_
     assert (design.read_bytes(), (bag / 'metadata.yaml').read_bytes()) == before
 
 
+def test_outputs_beside_a_bag_pass_the_checks(monkeypatch, tmp_path):
+    """calibrate with a bag directory and two outputs beside it: every check passes (the
+    check of the second output against the bag called a name the first had rebound:
+    TypeError, a traceback)."""
+    bag = tmp_path / 'bag'
+    bag.mkdir()
+    (bag / 'bag_0.mcap').write_bytes(b'')
+    monkeypatch.setenv(CHECK_ONLY_ENV, '1')
+    r = run_cli('calibrate', bag, '--config', 'bridge_sim/config/case_study.yaml', '--json',
+                tmp_path / 'r.json', '--out', tmp_path / 'c.yaml', '--png', tmp_path / 'p.png',
+                timeout=120)
+    assert r.returncode == 0 and 'Traceback' not in r.stderr, r.stderr[-2000:]
+    assert 'inputs checked, nothing done' in r.stderr
+
+
 def test_a_recording_given_with_its_bag_is_refused_before_any_work(monkeypatch, tmp_path):
     """A bag directory and a file inside it given to calibrate are one recording: its
     windows would be fitted twice (every std too small by sqrt 2, silently)."""

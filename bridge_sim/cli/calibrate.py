@@ -177,9 +177,9 @@ def _check_before_work(args):
             if key in seen:
                 raise CliError(f'--{flag} {plain(p)} is the same file as {seen[key]}: '
                                'give each output its own path')
-            inside = next((r for r in paths if r.is_dir() and inside(p, r)), None)
-            if inside is not None:
-                raise CliError(f'--{flag} {plain(p)} is inside the recording {plain(inside)}: '
+            bag = next((r for r in paths if r.is_dir() and inside(p, r)), None)
+            if bag is not None:
+                raise CliError(f'--{flag} {plain(p)} is inside the recording {plain(bag)}: '
                                'write outputs beside a bag, not into it')
             seen[key] = f'--{flag}'
     check_band(args)
