@@ -5,7 +5,10 @@ metadata.yaml and an .mcap with no summary: bridge-sim reads it, but rosbags and
 refuse it. 'recover' copies every message the file still holds (topics, types, schemas,
 QoS and times unchanged) into a new bag with summary, statistics, message indexes and
 metadata.yaml. The original is only read, never modified. It reports what was recovered
-and what was lost (a cut-off last chunk, skipped corrupt chunks).
+and what was lost (a cut-off last chunk, skipped corrupt chunks). A copy that cannot be
+finished (a full disk: exit 1; Ctrl-C or SIGTERM: exit 130) is removed, never left to look
+whole. The copy holds what every reader takes: a topic that would take its metadata.yaml
+past 1 MiB (about 1400 topics) is left out and named.
 
 examples:
   bridge-sim recover recordings/run1                # -> recordings/run1-recovered/
