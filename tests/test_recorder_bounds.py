@@ -473,3 +473,29 @@ def test_recover_stopped_midway_leaves_no_copy_that_looks_whole(tmp_path):
     assert proc.returncode == 130, err
     assert 'Traceback' not in err
     assert not out.exists()
+
+
+def test_a_file_listed_twice_in_metadata_is_read_once(tmp_path):
+    """metadata.yaml listing the bag's one file three times (twice by name, once through
+    a link): info counted 1200 of 400 messages and replay would send each three times.
+    Now each file is read once, whatever names it is listed under."""
+    from support.cli import run_cli
+
+    bag = tmp_path / 'bag'
+    with BagWriter(bag) as w:
+        for k in range(400):
+            w.write('/d', BYTES, cdr_bytes(100), k)
+    (bag / 'alias.mcap').symlink_to(bag / 'bag_0.mcap')
+    meta = bag / 'metadata.yaml'
+    text = meta.read_text()
+    listed = '  relative_file_paths:\n  - bag_0.mcap\n'
+    assert listed in text
+    meta.write_text(text.replace(listed, listed + '  - bag_0.mcap\n  - alias.mcap\n'))
+    assert len(list(read_messages(bag))) == 400
+    for check in ([], ['--check']):
+        info = run_cli('info', *check, bag)
+        assert info.returncode == 0, info.stderr
+        assert 'Messages:    400' in info.stdout
+    res = run_cli('recover', bag, '-o', tmp_path / 'copy')
+    assert res.returncode == 0, res.stderr
+    assert len(list(read_messages(tmp_path / 'copy'))) == 400

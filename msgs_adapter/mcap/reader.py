@@ -182,6 +182,22 @@ def bag_storage(path: str | os.PathLike) -> str:
     return 'mcap'
 
 
+def _once(files: list[Path]) -> list[Path]:
+    """``files`` in order, each file once: a metadata.yaml that lists one file twice, or
+    by a second name (a link), had its messages read, counted and replayed twice."""
+    seen: set[tuple[int, int]] = set()
+    out = []
+    for f in files:
+        try:
+            st = f.stat()
+        except OSError:
+            continue
+        if (st.st_dev, st.st_ino) not in seen:
+            seen.add((st.st_dev, st.st_ino))
+            out.append(f)
+    return out
+
+
 def bag_files(path: str | os.PathLike) -> list[Path]:
     """The storage files of a recording: a bare .mcap file, or those of a bag directory.
 
@@ -199,6 +215,7 @@ def bag_files(path: str | os.PathLike) -> list[Path]:
                 files = [f for f in files if f.exists()]
             except (KeyError, TypeError):
                 files = []
+        files = _once(files)  # a file listed twice (or by two names) is read once
         if not files:
             files = sorted(p.glob('*' + ext))
         if not files and any(p.glob('.*.mcap.part')):
