@@ -8,7 +8,7 @@ import json
 
 import pytest
 
-from bridge_sim.identification import identify_record, prepare, read_csv
+from bridge_sim.identification import prepare, read_csv
 from bridge_sim.identification.synthetic import beam_shapes, modal_record
 from support.cli import run_cli
 
@@ -55,23 +55,15 @@ def test_the_rate_is_exact_whatever_the_origin(copies):
 
 
 @pytest.mark.slow
-def test_the_same_samples_give_the_same_modes_in_every_time_format(copies):
-    """Frequencies, damping, their stds and shapes equal to the last bit (the exact
-    tolerance: the same numbers enter the same arithmetic), over 600 s windows."""
-    results = {}
-    for form, path in copies.items():
-        windows, _ = identify_record(prepare(read_csv(path)), 600.0)
-        results[form] = [[(m.frequency_hz, m.damping_ratio, m.frequency_std_hz,
-                           m.damping_ratio_std, m.shape) for m in w.modes] for w in windows]
-    assert len(results['zero']) == 2 and all(results['zero'])
-    for form in ('shifted', 'epoch', 'iso'):
-        assert results[form] == results['zero'], form
-
-
-@pytest.mark.slow
 def test_identify_prints_the_users_times_and_the_same_modes(copies, tmp_path):
-    """Through the command: the JSON's modes are equal; the window starts are in each
-    file's own time (seconds, -1000 s, the epoch)."""
+    """The same samples give the same modes in every time format, to the last bit (the
+    exact tolerance: the same numbers enter the same arithmetic), over 600 s windows,
+    through the command: the JSON's modes (frequency, damping, their stds, the shape at
+    every channel, the model order: Mode.to_dict, floats written by repr, so equal JSON is
+    equal bits) are equal; the window starts are in each file's own time (seconds,
+    -1000 s, the epoch). The command runs the library's read_csv, prepare and
+    identify_record: a second comparison of their Mode objects in this process was a
+    duplicate of this one (issue 28.8)."""
     modes, starts = {}, {}
     for form, path in copies.items():
         js = tmp_path / f'{form}.json'
@@ -80,8 +72,13 @@ def test_identify_prints_the_users_times_and_the_same_modes(copies, tmp_path):
         doc = json.loads(js.read_text())
         modes[form] = [w['modes'] for w in doc['windows']]
         starts[form] = [w['start_s'] for w in doc['windows']]
+    assert len(modes['zero']) == 2 and all(modes['zero'])
+    fields = {'frequency_hz', 'damping_ratio', 'frequency_std_hz', 'damping_ratio_std',
+              'shape'}
+    assert all(fields <= set(m) and m['damping_ratio_std'] is not None
+               for w in modes['zero'] for m in w)
     for form in ('shifted', 'epoch', 'iso'):
-        assert modes[form] == modes['zero'] and all(modes['zero']), form
+        assert modes[form] == modes['zero'], form
     assert starts['zero'] == [0.0, 600.0] and starts['shifted'] == [-1000.0, -400.0]
     assert starts['epoch'] == [EPOCH, EPOCH + 600.0]
 
