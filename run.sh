@@ -51,6 +51,14 @@ bootstrap() {
 bootstrap_dev() {
     log 'installing the test and lint tools from requirements-dev.lock'
     pip_install -r "$here/requirements.lock" -r "$here/requirements-dev.lock"
+    # numba's cache (NUMBA_CACHE_DIR below) filled once, here: on an empty cache every
+    # test process and every bridge-sim it starts compiled the FD kernels it met first
+    # (27 s of a core for the single run, the shooting map and the batch), several at
+    # once at the start of a run. A failure costs only the time: the tests compile.
+    log 'compiling the FD kernels into numba'"'"'s cache (tests/support/warm.py)'
+    (cd "$here" && NUMBA_CACHE_DIR=${NUMBA_CACHE_DIR:-$venv/numba-cache} \
+        OPENBLAS_NUM_THREADS=${OPENBLAS_NUM_THREADS:-1} "$venv/bin/python" -m tests.support.warm) \
+        || log 'the numba warm-up failed: the tests compile what they need'
     date > "$dev_stamp"
 }
 
