@@ -266,6 +266,112 @@ def test_the_warning_does_not_err_late_on_a_damping_that_steepens_toward_uc():
     assert shape_hedge(line.trends[0]) == pytest.approx(lt.low_m_per_s)
 
 
+def _monitor_streams(laws, runs: int, seed: int, steps: int = 6, uc: float = 40.0):
+    """``runs`` modelled live-monitor streams (the battery's schedule: the winds 0.45,
+    0.6, 0.72 and 0.85 Uc held ``steps`` hops of 600 s each, windows of 3 hops every
+    hop): per mode (frequency, law zeta(u), shape), each hop has its own independent
+    damping error of 1.2x the floor sqrt(zeta / (omega hop)); a window's damping is the
+    mean over its hops (so windows are correlated by their overlap, as the monitor's
+    are), its std that mean's, read with 9 degrees of freedom (a jackknife's), its wind
+    the mean of its hops'. Yields each stream's windows."""
+    rng = np.random.default_rng(seed)
+    hop, nb = 600.0, 3
+    U_hop = np.repeat(np.array([0.45, 0.6, 0.72, 0.85]) * uc, steps)
+    chans = tuple(f'c{j}' for j in range(len(laws[0][2])))
+    for _ in range(runs):
+        hops = []
+        for f, law, shape in laws:
+            z = law(U_hop / uc)
+            sd = 1.2 * np.sqrt(z / (2 * np.pi * f * hop))
+            hops.append((f, z + sd * rng.standard_normal(U_hop.size), sd, shape))
+        ws = []
+        for k in range(U_hop.size - nb + 1):
+            q = slice(k, k + nb)
+            ms = tuple(Mode(f, float(e[q].mean()), 1e-4,
+                            float(np.sqrt(np.sum(sd[q] ** 2)) / nb
+                                  * np.sqrt(rng.chisquare(9) / 9)),
+                            shape, chans, 20, 20) for f, e, sd, shape in hops)
+            ws.append(WindowResult(k * hop, (k + nb) * hop, float(U_hop[q].mean()), ms))
+        yield ws
+
+
+def test_the_monitor_does_not_err_late_on_a_damping_that_steepens_toward_uc():
+    """The battery's quadratic_steep in the live monitor: zeta = 0.010 (1 - (U/40)^2),
+    40 modelled streams (``_monitor_streams``), every outlook from the third window on
+    (680). Before, only a significant trend got the U^2 law's band (``shape_hedge``); a
+    caution (a falling trend not yet significant) or a track whose line rose by chance
+    kept the line's set, which on this law starts late: measured here, the line alone
+    reassures falsely in 12.5 % of outlooks (on the battery's records 9 of 170, each a
+    caution crossing zero at 55-62 m/s). Now every track takes the lower of the two:
+    3.4 % measured; asserted at most 5 % plus 2 standard errors (the standard error from
+    the streams' spread, outlooks of one stream being correlated), and the line's own
+    rate above twice that. On a linear truth the price is an earlier warning, bounded:
+    its mean above 0.70 Uc (0.77 measured; the highest wind seen is 0.85 Uc) and false
+    safety at most 5 % (0.7 % measured)."""
+    def rates(law):
+        per, early = [], []
+        for ws in _monitor_streams([(0.35, law, (1.0,))], 40, seed=11):
+            n = bad = bad_line = 0
+            for k in range(3, len(ws) + 1):
+                out = forecast(ws[:k], overlapping=True)
+                if out.earliest_m_per_s is None:
+                    continue
+                assert out.earliest_m_per_s == min(t.low_m_per_s for t in out.tracks
+                                                   if t.low_m_per_s is not None)
+                n += 1
+                bad += out.earliest_m_per_s > 40.0
+                early.append(out.earliest_m_per_s / 40.0)
+                (t,) = out.trends
+                line = (t.low_m_per_s if t.reason is None else
+                        t.zero_from(min(t.winds) if t.slope < 0 else max(t.winds)))
+                bad_line += line is not None and line > 40.0
+            per.append((n, bad, bad_line))
+        n, bad, bad_line = np.array(per, float).T
+        rate = bad.sum() / n.sum()
+        se = math.sqrt(np.sum((bad - rate * n) ** 2)) / n.sum()
+        return rate, se, bad_line.sum() / n.sum(), float(np.mean(early))
+
+    rate, se, line, _ = rates(lambda u: 0.010 * (1 - u * u))
+    assert rate <= 0.05 + 2 * se, (rate, se)
+    assert line > 2 * rate and line > 0.08, (line, rate)
+    rate, se, _, early = rates(lambda u: 0.012 * (1 - u))
+    assert rate <= 0.05 and early > 0.70, (rate, early)
+
+
+def test_the_mode_most_likely_first_is_named_and_the_warning_stays_lowest():
+    """A close pair in the monitor with 3 h steps (the battery's close_pair, modelled:
+    critical 0.300 Hz, 0.010 (1 - U/40); a mode 2 % below with another shape, 0.006
+    (1 - U/52), lower damping but a shallower fall), 10 streams, 530 outlooks. Early
+    in a stream both are cautions, and the lower end of either may come first: naming
+    the track whose band end is lowest named the critical mode in 78 % of outlooks.
+    ``governing`` now names the track most likely to reach zero first (P from both
+    tracks' laws drawn from their fits): 84 % measured, asserted at least 3 points above
+    the band-end rule; the warning wind (``earliest_m_per_s``) stays the lowest band end
+    over all tracks in every outlook, and ``bound_track`` says whose it is."""
+    laws = [(0.300, lambda u: 0.010 * (1 - u), (1.0, 1.0)),
+            (0.294, lambda u: 0.006 * (1 - u / 1.3), (1.0, -0.5))]
+    n = named = bound = differ = 0
+    for ws in _monitor_streams(laws, 10, seed=12, steps=18):
+        for k in range(3, len(ws) + 1):
+            out = forecast(ws[:k], overlapping=True)
+            g = out.governing
+            if g is None:
+                continue
+            lows = [t.low_m_per_s for t in out.tracks if t.low_m_per_s is not None]
+            assert g.earliest_m_per_s == min(lows)
+            assert out.tracks[g.bound_track].low_m_per_s == g.earliest_m_per_s
+            assert g.p_first is None or 0.0 <= g.p_first <= 1.0
+            n += 1
+            named += g.frequency_hz == 0.300
+            bound += g.bound_frequency_hz == 0.300
+            if g.track != g.bound_track:
+                differ += 1
+                assert 'most likely to reach zero damping first' in g.why
+                assert g.headline().startswith(f'mode {g.frequency_hz:.4g} Hz governs')
+    assert n >= 500 and differ > 0
+    assert named >= bound + 0.03 * n, (named / n, bound / n)
+
+
 def test_fieller_band_covers_the_truth_at_the_stated_rate():
     """500 noisy 4-point fits (5 % noise on the damping): the 90 % Fieller band contains
     Uc in 86-99 % of them (binomial 3 sigma of 500 draws at 0.9 is +-4 %; one-sided: the

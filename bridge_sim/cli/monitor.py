@@ -113,8 +113,7 @@ def main(args) -> int:
               if fc is not None else f'  {outlook.reason}', flush=True)
         g = getattr(outlook, 'governing', None)
         if g is not None and (fc is None or g.frequency_hz != fc.mode_frequency_hz):
-            print(f'  warning on mode {g.frequency_hz:.4g} Hz from '
-                  f'{g.earliest_m_per_s:.2f} m/s: {g.why}', flush=True)
+            print(f'  {g.headline(2)}: {g.why}', flush=True)
         if view is not None:
             view.update(result, outlook)
 

@@ -36,11 +36,16 @@ is the lowest wind at which its damping may reach zero at the stated confidence:
 forecast's band lower end; for a falling trend that is not yet significant (a
 *caution*) the lowest wind, from the lowest it was seen at, where zero lies inside the
 band of its line (the same Fieller set, unbounded above); for a track not seen to fall,
-the same above the highest wind seen (usually far, or none). ``Outlook.governing`` is the
-track with the lowest such wind, and says why ('lowest band end', 'non-significant
-falling trend bounds the warning', ...); ``Outlook.earliest_m_per_s`` is that wind, the
-one the monitor's WARN is on. A caution is never dropped in favour of another mode's
-confident forecast. ``Outlook.forecast`` stays the significant trend with the lowest
+the same above the highest wind seen (usually far, or none); whatever the status, the
+lower of that and the same wind under a second law, zeta = a + c U^2 (``shape_hedge``:
+a damping that steepens toward Uc). ``Outlook.earliest_m_per_s`` is the lowest such wind
+over all tracks, the one the monitor's WARN is on (``Governing.bound_track`` is the
+track it comes from); a caution is never dropped in favour of another mode's confident
+forecast. ``Outlook.governing`` names the mode most likely to reach zero first
+(``first_probabilities``: every track's fitted laws drawn from their covariances), which
+is the bound track unless the lines say otherwise, and says why ('lowest band end',
+'non-significant falling trend bounds the warning', 'most likely to reach zero damping
+first', ...). ``Outlook.forecast`` stays the significant trend with the lowest
 forecast critical wind (the critical mode, when one is significant), and
 ``Outlook.cautions`` names the falling, not significant trends that may gallop before it.
 """
@@ -183,8 +188,7 @@ class Outlook:
                              'few periods for its damping: its stds are raised, a longer '
                              'window resolves it)')
         if g is not None:
-            parts.append(f'warning on mode {g.frequency_hz:.4g} Hz from '
-                         f'{g.earliest_m_per_s:.1f} m/s ({g.why})')
+            parts.append(f'{g.headline()} ({g.why})')
         return '; '.join(parts)
 
     @property
@@ -346,7 +350,7 @@ class TrackSummary:
     status: str
     reason: str | None
     under_resolved_windows: int = 0
-    low_from: str | None = None  # 'line' or 'U^2 law' (``shape_hedge``) for a forecast
+    low_from: str | None = None  # 'line' or 'U^2 law' (``shape_hedge``): forecast, caution
 
     def to_dict(self) -> dict:
         return {'frequency_hz': self.frequency_hz, 'mac_min': self.mac_min,
@@ -360,24 +364,95 @@ class TrackSummary:
 
 @dataclass(frozen=True)
 class Governing:
-    """The track the warning is on: the lowest ``low_m_per_s`` over all tracks, and why."""
+    """The mode the warning names, and the wind it is on.
 
-    track: int                  # index into Outlook.tracks
+    ``earliest_m_per_s`` is the lowest ``low_m_per_s`` over all tracks, cautions included
+    (the warning: never later than any track's band end); ``bound_track`` is the track
+    it comes from. ``track`` is the mode named as governing: the one most likely to reach
+    zero damping first (``p_first``, ``first_probabilities``), which is the bound track
+    unless the lines of the tracks say otherwise; ``status`` is the named track's."""
+
+    track: int                  # index into Outlook.tracks: the mode named
     frequency_hz: float
     earliest_m_per_s: float     # the lowest wind at which any mode may reach zero damping
     status: str
     why: str
+    bound_track: int = -1       # the track whose band end is earliest_m_per_s (-1: track)
+    bound_frequency_hz: float = math.nan
+    bound_status: str = ''
+    p_first: float | None = None  # the named track's probability of reaching zero first
+
+    def headline(self, digits: int = 1) -> str:
+        """'warning on mode F Hz from U m/s', or, when the mode named is not the one
+        whose band end the warning is on, 'mode F Hz governs (P = p); warning from U
+        m/s, on mode G Hz'."""
+        u = f'{self.earliest_m_per_s:.{digits}f} m/s'
+        if self.bound_track < 0 or self.bound_track == self.track:
+            return f'warning on mode {self.frequency_hz:.4g} Hz from {u}'
+        return (f'mode {self.frequency_hz:.4g} Hz governs (P = {self.p_first:.2f}); '
+                f'warning from {u}, on mode {self.bound_frequency_hz:.4g} Hz')
 
     def to_dict(self) -> dict:
         return {'track': self.track, 'mode_frequency_hz': self.frequency_hz,
                 'earliest_m_per_s': self.earliest_m_per_s, 'status': self.status,
-                'why': self.why}
+                'why': self.why, 'bound_track': self.bound_track,
+                'bound_mode_frequency_hz': _f(self.bound_frequency_hz),
+                'bound_status': self.bound_status, 'p_first': self.p_first}
+
+
+FIRST_SAMPLES = 4000  # draws of every track's line in ``first_probabilities``
+
+
+def _crossings(t: Trend, rng, square: bool = False) -> np.ndarray:
+    """FIRST_SAMPLES draws of the lowest wind U >= 0 at which t's law reaches zero
+    (inf: none): (a, b) from the fit's normal law; 0 when a <= 0, else -a / b when b < 0
+    (its square root for the U^2 law)."""
+    if t is None or not all(math.isfinite(v) for v in
+                            (t.intercept, t.slope, *t.covariance[0], t.covariance[1][1])):
+        return np.full(FIRST_SAMPLES, np.inf)
+    cov = np.array(t.covariance, float)
+    w, v = np.linalg.eigh(0.5 * (cov + cov.T))
+    d = rng.standard_normal((FIRST_SAMPLES, 2)) * np.sqrt(np.clip(w, 0, None))
+    a, b = np.array([t.intercept, t.slope])[:, None] + v @ d.T
+    with np.errstate(divide='ignore', invalid='ignore'):
+        c = np.where(a <= 0, 0.0, np.where(b < 0, -a / b, np.inf))
+    return np.sqrt(c) if square else c
+
+
+def first_probabilities(trends, squares=None) -> np.ndarray:
+    """P(track k's damping reaches zero first) [one per trend; NaN without a fit]: each
+    track's line (and its U^2 law, ``square_law``, when given: the earlier of the two
+    laws' crossings, as its warning takes the lower of their band ends) drawn from its
+    fit's normal law (the covariance as the band's, Birge-scaled), and counted over the
+    draws where some track crosses zero. A fixed generator: the same windows give the
+    same probabilities. The tracks are drawn independently (their estimates come from
+    different poles)."""
+    P = np.full(len(trends), math.nan)
+    ok = [k for k, t in enumerate(trends) if t is not None and math.isfinite(t.slope)]
+    if not ok:
+        return P
+    rng = np.random.default_rng(12345)
+    cross = np.empty((len(ok), FIRST_SAMPLES))
+    for j, k in enumerate(ok):
+        cross[j] = _crossings(trends[k], rng)
+        if squares is not None and squares[k] is not None:
+            cross[j] = np.minimum(cross[j], _crossings(squares[k], rng, square=True))
+    first = np.argmin(cross, axis=0)
+    some = np.isfinite(cross.min(axis=0))
+    n = int(some.sum())
+    if n:
+        P[ok] = [float(np.sum(first[some] == j)) / n for j in range(len(ok))]
+    return P
 
 
 def shape_hedge(trend: Trend, spans=None, overlapping: bool = False,
-                confidence: float = 0.90) -> float | None:
-    """The band's lower end [m/s] under a second law of the same two parameters, zeta =
-    a + c U^2 (Fieller's set in U^2), when its fall is significant; None otherwise.
+                confidence: float = 0.90, square: Trend | None = None) -> float | None:
+    """The lowest wind [m/s] at which zero damping lies in the band of a second law of
+    the same two parameters, zeta = a + c U^2 (Fieller's set in U^2), searched from
+    where the line's is (``_summary``): from the lowest wind seen when the line falls
+    (a forecast or a caution), from the highest when it does not; None without a fit
+    (fewer than 3 windows) or when the set holds no such wind. When the U^2 law's fall
+    is significant this is its band's lower end.
 
     A straight line is the quasi-steady theory's law (aerodynamic damping proportional to
     U), but a damping that steepens toward Uc (a section whose slope of the lift curve
@@ -386,18 +461,45 @@ def shape_hedge(trend: Trend, spans=None, overlapping: bool = False,
     is not significant with one or two degrees of freedom). The U^2 law is concave: it
     crosses zero no later than the line through the same points when the truth is linear
     (about 4 % earlier for points spread over 0.45-0.85 Uc), and exactly where a law
-    steepening as 1 - (U/Uc)^2 does. The warning takes the lower of the two ends, so it
-    may err early on a linear truth and does not err late on a steepening one. The
-    forecast (``Outlook.forecast``) stays the line's."""
+    steepening as 1 - (U/Uc)^2 does. Every track's warning takes the lower of the two,
+    whatever its status: on such a law the line alone let the live monitor reassure
+    falsely in 9 of 170 outlooks of the battery's quadratic_steep (cautions whose line
+    crossed zero at 55-62 m/s against Uc = 40, and, on modelled streams, tracks whose
+    line rose by chance early in the stream), so the warning may err early on a linear
+    truth and does not err late on a steepening one. The forecast (``Outlook.forecast``)
+    stays the line's."""
+    q = square if square is not None else square_law(trend, spans, overlapping,
+                                                      confidence)
+    if q is None:
+        return None
     U = np.asarray(trend.winds, float)
-    if len(U) < 3 or trend.reason is not None:
+    if q.reason is None and q.low_m_per_s is not None and q.low_m_per_s > 0:
+        return math.sqrt(q.low_m_per_s)  # a significant fall: its band's lower end
+    if not math.isfinite(q.slope):
         return None
-    q = fit_trend(U * U, trend.dampings, trend.stds, confidence=confidence, spans=spans,
-                  overlapping=overlapping, min_windows=3, min_range=0.0,
-                  frequency_hz=trend.frequency_hz)
-    if q.reason is not None or q.low_m_per_s is None or q.low_m_per_s <= 0:
+    u_from = float(U.min() if trend.slope < 0 else U.max())
+    low = q.zero_from(u_from * u_from)
+    return None if low is None or low <= 0 else math.sqrt(low)
+
+
+def square_law(trend: Trend, spans=None, overlapping: bool = False,
+               confidence: float = 0.90) -> Trend | None:
+    """The fit of zeta = a + c U^2 to a track's windows (a Trend in U^2: its winds are
+    U^2, its slope c), as ``fit_trend`` makes it; None with fewer than 3 windows or no
+    line."""
+    U = np.asarray(trend.winds, float)
+    if len(U) < 3 or not math.isfinite(trend.slope):
         return None
-    return math.sqrt(q.low_m_per_s)
+    return fit_trend(U * U, trend.dampings, trend.stds, confidence=confidence, spans=spans,
+                     overlapping=overlapping, min_windows=3, min_range=0.0,
+                     frequency_hz=trend.frequency_hz)
+
+
+def _lower(low, hedge):
+    """(the lower of the line's and the U^2 law's warning winds, which one)."""
+    if hedge is not None and (low is None or hedge < low):
+        return hedge, 'U^2 law'
+    return low, None if low is None else 'line'
 
 
 def _summary(track, trend, under: int, hedge: float | None = None) -> TrackSummary:
@@ -405,9 +507,7 @@ def _summary(track, trend, under: int, hedge: float | None = None) -> TrackSumma
     base = dict(frequency_hz=track.frequency_hz, mac_min=track.mac_min, windows=n,
                 slope_per_m_per_s=_f(trend.slope), under_resolved_windows=under)
     if trend.reason is None:
-        low, source = trend.low_m_per_s, 'line'
-        if hedge is not None and hedge < low:
-            low, source = hedge, 'U^2 law'
+        low, source = _lower(trend.low_m_per_s, hedge)
         return TrackSummary(**base, critical_wind_m_per_s=trend.critical_wind_m_per_s,
                             low_m_per_s=low, high_m_per_s=trend.high_m_per_s,
                             status='forecast', reason=None, low_from=source)
@@ -418,9 +518,10 @@ def _summary(track, trend, under: int, hedge: float | None = None) -> TrackSumma
     a, b = trend.intercept, trend.slope
     cross = -a / b if b != 0 and -a / b > 0 else None
     if b < 0:
-        return TrackSummary(**base, critical_wind_m_per_s=_f(cross),
-                            low_m_per_s=trend.zero_from(min(trend.winds)),
-                            high_m_per_s=None, status='caution', reason=trend.reason)
+        low, source = _lower(trend.zero_from(min(trend.winds)), hedge)
+        return TrackSummary(**base, critical_wind_m_per_s=_f(cross), low_m_per_s=low,
+                            high_m_per_s=None, status='caution', reason=trend.reason,
+                            low_from=source)
     top = max(trend.winds)
     low = trend.zero_from(top)
     if low is not None and low <= top:
@@ -428,17 +529,20 @@ def _summary(track, trend, under: int, hedge: float | None = None) -> TrackSumma
                             high_m_per_s=None, status='undetermined',
                             reason=f'{trend.reason}; its damping at {top:.3g} m/s cannot '
                             'be told from zero')
+    low, source = _lower(low, hedge)
     return TrackSummary(**base, critical_wind_m_per_s=None, low_m_per_s=low,
-                        high_m_per_s=None, status='not falling', reason=trend.reason)
+                        high_m_per_s=None, status='not falling', reason=trend.reason,
+                        low_from=source)
 
 
-def _governing(summaries, fc, confidence: float) -> Governing | None:
+def _governing(summaries, fc, confidence: float, trends=None,
+               squares=None) -> Governing | None:
     cands = [(s.low_m_per_s, s.status != 'forecast', k) for k, s in enumerate(summaries)
              if s.low_m_per_s is not None]
     if not cands:
         return None
-    low, _, k = min(cands)
-    s = summaries[k]
+    low, _, kb = min(cands)
+    s = summaries[kb]
     conf = f'{100 * confidence:.0f} %'
     if s.status == 'forecast':
         why = (f'lowest band end: its {conf} band of the critical wind starts at {low:.3g} '
@@ -453,6 +557,9 @@ def _governing(summaries, fc, confidence: float) -> Governing | None:
         why = (f'non-significant falling trend bounds the warning: its damping falls '
                f'(slope {s.slope_per_m_per_s:.3g} per m/s) but not yet significantly; at '
                f'{conf} it may reach zero from {low:.3g} m/s')
+        if s.low_from == 'U^2 law':
+            why += (' (from the U^2 law, which would hold if the damping steepened toward '
+                    "Uc; the line's set starts higher)")
         if fc is not None:
             why += (f', below the band of the forecast mode {fc.mode_frequency_hz:.4g} Hz '
                     f'(from {fc.low_m_per_s:.3g} m/s)')
@@ -461,12 +568,31 @@ def _governing(summaries, fc, confidence: float) -> Governing | None:
         why = (f'its damping is not seen to fall, but at {low:.3g} m/s, the highest wind '
                f'seen, it cannot be told from zero at {conf}')
     else:
-        why = (f'its damping is not seen to fall, but at {conf} its line may reach zero '
+        law = 'U^2 law' if s.low_from == 'U^2 law' else 'line'
+        why = (f'its damping is not seen to fall, but at {conf} its {law} may reach zero '
                f'from {low:.3g} m/s, lower than any other track')
     if s.under_resolved_windows:
         why += (f'; under-resolved in {s.under_resolved_windows} of its {s.windows} '
                 'windows (too few periods for its damping: stds raised to the floor)')
-    return Governing(k, s.frequency_hz, float(low), s.status, why)
+    # the mode named: the one most likely to reach zero first, among the falling tracks
+    # (forecasts and cautions); the warning stays on the lowest band end (kb)
+    P = (first_probabilities(trends, squares) if trends is not None
+         else np.full(len(summaries), math.nan))
+    k = kb
+    falling = [j for j, t in enumerate(summaries)
+               if t.status in ('forecast', 'caution') and math.isfinite(P[j])]
+    if s.status in ('forecast', 'caution') and falling:
+        k = max(falling, key=lambda j: (P[j], j == kb))
+    p = float(P[k]) if math.isfinite(P[k]) else None
+    if k != kb:
+        n = summaries[k]
+        why = (f'most likely to reach zero damping first (P = {P[k]:.2f} against '
+               f'{P[kb]:.2f} for mode {s.frequency_hz:.4g} Hz, from the spread of the '
+               f'lines; {n.status}'
+               + (f', forecast {n.critical_wind_m_per_s:.3g} m/s' if n.status == 'forecast'
+                  else '') + f'); the warning is on mode {s.frequency_hz:.4g} Hz: ' + why)
+    return Governing(k, summaries[k].frequency_hz, float(low), summaries[k].status, why,
+                     kb, s.frequency_hz, s.status, p)
 
 
 def _under(window, mode) -> bool:
@@ -484,16 +610,18 @@ def forecast(windows, *, confidence: float = 0.90, min_windows: int = MIN_WINDOW
     every track seen in ``min_windows`` windows or more gets a Trend, every track in two
     or more a ``TrackSummary``. Outlook.forecast is the significant trend with the lowest
     forecast critical wind (None, and Outlook.reason says why, when no trend is
-    significant). Outlook.governing is the track the warning is on: the lowest
-    ``low_m_per_s`` over all tracks, cautions included (a falling trend that is not yet
-    significant bounds the warning; it is never dropped for another mode's confident
-    forecast). ``overlapping``: the windows come from one stream on one clock and may
-    overlap; ``smooth``: the weights' stds smoothed (both: see ``fit_trend``)."""
+    significant). Outlook.earliest_m_per_s, the warning, is the lowest ``low_m_per_s``
+    over all tracks, cautions included (a falling trend that is not yet significant
+    bounds the warning; it is never dropped for another mode's confident forecast);
+    Outlook.governing names the mode most likely to reach zero first and the track that
+    wind comes from (``Governing``). ``overlapping``: the windows come from one stream
+    on one clock and may overlap; ``smooth``: the weights' stds smoothed (both: see
+    ``fit_trend``)."""
     with_wind = [w for w in windows if w.wind_m_per_s is not None]
     if not with_wind:
         return Outlook(None, 'no window has a wind speed (no wind topic or column, or no '
                        'valid reading): the damping cannot be set against the wind', ())
-    trends, summaries = [], []
+    trends, summaries, fits, squares = [], [], [], []
     for tr in track_modes(with_wind):
         if len(tr.members) < 2:
             continue
@@ -505,8 +633,13 @@ def forecast(windows, *, confidence: float = 0.90, min_windows: int = MIN_WINDOW
                       frequency_hz=tr.frequency_hz)
         if len(ms) >= min_windows:
             trends.append(t)
+        fits.append(t if len(ms) >= min_windows else None)
+        sq = (square_law(t, [m.span for m in ms], overlapping, confidence)
+              if len(ms) >= min_windows else None)
+        squares.append(sq)
         hedge = (shape_hedge(t, spans=[m.span for m in ms], overlapping=overlapping,
-                             confidence=confidence) if len(ms) >= min_windows else None)
+                             confidence=confidence, square=sq)
+                 if len(ms) >= min_windows else None)
         summaries.append(_summary(tr, t, sum(_under(with_wind[m.window], m.mode)
                                              for m in ms), hedge))
     good = [t for t in trends if t.reason is None]
@@ -517,7 +650,7 @@ def forecast(windows, *, confidence: float = 0.90, min_windows: int = MIN_WINDOW
         fc = Forecast(best.critical_wind_m_per_s, best.low_m_per_s, best.high_m_per_s,
                       best.frequency_hz, len(best.winds), float(umax),
                       float(best.critical_wind_m_per_s - umax), confidence)
-    gov = _governing(summaries, fc, confidence)
+    gov = _governing(summaries, fc, confidence, fits, squares)
     cautions = tuple(Caution(s.frequency_hz, s.critical_wind_m_per_s, s.windows)
                      for s in summaries if s.status == 'caution'
                      and s.critical_wind_m_per_s is not None

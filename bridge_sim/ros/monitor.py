@@ -455,6 +455,9 @@ class MonitorNode(Node):
         if gov is not None:  # the track the warning is on (issue 27): cautions included
             vals.update({'governing_mode_frequency_hz': gov.frequency_hz,
                          'governing_status': gov.status, 'governing_why': gov.why,
+                         'governing_bound_mode_frequency_hz': gov.bound_frequency_hz,
+                         'governing_p_first': (math.nan if gov.p_first is None
+                                               else gov.p_first),
                          'earliest_m_per_s': gov.earliest_m_per_s,
                          'tracks': json.dumps([t.to_dict() for t in out.tracks])})
         vals['windows_blind'] = self.blind
@@ -484,8 +487,7 @@ class MonitorNode(Node):
             guard = min(guard, gov.earliest_m_per_s - out.max_wind_m_per_s)
             vals['earliest_margin_m_per_s'] = guard
             if fc is None or gov.frequency_hz != fc.mode_frequency_hz or out.cautions:
-                text += (f'; warning on mode {gov.frequency_hz:.3g} Hz from '
-                         f'{gov.earliest_m_per_s:.1f} m/s ({gov.status})')
+                text += f'; {gov.headline()} ({gov.bound_status or gov.status})'
         return 'last ', text, guard
 
     def _publish_diagnostics(self):
