@@ -350,7 +350,7 @@ class TrackSummary:
     status: str
     reason: str | None
     under_resolved_windows: int = 0
-    low_from: str | None = None  # 'line' or 'U^2 law' (``shape_hedge``): forecast, caution
+    low_from: str | None = None  # 'line' or 'U^2 law' (``shape_hedge``): which set it
 
     def to_dict(self) -> dict:
         return {'frequency_hz': self.frequency_hz, 'mac_min': self.mac_min,
