@@ -14,7 +14,7 @@ from bridge_sim.calibration import (
     calibrate,
     observations_from_windows,
 )
-from bridge_sim.calibration.model import model_modes
+from bridge_sim.calibration.model import DEFAULT_PRIOR, model_modes
 from bridge_sim.physics.model.msm import critical_mode
 from support.twin import DESIGN, STATIONS, TRUTH, synthetic, write_csv
 
@@ -59,7 +59,8 @@ def test_the_cubic_coefficient_is_not_informed_by_pre_critical_records():
     assert cal.information_ratio['A3'] == pytest.approx(1.0, abs=1e-6)
     value, std = cal.parameters['A3']
     assert value == pytest.approx(DESIGN.A3, rel=1e-9)
-    assert std == pytest.approx(0.5 * abs(DESIGN.A3), rel=1e-6)  # the default prior
+    assert std == pytest.approx(DEFAULT_PRIOR['A3'] * abs(DESIGN.A3), rel=1e-6)
+    assert dict(cal.sampled) == {'A5': DEFAULT_PRIOR['A5']}  # A5, not freed: sampled
     assert cal.informed['A1'] is True
     assert cal.to_dict()['parameters']['A3']['informed'] is False
 

@@ -39,6 +39,8 @@ Calibration (``fit``)::
         .inflation       the covariance's factor for a poor fit (chi2 / 2n; 1: none)
         .warnings        what makes the bands less sure than they look: a poor fit, a
                          prior-data conflict (a free parameter > 3 prior stds away)
+        .sampled         ((name, prior rel. std), ...): A3, A5 when not freed: held in
+                         the fit, sampled from their prior by the forecast
         .forecast(winds_m_per_s=None, *, samples=400, confidence=0.90, seed=0,
                   progress=None) -> TwinForecast
 

@@ -103,6 +103,11 @@ class Calibration:
     #: what makes the forecast less sure than its bands say (a poor fit, a prior-data
     #: conflict): each a line; ``forecast`` carries them into its own notes
     warnings: tuple = ()
+    #: ((name, prior relative std), ...): parameters the fit holds at their design value
+    #: that the forecast still samples from their prior (A3 and A5 when not freed: no
+    #: pre-critical record informs them, yet U*, a+ and the jump depend on them, so a
+    #: forecast at their design values alone claimed bands it did not have)
+    sampled: tuple = ()
 
     @property
     def parameters(self) -> dict:
@@ -531,11 +536,14 @@ def _calibrate(design, obs, free, priors, progress) -> Calibration:
     warnings, inflation = _fit_quality(free, theta, prior_std, r, n)
     if inflation > 1:
         cov = cov * inflation
-    fixed = [n for n in ('A3', 'A5') if n not in free]
-    if fixed:
-        notes.append(f'{" and ".join(fixed)} not freed: the forecast\'s U*, a+ and jump rest on '
-                     'their design values (pre-critical records do not inform them; freed, '
-                     'they keep their design values and their priors widen those bands)')
+    sampled = sampled_from_prior(design, free, priors)
+    if sampled:
+        notes.append(
+            f'{" and ".join(n for n, _ in sampled)} not fitted (pre-critical records do not '
+            'inform them): the forecast samples them from their priors ('
+            + ', '.join(f'{n} {100 * r:.0f} %' for n, r in sampled)
+            + "), so the U*, a+ and jump bands hold the design's uncertainty in them; "
+            "give --prior A3=REL,A5=REL for your wind tunnel's")
     used = len({m.mode for m in matches})
     notes.append(f'{n} identified mode(s) in {len(_windows(obs))} window(s) fitted through '
                  f'{used} model mode(s); {len(unmatched)} not in the model')
@@ -544,7 +552,23 @@ def _calibrate(design, obs, free, priors, progress) -> Calibration:
                        misfits=tuple(misfits), observations=obs,
                        chi2=float(rw @ rw + rz @ rz), dof=max(2 * n - len(free), 0),
                        iterations=it_total, mode_count=count, notes=tuple(notes),
-                       inflation=inflation, warnings=tuple(warnings))
+                       inflation=inflation, warnings=tuple(warnings), sampled=sampled)
+
+
+#: the parameters that only the post-critical forecast depends on (the cubic and quintic
+#: aerodynamic coefficients: the linear damping, Uc and every identified mode are
+#: blind to them)
+NONLINEAR_ONLY = ('A3', 'A5')
+
+
+def sampled_from_prior(design, free, priors=None) -> tuple:
+    """((name, prior relative std), ...) of NONLINEAR_ONLY parameters not in ``free``
+    (and not 0 in the design): the forecast samples them from their prior (their
+    posterior is their prior: no pre-critical record informs them), each
+    ``priors[name]`` or DEFAULT_PRIOR's."""
+    priors = dict(priors or {})
+    return tuple((n, float(priors.get(n, M.DEFAULT_PRIOR[n]))) for n in NONLINEAR_ONLY
+                 if n not in free and getattr(design, n) != 0)
 
 
 def _fit_quality(free, theta, prior_std, r, n) -> tuple[list, float]:

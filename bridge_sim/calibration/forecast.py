@@ -112,6 +112,7 @@ class TwinForecast:
     mode_share: dict = field(default_factory=dict)
     bifurcation_share: dict = field(default_factory=dict)
     dropped: int = 0
+    sampled: tuple = ()              # ((name, prior rel. std), ...): not fitted, sampled
     unstable: tuple = ()             # (Band [m], ...) at the same winds: a-, the unstable
     notes: tuple = ()                # what the bands do not hold (a poor fit, a far
     #                                  extrapolation, winds past Uc, a band no free
@@ -139,6 +140,7 @@ class TwinForecast:
                 'confidence': self.confidence, 'seed': self.seed,
                 'band': 'central quantiles of the samples',
                 'critical_mode_share': self.mode_share,
+                'sampled_from_prior': dict(self.sampled),
                 'bifurcation_share': self.bifurcation_share,
                 'fold_wind': 'U* (turning point below Uc) for a subcritical bifurcation, '
                              'the fold above Uc for supercritical with fold, else null',
@@ -199,11 +201,18 @@ def propagate(cal, winds_m_per_s=None, *, samples: int = 400, confidence: float 
     w, V = np.linalg.eigh(C)
     L = V * np.sqrt(np.clip(w, 0, None))
     draws = cal.theta + rng.standard_normal((samples, len(cal.free))) @ L.T
+    # the parameters the fit holds but the forecast depends on (A3, A5): their prior,
+    # drawn after the fitted ones so those are the same draws as without them
+    extra = tuple(getattr(cal, 'sampled', ()))
+    names = tuple(cal.free) + tuple(n for n, _ in extra)
+    if extra:
+        spread = np.array([r for _, r in extra])
+        draws = np.hstack([draws, rng.standard_normal((samples, len(extra))) * spread])
     ucs, folds, jumps, modes, kinds, amps, unst = [], [], [], [], [], [], []
     dropped = 0
     for k, t in enumerate(draws):
         try:
-            p = M.with_theta(cal.design, cal.free, t)
+            p = M.with_theta(cal.design, names, t)
             o = outcome(p, cal.mode_count, winds)
         except (CalibrationError, PhysicsError):  # a sample out of the model's range
             dropped += 1
@@ -237,7 +246,7 @@ def propagate(cal, winds_m_per_s=None, *, samples: int = 400, confidence: float 
         jump=_band(central.jump, jumps, confidence),
         mode=central.mode, bifurcation=central.kind, samples=samples,
         confidence=confidence, seed=seed, mode_share=share, bifurcation_share=kshare,
-        dropped=dropped,
+        dropped=dropped, sampled=extra,
         unstable=tuple(_band(central.unstable[j], unst[:, j], confidence)
                        for j in range(len(winds))))
 

@@ -29,11 +29,14 @@ DEFAULT_FREE = ('eta_b', 'ce_b', 'eta_c', 'EbIb', 'EcAc', 'A1')
 #: +-8 %), each range's half-width taken as one std: a design off by the whole range is
 #: one std from its prior (a uniform draw over the range has a std of half-width / sqrt 3).
 #: Widening them costs little on synthetic truths (damping 0.5, stiffness 0.15, A1 0.3:
-#: Uc scatter 3.8 % against 3.4 %, docs/calibration.md); the masses like the stiffnesses,
-#: A3 and A5 wide (pre-critical records do not inform them anyway)
+#: Uc scatter 3.8 % against 3.4 %, docs/calibration.md); the masses like the stiffnesses.
+#: A3 and A5 come from the same wind-tunnel test as A1: 0.2 like it. No pre-critical
+#: record informs them, so their prior is what the forecast samples (fit.
+#: sampled_from_prior) and what the U*, a+ and jump bands hold; --prior A3=REL states a
+#: wind tunnel's own (0.5 gave U* bands of 12-47 m/s on the case study)
 DEFAULT_PRIOR = {'eta_b': 0.4, 'ce_b': 0.4, 'eta_c': 0.4, 'ce_c': 0.4,
                  'EbIb': 0.08, 'EcAc': 0.08, 'mb': 0.08, 'mc': 0.08,
-                 'A1': 0.2, 'A3': 0.5, 'A5': 0.5, 'sag': 0.05, 'depth': 0.1,
+                 'A1': 0.2, 'A3': 0.2, 'A5': 0.2, 'sag': 0.05, 'depth': 0.1,
                  'air_density': 0.05}
 
 FREEABLE = tuple(DEFAULT_PRIOR)

@@ -15,6 +15,9 @@ from bridge_sim.errors import AnalysisError
 #: fit of five truths, docs/identification.md 'Damping near Uc'), is added here to each
 #: damping's std in quadrature: the correction's own error, the same sign in every window
 BIAS_DECAY_STD = 0.23
+#: a mode's shape is compared with the model's (MAC) on this many placed channels at
+#: least: on one, every shape has a MAC of 1
+MIN_SHAPE_CHANNELS = 2
 
 
 class CalibrationError(AnalysisError, ValueError):
@@ -111,7 +114,10 @@ def observations_from_windows(windows, stations_m=None) -> list[Observation]:
 
     stations_m: {channel: position along the span from the left tower [m]} (a
     recording's ``bridge/description`` sensors give it), or None: positions unknown.
-    A channel missing from the mapping makes that window's positions unknown. A window
+    A channel missing from the mapping is left out of the mode's shape (its data still
+    identified the mode): the MAC is taken on the channels placed, MIN_SHAPE_CHANNELS
+    of them at least, else the window's positions are unknown (matched by frequency
+    alone). Before, one unplaced channel threw away the positions of all the others. A window
     with no wind (None) is left out: it gives no point of damping against wind. A
     mode whose std is not finite (the jackknife failed) is left out too. Windows that
     overlap (the live monitor's sliding ones) get their ``overlap``: give one call the
@@ -139,15 +145,17 @@ def observations_from_windows(windows, stations_m=None) -> list[Observation]:
             if not (math.isfinite(m.frequency_std_hz) and math.isfinite(m.damping_ratio_std)):
                 continue
             shape = np.asarray(m.shape, float) * [scale(c) for c in m.channels]
+            st, channels = None, tuple(m.channels)
+            if stations_m is not None:
+                keep = [j for j, c in enumerate(channels) if c in stations_m]
+                if len(keep) >= MIN_SHAPE_CHANNELS:  # the shape at the sensors placed
+                    shape, channels = shape[keep], tuple(channels[j] for j in keep)
+                    st = tuple(float(stations_m[c]) for c in channels)
             top = float(np.max(np.abs(shape))) if shape.size else 0.0
             shape = shape / top if top > 0 else shape
-            st = None
-            if stations_m is not None and all(c in stations_m for c in m.channels):
-                st = tuple(float(stations_m[c]) for c in m.channels)
             out.append(Observation(float(w.wind_m_per_s), m.frequency_hz, m.frequency_std_hz,
                                    m.damping_ratio, m.damping_ratio_std, tuple(shape),
-                                   tuple(m.channels), st, duration, float(w.start_s),
-                                   overlap))
+                                   channels, st, duration, float(w.start_s), overlap))
     return out
 
 

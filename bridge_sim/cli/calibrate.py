@@ -12,7 +12,10 @@ window is identified (SSI-cov); every identified mode at every wind then updates
 frequencies through the model's modes and of their damping through the MSM's linear
 rate, -(d0 + d1 u) / omega, whose aerodynamic part d1 = -b1 / 2 (A1) is shared by every
 mode. Priors: each free parameter log-normal around its design value (relative stds
-damping 0.4, stiffness and mass 0.08, A1 0.2, A3 and A5 0.5; --prior NAME=REL).
+damping 0.4, stiffness and mass 0.08, A1, A3 and A5 0.2; --prior NAME=REL). A3 and A5
+are not fitted (no pre-critical record informs them) but sampled from their priors in
+the forecast: the U*, a+ and jump bands hold them (--prior A3=REL,A5=REL: your wind
+tunnel's uncertainty).
 
 Printed: each parameter, design -> calibrated +- std, and whether the records inform it
 (posterior std below 0.7 of the prior's; one the records do not inform keeps its design
@@ -107,7 +110,9 @@ def add_arguments(parser) -> None:
                         'sag, depth, air_density)')
     parser.add_argument('--prior', metavar='NAME=REL,...', default=None,
                         help='prior relative std of a free parameter (ln|value| normal '
-                        'around the design value), e.g. A1=0.1,eta_b=0.3')
+                        'around the design value), e.g. A1=0.1,eta_b=0.3; A3 and A5 '
+                        'need not be free: their prior is sampled in the forecast (default '
+                        '0.2; 1e-6 holds them at their design values)')
     parser.add_argument('--winds', metavar='U,...', default=None,
                         help='winds [m/s] of the forecast a+ (default: a quarter, half and '
                         'three quarters of the way from U* to Uc, and 1, 1.05, 1.1 and 1.2 '
@@ -143,6 +148,7 @@ def _check_before_work(args):
     """Everything refusable before reading a recording: outputs, the design, --free,
     --prior, --winds, --stations. Returns (outs, design, free, priors, winds, stations)."""
     from bridge_sim.calibration import CalibrationError
+    from bridge_sim.calibration.fit import NONLINEAR_ONLY
     from bridge_sim.calibration.model import check_free, default_free
     from bridge_sim.calibration.observations import check_stations
     from bridge_sim.cli.common import file_identity, inside
@@ -207,10 +213,11 @@ def _check_before_work(args):
         free, _ = check_free(design, free, priors)
     except CalibrationError as exc:
         raise CliError(str(exc)) from None
-    unfree = sorted(set(priors) - set(free))
+    unfree = sorted(set(priors) - set(free) - set(NONLINEAR_ONLY))
     if unfree:
         raise CliError(f'--prior {", ".join(unfree)}: not in --free ({", ".join(free)}); a '
-                       'prior is for a parameter that is fitted')
+                       'prior is for a parameter that is fitted (or A3, A5: sampled in '
+                       'the forecast)')
     winds = None
     if args.winds:
         try:
@@ -330,7 +337,7 @@ def _table(cal) -> list:
 
 def main(args) -> int:
     from bridge_sim.calibration import CalibrationError, calibrate, observations_from_windows
-    from bridge_sim.calibration.observations import unit_scales
+    from bridge_sim.calibration.observations import MIN_SHAPE_CHANNELS, unit_scales
     from bridge_sim.identification import IdentificationError
     from bridge_sim.io import inputs_checked
 
@@ -356,10 +363,13 @@ def main(args) -> int:
                  'alone')
         else:
             missing = [c for c in rec.channels if c not in where]
+            placed = len(rec.channels) - len(missing)
             if missing:
                 _say(f'{plain(path)}: no position for sensor(s) '
-                     f'{", ".join(map(plain, missing))}: '
-                     'modes matched by frequency alone')
+                     f'{", ".join(map(plain, missing))}: ' + (
+                         f'left out of the mode shapes (MAC on the {placed} placed; their '
+                         'data still identify the modes)' if placed >= MIN_SHAPE_CHANNELS
+                         else 'modes matched by frequency alone'))
         scales = unit_scales(rec.channels)
         if scales:
             _say(f'{plain(path)}: shapes compared in m/s^2: ' + ', '.join(

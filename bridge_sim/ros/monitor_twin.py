@@ -169,8 +169,16 @@ class TwinPart:
         chans = {c for w in windows for m in w.modes for c in m.channels}
         missing = sorted(chans - set(self.stations))
         if missing:
-            return None, (f'bridge/description has no position for {", ".join(missing)}: '
-                          'modes matched by frequency alone')
+            from bridge_sim.calibration.observations import MIN_SHAPE_CHANNELS
+
+            placed = len(chans) - len(missing)
+            if placed < MIN_SHAPE_CHANNELS:
+                return None, (f'bridge/description has no position for '
+                              f'{", ".join(missing)}: modes matched by frequency alone')
+            # observations_from_windows leaves the unplaced out of the shapes
+            return dict(self.stations), (
+                f'bridge/description has no position for {", ".join(missing)}: left out '
+                f'of the mode shapes (MAC on the {placed} placed)')
         return dict(self.stations), None
 
     def window_done(self, win, result, windows, wind) -> None:
