@@ -1,16 +1,18 @@
 """The calibrated twin on cases its own battery did not hold (issue 32, third review):
 the cubic and quintic aerodynamic coefficients of the truth off their design values, and
-a sensor with no position. Truths generated here from the project's model
+a sensor with no position, a unit with a prefix. Truths generated here from the project's model
 (tests/support/twin.synthetic: each identified mode's frequency and damping drawn about
 the truth's own, with the identification's stated scatter)."""
 import math
 
 import numpy as np
+import pytest
 
 from bridge_sim.calibration import calibrate, observations_from_windows
 from bridge_sim.calibration.forecast import outcome
 from bridge_sim.calibration.model import model_modes
 from bridge_sim.identification.ssi import Mode
+from bridge_sim.identification.units import acceleration_scale
 from bridge_sim.identification.window import WindowResult
 from support.twin import DESIGN, STATIONS, synthetic
 
@@ -115,3 +117,16 @@ def test_a_sensor_without_a_position_leaves_the_others_placed():
     # one placed channel: no shape to compare, the positions are unknown as before
     one = observations_from_windows(windows, {'ch0': STATIONS[0]})
     assert all(o.stations_m is None and len(o.channels) == 4 for o in one)
+
+
+@pytest.mark.parametrize('name, scale', [
+    ('mid [um/s^2]', 1e-6), ('mid [µm/s²]', 1e-6), ('mid [mm s-2]', 1e-3),
+    ('mid [milli-g]', 9.80665e-3), ('mid [micro g]', 9.80665e-6), ('mid [km/s^2]', 1e3),
+    ('mid [m s-2]', 1.0), ('mid [mg]', 9.80665e-3), ('mid [mm]', 1.0)])
+def test_a_prefixed_acceleration_unit_gives_its_scale(name, scale):
+    """An SI prefix on m/s^2 or g in a column's name is that many m/s^2 (the shapes of a
+    logger mixing units are compared once scaled); before, a unit outside the fixed
+    table ('um/s^2', 'mm s-2', 'milli-g') was read as m/s^2, its shape 1e3-1e6 too
+    large. A displacement ('mm') is no acceleration and keeps 1 (kind_of leaves it out).
+    Exact to 1e-12: a product of two decimal constants."""
+    assert acceleration_scale(name) == pytest.approx(scale, rel=1e-12)

@@ -127,6 +127,24 @@ _ACCEL_SCALE = {'g': _G, 'gn': _G, 'gs': _G, 'gee': _G, 'mg': 1e-3 * _G, 'ug': 1
                 'in/s2': 0.0254, 'ft/s^2': 0.3048, 'ft/s2': 0.3048}
 
 
+#: an SI prefix on m/s^2 or on g ('um/s^2', 'mm s-2', 'milli-g', 'micro g'): the forms a
+#: logger writes beyond the table above; read as 1.0 before, so a column in um/s^2 was
+#: taken as m/s^2 (its shape 1e6 too large beside the others)
+_PREFIX = {'': 1.0, 'k': 1e3, 'c': 1e-2, 'm': 1e-3, 'milli': 1e-3, 'u': 1e-6,
+           'micro': 1e-6, 'n': 1e-9, 'nano': 1e-9}
+_PREFIXED = re.compile(r'^(k|c|m|u|n|milli|micro|nano)?-?(?:'
+                       r'(?P<si>m(?:/s\^?2|/s/s|/s\*\*2|/sec\^?2|[*.]?s\^?-2))'
+                       r'|(?P<g>g|gn|gee))$')
+
+
+def _prefixed_scale(unit: str) -> float | None:
+    """m/s^2 per ``unit`` (normalised) of an SI prefix on m/s^2 or g, or None."""
+    m = _PREFIXED.match(unit)
+    if m is None:
+        return None
+    return _PREFIX[m.group(1) or ''] * (1.0 if m.group('si') else _G)
+
+
 def acceleration_scale(name: str) -> float:
     """m/s^2 per unit of the acceleration unit the name carries ('mid [mg]', 'acc_g',
     'deck in gal': ``kind_of``'s conventions); 1.0 for m/s^2 or no unit. Shapes of
@@ -134,7 +152,11 @@ def acceleration_scale(name: str) -> float:
     name = str(name).strip()
     m = _BRACKET.match(name) or _IN.match(name)
     if m:
-        return _ACCEL_SCALE.get(_norm(m.group(2)), 1.0)
+        unit = _norm(m.group(2))
+        if unit in _ACCEL_SCALE:
+            return _ACCEL_SCALE[unit]
+        k = _prefixed_scale(unit)
+        return 1.0 if k is None else k
     parts = [p for p in re.split(r'[_\s.\-]+', name) if p]
     for k in (3, 2, 1):
         if len(parts) <= k:
