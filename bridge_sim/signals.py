@@ -6,6 +6,8 @@ a few hundred ms on a loaded machine), which no program can cover.
 
 - ``install()`` runs first in each console script (``bridge-sim``, ``bridge_node``):
   both signals then raise KeyboardInterrupt (SIGTERM as SIGINT), and are noted.
+- Inside ``deferred()`` (a ROS spin: callbacks run in rclpy's C++ loop) they are noted
+  and counted instead, and the loop stops between two steps.
 - A command that handles them itself (``StopSignals``: record, replay, wind, demo, view)
   calls ``note(signum)`` from its handler; rclpy's handler (RosSession) chains to the
   Python one, so a signal that stops a spin is noted too.
@@ -19,6 +21,7 @@ Standard library only: imported before anything heavy.
 from __future__ import annotations
 
 import atexit
+import contextlib
 import os
 import signal
 import sys
@@ -43,8 +46,35 @@ def seen() -> bool:
     return bool(_noted)
 
 
-def _interrupt(signum, frame):
+_deferring = [0]  # depth of deferred() blocks
+_deferred = [0]  # signals deferred so far
+
+
+@contextlib.contextmanager
+def deferred():
+    """Within: a stop signal that would raise KeyboardInterrupt (``install``) is noted
+    and counted (``deferred_count``) instead, for a loop that looks between its steps.
+    For callbacks run inside rclpy's C++ EventsExecutor, which logged a KeyboardInterrupt
+    raised in one (a timer's, at Ctrl-C) as a FATAL error with its traceback."""
+    _deferring[0] += 1
+    try:
+        yield
+    finally:
+        _deferring[0] -= 1
+
+
+def deferred_count() -> int:
+    """The stop signals ``deferred`` has held back so far."""
+    return _deferred[0]
+
+
+def interrupt(signum, frame):
+    """The handler ``install`` sets (and the CLI's SIGTERM one): note the signal, then
+    raise KeyboardInterrupt, unless within ``deferred()``."""
     note(signum)
+    if _deferring[0]:
+        _deferred[0] += 1
+        return
     raise KeyboardInterrupt
 
 
@@ -98,7 +128,7 @@ def install() -> None:
     if threading.current_thread() is not threading.main_thread():
         return
     for s in STOP_SIGNALS:
-        signal.signal(s, _interrupt)
+        signal.signal(s, interrupt)
     if not getattr(install, 'done', False):
         atexit.register(_last_exit_hook)
         sys.unraisablehook = _unraisable(sys.unraisablehook)

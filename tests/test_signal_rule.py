@@ -201,3 +201,75 @@ def test_a_signal_in_a_real_commands_last_moments_exits_130_or_0(sig, tmp_path,
         # between the last line and the kill: no assertion on how fast the machine is)
         assert p.returncode in (0, 130), (p.returncode, err[-2000:])
         assert sent or p.returncode == 0
+
+
+#: what rclpy's C++ EventsExecutor logs when an exception leaves a callback
+_CALLBACK_ESCAPE = ("Exception in '", 'Error occurred at:', '[FATAL]')
+
+
+def _foxglove_round(env, pause_s: float, sig) -> tuple[int, str]:
+    """`bridge-sim run --foxglove` with six clients subscribed to every channel (every
+    other one never reading), signalled ``pause_s`` after they receive."""
+    import socket
+
+    from support.foxglove_ws import FoxgloveClient
+
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        port = s.getsockname()[1]
+    p = subprocess.Popen([str(BIN / 'bridge-sim'), 'run', '--foxglove', '--foxglove-port',
+                          str(port), '--ros-args', '-p', 'sensors:=true', '-p',
+                          'real_time_factor:=10.0'], env=env, stdout=subprocess.PIPE,
+                         stderr=subprocess.STDOUT, text=True, preexec_fn=_default_sigint)
+    clients = []
+
+    def connect():
+        try:
+            clients.append(FoxgloveClient('127.0.0.1', port))
+        except OSError:
+            pass
+        return len(clients) == 6 or p.poll() is not None
+
+    try:
+        assert wait_until(connect, 60, step=0.2), f'{len(clients)} clients connected'
+        assert wait_until(lambda: all(len(c.by_topic) >= 10 for c in clients), 60)
+        for i, c in enumerate(clients):
+            for topic in list(c.by_topic):
+                c.subscribe(topic)
+            if i % 2:
+                c.stop_reading()
+        assert wait_until(lambda: len(clients[0].messages) > 100, 60)
+        time.sleep(pause_s)
+        p.send_signal(sig)
+        try:
+            out, _ = p.communicate(timeout=90)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            out, _ = p.communicate()
+            pytest.fail(f'run --foxglove did not stop within 90 s of {sig.name}')
+    finally:
+        for c in clients:
+            c.close()
+        if p.poll() is None:
+            p.kill()
+            p.communicate()
+    return p.returncode, out
+
+
+def test_ctrl_c_with_foxglove_clients_connected_is_quiet(subprocess_env):
+    """Ctrl-C on `bridge-sim run --foxglove` with six real Foxglove clients subscribed to
+    every channel (three never reading), at a drawn moment, three times, SIGINT and
+    SIGTERM: exit 130 with nothing but the node's own lines. A KeyboardInterrupt raised
+    in the tick's timer, or a publish failing once the context was shut down, escaped
+    the callback and rclpy's EventsExecutor logged it as FATAL with its stack (4 runs of
+    12 before; now a signal stops the spin between two spans and a callback returns
+    quietly during the shutdown)."""
+    seed = random.randrange(10**6)
+    rng = random.Random(seed)
+    for k in range(3):
+        sig = (signal.SIGINT, signal.SIGTERM)[(k + seed) % 2]
+        rc, out = _foxglove_round(subprocess_env, rng.uniform(0.0, 2.0), sig)
+        what = f'{sig.name}, round {k} (seed {seed}):\n{out[-3000:]}'
+        assert rc == 130, what
+        assert 'Traceback' not in out and 'KeyboardInterrupt' not in out, what
+        assert not any(s in out for s in _CALLBACK_ESCAPE), what

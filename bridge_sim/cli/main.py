@@ -216,8 +216,9 @@ class _Escaping:
 
 
 def _on_sigterm(signum, frame):
-    signals.note(signum)
-    raise KeyboardInterrupt  # SIGTERM == SIGINT: clean-up runs, the exit status is 130
+    # SIGTERM == SIGINT: noted, KeyboardInterrupt (or held back during a ROS spin:
+    # signals.deferred); clean-up runs, the exit status is 130
+    signals.interrupt(signum, frame)
 
 
 def _sigterm_as_sigint():

@@ -20,9 +20,11 @@ declares (a sequence or string length beyond the payload) is checked by the deco
 rclpy's deserializer, or ``msgs_adapter.ros_msgs``' in-place readers, which check every
 length against the bytes there are before reading.
 
-A signal's KeyboardInterrupt and rclpy's ExternalShutdownException pass through, and so
-does anything raised once ``alive()`` is false (the context shutting down: a publish that
-fails then is the shutdown, not a peer).
+A signal's KeyboardInterrupt and rclpy's ExternalShutdownException pass through. What is
+raised once ``alive()`` is false (the context shutting down: a publish that fails then
+is the shutdown, not a peer) is neither counted nor raised: the callback returns
+quietly (rclpy's C++ EventsExecutor logged an exception out of a timer as FATAL with
+its traceback, seen at Ctrl-C), and the spin ends on the shut-down context.
 """
 from __future__ import annotations
 
@@ -115,8 +117,10 @@ class PeerGuard:
                                         'its type can hold')
                 return fn(*args)
             except BaseException as exc:
-                if _passes(exc) or not self.alive():
+                if _passes(exc):
                     raise
+                if not self.alive():
+                    return None  # the shutdown, not a peer (module doc)
                 self.failed(source, exc)
                 return None if fallback is None else fallback(exc, *args)
 

@@ -22,6 +22,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
+from bridge_sim import signals
 from bridge_sim.ros.dds import LOOPBACK_PROFILE, loopback_discovery, loopback_environment
 
 __all__ = ['EXECUTORS', 'LOOPBACK_PROFILE', 'RosSession', 'executor_kind',
@@ -157,21 +158,25 @@ class RosSession:
         """Spin until ``until()`` is true ('done'), ``timeout_s`` passes ('timeout') or a
         signal stops the process ('signal')."""
         deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        held = signals.deferred_count()
         try:
-            while self.context.ok():
-                if until is not None and until():
-                    return 'done'
-                step = step_s
-                if deadline is not None:
-                    step = min(step_s, deadline - time.monotonic())
-                    if step <= 0:
-                        return 'timeout'
-                if until is None:  # nothing to look at between callbacks
-                    served = spin_for(self.executor, step, self.on_error)
-                else:
-                    served = spin_once(self.executor, step, self.on_error)
-                if not served:
-                    break
+            # a signal stops the loop between two spans, never inside a callback (the
+            # C++ EventsExecutor logged a KeyboardInterrupt out of a timer as FATAL)
+            with signals.deferred():
+                while self.context.ok() and signals.deferred_count() == held:
+                    if until is not None and until():
+                        return 'done'
+                    step = step_s
+                    if deadline is not None:
+                        step = min(step_s, deadline - time.monotonic())
+                        if step <= 0:
+                            return 'timeout'
+                    if until is None:  # nothing to look at between callbacks
+                        served = spin_for(self.executor, step, self.on_error)
+                    else:
+                        served = spin_once(self.executor, step, self.on_error)
+                    if not served:
+                        break
         except KeyboardInterrupt:
             pass
         self.interrupted = True
