@@ -150,3 +150,23 @@ def test_input_size_depth_and_text_bounds(tree):
 def test_every_io_error_is_a_bridge_sim_error():
     for cls in (InputError, OutputError, PathError):
         assert issubclass(cls, BridgeSimError)
+
+
+def test_json_text_is_strict_json_whatever_the_numbers():
+    """The monitor's topics and --json, identify --json and analyze --json are read by
+    strict readers (JavaScript's JSON.parse, jq, our own io.input, which refuses the NaN
+    and Infinity tokens): json_text writes every non-finite float as null, walks nested
+    dicts, lists and tuples, and leaves finite numbers exact."""
+    import json as _json
+    import math as _math
+
+    from bridge_sim.io.input import parse_json
+    from bridge_sim.io.output import json_text
+    doc = {'a': _math.nan, 'b': [1.5, _math.inf, (-_math.inf, 2)], 'c': {'d': 0.1 + 0.2},
+           'e': 'nan', 'f': None, 'g': 7}
+    text = json_text(doc, indent=1)
+    assert 'NaN' not in text and 'Infinity' not in text
+    back = _json.loads(text, parse_constant=lambda c: pytest.fail(f'{c} written'))
+    assert back == {'a': None, 'b': [1.5, None, [None, 2]], 'c': {'d': 0.1 + 0.2},
+                    'e': 'nan', 'f': None, 'g': 7}
+    assert parse_json(text, 'doc') == back

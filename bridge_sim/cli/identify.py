@@ -40,7 +40,6 @@ examples:
 """
 from __future__ import annotations
 
-import json
 import math
 import sys
 from pathlib import Path
@@ -53,6 +52,7 @@ from bridge_sim.cli.identify_input import (
     recorded_params,
 )
 from bridge_sim.errors import CliError
+from bridge_sim.io.output import json_text
 from bridge_sim.io.paths import plain
 
 
@@ -208,7 +208,7 @@ def main(args) -> int:
            'trends': [t.to_dict() for t in outlook.trends],
            'notes': list(rec.notes) + list(notes)}
     if outs['json']:
-        _write(outs['json'], json.dumps(doc, indent=1) + '\n', args, '--json')
+        _write(outs['json'], json_text(doc, indent=1) + '\n', args, '--json')
     if outs['csv']:
         lines = ['start_s,end_s,wind_m_per_s,frequency_hz,frequency_std_hz,damping_ratio,'
                  'damping_ratio_std']

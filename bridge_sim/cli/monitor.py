@@ -20,11 +20,11 @@ after --duration wall seconds (exit 0); --json then holds the last forecast
 """
 from __future__ import annotations
 
-import json
 import os
 
 from bridge_sim.cli import common as C
 from bridge_sim.cli.rerun_args import add_rerun_args, choose
+from bridge_sim.io.output import json_text
 
 
 def add_arguments(parser):
@@ -145,7 +145,7 @@ def main(args) -> int:
                 doc = forecast_doc(node.outlook, len(node.live.windows))
                 if node.twin.doc is not None:
                     doc['twin'] = node.twin.doc
-                write_file_atomic(out, json.dumps(doc, indent=1), force=args.force,
+                write_file_atomic(out, json_text(doc, indent=1), force=args.force,
                                   flag='--json')
                 print(f'forecast written to {out}')
             if view is not None:

@@ -13,6 +13,7 @@ The rules (docs/hardening.md states them for users):
 from __future__ import annotations
 
 import contextlib
+import json
 import math
 import os
 import secrets
@@ -186,3 +187,11 @@ def finite_or_none(obj):
     if isinstance(obj, (list, tuple)):
         return [finite_or_none(v) for v in obj]
     return obj
+
+
+def json_text(obj, **kw) -> str:
+    """``obj`` as strict JSON text: every non-finite float written as null
+    (``finite_or_none``), so no NaN or Infinity token reaches a file or a topic that a
+    strict reader (JavaScript's JSON.parse, jq) refuses; ``kw`` goes to json.dumps."""
+    return json.dumps(finite_or_none(obj), allow_nan=False, **kw)
+

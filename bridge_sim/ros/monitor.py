@@ -52,7 +52,6 @@ from __future__ import annotations
 import collections
 import concurrent.futures as cf
 import fnmatch
-import json
 import math
 import os
 import threading
@@ -71,6 +70,7 @@ from rclpy.qos import (
 from bridge_sim.identification import IdentificationError
 from bridge_sim.identification.live import SlidingWindows
 from bridge_sim.identification.times import span
+from bridge_sim.io.output import json_text
 from bridge_sim.ros.guard import MAX_BYTES, PeerGuard
 from bridge_sim.sim.config import PARAMETERS as NODE_PARAMETERS
 from msgs_adapter import ros_msgs as rm
@@ -395,10 +395,10 @@ class MonitorNode(Node):
             result.notes[-1] if result.notes else 'no stable mode')
         self.outlook = self.live.accept(result, reason)
         if result is not None:
-            self.pub_modes.publish(self._String(data=json.dumps(modes_doc(win, result))))
+            self.pub_modes.publish(self._String(data=json_text(modes_doc(win, result))))
         elif self.on_update is None:  # else the caller says it (once, not twice)
             self.get_logger().warning(reason)
-        self.pub_forecast.publish(self._String(data=json.dumps(
+        self.pub_forecast.publish(self._String(data=json_text(
             forecast_doc(self.outlook, len(self.live.windows)))))
         if self.on_update is not None:
             self.on_update(result, self.outlook, reason)
@@ -459,7 +459,7 @@ class MonitorNode(Node):
                          'governing_p_first': (math.nan if gov.p_first is None
                                                else gov.p_first),
                          'earliest_m_per_s': gov.earliest_m_per_s,
-                         'tracks': json.dumps([t.to_dict() for t in out.tracks])})
+                         'tracks': json_text([t.to_dict() for t in out.tracks])})
         vals['windows_blind'] = self.blind
         if fc is None and gov is None:
             why = 'no window identified yet' if out is None else out.reason
