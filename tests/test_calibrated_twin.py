@@ -391,3 +391,23 @@ def test_overlapping_windows_count_the_data_they_hold_once():
                                 for _ in range(3) for o in obs])
     assert np.allclose(thrice.log_covariance, once.log_covariance, rtol=1e-6, atol=1e-12)
     assert np.allclose(thrice.theta, once.theta, atol=1e-6)
+
+
+def test_a_model_that_never_gallops_says_so_in_every_line():
+    """A design and truth with A1 > 0 (aerodynamic damping that grows with the wind: no
+    mode gallops): the fit keeps A1's sign, so the central Uc is none. The forecast's
+    report, the monitor's /diagnostics text and its console line say there is no
+    critical wind instead of printing a bifurcation kind (hostile round: 'critical
+    antisymmetric 1 at none, subcritical'), and none of them fails on the None."""
+    from bridge_sim.ros.monitor_twin import twin_summary
+    design = DESIGN.replace(A1=abs(DESIGN.A1))
+    truth = TRUTH.replace(A1=abs(TRUTH.A1))
+    obs = synthetic(truth, seed=3, uc=critical_mode(DESIGN, 2).Uc)  # the design's winds
+    fc = calibrate(design, obs).forecast(samples=40, seed=0)
+    assert fc.critical_wind.value is None
+    text = fc.describe()
+    assert 'no critical wind at the central estimate' in text.splitlines()[0], text
+    assert fc.bifurcation not in text.splitlines()[0], text
+    for digits in (1, 2):
+        line = twin_summary(fc.to_dict(), digits)
+        assert line.startswith('twin none') and 'no critical wind' in line, line

@@ -154,8 +154,10 @@ class TwinForecast:
             band = '' if x.low is None else f' [{x.low:{f}} - {x.high:{f}}]'
             return f'{x.value:{f}}{band} {unit}'
         pct = f'{100 * self.confidence:.0f} %'
+        kind = self.bifurcation if self.critical_wind.value is not None else \
+            'no critical wind at the central estimate (no mode gallops)'
         lines = [f'calibrated forecast ({pct} bands, {self.samples} samples): critical '
-                 f'{self.mode} at {b(self.critical_wind, "m/s")}, {self.bifurcation}',
+                 f'{self.mode} at {b(self.critical_wind, "m/s")}, {kind}',
                  f'  fold wind {b(self.fold_wind, "m/s")}; jump at Uc '
                  f'{b(self.jump, "m", ".3f")}']
         for j, (u, a) in enumerate(self.amplitudes):

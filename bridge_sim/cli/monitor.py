@@ -71,6 +71,7 @@ def main(args) -> int:
     from bridge_sim.io import check_output_file, write_file_atomic
     from bridge_sim.ros.lifecycle import RosSession
     from bridge_sim.ros.monitor import MonitorNode, forecast_doc
+    from bridge_sim.ros.monitor_twin import twin_summary
 
     out = (check_output_file(args.json, '--json', force=args.force)
            if args.json is not None else None)
@@ -122,11 +123,10 @@ def main(args) -> int:
         if fc is None:
             print(f"  twin: none ({doc.get('reason')})", flush=True)
         else:
-            c, f = fc['critical_wind_m_per_s'], fc['fold_wind_m_per_s']
-            band = '' if c['low'] is None else f" [{c['low']:.2f}, {c['high']:.2f}]"
+            f = fc['fold_wind_m_per_s']
             fold = 'none' if f['value'] is None else f"{f['value']:.2f} m/s"
-            print(f"  twin {c['value']:.2f} m/s{band} ({fc['mode']}, {fc['bifurcation']}, "
-                  f"fold {fold}) from {doc['calibrated_windows']} window(s)"
+            print(f"  {twin_summary(fc, 2)}, fold {fold}, from "
+                  f"{doc['calibrated_windows']} window(s)"
                   + (f"; now: {doc['reason']}" if doc.get('reason') else ''), flush=True)
         for m in (doc.get('calibration') or {}).get('misfits') or []:
             print(f"  twin misfit: {m['message']}", flush=True)

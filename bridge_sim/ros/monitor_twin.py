@@ -265,10 +265,23 @@ class TwinPart:
         fc = doc.get('forecast')
         if not fc:
             return f"twin: none ({doc.get('reason') or 'not calibrated yet'})"
-        c = fc['critical_wind_m_per_s']
-        band = '' if c['low'] is None else f" [{c['low']:.1f}, {c['high']:.1f}]"
-        return (f"twin {c['value']:.1f} m/s{band} ({fc['mode']}, {fc['bifurcation']})"
+        return (twin_summary(fc, 1)
                 + (' from an earlier calibration' if doc.get('stale') else ''))
+
+
+def twin_summary(fc: dict, digits: int) -> str:
+    """'twin Uc m/s [low, high] (mode, kind)' of a twin forecast document, for the
+    /diagnostics message and the monitor's console. A calibrated model whose central
+    estimate never gallops (Uc none: e.g. a design with A1 > 0, whose sign the fit keeps)
+    says so instead of a kind, and a band of the samples that do gallop is still shown."""
+    c = fc['critical_wind_m_per_s']
+
+    def num(x):
+        return 'none' if x is None else f'{x:.{digits}f}'
+    band = '' if c['low'] is None else f" [{num(c['low'])}, {num(c['high'])}]"
+    if c['value'] is None:
+        return f"twin none{band} ({fc['mode']}: no critical wind at the central estimate)"
+    return f"twin {num(c['value'])} m/s{band} ({fc['mode']}, {fc['bifurcation']})"
 
 
 def _v(x):

@@ -22,16 +22,17 @@ FRACTIONS = (0.45, 0.6, 0.72, 0.85)
 
 
 def synthetic(truth=TRUTH, *, noise=1.0, seed=0, extra_hz=None, stations=STATIONS,
-              fractions=FRACTIONS):
+              fractions=FRACTIONS, uc=None):
     """Observations of the truth's first two modes of each kind at winds ``fractions``
-    of its Uc, as 1 h windows: each damping with the std 1.2 sqrt(zeta / (omega T))
+    of its Uc (or of ``uc`` [m/s], for a truth that never gallops), as 1 h windows:
+    each damping with the std 1.2 sqrt(zeta / (omega T))
     (1.08-1.33x that floor is what the identification scatters, docs/identification.md),
     each frequency with the std zeta f / 2; ``noise`` scales the noise drawn (the stated
     stds are kept). ``extra_hz``: a mode of that frequency the model does not have (a
     torsional shape: alternating signs at the stations)."""
     rng = np.random.default_rng(seed)
     modes = model_modes(truth, 2)
-    uc = critical_mode(truth, 2).Uc
+    uc = critical_mode(truth, 2).Uc if uc is None else uc
     out = []
     for k, frac in enumerate(fractions):
         U = frac * uc
