@@ -86,6 +86,18 @@ def _spin_both(ros, peer, until, timeout):
         peer.ex.spin_once(timeout_sec=0.01)
     return bool(until())
 
+def _goes_on_and_reports(ros, peer, mon, wind, sources):
+    """After the garbage: the monitor takes a good wind, counted failures came from
+    exactly ``sources``, and its /diagnostics report the guard's total."""
+    from std_msgs.msg import Float64
+    c = mon.guard.counts
+    assert _send_until(ros, peer, [(wind, Float64(data=12.5))], lambda: mon.wind == 12.5)
+    assert set(c) == sources, c
+    assert _spin_both(ros, peer, lambda: (peer.last_values('bridge_sim_monitor') or {})
+                      .get('peer_failures') == str(mon.guard.total), 10), \
+        peer.last_values('bridge_sim_monitor')
+
+
 
 @pytest.mark.parametrize('executor', ['events', 'single'])
 def test_garbage_on_wind_speed_is_counted_and_the_bridge_goes_on(domain_id, executor):
@@ -171,11 +183,7 @@ def test_garbage_on_imu_and_wind_is_counted_and_the_monitor_goes_on(domain_id, e
         sends = [(imu, d) for d in IMU_GARBAGE] + [(wind, d) for d in GARBAGE]
         assert _send_until(ros, peer, sends, lambda: c.get('sensor s1', 0) >= len(IMU_GARBAGE)
                            and c.get('wind/speed', 0) >= len(GARBAGE)), c
-        assert _send_until(ros, peer, [(wind, Float64(data=12.5))], lambda: mon.wind == 12.5)
-        assert set(c) == {'wind/speed', 'sensor s1'}, c
-        assert _spin_both(ros, peer, lambda: (peer.last_values('bridge_sim_monitor') or {})
-                          .get('peer_failures') == str(mon.guard.total), 10), \
-            peer.last_values('bridge_sim_monitor')
+        _goes_on_and_reports(ros, peer, mon, wind, {'wind/speed', 'sensor s1'})
     finally:
         mon.close()
         ros.__exit__(None, None, None)
@@ -538,11 +546,7 @@ def test_hostile_descriptions_and_winds_leave_the_monitors_twin_going(domain_id,
         assert _send_until(ros, peer, [(wind, Float64(data=v)) for v in bad_winds],
                            lambda: c.get('wind/speed', 0) >= len(bad_winds)), c
         assert not mon.live.wind_u, 'a wind that is no wind was windowed'
-        assert _send_until(ros, peer, [(wind, Float64(data=12.5))], lambda: mon.wind == 12.5)
-        assert set(c) == {'bridge/description', 'wind/speed'}, c
-        assert _spin_both(ros, peer, lambda: (peer.last_values('bridge_sim_monitor') or {})
-                          .get('peer_failures') == str(mon.guard.total), 10), \
-            peer.last_values('bridge_sim_monitor')
+        _goes_on_and_reports(ros, peer, mon, wind, {'bridge/description', 'wind/speed'})
     finally:
         mon.close()
         ros.__exit__(None, None, None)

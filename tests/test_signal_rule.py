@@ -81,13 +81,19 @@ def _run_and_signal(argv, env, sig, delay_s):
     signalled = p.poll() is None
     if signalled:
         p.send_signal(sig)
+    out = _output_within(p, 90, f'{argv} after {sig.name}')
+    return p.returncode, out, signalled
+
+
+def _output_within(p, timeout_s: float, what: str) -> str:
+    """``p``'s output once it ends; killed and failed (with its last output) if it
+    is still running ``timeout_s`` later (a deadline against a hang, not a measurement)."""
     try:
-        out, _ = p.communicate(timeout=90)
+        return p.communicate(timeout=timeout_s)[0]
     except subprocess.TimeoutExpired:
         p.kill()
-        out, _ = p.communicate()
-        pytest.fail(f'{argv} did not stop within 90 s of {sig.name}:\n{out[-2000:]}')
-    return p.returncode, out, signalled
+        out = p.communicate()[0]
+        pytest.fail(f'{what}: did not stop within {timeout_s:g} s:\n{out[-2000:]}')
 
 
 @pytest.mark.parametrize('command', list(_commands(Path('/'))))
@@ -241,12 +247,7 @@ def _foxglove_round(env, pause_s: float, sig) -> tuple[int, str]:
         assert wait_until(lambda: len(clients[0].messages) > 100, 60)
         time.sleep(pause_s)
         p.send_signal(sig)
-        try:
-            out, _ = p.communicate(timeout=90)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            out, _ = p.communicate()
-            pytest.fail(f'run --foxglove did not stop within 90 s of {sig.name}')
+        out = _output_within(p, 90, f'run --foxglove after {sig.name}')
     finally:
         for c in clients:
             c.close()
