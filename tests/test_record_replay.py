@@ -24,7 +24,7 @@ from bridge_sim.ros.recorder import Recorder
 from bridge_sim.ros.replayer import Replayer, ReplayError
 from msgs_adapter import ros_msgs
 from msgs_adapter.mcap import BagWriter, read_messages, summarize
-from support.ros import Listener, spin_until
+from support.ros import Listener, spin_until, wait_until
 
 pytestmark = pytest.mark.ros
 
@@ -79,8 +79,13 @@ def test_a_shutdown_between_two_waits_ends_the_replay_cleanly(ros_context, tmp_p
     ex = executor_with(ros_context, node)
     rep = Replayer(node, path, loop=True, executor=ex)
     passes = []
-    threading.Timer(0.5, lambda: (passes.append(rep.stats.message_count),
-                                  rclpy.shutdown(context=ros_context))).start()
+
+    def shut_down_while_replaying():
+        # once it replays (a wait, not a fixed delay: a loaded machine starts later)
+        wait_until(lambda: rep.stats.message_count > 0, 60)
+        passes.append(rep.stats.message_count)
+        rclpy.shutdown(context=ros_context)
+    threading.Thread(target=shut_down_while_replaying, daemon=True).start()
     stats = rep.run()  # raised RCLError before the fix, whenever the race was lost
     assert passes and passes[0] > 0  # it was replaying when the context went
     assert stats.message_count >= passes[0]
