@@ -197,3 +197,16 @@ def test_a_mode_folded_back_by_the_sampling_is_named_as_such():
     [note] = alias_notes(cal, [2.0])
     assert "the model's A2" in note and 'folded back by the 2 Hz sampling' in note
     assert alias_notes(cal, [5.0]) == []
+
+
+def test_two_winds_only_warn_that_nothing_checks_the_line():
+    """Records at two winds (0.5 and 0.8 Uc, each plateau's windows a little apart, as
+    gusts leave them): a line through two winds has no residual, and the third review
+    found their Uc band late in 5 of 36 cases (docs/calibration.md), so the forecast
+    warns; three winds (the same plateaus and a third) do not."""
+    two = calibrate(DESIGN, synthetic(noise=1.0, seed=3, fractions=(0.5, 0.505, 0.8, 0.81)))
+    warned = [w for w in two.warnings if w.startswith('two winds only')]
+    assert len(warned) == 1 and 'record a third wind' in warned[0], two.warnings
+    assert any(n.startswith('two winds only') for n in two.forecast(samples=40).notes)
+    three = calibrate(DESIGN, synthetic(noise=1.0, seed=3, fractions=(0.5, 0.65, 0.8)))
+    assert not any(w.startswith('two winds only') for w in three.warnings)

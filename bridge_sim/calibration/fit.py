@@ -534,6 +534,8 @@ def _calibrate(design, obs, free, priors, progress) -> Calibration:
                     for k, i in enumerate(prob.idx))
     misfits = _unmodelled(obs, unmatched, modes) + _residual_misfits(matches, fchi2)
     warnings, inflation = _fit_quality(free, theta, prior_std, r, n)
+    if len(wind_levels(winds)) == 2:
+        warnings.append(two_winds_warning(wind_levels(winds)))
     if inflation > 1:
         cov = cov * inflation
     sampled = sampled_from_prior(design, free, priors)
@@ -569,6 +571,33 @@ def sampled_from_prior(design, free, priors=None) -> tuple:
     priors = dict(priors or {})
     return tuple((n, float(priors.get(n, M.DEFAULT_PRIOR[n]))) for n in NONLINEAR_ONLY
                  if n not in free and getattr(design, n) != 0)
+
+
+#: windows whose mean winds differ by less than this fraction of the highest are at one
+#: wind (a plateau's windows scatter by the gusts' share of their mean)
+SAME_WIND = 0.02
+
+
+def wind_levels(winds) -> list[float]:
+    """The distinct winds of sorted ``winds``: a wind within SAME_WIND of the highest
+    from the one before it is the same level (each level by its lowest)."""
+    levels = []
+    for u in winds:
+        if not levels or u - levels[-1][-1] > SAME_WIND * winds[-1]:
+            levels.append([u])
+        else:
+            levels[-1].append(u)
+    return [g[0] for g in levels]
+
+
+def two_winds_warning(winds) -> str:
+    """The warning of a calibration on two winds only: each mode's damping line passes
+    through two points, so nothing in the records checks the line (a third review:
+    the Uc band held 29 of 36 such truths, and 5 of 36 read falsely safe)."""
+    return (f'two winds only ({winds[0]:g} and {winds[-1]:g} m/s): a damping line through '
+            'two winds has no residual to check it by, so the Uc band rests on the '
+            'damping scatter the identification states (on two winds a review found '
+            'the band late in 5 of 36 cases); record a third wind before trusting it')
 
 
 def _fit_quality(free, theta, prior_std, r, n) -> tuple[list, float]:
