@@ -265,3 +265,19 @@ class StopSignals:
         for s, old in self._old.items():
             signal.signal(s, old)
         self._old.clear()
+
+
+def add_foxglove_args(parser, what: str) -> None:
+    """--foxglove, --foxglove-port and --foxglove-clients of run and replay; ``what``
+    says what --foxglove serves."""
+    from bridge_sim.ros.foxglove_server import MAX_CLIENTS
+
+    parser.add_argument('--foxglove', action='store_true',
+                        help=f'{what} to the Foxglove app on ws://127.0.0.1:PORT (Foxglove '
+                        'WebSocket, ROS 2 schemas; no ROS install needed there)')
+    parser.add_argument('--foxglove-port', type=int, default=8765, metavar='PORT',
+                        help='port of --foxglove on 127.0.0.1 (default 8765; 0: any free)')
+    parser.add_argument('--foxglove-clients', type=int, default=MAX_CLIENTS, metavar='N',
+                        help=f'serve at most N Foxglove clients at once (default '
+                        f'{MAX_CLIENTS}); one beyond is disconnected, counted and warned '
+                        'about')

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import sys
 
+from bridge_sim.cli.common import add_foxglove_args
 from bridge_sim.io.paths import plain
 from bridge_sim.ros.replayer import MAX_RATE, MIN_RATE, ReplayError, check_rates
 
@@ -46,17 +47,7 @@ def add_arguments(parser) -> None:
     parser.add_argument('--wait', type=float, default=2.0, metavar='S',
                         help='wait up to S seconds for subscribers before starting '
                         '(default: 2)')
-    parser.add_argument('--foxglove', action='store_true',
-                        help='also serve the replayed messages to the Foxglove app on '
-                        'ws://127.0.0.1:PORT (Foxglove WebSocket, ROS 2 schemas)')
-    parser.add_argument('--foxglove-port', type=int, default=8765, metavar='PORT',
-                        help='port of --foxglove on 127.0.0.1 (default 8765; 0: any free)')
-    from bridge_sim.ros.foxglove_server import MAX_CLIENTS
-
-    parser.add_argument('--foxglove-clients', type=int, default=MAX_CLIENTS, metavar='N',
-                        help=f'serve at most N Foxglove clients at once (default '
-                        f'{MAX_CLIENTS}); one beyond is disconnected, counted and warned '
-                        'about')
+    add_foxglove_args(parser, 'also serve the replayed messages')
     parser.add_argument('--progress', type=float, default=5.0, metavar='S',
                         help='print progress every S seconds; 0: never (default: 5)')
 

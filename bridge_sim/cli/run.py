@@ -17,6 +17,7 @@ ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (run.sh sets it).
 """
 from __future__ import annotations
 
+from bridge_sim.cli.common import add_foxglove_args
 from bridge_sim.cli.rerun_args import add_rerun_args, choose, from_legacy
 from bridge_sim.errors import CliError
 from bridge_sim.sim.config import PARAMETERS
@@ -30,17 +31,7 @@ def add_arguments(parser):
     add_rerun_args(parser, 'no Rerun output (the node publishes on ROS 2 only)')
     parser.add_argument('--exaggeration', type=float, default=1.0,
                         help='vertical exaggeration of the deck in the Rerun view (default 1)')
-    parser.add_argument('--foxglove', action='store_true',
-                        help='serve the topics to the Foxglove app on ws://127.0.0.1:PORT '
-                        '(Foxglove WebSocket, ROS 2 schemas; no ROS install needed there)')
-    parser.add_argument('--foxglove-port', type=int, default=8765, metavar='PORT',
-                        help='port of --foxglove on 127.0.0.1 (default 8765; 0: any free)')
-    from bridge_sim.ros.foxglove_server import MAX_CLIENTS
-
-    parser.add_argument('--foxglove-clients', type=int, default=MAX_CLIENTS, metavar='N',
-                        help=f'serve at most N Foxglove clients at once (default '
-                        f'{MAX_CLIENTS}); one beyond is disconnected, counted and warned '
-                        'about')
+    add_foxglove_args(parser, 'serve the topics')
     parser.epilog = 'Parameters (set with --ros-args -p NAME:=VALUE):\n' + '\n'.join(
         f'  {n} (default {d!r}{"" if r is None else f", range {r[0]}..{r[1]}"})'
         f'{" [read-only]" if ro else ""}: {desc}'
