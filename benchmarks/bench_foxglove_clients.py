@@ -1,19 +1,23 @@
 """Benchmark the node's pace and memory under a Foxglove audience (issue 31.9).
 
     ./run.sh python benchmarks/bench_foxglove_clients.py [--seconds 8] [--factor 10]
-                                                         [--baseline DIR]
+                                     [--caps default 128] [--baseline DIR] [--node-only]
 
-Starts `bridge-sim run --foxglove` (sensors on, real_time_factor --factor) as its own
-process, then connects real WebSocket clients on 127.0.0.1 from another process (the
-Foxglove protocol: RFC 6455 handshake, ``subscribe`` to every advertised channel), in
-steps: 0, 10 reading clients, 100 clients (half of them never read a byte after
-subscribing: slow clients whose socket buffers fill), then all of them gone. At each
-step it prints the real-time factor the node reports in /diagnostics ('real_time_factor
-achieved', median over the step), the node's RSS and its CPU (utime + stime from /proc,
-as a share of one core), and the machine's load. The ratio is each step's factor against
-the 0-client factor measured in the same run. With ``--baseline DIR`` (another checkout
-with its own .venv, e.g. main before the bounded queues) the same steps run on that
-version's node too, under the same load.
+First the sink alone in this process (see ``tick_costs``). Then, for each of ``--caps``
+(the node's ``--foxglove-clients``; ``default``: none given, so 64), one
+`bridge-sim run --foxglove` (sensors on, real_time_factor --factor) as its own process,
+and real WebSocket clients on 127.0.0.1 from another process (the Foxglove protocol:
+RFC 6455 handshake, ``subscribe`` to every advertised channel), in steps (``PLAN``): 0
+clients, 10 reading clients, 100 clients asked (half of them never read a byte after
+subscribing: slow clients whose socket buffers fill; the two kinds interleaved, so a cap
+cuts both alike), all gone, 100 again, all gone (twice, the last long after). At each
+step it prints the real-time factor the node reports in /diagnostics ('sim_time [s]'
+over wall time), the node's RSS at the step's end and its CPU (utime + stime from /proc,
+as a share of one core), the clients served (the others were cut by the cap) and the
+machine's load; and the clients the node refused (its warning lines). The ratio is each
+step's factor against the 0-client factor of the same node in the same run. With
+``--baseline DIR`` (another checkout with its own .venv, e.g. main before the bounded
+queues) the same steps run on that version's node too (cap 1000, if it has one).
 
 Reading clients drain their sockets in bulk without decoding (so their own CPU stays
 small); bytes received are counted to show that they are served.
@@ -49,12 +53,17 @@ def free_port() -> int:
 # --- the clients (run in their own process: `--clients-worker PORT N_READ N_STILL`) ------
 class Client:
     """One Foxglove WebSocket connection: handshake, the advertised channels, a subscribe
-    to all of them; then either drained in bulk (``reading``) or never read again."""
+    to all of them; then either drained in bulk (``reading``) or never read again. A
+    client the server cuts (beyond its cap) is ``refused``."""
 
     def __init__(self, port: int, reading: bool):
         self.reading = reading
-        self.sock, _, self.buf = connect('127.0.0.1', port, timeout=30)
+        self.refused = False
         self.received = 0
+        try:
+            self.sock, _, self.buf = connect('127.0.0.1', port, timeout=30)
+        except OSError:  # ConnectionError included: cut during the handshake
+            self.sock, self.refused = None, True
 
     def _frame(self):
         while True:
@@ -74,23 +83,35 @@ class Client:
                 raise ConnectionError('closed')
             self.buf += chunk
 
-    def subscribe_all(self, settle_s: float = 1.0) -> int:
-        """Read the advertisements for ``settle_s`` after the first, subscribe to all."""
-        channels, first = {}, None
-        self.sock.settimeout(0.2)
-        while first is None or time.monotonic() - first < settle_s:
-            try:
-                op, data = self._frame()
-            except TimeoutError:
-                continue
-            if op == 1:
-                msg = json.loads(data)
-                if msg.get('op') == 'advertise':
-                    channels.update({c['id']: c['topic'] for c in msg['channels']})
-                    first = first or time.monotonic()
-        subs = [{'id': i + 1, 'channelId': cid} for i, cid in enumerate(sorted(channels))]
-        self.sock.sendall(client_frame(1, json.dumps({'op': 'subscribe',
-                                                      'subscriptions': subs}).encode()))
+    def subscribe_all(self) -> int:
+        """Subscribe to every channel advertised so far (the caller waited for them: the
+        server advertises its channels as soon as the handshake is done); 0 when the
+        server has cut this client (refused)."""
+        if self.sock is None:
+            return 0
+        channels = {}
+        self.sock.settimeout(0.05)  # what was sent is in the socket already
+        try:
+            while True:
+                try:
+                    op, data = self._frame()
+                except TimeoutError:
+                    break
+                if op == 1:
+                    msg = json.loads(data)
+                    if msg.get('op') == 'advertise':
+                        channels.update({c['id']: c['topic'] for c in msg['channels']})
+                elif op == 8:
+                    raise ConnectionError('closed')
+            subs = [{'id': i + 1, 'channelId': cid}
+                    for i, cid in enumerate(sorted(channels))]
+            self.sock.sendall(client_frame(1, json.dumps(
+                {'op': 'subscribe', 'subscriptions': subs}).encode()))
+        except OSError:
+            self.refused = True
+            self.sock.close()
+            self.sock = None
+            return 0
         self.sock.setblocking(False)
         return len(subs)
 
@@ -99,29 +120,41 @@ class Client:
             while True:
                 chunk = self.sock.recv(1 << 20)
                 if not chunk:
+                    self.refused = self.refused or self.received == 0
                     return False
                 self.received += len(chunk)
         except BlockingIOError:
             return True
+        except OSError:
+            return False
 
 
 def clients_worker(port: int, n_read: int, n_still: int) -> int:
-    """Connect the clients, print 'ready', serve until stdin closes, print bytes read."""
-    clients = [Client(port, reading=i < n_read) for i in range(n_read + n_still)]
+    """Connect the clients (reading and silent ones interleaved, so a cap refuses both
+    kinds alike), wait for the advertisements, subscribe each to all; print 'ready
+    CHANNELS SERVED', serve until stdin closes, then print the bytes read and the
+    reading clients the server cut."""
+    n = n_read + n_still
+    reading = [round((i + 1) * n_read / n) > round(i * n_read / n) for i in range(n)]
+    clients = [Client(port, reading=r) for r in reading]
+    time.sleep(2.0)  # the advertisements arrive, the server's cap cuts the surplus
     channels = [c.subscribe_all() for c in clients]
-    print(f'ready {min(channels, default=0)}', flush=True)
+    served = [ch for ch in channels if ch]
+    print(f'ready {min(served, default=0)} {len(served)}', flush=True)
     sel = selectors.DefaultSelector()
     for c in clients:
-        if c.reading:
+        if c.reading and c.sock is not None:
             sel.register(c.sock, selectors.EVENT_READ, c)
     sel.register(sys.stdin, selectors.EVENT_READ, None)
     while True:
         for key, _ in sel.select(timeout=1.0):
             if key.data is None:
                 if not sys.stdin.readline():
-                    print(f'received {sum(c.received for c in clients)}', flush=True)
+                    cut = sum(1 for c in clients if c.reading and c.refused)
+                    print(f'received {sum(c.received for c in clients)} {cut}', flush=True)
                     for c in clients:
-                        c.sock.close()
+                        if c.sock is not None:
+                            c.sock.close()
                     return 0
             elif not key.data.drain():
                 sel.unregister(key.fileobj)
@@ -135,10 +168,11 @@ class Audience:
         line = self.proc.stdout.readline().split()
         if not line or line[0] != 'ready':
             raise RuntimeError(f'the clients did not connect ({line})')
-        self.channels = int(line[1])
+        self.channels, self.served = int(line[1]), int(line[2])
         self.pid = self.proc.pid
 
     def close(self) -> int:
+        """The bytes the reading clients got."""
         self.proc.stdin.close()
         out = self.proc.stdout.read().split()
         self.proc.wait(timeout=30)
@@ -210,18 +244,27 @@ def tick_costs(seconds: float) -> None:
 
 
 # --- the node ------------------------------------------------------------------------------
-def start_node(port: int, factor: float, prefix: Path | None) -> subprocess.Popen:
+def start_node(port: int, factor: float, prefix: Path | None, cap: int | None,
+               log) -> subprocess.Popen:
+    """``bridge-sim run --foxglove`` of the checkout at ``prefix`` (this one: None),
+    serving at most ``cap`` clients (None: its default; a baseline from before the cap
+    has none); its stderr to ``log`` (the refusals are counted from it)."""
     exe = (prefix or Path(sys.prefix)) / 'bin' / 'bridge-sim'
     args = [str(exe), 'run', '--foxglove', '--foxglove-port', str(port), '--ros-args',
             '-p', f'real_time_factor:={factor}', '-p', 'sensors:=true',
             '-p', 'initial_wind_speed:=30.0']
-    if '--foxglove-clients' in subprocess.run([str(exe), 'run', '--help'], text=True,
-                                              capture_output=True).stdout:
-        args[5:5] = ['--foxglove-clients', '1000']  # the whole audience served (a baseline
-        # from before the cap has none)
-    return subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    if cap is not None and '--foxglove-clients' in subprocess.run(
+            [str(exe), 'run', '--help'], text=True, capture_output=True).stdout:
+        args[5:5] = ['--foxglove-clients', str(cap)]
+    return subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=log)
 
 
+def refused_in(log_path: Path) -> int:
+    """The clients the node refused, from its last warning line ('N refused in all')."""
+    import re
+
+    found = re.findall(r'\((\d+) refused in all', log_path.read_text(errors='replace'))
+    return int(found[-1]) if found else 0
 class Listener:
     """/diagnostics in this process: the node's own achieved factor."""
 
@@ -282,10 +325,23 @@ def step(lis: Listener, pid: int, seconds: float, settle: float = 3.0,
             'audience': 100 * (cpu_seconds(audience) - a0) / wall if audience else 0.0}
 
 
-def run_version(label: str, prefix: Path | None, factor: float, seconds: float) -> list:
+#: the node's steps after 0 clients: ('aud', reading, never reading) connects that audience
+#: for a step, ('gone', settle seconds) measures without one; the second round of 100
+#: tells memory kept once (the heap's high-water mark) from memory that grows each time
+PLAN = (('aud', 10, 0), ('aud', 50, 50), ('gone', 5.0), ('aud', 50, 50), ('gone', 5.0),
+        ('gone', 15.0))
+
+
+def run_version(label: str, prefix: Path | None, factor: float, seconds: float,
+                cap: int | None = None, plan=PLAN) -> list:
+    """One node: 0 clients, then the steps of ``plan`` (an audience, or none for a while
+    after one left); prints the table and returns its rows."""
+    import tempfile
+
     port = free_port()
     lis = Listener()
-    node = start_node(port, factor, prefix)
+    log = tempfile.NamedTemporaryFile('w+', prefix='bench_foxglove_', suffix='.log')
+    node = start_node(port, factor, prefix, cap, log)
     rows = []
     try:
         lis.spin(0.0)
@@ -295,20 +351,32 @@ def run_version(label: str, prefix: Path | None, factor: float, seconds: float) 
         if not lis.seen:
             raise RuntimeError(f'{label}: the node published no /diagnostics in 120 s')
         rows.append(('0 clients', step(lis, node.pid, seconds, settle=5.0), None))
-        for n_read, n_still in ((10, 0), (50, 50)):
+        left = time.monotonic()
+        for what in plan:
+            if what[0] == 'gone':  # RSS taken at the step's end
+                r = step(lis, node.pid, seconds, settle=what[1])
+                rows.append((f'all gone ({time.monotonic() - left:.0f} s after they left)',
+                             r, None))
+                continue
+            _, n_read, n_still = what
             aud = Audience(port, n_read, n_still)
             try:
                 r = step(lis, node.pid, seconds, audience=aud.pid)
             finally:
                 got = aud.close()
-            rows.append((f'{n_read + n_still} clients ({n_still} never read; '
-                         f'{aud.channels} channels each)', r, got))
-        rows.append(('all gone (5 s later)', step(lis, node.pid, seconds, settle=5.0), None))
+                left = time.monotonic()
+            rows.append((f'{n_read + n_still} clients ({n_still} never read), '
+                         f'{aud.served} served', r, got))
     finally:
         stop(node)
         lis.close()
+        log.flush()
+        refused = refused_in(Path(log.name))
+        log.close()
     base = rows[0][1]['factor']
-    print(f'\n{label}: real_time_factor {factor:g} asked', flush=True)
+    cap_s = 'its default cap' if cap is None else f'--foxglove-clients {cap}'
+    print(f'\n{label}: real_time_factor {factor:g} asked, {cap_s}; the node refused '
+          f'{refused} client(s) in all', flush=True)
     print('  factor: bridge s per wall s; ratio: to 0 clients; CPU: the node, % of one '
           'core; ms/s: node CPU per simulated second; tick: median tick time; clients: '
           'their process, % of one core; read: bytes the reading clients got')
@@ -332,6 +400,9 @@ def main():
                     help="only the in-process section (the sink fed the node's stream)")
     ap.add_argument('--node-only', action='store_true',
                     help='only the node section (bridge-sim run --foxglove)')
+    ap.add_argument('--caps', nargs='+', default=['default', '128'], metavar='N',
+                    help="the node's --foxglove-clients, one node each ('default': "
+                         'none given; default: default 128)')
     ap.add_argument('--clients-worker', nargs=3, type=int, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.clients_worker:
@@ -342,10 +413,12 @@ def main():
         tick_costs(args.seconds)
     if args.sink_only:
         return 0
-    run_version('this checkout', None, args.factor, args.seconds)
+    for cap in args.caps:
+        run_version('this checkout', None, args.factor, args.seconds,
+                    cap=None if cap == 'default' else int(cap))
     if args.baseline is not None:
         run_version(f'baseline {args.baseline}', args.baseline.resolve() / '.venv',
-                    args.factor, args.seconds)
+                    args.factor, args.seconds, cap=1000)
     print(f'\nload {os.getloadavg()[0]:.1f} at the end')
     return 0
 
