@@ -15,10 +15,19 @@ Part 2 (three processes over DDS, loopback only): a publisher process sends
 deck/displacement (Float64MultiArray, 129 doubles) at --rate (1 kHz) and the four scalar
 topics at --scalar-rate (default: also 1 kHz), a real 'bridge-sim record' process records
 them; after --seconds the recorder is stopped with SIGINT and the bag is read back:
-sent vs recorded per topic (zero lost is the target), recorder CPU, bytes per hour.
+sent vs recorded per topic (zero lost is the target), recorder CPU, bytes per hour. A
+publisher tick that finds itself behind the schedule publishes what is due (at most 50
+messages per topic), so the rate holds on average on a loaded machine, in bursts.
+With --depths (e.g. 1000,100) part 2 runs once per recorder depth (record --depth), one
+after the other in this run, the first being the baseline (with --rmw-policy, the first
+depth under rmw's own reader memory policy, as before the shipped profile's DYNAMIC
+readers, runs first and is the baseline); --imu adds a 1 kHz
+sensors/<name>/imu topic (sensor_msgs/Imu, the node's sensors) at --rate.
 
     ./run.sh python benchmarks/bench_recorder.py               # 60 s
     ./run.sh python benchmarks/bench_recorder.py --seconds 10 --scalar-rate 50
+    ./run.sh python benchmarks/bench_recorder.py --seconds 20 --scalar-rate 50 --imu \
+        --rmw-policy --depths 1000,100,50
 
 Part 3 (in process, one private rclpy context): replay of a 2 s, 50 Hz bag at rate 1 and
 10 to a plain subscriber; the fitted slope of receive time against recorded time (target:
@@ -53,6 +62,8 @@ import numpy as np  # noqa: E402
 from common import cpu_seconds  # noqa: E402
 
 SCALARS = ('wind/speed', 'deck/modal_amplitude', 'msm/amplitude', 'msm/steady_amplitude')
+IMU_TOPIC = 'sensors/s1/imu'
+BURST = 50  # at most this many messages per topic in one publisher tick (catching up)
 N_NODES = 129
 HOUR = 3600.0
 
@@ -229,6 +240,14 @@ def publisher_main(args) -> int:
     disp = node.create_publisher(Float64MultiArray, 'deck/displacement', 10)
     scal = {t: node.create_publisher(Float64, t, 10) for t in SCALARS}
     pubs = [disp, *scal.values()]
+    imu = None
+    if args.imu:
+        from sensor_msgs.msg import Imu
+
+        imu = node.create_publisher(Imu, IMU_TOPIC, 10)
+        pubs.append(imu)
+        imu_msg = Imu()
+        imu_msg.header.frame_id = 'deck/s1'
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     deadline = time.monotonic() + 60
@@ -241,19 +260,33 @@ def publisher_main(args) -> int:
     shapes = [deck_shape(k, 50.0, x) for k in range(500)]  # precomputed: cost is DDS only
     every = max(1, int(round(args.rate / args.scalar_rate)))
     sent = {'/deck/displacement': 0, **{'/' + t: 0 for t in SCALARS}}
+    if imu is not None:
+        sent['/' + IMU_TOPIC] = 0
     state = {'k': 0, 'done': False}
     t_start = time.monotonic()
     next_progress = t_start + 5.0
 
-    def tick():
-        k = state['k']
+    def one(k):
         disp.publish(rm.displacement_msg(shapes[k % len(shapes)]))
         sent['/deck/displacement'] += 1
+        if imu is not None:
+            imu_msg.header.stamp.sec, imu_msg.header.stamp.nanosec = divmod(
+                k * 1_000_000_000 // int(args.rate), 1_000_000_000)
+            imu_msg.linear_acceleration.z = float(shapes[k % len(shapes)][64])
+            imu.publish(imu_msg)
+            sent['/' + IMU_TOPIC] += 1
         if k % every == 0:
             for t, p in scal.items():
                 p.publish(Float64(data=float(k)))
                 sent['/' + t] += 1
-        state['k'] = k + 1
+
+    def tick():
+        # what is due by now, so the rate holds on average where the timer falls behind
+        # (a loaded machine): bursts of up to BURST messages per topic
+        due = int((time.monotonic() - t_start) * args.rate) + 1 - state['k']
+        for _ in range(max(1, min(BURST, due))):
+            one(state['k'])
+            state['k'] += 1
 
     timer = node.create_timer(1.0 / args.rate, tick)
     while True:
@@ -278,12 +311,15 @@ def publisher_main(args) -> int:
     return 0
 
 
-def live_benchmark(args, workdir: Path) -> dict:
+def live_benchmark(args, workdir: Path, depth: int, rmw_policy: bool = False) -> dict:
     from msgs_adapter.mcap import read_messages, summarize
 
-    bag = workdir / 'live'
+    bag = workdir / f'live_{depth}{"_rmw" if rmw_policy else ""}'
     env = dict(os.environ)
-    rec = subprocess.Popen(['bridge-sim', 'record', '-o', str(bag), '--progress', '5'],
+    if rmw_policy:  # rmw's PREALLOCATED_WITH_REALLOC readers, as before the profile's
+        env['RMW_FASTRTPS_USE_QOS_FROM_XML'] = '0'
+    rec = subprocess.Popen(['bridge-sim', 'record', '-o', str(bag), '--progress', '5',
+                            '--depth', str(depth)],
                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                            text=True)
     rec_lines: list[str] = []
@@ -297,7 +333,8 @@ def live_benchmark(args, workdir: Path) -> dict:
     reader_thread.start()
     pub = subprocess.Popen(
         [sys.executable, __file__, '--publisher', '--seconds', str(args.seconds),
-         '--rate', str(args.rate), '--scalar-rate', str(args.scalar_rate)],
+         '--rate', str(args.rate), '--scalar-rate', str(args.scalar_rate),
+         *(['--imu'] if args.imu else [])],
         env=env, stdout=subprocess.PIPE, text=True)
     result = None
     cpu0 = t0 = None  # from the first progress line: recorder started and subscribed
@@ -341,8 +378,21 @@ def main() -> int:
     parser.add_argument('--keep', metavar='DIR', help='keep the bags in DIR')
     parser.add_argument('--skip-live', action='store_true',
                         help='skip part 2 (the DDS recorder run)')
+    parser.add_argument('--depths', default='1000', metavar='N,N',
+                        help='recorder depths (record --depth) to run part 2 with, one after '
+                        'the other; the first is the baseline (default: 1000)')
+    parser.add_argument('--rmw-policy', action='store_true',
+                        help="first run part 2 at the first depth with rmw's own reader "
+                        'memory policy (RMW_FASTRTPS_USE_QOS_FROM_XML=0: PREALLOCATED_WITH_'
+                        "REALLOC, before the shipped profile's DYNAMIC readers): the baseline")
+    parser.add_argument('--imu', action='store_true',
+                        help='also publish sensors/s1/imu (sensor_msgs/Imu) at --rate')
     parser.add_argument('--publisher', action='store_true', help=argparse.SUPPRESS)
     args = parser.parse_args()
+    try:
+        depths = [int(d) for d in args.depths.split(',')]
+    except ValueError:
+        parser.error(f'--depths {args.depths!r}: give whole numbers separated by commas')
     if args.publisher:
         return publisher_main(args)
 
@@ -369,24 +419,39 @@ def main() -> int:
 
         ok = True
         if not args.skip_live:
-            print(f'part 2: publisher {args.rate:g} Hz deck/displacement + 4 x '
-                  f'{args.scalar_rate:g} Hz Float64 for {args.seconds:g} s -> bridge-sim record',
-                  flush=True)
-            r = live_benchmark(args, workdir)
-            total_sent = sum(r['sent'].values())
-            total_got = sum(r['recorded'].get(t, 0) for t in r['sent'])
-            print(f'  {"topic":<24} {"sent":>8} {"recorded":>9} {"lost":>6}')
-            for t, n in r['sent'].items():
-                g = r['recorded'].get(t, 0)
-                print(f'  {t:<24} {n:>8} {g:>9} {n - g:>6}')
-            print(f'  {"total":<24} {total_sent:>8} {total_got:>9} {total_sent - total_got:>6}')
-            print(f'  publisher achieved {r["deck_rate_hz"]:.1f} Hz deck rate over '
-                  f'{r["elapsed_s"]:.1f} s; recorder CPU {r["recorder_cpu_s"]:.1f} s in '
-                  f'{r["wall_s"]:.1f} s wall ({100 * r["recorder_cpu_s"] / r["wall_s"]:.0f} % '
-                  f'of a core); bag finalised: {r["finalized"]}')
-            print(f'  bag {r["file_bytes"] / 1e6:.1f} MB -> '
-                  f'{r["file_bytes_per_hour"] / 1e9:.2f} GB per hour at these rates', flush=True)
-            ok = total_sent == total_got
+            lost_by_depth = {}
+            runs = ([(depths[0], True)] if args.rmw_policy else []) + [
+                (d, False) for d in depths]
+            for depth, rmw_policy in runs:
+                label = f'{depth}' + (" (rmw's memory policy)" if rmw_policy else '')
+                print(f'part 2: publisher {args.rate:g} Hz deck/displacement + 4 x '
+                      f'{args.scalar_rate:g} Hz Float64' + (f' + {args.rate:g} Hz Imu'
+                                                             if args.imu else '')
+                      + f' for {args.seconds:g} s -> bridge-sim record --depth {label}',
+                      flush=True)
+                r = live_benchmark(args, workdir, depth, rmw_policy)
+                total_sent = sum(r['sent'].values())
+                total_got = sum(r['recorded'].get(t, 0) for t in r['sent'])
+                print(f'  {"topic":<24} {"sent":>8} {"recorded":>9} {"lost":>6}')
+                for t, n in r['sent'].items():
+                    g = r['recorded'].get(t, 0)
+                    print(f'  {t:<24} {n:>8} {g:>9} {n - g:>6}')
+                print(f'  {"total":<24} {total_sent:>8} {total_got:>9} '
+                      f'{total_sent - total_got:>6}')
+                print(f'  publisher achieved {r["deck_rate_hz"]:.1f} Hz deck rate over '
+                      f'{r["elapsed_s"]:.1f} s; recorder CPU {r["recorder_cpu_s"]:.1f} s in '
+                      f'{r["wall_s"]:.1f} s wall '
+                      f'({100 * r["recorder_cpu_s"] / r["wall_s"]:.0f} % of a core); bag '
+                      f'finalised: {r["finalized"]}')
+                print(f'  bag {r["file_bytes"] / 1e6:.1f} MB -> '
+                      f'{r["file_bytes_per_hour"] / 1e9:.2f} GB per hour at these rates; '
+                      f'load average {os.getloadavg()[0]:.1f}', flush=True)
+                lost_by_depth[label] = (total_sent - total_got, r['recorder_cpu_s'] / r['wall_s'])
+                ok = ok and total_sent == total_got
+            if len(runs) > 1:
+                print('  lost (recorder CPU) by depth: ' + ', '.join(
+                    f'{d}: {n} ({100 * c:.0f} %)' for d, (n, c) in lost_by_depth.items())
+                    + '; the first is the baseline', flush=True)
         print('part 3: replay pacing, 2 s at 50 Hz (targets: slope and drift within 2 %)',
               flush=True)
         for rate in (1.0, 10.0):

@@ -221,6 +221,8 @@ def test_fifo_library_calls(tmp_path):
     (['--progress', 'nan'], '--progress'),
     (['--progress', '1e308'], '--progress'),  # was an OverflowError in the timer
     (['--progress', '86401'], '--progress'),  # just past the bound (one day)
+    (['--depth', '0'], '--depth'),
+    (['--depth', '100001'], '--depth'),  # just past the bound
     (['--topics', '\udcff'], '--topics'),  # a non-UTF-8 byte from the command line
     (['--namespace', '/a\udcff'], '--namespace'),
 ])

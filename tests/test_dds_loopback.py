@@ -25,11 +25,16 @@ def test_loopback_environment_fills_in_what_is_missing_and_keeps_a_users_profile
     loopback_environment(env)  # nothing set: the shipped profile under both names
     assert env == {'FASTRTPS_DEFAULT_PROFILES_FILE': str(PROFILE),
                    'FASTDDS_DEFAULT_PROFILES_FILE': str(PROFILE),
-                   'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SYSTEM_DEFAULT'}
+                   'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SYSTEM_DEFAULT',
+                   'RMW_FASTRTPS_USE_QOS_FROM_XML': '1'}  # its readers' memory policy
     env = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}  # asked for: kept, profile in force
     loopback_environment(env)
     assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'SUBNET'
     assert env['FASTRTPS_DEFAULT_PROFILES_FILE'] == str(PROFILE)
+    assert env['RMW_FASTRTPS_USE_QOS_FROM_XML'] == '1'
+    env = {'RMW_FASTRTPS_USE_QOS_FROM_XML': '0'}  # the variable set: kept as it is
+    loopback_environment(env)
+    assert env['RMW_FASTRTPS_USE_QOS_FROM_XML'] == '0'
     # FASTDDS_ alone (what Fast DDS 2.14 ignores): copied to FASTRTPS_, so it is read
     env = {'FASTDDS_DEFAULT_PROFILES_FILE': str(PROFILE),
            'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
@@ -42,7 +47,7 @@ def test_loopback_environment_fills_in_what_is_missing_and_keeps_a_users_profile
     loopback_environment(env)
     assert env == {'FASTDDS_DEFAULT_PROFILES_FILE': str(mine),
                    'FASTRTPS_DEFAULT_PROFILES_FILE': str(mine),
-                   'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+                   'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}  # its QoS: rmw's way
     # both set, different: left alone, and the one Fast DDS 2.x reads decides
     env = {'FASTRTPS_DEFAULT_PROFILES_FILE': str(mine),
            'FASTDDS_DEFAULT_PROFILES_FILE': str(PROFILE),
@@ -50,6 +55,7 @@ def test_loopback_environment_fills_in_what_is_missing_and_keeps_a_users_profile
     loopback_environment(env)
     assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
     assert env['FASTRTPS_DEFAULT_PROFILES_FILE'] == str(mine)
+    assert 'RMW_FASTRTPS_USE_QOS_FROM_XML' not in env
 
 
 def bare_env(subprocess_env) -> dict:

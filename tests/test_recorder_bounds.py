@@ -163,6 +163,80 @@ def test_record_skips_counts_and_notes_messages_longer_than_a_recording_holds(
             'bytes)') in info.stdout
 
 
+def rss(pid: int) -> dict[str, int]:
+    """VmRSS and VmHWM (the peak) of a live process [bytes], from /proc."""
+    out = {}
+    with open(f'/proc/{pid}/status') as fh:
+        for line in fh:
+            key, _, value = line.partition(':')
+            if key in ('VmRSS', 'VmHWM'):
+                out[key] = int(value.split()[0]) * 1024
+    return out
+
+
+#: a burst a hostile peer sends at once: FLOOD x FLOOD_BYTES, within the write queue
+#: (QUEUE_BYTES), so every message is recorded whatever the timing
+FLOOD, FLOOD_BYTES = 12, 20_000_000
+#: what the recorder may keep after such a burst, once written [bytes]: its Python and
+#: C heaps' leftovers (measured: 22 MB after 100 x 20 MB). Under rmw's own memory policy
+#: (PREALLOCATED_WITH_REALLOC) the reader's payload pool kept every payload at 20 MB for
+#: the topic's lifetime: at least FLOOD x FLOOD_BYTES = 240 MB more
+KEPT_AFTER = 100_000_000
+
+
+@pytest.mark.ros
+def test_memory_comes_back_after_a_burst_of_long_messages(ros_context, tmp_path,
+                                                          subprocess_env):
+    """A peer with a 1000-deep reliable history sends 12 x 20 MB at once. The recorder's
+    peak is within the bound docs/hardening.md states (what DDS holds, at most the burst,
+    plus the write queue and the writer's chunk), every message is recorded, and its
+    memory comes back to within KEPT_AFTER of what it had before: the shipped profile's
+    DYNAMIC readers free a taken sample, and the writer thread trims the C heap. Memory
+    from /proc of the real `bridge-sim record`; the bag read back by the mcap library."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import UInt8MultiArray
+
+    from bridge_sim.ros.recorder import QUEUE_BYTES
+    from support.ros import spin_until
+
+    node = rclpy.create_node('hostile', namespace=NS, context=ros_context)
+    big = node.create_publisher(UInt8MultiArray, BIG, QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(node)
+    out = tmp_path / 'rec'
+    proc = _recorder(subprocess_env, out)
+    lines = Lines(proc.stdout)
+    try:
+        assert spin_until(ex, lambda: big.get_subscription_count() > 0, timeout=30)
+        assert spin_until(ex, lambda: lines.has('0 messages'), timeout=30)  # spinning
+        before = rss(proc.pid)['VmRSS']
+        for k in range(FLOOD):
+            big.publish(cdr_bytes(FLOOD_BYTES, bytes([k]) * (FLOOD_BYTES - 16)))
+        assert spin_until(ex, lambda: lines.has(f'{BIG} {FLOOD}'), timeout=300)
+        peak = rss(proc.pid)['VmHWM']
+        # DDS's part (the burst, FLOOD <= depth), the queue, the open chunk and its
+        # compressed copy (3 x 64 MiB), and 64 MiB for the rest
+        assert peak - before <= FLOOD * FLOOD_BYTES + QUEUE_BYTES + 4 * MAX_CHUNK_BYTES
+        # memory comes back (a deadline, not a speed: the trim follows the last write)
+        assert spin_until(ex, lambda: rss(proc.pid)['VmRSS'] - before <= KEPT_AFTER,
+                          timeout=60), (before, rss(proc.pid))
+    finally:
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert 'Traceback' not in err and 'not recorded' not in err
+    _, msgs = mcap_chunks_and_messages(out)
+    assert msgs == [(BIG, FLOOD_BYTES)] * FLOOD
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([out]) as r:
+        fills = [raw[16] for _, _, raw in r.messages()]
+    assert fills == list(range(FLOOD))  # each once, in order
+
+
 @pytest.mark.ros
 def test_a_killed_recorder_after_skipping_leaves_a_recoverable_file(
         ros_context, tmp_path, subprocess_env):

@@ -17,7 +17,10 @@ the bag stays readable up to its last chunk.
 A message longer than a recording holds (63 MiB of CDR: what every reader takes) is not
 recorded; nor is one that finds the write queue full (256 MiB waiting: the peers send
 faster than the disk takes). Both are counted per topic, warned about (at most once per
-5 s per topic), and noted in the bag ('bridge-sim info' shows them).
+5 s per topic), and noted in the bag ('bridge-sim info' shows them). Before the recorder
+takes them, DDS keeps at most --depth messages per topic (1000: no loss at 1 kHz in
+bursts on a loaded machine, where 100 lost 1 %), as long as the peer sends them; their
+memory is freed as they are taken (docs/hardening.md).
 
 examples:
   bridge-sim record                              # -> recordings/<date>_<time>/
@@ -39,6 +42,9 @@ from bridge_sim.errors import CliError
 
 DEFAULT_DIR = Path('recordings')
 MAX_PROGRESS_S = 86400.0  # a progress line at least once a day; more is a typo
+#: the subscriptions' depth (Recorder's depth) and its largest value
+DEFAULT_DEPTH = 1000
+MAX_DEPTH = 100_000
 
 
 def add_arguments(parser) -> None:
@@ -61,6 +67,10 @@ def add_arguments(parser) -> None:
                         help='MCAP chunk compression (default: zstd)')
     parser.add_argument('--progress', type=float, default=5.0, metavar='S',
                         help='print the message counts every S seconds; 0: never (default: 5)')
+    parser.add_argument('--depth', type=int, default=DEFAULT_DEPTH, metavar='N',
+                        help='messages DDS keeps per topic until the recorder takes them '
+                        f'(default: {DEFAULT_DEPTH}); what a burst may hold is N times the '
+                        f'message length (docs/hardening.md); 1-{MAX_DEPTH}')
 
 
 def default_output(now: float | None = None, base: Path = DEFAULT_DIR) -> Path:
@@ -92,6 +102,9 @@ def validate(args) -> None:
     if not (math.isfinite(args.progress) and 0 <= args.progress <= MAX_PROGRESS_S):
         raise CliError(f'--progress must be in [0, {MAX_PROGRESS_S:g}] s (0: never), '
                              f'got {args.progress:g}')
+    if not 1 <= args.depth <= MAX_DEPTH:
+        raise CliError(f'--depth must be a whole number of messages in [1, {MAX_DEPTH}], '
+                       f'got {args.depth}')
     for ns in args.namespace:
         _utf8('--namespace', ns, 'namespace', '/bridge1')
     for t in args.topics or ():
@@ -212,6 +225,7 @@ def main(args) -> int:
             recorder = Recorder(
                 node, writer, topics=args.topics, all_topics=args.all_topics,
                 namespaces=args.namespace, use_sim_time=args.use_sim_time,
+                depth=args.depth,
                 on_new_topic=lambda t, typ: print(f'  + {t} [{typ}]', flush=True))
             if args.progress > 0:
                 node.create_timer(args.progress, lambda: print(

@@ -13,6 +13,18 @@
   without this profile, discover them as usual (unicast to 127.0.0.1).
   run.sh exports FASTDDS_DEFAULT_PROFILES_FILE=<this file> unless it is set.
   Check with: ss -H -u -a -n -p | grep pid=<pid>,
+
+  The default data_reader and data_writer profiles below set the history memory policy,
+  which rmw_fastrtps (jazzy) otherwise forces to PREALLOCATED_WITH_REALLOC; it leaves it
+  to the profile only with RMW_FASTRTPS_USE_QOS_FROM_XML=1, which bridge_sim.ros.dds sets
+  for bridge-sim processes that find this profile in force. Readers: DYNAMIC (Fast DDS
+  2.14 DynamicTopicPayloadPool), so a sample's payload is freed once it is taken. Under
+  PREALLOCATED_WITH_REALLOC the reader's payload pool keeps every payload at the largest
+  size it was ever given (realloc, then memset of the new part) until the topic's last
+  reader goes, and a new reader on the topic shares that pool: 100 x 20 MB from a peer
+  left a recorder at 2.4 GB for good (malloc_trim freed nothing of it); under DYNAMIC,
+  94 MB (docs/hardening.md). Writers, services and clients: what rmw sets without the
+  variable (PREALLOCATED_WITH_REALLOC, synchronous publication, no data sharing).
 -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
@@ -47,5 +59,18 @@
         <useBuiltinTransports>false</useBuiltinTransports>
       </rtps>
     </participant>
+    <data_writer profile_name="bridge_sim_writer" is_default_profile="true">
+      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <qos>
+        <publishMode><kind>SYNCHRONOUS</kind></publishMode>
+        <data_sharing><kind>OFF</kind></data_sharing>
+      </qos>
+    </data_writer>
+    <data_reader profile_name="bridge_sim_reader" is_default_profile="true">
+      <historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>
+      <qos>
+        <data_sharing><kind>OFF</kind></data_sharing>
+      </qos>
+    </data_reader>
   </profiles>
 </dds>

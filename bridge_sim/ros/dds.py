@@ -12,7 +12,10 @@
   use reads finds the file the user meant.
 - Both set to different files: left alone.
 
-Then ``loopback_discovery`` turns LOCALHOST into SYSTEM_DEFAULT only when the file Fast
+Then ``reader_memory`` sets RMW_FASTRTPS_USE_QOS_FROM_XML=1 (unless set) when that same
+profile is in force, so that its data_reader and data_writer profiles apply (the
+readers' DYNAMIC history memory: docs/hardening.md), and ``loopback_discovery`` turns
+LOCALHOST into SYSTEM_DEFAULT only when the file Fast
 DDS reads holds the loopback profile (see it): a variable that merely exists never opens
 discovery. A profile of your own (another file) is used as it is: that is how a bridge
 reaches other machines.
@@ -29,6 +32,9 @@ LOOPBACK_PROFILE = 'bridge_sim_loopback'
 PROFILE_FILE = Path(__file__).resolve().parent.parent / 'config' / 'fastdds_localhost.xml'
 #: the profile variables: Fast DDS 2.x reads the first, 3.x the second
 PROFILE_VARS = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
+#: rmw_fastrtps leaves the history memory policy (and publication mode) to the XML
+#: profile only when this is '1'
+QOS_FROM_XML = 'RMW_FASTRTPS_USE_QOS_FROM_XML'
 
 
 def loopback_environment(environ: MutableMapping[str, str] = os.environ) -> str:
@@ -47,6 +53,8 @@ def loopback_environment(environ: MutableMapping[str, str] = os.environ) -> str:
         what = 'copied'
     else:
         what = 'left'
+    if reader_memory(environ):
+        what += ', QoS from XML'
     if loopback_discovery(environ):
         what += ', LOCALHOST -> SYSTEM_DEFAULT'
     return what
@@ -59,6 +67,29 @@ def _has_loopback_profile(path: str | None) -> bool:
     except (OSError, TypeError, ValueError):
         return False
     return f'profile_name="{LOOPBACK_PROFILE}"' in text
+
+
+def _profile_in_force(environ: MutableMapping[str, str]) -> bool:
+    """Every profile variable that is set names a file holding the loopback profile, and
+    FASTRTPS_DEFAULT_PROFILES_FILE (what Fast DDS 2.14 reads) is one of them."""
+    if environ.get('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp') != 'rmw_fastrtps_cpp':
+        return False
+    paths = [environ.get(v) for v in PROFILE_VARS if environ.get(v)]
+    return bool(environ.get(PROFILE_VARS[0])) and all(map(_has_loopback_profile, paths))
+
+
+def reader_memory(environ: MutableMapping[str, str] = os.environ) -> bool:
+    """With the shipped profile in force, set RMW_FASTRTPS_USE_QOS_FROM_XML=1 (before
+    rclpy.init) unless the variable is set, and return True: rmw_fastrtps then takes the
+    history memory policy from the profile's default data_reader (DYNAMIC: a taken
+    sample's memory is freed) and data_writer (what rmw itself sets) instead of forcing
+    PREALLOCATED_WITH_REALLOC, whose reader pool keeps every payload at its largest size
+    for the topic's lifetime. A profile of the user's own, or the variable set (to
+    anything): unchanged."""
+    if QOS_FROM_XML in environ or not _profile_in_force(environ):
+        return False
+    environ[QOS_FROM_XML] = '1'
+    return True
 
 
 def loopback_discovery(environ: MutableMapping[str, str] = os.environ) -> bool:
@@ -75,10 +106,7 @@ def loopback_discovery(environ: MutableMapping[str, str] = os.environ) -> bool:
     2.x, so it opens nothing. Another RMW, another profile or another range: unchanged."""
     if environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', '').upper() != 'LOCALHOST':
         return False
-    if environ.get('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp') != 'rmw_fastrtps_cpp':
-        return False
-    paths = [environ.get(v) for v in PROFILE_VARS if environ.get(v)]
-    if not environ.get(PROFILE_VARS[0]) or not all(map(_has_loopback_profile, paths)):
+    if not _profile_in_force(environ):
         return False
     environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SYSTEM_DEFAULT'
     return True

@@ -31,6 +31,12 @@ PRE_CLOCK_BYTES = 64 * 2**20
 #: a peer faster than the disk loses messages, it does not grow the recorder.
 QUEUE_BYTES = 256 * 2**20
 QUEUE_MESSAGES = 100_000
+#: once this many bytes have passed through the queue since the last time, the writer
+#: thread that finds the queue empty gives the C heap's free memory back to the system
+#: (glibc's malloc_trim): DDS frees a long message once it is taken (the shipped
+#: profile's DYNAMIC readers), but glibc kept about 240 MB of 100 x 20 MB in its free
+#: lists (docs/hardening.md)
+TRIM_BYTES = 64 * 2**20
 
 
 def _types(types) -> str:
@@ -148,6 +154,7 @@ class Recorder:
         self.topics_refused: set[str] = set()  # not recorded: metadata.yaml was full
         self._queue: deque = deque()
         self._queued_bytes = 0
+        self._untrimmed = 0  # bytes written since the last malloc_trim
         self._cond = threading.Condition()
         self._closing = False
         self._thread = threading.Thread(target=self._write_loop, name='recorder-write',
@@ -280,6 +287,14 @@ class Recorder:
                 self._queue.popleft()
                 self._queued_bytes -= len(item[2])
                 self._cond.notify_all()
+                drained = not self._queue
+            self._untrimmed += len(item[2])
+            del item
+            if drained and self._untrimmed >= TRIM_BYTES:
+                from bridge_sim.ros.foxglove_server import malloc_trim
+
+                self._untrimmed = 0
+                malloc_trim()
 
     def drain(self) -> None:
         """Wait until every queued message is written (or the bag failed)."""

@@ -133,7 +133,7 @@ class Listener:
 
 # --- sockets of a process (ss, iproute2) ----------------------------------------------------
 DDS_VARS = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE',
-            'ROS_AUTOMATIC_DISCOVERY_RANGE')
+            'ROS_AUTOMATIC_DISCOVERY_RANGE', 'RMW_FASTRTPS_USE_QOS_FROM_XML')
 
 
 def sockets_of(pid: int) -> list[tuple[str, str]]:
