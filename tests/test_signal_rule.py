@@ -154,14 +154,73 @@ def test_a_signal_after_main_returned_exits_130(sig, after):
     assert 'Traceback' not in res.stderr
 
 
-def test_ctrl_c_stops_a_dask_sweep_and_its_workers_quietly(tmp_path, subprocess_env):
-    """SIGINT to the process group (a terminal's Ctrl-C): the workers get it too."""
-    p = subprocess.Popen(
+def _dask_sweep(tmp_path, env):
+    return subprocess.Popen(
         [str(BIN / 'bridge-sim'), 'sweep', '--out', str(tmp_path / 'sw'), '--scheduler',
          'local:2', '--n-intervals', '32', '--dt', '0.02', '--wind', '30:40:40',
          '--amplitude', '0.2:2:40', '--chunk-size', '2', '--max-time', '20000'],
-        env=subprocess_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
         start_new_session=True, preexec_fn=_default_sigint)
+
+
+def _group(pgid: int) -> list[int]:
+    """The live processes of process group ``pgid`` (from /proc)."""
+    found = []
+    for d in Path('/proc').iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            fields = (d / 'stat').read_text().rsplit(') ', 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[2]) == pgid and fields[0] != 'Z':
+            found.append(int(d.name))
+    return found
+
+
+def _spawned_worker(pid: int) -> bool:
+    """A process of ``pid``'s group is a fresh multiprocessing interpreter (a Dask worker
+    still in its imports, before any preload)."""
+    for k in _group(pid):
+        try:
+            if b'spawn_main' in Path(f'/proc/{k}/cmdline').read_bytes():
+                return True
+        except OSError:
+            pass
+    return False
+
+
+def test_ctrl_c_while_the_dask_cluster_starts_is_quiet(tmp_path, subprocess_env):
+    """Ctrl-C (SIGINT to the process group) the moment the first worker process exists,
+    in its imports, before its quiet_worker preload: it printed KeyboardInterrupt
+    tracebacks from those imports, and the sweep, interrupted inside the cluster's
+    start, 'Task exception was never retrieved ... Nanny failed to start' (5 runs of 12
+    at load 11-24). Now: exit 130, nothing but the sweep's own lines, and every process
+    of the group gone (workers, nannies' children, the resource tracker)."""
+    p = _dask_sweep(tmp_path, subprocess_env)
+    try:
+        assert wait_until(lambda: _spawned_worker(p.pid) or p.poll() is not None, 120,
+                          step=0.005), 'no worker process was started'
+        os.killpg(p.pid, signal.SIGINT)
+        out = _output_within(p, 120, 'sweep --scheduler local:2 after Ctrl-C at its start')
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.communicate()
+    assert p.returncode == 130, out[-3000:]
+    assert 'Traceback' not in out and 'KeyboardInterrupt' not in out, out[-3000:]
+    assert ' - ERROR - ' not in out and 'never retrieved' not in out, out[-3000:]
+    # a deadline against a process left behind, not a measurement
+    assert wait_until(lambda: not _group(p.pid), 60), f'left running: {_group(p.pid)}'
+
+
+def test_ctrl_c_stops_a_dask_sweep_and_its_workers_quietly(tmp_path, subprocess_env):
+    """SIGINT to the process group (a terminal's Ctrl-C) while the workers run chunks:
+    they get it too (and ignore it: the sweep closes them). Closing the cluster cancels
+    the scheduler's work in flight, which distributed logged as 'ERROR' with a
+    CancelledError traceback (8 runs of 15 at load 20-27); the sweep's own process says
+    nothing of it now, and no process of the group is left."""
+    p = _dask_sweep(tmp_path, subprocess_env)
     lines = []
     assert wait_until(lambda: lines.append(p.stdout.readline()) or 'sweep:' in lines[-1],
                       120, step=0), ''.join(lines)
@@ -170,14 +229,16 @@ def test_ctrl_c_stops_a_dask_sweep_and_its_workers_quietly(tmp_path, subprocess_
     time.sleep(3.0)
     os.killpg(p.pid, signal.SIGINT)
     try:
-        out, _ = p.communicate(timeout=60)
-    except subprocess.TimeoutExpired:
-        os.killpg(p.pid, signal.SIGKILL)
-        pytest.fail('the sweep did not stop within 60 s of Ctrl-C')
-    out = ''.join(lines) + out
+        out = ''.join(lines) + _output_within(p, 120, 'sweep --scheduler local:2 after '
+                                              'Ctrl-C')
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.communicate()
     assert p.returncode == 130, out[-3000:]
     assert 'Traceback' not in out and 'KeyboardInterrupt' not in out, out[-3000:]
     assert ' - ERROR - ' not in out, out[-3000:]  # distributed's log of a cut heartbeat
+    assert wait_until(lambda: not _group(p.pid), 60), f'left running: {_group(p.pid)}'
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])

@@ -244,11 +244,10 @@ def main(args) -> int:
               f'on {engine}')
         results, failed = execute.run_plan(plan, args.chunk_size, cache, kind, client,
                                            args.jobs, progress=not args.no_progress)
-    finally:
-        if client is not None:
-            client.close()
-        if cluster is not None:
-            cluster.close()
+    except BaseException:  # a signal, or an error: the cluster closes with work in flight
+        execute.close(client, cluster, stopping=True)
+        raise
+    execute.close(client, cluster)
     wall = time.monotonic() - t0
     cols = execute.assemble(plan, args.chunk_size, results)
     table = outputs.member_columns(plan, cols)

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
@@ -29,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bridge_sim import signals
 from bridge_sim.ensemble.grid import Plan, SweepError
 from bridge_sim.ensemble.members import MISSING, OUTCOMES, run_chunk
 
@@ -289,13 +291,10 @@ def _dask_client(kind, dashboard: int | None = None):
         # scheduler's HTTP server then takes :8787): ask for no dashboard explicitly and
         # put the remaining HTTP routes (health, metrics) on a free loopback port.
         address = '127.0.0.1:0' if dashboard is None else f'127.0.0.1:{int(dashboard)}'
-        # the workers ignore SIGINT (quiet_worker): a terminal's Ctrl-C reaches the whole
-        # process group, and this process closes the cluster
-        cluster = LocalCluster(n_workers=kind[1], threads_per_worker=1, processes=True,
-                               host='127.0.0.1', dashboard_address=address,
-                               scheduler_kwargs={'dashboard': dashboard is not None},
-                               preload=['bridge_sim.ensemble.quiet_worker'])
-        return Client(cluster), cluster
+        return _started(lambda: LocalCluster(
+            n_workers=kind[1], threads_per_worker=1, processes=True, host='127.0.0.1',
+            dashboard_address=address, scheduler_kwargs={'dashboard': dashboard is not None},
+            preload=['bridge_sim.ensemble.quiet_worker']), Client)
     try:
         client = Client(kind[1], timeout=CONNECT_TIMEOUT)
     except (OSError, TimeoutError) as exc:
@@ -303,6 +302,95 @@ def _dask_client(kind, dashboard: int | None = None):
                          f'{CONNECT_TIMEOUT:g} s ({type(exc).__name__}); start one with '
                          "'dask scheduler' or use --scheduler local:N") from None
     return client, None
+
+
+def _started(make_cluster, make_client):
+    """(client, cluster) of a local cluster started whole, whatever signal comes.
+
+    A terminal's Ctrl-C is SIGINT to the whole process group, the workers included. A
+    worker is a fresh interpreter (multiprocessing's spawn) that reaches its quiet_worker
+    preload only after seconds of imports on a loaded machine: signalled before, it
+    printed a KeyboardInterrupt traceback from its imports, and the sweep, interrupted
+    inside LocalCluster's start, left a half-started nanny ('Task exception was never
+    retrieved ... Nanny failed to start'). So the cluster starts with SIGINT blocked in
+    this thread: its event-loop thread, created here, inherits the mask, and so does
+    every worker process started from it (through fork and exec), for its whole life,
+    restarts included: a worker never sees the terminal's Ctrl-C; the sweep closes it.
+    Blocked, not ignored (SIG_IGN is process-wide): a Ctrl-C or SIGTERM during the start
+    is held (signals.deferred) and stops the sweep as soon as the cluster is up, which
+    is then closed like any other.
+    """
+    client = cluster = None
+    held = signals.deferred_count()
+    try:
+        with signals.deferred():
+            blocked = _block_sigint()
+            try:
+                cluster = make_cluster()
+                client = make_client(cluster)
+            finally:
+                _restore_mask(blocked)  # a Ctrl-C held meanwhile is noted here
+        if signals.deferred_count() != held:
+            raise KeyboardInterrupt
+    except BaseException:
+        close(client, cluster, stopping=True)
+        raise
+    return client, cluster
+
+
+def _block_sigint():
+    """SIGINT blocked in this thread; the mask before (None where there are no masks).
+
+    multiprocessing's resource tracker is started first: starting it (at the first
+    process or semaphore of the spawn context: inside the cluster's start, from its
+    event-loop thread) ends with SIG_UNBLOCK of SIGINT and SIGTERM in the thread that
+    started it, not a restore, which unblocked the event-loop thread and every worker
+    started after it (seen in /proc/PID/status: SigBlk 0 in the workers)."""
+    if not hasattr(signal, 'pthread_sigmask'):  # not POSIX: nothing to inherit
+        return None
+    from multiprocessing import resource_tracker
+
+    resource_tracker.ensure_running()
+    return signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+
+
+def _restore_mask(old) -> None:
+    if old is not None:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def close(client, cluster, stopping: bool = False) -> None:
+    """Close the client, then the cluster (either may be None).
+
+    ``stopping``: the sweep ends early (a signal, or an error on its way out) with work
+    in flight. Closing the scheduler then cancels the handlers still running (an
+    update_graph of chunks just submitted: distributed logged 'ERROR' with a
+    CancelledError traceback, 8 runs of 15 at load 20-27), and a nanny kills a worker
+    still inside a chunk after 4 s ('Worker process still alive ... killing'); both are
+    the stop the user asked for, not news, so distributed's log in this process (the
+    scheduler's and the nannies') is silenced first. A normal end closes an idle
+    cluster, whose log stays as it is.
+    """
+    if stopping or signals.seen():
+        quiet_distributed_log()
+    try:
+        if client is not None:
+            client.close()
+    finally:
+        if cluster is not None:
+            cluster.close()
+
+
+def quiet_distributed_log() -> None:
+    """distributed's loggers in this process say nothing more (each has its own level:
+    the config sets some, e.g. distributed.client)."""
+    import logging
+
+    off = logging.CRITICAL + 1
+    logging.getLogger('distributed').setLevel(off)
+    for name in list(logging.root.manager.loggerDict):
+        if name.startswith('distributed.'):
+            logging.getLogger(name).setLevel(off)
 
 
 def connect(kind, dashboard: int | None = None):

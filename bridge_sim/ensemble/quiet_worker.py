@@ -1,9 +1,12 @@
 """Preloaded into every worker process of a ``sweep --scheduler local:N`` cluster.
 
 A terminal's Ctrl-C sends SIGINT to the whole process group: the sweep itself handles it
-(it closes the cluster, which stops the workers, and exits 130). A worker takes it as
-"the sweep is ending": it raises nothing (no KeyboardInterrupt traceback from its event
-loop). SIGTERM (what the nanny sends when it closes a worker) keeps its default.
+(it closes the cluster, which stops the workers, and exits 130). A worker ignores it:
+the sweep starts its cluster with SIGINT blocked (execute._started), so a worker has it
+blocked from its first instruction (its imports, before this preload, included), and
+this preload ignores it too (a worker started some other way, e.g. ``dask worker
+--preload bridge_sim.ensemble.quiet_worker``, from here on). SIGTERM (what the nanny
+sends when it closes a worker) keeps its default.
 
 A worker's own distributed log says only CRITICAL: what fails in a chunk reaches the
 sweep through its future (retried, then reported by the sweep), and when the sweep stops
@@ -17,20 +20,16 @@ import signal
 import threading
 
 
-def _on_ctrl_c(signum, frame) -> None:
-    logging.getLogger('distributed').setLevel(logging.CRITICAL + 1)
-
-
 def _install() -> None:
     logging.getLogger('distributed').setLevel(logging.CRITICAL)
     if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGINT, _on_ctrl_c)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 _install()  # at import: as early as the worker loads its preloads
 
 
 def dask_setup(worker) -> None:
-    """distributed's preload hook (the worker's main thread): install the handler, again
-    if an event loop's own came after the import."""
+    """distributed's preload hook (the worker's main thread): SIGINT ignored again, in
+    case an event loop installed its own handler after the import."""
     _install()
