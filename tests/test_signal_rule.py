@@ -178,29 +178,35 @@ def _group(pgid: int) -> list[int]:
     return found
 
 
-def _spawned_worker(pid: int) -> bool:
-    """A process of ``pid``'s group is a fresh multiprocessing interpreter (a Dask worker
-    still in its imports, before any preload)."""
-    for k in _group(pid):
+def _worker_in_its_imports(pgid: int) -> bool:
+    """A process of group ``pgid`` is a fresh multiprocessing interpreter (a Dask worker)
+    whose SIGINT is caught (/proc SigCgt): Python's own KeyboardInterrupt handler, set
+    at its start, before its quiet_worker preload ignores the signal (a second of
+    imports on an idle core)."""
+    for k in _group(pgid):
         try:
-            if b'spawn_main' in Path(f'/proc/{k}/cmdline').read_bytes():
-                return True
+            if b'spawn_main' not in Path(f'/proc/{k}/cmdline').read_bytes():
+                continue
+            for line in Path(f'/proc/{k}/status').read_text().splitlines():
+                if line.startswith('SigCgt:') and int(line.split()[1], 16) & 1 << (
+                        signal.SIGINT - 1):
+                    return True
         except OSError:
             pass
     return False
 
 
 def test_ctrl_c_while_the_dask_cluster_starts_is_quiet(tmp_path, subprocess_env):
-    """Ctrl-C (SIGINT to the process group) the moment the first worker process exists,
-    in its imports, before its quiet_worker preload: it printed KeyboardInterrupt
+    """Ctrl-C (SIGINT to the process group) while a worker process is in its imports,
+    before its quiet_worker preload: it printed KeyboardInterrupt
     tracebacks from those imports, and the sweep, interrupted inside the cluster's
     start, 'Task exception was never retrieved ... Nanny failed to start' (5 runs of 12
     at load 11-24). Now: exit 130, nothing but the sweep's own lines, and every process
     of the group gone (workers, nannies' children, the resource tracker)."""
     p = _dask_sweep(tmp_path, subprocess_env)
     try:
-        assert wait_until(lambda: _spawned_worker(p.pid) or p.poll() is not None, 120,
-                          step=0.005), 'no worker process was started'
+        assert wait_until(lambda: _worker_in_its_imports(p.pid) or p.poll() is not None,
+                          120, step=0.005), 'no worker process was seen in its imports'
         os.killpg(p.pid, signal.SIGINT)
         out = _output_within(p, 120, 'sweep --scheduler local:2 after Ctrl-C at its start')
     finally:
