@@ -12,7 +12,9 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
+import sys
 import threading
+import time
 
 import pytest
 
@@ -235,6 +237,103 @@ def test_memory_comes_back_after_a_burst_of_long_messages(ros_context, tmp_path,
     with AnyReader([out]) as r:
         fills = [raw[16] for _, _, raw in r.messages()]
     assert fills == list(range(FLOOD))  # each once, in order
+
+
+SLOW_PEER = """
+import sys
+import rclpy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_msgs.msg import UInt8MultiArray
+topic, n = sys.argv[1], int(sys.argv[2])
+rclpy.init()
+node = rclpy.create_node('slow_peer')
+pub = node.create_publisher(UInt8MultiArray, topic, QoSProfile(
+    depth=1, reliability=ReliabilityPolicy.RELIABLE))
+while pub.get_subscription_count() == 0:
+    rclpy.spin_once(node, timeout_sec=0.05)
+pub.publish(b'\\x00\\x01\\x00\\x00' + bytes(8) + (n - 16).to_bytes(4, 'little') + bytes(n - 16))
+print('published', flush=True)
+while rclpy.ok():
+    rclpy.spin_once(node, timeout_sec=0.5)
+"""
+
+
+def _slow_profile(path):
+    """The shipped loopback profile whose writers send through a flow controller of
+    64 kB a second: a peer whose long message arrives one fragment at a time."""
+    from bridge_sim.ros.dds import PROFILE_FILE
+
+    text = PROFILE_FILE.read_text()
+    text = text.replace('<useBuiltinTransports>false</useBuiltinTransports>', """
+        <useBuiltinTransports>false</useBuiltinTransports>
+        <flow_controller_descriptor_list><flow_controller_descriptor>
+          <name>slow</name><max_bytes_per_period>65536</max_bytes_per_period>
+          <period_ms>1000</period_ms>
+        </flow_controller_descriptor></flow_controller_descriptor_list>""")
+    text = text.replace('<publishMode><kind>SYNCHRONOUS</kind></publishMode>',
+                        '<publishMode><kind>ASYNCHRONOUS</kind>'
+                        '<flow_controller_name>slow</flow_controller_name></publishMode>')
+    assert 'flow_controller_name' in text and '<name>slow</name>' in text
+    path.write_text(text.replace('"bridge_sim_loopback"', '"slow_peer"'))
+    return path
+
+
+def vm(pid: int) -> dict[str, int]:
+    """VmSize (address space) and VmRSS of a live process [bytes], from /proc."""
+    out = {}
+    with open(f'/proc/{pid}/status') as fh:
+        for line in fh:
+            key, _, value = line.partition(':')
+            if key in ('VmSize', 'VmRSS'):
+                out[key] = int(value.split()[0]) * 1024
+    return out
+
+
+@pytest.mark.ros
+def test_a_long_message_costs_what_has_arrived_not_what_it_declares(tmp_path,
+                                                                    subprocess_env):
+    """A peer sends one 400 MB message at 64 kB/s (a flow controller): Fast DDS allocates
+    the size the first fragment declares. Under rmw's own reader memory policy
+    (PREALLOCATED_WITH_REALLOC: realloc, then memset) the recorder's RSS took the 400 MB
+    at once (+402 MB, measured); under the shipped profile's DYNAMIC readers (calloc:
+    fresh pages) it grows only with what arrived (+28 MB). The oracle: the address space
+    grows by the declared size (the allocation was made), the RSS by less than 100 MB
+    (a minute at 64 kB/s is 4 MB, the rest DDS's and the shared-memory mapping)."""
+    from support.ros import spin_until
+
+    declared = 400_000_000
+    env = dict(subprocess_env, FASTRTPS_DEFAULT_PROFILES_FILE=str(
+        _slow_profile(tmp_path / 'slow.xml')), RMW_FASTRTPS_USE_QOS_FROM_XML='1',
+        ROS_AUTOMATIC_DISCOVERY_RANGE='SYSTEM_DEFAULT')  # the profile: loopback only
+    env['FASTDDS_DEFAULT_PROFILES_FILE'] = env['FASTRTPS_DEFAULT_PROFILES_FILE']
+    proc = _recorder(subprocess_env, tmp_path / 'rec')
+    lines = Lines(proc.stdout)
+    peer = None
+    try:
+        assert spin_until(_Idle(), lambda: lines.has('0 messages'), timeout=60)
+        before = vm(proc.pid)
+        peer = subprocess.Popen([sys.executable, '-c', SLOW_PEER, BIG, str(declared)],
+                                env=env, stdout=subprocess.PIPE, text=True)
+        assert peer.stdout.readline().strip() == 'published'
+        assert spin_until(_Idle(), lambda: vm(proc.pid)['VmSize'] - before['VmSize']
+                          >= declared, timeout=120, step=0.2), (before, vm(proc.pid))
+        grown = vm(proc.pid)['VmRSS'] - before['VmRSS']
+        assert grown < 100_000_000, grown
+    finally:
+        if peer is not None:
+            peer.terminate()
+            peer.wait(30)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130 and 'Traceback' not in err, err
+
+
+class _Idle:
+    """An executor-like pause for spin_until where this process spins nothing."""
+
+    @staticmethod
+    def spin_once(timeout_sec: float) -> None:
+        time.sleep(timeout_sec)
 
 
 @pytest.mark.ros
