@@ -128,9 +128,11 @@ class Recorder:
     (QUEUE_BYTES, QUEUE_MESSAGES) is not recorded, counted in ``queue_full`` and the bag's
     custom_data (``QUEUE_FULL_KEY``) and warned about alike. So the recorder holds at most
     QUEUE_BYTES of messages plus the writer's open chunk, whatever the peers send, and a
-    callback never waits on the disk. (DDS's own queue, the subscription's ``depth`` times
-    the peer's message length, fills only while this process gets less CPU than the peers
-    send: docs/hardening.md.) ``destroy()`` writes what is queued, then stops the thread.
+    callback never waits on the disk. (DDS's own queue, at most ``depth`` samples of any
+    length a peer declares, fills only while this process gets less CPU than the peers
+    send; under the shipped profile's DYNAMIC readers a sample costs what has arrived of
+    it and is freed once taken, and the writer thread trims the C heap after TRIM_BYTES:
+    docs/hardening.md.) ``destroy()`` writes what is queued, then stops the thread.
     """
 
     def __init__(self, node, writer, *, topics=None, all_topics: bool = False,
