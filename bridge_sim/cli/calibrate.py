@@ -47,7 +47,7 @@ import sys
 from datetime import UTC
 
 from bridge_sim.errors import CliError
-from bridge_sim.io.paths import plain
+from bridge_sim.io.paths import about, plain
 
 PROG = 'bridge-sim calibrate'
 DEFAULT_FREE = 'eta_b,ce_b,eta_c,EbIb,EcAc,A1'  # calibration.model.DEFAULT_FREE (a test
@@ -349,7 +349,7 @@ def main(args) -> int:
             rec, recorded = _read(path, args, design.span)
             windows = _identify(path, rec, args)
         except IdentificationError as exc:
-            raise CliError(f'{plain(path)}: {exc}') from None
+            raise CliError(about(path, exc)) from None
         where = stations or recorded
         if stations is not None:
             stray = sorted(set(stations) - set(rec.channels))

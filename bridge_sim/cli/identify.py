@@ -53,7 +53,7 @@ from bridge_sim.cli.identify_input import (
 )
 from bridge_sim.errors import CliError
 from bridge_sim.io.output import json_text
-from bridge_sim.io.paths import plain
+from bridge_sim.io.paths import about, plain
 
 
 def add_arguments(parser) -> None:
@@ -70,8 +70,18 @@ def add_arguments(parser) -> None:
     parser.add_argument('--force', action='store_true', help='overwrite existing outputs')
 
 
-def _progress(label):
+def _progress(label, every_s: float = 0.5):
+    """A progress report: at most one line per ``every_s`` seconds, and the last one (a
+    plan of 100 000 short windows printed 100 000 lines)."""
+    import time
+
+    last = [-math.inf]
+
     def report(done, total=None):
+        now = time.monotonic()
+        if now - last[0] < every_s and not (total and done >= total):
+            return
+        last[0] = now
         tail = f'/{total}' if total else ''
         print(f'  {label} {done}{tail}', file=sys.stderr, flush=True)
     return report
@@ -176,7 +186,7 @@ def main(args) -> int:
         windows, notes = identify_record(rec, args.window, spans=spans, progress=prog,
                                          fmin_hz=args.fmin, fmax_hz=args.fmax)
     except IdentificationError as exc:
-        raise CliError(f'{path}: {exc}') from None
+        raise CliError(about(path, exc)) from None
     for note in collapse_notes(notes):
         print(f'bridge-sim identify: {note}', file=sys.stderr)
     if not any(w.modes for w in windows):  # nothing identified: not a success (31.7)

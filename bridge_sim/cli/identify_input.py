@@ -157,7 +157,9 @@ def collapse_notes(notes) -> list:
 
     out, seen, extra = [], {}, {}
     for note in notes:
-        m = re.match(r'window [^:]*?( skipped)?: (.*)$', str(note))
+        # a window's span is seconds ('0-50 s') or a clock's ('2026-12-24 16:30:12.5-
+        # 16:35:12.5 UTC': colons inside, which ended the span too early: no collapse)
+        m = re.match(r'window (?:[-\d: .]*? UTC|[^:]*?)( skipped)?: (.*)$', str(note))
         key = None if m is None else (m.group(1), re.sub(r'[-+]?\d[\d.e+-]*', '#',
                                                          m.group(2)))
         if key is None or seen.get(key, 0) < REPEATS_SHOWN:
@@ -250,6 +252,19 @@ class _ImuRows:
         return out
 
 
+def damage_note(reader) -> str | None:
+    """One note for what a recording's reader skipped (corrupt chunks and records, a
+    cut-off end, channels it cannot read), or None: identify and spectrum said nothing
+    of 100 000 skipped chunks, where replay, view and info list them."""
+    lost = [d for d in reader.damage if d.lost_data]
+    if not lost:
+        return None
+    n = reader.skipped_messages
+    count = f'{n} message(s) known lost' if n else 'how many messages is not known'
+    return (f'the recording is damaged: {sum(d.parts for d in lost)} part(s) skipped '
+            f'({count}; bridge-sim info lists them); first: {lost[0]}')
+
+
 def read_bag(path, pattern=None, progress=None):
     """(Record, custom_data, bridge/description text or None) from an MCAP/sqlite3 bag:
     Imu z per sensor on common stamps (a sensor missing a stamp the others have gets NaN
@@ -289,12 +304,14 @@ def read_bag(path, pattern=None, progress=None):
     for s in reader.states:
         for k, v in s.custom.items():
             custom.setdefault(k, v)
+    damaged = damage_note(reader)
     if not imu.rows:
         which = f' matching {pattern!r}' if pattern else ''
         bad = f' ({imu.bad} undecodable: {imu.first_bad})' if imu.bad else ''
-        raise CliError(f'{path}: no accelerometer ({IMU_TYPE} topics '
-                             f'sensors/<name>/imu{which}){bad}; nothing to identify')
-    early: list = []
+        raise CliError(f'{plain(path)}: no accelerometer ({IMU_TYPE} topics '
+                       f'sensors/<name>/imu{which}){bad}; nothing to identify'
+                       + (f'; {damaged}' if damaged else ''))
+    early: list = [damaged] if damaged else []
     if wind_bad:
         early.append(f'{wind_bad} wind/speed message(s) that cannot be decoded skipped')
     data = {n: dict(rows) for n, rows in imu.by_sensor(path, early).items()}
@@ -344,7 +361,8 @@ def read_sensors(path, names=None, progress=None):
     gravity: list[tuple[int, float]] = []  # (stamp [ns], sensor_gravity [m/s^2])
     count = 0
     skipped = {'wind/speed': 0, '/diagnostics': 0}  # undecodable messages: counted, said
-    for m in read_messages(path):
+    reader = read_messages(path)
+    for m in reader:
         if m.type_name == IMU_TYPE and m.topic.endswith('/imu'):
             name = m.topic.rstrip('/').split('/')[-2] if m.topic.count('/') >= 2 else ''
             if names and name not in names and m.topic not in names:
@@ -367,6 +385,9 @@ def read_sensors(path, names=None, progress=None):
                 continue
     notes: list = [f'{n} {plain(topic)} message(s) that cannot be decoded skipped'
                    for topic, n in skipped.items() if n]
+    damaged = damage_note(reader)
+    if damaged:
+        notes.insert(0, damaged)
     from bridge_sim.identification.record import MAX_WIND_M_PER_S as top
 
     bad_wind = [w for w in wind if not (math.isfinite(w) and 0 <= w <= top)]

@@ -162,9 +162,12 @@ def _replay(args, fox) -> int:
           f'lateness mean {st.lateness_mean_s * 1e3:.2f} ms, '
           f'max {st.lateness_max_s * 1e3:.2f} ms', flush=True)
     if replayer.damage:
-        where = '; '.join(str(d) for d in replayer.damage)
+        shown = replayer.damage[:3]  # each was warned about as it was met
+        where = '; '.join(str(d) for d in shown) + (
+            f'; and {len(replayer.damage) - len(shown)} more' if replayer.damage[3:] else '')
         _warn(f'{replayer.skipped_messages} messages were skipped in '
-              f'{len(replayer.damage)} damaged part(s) of the recording: {where}')
+              f'{sum(d.parts for d in replayer.damage)} damaged part(s) of the recording: '
+              f'{where}')
     if replayer.unpublishable:
         _warn(f'{replayer.unpublishable_count} recorded messages were skipped: their CDR '
               f'could not be published (corrupt payloads): {replayer.unpublishable_text()}')

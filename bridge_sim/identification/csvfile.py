@@ -99,6 +99,10 @@ def _read(p: Path, text: str, time_column: str, wind_column: str, engine: str) -
         else:
             columns, bad, skipped, commas = _parse_arrow(p, text, skip + 1, delim, names,
                                                   time_column)
+    per = time_unit(time_column)
+    if per != _NS_PER_S and bad.get(time_column) is not ISO:
+        notes.append(f'column {plain(time_column)}: read in {_UNIT_WORDS[per]} (the unit '
+                     'its name carries)')
     if commas:
         notes.append(f'column(s) {", ".join(map(plain, commas))}: decimal commas read as '
                      'decimal points')
@@ -228,6 +232,12 @@ def _numbers(cells, delim: str):
 
 
 def _num(text: str) -> float:
+    """A cell as a float, NaN where it is not a number. Python's float() also takes
+    digit groups written with '_' ('0.0_0123' is 0.00123) and digits of other scripts
+    ('\u0661\u0662'): no logger writes those, and pyarrow reads neither, so they are not
+    numbers here (issue 31.6: a cell is read right or named, never read as another)."""
+    if '_' in text or not text.isascii():
+        return math.nan
     try:
         return float(text)
     except ValueError:
@@ -252,7 +262,7 @@ def _parse_python(text, first_row: int, delim: str, names, time_column: str):
     for j, name in enumerate(names):
         cells = [r[j] for r in rows]
         if name == time_column:
-            vals, bad[name], comma = _stamps_ns(cells, delim)
+            vals, bad[name], comma = _stamps_ns(cells, delim, time_unit(time_column))
             cols.append(vals)
             commas += [name] if comma else []
             continue
@@ -268,25 +278,55 @@ def _parse_python(text, first_row: int, delim: str, names, time_column: str):
 
 MISSING_NS = np.iinfo(np.int64).min  # a stamp that is not a time
 MAX_STAMP_S = 4e9  # |stamp| [s] at most: epoch seconds to 2096; differences fit int64 ns
-_NS = Decimal(10) ** 9
+_NS_PER_S = 10**9
+#: a time column's unit, from its name ('time_ms', 'Time [us]', 't (min)'): ns per unit
+TIME_UNITS = {**dict.fromkeys(('s', 'sec', 'secs', 'second', 'seconds'), 10**9),
+              **dict.fromkeys(('ms', 'msec', 'msecs', 'millisecond', 'milliseconds'), 10**6),
+              **dict.fromkeys(('us', 'usec', 'usecs', 'microsecond', 'microseconds'), 10**3),
+              **dict.fromkeys(('ns', 'nsec', 'nsecs', 'nanosecond', 'nanoseconds'), 1),
+              **dict.fromkeys(('min', 'mins', 'minute', 'minutes'), 60 * 10**9),
+              **dict.fromkeys(('h', 'hr', 'hrs', 'hour', 'hours'), 3600 * 10**9)}
+_UNIT_WORDS = {10**6: 'milliseconds', 10**3: 'microseconds', 1: 'nanoseconds',
+               60 * 10**9: 'minutes', 3600 * 10**9: 'hours'}
 
 
-def _stamps_ns(cells, delim: str):
+def time_unit(name: str) -> int:
+    """ns per unit of a time column, by the unit its name carries: 'name [unit]',
+    'name (unit)', 'name in unit', or a last word after '_', '-', '.' or a space
+    ('time_ms', 'Timestamp us'); seconds when it carries none. A logger's 'time_ms' read
+    as seconds gave 1000x too low a rate, and 'time_us' a window plan of 133 334 windows."""
+    import re
+
+    n = str(name).strip()
+    m = re.match(r'^.*?\s*[\[\(\{<]\s*([^\]\)\}>]*?)\s*[\]\)\}>]\s*$', n) or \
+        re.match(r'^.*\S\s+in\s+(\S+)$', n, re.IGNORECASE)
+    word = m.group(1) if m else re.split(r'[_\s.\-]+', n)[-1] if re.search(
+        r'[_\s.\-]', n) else ''
+    word = word.strip().lower().replace('µ', 'u').replace('μ', 'u')
+    return TIME_UNITS.get(word, _NS_PER_S)
+
+
+def _stamps_ns(cells, delim: str, ns_per_unit: int = 10**9):
     """The time column exactly: (int64 nanoseconds, MISSING_NS where a cell is not a
     time; ``ISO`` or the set of the texts that are not times; whether a decimal comma
     was read). Numbers are read as exact
     decimals (``Decimal``), never through a float, so '1735000000.05' and '-999.95' keep
     every digit; ISO 8601 date-times (if the first cell is one) to the microsecond. A
-    decimal comma is read as the point where the delimiter is not a comma."""
+    decimal comma is read as the point where the delimiter is not a comma. ``ns_per_unit``:
+    the column's unit [ns] (10^9: seconds; ``time_unit`` reads it from the name)."""
     out = np.full(len(cells), MISSING_NS, np.int64)
     comma = False
+    bound = Decimal(int(MAX_STAMP_S) * 10**9)  # |stamp| [ns] at most
     for i, c in enumerate(cells):
         c = c.strip()
         if delim != ',' and ',' in c:
             c, comma = c.replace(',', '.'), True
+        if '_' in c or not c.isascii():  # Decimal() takes '1_0.5' and other scripts' digits
+            continue
         whole, _, frac = c.partition('.')
-        if 0 < len(frac) <= 9 and frac.isdigit() and whole.lstrip('-').isdigit() and \
-                len(whole) < 11:  # the usual '1798000000.05': integers only, no Decimal
+        if ns_per_unit == _NS_PER_S and 0 < len(frac) <= 9 and frac.isdigit() and \
+                whole.lstrip('-').isdigit() and len(whole) < 11:
+            # the usual '1798000000.05' s: integers only, no Decimal
             ns = int(whole) * 10**9 + int(frac) * 10**(9 - len(frac)) * (
                 -1 if whole.startswith('-') else 1)
             if abs(ns) <= MAX_STAMP_S * 1e9:
@@ -296,8 +336,12 @@ def _stamps_ns(cells, delim: str):
             d = Decimal(c)
         except InvalidOperation:
             continue
-        if d.is_finite() and abs(d) <= MAX_STAMP_S:
-            out[i] = int((d * _NS).to_integral_value(ROUND_HALF_EVEN))
+        # the exponent first: abs() of '1e999999999' overflows the decimal context
+        if not d.is_finite() or (not d.is_zero() and d.adjusted() > 30):
+            continue
+        ns = d * ns_per_unit
+        if ns.copy_abs() <= bound:
+            out[i] = int(ns.to_integral_value(ROUND_HALF_EVEN))
     ok = out != MISSING_NS
     if not ok.any() and cells:
         iso = _iso_ns(cells)
@@ -360,7 +404,7 @@ def _parse_arrow(p: Path, text: str, first_row: int, delim: str, names,
         typ = col.type
         if name == time_column:  # as text, read exactly (``_stamps_ns``)
             cells = ['' if c is None else c for c in col.to_pylist()]
-            vals, bad[name], comma = _stamps_ns(cells, delim)
+            vals, bad[name], comma = _stamps_ns(cells, delim, time_unit(time_column))
             commas += [name] if comma else []
         elif pa.types.is_timestamp(typ):  # ISO date-times: seconds since the epoch (UTC)
             ns = col.cast(pa.timestamp('ns', tz=typ.tz)).cast(pa.int64())

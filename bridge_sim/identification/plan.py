@@ -43,6 +43,11 @@ SETTLE_S = 600.0
 MAX_WINDOW_S = 3600.0
 DEFAULT_WINDOW_S = 1800.0
 MIN_WINDOWS = 3
+#: the fewest samples a window is cut to: fewer never identify (``ssi.check_window``: 10
+#: blocks of 4 x 2 lags at least), so a plan of shorter windows would only skip each one
+#: with a note: a record stamped 1e6 s apart (or in microseconds read as seconds) made a
+#: plan of 1.3 million windows of one sample each (a hang, a million lines)
+MIN_WINDOW_SAMPLES = 80
 
 
 def fixed_windows(n: int, fs: float, window_s: float,
@@ -50,10 +55,13 @@ def fixed_windows(n: int, fs: float, window_s: float,
     """([(a, b)] sample ranges of consecutive windows of window_s, notes): the tail rule
     of the module's docstring (t0 [s]: the first sample's time, for the notes)."""
     per = int(round(window_s * fs))
-    if per < 1:
+    if per < MIN_WINDOW_SAMPLES and n > per:
         from .errors import IdentificationError
 
-        raise IdentificationError(f'window of {window_s!r} s holds no sample')
+        raise IdentificationError(
+            f'a window of {window_s:g} s holds {per} sample(s) at {fs:.6g} Hz; a window '
+            f'needs at least {MIN_WINDOW_SAMPLES} ({MIN_WINDOW_SAMPLES / fs:.6g} s): give '
+            'a longer --window')
     spans = [(a, min(a + per, n)) for a in range(0, n, per)]
     notes = []
     if len(spans) > 1 and spans[-1][1] - spans[-1][0] < per:
@@ -168,7 +176,8 @@ def wind_windows(record) -> tuple[list, list]:
                f'longer than {MAX_WINDOW_S:g} s (give --window to choose)')
     spans = []
     for a, b in merged:
-        parts = max(1, math.ceil((b - a) / fs / longest - 1e-9))
+        parts = max(1, min(math.ceil((b - a) / fs / longest - 1e-9),
+                           (b - a) // MIN_WINDOW_SAMPLES))
         e = np.linspace(a, b, parts + 1).round().astype(int)
         spans += [(int(x), int(y)) for x, y in zip(e[:-1], e[1:])]
     while len(merged) > 1 and len(spans) < MIN_WINDOWS:

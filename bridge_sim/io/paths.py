@@ -48,6 +48,18 @@ def plain(value, limit: int | None = 120) -> str:
     return text[:head] + '...' + text[-(limit - head - 3):]
 
 
+def about(path, message) -> str:
+    """'PATH: MESSAGE' with the path shown by ``plain``, and once: a reader's message that
+    already starts with the path ('f.csv: column ...') is not prefixed again (an error
+    line read 'f.csv: f.csv: column ...')."""
+    text = str(message)
+    raw = os.fspath(path) if isinstance(path, os.PathLike) else str(path)
+    for head in (raw, plain(path, None)):
+        if head and text.startswith(head + ':'):
+            return plain(path) + text[len(head):]
+    return f'{plain(path)}: {text}'
+
+
 # every non-printable character below U+0100 (what a terminal acts on), keyed for translate
 _CONTROLS = {c: repr(chr(c))[1:-1] for c in (*range(0x20), *range(0x7f, 0xa0))}
 for _c in (0x2028, 0x2029, 0x200e, 0x200f, *range(0x202a, 0x202f), *range(0x2066, 0x206a)):

@@ -75,7 +75,9 @@ def infer(stated: str | None, topic_names: Iterable[str]) -> RecordingFormat:
     it stores none, from its topic names."""
     if stated is not None:
         text = str(stated).strip()
-        number = int(text) if text.isascii() and text.isdigit() and int(text) >= 1 else None
+        # a hostile bag's 5000-digit number passed Python's int() limit (a traceback in info)
+        number = int(text) if text.isascii() and text.isdigit() and len(text) <= 9 and \
+            int(text) >= 1 else None
         return RecordingFormat(number, True, text)
     typed = any(t.rstrip('/').endswith(topics.DESCRIPTION) for t in topic_names)
     return RecordingFormat(2 if typed else 1, False)

@@ -23,6 +23,11 @@ from .schemas import message_class
 
 MAGIC = b'\x89MCAP0\r\n'
 CHUNK_OPCODE = 0x06
+#: damaged parts of a file listed one by one; the rest are folded into one entry that
+#: counts them and their messages. A file of 100 000 corrupt chunks (or 300 000
+#: messages on channels it never defines, each a part) made info, replay, view and
+#: recover print 100 000 to 600 000 lines and view hold 500 MB of entries.
+MAX_DAMAGE_LISTED = 20
 
 
 class ChunkTooLargeError(McapFileError):
@@ -120,13 +125,19 @@ class Damage:
     start_ns: int | None = None
     end_ns: int | None = None
     messages: int | None = None
+    parts: int = 1  # damaged parts this entry stands for (> 1: the rest, folded)
 
     @property
     def lost_data(self) -> bool:
         return self.kind != 'not finalised'
 
     def __str__(self) -> str:
-        where = f'{plain(self.file.name)}: {self.kind} at byte {self.offset}'
+        if self.parts > 1:
+            lost = f', {self.messages} messages skipped' if self.messages else ''
+            return (f'{plain(self.file.name)}: {self.parts} more damaged parts from byte '
+                    f'{self.offset} on{lost} (not listed one by one)')
+        where = f'{plain(self.file.name)}: {self.kind}' + (
+            f' at byte {self.offset}' if self.offset >= 0 else '')  # -1: in no one place
         if self.start_ns is not None and self.end_ns is not None:
             where += f', log time {self.start_ns / 1e9:.3f}-{self.end_ns / 1e9:.3f} s'
         if self.messages is not None:
@@ -151,6 +162,31 @@ class FileState:
     schemas: dict[str, tuple[str, bytes]] = field(default_factory=dict)  # type: encoding, data
     custom: dict[str, str] = field(default_factory=dict)  # the bridge_sim metadata record
     damage: list[Damage] = field(default_factory=list)
+
+    listed: int = 0  # damage entries listed one by one (MAX_DAMAGE_LISTED at most)
+    folded: Damage | None = None  # the one entry standing for the rest
+    cut: bool = False  # a 'truncated' part was met (the file ends inside a record)
+
+    def add_damage(self, d: Damage) -> Damage:
+        """Note ``d``: listed while fewer than MAX_DAMAGE_LISTED are, else folded into one
+        last entry that counts the parts and their messages. Returns the entry that now
+        stands for ``d`` (the message indexes after a skipped chunk add to its count)."""
+        if d.kind == 'not finalised':
+            self.damage.append(d)
+            return d
+        self.cut = self.cut or d.kind == 'truncated'
+        if self.listed < MAX_DAMAGE_LISTED:
+            self.listed += 1
+            self.damage.append(d)
+            return d
+        if self.folded is None:
+            self.folded = d
+            self.damage.append(d)
+            return d
+        self.folded.parts += 1
+        if d.messages:
+            self.folded.messages = (self.folded.messages or 0) + d.messages
+        return self.folded
 
 
 def _regular(p: Path) -> None:
@@ -328,6 +364,8 @@ class _Scan:
         self.channels: dict[int, tuple[str, str]] = {}  # id -> (topic, type)
         self.in_summary = False
         self.lost: Damage | None = None  # the last skipped chunk, counted by its indexes
+        self.unknown: dict[int, Damage] = {}  # messages on a channel id never defined
+        self.unread: dict[int, str] = {}  # channel id -> why its messages are not read
 
     def record(self, f, start: int, pos: int, rec) -> list[RecordedMessage] | None:
         """The messages of one top-level record, in log-time order ([] for none), or None
@@ -342,8 +380,8 @@ class _Scan:
             f.seek(pos)
             state.finalized = f.read(8) == MAGIC and pos + 8 == state.size
             if not state.finalized:
-                state.damage.append(Damage(state.path, 'corrupt record', start,
-                                           'no closing magic after the footer'))
+                state.add_damage(Damage(state.path, 'corrupt record', start,
+                                        'no closing magic after the footer'))
             state.valid_end = state.size
             return None
         if self.in_summary:
@@ -371,9 +409,9 @@ class _Scan:
         except ChunkTooLargeError:
             raise
         except Exception as exc:  # noqa: BLE001 (bad data: a corrupt chunk)
-            self.lost = Damage(state.path, 'corrupt chunk', start, str(exc) or type(exc).__name__,
-                               rec.message_start_time, rec.message_end_time)
-            state.damage.append(self.lost)
+            self.lost = state.add_damage(Damage(
+                state.path, 'corrupt chunk', start, str(exc) or type(exc).__name__,
+                rec.message_start_time, rec.message_end_time))
             return []
         state.chunks += 1
         # one writer: in time order already; a stable sort costs little
@@ -389,21 +427,53 @@ class _Scan:
                 self.schemas[r.id] = r.name
                 state.schemas.setdefault(r.name, (r.encoding, bytes(r.data)))
             elif isinstance(r, R.Channel):
-                self.channels[r.id] = (r.topic, self.schemas.get(r.schema_id, ''))
-                state.channel_meta.setdefault(
-                    r.topic, (self.channels[r.id][1], r.metadata.get('offered_qos_profiles', '')))
+                self.channel(r)
             elif isinstance(r, R.Message):
                 ch = self.channels.get(r.channel_id)
-                if ch is None:
-                    state.damage.append(Damage(state.path, 'corrupt record', -1,
-                                               f'message on unknown channel {r.channel_id}',
-                                               messages=1))
+                why = self.unread.get(r.channel_id) if ch is None else None
+                if ch is None:  # one entry per channel id, counting its messages
+                    d = self.unknown.get(r.channel_id)
+                    if d is None:
+                        self.unknown[r.channel_id] = state.add_damage(Damage(
+                            state.path, 'corrupt record', -1,
+                            why or f'messages on unknown channel {r.channel_id}',
+                            messages=1))
+                    else:
+                        d.messages = (d.messages or 0) + 1
                     continue
                 state.messages += 1
                 if self.want is None or ch[0] in self.want:
                     out.append(RecordedMessage(ch[0], ch[1], r.log_time, r.publish_time,
                                                bytes(r.data)))
         return out
+
+    def channel(self, r) -> None:
+        """A Channel record. Its messages are read only when the channel is one this
+        reader can decode, and defined once: a channel whose message encoding is not CDR
+        ('json', 'cbor', 'protobuf': a Foxglove or another tool's channel) was decoded as
+        CDR; a channel id defined again as another topic or type had its later messages
+        taken as the new topic's (one sensor's data under another's name). Either way
+        the channel's messages are skipped and counted, with the reason."""
+        typ = self.schemas.get(r.schema_id, '')
+        enc = r.message_encoding or ''
+        new = (r.topic, typ)
+        old = self.channels.get(r.id)
+        if r.id in self.unread:
+            return
+        if old is not None and old != new:
+            del self.channels[r.id]
+            self.unread[r.id] = (f'messages on channel {r.id}, defined as {plain(old[0])} '
+                                 f'({plain(old[1])}) and again as {plain(r.topic)} '
+                                 f'({plain(typ)}): skipped after the second definition')
+            return
+        if enc.lower() != 'cdr':
+            self.unread[r.id] = (f'messages of {plain(r.topic)}: message encoding '
+                                 f'{plain(enc)!r}, not CDR: skipped')
+            self.state.channel_meta.setdefault(r.topic, (typ, ''))
+            return
+        self.channels[r.id] = new
+        self.state.channel_meta.setdefault(
+            r.topic, (typ, r.metadata.get('offered_qos_profiles', '')))
 
     def failed(self, f, pos: int, exc: Exception) -> int | None:
         """The damage of a record at ``pos`` that did not read: truncated (the file ends
@@ -419,17 +489,17 @@ class _Scan:
             what = (f'a record (opcode 0x{hl[0]:02x}) claims {hl[1]} bytes, only '
                     f'{size - pos - 9} remain' if hl else
                     f'{size - pos} stray bytes (a partial record header)')
-            state.damage.append(Damage(state.path, 'truncated', pos, what))
+            state.add_damage(Damage(state.path, 'truncated', pos, what))
             return None
         reason = str(exc) or type(exc).__name__
         if hl is None or pos + 9 + hl[1] > size:
-            state.damage.append(Damage(state.path, 'truncated', pos, reason))
+            state.add_damage(Damage(state.path, 'truncated', pos, reason))
             return None
         if hl[1] > MAX_RECORD_BYTES:
             reason = (f'declares {hl[1]} bytes, more than the {MAX_RECORD_BYTES} a record '
                       'may hold: skipped unread')
-        damage = Damage(state.path, 'corrupt record', pos, f'opcode 0x{hl[0]:02x}: {reason}')
-        state.damage.append(damage)
+        damage = state.add_damage(Damage(state.path, 'corrupt record', pos,
+                                         f'opcode 0x{hl[0]:02x}: {reason}'))
         # a chunk skipped: the message indexes after it count what it held
         self.lost = damage if hl[0] == CHUNK_OPCODE else None
         return pos + 9 + hl[1]  # skip it and go on with the next record
@@ -437,9 +507,9 @@ class _Scan:
     def finish(self) -> None:
         """A file without a footer that lost nothing is 'not finalised'."""
         state = self.state
-        if not state.finalized and not any(d.kind == 'truncated' for d in state.damage):
+        if not state.finalized and not state.cut:
             empty = ', empty: killed before any message' if state.messages == 0 else ''
-            state.damage.append(Damage(
+            state.add_damage(Damage(
                 state.path, 'not finalised', state.valid_end,
                 f'no summary or footer (the recorder was killed or is still running{empty})'))
 

@@ -158,6 +158,9 @@ def _summarize_indexed(reader: MessageReader) -> BagInfo:
             if any(ci.uncompressed_size > MAX_CHUNK_BYTES or ci.chunk_length > MAX_RECORD_BYTES
                    for ci in summary.chunk_indexes):  # the readers skip or refuse it:
                 raise McapFileError(f'{path}: a chunk past the bounds')  # say so (scan)
+            if any((ch.message_encoding or '').lower() != 'cdr'
+                   for ch in summary.channels.values()):  # the readers skip those: say so
+                raise McapFileError(f'{path}: a channel whose messages are not CDR')
             chunks += len(summary.chunk_indexes)
             comp.update(ci.compression or 'none' for ci in summary.chunk_indexes)
             order = sorted(summary.chunk_indexes, key=lambda ci: ci.message_start_time)
