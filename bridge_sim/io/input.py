@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import sys
 from pathlib import Path
 
@@ -175,13 +176,30 @@ def parse_yaml(text: str, name: str):
     return doc
 
 
+#: plain scalars that YAML 1.1 (PyYAML, libyaml) reads as another number than they show:
+#: base 60 ('3:15' is 195) and a leading zero's octal ('0250' is 168); YAML 1.2 and every
+#: other reader take them as text and as 250
+_YAML11_TRAPS = (
+    (re.compile(r'[-+]?[0-9][0-9_]*(:[0-5]?[0-9])+(\.[0-9_]*)?'), 'a YAML 1.1 base-60 number'),
+    (re.compile(r'[-+]?0[0-9_]+'), 'an octal number in YAML 1.1 (a leading zero)'))
+
+
 def _no_duplicate_keys(node, name: str) -> None:
-    """InputError if a mapping gives a key twice (YAML would keep the last silently)."""
+    """InputError if a mapping gives a key twice (YAML would keep the last silently), or
+    a plain scalar is a number YAML 1.1 reads as another than it shows (``_YAML11_TRAPS``:
+    'span: 0250' was a span of 168 m, 'span: 3:15' one of 195 m)."""
     import yaml
 
     stack = [node] if node is not None else []
     while stack:
         n = stack.pop()
+        if isinstance(n, yaml.ScalarNode) and not n.style and n.tag in (
+                'tag:yaml.org,2002:int', 'tag:yaml.org,2002:float'):
+            for pattern, what in _YAML11_TRAPS:
+                if pattern.fullmatch(n.value):
+                    raise InputError(f'{name}:{n.start_mark.line + 1}: {shown(n.value)} is '
+                                     f'{what}, not the number it shows: write it without '
+                                     "the leading zero or the ':' (or quote it as text)")
         if isinstance(n, yaml.MappingNode):
             seen = set()
             for k, v in n.value:
