@@ -75,6 +75,9 @@ def test_generated_case(cid, cmd, label, cls, argv, tree, tmp_path, monkeypatch)
     problem = judge(rc, err)
     shown = ' '.join(a if len(a) <= 60 else f'{a[:20]}...{a[-20:]}' for a in argv)[:300]
     assert problem is None, f'{shown}: {problem}\n{err[-2000:]}'
+    forged = [ln for ln in (out + err).splitlines() if ln.startswith('bridge-sim: error: forged')
+              or '\x1b' in ln or '\u202e' in ln]
+    assert not forged, f'{shown}: a name printed raw: {forged[:2]}'
     if must_refuse(cmd, label, cls):  # an output path that breaks the file rules
         assert rc == 2, f'{shown}: an output of class {cls} was accepted (exit {rc})'
     after = snapshot(base)

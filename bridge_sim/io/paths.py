@@ -75,8 +75,9 @@ def controls_escaped(text: str, keep: str = '') -> str:
 
 
 def check_name(text, flag: str, *, utf8: bool = True) -> Path:
-    """``text`` as a Path if it is a usable name: not empty, UTF-8 (with ``utf8``; names
-    of existing files to read may be any bytes), no NUL byte, each component at most
+    """``text`` as a Path if it is a usable name: not empty, UTF-8 and without control
+    characters (with ``utf8``, the rule for a name to create; names of existing files to
+    read may be any bytes, and are printed escaped), no NUL byte, each component at most
     NAME_MAX bytes and the whole at most PATH_MAX bytes."""
     if text is None or not str(os.fspath(text)).strip():
         raise PathError(f'{flag}: empty path: give a file or directory name')
@@ -90,6 +91,13 @@ def check_name(text, flag: str, *, utf8: bool = True) -> Path:
     except UnicodeEncodeError:
         raise PathError(f'{flag} {shown(s)}: the name is not UTF-8 text; rename it with '
                         'letters, digits, - _ . only') from None
+    if utf8:  # a name to create: one that prints as itself (a newline forged a line)
+        bad = next((c for c in s if ord(c) in _CONTROLS), None)
+        if bad is not None:
+            raise PathError(f'{flag} {shown(s)}: the name holds a control character '
+                            f'({plain(bad)}): every line that names the file would show '
+                            'it escaped or break there; rename it with letters, digits, '
+                            '- _ . only')
     if len(raw) > PATH_MAX:
         raise PathError(f'{flag} {shown(s)}: the path is {len(raw)} bytes, more than the '
                         f'{PATH_MAX} a path may have; choose a shorter one')

@@ -57,9 +57,15 @@ def check_new_bag(path: str | os.PathLike) -> Path:
     `record`, `recover` and the node's record_path before any work, so
     BRIDGE_SIM_CHECK_ONLY refuses what the real run refuses): not empty, no .mcap
     suffix, nothing there yet (not even a dangling link)."""
+    from bridge_sim.io.paths import PathError, check_name
+
     p = Path(path)
     if not str(path).strip():
         raise BagWriteError('the bag path is empty: give a directory name')
+    try:  # the rule for every name to create (length, UTF-8, no control character)
+        check_name(path, 'the bag path')
+    except PathError as exc:
+        raise BagWriteError(str(exc)) from None
     if p.suffix == '.mcap':
         raise BagWriteError(
             f'{plain(str(p))}: BagWriter writes a bag directory (rosbag2 layout); give a '

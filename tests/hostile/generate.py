@@ -63,6 +63,9 @@ VALUE_CLASSES = {
     'existing': '{existing}',
     'readonly_dir': '{rodir}/new.out',
     'full_disk': '{full}/new.out',
+    # a name that would forge a line and recolour the terminal if printed raw (issue 31.3):
+    # refused as a name to create, escaped wherever a name to read is shown
+    'control_name': '{scratch}/a\nbridge-sim: error: forged\x1b[31m\u202e.out',
 }
 
 GOOD_BAG = '{good_bag}'
@@ -202,7 +205,7 @@ INPUTS = {(cmd, '--config') for cmd in ('analyze', 'validate', 'view', 'continue
 #: directory, or a new name in an existing directory): one class for a path. What
 #: differs for an output (a directory that is a link, read-only or full) is kept there.
 ABSENT = {'input': ('huge_float', 'negative', 'nan', 'inf', 'subnormal', 'symlinked_dir',
-                    'readonly_dir', 'full_disk'),
+                    'readonly_dir', 'full_disk', 'control_name'),
           'output': ('huge_float', 'negative', 'nan', 'inf', 'subnormal')}
 #: for an argument that parses its text (a name, a pattern, a list): the hostile tree's
 #: paths that are spelled alike (TREE/word, TREE/word/new.out)
@@ -340,9 +343,9 @@ OUTPUTS = {
 }
 REFUSED_FOR_OUTPUT = {
     'file': {'empty', 'non_utf8', 'long_name', 'long_path', 'fifo', 'device', 'symlink',
-             'symlinked_dir', 'directory', 'existing'},
+             'symlinked_dir', 'directory', 'existing', 'control_name'},
     'dir': {'empty', 'non_utf8', 'long_name', 'long_path', 'fifo', 'device', 'symlink',
-            'symlinked_dir', 'existing'},
+            'symlinked_dir', 'existing', 'control_name'},
 }
 OUTPUT_NAMES = ('--out', '--output', '--save', '--json', '--csv', '--png', '--report')
 
