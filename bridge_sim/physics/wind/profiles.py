@@ -234,19 +234,40 @@ def gusty(mean: float, intensity: float, duration: float, *, seed: int = 0,
                  f_max=f_max)
 
 
+def _lines(text: str):
+    """The lines of ``text`` one at a time, without copying it (a StringIO holds four
+    bytes a character): LF, CRLF or CR-only line ends."""
+    if '\r' in text and '\n' not in text:
+        text = text.replace('\r', '\n')
+    pos, n = 0, len(text)
+    while pos < n:
+        end = text.find('\n', pos)
+        end = n if end < 0 else end
+        yield text[pos:end].rstrip('\r')
+        pos = end + 1
+
+
 def from_csv_text(text: str, source: str = 'csv') -> Profile:
     """A profile from the text of a CSV file (bridge_sim.io.wind reads the file): two
     columns, time [s] and speed [m/s]; an optional header line; '#' comments; times
     increasing, within +-MAX_TIME s; speeds in [0, MAX_SPEED] m/s. Errors name
     ``source`` and the line."""
+    from array import array
+
     path = source
-    t, u = [], []
-    try:
-        rows = list(enumerate(csv.reader(text.splitlines()), 1))
-    except csv.Error as exc:
-        raise WindProfileError(f'{path}: not a CSV file ({exc})') from None
+    # rows read one at a time into arrays of doubles: a list of every row's cells, then
+    # of Python floats, took 3.4 GB for a 110 MB file (30 bytes a row), 8 GB at the
+    # 256 MiB a wind file may have; now about 16 bytes a row beside the text
+    t, u = array('d'), array('d')
+    rows = enumerate(csv.reader(_lines(text)), 1)
     header_allowed = True
-    for i, row in rows:
+    while True:
+        try:
+            i, row = next(rows)
+        except StopIteration:
+            break
+        except csv.Error as exc:
+            raise WindProfileError(f'{path}: not a CSV file ({exc})') from None
         if not row or not ''.join(row).strip() or row[0].strip().startswith('#'):
             continue
         first, header_allowed = header_allowed, False
@@ -276,4 +297,5 @@ def from_csv_text(text: str, source: str = 'csv') -> Profile:
         raise WindProfileError(f'{path}: the profile lasts {t[-1] - t0:g} s, more than '
                                f'{MAX_TIME:g} s')
     name = source.rsplit('/', 1)[-1]
-    return Profile(np.array(t) - t0, np.array(u), t[-1] - t0, f'csv {name}')
+    return Profile(np.frombuffer(t, float) - t0, np.frombuffer(u, float).copy(), t[-1] - t0,
+                   f'csv {name}')
