@@ -86,6 +86,21 @@ def _iso(i: int, z: str = '') -> str:
     return t.strftime('%Y-%m-%dT%H:%M:%S.%f') + z
 
 
+def _iso_dst(i: int) -> str:
+    """Local time at UTC+1, then at UTC+2 from 240 samples on (a DST switch): the same
+    instants as ``_iso(i, 'Z')``."""
+    t = datetime(2024, 5, 1, 12, 0, 0, tzinfo=UTC) + timedelta(microseconds=i * 100_000)
+    h = 1 if i < 240 else 2
+    return (t + timedelta(hours=h)).strftime('%Y-%m-%dT%H:%M:%S.%f') + f'+0{h}:00'
+
+
+def _iso_leap(i: int) -> str:
+    """UTC stamps across midnight, one second written as the leap second 23:59:60."""
+    t = datetime(2016, 12, 31, 23, 59, 0, tzinfo=UTC) + timedelta(microseconds=i * 100_000)
+    text = t.strftime('%Y-%m-%dT%H:%M:%S.%f') + 'Z'
+    return text.replace('2017-01-01T00:00:00.0', '2016-12-31T23:59:60.0') if i == 600 else text
+
+
 def _cells(c: Csv, col: int, rows, value: str) -> Csv:
     c = c.copy()
     for i in rows:
@@ -221,6 +236,21 @@ CSV_RULES = {
     'time_not_a_number': (lambda c: _cells(c, 0, [300], 'noon'), 'note:'),
     'time_uneven': (lambda c: _time(c, lambda i: f'{i / FS + (0.03 if i % 2 else 0):.2f}'),
                     'refuse:'),
+    # hardening round 4: an exponent past the decimal context (a decimal.Overflow
+    # traceback), digit groups and other scripts' digits (float() and Decimal() took
+    # '1_0.5' as 10.5), stamps 1e6 s apart (a plan of 1.3 million one-sample windows:
+    # a hang), an ISO offset that changes mid-record (a DST switch: read right), a leap
+    # second (23:59:60: the row is not a time, dropped with a note)
+    'time_exponent_overflow': (lambda c: _cells(c, 0, [700], '1e999999999'), 'note:'),
+    'time_digit_groups': (lambda c: _cells(c, 0, range(300, 2400, 7),
+                                           '1_0.5'), 'note:'),
+    'time_other_script_digits': (lambda c: _cells(c, 0, [700], '\u0667\u0660.\u0660'), 'note:'),
+    'time_stamps_1e6_s_apart': (lambda c: _time(c, lambda i: f'{i * 1_000_000}'), 'refuse:'),
+    'time_iso8601_dst_switch': (lambda c: _time(c, _iso_dst), 'same'),
+    'time_iso8601_leap_second': (lambda c: _time(c, _iso_leap), 'note:'),
+    'cell_digit_groups': (lambda c: _cells(c, 2, FEW, '0.0_01'), 'note:mid'),
+    'cell_other_script_digits': (lambda c: _cells(c, 2, FEW, '\u0660.\u0660\u0661'),
+                                 'note:mid'),
     # line ends, encoding
     'line_end_crlf': (lambda c: _with(c, line_end='\r\n'), 'same'),
     'line_end_cr_only': (lambda c: _with(c, line_end='\r'), 'either:'),
@@ -533,6 +563,10 @@ BRIDGE_RULES = {
     'g_missing': (bridge_yaml('', 'g'), 'any'),
     # a bridge without cable damping: read by every consumer; the twin leaves eta_c fixed
     'eta_c_zero': (bridge_yaml('eta_c: 0.0', 'eta_c'), 'same'),
+    # YAML 1.1 numbers that are not what they show: octal by a leading zero (0303 is
+    # 195), base 60 (3:15 is 195); both were read silently
+    'span_leading_zero_octal': (bridge_yaml('span: 0303'), 'refuse:octal'),
+    'span_base_60': (bridge_yaml('span: 3:15'), 'refuse:base-60'),
     'dimensionless_1e308': (b'dimensionless:\n  rho2: 1e308\n', 'refuse:'),
     'dimensionless_deep': (b'dimensionless:\n  rho2: ' + _deep(40).encode() + b'\n',
                            'refuse:'),
