@@ -230,3 +230,56 @@ def test_a_wind_csv_is_read_in_bounded_memory(tmp_path):
     # 13 MB of text: its bytes and str (26 MB), two arrays of doubles (16 MB), numpy's
     # copies (16 MB); the old reader grew by about 400 MB
     assert int(out[1]) < 150, out
+
+
+@pytest.mark.parametrize('banner', [b'HTTP/1.1 200 OK\r\nContent-Length: 5\r\n\r\nhello',
+                                    struct.pack('<Q', 8) + struct.pack('<Q', 2**62)])
+def test_sweep_refuses_a_service_that_is_not_a_dask_scheduler(banner, tmp_path):
+    """A TCP service that is not Dask: one line, exit 2 (distributed allocated what the
+    first 8 bytes declared: 'HTTP/1.1' as a length is 3 EiB, a traceback; a small first
+    frame then a lying one failed inside distributed)."""
+    import socket
+    import threading
+
+    srv = socket.create_server(('127.0.0.1', 0))
+    port = srv.getsockname()[1]
+    stop = threading.Event()
+
+    def serve():
+        srv.settimeout(0.2)
+        while not stop.is_set():
+            try:
+                c, _ = srv.accept()
+            except OSError:
+                continue
+            with c:
+                c.sendall(banner)
+                c.settimeout(2)
+                try:
+                    c.recv(4096)
+                except OSError:
+                    pass
+    t = threading.Thread(target=serve, daemon=True)
+    t.start()
+    try:
+        rc, out, err = _run(['sweep', '--out', tmp_path / 'sw', '--scheduler',
+                             f'tcp://127.0.0.1:{port}', '--wind', '20:21:2',
+                             '--amplitude', '0.01:0.02:2'])
+    finally:
+        stop.set()
+        t.join(5)
+        srv.close()
+    assert rc == 2 and 'is not a Dask scheduler' in _one_error_line(err), err[-1500:]
+    assert 'Traceback' not in err
+
+
+@pytest.mark.parametrize('extra, words', [(['--fmax', '0.05'], '--fmax 0.05 Hz is not above'),
+                                          (['--fmin', '4.5'], '--fmin 4.5 Hz is not below')])
+def test_an_empty_default_band_is_refused_before_the_identification(extra, words, tmp_path):
+    """--fmax under the default fmin (0.1 Hz), or --fmin over the default fmax (0.4 fs),
+    left every window skipped after the whole identification."""
+    y = G.synthetic_accelerations()
+    f = tmp_path / 'rec.csv'
+    f.write_bytes(G.good_csv(y).render())
+    rc, out, err = _run(['identify', f, *extra])
+    assert rc == 2 and words in _one_error_line(err) and 'window' not in err, err[-1500:]

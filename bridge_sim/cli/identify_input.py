@@ -133,15 +133,27 @@ def read_record(path, args, progress=None):
 def check_band(args, fs: float | None = None, path=None) -> None:
     """--fmin below --fmax (before any work), and, given the record's rate ``fs``, --fmin
     below its Nyquist frequency (nothing can be identified beyond it): CliError."""
+    from bridge_sim.identification.window import DEFAULT_FMIN
+
     if fs is None:
         if args.fmin is not None and args.fmax is not None and args.fmin >= args.fmax:
             raise CliError(f'--fmin {args.fmin:g} Hz is not below --fmax {args.fmax:g} Hz: '
                            'the band searched would be empty; give fmin < fmax')
+        if args.fmin is None and args.fmax is not None and args.fmax <= DEFAULT_FMIN:
+            # the default band starts at DEFAULT_FMIN or higher: every window was skipped
+            raise CliError(f'--fmax {args.fmax:g} Hz is not above the lowest frequency '
+                           f'searched by default ({DEFAULT_FMIN:g} Hz): the band would be '
+                           'empty; give --fmin below it')
     elif args.fmin is not None and args.fmin >= fs / 2:
         of = 'the record' if path is None else plain(path)
         raise CliError(f'--fmin {args.fmin:g} Hz is at or beyond the Nyquist frequency '
                        f'{fs / 2:g} Hz of {of} ({fs:g} Hz): nothing can be identified '
                        'there; lower --fmin')
+    elif args.fmin is not None and args.fmax is None and args.fmin >= 0.4 * fs:
+        of = 'the record' if path is None else plain(path)
+        raise CliError(f'--fmin {args.fmin:g} Hz is not below the highest frequency '
+                       f'searched by default (0.4 x the rate of {of}, {0.4 * fs:g} Hz): the '
+                       'band would be empty; give --fmax between them')
 
 
 #: a note repeated window after window ('window 0-50 s skipped: ...') is shown this many

@@ -295,12 +295,23 @@ def _dask_client(kind, dashboard: int | None = None):
             n_workers=kind[1], threads_per_worker=1, processes=True, host='127.0.0.1',
             dashboard_address=address, scheduler_kwargs={'dashboard': dashboard is not None},
             preload=['bridge_sim.ensemble.quiet_worker']), Client)
+    _probe_scheduler(kind[1])
+    import logging
+
+    # a scheduler that goes away mid-sweep: distributed's client logged each failed
+    # reconnection as an ERROR with its traceback; the sweep says it in one line (the
+    # chunks 'cancelled for reason: scheduler-connection-lost', exit 1)
+    logging.getLogger('distributed.client').setLevel(logging.CRITICAL)
     try:
         client = Client(kind[1], timeout=CONNECT_TIMEOUT)
     except (OSError, TimeoutError) as exc:
         raise SweepError(f'cannot reach the Dask scheduler at {kind[1]} within '
                          f'{CONNECT_TIMEOUT:g} s ({type(exc).__name__}); start one with '
                          "'dask scheduler' or use --scheduler local:N") from None
+    except Exception as exc:  # noqa: BLE001 - a service that speaks something else
+        raise SweepError(f'{kind[1]} is not a Dask scheduler ({type(exc).__name__}: '
+                         f"{str(exc)[:120]}); start one with 'dask scheduler' or use "
+                         '--scheduler local:N') from None
     return client, None
 
 
@@ -391,6 +402,43 @@ def quiet_distributed_log() -> None:
     for name in list(logging.root.manager.loggerDict):
         if name.startswith('distributed.'):
             logging.getLogger(name).setLevel(off)
+
+
+#: the most a Dask scheduler's first message (its handshake: versions, compression, a
+#: few hundred bytes) may declare; distributed allocates what a peer declares, so a
+#: service that is not Dask ('HTTP/1.1' read as a length) asked for 3 EiB (a traceback),
+#: and a smaller lie would have been allocated
+MAX_HANDSHAKE_BYTES = 1 << 20
+
+
+def _probe_scheduler(address: str) -> None:
+    """SweepError unless the service at tcp://HOST:PORT opens as a Dask scheduler does: it
+    sends its handshake first, a message of at most MAX_HANDSHAKE_BYTES (distributed's
+    frame: its length as a little-endian uint64). Checked before distributed reads it."""
+    import socket
+    import struct
+
+    host, _, port = address[len('tcp://'):].rpartition(':')
+    host = host.strip('[]')
+    try:
+        with socket.create_connection((host, int(port)), timeout=CONNECT_TIMEOUT) as sock:
+            head = b''
+            while len(head) < 8:
+                part = sock.recv(8 - len(head))
+                if not part:
+                    break
+                head += part
+    except (OSError, TimeoutError) as exc:
+        raise SweepError(f'cannot reach the Dask scheduler at {address} within '
+                         f'{CONNECT_TIMEOUT:g} s ({type(exc).__name__}); start one with '
+                         "'dask scheduler' or use --scheduler local:N") from None
+    n = struct.unpack('<Q', head)[0] if len(head) == 8 else None
+    if n is None or not 0 < n <= MAX_HANDSHAKE_BYTES:
+        what = ('closed the connection' if n is None else
+                f"opened with a message of {n} bytes, where a scheduler's handshake has at "
+                f'most {MAX_HANDSHAKE_BYTES}')
+        raise SweepError(f'{address} is not a Dask scheduler (it {what}); start one with '
+                         "'dask scheduler' or use --scheduler local:N")
 
 
 def connect(kind, dashboard: int | None = None):
