@@ -38,6 +38,11 @@ TEXT_LIMIT = 200
 #: the largest CDR a subscribed message may be [bytes], by type: a Float64 is 12 bytes; an
 #: Imu about 330 plus its frame id (a ROS name: at most a few hundred characters)
 MAX_BYTES = {'std_msgs/msg/Float64': 64, 'sensor_msgs/msg/Imu': 4096}
+#: wind/speed messages a node's subscription holds until its executor takes them: 50 s of
+#: a 20 Hz wind publisher, at most 64 kB (a Float64 is 12 bytes, the middleware refuses
+#: longer ones). It was 50: an executor seconds behind (a peer's flood of big parameter
+#: requests, before SERVICE_DEPTH) lost the oldest winds while it caught up
+WIND_DEPTH = 1000
 
 
 class OversizeError(ValueError):
@@ -148,3 +153,54 @@ def parameters_fallback(exc: BaseException, params):
     from rcl_interfaces.msg import SetParametersResult
 
     return SetParametersResult(successful=False, reason=f'refused: {describe(exc)}')
+
+
+#: requests a node's parameter services hold for it [per service], as its other services
+#: (rclpy's qos_profile_services_default); rclpy's own parameter services hold 1000
+SERVICE_DEPTH = 10
+
+
+def parameter_services(node, depth: int = SERVICE_DEPTH):
+    """rclpy's six parameter services (what ``Node(start_parameter_services=True)``
+    creates: ``ros2 param`` talks to them) on ``node``, holding at most ``depth``
+    requests each instead of rclpy's 1000 (``qos_profile_parameters``). A peer's flood of
+    big requests (5 MB each) piled up to 1000 of them per service in the node's memory,
+    and the executor, working through that backlog, fell seconds behind its other
+    callbacks: the simulation stalled and wind/speed messages were lost (its
+    subscription's depth filled). Past ``depth`` the middleware drops a flooding peer's
+    oldest requests; a client sending one at a time, as ``ros2 param`` does, never meets
+    it. The callbacks are rclpy's own (``rclpy.parameter_service.ParameterService``)."""
+    import weakref
+
+    from rcl_interfaces.srv import (
+        DescribeParameters,
+        GetParameters,
+        GetParameterTypes,
+        ListParameters,
+        SetParameters,
+        SetParametersAtomically,
+    )
+    from rclpy.parameter_service import ParameterService
+    from rclpy.qos import QoSProfile, qos_profile_parameters
+
+    qos = QoSProfile(depth=int(depth), reliability=qos_profile_parameters.reliability,
+                     durability=qos_profile_parameters.durability,
+                     history=qos_profile_parameters.history)
+
+    class Bounded(ParameterService):
+        def __init__(self):  # ParameterService.__init__ with the bounded QoS
+            self._node_weak_ref = weakref.ref(node)
+            for srv, suffix, callback in (
+                    (DescribeParameters, 'describe_parameters',
+                     self._describe_parameters_callback),
+                    (GetParameters, 'get_parameters', self._get_parameters_callback),
+                    (GetParameterTypes, 'get_parameter_types',
+                     self._get_parameter_types_callback),
+                    (ListParameters, 'list_parameters', self._list_parameters_callback),
+                    (SetParameters, 'set_parameters', self._set_parameters_callback),
+                    (SetParametersAtomically, 'set_parameters_atomically',
+                     self._set_parameters_atomically_callback)):
+                node.create_service(srv, f'{node.get_name()}/{suffix}', callback,
+                                    qos_profile=qos)
+
+    return Bounded()

@@ -71,7 +71,7 @@ from bridge_sim.identification import IdentificationError
 from bridge_sim.identification.live import SlidingWindows
 from bridge_sim.identification.times import span
 from bridge_sim.io.output import json_text
-from bridge_sim.ros.guard import MAX_BYTES, PeerGuard
+from bridge_sim.ros.guard import MAX_BYTES, WIND_DEPTH, PeerGuard, parameter_services
 from bridge_sim.sim.config import PARAMETERS as NODE_PARAMETERS
 from msgs_adapter import ros_msgs as rm
 
@@ -184,7 +184,9 @@ class MonitorNode(Node):
                  parameter_overrides=None, on_update=None, node_name='bridge_monitor',
                  on_twin=None, in_process: bool = False):
         super().__init__(node_name, context=context, namespace=namespace,
-                         cli_args=cli_args, parameter_overrides=parameter_overrides or [])
+                         cli_args=cli_args, parameter_overrides=parameter_overrides or [],
+                         start_parameter_services=False)
+        self._parameter_service = parameter_services(self)  # bounded (guard.py)
         from diagnostic_msgs.msg import DiagnosticArray
         from std_msgs.msg import Float64, String
 
@@ -229,7 +231,7 @@ class MonitorNode(Node):
         if in_process:
             self._tap = _Tap(self._pattern(), self.resolve_topic_name('wind/speed'))
         else:
-            wind_qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
+            wind_qos = QoSProfile(depth=WIND_DEPTH, reliability=ReliabilityPolicy.BEST_EFFORT)
             self.create_subscription(Float64, 'wind/speed', self._wind_in, wind_qos,
                                      raw=True)
         # wall-clock timers: with use_sim_time the ROS clock may run 100s of times faster

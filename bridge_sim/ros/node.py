@@ -25,7 +25,14 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from bridge_sim.failures import USER_ERRORS
 from bridge_sim.io.bridge import load_params
 from bridge_sim.io.work import inputs_checked
-from bridge_sim.ros.guard import MAX_BYTES, PeerGuard, parameters_fallback, service_fallback
+from bridge_sim.ros.guard import (
+    MAX_BYTES,
+    WIND_DEPTH,
+    PeerGuard,
+    parameter_services,
+    parameters_fallback,
+    service_fallback,
+)
 from bridge_sim.ros.parameters import (
     MONITORING_PARAMETERS,
     clock_choice,
@@ -59,10 +66,11 @@ class BridgeNode(Node):
                  namespace: str | None = None, parameter_overrides=None, sinks=(),
                  cli_args=None):
         kw = {'context': context, 'parameter_overrides': list(parameter_overrides or []),
-              'cli_args': cli_args}
+              'cli_args': cli_args, 'start_parameter_services': False}
         if namespace is not None:
             kw['namespace'] = namespace
         super().__init__(node_name, **kw)
+        self._parameter_service = parameter_services(self)  # bounded (guard.py)
         self.sinks = list(sinks)
         declare_all(self)
         try:
@@ -115,8 +123,9 @@ class BridgeNode(Node):
         self.recording_error: str | None = None
         self.imu = None
         self._make_imu_sink()
-        # best effort hears reliable and best-effort (sensor-data) publishers alike
-        wind_qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
+        # best effort hears reliable and best-effort (sensor-data) publishers alike; deep
+        # enough for the executor to fall behind for a while (guard.WIND_DEPTH)
+        wind_qos = QoSProfile(depth=WIND_DEPTH, reliability=ReliabilityPolicy.BEST_EFFORT)
         guard = self.guard = PeerGuard(self.get_logger(), alive=self.context.ok,
                                        on_failure=lambda source, text:
                                        self._event(Severity.WARN, f'{source}: dropped: {text}'))
