@@ -180,7 +180,8 @@ def rss(pid: int) -> dict[str, int]:
 #: (QUEUE_BYTES), so every message is recorded whatever the timing
 FLOOD, FLOOD_BYTES = 12, 20_000_000
 #: what the recorder may keep after such a burst, once written [bytes]: its Python and
-#: C heaps' leftovers (measured: 22 MB after 100 x 20 MB). Under rmw's own memory policy
+#: C heaps' leftovers (measured: 2.5 MB after this burst, 22 MB after 100 x 20 MB; the
+#: peak was 300 MB above the start, the bound below 776 MB). Under rmw's own memory policy
 #: (PREALLOCATED_WITH_REALLOC) the reader's payload pool kept every payload at 20 MB for
 #: the topic's lifetime: at least FLOOD x FLOOD_BYTES = 240 MB more
 KEPT_AFTER = 100_000_000
