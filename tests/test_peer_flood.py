@@ -118,9 +118,10 @@ def test_a_flood_of_big_parameter_requests_loses_no_wind(domain_id, subprocess_e
     assert got == list(range(N_WIND)), f'{len(lost)} of {N_WIND} winds lost: {lost}'
 
 
-@pytest.mark.parametrize('kind', ['bridge', 'monitor'])
+@pytest.mark.parametrize('kind', ['bridge', 'monitor', 'wind'])
 def test_the_bounded_parameter_services_answer_as_rclpys_did(ros_context, kind):
-    """The node and the monitor create rclpy's six parameter services themselves (with
+    """The node, the monitor and the wind publisher (and replay's node, made the same way)
+    create rclpy's six parameter services themselves (with
     guard.SERVICE_DEPTH): a peer on another participant lists, gets, describes, types
     and sets parameters, singly and atomically, as `ros2 param` does; a value of the
     wrong type is refused with a reason."""
@@ -138,14 +139,22 @@ def test_the_bounded_parameter_services_answer_as_rclpys_did(ros_context, kind):
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
 
+    from bridge_sim.physics.wind.profiles import constant
     from bridge_sim.ros.monitor import MonitorNode
     from bridge_sim.ros.node import BridgeNode
+    from bridge_sim.ros.wind_publisher import WindPublisher
     from support.ros import spin_until
 
-    node = (BridgeNode(context=ros_context) if kind == 'bridge'
-            else MonitorNode(context=ros_context))
-    name, param, value = (('bridge_sim', 'real_time_factor', 3.0) if kind == 'bridge'
-                          else ('bridge_monitor', 'window_s', 900.0))
+    if kind == 'bridge':
+        node, name, param, value = (BridgeNode(context=ros_context), 'bridge_sim',
+                                    'real_time_factor', 3.0)
+    elif kind == 'monitor':
+        node, name, param, value = (MonitorNode(context=ros_context), 'bridge_monitor',
+                                    'window_s', 900.0)
+    else:
+        wind = WindPublisher(constant(20.0), 10.0, context=ros_context, quiet=True)
+        wind.node.declare_parameter('probe', 1.0)  # a double, as the others'
+        node, name, param, value = wind.node, 'bridge_wind', 'probe', 2.0
     peer_ctx = Context()
     rclpy.init(context=peer_ctx, domain_id=ros_context.get_domain_id())
     peer = rclpy.create_node('param_peer', context=peer_ctx)
@@ -193,5 +202,6 @@ def test_the_bounded_parameter_services_answer_as_rclpys_did(ros_context, kind):
     finally:
         peer.destroy_node()
         rclpy.try_shutdown(context=peer_ctx)
-        node.close()
+        if hasattr(node, 'close'):
+            node.close()
         node.destroy_node()

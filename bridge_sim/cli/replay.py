@@ -118,7 +118,11 @@ def _replay(args, fox) -> int:
     replayer = None
     with StopSignals(lambda: replayer and replayer.stop()) as stop, \
             RosSession(getattr(args, 'ros_args', []), prog='bridge-sim-replay') as ros:
-        node = ros.add(rclpy.create_node('bridge_replay', context=ros.context))
+        from bridge_sim.ros.guard import parameter_services
+
+        node = ros.add(rclpy.create_node('bridge_replay', context=ros.context,
+                                         start_parameter_services=False))
+        node._parameter_service = parameter_services(node)  # bounded (guard.py)
         replayer = Replayer(
             node, args.file, rate=args.rate, loop=args.loop,
             start_offset_s=args.start_offset, topics=args.topics, clock=args.clock,

@@ -16,6 +16,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from bridge_sim.errors import RosError
+from bridge_sim.ros.guard import parameter_services
 from bridge_sim.sim import topics
 
 
@@ -32,7 +33,9 @@ class WindPublisher:
 
         self.prof, self.length, self.loop, self.quiet = prof, length, loop, quiet
         self.time_scale, self.follow_clock = time_scale, follow_clock
-        self.node = Node('bridge_wind', namespace=namespace, context=context)
+        self.node = Node('bridge_wind', namespace=namespace, context=context,
+                         start_parameter_services=False)
+        self.node._parameter_service = parameter_services(self.node)  # bounded (guard.py)
         self.pub = self.node.create_publisher(Float64, topics.WIND, 10)
         self._Float64 = Float64
         self.t0 = self.clock0 = self.clock = None
