@@ -35,6 +35,16 @@ def test_loopback_environment_fills_in_what_is_missing_and_keeps_a_users_profile
     env = {'RMW_FASTRTPS_USE_QOS_FROM_XML': '0'}  # the variable set: kept as it is
     loopback_environment(env)
     assert env['RMW_FASTRTPS_USE_QOS_FROM_XML'] == '0'
+    # a copy of the shipped profile without its reader and writer profiles: rmw's QoS
+    # (under the variable Fast DDS's own defaults would apply: PREALLOCATED readers)
+    bare = tmp_path / 'loopback_only.xml'
+    text = PROFILE.read_text()
+    bare.write_text(text[:text.index('<data_writer')] + '</profiles></dds>')
+    env = {'FASTRTPS_DEFAULT_PROFILES_FILE': str(bare),
+           'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+    loopback_environment(env)
+    assert 'RMW_FASTRTPS_USE_QOS_FROM_XML' not in env
+    assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'SYSTEM_DEFAULT'  # still loopback
     # FASTDDS_ alone (what Fast DDS 2.14 ignores): copied to FASTRTPS_, so it is read
     env = {'FASTDDS_DEFAULT_PROFILES_FILE': str(PROFILE),
            'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}

@@ -13,10 +13,10 @@
 - Both set to different files: left alone.
 
 Then ``reader_memory`` sets RMW_FASTRTPS_USE_QOS_FROM_XML=1 (unless set) when that same
-profile is in force, so that its data_reader and data_writer profiles apply (the
-readers' DYNAMIC history memory: docs/hardening.md), and ``loopback_discovery`` turns
-LOCALHOST into SYSTEM_DEFAULT only when the file Fast
-DDS reads holds the loopback profile (see it): a variable that merely exists never opens
+profile is in force with its data_reader and data_writer profiles, so that they apply
+(the readers' DYNAMIC history memory: docs/hardening.md), and ``loopback_discovery``
+turns LOCALHOST into SYSTEM_DEFAULT only when the file Fast DDS reads holds the loopback
+profile (see it): a variable that merely exists never opens
 discovery. A profile of your own (another file) is used as it is: that is how a bridge
 reaches other machines.
 """
@@ -35,6 +35,8 @@ PROFILE_VARS = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE
 #: rmw_fastrtps leaves the history memory policy (and publication mode) to the XML
 #: profile only when this is '1'
 QOS_FROM_XML = 'RMW_FASTRTPS_USE_QOS_FROM_XML'
+#: the shipped file's default data_reader and data_writer profiles
+ENDPOINT_PROFILES = ('bridge_sim_reader', 'bridge_sim_writer')
 
 
 def loopback_environment(environ: MutableMapping[str, str] = os.environ) -> str:
@@ -60,13 +62,13 @@ def loopback_environment(environ: MutableMapping[str, str] = os.environ) -> str:
     return what
 
 
-def _has_loopback_profile(path: str | None) -> bool:
+def _has_loopback_profile(path: str | None, names=(LOOPBACK_PROFILE,)) -> bool:
     try:
         with open(path, encoding='utf-8') as fh:
             text = fh.read(100_000)
     except (OSError, TypeError, ValueError):
         return False
-    return f'profile_name="{LOOPBACK_PROFILE}"' in text
+    return all(f'profile_name="{name}"' in text for name in names)
 
 
 def _profile_in_force(environ: MutableMapping[str, str]) -> bool:
@@ -84,9 +86,14 @@ def reader_memory(environ: MutableMapping[str, str] = os.environ) -> bool:
     history memory policy from the profile's default data_reader (DYNAMIC: a taken
     sample's memory is freed) and data_writer (what rmw itself sets) instead of forcing
     PREALLOCATED_WITH_REALLOC, whose reader pool keeps every payload at its largest size
-    for the topic's lifetime. A profile of the user's own, or the variable set (to
-    anything): unchanged."""
+    for the topic's lifetime. A profile of the user's own, a copy of the shipped one
+    without those two profiles (Fast DDS's own defaults would then apply: PREALLOCATED
+    readers, which refuse every message longer than its type's bounded part), or the
+    variable set (to anything): unchanged."""
     if QOS_FROM_XML in environ or not _profile_in_force(environ):
+        return False
+    if not _has_loopback_profile(environ.get(PROFILE_VARS[0]),
+                                 (LOOPBACK_PROFILE, *ENDPOINT_PROFILES)):
         return False
     environ[QOS_FROM_XML] = '1'
     return True
