@@ -283,3 +283,19 @@ def test_an_empty_default_band_is_refused_before_the_identification(extra, words
     f.write_bytes(G.good_csv(y).render())
     rc, out, err = _run(['identify', f, *extra])
     assert rc == 2 and words in _one_error_line(err) and 'window' not in err, err[-1500:]
+
+
+@pytest.mark.skipif(not __import__('os').path.exists('/dev/full'), reason='no /dev/full')
+@pytest.mark.parametrize('big', [False, True])
+def test_a_full_disk_under_standard_output_is_one_line_and_exit_1(big, good, tmp_path):
+    """`bridge-sim ... > /dev/full`: a large output was an OSError traceback from print,
+    a small one (written only by the exit's flush) exit 0 with nothing written."""
+    f = tmp_path / 'wind.csv'
+    f.write_text('time,speed\n' + ''.join(f'{i},{20 + i % 3}\n'
+                                         for i in range(3000 if big else 3)))
+    with open('/dev/full', 'w') as full:
+        p = subprocess.run(['bridge-sim', 'wind', 'csv', str(f), '--dry-run'], stdout=full,
+                           stderr=subprocess.PIPE, text=True, timeout=120)
+    assert p.returncode == 1 and 'Traceback' not in p.stderr, p.stderr[-1500:]
+    assert 'cannot write the standard output: No space left on device' in \
+        _one_error_line(p.stderr)

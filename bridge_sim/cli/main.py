@@ -171,8 +171,20 @@ def _main(argv: list[str]) -> int:
     sys.stdout, sys.stderr = _Escaping(sys.stdout), _Escaping(sys.stderr)
     try:
         status = int(args._module.main(args) or 0)
+        sys.stdout.flush()  # a full disk under a redirected stdout fails here, said below
         # stopped by a signal: 130, whatever the command made of it (run, record, replay)
         return signals.SIGNAL_EXIT if signals.seen() and not noted else status
+    except _OutputFailed as exc:  # `bridge-sim info BAG > /dev/full`: the file rule's exit 1
+        for stream in (sys.stdout, sys.stderr):
+            if isinstance(stream, _Escaping):
+                stream.drop()  # what could not be written is not retried at the exit
+        try:
+            streams[1].write(f'bridge-sim {args.command}: error: cannot write the '
+                             f'{exc.which}: {exc.reason}; the output is incomplete\n')
+            streams[1].flush()
+        except OSError:
+            pass
+        return 1
     except InputsChecked:
         print(f'bridge-sim {args.command}: inputs checked, nothing done '
               '(BRIDGE_SIM_CHECK_ONLY is set)', file=sys.stderr)
@@ -196,6 +208,15 @@ def _main(argv: list[str]) -> int:
             signal.signal(signal.SIGTERM, old_term)
 
 
+class _OutputFailed(Exception):
+    """Writing a command's standard output or error failed (not a closed pipe)."""
+
+    def __init__(self, stream, exc: OSError) -> None:
+        super().__init__(str(exc))
+        self.which = 'standard error' if stream is sys.__stderr__ else 'standard output'
+        self.reason = exc.strerror or str(exc)
+
+
 class _Escaping:
     """The net under ``io.paths.plain`` for every command's text output: a control
     character (ESC, BEL, a C1 control, a bidirectional override) that reached a message
@@ -208,8 +229,28 @@ class _Escaping:
         self._stream, self._escape = stream, controls_escaped
 
     def write(self, text):
-        return self._stream.write(self._escape(text, keep='\n\t\r')
-                                  if isinstance(text, str) else text)
+        try:
+            return self._stream.write(self._escape(text, keep='\n\t\r')
+                                      if isinstance(text, str) else text)
+        except BrokenPipeError:
+            raise
+        except OSError as exc:  # ENOSPC, EIO: one line and exit 1, not a traceback
+            raise _OutputFailed(self._stream, exc) from None
+
+    def flush(self):
+        try:
+            return self._stream.flush()
+        except BrokenPipeError:
+            raise
+        except OSError as exc:  # a small output's only write: exit 0, silently, before
+            raise _OutputFailed(self._stream, exc) from None
+
+    def drop(self) -> None:
+        """Point the stream at /dev/null (its buffer cannot be written)."""
+        try:
+            self._stream = open(os.devnull, 'w')  # noqa: SIM115 - for the exit flush
+        except OSError:
+            pass
 
     def __getattr__(self, name):
         return getattr(self._stream, name)
