@@ -299,3 +299,40 @@ def test_a_full_disk_under_standard_output_is_one_line_and_exit_1(big, good, tmp
     assert p.returncode == 1 and 'Traceback' not in p.stderr, p.stderr[-1500:]
     assert 'cannot write the standard output: No space left on device' in \
         _one_error_line(p.stderr)
+
+
+def test_info_does_not_take_a_summary_that_lies_about_its_counts(good, tmp_path):
+    """A finalised file whose Statistics record says 10^12 messages a channel: info
+    showed them; now its counts are checked against the message indexes, and a summary
+    that disagrees is set aside for a read of the chunks (the true 5061)."""
+    from mcap.writer import CompressionType, Writer
+
+    f = tmp_path / 'lies.mcap'
+    with open(f, 'wb') as fh:
+        w = Writer(fh, compression=CompressionType.NONE)
+        w.start('ros2', 'test')
+        ids = {}
+        for m in good['msgs']:
+            if m.topic not in ids:
+                sid = w.register_schema(m.type_name, 'ros2msg', b'')
+                ids[m.topic] = w.register_channel(m.topic, 'cdr', sid)
+            w.add_message(ids[m.topic], m.log_time_ns, m.data, m.publish_time_ns)
+        w.finish()
+    d = bytearray(f.read_bytes())
+    pos = 8
+    while pos + 9 <= len(d):
+        op, n = d[pos], struct.unpack_from('<Q', d, pos + 1)[0]
+        if op == 0x0B:  # Statistics: message_count, then the per-channel counts
+            body = pos + 9
+            struct.pack_into('<Q', d, body, 10**12 * len(ids))
+            at = body + 8 + 2 + 4 * 4 + 8 + 8
+            for k in range(struct.unpack_from('<I', d, at)[0] // 10):
+                struct.pack_into('<Q', d, at + 4 + 10 * k + 2, 10**12)
+        if op == 0x02:  # the footer: a summary CRC of 0 is not checked
+            struct.pack_into('<I', d, pos + 9 + 16, 0)
+            break
+        pos += 9 + n
+    f.write_bytes(bytes(d))
+    rc, out, err = _run(['info', f])
+    assert rc == 0 and f'Messages:    {len(good["msgs"])}' in out, out
+    assert str(10**12) not in out

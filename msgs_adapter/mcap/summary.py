@@ -161,6 +161,7 @@ def _summarize_indexed(reader: MessageReader) -> BagInfo:
             if any((ch.message_encoding or '').lower() != 'cdr'
                    for ch in summary.channels.values()):  # the readers skip those: say so
                 raise McapFileError(f'{path}: a channel whose messages are not CDR')
+            _check_counts(f, summary, path)
             chunks += len(summary.chunk_indexes)
             comp.update(ci.compression or 'none' for ci in summary.chunk_indexes)
             order = sorted(summary.chunk_indexes, key=lambda ci: ci.message_start_time)
@@ -185,6 +186,30 @@ def _summarize_indexed(reader: MessageReader) -> BagInfo:
                     e[3] = max(x for x in (e[3], last) if x is not None)
                 e[1] += n
     return _bag_info(reader, per, channels, comp - {'none'}, chunks, profile, False, custom)
+
+
+def _check_counts(f, summary, path) -> None:
+    """McapFileError (info then reads the chunks) unless the summary's message counts are
+    those of the file's message indexes: a summary can say anything (10^12 messages of a
+    file that holds 5061 were shown as they stood). One 15-byte read per chunk and
+    channel: a MessageIndex record's header and the byte length of its (time, offset)
+    pairs, 16 bytes each."""
+    import struct
+
+    stats = summary.statistics
+    from_index: dict[int, int] = {}
+    for ci in summary.chunk_indexes:
+        for cid, offset in ci.message_index_offsets.items():
+            f.seek(offset)
+            head = f.read(15)
+            if len(head) < 15 or head[0] != 0x07:
+                raise McapFileError(f'{path}: no message index at byte {offset}')
+            (n,) = struct.unpack_from('<I', head, 11)
+            from_index[cid] = from_index.get(cid, 0) + n // 16
+    counts = {c: n for c, n in stats.channel_message_counts.items() if n}
+    if counts != {c: n for c, n in from_index.items() if n} or \
+            stats.message_count != sum(counts.values()):
+        raise McapFileError(f'{path}: the summary counts messages its indexes do not hold')
 
 
 def _index_times(f, offset: int) -> list[int]:
