@@ -69,11 +69,31 @@ def read_bytes(path, *, what: str = 'file', max_bytes: int = 64 * MiB,
         os.close(fd)
 
 
+_WIDE_BOMS = ((b'\xff\xfe\x00\x00', 'utf-32-le'), (b'\x00\x00\xfe\xff', 'utf-32-be'),
+              (b'\xff\xfe', 'utf-16-le'), (b'\xfe\xff', 'utf-16-be'))
+
+
 def read_text(path, *, what: str = 'file', max_bytes: int = 16 * MiB, flag: str = '') -> str:
-    """UTF-8 text (a BOM is dropped) of a regular file without NUL bytes."""
+    """UTF-8 text (a BOM is dropped) of a regular file without NUL bytes; UTF-16 and
+    UTF-32 text with its BOM (a spreadsheet's 'Unicode text' export) is read too."""
     data = read_bytes(path, what=what, max_bytes=max_bytes, flag=flag)
     name = _where(path, what)
+    for bom, codec in _WIDE_BOMS:  # (UTF-32 first: its LE BOM begins with UTF-16's)
+        if data.startswith(bom):
+            try:
+                text = data[len(bom):].decode(codec)
+            except UnicodeDecodeError as exc:
+                raise InputError(f'{name}: not {codec.upper()} text past byte '
+                                 f'{exc.start + len(bom)}, though it starts with its BOM'
+                                 ) from None
+            if '\0' in text:
+                raise InputError(f'{name} holds a NUL character: not text')
+            return text
     if b'\0' in data:
+        half = data[1::2] if data[:1] != b'\0' else data[0::2]
+        if len(data) > 3 and half.count(0) > 0.9 * len(half):  # ASCII in UTF-16, no BOM
+            raise InputError(f'{name} looks like UTF-16 text without a byte order mark: '
+                             'save it as UTF-8 (or UTF-16 with its BOM)')
         raise InputError(f'{name} is a binary file (it holds NUL bytes), not text')
     try:
         return data.decode('utf-8-sig')

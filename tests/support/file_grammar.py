@@ -258,12 +258,20 @@ CSV_RULES = {
     'bom_with_crlf_and_semicolon': (lambda c: _with(_delim(c, ';'), bom=True,
                                                     line_end='\r\n'), 'same'),
     'encoding_latin1_cell': (None, 'refuse:'),  # made in make_csv (not UTF-8)
+    # a spreadsheet's 'Unicode text' export: UTF-16 with its BOM (read), and without it
+    # (it was 'a binary file (it holds NUL bytes)': now named as UTF-16)
+    'encoding_utf16_bom': (None, 'same'),
+    'encoding_utf16_no_bom': (None, 'refuse:UTF-16'),
 }
 
 
 def make_csv(rule: str, good: Csv) -> bytes:
     if rule == 'encoding_latin1_cell':
         return good.render().replace(b'time_s', b'time_s', 1) + b'# caf\xe9\n'
+    if rule == 'encoding_utf16_bom':
+        return good.render().decode().encode('utf-16')
+    if rule == 'encoding_utf16_no_bom':
+        return good.render().decode().encode('utf-16-le')
     return CSV_RULES[rule][0](good).render()
 
 
