@@ -231,6 +231,15 @@ def _numbers(cells, delim: str):
     return vals, True
 
 
+def _unquoted(text: str) -> str:
+    """A cell without the quotes around it ('"0.123"': some exporters quote every cell).
+    Quotes are not CSV syntax in the data rows (the readers take them as text): one
+    stray '"' opened a field that ran to the next quote, and 2299 rows of 2400 were
+    read as '1 row(s) with a number of fields other than the header's', silently."""
+    t = text.strip()
+    return t[1:-1].strip() if len(t) >= 2 and t[0] == t[-1] == '"' else t
+
+
 def _num(text: str) -> float:
     """A cell as a float, NaN where it is not a number. Python's float() also takes
     digit groups written with '_' ('0.0_0123' is 0.00123) and digits of other scripts
@@ -239,7 +248,7 @@ def _num(text: str) -> float:
     if '_' in text or not text.isascii():
         return math.nan
     try:
-        return float(text)
+        return float(_unquoted(text))
     except ValueError:
         return math.nan
 
@@ -251,7 +260,7 @@ def _parse_python(text, first_row: int, delim: str, names, time_column: str):
     width = len(names)
     lines = text.splitlines()[first_row:]
     rows, skipped = [], 0
-    for r in csv.reader(lines, delimiter=delim):
+    for r in csv.reader(lines, delimiter=delim, quoting=csv.QUOTE_NONE):
         if not r or (len(r) == 1 and not r[0].strip()):
             continue
         if len(r) != width:
@@ -318,7 +327,7 @@ def _stamps_ns(cells, delim: str, ns_per_unit: int = 10**9):
     comma = False
     bound = Decimal(int(MAX_STAMP_S) * 10**9)  # |stamp| [ns] at most
     for i, c in enumerate(cells):
-        c = c.strip()
+        c = _unquoted(c)
         if delim != ',' and ',' in c:
             c, comma = c.replace(',', '.'), True
         if '_' in c or not c.isascii():  # Decimal() takes '1_0.5' and other scripts' digits
@@ -358,7 +367,7 @@ def _iso_ns(cells):
     us = timedelta(microseconds=1)
 
     def one(c):
-        d = datetime.fromisoformat(c.strip().replace('Z', '+00:00'))
+        d = datetime.fromisoformat(_unquoted(c).replace('Z', '+00:00'))
         return ((d if d.tzinfo else d.replace(tzinfo=UTC)) - epoch) // us * 1000
     try:
         one(cells[0])
@@ -392,7 +401,7 @@ def _parse_arrow(p: Path, text: str, first_row: int, delim: str, names,
             read_options=pacsv.ReadOptions(skip_rows=first_row, column_names=list(names),
                                            block_size=1 << 24),
             parse_options=pacsv.ParseOptions(delimiter=delim, invalid_row_handler=on_invalid,
-                                             ignore_empty_lines=True),
+                                             ignore_empty_lines=True, quote_char=False),
             convert_options=pacsv.ConvertOptions(null_values=list(NULLS),
                                                  strings_can_be_null=True,
                                                  column_types={time_column: pa.string()}))

@@ -101,6 +101,12 @@ def _iso_leap(i: int) -> str:
     return text.replace('2017-01-01T00:00:00.0', '2016-12-31T23:59:60.0') if i == 600 else text
 
 
+def _quoted(c: Csv) -> Csv:
+    c = c.copy()
+    c.rows = [[f'"{x}"' for x in r] for r in c.rows]
+    return c
+
+
 def _cells(c: Csv, col: int, rows, value: str) -> Csv:
     c = c.copy()
     for i in rows:
@@ -249,6 +255,11 @@ CSV_RULES = {
     'time_iso8601_dst_switch': (lambda c: _time(c, _iso_dst), 'same'),
     'time_iso8601_leap_second': (lambda c: _time(c, _iso_leap), 'note:'),
     'cell_digit_groups': (lambda c: _cells(c, 2, FEW, '0.0_01'), 'note:mid'),
+    # one stray quote opened a field that ran to the end of the file: 2299 rows lost as
+    # '1 row(s) ... skipped'; quotes are not syntax in the data rows (a quoted cell is
+    # read unquoted)
+    'cell_stray_quote': (lambda c: _cells(c, 2, [101], '"' + c.rows[101][2]), 'note:mid'),
+    'cell_every_cell_quoted': (lambda c: _quoted(c), 'same'),
     'cell_other_script_digits': (lambda c: _cells(c, 2, FEW, '\u0660.\u0660\u0661'),
                                  'note:mid'),
     # line ends, encoding
