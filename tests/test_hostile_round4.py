@@ -336,3 +336,17 @@ def test_info_does_not_take_a_summary_that_lies_about_its_counts(good, tmp_path)
     rc, out, err = _run(['info', f])
     assert rc == 0 and f'Messages:    {len(good["msgs"])}' in out, out
     assert str(10**12) not in out
+
+
+def test_info_lists_at_most_max_topics(good, tmp_path):
+    """A file of 2600 channels (a hostile one had 60 000: as many lines) lists
+    MAX_TOPICS_LISTED and counts the rest."""
+    from bridge_sim.cli.info import MAX_TOPICS_LISTED
+
+    imu = good['sid']['sensor_msgs/msg/Imu']
+    chans = b''.join(_channel(100 + i, imu, f'/sensors/s{i}/imu') for i in range(2600))
+    f = _mcap(tmp_path / 'channels.mcap', [_chunk(good['defs']() + chans
+                                                  + good['body'](good['msgs']))])
+    rc, out, err = _run(['info', f])
+    assert rc == 0 and f'... and {2605 - MAX_TOPICS_LISTED} more topics' in out, out[-500:]
+    assert len(out.splitlines()) < MAX_TOPICS_LISTED + 40

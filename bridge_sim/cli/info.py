@@ -21,6 +21,10 @@ from bridge_sim.io.paths import controls_escaped, plain
 from bridge_sim.sim import recording_format
 from msgs_adapter.mcap.limits import MAX_MESSAGE_BYTES
 
+#: topics listed one by one: more than a recorder writes (metadata.yaml's bound holds
+#: about 1400); a hostile file's 60 000 channels printed 60 000 lines
+MAX_TOPICS_LISTED = 2000
+
 
 def add_arguments(parser) -> None:
     parser.add_argument('file', metavar='FILE', help='bag directory or .mcap file')
@@ -90,13 +94,18 @@ def format_info(info) -> str:
     lines += [f'{k + ":":<{w}} {v}' for k, v in rows]
     lines.append(f'{"Topics:":<{w}} {len(info.topics)}')
     if info.topics:
-        tw = max(len(plain(t.topic, None)) for t in info.topics)
-        yw = max(len(plain(t.type_name, None)) for t in info.topics)
+        tw = max(len(plain(t.topic, None)) for t in info.topics[:MAX_TOPICS_LISTED])
+        yw = max(len(plain(t.type_name, None)) for t in info.topics[:MAX_TOPICS_LISTED])
         cw = max(len(str(t.message_count)) for t in info.topics)
-        for t in info.topics:
+        shown = info.topics[:MAX_TOPICS_LISTED]
+        for t in shown:
             rate = f'{t.rate_hz:9.2f} Hz' if t.rate_hz is not None else '        - Hz'
             lines.append(f'  {plain(t.topic, None):<{tw}}  {plain(t.type_name, None):<{yw}}  '
                          f'{t.message_count:>{cw}} msgs  {rate}  cdr')
+        rest = info.topics[MAX_TOPICS_LISTED:]
+        if rest:
+            lines.append(f'  ... and {len(rest)} more topics '
+                         f'({sum(t.message_count for t in rest)} msgs), not listed')
     if info.problems:
         lines.append('Problems:')
         lines += [f'  {controls_escaped(p)}' for p in info.problems]
