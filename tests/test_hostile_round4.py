@@ -350,3 +350,26 @@ def test_info_lists_at_most_max_topics(good, tmp_path):
     rc, out, err = _run(['info', f])
     assert rc == 0 and f'... and {2605 - MAX_TOPICS_LISTED} more topics' in out, out[-500:]
     assert len(out.splitlines()) < MAX_TOPICS_LISTED + 40
+
+
+def test_a_live_window_grid_is_bounded_by_its_samples():
+    """The monitor's windows (identification.live): a peer's 6000 Imu stamps 1 us apart
+    on one sensor made a 420 s window a grid of 420 million rows (6.4 GB; 1 ns apart, a
+    MemoryError in the monitor's timer). Now the window is skipped with the reason; a
+    stream that lost 60 % of its samples is still gridded."""
+    import numpy as np
+
+    from bridge_sim.identification.live import MAX_GRID_PER_SAMPLE, SlidingWindows
+
+    rng = np.random.default_rng(31)
+    w = SlidingWindows(window_s=420, hop_s=60)
+    t = np.arange(0, 500, 0.1)
+    w.add('a', t, rng.standard_normal(t.size))
+    w.add('b', 100 + np.arange(6000) * 1e-6, rng.standard_normal(6000))
+    assert w.next_window() is None
+    assert f'more than {MAX_GRID_PER_SAMPLE} a sample' in w.notes[-1], w.notes
+    lossy = SlidingWindows(window_s=420, hop_s=60)
+    keep = rng.random(t.size) > 0.6
+    lossy.add('a', t[keep], rng.standard_normal(int(keep.sum())))
+    win = lossy.next_window()
+    assert win is not None and win.fs == pytest.approx(10.0) and win.acc.shape[0] == 4200

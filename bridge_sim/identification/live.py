@@ -75,6 +75,10 @@ def sample_interval(t: np.ndarray) -> float:
     return float(d.sum() / steps)
 
 
+#: grid points a window may have per sample of its busiest channel (``_grid``)
+MAX_GRID_PER_SAMPLE = 20
+
+
 class _Channel:
     """One channel's samples: appended chunks, joined (and sorted) only when read."""
 
@@ -149,6 +153,7 @@ class SlidingWindows:
         self.wind_u: list[float] = []
         self.skipped = 0  # windows that could not be identified (their reasons: notes)
         self.notes: list[str] = []
+        self._why = ''  # why the last window could not be gridded
 
     def add(self, channel: str, stamps_s, values):
         """Samples of one channel: stamps [s] from ``origin_s`` (the same for every
@@ -209,11 +214,12 @@ class SlidingWindows:
             return None
         start = end - self.window_s
         self.next_end = end + self.hop_s
+        self._why = 'too few samples to grid'
         win = self._grid(start, end)
         if win is None:
             self.skipped += 1
             self.notes.append(f'window {span(self.origin_s + start, self.origin_s + end)}: '
-                              'too few samples to grid')
+                              f'{self._why}')
         keep = self.next_end - self.window_s
         for c in self.channels.values():  # keep what later windows still need
             c.drop_before(keep)
@@ -240,6 +246,15 @@ class SlidingWindows:
             return None
         fs = 1.0 / dt
         n = int(math.floor((end - start) * fs + SNAP))
+        # the grid is bounded by the samples there are: a peer's 6000 Imu stamps 1 us apart
+        # made a 420 s window a grid of 420 million rows (6.4 GB), 1 ns apart a
+        # MemoryError in the monitor's timer. A live stream that lost most of its
+        # messages is still gridded (the monitor identifies through losses, and says
+        # when it is blind): up to MAX_GRID_PER_SAMPLE points a sample, 95 % gap
+        if n > MAX_GRID_PER_SAMPLE * busiest.size:
+            self._why = (f'{busiest.size} samples at {fs:.6g} Hz would fill {n} grid '
+                         f'points (more than {MAX_GRID_PER_SAMPLE} a sample): not gridded')
+            return None
         names = tuple(sorted(parts))
         acc = np.full((n, len(names)), np.nan)
         off = 0

@@ -63,7 +63,9 @@ def _without_value(line: str, values) -> str:
     from tests.hostile.generate import refusal_pattern
 
     for v in sorted(set(values), key=len, reverse=True):
-        for form in {repr(v)[1:-1], v}:
+        # as typed, escaped, or as an error line folds it (whitespace joined, controls
+        # escaped: a name with a newline and an ESC, the control_name class)
+        for form in {repr(v)[1:-1], v, repr(' '.join(v.split()))[1:-1]}:
             if form:
                 line = re.sub(r'(?<![\w])' + re.escape(form) + r'(?![\w])', '<value>', line)
     return re.sub(r'\d+', '<n>', refusal_pattern(line))
