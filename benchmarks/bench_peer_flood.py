@@ -15,13 +15,15 @@ hostile peer floods from before the first wind to after the last. The cases:
   process.
 
 (5 MB on wind/speed itself cannot be sent from rclpy: its publisher refuses a Float64
-that long, and the node's middleware refuses one from any other writer.)
+that long. A writer of another DDS stack can; the node refuses it on its length,
+``guard.MAX_BYTES``, docs/hardening.md.)
 
-For each it prints the winds the node took (counted from its recording, read back by
-the bag reader), which were lost, the node's peak RSS while the winds came (sampled
-every 0.2 s from /proc), the floods sent, and the machine's load. With ``--baseline DIR``
-(another checkout with its own .venv) the same cases run on that version's node too, in
-the same run, rounds alternated.
+After the last wind the flood ends and the node has ``SETTLE_S`` to take what it holds
+before it is stopped. For each case it prints the winds the node took (counted from its
+recording, read back by the bag reader), which were lost, the node's peak RSS while the
+winds came (sampled every 0.2 s from /proc), the floods sent, and the machine's load.
+With ``--baseline DIR`` (another checkout with its own .venv) the same cases run on that
+version's node too, in the same run, rounds alternated.
 """
 from __future__ import annotations
 
@@ -42,6 +44,8 @@ from common import cpu_model, rss_mb, stop  # noqa: E402
 PEER = Path(__file__).resolve().parents[1] / 'tests' / 'support' / 'flood_peer.py'
 BIG = 5_000_000
 CASES = ('none', 'service', 'topic')
+#: after the last wind and the flood's end, before the node is stopped [s]
+SETTLE_S = 5.0
 
 
 def _peer(*args, **kw) -> subprocess.Popen:
@@ -91,10 +95,13 @@ def one(case: str, prefix: Path | None, winds: int) -> dict:
                 if wind.poll() is not None or time.monotonic() > deadline:
                     raise RuntimeError(f'{case}: the wind peer stopped or hung')
         finally:
+            # the flood ends, the node is given SETTLE_S to take what it holds, then it
+            # stops (its recording finalised) while the wind peer is still there
             flooded = _end(flood).split() if flood is not None else []
+            time.sleep(SETTLE_S)
+            stop(node, timeout=60)
             for p in peers:
                 _end(p)
-            stop(node, timeout=60)
         got = {round((struct.unpack_from('<d', m.data, 4)[0] - 10.0) * 100)
                for m in read_messages(bag, topics=['/wind/speed'])}
     lost = sorted(set(range(winds)) - got)

@@ -9,7 +9,7 @@ peer's flood of 5 MB ListParameters requests piled up hundreds of MB in the node
 executor, working through them in order, fell seconds behind: wind/speed's subscription
 (best effort, depth 50) lost its oldest winds meanwhile (89 of 225 in one case, the
 first ones), and the simulation stalled; with the deep service queues, winds were also
-lost one at a time in transport (1-4 of 225 in each case, even with the wind depth at
+lost one at a time in transport (1-4 of 225 in a case, even with the wind depth at
 1000). Figures: docs/hardening.md. A flood on a topic the node does not read (to a
 reader in another process) lost none (benchmarks/bench_peer_flood.py)."""
 from __future__ import annotations

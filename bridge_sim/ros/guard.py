@@ -38,11 +38,12 @@ TEXT_LIMIT = 200
 #: the largest CDR a subscribed message may be [bytes], by type: a Float64 is 12 bytes; an
 #: Imu about 330 plus its frame id (a ROS name: at most a few hundred characters)
 MAX_BYTES = {'std_msgs/msg/Float64': 64, 'sensor_msgs/msg/Imu': 4096}
-#: wind/speed messages a node's subscription holds until its executor takes them: 50 s of
-#: a 20 Hz wind publisher, at most 64 kB (a Float64 is 12 bytes, the middleware refuses
-#: longer ones). It was 50: an executor seconds behind (a peer's flood of big parameter
-#: requests, before SERVICE_DEPTH) lost the oldest winds while it caught up
-WIND_DEPTH = 1000
+#: wind/speed messages a node's subscription holds until its executor takes them: 10 s of
+#: a 20 Hz wind publisher. It was 50: an executor seconds behind (a peer's flood of big
+#: parameter requests, before SERVICE_DEPTH) lost the oldest winds while it caught up.
+#: Not more: DDS holds up to this many of the longest messages a writer sends (an rclpy
+#: writer cannot send a Float64 longer than 12 bytes, another DDS stack's can)
+WIND_DEPTH = 200
 
 
 class OversizeError(ValueError):
