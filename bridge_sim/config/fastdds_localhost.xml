@@ -40,6 +40,13 @@
       <transport_descriptor>
         <transport_id>bridge_sim_shm</transport_id>
         <type>SHM</type>
+        <!-- messages waiting in a participant's shared-memory port, all its readers'
+             together (default 512; one 5 MB message is about 80 of them): a peer's
+             flood of big messages to one reader filled the port while the process
+             waited for CPU, and a best-effort message to another reader found it full
+             and was lost (a wind among 225, most likely so; docs/hardening.md). About 0.8 MB of
+             /dev/shm a port (52 kB at 512). -->
+        <port_queue_capacity>8192</port_queue_capacity>
       </transport_descriptor>
     </transport_descriptors>
     <participant profile_name="bridge_sim_loopback" is_default_profile="true">
