@@ -188,20 +188,18 @@ def parameter_services(node, depth: int = SERVICE_DEPTH):
                      durability=qos_profile_parameters.durability,
                      history=qos_profile_parameters.history)
 
-    class Bounded(ParameterService):
-        def __init__(self):  # ParameterService.__init__ with the bounded QoS
-            self._node_weak_ref = weakref.ref(node)
-            for srv, suffix, callback in (
-                    (DescribeParameters, 'describe_parameters',
-                     self._describe_parameters_callback),
-                    (GetParameters, 'get_parameters', self._get_parameters_callback),
-                    (GetParameterTypes, 'get_parameter_types',
-                     self._get_parameter_types_callback),
-                    (ListParameters, 'list_parameters', self._list_parameters_callback),
-                    (SetParameters, 'set_parameters', self._set_parameters_callback),
-                    (SetParametersAtomically, 'set_parameters_atomically',
-                     self._set_parameters_atomically_callback)):
-                node.create_service(srv, f'{node.get_name()}/{suffix}', callback,
-                                    qos_profile=qos)
-
-    return Bounded()
+    # rclpy's ParameterService without its __init__ (which creates the services with
+    # rclpy's QoS): its callbacks, served with the bounded QoS
+    service = ParameterService.__new__(ParameterService)
+    service._node_weak_ref = weakref.ref(node)
+    for srv, suffix, callback in (
+            (DescribeParameters, 'describe_parameters', service._describe_parameters_callback),
+            (GetParameters, 'get_parameters', service._get_parameters_callback),
+            (GetParameterTypes, 'get_parameter_types',
+             service._get_parameter_types_callback),
+            (ListParameters, 'list_parameters', service._list_parameters_callback),
+            (SetParameters, 'set_parameters', service._set_parameters_callback),
+            (SetParametersAtomically, 'set_parameters_atomically',
+             service._set_parameters_atomically_callback)):
+        node.create_service(srv, f'{node.get_name()}/{suffix}', callback, qos_profile=qos)
+    return service
