@@ -10,8 +10,10 @@ executor, working through them in order, fell seconds behind: wind/speed's subsc
 (best effort, depth 50) lost its oldest winds meanwhile (89 of 225 in one case, the
 first ones), and the simulation stalled; with the deep service queues, winds were also
 lost one at a time in transport (1-4 of 225 in a case, even with the wind depth at
-1000). Figures: docs/hardening.md. A flood on a topic the node does not read (to a
-reader in another process) lost none (benchmarks/bench_peer_flood.py)."""
+1000); and with the shared-memory port's default queue (512), a wind now and then
+(fixed in bridge_sim/config/fastdds_localhost.xml). Figures: docs/hardening.md. A flood
+on a topic the node does not read (to a reader in another process) lost none
+(benchmarks/bench_peer_flood.py)."""
 from __future__ import annotations
 
 import selectors
