@@ -373,3 +373,14 @@ def test_a_live_window_grid_is_bounded_by_its_samples():
     lossy.add('a', t[keep], rng.standard_normal(int(keep.sum())))
     win = lossy.next_window()
     assert win is not None and win.fs == pytest.approx(10.0) and win.acc.shape[0] == 4200
+
+
+@pytest.mark.parametrize('segment', ['0.001', '0.1', '1'])
+def test_spectrum_refuses_a_segment_that_resolves_nothing(segment, tmp_path):
+    """--segment of a hundredth of a sample, one sample or ten (bins 1000, 10, 1 Hz wide
+    for a 0.1-4 Hz band at 10 Hz): exit 0 with no peak at all, before."""
+    f = tmp_path / 'rec.csv'
+    f.write_bytes(G.good_csv(G.synthetic_accelerations()).render())
+    rc, out, err = _run(['spectrum', f, '--segment', segment])
+    assert rc == 2 and 'does not resolve the band' in err, (rc, err[-1500:])
+    assert 'no sensor could be analysed' in _one_error_line(err)

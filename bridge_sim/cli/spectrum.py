@@ -102,6 +102,8 @@ def model_modes(params, mean_wind: float):
 
 
 FMAX_OF_RATE = 0.4  # the default band's top, a fraction of the rate (as identify's)
+#: the fewest samples a Welch segment may hold (and its bin must be narrower than the band)
+MIN_SEGMENT_SAMPLES = 16
 
 
 def analyse_sensor(stamps, accel, name, segment=None, fmin=0.1, fmax=None, count=4):
@@ -123,6 +125,14 @@ def analyse_sensor(stamps, accel, name, segment=None, fmin=0.1, fmax=None, count
     if fmax >= fs / 2:
         raise CliError(f'--fmax {fmax:g} Hz is not below the Nyquist frequency '
                              f'{fs / 2:g} Hz of sensor {plain(name)}')
+    if seg * fs < MIN_SEGMENT_SAMPLES or 1 / seg >= fmax - fmin:
+        # a segment of one sample or less has bins 10-1000 Hz wide: no peak in the band,
+        # and the command exited 0 having analysed nothing
+        raise CliError(f'--segment {seg:g} s holds {seg * fs:.3g} sample(s) of sensor '
+                       f'{plain(name)} ({fs:g} Hz): its resolution {1 / seg:.3g} Hz does '
+                       f'not resolve the band {fmin:g}-{fmax:g} Hz (at least '
+                       f'{MIN_SEGMENT_SAMPLES} samples and a bin narrower than the band); '
+                       'give a longer --segment')
     f, S = welch_psd(accel, fs, seg)
     return fs, seg, identify_peaks(f, S, fmin, fmax, count)
 
