@@ -220,8 +220,12 @@ def main(args) -> int:
             import rclpy
 
             overrides = [Parameter('use_sim_time', value=True)] if args.use_sim_time else []
+            from bridge_sim.ros.guard import parameter_services
+
             node = ros.add(rclpy.create_node('bridge_recorder', context=ros.context,
-                                             parameter_overrides=overrides))
+                                             parameter_overrides=overrides,
+                                             start_parameter_services=False))
+            node._parameter_service = parameter_services(node)  # bounded (guard.py)
             recorder = Recorder(
                 node, writer, topics=args.topics, all_topics=args.all_topics,
                 namespaces=args.namespace, use_sim_time=args.use_sim_time,
