@@ -5,9 +5,10 @@
 
 Runs ``bridge-sim demo --turbulence 0.1 --turbulence-seed S --no-rerun --report`` for each
 seed (one after the other: the demo paces itself against the wall clock) and prints
-each jump up against Uc, the jump down against U*, and the spread. A run that cannot keep
-its pace on a loaded machine ends with "did not finish in time": it is reported and left
-out of the figures. ROS_DOMAIN_ID is taken from the environment (default 0). Exit code 0.
+each jump up against Uc, the jump down against U*, and the spread. A loaded machine runs
+the demo slower (on bridge time: the same figures); a run that fails (e.g. one that made
+no progress for demo_report.STALL_S) is reported and left out of the figures.
+ROS_DOMAIN_ID is taken from the environment (default 0). Exit code 0.
 """
 from __future__ import annotations
 

@@ -10,6 +10,13 @@ import pytest
 
 pytestmark = pytest.mark.ros
 
+#: [s] the deadline on a whole demo process: against a hang, not a measurement. The demo
+#: paces itself against the wall clock and a loaded machine runs it slower (the turbulent
+#: --quick demo asks 250x real time, about 45 s, and reached 67x with 8 CPU burners: it
+#: was killed at 300 s); a run that makes no progress ends itself after
+#: demo_report.STALL_S with a one-line error, which the assertions then show.
+DEMO_HANG_S = 1800
+
 
 def test_demo_quick_hysteresis_loop(tmp_path, subprocess_env):
     exe = Path(sys.prefix) / 'bin' / 'bridge-sim'
@@ -17,7 +24,7 @@ def test_demo_quick_hysteresis_loop(tmp_path, subprocess_env):
     report.write_text('an older report')  # replaced only because of --force (issue 12.9)
     out = subprocess.run([str(exe), 'demo', '--quick', '--out', str(tmp_path / 'rec'),
                           '--report', str(report), '--force'], env=subprocess_env,
-                         capture_output=True, text=True, timeout=240)
+                         capture_output=True, text=True, timeout=DEMO_HANG_S)
     assert out.returncode == 0, out.stdout + out.stderr
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith('.')] == []  # no temp
     assert 'jump up' in out.stdout and 'jump down' in out.stdout
@@ -110,12 +117,12 @@ def test_demo_stops_alike_on_sigint_and_sigterm(sig, tmp_path, subprocess_env):
                 break
         children = psutil.Process(p.pid).children(recursive=True)
         p.send_signal(sig)
-        out, err = p.communicate(timeout=60)
+        out, err = p.communicate(timeout=120)  # a deadline against a hang
     finally:
         p.kill()
     assert p.returncode == 130, out + err
     assert f'stopped by {sig.name}' in err and 'Traceback' not in err, err
-    gone, alive = psutil.wait_procs(children, timeout=5)
+    gone, alive = psutil.wait_procs(children, timeout=60)  # returns once they are gone
     assert not alive, f'left behind: {alive}'
     (bag,) = [d for d in rec.iterdir() if d.is_dir()]
     assert str(bag) in err  # the message names the files
@@ -211,6 +218,25 @@ def test_early_warning_succeeds_on_a_forecast_from_either_source(data_only, twin
         assert line.startswith('no forecast: data-only: ')
 
 
+def test_the_demos_watchdog_is_on_progress_not_on_the_wall_clock():
+    """A demo on a loaded machine is slower, not stuck: the watchdog (both demos) ends a
+    run only when its progress has not changed for STALL_S wall seconds, however long
+    the whole run takes, and then names where it stood. The clock is injected."""
+    from bridge_sim.cli.demo_report import STALL_S, Watchdog
+    from bridge_sim.errors import CliError
+
+    now = [0.0]
+    watch = Watchdog(clock=lambda: now[0])
+    for k in range(100):  # 100 x STALL_S / 2 of wall time, advancing: no error
+        now[0] += STALL_S / 2
+        watch.check(k, lambda: 'unused')
+    now[0] += STALL_S  # no change for exactly STALL_S: still not stuck
+    watch.check(99, lambda: 'unused')
+    now[0] += 1.0
+    with pytest.raises(CliError, match=rf'no progress in {STALL_S:.0f} s \(bridge time 7'):
+        watch.check(99, lambda: 'bridge time 7 of 10 s')
+
+
 def test_early_warning_without_a_twin_document_names_its_absence():
     """A run stopped before the first recalibration has no twin document: the data-only
     forecast alone decides, and the line says the twin gave none."""
@@ -237,7 +263,8 @@ def test_turbulent_demo_jumps_up_near_uc(tmp_path, subprocess_env):
     report = tmp_path / 'report.json'
     out = subprocess.run([str(exe), 'demo', '--quick', '--turbulence', '0.1', '--no-rerun',
                           '--out', str(tmp_path / 'rec'), '--report', str(report)],
-                         env=subprocess_env, capture_output=True, text=True, timeout=300)
+                         env=subprocess_env, capture_output=True, text=True,
+                         timeout=DEMO_HANG_S)
     assert out.returncode == 0, out.stdout + out.stderr
     r = json.loads(report.read_text())
     up, mup, uc = r['fd_jump_up_m_per_s'], r['msm_jump_up_m_per_s'], r['Uc_m_per_s']
@@ -354,7 +381,8 @@ def test_early_warning_demo_identifies_every_step_the_same_whatever_the_machines
         out = subprocess.run([str(exe), 'demo', '--early-warning', '--step-hold', '600',
                               '--real-time-factor', str(rtf), '--no-rerun', '--out',
                               str(tmp_path / f'rec{k}'), '--report', str(report)],
-                             env=subprocess_env, capture_output=True, text=True, timeout=600)
+                             env=subprocess_env, capture_output=True, text=True,
+                             timeout=DEMO_HANG_S)
         assert out.returncode in (0, 1) and report.exists(), out.stdout + out.stderr
         if k == 0:
             _identifies_every_step(json.loads(report.read_text()), out)

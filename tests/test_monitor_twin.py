@@ -21,6 +21,13 @@ DESIGN = BridgeParams.case_study()
 TRUTH = DESIGN.replace(eta_b=DESIGN.eta_b * 1.3, ce_b=DESIGN.ce_b * 0.8,
                        A1=DESIGN.A1 * 1.1, EbIb=DESIGN.EbIb * 1.04)
 FRACTIONS = (0.45, 0.6, 0.72, 0.85)
+#: [s] deadlines against a hang, not measurements; each wait returns as soon as it holds.
+#: A recalibration is CPU work in the monitor's worker (a few seconds idle): with 8 CPU
+#: burners one took more than the 60 s and 90 s these waits had
+HANG_S = 120  # DDS matching, a latched message, a /diagnostics publication
+CALIBRATION_HANG_S = 900  # one recalibration
+#: the end-to-end run: 600 bridge seconds at 50x real time, two recalibrations
+RUN_HANG_S = 1800
 KEYS = ('twin_critical_wind_m_per_s', 'twin_band_low_m_per_s', 'twin_band_high_m_per_s',
         'twin_fold_wind_m_per_s', 'twin_mode', 'twin_bifurcation')
 
@@ -81,7 +88,7 @@ def test_monitor_publishes_the_twin_beside_the_data_and_warns_on_the_earlier(
     twins, diags = lis.twins, lis.diags
     try:
         assert spin_until(ex, lambda: mon.twin.stations is not None and len(twins) >= 1,
-                          timeout=20), (mon.twin.stations_why, twins)
+                          timeout=HANG_S), (mon.twin.stations_why, twins)
         first = json.loads(twins[-1])  # latched before any window: why there is none
         assert first['schema'] == 'bridge-sim-twin/1' and first['forecast'] is None
         assert 'no window' in first['reason']
@@ -91,10 +98,11 @@ def test_monitor_publishes_the_twin_beside_the_data_and_warns_on_the_earlier(
         for k, w in enumerate(windows):  # as _poll hands each identified window on
             mon.outlook = mon.live.accept(w)
             mon.twin.window_done(None, w, mon.live.windows, w.wind_m_per_s)
-            assert spin_until(ex, lambda n=k + 1: len(docs) == n, timeout=60), mon.twin.doc
+            assert spin_until(ex, lambda n=k + 1: len(docs) == n,
+                              timeout=CALIBRATION_HANG_S), mon.twin.doc
         assert spin_until(ex, lambda: len(twins) >= 5 and any(
             'twin_critical_wind_m_per_s' in v for d in diags
-            for v in diagnostics_values(d).values()), timeout=20)
+            for v in diagnostics_values(d).values()), timeout=HANG_S)
     finally:
         lis.stop()
         mon.close()
@@ -166,8 +174,9 @@ def test_without_station_positions_the_twin_goes_on_and_says_so(ros_context, des
         for w in windows:
             mon.outlook = mon.live.accept(w)
             mon.twin.window_done(None, w, mon.live.windows, w.wind_m_per_s)
+        # three windows: three recalibrations in turn
         assert spin_until(ex, lambda: docs and docs[-1]['calibrated_windows'] == 3,
-                          timeout=90), docs[-1:] or mon.twin.doc
+                          timeout=3 * CALIBRATION_HANG_S), docs[-1:] or mon.twin.doc
     finally:
         mon.close()
         mon.destroy_node()
@@ -203,7 +212,7 @@ def test_a_bad_config_is_one_line_before_any_work(domain_id, tmp_path, monkeypat
         for dry in ('1', ''):  # BRIDGE_SIM_CHECK_ONLY parity: the same line, dry and real
             monkeypatch.setenv(CHECK_ONLY_ENV, dry)
             res = run_cli('monitor', '--json', str(out), '--duration', '30', *given,
-                          timeout=60)
+                          timeout=HANG_S)
             err = [ln for ln in res.stderr.splitlines() if ': error: ' in ln]
             assert res.returncode == 2 and len(err) == 1, res.stderr[-2000:]
             assert f'{flag}: ' in err[0] and want in err[0], err
@@ -277,10 +286,10 @@ def test_monitor_with_config_beside_a_simulated_bridge_publishes_its_twin(ros_co
         def tick():  # the second wind once a window is identified at the first
             wind.publish(Float64(data=winds[min(len(mon.live.windows), 1)]))
             return mon.twin.recalibrations >= 2 and json.loads(twins[-1])['windows'] >= 2
-        assert spin_until(ex, tick, timeout=400), (mon.live.notes, mon.twin.doc)
+        assert spin_until(ex, tick, timeout=RUN_HANG_S), (mon.live.notes, mon.twin.doc)
         assert spin_until(ex, lambda: any('twin_windows' in v for d in diags[-3:]
                                           for v in diagnostics_values(d).values()),
-                          timeout=10)
+                          timeout=HANG_S)
     finally:
         lis.stop()
         mon.close()

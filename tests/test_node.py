@@ -13,6 +13,14 @@ from support.ros import Listener, spin_until
 
 pytestmark = pytest.mark.ros
 
+#: [s] deadlines on waits for what a node does at once (a match, a rejection, a few ticks,
+#: a service reply): against a hang, not a measurement; a loaded machine (8 CPU burners)
+#: took longer than the 5 s these waits had. Each wait returns as soon as it holds.
+HANG_S = 120
+#: [s] ... and on 3000 bridge seconds asked at 3000x real time (one wall second idle):
+#: a loaded node falls behind real time (the physics unchanged, the bridge time lags)
+LONG_HANG_S = 600
+
 
 class BridgeListener(Listener):
     """A plain rclpy node subscribed to what the bridge publishes, with a wind publisher;
@@ -78,7 +86,7 @@ def test_gallops_to_a_plus_above_uc(ros_context):
     node, lis, ex = make(ros_context, real_time_factor=3000.0, initial_wind_speed=39.0,
                          initial_amplitude=1.6)
     assert spin_until(ex, lambda: lis.data['diag'] and
-                      float(lis.last_diag()['sim_time [s]']) > 3000.0, timeout=90)
+                      float(lis.last_diag()['sim_time [s]']) > 3000.0, timeout=LONG_HANG_S)
     steady = lis.data['steady'][-1]
     assert steady == pytest.approx(node.rt.msm.a_plus(node.rt.sim.u) * 195.0, rel=1e-9)
     # issue target: within 1 % of a+ (measured ~0.2 %, the FD-vs-MSM gap of Fig. 5d)
@@ -95,7 +103,7 @@ def test_decays_below_u_star(ros_context):
     node, lis, ex = make(ros_context, real_time_factor=3000.0, initial_wind_speed=20.0,
                          initial_amplitude=1.5)
     assert spin_until(ex, lambda: lis.data['diag'] and
-                      float(lis.last_diag()['sim_time [s]']) > 3000.0, timeout=90)
+                      float(lis.last_diag()['sim_time [s]']) > 3000.0, timeout=LONG_HANG_S)
     assert lis.data['modal'][-1] < 0.05 * 1.5
     assert lis.data['steady'][-1] == 0.0
     d = lis.last_diag()
@@ -109,19 +117,19 @@ def test_decays_below_u_star(ros_context):
 def test_bad_wind_rejected_node_keeps_publishing(ros_context, executor):
     node, lis, ex = make(ros_context, executor=executor, real_time_factor=10.0,
                          initial_wind_speed=30.0)
-    assert spin_until(ex, lambda: lis.wind.get_subscription_count() > 0, timeout=5)
+    assert spin_until(ex, lambda: lis.wind.get_subscription_count() > 0, timeout=HANG_S)
     for bad in (float('nan'), float('inf'), -5.0, 1e6):
         lis.send_wind(bad)
-    assert spin_until(ex, lambda: node.rt.rejected == 4, timeout=5)
+    assert spin_until(ex, lambda: node.rt.rejected == 4, timeout=HANG_S)
     assert node.rt.wind == 30.0  # the last valid wind is kept
     n = len(lis.data['modal'])
-    spin_until(ex, lambda: len(lis.data['modal']) > n + 10, timeout=5)
+    spin_until(ex, lambda: len(lis.data['modal']) > n + 10, timeout=HANG_S)
     assert len(lis.data['modal']) > n + 10
     assert all(math.isfinite(v) for v in lis.data['modal'])
     lis.send_wind(36.0)
-    assert spin_until(ex, lambda: node.rt.wind == 36.0, timeout=5)
+    assert spin_until(ex, lambda: node.rt.wind == 36.0, timeout=HANG_S)
     assert spin_until(ex, lambda: lis.data['diag'] and
-                      lis.last_diag()['rejected_wind'] == '4', timeout=5)
+                      lis.last_diag()['rejected_wind'] == '4', timeout=HANG_S)
     node.close()
 
 
@@ -137,7 +145,7 @@ def test_parameters_refused_with_reason(ros_context, executor):
     res = node.set_parameters([Parameter('real_time_factor', value=50.0)])
     assert res[0].successful and node.pacer.real_time_factor == 50.0
     n = len(lis.data['modal'])
-    assert spin_until(ex, lambda: len(lis.data['modal']) > n + 3, timeout=5)
+    assert spin_until(ex, lambda: len(lis.data['modal']) > n + 3, timeout=HANG_S)
     node.close()
 
 
@@ -154,10 +162,19 @@ def test_bad_config_file_is_a_clear_error(ros_context, tmp_path):
 
 
 def _call(ex, client, req):
-    assert client.wait_for_service(timeout_sec=5)
+    assert client.wait_for_service(timeout_sec=HANG_S)
     fut = client.call_async(req)
-    assert spin_until(ex, fut.done, timeout=5)
+    assert spin_until(ex, fut.done, timeout=HANG_S)
     return fut.result()
+
+
+def _clock_stamps(lis) -> list[float]:
+    return [c.clock.sec + 1e-9 * c.clock.nanosec for c in lis.data['clock']]
+
+
+def _clock_span(lis) -> float:
+    stamps = _clock_stamps(lis)
+    return stamps[-1] - stamps[0] if stamps else 0.0
 
 
 @pytest.mark.parametrize('executor', EXECUTORS)
@@ -166,25 +183,30 @@ def test_reset_pause_and_clock(ros_context, executor):
 
     node, lis, ex = make(ros_context, executor=executor, real_time_factor=500.0,
                          initial_wind_speed=39.0, publish_clock=True, initial_amplitude=0.5)
-    assert spin_until(ex, lambda: node.rt.sim_time_s > 300, timeout=10)
+    # past 300 bridge seconds, and the listener has heard /clock advance over 200 of them
+    # (it hears /clock only once DDS has matched it: ~0.2 s of wall time idle, 100
+    # bridge seconds at this factor, seconds under load, when a fixed 300 was too few)
+    assert spin_until(ex, lambda: node.rt.sim_time_s > 300 and _clock_span(lis) > 200,
+                      timeout=HANG_S)
     pause = lis.node.create_client(SetBool, '/bridge_sim/pause')
     reset = lis.node.create_client(Trigger, '/bridge_sim/reset')
     assert _call(ex, pause, SetBool.Request(data=True)).success
     t_paused, ticks = node.rt.sim_time_s, node.ticks
-    assert spin_until(ex, lambda: node.ticks > ticks + 10, timeout=5)  # ten ticks paused
+    assert spin_until(ex, lambda: node.ticks > ticks + 10, timeout=HANG_S)  # ten ticks paused
     assert node.rt.sim_time_s == t_paused
     # reset while paused: the deck is back at the initial condition exactly
     assert _call(ex, reset, Trigger.Request()).success
     assert node.rt.modal_amplitude() * 195.0 == pytest.approx(0.5, rel=1e-9)
+    held = _clock_stamps(lis)[-1]
     assert _call(ex, pause, SetBool.Request(data=False)).success
-    assert spin_until(ex, lambda: node.rt.sim_time_s > t_paused + 10, timeout=5)
+    assert spin_until(ex, lambda: node.rt.sim_time_s > t_paused + 10 and
+                      _clock_stamps(lis)[-1] > held, timeout=HANG_S)
     # /clock: epoch-anchored (viewers need 1990-2100), never going back (held while
     # paused, and a reset restarts the state, not the clock), advancing while running
-    stamps = [c.clock.sec + 1e-9 * c.clock.nanosec for c in lis.data['clock']]
+    # (over 200 s before the pause, and again after it)
+    stamps = _clock_stamps(lis)
     assert len(stamps) > 10 and np.all(np.diff(stamps) >= 0)
-    # the node ran past 310 s; the listener hears /clock only once DDS has matched it
-    # (up to ~0.2 s of wall time, 100 bridge seconds at this factor), so > 200 s
-    assert stamps[-1] - stamps[0] > 200
+    assert stamps[-1] - stamps[0] > 200 and stamps[-1] > held
     assert 1.6e9 < stamps[0] < 4.1e9
     node.close()
 
@@ -196,12 +218,12 @@ def test_divergence_stops_and_waits_for_reset(ros_context):
     # stability limit, so refused unless allow_coarse_time_step is set
     node, lis, ex = make(ros_context, real_time_factor=50.0, initial_wind_speed=45.0,
                          time_step=2.0, initial_amplitude=10.0, allow_coarse_time_step=True)
-    assert spin_until(ex, lambda: node.rt.diverged, timeout=10)
+    assert spin_until(ex, lambda: node.rt.diverged, timeout=HANG_S)
     assert spin_until(ex, lambda: lis.data['diag'] and
-                      lis.last_diag()['status'] == 'diverged', timeout=5)
+                      lis.last_diag()['status'] == 'diverged', timeout=HANG_S)
     assert 'time step' in lis.last_diag()['error']
     n, ticks = len(lis.data['modal']), node.ticks
-    assert spin_until(ex, lambda: node.ticks > ticks + 10, timeout=5)
+    assert spin_until(ex, lambda: node.ticks > ticks + 10, timeout=HANG_S)
     assert len(lis.data['modal']) == n  # no deck data in ten ticks while stopped, never NaN
     assert all(math.isfinite(v) for v in lis.data['modal'])
     reset = lis.node.create_client(Trigger, '/bridge_sim/reset')
@@ -215,12 +237,13 @@ def test_namespaced_nodes_do_not_interfere(ros_context):
     b, lb, ex2 = make(ros_context, ns='/b2', initial_wind_speed=20.0, real_time_factor=100.0)
     for n in (b, lb.node):
         ex.add_node(n)
-    assert spin_until(ex, lambda: la.wind.get_subscription_count() == 1, timeout=5)
+    assert spin_until(ex, lambda: la.wind.get_subscription_count() == 1, timeout=HANG_S)
     la.send_wind(39.0)
-    assert spin_until(ex, lambda: a.rt.wind == 39.0, timeout=5)
+    assert spin_until(ex, lambda: a.rt.wind == 39.0, timeout=HANG_S)
     ticks = b.ticks  # b keeps running and publishing on its own wind
     n = len(lb.data['modal'])
-    assert spin_until(ex, lambda: b.ticks > ticks + 10 and len(lb.data['modal']) > n, timeout=5)
+    assert spin_until(ex, lambda: b.ticks > ticks + 10 and len(lb.data['modal']) > n,
+                      timeout=HANG_S)
     assert b.rt.wind == 20.0
     assert la.data['modal'] and lb.data['modal']
     a.close()
@@ -246,18 +269,18 @@ def test_processes_run_wind_flood_and_sigterm(subprocess_env, ros_context, execu
         ex = SingleThreadedExecutor(context=ros_context)
         ex.add_node(lis.node)
         assert spin_until(ex, lambda: lis.data['diag'] and
-                          lis.last_diag()['wind_speed [m/s]'] == '37.5', timeout=30)
+                          lis.last_diag()['wind_speed [m/s]'] == '37.5', timeout=HANG_S)
         # under the 1 kHz wind flood the node keeps publishing new states and rejects
         # nothing (the rate it sustains under the flood is a benchmark figure:
         # benchmarks/bench_node.py)
         n0 = len(lis.data['modal'])
-        assert spin_until(ex, lambda: len(lis.data['modal']) > n0 + 50, timeout=30)
+        assert spin_until(ex, lambda: len(lis.data['modal']) > n0 + 50, timeout=HANG_S)
         assert lis.last_diag()['rejected_wind'] == '0'
     finally:
         wind.send_signal(signal.SIGINT)
         node.send_signal(signal.SIGTERM)
-        out_node, _ = node.communicate(timeout=20)
-        wind.communicate(timeout=20)
+        out_node, _ = node.communicate(timeout=HANG_S)
+        wind.communicate(timeout=HANG_S)
     assert node.returncode == 130, out_node  # the signal rule (docs/hardening.md)
     assert 'Traceback' not in out_node
 
@@ -301,11 +324,11 @@ def test_beyond_single_mode_theory_stops_the_prediction(ros_context):
     # 55 m/s is past the symmetric modes' Uc (51.5 and 54.2 m/s): the one-mode MSM no
     # longer describes the FD model, so msm/* pause and the node says why
     node, lis, ex = make(ros_context, real_time_factor=50.0, initial_wind_speed=55.0)
-    assert spin_until(ex, lambda: len(lis.data['modal']) > 10, timeout=10)
+    assert spin_until(ex, lambda: len(lis.data['modal']) > 10, timeout=HANG_S)
     assert lis.data['msm'] == [] and lis.data['steady'] == []
-    assert spin_until(ex, lambda: lis.data['diag'], timeout=5)
+    assert spin_until(ex, lambda: lis.data['diag'], timeout=HANG_S)
     d = lis.last_diag()
     assert d['regime'] == 'beyond single-mode theory' and d['level'] == 1
     lis.send_wind(39.0)
-    assert spin_until(ex, lambda: lis.data['msm'], timeout=5)
+    assert spin_until(ex, lambda: lis.data['msm'], timeout=HANG_S)
     node.close()

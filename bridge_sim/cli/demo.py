@@ -32,6 +32,7 @@ from pathlib import Path
 from bridge_sim.cli import common as C
 from bridge_sim.cli.demo_report import (
     Collector,
+    Watchdog,
     _amp,
     hysteresis_report,
     new_bag,
@@ -218,10 +219,14 @@ def run_demo(args, rtf: float, out: Path, stop: C.StopSignals) -> dict:
             ros.spin(until=lambda: stop.stopped or wind.pub.get_subscription_count() > 0,
                      timeout_s=10.0)
             wind.start()
+            watch = Watchdog()
 
             def finished() -> bool:
-                if run_over(stop, rt, t_wall + 30 + 3 * prof.duration / rtf):
+                if run_over(stop, rt):
                     return True
+                watch.check((min(rt.sim_time_s, prof.duration), wind.done),
+                            lambda: f'bridge time {rt.sim_time_s:.0f} of '
+                                    f'{prof.duration:.0f} s')
                 if collector.t:
                     progress.maybe(lambda: f'  t = {rt.sim_time_s:7.0f}/{prof.duration:.0f} '
                                    f's  wind {rt.wind:5.1f} m/s  deck '

@@ -24,13 +24,15 @@ its band and the operating point; the report sets both against the truth.
 """
 from __future__ import annotations
 
-import math
 import os
 import random
 import signal
 import time
 from dataclasses import dataclass
 from pathlib import Path
+
+# no progress (bridge time, windows) for STALL_S wall seconds ends a run
+from bridge_sim.cli.demo_report import STALL_S
 
 FRACTIONS = (0.45, 0.55, 0.65, 0.75, 0.85)  # of the MSM Uc
 HOLD_S = 3600.0     # bridge seconds per step (--step-hold)
@@ -39,7 +41,6 @@ GUARD_S = 60.0      # and its end: a wind reading is stamped on arrival (the nex
 N_INTERVALS = 32    # FD grid: 0.1 % off the N = 128 Hopf wind, four times faster
 TURBULENCE = 0.1
 PUBLISH_RATE = 10.0  # Hz: the deck is not what this demo shows; fewer, longer ticks
-STALL_S = 120.0     # wall seconds without progress (bridge time, windows) that end a run
 
 
 def truth(params):
@@ -174,8 +175,7 @@ def _monitor_node(ros, plan: Plan, node, on_update, design_file: Path, on_twin=N
 
 def _drive(ros, plan: Plan, node, windows: Windows, stop) -> None:
     """Start the wind, run the bridge through the steps, until every window is in."""
-    from bridge_sim.cli.demo_report import run_over
-    from bridge_sim.errors import CliError
+    from bridge_sim.cli.demo_report import Watchdog, run_over
     from bridge_sim.ros.wind_publisher import WindPublisher
 
     prof = plan.profile
@@ -188,26 +188,19 @@ def _drive(ros, plan: Plan, node, windows: Windows, stop) -> None:
     wind.start()
     node.loop.pause(False)
     rt = node.rt
-    seen = [None, time.monotonic()]  # (bridge time, windows) last seen, and when
+    watch = Watchdog(STALL_S)
 
     def finished() -> bool:
-        # a watchdog on progress, not on the wall clock: a loaded machine runs slower
-        # (the bridge on bridge time gives the same figures), a stuck one stops advancing
-        # (bridge time past the profile's end is no progress: the windows are then due)
-        now = (min(rt.sim_time_s, prof.duration), len(windows.rows))
-        if now != seen[0]:
-            seen[:] = [now, time.monotonic()]
-        if run_over(stop, rt, math.inf):
+        if run_over(stop, rt):
             return True
+        # bridge time past the profile's end is no progress: the windows are then due
+        watch.check((min(rt.sim_time_s, prof.duration), len(windows.rows)),
+                    lambda: f'bridge time {rt.sim_time_s:.0f} of {prof.duration:.0f} s, '
+                            f'{len(windows.rows)} of {len(FRACTIONS)} windows')
         if rt.sim_time_s >= prof.duration and not node.loop.paused:
             # the steps are over: the bridge waits for the last windows (the worker also
             # recalibrates the twin), so the bag ends with the steps at any speed
             node.loop.pause(True)
-        if time.monotonic() > seen[1] + STALL_S:
-            raise CliError(f'the demo made no progress in {STALL_S:.0f} s (bridge time '
-                           f'{rt.sim_time_s:.0f} of {prof.duration:.0f} s, '
-                           f'{len(windows.rows)} of {len(FRACTIONS)} windows): the machine '
-                           'may be overloaded, or the monitor stuck')
         return wind.done and rt.sim_time_s >= prof.duration and \
             len(windows.rows) >= len(FRACTIONS)
 

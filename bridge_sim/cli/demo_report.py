@@ -8,22 +8,46 @@ from pathlib import Path
 
 from bridge_sim.cli import common as C
 
+#: wall seconds without progress that end a demo: a guard against a stuck run, not a
+#: pace (a loaded machine runs the bridge slower, on bridge time: the same figures)
+STALL_S = 120.0
 
-def run_over(stop, rt, deadline: float) -> bool:
-    """True once ``stop`` has a signal; CliError if the integration diverged or the wall
-    clock (monotonic) passed ``deadline``: the checks every demo loop starts with."""
-    import time
 
+def run_over(stop, rt) -> bool:
+    """True once ``stop`` has a signal; CliError if the integration diverged: the checks
+    every demo loop starts with (with a ``Watchdog`` on its progress)."""
     from bridge_sim.errors import CliError
 
     if stop.stopped:
         return True
     if rt.diverged:
         raise CliError(f'the integration diverged: {rt.error}')
-    if time.monotonic() > deadline:
-        raise CliError('the demo did not finish in time: the machine may be overloaded '
-                       '(try a lower --real-time-factor)')
     return False
+
+
+class Watchdog:
+    """A demo's guard on progress, not on the wall clock: ``check(progress, what)`` with
+    any value that changes while the run advances (bridge time capped at the profile's
+    end, windows in, ...) raises CliError once it has not changed for ``stall_s`` wall
+    seconds, naming ``what()`` (where the run stands). A deadline on the whole run's wall
+    time failed the turbulent demo on a loaded machine that was only slower."""
+
+    def __init__(self, stall_s: float = STALL_S, clock=None):
+        import time
+
+        self.stall_s = float(stall_s)
+        self._clock = clock or time.monotonic
+        self._seen = (object(), self._clock())
+
+    def check(self, progress, what) -> None:
+        from bridge_sim.errors import CliError
+
+        now = self._clock()
+        if progress != self._seen[0]:
+            self._seen = (progress, now)
+        elif now - self._seen[1] > self.stall_s:
+            raise CliError(f'the demo made no progress in {self.stall_s:.0f} s ({what()}): '
+                           'the machine may be overloaded, or the run stuck')
 
 
 def new_bag(out: Path, prefix: str, args):
