@@ -27,6 +27,7 @@ from __future__ import annotations
 import os
 import random
 import signal
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -250,9 +251,8 @@ def run_early_warning(args, rtf: float, out: Path, stop) -> dict:
             node = _bridge_node(ros, plan, bag, args.turbulence_seed, truth_file)
             mon = _monitor_node(ros, plan, node, windows, design_file, twins)
             _drive(ros, plan, node, windows, stop)
-            if not stop.stopped:  # the last window's recalibration (a second or two)
-                ros.spin(until=lambda: stop.stopped or (mon.twin.idle and len(
-                    twins.rows) >= len(windows.rows)), timeout_s=STALL_S)
+            if not stop.stopped:
+                _last_recalibration(ros, mon, windows, twins, stop)
             achieved = node.rt.sim_time_s / max(time.monotonic() - t_wall, 1e-9)
         finally:
             if mon is not None:
@@ -270,6 +270,32 @@ def run_early_warning(args, rtf: float, out: Path, stop) -> dict:
     rep['twin'] = twin_report(plan, twins.rows, design_file, truth_file)
     rep['warning_from'] = warning_sources(rep)
     return rep
+
+
+def _last_recalibration(ros, mon, windows, twins, stop) -> None:
+    """Wait for the last window's recalibration: a second or two idle, minutes on a loaded
+    machine (CPU work in the monitor's worker, bounded by its samples), so no deadline
+    while it runs; the run went on after STALL_S with the last recalibration missing from
+    the report, silently. Once the worker is idle, a row still missing after STALL_S is
+    said and left out."""
+    idle_since = [None]
+
+    def done() -> bool:
+        if stop.stopped:
+            return True
+        if not mon.twin.idle:
+            idle_since[0] = None
+            return False
+        if len(twins.rows) >= len(windows.rows):
+            return True
+        idle_since[0] = idle_since[0] or time.monotonic()
+        return time.monotonic() - idle_since[0] > STALL_S
+
+    ros.spin(until=done)
+    if not stop.stopped and len(twins.rows) < len(windows.rows):
+        print(f'bridge-sim demo: {len(windows.rows) - len(twins.rows)} recalibration(s) '
+              f'did not come back; the report has {len(twins.rows)} of '
+              f'{len(windows.rows)}', file=sys.stderr, flush=True)
 
 
 def twin_report(plan: Plan, rows: list, design_file: Path, truth_file: Path) -> dict:
