@@ -233,9 +233,9 @@ def _numbers(cells, delim: str):
 
 def _unquoted(text: str) -> str:
     """A cell without the quotes around it ('"0.123"': some exporters quote every cell).
-    Quotes are not CSV syntax in the data rows (the readers take them as text): one
-    stray '"' opened a field that ran to the next quote, and 2299 rows of 2400 were
-    read as '1 row(s) with a number of fields other than the header's', silently."""
+    Quotes are CSV syntax within a line (a quoted cell may hold the delimiter), never
+    across lines: one stray '"' opened a field that ran to the next quote, and 2299 rows
+    of 2400 were read as '1 row(s) with a number of fields other than the header's'."""
     t = text.strip()
     return t[1:-1].strip() if len(t) >= 2 and t[0] == t[-1] == '"' else t
 
@@ -260,7 +260,8 @@ def _parse_python(text, first_row: int, delim: str, names, time_column: str):
     width = len(names)
     lines = text.splitlines()[first_row:]
     rows, skipped = [], 0
-    for r in csv.reader(lines, delimiter=delim, quoting=csv.QUOTE_NONE):
+    for line in lines:  # each line on its own: a quote never opens a field past its end
+        r = next(csv.reader((line,), delimiter=delim), [])
         if not r or (len(r) == 1 and not r[0].strip()):
             continue
         if len(r) != width:
@@ -382,6 +383,16 @@ def _iso_ns(cells):
     return out
 
 
+def _holds_line_end(col) -> bool:
+    """Whether a text column of a pyarrow table has a cell with a line end in it."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    if not (pa.types.is_string(col.type) or pa.types.is_large_string(col.type)):
+        return False
+    return bool(pc.any(pc.match_substring_regex(col, '[\r\n]')).as_py())
+
+
 def _parse_arrow(p: Path, text: str, first_row: int, delim: str, names,
                  time_column: str):
     """As ``_parse_python``, by pyarrow; a column pyarrow cannot type as numbers (some
@@ -390,9 +401,12 @@ def _parse_arrow(p: Path, text: str, first_row: int, delim: str, names,
     from pyarrow import csv as pacsv
 
     skipped = [0]
+    spanned = []  # a quoted field that ran past its line's end (a stray quote)
 
     def on_invalid(row):
         skipped[0] += 1
+        if '\n' in (row.text or '') or '\r' in (row.text or ''):
+            spanned.append(row.number)
         return 'skip'
 
     try:
@@ -401,12 +415,16 @@ def _parse_arrow(p: Path, text: str, first_row: int, delim: str, names,
             read_options=pacsv.ReadOptions(skip_rows=first_row, column_names=list(names),
                                            block_size=1 << 24),
             parse_options=pacsv.ParseOptions(delimiter=delim, invalid_row_handler=on_invalid,
-                                             ignore_empty_lines=True, quote_char=False),
+                                             ignore_empty_lines=True),
             convert_options=pacsv.ConvertOptions(null_values=list(NULLS),
                                                  strings_can_be_null=True,
                                                  column_types={time_column: pa.string()}))
     except (pa.ArrowInvalid, pa.ArrowException) as exc:
         raise IdentificationError(f'{p}: cannot read it as CSV ({exc})') from None
+    if spanned or any(_holds_line_end(table.column(j)) for j in range(table.num_columns)):
+        # pyarrow lets a quote open a field across lines (a skipped row, or rows merged
+        # into one cell); the csv module, line by line, keeps the quote to its own row
+        return _parse_python(text, first_row, delim, names, time_column)
     cols, bad, commas = [], {}, []
     for j, name in enumerate(names):
         col = table.column(j)

@@ -256,9 +256,14 @@ CSV_RULES = {
     'time_iso8601_leap_second': (lambda c: _time(c, _iso_leap), 'note:'),
     'cell_digit_groups': (lambda c: _cells(c, 2, FEW, '0.0_01'), 'note:mid'),
     # one stray quote opened a field that ran to the end of the file: 2299 rows lost as
-    # '1 row(s) ... skipped'; quotes are not syntax in the data rows (a quoted cell is
-    # read unquoted)
-    'cell_stray_quote': (lambda c: _cells(c, 2, [101], '"' + c.rows[101][2]), 'note:mid'),
+    # '1 row(s) ... skipped'; quotes are CSV syntax within a line only, so the stray one
+    # takes its own row (the rest of its line is one field: a row of the wrong width)
+    'cell_stray_quote': (lambda c: _cells(c, 2, [101], '"' + c.rows[101][2]),
+                         'note:1 row(s)'),
+    # two stray quotes 100 rows apart: pyarrow joined the rows between into one cell
+    'cell_two_stray_quotes': (lambda c: _cells(_cells(c, 2, [101], '"' + c.rows[101][2]),
+                                               2, [201], '"' + c.rows[201][2]),
+                              'note:2 row(s)'),
     'cell_every_cell_quoted': (lambda c: _quoted(c), 'same'),
     'cell_other_script_digits': (lambda c: _cells(c, 2, FEW, '\u0660.\u0660\u0661'),
                                  'note:mid'),
