@@ -156,6 +156,22 @@ def parameters_fallback(exc: BaseException, params):
     return SetParametersResult(successful=False, reason=f'refused: {describe(exc)}')
 
 
+def parameter_request_fallback(exc: BaseException, request, response):
+    """A parameter service's answer to a request its callback failed on: every parameter
+    of a set not answered yet refused with the reason; a get, list or describe answered
+    with what it had (rclpy answers a name it does not know with nothing, too)."""
+    from rcl_interfaces.msg import SetParametersResult
+
+    reason = f'refused: {describe(exc)}'
+    if hasattr(response, 'results'):  # SetParameters: one result a parameter, in order
+        missing = len(request.parameters) - len(response.results)
+        response.results.extend(SetParametersResult(successful=False, reason=reason)
+                                for _ in range(max(0, missing)))
+    elif isinstance(getattr(response, 'result', None), SetParametersResult):
+        response.result = SetParametersResult(successful=False, reason=reason)
+    return response
+
+
 #: requests a node's parameter services hold for it [per service], as its other services
 #: (rclpy's qos_profile_services_default); rclpy's own parameter services hold 1000
 SERVICE_DEPTH = 10
@@ -192,6 +208,39 @@ def parameter_services(node, depth: int = SERVICE_DEPTH):
     # rclpy's QoS): its callbacks, served with the bounded QoS
     service = ParameterService.__new__(ParameterService)
     service._node_weak_ref = weakref.ref(node)
+    # rclpy's callbacks raise on what a peer can send (a ParameterValue type 99: a
+    # ValueError out of Parameter.from_parameter_msg): rclpy's executor then printed a
+    # FATAL line with a traceback and the peer never had an answer. Guarded: counted on
+    # the node's guard (its /diagnostics) once it has one, answered with a refusal.
+    own = PeerGuard(node.get_logger(), alive=node.context.ok)
+
+    def guarded(suffix, callback):
+        def checked(request, response):
+            if suffix.startswith('set_') and any(not p.name for p in request.parameters):
+                # rclpy sets (declares) a parameter named '' on a node that allows no
+                # undeclared ones; a name with a NUL arrives cut there ('\x00...': '')
+                raise ValueError('a parameter name cannot be empty (a name with a NUL '
+                                 'is cut there)')
+            return callback(request, response)
+
+        def serve(request, response):
+            guard = getattr(node, 'guard', None)
+            guard = guard if isinstance(guard, PeerGuard) else own
+            return guard.wrap(f'parameters ({suffix})', checked,
+                              parameter_request_fallback)(request, response)
+        if suffix != 'set_parameters':
+            return serve
+
+        def set_each(request, response):
+            # each parameter of a SetParameters on its own, as rclpy does: one that fails
+            # is refused and the others are still set
+            for param in request.parameters:
+                one = SetParameters.Response()
+                serve(SetParameters.Request(parameters=[param]), one)
+                response.results.extend(one.results)
+            return response
+        return set_each
+
     for srv, suffix, callback in (
             (DescribeParameters, 'describe_parameters', service._describe_parameters_callback),
             (GetParameters, 'get_parameters', service._get_parameters_callback),
@@ -201,5 +250,7 @@ def parameter_services(node, depth: int = SERVICE_DEPTH):
             (SetParameters, 'set_parameters', service._set_parameters_callback),
             (SetParametersAtomically, 'set_parameters_atomically',
              service._set_parameters_atomically_callback)):
-        node.create_service(srv, f'{node.get_name()}/{suffix}', callback, qos_profile=qos)
+        node.create_service(srv, f'{node.get_name()}/{suffix}', guarded(suffix, callback),
+                            qos_profile=qos)
+    service.guard = own
     return service
