@@ -5,7 +5,8 @@ NUL, which arrives cut there). Real rclpy and DDS: the peer is another participa
 What was seen against a live `bridge-sim run`: type 99 in a set_parameters raised
 ValueError out of rclpy's ``Parameter.from_parameter_msg``; rclpy's executor printed a
 FATAL line with the traceback and the peer had no answer. A name '' was accepted and set
-on a node that allows no undeclared parameters (rclpy declared it)."""
+on a node that allows no undeclared parameters (rclpy declared it). rcl's own
+~/get_type_description service logged a peer's malformed type hash raw, 100 kB a line."""
 from __future__ import annotations
 
 import pytest
@@ -87,6 +88,12 @@ def test_parameter_requests_rclpy_fails_on_are_refused_counted_and_answered(ros_
         assert param in names.result.names and '' not in names.result.names
         assert not node.has_parameter('')
         assert guard.total >= 6, guard.counts
+        # rcl's ~/get_type_description logged a peer's malformed hash raw (100 kB a line,
+        # unlimited): off on our nodes (guard.no_type_description); the parameter
+        # services, announced with it, are there
+        services = dict(peer.get_service_names_and_types())
+        assert f'/{name}/list_parameters' in services
+        assert f'/{name}/get_type_description' not in services, sorted(services)
     finally:
         peer.destroy_node()
         rclpy.try_shutdown(context=peer_ctx)

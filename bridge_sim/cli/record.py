@@ -220,10 +220,10 @@ def main(args) -> int:
             import rclpy
 
             overrides = [Parameter('use_sim_time', value=True)] if args.use_sim_time else []
-            from bridge_sim.ros.guard import parameter_services
+            from bridge_sim.ros.guard import no_type_description, parameter_services
 
             node = ros.add(rclpy.create_node('bridge_recorder', context=ros.context,
-                                             parameter_overrides=overrides,
+                                             parameter_overrides=no_type_description(overrides),
                                              start_parameter_services=False))
             node._parameter_service = parameter_services(node)  # bounded (guard.py)
             recorder = Recorder(

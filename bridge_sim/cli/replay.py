@@ -118,9 +118,10 @@ def _replay(args, fox) -> int:
     replayer = None
     with StopSignals(lambda: replayer and replayer.stop()) as stop, \
             RosSession(getattr(args, 'ros_args', []), prog='bridge-sim-replay') as ros:
-        from bridge_sim.ros.guard import parameter_services
+        from bridge_sim.ros.guard import no_type_description, parameter_services
 
         node = ros.add(rclpy.create_node('bridge_replay', context=ros.context,
+                                         parameter_overrides=no_type_description(),
                                          start_parameter_services=False))
         node._parameter_service = parameter_services(node)  # bounded (guard.py)
         replayer = Replayer(

@@ -172,6 +172,20 @@ def parameter_request_fallback(exc: BaseException, request, response):
     return response
 
 
+def no_type_description(overrides=()) -> list:
+    """``overrides`` (rclpy Parameters) with rclpy's ~/get_type_description service off,
+    for every node of ours. That service is rcl's own (C): a peer's malformed type hash
+    is logged by rcl raw, 100 kB of it per line and several lines a request, with no
+    rate limit and nothing Python can guard. Every type our nodes use is a standard ROS
+    type (std_msgs, sensor_msgs, ...), whose description every ROS installation has."""
+    from rclpy.parameter import Parameter
+
+    given = list(overrides)
+    if any(p.name == 'start_type_description_service' for p in given):
+        return given
+    return [*given, Parameter('start_type_description_service', value=False)]
+
+
 #: requests a node's parameter services hold for it [per service], as its other services
 #: (rclpy's qos_profile_services_default); rclpy's own parameter services hold 1000
 SERVICE_DEPTH = 10

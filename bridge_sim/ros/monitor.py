@@ -71,7 +71,13 @@ from bridge_sim.identification import IdentificationError
 from bridge_sim.identification.live import SlidingWindows
 from bridge_sim.identification.times import span
 from bridge_sim.io.output import json_text
-from bridge_sim.ros.guard import MAX_BYTES, WIND_DEPTH, PeerGuard, parameter_services
+from bridge_sim.ros.guard import (
+    MAX_BYTES,
+    WIND_DEPTH,
+    PeerGuard,
+    no_type_description,
+    parameter_services,
+)
 from bridge_sim.sim.config import PARAMETERS as NODE_PARAMETERS
 from msgs_adapter import ros_msgs as rm
 
@@ -184,7 +190,8 @@ class MonitorNode(Node):
                  parameter_overrides=None, on_update=None, node_name='bridge_monitor',
                  on_twin=None, in_process: bool = False):
         super().__init__(node_name, context=context, namespace=namespace,
-                         cli_args=cli_args, parameter_overrides=parameter_overrides or [],
+                         cli_args=cli_args,
+                         parameter_overrides=no_type_description(parameter_overrides or []),
                          start_parameter_services=False)
         self._parameter_service = parameter_services(self)  # bounded (guard.py)
         from diagnostic_msgs.msg import DiagnosticArray

@@ -29,6 +29,7 @@ from bridge_sim.ros.guard import (
     MAX_BYTES,
     WIND_DEPTH,
     PeerGuard,
+    no_type_description,
     parameter_services,
     parameters_fallback,
     service_fallback,
@@ -65,7 +66,8 @@ class BridgeNode(Node):
     def __init__(self, *, context=None, node_name: str = 'bridge_sim',
                  namespace: str | None = None, parameter_overrides=None, sinks=(),
                  cli_args=None):
-        kw = {'context': context, 'parameter_overrides': list(parameter_overrides or []),
+        kw = {'context': context,
+              'parameter_overrides': no_type_description(parameter_overrides or []),
               'cli_args': cli_args, 'start_parameter_services': False}
         if namespace is not None:
             kw['namespace'] = namespace

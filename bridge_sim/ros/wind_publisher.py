@@ -16,7 +16,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from bridge_sim.errors import RosError
-from bridge_sim.ros.guard import parameter_services
+from bridge_sim.ros.guard import no_type_description, parameter_services
 from bridge_sim.sim import topics
 
 
@@ -34,6 +34,7 @@ class WindPublisher:
         self.prof, self.length, self.loop, self.quiet = prof, length, loop, quiet
         self.time_scale, self.follow_clock = time_scale, follow_clock
         self.node = Node('bridge_wind', namespace=namespace, context=context,
+                         parameter_overrides=no_type_description(),
                          start_parameter_services=False)
         self.node._parameter_service = parameter_services(self.node)  # bounded (guard.py)
         self.pub = self.node.create_publisher(Float64, topics.WIND, 10)
