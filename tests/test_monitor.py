@@ -127,13 +127,15 @@ def test_monitor_node_identifies_the_bridge_from_its_imu_topics(ros_context):
     wind = lis.create_publisher(Float64, 'wind/speed', 10)
     spinner.start()
     try:
-        assert spin_until(ex, lambda: len(mon.subscribed) == 3, timeout=10), mon.subscribed
+        assert spin_until(ex, lambda: len(mon.subscribed) == 3, timeout=120), mon.subscribed
         assert sorted(mon.subscribed.values()) == ['mid', 'quarter', 'three_quarter']
 
         def tick():  # the wind is a reading the monitor needs: publish it as a sensor would
             wind.publish(Float64(data=U))
             return len(modes) >= 1
-        assert spin_until(ex, tick, timeout=60), (mon.live.notes, mon.live.newest_s())
+        # a deadline against a hang: 400 bridge seconds at 50x are 8 s idle; with 8 CPU
+        # burners the node fell behind real time and had 399 s after the 60 s this had
+        assert spin_until(ex, tick, timeout=600), (mon.live.notes, mon.live.newest_s())
     finally:
         stop.set()
         spinner.join()
@@ -346,7 +348,7 @@ def test_monitor_identifies_through_lost_messages_and_warns_when_blind(ros_conte
                                 lambda m: heard.__setitem__(0, heard[0] + 1), best_effort)
     try:
         assert spin_until(ex, lambda: len(mon.subscribed) == 3 and all(
-            p.get_subscription_count() >= 2 for p in pubs), timeout=10), mon.subscribed
+            p.get_subscription_count() >= 2 for p in pubs), timeout=120), mon.subscribed
         sent = 0
         while sent < len(order):  # in bursts the monitor takes as they come
             send(sent, sent + 200)
@@ -358,7 +360,7 @@ def test_monitor_identifies_through_lost_messages_and_warns_when_blind(ros_conte
         assert spin_until(ex, lambda: diags and any(
             v.get('windows_blind') == '1' for d in diags
             for k, v in diagnostics_values(d).items() if k.startswith('bridge_sim_monitor')),
-            timeout=10)
+            timeout=120)
     finally:
         mon.close()
         mon.destroy_node()
