@@ -72,6 +72,7 @@ def test_alarm_reaches_diagnostics_and_bad_parameters_are_refused(ros_context):
     before = node.rt.monitor
     for name, value, match in [
             ('sensor_stations', [0.5, 1.5], 'strictly between 0 and 1'),
+            ('sensor_stations', [1e-320], 'from a support'),  # was a topic name error
             ('turbulence_intensity', -0.1, 'out of range'),
             ('sensor_rate', 1000.0, 'above the integrator step rate'),
             ('alarm_accel_error', 0.1, 'must be above'),

@@ -12,6 +12,10 @@ from support.ros import bridge_node
 @pytest.mark.parametrize('name, value, match', [
     ('turbulence_spectrum', 'bogus', "'kaimal' or 'von_karman'"),
     ('sensor_stations', [0.5, 1.5], 'strictly between 0 and 1'),
+    # nearer a support than STATION_MARGIN: its name (a topic) would need 320 digits
+    ('sensor_stations', [1e-320], 'from a support'),
+    # a list of strings for a list of floats (YAML's reading of 1e-5) was a KeyError
+    ('sensor_stations', ['1e-5'], 'not a list of floats'),
     ('alarm_accel_error', 0.1, 'must be above'),
 ])
 def test_dormant_monitoring_values_are_refused_at_start_up(ros_context, name, value, match):

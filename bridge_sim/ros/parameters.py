@@ -22,6 +22,8 @@ MONITORING_PARAMETERS = ('turbulence_intensity', 'turbulence_length_scale', 'tur
                          'sensor_noise_density', 'sensor_bias', 'sensor_seed',
                          'alarm_accel_warn', 'alarm_accel_error', 'alarm_window',
                          'alarm_hold')
+#: the least distance of a sensor station from a support [fraction of the span]
+STATION_MARGIN = 1e-9
 #: parameters rclpy itself declares on every node
 ROS_PARAMETERS = ('use_sim_time', 'start_type_description_service')
 #: the floating-point parameters (an integer is accepted for them)
@@ -46,6 +48,19 @@ def as_float_where_declared(plist: list[Parameter]) -> list[Parameter]:
     return [Parameter(p.name, value=float(p.value))
             if p.name in FLOAT_PARAMETERS and p.type_ == Parameter.Type.INTEGER else p
             for p in plist]
+
+
+def _kind(default) -> str:
+    """'a float', 'a list of floats (...)': what a parameter with ``default`` takes. A
+    list default had no entry: `-p sensor_stations:=[1e-5]` (YAML reads 1e-5 without a
+    point as a string) was a KeyError traceback at start."""
+    names = {'float': 'float', 'int': 'integer', 'str': 'string', 'bool': 'boolean'}
+    if isinstance(default, (list, tuple)):
+        item = names.get(type(default[0]).__name__, 'value') if default else 'value'
+        hint = (' (write each with a point, 1.0e-5 not 1e-5: YAML reads a number it cannot '
+                'take as a float as a string)') if item == 'float' else ''
+        return f'a list of {item}s{hint}'
+    return 'a ' + names.get(type(default).__name__, type(default).__name__)
 
 
 def _range_text(rng) -> str:
@@ -76,10 +91,8 @@ def declare_all(node) -> None:
                 f'parameter {name} := {str(value)[:60]!r} is invalid ({desc})') from exc
         except (InvalidParameterTypeException, TypeError, ValueError) as exc:
             value = given[name].value if name in given else default
-            kind = {'float': 'float', 'int': 'integer', 'str': 'string',
-                    'bool': 'boolean'}[type(default).__name__]
             raise RosError(
-                f'parameter {name} := {str(value)[:60]!r} is not a {kind}'
+                f'parameter {name} := {str(value)[:60]!r} is not {_kind(default)}'
                 f'{_range_text(rng)} ({desc})') from exc
     node.add_pre_set_parameters_callback(as_float_where_declared)
     for name in given:
@@ -110,11 +123,15 @@ def monitoring_config(node, params, changes: dict | None = None):
     # the values of a feature that is off are checked too, exactly as a live change
     # (issue 22): a dormant bad value is refused at start-up, not when switched on
     stations = [float(f) for f in v['sensor_stations']]
-    bad = [f for f in stations if not 0.0 < f < 1.0]
+    # a station nearer a support than STATION_MARGIN is no station (1 um of a 1 km
+    # span); its name (a topic segment) would need hundreds of digits: 1e-320 made a
+    # topic name rclpy refused (InvalidTopicNameException, from a peer's live set)
+    bad = [f for f in stations if not STATION_MARGIN <= f <= 1.0 - STATION_MARGIN]
     if bad or not stations:
         raise RosError(
             f'sensor_stations {stations[:8]} must be fractions of the span strictly '
-            'between 0 and 1 (0.5 = mid-span), at least one')
+            f'between 0 and 1 (0.5 = mid-span), at least one, each at least '
+            f'{STATION_MARGIN:g} of the span from a support')
     if v['turbulence_spectrum'] not in ('kaimal', 'von_karman'):
         raise RosError(f"turbulence_spectrum {str(v['turbulence_spectrum'])[:40]!r} "
                              "must be 'kaimal' or 'von_karman'")
