@@ -6,6 +6,7 @@ import json
 import signal
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import pytest
@@ -54,17 +55,35 @@ def test_monitor_process_beside_run_and_wind(tmp_path, subprocess_env):
                              '10', '--quiet'], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
     out, rrd = tmp_path / 'forecast.json', tmp_path / 'monitor.rrd'
+    # stopped by Ctrl-C once it has printed three windows (a bridge-time condition: a
+    # --duration in wall seconds failed whenever the loaded machine put the node behind);
+    # the deadline only guards against a hang
+    mon = subprocess.Popen(
+        [str(BIN / 'bridge-sim'), 'monitor', '--window', '300', '--hop', '100',
+         '--fmin', '0.2', '--fmax', '2', '--json', str(out), '--save', str(rrd)],
+        env=env, stdout=subprocess.PIPE, stderr=(tmp_path / 'err.txt').open('w'),
+        text=True)  # stderr to a file: a full pipe nobody reads would block it
+    guard = threading.Timer(1200, mon.kill)
+    guard.start()
     try:
-        mon = subprocess.run(
-            [str(BIN / 'bridge-sim'), 'monitor', '--window', '300', '--hop', '100',
-             '--fmin', '0.2', '--fmax', '2', '--duration', '40', '--json', str(out),
-             '--save', str(rrd)], env=env, capture_output=True, text=True, timeout=120)
+        shown = []
+        for line in mon.stdout:
+            shown.append(line)
+            if sum(ln.startswith('window ') for ln in shown) >= 3:  # a forecast needs 3
+                mon.send_signal(signal.SIGINT)
+                break
+        rest, _ = mon.communicate(timeout=120)
     finally:
+        guard.cancel()
+        if mon.poll() is None:
+            mon.kill()
         wind.send_signal(signal.SIGINT)
         node.send_signal(signal.SIGTERM)
         node.communicate(timeout=20)
         wind.communicate(timeout=20)
-    assert mon.returncode == 0, mon.stdout + mon.stderr
+    stdout, err = ''.join(shown) + rest, (tmp_path / 'err.txt').read_text()
+    assert mon.returncode == 130, stdout + err  # stopped by the signal, outputs written
+    mon = subprocess.CompletedProcess(mon.args, mon.returncode, stdout, err)
     assert 'Traceback' not in mon.stderr
     lines = [ln for ln in mon.stdout.splitlines() if ln.startswith('window ')]
     assert len(lines) >= 2 and all('wind 20.00 m/s' in ln for ln in lines), mon.stdout
