@@ -127,7 +127,6 @@ def test_the_bounded_parameter_services_answer_as_rclpys_did(ros_context, kind):
     guard.SERVICE_DEPTH): a peer on another participant lists, gets, describes, types
     and sets parameters, singly and atomically, as `ros2 param` does; a value of the
     wrong type is refused with a reason."""
-    import rclpy
     from rcl_interfaces.msg import Parameter as ParamMsg
     from rcl_interfaces.msg import ParameterType, ParameterValue
     from rcl_interfaces.srv import (
@@ -138,46 +137,14 @@ def test_the_bounded_parameter_services_answer_as_rclpys_did(ros_context, kind):
         SetParameters,
         SetParametersAtomically,
     )
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
 
-    from bridge_sim.physics.wind.profiles import constant
-    from bridge_sim.ros.monitor import MonitorNode
-    from bridge_sim.ros.node import BridgeNode
-    from bridge_sim.ros.wind_publisher import WindPublisher
-    from support.ros import spin_until
-
-    if kind == 'bridge':
-        node, name, param, value = (BridgeNode(context=ros_context), 'bridge_sim',
-                                    'real_time_factor', 3.0)
-    elif kind == 'monitor':
-        node, name, param, value = (MonitorNode(context=ros_context), 'bridge_monitor',
-                                    'window_s', 900.0)
-    else:
-        wind = WindPublisher(constant(20.0), 10.0, context=ros_context, quiet=True)
-        wind.node.declare_parameter('probe', 1.0)  # a double, as the others'
-        node, name, param, value = wind.node, 'bridge_wind', 'probe', 2.0
-    peer_ctx = Context()
-    rclpy.init(context=peer_ctx, domain_id=ros_context.get_domain_id())
-    peer = rclpy.create_node('param_peer', context=peer_ctx)
-    ex = SingleThreadedExecutor(context=ros_context)
-    ex.add_node(node)
-    pex = SingleThreadedExecutor(context=peer_ctx)
-    pex.add_node(peer)
-
-    def call(srv, suffix, request):
-        client = peer.create_client(srv, f'/{name}/{suffix}')
-        assert spin_until(ex, lambda: pex.spin_once(timeout_sec=0.01) or
-                          client.service_is_ready(), timeout=30), suffix
-        fut = client.call_async(request)
-        assert spin_until(ex, lambda: pex.spin_once(timeout_sec=0.01) or fut.done(),
-                          timeout=30), suffix
-        return fut.result()
+    from support.ros import ParameterPeer
 
     def double(v):
         return ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=v)
 
-    try:
+    with ParameterPeer(ros_context, kind, timeout=30) as pp:
+        node, param, value, call = pp.node, pp.param, pp.value, pp.call
         assert param in call(ListParameters, 'list_parameters',
                              ListParameters.Request()).result.names
         got = call(GetParameters, 'get_parameters', GetParameters.Request(names=[param]))
@@ -201,9 +168,3 @@ def test_the_bounded_parameter_services_answer_as_rclpys_did(ros_context, kind):
                           parameters=[ParamMsg(name=param, value=double(value + 1))]))
         assert atomic.result.successful, atomic
         assert node.get_parameter(param).value == value + 1
-    finally:
-        peer.destroy_node()
-        rclpy.try_shutdown(context=peer_ctx)
-        if hasattr(node, 'close'):
-            node.close()
-        node.destroy_node()

@@ -21,52 +21,20 @@ def test_parameter_requests_rclpy_fails_on_are_refused_counted_and_answered(ros_
     the same SetParameters still set; nothing named '' appears; the failure is counted
     on the node's guard and warned about in one line, no traceback; a legitimate list
     afterwards is answered."""
-    import rclpy
     from rcl_interfaces.msg import Parameter as ParamMsg
     from rcl_interfaces.msg import ParameterType, ParameterValue
     from rcl_interfaces.srv import ListParameters, SetParameters, SetParametersAtomically
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
 
-    from bridge_sim.physics.wind.profiles import constant
-    from bridge_sim.ros.monitor import MonitorNode
-    from bridge_sim.ros.node import BridgeNode
-    from bridge_sim.ros.wind_publisher import WindPublisher
-    from support.ros import spin_until
-
-    if kind == 'bridge':
-        node, name, param, value = (BridgeNode(context=ros_context), 'bridge_sim',
-                                    'real_time_factor', 3.0)
-    elif kind == 'monitor':
-        node, name, param, value = (MonitorNode(context=ros_context), 'bridge_monitor',
-                                    'window_s', 900.0)
-    else:
-        wind = WindPublisher(constant(20.0), 10.0, context=ros_context, quiet=True)
-        wind.node.declare_parameter('probe', 1.0)
-        node, name, param, value = wind.node, 'bridge_wind', 'probe', 2.0
-    guard = getattr(node, 'guard', None) or node._parameter_service.guard
-    peer_ctx = Context()
-    rclpy.init(context=peer_ctx, domain_id=ros_context.get_domain_id())
-    peer = rclpy.create_node('param_peer', context=peer_ctx)
-    ex = SingleThreadedExecutor(context=ros_context)
-    ex.add_node(node)
-    pex = SingleThreadedExecutor(context=peer_ctx)
-    pex.add_node(peer)
-
-    def call(srv, suffix, request):
-        client = peer.create_client(srv, f'/{name}/{suffix}')
-        assert spin_until(ex, lambda: pex.spin_once(timeout_sec=0.01) or
-                          client.service_is_ready(), timeout=60), suffix
-        fut = client.call_async(request)
-        assert spin_until(ex, lambda: pex.spin_once(timeout_sec=0.01) or fut.done(),
-                          timeout=60), f'no answer from {suffix}'
-        return fut.result()
+    from support.ros import ParameterPeer
 
     no_type = ParameterValue(type=99, double_value=1.0)
-    good = ParamMsg(name=param, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
-                                                     double_value=value))
     flag = ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=True)
-    try:
+    with ParameterPeer(ros_context, kind) as pp:
+        node, name, param, value, call, peer = (pp.node, pp.name, pp.param, pp.value,
+                                                pp.call, pp.peer)
+        guard = getattr(node, 'guard', None) or node._parameter_service.guard
+        good = ParamMsg(name=param, value=ParameterValue(
+            type=ParameterType.PARAMETER_DOUBLE, double_value=value))
         res = call(SetParameters, 'set_parameters', SetParameters.Request(
             parameters=[ParamMsg(name=param, value=no_type), good]))
         assert [r.successful for r in res.results] == [False, True], res
@@ -94,12 +62,6 @@ def test_parameter_requests_rclpy_fails_on_are_refused_counted_and_answered(ros_
         services = dict(peer.get_service_names_and_types())
         assert f'/{name}/list_parameters' in services
         assert f'/{name}/get_type_description' not in services, sorted(services)
-    finally:
-        peer.destroy_node()
-        rclpy.try_shutdown(context=peer_ctx)
-        if hasattr(node, 'close'):
-            node.close()
-        node.destroy_node()
     err = capfd.readouterr().err
     assert 'Traceback' not in err and 'File "' not in err, err[-2000:]
     assert 'dropped what a peer sent (ValueError: 99 is not a valid' in err, err[-2000:]

@@ -169,3 +169,65 @@ def sockets_of_running(cmd: list[str], env: dict, settle_s: float = 3.0,
             proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=30)
     return socks, proc.returncode, err
+
+
+class ParameterPeer:
+    """A node of ours of ``kind`` ('bridge', 'monitor' or 'wind') with a double parameter
+    (``param``, to be set to ``value``), and a peer on a participant of its own that calls
+    the node's services as `ros2 param` does (``call``). A context manager: leaving it
+    destroys both."""
+
+    KINDS = ('bridge', 'monitor', 'wind')
+
+    def __init__(self, ros_context, kind: str, timeout: float = 60.0):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+
+        from bridge_sim.physics.wind.profiles import constant
+        from bridge_sim.ros.monitor import MonitorNode
+        from bridge_sim.ros.node import BridgeNode
+        from bridge_sim.ros.wind_publisher import WindPublisher
+
+        if kind == 'bridge':
+            self.node, self.name, self.param, self.value = (
+                BridgeNode(context=ros_context), 'bridge_sim', 'real_time_factor', 3.0)
+        elif kind == 'monitor':
+            self.node, self.name, self.param, self.value = (
+                MonitorNode(context=ros_context), 'bridge_monitor', 'window_s', 900.0)
+        else:
+            wind = WindPublisher(constant(20.0), 10.0, context=ros_context, quiet=True)
+            wind.node.declare_parameter('probe', 1.0)  # a double, as the others'
+            self.node, self.name, self.param, self.value = (wind.node, 'bridge_wind',
+                                                            'probe', 2.0)
+        self.timeout = timeout
+        self.peer_ctx = Context()
+        rclpy.init(context=self.peer_ctx, domain_id=ros_context.get_domain_id())
+        self.peer = rclpy.create_node('param_peer', context=self.peer_ctx)
+        self.ex = SingleThreadedExecutor(context=ros_context)
+        self.ex.add_node(self.node)
+        self.pex = SingleThreadedExecutor(context=self.peer_ctx)
+        self.pex.add_node(self.peer)
+
+    def call(self, srv, suffix: str, request):
+        """The node's ``suffix`` service's answer to ``request`` (a deadline only against
+        a hang)."""
+        client = self.peer.create_client(srv, f'/{self.name}/{suffix}')
+        assert spin_until(self.ex, lambda: self.pex.spin_once(timeout_sec=0.01) or
+                          client.service_is_ready(), timeout=self.timeout), suffix
+        fut = client.call_async(request)
+        assert spin_until(self.ex, lambda: self.pex.spin_once(timeout_sec=0.01) or
+                          fut.done(), timeout=self.timeout), f'no answer from {suffix}'
+        return fut.result()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        import rclpy
+
+        self.peer.destroy_node()
+        rclpy.try_shutdown(context=self.peer_ctx)
+        if hasattr(self.node, 'close'):
+            self.node.close()
+        self.node.destroy_node()
