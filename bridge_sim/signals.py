@@ -15,6 +15,11 @@ a few hundred ms on a loaded machine), which no program can cover.
   the command returned or raised because of it), else ``status``; from then on a signal
   flushes stdout/stderr and exits 130 at once, and the interpreter's last exit hook ends
   the process with its status before the teardown (no -2 or -15 from there).
+- ``defer_teardown(fn)``: in a console process, a ROS session's last step (destroying
+  the DDS participant) waits for ``finish``, after every file and report is written, and
+  runs there under ``hard_deadline``: Fast DDS 2.14 can lock up in that step for good,
+  holding the GIL (docs/hardening.md, "Signals"), so the process then says so in one
+  line and exits with its status after ``TEARDOWN_S``, instead of hanging.
 
 Standard library only: imported before anything heavy.
 """
@@ -22,6 +27,8 @@ from __future__ import annotations
 
 import atexit
 import contextlib
+import ctypes
+import ctypes.util
 import os
 import signal
 import sys
@@ -31,8 +38,13 @@ import threading
 SIGNAL_EXIT = 130
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
+#: how long a console process waits for DDS's own teardown at its end (normally well
+#: under a second; seconds on a loaded machine) before it exits without it
+TEARDOWN_S = 20.0
+
 _noted: list[int] = []
 _status: list[int] = []  # what finish() returned: the exit status of the process
+_teardowns: list = []  # defer_teardown's callables, run by finish() (last in, first out)
 
 
 def note(signum: int) -> None:
@@ -104,9 +116,11 @@ def _last_exit_hook() -> None:
     except (AttributeError, OSError, ValueError):  # not POSIX
         return
     if any(s in pending for s in STOP_SIGNALS) or _noted:
+        _run_teardowns(SIGNAL_EXIT)
         _flush()
         os._exit(SIGNAL_EXIT)
     if _status:
+        _run_teardowns(_status[0])
         _flush()
         os._exit(_status[0])
 
@@ -141,4 +155,135 @@ def finish(status: int) -> int:
         for s in STOP_SIGNALS:
             signal.signal(s, _late)
     _status[:] = [SIGNAL_EXIT if _noted else int(status)]
+    _run_teardowns(_status[0])
     return _status[0]
+
+
+def defer_teardown(fn) -> bool:
+    """In a console process (``install`` ran): keep ``fn`` for ``finish``, which runs it
+    under ``hard_deadline``; True. Elsewhere (a test, a library user): False, and the
+    caller runs it now."""
+    if not getattr(install, 'done', False):
+        return False
+    _teardowns.append(fn)
+    return True
+
+
+def _run_teardowns(status: int) -> None:
+    if not _teardowns:
+        return
+    _flush()  # what a hard exit would lose
+    prog = os.path.basename(sys.argv[0] or '') or 'bridge-sim'
+    with hard_deadline(TEARDOWN_S, status, f'warning: DDS did not finish its shutdown '
+                       f'within {TEARDOWN_S:g} s (a Fast DDS 2.14 lock-up: '
+                       'docs/hardening.md, "Signals"); exiting without it with status '
+                       f'{status}, everything written', prog=prog):
+        while _teardowns:
+            fn = _teardowns.pop()
+            try:
+                fn()
+            except Exception:  # noqa: BLE001 - best effort at the exit
+                pass
+
+
+# --- a deadline no Python code can miss -------------------------------------------------
+# A POSIX timer with SIGEV_THREAD runs a C function in a new thread of libc's at expiry:
+# warnx(message) at the deadline, _exit(status) a moment later. Neither needs the GIL, so
+# it fires while C++ that never returns holds it (a Python watchdog thread cannot run
+# then). Linux/glibc; elsewhere faulthandler's C watchdog (a thread dump, exit 1).
+
+class _Timespec(ctypes.Structure):
+    _fields_ = [('tv_sec', ctypes.c_long), ('tv_nsec', ctypes.c_long)]
+
+
+class _Itimerspec(ctypes.Structure):
+    _fields_ = [('it_interval', _Timespec), ('it_value', _Timespec)]
+
+
+class _Sigval(ctypes.Union):
+    _fields_ = [('sival_int', ctypes.c_int), ('sival_ptr', ctypes.c_void_p)]
+
+
+class _SigevThread(ctypes.Structure):
+    _fields_ = [('function', ctypes.c_void_p), ('attribute', ctypes.c_void_p)]
+
+
+class _SigevUnion(ctypes.Union):
+    _fields_ = [('pad', ctypes.c_int * 12), ('thread', _SigevThread)]
+
+
+class _Sigevent(ctypes.Structure):  # glibc's struct sigevent: 64 bytes
+    _fields_ = [('value', _Sigval), ('signo', ctypes.c_int), ('notify', ctypes.c_int),
+                ('un', _SigevUnion)]
+
+
+_SIGEV_THREAD = 2
+_CLOCK_MONOTONIC = 1
+_keep: list = []  # buffers the C side points at while a deadline is armed
+
+
+def _libc():
+    lib = ctypes.CDLL(ctypes.util.find_library('c') or 'libc.so.6', use_errno=True)
+    lib.timer_create.argtypes = [ctypes.c_int, ctypes.POINTER(_Sigevent),
+                                 ctypes.POINTER(ctypes.c_void_p)]
+    lib.timer_settime.argtypes = [ctypes.c_void_p, ctypes.c_int,
+                                  ctypes.POINTER(_Itimerspec), ctypes.c_void_p]
+    lib.timer_delete.argtypes = [ctypes.c_void_p]
+    return lib
+
+
+def _c_timer(lib, seconds: float, function: str, value: _Sigval):
+    ev = _Sigevent()
+    ev.notify = _SIGEV_THREAD
+    ev.value = value
+    ev.un.thread.function = ctypes.cast(getattr(lib, function), ctypes.c_void_p).value
+    timer = ctypes.c_void_p()
+    if lib.timer_create(_CLOCK_MONOTONIC, ctypes.byref(ev), ctypes.byref(timer)) != 0:
+        raise OSError(ctypes.get_errno(), 'timer_create')
+    when = _Itimerspec()
+    when.it_value.tv_sec = int(seconds)
+    when.it_value.tv_nsec = int((seconds - int(seconds)) * 1e9)
+    if lib.timer_settime(timer, 0, ctypes.byref(when), None) != 0:
+        lib.timer_delete(timer)
+        raise OSError(ctypes.get_errno(), 'timer_settime')
+    return timer
+
+
+@contextlib.contextmanager
+def hard_deadline(seconds: float, status: int, message: str, prog: str = 'bridge-sim'):
+    """Within: if the block has not ended ``seconds`` from now, "PROG: MESSAGE" is printed
+    on stderr and the process exits with ``status`` (``_exit``: no Python runs, so flush
+    first), even if the block is stuck in C with the GIL held."""
+    timers, lib, name, old_name = [], None, None, None
+    try:
+        lib = _libc()
+        text = ctypes.create_string_buffer(message.replace('%', '%%').encode(
+            'utf-8', 'replace'))
+        label = ctypes.create_string_buffer(prog.encode('utf-8', 'replace'))
+        _keep[:] = [text, label]
+        # warnx prints "program_invocation_short_name: MESSAGE\n" (python's, else)
+        name = ctypes.c_void_p.in_dll(lib, 'program_invocation_short_name')
+        old_name, name.value = name.value, ctypes.addressof(label)
+        timers.append(_c_timer(lib, seconds, 'warnx',
+                               _Sigval(sival_ptr=ctypes.addressof(text))))
+        timers.append(_c_timer(lib, seconds + 0.2, '_exit', _Sigval(sival_int=status)))
+    except (OSError, AttributeError, ValueError):  # not glibc: the portable C watchdog
+        for t in timers:
+            lib.timer_delete(t)
+        timers, lib = [], None
+        if name is not None:
+            name.value = old_name
+        import faulthandler
+
+        faulthandler.dump_traceback_later(seconds + 0.2, exit=True)
+    try:
+        yield
+    finally:
+        if lib is None:
+            import faulthandler
+
+            faulthandler.cancel_dump_traceback_later()
+        for t in timers:
+            lib.timer_delete(t)
+        if timers:
+            name.value = old_name

@@ -183,11 +183,20 @@ class RosSession:
         return 'signal'
 
     def __exit__(self, exc_type, exc, tb) -> bool:
+        """Every node's publishers, subscriptions, services and timers are destroyed now
+        (nothing more arrives or runs), and every node but the first; the first node,
+        whose end destroys the DDS participant, and the context's shutdown follow in
+        ``_release``: at once in a test or a library, and at the very end of a console
+        process (``signals.defer_teardown``), under a hard deadline, because Fast DDS
+        2.14 can lock up for good in the participant's destruction."""
         for node in reversed(self.nodes):
             try:
                 if self._executor is not None:
                     self._executor.remove_node(node)
-                node.destroy_node()
+                if node is self.nodes[0]:
+                    _destroy_entities(node)
+                else:
+                    node.destroy_node()
             except Exception:  # noqa: BLE001 - best effort during shutdown
                 pass
         if self._executor is not None:
@@ -195,5 +204,23 @@ class RosSession:
                 self._executor.shutdown(timeout_sec=0.5)
             except Exception:  # noqa: BLE001 - the context may already be shut down
                 pass
-        rclpy.try_shutdown(context=self.context)
+        if not signals.defer_teardown(self._release):
+            self._release()
         return exc_type is KeyboardInterrupt  # Ctrl-C during set-up is a clean stop too
+
+    def _release(self) -> None:
+        if self.nodes:
+            try:
+                self.nodes[0].destroy_node()
+            except Exception:  # noqa: BLE001 - best effort during shutdown
+                pass
+        rclpy.try_shutdown(context=self.context)
+
+
+def _destroy_entities(node) -> None:
+    """What ``Node.destroy_node`` destroys before the node itself."""
+    for kind in ('publisher', 'subscription', 'client', 'service', 'timer',
+                 'guard_condition'):
+        listing = 'guards' if kind == 'guard_condition' else kind + 's'
+        for entity in list(getattr(node, listing)):
+            getattr(node, f'destroy_{kind}')(entity)
