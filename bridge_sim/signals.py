@@ -28,7 +28,6 @@ from __future__ import annotations
 import atexit
 import contextlib
 import ctypes
-import ctypes.util
 import os
 import signal
 import sys
@@ -223,7 +222,13 @@ _keep: list = []  # buffers the C side points at while a deadline is armed
 
 
 def _libc():
-    lib = ctypes.CDLL(ctypes.util.find_library('c') or 'libc.so.6', use_errno=True)
+    """glibc, named (ctypes.util.find_library would start a subprocess); its timer_*
+    functions are in librt before glibc 2.34."""
+    lib = ctypes.CDLL('libc.so.6', use_errno=True)
+    timers = lib if hasattr(lib, 'timer_create') else ctypes.CDLL('librt.so.1',
+                                                                   use_errno=True)
+    for name in ('timer_create', 'timer_settime', 'timer_delete'):
+        setattr(lib, name, getattr(timers, name))
     lib.timer_create.argtypes = [ctypes.c_int, ctypes.POINTER(_Sigevent),
                                  ctypes.POINTER(ctypes.c_void_p)]
     lib.timer_settime.argtypes = [ctypes.c_void_p, ctypes.c_int,
