@@ -180,9 +180,7 @@ class Realisation:
 
     def poles(self, n: int, fmin: float, fmax: float):
         """(frequency [Hz], damping [1], shapes (k, p)) of order n in [fmin, fmax]."""
-        from scipy.linalg import solve_triangular
-
-        A = solve_triangular(self.Rr[:n, :n], self.M[:n, :n])
+        A = _solve_upper(self.Rr[:n, :n], self.M[:n, :n])
         mu, psi = np.linalg.eig(A)
         sel = mu.imag > 0
         mu, psi = mu[sel], psi[:, sel]
@@ -191,6 +189,25 @@ class Realisation:
         z = -lam.real / np.abs(lam)
         keep = (f >= fmin) & (f <= fmax) & (z > 0) & (z < MAX_DAMPING)
         return f[keep], z[keep], self.C[:, :n] @ psi[:, keep]
+
+
+def _solve_upper(r: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """R^-1 B for an upper triangular R: LAPACK's trtrs, the very call
+    scipy.linalg.solve_triangular makes, without its per-call input checks and batch
+    wrapper (a third of its cost at these sizes, called once per order and jackknife
+    replicate). R and B are finite here: they come out of an SVD and a QR."""
+    from scipy.linalg import LinAlgError
+    from scipy.linalg.lapack import get_lapack_funcs
+
+    b = np.array(b)  # trtrs overwrites a copy, as solve_triangular's
+    trtrs, = get_lapack_funcs(('trtrs',), (r, b))
+    if r.flags.f_contiguous:
+        x, info = trtrs(r, b, overwrite_b=True, lower=False, trans=0)
+    else:  # trtrs takes Fortran order: the transposed system, as solve_triangular
+        x, info = trtrs(r.T, b, overwrite_b=True, lower=True, trans=1)
+    if info > 0:
+        raise LinAlgError(f'singular matrix: resolution failed at diagonal {info - 1}')
+    return x
 
 
 def mac(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -269,9 +286,13 @@ def real_shape(phi: np.ndarray) -> np.ndarray:
 def centre(values) -> float:
     """The 25 %-trimmed mean over a mode's orders: robust to a stray pole like the median,
     smooth like the mean (the jackknife of a median is inconsistent)."""
-    from scipy.stats import trim_mean
-
-    return float(trim_mean(np.asarray(values, float), 0.25))
+    # scipy.stats.trim_mean's own steps (the same partition, slice and mean: the same
+    # bits), without its array-API wrapper, which cost 1 ms a call, 88 calls a window
+    a = np.asarray(values, float)
+    if a.size == 0 or np.isnan(a).any():  # trim_mean's nan_policy='propagate'
+        return math.nan
+    low = int(0.25 * a.size)
+    return float(np.mean(np.partition(a, (low, a.size - low - 1))[low:a.size - low]))
 
 
 @dataclass(frozen=True)

@@ -47,6 +47,14 @@ def _metadata_bytes(topic: md.TopicRecord, indent: int) -> int:
     return len(text.encode('utf-8')) + indent * text.count('\n')
 
 
+def _name_bytes(name: str, indent: int) -> int:
+    """The bytes of an entry holding only the topic's name, as ``_metadata_bytes`` counts
+    them: the name is the entry's first key, emitted where it is in the whole entry and
+    ending its own line(s), so an entry's bytes are these plus those of the rest."""
+    text = md.dump_yaml([{'topic_metadata': {'name': name}}])
+    return len(text.encode('utf-8')) + indent * text.count('\n')
+
+
 #: room in metadata.yaml for what is not the topics: its fixed fields, times, counts and
 #: the custom_data entries noted during the recording
 METADATA_HEADROOM = 4096
@@ -163,6 +171,7 @@ class BagWriter:
             self.mcap_path.name, [], 0, 0, self.custom_data)).encode('utf-8')) + \
             METADATA_HEADROOM
         self._refused: dict[str, int] = {}  # topics refused so: their entries' bytes
+        self._kinds: dict[tuple, tuple] = {}  # (type, offered QoS text): _kind()
         self._raised = False
         self._sync_fd = -1
         # The .mcap name appears only once it holds the header and the bridge_sim record
@@ -250,10 +259,8 @@ class BagWriter:
             raise BagWriteError(f'topic {topic!r} must be a fully qualified name (leading /)')
         entry = self._refused.get(topic)
         if entry is None:
-            qos = parse_qos_yaml(qos_text) if qos_text is not None else [default_qos()]
-            text = qos_yaml(qos) if qos else '[]'  # [] : no publisher's profile known
-            thash = type_hash(type_name)
-            entry = _metadata_bytes(md.TopicRecord(topic, type_name, qos, thash, 0), 4)
+            qos, text, thash, rest = self._kind(type_name, qos_text)
+            entry = rest + _name_bytes(topic, 4)
         if topic in self._refused or self._meta_bytes + entry > md.MAX_METADATA_BYTES:
             self._refused[topic] = entry
             raise TooManyTopicsError(
@@ -276,6 +283,23 @@ class BagWriter:
         self._topics[topic] = t
         self._dirty = True
         return t
+
+    def _kind(self, type_name: str, qos_text: str | None) -> tuple:
+        """(QoS profiles, their YAML text, type hash, metadata.yaml bytes of an entry
+        without its name) of a topic of this type and offered QoS, worked out once per
+        kind: a bag of thousands of topics (`record --all` on a crowded graph, `recover`
+        of another writer's file) parsed and dumped YAML and read the type's .json for
+        each, twice its metadata's worth of dumps (28 s for 1600 topics at load 13)."""
+        key = (type_name, qos_text)
+        kind = self._kinds.get(key)
+        if kind is None:
+            qos = parse_qos_yaml(qos_text) if qos_text is not None else [default_qos()]
+            text = qos_yaml(qos) if qos else '[]'  # [] : no publisher's profile known
+            thash = type_hash(type_name)
+            rest = _metadata_bytes(md.TopicRecord('', type_name, qos, thash, 0), 4) - \
+                _name_bytes('', 4)
+            kind = self._kinds[key] = (qos, text, thash, rest)
+        return kind
 
     def write(self, topic: str, type_name: str, data: bytes, log_time_ns: int,
               publish_time_ns: int | None = None, *,
