@@ -373,16 +373,32 @@ def test_early_warning_demo_identifies_every_step_the_same_whatever_the_machines
     wind-message timing), under load or not. Before, the second step landed at
     3711 s in one run and 3620 s in another, and the records after it were
     uncorrelated. The alarm, with its hysteresis, changes level a few times a run at most
-    (it flipped OK <-> WARN 62 times)."""
+    (it flipped OK <-> WARN 62 times). The two run at once, each on a DDS domain of its
+    own: the 60x run paces itself on the wall clock (50 s of 3000 bridge seconds) and
+    the 200x run fits in its pauses; each sharing the cores with the other is the load
+    the figures must not depend on."""
+    from support.ros import next_domain_id
+
     exe = Path(sys.prefix) / 'bin' / 'bridge-sim'
-    reports = []
+    runs = []
     for k, rtf in enumerate((200, 60)):
-        report = tmp_path / f'r{k}.json'
-        out = subprocess.run([str(exe), 'demo', '--early-warning', '--step-hold', '600',
+        env = dict(subprocess_env)
+        if k:
+            env['ROS_DOMAIN_ID'] = str(next_domain_id())
+        runs.append(_started([str(exe), 'demo', '--early-warning', '--step-hold', '600',
                               '--real-time-factor', str(rtf), '--no-rerun', '--out',
-                              str(tmp_path / f'rec{k}'), '--report', str(report)],
-                             env=subprocess_env, capture_output=True, text=True,
-                             timeout=DEMO_HANG_S)
+                              str(tmp_path / f'rec{k}'), '--report',
+                              str(tmp_path / f'r{k}.json')], env, tmp_path / f'out{k}'))
+    try:
+        outs = [_finished(*run) for run in runs]
+    finally:  # the other one too, if one failed
+        for proc, _ in runs:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    reports = []
+    for k, out in enumerate(outs):
+        report = tmp_path / f'r{k}.json'
         assert out.returncode in (0, 1) and report.exists(), out.stdout + out.stderr
         if k == 0:
             _identifies_every_step(json.loads(report.read_text()), out)
@@ -414,6 +430,34 @@ def test_early_warning_demo_identifies_every_step_the_same_whatever_the_machines
         assert _close(fa, fb), (k, fa, fb)
     for row, U in zip(reports[0]['windows'], reports[0]['winds_m_per_s']):
         assert row['window']['wind_m_per_s'] == pytest.approx(U, rel=1e-12)
+
+
+def _started(argv: list, env: dict, out: Path) -> tuple:
+    """``argv`` started with its stdout and stderr in files ``out``.stdout/.stderr (not
+    pipes: a process whose pipe nobody reads while the test waits on another blocks)."""
+    files = [open(out.with_suffix(f'.{n}'), 'w+') for n in ('stdout', 'stderr')]  # noqa: SIM115
+    return subprocess.Popen(argv, env=env, stdout=files[0], stderr=files[1], text=True), files
+
+
+def _finished(p: subprocess.Popen, files: list) -> subprocess.CompletedProcess:
+    """``p``'s exit status and output once it ends (killed past DEMO_HANG_S: a deadline
+    against a hang, not a measurement)."""
+    hung = False
+    try:
+        p.wait(timeout=DEMO_HANG_S)
+    except subprocess.TimeoutExpired:
+        hung = True
+        p.kill()
+        p.wait()
+    texts = []
+    for f in files:
+        f.seek(0)
+        texts.append(f.read())
+        f.close()
+    if hung:
+        pytest.fail(f'{p.args}: no end within {DEMO_HANG_S} s:\n{texts[0][-2000:]}'
+                    f'{texts[1][-2000:]}')
+    return subprocess.CompletedProcess(p.args, p.returncode, *texts)
 
 
 def _imu_streams(bag: Path) -> dict:

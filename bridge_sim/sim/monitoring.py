@@ -127,6 +127,10 @@ class SensorBatch:
         return len(self.times_s)
 
 
+_NO_TIMES = np.zeros(0)
+_NO_TIMES.flags.writeable = False
+
+
 @dataclass(frozen=True)
 class MonitorOutput:
     samples: SensorBatch
@@ -235,9 +239,10 @@ class Monitor:
         # the state at each sample, kept as the steps go; the accelerations of them all
         # are formed at the end (``accel_many``), one sample costing two row copies
         n_samples = (self._phase + n) // self.decimation if self.decimation and n > 0 else 0
-        xs = np.empty((n_samples, sim.x.size))
-        vs = np.empty((n_samples, sim.v.size))
-        at = np.empty(n_samples, dtype=np.intp)  # steps done at each sample
+        if n_samples:
+            xs = np.empty((n_samples, sim.x.size))
+            vs = np.empty((n_samples, sim.v.size))
+            at = np.empty(n_samples, dtype=np.intp)  # steps done at each sample
         j = 0
         done = 0
         while done < n:
@@ -262,6 +267,12 @@ class Monitor:
             self.air_m += aerodynamic_wind(sim.u) * self._V * self.time_step * n
             self._cache[1] += n
         k = len(self.stations)
+        if not n_samples:
+            # no sample in these steps (most calls: the runtime's sampler advances a step
+            # or two at a time, the sensors sample every few): nothing to measure, alarm
+            # or keep, and no noise drawn (an empty draw leaves the generator as it is)
+            return MonitorOutput(SensorBatch(_NO_TIMES, np.zeros((0, k)), self.names,
+                                             self.noise.variance), [])
         times = t0_s + at * self.time_step
         true = self._acc.accel_many(xs, vs, sim.u, None if load is None else load[at],
                                     None if damp is None else damp[at]) \
