@@ -15,9 +15,14 @@ up, and signals them under one condition:
 - ``churn``: together, while a peer process creates and destroys a publisher on a new
   topic in a loop (endpoints joining and leaving: every participant's discovery listener
   is busy all the time);
-- ``join``: together, with one more `bridge-sim wind` started 0-400 ms before the
-  signals (its participant and endpoints are being discovered during the teardown), and
-  signalled with them.
+- ``join``: together, with one more `bridge-sim wind` started 0.3-2.5 s before the
+  signals (its participant and endpoints are being discovered during the teardown); it
+  is signalled 1.5 s after the others (a peer leaving after them).
+
+The processes start with SIGINT at its default action, as from a terminal: started from
+a background job of a non-interactive shell (``nohup ... &``) they would inherit it
+ignored, and a SIGINT before ``bridge_sim.signals.install()`` (their first 0.3-0.5 s)
+would be lost, which is the shell's doing, not theirs.
 
 For every process it records the exit status, the time from its signal to its exit, and
 whether the line of the hard exit deadline was printed. A process not gone after
@@ -180,10 +185,11 @@ def one_round(r: int, scenario: str, condition: str, domain: int, args, out: Pat
             break
         time.sleep(0.1)
     time.sleep(rng.uniform(0.5, 2.0))  # some traffic; the 1 kHz wind flooding
-    if condition == 'join':
-        procs.append(Proc('wind10', env, tmp, tag + 'j'))
-        procs[-1].kind = 'wind10-joining'
-        time.sleep(rng.uniform(0.0, 0.4))
+    joiner = None
+    if condition == 'join':  # started 0.3-2.5 s before the others' signals
+        joiner = Proc('wind10', env, tmp, tag + 'j')
+        joiner.kind = 'wind10-joining'
+        time.sleep(rng.uniform(0.3, 2.5))
     if condition == 'stagger':
         order = list(procs)
         rng.shuffle(order)
@@ -193,6 +199,10 @@ def one_round(r: int, scenario: str, condition: str, domain: int, args, out: Pat
     else:
         for i, p in enumerate(procs):
             p.signal(signal.SIGTERM if i == 0 else signal.SIGINT)
+    if joiner is not None:  # a peer leaving after them
+        time.sleep(1.5)
+        joiner.signal(signal.SIGINT)
+        procs.append(joiner)
     rows = []
     pending = list(procs)
     while pending:
@@ -304,6 +314,10 @@ def main(argv=None) -> int:
     say(f'CPU {cpu_model()} x {os.cpu_count()}; Fast DDS (ros-fastrtps wheel) '
         f'{fastdds_version()}; {args.rounds} rounds; {args.burners} burners; load '
         + ' / '.join(f'{x:.1f}' for x in os.getloadavg()) + f'; hang dumps in {out}')
+    # the children start with SIGINT at its default action (module doc); SIGTERM to this
+    # script stops it as Ctrl-C does, the tally so far printed and every process killed
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
     burners = [subprocess.Popen([sys.executable, '-c', 'while True: pass'])
                for _ in range(args.burners)]
     rows = []
