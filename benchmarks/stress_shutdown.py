@@ -1,7 +1,8 @@
 """Every bridge_sim ROS process ends after SIGINT/SIGTERM, with 130: a stress test.
 
     ./run.sh python benchmarks/stress_shutdown.py [--rounds 40] [--burners 0]
-        [--scenarios all] [--conditions together,stagger,churn,join] [--hang-s 30]
+        [--scenarios all] [--conditions together,stagger,churn,join] [--churners 1]
+        [--hang-s 30]
         [--out DIR] [--domains 10:25]
 
 Issue 31.8's rule at the last moments of a run. Each round starts one scenario's console
@@ -12,8 +13,8 @@ up, and signals them under one condition:
 - ``together``: every process in the same instant (SIGTERM to the first, SIGINT to the
   others, as tests/test_node.py's wind-flood test does);
 - ``stagger``: 0-15 ms apart, in random order, each its random signal;
-- ``churn``: together, while a peer process creates and destroys a publisher on a new
-  topic in a loop (endpoints joining and leaving: every participant's discovery listener
+- ``churn``: together, while ``--churners`` peer processes create and destroy 5
+  publishers in a loop (endpoints joining and leaving: every participant's discovery listener
   is busy all the time);
 - ``join``: together, with one more `bridge-sim wind` started 0.3-2.5 s before the
   signals (its participant and endpoints are being discovered during the teardown); it
@@ -98,11 +99,13 @@ def churn_child() -> None:
     node = rclpy.create_node('stress_churn', context=ctx)
     i = 0
     try:
-        while ctx.ok():
-            pub = node.create_publisher(Float64, f'churn/t{i % 50}', 10)
-            time.sleep(0.002)
-            node.destroy_publisher(pub)
-            i += 1
+        while ctx.ok():  # 5 writers announced, then their removal: 10 discovery events
+            pubs = [node.create_publisher(Float64, f'churn/t{(i + k) % 50}', 10)
+                    for k in range(5)]
+            time.sleep(0.001)
+            for pub in pubs:
+                node.destroy_publisher(pub)
+            i += 5
     except KeyboardInterrupt:
         pass
     os._exit(0)  # a peer, not under test: no teardown of its own to wait for
@@ -176,8 +179,9 @@ def one_round(r: int, scenario: str, condition: str, domain: int, args, out: Pat
     rng = random.Random(r)
     peers = []
     if condition == 'churn':
-        peers.append(subprocess.Popen([sys.executable, __file__, '--churn-child'], env=env,
-                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        peers += [subprocess.Popen([sys.executable, __file__, '--churn-child'], env=env,
+                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                  for _ in range(args.churners)]
     procs = [Proc(k, env, tmp, tag) for k in SCENARIOS[scenario]]
     t0 = time.monotonic()
     while not all(p.up() or p.p.poll() is not None for p in procs):
@@ -199,13 +203,15 @@ def one_round(r: int, scenario: str, condition: str, domain: int, args, out: Pat
     else:
         for i, p in enumerate(procs):
             p.signal(signal.SIGTERM if i == 0 else signal.SIGINT)
-    if joiner is not None:  # a peer leaving after them
-        time.sleep(1.5)
-        joiner.signal(signal.SIGINT)
-        procs.append(joiner)
+    t_sig = time.monotonic()
     rows = []
     pending = list(procs)
-    while pending:
+    while pending or joiner is not None:
+        if joiner is not None and time.monotonic() - t_sig > 1.5:  # a peer leaving later
+            joiner.signal(signal.SIGINT)
+            procs.append(joiner)
+            pending.append(joiner)
+            joiner = None
         for p in list(pending):
             if p.p.poll() is not None:
                 p.t_end = time.monotonic()
@@ -286,6 +292,8 @@ def main(argv=None) -> int:
     ap.add_argument('--burners', type=int, default=0, help='busy-loop processes (load)')
     ap.add_argument('--scenarios', default='all', help=f'comma list of {", ".join(SCENARIOS)}')
     ap.add_argument('--conditions', default=','.join(CONDITIONS))
+    ap.add_argument('--churners', type=int, default=1,
+                    help='churning peers in the churn condition')
     ap.add_argument('--hang-s', type=float, default=30.0)
     ap.add_argument('--out', type=Path, default=None, help='hang dumps (default: a temp dir)')
     ap.add_argument('--domains', default=os.environ.get('BRIDGE_SIM_TEST_DOMAINS', '10:25'),
