@@ -84,7 +84,9 @@ SCENARIOS = {
 }
 CONDITIONS = ('together', 'stagger', 'churn', 'join')
 UP_S = 40.0  # at most this long for a process to say it is up (a loaded machine)
-DEADLINE_WORDS = ('deadline',)  # the hard exit deadline's line says so
+#: the line of signals.hard_deadline when the deferred DDS teardown did not end in time
+DEADLINE_WORDS = ('did not finish its shutdown',)
+RACE_SHIM = HERE / 'force_listener_race.c'
 LIVE: list = []  # every process started, killed if the run is stopped
 
 
@@ -112,8 +114,10 @@ def churn_child() -> None:
 
 
 class Proc:
-    def __init__(self, kind: str, env: dict, tmp: Path, tag: str):
+    def __init__(self, kind: str, env: dict, tmp: Path, tag: str, preload: str = ''):
         args, self.ready = KINDS[kind]
+        if preload:
+            env = dict(env, LD_PRELOAD=preload)
         self.kind = kind
         self.log = tmp / f'{tag}-{kind}.log'
         argv = [str(BIN / 'bridge-sim')] + [a.format(tmp=tmp / tag) for a in args]
@@ -182,7 +186,7 @@ def one_round(r: int, scenario: str, condition: str, domain: int, args, out: Pat
         peers += [subprocess.Popen([sys.executable, __file__, '--churn-child'], env=env,
                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
                   for _ in range(args.churners)]
-    procs = [Proc(k, env, tmp, tag) for k in SCENARIOS[scenario]]
+    procs = [Proc(k, env, tmp, tag, args.preload) for k in SCENARIOS[scenario]]
     t0 = time.monotonic()
     while not all(p.up() or p.p.poll() is not None for p in procs):
         if time.monotonic() - t0 > UP_S:
@@ -191,7 +195,7 @@ def one_round(r: int, scenario: str, condition: str, domain: int, args, out: Pat
     time.sleep(rng.uniform(0.5, 2.0))  # some traffic; the 1 kHz wind flooding
     joiner = None
     if condition == 'join':  # started 0.3-2.5 s before the others' signals
-        joiner = Proc('wind10', env, tmp, tag + 'j')
+        joiner = Proc('wind10', env, tmp, tag + 'j', args.preload)
         joiner.kind = 'wind10-joining'
         time.sleep(rng.uniform(0.3, 2.5))
     if condition == 'stagger':
@@ -231,7 +235,9 @@ def one_round(r: int, scenario: str, condition: str, domain: int, args, out: Pat
                      'kind': p.kind, 'signal': signal.Signals(p.sig).name,
                      'rc': None if hung else p.p.returncode, 'hung': hung,
                      'exit_s': None if hung else p.t_end - p.t_sig,
-                     'deadline': any(w in text.lower() for w in DEADLINE_WORDS),
+                     'deadline': any(w in text for w in DEADLINE_WORDS),
+                     'forced': 'callback(s) in flight' in text
+                     and '0 callback(s) in flight' not in text,
                      'traceback': 'Traceback' in text, 'dump': dump,
                      'last': text.strip().splitlines()[-1][:160] if text.strip() else ''})
     for peer in peers:
@@ -262,13 +268,14 @@ def tally(rows: list[dict], say) -> None:
     for x in rows:
         groups[(x['kind'], x['condition'])].append(x)
     say(f'{"kind":16s} {"condition":9s} {"n":>4s} {"130":>4s} {"other":>5s} {"hang":>4s} '
-        f'{"tb":>3s} {"ddl":>3s} {"median s":>8s} {"max s":>6s}')
+        f'{"tb":>3s} {"ddl":>3s} {"frc":>3s} {"median s":>8s} {"max s":>6s}')
     for (kind, cond), xs in sorted(groups.items()):
         times = [x['exit_s'] for x in xs if x['exit_s'] is not None]
         other = sum(1 for x in xs if not x['hung'] and x['rc'] != 130)
         say(f'{kind:16s} {cond:9s} {len(xs):4d} {sum(x["rc"] == 130 for x in xs):4d} '
             f'{other:5d} {sum(x["hung"] for x in xs):4d} '
             f'{sum(x["traceback"] for x in xs):3d} {sum(x["deadline"] for x in xs):3d} '
+            f'{sum(x["forced"] for x in xs):3d} '
             f'{statistics.median(times) if times else float("nan"):8.2f} '
             f'{max(times) if times else float("nan"):6.2f}')
     n, hangs = len(rows), sum(x['hung'] for x in rows)
@@ -298,6 +305,9 @@ def main(argv=None) -> int:
     ap.add_argument('--out', type=Path, default=None, help='hang dumps (default: a temp dir)')
     ap.add_argument('--domains', default=os.environ.get('BRIDGE_SIM_TEST_DOMAINS', '10:25'),
                     help='START:COUNT of the DDS domains to rotate through')
+    ap.add_argument('--force-race', action='store_true',
+                    help='LD_PRELOAD benchmarks/force_listener_race.c (compiled with cc) into '
+                    'the processes under test: the interleaving of the lock-up, forced')
     ap.add_argument('--churn-child', action='store_true', help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.churn_child:
@@ -315,12 +325,22 @@ def main(argv=None) -> int:
     out = args.out or Path(tempfile.mkdtemp(prefix='stress_shutdown-'))
     out.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix='stress_shutdown-run-'))
+    args.preload = ''
+    if args.force_race:
+        cc = shutil.which('cc') or shutil.which('gcc')
+        if cc is None:
+            ap.error('--force-race compiles benchmarks/force_listener_race.c: no cc or gcc '
+                     'on PATH (install a C compiler)')
+        args.preload = str(tmp / 'force_listener_race.so')
+        subprocess.run([cc, '-O2', '-shared', '-fPIC', str(RACE_SHIM), '-o', args.preload,
+                        '-ldl'], check=True)
 
     def say(line):
         print(line, flush=True)
 
     say(f'CPU {cpu_model()} x {os.cpu_count()}; Fast DDS (ros-fastrtps wheel) '
-        f'{fastdds_version()}; {args.rounds} rounds; {args.burners} burners; load '
+        f'{fastdds_version()}; {args.rounds} rounds; {args.burners} burners; '
+        f'{"race forced (LD_PRELOAD); " if args.preload else ""}load '
         + ' / '.join(f'{x:.1f}' for x in os.getloadavg()) + f'; hang dumps in {out}')
     # the children start with SIGINT at its default action (module doc); SIGTERM to this
     # script stops it as Ctrl-C does, the tally so far printed and every process killed
