@@ -7,8 +7,8 @@
  *   listener inside Fast DDS's Sentry: callback_counter_ 1) lets set_listener go on and
  *   sleeps FORCE_RACE_MS (300) before doing its work, so set_listener starts while the
  *   callback runs. Every other call is passed through untouched.
- * It prints one line saying whether a callback was in flight. What set_listener does
- * then is Fast DDS's own doing. */
+ * It prints a line when it starts waiting and one saying whether a callback was in
+ * flight. What set_listener does then is Fast DDS's own doing. */
 #define _GNU_SOURCE
 #include <dlfcn.h>
 #include <stdatomic.h>
@@ -61,6 +61,7 @@ int _ZN8eprosima7fastdds3dds17DomainParticipant12set_listenerEPNS1_25DomainParti
                "_ZN8eprosima7fastdds3dds17DomainParticipant12set_listenerEPNS1_25DomainParticipantListenerE");
   if (listener == NULL && !atomic_exchange(&done, 1)) {
     long limit = env_ms("FORCE_RACE_WAIT_MS", 2000), waited = 0;
+    fprintf(stderr, "[force-race] set_listener(nullptr) waits for a removal\n");
     atomic_store(&waiting, 1);
     while (atomic_load(&waiting) && waited < limit) {
       nap(1);
