@@ -2,8 +2,7 @@
 
     ./run.sh python benchmarks/stress_shutdown.py [--rounds 40] [--burners 0]
         [--scenarios all] [--conditions together,stagger,churn,join] [--churners 1]
-        [--hang-s 30]
-        [--out DIR] [--domains 10:25]
+        [--force-race] [--hang-s 30] [--out DIR] [--domains 10:25]
 
 Issue 31.8's rule at the last moments of a run. Each round starts one scenario's console
 processes the way a user does (`bridge-sim run` with either executor, `bridge-sim wind`
@@ -31,15 +30,17 @@ whether the line of the hard exit deadline was printed. A process not gone after
 apply all bt'`` and ``py-spy dump --native`` go to DIR/hang-<round>-<kind>-<pid>.txt,
 then it is killed. ``--burners N`` runs N busy-loop processes for the whole run (load),
 killed at the end. The tally at the end: per process kind and condition, processes,
-exits 130, other exits, hangs, and the median/max time to exit.
+exits 130, other exits, hangs, tracebacks, and the median/max time to exit.
 
-The hang this was written for (docs/hardening.md, "livelock"): Fast DDS 2.14.5 as built
-in the pip wheels waits for a running participant-listener callback in
-``DomainParticipantImpl::set_listener`` with a deadline of ``steady_clock::time_point::max()``,
-which the wheel's libstdc++ (no ``pthread_cond_clockwait`` on its glibc 2.28 baseline)
-converts to a negative ``system_clock`` deadline; ``pthread_cond_timedwait`` then fails
-at once with EINVAL without releasing the mutex, and the loop spins holding it, so the
-callback can never finish.
+The hang this was written for (docs/hardening.md, "Signals": the Fast DDS 2.14 lock-up):
+rmw's destroy_participant calls ``set_listener(nullptr)``, which in the wheel's
+libfastrtps waits for a running participant-listener callback with an overflowed
+deadline and spins holding the mutex that callback needs to end; a console process ends
+anyway, 20 s later, through ``signals.hard_deadline``. It needs a peer's endpoint to
+come or go in one instant, so it is rare; ``--force-race`` preloads
+benchmarks/force_listener_race.c (built with the C compiler) into the processes under
+test, which forces that interleaving once per process with the real libraries (column
+``frc``: forced; ``ddl``: the deadline's line printed).
 """
 from __future__ import annotations
 
