@@ -81,11 +81,37 @@ def deferred_count() -> int:
 
 def interrupt(signum, frame):
     """The handler ``install`` sets (and the CLI's SIGTERM one): note the signal, then
-    raise KeyboardInterrupt, unless within ``deferred()``."""
+    raise KeyboardInterrupt (``raise_when_safe``), unless within ``deferred()``."""
     note(signum)
     if _deferring[0]:
         _deferred[0] += 1
         return
+    raise_when_safe(signum, frame)
+
+
+#: where a KeyboardInterrupt must not be raised: Python code that compiled code calls
+#: and whose result it uses unchecked. numba boxes a NamedTuple that a jitted function
+#: returns by fetching its class through numba.core.serialize._numba_unpickle and calls
+#: it with no NULL check: a KeyboardInterrupt raised there was a segfault (exit -11 from
+#: `bridge-sim continue` on SIGTERM, 2 in 300; tests/test_signal_rule_native.py)
+NATIVE_CALLERS = (f'{os.sep}numba{os.sep}', f'{os.sep}llvmlite{os.sep}')
+#: how soon a signal that arrived inside NATIVE_CALLERS is delivered again
+RETRY_S = 0.01
+
+
+def raise_when_safe(signum, frame) -> None:
+    """Raise KeyboardInterrupt in the frame a signal handler was called in, unless that
+    frame or one of its callers is numba's or llvmlite's Python code: then the signal is
+    sent again to the main thread in RETRY_S, and handled once the code is left."""
+    f = frame
+    while f is not None:
+        if any(p in f.f_code.co_filename for p in NATIVE_CALLERS):
+            retry = threading.Timer(RETRY_S, signal.pthread_kill,
+                                    (threading.main_thread().ident, signum))
+            retry.daemon = True
+            retry.start()
+            return
+        f = f.f_back
     raise KeyboardInterrupt
 
 

@@ -253,7 +253,7 @@ class StopSignals:
         if self.signum is None:
             self.signum = signum
         if self._count >= self.force_after:  # the user insists: skip the clean-up
-            raise KeyboardInterrupt
+            signals.raise_when_safe(signum, frame)
 
     def __enter__(self) -> StopSignals:
         if threading.current_thread() is threading.main_thread():
