@@ -93,16 +93,18 @@ def interrupt(signum, frame):
 #: and whose result it uses unchecked. numba boxes a NamedTuple that a jitted function
 #: returns by fetching its class through numba.core.serialize._numba_unpickle and calls
 #: it with no NULL check: a KeyboardInterrupt raised there was a segfault (exit -11 from
-#: `bridge-sim continue` on SIGTERM, 2 in 300; tests/test_signal_rule_native.py)
-NATIVE_CALLERS = (f'{os.sep}numba{os.sep}', f'{os.sep}llvmlite{os.sep}')
+#: `bridge-sim continue` on SIGTERM, 2 in 300; tests/test_signal_rule_native.py).
+#: llvmlite's Python runs as ctypes callbacks inside LLVM (its object cache). The rest
+#: of numba's compiler is called through checked calls: a Ctrl-C there stops at once.
+NATIVE_CALLERS = (f'{os.sep}numba{os.sep}core{os.sep}serialize.py', f'{os.sep}llvmlite{os.sep}')
 #: how soon a signal that arrived inside NATIVE_CALLERS is delivered again
 RETRY_S = 0.01
 
 
 def raise_when_safe(signum, frame) -> None:
     """Raise KeyboardInterrupt in the frame a signal handler was called in, unless that
-    frame or one of its callers is numba's or llvmlite's Python code: then the signal is
-    sent again to the main thread in RETRY_S, and handled once the code is left."""
+    frame or one of its callers is in NATIVE_CALLERS: then the signal is sent again to
+    the main thread in RETRY_S, and handled once that code is left."""
     f = frame
     while f is not None:
         if any(p in f.f_code.co_filename for p in NATIVE_CALLERS):
