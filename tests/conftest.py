@@ -113,14 +113,22 @@ def pytest_collection_modifyitems(config, items):
 # go longest first by tests/durations.txt (a measured run; a test it does not name counts
 # 0 s and keeps its place): a module with a module-scoped fixture is one unit (its tests
 # stay together, the fixture is built once per worker), any other test is a unit alone.
-# Only the order changes: which tests run is the markers' and -k's business.
+# A unit of many short tests (file_grammar: 537, 0.1 s each) goes after every unit that is
+# not: xdist's load scheduler sends a worker two more tests each time one of under 0.1 s
+# ends, while its queue is shorter than a quarter of its share of what is pending, so a
+# worker running such a block queued the long tests that came after it and ran them alone
+# at the end (4 workers: three had finished for 150 s while the fourth still ran 49
+# long tests). Only the order changes: which tests run is the markers' and -k's business.
+SHORT_UNIT_S = 0.5  # [s] a unit's mean test time below which it is one of many short ones
+
+
 def _longest_first(items):
     from support.durations import read
 
     seconds = read()
     if not seconds:
         return
-    unit_of, cost, first = {}, {}, {}
+    unit_of, cost, first, size = {}, {}, {}, {}
     for k, item in enumerate(items):
         defs = getattr(item, '_fixtureinfo', None)
         shared = defs is not None and any(
@@ -128,6 +136,12 @@ def _longest_first(items):
         unit = item.module.__name__ if shared and item.module is not None else item.nodeid
         unit_of[item.nodeid] = unit
         cost[unit] = cost.get(unit, 0.0) + seconds.get(item.nodeid, 0.0)
+        size[unit] = size.get(unit, 0) + 1
         first.setdefault(unit, k)
-    items.sort(key=lambda it: (-cost[unit_of[it.nodeid]], first[unit_of[it.nodeid]]))
+
+    def key(it):
+        u = unit_of[it.nodeid]
+        return (size[u] > 1 and cost[u] < SHORT_UNIT_S * size[u], -cost[u], first[u])
+
+    items.sort(key=key)
 
