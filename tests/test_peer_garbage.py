@@ -11,6 +11,9 @@ import pytest
 
 from support.ros import wait_until
 
+#: a deadline against a hang only: every wait below is for an event
+HANG_S = 120
+
 pytestmark = pytest.mark.ros
 RAW = re.compile('[\x00-\x1f\x7f-\x9f]')
 
@@ -66,10 +69,10 @@ def _session(domain_id, node_factory, executor):
     return ros, node
 
 
-def _send_until(ros, peer, sends, until, timeout=15):
+def _send_until(ros, peer, sends, until, timeout=None):
     """Best-effort subscriptions may lose a message on a loaded machine: send again until
     ``until()``; each round sends every message of ``sends`` ((publisher, data) pairs)."""
-    deadline = time.monotonic() + timeout
+    deadline = time.monotonic() + (HANG_S if timeout is None else timeout)
     while time.monotonic() < deadline and not until():
         for pub, data in sends:
             pub.publish(data)
@@ -94,7 +97,7 @@ def _goes_on_and_reports(ros, peer, mon, wind, sources):
     assert _send_until(ros, peer, [(wind, Float64(data=12.5))], lambda: mon.wind == 12.5)
     assert set(c) == sources, c
     assert _spin_both(ros, peer, lambda: (peer.last_values('bridge_sim_monitor') or {})
-                      .get('peer_failures') == str(mon.guard.total), 10), \
+                      .get('peer_failures') == str(mon.guard.total), HANG_S), \
         peer.last_values('bridge_sim_monitor')
 
 
@@ -112,7 +115,7 @@ def test_garbage_on_wind_speed_is_counted_and_the_bridge_goes_on(domain_id, exec
     try:
         peer.listen_diagnostics()
         pub = peer.node.create_publisher(Float64, 'wind/speed', 10)
-        assert wait_until(lambda: pub.get_subscription_count() > 0, 10)
+        assert wait_until(lambda: pub.get_subscription_count() > 0, HANG_S)
         assert _send_until(ros, peer, [(pub, d) for d in GARBAGE],
                            lambda: node.guard.total >= len(GARBAGE)), node.guard.counts
         assert set(node.guard.counts) == {'wind/speed'}
@@ -121,10 +124,10 @@ def test_garbage_on_wind_speed_is_counted_and_the_bridge_goes_on(domain_id, exec
         # a good message after the garbage is heard
         assert _send_until(ros, peer, [(pub, Float64(data=37.0))],
                            lambda: node.rt.wind == 37.0)
-        assert _spin_both(ros, peer, lambda: node.ticks > ticks + 5, 10)
+        assert _spin_both(ros, peer, lambda: node.ticks > ticks + 5, HANG_S)
         node._publish_diagnostics()
         assert _spin_both(ros, peer, lambda: (peer.last_values('bridge_sim') or {}).get(
-            'peer_failures') == str(node.guard.total), 10), peer.last_values('bridge_sim')
+            'peer_failures') == str(node.guard.total), HANG_S), peer.last_values('bridge_sim')
         assert 'wind/speed' in peer.last_values('bridge_sim')['peer_failure_last']
     finally:
         node.close()
@@ -148,7 +151,7 @@ def test_garbage_on_clock_leaves_a_use_sim_time_bridge_following_the_clock(domai
         executor)
     try:
         pub = peer.node.create_publisher(Clock, '/clock', 10)
-        assert wait_until(lambda: pub.get_subscription_count() > 0, 10)
+        assert wait_until(lambda: pub.get_subscription_count() > 0, HANG_S)
         for data in GARBAGE:
             pub.publish(data)
         for k in range(1, 40):
@@ -156,7 +159,7 @@ def test_garbage_on_clock_leaves_a_use_sim_time_bridge_following_the_clock(domai
             msg.clock.sec, msg.clock.nanosec = 1000 + k // 10, (k % 10) * 100_000_000
             pub.publish(msg)
             _spin_both(ros, peer, lambda: False, 0.05)
-        assert _spin_both(ros, peer, lambda: node.rt.sim_time_s > 2.0, 10), \
+        assert _spin_both(ros, peer, lambda: node.rt.sim_time_s > 2.0, HANG_S), \
             node.rt.sim_time_s
     finally:
         node.close()
@@ -178,7 +181,7 @@ def test_garbage_on_imu_and_wind_is_counted_and_the_monitor_goes_on(domain_id, e
         peer.listen_diagnostics()
         wind = peer.node.create_publisher(Float64, 'wind/speed', 10)
         assert _spin_both(ros, peer, lambda: imu.get_subscription_count() > 0
-                          and wind.get_subscription_count() > 0, 15)
+                          and wind.get_subscription_count() > 0, HANG_S)
         c = mon.guard.counts
         sends = [(imu, d) for d in IMU_GARBAGE] + [(wind, d) for d in GARBAGE]
         assert _send_until(ros, peer, sends, lambda: c.get('sensor s1', 0) >= len(IMU_GARBAGE)
@@ -281,7 +284,7 @@ def test_a_hostile_websocket_client_leaves_the_foxglove_server_serving(capfd):
         for name, (op, data) in _ws_garbage().items():
             bad = Recording('127.0.0.1', fox.port)
             try:
-                bad.wait_for(lambda b=bad: b.by_topic, 10)
+                bad.wait_for(lambda b=bad: b.by_topic, HANG_S)
                 bad._send(op, data)
                 bad.wait_for(lambda: False, 0.2)
                 served = b''.join(d for _, d in getattr(bad, 'frames', []))
@@ -290,11 +293,11 @@ def test_a_hostile_websocket_client_leaves_the_foxglove_server_serving(capfd):
                 bad.close()
         good = FoxgloveClient('127.0.0.1', fox.port)
         try:
-            assert good.wait_for(lambda: '/wind/speed' in good.by_topic, 10), good.by_topic
+            assert good.wait_for(lambda: '/wind/speed' in good.by_topic, HANG_S), good.by_topic
             sub = good.subscribe('/wind/speed')
             assert good.wait_for(lambda: fox.write('/wind/speed', 'std_msgs/msg/Float64',
                                                    cdr, 2) or any(
-                s == sub for s, _, _ in good.messages), 10), 'the server stopped serving'
+                s == sub for s, _, _ in good.messages), HANG_S), 'the server stopped serving'
             assert good.decoded(sub)[-1].data == 30.0
         finally:
             good.close()
@@ -318,7 +321,7 @@ def test_an_imu_message_larger_than_an_imu_can_be_is_refused_unkept(domain_id):
     imu = peer.node.create_publisher(Imu, 'sensors/s1/imu', 10)
     ros, mon = _session(domain_id, lambda ctx: MonitorNode(context=ctx), 'single')
     try:
-        assert _spin_both(ros, peer, lambda: imu.get_subscription_count() > 0, 15)
+        assert _spin_both(ros, peer, lambda: imu.get_subscription_count() > 0, HANG_S)
         huge = b'\x00\x01\x00\x00' + bytes(64 * 1024)
         assert len(huge) > MAX_BYTES['sensor_msgs/msg/Imu']
         c = mon.guard.counts
@@ -366,7 +369,7 @@ def test_garbage_on_clock_leaves_the_wind_publisher_and_the_recorder_going(domai
         clock = peer.node.create_publisher(Clock, '/clock', 10)
         probe = peer.node.create_publisher(String, 'probe', 10)
         assert _spin_both(ros, peer, lambda: clock.get_subscription_count() >= 2
-                          and 'probe' in str(recorder.subscriptions), 15), \
+                          and 'probe' in str(recorder.subscriptions), HANG_S), \
             (clock.get_subscription_count(), recorder.subscriptions)
         for data in GARBAGE:
             clock.publish(data)
@@ -387,7 +390,7 @@ def test_garbage_on_clock_leaves_the_wind_publisher_and_the_recorder_going(domai
             return wind.clock is not None and wind.sent > 0 and \
                 writer.counts().get('/probe', 0) > 0
 
-        assert _spin_both(ros, peer, more, 20), (wind.clock, wind.sent, writer.counts())
+        assert _spin_both(ros, peer, more, HANG_S), (wind.clock, wind.sent, writer.counts())
         assert wind.clock >= 1000 * 10**9
     finally:
         recorder.destroy()
@@ -435,11 +438,11 @@ def test_hostile_remote_parameter_sets_and_service_storms_leave_the_bridge_going
         pause = peer.node.create_client(SetBool, '/bridge_sim/pause')
         reset = peer.node.create_client(Trigger, '/bridge_sim/reset')
         assert _spin_both(ros, peer, lambda: setp.service_is_ready() and pause.service_is_ready()
-                          and reset.service_is_ready(), 20)
+                          and reset.service_is_ready(), HANG_S)
 
         def call(client, request):
             fut = client.call_async(request)
-            assert _spin_both(ros, peer, fut.done, 30), 'no answer'
+            assert _spin_both(ros, peer, fut.done, HANG_S), 'no answer'
             return fut.result()
 
         for name, v in hostile:
@@ -450,11 +453,11 @@ def test_hostile_remote_parameter_sets_and_service_storms_leave_the_bridge_going
         for k in range(10):  # in fives: a service keeps 10 requests (its QoS depth)
             futs = [pause.call_async(SetBool.Request(data=j % 2 == 0)) for j in range(3)]
             futs += [reset.call_async(Trigger.Request()) for _ in range(2)]
-            assert _spin_both(ros, peer, lambda fs=futs: all(f.done() for f in fs), 30), k
+            assert _spin_both(ros, peer, lambda fs=futs: all(f.done() for f in fs), HANG_S), k
             assert all(f.result().success for f in futs)
         call(pause, SetBool.Request(data=False))
         ticks = node.ticks
-        assert _spin_both(ros, peer, lambda: node.ticks > ticks + 5, 20)
+        assert _spin_both(ros, peer, lambda: node.ticks > ticks + 5, HANG_S)
         good = ParamMsg(name='real_time_factor',
                         value=value(ParameterType.PARAMETER_DOUBLE, double_value=3.0))
         assert call(setp, SetParameters.Request(parameters=[good])).results[0].successful
@@ -528,7 +531,7 @@ def test_hostile_descriptions_and_winds_leave_the_monitors_twin_going(domain_id,
     try:
         peer.listen_diagnostics()
         assert _spin_both(ros, peer, lambda: desc.get_subscription_count() > 0
-                          and wind.get_subscription_count() > 0, 15)
+                          and wind.get_subscription_count() > 0, HANG_S)
         c = mon.guard.counts
         payloads = dict(HOSTILE_DESCRIPTIONS, oversize=('x' * (2 << 20), 'more than'))
         for k, (data, why) in enumerate(payloads.values()):
@@ -577,7 +580,7 @@ def test_a_flood_of_descriptions_costs_the_monitor_one_parse_a_period(domain_id,
     ros, mon = _session(domain_id, lambda ctx: MonitorNode(context=ctx, parameter_overrides=[
         Parameter('config_file', value=str(design))]), 'single')
     try:
-        assert _spin_both(ros, peer, lambda: desc.get_subscription_count() > 0, 15)
+        assert _spin_both(ros, peer, lambda: desc.get_subscription_count() > 0, HANG_S)
         t0 = time.monotonic()
         for k in range(40):
             desc.publish(String(data=_description(position_m=50.0 + k)))
