@@ -143,13 +143,14 @@ def _last_exit_hook() -> None:
     except (AttributeError, OSError, ValueError):  # not POSIX
         return
     if any(s in pending for s in STOP_SIGNALS) or _noted:
-        _run_teardowns(SIGNAL_EXIT)
-        _flush()
-        os._exit(SIGNAL_EXIT)
-    if _status:
-        _run_teardowns(_status[0])
-        _flush()
-        os._exit(_status[0])
+        status = SIGNAL_EXIT
+    elif _status:
+        status = _status[0]
+    else:
+        return
+    _run_teardowns(status)
+    _flush()
+    os._exit(status)
 
 
 def _unraisable(hook):

@@ -219,8 +219,11 @@ class RosSession:
 
 def _destroy_entities(node) -> None:
     """What ``Node.destroy_node`` destroys before the node itself."""
-    for kind in ('publisher', 'subscription', 'client', 'service', 'timer',
-                 'guard_condition'):
-        listing = 'guards' if kind == 'guard_condition' else kind + 's'
-        for entity in list(getattr(node, listing)):
-            getattr(node, f'destroy_{kind}')(entity)
+    for listing, destroy in ((node.publishers, node.destroy_publisher),
+                             (node.subscriptions, node.destroy_subscription),
+                             (node.clients, node.destroy_client),
+                             (node.services, node.destroy_service),
+                             (node.timers, node.destroy_timer),
+                             (node.guards, node.destroy_guard_condition)):
+        for entity in list(listing):
+            destroy(entity)
